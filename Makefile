@@ -1,0 +1,67 @@
+# redundant_imu_fdi: the two commands are `make demo` and `make test`.
+# Each sets up what it needs on first use (make setup): a .venv with the pinned
+# ros-jazzy-* wheels and the other dependencies, the interface package built into it,
+# and this package installed in the layout `ros2 run` expects.
+
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := $(CURDIR)/.venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.setup-done
+MSG_BUILD := $(CURDIR)/.build/redundant_imu_fdi_msgs
+
+# DDS stays on 127.0.0.1 (loopback-only Fast DDS profile); each make run gets its own
+# domain unless ROS_DOMAIN_ID is already set.
+export AMENT_PREFIX_PATH := $(VENV)
+export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
+export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_LOG_DIR := $(CURDIR)/.ros_log
+ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
+export ROS_DOMAIN_ID
+
+.PHONY: setup test demo bench results bags clean distclean
+
+setup: $(STAMP)
+	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
+
+$(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg)
+	@echo "== setting up $(VENV) (first run only)"
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
+	  echo "python venv module missing; installing python3-venv"; \
+	  apt-get update -qq && apt-get install -y -qq python3-venv && $(PYTHON) -m venv $(VENV); }
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.lock
+	source $(VENV)/bin/activate && \
+	  cmake -S msg_defs -B $(MSG_BUILD) -DCMAKE_INSTALL_PREFIX=$(VENV) -DBUILD_TESTING=OFF \
+	    -DPython3_EXECUTABLE=$(PY) > $(CURDIR)/.build/msgs.log 2>&1 || { cat $(CURDIR)/.build/msgs.log; exit 1; }
+	source $(VENV)/bin/activate && cmake --build $(MSG_BUILD) -j2 >> $(CURDIR)/.build/msgs.log 2>&1 \
+	  && cmake --install $(MSG_BUILD) >> $(CURDIR)/.build/msgs.log 2>&1 || { tail -50 $(CURDIR)/.build/msgs.log; exit 1; }
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+	@echo "== setup done"
+
+$(MSG_BUILD):
+	mkdir -p $@
+
+$(STAMP): | $(MSG_BUILD)
+
+test: setup
+	$(PY) -m pytest -q -p no:cacheprovider test
+
+demo: setup
+	$(PY) -m redundant_imu_fdi.cli.demo
+
+bench: setup
+	$(PY) -m redundant_imu_fdi.bench.report --out docs
+
+results: setup
+	$(PY) -m redundant_imu_fdi.cli.results --out docs
+
+bags: setup
+	$(PY) scripts/make_bags.py bags
+
+clean:
+	rm -rf .build .ros_log out .pytest_cache
+
+distclean: clean
+	rm -rf $(VENV)

@@ -1,0 +1,23 @@
+# One isolation (or not-isolable detection) decided by redundant_imu_fdi.
+# Published reliable + transient-local so that a late dashboard receives every event.
+
+uint8 REASON_SPRT = 0           # the sequential test crossed its threshold
+uint8 REASON_TIMEOUT = 1        # the sensor was silent longer than sensor_timeout
+uint8 REASON_INVALID_DATA = 2   # too many consecutive non-finite / saturated samples
+uint8 REASON_DETECTED_NOT_ISOLABLE = 3  # a fault was detected with 4 sensors left: not isolable
+
+uint8 CAPABILITY_ISOLATION = 0      # 5 or more sensors remain: single faults are isolable
+uint8 CAPABILITY_DETECTION_ONLY = 1 # 4 sensors remain: faults are detected, not isolated
+uint8 CAPABILITY_NONE = 2           # 3 or fewer remain: fused rate only, no FDI
+
+std_msgs/Header header           # stamp: the epoch (sample instant) of the decision
+int32 sensor_index               # 0-based index in sensor_names; -1 when not isolable
+string sensor_name               # empty when not isolable
+uint8 reason                     # one of REASON_*
+string reason_text               # "sprt", "timeout", "invalid_data", "detected_not_isolable"
+float64 llr                      # the test statistic at the decision (0 for timeout / invalid data)
+float64 threshold                # the threshold B in force
+builtin_interfaces/Time onset    # estimated fault onset: last reset of that sensor's CUSUM
+string[] active_sensors          # names of the sensors still in use after this event
+uint8 capability                 # one of CAPABILITY_*, after this event
+string capability_text           # "isolation", "detection_only", "none"
