@@ -1,0 +1,47 @@
+"""Seeded simulator of redundant single-axis gyros (numpy only): eq. (8) with faults."""
+from redundant_imu_fdi.sim.faults import FAULT_KINDS, Fault, FaultError, parse_fault
+from redundant_imu_fdi.sim.sensors import (
+    DEG,
+    DEG_PER_HOUR,
+    TABLE1_BIAS,
+    TABLE1_MISALIGNMENT,
+    TABLE1_SCALE_FACTOR,
+    SensorErrors,
+    no_errors,
+    table1_errors,
+)
+from redundant_imu_fdi.sim.simulator import SimResult, fault_onset_index, simulate
+from redundant_imu_fdi.sim.trajectory import (
+    TABLE2_AXIS,
+    TRAJECTORIES,
+    ConstantRate,
+    Sinusoid,
+    SmoothRandom,
+    Table2,
+    Trajectory,
+)
+
+__all__ = [
+    "DEG",
+    "DEG_PER_HOUR",
+    "FAULT_KINDS",
+    "TABLE1_BIAS",
+    "TABLE1_MISALIGNMENT",
+    "TABLE1_SCALE_FACTOR",
+    "TABLE2_AXIS",
+    "TRAJECTORIES",
+    "ConstantRate",
+    "Fault",
+    "FaultError",
+    "SensorErrors",
+    "SimResult",
+    "Sinusoid",
+    "SmoothRandom",
+    "Table2",
+    "Trajectory",
+    "fault_onset_index",
+    "no_errors",
+    "parse_fault",
+    "simulate",
+    "table1_errors",
+]

@@ -1,0 +1,185 @@
+"""Read gyro samples (and the simulator's truth) from a rosbag2 (.mcap, .db3 or a dir).
+
+Only the configured topics are read, and each sample is picked out of the CDR bytes at
+its known offset instead of deserializing the message (typestore.value_offset): this is
+the replay's input path. rosbags' rosbag2 Reader is used rather than AnyReader: it opens
+the same storages (.mcap, .db3, a rosbag2 directory) without parsing every message
+definition in the bag, which costs more than reading a 30 s bag.
+"""
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from .typestore import FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, VECTOR3_STAMPED, typestore, value_offset
+
+TRUTH_RATE_TOPIC = "/truth/angular_velocity"
+TRUTH_FAULTS_TOPIC = "/truth/faults"
+TRUTH_INFO_TOPIC = "/truth/info"
+INPUT_TYPES = (IMU, VECTOR3_STAMPED, FLOAT64)
+
+_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
+_DOUBLE = (struct.Struct(">d"), struct.Struct("<d"))
+
+
+class BagError(RuntimeError):
+    """An unreadable bag, or one without any of the configured topics (one-line reason)."""
+
+
+class Truth(NamedTuple):
+    t: np.ndarray  # (n,) stamps, s
+    true_rate: np.ndarray  # (n, 3) rad/s, body frame
+    faults: list[dict[str, Any]]  # /truth/faults JSON (sensor, kind, onset, onset_stamp, ...)
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _open(bag_path: str | Path) -> Reader:
+    path = Path(bag_path)
+    if not path.exists():
+        raise BagError(f"{path}: no such file or directory")
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as err:  # noqa: BLE001 - rosbags raises many kinds on a bad file
+        raise BagError(f"{path}: not a readable rosbag2 ({_one_line(err)})") from None
+    return reader
+
+
+def bag_topics(bag_path: str | Path) -> dict[str, str]:
+    """Topic -> message type of every connection in the bag."""
+    reader = _open(bag_path)
+    try:
+        return {c.topic: c.msgtype for c in reader.connections}
+    finally:
+        reader.close()
+
+
+def _resolve(topics: Sequence[str], types: Sequence[str], fields: Sequence[str]) -> tuple[list[str], list[str]]:
+    m = len(topics)
+    types = list(types) * m if len(types) == 1 else list(types)
+    fields = list(fields) * m if len(fields) == 1 else list(fields)
+    if len(types) != m or len(fields) != m:
+        raise ValueError(f"types/fields: need 1 or {m} entries, got {len(types)}/{len(fields)}")
+    types = [TYPE_ALIASES.get(t, t) for t in types]
+    for i, (t, f) in enumerate(zip(types, fields)):
+        if t not in INPUT_TYPES:
+            raise ValueError(f"types: {t!r} (sensor {i}) is not imu, vector3_stamped or float64")
+        if t != FLOAT64 and f not in FIELD_INDEX:
+            raise ValueError(f"fields: {f!r} (sensor {i}) is not x, y or z")
+    return types, fields
+
+
+def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
+                      fields: Sequence[str]) -> Iterator[tuple[int, float, float]]:
+    """(sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
+
+    topics/types/fields: one per sensor (types and fields may be one for all; types are
+    the node's aliases imu / vector3_stamped / float64 or full names). Sensors may share
+    a topic (two 3-axis IMUs as six channels): a message then yields one sample per
+    sensor on it, in sensor order. The stamp is header.stamp; Float64 has none and is
+    stamped by its log time (the node stamps it on arrival). Values are returned as
+    written, NaN and inf included: rejecting them is the consumer's job.
+
+    A configured topic recorded with another type is not read (its samples would be
+    misread). The bag is opened and checked here, before the first sample, so BagError
+    (unreadable bag, or none of the configured topics with its configured type) is
+    raised by this call rather than by the first next().
+    """
+    types, fields = _resolve(topics, types, fields)
+    reader = _open(bag_path)
+    try:
+        wanted = _plan(reader, topics, types, fields, bag_path)
+    finally:
+        reader.close()
+    return _samples(bag_path, wanted)
+
+
+def _plan(reader: Reader, topics, types, fields, bag_path) -> dict[str, tuple[str, list[tuple[int, int]]]]:
+    present = {c.topic: c.msgtype for c in reader.connections}
+    wanted: dict[str, tuple[str, list[tuple[int, int]]]] = {}
+    for i, (topic, mt, f) in enumerate(zip(topics, types, fields)):
+        if present.get(topic) == mt:
+            wanted.setdefault(topic, (mt, []))[1].append((i, 0 if mt == FLOAT64 else 8 * FIELD_INDEX[f]))
+    if not wanted:
+        found = ", ".join(f"{t} [{present[t]}]" for t in topics if t in present) or "none of them"
+        raise BagError(f"{bag_path}: none of the configured topics with their configured types "
+                       f"({', '.join(dict.fromkeys(topics))}); present: {found}")
+    return wanted
+
+
+def _samples(bag_path, wanted) -> Iterator[tuple[int, float, float]]:
+    reader = _open(bag_path)
+    try:
+        conns = [c for c in reader.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]]
+        plans = {c.id: wanted[c.topic] for c in conns}
+        try:
+            for conn, log_ns, data in reader.messages(connections=conns):
+                mt, slots = plans[conn.id]
+                le = data[1] & 1
+                if mt == FLOAT64:
+                    stamp = log_ns * 1e-9
+                    base = 4
+                else:
+                    sec, nsec = _STAMP[le].unpack_from(data, 4)
+                    stamp = sec + nsec * 1e-9
+                    base = value_offset(data, mt)
+                unpack = _DOUBLE[le].unpack_from
+                for i, off in slots:
+                    yield i, stamp, unpack(data, base + off)[0]
+        except struct.error as err:
+            raise BagError(f"{bag_path}: truncated message ({_one_line(err)})") from None
+        except BagError:
+            raise
+        except Exception as err:  # noqa: BLE001 - corrupt chunk, index, ...
+            raise BagError(f"{bag_path}: unreadable ({_one_line(err)})") from None
+    finally:
+        reader.close()
+
+
+def _read_strings(reader: Reader, topic: str) -> list[str]:
+    conns = [c for c in reader.connections if c.topic == topic and c.msgtype == STRING]
+    return [typestore().deserialize_cdr(d, STRING).data for _, _, d in reader.messages(connections=conns)]
+
+
+def read_truth(bag_path: str | Path) -> Truth | None:
+    """The simulator's truth (synth.write_sim_bag topics); None if the bag has none."""
+    reader = _open(bag_path)
+    try:
+        conns = [c for c in reader.connections if c.topic == TRUTH_RATE_TOPIC and c.msgtype == VECTOR3_STAMPED]
+        if not conns:
+            return None
+        t, w = [], []
+        for _, _, data in reader.messages(connections=conns):
+            le = data[1] & 1
+            sec, nsec = _STAMP[le].unpack_from(data, 4)
+            t.append(sec + nsec * 1e-9)
+            w.append(struct.unpack_from("<3d" if le else ">3d", data, value_offset(data, VECTOR3_STAMPED)))
+        texts = _read_strings(reader, TRUTH_FAULTS_TOPIC)
+        faults = json.loads(texts[0]) if texts else []
+        return Truth(np.asarray(t), np.asarray(w, dtype=float).reshape(-1, 3), faults)
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise BagError(f"{bag_path}: unreadable truth ({_one_line(err)})") from None
+    finally:
+        reader.close()
+
+
+def read_info(bag_path: str | Path) -> dict[str, Any] | None:
+    """/truth/info JSON (seed, sample_rate, noise_std, axes, trajectory, ...) or None."""
+    reader = _open(bag_path)
+    try:
+        texts = _read_strings(reader, TRUTH_INFO_TOPIC)
+        return json.loads(texts[0]) if texts else None
+    finally:
+        reader.close()

@@ -1,0 +1,204 @@
+"""Write a simulated run as a rosbag2 in the node's input convention, plus the truth.
+
+Inputs (one message per sensor, or per topic when sensors share a topic, per sample):
+sensor_msgs/Imu with the rate in angular_velocity.<field>, header.stamp = sampling
+instant, frame_id = sensor name, orientation_covariance[0] = linear_acceleration_
+covariance[0] = -1, angular_velocity_covariance[diag of field] = noise variance; or
+geometry_msgs/Vector3Stamped (.vector.<field>); or std_msgs/Float64 (no stamp).
+Truth: /truth/angular_velocity (Vector3Stamped, body rate), /truth/faults and
+/truth/info (std_msgs/String, JSON, once at the first stamp). Log time = stamp.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import struct
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .typestore import (FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, VECTOR3_STAMPED,
+                        open_writer, typestore, value_offset)
+
+TRUTH_RATE_TOPIC = "/truth/angular_velocity"
+TRUTH_FAULTS_TOPIC = "/truth/faults"
+TRUTH_INFO_TOPIC = "/truth/info"
+TRUTH_FRAME = "base_link"
+DEFAULT_STAMP0 = 1700000000.0
+
+
+def default_names(m: int) -> list[str]:
+    return [f"gyro_{i + 1}" for i in range(m)]
+
+
+def default_topics(names: Sequence[str]) -> list[str]:
+    return [f"/gyros/{n}" for n in names]
+
+
+def _per_sensor(value: str | Sequence[str] | None, m: int, default: str, what: str) -> list[str]:
+    if value is None:
+        return [default] * m
+    values = [value] * m if isinstance(value, str) else list(value)
+    if len(values) == 1:
+        values *= m
+    if len(values) != m:
+        raise ValueError(f"{what}: {len(values)} entries for {m} sensors")
+    return values
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, enum.Enum):
+        return obj.value
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if dataclasses.is_dataclass(obj):
+        return dataclasses.asdict(obj)
+    return str(obj)
+
+
+def _fault_dict(fault: Any, names: Sequence[str], stamp0: float) -> dict[str, Any]:
+    d = dataclasses.asdict(fault) if dataclasses.is_dataclass(fault) else dict(vars(fault))
+    d = json.loads(json.dumps(d, default=_json_default))
+    d["sensor_name"] = names[int(d["sensor"])]
+    d["onset_stamp"] = stamp0 + float(d["onset"])
+    if d.get("end") is not None:
+        d["end_stamp"] = stamp0 + float(d["end"])
+    return d
+
+
+def _template(msgtype: str, frame_id: str, variances: dict[int, float]) -> bytes:
+    """rosbags-serialized message with zero stamp and values; patched per sample."""
+    store = typestore()
+    T = store.types
+    Time, Header, Vector3 = (T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"],
+                             T["geometry_msgs/msg/Vector3"])
+    header = Header(stamp=Time(sec=0, nanosec=0), frame_id=frame_id)
+    zero3 = Vector3(x=0.0, y=0.0, z=0.0)
+    if msgtype == IMU:
+        cov_o, cov_w, cov_a = np.zeros(9), np.zeros(9), np.zeros(9)
+        cov_o[0] = cov_a[0] = -1.0
+        for i, var in variances.items():
+            cov_w[4 * i] = var
+        msg = T[IMU](header=header,
+                     orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                     orientation_covariance=cov_o, angular_velocity=zero3,
+                     angular_velocity_covariance=cov_w, linear_acceleration=zero3,
+                     linear_acceleration_covariance=cov_a)
+    elif msgtype == VECTOR3_STAMPED:
+        msg = T[VECTOR3_STAMPED](header=header, vector=zero3)
+    else:
+        msg = T[FLOAT64](data=0.0)
+    return bytes(store.serialize_cdr(msg, msgtype))
+
+
+def _string_msg(text: str) -> bytes:
+    store = typestore()
+    return bytes(store.serialize_cdr(store.types[STRING](data=text), STRING))
+
+
+def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = None,
+                  topics: Sequence[str] | None = None, storage: str = "mcap",
+                  msg_type: str | Sequence[str] = "imu", stamp0: float = DEFAULT_STAMP0,
+                  extra: dict | None = None, fields: str | Sequence[str] | None = None,
+                  overwrite: bool = False) -> Path:
+    """Write `result` (sim.SimResult) as a rosbag2 at `path` (.mcap / .db3 file or a dir).
+
+    names/topics/msg_type/fields: one per sensor (or one for all; msg_type an alias imu,
+    vector3_stamped, float64). Sensors listed on the same topic share one message per
+    sample (e.g. two 3-axis IMUs, fields x/y/z), which must have one msg_type and
+    distinct fields; its frame_id is the topic without its leading '/' (with '/' -> '_')
+    and a component whose sensor is missing at that sample is written as NaN (the
+    message is skipped only when every sensor on it is missing). A NaN measurement that
+    is not `missing` is written as NaN: that is the 'nan' fault. Stamps are
+    stamp0 + t in integer nanoseconds.
+    """
+    t = np.asarray(result.t, dtype=float)
+    meas = np.asarray(result.measurements, dtype=float)
+    n, m = meas.shape
+    missing = np.asarray(getattr(result, "missing", np.zeros((n, m), bool)), dtype=bool)
+    names = list(names) if names is not None else default_names(m)
+    topics = list(topics) if topics is not None else default_topics(names)
+    if len(names) != m or len(topics) != m:
+        raise ValueError(f"names/topics: need {m} entries, got {len(names)}/{len(topics)}")
+    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, m, "imu", "msg_type")]
+    fields = _per_sensor(fields, m, "x", "fields")
+    for i, (mt, f) in enumerate(zip(types, fields)):
+        if mt not in (IMU, VECTOR3_STAMPED, FLOAT64):
+            raise ValueError(f"msg_type: {mt!r} (sensor {names[i]}) is not imu, vector3_stamped or float64")
+        if f not in FIELD_INDEX:
+            raise ValueError(f"fields: {f!r} (sensor {names[i]}) is not x, y or z")
+    noise = np.broadcast_to(np.asarray(result.noise_std, dtype=float), (m,))
+
+    # Topic groups in first-appearance order.
+    groups: dict[str, list[int]] = {}
+    for i, topic in enumerate(topics):
+        groups.setdefault(topic, []).append(i)
+    for topic, idx in groups.items():
+        if len({types[i] for i in idx}) > 1 or len({fields[i] for i in idx}) < len(idx):  # noqa: SIM102
+            raise ValueError(f"topics: sensors on {topic} need one msg_type and distinct fields")
+        if types[idx[0]] == FLOAT64 and len(idx) > 1:
+            raise ValueError(f"topics: {topic} is Float64 and cannot carry several sensors")
+
+    stamp_ns = np.int64(round(stamp0 * 1e9)) + np.rint(t * 1e9).astype(np.int64)
+    sec = (stamp_ns // 1_000_000_000).astype(np.int64)
+    nsec = (stamp_ns % 1_000_000_000).astype(np.int64)
+    truth = np.asarray(result.true_rate, dtype=float)
+
+    faults = [_fault_dict(f, names, stamp0) for f in getattr(result, "faults", ())]
+    geometry = getattr(result, "geometry", None)
+    info = {
+        "seed": getattr(result, "seed", None),
+        "sample_rate": float(getattr(result, "sample_rate", 0.0) or 0.0),
+        "noise_std": noise.tolist(),
+        "axes": np.asarray(geometry.axes).tolist() if geometry is not None else None,
+        "trajectory": getattr(result, "trajectory", None),
+        "names": names, "topics": topics, "fields": fields, "types": types,
+        "stamp0": stamp0, "samples": int(n),
+    }
+    info.update(extra or {})
+
+    store = typestore()
+    with open_writer(path, storage, overwrite=overwrite) as writer:
+        plans = []  # (connection, template, value offset or None, [(sensor, byte offset)])
+        for topic, idx in groups.items():
+            mt = types[idx[0]]
+            frame = names[idx[0]] if len(idx) == 1 else topic.strip("/").replace("/", "_")
+            tpl = _template(mt, frame, {FIELD_INDEX[fields[i]]: float(noise[i]) ** 2 for i in idx})
+            base = value_offset(tpl, mt)
+            conn = writer.add_connection(topic, mt, typestore=store)
+            stride = 0 if mt == FLOAT64 else 8  # Float64 has one value: fields do not apply
+            plans.append((conn, tpl, mt != FLOAT64, [(i, base + stride * FIELD_INDEX[fields[i]]) for i in idx]))
+        c_rate = writer.add_connection(TRUTH_RATE_TOPIC, VECTOR3_STAMPED, typestore=store)
+        c_faults = writer.add_connection(TRUTH_FAULTS_TOPIC, STRING, typestore=store)
+        c_info = writer.add_connection(TRUTH_INFO_TOPIC, STRING, typestore=store)
+        tpl_truth = _template(VECTOR3_STAMPED, TRUTH_FRAME, {})
+        off_truth = value_offset(tpl_truth, VECTOR3_STAMPED)
+
+        if n:
+            writer.write(c_faults, int(stamp_ns[0]), _string_msg(json.dumps(faults, default=_json_default)))
+            writer.write(c_info, int(stamp_ns[0]), _string_msg(json.dumps(info, default=_json_default)))
+        pack_stamp, pack_d, pack_3d = struct.Struct("<iI").pack_into, struct.Struct("<d").pack_into, \
+            struct.Struct("<3d").pack_into
+        meas_l, miss_l = meas.tolist(), missing.tolist()
+        for k in range(n):
+            ts, s, ns = int(stamp_ns[k]), int(sec[k]), int(nsec[k])
+            row, miss = meas_l[k], miss_l[k]
+            for conn, tpl, stamped, slots in plans:
+                if all(miss[i] for i, _ in slots):
+                    continue
+                buf = bytearray(tpl)
+                if stamped:
+                    pack_stamp(buf, 4, s, ns)
+                for i, off in slots:
+                    pack_d(buf, off, float("nan") if miss[i] else row[i])
+                writer.write(conn, ts, bytes(buf))
+            buf = bytearray(tpl_truth)
+            pack_stamp(buf, 4, s, ns)
+            pack_3d(buf, off_truth, *truth[k])
+            writer.write(c_rate, ts, bytes(buf))
+    return Path(path)

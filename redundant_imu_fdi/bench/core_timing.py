@@ -1,0 +1,77 @@
+"""Per-call cost of the core: Monitor epoch, Kalman filter steps (perf_counter_ns).
+
+Each call is timed on its own, so the median and p90 are over calls, not averages of
+batches; the timer's own cost (~0.1 us) is included and not subtracted.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.sim import SmoothRandom, simulate
+
+
+def _stats(ns: np.ndarray) -> dict:
+    us = ns / 1e3
+    return {"median_us": float(np.median(us)), "p90_us": float(np.percentile(us, 90)),
+            "mean_us": float(us.mean()), "calls": int(us.size)}
+
+
+def monitor_epoch_cost(epochs: int = 20_000, seed: int = 3) -> dict:
+    """us per Monitor.update in MONITORING, 6 sensors, Table 1 errors, defaults.
+
+    The calibration epochs are run first and not timed."""
+    from redundant_imu_fdi.bench.runs import make_monitor
+
+    cfg = FdiConfig.defaults()
+    cal = int(np.ceil(cfg.calibration_time * cfg.sample_rate)) + 2
+    sim = simulate(cfg.geometry(), (cal + epochs) / cfg.sample_rate, cfg.sample_rate,
+                   SmoothRandom(seed=seed), seed=seed)
+    mon = make_monitor(cfg)
+    t, y = sim.t, sim.measurements
+    for k in range(cal):
+        mon.update(float(t[k]), y[k])
+    ns = np.empty(epochs, dtype=np.int64)
+    clock = time.perf_counter_ns
+    modes = set()
+    for j in range(epochs):
+        k = cal + j
+        stamp, row = float(t[k]), y[k]
+        a = clock()
+        r = mon.update(stamp, row)
+        ns[j] = clock() - a
+        modes.add(r.mode.value)
+    out = _stats(ns)
+    out["modes"] = sorted(modes)
+    return out
+
+
+def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
+    """TwoStageKalmanFilter.step vs AugmentedKalmanFilter.step on the same parity data,
+    interleaved call by call so both see the same machine state; ratio = aug / two-stage."""
+    from redundant_imu_fdi.core.kalman import AugmentedKalmanFilter, KalmanConfig, TwoStageKalmanFilter
+
+    cfg = FdiConfig.defaults()
+    g = cfg.geometry()
+    sim = simulate(g, steps / cfg.sample_rate, cfg.sample_rate, SmoothRandom(seed=seed), seed=seed)
+    parity = sim.measurements @ g.projector.T
+    rate_hat = g.fused(sim.measurements)
+    kc = KalmanConfig()
+    two = TwoStageKalmanFilter(g, cfg.noise_std_array(), cfg.period, kc)
+    aug = AugmentedKalmanFilter(g, cfg.noise_std_array(), cfg.period, kc)
+    ns2 = np.empty(steps, dtype=np.int64)
+    nsa = np.empty(steps, dtype=np.int64)
+    clock = time.perf_counter_ns
+    for k in range(steps):
+        p, w = parity[k], rate_hat[k]
+        a = clock()
+        two.step(p, w)
+        b = clock()
+        aug.step(p, w)
+        c = clock()
+        ns2[k], nsa[k] = b - a, c - b
+    s2, sa = _stats(ns2), _stats(nsa)
+    return {"two_stage": s2, "augmented": sa, "ratio_median": sa["median_us"] / s2["median_us"],
+            "state_dim": int(3 * g.m + g.m)}

@@ -1,0 +1,182 @@
+"""DDS load benchmark: the FDI node (or the pass-through relay) under six Imu topics.
+
+One process (this one) is both the load generator and the receiver, so publication and
+reception times are read from the same clock (``time.perf_counter``): a side table maps
+each sample-set's stamp to the moment its last (sixth) sample was published, and the
+latency of a ``~/fused_imu`` message is its reception time minus that moment. That is
+the delay the node adds to a complete set; a set the node emits on ``sync_wait`` with a
+sample missing would be timed from the last publication too. Publication runs on its
+own thread against absolute deadlines (k / rate from the start), not an rclpy timer, so
+the offered rate does not sag under load; the receiver spins on another thread.
+
+Both nodes run with the same arguments (topics, sample_rate, QoS), so the FDI's cost is
+the ratio of the two figures measured in the same run, which holds on a noisy machine.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+FDI_NODE = "redundant_imu_fdi"
+RELAY_NODE = "bench_relay"
+NOISE_STD = 4.8481e-6  # rad/s, the node's default noise_std (1 deg/h)
+
+
+@dataclass
+class LoadResult:
+    node: str  # "fdi" | "relay"
+    rate_hz: float
+    duration_s: float  # measured window (after warm-up)
+    published_sets: int
+    received_sets: int
+    dropped_sets: int  # sets of the window with no fused output
+    latency_p50_ms: float
+    latency_p99_ms: float
+    latency_max_ms: float
+    cpu_share: float  # node's CPU time / wall time over the window (1.0 = one core)
+    rss_start_mb: float
+    rss_end_mb: float
+    command: str
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
+    """Console script of the node with the benchmark's parameters."""
+    exe = Path(sys.executable).parent / ("fdi_node" if kind == "fdi" else "relay_node")
+    args = [str(exe), "--ros-args", "-p", f"sample_rate:={float(rate)}"]
+    if kind == "fdi":
+        args += ["-p", f"calibration_time:={float(calibration_time)}", "-p", "event_log:=''"]
+    else:
+        args += ["-r", f"__node:={RELAY_NODE}"]
+    return args
+
+
+def _fused_topic(kind: str) -> str:
+    return f"/{FDI_NODE if kind == 'fdi' else RELAY_NODE}/fused_imu"
+
+
+def _rss_mb(proc) -> float:
+    try:
+        return proc.memory_info().rss / 2**20
+    except Exception:  # process gone
+        return float("nan")
+
+
+def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
+             calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
+             start_timeout: float = 30.0) -> LoadResult:
+    """Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure
+    the window after the warm-up (the FDI node is past calibration by then)."""
+    import psutil
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu
+
+    cmd = node_command(kind, rate, calibration_time)
+    log = open(os.devnull, "wb")
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    ps = psutil.Process(proc.pid)
+    own_init = not rclpy.ok()
+    if own_init:
+        rclpy.init()
+    node = rclpy.create_node(f"bench_load_{kind}_{int(rate)}")
+    pubs = [node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", qos_profile_sensor_data) for i in range(6)]
+    received: list[tuple[int, float]] = []
+
+    def on_fused(msg: Imu) -> None:
+        received.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, time.perf_counter()))
+
+    node.create_subscription(Imu, _fused_topic(kind), on_fused, qos_profile_sensor_data)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    try:
+        t_end = time.monotonic() + start_timeout
+        while time.monotonic() < t_end:
+            if proc.poll() is not None:
+                raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode} at start")
+            if all(p.get_subscription_count() > 0 for p in pubs) and node.count_publishers(_fused_topic(kind)) > 0:
+                break
+            time.sleep(0.1)
+        else:
+            raise RuntimeError(f"{' '.join(cmd)}: no subscription to /gyros/* within {start_timeout} s")
+        time.sleep(0.5)  # let discovery settle both ways
+
+        n_warm = int(round(warmup * rate))
+        n = n_warm + int(round(duration * rate))
+        values = np.random.default_rng(seed).standard_normal((n, 6)) * NOISE_STD
+        msgs = [Imu() for _ in range(6)]
+        for i, msg in enumerate(msgs):
+            msg.header.frame_id = f"gyro_{i + 1}"
+            msg.orientation_covariance[0] = -1.0
+        pub_time = np.full(n, np.nan)
+        stamp_ns = np.empty(n, dtype=np.int64)
+        wall0_ns = time.time_ns()
+        period_ns = int(round(1e9 / rate))
+        cpu = {}
+        t0 = time.perf_counter()
+        for k in range(n):
+            if k == n_warm:
+                cpu["start"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps))
+            deadline = t0 + k / rate
+            delay = deadline - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            s = wall0_ns + k * period_ns
+            stamp_ns[k] = s
+            sec, nsec = divmod(s, 1_000_000_000)
+            for msg, pub, v in zip(msgs, pubs, values[k]):
+                msg.header.stamp.sec = sec
+                msg.header.stamp.nanosec = nsec
+                msg.angular_velocity.x = float(v)
+                pub.publish(msg)
+            pub_time[k] = time.perf_counter()
+        cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps))
+        time.sleep(settle)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        if own_init:
+            rclpy.shutdown()
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+    window = slice(n_warm, n)
+    # the set's stamp is the mean of its members' stamps as float seconds (~0.2 us of
+    # rounding at epoch 1.7e9 s): match it to the nearest scheduled stamp
+    lat = []
+    seen = set()
+    for s, t in received:
+        k = int(round((s - wall0_ns) / period_ns))
+        if k < n_warm or k >= n or k in seen or abs(s - stamp_ns[k]) > period_ns // 4:
+            continue
+        seen.add(k)
+        lat.append(t - pub_time[k])
+    lat_ms = np.asarray(lat) * 1e3
+    (w0, c0, r0), (w1, c1, r1) = cpu["start"], cpu["end"]
+    pct = (lambda q: float(np.percentile(lat_ms, q))) if lat_ms.size else (lambda q: float("nan"))
+    return LoadResult(
+        node=kind, rate_hz=float(rate), duration_s=float(duration),
+        published_sets=int(n - n_warm), received_sets=len(seen),
+        dropped_sets=int(n - n_warm - len(seen)),
+        latency_p50_ms=pct(50), latency_p99_ms=pct(99),
+        latency_max_ms=float(lat_ms.max()) if lat_ms.size else float("nan"),
+        cpu_share=float((c1 - c0) / (w1 - w0)), rss_start_mb=float(r0), rss_end_mb=float(r1),
+        command=" ".join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
+    )

@@ -1,0 +1,335 @@
+"""`redundant-imu-fdi replay BAG`: run a bag through the node's pipeline, offline, no DDS.
+
+The samples of the configured topics go, in bag order, through core.pipeline.FdiPipeline
+(the node's own assembly + Monitor), and what the node would publish is serialized with
+rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py).
+Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
+/redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
+/redundant_imu_fdi/isolation_events), llr.png and parity.png.
+
+Decisions where the node's behaviour needs a stand-in offline:
+
+- Time is the stamp time of the bag: /diagnostics is published every diagnostics_period
+  of stamp time (and at once on an event or a mode change, as the node does); a gyro is
+  STALE when its last sample is more than stale_timeout of stamp time behind the newest.
+- Output messages are logged at their header stamp; the copied input keeps its log time.
+- No event log is written (that is the running node's job); the events are in
+  summary.json and on /redundant_imu_fdi/isolation_events.
+- "isolations" lists every event that names a sensor (sprt, timeout, invalid_data,
+  persisted); "detections_not_isolable" the events without one.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .main import CliError, one_line, progress_bar
+
+NS = "/redundant_imu_fdi"
+OUTPUT_TOPICS = {
+    f"{NS}/fused_imu": "sensor_msgs/msg/Imu",
+    f"{NS}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    f"{NS}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
+}
+
+
+def add_parser(sub) -> None:
+    from redundant_imu_fdi.core.methods import METHODS
+
+    p = sub.add_parser("replay", help="run a bag through the FDI pipeline; summary, MCAP and plots",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("bag", metavar="BAG", help="rosbag2: .mcap, .db3 or a bag directory")
+    p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameter YAML (/** or node-name key)")
+    p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
+    p.add_argument("--out", default="out/replay", metavar="DIR", help="output directory (default out/replay)")
+    p.add_argument("--no-plots", action="store_true", help="skip llr.png and parity.png")
+    p.set_defaults(func=run)
+
+
+def load_config(params: str | None, method: str | None):
+    from redundant_imu_fdi.config import ConfigError, FdiConfig
+
+    try:
+        cfg = FdiConfig.from_yaml(params) if params else FdiConfig.defaults()
+        if method:
+            cfg = cfg.replace(method=method)
+    except ConfigError as e:
+        raise CliError(f"{params}: {one_line(e)}") from None
+    except OSError as e:
+        raise CliError(f"{params}: cannot read parameter file ({one_line(e)})") from None
+    except Exception as e:  # noqa: BLE001 - YAML syntax errors and the like
+        raise CliError(f"{params}: bad parameter file ({one_line(e)})") from None
+    return cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.params, args.method)
+    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty())
+    iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']})" for e in summary["isolations"]) or "none"
+    print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
+          f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
+          f"not isolable: {len(summary['detections_not_isolable'])}; active: "
+          f"{', '.join(summary['active_sensors_final'])}")
+    print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json, fdi.mcap"
+          + ("" if args.no_plots else ", llr.png, parity.png"))
+    return 0
+
+
+def config_digest(cfg) -> str:
+    """sha256 of the parameters as ROS values (sorted JSON): the same tuning, the same digest."""
+    text = json.dumps(cfg.to_ros_parameters(), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class _Series:
+    """Per-epoch arrays for the plots, preallocated from the bag's message count."""
+
+    def __init__(self, n: int, m: int) -> None:
+        self.n = 0
+        self.t = np.empty(n)
+        self.b = np.empty(n)
+        self.llr = np.empty((n, m))
+        self.parity = np.empty((n, m))
+        self.modified = np.empty((n, m))
+
+    def add(self, r) -> None:
+        if self.n == self.t.shape[0]:
+            for name in ("t", "b", "llr", "parity", "modified"):
+                a = getattr(self, name)
+                setattr(self, name, np.concatenate([a, np.empty_like(a)]))
+        k = self.n
+        self.t[k] = r.stamp
+        self.b[k] = r.threshold
+        self.llr[k] = r.llr
+        self.parity[k] = r.parity
+        self.modified[k] = r.modified_parity
+        self.n = k + 1
+
+
+def _copy_inputs(reader_cls, bag: Path, writer, store) -> dict[str, int]:
+    """Copy every connection of the input bag raw; returns topic -> message count."""
+    counts: dict[str, int] = {}
+    with reader_cls(bag) as reader:
+        conns = {}
+        for c in reader.connections:
+            if c.topic in OUTPUT_TOPICS:
+                continue  # a bag that is itself a replay output: its outputs are redone
+            try:
+                conns[c.id] = writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
+            except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
+                conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
+            counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
+        wanted = [c for c in reader.connections if c.id in conns]
+        for conn, log_ns, data in reader.messages(connections=wanted):
+            writer.write(conns[conn.id], log_ns, data)
+    return counts
+
+
+def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False) -> dict[str, Any]:
+    """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also summary.json)."""
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import Reader
+
+    from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
+    from redundant_imu_fdi.bag.typestore import open_writer, typestore
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.ros import conversions as conv
+    from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
+
+    bag = Path(bag)
+    t_setup = time.perf_counter()
+    try:
+        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    except BagError as e:
+        raise CliError(one_line(e)) from None
+    try:
+        pipeline = FdiPipeline(cfg)
+    except ValueError as e:
+        raise CliError(f"parameters: {one_line(e)}") from None
+    monitor = pipeline.monitor
+    m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
+    out.mkdir(parents=True, exist_ok=True)
+    store = typestore()
+    t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
+
+    events: list = []
+    rx = [0] * m
+    last = [math.nan] * m
+    isolation_reason = [""] * m
+    state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf}
+    period, dec = cfg.diagnostics_period, cfg.health_decimation
+
+    with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
+        try:
+            counts = _copy_inputs(Reader, bag, writer, store)
+        except Exception as e:  # noqa: BLE001
+            raise CliError(f"{bag}: unreadable ({one_line(e)})") from None
+        c = {topic: writer.add_connection(topic, mt, typestore=store) for topic, mt in OUTPUT_TOPICS.items()}
+        c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
+        c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
+        write = writer.write
+        fused_msg = None
+        n_est = max([counts.get(t, 0) for t in cfg.sensor_topics] + [16]) + 16
+        series = _Series(n_est, m)
+        hw = list(cfg.sensor_topics)
+
+        def diagnostics(stamp: float) -> None:
+            r = state["last"]
+            rejected = _rejected(pipeline, m)
+            sensors = [SensorState(
+                llr=float(r.llr[i]), parity=float(r.parity[i]), modified_parity=float(r.modified_parity[i]),
+                samples=rx[i], rejected=rejected[i], active=bool(monitor.active[i]),
+                isolation_reason=isolation_reason[i] if not monitor.active[i] else "",
+                last_stamp=last[i], silent_for=(stamp - last[i]) if last[i] == last[i] else math.inf,
+            ) for i in range(m)]
+            cap = getattr(monitor, "capability", "isolation")
+            st = SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=cfg.method,
+                          threshold=float(monitor.threshold), epochs=state["epochs"])
+            arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
+            write(c_diag, _ns(stamp), serialize_message(arr))
+
+        def handle(results) -> None:
+            nonlocal fused_msg
+            diag_now = False
+            for r in results:
+                state["epochs"] += 1
+                series.add(r)
+                ts = _ns(r.stamp)
+                for ev in r.events:
+                    events.append(ev)
+                    if ev.sensor_index >= 0:
+                        isolation_reason[ev.sensor_index] = conv._text(ev.reason)
+                    write(c_events, ts, serialize_message(conv.isolation_event_msg(ev, frame)))
+                    diag_now = True
+                w = r.fused_rate
+                if w[0] == w[0]:
+                    fused_msg = conv.fused_imu_msg(r, frame, fused_msg)
+                    write(c_fused, ts, serialize_message(fused_msg))
+                if state["epochs"] % dec == 0:
+                    write(c_health, ts, serialize_message(conv.health_msg(r, names, cfg.method, frame)))
+                if r.mode is not state["mode"]:
+                    state["mode"] = r.mode
+                    diag_now = True
+                state["last"] = r
+                if diag_now or r.stamp >= state["next_diag"]:
+                    diagnostics(r.stamp)
+                    state["next_diag"] = r.stamp + period
+                    diag_now = False
+
+        push = pipeline.push
+        bar = progress_bar(sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics)), "replay", "msg")
+        tick, every = 0, 4096
+        try:
+            for i, stamp, value in samples:
+                rx[i] += 1
+                last[i] = stamp
+                results = push(i, stamp, value)
+                if results:
+                    handle(results)
+                tick += 1
+                if tick == every:
+                    bar.update(tick)
+                    tick = 0
+            handle(pipeline.flush())
+        except BagError as e:
+            raise CliError(one_line(e)) from None
+        finally:
+            bar.update(tick)
+            bar.close()
+    elapsed = time.perf_counter() - t_start
+
+    summary = _summary(bag, cfg, pipeline, events, state["epochs"], series, elapsed)
+    summary["setup_s"] = t_start - t_setup
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    if plots:
+        _plots(out, series, names, events, cfg)
+    return summary
+
+
+def _ns(stamp: float) -> int:
+    return int(round(stamp * 1e9)) if stamp == stamp and stamp > 0 else 0
+
+
+def _rejected(pipeline, m: int) -> list[dict[str, int]]:
+    """Per sensor: reason -> count, from the pipeline's counters (as the node reads them)."""
+    counts = getattr(pipeline, "rejected_by_reason", None)
+    if counts is None:
+        return [{} for _ in range(m)]
+    if isinstance(counts, dict):
+        return [{k: int(v[i]) for k, v in counts.items()} for i in range(m)]
+    return [dict(counts[i]) for i in range(m)]
+
+
+def _finite(x: float) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, Any]:
+    from redundant_imu_fdi.ros.conversions import _text
+
+    per_sensor = _rejected(pipeline, cfg.m)
+    by_reason: dict[str, int] = {}
+    for d in per_sensor:
+        for k, v in d.items():
+            by_reason[k] = by_reason.get(k, 0) + int(v)
+    isolations, not_isolable = [], []
+    for ev in events:
+        d = {"sensor": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
+             "stamp": float(ev.stamp), "reason": _text(ev.reason), "llr": _finite(ev.llr),
+             "threshold": _finite(ev.threshold), "onset_stamp": _finite(ev.onset_stamp),
+             "active_sensors": list(ev.active_sensors), "capability": _text(ev.capability)}
+        (isolations if ev.sensor_index >= 0 else not_isolable).append(d)
+    monitor = pipeline.monitor
+    t = series.t[: series.n]
+    return {
+        "bag": str(bag),
+        "method": cfg.method,
+        "compensation": cfg.compensation,
+        "threshold": float(series.b[0]) if series.n else float(monitor.threshold),  # B of the full set
+        "threshold_final": float(monitor.threshold),  # B of the set left (reconfigured)
+        "config_digest": config_digest(cfg),
+        "sensors": list(cfg.sensor_names),
+        "epochs": int(epochs),
+        "first_stamp": _finite(t[0]) if t.size else None,
+        "last_stamp": _finite(t[-1]) if t.size else None,
+        "rejected_samples": int(sum(by_reason.values())),
+        "rejected_by_reason": by_reason,
+        "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
+        "isolations": isolations,
+        "detections_not_isolable": not_isolable,
+        "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
+        "max_llr_fraction_of_threshold": _finite(np.max(series.llr[: series.n]) / monitor.threshold)
+        if series.n else None,
+        "elapsed_s": elapsed,  # bag copy + reading + pipeline + messages, after set-up
+        "epochs_per_second": epochs / elapsed if elapsed > 0 else 0.0,
+    }
+
+
+def _json_default(o: object):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    raise TypeError(type(o))
+
+
+def _plots(out: Path, s: _Series, names, events, cfg) -> None:
+    from .plots import plot_llr, plot_parity
+
+    n = s.n
+    t = s.t[:n]
+    t0 = float(t[0]) if n else 0.0
+    marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events]
+    plot_llr(out / "llr.png", t - t0, s.llr[:n], s.b[:n], names, events=marks,
+             title=f"LLR per sensor, method {cfg.method} (t = 0 at stamp {t0:.3f} s)")
+    plot_parity(out / "parity.png", t - t0, s.parity[:n], s.modified[:n], names,
+                title=f"raw and {cfg.compensation} parity (t = 0 at stamp {t0:.3f} s)",
+                modified_label=f"{cfg.compensation} parity")

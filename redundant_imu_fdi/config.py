@@ -1,0 +1,394 @@
+"""The node's parameters as one validated, frozen dataclass (no ROS import).
+
+``FdiConfig`` holds the parameter table of docs/architecture.md, one field per
+parameter. Per-sensor parameters marked 1|m accept one value for all sensors or one per
+sensor and are stored expanded, as tuples of length m. The node, ``replay --params``
+and the tests build it with :meth:`FdiConfig.from_mapping` or :meth:`FdiConfig.from_yaml`.
+
+Decisions where the table is silent:
+
+- m is set by ``sensor_names`` if given, else by ``sensor_axes``, else 6; missing
+  names default to ``gyro_1..m``, missing topics to ``/gyros/<name>``; ``sensor_axes`` defaults to the dodecahedron only when m = 6 (otherwise it is
+  required).
+- ``sensor_axes`` is ``double[3m]`` (row by row) as ROS parameters require; a nested
+  m x 3 list is accepted too (a YAML file written by hand).
+- Integers are accepted for doubles; booleans are never accepted as numbers.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .core.geometry import DODECAHEDRON_AXES, Geometry, GeometryError
+from .core.kalman import KalmanConfig
+from .core.methods import METHODS, DetectorParams
+from .core.threshold import MIN_ALPHA
+
+SENSOR_TYPES = ("imu", "vector3_stamped", "float64")
+SENSOR_FIELDS = ("x", "y", "z")
+COMPENSATIONS = ("modified", "none", "compensated")
+THRESHOLD_METHODS = ("arl", "eq7")
+INPUT_QOS = ("sensor_data", "reliable")
+DEG_H = math.pi / 180.0 / 3600.0  # 1 deg/h in rad/s
+
+
+def _kalman_defaults() -> dict[str, float]:
+    """kf_* defaults from core.kalman.KalmanConfig (the filter owns its model)."""
+    k = KalmanConfig()
+    return {"kf_tau": k.tau, "kf_x_std": k.x_std, "kf_bias_std": k.bias_std, "kf_bias_walk": k.bias_walk}
+
+
+_KF = _kalman_defaults()
+
+
+class ConfigError(ValueError):
+    """A bad parameter; the message starts with the parameter's name."""
+
+    def __init__(self, parameter: str, reason: str):
+        super().__init__(f"{parameter}: {reason}")
+        self.parameter = parameter
+        self.reason = reason
+
+
+def _default_names(m: int) -> tuple[str, ...]:
+    return tuple(f"gyro_{i + 1}" for i in range(m))
+
+
+@dataclass(frozen=True)
+class FdiConfig:
+    """Validated parameters (SI units). Build with :meth:`from_mapping`; the constructor
+    validates too, so a hand-built instance is checked the same way."""
+
+    sensor_names: tuple[str, ...] = _default_names(6)
+    sensor_topics: tuple[str, ...] = tuple(f"/gyros/gyro_{i + 1}" for i in range(6))
+    sensor_types: tuple[str, ...] = ("imu",) * 6
+    sensor_fields: tuple[str, ...] = ("x",) * 6
+    sensor_axes: tuple[tuple[float, float, float], ...] = tuple(
+        tuple(float(v) for v in row) for row in DODECAHEDRON_AXES
+    )
+    noise_std: tuple[float, ...] = (4.8481e-6,) * 6
+    sample_rate: float = 50.0
+    body_frame_id: str = "base_link"
+    autostart: bool = True
+    method: str = "advanced"
+    compensation: str = "modified"
+    calibration_time: float = 10.0
+    design_fault_ratio: float = 6.0
+    false_alarm_mtbf: float = 9.4608e7
+    threshold: float = 0.0
+    threshold_method: str = "arl"
+    warn_fraction: float = 0.5
+    sensor_timeout: float = 0.5
+    max_consecutive_invalid: int = 25
+    saturation_limit: float = 0.0
+    sync_tolerance: float = 0.5
+    sync_wait: float = 0.1
+    time_jump_threshold: float = 1.0
+    health_decimation: int = 1
+    diagnostics_period: float = 1.0
+    stale_timeout: float = 1.0
+    event_log: str = "~/.ros/redundant_imu_fdi/events.jsonl"
+    persist_isolations: bool = False
+    input_qos: str = "sensor_data"
+    misalignment_std: float = 5e-4
+    scale_factor_std: float = 5e-6
+    bias_std: float = 4.8481e-6
+    kf_tau: float = _KF["kf_tau"]
+    kf_x_std: float = _KF["kf_x_std"]
+    kf_bias_std: float = _KF["kf_bias_std"]
+    kf_bias_walk: float = _KF["kf_bias_walk"]
+    px4_rate_threshold: float = 0.1222
+    px4_angle_threshold: float = 0.2618
+    glt_persistence: int = 3
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def defaults(cls) -> "FdiConfig":
+        return cls()
+
+    @classmethod
+    def from_mapping(cls, d: Mapping[str, Any]) -> "FdiConfig":
+        """From parameter name -> value (ROS 2 YAML style); unknown names are refused."""
+        if not isinstance(d, Mapping):
+            raise ConfigError("parameters", f"expected a mapping, got {type(d).__name__}")
+        unknown = sorted(set(d) - set(_SPEC))
+        if unknown:
+            raise ConfigError(str(unknown[0]), f"unknown parameter(s) {', '.join(map(str, unknown))}")
+        m, axes = _sensor_count(d)
+        out: dict[str, Any] = {}
+        for name, kind in _SPEC.items():
+            if name not in d:
+                continue
+            v = d[name]
+            if name == "sensor_axes":
+                out[name] = axes
+            elif kind == "per_sensor_str":
+                out[name] = _per_sensor(name, v, m, str)
+            elif kind == "per_sensor_float":
+                out[name] = _per_sensor(name, v, m, float)
+            elif kind == "str_list":
+                out[name] = tuple(_scalar(f"{name}[{i}]", x, str) for i, x in enumerate(_as_list(name, v)))
+            else:
+                out[name] = _scalar(name, v, kind)
+        if "sensor_names" not in out:
+            out["sensor_names"] = _default_names(m)
+        if "sensor_topics" not in out:
+            out["sensor_topics"] = tuple(f"/gyros/{n}" for n in out["sensor_names"])
+        if axes is not None:
+            out["sensor_axes"] = axes
+        elif m != 6:
+            raise ConfigError("sensor_axes", f"required for {m} sensors (the default is the 6-gyro dodecahedron)")
+        for name in ("sensor_types", "sensor_fields", "noise_std"):
+            if name not in out:
+                out[name] = (getattr(cls, name)[0],) * m
+        return cls(**out)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, node_name: str = "redundant_imu_fdi") -> "FdiConfig":
+        """From a ROS 2 parameter file: ``/**``, ``node_name`` or ``/node_name`` ->
+        ``ros__parameters``. Node-specific keys override ``/**`` (as ROS 2 does)."""
+        import yaml
+
+        p = str(path)
+        try:
+            with open(p, encoding="utf-8") as f:
+                doc = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError) as e:
+            raise ConfigError(p, f"cannot read parameter file: {e}".replace("\n", " ")) from e
+        if not isinstance(doc, dict):
+            raise ConfigError(p, "not a ROS 2 parameter file (top level is not a mapping)")
+        params: dict[str, Any] = {}
+        found = False
+        for key in ("/**", node_name, "/" + node_name.lstrip("/")):
+            if key not in doc:
+                continue
+            sect = doc[key]
+            if not isinstance(sect, dict) or not isinstance(sect.get("ros__parameters"), dict):
+                raise ConfigError(p, f"key {key!r} has no 'ros__parameters' mapping")
+            params.update(sect["ros__parameters"])
+            found = True
+        if not found:
+            raise ConfigError(p, f"no '/**' or '{node_name}' key with ros__parameters")
+        return cls.from_mapping(params)
+
+    # --------------------------------------------------------------- validate
+    def __post_init__(self) -> None:
+        m = len(self.sensor_names)
+        if m < 4:
+            raise ConfigError("sensor_names", f"{m} sensors given, at least 4 are needed for FDI")
+        for name in ("sensor_topics", "sensor_types", "sensor_fields", "sensor_axes", "noise_std"):
+            n = len(getattr(self, name))
+            if n != m:
+                raise ConfigError(name, f"{n} entries for {m} sensors (sensor_names)")
+        for name in ("sensor_names", "sensor_topics"):
+            if any(not v for v in getattr(self, name)):
+                raise ConfigError(name, "empty entry")
+        dup = sorted({v for v in self.sensor_names if self.sensor_names.count(v) > 1})
+        if dup:
+            raise ConfigError("sensor_names", f"duplicate entries {dup}")
+        # Several channels may share a topic (two 3-axis IMUs as six gyros), each with its
+        # own field; the same (topic, field) twice would feed one signal to two sensors.
+        channels = list(zip(self.sensor_topics, self.sensor_fields))
+        dup = sorted({f"{t}[{f}]" for t, f in channels if channels.count((t, f)) > 1})
+        if dup:
+            raise ConfigError("sensor_topics", f"the same topic and field for two sensors: {dup}")
+        shared = {}
+        for t, kind in zip(self.sensor_topics, self.sensor_types):
+            if shared.setdefault(t, kind) != kind:
+                raise ConfigError("sensor_types", f"topic {t} given two message types")
+        for name, allowed in (("sensor_types", SENSOR_TYPES), ("sensor_fields", SENSOR_FIELDS)):
+            bad = [v for v in getattr(self, name) if v not in allowed]
+            if bad:
+                raise ConfigError(name, f"unknown value {bad[0]!r}; expected one of {', '.join(allowed)}")
+        for name, allowed in (
+            ("method", METHODS),
+            ("compensation", COMPENSATIONS),
+            ("threshold_method", THRESHOLD_METHODS),
+            ("input_qos", INPUT_QOS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(
+                    name, f"unknown value {getattr(self, name)!r}; expected one of {', '.join(allowed)}"
+                )
+        try:
+            geometry = Geometry.from_axes(self.sensor_axes, name="sensor_axes")
+        except GeometryError as e:
+            msg = str(e)
+            raise ConfigError("sensor_axes", msg.split(": ", 1)[1] if msg.startswith("sensor_axes: ") else msg)
+        sig = np.asarray(self.noise_std, float)
+        if not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+            raise ConfigError("noise_std", f"must be finite and > 0 rad/s, got {list(self.noise_std)}")
+        positive = ("sample_rate", "false_alarm_mtbf", "sensor_timeout", "time_jump_threshold",
+                    "diagnostics_period", "stale_timeout", "kf_tau", "kf_x_std", "kf_bias_std",
+                    "px4_rate_threshold", "px4_angle_threshold", "design_fault_ratio")
+        non_negative = ("calibration_time", "threshold", "saturation_limit", "sync_wait", "kf_bias_walk",
+                        "misalignment_std", "scale_factor_std", "bias_std")
+        for name in positive + non_negative:
+            v = getattr(self, name)
+            if not math.isfinite(v) or v < 0 or (v == 0 and name in positive):
+                raise ConfigError(name, f"must be finite and {'> 0' if name in positive else '>= 0'}, got {v}")
+        for name in ("max_consecutive_invalid", "health_decimation", "glt_persistence"):
+            if getattr(self, name) < 1:
+                raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
+        if not 0.0 < self.warn_fraction < 1.0:
+            raise ConfigError("warn_fraction", f"must be in (0, 1), got {self.warn_fraction}")
+        if not 0.0 < self.sync_tolerance < 1.0:
+            raise ConfigError("sync_tolerance", f"must be in (0, 1) (fraction of the period), got {self.sync_tolerance}")
+        # a1 = F V_kk (parity mean of a bias F on sensor k), sigma_p,k = sqrt((V R V)_kk)
+        a1 = self.design_fault_ratio * sig * np.diag(geometry.projector)
+        alpha = float(np.min(a1 / geometry.parity_std(sig)))
+        if alpha <= MIN_ALPHA:
+            raise ConfigError(
+                "design_fault_ratio",
+                f"too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would drift up "
+                "with no fault (E|p| > a1/2)",
+            )
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def m(self) -> int:
+        return len(self.sensor_names)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.sample_rate
+
+    def geometry(self) -> Geometry:
+        return Geometry.from_axes(self.sensor_axes)
+
+    def noise_std_array(self) -> np.ndarray:
+        return np.asarray(self.noise_std, float)
+
+    def kalman_config(self) -> KalmanConfig:
+        return KalmanConfig(
+            tau=self.kf_tau, x_std=self.kf_x_std, bias_std=self.kf_bias_std, bias_walk=self.kf_bias_walk
+        )
+
+    def detector_params(self) -> DetectorParams:
+        """The DetectorParams that core.methods.make_detector takes."""
+        return DetectorParams(
+            method=self.method,
+            sample_rate=self.sample_rate,
+            design_fault_ratio=self.design_fault_ratio,
+            false_alarm_mtbf=self.false_alarm_mtbf,
+            threshold=self.threshold if self.threshold > 0 else None,
+            threshold_method=self.threshold_method,
+            px4_rate_threshold=self.px4_rate_threshold,
+            px4_angle_threshold=self.px4_angle_threshold,
+            glt_persistence=self.glt_persistence,
+        )
+
+    def monitor_config(self, **overrides: Any):
+        """The core.monitor.MonitorConfig for these parameters (overrides for studies)."""
+        from .core.monitor import MonitorConfig
+
+        kw: dict[str, Any] = dict(
+            names=self.sensor_names,
+            noise_std=self.noise_std_array(),
+            sample_rate=self.sample_rate,
+            calibration_time=self.calibration_time,
+            compensation=self.compensation,
+            detector=self.detector_params(),
+            kalman=self.kalman_config(),
+            sensor_timeout=self.sensor_timeout,
+            error_std=(self.misalignment_std, self.scale_factor_std, self.bias_std),
+            max_consecutive_invalid=self.max_consecutive_invalid,
+        )
+        kw.update(overrides)
+        return MonitorConfig(**kw)
+
+    def to_ros_parameters(self) -> dict[str, Any]:
+        """name -> value with ROS 2 parameter types (lists for arrays, sensor_axes as
+        double[3m])."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "sensor_axes":
+                v = [float(x) for row in v for x in row]
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[f.name] = v
+        return out
+
+    def replace(self, **changes: Any) -> "FdiConfig":
+        """A copy with some parameters changed (ROS-style values, validated)."""
+        d = self.to_ros_parameters()
+        d.update(changes)
+        return FdiConfig.from_mapping(d)
+
+
+# kind of each parameter as it comes from YAML / ROS
+_SPEC: dict[str, Any] = {}
+for _f in fields(FdiConfig):
+    if _f.name == "sensor_axes":
+        _SPEC[_f.name] = "axes"
+    elif _f.name in ("sensor_types", "sensor_fields"):
+        _SPEC[_f.name] = "per_sensor_str"
+    elif _f.name == "noise_std":
+        _SPEC[_f.name] = "per_sensor_float"
+    elif _f.name in ("sensor_names", "sensor_topics"):
+        _SPEC[_f.name] = "str_list"
+    else:
+        _SPEC[_f.name] = {"float": float, "int": int, "bool": bool, "str": str}[_f.type]
+
+
+def _scalar(name: str, v: Any, kind: type) -> Any:
+    if kind is bool:
+        if isinstance(v, bool):
+            return v
+        raise ConfigError(name, f"expected a bool, got {v!r}")
+    if kind is str:
+        if isinstance(v, str):
+            return v
+        raise ConfigError(name, f"expected a string, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ConfigError(name, f"expected a {'double' if kind is float else 'integer'}, got {v!r}")
+    if kind is int:
+        if isinstance(v, (float, np.floating)) and not float(v).is_integer():
+            raise ConfigError(name, f"expected an integer, got {v!r}")
+        return int(v)
+    return float(v)
+
+
+def _as_list(name: str, v: Any) -> list:
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return list(v)
+    raise ConfigError(name, f"expected a list, got {v!r}")
+
+
+def _per_sensor(name: str, v: Any, m: int, kind: type) -> tuple:
+    """1|m values -> m values."""
+    vals = _as_list(name, v) if isinstance(v, (list, tuple, np.ndarray)) else [v]
+    vals = [_scalar(name, x, kind) for x in vals]
+    if len(vals) == 1:
+        vals = vals * m
+    if len(vals) != m:
+        raise ConfigError(name, f"{len(vals)} entries: expected 1 or {m} (one per sensor)")
+    return tuple(vals)
+
+
+def _sensor_count(d: Mapping[str, Any]) -> tuple[int, tuple | None]:
+    """m from sensor_names, else sensor_axes, else 6; axes parsed."""
+    axes = None
+    if "sensor_axes" in d:
+        raw = _as_list("sensor_axes", d["sensor_axes"])
+        if raw and all(isinstance(r, (list, tuple, np.ndarray)) for r in raw):
+            rows = [_as_list("sensor_axes", r) for r in raw]
+            if any(len(r) != 3 for r in rows):
+                raise ConfigError("sensor_axes", "each row must have 3 components")
+            flat = [x for r in rows for x in r]
+        else:
+            flat = raw
+        flat = [_scalar("sensor_axes", x, float) for x in flat]
+        if len(flat) % 3 or not flat:
+            raise ConfigError("sensor_axes", f"{len(flat)} values: expected 3 per sensor (double[3m])")
+        axes = tuple(tuple(flat[i : i + 3]) for i in range(0, len(flat), 3))
+    if "sensor_names" in d:
+        return len(_as_list("sensor_names", d["sensor_names"])), axes
+    if axes is not None:
+        return len(axes), axes
+    return 6, None

@@ -1,0 +1,30 @@
+"""Covariance of the fused rate including the sensor errors that parity cannot remove.
+
+The LS rate (15) carries, besides noise, the part of misalignment, scale-factor error
+and bias that lies in range(H): H^+ ((I + E_SF)(H_n + H_m) - H_n) w + H^+ b. The
+two-stage filter estimates V H*_m and V b only (the parity part); the rest is not
+observable from redundancy (a rotation of the whole cluster looks like body motion), so
+the published covariance adds it as a budget rather than pretending it is removed.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def sensor_error_variance(
+    axes: np.ndarray, rate: np.ndarray, misalignment: float, scale_factor: float, bias: float
+) -> np.ndarray:
+    """Variance of each sensor's error at body rate ``rate`` (rad/s), over the population.
+
+    Misalignment: each axis tilted by an angle of std ``misalignment`` (rad) towards a
+    random direction perpendicular to it, giving variance misalignment^2 |w_perp|^2 / 2;
+    scale factor: scale_factor^2 (h^T w)^2; bias: bias^2 (rad/s).
+    """
+    along = axes @ rate
+    perp2 = np.maximum(rate @ rate - along * along, 0.0)
+    return 0.5 * misalignment**2 * perp2 + scale_factor**2 * along * along + bias**2
+
+
+def fused_covariance(pinv: np.ndarray, variance: np.ndarray) -> np.ndarray:
+    """pinv diag(variance) pinv^T for independent sensor errors (3 x 3)."""
+    return (pinv * variance) @ pinv.T

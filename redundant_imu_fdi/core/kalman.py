@@ -1,0 +1,306 @@
+"""Kalman filters for the uncertain factors in the parity vector, eqs. (12)-(19).
+
+Model (12), (16)::
+
+    p_k = C_k x_k + b_k + V nu_k
+    x = vec(V H*_m) row-major (X = V H*_m, m x 3),  C_k x = X w_hat_k   (13)-(15)
+    x_{k+1} = a x_k + w_x,  a = exp(-dt/tau),  q_x = x_std^2 (1 - a^2)  (17), (19)
+    b_{k+1} = b_k + w_b,    q_b = bias_walk^2 dt                        (18)
+
+w_hat_k is the LS rate (15) of the same sample-set (``geometry.fused``).
+
+Singular noise. The parity noise V nu has covariance V R V (sigma^2 V for equal noise),
+of rank m - 3, so the m-dimensional measurement has no Kalman gain in the usual form.
+Both filters therefore use the measurement in the orthonormal parity basis U
+(U H = 0, U U^T = I, U^T U = V)::
+
+    y = U p = (U C_k) x + U b + U nu,   cov(U nu) = U R U^T  (nonsingular, (m-3) x (m-3))
+
+No information is lost: p = U^T y because p lies in range(V). The parts of X and b in
+null(V) do not reach y; with isotropic priors (the defaults) every gain lies in
+range(V), so those parts keep their zero prior mean and the estimates stay in range(V),
+where the true X = V H*_m and b = V b*_s live.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .geometry import Geometry
+
+
+@dataclass(frozen=True)
+class KalmanConfig:
+    """Model parameters of (17)-(19); the node's kf_tau, kf_x_std, kf_bias_std, kf_bias_walk.
+
+    tau: s, correlation time of the Markov model of x (17). Its process noise lets
+        C x drift by about x_std |w| sqrt(2 t / tau) in t seconds; at 30 deg/s that is
+        below 0.1 sigma_p over 100 s only for tau >~ 1e9 s (with tau = 1 h the filter
+        forgets X within a few samples and the modified parity is off by ~sigma_p). The
+        Table 1 factors are constant, so the default 1e9 s is "constant, still (17)".
+    x_std: dimensionless prior (and stationary) std of the entries of V H*_m. Table 1
+        gives 5e-4 rad misalignment and 5 ppm scale factor, i.e. entries of order 5e-4;
+        2e-3 is a 4x margin (a wider prior costs nothing: x is observed to 1e-6 within
+        seconds of motion).
+    bias_std: rad/s, prior std of b (1 deg/h = 4.85e-6 rad/s in Table 1; 4x margin).
+    bias_walk: rad/s/sqrt(s), random walk of b (18). 0 = constant bias, the paper's
+        assumption (b) behind the modified parity (21).
+    """
+
+    tau: float = 1e9
+    x_std: float = 2e-3
+    bias_std: float = 2e-5
+    bias_walk: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("tau", "x_std", "bias_std"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+        if not (np.isfinite(self.bias_walk) and self.bias_walk >= 0):
+            raise ValueError(f"bias_walk: must be finite and >= 0, got {self.bias_walk!r}")
+
+
+class _ParityFilter:
+    """Shared set-up, interface and reconfiguration of the two filters."""
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        noise_std: Sequence[float] | np.ndarray,
+        dt: float,
+        config: KalmanConfig = KalmanConfig(),
+    ) -> None:
+        m = geometry.m
+        if m < 4:
+            raise ValueError(f"geometry: {m} sensors, the parity filter needs at least 4")
+        noise = np.broadcast_to(np.asarray(noise_std, dtype=float), (m,)).copy()
+        if not np.all(np.isfinite(noise) & (noise > 0)):
+            raise ValueError(f"noise_std: must be finite and > 0 for all {m} sensors")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: must be finite and > 0, got {dt!r}")
+        self.geometry = geometry
+        self.noise_std = noise
+        self.dt = float(dt)
+        self.config = config
+        self.m, self.n, self.r = m, 3 * m, m - 3
+        self._u = geometry.basis
+        self._r_y = (self._u * noise**2) @ self._u.T
+        self._a = float(np.exp(-dt / config.tau))
+        self._qx = config.x_std**2 * (1.0 - self._a**2)
+        self._qb = config.bias_walk**2 * dt
+        self._h = np.zeros((self.r, self.n))  # U C_k, rebuilt in place each update
+        self._h3 = self._h.reshape(self.r, m, 3)
+        self.innovation = np.zeros(self.r)  # y - U (C x_prior + b_prior), parity basis
+        self.innovation_cov = np.zeros((self.r, self.r))
+
+    def _set_h(self, rate_hat: np.ndarray) -> np.ndarray:
+        """U C_k: (U C)[r, 3i + j] = U[r, i] w_j."""
+        np.multiply(self._u[:, :, None], rate_hat, out=self._h3)
+        return self._h
+
+    def step(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
+        """Predict to this sample, then update with it."""
+        self.predict()
+        self.update(parity, rate_hat)
+
+    @property
+    def X(self) -> np.ndarray:
+        """Estimate of V H*_m (m x 3)."""
+        return self.x.reshape(self.m, 3)
+
+    def compensation(self, rate_hat: np.ndarray) -> np.ndarray:
+        """C_k x_hat = X_hat w_hat (m,): the misalignment/scale-factor part of p, (20)-(21)."""
+        return self.X @ rate_hat
+
+    # subclasses provide predict, update, x, b, P, _set_augmented
+
+    def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> "_ParityFilter":
+        """Filter for the sensors at local positions ``keep`` (reconfiguration).
+
+        With V' the new projector and S the row selection, V' H'_n = 0 gives
+        V' X[keep] = V' (H*_m)[keep] and V' b[keep] = V' (b*_s)[keep] exactly, so
+        x' = (V'S kron I_3) x and b' = V'S b, and the covariance follows by the same
+        linear map. The directions in null(V'), which the new parity cannot see, get
+        the prior back (their mean is 0): no estimate changes, and P_b stays invertible.
+        """
+        keep = [int(i) for i in keep]
+        if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
+            raise ValueError(f"keep: {keep} are not distinct positions in 0..{self.m - 1}")
+        if new_geometry.m != len(keep) or not np.allclose(
+            new_geometry.axes, self.geometry.axes[keep], atol=1e-12
+        ):
+            raise ValueError("new_geometry: axes are not those of the kept sensors")
+        new = type(self)(new_geometry, self.noise_std[keep], self.dt, self.config)
+        vp = new_geometry.projector
+        tb = np.zeros((new.m, self.m))  # V' S
+        tb[:, keep] = vp
+        tx = np.kron(tb, np.eye(3))
+        t = np.zeros((4 * new.m, 4 * self.m))
+        t[: new.n, : self.n] = tx
+        t[new.n :, self.n :] = tb
+        z = t @ np.concatenate([self.x, self.b])
+        p = t @ self.P @ t.T
+        null = np.eye(new.m) - vp
+        p[: new.n, : new.n] += self.config.x_std**2 * np.kron(null, np.eye(3))
+        p[new.n :, new.n :] += self.config.bias_std**2 * null
+        new._set_augmented(z, 0.5 * (p + p.T))
+        return new
+
+
+class TwoStageKalmanFilter(_ParityFilter):
+    """Optimal two-stage Kalman estimator (Hsieh & Chen, IEEE TAC 44(1), 1999).
+
+    A modified bias-free filter (x_bar, P_bar) and a bias filter (b_hat, P_b), coupled by
+    the blending matrix ``blend`` (their V_k): x_hat = x_bar + blend b_hat,
+    P_x = P_bar + blend P_b blend^T, P_xb = blend P_b. Algebraically equal to
+    :class:`AugmentedKalmanFilter`. With the paper's constant bias (bias_walk = 0) the
+    time update is three scalings; otherwise it needs one m x m solve.
+    """
+
+    def __init__(self, geometry, noise_std, dt, config: KalmanConfig = KalmanConfig()) -> None:
+        super().__init__(geometry, noise_std, dt, config)
+        n, m = self.n, self.m
+        self.x_bar = np.zeros(n)
+        self.P_bar = np.eye(n) * config.x_std**2
+        self.b_hat = np.zeros(m)
+        self.P_b = np.eye(m) * config.bias_std**2
+        self.blend = np.zeros((n, m))
+        self._diag_n = np.arange(n)
+        self._diag_m = np.arange(m)
+        self._rhs = np.zeros((2, self.r, n))
+        self._s2 = np.zeros((2, self.r, self.r))
+
+    def predict(self) -> None:
+        a = self._a
+        if self._qb == 0.0:
+            # P_b^- = P_b, so V_{k+1|k} = a V: no bias correction of x_bar or P_bar.
+            self.x_bar *= a
+            self.P_bar *= a * a
+            self.blend *= a
+        else:
+            u_k = a * self.blend  # U_k = A V_k + B, B = 0
+            pb_pred = self.P_b.copy()
+            pb_pred[self._diag_m, self._diag_m] += self._qb
+            upb = u_k @ self.P_b
+            v_pred = np.linalg.solve(pb_pred, upb.T).T
+            self.x_bar *= a
+            self.x_bar += (u_k - v_pred) @ self.b_hat
+            self.P_bar *= a * a
+            self.P_bar += upb @ u_k.T - v_pred @ upb.T
+            self.P_b = pb_pred
+            self.blend = v_pred
+        self.P_bar[self._diag_n, self._diag_n] += self._qx
+
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
+        # Both gains come from one batched solve: on (m-3) x (m-3) systems the call
+        # overhead of np.linalg.solve, not the flops, is the cost.
+        m = self.m
+        h = self._set_h(rate_hat)
+        y = self._u @ parity
+        hp, sp = self._rhs[0], self._rhs[1, :, :m]
+        np.matmul(h, self.P_bar, out=hp)  # H P_bar = (P_bar H^T)^T
+        s = h @ self.blend
+        s += self._u  # S_k = H V_{k|k-1} + D, (r, m)
+        np.matmul(s, self.P_b, out=sp)  # S P_b
+        s_bar, s_b = self._s2[0], self._s2[1]
+        np.matmul(hp, h.T, out=s_bar)
+        s_bar += self._r_y  # bias-free innovation covariance
+        np.matmul(sp, s.T, out=s_b)
+        s_b += s_bar  # = innovation covariance of the augmented filter
+        innov_bar = y - h @ self.x_bar
+        innov = innov_bar - s @ self.b_hat
+        k = np.linalg.solve(self._s2, self._rhs)  # [K_bar^T, K_b^T (padded)]
+        k_bar, k_b = k[0], k[1, :, :m]
+        self.x_bar += innov_bar @ k_bar
+        self.P_bar -= k_bar.T @ hp
+        self.b_hat += innov @ k_b
+        self.P_b -= k_b.T @ sp
+        self.blend -= k_bar.T @ s
+        self.innovation = innov
+        self.innovation_cov = s_b.copy()
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.x_bar + self.blend @ self.b_hat
+
+    @property
+    def b(self) -> np.ndarray:
+        return self.b_hat.copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        """Augmented covariance of [x; b] (4m x 4m), reconstructed."""
+        n = self.n
+        vpb = self.blend @ self.P_b
+        p = np.empty((n + self.m, n + self.m))
+        p[:n, :n] = self.P_bar + vpb @ self.blend.T
+        p[:n, n:] = vpb
+        p[n:, :n] = vpb.T
+        p[n:, n:] = self.P_b
+        return p
+
+    def _set_augmented(self, z: np.ndarray, p: np.ndarray) -> None:
+        n = self.n
+        self.P_b = p[n:, n:].copy()
+        self.blend = np.linalg.solve(self.P_b, p[n:, :n]).T
+        self.P_bar = p[:n, :n] - self.blend @ p[n:, :n]
+        self.b_hat = z[n:].copy()
+        self.x_bar = z[:n] - self.blend @ self.b_hat
+
+
+class AugmentedKalmanFilter(_ParityFilter):
+    """Plain Kalman filter on z = [x; b] (4m states): the reference for the two-stage one."""
+
+    def __init__(self, geometry, noise_std, dt, config: KalmanConfig = KalmanConfig()) -> None:
+        super().__init__(geometry, noise_std, dt, config)
+        n, m = self.n, self.m
+        self.z = np.zeros(n + m)
+        self._P = np.diag(np.r_[np.full(n, config.x_std**2), np.full(m, config.bias_std**2)])
+        f = np.r_[np.full(n, self._a), np.ones(m)]
+        self._f = f
+        self._ff = np.outer(f, f)
+        self._q = np.r_[np.full(n, self._qx), np.full(m, self._qb)]
+        self._diag = np.arange(n + m)
+        self._ha = np.zeros((self.r, n + m))  # [U C_k, U]
+        self._ha[:, n:] = self._u
+        self._hp = np.zeros((self.r, n + m))
+        self._h = self._ha  # _set_h writes U C_k into the view below
+        self._h3 = self._ha[:, :n].reshape(self.r, m, 3)
+
+    def predict(self) -> None:
+        self.z *= self._f
+        self._P *= self._ff
+        self._P[self._diag, self._diag] += self._q
+
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
+        h = self._set_h(rate_hat)
+        y = self._u @ parity
+        hp = self._hp
+        np.matmul(h, self._P, out=hp)  # H P = (P H^T)^T
+        s = hp @ h.T
+        s += self._r_y
+        innov = y - h @ self.z
+        k = np.linalg.solve(s, hp)  # K^T
+        self.z += innov @ k
+        self._P -= k.T @ hp
+        self.innovation = innov
+        self.innovation_cov = s
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.z[: self.n].copy()
+
+    @property
+    def b(self) -> np.ndarray:
+        return self.z[self.n :].copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._P.copy()
+
+    def _set_augmented(self, z: np.ndarray, p: np.ndarray) -> None:
+        self.z = z.copy()
+        self._P = p.copy()

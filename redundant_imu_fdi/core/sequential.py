@@ -1,0 +1,149 @@
+"""Modified SPRT (4)-(6) and the Advanced SPRT on the controlled parity (22)-(24).
+
+Batched: every array has any leading batch shape and the sensors on the last axis, so
+the Monitor (batch shape ``()``) and the vectorized Monte Carlo (batch shape
+``(runs,)``) run the same code. Parity is in rad/s, ``p = V m``, one component per
+sensor of the geometry.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import Capability, Geometry
+
+
+@dataclass
+class SPRTState:
+    """Per-sensor CUSUM ``llr`` (..., m) and the epoch ``last_reset`` (..., m) it was last 0."""
+
+    llr: np.ndarray
+    last_reset: np.ndarray
+    k: np.ndarray  # (...) last epoch counter seen, for clear()
+
+
+def isolation_alarm(
+    stat: np.ndarray, threshold: float, isolating: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Alarm when any statistic is at/over ``threshold``; index of the largest, else -1.
+
+    With a non-isolating geometry the alarm is raised with index -1 ("detected, not
+    isolable"). The largest statistic is the one isolated: a single fault at a time.
+    """
+    alarm = np.asarray(np.max(stat, axis=-1) >= threshold)
+    if not isolating:
+        return alarm, np.full(alarm.shape, -1, dtype=np.intp)
+    return alarm, np.asarray(np.where(alarm, np.argmax(stat, axis=-1), -1))
+
+
+def per_sensor(value: float | np.ndarray, m: int, name: str) -> np.ndarray:
+    """One value or one per sensor -> (m,) positive finite floats (edge validation)."""
+    v = np.broadcast_to(np.asarray(value, dtype=float), (m,)) if np.ndim(value) == 0 else np.asarray(value, float)
+    if v.shape != (m,):
+        raise ValueError(f"{name}: expected 1 or {m} values, got shape {v.shape}")
+    if not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise ValueError(f"{name}: must be finite and > 0, got {v}")
+    return v.copy()
+
+
+def check_geometry(geometry: Geometry) -> None:
+    if not geometry.can_detect:
+        raise ValueError(f"geometry: {geometry.m} sensors have no redundancy, nothing to detect")
+
+
+class ParitySPRT:
+    """Modified SPRT (4)-(6) per parity component; ``controlled=True`` is the Advanced SPRT.
+
+    llr_i <- max(0, llr_i + (a1_i / sigma_p,i^2) (|p*_i| - a1_i / 2))
+
+    Decisions where the paper is silent:
+
+    - sigma_p,i^2 = (V R V)_ii, the variance of parity component i, not the sensor's
+      sigma^2 that the paper writes (the LLR of |p_i| is the one of p_i's own law).
+    - a1_i = design_fault_ratio * noise_std_i * V_ii: the parity mean that a design bias
+      fault on sensor i puts on component i.
+    - Controlled parity (22)-(24): j = argmax_i |p_i| / sigma_p,i (normalised, so it
+      holds for unequal noise and any geometry; for the dodecahedron with equal noise it
+      is the paper's raw argmax). For i != j with |p_i| > a1_i/2, p*_i = sign(p_i) a1_i/2:
+      a zero increment. The most likely faulty sensor's LLR can rise, the others cannot,
+      none is lowered.
+    - Non-isolating geometry (4 sensors: V has rank 1, p = v (v^T m), so every normalised
+      component |p_i|/sigma_p,i is the same number |v^T m|/sigma): each sensor's LLR is
+      the CUSUM of that one parity scalar tuned to a design fault on that sensor. Its
+      crossing says "a fault", not which sensor. The argmax of (22) would be decided by
+      rounding, so the control is not applied (p* = p) and :meth:`alarm` reports index -1.
+    - The onset estimate is the last epoch k at which the sensor's CUSUM was 0 (Page's
+      change-time estimate); -1 if it has been positive since the first step.
+
+    Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
+    """
+
+    name = "sprt"
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        noise_std: float | np.ndarray,
+        design_fault_ratio: float,
+        threshold: float,
+        controlled: bool = True,
+    ) -> None:
+        check_geometry(geometry)
+        m = geometry.m
+        noise = per_sensor(noise_std, m, "noise_std")
+        if not (np.isfinite(design_fault_ratio) and design_fault_ratio > 0):
+            raise ValueError(f"design_fault_ratio: must be finite and > 0, got {design_fault_ratio}")
+        if not (np.isfinite(threshold) and threshold > 0):
+            raise ValueError(f"threshold: must be finite and > 0, got {threshold}")
+        self.name = "advanced" if controlled else "modified"
+        self.m = m
+        self.threshold = float(threshold)
+        self.isolating = geometry.capability is Capability.ISOLATION
+        self.controlled = bool(controlled)
+        self.sigma_p = geometry.parity_std(noise)
+        self.a1 = design_fault_ratio * noise * np.diag(geometry.projector)
+        self._gain = self.a1 / self.sigma_p**2
+        self._half = 0.5 * self.a1
+        self._inv_sigma = 1.0 / self.sigma_p
+        self._control = self.controlled and self.isolating
+        self._arange = np.arange(m)
+
+    def init_state(self, batch_shape: tuple[int, ...] = ()) -> SPRTState:
+        shape = (*batch_shape, self.m)
+        return SPRTState(
+            llr=np.zeros(shape),
+            last_reset=np.full(shape, -1, dtype=np.int64),
+            k=np.full(batch_shape, -1, dtype=np.int64),
+        )
+
+    def control(self, parity: np.ndarray) -> np.ndarray:
+        """Controlled parity p* (22)-(24) of parity (..., m)."""
+        a = np.abs(parity)
+        j = np.argmax(a * self._inv_sigma, axis=-1)
+        clamp = (a > self._half) & (self._arange != j[..., None])
+        return np.where(clamp, np.copysign(self._half, parity), parity)
+
+    def step(self, state: SPRTState, parity: np.ndarray, k: int) -> np.ndarray:
+        """One epoch of (6) on p* (controlled) or p; returns the parity that drove it."""
+        p = self.control(parity) if self._control else parity
+        llr = state.llr
+        llr += self._gain * (np.abs(p) - self._half)
+        np.maximum(llr, 0.0, out=llr)
+        state.last_reset[llr == 0.0] = k
+        state.k[...] = k
+        return p
+
+    def statistic(self, state: SPRTState) -> np.ndarray:
+        return state.llr
+
+    def alarm(self, state: SPRTState) -> tuple[np.ndarray, np.ndarray]:
+        return isolation_alarm(state.llr, self.threshold, self.isolating)
+
+    def onset(self, state: SPRTState) -> np.ndarray:
+        return state.last_reset
+
+    def clear(self, state: SPRTState, mask: np.ndarray) -> None:
+        """Restart the LLRs of the masked batch entries (after a detection-only alarm)."""
+        state.llr[mask] = 0.0
+        state.last_reset[mask] = state.k[mask][..., None]

@@ -1,0 +1,143 @@
+"""Messages <-> numbers for the node and the offline replay (no node state here).
+
+Inputs give ``(stamp_s, value)``; outputs are built from a core ``EpochResult`` or
+``IsolationEvent``. The offline replay serializes the same messages into an MCAP with
+``rclpy.serialization``, so what a bag holds and what the node publishes are identical.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+
+from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+
+#: sensor_types value -> message class.
+INPUT_TYPES: dict[str, type] = {"imu": Imu, "vector3_stamped": Vector3Stamped, "float64": Float64}
+#: sensor_types whose stamp is the arrival time given by the caller (the weakest option:
+#: transport delay and jitter enter the sample-set assembly).
+ARRIVAL_STAMPED = frozenset({"float64"})
+
+REASON_CODES: dict[str, int] = {
+    "sprt": IsolationEvent.REASON_SPRT,
+    "timeout": IsolationEvent.REASON_TIMEOUT,
+    "invalid_data": IsolationEvent.REASON_INVALID_DATA,
+    "detected_not_isolable": IsolationEvent.REASON_DETECTED_NOT_ISOLABLE,
+    # Re-isolated at start from the event log (persist_isolations). The interface has no
+    # constant for it yet; 4 is the next free code (reason_text says "persisted").
+    "persisted": getattr(IsolationEvent, "REASON_PERSISTED", 4),
+}
+CAPABILITY_CODES: dict[str, int] = {
+    "isolation": IsolationEvent.CAPABILITY_ISOLATION,
+    "detection_only": IsolationEvent.CAPABILITY_DETECTION_ONLY,
+    "none": IsolationEvent.CAPABILITY_NONE,
+}
+
+_NO_DATA = np.array([-1.0, 0, 0, 0, 0, 0, 0, 0, 0])  # REP-145: element 0 = -1 means "not provided"
+
+
+def stamp_to_sec(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def sec_to_stamp(t: float) -> Time:
+    """Float seconds -> builtin Time (rounded to the ns); non-finite or negative -> zero."""
+    if not math.isfinite(t) or t <= 0.0:
+        return Time()
+    ns = round(t * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def imu_sample(msg: Imu, field: str = "x") -> tuple[float, float]:
+    """One gyro channel of an Imu: ``angular_velocity.<field>`` at the header stamp."""
+    st = msg.header.stamp
+    return st.sec + st.nanosec * 1e-9, getattr(msg.angular_velocity, field)
+
+
+def vector3_sample(msg: Vector3Stamped, field: str = "x") -> tuple[float, float]:
+    st = msg.header.stamp
+    return st.sec + st.nanosec * 1e-9, getattr(msg.vector, field)
+
+
+def float64_sample(msg: Float64, arrival_s: float) -> tuple[float, float]:
+    """Float64 carries no stamp: the caller's arrival time is used."""
+    return arrival_s, msg.data
+
+
+def sample_extractor(kind: str, field: str = "x") -> Callable[..., tuple[float, float]]:
+    """``fn(msg[, arrival_s]) -> (stamp_s, value)`` for a sensor_types entry."""
+    if kind == "imu":
+        return lambda msg: imu_sample(msg, field)
+    if kind == "vector3_stamped":
+        return lambda msg: vector3_sample(msg, field)
+    if kind == "float64":
+        return float64_sample
+    raise ValueError(f"sensor_types: unknown message type {kind!r} (expected one of {sorted(INPUT_TYPES)})")
+
+
+def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
+    """sensor_msgs/Imu with the fused angular velocity (rad/s) and its covariance.
+
+    Orientation and linear acceleration are not provided (covariance[0] = -1). With fewer
+    than 3 usable sensors the rate is NaN and the rate covariance is marked -1 too.
+    ``out`` lets a caller reuse one message (the publish path serializes it at once).
+    """
+    msg = out if out is not None else Imu()
+    msg.header.stamp = sec_to_stamp(result.stamp)
+    msg.header.frame_id = frame_id
+    w = result.fused_rate
+    av = msg.angular_velocity
+    av.x, av.y, av.z = float(w[0]), float(w[1]), float(w[2])
+    cov = np.asarray(result.fused_covariance, dtype=float).reshape(9)
+    msg.angular_velocity_covariance = cov if np.all(np.isfinite(cov)) else _NO_DATA
+    msg.orientation_covariance[0] = -1.0
+    msg.linear_acceleration_covariance[0] = -1.0
+    return msg
+
+
+def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") -> FdiHealth:
+    """FdiHealth of one epoch (arrays in the order of ``names``)."""
+    msg = FdiHealth()
+    msg.header.stamp = sec_to_stamp(result.stamp)
+    msg.header.frame_id = frame_id
+    msg.mode = _text(result.mode)
+    msg.method = method
+    msg.threshold = float(result.threshold)
+    msg.names = list(names)
+    msg.llr = np.asarray(result.llr, dtype=float)
+    msg.parity = np.asarray(result.parity, dtype=float)
+    msg.modified_parity = np.asarray(result.modified_parity, dtype=float)
+    msg.controlled_parity = np.asarray(result.controlled_parity, dtype=float)
+    msg.active = [bool(a) for a in result.active]
+    msg.present = [bool(p) for p in result.present]
+    return msg
+
+
+def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
+    """IsolationEvent from a core IsolationEvent (reason / capability as codes and text)."""
+    msg = IsolationEvent()
+    msg.header.stamp = sec_to_stamp(event.stamp)
+    msg.header.frame_id = frame_id
+    msg.sensor_index = int(event.sensor_index)
+    msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
+    reason = _text(event.reason)
+    msg.reason = REASON_CODES[reason]
+    msg.reason_text = reason
+    msg.llr = float(event.llr) if math.isfinite(event.llr) else 0.0
+    msg.threshold = float(event.threshold)
+    msg.onset = sec_to_stamp(event.onset_stamp)
+    msg.active_sensors = list(event.active_sensors)
+    capability = _text(event.capability)
+    msg.capability = CAPABILITY_CODES[capability]
+    msg.capability_text = capability
+    return msg
+
+
+def _text(value) -> str:
+    """Enum (str subclass) or str -> its string value."""
+    return getattr(value, "value", value)

@@ -1,0 +1,571 @@
+"""The lifecycle node ``redundant_imu_fdi``: six gyro topics in, FDI outputs out.
+
+A thin rclpy layer over ``core.pipeline.FdiPipeline`` (assembly + Monitor); nothing of the
+algorithm is here. Topics (relative names resolve in the node's namespace):
+
+- in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``), QoS per
+  ``input_qos``;
+- out: ``~/fused_imu`` (Imu), ``~/health`` (FdiHealth, every ``health_decimation``
+  epochs), ``~/isolation_events`` (IsolationEvent; reliable, transient local, depth 1000),
+  ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change);
+- service ``~/reset`` (std_srvs/Trigger).
+
+Decisions where the issue is silent:
+
+- Subscriptions and timers exist only while active (deactivate = stop listening; the
+  pipeline keeps its state, so activate resumes). Publishers are lifecycle publishers.
+- Runtime parameter changes are validated as a whole with FdiConfig. LIVE_PARAMETERS are
+  applied at once; every other parameter is structural: refused while active (reason
+  given), accepted while unconfigured or inactive and applied at the next configure /
+  activate (the pipeline is rebuilt: a rebuilt pipeline calibrates again).
+- Every isolation event is appended to the event log (fsynced) before it is published; a
+  failing log is reported and counted but never holds back the event.
+- With persist_isolations the sensors logged since the last reset are isolated again at
+  configure (reason "persisted", published on activate, not logged a second time).
+- ~/reset re-admits all sensors, calibrates again and appends a reset record to the log.
+- An exception from the pipeline on one message is counted (``internal_errors`` in the
+  diagnostics) and logged throttled; the node never dies of a bad message.
+"""
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+import time
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+
+from ..config import ConfigError, FdiConfig
+from . import conversions as conv
+from .diagnostics import SensorState, SetState, diagnostic_array, sensor_level
+
+NODE_NAME = "redundant_imu_fdi"
+
+#: Parameters applied at once while active; all others are structural.
+#: (threshold is structural: the Monitor designs B per geometry at each reconfiguration.)
+LIVE_PARAMETERS = frozenset({
+    "warn_fraction", "health_decimation", "diagnostics_period", "stale_timeout",
+    "body_frame_id", "autostart",
+})
+
+DESCRIPTIONS: dict[str, str] = {
+    "sensor_names": "one name per gyro; the order is the sensor index of every output array",
+    "sensor_topics": "input topic per gyro",
+    "sensor_types": "(1|m) imu, vector3_stamped or float64 (stamped on arrival: weakest)",
+    "sensor_fields": "(1|m) component with the rate: x, y or z",
+    "sensor_axes": "body-frame unit axes, row by row (double[3m]); default dodecahedron",
+    "noise_std": "(1|m) white noise std per sample, rad/s (4.8481e-6 = 1 deg/h)",
+    "sample_rate": "nominal sample rate, Hz",
+    "body_frame_id": "frame_id of ~/fused_imu and ~/health (live)",
+    "autostart": "configure and activate at start",
+    "method": "detector: advanced, modified, glt, px4, nikiforov",
+    "compensation": "parity fed to the detector: modified (eq. 21), none, compensated (eq. 20)",
+    "calibration_time": "s of calibration after start and after ~/reset",
+    "design_fault_ratio": "design bias fault F in units of noise_std",
+    "false_alarm_mtbf": "target mean time between false alarms of the set, s",
+    "threshold": "decision threshold B; 0 = designed from false_alarm_mtbf",
+    "threshold_method": "threshold design: arl or eq7",
+    "warn_fraction": "diagnostics WARN when llr > warn_fraction * threshold (live)",
+    "sensor_timeout": "s of stamp time without a valid sample -> isolated (timeout)",
+    "max_consecutive_invalid": "consecutive invalid samples -> isolated (invalid_data)",
+    "saturation_limit": "rad/s; |rate| >= limit is rejected as saturated; 0 = off",
+    "sync_tolerance": "stamp tolerance of a sample-set, fraction of the period",
+    "sync_wait": "s of stamp time to wait for a late gyro before emitting a set",
+    "time_jump_threshold": "s; a stamp this far behind resets the assembly (no isolation)",
+    "health_decimation": "publish ~/health every N epochs (live)",
+    "diagnostics_period": "period of /diagnostics, s (live)",
+    "stale_timeout": "s of node clock without messages -> diagnostics STALE (live)",
+    "event_log": "JSON-lines event log path ('' = off)",
+    "persist_isolations": "re-isolate the logged gyros at configure until ~/reset",
+    "input_qos": "sensor_data (best effort) or reliable",
+    "kf_tau": "two-stage KF: correlation time of x, s (eq. 17)",
+    "kf_x_std": "two-stage KF: prior std of misalignment / scale-factor entries",
+    "kf_bias_std": "two-stage KF: prior bias std, rad/s",
+    "kf_bias_walk": "two-stage KF: bias random walk, rad/s/sqrt(s) (eq. 18)",
+    "px4_rate_threshold": "method px4: inconsistency rate threshold, rad/s",
+    "px4_angle_threshold": "method px4: accumulated inconsistency threshold, rad",
+    "glt_persistence": "method glt: consecutive alarms before isolating",
+}
+
+EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE_INPUT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+#: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
+#: changes are always immediate.
+WARN_REPUBLISH_MIN = 0.1
+
+
+def input_qos(name: str) -> QoSProfile:
+    """sensor_data: best effort, keep last 5, volatile (also matches reliable publishers)."""
+    return qos_profile_sensor_data if name == "sensor_data" else RELIABLE_INPUT_QOS
+
+
+def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]]]:
+    """[(topic, type, [(sensor index, field), ...])]: one subscription per topic and type.
+    Float64 topics are never grouped (one channel per message)."""
+    groups: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
+    for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
+        groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
+    return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
+
+
+def _plain(v: Any) -> Any:
+    """ROS parameter value -> what FdiConfig.from_mapping takes (arrays as lists)."""
+    if isinstance(v, (array.array, tuple)):
+        return list(v)
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    return v
+
+
+class FdiNode(LifecycleNode):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._defaults = FdiConfig.defaults().to_ros_parameters()
+        for name, value in self._defaults.items():
+            # dynamic typing: a YAML scalar for a (1|m) array, or an int for a double, is
+            # then judged by FdiConfig, whose error names the parameter.
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
+        unknown = sorted(set(self._parameter_overrides) - set(self._defaults) - {"use_sim_time"})
+        if unknown:
+            self.get_logger().warning(f"unknown parameters ignored: {', '.join(unknown)}")
+        self.config: FdiConfig | None = None
+        self.config_error: ConfigError | None = None
+        self.lifecycle_state = "unconfigured"
+        self._pipeline = None
+        self._event_log = None
+        self._subs: list = []
+        self._timers: list = []
+        self._pending_events: list = []
+        self._rebuild = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # ------------------------------------------------------------- lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.config = FdiConfig.from_mapping(self._parameter_mapping())
+            self._build()
+        except ConfigError as e:
+            self.config_error = e
+            self.get_logger().error(f"bad parameter {e}")
+            self._teardown_build()
+            return TransitionCallbackReturn.FAILURE
+        except Exception as e:  # noqa: BLE001 - a failed configure must not kill the process
+            self.config_error = ConfigError("parameters", f"{type(e).__name__}: {e}")
+            self.get_logger().error(f"configure failed: {type(e).__name__}: {e}")
+            self._teardown_build()
+            return TransitionCallbackReturn.FAILURE
+        self.lifecycle_state = "inactive"
+        self.get_logger().info(
+            f"configured: {self.config.m} gyros, method {self.config.method}, "
+            f"threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self._rebuild:
+            try:
+                self._teardown_build()
+                self.config = FdiConfig.from_mapping(self._parameter_mapping())
+                self._build()
+            except Exception as e:  # noqa: BLE001
+                self.get_logger().error(f"activate: rebuild failed: {e}")
+                return TransitionCallbackReturn.FAILURE
+        ret = super().on_activate(state)  # activates the lifecycle publishers
+        self._start_io()
+        self.lifecycle_state = "active"
+        for ev in self._pending_events:
+            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+        self._pending_events.clear()
+        self._publish_diagnostics()
+        return ret
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_io()
+        self.lifecycle_state = "inactive"
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._teardown_build()
+        self.lifecycle_state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_io()
+        self._teardown_build()
+        self.lifecycle_state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    # ----------------------------------------------------------------- build
+    def _parameter_mapping(self) -> dict[str, Any]:
+        return {n: _plain(self.get_parameter(n).value) for n in self._defaults}
+
+    def _build(self) -> None:
+        """Pipeline, event log, publishers, service (configure)."""
+        from ..core.event_log import EventLog, isolated_since_reset
+        from ..core.pipeline import FdiPipeline
+
+        cfg = self.config
+        self._pipeline = FdiPipeline(cfg)
+        m = cfg.m
+        self._rx = [0] * m
+        self._last_stamp = [math.nan] * m
+        self._isolation_reason = [""] * m
+        self._epochs = 0
+        self._internal_errors = 0
+        self._newest = -math.inf
+        self._last_mode = None
+        self._warn_bytes = b""
+        self._last_warn_publish = 0.0
+        self._last_result = None
+        self._fused = Imu()
+        self._log_failures = 0
+        path = os.path.expanduser(cfg.event_log) if cfg.event_log else ""
+        try:
+            self._event_log = EventLog(path) if path else None
+        except OSError as e:
+            raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
+        self._pending_events = []
+        if cfg.persist_isolations and path and os.path.exists(path):
+            stamp = self.get_clock().now().nanoseconds * 1e-9
+            for record in isolated_since_reset(path):
+                name = record.get("sensor_name", "")
+                # by name: the log outlives a reordering of sensor_names
+                index = cfg.sensor_names.index(name) if name in cfg.sensor_names else -1
+                if index < 0 or not self._pipeline.monitor.active[index]:
+                    continue
+                ev = self._pipeline.monitor.isolate(index, "persisted", stamp)
+                self._isolation_reason[index] = "persisted"
+                self._pending_events.append(ev)
+                self.get_logger().warning(
+                    f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
+                    "reset (persist_isolations; call ~/reset to re-admit)")
+        self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", 10)
+        self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", 10)
+        self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
+        self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
+        self._rebuild = False
+
+    def _teardown_build(self) -> None:
+        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub"):
+            pub = self.__dict__.pop(attr, None)
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        srv = self.__dict__.pop("_reset_srv", None)
+        if srv is not None:
+            self.destroy_service(srv)
+        if self._event_log is not None and hasattr(self._event_log, "close"):
+            self._event_log.close()
+        self._event_log = None
+        self._pipeline = None
+
+    def _start_io(self) -> None:
+        cfg = self.config
+        qos = input_qos(cfg.input_qos)
+        for topic, kind, channels in channel_groups(cfg):
+            self._subs.append(self.create_subscription(
+                conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos))
+        self._restart_diag_timer()
+        tick = min(0.2, cfg.stale_timeout / 5.0)
+        self._stale_seen = list(self._rx)
+        now = self._now()
+        self._seen_at = [now] * cfg.m
+        self._ever = [n > 0 for n in self._rx]
+        self._stale_bytes = b""
+        self._stale_timer = self.create_timer(tick, self._on_stale_tick)
+
+    def _stop_io(self) -> None:
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        for attr in ("_diag_timer", "_stale_timer"):
+            t = self.__dict__.pop(attr, None)
+            if t is not None:
+                self.destroy_timer(t)
+        if self._pipeline is not None:
+            try:
+                self._handle(self._pipeline.flush())
+            except Exception as e:  # noqa: BLE001
+                self.get_logger().error(f"flush failed: {e}")
+
+    def _restart_diag_timer(self) -> None:
+        t = self.__dict__.pop("_diag_timer", None)
+        if t is not None:
+            self.destroy_timer(t)
+        self._diag_timer = self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
+
+    # ------------------------------------------------------------- data path
+    def _make_callback(self, channels: list[tuple[int, str]], kind: str):
+        """One lean closure per topic: (stamp, value) of each channel -> pipeline -> outputs.
+
+        A topic may carry several channels (two 3-axis IMUs as six gyros): one
+        subscription, one push per channel, in sensor order.
+        """
+        push = self._pipeline.push
+        handle = self._handle
+        rx, last = self._rx, self._last_stamp
+        jump = self.config.time_jump_threshold
+
+        def process(i: int, stamp: float, value: float) -> None:
+            rx[i] += 1
+            last[i] = stamp
+            if stamp > self._newest:
+                self._newest = stamp
+            elif stamp < self._newest - jump:
+                self._newest = stamp
+                self.get_logger().warning(
+                    f"time jumped back to {stamp:.3f} s: sample-set assembly reset, no isolation",
+                    throttle_duration_sec=5.0)
+            try:
+                results = push(i, stamp, value)
+            except Exception as e:  # noqa: BLE001 - counted, never raised into the executor
+                self._internal_errors += 1
+                self.get_logger().error(f"pipeline error on sensor {i}: {type(e).__name__}: {e}",
+                                        throttle_duration_sec=5.0)
+                return
+            if results:
+                handle(results)
+
+        if kind == "float64":
+            clock = self.get_clock()
+            ((i, _),) = channels  # a Float64 carries one channel
+
+            def cb(msg):
+                process(i, clock.now().nanoseconds * 1e-9, msg.data)
+            return cb
+        vector = "angular_velocity" if kind == "imu" else "vector"
+        if len(channels) == 1:
+            ((i, field),) = channels
+
+            def cb(msg):
+                st = msg.header.stamp
+                process(i, st.sec + st.nanosec * 1e-9, getattr(getattr(msg, vector), field))
+            return cb
+
+        def cb(msg):
+            st = msg.header.stamp
+            t = st.sec + st.nanosec * 1e-9
+            v = getattr(msg, vector)
+            for i, field in channels:
+                process(i, t, getattr(v, field))
+        return cb
+
+    def _handle(self, results) -> None:
+        cfg = self.config
+        dec = cfg.health_decimation
+        diag_now = False
+        for r in results:
+            self._epochs += 1
+            for ev in r.events:
+                self._emit_event(ev)
+                diag_now = True
+            w = r.fused_rate
+            if w[0] == w[0]:  # finite fused rate (NaN with < 3 usable gyros): publish
+                self._fused_pub.publish(conv.fused_imu_msg(r, cfg.body_frame_id, self._fused))
+            if self._epochs % dec == 0:
+                self._health_pub.publish(conv.health_msg(r, cfg.sensor_names, cfg.method, cfg.body_frame_id))
+            if r.mode is not self._last_mode:
+                self._last_mode = r.mode
+                diag_now = True
+        self._last_result = r
+        warn = (r.llr > cfg.warn_fraction * r.threshold).tobytes()
+        if warn != self._warn_bytes:
+            self._warn_bytes = warn
+            t = time.monotonic()
+            if t - self._last_warn_publish >= WARN_REPUBLISH_MIN:
+                self._last_warn_publish = t
+                diag_now = True
+        if diag_now:
+            self._publish_diagnostics()
+
+    def _emit_event(self, ev) -> None:
+        """Log (fsync) first, then publish: a published event is always on disk."""
+        if ev.sensor_index >= 0:
+            self._isolation_reason[ev.sensor_index] = conv._text(ev.reason)
+        if self._event_log is not None:
+            try:
+                self._event_log.append(ev)
+            except Exception as e:  # noqa: BLE001
+                self._log_failures += 1
+                self.get_logger().error(f"event log append failed: {e}")
+        self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+        self.get_logger().warning(
+            f"{conv._text(ev.reason)}: {ev.sensor_name or 'fault detected, not isolable'} at "
+            f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
+            f"{', '.join(ev.active_sensors)}")
+
+    # ------------------------------------------------------------ diagnostics
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_stale_tick(self) -> None:
+        now = self._now()
+        stale = bytearray()
+        timeout = self.config.stale_timeout
+        for i, n in enumerate(self._rx):
+            if n != self._stale_seen[i]:
+                self._stale_seen[i] = n
+                self._seen_at[i] = now
+                self._ever[i] = True
+            stale.append(not self._ever[i] or now - self._seen_at[i] > timeout)
+        stale = bytes(stale)
+        if stale != self._stale_bytes:
+            self._stale_bytes = stale
+            self._publish_diagnostics()
+
+    def sensor_states(self) -> list[SensorState]:
+        cfg, r = self.config, self._last_result
+        now = self._now()
+        rejected = self._rejected()
+        monitor = self._pipeline.monitor
+        states = []
+        for i in range(cfg.m):
+            silent = now - self._seen_at[i] if getattr(self, "_ever", None) and self._ever[i] else math.inf
+            states.append(SensorState(
+                llr=float(r.llr[i]) if r is not None else 0.0,
+                parity=float(r.parity[i]) if r is not None else 0.0,
+                modified_parity=float(r.modified_parity[i]) if r is not None else 0.0,
+                samples=self._rx[i], rejected=rejected[i], active=bool(monitor.active[i]),
+                isolation_reason=self._isolation_reason[i] if not monitor.active[i] else "",
+                last_stamp=self._last_stamp[i], silent_for=silent))
+        return states
+
+    def _rejected(self) -> list[dict[str, int]]:
+        """Per sensor: reason -> count, from the pipeline's counters."""
+        counts = self._pipeline.rejected_by_reason  # reason -> (m,) counts
+        return [{k: int(v[i]) for k, v in counts.items()} for i in range(self.config.m)]
+
+    def set_state(self) -> SetState:
+        monitor = self._pipeline.monitor
+        cap = getattr(monitor, "capability", None)
+        if cap is None:
+            n = sum(bool(a) for a in monitor.active)
+            cap = "isolation" if n >= 5 else "detection_only" if n == 4 else "none"
+        return SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=self.config.method,
+                        threshold=float(monitor.threshold), epochs=self._epochs)
+
+    def _publish_diagnostics(self) -> None:
+        if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):
+            return
+        if not hasattr(self, "_seen_at"):
+            return
+        arr = diagnostic_array(self.get_clock().now().to_msg(), self.config.sensor_names,
+                               self.config.sensor_topics, self.sensor_states(), self.set_state(), self.config)
+        self._diag_pub.publish(arr)
+
+    # --------------------------------------------------------------- service
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._pipeline is None:
+            response.success, response.message = False, "not configured"
+            return response
+        self._pipeline.reset()
+        stamp = self._newest if math.isfinite(self._newest) else self._now()
+        if self._event_log is not None:
+            try:
+                self._event_log.append_reset(stamp)
+            except Exception as e:  # noqa: BLE001
+                self._log_failures += 1
+                self.get_logger().error(f"event log reset record failed: {e}")
+        self._isolation_reason = [""] * self.config.m
+        self._last_result = None
+        self._last_mode = None
+        self._warn_bytes = b""
+        self.get_logger().info("reset: all gyros re-admitted, calibrating again")
+        self._publish_diagnostics()
+        response.success = True
+        response.message = (f"{self.config.m} gyros re-admitted; calibrating for "
+                            f"{self.config.calibration_time:g} s")
+        return response
+
+    # ------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {p.name: _plain(p.value) for p in params}
+        unknown = [n for n in changes if n not in self._defaults and n != "use_sim_time"]
+        if unknown:
+            return SetParametersResult(successful=False, reason=f"{unknown[0]}: unknown parameter")
+        mapping = self._parameter_mapping()
+        mapping.update({k: v for k, v in changes.items() if k in self._defaults})
+        try:
+            new = FdiConfig.from_mapping(mapping)
+        except ConfigError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        structural = sorted(n for n in changes if n not in LIVE_PARAMETERS and n != "use_sim_time")
+        if self.lifecycle_state == "active":
+            if structural:
+                return SetParametersResult(successful=False, reason=(
+                    f"{structural[0]}: structural parameter, changeable only while unconfigured "
+                    "or inactive (deactivate first)"))
+            self._apply_live(new)
+        elif self.lifecycle_state == "inactive":
+            if structural:
+                self._rebuild = True
+            else:
+                self._apply_live(new)
+        return SetParametersResult(successful=True)
+
+    def _apply_live(self, new: FdiConfig) -> None:
+        old, self.config = self.config, new
+        if old is None or self._pipeline is None:
+            return
+        if new.diagnostics_period != old.diagnostics_period and self.lifecycle_state == "active":
+            self._restart_diag_timer()
+
+
+def make_executor():
+    """SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental
+    EventsExecutor (lower overhead per callback; in a first trial here the node received
+    nothing with it, so it is opt-in, for the load benchmark to investigate)."""
+    if os.environ.get("FDI_NODE_EXECUTOR") == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``fdi_node``; exit code 1 when autostart's configure fails."""
+    rclpy.init(args=args)
+    node = FdiNode()
+    rc = 0
+    try:
+        if node.get_parameter("autostart").value:
+            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                err = node.config_error
+                print(f"fdi_node: configure failed: {err}", file=sys.stderr)
+                rc = 1
+            elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                print("fdi_node: activate failed", file=sys.stderr)
+                rc = 1
+        if rc == 0:
+            executor = make_executor()
+            executor.add_node(node)
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        try:
+            node.destroy_node()
+        finally:
+            if rclpy.ok():
+                rclpy.shutdown()
+    if rc:
+        sys.exit(rc)
+    return 0
+
+
+if __name__ == "__main__":
+    main()

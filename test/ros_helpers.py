@@ -1,0 +1,193 @@
+"""Helpers for tests over DDS (loopback only, this run's ROS_DOMAIN_ID; see conftest.py).
+
+    from ros_helpers import ros_env, start_process, spin_until, ros_node, ros_processes
+
+Fixtures (import them into the test module to use them): `ros_node` (an rclpy node on
+the process-wide context, destroyed after the test) and `ros_processes` (everything
+start_process() launched during the test is stopped at teardown, output kept in
+tmp_path). rclpy is initialised once per test process (ensure_rclpy) and shut down at
+exit; do not call rclpy.shutdown() in a test.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PREFIX = Path(sys.prefix)  # the venv: a ROS prefix (lib/, share/, bin/)
+BIN = Path(sys.executable).parent
+PROFILE = ROOT / "config" / "fastdds_loopback.xml"
+
+_live: list["RosProcess"] = []
+
+
+def ros_env(**overrides: str) -> dict[str, str]:
+    """Environment for a ROS subprocess: loopback Fast DDS profile, rmw_fastrtps_cpp,
+    this test run's ROS_DOMAIN_ID, the venv as AMENT_PREFIX_PATH and first on PATH,
+    unbuffered Python output. Keyword arguments override (e.g. ROS_DOMAIN_ID="7")."""
+    env = dict(os.environ)
+    env.update(
+        FASTRTPS_DEFAULT_PROFILES_FILE=os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(PROFILE)),
+        RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+        ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+        ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(100 + os.getpid() % 100)),
+        ROS_LOG_DIR=os.environ.get("ROS_LOG_DIR", str(ROOT / ".ros_log")),
+        AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH") or str(PREFIX),
+        PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+        PYTHONUNBUFFERED="1",
+    )
+    env.update(overrides)
+    return env
+
+
+def script(name: str) -> str:
+    """Path of a console script of the venv (fdi_node, bag_play, bag_record, ...)."""
+    return str(BIN / name)
+
+
+class RosProcess:
+    """A subprocess with stdout+stderr in `log_path`; stop() ends it (SIGINT, then
+    SIGTERM, then SIGKILL) and returns its exit code."""
+
+    def __init__(self, args: Sequence[str], log_path: Path, env: dict[str, str], cwd: Path) -> None:
+        self.args = [str(a) for a in args]
+        self.log_path = Path(log_path)
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = self.log_path.open("wb")
+        self.popen = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=env, cwd=cwd, start_new_session=True)
+        _live.append(self)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def poll(self) -> int | None:
+        return self.popen.poll()
+
+    def output(self) -> str:
+        """Everything the process wrote so far."""
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout: float) -> int:
+        """Exit code; raises subprocess.TimeoutExpired (the process keeps running)."""
+        return self.popen.wait(timeout)
+
+    def signal(self, sig: int) -> None:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+
+    def stop(self, timeout: float = 5.0) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.popen.poll() is not None:
+                break
+            self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait()
+        self._log.close()
+        if self in _live:
+            _live.remove(self)
+        return code
+
+    def __repr__(self) -> str:
+        return f"RosProcess(pid={self.pid}, args={self.args[:3]}..., log={self.log_path})"
+
+
+def start_process(args: Sequence[str], log_path: str | Path | None = None, env: dict[str, str] | None = None,
+                  cwd: str | Path = ROOT, **env_overrides: str) -> RosProcess:
+    """Start `args` with ros_env() (plus env_overrides, or `env` as given), output to
+    `log_path` (default: ROS_LOG_DIR/test_processes/<name>-<time>.log). The process is
+    stopped by the `ros_processes` fixture or, at the latest, when pytest exits."""
+    if log_path is None:
+        name = Path(str(args[0])).name
+        log_path = Path(os.environ.get("ROS_LOG_DIR", ROOT / ".ros_log")) / "test_processes" / \
+            f"{name}-{os.getpid()}-{time.monotonic_ns()}.log"
+    return RosProcess(args, Path(log_path), env if env is not None else ros_env(**env_overrides), Path(cwd))
+
+
+@atexit.register
+def _stop_all() -> None:
+    for proc in list(_live):
+        proc.stop(timeout=2.0)
+
+
+def ensure_rclpy() -> None:
+    """rclpy.init() once for this process (shut down at exit)."""
+    import rclpy
+
+    if not rclpy.ok():
+        rclpy.init()
+        atexit.register(lambda: rclpy.ok() and rclpy.shutdown())
+
+
+def spin_until(node, predicate: Callable[[], bool], timeout: float, period: float = 0.02) -> bool:
+    """Spin `node` until predicate() is true (True) or `timeout` s pass (False)."""
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return bool(predicate())
+        rclpy.spin_once(node, timeout_sec=min(period, remaining))
+
+
+def _wait(condition: Callable[[], bool], timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def wait_for_subscribers(publisher, n: int = 1, timeout: float = 10.0) -> bool:
+    """True once `publisher` has at least n matched subscriptions."""
+    return _wait(lambda: publisher.get_subscription_count() >= n, timeout)
+
+
+def wait_for_publishers(node, topic: str, timeout: float = 10.0, n: int = 1) -> bool:
+    """True once the graph shows at least n publishers on `topic` (fully qualified)."""
+    return _wait(lambda: node.count_publishers(topic) >= n, timeout)
+
+
+@pytest.fixture
+def ros_node(request):
+    """A fresh rclpy node (name from the test) on the process-wide context."""
+    import rclpy
+
+    ensure_rclpy()
+    name = "test_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:50]
+    node = rclpy.create_node(name)
+    yield node
+    node.destroy_node()
+
+
+@pytest.fixture
+def ros_processes(tmp_path):
+    """start(args, **kw) -> RosProcess with its log in tmp_path; all stopped at teardown."""
+    started: list[RosProcess] = []
+
+    def start(args: Sequence[str], **kwargs) -> RosProcess:
+        kwargs.setdefault("log_path", tmp_path / f"{Path(str(args[0])).name}-{len(started)}.log")
+        proc = start_process(args, **kwargs)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        proc.stop()

@@ -1,0 +1,390 @@
+"""Fault and bad-input matrix (issue 5): every row has a documented outcome, and none
+may crash, hang or isolate a healthy gyro.
+
+Monitor rows run 30-50 s of simulated Table 2 motion at 50 Hz (calibration 10 s, the
+defaults of the node otherwise: B from a 3-year MTBF); fault rows on ideal sensors, the
+nominal rows with the Table 1 uncertain factors. So
+a false isolation in any row is a real defect, not bad luck: at that design the chance
+of a false alarm of the set within a 40 s run is ~40 s / 9.5e7 s = 4e-7.
+Data rows go through FdiPipeline (the node's path from per-sensor samples to epochs);
+configuration rows through FdiConfig.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+from redundant_imu_fdi.bench.runs import make_monitor, run_monitor
+from redundant_imu_fdi.config import ConfigError, FdiConfig
+from redundant_imu_fdi.sim import Fault, SmoothRandom, Table2, simulate
+
+RATE = 50.0
+ONSET = 15.0  # s, 5 s after the end of calibration
+SENSORS = range(6)
+
+
+def _sim(duration: float, faults=(), seed: int = 7, errors=None, trajectory=None):
+    """Fault rows use ideal sensors (errors=None) so that each row tests its fault; the
+    uncertain factors have their own nominal rows below and the soak (test_soak.py)."""
+    return simulate(_geometry(), duration, RATE, trajectory or Table2(), faults=faults,
+                    seed=seed, errors=errors)
+
+
+def _geometry():
+    return FdiConfig.defaults().geometry()
+
+
+def _run(sim, config: FdiConfig | None = None):
+    return run_monitor(make_monitor(config), sim.t, sim.measurements, sim.true_rate)
+
+
+# ---------------------------------------------------------------- single faults
+# kind -> (size, probability, latest isolation after onset in s). Sizes are in units of
+# noise_std (F/N), ramp in noise_std per second, scale as a fraction. Each is well above
+# the design fault (F/N = 6) once it has developed, so isolation within the window is
+# the promised outcome; the window only bounds the run, it is not a timing assertion.
+DETECTED = {
+    "bias": (10.0, 0.01, 5.0),
+    "ramp": (1.0, 0.01, 12.0),  # 1 sigma/s: 6 sigma after 6 s
+    "stuck": (0.0, 0.01, 5.0),  # frozen at its value at onset; the body keeps turning
+    "noise": (10.0, 0.01, 5.0),  # std x10 on one gyro
+    "scale": (1e-3, 0.01, 5.0),  # 1000 ppm of ~10 deg/s = ~36 deg/h = ~36 sigma
+    "spikes": (40.0, 0.05, 10.0),  # +-40 sigma on 5 % of the samples
+}
+
+
+MOTION_FAULTS = ("scale", "stuck")
+
+
+@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize("kind", sorted(DETECTED))
+def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int) -> None:
+    size, prob, window = DETECTED[kind]
+    fault = Fault(sensor, kind, ONSET, size=size, probability=prob)
+    # scale and stuck show only where the body turns about the gyro's axis: Table 2's
+    # axis is nearly perpendicular to gyro 3 (projection -0.02), so these two kinds run
+    # on SmoothRandom motion, which turns every axis (10 deg/s rms each).
+    traj = SmoothRandom(seed=sensor) if kind in MOTION_FAULTS else None
+    run = _run(_sim(ONSET + 15.0, [fault], seed=100 + sensor, trajectory=traj))
+    assert [e.sensor_index for e in run.events] == [sensor], run.events
+    ev = run.events[0]
+    assert ev.reason == "sprt"
+    assert ONSET <= ev.stamp <= ONSET + window
+    assert ev.llr >= ev.threshold > 0
+    # Page's change-time estimate: the last zero of that CUSUM, before the alarm; it may
+    # precede the onset by noise-driven excursions (a few seconds at most at this design).
+    assert ONSET - 5.0 <= ev.onset_stamp <= ev.stamp
+    assert len(ev.active_sensors) == 5 and f"gyro_{sensor + 1}" not in ev.active_sensors
+    assert ev.capability.value == "isolation"  # 5 dodecahedron gyros still isolate
+    assert np.all(np.isfinite(run.fused_error[-10:]))
+
+
+@pytest.mark.parametrize("sensor", SENSORS)
+def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: int) -> None:
+    """0.005 sigma/s for 15 s is 0.075 sigma at the end: far below the design fault.
+    Outcome: no isolation, and the fused rate moves only by the drift's own LS share."""
+    rate = 0.005
+    fault = Fault(sensor, "ramp", ONSET, size=rate)
+    faulty = _sim(ONSET + 15.0, [fault], seed=200 + sensor)
+    nominal = _sim(ONSET + 15.0, [], seed=200 + sensor)  # same seed: differs by the fault only
+    run_f, run_n = _run(faulty), _run(nominal)
+    assert run_f.events == [] and run_n.events == []
+    assert run_f.max_llr_fraction < 1.0
+    drift = rate * faulty.noise_std[sensor] * (faulty.t[-1] - ONSET)
+    bound = np.linalg.norm(_geometry().pinv[:, sensor]) * drift
+    diff = np.abs(run_f.fused_error - run_n.fused_error).max()
+    # the LS fused rate is linear in the measurements: the only difference is pinv[:, k] * drift
+    assert diff <= bound * (1 + 1e-6) + 1e-15
+
+
+# ---------------------------------------------------------------- sequences
+@pytest.mark.parametrize("first,second", [(0, 3), (2, 5), (4, 1)])
+def test_second_fault_after_first_isolation_is_isolated(first: int, second: int) -> None:
+    faults = [Fault(first, "bias", ONSET, size=10.0), Fault(second, "bias", ONSET + 10.0, size=10.0)]
+    run = _run(_sim(ONSET + 20.0, faults, seed=300 + first))
+    assert [(e.sensor_index, e.reason) for e in run.events] == [(first, "sprt"), (second, "sprt")]
+    assert run.events[1].stamp >= ONSET + 10.0
+    assert len(run.events[1].active_sensors) == 4
+    # 4 gyros left: detection only (rank-1 parity)
+    assert run.events[1].capability.value == "detection_only"
+
+
+@pytest.mark.parametrize("sensors", [(0, 3, 5), (1, 2, 4)])
+def test_third_fault_is_detected_not_isolable(sensors: tuple[int, int, int]) -> None:
+    a, b, c = sensors
+    faults = [Fault(a, "bias", ONSET, size=10.0), Fault(b, "bias", ONSET + 10.0, size=10.0),
+              Fault(c, "bias", ONSET + 20.0, size=10.0)]
+    run = _run(_sim(ONSET + 30.0, faults, seed=400 + a))
+    got = [(e.sensor_index, e.reason) for e in run.events]
+    assert got[:2] == [(a, "sprt"), (b, "sprt")]
+    third = run.events[2:]
+    assert third, "the third fault was not reported"
+    # outcome: reported as a detection with no sensor named, never a guess at a sensor
+    assert all(e.reason == "detected_not_isolable" and e.sensor_index == -1 for e in third)
+    assert third[0].stamp >= ONSET + 20.0
+    assert run.modes[-1][1].value == "detection_only"
+
+
+@pytest.mark.parametrize("sensor", [0, 3, 5])
+def test_fault_during_calibration_absorbed_without_wrong_isolation(sensor: int) -> None:
+    """A 10 sigma bias from t = 1 s, during the 10 s calibration. Assumption (a) of eq.
+    (21) (no fault at the start) is broken, so the outcome is whatever the KF made of
+    the step when it froze X and b at the end of calibration: mostly taken for the
+    sensor's fixed bias, the rest left in the modified parity (observed: the faulty gyro
+    is isolated right after calibration for some sensors, not at all for others). What
+    is promised, and asserted: no healthy gyro is ever isolated, and an isolation, if
+    any, names the faulty gyro and comes after calibration."""
+    fault = Fault(sensor, "bias", 1.0, size=10.0)
+    run = _run(_sim(40.0, [fault], seed=500 + sensor))
+    assert [e.sensor_index for e in run.events] in ([], [sensor])
+    assert all(e.reason == "sprt" and e.stamp >= 10.0 for e in run.events)
+    assert run.modes[0][1].value == "calibrating" and run.modes[1][1].value == "monitoring"
+
+
+@pytest.mark.parametrize("trajectory", ["table2", "random"])
+@pytest.mark.parametrize("seed", [101, 102, 104])
+def test_nominal_run_with_uncertain_factors_has_no_isolation(seed: int, trajectory: str) -> None:
+    """Table 1 misalignment, scale factor and bias, 40 s: after calibration the modified
+    parity (21) must keep every LLR below B (Fig. 7); at the 3-year design a crossing in
+    40 s has probability ~4e-7, so one is a compensation defect."""
+    traj = Table2() if trajectory == "table2" else SmoothRandom(seed=seed)
+    run = _run(_sim(40.0, [], seed=seed, errors="table1", trajectory=traj))
+    assert run.events == []
+    assert [m.value for _, m in run.modes] == ["calibrating", "monitoring"]
+    assert math.isclose(run.modes[1][0], 10.0, abs_tol=2.0 / RATE)
+    assert run.max_llr_fraction < 1.0
+
+
+# ---------------------------------------------------------------- configuration
+BAD_PARAMETERS = [
+    ("sensor_names", ["a", "a", "b", "c", "d", "e"]),
+    ("sensor_names", "gyro_1"),
+    ("sensor_topics", ["/g"] * 6),
+    ("sensor_types", ["imu"] * 5),
+    ("sensor_types", "quaternion"),
+    ("sensor_fields", "w"),
+    ("sensor_axes", [1.0, 0.0, 0.0] * 6),  # rank 1
+    ("sensor_axes", [2.0, 0.0, 0.0] * 6),  # not unit
+    ("sensor_axes", [1.0, 0.0] * 6),  # not 3 per sensor
+    ("noise_std", 0.0),
+    ("noise_std", -1e-6),
+    ("noise_std", float("nan")),
+    ("noise_std", [1e-6] * 5),
+    ("sample_rate", 0.0),
+    ("sample_rate", float("inf")),
+    ("sample_rate", "fast"),
+    ("body_frame_id", 3),
+    ("autostart", "yes"),
+    ("method", "kalman"),
+    ("compensation", "full"),
+    ("calibration_time", -1.0),
+    ("design_fault_ratio", 1.0),  # a1 / sigma_p < 1.596: CUSUM drifts up with no fault
+    ("design_fault_ratio", 0.0),
+    ("false_alarm_mtbf", 0.0),
+    ("threshold", -1.0),
+    ("threshold_method", "siegmund"),
+    ("warn_fraction", 1.5),
+    ("warn_fraction", 0.0),
+    ("sensor_timeout", 0.0),
+    ("max_consecutive_invalid", 0),
+    ("max_consecutive_invalid", 2.5),
+    ("saturation_limit", -1.0),
+    ("sync_tolerance", 1.0),
+    ("sync_wait", -0.1),
+    ("time_jump_threshold", 0.0),
+    ("health_decimation", 0),
+    ("diagnostics_period", 0.0),
+    ("stale_timeout", -1.0),
+    ("event_log", 5),
+    ("persist_isolations", 1),
+    ("input_qos", "best_effort"),
+    ("kf_tau", 0.0),
+    ("kf_x_std", -1.0),
+    ("kf_bias_std", 0.0),
+    ("kf_bias_walk", -1.0),
+    ("px4_rate_threshold", 0.0),
+    ("px4_angle_threshold", -1.0),
+    ("glt_persistence", 0),
+    ("no_such_parameter", 1.0),
+]
+
+
+@pytest.mark.parametrize("name,value", BAD_PARAMETERS, ids=[f"{n}={v!r}"[:40] for n, v in BAD_PARAMETERS])
+def test_invalid_parameter_rejected_naming_it(name: str, value) -> None:
+    with pytest.raises(ConfigError) as info:
+        FdiConfig.from_mapping({name: value})
+    assert info.value.parameter == name
+    assert str(info.value).startswith(name)
+
+
+def test_every_parameter_has_an_invalid_row() -> None:
+    covered = {n for n, _ in BAD_PARAMETERS}
+    missing = {f.name for f in fields(FdiConfig)} - covered
+    assert not missing, f"no invalid-value row for {sorted(missing)}"
+
+
+# ---------------------------------------------------------------- data rows (FdiPipeline)
+# Ideal sensors at rest (white noise only): these rows are about transport, so any
+# isolation of a healthy gyro here is a defect of the assembly / Monitor path.
+DATA_RATE = 50.0
+DATA_N = 400  # 8 s
+T0 = 1_700_000_000.0  # a ROS-like stamp origin
+
+
+def _pipeline(**params):
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, **params)
+    return FdiPipeline(cfg)
+
+
+def _stream(n: int = DATA_N, seed: int = 3):
+    """(n, 6) stamps and values of a nominal run, T0 + k / rate."""
+    rng = np.random.default_rng(seed)
+    stamps = np.repeat((T0 + np.arange(n) / DATA_RATE)[:, None], 6, axis=1)
+    return stamps, rng.standard_normal((n, 6)) * 4.8481e-6
+
+
+def _samples(stamps, values, skip=None):
+    """Per set, sensors in order; skip(k, i) -> True drops that sample."""
+    for k in range(stamps.shape[0]):
+        for i in range(6):
+            if skip is None or not skip(k, i):
+                yield i, float(stamps[k, i]), float(values[k, i])
+
+
+def _feed(pipe, samples):
+    results = []
+    for i, s, v in samples:
+        results.extend(pipe.push(i, s, v))
+    if hasattr(pipe, "flush"):
+        results.extend(pipe.flush())
+    return results
+
+
+def _events(results):
+    return [e for r in results for e in r.events]
+
+
+def _rejects(pipe, reason: str) -> np.ndarray:
+    """Per-sensor reject count for a reason (SampleSetAssembler.rejected_by_reason)."""
+    src = getattr(pipe, "rejected_by_reason", None)
+    if src is None:
+        src = pipe.assembler.rejected_by_reason
+    return np.asarray(src.get(reason, np.zeros(6)))
+
+
+@pytest.mark.parametrize("sensor", [0, 4])
+def test_nan_and_inf_values_rejected_and_counted(sensor: int) -> None:
+    stamps, values = _stream()
+    bad = {150: math.nan, 160: math.inf, 170: -math.inf, 200: math.nan, 230: math.inf, 260: -math.inf}
+    for k, v in bad.items():
+        values[k, sensor] = v
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values))
+    assert _events(res) == []
+    assert _rejects(pipe, "non_finite")[sensor] == len(bad)
+    assert len(res) == DATA_N  # every set still comes out, without the bad sample
+    for k in bad:
+        r = next(r for r in res if abs(r.stamp - stamps[k, 0]) < 1e-6)
+        assert not r.present[sensor] and r.present.sum() == 5
+        assert np.all(np.isfinite(r.fused_rate)) and np.all(np.isfinite(r.llr))
+
+
+def test_zero_stamps_rejected_and_counted() -> None:
+    stamps, values = _stream()
+    for k in (120, 121, 300):
+        stamps[k, 2] = 0.0
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values))
+    assert _events(res) == []
+    assert _rejects(pipe, "zero_stamp")[2] == 3
+    assert not any(r.stamp == 0.0 for r in res)
+
+
+def test_duplicate_and_out_of_order_stamps_rejected() -> None:
+    stamps, values = _stream()
+    samples = list(_samples(stamps, values))
+    # duplicate: gyro_2's sample of set 150 sent twice; out of order: gyro_5's sample of
+    # set 200 sent again after set 210 (older than its newest)
+    dup = samples.index((1, float(stamps[150, 1]), float(values[150, 1])))
+    samples.insert(dup + 1, samples[dup])
+    late = samples.index((4, float(stamps[210, 4]), float(values[210, 4])))
+    samples.insert(late + 1, (4, float(stamps[200, 4]), 0.0))
+    pipe = _pipeline()
+    res = _feed(pipe, samples)
+    assert _events(res) == []
+    assert _rejects(pipe, "duplicate")[1] == 1
+    assert _rejects(pipe, "out_of_order")[4] + _rejects(pipe, "late")[4] == 1
+    assert len(res) == DATA_N and all(r.present.all() for r in res)
+
+
+def test_stamps_jittered_by_half_a_period_still_assemble() -> None:
+    """Each stamp off by up to +-1/4 period: a set spans at most half a period, the
+    sync_tolerance (0.5 of the period), so every set is assembled complete."""
+    stamps, values = _stream()
+    stamps = stamps + np.random.default_rng(9).uniform(-0.25, 0.25, stamps.shape) / DATA_RATE
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values))
+    assert _events(res) == []
+    assert len(res) == DATA_N and all(r.present.all() for r in res)
+
+
+def test_gyro_starting_late_joins_without_isolation() -> None:
+    """gyro_4 starts 0.4 s late (less than sensor_timeout, during calibration): the sets
+    before come out with 5 gyros, then it joins; no isolation."""
+    stamps, values = _stream()
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: i == 3 and k < 20))
+    assert _events(res) == []
+    assert all(r.present[3] for r in res[-100:]) and all(r.active.all() for r in res)
+
+
+def test_silent_gyro_isolated_by_timeout_and_stays_isolated_when_back() -> None:
+    """gyro_3 silent from 4 s (set 200) to 6 s, then back. Outcome: isolated with reason
+    timeout once sensor_timeout (0.5 s of stamp time) has passed; still isolated after it
+    returns (a gyro that dropped out is not trusted again without ~/reset); re-admitted
+    by reset."""
+    stamps, values = _stream()
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: i == 2 and 200 <= k < 300))
+    ev = _events(res)
+    assert [(e.sensor_index, e.reason) for e in ev] == [(2, "timeout")]
+    assert T0 + 4.0 + 0.5 - 0.03 <= ev[0].stamp <= T0 + 4.0 + 0.5 + 0.1
+    assert not res[-1].active[2] and res[-1].active.sum() == 5
+    pipe.reset()
+    stamps2, values2 = _stream(200, seed=4)
+    res2 = _feed(pipe, _samples(stamps2 + DATA_N / DATA_RATE, values2))
+    assert _events(res2) == [] and res2[-1].active.all()
+
+
+def test_backward_time_jump_resets_without_isolation() -> None:
+    """After 8 s the stream starts again at T0 (a bag played twice): no isolation, the
+    sets after the jump come out."""
+    stamps, values = _stream()
+    s2, v2 = _stream(200, seed=8)
+    samples = list(_samples(stamps, values)) + list(_samples(s2, v2))
+    pipe = _pipeline()
+    res = _feed(pipe, samples)
+    assert _events(res) == []
+    after = [r for r in res[DATA_N - 5:] if r.stamp < T0 + 4.0 - 1e-6]  # the replayed sets
+    assert len(after) >= 190  # all 200 but those the assembly drops while it resets
+    assert res[-1].active.all()
+
+
+def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
+    """saturation_limit 0.1 rad/s. A 10-sample clip on gyro_1 is rejected (saturated)
+    and counted, no isolation. A gyro stuck at its limit for more than
+    max_consecutive_invalid (25) samples is isolated with reason invalid_data: its
+    output carries no information while it is pinned."""
+    limit = 0.1
+    stamps, values = _stream()
+    values[150:160, 0] = limit
+    values[250:300, 5] = -limit
+    pipe = _pipeline(saturation_limit=limit)
+    res = _feed(pipe, _samples(stamps, values))
+    assert _rejects(pipe, "saturated")[0] == 10
+    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(5, "invalid_data")]

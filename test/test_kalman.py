@@ -1,0 +1,182 @@
+"""Two-stage vs augmented Kalman filter on the model (12)-(19); reconfiguration; eq. (20)."""
+import numpy as np
+import pytest
+
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.kalman import AugmentedKalmanFilter, KalmanConfig, TwoStageKalmanFilter
+from redundant_imu_fdi.sim import Fault, simulate
+
+SIGMA = 4.8481e-6  # rad/s, 1 deg/h per sample
+RATE = 50.0
+DT = 1.0 / RATE
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    return Geometry.dodecahedron()
+
+
+@pytest.fixture(scope="module")
+def run(geometry):
+    """180 s of Table 2 with Table 1 errors, no fault."""
+    return simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors="table1", seed=3)
+
+
+def parity_and_rate(geometry, measurements):
+    return measurements @ geometry.projector.T, geometry.fused(measurements)
+
+
+def run_filter(f, parity, rate):
+    for p, w in zip(parity, rate):
+        f.step(p, w)
+    return f
+
+
+@pytest.fixture(scope="module")
+def converged(geometry, run):
+    p, w = parity_and_rate(geometry, run.measurements)
+    f = run_filter(TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT), p, w)
+    return f, p, w
+
+
+def _compare(f1, f2):
+    """Differences in units of the reference's own std (scale-free over 1e-3..1e-12)."""
+    z1, z2 = np.r_[f1.x, f1.b], np.r_[f2.x, f2.b]
+    p1, p2 = f1.P, f2.P
+    d = np.sqrt(np.diag(p2))
+    return (
+        np.max(np.abs(z1 - z2) / d),
+        np.max(np.abs(p1 - p2) / np.outer(d, d)),
+        np.linalg.norm(z1 - z2) / np.linalg.norm(z2),
+        np.linalg.norm(p1 - p2) / np.linalg.norm(p2),
+    )
+
+
+@pytest.mark.parametrize("bias_walk, duration", [(0.0, 180.0), (1e-7, 40.0)])
+def test_two_stage_equals_augmented(geometry, run, bias_walk, duration):
+    cfg = KalmanConfig(bias_walk=bias_walk)
+    p, w = parity_and_rate(geometry, run.measurements[: int(duration * RATE)])
+    ts = TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
+    aug = AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
+    worst, innov_gap = np.zeros(4), 0.0
+    for k in range(len(p)):
+        ts.step(p[k], w[k])
+        aug.step(p[k], w[k])
+        if k % 250 == 0 or k == len(p) - 1:
+            worst = np.maximum(worst, _compare(ts, aug))
+            innov_gap = max(innov_gap, np.max(np.abs(ts.innovation - aug.innovation)) / SIGMA)
+    # Algebraically equal filters: the measured gap is rounding (<= 3e-10 over 9000
+    # steps with the near-constant default model), so 1e-9 is the issue's tolerance with margin, on estimates (per std and
+    # overall), and on covariances (per correlation entry and in Frobenius norm).
+    assert worst.max() < 1e-9, worst
+    # The innovation is y minus a prediction of up to ~100 sigma: rounding of the
+    # prediction at 1e-10 relative is 1e-8 sigma.
+    assert innov_gap < 1e-8, innov_gap
+    s_ref = aug.innovation_cov
+    np.testing.assert_allclose(ts.innovation_cov, s_ref, rtol=0, atol=1e-9 * np.abs(s_ref).max())
+
+
+def test_filter_learns_misalignment_and_bias(geometry, run, converged):
+    f, p, w = converged
+    v = geometry.projector
+    sigma_p = SIGMA * np.sqrt(np.diag(v))
+    last = slice(int(130 * RATE), None)  # 30 deg/s segment, 2500 samples
+    modified = p[last] - w[last] @ f.X.T - f.b
+    # Noise-level parity after compensation: the sample std of 2500 white samples has a
+    # relative SE of 1.4 %, the estimation error of X and b adds < 1 %: 10 % is > 5 SE.
+    np.testing.assert_allclose(modified.std(axis=0) / sigma_p, 1.0, atol=0.10)
+    # The mean is the residual bias error, O(sigma_p / sqrt(N)); 0.2 sigma_p is ~10 SE.
+    assert np.all(np.abs(modified.mean(axis=0)) < 0.2 * sigma_p)
+    # Raw parity: 30 deg/s x 5e-4 rad of misalignment is ~50 sigma_p (seeded draw).
+    raw_rms = np.sqrt(np.mean(p[last] ** 2, axis=0)) / sigma_p
+    assert raw_rms.min() > 3.0 and raw_rms.max() > 10.0, raw_rms
+    # Against the truth: with one rotation axis only X n is observable, so compare the
+    # compensation at the final rate (its error std is sigma_p / sqrt(N) scale).
+    x_true = v @ run.errors.h_star(geometry)
+    comp_err = f.compensation(w[-1]) - x_true @ w[-1]
+    assert np.all(np.abs(comp_err) < 0.5 * sigma_p), comp_err / sigma_p
+    # Isotropic priors keep the estimates in range(V) (module docstring).
+    null = np.eye(6) - v
+    assert np.abs(null @ f.X).max() < 1e-9 * np.abs(f.X).max()
+    assert np.abs(null @ f.b).max() < 1e-9 * np.abs(f.b).max()
+
+
+def test_transfer_after_isolation(geometry, run, converged):
+    f6, p6, w6 = converged
+    keep = [0, 1, 3, 4, 5]
+    g5 = geometry.subset(keep)
+    v5 = g5.projector
+    t5 = f6.transfer(keep, g5)
+    # Exact: x' = V' X[keep], b' = V' b[keep] ...
+    np.testing.assert_allclose(t5.X, v5 @ f6.X[keep], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(t5.b, v5 @ f6.b[keep], rtol=0, atol=1e-18)
+    # ... because V' H'_n = 0 makes V' (V H*)[keep] = V' H*[keep] (the claim, on the truth).
+    h_star = run.errors.h_star(geometry)
+    np.testing.assert_allclose(v5 @ (geometry.projector @ h_star)[keep], v5 @ h_star[keep], atol=1e-15)
+    # The augmented filter transfers to the same state (same linear map).
+    a6 = run_filter(AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT), p6, w6)
+    ta5 = a6.transfer(keep, g5)
+    assert max(_compare(t5, ta5)) < 1e-8
+    # A 5-sensor filter recomputed from the same data: its parity V' m[keep] = V'S p6
+    # is a function of p6, so both are consistent estimates of the same quantity and
+    # the 6-sensor one is at least as informed. Compensations agree to a fraction of
+    # the noise (the estimation errors are ~0.05 sigma_p).
+    m5 = run.measurements[:, keep]
+    p5, w5 = parity_and_rate(g5, m5)
+    r5 = run_filter(TwoStageKalmanFilter(g5, np.full(5, SIGMA), DT), p5, w5)
+    sigma_p5 = g5.parity_std(np.full(5, SIGMA))
+    diff = (t5.compensation(w5[-1]) + t5.b) - (r5.compensation(w5[-1]) + r5.b)
+    assert np.all(np.abs(diff) < 0.3 * sigma_p5), diff / sigma_p5
+    # The transferred filter goes on working on the 5-sensor data (noise-level parity;
+    # 1000 samples, SE of the std 2.2 %, tolerance 12 %).
+    tail = slice(-1000, None)
+    run_filter(t5, p5[tail], w5[tail])
+    modified = p5[tail] - w5[tail] @ t5.X.T - t5.b
+    np.testing.assert_allclose(modified.std(axis=0) / sigma_p5, 1.0, atol=0.12)
+
+
+def test_transfer_validates(converged, geometry):
+    f = converged[0]
+    with pytest.raises(ValueError, match="keep"):
+        f.transfer([0, 0, 1, 2, 3], geometry.subset([0, 1, 2, 3, 4]))
+    with pytest.raises(ValueError, match="new_geometry"):
+        f.transfer([0, 1, 3, 4, 5], geometry.subset([0, 1, 2, 3, 4]))
+
+
+def test_bias_fault_absorbed_by_running_filter(geometry):
+    """Why (21) needs the frozen bias: a running KF turns a bias fault into b (eq. 20)."""
+    fault = 10.0 * SIGMA
+    sim = simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors="table1", seed=5,
+                   faults=(Fault(sensor=2, kind="bias", onset=100.0, size=fault / SIGMA),))
+    p, w = parity_and_rate(geometry, sim.measurements)
+    onset = int(100.0 * RATE)
+    f = run_filter(TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT), p[:onset], w[:onset])
+    x_frozen, b_frozen = f.X.copy(), f.b
+    compensated = np.empty((len(p) - onset, 6))
+    for j, k in enumerate(range(onset, len(p))):
+        f.step(p[k], w[k])
+        compensated[j] = p[k] - f.compensation(w[k]) - f.b
+    modified = p[onset:] - w[onset:] @ x_frozen.T - b_frozen
+    a1 = fault * geometry.projector[2, 2]  # the fault's mean in parity component 2
+    first, end = slice(0, 50), slice(-500, None)  # 1 s after onset, last 10 s
+    # Right after the onset (20) shows the fault (mean of 50 samples, SE 0.14 sigma_p
+    # = 0.02 a1, so 0.8 a1 is a 10-SE margin)...
+    assert compensated[first, 2].mean() > 0.8 * a1
+    # ... but the running filter explains it away: b takes it up slowly (a running mean
+    # at rest, 80-130 s), and once the body turns at a constant 30 deg/s (130 s) X w
+    # and b are not separable and the filter moves the offset into X. 50 s later (20)
+    # is back at noise level: |mean| < 0.2 a1 (SE over 500 samples 0.014 a1).
+    assert abs(compensated[end, 2].mean()) < 0.2 * a1
+    assert f.b[2] - b_frozen[2] > 0.1 * a1
+    # The modified parity (21), with what the filter learned before the onset frozen,
+    # keeps the full fault (SE 0.014 a1; 10 % tolerance).
+    assert abs(modified[end, 2].mean() / a1 - 1.0) < 0.10
+
+
+def test_validation(geometry):
+    with pytest.raises(ValueError, match="noise_std"):
+        TwoStageKalmanFilter(geometry, np.r_[np.full(5, SIGMA), 0.0], DT)
+    with pytest.raises(ValueError, match="dt"):
+        AugmentedKalmanFilter(geometry, np.full(6, SIGMA), 0.0)
+    with pytest.raises(ValueError, match="tau"):
+        KalmanConfig(tau=-1.0)

@@ -1,0 +1,231 @@
+"""fdi_node over loopback DDS, listened to like a dashboard: the bias-fault bag.
+
+One node process (console entry point) serves every test of this module (module-scoped
+fixture); bags/bias_fault.mcap is replayed into it at 2x the recorded rate. For the
+test run the inputs are reliable (``input_qos: reliable``, player reliable depth 1000):
+faster than real time a best-effort path could drop samples under load, and the test asserts that every
+sample arrived (samples == 1500 per gyro), so a drop would be a test artefact, not a
+node fault. Tests run in file order; the reset test is last because it changes state.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from redundant_imu_fdi.bag.player import BagPlayer
+from redundant_imu_fdi.bag.reader import read_truth
+from redundant_imu_fdi.core.event_log import read_events
+from redundant_imu_fdi.ros.conversions import stamp_to_sec
+from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+from ros_helpers import ROOT, ensure_rclpy, script, spin_until, start_process
+
+BAG = ROOT / "bags" / "bias_fault.mcap"
+ONSET = 1700000020.0  # bias on gyro_3 (index 2) from t = 20 s
+LAST_STAMP = 1700000000.0 + 1499 / 50.0
+RATE = 2.0
+#: Parameters of the test runs. Replaying six topics faster than recorded turns any
+#: wall-clock skew between topics (a loaded 2-core machine running other tests) into
+#: RATE x that skew of stamp time: sync_wait 0.3 s / sensor_timeout 1.0 s of stamp time
+#: tolerate 150 ms / 500 ms of wall skew at rate 2 (the defaults, 0.1 s / 0.5 s, are
+#: for live sensors). Reliable inputs: see the module docstring.
+TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=0.3, sensor_timeout=1.0)
+NODE = "/redundant_imu_fdi"
+EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def write_params(path: Path, **params) -> Path:
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return path
+
+
+class Dashboard:
+    """What a dashboard keeps of the node's outputs."""
+
+    def __init__(self, node):
+        self.node = node
+        self.fused, self.health, self.events, self.diagnostics = [], [], [], []
+        self.events_at, self.diagnostics_at = [], []  # (monotonic arrival time)
+        node.create_subscription(Imu, f"{NODE}/fused_imu", self.fused.append, RELIABLE)
+        node.create_subscription(FdiHealth, f"{NODE}/health", self.health.append, RELIABLE)
+        node.create_subscription(IsolationEvent, f"{NODE}/isolation_events", self._on_event, EVENTS_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+
+    def _on_event(self, msg):
+        self.events.append(msg)
+        self.events_at.append(time.monotonic())
+
+    def _on_diagnostics(self, msg):
+        self.diagnostics.append(msg)
+        self.diagnostics_at.append((time.monotonic(), msg))
+
+    def last_status(self) -> dict[str, DiagnosticStatus]:
+        return {s.name: s for s in self.diagnostics[-1].status} if self.diagnostics else {}
+
+
+def play_into(node, bag: Path, rate: float, dashboard: Dashboard, until_stamp: float, timeout: float = 60.0):
+    """Play `bag` from a thread while spinning the dashboard until `until_stamp` is fused."""
+    player = BagPlayer(bag, node=node, rate=rate, qos="reliable", depth=1000,
+                       topics=[f"/gyros/gyro_{i}" for i in range(1, 7)], wait_subscribers=1, wait_timeout=20.0,
+                       start_delay=1.0)  # the publisher sees the node before the node's reader matches it
+    thread = threading.Thread(target=player.play, daemon=True)
+    thread.start()
+    done = spin_until(dashboard.node, lambda: bool(dashboard.health) and
+                      stamp_to_sec(dashboard.health[-1].header.stamp) >= until_stamp - 1e-3, timeout)
+    thread.join(5.0)
+    player.close()
+    return done
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """The node after the whole fault bag, with everything the dashboard received."""
+    ensure_rclpy()
+    import rclpy
+
+    tmp = tmp_path_factory.mktemp("fdi_node")
+    log = tmp / "events.jsonl"
+    params = write_params(tmp / "test.yaml", event_log=str(log), **TEST_PARAMS)
+    proc = start_process([script("fdi_node"), "--ros-args", "--params-file",
+                          str(ROOT / "config" / "redundant_imu_fdi.yaml"), "--params-file", str(params)],
+                         log_path=tmp / "fdi_node.log")
+    node = rclpy.create_node("test_dashboard")
+    dash = Dashboard(node)
+    assert spin_until(node, lambda: node.count_publishers(f"{NODE}/health") >= 1, 30.0), proc.output()
+    ok = play_into(node, BAG, RATE, dash, LAST_STAMP)
+    assert ok, f"node did not fuse the whole bag; node output:\n{proc.output()}"
+    n = len(dash.diagnostics)
+    spin_until(node, lambda: len(dash.diagnostics) > n, 2.5)  # one periodic array after the end
+    yield dict(proc=proc, node=node, dash=dash, log=log, tmp=tmp)
+    node.destroy_node()
+    proc.stop()
+
+
+def test_faulty_gyro_isolated_once_near_onset(run):
+    events = run["dash"].events
+    assert [(e.sensor_index, e.sensor_name, e.reason_text) for e in events] == [(2, "gyro_3", "sprt")]
+    ev = events[0]
+    t = stamp_to_sec(ev.header.stamp)
+    # A 10 sigma bias moves gyro_3's normalised parity by 10 * sqrt(V_33) ~ 7 sigma: each
+    # sample adds ~20 to the CUSUM against a threshold of ~20-30, so the alarm comes
+    # within a few samples (tens of ms). 0.5 s (25 samples) leaves room for the
+    # compensation filter absorbing part of the step, and is still far below any
+    # false-alarm explanation (none in 20 s of nominal data before it).
+    assert ONSET <= t <= ONSET + 0.5
+    assert ev.llr >= ev.threshold > 0
+    onset = stamp_to_sec(ev.onset)
+    assert ONSET - 0.5 <= onset <= t  # CUSUM's last reset: at or just before the true onset
+    assert ev.reason == IsolationEvent.REASON_SPRT
+    assert "gyro_3" not in ev.active_sensors and len(ev.active_sensors) == 5
+    assert ev.capability == IsolationEvent.CAPABILITY_ISOLATION
+
+
+def test_every_sample_arrived_and_no_reject(run):
+    status = run["dash"].last_status()
+    for i in range(1, 7):
+        values = {kv.key: kv.value for kv in status[f"redundant_imu_fdi: gyro_{i}"].values}
+        assert values["samples"] == "1500", values
+        assert values["rejected"] == "0", values
+
+
+def test_diagnostics_levels_per_gyro(run):
+    status = run["dash"].last_status()
+    g3 = status["redundant_imu_fdi: gyro_3"]
+    assert g3.level == DiagnosticStatus.ERROR and "sprt" in g3.message
+    assert g3.hardware_id == "/gyros/gyro_3"
+    for i in (1, 2, 4, 5, 6):
+        assert status[f"redundant_imu_fdi: gyro_{i}"].level == DiagnosticStatus.OK, status[f"redundant_imu_fdi: gyro_{i}"]
+    values = {kv.key: kv.value for kv in status["redundant_imu_fdi: gyro set"].values}
+    assert values["mode"] == "monitoring" and values["active"] == "5" and values["capability"] == "isolation"
+
+
+def test_diagnostics_published_at_once_on_isolation(run):
+    """The first array with gyro_3 in ERROR arrives within 0.3 s of the event; the 1 Hz
+    periodic array alone would be that quick only 30 % of the time."""
+    dash = run["dash"]
+    first_error = next(t for t, d in dash.diagnostics_at if any(
+        s.name.endswith("gyro_3") and s.level == DiagnosticStatus.ERROR for s in d.status))
+    assert 0.0 <= first_error - dash.events_at[0] < 0.3
+
+
+def test_fused_rate_within_3_sigma_of_truth(run):
+    truth = read_truth(BAG)
+    by_stamp = {round(t, 3): w for t, w in zip(truth.t, truth.true_rate)}
+    z = []
+    for msg in run["dash"].fused:
+        w = by_stamp.get(round(stamp_to_sec(msg.header.stamp), 3))
+        if w is None:
+            continue
+        sd = np.sqrt(np.diag(np.reshape(msg.angular_velocity_covariance, (3, 3))))
+        est = np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z])
+        z.append((est - w) / sd)
+    z = np.abs(np.array(z))
+    assert len(z) >= 1490  # every epoch fused (a few may be lost by the test's own reception)
+    # sigma from the published covariance: noise plus the Table 1 error budget
+    # (core/error_budget.py), whose rate-space part no redundancy removes. Gaussian:
+    # P(|z| > 3) = 0.27 % per axis. Allowed 1 %: the few samples between the fault onset
+    # and its isolation carry gyro_3's bias into the fused rate; 1 % of 4500 axis-samples
+    # = 45, against ~12 expected.
+    assert np.mean(z > 3.0) <= 0.01, f"max |z| {z.max():.2f}, fraction {np.mean(z > 3):.4f}"
+
+
+def test_health_stream(run):
+    health = run["dash"].health
+    modes = [h.mode for h in health]
+    assert modes[0] == "calibrating" and modes[-1] == "monitoring"
+    assert list(health[-1].active) == [True, True, False, True, True, True]
+    assert list(health[-1].names) == [f"gyro_{i}" for i in range(1, 7)]
+
+
+def test_event_log_holds_the_published_event(run):
+    records = [r for r in read_events(run["log"]) if r.get("type") == "isolation"]
+    assert len(records) == 1 and records[0]["sensor_name"] == "gyro_3" and records[0]["reason"] == "sprt"
+    assert records[0]["stamp"] == pytest.approx(stamp_to_sec(run["dash"].events[0].header.stamp), abs=1e-6)
+
+
+def test_late_joiner_gets_the_event(run):
+    import rclpy
+
+    late = rclpy.create_node("test_late_dashboard")
+    got = []
+    late.create_subscription(IsolationEvent, f"{NODE}/isolation_events", got.append, EVENTS_QOS)
+    try:
+        assert spin_until(late, lambda: bool(got), 10.0)
+        assert [e.sensor_name for e in got] == ["gyro_3"]
+    finally:
+        late.destroy_node()
+
+
+def test_silent_gyros_go_stale_isolated_stays_error(run):
+    dash = run["dash"]
+    stale = lambda: dash.diagnostics and all(  # noqa: E731
+        dash.last_status()[f"redundant_imu_fdi: gyro_{i}"].level == DiagnosticStatus.STALE for i in (1, 2, 4, 5, 6))
+    assert spin_until(run["node"], stale, 8.0)  # stale_timeout 3 s + 1 s period + tick
+    assert dash.last_status()["redundant_imu_fdi: gyro_3"].level == DiagnosticStatus.ERROR
+
+
+def test_reset_readmits_all_and_calibrates(run):
+    node, dash = run["node"], run["dash"]
+    client = node.create_client(Trigger, f"{NODE}/reset")
+    assert client.wait_for_service(timeout_sec=10.0)
+    n = len(dash.diagnostics)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(node, future.done, 10.0)
+    assert future.result().success, future.result().message
+    assert spin_until(node, lambda: len(dash.diagnostics) > n, 3.0)
+    values = {kv.key: kv.value for kv in dash.last_status()["redundant_imu_fdi: gyro set"].values}
+    assert values["mode"] == "calibrating" and values["active"] == "6"
+    assert dash.last_status()["redundant_imu_fdi: gyro_3"].level != DiagnosticStatus.ERROR
+    records = read_events(run["log"])
+    assert records[-1]["type"] == "reset"
+    node.destroy_client(client)

@@ -1,0 +1,154 @@
+"""ros/conversions.py and ros/diagnostics.py without DDS: messages from core results."""
+import math
+import py_compile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.core.geometry import Capability, Geometry
+from redundant_imu_fdi.ros import conversions as conv
+from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
+from redundant_imu_fdi_msgs.msg import IsolationEvent
+
+ROOT = Path(__file__).resolve().parents[1]
+monitor = pytest.importorskip("redundant_imu_fdi.core.monitor")
+
+
+def _result(stamp=1700000012.25, m=6, seed=0):
+    rng = np.random.default_rng(seed)
+    g = Geometry.dodecahedron()
+    sigma = np.full(m, 4.8481e-6)
+    return monitor.EpochResult(
+        stamp=stamp, mode=monitor.Mode.MONITORING, processed=True,
+        fused_rate=rng.normal(size=3), fused_covariance=g.fused_covariance(sigma),
+        parity=rng.normal(size=m), modified_parity=rng.normal(size=m),
+        controlled_parity=rng.normal(size=m), llr=np.abs(rng.normal(size=m)), threshold=12.5,
+        active=np.array([True, True, False, True, True, True]), present=np.ones(m, bool), events=(),
+    )
+
+
+def test_inputs_give_stamp_and_value():
+    imu = Imu()
+    imu.header.stamp.sec, imu.header.stamp.nanosec = 1700000001, 250_000_000
+    imu.angular_velocity.x, imu.angular_velocity.y = 0.1, -0.2
+    assert conv.imu_sample(imu, "y") == (1700000001.25, -0.2)
+    v = Vector3Stamped()
+    v.header.stamp.sec = 5
+    v.vector.z = 3.0
+    assert conv.sample_extractor("vector3_stamped", "z")(v) == (5.0, 3.0)
+    assert conv.float64_sample(Float64(data=2.5), 7.0) == (7.0, 2.5)
+    with pytest.raises(ValueError, match="sensor_types"):
+        conv.sample_extractor("twist", "x")
+
+
+def test_stamp_round_trip_to_the_nanosecond():
+    for t in (1700000020.0, 1700000020.123456789, 0.5):
+        st = conv.sec_to_stamp(t)
+        assert 0 <= st.nanosec < 1_000_000_000
+        assert abs(conv.stamp_to_sec(st) - t) < 1e-6  # float64 at 1.7e9 s resolves ~0.2 us
+    assert conv.sec_to_stamp(math.nan).sec == 0
+
+
+def test_fused_imu_follows_rep145():
+    r = _result()
+    msg = conv.fused_imu_msg(r, "base_link")
+    assert msg.header.frame_id == "base_link"
+    assert conv.stamp_to_sec(msg.header.stamp) == pytest.approx(r.stamp, abs=1e-6)
+    assert [msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z] == pytest.approx(r.fused_rate)
+    np.testing.assert_allclose(np.reshape(msg.angular_velocity_covariance, (3, 3)), r.fused_covariance)
+    assert msg.orientation_covariance[0] == -1 and msg.linear_acceleration_covariance[0] == -1
+    reused = conv.fused_imu_msg(r, "base_link", out=Imu())
+    assert reused.orientation_covariance[0] == -1
+    nan = monitor.EpochResult(**{**r.__dict__, "fused_rate": np.full(3, np.nan),
+                                 "fused_covariance": np.full((3, 3), np.nan)})
+    assert conv.fused_imu_msg(nan, "b").angular_velocity_covariance[0] == -1  # "not provided"
+
+
+def test_health_msg_arrays_in_sensor_order():
+    r = _result()
+    names = [f"gyro_{i + 1}" for i in range(6)]
+    msg = conv.health_msg(r, names, "advanced", "base_link")
+    assert msg.mode == "monitoring" and msg.method == "advanced" and msg.threshold == 12.5
+    assert list(msg.names) == names
+    np.testing.assert_array_equal(msg.llr, r.llr)
+    np.testing.assert_array_equal(msg.controlled_parity, r.controlled_parity)
+    assert list(msg.active) == [True, True, False, True, True, True]
+
+
+@pytest.mark.parametrize("reason,code", [("sprt", IsolationEvent.REASON_SPRT),
+                                         ("timeout", IsolationEvent.REASON_TIMEOUT),
+                                         ("detected_not_isolable", IsolationEvent.REASON_DETECTED_NOT_ISOLABLE)])
+def test_isolation_event_msg(reason, code):
+    index = -1 if reason == "detected_not_isolable" else 2
+    ev = monitor.IsolationEvent(
+        stamp=1700000020.4, sensor_index=index, sensor_name="gyro_3" if index >= 0 else "", reason=reason,
+        llr=14.0, threshold=12.5, onset_stamp=1700000020.02,
+        active_sensors=("gyro_1", "gyro_2", "gyro_4", "gyro_5", "gyro_6"), capability=Capability.DETECTION_ONLY)
+    msg = conv.isolation_event_msg(ev)
+    assert msg.reason == code and msg.reason_text == reason
+    assert msg.sensor_index == index and msg.sensor_name == ("gyro_3" if index >= 0 else "")
+    assert msg.capability == IsolationEvent.CAPABILITY_DETECTION_ONLY and msg.capability_text == "detection_only"
+    assert conv.stamp_to_sec(msg.onset) == pytest.approx(1700000020.02, abs=1e-6)
+    assert len(msg.active_sensors) == 5
+
+
+def _levels(arr):
+    return {s.name: s.level[0] for s in arr.status}
+
+
+def test_diagnostic_levels_and_values():
+    cfg = FdiConfig.defaults()
+    names, topics = list(cfg.sensor_names), list(cfg.sensor_topics)
+    live = dict(samples=100, silent_for=0.1, last_stamp=1700000001.0)
+    sensors = [
+        SensorState(llr=1.0, rejected={"late": 2, "duplicate": 1}, **live),      # OK
+        SensorState(llr=7.0, **live),                                           # WARN: 7 > 0.5 * 12
+        SensorState(llr=0.0, active=False, isolation_reason="sprt", **live),   # ERROR
+        SensorState(llr=0.0, samples=5, silent_for=2.0),                        # STALE: 2 s > 1 s
+        SensorState(llr=0.0, active=False, isolation_reason="timeout", samples=5, silent_for=5.0),  # ERROR beats STALE
+        SensorState(),                                                          # never heard: STALE
+    ]
+    arr = diagnostic_array(conv.sec_to_stamp(10.0), names, topics, sensors,
+                           SetState(mode="monitoring", capability="isolation", threshold=12.0, epochs=99), cfg)
+    lv = _levels(arr)
+    assert [lv[f"redundant_imu_fdi: {n}"] for n in names] == [
+        DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticStatus.ERROR[0],
+        DiagnosticStatus.STALE[0], DiagnosticStatus.ERROR[0], DiagnosticStatus.STALE[0]]
+    by_name = {s.name: s for s in arr.status}
+    g1 = by_name["redundant_imu_fdi: gyro_1"]
+    values = {kv.key: kv.value for kv in g1.values}
+    assert g1.hardware_id == "/gyros/gyro_1"
+    assert values["rejected"] == "3" and values["rejected_late"] == "2" and values["samples"] == "100"
+    assert float(values["threshold"]) == 12.0 and values["active"] == "true"
+    assert "sprt" in by_name["redundant_imu_fdi: gyro_3"].message
+    gs = by_name["redundant_imu_fdi: gyro set"]
+    set_values = {kv.key: kv.value for kv in gs.values}
+    assert set_values["mode"] == "monitoring" and set_values["active"] == "4"
+    assert gs.level == DiagnosticStatus.WARN  # two gyros isolated
+
+
+def test_set_status_error_without_fdi():
+    cfg = FdiConfig.defaults()
+    sensors = [SensorState(silent_for=0.0, active=i < 3, isolation_reason="" if i < 3 else "sprt") for i in range(6)]
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, cfg.sensor_topics, sensors,
+                           SetState(mode="no_fdi", capability="none", threshold=12.0), cfg)
+    assert arr.status[-1].level == DiagnosticStatus.ERROR
+
+
+def test_launch_file_compiles():
+    py_compile.compile(str(ROOT / "launch" / "redundant_imu_fdi.launch.py"), doraise=True)
+
+
+def test_shipped_parameter_file_is_the_defaults():
+    """config/redundant_imu_fdi.yaml lists every parameter with its default value."""
+    import yaml
+
+    params = yaml.safe_load((ROOT / "config" / "redundant_imu_fdi.yaml").read_text())["/**"]["ros__parameters"]
+    assert set(params) == set(FdiConfig.defaults().to_ros_parameters())
+    assert FdiConfig.from_mapping(params) == FdiConfig.defaults()

@@ -1,0 +1,249 @@
+"""Reliability of the running node over loopback DDS (issue 5): timeouts, bad inputs,
+backward time jumps, the event log under SIGKILL, persisted isolations, runtime
+parameters. The test process publishes the six gyro topics itself, about 3x faster than
+real time (stamps advance 20 ms per set, sets go out every ~7 ms), so each node run is
+a few seconds.
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from ros_helpers import ensure_rclpy, ros_processes, script  # noqa: F401  (fixture)
+
+pytest.importorskip("redundant_imu_fdi.core.pipeline")
+
+RATE = 50.0
+NOISE = 4.8481e-6
+STAMP0 = 1_700_000_000.0
+NODE = "/redundant_imu_fdi"
+WRONG_TYPE_PUBLISHER = """
+import time, rclpy
+from std_msgs.msg import Float64
+rclpy.init()
+n = rclpy.create_node('wrong_type_publisher')
+p = n.create_publisher(Float64, '/gyros/gyro_4', 10)
+for _ in range(20):
+    p.publish(Float64(data=1.0))
+    time.sleep(0.02)
+n.destroy_node()
+rclpy.shutdown()
+"""
+
+
+class Harness:
+    """Publishers for the six gyros, subscriptions to the node's events / health /
+    diagnostics, spun on a background thread."""
+
+    def __init__(self, name: str) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from sensor_msgs.msg import Imu
+
+        from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+
+        ensure_rclpy()
+        self.node = rclpy.create_node(name)
+        self.Imu = Imu
+        self.pubs = [self.node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", qos_profile_sensor_data)
+                     for i in range(6)]
+        self.events: list = []
+        self.health: list = []
+        self.diag: list = []
+        ev_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(IsolationEvent, f"{NODE}/isolation_events", self.events.append, ev_qos)
+        self.node.create_subscription(FdiHealth, f"{NODE}/health", self.health.append, 10)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
+        self.rng = np.random.default_rng(5)
+
+    def close(self) -> None:
+        self.ex.shutdown()
+        self.node.destroy_node()
+
+    def wait(self, cond, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def wait_node(self, proc, timeout: float = 30.0) -> None:
+        ok = self.wait(lambda: proc.poll() is not None or all(p.get_subscription_count() for p in self.pubs),
+                       timeout)
+        assert proc.poll() is None, proc.output()[-3000:]
+        assert ok, "node did not subscribe to the gyro topics"
+        time.sleep(0.3)
+
+    def publish(self, k0: int, n: int, silent=(), nan=(), pace: float = 0.007, t0: float = STAMP0) -> None:
+        """Sets k0 .. k0+n-1 at stamps t0 + k / RATE; ``silent`` gyros publish nothing,
+        ``nan`` gyros publish NaN."""
+        msg = self.Imu()
+        for k in range(k0, k0 + n):
+            sec, nsec = divmod(int(round((t0 + k / RATE) * 1e9)), 1_000_000_000)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
+            for i, pub in enumerate(self.pubs):
+                if i in silent:
+                    continue
+                msg.header.frame_id = "wrong_frame" if i == 2 and k % 10 == 0 else f"gyro_{i + 1}"
+                msg.angular_velocity.x = math.nan if i in nan else float(self.rng.normal(0.0, NOISE))
+                pub.publish(msg)
+            time.sleep(pace)
+
+    def gyro_status(self, gyro: str):
+        for arr in reversed(self.diag):
+            for st in arr.status:
+                if st.name.endswith(": " + gyro):
+                    return st, {kv.key: kv.value for kv in st.values}
+        return None, {}
+
+
+def _node_args(log_path, **params) -> list[str]:
+    args = [script("fdi_node"), "--ros-args", "-p", f"event_log:={log_path}", "-p", "calibration_time:=2.0"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+@pytest.fixture
+def harness(request):
+    h = Harness("rel_" + request.node.name[:40].replace("[", "_").replace("]", "_").replace("-", "_"))
+    yield h
+    h.close()
+
+
+def test_bad_inputs_timeout_time_jump_and_event_log_survive_sigkill(harness, ros_processes, tmp_path) -> None:
+    """One node run through the data rows, then SIGKILL. Outcomes:
+    - NaN samples on gyro_2 (5 sets, below max_consecutive_invalid = 25): counted as
+      rejected_non_finite in its diagnostics, no isolation;
+    - an Imu with a wrong frame_id on gyro_3: the node reads the rate by topic, not by
+      frame (frames are not checked), so it is used like any other sample;
+    - a Float64 on /gyros/gyro_4 (wrong type): DDS never matches it to the node's Imu
+      subscription, so the node does not see it at all; no crash;
+    - gyro_6 silent for 1 s of stamp time (> sensor_timeout 0.5 s): isolated with reason
+      timeout; when it comes back it stays isolated (until ~/reset);
+    - stamps jump back 6 s (a bag replayed in a loop): warning, no isolation;
+    - SIGKILL: every event received before the kill is in the log, lines intact.
+    """
+    h = harness
+    log = tmp_path / "events.jsonl"
+    proc = ros_processes(_node_args(log))
+    h.wait_node(proc)
+    h.publish(0, 150)  # 3 s: calibration (2 s) done
+    # another participant (DDS refuses two types on one topic in one participant)
+    wrong = ros_processes([sys.executable, "-c", WRONG_TYPE_PUBLISHER])
+    h.publish(150, 5, nan={1})
+    h.publish(155, 45)
+    assert wrong.wait(20) == 0, wrong.output()[-2000:]
+    h.publish(200, 50, silent={5})  # 1 s without gyro_6
+    h.publish(250, 50)  # gyro_6 back
+    assert h.wait(lambda: len(h.events) >= 1, 5.0), proc.output()[-3000:]
+    h.publish(0, 60)  # backward jump of 6 s
+    h.publish(60, 40)
+    time.sleep(1.5)  # one diagnostics period
+    assert proc.poll() is None, proc.output()[-3000:]
+    got = [(e.sensor_name, e.reason_text) for e in h.events]
+    assert got == [("gyro_6", "timeout")], got
+    ev = h.events[0]
+    stamp = ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9
+    # silent from set 200 (4.0 s); isolated once 0.5 s of stamp time pass without it
+    assert STAMP0 + 4.4 < stamp < STAMP0 + 5.1, stamp - STAMP0
+    st, vals = h.gyro_status("gyro_2")
+    assert st is not None, "no diagnostics"
+    assert int(vals.get("rejected_non_finite", "0")) >= 5, vals
+    assert vals["active"] == "true"
+    st6, vals6 = h.gyro_status("gyro_6")
+    assert vals6["active"] == "false" and vals6.get("isolation_reason") == "timeout"
+    assert "time jumped back" in proc.output()
+    # fused output and health kept flowing through all of it
+    assert h.health and list(h.health[-1].active) == [True] * 5 + [False]
+
+    proc.signal(signal.SIGKILL)
+    proc.wait(5)
+    lines = log.read_text().splitlines()
+    records = [json.loads(line) for line in lines]  # every line parses
+    isolations = [r for r in records if r.get("type") == "isolation"]
+    assert [(r["sensor_name"], r["reason"]) for r in isolations] == got
+    for r, e in zip(isolations, h.events):
+        assert r["sensor_index"] == e.sensor_index
+        assert math.isclose(r["llr"] or 0.0, e.llr, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def test_persisted_isolation_survives_restart_until_reset(harness, ros_processes, tmp_path) -> None:
+    """A log with gyro_3 isolated (sprt) and an earlier, reset isolation of gyro_1: a
+    node with persist_isolations keeps gyro_3 (only) isolated from the start, reason
+    persisted, until ~/reset re-admits it (and logs the reset)."""
+    from std_srvs.srv import Trigger
+
+    from redundant_imu_fdi.core.event_log import EventLog, isolated_since_reset
+
+    h = harness
+    log = tmp_path / "events.jsonl"
+    with EventLog(log) as el:
+        el.append({"stamp": 1.0, "sensor_index": 0, "sensor_name": "gyro_1", "reason": "sprt"})
+        el.append_reset(2.0)
+        el.append({"stamp": 3.0, "sensor_index": 2, "sensor_name": "gyro_3", "reason": "sprt"})
+    proc = ros_processes(_node_args(log, persist_isolations="true"))
+    h.wait_node(proc)
+    assert h.wait(lambda: len(h.events) >= 1, 10.0), proc.output()[-3000:]
+    assert [(e.sensor_name, e.reason_text) for e in h.events] == [("gyro_3", "persisted")]
+    h.publish(0, 150)
+    assert h.wait(lambda: len(h.health) > 100, 5.0)
+    assert list(h.health[-1].active) == [True, True, False, True, True, True]
+    cli = h.node.create_client(Trigger, f"{NODE}/reset")
+    assert cli.wait_for_service(timeout_sec=5.0)
+    fut = cli.call_async(Trigger.Request())
+    assert h.wait(fut.done, 5.0)
+    assert fut.result().success
+    n = len(h.health)
+    h.publish(150, 50)
+    assert h.wait(lambda: len(h.health) > n + 20, 5.0)
+    assert list(h.health[-1].active) == [True] * 6
+    assert isolated_since_reset(log) == []  # the reset is logged: a restart re-admits all
+    assert proc.poll() is None
+
+
+def test_runtime_parameter_changes_validated_applied_or_refused(harness, ros_processes, tmp_path) -> None:
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    h = harness
+    proc = ros_processes(_node_args(tmp_path / "events.jsonl"))
+    h.wait_node(proc)
+    setp = h.node.create_client(SetParameters, f"{NODE}/set_parameters")
+    getp = h.node.create_client(GetParameters, f"{NODE}/get_parameters")
+    assert setp.wait_for_service(timeout_sec=5.0) and getp.wait_for_service(timeout_sec=5.0)
+
+    def call(client, req):
+        fut = client.call_async(req)
+        assert h.wait(fut.done, 5.0)
+        return fut.result()
+
+    def set_double(name: str, value: float):
+        p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+        return call(setp, SetParameters.Request(parameters=[p])).results[0]
+
+    ok = set_double("warn_fraction", 0.7)  # live parameter, valid
+    assert ok.successful, ok.reason
+    bad = set_double("warn_fraction", 1.5)  # invalid value: refused, the reason names it
+    assert not bad.successful and bad.reason.startswith("warn_fraction")
+    structural = set_double("sample_rate", 100.0)  # structural while active: refused
+    assert not structural.successful and structural.reason.startswith("sample_rate")
+    vals = call(getp, GetParameters.Request(names=["warn_fraction", "sample_rate"])).values
+    assert vals[0].double_value == 0.7 and vals[1].double_value == 50.0
+    h.publish(0, 30)
+    assert proc.poll() is None
