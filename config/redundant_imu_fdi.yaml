@@ -61,7 +61,12 @@
     # scale factor and bias), compensated (eq. 20), none (raw parity).
     compensation: modified
     # s of CALIBRATING (Kalman filter converging, no decisions) after start and ~/reset.
-    calibration_time: 10.0
+    # 30 s: the two-stage filter needs motion and time to tell misalignment from bias
+    # (over 10 s of smooth motion they are confounded and the modified parity keeps a
+    # mean of up to 0.4 sigma, enough for false isolations over hours; 30 s brings it
+    # under 0.1 sigma). Calibrate while the vehicle moves: at rest the misalignment is
+    # not learned and its parity term comes back once the vehicle turns.
+    calibration_time: 30.0
     # Design bias fault F in units of noise_std (sets the CUSUM drift a1 = F V_kk).
     design_fault_ratio: 6.0
     # Target mean time between false alarms of the whole set, s (9.4608e7 s = 3 years).

@@ -76,7 +76,7 @@ class FdiConfig:
     autostart: bool = True
     method: str = "advanced"
     compensation: str = "modified"
-    calibration_time: float = 10.0
+    calibration_time: float = 30.0  # 10 s leaves X and b confounded on smooth motion
     design_fault_ratio: float = 6.0
     false_alarm_mtbf: float = 9.4608e7
     threshold: float = 0.0

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Write the committed synthetic bags: `python scripts/make_bags.py bags` (make bags).
 
-Every bag: dodecahedron, 50 Hz, 30 s, SmoothRandom motion (default std, seed fixed),
+Every bag: dodecahedron, 50 Hz, 60 s, SmoothRandom motion (default std, seed fixed),
 Table 1 errors, white noise 1 deg/h, stamps from 1700000000 s. Deterministic: the same
 script and simulator give the same messages (test/test_bag_tools.py checks it).
 """
@@ -20,7 +20,7 @@ from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, SmoothRandom, simulate  #
 
 SEED = 2003  # the paper's year; one seed for errors, noise and motion of every bag
 RATE = 50.0
-DURATION = 30.0
+DURATION = 60.0  # the default node calibrates 30 s, then monitors 15 s before the fault
 NOISE = DEG_PER_HOUR  # 4.8481e-6 rad/s
 
 
@@ -36,8 +36,8 @@ class BagSpec:
 
 BAGS = (
     BagSpec("nominal", description="no fault"),
-    BagSpec("bias_fault", faults=(Fault(sensor=2, kind="bias", onset=20.0, size=10.0),),
-            description="bias of 10 sigma (F/N = 10) on gyro_3 (index 2) from t = 20 s"),
+    BagSpec("bias_fault", faults=(Fault(sensor=2, kind="bias", onset=45.0, size=10.0),),
+            description="bias of 10 sigma (F/N = 10) on gyro_3 (index 2) from t = 45 s"),
     BagSpec("two_imus", topics=("/imu_a/data",) * 3 + ("/imu_b/data",) * 3,
             fields=("x", "y", "z") * 2,
             description="nominal, the six channels as two 3-axis Imu topics (x/y/z); "

@@ -77,17 +77,17 @@ def test_bias_fault_bag_matches_simulator():
     make_bags = _load_make_bags()
     res = simulate(Geometry.dodecahedron(), make_bags.DURATION, sample_rate=make_bags.RATE,
                    trajectory=make_bags.SmoothRandom(seed=make_bags.SEED), noise_std=make_bags.NOISE,
-                   faults=(Fault(2, "bias", 20.0, 10.0),), seed=make_bags.SEED)
+                   faults=(Fault(2, "bias", 45.0, 10.0),), seed=make_bags.SEED)
     per = _samples_by_sensor(read_gyro_samples(BAGS / "bias_fault.mcap", GYRO_TOPICS, ["imu"], ["x"]))
     for i in range(6):
         stamps, values = np.array(per[i]).T
-        assert len(stamps) == res.n == 1500
+        assert len(stamps) == res.n == 3000
         np.testing.assert_allclose(stamps, STAMP0 + res.t, rtol=0, atol=1e-6)  # float64 ulp at 1.7e9 s is 2.4e-7
         np.testing.assert_array_equal(values, res.measurements[:, i])
     truth = read_truth(BAGS / "bias_fault.mcap")
     np.testing.assert_array_equal(truth.true_rate, res.true_rate)
-    assert truth.faults == [{"sensor": 2, "kind": "bias", "onset": 20.0, "size": 10.0, "end": None,
-                             "probability": 0.01, "sensor_name": "gyro_3", "onset_stamp": STAMP0 + 20.0}]
+    assert truth.faults == [{"sensor": 2, "kind": "bias", "onset": 45.0, "size": 10.0, "end": None,
+                             "probability": 0.01, "sensor_name": "gyro_3", "onset_stamp": STAMP0 + 45.0}]
     info = read_info(BAGS / "bias_fault.mcap")
     assert info["seed"] == make_bags.SEED and info["sample_rate"] == 50.0
     np.testing.assert_allclose(info["axes"], Geometry.dodecahedron().axes)
@@ -97,7 +97,7 @@ def test_two_imus_bag_carries_the_same_channels_as_nominal():
     nominal = list(read_gyro_samples(BAGS / "nominal.mcap", GYRO_TOPICS, ["imu"], ["x"]))
     packed = list(read_gyro_samples(BAGS / "two_imus.mcap", ["/imu_a/data"] * 3 + ["/imu_b/data"] * 3,
                                     ["imu"], list("xyzxyz")))
-    assert sorted(packed) == sorted(nominal) and len(packed) == 9000
+    assert sorted(packed) == sorted(nominal) and len(packed) == 18000
 
 
 # ---- synthesizer and reader ----------------------------------------------------------

@@ -71,7 +71,7 @@ def bias_replay(tmp_path_factory):
 
 def test_replay_isolates_gyro_3_and_writes_the_summary_schema(bias_replay):
     s = json.loads((bias_replay / "summary.json").read_text())
-    assert isinstance(s["epochs"], int) and s["epochs"] == 30 * 50  # one epoch per sample-set
+    assert isinstance(s["epochs"], int) and s["epochs"] == 60 * 50  # one epoch per sample-set
     assert s["rejected_samples"] == 0 and isinstance(s["rejected_by_reason"], dict)
     assert s["method"] == "advanced" and s["threshold"] > 0 and len(s["config_digest"]) == 64
     assert s["bag"].endswith("bias_fault.mcap")
@@ -79,10 +79,10 @@ def test_replay_isolates_gyro_3_and_writes_the_summary_schema(bias_replay):
     ev = s["isolations"][0]
     assert ev["sensor"] == "gyro_3" and ev["index"] == 2 and ev["reason"] == "sprt"
     # A 10 sigma bias (F/N = 10, I = 25 per sample): isolation within a second of the
-    # onset at 1700000020.0, the onset estimate at most a second before it.
-    assert 1700000020.0 <= ev["stamp"] < 1700000021.0
+    # onset at 1700000045.0, the onset estimate at most a second before it.
+    assert 1700000045.0 <= ev["stamp"] < 1700000046.0
     assert ev["llr"] >= ev["threshold"] == pytest.approx(s["threshold"])
-    assert 1700000019.0 <= ev["onset_stamp"] <= ev["stamp"]
+    assert 1700000044.0 <= ev["onset_stamp"] <= ev["stamp"]
     assert s["active_sensors_final"] == ["gyro_1", "gyro_2", "gyro_4", "gyro_5", "gyro_6"]
 
 
@@ -92,8 +92,8 @@ def test_replay_mcap_holds_inputs_and_outputs(bias_replay):
         conns = {c.topic: c for c in reader.connections}
         assert set(TOPICS) | set(OUTPUTS) <= set(conns)
         counts = {t: sum(c.msgcount for c in reader.connections if c.topic == t) for t in conns}
-        assert counts["/gyros/gyro_1"] == 1500 and counts["/redundant_imu_fdi/fused_imu"] == 1500
-        assert 30 <= counts["/diagnostics"] <= 40  # 1 Hz of stamp time + on the event / mode changes
+        assert counts["/gyros/gyro_1"] == 3000 and counts["/redundant_imu_fdi/fused_imu"] == 3000
+        assert 60 <= counts["/diagnostics"] <= 70  # 1 Hz of stamp time + on the event / mode changes
         events = [store.deserialize_cdr(d, c.msgtype) for c, _, d in
                   reader.messages(connections=[conns["/redundant_imu_fdi/isolation_events"]])]
         assert [e.sensor_name for e in events] == ["gyro_3"]
@@ -111,14 +111,15 @@ def test_replay_nominal_isolates_nothing(tmp_path):
 
 def test_replay_a_simulated_200_hz_bag_with_another_fault(tmp_path):
     bag = tmp_path / "sim.mcap"
-    assert main(["simulate", str(bag), "--rate", "200", "--duration", "18", "--seed", "77",
-                 "--fault", "gyro_5:bias:14:10"]) == 0
+    # the default calibration (30 s) first, then the fault 4 s into monitoring
+    assert main(["simulate", str(bag), "--rate", "200", "--duration", "38", "--seed", "77",
+                 "--fault", "gyro_5:bias:34:10"]) == 0
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters:\n    sample_rate: 200.0\n")
     assert main(["replay", str(bag), "--params", str(params), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert [e["sensor"] for e in s["isolations"]] == ["gyro_5"]
-    assert STAMP0 + 14.0 <= s["isolations"][0]["stamp"] < STAMP0 + 15.0
+    assert STAMP0 + 34.0 <= s["isolations"][0]["stamp"] < STAMP0 + 35.0
 
 
 def _rewrite_damaged(src: Path, dst: Path) -> int:
@@ -134,8 +135,8 @@ def _rewrite_damaged(src: Path, dst: Path) -> int:
                 msg.angular_velocity.x = math.nan
                 data = store.serialize_cdr(msg, c.msgtype)
                 damaged += 1
-            if c.topic == "/gyros/gyro_4" and STAMP0 + 12.0 <= ts * 1e-9 < STAMP0 + 12.2:
-                continue  # a 0.2 s gap
+            if c.topic == "/gyros/gyro_4" and STAMP0 + 40.0 <= ts * 1e-9 < STAMP0 + 40.2:
+                continue  # a 0.2 s gap, while monitoring
             if c.topic == "/gyros/gyro_1" and k % 101 == 0 and held is None:
                 held = (conns[c.id], ts, data)  # written after the next one: out of order
                 continue
@@ -153,7 +154,7 @@ def test_replay_processes_nans_gaps_and_out_of_order(tmp_path):
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["rejected_samples"] >= n_nan > 0  # every NaN rejected and counted
     assert s["rejected_by_reason"] and sum(s["rejected_by_reason"].values()) == s["rejected_samples"]
-    assert s["epochs"] >= 1400  # nearly every sample-set still processed
+    assert s["epochs"] >= 2900  # nearly every sample-set still processed
     assert s["isolations"] == []
 
 

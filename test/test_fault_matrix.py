@@ -1,11 +1,11 @@
 """Fault and bad-input matrix (issue 5): every row has a documented outcome, and none
 may crash, hang or isolate a healthy gyro.
 
-Monitor rows run 30-50 s of simulated Table 2 motion at 50 Hz (calibration 10 s, the
-defaults of the node otherwise: B from a 3-year MTBF); fault rows on ideal sensors, the
-nominal rows with the Table 1 uncertain factors. So
-a false isolation in any row is a real defect, not bad luck: at that design the chance
-of a false alarm of the set within a 40 s run is ~40 s / 9.5e7 s = 4e-7.
+Monitor rows run 20-30 s of monitoring of simulated Table 2 motion at 50 Hz after the
+node's default calibration (30 s), with the node's other defaults too (B from a 3-year
+MTBF); fault rows on ideal sensors, the nominal rows with the Table 1 uncertain factors.
+So a false isolation in any row is a real defect, not bad luck: at that design the
+chance of a false alarm of the set within 30 s of monitoring is ~30 s / 9.5e7 s = 3e-7.
 Data rows go through FdiPipeline (the node's path from per-sensor samples to epochs);
 configuration rows through FdiConfig.
 """
@@ -22,7 +22,8 @@ from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.sim import Fault, SmoothRandom, Table2, simulate
 
 RATE = 50.0
-ONSET = 15.0  # s, 5 s after the end of calibration
+CAL = FdiConfig.defaults().calibration_time  # s, the node default (30 s)
+ONSET = CAL + 5.0  # s, 5 s after the end of calibration
 SENSORS = range(6)
 
 
@@ -124,13 +125,14 @@ def test_third_fault_is_detected_not_isolable(sensors: tuple[int, int, int]) -> 
     assert third, "the third fault was not reported"
     # outcome: reported as a detection with no sensor named, never a guess at a sensor
     assert all(e.reason == "detected_not_isolable" and e.sensor_index == -1 for e in third)
+    assert len(third) == 1  # one event per fault (latched), not one per re-crossing
     assert third[0].stamp >= ONSET + 20.0
     assert run.modes[-1][1].value == "detection_only"
 
 
 @pytest.mark.parametrize("sensor", [0, 3, 5])
 def test_fault_during_calibration_absorbed_without_wrong_isolation(sensor: int) -> None:
-    """A 10 sigma bias from t = 1 s, during the 10 s calibration. Assumption (a) of eq.
+    """A 10 sigma bias from t = 1 s, during the calibration (CAL s). Assumption (a) of eq.
     (21) (no fault at the start) is broken, so the outcome is whatever the KF made of
     the step when it froze X and b at the end of calibration: mostly taken for the
     sensor's fixed bias, the rest left in the modified parity (observed: the faulty gyro
@@ -138,23 +140,23 @@ def test_fault_during_calibration_absorbed_without_wrong_isolation(sensor: int) 
     is promised, and asserted: no healthy gyro is ever isolated, and an isolation, if
     any, names the faulty gyro and comes after calibration."""
     fault = Fault(sensor, "bias", 1.0, size=10.0)
-    run = _run(_sim(40.0, [fault], seed=500 + sensor))
+    run = _run(_sim(CAL + 30.0, [fault], seed=500 + sensor))
     assert [e.sensor_index for e in run.events] in ([], [sensor])
-    assert all(e.reason == "sprt" and e.stamp >= 10.0 for e in run.events)
+    assert all(e.reason == "sprt" and e.stamp >= CAL for e in run.events)
     assert run.modes[0][1].value == "calibrating" and run.modes[1][1].value == "monitoring"
 
 
 @pytest.mark.parametrize("trajectory", ["table2", "random"])
 @pytest.mark.parametrize("seed", [101, 102, 104])
 def test_nominal_run_with_uncertain_factors_has_no_isolation(seed: int, trajectory: str) -> None:
-    """Table 1 misalignment, scale factor and bias, 40 s: after calibration the modified
+    """Table 1 misalignment, scale factor and bias, 30 s after calibration: the modified
     parity (21) must keep every LLR below B (Fig. 7); at the 3-year design a crossing in
-    40 s has probability ~4e-7, so one is a compensation defect."""
+    30 s has probability ~3e-7, so one is a compensation defect."""
     traj = Table2() if trajectory == "table2" else SmoothRandom(seed=seed)
-    run = _run(_sim(40.0, [], seed=seed, errors="table1", trajectory=traj))
+    run = _run(_sim(CAL + 30.0, [], seed=seed, errors="table1", trajectory=traj))
     assert run.events == []
     assert [m.value for _, m in run.modes] == ["calibrating", "monitoring"]
-    assert math.isclose(run.modes[1][0], 10.0, abs_tol=2.0 / RATE)
+    assert math.isclose(run.modes[1][0], CAL, abs_tol=2.0 / RATE)
     assert run.max_llr_fraction < 1.0
 
 
@@ -208,6 +210,9 @@ BAD_PARAMETERS = [
     ("px4_rate_threshold", 0.0),
     ("px4_angle_threshold", -1.0),
     ("glt_persistence", 0),
+    ("misalignment_std", -1e-4),
+    ("scale_factor_std", float("nan")),
+    ("bias_std", -1e-6),
     ("no_such_parameter", 1.0),
 ]
 

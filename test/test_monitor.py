@@ -71,7 +71,9 @@ def test_mode_sequence_second_fault_isolated_third_not_isolable():
     assert sprt[0].active_sensors == ("gyro_2", "gyro_3", "gyro_4", "gyro_5", "gyro_6")
     assert sprt[1].capability.value == "detection_only"
     det = [e for e in ev if e.reason == "detected_not_isolable"]
-    assert det and all(e.sensor_index == -1 and e.llr >= B for e in det)
+    # one event per fault: the persisting third fault is reported once, not every time
+    # the cleared statistic crosses again
+    assert len(det) == 1 and all(e.sensor_index == -1 and e.llr >= B for e in det)
     assert 35.0 <= det[0].stamp <= 35.2 and abs(det[0].onset_stamp - 35.0) <= 0.1
     assert all(35.0 <= e.stamp < 45.6 for e in det)
     (to,) = [e for e in ev if e.reason == "timeout"]

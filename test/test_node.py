@@ -1,10 +1,10 @@
 """fdi_node over loopback DDS, listened to like a dashboard: the bias-fault bag.
 
 One node process (console entry point) serves every test of this module (module-scoped
-fixture); bags/bias_fault.mcap is replayed into it at 2x the recorded rate. For the
+fixture); bags/bias_fault.mcap (60 s) is replayed into it at 4x the recorded rate. For the
 test run the inputs are reliable (``input_qos: reliable``, player reliable depth 1000):
 faster than real time a best-effort path could drop samples under load, and the test asserts that every
-sample arrived (samples == 1500 per gyro), so a drop would be a test artefact, not a
+sample arrived (samples == 3000 per gyro), so a drop would be a test artefact, not a
 node fault. Tests run in file order; the reset test is last because it changes state.
 """
 from __future__ import annotations
@@ -29,15 +29,16 @@ from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
 from ros_helpers import ROOT, ensure_rclpy, script, spin_until, start_process
 
 BAG = ROOT / "bags" / "bias_fault.mcap"
-ONSET = 1700000020.0  # bias on gyro_3 (index 2) from t = 20 s
-LAST_STAMP = 1700000000.0 + 1499 / 50.0
-RATE = 2.0
+ONSET = 1700000045.0  # bias on gyro_3 (index 2) from t = 45 s (default calibration: 0-30 s)
+LAST_STAMP = 1700000000.0 + 2999 / 50.0
+RATE = 4.0
 #: Parameters of the test runs. Replaying six topics faster than recorded turns any
 #: wall-clock skew between topics (a loaded 2-core machine running other tests) into
-#: RATE x that skew of stamp time: sync_wait 0.3 s / sensor_timeout 1.0 s of stamp time
-#: tolerate 150 ms / 500 ms of wall skew at rate 2 (the defaults, 0.1 s / 0.5 s, are
-#: for live sensors). Reliable inputs: see the module docstring.
-TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=0.3, sensor_timeout=1.0)
+#: RATE x that skew of stamp time: sync_wait 0.6 s / sensor_timeout 2.0 s of stamp time
+#: tolerate 150 ms / 500 ms of wall skew at rate 4 (the defaults, 0.1 s / 0.5 s, are
+#: for live sensors). Reliable inputs: see the module docstring. calibration_time keeps
+#: its default (30 s, config/redundant_imu_fdi.yaml): the bags are made for it.
+TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=0.6, sensor_timeout=2.0)
 NODE = "/redundant_imu_fdi"
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -52,13 +53,14 @@ def write_params(path: Path, **params) -> Path:
 class Dashboard:
     """What a dashboard keeps of the node's outputs."""
 
-    def __init__(self, node):
+    def __init__(self, node, fdi: str | None = None):
+        fdi = fdi or NODE
         self.node = node
         self.fused, self.health, self.events, self.diagnostics = [], [], [], []
         self.events_at, self.diagnostics_at = [], []  # (monotonic arrival time)
-        node.create_subscription(Imu, f"{NODE}/fused_imu", self.fused.append, RELIABLE)
-        node.create_subscription(FdiHealth, f"{NODE}/health", self.health.append, RELIABLE)
-        node.create_subscription(IsolationEvent, f"{NODE}/isolation_events", self._on_event, EVENTS_QOS)
+        node.create_subscription(Imu, f"{fdi}/fused_imu", self.fused.append, RELIABLE)
+        node.create_subscription(FdiHealth, f"{fdi}/health", self.health.append, RELIABLE)
+        node.create_subscription(IsolationEvent, f"{fdi}/isolation_events", self._on_event, EVENTS_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 
     def _on_event(self, msg):
@@ -120,7 +122,7 @@ def test_faulty_gyro_isolated_once_near_onset(run):
     # sample adds ~20 to the CUSUM against a threshold of ~20-30, so the alarm comes
     # within a few samples (tens of ms). 0.5 s (25 samples) leaves room for the
     # compensation filter absorbing part of the step, and is still far below any
-    # false-alarm explanation (none in 20 s of nominal data before it).
+    # false-alarm explanation (none in the 15 s of monitoring before it).
     assert ONSET <= t <= ONSET + 0.5
     assert ev.llr >= ev.threshold > 0
     onset = stamp_to_sec(ev.onset)
@@ -134,7 +136,7 @@ def test_every_sample_arrived_and_no_reject(run):
     status = run["dash"].last_status()
     for i in range(1, 7):
         values = {kv.key: kv.value for kv in status[f"redundant_imu_fdi: gyro_{i}"].values}
-        assert values["samples"] == "1500", values
+        assert values["samples"] == "3000", values
         assert values["rejected"] == "0", values
 
 
@@ -170,12 +172,12 @@ def test_fused_rate_within_3_sigma_of_truth(run):
         est = np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z])
         z.append((est - w) / sd)
     z = np.abs(np.array(z))
-    assert len(z) >= 1490  # every epoch fused (a few may be lost by the test's own reception)
+    assert len(z) >= 2990  # every epoch fused (a few may be lost by the test's own reception)
     # sigma from the published covariance: noise plus the Table 1 error budget
     # (core/error_budget.py), whose rate-space part no redundancy removes. Gaussian:
     # P(|z| > 3) = 0.27 % per axis. Allowed 1 %: the few samples between the fault onset
-    # and its isolation carry gyro_3's bias into the fused rate; 1 % of 4500 axis-samples
-    # = 45, against ~12 expected.
+    # and its isolation carry gyro_3's bias into the fused rate; 1 % of 9000 axis-samples
+    # = 90, against ~24 expected.
     assert np.mean(z > 3.0) <= 0.01, f"max |z| {z.max():.2f}, fraction {np.mean(z > 3):.4f}"
 
 

@@ -1,12 +1,13 @@
 """fdi_node over loopback DDS: nominal bag, time jump + silent gyro, parameters.
 
-One node process for the module: the nominal bag at 2x (no isolation), then the same bag
-again, which jumps 30 s back in time (the assembly resets, no isolation), with gyro_6
-silent from stamp 1700000015 (isolated by timeout). Inputs are reliable for the test run
+One node process for the module: the nominal bag (60 s) at 4x (no isolation), then the same bag
+again, which jumps 60 s back in time (the assembly resets, no isolation), with gyro_6
+silent from stamp 1700000040 (isolated by timeout, while monitoring). Inputs are reliable for the test run
 (see test_node.py). Bad parameter files are checked on their own short-lived processes.
 """
 from __future__ import annotations
 
+import os
 import struct
 import time
 
@@ -24,9 +25,12 @@ from ros_helpers import ROOT, ensure_rclpy, script, spin_until, start_process
 from test_node import RATE, TEST_PARAMS, Dashboard, play_into, write_params
 
 BAG = ROOT / "bags" / "nominal.mcap"
-LAST_STAMP = 1700000000.0 + 1499 / 50.0
-SILENT_FROM = 1700000015.0
-NODE = "/redundant_imu_fdi"
+LAST_STAMP = 1700000000.0 + 2999 / 50.0
+SILENT_FROM = 1700000040.0
+# Its own node name: the fault-bag run of test_node.py stopped a node called
+# redundant_imu_fdi just before, and a service client can match that stale server.
+NODE_NAME = f"fdi_nominal_{os.getpid()}"
+NODE = "/" + NODE_NAME
 RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -64,10 +68,11 @@ def nominal(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fdi_nominal")
     log = tmp / "events.jsonl"
     params = write_params(tmp / "test.yaml", event_log=str(log), **TEST_PARAMS)
-    proc = start_process([script("fdi_node"), "--ros-args", "--params-file", str(params)],
+    proc = start_process([script("fdi_node"), "--ros-args", "-r", f"__node:={NODE_NAME}",
+                          "--params-file", str(params)],
                          log_path=tmp / "fdi_node.log")
     node = rclpy.create_node("test_nominal_dashboard")
-    dash = Dashboard(node)
+    dash = Dashboard(node, NODE)
     assert spin_until(node, lambda: node.count_publishers(f"{NODE}/health") >= 1, 30.0), proc.output()
     assert play_into(node, BAG, RATE, dash, LAST_STAMP), proc.output()
     state = dict(proc=proc, node=node, dash=dash, log=log, events_after_nominal=list(dash.events),
@@ -123,7 +128,7 @@ def test_time_jump_then_silent_gyro_isolated_by_timeout(nominal):
                            LAST_STAMP - TEST_PARAMS["sync_wait"] - 0.05), \
         nominal["proc"].output()
     events = dash.events[len(nominal["events_after_nominal"]):]
-    # The jump back by 30 s isolates nothing; gyro_6's silence does, once, by timeout:
+    # The jump back by 60 s isolates nothing; gyro_6's silence does, once, by timeout:
     # after sensor_timeout of stamp time without it (its last sample is one period
     # before SILENT_FROM), plus at most sync_wait before its absence is final and two
     # periods of stamp granularity.

@@ -10,6 +10,8 @@ import json
 import math
 import signal
 import sys
+import itertools
+import os
 import threading
 import time
 
@@ -23,7 +25,10 @@ pytest.importorskip("redundant_imu_fdi.core.pipeline")
 RATE = 50.0
 NOISE = 4.8481e-6
 STAMP0 = 1_700_000_000.0
-NODE = "/redundant_imu_fdi"
+# Each test starts its node under its own name: a node of the same name killed by an
+# earlier test can linger in DDS discovery, and a service client matched to that stale
+# server gets no answer.
+_RUN = itertools.count()
 WRONG_TYPE_PUBLISHER = """
 import time, rclpy
 from std_msgs.msg import Float64
@@ -43,6 +48,8 @@ class Harness:
     diagnostics, spun on a background thread."""
 
     def __init__(self, name: str) -> None:
+        self.fdi_name = f"fdi_{os.getpid()}_{next(_RUN)}"
+        self.fdi = "/" + self.fdi_name  # the node under test
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
@@ -61,8 +68,8 @@ class Harness:
         self.diag: list = []
         ev_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(IsolationEvent, f"{NODE}/isolation_events", self.events.append, ev_qos)
-        self.node.create_subscription(FdiHealth, f"{NODE}/health", self.health.append, 10)
+        self.node.create_subscription(IsolationEvent, f"{self.fdi}/isolation_events", self.events.append, ev_qos)
+        self.node.create_subscription(FdiHealth, f"{self.fdi}/health", self.health.append, 10)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
@@ -112,8 +119,9 @@ class Harness:
         return None, {}
 
 
-def _node_args(log_path, **params) -> list[str]:
-    args = [script("fdi_node"), "--ros-args", "-p", f"event_log:={log_path}", "-p", "calibration_time:=2.0"]
+def _node_args(h: "Harness", log_path, **params) -> list[str]:
+    args = [script("fdi_node"), "--ros-args", "-r", f"__node:={h.fdi_name}",
+            "-p", f"event_log:={log_path}", "-p", "calibration_time:=2.0"]
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
     return args
@@ -141,7 +149,7 @@ def test_bad_inputs_timeout_time_jump_and_event_log_survive_sigkill(harness, ros
     """
     h = harness
     log = tmp_path / "events.jsonl"
-    proc = ros_processes(_node_args(log))
+    proc = ros_processes(_node_args(h, log))
     h.wait_node(proc)
     h.publish(0, 150)  # 3 s: calibration (2 s) done
     # another participant (DDS refuses two types on one topic in one participant)
@@ -197,17 +205,17 @@ def test_persisted_isolation_survives_restart_until_reset(harness, ros_processes
         el.append({"stamp": 1.0, "sensor_index": 0, "sensor_name": "gyro_1", "reason": "sprt"})
         el.append_reset(2.0)
         el.append({"stamp": 3.0, "sensor_index": 2, "sensor_name": "gyro_3", "reason": "sprt"})
-    proc = ros_processes(_node_args(log, persist_isolations="true"))
+    proc = ros_processes(_node_args(h, log, persist_isolations="true"))
     h.wait_node(proc)
     assert h.wait(lambda: len(h.events) >= 1, 10.0), proc.output()[-3000:]
     assert [(e.sensor_name, e.reason_text) for e in h.events] == [("gyro_3", "persisted")]
     h.publish(0, 150)
     assert h.wait(lambda: len(h.health) > 100, 5.0)
     assert list(h.health[-1].active) == [True, True, False, True, True, True]
-    cli = h.node.create_client(Trigger, f"{NODE}/reset")
+    cli = h.node.create_client(Trigger, f"{h.fdi}/reset")
     assert cli.wait_for_service(timeout_sec=5.0)
     fut = cli.call_async(Trigger.Request())
-    assert h.wait(fut.done, 5.0)
+    assert h.wait(fut.done, 15.0)  # first call may race service discovery
     assert fut.result().success
     n = len(h.health)
     h.publish(150, 50)
@@ -222,15 +230,15 @@ def test_runtime_parameter_changes_validated_applied_or_refused(harness, ros_pro
     from rcl_interfaces.srv import GetParameters, SetParameters
 
     h = harness
-    proc = ros_processes(_node_args(tmp_path / "events.jsonl"))
+    proc = ros_processes(_node_args(h, tmp_path / "events.jsonl"))
     h.wait_node(proc)
-    setp = h.node.create_client(SetParameters, f"{NODE}/set_parameters")
-    getp = h.node.create_client(GetParameters, f"{NODE}/get_parameters")
+    setp = h.node.create_client(SetParameters, f"{h.fdi}/set_parameters")
+    getp = h.node.create_client(GetParameters, f"{h.fdi}/get_parameters")
     assert setp.wait_for_service(timeout_sec=5.0) and getp.wait_for_service(timeout_sec=5.0)
 
     def call(client, req):
         fut = client.call_async(req)
-        assert h.wait(fut.done, 5.0)
+        assert h.wait(fut.done, 15.0)  # first call may race service discovery
         return fut.result()
 
     def set_double(name: str, value: float):

@@ -22,7 +22,7 @@ def _run(bag: Path, cfg: FdiConfig) -> list:
 def test_two_imus_give_the_same_fdi_as_six_topics():
     packed = _run(BAGS / "two_imus.mcap", FdiConfig.from_yaml(BAGS / "two_imus.yaml"))
     single = _run(BAGS / "nominal.mcap", FdiConfig.defaults())
-    assert len(packed) == len(single) == 1500
+    assert len(packed) == len(single) == 3000
     # the same samples through the same pipeline: identical to the last bit
     assert np.array_equal([r.fused_rate for r in packed], [r.fused_rate for r in single])
     assert np.array_equal([r.llr for r in packed], [r.llr for r in single])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -26,6 +26,10 @@ INPUT_TYPES = (IMU, VECTOR3_STAMPED, FLOAT64)
 
 _STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
 _DOUBLE = (struct.Struct(">d"), struct.Struct("<d"))
+
+
+#: ``tee(connection, log_ns, data)``: sees every raw message of the bag (read_gyro_samples).
+Tee = Callable[[Any, int, bytes], None]
 
 
 class BagError(RuntimeError):
@@ -80,7 +84,7 @@ def _resolve(topics: Sequence[str], types: Sequence[str], fields: Sequence[str])
 
 
 def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
-                      fields: Sequence[str]) -> Iterator[tuple[int, float, float]]:
+                      fields: Sequence[str], tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
     """(sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
 
     topics/types/fields: one per sensor (types and fields may be one for all; types are
@@ -89,6 +93,10 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
     sensor on it, in sensor order. The stamp is header.stamp; Float64 has none and is
     stamped by its log time (the node stamps it on arrival). Values are returned as
     written, NaN and inf included: rejecting them is the consumer's job.
+
+    ``tee``: called with (connection, log_ns, data) for *every* message of the bag, in
+    the same order, before that message's samples are yielded: the replay copies the
+    bag in the pass that reads it. An exception it raises propagates unchanged.
 
     A configured topic recorded with another type is not read (its samples would be
     misread). The bag is opened and checked here, before the first sample, so BagError
@@ -101,7 +109,7 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
         wanted = _plan(reader, topics, types, fields, bag_path)
     finally:
         reader.close()
-    return _samples(bag_path, wanted)
+    return _samples(bag_path, wanted, tee)
 
 
 def _plan(reader: Reader, topics, types, fields, bag_path) -> dict[str, tuple[str, list[tuple[int, int]]]]:
@@ -117,31 +125,44 @@ def _plan(reader: Reader, topics, types, fields, bag_path) -> dict[str, tuple[st
     return wanted
 
 
-def _samples(bag_path, wanted) -> Iterator[tuple[int, float, float]]:
+def _raw(reader: Reader, conns, bag_path) -> Iterator[tuple[Any, int, bytes]]:
+    """reader.messages, its failures (corrupt chunk, index, ...) as BagError."""
+    try:
+        yield from reader.messages(connections=conns)
+    except Exception as err:  # noqa: BLE001
+        raise BagError(f"{bag_path}: unreadable ({_one_line(err)})") from None
+
+
+def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
     reader = _open(bag_path)
     try:
         conns = [c for c in reader.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]]
         plans = {c.id: wanted[c.topic] for c in conns}
-        try:
-            for conn, log_ns, data in reader.messages(connections=conns):
-                mt, slots = plans[conn.id]
+        read = reader.connections if tee is not None else conns
+        stamp_le, stamp_be = _STAMP[1].unpack_from, _STAMP[0].unpack_from
+        double = (_DOUBLE[0].unpack_from, _DOUBLE[1].unpack_from)
+        for conn, log_ns, data in _raw(reader, read, bag_path):
+            if tee is not None:
+                tee(conn, log_ns, data)
+            plan = plans.get(conn.id)
+            if plan is None:
+                continue
+            mt, slots = plan
+            try:
                 le = data[1] & 1
                 if mt == FLOAT64:
                     stamp = log_ns * 1e-9
                     base = 4
                 else:
-                    sec, nsec = _STAMP[le].unpack_from(data, 4)
+                    sec, nsec = (stamp_le if le else stamp_be)(data, 4)
                     stamp = sec + nsec * 1e-9
                     base = value_offset(data, mt)
-                unpack = _DOUBLE[le].unpack_from
-                for i, off in slots:
-                    yield i, stamp, unpack(data, base + off)[0]
-        except struct.error as err:
-            raise BagError(f"{bag_path}: truncated message ({_one_line(err)})") from None
-        except BagError:
-            raise
-        except Exception as err:  # noqa: BLE001 - corrupt chunk, index, ...
-            raise BagError(f"{bag_path}: unreadable ({_one_line(err)})") from None
+                unpack = double[le]
+                values = [unpack(data, base + off)[0] for _, off in slots]
+            except (struct.error, IndexError) as err:
+                raise BagError(f"{bag_path}: truncated message ({_one_line(err)})") from None
+            for (i, _), value in zip(slots, values):
+                yield i, stamp, value
     finally:
         reader.close()
 

@@ -6,13 +6,15 @@ import shutil
 import struct
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import Connection
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -126,6 +128,51 @@ class BagFile:
         if self.writer.storage is not None:
             self.writer.abort()
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+_MCAP_MESSAGE = struct.Struct("<BQHIQQ")  # opcode 0x05, record length, channel, sequence, log, publish
+_MCAP_CHUNK_LIMIT = 2**20  # rosbags closes a chunk once it holds more than this
+
+
+def message_writer(writer: Writer) -> Callable[[Connection, int, bytes | memoryview], None]:
+    """``writer.write``, or for rosbags' MCAP storage the same Message record written with
+    one struct call (the bytes, chunk index and counters are those of ``writer.write``).
+
+    rosbags builds each record through a BytesIO and six small writes, which is a third
+    of the replay's time for a 50 Hz bag of six gyros; this is the bulk path. The
+    connection is not checked against the writer's (the caller got it from
+    add_connection). Any other storage, or per-message compression, gets writer.write.
+    """
+    storage = writer.storage
+    if (not isinstance(storage, McapWriter) or writer.compression_mode == CompressionMode.MESSAGE
+            or not all(hasattr(storage, a) for a in ("chunk", "channel_stats", "close_chunk",
+                                                     "message_start_time", "message_end_time"))):
+        return writer.write
+    counts, stats, pack, limit = writer.counts, storage.channel_stats, _MCAP_MESSAGE.pack, _MCAP_CHUNK_LIMIT
+
+    def write(connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        if timestamp < writer.min_timestamp:
+            writer.min_timestamp = storage.message_start_time = timestamp
+        if timestamp > writer.max_timestamp:
+            writer.max_timestamp = storage.message_end_time = timestamp
+        chunk = storage.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        cid = connection.id
+        bio = chunk.bio
+        pos = bio.tell()
+        chunk.msgs[cid].append((timestamp, pos))
+        n = len(data)
+        bio.write(pack(5, 22 + n, cid, 0, timestamp, timestamp))
+        bio.write(data)
+        counts[cid] += 1
+        stats[cid] += 1
+        if pos + 31 + n > limit:
+            storage.close_chunk()
+
+    return write
 
 
 @contextmanager

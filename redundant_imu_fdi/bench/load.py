@@ -15,6 +15,7 @@ the ratio of the two figures measured in the same run, which holds on a noisy ma
 from __future__ import annotations
 
 import os
+import struct
 import subprocess
 import sys
 import threading
@@ -41,6 +42,7 @@ class LoadResult:
     latency_p99_ms: float
     latency_max_ms: float
     cpu_share: float  # node's CPU time / wall time over the window (1.0 = one core)
+    load_cpu_share: float  # this process's (generator + receiver) CPU share, same window
     rss_start_mb: float
     rss_end_mb: float
     command: str
@@ -80,12 +82,16 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu
+
+    from ..bag.typestore import IMU, value_offset
 
     cmd = node_command(kind, rate, calibration_time)
     log = open(os.devnull, "wb")
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     ps = psutil.Process(proc.pid)
+    me = psutil.Process()
     own_init = not rclpy.ok()
     if own_init:
         rclpy.init()
@@ -93,10 +99,16 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     pubs = [node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", qos_profile_sensor_data) for i in range(6)]
     received: list[tuple[int, float]] = []
 
-    def on_fused(msg: Imu) -> None:
-        received.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, time.perf_counter()))
+    # raw receive: the stamp at its CDR offset (bytes 4..12), no message object; the
+    # generator and the receiver share the 2 cores with the node, so both stay cheap
+    stamp_of = struct.Struct("<iI").unpack_from
 
-    node.create_subscription(Imu, _fused_topic(kind), on_fused, qos_profile_sensor_data)
+    def on_fused(data: bytes) -> None:
+        t = time.perf_counter()
+        sec, nsec = stamp_of(data, 4)
+        received.append((sec * 1_000_000_000 + nsec, t))
+
+    node.create_subscription(Imu, _fused_topic(kind), on_fused, qos_profile_sensor_data, raw=True)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     spin = threading.Thread(target=ex.spin, daemon=True)
@@ -116,10 +128,18 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         n_warm = int(round(warmup * rate))
         n = n_warm + int(round(duration * rate))
         values = np.random.default_rng(seed).standard_normal((n, 6)) * NOISE_STD
-        msgs = [Imu() for _ in range(6)]
-        for i, msg in enumerate(msgs):
+        # pre-serialized: one CDR template per gyro, stamp and angular_velocity.x patched
+        # into a bytearray (publish takes bytes: one copy per sample)
+        templates = []
+        for i in range(6):
+            msg = Imu()
             msg.header.frame_id = f"gyro_{i + 1}"
             msg.orientation_covariance[0] = -1.0
+            tpl = bytearray(serialize_message(msg))
+            if not tpl[1] & 1:
+                raise RuntimeError("big-endian CDR from rclpy: the load generator assumes little-endian")
+            templates.append((tpl, value_offset(bytes(tpl), IMU), pubs[i].publish))
+        pack_stamp, pack_d = struct.Struct("<iI").pack_into, struct.Struct("<d").pack_into
         pub_time = np.full(n, np.nan)
         stamp_ns = np.empty(n, dtype=np.int64)
         wall0_ns = time.time_ns()
@@ -128,7 +148,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         t0 = time.perf_counter()
         for k in range(n):
             if k == n_warm:
-                cpu["start"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps))
+                cpu["start"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
             deadline = t0 + k / rate
             delay = deadline - time.perf_counter()
             if delay > 0:
@@ -136,13 +156,12 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
             s = wall0_ns + k * period_ns
             stamp_ns[k] = s
             sec, nsec = divmod(s, 1_000_000_000)
-            for msg, pub, v in zip(msgs, pubs, values[k]):
-                msg.header.stamp.sec = sec
-                msg.header.stamp.nanosec = nsec
-                msg.angular_velocity.x = float(v)
-                pub.publish(msg)
+            for (tpl, off, publish), v in zip(templates, values[k].tolist()):
+                pack_stamp(tpl, 4, sec, nsec)
+                pack_d(tpl, off, v)
+                publish(bytes(tpl))
             pub_time[k] = time.perf_counter()
-        cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps))
+        cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
         time.sleep(settle)
     finally:
         ex.shutdown()
@@ -169,7 +188,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         seen.add(k)
         lat.append(t - pub_time[k])
     lat_ms = np.asarray(lat) * 1e3
-    (w0, c0, r0), (w1, c1, r1) = cpu["start"], cpu["end"]
+    (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu["start"], cpu["end"]
     pct = (lambda q: float(np.percentile(lat_ms, q))) if lat_ms.size else (lambda q: float("nan"))
     return LoadResult(
         node=kind, rate_hz=float(rate), duration_s=float(duration),
@@ -177,6 +196,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         dropped_sets=int(n - n_warm - len(seen)),
         latency_p50_ms=pct(50), latency_p99_ms=pct(99),
         latency_max_ms=float(lat_ms.max()) if lat_ms.size else float("nan"),
-        cpu_share=float((c1 - c0) / (w1 - w0)), rss_start_mb=float(r0), rss_end_mb=float(r1),
+        cpu_share=float((c1 - c0) / (w1 - w0)), load_cpu_share=float((o1 - o0) / (w1 - w0)),
+        rss_start_mb=float(r0), rss_end_mb=float(r1),
         command=" ".join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
     )

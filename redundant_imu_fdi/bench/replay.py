@@ -13,11 +13,14 @@ from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate
 
 
 def make_bag(path: Path, duration: float, seed: int = 5) -> Path:
+    """A 10 sigma bias on gyro_3 halfway through the monitoring part (after the default
+    calibration_time), so the replay runs both modes and one isolation."""
     from redundant_imu_fdi.bag.synth import write_sim_bag
 
     cfg = FdiConfig.defaults()
+    cal = min(cfg.calibration_time, duration)
     sim = simulate(cfg.geometry(), duration, cfg.sample_rate, SmoothRandom(seed=seed), seed=seed,
-                   faults=[Fault(2, "bias", duration / 2, size=10.0)])
+                   faults=[Fault(2, "bias", cal + (duration - cal) / 2, size=10.0)])
     return write_sim_bag(path, sim, overwrite=True)
 
 

@@ -24,7 +24,7 @@ from redundant_imu_fdi.bench.machine import machine
 SIZES = {
     "full": dict(monitor_epochs=20_000, kf_steps=5_000, replay_s=600.0, soak_h=6.0,
                  dds_s=60.0, dds_warmup=5.0, dds_cal=3.0, memory_s=600.0),
-    "quick": dict(monitor_epochs=1_000, kf_steps=300, replay_s=30.0, soak_h=0.02,
+    "quick": dict(monitor_epochs=1_000, kf_steps=300, replay_s=60.0, soak_h=0.02,
                   dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0),
 }
 DDS_RATES = (50.0, 200.0, 1000.0)

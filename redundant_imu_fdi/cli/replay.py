@@ -17,6 +17,13 @@ Decisions where the node's behaviour needs a stand-in offline:
   summary.json and on /redundant_imu_fdi/isolation_events.
 - "isolations" lists every event that names a sensor (sprt, timeout, invalid_data,
   persisted); "detections_not_isolable" the events without one.
+
+Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
+messages copied raw in the pass that yields the samples (so inputs and outputs share
+fdi.mcap's chunks; readers order them by log time); fused_imu and health are patched
+rclpy-serialized templates (conversions.FusedImuSerializer / HealthSerializer) and every
+record goes through typestore.message_writer. Events and /diagnostics (rare) are built
+as message objects and serialized with rclpy.
 """
 from __future__ import annotations
 
@@ -115,11 +122,12 @@ class _Series:
         self.n = k + 1
 
 
-def _copy_inputs(reader_cls, bag: Path, writer, store) -> dict[str, int]:
-    """Copy every connection of the input bag raw; returns topic -> message count."""
+def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int]]:
+    """The input bag's connections added to ``writer``, for the raw copy: input connection
+    id -> output connection, and topic -> message count."""
     counts: dict[str, int] = {}
+    conns: dict[int, Any] = {}
     with reader_cls(bag) as reader:
-        conns = {}
         for c in reader.connections:
             if c.topic in OUTPUT_TOPICS:
                 continue  # a bag that is itself a replay output: its outputs are redone
@@ -128,10 +136,7 @@ def _copy_inputs(reader_cls, bag: Path, writer, store) -> dict[str, int]:
             except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
                 conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
             counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
-        wanted = [c for c in reader.connections if c.id in conns]
-        for conn, log_ns, data in reader.messages(connections=wanted):
-            writer.write(conns[conn.id], log_ns, data)
-    return counts
+    return conns, counts
 
 
 def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False) -> dict[str, Any]:
@@ -140,15 +145,16 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     from rosbags.rosbag2 import Reader
 
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
-    from redundant_imu_fdi.bag.typestore import open_writer, typestore
+    from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
     from redundant_imu_fdi.core.pipeline import FdiPipeline
     from redundant_imu_fdi.ros import conversions as conv
     from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
 
     bag = Path(bag)
     t_setup = time.perf_counter()
+    tee = _Tee()
     try:
-        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee)
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:
@@ -170,14 +176,21 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
-            counts = _copy_inputs(Reader, bag, writer, store)
+            copy_to, counts = _input_connections(Reader, bag, writer, store)
         except Exception as e:  # noqa: BLE001
             raise CliError(f"{bag}: unreadable ({one_line(e)})") from None
         c = {topic: writer.add_connection(topic, mt, typestore=store) for topic, mt in OUTPUT_TOPICS.items()}
         c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
         c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
-        write = writer.write
-        fused_msg = None
+        write = message_writer(writer)
+        fused_bytes = conv.FusedImuSerializer(frame)
+        health_bytes = conv.HealthSerializer(names, cfg.method, frame)
+
+        def copy(conn, log_ns: int, data) -> None:
+            # the input copied raw in the pass that reads it (log time kept)
+            w = copy_to.get(conn.id)
+            if w is not None:
+                write(w, log_ns, data)
         n_est = max([counts.get(t, 0) for t in cfg.sensor_topics] + [16]) + 16
         series = _Series(n_est, m)
         hw = list(cfg.sensor_topics)
@@ -198,7 +211,6 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
             write(c_diag, _ns(stamp), serialize_message(arr))
 
         def handle(results) -> None:
-            nonlocal fused_msg
             diag_now = False
             for r in results:
                 state["epochs"] += 1
@@ -212,10 +224,9 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                     diag_now = True
                 w = r.fused_rate
                 if w[0] == w[0]:
-                    fused_msg = conv.fused_imu_msg(r, frame, fused_msg)
-                    write(c_fused, ts, serialize_message(fused_msg))
+                    write(c_fused, ts, fused_bytes(r))
                 if state["epochs"] % dec == 0:
-                    write(c_health, ts, serialize_message(conv.health_msg(r, names, cfg.method, frame)))
+                    write(c_health, ts, health_bytes(r))
                 if r.mode is not state["mode"]:
                     state["mode"] = r.mode
                     diag_now = True
@@ -225,6 +236,7 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                     state["next_diag"] = r.stamp + period
                     diag_now = False
 
+        tee.target = copy
         push = pipeline.push
         bar = progress_bar(sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics)), "replay", "msg")
         tick, every = 0, 4096
@@ -253,6 +265,15 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     if plots:
         _plots(out, series, names, events, cfg)
     return summary
+
+
+class _Tee:
+    """read_gyro_samples' tee, pointed at the copy once the writer is open."""
+
+    target = None
+
+    def __call__(self, conn, log_ns: int, data) -> None:
+        self.target(conn, log_ns, data)
 
 
 def _ns(stamp: float) -> int:

@@ -27,6 +27,10 @@ from .plots import DEG_H, plot_llr, plot_parity
 COMMAND = "make results  (= python -m redundant_imu_fdi.cli.results --out docs)"
 FAULT_SENSOR = 2  # gyro_3
 SEED = 2003
+#: Calibration of the Figs. 4-9 runs, s: Table 2 motion turns from t = 0, so 10 s is
+#: enough there and leaves the figures as they were; the nominal false-alarm runs
+#: (SmoothRandom motion) use the node default (FdiConfig.calibration_time).
+FIGURE_CALIBRATION = 10.0
 
 
 @dataclass
@@ -40,7 +44,8 @@ class Run:
 
 
 def monitor_run(duration: float, compensation: str, method: str, fault: bool, isolate: bool = False,
-                trajectory=None, seed: int = SEED, rate: float = 50.0) -> Run:
+                trajectory=None, seed: int = SEED, rate: float = 50.0,
+                calibration_time: float = FIGURE_CALIBRATION) -> Run:
     """One Monitor run on simulated data (the paper's set-up unless told otherwise)."""
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core.geometry import Geometry
@@ -50,7 +55,8 @@ def monitor_run(duration: float, compensation: str, method: str, fault: bool, is
     geom = Geometry.dodecahedron()
     faults = [Fault(sensor=FAULT_SENSOR, kind="bias", onset=100.0, size=10.0)] if fault else []
     sim = simulate(geom, duration, rate, trajectory or Table2(), DEG_PER_HOUR, "table1", faults, seed)
-    cfg = FdiConfig.defaults().replace(method=method, compensation=compensation, sample_rate=rate)
+    cfg = FdiConfig.defaults().replace(method=method, compensation=compensation, sample_rate=rate,
+                                       calibration_time=calibration_time)
     mon = Monitor(geom, cfg.monitor_config(isolate=isolate))
     n, m = sim.measurements.shape
     out = Run(sim.t, np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty(n), [])
@@ -67,13 +73,15 @@ def monitor_run(duration: float, compensation: str, method: str, fault: bool, is
 
 def nominal_false_alarms(method: str, hours: float, seed: int) -> dict:
     """False isolations per hour of a nominal run with uncertain factors (isolating Monitor)."""
+    from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.sim import SmoothRandom
 
     duration = hours * 3600.0
+    cal = FdiConfig.defaults().calibration_time
     r = monitor_run(duration, "modified", method, fault=False, isolate=True,
-                    trajectory=SmoothRandom(seed=seed), seed=seed)
+                    trajectory=SmoothRandom(seed=seed), seed=seed, calibration_time=cal)
     sprt = [e for e in r.events if str(getattr(e.reason, "value", e.reason)) in ("sprt", "detected_not_isolable")]
-    monitored = r.t > r.t[0] + 10.0
+    monitored = r.t > r.t[0] + cal
     peak = float(np.max(r.llr[monitored] / r.threshold[monitored, None])) if monitored.any() else math.nan
     return {"method": method, "hours": hours, "false_alarms": len(sprt), "per_hour": len(sprt) / hours,
             "max_llr_fraction": peak}
@@ -105,7 +113,7 @@ def paper_figures(figdir: Path, duration: float) -> dict:
     plot_llr(figdir / "fig9_llr_controlled_fault.png", fault_adv.t, fault_adv.llr, fault_adv.threshold, names,
              title="Fig. 9: the same fault, controlled parity (Advanced SPRT)", events=[(100.0, "fault")], log=True)
     b = float(nofault_mod.threshold[-1])
-    mon = nofault_mod.t >= 10.0
+    mon = nofault_mod.t >= FIGURE_CALIBRATION
     facts["B"] = b
     facts["fig4_raw_parity_max_degh"] = float(np.max(np.abs(nofault_raw.parity[mon])) / DEG_H)
     facts["fig5_max_llr"] = float(nofault_raw.llr.max())
@@ -137,6 +145,7 @@ def _fmt(x: float, nd: int = 3) -> str:
 
 
 def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict) -> Path:
+    from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core.threshold import design_threshold
     from redundant_imu_fdi.core.geometry import Geometry
     from redundant_imu_fdi.mc import montecarlo as mc
@@ -156,7 +165,10 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
       f"with seed {SEED}), Table 2 motion about the axis (1, 1, 1)/sqrt(3). Design fault F/N = 6 "
       f"(a1 = 3 sigma on the parity), false-alarm target 3 years per system: B = {d.threshold_arl:.4f} "
       f"from the ARL of the folded-|p| CUSUM (eq. (7) as written gives {d.threshold_eq7:.4f}; the paper "
-      "prints 5.0813). Calibration (two-stage Kalman filter learning the uncertain factors) 10 s.\n")
+      "prints 5.0813). Calibration (two-stage Kalman filter learning the uncertain factors): "
+      f"{FIGURE_CALIBRATION:g} s in Figs. 4–9 (Table 2 motion from t = 0); the node default, "
+      f"{FdiConfig.defaults().calibration_time:g} s, in the nominal false-alarm runs (on smooth random "
+      "motion 10 s leaves misalignment and bias confounded).\n")
     w("## Figs. 4–9 (Monitor, Table 2 motion, Table 1 errors)\n")
     figs = [
         ("fig4_parity_raw.png", "Fig. 4 — parity without compensation: it follows the motion "

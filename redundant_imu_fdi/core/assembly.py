@@ -100,6 +100,8 @@ class SampleSetAssembler:
         self._last_ref = -math.inf  # reference of the last emitted set
         self._pending = 0
         self._jump_flag = False
+        self._nonempty = 0  # sensors with a pending sample
+        self._oldest = math.inf  # oldest pending stamp (the next set's reference)
 
     def _reject(self, sensor: int, reason: str) -> None:
         self.rejected[sensor] += 1
@@ -134,10 +136,19 @@ class SampleSetAssembler:
         if invalid:
             self._reject(sensor, "non_finite" if not math.isfinite(value) else "saturated")
             value = math.nan
-        self._fifo[sensor].append((stamp, value, invalid))
+        q = self._fifo[sensor]
+        q.append((stamp, value, invalid))
         self._pending += 1
         if stamp > self._newest:
             self._newest = stamp
+        if len(q) == 1:
+            self._nonempty += 1
+            if stamp < self._oldest:
+                self._oldest = stamp
+        # a sensor without a pending sample and the wait not over: no set can be complete
+        # (the first test of _emit, without the scan)
+        if self._nonempty < self.m and self._newest - self._oldest <= self.wait:
+            return out
         self._emit(out, force=False)
         return out
 
@@ -153,23 +164,28 @@ class SampleSetAssembler:
         return self._pending
 
     def _emit(self, out: list[SampleSet], force: bool) -> None:
-        fifo, m = self._fifo, self.m
-        while self._pending:
-            ref = min(q[0][0] for q in fifo if q)
-            lim = ref + self.tol
-            members = [i for i in range(m) if fifo[i] and fifo[i][0][0] <= lim]
-            if len(members) < m and not force and self._newest - ref <= self.wait:
-                return
-            rates = np.full(m, np.nan)
-            invalid = np.zeros(m, dtype=bool)
-            total = 0.0
-            for i in members:
-                s, v, bad = fifo[i].popleft()
-                total += s
-                rates[i] = v
-                invalid[i] = bad
-            self._pending -= len(members)
-            self._last_ref = ref
-            self.emitted += 1
-            out.append(SampleSet(total / len(members), rates, invalid, self._jump_flag))
-            self._jump_flag = False
+        fifo, m, nan = self._fifo, self.m, math.nan
+        try:
+            while self._pending:
+                ref = min(q[0][0] for q in fifo if q)
+                lim = ref + self.tol
+                members = [i for i in range(m) if fifo[i] and fifo[i][0][0] <= lim]
+                if len(members) < m and not force and self._newest - ref <= self.wait:
+                    return
+                rates = [nan] * m
+                invalid = [False] * m
+                total = 0.0
+                for i in members:
+                    s, v, bad = fifo[i].popleft()
+                    total += s
+                    rates[i] = v
+                    invalid[i] = bad
+                self._pending -= len(members)
+                self._last_ref = ref
+                self.emitted += 1
+                out.append(SampleSet(total / len(members), np.array(rates), np.array(invalid), self._jump_flag))
+                self._jump_flag = False
+        finally:
+            heads = [q[0][0] for q in fifo if q]
+            self._nonempty = len(heads)
+            self._oldest = min(heads, default=math.inf)

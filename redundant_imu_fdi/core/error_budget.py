@@ -28,3 +28,22 @@ def sensor_error_variance(
 def fused_covariance(pinv: np.ndarray, variance: np.ndarray) -> np.ndarray:
     """pinv diag(variance) pinv^T for independent sensor errors (3 x 3)."""
     return (pinv * variance) @ pinv.T
+
+
+class ErrorBudget:
+    """:func:`sensor_error_variance` for fixed axes and stds, as a callable of the rate.
+
+    The per-epoch form (the Monitor's fused covariance): the squared stds are taken once,
+    the arithmetic is the function's, term by term, so both give the same bits.
+    """
+
+    def __init__(self, axes: np.ndarray, misalignment: float, scale_factor: float, bias: float) -> None:
+        self.axes = np.ascontiguousarray(axes, dtype=float)
+        self._mis = 0.5 * misalignment**2
+        self._sf = scale_factor**2
+        self._bias = bias**2
+
+    def __call__(self, rate: np.ndarray) -> np.ndarray:
+        along = self.axes @ rate
+        perp2 = np.maximum(rate @ rate - along * along, 0.0)
+        return self._mis * perp2 + self._sf * along * along + self._bias

@@ -32,9 +32,11 @@ Decisions where the paper is silent (each is where the code makes it):
   was last 0 (Page's change-time estimate). Reconfiguration: new geometry, KF
   transferred (core.kalman ``transfer``), a new detector (threshold designed for the
   new geometry), statistics restarted.
-- DETECTION_ONLY (4 sensors): an alarm emits one "detected_not_isolable" event
-  (sensor_index -1), then the statistics are cleared and the detector keeps watching:
-  one event per detection.
+- DETECTION_ONLY (4 sensors): the first alarm emits one "detected_not_isolable" event
+  (sensor_index -1) and latches :attr:`fault_detected`; the statistics are cleared and
+  keep running (they are still published), but a persisting fault emits no further
+  events until :meth:`reset` or a reconfiguration: one event per fault, not a stream
+  (the faulty sensor is unknown, so there is nothing else to act on).
 - ``isolate=False`` (studies such as Fig. 8): alarms are not acted on, the statistics
   run on; timeouts and invalid data still isolate.
 """
@@ -47,7 +49,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .error_budget import fused_covariance, sensor_error_variance
+from .error_budget import ErrorBudget, fused_covariance, sensor_error_variance
 from .geometry import Capability, Geometry, GeometryError
 from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
@@ -189,6 +191,7 @@ class Monitor:
         """Re-admit every sensor and calibrate again (counters are kept)."""
         self._active = np.ones(self.m, dtype=bool)
         self._consec = np.zeros(self.m, dtype=np.int64)
+        self._consec_nonzero = False
         self._last_valid = np.zeros(self.m)
         self._restart_clocks = True
         self._prev_stamp: float | None = None
@@ -214,6 +217,11 @@ class Monitor:
         return self._active.copy()
 
     @property
+    def fault_detected(self) -> bool:
+        """A fault was detected with a non-isolating set (latched until reset)."""
+        return self._fault_detected
+
+    @property
     def threshold(self) -> float:
         return self._threshold
 
@@ -228,6 +236,7 @@ class Monitor:
 
     def _configure(self, idx: np.ndarray, new_kf: bool = False) -> None:
         """Precompute everything the per-epoch path needs for the active set ``idx``."""
+        self._fault_detected = False
         old_idx = getattr(self, "_idx", None)
         self._idx = idx = np.asarray(idx, dtype=np.intp)
         self._fallback.clear()
@@ -237,6 +246,9 @@ class Monitor:
             self._geom = None
         g = self._geom
         noise = self._noise[idx]
+        self._full = idx.size == self.m
+        self._noise2_act = self._noise2[idx]
+        self._budget_terms = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
         if g is None:
             self._pinv, self._cov = None, self._nan33
         else:
@@ -319,16 +331,24 @@ class Monitor:
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)
         valid = np.isfinite(rates)
-        if invalid is None:
-            inv = ~valid
-        else:
-            inv = np.asarray(invalid, dtype=bool) & ~valid
-            self.missing += ~valid & ~inv
-        self.samples += valid
-        self.invalid += inv
+        all_valid = bool(valid.all())
         self.epochs += 1
-        self._consec[inv] += 1
-        self._consec[valid] = 0
+        if all_valid:  # the common epoch: no counter but samples moves, no clock can expire
+            self.samples += 1
+            if self._consec_nonzero:
+                self._consec[:] = 0
+                self._consec_nonzero = False
+        else:
+            if invalid is None:
+                inv = ~valid
+            else:
+                inv = np.asarray(invalid, dtype=bool) & ~valid
+                self.missing += ~valid & ~inv
+            self.samples += valid
+            self.invalid += inv
+            self._consec[inv] += 1
+            self._consec[valid] = 0
+            self._consec_nonzero = True
 
         prev = self._prev_stamp
         dt = 0.0 if prev is None else stamp - prev
@@ -337,21 +357,27 @@ class Monitor:
             self._restart_clocks = False
             dt = 0.0
         self._prev_stamp = stamp
-        self._last_valid[valid] = stamp
 
         events: list[IsolationEvent] = []
         active = self._active
-        timed_out = active & (stamp - self._last_valid > cfg.sensor_timeout)
-        bad = active & (self._consec >= cfg.max_consecutive_invalid)
-        if timed_out.any() or bad.any():
-            for i in np.flatnonzero(timed_out | bad):
-                reason = "timeout" if timed_out[i] else "invalid_data"
-                events.append(self._isolate(int(i), reason, stamp, self._llr_of(int(i)), stamp))
-            active = self._active
+        if all_valid:
+            self._last_valid.fill(stamp)
+        else:
+            self._last_valid[valid] = stamp
+            timed_out = active & (stamp - self._last_valid > cfg.sensor_timeout)
+            bad = active & (self._consec >= cfg.max_consecutive_invalid)
+            if timed_out.any() or bad.any():
+                for i in np.flatnonzero(timed_out | bad):
+                    reason = "timeout" if timed_out[i] else "invalid_data"
+                    events.append(self._isolate(int(i), reason, stamp, self._llr_of(int(i)), stamp))
+                active = self._active
 
         idx = self._idx
-        m_act = rates[idx]
-        complete = bool(valid[idx].all())
+        if self._full:
+            m_act, complete = rates, all_valid
+        else:
+            m_act = rates[idx]
+            complete = all_valid or bool(valid[idx].all())
         mode = self._mode
 
         # fused rate (15) over the active sensors present
@@ -359,7 +385,7 @@ class Monitor:
             fused = self._pinv @ m_act
             cov = self._cov
             if self._budget:
-                cov = self._budget_cov(idx, self._pinv, fused)
+                cov = self._budget_cov_active(fused)
         else:
             fused, cov = self._fused_fallback(rates, valid & active)
 
@@ -387,10 +413,7 @@ class Monitor:
                 self._mode = self._mode_for_capability()
                 self._state = self._det.init_state()
                 self._k0 = self._k
-            parity = np.zeros(m)
-            parity[idx] = p
-            mod = np.zeros(m)
-            mod[idx] = ps
+            parity, mod = self._scatter(p, ps)
             return EpochResult(stamp, mode, True, fused, cov, parity, mod, mod, self._zeros,
                                self._threshold, active.copy(), valid, tuple(events))
 
@@ -408,14 +431,7 @@ class Monitor:
         det, state = self._det, self._state
         pc = det.step(state, ps, k)
         stat = det.statistic(state)
-        parity = np.zeros(m)
-        parity[idx] = p
-        mod = np.zeros(m)
-        mod[idx] = ps
-        ctrl = np.zeros(m)
-        ctrl[idx] = pc
-        llr = np.zeros(m)
-        llr[idx] = stat
+        parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         threshold = self._threshold
         if cfg.isolate:
             alarm, which = det.alarm(state)
@@ -426,16 +442,30 @@ class Monitor:
                     onset = self._onset_stamp(int(det.onset(state)[j]) + 1, stamp)
                     events.append(self._isolate(i, "sprt", stamp, float(stat[j]), onset))
                 else:
-                    jm = int(np.argmax(stat))
-                    onset = self._onset_stamp(int(det.onset(state)[jm]) + 1, stamp)
-                    events.append(IsolationEvent(
-                        stamp=stamp, sensor_index=-1, sensor_name="", reason="detected_not_isolable",
-                        llr=float(stat[jm]), threshold=threshold, onset_stamp=onset,
-                        active_sensors=tuple(self.names[i] for i in idx), capability=self._capability,
-                    ))
+                    if not self._fault_detected:
+                        jm = int(np.argmax(stat))
+                        onset = self._onset_stamp(int(det.onset(state)[jm]) + 1, stamp)
+                        events.append(IsolationEvent(
+                            stamp=stamp, sensor_index=-1, sensor_name="", reason="detected_not_isolable",
+                            llr=float(stat[jm]), threshold=threshold, onset_stamp=onset,
+                            active_sensors=tuple(self.names[i] for i in idx), capability=self._capability,
+                        ))
+                        self._fault_detected = True
                     det.clear(state, np.True_)
         return EpochResult(stamp, mode, True, fused, cov, parity, mod, ctrl, llr, threshold,
                            self._active.copy(), valid, tuple(events))
+
+    def _scatter(self, *local: np.ndarray) -> list[np.ndarray]:
+        """Active-set vectors -> (m,) arrays in sensor order, 0 for inactive sensors; no
+        two results share memory (the caller passes no array the detector keeps)."""
+        if self._full:
+            out: list[np.ndarray] = []
+            for a in local:
+                out.append(a.copy() if any(a is b for b in out) else a)
+            return out
+        buf = np.zeros((len(local), self.m))
+        buf[:, self._idx] = local
+        return list(buf)
 
     def _fused_fallback(self, rates: np.ndarray, use: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """LS over the sensors ``use`` (cached per subset); NaN if < 3 or rank < 3."""
@@ -461,3 +491,7 @@ class Monitor:
         """Fused covariance with noise plus the error budget at the current rate."""
         var = self._noise2[sub] + sensor_error_variance(self.geometry0.axes[sub], fused, *self.config.error_std)
         return fused_covariance(pinv, var)
+
+    def _budget_cov_active(self, fused: np.ndarray) -> np.ndarray:
+        """:meth:`_budget_cov` of the active set, from the terms precomputed by _configure."""
+        return fused_covariance(self._pinv, self._noise2_act + self._budget_terms(fused))

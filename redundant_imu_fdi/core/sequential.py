@@ -31,6 +31,10 @@ def isolation_alarm(
     With a non-isolating geometry the alarm is raised with index -1 ("detected, not
     isolable"). The largest statistic is the one isolated: a single fault at a time.
     """
+    if stat.ndim == 1 and max(stat.tolist()) < threshold:
+        # one epoch (the Monitor), no alarm: Python's max of the few values is cheaper
+        # than the reduction; a NaN first returns NaN and takes the general path.
+        return np.asarray(False), np.asarray(-1, dtype=np.intp)
     alarm = np.asarray(np.max(stat, axis=-1) >= threshold)
     if not isolating:
         return alarm, np.full(alarm.shape, -1, dtype=np.intp)
@@ -120,6 +124,10 @@ class ParitySPRT:
     def control(self, parity: np.ndarray) -> np.ndarray:
         """Controlled parity p* (22)-(24) of parity (..., m)."""
         a = np.abs(parity)
+        if a.ndim == 1:  # one epoch: the same test without the broadcast
+            clamp = a > self._half
+            clamp[(a * self._inv_sigma).argmax()] = False
+            return np.where(clamp, np.copysign(self._half, parity), parity)
         j = np.argmax(a * self._inv_sigma, axis=-1)
         clamp = (a > self._half) & (self._arange != j[..., None])
         return np.where(clamp, np.copysign(self._half, parity), parity)

@@ -40,6 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.serialization import deserialize_message
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from sensor_msgs.msg import Imu
@@ -104,6 +105,11 @@ EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability
 RELIABLE_INPUT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                                 reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.VOLATILE)
+#: Raw (CDR) input subscriptions read at fixed offsets (issue 5); FDI_NODE_RAW_INPUTS=0
+#: restores message objects (for comparison).
+RAW_INPUTS = os.environ.get("FDI_NODE_RAW_INPUTS", "1") != "0"
+#: Rounds over the input subscriptions taken per callback (see subscribe).
+DRAIN_MAX = 8
 #: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
 #: changes are always immediate.
 WARN_REPUBLISH_MIN = 0.1
@@ -121,6 +127,43 @@ def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]
     for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
         groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
     return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
+
+
+def subscribe(node, msgtype: type, topic: str, callback, qos, group: list):
+    """A subscription whose callback, with RAW_INPUTS, also takes what the subscriptions of
+    ``group`` (all the node's inputs) have queued, one message per subscription per round
+    as the executor would, up to DRAIN_MAX rounds, before returning to the executor.
+
+    The executor's cost per wake-up (wait set over every subscription, timer and service)
+    dwarfs the callback at 6000 messages/s; draining pays it once per burst instead of
+    once per message. Round robin keeps the topics' samples interleaved in stamp order as
+    the executor's own pass over the ready subscriptions does (one topic racing ahead
+    would split a time jump into several).
+    """
+    if not RAW_INPUTS:
+        return node.create_subscription(msgtype, topic, callback, qos)
+    me = len(group)
+
+    def drained(data: bytes) -> None:
+        callback(data)
+        n = len(group)
+        order = [group[(me + 1 + k) % n] for k in range(n)]
+        try:
+            for _ in range(DRAIN_MAX):
+                taken = False
+                for take, mtype, cb in order:
+                    got = take(mtype, True)
+                    if got is not None:
+                        taken = True
+                        cb(got[0])
+                if not taken:
+                    return
+        except Exception:  # noqa: BLE001 - subscription destroyed meanwhile: the executor takes over
+            return
+
+    sub = node.create_subscription(msgtype, topic, drained, qos, raw=True)
+    group.append((sub.handle.take_message, msgtype, callback))
+    return sub
 
 
 def _plain(v: Any) -> Any:
@@ -232,7 +275,9 @@ class FdiNode(LifecycleNode):
         self._warn_bytes = b""
         self._last_warn_publish = 0.0
         self._last_result = None
-        self._fused = Imu()
+        self._bad_messages = 0
+        self._ser_frame = None
+        self._ser = None
         self._log_failures = 0
         path = os.path.expanduser(cfg.event_log) if cfg.event_log else ""
         try:
@@ -277,9 +322,10 @@ class FdiNode(LifecycleNode):
     def _start_io(self) -> None:
         cfg = self.config
         qos = input_qos(cfg.input_qos)
+        group: list = []
         for topic, kind, channels in channel_groups(cfg):
-            self._subs.append(self.create_subscription(
-                conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos))
+            self._subs.append(subscribe(self, conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind),
+                                        qos, group))
         self._restart_diag_timer()
         tick = min(0.2, cfg.stale_timeout / 5.0)
         self._stale_seen = list(self._rx)
@@ -314,7 +360,12 @@ class FdiNode(LifecycleNode):
         """One lean closure per topic: (stamp, value) of each channel -> pipeline -> outputs.
 
         A topic may carry several channels (two 3-axis IMUs as six gyros): one
-        subscription, one push per channel, in sensor order.
+        subscription, one push per channel, in sensor order. With RAW_INPUTS the closure
+        takes the CDR bytes (raw subscription) and reads stamp and value at their offsets
+        (conversions.raw_*): at 1000 Hz on six topics, building a message object per
+        sample is most of the node's time (issue 5). Bytes of another layout are
+        deserialized and go the message path; bytes that do not deserialize are counted
+        (``bad_messages``) and dropped.
         """
         push = self._pipeline.push
         handle = self._handle
@@ -347,7 +398,21 @@ class FdiNode(LifecycleNode):
 
             def cb(msg):
                 process(i, clock.now().nanoseconds * 1e-9, msg.data)
-            return cb
+
+            if not RAW_INPUTS:
+                return cb
+            read_data, decode = conv.raw_float64, self._decode
+
+            def raw_cb(data):
+                v = read_data(data)
+                if v is None:
+                    msg = decode(data, kind)
+                    if msg is not None:
+                        cb(msg)
+                    return
+                process(i, clock.now().nanoseconds * 1e-9, v)
+            return raw_cb
+
         vector = "angular_velocity" if kind == "imu" else "vector"
         if len(channels) == 1:
             ((i, field),) = channels
@@ -355,19 +420,53 @@ class FdiNode(LifecycleNode):
             def cb(msg):
                 st = msg.header.stamp
                 process(i, st.sec + st.nanosec * 1e-9, getattr(getattr(msg, vector), field))
+        else:
+            def cb(msg):
+                st = msg.header.stamp
+                t = st.sec + st.nanosec * 1e-9
+                v = getattr(msg, vector)
+                for i, field in channels:
+                    process(i, t, getattr(v, field))
+        if not RAW_INPUTS:
             return cb
+        read, decode = conv.raw_stamped_vector(kind), self._decode
+        slots = [(i, "xyz".index(field)) for i, field in channels]
 
-        def cb(msg):
-            st = msg.header.stamp
-            t = st.sec + st.nanosec * 1e-9
-            v = getattr(msg, vector)
-            for i, field in channels:
-                process(i, t, getattr(v, field))
-        return cb
+        def raw_cb(data):
+            sample = read(data)
+            if sample is None:
+                msg = decode(data, kind)
+                if msg is not None:
+                    cb(msg)
+                return
+            t, v = sample
+            for i, j in slots:
+                process(i, t, v[j])
+        return raw_cb
+
+    def _decode(self, data: bytes, kind: str):
+        """The message of bytes the raw reader did not take, or None (counted, logged)."""
+        try:
+            return deserialize_message(data, conv.INPUT_TYPES[kind])
+        except Exception as e:  # noqa: BLE001 - a bad message never reaches the executor
+            self._bad_messages += 1
+            self.get_logger().error(f"undecodable {kind} message ({len(data)} bytes) dropped: "
+                                    f"{type(e).__name__}: {e}", throttle_duration_sec=5.0)
+            return None
+
+    def _serializers(self) -> tuple:
+        """(fused_imu, health) serializers for the current body_frame_id (a live parameter)."""
+        cfg = self.config
+        if self._ser_frame != cfg.body_frame_id:
+            self._ser_frame = cfg.body_frame_id
+            self._ser = (conv.FusedImuSerializer(cfg.body_frame_id),
+                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id))
+        return self._ser
 
     def _handle(self, results) -> None:
         cfg = self.config
         dec = cfg.health_decimation
+        fused_bytes, health_bytes = self._serializers()
         diag_now = False
         for r in results:
             self._epochs += 1
@@ -375,10 +474,12 @@ class FdiNode(LifecycleNode):
                 self._emit_event(ev)
                 diag_now = True
             w = r.fused_rate
+            # pre-serialized (template patched at fixed offsets): rclpy's bytes of
+            # fused_imu_msg / health_msg without a message object per epoch
             if w[0] == w[0]:  # finite fused rate (NaN with < 3 usable gyros): publish
-                self._fused_pub.publish(conv.fused_imu_msg(r, cfg.body_frame_id, self._fused))
+                self._fused_pub.publish(fused_bytes(r))
             if self._epochs % dec == 0:
-                self._health_pub.publish(conv.health_msg(r, cfg.sensor_names, cfg.method, cfg.body_frame_id))
+                self._health_pub.publish(health_bytes(r))
             if r.mode is not self._last_mode:
                 self._last_mode = r.mode
                 diag_now = True
@@ -528,8 +629,10 @@ class FdiNode(LifecycleNode):
 
 def make_executor():
     """SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental
-    EventsExecutor (lower overhead per callback; in a first trial here the node received
-    nothing with it, so it is opt-in, for the load benchmark to investigate)."""
+    EventsExecutor. It stays opt-in: in trials here (rclpy 7.1.6, Fast DDS) it delivered
+    no message at all, to this lifecycle node, to the plain relay and to a plain node in
+    one process, spun at 100 % CPU and ignored SIGTERM. The raw inputs drained per
+    callback (subscribe) take the executor's cost per message out of the path instead."""
     if os.environ.get("FDI_NODE_EXECUTOR") == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()

@@ -12,14 +12,15 @@ import sys
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from ..config import ConfigError, FdiConfig
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
-from .fdi_node import DESCRIPTIONS, _plain, channel_groups, input_qos
+from .fdi_node import DESCRIPTIONS, RAW_INPUTS, _plain, channel_groups, input_qos, make_executor, subscribe
 
 NODE_NAME = "fdi_relay"
 
@@ -38,18 +39,30 @@ class RelayNode(Node):
         self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,
                                             cfg.time_jump_threshold, cfg.saturation_limit)
         self._pub = self.create_publisher(Imu, "~/fused_imu", 10)
-        self._msg = Imu()
-        self._msg.header.frame_id = cfg.body_frame_id
-        self._msg.orientation_covariance[0] = -1.0
-        self._msg.linear_acceleration_covariance[0] = -1.0
+        # the Imu the relay publishes (frame, covariance[0] = -1 flags), serialized once and
+        # patched per set: the same per-epoch work as fdi_node's FusedImuSerializer
+        self._serialize = conv.FusedImuSerializer(cfg.body_frame_id)
+        self._bad_messages = 0
         qos = input_qos(cfg.input_qos)
+        group: list = []
         self._subs = [
-            self.create_subscription(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
+            subscribe(self, conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos, group)
             for topic, kind, channels in channel_groups(cfg)
         ]
 
     def _make_callback(self, channels: list[tuple[int, str]], kind: str):
+        """Raw (CDR) callbacks read at fixed offsets, with fdi_node's fallback (RAW_INPUTS)."""
         push, publish = self.assembler.push, self._publish
+        msgtype = conv.INPUT_TYPES[kind]
+
+        def decode(data):
+            try:
+                return deserialize_message(data, msgtype)
+            except Exception as e:  # noqa: BLE001
+                self._bad_messages += 1
+                self.get_logger().error(f"undecodable {kind} message dropped: {e}", throttle_duration_sec=5.0)
+                return None
+
         if kind == "float64":
             clock = self.get_clock()
             ((i, _),) = channels
@@ -58,7 +71,21 @@ class RelayNode(Node):
                 sets = push(i, clock.now().nanoseconds * 1e-9, msg.data)
                 if sets:
                     publish(sets)
-            return cb
+            if not RAW_INPUTS:
+                return cb
+            read_data = conv.raw_float64
+
+            def raw_cb(data):
+                v = read_data(data)
+                if v is None:
+                    msg = decode(data)
+                    if msg is not None:
+                        cb(msg)
+                    return
+                sets = push(i, clock.now().nanoseconds * 1e-9, v)
+                if sets:
+                    publish(sets)
+            return raw_cb
         vector = "angular_velocity" if kind == "imu" else "vector"
 
         def cb(msg):
@@ -69,14 +96,40 @@ class RelayNode(Node):
                 sets = push(i, t, getattr(v, field))
                 if sets:
                     publish(sets)
-        return cb
+        if not RAW_INPUTS:
+            return cb
+        read = conv.raw_stamped_vector(kind)
+        slots = [(i, "xyz".index(field)) for i, field in channels]
+
+        def raw_cb(data):
+            sample = read(data)
+            if sample is None:
+                msg = decode(data)
+                if msg is not None:
+                    cb(msg)
+                return
+            t, v = sample
+            for i, j in slots:
+                sets = push(i, t, v[j])
+                if sets:
+                    publish(sets)
+        return raw_cb
 
     def _publish(self, sets) -> None:
-        msg = self._msg
+        out = _RelayResult()
         for s in sets:
-            msg.header.stamp = conv.sec_to_stamp(s.stamp)
-            msg.angular_velocity.x = float(np.nanmean(s.rates)) if s.present.any() else float("nan")
-            self._pub.publish(msg)
+            out.stamp = s.stamp
+            out.fused_rate[0] = float(np.nanmean(s.rates)) if s.present.any() else float("nan")
+            self._pub.publish(self._serialize(out))
+
+
+class _RelayResult:
+    """What FusedImuSerializer reads: the relay's mean in x, zero covariance."""
+
+    def __init__(self) -> None:
+        self.stamp = 0.0
+        self.fused_rate = np.zeros(3)
+        self.fused_covariance = np.zeros(9)
 
 
 def main(args: list[str] | None = None) -> int:
@@ -87,7 +140,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"relay_node: bad parameter {e}", file=sys.stderr)
         rclpy.shutdown()
         sys.exit(1)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()  # fdi_node's: both nodes spin alike
     executor.add_node(node)
     try:
         executor.spin()
