@@ -14,6 +14,11 @@ Decisions where the paper is silent (each is where the code makes it):
   constant component (30 deg/s in Table 2). "none" uses the raw parity (Fig. 5);
   "compensated" is eq. (20) with the KF still running (innovation before the update),
   which absorbs a fault: for comparisons only.
+- The detector sees the modified parity divided by its whole standard deviation (noise
+  plus the KF's uncertainty of X_fix w + b_fix, see ``_test_scale``), rescaled to
+  sigma_p: after a calibration in motion nothing changes (scale ~1); after one at rest
+  the unlearned misalignment lowers sensitivity (``sensitivity``) instead of isolating
+  healthy gyros at the first manoeuvre.
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
   outputs NaN); the fused rate falls back to the active sensors present (LS, if >= 3
@@ -113,6 +118,8 @@ class MonitorConfig:
     #: (misalignment rad, scale factor, bias rad/s) std of the sensor errors left in the
     #: fused rate (core/error_budget.py); (0, 0, 0) = noise only.
     error_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: scale the modified parity by its calibrated uncertainty (Monitor._test_scale)
+    calibration_covariance: bool = True
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -277,10 +284,49 @@ class Monitor:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
 
     def _freeze(self) -> None:
-        """X_fix, b_fix of (21) from the KF as it is (end of calibration, or transferred)."""
-        if self._kf is not None:
-            self._X = self._kf.X.copy()
-            self._b = self._kf.b.copy()
+        """X_fix, b_fix of (21) from the KF as it is (end of calibration, or transferred),
+        and the covariance of their parity error (see :meth:`_test_scale`)."""
+        kf = self._kf
+        if kf is None:
+            return
+        self._X = kf.X.copy()
+        self._b = kf.b.copy()
+        # e = V [(X - X_fix) w + (b - b_fix)] per sensor i has variance v^T W_i v with
+        # v = [w; 1] and W_i = sum_jl V_ij V_il cov([X_j; b_j], [X_l; b_l]) (4 x 4).
+        m = kf.m
+        order = np.array([[3 * j, 3 * j + 1, 3 * j + 2, 3 * m + j] for j in range(m)]).ravel()
+        q = kf.P[np.ix_(order, order)].reshape(m, 4, m, 4)
+        v = self._V
+        self._W = np.einsum("ij,il,jalb->iab", v, v, q)
+        self._sp2 = self._geom.parity_std(self._noise[self._idx]) ** 2
+        self._v4 = np.ones(4)
+        self._scale = None
+
+    def _test_scale(self, fused: np.ndarray) -> np.ndarray:
+        """sigma_p / sqrt(sigma_p^2 + var e): the modified parity enters the test in units
+        of its whole standard deviation, noise plus what calibration left unknown.
+
+        Decision (the paper is silent): the frozen X_fix, b_fix are estimates; where the
+        calibration did not excite a rate direction (a vehicle at rest) the misalignment
+        there is unknown and X_fix w would be a false fault at the first manoeuvre. The
+        two-stage KF's covariance says how unknown: the test is scaled so that an
+        uncalibrated direction lowers sensitivity instead of raising false alarms. After a
+        calibration with motion var e << sigma_p^2 and the scale is ~1.
+        """
+        v4 = self._v4
+        v4[:3] = fused
+        var = np.einsum("a,iab,b->i", v4, self._W, v4)
+        self._scale = scale = np.sqrt(self._sp2 / (self._sp2 + var))
+        return scale
+
+    @property
+    def sensitivity(self) -> float:
+        """Smallest scale of the last epoch's test (1 = the calibration costs nothing; a
+        calibration at rest gives << 1 once the vehicle turns: ~/reset while moving)."""
+        scale = getattr(self, "_scale", None)
+        if scale is None or self._mode not in (Mode.MONITORING, Mode.DETECTION_ONLY):
+            return 1.0
+        return float(scale.min())
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability
@@ -420,16 +466,17 @@ class Monitor:
         comp = cfg.compensation
         if comp == "modified":
             ps = p - self._X @ fused - self._b
+            ps_test = ps * self._test_scale(fused) if cfg.calibration_covariance else ps
         elif comp == "none":
-            ps = p
+            ps = ps_test = p
         else:  # "compensated" (20): innovation of the still-running filter
-            ps = p - kf.X @ fused - kf.b
+            ps = ps_test = p - kf.X @ fused - kf.b
             kf.step(p, fused)
         k = self._k
         self._ring[k % _RING] = stamp
         self._k = k + 1
         det, state = self._det, self._state
-        pc = det.step(state, ps, k)
+        pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         threshold = self._threshold
