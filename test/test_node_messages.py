@@ -152,3 +152,23 @@ def test_shipped_parameter_file_is_the_defaults():
     params = yaml.safe_load((ROOT / "config" / "redundant_imu_fdi.yaml").read_text())["/**"]["ros__parameters"]
     assert set(params) == set(FdiConfig.defaults().to_ros_parameters())
     assert FdiConfig.from_mapping(params) == FdiConfig.defaults()
+
+
+@pytest.mark.parametrize("state, level, words", [
+    (SetState(mode="monitoring", sensitivity=0.2), DiagnosticStatus.WARN, "~/reset while moving"),
+    (SetState(mode="detection_only", capability="detection_only", fault_detected=True),
+     DiagnosticStatus.ERROR, "not isolable"),
+    (SetState(mode="monitoring", sensitivity=0.97), DiagnosticStatus.OK, "monitoring"),
+])
+def test_set_status_reports_low_sensitivity_and_unisolable_fault(state, level, words):
+    cfg = FdiConfig.defaults()
+    sensors = [SensorState(active=True, samples=1, last_stamp=1.0, silent_for=0.0) for _ in range(6)]
+    if state.fault_detected:  # two isolated before the third fault
+        sensors[0] = SensorState(active=False, isolation_reason="sprt")
+        sensors[1] = SensorState(active=False, isolation_reason="sprt")
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, cfg.sensor_topics, sensors, state, cfg)
+    st = arr.status[-1]
+    assert st.level == level and words in st.message
+    values = {kv.key: kv.value for kv in st.values}
+    assert float(values["sensitivity"]) == pytest.approx(state.sensitivity, abs=1e-3)
+    assert values["fault_detected"] == str(state.fault_detected).lower()

@@ -206,7 +206,8 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
             ) for i in range(m)]
             cap = getattr(monitor, "capability", "isolation")
             st = SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=cfg.method,
-                          threshold=float(monitor.threshold), epochs=state["epochs"])
+                          threshold=float(monitor.threshold), epochs=state["epochs"],
+                          sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected)
             arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
             write(c_diag, _ns(stamp), serialize_message(arr))
 

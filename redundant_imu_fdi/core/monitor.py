@@ -224,6 +224,11 @@ class Monitor:
         return self._active.copy()
 
     @property
+    def capability(self) -> Capability:
+        """What the active set can do (isolation, detection only, none)."""
+        return self._capability
+
+    @property
     def fault_detected(self) -> bool:
         """A fault was detected with a non-isolating set (latched until reset)."""
         return self._fault_detected

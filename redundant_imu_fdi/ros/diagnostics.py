@@ -47,6 +47,14 @@ class SetState:
     method: str = "advanced"
     threshold: float = 0.0
     epochs: int = 0
+    sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
+    fault_detected: bool = False  # latched "detected, not isolable"
+    bad_messages: int = 0  # input messages that could not be read
+    internal_errors: int = 0  # exceptions caught in the per-message path
+
+
+#: The set status WARNs below this test sensitivity (Monitor.sensitivity).
+LOW_SENSITIVITY = 0.5
 
 
 def sensor_level(s: SensorState, threshold: float, warn_fraction: float, stale_timeout: float) -> int:
@@ -96,14 +104,23 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
         level, message = ERROR, f"{active} gyros active: fused rate only, no FDI"
     elif levels and all(lv == STALE for lv in levels):
         level, message = STALE, "no gyro is publishing"
+    elif set_state.fault_detected:
+        level, message = ERROR, f"fault detected, not isolable ({active} active)"
     elif isolated or set_state.capability == "detection_only":
         level = WARN
         message = f"{isolated} isolated, {active} active, capability {set_state.capability}"
+    elif set_state.sensitivity < LOW_SENSITIVITY:
+        level = WARN
+        message = (f"sensitivity {set_state.sensitivity:.2f}: calibration saw too little motion to "
+                   f"learn the misalignment; call ~/reset while moving")
     else:
         level, message = OK, f"{set_state.mode}, {active} active"
     values = [("mode", set_state.mode), ("active", str(active)), ("capability", set_state.capability),
               ("method", set_state.method), ("threshold", _f(set_state.threshold)),
-              ("epochs", str(set_state.epochs))]
+              ("epochs", str(set_state.epochs)), ("sensitivity", _f(set_state.sensitivity, ".3f")),
+              ("fault_detected", str(set_state.fault_detected).lower()),
+              ("bad_messages", str(set_state.bad_messages)),
+              ("internal_errors", str(set_state.internal_errors))]
     arr.status.append(_status(level, f"{PREFIX}: gyro set", PREFIX, message, values))
     return arr
 

@@ -110,6 +110,8 @@ RELIABLE_INPUT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
 RAW_INPUTS = os.environ.get("FDI_NODE_RAW_INPUTS", "1") != "0"
 #: Rounds over the input subscriptions taken per callback (see subscribe).
 DRAIN_MAX = 8
+#: History depth of ~/fused_imu and ~/health.
+OUTPUT_DEPTH = 100
 #: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
 #: changes are always immediate.
 WARN_REPUBLISH_MIN = 0.1
@@ -299,8 +301,10 @@ class FdiNode(LifecycleNode):
                 self.get_logger().warning(
                     f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
                     "reset (persist_isolations; call ~/reset to re-admit)")
-        self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", 10)
-        self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", 10)
+        # depth 100: the input drain can emit several epochs in one burst, and a reliable
+        # subscriber must not lose any of them to a short history
+        self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", OUTPUT_DEPTH)
+        self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)
         self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "/diagnostics", 10)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
@@ -558,7 +562,9 @@ class FdiNode(LifecycleNode):
             n = sum(bool(a) for a in monitor.active)
             cap = "isolation" if n >= 5 else "detection_only" if n == 4 else "none"
         return SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=self.config.method,
-                        threshold=float(monitor.threshold), epochs=self._epochs)
+                        threshold=float(monitor.threshold), epochs=self._epochs,
+                        sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
+                        bad_messages=self._bad_messages, internal_errors=self._internal_errors)
 
     def _publish_diagnostics(self) -> None:
         if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):
