@@ -31,14 +31,15 @@ from ros_helpers import ROOT, ensure_rclpy, script, spin_until, start_process
 BAG = ROOT / "bags" / "bias_fault.mcap"
 ONSET = 1700000045.0  # bias on gyro_3 (index 2) from t = 45 s (default calibration: 0-30 s)
 LAST_STAMP = 1700000000.0 + 2999 / 50.0
-RATE = 4.0
+RATE = 2.0
 #: Parameters of the test runs. Replaying six topics faster than recorded turns any
 #: wall-clock skew between topics (a loaded 2-core machine running other tests) into
-#: RATE x that skew of stamp time: sync_wait 0.6 s / sensor_timeout 2.0 s of stamp time
-#: tolerate 150 ms / 500 ms of wall skew at rate 4 (the defaults, 0.1 s / 0.5 s, are
-#: for live sensors). Reliable inputs: see the module docstring. calibration_time keeps
-#: its default (30 s, config/redundant_imu_fdi.yaml): the bags are made for it.
-TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=0.6, sensor_timeout=2.0)
+#: RATE x that skew of stamp time: sync_wait 1.0 s / sensor_timeout 3.0 s of stamp time
+#: tolerate 0.5 s / 1.5 s of wall skew at rate 2 (the defaults, 0.1 s / 0.5 s, are for
+#: live sensors; at rate 4 with 0.6 s / 2 s a CI run once timed out four gyros on the
+#: nominal bag). Reliable inputs: see the module docstring. calibration_time keeps its
+#: default (30 s, config/redundant_imu_fdi.yaml): the bags are made for it.
+TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=1.0, sensor_timeout=3.0)
 NODE = "/redundant_imu_fdi"
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
