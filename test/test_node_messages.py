@@ -172,3 +172,11 @@ def test_set_status_reports_low_sensitivity_and_unisolable_fault(state, level, w
     values = {kv.key: kv.value for kv in st.values}
     assert float(values["sensitivity"]) == pytest.approx(state.sensitivity, abs=1e-3)
     assert values["fault_detected"] == str(state.fault_detected).lower()
+
+
+def test_status_names_carry_the_node_name():
+    cfg = FdiConfig.defaults()
+    sensors = [SensorState(active=True, silent_for=0.0) for _ in range(6)]
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, cfg.sensor_topics, sensors,
+                           SetState(mode="monitoring"), cfg, prefix="fdi_rear")
+    assert [s.name for s in arr.status] == [f"fdi_rear: gyro_{i}" for i in range(1, 7)] + ["fdi_rear: gyro set"]

@@ -117,7 +117,7 @@ def test_runtime_parameters_live_applied_structural_refused(nominal):
     assert not threshold.successful and threshold.reason.startswith("threshold")
     n = len(dash.diagnostics)
     assert spin_until(node, lambda: len(dash.diagnostics) > n, 3.0)
-    values = {kv.key: kv.value for kv in dash.last_status()["redundant_imu_fdi: gyro set"].values}
+    values = {kv.key: kv.value for kv in dash.last_status()[f"{NODE_NAME}: gyro set"].values}
     assert float(values["threshold"]) != 99.0
 
 

@@ -1,8 +1,8 @@
 """/diagnostics for the gyro set: a pure function of the node's state (testable without DDS).
 
-One DiagnosticStatus per gyro (name ``"redundant_imu_fdi: <gyro>"``, hardware_id = its
-topic) and one for the set (``"redundant_imu_fdi: gyro set"``), so diagnostic_aggregator
-groups them by the ``redundant_imu_fdi`` prefix.
+One DiagnosticStatus per gyro (name ``"<node>: <gyro>"``, hardware_id = its topic) and
+one for the set (``"<node>: gyro set"``), so diagnostic_aggregator groups them by the node's
+name (``redundant_imu_fdi`` by default; a second cluster's node gets its own prefix).
 
 Per-gyro level, first match wins (the decision where the issue is silent):
 ERROR when isolated (the reason is in the message; an isolation is the stronger statement
@@ -68,8 +68,11 @@ def sensor_level(s: SensorState, threshold: float, warn_fraction: float, stale_t
 
 
 def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequence[str],
-                     sensors: Sequence[SensorState], set_state: SetState, config) -> DiagnosticArray:
-    """DiagnosticArray for ``now_stamp``; ``config`` gives warn_fraction and stale_timeout."""
+                     sensors: Sequence[SensorState], set_state: SetState, config,
+                     prefix: str = PREFIX) -> DiagnosticArray:
+    """DiagnosticArray for ``now_stamp``; ``config`` gives warn_fraction and stale_timeout.
+    Statuses are named "<prefix>: <gyro>" with the node's name as prefix, so two FDI nodes
+    (two gyro clusters) on one /diagnostics stay apart."""
     wf, stale = float(config.warn_fraction), float(config.stale_timeout)
     arr = DiagnosticArray()
     arr.header.stamp = now_stamp
@@ -96,7 +99,7 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
         values += [("active", str(s.active).lower()), ("last_stamp", _f(s.last_stamp, ".9f"))]
         if not s.active:
             values.append(("isolation_reason", s.isolation_reason))
-        arr.status.append(_status(level, f"{PREFIX}: {name}", hw, message, values))
+        arr.status.append(_status(level, f"{prefix}: {name}", hw, message, values))
 
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
@@ -121,7 +124,7 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
               ("fault_detected", str(set_state.fault_detected).lower()),
               ("bad_messages", str(set_state.bad_messages)),
               ("internal_errors", str(set_state.internal_errors))]
-    arr.status.append(_status(level, f"{PREFIX}: gyro set", PREFIX, message, values))
+    arr.status.append(_status(level, f"{prefix}: gyro set", prefix, message, values))
     return arr
 
 

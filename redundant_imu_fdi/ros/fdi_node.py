@@ -572,7 +572,8 @@ class FdiNode(LifecycleNode):
         if not hasattr(self, "_seen_at"):
             return
         arr = diagnostic_array(self.get_clock().now().to_msg(), self.config.sensor_names,
-                               self.config.sensor_topics, self.sensor_states(), self.set_state(), self.config)
+                               self.config.sensor_topics, self.sensor_states(), self.set_state(), self.config,
+                               prefix=self.get_name())
         self._diag_pub.publish(arr)
 
     # --------------------------------------------------------------- service
