@@ -168,6 +168,60 @@ def subscribe(node, msgtype: type, topic: str, callback, qos, group: list):
     return sub
 
 
+def input_callback(kind: str, channels: list[tuple[int, str]], process, decode, clock):
+    """The subscription callback of one input topic: ``process(sensor, stamp, value)`` per
+    channel. Shared by fdi_node and the relay, so both take the very same input path.
+
+    With RAW_INPUTS it takes the CDR bytes and reads stamp and value at their offsets
+    (conversions.raw_*); bytes of another layout go through ``decode`` (the message, or
+    None when undecodable) and the message path. Float64 is stamped on arrival by ``clock``.
+    """
+    if kind == "float64":
+        ((i, _),) = channels  # a Float64 carries one channel
+
+        def cb(msg):
+            process(i, clock.now().nanoseconds * 1e-9, msg.data)
+
+        if not RAW_INPUTS:
+            return cb
+        read_data = conv.raw_float64
+
+        def raw_float_cb(data):
+            v = read_data(data)
+            if v is None:
+                msg = decode(data)
+                if msg is not None:
+                    cb(msg)
+                return
+            process(i, clock.now().nanoseconds * 1e-9, v)
+        return raw_float_cb
+
+    vector = "angular_velocity" if kind == "imu" else "vector"
+
+    def cb(msg):
+        st = msg.header.stamp
+        t = st.sec + st.nanosec * 1e-9
+        v = getattr(msg, vector)
+        for i, field in channels:
+            process(i, t, getattr(v, field))
+    if not RAW_INPUTS:
+        return cb
+    read = conv.raw_stamped_vector(kind)
+    slots = [(i, "xyz".index(field)) for i, field in channels]
+
+    def raw_cb(data):
+        sample = read(data)
+        if sample is None:
+            msg = decode(data)
+            if msg is not None:
+                cb(msg)
+            return
+        t, v = sample
+        for i, j in slots:
+            process(i, t, v[j])
+    return raw_cb
+
+
 def _plain(v: Any) -> Any:
     """ROS parameter value -> what FdiConfig.from_mapping takes (arrays as lists)."""
     if isinstance(v, (array.array, tuple)):
@@ -396,57 +450,7 @@ class FdiNode(LifecycleNode):
             if results:
                 handle(results)
 
-        if kind == "float64":
-            clock = self.get_clock()
-            ((i, _),) = channels  # a Float64 carries one channel
-
-            def cb(msg):
-                process(i, clock.now().nanoseconds * 1e-9, msg.data)
-
-            if not RAW_INPUTS:
-                return cb
-            read_data, decode = conv.raw_float64, self._decode
-
-            def raw_cb(data):
-                v = read_data(data)
-                if v is None:
-                    msg = decode(data, kind)
-                    if msg is not None:
-                        cb(msg)
-                    return
-                process(i, clock.now().nanoseconds * 1e-9, v)
-            return raw_cb
-
-        vector = "angular_velocity" if kind == "imu" else "vector"
-        if len(channels) == 1:
-            ((i, field),) = channels
-
-            def cb(msg):
-                st = msg.header.stamp
-                process(i, st.sec + st.nanosec * 1e-9, getattr(getattr(msg, vector), field))
-        else:
-            def cb(msg):
-                st = msg.header.stamp
-                t = st.sec + st.nanosec * 1e-9
-                v = getattr(msg, vector)
-                for i, field in channels:
-                    process(i, t, getattr(v, field))
-        if not RAW_INPUTS:
-            return cb
-        read, decode = conv.raw_stamped_vector(kind), self._decode
-        slots = [(i, "xyz".index(field)) for i, field in channels]
-
-        def raw_cb(data):
-            sample = read(data)
-            if sample is None:
-                msg = decode(data, kind)
-                if msg is not None:
-                    cb(msg)
-                return
-            t, v = sample
-            for i, j in slots:
-                process(i, t, v[j])
-        return raw_cb
+        return input_callback(kind, channels, process, lambda data: self._decode(data, kind), self.get_clock())
 
     def _decode(self, data: bytes, kind: str):
         """The message of bytes the raw reader did not take, or None (counted, logged)."""

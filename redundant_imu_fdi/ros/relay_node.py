@@ -20,7 +20,7 @@ from sensor_msgs.msg import Imu
 from ..config import ConfigError, FdiConfig
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
-from .fdi_node import DESCRIPTIONS, RAW_INPUTS, _plain, channel_groups, input_qos, make_executor, subscribe
+from .fdi_node import DESCRIPTIONS, _plain, channel_groups, input_callback, input_qos, make_executor, subscribe
 
 NODE_NAME = "fdi_relay"
 
@@ -51,7 +51,7 @@ class RelayNode(Node):
         ]
 
     def _make_callback(self, channels: list[tuple[int, str]], kind: str):
-        """Raw (CDR) callbacks read at fixed offsets, with fdi_node's fallback (RAW_INPUTS)."""
+        """fdi_node's input path (input_callback) into the assembler alone."""
         push, publish = self.assembler.push, self._publish
         msgtype = conv.INPUT_TYPES[kind]
 
@@ -63,57 +63,12 @@ class RelayNode(Node):
                 self.get_logger().error(f"undecodable {kind} message dropped: {e}", throttle_duration_sec=5.0)
                 return None
 
-        if kind == "float64":
-            clock = self.get_clock()
-            ((i, _),) = channels
+        def process(i: int, stamp: float, value: float) -> None:
+            sets = push(i, stamp, value)
+            if sets:
+                publish(sets)
 
-            def cb(msg):
-                sets = push(i, clock.now().nanoseconds * 1e-9, msg.data)
-                if sets:
-                    publish(sets)
-            if not RAW_INPUTS:
-                return cb
-            read_data = conv.raw_float64
-
-            def raw_cb(data):
-                v = read_data(data)
-                if v is None:
-                    msg = decode(data)
-                    if msg is not None:
-                        cb(msg)
-                    return
-                sets = push(i, clock.now().nanoseconds * 1e-9, v)
-                if sets:
-                    publish(sets)
-            return raw_cb
-        vector = "angular_velocity" if kind == "imu" else "vector"
-
-        def cb(msg):
-            st = msg.header.stamp
-            t = st.sec + st.nanosec * 1e-9
-            v = getattr(msg, vector)
-            for i, field in channels:
-                sets = push(i, t, getattr(v, field))
-                if sets:
-                    publish(sets)
-        if not RAW_INPUTS:
-            return cb
-        read = conv.raw_stamped_vector(kind)
-        slots = [(i, "xyz".index(field)) for i, field in channels]
-
-        def raw_cb(data):
-            sample = read(data)
-            if sample is None:
-                msg = decode(data)
-                if msg is not None:
-                    cb(msg)
-                return
-            t, v = sample
-            for i, j in slots:
-                sets = push(i, t, v[j])
-                if sets:
-                    publish(sets)
-        return raw_cb
+        return input_callback(kind, channels, process, decode, self.get_clock())
 
     def _publish(self, sets) -> None:
         out = _RelayResult()
