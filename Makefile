@@ -15,7 +15,11 @@ MSG_BUILD := $(CURDIR)/.build/redundant_imu_fdi_msgs
 export AMENT_PREFIX_PATH := $(VENV)
 export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
-export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+# SYSTEM_DEFAULT: the profile decides (LOCALHOST makes rmw_fastrtps add sockets on every
+# interface); the unexported variables add peers or transports past the profile
+# (redundant_imu_fdi/dds_loopback.py does the same for Python entry points)
+export ROS_AUTOMATIC_DISCOVERY_RANGE := SYSTEM_DEFAULT
+unexport ROS_LOCALHOST_ONLY ROS_STATIC_PEERS ROS_DISCOVERY_SERVER ROS_SUPER_CLIENT FASTDDS_BUILTIN_TRANSPORTS FASTDDS_DEFAULT_PROFILES_FILE FASTDDS_ENVIRONMENT_FILE
 export ROS_LOG_DIR := $(CURDIR)/.ros_log
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID

@@ -2,13 +2,25 @@
 <!--
   Fast DDS profile that keeps every DDS socket on 127.0.0.1: no multicast, no other
   interface. Used by `make test`, `make demo`, `make bench` and CI through
-  FASTRTPS_DEFAULT_PROFILES_FILE. A vehicle stack uses its own profile instead.
+  FASTRTPS_DEFAULT_PROFILES_FILE, with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
+  (LOCALHOST makes rmw_fastrtps add a transport of its own, with sockets on every
+  interface; test_layout checks the sockets of a running node). A vehicle stack uses its
+  own profile instead.
+
+  - Discovery (metatraffic) is unicast UDP on 127.0.0.1 only.
+  - User data goes over shared memory between processes of this machine (SHM reaches no
+    address at all) and falls back to UDP on 127.0.0.1. At 1000 Hz on six topics, UDP
+    with the kernel's default 208 KiB socket buffers lost samples in bursts (make bench,
+    docs/bench.md); SHM lost none, hence SHM first and 4 MiB UDP buffers (the kernel caps
+    them at net.core.rmem_max / wmem_max).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
       <transport_id>loopback_udp</transport_id>
       <type>UDPv4</type>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
       <interfaceWhiteList>
         <address>127.0.0.1</address>
       </interfaceWhiteList>
@@ -22,8 +34,8 @@
     <rtps>
       <useBuiltinTransports>false</useBuiltinTransports>
       <userTransports>
-        <transport_id>loopback_udp</transport_id>
         <transport_id>local_shm</transport_id>
+        <transport_id>loopback_udp</transport_id>
       </userTransports>
       <builtin>
         <metatrafficUnicastLocatorList>
@@ -41,13 +53,6 @@
           </locator>
         </initialPeersList>
       </builtin>
-      <defaultUnicastLocatorList>
-        <locator>
-          <udpv4>
-            <address>127.0.0.1</address>
-          </udpv4>
-        </locator>
-      </defaultUnicastLocatorList>
     </rtps>
   </participant>
 </profiles>

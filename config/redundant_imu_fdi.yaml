@@ -36,8 +36,8 @@
     bias_std: 4.8481e-6
     # Nominal sample rate of every gyro, Hz.
     sample_rate: 50.0
-    # Input QoS: sensor_data (best effort, keep last 5, volatile; also receives from
-    # reliable publishers) or reliable (keep last 100; for bag replay faster than real time).
+    # Input QoS: sensor_data (best effort, keep last 100, volatile; also receives from
+    # reliable publishers) or reliable (keep last 1000; for bag replay faster than real time).
     input_qos: sensor_data
 
     # --- outputs ----------------------------------------------------------------------

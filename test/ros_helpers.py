@@ -21,10 +21,11 @@ from pathlib import Path
 
 import pytest
 
+from redundant_imu_fdi import dds_loopback
+
 ROOT = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)  # the venv: a ROS prefix (lib/, share/, bin/)
 BIN = Path(sys.executable).parent
-PROFILE = ROOT / "config" / "fastdds_loopback.xml"
 
 _live: list["RosProcess"] = []
 
@@ -33,14 +34,9 @@ def ros_env(**overrides: str) -> dict[str, str]:
     """Environment for a ROS subprocess: loopback Fast DDS profile, rmw_fastrtps_cpp,
     this test run's ROS_DOMAIN_ID, the venv as AMENT_PREFIX_PATH and first on PATH,
     unbuffered Python output. Keyword arguments override (e.g. ROS_DOMAIN_ID="7")."""
-    env = dict(os.environ)
+    env = dds_loopback.apply(dict(os.environ))
     env.update(
-        FASTRTPS_DEFAULT_PROFILES_FILE=os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(PROFILE)),
-        RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
-        ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(100 + os.getpid() % 100)),
-        ROS_LOG_DIR=os.environ.get("ROS_LOG_DIR", str(ROOT / ".ros_log")),
-        AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH") or str(PREFIX),
+        AMENT_PREFIX_PATH=env.get("AMENT_PREFIX_PATH") or str(PREFIX),
         PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
         PYTHONUNBUFFERED="1",
     )

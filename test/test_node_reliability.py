@@ -90,11 +90,15 @@ class Harness:
         return True
 
     def wait_node(self, proc, timeout: float = 30.0) -> None:
-        ok = self.wait(lambda: proc.poll() is not None or all(p.get_subscription_count() for p in self.pubs),
-                       timeout)
+        # matched both ways, gyro topics and ~/health: a health writer not yet matched on
+        # a loaded machine drops what it publishes (volatile), and a test counting health
+        # messages then fails for the test's sake, not the node's
+        ok = self.wait(lambda: proc.poll() is not None or (
+            all(p.get_subscription_count() for p in self.pubs)
+            and self.node.count_publishers(f"{self.fdi}/health") > 0), timeout)
         assert proc.poll() is None, proc.output()[-3000:]
-        assert ok, "node did not subscribe to the gyro topics"
-        time.sleep(0.3)
+        assert ok, "node did not subscribe to the gyro topics or publish ~/health"
+        time.sleep(0.5)
 
     def publish(self, k0: int, n: int, silent=(), nan=(), pace: float = 0.007, t0: float = STAMP0) -> None:
         """Sets k0 .. k0+n-1 at stamps t0 + k / RATE; ``silent`` gyros publish nothing,

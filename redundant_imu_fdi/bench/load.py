@@ -5,9 +5,10 @@ reception times are read from the same clock (``time.perf_counter``): a side tab
 each sample-set's stamp to the moment its last (sixth) sample was published, and the
 latency of a ``~/fused_imu`` message is its reception time minus that moment. That is
 the delay the node adds to a complete set; a set the node emits on ``sync_wait`` with a
-sample missing would be timed from the last publication too. Publication runs on its
-own thread against absolute deadlines (k / rate from the start), not an rclpy timer, so
-the offered rate does not sag under load; the receiver spins on another thread.
+sample missing would be timed from the last publication too. Publication runs on the
+main thread against absolute deadlines (k / rate from the start), not an rclpy timer, so
+the offered rate does not sag under load; the receiver is the nodes' own input thread
+(ros.inputs.InputLoop), so it costs no executor either.
 
 Both nodes run with the same arguments (topics, sample_rate, QoS), so the FDI's cost is
 the ratio of the two figures measured in the same run, which holds on a noisy machine.
@@ -20,7 +21,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +47,46 @@ class LoadResult:
     rss_start_mb: float
     rss_end_mb: float
     command: str
+    segments: int = 1  # runs pooled into this result (pooled)
+    latencies_ms: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        del d["latencies_ms"]
+        return d
+
+
+def _percentiles(lat_ms: np.ndarray) -> tuple[float, float, float]:
+    if not lat_ms.size:
+        return (float("nan"),) * 3
+    return float(np.percentile(lat_ms, 50)), float(np.percentile(lat_ms, 99)), float(lat_ms.max())
+
+
+def pooled(results: list[LoadResult]) -> LoadResult:
+    """One result of several runs of the same node and rate: counts and latencies pooled,
+    CPU shares time-weighted, RSS from the first run's start to the last run's end."""
+    w = np.array([r.duration_s for r in results])
+    lat = np.concatenate([r.latencies_ms for r in results])
+    p50, p99, mx = _percentiles(lat)
+    return replace(
+        results[0], duration_s=float(w.sum()),
+        published_sets=sum(r.published_sets for r in results),
+        received_sets=sum(r.received_sets for r in results),
+        dropped_sets=sum(r.dropped_sets for r in results),
+        latency_p50_ms=p50, latency_p99_ms=p99, latency_max_ms=mx,
+        cpu_share=float(np.average([r.cpu_share for r in results], weights=w)),
+        load_cpu_share=float(np.average([r.load_cpu_share for r in results], weights=w)),
+        rss_end_mb=results[-1].rss_end_mb, segments=sum(r.segments for r in results), latencies_ms=lat)
+
+
+def run_abba(rate: float, duration: float, **kwargs) -> dict[str, LoadResult]:
+    """FDI and relay at ``rate``, ``duration`` s each, in four half-length runs ordered
+    fdi, relay, relay, fdi and pooled per node: a slow drift of the machine's load (other
+    jobs, thermal) then weighs on both nodes alike, and their ratio holds."""
+    runs: dict[str, list[LoadResult]] = {"fdi": [], "relay": []}
+    for kind in ("fdi", "relay", "relay", "fdi"):
+        runs[kind].append(run_load(kind, rate, duration / 2.0, **kwargs))
+    return {kind: pooled(rs) for kind, rs in runs.items()}
 
 
 def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
@@ -80,15 +118,15 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     the window after the warm-up (the FDI node is past calibration by then)."""
     import psutil
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu
 
     from ..bag.typestore import IMU, value_offset
+    from ..ros.inputs import SENSOR_INPUT_QOS, InputLoop
 
     cmd = node_command(kind, rate, calibration_time)
-    log = open(os.devnull, "wb")
+    log = open(os.environ.get("LOAD_NODE_LOG", os.devnull), "wb")
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     ps = psutil.Process(proc.pid)
     me = psutil.Process()
@@ -108,11 +146,11 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         sec, nsec = stamp_of(data, 4)
         received.append((sec * 1_000_000_000 + nsec, t))
 
-    node.create_subscription(Imu, _fused_topic(kind), on_fused, qos_profile_sensor_data, raw=True)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    spin = threading.Thread(target=ex.spin, daemon=True)
-    spin.start()
+    # the nodes' own input thread and QoS (100 deep): the receiver is as lean as their
+    # inputs, and a stall of this process is not counted as the node's drop
+    receiver = InputLoop(node, threading.Lock())
+    receiver.subscribe(Imu, _fused_topic(kind), on_fused, SENSOR_INPUT_QOS, raw=True)
+    receiver.start()
     try:
         t_end = time.monotonic() + start_timeout
         while time.monotonic() < t_end:
@@ -164,7 +202,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
         time.sleep(settle)
     finally:
-        ex.shutdown()
+        receiver.stop()
         node.destroy_node()
         if own_init:
             rclpy.shutdown()
@@ -189,14 +227,14 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         lat.append(t - pub_time[k])
     lat_ms = np.asarray(lat) * 1e3
     (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu["start"], cpu["end"]
-    pct = (lambda q: float(np.percentile(lat_ms, q))) if lat_ms.size else (lambda q: float("nan"))
+    p50, p99, mx = _percentiles(lat_ms)
     return LoadResult(
         node=kind, rate_hz=float(rate), duration_s=float(duration),
         published_sets=int(n - n_warm), received_sets=len(seen),
         dropped_sets=int(n - n_warm - len(seen)),
-        latency_p50_ms=pct(50), latency_p99_ms=pct(99),
-        latency_max_ms=float(lat_ms.max()) if lat_ms.size else float("nan"),
+        latency_p50_ms=p50, latency_p99_ms=p99, latency_max_ms=mx,
         cpu_share=float((c1 - c0) / (w1 - w0)), load_cpu_share=float((o1 - o0) / (w1 - w0)),
         rss_start_mb=float(r0), rss_end_mb=float(r1),
         command=" ".join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
+        latencies_ms=lat_ms,
     )

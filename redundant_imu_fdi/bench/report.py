@@ -13,12 +13,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable
 
+from redundant_imu_fdi import dds_loopback
 from redundant_imu_fdi.bench.machine import machine
 
 SIZES = {
@@ -93,16 +95,16 @@ def _soak(rep: Report, s: dict, cmd: str) -> None:
 
 
 def _dds(rep: Report, s: dict, cmd: str) -> None:
-    from redundant_imu_fdi.bench.load import run_load
+    from redundant_imu_fdi.bench.load import run_abba, run_load
 
     rows = []
     for rate in DDS_RATES:
-        pair = {}
+        pair = run_abba(rate, s["dds_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"])
         for kind in ("fdi", "relay"):
-            r = run_load(kind, rate, s["dds_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"])
+            r = pair[kind]
             rows.append(r.as_dict())
-            pair[kind] = r
-            c = f"{cmd}  (bench.load.run_load({kind!r}, {rate:g} Hz, {s['dds_s']:g} s): {r.command})"
+            c = (f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s): {r.segments} runs of "
+                 f"{r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi: {r.command})")
             tag = f"{kind} {rate:g} Hz"
             at1k = rate == 1000.0 and kind == "fdi"
             rep.add("dds", f"{tag}: dropped sets of {r.published_sets}", r.dropped_sets, "count", c,
@@ -114,7 +116,7 @@ def _dds(rep: Report, s: dict, cmd: str) -> None:
             rep.add("dds", f"{tag}: CPU share (1 = one core)", r.cpu_share, "cores", c)
         ratio = pair["fdi"].latency_p99_ms / pair["relay"].latency_p99_ms
         rep.add("dds", f"FDI / relay p99 latency at {rate:g} Hz", ratio, "x",
-                f"{cmd}  (same run, back to back)", "<= 1.5" if rate == 1000.0 else "",
+                f"{cmd}  (same run, interleaved fdi relay relay fdi)", "<= 1.5" if rate == 1000.0 else "",
                 (ratio <= 1.5) if rate == 1000.0 else None)
     rep.details["dds_load"] = rows
     r = run_load("fdi", 200.0, s["memory_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"])
@@ -178,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     rep.section("replay", lambda: _replay(rep, s, cmd))
     rep.section("soak", lambda: _soak(rep, s, cmd))
     if not args.skip_dds:
+        dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
         rep.section("dds", lambda: _dds(rep, s, cmd))
     data = {"command": cmd, "mode": mode, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "machine": machine(), "sizes": s, "skip_dds": bool(args.skip_dds),

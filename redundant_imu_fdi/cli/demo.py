@@ -18,6 +18,8 @@ import threading
 import time
 from pathlib import Path
 
+from .. import dds_loopback
+
 ROOT = Path(__file__).resolve().parents[2]
 NODE = "/redundant_imu_fdi"
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
@@ -30,13 +32,8 @@ OUTPUTS = {
 
 
 def loopback_env() -> None:
-    """DDS on 127.0.0.1 only (the project's profile), own domain unless one is set."""
-    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(ROOT / "config" / "fastdds_loopback.xml"))
-    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-    os.environ.setdefault("ROS_LOG_DIR", str(ROOT / ".ros_log"))
-    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    """DDS on 127.0.0.1 only (dds_loopback), own domain unless one is set."""
+    dds_loopback.apply(os.environ)
 
 
 def node_executable() -> str:

@@ -32,6 +32,7 @@ import array
 import math
 import os
 import sys
+import threading
 import time
 from typing import Any
 
@@ -41,8 +42,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.serialization import deserialize_message
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -51,6 +51,7 @@ from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
 from ..config import ConfigError, FdiConfig
 from . import conversions as conv
 from .diagnostics import SensorState, SetState, diagnostic_array, sensor_level
+from .inputs import InputLoop, channel_groups, input_callback, input_qos
 
 NODE_NAME = "redundant_imu_fdi"
 
@@ -102,124 +103,11 @@ DESCRIPTIONS: dict[str, str] = {
 
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RELIABLE_INPUT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                                reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.VOLATILE)
-#: Raw (CDR) input subscriptions read at fixed offsets (issue 5); FDI_NODE_RAW_INPUTS=0
-#: restores message objects (for comparison).
-RAW_INPUTS = os.environ.get("FDI_NODE_RAW_INPUTS", "1") != "0"
-#: Rounds over the input subscriptions taken per callback (see subscribe).
-DRAIN_MAX = 8
 #: History depth of ~/fused_imu and ~/health.
 OUTPUT_DEPTH = 100
 #: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
 #: changes are always immediate.
 WARN_REPUBLISH_MIN = 0.1
-
-
-def input_qos(name: str) -> QoSProfile:
-    """sensor_data: best effort, keep last 5, volatile (also matches reliable publishers)."""
-    return qos_profile_sensor_data if name == "sensor_data" else RELIABLE_INPUT_QOS
-
-
-def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]]]:
-    """[(topic, type, [(sensor index, field), ...])]: one subscription per topic and type.
-    Float64 topics are never grouped (one channel per message)."""
-    groups: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
-    for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
-        groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
-    return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
-
-
-def subscribe(node, msgtype: type, topic: str, callback, qos, group: list):
-    """A subscription whose callback, with RAW_INPUTS, also takes what the subscriptions of
-    ``group`` (all the node's inputs) have queued, one message per subscription per round
-    as the executor would, up to DRAIN_MAX rounds, before returning to the executor.
-
-    The executor's cost per wake-up (wait set over every subscription, timer and service)
-    dwarfs the callback at 6000 messages/s; draining pays it once per burst instead of
-    once per message. Round robin keeps the topics' samples interleaved in stamp order as
-    the executor's own pass over the ready subscriptions does (one topic racing ahead
-    would split a time jump into several).
-    """
-    if not RAW_INPUTS:
-        return node.create_subscription(msgtype, topic, callback, qos)
-    me = len(group)
-
-    def drained(data: bytes) -> None:
-        callback(data)
-        n = len(group)
-        order = [group[(me + 1 + k) % n] for k in range(n)]
-        try:
-            for _ in range(DRAIN_MAX):
-                taken = False
-                for take, mtype, cb in order:
-                    got = take(mtype, True)
-                    if got is not None:
-                        taken = True
-                        cb(got[0])
-                if not taken:
-                    return
-        except Exception:  # noqa: BLE001 - subscription destroyed meanwhile: the executor takes over
-            return
-
-    sub = node.create_subscription(msgtype, topic, drained, qos, raw=True)
-    group.append((sub.handle.take_message, msgtype, callback))
-    return sub
-
-
-def input_callback(kind: str, channels: list[tuple[int, str]], process, decode, clock):
-    """The subscription callback of one input topic: ``process(sensor, stamp, value)`` per
-    channel. Shared by fdi_node and the relay, so both take the very same input path.
-
-    With RAW_INPUTS it takes the CDR bytes and reads stamp and value at their offsets
-    (conversions.raw_*); bytes of another layout go through ``decode`` (the message, or
-    None when undecodable) and the message path. Float64 is stamped on arrival by ``clock``.
-    """
-    if kind == "float64":
-        ((i, _),) = channels  # a Float64 carries one channel
-
-        def cb(msg):
-            process(i, clock.now().nanoseconds * 1e-9, msg.data)
-
-        if not RAW_INPUTS:
-            return cb
-        read_data = conv.raw_float64
-
-        def raw_float_cb(data):
-            v = read_data(data)
-            if v is None:
-                msg = decode(data)
-                if msg is not None:
-                    cb(msg)
-                return
-            process(i, clock.now().nanoseconds * 1e-9, v)
-        return raw_float_cb
-
-    vector = "angular_velocity" if kind == "imu" else "vector"
-
-    def cb(msg):
-        st = msg.header.stamp
-        t = st.sec + st.nanosec * 1e-9
-        v = getattr(msg, vector)
-        for i, field in channels:
-            process(i, t, getattr(v, field))
-    if not RAW_INPUTS:
-        return cb
-    read = conv.raw_stamped_vector(kind)
-    slots = [(i, "xyz".index(field)) for i, field in channels]
-
-    def raw_cb(data):
-        sample = read(data)
-        if sample is None:
-            msg = decode(data)
-            if msg is not None:
-                cb(msg)
-            return
-        t, v = sample
-        for i, j in slots:
-            process(i, t, v[j])
-    return raw_cb
 
 
 def _plain(v: Any) -> Any:
@@ -248,8 +136,10 @@ class FdiNode(LifecycleNode):
         self.lifecycle_state = "unconfigured"
         self._pipeline = None
         self._event_log = None
-        self._subs: list = []
-        self._timers: list = []
+        # the input thread (InputLoop) and the executor's callbacks change the state
+        # below under this lock
+        self._lock = threading.Lock()
+        self._inputs = InputLoop(self, self._lock)
         self._pending_events: list = []
         self._rebuild = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -286,11 +176,12 @@ class FdiNode(LifecycleNode):
                 return TransitionCallbackReturn.FAILURE
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._start_io()
-        self.lifecycle_state = "active"
-        for ev in self._pending_events:
-            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
-        self._pending_events.clear()
-        self._publish_diagnostics()
+        with self._lock:
+            self.lifecycle_state = "active"
+            for ev in self._pending_events:
+                self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+            self._pending_events.clear()
+            self._publish_diagnostics()
         return ret
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -380,10 +271,6 @@ class FdiNode(LifecycleNode):
     def _start_io(self) -> None:
         cfg = self.config
         qos = input_qos(cfg.input_qos)
-        group: list = []
-        for topic, kind, channels in channel_groups(cfg):
-            self._subs.append(subscribe(self, conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind),
-                                        qos, group))
         self._restart_diag_timer()
         tick = min(0.2, cfg.stale_timeout / 5.0)
         self._stale_seen = list(self._rx)
@@ -391,12 +278,14 @@ class FdiNode(LifecycleNode):
         self._seen_at = [now] * cfg.m
         self._ever = [n > 0 for n in self._rx]
         self._stale_bytes = b""
-        self._stale_timer = self.create_timer(tick, self._on_stale_tick)
+        self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
+        for topic, kind, channels in channel_groups(cfg):
+            self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
+        self._inputs.start()
 
     def _stop_io(self) -> None:
-        for sub in self._subs:
+        for sub in self._inputs.clear():  # the input thread has ended
             self.destroy_subscription(sub)
-        self._subs.clear()
         for attr in ("_diag_timer", "_stale_timer"):
             t = self.__dict__.pop(attr, None)
             if t is not None:
@@ -407,11 +296,24 @@ class FdiNode(LifecycleNode):
             except Exception as e:  # noqa: BLE001
                 self.get_logger().error(f"flush failed: {e}")
 
+    def _locked(self, callback):
+        """``callback`` run under the state lock (timers, on the executor's thread)."""
+        lock = self._lock
+
+        def run(*args):
+            with lock:
+                return callback(*args)
+        return run
+
+    def destroy_node(self) -> None:
+        self._inputs.stop()
+        super().destroy_node()
+
     def _restart_diag_timer(self) -> None:
         t = self.__dict__.pop("_diag_timer", None)
         if t is not None:
             self.destroy_timer(t)
-        self._diag_timer = self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
+        self._diag_timer = self.create_timer(self.config.diagnostics_period, self._locked(self._publish_diagnostics))
 
     # ------------------------------------------------------------- data path
     def _make_callback(self, channels: list[tuple[int, str]], kind: str):
@@ -582,6 +484,10 @@ class FdiNode(LifecycleNode):
 
     # --------------------------------------------------------------- service
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            return self._reset(response)
+
+    def _reset(self, response: Trigger.Response) -> Trigger.Response:
         if self._pipeline is None:
             response.success, response.message = False, "not configured"
             return response
@@ -622,7 +528,8 @@ class FdiNode(LifecycleNode):
                 return SetParametersResult(successful=False, reason=(
                     f"{structural[0]}: structural parameter, changeable only while unconfigured "
                     "or inactive (deactivate first)"))
-            self._apply_live(new)
+            with self._lock:
+                self._apply_live(new)
         elif self.lifecycle_state == "inactive":
             if structural:
                 self._rebuild = True
@@ -642,8 +549,8 @@ def make_executor():
     """SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental
     EventsExecutor. It stays opt-in: in trials here (rclpy 7.1.6, Fast DDS) it delivered
     no message at all, to this lifecycle node, to the plain relay and to a plain node in
-    one process, spun at 100 % CPU and ignored SIGTERM. The raw inputs drained per
-    callback (subscribe) take the executor's cost per message out of the path instead."""
+    one process, spun at 100 % CPU and ignored SIGTERM. The input subscriptions are not
+    the executor's anyway (inputs.InputLoop): it runs timers, services and parameters."""
     if os.environ.get("FDI_NODE_EXECUTOR") == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()

@@ -9,6 +9,7 @@ FDI alone, and holds on a noisy machine. A plain (not lifecycle) node: it starts
 from __future__ import annotations
 
 import sys
+import threading
 
 import numpy as np
 import rclpy
@@ -20,7 +21,8 @@ from sensor_msgs.msg import Imu
 from ..config import ConfigError, FdiConfig
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
-from .fdi_node import DESCRIPTIONS, _plain, channel_groups, input_callback, input_qos, make_executor, subscribe
+from .fdi_node import DESCRIPTIONS, _plain, make_executor
+from .inputs import InputLoop, channel_groups, input_callback, input_qos
 
 NODE_NAME = "fdi_relay"
 
@@ -44,11 +46,10 @@ class RelayNode(Node):
         self._serialize = conv.FusedImuSerializer(cfg.body_frame_id)
         self._bad_messages = 0
         qos = input_qos(cfg.input_qos)
-        group: list = []
-        self._subs = [
-            subscribe(self, conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos, group)
-            for topic, kind, channels in channel_groups(cfg)
-        ]
+        self._inputs = InputLoop(self, threading.Lock())  # fdi_node's input thread
+        for topic, kind, channels in channel_groups(cfg):
+            self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
+        self._inputs.start()
 
     def _make_callback(self, channels: list[tuple[int, str]], kind: str):
         """fdi_node's input path (input_callback) into the assembler alone."""
@@ -69,6 +70,10 @@ class RelayNode(Node):
                 publish(sets)
 
         return input_callback(kind, channels, process, decode, self.get_clock())
+
+    def destroy_node(self) -> None:
+        self._inputs.stop()
+        super().destroy_node()
 
     def _publish(self, sets) -> None:
         out = _RelayResult()
