@@ -11,6 +11,7 @@ lock, so a reset or a parameter change never lands in the middle of an epoch.
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -161,11 +162,15 @@ class InputLoop:
         return [s for s, _ in self._subs]
 
     def start(self) -> None:
+        """Start the thread. Also moves every object alive now (modules, node, pipeline)
+        out of the cyclic garbage collector's reach (gc.freeze): a full collection then
+        walks only what the epochs allocate, instead of pausing the samples for ms."""
         if self._thread is not None or not self._subs:
             return
         self._stop = False
         if sys.getswitchinterval() > SWITCH_INTERVAL:
             sys.setswitchinterval(SWITCH_INTERVAL)
+        gc.freeze()
         self._wake = GuardCondition(None, None, self._node.context)
         self._thread = threading.Thread(target=self._run, name=f"{self._node.get_name()}_inputs", daemon=True)
         self._thread.start()
