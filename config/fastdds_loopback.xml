@@ -12,7 +12,11 @@
     address at all) and falls back to UDP on 127.0.0.1. At 1000 Hz on six topics, UDP
     with the kernel's default 208 KiB socket buffers lost samples in bursts (make bench,
     docs/bench.md); SHM lost none, hence SHM first and 4 MiB UDP buffers (the kernel caps
-    them at net.core.rmem_max / wmem_max).
+    them at net.core.rmem_max / wmem_max). UDP alone with those buffers: 0 lost too, but
+    p99 latency 1.46 ms against 0.74 ms.
+  - Seen with SHM, not with UDP: after a reader's process is SIGKILLed, a writer that
+    still had it matched (until its lease ends) delivered nothing to a new reader in
+    about 1 trial of 3. The SIGKILL test therefore gives each harness its own participant.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_helpers import ensure_rclpy, ros_processes, script  # noqa: F401  (fixture)
+from ros_helpers import ros_processes, script  # noqa: F401  (fixture)
 
 pytest.importorskip("redundant_imu_fdi.core.pipeline")
 
@@ -58,8 +58,14 @@ class Harness:
 
         from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
 
-        ensure_rclpy()
-        self.node = rclpy.create_node(name)
+        # a context (DDS participant) of its own per harness: the SIGKILL row leaves the
+        # killed node's readers matched in this process's participant until their lease
+        # ends, and with data over shared memory a writer that still had them matched
+        # then delivered nothing to the next test's node in about 1 run of 3 (never over
+        # UDP). A fresh participant never knew the killed node.
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
         self.Imu = Imu
         self.pubs = [self.node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", qos_profile_sensor_data)
                      for i in range(6)]
@@ -71,7 +77,7 @@ class Harness:
         self.node.create_subscription(IsolationEvent, f"{self.fdi}/isolation_events", self.events.append, ev_qos)
         self.node.create_subscription(FdiHealth, f"{self.fdi}/health", self.health.append, 10)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.ex = SingleThreadedExecutor()
+        self.ex = SingleThreadedExecutor(context=self.context)
         self.ex.add_node(self.node)
         self.thread = threading.Thread(target=self.ex.spin, daemon=True)
         self.thread.start()
@@ -80,6 +86,7 @@ class Harness:
     def close(self) -> None:
         self.ex.shutdown()
         self.node.destroy_node()
+        rclpy_shutdown(self.context)
 
     def wait(self, cond, timeout: float) -> bool:
         end = time.monotonic() + timeout
@@ -129,6 +136,13 @@ def _node_args(h: "Harness", log_path, **params) -> list[str]:
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
     return args
+
+
+def rclpy_shutdown(context) -> None:
+    import rclpy
+
+    if context.ok():
+        rclpy.shutdown(context=context)
 
 
 @pytest.fixture
