@@ -470,7 +470,8 @@ class FdiNode(LifecycleNode):
         return SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=self.config.method,
                         threshold=float(monitor.threshold), epochs=self._epochs,
                         sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
-                        bad_messages=self._bad_messages, internal_errors=self._internal_errors)
+                        bad_messages=self._bad_messages,
+                        internal_errors=self._internal_errors + self._inputs.errors)
 
     def _publish_diagnostics(self) -> None:
         if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):

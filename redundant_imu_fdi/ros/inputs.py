@@ -144,7 +144,7 @@ class InputLoop:
         self._thread: threading.Thread | None = None
         self._stop = False
         self._wake: GuardCondition | None = None
-        self.errors = 0  # exceptions out of a callback (counted, the loop goes on)
+        self.errors = 0  # exceptions out of a callback: counted (fdi_node's internal_errors), the loop goes on
 
     def subscribe(self, msgtype: type, topic: str, callback: Callable, qos: QoSProfile,
                   raw: bool | None = None) -> Subscription:
