@@ -50,7 +50,7 @@ from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
 
 from ..config import ConfigError, FdiConfig
 from . import conversions as conv
-from .diagnostics import SensorState, SetState, diagnostic_array, sensor_level
+from .diagnostics import SensorState, SetState, diagnostic_array
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 
 NODE_NAME = "redundant_imu_fdi"
@@ -246,7 +246,7 @@ class FdiNode(LifecycleNode):
                 self.get_logger().warning(
                     f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
                     "reset (persist_isolations; call ~/reset to re-admit)")
-        # depth 100: the input drain can emit several epochs in one burst, and a reliable
+        # depth 100: the input thread can emit several epochs in one burst, and a reliable
         # subscriber must not lose any of them to a short history
         self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", OUTPUT_DEPTH)
         self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)

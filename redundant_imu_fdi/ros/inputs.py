@@ -140,7 +140,7 @@ class InputLoop:
         self._node = node
         self._lock = lock
         self._group = InputGroup()
-        self._subs: list[tuple[Subscription, Callable]] = []
+        self._subs: list[Subscription] = []
         self._thread: threading.Thread | None = None
         self._stop = False
         self._wake: GuardCondition | None = None
@@ -154,12 +154,8 @@ class InputLoop:
             raise RuntimeError("InputLoop.subscribe while running: stop() first")
         sub = self._node.create_subscription(msgtype, topic, callback, qos, callback_group=self._group,
                                              raw=RAW_INPUTS if raw is None else raw)
-        self._subs.append((sub, callback))
+        self._subs.append(sub)
         return sub
-
-    @property
-    def subscriptions(self) -> list[Subscription]:
-        return [s for s, _ in self._subs]
 
     def start(self) -> None:
         """Start the thread. Also moves every object alive now (modules, node, pipeline)
@@ -192,21 +188,21 @@ class InputLoop:
     def clear(self) -> list[Subscription]:
         """Forget the subscriptions (stopped first); returns them for destruction."""
         self.stop()
-        subs, self._subs = self.subscriptions, []
+        subs, self._subs = self._subs, []
         return subs
 
     def _run(self) -> None:
         context = self._node.context
-        takes = [(s.handle.take_message, s.msg_type, s.raw, cb) for s, cb in self._subs]
+        takes = [(s.handle.take_message, s.msg_type, s.raw, s.callback) for s in self._subs]
         lock, rounds = self._lock, range(ROUNDS_PER_LOCK)
         timeout_ns = int(WAIT_TIMEOUT * 1e9)
         try:
             with ExitStack() as held:  # the handles stay valid while the loop runs
-                for s, _ in self._subs:
+                for s in self._subs:
                     held.enter_context(s.handle)
                 held.enter_context(self._wake.handle)
                 held.enter_context(context.handle)
-                handles = [s.handle for s, _ in self._subs]
+                handles = [s.handle for s in self._subs]
                 n = len(handles)
                 while not self._stop and context.ok():
                     # a new wait set per wait, as the executor makes: one reused across
