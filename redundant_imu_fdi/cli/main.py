@@ -9,15 +9,7 @@ import argparse
 import sys
 from typing import Sequence
 
-PROG = "redundant-imu-fdi"
-
-
-class CliError(Exception):
-    """A user error: printed as one line on stderr, exit code 2."""
-
-
-def one_line(err: BaseException) -> str:
-    return " ".join(str(err).split()) or type(err).__name__
+from .common import PROG, CliError, one_line, progress_bar
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -92,13 +84,6 @@ def _run_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
-def progress_bar(total: int, desc: str, unit: str = "it"):
-    """A tqdm bar on stderr when it is a terminal, else a silent stand-in."""
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit=unit, disable=not sys.stderr.isatty(), leave=False)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code (also when called in-process)."""
     parser = build_parser()
@@ -116,7 +101,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":  # python -m: use the importable module, so CliError is one class
-    from redundant_imu_fdi.cli.main import main as _main
-
-    sys.exit(_main())
+if __name__ == "__main__":
+    sys.exit(main())

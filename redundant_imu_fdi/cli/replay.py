@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .main import CliError, one_line, progress_bar
+from .common import CliError, one_line, progress_bar
 
 NS = "/redundant_imu_fdi"
 OUTPUT_TOPICS = {

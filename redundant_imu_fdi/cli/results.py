@@ -259,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from redundant_imu_fdi.core.methods import METHODS
     from redundant_imu_fdi.mc import montecarlo as mc
 
-    from .main import progress_bar
+    from .common import progress_bar
 
     ap = argparse.ArgumentParser(prog="redundant_imu_fdi.cli.results", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs", help="directory of results.md (figures/ under it)")

@@ -16,7 +16,7 @@ import argparse
 import math
 from pathlib import Path
 
-from .main import CliError, one_line
+from .common import CliError, one_line
 
 DEG_H = math.pi / 180.0 / 3600.0
 NAMES = tuple(f"gyro_{i + 1}" for i in range(6))

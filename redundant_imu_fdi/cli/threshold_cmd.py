@@ -17,7 +17,7 @@ import numpy as np
 
 from redundant_imu_fdi.core.geometry import Geometry, GeometryError
 
-from .main import CliError, one_line
+from .common import CliError, one_line
 
 DEG_H = math.pi / 180.0 / 3600.0
 
