@@ -26,7 +26,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import Reader
 
-from .reader import BagError, _one_line
+from .reader import BagError, one_line
 
 QOS_CHOICES = ("sensor_data", "reliable", "transient_local")
 
@@ -120,7 +120,7 @@ class BagPlayer:
             try:
                 cls = msg_class(conn.msgtype)
             except (ImportError, AttributeError, ValueError) as err:
-                self.stats.skipped_topics[conn.topic] = f"type {conn.msgtype} not available ({_one_line(err)})"
+                self.stats.skipped_topics[conn.topic] = f"type {conn.msgtype} not available ({one_line(err)})"
                 continue
             name = self.remap.get(conn.topic, conn.topic)
             if name not in by_topic:
@@ -206,7 +206,7 @@ def _open_reader(path: Path) -> Reader:
         reader = Reader(path)
         reader.open()
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{path}: not a readable rosbag2 ({_one_line(err)})") from None
+        raise BagError(f"{path}: not a readable rosbag2 ({one_line(err)})") from None
     return reader
 
 

@@ -42,7 +42,7 @@ class Truth(NamedTuple):
     faults: list[dict[str, Any]]  # /truth/faults JSON (sensor, kind, onset, onset_stamp, ...)
 
 
-def _one_line(err: BaseException) -> str:
+def one_line(err: BaseException) -> str:
     text = " ".join(str(err).split()) or type(err).__name__
     return text if len(text) <= 200 else text[:197] + "..."
 
@@ -55,7 +55,7 @@ def _open(bag_path: str | Path) -> Reader:
         reader = Reader(path)
         reader.open()
     except Exception as err:  # noqa: BLE001 - rosbags raises many kinds on a bad file
-        raise BagError(f"{path}: not a readable rosbag2 ({_one_line(err)})") from None
+        raise BagError(f"{path}: not a readable rosbag2 ({one_line(err)})") from None
     return reader
 
 
@@ -130,7 +130,7 @@ def _raw(reader: Reader, conns, bag_path) -> Iterator[tuple[Any, int, bytes]]:
     try:
         yield from reader.messages(connections=conns)
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{bag_path}: unreadable ({_one_line(err)})") from None
+        raise BagError(f"{bag_path}: unreadable ({one_line(err)})") from None
 
 
 def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
@@ -160,7 +160,7 @@ def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, fl
                 unpack = double[le]
                 values = [unpack(data, base + off)[0] for _, off in slots]
             except (struct.error, IndexError) as err:
-                raise BagError(f"{bag_path}: truncated message ({_one_line(err)})") from None
+                raise BagError(f"{bag_path}: truncated message ({one_line(err)})") from None
             for (i, _), value in zip(slots, values):
                 yield i, stamp, value
     finally:
@@ -191,7 +191,7 @@ def read_truth(bag_path: str | Path) -> Truth | None:
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{bag_path}: unreadable truth ({_one_line(err)})") from None
+        raise BagError(f"{bag_path}: unreadable truth ({one_line(err)})") from None
     finally:
         reader.close()
 

@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from .player import QOS_CHOICES, msg_class, qos_profile
-from .reader import BagError, _one_line, bag_topics
+from .reader import BagError, one_line, bag_topics
 from .typestore import BagFile, typestore
 
 EVENTS_SUFFIX = "isolation_events"
@@ -116,7 +116,7 @@ class BagRecorder:
         try:
             cls = msg_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
-            raise ValueError(f"types: {topic}: {msgtype} is not an importable message type ({_one_line(err)})") from None
+            raise ValueError(f"types: {topic}: {msgtype} is not an importable message type ({one_line(err)})") from None
         if msgtype not in self._store.types:
             raise ValueError(f"types: {topic}: {msgtype} is not known to the bag typestore")
         with self._lock:

@@ -205,7 +205,7 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                 last_stamp=last[i], silent_for=(stamp - last[i]) if last[i] == last[i] else math.inf,
             ) for i in range(m)]
             cap = getattr(monitor, "capability", "isolation")
-            st = SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=cfg.method,
+            st = SetState(mode=conv.enum_text(monitor.mode), capability=conv.enum_text(cap), method=cfg.method,
                           threshold=float(monitor.threshold), epochs=state["epochs"],
                           sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected)
             arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
@@ -220,7 +220,7 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                 for ev in r.events:
                     events.append(ev)
                     if ev.sensor_index >= 0:
-                        isolation_reason[ev.sensor_index] = conv._text(ev.reason)
+                        isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
                     write(c_events, ts, serialize_message(conv.isolation_event_msg(ev, frame)))
                     diag_now = True
                 w = r.fused_rate
@@ -297,7 +297,7 @@ def _finite(x: float) -> float | None:
 
 
 def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, Any]:
-    from redundant_imu_fdi.ros.conversions import _text
+    from redundant_imu_fdi.ros.conversions import enum_text
 
     per_sensor = _rejected(pipeline, cfg.m)
     by_reason: dict[str, int] = {}
@@ -307,9 +307,9 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
     isolations, not_isolable = [], []
     for ev in events:
         d = {"sensor": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
-             "stamp": float(ev.stamp), "reason": _text(ev.reason), "llr": _finite(ev.llr),
+             "stamp": float(ev.stamp), "reason": enum_text(ev.reason), "llr": _finite(ev.llr),
              "threshold": _finite(ev.threshold), "onset_stamp": _finite(ev.onset_stamp),
-             "active_sensors": list(ev.active_sensors), "capability": _text(ev.capability)}
+             "active_sensors": list(ev.active_sensors), "capability": enum_text(ev.capability)}
         (isolations if ev.sensor_index >= 0 else not_isolable).append(d)
     monitor = pipeline.monitor
     t = series.t[: series.n]

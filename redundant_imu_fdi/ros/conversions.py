@@ -6,9 +6,10 @@ Inputs give ``(stamp_s, value)``; outputs are built from a core ``EpochResult`` 
 """
 from __future__ import annotations
 
+import array
 import math
 import struct
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -106,7 +107,7 @@ def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") ->
     msg = FdiHealth()
     msg.header.stamp = sec_to_stamp(result.stamp)
     msg.header.frame_id = frame_id
-    msg.mode = _text(result.mode)
+    msg.mode = enum_text(result.mode)
     msg.method = method
     msg.threshold = float(result.threshold)
     msg.names = list(names)
@@ -126,22 +127,31 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     msg.header.frame_id = frame_id
     msg.sensor_index = int(event.sensor_index)
     msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
-    reason = _text(event.reason)
+    reason = enum_text(event.reason)
     msg.reason = REASON_CODES[reason]
     msg.reason_text = reason
     msg.llr = float(event.llr) if math.isfinite(event.llr) else 0.0
     msg.threshold = float(event.threshold)
     msg.onset = sec_to_stamp(event.onset_stamp)
     msg.active_sensors = list(event.active_sensors)
-    capability = _text(event.capability)
+    capability = enum_text(event.capability)
     msg.capability = CAPABILITY_CODES[capability]
     msg.capability_text = capability
     return msg
 
 
-def _text(value) -> str:
-    """Enum (str subclass) or str -> its string value."""
+def enum_text(value) -> str:
+    """Enum (str subclass) or str -> its string value (a core Mode, Capability or reason)."""
     return getattr(value, "value", value)
+
+
+def parameter_value(v: Any) -> Any:
+    """ROS parameter value -> what FdiConfig.from_mapping takes (arrays as lists)."""
+    if isinstance(v, (array.array, tuple)):
+        return list(v)
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    return v
 
 
 # --- serialized outputs for the offline replay ---------------------------------------
@@ -247,7 +257,7 @@ class HealthSerializer:
         return tpl, 4 + thr, doubles, bools
 
     def __call__(self, result) -> bytes:
-        mode = _text(result.mode)
+        mode = enum_text(result.mode)
         entry = self._templates.get(mode, False)
         if entry is False:
             entry = self._templates[mode] = self._template(mode)

@@ -28,7 +28,6 @@ Decisions where the issue is silent:
 """
 from __future__ import annotations
 
-import array
 import math
 import os
 import sys
@@ -108,15 +107,6 @@ OUTPUT_DEPTH = 100
 #: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
 #: changes are always immediate.
 WARN_REPUBLISH_MIN = 0.1
-
-
-def _plain(v: Any) -> Any:
-    """ROS parameter value -> what FdiConfig.from_mapping takes (arrays as lists)."""
-    if isinstance(v, (array.array, tuple)):
-        return list(v)
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    return v
 
 
 class FdiNode(LifecycleNode):
@@ -202,7 +192,7 @@ class FdiNode(LifecycleNode):
 
     # ----------------------------------------------------------------- build
     def _parameter_mapping(self) -> dict[str, Any]:
-        return {n: _plain(self.get_parameter(n).value) for n in self._defaults}
+        return {n: conv.parameter_value(self.get_parameter(n).value) for n in self._defaults}
 
     def _build(self) -> None:
         """Pipeline, event log, publishers, service (configure)."""
@@ -407,7 +397,7 @@ class FdiNode(LifecycleNode):
     def _emit_event(self, ev) -> None:
         """Log (fsync) first, then publish: a published event is always on disk."""
         if ev.sensor_index >= 0:
-            self._isolation_reason[ev.sensor_index] = conv._text(ev.reason)
+            self._isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
         if self._event_log is not None:
             try:
                 self._event_log.append(ev)
@@ -416,7 +406,7 @@ class FdiNode(LifecycleNode):
                 self.get_logger().error(f"event log append failed: {e}")
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         self.get_logger().warning(
-            f"{conv._text(ev.reason)}: {ev.sensor_name or 'fault detected, not isolable'} at "
+            f"{conv.enum_text(ev.reason)}: {ev.sensor_name or 'fault detected, not isolable'} at "
             f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
             f"{', '.join(ev.active_sensors)}")
 
@@ -467,7 +457,7 @@ class FdiNode(LifecycleNode):
         if cap is None:
             n = sum(bool(a) for a in monitor.active)
             cap = "isolation" if n >= 5 else "detection_only" if n == 4 else "none"
-        return SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=self.config.method,
+        return SetState(mode=conv.enum_text(monitor.mode), capability=conv.enum_text(cap), method=self.config.method,
                         threshold=float(monitor.threshold), epochs=self._epochs,
                         sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                         bad_messages=self._bad_messages,
@@ -513,7 +503,7 @@ class FdiNode(LifecycleNode):
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
-        changes = {p.name: _plain(p.value) for p in params}
+        changes = {p.name: conv.parameter_value(p.value) for p in params}
         unknown = [n for n in changes if n not in self._defaults and n != "use_sim_time"]
         if unknown:
             return SetParametersResult(successful=False, reason=f"{unknown[0]}: unknown parameter")

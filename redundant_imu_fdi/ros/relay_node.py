@@ -21,7 +21,7 @@ from sensor_msgs.msg import Imu
 from ..config import ConfigError, FdiConfig
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
-from .fdi_node import DESCRIPTIONS, _plain, make_executor
+from .fdi_node import DESCRIPTIONS, make_executor
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 
 NODE_NAME = "fdi_relay"
@@ -36,7 +36,7 @@ class RelayNode(Node):
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(
                 description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
-        self.config = FdiConfig.from_mapping({n: _plain(self.get_parameter(n).value) for n in defaults})
+        self.config = FdiConfig.from_mapping({n: conv.parameter_value(self.get_parameter(n).value) for n in defaults})
         cfg = self.config
         self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,
                                             cfg.time_jump_threshold, cfg.saturation_limit)
