@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>redundant_imu_fdi</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>
     Fault detection and isolation for redundant single-axis gyros: parity space, a
     two-stage Kalman filter for misalignment, scale-factor error and bias, and the
@@ -19,11 +19,23 @@
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
   <depend>diagnostic_msgs</depend>
-  <depend>lifecycle_msgs</depend>
   <depend>builtin_interfaces</depend>
+  <depend>rcl_interfaces</depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- rosbags and dask[distributed] (bag tools, Monte Carlo workers) have no rosdep key:
+       they come from PyPI, pinned in requirements.lock -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -7,12 +7,14 @@ PACKAGE = "redundant_imu_fdi"
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    # the same version as package.xml and msg_defs/package.xml (test_release checks;
+    # catkin_prepare_release bumps all three); redundant_imu_fdi.__version__ reads it back
+    version="0.2.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools"],

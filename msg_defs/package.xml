@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>redundant_imu_fdi_msgs</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Messages of redundant_imu_fdi: isolation events and per-epoch FDI health.</description>
   <maintainer email="maintainers@redundant-imu-fdi.invalid">redundant_imu_fdi maintainers</maintainer>
   <license>Apache-2.0</license>

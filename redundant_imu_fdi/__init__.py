@@ -5,4 +5,15 @@ simulator in :mod:`redundant_imu_fdi.sim`; the ROS 2 node, bag tools and command
 line are thin layers over them.
 """
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str) -> str:
+    """``__version__``: the installed package's version (setup.py's, which is package.xml's),
+    read from the package metadata, so it is written nowhere else. Looked up on first use."""
+    if name != "__version__":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("redundant_imu_fdi")
+    except PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"

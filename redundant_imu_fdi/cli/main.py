@@ -15,7 +15,10 @@ from .common import PROG, CliError, one_line, progress_bar
 def build_parser() -> argparse.ArgumentParser:
     from . import replay, simulate, threshold_cmd
 
+    from redundant_imu_fdi import __version__
+
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate.add_parser(sub)
     replay.add_parser(sub)

@@ -20,7 +20,7 @@ def install(prefix: Path, source: Path) -> None:
     marker.parent.mkdir(parents=True, exist_ok=True)
     marker.touch()
     share = prefix / "share" / PACKAGE
-    for sub, patterns in (("config", ("*.yaml", "*.xml")), ("launch", ("*.py",))):
+    for sub, patterns in (("config", ("*.yaml", "*.xml", "*.json")), ("launch", ("*.py",))):
         (share / sub).mkdir(parents=True, exist_ok=True)
         for pattern in patterns:
             for f in (source / sub).glob(pattern):
