@@ -24,7 +24,7 @@ export ROS_LOG_DIR := $(CURDIR)/.ros_log
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: setup test demo bench results bags clean distclean
+.PHONY: setup test lint demo bench results bags clean distclean
 
 setup: $(STAMP)
 	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
@@ -51,6 +51,18 @@ $(STAMP): | $(MSG_BUILD)
 
 test: setup
 	$(PY) -m pytest -q -p no:cacheprovider test
+
+# ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
+# configuration (flake8: max line length 99, google import order, the ament plugin set;
+# pep257: the "ament" convention), over the Python of the package. Both always run; the
+# target fails if either finds an error. Not part of `make test` yet (issue 12).
+LINT_PATHS := redundant_imu_fdi test launch scripts setup.py
+
+lint: setup
+	@rc=0; \
+	echo "== ament_flake8"; $(VENV)/bin/ament_flake8 $(LINT_PATHS) || rc=1; \
+	echo "== ament_pep257"; $(VENV)/bin/ament_pep257 $(LINT_PATHS) || rc=1; \
+	exit $$rc
 
 demo: setup
 	$(PY) -m redundant_imu_fdi.cli.demo

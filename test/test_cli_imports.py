@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import ast
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -14,8 +14,12 @@ MAIN = "redundant_imu_fdi.cli.main"
 
 
 def imported_modules(source: str, package: str = "redundant_imu_fdi.cli") -> set[str]:
-    """Absolute names of every module ``source`` (a module of ``package``) may import:
-    ``from .a import b`` counts as both ``package.a`` and ``package.a.b`` (b may be a module)."""
+    """
+    Return the absolute names of every module ``source`` may import.
+
+    ``source`` is a module of ``package``; ``from .a import b`` counts as both
+    ``package.a`` and ``package.a.b`` (``b`` may be a module).
+    """
     found: set[str] = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
@@ -33,8 +37,11 @@ def imported_modules(source: str, package: str = "redundant_imu_fdi.cli") -> set
 
 
 @pytest.mark.parametrize("text", [
-    "from .main import CliError", "from . import main", "from redundant_imu_fdi.cli.main import main",
-    "import redundant_imu_fdi.cli.main", "from redundant_imu_fdi.cli import main as m",
+    "from .main import CliError",
+    "from . import main",
+    "from redundant_imu_fdi.cli.main import main",
+    "import redundant_imu_fdi.cli.main",
+    "from redundant_imu_fdi.cli import main as m",
     "def f():\n    from .main import progress_bar\n",
 ])
 def test_the_scan_sees_every_spelling_of_an_import_of_main(text):
@@ -42,7 +49,8 @@ def test_the_scan_sees_every_spelling_of_an_import_of_main(text):
 
 
 def test_the_scan_does_not_flag_other_modules():
-    text = "from .common import CliError\nfrom . import plots\nimport redundant_imu_fdi.cli.common\n"
+    text = ("from .common import CliError\nfrom . import plots\n"
+            "import redundant_imu_fdi.cli.common\n")
     assert MAIN not in imported_modules(text)
 
 
@@ -54,7 +62,10 @@ def test_no_cli_module_imports_main(path):
 
 
 def test_importing_the_subcommands_leaves_main_unloaded():
-    code = ("import sys\nfrom redundant_imu_fdi.cli import common, demo, plots, replay, results, simulate, "
-            "threshold_cmd\nprint('redundant_imu_fdi.cli.main' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    code = ("import sys\n"
+            "from redundant_imu_fdi.cli import (common, demo, plots, replay, results, simulate,\n"
+            "                                   threshold_cmd)\n"
+            "print('redundant_imu_fdi.cli.main' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
     assert out.stdout.strip() == "False"

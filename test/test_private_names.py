@@ -1,4 +1,5 @@
-"""No module of the package uses another module's private (``_name``) functions.
+"""
+No module of the package uses another module's private (``_name``) functions.
 
 A private name is free to change inside its module; a helper two modules need is public
 (e.g. conversions.enum_text, conversions.parameter_value, bag.reader.one_line).
@@ -28,8 +29,12 @@ def _absolute(node: ast.ImportFrom, package: str) -> str:
 
 
 def private_uses(source: str, package: str) -> list[str]:
-    """``module._name`` uses of the package's own modules in ``source`` (a module of
-    ``package``): ``from m import _f`` and ``m._f`` where ``m`` was imported from the package."""
+    """
+    Return the ``module._name`` uses of the package's own modules in ``source``.
+
+    ``source`` is a module of ``package``; a use is ``from m import _f``, or ``m._f``
+    where ``m`` was imported from the package.
+    """
     uses: list[str] = []
     modules: set[str] = set()  # local names bound to a module of the package
     tree = ast.parse(source)
@@ -47,8 +52,8 @@ def private_uses(source: str, package: str) -> list[str]:
                 if a.name.startswith(PKG + ".") and a.asname:
                     modules.add(a.asname)
     for node in ast.walk(tree):
-        if (isinstance(node, ast.Attribute) and _private(node.attr) and isinstance(node.value, ast.Name)
-                and node.value.id in modules):
+        if (isinstance(node, ast.Attribute) and _private(node.attr)
+                and isinstance(node.value, ast.Name) and node.value.id in modules):
             uses.append(f"{node.value.id}.{node.attr}")
     return uses
 

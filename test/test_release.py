@@ -1,19 +1,22 @@
-"""What a released ROS package carries: one version everywhere, a bloom changelog, the
-license package.xml names, and a package.xml that declares what the code imports."""
+"""
+What a released ROS package carries.
+
+One version everywhere, a bloom changelog, the license package.xml names, and a
+package.xml that declares what the code imports.
+"""
 from __future__ import annotations
 
 import ast
 import hashlib
+from pathlib import Path
 import re
 import shutil
 import sys
-from pathlib import Path
 
-import pytest
 from catkin_pkg.changelog import get_changelog_from_path
 from catkin_pkg.package import parse_package
 from catkin_pkg.package_version import get_forthcoming_label, update_versions
-
+import pytest
 import redundant_imu_fdi
 from redundant_imu_fdi.cli.main import main
 
@@ -26,13 +29,15 @@ APACHE_2_SHA256 = "0ffddef9e48f8a09aed5caf2d44f7ba1c1be2d9b8e0a6f693b1635b2d5566
 PIP_ONLY = {"rosbags", "distributed"}
 #: Module name -> rosdep key, where they differ.
 ROSDEP_KEY = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-              "matplotlib": "python3-matplotlib", "psutil": "python3-psutil", "tqdm": "python3-tqdm",
-              "pytest": "python3-pytest", "catkin_pkg": "python3-catkin-pkg"}
+              "matplotlib": "python3-matplotlib", "psutil": "python3-psutil",
+              "tqdm": "python3-tqdm", "pytest": "python3-pytest",
+              "catkin_pkg": "python3-catkin-pkg"}
 
 
 def _setup_py_version() -> str:
-    calls = [n for n in ast.walk(ast.parse((ROOT / "setup.py").read_text())) if isinstance(n, ast.Call)
-             and getattr(n.func, "id", "") == "setup"]
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    calls = [n for n in ast.walk(tree)
+             if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup"]
     (version,) = [k.value for k in calls[0].keywords if k.arg == "version"]
     return ast.literal_eval(version)
 
@@ -48,14 +53,15 @@ def test_one_version_everywhere(capsys):
 
 
 def test_catkin_prepare_release_can_bump_every_version(tmp_path):
-    """bloom's release tool rewrites package.xml and the literal version in setup.py."""
+    """Check that bloom's release tool rewrites package.xml and setup.py's literal version."""
     for name, src in PACKAGES.items():
         dst = tmp_path / name
         dst.mkdir()
         for f in ("package.xml", "setup.py"):
             if (src / f).is_file():
                 shutil.copy2(src / f, dst / f)
-    update_versions({str(tmp_path / n): parse_package(tmp_path / n / "package.xml") for n in PACKAGES}, "9.8.7")
+    packages = {str(tmp_path / n): parse_package(tmp_path / n / "package.xml") for n in PACKAGES}
+    update_versions(packages, "9.8.7")
     assert {parse_package(tmp_path / n / "package.xml").version for n in PACKAGES} == {"9.8.7"}
     assert 'version="9.8.7"' in (tmp_path / "redundant_imu_fdi" / "setup.py").read_text()
 
@@ -104,7 +110,8 @@ def test_package_xml_declares_what_the_code_imports_and_nothing_unused():
     test_deps = {d.name for d in pkg.test_depends}
     runtime = _keys(_top_level_imports(list((ROOT / "redundant_imu_fdi").rglob("*.py"))
                                        + list((ROOT / "launch").glob("*.py"))))
-    tests = _keys(_top_level_imports(list((ROOT / "test").glob("*.py")))) - {"ros_helpers", "test_node"}
+    tests = _keys(_top_level_imports(list((ROOT / "test").glob("*.py"))))
+    tests -= {"ros_helpers", "test_node"}  # test/ modules imported by other tests
     assert runtime - run_deps == set(), "imported at run time but not an exec_depend"
     assert tests - run_deps - test_deps == set(), "imported by the tests but not a (test_)depend"
     assert run_deps - runtime == set(), "declared but never imported"

@@ -1,4 +1,5 @@
-"""What the subcommands share: the user-error type, its one-line form, the progress bar.
+"""
+What the subcommands share: the user-error type, its one-line form, the progress bar.
 
 Its own module so that the subcommands never import cli/main.py (which imports them).
 """
@@ -14,12 +15,12 @@ class CliError(Exception):
 
 
 def one_line(err: BaseException) -> str:
-    """The error's text on one line (whitespace collapsed), else its type name."""
+    """Return the error's text on one line (whitespace collapsed), else its type name."""
     return " ".join(str(err).split()) or type(err).__name__
 
 
 def progress_bar(total: int, desc: str, unit: str = "it"):
-    """A tqdm bar on stderr when it is a terminal, else a silent stand-in."""
+    """Return a tqdm bar on stderr when it is a terminal, else a silent stand-in."""
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit=unit, disable=not sys.stderr.isatty(), leave=False)
