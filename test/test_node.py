@@ -1,7 +1,7 @@
 """fdi_node over loopback DDS, listened to like a dashboard: the bias-fault bag.
 
 One node process (console entry point) serves every test of this module (module-scoped
-fixture); bags/bias_fault.mcap (60 s) is replayed into it at 4x the recorded rate. For the
+fixture); bags/bias_fault.mcap (60 s) is replayed into it at 2x the recorded rate. For the
 test run the inputs are reliable (``input_qos: reliable``, player reliable depth 1000):
 faster than real time a best-effort path could drop samples under load, and the test asserts that every
 sample arrived (samples == 3000 per gyro), so a drop would be a test artefact, not a

@@ -4,7 +4,8 @@ Set-up: dodecahedron, Table 2 trajectory, Table 1 errors (seeded), sigma = 1 deg
 50 Hz, 180 s. Decision: calibration 60 s (the paper does not say; it must end before the
 fault at 100 s and see the 10 deg/s sinusoid). B is designed ("arl", F/N = 6, 3 years
 per system): B = 24.0 for the dodecahedron (the paper's 5.08 is not reproducible, see
-algorithm.md). The KF is the node's default model (KalmanConfig()); its Markov time
+threshold_eq7 in core/threshold.py and docs/results.md). The KF is the node's default
+model (KalmanConfig()); its Markov time
 must be long (the paper's constant misalignment): with tau = 1 h the X estimate wanders
 by ~1e-5 and leaves a ~5 sigma_p parity bias at 30 deg/s, and Fig. 7 fails.
 """

@@ -30,9 +30,8 @@ REASON_CODES: dict[str, int] = {
     "timeout": IsolationEvent.REASON_TIMEOUT,
     "invalid_data": IsolationEvent.REASON_INVALID_DATA,
     "detected_not_isolable": IsolationEvent.REASON_DETECTED_NOT_ISOLABLE,
-    # Re-isolated at start from the event log (persist_isolations). The interface has no
-    # constant for it yet; 4 is the next free code (reason_text says "persisted").
-    "persisted": getattr(IsolationEvent, "REASON_PERSISTED", 4),
+    # re-isolated at start from the event log (persist_isolations)
+    "persisted": IsolationEvent.REASON_PERSISTED,
 }
 CAPABILITY_CODES: dict[str, int] = {
     "isolation": IsolationEvent.CAPABILITY_ISOLATION,
