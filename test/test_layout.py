@@ -14,7 +14,9 @@ def test_package_in_ament_index_with_executable():
     assert exe.is_file() and os.access(exe, os.X_OK)
     share = Path(get_package_share_directory("redundant_imu_fdi"))
     assert (share / "package.xml").is_file()
-    assert (share / "config" / "redundant_imu_fdi.yaml").is_file()
+    for name in ("redundant_imu_fdi.yaml", "foxglove_layout.json", "plotjuggler_layout.xml",
+                 "diagnostic_aggregator.yaml"):
+        assert (share / "config" / name).is_file(), name
 
 
 def test_msgs_package_in_ament_index():
