@@ -1,0 +1,94 @@
+"""Importers of the formats IMU recordings come in (no ROS): each turns a file into an
+:class:`ImuRecording`, which ``redundant-imu-fdi import`` writes as a rosbag2 plus the
+node's parameter file (formats.params).
+
+A format plugs in with :func:`register`: a name, the file suffixes it usually has, a
+content test on the file's first bytes (``sniff``) and a loader. :func:`detect` tries
+the content tests first (a ``.bin`` may be a MIMU4444 stream or an ArduPilot log), then
+the suffixes.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .recording import ImuRecording, ImuStream
+
+SNIFF_BYTES = 4096
+
+
+class FormatError(ValueError):
+    """A file no registered format reads, or one its format refuses (one-line reason)."""
+
+
+@dataclass(frozen=True)
+class Format:
+    name: str
+    description: str
+    suffixes: tuple[str, ...]
+    sniff: Callable[[bytes], bool]  # the file's first SNIFF_BYTES bytes -> "this is mine"
+    load: Callable[[Path], ImuRecording]
+
+
+FORMATS: dict[str, Format] = {}
+
+
+def register(fmt: Format) -> Format:
+    FORMATS[fmt.name] = fmt
+    return fmt
+
+
+def detect(path: str | Path) -> Format:
+    """The format of ``path``: the one whose content test accepts its first bytes, else
+    the one whose suffix it has; FormatError if none or several do."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            head = f.read(SNIFF_BYTES)
+    except OSError as e:
+        raise FormatError(f"{p}: cannot read ({e.strerror or e})") from None
+    by_content = [f for f in FORMATS.values() if _safe_sniff(f, head)]
+    if len(by_content) == 1:
+        return by_content[0]
+    by_suffix = [f for f in (by_content or FORMATS.values()) if p.suffix.lower() in f.suffixes]
+    if len(by_suffix) == 1:
+        return by_suffix[0]
+    names = ", ".join(f.name for f in (by_suffix or by_content)) or "none"
+    raise FormatError(f"{p}: format not recognised (matching: {names}); "
+                      f"give --format, one of {', '.join(FORMATS)}")
+
+
+def _safe_sniff(fmt: Format, head: bytes) -> bool:
+    try:
+        return bool(fmt.sniff(head))
+    except Exception:  # noqa: BLE001 - a content test that fails means "not mine"
+        return False
+
+
+def load(path: str | Path, format: str | None = None) -> ImuRecording:
+    """Read ``path`` with the named format (None or "auto": :func:`detect`)."""
+    if format in (None, "auto"):
+        fmt = detect(path)
+    elif format in FORMATS:
+        fmt = FORMATS[format]
+    else:
+        raise FormatError(f"format: unknown {format!r}; expected one of auto, {', '.join(FORMATS)}")
+    try:
+        return fmt.load(Path(path))
+    except FormatError:
+        raise
+    except ValueError as e:  # the readers' own errors
+        raise FormatError(" ".join(str(e).split())) from None
+
+
+def _register_builtin() -> None:
+    from . import mimu4444
+
+    register(Format("mimu4444", "MIMU4444 array (8 IMUs), data.bin packet stream", (".bin",),
+                    mimu4444.looks_like, mimu4444.load_recording))
+
+
+_register_builtin()
+
+__all__ = ["FORMATS", "Format", "FormatError", "ImuRecording", "ImuStream", "detect", "load", "register"]
