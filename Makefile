@@ -24,7 +24,7 @@ export ROS_LOG_DIR := $(CURDIR)/.ros_log
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: setup test demo bench results bags clean distclean
+.PHONY: setup test demo bench results bags excerpt clean distclean
 
 setup: $(STAMP)
 	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
@@ -63,6 +63,11 @@ results: setup
 
 bags: setup
 	$(PY) scripts/make_bags.py bags
+
+# the real-data excerpt (bags/mimu4444_exp1_excerpt.*) from the shared recordings
+REALDATA ?= $(CURDIR)/../shared/realdata/mimu4444
+excerpt: setup
+	$(PY) scripts/make_realdata_excerpt.py --data $(REALDATA) --out bags
 
 clean:
 	rm -rf .build .ros_log out .pytest_cache

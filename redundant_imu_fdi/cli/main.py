@@ -1,4 +1,4 @@
-"""`redundant-imu-fdi simulate | replay | montecarlo | threshold`: the core, offline, no DDS.
+"""`redundant-imu-fdi simulate | replay | montecarlo | threshold | import | realdata`: the core, offline, no DDS.
 
 Exit codes: 0 success; 2 a bad input (unreadable bag, no configured topics, bad
 parameter file, bad option, refused threshold design) with a one-line reason on stderr.
@@ -21,7 +21,7 @@ def one_line(err: BaseException) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import replay, simulate, threshold_cmd
+    from . import import_cmd, realdata, replay, simulate, threshold_cmd
 
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -29,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_parser(sub)
     _add_montecarlo(sub)
     threshold_cmd.add_parser(sub)
+    import_cmd.add_parser(sub)
+    realdata.add_parser(sub)
     return parser
 
 

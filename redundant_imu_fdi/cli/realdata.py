@@ -1,0 +1,408 @@
+"""`redundant-imu-fdi realdata REC...`: run recordings of real IMUs through the offline
+pipeline and print, per recording, what the FDI made of them.
+
+REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), read
+directly (no bag), or a bag written by `import` (its OUT.params.yaml is read from beside
+it). The parameters are those `import` writes (channels, topics, mounting, rate,
+saturation), updated by the ``--params`` YAML (a ROS 2 parameter file, or a plain
+mapping). The samples go in stamp order through core.pipeline.FdiPipeline.push, as in
+`replay` (no output bag, no plots).
+
+Printed per recording (``--json``: a JSON list instead): epochs; isolations (channel,
+recording time, reason); events without a sensor; the largest statistic over the
+threshold B per channel after calibration (max of llr / B over the epochs not
+calibrating: >= 1 on a channel is an alarm); the samples rejected as saturated.
+
+``--inject CHANNEL:KIND:ONSET:SIZE`` (repeatable) adds a fault to one channel before the
+pipeline: CHANNEL a name (imu3_gx) or an index, KIND ``bias`` (SIZE rad/s) or ``ramp``
+(SIZE rad/s per s), ONSET s of recording time. A sample at or over saturation_limit keeps
+its value (a clipped reading stays clipped). The line then gives the delay from the
+onset to the first isolation of that channel.
+
+``--series DIR`` writes DIR/<name>.npz per recording (t, llr / B, fused rate, mode) for
+plots. Times are recording time: stamp - stamp0 (the import's 1700000000 s).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .main import CliError, one_line, progress_bar
+
+INJECT_KINDS = ("bias", "ramp")
+
+
+@dataclass(frozen=True)
+class Injection:
+    channel: int
+    kind: str  # bias: + size from onset; ramp: + size * (t - onset)
+    onset: float  # s of recording time
+    size: float  # rad/s, or rad/s per s
+
+    def describe(self, names) -> str:
+        unit = "rad/s" if self.kind == "bias" else "rad/s/s"
+        return f"{self.kind} {self.size:g} {unit} on {names[self.channel]} from {self.onset:g} s"
+
+
+def add_parser(sub) -> None:
+    from redundant_imu_fdi.core.methods import METHODS
+    from redundant_imu_fdi.formats import FORMATS
+
+    p = sub.add_parser("realdata", help="evaluate the FDI on real recordings (data.bin or imported bags)",
+                       description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n", 1)[1],
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("recordings", nargs="+", metavar="REC", help="data.bin (any importable format) or an imported bag")
+    p.add_argument("--params", metavar="FILE", help="parameters over the generated ones (ROS 2 YAML or a mapping)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=YAML",
+                   help="one parameter over the others, e.g. noise_std=3.49e-3 (repeatable)")
+    p.add_argument("--method", choices=METHODS, help="override the method")
+    p.add_argument("--format", default="auto", choices=("auto", *FORMATS), help="format of non-bag recordings")
+    p.add_argument("--start", type=float, default=None, metavar="S", help="recording time to start at")
+    p.add_argument("--end", type=float, default=None, metavar="S", help="recording time to stop at")
+    p.add_argument("--inject", action="append", default=[], metavar="CHANNEL:KIND:ONSET:SIZE",
+                   help="add a fault to one channel (repeatable): KIND bias (rad/s) or ramp (rad/s per s)")
+    p.add_argument("--series", metavar="DIR", help="write DIR/<name>.npz (t, llr/B, fused rate, mode)")
+    p.add_argument("--json", action="store_true", help="print a JSON list (one entry per recording)")
+    p.set_defaults(func=run)
+
+
+# ------------------------------------------------------------------ parameters
+def read_parameter_mapping(path: str | Path, node_name: str = "redundant_imu_fdi") -> dict[str, Any]:
+    """name -> value from a ROS 2 parameter file (``/**`` then the node's keys), or from a
+    plain mapping of parameters."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as e:
+        raise CliError(f"{path}: cannot read parameter file ({one_line(e)})") from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise CliError(f"{path}: not a parameter mapping")
+    sections = [k for k in ("/**", node_name, "/" + node_name) if k in doc]
+    if not sections:
+        if any(isinstance(v, dict) and "ros__parameters" in v for v in doc.values()):
+            raise CliError(f"{path}: no '/**' or '{node_name}' key with ros__parameters")
+        return dict(doc)
+    out: dict[str, Any] = {}
+    for k in sections:
+        sect = doc[k]
+        if not isinstance(sect, dict) or not isinstance(sect.get("ros__parameters"), dict):
+            raise CliError(f"{path}: key {k!r} has no 'ros__parameters' mapping")
+        out.update(sect["ros__parameters"])
+    return out
+
+
+def parse_set(items: list[str]) -> dict[str, Any]:
+    import yaml
+
+    out = {}
+    for text in items:
+        name, sep, value = text.partition("=")
+        if not sep or not name.strip():
+            raise CliError(f"--set: expected NAME=VALUE, got {text!r}")
+        try:
+            out[name.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as e:
+            raise CliError(f"--set {text!r}: {one_line(e)}") from None
+    return out
+
+
+def build_config(base: dict[str, Any], extra: dict[str, Any], method: str | None, what: str):
+    from redundant_imu_fdi.config import ConfigError, FdiConfig
+
+    params = {**base, **extra}
+    if method:
+        params["method"] = method
+    try:
+        return FdiConfig.from_mapping(params)
+    except ConfigError as e:
+        raise CliError(f"{what}: {one_line(e)}") from None
+
+
+def parse_injection(text: str, names) -> Injection:
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise CliError(f"--inject: expected CHANNEL:KIND:ONSET:SIZE, got {text!r}")
+    ch, kind = parts[0].strip(), parts[1].strip()
+    if ch in names:
+        index = list(names).index(ch)
+    else:
+        try:
+            index = int(ch)
+        except ValueError:
+            raise CliError(f"--inject: channel {ch!r} is neither an index nor a channel name "
+                           f"({names[0]} ... {names[-1]})") from None
+        if not 0 <= index < len(names):
+            raise CliError(f"--inject: channel index {index} out of 0..{len(names) - 1}")
+    if kind not in INJECT_KINDS:
+        raise CliError(f"--inject: kind {kind!r} is not one of {', '.join(INJECT_KINDS)}")
+    try:
+        onset, size = float(parts[2]), float(parts[3])
+    except ValueError:
+        raise CliError(f"--inject: ONSET and SIZE must be numbers, got {text!r}") from None
+    if not (math.isfinite(onset) and math.isfinite(size)):
+        raise CliError(f"--inject: ONSET and SIZE must be finite, got {text!r}")
+    return Injection(index, kind, onset, size)
+
+
+# ------------------------------------------------------------------ samples
+def is_bag(path: Path) -> bool:
+    return path.suffix in (".mcap", ".db3") or (path.is_dir() and (path / "metadata.yaml").is_file())
+
+
+def recording_samples(rec, cfg, stamp0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(channel (N,), stamp s (N,), value (N,)) of every configured channel, in stamp order
+    (ties in channel order): the samples an imported bag of ``rec`` yields, with the
+    same float stamps (sec + nsec * 1e-9 of the ns stamp)."""
+    from redundant_imu_fdi.bag.imu_bag import stamps_ns
+
+    where = {}
+    for imu in rec.imus:
+        for c, name in enumerate(imu.channel_names):
+            where[name] = (imu, c)
+    idx, st, val = [], [], []
+    for i, name in enumerate(cfg.sensor_names):
+        if name not in where:
+            raise CliError(f"sensor_names: {name!r} is not a channel of the recording")
+        imu, c = where[name]
+        ns = stamps_ns(imu.t, stamp0)
+        idx.append(np.full(imu.n, i, np.int64))
+        st.append((ns // 1_000_000_000) + (ns % 1_000_000_000) * 1e-9)
+        val.append(np.asarray(imu.gyro[:, c], float))
+    idx_a, st_a, val_a = np.concatenate(idx), np.concatenate(st), np.concatenate(val)
+    order = np.lexsort((idx_a, st_a))
+    return idx_a[order], st_a[order], val_a[order]
+
+
+def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list[Injection],
+           stamp0: float, saturation_limit: float) -> np.ndarray:
+    """The values with the faults added (saturated samples kept as they are)."""
+    out = values.copy()
+    for f in faults:
+        t = stamps - stamp0
+        k = (idx == f.channel) & (t >= f.onset)
+        if saturation_limit > 0:
+            k &= ~(np.abs(values) >= saturation_limit)
+        out[k] += f.size if f.kind == "bias" else f.size * (t[k] - f.onset)
+    return out
+
+
+def _bag_samples(bag: Path, cfg) -> Iterator[tuple[int, float, float]]:
+    from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
+
+    try:
+        yield from read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    except BagError as e:
+        raise CliError(one_line(e)) from None
+
+
+def _bag_arrays(bag: Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = list(_bag_samples(bag, cfg))
+    if not rows:
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    a = np.asarray(rows, dtype=float)
+    return a[:, 0].astype(np.int64), a[:, 1], a[:, 2]
+
+
+# ------------------------------------------------------------------ evaluation
+def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: list[str] = (),
+             method: str | None = None, fmt: str | None = "auto", start: float | None = None,
+             end: float | None = None, series: Path | None = None) -> dict[str, Any]:
+    """Run one recording; returns its result (the --json entry)."""
+    from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
+    from redundant_imu_fdi.core.monitor import Mode
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.formats import params as fparams
+
+    from .import_cmd import load_recording
+
+    path = Path(path)
+    extra = dict(extra or {})
+    stamp0 = DEFAULT_STAMP0
+    t_read = time.perf_counter()
+    if is_bag(path):
+        sidecar = fparams.params_path(path)
+        base = read_parameter_mapping(sidecar) if sidecar.is_file() else {}
+        if not base and not extra:
+            raise CliError(f"{path}: no {sidecar.name} beside the bag (write one with `import`, or give --params)")
+        cfg = build_config(base, extra, method, str(sidecar if base else path))
+        idx, stamps, values = _bag_arrays(path, cfg)
+        if start is not None or end is not None:
+            t = stamps - stamp0
+            k = (t >= (-math.inf if start is None else start)) & (t < (math.inf if end is None else end))
+            idx, stamps, values = idx[k], stamps[k], values[k]
+        source, saturated_in_file = "bag", None
+    else:
+        rec = load_recording(path, fmt, start, end)
+        known, _ = fparams.split_known(fparams.node_parameters(rec))
+        cfg = build_config(known, extra, method, f"{path} (generated parameters + --params)")
+        idx, stamps, values = recording_samples(rec, cfg, stamp0)
+        source, saturated_in_file = rec.format, sum(imu.saturated_count() for imu in rec.imus)
+    faults = [parse_injection(s, cfg.sensor_names) for s in injections]
+    if faults:
+        values = inject(idx, stamps, values, faults, stamp0, cfg.saturation_limit)
+    t_pipe = time.perf_counter()
+    try:
+        pipeline = FdiPipeline(cfg)
+    except ValueError as e:
+        raise CliError(f"parameters: {one_line(e)}") from None
+    m, names = cfg.m, list(cfg.sensor_names)
+    t_run = time.perf_counter()
+
+    max_ratio = np.zeros(m)
+    events: list = []
+    calibrated_at = None
+    keep = series is not None
+    ser_t, ser_r, ser_w, ser_mode = [], [], [], []
+    calibrating = Mode.CALIBRATING
+    modes = {mo: k for k, mo in enumerate(Mode)}
+    last_mode = None
+
+    def handle(results) -> None:
+        nonlocal calibrated_at, last_mode
+        for r in results:
+            if r.mode is not calibrating:
+                if calibrated_at is None:
+                    calibrated_at = r.stamp
+                np.maximum(max_ratio, r.llr / r.threshold, out=max_ratio)
+            if r.events:
+                events.extend(r.events)
+            last_mode = r.mode
+            if keep:
+                ser_t.append(r.stamp)
+                ser_r.append(r.llr / r.threshold)
+                ser_w.append(r.fused_rate)
+                ser_mode.append(modes[r.mode])
+
+    push = pipeline.push
+    bar = progress_bar(int(idx.shape[0]), path.name, "sample")
+    every, tick = 8192, 0
+    try:
+        for i, s, v in zip(idx.tolist(), stamps.tolist(), values.tolist()):
+            out = push(i, s, v)
+            if out:
+                handle(out)
+            tick += 1
+            if tick == every:
+                bar.update(tick)
+                tick = 0
+        handle(pipeline.flush())
+    finally:
+        bar.update(tick)
+        bar.close()
+    elapsed = time.perf_counter() - t_run
+    epochs = pipeline.epochs
+
+    rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}
+    sat_by_channel = pipeline.rejected_by_reason.get("saturated", np.zeros(m))
+    iso, other = [], []
+    for ev in events:
+        d = {"channel": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
+             "t": float(ev.stamp - stamp0), "reason": str(getattr(ev.reason, "value", ev.reason)),
+             "llr_over_b": float(ev.llr / ev.threshold) if ev.threshold > 0 and math.isfinite(ev.llr) else None}
+        (iso if ev.sensor_index >= 0 else other).append(d)
+    result: dict[str, Any] = {
+        "recording": str(path),
+        "source": source,
+        "channels": m,
+        "sample_rate": cfg.sample_rate,
+        "method": cfg.method,
+        "noise_std": _compact(cfg.noise_std),
+        "threshold": float(pipeline.monitor.threshold) if epochs else None,
+        "epochs": int(epochs),
+        "t_first": float(stamps[0] - stamp0) if stamps.size else None,
+        "t_last": float(stamps[-1] - stamp0) if stamps.size else None,
+        "calibrated_at": float(calibrated_at - stamp0) if calibrated_at is not None else None,
+        "isolations": iso,
+        "other_events": other,
+        "final_mode": str(getattr(last_mode, "value", last_mode)) if last_mode is not None else None,
+        "active_final": [n for n, a in zip(names, pipeline.monitor.active) if a],
+        "max_stat_over_b": {n: float(x) for n, x in zip(names, max_ratio)},
+        "saturated_samples": int(rejected.get("saturated", 0)),
+        "saturated_by_channel": {n: int(x) for n, x in zip(names, sat_by_channel) if x},
+        "saturated_in_file": saturated_in_file,
+        "rejected_by_reason": {k: v for k, v in rejected.items() if v},
+        "injected": [],
+        "read_s": t_pipe - t_read,
+        "setup_s": t_run - t_pipe,
+        "run_s": elapsed,
+        "epochs_per_s": epochs / elapsed if elapsed > 0 else 0.0,
+    }
+    for f in faults:
+        first = next((d for d in iso if d["index"] == f.channel), None)
+        result["injected"].append({
+            "channel": names[f.channel], "kind": f.kind, "onset": f.onset, "size": f.size,
+            "isolated_at": first["t"] if first else None,
+            "delay_s": first["t"] - f.onset if first else None,
+            "others_isolated_before": sum(1 for d in iso if d["index"] != f.channel
+                                          and (first is None or d["t"] <= first["t"])),
+        })
+    if series is not None:
+        series.mkdir(parents=True, exist_ok=True)
+        name = "_".join(path.with_suffix("").parts[-2:]) if path.name == "data.bin" else path.stem
+        np.savez_compressed(series / f"{name}.npz", t=np.asarray(ser_t) - stamp0,
+                            stat_over_b=np.asarray(ser_r, np.float32).reshape(-1, m),
+                            fused_rate=np.asarray(ser_w, float).reshape(-1, 3),
+                            mode=np.asarray(ser_mode, np.int8), names=np.asarray(names),
+                            modes=np.asarray([mo.value for mo in Mode]))
+        result["series"] = str(series / f"{name}.npz")
+    return result
+
+
+def _compact(values) -> float | list[float]:
+    v = [float(x) for x in values]
+    return v[0] if len(set(v)) == 1 else v
+
+
+def line(r: dict[str, Any]) -> str:
+    """One line per recording."""
+    iso = ", ".join(f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r["isolations"]) or "none"
+    other = ", ".join(f"{d['reason']} {d['t']:.2f} s" for d in r["other_events"])
+    stat = " ".join(f"{n} {x:.3g}" for n, x in r["max_stat_over_b"].items())
+    cal = f"{r['calibrated_at']:.1f} s" if r["calibrated_at"] is not None else "never"
+    text = (f"{r['recording']}: {r['epochs']} epochs ({r['t_first']:.1f}-{r['t_last']:.1f} s, {r['channels']} ch, "
+            f"{r['sample_rate']:g} Hz, noise_std {_fmt(r['noise_std'])}, B {r['threshold']:.4g}), "
+            f"calibrated at {cal}; {len(r['isolations'])} isolations: {iso}"
+            + (f"; events: {other}" if other else "")
+            + f"; final {r['final_mode']}; max stat/B after calibration: {stat}; "
+            f"saturated samples {r['saturated_samples']}")
+    for f in r["injected"]:
+        text += (f"; injected {f['kind']} {f['size']:g} on {f['channel']} at {f['onset']:g} s: "
+                 + (f"isolated after {f['delay_s']:.2f} s ({f['others_isolated_before']} others first)"
+                    if f["delay_s"] is not None else "not isolated"))
+    return text + f"; {r['run_s']:.1f} s ({r['epochs_per_s']:.0f} epochs/s)"
+
+
+def _fmt(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+
+
+def run(args: argparse.Namespace) -> int:
+    extra = read_parameter_mapping(args.params) if args.params else {}
+    extra.update(parse_set(args.set))
+    results = []
+    for rec in args.recordings:
+        r = evaluate(rec, extra, args.inject, args.method, args.format, args.start, args.end,
+                     Path(args.series) if args.series else None)
+        results.append(r)
+        if not args.json:
+            print(line(r), flush=True)
+    if args.json:
+        print(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    from redundant_imu_fdi.cli.main import main as _main
+
+    sys.exit(_main(["realdata", *sys.argv[1:]]))
