@@ -5,7 +5,7 @@ REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), 
 directly (no bag), or a bag written by `import` (its OUT.params.yaml is read from beside
 it). The parameters are those `import` writes (channels, topics, mounting, rate,
 saturation), updated by the ``--params`` YAML (a ROS 2 parameter file, or a plain
-mapping). The samples go in stamp order through core.pipeline.FdiPipeline.push, as in
+mapping) and then by each ``--set NAME=VALUE`` (e.g. ``--set noise_std=3.49e-3``). The samples go in stamp order through core.pipeline.FdiPipeline.push, as in
 `replay` (no output bag, no plots).
 
 Printed per recording (``--json``: a JSON list instead): epochs; isolations (channel,
@@ -370,8 +370,10 @@ def line(r: dict[str, Any]) -> str:
     other = ", ".join(f"{d['reason']} {d['t']:.2f} s" for d in r["other_events"])
     stat = " ".join(f"{n} {x:.3g}" for n, x in r["max_stat_over_b"].items())
     cal = f"{r['calibrated_at']:.1f} s" if r["calibrated_at"] is not None else "never"
-    text = (f"{r['recording']}: {r['epochs']} epochs ({r['t_first']:.1f}-{r['t_last']:.1f} s, {r['channels']} ch, "
-            f"{r['sample_rate']:g} Hz, noise_std {_fmt(r['noise_std'])}, B {r['threshold']:.4g}), "
+    span = f"{r['t_first']:.1f}-{r['t_last']:.1f} s" if r["t_first"] is not None else "no samples"
+    b = f"{r['threshold']:.4g}" if r["threshold"] is not None else "-"
+    text = (f"{r['recording']}: {r['epochs']} epochs ({span}, {r['channels']} ch, "
+            f"{r['sample_rate']:g} Hz, noise_std {_fmt(r['noise_std'])}, B {b}), "
             f"calibrated at {cal}; {len(r['isolations'])} isolations: {iso}"
             + (f"; events: {other}" if other else "")
             + f"; final {r['final_mode']}; max stat/B after calibration: {stat}; "
