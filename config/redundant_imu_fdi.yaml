@@ -25,8 +25,13 @@
                   -0.9822,  0.0,    0.1876,
                    0.4911, -0.8507, 0.1876,
                    0.4911,  0.8507, 0.1876]
-    # (1|m) White noise std per sample, rad/s (4.8481e-6 rad/s = 1 deg/h). Must be > 0.
+    # (1|m) White noise std per sample, rad/s (4.8481e-6 rad/s = 1 deg/h); 0 (the default)
+    # = estimate each channel's noise from data during calibration. A configured value is
+    # checked against the data (off by > 2x: a WARN) and the test never runs below what
+    # the data show. This file configures the demo bags' tactical gyros (1 deg/h).
     noise_std: [4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6]
+    # (1|m) Quantization, rad/s per LSB (0 = unknown): floor of the noise estimate.
+    quantization: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # Sensor error budget (the paper's Table 1), added to the covariance of ~/fused_imu:
     # the part of these errors in the rate space is not observable from parity and stays
     # in the fused rate. Misalignment std, rad (5e-4); scale-factor std (5 ppm); bias std,
@@ -39,6 +44,11 @@
     # Input QoS: sensor_data (best effort, keep last 100, volatile; also receives from
     # reliable publishers) or reliable (keep last 1000; for bag replay faster than real time).
     input_qos: sensor_data
+    # Devices: channels that share a topic are one device (IMU). device_names: one name
+    # per device in order of first appearance ([] = the topics). isolation_scope: device
+    # (an isolation takes the whole IMU out) or channel.
+    # device_names: [imu_a, imu_b]
+    isolation_scope: device
 
     # --- outputs ----------------------------------------------------------------------
     # frame_id of ~/fused_imu and ~/health (live).
@@ -83,6 +93,13 @@
     kf_x_std: 0.002
     kf_bias_std: 2.0e-5
     kf_bias_walk: 0.0
+    # After calibration: bias tracking time constant, s (0 = frozen, the paper); the
+    # motion-aware variance model (lowers sensitivity in violent motion, not at rest);
+    # an alarm on another device within cascade_window s of an isolation is a cascade:
+    # one "inconsistent" event, nothing isolated.
+    tracking_time: 0.0
+    motion_model: false
+    cascade_window: 1.0
     # PX4 selector (method px4): inconsistency rate 0.1222 rad/s (7 deg/s) and angle
     # 0.2618 rad (15 deg), as EKF2_SEL_IMU_RAT / EKF2_SEL_IMU_ANG.
     px4_rate_threshold: 0.1222

@@ -70,7 +70,8 @@ class FdiConfig:
     sensor_axes: tuple[tuple[float, float, float], ...] = tuple(
         tuple(float(v) for v in row) for row in DODECAHEDRON_AXES
     )
-    noise_std: tuple[float, ...] = (4.8481e-6,) * 6
+    noise_std: tuple[float, ...] = (4.8481e-6,) * 6  # 0 = estimate from data during calibration
+    quantization: tuple[float, ...] = (0.0,) * 6  # rad/s per LSB, 0 = unknown
     sample_rate: float = 50.0
     body_frame_id: str = "base_link"
     autostart: bool = True
@@ -94,6 +95,11 @@ class FdiConfig:
     event_log: str = "~/.ros/redundant_imu_fdi/events.jsonl"
     persist_isolations: bool = False
     input_qos: str = "sensor_data"
+    tracking_time: float = 0.0  # s; 0 = X, b frozen after calibration (the paper)
+    motion_model: bool = False
+    device_names: tuple[str, ...] = ()
+    isolation_scope: str = "device"
+    cascade_window: float = 1.0
     misalignment_std: float = 5e-4
     scale_factor_std: float = 5e-6
     bias_std: float = 4.8481e-6
@@ -130,6 +136,8 @@ class FdiConfig:
                 out[name] = _per_sensor(name, v, m, str)
             elif kind == "per_sensor_float":
                 out[name] = _per_sensor(name, v, m, float)
+            elif kind == "str_list" and v is None:  # an empty string array as ROS gives it
+                out[name] = ()
             elif kind == "str_list":
                 out[name] = tuple(_scalar(f"{name}[{i}]", x, str) for i, x in enumerate(_as_list(name, v)))
             else:
@@ -142,7 +150,7 @@ class FdiConfig:
             out["sensor_axes"] = axes
         elif m != 6:
             raise ConfigError("sensor_axes", f"required for {m} sensors (the default is the 6-gyro dodecahedron)")
-        for name in ("sensor_types", "sensor_fields", "noise_std"):
+        for name in ("sensor_types", "sensor_fields", "noise_std", "quantization"):
             if name not in out:
                 out[name] = (getattr(cls, name)[0],) * m
         return cls(**out)
@@ -180,7 +188,8 @@ class FdiConfig:
         m = len(self.sensor_names)
         if m < 4:
             raise ConfigError("sensor_names", f"{m} sensors given, at least 4 are needed for FDI")
-        for name in ("sensor_topics", "sensor_types", "sensor_fields", "sensor_axes", "noise_std"):
+        for name in ("sensor_topics", "sensor_types", "sensor_fields", "sensor_axes", "noise_std",
+                     "quantization"):
             n = len(getattr(self, name))
             if n != m:
                 raise ConfigError(name, f"{n} entries for {m} sensors (sensor_names)")
@@ -220,17 +229,32 @@ class FdiConfig:
             msg = str(e)
             raise ConfigError("sensor_axes", msg.split(": ", 1)[1] if msg.startswith("sensor_axes: ") else msg)
         sig = np.asarray(self.noise_std, float)
-        if not np.all(np.isfinite(sig)) or np.any(sig <= 0):
-            raise ConfigError("noise_std", f"must be finite and > 0 rad/s, got {list(self.noise_std)}")
+        if not np.all(np.isfinite(sig)) or np.any(sig < 0):
+            raise ConfigError("noise_std", f"must be finite and >= 0 rad/s (0 = estimate), got {list(self.noise_std)}")
+        q = np.asarray(self.quantization, float)
+        if not np.all(np.isfinite(q)) or np.any(q < 0):
+            raise ConfigError("quantization", f"must be finite and >= 0 rad/s per LSB, got {list(self.quantization)}")
+        if self.isolation_scope not in ("device", "channel"):
+            raise ConfigError("isolation_scope", f"unknown value {self.isolation_scope!r}; expected one of device, channel")
+        n_dev = len(dict.fromkeys(self.sensor_topics))
+        if self.device_names and len(self.device_names) != n_dev:
+            raise ConfigError("device_names", f"{len(self.device_names)} names for {n_dev} devices "
+                              "(topics, in order of first appearance)")
+        if self.device_names and len(set(self.device_names)) != len(self.device_names):
+            raise ConfigError("device_names", "duplicate entries")
+        sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
         positive = ("sample_rate", "false_alarm_mtbf", "sensor_timeout", "time_jump_threshold",
                     "diagnostics_period", "stale_timeout", "kf_tau", "kf_x_std", "kf_bias_std",
                     "px4_rate_threshold", "px4_angle_threshold", "design_fault_ratio")
         non_negative = ("calibration_time", "threshold", "saturation_limit", "sync_wait", "kf_bias_walk",
-                        "misalignment_std", "scale_factor_std", "bias_std")
+                        "misalignment_std", "scale_factor_std", "bias_std", "tracking_time",
+                        "cascade_window")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (v == 0 and name in positive):
                 raise ConfigError(name, f"must be finite and {'> 0' if name in positive else '>= 0'}, got {v}")
+        if np.any(np.asarray(self.noise_std) == 0) and self.calibration_time <= 0:
+            raise ConfigError("noise_std", "0 (estimate from data) needs calibration_time > 0")
         for name in ("max_consecutive_invalid", "health_decimation", "glt_persistence"):
             if getattr(self, name) < 1:
                 raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
@@ -262,6 +286,14 @@ class FdiConfig:
 
     def noise_std_array(self) -> np.ndarray:
         return np.asarray(self.noise_std, float)
+
+    def devices(self) -> tuple[tuple[int, ...], tuple[str, ...]]:
+        """Device index per sensor (channels sharing a topic are one IMU, in order of first
+        appearance) and the device names (``device_names``, else the topics)."""
+        order = list(dict.fromkeys(self.sensor_topics))
+        index = tuple(order.index(t) for t in self.sensor_topics)
+        names = tuple(self.device_names) if self.device_names else tuple(order)
+        return index, names
 
     def kalman_config(self) -> KalmanConfig:
         return KalmanConfig(
@@ -297,6 +329,13 @@ class FdiConfig:
             sensor_timeout=self.sensor_timeout,
             error_std=(self.misalignment_std, self.scale_factor_std, self.bias_std),
             max_consecutive_invalid=self.max_consecutive_invalid,
+            quantization=np.asarray(self.quantization, float),
+            tracking_time=self.tracking_time,
+            motion_model=self.motion_model,
+            devices=self.devices()[0],
+            device_names=self.devices()[1],
+            isolation_scope=self.isolation_scope,
+            cascade_window=self.cascade_window,
         )
         kw.update(overrides)
         return MonitorConfig(**kw)
@@ -328,9 +367,9 @@ for _f in fields(FdiConfig):
         _SPEC[_f.name] = "axes"
     elif _f.name in ("sensor_types", "sensor_fields"):
         _SPEC[_f.name] = "per_sensor_str"
-    elif _f.name == "noise_std":
+    elif _f.name in ("noise_std", "quantization"):
         _SPEC[_f.name] = "per_sensor_float"
-    elif _f.name in ("sensor_names", "sensor_topics"):
+    elif _f.name in ("sensor_names", "sensor_topics", "device_names"):
         _SPEC[_f.name] = "str_list"
     else:
         _SPEC[_f.name] = {"float": float, "int": int, "bool": bool, "str": str}[_f.type]

@@ -14,6 +14,7 @@ def test_defaults_are_the_table():
     assert c.sensor_names == tuple(f"gyro_{i}" for i in range(1, 7))
     assert c.sensor_topics == tuple(f"/gyros/gyro_{i}" for i in range(1, 7))
     assert c.noise_std == (4.8481e-6,) * 6
+    assert c.tracking_time == 0.0 and not c.motion_model and c.isolation_scope == "device"
     assert c.sample_rate == 50.0 and c.method == "advanced" and c.compensation == "modified"
     np.testing.assert_allclose(c.geometry().axes, DODECAHEDRON_AXES, atol=1e-3)
     assert c.noise_std_array().shape == (6,)
@@ -63,7 +64,7 @@ def test_other_sensor_count_needs_axes_and_derives_names():
         ({"sensor_axes": (DODECAHEDRON_AXES * 1.1).ravel().tolist()}, "sensor_axes"),  # not unit
         ({"sensor_axes": [1.0, 0.0]}, "sensor_axes"),
         ({"sensor_names": ["a", "b", "c"], "sensor_axes": np.eye(3).ravel().tolist()}, "sensor_names"),
-        ({"noise_std": 0.0}, "noise_std"),
+        ({"noise_std": 0.0, "calibration_time": 0.0}, "noise_std"),  # nothing to learn it from
         ({"noise_std": -1e-6}, "noise_std"),
         ({"noise_std": math.nan}, "noise_std"),
         ({"noise_std": math.inf}, "noise_std"),

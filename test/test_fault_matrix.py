@@ -38,8 +38,13 @@ def _geometry():
     return FdiConfig.defaults().geometry()
 
 
+#: the paper's tactical gyros with their noise configured (1 deg/h, as the simulator makes
+#: them); the defaults otherwise, noise learning included (issue 9 item 4)
+TACTICAL = FdiConfig.from_mapping({"noise_std": [4.8481e-6]})
+
+
 def _run(sim, config: FdiConfig | None = None):
-    return run_monitor(make_monitor(config), sim.t, sim.measurements, sim.true_rate)
+    return run_monitor(make_monitor(config or TACTICAL), sim.t, sim.measurements, sim.true_rate)
 
 
 # ---------------------------------------------------------------- single faults
@@ -171,7 +176,6 @@ BAD_PARAMETERS = [
     ("sensor_axes", [1.0, 0.0, 0.0] * 6),  # rank 1
     ("sensor_axes", [2.0, 0.0, 0.0] * 6),  # not unit
     ("sensor_axes", [1.0, 0.0] * 6),  # not 3 per sensor
-    ("noise_std", 0.0),
     ("noise_std", -1e-6),
     ("noise_std", float("nan")),
     ("noise_std", [1e-6] * 5),
@@ -213,6 +217,12 @@ BAD_PARAMETERS = [
     ("misalignment_std", -1e-4),
     ("scale_factor_std", float("nan")),
     ("bias_std", -1e-6),
+    ("quantization", -1e-3),
+    ("tracking_time", -1.0),
+    ("motion_model", "yes"),
+    ("device_names", ["imu_a"]),  # 1 name for 6 devices (topics)
+    ("isolation_scope", "imu"),
+    ("cascade_window", float("nan")),
     ("no_such_parameter", 1.0),
 ]
 

@@ -150,7 +150,9 @@ def test_shipped_parameter_file_is_the_defaults():
     import yaml
 
     params = yaml.safe_load((ROOT / "config" / "redundant_imu_fdi.yaml").read_text())["/**"]["ros__parameters"]
-    assert set(params) == set(FdiConfig.defaults().to_ros_parameters())
+    # device_names defaults to an empty string array, which a ROS parameter file cannot
+    # hold (no type): the file documents it in a comment
+    assert set(params) == set(FdiConfig.defaults().to_ros_parameters()) - {"device_names"}
     assert FdiConfig.from_mapping(params) == FdiConfig.defaults()
 
 

@@ -1,4 +1,4 @@
-"""`redundant-imu-fdi simulate | replay | montecarlo | threshold`: the core, offline, no DDS.
+"""`redundant-imu-fdi simulate | replay | montecarlo | threshold | import | realdata`: the core, offline, no DDS.
 
 Exit codes: 0 success; 2 a bad input (unreadable bag, no configured topics, bad
 parameter file, bad option, refused threshold design) with a one-line reason on stderr.
@@ -13,7 +13,7 @@ from .common import PROG, CliError, one_line, progress_bar
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import replay, simulate, threshold_cmd
+    from . import import_cmd, realdata, replay, simulate, threshold_cmd
 
     from redundant_imu_fdi import __version__
 
@@ -24,6 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_parser(sub)
     _add_montecarlo(sub)
     threshold_cmd.add_parser(sub)
+    import_cmd.add_parser(sub)
+    realdata.add_parser(sub)
     return parser
 
 

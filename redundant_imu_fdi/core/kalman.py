@@ -96,15 +96,20 @@ class _ParityFilter:
         self.innovation = np.zeros(self.r)  # y - U (C x_prior + b_prior), parity basis
         self.innovation_cov = np.zeros((self.r, self.r))
 
+    def set_noise(self, noise_std: np.ndarray) -> None:
+        """New white-noise std per sensor (estimated at the end of calibration)."""
+        self.noise_std = np.asarray(noise_std, dtype=float).copy()
+        self._r_y = (self._u * self.noise_std**2) @ self._u.T
+
     def _set_h(self, rate_hat: np.ndarray) -> np.ndarray:
         """U C_k: (U C)[r, 3i + j] = U[r, i] w_j."""
         np.multiply(self._u[:, :, None], rate_hat, out=self._h3)
         return self._h
 
-    def step(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
-        """Predict to this sample, then update with it."""
+    def step(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
+        """Predict to this sample, then update with it (``extra_var``: see update)."""
         self.predict()
-        self.update(parity, rate_hat)
+        self.update(parity, rate_hat, extra_var)
 
     @property
     def X(self) -> np.ndarray:
@@ -194,7 +199,9 @@ class TwoStageKalmanFilter(_ParityFilter):
             self.blend = v_pred
         self.P_bar[self._diag_n, self._diag_n] += self._qx
 
-    def update(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
+        """Measurement update; ``extra_var`` (rad/s)^2 is an isotropic model-error variance
+        per sensor added to R this epoch (core/variance.py): U (s^2 I) U^T = s^2 I."""
         # Both gains come from one batched solve: on (m-3) x (m-3) systems the call
         # overhead of np.linalg.solve, not the flops, is the cost.
         m = self.m
@@ -208,6 +215,8 @@ class TwoStageKalmanFilter(_ParityFilter):
         s_bar, s_b = self._s2[0], self._s2[1]
         np.matmul(hp, h.T, out=s_bar)
         s_bar += self._r_y  # bias-free innovation covariance
+        if extra_var:
+            s_bar[np.diag_indices(self.r)] += extra_var
         np.matmul(sp, s.T, out=s_b)
         s_b += s_bar  # = innovation covariance of the augmented filter
         innov_bar = y - h @ self.x_bar
@@ -262,7 +271,6 @@ class AugmentedKalmanFilter(_ParityFilter):
         f = np.r_[np.full(n, self._a), np.ones(m)]
         self._f = f
         self._ff = np.outer(f, f)
-        self._q = np.r_[np.full(n, self._qx), np.full(m, self._qb)]
         self._diag = np.arange(n + m)
         self._ha = np.zeros((self.r, n + m))  # [U C_k, U]
         self._ha[:, n:] = self._u
@@ -273,15 +281,19 @@ class AugmentedKalmanFilter(_ParityFilter):
     def predict(self) -> None:
         self.z *= self._f
         self._P *= self._ff
-        self._P[self._diag, self._diag] += self._q
+        n = self.n
+        self._P[self._diag[:n], self._diag[:n]] += self._qx
+        self._P[self._diag[n:], self._diag[n:]] += self._qb
 
-    def update(self, parity: np.ndarray, rate_hat: np.ndarray) -> None:
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
         h = self._set_h(rate_hat)
         y = self._u @ parity
         hp = self._hp
         np.matmul(h, self._P, out=hp)  # H P = (P H^T)^T
         s = hp @ h.T
         s += self._r_y
+        if extra_var:
+            s[np.diag_indices(self.r)] += extra_var
         innov = y - h @ self.z
         k = np.linalg.solve(s, hp)  # K^T
         self.z += innov @ k

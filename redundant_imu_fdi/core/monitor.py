@@ -5,13 +5,24 @@ Modes: CALIBRATING -> MONITORING -> (isolations, reconfiguration) -> DETECTION_O
 
 Decisions where the paper is silent (each is where the code makes it):
 
+The work is split in three (issue 12): sensor health (core/health.py: timeouts, invalid
+data, counters), the compensator (core/compensator.py: KF, tracking, the variance model of
+core/variance.py, noise from data of core/noise.py) and the decision (the detector of
+core/methods.py and the cascade guard of core/decision.py); this class runs the modes,
+isolation and reconfiguration.
+
 - Calibration lasts ``calibration_time`` s of stamp time (forward steps of at most
   ``sensor_timeout`` count; gaps and backward jumps do not). The two-stage KF learns
   X = V H*_m and b from complete epochs; no test runs, the LLRs are 0.
-- Modified parity (21): p_s = p - X_fix w_hat - b_fix with X_fix *and* b_fix frozen at
-  the end of calibration. The paper freezes b (assumption b: constant bias); X is frozen
-  too, because a filter that keeps learning absorbs a bias fault into X whenever w has a
-  constant component (30 deg/s in Table 2). "none" uses the raw parity (Fig. 5);
+- Noise: ``noise_std`` 0 (per sensor) is estimated during calibration (core/noise.py);
+  the KF starts after a warm-up of min(2 s, calibration_time / 4) with a provisional
+  estimate. A configured value is kept unless the data show more (then the estimate),
+  and one off by more than 2x either way is reported (``noise_warnings``).
+- Modified parity (21): p_s = p - X w_hat - b. With ``tracking_time`` 0, X and b are
+  frozen at the end of calibration (the paper's assumption b; a filter that keeps
+  learning freely absorbs a bias fault into X whenever w has a constant component, 30
+  deg/s in Table 2). With tracking_time > 0 they follow slow drift, gated by the
+  decision (core/compensator.py). "none" uses the raw parity (Fig. 5);
   "compensated" is eq. (20) with the KF still running (innovation before the update),
   which absorbs a fault: for comparisons only.
 - The detector sees the modified parity divided by its whole standard deviation (noise
@@ -47,20 +58,36 @@ Decisions where the paper is silent (each is where the code makes it):
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Sequence
 
 import numpy as np
 
+from .compensator import Compensator
+from .decision import CascadeGuard
 from .error_budget import ErrorBudget, fused_covariance, sensor_error_variance
+from .events import IsolationEvent, Reason
 from .geometry import Capability, Geometry, GeometryError
+from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
+from .noise import calibrated_noise, noise_in_use, provisional_noise
+from .variance import MotionVariance
+
+__all__ = ["COMPENSATIONS", "EpochResult", "IsolationEvent", "Mode", "Monitor", "MonitorConfig",
+           "Reason", "SCOPES"]
 
 COMPENSATIONS = ("modified", "none", "compensated")
+SCOPES = ("device", "channel")
 _RING = 1 << 16  # epochs of stamps kept for onset estimates
+#: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
+LEARN_GATE = 0.25
+#: stand-in noise (rad/s) before the first estimate, for the fused covariance only
+_NOISE_UNKNOWN = 1e-3
+#: a configured noise off by more than this factor from the estimate is reported
+NOISE_WARN_RATIO = 2.0
 
 
 class Mode(str, Enum):
@@ -68,19 +95,6 @@ class Mode(str, Enum):
     MONITORING = "monitoring"
     DETECTION_ONLY = "detection_only"
     NO_FDI = "no_fdi"
-
-
-@dataclass(frozen=True)
-class IsolationEvent:
-    stamp: float
-    sensor_index: int  # -1 if not isolable
-    sensor_name: str
-    reason: str  # "sprt" | "timeout" | "invalid_data" | "detected_not_isolable" | "persisted"
-    llr: float
-    threshold: float
-    onset_stamp: float
-    active_sensors: tuple[str, ...]
-    capability: Capability
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +112,8 @@ class EpochResult:
     active: np.ndarray  # (m,) bool
     present: np.ndarray  # (m,) bool: a valid sample this epoch
     events: tuple[IsolationEvent, ...] = ()
+    calibrated: bool = False  # calibration ended at this epoch
+    motion_std: float = 0.0  # rad/s: sqrt of the model-error variance s^2(t) (core/variance.py)
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,7 +122,7 @@ class MonitorConfig:
     parameters. ``isolate=False`` runs the statistics without acting on alarms."""
 
     names: tuple[str, ...]
-    noise_std: np.ndarray
+    noise_std: np.ndarray  # rad/s per sensor; 0 = estimate from data
     sample_rate: float
     calibration_time: float = 10.0
     compensation: str = "modified"
@@ -118,30 +134,60 @@ class MonitorConfig:
     #: (misalignment rad, scale factor, bias rad/s) std of the sensor errors left in the
     #: fused rate (core/error_budget.py); (0, 0, 0) = noise only.
     error_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    #: scale the modified parity by its calibrated uncertainty (Monitor._test_scale)
+    #: scale the modified parity by its calibrated uncertainty (core/compensator.py)
     calibration_covariance: bool = True
+    #: rad/s per LSB per sensor (0 = unknown): floor of the noise estimate (LSB / sqrt 12)
+    quantization: np.ndarray | float = 0.0
+    #: s, bandwidth of the tracking of X and b after calibration; 0 = frozen (the paper)
+    tracking_time: float = 0.0
+    #: the motion-aware variance model (core/variance.py)
+    motion_model: bool = False
+    #: device index per sensor (channels of one IMU); None = each sensor its own device
+    devices: tuple[int, ...] | None = None
+    device_names: tuple[str, ...] | None = None
+    isolation_scope: str = "device"
+    #: s: an alarm on another device this soon after an isolation is a cascade
+    cascade_window: float = 1.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
-        noise = np.broadcast_to(np.asarray(self.noise_std, float), (m,)).copy()
-        if not np.all(np.isfinite(noise) & (noise > 0)):
-            raise ValueError(f"noise_std: must be finite and > 0, got {self.noise_std}")
-        noise.flags.writeable = False
         object.__setattr__(self, "names", tuple(self.names))
-        object.__setattr__(self, "noise_std", noise)
+        for name in ("noise_std", "quantization"):
+            a = np.broadcast_to(np.asarray(getattr(self, name), float), (m,)).copy()
+            if not np.all(np.isfinite(a) & (a >= 0)):
+                raise ValueError(f"{name}: must be finite and >= 0, got {getattr(self, name)}")
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
         if self.compensation not in COMPENSATIONS:
             raise ValueError(f"compensation: {self.compensation!r} is not one of {', '.join(COMPENSATIONS)}")
+        if self.isolation_scope not in SCOPES:
+            raise ValueError(f"isolation_scope: {self.isolation_scope!r} is not one of {', '.join(SCOPES)}")
         for name in ("sample_rate", "sensor_timeout"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v}")
-        if not (math.isfinite(self.calibration_time) and self.calibration_time >= 0):
-            raise ValueError(f"calibration_time: must be finite and >= 0, got {self.calibration_time}")
+        for name in ("calibration_time", "tracking_time", "cascade_window"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: must be finite and >= 0, got {v}")
+        if np.any(self.noise_std == 0) and self.calibration_time <= 0:
+            raise ValueError("noise_std: 0 (estimate) needs calibration_time > 0")
         if len(self.error_std) != 3 or not all(math.isfinite(v) and v >= 0 for v in self.error_std):
             raise ValueError(f"error_std: expected 3 finite values >= 0, got {self.error_std}")
         object.__setattr__(self, "error_std", tuple(float(v) for v in self.error_std))
         if self.max_consecutive_invalid < 1:
             raise ValueError(f"max_consecutive_invalid: must be >= 1, got {self.max_consecutive_invalid}")
+        devices = tuple(range(m)) if self.devices is None else tuple(int(d) for d in self.devices)
+        if len(devices) != m or min(devices, default=0) < 0:
+            raise ValueError(f"devices: expected {m} indices >= 0, got {self.devices}")
+        object.__setattr__(self, "devices", devices)
+        n_dev = max(devices, default=-1) + 1
+        names = self.device_names
+        if names is None:
+            names = tuple(self.names[devices.index(d)] if d in devices else f"device_{d}" for d in range(n_dev))
+        if len(names) != n_dev:
+            raise ValueError(f"device_names: {len(names)} names for {n_dev} devices")
+        object.__setattr__(self, "device_names", tuple(names))
 
     @classmethod
     def for_geometry(cls, geometry: Geometry, noise_std, sample_rate: float, **kw) -> "MonitorConfig":
@@ -169,6 +215,13 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
+    """Identity of a sensor set for a stored calibration: names and axes (1e-6)."""
+    h = hashlib.sha256("\n".join(names).encode())
+    h.update(np.round(np.asarray(axes, float), 6).tobytes())
+    return h.hexdigest()[:16]
+
+
 class Monitor:
     """FDI over one geometry; feed :meth:`update` one sample-set at a time."""
 
@@ -179,41 +232,77 @@ class Monitor:
         self.config = config
         self.m = geometry.m
         self.names = config.names
-        self._noise = np.asarray(config.noise_std, float)
-        self._noise2 = self._noise**2
+        self.devices = np.asarray(config.devices, dtype=np.intp)
+        self.device_names = config.device_names
+        self._configured_noise = np.asarray(config.noise_std, float)
+        self._floor = np.asarray(config.quantization, float) / math.sqrt(12.0)
         self._budget = any(v > 0 for v in config.error_std)
         self._dt = 1.0 / config.sample_rate
-        self.samples = np.zeros(self.m, dtype=np.int64)
-        self.invalid = np.zeros(self.m, dtype=np.int64)
-        self.missing = np.zeros(self.m, dtype=np.int64)
-        self.epochs = 0
+        self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
+        self._motion = MotionVariance(self._dt)
+        self._guard = CascadeGuard(config.cascade_window)
+        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
         self._nan_m = _readonly(np.full(self.m, np.nan))
+        self._idx = np.arange(self.m)
+        self._kf: TwoStageKalmanFilter | None = None
+        self._fallback: dict[bytes, tuple | None] = {}
+        self.noise_estimate = np.full(self.m, np.nan)
+        self.noise_warnings: tuple[tuple[str, float, float], ...] = ()
+        self.inconsistent_reason = ""
         self.reset()
+
+    # counters (core/health.py)
+    @property
+    def samples(self) -> np.ndarray:
+        return self.health.samples
+
+    @property
+    def invalid(self) -> np.ndarray:
+        return self.health.invalid
+
+    @property
+    def missing(self) -> np.ndarray:
+        return self.health.missing
+
+    @property
+    def epochs(self) -> int:
+        return self.health.epochs
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Re-admit every sensor and calibrate again (counters are kept)."""
         self._active = np.ones(self.m, dtype=bool)
-        self._consec = np.zeros(self.m, dtype=np.int64)
-        self._consec_nonzero = False
-        self._last_valid = np.zeros(self.m)
-        self._restart_clocks = True
-        self._prev_stamp: float | None = None
-        self._calib_elapsed = 0.0
+        self.health.restart()
         self._k = 0
+        self._k0 = 0
         self._ring = np.zeros(_RING)
-        self._fallback: dict[bytes, tuple | None] = {}
         self._mode = Mode.CALIBRATING
-        self._kf: TwoStageKalmanFilter | None = None
-        self._configure(np.arange(self.m), new_kf=True)
+        self._guard = CascadeGuard(self.config.cascade_window)
+        self._start_calibration()
+
+    def recalibrate(self) -> None:
+        """Calibrate again with the sensors active now (the node's ~/calibrate)."""
+        self.health.restart()
+        self._mode = Mode.CALIBRATING
+        self._start_calibration()
+
+    def _start_calibration(self) -> None:
+        self._calib_elapsed = 0.0
+        self._calib_p: list[np.ndarray] = []
+        self._calib_w: list[np.ndarray] = []
+        self._warm: list[np.ndarray] = []
+        self._noise = np.where(self._configured_noise > 0, self._configured_noise, _NOISE_UNKNOWN)
+        self._noise_known = bool(np.all(self._configured_noise > 0))
+        self._motion.reset_envelope()
+        self._kf = None
+        self._configure(np.flatnonzero(self._active), kf="new" if self._noise_known else None)
 
     def notify_time_jump(self) -> None:
         """Backward jump of stamp time: timeout clocks restart, no isolation."""
-        self._restart_clocks = True
-        self._prev_stamp = None
+        self.health.notify_time_jump()
 
     @property
     def mode(self) -> Mode:
@@ -234,6 +323,11 @@ class Monitor:
         return self._fault_detected
 
     @property
+    def inconsistent(self) -> bool:
+        """The cascade guard holds isolations back (latched until the statistics clear)."""
+        return self._guard.latched
+
+    @property
     def threshold(self) -> float:
         return self._threshold
 
@@ -246,11 +340,34 @@ class Monitor:
     def kalman(self) -> TwoStageKalmanFilter | None:
         return self._kf
 
-    def _configure(self, idx: np.ndarray, new_kf: bool = False) -> None:
-        """Precompute everything the per-epoch path needs for the active set ``idx``."""
+    @property
+    def noise_std(self) -> np.ndarray:
+        """Noise the test runs on (rad/s): configured, or estimated at calibration."""
+        return self._noise.copy()
+
+    @property
+    def motion_coefficients(self) -> tuple[float, float]:
+        """Learned (c_w, c_a) of the variance model: rad/s per rad/s, s."""
+        c = self._motion.coef
+        return float(math.sqrt(c[0])), float(math.sqrt(c[1]))
+
+    @property
+    def sensitivity(self) -> float:
+        """Smallest scale of the last epoch's test (1 = nothing lowers it; calibration
+        at rest or violent motion give << 1)."""
+        scale = self._comp.scale_last
+        if scale is None or self._mode not in (Mode.MONITORING, Mode.DETECTION_ONLY):
+            return 1.0
+        return float(scale.min())
+
+    def _configure(self, idx: np.ndarray, kf: object = "transfer") -> None:
+        """Precompute everything the per-epoch path needs for the active set ``idx``.
+        ``kf``: "new" (prior), "transfer" (reconfiguration) or None (noise not known yet)."""
         self._fault_detected = False
-        old_idx = getattr(self, "_idx", None)
+        old_idx = self._idx
         self._idx = idx = np.asarray(idx, dtype=np.intp)
+        if idx.size != old_idx.size:  # calibration buffers are per active set
+            self._warm, self._calib_p, self._calib_w = [], [], []
         self._fallback.clear()
         try:
             self._geom = self.geometry0.subset(idx.tolist()) if idx.size >= 3 else None
@@ -259,6 +376,7 @@ class Monitor:
         g = self._geom
         noise = self._noise[idx]
         self._full = idx.size == self.m
+        self._noise2 = self._noise**2
         self._noise2_act = self._noise2[idx]
         self._budget_terms = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
         if g is None:
@@ -267,77 +385,147 @@ class Monitor:
             self._pinv = g.pinv
             self._cov = _readonly(g.fused_covariance(noise))
         self._capability = Capability.NONE if g is None else g.capability
+        self._local_devices = self.devices[idx]
         if g is not None and g.can_detect:
             self._V = g.projector
-            if new_kf or self._kf is None:
+            if kf == "new":
                 self._kf = TwoStageKalmanFilter(g, noise, self._dt, self.config.kalman)
-            else:
+            keep = list(range(idx.size)) if kf == "keep" and idx.size == old_idx.size else None
+            if kf == "transfer" and self._kf is not None:
                 keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
                 self._kf = self._kf.transfer(keep, g)
-            self._det = _detector(self.config.detector, g, noise)
-            self._state = self._det.init_state()
-            self._threshold = float(self._det.threshold)
+            if kf is None:
+                self._kf = None
+            if self._noise_known:
+                self._det = _detector(self.config.detector, g, noise)
+                self._state = self._det.init_state()
+                self._threshold = float(self._det.threshold)
+            else:
+                self._det, self._state, self._threshold = None, None, math.nan
             self._k0 = self._k
+            self._comp.setup(g, noise, self._kf, keep if kf in ("transfer", "keep") else None)
+            if self._mode is not Mode.CALIBRATING and self._kf is not None:
+                self._comp.start_tracking()
+            self._motion.configure(g, noise, self._local_devices)
+            self._guard.configure(g, noise, self._local_devices)
         else:
             self._V = None
             self._kf = None
             self._det = None
             self._state = None
             self._threshold = math.nan
-        self._freeze()
         if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
-
-    def _freeze(self) -> None:
-        """X_fix, b_fix of (21) from the KF as it is (end of calibration, or transferred),
-        and the covariance of their parity error (see :meth:`_test_scale`)."""
-        kf = self._kf
-        if kf is None:
-            return
-        self._X = kf.X.copy()
-        self._b = kf.b.copy()
-        # e = V [(X - X_fix) w + (b - b_fix)] per sensor i has variance v^T W_i v with
-        # v = [w; 1] and W_i = sum_jl V_ij V_il cov([X_j; b_j], [X_l; b_l]) (4 x 4).
-        m = kf.m
-        order = np.array([[3 * j, 3 * j + 1, 3 * j + 2, 3 * m + j] for j in range(m)]).ravel()
-        q = kf.P[np.ix_(order, order)].reshape(m, 4, m, 4)
-        v = self._V
-        self._W = np.einsum("ij,il,jalb->iab", v, v, q)
-        self._sp2 = self._geom.parity_std(self._noise[self._idx]) ** 2
-        self._v4 = np.ones(4)
-        self._scale = None
-
-    def _test_scale(self, fused: np.ndarray) -> np.ndarray:
-        """sigma_p / sqrt(sigma_p^2 + var e): the modified parity enters the test in units
-        of its whole standard deviation, noise plus what calibration left unknown.
-
-        Decision (the paper is silent): the frozen X_fix, b_fix are estimates; where the
-        calibration did not excite a rate direction (a vehicle at rest) the misalignment
-        there is unknown and X_fix w would be a false fault at the first manoeuvre. The
-        two-stage KF's covariance says how unknown: the test is scaled so that an
-        uncalibrated direction lowers sensitivity instead of raising false alarms. After a
-        calibration with motion var e << sigma_p^2 and the scale is ~1.
-        """
-        v4 = self._v4
-        v4[:3] = fused
-        var = np.einsum("a,iab,b->i", v4, self._W, v4)
-        self._scale = scale = np.sqrt(self._sp2 / (self._sp2 + var))
-        return scale
-
-    @property
-    def sensitivity(self) -> float:
-        """Smallest scale of the last epoch's test (1 = the calibration costs nothing; a
-        calibration at rest gives << 1 once the vehicle turns: ~/reset while moving)."""
-        scale = getattr(self, "_scale", None)
-        if scale is None or self._mode not in (Mode.MONITORING, Mode.DETECTION_ONLY):
-            return 1.0
-        return float(scale.min())
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability
         if c is Capability.ISOLATION:
             return Mode.MONITORING
         return Mode.DETECTION_ONLY if c is Capability.DETECTION_ONLY else Mode.NO_FDI
+
+    # ----------------------------------------------------------- calibration
+    def _calibration_epoch(self, p: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+        """One complete epoch while calibrating; returns the compensated parity."""
+        cfg = self.config
+        self._calib_elapsed += dt
+        if self._kf is None:  # warm-up: noise not known yet, the KF waits for it
+            self._warm.append(p)
+            warmup = min(2.0, cfg.calibration_time / 4.0)
+            if self._calib_elapsed >= warmup and len(self._warm) >= 8:
+                idx = self._idx
+                prov = provisional_noise(np.array(self._warm), self._V, self._floor[idx])
+                self._noise[idx] = np.where(self._configured_noise[idx] > 0,
+                                            np.maximum(self._configured_noise[idx], prov), prov)
+                self._configure(idx, kf="new")
+                self._warm = []
+            return p
+        if cfg.motion_model:  # the residual before this epoch's update
+            s2 = self._motion.update(p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True)
+        else:
+            s2 = 0.0
+        ps = self._comp.calibrate(p, w, s2)
+        if len(self._calib_p) < 100_000:
+            self._calib_p.append(p)
+            self._calib_w.append(w)
+        if self._calib_elapsed >= cfg.calibration_time:
+            self._finish_calibration()
+        return ps
+
+    def _finish_calibration(self) -> None:
+        """Noise from data, the detector for it, then tracking (or frozen X, b)."""
+        idx = self._idx
+        kf = self._kf
+        if self._calib_p:
+            p = np.array(self._calib_p)
+            w = np.array(self._calib_w)
+            ps = p - w @ kf.X.T - kf.b
+            est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
+            self.noise_estimate[:] = np.nan
+            self.noise_estimate[idx] = est
+            conf = self._configured_noise[idx]
+            use = noise_in_use(conf, est, s_meas, self._V, n_used)
+            try:
+                _detector(self.config.detector, self._geom, use)
+            except ValueError:  # a design fault too small for some sensor: equal noise
+                use = np.maximum(conf, np.full(idx.size, float(np.sqrt(np.mean(est**2)))))
+            self._noise[idx] = use
+            warn = []
+            for i, c, e in zip(idx, conf, est):
+                if c > 0 and (e > NOISE_WARN_RATIO * c or e < c / NOISE_WARN_RATIO):
+                    warn.append((self.names[i], float(c), float(e)))
+            self.noise_warnings = tuple(warn)
+            kf.set_noise(self._noise[idx])
+        self._calib_p, self._calib_w = [], []
+        self._noise_known = True
+        self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one
+        self._configure(idx, kf="keep")
+        self._just_calibrated = True
+
+    # ----------------------------------------------------- stored calibration
+    def calibration_state(self) -> dict | None:
+        """What a stored calibration holds (core types only), None unless calibrated with
+        every sensor active."""
+        if self._kf is None or not self._full or self._mode is Mode.CALIBRATING:
+            return None
+        kf = self._kf
+        return {
+            "digest": geometry_digest(self.names, self.geometry0.axes),
+            "names": list(self.names),
+            "noise_estimate": [float(v) for v in self.noise_estimate],
+            "noise_std": [float(v) for v in self._noise],
+            "x": kf.x.tolist(), "b": kf.b.tolist(),
+            "P": kf.P.tolist(),
+            "motion": self._motion.state(),
+        }
+
+    def load_calibration(self, state: dict) -> None:
+        """Start monitoring from a stored calibration (all sensors active). Raises
+        ValueError naming what does not match."""
+        digest = geometry_digest(self.names, self.geometry0.axes)
+        if state.get("digest") != digest or list(state.get("names", [])) != list(self.names):
+            raise ValueError("calibration does not match the sensor names and axes")
+        m = self.m
+        noise = np.asarray(state["noise_std"], float)
+        x = np.asarray(state["x"], float)
+        b = np.asarray(state["b"], float)
+        p = np.asarray(state["P"], float)
+        if noise.shape != (m,) or x.shape != (3 * m,) or b.shape != (m,) or p.shape != (4 * m, 4 * m):
+            raise ValueError("calibration arrays have the wrong sizes")
+        if not (np.all(np.isfinite(noise)) and np.all(noise > 0) and np.all(np.isfinite(x))
+                and np.all(np.isfinite(b)) and np.all(np.isfinite(p))):
+            raise ValueError("calibration holds non-finite or non-positive values")
+        conf = self._configured_noise
+        self._active[:] = True
+        self._noise = np.where(conf > 0, np.maximum(conf, noise), noise)
+        self.noise_estimate = np.asarray(state.get("noise_estimate", noise), float).reshape(m)
+        self._noise_known = True
+        self._motion.load(state["motion"])
+        self._mode = Mode.MONITORING
+        self._kf = None
+        self._configure(np.arange(m), kf="new")
+        self._kf._set_augmented(np.concatenate([x, b]), 0.5 * (p + p.T))
+        self._comp.setup(self._geom, self._noise, self._kf)
+        self._comp.start_tracking()
 
     # ------------------------------------------------------------- isolation
     def isolate(self, index: int, reason: str, stamp: float) -> IsolationEvent | None:
@@ -349,7 +537,7 @@ class Monitor:
         if not self._active[index]:
             return None
         llr = self._llr_of(index)
-        return self._isolate(index, reason, float(stamp), llr, float(stamp))
+        return self._isolate([index], Reason(reason), float(stamp), [llr], float(stamp))[0]
 
     def _llr_of(self, index: int) -> float:
         if self._state is None:
@@ -357,15 +545,16 @@ class Monitor:
         local = np.flatnonzero(self._idx == index)
         return float(self._det.statistic(self._state)[local[0]]) if local.size else math.nan
 
-    def _isolate(self, index: int, reason: str, stamp: float, llr: float, onset: float) -> IsolationEvent:
+    def _isolate(self, indices: list[int], reason: Reason, stamp: float, llrs: list[float],
+                 onset: float) -> list[IsolationEvent]:
         threshold = self._threshold
-        self._active[index] = False
+        self._active[indices] = False
         self._configure(np.flatnonzero(self._active))
-        return IsolationEvent(
-            stamp=stamp, sensor_index=index, sensor_name=self.names[index], reason=reason,
-            llr=llr, threshold=threshold, onset_stamp=onset,
-            active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability,
-        )
+        return [IsolationEvent(
+            stamp=stamp, sensor_index=i, sensor_name=self.names[i], reason=reason, llr=llr,
+            threshold=threshold, onset_stamp=onset, active_sensors=tuple(self.names[j] for j in self._idx),
+            capability=self._capability, device=self.device_names[self.devices[i]],
+        ) for i, llr in zip(indices, llrs)]
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
         """Stamp of detector epoch ``k_onset`` (first epoch after the last zero)."""
@@ -373,6 +562,12 @@ class Monitor:
         if self._k - k_onset < _RING:
             return float(self._ring[k_onset % _RING])
         return stamp - (self._k - k_onset) * self._dt
+
+    def _event(self, reason: Reason, stamp: float, llr: float, onset: float) -> IsolationEvent:
+        return IsolationEvent(
+            stamp=stamp, sensor_index=-1, sensor_name="", reason=reason, llr=llr,
+            threshold=self._threshold, onset_stamp=onset,
+            active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability)
 
     # ----------------------------------------------------------------- epoch
     def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None) -> EpochResult:
@@ -383,45 +578,14 @@ class Monitor:
         rates = np.asarray(rates, dtype=float)
         valid = np.isfinite(rates)
         all_valid = bool(valid.all())
-        self.epochs += 1
-        if all_valid:  # the common epoch: no counter but samples moves, no clock can expire
-            self.samples += 1
-            if self._consec_nonzero:
-                self._consec[:] = 0
-                self._consec_nonzero = False
-        else:
-            if invalid is None:
-                inv = ~valid
-            else:
-                inv = np.asarray(invalid, dtype=bool) & ~valid
-                self.missing += ~valid & ~inv
-            self.samples += valid
-            self.invalid += inv
-            self._consec[inv] += 1
-            self._consec[valid] = 0
-            self._consec_nonzero = True
-
-        prev = self._prev_stamp
-        dt = 0.0 if prev is None else stamp - prev
-        if self._restart_clocks or dt < 0 or dt > cfg.sensor_timeout:
-            self._last_valid[:] = stamp
-            self._restart_clocks = False
-            dt = 0.0
-        self._prev_stamp = stamp
-
+        inv = None if invalid is None else np.asarray(invalid, dtype=bool)
+        dt, failing = self.health.update(stamp, valid, all_valid, inv, self._active)
         events: list[IsolationEvent] = []
+        for i, reason in failing:
+            if self._active[i]:
+                events += self._isolate([i], reason, stamp, [self._llr_of(i)], stamp)
         active = self._active
-        if all_valid:
-            self._last_valid.fill(stamp)
-        else:
-            self._last_valid[valid] = stamp
-            timed_out = active & (stamp - self._last_valid > cfg.sensor_timeout)
-            bad = active & (self._consec >= cfg.max_consecutive_invalid)
-            if timed_out.any() or bad.any():
-                for i in np.flatnonzero(timed_out | bad):
-                    reason = "timeout" if timed_out[i] else "invalid_data"
-                    events.append(self._isolate(int(i), reason, stamp, self._llr_of(int(i)), stamp))
-                active = self._active
+        self._just_calibrated = False
 
         idx = self._idx
         if self._full:
@@ -436,42 +600,42 @@ class Monitor:
             fused = self._pinv @ m_act
             cov = self._cov
             if self._budget:
-                cov = self._budget_cov_active(fused)
+                cov = fused_covariance(self._pinv, self._noise2_act + self._budget_terms(fused))
         else:
             fused, cov = self._fused_fallback(rates, valid & active)
 
-        m = self.m
+        base = dict(stamp=stamp, mode=mode, fused_rate=fused, fused_covariance=cov,
+                    threshold=self._threshold, present=valid)
         if mode is Mode.NO_FDI or self._V is None:
             z = self._zeros
-            return EpochResult(stamp, mode, complete, fused, cov, z, z, z, z, self._threshold,
-                               active.copy(), valid, tuple(events))
+            return EpochResult(processed=complete, parity=z, modified_parity=z, controlled_parity=z,
+                               llr=z, active=active.copy(), events=tuple(events), **base)
         if not complete:
-            llr = np.zeros(m)
-            if mode is not Mode.CALIBRATING:
+            llr = np.zeros(self.m)
+            if mode is not Mode.CALIBRATING and self._state is not None:
                 llr[idx] = self._det.statistic(self._state)
             n = self._nan_m
-            return EpochResult(stamp, mode, False, fused, cov, n, n, n, llr, self._threshold,
-                               active.copy(), valid, tuple(events))
+            return EpochResult(processed=False, parity=n, modified_parity=n, controlled_parity=n,
+                               llr=llr, active=active.copy(), events=tuple(events), **base)
 
         p = self._V @ m_act
-        kf = self._kf
         if mode is Mode.CALIBRATING:
-            kf.step(p, fused)
-            ps = p - kf.X @ fused - kf.b
-            self._calib_elapsed += dt
-            if self._calib_elapsed >= cfg.calibration_time:
-                self._freeze()
-                self._mode = self._mode_for_capability()
-                self._state = self._det.init_state()
-                self._k0 = self._k
+            ps = self._calibration_epoch(p, fused, dt)
             parity, mod = self._scatter(p, ps)
-            return EpochResult(stamp, mode, True, fused, cov, parity, mod, mod, self._zeros,
-                               self._threshold, active.copy(), valid, tuple(events))
+            base["threshold"] = self._threshold
+            return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=mod,
+                               llr=self._zeros, active=self._active.copy(), events=tuple(events),
+                               calibrated=self._just_calibrated, motion_std=math.sqrt(self._motion.s2),
+                               **base)
 
         comp = cfg.compensation
+        s2 = 0.0
+        kf = self._kf
         if comp == "modified":
-            ps = p - self._X @ fused - self._b
-            ps_test = ps * self._test_scale(fused) if cfg.calibration_covariance else ps
+            ps = self._comp.modified(p, fused)
+            if cfg.motion_model:
+                s2 = self._motion.update(ps, fused, dt, fault_free=False, learn=not self._guard.latched)
+            ps_test = ps * self._comp.scale(fused, s2) if (cfg.calibration_covariance or cfg.motion_model) else ps
         elif comp == "none":
             ps = ps_test = p
         else:  # "compensated" (20): innovation of the still-running filter
@@ -483,29 +647,59 @@ class Monitor:
         det, state = self._det, self._state
         pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
-        parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         threshold = self._threshold
+        self._guard.record(k, ps_test)
+        if comp == "modified":
+            learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
+            self._comp.learn(ps, learn)
+        parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
-            alarm, which = det.alarm(state)
-            if alarm:
-                j = int(which)
-                if j >= 0:
-                    i = int(idx[j])
-                    onset = self._onset_stamp(int(det.onset(state)[j]) + 1, stamp)
-                    events.append(self._isolate(i, "sprt", stamp, float(stat[j]), onset))
-                else:
-                    if not self._fault_detected:
-                        jm = int(np.argmax(stat))
-                        onset = self._onset_stamp(int(det.onset(state)[jm]) + 1, stamp)
-                        events.append(IsolationEvent(
-                            stamp=stamp, sensor_index=-1, sensor_name="", reason="detected_not_isolable",
-                            llr=float(stat[jm]), threshold=threshold, onset_stamp=onset,
-                            active_sensors=tuple(self.names[i] for i in idx), capability=self._capability,
-                        ))
-                        self._fault_detected = True
-                    det.clear(state, np.True_)
-        return EpochResult(stamp, mode, True, fused, cov, parity, mod, ctrl, llr, threshold,
-                           self._active.copy(), valid, tuple(events))
+            events += self._decide(det, state, stat, threshold, idx, k, stamp)
+        return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=ctrl,
+                           llr=llr, active=self._active.copy(), events=tuple(events),
+                           motion_std=math.sqrt(s2), **base)
+
+    def _decide(self, det, state, stat: np.ndarray, threshold: float, idx: np.ndarray, k: int,
+                stamp: float) -> list[IsolationEvent]:
+        """Alarm -> isolation, "detected_not_isolable" or "inconsistent" (core/decision.py)."""
+        guard = self._guard
+        if guard.latched:
+            np.minimum(stat, threshold, out=stat)  # held at B until it clears
+            guard.release(stat, threshold)
+            return []
+        alarm, which = det.alarm(state)
+        if not alarm:
+            return []
+        j = int(which)
+        if j >= 0:
+            onset_k = int(det.onset(state)[j]) + 1
+            i = int(idx[j])
+            why = guard.check(j, stat, threshold, onset_k, k, stamp, int(self.devices[i]),
+                              self._local_devices)
+            if why:
+                guard.latched = True
+                self.inconsistent_reason = why
+                ev = self._event(Reason.INCONSISTENT, stamp, float(stat[j]), self._onset_stamp(onset_k, stamp))
+                np.minimum(stat, threshold, out=stat)
+                return [ev]
+            onset = self._onset_stamp(onset_k, stamp)
+            if self.config.isolation_scope == "device":
+                group = [int(c) for c in idx[self._local_devices == self.devices[i]]]
+                group.sort(key=lambda c: c != i)  # the alarmed channel first
+            else:
+                group = [i]
+            llrs = [self._llr_of(c) for c in group]
+            guard.isolated(stamp, int(self.devices[i]))
+            return self._isolate(group, Reason.SPRT, stamp, llrs, onset)
+        if self._fault_detected:
+            det.clear(state, np.True_)
+            return []
+        jm = int(np.argmax(stat))
+        onset = self._onset_stamp(int(det.onset(state)[jm]) + 1, stamp)
+        ev = self._event(Reason.DETECTED_NOT_ISOLABLE, stamp, float(stat[jm]), onset)
+        self._fault_detected = True
+        det.clear(state, np.True_)
+        return [ev]
 
     def _scatter(self, *local: np.ndarray) -> list[np.ndarray]:
         """Active-set vectors -> (m,) arrays in sensor order, 0 for inactive sensors; no
@@ -537,13 +731,7 @@ class Monitor:
             return self._nan3, self._nan33
         sub, pinv, cov = entry
         fused = pinv @ rates[sub]
-        return fused, (self._budget_cov(sub, pinv, fused) if self._budget else cov)
-
-    def _budget_cov(self, sub: np.ndarray, pinv: np.ndarray, fused: np.ndarray) -> np.ndarray:
-        """Fused covariance with noise plus the error budget at the current rate."""
-        var = self._noise2[sub] + sensor_error_variance(self.geometry0.axes[sub], fused, *self.config.error_std)
-        return fused_covariance(pinv, var)
-
-    def _budget_cov_active(self, fused: np.ndarray) -> np.ndarray:
-        """:meth:`_budget_cov` of the active set, from the terms precomputed by _configure."""
-        return fused_covariance(self._pinv, self._noise2_act + self._budget_terms(fused))
+        if self._budget:
+            var = self._noise2[sub] + sensor_error_variance(self.geometry0.axes[sub], fused, *self.config.error_std)
+            cov = fused_covariance(pinv, var)
+        return fused, cov

@@ -1,0 +1,115 @@
+"""The compensator: two-stage KF (12)-(19), modified parity (21) and its variance.
+
+Calibration: the KF learns X = V H*_m and b from complete epochs (noise from data first
+when it is not configured, core/noise.py). After it:
+
+- ``tracking_time`` = 0: X_fix, b_fix frozen (the paper's assumption (b), its figures).
+- ``tracking_time`` = tau_t > 0: X stays as calibrated and b follows slow drift (thermal
+  drift, bias random walk) by an exponentially weighted mean of the modified parity,
+  b <- b + V ((dt/tau_t) scale^2 o p_s): each epoch weighs by its information (scale^2,
+  so an epoch of violent motion or of unlearned misalignment teaches nothing), and the
+  update is skipped where the decision says a statistic is rising (``learn=False``): a
+  step or a ramp faster than tau_t is not absorbed. The KF itself is not run on: with
+  priors wide enough for MEMS and tactical noise its covariance spans 1e8 and lost
+  definiteness once motion began (a trial gave false isolations 5 s into the first
+  manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
+
+The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
+
+    scale_i = sigma_p,i / sqrt(sigma_p,i^2 + v^T W_i v + V_ii s^2(t)),  v = [w; 1]
+
+W_i = sum_jl V_ij V_il cov([X_j; b_j], [X_l; b_l]) from the KF's covariance, refreshed
+s^2(t) from core/variance.py.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import Geometry
+from .kalman import TwoStageKalmanFilter
+
+
+
+class Compensator:
+    """KF state and the modified parity of the active set."""
+
+    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool) -> None:
+        self.dt = float(dt)
+        self.tracking_time = float(tracking_time)
+        self.calibration_covariance = bool(calibration_covariance)
+        self.kf: TwoStageKalmanFilter | None = None
+        self.tracking = False
+
+    def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
+              keep: list[int] | None = None) -> None:
+        """For a new active set; ``keep`` (positions in the old set) carries the tracked
+        bias change over a reconfiguration: db' = V' S db, as the KF's transfer does."""
+        old_db = getattr(self, "db", None)
+        self.db = np.zeros(geometry.m)
+        if keep is not None and old_db is not None and old_db.size >= len(keep):
+            self.db = geometry.projector @ old_db[keep]
+        self.geometry = geometry
+        self.kf = kf
+        self.V = geometry.projector
+        self._sp2 = geometry.parity_std(noise) ** 2
+        self._v4 = np.ones(4)
+        self._vii = np.diag(self.V).copy()
+        self.scale_last: np.ndarray | None = None
+        if kf is not None:
+            self._snapshot()
+            self._refresh_W()
+        self._gain = self.dt / self.tracking_time if self.tracking_time > 0 else 0.0
+
+    def set_noise(self, noise: np.ndarray) -> None:
+        self._sp2 = self.geometry.parity_std(noise) ** 2
+        if self.kf is not None:
+            self.kf.set_noise(noise)
+
+    def start_tracking(self) -> None:
+        """End of calibration: X, b from the KF; b tracked from now on if tracking_time > 0."""
+        self.tracking = self.tracking_time > 0 and self.kf is not None
+        self._snapshot()
+        self._refresh_W()
+
+    def _snapshot(self) -> None:
+        kf = self.kf
+        self.X = kf.X.copy()
+        self.b = kf.b + self.db
+
+    def _refresh_W(self) -> None:
+        """W_i of the module docstring from the KF's covariance."""
+        kf = self.kf
+        m = kf.m
+        order = np.array([[3 * j, 3 * j + 1, 3 * j + 2, 3 * m + j] for j in range(m)]).ravel()
+        q = kf.P[np.ix_(order, order)].reshape(m, 4, m, 4)
+        v = self.V
+        self.W = np.einsum("ij,il,jalb->iab", v, v, q)
+
+    # ------------------------------------------------------------ per epoch
+    def calibrate(self, p: np.ndarray, w: np.ndarray, s2: float) -> np.ndarray:
+        """One calibration epoch: KF step; the parity compensated by the new estimates."""
+        kf = self.kf
+        kf.step(p, w, s2)
+        return p - kf.X @ w - kf.b
+
+    def modified(self, p: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """(21): p - X w - b with the estimates in force (frozen, or before the update)."""
+        return p - self.X @ w - self.b
+
+    def learn(self, ps: np.ndarray, learn: bool) -> None:
+        """Tracking of b after the epoch's test (module docstring); nothing when frozen."""
+        if self.tracking and learn and self.scale_last is not None:
+            step = self.V @ (self._gain * self.scale_last**2 * ps)
+            self.db += step
+            self.b += step
+
+    def scale(self, w: np.ndarray, s2: float) -> np.ndarray:
+        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2) (module docstring)."""
+        var = self._sp2 + self._vii * s2
+        if self.calibration_covariance:
+            v4 = self._v4
+            v4[:3] = w
+            # a quadratic form of a covariance: >= 0 up to rounding
+            var = var + np.maximum(np.einsum("a,iab,b->i", v4, self.W, v4), 0.0)
+        self.scale_last = s = np.sqrt(self._sp2 / var)
+        return s

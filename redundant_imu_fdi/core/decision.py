@@ -1,0 +1,101 @@
+"""The decision: cascade guard over the detector's alarms (issue 9 item 6).
+
+A single fault, even of a whole device (IMU), puts the parity in the span of that
+device's columns of V. When more is inconsistent than one fault explains, isolating the
+largest statistic is a guess that can take healthy sensors down one after another (the
+real-array cascade: 14 healthy channels in 0.2 s). The guard turns such an alarm into one
+"inconsistent" event (nothing isolated, latched until the statistics clear):
+
+1. statistics at/over B on channels of two or more devices at once;
+2. an alarm on another device within ``window`` s of an isolation ("still inconsistent
+   after an isolation");
+3. the mean test parity since the alarm's onset, x_bar over n epochs, is not explained by
+   the alarmed sensor's device D: with r = |x_bar|^2 - x_D^T V_DD^+ x_D, the residual
+   n r dof / E0_D ~ chi2(dof) without a second fault; inconsistent when it exceeds the
+   1e-4 quantile *and* r is over half of |x_bar|^2 (a large single fault leaves a small
+   relative residual even where the scale differs slightly between components).
+A single real fault passes all three at the epoch of its alarm: no added delay.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import chi2
+
+from .geometry import Geometry
+
+RING = 1 << 12  # epochs of test parity kept for the consistency check
+P_INCONSISTENT = 1e-4
+RESIDUAL_FRACTION = 0.5
+#: the latch releases when every statistic is below this fraction of B
+RELEASE_FRACTION = 0.1
+
+
+class CascadeGuard:
+    """The three rules of the module docstring for the active set."""
+
+    def __init__(self, window: float) -> None:
+        self.window = float(window)
+        self.latched = False
+        self._last_iso_stamp = -math.inf
+        self._last_iso_device = -1
+
+    def configure(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> None:
+        v = geometry.projector
+        m = geometry.m
+        vrv = (v * np.asarray(noise_std, float) ** 2) @ v
+        total = float(np.trace(vrv))
+        self._devices = np.asarray(devices)
+        self._sub: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
+        for d in np.unique(self._devices):
+            idx = np.flatnonzero(self._devices == d)
+            vdd = v[np.ix_(idx, idx)]
+            inv = np.linalg.pinv(vdd, rcond=1e-9)
+            dof = (m - 3) - int(np.linalg.matrix_rank(vdd, tol=1e-9))
+            e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
+            crit = float(chi2.isf(P_INCONSISTENT, dof)) if dof > 0 else math.inf
+            self._sub[int(d)] = (idx, inv, e0, dof, crit)
+        self._ring = np.zeros((RING, m))
+        self._k0: int | None = None
+
+    def record(self, k: int, x: np.ndarray) -> None:
+        if self._k0 is None:
+            self._k0 = k
+        self._ring[k % RING] = x
+
+    def isolated(self, stamp: float, device: int) -> None:
+        self._last_iso_stamp = stamp
+        self._last_iso_device = device
+
+    def check(self, j: int, stat: np.ndarray, threshold: float, onset_k: int, k: int,
+              stamp: float, device_global: int, global_device_of_local: np.ndarray) -> str:
+        """'' if the alarm on local sensor j may be acted on, else why it is inconsistent."""
+        over = global_device_of_local[stat >= threshold]
+        if np.unique(over).size > 1:
+            return "alarms on several devices at once"
+        if (stamp - self._last_iso_stamp <= self.window and device_global != self._last_iso_device):
+            return f"a second device alarmed {stamp - self._last_iso_stamp:.3f} s after an isolation"
+        idx, inv, e0, dof, crit = self._sub[int(self._devices[j])]
+        if dof <= 0 or self._k0 is None:
+            return ""
+        first = max(onset_k, self._k0, k - RING + 1)
+        n = k - first + 1
+        if n < 1:
+            return ""
+        rows = np.arange(first, k + 1) % RING
+        xbar = self._ring[rows].mean(axis=0)
+        total = float(xbar @ xbar)
+        xd = xbar[idx]
+        r = total - float(xd @ inv @ xd)
+        if total > 0 and n * r * dof / e0 > crit and r > RESIDUAL_FRACTION * total:
+            return (f"the parity since the onset is not one device's fault (residual "
+                    f"{r / total:.0%} of it over {n} epochs)")
+        return ""
+
+    def release(self, stat: np.ndarray, threshold: float) -> bool:
+        """Unlatch once every statistic is below RELEASE_FRACTION * B; True when it did."""
+        if self.latched and (stat.size == 0 or float(stat.max()) < RELEASE_FRACTION * threshold):
+            self.latched = False
+            return True
+        return False

@@ -1,0 +1,73 @@
+"""Sensor health: timeouts, invalid data and counters (in the manner of PX4's DataValidator:
+one class, one flag per failure). Decisions are in the Monitor's module docstring."""
+from __future__ import annotations
+
+import numpy as np
+
+from .events import Reason
+
+
+class SensorHealth:
+    """Per-sensor counters and the two failure flags: ``timed_out`` (no valid sample for
+    ``timeout`` s of stamp time) and ``invalid`` (``max_invalid`` invalid samples in a row)."""
+
+    def __init__(self, m: int, timeout: float, max_invalid: int) -> None:
+        self.m = m
+        self.timeout = float(timeout)
+        self.max_invalid = int(max_invalid)
+        self.samples = np.zeros(m, dtype=np.int64)
+        self.invalid = np.zeros(m, dtype=np.int64)
+        self.missing = np.zeros(m, dtype=np.int64)
+        self.epochs = 0
+        self.restart()
+
+    def restart(self) -> None:
+        """Clocks and consecutive counts start again (reset, time jump); counters are kept."""
+        self._consec = np.zeros(self.m, dtype=np.int64)
+        self._consec_nonzero = False
+        self._last_valid = np.zeros(self.m)
+        self._restart_clocks = True
+        self._prev_stamp: float | None = None
+
+    def notify_time_jump(self) -> None:
+        self._restart_clocks = True
+        self._prev_stamp = None
+
+    def update(self, stamp: float, valid: np.ndarray, all_valid: bool, invalid: np.ndarray | None,
+               active: np.ndarray) -> tuple[float, list[tuple[int, Reason]]]:
+        """Count this epoch; returns the stamp step dt (0 after a restart or a gap longer than
+        the timeout) and the active sensors that fail now, with their reason."""
+        self.epochs += 1
+        if all_valid:  # the common epoch: no counter but samples moves, no clock can expire
+            self.samples += 1
+            if self._consec_nonzero:
+                self._consec[:] = 0
+                self._consec_nonzero = False
+        else:
+            if invalid is None:
+                inv = ~valid
+            else:
+                inv = invalid & ~valid
+                self.missing += ~valid & ~inv
+            self.samples += valid
+            self.invalid += inv
+            self._consec[inv] += 1
+            self._consec[valid] = 0
+            self._consec_nonzero = True
+        prev = self._prev_stamp
+        dt = 0.0 if prev is None else stamp - prev
+        if self._restart_clocks or dt < 0 or dt > self.timeout:
+            # no epoch at all for a while means the whole input stopped: not one sensor's fault
+            self._last_valid[:] = stamp
+            self._restart_clocks = False
+            dt = 0.0
+        self._prev_stamp = stamp
+        if all_valid:
+            self._last_valid.fill(stamp)
+            return dt, []
+        self._last_valid[valid] = stamp
+        timed_out = active & (stamp - self._last_valid > self.timeout)
+        bad = active & (self._consec >= self.max_invalid)
+        failing = [(int(i), Reason.TIMEOUT if timed_out[i] else Reason.INVALID_DATA)
+                   for i in np.flatnonzero(timed_out | bad)]
+        return dt, failing

@@ -1,0 +1,151 @@
+"""Motion-aware variance of the parity (issue 9 item 2): what white noise does not explain.
+
+On a real array the sensors disagree more when the body turns fast or accelerates
+(scale-factor nonlinearity, g-sensitivity, filter and sampling differences). The model
+adds to each sensor an error of variance s^2(t), the same for all sensors (isotropic),
+so the parity gains s^2(t) V:
+
+    var p_i(t) = (V R V)_ii + v^T W_i v + V_ii s^2(t)          (docs/architecture.md)
+
+s^2(t) = max(s_env^2(t), c_w^2 |w|^2 + c_a^2 |w_dot|^2), two estimates of one thing:
+
+- Instantaneous, single-fault robust: remove from the parity the subspace of the device
+  of the largest normalised component (a single fault, even of a whole IMU, lies in it),
+  and what energy is left beyond the noise's is model error:
+  E = |p|^2 - p_D^T V_DD^+ p_D, E[E | no model error] = E0_D,
+  s_hat^2 = max(0, E - q E0_D) / dof_D, dof_D = m - 3 - rank V_DD, and q the 99 %
+  quantile of chi2(dof)/dof, so that noise alone almost never counts as motion. A
+  fault cannot inflate it; s_env^2 is its envelope (instant attack, release with
+  ``release_time``), so a burst of motion lowers sensitivity at once and it comes back
+  at rest.
+- Learned: c_w, c_a by least squares of the unbiased (E - E0_D) / dof_D on |w|^2 and
+  |w_dot|^2, exponentially weighted over ``learn_time``: predicts the error at the start
+  of a manoeuvre. Single-fault robust for the same reason.
+With dof_D = 0 (two IMUs) only the learned part, which then learns during calibration
+from the whole parity (no fault assumed there, the paper's assumption (a)).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import chi2
+
+from .geometry import Geometry
+
+
+class MotionVariance:
+    """s^2(t) of the module docstring for the active geometry."""
+
+    def __init__(self, dt: float, release_time: float = 1.0, learn_time: float = 600.0,
+                 quantile: float = 0.99) -> None:
+        self.dt = float(dt)
+        self.release_time = float(release_time)
+        self.learn_time = float(learn_time)
+        self.quantile = float(quantile)
+        self.coef = np.zeros(2)  # (c_w^2, c_a^2)
+        self._sff = np.zeros((2, 2))
+        self._sfy = np.zeros(2)
+        self._n = 0
+        self.s2 = 0.0
+        self._env = 0.0
+        self._prev_rate: np.ndarray | None = None
+        self.last_excess = 0.0
+
+    def configure(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> None:
+        """Precompute the per-device projections for the active set (local devices)."""
+        v = geometry.projector
+        m = geometry.m
+        r = np.asarray(noise_std, float) ** 2
+        vrv = (v * r) @ v
+        total = float(np.sum(r * np.diag(v)))
+        self._m = m
+        self._dev_of = np.asarray(devices)
+        self._sp = np.sqrt(np.diag(vrv))
+        self._dev: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
+        for d in np.unique(self._dev_of):
+            idx = np.flatnonzero(self._dev_of == d)
+            vdd = v[np.ix_(idx, idx)]
+            inv = np.linalg.pinv(vdd, rcond=1e-9)
+            rank = int(np.linalg.matrix_rank(vdd, tol=1e-9))
+            dof = (m - 3) - rank
+            e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
+            q = float(chi2.ppf(self.quantile, dof) / dof) if dof > 0 else math.inf
+            self._dev[int(d)] = (idx, inv, e0, dof, q)
+        self._e0_all = total
+        self._dof_all = m - 3
+        self._q_all = float(chi2.ppf(self.quantile, m - 3) / (m - 3)) if m > 3 else math.inf
+        self._prev_rate = None
+
+    def reset_envelope(self) -> None:
+        self._env = 0.0
+        self.s2 = 0.0
+        self._prev_rate = None
+
+    def update(self, parity: np.ndarray, rate: np.ndarray, dt: float, fault_free: bool,
+               learn: bool) -> float:
+        """s^2 for this epoch from the compensated parity (active set) and the LS rate.
+        ``fault_free`` (calibration): the whole parity is model error or noise."""
+        prev = self._prev_rate
+        self._prev_rate = rate
+        acc2 = 0.0 if prev is None or dt <= 0 else float(np.sum((rate - prev) ** 2)) / (dt * dt)
+        w2 = float(rate @ rate)
+        energy = float(parity @ parity)
+        if fault_free:
+            e0, dof, q = self._e0_all, self._dof_all, self._q_all
+            resid = energy
+        else:
+            j = int(np.argmax(np.abs(parity) / self._sp))
+            idx, inv, e0, dof, q = self._dev[int(self._dev_of[j])]
+            pd = parity[idx]
+            resid = energy - float(pd @ inv @ pd)
+        if dof > 0:
+            inst = max(0.0, resid - q * e0) / dof
+            self.last_excess = (resid - e0) / dof
+            if learn and prev is not None:
+                self._learn(w2, acc2, self.last_excess)
+        else:
+            inst = 0.0
+        decay = math.exp(-dt / self.release_time) if dt > 0 else 1.0
+        self._env = max(inst, self._env * decay)
+        model = self.coef[0] * w2 + self.coef[1] * acc2
+        self.s2 = max(self._env, model)
+        return self.s2
+
+    def _learn(self, w2: float, acc2: float, y: float) -> None:
+        lam = math.exp(-self.dt / self.learn_time)
+        f = np.array([w2, acc2])
+        self._sff *= lam
+        self._sfy *= lam
+        self._sff += np.outer(f, f)
+        self._sfy += f * y
+        self._n += 1
+        if self._n % 64 == 0:
+            self.coef = _nnls2(self._sff, self._sfy)
+
+    def state(self) -> dict[str, list[float]]:
+        return {"coef": self.coef.tolist(), "sff": self._sff.ravel().tolist(), "sfy": self._sfy.tolist()}
+
+    def load(self, state: dict) -> None:
+        self.coef = np.asarray(state["coef"], float).reshape(2)
+        self._sff = np.asarray(state["sff"], float).reshape(2, 2)
+        self._sfy = np.asarray(state["sfy"], float).reshape(2)
+
+
+def _nnls2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """min |A^1/2 c - ...| over c >= 0 for the 2x2 normal equations A c = b."""
+    try:
+        c = np.linalg.solve(a + 1e-300 * np.eye(2), b)
+    except np.linalg.LinAlgError:
+        c = np.array([-1.0, -1.0])
+    if np.all(c >= 0):
+        return c
+    best = np.zeros(2)
+    for k in (0, 1):
+        if a[k, k] > 0:
+            ck = max(0.0, b[k] / a[k, k])
+            cand = np.zeros(2)
+            cand[k] = ck
+            if cand @ a @ cand - 2 * cand @ b < best @ a @ best - 2 * best @ b:
+                best = cand
+    return best
