@@ -323,7 +323,10 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
     res = _feed(pipe, samples)
     assert _events(res) == []
     assert _rejects(pipe, "duplicate")[1] == 1
-    assert _rejects(pipe, "out_of_order")[4] + _rejects(pipe, "late")[4] == 1
+    # the re-sent sample is 0.2 s old, more than the sync window (sync_wait 0.1 s) behind
+    # the other gyros: since issue 11 that is "clock" (off the consensus), held and
+    # dropped at gyro_5's next sample; within the window it would be out_of_order / late
+    assert _rejects(pipe, "out_of_order")[4] + _rejects(pipe, "late")[4] + _rejects(pipe, "clock")[4] == 1
     assert len(res) == DATA_N and all(r.present.all() for r in res)
 
 
@@ -393,3 +396,133 @@ def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
     res = _feed(pipe, _samples(stamps, values))
     assert _rejects(pipe, "saturated")[0] == 10
     assert [(e.sensor_index, e.reason) for e in _events(res)] == [(5, "invalid_data")]
+
+
+# ---------------------------------------------------------------- clock faults (issue 11)
+# Ideal sensors, Table 2 motion, the node defaults (sync_wait 0.1 s, sensor_timeout 0.5 s,
+# so a clock offence isolates after min(sync window, sensor_timeout / 2) = 0.1 s). gyro_2
+# (index 1) gets a bad clock, gyro_3 (index 2) a 10 sigma bias at ONSET. Samples arrive in
+# the order they were taken (the driver's stamp is wrong, not the arrival), as in a bag.
+CLOCK_BAD, BIAS = 1, 2
+CLOCK_FROM = ONSET - 3.0
+CLOCK_ISOLATION = 0.1  # s: min(max(sync_wait, 2 / rate), sensor_timeout / 2) at the defaults
+CLOCK_T = 1.0 / RATE
+
+
+def _clock_run(offset: float | None, start: float = CLOCK_FROM, single: bool = False, bias: bool = True,
+               t0: float = T0):
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    faults = [Fault(BIAS, "bias", ONSET, size=10.0)] if bias else []
+    sim = _sim(ONSET + 10.0, faults, seed=21)
+    pipe = FdiPipeline(FdiConfig.defaults())
+    res = []
+    for k, t in enumerate(sim.t):
+        hit = offset is not None and (abs(t - start) < 1e-9 if single else t >= start - 1e-9)
+        for i in range(6):
+            stamp = t0 + t + (offset if hit and i == CLOCK_BAD else 0.0)
+            res += pipe.push(i, stamp, float(sim.measurements[k, i]))
+    return pipe, res + pipe.flush(), sim
+
+
+@pytest.fixture(scope="module")
+def clock_reference():
+    """The same run without the clock fault: gyro_3 isolated at its usual delay."""
+    pipe, res, _ = _clock_run(None)
+    (ev,) = _events(res)
+    assert (ev.sensor_index, ev.reason) == (BIAS, "sprt")
+    return ev.stamp - T0
+
+
+@pytest.mark.parametrize("offset", [0.12, 0.7, -5.0, 1e8])
+def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(offset, clock_reference) -> None:
+    """gyro_2 stamped ``offset`` from CLOCK_FROM on. Outcome: every one of its samples
+    from then on is rejected "clock"; it is isolated with reason clock after
+    CLOCK_ISOLATION of consensus time (before the Monitor's timeout, 0.5 s); no other
+    gyro is isolated, no set loses another gyro, nothing resets; the bias on gyro_3 is
+    isolated at its usual delay, plus at most 3 periods (measured +1: the five-gyro
+    parity carries a smaller share of the fault than the six-gyro one)."""
+    pipe, res, sim = _clock_run(offset)
+    ev = _events(res)
+    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, "clock"), (BIAS, "sprt")]
+    clock, bias = ev
+    assert T0 + CLOCK_FROM - CLOCK_T - 1e-6 <= clock.onset_stamp <= T0 + CLOCK_FROM + 1e-6
+    assert CLOCK_ISOLATION <= clock.stamp - clock.onset_stamp <= CLOCK_ISOLATION + 2 * CLOCK_T + 1e-6
+    assert len(clock.active_sensors) == 5 and clock.capability.value == "isolation"
+    delay = bias.stamp - T0 - ONSET
+    assert 0 <= delay <= clock_reference - ONSET + 3 * CLOCK_T + 1e-6, (delay, clock_reference - ONSET)
+    n_bad = int(np.sum(sim.t >= CLOCK_FROM - 1e-9))
+    assert _rejects(pipe, "clock")[CLOCK_BAD] == n_bad and pipe.rejected.sum() == n_bad
+    assert pipe.time_jumps == 0 and len(res) == len(sim.t)
+    assert all(np.delete(r.present, CLOCK_BAD).all() for r in res)
+
+
+def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_reference) -> None:
+    """One gyro_2 message stamped 0.7 s ahead: rejected "clock" once, no isolation of
+    gyro_2, the bias on gyro_3 isolated at exactly its usual stamp."""
+    pipe, res, _ = _clock_run(0.7, single=True)
+    ev = _events(res)
+    assert [(e.sensor_index, e.reason) for e in ev] == [(BIAS, "sprt")]
+    assert ev[0].stamp - T0 == pytest.approx(clock_reference, abs=1e-6)
+    assert _rejects(pipe, "clock")[CLOCK_BAD] == 1 and pipe.rejected.sum() == 1
+    assert pipe.time_jumps == 0
+
+
+def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(clock_reference) -> None:
+    """The worst case: gyro_2's clock goes 0.7 s off at the very onset of gyro_3's bias.
+    Until gyro_2 is isolated (CLOCK_ISOLATION) every epoch lacks an active gyro and the
+    Monitor holds the detector, so the bias waits that long; outcome asserted: still
+    both isolated, reasons right, delay <= usual + CLOCK_ISOLATION + 3 periods."""
+    pipe, res, _ = _clock_run(0.7, start=ONSET)
+    ev = _events(res)
+    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, "clock"), (BIAS, "sprt")]
+    delay = ev[1].stamp - T0 - ONSET
+    assert delay <= clock_reference - ONSET + CLOCK_ISOLATION + 3 * CLOCK_T + 1e-6
+
+
+def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_healthy_one() -> None:
+    """A run (gyro_2 off by +0.7 s from CLOCK_FROM, no bias), then the same sensors again
+    from 10 s earlier (every gyro at once, a looping bag). Outcome: one time jump, no
+    timeout, the only isolation is gyro_2 (clock), once; after the jump every set has the
+    five healthy gyros."""
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    sim = _sim(ONSET + 2.0, [], seed=22)
+    pipe = FdiPipeline(FdiConfig.defaults())
+    runs = []
+    for t0 in (T0, T0 - 10.0):
+        res = []
+        for k, t in enumerate(sim.t):
+            for i in range(6):
+                off = 0.7 if i == CLOCK_BAD and t >= CLOCK_FROM - 1e-9 else 0.0
+                res += pipe.push(i, t0 + t + off, float(sim.measurements[k, i]))
+        runs.append(res)
+    runs[1] += pipe.flush()
+    assert pipe.time_jumps == 1
+    assert [(e.sensor_index, e.reason) for e in _events(runs[0] + runs[1])] == [(CLOCK_BAD, "clock")]
+    # the second pass; the first pass's last sets, emitted at the jump, have later stamps
+    second = [r for r in runs[1] if r.stamp <= T0 - 10.0 + sim.t[-1] + 1e-6]
+    assert len(second) == len(sim.t) and all(np.delete(r.present, CLOCK_BAD).all() for r in second)
+
+
+def test_over_rate_gyro_decimated_calibration_and_isolation_go_on(clock_reference) -> None:
+    """gyro_5 (index 4) delivers four samples per period from the start (its stamps every
+    T / 4, the same rate value). Outcome: three of four rejected "rate", calibration ends
+    on time (the epochs stay complete), no gyro is isolated for it and the bias on gyro_3
+    is isolated at its usual stamp."""
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    sim = _sim(ONSET + 10.0, [Fault(BIAS, "bias", ONSET, size=10.0)], seed=21)
+    pipe = FdiPipeline(FdiConfig.defaults())
+    res = []
+    for k, t in enumerate(sim.t):
+        for i in range(6):
+            for j in range(4 if i == 4 else 1):
+                res += pipe.push(i, T0 + t + j * CLOCK_T / 4, float(sim.measurements[k, i]))
+    res += pipe.flush()
+    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(BIAS, "sprt")]
+    assert _events(res)[0].stamp - T0 == pytest.approx(clock_reference, abs=1e-6)
+    monitoring = next(r.stamp for r in res if r.mode.value == "monitoring") - T0
+    assert monitoring == pytest.approx(CAL, abs=3 * CLOCK_T)
+    rate = _rejects(pipe, "rate")[4]
+    assert 3 * len(sim.t) - 40 <= rate <= 3 * len(sim.t) and pipe.rejected.sum() == rate

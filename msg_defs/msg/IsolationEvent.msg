@@ -6,6 +6,7 @@ uint8 REASON_TIMEOUT = 1        # the sensor was silent longer than sensor_timeo
 uint8 REASON_INVALID_DATA = 2   # too many consecutive non-finite / saturated samples
 uint8 REASON_DETECTED_NOT_ISOLABLE = 3  # a fault was detected with 4 sensors left: not isolable
 uint8 REASON_PERSISTED = 4     # re-isolated at start from the event log (persist_isolations)
+uint8 REASON_CLOCK = 5         # its stamps stayed off the other sensors' (bad clock, jump)
 
 uint8 CAPABILITY_ISOLATION = 0      # 5 or more sensors remain: single faults are isolable
 uint8 CAPABILITY_DETECTION_ONLY = 1 # 4 sensors remain: faults are detected, not isolated
@@ -15,7 +16,7 @@ std_msgs/Header header           # stamp: the epoch (sample instant) of the deci
 int32 sensor_index               # 0-based index in sensor_names; -1 when not isolable
 string sensor_name               # empty when not isolable
 uint8 reason                     # one of REASON_*
-string reason_text               # "sprt", "timeout", "invalid_data", "detected_not_isolable", "persisted"
+string reason_text               # "sprt", "timeout", "invalid_data", "detected_not_isolable", "persisted", "clock"
 float64 llr                      # the test statistic at the decision (0 for timeout / invalid data)
 float64 threshold                # the threshold B in force
 builtin_interfaces/Time onset    # estimated fault onset: last reset of that sensor's CUSUM

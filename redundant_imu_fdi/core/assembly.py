@@ -2,42 +2,89 @@
 
 Each sensor publishes on its own topic, so the Monitor's epoch (one rate per sensor at
 one instant) has to be assembled from stamps. Rules, in the order they are applied to a
-pushed sample (T = 1 / sample_rate, tol = tolerance * T):
+pushed sample (T = 1 / sample_rate, tol = tolerance * T, W = the sync window,
+max(wait, 2 T)):
 
 1. stamp 0 or non-finite -> rejected, "zero_stamp" (an unset header stamp).
-2. stamp more than ``time_jump_threshold`` behind the newest stamp seen -> time jump
-   (a looping bag, a reset sim clock): the pending sets are emitted as they are, all
-   stamp references are forgotten, ``time_jumps`` counts it, and the first set built
-   after it has ``time_jump=True``. The sample is then processed normally.
+2. Clock (issue 11): the stamp is judged against the *others*, never the others against
+   it. Sensors that share a topic share one stamp and count as one voter (``groups``).
+   A voter is live while its last accepted stamp is within W of the newest accepted
+   stamp of any voter. The sample agrees with the consensus if its stamp is within W
+   of the last accepted stamps of at least half of the other live voters.
+   - It agrees: go on with rule 3.
+   - It does not (ahead, behind, or jumped): it is *held*, not used: held samples never
+     move the newest stamp, the references or any set. The sensor's voter is
+     offending from that moment (consensus time = the median of the other live voters'
+     stamps): the sets no longer wait for it. Its next sample that agrees ends the
+     offence and drops the held one, counted "clock" (a single stray stamp is rejected
+     and forgotten); a held sample replaced by the next held one is counted "clock".
+   - Offending for ``clock_isolation_time`` of consensus time (the pipeline sets
+     sensor_timeout / 2, so it comes before the Monitor's timeout, which counts from the
+     last valid sample, about when the offence began): an entry (sensors of the voter,
+     consensus stamp, offence start) is appended to :attr:`clock_alarms`, once per
+     offence; the pipeline isolates those sensors with reason "clock".
+   - Majority move: when the held samples of more than half of the voters (live ones
+     and those with a held sample) agree with each other within W, the whole set has
+     moved (a looping bag, a reset sim clock, a restart after a gap): if the move is
+     more than ``time_jump_threshold`` back from the consensus, the pending sets are
+     emitted as they are, every reference is forgotten, ``time_jumps`` counts it and the
+     first set built after it has ``time_jump=True``; a forward (or smaller) move is
+     taken as it is. Either way the agreeing held samples are then processed (rule 3
+     on) in stamp order, so the set loses no sample to the jump. Other held samples are
+     dropped ("clock") at a reset.
+   - No other live voter (m = 1, or the others silent): the old rule, a stamp more than
+     ``time_jump_threshold`` behind the voter's own last stamp is a time jump.
+   Decision (the brief left it open): with no majority (two voters, or a 3 / 3 split of
+   two IMUs) the time base the set was running on wins: the sensors that leave it are
+   the offending ones. A bad clock on the first sensor to speak is out-voted by the next
+   sensors (a majority move, counted as a time jump when it goes back).
 3. stamp equal to that sensor's previous stamp -> "duplicate"; smaller -> "out_of_order".
 4. stamp <= (reference of the last emitted set) + tol -> "late": it belongs to a set
-   already emitted (or an older one).
+   already emitted (or an older one); "rate" if the sensor is over-rate (rule 6).
 5. value non-finite -> "non_finite"; |value| >= saturation_limit (if > 0) ->
    "saturated". Both are counted as rejected *and* take their place in the set of that
    stamp with ``invalid`` set and the rate NaN, so the Monitor can count consecutive
    invalid samples; the value itself never goes anywhere.
+6. Over-rate: every RATE_WINDOW (16) samples a sensor's stamp span is compared with
+   16 T. Above RATE_OVER (1.5) x sample_rate the sensor is over-rate until it is below
+   RATE_BACK (1.2) x again. An over-rate sensor never sets a set's reference, and of its
+   samples each set takes the one closest to the reference (within tol); the others
+   are rejected, "rate". Without that, a gyro at 4 x the rate made three sets of one
+   sample per epoch: incomplete epochs, so calibration and detection stood still.
 
 Grouping: each sensor has a FIFO of pending samples. The reference of the next set is
 the oldest pending stamp; the set takes, per sensor, the oldest pending sample if its
-stamp is within tol of the reference. It is emitted as soon as every sensor has
-contributed, or when the newest stamp seen is more than ``wait`` s newer than the
-reference (the absent sensors are NaN). With tolerance 0.5 the window edge lies half a
-period from the reference, midway between "same epoch" and "next epoch", so stamps
-jittered by up to half a period peak-to-peak are grouped correctly.
+stamp is within tol of the reference. It is emitted as soon as every sensor that is not
+offending has contributed, or when the newest stamp seen is more than ``wait`` s newer
+than the reference (the absent sensors are NaN). With tolerance 0.5 the window edge
+lies half a period from the reference, midway between "same epoch" and "next epoch",
+so stamps jittered by up to half a period peak-to-peak are grouped correctly.
 
 Decision: the set's stamp is the mean of its members' stamps (the best estimate of the
 sampling instant under symmetric jitter); the reference (oldest member) is kept for
 rule 4. Set stamps are strictly increasing between time jumps.
+
+Cost: rule 2 is one comparison per sample against a cached window (consensus median
++- W / 2, at most W / 2 old: no sample it lets through can be more than W off; narrower
+if time_jump_threshold / 2 is smaller); the
+O(m) count over the voters runs only when a stamp leaves that window (about once per
+W / 2 of stamp time, and for every sample of an offending sensor).
 """
 from __future__ import annotations
 
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Hashable, Sequence
 
 import numpy as np
 
-REASONS = ("zero_stamp", "non_finite", "saturated", "duplicate", "out_of_order", "late")
+REASONS = ("zero_stamp", "non_finite", "saturated", "duplicate", "out_of_order", "late", "clock", "rate")
+#: Samples per over-rate check, and the rate ratios that set / clear it (rule 6).
+RATE_WINDOW = 16
+RATE_OVER = 1.5
+RATE_BACK = 1.2
+_NAN = math.nan
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,7 +104,10 @@ class SampleSet:
 
 
 class SampleSetAssembler:
-    """Group per-sensor samples into :class:`SampleSet` s (rules in the module docstring)."""
+    """Group per-sensor samples into :class:`SampleSet` s (rules in the module docstring).
+
+    ``groups``: one hashable per sensor, equal for sensors whose stamps come from one
+    clock (channels of one topic); default: every sensor its own voter."""
 
     def __init__(
         self,
@@ -67,6 +117,8 @@ class SampleSetAssembler:
         wait: float = 0.1,
         time_jump_threshold: float = 1.0,
         saturation_limit: float = 0.0,
+        groups: Sequence[Hashable] | None = None,
+        clock_isolation_time: float = 0.25,
     ) -> None:
         if m < 1:
             raise ValueError(f"m: must be >= 1, got {m}")
@@ -80,32 +132,79 @@ class SampleSetAssembler:
             raise ValueError(f"time_jump_threshold: must be finite and > 0, got {time_jump_threshold}")
         if not (math.isfinite(saturation_limit) and saturation_limit >= 0):
             raise ValueError(f"saturation_limit: must be finite and >= 0, got {saturation_limit}")
+        if not (math.isfinite(clock_isolation_time) and clock_isolation_time >= 0):
+            raise ValueError(f"clock_isolation_time: must be finite and >= 0, got {clock_isolation_time}")
+        if groups is not None and len(groups) != m:
+            raise ValueError(f"groups: {len(groups)} entries for {m} sensors")
         self.m = int(m)
         self.sample_rate = float(sample_rate)
         self.tol = float(tolerance) / float(sample_rate)
         self.wait = float(wait)
+        self.window = max(self.wait, 2.0 / self.sample_rate)
         self.time_jump_threshold = float(time_jump_threshold)
+        # half-width of the cached window (rule 2's fast path): it must not hide a step
+        # back of time_jump_threshold either
+        self._half = min(0.5 * self.window, 0.5 * self.time_jump_threshold)
         self.saturation_limit = float(saturation_limit) if saturation_limit > 0 else math.inf
+        self.clock_isolation_time = float(clock_isolation_time)
+        ids: dict = {}
+        self._group = [ids.setdefault(g, len(ids)) for g in (groups if groups is not None else range(self.m))]
+        self._voters = len(ids)
+        self._members = [[i for i in range(self.m) if self._group[i] == g] for g in range(self._voters)]
         self.received = np.zeros(self.m, dtype=np.int64)
         self.rejected = np.zeros(self.m, dtype=np.int64)
         self.rejected_by_reason = {r: np.zeros(self.m, dtype=np.int64) for r in REASONS}
         self.time_jumps = 0
         self.emitted = 0
+        #: (sensors, consensus stamp, offence start) per persistent clock offence; the
+        #: pipeline takes (and clears) them.
+        self.clock_alarms: list[tuple[tuple[int, ...], float, float]] = []
+        self._fast = [False] * self.m  # over-rate (rule 6); kept across time jumps
+        self._nfast = 0
         self._restart()
 
     def _restart(self) -> None:
-        self._fifo: list[deque] = [deque() for _ in range(self.m)]
-        self._last = [-math.inf] * self.m  # last accepted stamp per sensor
+        m, v = self.m, self._voters
+        self._fifo: list[deque] = [deque() for _ in range(m)]
+        self._last = [-math.inf] * m  # last accepted stamp per sensor
         self._newest = -math.inf
         self._last_ref = -math.inf  # reference of the last emitted set
         self._pending = 0
         self._jump_flag = False
         self._nonempty = 0  # sensors with a pending sample
         self._oldest = math.inf  # oldest pending stamp (the next set's reference)
+        # rule 2 (a voter's last accepted stamp: the newest of its sensors', see _voter_last)
+        self._lo, self._hi = math.inf, -math.inf  # cached agreement window: empty
+        self._held: list[tuple[float, float] | None] = [None] * m
+        self._nheld = 0
+        self._vheld = [_NAN] * v  # stamp of the voter's latest held sample
+        self._off_start = [_NAN] * v  # consensus stamp when the voter began to offend
+        self._off_alarmed = [False] * v
+        self._noff = 0  # sensors of offending voters
+        self._off = [False] * m  # per sensor: its voter is offending
+        self._expected = m  # sensors a set waits for
+        # rule 6
+        self._rate_n = [RATE_WINDOW] * m  # samples in the window (the first sample starts one)
+        self._rate_t0 = [-math.inf] * m  # stamp of the window's first sample
 
     def _reject(self, sensor: int, reason: str) -> None:
         self.rejected[sensor] += 1
         self.rejected_by_reason[reason][sensor] += 1
+
+    @property
+    def newest(self) -> float:
+        """Newest accepted stamp (-inf before the first): data time, no held sample in it."""
+        return self._newest
+
+    @property
+    def offending(self) -> list[int]:
+        """Sensors whose stamps are off the consensus now (held, not used)."""
+        return [i for i in range(self.m) if self._off_start[self._group[i]] == self._off_start[self._group[i]]]
+
+    @property
+    def over_rate(self) -> list[int]:
+        """Sensors found over-rate (rule 6)."""
+        return [i for i in range(self.m) if self._fast[i]]
 
     def push(self, sensor: int, stamp: float, value: float) -> list[SampleSet]:
         """Add one sample; returns the sets it completed (in stamp order, often none)."""
@@ -115,19 +214,142 @@ class SampleSetAssembler:
             self._reject(sensor, "zero_stamp")
             return []
         out: list[SampleSet] = []
-        if stamp < self._newest - self.time_jump_threshold:
-            out = self.flush()
-            self._restart()
-            self.time_jumps += 1
-            self._jump_flag = True
+        if (stamp < self._lo or stamp > self._hi) and not self._clock(sensor, stamp, value, out):
+            return out
+        self._admit(sensor, stamp, value, out)
+        return out
+
+    # ------------------------------------------------------------------ rule 2
+    def _clock(self, sensor: int, stamp: float, value: float, out: list[SampleSet]) -> bool:
+        """The O(voters) judgement; True if the sample goes on (rule 3)."""
+        g = self._group[sensor]
+        vlast, w = self._voter_last(), self.window
+        top = max(vlast)
+        live_from = top - w if top > -math.inf else math.inf
+        others = [t for h, t in enumerate(vlast) if h != g and t >= live_from]
+        live = sorted(t for t in vlast if t >= live_from)
+        if live:  # the cached window: consensus median +- W / 2
+            c = live[len(live) // 2]
+            self._lo, self._hi = c - self._half, c + self._half
+        back = stamp < vlast[g] - self.time_jump_threshold  # behind its own last stamp
+        if not others:
+            if back:
+                self._jump(out)
+            return True
+        agree = sum(1 for t in others if abs(stamp - t) <= w)
+        if 2 * agree >= len(others) and not back:
+            return True
+        others.sort()
+        self._suspect(sensor, g, stamp, value, others[len(others) // 2], live_from, out)
+        return False
+
+    def _suspect(self, sensor: int, g: int, stamp: float, value: float, consensus: float,
+                 live_from: float, out: list[SampleSet]) -> None:
+        if self._held[sensor] is not None:
+            self._reject(sensor, "clock")
+        else:
+            self._nheld += 1
+        self._held[sensor] = (stamp, value)
+        self._vheld[g] = stamp
+        w = self.window
+        moved = [h for h, t in enumerate(self._vheld) if abs(t - stamp) <= w]
+        vlast = self._voter_last()
+        voters = sum(1 for h in range(self._voters) if vlast[h] >= live_from or self._vheld[h] == self._vheld[h])
+        if 2 * len(moved) > voters:
+            self._majority_move(moved, stamp, consensus, out)
+            return
+        start = self._off_start[g]
+        if start != start:  # a new offence: the sets stop waiting for this voter
+            self._off_start[g] = consensus
+            self._off_alarmed[g] = False
+            self._noff += len(self._members[g])
+            self._expected = self.m - self._noff
+            for i in self._members[g]:
+                self._off[i] = True
+            if self._pending:
+                self._emit(out, force=False)
+        elif not self._off_alarmed[g] and consensus - start >= self.clock_isolation_time:
+            self._off_alarmed[g] = True
+            self.clock_alarms.append((tuple(self._members[g]), consensus, start))
+
+    def _voter_last(self) -> list[float]:
+        """Last accepted stamp per voter (sensors of one voter share their stamps)."""
+        last = self._last
+        if self._voters == self.m:
+            return last
+        return [max(last[i] for i in members) for members in self._members]
+
+    def _end_offence(self, g: int) -> None:
+        self._off_start[g] = _NAN
+        self._off_alarmed[g] = False
+        self._noff -= len(self._members[g])
+        self._expected = self.m - self._noff
+        for i in self._members[g]:
+            self._off[i] = False
+
+    def _majority_move(self, moved: list[int], stamp: float, consensus: float, out: list[SampleSet]) -> None:
+        """More than half of the voters left the time base together: the set moved."""
+        replay = []
+        for h in moved:
+            self._vheld[h] = _NAN
+            for i in self._members[h]:
+                held = self._held[i]
+                if held is not None:
+                    replay.append((held[0], i, held[1]))
+                    self._held[i] = None
+                    self._nheld -= 1
+        if stamp < consensus - self.time_jump_threshold:
+            self._jump(out)
+        self._lo, self._hi = math.inf, -math.inf
+        replay.sort()
+        for t, i, v in replay:
+            self._admit(i, t, v, out)
+
+    def _jump(self, out: list[SampleSet]) -> None:
+        """Time jump of the set: pending sets out as they are, references forgotten."""
+        self._emit(out, force=True)
+        self._drop_held()
+        self._restart()
+        self.time_jumps += 1
+        self._jump_flag = True
+
+    def _drop_held(self) -> None:
+        for i, held in enumerate(self._held):
+            if held is not None:
+                self._reject(i, "clock")
+                self._held[i] = None
+        self._nheld = 0
+        self._vheld = [_NAN] * self._voters
+
+    def rearm(self) -> None:
+        """Clock offences start over (the Monitor's reset: a sensor still off is found
+        again after clock_isolation_time)."""
+        for g in range(self._voters):
+            if self._off_start[g] == self._off_start[g]:
+                self._end_offence(g)
+
+    # ------------------------------------------------------------- rules 3-6
+    def _admit(self, sensor: int, stamp: float, value: float, out: list[SampleSet]) -> None:
         last = self._last[sensor]
         if stamp <= last:
             self._reject(sensor, "duplicate" if stamp == last else "out_of_order")
-            return out
+            return
         if stamp <= self._last_ref + self.tol:
-            self._reject(sensor, "late")
-            return out
+            self._reject(sensor, "rate" if self._fast[sensor] else "late")
+            return
         self._last[sensor] = stamp
+        if self._nheld and self._held[sensor] is not None:
+            self._held[sensor] = None
+            self._nheld -= 1
+            self._vheld[self._group[sensor]] = _NAN
+            self._reject(sensor, "clock")
+        if self._noff and self._off[sensor]:
+            self._end_offence(self._group[sensor])
+        n = self._rate_n[sensor] + 1
+        if n > RATE_WINDOW:
+            self._rate_check(sensor, stamp)
+        else:
+            self._rate_n[sensor] = n
         try:
             value = float(value)
         except (TypeError, ValueError):
@@ -147,15 +369,32 @@ class SampleSetAssembler:
                 self._oldest = stamp
         # a sensor without a pending sample and the wait not over: no set can be complete
         # (the first test of _emit, without the scan)
-        if self._nonempty < self.m and self._newest - self._oldest <= self.wait:
-            return out
+        if self._nonempty < self._expected and self._newest - self._oldest <= self.wait:
+            return
         self._emit(out, force=False)
-        return out
+
+    def _rate_check(self, sensor: int, stamp: float) -> None:
+        """Rule 6: the span of the last RATE_WINDOW intervals against RATE_WINDOW periods;
+        this sample starts the next window."""
+        t0 = self._rate_t0[sensor]
+        self._rate_t0[sensor] = stamp
+        self._rate_n[sensor] = 1
+        nominal = RATE_WINDOW / self.sample_rate
+        span = stamp - t0
+        if not self._fast[sensor] and span * RATE_OVER < nominal:
+            self._fast[sensor] = True
+            self._nfast += 1
+        elif self._fast[sensor] and span * RATE_BACK > nominal:
+            self._fast[sensor] = False
+            self._nfast -= 1
 
     def flush(self) -> list[SampleSet]:
-        """Emit every pending set, complete or not (end of a bag, shutdown)."""
+        """Emit every pending set, complete or not (end of a bag, shutdown); held samples
+        are dropped ("clock")."""
         out: list[SampleSet] = []
         self._emit(out, force=True)
+        if self._nheld:
+            self._drop_held()
         return out
 
     @property
@@ -164,13 +403,17 @@ class SampleSetAssembler:
         return self._pending
 
     def _emit(self, out: list[SampleSet], force: bool) -> None:
+        if self._nfast:
+            self._emit_decimating(out, force)
+            return
         fifo, m, nan = self._fifo, self.m, math.nan
         try:
             while self._pending:
                 ref = min(q[0][0] for q in fifo if q)
                 lim = ref + self.tol
                 members = [i for i in range(m) if fifo[i] and fifo[i][0][0] <= lim]
-                if len(members) < m and not force and self._newest - ref <= self.wait:
+                if len(members) < m and not force and self._newest - ref <= self.wait \
+                        and self._waiting(members):
                     return
                 rates = [nan] * m
                 invalid = [False] * m
@@ -189,3 +432,68 @@ class SampleSetAssembler:
             heads = [q[0][0] for q in fifo if q]
             self._nonempty = len(heads)
             self._oldest = min(heads, default=math.inf)
+
+    def _waiting(self, members) -> bool:
+        """An incomplete set still waits: a sensor that is not offending is missing."""
+        if not self._noff:
+            return True
+        off = self._off
+        return sum(1 for i in members if not off[i]) < self._expected
+
+    def _emit_decimating(self, out: list[SampleSet], force: bool) -> None:
+        """_emit with over-rate sensors (rule 6): they never set the reference; each set
+        takes their sample closest to it, the rest is rejected ("rate")."""
+        fifo, m, nan, fast, tol = self._fifo, self.m, math.nan, self._fast, self.tol
+        try:
+            while self._pending:
+                heads = [q[0][0] for i, q in enumerate(fifo) if q and not fast[i]]
+                ref = min(heads) if heads else min(q[0][0] for q in fifo if q)
+                lo, lim = ref - tol, ref + tol
+                picks: dict[int, tuple[int, int]] = {}  # sensor -> (index taken, entries used)
+                for i in range(m):
+                    q = fifo[i]
+                    if not q:
+                        continue
+                    if not fast[i]:
+                        if q[0][0] <= lim:
+                            picks[i] = (0, 1)
+                        continue
+                    while q and q[0][0] < lo:  # between sets: excess
+                        q.popleft()
+                        self._pending -= 1
+                        self._reject(i, "rate")
+                    k, best, dist = 0, 0, math.inf
+                    for j, e in enumerate(q):
+                        if e[0] > lim:
+                            break
+                        k = j + 1
+                        if abs(e[0] - ref) < dist:
+                            best, dist = j, abs(e[0] - ref)
+                    if k:
+                        picks[i] = (best, k)
+                if not picks:
+                    continue  # only excess was pending
+                if len(picks) < m and not force and self._newest - ref <= self.wait and self._waiting(picks):
+                    return
+                rates = [nan] * m
+                invalid = [False] * m
+                total = 0.0
+                for i, (best, k) in picks.items():
+                    q = fifo[i]
+                    for j in range(k):
+                        s, v, bad = q.popleft()
+                        if j == best:
+                            total += s
+                            rates[i] = v
+                            invalid[i] = bad
+                        else:
+                            self._reject(i, "rate")
+                    self._pending -= k
+                self._last_ref = ref
+                self.emitted += 1
+                out.append(SampleSet(total / len(picks), np.array(rates), np.array(invalid), self._jump_flag))
+                self._jump_flag = False
+        finally:
+            heads = [q[0][0] for i, q in enumerate(fifo) if q and not fast[i]]
+            self._nonempty = sum(1 for q in fifo if q)
+            self._oldest = min(heads) if heads else min((q[0][0] for q in fifo if q), default=math.inf)

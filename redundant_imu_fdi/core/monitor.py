@@ -75,7 +75,7 @@ class IsolationEvent:
     stamp: float
     sensor_index: int  # -1 if not isolable
     sensor_name: str
-    reason: str  # "sprt" | "timeout" | "invalid_data" | "detected_not_isolable" | "persisted"
+    reason: str  # "sprt" | "timeout" | "invalid_data" | "detected_not_isolable" | "persisted" | "clock"
     llr: float
     threshold: float
     onset_stamp: float
@@ -340,16 +340,17 @@ class Monitor:
         return Mode.DETECTION_ONLY if c is Capability.DETECTION_ONLY else Mode.NO_FDI
 
     # ------------------------------------------------------------- isolation
-    def isolate(self, index: int, reason: str, stamp: float) -> IsolationEvent | None:
+    def isolate(self, index: int, reason: str, stamp: float, onset: float | None = None) -> IsolationEvent | None:
         """Isolate sensor ``index`` (original order) from outside, e.g. "persisted" at
-        start; None if it is already isolated."""
+        start or "clock" (core.pipeline); None if it is already isolated. ``onset``
+        defaults to ``stamp``."""
         index = int(index)
         if not 0 <= index < self.m:
             raise ValueError(f"index: {index} is not a sensor (0..{self.m - 1})")
         if not self._active[index]:
             return None
         llr = self._llr_of(index)
-        return self._isolate(index, reason, float(stamp), llr, float(stamp))
+        return self._isolate(index, reason, float(stamp), llr, float(stamp if onset is None else onset))
 
     def _llr_of(self, index: int) -> float:
         if self._state is None:

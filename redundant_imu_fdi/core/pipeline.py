@@ -3,8 +3,23 @@
 SampleSetAssembler (stamps -> sample-sets, rejects counted) feeding a Monitor; a time
 jump seen by the assembler is forwarded to :meth:`Monitor.notify_time_jump` before the
 first set after it, so a looping bag causes no timeout isolation.
+
+Clock faults (issue 11): sensors sharing a topic share a clock (one voter of the
+assembler's consensus); a sensor whose stamps stay off the others' for the sync window
+(max(sync_wait, 2 periods), at most sensor_timeout / 2) of consensus time is isolated
+with reason "clock" (:meth:`Monitor.isolate`) before the next set goes to the Monitor,
+event stamp = that set's stamp (the time base of every other event), onset = the
+consensus stamp when the offence began. Decisions: the Monitor's timeout counts
+sensor_timeout from the sensor's last valid sample, so the clock isolation comes first
+and the event names the cause, not its symptom (the sensor looked silent); and it comes
+soon, because until then every epoch lacks an active sensor and the Monitor holds the
+detector (a fault on another gyro waits that long). Offence time is consensus time, so a
+transport hiccup (a late burst that catches up) never isolates. The event rides on that
+set's EpochResult, before the set's own events.
 """
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -21,8 +36,11 @@ class FdiPipeline:
         self.assembler = SampleSetAssembler(
             config.m, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
             time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
+            groups=stamp_groups(config),
+            clock_isolation_time=min(max(config.sync_wait, 2.0 / config.sample_rate), 0.5 * config.sensor_timeout),
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
+        self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
 
     def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
         mon = self.monitor
@@ -30,8 +48,23 @@ class FdiPipeline:
         for s in sets:
             if s.time_jump:
                 mon.notify_time_jump()
+            if self._clock_alarms:
+                events = self._isolate_clock(s.stamp)
+                r = mon.update(s.stamp, s.rates, s.invalid)
+                out.append(dataclasses.replace(r, events=events + r.events) if events else r)
+                continue
             out.append(mon.update(s.stamp, s.rates, s.invalid))
         return out
+
+    def _isolate_clock(self, stamp: float) -> tuple:
+        events = []
+        for sensors, _, onset in self._clock_alarms:
+            for i in sensors:
+                ev = self.monitor.isolate(i, "clock", stamp, onset=min(onset, stamp))
+                if ev is not None:
+                    events.append(ev)
+        self._clock_alarms.clear()
+        return tuple(events)
 
     def push(self, sensor: int, stamp: float, value: float) -> list[EpochResult]:
         """One sample of sensor ``sensor`` (index in config order); the epochs it completed."""
@@ -43,8 +76,11 @@ class FdiPipeline:
         return self._run(self.assembler.flush())
 
     def reset(self) -> None:
-        """Re-admit all sensors and calibrate again (the node's ~/reset)."""
+        """Re-admit all sensors and calibrate again (the node's ~/reset); a sensor whose
+        clock is still off is isolated again after sensor_timeout / 2."""
         self.monitor.reset()
+        self._clock_alarms.clear()
+        self.assembler.rearm()
 
     # counters
     @property
@@ -66,3 +102,10 @@ class FdiPipeline:
     @property
     def epochs(self) -> int:
         return self.monitor.epochs
+
+
+def stamp_groups(config: FdiConfig) -> list[tuple]:
+    """One key per sensor, equal for sensors whose stamps come from one clock: the
+    channels of one stamped topic. Float64 sensors are stamped on arrival, one by one."""
+    return [(t, k) if k != "float64" else ("float64", i)
+            for i, (t, k) in enumerate(zip(config.sensor_topics, config.sensor_types))]

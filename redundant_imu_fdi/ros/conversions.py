@@ -32,6 +32,8 @@ REASON_CODES: dict[str, int] = {
     # Re-isolated at start from the event log (persist_isolations). The interface has no
     # constant for it yet; 4 is the next free code (reason_text says "persisted").
     "persisted": getattr(IsolationEvent, "REASON_PERSISTED", 4),
+    # Its stamps stayed off the consensus of the other sensors (core.assembly rule 2).
+    "clock": IsolationEvent.REASON_CLOCK,
 }
 CAPABILITY_CODES: dict[str, int] = {
     "isolation": IsolationEvent.CAPABILITY_ISOLATION,
