@@ -21,14 +21,20 @@ Decisions where the issue is silent:
 - Every isolation event is appended to the event log (fsynced) before it is published; a
   failing log is reported and counted but never holds back the event.
 - With persist_isolations the sensors logged since the last reset are isolated again at
-  configure (reason "persisted", published on activate, not logged a second time).
-- ~/reset re-admits all sensors, calibrates again and appends a reset record to the log.
+  configure (reason "persisted", not logged a second time). The event is published with
+  the first epoch and stamped with its stamp: data time, like every other event (at
+  configure there is no data time yet; the node clock may be another time base).
+- ~/reset re-admits all sensors, calibrates again and appends a reset record to the log,
+  stamped with the newest accepted sample stamp (a held bad stamp never counts).
+- A time jump is reported when the assembly resets (a majority of the gyros jumped),
+  never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
   diagnostics) and logged throttled; the node never dies of a bad message.
 """
 from __future__ import annotations
 
 import array
+import dataclasses
 import math
 import os
 import sys
@@ -178,9 +184,6 @@ class FdiNode(LifecycleNode):
         self._start_io()
         with self._lock:
             self.lifecycle_state = "active"
-            for ev in self._pending_events:
-                self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
-            self._pending_events.clear()
             self._publish_diagnostics()
         return ret
 
@@ -217,7 +220,6 @@ class FdiNode(LifecycleNode):
         self._isolation_reason = [""] * m
         self._epochs = 0
         self._internal_errors = 0
-        self._newest = -math.inf
         self._last_mode = None
         self._warn_bytes = b""
         self._last_warn_publish = 0.0
@@ -233,7 +235,7 @@ class FdiNode(LifecycleNode):
             raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
         self._pending_events = []
         if cfg.persist_isolations and path and os.path.exists(path):
-            stamp = self.get_clock().now().nanoseconds * 1e-9
+            stamp = math.nan  # the first epoch's stamp, at publication (_publish_persisted)
             for record in isolated_since_reset(path):
                 name = record.get("sensor_name", "")
                 # by name: the log outlives a reordering of sensor_names
@@ -330,18 +332,12 @@ class FdiNode(LifecycleNode):
         push = self._pipeline.push
         handle = self._handle
         rx, last = self._rx, self._last_stamp
-        jump = self.config.time_jump_threshold
+        assembler = self._pipeline.assembler
+        jumps = [assembler.time_jumps]
 
         def process(i: int, stamp: float, value: float) -> None:
             rx[i] += 1
             last[i] = stamp
-            if stamp > self._newest:
-                self._newest = stamp
-            elif stamp < self._newest - jump:
-                self._newest = stamp
-                self.get_logger().warning(
-                    f"time jumped back to {stamp:.3f} s: sample-set assembly reset, no isolation",
-                    throttle_duration_sec=5.0)
             try:
                 results = push(i, stamp, value)
             except Exception as e:  # noqa: BLE001 - counted, never raised into the executor
@@ -349,6 +345,11 @@ class FdiNode(LifecycleNode):
                 self.get_logger().error(f"pipeline error on sensor {i}: {type(e).__name__}: {e}",
                                         throttle_duration_sec=5.0)
                 return
+            if assembler.time_jumps != jumps[0]:
+                jumps[0] = assembler.time_jumps
+                self.get_logger().warning(
+                    f"time jumped back to {assembler.newest:.3f} s (most gyros at once): sample-set "
+                    "assembly reset, no isolation", throttle_duration_sec=5.0)
             if results:
                 handle(results)
 
@@ -378,6 +379,9 @@ class FdiNode(LifecycleNode):
         dec = cfg.health_decimation
         fused_bytes, health_bytes = self._serializers()
         diag_now = False
+        if self._pending_events:
+            self._publish_persisted(results[0].stamp)
+            diag_now = True
         for r in results:
             self._epochs += 1
             for ev in r.events:
@@ -403,6 +407,14 @@ class FdiNode(LifecycleNode):
                 diag_now = True
         if diag_now:
             self._publish_diagnostics()
+
+    def _publish_persisted(self, stamp: float) -> None:
+        """The persisted isolations (isolated at configure), stamped with the first
+        epoch's stamp: published, not logged again."""
+        for ev in self._pending_events:
+            ev = dataclasses.replace(ev, stamp=stamp, onset_stamp=stamp)
+            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+        self._pending_events.clear()
 
     def _emit_event(self, ev) -> None:
         """Log (fsync) first, then publish: a published event is always on disk."""
@@ -493,7 +505,9 @@ class FdiNode(LifecycleNode):
             response.success, response.message = False, "not configured"
             return response
         self._pipeline.reset()
-        stamp = self._newest if math.isfinite(self._newest) else self._now()
+        self._pending_events.clear()  # persisted isolations not published yet: re-admitted
+        newest = self._pipeline.assembler.newest
+        stamp = newest if math.isfinite(newest) else self._now()
         if self._event_log is not None:
             try:
                 self._event_log.append_reset(stamp)
