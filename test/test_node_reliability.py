@@ -212,7 +212,9 @@ def test_bad_inputs_timeout_time_jump_and_event_log_survive_sigkill(harness, ros
 def test_persisted_isolation_survives_restart_until_reset(harness, ros_processes, tmp_path) -> None:
     """A log with gyro_3 isolated (sprt) and an earlier, reset isolation of gyro_1: a
     node with persist_isolations keeps gyro_3 (only) isolated from the start, reason
-    persisted, until ~/reset re-admits it (and logs the reset)."""
+    persisted, until ~/reset re-admits it (and logs the reset). The event is stamped in
+    data time like every other event (issue 11 item 6): the first epoch's stamp, not the
+    node's clock at configure (a wall-clock time, ~1.8e9 s here against data at 1.7e9)."""
     from std_srvs.srv import Trigger
 
     from redundant_imu_fdi.core.event_log import EventLog, isolated_since_reset
@@ -225,9 +227,16 @@ def test_persisted_isolation_survives_restart_until_reset(harness, ros_processes
         el.append({"stamp": 3.0, "sensor_index": 2, "sensor_name": "gyro_3", "reason": "sprt"})
     proc = ros_processes(_node_args(h, log, persist_isolations="true"))
     h.wait_node(proc)
+    # isolated from configure on (the diagnostics say so before any data) ...
+    assert h.wait(lambda: h.gyro_status("gyro_3")[1].get("isolation_reason") == "persisted", 5.0)
+    assert h.events == []
+    # ... and the event comes with the first epoch, in its stamp
+    h.publish(0, 150)
     assert h.wait(lambda: len(h.events) >= 1, 10.0), proc.output()[-3000:]
     assert [(e.sensor_name, e.reason_text) for e in h.events] == [("gyro_3", "persisted")]
-    h.publish(0, 150)
+    ev = h.events[0]
+    assert ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9 == pytest.approx(STAMP0, abs=1e-6)
+    assert ev.onset.sec + ev.onset.nanosec * 1e-9 == pytest.approx(STAMP0, abs=1e-6)
     assert h.wait(lambda: len(h.health) > 100, 5.0)
     assert list(h.health[-1].active) == [True, True, False, True, True, True]
     cli = h.node.create_client(Trigger, f"{h.fdi}/reset")
