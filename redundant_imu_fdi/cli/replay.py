@@ -16,7 +16,9 @@ Decisions where the node's behaviour needs a stand-in offline:
 - No event log is written (that is the running node's job); the events are in
   summary.json and on /redundant_imu_fdi/isolation_events.
 - "isolations" lists every event that names a sensor (sprt, timeout, invalid_data,
-  persisted); "detections_not_isolable" the events without one.
+  persisted, clock); "detections_not_isolable" the events without one.
+  "rejected_by_reason" counts every assembly reason (core.assembly.REASONS: clock and
+  rate included).
 
 Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
 messages copied raw in the pass that yields the samples (so inputs and outputs share

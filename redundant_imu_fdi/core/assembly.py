@@ -10,7 +10,8 @@ max(wait, 2 T)):
    it. Sensors that share a topic share one stamp and count as one voter (``groups``).
    A voter is live while its last accepted stamp is within W of the newest accepted
    stamp of any voter. The sample agrees with the consensus if its stamp is within W
-   of the last accepted stamps of at least half of the other live voters.
+   of the last accepted stamps of at least half of the other live voters (and is not
+   more than ``time_jump_threshold`` behind its own voter's last one).
    - It agrees: go on with rule 3.
    - It does not (ahead, behind, or jumped): it is *held*, not used: held samples never
      move the newest stamp, the references or any set. The sensor's voter is

@@ -90,8 +90,9 @@ DESCRIPTIONS: dict[str, str] = {
     "max_consecutive_invalid": "consecutive invalid samples -> isolated (invalid_data)",
     "saturation_limit": "rad/s; |rate| >= limit is rejected as saturated; 0 = off",
     "sync_tolerance": "stamp tolerance of a sample-set, fraction of the period",
-    "sync_wait": "s of stamp time to wait for a late gyro before emitting a set",
-    "time_jump_threshold": "s; a stamp this far behind resets the assembly (no isolation)",
+    "sync_wait": "s of stamp time to wait for a late gyro before emitting a set; also the "
+                 "sync window of clock faults (how far off, how long)",
+    "time_jump_threshold": "s; most gyros this far back at once resets the assembly (no isolation)",
     "health_decimation": "publish ~/health every N epochs (live)",
     "diagnostics_period": "period of /diagnostics, s (live)",
     "stale_timeout": "s of node clock without messages -> diagnostics STALE (live)",
