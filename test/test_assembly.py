@@ -200,7 +200,7 @@ def feed_timed(asm, samples):
     return out + tail, at + [math.inf] * len(tail)
 
 
-@pytest.mark.parametrize("offset", [0.12, 0.3, 0.7, -1.2, -5.0, 5.0, 1e8, -T0 + 1.0])
+@pytest.mark.parametrize("offset", [0.12, 0.3, 0.7, -0.12, -0.3, -1.2, -5.0, 5.0, 1e8, -T0 + 1.0])
 def test_one_sensor_off_is_rejected_and_alarmed_the_others_untouched(offset):
     """Sensor 2 stamped ``offset`` from epoch 100 (the last is a negative stamp's
     equivalent: 1 s after the epoch origin). Outcome: every one of its samples from then
