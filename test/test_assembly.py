@@ -54,18 +54,21 @@ def test_jitter_up_to_half_a_period_peak_to_peak(seed):
     assert np.all(np.diff([s.stamp for s in sets]) > 0)
 
 
-def test_arrival_skew_across_epochs_still_groups():
-    # Sensor 5 is delivered two epochs behind the others (transport delay < wait).
+@pytest.mark.parametrize("lag", [2, 4])
+def test_arrival_skew_across_epochs_still_groups(lag):
+    # Sensor 5 is delivered ``lag`` epochs behind the others (transport delay < wait;
+    # 4 epochs = 0.08 s is inside the clock rule's tolerance behind, W - T / 2 = 0.09 s).
     samples = []
     n = 50
-    for k in range(n + 2):
+    for k in range(n + lag):
         for i in range(5):
             if k < n:
                 samples.append((i, T0 + k * T, float(k)))
-        if k >= 2:
-            samples.append((5, T0 + (k - 2) * T, float(k - 2)))
-    sets = feed(SampleSetAssembler(6, RATE), samples)
-    assert len(sets) == n
+        if k >= lag:
+            samples.append((5, T0 + (k - lag) * T, float(k - lag)))
+    asm = SampleSetAssembler(6, RATE)
+    sets = feed(asm, samples)
+    assert len(sets) == n and asm.rejected.sum() == 0
     assert all(np.all(s.rates == s.rates[0]) for s in sets)
 
 

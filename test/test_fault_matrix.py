@@ -405,7 +405,7 @@ def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
 # the order they were taken (the driver's stamp is wrong, not the arrival), as in a bag.
 CLOCK_BAD, BIAS = 1, 2
 CLOCK_FROM = ONSET - 3.0
-CLOCK_ISOLATION = 0.1  # s: min(max(sync_wait, 2 / rate), sensor_timeout / 2) at the defaults
+CLOCK_ISOLATION = 0.1  # s: min(max(sync_wait, 3 / rate), sensor_timeout / 2) at the defaults
 CLOCK_T = 1.0 / RATE
 
 

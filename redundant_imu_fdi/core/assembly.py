@@ -3,15 +3,19 @@
 Each sensor publishes on its own topic, so the Monitor's epoch (one rate per sensor at
 one instant) has to be assembled from stamps. Rules, in the order they are applied to a
 pushed sample (T = 1 / sample_rate, tol = tolerance * T, W = the sync window,
-max(wait, 2 T)):
+max(wait, 3 T)):
 
 1. stamp 0 or non-finite -> rejected, "zero_stamp" (an unset header stamp).
 2. Clock (issue 11): the stamp is judged against the *others*, never the others against
    it. Sensors that share a topic share one stamp and count as one voter (``groups``).
    A voter is live while its last accepted stamp is within W of the newest accepted
-   stamp of any voter. The sample agrees with the consensus if its stamp is within W
-   of the last accepted stamps of at least half of the other live voters (and is not
-   more than ``time_jump_threshold`` behind its own voter's last one).
+   stamp of any voter. The sample agrees with the consensus if its stamp is at most W
+   ahead of and at most W - T / 2 behind the last accepted stamps of at least half of
+   the other live voters (and not more than ``time_jump_threshold`` behind its own
+   voter's last one). Why less behind: those last stamps lag the epoch being pushed by
+   up to a period (the sensors after this one have not pushed it yet), and a sample
+   W - T / 2 behind them is about W behind the newest stamp: late for the assembly
+   anyway. Healthy jitter (T / 4) plus that lag stays below W - T / 2 >= 2.5 T.
    - It agrees: go on with rule 3.
    - It does not (ahead, behind, or jumped): it is *held*, not used: held samples never
      move the newest stamp, the references or any set. The sensor's voter is
@@ -141,7 +145,8 @@ class SampleSetAssembler:
         self.sample_rate = float(sample_rate)
         self.tol = float(tolerance) / float(sample_rate)
         self.wait = float(wait)
-        self.window = max(self.wait, 2.0 / self.sample_rate)
+        self.window = max(self.wait, 3.0 / self.sample_rate)
+        self._behind = self.window - 0.5 / self.sample_rate  # rule 2: tolerance behind the others
         self.time_jump_threshold = float(time_jump_threshold)
         # half-width of the cached window (rule 2's fast path): it must not hide a step
         # back of time_jump_threshold either
@@ -237,7 +242,8 @@ class SampleSetAssembler:
             if back:
                 self._jump(out)
             return True
-        agree = sum(1 for t in others if abs(stamp - t) <= w)
+        wb = self._behind
+        agree = sum(1 for t in others if -wb <= stamp - t <= w)
         if 2 * agree >= len(others) and not back:
             return True
         others.sort()

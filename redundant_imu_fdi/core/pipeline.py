@@ -6,7 +6,7 @@ first set after it, so a looping bag causes no timeout isolation.
 
 Clock faults (issue 11): sensors sharing a topic share a clock (one voter of the
 assembler's consensus); a sensor whose stamps stay off the others' for the sync window
-(max(sync_wait, 2 periods), at most sensor_timeout / 2) of consensus time is isolated
+(max(sync_wait, 3 periods), at most sensor_timeout / 2) of consensus time is isolated
 with reason "clock" (:meth:`Monitor.isolate`) before the next set goes to the Monitor,
 event stamp = that set's stamp (the time base of every other event), onset = the
 consensus stamp when the offence began. Decisions: the Monitor's timeout counts
@@ -37,7 +37,7 @@ class FdiPipeline:
             config.m, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
             time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
             groups=stamp_groups(config),
-            clock_isolation_time=min(max(config.sync_wait, 2.0 / config.sample_rate), 0.5 * config.sensor_timeout),
+            clock_isolation_time=min(max(config.sync_wait, 3.0 / config.sample_rate), 0.5 * config.sensor_timeout),
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
