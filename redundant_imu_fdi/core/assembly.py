@@ -24,8 +24,8 @@ max(wait, 3 T)):
      offence and drops the held one, counted "clock" (a single stray stamp is rejected
      and forgotten); a held sample replaced by the next held one is counted "clock".
    - Offending for ``clock_isolation_time`` of consensus time (the pipeline sets
-     sensor_timeout / 2, so it comes before the Monitor's timeout, which counts from the
-     last valid sample, about when the offence began): an entry (sensors of the voter,
+     min(W, sensor_timeout / 2), so it comes before the Monitor's timeout, which counts
+     from the last valid sample, about when the offence began): an entry (sensors of the voter,
      consensus stamp, offence start) is appended to :attr:`clock_alarms`, once per
      offence; the pipeline isolates those sensors with reason "clock".
    - Majority move: when the held samples of more than half of the voters (live ones
@@ -50,8 +50,8 @@ max(wait, 3 T)):
    "saturated". Both are counted as rejected *and* take their place in the set of that
    stamp with ``invalid`` set and the rate NaN, so the Monitor can count consecutive
    invalid samples; the value itself never goes anywhere.
-6. Over-rate: every RATE_WINDOW (16) samples a sensor's stamp span is compared with
-   16 T. Above RATE_OVER (1.5) x sample_rate the sensor is over-rate until it is below
+6. Over-rate: every RATE_WINDOW (16) sample intervals a sensor's stamp span is
+   compared with 16 T. Above RATE_OVER (1.5) x sample_rate the sensor is over-rate until it is below
    RATE_BACK (1.2) x again. An over-rate sensor never sets a set's reference, and of its
    samples each set takes the one closest to the reference (within tol); the others
    are rejected, "rate". Without that, a gyro at 4 x the rate made three sets of one
@@ -67,13 +67,14 @@ so stamps jittered by up to half a period peak-to-peak are grouped correctly.
 
 Decision: the set's stamp is the mean of its members' stamps (the best estimate of the
 sampling instant under symmetric jitter); the reference (oldest member) is kept for
-rule 4. Set stamps are strictly increasing between time jumps.
+rule 4. Set stamps are strictly increasing between time jumps (except while an
+over-rate sensor is not yet found: its extra samples can make a set out of order).
 
 Cost: rule 2 is one comparison per sample against a cached window (consensus median
 +- W / 2, at most W / 2 old: no sample it lets through can be more than W off; narrower
-if time_jump_threshold / 2 is smaller); the
-O(m) count over the voters runs only when a stamp leaves that window (about once per
-W / 2 of stamp time, and for every sample of an offending sensor).
+if time_jump_threshold / 2 is smaller); the O(m) count over the voters runs only when a
+stamp leaves that window (about once per W / 2 of stamp time, and for every sample of
+an offending sensor). Measured: +0.1 to +0.3 us per sample (1000 Hz, m = 6 and 24).
 """
 from __future__ import annotations
 

@@ -77,7 +77,7 @@ class FdiPipeline:
 
     def reset(self) -> None:
         """Re-admit all sensors and calibrate again (the node's ~/reset); a sensor whose
-        clock is still off is isolated again after sensor_timeout / 2."""
+        clock is still off is isolated again after the clock isolation time."""
         self.monitor.reset()
         self._clock_alarms.clear()
         self.assembler.rearm()

@@ -378,6 +378,8 @@ class FdiNode(LifecycleNode):
     def _handle(self, results) -> None:
         cfg = self.config
         dec = cfg.health_decimation
+        if not results:  # the flush at deactivate may have nothing
+            return
         fused_bytes, health_bytes = self._serializers()
         diag_now = False
         if self._pending_events:
