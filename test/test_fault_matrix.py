@@ -400,12 +400,12 @@ def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
 
 # ---------------------------------------------------------------- clock faults (issue 11)
 # Ideal sensors, Table 2 motion, the node defaults (sync_wait 0.1 s, sensor_timeout 0.5 s,
-# so a clock offence isolates after min(sync window, sensor_timeout / 2) = 0.1 s). gyro_2
+# so a clock offence isolates after sensor_timeout / 2 = 0.25 s). gyro_2
 # (index 1) gets a bad clock, gyro_3 (index 2) a 10 sigma bias at ONSET. Samples arrive in
 # the order they were taken (the driver's stamp is wrong, not the arrival), as in a bag.
 CLOCK_BAD, BIAS = 1, 2
 CLOCK_FROM = ONSET - 3.0
-CLOCK_ISOLATION = 0.1  # s: min(max(sync_wait, 3 / rate), sensor_timeout / 2) at the defaults
+CLOCK_ISOLATION = 0.25  # s: sensor_timeout / 2 at the defaults
 CLOCK_T = 1.0 / RATE
 
 

@@ -24,8 +24,8 @@ max(wait, 3 T)):
      offence and drops the held one, counted "clock" (a single stray stamp is rejected
      and forgotten); a held sample replaced by the next held one is counted "clock".
    - Offending for ``clock_isolation_time`` of consensus time (the pipeline sets
-     min(W, sensor_timeout / 2), so it comes before the Monitor's timeout, which counts
-     from the last valid sample, about when the offence began): an entry (sensors of the voter,
+     sensor_timeout / 2, so it comes before the Monitor's timeout, which counts from the
+     last valid sample, about when the offence began): an entry (sensors of the voter,
      consensus stamp, offence start) is appended to :attr:`clock_alarms`, once per
      offence; the pipeline isolates those sensors with reason "clock".
    - Majority move: when the held samples of more than half of the voters (live ones

@@ -5,17 +5,18 @@ jump seen by the assembler is forwarded to :meth:`Monitor.notify_time_jump` befo
 first set after it, so a looping bag causes no timeout isolation.
 
 Clock faults (issue 11): sensors sharing a topic share a clock (one voter of the
-assembler's consensus); a sensor whose stamps stay off the others' for the sync window
-(max(sync_wait, 3 periods), at most sensor_timeout / 2) of consensus time is isolated
-with reason "clock" (:meth:`Monitor.isolate`) before the next set goes to the Monitor,
-event stamp = that set's stamp (the time base of every other event), onset = the
-consensus stamp when the offence began. Decisions: the Monitor's timeout counts
-sensor_timeout from the sensor's last valid sample, so the clock isolation comes first
-and the event names the cause, not its symptom (the sensor looked silent); and it comes
-soon, because until then every epoch lacks an active sensor and the Monitor holds the
-detector (a fault on another gyro waits that long). Offence time is consensus time, so a
-transport hiccup (a late burst that catches up) never isolates. The event rides on that
-set's EpochResult, before the set's own events.
+assembler's consensus); a sensor whose stamps stay off the others' for sensor_timeout / 2
+of consensus time is isolated with reason "clock" (:meth:`Monitor.isolate`) before the
+next set goes to the Monitor, event stamp = that set's stamp (the time base of every
+other event), onset = the consensus stamp when the offence began. Decisions: the
+Monitor's timeout counts sensor_timeout from the sensor's last valid sample, so the
+clock isolation comes first and the event names the cause, not its symptom (the sensor
+looked silent). Half of it: until then every epoch lacks an active sensor and the
+Monitor holds the detector (a fault on another gyro waits that long), against the
+margin a late-delivered topic needs: offence time is consensus time, and a topic whose
+samples arrive late for a while (a loaded machine, one DDS queue behind: seen here at
+~50 ms) is judged behind the others for that long; the sync window (0.1 s) was too
+tight for that. The event rides on that set's EpochResult, before the set's own events.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ class FdiPipeline:
             config.m, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
             time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
             groups=stamp_groups(config),
-            clock_isolation_time=min(max(config.sync_wait, 3.0 / config.sample_rate), 0.5 * config.sensor_timeout),
+            clock_isolation_time=0.5 * config.sensor_timeout,
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes

@@ -91,7 +91,7 @@ DESCRIPTIONS: dict[str, str] = {
     "saturation_limit": "rad/s; |rate| >= limit is rejected as saturated; 0 = off",
     "sync_tolerance": "stamp tolerance of a sample-set, fraction of the period",
     "sync_wait": "s of stamp time to wait for a late gyro before emitting a set; also the "
-                 "sync window of clock faults (how far off, how long)",
+                 "sync window of clock faults (how far off the other gyros)",
     "time_jump_threshold": "s; most gyros this far back at once resets the assembly (no isolation)",
     "health_decimation": "publish ~/health every N epochs (live)",
     "diagnostics_period": "period of /diagnostics, s (live)",
