@@ -528,16 +528,18 @@ class Monitor:
         self._comp.start_tracking()
 
     # ------------------------------------------------------------- isolation
-    def isolate(self, index: int, reason: str, stamp: float) -> IsolationEvent | None:
+    def isolate(self, index: int, reason: str, stamp: float, onset: float | None = None) -> IsolationEvent | None:
         """Isolate sensor ``index`` (original order) from outside, e.g. "persisted" at
-        start; None if it is already isolated."""
+        start or "clock" (core.pipeline); None if it is already isolated. ``onset``
+        defaults to ``stamp``."""
         index = int(index)
         if not 0 <= index < self.m:
             raise ValueError(f"index: {index} is not a sensor (0..{self.m - 1})")
         if not self._active[index]:
             return None
         llr = self._llr_of(index)
-        return self._isolate([index], Reason(reason), float(stamp), [llr], float(stamp))[0]
+        return self._isolate([index], Reason(reason), float(stamp), [llr],
+                             float(stamp if onset is None else onset))[0]
 
     def _llr_of(self, index: int) -> float:
         if self._state is None:

@@ -32,6 +32,10 @@ REASON_CODES: dict[str, int] = {
     "detected_not_isolable": IsolationEvent.REASON_DETECTED_NOT_ISOLABLE,
     # re-isolated at start from the event log (persist_isolations)
     "persisted": IsolationEvent.REASON_PERSISTED,
+    # its stamps stayed off the consensus of the other sensors (core.assembly rule 2)
+    "clock": IsolationEvent.REASON_CLOCK,
+    # more alarms than one fault explains (core/decision.py): nothing isolated
+    "inconsistent": IsolationEvent.REASON_INCONSISTENT,
 }
 CAPABILITY_CODES: dict[str, int] = {
     "isolation": IsolationEvent.CAPABILITY_ISOLATION,
@@ -126,6 +130,7 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     msg.header.frame_id = frame_id
     msg.sensor_index = int(event.sensor_index)
     msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
+    msg.device = event.device
     reason = enum_text(event.reason)
     msg.reason = REASON_CODES[reason]
     msg.reason_text = reason
