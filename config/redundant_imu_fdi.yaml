@@ -28,8 +28,8 @@
     # (1|m) White noise std per sample, rad/s (4.8481e-6 rad/s = 1 deg/h); 0 (the default)
     # = estimate each channel's noise from data during calibration. A configured value is
     # checked against the data (off by > 2x: a WARN) and the test never runs below what
-    # the data show. This file configures the demo bags' tactical gyros (1 deg/h).
-    noise_std: [4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6, 4.8481e-6]
+    # the data show. (The paper's tactical gyros: 4.8481e-6 = 1 deg/h.)
+    noise_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # (1|m) Quantization, rad/s per LSB (0 = unknown): floor of the noise estimate.
     quantization: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # Sensor error budget (the paper's Table 1), added to the covariance of ~/fused_imu:
@@ -88,17 +88,20 @@
     threshold_method: arl
     # Two-stage Kalman filter model, eqs. (17)-(19): correlation time of x, s; prior std of
     # the misalignment/scale-factor entries (dimensionless); prior bias std, rad/s
-    # (2e-5 rad/s ~ 4 deg/h); bias random walk, rad/s/sqrt(s) (0 = constant bias).
-    kf_tau: 1.0e+9
-    kf_x_std: 0.002
-    kf_bias_std: 2.0e-5
+    # (0.1 rad/s ~ 6 deg/s); bias random walk, rad/s/sqrt(s) (0 = constant bias). The priors
+    # fit consumer MEMS (mounting off by degrees, 1-3 % scale, biases of a few deg/s) and
+    # cost tactical gyros nothing once the data have been seen; tau is long enough that
+    # the wide prior's Markov drift stays below 0.1 sigma_p.
+    kf_tau: 1.0e+12
+    kf_x_std: 0.05
+    kf_bias_std: 0.1
     kf_bias_walk: 0.0
     # After calibration: bias tracking time constant, s (0 = frozen, the paper); the
     # motion-aware variance model (lowers sensitivity in violent motion, not at rest);
     # an alarm on another device within cascade_window s of an isolation is a cascade:
     # one "inconsistent" event, nothing isolated.
-    tracking_time: 0.0
-    motion_model: false
+    tracking_time: 60.0
+    motion_model: true
     cascade_window: 1.0
     # PX4 selector (method px4): inconsistency rate 0.1222 rad/s (7 deg/s) and angle
     # 0.2618 rad (15 deg), as EKF2_SEL_IMU_RAT / EKF2_SEL_IMU_ANG.

@@ -70,7 +70,7 @@ class FdiConfig:
     sensor_axes: tuple[tuple[float, float, float], ...] = tuple(
         tuple(float(v) for v in row) for row in DODECAHEDRON_AXES
     )
-    noise_std: tuple[float, ...] = (4.8481e-6,) * 6  # 0 = estimate from data during calibration
+    noise_std: tuple[float, ...] = (0.0,) * 6  # 0 = estimate from data during calibration
     quantization: tuple[float, ...] = (0.0,) * 6  # rad/s per LSB, 0 = unknown
     sample_rate: float = 50.0
     body_frame_id: str = "base_link"
@@ -95,17 +95,22 @@ class FdiConfig:
     event_log: str = "~/.ros/redundant_imu_fdi/events.jsonl"
     persist_isolations: bool = False
     input_qos: str = "sensor_data"
-    tracking_time: float = 0.0  # s; 0 = X, b frozen after calibration (the paper)
-    motion_model: bool = False
+    tracking_time: float = 60.0  # s; 0 = X, b frozen after calibration (the paper)
+    motion_model: bool = True
     device_names: tuple[str, ...] = ()
     isolation_scope: str = "device"
     cascade_window: float = 1.0
     misalignment_std: float = 5e-4
     scale_factor_std: float = 5e-6
     bias_std: float = 4.8481e-6
-    kf_tau: float = _KF["kf_tau"]
-    kf_x_std: float = _KF["kf_x_std"]
-    kf_bias_std: float = _KF["kf_bias_std"]
+    # Priors wide enough for consumer MEMS (mounting off by degrees, 1-3 % scale, biases of
+    # a few deg/s); data make them irrelevant within seconds of motion. The Markov model
+    # (17) drifts x by about x_std sqrt(2 t / tau): with the wider prior tau must be longer
+    # for the same "constant" (1e9 s let X wander by 1.2e-5 in 30 s: 15 % of sensitivity
+    # at 10 deg/s on tactical gyros).
+    kf_tau: float = 1e12
+    kf_x_std: float = 0.05
+    kf_bias_std: float = 0.1
     kf_bias_walk: float = _KF["kf_bias_walk"]
     px4_rate_threshold: float = 0.1222
     px4_angle_threshold: float = 0.2618

@@ -12,8 +12,9 @@ real-array cascade: 14 healthy channels in 0.2 s). The guard turns such an alarm
 3. the mean test parity since the alarm's onset, x_bar over n epochs, is not explained by
    the alarmed sensor's device D: with r = |x_bar|^2 - x_D^T V_DD^+ x_D, the residual
    n r dof / E0_D ~ chi2(dof) without a second fault; inconsistent when it exceeds the
-   1e-4 quantile *and* r is over half of |x_bar|^2 (a large single fault leaves a small
-   relative residual even where the scale differs slightly between components).
+   1e-4 quantile *and* r is over a fifth of |x_bar|^2 (two equal faults leave half; a
+   large single fault leaves a small relative residual even where the scale differs
+   slightly between components).
 A single real fault passes all three at the epoch of its alarm: no added delay.
 """
 from __future__ import annotations
@@ -27,7 +28,7 @@ from .geometry import Geometry
 
 RING = 1 << 12  # epochs of test parity kept for the consistency check
 P_INCONSISTENT = 1e-4
-RESIDUAL_FRACTION = 0.5
+RESIDUAL_FRACTION = 0.2
 #: the latch releases when every statistic is below this fraction of B
 RELEASE_FRACTION = 0.1
 

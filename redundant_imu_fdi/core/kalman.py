@@ -227,6 +227,13 @@ class TwoStageKalmanFilter(_ParityFilter):
         self.P_bar -= k_bar.T @ hp
         self.b_hat += innov @ k_b
         self.P_b -= k_b.T @ sp
+        # symmetric by construction, not in rounding: with MEMS-wide priors and tactical
+        # noise P spans 1e8 and the asymmetry grew into a diverging X (a trial: X error
+        # from 1.3e-6 back to 6e-6 within 8 s of 10 deg/s motion)
+        self.P_bar += self.P_bar.T
+        self.P_bar *= 0.5
+        self.P_b += self.P_b.T
+        self.P_b *= 0.5
         self.blend -= k_bar.T @ s
         self.innovation = innov
         self.innovation_cov = s_b.copy()

@@ -397,7 +397,15 @@ class Monitor:
             if kf is None:
                 self._kf = None
             if self._noise_known:
-                self._det = _detector(self.config.detector, g, noise)
+                try:
+                    self._det = _detector(self.config.detector, g, noise)
+                except ValueError:
+                    # unequal noise can leave a sensor whose design fault its parity
+                    # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
+                    # the set's largest noise for all, which is never below the data
+                    noise = np.full(idx.size, float(noise.max()))
+                    self._noise[idx] = noise
+                    self._det = _detector(self.config.detector, g, noise)
                 self._state = self._det.init_state()
                 self._threshold = float(self._det.threshold)
             else:
@@ -439,11 +447,12 @@ class Monitor:
                 self._configure(idx, kf="new")
                 self._warm = []
             return p
-        if cfg.motion_model:  # the residual before this epoch's update
-            s2 = self._motion.update(p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True)
-        else:
-            s2 = 0.0
-        ps = self._comp.calibrate(p, w, s2)
+        if cfg.motion_model:  # learns from the residual before this epoch's update
+            self._motion.update(p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True)
+        # Not fed back into the KF's R here: before the filter has converged its own
+        # residual is large, an inflated R slows it further, and the loop diverged (a
+        # trial: the modified parity at 100 sigma_p after 25 s of 10 deg/s motion).
+        ps = self._comp.calibrate(p, w, 0.0)
         if len(self._calib_p) < 100_000:
             self._calib_p.append(p)
             self._calib_w.append(w)
@@ -463,12 +472,7 @@ class Monitor:
             self.noise_estimate[:] = np.nan
             self.noise_estimate[idx] = est
             conf = self._configured_noise[idx]
-            use = noise_in_use(conf, est, s_meas, self._V, n_used)
-            try:
-                _detector(self.config.detector, self._geom, use)
-            except ValueError:  # a design fault too small for some sensor: equal noise
-                use = np.maximum(conf, np.full(idx.size, float(np.sqrt(np.mean(est**2)))))
-            self._noise[idx] = use
+            self._noise[idx] = noise_in_use(conf, est, s_meas, self._V, n_used)
             warn = []
             for i, c, e in zip(idx, conf, est):
                 if c > 0 and (e > NOISE_WARN_RATIO * c or e < c / NOISE_WARN_RATIO):

@@ -4,8 +4,8 @@ Parity components carry the noise of every sensor: diag(V R V) = (V o V) sigma^2
 (o the element-wise product), R = diag(sigma^2). Each component's variance is measured
 robustly (1.4826 MAD: outliers and saturation do not move a median), then the linear
 system is solved for sigma^2 >= 0 (NNLS). Motion does not inflate the estimate: the
-compensated parity removes X w + b, and only the quieter half of the epochs, ranked by
-the change of the LS rate (angular acceleration), enters. Ranking by the rate estimate
+compensated parity removes X w + b, and only the quieter half of the second half of
+calibration, ranked by the change of the LS rate (angular acceleration), enters. Ranking by the rate estimate
 does not bias the parity's noise: with equal noise H^+ and V project onto orthogonal
 subspaces, so the two are independent.
 """
@@ -18,6 +18,10 @@ from scipy.optimize import nnls
 MAD_TO_STD = 1.482602218505602
 #: relative standard error of a MAD-based sigma from n samples ~ 1.166 / sqrt(n)
 MAD_SE = 1.166
+#: components within 25 % of the common level are sensors of one kind (what is left in a
+#: compensated parity after motion differs between components by that much: a soak at
+#: 10 deg/s gave +-20 %, and a per-sensor solve then put one gyro 30 % low)
+EQUAL_TOL = 0.25
 
 
 def robust_std(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -26,47 +30,59 @@ def robust_std(x: np.ndarray, axis: int = 0) -> np.ndarray:
     return MAD_TO_STD * np.median(np.abs(x - med), axis=axis)
 
 
-def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """sigma (m,) from the parity components' std: (V o V) sigma^2 = s^2, sigma^2 >= 0,
-    then sigma >= floor (the quantization's LSB / sqrt(12) where it is known)."""
-    s2 = np.asarray(parity_std, float) ** 2
-    sig2, _ = nnls(projector**2, s2)
-    # On a skewed set every component mixes all sensors and the solve separates them
-    # poorly (the dodecahedron: +-30 % per sensor from 250 epochs, some driven to 0); the
-    # common level sum(s^2 V_ii) / sum(V_ii^2) is well determined, and no sensor is put
-    # below half of it.
+def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.ndarray,
+                       n: int) -> np.ndarray:
+    """sigma (m,) from the parity components' robust std s_i over n epochs.
+
+    Equal noise gives s_i^2 = sigma^2 V_ii. That model stands unless some component
+    departs from the common level sigma_c^2 = sum(s^2 V_ii) / sum(V_ii^2) by more than
+    EQUAL_TOL or 3 standard errors (MAD_SE / sqrt(n)), whichever is larger: on a skewed set every component mixes all sensors
+    and a per-sensor solve amplifies sampling error (the dodecahedron: +-30 % per sensor
+    from 250 epochs, some driven to 0). Otherwise (V o V) sigma^2 = s^2 by NNLS, no sensor
+    below half the common level. Either way sigma is then scaled up until every
+    component's implied std covers its measured one (the test never runs below what the
+    data show), and floored at ``floor`` (LSB / sqrt 12 where the quantization is known).
+    """
+    s = np.asarray(parity_std, float)
+    s2 = s**2
     v = np.diag(projector)
     common = float(np.sum(s2 * v) / np.sum(v * v))
-    sig = np.sqrt(np.maximum(sig2, 0.25 * common))
-    # the test never runs below what the components show: scale up until every
-    # component's implied std covers its measured one
+    dev = s / np.sqrt(max(common, 1e-300) * v) - 1.0
+    if np.all(np.abs(dev) <= max(EQUAL_TOL, 3.0 * MAD_SE / np.sqrt(max(n, 1)))):
+        sig = np.full(s.size, np.sqrt(common))
+    else:
+        sig2, _ = nnls(projector**2, s2)
+        sig = np.sqrt(np.maximum(sig2, 0.25 * common))
     implied = np.sqrt(np.einsum("ij,j,ji->i", projector, sig**2, projector))
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.nanmax(np.where(implied > 0, np.sqrt(s2) / implied, np.nan), initial=1.0)
+        k = np.nanmax(np.where(implied > 0, s / implied, np.nan), initial=1.0)
     sig = sig * max(1.0, float(k))
-    # NNLS may put a sensor at exactly 0: no filter or test is defined there, so at least
-    # 1e-3 of the noisiest sensor (and 1e-15 rad/s on noise-free data)
-    return np.maximum(sig, np.maximum(floor, max(1e-3 * float(sig.max(initial=0.0)), 1e-15)))
+    # no filter or test is defined at 0 (noise-free data): at least 1e-15 rad/s
+    return np.maximum(sig, np.maximum(floor, 1e-15))
 
 
 def provisional_noise(parity: np.ndarray, projector: np.ndarray, floor: np.ndarray) -> np.ndarray:
     """A first estimate from the first epochs of calibration, before the filter runs:
     first differences remove the bias (var of a difference = 2 var)."""
     d = np.diff(parity, axis=0)
-    return solve_sensor_noise(robust_std(d) / np.sqrt(2.0), projector, floor)
+    return solve_sensor_noise(robust_std(d) / np.sqrt(2.0), projector, floor, d.shape[0])
 
 
 def calibrated_noise(parity: np.ndarray, rates: np.ndarray, projector: np.ndarray,
                      floor: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """The estimate at the end of calibration from compensated parities (n, m) and the LS
     rates (n, 3) of the same epochs; returns (sigma, the measured parity stds, epochs used)."""
+    # the second half: the filter has converged there (its first seconds in motion leave
+    # the compensation off)
+    half = parity.shape[0] // 2
+    parity, rates = parity[half:], rates[half:]
     n = parity.shape[0]
     if n >= 8:
         motion = np.r_[np.inf, np.linalg.norm(np.diff(rates, axis=0), axis=1)]
         quiet = motion <= np.median(motion)
         parity = parity[quiet]
     s = robust_std(parity)
-    return solve_sensor_noise(s, projector, floor), s, int(parity.shape[0])
+    return solve_sensor_noise(s, projector, floor, parity.shape[0]), s, int(parity.shape[0])
 
 
 def noise_in_use(configured: np.ndarray, estimate: np.ndarray, parity_std: np.ndarray,

@@ -13,14 +13,23 @@ s^2(t) = max(s_env^2(t), c_w^2 |w|^2 + c_a^2 |w_dot|^2), two estimates of one th
   of the largest normalised component (a single fault, even of a whole IMU, lies in it),
   and what energy is left beyond the noise's is model error:
   E = |p|^2 - p_D^T V_DD^+ p_D, E[E | no model error] = E0_D,
-  s_hat^2 = max(0, E - q E0_D) / dof_D, dof_D = m - 3 - rank V_DD, and q the 99 %
-  quantile of chi2(dof)/dof, so that noise alone almost never counts as motion. A
+  s_hat^2 = max(0, E - q E0_D) / dof_D, dof_D = m - 3 - rank V_DD, and q the 1 - 1e-4
+  quantile of chi2(dof)/dof, so that noise alone almost never counts as motion (at 99 %
+  one epoch in 100 did, and the envelope then held the sensitivity down for a second:
+  the six tactical gyros lost 30 % of it in smooth motion). A
   fault cannot inflate it; s_env^2 is its envelope (instant attack, release with
   ``release_time``), so a burst of motion lowers sensitivity at once and it comes back
   at rest.
 - Learned: c_w, c_a by least squares of the unbiased (E - E0_D) / dof_D on |w|^2 and
   |w_dot|^2, exponentially weighted over ``learn_time``: predicts the error at the start
   of a manoeuvre. Single-fault robust for the same reason.
+The instantaneous part is capped by an error budget of consumer MEMS,
+(BUDGET_RATE |w|)^2 + (BUDGET_ACCEL |w_dot|)^2 (5 % of the rate: scale-factor
+nonlinearity, g-sensitivity and mounting left after calibration; 1 ms of rate change:
+filter and sampling differences; the real array's worst deviations are a third of it),
+or by 10x the learned model where that is larger: what motion cannot explain is not
+motion. Without the cap, two faults on two devices at rest left each other's energy in the
+residual, the test scaled itself down and neither was seen.
 With dof_D = 0 (two IMUs) only the learned part, which then learns during calibration
 from the whole parity (no fault assumed there, the paper's assumption (a)).
 """
@@ -33,12 +42,16 @@ from scipy.stats import chi2
 
 from .geometry import Geometry
 
+BUDGET_RATE = 0.05  # rad/s of model error per rad/s of rate
+BUDGET_ACCEL = 1e-3  # s: rad/s of model error per rad/s^2 of angular acceleration
+LEARNED_MARGIN = 10.0  # the cap is at least this multiple of the learned variance
+
 
 class MotionVariance:
     """s^2(t) of the module docstring for the active geometry."""
 
     def __init__(self, dt: float, release_time: float = 1.0, learn_time: float = 600.0,
-                 quantile: float = 0.99) -> None:
+                 quantile: float = 1.0 - 1e-4) -> None:
         self.dt = float(dt)
         self.release_time = float(release_time)
         self.learn_time = float(learn_time)
@@ -106,9 +119,10 @@ class MotionVariance:
                 self._learn(w2, acc2, self.last_excess)
         else:
             inst = 0.0
-        decay = math.exp(-dt / self.release_time) if dt > 0 else 1.0
-        self._env = max(inst, self._env * decay)
         model = self.coef[0] * w2 + self.coef[1] * acc2
+        cap = max(BUDGET_RATE**2 * w2 + BUDGET_ACCEL**2 * acc2, LEARNED_MARGIN * model)
+        decay = math.exp(-dt / self.release_time) if dt > 0 else 1.0
+        self._env = max(min(inst, cap), self._env * decay)
         self.s2 = max(self._env, model)
         return self.s2
 
