@@ -11,7 +11,8 @@ Decisions where the table is silent:
   names default to ``gyro_1..m``, missing topics to ``/gyros/<name>``; ``sensor_axes`` defaults to the dodecahedron only when m = 6 (otherwise it is
   required).
 - ``sensor_axes`` is ``double[3m]`` (row by row) as ROS parameters require; a nested
-  m x 3 list is accepted too (a YAML file written by hand).
+  m x 3 list is accepted by from_mapping (Python callers), not in a parameter file
+  (rcl refuses nested lists, so from_yaml does too).
 - Integers are accepted for doubles; booleans are never accepted as numbers.
 """
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 from .core.geometry import DODECAHEDRON_AXES, Geometry, GeometryError
 from .core.kalman import KalmanConfig
 from .core.methods import METHODS, DetectorParams
-from .core.threshold import MIN_ALPHA
+from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA
 
 SENSOR_TYPES = ("imu", "vector3_stamped", "float64")
 SENSOR_FIELDS = ("x", "y", "z")
@@ -34,6 +35,9 @@ COMPENSATIONS = ("modified", "none", "compensated")
 THRESHOLD_METHODS = ("arl", "eq7")
 INPUT_QOS = ("sensor_data", "reliable")
 DEG_H = math.pi / 180.0 / 3600.0  # 1 deg/h in rad/s
+#: design_fault_ratio's upper bound (also threshold --a1-ratio's): a larger design fault
+#: only detects faults far beyond any gyro error the test is for.
+MAX_DESIGN_FAULT_RATIO = 100.0
 
 
 def _kalman_defaults() -> dict[str, float]:
@@ -117,7 +121,7 @@ class FdiConfig:
             raise ConfigError("parameters", f"expected a mapping, got {type(d).__name__}")
         unknown = sorted(set(d) - set(_SPEC))
         if unknown:
-            raise ConfigError(str(unknown[0]), f"unknown parameter(s) {', '.join(map(str, unknown))}")
+            raise unknown_parameters_error(unknown)
         m, axes = _sensor_count(d)
         out: dict[str, Any] = {}
         for name, kind in _SPEC.items():
@@ -150,15 +154,17 @@ class FdiConfig:
     @classmethod
     def from_yaml(cls, path: str | Path, node_name: str = "redundant_imu_fdi") -> "FdiConfig":
         """From a ROS 2 parameter file: ``/**``, ``node_name`` or ``/node_name`` ->
-        ``ros__parameters``. Node-specific keys override ``/**`` (as ROS 2 does)."""
-        import yaml
+        ``ros__parameters``. Node-specific keys override ``/**`` (as ROS 2 does). Values
+        are read as rcl reads them (param_yaml: ``1e-6`` is a double), so the file means
+        to the replay what it means to the node."""
+        from . import param_yaml
 
         p = str(path)
         try:
             with open(p, encoding="utf-8") as f:
-                doc = yaml.safe_load(f)
-        except (OSError, yaml.YAMLError) as e:
-            raise ConfigError(p, f"cannot read parameter file: {e}".replace("\n", " ")) from e
+                doc = param_yaml.load(f)
+        except (OSError, param_yaml.ParamFileError) as e:
+            raise ConfigError(p, " ".join(f"cannot read parameter file: {e}".split())) from e
         if not isinstance(doc, dict):
             raise ConfigError(p, "not a ROS 2 parameter file (top level is not a mapping)")
         params: dict[str, Any] = {}
@@ -169,7 +175,10 @@ class FdiConfig:
             sect = doc[key]
             if not isinstance(sect, dict) or not isinstance(sect.get("ros__parameters"), dict):
                 raise ConfigError(p, f"key {key!r} has no 'ros__parameters' mapping")
-            params.update(sect["ros__parameters"])
+            try:
+                params.update(param_yaml.flatten(sect["ros__parameters"]))
+            except param_yaml.ParamFileError as e:
+                raise ConfigError(e.parameter, e.reason) from None
             found = True
         if not found:
             raise ConfigError(p, f"no '/**' or '{node_name}' key with ros__parameters")
@@ -234,6 +243,7 @@ class FdiConfig:
         for name in ("max_consecutive_invalid", "health_decimation", "glt_persistence"):
             if getattr(self, name) < 1:
                 raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
+        self._check_ranges()
         if not 0.0 < self.warn_fraction < 1.0:
             raise ConfigError("warn_fraction", f"must be in (0, 1), got {self.warn_fraction}")
         if not 0.0 < self.sync_tolerance < 1.0:
@@ -247,6 +257,39 @@ class FdiConfig:
                 f"too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would drift up "
                 "with no fault (E|p| > a1/2)",
             )
+
+    def _check_ranges(self) -> None:
+        """Ranges a vehicle user accepts (issue 11). Outside them the node misbehaves
+        (sync_wait 1e9 stalled the fused rate at the first dropout, diagnostics_period
+        1e-6 published 2,200 arrays/s); each refusal names the parameter, range and why."""
+        period = 1.0 / self.sample_rate
+
+        def within(name: str, lo: float, hi: float, unit: str, why: str) -> None:
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ConfigError(name, f"must be in [{lo:.4g}, {hi:.4g}]{unit}, got {v:.4g}: {why}")
+
+        within("sample_rate", 1.0, 10_000.0, " Hz", "the rates of vehicle gyros")
+        within("sensor_timeout", 2.0 * period, 10.0, " s",
+               "below two periods a gyro times out on ordinary jitter; above 10 s a dead gyro "
+               "stays counted active")
+        within("sync_wait", 0.0, min(1.0, self.sensor_timeout), " s",
+               "every dropout holds the fused rate back by sync_wait; at most 1 s and at most "
+               "sensor_timeout")
+        within("time_jump_threshold", max(2.0 * period, self.sync_wait), 60.0, " s",
+               "below sync_wait (or two periods) a late sample resets the assembly; above 60 s a "
+               "real jump back goes unseen and every later sample is refused as out of order")
+        within("stale_timeout", 0.1, 60.0, " s", "node-clock silence before a gyro shows STALE")
+        within("diagnostics_period", 0.05, 60.0, " s",
+               "/diagnostics is read at about 1 Hz; faster floods the topic, slower hides changes")
+        within("health_decimation", 1, max(1, int(60.0 * self.sample_rate)), "",
+               "at least one ~/health per minute")
+        within("calibration_time", 0.0, 3600.0, " s", "no decision is taken while calibrating")
+        within("design_fault_ratio", 0.0, MAX_DESIGN_FAULT_RATIO, "",
+               "a larger design fault only detects faults far beyond any gyro error")
+        within("false_alarm_mtbf", 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate), " s",
+               f"the threshold design resolves run lengths (m x mtbf x sample_rate) up to "
+               f"{MAX_TARGET_ARL:.0e} samples")
 
     # ---------------------------------------------------------------- derived
     @property
@@ -334,6 +377,19 @@ for _f in fields(FdiConfig):
         _SPEC[_f.name] = "str_list"
     else:
         _SPEC[_f.name] = {"float": float, "int": int, "bool": bool, "str": str}[_f.type]
+
+
+def unknown_parameters_error(unknown) -> ConfigError:
+    """Names that are no parameter (typos such as ``sampel_rate``): refused, not ignored,
+    since a misspelt parameter would silently keep its default; the nearest name is given."""
+    import difflib
+
+    names = sorted(str(n) for n in unknown)
+    hints = []
+    for n in names:
+        close = difflib.get_close_matches(n, list(_SPEC), n=1)
+        hints.append(f"{n} (did you mean {close[0]}?)" if close else n)
+    return ConfigError(names[0], f"unknown parameter(s): {', '.join(hints)}")
 
 
 def _scalar(name: str, v: Any, kind: type) -> Any:
