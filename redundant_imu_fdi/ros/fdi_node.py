@@ -14,6 +14,8 @@ Decisions where the issue is silent:
 
 - Subscriptions and timers exist only while active (deactivate = stop listening; the
   pipeline keeps its state, so activate resumes). Publishers are lifecycle publishers.
+- A parameter given (file or ``-p``) that the node does not declare, e.g. a typo, and a
+  sensor topic rcl would refuse, fail configure with the name (issue 11).
 - Runtime parameter changes are validated as a whole with FdiConfig. LIVE_PARAMETERS are
   applied at once; every other parameter is structural: refused while active (reason
   given), accepted while unconfigured or inactive and applied at the next configure /
@@ -48,10 +50,11 @@ from std_srvs.srv import Trigger
 
 from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
 
-from ..config import ConfigError, FdiConfig
+from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from . import conversions as conv
 from .diagnostics import SensorState, SetState, diagnostic_array
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
+from .names import check_topics
 
 NODE_NAME = "redundant_imu_fdi"
 
@@ -128,9 +131,6 @@ class FdiNode(LifecycleNode):
             # then judged by FdiConfig, whose error names the parameter.
             self.declare_parameter(name, value, ParameterDescriptor(
                 description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
-        unknown = sorted(set(self._parameter_overrides) - set(self._defaults) - {"use_sim_time"})
-        if unknown:
-            self.get_logger().warning(f"unknown parameters ignored: {', '.join(unknown)}")
         self.config: FdiConfig | None = None
         self.config_error: ConfigError | None = None
         self.lifecycle_state = "unconfigured"
@@ -147,7 +147,11 @@ class FdiNode(LifecycleNode):
     # ------------------------------------------------------------- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
+            unknown = self._unknown_overrides()
+            if unknown:  # a typo in a parameter file would silently keep the default
+                raise unknown_parameters_error(unknown)
             self.config = FdiConfig.from_mapping(self._parameter_mapping())
+            check_topics(self.config, self.get_name(), self.get_namespace())
             self._build()
         except ConfigError as e:
             self.config_error = e
@@ -201,6 +205,11 @@ class FdiNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     # ----------------------------------------------------------------- build
+    def _unknown_overrides(self) -> list[str]:
+        """Names given in a parameter file or by ``-p`` that the node does not declare
+        (rclpy would ignore them: allow_undeclared_parameters is off)."""
+        return sorted(set(self._parameter_overrides) - set(self._parameters))
+
     def _parameter_mapping(self) -> dict[str, Any]:
         return {n: _plain(self.get_parameter(n).value) for n in self._defaults}
 

@@ -18,11 +18,12 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
-from ..config import ConfigError, FdiConfig
+from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
 from .fdi_node import DESCRIPTIONS, _plain, make_executor
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
+from .names import check_topics
 
 NODE_NAME = "fdi_relay"
 
@@ -36,7 +37,11 @@ class RelayNode(Node):
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(
                 description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
+        unknown = set(self._parameter_overrides) - set(self._parameters)
+        if unknown:  # refused as fdi_node refuses them
+            raise unknown_parameters_error(unknown)
         self.config = FdiConfig.from_mapping({n: _plain(self.get_parameter(n).value) for n in defaults})
+        check_topics(self.config, self.get_name(), self.get_namespace())
         cfg = self.config
         self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,
                                             cfg.time_jump_threshold, cfg.saturation_limit)
