@@ -71,6 +71,8 @@ def _run_montecarlo(args: argparse.Namespace) -> int:
     if protocol.chunk < 1:
         raise CliError(f"--chunk: must be >= 1, got {protocol.chunk}")
     fns = args.fn if args.fn is not None else list(mc.DEFAULT_FN)
+    if not fns:
+        raise CliError("--fn: no F/N value (a range LO..HI needs LO <= HI, e.g. 2..5)")
     n_tasks = len(mc.tasks(methods, fns, max(args.runs, 1), args.seed, protocol))
     bar = progress_bar(n_tasks, "montecarlo", unit="chunk")
     t0 = time.perf_counter()

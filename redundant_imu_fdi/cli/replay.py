@@ -17,6 +17,9 @@ Decisions where the node's behaviour needs a stand-in offline:
   summary.json and on /redundant_imu_fdi/isolation_events.
 - "isolations" lists every event that names a sensor (sprt, timeout, invalid_data,
   persisted); "detections_not_isolable" the events without one.
+- A configured topic absent from the bag or recorded with another type is not read: a
+  warning on stderr, and "topics_not_read" in summary.json names it (the sensor, the
+  configured type, the types found); that gyro then times out, as it would in the node.
 
 Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
 messages copied raw in the pass that yields the samples (so inputs and outputs share
@@ -65,10 +68,13 @@ def add_parser(sub) -> None:
 def load_config(params: str | None, method: str | None):
     from redundant_imu_fdi.config import ConfigError, FdiConfig
 
+    from redundant_imu_fdi.ros.names import check_topics
+
     try:
         cfg = FdiConfig.from_yaml(params) if params else FdiConfig.defaults()
         if method:
             cfg = cfg.replace(method=method)
+        check_topics(cfg)  # as the node checks them at configure
     except ConfigError as e:
         raise CliError(f"{params}: {one_line(e)}") from None
     except OSError as e:
@@ -80,7 +86,10 @@ def load_config(params: str | None, method: str | None):
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.params, args.method)
-    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty())
+    try:
+        summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty())
+    except OSError as e:  # OUT failing while written (a full disk): one line, no traceback
+        raise CliError(f"--out {args.out}: {e.strerror or one_line(e)} ({e.filename or args.out})") from None
     iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']})" for e in summary["isolations"]) or "none"
     print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
@@ -122,13 +131,46 @@ class _Series:
         self.n = k + 1
 
 
-def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int]]:
+def prepare_out(out: Path) -> None:
+    """OUT made (parents too) and proved writable before the bag is read: one-line error
+    for a file, a place under a file, or a directory that cannot take files."""
+    import tempfile
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except FileExistsError:
+        raise CliError(f"--out {out}: exists and is not a directory") from None
+    except OSError as e:
+        raise CliError(f"--out {out}: cannot write there ({e.strerror or one_line(e)})") from None
+
+
+def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
+    """Configured topics the replay cannot read: absent from the bag, or recorded with
+    another message type (their samples would be misread; the node's DDS never matches
+    them either). One entry per sensor: its gyro will time out."""
+    from redundant_imu_fdi.bag.typestore import TYPE_ALIASES
+
+    out = []
+    for name, topic, kind in zip(cfg.sensor_names, cfg.sensor_topics, cfg.sensor_types):
+        want = TYPE_ALIASES.get(kind, kind)
+        found = sorted(types.get(topic, ()))
+        if want not in found:
+            out.append({"sensor": name, "topic": topic, "configured": want, "found": found or None})
+    return out
+
+
+def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int],
+                                                                     dict[str, set[str]]]:
     """The input bag's connections added to ``writer``, for the raw copy: input connection
-    id -> output connection, and topic -> message count."""
+    id -> output connection, topic -> message count, topic -> message types recorded."""
     counts: dict[str, int] = {}
     conns: dict[int, Any] = {}
+    types: dict[str, set[str]] = {}
     with reader_cls(bag) as reader:
         for c in reader.connections:
+            types.setdefault(c.topic, set()).add(c.msgtype)
             if c.topic in OUTPUT_TOPICS:
                 continue  # a bag that is itself a replay output: its outputs are redone
             try:
@@ -136,7 +178,7 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
             except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
                 conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
             counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
-    return conns, counts
+    return conns, counts, types
 
 
 def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False) -> dict[str, Any]:
@@ -152,6 +194,7 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
 
     bag = Path(bag)
     t_setup = time.perf_counter()
+    prepare_out(out)
     tee = _Tee()
     try:
         samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee)
@@ -163,7 +206,6 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
         raise CliError(f"parameters: {one_line(e)}") from None
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
-    out.mkdir(parents=True, exist_ok=True)
     store = typestore()
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
@@ -176,9 +218,14 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
-            copy_to, counts = _input_connections(Reader, bag, writer, store)
+            copy_to, counts, bag_types = _input_connections(Reader, bag, writer, store)
         except Exception as e:  # noqa: BLE001
             raise CliError(f"{bag}: unreadable ({one_line(e)})") from None
+        not_read = topics_not_read(cfg, bag_types)
+        for d in not_read:
+            found = f"recorded as {', '.join(d['found'])}" if d["found"] else "not in the bag"
+            print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
+                  f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
         c = {topic: writer.add_connection(topic, mt, typestore=store) for topic, mt in OUTPUT_TOPICS.items()}
         c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
         c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
@@ -262,6 +309,7 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
 
     summary = _summary(bag, cfg, pipeline, events, state["epochs"], series, elapsed)
     summary["setup_s"] = t_start - t_setup
+    summary["topics_not_read"] = not_read
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     if plots:
         _plots(out, series, names, events, cfg)

@@ -20,6 +20,11 @@ from .main import CliError, one_line
 
 DEG_H = math.pi / 180.0 / 3600.0
 NAMES = tuple(f"gyro_{i + 1}" for i in range(6))
+#: Peak memory per sample-set of simulate + write_sim_bag, bytes: tracemalloc peaks of
+#: 270-310 (table2) and 1900-3100 (random) per set for 2e4-8e4 sets, rounded up.
+MEMORY_PER_SET = 3200
+#: Bag bytes per sample-set (six Imu messages and the truth): 186-224 measured (mcap).
+BAG_BYTES_PER_SET = 250
 
 
 def add_parser(sub) -> None:
@@ -71,6 +76,32 @@ def parse_fault(text: str, names=NAMES):
         raise CliError(f"--fault {text!r}: {one_line(e)}") from None
 
 
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes / 1e3:.3g} kB"
+
+
+def check_size(duration: float, rate: float, out: Path) -> None:
+    """Refuse a run that will not fit in memory (or its bag on the disk), with the sizes."""
+    import shutil
+
+    import psutil
+
+    n = duration * rate
+    need, avail = n * MEMORY_PER_SET, psutil.virtual_memory().available
+    if need > avail:
+        raise CliError(f"--duration {duration:g} s at {rate:g} Hz: {n:.4g} sample-sets need about "
+                       f"{_size(need)} of memory ({MEMORY_PER_SET} bytes each), {_size(avail)} available "
+                       f"(at most ~{avail / MEMORY_PER_SET / rate:.4g} s at this rate)")
+    parent = next((p for p in (out.absolute(), *out.absolute().parents) if p.exists()), Path("/"))
+    bag, free = n * BAG_BYTES_PER_SET, shutil.disk_usage(parent).free
+    if bag > free:
+        raise CliError(f"--duration {duration:g} s at {rate:g} Hz: the bag needs about {_size(bag)}, "
+                       f"{_size(free)} free on {parent}")
+
+
 def run(args: argparse.Namespace) -> int:
     from redundant_imu_fdi.bag.synth import write_sim_bag
     from redundant_imu_fdi.core.geometry import Geometry
@@ -80,12 +111,18 @@ def run(args: argparse.Namespace) -> int:
         if not (math.isfinite(v) and v > 0):
             raise CliError(f"{name}: must be finite and > 0, got {v}")
     faults = [parse_fault(f) for f in args.fault]
+    last = (round(args.duration * args.rate) - 1) / args.rate  # s, the last sample's time
+    for text, f in zip(args.fault, faults):
+        if f.onset > last + 1e-6 / args.rate:
+            raise CliError(f"--fault {text!r}: onset {f.onset:g} s is after the last sample of the run "
+                           f"({last:g} s, --duration {args.duration:g}): the fault would never act")
+    out = Path(args.out)
+    check_size(args.duration, args.rate, out)
     try:
         result = simulate(Geometry.dodecahedron(), args.duration, args.rate, TRAJECTORIES[args.trajectory](),
                           args.noise, None if args.errors == "none" else "table1", faults, args.seed)
     except (ValueError, FaultError) as e:
         raise CliError(one_line(e)) from None
-    out = Path(args.out)
     try:
         path = write_sim_bag(out, result, storage=args.storage, overwrite=args.overwrite,
                              extra={"trajectory": args.trajectory, "errors": args.errors, "command": "simulate"})

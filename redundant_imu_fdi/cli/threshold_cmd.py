@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from redundant_imu_fdi.config import MAX_DESIGN_FAULT_RATIO
 from redundant_imu_fdi.core.geometry import Geometry, GeometryError
 
 from .main import CliError, one_line
@@ -68,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
                     ("--rate", args.rate)):
         if not (math.isfinite(v) and v > 0):
             raise CliError(f"{name}: must be finite and > 0, got {v}")
+    if args.a1_ratio > MAX_DESIGN_FAULT_RATIO:  # the node's bound on design_fault_ratio
+        raise CliError(f"--a1-ratio: {args.a1_ratio:g} is above {MAX_DESIGN_FAULT_RATIO:g}: a design fault that "
+                       "large only detects faults far beyond any gyro error the test is for")
     try:
         d = design_threshold(args.a1_ratio, geom, np.full(geom.m, args.noise), args.rate, args.mtbf, method="arl")
     except (ThresholdDesignError, ValueError) as e:
@@ -83,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
     for name, b in (("arl", d.threshold_arl), ("eq7", d.threshold_eq7)):
         per_sensor = np.array([3600.0 * args.rate / arl(a, b) for a in alpha])
         system = float(per_sensor.sum())
-        print(f"{name:<8} {b:>10.4f} {per_sensor.max():>22.4e} {system:>12.4e} {1.0 / system:>14.4e}")
+        mtbf_h = 1.0 / system if system > 0 else math.inf  # ARL beyond what the chain resolves
+        print(f"{name:<8} {b:>10.4f} {per_sensor.max():>22.4e} {system:>12.4e} {mtbf_h:>14.4e}")
     print("B in force for the node's default threshold_method = arl: "
           f"{d.threshold_arl:.4f} (the paper's figure is 5.0813)")
     return 0

@@ -25,6 +25,11 @@ MIN_ALPHA = 2.0 * math.sqrt(2.0 / math.pi)
 B_MIN = 1e-9
 LOG_TOL = 1e-5
 
+#: Longest in-control ARL (samples) a design may ask for: the Brook & Evans chain meets
+#: 1e13 within 2e-4 and fails beyond ~1e14 (ln ARL no longer resolved in double
+#: precision: B came out at 35.4 for any target from 1e15 on, silently short of it).
+MAX_TARGET_ARL = 1e13
+
 #: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
 SIEGMUND_RHO = 1.166
 
@@ -77,7 +82,10 @@ def _arl_chain(alpha: float, threshold: float, mu: float, n: int) -> float:
     qm[:, 0] = _folded_cdf_diff(np.zeros(n), np.maximum(k + (0.5 - idx) * w / alpha, 0.0), mu)
     a = -qm
     a[idx, idx] += 1.0
-    return float(np.linalg.solve(a, np.ones(n))[0])
+    try:
+        return float(np.linalg.solve(a, np.ones(n))[0])
+    except np.linalg.LinAlgError:  # the chain never leaves [0, B) in double precision
+        return math.inf
 
 
 def arl(alpha: float, threshold: float, mu: float = 0.0, n_states: int = 200) -> float:
@@ -171,6 +179,9 @@ def threshold_for_arl(alpha: float, target_arl_samples: float, guess: float | No
     target = float(target_arl_samples)
     if not (math.isfinite(target) and target > 1.0):
         raise ValueError(f"target_arl_samples: must be finite and > 1, got {target!r}")
+    if target > MAX_TARGET_ARL:
+        raise ThresholdDesignError(f"target_arl_samples: {target:.3g} samples is beyond {MAX_TARGET_ARL:.0e}, "
+                                   "the longest run length the ARL chain resolves")
     log_target = math.log(target)
 
     def f(b: float) -> float:
@@ -180,7 +191,8 @@ def threshold_for_arl(alpha: float, target_arl_samples: float, guess: float | No
     # be brought below 1 / P(|z| > alpha/2). Then the smallest B is returned (the
     # design is safer than asked; ThresholdDesign reports the ARL it really gives).
     # B -> 0+: the first positive increment alarms, ARL = 1 / P(|z| > alpha/2).
-    if -math.log(float(_folded_cdf_diff(np.array(alpha / 2.0), np.array(np.inf), 0.0))) >= log_target:
+    # P(|z| > alpha/2) = 2 Phi(-alpha/2), in logs: it underflows to 0 from alpha ~ 77
+    if -(math.log(2.0) + float(log_ndtr(-alpha / 2.0))) >= log_target:
         return B_MIN
     # ln ARL is close to linear in B (slope theta): secant from ln(target)/theta, a
     # handful of chain evaluations; bracketed Brent as the fallback.
@@ -305,6 +317,11 @@ def design_threshold(
             raise ThresholdDesignError(f"design_fault_ratio: sensor {i}: {e}") from None
     mtbf_sensor = m * mtbf_system_s
     target = mtbf_sensor * sample_rate
+    if target > MAX_TARGET_ARL:
+        raise ThresholdDesignError(
+            f"false_alarm_mtbf: {mtbf_system_s:.4g} s asks each of the {m} sensors for a run length of "
+            f"{target:.3g} samples at {sample_rate:g} Hz, beyond the {MAX_TARGET_ARL:.0e} the ARL design resolves "
+            f"(at most {MAX_TARGET_ARL / (m * sample_rate):.4g} s here)")
     # alphas equal to 1e-4 (the 4-decimal axes of Fig. 3 make the dodecahedron's differ
     # by ~3e-5) share one root: B moves by ~1e-4 per 1e-4 of alpha, and a reconfiguration
     # then costs one or two chain root-finds instead of m.
