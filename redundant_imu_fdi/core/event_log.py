@@ -8,6 +8,12 @@ the process is killed right after. A crash can still leave a truncated last line
 readers skip it (and any other line that does not parse) and count it, and a new
 EventLog on that file first ends the partial line so the next event stays readable. Non-finite
 floats are written as null (strict JSON).
+
+A write that fails (a full disk, a file made immutable or read-only) raises OSError to
+the caller, which must report it (fdi_node: diagnostics ERROR, issue 11); a line it left
+half-written is ended before the next record. :meth:`EventLog.problem` tells, without
+writing, whether the next append can be expected to fail (file gone or replaced, not
+writable, read-only file system, disk full), so the loss is reported before an event.
 """
 from __future__ import annotations
 
@@ -35,22 +41,65 @@ def _clean(v: Any) -> Any:
     return v
 
 
+#: problem() reports a disk with less free space than this as full, bytes.
+MIN_FREE_BYTES = 64 * 1024
+
+
 class EventLog:
     """Append events to ``path`` (``~`` expanded; parent directories created)."""
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(os.path.expanduser(str(path)))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "a+b")
-        if self._file.tell() > 0:  # a crash may have left a partial line: end it
-            self._file.seek(-1, os.SEEK_END)
-            if self._file.read(1) != b"\n":
-                self._file.write(b"\n")
+        # unbuffered, O_APPEND: a failed write leaves nothing in a buffer to be written
+        # later behind a newer record
+        self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+        self._torn = True  # a crash may have left a partial line: end it before writing
+
+    def _end_partial_line(self) -> None:
+        size = os.fstat(self._fd).st_size
+        if size > 0 and os.pread(self._fd, 1, size - 1) != b"\n":
+            self._write_all(b"\n")
+
+    def _write_all(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(self._fd, view):]
 
     def _write(self, record: Mapping[str, Any]) -> None:
-        self._file.write((json.dumps(_clean(record), allow_nan=False) + "\n").encode())
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        line = (json.dumps(_clean(record), allow_nan=False) + "\n").encode()
+        try:
+            if self._torn:
+                self._end_partial_line()
+            self._write_all(line)
+            os.fsync(self._fd)
+        except OSError:
+            self._torn = True
+            raise
+        self._torn = False
+
+    def problem(self) -> str:
+        """Why the next append would fail ("" when none is known); no write is made."""
+        try:
+            st, own = os.stat(self.path), os.fstat(self._fd)
+        except FileNotFoundError:
+            return f"{self.path} was removed (events go to a deleted file)"
+        except OSError as e:
+            return f"{self.path}: {e.strerror}"
+        if (st.st_dev, st.st_ino) != (own.st_dev, own.st_ino):
+            return f"{self.path} was replaced (events go to the old file)"
+        if not os.access(self.path, os.W_OK):
+            return f"{self.path} is not writable (permissions or immutable)"
+        try:
+            fs = os.fstatvfs(self._fd)
+        except OSError:
+            return ""
+        if fs.f_flag & os.ST_RDONLY:
+            return f"{self.path} is on a read-only file system"
+        free = fs.f_bavail * fs.f_frsize
+        if fs.f_blocks and free < MIN_FREE_BYTES:
+            return f"disk full ({free} bytes free for {self.path})"
+        return ""
 
     def append(self, event: Any) -> dict:
         """Write one isolation event (an IsolationEvent or a mapping of its fields)."""
@@ -66,8 +115,9 @@ class EventLog:
         return record
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
     def __enter__(self) -> "EventLog":
         return self
@@ -79,7 +129,7 @@ class EventLog:
 def read_log(path: str | os.PathLike) -> tuple[list[dict], int]:
     """(records, number of skipped lines): every line that parses as a JSON object."""
     p = Path(os.path.expanduser(str(path)))
-    if not p.exists():
+    if not p.is_file():  # none yet, or a device (/dev/full reads zeros without end)
         return [], 0
     records, skipped = [], 0
     with open(p, encoding="utf-8", errors="replace") as f:

@@ -10,6 +10,9 @@ than silence, so it beats STALE); STALE when no message arrived for ``stale_time
 node clock (or none ever); WARN when llr > warn_fraction * B; OK otherwise.
 Set level: ERROR with capability none (no FDI left), WARN when a gyro is isolated or only
 detection is left, STALE when every gyro is stale, OK otherwise (calibrating included).
+A failing event log (a record not written, or the log found unwritable) makes the set
+ERROR whatever the rest says, with the reason first in the message (issue 11): an
+isolation that is not on disk is not restored by persist_isolations.
 """
 from __future__ import annotations
 
@@ -51,6 +54,11 @@ class SetState:
     fault_detected: bool = False  # latched "detected, not isolable"
     bad_messages: int = 0  # input messages that could not be read
     internal_errors: int = 0  # exceptions caught in the per-message path
+    event_log: str = "off"  # "ok", "off", or why it fails ("" is never used)
+    event_log_failures: int = 0  # records (isolations, resets) that did not reach the disk
+    persist_isolations: str = "off"  # "on", "off" or "broken" (an isolation is not on disk)
+    incomplete_sets: int = 0  # sets emitted without an active gyro's sample (lost, late, wait over)
+    missing_sets: int = 0  # sets of which no sample came at all (gaps in the set stamps)
 
 
 #: The set status WARNs below this test sensitivity (Monitor.sensitivity).
@@ -118,12 +126,21 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
                    f"learn the misalignment; call ~/reset while moving")
     else:
         level, message = OK, f"{set_state.mode}, {active} active"
+    if set_state.event_log not in ("ok", "off"):
+        log_msg = (f"event log failing ({set_state.event_log}): {set_state.event_log_failures} record(s) "
+                   "not on disk" + ("; persist_isolations broken" if set_state.persist_isolations == "broken"
+                                    else ""))
+        message = log_msg if level == OK else f"{log_msg}; {message}"
+        level = ERROR
     values = [("mode", set_state.mode), ("active", str(active)), ("capability", set_state.capability),
               ("method", set_state.method), ("threshold", _f(set_state.threshold)),
               ("epochs", str(set_state.epochs)), ("sensitivity", _f(set_state.sensitivity, ".3f")),
               ("fault_detected", str(set_state.fault_detected).lower()),
               ("bad_messages", str(set_state.bad_messages)),
-              ("internal_errors", str(set_state.internal_errors))]
+              ("internal_errors", str(set_state.internal_errors)),
+              ("incomplete_sets", str(set_state.incomplete_sets)), ("missing_sets", str(set_state.missing_sets)),
+              ("event_log", set_state.event_log), ("event_log_failures", str(set_state.event_log_failures)),
+              ("persist_isolations", set_state.persist_isolations)]
     arr.status.append(_status(level, f"{prefix}: gyro set", prefix, message, values))
     return arr
 

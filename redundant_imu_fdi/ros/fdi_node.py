@@ -21,7 +21,10 @@ Decisions where the issue is silent:
   given), accepted while unconfigured or inactive and applied at the next configure /
   activate (the pipeline is rebuilt: a rebuilt pipeline calibrates again).
 - Every isolation event is appended to the event log (fsynced) before it is published; a
-  failing log is reported and counted but never holds back the event.
+  failing log never holds back the event, and is loud: the set status goes ERROR with the
+  reason, ``event_log_failures`` counts the lost records and ``persist_isolations`` reads
+  broken, until a reset record is written (issue 11). The log is also probed at every
+  /diagnostics (EventLog.problem), so an unwritable log shows before the next event.
 - With persist_isolations the sensors logged since the last reset are isolated again at
   configure (reason "persisted", published on activate, not logged a second time).
 - ~/reset re-admits all sensors, calibrates again and appends a reset record to the log.
@@ -234,7 +237,10 @@ class FdiNode(LifecycleNode):
         self._bad_messages = 0
         self._ser_frame = None
         self._ser = None
-        self._log_failures = 0
+        self._log_failures = 0  # records that did not reach the disk, in all
+        self._log_unsaved = 0  # ... since the last reset record that did
+        self._log_error = ""  # why the last of them failed
+        self._log_problem = ""  # what EventLog.problem() said last
         path = os.path.expanduser(cfg.event_log) if cfg.event_log else ""
         try:
             self._event_log = EventLog(path) if path else None
@@ -279,7 +285,7 @@ class FdiNode(LifecycleNode):
 
     def _start_io(self) -> None:
         cfg = self.config
-        qos = input_qos(cfg.input_qos)
+        qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._restart_diag_timer()
         tick = min(0.2, cfg.stale_timeout / 5.0)
         self._stale_seen = list(self._rx)
@@ -421,13 +427,34 @@ class FdiNode(LifecycleNode):
             try:
                 self._event_log.append(ev)
             except Exception as e:  # noqa: BLE001
-                self._log_failures += 1
-                self.get_logger().error(f"event log append failed: {e}")
+                self._log_failed(e, "the event is published but not on disk")
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         self.get_logger().warning(
             f"{conv._text(ev.reason)}: {ev.sensor_name or 'fault detected, not isolable'} at "
             f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
             f"{', '.join(ev.active_sensors)}")
+
+    def _log_failed(self, err: Exception, consequence: str) -> None:
+        """A record not written: counted, and the set goes ERROR until a reset record is
+        written (issue 11); persist_isolations cannot restore what is not on disk."""
+        self._log_failures += 1
+        self._log_unsaved += 1
+        reason = getattr(err, "strerror", None) or f"{type(err).__name__}: {err}"
+        self._log_error = f"write failed: {reason}"
+        self.get_logger().error(f"event log {self.config.event_log}: {self._log_error}; {consequence}")
+
+    def _event_log_state(self) -> str:
+        """"off", "ok", or why records are (or will be) lost."""
+        if self._event_log is None:
+            return "off"
+        if self._log_unsaved:
+            return self._log_error
+        problem = self._event_log.problem()
+        if problem != self._log_problem:
+            self._log_problem = problem
+            if problem:
+                self.get_logger().error(f"event log: {problem}; the next isolation will not be on disk")
+        return problem or "ok"
 
     # ------------------------------------------------------------ diagnostics
     def _now(self) -> float:
@@ -476,11 +503,16 @@ class FdiNode(LifecycleNode):
         if cap is None:
             n = sum(bool(a) for a in monitor.active)
             cap = "isolation" if n >= 5 else "detection_only" if n == 4 else "none"
+        log = self._event_log_state()
         return SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=self.config.method,
                         threshold=float(monitor.threshold), epochs=self._epochs,
                         sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                         bad_messages=self._bad_messages,
-                        internal_errors=self._internal_errors + self._inputs.errors)
+                        internal_errors=self._internal_errors + self._inputs.errors,
+                        event_log=log, event_log_failures=self._log_failures,
+                        persist_isolations=("off" if not self.config.persist_isolations else
+                                            "on" if log == "ok" else "broken"),
+                        incomplete_sets=self._pipeline.incomplete_sets, missing_sets=self._pipeline.missing_sets)
 
     def _publish_diagnostics(self) -> None:
         if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):
@@ -506,9 +538,9 @@ class FdiNode(LifecycleNode):
         if self._event_log is not None:
             try:
                 self._event_log.append_reset(stamp)
+                self._log_unsaved, self._log_error = 0, ""  # what was lost is reset now
             except Exception as e:  # noqa: BLE001
-                self._log_failures += 1
-                self.get_logger().error(f"event log reset record failed: {e}")
+                self._log_failed(e, "the log still holds the isolations before this reset")
         self._isolation_reason = [""] * self.config.m
         self._last_result = None
         self._last_mode = None
