@@ -254,7 +254,8 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
             cap = getattr(monitor, "capability", "isolation")
             st = SetState(mode=conv._text(monitor.mode), capability=conv._text(cap), method=cfg.method,
                           threshold=float(monitor.threshold), epochs=state["epochs"],
-                          sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected)
+                          sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
+                          incomplete_sets=pipeline.incomplete_sets, missing_sets=pipeline.missing_sets)
             arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
             write(c_diag, _ns(stamp), serialize_message(arr))
 
@@ -375,6 +376,8 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         "rejected_samples": int(sum(by_reason.values())),
         "rejected_by_reason": by_reason,
         "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
+        "incomplete_sets": int(pipeline.incomplete_sets),  # an active gyro's sample absent
+        "missing_sets": int(pipeline.missing_sets),  # no sample at all (gaps in the set stamps)
         "isolations": isolations,
         "detections_not_isolable": not_isolable,
         "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],

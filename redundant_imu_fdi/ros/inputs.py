@@ -12,6 +12,7 @@ lock, so a reset or a parameter change never lands in the middle of an epoch.
 from __future__ import annotations
 
 import gc
+import math
 import os
 import sys
 import threading
@@ -27,9 +28,10 @@ from rclpy.subscription import Subscription
 from ..config import FdiConfig
 from . import conversions as conv
 
-#: sensor_data (best effort, volatile) with a 100-deep queue: 0.1 s at 1000 Hz. The node
-#: can be descheduled a few ms on a loaded machine, and sensor_data's keep-last 5 then lost
-#: samples at 1000 Hz (make bench). Depth is the subscriber's alone: no QoS mismatch.
+#: sensor_data (best effort, volatile) with a queue of at least 100 (input_qos makes it
+#: QUEUE_SECONDS of samples). The node can be descheduled on a loaded machine, and
+#: sensor_data's keep-last 5 then lost samples at 1000 Hz (make bench). Depth is the
+#: subscriber's alone: no QoS mismatch.
 SENSOR_INPUT_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.BEST_EFFORT,
                               durability=DurabilityPolicy.VOLATILE)
@@ -51,10 +53,21 @@ WAIT_TIMEOUT = 0.5
 SWITCH_INTERVAL = 0.0002
 
 
-def input_qos(name: str) -> QoSProfile:
-    """sensor_data: best effort, keep last 100, volatile (also matches reliable publishers);
-    reliable: keep last 1000 (bag replay faster than real time)."""
-    return SENSOR_INPUT_QOS if name == "sensor_data" else RELIABLE_INPUT_QOS
+#: s of samples the input queues hold at the sample rate (issue 11): a node descheduled
+#: on a busy machine falls behind and catches up by taking what is queued; a queue of
+#: 0.1 s at 1000 Hz overflowed (dropped sets) whenever the node lagged 0.1 s.
+QUEUE_SECONDS = 1.0
+
+
+def input_qos(name: str, sample_rate: float = 0.0) -> QoSProfile:
+    """sensor_data: best effort, volatile (also matches reliable publishers), keep last
+    max(100, QUEUE_SECONDS of samples); reliable: keep last max(1000, the same) (bag
+    replay faster than real time)."""
+    base = SENSOR_INPUT_QOS if name == "sensor_data" else RELIABLE_INPUT_QOS
+    depth = max(base.depth, int(math.ceil(QUEUE_SECONDS * sample_rate)))
+    if depth == base.depth:
+        return base
+    return QoSProfile(depth=depth, history=base.history, reliability=base.reliability, durability=base.durability)
 
 
 def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]]]:

@@ -50,7 +50,7 @@ class RelayNode(Node):
         # patched per set: the same per-epoch work as fdi_node's FusedImuSerializer
         self._serialize = conv.FusedImuSerializer(cfg.body_frame_id)
         self._bad_messages = 0
-        qos = input_qos(cfg.input_qos)
+        qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._inputs = InputLoop(self, threading.Lock())  # fdi_node's input thread
         for topic, kind, channels in channel_groups(cfg):
             self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
