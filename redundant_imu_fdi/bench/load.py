@@ -12,6 +12,13 @@ the offered rate does not sag under load; the receiver is the nodes' own input t
 
 Both nodes run with the same arguments (topics, sample_rate, QoS), so the FDI's cost is
 the ratio of the two figures measured in the same run, which holds on a noisy machine.
+
+A vehicle computer is never idle (issue 11): ``competing_load=n`` runs n busy-loop
+processes (one core each) from before the node starts to the end of the run, started and
+stopped by run_load itself (each also ends on its own after a bound). With the FDI node
+the receiver also reads its /diagnostics, so the sets the node itself counted as dropped
+(incomplete_sets + missing_sets over the measured window) stand beside the sets the
+receiver never saw.
 """
 from __future__ import annotations
 
@@ -21,6 +28,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -48,6 +56,10 @@ class LoadResult:
     rss_end_mb: float
     command: str
     segments: int = 1  # runs pooled into this result (pooled)
+    competing_load: int = 0  # busy-loop processes (cores) running beside the node
+    competing_load_share: float = 0.0  # their CPU share over the window (1.0 = one core)
+    node_incomplete_sets: int | None = None  # fdi: its diagnostics' counts over the window
+    node_missing_sets: int | None = None
     latencies_ms: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
 
     def as_dict(self) -> dict:
@@ -68,6 +80,11 @@ def pooled(results: list[LoadResult]) -> LoadResult:
     w = np.array([r.duration_s for r in results])
     lat = np.concatenate([r.latencies_ms for r in results])
     p50, p99, mx = _percentiles(lat)
+
+    def total(name: str) -> int | None:
+        vals = [getattr(r, name) for r in results]
+        return None if any(v is None for v in vals) else sum(vals)
+
     return replace(
         results[0], duration_s=float(w.sum()),
         published_sets=sum(r.published_sets for r in results),
@@ -76,7 +93,9 @@ def pooled(results: list[LoadResult]) -> LoadResult:
         latency_p50_ms=p50, latency_p99_ms=p99, latency_max_ms=mx,
         cpu_share=float(np.average([r.cpu_share for r in results], weights=w)),
         load_cpu_share=float(np.average([r.load_cpu_share for r in results], weights=w)),
-        rss_end_mb=results[-1].rss_end_mb, segments=sum(r.segments for r in results), latencies_ms=lat)
+        rss_end_mb=results[-1].rss_end_mb, segments=sum(r.segments for r in results), latencies_ms=lat,
+        competing_load_share=float(np.average([r.competing_load_share for r in results], weights=w)),
+        node_incomplete_sets=total("node_incomplete_sets"), node_missing_sets=total("node_missing_sets"))
 
 
 def run_abba(rate: float, duration: float, **kwargs) -> dict[str, LoadResult]:
@@ -87,6 +106,45 @@ def run_abba(rate: float, duration: float, **kwargs) -> dict[str, LoadResult]:
     for kind in ("fdi", "relay", "relay", "fdi"):
         runs[kind].append(run_load(kind, rate, duration / 2.0, **kwargs))
     return {kind: pooled(rs) for kind, rs in runs.items()}
+
+
+#: A busy loop that ends by itself at a deadline (argv[1], monotonic s): the competing load.
+_BUSY = """import sys, time
+end = float(sys.argv[1])
+x = 0
+while time.monotonic() < end:
+    for _ in range(20000):
+        x += 1
+"""
+
+
+@contextmanager
+def cpu_load(cores: int, max_s: float):
+    """``cores`` busy-loop processes (one core each), for at most ``max_s`` s; stopped on
+    exit (SIGTERM, then SIGKILL). Yields their psutil.Process objects."""
+    import psutil
+
+    deadline = time.monotonic() + max_s
+    procs = [subprocess.Popen([sys.executable, "-c", _BUSY, repr(deadline)], stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(cores)]
+    try:
+        yield [psutil.Process(p.pid) for p in procs]
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def _cpu_s(procs) -> float:
+    try:
+        return sum(sum(p.cpu_times()[:2]) for p in procs)
+    except Exception:  # noqa: BLE001 - a process gone
+        return float("nan")
 
 
 def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
@@ -113,19 +171,24 @@ def _rss_mb(proc) -> float:
 
 def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
              calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
-             start_timeout: float = 30.0) -> LoadResult:
+             start_timeout: float = 30.0, competing_load: int = 0) -> LoadResult:
     """Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure
-    the window after the warm-up (the FDI node is past calibration by then)."""
+    the window after the warm-up (the FDI node is past calibration by then);
+    ``competing_load`` busy-loop processes run from before the node starts to the end."""
     import psutil
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import qos_profile_sensor_data
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu
 
     from ..bag.typestore import IMU, value_offset
-    from ..ros.inputs import SENSOR_INPUT_QOS, InputLoop
+    from ..ros.inputs import InputLoop, input_qos
 
     cmd = node_command(kind, rate, calibration_time)
+    stack = ExitStack()  # the competing load: bounded, and stopped in the finally below
+    load = stack.enter_context(cpu_load(competing_load, start_timeout + warmup + duration + settle + 30.0)) \
+        if competing_load else []
     log = open(os.environ.get("LOAD_NODE_LOG", os.devnull), "wb")
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     ps = psutil.Process(proc.pid)
@@ -146,10 +209,21 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         sec, nsec = stamp_of(data, 4)
         received.append((sec * 1_000_000_000 + nsec, t))
 
-    # the nodes' own input thread and QoS (100 deep): the receiver is as lean as their
-    # inputs, and a stall of this process is not counted as the node's drop
+    # the nodes' own input thread and QoS (QUEUE_SECONDS deep): the receiver is as lean as
+    # their inputs, and a stall of this process is not counted as the node's drop
     receiver = InputLoop(node, threading.Lock())
-    receiver.subscribe(Imu, _fused_topic(kind), on_fused, SENSOR_INPUT_QOS, raw=True)
+    receiver.subscribe(Imu, _fused_topic(kind), on_fused, input_qos("sensor_data", rate), raw=True)
+    counted: list[tuple[float, int, int]] = []  # (perf_counter, incomplete_sets, missing_sets)
+
+    def on_diagnostics(msg) -> None:
+        for st in msg.status:
+            if st.name == f"{FDI_NODE}: gyro set":
+                v = {kv.key: kv.value for kv in st.values}
+                if "incomplete_sets" in v:
+                    counted.append((time.perf_counter(), int(v["incomplete_sets"]), int(v["missing_sets"])))
+
+    if kind == "fdi":
+        receiver.subscribe(DiagnosticArray, "/diagnostics", on_diagnostics, 10, raw=False)
     receiver.start()
     try:
         t_end = time.monotonic() + start_timeout
@@ -187,6 +261,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         for k in range(n):
             if k == n_warm:
                 cpu["start"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
+                cpu["load_start"] = _cpu_s(load)
             deadline = t0 + k / rate
             delay = deadline - time.perf_counter()
             if delay > 0:
@@ -200,7 +275,12 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
                 publish(bytes(tpl))
             pub_time[k] = time.perf_counter()
         cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
+        cpu["load_end"] = _cpu_s(load)
         time.sleep(settle)
+        if kind == "fdi":  # the node's counts after the window: its next /diagnostics
+            t_wait = time.monotonic() + 3.0
+            while not (counted and counted[-1][0] > cpu["end"][0]) and time.monotonic() < t_wait:
+                time.sleep(0.05)
     finally:
         receiver.stop()
         node.destroy_node()
@@ -213,6 +293,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
             proc.kill()
             proc.wait()
         log.close()
+        stack.close()
 
     window = slice(n_warm, n)
     # the set's stamp is the mean of its members' stamps as float seconds (~0.2 us of
@@ -228,6 +309,11 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     lat_ms = np.asarray(lat) * 1e3
     (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu["start"], cpu["end"]
     p50, p99, mx = _percentiles(lat_ms)
+    # the node's own counts over the window: from its last /diagnostics before the window
+    # (within one diagnostics_period) to its first after it
+    before = [c for c in counted if c[0] <= w0]
+    after = [c for c in counted if c[0] > w1]
+    node_counts = (after[0][1] - before[-1][1], after[0][2] - before[-1][2]) if before and after else (None, None)
     return LoadResult(
         node=kind, rate_hz=float(rate), duration_s=float(duration),
         published_sets=int(n - n_warm), received_sets=len(seen),
@@ -236,5 +322,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         cpu_share=float((c1 - c0) / (w1 - w0)), load_cpu_share=float((o1 - o0) / (w1 - w0)),
         rss_start_mb=float(r0), rss_end_mb=float(r1),
         command=" ".join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
-        latencies_ms=lat_ms,
+        latencies_ms=lat_ms, competing_load=int(competing_load),
+        competing_load_share=float((cpu["load_end"] - cpu["load_start"]) / (w1 - w0)) if load else 0.0,
+        node_incomplete_sets=node_counts[0], node_missing_sets=node_counts[1],
     )

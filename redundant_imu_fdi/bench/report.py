@@ -4,9 +4,11 @@ docs/bench.md, each figure with the command that produced it.
     python -m redundant_imu_fdi.bench.report --out docs [--quick] [--skip-dds]
 
 --quick runs every section at small sizes (seconds; what test_bench.py exercises);
---skip-dds leaves out the node-over-DDS sections. Figures that are compared (two-stage
-vs augmented KF, FDI node vs relay) are measured in the same run, interleaved or back to
-back, so their ratio holds on a noisy machine. Targets are reported, never asserted.
+--skip-dds leaves out the node-over-DDS sections (dds_load: the 1000 and 200 Hz runs
+again with a one-core busy loop beside the node, started and stopped by the bench).
+Figures that are compared (two-stage vs augmented KF, FDI node vs relay) are measured in
+the same run, interleaved or back to back, so their ratio holds on a noisy machine.
+Targets are reported, never asserted.
 """
 from __future__ import annotations
 
@@ -30,6 +32,9 @@ SIZES = {
                   dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0),
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
+#: Rates of the runs under a competing load of LOAD_CORES busy-loop cores (issue 11).
+LOADED_RATES = (1000.0, 200.0)
+LOAD_CORES = 1
 
 
 class Report:
@@ -127,6 +132,37 @@ def _dds(rep: Report, s: dict, cmd: str) -> None:
             "no growth (< +1 MB)", r.rss_end_mb - r.rss_start_mb < 1.0)
 
 
+def _dds_loaded(rep: Report, s: dict, cmd: str) -> None:
+    """FDI and relay, ABBA, with LOAD_CORES busy-loop processes started by the bench
+    beside each node run. Target: the FDI drops no more sets than the relay; the sets it
+    does drop are counted in its own diagnostics (incomplete_sets + missing_sets)."""
+    from redundant_imu_fdi.bench.load import run_abba
+
+    rows = []
+    for rate in LOADED_RATES:
+        pair = run_abba(rate, s["dds_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"],
+                        competing_load=LOAD_CORES)
+        fdi, relay = pair["fdi"], pair["relay"]
+        for kind, r in pair.items():
+            rows.append(r.as_dict())
+            c = (f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s, competing_load={LOAD_CORES}): "
+                 f"{r.segments} runs of {r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi, "
+                 f"{LOAD_CORES} busy-loop core(s) at {r.competing_load_share:.2f} core beside the node: {r.command})")
+            tag = f"{kind} {rate:g} Hz, {LOAD_CORES}-core load"
+            rep.add("dds_load", f"{tag}: dropped sets of {r.published_sets}", r.dropped_sets, "count", c,
+                    "<= relay's" if kind == "fdi" else "", (fdi.dropped_sets <= relay.dropped_sets)
+                    if kind == "fdi" else None)
+            rep.add("dds_load", f"{tag}: latency p99", r.latency_p99_ms, "ms", c)
+            rep.add("dds_load", f"{tag}: latency max", r.latency_max_ms, "ms", c)
+            rep.add("dds_load", f"{tag}: CPU share (1 = one core)", r.cpu_share, "cores", c)
+            if kind == "fdi" and r.node_incomplete_sets is not None:
+                rep.add("dds_load", f"{tag}: sets the node counted dropped (incomplete + missing)",
+                        r.node_incomplete_sets + r.node_missing_sets, "count", c)
+        rep.add("dds_load", f"FDI / relay p99 latency at {rate:g} Hz, {LOAD_CORES}-core load",
+                fdi.latency_p99_ms / relay.latency_p99_ms, "x", f"{cmd}  (same run, interleaved fdi relay relay fdi)")
+    rep.details["dds_load_competing"] = rows
+
+
 def _fmt(v: float) -> str:
     if not math.isfinite(v):
         return str(v)
@@ -182,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_dds:
         dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
         rep.section("dds", lambda: _dds(rep, s, cmd))
+        rep.section("dds_load", lambda: _dds_loaded(rep, s, cmd))
     data = {"command": cmd, "mode": mode, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "machine": machine(), "sizes": s, "skip_dds": bool(args.skip_dds),
             "figures": rep.figures, "details": rep.details, "errors": rep.errors}
