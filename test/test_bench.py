@@ -8,7 +8,7 @@ import math
 import subprocess
 import sys
 
-from redundant_imu_fdi.bench.load import run_load
+from redundant_imu_fdi.bench.load import cpu_load, run_load
 
 FIGURE_KEYS = {"section", "name", "value", "unit", "target", "ok", "command"}
 
@@ -37,16 +37,33 @@ def test_quick_report_schema(tmp_path) -> None:
     assert "figure" in p.stdout  # the printed table
 
 
+def test_competing_load_runs_and_is_stopped() -> None:
+    """cpu_load: busy-loop processes that burn CPU while held and are gone after."""
+    import time
+
+    with cpu_load(1, max_s=30.0) as procs:
+        time.sleep(0.5)
+        assert len(procs) == 1 and procs[0].is_running()
+        assert sum(procs[0].cpu_times()[:2]) > 0.0
+    assert not procs[0].is_running() or procs[0].status() == "zombie"
+
+
 def test_dds_load_figures_are_finite() -> None:
-    """One short run of the load generator against the FDI node over loopback DDS."""
+    """One short run of the load generator against the FDI node over loopback DDS, with
+    the competing load of the loaded bench rows (one busy-loop core)."""
     from ros_helpers import ensure_rclpy
 
     ensure_rclpy()  # the test process's context (run_load then leaves it alone)
-    r = run_load("fdi", 100.0, 1.5, warmup=2.0, calibration_time=1.0)
+    r = run_load("fdi", 100.0, 1.5, warmup=2.0, calibration_time=1.0, competing_load=1)
     d = r.as_dict()
     assert r.published_sets == 150
     assert 0 < r.received_sets <= r.published_sets
     assert r.dropped_sets == r.published_sets - r.received_sets
-    for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms", "cpu_share", "rss_start_mb", "rss_end_mb"):
+    for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms", "cpu_share", "rss_start_mb", "rss_end_mb",
+              "competing_load_share"):
         assert math.isfinite(d[k]) and d[k] >= 0, k
     assert r.latency_p50_ms <= r.latency_p99_ms <= r.latency_max_ms
+    assert r.competing_load == 1 and r.competing_load_share > 0.0
+    # the node's own counts of dropped sets over the window, read from its /diagnostics
+    assert r.node_incomplete_sets is not None and r.node_incomplete_sets >= 0
+    assert r.node_missing_sets is not None and r.node_missing_sets >= 0

@@ -194,6 +194,87 @@ def test_exit_2_with_one_line_reason(tmp_path):
         assert len(lines) == 1 and word in lines[0], p.stderr
 
 
+def _one_line_error(capsys, argv) -> str:
+    """Run argv in-process: exit 2 and one line on stderr (a traceback would raise here)."""
+    assert main(argv) == 2, argv
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def test_bad_inputs_get_one_line_never_a_traceback(tmp_path, capsys):
+    """Issue 11, item 5: each case once, with the word its line must hold."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    nominal = str(BAGS / "nominal.mcap")
+    cases = [
+        (["replay", nominal, "--out", str(afile)], "not a directory"),
+        (["replay", nominal, "--out", str(afile / "sub")], "cannot write there"),
+        (["replay", nominal, "--out", "/proc/redundant_imu_fdi_test/out"], "cannot write there"),
+        (["simulate", str(tmp_path / "big.mcap"), "--duration", "1e9"], "of memory"),
+        (["simulate", str(tmp_path / "late.mcap"), "--duration", "10", "--fault", "gyro_3:bias:45:10"],
+         "after the last sample"),
+        (["threshold", "--mtbf", "1e300", "--a1-ratio", "6"], "false_alarm_mtbf"),
+        (["threshold", "--mtbf", "1e7", "--a1-ratio", "1e6"], "--a1-ratio"),
+        (["montecarlo", "--fn", "5..2", "--runs", "10", "--out", str(tmp_path / "mc")], "--fn"),
+    ]
+    for argv, word in cases:
+        line = _one_line_error(capsys, argv)
+        assert word in line, (argv, line)
+    assert not (tmp_path / "big.mcap").exists() and not (tmp_path / "late.mcap").exists()
+    assert "1e+09 s at 50 Hz: 5e+10 sample-sets" in _one_line_error(
+        capsys, ["simulate", str(tmp_path / "big.mcap"), "--duration", "1e9"])  # the size, with the reason
+
+
+def test_threshold_at_the_a1_ratio_bound_prints_an_unbounded_mtbf(capsys):
+    """F/N = 100: the chain's ARL is beyond double precision (inf), printed, not divided by."""
+    assert main(["threshold", "--mtbf", "1e7", "--a1-ratio", "100"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:1] == ["arl"]]
+    assert rows and rows[0][-1] == "inf"
+
+
+def _rewrite(src: Path, dst: Path, retype: str | None = None, drop=None) -> None:
+    """Copy src; ``retype``: that topic written as std_msgs/Float64; ``drop(topic, k)``:
+    skip the k-th message of a topic."""
+    store = typestore()
+    seen: dict[str, int] = {}
+    with Reader(src) as reader, Writer(dst, version=9) as writer:
+        conns = {c.id: writer.add_connection(c.topic, "std_msgs/msg/Float64" if c.topic == retype else c.msgtype,
+                                             typestore=store) for c in reader.connections}
+        for c, ts, data in reader.messages():
+            k = seen[c.topic] = seen.get(c.topic, -1) + 1
+            if drop is not None and drop(c.topic, k):
+                continue
+            if c.topic == retype:
+                data = store.serialize_cdr(store.types["std_msgs/msg/Float64"](data=1.0), "std_msgs/msg/Float64")
+            writer.write(conns[c.id], ts, data)
+
+
+def test_replay_warns_about_a_wrong_typed_topic_and_names_it(tmp_path, capsys):
+    bag = tmp_path / "wrong"
+    _rewrite(BAGS / "nominal.mcap", bag, retype="/gyros/gyro_4")
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: /gyros/gyro_4 (gyro_4) is recorded as std_msgs/msg/Float64" in err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["topics_not_read"] == [{"sensor": "gyro_4", "topic": "/gyros/gyro_4", "configured": "sensor_msgs/msg/Imu",
+                                     "found": ["std_msgs/msg/Float64"]}]
+    # and what that means: gyro_4 never came, so it is isolated by timeout (as in the node)
+    assert [(e["sensor"], e["reason"]) for e in s["isolations"]] == [("gyro_4", "timeout")]
+
+
+def test_replay_counts_dropped_sets(tmp_path):
+    """gyro_4 loses messages 1500-1509 and every gyro loses 2000-2004: 10 incomplete and 5
+    missing sets in summary.json (issue 11: dropped sets are counted, never silent)."""
+    bag = tmp_path / "dropped"
+    _rewrite(BAGS / "nominal.mcap", bag, drop=lambda topic, k: topic.startswith("/gyros/") and (
+        (topic == "/gyros/gyro_4" and 1500 <= k < 1510) or 2000 <= k < 2005))
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert (s["incomplete_sets"], s["missing_sets"]) == (10, 5)
+    assert s["epochs"] == 3000 - 5 and s["isolations"] == [] and s["topics_not_read"] == []
+
+
 # ------------------------------------------------------------------ threshold
 def test_threshold_prints_both_designs_and_refuses_small_alpha(capsys):
     assert main(["threshold", "--a1-ratio", "6", "--noise", "4.8481e-6", "--mtbf", "9.4608e7"]) == 0

@@ -214,6 +214,25 @@ BAD_PARAMETERS = [
     ("scale_factor_std", float("nan")),
     ("bias_std", -1e-6),
     ("no_such_parameter", 1.0),
+    ("sampel_rate", 100.0),  # a typo: refused, not silently ignored (issue 11)
+    # ranges (issue 11): beyond them the node misbehaves
+    ("sync_wait", 1e9),  # the fused rate stalls at the first dropout
+    ("sync_wait", 0.6),  # longer than sensor_timeout (0.5 s)
+    ("diagnostics_period", 1e-6),  # 2,200 arrays/s
+    ("diagnostics_period", 1e4),
+    ("sensor_timeout", 1e3),
+    ("sensor_timeout", 0.01),  # under two periods at 50 Hz
+    ("stale_timeout", 1e-4),
+    ("stale_timeout", 1e4),
+    ("time_jump_threshold", 1e9),  # a real jump back never recognised
+    ("time_jump_threshold", 0.05),  # under sync_wait (0.1 s)
+    ("health_decimation", 10**9),
+    ("calibration_time", 1e9),
+    ("false_alarm_mtbf", 1e300),  # beyond what the ARL design resolves
+    ("false_alarm_mtbf", 0.1),
+    ("design_fault_ratio", 1e6),
+    ("sample_rate", 1e6),
+    ("sample_rate", 0.1),
 ]
 
 
@@ -223,6 +242,48 @@ def test_invalid_parameter_rejected_naming_it(name: str, value) -> None:
         FdiConfig.from_mapping({name: value})
     assert info.value.parameter == name
     assert str(info.value).startswith(name)
+
+
+#: The edges of every range of issue 11: accepted. Third item: the other parameters the
+#: edge needs (sync_wait <= sensor_timeout <= ...; the defaults otherwise).
+EDGES = [
+    ("sync_wait", 0.0, {}), ("sync_wait", 1.0, {"sensor_timeout": 3.0}),
+    ("diagnostics_period", 0.05, {}), ("diagnostics_period", 60.0, {}),
+    ("sensor_timeout", 0.04, {"sync_wait": 0.04}), ("sensor_timeout", 10.0, {}),
+    ("stale_timeout", 0.1, {}), ("stale_timeout", 60.0, {}),
+    ("time_jump_threshold", 0.1, {}), ("time_jump_threshold", 60.0, {}),
+    ("health_decimation", 3000, {}), ("calibration_time", 3600.0, {}),
+    ("false_alarm_mtbf", 1.0, {}), ("false_alarm_mtbf", 3.3e10, {}), ("design_fault_ratio", 100.0, {}),
+    ("sample_rate", 1.0, {"sensor_timeout": 2.0, "time_jump_threshold": 2.0}), ("sample_rate", 10_000.0, {}),
+]
+
+
+@pytest.mark.parametrize("name,value,others", EDGES, ids=[f"{n}={v!r}" for n, v, _ in EDGES])
+def test_range_edges_accepted(name: str, value, others: dict) -> None:
+    assert getattr(FdiConfig.from_mapping({**others, name: value}), name) == value
+
+
+@pytest.mark.parametrize("name,value", [("sync_wait", 1e9), ("diagnostics_period", 1e-6)])
+def test_range_refusal_gives_the_range(name: str, value) -> None:
+    with pytest.raises(ConfigError, match=r"must be in \[[0-9.e+-]+, [0-9.e+-]+\] s, got"):
+        FdiConfig.from_mapping({name: value})
+
+
+# A parameter file as the node reads it (rcl): YAML 1.2 numbers are doubles in both.
+YAML_ROWS = [
+    ("noise_std: 1e-6", "noise_std", (1e-6,) * 6),
+    ("false_alarm_mtbf: 1.0e9", "false_alarm_mtbf", 1e9),
+    ("sample_rate: 0x64", "sample_rate", 100.0),  # strtol base 0, as rcl
+    ("persist_isolations: y", "persist_isolations", True),  # an rcl bool word
+    ("body_frame_id: 1_000", "body_frame_id", "1_000"),  # a string for rcl, 1000 for YAML 1.1
+]
+
+
+@pytest.mark.parametrize("line,name,value", YAML_ROWS, ids=[r[0] for r in YAML_ROWS])
+def test_parameter_file_read_as_ros_reads_it(tmp_path, line: str, name: str, value) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text(f"/**:\n  ros__parameters:\n    {line}\n")
+    assert getattr(FdiConfig.from_yaml(f), name) == value
 
 
 def test_every_parameter_has_an_invalid_row() -> None:
@@ -293,6 +354,7 @@ def test_nan_and_inf_values_rejected_and_counted(sensor: int) -> None:
     assert _events(res) == []
     assert _rejects(pipe, "non_finite")[sensor] == len(bad)
     assert len(res) == DATA_N  # every set still comes out, without the bad sample
+    assert pipe.incomplete_sets == 0  # the sample came: counted as rejected, not as lost
     for k in bad:
         r = next(r for r in res if abs(r.stamp - stamps[k, 0]) < 1e-6)
         assert not r.present[sensor] and r.present.sum() == 5
@@ -327,6 +389,20 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
     assert len(res) == DATA_N and all(r.present.all() for r in res)
 
 
+def test_lost_samples_and_sets_are_counted_never_silent() -> None:
+    """Issue 11: gyro_4 loses sets 150-159 (10 samples), then every gyro loses sets
+    250-254 (a stall that overflowed every input queue). Outcome: 10 incomplete sets and
+    5 missing sets counted, every other set comes out complete, no isolation (0.1 s and
+    0.2 s are under sensor_timeout)."""
+    stamps, values = _stream()
+    pipe = _pipeline()
+    res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: (i == 3 and 150 <= k < 160) or 250 <= k < 255))
+    assert _events(res) == []
+    assert (pipe.incomplete_sets, pipe.missing_sets) == (10, 5)
+    assert len(res) == DATA_N - 5
+    assert sum(not r.present.all() for r in res) == 10
+
+
 def test_stamps_jittered_by_half_a_period_still_assemble() -> None:
     """Each stamp off by up to +-1/4 period: a set spans at most half a period, the
     sync_tolerance (0.5 of the period), so every set is assembled complete."""
@@ -359,6 +435,9 @@ def test_silent_gyro_isolated_by_timeout_and_stays_isolated_when_back() -> None:
     ev = _events(res)
     assert [(e.sensor_index, e.reason) for e in ev] == [(2, "timeout")]
     assert T0 + 4.0 + 0.5 - 0.03 <= ev[0].stamp <= T0 + 4.0 + 0.5 + 0.1
+    # incomplete while gyro_3 was active (0.5 s = 25 sets, to the set of its isolation);
+    # sets without an isolated gyro are complete
+    assert 25 <= pipe.incomplete_sets <= 27 and pipe.missing_sets == 0
     assert not res[-1].active[2] and res[-1].active.sum() == 5
     pipe.reset()
     stamps2, values2 = _stream(200, seed=4)
@@ -378,6 +457,7 @@ def test_backward_time_jump_resets_without_isolation() -> None:
     after = [r for r in res[DATA_N - 5:] if r.stamp < T0 + 4.0 - 1e-6]  # the replayed sets
     assert len(after) >= 190  # all 200 but those the assembly drops while it resets
     assert res[-1].active.all()
+    assert pipe.missing_sets == 0  # no gap is counted across the jump
 
 
 def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:

@@ -273,3 +273,135 @@ def test_runtime_parameter_changes_validated_applied_or_refused(harness, ros_pro
     assert vals[0].double_value == 0.7 and vals[1].double_value == 50.0
     h.publish(0, 30)
     assert proc.poll() is None
+
+
+# ---------------------------------------------------------------- issue 11: lost events, dropped sets
+def _set_status(h: "Harness"):
+    """The last 'gyro set' status of the node under test: (status, values)."""
+    for arr in reversed(h.diag):
+        for st in arr.status:
+            if st.name == f"{h.fdi_name}: gyro set":
+                return st, {kv.key: kv.value for kv in st.values}
+    return None, {}
+
+
+def _set_values_become(h: "Harness", timeout: float, **want: str) -> bool:
+    return h.wait(lambda: all(_set_status(h)[1].get(k) == v for k, v in want.items()), timeout)
+
+
+def _reset(h: "Harness"):
+    from std_srvs.srv import Trigger
+
+    cli = h.node.create_client(Trigger, f"{h.fdi}/reset")
+    assert cli.wait_for_service(timeout_sec=5.0)
+    fut = cli.call_async(Trigger.Request())
+    assert h.wait(fut.done, 15.0)
+    h.node.destroy_client(cli)
+    return fut.result()
+
+
+def test_event_log_on_a_full_disk_is_loud(harness, ros_processes) -> None:
+    """event_log /dev/full (every write: ENOSPC). The timeout isolation of gyro_6 is still
+    published, and the set status goes ERROR with the reason, event_log_failures 1 and
+    persist_isolations broken (the isolation would not survive a restart)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    h = harness
+    proc = ros_processes(_node_args(h, "/dev/full", persist_isolations="true"))
+    h.wait_node(proc)
+    h.publish(0, 150)  # calibration (2 s) done
+    assert _set_values_become(h, 5.0, event_log="ok", persist_isolations="on"), _set_status(h)
+    h.publish(150, 50, silent={5})  # gyro_6 silent 1 s > sensor_timeout
+    assert h.wait(lambda: len(h.events) >= 1, 5.0), proc.output()[-3000:]
+    assert _set_values_become(h, 5.0, event_log_failures="1", persist_isolations="broken"), _set_status(h)
+    st, values = _set_status(h)
+    assert st.level == DiagnosticStatus.ERROR
+    assert st.message.startswith("event log failing (write failed: No space left on device): 1 record(s) not on "
+                                 "disk; persist_isolations broken"), st.message
+    assert values["event_log"] == "write failed: No space left on device"
+    assert [(e.sensor_name, e.reason_text) for e in h.events] == [("gyro_6", "timeout")]
+    assert "No space left on device" in proc.output()
+
+
+def _make_unwritable(path) -> None:
+    """Immutable (root ignores permissions) or read-only; skip where neither holds."""
+    if os.geteuid() == 0:
+        import shutil
+        import subprocess
+
+        if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(path)]).returncode:
+            pytest.skip("running as root without chattr +i: no way to make the log unwritable")
+    else:
+        path.chmod(0o444)
+    try:
+        open(path, "ab").close()
+    except OSError:
+        return
+    _make_writable(path)
+    pytest.skip(f"{path} stays writable on this file system")
+
+
+def _make_writable(path) -> None:
+    if os.geteuid() == 0:
+        import subprocess
+
+        subprocess.run(["chattr", "-i", str(path)], check=False)
+    else:
+        path.chmod(0o644)
+
+
+def test_event_log_made_unwritable_mid_run_is_loud_until_a_reset_is_logged(harness, ros_processes,
+                                                                          tmp_path) -> None:
+    """The log file made unwritable while the node runs. Outcomes: ERROR at the next
+    /diagnostics already (the log is probed, no event needed), then the isolation of gyro_6
+    not on disk (event_log_failures 1, persist_isolations broken), the ~/reset record
+    refused too (2); once writable again, a ~/reset writes its record and the set is OK."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from redundant_imu_fdi.core.event_log import isolated_since_reset, read_events
+
+    h = harness
+    log = tmp_path / "events.jsonl"
+    proc = ros_processes(_node_args(h, log, persist_isolations="true"))
+    h.wait_node(proc)
+    h.publish(0, 150)
+    assert _set_values_become(h, 5.0, event_log="ok", persist_isolations="on"), _set_status(h)
+    _make_unwritable(log)
+    try:
+        assert _set_values_become(h, 5.0, persist_isolations="broken", event_log_failures="0"), _set_status(h)
+        st, values = _set_status(h)
+        assert st.level == DiagnosticStatus.ERROR and "is not writable" in values["event_log"], (st.message, values)
+        h.publish(150, 50, silent={5})
+        assert h.wait(lambda: len(h.events) >= 1, 5.0), proc.output()[-3000:]
+        assert _set_values_become(h, 5.0, event_log_failures="1"), _set_status(h)
+        assert _set_status(h)[1]["event_log"].startswith("write failed: ")
+        assert _reset(h).success  # the gyros are re-admitted; its record cannot be written
+        assert _set_values_become(h, 5.0, event_log_failures="2", persist_isolations="broken"), _set_status(h)
+    finally:
+        _make_writable(log)
+    assert _reset(h).success
+    assert _set_values_become(h, 5.0, event_log="ok", persist_isolations="on", event_log_failures="2"), \
+        _set_status(h)
+    assert _set_status(h)[0].level != DiagnosticStatus.ERROR
+    assert [r["type"] for r in read_events(log)] == ["reset"]  # the isolation is not on disk: reported above
+    assert isolated_since_reset(log) == []
+
+
+def test_dropped_sets_counted_in_the_diagnostics(harness, ros_processes, tmp_path) -> None:
+    """gyro_4 sends nothing for sets 150-159 and no gyro sends sets 200-204 (what an input
+    queue overflow does). Outcome: incomplete_sets >= 10 and missing_sets >= 5 in the set
+    status (more only if the transport lost samples too: those are counted as well)."""
+    h = harness
+    proc = ros_processes(_node_args(h, tmp_path / "events.jsonl"))
+    h.wait_node(proc)
+    h.publish(0, 150)
+    h.publish(150, 10, silent={3})
+    h.publish(160, 40)
+    h.publish(205, 45)
+    ok = h.wait(lambda: int(_set_status(h)[1].get("incomplete_sets", 0)) >= 10
+                and int(_set_status(h)[1].get("missing_sets", 0)) >= 5, 5.0)
+    values = _set_status(h)[1]
+    assert ok, values
+    # slack for samples the transport itself lost on a loaded machine (each is counted)
+    assert int(values["incomplete_sets"]) <= 10 + 20 and int(values["missing_sets"]) <= 5 + 20, values
+    assert h.events == []  # 0.2 s and 0.1 s are under sensor_timeout
