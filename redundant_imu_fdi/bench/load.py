@@ -125,8 +125,11 @@ def cpu_load(cores: int, max_s: float):
     import psutil
 
     deadline = time.monotonic() + max_s
+    # a session of its own, as another program on the vehicle: with the kernel's autogroup
+    # scheduling it would otherwise share the bench's group and starve the load generator
     procs = [subprocess.Popen([sys.executable, "-c", _BUSY, repr(deadline)], stdin=subprocess.DEVNULL,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(cores)]
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+             for _ in range(cores)]
     try:
         yield [psutil.Process(p.pid) for p in procs]
     finally:

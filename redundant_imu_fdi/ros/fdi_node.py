@@ -562,6 +562,7 @@ class FdiNode(LifecycleNode):
         mapping.update({k: v for k, v in changes.items() if k in self._defaults})
         try:
             new = FdiConfig.from_mapping(mapping)
+            check_topics(new, self.get_name(), self.get_namespace())
         except ConfigError as e:
             return SetParametersResult(successful=False, reason=str(e))
         structural = sorted(n for n in changes if n not in LIVE_PARAMETERS and n != "use_sim_time")
