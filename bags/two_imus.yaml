@@ -9,4 +9,6 @@
     sensor_names: [gyro_1, gyro_2, gyro_3, gyro_4, gyro_5, gyro_6]
     sensor_topics: [/imu_a/data, /imu_a/data, /imu_a/data, /imu_b/data, /imu_b/data, /imu_b/data]
     sensor_types: [imu]
-    sensor_fields: [x, y, z, x, y, z]
+    # quoted: a bare y is a bool to ROS (rcl reads y / n / yes / no / on / off as bools),
+    # and rcl refuses a list of mixed types
+    sensor_fields: ['x', 'y', 'z', 'x', 'y', 'z']

@@ -400,7 +400,8 @@ def _scalar(name: str, v: Any, kind: type) -> Any:
     if kind is str:
         if isinstance(v, str):
             return v
-        raise ConfigError(name, f"expected a string, got {v!r}")
+        hint = " (a bare y, n, yes, no, on or off is a bool to ROS: quote it)" if isinstance(v, bool) else ""
+        raise ConfigError(name, f"expected a string, got {v!r}{hint}")
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise ConfigError(name, f"expected a {'double' if kind is float else 'integer'}, got {v!r}")
     if kind is int:

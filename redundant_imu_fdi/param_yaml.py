@@ -146,7 +146,9 @@ def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
                                      "arrays flat (sensor_axes as double[3m], row by row)", name)
             kinds = {type(x).__name__ for x in v}
             if len(kinds) > 1:
-                raise ParamFileError(f"a list of mixed types ({', '.join(sorted(kinds))}); rcl refuses it "
-                                     "(write 1.0, not 1, in a list of doubles)", name)
+                hint = ("quote the strings: a bare y, n, yes, no, on or off is a bool to rcl" if "bool" in kinds
+                        else "write 1.0, not 1, in a list of doubles")
+                raise ParamFileError(f"a list of mixed types ({', '.join(sorted(kinds))}); rcl refuses it ({hint})",
+                                     name)
         out[name] = v
     return out

@@ -114,6 +114,33 @@ def test_node_and_replay_read_one_file_to_one_config(tmp_path, ros_context) -> N
     assert node_cfg == replay_cfg.replace(autostart=False)
 
 
+@pytest.mark.parametrize("path", ["config/redundant_imu_fdi.yaml", "bags/two_imus.yaml"])
+def test_committed_parameter_files_mean_the_same_to_node_and_replay(ros_context, path) -> None:
+    """The files users are pointed to: rcl takes them (a bare ``y`` in a list of fields
+    is a bool to rcl, and the mixed list made it refuse bags/two_imus.yaml) and the node
+    and replay get one config from them."""
+    from redundant_imu_fdi.ros.fdi_node import FdiNode
+
+    f = ROOT / path
+    node = FdiNode(context=ros_context(["--ros-args", "--params-file", str(f)]))
+    try:
+        assert node._unknown_overrides() == []
+        node_cfg = FdiConfig.from_mapping(node._parameter_mapping())
+    finally:
+        node.destroy_node()
+    assert node_cfg == FdiConfig.from_yaml(f)
+
+
+def test_a_bare_y_gets_a_hint(tmp_path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    sensor_fields: [x, y, z, x, y, z]\n")
+    with pytest.raises(ConfigError, match=r"^sensor_fields: a list of mixed types \(bool, str\).*quote the strings"):
+        FdiConfig.from_yaml(f)
+    f.write_text("/**:\n  ros__parameters:\n    sensor_fields: y\n")
+    with pytest.raises(ConfigError, match="^sensor_fields: expected a string, got True .*quote it"):
+        FdiConfig.from_yaml(f)
+
+
 BAD_FILES = [
     ("sampel_rate: 100.0", "sampel_rate", "did you mean sample_rate"),
     ("diagnostics_period: 1e-6", "diagnostics_period", "[0.05, 60]"),
