@@ -34,6 +34,7 @@
        they come from PyPI, pinned in requirements.lock -->
 
   <test_depend>ament_flake8</test_depend>
+  <test_depend>lifecycle_msgs</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -23,14 +23,14 @@
                     /imu_7/data, /imu_7/data, /imu_7/data,
                     /imu_8/data, /imu_8/data, /imu_8/data]
     sensor_types: [imu]
-    sensor_fields: [x, y, z,
-                    x, y, z,
-                    x, y, z,
-                    x, y, z,
-                    x, y, z,
-                    x, y, z,
-                    x, y, z,
-                    x, y, z]
+    sensor_fields: [x, "y", z,
+                    x, "y", z,
+                    x, "y", z,
+                    x, "y", z,
+                    x, "y", z,
+                    x, "y", z,
+                    x, "y", z,
+                    x, "y", z]
     sensor_axes: [1.0, 0.0, 0.0,   # imu1_gx
                   0.0, 1.0, 0.0,   # imu1_gy
                   0.0, 0.0, 1.0,   # imu1_gz
@@ -57,9 +57,10 @@
                   0.0, 0.0, -1.0]  # imu8_gz
     sample_rate: 62.5  # Hz, the measured median rate
     saturation_limit: 34.87093349723915  # rad/s: |rate| >= this is rejected as saturated
-    # Given by the recording, not parameters of this version (yet):
-    # quantization: 0.0010642251536550791  # rad/s per LSB
-    # device_names: [imu_1, imu_2, imu_3, imu_4, imu_5, imu_6, imu_7, imu_8]  # one per IMU (topic), in channel order
+    quantization: 0.0010642251536550791  # rad/s per LSB
+    device_names: [imu_1, imu_2, imu_3,
+                   imu_4, imu_5, imu_6,
+                   imu_7, imu_8]
     # Accelerometers: linear_acceleration of the same topics (m/s^2, IMU axes), 0.0047884 m/s^2 per LSB, saturated at 156.899 m/s^2.
     # IMU positions (m, board frame):
     #   imu_1: [-0.00945, 0.00945, 0.001]

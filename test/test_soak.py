@@ -36,7 +36,9 @@ def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
     (each gets 6 x 60 s) may only lengthen the measured MTBF, which the factor also covers.
     """
     target = 60.0
-    cfg = FdiConfig.defaults().replace(false_alarm_mtbf=target, calibration_time=1.0)
+    # the design's own noise (configured): a learned one covers the data, so it is above
+    # the truth by its sampling error and the measured MTBF would be longer than designed
+    cfg = FdiConfig.paper(false_alarm_mtbf=target, calibration_time=1.0)
     mon = make_monitor(cfg)
     g = cfg.geometry()
     monitoring_s, alarms, healthy = 0.0, 0, set()

@@ -53,7 +53,7 @@ def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
     interleaved call by call so both see the same machine state; ratio = aug / two-stage."""
     from redundant_imu_fdi.core.kalman import AugmentedKalmanFilter, KalmanConfig, TwoStageKalmanFilter
 
-    cfg = FdiConfig.defaults()
+    cfg = FdiConfig.paper()
     g = cfg.geometry()
     sim = simulate(g, steps / cfg.sample_rate, cfg.sample_rate, SmoothRandom(seed=seed), seed=seed)
     parity = sim.measurements @ g.projector.T

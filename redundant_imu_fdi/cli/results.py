@@ -55,8 +55,8 @@ def monitor_run(duration: float, compensation: str, method: str, fault: bool, is
     geom = Geometry.dodecahedron()
     faults = [Fault(sensor=FAULT_SENSOR, kind="bias", onset=100.0, size=10.0)] if fault else []
     sim = simulate(geom, duration, rate, trajectory or Table2(), DEG_PER_HOUR, "table1", faults, seed)
-    cfg = FdiConfig.defaults().replace(method=method, compensation=compensation, sample_rate=rate,
-                                       calibration_time=calibration_time)
+    cfg = FdiConfig.paper(method=method, compensation=compensation, sample_rate=rate,
+                          calibration_time=calibration_time)
     mon = Monitor(geom, cfg.monitor_config(isolate=isolate))
     n, m = sim.measurements.shape
     out = Run(sim.t, np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty(n), [])

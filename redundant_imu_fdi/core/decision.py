@@ -9,12 +9,18 @@ real-array cascade: 14 healthy channels in 0.2 s). The guard turns such an alarm
 1. statistics at/over B on channels of two or more devices at once;
 2. an alarm on another device within ``window`` s of an isolation ("still inconsistent
    after an isolation");
-3. the mean test parity since the alarm's onset, x_bar over n epochs, is not explained by
+3. the mean parity since the alarm's onset (each epoch under one scale, the mean of the
+   test's), x_bar over n epochs, is not explained by
    the alarmed sensor's device D: with r = |x_bar|^2 - x_D^T V_DD^+ x_D, the residual
    n r dof / E0_D ~ chi2(dof) without a second fault; inconsistent when it exceeds the
    1e-4 quantile *and* r is over a fifth of |x_bar|^2 (two equal faults leave half; a
    large single fault leaves a small relative residual even where the scale differs
-   slightly between components).
+   slightly between components). Only over a quiet window (mean test scale >=
+   QUIET_SCALE; a fault moves the LS rate and with it the motion budget, so a double
+   fault at rest is seen at ~0.86):
+   in motion, or with the misalignment unlearned, the parity carries systematic errors
+   that do not average down over n epochs (a single ramp in motion read 32 % residual),
+   and rules 1 and 2 remain.
 A single real fault passes all three at the epoch of its alarm: no added delay.
 """
 from __future__ import annotations
@@ -31,6 +37,8 @@ P_INCONSISTENT = 1e-4
 RESIDUAL_FRACTION = 0.2
 #: the latch releases when every statistic is below this fraction of B
 RELEASE_FRACTION = 0.1
+#: rule 3 needs the test at (nearly) full sensitivity over its window
+QUIET_SCALE = 0.75
 
 
 class CascadeGuard:
@@ -58,12 +66,14 @@ class CascadeGuard:
             crit = float(chi2.isf(P_INCONSISTENT, dof)) if dof > 0 else math.inf
             self._sub[int(d)] = (idx, inv, e0, dof, crit)
         self._ring = np.zeros((RING, m))
+        self._scale = np.ones(RING)
         self._k0: int | None = None
 
-    def record(self, k: int, x: np.ndarray) -> None:
+    def record(self, k: int, x: np.ndarray, scale: float = 1.0) -> None:
         if self._k0 is None:
             self._k0 = k
         self._ring[k % RING] = x
+        self._scale[k % RING] = scale
 
     def isolated(self, stamp: float, device: int) -> None:
         self._last_iso_stamp = stamp
@@ -85,6 +95,8 @@ class CascadeGuard:
         if n < 1:
             return ""
         rows = np.arange(first, k + 1) % RING
+        if float(self._scale[rows].mean()) < QUIET_SCALE:
+            return ""
         xbar = self._ring[rows].mean(axis=0)
         total = float(xbar @ xbar)
         xd = xbar[idx]

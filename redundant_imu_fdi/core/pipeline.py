@@ -17,10 +17,17 @@ margin a late-delivered topic needs: offence time is consensus time, and a topic
 samples arrive late for a while (a loaded machine, one DDS queue behind: seen here at
 ~50 ms) is judged behind the others for that long; the sync window (0.1 s) was too
 tight for that. The event rides on that set's EpochResult, before the set's own events.
+
+Dropped sets are counted, never silent (issue 11): ``incomplete_sets`` = sets emitted
+without the sample of an active sensor (lost in transport, late, or not come when
+sync_wait ran out; an invalid sample is counted as rejected instead), ``missing_sets`` =
+sets of which no sample came at all, from the gaps of more than 1.5 periods between
+consecutive set stamps (not across a time jump).
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -42,6 +49,10 @@ class FdiPipeline:
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
+        self.incomplete_sets = 0
+        self.missing_sets = 0
+        self._prev_stamp = math.nan
+        self._rate = config.sample_rate
 
     def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
         mon = self.monitor
@@ -49,12 +60,21 @@ class FdiPipeline:
         for s in sets:
             if s.time_jump:
                 mon.notify_time_jump()
+                self._prev_stamp = math.nan
+            gap = (s.stamp - self._prev_stamp) * self._rate  # in periods; NaN at the start
+            if gap > 1.5:
+                self.missing_sets += int(round(gap)) - 1
+            self._prev_stamp = s.stamp
+            rates = s.rates
+            total = rates.sum()
+            if total != total and (np.isnan(rates) & ~s.invalid & mon.active).any():  # a NaN first: cheap
+                self.incomplete_sets += 1
             if self._clock_alarms:
                 events = self._isolate_clock(s.stamp)
-                r = mon.update(s.stamp, s.rates, s.invalid)
+                r = mon.update(s.stamp, rates, s.invalid)
                 out.append(dataclasses.replace(r, events=events + r.events) if events else r)
                 continue
-            out.append(mon.update(s.stamp, s.rates, s.invalid))
+            out.append(mon.update(s.stamp, rates, s.invalid))
         return out
 
     def _isolate_clock(self, stamp: float) -> tuple:

@@ -24,9 +24,11 @@ s^2(t) = max(s_env^2(t), c_w^2 |w|^2 + c_a^2 |w_dot|^2), two estimates of one th
   |w_dot|^2, exponentially weighted over ``learn_time``: predicts the error at the start
   of a manoeuvre. Single-fault robust for the same reason.
 The instantaneous part is capped by an error budget of consumer MEMS,
-(BUDGET_RATE |w|)^2 + (BUDGET_ACCEL |w_dot|)^2 (5 % of the rate: scale-factor
-nonlinearity, g-sensitivity and mounting left after calibration; 1 ms of rate change:
-filter and sampling differences; the real array's worst deviations are a third of it),
+(BUDGET_RATE |w|)^2 + (BUDGET_ACCEL |w_dot|)^2 (10 % of the rate: scale-factor
+nonlinearity, g-sensitivity and mounting left after calibration; 2 ms of rate change:
+filter and sampling differences; twice the real array's deviation where it is largest
+relative to the rate, 1.5-2.7 deg/s at 0.5-1 rad/s; at 5 % and 1 ms a turn right after
+a calibration at rest, before anything was learned, reached 1.4 B on one recording),
 or by 10x the learned model where that is larger: what motion cannot explain is not
 motion. Without the cap, two faults on two devices at rest left each other's energy in the
 residual, the test scaled itself down and neither was seen.
@@ -42,8 +44,8 @@ from scipy.stats import chi2
 
 from .geometry import Geometry
 
-BUDGET_RATE = 0.05  # rad/s of model error per rad/s of rate
-BUDGET_ACCEL = 1e-3  # s: rad/s of model error per rad/s^2 of angular acceleration
+BUDGET_RATE = 0.1  # rad/s of model error per rad/s of rate
+BUDGET_ACCEL = 2e-3  # s: rad/s of model error per rad/s^2 of angular acceleration
 LEARNED_MARGIN = 10.0  # the cap is at least this multiple of the learned variance
 
 
@@ -86,6 +88,7 @@ class MotionVariance:
             q = float(chi2.ppf(self.quantile, dof) / dof) if dof > 0 else math.inf
             self._dev[int(d)] = (idx, inv, e0, dof, q)
         self._e0_all = total
+        self._noise2 = float(np.mean(r))
         self._dof_all = m - 3
         self._q_all = float(chi2.ppf(self.quantile, m - 3) / (m - 3)) if m > 3 else math.inf
         self._prev_rate = None
@@ -112,15 +115,18 @@ class MotionVariance:
             idx, inv, e0, dof, q = self._dev[int(self._dev_of[j])]
             pd = parity[idx]
             resid = energy - float(pd @ inv @ pd)
+        budget = BUDGET_RATE**2 * w2 + BUDGET_ACCEL**2 * acc2
         if dof > 0:
             inst = max(0.0, resid - q * e0) / dof
             self.last_excess = (resid - e0) / dof
-            if learn and prev is not None:
+            # learn only where motion could matter (its budget above the noise): at rest
+            # the features are noise and the fit would only model the noise's scatter
+            if learn and prev is not None and budget > self._noise2:
                 self._learn(w2, acc2, self.last_excess)
         else:
             inst = 0.0
         model = self.coef[0] * w2 + self.coef[1] * acc2
-        cap = max(BUDGET_RATE**2 * w2 + BUDGET_ACCEL**2 * acc2, LEARNED_MARGIN * model)
+        cap = max(budget, LEARNED_MARGIN * model)
         decay = math.exp(-dt / self.release_time) if dt > 0 else 1.0
         self._env = max(min(inst, cap), self._env * decay)
         self.s2 = max(self._env, model)

@@ -87,7 +87,23 @@ def _value(v: Any) -> str:
         return repr(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
-    return str(v)
+    v = str(v)
+    # rcl reads a bare y / n / on / off / yes / no (and numbers, null) as other types: the
+    # y of sensor_fields would be a bool and the list refused
+    if v.lower() in _NOT_STRINGS or _looks_numeric(v):
+        return f'"{v}"'
+    return v
+
+
+_NOT_STRINGS = frozenset({"y", "n", "yes", "no", "on", "off", "true", "false", "null", "~", ""})
+
+
+def _looks_numeric(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
 
 
 def _line(name: str, v: Any, indent: str, group: int = 0, labels: list[str] | None = None) -> list[str]:

@@ -1,0 +1,41 @@
+"""Issue 9 item 9 on the committed real excerpt (bags/mimu4444_exp1_excerpt.mcap, 0-95 s
+of exp_1: 8 MEMS IMUs, 24 healthy gyro channels, three turns by hand up to 3 rad/s).
+
+Only what the import wrote is configured: channels, topics, mounting, rate and
+saturation; every other parameter is the default (noise learned from data, motion-aware
+test, bias tracking, device scope).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from redundant_imu_fdi.cli.realdata import evaluate
+
+BAG = Path(__file__).resolve().parents[1] / "bags" / "mimu4444_exp1_excerpt.mcap"
+
+
+@pytest.fixture(scope="module")
+def healthy() -> dict:
+    return evaluate(BAG)
+
+
+def test_no_healthy_channel_isolated_on_the_real_excerpt(healthy):
+    assert healthy["channels"] == 24
+    assert healthy["isolations"] == [], healthy["isolations"]
+    # the turn at 48.2 s took 14 channels down before issue 9; the peak stays below B
+    peak = max(healthy["max_stat_over_b"].values())
+    assert 0.0 < peak < 1.0
+    print(f"\nexcerpt: max statistic / B = {peak:.3f}")
+
+
+def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s():
+    # 49.7-72.0 s of the excerpt is a still pose; 3 deg/s on one channel from 55 s
+    r = evaluate(BAG, injections=[f"imu5_gx:bias:55:{math.radians(3.0)}"])
+    (f,) = r["injected"]
+    assert f["isolated_at"] is not None and 0.0 <= f["delay_s"] <= 20.0, f
+    assert f["others_isolated_before"] == 0
+    # device scope: imu5 leaves whole, nothing else does
+    assert sorted(d["channel"] for d in r["isolations"]) == ["imu5_gx", "imu5_gy", "imu5_gz"]
