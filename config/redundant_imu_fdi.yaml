@@ -128,5 +128,12 @@
     event_log: ~/.ros/redundant_imu_fdi/events.jsonl
     # Re-isolate at configure the gyros logged as isolated since the last ~/reset.
     persist_isolations: false
+    # Stored calibration (noise, misalignment, scale, bias, motion model), written
+    # atomically at the end of every calibration and read at configure: when it matches
+    # (sensor names, axes, sample_rate) the node monitors from its first sample. A
+    # corrupt, mismatching or stale file (older than calibration_max_age s of wall
+    # clock; 0 = never stale) gives a WARN and a fresh calibration. "" = off.
+    calibration_file: ~/.ros/redundant_imu_fdi/calibration.yaml
+    calibration_max_age: 2.592e+6
     # Configure and activate at start (false: wait for lifecycle transitions).
     autostart: true

@@ -9,6 +9,7 @@ find_package(builtin_interfaces REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/IsolationEvent.msg"
   "msg/FdiHealth.msg"
+  "msg/FdiCalibration.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>redundant_imu_fdi_msgs</name>
   <version>0.2.0</version>
-  <description>Messages of redundant_imu_fdi: isolation events and per-epoch FDI health.</description>
+  <description>Messages of redundant_imu_fdi: isolation events, per-epoch FDI health and the calibration in force.</description>
   <maintainer email="maintainers@redundant-imu-fdi.invalid">redundant_imu_fdi maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -94,6 +94,8 @@ class FdiConfig:
     stale_timeout: float = 1.0
     event_log: str = "~/.ros/redundant_imu_fdi/events.jsonl"
     persist_isolations: bool = False
+    calibration_file: str = "~/.ros/redundant_imu_fdi/calibration.yaml"  # "" = off
+    calibration_max_age: float = 2.592e6  # s (30 days) of wall clock; 0 = never stale
     input_qos: str = "sensor_data"
     tracking_time: float = 0.0  # s; 0 = X, b frozen after calibration (the paper)
     motion_model: bool = False
@@ -248,7 +250,7 @@ class FdiConfig:
                     "px4_rate_threshold", "px4_angle_threshold", "design_fault_ratio")
         non_negative = ("calibration_time", "threshold", "saturation_limit", "sync_wait", "kf_bias_walk",
                         "misalignment_std", "scale_factor_std", "bias_std", "tracking_time",
-                        "cascade_window")
+                        "cascade_window", "calibration_max_age")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (v == 0 and name in positive):

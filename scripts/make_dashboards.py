@@ -133,8 +133,12 @@ def foxglove_layout(ns: str, node: str, names: list[str]) -> dict:
                                     "topicPath": f"{ns}/isolation_events",
                                     "diffEnabled": False, "diffMethod": "custom",
                                     "diffTopicPath": "", "showFullMessageForDiff": False}
+    config["RawMessages!calibration"] = {"foxglovePanelTitle": "Calibration in force (noise, motion model)",
+                                         "topicPath": f"{ns}/calibration",
+                                         "diffEnabled": False, "diffMethod": "custom",
+                                         "diffTopicPath": "", "showFullMessageForDiff": False}
     left = _split("column", ["DiagnosticSummary!fdi", "DiagnosticStatusPanel!fdi",
-                             "RawMessages!events"], [34.0, 33.0, 33.0])
+                             "RawMessages!events", "RawMessages!calibration"], [28.0, 24.0, 24.0, 24.0])
     right = _split("column", [
         _split("row", ["Plot!llr", "Plot!fused"]),
         _split("row", ["Plot!parity", "Plot!modified", "Plot!controlled"]),

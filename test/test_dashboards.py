@@ -254,7 +254,7 @@ def test_the_plotjuggler_check_refuses_a_name_the_bag_lacks(bag):
 def test_layout_topics_are_the_live_nodes_and_the_replays_topics():
     from redundant_imu_fdi.ros.fdi_node import NODE_NAME
 
-    node_topics = {f"/{NODE_NAME}/{t}" for t in ("health", "fused_imu", "isolation_events")}
+    node_topics = {f"/{NODE_NAME}/{t}" for t in ("health", "fused_imu", "isolation_events", "calibration")}
     node_topics.add("/diagnostics")
     assert node_topics == set(OUTPUT_TOPICS)
     layout = json.loads(FOXGLOVE.read_text(encoding="utf-8"))
@@ -309,16 +309,19 @@ def _analyzers() -> dict[str, dict]:
 def test_aggregator_matches_each_status_of_the_node_exactly_once(bag):
     analyzers = _analyzers()
     names = {s.name for arr in bag["/diagnostics"] for s in arr.status}
-    assert names == {f"{PREFIX}: gyro_{i}" for i in range(1, 7)} | {f"{PREFIX}: gyro set"}
+    devices = {f"{PREFIX}: device /gyros/gyro_{i}" for i in range(1, 7)}  # one topic each
+    assert names == {f"{PREFIX}: gyro_{i}" for i in range(1, 7)} | {f"{PREFIX}: gyro set"} | devices
     by = {name: [p for p, a in analyzers.items() if matches(a, name)] for name in names}
     assert by[f"{PREFIX}: gyro set"] == ["/Redundant IMU FDI/Gyro set"]
     for i in range(1, 7):
         assert by[f"{PREFIX}: gyro_{i}"] == ["/Redundant IMU FDI/Gyros"]
+    for name in devices:
+        assert by[name] == ["/Redundant IMU FDI/Devices"]
 
 
 @pytest.mark.parametrize("device", ["imu_left", "mimu4444 0", "gyro_rack"])
-def test_aggregator_puts_the_coming_device_statuses_in_devices(device):
-    """Per-device statuses will be named "<node name>: device <name>"."""
+def test_aggregator_puts_device_statuses_in_devices(device):
+    """Per-device statuses are named "<node name>: device <name>" (device_names)."""
     analyzers = _analyzers()
     name = f"{PREFIX}: device {device}"
     assert [p for p, a in analyzers.items() if matches(a, name)] == ["/Redundant IMU FDI/Devices"]

@@ -223,6 +223,8 @@ BAD_PARAMETERS = [
     ("device_names", ["imu_a"]),  # 1 name for 6 devices (topics)
     ("isolation_scope", "imu"),
     ("cascade_window", float("nan")),
+    ("calibration_file", 5),
+    ("calibration_max_age", -1.0),
     ("no_such_parameter", 1.0),
 ]
 

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Capability, Geometry
 from redundant_imu_fdi.ros import conversions as conv
-from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
+from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array, hardware_ids
 from redundant_imu_fdi_msgs.msg import IsolationEvent
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,4 +181,72 @@ def test_status_names_carry_the_node_name():
     sensors = [SensorState(active=True, silent_for=0.0) for _ in range(6)]
     arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, cfg.sensor_topics, sensors,
                            SetState(mode="monitoring"), cfg, prefix="fdi_rear")
-    assert [s.name for s in arr.status] == [f"fdi_rear: gyro_{i}" for i in range(1, 7)] + ["fdi_rear: gyro set"]
+    assert [s.name for s in arr.status] == [f"fdi_rear: gyro_{i}" for i in range(1, 7)] + [
+        f"fdi_rear: device /gyros/gyro_{i}" for i in range(1, 7)] + ["fdi_rear: gyro set"]
+
+
+def _two_imus() -> FdiConfig:
+    return FdiConfig.from_yaml(ROOT / "bags" / "two_imus.yaml").replace(device_names=["imu_a", "imu_b"])
+
+
+def test_one_status_per_device_named_by_device_names_at_the_worst_channel_level():
+    cfg = _two_imus()
+    live = dict(samples=10, silent_for=0.0, last_stamp=1.0)
+    sensors = [SensorState(**live), SensorState(llr=7.0, **live), SensorState(**live),  # imu_a: WARN
+               SensorState(**live), SensorState(active=False, isolation_reason="sprt", **live),
+               SensorState(samples=10, silent_for=5.0, last_stamp=1.0)]  # imu_b: ERROR beats STALE
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, hardware_ids(cfg), sensors,
+                           SetState(mode="monitoring", threshold=12.0), cfg)
+    by = {s.name: s for s in arr.status}
+    assert [s.name for s in arr.status][6:8] == ["redundant_imu_fdi: device imu_a", "redundant_imu_fdi: device imu_b"]
+    a, b = by["redundant_imu_fdi: device imu_a"], by["redundant_imu_fdi: device imu_b"]
+    assert (a.level, a.hardware_id) == (DiagnosticStatus.WARN, "imu_a") and "gyro_2" in a.message
+    assert (b.level, b.hardware_id) == (DiagnosticStatus.ERROR, "imu_b") and "gyro_5: isolated (sprt)" in b.message
+    assert [by[f"redundant_imu_fdi: gyro_{i}"].hardware_id for i in range(1, 7)] == ["imu_a"] * 3 + ["imu_b"] * 3
+    values = {kv.key: kv.value for kv in b.values}
+    assert values["channels"] == "gyro_4, gyro_5, gyro_6" and values["active"] == "2" and values["isolated"] == "1"
+    # all ok: the device is OK; the topic names the device without device_names
+    ok = [SensorState(**live) for _ in range(6)]
+    plain = FdiConfig.from_yaml(ROOT / "bags" / "two_imus.yaml")
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), plain.sensor_names, hardware_ids(plain), ok,
+                           SetState(mode="monitoring", threshold=12.0), plain)
+    dev = [s for s in arr.status if ": device " in s.name]
+    assert [(s.name, s.hardware_id, s.level) for s in dev] == [
+        ("redundant_imu_fdi: device /imu_a/data", "/imu_a/data", DiagnosticStatus.OK),
+        ("redundant_imu_fdi: device /imu_b/data", "/imu_b/data", DiagnosticStatus.OK)]
+
+
+def test_noise_off_by_more_than_2x_warns_on_the_channel_with_both_values():
+    cfg = FdiConfig.defaults()
+    live = dict(samples=10, silent_for=0.0, last_stamp=1.0, noise_configured=3e-5, noise_std=3e-5)
+    sensors = [SensorState(noise_estimate=1e-5, noise_warning=True, **live)] + [
+        SensorState(noise_estimate=2.9e-5, **live) for _ in range(5)]
+    arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, hardware_ids(cfg), sensors,
+                           SetState(mode="monitoring", threshold=12.0), cfg)
+    by = {s.name: s for s in arr.status}
+    g1 = by["redundant_imu_fdi: gyro_1"]
+    assert g1.level == DiagnosticStatus.WARN and "1e-05 rad/s measured" in g1.message \
+        and "3e-05 rad/s configured" in g1.message
+    values = {kv.key: kv.value for kv in g1.values}
+    assert float(values["noise_estimate"]) == 1e-5 and float(values["noise_configured"]) == 3e-5
+    assert values["noise_warning"] == "true"
+    assert by["redundant_imu_fdi: gyro_2"].level == DiagnosticStatus.OK
+    gs = by["redundant_imu_fdi: gyro set"]
+    assert gs.level == DiagnosticStatus.WARN and "more than 2x on gyro_1" in gs.message
+
+
+def test_inconsistent_latch_is_an_error_with_its_reason_and_a_bad_calibration_file_a_warn():
+    cfg = FdiConfig.defaults()
+    sensors = [SensorState(samples=10, silent_for=0.0, last_stamp=1.0) for _ in range(6)]
+    state = SetState(mode="monitoring", threshold=12.0, inconsistent=True,
+                     inconsistent_reason="alarms on several devices at once")
+    gs = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, hardware_ids(cfg), sensors, state,
+                          cfg).status[-1]
+    assert gs.level == DiagnosticStatus.ERROR
+    assert "inconsistent: alarms on several devices at once" in gs.message
+    values = {kv.key: kv.value for kv in gs.values}
+    assert values["inconsistent"] == "true" and values["inconsistent_reason"] == "alarms on several devices at once"
+    state = SetState(mode="calibrating", calibration_warning="stored calibration x not used (corrupt: not YAML)")
+    gs = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, hardware_ids(cfg), sensors, state,
+                          cfg).status[-1]
+    assert gs.level == DiagnosticStatus.WARN and "corrupt: not YAML" in gs.message

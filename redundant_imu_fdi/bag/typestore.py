@@ -19,7 +19,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 MSG_PACKAGE = "redundant_imu_fdi_msgs"
-MSG_NAMES = ("IsolationEvent", "FdiHealth")
+MSG_NAMES = ("IsolationEvent", "FdiHealth", "FdiCalibration")
 _SOURCE_MSG_DIR = Path(__file__).resolve().parents[2] / "msg_defs" / "msg"
 
 IMU = "sensor_msgs/msg/Imu"
@@ -55,7 +55,7 @@ def msg_dir() -> Path:
 
 @lru_cache(maxsize=1)
 def typestore() -> Typestore:
-    """Jazzy typestore with IsolationEvent and FdiHealth registered (cached)."""
+    """Jazzy typestore with the MSG_NAMES messages registered (cached)."""
     store = get_typestore(Stores.ROS2_JAZZY)
     directory = msg_dir()
     types = {}

@@ -5,7 +5,7 @@ The samples of the configured topics go, in bag order, through core.pipeline.Fdi
 rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py).
 Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
 /redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
-/redundant_imu_fdi/isolation_events), llr.png and parity.png.
+/redundant_imu_fdi/isolation_events, /redundant_imu_fdi/calibration), llr.png and parity.png.
 
 Decisions where the node's behaviour needs a stand-in offline:
 
@@ -16,7 +16,16 @@ Decisions where the node's behaviour needs a stand-in offline:
 - No event log is written (that is the running node's job); the events are in
   summary.json and on /redundant_imu_fdi/isolation_events.
 - "isolations" lists every event that names a sensor (sprt, timeout, invalid_data,
-  persisted, clock); "detections_not_isolable" the events without one.
+  persisted, clock); "detections_not_isolable" the detected_not_isolable events and
+  "inconsistent" the inconsistent ones (sensor_index -1, nothing isolated).
+- Stored calibration (redundant_imu_fdi/calibration_file.py, the node's policy):
+  ``--calibration FILE`` is read before the first sample, as the node reads its
+  calibration_file at configure (a missing FILE is an error: it was asked for; a
+  corrupt, mismatching or stale one a warning, a WARN in /diagnostics and a fresh
+  calibration). The file is written at each end of calibration to ``--calibration-out
+  FILE``, else to the parameter file's calibration_file unless that is the node's
+  default path: an offline run never overwrites the vehicle's own file unless asked to.
+  A calibration learned on one log then serves the next log of the same vehicle.
   "rejected_by_reason" counts every assembly reason (core.assembly.REASONS: clock and
   rate included).
 
@@ -48,6 +57,7 @@ OUTPUT_TOPICS = {
     f"{NS}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     f"{NS}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
+    f"{NS}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
 }
 
 
@@ -61,6 +71,11 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
     p.add_argument("--out", default="out/replay", metavar="DIR", help="output directory (default out/replay)")
     p.add_argument("--no-plots", action="store_true", help="skip llr.png and parity.png")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="stored calibration to start from (monitoring from the first sample if it matches)")
+    p.add_argument("--calibration-out", metavar="FILE",
+                   help="store the calibration here at each end of calibration (default: the parameter "
+                        "file's calibration_file, unless it is the node's default path)")
     p.set_defaults(func=run)
 
 
@@ -82,14 +97,22 @@ def load_config(params: str | None, method: str | None):
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.params, args.method)
-    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty())
+    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty(),
+                     calibration=args.calibration, calibration_out=args.calibration_out)
+    cal = summary["calibration"]
+    if cal["warning"]:
+        print(f"replay: warning: {cal['warning']}", file=sys.stderr)
+    for w in summary["noise_warnings"]:
+        print(f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} rad/s measured, noise_std "
+              f"{w['configured']:.3g} rad/s configured (off by more than 2x)", file=sys.stderr)
     iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']})" for e in summary["isolations"]) or "none"
     print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
           f"not isolable: {len(summary['detections_not_isolable'])}; active: "
           f"{', '.join(summary['active_sensors_final'])}")
     print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json, fdi.mcap"
-          + ("" if args.no_plots else ", llr.png, parity.png"))
+          + ("" if args.no_plots else ", llr.png, parity.png")
+          + (f"; calibration stored in {cal['written_to']}" if cal["writes"] else ""))
     return 0
 
 
@@ -141,16 +164,34 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
     return conns, counts
 
 
-def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False) -> dict[str, Any]:
-    """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also summary.json)."""
+def calibration_target(cfg, calibration_out: str | None) -> str:
+    """Where the replay stores its calibration (module docstring): ``calibration_out``,
+    else the parameters' calibration_file unless it is the node's default path."""
+    import os
+
+    from redundant_imu_fdi.config import FdiConfig
+
+    if calibration_out is not None:
+        return calibration_out
+    default = os.path.expanduser(FdiConfig.defaults().calibration_file)
+    path = cfg.calibration_file
+    return "" if not path or os.path.expanduser(path) == default else path
+
+
+def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
+           calibration: str | None = None, calibration_out: str | None = None) -> dict[str, Any]:
+    """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also
+    summary.json). ``calibration``: a stored calibration to start from;
+    ``calibration_out``: where to store it (see :func:`calibration_target`)."""
     from rclpy.serialization import serialize_message
     from rosbags.rosbag2 import Reader
 
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
     from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
+    from redundant_imu_fdi.calibration_file import CalibrationStore
     from redundant_imu_fdi.core.pipeline import FdiPipeline
     from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
+    from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, sensor_states, set_state
 
     bag = Path(bag)
     t_setup = time.perf_counter()
@@ -165,25 +206,33 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
         raise CliError(f"parameters: {one_line(e)}") from None
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
+    store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
+    loaded = None
+    if calibration:
+        loaded = store.load_into(monitor, path=calibration)
+        if loaded.status == "none":
+            raise CliError(f"--calibration {calibration}: no such file")
     out.mkdir(parents=True, exist_ok=True)
-    store = typestore()
+    types = typestore()
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
     events: list = []
     rx = [0] * m
     last = [math.nan] * m
     isolation_reason = [""] * m
-    state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf}
+    state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf,
+             "first_mode": None, "pending": "loaded" if loaded is not None and loaded.loaded else ""}
     period, dec = cfg.diagnostics_period, cfg.health_decimation
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
-            copy_to, counts = _input_connections(Reader, bag, writer, store)
+            copy_to, counts = _input_connections(Reader, bag, writer, types)
         except Exception as e:  # noqa: BLE001
             raise CliError(f"{bag}: unreadable ({one_line(e)})") from None
-        c = {topic: writer.add_connection(topic, mt, typestore=store) for topic, mt in OUTPUT_TOPICS.items()}
+        c = {topic: writer.add_connection(topic, mt, typestore=types) for topic, mt in OUTPUT_TOPICS.items()}
         c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
         c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
+        c_calib = c[f"{NS}/calibration"]
         write = message_writer(writer)
         fused_bytes = conv.FusedImuSerializer(frame)
         health_bytes = conv.HealthSerializer(names, cfg.method, frame)
@@ -195,23 +244,21 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                 write(w, log_ns, data)
         n_est = max([counts.get(t, 0) for t in cfg.sensor_topics] + [16]) + 16
         series = _Series(n_est, m)
-        hw = list(cfg.sensor_topics)
+        hw = hardware_ids(cfg)
 
         def diagnostics(stamp: float) -> None:
-            r = state["last"]
-            rejected = _rejected(pipeline, m)
-            sensors = [SensorState(
-                llr=float(r.llr[i]), parity=float(r.parity[i]), modified_parity=float(r.modified_parity[i]),
-                samples=rx[i], rejected=rejected[i], active=bool(monitor.active[i]),
-                isolation_reason=isolation_reason[i] if not monitor.active[i] else "",
-                last_stamp=last[i], silent_for=(stamp - last[i]) if last[i] == last[i] else math.inf,
-            ) for i in range(m)]
-            cap = getattr(monitor, "capability", "isolation")
-            st = SetState(mode=conv.enum_text(monitor.mode), capability=conv.enum_text(cap), method=cfg.method,
-                          threshold=float(monitor.threshold), epochs=state["epochs"],
-                          sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected)
+            silent = [(stamp - t) if t == t else math.inf for t in last]
+            sensors = sensor_states(monitor, state["last"], rx, last, isolation_reason, silent,
+                                    _rejected(pipeline, m))
+            st = set_state(monitor, cfg.method, state["epochs"], store)
             arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
             write(c_diag, _ns(stamp), serialize_message(arr))
+
+        def on_calibrated(stamp: float) -> None:
+            store.save(store.snapshot(monitor, stamp))
+            state["pending"] = "calibrated"
+
+        pipeline.on_calibrated = on_calibrated
 
         def handle(results) -> None:
             diag_now = False
@@ -225,6 +272,13 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
                         isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
                     write(c_events, ts, serialize_message(conv.isolation_event_msg(ev, frame)))
                     diag_now = True
+                if state["pending"] and r.processed and conv.enum_text(r.mode) != "calibrating":
+                    source, state["pending"] = state["pending"], ""
+                    path = (str(store.path) if store.path else "") if source == "calibrated" else calibration
+                    write(c_calib, ts, serialize_message(conv.calibration_msg(monitor, r.stamp, source, path, frame)))
+                    diag_now = True
+                if state["first_mode"] is None:
+                    state["first_mode"] = conv.enum_text(r.mode)
                 w = r.fused_rate
                 if w[0] == w[0]:
                     write(c_fused, ts, fused_bytes(r))
@@ -263,6 +317,12 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     elapsed = time.perf_counter() - t_start
 
     summary = _summary(bag, cfg, pipeline, events, state["epochs"], series, elapsed)
+    summary["first_epoch_mode"] = state["first_mode"]
+    summary["calibration"] = {
+        "loaded_from": calibration, "load_status": loaded.status if loaded is not None else None,
+        "load_message": loaded.message if loaded is not None else None,
+        "written_to": str(store.path) if store.path is not None else None, "writes": store.saved,
+        "status": store.status, "warning": store.warning}
     summary["setup_s"] = t_start - t_setup
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     if plots:
@@ -306,14 +366,21 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
     for d in per_sensor:
         for k, v in d.items():
             by_reason[k] = by_reason.get(k, 0) + int(v)
-    isolations, not_isolable = [], []
+    isolations, not_isolable, inconsistent = [], [], []
     for ev in events:
         d = {"sensor": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
              "stamp": float(ev.stamp), "reason": enum_text(ev.reason), "llr": _finite(ev.llr),
              "threshold": _finite(ev.threshold), "onset_stamp": _finite(ev.onset_stamp),
              "active_sensors": list(ev.active_sensors), "capability": enum_text(ev.capability)}
-        (isolations if ev.sensor_index >= 0 else not_isolable).append(d)
+        if ev.sensor_index >= 0:
+            isolations.append(d)
+        else:
+            (inconsistent if enum_text(ev.reason) == "inconsistent" else not_isolable).append(d)
     monitor = pipeline.monitor
+    conf = monitor.config.noise_std
+    noise = {n: {"estimate": _finite(monitor.noise_estimate[i]), "in_use": _finite(monitor.noise_std[i]),
+                 "configured": float(conf[i])} for i, n in enumerate(cfg.sensor_names)}
+    c_w, c_a = monitor.motion_coefficients
     t = series.t[: series.n]
     return {
         "bag": str(bag),
@@ -331,6 +398,10 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
         "isolations": isolations,
         "detections_not_isolable": not_isolable,
+        "inconsistent": inconsistent,
+        "noise": noise,  # rad/s per sensor: estimated from data, in use by the test, configured (0 = estimate)
+        "noise_warnings": [{"sensor": n, "configured": c, "estimate": e} for n, c, e in monitor.noise_warnings],
+        "motion_coefficients": {"c_w": c_w, "c_a": c_a},  # rad/s per rad/s; s
         "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
         "max_llr_fraction_of_threshold": _finite(np.max(series.llr[: series.n]) / monitor.threshold)
         if series.n else None,

@@ -42,6 +42,9 @@ class FdiPipeline:
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
+        #: called with the stamp of the epoch that ended a calibration, before the next
+        #: epoch: Monitor.calibration_state() is then that calibration's (the stored one)
+        self.on_calibrated = None
 
     def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
         mon = self.monitor
@@ -53,8 +56,10 @@ class FdiPipeline:
                 events = self._isolate_clock(s.stamp)
                 r = mon.update(s.stamp, s.rates, s.invalid)
                 out.append(dataclasses.replace(r, events=events + r.events) if events else r)
-                continue
-            out.append(mon.update(s.stamp, s.rates, s.invalid))
+            else:
+                out.append(r := mon.update(s.stamp, s.rates, s.invalid))
+            if r.calibrated and self.on_calibrated is not None:
+                self.on_calibrated(r.stamp)
         return out
 
     def _isolate_clock(self, stamp: float) -> tuple:

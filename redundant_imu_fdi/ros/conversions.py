@@ -17,7 +17,7 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
-from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 
 #: sensor_types value -> message class.
 INPUT_TYPES: dict[str, type] = {"imu": Imu, "vector3_stamped": Vector3Stamped, "float64": Float64}
@@ -141,6 +141,31 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     capability = enum_text(event.capability)
     msg.capability = CAPABILITY_CODES[capability]
     msg.capability_text = capability
+    return msg
+
+
+def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "") -> FdiCalibration:
+    """FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
+    configured and in use, the 2x warnings, the motion model, sensitivity and B)."""
+    from redundant_imu_fdi.core.monitor import geometry_digest
+
+    msg = FdiCalibration()
+    msg.header.stamp = sec_to_stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.source = source
+    msg.file = file
+    msg.digest = geometry_digest(monitor.names, monitor.geometry0.axes)
+    msg.names = list(monitor.names)
+    msg.noise_estimate = np.asarray(monitor.noise_estimate, dtype=float)
+    msg.noise_configured = np.asarray(monitor.config.noise_std, dtype=float)
+    msg.noise_std = np.asarray(monitor.noise_std, dtype=float)
+    warned = {w[0] for w in monitor.noise_warnings}
+    msg.noise_warning = [n in warned for n in monitor.names]
+    c_w, c_a = monitor.motion_coefficients
+    msg.motion_rate_coefficient = float(c_w)
+    msg.motion_acceleration_coefficient = float(c_a)
+    msg.sensitivity = float(monitor.sensitivity)
+    msg.threshold = float(monitor.threshold)
     return msg
 
 

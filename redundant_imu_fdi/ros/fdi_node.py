@@ -7,8 +7,10 @@ algorithm is here. Topics (relative names resolve in the node's namespace):
   ``input_qos``;
 - out: ``~/fused_imu`` (Imu), ``~/health`` (FdiHealth, every ``health_decimation``
   epochs), ``~/isolation_events`` (IsolationEvent; reliable, transient local, depth 1000),
-  ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change);
-- service ``~/reset`` (std_srvs/Trigger).
+  ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change),
+  ``~/calibration`` (FdiCalibration; reliable, transient local, depth 1: the calibration
+  in force, published at the first monitored epoch after each calibration or a load);
+- services ``~/reset`` and ``~/calibrate`` (std_srvs/Trigger).
 
 Decisions where the issue is silent:
 
@@ -26,6 +28,14 @@ Decisions where the issue is silent:
   configure there is no data time yet; the node clock may be another time base).
 - ~/reset re-admits all sensors, calibrates again and appends a reset record to the log,
   stamped with the newest accepted sample stamp (a held bad stamp never counts).
+- Stored calibration (``calibration_file``, redundant_imu_fdi/calibration_file.py): read
+  at configure (before persisted isolations are restored); when it matches, the node
+  monitors from its first sample. A missing file is a first start (info); a corrupt,
+  mismatching or stale one a WARN on the set status with the reason, until the fresh
+  calibration is stored over it. Written at the end of every calibration (start,
+  ~/reset, ~/calibrate) with every gyro active, from a thread (an fsync must not stall
+  the input path); a failed write is a WARN too. ``~/calibrate`` calibrates again with
+  the gyros active now and re-admits none (``~/reset`` re-admits all, then calibrates).
 - A time jump is reported when the assembly resets (a majority of the gyros jumped),
   never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
@@ -51,11 +61,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
+from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 
+from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig
 from . import conversions as conv
-from .diagnostics import SensorState, SetState, diagnostic_array
+from .diagnostics import SensorState, SetState, diagnostic_array, hardware_ids
+from .diagnostics import sensor_states as _sensor_states, set_state as _set_state
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 
 NODE_NAME = "redundant_imu_fdi"
@@ -97,6 +109,9 @@ DESCRIPTIONS: dict[str, str] = {
     "stale_timeout": "s of node clock without messages -> diagnostics STALE (live)",
     "event_log": "JSON-lines event log path ('' = off)",
     "persist_isolations": "re-isolate the logged gyros at configure until ~/reset",
+    "calibration_file": "stored calibration, written at each end of calibration and read at "
+                        "configure ('' = off)",
+    "calibration_max_age": "s of wall clock after which a stored calibration is stale (0 = never)",
     "input_qos": "sensor_data (best effort) or reliable",
     "kf_tau": "two-stage KF: correlation time of x, s (eq. 17)",
     "kf_x_std": "two-stage KF: prior std of misalignment / scale-factor entries",
@@ -109,6 +124,9 @@ DESCRIPTIONS: dict[str, str] = {
 
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: ~/calibration: latched, the last one only
+CALIBRATION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: History depth of ~/fused_imu and ~/health.
 OUTPUT_DEPTH = 100
 #: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
@@ -138,6 +156,8 @@ class FdiNode(LifecycleNode):
         self._lock = threading.Lock()
         self._inputs = InputLoop(self, self._lock)
         self._pending_events: list = []
+        self._calibration: CalibrationStore | None = None
+        self._calibration_pending = ""  # "calibrated" / "loaded": ~/calibration to publish
         self._rebuild = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -225,6 +245,14 @@ class FdiNode(LifecycleNode):
         except OSError as e:
             raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
         self._pending_events = []
+        self._calibration = CalibrationStore(cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age)
+        loaded = self._calibration.load_into(self._pipeline.monitor)
+        if loaded.warning:
+            self.get_logger().warning(loaded.message)
+        elif loaded.status != "off":
+            self.get_logger().info(loaded.message)
+        self._calibration_pending = "loaded" if loaded.loaded else ""
+        self._pipeline.on_calibrated = self._on_calibrated
         if cfg.persist_isolations and path and os.path.exists(path):
             stamp = math.nan  # the first epoch's stamp, at publication (_publish_persisted)
             for record in isolated_since_reset(path):
@@ -245,17 +273,20 @@ class FdiNode(LifecycleNode):
         self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)
         self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
+        self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
         self._rebuild = False
 
     def _teardown_build(self) -> None:
-        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub"):
+        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub", "_calibration_pub"):
             pub = self.__dict__.pop(attr, None)
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
-        srv = self.__dict__.pop("_reset_srv", None)
-        if srv is not None:
-            self.destroy_service(srv)
+        for attr in ("_reset_srv", "_calibrate_srv"):
+            srv = self.__dict__.pop(attr, None)
+            if srv is not None:
+                self.destroy_service(srv)
         if self._event_log is not None and hasattr(self._event_log, "close"):
             self._event_log.close()
         self._event_log = None
@@ -380,6 +411,9 @@ class FdiNode(LifecycleNode):
             for ev in r.events:
                 self._emit_event(ev)
                 diag_now = True
+            if self._calibration_pending and r.processed and conv.enum_text(r.mode) != "calibrating":
+                self._publish_calibration(r.stamp)
+                diag_now = True
             w = r.fused_rate
             # pre-serialized (template patched at fixed offsets): rclpy's bytes of
             # fused_imu_msg / health_msg without a message object per epoch
@@ -409,6 +443,25 @@ class FdiNode(LifecycleNode):
             self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         self._pending_events.clear()
 
+    def _on_calibrated(self, stamp: float) -> None:
+        """End of a calibration (in the pipeline, before the next epoch): store it."""
+        store = self._calibration
+        doc = store.snapshot(self._pipeline.monitor, stamp)
+        store.save(doc, background=True)
+        self._calibration_pending = "calibrated"
+        warnings = self._pipeline.monitor.noise_warnings
+        for name, configured, estimate in warnings:
+            self.get_logger().warning(
+                f"{name}: noise {estimate:.3g} rad/s measured, noise_std {configured:.3g} rad/s configured "
+                "(off by more than 2x)")
+
+    def _publish_calibration(self, stamp: float) -> None:
+        """~/calibration (latched) for the calibration in force."""
+        source, self._calibration_pending = self._calibration_pending, ""
+        path = str(self._calibration.path) if self._calibration.path is not None else ""
+        self._calibration_pub.publish(conv.calibration_msg(
+            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id))
+
     def _emit_event(self, ev) -> None:
         """Log (fsync) first, then publish: a published event is always on disk."""
         if ev.sensor_index >= 0:
@@ -420,8 +473,11 @@ class FdiNode(LifecycleNode):
                 self._log_failures += 1
                 self.get_logger().error(f"event log append failed: {e}")
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+        reason = conv.enum_text(ev.reason)
+        who = ev.sensor_name or (f"nothing isolated ({self._pipeline.monitor.inconsistent_reason})"
+                                 if reason == "inconsistent" else "fault detected, not isolable")
         self.get_logger().warning(
-            f"{conv.enum_text(ev.reason)}: {ev.sensor_name or 'fault detected, not isolable'} at "
+            f"{reason}: {who} at "
             f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
             f"{', '.join(ev.active_sensors)}")
 
@@ -445,21 +501,11 @@ class FdiNode(LifecycleNode):
             self._publish_diagnostics()
 
     def sensor_states(self) -> list[SensorState]:
-        cfg, r = self.config, self._last_result
         now = self._now()
-        rejected = self._rejected()
-        monitor = self._pipeline.monitor
-        states = []
-        for i in range(cfg.m):
-            silent = now - self._seen_at[i] if getattr(self, "_ever", None) and self._ever[i] else math.inf
-            states.append(SensorState(
-                llr=float(r.llr[i]) if r is not None else 0.0,
-                parity=float(r.parity[i]) if r is not None else 0.0,
-                modified_parity=float(r.modified_parity[i]) if r is not None else 0.0,
-                samples=self._rx[i], rejected=rejected[i], active=bool(monitor.active[i]),
-                isolation_reason=self._isolation_reason[i] if not monitor.active[i] else "",
-                last_stamp=self._last_stamp[i], silent_for=silent))
-        return states
+        ever = getattr(self, "_ever", None)
+        silent = [now - self._seen_at[i] if ever and ever[i] else math.inf for i in range(self.config.m)]
+        return _sensor_states(self._pipeline.monitor, self._last_result, self._rx, self._last_stamp,
+                              self._isolation_reason, silent, self._rejected())
 
     def _rejected(self) -> list[dict[str, int]]:
         """Per sensor: reason -> count, from the pipeline's counters."""
@@ -467,16 +513,8 @@ class FdiNode(LifecycleNode):
         return [{k: int(v[i]) for k, v in counts.items()} for i in range(self.config.m)]
 
     def set_state(self) -> SetState:
-        monitor = self._pipeline.monitor
-        cap = getattr(monitor, "capability", None)
-        if cap is None:
-            n = sum(bool(a) for a in monitor.active)
-            cap = "isolation" if n >= 5 else "detection_only" if n == 4 else "none"
-        return SetState(mode=conv.enum_text(monitor.mode), capability=conv.enum_text(cap), method=self.config.method,
-                        threshold=float(monitor.threshold), epochs=self._epochs,
-                        sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
-                        bad_messages=self._bad_messages,
-                        internal_errors=self._internal_errors + self._inputs.errors)
+        return _set_state(self._pipeline.monitor, self.config.method, self._epochs, self._calibration,
+                          self._bad_messages, self._internal_errors + self._inputs.errors)
 
     def _publish_diagnostics(self) -> None:
         if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):
@@ -484,7 +522,7 @@ class FdiNode(LifecycleNode):
         if not hasattr(self, "_seen_at"):
             return
         arr = diagnostic_array(self.get_clock().now().to_msg(), self.config.sensor_names,
-                               self.config.sensor_topics, self.sensor_states(), self.set_state(), self.config,
+                               hardware_ids(self.config), self.sensor_states(), self.set_state(), self.config,
                                prefix=self.get_name())
         self._diag_pub.publish(arr)
 
@@ -499,6 +537,7 @@ class FdiNode(LifecycleNode):
             return response
         self._pipeline.reset()
         self._pending_events.clear()  # persisted isolations not published yet: re-admitted
+        self._calibration_pending = ""
         newest = self._pipeline.assembler.newest
         stamp = newest if math.isfinite(newest) else self._now()
         if self._event_log is not None:
@@ -517,6 +556,26 @@ class FdiNode(LifecycleNode):
         response.message = (f"{self.config.m} gyros re-admitted; calibrating for "
                             f"{self.config.calibration_time:g} s")
         return response
+
+    def _on_calibrate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            if self._pipeline is None:
+                response.success, response.message = False, "not configured"
+                return response
+            monitor = self._pipeline.monitor
+            monitor.recalibrate()
+            self._calibration_pending = ""
+            self._last_result = None
+            self._last_mode = None
+            self._warn_bytes = b""
+            n = int(sum(bool(a) for a in monitor.active))
+            self.get_logger().info(f"calibrate: calibrating again with the {n} active gyros")
+            self._publish_diagnostics()
+            response.success = True
+            path = self._calibration.path
+            response.message = (f"calibrating for {self.config.calibration_time:g} s with the {n} active gyros"
+                                + ("" if path is None else f"; then stored in {path}"))
+            return response
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
