@@ -41,6 +41,8 @@ from typing import Any
 
 import yaml
 
+from .core.monitor import geometry_digest
+
 FORMAT = 1
 #: keys of Monitor.calibration_state() the Monitor needs back
 STATE_KEYS = ("digest", "names", "noise_estimate", "noise_std", "x", "b", "P", "motion")
@@ -108,10 +110,10 @@ def write(path: str | os.PathLike, doc: dict) -> Path:
 
 
 def read(path: str | os.PathLike, sample_rate: float | None = None, max_age: float = 0.0,
-         now: float | None = None) -> dict:
-    """The file's mapping, checked for the module docstring's corrupt / mismatch (sample
-    rate only; the Monitor checks the sensor set) / stale. Raises FileNotFoundError or
-    CalibrationFileError."""
+         now: float | None = None, digest: str | None = None, names: list[str] | None = None) -> dict:
+    """The file's mapping, checked in this order for the module docstring's corrupt,
+    mismatch (``digest`` and ``names`` of the sensor set, ``sample_rate``; None = not
+    checked) and stale. Raises FileNotFoundError or CalibrationFileError."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -135,6 +137,11 @@ def read(path: str | os.PathLike, sample_rate: float | None = None, max_age: flo
         rate = float(doc["sample_rate"])
     except (TypeError, ValueError) as e:
         raise CalibrationFileError("corrupt", "written_unix / sample_rate are not numbers") from e
+    if names is not None and list(doc["names"] or []) != list(names):
+        raise CalibrationFileError("mismatch", f"for sensors {doc['names']}, these are {list(names)}")
+    if digest is not None and doc["digest"] != digest:
+        raise CalibrationFileError("mismatch", "for other sensor axes (the sensor names and axes hash "
+                                   f"{doc['digest']!r}, these {digest!r})")
     if sample_rate is not None and not math.isclose(rate, sample_rate, rel_tol=1e-9):
         raise CalibrationFileError("mismatch", f"learned at {rate:g} Hz, sample_rate is {sample_rate:g} Hz")
     now = time.time() if now is None else float(now)
@@ -192,7 +199,8 @@ class CalibrationStore:
             return LoadResult("off", "calibration_file is off")
         touched = False
         try:
-            doc = read(path, self.sample_rate, self.max_age, now)
+            digest = geometry_digest(monitor.names, monitor.geometry0.axes)
+            doc = read(path, self.sample_rate, self.max_age, now, digest, list(monitor.names))
             state = {k: doc[k] for k in STATE_KEYS}
             touched = True
             monitor.load_calibration(state)

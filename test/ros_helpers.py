@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import atexit
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -30,15 +32,30 @@ BIN = Path(sys.executable).parent
 _live: list["RosProcess"] = []
 
 
+_homes: list[str] = []
+
+
+def fresh_home() -> str:
+    """An empty HOME of its own (removed at exit): a node's default files under ~/.ros
+    (calibration_file, event_log) never come from or go to the user's home, nor pass
+    from one test's node to the next (a stored calibration would skip its calibration)."""
+    if not _homes:
+        _homes.append(tempfile.mkdtemp(prefix="fdi_test_homes_"))
+        atexit.register(shutil.rmtree, _homes[0], True)
+    return tempfile.mkdtemp(prefix="home_", dir=_homes[0])
+
+
 def ros_env(**overrides: str) -> dict[str, str]:
     """Environment for a ROS subprocess: loopback Fast DDS profile, rmw_fastrtps_cpp,
     this test run's ROS_DOMAIN_ID, the venv as AMENT_PREFIX_PATH and first on PATH,
-    unbuffered Python output. Keyword arguments override (e.g. ROS_DOMAIN_ID="7")."""
+    unbuffered Python output, a fresh HOME (:func:`fresh_home`). Keyword arguments
+    override (e.g. ROS_DOMAIN_ID="7")."""
     env = dds_loopback.apply(dict(os.environ))
     env.update(
         AMENT_PREFIX_PATH=env.get("AMENT_PREFIX_PATH") or str(PREFIX),
         PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
         PYTHONUNBUFFERED="1",
+        HOME=fresh_home(),
     )
     env.update(overrides)
     return env

@@ -94,7 +94,8 @@ def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
     exe = Path(sys.executable).parent / ("fdi_node" if kind == "fdi" else "relay_node")
     args = [str(exe), "--ros-args", "-p", f"sample_rate:={float(rate)}"]
     if kind == "fdi":
-        args += ["-p", f"calibration_time:={float(calibration_time)}", "-p", "event_log:=''"]
+        args += ["-p", f"calibration_time:={float(calibration_time)}", "-p", "event_log:=''",
+                 "-p", "calibration_file:=''"]
     else:
         args += ["-r", f"__node:={RELAY_NODE}"]
     return args

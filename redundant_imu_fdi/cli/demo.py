@@ -63,9 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     events_log = out / "events.jsonl"
     events_log.unlink(missing_ok=True)
+    calibration = out / "calibration.yaml"  # each demo calibrates, then stores it here
+    calibration.unlink(missing_ok=True)
     params = out / "demo_params.yaml"
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "event_log": str(events_log), "input_qos": "reliable", "stale_timeout": 5.0}}}))
+        "event_log": str(events_log), "calibration_file": str(calibration), "input_qos": "reliable",
+        "stale_timeout": 5.0}}}))
     node_log = out / "fdi_node.log"
     print(f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}", flush=True)
     with open(node_log, "wb") as log:

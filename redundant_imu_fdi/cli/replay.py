@@ -100,8 +100,9 @@ def run(args: argparse.Namespace) -> int:
     summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty(),
                      calibration=args.calibration, calibration_out=args.calibration_out)
     cal = summary["calibration"]
-    if cal["warning"]:
-        print(f"replay: warning: {cal['warning']}", file=sys.stderr)
+    for text in {cal["load_message"] if cal["load_status"] in ("corrupt", "mismatch", "stale") else "",
+                 cal["warning"]} - {""}:
+        print(f"replay: warning: {text}", file=sys.stderr)
     for w in summary["noise_warnings"]:
         print(f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} rad/s measured, noise_std "
               f"{w['configured']:.3g} rad/s configured (off by more than 2x)", file=sys.stderr)
