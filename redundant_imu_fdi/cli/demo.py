@@ -1,7 +1,7 @@
 """`make demo`: the node isolates a biased gyro in a replayed bag.
 
 Starts ``fdi_node`` as its own process (the console entry point, loopback DDS), records
-its outputs (~/fused_imu, ~/health, ~/isolation_events, /diagnostics) to
+its outputs (~/fused_imu, ~/health, ~/isolation_events, ~/calibration, /diagnostics) to
 ``out/demo/fdi_output.mcap``, replays ``bags/bias_fault.mcap`` into it (recorded timing
 unless ``--rate``), then prints the isolation event(s), the final diagnostics per gyro
 and where the recorded bag is. Exit 0 when the node ran and the bag was written.
@@ -27,6 +27,7 @@ OUTPUTS = {
     f"{NODE}/fused_imu": "sensor_msgs/msg/Imu",
     f"{NODE}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
     f"{NODE}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
+    f"{NODE}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
