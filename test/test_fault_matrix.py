@@ -223,6 +223,8 @@ BAD_PARAMETERS = [
     ("device_names", ["imu_a"]),  # 1 name for 6 devices (topics)
     ("isolation_scope", "imu"),
     ("cascade_window", float("nan")),
+    ("calibration_file", 5),
+    ("calibration_max_age", -1.0),
     ("no_such_parameter", 1.0),
     ("sampel_rate", 100.0),  # a typo: refused, not silently ignored (issue 11)
     # ranges (issue 11): beyond them the node misbehaves

@@ -167,3 +167,50 @@ def test_two_devices_failing_at_once_give_one_inconsistent_event_not_a_cascade()
     events, _ = _feed(mon, sim.t, sim.measurements)
     assert [str(e.reason) for e in events] == ["inconsistent"], events
     assert events[0].sensor_index == -1 and mon.inconsistent and mon.active.all()
+
+
+def _unsync_data(skew: float, seed: int = 12):
+    """Three IMUs at 200 Hz; imu2 samples ``skew`` s after the others and says so in its
+    stamps (an unsynchronised device within sync_tolerance). Brisk motion: 30 deg/s rms,
+    0.5 s correlation, so w_dot * 1.5 ms is ~10 noise sigmas."""
+    rate = 200.0
+    rots = [np.eye(3), _rot([1, 0, 0], 0.5), _rot([0, 1, 0], 0.5)]
+    params = _imus(rots)
+    params["sample_rate"] = rate
+    cfg = FdiConfig.from_mapping(params)
+    traj = SmoothRandom(seed=seed, std=np.radians(30.0), correlation_time=0.5)
+    a = simulate(cfg.geometry(), 50.0, rate, traj, noise_std=SIG, errors=None, seed=seed, t0=1.0)
+    b = simulate(cfg.geometry(), 50.0, rate, traj, noise_std=SIG, errors=None, seed=seed + 1,
+                 t0=1.0 + skew)
+    late = np.arange(cfg.m) // 3 == 1
+    values = np.where(late, b.measurements, a.measurements)
+    stamps = np.where(late, b.t[:, None], a.t[:, None])
+    return cfg, stamps, values
+
+
+@pytest.mark.parametrize("motion_model", [True, False])
+def test_unsynchronised_imu_at_1_5_ms_gives_no_false_alarm_during_manoeuvres(motion_model):
+    """The offsets of the members' stamps carry (h_j . w_dot dt_j)^2 into the test's
+    variance; without them (one set stamp for all) the same data isolate imu2 when the
+    motion model does not cover it (with it, the skew is learned as model error too, at
+    the price of sensitivity in motion)."""
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    cfg, stamps, values = _unsync_data(1.5e-3)
+    cfg = cfg.replace(motion_model=motion_model)
+    pipe = FdiPipeline(cfg)
+    events = []
+    order = np.argsort(stamps, axis=None, kind="stable")
+    m = cfg.m
+    for flat in order:
+        k, i = divmod(int(flat), m)
+        for r in pipe.push(i, float(stamps[k, i]), float(values[k, i])):
+            events += r.events
+    assert pipe.monitor.mode.value == "monitoring"
+    assert events == [], events
+    if not motion_model:
+        mon = _monitor(cfg)
+        control = []
+        for k in range(stamps.shape[0]):
+            control += mon.update(float(stamps[k].mean()), values[k]).events
+        assert any(e.device == "/imu2/data" for e in control), control

@@ -1,7 +1,7 @@
 """`make demo`: the node isolates a biased gyro in a replayed bag.
 
 Starts ``fdi_node`` as its own process (the console entry point, loopback DDS), records
-its outputs (~/fused_imu, ~/health, ~/isolation_events, /diagnostics) to
+its outputs (~/fused_imu, ~/health, ~/isolation_events, ~/calibration, /diagnostics) to
 ``out/demo/fdi_output.mcap``, replays ``bags/bias_fault.mcap`` into it (recorded timing
 unless ``--rate``), then prints the isolation event(s), the final diagnostics per gyro
 and where the recorded bag is. Exit 0 when the node ran and the bag was written.
@@ -27,6 +27,7 @@ OUTPUTS = {
     f"{NODE}/fused_imu": "sensor_msgs/msg/Imu",
     f"{NODE}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
     f"{NODE}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
+    f"{NODE}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
@@ -63,9 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     events_log = out / "events.jsonl"
     events_log.unlink(missing_ok=True)
+    calibration = out / "calibration.yaml"  # each demo calibrates, then stores it here
+    calibration.unlink(missing_ok=True)
     params = out / "demo_params.yaml"
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "event_log": str(events_log), "input_qos": "reliable", "stale_timeout": 5.0}}}))
+        "event_log": str(events_log), "calibration_file": str(calibration), "input_qos": "reliable",
+        "stale_timeout": 5.0}}}))
     node_log = out / "fdi_node.log"
     print(f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}", flush=True)
     with open(node_log, "wb") as log:

@@ -102,6 +102,9 @@ class SampleSet:
     rates: np.ndarray
     invalid: np.ndarray
     time_jump: bool = False
+    #: (m,) s, each member's stamp minus ``stamp`` (0 where absent); None when all members
+    #: share one stamp (the common case: nothing to carry)
+    offsets: np.ndarray | None = None
 
     @property
     def present(self) -> np.ndarray:
@@ -425,16 +428,20 @@ class SampleSetAssembler:
                     return
                 rates = [nan] * m
                 invalid = [False] * m
+                stamps = [nan] * m
                 total = 0.0
                 for i in members:
                     s, v, bad = fifo[i].popleft()
                     total += s
                     rates[i] = v
                     invalid[i] = bad
+                    stamps[i] = s
                 self._pending -= len(members)
                 self._last_ref = ref
                 self.emitted += 1
-                out.append(SampleSet(total / len(members), np.array(rates), np.array(invalid), self._jump_flag))
+                mean = total / len(members)
+                out.append(SampleSet(mean, np.array(rates), np.array(invalid), self._jump_flag,
+                                     _offsets(stamps, mean, ref)))
                 self._jump_flag = False
         finally:
             heads = [q[0][0] for q in fifo if q]
@@ -485,6 +492,7 @@ class SampleSetAssembler:
                     return
                 rates = [nan] * m
                 invalid = [False] * m
+                stamps = [nan] * m
                 total = 0.0
                 for i, (best, k) in picks.items():
                     q = fifo[i]
@@ -494,14 +502,27 @@ class SampleSetAssembler:
                             total += s
                             rates[i] = v
                             invalid[i] = bad
+                            stamps[i] = s
                         else:
                             self._reject(i, "rate")
                     self._pending -= k
                 self._last_ref = ref
                 self.emitted += 1
-                out.append(SampleSet(total / len(picks), np.array(rates), np.array(invalid), self._jump_flag))
+                mean = total / len(picks)
+                out.append(SampleSet(mean, np.array(rates), np.array(invalid), self._jump_flag,
+                                     _offsets(stamps, mean, ref)))
                 self._jump_flag = False
         finally:
             heads = [q[0][0] for i, q in enumerate(fifo) if q and not fast[i]]
             self._nonempty = sum(1 for q in fifo if q)
             self._oldest = min(heads) if heads else min((q[0][0] for q in fifo if q), default=math.inf)
+
+
+def _offsets(stamps: list[float], mean: float, ref: float) -> np.ndarray | None:
+    """Members' stamp offsets from the set stamp; None when they all share the oldest one
+    (one clock: the offsets are 0 and the Monitor need not carry them)."""
+    if all(s == ref or s != s for s in stamps):
+        return None
+    off = np.array(stamps) - mean
+    off[np.isnan(off)] = 0.0
+    return off

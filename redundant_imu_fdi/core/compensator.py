@@ -54,6 +54,7 @@ class Compensator:
         self._sp2 = geometry.parity_std(noise) ** 2
         self._v4 = np.ones(4)
         self._vii = np.diag(self.V).copy()
+        self._v2 = self.V**2
         self.scale_last: np.ndarray | None = None
         if kf is not None:
             self._snapshot()
@@ -103,9 +104,13 @@ class Compensator:
             self.db += step
             self.b += step
 
-    def scale(self, w: np.ndarray, s2: float) -> np.ndarray:
-        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2) (module docstring)."""
+    def scale(self, w: np.ndarray, s2: float, skew: np.ndarray | None = None) -> np.ndarray:
+        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2 [+ skew]) (module docstring);
+        ``skew`` (m,): each sensor's (h_j . w_dot dt_j)^2 of unsynchronised stamps, carried
+        into the parity as sum_j V_ij^2 skew_j."""
         var = self._sp2 + self._vii * s2
+        if skew is not None:
+            var = var + self._v2 @ skew
         if self.calibration_covariance:
             v4 = self._v4
             v4[:3] = w

@@ -386,6 +386,8 @@ class Monitor:
             self._cov = _readonly(g.fused_covariance(noise))
         self._capability = Capability.NONE if g is None else g.capability
         self._local_devices = self.devices[idx]
+        self._axes_act = self.geometry0.axes[idx]
+        self._prev_fused: np.ndarray | None = None
         if g is not None and g.can_detect:
             self._V = g.projector
             if kf == "new":
@@ -497,7 +499,8 @@ class Monitor:
             "names": list(self.names),
             "noise_estimate": [float(v) for v in self.noise_estimate],
             "noise_std": [float(v) for v in self._noise],
-            "x": kf.x.tolist(), "b": kf.b.tolist(),
+            # b as tracked since calibration (the KF's b + the compensator's db)
+            "x": kf.x.tolist(), "b": (kf.b + self._comp.db).tolist(),
             "P": kf.P.tolist(),
             "motion": self._motion.state(),
         }
@@ -576,9 +579,12 @@ class Monitor:
             active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability)
 
     # ----------------------------------------------------------------- epoch
-    def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None) -> EpochResult:
+    def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None,
+               offsets: np.ndarray | None = None) -> EpochResult:
         """One sample-set: ``rates`` (m,) rad/s, NaN where missing or invalid;
-        ``invalid`` (m,) marks samples that came with a bad value (see module doc)."""
+        ``invalid`` (m,) marks samples that came with a bad value (see module doc);
+        ``offsets`` (m,) s, each sample's stamp minus ``stamp`` (unsynchronised devices,
+        issue 9 item 8): their error h_j . w_dot dt_j enters the test's variance."""
         cfg = self.config
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)
@@ -641,7 +647,13 @@ class Monitor:
             ps = self._comp.modified(p, fused)
             if cfg.motion_model:
                 s2 = self._motion.update(ps, fused, dt, fault_free=False, learn=not self._guard.latched)
-            ps_test = ps * self._comp.scale(fused, s2) if (cfg.calibration_covariance or cfg.motion_model) else ps
+            skew = None
+            prev, self._prev_fused = self._prev_fused, fused
+            if offsets is not None and prev is not None and dt > 0:
+                off = offsets if self._full else offsets[idx]
+                skew = (self._axes_act @ ((fused - prev) / dt) * off) ** 2
+            ps_test = ps * self._comp.scale(fused, s2, skew) if (cfg.calibration_covariance or cfg.motion_model
+                                                                  or skew is not None) else ps
         elif comp == "none":
             ps = ps_test = p
         else:  # "compensated" (20): innovation of the still-running filter

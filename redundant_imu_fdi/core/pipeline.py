@@ -53,6 +53,9 @@ class FdiPipeline:
         self.missing_sets = 0
         self._prev_stamp = math.nan
         self._rate = config.sample_rate
+        #: called with the stamp of the epoch that ended a calibration, before the next
+        #: epoch: Monitor.calibration_state() is then that calibration's (the stored one)
+        self.on_calibrated = None
 
     def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
         mon = self.monitor
@@ -71,10 +74,12 @@ class FdiPipeline:
                 self.incomplete_sets += 1
             if self._clock_alarms:
                 events = self._isolate_clock(s.stamp)
-                r = mon.update(s.stamp, rates, s.invalid)
+                r = mon.update(s.stamp, rates, s.invalid, s.offsets)
                 out.append(dataclasses.replace(r, events=events + r.events) if events else r)
                 continue
-            out.append(mon.update(s.stamp, rates, s.invalid))
+            out.append(r := mon.update(s.stamp, rates, s.invalid, s.offsets))
+            if r.calibrated and self.on_calibrated is not None:
+                self.on_calibrated(r.stamp)
         return out
 
     def _isolate_clock(self, stamp: float) -> tuple:

@@ -66,6 +66,8 @@ class MotionVariance:
         self._env = 0.0
         self._prev_rate: np.ndarray | None = None
         self.last_excess = 0.0
+        self._zero3 = np.zeros(3)
+        self.acc = self._zero3
 
     def configure(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> None:
         """Precompute the per-device projections for the active set (local devices)."""
@@ -104,7 +106,11 @@ class MotionVariance:
         ``fault_free`` (calibration): the whole parity is model error or noise."""
         prev = self._prev_rate
         self._prev_rate = rate
-        acc2 = 0.0 if prev is None or dt <= 0 else float(np.sum((rate - prev) ** 2)) / (dt * dt)
+        if prev is None or dt <= 0:
+            self.acc, acc2 = self._zero3, 0.0
+        else:
+            self.acc = (rate - prev) / dt  # rad/s^2, the LS rate's change (for the skew term)
+            acc2 = float(self.acc @ self.acc)
         w2 = float(rate @ rate)
         energy = float(parity @ parity)
         if fault_free:
