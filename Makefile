@@ -71,7 +71,7 @@ bench: setup
 	$(PY) -m redundant_imu_fdi.bench.report --out docs
 
 results: setup
-	$(PY) -m redundant_imu_fdi.cli.results --out docs
+	$(PY) -m redundant_imu_fdi.cli.results --out docs --realdata $(REALDATA)
 
 bags: setup
 	$(PY) scripts/make_bags.py bags

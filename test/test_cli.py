@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -316,3 +317,9 @@ def test_results_quick(tmp_path):
     assert len(figs) >= 8
     for name in figs:
         assert name in page
+    # the real-recordings section on the committed excerpt (--quick's source): issue 9 item 10
+    assert "## Real recordings" in page and "realdata_mimu4444_exp1_excerpt_stat_vs_rate.png" in figs
+    after = next(ln for ln in page.splitlines() if ln.startswith("| after (defaults)"))
+    assert "| 0 of 24 / 0 / 0." in after, after  # no isolation, no event, peak below B
+    inj = re.search(r"from ([\d.]+) s: ([\d.]+) s; with it imu5_gy, imu5_gz; other isolations none", page)
+    assert inj and 30.0 <= float(inj.group(1)) and float(inj.group(2)) <= 20.0, inj

@@ -328,6 +328,12 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         "final_mode": str(getattr(last_mode, "value", last_mode)) if last_mode is not None else None,
         "active_final": [n for n, a in zip(names, pipeline.monitor.active) if a],
         "max_stat_over_b": {n: float(x) for n, x in zip(names, max_ratio)},
+        # rad/s: the calibration's estimate (NaN where none) and what the test runs on
+        "noise_estimate": {n: float(x) for n, x in zip(names, pipeline.monitor.noise_estimate)},
+        "noise_in_use": {n: float(x) for n, x in zip(names, pipeline.monitor.noise_std)},
+        # learned (c_w rad/s per rad/s, c_a s) of the variance model; None without it
+        "motion_coefficients": (list(pipeline.monitor.motion_coefficients)
+                                if cfg.motion_model and epochs else None),
         "saturated_samples": int(rejected.get("saturated", 0)),
         "saturated_by_channel": {n: int(x) for n, x in zip(names, sat_by_channel) if x},
         "saturated_in_file": saturated_in_file,

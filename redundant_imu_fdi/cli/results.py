@@ -1,6 +1,6 @@
 """`make results`: docs/results.md and docs/figures/*.png, every number made here.
 
-    python -m redundant_imu_fdi.cli.results --out docs [--quick] [--workers N]
+    python -m redundant_imu_fdi.cli.results --out docs [--quick] [--workers N] [--realdata PATH]
 
 Figs. 4-9 come from the Monitor (core/monitor.py) on the paper's set-up: Table 2
 trajectory, Table 1 errors, sigma = 1 deg/h, 50 Hz, 180 s, a 10 sigma bias on gyro_3
@@ -8,7 +8,8 @@ from t = 100 s where a figure has a fault; ``isolate=False`` so the statistics r
 after an alarm, as the paper's figures show them. Figs. 10-11 and the method comparison
 come from mc/montecarlo.py; the false alarms per hour from the Monitor on nominal runs
 WITH the uncertain factors (SmoothRandom motion, Table 1 errors). ``--quick`` shrinks
-every study (for the test suite); the page says which size made it.
+every study (for the test suite); the page says which size made it. The "Real
+recordings" section (issue 9) is cli/results_real.py.
 """
 from __future__ import annotations
 
@@ -144,7 +145,8 @@ def _fmt(x: float, nd: int = 3) -> str:
     return f"{x:.{nd}f}"
 
 
-def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict) -> Path:
+def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict,
+               real: str = "") -> Path:
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core.threshold import design_threshold
     from redundant_imu_fdi.core.geometry import Geometry
@@ -250,6 +252,8 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
     ):
         w(f"- {item}")
     w("")
+    if real:
+        w(real)
     page = out / "results.md"
     page.write_text("\n".join(L) + "\n", encoding="utf-8")
     return page
@@ -259,6 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from redundant_imu_fdi.core.methods import METHODS
     from redundant_imu_fdi.mc import montecarlo as mc
 
+    from . import results_real
     from .common import progress_bar
 
     ap = argparse.ArgumentParser(prog="redundant_imu_fdi.cli.results", description=__doc__.splitlines()[0])
@@ -266,6 +271,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny sizes (the test suite's run)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the Monte Carlo (default 2)")
     ap.add_argument("--seed", type=int, default=0, help="Monte Carlo seed")
+    ap.add_argument("--realdata", metavar="PATH", default=None,
+                    help="MIMU4444 recordings (exp_*/data.bin) or one imported bag for the 'Real "
+                         "recordings' section (default ../shared/realdata/mimu4444 from the repo root; "
+                         "with --quick the committed excerpt bags/mimu4444_exp1_excerpt.mcap)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     figdir = out / "figures"
@@ -291,9 +300,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     t2 = time.perf_counter()
     fa = [nominal_false_alarms(mth, sizes["hours"], seed=SEED + 1 + j) for j, mth in enumerate(METHODS)]
     t3 = time.perf_counter()
-    timings = {"total": t3 - t0, "detail": f"Figs. 4–9 {t1 - t0:.0f} s, Monte Carlo {t2 - t1:.0f} s, "
-                                           f"nominal runs {t3 - t2:.0f} s"}
-    page = write_page(out, facts, study, fa, sizes, timings)
+    source = Path(args.realdata) if args.realdata else (
+        results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
+    real = results_real.section(source, figdir)
+    t4 = time.perf_counter()
+    timings = {"total": t4 - t0, "detail": f"Figs. 4–9 {t1 - t0:.0f} s, Monte Carlo {t2 - t1:.0f} s, "
+                                           f"nominal runs {t3 - t2:.0f} s, real recordings {t4 - t3:.0f} s"}
+    page = write_page(out, facts, study, fa, sizes, timings, real)
     print(f"wrote {page} and {len(list(figdir.glob('*.png')))} figures in {figdir} ({timings['total']:.0f} s: "
           f"{timings['detail']})")
     return 0

@@ -1,0 +1,40 @@
+"""cli/results_real.py pieces that need no recording: the rest stretch that places the
+injected fault, the missing-source note, the "before" parameters (issue 9 item 10)."""
+from __future__ import annotations
+
+import numpy as np
+
+from redundant_imu_fdi.cli import results_real as rr
+from redundant_imu_fdi.config import FdiConfig
+
+
+def test_rest_onset_is_the_first_long_enough_still_stretch_after_calibration():
+    t = np.arange(0.0, 200.0, 0.016)
+    rate = np.full(t.size, 1.0)
+    rate[(t >= 10) & (t < 40)] = 0.01  # still, but it starts before calibration ends (30 s)
+    rate[(t >= 50) & (t < 65)] = 0.01  # still for 15 s only: too short
+    rate[(t >= 80) & (t < 120)] = 0.03  # the one
+    rate[(t >= 150) & (t < 190)] = 0.0
+    assert abs(rr.rest_onset(t, rate, after=45.0) - 80.0) < 0.02
+    # from 30 s the first stretch has only 10 s left: skipped
+    assert abs(rr.rest_onset(t, rate, after=30.0) - 80.0) < 0.02
+    assert abs(rr.rest_onset(t, rate, after=0.0) - 10.0) < 0.02
+    assert rr.rest_onset(t, np.full(t.size, 0.2), after=0.0) is None
+
+
+def test_missing_recordings_leave_a_note_not_an_error(tmp_path):
+    text = rr.section(tmp_path / "nowhere", tmp_path)
+    assert "## Real recordings" in text and "not found" in text and "skipped" in text
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_before_is_the_paper_model_with_the_user_parameters():
+    extra = rr.before_extra()
+    cfg = FdiConfig.paper(**extra)
+    assert cfg.noise_std[0] == 3.49e-3 and cfg.kf_x_std == 0.02 and cfg.kf_bias_std == 0.05236
+    paper = FdiConfig.paper()
+    assert (cfg.tracking_time, cfg.motion_model, cfg.kf_tau) == (paper.tracking_time, False, paper.kf_tau)
+    # the printed command sets the same values
+    cmd = rr.before_command("REC")
+    for k in extra:
+        assert f"--set {k}=" in cmd
