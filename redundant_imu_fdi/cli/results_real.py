@@ -96,9 +96,11 @@ def rest_onset(t: np.ndarray, rate: np.ndarray, after: float) -> float | None:
 
 def plot_stat_vs_rate(path: Path, rate: np.ndarray, stat: np.ndarray, title: str) -> None:
     """max_k stat_k / B per monitored epoch against |w| (log x), with the binned max."""
-    from .plots import _plt
+    import matplotlib
 
-    plt = _plt()
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(8, 4.2))
     x = np.maximum(rate, 1e-4)
     ax.scatter(x, stat, s=5, alpha=0.4, lw=0, label="epochs (monitoring)")
