@@ -5,7 +5,9 @@ The samples of the configured topics go, in bag order, through core.pipeline.Fdi
 rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py).
 Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
 /redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
-/redundant_imu_fdi/isolation_events), llr.png and parity.png.
+/redundant_imu_fdi/isolation_events), llr.png and parity.png. With --summary-only only
+summary.json: no message is built or written, and the per-epoch series is folded into
+running maxima block by block, so memory does not grow with the log.
 
 Decisions where the node's behaviour needs a stand-in offline:
 
@@ -35,6 +37,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +64,8 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
     p.add_argument("--out", default="out/replay", metavar="DIR", help="output directory (default out/replay)")
     p.add_argument("--no-plots", action="store_true", help="skip llr.png and parity.png")
+    p.add_argument("--summary-only", action="store_true",
+                   help="write summary.json only (no fdi.mcap, no plots; streams: memory does not grow with the log)")
     p.set_defaults(func=run)
 
 
@@ -82,14 +87,15 @@ def load_config(params: str | None, method: str | None):
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.params, args.method)
-    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty())
+    summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty(),
+                     summary_only=args.summary_only)
     iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']})" for e in summary["isolations"]) or "none"
     print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
           f"not isolable: {len(summary['detections_not_isolable'])}; active: "
           f"{', '.join(summary['active_sensors_final'])}")
-    print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json, fdi.mcap"
-          + ("" if args.no_plots else ", llr.png, parity.png"))
+    print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json"
+          + ("" if args.summary_only else ", fdi.mcap") + ("" if args.no_plots or args.summary_only else ", llr.png, parity.png"))
     return 0
 
 
@@ -123,6 +129,80 @@ class _Series:
         self.modified[k] = r.modified_parity
         self.n = k + 1
 
+    def first_last(self) -> tuple[float, float] | None:
+        return (float(self.t[0]), float(self.t[self.n - 1])) if self.n else None
+
+    def b0(self) -> float:
+        return float(self.b[0])
+
+    def llr_max(self) -> np.ndarray:
+        """(m,) largest LLR of each sensor over the epochs."""
+        return np.max(self.llr[: self.n], axis=0)
+
+    def fraction_max(self) -> np.ndarray:
+        """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
+        return _fraction_max(self.llr[: self.n], self.b[: self.n])
+
+
+def _fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:
+    k = b > 0
+    if not np.any(k):
+        return np.full(llr.shape[1], np.nan)
+    return np.max(llr[k] / b[k, None], axis=0)
+
+
+class _Peaks(_Series):
+    """What the summary needs of the series, in bounded memory (--summary-only): epochs
+    go into a block of BLOCK rows (the same per-epoch cost as _Series.add), each full block
+    is folded into the running maxima."""
+
+    BLOCK = 4096
+
+    def __init__(self, n: int, m: int) -> None:
+        super().__init__(self.BLOCK, m)
+        self.total = 0
+        self.first: float | None = None
+        self._b0 = math.nan
+        self._llr = np.full(m, -np.inf)
+        self._frac = np.full(m, np.nan)
+
+    def add(self, r) -> None:
+        if self.n == self.BLOCK:
+            self._fold()
+        super().add(r)
+
+    def _fold(self) -> None:
+        n = self.n
+        if not n:
+            return
+        if self.first is None:
+            self.first, self._b0 = float(self.t[0]), float(self.b[0])
+        np.maximum(self._llr, np.max(self.llr[:n], axis=0), out=self._llr)
+        self._frac = np.fmax(self._frac, _fraction_max(self.llr[:n], self.b[:n]))
+        self.last = float(self.t[n - 1])
+        self.total += n
+        self.n = 0
+
+    def first_last(self) -> tuple[float, float] | None:
+        self._fold()
+        return (self.first, self.last) if self.total else None
+
+    def b0(self) -> float:
+        self._fold()
+        return self._b0
+
+    def llr_max(self) -> np.ndarray:
+        self._fold()
+        return self._llr.copy()
+
+    def fraction_max(self) -> np.ndarray:
+        self._fold()
+        return self._frac.copy()
+
+    @property
+    def epochs(self) -> int:
+        return self.total + self.n
+
 
 def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int]]:
     """The input bag's connections added to ``writer``, for the raw copy: input connection
@@ -141,8 +221,26 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
     return conns, counts
 
 
-def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False) -> dict[str, Any]:
+def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
+           summary_only: bool = False) -> dict[str, Any]:
     """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also summary.json)."""
+    return run_replay(bag, cfg, out, plots=plots, progress=progress, summary_only=summary_only).summary
+
+
+@dataclass
+class ReplayRun:
+    """What a replay leaves: its summary, the pipeline at the end (monitor state: noise
+    estimates, active set) and the series (or its maxima with summary_only)."""
+
+    summary: dict[str, Any]
+    pipeline: Any
+    series: _Series
+
+
+def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
+               summary_only: bool = False) -> ReplayRun:
+    """:func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
+    noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots)."""
     from rclpy.serialization import serialize_message
     from rosbags.rosbag2 import Reader
 
@@ -156,7 +254,8 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     t_setup = time.perf_counter()
     tee = _Tee()
     try:
-        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee)
+        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
+                                    tee=None if summary_only else tee)
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:
@@ -175,6 +274,9 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     isolation_reason = [""] * m
     state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf}
     period, dec = cfg.diagnostics_period, cfg.health_decimation
+
+    if summary_only:
+        return _summary_only(bag, cfg, pipeline, samples, out, t_setup, t_start, progress)
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
@@ -267,7 +369,55 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     if plots:
         _plots(out, series, names, events, cfg)
-    return summary
+    return ReplayRun(summary, pipeline, series)
+
+
+def _message_counts(bag: Path) -> int:
+    from rosbags.rosbag2 import Reader
+
+    try:
+        with Reader(bag) as reader:
+            return sum(int(c.msgcount) for c in reader.connections)
+    except Exception:  # noqa: BLE001 - only the progress bar's total
+        return 0
+
+
+def _summary_only(bag, cfg, pipeline, samples, out: Path, t_setup: float, t_start: float,
+                  progress: bool) -> ReplayRun:
+    """The replay without output messages: the same pipeline, its epochs folded into the
+    summary's maxima (_Peaks), summary.json written; the same summary as the full pass."""
+    from redundant_imu_fdi.bag.reader import BagError
+
+    series = _Peaks(0, cfg.m)
+    events: list = []
+    push, add = pipeline.push, series.add
+    bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
+    tick, every = 0, 4096
+    try:
+        for i, stamp, value in samples:
+            results = push(i, stamp, value)
+            if results:
+                for r in results:
+                    add(r)
+                    if r.events:
+                        events.extend(r.events)
+            tick += 1
+            if tick == every:
+                bar.update(tick)
+                tick = 0
+        for r in pipeline.flush():
+            add(r)
+            events.extend(r.events)
+    except BagError as e:
+        raise CliError(one_line(e)) from None
+    finally:
+        bar.update(tick)
+        bar.close()
+    elapsed = time.perf_counter() - t_start
+    summary = _summary(bag, cfg, pipeline, events, series.epochs, series, elapsed)
+    summary["setup_s"] = t_start - t_setup
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    return ReplayRun(summary, pipeline, series)
 
 
 class _Tee:
@@ -314,26 +464,26 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
              "active_sensors": list(ev.active_sensors), "capability": enum_text(ev.capability)}
         (isolations if ev.sensor_index >= 0 else not_isolable).append(d)
     monitor = pipeline.monitor
-    t = series.t[: series.n]
+    fl = series.first_last()
     return {
         "bag": str(bag),
         "method": cfg.method,
         "compensation": cfg.compensation,
-        "threshold": float(series.b[0]) if series.n else float(monitor.threshold),  # B of the full set
+        "threshold": series.b0() if fl else float(monitor.threshold),  # B of the full set
         "threshold_final": float(monitor.threshold),  # B of the set left (reconfigured)
         "config_digest": config_digest(cfg),
         "sensors": list(cfg.sensor_names),
         "epochs": int(epochs),
-        "first_stamp": _finite(t[0]) if t.size else None,
-        "last_stamp": _finite(t[-1]) if t.size else None,
+        "first_stamp": _finite(fl[0]) if fl else None,
+        "last_stamp": _finite(fl[1]) if fl else None,
         "rejected_samples": int(sum(by_reason.values())),
         "rejected_by_reason": by_reason,
         "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
         "isolations": isolations,
         "detections_not_isolable": not_isolable,
         "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
-        "max_llr_fraction_of_threshold": _finite(np.max(series.llr[: series.n]) / monitor.threshold)
-        if series.n else None,
+        "max_llr_fraction_of_threshold": _finite(np.max(series.llr_max()) / monitor.threshold)
+        if fl else None,
         "elapsed_s": elapsed,  # bag copy + reading + pipeline + messages, after set-up
         "epochs_per_second": epochs / elapsed if elapsed > 0 else 0.0,
     }
