@@ -1,7 +1,8 @@
-"""`redundant-imu-fdi simulate | replay | montecarlo | threshold | import | realdata`: the core, offline, no DDS.
+"""`redundant-imu-fdi simulate | replay | fleet | montecarlo | threshold | import | realdata`: the core, offline, no DDS.
 
 Exit codes: 0 success; 2 a bad input (unreadable bag, no configured topics, bad
 parameter file, bad option, refused threshold design) with a one-line reason on stderr.
+fleet: 1 when every bag ran and one detected a fault, 2 when a bag failed (fleet --help).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from .common import PROG, CliError, one_line, progress_bar
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import import_cmd, realdata, replay, simulate, threshold_cmd
+    from . import fleet, import_cmd, realdata, replay, simulate, threshold_cmd
 
     from redundant_imu_fdi import __version__
 
@@ -22,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate.add_parser(sub)
     replay.add_parser(sub)
+    fleet.add_parser(sub)
     _add_montecarlo(sub)
     threshold_cmd.add_parser(sub)
     import_cmd.add_parser(sub)

@@ -241,14 +241,11 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                summary_only: bool = False) -> ReplayRun:
     """:func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
     noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots)."""
-    from rclpy.serialization import serialize_message
     from rosbags.rosbag2 import Reader
 
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
     from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
     from redundant_imu_fdi.core.pipeline import FdiPipeline
-    from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
 
     bag = Path(bag)
     t_setup = time.perf_counter()
@@ -277,6 +274,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
 
     if summary_only:
         return _summary_only(bag, cfg, pipeline, samples, out, t_setup, t_start, progress)
+    from rclpy.serialization import serialize_message  # the messages' modules: only what writes them
+
+    from redundant_imu_fdi.ros import conversions as conv
+    from redundant_imu_fdi.ros.diagnostics import SensorState, SetState, diagnostic_array
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:

@@ -1,0 +1,394 @@
+"""`redundant-imu-fdi fleet PATH... --params FILE --out DIR [--workers N | --scheduler ADDRESS]`:
+every bag of a fleet through the replay pipeline; one report of the health of all IMUs.
+
+PATH is a bag (.mcap, .db3 or a bag directory), a directory searched recursively for
+bags (a directory holding metadata.yaml is one bag), or a glob ('logs/**/*.mcap',
+quoted). Each bag runs through the replay's code path (cli/replay.run_replay, the same
+FdiPipeline, the same summary) with the one --params; its outputs go to DIR/<name>/:
+summary.json and fleet_entry.json (plus fdi.mcap, llr.png, parity.png with --full).
+<name> is the bag's name without .mcap/.db3; bags of the same name get their parent
+directories prefixed (vehicle_a__flight1). By default only the summary is computed
+(replay --summary-only): streamed, memory does not grow with the log.
+
+DIR/fleet.json: one entry per bag, in the order the bags were found: bag, name,
+vehicle, status (ok | error), error (one line), epochs, first_stamp, last_stamp,
+isolations and detections_not_isolable (the replay's schema), max_llr_fraction_of_threshold,
+and per sensor noise_estimate (rad/s, the Monitor's estimate from the calibration; null
+when not estimated), noise_std (rad/s, the value in use) and max_llr_fraction_of_threshold
+(largest LLR / B of that sensor over the epochs, each epoch with its own B).
+DIR/fleet.md: the report, with fleet_isolations.png (isolations per vehicle and sensor),
+fleet_statistic.png (largest statistic / B per sensor, log by log) and fleet_noise.png
+(noise estimate per sensor against the bags' start stamps), and a watch list.
+
+Vehicle: the name of the directory that holds the bag; --vehicle-from REGEX takes it
+from the bag's absolute path instead (group 'vehicle' if the pattern names one, else
+group 1, else the whole match; no match: the directory name).
+
+Resumable: DIR/<name>/fleet_entry.json records the configuration digest (replay's
+config_digest), the bag's fingerprint (size and mtime of each of its files: a copied or
+rewritten bag is redone, an untouched one is not re-read to be hashed) and the outputs
+(summary or full). A bag whose record is ok with the same three is skipped; errors are
+retried. --force redoes every bag.
+
+--workers N: N local processes. --scheduler ADDRESS: an existing Dask cluster
+(dask.distributed); its workers must reach the bags and DIR by the same paths.
+
+Exit status: 0 every bag ok and nothing detected; 1 every bag ok and at least one
+isolated a sensor or detected a fault it could not isolate; 2 at least one bag failed
+(error entry), or a bad argument / no bag found (nothing run). 2 wins over 1.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import hashlib
+import json
+import os
+import re
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from .common import CliError, one_line, progress_bar
+
+EXIT_OK, EXIT_DETECTED, EXIT_FAILED = 0, 1, 2
+BAG_SUFFIXES = (".mcap", ".db3")
+ENTRY_FILE = "fleet_entry.json"
+STALE = ("fdi.mcap", "llr.png", "parity.png")  # a replay's full outputs, removed before a summary-only run
+TIMING_KEYS = ("elapsed_s", "reused")  # what differs between two runs of the same work
+
+
+def add_parser(sub) -> None:
+    from redundant_imu_fdi.core.methods import METHODS
+
+    p = sub.add_parser("fleet", help="every bag of a fleet through the replay pipeline; fleet.json + fleet.md",
+                       description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n", 1)[1],
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("paths", nargs="+", metavar="PATH", help="a bag, a directory of bags (recursive) or a glob")
+    p.add_argument("--params", required=True, metavar="FILE", help="the node's ROS 2 parameter YAML, for every bag")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--vehicle-from", default=None, metavar="REGEX",
+                   help="vehicle name from the bag's path (default: the directory holding the bag)")
+    p.add_argument("--full", action="store_true", help="also write each bag's fdi.mcap, llr.png, parity.png")
+    p.add_argument("--force", action="store_true", help="redo bags already done with this configuration")
+    p.set_defaults(func=run)
+
+
+# ------------------------------------------------------------------ finding the bags
+def _is_bag_dir(p: Path) -> bool:
+    return p.is_dir() and (p / "metadata.yaml").is_file()
+
+
+def _walk(root: Path) -> list[Path]:
+    """Bags under ``root``: bag directories (not descended into) and .mcap/.db3 files."""
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        d = Path(dirpath)
+        if _is_bag_dir(d):
+            found.append(d)
+            dirnames[:] = []
+            continue
+        dirnames.sort()
+        found += [d / f for f in sorted(filenames) if Path(f).suffix.lower() in BAG_SUFFIXES]
+    return found
+
+
+def find_bags(paths: Iterable[str]) -> list[Path]:
+    """Every bag the PATHs name, absolute, each once, in the order found (CliError if a
+    PATH names nothing)."""
+    out: dict[Path, None] = {}
+    for text in paths:
+        p = Path(text)
+        if p.exists():
+            matches = [p]
+        elif glob.has_magic(text):
+            matches = [Path(m) for m in sorted(glob.glob(text, recursive=True))]
+            if not matches:
+                raise CliError(f"{text}: the pattern matches nothing")
+        else:
+            raise CliError(f"{text}: no such file or directory")
+        bags: list[Path] = []
+        for m in matches:
+            if m.is_dir() and not _is_bag_dir(m):
+                bags += _walk(m)
+            else:
+                bags.append(m)  # a file named explicitly is taken as a bag (an error entry if it is not)
+        if not bags:
+            raise CliError(f"{text}: no bag (.mcap, .db3 or a directory with metadata.yaml) found")
+        for b in bags:
+            out.setdefault(b.resolve(), None)
+    return list(out)
+
+
+def _stem(bag: Path) -> str:
+    return bag.name[: -len(bag.suffix)] if bag.suffix.lower() in BAG_SUFFIXES else bag.name
+
+
+def bag_names(bags: list[Path]) -> list[str]:
+    """One output-directory name per bag: its stem, with as many parent directory names
+    prefixed (joined by '__') as it takes to tell apart bags of the same stem."""
+    depth = [1] * len(bags)
+
+    def name(i: int) -> str:
+        parts = [*bags[i].parent.parts[1:], _stem(bags[i])]
+        return "__".join(parts[-depth[i]:])
+
+    for _ in range(max((len(b.parts) for b in bags), default=1)):
+        names = [name(i) for i in range(len(bags))]
+        dup = {n for n in names if names.count(n) > 1}
+        if not dup:
+            return names
+        for i, n in enumerate(names):
+            if n in dup:
+                depth[i] += 1
+    names = [name(i) for i in range(len(bags))]
+    return [f"{n}__{i}" if names.count(n) > 1 else n for i, n in enumerate(names)]
+
+
+def vehicle_of(bag: Path, pattern: re.Pattern | None) -> str:
+    """The vehicle a bag belongs to (see the module docstring)."""
+    if pattern is not None:
+        m = pattern.search(bag.as_posix())
+        if m:
+            if "vehicle" in pattern.groupindex and m.group("vehicle"):
+                return m.group("vehicle")
+            if pattern.groups >= 1 and m.group(1):
+                return m.group(1)
+            return m.group(0)
+    return bag.parent.name or "/"
+
+
+def fingerprint(bag: Path) -> str:
+    """sha256 of (relative path, size, mtime_ns) of every file of the bag."""
+    p = Path(bag)
+    if p.is_dir():
+        files = sorted(f for f in p.rglob("*") if f.is_file())
+        rows = [(f.relative_to(p).as_posix(), f.stat().st_size, f.stat().st_mtime_ns) for f in files]
+    else:
+        st = p.stat()
+        rows = [(p.name, st.st_size, st.st_mtime_ns)]
+    return hashlib.sha256(json.dumps(rows).encode()).hexdigest()
+
+
+# ------------------------------------------------------------------ one bag (runs on a worker)
+def _float_or_none(x) -> float | None:
+    import math
+
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _sensor_stats(run) -> dict[str, dict[str, float | None]]:
+    import numpy as np
+
+    mon = run.pipeline.monitor
+    names = list(run.pipeline.config.sensor_names)
+    m = len(names)
+    est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
+    std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)
+    frac = run.series.fraction_max()
+    return {n: {"noise_estimate": _float_or_none(est[i]), "noise_std": _float_or_none(std[i]),
+                "max_llr_fraction_of_threshold": _float_or_none(frac[i])} for i, n in enumerate(names)}
+
+
+def _write_json(path: Path, doc: Any) -> None:
+    """Write then rename: a record is whole or absent (an interrupted run leaves no half)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def run_bag(task: dict[str, Any]) -> dict[str, Any]:
+    """Replay one bag into task['out']; its fleet entry (also DIR/<name>/fleet_entry.json).
+    Never raises for a bad bag: the reason is the entry's error."""
+    from .replay import config_digest, run_replay
+
+    t0 = time.perf_counter()
+    bag, out, cfg, full = Path(task["bag"]), Path(task["out"]), task["config"], bool(task["full"])
+    entry: dict[str, Any] = {
+        "bag": str(bag), "name": task["name"], "vehicle": task["vehicle"], "status": "error", "error": "",
+        "epochs": 0, "first_stamp": None, "last_stamp": None, "isolations": [], "detections_not_isolable": [],
+        "max_llr_fraction_of_threshold": None, "sensors": {}, "config_digest": config_digest(cfg),
+        "bag_fingerprint": None, "outputs": "full" if full else "summary",
+    }
+    try:
+        entry["bag_fingerprint"] = fingerprint(bag)
+        out.mkdir(parents=True, exist_ok=True)
+        if not full:
+            for f in STALE:
+                (out / f).unlink(missing_ok=True)
+        run = run_replay(bag, cfg, out, plots=full, progress=False, summary_only=not full)
+        s = run.summary
+        entry.update(status="ok", epochs=int(s["epochs"]), first_stamp=s["first_stamp"], last_stamp=s["last_stamp"],
+                     isolations=s["isolations"], detections_not_isolable=s["detections_not_isolable"],
+                     max_llr_fraction_of_threshold=s["max_llr_fraction_of_threshold"],
+                     threshold=s["threshold"], rejected_samples=s["rejected_samples"],
+                     active_sensors_final=s["active_sensors_final"], sensors=_sensor_stats(run))
+    except CliError as e:
+        entry["error"] = one_line(e)
+    except Exception as e:  # noqa: BLE001 - any failure of one bag is that bag's error entry
+        entry["error"] = f"{type(e).__name__}: {one_line(e)}"
+    entry["elapsed_s"] = time.perf_counter() - t0
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_json(out / ENTRY_FILE, entry)
+    except OSError as e:
+        if entry["status"] == "ok":
+            entry.update(status="error", error=f"{out / ENTRY_FILE}: cannot write ({one_line(e)})")
+    return entry
+
+
+def done_entry(task: dict[str, Any]) -> dict[str, Any] | None:
+    """The bag's record if it was done with this configuration, content and outputs."""
+    from .replay import config_digest
+
+    path = Path(task["out"]) / ENTRY_FILE
+    try:
+        entry = json.loads(path.read_text())
+        same = (entry.get("status") == "ok" and entry.get("bag") == task["bag"]
+                and entry.get("config_digest") == config_digest(task["config"])
+                and entry.get("outputs") == ("full" if task["full"] else "summary")
+                and entry.get("bag_fingerprint") == fingerprint(Path(task["bag"])))
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not same:
+        return None
+    entry.update(name=task["name"], vehicle=task["vehicle"])  # the names of this run
+    return entry
+
+
+# ------------------------------------------------------------------ scheduling
+def run_tasks(tasks: list[dict], workers: int = 1, scheduler: str | None = None,
+              tick: Callable[[int], None] | None = None) -> list[dict]:
+    """Entries of ``tasks``, in task order, whatever the order they finish in."""
+    tick = tick or (lambda n: None)
+    results: dict[int, dict] = {}
+    if scheduler is not None:
+        from distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futures = client.map(run_bag, tasks, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                results[index[fut.key]] = fut.result()
+                tick(1)
+    elif workers > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_bag, t): i for i, t in enumerate(tasks)}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                tick(1)
+    else:
+        for i, t in enumerate(tasks):
+            results[i] = run_bag(t)
+            tick(1)
+    return [results[i] for i in range(len(tasks))]
+
+
+def exit_code(entries: list[dict]) -> int:
+    if any(e["status"] != "ok" for e in entries):
+        return EXIT_FAILED
+    if any(e["isolations"] or e["detections_not_isolable"] for e in entries):
+        return EXIT_DETECTED
+    return EXIT_OK
+
+
+def fleet_document(entries: list[dict], cfg, args_text: str, complete: bool = True) -> dict[str, Any]:
+    from .replay import config_digest
+
+    ok = [e for e in entries if e["status"] == "ok"]
+    return {
+        "command": args_text,
+        "complete": complete,
+        "config_digest": config_digest(cfg),
+        "method": cfg.method,
+        "sensors": list(cfg.sensor_names),
+        "units": {"noise_estimate": "rad/s, 1 sigma per sample", "noise_std": "rad/s, 1 sigma per sample",
+                  "stamps": "s (header stamp time)"},
+        "exit_code": exit_code(entries),
+        "counts": {"bags": len(entries), "ok": len(ok), "error": len(entries) - len(ok),
+                   "with_detections": sum(1 for e in ok if e["isolations"] or e["detections_not_isolable"]),
+                   "reused": sum(1 for e in entries if e.get("reused"))},
+        "bags": entries,
+    }
+
+
+def _command_text(args: argparse.Namespace) -> str:
+    parts = ["redundant-imu-fdi fleet", *args.paths, "--params", args.params, "--out", args.out]
+    for opt in ("method", "scheduler", "vehicle_from"):
+        if getattr(args, opt):
+            parts += [f"--{opt.replace('_', '-')}", str(getattr(args, opt))]
+    if args.workers != 1:
+        parts += ["--workers", str(args.workers)]
+    parts += [f"--{f}" for f in ("full", "force") if getattr(args, f)]
+    return " ".join(parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .fleet_report import write_report
+    from .replay import load_config
+
+    if args.workers < 1:
+        raise CliError(f"--workers: must be >= 1, got {args.workers}")
+    pattern = None
+    if args.vehicle_from:
+        try:
+            pattern = re.compile(args.vehicle_from)
+        except re.error as e:
+            raise CliError(f"--vehicle-from: bad pattern ({one_line(e)})") from None
+    cfg = load_config(args.params, args.method)
+    try:
+        from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+        FdiPipeline(cfg)  # a bad configuration fails here, once, not once per bag
+    except ValueError as e:
+        raise CliError(f"parameters: {one_line(e)}") from None
+    bags = find_bags(args.paths)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = bag_names(bags)
+    tasks = [{"bag": str(b), "name": n, "vehicle": vehicle_of(b, pattern), "out": str(out / n),
+              "config": cfg, "full": bool(args.full)} for b, n in zip(bags, names)]
+    entries: list[dict | None] = [None] * len(tasks)
+    if not args.force:
+        for i, t in enumerate(tasks):
+            e = done_entry(t)
+            if e is not None:
+                entries[i] = {**e, "reused": True}
+    todo = [i for i, e in enumerate(entries) if e is None]
+    bar = progress_bar(len(tasks), "fleet", "bag")
+    bar.update(len(tasks) - len(todo))
+    text = _command_text(args)
+    t0 = time.perf_counter()
+    try:
+        done = run_tasks([tasks[i] for i in todo], args.workers, args.scheduler, bar.update)
+    except KeyboardInterrupt:
+        bar.close()
+        finished = [e for e in entries if e is not None]
+        _write_json(out / "fleet.json", fleet_document(finished, cfg, text, complete=False))
+        raise
+    finally:
+        bar.close()
+    for i, e in zip(todo, done):
+        entries[i] = {**e, "reused": False}
+    wall = time.perf_counter() - t0
+    doc = fleet_document(entries, cfg, text)
+    doc["wall_s"] = wall
+    _write_json(out / "fleet.json", doc)
+    write_report(out, doc)
+    c = doc["counts"]
+    epochs = sum(e["epochs"] for e in entries if not e.get("reused"))
+    print(f"{c['bags']} bags: {c['ok']} ok, {c['error']} failed, {c['with_detections']} with detections, "
+          f"{c['reused']} already done; {epochs} epochs in {wall:.1f} s; wrote {out}/fleet.json, fleet.md")
+    for e in entries:
+        if e["status"] != "ok":
+            print(f"  error {e['name']}: {e['error']}", file=sys.stderr)
+    return doc["exit_code"]
