@@ -155,6 +155,8 @@ def test_import_options_and_errors(tmp_path, imported, capsys):
     junk = tmp_path / "junk.bin"
     junk.write_bytes(bytes(1000))
     assert main(["import", str(junk), "--out", str(tmp_path / "j.mcap")]) == 2
+    assert "format not recognised (matching: mimu4444, ardupilot)" in capsys.readouterr().err
+    assert main(["import", str(junk), "--format", "mimu4444", "--out", str(tmp_path / "j.mcap")]) == 2
     assert "no valid MIMU4444 packet" in capsys.readouterr().err
     assert main(["import", str(tmp_path / "missing.bin"), "--out", str(tmp_path / "m.mcap")]) == 2
     assert main(["import", str(src), "--out", str(tmp_path / "e.mcap"), "--start", "50"]) == 2

@@ -151,9 +151,11 @@ def test_format_detection_by_content_then_suffix(tmp_path, stream):
     b.write_bytes(b"time,gx\n0,1\n")
     with pytest.raises(formats.FormatError, match="format not recognised"):
         formats.detect(b)
-    c = tmp_path / "other.bin"  # the suffix matches, the content does not: the reader says why
+    c = tmp_path / "other.bin"  # .bin is MIMU4444's and ArduPilot's; no content test accepts it
     c.write_bytes(b"\xa3\x95" + bytes(500))
-    with pytest.raises(formats.FormatError, match="no valid MIMU4444 packet"):
+    with pytest.raises(formats.FormatError, match=r"matching: mimu4444, ardupilot\); give --format"):
         formats.load(c)
-    with pytest.raises(formats.FormatError, match="unknown 'ulog'"):
-        formats.load(a, "ulog")
+    with pytest.raises(formats.FormatError, match="no valid MIMU4444 packet"):  # named: the reader says why
+        formats.load(c, "mimu4444")
+    with pytest.raises(formats.FormatError, match="unknown 'nosuch'"):
+        formats.load(a, "nosuch")

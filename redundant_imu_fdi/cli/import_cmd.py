@@ -3,14 +3,21 @@ array's own format as a rosbag2 in the node's input convention, plus OUT.params.
 
 The bag has one sensor_msgs/Imu topic per IMU found (/<imu>/data, angular_velocity in
 rad/s and linear_acceleration in m/s^2 in the IMU's own axes, header.stamp = --stamp0 +
-recording time) and /import/info (JSON: format, source, reader counts). OUT.params.yaml
+recording time; --stamp0 defaults to the log's UTC start where it holds one, a GPS
+time in ArduPilot and PX4 logs) and /import/info (JSON: format, source, reader counts).
+OUT.params.yaml
 is the node's parameter file for it: every gyro axis of every IMU as one channel, its
 sensitive axis in the board frame from the mounting, the measured rate and the
 saturation limit; nothing tuned (formats/params.py).
 
-Formats (--format, default auto: by content, then by suffix): see formats.FORMATS;
-today mimu4444 (the MIMU4444 array's data.bin). --start/--end cut a window of recording
-time (s from its start); the stamps keep the recording's time.
+Formats (--format, default auto: by content, then by suffix): see formats.FORMATS:
+mimu4444 (the MIMU4444 array's data.bin), ardupilot (DataFlash .bin), ulog (PX4 .ulg),
+csv (with a YAML mapping: --mapping, else FILE.yaml beside FILE.csv; formats/csv_table.py).
+Units are SI and frames REP-103 (FLU): the autopilots' FRD data have y and z negated.
+The mounting comes from the log where it holds it (formats/ardupilot.py, formats/ulog.py);
+--mounting FILE sets it (formats/mounting.py). What the reader warns about (low rates,
+one IMU only, dropouts) is printed and written into OUT.params.yaml. --start/--end cut a
+window of recording time (s from its start); the stamps keep the recording's time.
 """
 from __future__ import annotations
 
@@ -33,22 +40,28 @@ def add_parser(sub) -> None:
     p.add_argument("--format", default="auto", choices=("auto", *FORMATS), help="input format (default auto)")
     p.add_argument("--start", type=float, default=None, metavar="S", help="first second of recording time kept")
     p.add_argument("--end", type=float, default=None, metavar="S", help="recording time to stop at (excluded)")
-    p.add_argument("--stamp0", type=float, default=DEFAULT_STAMP0, metavar="S",
-                   help=f"header stamp of recording time 0 (default {DEFAULT_STAMP0:.0f})")
+    p.add_argument("--stamp0", type=float, default=None, metavar="S",
+                   help=f"header stamp of recording time 0 (default: the log's UTC start if it has one, "
+                        f"else {DEFAULT_STAMP0:.0f})")
+    p.add_argument("--mapping", metavar="YAML", help="csv: the column mapping (default FILE.yaml)")
+    p.add_argument("--mounting", metavar="YAML", help="IMU name -> rotation rows (body frame), overriding the log's")
     p.add_argument("--overwrite", action="store_true", help="replace OUT and OUT.params.yaml if they exist")
     p.set_defaults(func=run)
 
 
 def load_recording(path: str | Path, fmt: str | None = "auto", start: float | None = None,
-                   end: float | None = None):
+                   end: float | None = None, mapping: str | None = None, mounting: str | None = None):
     """formats.load with the CLI's errors, cut to [start, end) of recording time."""
-    from redundant_imu_fdi.formats import FormatError, load
+    from redundant_imu_fdi.formats import load
+    from redundant_imu_fdi.formats.mounting import apply_mounting, read_mounting
 
     if not Path(path).exists():
         raise CliError(f"{path}: no such file")
     try:
-        rec = load(path, fmt)
-    except FormatError as e:
+        rec = load(path, fmt, mapping=mapping)
+        if mounting is not None:
+            rec = apply_mounting(rec, read_mounting(mounting), mounting)
+    except ValueError as e:  # FormatError, and the mounting file's errors
         raise CliError(one_line(e)) from None
     if start is not None or end is not None:
         span = max((float(i.t[-1]) for i in rec.imus if i.n), default=0.0)
@@ -63,18 +76,24 @@ def load_recording(path: str | Path, fmt: str | None = "auto", start: float | No
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from redundant_imu_fdi.bag.imu_bag import write_imu_bag
+    from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
     from redundant_imu_fdi.formats.params import params_path, write_params
 
-    if not (math.isfinite(args.stamp0) and args.stamp0 > 0):
+    if args.stamp0 is not None and not (math.isfinite(args.stamp0) and args.stamp0 > 0):
         raise CliError(f"--stamp0: must be finite and > 0 (a stamp 0 is an unset stamp), got {args.stamp0}")
-    rec = load_recording(args.file, args.format, args.start, args.end)
+    rec = load_recording(args.file, args.format, args.start, args.end, args.mapping, args.mounting)
+    stamp0 = args.stamp0
+    if stamp0 is None:
+        stamp0 = float(rec.info.get("start_utc") or DEFAULT_STAMP0)
     out = Path(args.out)
     yaml_path = params_path(out)
     if yaml_path.exists() and not args.overwrite:
         raise CliError(f"{yaml_path}: exists (use --overwrite)")
     try:
-        write_imu_bag(out, rec, stamp0=args.stamp0, overwrite=args.overwrite)
+        write_imu_bag(out, rec, stamp0=stamp0, overwrite=args.overwrite)
     except FileExistsError:
         raise CliError(f"{out}: exists (use --overwrite)") from None
     except (OSError, ValueError) as e:
@@ -87,5 +106,7 @@ def run(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{k} {v}" for k, v in rec.info.items() if isinstance(v, int))
     print(f"wrote {out}: {len(rec.imus)} IMUs ({rec.format}), {n} messages, {t0:.3f} to {t1:.3f} s at "
           f"{rec.sample_rate():.4g} Hz, {sat} saturated gyro samples; reader: {counts}")
-    print(f"wrote {yaml_path}: {3 * len(rec.imus)} gyro channels")
+    print(f"wrote {yaml_path}: {3 * len(rec.imus)} gyro channels; mounting: {rec.info.get('mounting', 'as read')}")
+    for w in rec.info.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
     return 0

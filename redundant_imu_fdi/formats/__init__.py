@@ -5,7 +5,8 @@ node's parameter file (formats.params).
 A format plugs in with :func:`register`: a name, the file suffixes it usually has, a
 content test on the file's first bytes (``sniff``) and a loader. :func:`detect` tries
 the content tests first (a ``.bin`` may be a MIMU4444 stream or an ArduPilot log), then
-the suffixes.
+the suffixes. A format may take options (``options``: their names; the CSV mapping), which
+:func:`load` passes on; an option given to a format that has none is an error.
 """
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ class Format:
     description: str
     suffixes: tuple[str, ...]
     sniff: Callable[[bytes], bool]  # the file's first SNIFF_BYTES bytes -> "this is mine"
-    load: Callable[[Path], ImuRecording]
+    load: Callable[..., ImuRecording]  # (path, **options) -> recording
+    options: tuple[str, ...] = ()
 
 
 FORMATS: dict[str, Format] = {}
@@ -66,20 +68,34 @@ def _safe_sniff(fmt: Format, head: bytes) -> bool:
         return False
 
 
-def load(path: str | Path, format: str | None = None) -> ImuRecording:
-    """Read ``path`` with the named format (None or "auto": :func:`detect`)."""
+def load(path: str | Path, format: str | None = None, **options) -> ImuRecording:
+    """Read ``path`` with the named format (None or "auto": :func:`detect`); ``options``
+    that are None are not given."""
     if format in (None, "auto"):
         fmt = detect(path)
     elif format in FORMATS:
         fmt = FORMATS[format]
     else:
         raise FormatError(f"format: unknown {format!r}; expected one of auto, {', '.join(FORMATS)}")
+    given = {k: v for k, v in options.items() if v is not None}
+    extra = sorted(set(given) - set(fmt.options))
+    if extra:
+        raise FormatError(f"{extra[0]}: not an option of the {fmt.name} format")
     try:
-        return fmt.load(Path(path))
+        return fmt.load(Path(path), **given)
     except FormatError:
         raise
     except ValueError as e:  # the readers' own errors
         raise FormatError(" ".join(str(e).split())) from None
+
+
+def _lazy(module: str, attr: str) -> Callable:
+    """A loader importing its module on first use (pymavlink, pyulog load only when used)."""
+    def call(*args, **kw):
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.{module}"), attr)(*args, **kw)
+    return call
 
 
 def _register_builtin() -> None:
@@ -87,6 +103,12 @@ def _register_builtin() -> None:
 
     register(Format("mimu4444", "MIMU4444 array (8 IMUs), data.bin packet stream", (".bin",),
                     mimu4444.looks_like, mimu4444.load_recording))
+    register(Format("ardupilot", "ArduPilot DataFlash log (IMU, IMU2, IMU3), pymavlink", (".bin",),
+                    lambda head: head.startswith(b"\xa3\x95\x80"), _lazy("ardupilot", "load_recording")))
+    register(Format("ulog", "PX4 ULog (sensor_gyro / sensor_accel, or sensor_combined), pyulog", (".ulg",),
+                    lambda head: head.startswith(b"ULog\x01\x12\x35"), _lazy("ulog", "load_recording")))
+    register(Format("csv", "CSV table, time column + named channels, with a YAML mapping", (".csv",),
+                    lambda head: False, _lazy("csv_table", "load_recording"), options=("mapping",)))
 
 
 _register_builtin()

@@ -143,8 +143,13 @@ def params_yaml(rec: ImuRecording, bag: str | Path | None = None, known: frozens
 
 
 def _notes(rec: ImuRecording) -> list[str]:
-    """What else the recording says (no parameter reads it): accelerometers, positions."""
+    """What else the recording says (no parameter reads it): mounting source, frame,
+    the reader's warnings, accelerometers, positions."""
     out = []
+    for key in ("mounting", "frame"):
+        if rec.info.get(key):
+            out.append(f"    # {key.capitalize()}: {rec.info[key]}.")
+    out += [f"    # Warning: {w}." for w in rec.info.get("warnings", [])]
     a = [imu for imu in rec.imus if imu.accel is not None]
     if a:
         q, lim = a[0].accel_quantization, a[0].accel_saturation_limit
