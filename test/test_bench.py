@@ -16,21 +16,21 @@ FIGURE_KEYS = {"section", "name", "value", "unit", "target", "ok", "command"}
 def test_quick_report_schema(tmp_path) -> None:
     out = tmp_path / "docs"
     p = subprocess.run([sys.executable, "-m", "redundant_imu_fdi.bench.report", "--quick", "--skip-dds",
-                        "--out", str(out)], capture_output=True, text=True, timeout=120)
+                        "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     data = json.loads((out / "bench.json").read_text())
     assert {"command", "mode", "machine", "figures", "details", "errors"} <= set(data)
     assert data["mode"] == "quick" and data["errors"] == {}
     assert {"cpu", "cores", "python", "numpy"} <= set(data["machine"])
     sections = {f["section"] for f in data["figures"]}
-    assert sections == {"core", "replay", "soak"}
+    assert sections == {"core", "replay", "soak", "fleet"}
     for f in data["figures"]:
         assert set(f) == FIGURE_KEYS
         assert math.isfinite(f["value"]), f
         assert f["command"].startswith("python -m redundant_imu_fdi.bench.report")
     names = " ".join(f["name"] for f in data["figures"])
     for needle in ("Monitor.update", "TwoStageKalmanFilter", "AugmentedKalmanFilter", "replay throughput",
-                   "isolations in", "max LLR / B"):
+                   "isolations in", "max LLR / B", "--summary-only throughput", "speed-up", "peak RSS"):
         assert needle in names
     md = (out / "bench.md").read_text()
     assert md.count("\n|") >= len(data["figures"]) + 1

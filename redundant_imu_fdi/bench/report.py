@@ -25,9 +25,11 @@ from redundant_imu_fdi.bench.machine import machine
 
 SIZES = {
     "full": dict(monitor_epochs=20_000, kf_steps=5_000, replay_s=600.0, soak_h=6.0,
-                 dds_s=60.0, dds_warmup=5.0, dds_cal=3.0, memory_s=600.0),
+                 dds_s=60.0, dds_warmup=5.0, dds_cal=3.0, memory_s=600.0,
+                 fleet_bags=4, fleet_s=600.0, rss_s=(2_000.0, 20_000.0)),
     "quick": dict(monitor_epochs=1_000, kf_steps=300, replay_s=60.0, soak_h=0.02,
-                  dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0),
+                  dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0,
+                  fleet_bags=2, fleet_s=40.0, rss_s=(40.0, 80.0)),
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
 
@@ -80,6 +82,29 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
     rep.details["replay"] = r
     rep.add("replay", "replay throughput (bag reading included)", r["epochs_per_s"], "epochs/s",
             f"{cmd}  ({r['command']})", ">= 5000", r["epochs_per_s"] >= 5000)
+
+
+def _fleet(rep: Report, s: dict, cmd: str) -> None:
+    from redundant_imu_fdi.bench import fleet as fb
+
+    r = fb.summary_only_throughput(s["replay_s"])
+    rep.details["replay_summary_only"] = r
+    rep.add("fleet", "replay --summary-only throughput (bag reading included)", r["epochs_per_s"], "epochs/s",
+            f"{cmd}  ({r['command']})", ">= 50000", r["epochs_per_s"] >= 50_000)
+    r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"])
+    rep.details["fleet_scaling"] = r
+    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up ({r['bags']} bags)", r["speedup"], "x",
+            f"{cmd}  ({r['command']})", ">= 1.7", r["speedup"] >= 1.7)
+    for summary_only in (True, False):
+        r = fb.replay_peak_rss(tuple(s["rss_s"]), summary_only=summary_only)
+        rep.details["replay_rss" + ("_summary_only" if summary_only else "_full")] = r
+        tag = "--summary-only" if summary_only else "full (--no-plots)"
+        for row in r["rows"]:
+            rep.add("fleet", f"replay {tag} peak RSS, {row['epochs']} epochs", row["peak_rss_mb"], "MB",
+                    f"{cmd}  ({r['command']})", "< 500 MB" if summary_only else "",
+                    row["peak_rss_mb"] < 500 if summary_only else None)
+        rep.add("fleet", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
+                f"{cmd}  ({r['command']})")
 
 
 def _soak(rep: Report, s: dict, cmd: str) -> None:
@@ -179,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     rep.section("core", lambda: _core(rep, s, cmd))
     rep.section("replay", lambda: _replay(rep, s, cmd))
     rep.section("soak", lambda: _soak(rep, s, cmd))
+    rep.section("fleet", lambda: _fleet(rep, s, cmd))
     if not args.skip_dds:
         dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
         rep.section("dds", lambda: _dds(rep, s, cmd))
