@@ -5,7 +5,7 @@ log's length (summary-only streams; the full replay keeps the plots' series).
 Bags are the replay bench's (bench/replay.make_bag: 50 Hz, six gyros, one bias fault).
 Throughput is epochs / the replay's own elapsed time (bag reading included, after the
 threshold design), as replay's summary reports it; fleet scaling is the wall time of the
-whole command; memory is the peak RSS (ru_maxrss) of a child process running the CLI.
+whole command; memory is the peak RSS (VmHWM) of a child process running the CLI.
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def replay_peak_rss(durations: tuple[float, ...] = (600.0, 1800.0), summary_only
     mode = "--summary-only" if summary_only else "--no-plots"
     return {"rows": rows, "summary_only": summary_only,
             "growth_mb_per_million_epochs": _slope(rows),
-            "command": f"redundant-imu-fdi replay BAG --out DIR {mode} (child process, ru_maxrss)"}
+            "command": f"redundant-imu-fdi replay BAG --out DIR {mode} (child process, peak RSS)"}
 
 
 def _slope(rows: list[dict]) -> float:
@@ -103,7 +103,8 @@ def _slope(rows: list[dict]) -> float:
     return (rows[-1]["peak_rss_mb"] - rows[0]["peak_rss_mb"]) / (rows[-1]["epochs"] - rows[0]["epochs"]) * 1e6
 
 
-# the child: run the CLI's replay, print epochs and its own peak RSS (Linux: ru_maxrss in KiB)
+# The child: run the CLI's replay, print epochs and its own peak RSS. VmHWM (Linux) is the
+# peak of this process image; ru_maxrss would carry the forking parent's RSS across exec.
 _CHILD = """
 import json, resource, sys
 from pathlib import Path
@@ -111,6 +112,9 @@ from redundant_imu_fdi.cli.main import main
 bag, out, *opts = sys.argv[1:]
 rc = main(["replay", bag, "--out", out, *opts])
 s = json.loads((Path(out) / "summary.json").read_text())
-print(json.dumps({"rc": rc, "epochs": s["epochs"],
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+try:
+    hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+except OSError:
+    hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"rc": rc, "epochs": s["epochs"], "peak_rss_mb": hwm / 1024.0}))
 """
