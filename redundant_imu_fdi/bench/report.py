@@ -91,6 +91,8 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
     rep.details["replay_summary_only"] = r
     rep.add("fleet", "replay --summary-only throughput (bag reading included)", r["epochs_per_s"], "epochs/s",
             f"{cmd}  ({r['command']})", ">= 50000", r["epochs_per_s"] >= 50_000)
+    rep.add("fleet", "replay --summary-only / 6,216 epochs/s (replay before issue 13)", r["epochs_per_s"] / 6216.0,
+            "x", f"{cmd}  (the figure above / 6216)")
     r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"])
     rep.details["fleet_scaling"] = r
     rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up ({r['bags']} bags)", r["speedup"], "x",
@@ -105,6 +107,11 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
                     row["peak_rss_mb"] < 500 if summary_only else None)
         rep.add("fleet", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
                 f"{cmd}  ({r['command']})")
+        last = r["rows"][-1]
+        at = last["peak_rss_mb"] + r["growth_mb_per_million_epochs"] * (3.6 - last["epochs"] / 1e6)
+        rep.add("fleet", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
+                f"{cmd}  (the last row + growth x the epochs left)", "< 500 MB" if summary_only else "",
+                at < 500 if summary_only else None)
 
 
 def _soak(rep: Report, s: dict, cmd: str) -> None:
