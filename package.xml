@@ -30,8 +30,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- rosbags and dask[distributed] (bag tools, Monte Carlo workers) have no rosdep key:
-       they come from PyPI, pinned in requirements.lock -->
+  <!-- rosbags, dask[distributed] (bag tools, Monte Carlo and fleet workers), pymavlink and
+       pyulog (ArduPilot / PX4 log import) come from PyPI, pinned in requirements.lock -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -26,7 +26,7 @@ PACKAGES = {"redundant_imu_fdi": ROOT, "redundant_imu_fdi_msgs": ROOT / "msg_def
 #: whitespace collapsed: the full canonical text, appendix included.
 APACHE_2_SHA256 = "0ffddef9e48f8a09aed5caf2d44f7ba1c1be2d9b8e0a6f693b1635b2d5566645"
 #: Imported modules without a rosdep key: installed from PyPI (requirements.lock).
-PIP_ONLY = {"rosbags", "distributed"}
+PIP_ONLY = {"rosbags", "dask", "distributed", "pymavlink", "pyulog"}
 #: Module name -> rosdep key, where they differ.
 ROSDEP_KEY = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
               "matplotlib": "python3-matplotlib", "psutil": "python3-psutil",
@@ -111,7 +111,7 @@ def test_package_xml_declares_what_the_code_imports_and_nothing_unused():
     runtime = _keys(_top_level_imports(list((ROOT / "redundant_imu_fdi").rglob("*.py"))
                                        + list((ROOT / "launch").glob("*.py"))))
     tests = _keys(_top_level_imports(list((ROOT / "test").glob("*.py"))))
-    tests -= {"ros_helpers", "test_node"}  # test/ modules imported by other tests
+    tests -= {"ros_helpers", "test_node", "vehicle_logs"}  # test/ modules imported by other tests
     assert runtime - run_deps == set(), "imported at run time but not an exec_depend"
     assert tests - run_deps - test_deps == set(), "imported by the tests but not a (test_)depend"
     assert run_deps - runtime == set(), "declared but never imported"
