@@ -6,6 +6,8 @@ rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.
 Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
 /redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
 /redundant_imu_fdi/isolation_events, /redundant_imu_fdi/calibration), llr.png and parity.png.
+With --summary-only only summary.json: no message is built or written, and the per-epoch
+series is folded into running maxima block by block, so memory does not grow with the log.
 
 Decisions where the node's behaviour needs a stand-in offline:
 
@@ -47,6 +49,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +77,8 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
     p.add_argument("--out", default="out/replay", metavar="DIR", help="output directory (default out/replay)")
     p.add_argument("--no-plots", action="store_true", help="skip llr.png and parity.png")
+    p.add_argument("--summary-only", action="store_true",
+                   help="write summary.json only (no fdi.mcap, no plots; streams: memory does not grow with the log)")
     p.add_argument("--calibration", metavar="FILE",
                    help="stored calibration to start from (monitoring from the first sample if it matches)")
     p.add_argument("--calibration-out", metavar="FILE",
@@ -105,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.params, args.method)
     try:
         summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty(),
-                         calibration=args.calibration, calibration_out=args.calibration_out)
+                         calibration=args.calibration, calibration_out=args.calibration_out,
+                         summary_only=args.summary_only)
     except OSError as e:  # OUT failing while written (a full disk): one line, no traceback
         raise CliError(f"--out {args.out}: {e.strerror or one_line(e)} ({e.filename or args.out})") from None
     cal = summary["calibration"]
@@ -120,8 +126,9 @@ def run(args: argparse.Namespace) -> int:
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
           f"not isolable: {len(summary['detections_not_isolable'])}; active: "
           f"{', '.join(summary['active_sensors_final'])}")
-    print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json, fdi.mcap"
-          + ("" if args.no_plots else ", llr.png, parity.png")
+    print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json"
+          + ("" if args.summary_only else ", fdi.mcap")
+          + ("" if args.no_plots or args.summary_only else ", llr.png, parity.png")
           + (f"; calibration stored in {cal['written_to']}" if cal["writes"] else ""))
     return 0
 
@@ -187,6 +194,93 @@ def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
     return out
 
 
+def _series_first_last(self) -> tuple[float, float] | None:
+    return (float(self.t[0]), float(self.t[self.n - 1])) if self.n else None
+
+
+def _series_b0(self) -> float:
+    """B of the full set: the first designed one (NaN while the noise is being learned)."""
+    return _first_finite(self.b[: self.n], math.nan)
+
+
+def _series_llr_max(self) -> np.ndarray:
+    return np.max(self.llr[: self.n], axis=0)
+
+
+def _series_fraction_max(self) -> np.ndarray:
+    """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
+    return _fraction_max(self.llr[: self.n], self.b[: self.n])
+
+
+_Series.first_last = _series_first_last
+_Series.b0 = _series_b0
+_Series.llr_max = _series_llr_max
+_Series.fraction_max = _series_fraction_max
+
+
+def _fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:
+    k = b > 0
+    if not np.any(k):
+        return np.full(llr.shape[1], np.nan)
+    return np.max(llr[k] / b[k, None], axis=0)
+
+
+class _Peaks(_Series):
+    """What the summary needs of the series, in bounded memory (--summary-only): epochs
+    go into a block of BLOCK rows (the same per-epoch cost as _Series.add), each full block
+    is folded into the running maxima."""
+
+    BLOCK = 4096
+
+    def __init__(self, n: int, m: int) -> None:
+        super().__init__(self.BLOCK, m)
+        self.total = 0
+        self.first: float | None = None
+        self.last = math.nan
+        self._b0 = math.nan
+        self._llr = np.full(m, -np.inf)
+        self._frac = np.full(m, np.nan)
+
+    def add(self, r) -> None:
+        if self.n == self.BLOCK:
+            self._fold()
+        super().add(r)
+
+    def _fold(self) -> None:
+        n = self.n
+        if not n:
+            return
+        if self.first is None:
+            self.first = float(self.t[0])
+        if self._b0 != self._b0:
+            self._b0 = _first_finite(self.b[:n], math.nan)
+        np.maximum(self._llr, np.max(self.llr[:n], axis=0), out=self._llr)
+        self._frac = np.fmax(self._frac, _fraction_max(self.llr[:n], self.b[:n]))
+        self.last = float(self.t[n - 1])
+        self.total += n
+        self.n = 0
+
+    def first_last(self) -> tuple[float, float] | None:
+        self._fold()
+        return (self.first, self.last) if self.total else None
+
+    def b0(self) -> float:
+        self._fold()
+        return self._b0
+
+    def llr_max(self) -> np.ndarray:
+        self._fold()
+        return self._llr.copy()
+
+    def fraction_max(self) -> np.ndarray:
+        self._fold()
+        return self._frac.copy()
+
+    @property
+    def epochs(self) -> int:
+        return self.total + self.n
+
+
 def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int],
                                                                      dict[str, set[str]]]:
     """The input bag's connections added to ``writer``, for the raw copy: input connection
@@ -222,26 +316,44 @@ def calibration_target(cfg, calibration_out: str | None) -> str:
 
 
 def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
-           calibration: str | None = None, calibration_out: str | None = None) -> dict[str, Any]:
+           calibration: str | None = None, calibration_out: str | None = None,
+           summary_only: bool = False) -> dict[str, Any]:
     """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also
     summary.json). ``calibration``: a stored calibration to start from;
     ``calibration_out``: where to store it (see :func:`calibration_target`)."""
-    from rclpy.serialization import serialize_message
+    return run_replay(bag, cfg, out, plots=plots, progress=progress, calibration=calibration,
+                      calibration_out=calibration_out, summary_only=summary_only).summary
+
+
+@dataclass
+class ReplayRun:
+    """What a replay leaves: its summary, the pipeline at the end (monitor state: noise
+    estimates, active set) and the series (or its maxima with summary_only)."""
+
+    summary: dict[str, Any]
+    pipeline: Any
+    series: _Series
+
+
+def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
+               calibration: str | None = None, calibration_out: str | None = None,
+               summary_only: bool = False) -> ReplayRun:
+    """:func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
+    noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots)."""
     from rosbags.rosbag2 import Reader
 
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
     from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
     from redundant_imu_fdi.calibration_file import CalibrationStore
     from redundant_imu_fdi.core.pipeline import FdiPipeline
-    from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, sensor_states, set_state
 
     bag = Path(bag)
     t_setup = time.perf_counter()
     prepare_out(out)
     tee = _Tee()
     try:
-        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee)
+        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
+                                    tee=None if summary_only else tee)
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:
@@ -267,6 +379,26 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
     state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf,
              "first_mode": None, "pending": "loaded" if loaded is not None and loaded.loaded else ""}
     period, dec = cfg.diagnostics_period, cfg.health_decimation
+
+    def calibration_summary() -> dict[str, Any]:
+        return {"loaded_from": calibration, "load_status": loaded.status if loaded is not None else None,
+                "load_message": loaded.message if loaded is not None else None,
+                "written_to": str(store.path) if store.path is not None else None, "writes": store.saved,
+                "status": store.status, "warning": store.warning}
+
+    if summary_only:
+        run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
+        s = run.summary
+        s["first_epoch_mode"] = run.first_mode
+        s["calibration"] = calibration_summary()
+        s["setup_s"] = t_start - t_setup
+        s["topics_not_read"] = topics_not_read(cfg, _bag_types(Reader, bag))
+        (out / "summary.json").write_text(json.dumps(s, indent=1, default=_json_default) + "\n")
+        return ReplayRun(s, pipeline, run.series)
+    from rclpy.serialization import serialize_message  # the messages' modules: only what writes them
+
+    from redundant_imu_fdi.ros import conversions as conv
+    from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, sensor_states, set_state
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
@@ -368,17 +500,82 @@ def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool =
 
     summary = _summary(bag, cfg, pipeline, events, state["epochs"], series, elapsed)
     summary["first_epoch_mode"] = state["first_mode"]
-    summary["calibration"] = {
-        "loaded_from": calibration, "load_status": loaded.status if loaded is not None else None,
-        "load_message": loaded.message if loaded is not None else None,
-        "written_to": str(store.path) if store.path is not None else None, "writes": store.saved,
-        "status": store.status, "warning": store.warning}
+    summary["calibration"] = calibration_summary()
     summary["setup_s"] = t_start - t_setup
     summary["topics_not_read"] = not_read
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     if plots:
         _plots(out, series, names, events, cfg)
-    return summary
+    return ReplayRun(summary, pipeline, series)
+
+
+def _bag_types(reader_cls, bag: Path) -> dict[str, set[str]]:
+    """topic -> the message types recorded on it."""
+    out: dict[str, set[str]] = {}
+    try:
+        with reader_cls(bag) as reader:
+            for c in reader.connections:
+                out.setdefault(c.topic, set()).add(c.msgtype)
+    except Exception:  # noqa: BLE001 - a bag read_gyro_samples opened; only for the warning
+        pass
+    return out
+
+
+def _message_counts(bag: Path) -> int:
+    from rosbags.rosbag2 import Reader
+
+    try:
+        with Reader(bag) as reader:
+            return sum(int(c.msgcount) for c in reader.connections)
+    except Exception:  # noqa: BLE001 - only the progress bar's total
+        return 0
+
+
+@dataclass
+class _SummaryOnlyRun:
+    summary: dict[str, Any]
+    series: "_Peaks"
+    first_mode: str | None
+
+
+def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, store,
+                  monitor) -> _SummaryOnlyRun:
+    """The replay without output messages: the same pipeline, its epochs folded into the
+    summary's maxima (_Peaks); the same summary as the full pass (calibration stored too)."""
+    from redundant_imu_fdi.bag.reader import BagError
+    from redundant_imu_fdi.core.monitor import Mode
+
+    series = _Peaks(0, cfg.m)
+    events: list = []
+    push, add = pipeline.push, series.add
+    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
+    first_mode = None
+    bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
+    tick, every = 0, 4096
+    try:
+        for i, stamp, value in samples:
+            results = push(i, stamp, value)
+            if results:
+                if first_mode is None:
+                    first_mode = results[0].mode.value if isinstance(results[0].mode, Mode) else str(results[0].mode)
+                for r in results:
+                    add(r)
+                    if r.events:
+                        events.extend(r.events)
+            tick += 1
+            if tick == every:
+                bar.update(tick)
+                tick = 0
+        for r in pipeline.flush():
+            add(r)
+            events.extend(r.events)
+    except BagError as e:
+        raise CliError(one_line(e)) from None
+    finally:
+        bar.update(tick)
+        bar.close()
+    elapsed = time.perf_counter() - t_start
+    return _SummaryOnlyRun(_summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, first_mode)
 
 
 class _Tee:
@@ -432,19 +629,19 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
     noise = {n: {"estimate": _finite(monitor.noise_estimate[i]), "in_use": _finite(monitor.noise_std[i]),
                  "configured": float(conf[i])} for i, n in enumerate(cfg.sensor_names)}
     c_w, c_a = monitor.motion_coefficients
-    t = series.t[: series.n]
+    fl = series.first_last()
     return {
         "bag": str(bag),
         "method": cfg.method,
         "compensation": cfg.compensation,
         # B of the full set: the first designed one (NaN while the noise is being learned)
-        "threshold": _first_finite(series.b[: series.n], float(monitor.threshold)),
+        "threshold": _first_finite(np.array([series.b0()]), float(monitor.threshold)),
         "threshold_final": float(monitor.threshold),  # B of the set left (reconfigured)
         "config_digest": config_digest(cfg),
         "sensors": list(cfg.sensor_names),
         "epochs": int(epochs),
-        "first_stamp": _finite(t[0]) if t.size else None,
-        "last_stamp": _finite(t[-1]) if t.size else None,
+        "first_stamp": _finite(fl[0]) if fl else None,
+        "last_stamp": _finite(fl[1]) if fl else None,
         "rejected_samples": int(sum(by_reason.values())),
         "rejected_by_reason": by_reason,
         "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
@@ -457,8 +654,8 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         "noise_warnings": [{"sensor": n, "configured": c, "estimate": e} for n, c, e in monitor.noise_warnings],
         "motion_coefficients": {"c_w": c_w, "c_a": c_a},  # rad/s per rad/s; s
         "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
-        "max_llr_fraction_of_threshold": _finite(np.max(series.llr[: series.n]) / monitor.threshold)
-        if series.n else None,
+        "max_llr_fraction_of_threshold": _finite(np.max(series.llr_max()) / monitor.threshold)
+        if fl else None,
         "elapsed_s": elapsed,  # bag copy + reading + pipeline + messages, after set-up
         "epochs_per_second": epochs / elapsed if elapsed > 0 else 0.0,
     }
