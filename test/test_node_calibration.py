@@ -106,8 +106,14 @@ def test_first_start_stores_its_calibration_and_warns_of_the_noise(setup):
             assert f"noise {msg.noise_estimate[i]:.3g} rad/s measured, {3 * SIGMA:.3g} rad/s configured" in st.message
             dev = by[f"{name}: device /gyros/{n}"]
             assert dev.hardware_id == st.hardware_id == f"/gyros/{n}" and dev.level == DiagnosticStatus.WARN
-        values = {kv.key: kv.value for kv in by[f"{name}: gyro set"].values}
-        assert values["mode"] == "monitoring" and values["calibration"].startswith("stored ")
+        # the file is written from a thread: the status says so from the next /diagnostics
+        # on (1 Hz), which may come after the file appeared
+        def set_values() -> dict[str, str]:
+            return {kv.key: kv.value for kv in dash.last_status()[f"{name}: gyro set"].values}
+
+        spin_until(node, lambda: set_values()["calibration"].startswith("stored "), 5.0)
+        values = set_values()
+        assert values["mode"] == "monitoring" and values["calibration"].startswith("stored "), values
 
         n = len(dash.diagnostics)
         res = _call(node, f"/{name}/calibrate")
