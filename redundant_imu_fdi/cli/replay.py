@@ -163,6 +163,20 @@ class _Series:
         self.modified[k] = r.modified_parity
         self.n = k + 1
 
+    def first_last(self) -> tuple[float, float] | None:
+        return (float(self.t[0]), float(self.t[self.n - 1])) if self.n else None
+
+    def b0(self) -> float:
+        """B of the full set: the first designed one (NaN while the noise is being learned)."""
+        return _first_finite(self.b[: self.n], math.nan)
+
+    def llr_max(self) -> np.ndarray:
+        return np.max(self.llr[: self.n], axis=0)
+
+    def fraction_max(self) -> np.ndarray:
+        """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
+        return _fraction_max(self.llr[: self.n], self.b[: self.n])
+
 
 def prepare_out(out: Path) -> None:
     """OUT made (parents too) and proved writable before the bag is read: one-line error
@@ -192,30 +206,6 @@ def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
         if want not in found:
             out.append({"sensor": name, "topic": topic, "configured": want, "found": found or None})
     return out
-
-
-def _series_first_last(self) -> tuple[float, float] | None:
-    return (float(self.t[0]), float(self.t[self.n - 1])) if self.n else None
-
-
-def _series_b0(self) -> float:
-    """B of the full set: the first designed one (NaN while the noise is being learned)."""
-    return _first_finite(self.b[: self.n], math.nan)
-
-
-def _series_llr_max(self) -> np.ndarray:
-    return np.max(self.llr[: self.n], axis=0)
-
-
-def _series_fraction_max(self) -> np.ndarray:
-    """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
-    return _fraction_max(self.llr[: self.n], self.b[: self.n])
-
-
-_Series.first_last = _series_first_last
-_Series.b0 = _series_b0
-_Series.llr_max = _series_llr_max
-_Series.fraction_max = _series_fraction_max
 
 
 def _fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:

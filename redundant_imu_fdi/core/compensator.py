@@ -39,14 +39,15 @@ class Compensator:
         self.calibration_covariance = bool(calibration_covariance)
         self.kf: TwoStageKalmanFilter | None = None
         self.tracking = False
+        self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
               keep: list[int] | None = None) -> None:
         """For a new active set; ``keep`` (positions in the old set) carries the tracked
         bias change over a reconfiguration: db' = V' S db, as the KF's transfer does."""
-        old_db = getattr(self, "db", None)
+        old_db = self.db
         self.db = np.zeros(geometry.m)
-        if keep is not None and old_db is not None and old_db.size >= len(keep):
+        if keep is not None and old_db.size >= len(keep):
             self.db = geometry.projector @ old_db[keep]
         self.geometry = geometry
         self.kf = kf

@@ -413,7 +413,7 @@ class Monitor:
             else:
                 self._det, self._state, self._threshold = None, None, math.nan
             self._k0 = self._k
-            self._comp.setup(g, noise, self._kf, keep if kf in ("transfer", "keep") else None)
+            self._comp.setup(g, noise, self._kf, keep)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
                 self._comp.start_tracking()
             self._motion.configure(g, noise, self._local_devices)
