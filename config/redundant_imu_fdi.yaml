@@ -1,142 +1,178 @@
 # Parameters of the redundant_imu_fdi node (every value here is the default).
+# Generated from redundant_imu_fdi/params_spec.py by `make params`: edit the spec, not
+# this file.
 #   fdi_node --ros-args --params-file config/redundant_imu_fdi.yaml
-# Units are SI: rad/s, s, Hz. Parameters marked "(1|m)" take one value for all sensors
-# or one per sensor. "live" = may be changed at runtime (ros2 param set) while active;
-# the others are structural: refused while active, applied at the next activate /
-# configure when set in the unconfigured or inactive state.
+# Units are SI: rad/s, s, Hz. "(1|m)": one value for all sensors or one per sensor;
+# "(m)": one per sensor; "(3m)": three per sensor, row by row. "(live)": may be changed
+# at runtime (ros2 param set), applied at once; "(read-only)": fixed at start. The others
+# are structural: refused while active, staged while unconfigured or inactive and
+# applied at the next configure.
 /**:
   ros__parameters:
-    # --- the gyros (structural) -------------------------------------------------------
-    # One name per sensor; the order is the sensor index in every output array.
+    # --- the gyros ------------------------------------------------------------------------
+    # One name per gyro; the order is the sensor index of every output array. Their number
+    # is m (at least 4); without it, m = len(sensor_axes) / 3, and the names are gyro_1 ..
+    # gyro_m.
     sensor_names: [gyro_1, gyro_2, gyro_3, gyro_4, gyro_5, gyro_6]
-    # Input topic of each sensor.
+    # (m) Input topic per gyro; channels of one IMU share its topic. Without it,
+    # /gyros/<name> for each name. Channels that share a topic are one device (IMU).
     sensor_topics: [/gyros/gyro_1, /gyros/gyro_2, /gyros/gyro_3, /gyros/gyro_4, /gyros/gyro_5, /gyros/gyro_6]
     # (1|m) Message type per topic: imu (sensor_msgs/Imu, angular_velocity.<field>),
     # vector3_stamped (geometry_msgs/Vector3Stamped, vector.<field>) or float64
-    # (std_msgs/Float64, stamped on arrival: the weakest option, transport jitter enters).
-    sensor_types: [imu, imu, imu, imu, imu, imu]
-    # (1|m) Component carrying the gyro's rate: x, y or z (two 3-axis IMUs = six channels).
-    sensor_fields: [x, x, x, x, x, x]
-    # Body-frame unit sensitive axis of each gyro, row by row (double[3m]); default: the
-    # dodecahedron of Kim, Yang, Shim (ICCAS 2003), Fig. 3. Rank 3, at least 4 rows.
-    sensor_axes: [ 0.6071,  0.0,    0.7947,
-                  -0.3035,  0.5257, 0.7947,
+    # (std_msgs/Float64, stamped on arrival: the weakest, transport jitter enters).
+    sensor_types: [imu]
+    # (1|m) Component carrying the gyro's rate (two 3-axis IMUs = six channels). One of: x,
+    # y, z. Quote y in a list: a bare y is a bool to ROS ('x', 'y', 'z').
+    sensor_fields: [x]
+    # (3m) Body-frame unit sensitive axis of each gyro, row by row. The default is the
+    # dodecahedron of Kim, Yang, Shim (ICCAS 2003), Fig. 3, for 6 gyros; other m need their
+    # axes. Rank 3, at least 4 rows.
+    sensor_axes: [0.6071, 0.0, 0.7947,
+                  -0.3035, 0.5257, 0.7947,
                   -0.3035, -0.5257, 0.7947,
-                  -0.9822,  0.0,    0.1876,
-                   0.4911, -0.8507, 0.1876,
-                   0.4911,  0.8507, 0.1876]
-    # (1|m) White noise std per sample, rad/s (4.8481e-6 rad/s = 1 deg/h); 0 (the default)
-    # = estimate each channel's noise from data during calibration. A configured value is
-    # checked against the data (off by > 2x: a WARN) and the test never runs below what
-    # the data show. (The paper's tactical gyros: 4.8481e-6 = 1 deg/h.)
-    noise_std: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    # (1|m) Quantization, rad/s per LSB (0 = unknown): floor of the noise estimate.
-    quantization: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    # Sensor error budget (the paper's Table 1), added to the covariance of ~/fused_imu:
-    # the part of these errors in the rate space is not observable from parity and stays
-    # in the fused rate. Misalignment std, rad (5e-4); scale-factor std (5 ppm); bias std,
-    # rad/s (4.8481e-6 rad/s = 1 deg/h). 0 for all three = noise-only covariance.
-    misalignment_std: 5.0e-4
-    scale_factor_std: 5.0e-6
-    bias_std: 4.8481e-6
-    # Nominal sample rate of every gyro, Hz.
+                  -0.9822, 0.0, 0.1876,
+                  0.4911, -0.8507, 0.1876,
+                  0.4911, 0.8507, 0.1876]
+    # (1|m) White noise std per sample; 0 = estimated from data during calibration [rad/s].
+    # Must be >= 0 rad/s. A configured value is checked against the data (off by > 2x: a
+    # WARN) and the test never runs below what the data show. The paper's tactical gyros:
+    # 4.8481e-6 rad/s = 1 deg/h.
+    noise_std: [0.0]
+    # (1|m) Quantization step (per LSB), floor of the noise estimate; 0 = unknown [rad/s].
+    # Must be >= 0 rad/s.
+    quantization: [0.0]
+    # Misalignment std of the error budget in the covariance of ~/fused_imu [rad]. Must be
+    # >= 0 rad. The sensor error budget (the paper's Table 1): the part of these errors in
+    # the rate space is not observable from parity and stays in the fused rate. 0 for all
+    # three = noise-only covariance.
+    misalignment_std: 5.0e-04
+    # Scale-factor std of the error budget (5e-6 = 5 ppm). Must be >= 0.
+    scale_factor_std: 5.0e-06
+    # Bias std of the error budget (4.8481e-6 rad/s = 1 deg/h) [rad/s]. Must be >= 0 rad/s.
+    bias_std: 4.8481e-06
+    # Nominal sample rate of every gyro [Hz]. Must be in [1, 10000] Hz.
     sample_rate: 50.0
     # Input QoS: sensor_data (best effort, keep last 100, volatile; also receives from
-    # reliable publishers) or reliable (keep last 1000; for bag replay faster than real time).
+    # reliable publishers) or reliable (keep last 1000; for bag replay faster than real
+    # time).
     input_qos: sensor_data
-    # Devices: channels that share a topic are one device (IMU). device_names: one name
-    # per device in order of first appearance ([] = the topics). isolation_scope: device
-    # (an isolation takes the whole IMU out) or channel.
+    # One name per device (topic), in order of first appearance; [] = the topics. A
+    # parameter file cannot hold the empty default (an empty list has no type in rcl), so it
+    # is commented out.
     # device_names: [imu_a, imu_b]
+    # What an isolation takes out: the whole device (IMU) or the channel.
     isolation_scope: device
 
-    # --- outputs ----------------------------------------------------------------------
-    # frame_id of ~/fused_imu and ~/health (live).
+    # --- outputs --------------------------------------------------------------------------
+    # The frame_id of ~/fused_imu and ~/health (live).
     body_frame_id: base_link
-    # Publish ~/health every N epochs (live).
+    # Publish ~/health every N epochs (live). Must be >= 1. At least one ~/health per
+    # minute: N <= 60 x sample_rate.
     health_decimation: 1
-    # Period of /diagnostics, s; it is also published at once on an isolation or a change
-    # of mode (live).
+    # Period of /diagnostics; also published at once on an isolation or a mode change [s]
+    # (live). Must be in [0.05, 60] s.
     diagnostics_period: 1.0
-    # Node-clock time without any message before a gyro's diagnostics go STALE, s (live).
+    # Node-clock time without a message before a gyro's diagnostics go STALE [s] (live).
+    # Must be in [0.1, 60] s.
     stale_timeout: 1.0
-    # Diagnostics WARN when a gyro's statistic exceeds this fraction of the threshold (live).
+    # Diagnostics WARN when a gyro's statistic exceeds this fraction of the threshold
+    # (live). Must be in (0, 1).
     warn_fraction: 0.5
 
-    # --- detection (structural unless marked live) ------------------------------------
-    # Detector: advanced (Advanced SPRT, controlled parity), modified (Modified SPRT),
-    # glt (generalized likelihood test), px4 (PX4 EKF2 selector), nikiforov.
+    # --- detection ------------------------------------------------------------------------
+    # Detector: advanced (Advanced SPRT, controlled parity), modified (Modified SPRT), glt
+    # (generalized likelihood test), px4 (PX4 EKF2 selector), nikiforov.
     method: advanced
-    # Parity fed to the detector: modified (eq. 21, two-stage KF removes misalignment,
+    # Parity fed to the detector: modified (eq. 21, the two-stage KF removes misalignment,
     # scale factor and bias), compensated (eq. 20), none (raw parity).
     compensation: modified
-    # s of CALIBRATING (Kalman filter converging, no decisions) after start and ~/reset.
-    # 30 s: the two-stage filter needs motion and time to tell misalignment from bias
-    # (over 10 s of smooth motion they are confounded and the modified parity keeps a
-    # mean of up to 0.4 sigma, enough for false isolations over hours; 30 s brings it
-    # under 0.1 sigma). Calibrate while the vehicle moves: at rest the misalignment is
-    # not learned and its parity term comes back once the vehicle turns.
+    # CALIBRATING time (Kalman filter converging, no decisions) after start and ~/reset [s].
+    # Must be in [0, 3600] s. 30 s: the two-stage filter needs motion and time to tell
+    # misalignment from bias (over 10 s of smooth motion they are confounded and the
+    # modified parity keeps a mean of up to 0.4 sigma; 30 s brings it under 0.1 sigma).
+    # Calibrate while the vehicle moves: at rest the misalignment is not learned. 0 needs
+    # every noise_std configured (> 0).
     calibration_time: 30.0
-    # Design bias fault F in units of noise_std (sets the CUSUM drift a1 = F V_kk).
+    # Design bias fault F in units of noise_std (sets the CUSUM drift a1 = F V_kk). Must be
+    # in (0, 100]. Also at least what keeps the CUSUM from drifting up with no fault (a1 /
+    # sigma_p > 1.596).
     design_fault_ratio: 6.0
-    # Target mean time between false alarms of the whole set, s (9.4608e7 s = 3 years).
-    false_alarm_mtbf: 9.4608e+7
-    # Decision threshold B; 0 = designed from false_alarm_mtbf (for each geometry, i.e.
-    # again after every isolation).
+    # Target mean time between false alarms of the whole set (9.4608e7 s = 3 years) [s].
+    # Must be >= 1 s. And m x false_alarm_mtbf x sample_rate <= 1e13 samples: the run
+    # lengths the threshold design resolves.
+    false_alarm_mtbf: 9.4608e+07
+    # Decision threshold B; 0 = designed from false_alarm_mtbf for each geometry (again
+    # after every isolation). Must be >= 0.
     threshold: 0.0
-    # Threshold design: arl (run length of the CUSUM actually run) or eq7 (the paper's eq. 7).
+    # Threshold design: arl (run length of the CUSUM actually run) or eq7 (the paper's eq.
+    # 7).
     threshold_method: arl
-    # Two-stage Kalman filter model, eqs. (17)-(19): correlation time of x, s; prior std of
-    # the misalignment/scale-factor entries (dimensionless); prior bias std, rad/s
-    # (0.1 rad/s ~ 6 deg/s); bias random walk, rad/s/sqrt(s) (0 = constant bias). The priors
-    # fit consumer MEMS (mounting off by degrees, 1-3 % scale, biases of a few deg/s) and
-    # cost tactical gyros nothing once the data have been seen; tau is long enough that
-    # the wide prior's Markov drift stays below 0.1 sigma_p.
+    # Two-stage KF: correlation time of x (eq. 17) [s]. Must be > 0 s. The priors (kf_x_std,
+    # kf_bias_std) fit consumer MEMS (mounting off by degrees, 1-3 % scale, biases of a few
+    # deg/s) and cost tactical gyros nothing once the data have been seen; tau is long
+    # enough that the wide prior's Markov drift stays below 0.1 sigma_p: (17) drifts x by
+    # about x_std sqrt(2 t / tau), and 1e9 s let X wander by 1.2e-5 in 30 s (15 % of
+    # sensitivity at 10 deg/s on tactical gyros). FdiConfig.paper() keeps the Table 1-sized
+    # priors of core.kalman.KalmanConfig.
     kf_tau: 1.0e+12
+    # Two-stage KF: prior std of the misalignment / scale-factor entries. Must be > 0.
     kf_x_std: 0.05
+    # Two-stage KF: prior bias std (0.1 rad/s ~ 6 deg/s) [rad/s]. Must be > 0 rad/s.
     kf_bias_std: 0.1
+    # Two-stage KF: bias random walk (eq. 18); 0 = constant bias [rad/s/sqrt(s)]. Must be >=
+    # 0 rad/s/sqrt(s).
     kf_bias_walk: 0.0
-    # After calibration: bias tracking time constant, s (0 = frozen, the paper); the
-    # motion-aware variance model (lowers sensitivity in violent motion, not at rest);
-    # an alarm on another device within cascade_window s of an isolation is a cascade:
-    # one "inconsistent" event, nothing isolated.
+    # After calibration: time constant of the tracking of X and b; 0 = frozen (the paper)
+    # [s]. Must be >= 0 s.
     tracking_time: 60.0
+    # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
+    # An alarm on another device this soon after an isolation is a cascade: one
+    # "inconsistent" event, nothing isolated [s]. Must be >= 0 s.
     cascade_window: 1.0
-    # PX4 selector (method px4): inconsistency rate 0.1222 rad/s (7 deg/s) and angle
-    # 0.2618 rad (15 deg), as EKF2_SEL_IMU_RAT / EKF2_SEL_IMU_ANG.
-    px4_rate_threshold: 0.1222
-    px4_angle_threshold: 0.2618
-    # method glt: consecutive alarms before isolating.
+    # Method px4: inconsistency rate threshold (7 deg/s, EKF2_SEL_IMU_RAT) [rad/s]. Must be
+    # > 0 rad/s.
+    px4_rate_threshold: 0.12217304763960307
+    # Method px4: accumulated inconsistency threshold (15 deg, EKF2_SEL_IMU_ANG) [rad]. Must
+    # be > 0 rad.
+    px4_angle_threshold: 0.2617993877991494
+    # Method glt: consecutive alarms before isolating. Must be >= 1.
     glt_persistence: 3
 
-    # --- bad data and time (structural) -----------------------------------------------
-    # s of stamp time without a valid sample from a gyro -> isolated (reason timeout).
+    # --- bad data and time ----------------------------------------------------------------
+    # Stamp time without a valid sample from a gyro -> isolated (reason timeout) [s]. Must
+    # be in (0, 10] s. And at least two periods (2 / sample_rate).
     sensor_timeout: 0.5
     # Consecutive invalid (non-finite, saturated) samples -> isolated (reason invalid_data).
+    # Must be >= 1.
     max_consecutive_invalid: 25
-    # |rate| >= this is rejected as saturated, rad/s; 0 = off.
+    # |rate| >= this is rejected as saturated; 0 = off [rad/s]. Must be >= 0 rad/s.
     saturation_limit: 0.0
-    # Stamps within this fraction of the period belong to the same sample-set.
+    # Stamps within this fraction of the period belong to the same sample-set. Must be in
+    # (0, 1).
     sync_tolerance: 0.5
-    # s of stamp time to wait for a late gyro before emitting an incomplete sample-set.
+    # Stamp time to wait for a late gyro before emitting an incomplete sample-set; also the
+    # sync window of clock faults (how far off the other gyros) [s]. Must be in [0, 1] s.
+    # And at most sensor_timeout.
     sync_wait: 0.1
-    # s; a stamp this far behind the newest resets the assembly (bag loop, sim clock
-    # reset) with a warning and no isolation.
+    # Most gyros this far back at once resets the assembly (bag loop, sim clock reset) with
+    # a warning and no isolation [s]. Must be in (0, 60] s. And at least max(sync_wait, two
+    # periods).
     time_jump_threshold: 1.0
 
-    # --- persistence and start-up -----------------------------------------------------
-    # JSON-lines log of every isolation event, fsynced before the event is published;
-    # "" = off. "~" is the user's home.
+    # --- persistence and start-up ---------------------------------------------------------
+    # JSON-lines log of every isolation event, fsynced before the event is published; "" =
+    # off. "~" is the user's home.
     event_log: ~/.ros/redundant_imu_fdi/events.jsonl
     # Re-isolate at configure the gyros logged as isolated since the last ~/reset.
     persist_isolations: false
-    # Stored calibration (noise, misalignment, scale, bias, motion model), written
-    # atomically at the end of every calibration and read at configure: when it matches
-    # (sensor names, axes, sample_rate) the node monitors from its first sample. A
-    # corrupt, mismatching or stale file (older than calibration_max_age s of wall
-    # clock; 0 = never stale) gives a WARN and a fresh calibration. "" = off.
+    # Stored calibration, written at each end of calibration and read at configure; "" =
+    # off. Noise, misalignment, scale, bias and motion model, written atomically. When it
+    # matches (sensor names, axes, sample_rate) the node monitors from its first sample; a
+    # corrupt, mismatching or stale file gives a WARN and a fresh calibration.
     calibration_file: ~/.ros/redundant_imu_fdi/calibration.yaml
-    calibration_max_age: 2.592e+6
-    # Configure and activate at start (false: wait for lifecycle transitions).
+    # Wall-clock age after which a stored calibration is stale (2.592e6 s = 30 days); 0 =
+    # never [s]. Must be >= 0 s.
+    calibration_max_age: 2.592e+06
+    # Configure and activate at start (false: wait for lifecycle transitions) (read-only).
     autostart: true

@@ -1,15 +1,19 @@
 """The node's parameters as one validated, frozen dataclass (no ROS import).
 
-``FdiConfig`` holds the parameter table of docs/architecture.md, one field per
-parameter. Per-sensor parameters marked 1|m accept one value for all sensors or one per
-sensor and are stored expanded, as tuples of length m. The node, ``replay --params``
-and the tests build it with :meth:`FdiConfig.from_mapping` or :meth:`FdiConfig.from_yaml`.
+``FdiConfig`` has one field per entry of params_spec.SPEC (the one parameter table):
+its fields, defaults and per-parameter checks (type, range, choices) come from there;
+the checks that involve several parameters are code here, each naming the parameter.
+Per-sensor parameters marked 1|m accept one value for all sensors or one per sensor
+and are stored expanded, as tuples of length m. The node, ``replay --params`` and the
+tests build it with :meth:`FdiConfig.from_mapping` or :meth:`FdiConfig.from_yaml`;
+:meth:`FdiConfig.pipeline_config` gives the core its own configs (core/ never imports
+this module).
 
 Decisions where the table is silent:
 
 - m is set by ``sensor_names`` if given, else by ``sensor_axes``, else 6; missing
-  names default to ``gyro_1..m``, missing topics to ``/gyros/<name>``; ``sensor_axes`` defaults to the dodecahedron only when m = 6 (otherwise it is
-  required).
+  names default to ``gyro_1..m``, missing topics to ``/gyros/<name>``; ``sensor_axes``
+  defaults to the dodecahedron only when m = 6 (otherwise it is required).
 - ``sensor_axes`` is ``double[3m]`` (row by row) as ROS parameters require; a nested
   m x 3 list is accepted by from_mapping (Python callers), not in a parameter file
   (rcl refuses nested lists, so from_yaml does too).
@@ -17,163 +21,100 @@ Decisions where the table is silent:
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+import difflib
 import math
-from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .core.geometry import DODECAHEDRON_AXES, Geometry, GeometryError
+from .core.geometry import Geometry, GeometryError
 from .core.kalman import KalmanConfig
-from .core.methods import METHODS, DetectorParams
-from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA
+from .core.methods import DetectorParams
+from .core.monitor import MonitorConfig
+from .core.pipeline import PipelineConfig
+from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA, THRESHOLD_METHODS
+from .params_spec import (  # noqa: F401 - re-exported: the names callers import from here
+    COMPENSATIONS, ConfigError, COUNTERS, INPUT_QOS, MAX_DESIGN_FAULT_RATIO, PARAMS, SENSOR_FIELDS,
+    SENSOR_TYPES, SPEC)
 
-SENSOR_TYPES = ("imu", "vector3_stamped", "float64")
-SENSOR_FIELDS = ("x", "y", "z")
-COMPENSATIONS = ("modified", "none", "compensated")
-THRESHOLD_METHODS = ("arl", "eq7")
-INPUT_QOS = ("sensor_data", "reliable")
 DEG_H = math.pi / 180.0 / 3600.0  # 1 deg/h in rad/s
-#: design_fault_ratio's upper bound (also threshold --a1-ratio's): a larger design fault
-#: only detects faults far beyond any gyro error the test is for.
-MAX_DESIGN_FAULT_RATIO = 100.0
 
 
 def _kalman_defaults() -> dict[str, float]:
-    """kf_* defaults from core.kalman.KalmanConfig (the filter owns its model)."""
+    """kf_* of the paper's set-up: core.kalman.KalmanConfig's (the filter owns its model)."""
     k = KalmanConfig()
-    return {"kf_tau": k.tau, "kf_x_std": k.x_std, "kf_bias_std": k.bias_std, "kf_bias_walk": k.bias_walk}
+    return {'kf_tau': k.tau, 'kf_x_std': k.x_std, 'kf_bias_std': k.bias_std}
 
 
 _KF = _kalman_defaults()
 
-
-class ConfigError(ValueError):
-    """A bad parameter; the message starts with the parameter's name."""
-
-    def __init__(self, parameter: str, reason: str):
-        super().__init__(f"{parameter}: {reason}")
-        self.parameter = parameter
-        self.reason = reason
+#: The value of a parameter left out that follows other parameters (a rule the spec
+#: cannot say): from the fields built so far and the counts.
+_DERIVED: dict[str, Callable[[dict[str, Any], dict[str, int]], Any]] = {
+    'sensor_names': lambda out, counts: tuple(f'gyro_{i + 1}' for i in range(counts['m'])),
+    'sensor_topics': lambda out, counts: tuple(f'/gyros/{n}' for n in out['sensor_names']),
+}
 
 
-def _default_names(m: int) -> tuple[str, ...]:
-    return tuple(f"gyro_{i + 1}" for i in range(m))
+def _spec_fields(cls: type) -> type:
+    """Give ``cls`` one annotated field per spec entry, with its default, in spec order."""
+    annotations = dict(cls.__dict__.get('__annotations__', {}))
+    for p in PARAMS:
+        annotations[p.name] = p.annotation
+        setattr(cls, p.name, p.field_default())
+    cls.__annotations__ = annotations
+    return cls
 
 
 @dataclass(frozen=True)
+@_spec_fields
 class FdiConfig:
-    """Validated parameters (SI units). Build with :meth:`from_mapping`; the constructor
-    validates too, so a hand-built instance is checked the same way."""
-
-    sensor_names: tuple[str, ...] = _default_names(6)
-    sensor_topics: tuple[str, ...] = tuple(f"/gyros/gyro_{i + 1}" for i in range(6))
-    sensor_types: tuple[str, ...] = ("imu",) * 6
-    sensor_fields: tuple[str, ...] = ("x",) * 6
-    sensor_axes: tuple[tuple[float, float, float], ...] = tuple(
-        tuple(float(v) for v in row) for row in DODECAHEDRON_AXES
-    )
-    noise_std: tuple[float, ...] = (0.0,) * 6  # 0 = estimate from data during calibration
-    quantization: tuple[float, ...] = (0.0,) * 6  # rad/s per LSB, 0 = unknown
-    sample_rate: float = 50.0
-    body_frame_id: str = "base_link"
-    autostart: bool = True
-    method: str = "advanced"
-    compensation: str = "modified"
-    calibration_time: float = 30.0  # 10 s leaves X and b confounded on smooth motion
-    design_fault_ratio: float = 6.0
-    false_alarm_mtbf: float = 9.4608e7
-    threshold: float = 0.0
-    threshold_method: str = "arl"
-    warn_fraction: float = 0.5
-    sensor_timeout: float = 0.5
-    max_consecutive_invalid: int = 25
-    saturation_limit: float = 0.0
-    sync_tolerance: float = 0.5
-    sync_wait: float = 0.1
-    time_jump_threshold: float = 1.0
-    health_decimation: int = 1
-    diagnostics_period: float = 1.0
-    stale_timeout: float = 1.0
-    event_log: str = "~/.ros/redundant_imu_fdi/events.jsonl"
-    persist_isolations: bool = False
-    calibration_file: str = "~/.ros/redundant_imu_fdi/calibration.yaml"  # "" = off
-    calibration_max_age: float = 2.592e6  # s (30 days) of wall clock; 0 = never stale
-    input_qos: str = "sensor_data"
-    tracking_time: float = 60.0  # s; 0 = X, b frozen after calibration (the paper)
-    motion_model: bool = True
-    device_names: tuple[str, ...] = ()
-    isolation_scope: str = "device"
-    cascade_window: float = 1.0
-    misalignment_std: float = 5e-4
-    scale_factor_std: float = 5e-6
-    bias_std: float = 4.8481e-6
-    # Priors wide enough for consumer MEMS (mounting off by degrees, 1-3 % scale, biases of
-    # a few deg/s); data make them irrelevant within seconds of motion. The Markov model
-    # (17) drifts x by about x_std sqrt(2 t / tau): with the wider prior tau must be longer
-    # for the same "constant" (1e9 s let X wander by 1.2e-5 in 30 s: 15 % of sensitivity
-    # at 10 deg/s on tactical gyros).
-    kf_tau: float = 1e12
-    kf_x_std: float = 0.05
-    kf_bias_std: float = 0.1
-    kf_bias_walk: float = _KF["kf_bias_walk"]
-    px4_rate_threshold: float = 0.1222
-    px4_angle_threshold: float = 0.2618
-    glt_persistence: int = 3
+    """Validated parameters (SI units), one field per params_spec entry. Build with
+    :meth:`from_mapping`; the constructor validates too, so a hand-built instance is
+    checked the same way."""
 
     # ------------------------------------------------------------------ build
     @classmethod
-    def defaults(cls) -> "FdiConfig":
+    def defaults(cls) -> 'FdiConfig':
         return cls()
 
     @classmethod
-    def paper(cls, **changes: Any) -> "FdiConfig":
+    def paper(cls, **changes: Any) -> 'FdiConfig':
         """The paper's set-up as explicit parameters (its figures and the Monte Carlo keep
         them): tactical gyros of 1 deg/h configured, X and b frozen after calibration, no
         motion model, the Table 1-sized priors of core.kalman.KalmanConfig."""
-        d = {"noise_std": [DEG_H], "tracking_time": 0.0, "motion_model": False,
-             "kf_tau": _KF["kf_tau"], "kf_x_std": _KF["kf_x_std"], "kf_bias_std": _KF["kf_bias_std"]}
+        d = {'noise_std': [DEG_H], 'tracking_time': 0.0, 'motion_model': False, **_KF}
         d.update(changes)
         return cls.from_mapping(d)
 
     @classmethod
-    def from_mapping(cls, d: Mapping[str, Any]) -> "FdiConfig":
+    def from_mapping(cls, d: Mapping[str, Any]) -> 'FdiConfig':
         """From parameter name -> value (ROS 2 YAML style); unknown names are refused."""
         if not isinstance(d, Mapping):
-            raise ConfigError("parameters", f"expected a mapping, got {type(d).__name__}")
-        unknown = sorted(set(d) - set(_SPEC))
+            raise ConfigError('parameters', f'expected a mapping, got {type(d).__name__}')
+        unknown = sorted(set(d) - set(SPEC))
         if unknown:
             raise unknown_parameters_error(unknown)
-        m, axes = _sensor_count(d)
+        given: dict[str, Any] = {}
+        for name, v in d.items():
+            p = SPEC[name]
+            # None: an empty array as some ROS paths give it
+            given[name] = p.accept([] if v is None and p.is_array else v)
+        counts = _counts(given)
         out: dict[str, Any] = {}
-        for name, kind in _SPEC.items():
-            if name not in d:
-                continue
-            v = d[name]
-            if name == "sensor_axes":
-                out[name] = axes
-            elif kind == "per_sensor_str":
-                out[name] = _per_sensor(name, v, m, str)
-            elif kind == "per_sensor_float":
-                out[name] = _per_sensor(name, v, m, float)
-            elif kind == "str_list" and v is None:  # an empty string array as ROS gives it
-                out[name] = ()
-            elif kind == "str_list":
-                out[name] = tuple(_scalar(f"{name}[{i}]", x, str) for i, x in enumerate(_as_list(name, v)))
+        for p in PARAMS:
+            count = counts.get(p.per)
+            if p.name in given:
+                out[p.name] = p.to_field(given[p.name], count)
+            elif p.name in _DERIVED:
+                out[p.name] = _DERIVED[p.name](out, counts)
+            elif p.per and not p.broadcast and count != p.default_count():
+                raise ConfigError(p.name, f'required for {p.items(count)} (the default is '
+                                          f'for {p.default_count()}: {p.shown or p.default})')
             else:
-                out[name] = _scalar(name, v, kind)
-        if "sensor_names" not in out:
-            out["sensor_names"] = _default_names(m)
-        if "sensor_topics" not in out:
-            out["sensor_topics"] = tuple(f"/gyros/{n}" for n in out["sensor_names"])
-        if axes is not None:
-            out["sensor_axes"] = axes
-        elif m != 6:
-            raise ConfigError("sensor_axes", f"required for {m} sensors (the default is the 6-gyro dodecahedron)")
-        for name in ("sensor_types", "sensor_fields", "noise_std", "quantization"):
-            if name not in out:
-                out[name] = (getattr(cls, name)[0],) * m
+                out[p.name] = p.to_field(list(p.default) if p.is_array else p.default, count)
         return cls(**out)
 
     @classmethod
@@ -211,126 +152,85 @@ class FdiConfig:
 
     # --------------------------------------------------------------- validate
     def __post_init__(self) -> None:
+        for p in PARAMS:  # type, range, choices: the spec's
+            p.check(p.to_ros(getattr(self, p.name)))
+        for p in PARAMS:  # sizes: one (or three) per counted item
+            if not p.per:
+                continue
+            counter = COUNTERS[p.per]
+            value, count = getattr(self, p.name), len(getattr(self, counter))
+            if p.width == 3 and any(len(row) != 3 for row in value):
+                raise ConfigError(p.name, 'each row must have 3 components')
+            if len(value) != count:
+                raise ConfigError(p.name, f'{len(value)} entries for {p.items(count)} '
+                                          f'({counter})')
         m = len(self.sensor_names)
         if m < 4:
-            raise ConfigError("sensor_names", f"{m} sensors given, at least 4 are needed for FDI")
-        for name in ("sensor_topics", "sensor_types", "sensor_fields", "sensor_axes", "noise_std",
-                     "quantization"):
-            n = len(getattr(self, name))
-            if n != m:
-                raise ConfigError(name, f"{n} entries for {m} sensors (sensor_names)")
-        for name in ("sensor_names", "sensor_topics"):
+            raise ConfigError('sensor_names', f'{m} sensors given, at least 4 are needed for FDI')
+        for name in ('sensor_names', 'sensor_topics'):
             if any(not v for v in getattr(self, name)):
-                raise ConfigError(name, "empty entry")
+                raise ConfigError(name, 'empty entry')
         dup = sorted({v for v in self.sensor_names if self.sensor_names.count(v) > 1})
         if dup:
-            raise ConfigError("sensor_names", f"duplicate entries {dup}")
+            raise ConfigError('sensor_names', f'duplicate entries {dup}')
         # Several channels may share a topic (two 3-axis IMUs as six gyros), each with its
         # own field; the same (topic, field) twice would feed one signal to two sensors.
         channels = list(zip(self.sensor_topics, self.sensor_fields))
-        dup = sorted({f"{t}[{f}]" for t, f in channels if channels.count((t, f)) > 1})
+        dup = sorted({f'{t}[{f}]' for t, f in channels if channels.count((t, f)) > 1})
         if dup:
-            raise ConfigError("sensor_topics", f"the same topic and field for two sensors: {dup}")
+            raise ConfigError('sensor_topics', f'the same topic and field for two sensors: {dup}')
         shared = {}
         for t, kind in zip(self.sensor_topics, self.sensor_types):
             if shared.setdefault(t, kind) != kind:
-                raise ConfigError("sensor_types", f"topic {t} given two message types")
-        for name, allowed in (("sensor_types", SENSOR_TYPES), ("sensor_fields", SENSOR_FIELDS)):
-            bad = [v for v in getattr(self, name) if v not in allowed]
-            if bad:
-                raise ConfigError(name, f"unknown value {bad[0]!r}; expected one of {', '.join(allowed)}")
-        for name, allowed in (
-            ("method", METHODS),
-            ("compensation", COMPENSATIONS),
-            ("threshold_method", THRESHOLD_METHODS),
-            ("input_qos", INPUT_QOS),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ConfigError(
-                    name, f"unknown value {getattr(self, name)!r}; expected one of {', '.join(allowed)}"
-                )
+                raise ConfigError('sensor_types', f'topic {t} given two message types')
         try:
-            geometry = Geometry.from_axes(self.sensor_axes, name="sensor_axes")
+            geometry = Geometry.from_axes(self.sensor_axes, name='sensor_axes')
         except GeometryError as e:
             msg = str(e)
-            raise ConfigError("sensor_axes", msg.split(": ", 1)[1] if msg.startswith("sensor_axes: ") else msg)
-        sig = np.asarray(self.noise_std, float)
-        if not np.all(np.isfinite(sig)) or np.any(sig < 0):
-            raise ConfigError("noise_std", f"must be finite and >= 0 rad/s (0 = estimate), got {list(self.noise_std)}")
-        q = np.asarray(self.quantization, float)
-        if not np.all(np.isfinite(q)) or np.any(q < 0):
-            raise ConfigError("quantization", f"must be finite and >= 0 rad/s per LSB, got {list(self.quantization)}")
-        if self.isolation_scope not in ("device", "channel"):
-            raise ConfigError("isolation_scope", f"unknown value {self.isolation_scope!r}; expected one of device, channel")
+            raise ConfigError('sensor_axes', msg.split(': ', 1)[1] if msg.startswith('sensor_axes: ')
+                              else msg) from None
         n_dev = len(dict.fromkeys(self.sensor_topics))
         if self.device_names and len(self.device_names) != n_dev:
-            raise ConfigError("device_names", f"{len(self.device_names)} names for {n_dev} devices "
-                              "(topics, in order of first appearance)")
+            raise ConfigError('device_names', f'{len(self.device_names)} names for {n_dev} devices '
+                              '(topics, in order of first appearance)')
         if self.device_names and len(set(self.device_names)) != len(self.device_names):
-            raise ConfigError("device_names", "duplicate entries")
-        sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
-        positive = ("sample_rate", "false_alarm_mtbf", "sensor_timeout", "time_jump_threshold",
-                    "diagnostics_period", "stale_timeout", "kf_tau", "kf_x_std", "kf_bias_std",
-                    "px4_rate_threshold", "px4_angle_threshold", "design_fault_ratio")
-        non_negative = ("calibration_time", "threshold", "saturation_limit", "sync_wait", "kf_bias_walk",
-                        "misalignment_std", "scale_factor_std", "bias_std", "tracking_time",
-                        "cascade_window", "calibration_max_age")
-        for name in positive + non_negative:
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0 or (v == 0 and name in positive):
-                raise ConfigError(name, f"must be finite and {'> 0' if name in positive else '>= 0'}, got {v}")
-        if np.any(np.asarray(self.noise_std) == 0) and self.calibration_time <= 0:
-            raise ConfigError("noise_std", "0 (estimate from data) needs calibration_time > 0")
-        for name in ("max_consecutive_invalid", "health_decimation", "glt_persistence"):
-            if getattr(self, name) < 1:
-                raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
+            raise ConfigError('device_names', 'duplicate entries')
+        sig = np.asarray(self.noise_std, float)
+        if np.any(sig == 0) and self.calibration_time <= 0:
+            raise ConfigError('noise_std', '0 (estimate from data) needs calibration_time > 0')
         self._check_ranges()
-        if not 0.0 < self.warn_fraction < 1.0:
-            raise ConfigError("warn_fraction", f"must be in (0, 1), got {self.warn_fraction}")
-        if not 0.0 < self.sync_tolerance < 1.0:
-            raise ConfigError("sync_tolerance", f"must be in (0, 1) (fraction of the period), got {self.sync_tolerance}")
         # a1 = F V_kk (parity mean of a bias F on sensor k), sigma_p,k = sqrt((V R V)_kk)
+        sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
         a1 = self.design_fault_ratio * sig * np.diag(geometry.projector)
         alpha = float(np.min(a1 / geometry.parity_std(sig)))
         if alpha <= MIN_ALPHA:
             raise ConfigError(
-                "design_fault_ratio",
-                f"too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would drift up "
-                "with no fault (E|p| > a1/2)",
+                'design_fault_ratio',
+                f'too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would drift up '
+                'with no fault (E|p| > a1/2)',
             )
 
     def _check_ranges(self) -> None:
-        """Ranges a vehicle user accepts (issue 11). Outside them the node misbehaves
-        (sync_wait 1e9 stalled the fused rate at the first dropout, diagnostics_period
-        1e-6 published 2,200 arrays/s); each refusal names the parameter, range and why."""
+        """The ranges that depend on other parameters (issue 11; the fixed ends are the
+        spec's). Outside them the node misbehaves (sync_wait 1e9 stalled the fused rate at
+        the first dropout); each refusal names the parameter, the range in force and why."""
         period = 1.0 / self.sample_rate
 
-        def within(name: str, lo: float, hi: float, unit: str, why: str) -> None:
-            v = getattr(self, name)
+        def within(name: str, lo: float, hi: float, why: str = '') -> None:
+            v, p = getattr(self, name), SPEC[name]
+            unit = f' {p.unit}' if p.unit and p.unit != '1' else ''
             if not lo <= v <= hi:
-                raise ConfigError(name, f"must be in [{lo:.4g}, {hi:.4g}]{unit}, got {v:.4g}: {why}")
+                raise ConfigError(name, f'must be in [{lo:.4g}, {hi:.4g}]{unit}, got {v:.4g}: '
+                                        f'{why or p.note}')
 
-        within("sample_rate", 1.0, 10_000.0, " Hz", "the rates of vehicle gyros")
-        within("sensor_timeout", 2.0 * period, 10.0, " s",
-               "below two periods a gyro times out on ordinary jitter; above 10 s a dead gyro "
-               "stays counted active")
-        within("sync_wait", 0.0, min(1.0, self.sensor_timeout), " s",
-               "every dropout holds the fused rate back by sync_wait; at most 1 s and at most "
-               "sensor_timeout")
-        within("time_jump_threshold", max(2.0 * period, self.sync_wait), 60.0, " s",
-               "below sync_wait (or two periods) a late sample resets the assembly; above 60 s a "
-               "real jump back goes unseen and every later sample is refused as out of order")
-        within("stale_timeout", 0.1, 60.0, " s", "node-clock silence before a gyro shows STALE")
-        within("diagnostics_period", 0.05, 60.0, " s",
-               "/diagnostics is read at about 1 Hz; faster floods the topic, slower hides changes")
-        within("health_decimation", 1, max(1, int(60.0 * self.sample_rate)), "",
-               "at least one ~/health per minute")
-        within("calibration_time", 0.0, 3600.0, " s", "no decision is taken while calibrating")
-        within("design_fault_ratio", 0.0, MAX_DESIGN_FAULT_RATIO, "",
-               "a larger design fault only detects faults far beyond any gyro error")
-        within("false_alarm_mtbf", 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate), " s",
-               f"the threshold design resolves run lengths (m x mtbf x sample_rate) up to "
-               f"{MAX_TARGET_ARL:.0e} samples")
+        within('sensor_timeout', 2.0 * period, 10.0)
+        within('sync_wait', 0.0, min(1.0, self.sensor_timeout))
+        within('time_jump_threshold', max(2.0 * period, self.sync_wait), 60.0)
+        within('health_decimation', 1, max(1, int(60.0 * self.sample_rate)),
+               'at least one ~/health per minute')
+        within('false_alarm_mtbf', 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate),
+               f'the threshold design resolves run lengths (m x mtbf x sample_rate) up to '
+               f'{MAX_TARGET_ARL:.0e} samples')
 
     # ---------------------------------------------------------------- derived
     @property
@@ -374,10 +274,8 @@ class FdiConfig:
             glt_persistence=self.glt_persistence,
         )
 
-    def monitor_config(self, **overrides: Any):
+    def monitor_config(self, **overrides: Any) -> MonitorConfig:
         """The core.monitor.MonitorConfig for these parameters (overrides for studies)."""
-        from .core.monitor import MonitorConfig
-
         kw: dict[str, Any] = dict(
             names=self.sensor_names,
             noise_std=self.noise_std_array(),
@@ -403,15 +301,21 @@ class FdiConfig:
     def to_ros_parameters(self) -> dict[str, Any]:
         """name -> value with ROS 2 parameter types (lists for arrays, sensor_axes as
         double[3m])."""
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "sensor_axes":
-                v = [float(x) for row in v for x in row]
-            elif isinstance(v, tuple):
-                v = list(v)
-            out[f.name] = v
-        return out
+        return {p.name: p.to_ros(getattr(self, p.name)) for p in PARAMS}
+
+    def stamp_groups(self) -> list[tuple]:
+        """One key per sensor, equal for sensors whose stamps come from one clock: the
+        channels of one stamped topic. Float64 sensors are stamped on arrival, one by one."""
+        return [(t, k) if k != 'float64' else ('float64', i)
+                for i, (t, k) in enumerate(zip(self.sensor_topics, self.sensor_types))]
+
+    def pipeline_config(self, **monitor_overrides: Any) -> PipelineConfig:
+        """The core's configs for these parameters (core.pipeline.FdiPipeline takes them)."""
+        return PipelineConfig(
+            geometry=self.geometry(), monitor=self.monitor_config(**monitor_overrides),
+            sync_tolerance=self.sync_tolerance, sync_wait=self.sync_wait,
+            time_jump_threshold=self.time_jump_threshold, saturation_limit=self.saturation_limit,
+            stamp_groups=tuple(self.stamp_groups()), clock_isolation_time=0.5 * self.sensor_timeout)
 
     def replace(self, **changes: Any) -> "FdiConfig":
         """A copy with some parameters changed (ROS-style values, validated)."""
@@ -420,88 +324,27 @@ class FdiConfig:
         return FdiConfig.from_mapping(d)
 
 
-# kind of each parameter as it comes from YAML / ROS
-_SPEC: dict[str, Any] = {}
-for _f in fields(FdiConfig):
-    if _f.name == "sensor_axes":
-        _SPEC[_f.name] = "axes"
-    elif _f.name in ("sensor_types", "sensor_fields"):
-        _SPEC[_f.name] = "per_sensor_str"
-    elif _f.name in ("noise_std", "quantization"):
-        _SPEC[_f.name] = "per_sensor_float"
-    elif _f.name in ("sensor_names", "sensor_topics", "device_names"):
-        _SPEC[_f.name] = "str_list"
-    else:
-        _SPEC[_f.name] = {"float": float, "int": int, "bool": bool, "str": str}[_f.type]
+def _counts(given: Mapping[str, Any]) -> dict[str, int]:
+    """Each count (m: the sensors) from its parameter (sensor_names) if given, else from a
+    given three-per-item array (sensor_axes), else from its parameter's default."""
+    counts = {}
+    for symbol, counter in COUNTERS.items():
+        rows = [p.name for p in PARAMS if p.per == symbol and p.width == 3 and p.name in given]
+        if counter in given:
+            counts[symbol] = len(given[counter])
+        elif rows:
+            counts[symbol] = len(given[rows[0]]) // 3
+        else:
+            counts[symbol] = len(SPEC[counter].default)
+    return counts
 
 
 def unknown_parameters_error(unknown) -> ConfigError:
     """Names that are no parameter (typos such as ``sampel_rate``): refused, not ignored,
     since a misspelt parameter would silently keep its default; the nearest name is given."""
-    import difflib
-
     names = sorted(str(n) for n in unknown)
     hints = []
     for n in names:
-        close = difflib.get_close_matches(n, list(_SPEC), n=1)
-        hints.append(f"{n} (did you mean {close[0]}?)" if close else n)
-    return ConfigError(names[0], f"unknown parameter(s): {', '.join(hints)}")
-
-
-def _scalar(name: str, v: Any, kind: type) -> Any:
-    if kind is bool:
-        if isinstance(v, bool):
-            return v
-        raise ConfigError(name, f"expected a bool, got {v!r}")
-    if kind is str:
-        if isinstance(v, str):
-            return v
-        hint = " (a bare y, n, yes, no, on or off is a bool to ROS: quote it)" if isinstance(v, bool) else ""
-        raise ConfigError(name, f"expected a string, got {v!r}{hint}")
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ConfigError(name, f"expected a {'double' if kind is float else 'integer'}, got {v!r}")
-    if kind is int:
-        if isinstance(v, (float, np.floating)) and not float(v).is_integer():
-            raise ConfigError(name, f"expected an integer, got {v!r}")
-        return int(v)
-    return float(v)
-
-
-def _as_list(name: str, v: Any) -> list:
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return list(v)
-    raise ConfigError(name, f"expected a list, got {v!r}")
-
-
-def _per_sensor(name: str, v: Any, m: int, kind: type) -> tuple:
-    """1|m values -> m values."""
-    vals = _as_list(name, v) if isinstance(v, (list, tuple, np.ndarray)) else [v]
-    vals = [_scalar(name, x, kind) for x in vals]
-    if len(vals) == 1:
-        vals = vals * m
-    if len(vals) != m:
-        raise ConfigError(name, f"{len(vals)} entries: expected 1 or {m} (one per sensor)")
-    return tuple(vals)
-
-
-def _sensor_count(d: Mapping[str, Any]) -> tuple[int, tuple | None]:
-    """m from sensor_names, else sensor_axes, else 6; axes parsed."""
-    axes = None
-    if "sensor_axes" in d:
-        raw = _as_list("sensor_axes", d["sensor_axes"])
-        if raw and all(isinstance(r, (list, tuple, np.ndarray)) for r in raw):
-            rows = [_as_list("sensor_axes", r) for r in raw]
-            if any(len(r) != 3 for r in rows):
-                raise ConfigError("sensor_axes", "each row must have 3 components")
-            flat = [x for r in rows for x in r]
-        else:
-            flat = raw
-        flat = [_scalar("sensor_axes", x, float) for x in flat]
-        if len(flat) % 3 or not flat:
-            raise ConfigError("sensor_axes", f"{len(flat)} values: expected 3 per sensor (double[3m])")
-        axes = tuple(tuple(flat[i : i + 3]) for i in range(0, len(flat), 3))
-    if "sensor_names" in d:
-        return len(_as_list("sensor_names", d["sensor_names"])), axes
-    if axes is not None:
-        return len(axes), axes
-    return 6, None
+        close = difflib.get_close_matches(n, list(SPEC), n=1)
+        hints.append(f'{n} (did you mean {close[0]}?)' if close else n)
+    return ConfigError(names[0], f'unknown parameter(s): {", ".join(hints)}')

@@ -23,36 +23,75 @@ without the sample of an active sensor (lost in transport, late, or not come whe
 sync_wait ran out; an invalid sample is counted as rejected instead), ``missing_sets`` =
 sets of which no sample came at all, from the gaps of more than 1.5 periods between
 consecutive set stamps (not across a time jump).
+
+Configured by a :class:`PipelineConfig` (core configs only: core/ imports nothing
+outside core/), or by anything with a ``pipeline_config()`` method giving one, such as
+the node's FdiConfig, so ``FdiPipeline(FdiConfig...)`` reads as before.
 """
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 import math
+from typing import Hashable, Protocol
 
 import numpy as np
 
-from ..config import FdiConfig
 from .assembly import SampleSet, SampleSetAssembler
-from .monitor import EpochResult, Monitor
+from .geometry import Geometry
+from .monitor import EpochResult, Monitor, MonitorConfig
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """
+    What FdiPipeline needs: the Monitor's config and geometry, and the assembler's.
+
+    m and the sample rate are the Monitor's (names, sample_rate); ``stamp_groups`` gives
+    one key per sensor, equal for sensors whose stamps come from one clock (None: each
+    its own); ``clock_isolation_time`` is how long a sensor's stamps may stay off the
+    others' before it is isolated (reason clock).
+    """
+
+    geometry: Geometry
+    monitor: MonitorConfig
+    sync_tolerance: float  # fraction of the period
+    sync_wait: float  # s
+    time_jump_threshold: float  # s
+    saturation_limit: float  # rad/s, 0 = off
+    clock_isolation_time: float  # s
+    stamp_groups: tuple[Hashable, ...] | None = None
+
+
+class PipelineConfigSource(Protocol):
+    """Anything that gives a PipelineConfig (the node's FdiConfig does)."""
+
+    def pipeline_config(self) -> PipelineConfig: ...
 
 
 class FdiPipeline:
-    """Assembler + Monitor configured from an :class:`FdiConfig`."""
+    """Assembler + Monitor configured from a :class:`PipelineConfig`."""
 
-    def __init__(self, config: FdiConfig, **monitor_overrides) -> None:
+    def __init__(self, config: PipelineConfig | PipelineConfigSource, **monitor_overrides) -> None:
+        if not isinstance(config, PipelineConfig):
+            config = config.pipeline_config()
+        if monitor_overrides:
+            config = dataclasses.replace(config, monitor=dataclasses.replace(config.monitor,
+                                                                             **monitor_overrides))
         self.config = config
+        mon = config.monitor
         self.assembler = SampleSetAssembler(
-            config.m, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
+            len(mon.names), mon.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
             time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
-            groups=stamp_groups(config),
-            clock_isolation_time=0.5 * config.sensor_timeout,
+            groups=config.stamp_groups,
+            clock_isolation_time=config.clock_isolation_time,
         )
-        self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
+        self.monitor = Monitor(config.geometry, mon)
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
         self.incomplete_sets = 0
         self.missing_sets = 0
         self._prev_stamp = math.nan
-        self._rate = config.sample_rate
+        self._rate = mon.sample_rate
         #: called with the stamp of the epoch that ended a calibration, before the next
         #: epoch: Monitor.calibration_state() is then that calibration's (the stored one)
         self.on_calibrated = None
@@ -129,9 +168,3 @@ class FdiPipeline:
     def epochs(self) -> int:
         return self.monitor.epochs
 
-
-def stamp_groups(config: FdiConfig) -> list[tuple]:
-    """One key per sensor, equal for sensors whose stamps come from one clock: the
-    channels of one stamped topic. Float64 sensors are stamped on arrival, one by one."""
-    return [(t, k) if k != "float64" else ("float64", i)
-            for i, (t, k) in enumerate(zip(config.sensor_topics, config.sensor_types))]

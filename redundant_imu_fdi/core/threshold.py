@@ -29,6 +29,8 @@ LOG_TOL = 1e-5
 #: 1e13 within 2e-4 and fails beyond ~1e14 (ln ARL no longer resolved in double
 #: precision: B came out at 35.4 for any target from 1e15 on, silently short of it).
 MAX_TARGET_ARL = 1e13
+#: threshold designs: the run length of the CUSUM actually run, or the paper's eq. (7)
+THRESHOLD_METHODS = ("arl", "eq7")
 
 #: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
 SIEGMUND_RHO = 1.166
@@ -296,7 +298,7 @@ def design_threshold(
     the controlled parity (22)-(24), which holds all but the largest component at zero
     increment, only lengthen the system's run length. B = max_i threshold_for_arl.
     """
-    if method not in ("arl", "eq7"):
+    if method not in THRESHOLD_METHODS:
         raise ValueError(f"threshold_method: {method!r} is not one of arl, eq7")
     for name, v in (("design_fault_ratio", design_fault_ratio), ("sample_rate", sample_rate),
                     ("false_alarm_mtbf", mtbf_system_s)):

@@ -1,0 +1,520 @@
+"""
+The node's parameters, one :class:`Param` entry each: the table everything else derives.
+
+In the spirit of generate_parameter_library, each entry gives the ROS type, the default,
+the unit, a description, a range or choices, and when a change takes effect. Derived
+from the entries (nothing else lists parameters):
+
+- ``FdiConfig``'s fields, defaults and per-parameter checks (config.py); the checks
+  that involve several parameters stay code there, each naming its parameter;
+- the typed ROS declarations, descriptors with ranges (ros/parameters.py);
+- config/redundant_imu_fdi.yaml and the parameter tables of README.md and
+  docs/architecture.md (params_docs.py; ``make params`` rewrites them, a test checks
+  they are current).
+
+Types are ROS parameter types: bool, int, double, string, double[] and string[]. An
+integer is accepted for a double (and in a double[]), as rcl's YAML and ``ros2 param
+set`` give integers for ``50``; a bool is never a number.
+
+Array sizes (``size``): ``'m'`` one value per sensor, ``'1|m'`` one value for every
+sensor or one per sensor, ``'3m'`` three per sensor, row by row (ROS has no nested
+arrays), ``''`` any length. The letter names a count: the parameter with ``counts='m'``
+(sensor_names) sets m. Another group of sensors takes another letter: an entry with
+``counts='n'`` and entries sized ``'n'``, ``'1|n'`` or ``'3n'``.
+
+``change``: ``live`` parameters apply at once, in any state; ``structural`` ones are
+refused while active and staged while unconfigured or inactive, applied at the next
+configure; ``read_only`` ones are fixed for the life of the process (the ROS
+descriptor's read_only).
+
+Ranges are written as intervals, ``'[0.05, 60]'``, ``'(0, 1)'``, ``'[0, inf)'``; every
+double must be finite. ROS ranges are closed: an open end is declared closed and
+refused by :meth:`Param.check`. A range that depends on other parameters (sync_wait <=
+sensor_timeout) is code in FdiConfig; ``note`` says why a range is what it is.
+
+Where a core model has the same default (the detector's design, the Monitor's
+timeouts, the filter's bias walk), the entry takes the core's: nothing is copied.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+import math
+import re
+from typing import Any
+
+import numpy as np
+
+from .core.geometry import DODECAHEDRON_AXES
+from .core.kalman import KalmanConfig
+from .core.methods import DetectorParams, METHODS
+from .core.monitor import COMPENSATIONS, MonitorConfig, SCOPES
+from .core.threshold import THRESHOLD_METHODS
+
+LIVE = 'live'
+STRUCTURAL = 'structural'
+READ_ONLY = 'read_only'
+TYPES = ('bool', 'int', 'double', 'string', 'double[]', 'string[]')
+_PY = {'bool': bool, 'int': int, 'double': float, 'string': str}
+_ANNOTATION = {'bool': 'bool', 'int': 'int', 'double': 'float', 'string': 'str'}
+_SIZE = re.compile(r'(?:|([a-z])|1\|([a-z])|3([a-z]))\Z')
+_RANGE = re.compile(r'([\[(])\s*([^,]+),\s*([^\])]+)([\])])\Z')
+SENSOR_TYPES = ('imu', 'vector3_stamped', 'float64')
+SENSOR_FIELDS = ('x', 'y', 'z')
+INPUT_QOS = ('sensor_data', 'reliable')
+#: design_fault_ratio's upper bound (also threshold --a1-ratio's): a larger design fault
+#: only detects faults far beyond any gyro error the test is for.
+MAX_DESIGN_FAULT_RATIO = 100.0
+
+
+class ConfigError(ValueError):
+    """A bad parameter; the message starts with the parameter's name."""
+
+    def __init__(self, parameter: str, reason: str):
+        super().__init__(f'{parameter}: {reason}')
+        self.parameter = parameter
+        self.reason = reason
+
+
+def _defaults(cls) -> dict[str, Any]:
+    return {f.name: f.default for f in fields(cls)}
+
+
+_DETECTOR = _defaults(DetectorParams)
+_MONITOR = _defaults(MonitorConfig)
+_KALMAN = _defaults(KalmanConfig)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: what ROS declares, FdiConfig stores and the docs show."""
+
+    name: str
+    type: str
+    default: Any  # as declared in ROS: a list for an array ('1|m': one value)
+    description: str  # one line, what it is: the ROS description, the tables
+    unit: str = ''  # SI unit of the value (of each element)
+    group: str = ''  # section of the parameter file
+    change: str = STRUCTURAL
+    size: str = ''  # arrays: '', 'm', '1|m', '3m' (see the module docstring)
+    counts: str = ''  # the count this parameter's length sets ('m')
+    range: str = ''  # '[lo, hi]', '(lo, hi)', mixed; of each element
+    choices: tuple[str, ...] = ()  # of each element
+    note: str = ''  # why the range: in the refusal and the docs
+    details: str = ''  # more for the parameter file's comment
+    shown: str = ''  # the default as the tables show it, where a list is too long
+    example: str = ''  # a value for the file's comment, where the default cannot be written
+
+    def __post_init__(self) -> None:
+        if self.type not in TYPES:
+            raise ValueError(f'{self.name}: unknown type {self.type!r}')
+        if self.change not in (LIVE, STRUCTURAL, READ_ONLY):
+            raise ValueError(f'{self.name}: unknown change {self.change!r}')
+        if not _SIZE.match(self.size) or (self.size and not self.is_array):
+            raise ValueError(f'{self.name}: bad size {self.size!r} for a {self.type}')
+        if self.range and not _RANGE.match(self.range):
+            raise ValueError(f'{self.name}: bad range {self.range!r}')
+        self.check(self.default)
+
+    # ------------------------------------------------------------- shape
+    @property
+    def is_array(self) -> bool:
+        return self.type.endswith('[]')
+
+    @property
+    def element(self) -> str:
+        """The type of the value, or of each element of an array."""
+        return self.type[:-2] if self.is_array else self.type
+
+    @property
+    def per(self) -> str:
+        """The count letter the size refers to ('' for a scalar or a free list)."""
+        m = _SIZE.match(self.size)
+        return next((g for g in m.groups() if g), '') if m else ''
+
+    @property
+    def width(self) -> int:
+        """Values per counted item: 3 for '3m', else 1."""
+        return 3 if self.size.startswith('3') else 1
+
+    @property
+    def broadcast(self) -> bool:
+        """'1|m': one value stands for every item."""
+        return self.size.startswith('1|')
+
+    @property
+    def bounds(self) -> tuple[float, float, bool, bool]:
+        """(lo, hi, lo included, hi included); (-inf, inf, True, True) without a range."""
+        if not self.range:
+            return -math.inf, math.inf, True, True
+        left, lo, hi, right = _RANGE.match(self.range).groups()
+        return float(lo), float(hi), left == '[', right == ']'
+
+    @property
+    def annotation(self) -> str:
+        """The type of FdiConfig's field (arrays stored as tuples, '3m' as rows)."""
+        el = _ANNOTATION[self.element]
+        if not self.is_array:
+            return el
+        if self.width == 3:
+            return f'tuple[tuple[{el}, {el}, {el}], ...]'
+        return f'tuple[{el}, ...]'
+
+    # ------------------------------------------------------------ values
+    def parse(self, value: Any) -> Any:
+        """
+        Return a ROS-style value (scalar, or a list) of this parameter's type.
+
+        Integers become doubles; for '1|m' one scalar becomes a one-value list; for '3m'
+        rows (a Python caller's m x 3 list) are flattened. Raises ConfigError.
+        """
+        if not self.is_array:
+            return self._element(value, '')
+        if self.broadcast and not _is_list(value):
+            value = [value]
+        if not _is_list(value):
+            raise ConfigError(self.name, f'expected a list ({self.type}), got {value!r}')
+        value = list(value)
+        if self.width == 3 and value and all(_is_list(r) for r in value):
+            if any(len(r) != 3 for r in value):
+                raise ConfigError(self.name, 'each row must have 3 components')
+            value = [x for r in value for x in r]
+        many = len(value) > 1
+        return [self._element(x, f'entry {i}: ' if many else '') for i, x in enumerate(value)]
+
+    def _element(self, v: Any, where: str) -> Any:
+        kind = self.element
+        if kind == 'bool':
+            if isinstance(v, bool):
+                return v
+            raise ConfigError(self.name, f'{where}expected a bool, got {v!r}')
+        if kind == 'string':
+            if isinstance(v, str):
+                return v
+            hint = (' (a bare y, n, yes, no, on or off is a bool to ROS: quote it)'
+                    if isinstance(v, bool) else '')
+            raise ConfigError(self.name, f'{where}expected a string, got {v!r}{hint}')
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ConfigError(self.name, f'{where}expected a{"n integer" if kind == "int" else " double"}'
+                                         f', got {v!r}')
+        f = float(v)
+        if kind == 'int':
+            if not f.is_integer():
+                raise ConfigError(self.name, f'{where}expected an integer, got {v!r}')
+            return int(f)
+        return f
+
+    def check(self, value: Any) -> None:
+        """Refuse (ConfigError) a parsed value outside the type, range or choices."""
+        values = value if self.is_array else [value]
+        if self.is_array and not _is_list(value):
+            raise ConfigError(self.name, f'expected a list ({self.type}), got {value!r}')
+        for i, v in enumerate(values):
+            where = f'entry {i}: ' if self.is_array and len(values) > 1 else ''
+            v = self._element(v, where)
+            if self.choices and v not in self.choices:
+                raise ConfigError(self.name, f'{where}unknown value {v!r}; expected one of '
+                                             f'{", ".join(self.choices)}')
+            if self.element == 'double' and not math.isfinite(v):
+                raise ConfigError(self.name, f'{where}must be finite, got {v}')
+            if self.element in ('int', 'double') and not self.within(v):
+                raise ConfigError(self.name, f'{where}{self.range_text(v)}')
+
+    def within(self, v: float) -> bool:
+        lo, hi, lo_in, hi_in = self.bounds
+        return (lo < v or (lo_in and v == lo)) and (v < hi or (hi_in and v == hi))
+
+    def range_text(self, got: float | None = None) -> str:
+        """'must be in [0.05, 60] s, got 1e-06: why', '>= 0' for a one-sided range."""
+        lo, hi, lo_in, hi_in = self.bounds
+        unit = f' {self.unit}' if self.unit and self.unit != '1' else ''
+        if math.isinf(hi):
+            text = f'must be {">=" if lo_in else ">"} {lo:.6g}{unit}'
+        elif math.isinf(lo):
+            text = f'must be {"<=" if hi_in else "<"} {hi:.6g}{unit}'
+        else:
+            text = (f'must be in {"[" if lo_in else "("}{lo:.6g}, {hi:.6g}'
+                    f'{"]" if hi_in else ")"}{unit}')
+        if got is not None:
+            text += f', got {got:.4g}'
+        return f'{text}: {self.note}' if self.note and got is not None else text
+
+    def accept(self, value: Any) -> Any:
+        """parse then check: the value as ROS holds it, or ConfigError."""
+        value = self.parse(value)
+        self.check(value)
+        return value
+
+    # ---------------------------------------------------- FdiConfig's form
+    def to_field(self, value: Any, count: int | None) -> Any:
+        """A parsed value -> FdiConfig's field: tuples, '1|m' expanded to ``count``, '3m'
+        as rows; the lengths are checked by FdiConfig (which knows every count)."""
+        if not self.is_array:
+            return value
+        if self.broadcast:
+            if len(value) == 1 and count is not None:
+                value = value * count
+            elif count is not None and len(value) != count:
+                raise ConfigError(self.name, f'{len(value)} entries: expected 1 or {count} '
+                                             f'(one per {self.per_what})')
+        if self.width == 3:
+            if len(value) % 3:
+                raise ConfigError(self.name, f'{len(value)} values: expected 3 per '
+                                             f'{self.per_what} ({self.type[:-2]}[3{self.per}])')
+            return tuple(tuple(value[i:i + 3]) for i in range(0, len(value), 3))
+        return tuple(value)
+
+    def to_ros(self, field_value: Any) -> Any:
+        """FdiConfig's field -> the ROS value (lists, '3m' flat)."""
+        if not self.is_array:
+            return field_value
+        if self.width == 3:
+            return [float(x) for row in field_value for x in row]
+        return list(field_value)
+
+    @property
+    def per_what(self) -> str:
+        """What one counted item is: 'sensor' for m (sensor_names), else '<counter> entry'."""
+        counter = COUNTERS.get(self.per, '')
+        return 'sensor' if counter == 'sensor_names' else f'{counter} entry'
+
+    def items(self, count: int) -> str:
+        """'6 sensors', '3 accel_names entries'."""
+        what = self.per_what
+        return f'{count} {what[:-1]}ies' if what.endswith('entry') else f'{count} {what}s'
+
+    def default_count(self) -> int | None:
+        counter = COUNTERS.get(self.per)
+        return len(SPEC[counter].default) if counter else None
+
+    def field_default(self) -> Any:
+        return self.to_field(list(self.default) if self.is_array else self.default,
+                             self.default_count())
+
+
+def _is_list(v: Any) -> bool:
+    return isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim >= 1)
+
+
+PARAMS: tuple[Param, ...] = (
+    # ---------------------------------------------------------------- the gyros
+    Param('sensor_names', 'string[]', [f'gyro_{i}' for i in range(1, 7)],
+          'one name per gyro; the order is the sensor index of every output array',
+          group='the gyros', counts='m', shown='gyro_1 .. gyro_6',
+          details='Their number is m (at least 4); without it, m = len(sensor_axes) / 3, '
+                  'and the names are gyro_1 .. gyro_m.'),
+    Param('sensor_topics', 'string[]', [f'/gyros/gyro_{i}' for i in range(1, 7)],
+          'input topic per gyro; channels of one IMU share its topic', group='the gyros',
+          size='m', shown='/gyros/<name>',
+          details='Without it, /gyros/<name> for each name. Channels that share a topic are '
+                  'one device (IMU).'),
+    Param('sensor_types', 'string[]', ['imu'],
+          'message type per topic: imu (sensor_msgs/Imu, angular_velocity.<field>), '
+          'vector3_stamped (geometry_msgs/Vector3Stamped, vector.<field>) or float64 '
+          '(std_msgs/Float64, stamped on arrival: the weakest, transport jitter enters)',
+          group='the gyros', size='1|m', choices=SENSOR_TYPES),
+    Param('sensor_fields', 'string[]', ['x'],
+          "component carrying the gyro's rate (two 3-axis IMUs = six channels)",
+          group='the gyros', size='1|m', choices=SENSOR_FIELDS,
+          details="Quote y in a list: a bare y is a bool to ROS ('x', 'y', 'z')."),
+    Param('sensor_axes', 'double[]', [float(v) for v in DODECAHEDRON_AXES.ravel()],
+          'body-frame unit sensitive axis of each gyro, row by row', group='the gyros',
+          size='3m', shown='dodecahedron (Fig. 3)',
+          details='The default is the dodecahedron of Kim, Yang, Shim (ICCAS 2003), Fig. 3, '
+                  'for 6 gyros; other m need their axes. Rank 3, at least 4 rows.'),
+    Param('noise_std', 'double[]', [0.0],
+          'white noise std per sample; 0 = estimated from data during calibration',
+          unit='rad/s', group='the gyros', size='1|m', range='[0, inf)',
+          details='A configured value is checked against the data (off by > 2x: a WARN) and '
+                  'the test never runs below what the data show. The paper\'s tactical '
+                  'gyros: 4.8481e-6 rad/s = 1 deg/h.'),
+    Param('quantization', 'double[]', [0.0],
+          'quantization step (per LSB), floor of the noise estimate; 0 = unknown',
+          unit='rad/s', group='the gyros', size='1|m', range='[0, inf)'),
+    Param('misalignment_std', 'double', 5.0e-4,
+          'misalignment std of the error budget in the covariance of ~/fused_imu',
+          unit='rad', group='the gyros', range='[0, inf)',
+          details="The sensor error budget (the paper's Table 1): the part of these errors in "
+                  'the rate space is not observable from parity and stays in the fused rate. '
+                  '0 for all three = noise-only covariance.'),
+    Param('scale_factor_std', 'double', 5.0e-6,
+          'scale-factor std of the error budget (5e-6 = 5 ppm)', unit='1', group='the gyros',
+          range='[0, inf)'),
+    Param('bias_std', 'double', 4.8481e-6,
+          'bias std of the error budget (4.8481e-6 rad/s = 1 deg/h)', unit='rad/s',
+          group='the gyros', range='[0, inf)'),
+    Param('sample_rate', 'double', 50.0, 'nominal sample rate of every gyro', unit='Hz',
+          group='the gyros', range='[1, 10000]', note='the rates of vehicle gyros'),
+    Param('input_qos', 'string', 'sensor_data',
+          'input QoS: sensor_data (best effort, keep last 100, volatile; also receives from '
+          'reliable publishers) or reliable (keep last 1000; for bag replay faster than '
+          'real time)', group='the gyros', choices=INPUT_QOS),
+    Param('device_names', 'string[]', [],
+          'one name per device (topic), in order of first appearance; [] = the topics',
+          group='the gyros', shown='[] (the topics)', example='[imu_a, imu_b]',
+          details='A parameter file cannot hold the empty default (an empty list has no type '
+                  'in rcl), so it is commented out.'),
+    Param('isolation_scope', 'string', _MONITOR['isolation_scope'],
+          'what an isolation takes out: the whole device (IMU) or the channel',
+          group='the gyros', choices=SCOPES),
+    # ----------------------------------------------------------------- outputs
+    Param('body_frame_id', 'string', 'base_link', 'the frame_id of ~/fused_imu and ~/health',
+          group='outputs', change=LIVE),
+    Param('health_decimation', 'int', 1, 'publish ~/health every N epochs', group='outputs',
+          change=LIVE, range='[1, inf)',
+          details='At least one ~/health per minute: N <= 60 x sample_rate.'),
+    Param('diagnostics_period', 'double', 1.0,
+          'period of /diagnostics; also published at once on an isolation or a mode change',
+          unit='s', group='outputs', change=LIVE, range='[0.05, 60]',
+          note='/diagnostics is read at about 1 Hz; faster floods the topic, slower hides '
+               'changes'),
+    Param('stale_timeout', 'double', 1.0,
+          "node-clock time without a message before a gyro's diagnostics go STALE", unit='s',
+          group='outputs', change=LIVE, range='[0.1, 60]',
+          note='node-clock silence before a gyro shows STALE'),
+    Param('warn_fraction', 'double', 0.5,
+          "diagnostics WARN when a gyro's statistic exceeds this fraction of the threshold",
+          group='outputs', change=LIVE, range='(0, 1)'),
+    # --------------------------------------------------------------- detection
+    Param('method', 'string', _DETECTOR['method'],
+          'detector: advanced (Advanced SPRT, controlled parity), modified (Modified SPRT), '
+          'glt (generalized likelihood test), px4 (PX4 EKF2 selector), nikiforov',
+          group='detection', choices=METHODS),
+    Param('compensation', 'string', _MONITOR['compensation'],
+          'parity fed to the detector: modified (eq. 21, the two-stage KF removes '
+          'misalignment, scale factor and bias), compensated (eq. 20), none (raw parity)',
+          group='detection', choices=COMPENSATIONS),
+    Param('calibration_time', 'double', 30.0,
+          'CALIBRATING time (Kalman filter converging, no decisions) after start and ~/reset',
+          unit='s', group='detection', range='[0, 3600]',
+          note='no decision is taken while calibrating',
+          details='30 s: the two-stage filter needs motion and time to tell misalignment from '
+                  'bias (over 10 s of smooth motion they are confounded and the modified '
+                  'parity keeps a mean of up to 0.4 sigma; 30 s brings it under 0.1 sigma). '
+                  'Calibrate while the vehicle moves: at rest the misalignment is not learned. '
+                  '0 needs every noise_std configured (> 0).'),
+    Param('design_fault_ratio', 'double', _DETECTOR['design_fault_ratio'],
+          'design bias fault F in units of noise_std (sets the CUSUM drift a1 = F V_kk)',
+          group='detection', range=f'(0, {MAX_DESIGN_FAULT_RATIO:g}]',
+          note='a larger design fault only detects faults far beyond any gyro error',
+          details='Also at least what keeps the CUSUM from drifting up with no fault '
+                  '(a1 / sigma_p > 1.596).'),
+    Param('false_alarm_mtbf', 'double', _DETECTOR['false_alarm_mtbf'],
+          'target mean time between false alarms of the whole set (9.4608e7 s = 3 years)',
+          unit='s', group='detection', range='[1, inf)',
+          details='And m x false_alarm_mtbf x sample_rate <= 1e13 samples: the run lengths '
+                  'the threshold design resolves.'),
+    Param('threshold', 'double', 0.0,
+          'decision threshold B; 0 = designed from false_alarm_mtbf for each geometry (again '
+          'after every isolation)', group='detection', range='[0, inf)'),
+    Param('threshold_method', 'string', _DETECTOR['threshold_method'],
+          "threshold design: arl (run length of the CUSUM actually run) or eq7 (the paper's "
+          'eq. 7)', group='detection', choices=THRESHOLD_METHODS),
+    Param('kf_tau', 'double', 1.0e12,
+          'two-stage KF: correlation time of x (eq. 17)', unit='s', group='detection',
+          range='(0, inf)',
+          details='The priors (kf_x_std, kf_bias_std) fit consumer MEMS (mounting off by '
+                  'degrees, 1-3 % scale, biases of a few deg/s) and cost tactical gyros '
+                  'nothing once the data have been seen; tau is long enough that the wide '
+                  "prior's Markov drift stays below 0.1 sigma_p: (17) drifts x by about "
+                  'x_std sqrt(2 t / tau), and 1e9 s let X wander by 1.2e-5 in 30 s (15 % of '
+                  'sensitivity at 10 deg/s on tactical gyros). FdiConfig.paper() keeps the '
+                  'Table 1-sized priors of core.kalman.KalmanConfig.'),
+    Param('kf_x_std', 'double', 0.05,
+          'two-stage KF: prior std of the misalignment / scale-factor entries', unit='1',
+          group='detection', range='(0, inf)'),
+    Param('kf_bias_std', 'double', 0.1,
+          'two-stage KF: prior bias std (0.1 rad/s ~ 6 deg/s)', unit='rad/s', group='detection',
+          range='(0, inf)'),
+    Param('kf_bias_walk', 'double', _KALMAN['bias_walk'],
+          'two-stage KF: bias random walk (eq. 18); 0 = constant bias', unit='rad/s/sqrt(s)',
+          group='detection', range='[0, inf)'),
+    Param('tracking_time', 'double', 60.0,
+          'after calibration: time constant of the tracking of X and b; 0 = frozen (the paper)',
+          unit='s', group='detection', range='[0, inf)'),
+    Param('motion_model', 'bool', True,
+          'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
+          group='detection'),
+    Param('cascade_window', 'double', _MONITOR['cascade_window'],
+          'an alarm on another device this soon after an isolation is a cascade: one '
+          '"inconsistent" event, nothing isolated', unit='s', group='detection',
+          range='[0, inf)'),
+    Param('px4_rate_threshold', 'double', _DETECTOR['px4_rate_threshold'],
+          'method px4: inconsistency rate threshold (7 deg/s, EKF2_SEL_IMU_RAT)', unit='rad/s',
+          group='detection', range='(0, inf)'),
+    Param('px4_angle_threshold', 'double', _DETECTOR['px4_angle_threshold'],
+          'method px4: accumulated inconsistency threshold (15 deg, EKF2_SEL_IMU_ANG)',
+          unit='rad', group='detection', range='(0, inf)'),
+    Param('glt_persistence', 'int', _DETECTOR['glt_persistence'],
+          'method glt: consecutive alarms before isolating', group='detection',
+          range='[1, inf)'),
+    # ------------------------------------------------------- bad data and time
+    Param('sensor_timeout', 'double', _MONITOR['sensor_timeout'],
+          'stamp time without a valid sample from a gyro -> isolated (reason timeout)',
+          unit='s', group='bad data and time', range='(0, 10]',
+          note='below two periods a gyro times out on ordinary jitter; above 10 s a dead gyro '
+               'stays counted active',
+          details='And at least two periods (2 / sample_rate).'),
+    Param('max_consecutive_invalid', 'int', _MONITOR['max_consecutive_invalid'],
+          'consecutive invalid (non-finite, saturated) samples -> isolated (reason '
+          'invalid_data)', group='bad data and time', range='[1, inf)'),
+    Param('saturation_limit', 'double', 0.0,
+          '|rate| >= this is rejected as saturated; 0 = off', unit='rad/s',
+          group='bad data and time', range='[0, inf)'),
+    Param('sync_tolerance', 'double', 0.5,
+          'stamps within this fraction of the period belong to the same sample-set',
+          group='bad data and time', range='(0, 1)'),
+    Param('sync_wait', 'double', 0.1,
+          'stamp time to wait for a late gyro before emitting an incomplete sample-set; also '
+          'the sync window of clock faults (how far off the other gyros)', unit='s',
+          group='bad data and time', range='[0, 1]',
+          note='every dropout holds the fused rate back by sync_wait; at most 1 s and at most '
+               'sensor_timeout',
+          details='And at most sensor_timeout.'),
+    Param('time_jump_threshold', 'double', 1.0,
+          'most gyros this far back at once resets the assembly (bag loop, sim clock reset) '
+          'with a warning and no isolation', unit='s', group='bad data and time',
+          range='(0, 60]',
+          note='below sync_wait (or two periods) a late sample resets the assembly; above 60 s '
+               'a real jump back goes unseen and every later sample is refused as out of order',
+          details='And at least max(sync_wait, two periods).'),
+    # ------------------------------------------------ persistence and start-up
+    Param('event_log', 'string', '~/.ros/redundant_imu_fdi/events.jsonl',
+          'JSON-lines log of every isolation event, fsynced before the event is published; '
+          '"" = off', group='persistence and start-up', details='"~" is the user\'s home.'),
+    Param('persist_isolations', 'bool', False,
+          're-isolate at configure the gyros logged as isolated since the last ~/reset',
+          group='persistence and start-up'),
+    Param('calibration_file', 'string', '~/.ros/redundant_imu_fdi/calibration.yaml',
+          'stored calibration, written at each end of calibration and read at configure; '
+          '"" = off', group='persistence and start-up',
+          details='Noise, misalignment, scale, bias and motion model, written atomically. When '
+                  'it matches (sensor names, axes, sample_rate) the node monitors from its '
+                  'first sample; a corrupt, mismatching or stale file gives a WARN and a fresh '
+                  'calibration.'),
+    Param('calibration_max_age', 'double', 2.592e6,
+          'wall-clock age after which a stored calibration is stale (2.592e6 s = 30 days); '
+          '0 = never', unit='s', group='persistence and start-up', range='[0, inf)'),
+    Param('autostart', 'bool', True,
+          'configure and activate at start (false: wait for lifecycle transitions)',
+          group='persistence and start-up', change=READ_ONLY),
+)
+
+#: name -> Param, in the order of the parameter file
+SPEC: dict[str, Param] = {p.name: p for p in PARAMS}
+#: count letter -> the parameter whose length it is
+COUNTERS: dict[str, str] = {p.counts: p.name for p in PARAMS if p.counts}
+
+
+def _check_spec() -> None:
+    """The entries agree with each other (sizes name a count, defaults have its length)."""
+    if len(SPEC) != len(PARAMS):
+        raise ValueError('duplicate parameter names')
+    for p in PARAMS:
+        if p.per and p.per not in COUNTERS:
+            raise ValueError(f'{p.name}: size {p.size!r} names no count')
+        n = p.default_count()
+        if n is not None and not p.broadcast and len(p.default) != p.width * n:
+            raise ValueError(f'{p.name}: default of {len(p.default)} values for {n} items')
+
+
+_check_spec()
