@@ -24,7 +24,7 @@ export ROS_LOG_DIR := $(CURDIR)/.ros_log
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: setup test lint demo bench results bags excerpt clean distclean
+.PHONY: setup test lint demo bench results bags excerpt params clean distclean
 
 setup: $(STAMP)
 	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
@@ -63,6 +63,11 @@ lint: setup
 	echo "== ament_flake8"; $(VENV)/bin/ament_flake8 $(LINT_PATHS) || rc=1; \
 	echo "== ament_pep257"; $(VENV)/bin/ament_pep257 $(LINT_PATHS) || rc=1; \
 	exit $$rc
+
+# config/redundant_imu_fdi.yaml and the parameter tables of README.md and
+# docs/architecture.md, from redundant_imu_fdi/params_spec.py (a test checks they are current)
+params: setup
+	$(PY) -m redundant_imu_fdi.params_docs
 
 demo: setup
 	$(PY) -m redundant_imu_fdi.cli.demo

@@ -18,10 +18,16 @@ Decisions where the issue is silent:
   pipeline keeps its state, so activate resumes). Publishers are lifecycle publishers.
 - A parameter given (file or ``-p``) that the node does not declare, e.g. a typo, and a
   sensor topic rcl would refuse, fail configure with the name (issue 11).
-- Runtime parameter changes are validated as a whole with FdiConfig. LIVE_PARAMETERS are
-  applied at once; every other parameter is structural: refused while active (reason
-  given), accepted while unconfigured or inactive and applied at the next configure /
-  activate (the pipeline is rebuilt: a rebuilt pipeline calibrates again).
+- Parameters (params_spec, declared typed by ros/parameters.py): a set is normalised in
+  the pre-set callback (an integer for a double, one value for a 1|m array), checked in
+  the on-set callback (the spec's type, range and choices, then the whole set with
+  FdiConfig and the topic names) and takes effect in the post-set callback. Live
+  parameters apply at once in any state. Structural ones are refused while active
+  (reason given) and staged while unconfigured or inactive: applied at the next
+  configure (cleanup, configure), never to the running pipeline, which ``self.config``
+  describes. A set is refused when it makes a valid set of parameters invalid; when
+  they are invalid already (a configure failed on them) it is accepted if the spec
+  takes the value, so they can be fixed one at a time.
 - Every isolation event is appended to the event log (fsynced) before it is published; a
   failing log never holds back the event, and is loud: the set status goes ERROR with the
   reason, ``event_log_failures`` counts the lost records and ``persist_isolations`` reads
@@ -58,7 +64,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.serialization import deserialize_message
@@ -70,63 +76,15 @@ from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 
 from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
+from ..params_spec import LIVE, SPEC
 from . import conversions as conv
 from .diagnostics import SensorState, SetState, diagnostic_array, hardware_ids
 from .diagnostics import sensor_states as _sensor_states, set_state as _set_state
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 from .names import check_topics
+from .parameters import NodeParameters
 
 NODE_NAME = "redundant_imu_fdi"
-
-#: Parameters applied at once while active; all others are structural.
-#: (threshold is structural: the Monitor designs B per geometry at each reconfiguration.)
-LIVE_PARAMETERS = frozenset({
-    "warn_fraction", "health_decimation", "diagnostics_period", "stale_timeout",
-    "body_frame_id", "autostart",
-})
-
-DESCRIPTIONS: dict[str, str] = {
-    "sensor_names": "one name per gyro; the order is the sensor index of every output array",
-    "sensor_topics": "input topic per gyro",
-    "sensor_types": "(1|m) imu, vector3_stamped or float64 (stamped on arrival: weakest)",
-    "sensor_fields": "(1|m) component with the rate: x, y or z",
-    "sensor_axes": "body-frame unit axes, row by row (double[3m]); default dodecahedron",
-    "noise_std": "(1|m) white noise std per sample, rad/s (4.8481e-6 = 1 deg/h)",
-    "sample_rate": "nominal sample rate, Hz",
-    "body_frame_id": "frame_id of ~/fused_imu and ~/health (live)",
-    "autostart": "configure and activate at start",
-    "method": "detector: advanced, modified, glt, px4, nikiforov",
-    "compensation": "parity fed to the detector: modified (eq. 21), none, compensated (eq. 20)",
-    "calibration_time": "s of calibration after start and after ~/reset",
-    "design_fault_ratio": "design bias fault F in units of noise_std",
-    "false_alarm_mtbf": "target mean time between false alarms of the set, s",
-    "threshold": "decision threshold B; 0 = designed from false_alarm_mtbf",
-    "threshold_method": "threshold design: arl or eq7",
-    "warn_fraction": "diagnostics WARN when llr > warn_fraction * threshold (live)",
-    "sensor_timeout": "s of stamp time without a valid sample -> isolated (timeout)",
-    "max_consecutive_invalid": "consecutive invalid samples -> isolated (invalid_data)",
-    "saturation_limit": "rad/s; |rate| >= limit is rejected as saturated; 0 = off",
-    "sync_tolerance": "stamp tolerance of a sample-set, fraction of the period",
-    "sync_wait": "s of stamp time to wait for a late gyro before emitting a set; also the "
-                 "sync window of clock faults (how far off the other gyros)",
-    "time_jump_threshold": "s; most gyros this far back at once resets the assembly (no isolation)",
-    "health_decimation": "publish ~/health every N epochs (live)",
-    "diagnostics_period": "period of /diagnostics, s (live)",
-    "stale_timeout": "s of node clock without messages -> diagnostics STALE (live)",
-    "event_log": "JSON-lines event log path ('' = off)",
-    "persist_isolations": "re-isolate the logged gyros at configure until ~/reset",
-    "calibration_file": "stored calibration, written at each end of calibration and read at "
-                        "configure ('' = off)",
-    "calibration_max_age": "s of wall clock after which a stored calibration is stale (0 = never)",
-    "input_qos": "sensor_data (best effort) or reliable",
-    "kf_tau": "two-stage KF: correlation time of x, s (eq. 17)",
-    "kf_x_std": "two-stage KF: prior std of misalignment / scale-factor entries",
-    "kf_bias_std": "two-stage KF: prior bias std, rad/s",
-    "kf_bias_walk": "two-stage KF: bias random walk, rad/s/sqrt(s) (eq. 18)",
-    "px4_rate_threshold": "method px4: inconsistency rate threshold, rad/s",
-    "px4_angle_threshold": "method px4: accumulated inconsistency threshold, rad",
-    "glt_persistence": "method glt: consecutive alarms before isolating",
-}
 
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -143,12 +101,7 @@ WARN_REPUBLISH_MIN = 0.1
 class FdiNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self._defaults = FdiConfig.defaults().to_ros_parameters()
-        for name, value in self._defaults.items():
-            # dynamic typing: a YAML scalar for a (1|m) array, or an int for a double, is
-            # then judged by FdiConfig, whose error names the parameter.
-            self.declare_parameter(name, value, ParameterDescriptor(
-                description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
+        self._params = NodeParameters(self)  # declared typed, from params_spec
         self.config: FdiConfig | None = None
         self.config_error: ConfigError | None = None
         self.lifecycle_state = "unconfigured"
@@ -161,8 +114,9 @@ class FdiNode(LifecycleNode):
         self._pending_events: list = []
         self._calibration: CalibrationStore | None = None
         self._calibration_pending = ""  # "calibrated" / "loaded": ~/calibration to publish
-        self._rebuild = False
+        self.add_pre_set_parameters_callback(self._params.pre_set)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
 
     # ------------------------------------------------------------- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -190,14 +144,6 @@ class FdiNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        if self._rebuild:
-            try:
-                self._teardown_build()
-                self.config = FdiConfig.from_mapping(self._parameter_mapping())
-                self._build()
-            except Exception as e:  # noqa: BLE001
-                self.get_logger().error(f"activate: rebuild failed: {e}")
-                return TransitionCallbackReturn.FAILURE
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._start_io()
         with self._lock:
@@ -228,7 +174,9 @@ class FdiNode(LifecycleNode):
         return sorted(set(self._parameter_overrides) - set(self._parameters))
 
     def _parameter_mapping(self) -> dict[str, Any]:
-        return {n: conv.parameter_value(self.get_parameter(n).value) for n in self._defaults}
+        """What FdiConfig.from_mapping is given at configure (NodeParameters.mapping: an
+        override refused at start raises here, naming the parameter)."""
+        return self._params.mapping()
 
     def _build(self) -> None:
         """Pipeline, event log, publishers, service (configure)."""
@@ -291,7 +239,6 @@ class FdiNode(LifecycleNode):
         self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
-        self._rebuild = False
 
     def _teardown_build(self) -> None:
         for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub", "_calibration_pub"):
@@ -621,38 +568,61 @@ class FdiNode(LifecycleNode):
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
-        changes = {p.name: conv.parameter_value(p.value) for p in params}
-        unknown = [n for n in changes if n not in self._defaults and n != "use_sim_time"]
-        if unknown:
-            return SetParametersResult(successful=False, reason=f"{unknown[0]}: unknown parameter")
-        mapping = self._parameter_mapping()
-        mapping.update({k: v for k, v in changes.items() if k in self._defaults})
-        try:
-            new = FdiConfig.from_mapping(mapping)
-            check_topics(new, self.get_name(), self.get_namespace())
-        except ConfigError as e:
-            return SetParametersResult(successful=False, reason=str(e))
-        structural = sorted(n for n in changes if n not in LIVE_PARAMETERS and n != "use_sim_time")
-        if self.lifecycle_state == "active":
-            if structural:
-                return SetParametersResult(successful=False, reason=(
-                    f"{structural[0]}: structural parameter, changeable only while unconfigured "
-                    "or inactive (deactivate first)"))
-            with self._lock:
-                self._apply_live(new)
-        elif self.lifecycle_state == "inactive":
-            if structural:
-                self._rebuild = True
-            else:
-                self._apply_live(new)
+        """Validation only (the on-set callback); the effects are _after_set_parameters'."""
+        err = self._params.refusal(params)  # the spec's type, range, choices (pre-set)
+        if err is not None:
+            return SetParametersResult(successful=False, reason=str(err))
+        changes = {p.name: conv.parameter_value(p.value) for p in params if p.name in SPEC}
+        structural = sorted(n for n in changes if SPEC[n].change != LIVE)
+        if structural and self.lifecycle_state == 'active':
+            return SetParametersResult(successful=False, reason=(
+                f'{structural[0]}: structural parameter, changeable only while unconfigured '
+                'or inactive (deactivate first; applied at the next configure)'))
+        err = self._check_set(changes)
+        if err is not None:
+            return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
-    def _apply_live(self, new: FdiConfig) -> None:
-        old, self.config = self.config, new
-        if old is None or self._pipeline is None:
-            return
-        if new.diagnostics_period != old.diagnostics_period and self.lifecycle_state == "active":
-            self._restart_diag_timer()
+    def _check_set(self, changes: dict[str, Any]) -> ConfigError | None:
+        """The refusal of ``changes`` as a whole (FdiConfig, topic names), or None."""
+        def check(values: dict[str, Any]) -> None:
+            cfg = FdiConfig.from_mapping(NodeParameters.given(values))
+            check_topics(cfg, self.get_name(), self.get_namespace())
+
+        values = self._params.values()
+        try:
+            check({**values, **changes})
+        except ConfigError as e:
+            try:
+                check(values)
+            except ConfigError:
+                return None  # invalid before: to be fixed one parameter at a time
+            return e
+        live = {n: v for n, v in changes.items() if SPEC[n].change == LIVE}
+        if live and self._pipeline is not None:  # what runs, with the live changes
+            try:
+                self.config.replace(**live)
+            except ConfigError as e:
+                return e
+        return None
+
+    def _after_set_parameters(self, params) -> None:
+        """The post-set callback: live changes reach the running config at once;
+        structural ones are staged (the parameters hold them until the next configure)."""
+        self._params.accepted(params)
+        changes = {p.name: conv.parameter_value(p.value) for p in params if p.name in SPEC}
+        live = {n: v for n, v in changes.items() if SPEC[n].change == LIVE}
+        staged = sorted(n for n in changes if SPEC[n].change != LIVE)
+        if self._pipeline is None:
+            return  # nothing runs: the next configure reads every parameter
+        if live:
+            with self._lock:
+                old, self.config = self.config, self.config.replace(**live)
+            if self.config.diagnostics_period != old.diagnostics_period and self.lifecycle_state == 'active':
+                self._restart_diag_timer()
+        if staged:
+            self.get_logger().info(f"{', '.join(staged)} staged: applied at the next configure "
+                                   '(cleanup, configure); the running pipeline keeps its values')
 
 
 def make_executor():

@@ -21,9 +21,10 @@ from sensor_msgs.msg import Imu
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
-from .fdi_node import DESCRIPTIONS, make_executor
+from .fdi_node import make_executor
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 from .names import check_topics
+from .parameters import NodeParameters
 
 NODE_NAME = "fdi_relay"
 
@@ -31,16 +32,11 @@ NODE_NAME = "fdi_relay"
 class RelayNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        from rcl_interfaces.msg import ParameterDescriptor
-
-        defaults = FdiConfig.defaults().to_ros_parameters()
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(
-                description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
+        params = NodeParameters(self)  # fdi_node's declarations (params_spec)
         unknown = set(self._parameter_overrides) - set(self._parameters)
         if unknown:  # refused as fdi_node refuses them
             raise unknown_parameters_error(unknown)
-        self.config = FdiConfig.from_mapping({n: conv.parameter_value(self.get_parameter(n).value) for n in defaults})
+        self.config = FdiConfig.from_mapping(params.mapping())
         check_topics(self.config, self.get_name(), self.get_namespace())
         cfg = self.config
         self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,

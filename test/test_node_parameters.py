@@ -1,0 +1,194 @@
+"""
+fdi_node's parameters (issue 12 item 1): typed declarations from the spec, validation
+in the on-set callback, effects in the post-set callback.
+
+Live parameters apply at once; structural ones are refused while active and staged while
+inactive, applied at the next configure: ``node.config`` always describes the running
+pipeline. The node runs in this process on a context of its own (DDS on loopback, no
+traffic needed): the transitions are called directly, as the console script does.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.parameter import Parameter
+
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.params_spec import LIVE, PARAMS, READ_ONLY
+from ros_helpers import ROOT
+
+SUCCESS = TransitionCallbackReturn.SUCCESS
+#: no files under ~/.ros from these nodes
+QUIET = ['-p', "event_log:=''", '-p', "calibration_file:=''", '-p', 'autostart:=false']
+
+
+@pytest.fixture
+def make_node(tmp_path):
+    import rclpy
+
+    from redundant_imu_fdi.ros.fdi_node import FdiNode
+
+    made = []
+
+    def make(*args: str, file_text: str | None = None):
+        argv = ['--ros-args', *QUIET, *args]
+        if file_text is not None:
+            f = tmp_path / f'p{len(made)}.yaml'
+            f.write_text('/**:\n  ros__parameters:\n' + file_text)
+            argv += ['--params-file', str(f)]
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, args=argv)
+        node = FdiNode(context=ctx)
+        made.append((node, ctx))
+        return node
+
+    yield make
+    for node, ctx in made:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def _set(node, name: str, value) -> tuple[bool, str]:
+    (r,) = node.set_parameters([Parameter(name, value=value)])
+    return r.successful, r.reason
+
+
+def test_declared_typed_with_ranges_from_the_spec(make_node):
+    node = make_node()
+    types = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
+             'double': ParameterType.PARAMETER_DOUBLE, 'string': ParameterType.PARAMETER_STRING,
+             'double[]': ParameterType.PARAMETER_DOUBLE_ARRAY,
+             'string[]': ParameterType.PARAMETER_STRING_ARRAY}
+    for p in PARAMS:
+        d = node.describe_parameter(p.name)
+        assert d.type == types[p.type] and not d.dynamic_typing, p.name
+        assert d.read_only == (p.change == READ_ONLY), p.name
+        assert p.description in d.description and (not p.unit or f'[{p.unit}]' in d.description)
+        lo, hi, _, _ = p.bounds
+        if p.type == 'double' and p.range:
+            (r,) = d.floating_point_range
+            assert r.from_value == lo and (r.to_value == hi or math.isinf(hi)), p.name
+        if p.type == 'int' and p.range:
+            (r,) = d.integer_range
+            assert r.from_value == lo, p.name
+    assert node.get_parameter('device_names').value == []  # a typed empty string[]
+    assert list(node.get_parameter('noise_std').value) == [0.0]  # 1|m: one for all
+
+
+def test_live_parameter_applies_at_once_while_active(make_node):
+    node = make_node()
+    assert node.trigger_configure() == SUCCESS and node.trigger_activate() == SUCCESS
+    assert _set(node, 'warn_fraction', 0.8) == (True, '')
+    assert node.config.warn_fraction == 0.8
+    assert _set(node, 'diagnostics_period', 2) == (True, '')  # an integer for a double
+    assert node.config.diagnostics_period == 2.0
+    assert node.get_parameter('diagnostics_period').type_ == Parameter.Type.DOUBLE
+
+
+def test_structural_parameter_refused_while_active_with_the_reason(make_node):
+    node = make_node()
+    assert node.trigger_configure() == SUCCESS and node.trigger_activate() == SUCCESS
+    ok, reason = _set(node, 'sample_rate', 100.0)
+    assert not ok and reason.startswith('sample_rate: structural parameter') and 'inactive' in reason
+    assert node.get_parameter('sample_rate').value == 50.0 and node.config.sample_rate == 50.0
+
+
+def test_structural_parameter_staged_while_inactive_applied_at_configure(make_node):
+    node = make_node()
+    assert node.trigger_configure() == SUCCESS  # inactive
+    assert _set(node, 'sample_rate', 100.0) == (True, '')
+    assert _set(node, 'noise_std', 1.0e-5) == (True, '')  # one value for a 1|m array
+    assert _set(node, 'warn_fraction', 0.6) == (True, '')  # live: at once, inactive too
+    running = node.config
+    assert running.sample_rate == 50.0 and running.noise_std == (0.0,) * 6
+    assert running.warn_fraction == 0.6
+    assert node.trigger_activate() == SUCCESS  # activate runs what was configured
+    assert node.config.sample_rate == 50.0 and node._pipeline.monitor.config.sample_rate == 50.0
+    assert node.trigger_deactivate() == SUCCESS and node.trigger_cleanup() == SUCCESS
+    assert node.trigger_configure() == SUCCESS
+    assert node.config.sample_rate == 100.0 and node.config.noise_std == (1e-5,) * 6
+    assert node.config.warn_fraction == 0.6
+    assert node._pipeline.monitor.config.sample_rate == 100.0
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('sample_rate', 'fast', "sample_rate: expected a double, got 'fast'"),
+    ('sample_rate', 20000.0, 'sample_rate: must be in [1, 10000] Hz, got 2e+04'),
+    ('warn_fraction', 1.0, 'warn_fraction: must be in (0, 1), got 1'),
+    ('health_decimation', 0, 'health_decimation: must be >= 1, got 0'),
+    ('method', 'kalman', "method: unknown value 'kalman'"),
+    ('noise_std', [1e-5, -1e-5], 'noise_std: entry 1: must be >= 0 rad/s'),
+    ('sensor_fields', True, 'sensor_fields: expected a string, got True'),
+    ('sync_wait', 0.9, 'sync_wait: must be in [0, 0.5] s, got 0.9'),  # > sensor_timeout
+    ('sensor_topics', ['/a b'] * 6, 'sensor_topics: '),  # not a ROS name
+    ('autostart', False, 'Trying to set a read-only parameter: autostart'),
+])
+def test_bad_value_refused_naming_the_parameter(make_node, name, value, reason):
+    node = make_node()
+    assert node.trigger_configure() == SUCCESS
+    before = node.get_parameter(name).value
+    ok, why = _set(node, name, value)
+    assert not ok and why.startswith(reason), why
+    after = node.get_parameter(name).value
+    assert list(after) == list(before) if hasattr(before, '__len__') else after == before
+
+
+def test_an_invalid_set_can_be_fixed_one_parameter_at_a_time(make_node):
+    """After configure failed on two cross-field errors, each fix alone is accepted (the
+    set was invalid before it), and configure then succeeds."""
+    node = make_node(file_text='    sensor_timeout: 0.01\n    sync_wait: 0.005\n'
+                               '    time_jump_threshold: 0.02\n')
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    assert node.config_error.parameter == 'sensor_timeout'
+    assert _set(node, 'sensor_timeout', 0.5) == (True, '')
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    assert node.config_error.parameter == 'time_jump_threshold'
+    assert _set(node, 'time_jump_threshold', 1.0) == (True, '')
+    assert node.trigger_configure() == SUCCESS
+    ok, why = _set(node, 'sync_wait', 0.9)  # valid set now: a change breaking it is refused
+    assert not ok and why.startswith('sync_wait')
+
+
+@pytest.mark.parametrize('line, name, reason', [
+    ('sample_rate: fast', 'sample_rate', "expected a double, got 'fast'"),
+    ('warn_fraction: 2.0', 'warn_fraction', 'must be in (0, 1), got 2'),
+    ('noise_std: [1.0e-5, nan]', 'noise_std', 'entry 1: must be finite'),
+])
+def test_a_bad_override_fails_configure_naming_it(make_node, line, name, reason):
+    """rclpy would raise at construction; the node starts, and configure fails as for any
+    other bad parameter (issue 11)."""
+    node = make_node(file_text=f'    {line}\n')
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    assert node.config_error.parameter == name and reason in node.config_error.reason
+
+
+def test_integers_and_one_value_lists_in_a_file_are_taken(make_node):
+    node = make_node(file_text='    sample_rate: 100\n    noise_std: 1.0e-5\n'
+                               '    quantization: [0, 0, 0, 0]\n'
+                               '    sensor_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,'
+                               ' 0.57735, 0.57735, 0.57735]\n')
+    assert node.trigger_configure() == SUCCESS, node.config_error
+    cfg = node.config
+    assert cfg.sample_rate == 100.0 and cfg.m == 4 and cfg.noise_std == (1e-5,) * 4
+    assert cfg.quantization == (0.0,) * 4 and isinstance(cfg.quantization[0], float)
+    assert cfg.sensor_topics == tuple(f'/gyros/gyro_{i}' for i in range(1, 5))  # as replay
+
+
+def test_a_file_for_another_sensor_count_reads_as_replay_reads_it(make_node):
+    """The MIMU4444 excerpt's file (24 gyros, one sensor_types value): the node's 1|m
+    defaults are one value, so they fit any m."""
+    f = ROOT / 'bags' / 'mimu4444_exp1_excerpt.params.yaml'
+    node = make_node('--params-file', str(f))
+    assert node.trigger_configure() == SUCCESS
+    assert node.config.m == 24
+    assert node.config == FdiConfig.from_yaml(f).replace(event_log='', calibration_file='',
+                                                          autostart=False)
+
+
+def test_live_parameters_are_the_specs():
+    live = {p.name for p in PARAMS if p.change == LIVE}
+    assert live == {'warn_fraction', 'health_decimation', 'diagnostics_period', 'stale_timeout',
+                    'body_frame_id'}
