@@ -1,4 +1,5 @@
-"""The node's parameters as one validated, frozen dataclass (no ROS import).
+"""
+The node's parameters as one validated, frozen dataclass (no ROS import).
 
 ``FdiConfig`` has one field per entry of params_spec.SPEC (the one parameter table):
 its fields, defaults and per-parameter checks (type, range, choices) come from there;
@@ -34,16 +35,16 @@ from .core.kalman import KalmanConfig
 from .core.methods import DetectorParams
 from .core.monitor import MonitorConfig
 from .core.pipeline import PipelineConfig
-from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA, THRESHOLD_METHODS
-from .params_spec import (  # noqa: F401 - re-exported: the names callers import from here
-    COMPENSATIONS, ConfigError, COUNTERS, INPUT_QOS, MAX_DESIGN_FAULT_RATIO, PARAMS, SENSOR_FIELDS,
-    SENSOR_TYPES, SPEC)
+from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA
+from .core.threshold import THRESHOLD_METHODS  # noqa: F401 - re-exported
+from .params_spec import COMPENSATIONS, INPUT_QOS, SENSOR_FIELDS, SENSOR_TYPES  # noqa: F401
+from .params_spec import ConfigError, COUNTERS, MAX_DESIGN_FAULT_RATIO, PARAMS, SPEC  # noqa: F401
 
 DEG_H = math.pi / 180.0 / 3600.0  # 1 deg/h in rad/s
 
 
 def _kalman_defaults() -> dict[str, float]:
-    """kf_* of the paper's set-up: core.kalman.KalmanConfig's (the filter owns its model)."""
+    """Return the paper's kf_*: core.kalman.KalmanConfig's (the filter owns its model)."""
     k = KalmanConfig()
     return {'kf_tau': k.tau, 'kf_x_std': k.x_std, 'kf_bias_std': k.bias_std}
 
@@ -71,9 +72,12 @@ def _spec_fields(cls: type) -> type:
 @dataclass(frozen=True)
 @_spec_fields
 class FdiConfig:
-    """Validated parameters (SI units), one field per params_spec entry. Build with
-    :meth:`from_mapping`; the constructor validates too, so a hand-built instance is
-    checked the same way."""
+    """
+    Validated parameters (SI units), one field per params_spec entry.
+
+    Build with :meth:`from_mapping`; the constructor validates too, so a hand-built
+    instance is checked the same way.
+    """
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -82,16 +86,20 @@ class FdiConfig:
 
     @classmethod
     def paper(cls, **changes: Any) -> 'FdiConfig':
-        """The paper's set-up as explicit parameters (its figures and the Monte Carlo keep
-        them): tactical gyros of 1 deg/h configured, X and b frozen after calibration, no
-        motion model, the Table 1-sized priors of core.kalman.KalmanConfig."""
+        """
+        Return the paper's set-up as explicit parameters.
+
+        Its figures and the Monte Carlo keep them: tactical gyros of 1 deg/h configured,
+        X and b frozen after calibration, no motion model, the Table 1-sized priors of
+        core.kalman.KalmanConfig.
+        """
         d = {'noise_std': [DEG_H], 'tracking_time': 0.0, 'motion_model': False, **_KF}
         d.update(changes)
         return cls.from_mapping(d)
 
     @classmethod
     def from_mapping(cls, d: Mapping[str, Any]) -> 'FdiConfig':
-        """From parameter name -> value (ROS 2 YAML style); unknown names are refused."""
+        """Build from parameter name -> value (ROS 2 YAML style); unknown names refused."""
         if not isinstance(d, Mapping):
             raise ConfigError('parameters', f'expected a mapping, got {type(d).__name__}')
         unknown = sorted(set(d) - set(SPEC))
@@ -118,31 +126,35 @@ class FdiConfig:
         return cls(**out)
 
     @classmethod
-    def from_yaml(cls, path: str | Path, node_name: str = "redundant_imu_fdi") -> "FdiConfig":
-        """From a ROS 2 parameter file: ``/**``, ``node_name`` or ``/node_name`` ->
-        ``ros__parameters``. Node-specific keys override ``/**`` (as ROS 2 does). Values
-        are read as rcl reads them (param_yaml: ``1e-6`` is a double), so the file means
-        to the replay what it means to the node."""
+    def from_yaml(cls, path: str | Path, node_name: str = 'redundant_imu_fdi') -> 'FdiConfig':
+        """
+        Build from a ROS 2 parameter file.
+
+        ``/**``, ``node_name`` or ``/node_name`` -> ``ros__parameters``; node-specific
+        keys override ``/**`` (as ROS 2 does). Values are read as rcl reads them
+        (param_yaml: ``1e-6`` is a double), so the file means to the replay what it
+        means to the node.
+        """
         from . import param_yaml
 
         p = str(path)
         try:
-            with open(p, encoding="utf-8") as f:
+            with open(p, encoding='utf-8') as f:
                 doc = param_yaml.load(f)
         except (OSError, param_yaml.ParamFileError) as e:
-            raise ConfigError(p, " ".join(f"cannot read parameter file: {e}".split())) from e
+            raise ConfigError(p, ' '.join(f'cannot read parameter file: {e}'.split())) from e
         if not isinstance(doc, dict):
-            raise ConfigError(p, "not a ROS 2 parameter file (top level is not a mapping)")
+            raise ConfigError(p, 'not a ROS 2 parameter file (top level is not a mapping)')
         params: dict[str, Any] = {}
         found = False
-        for key in ("/**", node_name, "/" + node_name.lstrip("/")):
+        for key in ('/**', node_name, '/' + node_name.lstrip('/')):
             if key not in doc:
                 continue
             sect = doc[key]
-            if not isinstance(sect, dict) or not isinstance(sect.get("ros__parameters"), dict):
+            if not isinstance(sect, dict) or not isinstance(sect.get('ros__parameters'), dict):
                 raise ConfigError(p, f"key {key!r} has no 'ros__parameters' mapping")
             try:
-                params.update(param_yaml.flatten(sect["ros__parameters"]))
+                params.update(param_yaml.flatten(sect['ros__parameters']))
             except param_yaml.ParamFileError as e:
                 raise ConfigError(e.parameter, e.reason) from None
             found = True
@@ -166,7 +178,8 @@ class FdiConfig:
                                           f'({counter})')
         m = len(self.sensor_names)
         if m < 4:
-            raise ConfigError('sensor_names', f'{m} sensors given, at least 4 are needed for FDI')
+            raise ConfigError('sensor_names',
+                              f'{m} sensors given, at least 4 are needed for FDI')
         for name in ('sensor_names', 'sensor_topics'):
             if any(not v for v in getattr(self, name)):
                 raise ConfigError(name, 'empty entry')
@@ -178,7 +191,8 @@ class FdiConfig:
         channels = list(zip(self.sensor_topics, self.sensor_fields))
         dup = sorted({f'{t}[{f}]' for t, f in channels if channels.count((t, f)) > 1})
         if dup:
-            raise ConfigError('sensor_topics', f'the same topic and field for two sensors: {dup}')
+            raise ConfigError('sensor_topics',
+                              f'the same topic and field for two sensors: {dup}')
         shared = {}
         for t, kind in zip(self.sensor_topics, self.sensor_types):
             if shared.setdefault(t, kind) != kind:
@@ -187,12 +201,13 @@ class FdiConfig:
             geometry = Geometry.from_axes(self.sensor_axes, name='sensor_axes')
         except GeometryError as e:
             msg = str(e)
-            raise ConfigError('sensor_axes', msg.split(': ', 1)[1] if msg.startswith('sensor_axes: ')
-                              else msg) from None
+            if msg.startswith('sensor_axes: '):
+                msg = msg.split(': ', 1)[1]
+            raise ConfigError('sensor_axes', msg) from None
         n_dev = len(dict.fromkeys(self.sensor_topics))
         if self.device_names and len(self.device_names) != n_dev:
-            raise ConfigError('device_names', f'{len(self.device_names)} names for {n_dev} devices '
-                              '(topics, in order of first appearance)')
+            raise ConfigError('device_names', f'{len(self.device_names)} names for {n_dev} '
+                              'devices (topics, in order of first appearance)')
         if self.device_names and len(set(self.device_names)) != len(self.device_names):
             raise ConfigError('device_names', 'duplicate entries')
         sig = np.asarray(self.noise_std, float)
@@ -200,20 +215,25 @@ class FdiConfig:
             raise ConfigError('noise_std', '0 (estimate from data) needs calibration_time > 0')
         self._check_ranges()
         # a1 = F V_kk (parity mean of a bias F on sensor k), sigma_p,k = sqrt((V R V)_kk)
-        sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
+        floor = 1.0 if np.all(sig == 0) else sig[sig > 0].min()
+        sig = np.where(sig > 0, sig, floor)
         a1 = self.design_fault_ratio * sig * np.diag(geometry.projector)
         alpha = float(np.min(a1 / geometry.parity_std(sig)))
         if alpha <= MIN_ALPHA:
             raise ConfigError(
                 'design_fault_ratio',
-                f'too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would drift up '
-                'with no fault (E|p| > a1/2)',
+                f'too small: a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}, the CUSUM would '
+                'drift up with no fault (E|p| > a1/2)',
             )
 
     def _check_ranges(self) -> None:
-        """The ranges that depend on other parameters (issue 11; the fixed ends are the
-        spec's). Outside them the node misbehaves (sync_wait 1e9 stalled the fused rate at
-        the first dropout); each refusal names the parameter, the range in force and why."""
+        """
+        Check the ranges that depend on other parameters (issue 11).
+
+        The fixed ends are the spec's. Outside them the node misbehaves (sync_wait 1e9
+        stalled the fused rate at the first dropout); each refusal names the parameter,
+        the range in force and why.
+        """
         period = 1.0 / self.sample_rate
 
         def within(name: str, lo: float, hi: float, why: str = '') -> None:
@@ -248,20 +268,23 @@ class FdiConfig:
         return np.asarray(self.noise_std, float)
 
     def devices(self) -> tuple[tuple[int, ...], tuple[str, ...]]:
-        """Device index per sensor (channels sharing a topic are one IMU, in order of first
-        appearance) and the device names (``device_names``, else the topics)."""
+        """
+        Return the device index per sensor and the device names.
+
+        Channels sharing a topic are one IMU, in order of first appearance; the names are
+        ``device_names``, else the topics.
+        """
         order = list(dict.fromkeys(self.sensor_topics))
         index = tuple(order.index(t) for t in self.sensor_topics)
         names = tuple(self.device_names) if self.device_names else tuple(order)
         return index, names
 
     def kalman_config(self) -> KalmanConfig:
-        return KalmanConfig(
-            tau=self.kf_tau, x_std=self.kf_x_std, bias_std=self.kf_bias_std, bias_walk=self.kf_bias_walk
-        )
+        return KalmanConfig(tau=self.kf_tau, x_std=self.kf_x_std, bias_std=self.kf_bias_std,
+                            bias_walk=self.kf_bias_walk)
 
     def detector_params(self) -> DetectorParams:
-        """The DetectorParams that core.methods.make_detector takes."""
+        """Return the DetectorParams that core.methods.make_detector takes."""
         return DetectorParams(
             method=self.method,
             sample_rate=self.sample_rate,
@@ -275,58 +298,66 @@ class FdiConfig:
         )
 
     def monitor_config(self, **overrides: Any) -> MonitorConfig:
-        """The core.monitor.MonitorConfig for these parameters (overrides for studies)."""
-        kw: dict[str, Any] = dict(
-            names=self.sensor_names,
-            noise_std=self.noise_std_array(),
-            sample_rate=self.sample_rate,
-            calibration_time=self.calibration_time,
-            compensation=self.compensation,
-            detector=self.detector_params(),
-            kalman=self.kalman_config(),
-            sensor_timeout=self.sensor_timeout,
-            error_std=(self.misalignment_std, self.scale_factor_std, self.bias_std),
-            max_consecutive_invalid=self.max_consecutive_invalid,
-            quantization=np.asarray(self.quantization, float),
-            tracking_time=self.tracking_time,
-            motion_model=self.motion_model,
-            devices=self.devices()[0],
-            device_names=self.devices()[1],
-            isolation_scope=self.isolation_scope,
-            cascade_window=self.cascade_window,
-        )
+        """Return the core.monitor.MonitorConfig of these parameters (overrides: studies)."""
+        kw: dict[str, Any] = {
+            'names': self.sensor_names,
+            'noise_std': self.noise_std_array(),
+            'sample_rate': self.sample_rate,
+            'calibration_time': self.calibration_time,
+            'compensation': self.compensation,
+            'detector': self.detector_params(),
+            'kalman': self.kalman_config(),
+            'sensor_timeout': self.sensor_timeout,
+            'error_std': (self.misalignment_std, self.scale_factor_std, self.bias_std),
+            'max_consecutive_invalid': self.max_consecutive_invalid,
+            'quantization': np.asarray(self.quantization, float),
+            'tracking_time': self.tracking_time,
+            'motion_model': self.motion_model,
+            'devices': self.devices()[0],
+            'device_names': self.devices()[1],
+            'isolation_scope': self.isolation_scope,
+            'cascade_window': self.cascade_window,
+        }
         kw.update(overrides)
         return MonitorConfig(**kw)
 
     def to_ros_parameters(self) -> dict[str, Any]:
-        """name -> value with ROS 2 parameter types (lists for arrays, sensor_axes as
-        double[3m])."""
+        """Return name -> value with ROS 2 types (lists, sensor_axes as double[3m])."""
         return {p.name: p.to_ros(getattr(self, p.name)) for p in PARAMS}
 
     def stamp_groups(self) -> list[tuple]:
-        """One key per sensor, equal for sensors whose stamps come from one clock: the
-        channels of one stamped topic. Float64 sensors are stamped on arrival, one by one."""
+        """
+        Return one key per sensor, equal for sensors whose stamps come from one clock.
+
+        Those are the channels of one stamped topic; Float64 sensors are stamped on
+        arrival, one by one.
+        """
         return [(t, k) if k != 'float64' else ('float64', i)
                 for i, (t, k) in enumerate(zip(self.sensor_topics, self.sensor_types))]
 
     def pipeline_config(self, **monitor_overrides: Any) -> PipelineConfig:
-        """The core's configs for these parameters (core.pipeline.FdiPipeline takes them)."""
+        """Return the core's configs of these parameters (core.pipeline.FdiPipeline's)."""
         return PipelineConfig(
             geometry=self.geometry(), monitor=self.monitor_config(**monitor_overrides),
             sync_tolerance=self.sync_tolerance, sync_wait=self.sync_wait,
-            time_jump_threshold=self.time_jump_threshold, saturation_limit=self.saturation_limit,
-            stamp_groups=tuple(self.stamp_groups()), clock_isolation_time=0.5 * self.sensor_timeout)
+            time_jump_threshold=self.time_jump_threshold,
+            saturation_limit=self.saturation_limit, stamp_groups=tuple(self.stamp_groups()),
+            clock_isolation_time=0.5 * self.sensor_timeout)
 
-    def replace(self, **changes: Any) -> "FdiConfig":
-        """A copy with some parameters changed (ROS-style values, validated)."""
+    def replace(self, **changes: Any) -> 'FdiConfig':
+        """Return a copy with some parameters changed (ROS-style values, validated)."""
         d = self.to_ros_parameters()
         d.update(changes)
         return FdiConfig.from_mapping(d)
 
 
 def _counts(given: Mapping[str, Any]) -> dict[str, int]:
-    """Each count (m: the sensors) from its parameter (sensor_names) if given, else from a
-    given three-per-item array (sensor_axes), else from its parameter's default."""
+    """
+    Return each count (m: the sensors).
+
+    From its parameter (sensor_names) if given, else from a given three-per-item array
+    (sensor_axes), else from its parameter's default.
+    """
     counts = {}
     for symbol, counter in COUNTERS.items():
         rows = [p.name for p in PARAMS if p.per == symbol and p.width == 3 and p.name in given]
@@ -340,8 +371,11 @@ def _counts(given: Mapping[str, Any]) -> dict[str, int]:
 
 
 def unknown_parameters_error(unknown) -> ConfigError:
-    """Names that are no parameter (typos such as ``sampel_rate``): refused, not ignored,
-    since a misspelt parameter would silently keep its default; the nearest name is given."""
+    """
+    Refuse names that are no parameter (typos such as ``sampel_rate``), not ignore them.
+
+    A misspelt parameter would silently keep its default; the nearest name is given.
+    """
     names = sorted(str(n) for n in unknown)
     hints = []
     for n in names:

@@ -50,7 +50,7 @@ HEADER = """\
 
 # ------------------------------------------------------------------ values
 def yaml_double(v: float) -> str:
-    """A double as both rcl and YAML 1.1 read it back exactly."""
+    """Write a double so that both rcl and YAML 1.1 read it back exactly."""
     r = repr(float(v))
     if v == 0 or 1e-3 <= abs(v) < 1e6:
         return r if ('.' in r or 'e' in r) else r + '.0'
@@ -64,7 +64,7 @@ def yaml_double(v: float) -> str:
 
 
 def yaml_string(s: str) -> str:
-    """A string plain where rcl and YAML 1.1 both read it as that string, else quoted."""
+    """Write a string plain where rcl and YAML 1.1 both read it back, else quoted."""
     if _PLAIN.match(s) and param_yaml.rcl_scalar(s) == s and yaml.safe_load(s) == s:
         return s
     return "'" + s.replace("'", "''") + "'"
@@ -94,7 +94,7 @@ def _sentence(text: str) -> str:
 
 
 def yaml_comment(p: Param) -> list[str]:
-    """The comment above a parameter: description, unit, range or choices, details."""
+    """Return the comment lines above a parameter: description, unit, range, details."""
     size, change = _marks(p)
     unit = f' [{p.unit}]' if p.unit and p.unit != '1' else ''
     text = size + _sentence(f'{p.description}{unit}{change}')
@@ -133,7 +133,7 @@ def parameter_file() -> str:
 
 # ------------------------------------------------------------------ tables
 def _cell(text: str) -> str:
-    """A table cell: | escaped, <name> shown (not read as an HTML tag)."""
+    """Escape a table cell: | and <name> (not to be read as an HTML tag)."""
     return text.replace('|', r'\|').replace('<', '&lt;').replace('>', '&gt;')
 
 
@@ -162,7 +162,7 @@ def _range_text(p: Param) -> str:
 
 
 def table() -> str:
-    """The Markdown table of every parameter."""
+    """Return the Markdown table of every parameter."""
     rows = ['| parameter | type | default | unit | range / choices | changes | meaning |',
             '|---|---|---|---|---|---|---|']
     for p in PARAMS:
@@ -176,7 +176,7 @@ def table() -> str:
 
 
 def with_table(text: str, path: Path | str = '') -> str:
-    """``text`` with the table between the markers replaced by the current one."""
+    """Return ``text`` with the table between the markers replaced by the current one."""
     start, end = text.find(BEGIN), text.find(END)
     if start < 0 or end < start:
         raise ValueError(f'{path}: no parameter table markers ({BEGIN} ... {END})')
@@ -184,7 +184,7 @@ def with_table(text: str, path: Path | str = '') -> str:
 
 
 def generated(root: Path = ROOT) -> dict[Path, str]:
-    """path -> the text it should have."""
+    """Return path -> the text it should have."""
     out = {root / YAML_PATH: parameter_file()}
     for rel in TABLES:
         path = root / rel
@@ -195,7 +195,8 @@ def generated(root: Path = ROOT) -> dict[Path, str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='python -m redundant_imu_fdi.params_docs',
                                  description=__doc__.strip().splitlines()[0])
-    ap.add_argument('--root', type=Path, default=ROOT, help='the source tree (default: %(default)s)')
+    ap.add_argument('--root', type=Path, default=ROOT,
+                    help='the source tree (default: %(default)s)')
     ap.add_argument('--check', action='store_true', help='only report stale files (exit 1)')
     args = ap.parse_args(argv)
     stale = []

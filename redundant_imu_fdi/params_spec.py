@@ -89,7 +89,7 @@ class Param:
     """One parameter: what ROS declares, FdiConfig stores and the docs show."""
 
     name: str
-    type: str
+    type: str  # noqa: A003 - generate_parameter_library's word
     default: Any  # as declared in ROS: a list for an array ('1|m': one value)
     description: str  # one line, what it is: the ROS description, the tables
     unit: str = ''  # SI unit of the value (of each element)
@@ -97,7 +97,7 @@ class Param:
     change: str = STRUCTURAL
     size: str = ''  # arrays: '', 'm', '1|m', '3m' (see the module docstring)
     counts: str = ''  # the count this parameter's length sets ('m')
-    range: str = ''  # '[lo, hi]', '(lo, hi)', mixed; of each element
+    range: str = ''  # noqa: A003 - '[lo, hi]', '(lo, hi)', mixed; of each element
     choices: tuple[str, ...] = ()  # of each element
     note: str = ''  # why the range: in the refusal and the docs
     details: str = ''  # more for the parameter file's comment
@@ -122,12 +122,12 @@ class Param:
 
     @property
     def element(self) -> str:
-        """The type of the value, or of each element of an array."""
+        """Return the type of the value, or of each element of an array."""
         return self.type[:-2] if self.is_array else self.type
 
     @property
     def per(self) -> str:
-        """The count letter the size refers to ('' for a scalar or a free list)."""
+        """Return the count letter the size refers to ('' for a scalar or a free list)."""
         m = _SIZE.match(self.size)
         return next((g for g in m.groups() if g), '') if m else ''
 
@@ -151,7 +151,7 @@ class Param:
 
     @property
     def annotation(self) -> str:
-        """The type of FdiConfig's field (arrays stored as tuples, '3m' as rows)."""
+        """Return the type of FdiConfig's field (arrays as tuples, '3m' as rows)."""
         el = _ANNOTATION[self.element]
         if not self.is_array:
             return el
@@ -194,8 +194,8 @@ class Param:
                     if isinstance(v, bool) else '')
             raise ConfigError(self.name, f'{where}expected a string, got {v!r}{hint}')
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ConfigError(self.name, f'{where}expected a{"n integer" if kind == "int" else " double"}'
-                                         f', got {v!r}')
+            article = 'an integer' if kind == 'int' else 'a double'
+            raise ConfigError(self.name, f'{where}expected {article}, got {v!r}')
         f = float(v)
         if kind == 'int':
             if not f.is_integer():
@@ -239,15 +239,19 @@ class Param:
         return f'{text}: {self.note}' if self.note and got is not None else text
 
     def accept(self, value: Any) -> Any:
-        """parse then check: the value as ROS holds it, or ConfigError."""
+        """Parse, then check: return the value as ROS holds it, or raise ConfigError."""
         value = self.parse(value)
         self.check(value)
         return value
 
     # ---------------------------------------------------- FdiConfig's form
     def to_field(self, value: Any, count: int | None) -> Any:
-        """A parsed value -> FdiConfig's field: tuples, '1|m' expanded to ``count``, '3m'
-        as rows; the lengths are checked by FdiConfig (which knows every count)."""
+        """
+        Return FdiConfig's field for a parsed value.
+
+        Arrays become tuples, '1|m' expanded to ``count``, '3m' as rows; the lengths
+        are checked by FdiConfig (which knows every count).
+        """
         if not self.is_array:
             return value
         if self.broadcast:
@@ -264,7 +268,7 @@ class Param:
         return tuple(value)
 
     def to_ros(self, field_value: Any) -> Any:
-        """FdiConfig's field -> the ROS value (lists, '3m' flat)."""
+        """Return the ROS value of FdiConfig's field (lists, '3m' flat)."""
         if not self.is_array:
             return field_value
         if self.width == 3:
@@ -273,12 +277,12 @@ class Param:
 
     @property
     def per_what(self) -> str:
-        """What one counted item is: 'sensor' for m (sensor_names), else '<counter> entry'."""
+        """Name one counted item: 'sensor' for m (sensor_names), else '<counter> entry'."""
         counter = COUNTERS.get(self.per, '')
         return 'sensor' if counter == 'sensor_names' else f'{counter} entry'
 
     def items(self, count: int) -> str:
-        """'6 sensors', '3 accel_names entries'."""
+        """Return '6 sensors', '3 accel_names entries'."""
         what = self.per_what
         return f'{count} {what[:-1]}ies' if what.endswith('entry') else f'{count} {what}s'
 
@@ -325,7 +329,7 @@ PARAMS: tuple[Param, ...] = (
           'white noise std per sample; 0 = estimated from data during calibration',
           unit='rad/s', group='the gyros', size='1|m', range='[0, inf)',
           details='A configured value is checked against the data (off by > 2x: a WARN) and '
-                  'the test never runs below what the data show. The paper\'s tactical '
+                  "the test never runs below what the data show. The paper's tactical "
                   'gyros: 4.8481e-6 rad/s = 1 deg/h.'),
     Param('quantization', 'double[]', [0.0],
           'quantization step (per LSB), floor of the noise estimate; 0 = unknown',
@@ -506,7 +510,7 @@ COUNTERS: dict[str, str] = {p.counts: p.name for p in PARAMS if p.counts}
 
 
 def _check_spec() -> None:
-    """The entries agree with each other (sizes name a count, defaults have its length)."""
+    """Check the entries agree (sizes name a count, defaults have its length)."""
     if len(SPEC) != len(PARAMS):
         raise ValueError('duplicate parameter names')
     for p in PARAMS:

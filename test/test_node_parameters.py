@@ -1,8 +1,8 @@
 """
-fdi_node's parameters (issue 12 item 1): typed declarations from the spec, validation
-in the on-set callback, effects in the post-set callback.
+Test fdi_node's parameters (issue 12 item 1): typed, checked, then applied.
 
-Live parameters apply at once; structural ones are refused while active and staged while
+Declarations from the spec, validation in the on-set callback, effects in the post-set
+callback. Live parameters apply at once; structural ones are refused while active and staged while
 inactive, applied at the next configure: ``node.config`` always describes the running
 pipeline. The node runs in this process on a context of its own (DDS on loopback, no
 traffic needed): the transitions are called directly, as the console script does.
@@ -92,7 +92,8 @@ def test_structural_parameter_refused_while_active_with_the_reason(make_node):
     node = make_node()
     assert node.trigger_configure() == SUCCESS and node.trigger_activate() == SUCCESS
     ok, reason = _set(node, 'sample_rate', 100.0)
-    assert not ok and reason.startswith('sample_rate: structural parameter') and 'inactive' in reason
+    assert not ok and reason.startswith('sample_rate: structural parameter')
+    assert 'inactive' in reason
     assert node.get_parameter('sample_rate').value == 50.0 and node.config.sample_rate == 50.0
 
 
@@ -137,8 +138,11 @@ def test_bad_value_refused_naming_the_parameter(make_node, name, value, reason):
 
 
 def test_an_invalid_set_can_be_fixed_one_parameter_at_a_time(make_node):
-    """After configure failed on two cross-field errors, each fix alone is accepted (the
-    set was invalid before it), and configure then succeeds."""
+    """
+    Fix a set that failed configure on two cross-field errors, one parameter at a time.
+
+    Each fix alone is accepted (the set was invalid before it); configure then succeeds.
+    """
     node = make_node(file_text='    sensor_timeout: 0.01\n    sync_wait: 0.005\n'
                                '    time_jump_threshold: 0.02\n')
     assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
@@ -158,8 +162,12 @@ def test_an_invalid_set_can_be_fixed_one_parameter_at_a_time(make_node):
     ('noise_std: [1.0e-5, nan]', 'noise_std', 'entry 1: must be finite'),
 ])
 def test_a_bad_override_fails_configure_naming_it(make_node, line, name, reason):
-    """rclpy would raise at construction; the node starts, and configure fails as for any
-    other bad parameter (issue 11)."""
+    """
+    Fail configure on an override the spec refuses, naming it.
+
+    rclpy would raise at construction; the node starts, and configure fails as for any
+    other bad parameter (issue 11).
+    """
     node = make_node(file_text=f'    {line}\n')
     assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
     assert node.config_error.parameter == name and reason in node.config_error.reason
@@ -178,14 +186,17 @@ def test_integers_and_one_value_lists_in_a_file_are_taken(make_node):
 
 
 def test_a_file_for_another_sensor_count_reads_as_replay_reads_it(make_node):
-    """The MIMU4444 excerpt's file (24 gyros, one sensor_types value): the node's 1|m
-    defaults are one value, so they fit any m."""
+    """
+    Read the MIMU4444 excerpt's file (24 gyros, one sensor_types value) as replay does.
+
+    The node's 1|m defaults are one value, so they fit any m.
+    """
     f = ROOT / 'bags' / 'mimu4444_exp1_excerpt.params.yaml'
     node = make_node('--params-file', str(f))
     assert node.trigger_configure() == SUCCESS
     assert node.config.m == 24
-    assert node.config == FdiConfig.from_yaml(f).replace(event_log='', calibration_file='',
-                                                          autostart=False)
+    replay = FdiConfig.from_yaml(f)
+    assert node.config == replay.replace(event_log='', calibration_file='', autostart=False)
 
 
 def test_live_parameters_are_the_specs():

@@ -14,14 +14,13 @@ import subprocess
 import sys
 
 import pytest
-import yaml
-
 from redundant_imu_fdi import param_yaml, params_docs
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.core.kalman import KalmanConfig
 from redundant_imu_fdi.core.methods import DetectorParams
 from redundant_imu_fdi.core.monitor import MonitorConfig
 from redundant_imu_fdi.params_spec import Param, PARAMS, SPEC
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -124,7 +123,7 @@ def test_an_entry_is_checked_when_written():
 
 
 #: What the accelerometer issue adds, as entries only (a second group of sensors, count n).
-NEW_ENTRIES = '''
+NEW_ENTRIES = """
 import redundant_imu_fdi.params_spec as s
 s.PARAMS += (
     s.Param('accel_names', 'string[]', [], 'one name per accelerometer', group='accelerometers',
@@ -161,13 +160,16 @@ assert '# --- accelerometers' in text and 'accel_noise_std: [0.0]' in text
 assert '# accel_names: [...]' in text
 assert '| `accel_positions` | double[3n] |' in params_docs.table()
 print('ok')
-'''
+"""
 
 
 def test_a_new_parameter_is_one_entry():
-    """Entries of another group of sensors reach FdiConfig (fields, 1|n expansion, 3n rows,
-    sizes checked), the ROS descriptor, the parameter file and the table; in a process of
-    its own (the spec is module state)."""
+    """
+    Add entries of another group of sensors: they reach everything.
+
+    FdiConfig (fields, 1|n expansion, 3n rows, sizes checked), the ROS descriptor, the
+    parameter file and the table; in a process of its own (the spec is module state).
+    """
     out = subprocess.run([sys.executable, '-c', NEW_ENTRIES], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == 'ok', out.stderr[-3000:]

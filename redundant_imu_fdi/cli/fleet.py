@@ -188,7 +188,7 @@ def _sensor_stats(run) -> dict[str, dict[str, float | None]]:
     import numpy as np
 
     mon = run.pipeline.monitor
-    names = list(run.pipeline.config.sensor_names)
+    names = list(run.pipeline.monitor.names)
     m = len(names)
     est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
     std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)

@@ -81,8 +81,9 @@ class FdiPipeline:
         self.config = config
         mon = config.monitor
         self.assembler = SampleSetAssembler(
-            len(mon.names), mon.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
-            time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
+            len(mon.names), mon.sample_rate, tolerance=config.sync_tolerance,
+            wait=config.sync_wait, time_jump_threshold=config.time_jump_threshold,
+            saturation_limit=config.saturation_limit,
             groups=config.stamp_groups,
             clock_isolation_time=config.clock_isolation_time,
         )

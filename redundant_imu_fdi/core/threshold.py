@@ -30,7 +30,7 @@ LOG_TOL = 1e-5
 #: precision: B came out at 35.4 for any target from 1e15 on, silently short of it).
 MAX_TARGET_ARL = 1e13
 #: threshold designs: the run length of the CUSUM actually run, or the paper's eq. (7)
-THRESHOLD_METHODS = ("arl", "eq7")
+THRESHOLD_METHODS = ('arl', 'eq7')
 
 #: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
 SIEGMUND_RHO = 1.166

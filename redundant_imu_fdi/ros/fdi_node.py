@@ -174,8 +174,12 @@ class FdiNode(LifecycleNode):
         return sorted(set(self._parameter_overrides) - set(self._parameters))
 
     def _parameter_mapping(self) -> dict[str, Any]:
-        """What FdiConfig.from_mapping is given at configure (NodeParameters.mapping: an
-        override refused at start raises here, naming the parameter)."""
+        """
+        Return what FdiConfig.from_mapping is given at configure.
+
+        NodeParameters.mapping: an override refused at start raises here, naming the
+        parameter.
+        """
         return self._params.mapping()
 
     def _build(self) -> None:
@@ -568,7 +572,7 @@ class FdiNode(LifecycleNode):
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
-        """Validation only (the on-set callback); the effects are _after_set_parameters'."""
+        """Validate a set (the on-set callback); _after_set_parameters has its effects."""
         err = self._params.refusal(params)  # the spec's type, range, choices (pre-set)
         if err is not None:
             return SetParametersResult(successful=False, reason=str(err))
@@ -584,7 +588,7 @@ class FdiNode(LifecycleNode):
         return SetParametersResult(successful=True)
 
     def _check_set(self, changes: dict[str, Any]) -> ConfigError | None:
-        """The refusal of ``changes`` as a whole (FdiConfig, topic names), or None."""
+        """Return the refusal of ``changes`` as a whole (FdiConfig, topic names), or None."""
         def check(values: dict[str, Any]) -> None:
             cfg = FdiConfig.from_mapping(NodeParameters.given(values))
             check_topics(cfg, self.get_name(), self.get_namespace())
@@ -607,8 +611,12 @@ class FdiNode(LifecycleNode):
         return None
 
     def _after_set_parameters(self, params) -> None:
-        """The post-set callback: live changes reach the running config at once;
-        structural ones are staged (the parameters hold them until the next configure)."""
+        """
+        Apply a set (the post-set callback).
+
+        Live changes reach the running config at once; structural ones are staged (the
+        parameters hold them until the next configure).
+        """
         self._params.accepted(params)
         changes = {p.name: conv.parameter_value(p.value) for p in params if p.name in SPEC}
         live = {n: v for n, v in changes.items() if SPEC[n].change == LIVE}
@@ -618,7 +626,8 @@ class FdiNode(LifecycleNode):
         if live:
             with self._lock:
                 old, self.config = self.config, self.config.replace(**live)
-            if self.config.diagnostics_period != old.diagnostics_period and self.lifecycle_state == 'active':
+            period_changed = self.config.diagnostics_period != old.diagnostics_period
+            if period_changed and self.lifecycle_state == 'active':
                 self._restart_diag_timer()
         if staged:
             self.get_logger().info(f"{', '.join(staged)} staged: applied at the next configure "

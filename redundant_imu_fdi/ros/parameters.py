@@ -45,7 +45,7 @@ def parameter_type(p: Param) -> Parameter.Type:
 
 
 def descriptor(p: Param) -> ParameterDescriptor:
-    """The typed ParameterDescriptor of a spec entry."""
+    """Return the typed ParameterDescriptor of a spec entry."""
     d = ParameterDescriptor(name=p.name, type=parameter_type(p).value,
                             description=description(p), read_only=p.change == READ_ONLY,
                             additional_constraints=constraints(p))
@@ -62,7 +62,7 @@ def descriptor(p: Param) -> ParameterDescriptor:
 
 
 def description(p: Param) -> str:
-    """What ``ros2 param describe`` shows: the description, unit and when it applies."""
+    """Return what ``ros2 param describe`` shows: description, unit, when it applies."""
     unit = f' [{p.unit}]' if p.unit else ''
     when = {LIVE: 'live: applied at once',
             READ_ONLY: 'read-only: fixed at start'}.get(
@@ -92,8 +92,7 @@ def constraints(p: Param) -> str:
 
 
 def ros_value(p: Param, value: Any) -> Parameter:
-    """A value the spec accepts as an rclpy Parameter of the declared type (ConfigError
-    otherwise)."""
+    """Return a value the spec accepts as a Parameter of the declared type (or raise)."""
     return Parameter(p.name, parameter_type(p), p.accept(value))
 
 
@@ -114,7 +113,7 @@ class NodeParameters:
             value = p.default
             if p.name in overrides:
                 try:
-                    value = p.accept(overrides[p.name].value)
+                    value = p.accept(parameter_value(overrides[p.name].value))
                 except ConfigError as e:
                     self.errors[p.name] = e
             self._declare(p, value)
@@ -130,30 +129,38 @@ class NodeParameters:
             node.declare_parameter(p.name, value, descriptor(p), ignore_override=True)
 
     def values(self) -> dict[str, Any]:
-        """name -> value, arrays as lists."""
+        """Return name -> value, arrays as lists."""
         return {p.name: parameter_value(self._node.get_parameter(p.name).value) for p in PARAMS}
 
     @staticmethod
     def given(values: dict[str, Any]) -> dict[str, Any]:
-        """The values that differ from their defaults: what FdiConfig.from_mapping is
-        given, so a default that follows other parameters (sensor_topics from
-        sensor_names, m from sensor_axes) comes out as in replay (a file lists only what
-        it changes)."""
+        """
+        Return the values that differ from their defaults: what FdiConfig is given.
+
+        So a default that follows other parameters (sensor_topics from sensor_names, m
+        from sensor_axes) comes out as in replay (a file lists only what it changes).
+        """
         return {n: v for n, v in values.items() if v != SPEC[n].default}
 
     def mapping(self) -> dict[str, Any]:
-        """The node's parameters as FdiConfig.from_mapping takes them; raises the
-        ConfigError of an override refused at start (its default stands in its place
-        and must not configure silently)."""
+        """
+        Return the node's parameters as FdiConfig.from_mapping takes them.
+
+        Raises the ConfigError of an override refused at start (its default stands in
+        its place and must not configure silently).
+        """
         for e in self.errors.values():
             raise e
         return self.given(self.values())
 
     # ------------------------------------------------------------ set callbacks
     def pre_set(self, params: list[Parameter]) -> list[Parameter]:
-        """rclpy's pre-set callback: each spec parameter normalised to its declared type,
-        a refused one replaced by its current value and its reason kept for
-        :meth:`refusal`."""
+        """
+        Normalise each spec parameter to its declared type (rclpy's pre-set callback).
+
+        A refused one is replaced by its current value and its reason kept for
+        :meth:`refusal`.
+        """
         self._refused = {}
         out = []
         for param in params:
@@ -169,11 +176,10 @@ class NodeParameters:
         return out
 
     def refusal(self, params: list[Parameter]) -> ConfigError | None:
-        """The pre-set callback's refusal of one of ``params``, if any."""
+        """Return the pre-set callback's refusal of one of ``params``, if any."""
         return next((self._refused[p.name] for p in params if p.name in self._refused), None)
 
     def accepted(self, params: list[Parameter]) -> None:
-        """A set went through: an override refused at start is replaced by it."""
+        """Forget the start-up refusal of parameters set since (a set went through)."""
         for p in params:
             self.errors.pop(p.name, None)
-
