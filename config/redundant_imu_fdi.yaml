@@ -44,6 +44,9 @@
     # Input QoS: sensor_data (best effort, keep last 100, volatile; also receives from
     # reliable publishers) or reliable (keep last 1000; for bag replay faster than real time).
     input_qos: sensor_data
+    # fast_io: raw-CDR inputs on an input thread of their own and template serializers
+    # (ros/fast_io.py); false = plain rclpy subscriptions and messages (same outputs).
+    fast_io: true
     # Devices: channels that share a topic are one device (IMU). device_names: one name
     # per device in order of first appearance ([] = the topics). isolation_scope: device
     # (an isolation takes the whole IMU out) or channel.

@@ -121,6 +121,7 @@ class FdiConfig:
     px4_rate_threshold: float = 0.1222
     px4_angle_threshold: float = 0.2618
     glt_persistence: int = 3
+    fast_io: bool = True  # the node's performance paths (ros/fast_io.py); false = plain rclpy
 
     # ------------------------------------------------------------------ build
     @classmethod

@@ -1,4 +1,4 @@
-"""ros.inputs.InputLoop: the input thread of fdi_node and the relay (issue 5, load)."""
+"""ros.fast_io.InputLoop: the input thread of fdi_node and the relay (issue 5, load)."""
 from __future__ import annotations
 
 import threading
@@ -9,7 +9,8 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
 
 from redundant_imu_fdi.bench.load import LoadResult, pooled
-from redundant_imu_fdi.ros.inputs import RELIABLE_INPUT_QOS, InputLoop
+from redundant_imu_fdi.ros.fast_io import InputLoop
+from redundant_imu_fdi.ros.inputs import RELIABLE_INPUT_QOS
 from ros_helpers import ensure_rclpy
 
 

@@ -1,4 +1,4 @@
-"""The node's raw (CDR) input readers and pre-serialized outputs (issue 5) against rclpy."""
+"""The node's raw (CDR) input readers and pre-serialized outputs (issue 5, ros/fast_io.py) against rclpy."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +11,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from redundant_imu_fdi.ros import conversions as conv  # noqa: E402
+from redundant_imu_fdi.ros import fast_io  # noqa: E402
 
 
 @pytest.mark.parametrize("frame_id", ["", "a", "gyro_1", "abcdefg", "x" * 13])
@@ -22,21 +23,21 @@ def test_raw_readers_match_the_message_path(frame_id):
     w = rng.standard_normal(3).tolist()
     imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = w
     data = serialize_message(imu)
-    stamp, v = conv.raw_stamped_vector("imu")(data)
+    stamp, v = fast_io.raw_stamped_vector("imu")(data)
     assert (stamp, v[0]) == conv.imu_sample(imu, "x") and list(v) == w
     vs = Vector3Stamped(header=imu.header)
     vs.vector.z = w[2]
-    stamp, v = conv.raw_stamped_vector("vector3_stamped")(serialize_message(vs))
+    stamp, v = fast_io.raw_stamped_vector("vector3_stamped")(serialize_message(vs))
     assert (stamp, v[2]) == conv.vector3_sample(vs, "z")
     # truncated or foreign layouts are refused (the node then deserializes or counts it)
-    assert conv.raw_stamped_vector("imu")(data[:-1]) is None
-    assert conv.raw_stamped_vector("imu")(data[:15]) is None
-    assert conv.raw_stamped_vector("imu")(serialize_message(vs)) is None
+    assert fast_io.raw_stamped_vector("imu")(data[:-1]) is None
+    assert fast_io.raw_stamped_vector("imu")(data[:15]) is None
+    assert fast_io.raw_stamped_vector("imu")(serialize_message(vs)) is None
 
 
 def test_raw_float64():
-    assert conv.raw_float64(serialize_message(Float64(data=2.5))) == 2.5
-    assert conv.raw_float64(b"\x00\x01\x00\x00") is None
+    assert fast_io.raw_float64(serialize_message(Float64(data=2.5))) == 2.5
+    assert fast_io.raw_float64(b"\x00\x01\x00\x00") is None
 
 
 class _Result:
@@ -46,7 +47,7 @@ class _Result:
 def test_serializers_give_the_message_builders_bytes():
     rng = np.random.default_rng(1)
     names = [f"g{i}" for i in range(6)]
-    fused, health = conv.FusedImuSerializer("base_link"), conv.HealthSerializer(names, "advanced", "base_link")
+    fused, health = fast_io.FusedImuSerializer("base_link"), fast_io.HealthSerializer(names, "advanced", "base_link")
     from redundant_imu_fdi_msgs.msg import FdiHealth
 
     for k in range(50):

@@ -17,6 +17,7 @@ from redundant_imu_fdi.core.error_budget import ErrorBudget, sensor_error_varian
 from redundant_imu_fdi.core.monitor import Mode
 from redundant_imu_fdi.core.sequential import isolation_alarm
 from redundant_imu_fdi.ros import conversions as conv
+from redundant_imu_fdi.ros import fast_io
 from redundant_imu_fdi_msgs.msg import FdiHealth
 
 TOPICS = [f"/gyros/gyro_{i}" for i in range(1, 7)]
@@ -52,7 +53,7 @@ def _same(a: bytes, b: bytes, cls) -> bool:
 def test_serializers_give_rclpys_messages(frame, m):
     rng = np.random.default_rng(m)
     names = [f"g{'x' * i}" for i in range(m)]  # names of every length: every alignment
-    fused, health = conv.FusedImuSerializer(frame), conv.HealthSerializer(names, "advanced", frame)
+    fused, health = fast_io.FusedImuSerializer(frame), fast_io.HealthSerializer(names, "advanced", frame)
     for k in range(40):
         r = _random_result(rng, m, k)
         assert _same(fused(r), serialize_message(conv.fused_imu_msg(r, frame)), Imu)

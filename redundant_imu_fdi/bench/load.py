@@ -8,7 +8,7 @@ the delay the node adds to a complete set; a set the node emits on ``sync_wait``
 sample missing would be timed from the last publication too. Publication runs on the
 main thread against absolute deadlines (k / rate from the start), not an rclpy timer, so
 the offered rate does not sag under load; the receiver is the nodes' own input thread
-(ros.inputs.InputLoop), so it costs no executor either.
+(ros.fast_io.InputLoop), so it costs no executor either.
 
 Both nodes run with the same arguments (topics, sample_rate, QoS), so the FDI's cost is
 the ratio of the two figures measured in the same run, which holds on a noisy machine.
@@ -187,7 +187,8 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     from sensor_msgs.msg import Imu
 
     from ..bag.typestore import IMU, value_offset
-    from ..ros.inputs import InputLoop, input_qos
+    from ..ros.fast_io import InputLoop, tune_interpreter
+    from ..ros.inputs import input_qos
 
     cmd = node_command(kind, rate, calibration_time)
     stack = ExitStack()  # the competing load: bounded, and stopped in the finally below
@@ -228,6 +229,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
 
     if kind == "fdi":
         receiver.subscribe(DiagnosticArray, "/diagnostics", on_diagnostics, 10, raw=False)
+    tune_interpreter()  # this process is the receiver's executable: the nodes' settings
     receiver.start()
     try:
         t_end = time.monotonic() + start_timeout

@@ -2,7 +2,8 @@
 
 The samples of the configured topics go, in bag order, through core.pipeline.FdiPipeline
 (the node's own assembly + Monitor), and what the node would publish is serialized with
-rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py).
+rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py), when
+the node's own output policy (redundant_imu_fdi/output_policy.py) says it would publish.
 Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
 /redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
 /redundant_imu_fdi/isolation_events, /redundant_imu_fdi/calibration), llr.png and parity.png.
@@ -12,8 +13,9 @@ series is folded into running maxima block by block, so memory does not grow wit
 Decisions where the node's behaviour needs a stand-in offline:
 
 - Time is the stamp time of the bag: /diagnostics is published every diagnostics_period
-  of stamp time (and at once on an event or a mode change, as the node does); a gyro is
-  STALE when its last sample is more than stale_timeout of stamp time behind the newest.
+  of stamp time (and at once on an event, a calibration, a mode change or a WARN flip,
+  as the node does: output_policy); a gyro is STALE when its last sample is more than
+  stale_timeout of stamp time behind the epoch's.
 - Output messages are logged at their header stamp; the copied input keeps its log time.
 - No event log is written (that is the running node's job); the events are in
   summary.json and on /redundant_imu_fdi/isolation_events.
@@ -36,9 +38,9 @@ Decisions where the node's behaviour needs a stand-in offline:
 
 Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
 messages copied raw in the pass that yields the samples (so inputs and outputs share
-fdi.mcap's chunks; readers order them by log time); fused_imu and health are patched
-rclpy-serialized templates (conversions.FusedImuSerializer / HealthSerializer) and every
-record goes through typestore.message_writer. Events and /diagnostics (rare) are built
+fdi.mcap's chunks; readers order them by log time); with fast_io (the default) fused_imu
+and health are patched rclpy-serialized templates (fast_io.FusedImuSerializer /
+HealthSerializer) and every record goes through typestore.message_writer. Events and /diagnostics (rare) are built
 as message objects and serialized with rclpy.
 """
 from __future__ import annotations
@@ -51,6 +53,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -365,10 +368,6 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     events: list = []
     rx = [0] * m
     last = [math.nan] * m
-    isolation_reason = [""] * m
-    state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf,
-             "first_mode": None, "pending": "loaded" if loaded is not None and loaded.loaded else ""}
-    period, dec = cfg.diagnostics_period, cfg.health_decimation
 
     def calibration_summary() -> dict[str, Any]:
         return {"loaded_from": calibration, "load_status": loaded.status if loaded is not None else None,
@@ -387,8 +386,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         return ReplayRun(s, pipeline, run.series)
     from rclpy.serialization import serialize_message  # the messages' modules: only what writes them
 
+    from redundant_imu_fdi.output_policy import OutputPolicy
     from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, sensor_states, set_state
+    from redundant_imu_fdi.ros import fast_io
+    from redundant_imu_fdi.ros.diagnostics import to_array
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
@@ -405,8 +406,15 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
         c_calib = c[f"{NS}/calibration"]
         write = message_writer(writer)
-        fused_bytes = conv.FusedImuSerializer(frame)
-        health_bytes = conv.HealthSerializer(names, cfg.method, frame)
+        if cfg.fast_io:  # rclpy's bytes from patched templates
+            fused_bytes = fast_io.FusedImuSerializer(frame)
+            health_bytes = fast_io.HealthSerializer(names, cfg.method, frame)
+        else:
+            def fused_bytes(r):
+                return serialize_message(conv.fused_imu_msg(r, frame))
+
+            def health_bytes(r):
+                return serialize_message(conv.health_msg(r, names, cfg.method, frame))
 
         def copy(conn, log_ns: int, data) -> None:
             # the input copied raw in the pass that reads it (log time kept)
@@ -415,55 +423,46 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                 write(w, log_ns, data)
         n_est = max([counts.get(t, 0) for t in cfg.sensor_topics] + [16]) + 16
         series = _Series(n_est, m)
-        hw = hardware_ids(cfg)
+
+        # what OutputPolicy publishes, as records at the messages' header stamps
+        def fused(r) -> None:
+            write(c_fused, _ns(r.stamp), fused_bytes(r))
+
+        def health(r) -> None:
+            write(c_health, _ns(r.stamp), health_bytes(r))
+
+        def event(ev, fresh: bool) -> None:
+            events.append(ev)
+            write(c_events, _ns(ev.stamp), serialize_message(conv.isolation_event_msg(ev, frame)))
+
+        def calibration_record(r, source: str) -> None:
+            path = (str(store.path) if store.path else "") if source == "calibrated" else calibration
+            write(c_calib, _ns(r.stamp), serialize_message(conv.calibration_msg(monitor, r.stamp, source, path, frame)))
 
         def diagnostics(stamp: float) -> None:
-            silent = [(stamp - t) if t == t else math.inf for t in last]
-            sensors = sensor_states(monitor, state["last"], rx, last, isolation_reason, silent,
-                                    _rejected(pipeline, m))
-            st = set_state(monitor, cfg.method, state["epochs"], store,
-                           incomplete_sets=pipeline.incomplete_sets, missing_sets=pipeline.missing_sets)
-            arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
-            write(c_diag, _ns(stamp), serialize_message(arr))
+            silent = [(stamp - t) if t == t else math.inf for t in last]  # data time
+            statuses = policy.statuses(pipeline, cfg, rx, last, silent, store, prefix=NS.strip("/"))
+            write(c_diag, _ns(stamp), serialize_message(to_array(conv.sec_to_stamp(stamp), statuses)))
+
+        policy = OutputPolicy(m, SimpleNamespace(fused=fused, health=health, event=event,
+                                                 calibration=calibration_record, diagnostics=diagnostics),
+                              periodic=cfg.diagnostics_period)
+        policy.calibration_pending = "loaded" if loaded is not None and loaded.loaded else ""
 
         def on_calibrated(stamp: float) -> None:
             store.save(store.snapshot(monitor, stamp))
-            state["pending"] = "calibrated"
+            policy.calibration_pending = "calibrated"
 
         pipeline.on_calibrated = on_calibrated
+        first_mode: list[str] = []
+        wf, dec = cfg.warn_fraction, cfg.health_decimation
 
         def handle(results) -> None:
-            diag_now = False
+            if results and not first_mode:
+                first_mode.append(conv.enum_text(results[0].mode))
             for r in results:
-                state["epochs"] += 1
                 series.add(r)
-                ts = _ns(r.stamp)
-                for ev in r.events:
-                    events.append(ev)
-                    if ev.sensor_index >= 0:
-                        isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
-                    write(c_events, ts, serialize_message(conv.isolation_event_msg(ev, frame)))
-                    diag_now = True
-                if state["pending"] and r.processed and conv.enum_text(r.mode) != "calibrating":
-                    source, state["pending"] = state["pending"], ""
-                    path = (str(store.path) if store.path else "") if source == "calibrated" else calibration
-                    write(c_calib, ts, serialize_message(conv.calibration_msg(monitor, r.stamp, source, path, frame)))
-                    diag_now = True
-                if state["first_mode"] is None:
-                    state["first_mode"] = conv.enum_text(r.mode)
-                w = r.fused_rate
-                if w[0] == w[0]:
-                    write(c_fused, ts, fused_bytes(r))
-                if state["epochs"] % dec == 0:
-                    write(c_health, ts, health_bytes(r))
-                if r.mode is not state["mode"]:
-                    state["mode"] = r.mode
-                    diag_now = True
-                state["last"] = r
-                if diag_now or r.stamp >= state["next_diag"]:
-                    diagnostics(r.stamp)
-                    state["next_diag"] = r.stamp + period
-                    diag_now = False
+            policy.handle(results, wf, dec)
 
         tee.target = copy
         push = pipeline.push
@@ -488,8 +487,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             bar.close()
     elapsed = time.perf_counter() - t_start
 
-    summary = _summary(bag, cfg, pipeline, events, state["epochs"], series, elapsed)
-    summary["first_epoch_mode"] = state["first_mode"]
+    summary = _summary(bag, cfg, pipeline, events, policy.epochs, series, elapsed)
+    summary["first_epoch_mode"] = first_mode[0] if first_mode else None
     summary["calibration"] = calibration_summary()
     summary["setup_s"] = t_start - t_setup
     summary["topics_not_read"] = not_read

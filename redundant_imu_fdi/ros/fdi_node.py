@@ -1,7 +1,8 @@
 """The lifecycle node ``redundant_imu_fdi``: six gyro topics in, FDI outputs out.
 
 A thin rclpy layer over ``core.pipeline.FdiPipeline`` (assembly + Monitor); nothing of the
-algorithm is here. Topics (relative names resolve in the node's namespace):
+algorithm is here, and what is published when is ``output_policy.OutputPolicy`` (shared
+with the replay). Topics (relative names resolve in the node's namespace):
 
 - in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``), QoS per
   ``input_qos``;
@@ -14,8 +15,21 @@ algorithm is here. Topics (relative names resolve in the node's namespace):
 
 Decisions where the issue is silent:
 
-- Subscriptions and timers exist only while active (deactivate = stop listening; the
-  pipeline keeps its state, so activate resumes). Publishers are lifecycle publishers.
+- Lifecycle (issue 12): the outputs are lifecycle publishers created at configure;
+  subscriptions and the stale timer exist only while active (deactivate = stop
+  listening; the pipeline keeps its state, so activate resumes; cleanup drops it).
+  /diagnostics is a plain publisher that lives as long as the node, so it speaks in
+  every state: while active the gyro, device and set statuses; otherwise one status
+  under the set's name (output_policy.lifecycle_status): WARN unconfigured or inactive,
+  ERROR when the last configure or activate failed, with the reason.
+- ``autostart`` (``ros2 run``): :meth:`FdiNode.autostart` takes the configure and activate
+  transitions itself, as a lifecycle manager would request them; when configure fails
+  the executable exits 1 with the reason logged. Under a manager (the launch file:
+  autostart false, lifecycle events) a failed configure leaves the node unconfigured,
+  saying why on /diagnostics, until a configure succeeds.
+- ``fast_io`` (ros/fast_io.py): raw-CDR inputs on an input thread of their own and
+  template serializers; false: plain rclpy subscriptions on the executor and message
+  objects. Read at configure (structural).
 - A parameter given (file or ``-p``) that the node does not declare, e.g. a typo, and a
   sensor topic rcl would refuse, fail configure with the name (issue 11).
 - Runtime parameter changes are validated as a whole with FdiConfig. LIVE_PARAMETERS are
@@ -45,15 +59,16 @@ Decisions where the issue is silent:
   never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
   diagnostics) and logged throttled; the node never dies of a bad message.
+- STALE is node-clock silence: a gyro with a message since the last stale tick is not
+  silent, whatever the time since the tick before.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import sys
 import threading
-import time
+from types import SimpleNamespace
 from typing import Any
 
 import rclpy
@@ -70,10 +85,11 @@ from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 
 from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
+from ..output_policy import OutputPolicy, SetState, lifecycle_status, set_state
 from . import conversions as conv
-from .diagnostics import SensorState, SetState, diagnostic_array, hardware_ids
-from .diagnostics import sensor_states as _sensor_states, set_state as _set_state
-from .inputs import InputLoop, channel_groups, input_callback, input_qos
+from . import fast_io
+from .diagnostics import to_array
+from .inputs import channel_groups, input_qos, message_callback
 from .names import check_topics
 
 NODE_NAME = "redundant_imu_fdi"
@@ -126,6 +142,8 @@ DESCRIPTIONS: dict[str, str] = {
     "px4_rate_threshold": "method px4: inconsistency rate threshold, rad/s",
     "px4_angle_threshold": "method px4: accumulated inconsistency threshold, rad",
     "glt_persistence": "method glt: consecutive alarms before isolating",
+    "fast_io": "raw-CDR inputs on an input thread, template serializers (ros/fast_io.py); "
+               "false: plain rclpy (read-only)",
 }
 
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -135,9 +153,8 @@ CALIBRATION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliabili
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: History depth of ~/fused_imu and ~/health.
 OUTPUT_DEPTH = 100
-#: Immediate /diagnostics on a WARN flip at most this often (s); isolations and mode
-#: changes are always immediate.
-WARN_REPUBLISH_MIN = 0.1
+#: /diagnostics period before a configure has validated diagnostics_period, s.
+DEFAULT_DIAGNOSTICS_PERIOD = 1.0
 
 
 class FdiNode(LifecycleNode):
@@ -150,21 +167,70 @@ class FdiNode(LifecycleNode):
             self.declare_parameter(name, value, ParameterDescriptor(
                 description=DESCRIPTIONS.get(name, ""), dynamic_typing=True))
         self.config: FdiConfig | None = None
+        #: why the last configure (or activate) failed; None after one succeeded
         self.config_error: ConfigError | None = None
         self.lifecycle_state = "unconfigured"
-        self._pipeline = None
-        self._event_log = None
-        # the input thread (InputLoop) and the executor's callbacks change the state
-        # below under this lock
+        self._failure = ""  # "configure failed: <config_error>" for /diagnostics
+        # the input thread (fast_io.InputLoop) and the executor's callbacks change the
+        # state below under this lock
         self._lock = threading.Lock()
-        self._inputs = InputLoop(self, self._lock)
-        self._pending_events: list = []
+        self._inputs = fast_io.InputLoop(self, self._lock)  # the inputs with fast_io
+        self._subs: list = []  # the inputs without fast_io (plain subscriptions)
+        # configure: pipeline, policy, event log, stored calibration, counters
+        self._pipeline = None
+        self._policy: OutputPolicy | None = None
+        self._event_log = None
         self._calibration: CalibrationStore | None = None
-        self._calibration_pending = ""  # "calibrated" / "loaded": ~/calibration to publish
         self._rebuild = False
+        self._rx: list[int] = []  # messages per gyro
+        self._last_stamp: list[float] = []  # stamp of each gyro's last sample
+        self._bad_messages = 0
+        self._internal_errors = 0
+        self._log_failures = 0  # records that did not reach the disk, in all
+        self._log_unsaved = 0  # ... since the last reset record that did
+        self._log_error = ""  # why the last of them failed
+        self._log_problem = ""  # what EventLog.problem() said last
+        self._out_frame: str | None = None  # body_frame_id of the output builders
+        self._fused_out = None  # result -> Imu (bytes with fast_io)
+        self._health_out = None  # result -> FdiHealth (bytes with fast_io)
+        self._outputs = SimpleNamespace(  # OutputPolicy's outputs: the publishers below
+            fused=self._publish_fused, health=self._publish_health, event=self._emit_event,
+            calibration=self._publish_calibration, diagnostics=lambda stamp: self._publish_diagnostics())
+        self._fused_pub = None
+        self._health_pub = None
+        self._events_pub = None
+        self._calibration_pub = None
+        self._reset_srv = None
+        self._calibrate_srv = None
+        # activate: node-clock silence per gyro (STALE)
+        self._stale_timer = None
+        self._stale_seen: list[int] = []  # messages per gyro at the last stale tick
+        self._seen_at: list[float] = []  # node clock of the tick that saw a new message
+        self._ever: list[bool] = []  # a message ever seen
+        self._stale_bytes = b""
+        # every state: /diagnostics, a plain publisher (it must speak while unconfigured)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_timer = self.create_timer(self._declared_period(), self._locked(self._publish_diagnostics))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+    def _declared_period(self) -> float:
+        """diagnostics_period as given, if it is one FdiConfig would take, else the default."""
+        v = self.get_parameter("diagnostics_period").value
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.05 <= v <= 60.0
+        return float(v) if ok else DEFAULT_DIAGNOSTICS_PERIOD
+
     # ------------------------------------------------------------- lifecycle
+    def autostart(self) -> bool:
+        """With ``autostart`` (``ros2 run``): configure, then activate, by the node's own
+        transitions, the ones a lifecycle manager would request. False if either failed
+        (the reason is logged and on /diagnostics); True without autostart (the node
+        waits, unconfigured, for a manager)."""
+        if not self.get_parameter("autostart").value:
+            return True
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            return False
+        return self.trigger_activate() == TransitionCallbackReturn.SUCCESS
+
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
             unknown = self._unknown_overrides()
@@ -174,19 +240,15 @@ class FdiNode(LifecycleNode):
             check_topics(self.config, self.get_name(), self.get_namespace())
             self._build()
         except ConfigError as e:
-            self.config_error = e
-            self.get_logger().error(f"bad parameter {e}")
-            self._teardown_build()
-            return TransitionCallbackReturn.FAILURE
+            return self._failed("configure", e)
         except Exception as e:  # noqa: BLE001 - a failed configure must not kill the process
-            self.config_error = ConfigError("parameters", f"{type(e).__name__}: {e}")
-            self.get_logger().error(f"configure failed: {type(e).__name__}: {e}")
-            self._teardown_build()
-            return TransitionCallbackReturn.FAILURE
+            return self._failed("configure", ConfigError("parameters", f"{type(e).__name__}: {e}"))
+        self.config_error, self._failure = None, ""
         self.lifecycle_state = "inactive"
         self.get_logger().info(
             f"configured: {self.config.m} gyros, method {self.config.method}, "
             f"threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz")
+        self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -195,12 +257,14 @@ class FdiNode(LifecycleNode):
                 self._teardown_build()
                 self.config = FdiConfig.from_mapping(self._parameter_mapping())
                 self._build()
+            except ConfigError as e:
+                return self._failed("activate (rebuild)", e)
             except Exception as e:  # noqa: BLE001
-                self.get_logger().error(f"activate: rebuild failed: {e}")
-                return TransitionCallbackReturn.FAILURE
+                return self._failed("activate (rebuild)", ConfigError("parameters", f"{type(e).__name__}: {e}"))
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._start_io()
         with self._lock:
+            self.config_error, self._failure = None, ""
             self.lifecycle_state = "active"
             self._publish_diagnostics()
         return ret
@@ -208,11 +272,14 @@ class FdiNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop_io()
         self.lifecycle_state = "inactive"
-        return super().on_deactivate(state)
+        ret = super().on_deactivate(state)
+        self._publish_diagnostics()
+        return ret
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._teardown_build()
         self.lifecycle_state = "unconfigured"
+        self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -220,6 +287,15 @@ class FdiNode(LifecycleNode):
         self._teardown_build()
         self.lifecycle_state = "finalized"
         return TransitionCallbackReturn.SUCCESS
+
+    def _failed(self, transition: str, err: ConfigError) -> TransitionCallbackReturn:
+        """A transition that failed: logged, nothing of it left, the reason on /diagnostics."""
+        self.config_error = err
+        self._failure = f"{transition} failed: {err}"
+        self.get_logger().error(self._failure)
+        self._teardown_build()
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.FAILURE
 
     # ----------------------------------------------------------------- build
     def _unknown_overrides(self) -> list[str]:
@@ -231,45 +307,38 @@ class FdiNode(LifecycleNode):
         return {n: conv.parameter_value(self.get_parameter(n).value) for n in self._defaults}
 
     def _build(self) -> None:
-        """Pipeline, event log, publishers, service (configure)."""
+        """Pipeline, output policy, event log, publishers, services (configure)."""
         from ..core.event_log import EventLog, isolated_since_reset
         from ..core.pipeline import FdiPipeline
 
         cfg = self.config
         self._pipeline = FdiPipeline(cfg)
+        self._policy = policy = OutputPolicy(cfg.m, self._outputs)
         m = cfg.m
         self._rx = [0] * m
         self._last_stamp = [math.nan] * m
-        self._isolation_reason = [""] * m
-        self._epochs = 0
         self._internal_errors = 0
-        self._last_mode = None
-        self._warn_bytes = b""
-        self._last_warn_publish = 0.0
-        self._last_result = None
         self._bad_messages = 0
-        self._ser_frame = None
-        self._ser = None
-        self._log_failures = 0  # records that did not reach the disk, in all
-        self._log_unsaved = 0  # ... since the last reset record that did
-        self._log_error = ""  # why the last of them failed
-        self._log_problem = ""  # what EventLog.problem() said last
+        self._out_frame = None
+        self._log_failures = 0
+        self._log_unsaved = 0
+        self._log_error = ""
+        self._log_problem = ""
         path = os.path.expanduser(cfg.event_log) if cfg.event_log else ""
         try:
             self._event_log = EventLog(path) if path else None
         except OSError as e:
             raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
-        self._pending_events = []
         self._calibration = CalibrationStore(cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age)
         loaded = self._calibration.load_into(self._pipeline.monitor)
         if loaded.warning:
             self.get_logger().warning(loaded.message)
         elif loaded.status != "off":
             self.get_logger().info(loaded.message)
-        self._calibration_pending = "loaded" if loaded.loaded else ""
+        policy.calibration_pending = "loaded" if loaded.loaded else ""
         self._pipeline.on_calibrated = self._on_calibrated
         if cfg.persist_isolations and path and os.path.exists(path):
-            stamp = math.nan  # the first epoch's stamp, at publication (_publish_persisted)
+            stamp = math.nan  # the first epoch's stamp, at publication (OutputPolicy.held_events)
             for record in isolated_since_reset(path):
                 name = record.get("sensor_name", "")
                 # by name: the log outlives a reordering of sensor_names
@@ -277,8 +346,8 @@ class FdiNode(LifecycleNode):
                 if index < 0 or not self._pipeline.monitor.active[index]:
                     continue
                 ev = self._pipeline.monitor.isolate(index, "persisted", stamp)
-                self._isolation_reason[index] = "persisted"
-                self._pending_events.append(ev)
+                policy.isolation_reason[index] = "persisted"
+                policy.held_events.append(ev)
                 self.get_logger().warning(
                     f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
                     "reset (persist_isolations; call ~/reset to re-admit)")
@@ -287,25 +356,26 @@ class FdiNode(LifecycleNode):
         self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", OUTPUT_DEPTH)
         self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)
         self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
-        self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "/diagnostics", 10)
         self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
         self._rebuild = False
 
     def _teardown_build(self) -> None:
-        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub", "_calibration_pub"):
-            pub = self.__dict__.pop(attr, None)
+        for pub in (self._fused_pub, self._health_pub, self._events_pub, self._calibration_pub):
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
-        for attr in ("_reset_srv", "_calibrate_srv"):
-            srv = self.__dict__.pop(attr, None)
+        self._fused_pub = self._health_pub = self._events_pub = self._calibration_pub = None
+        for srv in (self._reset_srv, self._calibrate_srv):
             if srv is not None:
                 self.destroy_service(srv)
-        if self._event_log is not None and hasattr(self._event_log, "close"):
+        self._reset_srv = self._calibrate_srv = None
+        if self._event_log is not None:
             self._event_log.close()
         self._event_log = None
         self._pipeline = None
+        self._policy = None
+        self._calibration = None
 
     def _start_io(self) -> None:
         cfg = self.config
@@ -318,22 +388,32 @@ class FdiNode(LifecycleNode):
         self._ever = [n > 0 for n in self._rx]
         self._stale_bytes = b""
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
+        clock = self.get_clock()
         for topic, kind, channels in channel_groups(cfg):
-            self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
-        self._inputs.start()
+            msgtype = conv.INPUT_TYPES[kind]
+            process = self._make_process()
+            if cfg.fast_io:  # raw CDR, taken by the input thread
+                cb = fast_io.raw_input_callback(kind, channels, process, lambda data, k=kind: self._decode(data, k),
+                                                clock)
+                self._inputs.subscribe(msgtype, topic, cb, qos)
+            else:  # plain rclpy: the executor takes them
+                cb = self._guarded(message_callback(kind, channels, process, clock))
+                self._subs.append(self.create_subscription(msgtype, topic, cb, qos))
+        self._inputs.start()  # nothing to start without fast_io
 
     def _stop_io(self) -> None:
-        for sub in self._inputs.clear():  # the input thread has ended
+        for sub in self._inputs.clear() + self._subs:  # the input thread has ended
             self.destroy_subscription(sub)
-        for attr in ("_diag_timer", "_stale_timer"):
-            t = self.__dict__.pop(attr, None)
-            if t is not None:
-                self.destroy_timer(t)
+        self._subs = []
+        if self._stale_timer is not None:
+            self.destroy_timer(self._stale_timer)
+            self._stale_timer = None
         if self._pipeline is not None:
-            try:
-                self._handle(self._pipeline.flush())
-            except Exception as e:  # noqa: BLE001
-                self.get_logger().error(f"flush failed: {e}")
+            with self._lock:
+                try:
+                    self._handle(self._pipeline.flush())
+                except Exception as e:  # noqa: BLE001
+                    self.get_logger().error(f"flush failed: {type(e).__name__}: {e}")
 
     def _locked(self, callback):
         """``callback`` run under the state lock (timers, on the executor's thread)."""
@@ -344,27 +424,40 @@ class FdiNode(LifecycleNode):
                 return callback(*args)
         return run
 
+    def _guarded(self, callback):
+        """An input callback on the executor (fast_io false): under the state lock, and an
+        exception is counted (``internal_errors``), never raised into the executor."""
+        lock = self._lock
+
+        def run(msg):
+            with lock:
+                try:
+                    callback(msg)
+                except Exception as e:  # noqa: BLE001
+                    self._internal_errors += 1
+                    self.get_logger().error(f"input callback: {type(e).__name__}: {e}", throttle_duration_sec=5.0)
+        return run
+
     def destroy_node(self) -> None:
         self._inputs.stop()
         super().destroy_node()
 
     def _restart_diag_timer(self) -> None:
-        t = self.__dict__.pop("_diag_timer", None)
-        if t is not None:
-            self.destroy_timer(t)
+        if self._diag_timer is not None:
+            self.destroy_timer(self._diag_timer)
         self._diag_timer = self.create_timer(self.config.diagnostics_period, self._locked(self._publish_diagnostics))
 
     # ------------------------------------------------------------- data path
-    def _make_callback(self, channels: list[tuple[int, str]], kind: str):
-        """One lean closure per topic: (stamp, value) of each channel -> pipeline -> outputs.
+    def _make_process(self):
+        """One lean closure: (sensor, stamp, value) -> pipeline -> outputs.
 
         A topic may carry several channels (two 3-axis IMUs as six gyros): one
-        subscription, one push per channel, in sensor order. With RAW_INPUTS the closure
-        takes the CDR bytes (raw subscription) and reads stamp and value at their offsets
-        (conversions.raw_*): at 1000 Hz on six topics, building a message object per
-        sample is most of the node's time (issue 5). Bytes of another layout are
-        deserialized and go the message path; bytes that do not deserialize are counted
-        (``bad_messages``) and dropped.
+        subscription, one call per channel, in sensor order. With fast_io the input
+        callback reads stamp and value at their CDR offsets (fast_io.raw_input_callback):
+        at 1000 Hz on six topics, building a message object per sample is most of the
+        node's time (issue 5). Bytes of another layout are deserialized and go the
+        message path; bytes that do not deserialize are counted (``bad_messages``) and
+        dropped.
         """
         push = self._pipeline.push
         handle = self._handle
@@ -390,7 +483,7 @@ class FdiNode(LifecycleNode):
             if results:
                 handle(results)
 
-        return input_callback(kind, channels, process, lambda data: self._decode(data, kind), self.get_clock())
+        return process
 
     def _decode(self, data: bytes, kind: str):
         """The message of bytes the raw reader did not take, or None (counted, logged)."""
@@ -402,85 +495,58 @@ class FdiNode(LifecycleNode):
                                     f"{type(e).__name__}: {e}", throttle_duration_sec=5.0)
             return None
 
-    def _serializers(self) -> tuple:
-        """(fused_imu, health) serializers for the current body_frame_id (a live parameter)."""
+    def _output_builders(self) -> None:
+        """fused_imu and health builders for the current body_frame_id (a live parameter):
+        with fast_io rclpy's bytes from patched templates (fast_io), else message objects."""
         cfg = self.config
-        if self._ser_frame != cfg.body_frame_id:
-            self._ser_frame = cfg.body_frame_id
-            self._ser = (conv.FusedImuSerializer(cfg.body_frame_id),
-                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id))
-        return self._ser
+        frame, names, method = cfg.body_frame_id, list(cfg.sensor_names), cfg.method
+        self._out_frame = frame
+        if cfg.fast_io:
+            self._fused_out = fast_io.FusedImuSerializer(frame)
+            self._health_out = fast_io.HealthSerializer(names, method, frame)
+        else:
+            self._fused_out = lambda r: conv.fused_imu_msg(r, frame)
+            self._health_out = lambda r: conv.health_msg(r, names, method, frame)
 
     def _handle(self, results) -> None:
-        cfg = self.config
-        dec = cfg.health_decimation
+        """Epochs -> OutputPolicy -> the publishers (under the state lock)."""
         if not results:  # the flush at deactivate may have nothing
             return
-        fused_bytes, health_bytes = self._serializers()
-        diag_now = False
-        if self._pending_events:
-            self._publish_persisted(results[0].stamp)
-            diag_now = True
-        for r in results:
-            self._epochs += 1
-            for ev in r.events:
-                self._emit_event(ev)
-                diag_now = True
-            if self._calibration_pending and r.processed and conv.enum_text(r.mode) != "calibrating":
-                self._publish_calibration(r.stamp)
-                diag_now = True
-            w = r.fused_rate
-            # pre-serialized (template patched at fixed offsets): rclpy's bytes of
-            # fused_imu_msg / health_msg without a message object per epoch
-            if w[0] == w[0]:  # finite fused rate (NaN with < 3 usable gyros): publish
-                self._fused_pub.publish(fused_bytes(r))
-            if self._epochs % dec == 0:
-                self._health_pub.publish(health_bytes(r))
-            if r.mode is not self._last_mode:
-                self._last_mode = r.mode
-                diag_now = True
-        self._last_result = r
-        warn = (r.llr > cfg.warn_fraction * r.threshold).tobytes()
-        if warn != self._warn_bytes:
-            self._warn_bytes = warn
-            t = time.monotonic()
-            if t - self._last_warn_publish >= WARN_REPUBLISH_MIN:
-                self._last_warn_publish = t
-                diag_now = True
-        if diag_now:
-            self._publish_diagnostics()
+        cfg = self.config
+        if cfg.body_frame_id != self._out_frame:
+            self._output_builders()
+        self._policy.handle(results, cfg.warn_fraction, cfg.health_decimation)
 
-    def _publish_persisted(self, stamp: float) -> None:
-        """The persisted isolations (isolated at configure), stamped with the first
-        epoch's stamp: published, not logged again."""
-        for ev in self._pending_events:
-            ev = dataclasses.replace(ev, stamp=stamp, onset_stamp=stamp)
-            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
-        self._pending_events.clear()
+    def _publish_fused(self, r) -> None:
+        self._fused_pub.publish(self._fused_out(r))
+
+    def _publish_health(self, r) -> None:
+        self._health_pub.publish(self._health_out(r))
 
     def _on_calibrated(self, stamp: float) -> None:
         """End of a calibration (in the pipeline, before the next epoch): store it."""
         store = self._calibration
         doc = store.snapshot(self._pipeline.monitor, stamp)
         store.save(doc, background=True)
-        self._calibration_pending = "calibrated"
+        self._policy.calibration_pending = "calibrated"
         warnings = self._pipeline.monitor.noise_warnings
         for name, configured, estimate in warnings:
             self.get_logger().warning(
                 f"{name}: noise {estimate:.3g} rad/s measured, noise_std {configured:.3g} rad/s configured "
                 "(off by more than 2x)")
 
-    def _publish_calibration(self, stamp: float) -> None:
+    def _publish_calibration(self, r, source: str) -> None:
         """~/calibration (latched) for the calibration in force."""
-        source, self._calibration_pending = self._calibration_pending, ""
         path = str(self._calibration.path) if self._calibration.path is not None else ""
         self._calibration_pub.publish(conv.calibration_msg(
-            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id))
+            self._pipeline.monitor, r.stamp, source, path, self.config.body_frame_id))
 
-    def _emit_event(self, ev) -> None:
-        """Log (fsync) first, then publish: a published event is always on disk."""
-        if ev.sensor_index >= 0:
-            self._isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
+    def _emit_event(self, ev, fresh: bool) -> None:
+        """Log (fsync) first, then publish: a published event is always on disk. A held
+        (persisted) event is on record already: published only."""
+        if not fresh:
+            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
+            return
         if self._event_log is not None:
             try:
                 self._event_log.append(ev)
@@ -536,37 +602,40 @@ class FdiNode(LifecycleNode):
             self._stale_bytes = stale
             self._publish_diagnostics()
 
-    def sensor_states(self) -> list[SensorState]:
+    def _silent_for(self) -> list[float]:
+        """Node-clock s since each gyro's last message: 0 if one came since the last stale
+        tick, inf if none ever did."""
         now = self._now()
-        ever = getattr(self, "_ever", None)
-        silent = [now - self._seen_at[i] if ever and ever[i] else math.inf for i in range(self.config.m)]
-        return _sensor_states(self._pipeline.monitor, self._last_result, self._rx, self._last_stamp,
-                              self._isolation_reason, silent, self._rejected())
+        return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i] else math.inf
+                for i, n in enumerate(self._rx)]
 
-    def _rejected(self) -> list[dict[str, int]]:
-        """Per sensor: reason -> count, from the pipeline's counters."""
-        counts = self._pipeline.rejected_by_reason  # reason -> (m,) counts
-        return [{k: int(v[i]) for k, v in counts.items()} for i in range(self.config.m)]
+    def _set_fields(self) -> dict[str, Any]:
+        """The node's own SetState fields: messages and exceptions counted, the event log."""
+        log = self._event_log_state()
+        return dict(bad_messages=self._bad_messages, internal_errors=self._internal_errors + self._inputs.errors,
+                    event_log=log, event_log_failures=self._log_failures,
+                    persist_isolations=("off" if not self.config.persist_isolations else
+                                        "on" if log == "ok" else "broken"))
 
     def set_state(self) -> SetState:
-        log = self._event_log_state()
-        return _set_state(self._pipeline.monitor, self.config.method, self._epochs, self._calibration,
-                          self._bad_messages, self._internal_errors + self._inputs.errors,
-                          event_log=log, event_log_failures=self._log_failures,
-                          persist_isolations=("off" if not self.config.persist_isolations else
-                                              "on" if log == "ok" else "broken"),
-                          incomplete_sets=self._pipeline.incomplete_sets,
-                          missing_sets=self._pipeline.missing_sets)
+        """The set status's state now (configured only)."""
+        return set_state(self._pipeline.monitor, self.config.method, self._policy.epochs, self._calibration,
+                         incomplete_sets=self._pipeline.incomplete_sets, missing_sets=self._pipeline.missing_sets,
+                         **self._set_fields())
 
     def _publish_diagnostics(self) -> None:
-        if self._pipeline is None or self.lifecycle_state not in ("active", "inactive"):
+        """/diagnostics now: the gyro, device and set statuses while active, else the
+        lifecycle state (and why the last transition failed)."""
+        state = self.lifecycle_state
+        if state == "finalized":
             return
-        if not hasattr(self, "_seen_at"):
-            return
-        arr = diagnostic_array(self.get_clock().now().to_msg(), self.config.sensor_names,
-                               hardware_ids(self.config), self.sensor_states(), self.set_state(), self.config,
-                               prefix=self.get_name())
-        self._diag_pub.publish(arr)
+        if state == "active" and self._pipeline is not None:
+            statuses = self._policy.statuses(self._pipeline, self.config, self._rx, self._last_stamp,
+                                             self._silent_for(), self._calibration, prefix=self.get_name(),
+                                             **self._set_fields())
+        else:
+            statuses = [lifecycle_status(self.get_name(), state, self._failure)]
+        self._diag_pub.publish(to_array(self.get_clock().now().to_msg(), statuses))
 
     # --------------------------------------------------------------- service
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -578,8 +647,7 @@ class FdiNode(LifecycleNode):
             response.success, response.message = False, "not configured"
             return response
         self._pipeline.reset()
-        self._pending_events.clear()  # persisted isolations not published yet: re-admitted
-        self._calibration_pending = ""
+        self._policy.restart(readmit=True)
         newest = self._pipeline.assembler.newest
         stamp = newest if math.isfinite(newest) else self._now()
         if self._event_log is not None:
@@ -588,10 +656,6 @@ class FdiNode(LifecycleNode):
                 self._log_unsaved, self._log_error = 0, ""  # what was lost is reset now
             except Exception as e:  # noqa: BLE001
                 self._log_failed(e, "the log still holds the isolations before this reset")
-        self._isolation_reason = [""] * self.config.m
-        self._last_result = None
-        self._last_mode = None
-        self._warn_bytes = b""
         self.get_logger().info("reset: all gyros re-admitted, calibrating again")
         self._publish_diagnostics()
         response.success = True
@@ -606,10 +670,7 @@ class FdiNode(LifecycleNode):
                 return response
             monitor = self._pipeline.monitor
             monitor.recalibrate()
-            self._calibration_pending = ""
-            self._last_result = None
-            self._last_mode = None
-            self._warn_bytes = b""
+            self._policy.restart(readmit=False)
             n = int(sum(bool(a) for a in monitor.active))
             self.get_logger().info(f"calibrate: calibrating again with the {n} active gyros")
             self._publish_diagnostics()
@@ -659,8 +720,9 @@ def make_executor():
     """SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental
     EventsExecutor. It stays opt-in: in trials here (rclpy 7.1.6, Fast DDS) it delivered
     no message at all, to this lifecycle node, to the plain relay and to a plain node in
-    one process, spun at 100 % CPU and ignored SIGTERM. The input subscriptions are not
-    the executor's anyway (inputs.InputLoop): it runs timers, services and parameters."""
+    one process, spun at 100 % CPU and ignored SIGTERM. With fast_io the input
+    subscriptions are not the executor's anyway (fast_io.InputLoop): it runs timers,
+    services and parameters."""
     if os.environ.get("FDI_NODE_EXECUTOR") == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
@@ -668,20 +730,19 @@ def make_executor():
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``fdi_node``; exit code 1 when autostart's configure fails."""
+    """Console script ``fdi_node``; exit code 1 when autostart's configure or activate
+    fails (the node logs why). With fast_io the process-wide interpreter settings are
+    made here (fast_io.tune_interpreter), after autostart: gc.freeze then covers the
+    pipeline built at configure."""
     rclpy.init(args=args)
     node = FdiNode()
     rc = 0
     try:
-        if node.get_parameter("autostart").value:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                err = node.config_error
-                print(f"fdi_node: configure failed: {err}", file=sys.stderr)
-                rc = 1
-            elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
-                print("fdi_node: activate failed", file=sys.stderr)
-                rc = 1
-        if rc == 0:
+        if not node.autostart():
+            rc = 1
+        else:
+            if node.get_parameter("fast_io").value is True:
+                fast_io.tune_interpreter()
             executor = make_executor()
             executor.add_node(node)
             executor.spin()

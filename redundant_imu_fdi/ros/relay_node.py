@@ -5,6 +5,7 @@ Same parameters file, same input topics, QoS, callbacks and sample-set assembler
 ``~/fused_imu`` whose angular_velocity.x is the plain mean of the present rates — no
 parity, filter or test. The latency ratio fdi_node / relay_node is then the cost of the
 FDI alone, and holds on a noisy machine. A plain (not lifecycle) node: it starts at once.
+``fast_io`` chooses its input and output paths as it does fdi_node's (ros/fast_io.py).
 """
 from __future__ import annotations
 
@@ -21,8 +22,9 @@ from sensor_msgs.msg import Imu
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
+from . import fast_io
 from .fdi_node import DESCRIPTIONS, make_executor
-from .inputs import InputLoop, channel_groups, input_callback, input_qos
+from .inputs import channel_groups, input_qos, message_callback
 from .names import check_topics
 
 NODE_NAME = "fdi_relay"
@@ -46,19 +48,31 @@ class RelayNode(Node):
         self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,
                                             cfg.time_jump_threshold, cfg.saturation_limit)
         self._pub = self.create_publisher(Imu, "~/fused_imu", 10)
-        # the Imu the relay publishes (frame, covariance[0] = -1 flags), serialized once and
-        # patched per set: the same per-epoch work as fdi_node's FusedImuSerializer
-        self._serialize = conv.FusedImuSerializer(cfg.body_frame_id)
+        # the Imu the relay publishes (frame, covariance[0] = -1 flags); with fast_io
+        # serialized once and patched per set: the same per-epoch work as fdi_node's
+        frame = cfg.body_frame_id
+        self._serialize = (fast_io.FusedImuSerializer(frame) if cfg.fast_io
+                           else lambda r: conv.fused_imu_msg(r, frame))
         self._bad_messages = 0
+        push, publish = self.assembler.push, self._publish
+
+        def process(i: int, stamp: float, value: float) -> None:  # per sample: locals only
+            sets = push(i, stamp, value)
+            if sets:
+                publish(sets)
+        self._process = process
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
-        self._inputs = InputLoop(self, threading.Lock())  # fdi_node's input thread
+        self._inputs = fast_io.InputLoop(self, threading.Lock())  # fdi_node's input thread
         for topic, kind, channels in channel_groups(cfg):
-            self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
-        self._inputs.start()
+            if cfg.fast_io:
+                self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
+            else:
+                self.create_subscription(conv.INPUT_TYPES[kind], topic, message_callback(
+                    kind, channels, self._process, self.get_clock()), qos)
+        self._inputs.start()  # nothing to start without fast_io
 
     def _make_callback(self, channels: list[tuple[int, str]], kind: str):
-        """fdi_node's input path (input_callback) into the assembler alone."""
-        push, publish = self.assembler.push, self._publish
+        """fdi_node's raw input path (fast_io.raw_input_callback) into the assembler alone."""
         msgtype = conv.INPUT_TYPES[kind]
 
         def decode(data):
@@ -69,12 +83,7 @@ class RelayNode(Node):
                 self.get_logger().error(f"undecodable {kind} message dropped: {e}", throttle_duration_sec=5.0)
                 return None
 
-        def process(i: int, stamp: float, value: float) -> None:
-            sets = push(i, stamp, value)
-            if sets:
-                publish(sets)
-
-        return input_callback(kind, channels, process, decode, self.get_clock())
+        return fast_io.raw_input_callback(kind, channels, self._process, decode, self.get_clock())
 
     def destroy_node(self) -> None:
         self._inputs.stop()
@@ -105,6 +114,8 @@ def main(args: list[str] | None = None) -> int:
         print(f"relay_node: bad parameter {e}", file=sys.stderr)
         rclpy.shutdown()
         sys.exit(1)
+    if node.config.fast_io:
+        fast_io.tune_interpreter()  # as fdi_node's main() does
     executor = make_executor()  # fdi_node's: both nodes spin alike
     executor.add_node(node)
     try:

@@ -1,0 +1,460 @@
+"""What the FDI publishes, and when: one policy for fdi_node and ``replay`` (no ROS here).
+
+:class:`OutputPolicy` takes the pipeline's epochs and tells an :class:`Outputs` (the
+node's publishers, the replay's MCAP writer) what to publish for each: the fused rate,
+``~/health``, isolation events, ``~/calibration`` and when ``/diagnostics`` is due.
+:func:`diagnostic_statuses` decides what /diagnostics says (levels, messages, key-values);
+ros/diagnostics.py only packs those statuses into a DiagnosticArray.
+
+Per epoch, in this order (node and replay alike):
+
+- held events (persisted isolations, restored at configure) go out with the first
+  epoch, stamped with its stamp (data time, like every other event);
+- each of the epoch's events; then ``~/calibration`` if a calibration ended or was
+  loaded (at the first processed epoch out of calibrating);
+- ``~/fused_imu`` when the fused rate is finite (NaN with < 3 usable gyros);
+- ``~/health`` every ``health_decimation`` epochs (the N-th, 2N-th, ..., counted from 1);
+- /diagnostics at once (at most one array per epoch) on an event, a published
+  calibration, a mode change, and a change of the WARN flags (llr > warn_fraction * B),
+  the latter at most every WARN_REPUBLISH_MIN s of data time: a flip inside that window
+  is published at the first epoch after it, so none is lost; with ``periodic`` (the
+  replay) also every ``periodic`` s of data time. The node adds its own periodic array
+  on a node-clock timer, and one when a gyro goes STALE (node-clock silence).
+
+Decision where the issue is silent: the WARN limit runs on data time in both (it was
+wall-clock time in the node, and absent in the replay): the same epochs then give the
+same arrays in both, and a bag replayed at 4x into the node may publish 4x as often.
+
+Diagnostics levels (first match wins):
+
+Per gyro: ERROR when isolated (the reason in the message; an isolation is the stronger
+statement than silence, so it beats STALE); STALE when no message arrived for
+``stale_timeout`` s (node clock in the node, data time in the replay; or none ever);
+WARN when llr > warn_fraction * B; WARN when its configured noise_std is off the noise
+estimated from data by more than 2x (both values in the message; until the next
+calibration); OK otherwise.
+Per device: the worst of its channels, ERROR > STALE > WARN > OK (the channel order).
+Set: ERROR with capability none (no FDI left); STALE when every gyro is stale; ERROR
+when a fault was detected but is not isolable, or when the statistics are inconsistent
+(more alarms than one fault explains: isolations held until they clear; the reason in
+the message); WARN when a gyro is isolated or only detection is left, at low
+sensitivity, when the stored calibration could not be used or stored (the reason), or
+when a noise_std is off by more than 2x; OK otherwise (calibrating included); the other
+conditions' messages appended. A failing event log (a record not written, or the log
+found unwritable) makes the set ERROR whatever the rest says, with the reason first
+(issue 11): an isolation that is not on disk is not restored by persist_isolations.
+
+Statuses are named "<prefix>: <gyro>", "<prefix>: device <device>" and "<prefix>: gyro
+set", the prefix being the node's name, so diagnostic_aggregator groups them by node and
+two FDI nodes (two gyro clusters) on one /diagnostics stay apart. While the node is not
+active, :func:`lifecycle_status` is the one status it publishes, under the set's name.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Protocol, Sequence
+
+#: DiagnosticStatus levels (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2, STALE 3).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+PREFIX = "redundant_imu_fdi"
+#: /diagnostics at once on a WARN flip at most this often, s of data time; isolations,
+#: calibrations and mode changes are always at once.
+WARN_REPUBLISH_MIN = 0.1
+#: The set status WARNs below this test sensitivity (Monitor.sensitivity).
+LOW_SENSITIVITY = 0.5
+#: Severity of a level for the device status (ERROR > STALE > WARN > OK, as per gyro).
+_SEVERITY = {OK: 0, WARN: 1, STALE: 2, ERROR: 3}
+
+
+def enum_text(value) -> str:
+    """Enum (str subclass) or str -> its string value (a core Mode, Capability or reason)."""
+    return getattr(value, "value", value)
+
+
+# ----------------------------------------------------------------------- state
+@dataclass
+class SensorState:
+    """What is known of one gyro at publication time."""
+
+    llr: float = 0.0
+    parity: float = 0.0
+    modified_parity: float = 0.0
+    samples: int = 0                      # samples received (valid or not)
+    rejected: Mapping[str, int] = field(default_factory=dict)   # reason -> count
+    active: bool = True
+    isolation_reason: str = ""            # "" while active
+    last_stamp: float = float("nan")      # stamp of the last sample (s)
+    silent_for: float = float("inf")      # s since the last message (inf: never)
+    noise_estimate: float = float("nan")  # rad/s, from data at the end of calibration
+    noise_std: float = float("nan")       # rad/s, what the test runs on
+    noise_configured: float = 0.0         # rad/s, the noise_std parameter (0 = estimate)
+    noise_warning: bool = False           # configured off the estimate by more than 2x
+
+
+@dataclass
+class SetState:
+    """What is known of the gyro set at publication time."""
+
+    mode: str = "calibrating"
+    capability: str = "isolation"
+    method: str = "advanced"
+    threshold: float = 0.0
+    epochs: int = 0
+    sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
+    fault_detected: bool = False  # latched "detected, not isolable"
+    bad_messages: int = 0  # input messages that could not be read
+    internal_errors: int = 0  # exceptions caught in the per-message path
+    event_log: str = "off"  # "ok", "off", or why it fails ("" is never used)
+    event_log_failures: int = 0  # records (isolations, resets) that did not reach the disk
+    persist_isolations: str = "off"  # "on", "off" or "broken" (an isolation is not on disk)
+    incomplete_sets: int = 0  # sets emitted without an active gyro's sample (lost, late, wait over)
+    missing_sets: int = 0  # sets of which no sample came at all (gaps in the set stamps)
+    inconsistent: bool = False  # Monitor.inconsistent: isolations held back (latched)
+    inconsistent_reason: str = ""
+    calibration: str = ""  # the stored calibration's status (calibration_file.CalibrationStore)
+    calibration_warning: str = ""  # why it was not used / not stored ("" = nothing to say)
+
+
+@dataclass
+class Status:
+    """One DiagnosticStatus, ROS-free: level (OK..STALE), name, hardware_id, message and
+    the key-value pairs in order."""
+
+    level: int
+    name: str
+    hardware_id: str
+    message: str
+    values: list[tuple[str, str]] = field(default_factory=list)
+
+
+def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[float],
+                  isolation_reason: Sequence[str], silent_for: Sequence[float],
+                  rejected: Sequence[Mapping[str, int]]) -> list[SensorState]:
+    """One SensorState per sensor from the Monitor and its last EpochResult (None: none
+    yet); the rest is what the caller counts (messages, stamps, silence, rejects)."""
+    active = monitor.active
+    estimate, in_use = monitor.noise_estimate, monitor.noise_std
+    configured = monitor.config.noise_std
+    warned = {w[0] for w in monitor.noise_warnings}
+    out = []
+    for i, name in enumerate(monitor.names):
+        out.append(SensorState(
+            llr=float(result.llr[i]) if result is not None else 0.0,
+            parity=float(result.parity[i]) if result is not None else 0.0,
+            modified_parity=float(result.modified_parity[i]) if result is not None else 0.0,
+            samples=int(samples[i]), rejected=rejected[i], active=bool(active[i]),
+            isolation_reason=isolation_reason[i] if not active[i] else "",
+            last_stamp=float(last_stamp[i]), silent_for=float(silent_for[i]),
+            noise_estimate=float(estimate[i]), noise_std=float(in_use[i]),
+            noise_configured=float(configured[i]), noise_warning=name in warned))
+    return out
+
+
+def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,
+              internal_errors: int = 0, **counts: Any) -> SetState:
+    """The SetState of the Monitor; ``calibration`` a calibration_file.CalibrationStore;
+    ``counts``: the caller's other SetState fields (event log, dropped sets)."""
+    return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability), method=method,
+                    threshold=float(monitor.threshold), epochs=int(epochs), sensitivity=monitor.sensitivity,
+                    fault_detected=monitor.fault_detected, bad_messages=int(bad_messages),
+                    internal_errors=int(internal_errors), inconsistent=bool(monitor.inconsistent),
+                    inconsistent_reason=monitor.inconsistent_reason if monitor.inconsistent else "",
+                    calibration=calibration.status if calibration is not None else "off",
+                    calibration_warning=calibration.warning if calibration is not None else "",
+                    **counts)
+
+
+def rejected_counts(pipeline, m: int) -> list[dict[str, int]]:
+    """Per sensor: reason -> count, from the pipeline's counters."""
+    counts = pipeline.rejected_by_reason  # reason -> (m,) counts
+    return [{k: int(v[i]) for k, v in counts.items()} for i in range(m)]
+
+
+def hardware_ids(config) -> list[str]:
+    """The hardware_id of each channel: its device's name (``FdiConfig.devices()``:
+    device_names, else the topic)."""
+    index, names = config.devices()
+    return [names[d] for d in index]
+
+
+# ------------------------------------------------------------------ statuses
+def sensor_level(s: SensorState, threshold: float, warn_fraction: float, stale_timeout: float) -> int:
+    if not s.active:
+        return ERROR
+    if s.silent_for > stale_timeout:
+        return STALE
+    if _llr_warn(s, threshold, warn_fraction):
+        return WARN
+    if s.noise_warning:
+        return WARN
+    return OK
+
+
+def _llr_warn(s: SensorState, threshold: float, warn_fraction: float) -> bool:
+    return threshold > 0.0 and s.llr > warn_fraction * threshold
+
+
+def diagnostic_statuses(names: Sequence[str], hardware_ids: Sequence[str], sensors: Sequence[SensorState],
+                        set_state: SetState, warn_fraction: float, stale_timeout: float,
+                        prefix: str = PREFIX) -> list[Status]:
+    """Per gyro, per device, then the set (module docstring). ``hardware_ids``: the
+    device name of each channel (channels with the same one are one device)."""
+    wf, stale = float(warn_fraction), float(stale_timeout)
+    out: list[Status] = []
+    levels, messages = [], []
+    for name, hw, s in zip(names, hardware_ids, sensors):
+        level = sensor_level(s, set_state.threshold, wf, stale)
+        levels.append(level)
+        if level == ERROR:
+            message = f"isolated ({s.isolation_reason or 'unknown'})"
+        elif level == STALE:
+            message = ("no message received" if s.silent_for == math.inf
+                       else f"no message for {s.silent_for:.1f} s")
+        elif level == WARN and _llr_warn(s, set_state.threshold, wf):
+            message = f"llr {s.llr:.3g} above {wf:g} of threshold {set_state.threshold:.3g}"
+        elif level == WARN:
+            message = _noise_message(s)
+        else:
+            message = "ok"
+        messages.append(message)
+        rejected_total = sum(s.rejected.values())
+        values = [
+            ("llr", _f(s.llr)), ("threshold", _f(set_state.threshold)),
+            ("parity", _f(s.parity)), ("modified_parity", _f(s.modified_parity)),
+            ("samples", str(s.samples)), ("rejected", str(rejected_total)),
+        ]
+        values += [(f"rejected_{reason}", str(n)) for reason, n in sorted(s.rejected.items())]
+        values += [("active", str(s.active).lower()), ("last_stamp", _f(s.last_stamp, ".9f"))]
+        values += [("noise_estimate", _f(s.noise_estimate)), ("noise_std", _f(s.noise_std)),
+                   ("noise_configured", _f(s.noise_configured)),
+                   ("noise_warning", str(s.noise_warning).lower())]
+        if not s.active:
+            values.append(("isolation_reason", s.isolation_reason))
+        out.append(Status(level, f"{prefix}: {name}", hw, message, values))
+
+    devices: dict[str, list[int]] = {}
+    for i, hw in enumerate(hardware_ids[: len(sensors)]):
+        devices.setdefault(hw, []).append(i)
+    for hw, channels in devices.items():
+        out.append(_device_status(prefix, hw, channels, names, sensors, levels, messages))
+    out.append(_set_status(prefix, names, sensors, levels, set_state))
+    return out
+
+
+def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState], levels: list[int],
+                set_state: SetState) -> Status:
+    active = sum(1 for s in sensors if s.active)
+    isolated = len(sensors) - active
+    conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
+    if set_state.capability == "none":
+        conditions.append((ERROR, f"{active} gyros active: fused rate only, no FDI"))
+    if levels and all(lv == STALE for lv in levels):
+        conditions.append((STALE, "no gyro is publishing"))
+    if set_state.fault_detected:
+        conditions.append((ERROR, f"fault detected, not isolable ({active} active)"))
+    if set_state.inconsistent:
+        conditions.append((ERROR, f"inconsistent: {set_state.inconsistent_reason or 'more alarms than one fault explains'}"
+                                  "; nothing isolated until the statistics clear"))
+    if (isolated or set_state.capability == "detection_only") and set_state.capability != "none":
+        conditions.append((WARN, f"{isolated} isolated, {active} active, capability {set_state.capability}"))
+    if set_state.sensitivity < LOW_SENSITIVITY:
+        conditions.append((WARN, f"sensitivity {set_state.sensitivity:.2f}: calibration saw too little motion to "
+                                 f"learn the misalignment; call ~/reset while moving"))
+    if set_state.calibration_warning:
+        conditions.append((WARN, set_state.calibration_warning))
+    noisy = [n for n, s in zip(names, sensors) if s.noise_warning]
+    if noisy:
+        conditions.append((WARN, f"noise_std off the estimate by more than 2x on {', '.join(noisy)}"))
+    if conditions:
+        level = conditions[0][0]
+        message = "; ".join(m for _, m in conditions)
+    else:
+        level, message = OK, f"{set_state.mode}, {active} active"
+    if set_state.event_log not in ("ok", "off"):
+        log_msg = (f"event log failing ({set_state.event_log}): {set_state.event_log_failures} record(s) "
+                   "not on disk" + ("; persist_isolations broken" if set_state.persist_isolations == "broken"
+                                    else ""))
+        message = log_msg if level == OK else f"{log_msg}; {message}"
+        level = ERROR
+    values = [("mode", set_state.mode), ("active", str(active)), ("capability", set_state.capability),
+              ("method", set_state.method), ("threshold", _f(set_state.threshold)),
+              ("epochs", str(set_state.epochs)), ("sensitivity", _f(set_state.sensitivity, ".3f")),
+              ("fault_detected", str(set_state.fault_detected).lower()),
+              ("inconsistent", str(set_state.inconsistent).lower()),
+              ("bad_messages", str(set_state.bad_messages)),
+              ("internal_errors", str(set_state.internal_errors)),
+              ("incomplete_sets", str(set_state.incomplete_sets)), ("missing_sets", str(set_state.missing_sets)),
+              ("event_log", set_state.event_log), ("event_log_failures", str(set_state.event_log_failures)),
+              ("persist_isolations", set_state.persist_isolations),
+              ("calibration", set_state.calibration)]
+    if set_state.inconsistent:
+        values.append(("inconsistent_reason", set_state.inconsistent_reason))
+    return Status(level, f"{prefix}: gyro set", prefix, message, values)
+
+
+def _noise_message(s: SensorState) -> str:
+    return (f"noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s configured: "
+            f"off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)")
+
+
+def _device_status(prefix: str, device: str, channels: list[int], names: Sequence[str],
+                   sensors: Sequence[SensorState], levels: list[int], messages: list[str]) -> Status:
+    """The device's status: the worst level of its channels, naming the channels at it."""
+    level = max((levels[i] for i in channels), key=_SEVERITY.__getitem__)
+    n = len(channels)
+    active = sum(1 for i in channels if sensors[i].active)
+    if level == OK:
+        message = f"ok, {n} channel{'s' if n != 1 else ''}"
+    else:
+        worst = [i for i in channels if levels[i] == level]
+        message = "; ".join(f"{names[i]}: {messages[i]}" for i in worst)
+    llr = [sensors[i].llr for i in channels if sensors[i].active]
+    values = [("channels", ", ".join(names[i] for i in channels)), ("active", str(active)),
+              ("isolated", str(n - active)), ("llr_max", _f(max(llr) if llr else 0.0))]
+    return Status(level, f"{prefix}: device {device}", device, message, values)
+
+
+def lifecycle_status(prefix: str, state: str, error: str = "") -> Status:
+    """The one status while the node is not active, under the set status's name (so an
+    aggregator or dashboard that watches the set sees it): WARN unconfigured or inactive
+    (no monitoring, nothing fused), ERROR when the last configure or activate failed,
+    with the reason (the parameter named first, as ConfigError gives it)."""
+    if error:
+        level, message = ERROR, f"{state}: {error}"
+    elif state == "inactive":
+        level, message = WARN, "inactive: not monitoring, nothing published (activate to resume)"
+    else:
+        level, message = WARN, f"{state}: not monitoring (configure and activate to start)"
+    values = [("lifecycle_state", state)]
+    if error:
+        values.append(("error", error))
+    return Status(level, f"{prefix}: gyro set", prefix, message, values)
+
+
+def _f(x: float, fmt: str = ".6g") -> str:
+    return format(float(x), fmt)
+
+
+# -------------------------------------------------------------------- policy
+class Outputs(Protocol):
+    """Where OutputPolicy's decisions go: fdi_node's publishers, the replay's MCAP."""
+
+    def fused(self, result) -> None: ...
+
+    def health(self, result) -> None: ...
+
+    def event(self, event, fresh: bool) -> None:
+        """``fresh``: False for a held event (on record already, e.g. in the event log)."""
+
+    def calibration(self, result, source: str) -> None: ...
+
+    def diagnostics(self, stamp: float) -> None: ...
+
+
+class OutputPolicy:
+    """Per-epoch publication decisions (module docstring) and what the diagnostics read
+    of the epochs: the epoch count, the last result, each gyro's isolation reason.
+
+    ``periodic``: /diagnostics also every ``periodic`` s of data time (the replay); None
+    when the caller publishes periodically on a clock of its own (the node's timer).
+    """
+
+    def __init__(self, m: int, outputs: Outputs, periodic: float | None = None) -> None:
+        self.outputs = outputs
+        self.periodic = periodic
+        self.epochs = 0
+        self.last_result = None
+        self.isolation_reason = [""] * m
+        #: "loaded" / "calibrated": ~/calibration is due at the first monitored epoch
+        self.calibration_pending = ""
+        #: events published with the first epoch, stamped with it (persisted isolations)
+        self.held_events: list = []
+        self._mode = None
+        self._no_warn = bytes(m)  # the flags with no threshold yet (none set)
+        self._warn: bytes | None = None  # WARN flags of the last epoch (None: no epoch yet)
+        self._warn_due = False  # a WARN change not published yet (inside the limit)
+        self._warn_at = -math.inf  # data time of the last array published on a WARN change
+        self._next_periodic = -math.inf
+
+    def restart(self, readmit: bool) -> None:
+        """After ~/reset (``readmit``: isolations cleared) or ~/calibrate: the next epoch
+        is a first one again (mode and WARN flags published afresh)."""
+        if readmit:
+            self.isolation_reason = [""] * len(self.isolation_reason)
+            self.held_events.clear()  # persisted isolations not published yet: re-admitted
+        self.calibration_pending = ""
+        self.last_result = None
+        self._mode = None
+        self._warn = None
+        self._warn_due = False
+
+    def handle(self, results, warn_fraction: float, health_decimation: int) -> None:
+        """The epochs ``results`` (in order) through the policy, to ``outputs``.
+        ``warn_fraction`` and ``health_decimation`` are passed per call: both are live
+        parameters of the node."""
+        out = self.outputs
+        for r in results:
+            diag = False
+            if self.held_events:
+                held, self.held_events = self.held_events, []
+                for ev in held:
+                    if ev.sensor_index >= 0:
+                        self.isolation_reason[ev.sensor_index] = enum_text(ev.reason)
+                    out.event(_restamped(ev, r.stamp), False)
+                diag = True
+            self.epochs += 1
+            for ev in r.events:
+                if ev.sensor_index >= 0:
+                    self.isolation_reason[ev.sensor_index] = enum_text(ev.reason)
+                out.event(ev, True)
+                diag = True
+            if self.calibration_pending and r.processed and enum_text(r.mode) != "calibrating":
+                source, self.calibration_pending = self.calibration_pending, ""
+                out.calibration(r, source)
+                diag = True
+            w = r.fused_rate
+            if w[0] == w[0]:  # finite fused rate (NaN with < 3 usable gyros)
+                out.fused(r)
+            if self.epochs % health_decimation == 0:
+                out.health(r)
+            if r.mode is not self._mode:
+                self._mode = r.mode
+                diag = True
+            self.last_result = r
+            thr = r.threshold
+            warn = (r.llr > warn_fraction * thr).tobytes() if thr > 0.0 else self._no_warn
+            if warn != self._warn:
+                self._warn_due = self._warn is not None  # a first epoch is published anyway
+                self._warn = warn
+            if self._warn_due and r.stamp - self._warn_at >= WARN_REPUBLISH_MIN:
+                self._warn_at = r.stamp
+                diag = True
+            if self.periodic is not None and r.stamp >= self._next_periodic:
+                diag = True
+            if diag:
+                self._warn_due = False  # the array shows the flags of this epoch
+                if self.periodic is not None:
+                    self._next_periodic = r.stamp + self.periodic
+                out.diagnostics(r.stamp)
+
+    def statuses(self, pipeline, config, samples: Sequence[int], last_stamp: Sequence[float],
+                 silent_for: Sequence[float], calibration=None, prefix: str = PREFIX,
+                 **set_fields: Any) -> list[Status]:
+        """/diagnostics now: the pipeline's state, this policy's record of the epochs and
+        the caller's counters (messages per gyro, last stamps, silence; ``set_fields``:
+        bad_messages, internal_errors, the event log's state)."""
+        monitor = pipeline.monitor
+        sensors = sensor_states(monitor, self.last_result, samples, last_stamp, self.isolation_reason,
+                                silent_for, rejected_counts(pipeline, config.m))
+        st = set_state(monitor, config.method, self.epochs, calibration,
+                       incomplete_sets=pipeline.incomplete_sets, missing_sets=pipeline.missing_sets,
+                       **set_fields)
+        return diagnostic_statuses(config.sensor_names, hardware_ids(config), sensors, st,
+                                   config.warn_fraction, config.stale_timeout, prefix)
+
+
+def _restamped(event, stamp: float):
+    import dataclasses
+
+    return dataclasses.replace(event, stamp=stamp, onset_stamp=stamp)
