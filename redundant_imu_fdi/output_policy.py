@@ -108,7 +108,7 @@ class SetState:
     event_log: str = "off"  # "ok", "off", or why it fails ("" is never used)
     event_log_failures: int = 0  # records (isolations, resets) that did not reach the disk
     persist_isolations: str = "off"  # "on", "off" or "broken" (an isolation is not on disk)
-    incomplete_sets: int = 0  # sets emitted without an active gyro's sample (lost, late, wait over)
+    incomplete_sets: int = 0  # sets without an active gyro's sample (lost, late, wait over)
     missing_sets: int = 0  # sets of which no sample came at all (gaps in the set stamps)
     inconsistent: bool = False  # Monitor.inconsistent: isolations held back (latched)
     inconsistent_reason: str = ""
@@ -155,11 +155,13 @@ def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_me
               internal_errors: int = 0, **counts: Any) -> SetState:
     """The SetState of the Monitor; ``calibration`` a calibration_file.CalibrationStore;
     ``counts``: the caller's other SetState fields (event log, dropped sets)."""
-    return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability), method=method,
-                    threshold=float(monitor.threshold), epochs=int(epochs), sensitivity=monitor.sensitivity,
-                    fault_detected=monitor.fault_detected, bad_messages=int(bad_messages),
-                    internal_errors=int(internal_errors), inconsistent=bool(monitor.inconsistent),
-                    inconsistent_reason=monitor.inconsistent_reason if monitor.inconsistent else "",
+    inconsistent = bool(monitor.inconsistent)
+    return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability),
+                    method=method, threshold=float(monitor.threshold), epochs=int(epochs),
+                    sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
+                    bad_messages=int(bad_messages), internal_errors=int(internal_errors),
+                    inconsistent=inconsistent,
+                    inconsistent_reason=monitor.inconsistent_reason if inconsistent else "",
                     calibration=calibration.status if calibration is not None else "off",
                     calibration_warning=calibration.warning if calibration is not None else "",
                     **counts)
@@ -179,7 +181,8 @@ def hardware_ids(config) -> list[str]:
 
 
 # ------------------------------------------------------------------ statuses
-def sensor_level(s: SensorState, threshold: float, warn_fraction: float, stale_timeout: float) -> int:
+def sensor_level(s: SensorState, threshold: float, warn_fraction: float,
+                 stale_timeout: float) -> int:
     if not s.active:
         return ERROR
     if s.silent_for > stale_timeout:
@@ -195,24 +198,24 @@ def _llr_warn(s: SensorState, threshold: float, warn_fraction: float) -> bool:
     return threshold > 0.0 and s.llr > warn_fraction * threshold
 
 
-def diagnostic_statuses(names: Sequence[str], hardware_ids: Sequence[str], sensors: Sequence[SensorState],
-                        set_state: SetState, warn_fraction: float, stale_timeout: float,
-                        prefix: str = PREFIX) -> list[Status]:
-    """Per gyro, per device, then the set (module docstring). ``hardware_ids``: the
-    device name of each channel (channels with the same one are one device)."""
+def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
+                        sensors: Sequence[SensorState], state: SetState, warn_fraction: float,
+                        stale_timeout: float, prefix: str = PREFIX) -> list[Status]:
+    """Per gyro, per device, then the set (module docstring). ``hardware``: the device
+    name of each channel (hardware_ids(); channels with the same one are one device)."""
     wf, stale = float(warn_fraction), float(stale_timeout)
     out: list[Status] = []
     levels, messages = [], []
-    for name, hw, s in zip(names, hardware_ids, sensors):
-        level = sensor_level(s, set_state.threshold, wf, stale)
+    for name, hw, s in zip(names, hardware, sensors):
+        level = sensor_level(s, state.threshold, wf, stale)
         levels.append(level)
         if level == ERROR:
             message = f"isolated ({s.isolation_reason or 'unknown'})"
         elif level == STALE:
             message = ("no message received" if s.silent_for == math.inf
                        else f"no message for {s.silent_for:.1f} s")
-        elif level == WARN and _llr_warn(s, set_state.threshold, wf):
-            message = f"llr {s.llr:.3g} above {wf:g} of threshold {set_state.threshold:.3g}"
+        elif level == WARN and _llr_warn(s, state.threshold, wf):
+            message = f"llr {s.llr:.3g} above {wf:g} of threshold {state.threshold:.3g}"
         elif level == WARN:
             message = _noise_message(s)
         else:
@@ -220,7 +223,7 @@ def diagnostic_statuses(names: Sequence[str], hardware_ids: Sequence[str], senso
         messages.append(message)
         rejected_total = sum(s.rejected.values())
         values = [
-            ("llr", _f(s.llr)), ("threshold", _f(set_state.threshold)),
+            ("llr", _f(s.llr)), ("threshold", _f(state.threshold)),
             ("parity", _f(s.parity)), ("modified_parity", _f(s.modified_parity)),
             ("samples", str(s.samples)), ("rejected", str(rejected_total)),
         ]
@@ -234,72 +237,78 @@ def diagnostic_statuses(names: Sequence[str], hardware_ids: Sequence[str], senso
         out.append(Status(level, f"{prefix}: {name}", hw, message, values))
 
     devices: dict[str, list[int]] = {}
-    for i, hw in enumerate(hardware_ids[: len(sensors)]):
+    for i, hw in enumerate(hardware[: len(sensors)]):
         devices.setdefault(hw, []).append(i)
     for hw, channels in devices.items():
         out.append(_device_status(prefix, hw, channels, names, sensors, levels, messages))
-    out.append(_set_status(prefix, names, sensors, levels, set_state))
+    out.append(_set_status(prefix, names, sensors, levels, state))
     return out
 
 
-def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState], levels: list[int],
-                set_state: SetState) -> Status:
+def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState],
+                levels: list[int], st: SetState) -> Status:
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
     conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
-    if set_state.capability == "none":
+    if st.capability == "none":
         conditions.append((ERROR, f"{active} gyros active: fused rate only, no FDI"))
     if levels and all(lv == STALE for lv in levels):
         conditions.append((STALE, "no gyro is publishing"))
-    if set_state.fault_detected:
+    if st.fault_detected:
         conditions.append((ERROR, f"fault detected, not isolable ({active} active)"))
-    if set_state.inconsistent:
-        conditions.append((ERROR, f"inconsistent: {set_state.inconsistent_reason or 'more alarms than one fault explains'}"
-                                  "; nothing isolated until the statistics clear"))
-    if (isolated or set_state.capability == "detection_only") and set_state.capability != "none":
-        conditions.append((WARN, f"{isolated} isolated, {active} active, capability {set_state.capability}"))
-    if set_state.sensitivity < LOW_SENSITIVITY:
-        conditions.append((WARN, f"sensitivity {set_state.sensitivity:.2f}: calibration saw too little motion to "
-                                 f"learn the misalignment; call ~/reset while moving"))
-    if set_state.calibration_warning:
-        conditions.append((WARN, set_state.calibration_warning))
+    if st.inconsistent:
+        why = st.inconsistent_reason or "more alarms than one fault explains"
+        conditions.append((ERROR, f"inconsistent: {why}; nothing isolated until the statistics "
+                                  "clear"))
+    if (isolated or st.capability == "detection_only") and st.capability != "none":
+        conditions.append((WARN, f"{isolated} isolated, {active} active, "
+                                 f"capability {st.capability}"))
+    if st.sensitivity < LOW_SENSITIVITY:
+        conditions.append((WARN, f"sensitivity {st.sensitivity:.2f}: calibration saw too little "
+                                 "motion to learn the misalignment; call ~/reset while moving"))
+    if st.calibration_warning:
+        conditions.append((WARN, st.calibration_warning))
     noisy = [n for n, s in zip(names, sensors) if s.noise_warning]
     if noisy:
-        conditions.append((WARN, f"noise_std off the estimate by more than 2x on {', '.join(noisy)}"))
+        conditions.append((WARN, "noise_std off the estimate by more than 2x on "
+                                 + ", ".join(noisy)))
     if conditions:
         level = conditions[0][0]
         message = "; ".join(m for _, m in conditions)
     else:
-        level, message = OK, f"{set_state.mode}, {active} active"
-    if set_state.event_log not in ("ok", "off"):
-        log_msg = (f"event log failing ({set_state.event_log}): {set_state.event_log_failures} record(s) "
-                   "not on disk" + ("; persist_isolations broken" if set_state.persist_isolations == "broken"
-                                    else ""))
+        level, message = OK, f"{st.mode}, {active} active"
+    if st.event_log not in ("ok", "off"):
+        log_msg = (f"event log failing ({st.event_log}): {st.event_log_failures} record(s) "
+                   "not on disk")
+        if st.persist_isolations == "broken":
+            log_msg += "; persist_isolations broken"
         message = log_msg if level == OK else f"{log_msg}; {message}"
         level = ERROR
-    values = [("mode", set_state.mode), ("active", str(active)), ("capability", set_state.capability),
-              ("method", set_state.method), ("threshold", _f(set_state.threshold)),
-              ("epochs", str(set_state.epochs)), ("sensitivity", _f(set_state.sensitivity, ".3f")),
-              ("fault_detected", str(set_state.fault_detected).lower()),
-              ("inconsistent", str(set_state.inconsistent).lower()),
-              ("bad_messages", str(set_state.bad_messages)),
-              ("internal_errors", str(set_state.internal_errors)),
-              ("incomplete_sets", str(set_state.incomplete_sets)), ("missing_sets", str(set_state.missing_sets)),
-              ("event_log", set_state.event_log), ("event_log_failures", str(set_state.event_log_failures)),
-              ("persist_isolations", set_state.persist_isolations),
-              ("calibration", set_state.calibration)]
-    if set_state.inconsistent:
-        values.append(("inconsistent_reason", set_state.inconsistent_reason))
+    values = [("mode", st.mode), ("active", str(active)), ("capability", st.capability),
+              ("method", st.method), ("threshold", _f(st.threshold)),
+              ("epochs", str(st.epochs)), ("sensitivity", _f(st.sensitivity, ".3f")),
+              ("fault_detected", str(st.fault_detected).lower()),
+              ("inconsistent", str(st.inconsistent).lower()),
+              ("bad_messages", str(st.bad_messages)),
+              ("internal_errors", str(st.internal_errors)),
+              ("incomplete_sets", str(st.incomplete_sets)),
+              ("missing_sets", str(st.missing_sets)),
+              ("event_log", st.event_log), ("event_log_failures", str(st.event_log_failures)),
+              ("persist_isolations", st.persist_isolations),
+              ("calibration", st.calibration)]
+    if st.inconsistent:
+        values.append(("inconsistent_reason", st.inconsistent_reason))
     return Status(level, f"{prefix}: gyro set", prefix, message, values)
 
 
 def _noise_message(s: SensorState) -> str:
-    return (f"noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s configured: "
-            f"off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)")
+    return (f"noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s "
+            f"configured: off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)")
 
 
 def _device_status(prefix: str, device: str, channels: list[int], names: Sequence[str],
-                   sensors: Sequence[SensorState], levels: list[int], messages: list[str]) -> Status:
+                   sensors: Sequence[SensorState], levels: list[int],
+                   messages: list[str]) -> Status:
     """The device's status: the worst level of its channels, naming the channels at it."""
     level = max((levels[i] for i in channels), key=_SEVERITY.__getitem__)
     n = len(channels)
@@ -340,16 +349,20 @@ def _f(x: float, fmt: str = ".6g") -> str:
 class Outputs(Protocol):
     """Where OutputPolicy's decisions go: fdi_node's publishers, the replay's MCAP."""
 
-    def fused(self, result) -> None: ...
+    def fused(self, result) -> None:
+        """The epoch's ~/fused_imu."""
 
-    def health(self, result) -> None: ...
+    def health(self, result) -> None:
+        """The epoch's ~/health."""
 
     def event(self, event, fresh: bool) -> None:
         """``fresh``: False for a held event (on record already, e.g. in the event log)."""
 
-    def calibration(self, result, source: str) -> None: ...
+    def calibration(self, result, source: str) -> None:
+        """~/calibration ("loaded" or "calibrated") at the epoch ``result``."""
 
-    def diagnostics(self, stamp: float) -> None: ...
+    def diagnostics(self, stamp: float) -> None:
+        """/diagnostics now (``stamp``: the data time of the epoch that made it due)."""
 
 
 class OutputPolicy:
@@ -445,11 +458,12 @@ class OutputPolicy:
         the caller's counters (messages per gyro, last stamps, silence; ``set_fields``:
         bad_messages, internal_errors, the event log's state)."""
         monitor = pipeline.monitor
-        sensors = sensor_states(monitor, self.last_result, samples, last_stamp, self.isolation_reason,
-                                silent_for, rejected_counts(pipeline, config.m))
+        sensors = sensor_states(monitor, self.last_result, samples, last_stamp,
+                                self.isolation_reason, silent_for,
+                                rejected_counts(pipeline, config.m))
         st = set_state(monitor, config.method, self.epochs, calibration,
-                       incomplete_sets=pipeline.incomplete_sets, missing_sets=pipeline.missing_sets,
-                       **set_fields)
+                       incomplete_sets=pipeline.incomplete_sets,
+                       missing_sets=pipeline.missing_sets, **set_fields)
         return diagnostic_statuses(config.sensor_names, hardware_ids(config), sensors, st,
                                    config.warn_fraction, config.stale_timeout, prefix)
 

@@ -50,9 +50,11 @@ class Driver:
 
         ensure_rclpy()
         self.node = rclpy.create_node(f"lifecycle_driver_{os.getpid()}")
-        reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                              reliability=ReliabilityPolicy.RELIABLE)
         self.Imu = Imu
-        self.pubs = [self.node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", reliable) for i in range(6)]
+        self.pubs = [self.node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", reliable)
+                     for i in range(6)]
         self.fused: list = []
         self.diag: list = []
         self.node.create_subscription(Imu, f"{FDI}/fused_imu", self.fused.append, reliable)
@@ -93,7 +95,8 @@ class Driver:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        return self.call(self.change, ChangeState.Request(transition=Transition(label=label))).success
+        request = ChangeState.Request(transition=Transition(label=label))
+        return self.call(self.change, request).success
 
     def state(self) -> str:
         from lifecycle_msgs.srv import GetState
@@ -104,8 +107,8 @@ class Driver:
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
 
-        p = Parameter(name="sensor_axes", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                                                                double_array_value=axes))
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=axes)
+        p = Parameter(name="sensor_axes", value=value)
         return self.call(self.setp, SetParameters.Request(parameters=[p])).results[0]
 
     def publish(self, n: int, pace: float = 0.004) -> None:
@@ -143,20 +146,27 @@ def _values(st) -> dict[str, str]:
     return {kv.key: kv.value for kv in st.values}
 
 
-def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(driver, ros_processes, tmp_path):
+def _state(st) -> str:
+    """The lifecycle_state of a not-active node's status ("" while active)."""
+    return _values(st).get("lifecycle_state", "")
+
+
+def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
+        driver, ros_processes, tmp_path):  # noqa: F811 - ros_processes is a fixture
     from diagnostic_msgs.msg import DiagnosticStatus
 
     d = driver
     params = tmp_path / "bad_axes.yaml"
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "autostart": False, "sensor_axes": GOOD_AXES[:5], "calibration_time": 1.0, "input_qos": "reliable",
-        "event_log": "", "calibration_file": "", "sync_wait": 0.5, "sensor_timeout": 2.0,
-        "stale_timeout": 5.0}}}))
-    proc = ros_processes([script("fdi_node"), "--ros-args", "-r", f"__node:={NAME}", "--params-file", str(params)])
+        "autostart": False, "sensor_axes": GOOD_AXES[:5], "calibration_time": 1.0,
+        "input_qos": "reliable", "event_log": "", "calibration_file": "", "sync_wait": 0.5,
+        "sensor_timeout": 2.0, "stale_timeout": 5.0}}}))
+    proc = ros_processes([script("fdi_node"), "--ros-args", "-r", f"__node:={NAME}",
+                          "--params-file", str(params)])
     assert d.change.wait_for_service(timeout_sec=30.0), proc.output()[-3000:]
 
     # unconfigured, and /diagnostics says so (the periodic array of a plain publisher)
-    ok, st = d.set_status_becomes(lambda s: _values(s).get("lifecycle_state") == "unconfigured", timeout=10.0)
+    ok, st = d.set_status_becomes(lambda s: _state(s) == "unconfigured", timeout=10.0)
     assert ok, (st, proc.output()[-3000:])
     assert st.level == DiagnosticStatus.WARN and d.state() == "unconfigured"
 
@@ -166,14 +176,15 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
     assert d.state() == "unconfigured"
     ok, st = d.set_status_becomes(lambda s: s.level == DiagnosticStatus.ERROR, since=n)
     assert ok, st
-    assert "configure failed: sensor_axes:" in st.message and "3 per sensor" in st.message, st.message
+    assert "configure failed: sensor_axes:" in st.message, st.message
+    assert "3 per sensor" in st.message, st.message
     assert _values(st)["lifecycle_state"] == "unconfigured"
 
     # fixed while unconfigured: configure -> inactive, nothing fused from samples
     assert d.set_axes(GOOD_AXES).successful
     n = len(d.diag)
     assert d.transition("configure") and d.state() == "inactive"
-    ok, st = d.set_status_becomes(lambda s: _values(s).get("lifecycle_state") == "inactive", since=n)
+    ok, st = d.set_status_becomes(lambda s: _state(s) == "inactive", since=n)
     assert ok and st.level == DiagnosticStatus.WARN, st
     d.publish(25)
     time.sleep(1.0)
@@ -184,7 +195,8 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
     d.publish(50)
     assert d.wait(lambda: len(d.fused) >= 45, 10.0), (len(d.fused), proc.output()[-3000:])
     n = len(d.diag)
-    assert d.wait(lambda: any(s.name == f"{NAME}: gyro_1" for a in d.diag[n:] for s in a.status), 5.0)
+    gyro_1 = f"{NAME}: gyro_1"
+    assert d.wait(lambda: any(s.name == gyro_1 for a in d.diag[n:] for s in a.status), 5.0)
     first_run = len(d.fused)
 
     # deactivate: nothing published from further samples
@@ -195,19 +207,20 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
     d.publish(25)
     time.sleep(1.0)
     assert len(d.fused) == n_fused
-    ok, st = d.set_status_becomes(lambda s: _values(s).get("lifecycle_state") == "inactive")
+    ok, st = d.set_status_becomes(lambda s: _state(s) == "inactive")
     assert ok, st
 
     # cleanup: unconfigured, no error
     assert d.transition("cleanup") and d.state() == "unconfigured"
-    ok, st = d.set_status_becomes(lambda s: _values(s).get("lifecycle_state") == "unconfigured")
+    ok, st = d.set_status_becomes(lambda s: _state(s) == "unconfigured")
     assert ok and st.level == DiagnosticStatus.WARN and "error" not in _values(st), st
 
     # and up again: a fresh pipeline (calibrating), fused output flowing
     assert d.transition("configure") and d.transition("activate") and d.state() == "active"
     n = len(d.diag)
     d.publish(50)
-    assert d.wait(lambda: len(d.fused) >= n_fused + 45, 10.0), (len(d.fused) - n_fused, proc.output()[-3000:])
+    assert d.wait(lambda: len(d.fused) >= n_fused + 45, 10.0), \
+        (len(d.fused) - n_fused, proc.output()[-3000:])
     ok, st = d.set_status_becomes(lambda s: "mode" in _values(s), since=n)
     assert ok and _values(st)["mode"] in ("calibrating", "monitoring"), st
     assert int(_values(st)["epochs"]) <= 50  # counted from the new configure

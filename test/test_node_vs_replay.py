@@ -4,12 +4,13 @@ same sequence of diagnostic levels per status.
 The bag (bag/synth.py, the committed bags' motion, errors and noise; 24 s at 50 Hz,
 calibration 10 s to keep it short): a 10-sigma bias on gyro_3 from 15 s (isolated, sprt;
 WARN on the way up) and gyro_5 silent from 20 s (isolated, timeout; four gyros left:
-detection only). The node (fast_io false: its input
-callbacks are the plain subscriptions' ones) is built in this process and fed by calling
-those callbacks with the bag's messages in bag order, the order in which the replay
-reads them (fast_io is only how bytes are made: the replay keeps its default); its /diagnostics are received over loopback DDS by a second node. The replay
-writes its /diagnostics into fdi.mcap. Per status name (after the node-name prefix), the
-levels with consecutive repeats removed must be equal.
+detection only). The node (fast_io false: its input callbacks are the plain
+subscriptions' ones) is built in this process and fed by calling those callbacks with the
+bag's messages in bag order, the order in which the replay reads them (fast_io is only
+how bytes are made: the replay keeps its default); its /diagnostics are received over
+loopback DDS by a second node. The replay writes its /diagnostics into fdi.mcap. Per
+status name (after the node-name prefix), the levels with consecutive repeats removed
+must be equal.
 
 What is left out, and why:
 
@@ -40,8 +41,8 @@ sys.path.insert(0, str(ROOT / "scripts"))
 STALE = 3
 #: both sides. Kept short: health every 50 epochs (no diagnostics depend on it), B fixed
 #: (the designed one, ~24, costs seconds of ARL design at each reconfiguration)
-PARAMS = dict(event_log="", calibration_file="", stale_timeout=10.0, health_decimation=50, calibration_time=10.0,
-              threshold=24.0)
+PARAMS = {"event_log": "", "calibration_file": "", "stale_timeout": 10.0, "health_decimation": 50,
+          "calibration_time": 10.0, "threshold": 24.0}
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +53,8 @@ def bag(tmp_path_factory) -> Path:
     from redundant_imu_fdi.core.geometry import Geometry
     from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate
 
-    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=RATE, trajectory=SmoothRandom(seed=SEED),
-                   noise_std=NOISE, errors="table1", seed=SEED,
+    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=RATE,
+                   trajectory=SmoothRandom(seed=SEED), noise_std=NOISE, errors="table1", seed=SEED,
                    faults=(Fault(2, "bias", 15.0, 10.0), Fault(4, "dropout", 20.0)))
     return write_sim_bag(tmp_path_factory.mktemp("policy") / "two_faults.mcap", res)
 
@@ -82,7 +83,8 @@ def _replay_arrays(bag: Path, out: Path) -> list:
     run_replay(bag, FdiConfig.defaults().replace(**PARAMS), out, plots=False)
     with Reader(out / "fdi.mcap") as reader:
         conns = [c for c in reader.connections if c.topic == "/diagnostics"]
-        return [deserialize_message(bytes(d), DiagnosticArray) for _, _, d in reader.messages(connections=conns)]
+        return [deserialize_message(bytes(d), DiagnosticArray)
+                for _, _, d in reader.messages(connections=conns)]
 
 
 def _node_arrays(bag: Path, name: str) -> list:
@@ -104,10 +106,13 @@ def _node_arrays(bag: Path, name: str) -> list:
     node = FdiNode(parameter_overrides=params, cli_args=["--ros-args", "-r", f"__node:={name}"])
     listener = rclpy.create_node(f"{name}_listener")
     arrays: list = []
-    qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-    listener.create_subscription(DiagnosticArray, "/diagnostics",
-                                 lambda a: arrays.append(a) if any(s.name.startswith(name) for s in a.status)
-                                 else None, qos)
+    qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+    def on_diagnostics(arr) -> None:
+        if any(s.name.startswith(name + ": ") for s in arr.status):
+            arrays.append(arr)
+    listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(listener)
@@ -155,7 +160,8 @@ def test_node_and_replay_publish_the_same_diagnostic_levels(bag, tmp_path):
     name = f"fdi_vs_replay_{os.getpid()}"
     node_arrays = []
     for arr in _node_arrays(bag, name):
-        values = {kv.key: kv.value for s in arr.status if s.name == f"{name}: gyro set" for kv in s.values}
+        values = {kv.key: kv.value for s in arr.status if s.name == f"{name}: gyro set"
+                  for kv in s.values}
         if "lifecycle_state" not in values and values.get("epochs") != "0":
             node_arrays.append(arr)
     node = _levels(node_arrays, name)

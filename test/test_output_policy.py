@@ -40,17 +40,19 @@ class Recorder:
         return [c for c in self.calls if c[0] == kind]
 
 
-def epoch(stamp, mode="monitoring", llr=(0.0,) * 6, events=(), fused=True, processed=True, threshold=B):
-    return SimpleNamespace(stamp=stamp, mode=mode, processed=processed, llr=np.asarray(llr, float),
-                           threshold=threshold, events=tuple(events),
+def epoch(stamp, mode="monitoring", llr=(0.0,) * 6, events=(), fused=True, processed=True,
+          threshold=B):
+    return SimpleNamespace(stamp=stamp, mode=mode, processed=processed,
+                           llr=np.asarray(llr, float), threshold=threshold, events=tuple(events),
                            fused_rate=np.zeros(3) if fused else np.full(3, np.nan))
 
 
 def event(stamp, index=2, reason="sprt"):
     from redundant_imu_fdi.core.monitor import IsolationEvent
 
-    return IsolationEvent(stamp=stamp, sensor_index=index, sensor_name=f"gyro_{index + 1}", reason=reason,
-                          llr=25.0, threshold=B, onset_stamp=stamp - 0.1, active_sensors=(), capability="isolation")
+    return IsolationEvent(stamp=stamp, sensor_index=index, sensor_name=f"gyro_{index + 1}",
+                          reason=reason, llr=25.0, threshold=B, onset_stamp=stamp - 0.1,
+                          active_sensors=(), capability="isolation")
 
 
 def run(epochs, decimation=1, warn_fraction=0.5, periodic=None, batches=None):
@@ -90,7 +92,8 @@ def test_calibration_published_once_at_the_first_processed_monitoring_epoch():
     rec = Recorder()
     policy = op.OutputPolicy(6, rec)
     policy.calibration_pending = "loaded"
-    policy.handle([epoch(1.0, "calibrating"), epoch(1.02, processed=False), epoch(1.04), epoch(1.06)], 0.5, 1)
+    epochs = [epoch(1.0, "calibrating"), epoch(1.02, processed=False), epoch(1.04), epoch(1.06)]
+    policy.handle(epochs, 0.5, 1)
     assert rec.of("calibration") == [("calibration", 1.04, "loaded")]
     assert ("diagnostics", 1.04) in rec.calls and policy.calibration_pending == ""
 
@@ -104,11 +107,13 @@ def test_a_warn_flip_is_published_at_most_every_limit_and_never_lost():
     up = [0.0, 0.0, 15.0, 0.0, 0.0, 0.0]  # 15 > 0.5 * B
     epochs = [epoch(t[k], llr=up if k == 4 or k >= 6 else [0.0] * 6) for k in range(16)]
     _, rec = run(epochs)
-    assert [c[1] for c in rec.of("diagnostics")] == [t[0], t[4], t[8]]  # first epoch, flip, held flip
+    # the first epoch, the flip, the held flip
+    assert [c[1] for c in rec.of("diagnostics")] == [t[0], t[4], t[8]]
 
 
 def test_no_warn_before_a_threshold_exists():
-    epochs = [epoch(1.0 + 0.5 * k, llr=[3.0] * 6, threshold=t) for k, t in enumerate([0.0, math.nan, 0.0])]
+    epochs = [epoch(1.0 + 0.5 * k, llr=[3.0] * 6, threshold=t)
+              for k, t in enumerate([0.0, math.nan, 0.0])]
     _, rec = run(epochs)
     assert [c[1] for c in rec.of("diagnostics")] == [1.0]  # the first epoch only
 
@@ -147,14 +152,16 @@ def test_batches_do_not_change_the_decisions():
                     llr=[12.0 if k in (8, 9, 14) else 0.0] + [0.0] * 5,
                     events=[event(1.0 + 0.02 * k)] if k == 20 else ()) for k in range(30)]
     _, whole = run(epochs, decimation=2)
-    _, parts = run(epochs, decimation=2, batches=[epochs[:3], epochs[3:4], epochs[4:17], [], epochs[17:]])
+    batches = [epochs[:3], epochs[3:4], epochs[4:17], [], epochs[17:]]
+    _, parts = run(epochs, decimation=2, batches=batches)
     assert whole.calls == parts.calls
 
 
 @pytest.mark.parametrize("state, error, level, words", [
     ("unconfigured", "", op.WARN, "not monitoring"),
     ("inactive", "", op.WARN, "inactive"),
-    ("unconfigured", "configure failed: sensor_axes: 5 values", op.ERROR, "configure failed: sensor_axes"),
+    ("unconfigured", "configure failed: sensor_axes: 5 values", op.ERROR,
+     "configure failed: sensor_axes"),
 ])
 def test_lifecycle_status(state, error, level, words):
     st = op.lifecycle_status("fdi", state, error)

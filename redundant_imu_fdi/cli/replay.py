@@ -40,8 +40,8 @@ Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, i
 messages copied raw in the pass that yields the samples (so inputs and outputs share
 fdi.mcap's chunks; readers order them by log time); with fast_io (the default) fused_imu
 and health are patched rclpy-serialized templates (fast_io.FusedImuSerializer /
-HealthSerializer) and every record goes through typestore.message_writer. Events and /diagnostics (rare) are built
-as message objects and serialized with rclpy.
+HealthSerializer) and every record goes through typestore.message_writer. Events and
+/diagnostics (rare) are built as message objects and serialized with rclpy.
 """
 from __future__ import annotations
 
@@ -436,17 +436,19 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             write(c_events, _ns(ev.stamp), serialize_message(conv.isolation_event_msg(ev, frame)))
 
         def calibration_record(r, source: str) -> None:
-            path = (str(store.path) if store.path else "") if source == "calibrated" else calibration
-            write(c_calib, _ns(r.stamp), serialize_message(conv.calibration_msg(monitor, r.stamp, source, path, frame)))
+            path = calibration if source != "calibrated" else str(store.path) if store.path else ""
+            msg = conv.calibration_msg(monitor, r.stamp, source, path, frame)
+            write(c_calib, _ns(r.stamp), serialize_message(msg))
 
         def diagnostics(stamp: float) -> None:
             silent = [(stamp - t) if t == t else math.inf for t in last]  # data time
-            statuses = policy.statuses(pipeline, cfg, rx, last, silent, store, prefix=NS.strip("/"))
-            write(c_diag, _ns(stamp), serialize_message(to_array(conv.sec_to_stamp(stamp), statuses)))
+            statuses = policy.statuses(pipeline, cfg, rx, last, silent, store, prefix=NS[1:])
+            arr = to_array(conv.sec_to_stamp(stamp), statuses)
+            write(c_diag, _ns(stamp), serialize_message(arr))
 
-        policy = OutputPolicy(m, SimpleNamespace(fused=fused, health=health, event=event,
-                                                 calibration=calibration_record, diagnostics=diagnostics),
-                              periodic=cfg.diagnostics_period)
+        outputs = SimpleNamespace(fused=fused, health=health, event=event,
+                                  calibration=calibration_record, diagnostics=diagnostics)
+        policy = OutputPolicy(m, outputs, periodic=cfg.diagnostics_period)
         policy.calibration_pending = "loaded" if loaded is not None and loaded.loaded else ""
 
         def on_calibrated(stamp: float) -> None:

@@ -12,8 +12,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..output_policy import (  # noqa: F401 - re-exported: the diagnostics' vocabulary
-    ERROR, OK, PREFIX, STALE, WARN, SensorState, SetState, Status, diagnostic_statuses, hardware_ids,
-    sensor_states, set_state)
+    ERROR, OK, PREFIX, STALE, WARN, SensorState, SetState, Status, diagnostic_statuses,
+    hardware_ids, sensor_states, set_state)
 
 
 def to_array(now_stamp: Time, statuses: Sequence[Status]) -> DiagnosticArray:
@@ -25,15 +25,17 @@ def to_array(now_stamp: Time, statuses: Sequence[Status]) -> DiagnosticArray:
 
 
 def to_msg(s: Status) -> DiagnosticStatus:
-    st = DiagnosticStatus(level=bytes([s.level]), name=s.name, hardware_id=s.hardware_id, message=s.message)
+    st = DiagnosticStatus(level=bytes([s.level]), name=s.name, hardware_id=s.hardware_id,
+                          message=s.message)
     st.values = [KeyValue(key=k, value=v) for k, v in s.values]
     return st
 
 
-def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequence[str],
-                     sensors: Sequence[SensorState], set_state: SetState, config,
+def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware: Sequence[str],
+                     sensors: Sequence[SensorState], state: SetState, config,
                      prefix: str = PREFIX) -> DiagnosticArray:
     """DiagnosticArray for ``now_stamp`` (output_policy.diagnostic_statuses); ``config``
     gives warn_fraction and stale_timeout."""
-    return to_array(now_stamp, diagnostic_statuses(names, hardware_ids, sensors, set_state,
-                                                   config.warn_fraction, config.stale_timeout, prefix))
+    return to_array(now_stamp, diagnostic_statuses(names, hardware, sensors, state,
+                                                   config.warn_fraction, config.stale_timeout,
+                                                   prefix))

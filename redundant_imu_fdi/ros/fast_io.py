@@ -82,7 +82,7 @@ _RAW_D = (struct.Struct(">d"), struct.Struct("<d"))
 _RAW_LAYOUT = {"imu": (104, 296), "vector3_stamped": (0, 24)}
 
 
-def raw_stamped_vector(kind: str) -> Callable[[bytes], tuple[float, tuple[float, float, float]] | None]:
+def raw_stamped_vector(kind: str) -> Callable[[bytes], tuple[float, tuple] | None]:
     """``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
     Vector3Stamped's vector, read at its offset; None if the bytes are not that layout."""
     skip, size = _RAW_LAYOUT[kind]
@@ -171,7 +171,8 @@ class InputLoop:
         self._thread: threading.Thread | None = None
         self._stop = False
         self._wake: GuardCondition | None = None
-        self.errors = 0  # exceptions out of a callback: counted (fdi_node's internal_errors), the loop goes on
+        # exceptions out of a callback: counted (fdi_node's internal_errors), the loop goes on
+        self.errors = 0
 
     def subscribe(self, msgtype: type, topic: str, callback: Callable, qos: QoSProfile | int,
                   raw: bool = True) -> Subscription:
@@ -179,8 +180,8 @@ class InputLoop:
         else the message."""
         if self._thread is not None:
             raise RuntimeError("InputLoop.subscribe while running: stop() first")
-        sub = self._node.create_subscription(msgtype, topic, callback, qos, callback_group=self._group,
-                                             raw=raw)
+        sub = self._node.create_subscription(msgtype, topic, callback, qos,
+                                             callback_group=self._group, raw=raw)
         self._subs.append(sub)
         return sub
 
@@ -191,7 +192,8 @@ class InputLoop:
             return
         self._stop = False
         self._wake = GuardCondition(None, None, self._node.context)
-        self._thread = threading.Thread(target=self._run, name=f"{self._node.get_name()}_inputs", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=f"{self._node.get_name()}_inputs",
+                                        daemon=True)
         self._thread.start()
 
     def stop(self) -> None:
@@ -248,14 +250,14 @@ class InputLoop:
                                         taken = True
                                         try:
                                             cb(got[0])
-                                        except Exception:  # noqa: BLE001 - counted, never ends the loop
-                                            self.errors += 1
+                                        except Exception:  # noqa: BLE001 - counted
+                                            self.errors += 1  # and the loop goes on
                                 if not taken:
                                     break
                             else:
-                                more = True  # still data after ROUNDS_PER_LOCK: let the lock go once
+                                more = True  # data after ROUNDS_PER_LOCK: let the lock go once
         except Exception as e:  # noqa: BLE001
-            if context.ok() and not self._stop:  # else: shut down under the wait, nothing left to take
+            if context.ok() and not self._stop:  # else: shut down under the wait
                 # the stale timer then flags every input (diagnostics STALE): loud, not silent
                 self._node.get_logger().error(f"input loop ended: {type(e).__name__}: {e}")
 

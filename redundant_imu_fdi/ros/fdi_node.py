@@ -195,7 +195,8 @@ class FdiNode(LifecycleNode):
         self._health_out = None  # result -> FdiHealth (bytes with fast_io)
         self._outputs = SimpleNamespace(  # OutputPolicy's outputs: the publishers below
             fused=self._publish_fused, health=self._publish_health, event=self._emit_event,
-            calibration=self._publish_calibration, diagnostics=lambda stamp: self._publish_diagnostics())
+            calibration=self._publish_calibration,
+            diagnostics=lambda stamp: self._publish_diagnostics())
         self._fused_pub = None
         self._health_pub = None
         self._events_pub = None
@@ -210,7 +211,8 @@ class FdiNode(LifecycleNode):
         self._stale_bytes = b""
         # every state: /diagnostics, a plain publisher (it must speak while unconfigured)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._diag_timer = self.create_timer(self._declared_period(), self._locked(self._publish_diagnostics))
+        self._diag_timer = self.create_timer(self._declared_period(),
+                                             self._locked(self._publish_diagnostics))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     def _declared_period(self) -> float:
@@ -260,7 +262,8 @@ class FdiNode(LifecycleNode):
             except ConfigError as e:
                 return self._failed("activate (rebuild)", e)
             except Exception as e:  # noqa: BLE001
-                return self._failed("activate (rebuild)", ConfigError("parameters", f"{type(e).__name__}: {e}"))
+                err = ConfigError("parameters", f"{type(e).__name__}: {e}")
+                return self._failed("activate (rebuild)", err)
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._start_io()
         with self._lock:
@@ -393,8 +396,9 @@ class FdiNode(LifecycleNode):
             msgtype = conv.INPUT_TYPES[kind]
             process = self._make_process()
             if cfg.fast_io:  # raw CDR, taken by the input thread
-                cb = fast_io.raw_input_callback(kind, channels, process, lambda data, k=kind: self._decode(data, k),
-                                                clock)
+                def decode(data, k=kind):
+                    return self._decode(data, k)
+                cb = fast_io.raw_input_callback(kind, channels, process, decode, clock)
                 self._inputs.subscribe(msgtype, topic, cb, qos)
             else:  # plain rclpy: the executor takes them
                 cb = self._guarded(message_callback(kind, channels, process, clock))
@@ -435,7 +439,8 @@ class FdiNode(LifecycleNode):
                     callback(msg)
                 except Exception as e:  # noqa: BLE001
                     self._internal_errors += 1
-                    self.get_logger().error(f"input callback: {type(e).__name__}: {e}", throttle_duration_sec=5.0)
+                    self.get_logger().error(f"input callback: {type(e).__name__}: {e}",
+                                            throttle_duration_sec=5.0)
         return run
 
     def destroy_node(self) -> None:
@@ -606,21 +611,23 @@ class FdiNode(LifecycleNode):
         """Node-clock s since each gyro's last message: 0 if one came since the last stale
         tick, inf if none ever did."""
         now = self._now()
-        return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i] else math.inf
-                for i, n in enumerate(self._rx)]
+        return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i]
+                else math.inf for i, n in enumerate(self._rx)]
 
     def _set_fields(self) -> dict[str, Any]:
         """The node's own SetState fields: messages and exceptions counted, the event log."""
         log = self._event_log_state()
-        return dict(bad_messages=self._bad_messages, internal_errors=self._internal_errors + self._inputs.errors,
-                    event_log=log, event_log_failures=self._log_failures,
-                    persist_isolations=("off" if not self.config.persist_isolations else
-                                        "on" if log == "ok" else "broken"))
+        persist = ("on" if log == "ok" else "broken") if self.config.persist_isolations else "off"
+        return {"bad_messages": self._bad_messages,
+                "internal_errors": self._internal_errors + self._inputs.errors,
+                "event_log": log, "event_log_failures": self._log_failures,
+                "persist_isolations": persist}
 
     def set_state(self) -> SetState:
         """The set status's state now (configured only)."""
-        return set_state(self._pipeline.monitor, self.config.method, self._policy.epochs, self._calibration,
-                         incomplete_sets=self._pipeline.incomplete_sets, missing_sets=self._pipeline.missing_sets,
+        p = self._pipeline
+        return set_state(p.monitor, self.config.method, self._policy.epochs, self._calibration,
+                         incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
                          **self._set_fields())
 
     def _publish_diagnostics(self) -> None:
@@ -630,8 +637,9 @@ class FdiNode(LifecycleNode):
         if state == "finalized":
             return
         if state == "active" and self._pipeline is not None:
-            statuses = self._policy.statuses(self._pipeline, self.config, self._rx, self._last_stamp,
-                                             self._silent_for(), self._calibration, prefix=self.get_name(),
+            statuses = self._policy.statuses(self._pipeline, self.config, self._rx,
+                                             self._last_stamp, self._silent_for(),
+                                             self._calibration, prefix=self.get_name(),
                                              **self._set_fields())
         else:
             statuses = [lifecycle_status(self.get_name(), state, self._failure)]

@@ -64,10 +64,11 @@ class RelayNode(Node):
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._inputs = fast_io.InputLoop(self, threading.Lock())  # fdi_node's input thread
         for topic, kind, channels in channel_groups(cfg):
+            msgtype = conv.INPUT_TYPES[kind]
             if cfg.fast_io:
-                self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
+                self._inputs.subscribe(msgtype, topic, self._make_callback(channels, kind), qos)
             else:
-                self.create_subscription(conv.INPUT_TYPES[kind], topic, message_callback(
+                self.create_subscription(msgtype, topic, message_callback(
                     kind, channels, self._process, self.get_clock()), qos)
         self._inputs.start()  # nothing to start without fast_io
 
