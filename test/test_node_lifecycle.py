@@ -10,7 +10,8 @@ is) and a parameter file whose ``sensor_axes`` has 5 values. Outcomes, in order:
   and gyro samples published to it give no ~/fused_imu;
 - activate: the samples give ~/fused_imu, and /diagnostics carries the gyro statuses;
 - deactivate: samples give nothing; cleanup: unconfigured again;
-- configure, activate: ~/fused_imu again, from the rebuilt pipeline (calibrating afresh).
+- configure, activate: ~/fused_imu again, from the rebuilt pipeline (calibrating afresh);
+- deactivate, activate, deactivate: the last flush has nothing pending, and succeeds.
 
 The test process publishes the six gyro topics itself (reliable, as the node's
 ``input_qos: reliable``), stamps going on from phase to phase.
@@ -224,5 +225,9 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
     ok, st = d.set_status_becomes(lambda s: "mode" in _values(s), since=n)
     assert ok and _values(st)["mode"] in ("calibrating", "monitoring"), st
     assert int(_values(st)["epochs"]) <= 50  # counted from the new configure
+
+    # deactivate twice over: the second flush has nothing pending (it once raised)
+    assert d.transition("deactivate") and d.transition("activate") and d.transition("deactivate")
+    assert d.state() == "inactive"
     assert proc.poll() is None
     assert "flush failed" not in proc.output()

@@ -1,6 +1,6 @@
 """fdi_node over loopback DDS: nominal bag, time jump + silent gyro, parameters.
 
-One node process for the module: the nominal bag (60 s) at 4x (no isolation), then the same bag
+One node process for the module: the nominal bag (60 s) at 2x (no isolation), then the same bag
 again, which jumps 60 s back in time (the assembly resets, no isolation), with gyro_6
 silent from stamp 1700000040 (isolated by timeout, while monitoring). Inputs are reliable for the test run
 (see test_node.py). Bad parameter files are checked on their own short-lived processes.

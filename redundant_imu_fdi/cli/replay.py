@@ -136,9 +136,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Parameters that change how outputs are made, never what: left out of config_digest.
+NOT_TUNING = frozenset({"fast_io"})
+
+
 def config_digest(cfg) -> str:
     """sha256 of the parameters as ROS values (sorted JSON): the same tuning, the same digest."""
-    text = json.dumps(cfg.to_ros_parameters(), sort_keys=True, default=str)
+    params = {k: v for k, v in cfg.to_ros_parameters().items() if k not in NOT_TUNING}
+    text = json.dumps(params, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
