@@ -56,6 +56,10 @@
     # reliable publishers) or reliable (keep last 1000; for bag replay faster than real
     # time).
     input_qos: sensor_data
+    # Raw-CDR inputs on an input thread of their own and template serializers
+    # (ros/fast_io.py); false = plain rclpy subscriptions and messages, same outputs
+    # (read-only).
+    fast_io: true
     # One name per device (topic), in order of first appearance; [] = the topics. A
     # parameter file cannot hold the empty default (an empty list has no type in rcl), so it
     # is commented out.

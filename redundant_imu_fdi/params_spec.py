@@ -352,6 +352,10 @@ PARAMS: tuple[Param, ...] = (
           'input QoS: sensor_data (best effort, keep last 100, volatile; also receives from '
           'reliable publishers) or reliable (keep last 1000; for bag replay faster than '
           'real time)', group='the gyros', choices=INPUT_QOS),
+    Param('fast_io', 'bool', True,
+          'raw-CDR inputs on an input thread of their own and template serializers '
+          '(ros/fast_io.py); false = plain rclpy subscriptions and messages, same outputs',
+          group='the gyros', change=READ_ONLY),
     Param('device_names', 'string[]', [],
           'one name per device (topic), in order of first appearance; [] = the topics',
           group='the gyros', shown='[] (the topics)', example='[imu_a, imu_b]',
