@@ -1,0 +1,541 @@
+"""The Monitor's common epoch as one numba kernel (core/monitor.py Monitor.update).
+
+Covered: a complete epoch (every active sensor valid) in MONITORING or DETECTION_ONLY,
+compensation "modified" or "none", the SPRT detectors (advanced, modified); motion model,
+tracking, calibration covariance, error budget, unsynchronised offsets and the cascade
+guard's latch as configured. The kernel does, in the core's order and with its
+arithmetic, health counters -> fused rate and covariance -> parity -> modified parity
+(21) -> motion variance -> test scale -> SPRT step -> guard record -> tracking of b; an
+alarm (not latched) stops it with the epoch's body done (status ALARM) and the caller
+runs the core's decision on it. Anything else stops it before the epoch (status
+FALLBACK) and the caller runs the core's update. Results agree with the core's to
+rounding (summation order of the small products), see test/test_fast_equivalence.py.
+
+Layout: the per-set constants are packed by fast/monitor.py (``pack``) into one float
+and one int array, read back here with the same cursor order; state arrays of the core's
+objects are passed as they are and updated in place; scalars travel in ``sc`` (SC_*).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+DONE, FALLBACK, ALARM = 0, 1, 2
+# scalar state slots
+SC_EPOCHS, SC_CONSEC_NZ, SC_RESTART, SC_PREV_STAMP, SC_K, SC_S2, SC_ENV, SC_NLEARN, SC_EXCESS, \
+    SC_HAS_PREV_RATE, SC_LATCHED, SC_K0, SC_HAS_PREV_FUSED, SC_HAS_SCALE, SC_COEF_CHANGED, SC_SIZE = range(16)
+# int constants (header)
+CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_ISOLATE, CI_BUDGET, \
+    CI_NDEV, CI_DMAX, CI_HEADER = range(13)
+# float constants (header)
+CF_THRESHOLD, CF_TIMEOUT, CF_GAIN, CF_MDT, CF_RELEASE, CF_LEARN_TIME, CF_NOISE2, CF_BMIS, CF_BSF, \
+    CF_BBIAS, CF_LEARN_GATE, CF_BUDGET_RATE2, CF_BUDGET_ACCEL2, CF_LEARNED_MARGIN, CF_HEADER = range(15)
+RING = 1 << 16  # core.monitor._RING
+GRING = 1 << 12  # core.decision.RING
+
+
+def work_size(m: int) -> int:
+    """Floats of scratch the kernel needs (``wk``)."""
+    return 11 * m + 19 + m
+
+
+def state_sizes(m: int, ma: int) -> tuple[int, int]:
+    """(floats, ints) of the state buffers for m sensors, ma of them active."""
+    return SC_SIZE + 4 * ma + 17 + m, ma + 1 + 4 * m
+
+
+def out_width(m: int) -> int:
+    """Columns of the per-epoch output row: fused (3), covariance (9), parity, modified,
+    controlled, llr (m each), motion_std."""
+    return 12 + 4 * m + 1
+
+
+@njit(cache=True)
+def _nnls2(a, b, out):
+    """core.variance._nnls2 (2 x 2 normal equations, c >= 0) into ``out``."""
+    a00 = a[0, 0] + 1e-300
+    a11 = a[1, 1] + 1e-300
+    a01 = a[0, 1]
+    a10 = a[1, 0]
+    # LU with partial pivoting, as LAPACK's getrf/getrs for 2 x 2
+    if abs(a10) > abs(a00):
+        p00, p01, p10, p11, q0, q1 = a10, a11, a00, a01, b[1], b[0]
+    else:
+        p00, p01, p10, p11, q0, q1 = a00, a01, a10, a11, b[0], b[1]
+    ok = p00 != 0.0
+    c0 = -1.0
+    c1 = -1.0
+    if ok:
+        l10 = p10 / p00
+        u11 = p11 - l10 * p01
+        if u11 != 0.0:
+            y1 = q1 - l10 * q0
+            c1 = y1 / u11
+            c0 = (q0 - p01 * c1) / p00
+    if c0 >= 0.0 and c1 >= 0.0:
+        out[0] = c0
+        out[1] = c1
+        return
+    b0 = 0.0
+    b1 = 0.0
+    for k in range(2):
+        if a[k, k] > 0:
+            ck = max(0.0, b[k] / a[k, k])
+            x0 = ck if k == 0 else 0.0
+            x1 = ck if k == 1 else 0.0
+            cand = (x0 * (a[0, 0] * x0 + a[0, 1] * x1) + x1 * (a[1, 0] * x0 + a[1, 1] * x1)) \
+                - 2 * (x0 * b[0] + x1 * b[1])
+            best = (b0 * (a[0, 0] * b0 + a[0, 1] * b1) + b1 * (a[1, 0] * b0 + a[1, 1] * b1)) \
+                - 2 * (b0 * b[0] + b1 * b[1])
+            if cand < best:
+                b0 = x0
+                b1 = x1
+    out[0] = b0
+    out[1] = b1
+
+
+@njit(cache=True)
+def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci, fb, ib, active,
+                   mring, gring, gscale, wk, out):
+    """Epochs i = 0.. of the inputs until one is not covered; returns (i, status):
+    DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done, the
+    decision pending). ``fb`` / ``ib``: the float / int state (state_layout), ``wk``
+    scratch of at least work_size(m) floats."""
+    n = stamps.shape[0]
+    ma = ci[CI_MA]
+    m = ci[CI_M]
+    full = ci[CI_FULL] != 0
+    comp_none = ci[CI_COMP] == 1
+    motion_model = ci[CI_MOTION] != 0
+    calcov = ci[CI_CALCOV] != 0
+    tracking = ci[CI_TRACK] != 0
+    control = ci[CI_CONTROL] != 0
+    isolate = ci[CI_ISOLATE] != 0
+    budget = ci[CI_BUDGET] != 0
+    ndev = ci[CI_NDEV]
+    dmax = ci[CI_DMAX]
+    pos = CI_HEADER
+    idx = ci[pos:pos + ma]
+    pos += ma
+    dev_of = ci[pos:pos + ma]
+    pos += ma
+    dev_count = ci[pos:pos + ndev]
+    pos += ndev
+    dev_dof = ci[pos:pos + ndev]
+    pos += ndev
+    dev_idx = ci[pos:pos + ndev * dmax].reshape((ndev, dmax))
+    # state (fast/monitor.py adopts the core's arrays as views of fb / ib in this order)
+    sc = fb[0:SC_SIZE]
+    q = SC_SIZE
+    llr = fb[q:q + ma]
+    q += ma
+    comp_b = fb[q:q + ma]
+    q += ma
+    comp_db = fb[q:q + ma]
+    q += ma
+    sff = fb[q:q + 4].reshape((2, 2))
+    q += 4
+    sfy = fb[q:q + 2]
+    q += 2
+    coef = fb[q:q + 2]
+    q += 2
+    prev_rate = fb[q:q + 3]
+    q += 3
+    acc = fb[q:q + 3]
+    q += 3
+    prev_fused = fb[q:q + 3]
+    q += 3
+    scale_last = fb[q:q + ma]
+    q += ma
+    last_valid = fb[q:q + m]
+    q = 0
+    last_reset = ib[q:q + ma]
+    q += ma
+    state_k = ib[q:q + 1]
+    q += 1
+    samples = ib[q:q + m]
+    q += m
+    n_invalid = ib[q:q + m]
+    q += m
+    n_missing = ib[q:q + m]
+    q += m
+    consec = ib[q:q + m]
+
+    threshold = cf[CF_THRESHOLD]
+    timeout = cf[CF_TIMEOUT]
+    gain = cf[CF_GAIN]
+    mdt = cf[CF_MDT]
+    release = cf[CF_RELEASE]
+    learn_time = cf[CF_LEARN_TIME]
+    mnoise2 = cf[CF_NOISE2]
+    bmis = cf[CF_BMIS]
+    bsf = cf[CF_BSF]
+    bbias = cf[CF_BBIAS]
+    learn_gate = cf[CF_LEARN_GATE]
+    br2 = cf[CF_BUDGET_RATE2]
+    ba2 = cf[CF_BUDGET_ACCEL2]
+    lmargin = cf[CF_LEARNED_MARGIN]
+    pos = CF_HEADER
+    pinv = cf[pos:pos + 3 * ma].reshape((3, ma))
+    pos += 3 * ma
+    cov0 = cf[pos:pos + 9].reshape((3, 3))
+    pos += 9
+    noise2_act = cf[pos:pos + ma]
+    pos += ma
+    axes = cf[pos:pos + 3 * ma].reshape((ma, 3))
+    pos += 3 * ma
+    V = cf[pos:pos + ma * ma].reshape((ma, ma))
+    pos += ma * ma
+    X = cf[pos:pos + 3 * ma].reshape((ma, 3))
+    pos += 3 * ma
+    sp2 = cf[pos:pos + ma]
+    pos += ma
+    vii = cf[pos:pos + ma]
+    pos += ma
+    v2 = cf[pos:pos + ma * ma].reshape((ma, ma))
+    pos += ma * ma
+    W = cf[pos:pos + 16 * ma].reshape((ma, 4, 4))
+    pos += 16 * ma
+    msp = cf[pos:pos + ma]
+    pos += ma
+    dgain = cf[pos:pos + ma]
+    pos += ma
+    dhalf = cf[pos:pos + ma]
+    pos += ma
+    dinv = cf[pos:pos + ma]
+    pos += ma
+    dev_e0 = cf[pos:pos + ndev]
+    pos += ndev
+    dev_q = cf[pos:pos + ndev]
+    pos += ndev
+    dev_inv = cf[pos:pos + ndev * dmax * dmax].reshape((ndev, dmax, dmax))
+
+    w = 0
+    mact = wk[w:w + ma]
+    w += ma
+    p = wk[w:w + ma]
+    w += ma
+    ps = wk[w:w + ma]
+    w += ma
+    pst = wk[w:w + ma]
+    w += ma
+    pc = wk[w:w + ma]
+    w += ma
+    var = wk[w:w + ma]
+    w += ma
+    along = wk[w:w + ma]
+    w += ma
+    skew = wk[w:w + ma]
+    w += ma
+    tmp = wk[w:w + ma]
+    w += ma
+    step = wk[w:w + ma]
+    w += ma
+    bvar = wk[w:w + ma]
+    w += ma
+    fused = wk[w:w + 3]
+    w += 3
+    wdot = wk[w:w + 3]
+    w += 3
+    v4 = wk[w:w + 4]
+    w += 4
+    cov = wk[w:w + 9].reshape((3, 3))
+    w += 9
+    pd = wk[w:w + dmax]
+    valid = np.empty(m, np.bool_)
+
+    for i in range(n):
+        stamp = stamps[i]
+        # ---- coverage (nothing mutated before this passes)
+        all_valid = True
+        for j in range(m):
+            v = rates[i, j]
+            valid[j] = not (math.isinf(v) or math.isnan(v))
+            if not valid[j]:
+                all_valid = False
+        if not all_valid:
+            for a in range(ma):
+                if not valid[idx[a]]:
+                    return i, FALLBACK
+        # ---- health (core/health.py SensorHealth.update, complete epoch: nothing fails)
+        sc[SC_EPOCHS] += 1.0
+        if all_valid:
+            for j in range(m):
+                samples[j] += 1
+            if sc[SC_CONSEC_NZ] != 0.0:
+                for j in range(m):
+                    consec[j] = 0
+                sc[SC_CONSEC_NZ] = 0.0
+        else:
+            for j in range(m):
+                if has_invalid:
+                    bad = invalid[i, j] and not valid[j]
+                    if not valid[j] and not bad:
+                        n_missing[j] += 1
+                else:
+                    bad = not valid[j]
+                if valid[j]:
+                    samples[j] += 1
+                    consec[j] = 0
+                if bad:
+                    n_invalid[j] += 1
+                    consec[j] += 1
+            sc[SC_CONSEC_NZ] = 1.0
+        prev = sc[SC_PREV_STAMP]
+        dt = 0.0 if prev != prev else stamp - prev
+        if sc[SC_RESTART] != 0.0 or dt < 0 or dt > timeout:
+            for j in range(m):
+                last_valid[j] = stamp
+            sc[SC_RESTART] = 0.0
+            dt = 0.0
+        sc[SC_PREV_STAMP] = stamp
+        for j in range(m):
+            if valid[j]:
+                last_valid[j] = stamp
+        # ---- fused rate (15) and its covariance
+        # matrix-vector products through BLAS (np.dot), as numpy's @ does: the same sums
+        for a in range(ma):
+            mact[a] = rates[i, idx[a]]
+        np.dot(pinv, mact, fused)
+        if budget:
+            ww = np.dot(fused, fused)
+            np.dot(axes, fused, along)
+            for a in range(ma):
+                al = along[a]
+                perp2 = max(ww - al * al, 0.0)
+                bvar[a] = noise2_act[a] + (bmis * perp2 + bsf * al * al + bbias)
+            for r in range(3):
+                for c in range(3):
+                    s = 0.0
+                    for a in range(ma):
+                        s += (pinv[r, a] * bvar[a]) * pinv[c, a]
+                    cov[r, c] = s
+        else:
+            for r in range(3):
+                for c in range(3):
+                    cov[r, c] = cov0[r, c]
+        # ---- parity
+        np.dot(V, mact, p)
+        s2 = 0.0
+        scaled = False
+        if comp_none:
+            for a in range(ma):
+                ps[a] = p[a]
+                pst[a] = p[a]
+        else:
+            # (21) p - X w - b
+            np.dot(X, fused, tmp)
+            for a in range(ma):
+                ps[a] = (p[a] - tmp[a]) - comp_b[a]
+            if motion_model:
+                s2 = _motion(ps, fused, dt, sc[SC_LATCHED] == 0.0, sc, sff, sfy, coef, prev_rate, acc,
+                             msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv, pd,
+                             mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma)
+            has_skew = False
+            if has_off[i] and sc[SC_HAS_PREV_FUSED] != 0.0 and dt > 0:
+                for r in range(3):
+                    wdot[r] = (fused[r] - prev_fused[r]) / dt
+                np.dot(axes, wdot, along)
+                for a in range(ma):
+                    e = along[a] * offsets[i, idx[a]]
+                    skew[a] = e * e
+                has_skew = True
+            prev_fused[0] = fused[0]
+            prev_fused[1] = fused[1]
+            prev_fused[2] = fused[2]
+            sc[SC_HAS_PREV_FUSED] = 1.0
+            if calcov or motion_model or has_skew:
+                # Compensator.scale
+                for a in range(ma):
+                    var[a] = sp2[a] + vii[a] * s2
+                if has_skew:
+                    np.dot(v2, skew, tmp)
+                    for a in range(ma):
+                        var[a] = var[a] + tmp[a]
+                if calcov:
+                    v4[0] = fused[0]
+                    v4[1] = fused[1]
+                    v4[2] = fused[2]
+                    v4[3] = 1.0
+                    for a in range(ma):
+                        q = 0.0
+                        for x in range(4):
+                            t = 0.0
+                            for y in range(4):
+                                t += W[a, x, y] * v4[y]
+                            q += v4[x] * t
+                        var[a] = var[a] + max(q, 0.0)
+                for a in range(ma):
+                    scale_last[a] = math.sqrt(sp2[a] / var[a])
+                    pst[a] = ps[a] * scale_last[a]
+                sc[SC_HAS_SCALE] = 1.0
+                scaled = True
+            else:
+                for a in range(ma):
+                    pst[a] = ps[a]
+        # ---- monitor ring, SPRT step (4)-(6) / (22)-(24)
+        k = int(sc[SC_K])
+        mring[k % RING] = stamp
+        sc[SC_K] = k + 1
+        if control:
+            jmax = 0
+            best = -1.0
+            for a in range(ma):
+                z = abs(pst[a]) * dinv[a]
+                if z > best or a == 0:
+                    best = z
+                    jmax = a
+            for a in range(ma):
+                if abs(pst[a]) > dhalf[a] and a != jmax:
+                    pc[a] = math.copysign(dhalf[a], pst[a])
+                else:
+                    pc[a] = pst[a]
+        else:
+            for a in range(ma):
+                pc[a] = pst[a]
+        smax = -np.inf
+        for a in range(ma):
+            v = llr[a] + dgain[a] * (abs(pc[a]) - dhalf[a])
+            if v < 0.0:
+                v = 0.0
+            llr[a] = v
+            if v == 0.0:
+                last_reset[a] = k
+            if v > smax:
+                smax = v
+        state_k[0] = k
+        # ---- guard record (one scale per epoch), tracking of b
+        sbar = 1.0
+        if scaled:
+            s = 0.0
+            for a in range(ma):
+                s += scale_last[a]
+            sbar = s / ma
+        if sc[SC_K0] != sc[SC_K0]:
+            sc[SC_K0] = k
+        g = k % GRING
+        for a in range(ma):
+            gring[g, a] = ps[a] * sbar
+        gscale[g] = sbar
+        if not comp_none:
+            learn = sc[SC_LATCHED] == 0.0 and smax < learn_gate * threshold
+            if tracking and learn and sc[SC_HAS_SCALE] != 0.0:
+                for a in range(ma):
+                    tmp[a] = gain * scale_last[a] ** 2 * ps[a]
+                np.dot(V, tmp, step)
+                for a in range(ma):
+                    comp_db[a] += step[a]
+                    comp_b[a] += step[a]
+        # ---- outputs (sensor order, 0 for inactive sensors)
+        o = out[i]
+        o[0] = fused[0]
+        o[1] = fused[1]
+        o[2] = fused[2]
+        for r in range(3):
+            for c in range(3):
+                o[3 + 3 * r + c] = cov[r, c]
+        base = 12
+        if not full:
+            for j in range(4 * m):
+                o[base + j] = 0.0
+        for a in range(ma):
+            j = idx[a]
+            o[base + j] = p[a]
+            o[base + m + j] = ps[a]
+            o[base + 2 * m + j] = pc[a]
+            o[base + 3 * m + j] = llr[a]
+        o[base + 4 * m] = math.sqrt(s2)
+        # ---- decision: the latch is held here, an alarm goes to the core
+        if isolate:
+            if sc[SC_LATCHED] != 0.0:
+                rmax = -np.inf
+                for a in range(ma):
+                    if llr[a] > threshold:
+                        llr[a] = threshold
+                    if llr[a] > rmax:
+                        rmax = llr[a]
+                if ma == 0 or rmax < 0.1 * threshold:  # core.decision.RELEASE_FRACTION
+                    sc[SC_LATCHED] = 0.0
+            elif smax >= threshold:
+                return i, ALARM
+    return n, DONE
+
+
+@njit(cache=True)
+def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_of, dev_count, dev_dof,
+            dev_idx, dev_e0, dev_q, dev_inv, pd, mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma):
+    """core/variance.py MotionVariance.update (fault_free=False); returns s^2."""
+    has_prev = sc[SC_HAS_PREV_RATE] != 0.0
+    if not has_prev or dt <= 0:
+        acc[0] = 0.0
+        acc[1] = 0.0
+        acc[2] = 0.0
+        acc2 = 0.0
+    else:
+        acc[0] = (fused[0] - prev_rate[0]) / dt
+        acc[1] = (fused[1] - prev_rate[1]) / dt
+        acc[2] = (fused[2] - prev_rate[2]) / dt
+        acc2 = np.dot(acc, acc)
+    prev_rate[0] = fused[0]
+    prev_rate[1] = fused[1]
+    prev_rate[2] = fused[2]
+    sc[SC_HAS_PREV_RATE] = 1.0
+    w2 = np.dot(fused, fused)
+    energy = np.dot(ps, ps)
+    j = 0
+    best = -1.0
+    for a in range(ma):
+        z = abs(ps[a]) / msp[a]
+        if z > best or a == 0:
+            best = z
+            j = a
+    d = dev_of[j]
+    nd = dev_count[d]
+    pdv = pd[:nd]
+    for r in range(nd):
+        pdv[r] = ps[dev_idx[d, r]]
+    if nd == dev_inv.shape[1]:
+        inv = dev_inv[d]
+    else:
+        inv = np.ascontiguousarray(dev_inv[d, :nd, :nd])
+    quad = np.dot(np.dot(pdv, inv), pdv)
+    resid = energy - quad
+    dof = dev_dof[d]
+    e0 = dev_e0[d]
+    budget = br2 * w2 + ba2 * acc2
+    if dof > 0:
+        inst = max(0.0, resid - dev_q[d] * e0) / dof
+        excess = (resid - e0) / dof
+        sc[SC_EXCESS] = excess
+        if learn and has_prev and budget > mnoise2:
+            lam = math.exp(-mdt / learn_time)
+            f0 = w2
+            f1 = acc2
+            for r in range(2):
+                for c in range(2):
+                    sff[r, c] *= lam
+            sfy[0] *= lam
+            sfy[1] *= lam
+            sff[0, 0] += f0 * f0
+            sff[0, 1] += f0 * f1
+            sff[1, 0] += f1 * f0
+            sff[1, 1] += f1 * f1
+            sfy[0] += f0 * excess
+            sfy[1] += f1 * excess
+            nl = sc[SC_NLEARN] + 1.0
+            sc[SC_NLEARN] = nl
+            if int(nl) % 64 == 0:
+                _nnls2(sff, sfy, coef)
+                sc[SC_COEF_CHANGED] = 1.0
+    else:
+        inst = 0.0
+    model = coef[0] * w2 + coef[1] * acc2
+    cap = max(budget, lmargin * model)
+    decay = math.exp(-dt / release) if dt > 0 else 1.0
+    env = max(min(inst, cap), sc[SC_ENV] * decay)
+    sc[SC_ENV] = env
+    s2 = max(env, model)
+    sc[SC_S2] = s2
+    return s2
