@@ -350,6 +350,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f"parameters: {one_line(e)}") from None
+    if summary_only:  # the compiled paths (redundant_imu_fdi/fast), where numba is there
+        from redundant_imu_fdi.fast.replay import summary_only as fast_summary_only, use_fast
+
+        summary_pass = fast_summary_only if use_fast(pipeline) else _summary_only
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
     store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
@@ -377,7 +381,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                 "status": store.status, "warning": store.warning}
 
     if summary_only:
-        run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
+        run = summary_pass(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
         s = run.summary
         s["first_epoch_mode"] = run.first_mode
         s["calibration"] = calibration_summary()

@@ -1,0 +1,213 @@
+"""The assembler's common sample as a numba kernel (core/assembly.py SampleSetAssembler.push).
+
+Covered: rules 1 and 3-5 (zero stamp, duplicate, out of order, late, non-finite,
+saturated), rule 2 when the sample agrees with the consensus (the cached window and the
+O(voters) judgement), rule 6's count while no sensor is found over-rate, and the set
+emission of ``_emit`` (complete sets, or incomplete once ``wait`` ran out). The kernel
+stops *before* a sample that would be held (clock), jump, or turn a sensor over-rate,
+or when a FIFO is full; the caller hands the state to the core's assembler for it. It
+runs only from a clean state: nothing held, no offending voter, no over-rate sensor.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+CAP = 64  # samples per sensor FIFO
+# float state slots
+FS_NEWEST, FS_LAST_REF, FS_OLDEST, FS_LO, FS_HI, FS_SIZE = range(6)
+# int state slots
+IS_PENDING, IS_NONEMPTY, IS_EMITTED, IS_JUMP_FLAG, IS_SIZE = range(5)
+# float constants
+FC_TOL, FC_WAIT, FC_WINDOW, FC_BEHIND, FC_TJT, FC_HALF, FC_SAT, FC_RATE, FC_SIZE = range(9)
+R_ZERO, R_NONFINITE, R_SATURATED, R_DUPLICATE, R_OOO, R_LATE = range(6)  # core.assembly.REASONS order
+RATE_WINDOW = 16
+RATE_OVER = 1.5
+
+
+@njit(cache=True)
+def _voter_last(last, members, nmem, voters, m, out):
+    if voters == m:
+        for h in range(m):
+            out[h] = last[h]
+        return
+    for h in range(voters):
+        t = -np.inf
+        for r in range(nmem[h]):
+            v = last[members[h, r]]
+            if v > t:
+                t = v
+        out[h] = t
+
+
+@njit(cache=True)
+def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate_n, rate_t0,
+             q_stamp, q_value, q_bad, q_head, q_len, received, rejected, by_reason,
+             o_stamp, o_rates, o_invalid, o_off, o_has_off, o_jump, o_n):
+    """Push samples i = 0.. until one is not covered; returns i (n when all were). Sets
+    are appended to the o_* buffers (o_n[0] of them so far)."""
+    n = sensor.shape[0]
+    m = last.shape[0]
+    voters = nmem.shape[0]
+    tol, wait, window, behind = fc[FC_TOL], fc[FC_WAIT], fc[FC_WINDOW], fc[FC_BEHIND]
+    tjt, half, sat, rate = fc[FC_TJT], fc[FC_HALF], fc[FC_SAT], fc[FC_RATE]
+    nominal = RATE_WINDOW / rate
+    vlast = np.empty(voters)
+    live = np.empty(voters)
+    for i in range(n):
+        s = sensor[i]
+        t = stamp[i]
+        v = value[i]
+        # ---- rule 2 (judged first; committed with the sample)
+        lo, hi = fs[FS_LO], fs[FS_HI]
+        if t == 0.0 or math.isinf(t) or math.isnan(t):
+            received[s] += 1
+            rejected[s] += 1
+            by_reason[R_ZERO, s] += 1
+            continue
+        if t < lo or t > hi:
+            g = group[s]
+            _voter_last(last, members, nmem, voters, m, vlast)
+            top = -np.inf
+            for h in range(voters):
+                if vlast[h] > top:
+                    top = vlast[h]
+            live_from = top - window if top > -np.inf else np.inf
+            nlive = 0
+            nothers = 0
+            agree = 0
+            for h in range(voters):
+                if vlast[h] >= live_from:
+                    live[nlive] = vlast[h]
+                    nlive += 1
+                    if h != g:
+                        nothers += 1
+                        d = t - vlast[h]
+                        if -behind <= d <= window:
+                            agree += 1
+            back = t < vlast[g] - tjt
+            if nothers == 0:
+                if back:
+                    return i  # a time jump: the core's
+            elif not (2 * agree >= nothers and not back):
+                return i  # held (clock): the core's
+            if nlive:
+                srt = np.sort(live[:nlive])
+                c = srt[nlive // 2]
+                lo, hi = c - half, c + half
+        # ---- rules 3, 4
+        lst = last[s]
+        if t <= lst:
+            fs[FS_LO], fs[FS_HI] = lo, hi
+            received[s] += 1
+            rejected[s] += 1
+            by_reason[R_DUPLICATE if t == lst else R_OOO, s] += 1
+            continue
+        if t <= fs[FS_LAST_REF] + tol:
+            fs[FS_LO], fs[FS_HI] = lo, hi
+            received[s] += 1
+            rejected[s] += 1
+            by_reason[R_LATE, s] += 1
+            continue
+        # ---- rule 6 (count; turning over-rate is the core's)
+        rn = rate_n[s] + 1
+        if rn > RATE_WINDOW:
+            if (t - rate_t0[s]) * RATE_OVER < nominal:
+                return i
+        if q_len[s] == q_stamp.shape[1]:
+            return i  # FIFO full
+        # ---- committed from here
+        fs[FS_LO], fs[FS_HI] = lo, hi
+        received[s] += 1
+        last[s] = t
+        if rn > RATE_WINDOW:
+            rate_t0[s] = t
+            rate_n[s] = 1
+        else:
+            rate_n[s] = rn
+        bad = math.isinf(v) or math.isnan(v) or abs(v) >= sat
+        if bad:
+            rejected[s] += 1
+            by_reason[R_SATURATED if not (math.isinf(v) or math.isnan(v)) else R_NONFINITE, s] += 1
+            v = np.nan
+        cap = q_stamp.shape[1]
+        j = (q_head[s] + q_len[s]) % cap
+        q_stamp[s, j] = t
+        q_value[s, j] = v
+        q_bad[s, j] = bad
+        q_len[s] += 1
+        ist[IS_PENDING] += 1
+        if t > fs[FS_NEWEST]:
+            fs[FS_NEWEST] = t
+        if q_len[s] == 1:
+            ist[IS_NONEMPTY] += 1
+            if t < fs[FS_OLDEST]:
+                fs[FS_OLDEST] = t
+        if ist[IS_NONEMPTY] < m and fs[FS_NEWEST] - fs[FS_OLDEST] <= wait:
+            continue
+        _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates, o_invalid, o_off,
+              o_has_off, o_jump, o_n, m, tol, wait)
+    return n
+
+
+@njit(cache=True)
+def _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates, o_invalid, o_off,
+          o_has_off, o_jump, o_n, m, tol, wait):
+    """core.assembly SampleSetAssembler._emit (force=False, nothing offending)."""
+    cap = q_stamp.shape[1]
+    while ist[IS_PENDING]:
+        ref = np.inf
+        for s in range(m):
+            if q_len[s] and q_stamp[s, q_head[s]] < ref:
+                ref = q_stamp[s, q_head[s]]
+        lim = ref + tol
+        nmem = 0
+        for s in range(m):
+            if q_len[s] and q_stamp[s, q_head[s]] <= lim:
+                nmem += 1
+        if nmem < m and fs[FS_NEWEST] - ref <= wait:
+            break
+        k = o_n[0]
+        total = 0.0
+        same = True
+        for s in range(m):
+            o_rates[k, s] = np.nan
+            o_invalid[k, s] = False
+            o_off[k, s] = np.nan
+            if q_len[s] and q_stamp[s, q_head[s]] <= lim:
+                h = q_head[s]
+                st = q_stamp[s, h]
+                total += st
+                o_rates[k, s] = q_value[s, h]
+                o_invalid[k, s] = q_bad[s, h]
+                o_off[k, s] = st
+                if st != ref:
+                    same = False
+                q_head[s] = (h + 1) % cap
+                q_len[s] -= 1
+        ist[IS_PENDING] -= nmem
+        fs[FS_LAST_REF] = ref
+        ist[IS_EMITTED] += 1
+        mean = total / nmem
+        o_stamp[k] = mean
+        o_has_off[k] = not same
+        for s in range(m):
+            if same:
+                o_off[k, s] = 0.0
+            else:
+                x = o_off[k, s] - mean
+                o_off[k, s] = 0.0 if x != x else x
+        o_jump[k] = ist[IS_JUMP_FLAG] != 0
+        ist[IS_JUMP_FLAG] = 0
+        o_n[0] = k + 1
+    nonempty = 0
+    oldest = np.inf
+    for s in range(m):
+        if q_len[s]:
+            nonempty += 1
+            if q_stamp[s, q_head[s]] < oldest:
+                oldest = q_stamp[s, q_head[s]]
+    ist[IS_NONEMPTY] = nonempty
+    fs[FS_OLDEST] = oldest

@@ -1,0 +1,176 @@
+"""`replay --summary-only` (and so `fleet`) through the compiled paths: MCAP blocks
+(fast/mcap.py) -> assembler kernel (fast/assembly.py) -> Monitor kernel (fast/monitor.py),
+folded into the summary's running maxima block by block, as cli/replay._summary_only
+does epoch by epoch. Every set the kernels do not cover goes through the pipeline's own
+``_run`` (the core), so the summary is the reference's (test/test_fast_equivalence.py).
+
+Fallbacks, each to the reference code for that part only: a bag the block reader does
+not cover -> the reference sample reader (bag/reader.py) in blocks; samples the
+assembler kernel does not cover -> the core's assembler; epochs or configurations the
+Monitor kernel does not cover (fast/monitor.py) -> the core's Monitor.
+"""
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+
+from redundant_imu_fdi import fast
+
+BLOCK = 8192  # samples per block from the reference reader
+
+
+def use_fast(pipeline) -> bool:
+    """Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration);
+    False (with one line on stderr) when numba is not available."""
+    if not fast.available():
+        fast.warn_once("replay --summary-only")
+        return False
+    from .monitor import FastMonitor
+
+    mon = pipeline.monitor
+    pipeline.monitor = FastMonitor(mon.geometry0, mon.config)
+    return True
+
+
+def _peaks_class():
+    from redundant_imu_fdi.cli.replay import _Peaks
+
+    class Peaks(_Peaks):
+        """_Peaks with a bulk add of kernel rows (the same fold, block by block)."""
+
+        def add_rows(self, t: np.ndarray, b: float, llr: np.ndarray) -> None:
+            i, n = 0, t.shape[0]
+            while i < n:
+                if self.n == self.BLOCK:
+                    self._fold()
+                k = min(n - i, self.BLOCK - self.n)
+                j = self.n
+                self.t[j:j + k] = t[i:i + k]
+                self.b[j:j + k] = b
+                self.llr[j:j + k] = llr[i:i + k]
+                self.n = j + k
+                i += k
+
+    return Peaks
+
+
+def _reference_blocks(samples, skip: int = 0):
+    """The reference reader's samples in blocks of BLOCK (after ``skip`` of them)."""
+    it = itertools.islice(samples, skip, None) if skip else iter(samples)
+    while True:
+        rows = list(itertools.islice(it, BLOCK))
+        if not rows:
+            return
+        a = np.array(rows, dtype=float).reshape(-1, 3)
+        yield a[:, 0].astype(np.int64), np.ascontiguousarray(a[:, 1]), np.ascontiguousarray(a[:, 2])
+
+
+def _source(bag, cfg, samples):
+    """Sample blocks: the MCAP block reader where it covers the bag, else the reference."""
+    from redundant_imu_fdi.bag.reader import _open, _plan, _resolve
+
+    from .mcap import Stop, sample_blocks
+
+    types, fields = _resolve(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    reader = _open(bag)
+    try:
+        wanted = _plan(reader, cfg.sensor_topics, types, fields, bag)
+    finally:
+        reader.close()
+    blocks = sample_blocks(bag, wanted)
+    if blocks is None:
+        yield from _reference_blocks(samples)
+        return
+    try:
+        yield from blocks
+    except Stop as s:  # the reference reader past what was read: its own error, at its sample
+        yield from _reference_blocks(samples, s.samples)
+
+
+def summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, store, monitor):
+    """cli/replay._summary_only on the compiled paths (the pipeline holds a FastMonitor)."""
+    from redundant_imu_fdi.bag.reader import BagError
+    from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
+    from redundant_imu_fdi.cli.replay import _SummaryOnlyRun, _message_counts, _summary
+
+    from . import monitor_kernel as mk
+    from .assembly import BatchAssembler, SetBlock
+
+    series = _peaks_class()(0, cfg.m)
+    events: list = []
+    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
+    asm = BatchAssembler(pipeline.assembler)
+    mon = pipeline.monitor
+    state = {"first_mode": None}
+    rate = float(cfg.sample_rate)
+    width = mk.out_width(cfg.m)
+
+    def add_results(results) -> None:
+        if results and state["first_mode"] is None:
+            state["first_mode"] = results[0].mode.value
+        for r in results:
+            series.add(r)
+            if r.events:
+                events.extend(r.events)
+
+    def run_block(b: SetBlock) -> None:
+        i, n = 0, b.n
+        out = np.empty((n, width))
+        while i < n:
+            if pipeline._clock_alarms or b.jump[i] or not mon.covered():
+                add_results(pipeline._run([b.sample_set(i)]))
+                i += 1
+                continue
+            mode, threshold = mon.mode, mon.threshold
+            stop = n
+            jumps = np.flatnonzero(b.jump[i:])
+            if jumps.size:
+                stop = i + int(jumps[0])
+            j, status = mon.run_kernel(b.stamp[i:stop], b.rates[i:stop], b.invalid[i:stop], b.offsets[i:stop],
+                                       b.has_off[i:stop], out[i:stop])
+            done = j + (1 if status == mk.ALARM else 0)
+            if done:
+                if state["first_mode"] is None:
+                    state["first_mode"] = mode.value
+                _count_gaps(pipeline, b.stamp[i:i + done], rate)
+                series.add_rows(b.stamp[i:i + done], threshold, out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m])
+                mon.fast_epochs += done
+            if status == mk.ALARM:
+                events.extend(mon.decide_alarm(float(b.stamp[i + j])))
+            i += done
+            if status == mk.FALLBACK:
+                add_results(pipeline._run([b.sample_set(i)]))
+                i += 1
+
+    bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
+    try:
+        for sensor, stamp, value in _source(bag, cfg, samples):
+            for seg in asm.push_block(sensor, stamp, value):
+                if isinstance(seg, SetBlock):
+                    run_block(seg)
+                else:
+                    add_results(pipeline._run(seg))
+            bar.update(int(sensor.shape[0]))
+        add_results(pipeline._run(asm.flush()))
+    except BagError as e:
+        raise CliError(one_line(e)) from None
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t_start
+    return _SummaryOnlyRun(_summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series,
+                           state["first_mode"])
+
+
+def _count_gaps(pipeline, stamps: np.ndarray, rate: float) -> None:
+    """FdiPipeline._run's missing-set count over kernel epochs (no time jump among them)."""
+    prev = np.empty_like(stamps)
+    prev[0] = pipeline._prev_stamp
+    prev[1:] = stamps[:-1]
+    gap = (stamps - prev) * rate
+    big = gap[gap > 1.5]
+    if big.size:
+        pipeline.missing_sets += int(sum(int(round(float(g))) - 1 for g in big))
+    pipeline._prev_stamp = float(stamps[-1])
+
