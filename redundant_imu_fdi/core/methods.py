@@ -300,10 +300,10 @@ def _designed_threshold(params: DetectorParams, geometry: Geometry, noise_std: n
 
 @functools.lru_cache(maxsize=64)
 def _design_cached(ratio, axes, m, noise, rate, mtbf, method) -> float:
-    from .threshold import design_threshold  # only the SPRT methods need it
+    from .threshold import design_b  # only the SPRT methods need it
 
     geometry = Geometry(axes=np.frombuffer(axes).reshape(m, 3))
-    return float(design_threshold(ratio, geometry, np.array(noise), rate, mtbf, method=method).threshold)
+    return design_b(ratio, geometry, np.array(noise), rate, mtbf, method=method)
 
 
 def make_detector(

@@ -259,9 +259,17 @@ def lorden_bound(gamma_samples: float, info_per_sample: float) -> float:
 ALPHA_DECIMALS = 4
 
 
+#: threshold_for_arl's roots by (alpha, target): a caller may load roots it kept from an
+#: earlier process (redundant_imu_fdi/threshold_cache.py), the same function's results
+KNOWN_ROOTS: dict[tuple[float, float], float] = {}
+
+
 @lru_cache(maxsize=256)
 def _cached_threshold(alpha: float, target: float) -> float:
-    return threshold_for_arl(alpha, target)
+    b = KNOWN_ROOTS.get((alpha, target))
+    if b is None:
+        b = KNOWN_ROOTS[(alpha, target)] = threshold_for_arl(alpha, target)
+    return b
 
 
 @dataclass(frozen=True)
@@ -296,6 +304,31 @@ def design_threshold(
     the controlled parity (22)-(24), which holds all but the largest component at zero
     increment, only lengthen the system's run length. B = max_i threshold_for_arl.
     """
+    b, b_arl, b_eq7, alpha, keys, mtbf_sensor = _design_b(design_fault_ratio, geometry, noise_std, sample_rate,
+                                                          mtbf_system_s, method)
+    arl_at_b = {key: arl(key, b) for key in keys}
+    arls = np.array([arl_at_b[round(float(al), ALPHA_DECIMALS)] for al in alpha])
+    return ThresholdDesign(
+        alpha=tuple(float(a) for a in alpha),
+        threshold=float(b),
+        threshold_arl=float(b_arl),
+        threshold_eq7=float(b_eq7),
+        method=method,
+        mtbf_system_s=float(mtbf_system_s),
+        mtbf_sensor_s=float(mtbf_sensor),
+        arl_sensor_samples=float(arls.min()),
+        false_alarms_per_hour_system=float(3600.0 * sample_rate * np.sum(1.0 / arls)),
+    )
+
+
+def design_b(design_fault_ratio: float, geometry: Geometry, noise_std: Sequence[float] | np.ndarray,
+             sample_rate: float, mtbf_system_s: float, method: str = "arl") -> float:
+    """design_threshold(...).threshold without the ARLs at B it reports (the detector
+    needs B only; the same B)."""
+    return float(_design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method)[0])
+
+
+def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method):
     if method not in ("arl", "eq7"):
         raise ValueError(f"threshold_method: {method!r} is not one of arl, eq7")
     for name, v in (("design_fault_ratio", design_fault_ratio), ("sample_rate", sample_rate),
@@ -329,16 +362,4 @@ def design_threshold(
     b_arl = max(_cached_threshold(key, target) for key in keys)
     b_eq7 = max(threshold_eq7(a, s, mtbf_system_s, sample_rate) for a, s in zip(a1, sigma_p))
     b = b_arl if method == "arl" else b_eq7
-    arl_at_b = {key: arl(key, b) for key in keys}
-    arls = np.array([arl_at_b[round(float(al), ALPHA_DECIMALS)] for al in alpha])
-    return ThresholdDesign(
-        alpha=tuple(float(a) for a in alpha),
-        threshold=float(b),
-        threshold_arl=float(b_arl),
-        threshold_eq7=float(b_eq7),
-        method=method,
-        mtbf_system_s=float(mtbf_system_s),
-        mtbf_sensor_s=float(mtbf_sensor),
-        arl_sensor_samples=float(arls.min()),
-        false_alarms_per_hour_system=float(3600.0 * sample_rate * np.sum(1.0 / arls)),
-    )
+    return b, b_arl, b_eq7, alpha, keys, mtbf_sensor

@@ -211,3 +211,17 @@ def _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates,
                 oldest = q_stamp[s, q_head[s]]
     ist[IS_NONEMPTY] = nonempty
     fs[FS_OLDEST] = oldest
+
+
+def warm() -> None:
+    """Load the kernel with the types of the real calls (monitor_kernel.warm)."""
+    i8, f8 = np.int64, np.float64
+    m = 1
+    fc = np.zeros(FC_SIZE)
+    fc[FC_RATE] = 1.0
+    assemble(np.zeros(0, i8), np.zeros(0), np.zeros(0), fc, np.zeros(m, i8), np.zeros((m, 1), i8),
+             np.ones(m, i8), np.zeros(FS_SIZE), np.zeros(IS_SIZE, i8), np.zeros(m), np.zeros(m, i8), np.zeros(m),
+             np.zeros((m, CAP)), np.zeros((m, CAP)), np.zeros((m, CAP), np.bool_), np.zeros(m, i8), np.zeros(m, i8),
+             np.zeros(m, i8), np.zeros(m, i8), np.zeros((6, m), i8), np.zeros(0, f8), np.zeros((0, m)),
+             np.zeros((0, m), np.bool_), np.zeros((0, m)), np.zeros(0, np.bool_), np.zeros(0, np.bool_),
+             np.zeros(1, i8))

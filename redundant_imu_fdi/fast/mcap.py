@@ -198,3 +198,10 @@ def _blocks(reader, storage, chunks, tables):
             yield o_sensor[:k], o_stamp[:k], o_value[:k]
     finally:
         reader.close()
+
+
+def warm() -> None:
+    """Load the kernel with the types of the real calls (monitor_kernel.warm)."""
+    i8 = np.int64
+    decode_chunk(np.frombuffer(b"", dtype=np.uint8), 0, 1, np.zeros(1, i8), np.zeros(1, i8), np.zeros((1, 1), i8),
+                 np.zeros((1, 1), i8), np.zeros(0, i8), np.zeros(0), np.zeros(0), np.zeros(0, i8))

@@ -539,3 +539,17 @@ def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_o
     s2 = max(env, model)
     sc[SC_S2] = s2
     return s2
+
+
+def warm() -> None:
+    """Load the kernel (numba's on-disk cache, or compile once) with the types of the
+    real calls, so a run does not pay it at its first epoch."""
+    ci = np.zeros(CI_HEADER, dtype=np.int64)
+    ci[CI_M] = 1
+    ci[CI_DMAX] = 1
+    fb = np.zeros(state_sizes(1, 0)[0])
+    ib = np.zeros(state_sizes(1, 0)[1], dtype=np.int64)
+    z2, b2 = np.zeros((0, 1)), np.zeros((0, 1), dtype=np.bool_)
+    monitor_epochs(np.zeros(0), z2, b2, False, z2, np.zeros(0, dtype=np.bool_), np.zeros(CF_HEADER + 9), ci, fb, ib,
+                   np.zeros(1, dtype=np.bool_), np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING),
+                   np.zeros(work_size(1)), np.zeros((0, out_width(1))))

@@ -29,6 +29,13 @@ def use_fast(pipeline) -> bool:
         return False
     from .monitor import FastMonitor
 
+    from redundant_imu_fdi import threshold_cache
+
+    from . import assembly_kernel, mcap, monitor_kernel
+
+    threshold_cache.load()  # roots designed by earlier runs: the same B, not recomputed
+    for module in (mcap, assembly_kernel, monitor_kernel):
+        module.warm()  # set-up, not the first epochs
     mon = pipeline.monitor
     pipeline.monitor = FastMonitor(mon.geometry0, mon.config)
     return True
@@ -159,6 +166,9 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, st
     finally:
         bar.close()
     elapsed = time.perf_counter() - t_start
+    from redundant_imu_fdi import threshold_cache
+
+    threshold_cache.save()
     return _SummaryOnlyRun(_summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series,
                            state["first_mode"])
 

@@ -1,0 +1,84 @@
+"""Threshold roots kept across processes: core.threshold.threshold_for_arl(alpha, target)
+is deterministic and costs ~0.5-2 s per (alpha, target) (Brook & Evans chains), which a
+replay of a short log or each fleet worker would otherwise pay for every new geometry.
+
+The roots the core found (core.threshold.KNOWN_ROOTS) are written to
+$XDG_CACHE_HOME/redundant_imu_fdi/threshold_roots.json (~/.cache if unset), keyed by
+alpha and target as exact float reprs, under a tag of the numpy and scipy versions (the
+chain's LAPACK solve), and loaded back before a run: the same B, not recomputed.
+REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1 turns it off.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from redundant_imu_fdi.core import threshold
+
+DISABLE_ENV = "REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE"
+_loaded: set[str] = set()
+
+
+def path() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "redundant_imu_fdi" / "threshold_roots.json"
+
+
+def _tag() -> str:
+    import numpy
+    import scipy
+
+    return f"numpy {numpy.__version__}, scipy {scipy.__version__}, chain 1"
+
+
+def _enabled() -> bool:
+    return os.environ.get(DISABLE_ENV, "") in ("", "0")
+
+
+def _read(p: Path) -> dict[str, float]:
+    try:
+        doc = json.loads(p.read_text())
+        if doc.get("tag") != _tag():
+            return {}
+        return {str(k): float(v) for k, v in doc.get("roots", {}).items()}
+    except (OSError, ValueError, AttributeError, TypeError):
+        return {}
+
+
+def load() -> int:
+    """Known roots from the cache file into the core (once per process); how many."""
+    if not _enabled():
+        return 0
+    p = path()
+    if str(p) in _loaded:
+        return 0
+    _loaded.add(str(p))
+    n = 0
+    for key, b in _read(p).items():
+        try:
+            alpha, target = (float(x) for x in key.split(":"))
+        except ValueError:
+            continue
+        threshold.KNOWN_ROOTS.setdefault((alpha, target), b)
+        n += 1
+    return n
+
+
+def save() -> None:
+    """The core's roots merged into the cache file (atomic replace; best effort)."""
+    if not _enabled() or not threshold.KNOWN_ROOTS:
+        return
+    p = path()
+    roots = _read(p)
+    new = {f"{a!r}:{t!r}": float(b) for (a, t), b in threshold.KNOWN_ROOTS.items()}
+    if all(k in roots for k in new):
+        return
+    roots.update(new)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_name(f"{p.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"tag": _tag(), "roots": roots}, indent=0, sort_keys=True) + "\n")
+        os.replace(tmp, p)
+    except OSError:
+        pass
