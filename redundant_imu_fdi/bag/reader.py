@@ -59,6 +59,23 @@ def _open(bag_path: str | Path) -> Reader:
     return reader
 
 
+def open_bag(bag_path: str | Path) -> Reader:
+    """The bag opened with rosbags' Reader (BagError if it cannot be): the caller closes it."""
+    return _open(bag_path)
+
+
+def sample_plan(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
+                fields: Sequence[str]) -> dict[str, tuple[str, list[tuple[int, int]]]]:
+    """What read_gyro_samples reads of the bag: topic -> (message type, [(sensor, byte
+    offset of the value in the vector)]); its checks and errors."""
+    types, fields = _resolve(topics, types, fields)
+    reader = _open(bag_path)
+    try:
+        return _plan(reader, topics, types, fields, bag_path)
+    finally:
+        reader.close()
+
+
 def bag_topics(bag_path: str | Path) -> dict[str, str]:
     """Topic -> message type of every connection in the bag."""
     reader = _open(bag_path)

@@ -350,10 +350,11 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f"parameters: {one_line(e)}") from None
+    compiled = False
     if summary_only:  # the compiled paths (redundant_imu_fdi/fast), where numba is there
-        from redundant_imu_fdi.fast.replay import summary_only as fast_summary_only, use_fast
+        from redundant_imu_fdi.fast import replay as fast_replay
 
-        summary_pass = fast_summary_only if use_fast(pipeline) else _summary_only
+        compiled = fast_replay.use_fast(pipeline)
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
     store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
@@ -381,7 +382,12 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                 "status": store.status, "warning": store.warning}
 
     if summary_only:
-        run = summary_pass(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
+        if compiled:
+            run = _SummaryOnlyRun(*fast_replay.summary_only(
+                bag, cfg, pipeline, samples, t_start, store, monitor, _Peaks, _summary,
+                _message_counts(bag) if progress else 0))
+        else:
+            run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
         s = run.summary
         s["first_epoch_mode"] = run.first_mode
         s["calibration"] = calibration_summary()

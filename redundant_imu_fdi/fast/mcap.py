@@ -139,9 +139,9 @@ def sample_blocks(bag_path: str | Path, wanted: dict) -> Iterator[tuple[np.ndarr
     is not covered (module docstring). ``wanted``: bag/reader._plan's topic -> (type, slots)."""
     from rosbags.rosbag2.storage_mcap import McapReader
 
-    from redundant_imu_fdi.bag.reader import _open
+    from redundant_imu_fdi.bag.reader import open_bag
 
-    reader = _open(bag_path)
+    reader = open_bag(bag_path)
     storage = getattr(reader, "storage", None)
     try:
         if not isinstance(storage, McapReader) or not storage.chunks or storage.bio is None:

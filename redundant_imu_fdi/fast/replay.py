@@ -41,10 +41,8 @@ def use_fast(pipeline) -> bool:
     return True
 
 
-def _peaks_class():
-    from redundant_imu_fdi.cli.replay import _Peaks
-
-    class Peaks(_Peaks):
+def _peaks_class(base):
+    class Peaks(base):
         """_Peaks with a bulk add of kernel rows (the same fold, block by block)."""
 
         def add_rows(self, t: np.ndarray, b: float, llr: np.ndarray) -> None:
@@ -76,17 +74,11 @@ def _reference_blocks(samples, skip: int = 0):
 
 def _source(bag, cfg, samples):
     """Sample blocks: the MCAP block reader where it covers the bag, else the reference."""
-    from redundant_imu_fdi.bag.reader import _open, _plan, _resolve
+    from redundant_imu_fdi.bag.reader import sample_plan
 
     from .mcap import Stop, sample_blocks
 
-    types, fields = _resolve(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
-    reader = _open(bag)
-    try:
-        wanted = _plan(reader, cfg.sensor_topics, types, fields, bag)
-    finally:
-        reader.close()
-    blocks = sample_blocks(bag, wanted)
+    blocks = sample_blocks(bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     if blocks is None:
         yield from _reference_blocks(samples)
         return
@@ -96,16 +88,19 @@ def _source(bag, cfg, samples):
         yield from _reference_blocks(samples, s.samples)
 
 
-def summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, store, monitor):
-    """cli/replay._summary_only on the compiled paths (the pipeline holds a FastMonitor)."""
+def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, peaks, summarize,
+                 total: int = 0) -> tuple:
+    """cli/replay's summary-only pass on the compiled paths (the pipeline holds a
+    FastMonitor): (summary, series, first epoch's mode). ``peaks``: the replay's running
+    maxima class; ``summarize``: its summary(bag, cfg, pipeline, events, epochs, series,
+    elapsed); ``total``: messages for the progress bar (0 = none)."""
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
-    from redundant_imu_fdi.cli.replay import _SummaryOnlyRun, _message_counts, _summary
 
     from . import monitor_kernel as mk
     from .assembly import BatchAssembler, SetBlock
 
-    series = _peaks_class()(0, cfg.m)
+    series = _peaks_class(peaks)(0, cfg.m)
     events: list = []
     pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
     asm = BatchAssembler(pipeline.assembler)
@@ -151,7 +146,7 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, st
                 add_results(pipeline._run([b.sample_set(i)]))
                 i += 1
 
-    bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
+    bar = progress_bar(total, "replay", "msg")
     try:
         for sensor, stamp, value in _source(bag, cfg, samples):
             for seg in asm.push_block(sensor, stamp, value):
@@ -169,8 +164,7 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, st
     from redundant_imu_fdi import threshold_cache
 
     threshold_cache.save()
-    return _SummaryOnlyRun(_summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series,
-                           state["first_mode"])
+    return summarize(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, state["first_mode"]
 
 
 def _count_gaps(pipeline, stamps: np.ndarray, rate: float) -> None:
