@@ -364,6 +364,10 @@ def run(args: argparse.Namespace) -> int:
             if e is not None:
                 entries[i] = {**e, "reused": True}
     todo = [i for i, e in enumerate(entries) if e is None]
+    if todo and not args.full:  # the compiled kernels loaded once here, before workers fork
+        from redundant_imu_fdi.fast.replay import prepare
+
+        prepare()
     bar = progress_bar(len(tasks), "fleet", "bag")
     bar.update(len(tasks) - len(todo))
     text = _command_text(args)

@@ -21,21 +21,37 @@ from redundant_imu_fdi import fast
 BLOCK = 8192  # samples per block from the reference reader
 
 
+_WARM: list[bool] = []
+
+
+def prepare() -> bool:
+    """Once per process: the kernels loaded (numba's cache) and the threshold roots of
+    earlier runs (threshold_cache) read, so that no run pays them at its first epochs; a
+    fleet calls it before it forks its workers. False when numba is not available."""
+    if not fast.available():
+        return False
+    if not _WARM:
+        from redundant_imu_fdi import threshold_cache
+        from redundant_imu_fdi.bag.typestore import typestore
+
+        from . import assembly_kernel, mcap, monitor_kernel
+
+        typestore()  # parsed once (run_replay asks for it; forked workers inherit it)
+        threshold_cache.load()
+        for module in (mcap, assembly_kernel, monitor_kernel):
+            module.warm()
+        _WARM.append(True)
+    return True
+
+
 def use_fast(pipeline) -> bool:
     """Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration);
     False (with one line on stderr) when numba is not available."""
-    if not fast.available():
+    if not prepare():
         fast.warn_once("replay --summary-only")
         return False
     from .monitor import FastMonitor
 
-    from redundant_imu_fdi import threshold_cache
-
-    from . import assembly_kernel, mcap, monitor_kernel
-
-    threshold_cache.load()  # roots designed by earlier runs: the same B, not recomputed
-    for module in (mcap, assembly_kernel, monitor_kernel):
-        module.warm()  # set-up, not the first epochs
     mon = pipeline.monitor
     pipeline.monitor = FastMonitor(mon.geometry0, mon.config)
     return True
