@@ -102,11 +102,13 @@ def _sim(duration: float, faults=(), seed: int = 3, cfg: FdiConfig | None = None
 
 
 def test_nominal_with_calibration_from_data():
-    """Defaults (noise from data, motion model, tracking, error budget): calibration in
-    the core, monitoring compiled."""
+    """Defaults (noise from data, motion model, tracking, error budget): the warm-up
+    before the first noise estimate (2 s) in the core, the calibration's KF and the
+    monitoring compiled, the end of calibration (noise estimate, design) in the core."""
     sim = _sim(50.0)
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
-    assert got.fast_epochs >= 900 and got.core_epochs >= 1500
+    assert got.fast_epochs >= 2350 and got.core_epochs <= 110
+    assert sum(r.calibrated for r in res) == 1
     assert not any(r.events for r in res)
 
 
@@ -138,7 +140,7 @@ def test_missing_invalid_samples_and_a_timeout():
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, y, invalid=invalid)
     reasons = [e.reason.value for r in res for e in r.events]
     assert "timeout" in reasons
-    assert got.fast_epochs > 200 and got.core_epochs > 1500
+    assert got.fast_epochs > 1500 and got.core_epochs > 150
 
 
 def test_stored_calibration_starts_compiled():
@@ -178,12 +180,14 @@ def test_unsynchronised_offsets_and_isolate_false():
 
 @pytest.mark.parametrize("changes", [{"method": "glt"}, {"compensation": "compensated"}])
 def test_configurations_outside_the_kernel_run_the_core(changes):
-    """GLT (or PX4, Nikiforov) and the compensated parity are not covered: every epoch
-    is the core's, with its results."""
+    """GLT (or PX4, Nikiforov) and the compensated parity are not covered after the
+    calibration (which is the same for every method): every monitoring epoch is the
+    core's, with its results."""
     cfg = FdiConfig.paper(**changes)
     sim = _sim(32.0, [Fault(2, "bias", 26.0, size=10.0)], seed=15, cfg=cfg)
-    ref, got, _ = run_both(cfg, sim.t, sim.measurements)
-    assert got.fast_epochs == 0 and got.core_epochs == len(sim.t)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    monitoring = sum(1 for r in res if r.mode.value != "calibrating")
+    assert monitoring > 50 and got.core_epochs == monitoring and got.fast_epochs == len(sim.t) - monitoring
 
 
 # ------------------------------------------------------------------ assembler

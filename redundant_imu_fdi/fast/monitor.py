@@ -19,6 +19,7 @@ import numpy as np
 from redundant_imu_fdi.core import monitor as core_monitor
 from redundant_imu_fdi.core import variance as core_variance
 from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor
+from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
 from redundant_imu_fdi.core.sequential import ParitySPRT
 
 from . import monitor_kernel as mk
@@ -129,9 +130,13 @@ class FastMonitor(Monitor):
     # ------------------------------------------------------------ packing
     def covered(self) -> bool:
         """The next complete epoch can run compiled."""
-        return (not self._why and self._mode in _FAST_MODES and self._V is not None
-                and self._pinv is not None and isinstance(self._det, ParitySPRT) and self._state is not None
-                and (self.config.compensation == "none" or hasattr(self._comp, "X")))
+        if self._V is None or self._pinv is None:
+            return False
+        if self._mode is Mode.CALIBRATING:  # after the warm-up, with the paper's constant bias
+            kf = self._kf
+            return type(kf) is TwoStageKalmanFilter and kf._qb == 0.0
+        return (not self._why and self._mode in _FAST_MODES and isinstance(self._det, ParitySPRT)
+                and self._state is not None and (self.config.compensation == "none" or hasattr(self._comp, "X")))
 
     def _build_pack(self) -> tuple:
         """The per-set constants in the kernel's cursor order (monitor_kernel.monitor_epochs)."""
@@ -153,18 +158,25 @@ class FastMonitor(Monitor):
             dev_inv[s, :len(didx), :len(didx)] = inv
         dev_e0 = np.array([t[2] for _, t in devs], float)
         dev_q = np.array([t[4] for _, t in devs], float)
-        modified = cfg.compensation == "modified"
+        calibrating = self._mode is Mode.CALIBRATING
+        modified = cfg.compensation == "modified" and not calibrating
+        sprt = isinstance(det, ParitySPRT) and not calibrating
+        kf = self._kf
         ci = np.concatenate([np.array([
             ma, m, int(self._full), 0 if modified else 1, int(cfg.motion_model), int(cfg.calibration_covariance),
-            int(bool(comp.tracking)), int(bool(det._control)), int(cfg.isolate), int(self._budget), ndev, dmax,
+            int(bool(comp.tracking)), int(sprt and bool(det._control)), int(cfg.isolate), int(self._budget), ndev,
+            dmax, int(calibrating),
         ], dtype=np.int64), idx, dev_of, dev_count, dev_dof, dev_idx.ravel()])
         bt = self._budget_terms
         header = np.array([
             self._threshold, self._health.timeout, comp._gain, motion.dt, motion.release_time, motion.learn_time,
             motion._noise2, bt._mis, bt._sf, bt._bias, core_monitor.LEARN_GATE, core_variance.BUDGET_RATE**2,
-            core_variance.BUDGET_ACCEL**2, core_variance.LEARNED_MARGIN,
+            core_variance.BUDGET_ACCEL**2, core_variance.LEARNED_MARGIN, cfg.calibration_time,
+            kf._a if calibrating else 0.0, kf._qx if calibrating else 0.0, motion._e0_all, motion._q_all,
+            motion._dof_all,
         ], float)
-        W = getattr(comp, "W", None) if cfg.calibration_covariance else None
+        W = getattr(comp, "W", None) if cfg.calibration_covariance and not calibrating else None
+        zeros = np.zeros(ma)
         cf = np.concatenate([
             header, np.asarray(self._pinv, float).ravel(), np.asarray(self._cov, float).ravel(),
             np.asarray(self._noise2_act, float).ravel(), np.asarray(self._axes_act, float).ravel(),
@@ -173,9 +185,11 @@ class FastMonitor(Monitor):
             np.asarray(comp._sp2, float).ravel(), np.asarray(comp._vii, float).ravel(),
             np.asarray(comp._v2, float).ravel(),
             (np.zeros((ma, 4, 4)) if W is None else np.asarray(W, float)).ravel(),
-            np.asarray(motion._sp, float).ravel(), np.asarray(det._gain, float).ravel(),
-            np.asarray(det._half, float).ravel(), np.asarray(det._inv_sigma, float).ravel(),
+            np.asarray(motion._sp, float).ravel(),
+            *((np.asarray(det._gain, float).ravel(), np.asarray(det._half, float).ravel(),
+               np.asarray(det._inv_sigma, float).ravel()) if sprt else (zeros, zeros, zeros)),
             dev_e0, dev_q, dev_inv.ravel(),
+            *((np.asarray(kf._u, float).ravel(), np.asarray(kf._r_y, float).ravel()) if calibrating else ()),
         ])
         fb, ib, views = self._adopt(ma)
         return np.ascontiguousarray(cf), np.ascontiguousarray(ci), fb, ib, views
@@ -197,7 +211,10 @@ class FastMonitor(Monitor):
                 v[...] = src
             return v, pos + n
 
-        st.llr, q = take(fb, q, ma, st.llr)
+        if st is not None:
+            st.llr, q = take(fb, q, ma, st.llr)
+        else:  # calibrating before the noise is known: no detector yet
+            q += ma
         if hasattr(comp, "b") and np.size(comp.b) == ma:
             comp.b, q = take(fb, q, ma, comp.b)
         else:
@@ -215,8 +232,11 @@ class FastMonitor(Monitor):
         views["scale"], q = take(fb, q, ma)
         h._last_valid, q = take(fb, q, m, h._last_valid)
         q = 0
-        st.last_reset, q = take(ib, q, ma, st.last_reset)
-        st.k, q = take(ib, q, 1, st.k, ())
+        if st is not None:
+            st.last_reset, q = take(ib, q, ma, st.last_reset)
+            st.k, q = take(ib, q, 1, st.k, ())
+        else:
+            q += ma + 1
         h.samples, q = take(ib, q, m, h.samples)
         h.invalid, q = take(ib, q, m, h.invalid)
         h.missing, q = take(ib, q, m, h.missing)
@@ -254,6 +274,7 @@ class FastMonitor(Monitor):
             v["scale"][:] = s
         sc[mk.SC_COEF_CHANGED] = 0.0
         v["coef"][:] = mo.coef
+        sc[mk.SC_CALIB_ELAPSED] = self._calib_elapsed
 
     def _store_scalars(self) -> None:
         v = self._pack[4]
@@ -280,6 +301,7 @@ class FastMonitor(Monitor):
             comp.scale_last = v["scale"].copy()
         if sc[mk.SC_COEF_CHANGED]:
             mo.coef = v["coef"].copy()
+        self._calib_elapsed = float(sc[mk.SC_CALIB_ELAPSED])
 
     # ------------------------------------------------------------------ epochs
     def run_kernel(self, stamps: np.ndarray, rates: np.ndarray, invalid: np.ndarray | None,
@@ -295,12 +317,28 @@ class FastMonitor(Monitor):
             self._load_scalars()
             self._owned = True
             self._just_calibrated = False
+        kf = self._kf
+        if self._mode is Mode.CALIBRATING:
+            ma = self._idx.size
+            cal = np.empty((stamps.shape[0], ma + 3))
+            kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend)
+        else:
+            cal, kfa = _EMPTY_CAL, _EMPTY_KF
         i, status = mk.monitor_epochs(
             stamps, rates, _EMPTYB if invalid is None else invalid, invalid is not None,
             _EMPTY2 if offsets is None else offsets, has_off, pack[0], pack[1], pack[2], pack[3],
-            self._active, self._ring, self._guard._ring, self._guard._scale, self._wk, out)
+            self._active, self._ring, self._guard._ring, self._guard._scale, self._wk, out, *kfa, cal)
+        if cal is not _EMPTY_CAL:  # Monitor._calibration_epoch keeps (p, w) for the noise estimate
+            done = i + (1 if status == mk.CALIBRATED else 0)
+            room = max(0, 100_000 - len(self._calib_p))
+            rows = cal[:min(done, room)]
+            self._calib_p.extend(rows[:, :ma])
+            self._calib_w.extend(rows[:, ma:])
         if status != mk.DONE:
             self._to_core()
+            if status == mk.CALIBRATED:
+                self._finish_calibration()
+                self._pack = None
         return i, status
 
     def decide_alarm(self, stamp: float) -> list:
@@ -320,7 +358,7 @@ class FastMonitor(Monitor):
         rates = np.asarray(rates, dtype=float)
         m = self.m
         stamp = float(stamp)
-        mode, threshold = self._mode, self._threshold
+        mode = self._mode
         out = np.empty((1, self._width))
         i, status = self.run_kernel(
             np.array([stamp]), rates.reshape(1, m),
@@ -333,12 +371,14 @@ class FastMonitor(Monitor):
             return super().update(stamp, rates, invalid, offsets)
         self.fast_epochs += 1
         events = ()
+        threshold = self._threshold  # after a calibration ended: the one designed for it
         if status == mk.ALARM:
             events = tuple(self.decide_alarm(stamp))
-        return self.result_from_row(out[0], stamp, mode, threshold, np.isfinite(rates), events)
+        return self.result_from_row(out[0], stamp, mode, threshold, np.isfinite(rates), events,
+                                    status == mk.CALIBRATED)
 
     def result_from_row(self, row: np.ndarray, stamp: float, mode: Mode, threshold: float,
-                        present: np.ndarray, events: tuple) -> EpochResult:
+                        present: np.ndarray, events: tuple, calibrated: bool = False) -> EpochResult:
         """The EpochResult of a kernel output row (its arrays are views of ``row``), built
         as the dataclass would be (fields without a value here take their defaults)."""
         m = self.m
@@ -349,11 +389,14 @@ class FastMonitor(Monitor):
         d.update(stamp=stamp, mode=mode, processed=True, fused_rate=row[0:3],
                  fused_covariance=row[3:12].reshape(3, 3), parity=row[b:b + m], modified_parity=row[b + m:b + 2 * m],
                  controlled_parity=row[b + 2 * m:b + 3 * m], llr=row[b + 3 * m:b + 4 * m], threshold=threshold,
-                 active=self._active.copy(), present=present, events=events, motion_std=float(row[b + 4 * m]))
+                 active=self._active.copy(), present=present, events=events, motion_std=float(row[b + 4 * m]),
+                 calibrated=calibrated)
         return r
 
 
 _HAS_OFF = (np.zeros(1, dtype=bool), np.ones(1, dtype=bool))
+_EMPTY_CAL = np.zeros((0, 4))
+_EMPTY_KF = (np.zeros(3), np.zeros((3, 3)), np.zeros(1), np.zeros((1, 1)), np.zeros((3, 1)))
 _new_result = object.__new__
 _RESULT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpochResult)
                     if f.default is not dataclasses.MISSING}

@@ -22,16 +22,18 @@ import math
 import numpy as np
 from numba import njit
 
-DONE, FALLBACK, ALARM = 0, 1, 2
+DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
 # scalar state slots
 SC_EPOCHS, SC_CONSEC_NZ, SC_RESTART, SC_PREV_STAMP, SC_K, SC_S2, SC_ENV, SC_NLEARN, SC_EXCESS, \
-    SC_HAS_PREV_RATE, SC_LATCHED, SC_K0, SC_HAS_PREV_FUSED, SC_HAS_SCALE, SC_COEF_CHANGED, SC_SIZE = range(16)
+    SC_HAS_PREV_RATE, SC_LATCHED, SC_K0, SC_HAS_PREV_FUSED, SC_HAS_SCALE, SC_COEF_CHANGED, SC_CALIB_ELAPSED, \
+    SC_KF_STEPPED, SC_SIZE = range(18)
 # int constants (header)
 CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_ISOLATE, CI_BUDGET, \
-    CI_NDEV, CI_DMAX, CI_HEADER = range(13)
+    CI_NDEV, CI_DMAX, CI_CALIBRATING, CI_HEADER = range(14)
 # float constants (header)
 CF_THRESHOLD, CF_TIMEOUT, CF_GAIN, CF_MDT, CF_RELEASE, CF_LEARN_TIME, CF_NOISE2, CF_BMIS, CF_BSF, \
-    CF_BBIAS, CF_LEARN_GATE, CF_BUDGET_RATE2, CF_BUDGET_ACCEL2, CF_LEARNED_MARGIN, CF_HEADER = range(15)
+    CF_BBIAS, CF_LEARN_GATE, CF_BUDGET_RATE2, CF_BUDGET_ACCEL2, CF_LEARNED_MARGIN, CF_CALIB_TIME, CF_KF_A, \
+    CF_KF_QX, CF_E0_ALL, CF_Q_ALL, CF_DOF_ALL, CF_HEADER = range(21)
 RING = 1 << 16  # core.monitor._RING
 GRING = 1 << 12  # core.decision.RING
 
@@ -98,11 +100,13 @@ def _nnls2(a, b, out):
 
 @njit(cache=True)
 def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci, fb, ib, active,
-                   mring, gring, gscale, wk, out):
+                   mring, gring, gscale, wk, out, x_bar, P_bar, b_hat, P_b, blend, cal_out):
     """Epochs i = 0.. of the inputs until one is not covered; returns (i, status):
     DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done, the
-    decision pending). ``fb`` / ``ib``: the float / int state (state_layout), ``wk``
-    scratch of at least work_size(m) floats."""
+    decision pending), CALIBRATED (epoch i ended the calibration: the core finishes
+    it). ``fb`` / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at
+    least work_size(m) floats. Calibrating (CI_CALIBRATING): the two-stage KF's arrays
+    are updated in place and each epoch's (p, w) goes to ``cal_out`` rows."""
     n = stamps.shape[0]
     ma = ci[CI_MA]
     m = ci[CI_M]
@@ -116,6 +120,7 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
     budget = ci[CI_BUDGET] != 0
     ndev = ci[CI_NDEV]
     dmax = ci[CI_DMAX]
+    calibrating = ci[CI_CALIBRATING] != 0
     pos = CI_HEADER
     idx = ci[pos:pos + ma]
     pos += ma
@@ -211,6 +216,11 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
     dev_q = cf[pos:pos + ndev]
     pos += ndev
     dev_inv = cf[pos:pos + ndev * dmax * dmax].reshape((ndev, dmax, dmax))
+    pos += ndev * dmax * dmax
+    r_kf = ma - 3 if calibrating else 0
+    u_kf = cf[pos:pos + r_kf * ma].reshape((r_kf, ma))
+    pos += r_kf * ma
+    ry_kf = cf[pos:pos + r_kf * r_kf].reshape((r_kf, r_kf))
 
     w = 0
     mact = wk[w:w + ma]
@@ -318,6 +328,52 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
                     cov[r, c] = cov0[r, c]
         # ---- parity
         np.dot(V, mact, p)
+        if calibrating:
+            # Monitor._calibration_epoch: motion model on the residual before the update,
+            # then the KF step (12)-(19) and the parity it compensates
+            xw = _kf_x(x_bar, blend, b_hat)
+            Xk = xw.reshape((ma, 3))
+            np.dot(Xk, fused, tmp)
+            for a in range(ma):
+                ps[a] = (p[a] - tmp[a]) - b_hat[a]
+            if motion_model:
+                _motion_all(ps, fused, dt, sc, sff, sfy, coef, prev_rate, acc, cf[CF_E0_ALL], cf[CF_Q_ALL],
+                            int(cf[CF_DOF_ALL]), mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma)
+            sc[SC_CALIB_ELAPSED] += dt
+            _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX], ma)
+            sc[SC_KF_STEPPED] = 1.0
+            xw = _kf_x(x_bar, blend, b_hat)
+            Xk = xw.reshape((ma, 3))
+            np.dot(Xk, fused, tmp)
+            for a in range(ma):
+                ps[a] = (p[a] - tmp[a]) - b_hat[a]
+            o = out[i]
+            o[0] = fused[0]
+            o[1] = fused[1]
+            o[2] = fused[2]
+            for r in range(3):
+                for c in range(3):
+                    o[3 + 3 * r + c] = cov[r, c]
+            base = 12
+            if not full:
+                for j in range(4 * m):
+                    o[base + j] = 0.0
+            for a in range(ma):
+                j = idx[a]
+                o[base + j] = p[a]
+                o[base + m + j] = ps[a]
+                o[base + 2 * m + j] = ps[a]
+                o[base + 3 * m + j] = 0.0
+            o[base + 4 * m] = math.sqrt(sc[SC_S2])
+            co = cal_out[i]
+            for a in range(ma):
+                co[a] = p[a]
+            co[ma] = fused[0]
+            co[ma + 1] = fused[1]
+            co[ma + 2] = fused[2]
+            if sc[SC_CALIB_ELAPSED] >= cf[CF_CALIB_TIME]:
+                return i, CALIBRATED
+            continue
         s2 = 0.0
         scaled = False
         if comp_none:
@@ -510,25 +566,7 @@ def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_o
         excess = (resid - e0) / dof
         sc[SC_EXCESS] = excess
         if learn and has_prev and budget > mnoise2:
-            lam = math.exp(-mdt / learn_time)
-            f0 = w2
-            f1 = acc2
-            for r in range(2):
-                for c in range(2):
-                    sff[r, c] *= lam
-            sfy[0] *= lam
-            sfy[1] *= lam
-            sff[0, 0] += f0 * f0
-            sff[0, 1] += f0 * f1
-            sff[1, 0] += f1 * f0
-            sff[1, 1] += f1 * f1
-            sfy[0] += f0 * excess
-            sfy[1] += f1 * excess
-            nl = sc[SC_NLEARN] + 1.0
-            sc[SC_NLEARN] = nl
-            if int(nl) % 64 == 0:
-                _nnls2(sff, sfy, coef)
-                sc[SC_COEF_CHANGED] = 1.0
+            _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time)
     else:
         inst = 0.0
     model = coef[0] * w2 + coef[1] * acc2
@@ -539,6 +577,136 @@ def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_o
     s2 = max(env, model)
     sc[SC_S2] = s2
     return s2
+
+
+@njit(cache=True)
+def _kf_x(x_bar, blend, b_hat):
+    """TwoStageKalmanFilter.x: x_bar + blend b_hat."""
+    return x_bar + np.dot(blend, b_hat)
+
+
+@njit(cache=True)
+def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m):
+    """TwoStageKalmanFilter.step(parity, w, 0) with bias_walk = 0, in place (core/kalman.py)."""
+    n = 3 * m
+    r = m - 3
+    # predict (P_b^- = P_b: three scalings)
+    for j in range(n):
+        x_bar[j] *= a
+    aa = a * a
+    for j in range(n):
+        for c in range(n):
+            P_bar[j, c] *= aa
+    for j in range(n):
+        for c in range(m):
+            blend[j, c] *= a
+    for j in range(n):
+        P_bar[j, j] += qx
+    # update, as TwoStageKalmanFilter.update orders it
+    h = np.empty((r, n))
+    for q in range(r):
+        for i in range(m):
+            for j in range(3):
+                h[q, 3 * i + j] = u[q, i] * w[j]
+    y = np.dot(u, parity)
+    hp = np.dot(h, P_bar)
+    s = np.dot(h, blend)
+    for q in range(r):
+        for c in range(m):
+            s[q, c] += u[q, c]
+    sp = np.dot(s, P_b)
+    s_bar = np.dot(hp, h.T)
+    for q in range(r):
+        for c in range(r):
+            s_bar[q, c] += r_y[q, c]
+    s_b = np.dot(sp, s.T)
+    for q in range(r):
+        for c in range(r):
+            s_b[q, c] += s_bar[q, c]
+    innov_bar = y - np.dot(h, x_bar)
+    innov = innov_bar - np.dot(s, b_hat)
+    rhs1 = np.zeros((r, n))
+    rhs1[:, :m] = sp
+    k_bar = np.linalg.solve(s_bar, hp)
+    k_b = np.ascontiguousarray(np.linalg.solve(s_b, rhs1)[:, :m])
+    x_bar += np.dot(innov_bar, k_bar)
+    P_bar -= np.dot(k_bar.T, hp)
+    b_hat += np.dot(innov, k_b)
+    P_b -= np.dot(k_b.T, sp)
+    for j in range(n):
+        for c in range(j, n):
+            v = (P_bar[j, c] + P_bar[c, j]) * 0.5
+            P_bar[j, c] = v
+            P_bar[c, j] = v
+    for j in range(m):
+        for c in range(j, m):
+            v = (P_b[j, c] + P_b[c, j]) * 0.5
+            P_b[j, c] = v
+            P_b[c, j] = v
+    blend -= np.dot(k_bar.T, s)
+
+
+@njit(cache=True)
+def _motion_all(ps, fused, dt, sc, sff, sfy, coef, prev_rate, acc, e0, q, dof, mdt, release, learn_time,
+                mnoise2, br2, ba2, lmargin, ma):
+    """MotionVariance.update(fault_free=True, learn=True): the whole parity is model error
+    or noise (calibration)."""
+    has_prev = sc[SC_HAS_PREV_RATE] != 0.0
+    if not has_prev or dt <= 0:
+        acc[0] = 0.0
+        acc[1] = 0.0
+        acc[2] = 0.0
+        acc2 = 0.0
+    else:
+        acc[0] = (fused[0] - prev_rate[0]) / dt
+        acc[1] = (fused[1] - prev_rate[1]) / dt
+        acc[2] = (fused[2] - prev_rate[2]) / dt
+        acc2 = np.dot(acc, acc)
+    prev_rate[0] = fused[0]
+    prev_rate[1] = fused[1]
+    prev_rate[2] = fused[2]
+    sc[SC_HAS_PREV_RATE] = 1.0
+    w2 = np.dot(fused, fused)
+    resid = np.dot(ps, ps)
+    budget = br2 * w2 + ba2 * acc2
+    if dof > 0:
+        inst = max(0.0, resid - q * e0) / dof
+        excess = (resid - e0) / dof
+        sc[SC_EXCESS] = excess
+        if has_prev and budget > mnoise2:
+            _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time)
+    else:
+        inst = 0.0
+    model = coef[0] * w2 + coef[1] * acc2
+    cap = max(budget, lmargin * model)
+    decay = math.exp(-dt / release) if dt > 0 else 1.0
+    env = max(min(inst, cap), sc[SC_ENV] * decay)
+    sc[SC_ENV] = env
+    sc[SC_S2] = max(env, model)
+
+
+@njit(cache=True)
+def _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time):
+    """MotionVariance._learn."""
+    lam = math.exp(-mdt / learn_time)
+    f0 = w2
+    f1 = acc2
+    for r in range(2):
+        for c in range(2):
+            sff[r, c] *= lam
+    sfy[0] *= lam
+    sfy[1] *= lam
+    sff[0, 0] += f0 * f0
+    sff[0, 1] += f0 * f1
+    sff[1, 0] += f1 * f0
+    sff[1, 1] += f1 * f1
+    sfy[0] += f0 * excess
+    sfy[1] += f1 * excess
+    nl = sc[SC_NLEARN] + 1.0
+    sc[SC_NLEARN] = nl
+    if int(nl) % 64 == 0:
+        _nnls2(sff, sfy, coef)
+        sc[SC_COEF_CHANGED] = 1.0
 
 
 def warm() -> None:
@@ -552,4 +720,5 @@ def warm() -> None:
     z2, b2 = np.zeros((0, 1)), np.zeros((0, 1), dtype=np.bool_)
     monitor_epochs(np.zeros(0), z2, b2, False, z2, np.zeros(0, dtype=np.bool_), np.zeros(CF_HEADER + 9), ci, fb, ib,
                    np.zeros(1, dtype=np.bool_), np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING),
-                   np.zeros(work_size(1)), np.zeros((0, out_width(1))))
+                   np.zeros(work_size(1)), np.zeros((0, out_width(1))), np.zeros(3), np.zeros((3, 3)), np.zeros(1),
+                   np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((0, 4)))

@@ -148,15 +148,22 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
                 stop = i + int(jumps[0])
             j, status = mon.run_kernel(b.stamp[i:stop], b.rates[i:stop], b.invalid[i:stop], b.offsets[i:stop],
                                        b.has_off[i:stop], out[i:stop])
-            done = j + (1 if status == mk.ALARM else 0)
+            done = j + (1 if status in (mk.ALARM, mk.CALIBRATED) else 0)
             if done:
                 if state["first_mode"] is None:
                     state["first_mode"] = mode.value
                 _count_gaps(pipeline, b.stamp[i:i + done], rate)
-                series.add_rows(b.stamp[i:i + done], threshold, out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m])
+                llr = out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m]
+                if status == mk.CALIBRATED:  # that epoch's B is the one designed at its end
+                    series.add_rows(b.stamp[i:i + j], threshold, llr[:j])
+                    series.add_rows(b.stamp[i + j:i + done], mon.threshold, llr[j:])
+                else:
+                    series.add_rows(b.stamp[i:i + done], threshold, llr)
                 mon.fast_epochs += done
             if status == mk.ALARM:
                 events.extend(mon.decide_alarm(float(b.stamp[i + j])))
+            elif status == mk.CALIBRATED and pipeline.on_calibrated is not None:
+                pipeline.on_calibrated(float(b.stamp[i + j]))
             i += done
             if status == mk.FALLBACK:
                 add_results(pipeline._run([b.sample_set(i)]))
