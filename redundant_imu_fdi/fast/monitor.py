@@ -211,9 +211,10 @@ class FastMonitor(Monitor):
                 v[...] = src
             return v, pos + n
 
-        if st is not None:
+        sprt = st is not None and isinstance(self._det, ParitySPRT)
+        if sprt:
             st.llr, q = take(fb, q, ma, st.llr)
-        else:  # calibrating before the noise is known: no detector yet
+        else:  # calibrating: no detector yet, or one the kernel does not run
             q += ma
         if hasattr(comp, "b") and np.size(comp.b) == ma:
             comp.b, q = take(fb, q, ma, comp.b)
@@ -232,7 +233,7 @@ class FastMonitor(Monitor):
         views["scale"], q = take(fb, q, ma)
         h._last_valid, q = take(fb, q, m, h._last_valid)
         q = 0
-        if st is not None:
+        if sprt:
             st.last_reset, q = take(ib, q, ma, st.last_reset)
             st.k, q = take(ib, q, 1, st.k, ())
         else:
