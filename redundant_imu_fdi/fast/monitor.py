@@ -192,7 +192,11 @@ class FastMonitor(Monitor):
             *((np.asarray(kf._u, float).ravel(), np.asarray(kf._r_y, float).ravel()) if calibrating else ()),
         ])
         fb, ib, views = self._adopt(ma)
-        return np.ascontiguousarray(cf), np.ascontiguousarray(ci), fb, ib, views
+        cf, ci = np.ascontiguousarray(cf), np.ascontiguousarray(ci)
+        # what every call passes: stable while the pack is (every rebinding path rebuilds it)
+        args = (cf, ci, fb, ib, self._active, self._ring, self._guard._ring, self._guard._scale, self._wk)
+        kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend) if calibrating else _EMPTY_KF
+        return cf, ci, fb, ib, views, args, kfa
 
     def _adopt(self, ma: int) -> tuple:
         """State buffers in the kernel's order; the core's arrays become views of them."""
@@ -318,17 +322,15 @@ class FastMonitor(Monitor):
             self._load_scalars()
             self._owned = True
             self._just_calibrated = False
-        kf = self._kf
-        if self._mode is Mode.CALIBRATING:
+        args, kfa = pack[5], pack[6]
+        if kfa is not _EMPTY_KF:
             ma = self._idx.size
             cal = np.empty((stamps.shape[0], ma + 3))
-            kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend)
         else:
-            cal, kfa = _EMPTY_CAL, _EMPTY_KF
+            cal = _EMPTY_CAL
         i, status = mk.monitor_epochs(
             stamps, rates, _EMPTYB if invalid is None else invalid, invalid is not None,
-            _EMPTY2 if offsets is None else offsets, has_off, pack[0], pack[1], pack[2], pack[3],
-            self._active, self._ring, self._guard._ring, self._guard._scale, self._wk, out, *kfa, cal)
+            _EMPTY2 if offsets is None else offsets, has_off, *args, out, *kfa, cal)
         if cal is not _EMPTY_CAL:  # Monitor._calibration_epoch keeps (p, w) for the noise estimate
             done = i + (1 if status == mk.CALIBRATED else 0)
             room = max(0, 100_000 - len(self._calib_p))
@@ -351,9 +353,8 @@ class FastMonitor(Monitor):
         return events
 
     def update(self, stamp, rates, invalid=None, offsets=None) -> EpochResult:
-        if not self.covered():
+        if self._pack is None and not self.covered():  # a pack exists only while covered
             self._to_core()
-            self._pack = None
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets)
         rates = np.asarray(rates, dtype=float)
