@@ -41,6 +41,7 @@ $(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.t
 	source $(VENV)/bin/activate && cmake --build $(MSG_BUILD) -j2 >> $(CURDIR)/.build/msgs.log 2>&1 \
 	  && cmake --install $(MSG_BUILD) >> $(CURDIR)/.build/msgs.log 2>&1 || { tail -50 $(CURDIR)/.build/msgs.log; exit 1; }
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	$(PY) -m redundant_imu_fdi.fast.warm
 	@touch $(STAMP)
 	@echo "== setup done"
 

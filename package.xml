@@ -30,6 +30,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- rosbags, dask[distributed] (bag tools, Monte Carlo and fleet workers), pymavlink and
        pyulog (ArduPilot / PX4 log import) come from PyPI, pinned in requirements.lock -->
 

@@ -10,7 +10,7 @@ import sys
 
 from redundant_imu_fdi.bench.load import cpu_load, run_load
 
-FIGURE_KEYS = {"section", "name", "value", "unit", "target", "ok", "command"}
+FIGURE_KEYS = {"section", "name", "value", "unit", "target", "ok", "command", "date"}
 
 
 def test_quick_report_schema(tmp_path) -> None:

@@ -48,6 +48,46 @@ def monitor_epoch_cost(epochs: int = 20_000, seed: int = 3) -> dict:
     return out
 
 
+def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
+    """The core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) on the same
+    epochs, interleaved call by call (the same machine state for both): us per update in
+    MONITORING, 6 sensors, defaults. ``fast`` is None without numba."""
+    from redundant_imu_fdi import fast
+
+    if not fast.available():
+        return {"core": monitor_epoch_cost(epochs, seed), "fast": None, "fast_unavailable": fast.reason()}
+    from redundant_imu_fdi.bench.runs import make_monitor
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+    from redundant_imu_fdi.fast.replay import prepare
+
+    prepare()
+    cfg = FdiConfig.defaults()
+    cal = int(np.ceil(cfg.calibration_time * cfg.sample_rate)) + 2
+    sim = simulate(cfg.geometry(), (cal + epochs) / cfg.sample_rate, cfg.sample_rate,
+                   SmoothRandom(seed=seed), seed=seed)
+    core = make_monitor(cfg)
+    quick = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    t, y = sim.t, sim.measurements
+    for k in range(cal):
+        core.update(float(t[k]), y[k])
+        quick.update(float(t[k]), y[k])
+    nc = np.empty(epochs, dtype=np.int64)
+    nf = np.empty(epochs, dtype=np.int64)
+    clock = time.perf_counter_ns
+    for j in range(epochs):
+        k = cal + j
+        stamp, row = float(t[k]), y[k]
+        a = clock()
+        core.update(stamp, row)
+        b = clock()
+        quick.update(stamp, row)
+        c = clock()
+        nc[j], nf[j] = b - a, c - b
+    sc, sf = _stats(nc), _stats(nf)
+    sf["compiled_epochs"] = int(quick.fast_epochs)
+    return {"core": sc, "fast": sf, "ratio_median": sc["median_us"] / sf["median_us"]}
+
+
 def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
     """TwoStageKalmanFilter.step vs AugmentedKalmanFilter.step on the same parity data,
     interleaved call by call so both see the same machine state; ratio = aug / two-stage."""

@@ -5,7 +5,9 @@ docs/bench.md, each figure with the command that produced it.
 
 --quick runs every section at small sizes (seconds; what test_bench.py exercises);
 --skip-dds leaves out the node-over-DDS sections (dds_load: the 1000 and 200 Hz runs
-again with a one-core busy loop beside the node, started and stopped by the bench).
+again with a one-core busy loop beside the node, started and stopped by the bench);
+--only core,fleet re-runs those sections and keeps the other figures of OUT/bench.json
+(the report then lists every run, and each figure its command and date).
 Figures that are compared (two-stage vs augmented KF, FDI node vs relay) are measured in
 the same run, interleaved or back to back, so their ratio holds on a noisy machine.
 Targets are reported, never asserted.
@@ -28,10 +30,11 @@ from redundant_imu_fdi.bench.machine import machine
 SIZES = {
     "full": dict(monitor_epochs=20_000, kf_steps=5_000, replay_s=600.0, soak_h=6.0,
                  dds_s=60.0, dds_warmup=5.0, dds_cal=3.0, memory_s=600.0,
-                 fleet_bags=4, fleet_s=600.0, rss_s=(2_000.0, 20_000.0)),
+                 fleet_bags=8, fleet_s=600.0, fleet_order=(1, 2, 2, 1), rss_s=(2_000.0, 20_000.0),
+                 long_log=(3600.0, 1000.0)),
     "quick": dict(monitor_epochs=1_000, kf_steps=300, replay_s=60.0, soak_h=0.02,
                   dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0,
-                  fleet_bags=2, fleet_s=40.0, rss_s=(40.0, 80.0)),
+                  fleet_bags=2, fleet_s=40.0, fleet_order=(1, 2), rss_s=(40.0, 80.0), long_log=(40.0, 1000.0)),
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
 #: Rates of the runs under a competing load of LOAD_CORES busy-loop cores (issue 11).
@@ -42,6 +45,7 @@ LOAD_CORES = 1
 class Report:
     def __init__(self, argv: list[str]) -> None:
         self.command = "python -m redundant_imu_fdi.bench.report " + " ".join(argv)
+        self.date = time.strftime("%Y-%m-%d %H:%M:%S %Z")
         self.figures: list[dict[str, Any]] = []
         self.details: dict[str, Any] = {}
         self.errors: dict[str, str] = {}
@@ -49,7 +53,7 @@ class Report:
     def add(self, section: str, name: str, value: float, unit: str, command: str,
             target: str = "", ok: bool | None = None) -> None:
         self.figures.append({"section": section, "name": name, "value": float(value), "unit": unit,
-                             "target": target, "ok": ok, "command": command})
+                             "target": target, "ok": ok, "command": command, "date": self.date})
 
     def section(self, name: str, fn: Callable[[], None]) -> None:
         t0 = time.perf_counter()
@@ -62,15 +66,31 @@ class Report:
         print(f"   {name}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
 
 
-def _core(rep: Report, s: dict, cmd: str) -> None:
-    from redundant_imu_fdi.bench.core_timing import kalman_step_cost, monitor_epoch_cost
+#: the issue-13 baselines the figures are reported against
+BASE_REPLAY = 6216.0  # epochs/s, replay before issue 13
+BASE_MONITOR_US = 30.6  # us per Monitor.update before issue 13
 
-    m = monitor_epoch_cost(s["monitor_epochs"])
+
+def _core(rep: Report, s: dict, cmd: str) -> None:
+    from redundant_imu_fdi.bench.core_timing import kalman_step_cost, monitor_epoch_cost_pair
+
+    pair = monitor_epoch_cost_pair(s["monitor_epochs"])
+    m = pair["core"]
     rep.details["monitor"] = m
-    c = f"{cmd}  (bench.core_timing.monitor_epoch_cost({s['monitor_epochs']}))"
-    rep.add("core", "Monitor.update, MONITORING, 6 gyros, median", m["median_us"], "us", c,
+    c = (f"{cmd}  (bench.core_timing.monitor_epoch_cost_pair({s['monitor_epochs']}): core Monitor and "
+         f"FastMonitor interleaved call by call)")
+    rep.add("core", "Monitor.update (core, pure Python), MONITORING, 6 gyros, median", m["median_us"], "us", c,
             "<= 100 us", m["median_us"] <= 100.0)
-    rep.add("core", "Monitor.update, MONITORING, 6 gyros, p90", m["p90_us"], "us", c)
+    rep.add("core", "Monitor.update (core, pure Python), MONITORING, 6 gyros, p90", m["p90_us"], "us", c)
+    f = pair["fast"]
+    rep.details["monitor_fast"] = pair
+    if f is not None:
+        rep.add("core", "FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, median", f["median_us"], "us",
+                c, "<= 10 us", f["median_us"] <= 10.0)
+        rep.add("core", "FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, p90", f["p90_us"], "us", c)
+        rep.add("core", "core / FastMonitor per-sample time (same run)", pair["ratio_median"], "x", c)
+        rep.add("core", f"{BASE_MONITOR_US:g} us (Monitor before issue 13) / FastMonitor median",
+                BASE_MONITOR_US / f["median_us"], "x", f"{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)")
     k = kalman_step_cost(s["kf_steps"])
     rep.details["kalman"] = k
     c = f"{cmd}  (bench.core_timing.kalman_step_cost({s['kf_steps']}), interleaved)"
@@ -94,29 +114,44 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
 
     r = fb.summary_only_throughput(s["replay_s"])
     rep.details["replay_summary_only"] = r
-    rep.add("fleet", "replay --summary-only throughput (bag reading included)", r["epochs_per_s"], "epochs/s",
-            f"{cmd}  ({r['command']})", ">= 50000", r["epochs_per_s"] >= 50_000)
-    rep.add("fleet", "replay --summary-only / 6,216 epochs/s (replay before issue 13)", r["epochs_per_s"] / 6216.0,
-            "x", f"{cmd}  (the figure above / 6216)")
-    r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"])
+    c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']}, a fresh process per run)"
+    rep.add("fleet", "replay --summary-only throughput (bag reading included; threshold roots of an earlier run)",
+            r["epochs_per_s"], "epochs/s", c, ">= 50000", r["epochs_per_s"] >= 50_000)
+    rep.add("fleet", "replay --summary-only throughput, first run of the configuration (threshold designs in it)",
+            r["cold_epochs_per_s"], "epochs/s", c)
+    rep.add("fleet", "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
+            r["runs"]["warm"]["setup_s"], "s", c)
+    rep.add("fleet", f"replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before issue 13)",
+            r["epochs_per_s"] / BASE_REPLAY, "x", f"{cmd}  (the throughput above / {BASE_REPLAY:g})")
+    r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"], order=tuple(s["fleet_order"]))
     rep.details["fleet_scaling"] = r
-    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up ({r['bags']} bags)", r["speedup"], "x",
-            f"{cmd}  ({r['command']})", ">= 1.7", r["speedup"] >= 1.7)
+    c = f"{cmd}  ({r['command']}; 1-min load average {r['load_average_1min'][0]:.1f} -> {r['load_average_1min'][1]:.1f})"
+    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up, bag phase ({r['bags']} bags)", r["speedup"], "x",
+            c, ">= 1.7", r["speedup"] >= 1.7)
+    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
+            r["speedup_command"], "x", c)
+    d, hz = s["long_log"]
+    r = fb.long_log_peak_rss(d, hz)
+    rep.details["long_log_rss"] = r
+    c = f"{cmd}  (bench.fleet.long_log_peak_rss: {r['command']})"
+    rep.add("fleet", f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
+            r["peak_rss_mb"], "MB", c, "< 500 MB", r["peak_rss_mb"] < 500)
+    rep.add("fleet", f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz", r["epochs_per_s"],
+            "epochs/s", c)
     for summary_only in (True, False):
         r = fb.replay_peak_rss(tuple(s["rss_s"]), summary_only=summary_only)
         rep.details["replay_rss" + ("_summary_only" if summary_only else "_full")] = r
         tag = "--summary-only" if summary_only else "full (--no-plots)"
         for row in r["rows"]:
             rep.add("fleet", f"replay {tag} peak RSS, {row['epochs']} epochs", row["peak_rss_mb"], "MB",
-                    f"{cmd}  ({r['command']})", "< 500 MB" if summary_only else "",
-                    row["peak_rss_mb"] < 500 if summary_only else None)
+                    f"{cmd}  ({r['command']})")
         rep.add("fleet", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
                 f"{cmd}  ({r['command']})")
-        last = r["rows"][-1]
-        at = last["peak_rss_mb"] + r["growth_mb_per_million_epochs"] * (3.6 - last["epochs"] / 1e6)
-        rep.add("fleet", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
-                f"{cmd}  (the last row + growth x the epochs left)", "< 500 MB" if summary_only else "",
-                at < 500 if summary_only else None)
+        if not summary_only:  # the full replay keeps the plots' series: it grows (no target)
+            last = r["rows"][-1]
+            at = last["peak_rss_mb"] + r["growth_mb_per_million_epochs"] * (3.6 - last["epochs"] / 1e6)
+            rep.add("fleet", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
+                    f"{cmd}  (the last row + growth x the epochs left)")
 
 
 def _soak(rep: Report, s: dict, cmd: str) -> None:
@@ -205,18 +240,28 @@ def _fmt(v: float) -> str:
 
 def render(data: dict) -> str:
     mc = data["machine"]
-    lines = [
-        "# Benchmark report", "",
-        f"Generated by `{data['command']}` ({data['mode']} sizes) on {data['date']}.", "",
+    runs = data.get("runs") or [{"command": data["command"], "mode": data["mode"], "date": data["date"],
+                                 "sections": sorted({f["section"] for f in data["figures"]})}]
+    lines = ["# Benchmark report", ""]
+    if len(runs) == 1:
+        lines += [f"Generated by `{runs[0]['command']}` ({runs[0]['mode']} sizes) on {runs[0]['date']}.", ""]
+    else:
+        lines += ["Generated by these runs, the later ones re-running some sections (`--only`) and keeping the "
+                  "other figures; each figure's command and date say which run it is from:", ""]
+        lines += [f"- `{r['command']}` ({r['mode']} sizes, sections {', '.join(r['sections'])}) on {r['date']}"
+                  for r in runs]
+        lines.append("")
+    lines += [
         f"Machine: {mc['cpu']}, {mc['cores']} cores, {mc['memory_gb']} GB; {mc['os']}; "
         f"Python {mc['python']}, numpy {mc['numpy']}, {mc['rmw'] or 'rmw default'}.", "",
-        "| section | figure | value | unit | target | met | command |",
-        "|---|---|---|---|---|---|---|",
+        "| section | figure | value | unit | target | met | command | date |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for f in data["figures"]:
         met = "" if f["ok"] is None else ("yes" if f["ok"] else "**no**")
         lines.append(f"| {f['section']} | {f['name']} | {_fmt(f['value'])} | {f['unit']} | "
-                     f"{f['target']} | {met} | `{f['command']}` |")
+                     f"{f['target']} | {met} | `{f['command']}` | {f.get('date', data['date'])} |")
+    lines += ["", "Notes", "", *NOTES]
     if data["errors"]:
         lines += ["", "Sections that failed:", ""]
         lines += [f"- {k}: {v}" for k, v in data["errors"].items()]
@@ -233,29 +278,83 @@ def table(data: dict) -> str:
     return "\n".join(out)
 
 
+SECTIONS = ("core", "replay", "soak", "fleet", "dds", "dds_load")
+
+#: What the figures mean where the table cannot say it (rendered under the table).
+NOTES = [
+    "- The machine is shared (2 cores, other engineers' tests and benches beside these runs): "
+    "compared figures are measured in one run, interleaved (core Monitor and FastMonitor call by "
+    "call; fleet 1 2 2 1 workers), and the fleet rows give the 1-min load average.",
+    "- Compiled paths (redundant_imu_fdi/fast, numba): replay --summary-only and fleet run the "
+    "MCAP block reader, the assembler kernel and the Monitor kernel; FastMonitor is the per-sample "
+    "Monitor on the same kernel. The pure-Python core is the tested reference "
+    "(test/test_fast_equivalence.py, 1e-12).",
+    "- Summary-only throughput is the replay's own epochs / elapsed (bag reading included, after "
+    "set-up). The first run of a configuration designs its thresholds (Brook & Evans chains, ~1-3 s "
+    "per new geometry, also after an isolation); their roots are kept across runs "
+    "(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.",
+    "- Fleet: the bag phase is what the workers share; the whole command adds the serial imports, "
+    "set-up and the report with its plots (the same for 1 and 2 workers). On a loaded machine a "
+    "second worker gets the share of a core that the other tenants leave.",
+    "- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not "
+    "extrapolated: peak RSS (VmHWM) of the replay's child process.",
+]
+
+
+def _merge(path: Path, data: dict, sections: list[str]) -> dict:
+    """This run's figures of ``sections`` in place of those of the earlier report at
+    ``path``; its other figures (and details) kept, each with its run's command and date."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return data
+    keep = [{**f, "date": f.get("date", old.get("date", ""))} for f in old.get("figures", [])
+            if f["section"] not in sections]
+    order = {name: i for i, name in enumerate(SECTIONS)}
+    figures = sorted(keep + data["figures"], key=lambda f: order.get(f["section"], len(order)))
+    runs = old.get("runs") or [{"command": old.get("command", ""), "mode": old.get("mode", ""),
+                                "date": old.get("date", ""),
+                                "sections": sorted({f["section"] for f in old.get("figures", [])})}]
+    runs = [{**r, "sections": [x for x in r["sections"] if x not in sections]} for r in runs
+            if set(r["sections"]) - set(sections)]
+    return {**data, "figures": figures, "details": {**old.get("details", {}), **data["details"]},
+            "runs": runs + data["runs"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(prog="python -m redundant_imu_fdi.bench.report", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="docs", help="directory for bench.json and bench.md")
     ap.add_argument("--quick", action="store_true", help="small sizes (seconds)")
     ap.add_argument("--skip-dds", action="store_true", help="leave out the node-over-DDS sections")
+    ap.add_argument("--only", default="", metavar="SECTIONS",
+                    help=f"comma-separated sections to run ({', '.join(SECTIONS)}); the other figures are kept "
+                         "from OUT/bench.json, each with the command and date of its own run")
     args = ap.parse_args(argv)
     mode = "quick" if args.quick else "full"
     s = SIZES[mode]
+    only = [x for x in args.only.split(",") if x]
+    bad = [x for x in only if x not in SECTIONS]
+    if bad:
+        ap.error(f"--only: unknown section(s) {', '.join(bad)} (one of {', '.join(SECTIONS)})")
     rep = Report(argv)
     cmd = rep.command
-    rep.section("core", lambda: _core(rep, s, cmd))
-    rep.section("replay", lambda: _replay(rep, s, cmd))
-    rep.section("soak", lambda: _soak(rep, s, cmd))
-    rep.section("fleet", lambda: _fleet(rep, s, cmd))
-    if not args.skip_dds:
-        dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
-        rep.section("dds", lambda: _dds(rep, s, cmd))
-        rep.section("dds_load", lambda: _dds_loaded(rep, s, cmd))
-    data = {"command": cmd, "mode": mode, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-            "machine": machine(), "sizes": s, "skip_dds": bool(args.skip_dds),
-            "figures": rep.figures, "details": rep.details, "errors": rep.errors}
+    runs = {"core": lambda: _core(rep, s, cmd), "replay": lambda: _replay(rep, s, cmd),
+            "soak": lambda: _soak(rep, s, cmd), "fleet": lambda: _fleet(rep, s, cmd),
+            "dds": lambda: _dds(rep, s, cmd), "dds_load": lambda: _dds_loaded(rep, s, cmd)}
+    chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith("dds"))]
+    for name in SECTIONS:
+        if name in chosen:
+            if name.startswith("dds"):
+                dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
+            rep.section(name, runs[name])
     out = Path(args.out)
+    this = {"command": cmd, "mode": mode, "date": rep.date, "sections": chosen}
+    data = {"command": cmd, "mode": mode, "date": rep.date,
+            "machine": machine(), "sizes": s, "skip_dds": bool(args.skip_dds),
+            "figures": rep.figures, "details": rep.details, "errors": rep.errors, "runs": [this]}
+    if only:
+        data = _merge(out / "bench.json", data, chosen)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(data, indent=2, default=str) + "\n")
     (out / "bench.md").write_text(render(data))
