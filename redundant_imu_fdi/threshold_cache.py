@@ -4,8 +4,9 @@ replay of a short log or each fleet worker would otherwise pay for every new geo
 
 The roots the core found (core.threshold.KNOWN_ROOTS) are written to
 $XDG_CACHE_HOME/redundant_imu_fdi/threshold_roots.json (~/.cache if unset), keyed by
-alpha and target as exact float reprs, under a tag of the numpy and scipy versions (the
-chain's LAPACK solve), and loaded back before a run: the same B, not recomputed.
+alpha and target as exact float reprs, under a tag of the numpy and scipy versions and
+the BLAS thread settings (the chain's LAPACK solve), and loaded back before a run: the
+same B, not recomputed. Roots of other tags in the file are kept and not used.
 REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1 turns it off.
 """
 from __future__ import annotations
@@ -25,25 +26,34 @@ def path() -> Path:
     return Path(base) / "redundant_imu_fdi" / "threshold_roots.json"
 
 
+#: thread settings that change the chain's LAPACK solve in the last digits (Dask's nanny
+#: sets them to 1 in its workers): roots are kept per setting
+_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _tag() -> str:
     import numpy
     import scipy
 
-    return f"numpy {numpy.__version__}, scipy {scipy.__version__}, chain 1"
+    threads = ", ".join(f"{k}={os.environ.get(k, '')}" for k in _THREAD_ENV)
+    return f"numpy {numpy.__version__}, scipy {scipy.__version__}, {threads}, cpus {os.cpu_count()}, chain 1"
 
 
 def _enabled() -> bool:
     return os.environ.get(DISABLE_ENV, "") in ("", "0")
 
 
-def _read(p: Path) -> dict[str, float]:
+def _doc(p: Path) -> dict[str, dict[str, float]]:
+    """tag -> roots of the file (empty if absent or unreadable)."""
     try:
         doc = json.loads(p.read_text())
-        if doc.get("tag") != _tag():
-            return {}
-        return {str(k): float(v) for k, v in doc.get("roots", {}).items()}
-    except (OSError, ValueError, AttributeError, TypeError):
+        return {str(t): {str(k): float(v) for k, v in r.items()} for t, r in doc["by_tag"].items()}
+    except (OSError, ValueError, KeyError, AttributeError, TypeError):
         return {}
+
+
+def _read(p: Path) -> dict[str, float]:
+    return _doc(p).get(_tag(), {})
 
 
 def load() -> int:
@@ -70,7 +80,8 @@ def save() -> None:
     if not _enabled() or not threshold.KNOWN_ROOTS:
         return
     p = path()
-    roots = _read(p)
+    doc = _doc(p)
+    roots = doc.setdefault(_tag(), {})
     new = {f"{a!r}:{t!r}": float(b) for (a, t), b in threshold.KNOWN_ROOTS.items()}
     if all(k in roots for k in new):
         return
@@ -78,7 +89,7 @@ def save() -> None:
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         tmp = p.with_name(f"{p.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"tag": _tag(), "roots": roots}, indent=0, sort_keys=True) + "\n")
+        tmp.write_text(json.dumps({"by_tag": doc}, indent=0, sort_keys=True) + "\n")
         os.replace(tmp, p)
     except OSError:
         pass
