@@ -669,7 +669,7 @@ class Monitor:
         # the guard sees the parity under one scale per epoch: a single fault stays in its
         # device's span, which unequal scales per component would tilt out of it
         scale = self._comp.scale_last if ps_test is not ps else None
-        s_bar = 1.0 if scale is None else float(scale.mean())
+        s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size  # np.mean's sum and division
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == "modified":
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold

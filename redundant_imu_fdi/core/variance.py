@@ -140,11 +140,17 @@ class MotionVariance:
 
     def _learn(self, w2: float, acc2: float, y: float) -> None:
         lam = math.exp(-self.dt / self.learn_time)
-        f = np.array([w2, acc2])
-        self._sff *= lam
-        self._sfy *= lam
-        self._sff += np.outer(f, f)
-        self._sfy += f * y
+        # the outer product f f^T and f y of f = (w2, acc2), element by element (the same
+        # products as np.outer, without building the arrays each epoch)
+        sff, sfy = self._sff, self._sfy
+        sff *= lam
+        sfy *= lam
+        sff[0, 0] += w2 * w2
+        sff[0, 1] += w2 * acc2
+        sff[1, 0] += acc2 * w2
+        sff[1, 1] += acc2 * acc2
+        sfy[0] += w2 * y
+        sfy[1] += acc2 * y
         self._n += 1
         if self._n % 64 == 0:
             self.coef = _nnls2(self._sff, self._sfy)
