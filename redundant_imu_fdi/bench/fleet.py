@@ -36,15 +36,16 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
     """epochs/s of `replay BAG --summary-only` on a ``duration`` s bag, each run a fresh
     process with its own threshold-root cache (threshold_cache): "cold" is the first run
     of this configuration (its threshold designs computed, ~1-3 s), "warm" the next (the
-    designs read back). epochs/s is the replay's own (after set-up, bag reading included);
+    designs read back), "reference" the pure-Python path (numba off) after them. epochs/s is the replay's own (after set-up, bag reading included);
     set-up (imports not counted, numba's cache, the typestore) and the wall are reported."""
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / "bench.mcap", duration)
         env = {"XDG_CACHE_HOME": str(Path(tmp) / "cache")}
         runs = {}
-        for name in ("cold", "warm"):
+        for name in ("cold", "warm", "reference"):
             out = Path(tmp) / name
-            wall, p = _cli(["replay", str(bag), "--out", str(out), "--summary-only"], env)
+            extra = {"REDUNDANT_IMU_FDI_NO_NUMBA": "1"} if name == "reference" else {}
+            wall, p = _cli(["replay", str(bag), "--out", str(out), "--summary-only"], {**env, **extra})
             if p.returncode != 0:
                 raise RuntimeError(f"replay --summary-only exited {p.returncode}: {p.stderr[-500:]}")
             s = json.loads((out / "summary.json").read_text())
@@ -53,7 +54,8 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
                           "compiled": "pure-Python reference path" not in p.stderr}
     w = runs["warm"]
     return {"bag_duration_s": duration, "epochs": w["epochs"], "elapsed_s": w["elapsed_s"], "wall_s": w["wall_s"],
-            "epochs_per_s": w["epochs_per_s"], "cold_epochs_per_s": runs["cold"]["epochs_per_s"], "runs": runs,
+            "epochs_per_s": w["epochs_per_s"], "cold_epochs_per_s": runs["cold"]["epochs_per_s"],
+            "reference_epochs_per_s": runs["reference"]["epochs_per_s"], "runs": runs,
             "command": f"redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros) --out DIR --summary-only"}
 
 

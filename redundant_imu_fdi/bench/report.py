@@ -121,6 +121,10 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
             r["cold_epochs_per_s"], "epochs/s", c)
     rep.add("fleet", "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
             r["runs"]["warm"]["setup_s"], "s", c)
+    rep.add("fleet", "replay --summary-only, pure-Python reference path (numba off), same bag",
+            r["reference_epochs_per_s"], "epochs/s", c)
+    rep.add("fleet", "replay --summary-only compiled / pure-Python reference (same run)",
+            r["epochs_per_s"] / r["reference_epochs_per_s"], "x", c)
     rep.add("fleet", f"replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before issue 13)",
             r["epochs_per_s"] / BASE_REPLAY, "x", f"{cmd}  (the throughput above / {BASE_REPLAY:g})")
     r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"], order=tuple(s["fleet_order"]))

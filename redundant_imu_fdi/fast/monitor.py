@@ -6,9 +6,15 @@ Covered configurations: method advanced or modified (the SPRT detectors), compen
 modified or none. Not covered (the core runs every epoch): glt, px4, nikiforov,
 compensation "compensated" (its KF runs each epoch). Not covered epochs in any
 configuration: calibration, NO_FDI, an epoch with an active sensor missing or invalid,
-and an alarm's decision (the kernel runs its body, the core decides). Per-set
-constants are packed once per configuration (``_pack``), rebuilt after any epoch or
-call that went through the core.
+and an alarm's decision (the kernel runs its body, the core decides); the calibration's
+warm-up (before the first noise estimate) and its end (noise estimate, design); a
+calibration KF with a bias random walk (kf_bias_walk > 0). Per-set constants are packed
+once per configuration (``_pack``), rebuilt after a reconfiguration or whenever the core
+rebound an array the kernel writes. A Monitor of other channels (accelerometers) is not
+this class: a pipeline swaps in a FastMonitor for its gyro Monitor only
+(fast/replay.use_fast), so such a Monitor keeps running the core; a field that a later
+EpochResult gains takes its default here (``result_from_row``), so a field the gyro path
+must fill needs its line there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
@@ -247,7 +253,18 @@ class FastMonitor(Monitor):
         h.missing, q = take(ib, q, m, h.missing)
         h._consec, q = take(ib, q, m, h._consec)
         views["sc"] = fb[:mk.SC_SIZE]
+        views["adopted"] = self._adopted()
         return fb, ib, views
+
+    def _adopted(self) -> tuple:
+        """The core's arrays that are views of the state buffers (identity, for _valid)."""
+        st, comp, h, mo = self._state, self._comp, self._health, self._motion
+        return (getattr(st, "llr", None), getattr(st, "last_reset", None), getattr(comp, "b", None), comp.db,
+                mo._sff, mo._sfy, h._last_valid, h.samples, h.invalid, h.missing, h._consec, self._kf)
+
+    def _valid(self, pack) -> bool:
+        """After the core ran an epoch: the pack still describes the objects (nothing rebound)."""
+        return all(a is b for a, b in zip(pack[4]["adopted"], self._adopted()))
 
     # ------------------------------------------------------------------ scalars
     def _load_scalars(self) -> None:
@@ -349,7 +366,8 @@ class FastMonitor(Monitor):
         stat = self._det.statistic(self._state)
         events = self._decide(self._det, self._state, stat, self._threshold, self._idx, self._k - 1,
                               float(stamp))
-        self._pack = None  # the core ran: arrays may have been rebound
+        if self._pack is not None and not self._valid(self._pack):  # the core rebound an array
+            self._pack = None
         return events
 
     def update(self, stamp, rates, invalid=None, offsets=None) -> EpochResult:
@@ -368,9 +386,11 @@ class FastMonitor(Monitor):
             None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, m),
             _HAS_OFF[offsets is not None], out)
         if status == mk.FALLBACK:
-            self._pack = None
             self.core_epochs += 1
-            return super().update(stamp, rates, invalid, offsets)
+            r = super().update(stamp, rates, invalid, offsets)
+            if self._pack is not None and not self._valid(self._pack):  # the core rebound an array
+                self._pack = None
+            return r
         self.fast_epochs += 1
         events = ()
         threshold = self._threshold  # after a calibration ended: the one designed for it
