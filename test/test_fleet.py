@@ -25,6 +25,37 @@ def _strip(d):
     return {k: v for k, v in d.items() if k not in TIMING}
 
 
+#: summary-only runs the compiled paths (redundant_imu_fdi/fast), the full replay the
+#: pure-Python core: the same results to 1e-12 (test_fast_equivalence.py says why), not
+#: bit for bit; the summary-only reference path (numba off) is compared bit for bit
+RTOL = 1e-12
+
+
+def _close(a, b) -> bool:
+    """JSON-like a == b with floats equal to RTOL (relative); NaN/None alike."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (a != a and b != b) or abs(a - b) <= RTOL * max(abs(a), abs(b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return set(a) == set(b) and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+@pytest.fixture(params=[True, False], ids=["compiled", "reference"])
+def compiled(request, monkeypatch):
+    """summary-only on the compiled paths, or with them off (the pure-Python reference)."""
+    from redundant_imu_fdi import fast
+
+    if not request.param:
+        monkeypatch.setenv(fast.DISABLE_ENV, "1")
+    elif not fast.available():
+        pytest.skip(fast.reason())
+    fast.reset()
+    yield request.param
+    fast.reset()
+
+
 @pytest.fixture
 def fleet_dir(tmp_path):
     """Two vehicles: veh_a flies the 10-sigma bias bag and a nominal one, veh_b a nominal
@@ -105,16 +136,15 @@ def test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry(fleet_di
         s = run.summary
         for key in ("epochs", "isolations", "detections_not_isolable", "max_llr_fraction_of_threshold",
                     "first_stamp", "last_stamp"):
-            assert e[key] == s[key], key
+            assert _close(e[key], s[key]), key
         mon = run.pipeline.monitor
         frac = run.series.fraction_max()
         for i, sensor in enumerate(doc["sensors"]):
             st = e["sensors"][sensor]
-            assert st["noise_estimate"] == pytest.approx(float(mon.noise_estimate[i]), rel=0, abs=0)
-            assert st["noise_std"] == float(mon.noise_std[i])
-            assert st["max_llr_fraction_of_threshold"] == float(frac[i])
-        assert _strip(json.loads((out / name / "summary.json").read_text())) == \
-            {**_strip(s), "bag": e["bag"]}
+            assert _close(st["noise_estimate"], float(mon.noise_estimate[i]))
+            assert _close(st["noise_std"], float(mon.noise_std[i]))
+            assert _close(st["max_llr_fraction_of_threshold"], float(frac[i]))
+        assert _close(_strip(json.loads((out / name / "summary.json").read_text())), {**_strip(s), "bag": e["bag"]})
     iso = by_name["veh_a__flight1"]["isolations"]
     assert [(v["sensor"], v["reason"]) for v in iso] == [("gyro_3", "sprt")]
     assert by_name["veh_a__flight1"]["sensors"]["gyro_3"]["max_llr_fraction_of_threshold"] >= 1.0
@@ -182,14 +212,20 @@ def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(fl
 
 # ------------------------------------------------------------------ replay --summary-only
 @pytest.mark.parametrize("block", [4096, 257])  # one block, and maxima folded over 12 blocks
-def test_summary_only_gives_the_full_replays_summary(tmp_path, monkeypatch, block):
+def test_summary_only_gives_the_full_replays_summary(tmp_path, monkeypatch, block, compiled):
     monkeypatch.setattr(replay._Peaks, "BLOCK", block)
     cfg = replay.load_config(PARAMS, None)
     full = replay.run_replay(BAGS / "bias_fault.mcap", cfg, tmp_path / "full", plots=False)
     only = replay.run_replay(BAGS / "bias_fault.mcap", cfg, tmp_path / "only", summary_only=True)
-    assert _strip(only.summary) == _strip(full.summary)
-    assert list(only.series.fraction_max()) == list(full.series.fraction_max())
-    assert list(only.series.llr_max()) == list(full.series.llr_max())
+    if compiled:
+        assert type(only.pipeline.monitor).__name__ == "FastMonitor" and only.pipeline.monitor.fast_epochs > 1000
+        assert _close(_strip(only.summary), _strip(full.summary))
+        assert _close(list(only.series.fraction_max()), list(full.series.fraction_max()))
+        assert _close(list(only.series.llr_max()), list(full.series.llr_max()))
+    else:
+        assert _strip(only.summary) == _strip(full.summary)
+        assert list(only.series.fraction_max()) == list(full.series.fraction_max())
+        assert list(only.series.llr_max()) == list(full.series.llr_max())
     assert sorted(p.name for p in (tmp_path / "only").iterdir()) == ["summary.json"]
 
 

@@ -34,6 +34,11 @@ def available() -> bool:
     return bool(_STATE["ok"])
 
 
+def reset() -> None:
+    """Forget what :func:`available` found (it reads DISABLE_ENV again: tests, studies)."""
+    _STATE.clear()
+
+
 def reason() -> str:
     """Why the compiled path is off ('' when it is on)."""
     available()

@@ -201,7 +201,11 @@ class FastMonitor(Monitor):
         cf, ci = np.ascontiguousarray(cf), np.ascontiguousarray(ci)
         # what every call passes: stable while the pack is (every rebinding path rebuilds it)
         args = (cf, ci, fb, ib, self._active, self._ring, self._guard._ring, self._guard._scale, self._wk)
-        kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend) if calibrating else _EMPTY_KF
+        if calibrating:  # scratch allocated by numpy (monitor_kernel.monitor_epochs says why)
+            kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend, np.empty((kf.r, kf.n)), np.empty((kf.r, kf.n)),
+                   np.empty(kf.n))
+        else:
+            kfa = _EMPTY_KF
         return cf, ci, fb, ib, views, args, kfa
 
     def _adopt(self, ma: int) -> tuple:
@@ -418,7 +422,8 @@ class FastMonitor(Monitor):
 
 _HAS_OFF = (np.zeros(1, dtype=bool), np.ones(1, dtype=bool))
 _EMPTY_CAL = np.zeros((0, 4))
-_EMPTY_KF = (np.zeros(3), np.zeros((3, 3)), np.zeros(1), np.zeros((1, 1)), np.zeros((3, 1)))
+_EMPTY_KF = (np.zeros(3), np.zeros((3, 3)), np.zeros(1), np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((1, 3)),
+             np.zeros((1, 3)), np.zeros(3))
 _new_result = object.__new__
 _RESULT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpochResult)
                     if f.default is not dataclasses.MISSING}

@@ -100,13 +100,16 @@ def _nnls2(a, b, out):
 
 @njit(cache=True)
 def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci, fb, ib, active,
-                   mring, gring, gscale, wk, out, x_bar, P_bar, b_hat, P_b, blend, cal_out):
+                   mring, gring, gscale, wk, out, x_bar, P_bar, b_hat, P_b, blend, kf_k1, kf_k2, kf_x, cal_out):
     """Epochs i = 0.. of the inputs until one is not covered; returns (i, status):
     DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done, the
     decision pending), CALIBRATED (epoch i ended the calibration: the core finishes
     it). ``fb`` / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at
     least work_size(m) floats. Calibrating (CI_CALIBRATING): the two-stage KF's arrays
-    are updated in place and each epoch's (p, w) goes to ``cal_out`` rows."""
+    are updated in place and each epoch's (p, w) goes to ``cal_out`` rows; ``kf_k1``,
+    ``kf_k2`` (r x 3m) and ``kf_x`` (3m) are scratch allocated by numpy: OpenBLAS's
+    small products depend on where their operands lie, and results held there give the
+    core's bits (test_fast_equivalence)."""
     n = stamps.shape[0]
     ma = ci[CI_MA]
     m = ci[CI_M]
@@ -331,20 +334,19 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
         if calibrating:
             # Monitor._calibration_epoch: motion model on the residual before the update,
             # then the KF step (12)-(19) and the parity it compensates
-            xw = _kf_x(x_bar, blend, b_hat)
-            Xk = xw.reshape((ma, 3))
-            np.dot(Xk, fused, tmp)
+            _kf_x(x_bar, blend, b_hat, kf_x)
+            np.dot(kf_x.reshape((ma, 3)), fused, tmp)
             for a in range(ma):
                 ps[a] = (p[a] - tmp[a]) - b_hat[a]
             if motion_model:
                 _motion_all(ps, fused, dt, sc, sff, sfy, coef, prev_rate, acc, cf[CF_E0_ALL], cf[CF_Q_ALL],
                             int(cf[CF_DOF_ALL]), mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma)
             sc[SC_CALIB_ELAPSED] += dt
-            _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX], ma)
+            _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX], ma,
+                     kf_k1, kf_k2)
             sc[SC_KF_STEPPED] = 1.0
-            xw = _kf_x(x_bar, blend, b_hat)
-            Xk = xw.reshape((ma, 3))
-            np.dot(Xk, fused, tmp)
+            _kf_x(x_bar, blend, b_hat, kf_x)
+            np.dot(kf_x.reshape((ma, 3)), fused, tmp)
             for a in range(ma):
                 ps[a] = (p[a] - tmp[a]) - b_hat[a]
             o = out[i]
@@ -580,13 +582,15 @@ def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_o
 
 
 @njit(cache=True)
-def _kf_x(x_bar, blend, b_hat):
-    """TwoStageKalmanFilter.x: x_bar + blend b_hat."""
-    return x_bar + np.dot(blend, b_hat)
+def _kf_x(x_bar, blend, b_hat, out):
+    """TwoStageKalmanFilter.x: x_bar + blend b_hat, into ``out``."""
+    bb = np.dot(blend, b_hat)
+    for j in range(out.shape[0]):
+        out[j] = x_bar[j] + bb[j]
 
 
 @njit(cache=True)
-def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m):
+def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k2):
     """TwoStageKalmanFilter.step(parity, w, 0) with bias_walk = 0, in place (core/kalman.py)."""
     n = 3 * m
     r = m - 3
@@ -627,8 +631,10 @@ def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m):
     innov = innov_bar - np.dot(s, b_hat)
     rhs1 = np.zeros((r, n))
     rhs1[:, :m] = sp
-    k_bar = np.linalg.solve(s_bar, hp)
-    k_b = np.ascontiguousarray(np.linalg.solve(s_b, rhs1)[:, :m])
+    k1[:, :] = np.linalg.solve(s_bar, hp)
+    k2[:, :] = np.linalg.solve(s_b, rhs1)
+    k_bar = k1
+    k_b = np.ascontiguousarray(k2[:, :m])
     x_bar += np.dot(innov_bar, k_bar)
     P_bar -= np.dot(k_bar.T, hp)
     b_hat += np.dot(innov, k_b)
@@ -721,4 +727,5 @@ def warm() -> None:
     monitor_epochs(np.zeros(0), z2, b2, False, z2, np.zeros(0, dtype=np.bool_), np.zeros(CF_HEADER + 9), ci, fb, ib,
                    np.zeros(1, dtype=np.bool_), np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING),
                    np.zeros(work_size(1)), np.zeros((0, out_width(1))), np.zeros(3), np.zeros((3, 3)), np.zeros(1),
-                   np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((0, 4)))
+                   np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(3),
+                   np.zeros((0, 4)))
