@@ -24,6 +24,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -34,7 +35,6 @@
        pyulog (ArduPilot / PX4 log import) come from PyPI, pinned in requirements.lock -->
 
   <test_depend>ament_flake8</test_depend>
-  <test_depend>lifecycle_msgs</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-pytest</test_depend>

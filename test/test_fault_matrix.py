@@ -220,6 +220,7 @@ BAD_PARAMETERS = [
     ("quantization", -1e-3),
     ("tracking_time", -1.0),
     ("motion_model", "yes"),
+    ("fast_io", "true"),  # a string, not a bool
     ("device_names", ["imu_a"]),  # 1 name for 6 devices (topics)
     ("isolation_scope", "imu"),
     ("cascade_window", float("nan")),

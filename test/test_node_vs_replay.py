@@ -28,16 +28,14 @@ of the epoch-triggered ones, which are made by the same policy from the same epo
 from __future__ import annotations
 
 import os
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from ros_helpers import ROOT, ensure_rclpy
+from ros_helpers import ensure_rclpy
 
-sys.path.insert(0, str(ROOT / "scripts"))
-
+SEED = 2003  # scripts/make_bags.py's: the committed bags' motion, errors and noise
 STALE = 3
 #: both sides. Kept short: health every 50 epochs (no diagnostics depend on it), B fixed
 #: (the designed one, ~24, costs seconds of ARL design at each reconfiguration)
@@ -47,14 +45,13 @@ PARAMS = {"event_log": "", "calibration_file": "", "stale_timeout": 10.0, "healt
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory) -> Path:
-    from make_bags import NOISE, RATE, SEED
-
     from redundant_imu_fdi.bag.synth import write_sim_bag
     from redundant_imu_fdi.core.geometry import Geometry
-    from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate
+    from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, SmoothRandom, simulate
 
-    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=RATE,
-                   trajectory=SmoothRandom(seed=SEED), noise_std=NOISE, errors="table1", seed=SEED,
+    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=50.0,
+                   trajectory=SmoothRandom(seed=SEED), noise_std=DEG_PER_HOUR, errors="table1",
+                   seed=SEED,
                    faults=(Fault(2, "bias", 15.0, 10.0), Fault(4, "dropout", 20.0)))
     return write_sim_bag(tmp_path_factory.mktemp("policy") / "two_faults.mcap", res)
 
