@@ -24,7 +24,7 @@ export ROS_LOG_DIR := $(CURDIR)/.ros_log
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: setup test lint demo bench results bags excerpt params clean distclean
+.PHONY: setup test lint lint-fix demo bench results bags excerpt params clean distclean
 
 setup: $(STAMP)
 	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
@@ -56,7 +56,8 @@ test: setup
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;
 # pep257: the "ament" convention), over the Python of the package. Both always run; the
-# target fails if either finds an error. Not part of `make test` yet (issue 12).
+# target fails if either finds an error. `make test` runs the same through test/test_lint.py
+# (the `linter` tests). Mechanical findings: `make lint-fix` (scripts/lint_fix.py).
 LINT_PATHS := redundant_imu_fdi test launch scripts setup.py
 
 lint: setup
@@ -64,6 +65,9 @@ lint: setup
 	echo "== ament_flake8"; $(VENV)/bin/ament_flake8 $(LINT_PATHS) || rc=1; \
 	echo "== ament_pep257"; $(VENV)/bin/ament_pep257 $(LINT_PATHS) || rc=1; \
 	exit $$rc
+
+lint-fix: setup
+	$(PY) scripts/lint_fix.py $(LINT_PATHS)
 
 # config/redundant_imu_fdi.yaml and the parameter tables of README.md and
 # docs/architecture.md, from redundant_imu_fdi/params_spec.py (a test checks they are current)

@@ -8,3 +8,7 @@ from redundant_imu_fdi import dds_loopback  # before rclpy loads
 
 dds_loopback.apply(os.environ)
 os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="redundant_imu_fdi_test_cache_")
+
+# the DDS fixtures for every test module (a module that imported them would redefine them
+# as test arguments, flake8's F811); ros_helpers loads no rclpy at import
+from ros_helpers import ros_node, ros_processes  # noqa: E402, F401, I100

@@ -1,0 +1,68 @@
+"""
+The ament linters over the package's Python (issue 12), as ``make lint`` runs them.
+
+ament_flake8 and ament_pep257 with their own ament configuration (the ``linter`` tests of a
+ROS 2 Python package); and scripts/lint_fix.py, the mechanical fixer, on a dirty sample.
+"""
+import ast
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The same paths as the Makefile's LINT_PATHS.
+PATHS = ['redundant_imu_fdi', 'test', 'launch', 'scripts', 'setup.py']
+BIN = Path(sys.executable).parent
+
+
+def _run(tool: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / tool), *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.mark.linter
+@pytest.mark.parametrize('tool', ['ament_flake8', 'ament_pep257'])
+def test_tree_is_lint_clean(tool):
+    res = _run(tool, *PATHS)
+    assert res.returncode == 0, res.stdout[:6000] + res.stderr[-2000:]
+
+
+DIRTY = '''"""module docstring whose summary runs on past the end of its first line and so on. Then
+more words."""
+import sys
+import os
+from pathlib import Path
+
+
+def f(x):
+    """returns the value"""
+    d = dict(a=1, b="two")
+    s = "it's"  # keeps its double quotes
+    return os.path.join(str(Path(x)), d["b"], s, sys.platform, "LONG", "b")
+'''.replace('LONG', 'a' * 40)  # a line over 99 columns
+
+
+@pytest.mark.linter
+def test_lint_fix_makes_a_dirty_file_clean_keeps_its_meaning_and_is_idempotent(tmp_path):
+    path = tmp_path / 'sample.py'
+    path.write_text(DIRTY)
+    fix = [sys.executable, str(ROOT / 'scripts' / 'lint_fix.py'), str(path)]
+    first = subprocess.run(fix, capture_output=True, text=True, timeout=120)
+    assert first.returncode == 0, first.stdout + first.stderr
+    fixed = path.read_text()
+    assert fixed != DIRTY
+    # same behaviour: f gives the same value before and after
+    before, after = {}, {}
+    exec(compile(DIRTY, 'dirty', 'exec'), before)  # noqa: S102 - the sample above
+    exec(compile(fixed, 'fixed', 'exec'), after)  # noqa: S102
+    assert after['f']('p') == before['f']('p')
+    words = [ast.get_docstring(ast.parse(src)).split() for src in (DIRTY, fixed)]
+    assert words[0] == words[1]
+    assert "'it's'" not in fixed and '"it\'s"' in fixed
+    for tool in ('ament_flake8', 'ament_pep257'):
+        res = _run(tool, str(path), cwd=tmp_path)
+        assert res.returncode == 0, f'{tool}:\n{res.stdout}\n---\n{fixed}'
+    second = subprocess.run(fix, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0 and path.read_text() == fixed
