@@ -14,11 +14,11 @@ def __getattr__(name: str) -> str:
     It is setup.py's version (package.xml's), read from the package metadata, so that it
     is written nowhere else.
     """
-    if name != "__version__":
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if name != '__version__':
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
     from importlib.metadata import PackageNotFoundError, version
 
     try:
-        return version("redundant_imu_fdi")
+        return version('redundant_imu_fdi')
     except PackageNotFoundError:  # a source tree that was never installed
-        return "0+unknown"
+        return '0+unknown'

@@ -1,8 +1,9 @@
-"""Helpers for tests over DDS (loopback only, this run's ROS_DOMAIN_ID; see conftest.py).
+"""
+Helpers for tests over DDS (loopback only, this run's ROS_DOMAIN_ID; see conftest.py).
 
-    from ros_helpers import ros_env, start_process, spin_until, ros_node, ros_processes
+    from ros_helpers import ros_env, start_process, spin_until
 
-Fixtures (import them into the test module to use them): `ros_node` (an rclpy node on
+Fixtures (conftest.py makes them available to every test module): `ros_node` (an rclpy node on
 the process-wide context, destroyed after the test) and `ros_processes` (everything
 start_process() launched during the test is stopped at teardown, output kept in
 tmp_path). rclpy is initialised once per test process (ensure_rclpy) and shut down at
@@ -11,50 +12,56 @@ exit; do not call rclpy.shutdown() in a test.
 from __future__ import annotations
 
 import atexit
+from collections.abc import Callable, Sequence
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import pytest
-
 from redundant_imu_fdi import dds_loopback
 
 ROOT = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)  # the venv: a ROS prefix (lib/, share/, bin/)
 BIN = Path(sys.executable).parent
 
-_live: list["RosProcess"] = []
+_live: list['RosProcess'] = []
 
 
 _homes: list[str] = []
 
 
 def fresh_home() -> str:
-    """An empty HOME of its own (removed at exit): a node's default files under ~/.ros
-    (calibration_file, event_log) never come from or go to the user's home, nor pass
-    from one test's node to the next (a stored calibration would skip its calibration)."""
+    """
+    Return an empty HOME of its own (removed at exit).
+
+    A node's default files under ~/.ros (calibration_file, event_log) never come from or go to the
+    user's home, nor pass from one test's node to the next (a stored calibration would skip its
+    calibration).
+    """
     if not _homes:
-        _homes.append(tempfile.mkdtemp(prefix="fdi_test_homes_"))
+        _homes.append(tempfile.mkdtemp(prefix='fdi_test_homes_'))
         atexit.register(shutil.rmtree, _homes[0], True)
-    return tempfile.mkdtemp(prefix="home_", dir=_homes[0])
+    return tempfile.mkdtemp(prefix='home_', dir=_homes[0])
 
 
 def ros_env(**overrides: str) -> dict[str, str]:
-    """Environment for a ROS subprocess: loopback Fast DDS profile, rmw_fastrtps_cpp,
-    this test run's ROS_DOMAIN_ID, the venv as AMENT_PREFIX_PATH and first on PATH,
-    unbuffered Python output, a fresh HOME (:func:`fresh_home`). Keyword arguments
-    override (e.g. ROS_DOMAIN_ID="7")."""
+    """
+    Environment for a ROS subprocess.
+
+    Loopback Fast DDS profile, rmw_fastrtps_cpp, this test run's ROS_DOMAIN_ID, the venv as
+    AMENT_PREFIX_PATH and first on PATH, unbuffered Python output, a fresh HOME
+    (:func:`fresh_home`). Keyword arguments override (e.g. ROS_DOMAIN_ID="7").
+    """
     env = dds_loopback.apply(dict(os.environ))
     env.update(
-        AMENT_PREFIX_PATH=env.get("AMENT_PREFIX_PATH") or str(PREFIX),
+        AMENT_PREFIX_PATH=env.get('AMENT_PREFIX_PATH') or str(PREFIX),
         PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
-        PYTHONUNBUFFERED="1",
+        PYTHONUNBUFFERED='1',
         HOME=fresh_home(),
     )
     env.update(overrides)
@@ -67,16 +74,28 @@ def script(name: str) -> str:
 
 
 class RosProcess:
-    """A subprocess with stdout+stderr in `log_path`; stop() ends it (SIGINT, then
-    SIGTERM, then SIGKILL) and returns its exit code."""
+    """
+    A subprocess with stdout+stderr in `log_path`.
 
-    def __init__(self, args: Sequence[str], log_path: Path, env: dict[str, str], cwd: Path) -> None:
+    stop() ends it (SIGINT, then SIGTERM, then SIGKILL) and returns its exit code.
+    """
+
+    def __init__(
+        self, args: Sequence[str], log_path: Path, env: dict[str, str], cwd: Path
+    ) -> None:
         self.args = [str(a) for a in args]
         self.log_path = Path(log_path)
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        self._log = self.log_path.open("wb")
-        self.popen = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, env=env, cwd=cwd, start_new_session=True)
+        self._log = self.log_path.open('wb')
+        self.popen = subprocess.Popen(
+            self.args,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            cwd=cwd,
+            start_new_session=True,
+        )
         _live.append(self)
 
     @property
@@ -89,7 +108,7 @@ class RosProcess:
     def output(self) -> str:
         """Everything the process wrote so far."""
         self._log.flush()
-        return self.log_path.read_text(errors="replace")
+        return self.log_path.read_text(errors='replace')
 
     def wait(self, timeout: float) -> int:
         """Exit code; raises subprocess.TimeoutExpired (the process keeps running)."""
@@ -115,19 +134,29 @@ class RosProcess:
         return code
 
     def __repr__(self) -> str:
-        return f"RosProcess(pid={self.pid}, args={self.args[:3]}..., log={self.log_path})"
+        return f'RosProcess(pid={self.pid}, args={self.args[:3]}..., log={self.log_path})'
 
 
-def start_process(args: Sequence[str], log_path: str | Path | None = None, env: dict[str, str] | None = None,
-                  cwd: str | Path = ROOT, **env_overrides: str) -> RosProcess:
-    """Start `args` with ros_env() (plus env_overrides, or `env` as given), output to
-    `log_path` (default: ROS_LOG_DIR/test_processes/<name>-<time>.log). The process is
-    stopped by the `ros_processes` fixture or, at the latest, when pytest exits."""
+def start_process(
+    args: Sequence[str],
+    log_path: str | Path | None = None,
+    env: dict[str, str] | None = None,
+    cwd: str | Path = ROOT,
+    **env_overrides: str,
+) -> RosProcess:
+    """
+    Start `args` with ros_env() (plus env_overrides, or `env` as given).
+
+    Output goes to `log_path` (default: ROS_LOG_DIR/test_processes/<name>-<time>.log). The
+    process is stopped by the `ros_processes` fixture or, at the latest, when pytest exits.
+    """
     if log_path is None:
         name = Path(str(args[0])).name
-        log_path = Path(os.environ.get("ROS_LOG_DIR", ROOT / ".ros_log")) / "test_processes" / \
-            f"{name}-{os.getpid()}-{time.monotonic_ns()}.log"
-    return RosProcess(args, Path(log_path), env if env is not None else ros_env(**env_overrides), Path(cwd))
+        log_path = Path(os.environ.get('ROS_LOG_DIR', ROOT / '.ros_log')) / 'test_processes' / \
+            f'{name}-{os.getpid()}-{time.monotonic_ns()}.log'
+    return RosProcess(
+        args, Path(log_path), env if env is not None else ros_env(**env_overrides), Path(cwd)
+    )
 
 
 @atexit.register
@@ -169,22 +198,22 @@ def _wait(condition: Callable[[], bool], timeout: float) -> bool:
 
 
 def wait_for_subscribers(publisher, n: int = 1, timeout: float = 10.0) -> bool:
-    """True once `publisher` has at least n matched subscriptions."""
+    """Return True once `publisher` has at least n matched subscriptions."""
     return _wait(lambda: publisher.get_subscription_count() >= n, timeout)
 
 
 def wait_for_publishers(node, topic: str, timeout: float = 10.0, n: int = 1) -> bool:
-    """True once the graph shows at least n publishers on `topic` (fully qualified)."""
+    """Return True once the graph shows at least n publishers on `topic` (fully qualified)."""
     return _wait(lambda: node.count_publishers(topic) >= n, timeout)
 
 
 @pytest.fixture
 def ros_node(request):
-    """A fresh rclpy node (name from the test) on the process-wide context."""
+    """Yield a fresh rclpy node (name from the test) on the process-wide context."""
     import rclpy
 
     ensure_rclpy()
-    name = "test_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:50]
+    name = 'test_' + ''.join(c if c.isalnum() else '_' for c in request.node.name)[:50]
     node = rclpy.create_node(name)
     yield node
     node.destroy_node()
@@ -196,7 +225,7 @@ def ros_processes(tmp_path):
     started: list[RosProcess] = []
 
     def start(args: Sequence[str], **kwargs) -> RosProcess:
-        kwargs.setdefault("log_path", tmp_path / f"{Path(str(args[0])).name}-{len(started)}.log")
+        kwargs.setdefault('log_path', tmp_path / f'{Path(str(args[0])).name}-{len(started)}.log')
         proc = start_process(args, **kwargs)
         started.append(proc)
         return proc

@@ -12,7 +12,7 @@ T0 = 1_700_000_000.0  # ROS-like stamps: float64 keeps ~0.2 us here
 
 
 def feed(asm, samples):
-    """samples: iterable of (sensor, stamp, value) in arrival order -> all sets, flushed."""
+    """sample: iterable of (sensor, stamp, value) in arrival order -> all sets, flushed."""
     out = []
     for s, t, v in samples:
         out += asm.push(s, t, v)
@@ -20,7 +20,7 @@ def feed(asm, samples):
 
 
 def interleaved(n, m=6, jitter=None, rng=None, skip=lambda i, k: False):
-    """Samples of n epochs, sensors interleaved per epoch; value = 1000 * i + k."""
+    """Sample of n epochs, sensors interleaved per epoch; value = 1000 * i + k."""
     for k in range(n):
         order = rng.permutation(m) if rng is not None else range(m)
         for i in order:
@@ -40,7 +40,7 @@ def test_complete_sets_are_emitted_at_once():
     assert asm.pending == 0
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize('seed', [0, 1])
 def test_jitter_up_to_half_a_period_peak_to_peak(seed):
     # Each stamp uniform in +-T/4 (0.5 T peak-to-peak, just inside), arrival order shuffled
     # within the epoch: every set must hold the six samples of one epoch.
@@ -54,7 +54,7 @@ def test_jitter_up_to_half_a_period_peak_to_peak(seed):
     assert np.all(np.diff([s.stamp for s in sets]) > 0)
 
 
-@pytest.mark.parametrize("lag", [2, 4])
+@pytest.mark.parametrize('lag', [2, 4])
 def test_arrival_skew_across_epochs_still_groups(lag):
     # Sensor 5 is delivered ``lag`` epochs behind the others (transport delay < wait;
     # 4 epochs = 0.08 s is inside the clock rule's tolerance behind, W - T / 2 = 0.09 s).
@@ -122,9 +122,9 @@ def test_reject_reasons_are_counted():
     asm.push(4, T0 + T, -2.0)  # saturated
     r = asm.rejected_by_reason
     assert set(r) == set(REASONS)
-    assert r["zero_stamp"][0] == 2
-    assert r["duplicate"][0] == 1 and r["out_of_order"][1] == 1 and r["late"][2] == 1
-    assert r["non_finite"][3] == 1 and r["saturated"][4] == 1
+    assert r['zero_stamp'][0] == 2
+    assert r['duplicate'][0] == 1 and r['out_of_order'][1] == 1 and r['late'][2] == 1
+    assert r['non_finite'][3] == 1 and r['saturated'][4] == 1
     np.testing.assert_array_equal(asm.rejected, sum(r.values()))
     np.testing.assert_array_equal(asm.received, [4, 3, 2, 2, 2, 1])
     (s,) = asm.flush()
@@ -174,17 +174,20 @@ def test_any_float_input_never_crashes():
 
 
 def test_bad_construction():
-    with pytest.raises(ValueError, match="sample_rate"):
+    with pytest.raises(ValueError, match='sample_rate'):
         SampleSetAssembler(6, 0.0)
-    with pytest.raises(ValueError, match="tolerance"):
+    with pytest.raises(ValueError, match='tolerance'):
         SampleSetAssembler(6, 50.0, tolerance=1.0)
 
 
 # ------------------------------------------------------------------ clock (issue 11)
 def clocked(n, bad, offset, start, m=6, single=False, rng=None):
-    """interleaved() with sensor ``bad`` stamped ``offset`` s off from epoch ``start``
-    (only that epoch if ``single``); arrival order unchanged (the driver's stamp is
-    wrong, the sample arrives when it does)."""
+    """
+    Return interleaved() with sensor ``bad`` stamped ``offset`` s off from epoch ``start``.
+
+    Only that epoch if ``single``; arrival order unchanged (the driver's stamp is wrong, the
+    sample arrives when it does).
+    """
     for i, t, v in interleaved(n, m=m, rng=rng):
         k = round((t - T0) / T)
         if i == bad and (k == start if single else k >= start):
@@ -193,7 +196,7 @@ def clocked(n, bad, offset, start, m=6, single=False, rng=None):
 
 
 def feed_timed(asm, samples):
-    """(sets, [consensus stamp at which each set came out])."""
+    """(set, [consensus stamp at which each set came out])."""
     out, at = [], []
     for i, t, v in samples:
         got = asm.push(i, t, v)
@@ -203,13 +206,16 @@ def feed_timed(asm, samples):
     return out + tail, at + [math.inf] * len(tail)
 
 
-@pytest.mark.parametrize("offset", [0.12, 0.3, 0.7, -0.12, -0.3, -1.2, -5.0, 5.0, 1e8, -T0 + 1.0])
+@pytest.mark.parametrize('offset', [0.12, 0.3, 0.7, -0.12, -0.3, -1.2, -5.0, 5.0, 1e8, -T0 + 1.0])
 def test_one_sensor_off_is_rejected_and_alarmed_the_others_untouched(offset):
-    """Sensor 2 stamped ``offset`` from epoch 100 (the last is a negative stamp's
-    equivalent: 1 s after the epoch origin). Outcome: every one of its samples from then
-    on is rejected "clock", its alarm comes after clock_isolation_time of consensus time,
-    the other five are in every set and no set waits for sensor 2 (each comes out at
-    the stamp of its last member): nothing is late, nothing is reset."""
+    """
+    Sensor 2 stamped ``offset`` from epoch 100 (the last is a negative stamp's equivalent.
+
+    1 s after the epoch origin). Outcome: every one of its samples from then on is rejected
+    "clock", its alarm comes after clock_isolation_time of consensus time, the other five are in
+    every set and no set waits for sensor 2 (each comes out at the stamp of its last member):
+    nothing is late, nothing is reset.
+    """
     n, start, iso = 300, 100, 0.1
     asm = SampleSetAssembler(6, RATE, clock_isolation_time=iso)
     sets, at = feed_timed(asm, clocked(n, 2, offset, start))
@@ -218,7 +224,7 @@ def test_one_sensor_off_is_rejected_and_alarmed_the_others_untouched(offset):
     assert np.isfinite(np.delete(rates, 2, axis=1)).all()
     assert np.isfinite(rates[:start, 2]).all() and np.isnan(rates[start:, 2]).all()
     r = asm.rejected_by_reason
-    assert r["clock"][2] == n - start and asm.rejected.sum() == n - start
+    assert r['clock'][2] == n - start and asm.rejected.sum() == n - start
     assert max(np.array(at[start:-1]) - np.array([s.stamp for s in sets[start:-1]])) < 1e-6
     ((sensors, stamp, onset),) = asm.clock_alarms
     assert sensors == (2,)
@@ -227,8 +233,12 @@ def test_one_sensor_off_is_rejected_and_alarmed_the_others_untouched(offset):
 
 
 def test_single_stray_stamp_rejected_and_forgotten():
-    """One sample +0.7 s: rejected "clock" at the sensor's next sample, no alarm, the
-    newest stamp never saw it, the set of that epoch comes out without waiting."""
+    """
+    One sample +0.7 s.
+
+    Rejected "clock" at the sensor's next sample, no alarm, the newest stamp never saw it, the set
+    of that epoch comes out without waiting.
+    """
     asm = SampleSetAssembler(6, RATE)
     newest = []
     out = []
@@ -237,16 +247,19 @@ def test_single_stray_stamp_rejected_and_forgotten():
         newest.append(asm.newest)
     out += asm.flush()
     assert max(newest) == T0 + 199 * T
-    assert len(out) == 200 and asm.rejected_by_reason["clock"][4] == 1 and asm.rejected.sum() == 1
+    assert len(out) == 200 and asm.rejected_by_reason['clock'][4] == 1 and asm.rejected.sum() == 1
     assert [k for k, s in enumerate(out) if not s.present.all()] == [100]
     assert asm.clock_alarms == [] and asm.time_jumps == 0 and asm.offending == []
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize('seed', [0, 1, 2])
 def test_whole_set_jump_in_any_arrival_order_resets_and_loses_nothing(seed):
-    """Every sensor jumps back 2 s at once, arrival order shuffled per epoch: one time
-    jump, the first sensors to jump are held and replayed when the majority has jumped,
-    so no sample is lost and no alarm is raised."""
+    """
+    Every sensor jumps back 2 s at once, arrival order shuffled per epoch.
+
+    One time jump, the first sensors to jump are held and replayed when the majority has jumped, so
+    no sample is lost and no alarm is raised.
+    """
     rng = np.random.default_rng(seed)
     asm = SampleSetAssembler(6, RATE)
     first = feed(asm, interleaved(150, rng=rng))
@@ -256,29 +269,39 @@ def test_whole_set_jump_in_any_arrival_order_resets_and_loses_nothing(seed):
     again += asm.flush()
     assert len(first) == 150 and len(again) == 100
     assert asm.time_jumps == 1 and again[0].time_jump and not any(s.time_jump for s in again[1:])
-    assert all(s.present.all() for s in again) and asm.rejected.sum() == 0 and asm.clock_alarms == []
+    assert (
+        all(s.present.all() for s in again) and asm.rejected.sum() == 0 and asm.clock_alarms == []
+    )
 
 
 def test_whole_set_forward_gap_is_taken_without_reset():
-    """Every sensor silent 2 s (stamp time), then back: the majority moved forward; no
-    reset, nothing rejected, every set complete."""
+    """
+    Every sensor silent 2 s (stamp time), then back.
+
+    The majority moved forward; no reset, nothing rejected, every set complete.
+    """
     asm = SampleSetAssembler(6, RATE)
-    samples = list(interleaved(50)) + [(i, t + 2.0, v) for i, t, v in interleaved(150) if t >= T0 + 50 * T]
+    samples = list(interleaved(50)) + [
+        (i, t + 2.0, v) for i, t, v in interleaved(150) if t >= T0 + 50 * T
+    ]
     sets = feed(asm, samples)
     assert len(sets) == 150 and all(s.present.all() for s in sets)
     assert asm.time_jumps == 0 and asm.rejected.sum() == 0 and asm.clock_alarms == []
 
 
-@pytest.mark.parametrize("m", [2, 3, 5, 24])
+@pytest.mark.parametrize('m', [2, 3, 5, 24])
 def test_attribution_for_m_sensors(m):
-    """m = 2 has no majority: the time base the set ran on wins, the sensor that left it
-    is the offending one. m >= 3: the others out-vote it. A whole-set jump is a jump
-    for every m."""
+    """
+    M = 2 has no majority.
+
+    The time base the set ran on wins, the sensor that left it is the offending one. m >= 3: the
+    others out-vote it. A whole-set jump is a jump for every m.
+    """
     asm = SampleSetAssembler(m, RATE, clock_isolation_time=0.1)
     sets = feed(asm, clocked(200, m - 1, 5.0, 50, m=m))
     assert len(sets) == 200 and asm.time_jumps == 0
     assert all(s.present[: m - 1].all() for s in sets)
-    assert asm.rejected_by_reason["clock"][m - 1] == 150 and asm.rejected.sum() == 150
+    assert asm.rejected_by_reason['clock'][m - 1] == 150 and asm.rejected.sum() == 150
     assert [a[0] for a in asm.clock_alarms] == [(m - 1,)]
     asm = SampleSetAssembler(m, RATE)
     feed(asm, interleaved(100, m=m))
@@ -287,21 +310,29 @@ def test_attribution_for_m_sensors(m):
 
 
 def test_sensors_of_one_device_are_one_voter():
-    """Two 3-axis IMUs as six channels (groups a, a, a, b, b, b): IMU b's clock runs 0.7 s
-    ahead. Two voters, no majority: the incumbent time base (a) wins and all three
-    channels of b are rejected and alarmed together."""
-    asm = SampleSetAssembler(6, RATE, groups=["a"] * 3 + ["b"] * 3, clock_isolation_time=0.1)
-    samples = [(i, t + (0.7 if i >= 3 and t >= T0 + 50 * T else 0.0), v) for i, t, v in interleaved(150)]
+    """
+    Two 3-axis IMUs as six channels (groups a, a, a, b, b, b): IMU b's clock runs 0.7 s ahead.
+
+    Two voters, no majority: the incumbent time base (a) wins and all three channels of b are
+    rejected and alarmed together.
+    """
+    asm = SampleSetAssembler(6, RATE, groups=['a'] * 3 + ['b'] * 3, clock_isolation_time=0.1)
+    samples = [
+        (i, t + (0.7 if i >= 3 and t >= T0 + 50 * T else 0.0), v) for i, t, v in interleaved(150)
+    ]
     sets = feed(asm, samples)
     assert len(sets) == 150 and all(s.present[:3].all() for s in sets)
-    assert asm.rejected_by_reason["clock"][3:].tolist() == [100] * 3
+    assert asm.rejected_by_reason['clock'][3:].tolist() == [100] * 3
     assert [a[0] for a in asm.clock_alarms] == [(3, 4, 5)]
 
 
 def test_bad_clock_on_the_first_sensor_to_speak_is_outvoted():
-    """Sensor 0, stamped 1e8 s ahead from the start, speaks first and so sets the time
-    base; sensors 1 and 2 out-vote it (a majority move back: counted as one time jump),
-    and from then on sensor 0 is the offending one."""
+    """
+    Sensor 0, stamped 1e8 s ahead from the start, speaks first and so sets the time base.
+
+    Sensors 1 and 2 out-vote it (a majority move back: counted as one time jump), and from then on
+    sensor 0 is the offending one.
+    """
     asm = SampleSetAssembler(6, RATE, clock_isolation_time=0.1)
     sets = feed(asm, clocked(100, 0, 1e8, 0))
     assert asm.time_jumps == 1
@@ -324,12 +355,15 @@ def test_rearm_raises_the_alarm_again():
 
 
 # ------------------------------------------------------------------ over-rate (issue 11 item 4)
-@pytest.mark.parametrize("factor", [2, 4, 10])
+@pytest.mark.parametrize('factor', [2, 4, 10])
 def test_over_rate_sensor_decimated_sets_stay_complete(factor):
-    """Sensor 3 delivers ``factor`` x the rate (stamps every T / factor, in arrival
-    order with the others). Outcome: it is found over-rate after 16 of its sample
+    """
+    Sensor 3 delivers ``factor`` x the rate (stamps every T / factor).
+
+    Arrival in order with the others. Outcome: it is found over-rate after 16 of its sample
     intervals; from then on every set is complete, one per epoch, and the excess is
-    rejected "rate"; nothing else is rejected."""
+    rejected "rate"; nothing else is rejected.
+    """
     n = 200
     samples = []
     for k in range(n):
@@ -349,8 +383,8 @@ def test_over_rate_sensor_decimated_sets_stay_complete(factor):
     k = np.array([s.rates for s in settled])
     np.testing.assert_array_equal(k[:, 3], k[:, 0])  # the sample at the epoch's own instant
     r = asm.rejected_by_reason
-    assert r["rate"][3] >= (factor - 1) * len(settled)
-    assert asm.rejected.sum() == r["rate"].sum() == r["rate"][3]
+    assert r['rate'][3] >= (factor - 1) * len(settled)
+    assert asm.rejected.sum() == r['rate'].sum() == r['rate'][3]
 
 
 def test_jittered_sensors_are_not_over_rate():

@@ -1,4 +1,5 @@
-"""The test is scaled by what calibration left unknown (Monitor._test_scale).
+"""
+The test is scaled by what calibration left unknown (Monitor._test_scale).
 
 A vehicle that stands still while the two-stage KF calibrates gives it no way to learn
 the misalignment (X w = 0 at rest). Without the scaling, the first manoeuvre turns the
@@ -9,10 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.sim import SmoothRandom, simulate, table1_errors
+from redundant_imu_fdi.sim import simulate, SmoothRandom, table1_errors
 
 
 @dataclass(frozen=True)
@@ -28,30 +28,36 @@ class RestThenMove:
 def _run(trajectory, seed, **overrides):
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
-    sim = simulate(g, 120.0, cfg.sample_rate, trajectory, errors=table1_errors(g, np.random.default_rng(seed)),
-                   seed=seed)
+    sim = simulate(
+        g,
+        120.0,
+        cfg.sample_rate,
+        trajectory,
+        errors=table1_errors(g, np.random.default_rng(seed)),
+        seed=seed,
+    )
     mon = Monitor(g, cfg.monitor_config(**overrides))
     events, sens = [], []
     for t, row in zip(sim.t, sim.measurements):
         r = mon.update(float(t), row)
         events += r.events
-        if r.mode.value == "monitoring":
+        if r.mode.value == 'monitoring':
             sens.append(mon.sensitivity)
     return events, np.array(sens)
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize('seed', [1, 2])
 def test_calibration_at_rest_gives_no_false_isolation_and_reports_low_sensitivity(seed):
     rest = RestThenMove(35.0, SmoothRandom(seed=seed))  # calibration (30 s) entirely at rest
     unscaled, _ = _run(rest, seed, calibration_covariance=False)
-    assert unscaled, "the scenario must provoke false isolations without the scaling"
+    assert unscaled, 'the scenario must provoke false isolations without the scaling'
     events, sens = _run(rest, seed)
     assert events == []
     # moving at ~10 deg/s with the misalignment unknown (prior 2e-3): sigma_e >> sigma_p
     assert sens.min() < 0.1
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize('seed', [1, 2])
 def test_calibration_in_motion_keeps_full_sensitivity(seed):
     events, sens = _run(SmoothRandom(seed=seed), seed)
     assert events == []

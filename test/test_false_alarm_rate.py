@@ -1,4 +1,5 @@
-"""Issue 3 item 5: the designed threshold gives the targeted false-alarm rate, by simulation.
+"""
+Issue 3 item 5: the designed threshold gives the targeted false-alarm rate, by simulation.
 
 White-noise parity of the dodecahedron (no uncertain factors), 50 Hz, default design
 fault ratio 6, thresholds designed by core/threshold.py (method "arl") for a per-system
@@ -19,13 +20,14 @@ DODECA = Geometry.dodecahedron()
 
 
 def simulate(mtbf_s, runs, horizon, seed, chunk=500):
-    """Mean time between system false alarms (s) and first-alarm epochs per run.
+    """
+    Mean time between system false alarms (s) and first-alarm epochs per run.
 
     Parity p = sigma * U^T z, z ~ N(0, I_3): exactly the law of V nu (V = U^T U) at half
     the random numbers.
     """
     dets = [make_detector(DetectorParams(method=m, false_alarm_mtbf=mtbf_s, sample_rate=RATE),
-                          DODECA, SIGMA) for m in ("modified", "advanced")]
+                          DODECA, SIGMA) for m in ('modified', 'advanced')]
     states = [d.init_state((runs,)) for d in dets]
     alarms = np.zeros(2, dtype=np.int64)
     first = np.full((2, runs), -1)
@@ -47,7 +49,7 @@ def simulate(mtbf_s, runs, horizon, seed, chunk=500):
 
 
 @pytest.mark.parametrize(
-    "target_s, runs, horizon",
+    'target_s, runs, horizon',
     [
         (60.0, 2000, 3000),  # 1 min: ~2000 alarms expected in 2000 x 60 s
         (600.0, 2000, 15000),  # 10 min: ~1000 alarms expected in 2000 x 300 s
@@ -56,8 +58,8 @@ def simulate(mtbf_s, runs, horizon, seed, chunk=500):
 def test_measured_mtbfa_matches_design(target_s, runs, horizon):
     mtbfa, alarms, first, b = simulate(target_s, runs, horizon, seed=int(target_s))
     mod, adv = mtbfa
-    print(f"\ntarget {target_s:.0f} s, B = {b:.4f}: Modified SPRT MTBFA {mod:.1f} s "
-          f"({alarms[0]} alarms), Advanced SPRT {adv:.1f} s ({alarms[1]} alarms)")
+    print(f'\ntarget {target_s:.0f} s, B = {b:.4f}: Modified SPRT MTBFA {mod:.1f} s '
+          f'({alarms[0]} alarms), Advanced SPRT {adv:.1f} s ({alarms[1]} alarms)')
     # Enough alarms that Monte Carlo noise is small: the count is ~Poisson, so with
     # >= 500 alarms the MTBFA estimate has a relative std <= 4.5 %.
     assert alarms[0] >= 500, alarms

@@ -1,13 +1,7 @@
 """Geometry: parity projector, basis, validation and capability (eqs. 1-2)."""
 import numpy as np
 import pytest
-
-from redundant_imu_fdi.core.geometry import (
-    DODECAHEDRON_AXES,
-    Capability,
-    Geometry,
-    GeometryError,
-)
+from redundant_imu_fdi.core.geometry import Capability, DODECAHEDRON_AXES, Geometry, GeometryError
 
 
 def test_dodecahedron_is_fig3_exactly():
@@ -41,12 +35,12 @@ def test_fused_rate_and_covariance():
 
 
 @pytest.mark.parametrize(
-    "axes, message",
+    'axes, message',
     [
-        (np.ones((6, 2)), "shape"),
-        (DODECAHEDRON_AXES[:3], "at least 4"),
-        (DODECAHEDRON_AXES * 1.1, "not a unit vector"),
-        (np.tile([[1.0, 0, 0], [0, 1.0, 0]], (3, 1)), "rank < 3"),
+        (np.ones((6, 2)), 'shape'),
+        (DODECAHEDRON_AXES[:3], 'at least 4'),
+        (DODECAHEDRON_AXES * 1.1, 'not a unit vector'),
+        (np.tile([[1.0, 0, 0], [0, 1.0, 0]], (3, 1)), 'rank < 3'),
     ],
 )
 def test_invalid_axes_are_rejected_with_reason(axes, message):

@@ -11,15 +11,15 @@ RATE = 50.0
 DT = 1.0 / RATE
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def geometry():
     return Geometry.dodecahedron()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def run(geometry):
     """180 s of Table 2 with Table 1 errors, no fault."""
-    return simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors="table1", seed=3)
+    return simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors='table1', seed=3)
 
 
 def parity_and_rate(geometry, measurements):
@@ -32,7 +32,7 @@ def run_filter(f, parity, rate):
     return f
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def converged(geometry, run):
     p, w = parity_and_rate(geometry, run.measurements)
     f = run_filter(TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT), p, w)
@@ -52,7 +52,7 @@ def _compare(f1, f2):
     )
 
 
-@pytest.mark.parametrize("bias_walk, duration", [(0.0, 180.0), (1e-7, 40.0)])
+@pytest.mark.parametrize('bias_walk, duration', [(0.0, 180.0), (1e-7, 40.0)])
 def test_two_stage_equals_augmented(geometry, run, bias_walk, duration):
     cfg = KalmanConfig(bias_walk=bias_walk)
     p, w = parity_and_rate(geometry, run.measurements[: int(duration * RATE)])
@@ -65,9 +65,9 @@ def test_two_stage_equals_augmented(geometry, run, bias_walk, duration):
         if k % 250 == 0 or k == len(p) - 1:
             worst = np.maximum(worst, _compare(ts, aug))
             innov_gap = max(innov_gap, np.max(np.abs(ts.innovation - aug.innovation)) / SIGMA)
-    # Algebraically equal filters: the measured gap is rounding (<= 3e-10 over 9000
-    # steps with the near-constant default model), so 1e-9 is the issue's tolerance with margin, on estimates (per std and
-    # overall), and on covariances (per correlation entry and in Frobenius norm).
+    # Algebraically equal filters: the measured gap is rounding (<= 3e-10 over 9000 steps with the
+    # near-constant default model), so 1e-9 is the issue's tolerance with margin, on estimates (per
+    # std and overall), and on covariances (per correlation entry and in Frobenius norm).
     assert worst.max() < 1e-9, worst
     # The innovation is y minus a prediction of up to ~100 sigma: rounding of the
     # prediction at 1e-10 relative is 1e-8 sigma.
@@ -112,7 +112,9 @@ def test_transfer_after_isolation(geometry, run, converged):
     np.testing.assert_allclose(t5.b, v5 @ f6.b[keep], rtol=0, atol=1e-18)
     # ... because V' H'_n = 0 makes V' (V H*)[keep] = V' H*[keep] (the claim, on the truth).
     h_star = run.errors.h_star(geometry)
-    np.testing.assert_allclose(v5 @ (geometry.projector @ h_star)[keep], v5 @ h_star[keep], atol=1e-15)
+    np.testing.assert_allclose(
+        v5 @ (geometry.projector @ h_star)[keep], v5 @ h_star[keep], atol=1e-15
+    )
     # The augmented filter transfers to the same state (same linear map).
     a6 = run_filter(AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT), p6, w6)
     ta5 = a6.transfer(keep, g5)
@@ -137,17 +139,17 @@ def test_transfer_after_isolation(geometry, run, converged):
 
 def test_transfer_validates(converged, geometry):
     f = converged[0]
-    with pytest.raises(ValueError, match="keep"):
+    with pytest.raises(ValueError, match='keep'):
         f.transfer([0, 0, 1, 2, 3], geometry.subset([0, 1, 2, 3, 4]))
-    with pytest.raises(ValueError, match="new_geometry"):
+    with pytest.raises(ValueError, match='new_geometry'):
         f.transfer([0, 1, 3, 4, 5], geometry.subset([0, 1, 2, 3, 4]))
 
 
 def test_bias_fault_absorbed_by_running_filter(geometry):
     """Why (21) needs the frozen bias: a running KF turns a bias fault into b (eq. 20)."""
     fault = 10.0 * SIGMA
-    sim = simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors="table1", seed=5,
-                   faults=(Fault(sensor=2, kind="bias", onset=100.0, size=fault / SIGMA),))
+    sim = simulate(geometry, 180.0, RATE, noise_std=SIGMA, errors='table1', seed=5,
+                   faults=(Fault(sensor=2, kind='bias', onset=100.0, size=fault / SIGMA),))
     p, w = parity_and_rate(geometry, sim.measurements)
     onset = int(100.0 * RATE)
     f = run_filter(TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT), p[:onset], w[:onset])
@@ -174,9 +176,9 @@ def test_bias_fault_absorbed_by_running_filter(geometry):
 
 
 def test_validation(geometry):
-    with pytest.raises(ValueError, match="noise_std"):
+    with pytest.raises(ValueError, match='noise_std'):
         TwoStageKalmanFilter(geometry, np.r_[np.full(5, SIGMA), 0.0], DT)
-    with pytest.raises(ValueError, match="dt"):
+    with pytest.raises(ValueError, match='dt'):
         AugmentedKalmanFilter(geometry, np.full(6, SIGMA), 0.0)
-    with pytest.raises(ValueError, match="tau"):
+    with pytest.raises(ValueError, match='tau'):
         KalmanConfig(tau=-1.0)

@@ -3,9 +3,8 @@ import math
 
 import numpy as np
 import pytest
-
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.core.methods import METHODS, DetectorParams, make_detector
+from redundant_imu_fdi.core.methods import DetectorParams, make_detector, METHODS
 
 SIGMA = 4.8481e-6  # 1 deg/h in rad/s, the node's default noise
 DODECA = Geometry.dodecahedron()
@@ -14,17 +13,17 @@ ONSET, EPOCHS = 300, 600
 # itself is exercised: a 10 sigma bias puts 5 sigma on its own |p_k| and at most
 # 2.24 sigma on the others (|V_ik| = 0.224), no fault about 0.56 sigma. A rate
 # threshold of 3.5 sigma sits between; the accumulator needs ~1.5 sigma * 1 s.
-PX4_SCALED = {"px4_rate_threshold": 3.5 * SIGMA, "px4_angle_threshold": 1.5 * SIGMA}
+PX4_SCALED = {'px4_rate_threshold': 3.5 * SIGMA, 'px4_angle_threshold': 1.5 * SIGMA}
 
 
 def params(method, **kw):
-    if method == "px4":
+    if method == 'px4':
         kw = {**PX4_SCALED, **kw}
     return DetectorParams(method=method, **kw)
 
 
 def bias_parity(geometry, faulty, size, seed, epochs=EPOCHS, onset=ONSET):
-    """(epochs, runs, m) parity, run r with a bias ``size`` sigma on sensor faulty[r] from onset."""
+    """Return (epochs, runs, m) parity: run r has a ``size`` sigma bias on faulty[r] from onset."""
     rng = np.random.default_rng(seed)
     runs = len(faulty)
     f = np.zeros((epochs, runs, geometry.m))
@@ -33,7 +32,7 @@ def bias_parity(geometry, faulty, size, seed, epochs=EPOCHS, onset=ONSET):
 
 
 def run(det, parity):
-    """First alarm epoch (-1 if none), its index and onset per run (batched path)."""
+    """Return the first alarm epoch (-1 if none), its index and onset per run, batched path."""
     runs = parity.shape[1]
     st = det.init_state((runs,))
     first = np.full(runs, -1)
@@ -51,7 +50,7 @@ def run(det, parity):
     return first, index, onset
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize('method', METHODS)
 def test_isolates_a_10_sigma_bias_on_every_sensor(method):
     det = make_detector(params(method), DODECA, SIGMA)
     assert det.isolating
@@ -72,10 +71,14 @@ def test_isolates_a_10_sigma_bias_on_every_sensor(method):
     assert np.all(onset >= ONSET - 10) and np.all(onset <= first), (onset, first)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize('method', METHODS)
 def test_four_sensors_detect_but_do_not_isolate(method):
     g4 = DODECA.subset([0, 1, 2, 3])
-    kw = {"px4_rate_threshold": 1.8 * SIGMA, "px4_angle_threshold": 1.0 * SIGMA} if method == "px4" else {}
+    kw = (
+        {'px4_rate_threshold': 1.8 * SIGMA, 'px4_angle_threshold': 1.0 * SIGMA}
+        if method == 'px4'
+        else {}
+    )
     det = make_detector(params(method, **kw), g4, SIGMA)
     assert not det.isolating
     # Sensor 0 has V_00 = 0.36: a 10 sigma bias is 6 sigma on the single parity scalar
@@ -87,7 +90,7 @@ def test_four_sensors_detect_but_do_not_isolate(method):
     np.testing.assert_array_equal(index, -1)  # not isolable
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize('method', METHODS)
 def test_batch_and_single_paths_agree(method):
     det = make_detector(params(method), DODECA, SIGMA)
     parity = bias_parity(DODECA, [1, 4, 2], 4.0, seed=13, epochs=200, onset=100)
@@ -114,7 +117,7 @@ def test_batch_and_single_paths_agree(method):
 def test_px4_defaults_miss_navigation_grade_faults():
     # The honest baseline: with PX4's 7 deg/s and 1 deg/h gyros, a 10 sigma bias
     # (1.4e-5 deg/s of parity) never brings the accumulator off 0.
-    det = make_detector(DetectorParams(method="px4"), DODECA, SIGMA)
+    det = make_detector(DetectorParams(method='px4'), DODECA, SIGMA)
     assert det.rate_threshold == pytest.approx(math.radians(7.0))
     first, _, _ = run(det, bias_parity(DODECA, [2], 10.0, seed=14))
     assert first[0] == -1
@@ -125,7 +128,7 @@ def test_px4_defaults_miss_navigation_grade_faults():
 
 
 def test_glt_threshold_from_the_system_target():
-    det = make_detector(DetectorParams(method="glt"), DODECA, SIGMA)
+    det = make_detector(DetectorParams(method='glt'), DODECA, SIGMA)
     from scipy.stats import chi2
 
     gamma = 9.4608e7 * 50.0
@@ -137,8 +140,8 @@ def test_sprt_methods_use_the_designed_or_given_threshold():
     from redundant_imu_fdi.core.threshold import design_threshold
 
     b = design_threshold(6.0, DODECA, np.full(6, SIGMA), 50.0, 9.4608e7).threshold
-    adv = make_detector("advanced", DODECA, SIGMA)
-    mod = make_detector("modified", DODECA, SIGMA)
+    adv = make_detector('advanced', DODECA, SIGMA)
+    mod = make_detector('modified', DODECA, SIGMA)
     assert adv.threshold == pytest.approx(b) and mod.threshold == pytest.approx(b)
     assert adv.controlled and not mod.controlled
     assert make_detector(DetectorParams(threshold=5.0813), DODECA, SIGMA).threshold == 5.0813
@@ -146,16 +149,16 @@ def test_sprt_methods_use_the_designed_or_given_threshold():
 
 def test_unknown_method_rejected():
     with pytest.raises(ValueError, match="^method: unknown 'cusum'"):
-        DetectorParams(method="cusum")
-    with pytest.raises(ValueError, match="^method"):
-        make_detector("cusum", DODECA, SIGMA)
+        DetectorParams(method='cusum')
+    with pytest.raises(ValueError, match='^method'):
+        make_detector('cusum', DODECA, SIGMA)
 
 
 @pytest.mark.parametrize(
-    "field, value",
-    [("design_fault_ratio", 0.0), ("threshold", -1.0), ("sample_rate", math.inf),
-     ("glt_persistence", 0), ("false_alarm_mtbf", -3.0)],
+    'field, value',
+    [('design_fault_ratio', 0.0), ('threshold', -1.0), ('sample_rate', math.inf),
+     ('glt_persistence', 0), ('false_alarm_mtbf', -3.0)],
 )
 def test_invalid_params_name_the_field(field, value):
-    with pytest.raises(ValueError, match=f"^{field}"):
+    with pytest.raises(ValueError, match=f'^{field}'):
         DetectorParams(**{field: value})

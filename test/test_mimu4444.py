@@ -1,6 +1,9 @@
-"""The MIMU4444 reader (formats/mimu4444.py) on a packet stream built here byte by byte
-(struct, independent of the module's own encoder): resynchronisation, checksums,
-timestamp unwrapping, scales, saturation, mounting, positions, format detection."""
+"""
+The MIMU4444 reader (formats/mimu4444.py) on a packet stream built here byte by byte.
+
+Built with struct, independent of the module's own encoder: resynchronisation, checksums,
+timestamp unwrapping, scales, saturation, mounting, positions, format detection.
+"""
 from __future__ import annotations
 
 import math
@@ -12,7 +15,7 @@ import pytest
 from redundant_imu_fdi import formats
 from redundant_imu_fdi.formats import mimu4444 as mm
 
-PACKET = struct.Struct(">BHBI48h")  # header, counter, 0x64, ticks, 8 x (acc xyz, gyro xyz)
+PACKET = struct.Struct('>BHBI48h')  # header, counter, 0x64, ticks, 8 x (acc xyz, gyro xyz)
 WRAP = 1 << 32
 
 
@@ -22,15 +25,19 @@ def packet(counter: int, ticks: int, acc, gyro, corrupt: bool = False) -> bytes:
         vals += list(acc[k]) + list(gyro[k])
     body = PACKET.pack(0xAA, counter & 0xFFFF, 0x64, ticks % WRAP, *vals)
     s = (sum(body) + (1 if corrupt else 0)) & 0xFFFF
-    return body + struct.pack(">H", s)
+    return body + struct.pack('>H', s)
 
 
 @pytest.fixture()
 def stream():
-    """30 packets: 3 stray bytes (one of them 0xAA) first, the tick counter wrapping
-    after packet 9, packet 12 with a bad checksum, a header pattern inside packet 20's
-    payload, the first 50 bytes of a packet (cut by the link) before packet 26,
-    saturated values in packet 5, 40 bytes of a truncated packet at the end."""
+    """
+    30 packets.
+
+    3 stray bytes (one of them 0xAA) first, the tick counter wrapping after packet 9, packet 12
+    with a bad checksum, a header pattern inside packet 20's payload, the first 50 bytes of a
+    packet (cut by the link) before packet 26, saturated values in packet 5, 40 bytes of a
+    truncated packet at the end.
+    """
     rng = np.random.default_rng(44)
     n = 30
     acc = rng.integers(-3000, 3000, (n, 8, 3))
@@ -90,13 +97,17 @@ def test_reader_saturation_mask(stream):
 
 def test_reader_counts_a_backward_step_and_refuses_garbage():
     z = np.zeros((8, 3), int)
-    data = b"".join(packet(i, t, z, z) for i, t in enumerate((1000, 1_025_000, 1_024_000, 2_049_000)))
+    data = b''.join(
+        packet(i, t, z, z) for i, t in enumerate((1000, 1_025_000, 1_024_000, 2_049_000))
+    )
     d = mm.parse(data)
     assert d.stats.backward_steps == 1
-    np.testing.assert_allclose(d.t, np.array([0, 1_024_000, 1_023_000, 2_048_000]) / 64e6, rtol=0, atol=0)
-    with pytest.raises(mm.Mimu4444Error, match="no valid MIMU4444 packet"):
+    np.testing.assert_allclose(
+        d.t, np.array([0, 1_024_000, 1_023_000, 2_048_000]) / 64e6, rtol=0, atol=0
+    )
+    with pytest.raises(mm.Mimu4444Error, match='no valid MIMU4444 packet'):
         mm.parse(bytes(range(256)) * 4)
-    with pytest.raises(mm.Mimu4444Error, match="1 header"):
+    with pytest.raises(mm.Mimu4444Error, match='1 header'):
         mm.parse(packet(0, 0, z, z, corrupt=True))
 
 
@@ -121,41 +132,52 @@ def test_mounting_and_positions(tmp_path):
     d = mm.parse(packet(0, 0, z, g) + packet(1, 1_024_000, z, g))
     np.testing.assert_allclose(d.board_gyro()[0], np.tile(w, (8, 1)), atol=mm.GYRO_LSB)
     # IMU_positions.csv in the shared layout (rows x, y, z; columns IMU 1..8)
-    csv_text = ("axes, IMU 1, IMU 2, IMU 3, IMU 4, IMU 5, IMU 6, IMU 7, IMU 8\n"
-                "x, -0.00945,  -0.00945,  -0.00945,  -0.00945,  0.00945,   0.00945,   0.00945,   0.00945\n"
-                "y,  0.00945,   0.00945,  -0.00945,  -0.00945,  0.00945,   0.00945,  -0.00945,  -0.00945\n"
-                "z,  0.001,    -0.001,     0.001,    -0.001,    0.001,    -0.001,     0.001,    -0.001\n")
-    (tmp_path / "IMU_positions.csv").write_text(csv_text)
-    np.testing.assert_array_equal(mm.read_positions(tmp_path / "IMU_positions.csv"), mm.POSITIONS)
+    csv_text = (
+        'axes, IMU 1, IMU 2, IMU 3, IMU 4, IMU 5, IMU 6, IMU 7, IMU 8\n'
+        'x, -0.00945,  -0.00945,  -0.00945,  -0.00945,  0.00945,   0.00945,   0.00945,   0.00945\n'
+        'y,  0.00945,   0.00945,  -0.00945,  -0.00945,  0.00945,   0.00945,  -0.00945,  -0.00945\n'
+        'z,  0.001,    -0.001,     0.001,    -0.001,    0.001,    -0.001,     0.001,    -0.001\n'
+    )
+    (tmp_path / 'IMU_positions.csv').write_text(csv_text)
+    np.testing.assert_array_equal(mm.read_positions(tmp_path / 'IMU_positions.csv'), mm.POSITIONS)
     moved = mm.POSITIONS.copy()
     moved[3, 2] = 0.5
-    rows = ["axes," + ",".join(f"IMU {k + 1}" for k in range(8))] + \
-           [a + "," + ",".join(repr(float(v)) for v in moved[:, j]) for j, a in enumerate("xyz")]
-    (tmp_path / "IMU_positions.csv").write_text("\n".join(rows) + "\n")
-    (tmp_path / "data.bin").write_bytes(packet(0, 0, z, g))
-    np.testing.assert_array_equal(mm.read(tmp_path / "data.bin").positions, moved)  # found beside the file
-    (tmp_path / "bad.csv").write_text("axes, IMU 1\nx, 1\n")
-    with pytest.raises(mm.Mimu4444Error, match="bad.csv"):
-        mm.read_positions(tmp_path / "bad.csv")
+    rows = ['axes,' + ','.join(f'IMU {k + 1}' for k in range(8))] + \
+           [a + ',' + ','.join(repr(float(v)) for v in moved[:, j]) for j, a in enumerate('xyz')]
+    (tmp_path / 'IMU_positions.csv').write_text('\n'.join(rows) + '\n')
+    (tmp_path / 'data.bin').write_bytes(packet(0, 0, z, g))
+    # found beside the file
+    np.testing.assert_array_equal(mm.read(tmp_path / 'data.bin').positions, moved)
+    (tmp_path / 'bad.csv').write_text('axes, IMU 1\nx, 1\n')
+    with pytest.raises(mm.Mimu4444Error, match='bad.csv'):
+        mm.read_positions(tmp_path / 'bad.csv')
 
 
 def test_format_detection_by_content_then_suffix(tmp_path, stream):
     data, *_ = stream
-    a = tmp_path / "recording.dat"  # content decides, whatever the suffix
+    a = tmp_path / 'recording.dat'  # content decides, whatever the suffix
     a.write_bytes(data)
-    assert formats.detect(a).name == "mimu4444"
+    assert formats.detect(a).name == 'mimu4444'
     rec = formats.load(a)
-    assert rec.format == "mimu4444" and [s.name for s in rec.imus] == [f"imu_{k}" for k in range(1, 9)]
-    assert rec.imus[0].channel_names == ("imu1_gx", "imu1_gy", "imu1_gz") and rec.imus[1].topic == "/imu_2/data"
-    b = tmp_path / "other.txt"
-    b.write_bytes(b"time,gx\n0,1\n")
-    with pytest.raises(formats.FormatError, match="format not recognised"):
+    assert rec.format == 'mimu4444' and [s.name for s in rec.imus] == [
+        f'imu_{k}' for k in range(1, 9)
+    ]
+    assert (
+        rec.imus[0].channel_names == ('imu1_gx', 'imu1_gy', 'imu1_gz')
+        and rec.imus[1].topic == '/imu_2/data'
+    )
+    b = tmp_path / 'other.txt'
+    b.write_bytes(b'time,gx\n0,1\n')
+    with pytest.raises(formats.FormatError, match='format not recognised'):
         formats.detect(b)
-    c = tmp_path / "other.bin"  # .bin is MIMU4444's and ArduPilot's; no content test accepts it
-    c.write_bytes(b"\xa3\x95" + bytes(500))
-    with pytest.raises(formats.FormatError, match=r"matching: mimu4444, ardupilot\); give --format"):
+    c = tmp_path / 'other.bin'  # .bin is MIMU4444's and ArduPilot's; no content test accepts it
+    c.write_bytes(b'\xa3\x95' + bytes(500))
+    with pytest.raises(
+        formats.FormatError, match=r'matching: mimu4444, ardupilot\); give --format'
+    ):
         formats.load(c)
-    with pytest.raises(formats.FormatError, match="no valid MIMU4444 packet"):  # named: the reader says why
-        formats.load(c, "mimu4444")
+    # named: the reader says why
+    with pytest.raises(formats.FormatError, match='no valid MIMU4444 packet'):
+        formats.load(c, 'mimu4444')
     with pytest.raises(formats.FormatError, match="unknown 'nosuch'"):
-        formats.load(a, "nosuch")
+        formats.load(a, 'nosuch')

@@ -1,4 +1,5 @@
-"""Monitor: modes, fused rate, missing data, timeouts, time jumps, reconfiguration, events.
+"""
+Monitor: modes, fused rate, missing data, timeouts, time jumps, reconfiguration, events.
 
 A fixed B = 24.0 (the "arl" design for the dodecahedron at F/N = 6 and 3 years, see
 test_paper_figures.py) keeps these tests free of the threshold design's cost; the design
@@ -26,9 +27,9 @@ KF = KalmanConfig()  # the node's default model
 
 
 def make_monitor(**kw):
-    kw.setdefault("calibration_time", 10.0)
-    kw.setdefault("detector", DetectorParams(threshold=B))
-    kw.setdefault("kalman", KF)
+    kw.setdefault('calibration_time', 10.0)
+    kw.setdefault('detector', DetectorParams(threshold=B))
+    kw.setdefault('kalman', KF)
     return Monitor(GEOM, MonitorConfig.for_geometry(GEOM, SIG, RATE, **kw))
 
 
@@ -45,10 +46,10 @@ def events(results):
 
 def test_mode_sequence_second_fault_isolated_third_not_isolable():
     faults = [
-        Fault(0, "bias", 15.0, 10.0),
-        Fault(3, "bias", 25.0, 10.0),
-        Fault(5, "bias", 35.0, 10.0),
-        Fault(1, "dropout", 45.0),
+        Fault(0, 'bias', 15.0, 10.0),
+        Fault(3, 'bias', 25.0, 10.0),
+        Fault(5, 'bias', 35.0, 10.0),
+        Fault(1, 'dropout', 45.0),
     ]
     sim = simulate(GEOM, 50.0, RATE, noise_std=SIG, faults=faults, seed=11)
     res = run(make_monitor(), sim)
@@ -60,7 +61,7 @@ def test_mode_sequence_second_fault_isolated_third_not_isolable():
     assert 10.0 <= t_mon <= 10.0 + 2 * T
     assert all(not r.llr.any() for r in res if r.mode is Mode.CALIBRATING)
     ev = events(res)
-    sprt = [e for e in ev if e.reason == "sprt"]
+    sprt = [e for e in ev if e.reason == 'sprt']
     assert [e.sensor_index for e in sprt] == [0, 3]
     for e, onset in zip(sprt, (15.0, 25.0)):
         assert e.llr >= e.threshold == B
@@ -68,17 +69,17 @@ def test_mode_sequence_second_fault_isolated_third_not_isolable():
         # alpha = 4.24): isolation within a few samples, Page's onset on the true onset
         assert onset <= e.stamp <= onset + 0.2
         assert e.onset_stamp <= e.stamp and abs(e.onset_stamp - onset) <= 0.1
-    assert sprt[0].active_sensors == ("gyro_2", "gyro_3", "gyro_4", "gyro_5", "gyro_6")
-    assert sprt[1].capability.value == "detection_only"
-    det = [e for e in ev if e.reason == "detected_not_isolable"]
+    assert sprt[0].active_sensors == ('gyro_2', 'gyro_3', 'gyro_4', 'gyro_5', 'gyro_6')
+    assert sprt[1].capability.value == 'detection_only'
+    det = [e for e in ev if e.reason == 'detected_not_isolable']
     # one event per fault: the persisting third fault is reported once, not every time
     # the cleared statistic crosses again
     assert len(det) == 1 and all(e.sensor_index == -1 and e.llr >= B for e in det)
     assert 35.0 <= det[0].stamp <= 35.2 and abs(det[0].onset_stamp - 35.0) <= 0.1
     assert all(35.0 <= e.stamp < 45.6 for e in det)
-    (to,) = [e for e in ev if e.reason == "timeout"]
+    (to,) = [e for e in ev if e.reason == 'timeout']
     assert to.sensor_index == 1 and 45.5 <= to.stamp <= 45.5 + 2 * T
-    assert to.capability.value == "none"
+    assert to.capability.value == 'none'
     assert len(ev) == len(sprt) + len(det) + 1
     final = res[-1]
     assert final.active.tolist() == [False, False, True, False, True, True]
@@ -99,7 +100,7 @@ def test_fused_rate_within_3_sigma_on_nominal_run():
 
 
 def test_missing_and_nan_never_enter_filter_or_llr():
-    faults = [Fault(2, "nan", 12.0, probability=0.05), Fault(4, "dropout", 20.0, end=20.2)]
+    faults = [Fault(2, 'nan', 12.0, probability=0.05), Fault(4, 'dropout', 20.0, end=20.2)]
     sim = simulate(GEOM, 30.0, RATE, noise_std=SIG, faults=faults, seed=3)
     invalid = np.isnan(sim.measurements) & ~sim.missing
     mon = make_monitor()
@@ -120,11 +121,13 @@ def test_missing_and_nan_never_enter_filter_or_llr():
 
 
 def test_timeout_isolates_and_stays_isolated_until_reset():
-    sim = simulate(GEOM, 30.0, RATE, noise_std=SIG, faults=[Fault(1, "dropout", 15.0, end=17.0)], seed=4)
+    sim = simulate(
+        GEOM, 30.0, RATE, noise_std=SIG, faults=[Fault(1, 'dropout', 15.0, end=17.0)], seed=4
+    )
     mon = make_monitor()
     res = run(mon, sim, np.zeros_like(sim.missing))
     (ev,) = events(res)
-    assert ev.reason == "timeout" and ev.sensor_index == 1 and ev.sensor_name == "gyro_2"
+    assert ev.reason == 'timeout' and ev.sensor_index == 1 and ev.sensor_name == 'gyro_2'
     # last valid sample at 14.98: isolated at the first epoch more than 0.5 s later
     assert 15.48 < ev.stamp <= 15.5 + 1e-9
     assert not res[-1].active[1] and res[-1].present[1]  # it came back, still isolated
@@ -136,10 +139,12 @@ def test_timeout_isolates_and_stays_isolated_until_reset():
 
 
 def test_consecutive_invalid_samples_isolate_with_invalid_data():
-    sim = simulate(GEOM, 25.0, RATE, noise_std=SIG, faults=[Fault(3, "nan", 20.0, probability=1.0)], seed=6)
+    sim = simulate(
+        GEOM, 25.0, RATE, noise_std=SIG, faults=[Fault(3, 'nan', 20.0, probability=1.0)], seed=6
+    )
     res = run(make_monitor(sensor_timeout=2.0, max_consecutive_invalid=25), sim)
     (ev,) = events(res)
-    assert ev.reason == "invalid_data" and ev.sensor_index == 3
+    assert ev.reason == 'invalid_data' and ev.sensor_index == 3
     assert ev.stamp == pytest.approx(20.0 + 24 * T)  # the 25th NaN in a row
 
 
@@ -148,7 +153,7 @@ def test_time_jump_and_gap_cause_no_isolation():
     a = simulate(GEOM, 20.0, RATE, noise_std=SIG, seed=7)
     res = run(mon, a)
     mon.notify_time_jump()  # the bag loops
-    same = dict(noise_std=SIG, errors=a.errors)  # the same gyros, new noise
+    same = {'noise_std': SIG, 'errors': a.errors}  # the same gyros, new noise
     res += run(mon, simulate(GEOM, 10.0, RATE, seed=8, **same))
     # backward without notification: handled the same way
     res += run(mon, simulate(GEOM, 10.0, RATE, seed=9, t0=2.0, **same))
@@ -159,21 +164,25 @@ def test_time_jump_and_gap_cause_no_isolation():
 
 def test_isolate_from_outside_and_modes_below_four():
     mon = make_monitor()
-    ev = mon.isolate(5, "persisted", 1.0)
-    assert ev.reason == "persisted" and ev.sensor_index == 5 and not mon.active[5]
-    assert mon.isolate(5, "persisted", 1.0) is None
-    with pytest.raises(ValueError, match="index"):
-        mon.isolate(6, "persisted", 1.0)
+    ev = mon.isolate(5, 'persisted', 1.0)
+    assert ev.reason == 'persisted' and ev.sensor_index == 5 and not mon.active[5]
+    assert mon.isolate(5, 'persisted', 1.0) is None
+    with pytest.raises(ValueError, match='index'):
+        mon.isolate(6, 'persisted', 1.0)
     for i in (4, 3):
-        mon.isolate(i, "persisted", 1.0)
+        mon.isolate(i, 'persisted', 1.0)
     res = run(mon, simulate(GEOM, 12.0, RATE, noise_std=SIG, errors=None, seed=12))
     assert res[-1].mode is Mode.NO_FDI and math.isnan(res[-1].threshold)
-    err = res[-1].fused_rate - simulate(GEOM, 12.0, RATE, noise_std=SIG, errors=None, seed=12).true_rate[-1]
-    assert np.all(np.abs(err) <= 5 * np.sqrt(np.diag(res[-1].fused_covariance)))  # 5 sigma: one sample
+    err = (
+        res[-1].fused_rate
+        - simulate(GEOM, 12.0, RATE, noise_std=SIG, errors=None, seed=12).true_rate[-1]
+    )
+    # 5 sigma: one sample
+    assert np.all(np.abs(err) <= 5 * np.sqrt(np.diag(res[-1].fused_covariance)))
 
 
 def test_isolate_false_runs_the_statistic_on():
-    sim = simulate(GEOM, 20.0, RATE, noise_std=SIG, faults=[Fault(0, "bias", 15.0, 10.0)], seed=13)
+    sim = simulate(GEOM, 20.0, RATE, noise_std=SIG, faults=[Fault(0, 'bias', 15.0, 10.0)], seed=13)
     res = run(make_monitor(isolate=False), sim)
     assert not events(res) and res[-1].active.all() and res[-1].llr[0] > 10 * B
 
@@ -182,8 +191,10 @@ def test_pipeline_from_config_with_jitter():
     # Through FdiPipeline (assembler + monitor), ROS-like stamps jittered by +-T/5:
     # the fault on sensor 2 is isolated, nothing else, all epochs assembled.
     t0 = 1_700_000_000.0
-    cfg = FdiConfig.from_mapping({"calibration_time": 10.0, "threshold": B})
-    sim = simulate(GEOM, 20.0, RATE, noise_std=SIG, faults=[Fault(2, "bias", t0 + 15.0, 10.0)], seed=14, t0=t0)
+    cfg = FdiConfig.from_mapping({'calibration_time': 10.0, 'threshold': B})
+    sim = simulate(
+        GEOM, 20.0, RATE, noise_std=SIG, faults=[Fault(2, 'bias', t0 + 15.0, 10.0)], seed=14, t0=t0
+    )
     rng = np.random.default_rng(14)
     pipe = FdiPipeline(cfg)
     out = []
@@ -193,5 +204,5 @@ def test_pipeline_from_config_with_jitter():
     out += pipe.flush()
     assert len(out) == sim.n == pipe.epochs and pipe.rejected.sum() == 0
     ev = events(out)
-    assert [(e.sensor_index, e.reason) for e in ev] == [(2, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(2, 'sprt')]
     assert t0 + 15.0 - 0.2 * T <= ev[0].stamp <= t0 + 15.2  # set stamp = mean of jittered stamps

@@ -1,34 +1,34 @@
-"""fdi_node over loopback DDS, listened to like a dashboard: the bias-fault bag.
+"""
+fdi_node over loopback DDS, listened to like a dashboard: the bias-fault bag.
 
-One node process (console entry point) serves every test of this module (module-scoped
-fixture); bags/bias_fault.mcap (60 s) is replayed into it at 2x the recorded rate. For the
-test run the inputs are reliable (``input_qos: reliable``, player reliable depth 1000):
-faster than real time a best-effort path could drop samples under load, and the test asserts that every
-sample arrived (samples == 3000 per gyro), so a drop would be a test artefact, not a
-node fault. Tests run in file order; the reset test is last because it changes state.
+One node process (console entry point) serves every test of this module (module-scoped fixture);
+bags/bias_fault.mcap (60 s) is replayed into it at 2x the recorded rate. For the test run the
+inputs are reliable (``input_qos: reliable``, player reliable depth 1000): faster than real time a
+best-effort path could drop samples under load, and the test asserts that every sample arrived
+(samples == 3000 per gyro), so a drop would be a test artefact, not a node fault. Tests run in file
+order; the reset test is last because it changes state.
 """
 from __future__ import annotations
 
+from pathlib import Path
 import threading
 import time
-from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
-import yaml
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu
-from std_srvs.srv import Trigger
-
 from redundant_imu_fdi.bag.player import BagPlayer
 from redundant_imu_fdi.bag.reader import read_truth
 from redundant_imu_fdi.core.event_log import read_events
 from redundant_imu_fdi.ros.conversions import stamp_to_sec
 from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
-from ros_helpers import ROOT, ensure_rclpy, script, spin_until, start_process
+from ros_helpers import ensure_rclpy, ROOT, script, spin_until, start_process
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+import yaml
 
-BAG = ROOT / "bags" / "bias_fault.mcap"
+BAG = ROOT / 'bags' / 'bias_fault.mcap'
 ONSET = 1700000045.0  # bias on gyro_3 (index 2) from t = 45 s (default calibration: 0-30 s)
 LAST_STAMP = 1700000000.0 + 2999 / 50.0
 RATE = 2.0
@@ -39,15 +39,26 @@ RATE = 2.0
 #: live sensors; at rate 4 with 0.6 s / 2 s a CI run once timed out four gyros on the
 #: nominal bag). Reliable inputs: see the module docstring. calibration_time keeps its
 #: default (30 s, config/redundant_imu_fdi.yaml): the bags are made for it.
-TEST_PARAMS = dict(input_qos="reliable", stale_timeout=3.0, sync_wait=1.0, sensor_timeout=3.0)
-NODE = "/redundant_imu_fdi"
-EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+TEST_PARAMS = {
+    'input_qos': 'reliable',
+    'stale_timeout': 3.0,
+    'sync_wait': 1.0,
+    'sensor_timeout': 3.0,
+}
+NODE = '/redundant_imu_fdi'
+EVENTS_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+RELIABLE = QoSProfile(
+    depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+)
 
 
 def write_params(path: Path, **params) -> Path:
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
     return path
 
 
@@ -59,10 +70,12 @@ class Dashboard:
         self.node = node
         self.fused, self.health, self.events, self.diagnostics = [], [], [], []
         self.events_at, self.diagnostics_at = [], []  # (monotonic arrival time)
-        node.create_subscription(Imu, f"{fdi}/fused_imu", self.fused.append, RELIABLE)
-        node.create_subscription(FdiHealth, f"{fdi}/health", self.health.append, RELIABLE)
-        node.create_subscription(IsolationEvent, f"{fdi}/isolation_events", self._on_event, EVENTS_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+        node.create_subscription(Imu, f'{fdi}/fused_imu', self.fused.append, RELIABLE)
+        node.create_subscription(FdiHealth, f'{fdi}/health', self.health.append, RELIABLE)
+        node.create_subscription(
+            IsolationEvent, f'{fdi}/isolation_events', self._on_event, EVENTS_QOS
+        )
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
 
     def _on_event(self, msg):
         self.events.append(msg)
@@ -76,47 +89,74 @@ class Dashboard:
         return {s.name: s for s in self.diagnostics[-1].status} if self.diagnostics else {}
 
 
-def play_into(node, bag: Path, rate: float, dashboard: Dashboard, until_stamp: float, timeout: float = 60.0):
+def play_into(
+    node, bag: Path, rate: float, dashboard: Dashboard, until_stamp: float, timeout: float = 60.0
+):
     """Play `bag` from a thread while spinning the dashboard until `until_stamp` is fused."""
-    player = BagPlayer(bag, node=node, rate=rate, qos="reliable", depth=1000,
-                       topics=[f"/gyros/gyro_{i}" for i in range(1, 7)], wait_subscribers=1, wait_timeout=20.0,
-                       start_delay=1.0)  # the publisher sees the node before the node's reader matches it
+    player = BagPlayer(
+        bag,
+        node=node,
+        rate=rate,
+        qos='reliable',
+        depth=1000,
+        topics=[f'/gyros/gyro_{i}' for i in range(1, 7)],
+        wait_subscribers=1,
+        wait_timeout=20.0,
+        # the publisher sees the node before the node's reader matches it
+        start_delay=1.0,
+    )
     thread = threading.Thread(target=player.play, daemon=True)
     thread.start()
-    done = spin_until(dashboard.node, lambda: bool(dashboard.health) and
-                      stamp_to_sec(dashboard.health[-1].header.stamp) >= until_stamp - 1e-3, timeout)
+    done = spin_until(
+        dashboard.node,
+        lambda: bool(dashboard.health)
+        and stamp_to_sec(dashboard.health[-1].header.stamp) >= until_stamp - 1e-3,
+        timeout,
+    )
     thread.join(5.0)
     player.close()
     return done
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    """The node after the whole fault bag, with everything the dashboard received."""
+    """Return the node after the whole fault bag, with everything the dashboard received."""
     ensure_rclpy()
     import rclpy
 
-    tmp = tmp_path_factory.mktemp("fdi_node")
-    log = tmp / "events.jsonl"
-    params = write_params(tmp / "test.yaml", event_log=str(log), **TEST_PARAMS)
-    proc = start_process([script("fdi_node"), "--ros-args", "--params-file",
-                          str(ROOT / "config" / "redundant_imu_fdi.yaml"), "--params-file", str(params)],
-                         log_path=tmp / "fdi_node.log")
-    node = rclpy.create_node("test_dashboard")
+    tmp = tmp_path_factory.mktemp('fdi_node')
+    log = tmp / 'events.jsonl'
+    params = write_params(tmp / 'test.yaml', event_log=str(log), **TEST_PARAMS)
+    proc = start_process(
+        [
+            script('fdi_node'),
+            '--ros-args',
+            '--params-file',
+            str(ROOT / 'config' / 'redundant_imu_fdi.yaml'),
+            '--params-file',
+            str(params),
+        ],
+        log_path=tmp / 'fdi_node.log',
+    )
+    node = rclpy.create_node('test_dashboard')
     dash = Dashboard(node)
-    assert spin_until(node, lambda: node.count_publishers(f"{NODE}/health") >= 1, 30.0), proc.output()
+    assert spin_until(
+        node, lambda: node.count_publishers(f'{NODE}/health') >= 1, 30.0
+    ), proc.output()
     ok = play_into(node, BAG, RATE, dash, LAST_STAMP)
-    assert ok, f"node did not fuse the whole bag; node output:\n{proc.output()}"
+    assert ok, f'node did not fuse the whole bag; node output:\n{proc.output()}'
     n = len(dash.diagnostics)
     spin_until(node, lambda: len(dash.diagnostics) > n, 2.5)  # one periodic array after the end
-    yield dict(proc=proc, node=node, dash=dash, log=log, tmp=tmp)
+    yield {'proc': proc, 'node': node, 'dash': dash, 'log': log, 'tmp': tmp}
     node.destroy_node()
     proc.stop()
 
 
 def test_faulty_gyro_isolated_once_near_onset(run):
-    events = run["dash"].events
-    assert [(e.sensor_index, e.sensor_name, e.reason_text) for e in events] == [(2, "gyro_3", "sprt")]
+    events = run['dash'].events
+    assert [(e.sensor_index, e.sensor_name, e.reason_text) for e in events] == [
+        (2, 'gyro_3', 'sprt')
+    ]
     ev = events[0]
     t = stamp_to_sec(ev.header.stamp)
     # A 10 sigma bias moves gyro_3's normalised parity by 10 * sqrt(V_33) ~ 7 sigma: each
@@ -129,35 +169,44 @@ def test_faulty_gyro_isolated_once_near_onset(run):
     onset = stamp_to_sec(ev.onset)
     assert ONSET - 0.5 <= onset <= t  # CUSUM's last reset: at or just before the true onset
     assert ev.reason == IsolationEvent.REASON_SPRT
-    assert "gyro_3" not in ev.active_sensors and len(ev.active_sensors) == 5
+    assert 'gyro_3' not in ev.active_sensors and len(ev.active_sensors) == 5
     assert ev.capability == IsolationEvent.CAPABILITY_ISOLATION
 
 
 def test_every_sample_arrived_and_no_reject(run):
-    status = run["dash"].last_status()
+    status = run['dash'].last_status()
     for i in range(1, 7):
-        values = {kv.key: kv.value for kv in status[f"redundant_imu_fdi: gyro_{i}"].values}
-        assert values["samples"] == "3000", values
-        assert values["rejected"] == "0", values
+        values = {kv.key: kv.value for kv in status[f'redundant_imu_fdi: gyro_{i}'].values}
+        assert values['samples'] == '3000', values
+        assert values['rejected'] == '0', values
 
 
 def test_diagnostics_levels_per_gyro(run):
-    status = run["dash"].last_status()
-    g3 = status["redundant_imu_fdi: gyro_3"]
-    assert g3.level == DiagnosticStatus.ERROR and "sprt" in g3.message
-    assert g3.hardware_id == "/gyros/gyro_3"
+    status = run['dash'].last_status()
+    g3 = status['redundant_imu_fdi: gyro_3']
+    assert g3.level == DiagnosticStatus.ERROR and 'sprt' in g3.message
+    assert g3.hardware_id == '/gyros/gyro_3'
     for i in (1, 2, 4, 5, 6):
-        assert status[f"redundant_imu_fdi: gyro_{i}"].level == DiagnosticStatus.OK, status[f"redundant_imu_fdi: gyro_{i}"]
-    values = {kv.key: kv.value for kv in status["redundant_imu_fdi: gyro set"].values}
-    assert values["mode"] == "monitoring" and values["active"] == "5" and values["capability"] == "isolation"
+        assert status[f'redundant_imu_fdi: gyro_{i}'].level == DiagnosticStatus.OK, status[
+            f'redundant_imu_fdi: gyro_{i}'
+        ]
+    values = {kv.key: kv.value for kv in status['redundant_imu_fdi: gyro set'].values}
+    assert (
+        values['mode'] == 'monitoring'
+        and values['active'] == '5'
+        and values['capability'] == 'isolation'
+    )
 
 
 def test_diagnostics_published_at_once_on_isolation(run):
-    """The first array with gyro_3 in ERROR arrives within 0.3 s of the event; the 1 Hz
-    periodic array alone would be that quick only 30 % of the time."""
-    dash = run["dash"]
+    """
+    The first array with gyro_3 in ERROR arrives within 0.3 s of the event.
+
+    The 1 Hz periodic array alone would be that quick only 30 % of the time.
+    """
+    dash = run['dash']
     first_error = next(t for t, d in dash.diagnostics_at if any(
-        s.name.endswith("gyro_3") and s.level == DiagnosticStatus.ERROR for s in d.status))
+        s.name.endswith('gyro_3') and s.level == DiagnosticStatus.ERROR for s in d.status))
     assert 0.0 <= first_error - dash.events_at[0] < 0.3
 
 
@@ -165,7 +214,7 @@ def test_fused_rate_within_3_sigma_of_truth(run):
     truth = read_truth(BAG)
     by_stamp = {round(t, 3): w for t, w in zip(truth.t, truth.true_rate)}
     z = []
-    for msg in run["dash"].fused:
+    for msg in run['dash'].fused:
         w = by_stamp.get(round(stamp_to_sec(msg.header.stamp), 3))
         if w is None:
             continue
@@ -179,56 +228,64 @@ def test_fused_rate_within_3_sigma_of_truth(run):
     # P(|z| > 3) = 0.27 % per axis. Allowed 1 %: the few samples between the fault onset
     # and its isolation carry gyro_3's bias into the fused rate; 1 % of 9000 axis-samples
     # = 90, against ~24 expected.
-    assert np.mean(z > 3.0) <= 0.01, f"max |z| {z.max():.2f}, fraction {np.mean(z > 3):.4f}"
+    assert np.mean(z > 3.0) <= 0.01, f'max |z| {z.max():.2f}, fraction {np.mean(z > 3):.4f}'
 
 
 def test_health_stream(run):
-    health = run["dash"].health
+    health = run['dash'].health
     modes = [h.mode for h in health]
-    assert modes[0] == "calibrating" and modes[-1] == "monitoring"
+    assert modes[0] == 'calibrating' and modes[-1] == 'monitoring'
     assert list(health[-1].active) == [True, True, False, True, True, True]
-    assert list(health[-1].names) == [f"gyro_{i}" for i in range(1, 7)]
+    assert list(health[-1].names) == [f'gyro_{i}' for i in range(1, 7)]
 
 
 def test_event_log_holds_the_published_event(run):
-    records = [r for r in read_events(run["log"]) if r.get("type") == "isolation"]
-    assert len(records) == 1 and records[0]["sensor_name"] == "gyro_3" and records[0]["reason"] == "sprt"
-    assert records[0]["stamp"] == pytest.approx(stamp_to_sec(run["dash"].events[0].header.stamp), abs=1e-6)
+    records = [r for r in read_events(run['log']) if r.get('type') == 'isolation']
+    assert (
+        len(records) == 1
+        and records[0]['sensor_name'] == 'gyro_3'
+        and records[0]['reason'] == 'sprt'
+    )
+    assert records[0]['stamp'] == pytest.approx(
+        stamp_to_sec(run['dash'].events[0].header.stamp), abs=1e-6
+    )
 
 
 def test_late_joiner_gets_the_event(run):
     import rclpy
 
-    late = rclpy.create_node("test_late_dashboard")
+    late = rclpy.create_node('test_late_dashboard')
     got = []
-    late.create_subscription(IsolationEvent, f"{NODE}/isolation_events", got.append, EVENTS_QOS)
+    late.create_subscription(IsolationEvent, f'{NODE}/isolation_events', got.append, EVENTS_QOS)
     try:
         assert spin_until(late, lambda: bool(got), 10.0)
-        assert [e.sensor_name for e in got] == ["gyro_3"]
+        assert [e.sensor_name for e in got] == ['gyro_3']
     finally:
         late.destroy_node()
 
 
 def test_silent_gyros_go_stale_isolated_stays_error(run):
-    dash = run["dash"]
+    dash = run['dash']
     stale = lambda: dash.diagnostics and all(  # noqa: E731
-        dash.last_status()[f"redundant_imu_fdi: gyro_{i}"].level == DiagnosticStatus.STALE for i in (1, 2, 4, 5, 6))
-    assert spin_until(run["node"], stale, 8.0)  # stale_timeout 3 s + 1 s period + tick
-    assert dash.last_status()["redundant_imu_fdi: gyro_3"].level == DiagnosticStatus.ERROR
+        dash.last_status()[f'redundant_imu_fdi: gyro_{i}'].level == DiagnosticStatus.STALE
+        for i in (1, 2, 4, 5, 6)
+    )
+    assert spin_until(run['node'], stale, 8.0)  # stale_timeout 3 s + 1 s period + tick
+    assert dash.last_status()['redundant_imu_fdi: gyro_3'].level == DiagnosticStatus.ERROR
 
 
 def test_reset_readmits_all_and_calibrates(run):
-    node, dash = run["node"], run["dash"]
-    client = node.create_client(Trigger, f"{NODE}/reset")
+    node, dash = run['node'], run['dash']
+    client = node.create_client(Trigger, f'{NODE}/reset')
     assert client.wait_for_service(timeout_sec=10.0)
     n = len(dash.diagnostics)
     future = client.call_async(Trigger.Request())
     assert spin_until(node, future.done, 10.0)
     assert future.result().success, future.result().message
     assert spin_until(node, lambda: len(dash.diagnostics) > n, 3.0)
-    values = {kv.key: kv.value for kv in dash.last_status()["redundant_imu_fdi: gyro set"].values}
-    assert values["mode"] == "calibrating" and values["active"] == "6"
-    assert dash.last_status()["redundant_imu_fdi: gyro_3"].level != DiagnosticStatus.ERROR
-    records = read_events(run["log"])
-    assert records[-1]["type"] == "reset"
+    values = {kv.key: kv.value for kv in dash.last_status()['redundant_imu_fdi: gyro set'].values}
+    assert values['mode'] == 'calibrating' and values['active'] == '6'
+    assert dash.last_status()['redundant_imu_fdi: gyro_3'].level != DiagnosticStatus.ERROR
+    records = read_events(run['log'])
+    assert records[-1]['type'] == 'reset'
     node.destroy_client(client)

@@ -1,4 +1,5 @@
-"""The paper's Figs. 5, 7, 8, 9 as assertions (issue 3 item 7).
+"""
+The paper's Figs. 5, 7, 8, 9 as assertions (issue 3 item 7).
 
 Set-up: dodecahedron, Table 2 trajectory, Table 1 errors (seeded), sigma = 1 deg/h,
 50 Hz, 180 s. Decision: calibration 60 s (the paper does not say; it must end before the
@@ -26,7 +27,7 @@ FAULTY = 2
 ONSET = 100.0
 
 
-def monitor(method="advanced", compensation="modified", isolate=True, threshold=None):
+def monitor(method='advanced', compensation='modified', isolate=True, threshold=None):
     cfg = MonitorConfig.for_geometry(
         GEOM, SIG, RATE, calibration_time=CAL, compensation=compensation, isolate=isolate,
         detector=DetectorParams(method=method, threshold=threshold), kalman=KalmanConfig(),
@@ -34,9 +35,9 @@ def monitor(method="advanced", compensation="modified", isolate=True, threshold=
     return Monitor(GEOM, cfg)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def B():
-    """The designed threshold (the Monitor's own design for six sensors)."""
+    """Return the designed threshold (the Monitor's own design for six sensors)."""
     b = monitor().threshold
     assert 20.0 < b < 30.0
     return b
@@ -49,21 +50,21 @@ def run(mon, sim):
 
 
 def sim(seed, fault=False):
-    faults = [Fault(FAULTY, "bias", ONSET, 10.0)] if fault else []
+    faults = [Fault(FAULTY, 'bias', ONSET, 10.0)] if fault else []
     return simulate(GEOM, 180.0, RATE, noise_std=SIG, faults=faults, seed=seed)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize('seed', [0, 1])
 def test_fig5_uncompensated_parity_crosses_B(B, seed):
     s = sim(seed)
-    res, llr = run(monitor(compensation="none", isolate=False, threshold=B), s)
+    res, llr = run(monitor(compensation='none', isolate=False, threshold=B), s)
     # misalignment x rate (5e-4 x 10 deg/s ~ 5 sigma_p) and bias enter the raw parity:
     # the LLR drifts up with no fault, as in Fig. 5 (up to ~1e5 there)
     assert llr.max() > 10 * B
     assert (llr[s.t >= CAL] >= B).any(axis=0).sum() >= 1
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize('seed', [0, 1])
 def test_fig7_modified_parity_stays_below_B(B, seed):
     s = sim(seed)
     res, llr = run(monitor(threshold=B), s)
@@ -78,7 +79,7 @@ def test_fig7_modified_parity_stays_below_B(B, seed):
 
 def test_fig8_uncontrolled_modified_sprt_drives_a_healthy_llr_over_B(B):
     s = sim(3, fault=True)
-    _, llr = run(monitor(method="modified", isolate=False, threshold=B), s)
+    _, llr = run(monitor(method='modified', isolate=False, threshold=B), s)
     healthy = np.delete(np.arange(6), FAULTY)
     before = s.t < ONSET
     assert llr[before].max() < B
@@ -93,7 +94,7 @@ def test_fig9_advanced_sprt_isolates_the_faulty_sensor_only():
     mon = monitor()  # designed B, re-designed for the five sensors after the isolation
     res, llr = run(mon, s)
     ev = [e for r in res for e in r.events]
-    assert [(e.sensor_index, e.reason) for e in ev] == [(FAULTY, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(FAULTY, 'sprt')]
     # 10 sigma bias: ~21 per sample on the faulty LLR; tolerance 0.2 s (10 samples)
     assert ONSET <= ev[0].stamp <= ONSET + 0.2 and ev[0].onset_stamp >= ONSET - 0.1
     assert ev[0].llr >= ev[0].threshold

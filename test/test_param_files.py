@@ -1,6 +1,8 @@
-"""One parameter reading for node and replay (issue 11): a parameter file means the same
-to ``replay --params`` (FdiConfig.from_yaml, param_yaml) as to fdi_node (rcl's parser),
-and both refuse what they cannot take, with the name.
+"""
+One parameter reading for node and replay (issue 11).
+
+A parameter file means the same to ``replay --params`` (FdiConfig.from_yaml, param_yaml) as to
+fdi_node (rcl's parser), and both refuse what they cannot take, with the name.
 
 The node rows build FdiNode in this process on a context of their own (a DDS participant
 on loopback, no traffic needed): its configure transition is the one the console script
@@ -17,12 +19,43 @@ from redundant_imu_fdi.cli.main import main
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from ros_helpers import ROOT, script, start_process
 
-BAG = ROOT / "bags" / "nominal.mcap"
+BAG = ROOT / 'bags' / 'nominal.mcap'
 
 #: Plain scalars where YAML 1.1 (PyYAML) and rcl disagree, or that are easy to get wrong.
-SCALARS = ["1e-6", "1.0e9", "-2.5E+3", ".inf", "-.inf", ".nan", "inf", "NaN", "Infinity", "5.", ".5", "+5",
-           "010", "0x1A", "0x1p3", "08", "1_000", "1:30", "2001-12-14", "y", "n", "Yes", "off", "~", "null",
-           "1e400", "1e-310", "99999999999999999999", "-0", "'1e-6'", "!!str 5", "!!float 5"]
+SCALARS = [
+    '1e-6',
+    '1.0e9',
+    '-2.5E+3',
+    '.inf',
+    '-.inf',
+    '.nan',
+    'inf',
+    'NaN',
+    'Infinity',
+    '5.',
+    '.5',
+    '+5',
+    '010',
+    '0x1A',
+    '0x1p3',
+    '08',
+    '1_000',
+    '1:30',
+    '2001-12-14',
+    'y',
+    'n',
+    'Yes',
+    'off',
+    '~',
+    'null',
+    '1e400',
+    '1e-310',
+    '99999999999999999999',
+    '-0',
+    "'1e-6'",
+    '!!str 5',
+    '!!float 5',
+]
 
 
 def _same(a, b) -> bool:
@@ -50,35 +83,40 @@ def ros_context():
 
 
 def test_scalars_read_as_rcl_reads_them(tmp_path, ros_context) -> None:
-    """Each scalar through rcl_yaml_param_parser itself (a node with
-    automatically_declare_parameters_from_overrides) against param_yaml.load."""
+    """
+    Each scalar through rcl_yaml_param_parser itself against param_yaml.load.
+
+    The node has automatically_declare_parameters_from_overrides.
+    """
     from rclpy.node import Node
 
-    text = "/**:\n  ros__parameters:\n" + "".join(f"    p{i}: {v}\n" for i, v in enumerate(SCALARS))
-    f = tmp_path / "scalars.yaml"
+    text = '/**:\n  ros__parameters:\n' + ''.join(
+        f'    p{i}: {v}\n' for i, v in enumerate(SCALARS)
+    )
+    f = tmp_path / 'scalars.yaml'
     f.write_text(text)
-    ctx = ros_context(["--ros-args", "--params-file", str(f)])
-    node = Node("scalars", context=ctx, automatically_declare_parameters_from_overrides=True)
+    ctx = ros_context(['--ros-args', '--params-file', str(f)])
+    node = Node('scalars', context=ctx, automatically_declare_parameters_from_overrides=True)
     try:
-        ours = param_yaml.load(text)["/**"]["ros__parameters"]
+        ours = param_yaml.load(text)['/**']['ros__parameters']
         for i, v in enumerate(SCALARS):
-            theirs = node.get_parameter(f"p{i}").value
-            assert _same(ours[f"p{i}"], theirs), (v, ours[f"p{i}"], theirs)
+            theirs = node.get_parameter(f'p{i}').value
+            assert _same(ours[f'p{i}'], theirs), (v, ours[f'p{i}'], theirs)
     finally:
         node.destroy_node()
     # the rows the issue names, spelled out
-    assert ours["p0"] == 1e-6 and ours["p1"] == 1e9 and ours["p3"] == math.inf
-    assert ours["p16"] == "1_000" and ours["p19"] is True
+    assert ours['p0'] == 1e-6 and ours['p1'] == 1e9 and ours['p3'] == math.inf
+    assert ours['p16'] == '1_000' and ours['p19'] is True
 
 
-@pytest.mark.parametrize("text, error", [
-    ("a: [1, 0.5]", "mixed types"),
-    ("a: [[1.0, 0.0], [0.0, 1.0]]", "nested"),
-    ("a:", "no value"),
+@pytest.mark.parametrize('text, error', [
+    ('a: [1, 0.5]', 'mixed types'),
+    ('a: [[1.0, 0.0], [0.0, 1.0]]', 'nested'),
+    ('a:', 'no value'),
 ])
 def test_what_rcl_refuses_is_refused(tmp_path, text, error) -> None:
-    f = tmp_path / "p.yaml"
-    f.write_text("/**:\n  ros__parameters:\n    " + text + "\n")
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    ' + text + '\n')
     with pytest.raises(ConfigError, match=error):
         FdiConfig.from_yaml(f)
 
@@ -100,13 +138,15 @@ TUNING = """/**:
 def test_node_and_replay_read_one_file_to_one_config(tmp_path, ros_context) -> None:
     from redundant_imu_fdi.ros.fdi_node import FdiNode
 
-    f = tmp_path / "tuning.yaml"
+    f = tmp_path / 'tuning.yaml'
     f.write_text(TUNING)
     replay_cfg = FdiConfig.from_yaml(f)
     assert replay_cfg.noise_std == (1e-5,) * 6 and replay_cfg.false_alarm_mtbf == 1e9
     assert replay_cfg.saturation_limit == 8.0 and replay_cfg.persist_isolations is True
-    assert replay_cfg.body_frame_id == "1e-6" and replay_cfg.sample_rate == 200.0
-    node = FdiNode(context=ros_context(["--ros-args", "--params-file", str(f), "-p", "autostart:=false"]))
+    assert replay_cfg.body_frame_id == '1e-6' and replay_cfg.sample_rate == 200.0
+    node = FdiNode(
+        context=ros_context(['--ros-args', '--params-file', str(f), '-p', 'autostart:=false'])
+    )
     try:
         node_cfg = FdiConfig.from_mapping(node._parameter_mapping())
     finally:
@@ -114,15 +154,18 @@ def test_node_and_replay_read_one_file_to_one_config(tmp_path, ros_context) -> N
     assert node_cfg == replay_cfg.replace(autostart=False)
 
 
-@pytest.mark.parametrize("path", ["config/redundant_imu_fdi.yaml", "bags/two_imus.yaml"])
+@pytest.mark.parametrize('path', ['config/redundant_imu_fdi.yaml', 'bags/two_imus.yaml'])
 def test_committed_parameter_files_mean_the_same_to_node_and_replay(ros_context, path) -> None:
-    """The files users are pointed to: rcl takes them (a bare ``y`` in a list of fields
-    is a bool to rcl, and the mixed list made it refuse bags/two_imus.yaml) and the node
-    and replay get one config from them."""
+    """
+    The files users are pointed to.
+
+    Rcl takes them (a bare ``y`` in a list of fields is a bool to rcl, and the mixed list made it
+    refuse bags/two_imus.yaml) and the node and replay get one config from them.
+    """
     from redundant_imu_fdi.ros.fdi_node import FdiNode
 
     f = ROOT / path
-    node = FdiNode(context=ros_context(["--ros-args", "--params-file", str(f)]))
+    node = FdiNode(context=ros_context(['--ros-args', '--params-file', str(f)]))
     try:
         assert node._unknown_overrides() == []
         node_cfg = FdiConfig.from_mapping(node._parameter_mapping())
@@ -132,33 +175,44 @@ def test_committed_parameter_files_mean_the_same_to_node_and_replay(ros_context,
 
 
 def test_a_bare_y_gets_a_hint(tmp_path) -> None:
-    f = tmp_path / "p.yaml"
-    f.write_text("/**:\n  ros__parameters:\n    sensor_fields: [x, y, z, x, y, z]\n")
-    with pytest.raises(ConfigError, match=r"^sensor_fields: a list of mixed types \(bool, str\).*quote the strings"):
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    sensor_fields: [x, y, z, x, y, z]\n')
+    with pytest.raises(
+        ConfigError,
+        match=r'^sensor_fields: a list of mixed types \(bool, str\).*quote the strings',
+    ):
         FdiConfig.from_yaml(f)
-    f.write_text("/**:\n  ros__parameters:\n    sensor_fields: y\n")
-    with pytest.raises(ConfigError, match="^sensor_fields: expected a string, got True .*quote it"):
+    f.write_text('/**:\n  ros__parameters:\n    sensor_fields: y\n')
+    with pytest.raises(
+        ConfigError, match='^sensor_fields: expected a string, got True .*quote it'
+    ):
         FdiConfig.from_yaml(f)
 
 
 BAD_FILES = [
-    ("sampel_rate: 100.0", "sampel_rate", "did you mean sample_rate"),
-    ("diagnostics_period: 1e-6", "diagnostics_period", "[0.05, 60]"),
-    ("sensor_topics: [/gyros/gyro 1, /b, /c, /d, /e, /f]", "sensor_topics", "not a valid topic name"),
-    ("sensor_topics: [/a//b, /b, /c, /d, /e, /f]", "sensor_topics", "repeated '/'"),
+    ('sampel_rate: 100.0', 'sampel_rate', 'did you mean sample_rate'),
+    ('diagnostics_period: 1e-6', 'diagnostics_period', '[0.05, 60]'),
+    (
+        'sensor_topics: [/gyros/gyro 1, /b, /c, /d, /e, /f]',
+        'sensor_topics',
+        'not a valid topic name',
+    ),
+    ('sensor_topics: [/a//b, /b, /c, /d, /e, /f]', 'sensor_topics', "repeated '/'"),
 ]
 
 
-@pytest.mark.parametrize("line, name, reason", BAD_FILES, ids=[b[1] + str(i) for i, b in enumerate(BAD_FILES)])
+@pytest.mark.parametrize(
+    'line, name, reason', BAD_FILES, ids=[b[1] + str(i) for i, b in enumerate(BAD_FILES)]
+)
 def test_node_refuses_at_configure_naming_it(tmp_path, ros_context, line, name, reason) -> None:
     from lifecycle_msgs.msg import State
     from rclpy.lifecycle import TransitionCallbackReturn
 
     from redundant_imu_fdi.ros.fdi_node import FdiNode
 
-    f = tmp_path / "bad.yaml"
-    f.write_text(f"/**:\n  ros__parameters:\n    {line}\n")
-    node = FdiNode(context=ros_context(["--ros-args", "--params-file", str(f)]))
+    f = tmp_path / 'bad.yaml'
+    f.write_text(f'/**:\n  ros__parameters:\n    {line}\n')
+    node = FdiNode(context=ros_context(['--ros-args', '--params-file', str(f)]))
     try:
         assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
         assert node.config_error.parameter == name and reason in str(node.config_error)
@@ -167,20 +221,30 @@ def test_node_refuses_at_configure_naming_it(tmp_path, ros_context, line, name, 
         node.destroy_node()
 
 
-@pytest.mark.parametrize("line, name, reason", BAD_FILES, ids=[b[1] + str(i) for i, b in enumerate(BAD_FILES)])
+@pytest.mark.parametrize(
+    'line, name, reason', BAD_FILES, ids=[b[1] + str(i) for i, b in enumerate(BAD_FILES)]
+)
 def test_replay_refuses_the_same_file_naming_it(tmp_path, capsys, line, name, reason) -> None:
-    f = tmp_path / "bad.yaml"
-    f.write_text(f"/**:\n  ros__parameters:\n    {line}\n")
-    assert main(["replay", str(BAG), "--params", str(f), "--out", str(tmp_path / "o"), "--no-plots"]) == 2
+    f = tmp_path / 'bad.yaml'
+    f.write_text(f'/**:\n  ros__parameters:\n    {line}\n')
+    assert (
+        main(['replay', str(BAG), '--params', str(f), '--out', str(tmp_path / 'o'), '--no-plots'])
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"{name}:" in err[0] and reason in err[0], err
+    assert len(err) == 1 and f'{name}:' in err[0] and reason in err[0], err
 
 
 def test_console_script_exits_1_on_a_typo(tmp_path) -> None:
     """The node as launched: configure fails at start, exit code 1, the name on stderr."""
-    f = tmp_path / "typo.yaml"
-    f.write_text("/**:\n  ros__parameters:\n    sampel_rate: 100.0\n")
-    proc = start_process([script("fdi_node"), "--ros-args", "--params-file", str(f)], log_path=tmp_path / "n.log")
+    f = tmp_path / 'typo.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    sampel_rate: 100.0\n')
+    proc = start_process(
+        [script('fdi_node'), '--ros-args', '--params-file', str(f)], log_path=tmp_path / 'n.log'
+    )
     assert proc.wait(60) == 1
-    assert "configure failed: sampel_rate: unknown parameter(s): sampel_rate (did you mean sample_rate?)" \
+    assert (
+        'configure failed: sampel_rate: unknown parameter(s): sampel_rate (did you mean '
+        'sample_rate?)'
         in proc.output()
+    )

@@ -1,5 +1,9 @@
-"""cli/results_real.py pieces that need no recording: the rest stretch that places the
-injected fault, the missing-source note, the "before" parameters (issue 9 item 10)."""
+"""
+cli/results_real.py pieces that need no recording.
+
+The rest stretch that places the injected fault, the missing-source note, the "before" parameters
+(issue 9 item 10).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -23,9 +27,9 @@ def test_rest_onset_is_the_first_long_enough_still_stretch_after_calibration():
 
 
 def test_missing_recordings_leave_a_note_not_an_error(tmp_path):
-    text = rr.section(tmp_path / "nowhere", tmp_path)
-    assert "## Real recordings" in text and "not found" in text and "skipped" in text
-    assert not list(tmp_path.glob("*.png"))
+    text = rr.section(tmp_path / 'nowhere', tmp_path)
+    assert '## Real recordings' in text and 'not found' in text and 'skipped' in text
+    assert not list(tmp_path.glob('*.png'))
 
 
 def test_before_is_the_paper_model_with_the_user_parameters():
@@ -33,8 +37,12 @@ def test_before_is_the_paper_model_with_the_user_parameters():
     cfg = FdiConfig.paper(**extra)
     assert cfg.noise_std[0] == 3.49e-3 and cfg.kf_x_std == 0.02 and cfg.kf_bias_std == 0.05236
     paper = FdiConfig.paper()
-    assert (cfg.tracking_time, cfg.motion_model, cfg.kf_tau) == (paper.tracking_time, False, paper.kf_tau)
+    assert (cfg.tracking_time, cfg.motion_model, cfg.kf_tau) == (
+        paper.tracking_time,
+        False,
+        paper.kf_tau,
+    )
     # the printed command sets the same values
-    cmd = rr.before_command("REC")
+    cmd = rr.before_command('REC')
     for k in extra:
-        assert f"--set {k}=" in cmd
+        assert f'--set {k}=' in cmd

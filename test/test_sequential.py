@@ -110,7 +110,7 @@ def test_uncontrolled_leaves_parity_untouched():
     np.testing.assert_allclose(st.llr, np.maximum(0, d._gain * (np.abs(p) - d._half)))
 
 
-@pytest.mark.parametrize("controlled", [False, True])
+@pytest.mark.parametrize('controlled', [False, True])
 def test_batch_and_scalar_paths_agree(controlled):
     d = sprt(controlled=controlled, noise=4.8e-6, threshold=8.0)
     rng = np.random.default_rng(5)
@@ -175,13 +175,13 @@ def test_clear_only_masked_runs():
 
 
 @pytest.mark.parametrize(
-    "kwargs, field",
+    'kwargs, field',
     [
-        ({"threshold": 0.0}, "threshold"),
-        ({"threshold": np.nan}, "threshold"),
-        ({"noise": np.ones(5)}, "noise_std"),
-        ({"noise": -1.0}, "noise_std"),
-        ({"ratio": 0.0}, "design_fault_ratio"),
+        ({'threshold': 0.0}, 'threshold'),
+        ({'threshold': np.nan}, 'threshold'),
+        ({'noise': np.ones(5)}, 'noise_std'),
+        ({'noise': -1.0}, 'noise_std'),
+        ({'ratio': 0.0}, 'design_fault_ratio'),
     ],
 )
 def test_invalid_arguments_name_the_field(kwargs, field):
@@ -191,5 +191,5 @@ def test_invalid_arguments_name_the_field(kwargs, field):
 
 def test_no_redundancy_rejected():
     g3 = DODECA.subset([0, 1, 3])
-    with pytest.raises(ValueError, match="geometry"):
+    with pytest.raises(ValueError, match='geometry'):
         ParitySPRT(g3, 1.0, 6.0, 8.0)

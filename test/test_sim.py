@@ -1,26 +1,11 @@
 """Simulator: eq. (8), Table 1 errors, Table 2 trajectory, faults, reproducibility."""
 import numpy as np
 import pytest
-
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.sim import (
-    DEG,
-    DEG_PER_HOUR,
-    FAULT_KINDS,
-    TABLE2_AXIS,
-    TRAJECTORIES,
-    ConstantRate,
-    Fault,
-    FaultError,
-    SensorErrors,
-    Sinusoid,
-    SmoothRandom,
-    Table2,
-    fault_onset_index,
-    no_errors,
-    parse_fault,
-    simulate,
-    table1_errors,
+    ConstantRate, DEG, DEG_PER_HOUR, Fault, FAULT_KINDS, fault_onset_index, FaultError, no_errors,
+    parse_fault, SensorErrors, simulate, Sinusoid, SmoothRandom, table1_errors, Table2,
+    TABLE2_AXIS, TRAJECTORIES,
 )
 
 G = Geometry.dodecahedron()
@@ -28,15 +13,18 @@ SIGMA = DEG_PER_HOUR
 
 
 def run(faults=(), **kw):
-    kw.setdefault("duration", 20.0)
-    kw.setdefault("trajectory", Sinusoid(period=7.0))
-    return simulate(G, faults=faults, seed=kw.pop("seed", 3), **kw)
+    kw.setdefault('duration', 20.0)
+    kw.setdefault('trajectory', Sinusoid(period=7.0))
+    return simulate(G, faults=faults, seed=kw.pop('seed', 3), **kw)
 
 
 # --- reproducibility -------------------------------------------------------------------
 
 def test_same_seed_same_run_and_different_seed_differs():
-    faults = [Fault(1, "spikes", 2.0, size=8.0, probability=0.05), Fault(4, "nan", 5.0, probability=0.1)]
+    faults = [
+        Fault(1, 'spikes', 2.0, size=8.0, probability=0.05),
+        Fault(4, 'nan', 5.0, probability=0.1),
+    ]
     a, b, c = run(faults), run(faults), run(faults, seed=4)
     np.testing.assert_array_equal(a.measurements, b.measurements)  # NaN == NaN here
     np.testing.assert_array_equal(a.errors.misalignment, b.errors.misalignment)
@@ -46,15 +34,19 @@ def test_same_seed_same_run_and_different_seed_differs():
 
 def test_noise_and_errors_do_not_depend_on_faults_or_error_choice():
     nominal = run()
-    faulty = run([Fault(2, "bias", 10.0, size=6.0), Fault(0, "nan", 1.0, probability=0.5)])
+    faulty = run([Fault(2, 'bias', 10.0, size=6.0), Fault(0, 'nan', 1.0, probability=0.5)])
     d = faulty.measurements - nominal.measurements
     np.testing.assert_array_equal(d[:, [1, 3, 4, 5]], 0.0)  # untouched sensors: bit-identical
     k0 = fault_onset_index(faulty, faulty.faults[0])
     np.testing.assert_array_equal(d[:k0, 2], 0.0)
     # ideal sensors with the same seed: the same noise, only the error term differs
     ideal = run(errors=None)
-    expected = nominal.true_rate @ (nominal.errors.measurement_matrix(G) - G.axes).T + nominal.errors.bias
-    np.testing.assert_allclose(nominal.measurements - ideal.measurements, expected, rtol=0, atol=1e-15)
+    expected = (
+        nominal.true_rate @ (nominal.errors.measurement_matrix(G) - G.axes).T + nominal.errors.bias
+    )
+    np.testing.assert_allclose(
+        nominal.measurements - ideal.measurements, expected, rtol=0, atol=1e-15
+    )
 
 
 # --- measurement model (8) ----------------------------------------------------------------
@@ -67,7 +59,7 @@ def test_ideal_noiseless_measurements_are_h_omega():
 
 
 def test_parity_with_errors_is_v_hstar_omega_plus_bstar():
-    r = simulate(G, 180.0, noise_std=0.0, errors="table1", seed=11)
+    r = simulate(G, 180.0, noise_std=0.0, errors='table1', seed=11)
     v = G.projector
     e = r.errors
     expected = (r.true_rate @ e.h_star(G).T + e.bias_star) @ v.T
@@ -87,7 +79,9 @@ def test_table1_errors_statistics():
     # the misaligned axis stays a unit vector; the tilt is perpendicular to first order
     np.testing.assert_allclose(np.linalg.norm(tilted, axis=1), 1.0, atol=1e-12)
     # along-axis component cos(theta) - 1 = -|H_m,i|^2 / 2 up to O(theta^4) ~ 1e-12
-    np.testing.assert_allclose(np.einsum("ij,ij->i", axes, hm), -0.5 * np.sum(hm**2, axis=1), atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum('ij,ij->i', axes, hm), -0.5 * np.sum(hm**2, axis=1), atol=1e-12
+    )
     angle = np.linalg.norm(hm, axis=1)
     sf = np.concatenate([d.scale_factor for d in draws])
     bias = np.concatenate([d.bias for d in draws])
@@ -119,7 +113,7 @@ def diff(fault, **kw):
 
 
 def test_bias_fault_is_size_times_sigma_from_onset():
-    nominal, faulty, d = diff(Fault(3, "bias", 10.0, size=10.0))
+    nominal, faulty, d = diff(Fault(3, 'bias', 10.0, size=10.0))
     k0 = fault_onset_index(faulty, faulty.faults[0])
     assert k0 == 500 and faulty.t[k0] == 10.0 and faulty.t[k0 - 1] < 10.0
     np.testing.assert_array_equal(d[:k0], 0.0)
@@ -131,7 +125,9 @@ def test_bias_fault_is_size_times_sigma_from_onset():
 def test_bias_fault_uses_the_sensor_noise_std_and_t0():
     sigma = SIGMA * np.arange(1.0, 7.0)
     nominal = simulate(G, 4.0, noise_std=sigma, seed=1, t0=10.0)
-    faulty = simulate(G, 4.0, noise_std=sigma, seed=1, t0=10.0, faults=[Fault(5, "bias", 12.0, size=-4.0)])
+    faulty = simulate(
+        G, 4.0, noise_std=sigma, seed=1, t0=10.0, faults=[Fault(5, 'bias', 12.0, size=-4.0)]
+    )
     d = faulty.measurements[:, 5] - nominal.measurements[:, 5]
     assert fault_onset_index(faulty, faulty.faults[0]) == 100
     np.testing.assert_allclose(d[100:], -4.0 * sigma[5], rtol=1e-6)
@@ -139,7 +135,7 @@ def test_bias_fault_uses_the_sensor_noise_std_and_t0():
 
 
 def test_ramp_fault_slope_and_end():
-    nominal, faulty, d = diff(Fault(0, "ramp", 5.0, size=2.0, end=15.0))
+    nominal, faulty, d = diff(Fault(0, 'ramp', 5.0, size=2.0, end=15.0))
     t = faulty.t
     on = (t >= 5.0) & (t < 15.0)
     slope = np.polyfit(t[on], d[on, 0], 1)[0]
@@ -149,7 +145,7 @@ def test_ramp_fault_slope_and_end():
 
 
 def test_stuck_fault_holds_the_onset_value():
-    nominal, faulty, _ = diff(Fault(2, "stuck", 8.0))
+    nominal, faulty, _ = diff(Fault(2, 'stuck', 8.0))
     k0 = fault_onset_index(faulty, faulty.faults[0])
     y, y0 = faulty.measurements[:, 2], nominal.measurements[:, 2]
     np.testing.assert_array_equal(y[k0:], y0[k0])
@@ -160,7 +156,7 @@ def test_stuck_fault_holds_the_onset_value():
 def test_noise_fault_multiplies_std():
     r0 = simulate(G, 400.0, trajectory=ConstantRate(), errors=None, seed=6)
     r = simulate(G, 400.0, trajectory=ConstantRate(), errors=None, seed=6,
-                 faults=[Fault(1, "noise", 200.0, size=5.0)])
+                 faults=[Fault(1, 'noise', 200.0, size=5.0)])
     k0 = fault_onset_index(r, r.faults[0])
     y = r.measurements[:, 1]
     np.testing.assert_array_equal(y[:k0], r0.measurements[:k0, 1])
@@ -170,7 +166,7 @@ def test_noise_fault_multiplies_std():
 
 
 def test_scale_fault_multiplies_true_rate_term():
-    f = Fault(4, "scale", 3.0, size=0.25)
+    f = Fault(4, 'scale', 3.0, size=0.25)
     r = simulate(G, 10.0, trajectory=Sinusoid(), noise_std=0.0, errors=None, faults=[f])
     k0 = fault_onset_index(r, f)
     h_w = r.true_rate @ G.axes[4]
@@ -179,7 +175,7 @@ def test_scale_fault_multiplies_true_rate_term():
 
 
 def test_dropout_sets_missing_and_nan_then_resumes():
-    nominal, faulty, _ = diff(Fault(5, "dropout", 4.0, end=6.0))
+    nominal, faulty, _ = diff(Fault(5, 'dropout', 4.0, end=6.0))
     on = (faulty.t >= 4.0) & (faulty.t < 6.0)
     np.testing.assert_array_equal(faulty.missing[:, 5], on)
     assert not faulty.missing[:, :5].any()
@@ -189,20 +185,20 @@ def test_dropout_sets_missing_and_nan_then_resumes():
 
 
 def test_nan_fault_probability():
-    f = Fault(0, "nan", 10.0, probability=0.2)
+    f = Fault(0, 'nan', 10.0, probability=0.2)
     r = run([f], duration=210.0)  # 10,000 samples under the fault
     k0 = fault_onset_index(r, f)
     bad = np.isnan(r.measurements[:, 0])
     assert not bad[:k0].any() and not r.missing.any()  # a message arrives, with NaN inside
     # binomial(10000, 0.2): std of the fraction 0.004; 0.02 is 5 sigma
     assert bad[k0:].mean() == pytest.approx(0.2, abs=0.02)
-    everything = run([Fault(0, "nan", 10.0, probability=1.0)])
+    everything = run([Fault(0, 'nan', 10.0, probability=1.0)])
     assert np.isnan(everything.measurements[k0:, 0]).all()
     assert np.isfinite(everything.measurements[:k0]).all()
 
 
 def test_spikes_fault_size_sign_and_probability():
-    f = Fault(3, "spikes", 10.0, size=20.0, probability=0.05)
+    f = Fault(3, 'spikes', 10.0, size=20.0, probability=0.05)
     nominal, faulty = run(duration=210.0), run([f], duration=210.0)
     d = faulty.measurements[:, 3] - nominal.measurements[:, 3]
     k0 = fault_onset_index(faulty, f)
@@ -217,12 +213,12 @@ def test_spikes_fault_size_sign_and_probability():
 
 def test_faults_compose():
     faults = [
-        Fault(0, "bias", 5.0, size=6.0),
-        Fault(0, "ramp", 10.0, size=1.0),
-        Fault(2, "bias", 12.0, size=-3.0, end=16.0),
-        Fault(2, "dropout", 14.0, end=15.0),
-        Fault(4, "bias", 3.0, size=2.0),
-        Fault(4, "stuck", 8.0),
+        Fault(0, 'bias', 5.0, size=6.0),
+        Fault(0, 'ramp', 10.0, size=1.0),
+        Fault(2, 'bias', 12.0, size=-3.0, end=16.0),
+        Fault(2, 'dropout', 14.0, end=15.0),
+        Fault(4, 'bias', 3.0, size=2.0),
+        Fault(4, 'stuck', 8.0),
     ]
     nominal, r = run(), run(faults)
     t, d = r.t, r.measurements - nominal.measurements
@@ -235,49 +231,60 @@ def test_faults_compose():
     np.testing.assert_array_equal(d[~on2, 2], 0.0)
     k_stuck = fault_onset_index(r, faults[5])
     # stuck freezes the biased output
-    np.testing.assert_array_equal(r.measurements[k_stuck:, 4], nominal.measurements[k_stuck, 4] + 2.0 * SIGMA)
+    np.testing.assert_array_equal(
+        r.measurements[k_stuck:, 4], nominal.measurements[k_stuck, 4] + 2.0 * SIGMA
+    )
     np.testing.assert_array_equal(d[:, [1, 3, 5]], 0.0)
 
 
 @pytest.mark.parametrize(
-    "kwargs, field",
+    'kwargs, field',
     [
-        (dict(sensor=0, kind="bogus", onset=1.0), "kind"),
-        (dict(sensor=0, kind="bias", onset=-1.0), "onset"),
-        (dict(sensor=-1, kind="bias", onset=1.0), "sensor"),
-        (dict(sensor=1.5, kind="bias", onset=1.0), "sensor"),
-        (dict(sensor=0, kind="bias", onset=1.0, end=0.5), "end"),
-        (dict(sensor=0, kind="nan", onset=1.0, probability=1.5), "probability"),
-        (dict(sensor=0, kind="noise", onset=1.0, size=-2.0), "size"),
-        (dict(sensor=0, kind="bias", onset=1.0, size=float("nan")), "size"),
+        ({'sensor': 0, 'kind': 'bogus', 'onset': 1.0}, 'kind'),
+        ({'sensor': 0, 'kind': 'bias', 'onset': -1.0}, 'onset'),
+        ({'sensor': -1, 'kind': 'bias', 'onset': 1.0}, 'sensor'),
+        ({'sensor': 1.5, 'kind': 'bias', 'onset': 1.0}, 'sensor'),
+        ({'sensor': 0, 'kind': 'bias', 'onset': 1.0, 'end': 0.5}, 'end'),
+        ({'sensor': 0, 'kind': 'nan', 'onset': 1.0, 'probability': 1.5}, 'probability'),
+        ({'sensor': 0, 'kind': 'noise', 'onset': 1.0, 'size': -2.0}, 'size'),
+        ({'sensor': 0, 'kind': 'bias', 'onset': 1.0, 'size': float('nan')}, 'size'),
     ],
 )
 def test_invalid_fault_names_the_field(kwargs, field):
-    with pytest.raises(FaultError, match=f"^{field}"):
+    with pytest.raises(FaultError, match=f'^{field}'):
         Fault(**kwargs)
 
 
 def test_sensor_out_of_range_and_other_simulate_errors():
-    with pytest.raises(FaultError, match="^sensor"):
-        simulate(G, 1.0, faults=[Fault(6, "bias", 0.5)])
-    with pytest.raises(ValueError, match="^noise_std"):
+    with pytest.raises(FaultError, match='^sensor'):
+        simulate(G, 1.0, faults=[Fault(6, 'bias', 0.5)])
+    with pytest.raises(ValueError, match='^noise_std'):
         simulate(G, 1.0, noise_std=[1.0, 2.0])
-    with pytest.raises(ValueError, match="^duration"):
+    with pytest.raises(ValueError, match='^duration'):
         simulate(G, 0.0)
-    with pytest.raises(ValueError, match="^errors"):
+    with pytest.raises(ValueError, match='^errors'):
         simulate(G, 1.0, errors=no_errors(5))
-    with pytest.raises(ValueError, match="^SensorErrors.bias"):
+    with pytest.raises(ValueError, match='^SensorErrors.bias'):
         SensorErrors(np.zeros((6, 3)), np.zeros(6), np.zeros(5))
 
 
 def test_parse_fault():
-    assert parse_fault("bias:2:100:10") == Fault(2, "bias", 100.0, size=10.0)
-    assert parse_fault("nan:1:5::7:0.5") == Fault(1, "nan", 5.0, end=7.0, probability=0.5)
-    with pytest.raises(FaultError, match="^sensor"):
-        parse_fault("bias:x:100")
-    with pytest.raises(FaultError, match="^kind"):
-        parse_fault("drift:1:100")
-    assert set(FAULT_KINDS) == {"bias", "ramp", "stuck", "noise", "scale", "dropout", "spikes", "nan"}
+    assert parse_fault('bias:2:100:10') == Fault(2, 'bias', 100.0, size=10.0)
+    assert parse_fault('nan:1:5::7:0.5') == Fault(1, 'nan', 5.0, end=7.0, probability=0.5)
+    with pytest.raises(FaultError, match='^sensor'):
+        parse_fault('bias:x:100')
+    with pytest.raises(FaultError, match='^kind'):
+        parse_fault('drift:1:100')
+    assert set(FAULT_KINDS) == {
+        'bias',
+        'ramp',
+        'stuck',
+        'noise',
+        'scale',
+        'dropout',
+        'spikes',
+        'nan',
+    }
 
 
 # --- trajectories ----------------------------------------------------------------------------
@@ -286,7 +293,14 @@ def test_table2_values_at_sample_times():
     r = simulate(G, 200.0, noise_std=0.0, errors=None)
     axis = np.array(TABLE2_AXIS)
     assert np.linalg.norm(axis) == pytest.approx(1.0)
-    for stamp, mag in [(5.0, 10.0), (15.0, -10.0), (10.0, 0.0), (100.0, 0.0), (150.0, 30.0), (199.0, 30.0)]:
+    for stamp, mag in [
+        (5.0, 10.0),
+        (15.0, -10.0),
+        (10.0, 0.0),
+        (100.0, 0.0),
+        (150.0, 30.0),
+        (199.0, 30.0),
+    ]:
         k = int(round(stamp * 50))
         assert r.t[k] == stamp
         np.testing.assert_allclose(r.true_rate[k], mag * DEG * axis, atol=1e-15)
@@ -324,9 +338,9 @@ def test_trajectory_factories_and_validation():
     np.testing.assert_array_equal(ConstantRate(rate=(0.1, 0.2, 0.3)).rate(t)[4], [0.1, 0.2, 0.3])
     s = Sinusoid(amplitude=0.5, period=4.0, axis=(1.0, 0.0, 0.0), phase=np.pi / 2)
     np.testing.assert_allclose(s.rate(np.array([0.0, 2.0]))[:, 0], [0.5, -0.5])
-    with pytest.raises(ValueError, match="^Sinusoid.period"):
+    with pytest.raises(ValueError, match='^Sinusoid.period'):
         Sinusoid(period=0.0)
-    with pytest.raises(ValueError, match="^Table2.axis"):
+    with pytest.raises(ValueError, match='^Table2.axis'):
         Table2(axis=(0.0, 0.0, 0.0))
-    with pytest.raises(ValueError, match="^SmoothRandom.correlation_time"):
+    with pytest.raises(ValueError, match='^SmoothRandom.correlation_time'):
         SmoothRandom(correlation_time=-1.0)

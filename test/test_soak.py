@@ -1,4 +1,5 @@
-"""Soak and false alarms through the Monitor (issue 5).
+"""
+Soak and false alarms through the Monitor (issue 5).
 
 The 1-hour soak runs here; the full 6 hours runs in `make bench` (bench/soak.py, the
 same function), since 6 h at 50 Hz is 1.08 M Monitor epochs, more than this file's
@@ -6,7 +7,6 @@ share of the test budget.
 """
 from __future__ import annotations
 
-import numpy as np
 
 from redundant_imu_fdi.bench.runs import make_monitor
 from redundant_imu_fdi.bench.soak import soak
@@ -15,20 +15,25 @@ from redundant_imu_fdi.sim import ConstantRate, simulate
 
 
 def test_one_hour_nominal_soak_with_uncertain_factors_has_no_isolation() -> None:
-    """Table 1 errors, SmoothRandom motion (not Table 2), node defaults (3-year MTBF).
-    P(false alarm of the set in 1 h) ~ 1 h / 26280 h = 4e-5 by design, so any isolation
-    is a defect (a growing LLR from uncompensated factors), not chance."""
+    """
+    Table 1 errors, SmoothRandom motion (not Table 2), node defaults (3-year MTBF).
+
+    P(false alarm of the set in 1 h) ~ 1 h / 26280 h = 4e-5 by design, so any isolation is a defect
+    (a growing LLR from uncompensated factors), not chance.
+    """
     r = soak(1.0, seed=11)
-    assert r["epochs"] == 180_000
-    assert r["isolations"] == 0, r["events"]
-    frac = r["max_llr_fraction_of_B"]
+    assert r['epochs'] == 180_000
+    assert r['isolations'] == 0, r['events']
+    frac = r['max_llr_fraction_of_B']
     print(f"\n1 h soak: max LLR = {r['max_llr']:.3f} = {frac:.3f} B (B = {r['threshold']:.3f})")
     assert 0.0 < frac < 1.0
 
 
 def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
-    """White noise, no uncertain factors, B designed for a 60 s system MTBF; after each
-    false isolation the Monitor is reset (1 s calibration, not counted).
+    """
+    White noise, no uncertain factors, B designed for a 60 s system MTBF.
+
+    After each false isolation the Monitor is reset (1 s calibration, not counted).
 
     ~2400 s of monitoring gives ~40 alarms if the design holds: the mean of 40
     exponential run lengths has a relative std of 1/sqrt(40) = 16 %, so a factor of 2 (the
@@ -48,14 +53,14 @@ def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
                        t0=chunk * 520.0)
         for stamp, row in zip(sim.t.tolist(), sim.measurements):
             r = mon.update(stamp, row)
-            if r.mode.value == "monitoring":
+            if r.mode.value == 'monitoring':
                 monitoring_s += period
             if r.events:
                 alarms += 1
                 healthy.update(e.reason for e in r.events)
                 mon.reset()
-    assert alarms >= 5, f"{alarms} false alarms in {monitoring_s:.0f} s"
+    assert alarms >= 5, f'{alarms} false alarms in {monitoring_s:.0f} s'
     measured = monitoring_s / alarms
-    print(f"\nmeasured system MTBF {measured:.1f} s over {alarms} alarms (target {target} s)")
+    print(f'\nmeasured system MTBF {measured:.1f} s over {alarms} alarms (target {target} s)')
     assert target / 2 <= measured <= 2 * target
-    assert healthy == {"sprt"}
+    assert healthy == {'sprt'}

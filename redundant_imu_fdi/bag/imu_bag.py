@@ -1,5 +1,7 @@
-"""Write an imported recording (formats.ImuRecording) as a rosbag2: one sensor_msgs/Imu
-topic per IMU, the node's input convention (no rclpy).
+"""
+Write an imported recording (formats.ImuRecording) as a rosbag2.
+
+One sensor_msgs/Imu topic per IMU, the node's input convention (no rclpy).
 
 Per IMU: topic /<name>/data, frame_id <name>, angular_velocity (rad/s) and
 linear_acceleration (m/s^2) in the IMU's own axes, header.stamp = stamp0 + recording
@@ -23,25 +25,31 @@ from typing import Any
 import numpy as np
 
 from .synth import DEFAULT_STAMP0
-from .typestore import IMU, STRING, message_writer, open_writer, typestore, value_offset
+from .typestore import IMU, message_writer, open_writer, STRING, typestore, value_offset
 
-INFO_TOPIC = "/import/info"
+INFO_TOPIC = '/import/info'
 
 
 def imu_template(frame_id: str, accel: bool = True) -> bytes:
-    """A serialized Imu (stamp 0, values 0) to patch."""
+    """Return a serialized Imu (stamp 0, values 0) to patch."""
     store = typestore()
     T = store.types
-    vec = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    vec = T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
     cov_o, cov_a = np.zeros(9), np.zeros(9)
     cov_o[0] = -1.0
     if not accel:
         cov_a[0] = -1.0
-    msg = T[IMU](header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
-                                                  frame_id=frame_id),
-                 orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-                 orientation_covariance=cov_o, angular_velocity=vec, angular_velocity_covariance=np.zeros(9),
-                 linear_acceleration=vec, linear_acceleration_covariance=cov_a)
+    msg = T[IMU](
+        header=T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id=frame_id
+        ),
+        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=cov_o,
+        angular_velocity=vec,
+        angular_velocity_covariance=np.zeros(9),
+        linear_acceleration=vec,
+        linear_acceleration_covariance=cov_a,
+    )
     return bytes(store.serialize_cdr(msg, IMU))
 
 
@@ -54,16 +62,16 @@ def imu_messages(imu, stamp0: float = DEFAULT_STAMP0) -> tuple[np.ndarray, np.nd
     """(stamps ns (n,), messages (n, L) uint8): the IMU's Imu messages, CDR little endian."""
     tpl = np.frombuffer(imu_template(imu.name, imu.accel is not None), np.uint8)
     if tpl[1] != 1:
-        raise RuntimeError("typestore serialized big-endian CDR; the writer patches little-endian")
+        raise RuntimeError('typestore serialized big-endian CDR; the writer patches little-endian')
     av = value_offset(tpl.tobytes(), IMU)  # angular_velocity; linear_acceleration 96 bytes on
     n = imu.n
     ns = stamps_ns(imu.t, stamp0)
     rows = np.tile(tpl, (n, 1))
-    rows[:, 4:8] = (ns // 1_000_000_000).astype("<i4").view(np.uint8).reshape(n, 4)
-    rows[:, 8:12] = (ns % 1_000_000_000).astype("<u4").view(np.uint8).reshape(n, 4)
-    rows[:, av: av + 24] = np.ascontiguousarray(imu.gyro, "<f8").view(np.uint8).reshape(n, 24)
+    rows[:, 4:8] = (ns // 1_000_000_000).astype('<i4').view(np.uint8).reshape(n, 4)
+    rows[:, 8:12] = (ns % 1_000_000_000).astype('<u4').view(np.uint8).reshape(n, 4)
+    rows[:, av: av + 24] = np.ascontiguousarray(imu.gyro, '<f8').view(np.uint8).reshape(n, 24)
     acc = imu.accel if imu.accel is not None else np.full((n, 3), np.nan)
-    rows[:, av + 96: av + 120] = np.ascontiguousarray(acc, "<f8").view(np.uint8).reshape(n, 24)
+    rows[:, av + 96: av + 120] = np.ascontiguousarray(acc, '<f8').view(np.uint8).reshape(n, 24)
     return ns, rows
 
 
@@ -75,10 +83,17 @@ def write_imu_bag(path: str | Path, rec, stamp0: float = DEFAULT_STAMP0, overwri
     dev = np.concatenate([np.full(b[0].shape[0], k) for k, b in enumerate(built)])
     pos = np.concatenate([np.arange(b[0].shape[0]) for b in built])
     order = np.lexsort((dev, ns))
-    info = {"format": rec.format, "source": "/".join(Path(rec.source).parts[-2:]) if rec.source else "",
-            "imus": [imu.name for imu in rec.imus], "topics": [imu.topic for imu in rec.imus],
-            "stamp0": stamp0, "messages": int(ns.shape[0]), "window": rec.info.get("window"),
-            "reader": {k: v for k, v in rec.info.items() if k != "window"}, **(extra or {})}
+    info = {
+        'format': rec.format,
+        'source': '/'.join(Path(rec.source).parts[-2:]) if rec.source else '',
+        'imus': [imu.name for imu in rec.imus],
+        'topics': [imu.topic for imu in rec.imus],
+        'stamp0': stamp0,
+        'messages': int(ns.shape[0]),
+        'window': rec.info.get('window'),
+        'reader': {k: v for k, v in rec.info.items() if k != 'window'},
+        **(extra or {}),
+    }
     store = typestore()
     with open_writer(path, storage, overwrite=overwrite) as writer:
         conns = [writer.add_connection(imu.topic, IMU, typestore=store) for imu in rec.imus]
@@ -86,7 +101,11 @@ def write_imu_bag(path: str | Path, rec, stamp0: float = DEFAULT_STAMP0, overwri
         write = message_writer(writer)
         if ns.size:
             text = json.dumps(info, default=_json_default)
-            write(c_info, int(ns[order[0]]), bytes(store.serialize_cdr(store.types[STRING](data=text), STRING)))
+            write(
+                c_info,
+                int(ns[order[0]]),
+                bytes(store.serialize_cdr(store.types[STRING](data=text), STRING)),
+            )
         msgs = [b[1] for b in built]
         for d, j, ts in zip(dev[order].tolist(), pos[order].tolist(), ns[order].tolist()):
             write(conns[d], ts, msgs[d][j].tobytes())

@@ -1,4 +1,5 @@
-"""Play a rosbag2 into ROS 2 (rclpy + rosbags): `bag_play BAG [--rate R] ...`.
+"""
+Play a rosbag2 into ROS 2 (rclpy + rosbags): `bag_play BAG [--rate R] ...`.
 
 The bag's CDR bytes are published unchanged (Publisher.publish(bytes)), so nothing is
 deserialized and the stamps inside are the recorded ones. Timing: message k goes out at
@@ -8,60 +9,68 @@ replays the same stamps again, i.e. time jumps back (the node's time-jump handli
 from __future__ import annotations
 
 import argparse
+from collections import Counter
+from dataclasses import dataclass, field
 import importlib
+from pathlib import Path
 import signal
 import sys
 import threading
 import time
-from collections import Counter
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import (
+    DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy,
+)
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import Reader
 
 from .reader import BagError, one_line
 
-QOS_CHOICES = ("sensor_data", "reliable", "transient_local")
+QOS_CHOICES = ('sensor_data', 'reliable', 'transient_local')
 
 
 def qos_profile(name: str, depth: int = 0) -> QoSProfile:
-    """sensor_data: rclpy's (best effort, keep last 5, volatile); reliable: volatile;
-    transient_local: reliable + transient local (what ~/isolation_events offers).
+    """
+    sensor_data.
+
+    rclpy's (best effort, keep last 5, volatile); reliable: volatile; transient_local: reliable +
+    transient local (what ~/isolation_events offers).
 
     The reliable ones keep all samples (depth 0) so that playing or recording as fast as
     possible loses nothing: a full writer history blocks publish() until the readers
     acknowledge, instead of overwriting unsent samples as keep-last would. depth > 0
     gives keep-last `depth`.
     """
-    if name == "sensor_data":
+    if name == 'sensor_data':
         return qos_profile_sensor_data
     if name not in QOS_CHOICES:
         raise ValueError(f"qos: {name!r} is not one of {', '.join(QOS_CHOICES)}")
-    durability = DurabilityPolicy.TRANSIENT_LOCAL if name == "transient_local" else DurabilityPolicy.VOLATILE
+    durability = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if name == 'transient_local'
+        else DurabilityPolicy.VOLATILE
+    )
     history = HistoryPolicy.KEEP_LAST if depth > 0 else HistoryPolicy.KEEP_ALL
     return QoSProfile(history=history, depth=max(depth, 1),
                       reliability=ReliabilityPolicy.RELIABLE, durability=durability)
 
 
 def msg_class(msgtype: str) -> Any:
-    """The rclpy message class of 'pkg/msg/Type' (ImportError/AttributeError if absent)."""
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    """Return the rclpy message class of 'pkg/msg/Type' (ImportError/AttributeError if absent)."""
+    pkg, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def parse_remaps(remaps: list[str] | None) -> dict[str, str]:
     out = {}
     for item in remaps or ():
-        old, sep, new = item.partition(":=")
+        old, sep, new = item.partition(':=')
         if not sep or not old or not new:
-            raise ValueError(f"remap: {item!r} is not old:=new")
+            raise ValueError(f'remap: {item!r} is not old:=new')
         out[old] = new
     return out
 
@@ -75,13 +84,14 @@ class PlayStats:
     skipped_topics: dict[str, str] = field(default_factory=dict)  # topic -> reason
 
     def summary(self) -> str:
-        skipped = f", skipped {len(self.skipped_topics)} topic(s)" if self.skipped_topics else ""
-        return (f"published {self.messages} messages on {len(self.per_topic)} topics in "
-                f"{self.wall_time:.2f} s (bag duration {self.bag_duration:.2f} s){skipped}")
+        skipped = f', skipped {len(self.skipped_topics)} topic(s)' if self.skipped_topics else ''
+        return (f'published {self.messages} messages on {len(self.per_topic)} topics in '
+                f'{self.wall_time:.2f} s (bag duration {self.bag_duration:.2f} s){skipped}')
 
 
 class BagPlayer:
-    """Publishes a bag's messages on their topics through `node` (a node is created if None).
+    """
+    Publishes a bag's messages on their topics through `node` (a node is created if None).
 
     topics: play only these (bag names, before remapping); remap: {bag topic: topic};
     qos: one profile for every publisher (QOS_CHOICES; depth 0 = keep all, see qos_profile);
@@ -94,20 +104,20 @@ class BagPlayer:
 
     def __init__(self, bag_path: str | Path, node: Node | None = None, rate: float = 1.0,
                  topics: list[str] | None = None, remap: dict[str, str] | None = None,
-                 qos: str = "reliable", depth: int = 0, start_delay: float = 0.0,
+                 qos: str = 'reliable', depth: int = 0, start_delay: float = 0.0,
                  loop: int = 1, wait_subscribers: int = 0, wait_timeout: float = 10.0,
                  ack_timeout: float = 5.0) -> None:
         if not rate >= 0.0:
-            raise ValueError(f"rate: must be >= 0, got {rate}")
+            raise ValueError(f'rate: must be >= 0, got {rate}')
         if loop < 1:
-            raise ValueError(f"loop: must be >= 1, got {loop}")
+            raise ValueError(f'loop: must be >= 1, got {loop}')
         self.bag_path = Path(bag_path)
         self.rate, self.loop, self.start_delay = rate, loop, start_delay
         self.wait_subscribers, self.wait_timeout = wait_subscribers, wait_timeout
         self.ack_timeout = ack_timeout
         self.remap = remap or {}
         self._own_node = node is None
-        self.node = node or rclpy.create_node("bag_player")
+        self.node = node or rclpy.create_node('bag_player')
         self.stats = PlayStats()
         self._stop = threading.Event()
         profile = qos_profile(qos, depth)
@@ -120,7 +130,9 @@ class BagPlayer:
             try:
                 cls = msg_class(conn.msgtype)
             except (ImportError, AttributeError, ValueError) as err:
-                self.stats.skipped_topics[conn.topic] = f"type {conn.msgtype} not available ({one_line(err)})"
+                self.stats.skipped_topics[conn.topic] = (
+                    f'type {conn.msgtype} not available ({one_line(err)})'
+                )
                 continue
             name = self.remap.get(conn.topic, conn.topic)
             if name not in by_topic:
@@ -134,7 +146,7 @@ class BagPlayer:
         self.connections = [c for c in self.reader.connections if c.id in self.publishers]
         if not self.connections:
             self.close()
-            raise BagError(f"{self.bag_path}: no playable topic")
+            raise BagError(f'{self.bag_path}: no playable topic')
         self.stats.bag_duration = max(0, self.reader.end_time - self.reader.start_time) * 1e-9
 
     def stop(self) -> None:
@@ -180,8 +192,11 @@ class BagPlayer:
         return self.stats
 
     def wait_for_acks(self, timeout: float) -> bool:
-        """Block until every reliable publisher's data is acknowledged (or `timeout` s):
-        a publisher destroyed right after a fast burst would drop what is still unsent."""
+        """
+        Block until every reliable publisher's data is acknowledged (or `timeout` s).
+
+        A publisher destroyed right after a fast burst would drop what is still unsent.
+        """
         deadline = time.monotonic() + timeout
         done = True
         for pub in set(self.publishers.values()):
@@ -201,24 +216,30 @@ class BagPlayer:
 
 def _open_reader(path: Path) -> Reader:
     if not path.exists():
-        raise BagError(f"{path}: no such file or directory")
+        raise BagError(f'{path}: no such file or directory')
     try:
         reader = Reader(path)
         reader.open()
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{path}: not a readable rosbag2 ({one_line(err)})") from None
+        raise BagError(f'{path}: not a readable rosbag2 ({one_line(err)})') from None
     return reader
 
 
 def play(bag_path: str | Path, rate: float = 1.0, topics: list[str] | None = None,
          node: Node | None = None, start_delay: float = 0.0, **kwargs: Any) -> PlayStats:
-    """Play a bag and return PlayStats. rclpy is initialised (and shut down) here if it
-    is not already; otherwise `node` (or a fresh one) on the current context is used."""
+    """
+    Play a bag and return PlayStats.
+
+    rclpy is initialised (and shut down) here if it is not already; otherwise `node` (or a fresh
+    one) on the current context is used.
+    """
     own_init = not rclpy.ok()
     if own_init:
         rclpy.init()
     try:
-        player = BagPlayer(bag_path, node=node, rate=rate, topics=topics, start_delay=start_delay, **kwargs)
+        player = BagPlayer(
+            bag_path, node=node, rate=rate, topics=topics, start_delay=start_delay, **kwargs
+        )
         try:
             return player.play()
         finally:
@@ -229,19 +250,33 @@ def play(bag_path: str | Path, rate: float = 1.0, topics: list[str] | None = Non
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bag_play", description="Play a rosbag2 (.mcap, .db3 or dir) into ROS 2.")
-    parser.add_argument("bag", type=Path)
-    parser.add_argument("--rate", type=float, default=1.0, help="1 = recorded timing, 0 = as fast as possible")
-    parser.add_argument("--topics", nargs="+", help="play only these topics (bag names)")
-    parser.add_argument("--remap", nargs="+", metavar="OLD:=NEW", help="publish a bag topic under another name")
-    parser.add_argument("--qos", choices=QOS_CHOICES, default="reliable",
-                        help="publisher QoS (reliable is also received by sensor_data subscribers)")
-    parser.add_argument("--depth", type=int, default=0, help="history depth of reliable publishers (0 = keep all)")
-    parser.add_argument("--start-delay", type=float, default=0.0, metavar="S", help="s to wait before playing")
-    parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                        help="wait until every topic has N subscribers (at most --wait-timeout s)")
-    parser.add_argument("--wait-timeout", type=float, default=10.0, metavar="S")
-    parser.add_argument("--loop", type=int, default=1, metavar="N", help="play N times")
+    parser = argparse.ArgumentParser(
+        prog='bag_play', description='Play a rosbag2 (.mcap, .db3 or dir) into ROS 2.'
+    )
+    parser.add_argument('bag', type=Path)
+    parser.add_argument(
+        '--rate', type=float, default=1.0, help='1 = recorded timing, 0 = as fast as possible'
+    )
+    parser.add_argument('--topics', nargs='+', help='play only these topics (bag names)')
+    parser.add_argument(
+        '--remap', nargs='+', metavar='OLD:=NEW', help='publish a bag topic under another name'
+    )
+    parser.add_argument(
+        '--qos',
+        choices=QOS_CHOICES,
+        default='reliable',
+        help='publisher QoS (reliable is also received by sensor_data subscribers)',
+    )
+    parser.add_argument(
+        '--depth', type=int, default=0, help='history depth of reliable publishers (0 = keep all)'
+    )
+    parser.add_argument(
+        '--start-delay', type=float, default=0.0, metavar='S', help='s to wait before playing'
+    )
+    parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
+                        help='wait until every topic has N subscribers (at most --wait-timeout s)')
+    parser.add_argument('--wait-timeout', type=float, default=10.0, metavar='S')
+    parser.add_argument('--loop', type=int, default=1, metavar='N', help='play N times')
     args = parser.parse_args(argv)
     try:
         remap = parse_remaps(args.remap)
@@ -256,12 +291,12 @@ def main(argv: list[str] | None = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: player.stop())
         for topic, reason in player.stats.skipped_topics.items():
-            print(f"bag_play: skipping {topic}: {reason}", file=sys.stderr)
+            print(f'bag_play: skipping {topic}: {reason}', file=sys.stderr)
         stats = player.play()
-        print(f"bag_play: {stats.summary()}", flush=True)
+        print(f'bag_play: {stats.summary()}', flush=True)
         return 0
     except (BagError, ValueError) as err:
-        print(f"bag_play: {err}", file=sys.stderr)
+        print(f'bag_play: {err}', file=sys.stderr)
         return 2
     finally:
         if player is not None:
@@ -269,5 +304,5 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.shutdown()
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""Copy a rosbag2 with one topic's header stamps altered: a sensor with a bad clock.
+"""
+Copy a rosbag2 with one topic's header stamps altered: a sensor with a bad clock.
 
 ``python -m redundant_imu_fdi.bag.retime SRC DST --topic /gyros/gyro_2 --offset 0.7 --start 4``
 adds 0.7 s to ``header.stamp`` of every /gyros/gyro_2 message whose stamp is >= SRC's first
@@ -11,15 +12,15 @@ seconds of builtin_interfaces/Time.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import struct
 import sys
-from pathlib import Path
 
 from rosbags.rosbag2 import Reader
 
-from .typestore import IMU, VECTOR3_STAMPED, open_writer, typestore
+from .typestore import IMU, open_writer, typestore, VECTOR3_STAMPED
 
-_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
+_STAMP = (struct.Struct('>iI'), struct.Struct('<iI'))
 _SEC_MAX = 2**31 - 1
 
 
@@ -34,9 +35,12 @@ def _shift(data: bytes, offset_ns: int) -> bytes:
 
 def retime(src: str | Path, dst: str | Path, topic: str, offset: float, start: float = 0.0,
            count: int | None = None, overwrite: bool = False) -> int:
-    """Write ``dst``: ``src`` with ``offset`` s added to the header stamps of ``topic``
-    from ``start`` s after the bag's first stamp (``count`` messages, None = all).
-    Returns the number of messages altered."""
+    """
+    Write ``dst``.
+
+    ``src`` with ``offset`` s added to the header stamps of ``topic`` from ``start`` s after the
+    bag's first stamp (``count`` messages, None = all). Returns the number of messages altered.
+    """
     offset_ns = int(round(offset * 1e9))
     store = typestore()
     altered = 0
@@ -44,10 +48,10 @@ def retime(src: str | Path, dst: str | Path, topic: str, offset: float, start: f
         conns = {}
         for c in reader.connections:
             if c.topic == topic and c.msgtype not in (IMU, VECTOR3_STAMPED):
-                raise ValueError(f"topic: {topic} is {c.msgtype}, which has no header stamp")
+                raise ValueError(f'topic: {topic} is {c.msgtype}, which has no header stamp')
             conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
         if topic not in {c.topic for c in reader.connections}:
-            raise ValueError(f"topic: {topic} is not in {src}")
+            raise ValueError(f'topic: {topic} is not in {src}')
         t_first = None
         for conn, log_ns, data in reader.messages():
             if conn.topic == topic:
@@ -62,23 +66,35 @@ def retime(src: str | Path, dst: str | Path, topic: str, offset: float, start: f
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m redundant_imu_fdi.bag.retime", description=__doc__.splitlines()[0])
-    p.add_argument("src", type=Path)
-    p.add_argument("dst", type=Path)
-    p.add_argument("--topic", required=True)
-    p.add_argument("--offset", type=float, required=True, metavar="S", help="s added to the header stamp")
-    p.add_argument("--start", type=float, default=0.0, metavar="S", help="from this many s after the first stamp")
-    p.add_argument("--count", type=int, default=None, help="alter only this many messages")
-    p.add_argument("--overwrite", action="store_true")
+    p = argparse.ArgumentParser(
+        prog='python -m redundant_imu_fdi.bag.retime', description=__doc__.strip().splitlines()[0]
+    )
+    p.add_argument('src', type=Path)
+    p.add_argument('dst', type=Path)
+    p.add_argument('--topic', required=True)
+    p.add_argument(
+        '--offset', type=float, required=True, metavar='S', help='s added to the header stamp'
+    )
+    p.add_argument(
+        '--start',
+        type=float,
+        default=0.0,
+        metavar='S',
+        help='from this many s after the first stamp',
+    )
+    p.add_argument('--count', type=int, default=None, help='alter only this many messages')
+    p.add_argument('--overwrite', action='store_true')
     args = p.parse_args(argv)
     try:
-        n = retime(args.src, args.dst, args.topic, args.offset, args.start, args.count, args.overwrite)
+        n = retime(
+            args.src, args.dst, args.topic, args.offset, args.start, args.count, args.overwrite
+        )
     except (OSError, ValueError) as e:
-        print(f"retime: {e}", file=sys.stderr)
+        print(f'retime: {e}', file=sys.stderr)
         return 1
-    print(f"wrote {args.dst}: {n} stamps of {args.topic} moved by {args.offset:+g} s")
+    print(f'wrote {args.dst}: {n} stamps of {args.topic} moved by {args.offset:+g} s')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,5 +1,9 @@
-"""Drive a Monitor over a simulated run and summarise it (shared by the soak test, the
-fault matrix and the benchmark report, so they all measure the same thing)."""
+"""
+Drive a Monitor over a simulated run and summarise it.
+
+Shared by the soak test, the fault matrix and the benchmark report, so they all measure
+the same thing.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -34,7 +38,8 @@ def make_monitor(config: FdiConfig | None = None, **monitor_overrides):
 
 def run_monitor(monitor, t: np.ndarray, rates: np.ndarray, true_rate: np.ndarray | None = None,
                 chunk_stop: float | None = None) -> MonitorRun:
-    """Feed sample-sets (n,) stamps and (n, m) rates (NaN = missing) one by one.
+    """
+    Feed sample-sets (n,) stamps and (n, m) rates (NaN = missing) one by one.
 
     ``chunk_stop``: stop early once llr/B reaches this fraction (None: never).
     """
@@ -49,7 +54,7 @@ def run_monitor(monitor, t: np.ndarray, rates: np.ndarray, true_rate: np.ndarray
             last_mode = r.mode
         if r.events:
             out.events.extend(r.events)
-        if r.mode.value == "monitoring" and r.threshold > 0:
+        if r.mode.value == 'monitoring' and r.threshold > 0:
             out.monitoring_epochs += 1
             f = float(np.max(r.llr)) / r.threshold
             if f > best:

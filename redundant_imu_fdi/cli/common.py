@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 
-PROG = "redundant-imu-fdi"
+PROG = 'redundant-imu-fdi'
 
 
 class CliError(Exception):
@@ -16,10 +16,10 @@ class CliError(Exception):
 
 def one_line(err: BaseException) -> str:
     """Return the error's text on one line (whitespace collapsed), else its type name."""
-    return " ".join(str(err).split()) or type(err).__name__
+    return ' '.join(str(err).split()) or type(err).__name__
 
 
-def progress_bar(total: int, desc: str, unit: str = "it"):
+def progress_bar(total: int, desc: str, unit: str = 'it'):
     """Return a tqdm bar on stderr when it is a terminal, else a silent stand-in."""
     from tqdm import tqdm
 

@@ -1,4 +1,5 @@
-"""`make demo`: the node isolates a biased gyro in a replayed bag.
+"""
+`make demo`: the node isolates a biased gyro in a replayed bag.
 
 Starts ``fdi_node`` as its own process (the console entry point, loopback DDS), records
 its outputs (~/fused_imu, ~/health, ~/isolation_events, ~/calibration, /diagnostics) to
@@ -10,25 +11,25 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 from .. import dds_loopback
 
 ROOT = Path(__file__).resolve().parents[2]
-NODE = "/redundant_imu_fdi"
-LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+NODE = '/redundant_imu_fdi'
+LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 OUTPUTS = {
-    f"{NODE}/fused_imu": "sensor_msgs/msg/Imu",
-    f"{NODE}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
-    f"{NODE}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
-    f"{NODE}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    f'{NODE}/fused_imu': 'sensor_msgs/msg/Imu',
+    f'{NODE}/health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
+    f'{NODE}/isolation_events': 'redundant_imu_fdi_msgs/msg/IsolationEvent',
+    f'{NODE}/calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 
@@ -38,15 +39,15 @@ def loopback_env() -> None:
 
 
 def node_executable() -> str:
-    exe = Path(sys.executable).parent / "fdi_node"
-    return str(exe) if exe.exists() else shutil.which("fdi_node") or "fdi_node"
+    exe = Path(sys.executable).parent / 'fdi_node'
+    return str(exe) if exe.exists() else shutil.which('fdi_node') or 'fdi_node'
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
-    p.add_argument("--bag", type=Path, default=ROOT / "bags" / "bias_fault.mcap")
-    p.add_argument("--rate", type=float, default=1.0, help="replay rate (1 = recorded timing)")
-    p.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
+    p = argparse.ArgumentParser(prog='demo', description=__doc__.strip().splitlines()[0])
+    p.add_argument('--bag', type=Path, default=ROOT / 'bags' / 'bias_fault.mcap')
+    p.add_argument('--rate', type=float, default=1.0, help='replay rate (1 = recorded timing)')
+    p.add_argument('--out', type=Path, default=ROOT / 'out' / 'demo')
     args = p.parse_args(argv)
     loopback_env()
 
@@ -62,41 +63,69 @@ def main(argv: list[str] | None = None) -> int:
 
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    events_log = out / "events.jsonl"
+    events_log = out / 'events.jsonl'
     events_log.unlink(missing_ok=True)
-    calibration = out / "calibration.yaml"  # each demo calibrates, then stores it here
+    calibration = out / 'calibration.yaml'  # each demo calibrates, then stores it here
     calibration.unlink(missing_ok=True)
-    params = out / "demo_params.yaml"
-    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "event_log": str(events_log), "calibration_file": str(calibration), "input_qos": "reliable",
-        "stale_timeout": 5.0}}}))
-    node_log = out / "fdi_node.log"
-    print(f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}", flush=True)
-    with open(node_log, "wb") as log:
+    params = out / 'demo_params.yaml'
+    params.write_text(
+        yaml.safe_dump(
+            {
+                '/**': {
+                    'ros__parameters': {
+                        'event_log': str(events_log),
+                        'calibration_file': str(calibration),
+                        'input_qos': 'reliable',
+                        'stale_timeout': 5.0,
+                    }
+                }
+            }
+        )
+    )
+    node_log = out / 'fdi_node.log'
+    print(
+        f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}",
+        flush=True,
+    )
+    with open(node_log, 'wb') as log:
         proc = subprocess.Popen(
-            [node_executable(), "--ros-args", "--params-file", str(ROOT / "config" / "redundant_imu_fdi.yaml"),
-             "--params-file", str(params)], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            [
+                node_executable(),
+                '--ros-args',
+                '--params-file',
+                str(ROOT / 'config' / 'redundant_imu_fdi.yaml'),
+                '--params-file',
+                str(params),
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
     rclpy.init()
-    node = rclpy.create_node("fdi_demo")
+    node = rclpy.create_node('fdi_demo')
     events, diags = [], []
     latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    node.create_subscription(IsolationEvent, f"{NODE}/isolation_events", events.append, latched)
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
-    recorder = BagRecorder(out / "fdi_output.mcap", list(OUTPUTS), types=OUTPUTS, node=node, overwrite=True)
+    node.create_subscription(IsolationEvent, f'{NODE}/isolation_events', events.append, latched)
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+    recorder = BagRecorder(
+        out / 'fdi_output.mcap', list(OUTPUTS), types=OUTPUTS, node=node, overwrite=True
+    )
     rc = 1
     try:
         deadline = time.monotonic() + 30.0
-        while node.count_publishers(f"{NODE}/health") < 1:
+        while node.count_publishers(f'{NODE}/health') < 1:
             if proc.poll() is not None or time.monotonic() > deadline:
-                print(f"demo: fdi_node did not come up:\n{node_log.read_text()}", file=sys.stderr)
+                print(f'demo: fdi_node did not come up:\n{node_log.read_text()}', file=sys.stderr)
                 return 1
             rclpy.spin_once(node, timeout_sec=0.1)
         recorder.start()
-        player = BagPlayer(args.bag, node=node, rate=args.rate, qos="reliable",
-                           topics=[f"/gyros/gyro_{i}" for i in range(1, 7)], wait_subscribers=1)
+        player = BagPlayer(args.bag, node=node, rate=args.rate, qos='reliable',
+                           topics=[f'/gyros/gyro_{i}' for i in range(1, 7)], wait_subscribers=1)
         duration = player.stats.bag_duration
-        print(f"demo: replaying {args.bag.name} ({duration:.0f} s) at rate {args.rate:g}", flush=True)
+        print(
+            f'demo: replaying {args.bag.name} ({duration:.0f} s) at rate {args.rate:g}', flush=True
+        )
         thread = threading.Thread(target=player.play, daemon=True)
         thread.start()
         while thread.is_alive():
@@ -110,24 +139,26 @@ def main(argv: list[str] | None = None) -> int:
         try:
             from ..bag.reader import read_info
 
-            t0 = float((read_info(args.bag) or {}).get("stamp0", t0))
+            t0 = float((read_info(args.bag) or {}).get('stamp0', t0))
         except Exception:  # noqa: BLE001 - only the "time since start" origin
             pass
         print()
-        print(f"Isolation events ({len(events)}):")
+        print(f'Isolation events ({len(events)}):')
         for e in events:
             t, onset = stamp_to_sec(e.header.stamp), stamp_to_sec(e.onset)
-            print(f"  {e.sensor_name or '(not isolable)'}: isolated at t = {t - t0:.3f} s, reason {e.reason_text}, "
-                  f"llr {e.llr:.2f} vs threshold {e.threshold:.2f}, estimated onset t = {onset - t0:.3f} s "
-                  f"(decided {t - onset:.3f} s after it); still active: {', '.join(e.active_sensors)} "
-                  f"({e.capability_text})")
+            print(
+                f"  {e.sensor_name or '(not isolable)'}: isolated at t = {t - t0:.3f} s, reason "
+                f'{e.reason_text}, llr {e.llr:.2f} vs threshold {e.threshold:.2f}, estimated '
+                f'onset t = {onset - t0:.3f} s (decided {t - onset:.3f} s after it); still '
+                f"active: {', '.join(e.active_sensors)} ({e.capability_text})"
+            )
         if not events:
-            print("  none")
-        print("\nFinal diagnostics:")
+            print('  none')
+        print('\nFinal diagnostics:')
         for s in (diags[-1].status if diags else []):
-            print(f"  {s.name:<32} {LEVELS.get(s.level[0], s.level[0]):<6} {s.message}")
-        print(f"\nRecorded node outputs: {bag_path}  ({recorder.summary()})")
-        print(f"Event log: {events_log}")
+            print(f'  {s.name:<32} {LEVELS.get(s.level[0], s.level[0]):<6} {s.message}')
+        print(f'\nRecorded node outputs: {bag_path}  ({recorder.summary()})')
+        print(f'Event log: {events_log}')
         rc = 0 if diags and bag_path.exists() else 1
     finally:
         if recorder._bag is not None:
@@ -142,5 +173,5 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,5 +1,8 @@
-"""`redundant-imu-fdi import FILE --out OUT.mcap`: a recording in a vehicle's or a sensor
-array's own format as a rosbag2 in the node's input convention, plus OUT.params.yaml.
+"""
+`redundant-imu-fdi import FILE --out OUT.mcap`.
+
+A recording in a vehicle's or a sensor array's own format as a rosbag2 in the node's input
+convention, plus OUT.params.yaml.
 
 The bag has one sensor_msgs/Imu topic per IMU found (/<imu>/data, angular_velocity in
 rad/s and linear_acceleration in m/s^2 in the IMU's own axes, header.stamp = --stamp0 +
@@ -32,31 +35,64 @@ def add_parser(sub) -> None:
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
     from redundant_imu_fdi.formats import FORMATS
 
-    p = sub.add_parser("import", help="convert a recording (MIMU4444 data.bin, ...) to a rosbag2 + parameter file",
-                       description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n", 1)[1],
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("file", metavar="FILE", help="the recording")
-    p.add_argument("--out", required=True, metavar="OUT.mcap", help="output bag (.mcap, .db3 or a directory)")
-    p.add_argument("--format", default="auto", choices=("auto", *FORMATS), help="input format (default auto)")
-    p.add_argument("--start", type=float, default=None, metavar="S", help="first second of recording time kept")
-    p.add_argument("--end", type=float, default=None, metavar="S", help="recording time to stop at (excluded)")
-    p.add_argument("--stamp0", type=float, default=None, metavar="S",
-                   help=f"header stamp of recording time 0 (default: the log's UTC start if it has one, "
-                        f"else {DEFAULT_STAMP0:.0f})")
-    p.add_argument("--mapping", metavar="YAML", help="csv: the column mapping (default FILE.yaml)")
-    p.add_argument("--mounting", metavar="YAML", help="IMU name -> rotation rows (body frame), overriding the log's")
-    p.add_argument("--overwrite", action="store_true", help="replace OUT and OUT.params.yaml if they exist")
+    p = sub.add_parser(
+        'import',
+        help='convert a recording (MIMU4444 data.bin, ...) to a rosbag2 + parameter file',
+        description=__doc__.strip().splitlines()[0],
+        epilog=__doc__.split('\n\n', 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument('file', metavar='FILE', help='the recording')
+    p.add_argument(
+        '--out', required=True, metavar='OUT.mcap', help='output bag (.mcap, .db3 or a directory)'
+    )
+    p.add_argument(
+        '--format', default='auto', choices=('auto', *FORMATS), help='input format (default auto)'
+    )
+    p.add_argument(
+        '--start',
+        type=float,
+        default=None,
+        metavar='S',
+        help='first second of recording time kept',
+    )
+    p.add_argument(
+        '--end', type=float, default=None, metavar='S', help='recording time to stop at (excluded)'
+    )
+    p.add_argument(
+        '--stamp0',
+        type=float,
+        default=None,
+        metavar='S',
+        help=f"header stamp of recording time 0 (default: the log's UTC start if it has one, "
+        f'else {DEFAULT_STAMP0:.0f})',
+    )
+    p.add_argument('--mapping', metavar='YAML', help='csv: the column mapping (default FILE.yaml)')
+    p.add_argument(
+        '--mounting',
+        metavar='YAML',
+        help="IMU name -> rotation rows (body frame), overriding the log's",
+    )
+    p.add_argument(
+        '--overwrite', action='store_true', help='replace OUT and OUT.params.yaml if they exist'
+    )
     p.set_defaults(func=run)
 
 
-def load_recording(path: str | Path, fmt: str | None = "auto", start: float | None = None,
-                   end: float | None = None, mapping: str | None = None, mounting: str | None = None):
+def load_recording(
+    path: str | Path,
+    fmt: str | None = 'auto',
+    start: float | None = None,
+    end: float | None = None,
+    mapping: str | None = None,
+    mounting: str | None = None,
+):
     """formats.load with the CLI's errors, cut to [start, end) of recording time."""
     from redundant_imu_fdi.formats import load
     from redundant_imu_fdi.formats.mounting import apply_mounting, read_mounting
 
     if not Path(path).exists():
-        raise CliError(f"{path}: no such file")
+        raise CliError(f'{path}: no such file')
     try:
         rec = load(path, fmt, mapping=mapping)
         if mounting is not None:
@@ -68,10 +104,13 @@ def load_recording(path: str | Path, fmt: str | None = "auto", start: float | No
         lo = -math.inf if start is None else start
         hi = math.inf if end is None else end
         if not lo < hi:
-            raise CliError(f"--start/--end: empty window [{start}, {end})")
+            raise CliError(f'--start/--end: empty window [{start}, {end})')
         rec = rec.window(lo, hi)
         if not any(imu.n for imu in rec.imus):
-            raise CliError(f"--start/--end: no sample in [{start}, {end}) s (the recording: 0 to {span:.3f} s)")
+            raise CliError(
+                f'--start/--end: no sample in [{start}, {end}) s (the recording: 0 to {span:.3f} '
+                's)'
+            )
     return rec
 
 
@@ -83,30 +122,37 @@ def run(args: argparse.Namespace) -> int:
     from redundant_imu_fdi.formats.params import params_path, write_params
 
     if args.stamp0 is not None and not (math.isfinite(args.stamp0) and args.stamp0 > 0):
-        raise CliError(f"--stamp0: must be finite and > 0 (a stamp 0 is an unset stamp), got {args.stamp0}")
+        raise CliError(
+            f'--stamp0: must be finite and > 0 (a stamp 0 is an unset stamp), got {args.stamp0}'
+        )
     rec = load_recording(args.file, args.format, args.start, args.end, args.mapping, args.mounting)
     stamp0 = args.stamp0
     if stamp0 is None:
-        stamp0 = float(rec.info.get("start_utc") or DEFAULT_STAMP0)
+        stamp0 = float(rec.info.get('start_utc') or DEFAULT_STAMP0)
     out = Path(args.out)
     yaml_path = params_path(out)
     if yaml_path.exists() and not args.overwrite:
-        raise CliError(f"{yaml_path}: exists (use --overwrite)")
+        raise CliError(f'{yaml_path}: exists (use --overwrite)')
     try:
         write_imu_bag(out, rec, stamp0=stamp0, overwrite=args.overwrite)
     except FileExistsError:
-        raise CliError(f"{out}: exists (use --overwrite)") from None
+        raise CliError(f'{out}: exists (use --overwrite)') from None
     except (OSError, ValueError) as e:
-        raise CliError(f"{out}: {one_line(e)}") from None
+        raise CliError(f'{out}: {one_line(e)}') from None
     write_params(yaml_path, rec, out)
     n = sum(imu.n for imu in rec.imus)
     sat = sum(imu.saturated_count() for imu in rec.imus)
     t0 = min(float(i.t[0]) for i in rec.imus if i.n)
     t1 = max(float(i.t[-1]) for i in rec.imus if i.n)
-    counts = ", ".join(f"{k} {v}" for k, v in rec.info.items() if isinstance(v, int))
-    print(f"wrote {out}: {len(rec.imus)} IMUs ({rec.format}), {n} messages, {t0:.3f} to {t1:.3f} s at "
-          f"{rec.sample_rate():.4g} Hz, {sat} saturated gyro samples; reader: {counts}")
-    print(f"wrote {yaml_path}: {3 * len(rec.imus)} gyro channels; mounting: {rec.info.get('mounting', 'as read')}")
-    for w in rec.info.get("warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
+    counts = ', '.join(f'{k} {v}' for k, v in rec.info.items() if isinstance(v, int))
+    print(
+        f'wrote {out}: {len(rec.imus)} IMUs ({rec.format}), {n} messages, {t0:.3f} to {t1:.3f} s '
+        f'at {rec.sample_rate():.4g} Hz, {sat} saturated gyro samples; reader: {counts}'
+    )
+    print(
+        f'wrote {yaml_path}: {3 * len(rec.imus)} gyro channels; mounting: '
+        f"{rec.info.get('mounting', 'as read')}"
+    )
+    for w in rec.info.get('warnings', []):
+        print(f'warning: {w}', file=sys.stderr)
     return 0

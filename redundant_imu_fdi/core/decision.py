@@ -1,4 +1,5 @@
-"""The decision: cascade guard over the detector's alarms (issue 9 item 6).
+"""
+The decision: cascade guard over the detector's alarms (issue 9 item 6).
 
 A single fault, even of a whole device (IMU), puts the parity in the span of that
 device's columns of V. When more is inconsistent than one fault explains, isolating the
@@ -84,27 +85,29 @@ class CascadeGuard:
         """'' if the alarm on local sensor j may be acted on, else why it is inconsistent."""
         over = global_device_of_local[stat >= threshold]
         if np.unique(over).size > 1:
-            return "alarms on several devices at once"
-        if (stamp - self._last_iso_stamp <= self.window and device_global != self._last_iso_device):
-            return f"a second device alarmed {stamp - self._last_iso_stamp:.3f} s after an isolation"
+            return 'alarms on several devices at once'
+        if stamp - self._last_iso_stamp <= self.window and device_global != self._last_iso_device:
+            return (
+                f'a second device alarmed {stamp - self._last_iso_stamp:.3f} s after an isolation'
+            )
         idx, inv, e0, dof, crit = self._sub[int(self._devices[j])]
         if dof <= 0 or self._k0 is None:
-            return ""
+            return ''
         first = max(onset_k, self._k0, k - RING + 1)
         n = k - first + 1
         if n < 1:
-            return ""
+            return ''
         rows = np.arange(first, k + 1) % RING
         if float(self._scale[rows].mean()) < QUIET_SCALE:
-            return ""
+            return ''
         xbar = self._ring[rows].mean(axis=0)
         total = float(xbar @ xbar)
         xd = xbar[idx]
         r = total - float(xd @ inv @ xd)
         if total > 0 and n * r * dof / e0 > crit and r > RESIDUAL_FRACTION * total:
             return (f"the parity since the onset is not one device's fault (residual "
-                    f"{r / total:.0%} of it over {n} epochs)")
-        return ""
+                    f'{r / total:.0%} of it over {n} epochs)')
+        return ''
 
     def release(self, stat: np.ndarray, threshold: float) -> bool:
         """Unlatch once every statistic is below RELEASE_FRACTION * B; True when it did."""

@@ -1,4 +1,5 @@
-"""Covariance of the fused rate including the sensor errors that parity cannot remove.
+"""
+Covariance of the fused rate including the sensor errors that parity cannot remove.
 
 The LS rate (15) carries, besides noise, the part of misalignment, scale-factor error
 and bias that lies in range(H): H^+ ((I + E_SF)(H_n + H_m) - H_n) w + H^+ b. The
@@ -14,7 +15,8 @@ import numpy as np
 def sensor_error_variance(
     axes: np.ndarray, rate: np.ndarray, misalignment: float, scale_factor: float, bias: float
 ) -> np.ndarray:
-    """Variance of each sensor's error at body rate ``rate`` (rad/s), over the population.
+    """
+    Variance of each sensor's error at body rate ``rate`` (rad/s), over the population.
 
     Misalignment: each axis tilted by an angle of std ``misalignment`` (rad) towards a
     random direction perpendicular to it, giving variance misalignment^2 |w_perp|^2 / 2;
@@ -26,18 +28,21 @@ def sensor_error_variance(
 
 
 def fused_covariance(pinv: np.ndarray, variance: np.ndarray) -> np.ndarray:
-    """pinv diag(variance) pinv^T for independent sensor errors (3 x 3)."""
+    """Pinv diag(variance) pinv^T for independent sensor errors (3 x 3)."""
     return (pinv * variance) @ pinv.T
 
 
 class ErrorBudget:
-    """:func:`sensor_error_variance` for fixed axes and stds, as a callable of the rate.
+    """
+    :func:`sensor_error_variance` for fixed axes and stds, as a callable of the rate.
 
     The per-epoch form (the Monitor's fused covariance): the squared stds are taken once,
     the arithmetic is the function's, term by term, so both give the same bits.
     """
 
-    def __init__(self, axes: np.ndarray, misalignment: float, scale_factor: float, bias: float) -> None:
+    def __init__(
+        self, axes: np.ndarray, misalignment: float, scale_factor: float, bias: float
+    ) -> None:
         self.axes = np.ascontiguousarray(axes, dtype=float)
         self._mis = 0.5 * misalignment**2
         self._sf = scale_factor**2

@@ -1,4 +1,5 @@
-"""Append-only JSON-lines event log: one line per isolation event, fsync'd (issue 5).
+"""
+Append-only JSON-lines event log: one line per isolation event, fsync'd (issue 5).
 
 Each line is a JSON object: the :class:`~redundant_imu_fdi.core.monitor.IsolationEvent`
 fields plus ``"type": "isolation"`` and ``"wall_time"`` (s since the epoch), or a reset
@@ -18,12 +19,12 @@ writable, read-only file system, disk full), so the loss is reported before an e
 from __future__ import annotations
 
 import dataclasses
+from enum import Enum
 import json
 import math
 import os
-import time
-from enum import Enum
 from pathlib import Path
+import time
 from typing import Any, Mapping
 
 
@@ -36,7 +37,7 @@ def _clean(v: Any) -> Any:
         return [_clean(x) for x in v]
     if isinstance(v, Mapping):
         return {str(k): _clean(x) for k, x in v.items()}
-    if hasattr(v, "item") and callable(v.item):  # numpy scalar
+    if hasattr(v, 'item') and callable(v.item):  # numpy scalar
         return _clean(v.item())
     return v
 
@@ -58,8 +59,8 @@ class EventLog:
 
     def _end_partial_line(self) -> None:
         size = os.fstat(self._fd).st_size
-        if size > 0 and os.pread(self._fd, 1, size - 1) != b"\n":
-            self._write_all(b"\n")
+        if size > 0 and os.pread(self._fd, 1, size - 1) != b'\n':
+            self._write_all(b'\n')
 
     def _write_all(self, data: bytes) -> None:
         view = memoryview(data)
@@ -67,7 +68,7 @@ class EventLog:
             view = view[os.write(self._fd, view):]
 
     def _write(self, record: Mapping[str, Any]) -> None:
-        line = (json.dumps(_clean(record), allow_nan=False) + "\n").encode()
+        line = (json.dumps(_clean(record), allow_nan=False) + '\n').encode()
         try:
             if self._torn:
                 self._end_partial_line()
@@ -83,34 +84,34 @@ class EventLog:
         try:
             st, own = os.stat(self.path), os.fstat(self._fd)
         except FileNotFoundError:
-            return f"{self.path} was removed (events go to a deleted file)"
+            return f'{self.path} was removed (events go to a deleted file)'
         except OSError as e:
-            return f"{self.path}: {e.strerror}"
+            return f'{self.path}: {e.strerror}'
         if (st.st_dev, st.st_ino) != (own.st_dev, own.st_ino):
-            return f"{self.path} was replaced (events go to the old file)"
+            return f'{self.path} was replaced (events go to the old file)'
         if not os.access(self.path, os.W_OK):
-            return f"{self.path} is not writable (permissions or immutable)"
+            return f'{self.path} is not writable (permissions or immutable)'
         try:
             fs = os.fstatvfs(self._fd)
         except OSError:
-            return ""
+            return ''
         if fs.f_flag & os.ST_RDONLY:
-            return f"{self.path} is on a read-only file system"
+            return f'{self.path} is on a read-only file system'
         free = fs.f_bavail * fs.f_frsize
         if fs.f_blocks and free < MIN_FREE_BYTES:
-            return f"disk full ({free} bytes free for {self.path})"
-        return ""
+            return f'disk full ({free} bytes free for {self.path})'
+        return ''
 
     def append(self, event: Any) -> dict:
         """Write one isolation event (an IsolationEvent or a mapping of its fields)."""
         d = dataclasses.asdict(event) if dataclasses.is_dataclass(event) else dict(event)
-        record = {"type": "isolation", **d, "wall_time": time.time()}
+        record = {'type': 'isolation', **d, 'wall_time': time.time()}
         self._write(record)
         return record
 
     def append_reset(self, stamp: float) -> dict:
         """Write a reset record: the isolations before it no longer persist."""
-        record = {"type": "reset", "stamp": float(stamp), "wall_time": time.time()}
+        record = {'type': 'reset', 'stamp': float(stamp), 'wall_time': time.time()}
         self._write(record)
         return record
 
@@ -119,7 +120,7 @@ class EventLog:
             os.close(self._fd)
             self._fd = -1
 
-    def __enter__(self) -> "EventLog":
+    def __enter__(self) -> 'EventLog':
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -127,12 +128,12 @@ class EventLog:
 
 
 def read_log(path: str | os.PathLike) -> tuple[list[dict], int]:
-    """(records, number of skipped lines): every line that parses as a JSON object."""
+    """(record, number of skipped lines): every line that parses as a JSON object."""
     p = Path(os.path.expanduser(str(path)))
     if not p.is_file():  # none yet, or a device (/dev/full reads zeros without end)
         return [], 0
     records, skipped = [], 0
-    with open(p, encoding="utf-8", errors="replace") as f:
+    with open(p, encoding='utf-8', errors='replace') as f:
         for line in f:
             line = line.strip()
             if not line:
@@ -155,7 +156,7 @@ def read_events(path: str | os.PathLike) -> list[dict]:
 
 
 def isolated_since_reset(path: str | os.PathLike) -> list[dict]:
-    """The isolation events after the last reset record (what persist_isolations restores)."""
+    """Return the isolations after the last reset record (what persist_isolations restores)."""
     records = read_events(path)
-    last_reset = max((i for i, r in enumerate(records) if r.get("type") == "reset"), default=-1)
-    return [r for r in records[last_reset + 1 :] if r.get("type") == "isolation"]
+    last_reset = max((i for i, r in enumerate(records) if r.get('type') == 'reset'), default=-1)
+    return [r for r in records[last_reset + 1:] if r.get('type') == 'isolation']

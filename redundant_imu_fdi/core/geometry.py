@@ -1,4 +1,5 @@
-"""Sensor geometry and parity space, eqs. (1)-(2).
+"""
+Sensor geometry and parity space, eqs. (1)-(2).
 
 A geometry is the nominal measurement matrix H_n (m x 3): row i is the sensitive axis of
 single-axis sensor i in the body frame. The parity projector V = I - H (H^T H)^-1 H^T is
@@ -33,9 +34,9 @@ PARALLEL_COS = 1.0 - 1e-6
 class Capability(str, Enum):
     """What a set of sensors can still do."""
 
-    ISOLATION = "isolation"  # m >= 5, no two parity directions parallel
-    DETECTION_ONLY = "detection_only"  # m = 4 (or parallel parity directions)
-    NONE = "none"  # m <= 3: a rate solution, no redundancy
+    ISOLATION = 'isolation'  # m >= 5, no two parity directions parallel
+    DETECTION_ONLY = 'detection_only'  # m = 4 (or parallel parity directions)
+    NONE = 'none'  # m <= 3: a rate solution, no redundancy
 
 
 class GeometryError(ValueError):
@@ -55,41 +56,44 @@ class Geometry:
         axes: Sequence[Sequence[float]] | np.ndarray,
         unit_tol: float = 1e-3,
         min_sensors: int = 4,
-        name: str = "sensor_axes",
-    ) -> "Geometry":
-        """Validate axes: shape (m, 3), unit rows within ``unit_tol``, rank 3, m >= min_sensors.
+        name: str = 'sensor_axes',
+    ) -> 'Geometry':
+        """
+        Validate axes: shape (m, 3), unit rows within ``unit_tol``, rank 3, m >= min_sensors.
 
         Axes are normalised after the check, so a row given to 4 decimals (Fig. 3) is
         used as an exact unit vector.
         """
         a = np.asarray(axes, dtype=float)
         if a.ndim != 2 or a.shape[1] != 3:
-            raise GeometryError(f"{name}: expected shape (m, 3), got {a.shape}")
+            raise GeometryError(f'{name}: expected shape (m, 3), got {a.shape}')
         if not np.all(np.isfinite(a)):
-            raise GeometryError(f"{name}: non-finite entries")
+            raise GeometryError(f'{name}: non-finite entries')
         m = a.shape[0]
         if m < min_sensors:
-            raise GeometryError(f"{name}: {m} sensors given, at least {min_sensors} needed for FDI")
+            raise GeometryError(
+                f'{name}: {m} sensors given, at least {min_sensors} needed for FDI'
+            )
         norms = np.linalg.norm(a, axis=1)
         bad = np.flatnonzero(np.abs(norms - 1.0) > unit_tol)
         if bad.size:
             raise GeometryError(
-                f"{name}: row {int(bad[0])} has norm {norms[bad[0]]:.6f}, not a unit vector "
-                f"(tolerance {unit_tol})"
+                f'{name}: row {int(bad[0])} has norm {norms[bad[0]]:.6f}, not a unit vector '
+                f'(tolerance {unit_tol})'
             )
         a = a / norms[:, None]
         if np.linalg.matrix_rank(a, tol=1e-6) < 3:
-            raise GeometryError(f"{name}: axes have rank < 3, the body rate is not observable")
+            raise GeometryError(f'{name}: axes have rank < 3, the body rate is not observable')
         return cls(axes=a, indices=tuple(range(m)))
 
     @classmethod
-    def dodecahedron(cls) -> "Geometry":
-        """The paper's six-gyro dodecahedron (Fig. 3)."""
+    def dodecahedron(cls) -> 'Geometry':
+        """Return the paper's six-gyro dodecahedron, Fig. 3."""
         return cls.from_axes(DODECAHEDRON_AXES)
 
     def __post_init__(self) -> None:
         if not self.indices:
-            object.__setattr__(self, "indices", tuple(range(self.axes.shape[0])))
+            object.__setattr__(self, 'indices', tuple(range(self.axes.shape[0])))
 
     @property
     def m(self) -> int:
@@ -115,7 +119,7 @@ class Geometry:
 
     @cached_property
     def parity_directions(self) -> np.ndarray:
-        """Unit columns of V: the parity signature of a fault on each sensor (m x m)."""
+        """Return the unit columns of V: the parity signature of a fault on each sensor (m x m)."""
         v = self.projector
         return v / np.linalg.norm(v, axis=0, keepdims=True)
 
@@ -137,8 +141,9 @@ class Geometry:
     def can_isolate(self) -> bool:
         return self.capability is Capability.ISOLATION
 
-    def subset(self, keep: Sequence[int]) -> "Geometry":
-        """Geometry of the sensors at local positions ``keep`` (after isolations).
+    def subset(self, keep: Sequence[int]) -> 'Geometry':
+        """
+        Geometry of the sensors at local positions ``keep`` (after isolations).
 
         No m >= 4 check: reconfiguring down to 3 sensors is allowed (no FDI), below 3
         the rate is lost, which is an error.
@@ -146,13 +151,13 @@ class Geometry:
         keep = list(keep)
         a = self.axes[keep]
         if a.shape[0] < 3 or np.linalg.matrix_rank(a, tol=1e-6) < 3:
-            raise GeometryError(f"sensors {keep}: rank < 3, the body rate is not observable")
+            raise GeometryError(f'sensors {keep}: rank < 3, the body rate is not observable')
         return Geometry(axes=a, indices=tuple(self.indices[i] for i in keep))
 
     def parity_std(self, noise_std: np.ndarray) -> np.ndarray:
-        """Standard deviation of each parity component: sqrt(diag(V R V)), R = diag(sigma^2)."""
+        """Return each parity component's std: sqrt(diag(V R V)), R = diag(sigma^2)."""
         v = self.projector
-        return np.sqrt(np.einsum("ij,j,ji->i", v, np.asarray(noise_std, float) ** 2, v))
+        return np.sqrt(np.einsum('ij,j,ji->i', v, np.asarray(noise_std, float) ** 2, v))
 
     def fused(self, rates: np.ndarray) -> np.ndarray:
         """LS body rate (15) for rates of shape (..., m)."""

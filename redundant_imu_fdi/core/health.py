@@ -1,5 +1,9 @@
-"""Sensor health: timeouts, invalid data and counters (in the manner of PX4's DataValidator:
-one class, one flag per failure). Decisions are in the Monitor's module docstring."""
+"""
+Sensor health.
+
+timeouts, invalid data and counters (in the manner of PX4's DataValidator: one class, one flag per
+failure). Decisions are in the Monitor's module docstring.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -8,8 +12,12 @@ from .events import Reason
 
 
 class SensorHealth:
-    """Per-sensor counters and the two failure flags: ``timed_out`` (no valid sample for
-    ``timeout`` s of stamp time) and ``invalid`` (``max_invalid`` invalid samples in a row)."""
+    """
+    Per-sensor counters and the two failure flags.
+
+    ``timed_out`` (no valid sample for ``timeout`` s of stamp time) and ``invalid``
+    (``max_invalid`` invalid samples in a row).
+    """
 
     def __init__(self, m: int, timeout: float, max_invalid: int) -> None:
         self.m = m
@@ -35,8 +43,12 @@ class SensorHealth:
 
     def update(self, stamp: float, valid: np.ndarray, all_valid: bool, invalid: np.ndarray | None,
                active: np.ndarray) -> tuple[float, list[tuple[int, Reason]]]:
-        """Count this epoch; returns the stamp step dt (0 after a restart or a gap longer than
-        the timeout) and the active sensors that fail now, with their reason."""
+        """
+        Count this epoch.
+
+        Returns the stamp step dt (0 after a restart or a gap longer than the timeout) and the
+        active sensors that fail now, with their reason.
+        """
         self.epochs += 1
         if all_valid:  # the common epoch: no counter but samples moves, no clock can expire
             self.samples += 1

@@ -1,4 +1,5 @@
-"""Kalman filters for the uncertain factors in the parity vector, eqs. (12)-(19).
+"""
+Kalman filters for the uncertain factors in the parity vector, eqs. (12)-(19).
 
 Model (12), (16)::
 
@@ -33,7 +34,8 @@ from .geometry import Geometry
 
 @dataclass(frozen=True)
 class KalmanConfig:
-    """Model parameters of (17)-(19); the node's kf_tau, kf_x_std, kf_bias_std, kf_bias_walk.
+    """
+    Model parameters of (17)-(19); the node's kf_tau, kf_x_std, kf_bias_std, kf_bias_walk.
 
     tau: s, correlation time of the Markov model of x (17). Its process noise lets
         C x drift by about x_std |w| sqrt(2 t / tau) in t seconds; at 30 deg/s that is
@@ -55,12 +57,12 @@ class KalmanConfig:
     bias_walk: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("tau", "x_std", "bias_std"):
+        for name in ('tau', 'x_std', 'bias_std'):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+                raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
         if not (np.isfinite(self.bias_walk) and self.bias_walk >= 0):
-            raise ValueError(f"bias_walk: must be finite and >= 0, got {self.bias_walk!r}")
+            raise ValueError(f'bias_walk: must be finite and >= 0, got {self.bias_walk!r}')
 
 
 class _ParityFilter:
@@ -75,12 +77,12 @@ class _ParityFilter:
     ) -> None:
         m = geometry.m
         if m < 4:
-            raise ValueError(f"geometry: {m} sensors, the parity filter needs at least 4")
+            raise ValueError(f'geometry: {m} sensors, the parity filter needs at least 4')
         noise = np.broadcast_to(np.asarray(noise_std, dtype=float), (m,)).copy()
         if not np.all(np.isfinite(noise) & (noise > 0)):
-            raise ValueError(f"noise_std: must be finite and > 0 for all {m} sensors")
+            raise ValueError(f'noise_std: must be finite and > 0 for all {m} sensors')
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt: must be finite and > 0, got {dt!r}")
+            raise ValueError(f'dt: must be finite and > 0, got {dt!r}')
         self.geometry = geometry
         self.noise_std = noise
         self.dt = float(dt)
@@ -97,7 +99,7 @@ class _ParityFilter:
         self.innovation_cov = np.zeros((self.r, self.r))
 
     def set_noise(self, noise_std: np.ndarray) -> None:
-        """New white-noise std per sensor (estimated at the end of calibration)."""
+        """Set a new white-noise std per sensor (estimated at the end of calibration)."""
         self.noise_std = np.asarray(noise_std, dtype=float).copy()
         self._r_y = (self._u * self.noise_std**2) @ self._u.T
 
@@ -122,8 +124,9 @@ class _ParityFilter:
 
     # subclasses provide predict, update, x, b, P, _set_augmented
 
-    def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> "_ParityFilter":
-        """Filter for the sensors at local positions ``keep`` (reconfiguration).
+    def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> '_ParityFilter':
+        """
+        Filter for the sensors at local positions ``keep`` (reconfiguration).
 
         With V' the new projector and S the row selection, V' H'_n = 0 gives
         V' X[keep] = V' (H*_m)[keep] and V' b[keep] = V' (b*_s)[keep] exactly, so
@@ -133,11 +136,11 @@ class _ParityFilter:
         """
         keep = [int(i) for i in keep]
         if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
-            raise ValueError(f"keep: {keep} are not distinct positions in 0..{self.m - 1}")
+            raise ValueError(f'keep: {keep} are not distinct positions in 0..{self.m - 1}')
         if new_geometry.m != len(keep) or not np.allclose(
             new_geometry.axes, self.geometry.axes[keep], atol=1e-12
         ):
-            raise ValueError("new_geometry: axes are not those of the kept sensors")
+            raise ValueError('new_geometry: axes are not those of the kept sensors')
         new = type(self)(new_geometry, self.noise_std[keep], self.dt, self.config)
         vp = new_geometry.projector
         tb = np.zeros((new.m, self.m))  # V' S
@@ -145,18 +148,19 @@ class _ParityFilter:
         tx = np.kron(tb, np.eye(3))
         t = np.zeros((4 * new.m, 4 * self.m))
         t[: new.n, : self.n] = tx
-        t[new.n :, self.n :] = tb
+        t[new.n:, self.n:] = tb
         z = t @ np.concatenate([self.x, self.b])
         p = t @ self.P @ t.T
         null = np.eye(new.m) - vp
         p[: new.n, : new.n] += self.config.x_std**2 * np.kron(null, np.eye(3))
-        p[new.n :, new.n :] += self.config.bias_std**2 * null
+        p[new.n:, new.n:] += self.config.bias_std**2 * null
         new._set_augmented(z, 0.5 * (p + p.T))
         return new
 
 
 class TwoStageKalmanFilter(_ParityFilter):
-    """Optimal two-stage Kalman estimator (Hsieh & Chen, IEEE TAC 44(1), 1999).
+    """
+    Optimal two-stage Kalman estimator (Hsieh & Chen, IEEE TAC 44(1), 1999).
 
     A modified bias-free filter (x_bar, P_bar) and a bias filter (b_hat, P_b), coupled by
     the blending matrix ``blend`` (their V_k): x_hat = x_bar + blend b_hat,
@@ -200,8 +204,12 @@ class TwoStageKalmanFilter(_ParityFilter):
         self.P_bar[self._diag_n, self._diag_n] += self._qx
 
     def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
-        """Measurement update; ``extra_var`` (rad/s)^2 is an isotropic model-error variance
-        per sensor added to R this epoch (core/variance.py): U (s^2 I) U^T = s^2 I."""
+        """
+        Measurement update.
+
+        ``extra_var`` (rad/s)^2 is an isotropic model-error variance per sensor added to R this
+        epoch (core/variance.py): U (s^2 I) U^T = s^2 I.
+        """
         # Both gains come from one batched solve: on (m-3) x (m-3) systems the call
         # overhead of np.linalg.solve, not the flops, is the cost.
         m = self.m
@@ -314,7 +322,7 @@ class AugmentedKalmanFilter(_ParityFilter):
 
     @property
     def b(self) -> np.ndarray:
-        return self.z[self.n :].copy()
+        return self.z[self.n:].copy()
 
     @property
     def P(self) -> np.ndarray:

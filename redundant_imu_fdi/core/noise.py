@@ -1,13 +1,13 @@
-"""White noise of each sensor, learned from data during calibration (issue 9 item 1).
+"""
+White noise of each sensor, learned from data during calibration (issue 9 item 1).
 
-Parity components carry the noise of every sensor: diag(V R V) = (V o V) sigma^2
-(o the element-wise product), R = diag(sigma^2). Each component's variance is measured
-robustly (1.4826 MAD: outliers and saturation do not move a median), then the linear
-system is solved for sigma^2 >= 0 (NNLS). Motion does not inflate the estimate: the
-compensated parity removes X w + b, and only the quieter half of the second half of
-calibration, ranked by the change of the LS rate (angular acceleration), enters. Ranking by the rate estimate
-does not bias the parity's noise: with equal noise H^+ and V project onto orthogonal
-subspaces, so the two are independent.
+Parity components carry the noise of every sensor: diag(V R V) = (V o V) sigma^2 (o the
+element-wise product), R = diag(sigma^2). Each component's variance is measured robustly (1.4826
+MAD: outliers and saturation do not move a median), then the linear system is solved for sigma^2 >=
+0 (NNLS). Motion does not inflate the estimate: the compensated parity removes X w + b, and only
+the quieter half of the second half of calibration, ranked by the change of the LS rate (angular
+acceleration), enters. Ranking by the rate estimate does not bias the parity's noise: with equal
+noise H^+ and V project onto orthogonal subspaces, so the two are independent.
 """
 from __future__ import annotations
 
@@ -32,16 +32,17 @@ def robust_std(x: np.ndarray, axis: int = 0) -> np.ndarray:
 
 def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.ndarray,
                        n: int) -> np.ndarray:
-    """sigma (m,) from the parity components' robust std s_i over n epochs.
+    """
+    Sigma (m,) from the parity components' robust std s_i over n epochs.
 
-    Equal noise gives s_i^2 = sigma^2 V_ii. That model stands unless some component
-    departs from the common level sigma_c^2 = sum(s^2 V_ii) / sum(V_ii^2) by more than
-    EQUAL_TOL or 3 standard errors (MAD_SE / sqrt(n)), whichever is larger: on a skewed set every component mixes all sensors
-    and a per-sensor solve amplifies sampling error (the dodecahedron: +-30 % per sensor
-    from 250 epochs, some driven to 0). Otherwise (V o V) sigma^2 = s^2 by NNLS, no sensor
-    below half the common level. Either way sigma is then scaled up until every
-    component's implied std covers its measured one (the test never runs below what the
-    data show), and floored at ``floor`` (LSB / sqrt 12 where the quantization is known).
+    Equal noise gives s_i^2 = sigma^2 V_ii. That model stands unless some component departs from
+    the common level sigma_c^2 = sum(s^2 V_ii) / sum(V_ii^2) by more than EQUAL_TOL or 3 standard
+    errors (MAD_SE / sqrt(n)), whichever is larger: on a skewed set every component mixes all
+    sensors and a per-sensor solve amplifies sampling error (the dodecahedron: +-30 % per sensor
+    from 250 epochs, some driven to 0). Otherwise (V o V) sigma^2 = s^2 by NNLS, no sensor below
+    half the common level. Either way sigma is then scaled up until every component's implied std
+    covers its measured one (the test never runs below what the data show), and floored at
+    ``floor`` (LSB / sqrt 12 where the quantization is known).
     """
     s = np.asarray(parity_std, float)
     s2 = s**2
@@ -53,8 +54,8 @@ def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.
     else:
         sig2, _ = nnls(projector**2, s2)
         sig = np.sqrt(np.maximum(sig2, 0.25 * common))
-    implied = np.sqrt(np.einsum("ij,j,ji->i", projector, sig**2, projector))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    implied = np.sqrt(np.einsum('ij,j,ji->i', projector, sig**2, projector))
+    with np.errstate(divide='ignore', invalid='ignore'):
         k = np.nanmax(np.where(implied > 0, s / implied, np.nan), initial=1.0)
     sig = sig * max(1.0, float(k))
     # no filter or test is defined at 0 (noise-free data): at least 1e-15 rad/s
@@ -62,16 +63,23 @@ def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.
 
 
 def provisional_noise(parity: np.ndarray, projector: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """A first estimate from the first epochs of calibration, before the filter runs:
-    first differences remove the bias (var of a difference = 2 var)."""
+    """
+    Return a first estimate from the first epochs of calibration, before the filter runs.
+
+    First differences remove the bias (var of a difference = 2 var).
+    """
     d = np.diff(parity, axis=0)
     return solve_sensor_noise(robust_std(d) / np.sqrt(2.0), projector, floor, d.shape[0])
 
 
 def calibrated_noise(parity: np.ndarray, rates: np.ndarray, projector: np.ndarray,
                      floor: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """The estimate at the end of calibration from compensated parities (n, m) and the LS
-    rates (n, 3) of the same epochs; returns (sigma, the measured parity stds, epochs used)."""
+    """
+    Estimate the noise at the end of calibration from compensated parities (n, m).
+
+    Also takes the LS rates (n, 3) of the same epochs; returns (sigma, the measured parity
+    stds, epochs used).
+    """
     # the second half: the filter has converged there (its first seconds in motion leave
     # the compensation off)
     half = parity.shape[0] // 2
@@ -87,16 +95,18 @@ def calibrated_noise(parity: np.ndarray, rates: np.ndarray, projector: np.ndarra
 
 def noise_in_use(configured: np.ndarray, estimate: np.ndarray, parity_std: np.ndarray,
                  projector: np.ndarray, n_used: int) -> np.ndarray:
-    """The test never runs below what the data show. The data judge the configured noise
-    where they measure it well, per parity component (relative standard error
-    MAD_SE / sqrt(n); a per-sensor estimate is far noisier on a skewed set, since the
-    solve separates sensors that every component mixes): the configured values stand if
-    no component's measured std exceeds the one they imply by more than 3 standard
-    errors; otherwise each sensor gets the larger of configured and estimated. 0 = not
-    configured: the estimate."""
+    """
+    Return the test never runs below what the data show.
+
+    The data judge the configured noise where they measure it well, per parity component (relative
+    standard error MAD_SE / sqrt(n); a per-sensor estimate is far noisier on a skewed set, since
+    the solve separates sensors that every component mixes): the configured values stand if no
+    component's measured std exceeds the one they imply by more than 3 standard errors; otherwise
+    each sensor gets the larger of configured and estimated. 0 = not configured: the estimate.
+    """
     if np.any(configured <= 0):
         return np.where(configured > 0, np.maximum(configured, estimate), estimate)
-    implied = np.sqrt(np.einsum("ij,j,ji->i", projector, configured**2, projector))
+    implied = np.sqrt(np.einsum('ij,j,ji->i', projector, configured**2, projector))
     if np.all(parity_std <= implied * (1.0 + 3.0 * MAD_SE / np.sqrt(max(n_used, 1)))):
         return configured.copy()
     return np.maximum(configured, estimate)

@@ -1,4 +1,5 @@
-"""Modified SPRT (4)-(6) and the Advanced SPRT on the controlled parity (22)-(24).
+"""
+Modified SPRT (4)-(6) and the Advanced SPRT on the controlled parity (22)-(24).
 
 Batched: every array has any leading batch shape and the sensors on the last axis, so
 the Monitor (batch shape ``()``) and the vectorized Monte Carlo (batch shape
@@ -26,7 +27,8 @@ class SPRTState:
 def isolation_alarm(
     stat: np.ndarray, threshold: float, isolating: bool
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Alarm when any statistic is at/over ``threshold``; index of the largest, else -1.
+    """
+    Alarm when any statistic is at/over ``threshold``; index of the largest, else -1.
 
     With a non-isolating geometry the alarm is raised with index -1 ("detected, not
     isolable"). The largest statistic is the one isolated: a single fault at a time.
@@ -43,21 +45,26 @@ def isolation_alarm(
 
 def per_sensor(value: float | np.ndarray, m: int, name: str) -> np.ndarray:
     """One value or one per sensor -> (m,) positive finite floats (edge validation)."""
-    v = np.broadcast_to(np.asarray(value, dtype=float), (m,)) if np.ndim(value) == 0 else np.asarray(value, float)
+    v = (
+        np.broadcast_to(np.asarray(value, dtype=float), (m,))
+        if np.ndim(value) == 0
+        else np.asarray(value, float)
+    )
     if v.shape != (m,):
-        raise ValueError(f"{name}: expected 1 or {m} values, got shape {v.shape}")
+        raise ValueError(f'{name}: expected 1 or {m} values, got shape {v.shape}')
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        raise ValueError(f"{name}: must be finite and > 0, got {v}")
+        raise ValueError(f'{name}: must be finite and > 0, got {v}')
     return v.copy()
 
 
 def check_geometry(geometry: Geometry) -> None:
     if not geometry.can_detect:
-        raise ValueError(f"geometry: {geometry.m} sensors have no redundancy, nothing to detect")
+        raise ValueError(f'geometry: {geometry.m} sensors have no redundancy, nothing to detect')
 
 
 class ParitySPRT:
-    """Modified SPRT (4)-(6) per parity component; ``controlled=True`` is the Advanced SPRT.
+    """
+    Modified SPRT (4)-(6) per parity component; ``controlled=True`` is the Advanced SPRT.
 
     llr_i <- max(0, llr_i + (a1_i / sigma_p,i^2) (|p*_i| - a1_i / 2))
 
@@ -83,7 +90,7 @@ class ParitySPRT:
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
 
-    name = "sprt"
+    name = 'sprt'
 
     def __init__(
         self,
@@ -95,12 +102,14 @@ class ParitySPRT:
     ) -> None:
         check_geometry(geometry)
         m = geometry.m
-        noise = per_sensor(noise_std, m, "noise_std")
+        noise = per_sensor(noise_std, m, 'noise_std')
         if not (np.isfinite(design_fault_ratio) and design_fault_ratio > 0):
-            raise ValueError(f"design_fault_ratio: must be finite and > 0, got {design_fault_ratio}")
+            raise ValueError(
+                f'design_fault_ratio: must be finite and > 0, got {design_fault_ratio}'
+            )
         if not (np.isfinite(threshold) and threshold > 0):
-            raise ValueError(f"threshold: must be finite and > 0, got {threshold}")
-        self.name = "advanced" if controlled else "modified"
+            raise ValueError(f'threshold: must be finite and > 0, got {threshold}')
+        self.name = 'advanced' if controlled else 'modified'
         self.m = m
         self.threshold = float(threshold)
         self.isolating = geometry.capability is Capability.ISOLATION
@@ -122,7 +131,7 @@ class ParitySPRT:
         )
 
     def control(self, parity: np.ndarray) -> np.ndarray:
-        """Controlled parity p* (22)-(24) of parity (..., m)."""
+        """Control parity p* (22)-(24) of parity (..., m)."""
         a = np.abs(parity)
         if a.ndim == 1:  # one epoch: the same test without the broadcast
             clamp = a > self._half

@@ -1,4 +1,5 @@
-"""ArduPilot DataFlash logs (.bin), read with pymavlink's DFReader.
+"""
+ArduPilot DataFlash logs (.bin), read with pymavlink's DFReader.
 
 IMU messages: one "IMU" type with an instance field ``I`` (ArduPilot 4.x), or IMU, IMU2,
 IMU3 (older logs: instances 0, 1, 2). Fields TimeUS (us since boot; TimeMS in the oldest
@@ -20,32 +21,43 @@ DFReader a time base, is info['start_utc'] (import uses it as --stamp0).
 """
 from __future__ import annotations
 
+from pathlib import Path
 import re
 import struct
-from pathlib import Path
 
 import numpy as np
 
 from .recording import ImuRecording, ImuStream
 
 LOW_RATE_HZ = 50.0
-_NP = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "q": "<i8", "Q": "<u8",
-       "f": "<f4", "d": "<f8", "e": "<f2"}
+_NP = {
+    'b': 'i1',
+    'B': 'u1',
+    'h': '<i2',
+    'H': '<u2',
+    'i': '<i4',
+    'I': '<u4',
+    'q': '<i8',
+    'Q': '<u8',
+    'f': '<f4',
+    'd': '<f8',
+    'e': '<f2',
+}
 
 
 def _fields(fmt) -> list[tuple[str, int, str, float | None]]:
     """(column, byte offset in the body, numpy dtype, multiplier) of a DFFormat."""
     out, offset = [], 0
-    tokens = re.findall(r"(\d*)([a-zA-Z?])", fmt.msg_struct.lstrip("<"))
+    tokens = re.findall(r'(\d*)([a-zA-Z?])', fmt.msg_struct.lstrip('<'))
     for (count, code), name, mult in zip(tokens, fmt.columns, fmt.msg_mults):
-        size = struct.calcsize("<" + count + code)
-        out.append((name, offset, f"S{size}" if code == "s" else _NP[code], mult))
+        size = struct.calcsize('<' + count + code)
+        out.append((name, offset, f'S{size}' if code == 's' else _NP[code], mult))
         offset += size
     return out
 
 
 def _columns(reader, buf: np.ndarray, mtype: int, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The named columns of every complete message of type ``mtype``."""
+    """Return the named columns of every complete message of type ``mtype``."""
     fmt = reader.formats[mtype]
     offs = np.asarray(reader.offsets[mtype], dtype=np.int64)
     offs = offs[offs + fmt.len <= buf.shape[0]]  # a message cut by the end of the file is dropped
@@ -65,38 +77,41 @@ def _columns(reader, buf: np.ndarray, mtype: int, names: tuple[str, ...]) -> dic
 
 
 def _params(reader, buf: np.ndarray) -> dict[str, float]:
-    mtype = reader.name_to_id.get("PARM")
+    mtype = reader.name_to_id.get('PARM')
     if mtype is None:
         return {}
-    cols = _columns(reader, buf, mtype, ("Name", "Value"))
-    if "Name" not in cols:
+    cols = _columns(reader, buf, mtype, ('Name', 'Value'))
+    if 'Name' not in cols:
         return {}
-    return {n.split(b"\0", 1)[0].decode("ascii", "replace"): float(v) for n, v in zip(cols["Name"], cols["Value"])}
+    return {
+        n.split(b'\0', 1)[0].decode('ascii', 'replace'): float(v)
+        for n, v in zip(cols['Name'], cols['Value'])
+    }
 
 
 def _start_utc(reader, t0_us: float) -> float | None:
     from pymavlink.DFReader import DFReaderClock_usec
 
-    clock = getattr(reader, "clock", None)
+    clock = getattr(reader, 'clock', None)
     if isinstance(clock, DFReaderClock_usec) and clock.timebase > 1e9:
         return float(clock.timebase + t0_us * 1e-6)
     return None
 
 
 def _instances(reader, buf) -> dict[int, dict[str, np.ndarray]]:
-    """instance -> columns (time in us, gyro, accel)."""
-    want = ("TimeUS", "TimeMS", "I", "GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ")
+    """Instance -> columns (time in us, gyro, accel)."""
+    want = ('TimeUS', 'TimeMS', 'I', 'GyrX', 'GyrY', 'GyrZ', 'AccX', 'AccY', 'AccZ')
     found: dict[int, dict[str, np.ndarray]] = {}
     names = reader.name_to_id
-    imu = names.get("IMU")
-    if imu is not None and "I" in reader.formats[imu].columns:
+    imu = names.get('IMU')
+    if imu is not None and 'I' in reader.formats[imu].columns:
         cols = _columns(reader, buf, imu, want)
-        inst = cols["I"].astype(int)
+        inst = cols['I'].astype(int)
         for i in np.unique(inst):
             k = inst == i
             found[int(i)] = {c: v[k] for c, v in cols.items()}
         return found
-    for i, name in enumerate(("IMU", "IMU2", "IMU3", "IMU4")):
+    for i, name in enumerate(('IMU', 'IMU2', 'IMU3', 'IMU4')):
         if name in names:
             found[i] = _columns(reader, buf, names[name], want)
     return found
@@ -109,56 +124,72 @@ def load_recording(path: Path) -> ImuRecording:
     try:
         reader = DFReader_binary(str(path), zero_time_base=False)
     except Exception as e:  # noqa: BLE001 - pymavlink raises what it meets
-        raise ValueError(f"{path}: not a readable DataFlash log ({type(e).__name__}: {e})") from None
+        raise ValueError(
+            f'{path}: not a readable DataFlash log ({type(e).__name__}: {e})'
+        ) from None
     buf = np.frombuffer(reader.data_map, np.uint8)
     try:
         found = _instances(reader, buf)
         params = _params(reader, buf)
         if not found:
-            types = ", ".join(sorted(reader.name_to_id)) or "none"
-            raise ValueError(f"{path}: no IMU message (IMU, IMU2, IMU3) in the log; message types: {types}")
+            types = ', '.join(sorted(reader.name_to_id)) or 'none'
+            raise ValueError(
+                f'{path}: no IMU message (IMU, IMU2, IMU3) in the log; message types: {types}'
+            )
         time_us = {}
         for i, c in found.items():
-            if "GyrX" not in c:
-                raise ValueError(f"{path}: IMU instance {i} has no GyrX/GyrY/GyrZ columns")
-            if "TimeUS" in c:
-                time_us[i] = c["TimeUS"].astype(np.float64)
-            elif "TimeMS" in c:
-                time_us[i] = c["TimeMS"].astype(np.float64) * 1e3
+            if 'GyrX' not in c:
+                raise ValueError(f'{path}: IMU instance {i} has no GyrX/GyrY/GyrZ columns')
+            if 'TimeUS' in c:
+                time_us[i] = c['TimeUS'].astype(np.float64)
+            elif 'TimeMS' in c:
+                time_us[i] = c['TimeMS'].astype(np.float64) * 1e3
             else:
-                raise ValueError(f"{path}: IMU instance {i} has no TimeUS or TimeMS column")
+                raise ValueError(f'{path}: IMU instance {i} has no TimeUS or TimeMS column')
         t0 = min(float(t[0]) for t in time_us.values() if t.size)
         imus, warnings = [], []
         for i in sorted(found):
             c = found[i]
-            order = np.argsort(time_us[i], kind="stable")
+            order = np.argsort(time_us[i], kind='stable')
             t = (time_us[i][order] - t0) * 1e-6
-            gyro = np.stack([c["GyrX"], c["GyrY"], c["GyrZ"]], axis=1)[order].astype(np.float64)
-            accel = (np.stack([c["AccX"], c["AccY"], c["AccZ"]], axis=1)[order].astype(np.float64)
-                     if "AccX" in c else None)
+            gyro = np.stack([c['GyrX'], c['GyrY'], c['GyrZ']], axis=1)[order].astype(np.float64)
+            accel = (np.stack([c['AccX'], c['AccY'], c['AccZ']], axis=1)[order].astype(np.float64)
+                     if 'AccX' in c else None)
             gyro[:, 1:] *= -1.0  # FRD -> FLU
             if accel is not None:
                 accel[:, 1:] *= -1.0
-            stream = ImuStream(name=f"imu_{i}", t=t, gyro=gyro, rotation=np.eye(3), accel=accel)
+            stream = ImuStream(name=f'imu_{i}', t=t, gyro=gyro, rotation=np.eye(3), accel=accel)
             imus.append(stream)
             rate = stream.sample_rate()
             if stream.n > 1 and rate < LOW_RATE_HZ:
-                warnings.append(f"imu_{i}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): a short fault "
-                                f"can fall between samples; raise the IMU logging rate (LOG_BITMASK)")
+                warnings.append(
+                    f'imu_{i}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): a short fault '
+                    f'can fall between samples; raise the IMU logging rate (LOG_BITMASK)'
+                )
         if len(imus) < 2:
-            warnings.append(f"{len(imus)} IMU in the log: no redundancy to check")
-        orient = params.get("AHRS_ORIENTATION")
-        mounting = ("identity in the body frame: ArduPilot logs IMU already rotated to the body frame"
-                    + (f" (AHRS_ORIENTATION = {orient:g}, applied by the autopilot)" if orient is not None
-                       else "; the log has no AHRS_ORIENTATION"))
-        info = {"imu_messages": sum(s.n for s in imus), "instances": len(imus), "mounting": mounting,
-                "warnings": warnings, "frame": "FRD logged, converted to FLU (y, z negated)"}
+            warnings.append(f'{len(imus)} IMU in the log: no redundancy to check')
+        orient = params.get('AHRS_ORIENTATION')
+        mounting = (
+            'identity in the body frame: ArduPilot logs IMU already rotated to the body frame'
+            + (
+                f' (AHRS_ORIENTATION = {orient:g}, applied by the autopilot)'
+                if orient is not None
+                else '; the log has no AHRS_ORIENTATION'
+            )
+        )
+        info = {
+            'imu_messages': sum(s.n for s in imus),
+            'instances': len(imus),
+            'mounting': mounting,
+            'warnings': warnings,
+            'frame': 'FRD logged, converted to FLU (y, z negated)',
+        }
         if orient is not None:
-            info["AHRS_ORIENTATION"] = orient
+            info['AHRS_ORIENTATION'] = orient
         utc = _start_utc(reader, t0)
         if utc is not None:
-            info["start_utc"] = utc
-        return ImuRecording(str(path), "ardupilot", tuple(imus), info)
+            info['start_utc'] = utc
+        return ImuRecording(str(path), 'ardupilot', tuple(imus), info)
     finally:
         del buf  # the file's mapping cannot close while numpy holds a view of it
         try:

@@ -1,4 +1,5 @@
-"""CSV tables: a time column and named channels, described by a small YAML mapping.
+"""
+CSV tables: a time column and named channels, described by a small YAML mapping.
 
 The mapping is the --mapping file, else FILE.yaml beside FILE.csv (data.csv -> data.yaml)::
 
@@ -11,7 +12,8 @@ The mapping is the --mapping file, else FILE.yaml beside FILE.csv (data.csv -> d
       imu_a:
         gyro: [gx_a, gy_a, gz_a]       # column names, the IMU's x, y, z
         accel: [ax_a, ay_a, az_a]      # optional
-        rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # optional: rows = the IMU's axes in the body frame
+        rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # optional: rows = the IMU's axes
+                                                      # in the body frame
         saturation_limit: 34.9         # optional, in gyro_unit
       imu_b: {gyro: [gx_b, gy_b, gz_b]}
 
@@ -32,14 +34,14 @@ import numpy as np
 from .frames import FRD_TO_FLU
 from .recording import ImuRecording, ImuStream
 
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
-ACCEL_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665}
-FRAMES = ("flu", "frd")
+TIME_UNITS = {'s': 1.0, 'ms': 1e-3, 'us': 1e-6, 'ns': 1e-9}
+GYRO_UNITS = {'rad/s': 1.0, 'deg/s': math.pi / 180.0}
+ACCEL_UNITS = {'m/s^2': 1.0, 'm/s2': 1.0, 'g': 9.80665}
+FRAMES = ('flu', 'frd')
 
 
 def mapping_path(path: Path) -> Path:
-    return path.with_suffix(".yaml")
+    return path.with_suffix('.yaml')
 
 
 def _choice(m: dict, key: str, table, default: str) -> Any:
@@ -51,10 +53,12 @@ def _choice(m: dict, key: str, table, default: str) -> Any:
 
 def _columns(v: Any, where: str, header: list[str]) -> list[int]:
     if not (isinstance(v, (list, tuple)) and len(v) == 3 and all(isinstance(c, str) for c in v)):
-        raise ValueError(f"mapping {where}: expected three column names, got {v!r}")
+        raise ValueError(f'mapping {where}: expected three column names, got {v!r}')
     missing = [c for c in v if c not in header]
     if missing:
-        raise ValueError(f"mapping {where}: column {missing[0]!r} not in the CSV header ({', '.join(header)})")
+        raise ValueError(
+            f"mapping {where}: column {missing[0]!r} not in the CSV header ({', '.join(header)})"
+        )
     return [header.index(c) for c in v]
 
 
@@ -64,28 +68,30 @@ def _read_mapping(path: Path) -> dict:
     try:
         m = yaml.safe_load(path.read_text())
     except OSError as e:
-        raise ValueError(f"{path}: cannot read the mapping ({e.strerror or e})") from None
+        raise ValueError(f'{path}: cannot read the mapping ({e.strerror or e})') from None
     except yaml.YAMLError as e:
         raise ValueError(f"{path}: bad YAML ({' '.join(str(e).split())})") from None
-    if not isinstance(m, dict) or not isinstance(m.get("imus"), dict) or not m["imus"]:
-        raise ValueError(f"{path}: mapping imus: expected a map of IMU name -> {{gyro: [x, y, z]}}")
+    if not isinstance(m, dict) or not isinstance(m.get('imus'), dict) or not m['imus']:
+        raise ValueError(
+            f'{path}: mapping imus: expected a map of IMU name -> {{gyro: [x, y, z]}}'
+        )
     return m
 
 
 def _table(path: Path, delimiter: str) -> tuple[list[str], np.ndarray]:
-    """The header and the cells as floats (NaN where empty or not a number)."""
+    """Return the header and the cells as floats (NaN where empty or not a number)."""
     try:
-        with open(path, newline="") as f:
+        with open(path, newline='') as f:
             rows = list(csv.reader(f, delimiter=delimiter))
     except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise ValueError(f"{path}: not a readable CSV ({e})") from None
+        raise ValueError(f'{path}: not a readable CSV ({e})') from None
     if not rows:
-        raise ValueError(f"{path}: empty file")
+        raise ValueError(f'{path}: empty file')
     header = [h.strip() for h in rows[0]]
     data = np.full((len(rows) - 1, len(header)), np.nan)
     for r, row in enumerate(rows[1:]):
         if len(row) > len(header):
-            raise ValueError(f"{path}: row {r + 2} has {len(row)} cells, the header {len(header)}")
+            raise ValueError(f'{path}: row {r + 2} has {len(row)} cells, the header {len(header)}')
         for c, cell in enumerate(row):
             try:
                 data[r, c] = float(cell)
@@ -98,40 +104,42 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
     path = Path(path)
     mpath = Path(mapping) if mapping is not None else mapping_path(path)
     if mapping is None and not mpath.exists():
-        raise ValueError(f"{path}: no mapping ({mpath.name} beside it, or give --mapping FILE)")
+        raise ValueError(f'{path}: no mapping ({mpath.name} beside it, or give --mapping FILE)')
     m = _read_mapping(mpath)
-    header, data = _table(path, str(m.get("delimiter", ",")))
-    time = m.get("time", {})
-    if not isinstance(time, dict) or not isinstance(time.get("column"), str):
-        raise ValueError("mapping time: expected {column: NAME, unit: s|ms|us|ns}")
-    if time["column"] not in header:
-        raise ValueError(f"mapping time.column: {time['column']!r} not in the CSV header ({', '.join(header)})")
-    t_scale = _choice(time, "unit", TIME_UNITS, "s")
-    g_scale = _choice(m, "gyro_unit", GYRO_UNITS, "rad/s")
-    a_scale = _choice(m, "accel_unit", ACCEL_UNITS, "m/s^2")
-    frd = _choice(m, "frame", FRAMES, "flu") == "frd"
-    t_all = data[:, header.index(time["column"])] * t_scale
+    header, data = _table(path, str(m.get('delimiter', ',')))
+    time = m.get('time', {})
+    if not isinstance(time, dict) or not isinstance(time.get('column'), str):
+        raise ValueError('mapping time: expected {column: NAME, unit: s|ms|us|ns}')
+    if time['column'] not in header:
+        raise ValueError(
+            f"mapping time.column: {time['column']!r} not in the CSV header ({', '.join(header)})"
+        )
+    t_scale = _choice(time, 'unit', TIME_UNITS, 's')
+    g_scale = _choice(m, 'gyro_unit', GYRO_UNITS, 'rad/s')
+    a_scale = _choice(m, 'accel_unit', ACCEL_UNITS, 'm/s^2')
+    frd = _choice(m, 'frame', FRAMES, 'flu') == 'frd'
+    t_all = data[:, header.index(time['column'])] * t_scale
     good_t = np.isfinite(t_all)
     if not np.any(good_t):
         raise ValueError(f"{path}: no numeric time in column {time['column']!r}")
     t0 = float(np.min(t_all[good_t]))
     imus = []
-    for name, spec in m["imus"].items():
-        where = f"imus.{name}"
+    for name, spec in m['imus'].items():
+        where = f'imus.{name}'
         if not isinstance(spec, dict):
-            raise ValueError(f"mapping {where}: expected {{gyro: [x, y, z], ...}}")
-        g = _columns(spec.get("gyro"), f"{where}.gyro", header)
+            raise ValueError(f'mapping {where}: expected {{gyro: [x, y, z], ...}}')
+        g = _columns(spec.get('gyro'), f'{where}.gyro', header)
         gyro = data[:, g] * g_scale
         keep = good_t & np.all(np.isfinite(gyro), axis=1)
         accel = None
-        if spec.get("accel") is not None:
-            accel = data[:, _columns(spec["accel"], f"{where}.accel", header)][keep] * a_scale
+        if spec.get('accel') is not None:
+            accel = data[:, _columns(spec['accel'], f'{where}.accel', header)][keep] * a_scale
         try:
-            rot = np.asarray(spec.get("rotation", np.eye(3)), float).reshape(3, 3)
+            rot = np.asarray(spec.get('rotation', np.eye(3)), float).reshape(3, 3)
         except ValueError:
-            raise ValueError(f"mapping {where}.rotation: expected 3 rows of 3 numbers") from None
+            raise ValueError(f'mapping {where}.rotation: expected 3 rows of 3 numbers') from None
         gyro, t = gyro[keep], t_all[keep] - t0
-        order = np.argsort(t, kind="stable")
+        order = np.argsort(t, kind='stable')
         gyro, t = gyro[order], t[order]
         if accel is not None:
             accel = accel[order]
@@ -140,17 +148,32 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
             if accel is not None:
                 accel[:, 1:] *= -1.0
             rot = FRD_TO_FLU @ rot @ FRD_TO_FLU
-        limit = spec.get("saturation_limit", 0.0)
+        limit = spec.get('saturation_limit', 0.0)
         if not isinstance(limit, (int, float)) or limit < 0:
-            raise ValueError(f"mapping {where}.saturation_limit: expected a number >= 0, got {limit!r}")
+            raise ValueError(
+                f'mapping {where}.saturation_limit: expected a number >= 0, got {limit!r}'
+            )
         sat = None if not limit else np.abs(gyro) >= limit * g_scale
         try:
-            imus.append(ImuStream(name=str(name), t=t, gyro=gyro, rotation=rot + 0.0, accel=accel,
-                                  gyro_saturated=sat, gyro_saturation_limit=float(limit) * g_scale))
+            imus.append(
+                ImuStream(
+                    name=str(name),
+                    t=t,
+                    gyro=gyro,
+                    rotation=rot + 0.0,
+                    accel=accel,
+                    gyro_saturated=sat,
+                    gyro_saturation_limit=float(limit) * g_scale,
+                )
+            )
         except ValueError as e:
-            raise ValueError(f"mapping {where}: {e}") from None
+            raise ValueError(f'mapping {where}: {e}') from None
         if not t.size:
-            raise ValueError(f"mapping {where}: no row with numbers in all three gyro columns")
-    info = {"rows": int(data.shape[0]), "mapping": str(mpath), "frame": "FRD, converted to FLU" if frd else "FLU",
-            "mounting": "from the mapping (identity where it gives none)"}
-    return ImuRecording(str(path), "csv", tuple(imus), info)
+            raise ValueError(f'mapping {where}: no row with numbers in all three gyro columns')
+    info = {
+        'rows': int(data.shape[0]),
+        'mapping': str(mpath),
+        'frame': 'FRD, converted to FLU' if frd else 'FLU',
+        'mounting': 'from the mapping (identity where it gives none)',
+    }
+    return ImuRecording(str(path), 'csv', tuple(imus), info)

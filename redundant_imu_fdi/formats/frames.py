@@ -1,4 +1,5 @@
-"""Frames and mountings of the vehicle formats, to REP-103 (body x forward, y left, z up).
+"""
+Frames and mountings of the vehicle formats, to REP-103 (body x forward, y left, z up).
 
 Autopilots (PX4, ArduPilot) log in FRD (x forward, y right, z down). FLU = F @ FRD with
 F = diag(1, -1, -1): a logged vector has y and z negated. A sensor whose axes are
@@ -19,12 +20,48 @@ FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
 
 #: PX4 Rotation enum value -> (roll, pitch, yaw) in degrees (rotation.h, rot_lookup)
 PX4_ROTATIONS: tuple[tuple[int, int, int], ...] = (
-    (0, 0, 0), (0, 0, 45), (0, 0, 90), (0, 0, 135), (0, 0, 180), (0, 0, 225), (0, 0, 270), (0, 0, 315),
-    (180, 0, 0), (180, 0, 45), (180, 0, 90), (180, 0, 135), (0, 180, 0), (180, 0, 225), (180, 0, 270),
-    (180, 0, 315), (90, 0, 0), (90, 0, 45), (90, 0, 90), (90, 0, 135), (270, 0, 0), (270, 0, 45),
-    (270, 0, 90), (270, 0, 135), (0, 90, 0), (0, 270, 0), (0, 180, 90), (0, 180, 270), (90, 90, 0),
-    (180, 90, 0), (270, 90, 0), (90, 180, 0), (270, 180, 0), (90, 270, 0), (180, 270, 0), (270, 270, 0),
-    (90, 180, 90), (90, 0, 270), (90, 68, 293), (0, 315, 0), (90, 315, 0), (270, 0, 180),
+    (0, 0, 0),
+    (0, 0, 45),
+    (0, 0, 90),
+    (0, 0, 135),
+    (0, 0, 180),
+    (0, 0, 225),
+    (0, 0, 270),
+    (0, 0, 315),
+    (180, 0, 0),
+    (180, 0, 45),
+    (180, 0, 90),
+    (180, 0, 135),
+    (0, 180, 0),
+    (180, 0, 225),
+    (180, 0, 270),
+    (180, 0, 315),
+    (90, 0, 0),
+    (90, 0, 45),
+    (90, 0, 90),
+    (90, 0, 135),
+    (270, 0, 0),
+    (270, 0, 45),
+    (270, 0, 90),
+    (270, 0, 135),
+    (0, 90, 0),
+    (0, 270, 0),
+    (0, 180, 90),
+    (0, 180, 270),
+    (90, 90, 0),
+    (180, 90, 0),
+    (270, 90, 0),
+    (90, 180, 0),
+    (270, 180, 0),
+    (90, 270, 0),
+    (180, 270, 0),
+    (270, 270, 0),
+    (90, 180, 90),
+    (90, 0, 270),
+    (90, 68, 293),
+    (0, 315, 0),
+    (90, 315, 0),
+    (270, 0, 180),
 )
 
 
@@ -43,7 +80,7 @@ def px4_rotation(value: int) -> np.ndarray:
     """Sensor-to-body DCM of a PX4 Rotation enum value (ValueError if unknown)."""
     v = int(value)
     if not 0 <= v < len(PX4_ROTATIONS):
-        raise ValueError(f"rotation {value}: not a PX4 rotation (0 to {len(PX4_ROTATIONS) - 1})")
+        raise ValueError(f'rotation {value}: not a PX4 rotation (0 to {len(PX4_ROTATIONS) - 1})')
     r, p, y = (math.radians(a) for a in PX4_ROTATIONS[v])
     return _clean(euler_dcm(r, p, y))
 
@@ -57,8 +94,11 @@ def _clean(r: np.ndarray) -> np.ndarray:
 
 
 def flu_mounting(r_body_from_sensor_frd: np.ndarray) -> np.ndarray:
-    """ImuStream.rotation (rows = sensor axes in FLU) of a sensor with v_frd = R @ v_sensor,
-    once its data are in FLU axes (y, z negated): F R^T F."""
+    """
+    Return ImuStream.rotation (rows = sensor axes in FLU): F R^T F.
+
+    For a sensor with v_frd = R @ v_sensor, once its data are in FLU axes (y, z negated).
+    """
     r = np.asarray(r_body_from_sensor_frd, float)
     return _clean(FRD_TO_FLU @ r.T @ FRD_TO_FLU)
 

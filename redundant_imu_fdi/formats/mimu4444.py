@@ -1,5 +1,7 @@
-"""MIMU4444 inertial-sensor array (8 MPU-9150-class IMUs on one board): the ``data.bin``
-packet stream of the Carlsson et al. calibration recordings (pure numpy, no ROS).
+"""
+MIMU4444 inertial-sensor array (8 MPU-9150-class IMUs on one board).
+
+The ``data.bin`` packet stream of the Carlsson et al. calibration recordings (pure numpy, no ROS).
 
 Packet (106 bytes, every integer big-endian)::
 
@@ -29,8 +31,8 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +50,7 @@ RAW_MAX = 32767
 #: raw +-32767 and -32768 are caught and raw 32766 is not (rad/s).
 GYRO_SATURATION_LIMIT = (RAW_MAX - 0.5) * GYRO_LSB
 ACCEL_SATURATION_LIMIT = (RAW_MAX - 0.5) * ACCEL_LSB
-NAMES = tuple(f"imu_{k + 1}" for k in range(N_IMU))
+NAMES = tuple(f'imu_{k + 1}' for k in range(N_IMU))
 
 _TOP = np.eye(3)
 _BOTTOM = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -111,7 +113,7 @@ class Mimu4444Data:
 
     def board_gyro(self) -> np.ndarray:
         """(N, 8, 3) rates in the board frame: R_k^T w_k (rows of R_k = IMU axes)."""
-        return np.einsum("kij,nki->nkj", self.rotations, self.gyro)
+        return np.einsum('kij,nki->nkj', self.rotations, self.gyro)
 
 
 def _find_packets(b: np.ndarray) -> tuple[np.ndarray, int]:
@@ -138,7 +140,7 @@ def _find_packets(b: np.ndarray) -> tuple[np.ndarray, int]:
     bad = cand[~ok]
     if bad.size and good.size:
         # a bad candidate inside an accepted packet is a header pattern in its payload
-        j = np.searchsorted(good, bad, side="right") - 1
+        j = np.searchsorted(good, bad, side='right') - 1
         inside = (j >= 0) & (bad < good[np.maximum(j, 0)] + PACKET)
         bad = bad[~inside]
     return good.astype(np.int64), int(bad.size)
@@ -153,18 +155,25 @@ def _unwrap(raw: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def parse(data: bytes | bytearray | memoryview | np.ndarray) -> Mimu4444Data:
-    """Decode a MIMU4444 byte stream (module docstring); raises Mimu4444Error if it holds
-    no valid packet."""
-    b = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data.astype(np.uint8, copy=False)
+    """
+    Decode a MIMU4444 byte stream (module docstring).
+
+    Raises Mimu4444Error if it holds no valid packet.
+    """
+    b = (
+        np.frombuffer(data, dtype=np.uint8)
+        if not isinstance(data, np.ndarray)
+        else data.astype(np.uint8, copy=False)
+    )
     offsets, bad = _find_packets(b)
     if offsets.size == 0:
-        raise Mimu4444Error(f"no valid MIMU4444 packet in {b.shape[0]} bytes "
-                            f"({bad} header(s) with a bad checksum)")
+        raise Mimu4444Error(f'no valid MIMU4444 packet in {b.shape[0]} bytes '
+                            f'({bad} header(s) with a bad checksum)')
     rows = b[offsets[:, None] + np.arange(PACKET)]  # (N, 106)
     n = rows.shape[0]
-    raw_ts = rows[:, 4:8].copy().view(">u4").reshape(n)
-    counter = rows[:, 1:3].copy().view(">u2").reshape(n)
-    values = rows[:, 8:104].copy().view(">i2").reshape(n, N_IMU, 6).astype(np.int32)
+    raw_ts = rows[:, 4:8].copy().view('>u4').reshape(n)
+    counter = rows[:, 1:3].copy().view('>u2').reshape(n)
+    values = rows[:, 8:104].copy().view('>i2').reshape(n, N_IMU, 6).astype(np.int32)
     acc_raw, gyro_raw = values[:, :, :3], values[:, :, 3:]
     ticks, backward = _unwrap(raw_ts)
     steps = np.diff(counter.astype(np.int64)) & 0xFFFF
@@ -184,17 +193,21 @@ def parse(data: bytes | bytearray | memoryview | np.ndarray) -> Mimu4444Data:
 
 
 def read(path: str | Path, positions: str | Path | None = None) -> Mimu4444Data:
-    """Read a ``data.bin``; positions from ``positions`` (an IMU_positions.csv), else from
-    an IMU_positions.csv in the file's directory or its parent, else :data:`POSITIONS`."""
+    """
+    Read a ``data.bin``.
+
+    Positions from ``positions`` (an IMU_positions.csv), else from an IMU_positions.csv in the
+    file's directory or its parent, else :data:`POSITIONS`.
+    """
     p = Path(path)
     try:
         raw = p.read_bytes()
     except OSError as e:
-        raise Mimu4444Error(f"{p}: cannot read ({e.strerror or e})") from None
+        raise Mimu4444Error(f'{p}: cannot read ({e.strerror or e})') from None
     try:
         rec = parse(raw)
     except Mimu4444Error as e:
-        raise Mimu4444Error(f"{p}: {e}") from None
+        raise Mimu4444Error(f'{p}: {e}') from None
     csv_path = Path(positions) if positions is not None else _find_positions(p)
     if csv_path is not None:
         rec = dataclasses.replace(rec, positions=read_positions(csv_path))
@@ -203,7 +216,7 @@ def read(path: str | Path, positions: str | Path | None = None) -> Mimu4444Data:
 
 def _find_positions(p: Path) -> Path | None:
     for d in (p.parent, p.parent.parent):
-        c = d / "IMU_positions.csv"
+        c = d / 'IMU_positions.csv'
         if c.is_file():
             return c
     return None
@@ -211,20 +224,20 @@ def _find_positions(p: Path) -> Path | None:
 
 def read_positions(path: str | Path) -> np.ndarray:
     """(8, 3) positions (m) from IMU_positions.csv: rows x, y, z; columns IMU 1..8."""
-    with open(path, newline="", encoding="utf-8") as f:
+    with open(path, newline='', encoding='utf-8') as f:
         rows = [r for r in csv.reader(f) if r and r[0].strip()]
     table = {r[0].strip().lower(): r[1:] for r in rows[1:]}
     try:
-        out = np.array([[float(v) for v in table[a]] for a in ("x", "y", "z")]).T
+        out = np.array([[float(v) for v in table[a]] for a in ('x', 'y', 'z')]).T
     except (KeyError, ValueError) as e:
-        raise Mimu4444Error(f"{path}: expected rows x, y, z of {N_IMU} numbers ({e})") from None
+        raise Mimu4444Error(f'{path}: expected rows x, y, z of {N_IMU} numbers ({e})') from None
     if out.shape != (N_IMU, 3):
-        raise Mimu4444Error(f"{path}: expected {N_IMU} IMU columns, got {out.shape[0]}")
+        raise Mimu4444Error(f'{path}: expected {N_IMU} IMU columns, got {out.shape[0]}')
     return out
 
 
 def looks_like(head: bytes) -> bool:
-    """True if ``head`` (the first bytes of a file) holds a valid packet near its start."""
+    """Return True if ``head`` (the first bytes of a file) holds a valid packet near its start."""
     b = np.frombuffer(head, np.uint8)
     offsets, _ = _find_packets(b[: 4 * PACKET])
     return offsets.size > 0
@@ -232,32 +245,52 @@ def looks_like(head: bytes) -> bool:
 
 def encode(t_ticks: np.ndarray, gyro_raw: np.ndarray, accel_raw: np.ndarray,
            counter: np.ndarray | None = None) -> bytes:
-    """Packets from raw values (tests, synthetic files): ticks (N,) taken mod 2**32,
-    gyro_raw / accel_raw (N, 8, 3) int16 LSB. The inverse of :func:`parse`."""
+    """
+    Packets from raw values (tests, synthetic files).
+
+    Ticks (N,) taken mod 2**32, gyro_raw / accel_raw (N, 8, 3) int16 LSB. The inverse of
+    :func:`parse`.
+    """
     ticks = np.asarray(t_ticks, np.int64)
     n = ticks.shape[0]
     rows = np.zeros((n, PACKET), np.uint8)
     rows[:, 0], rows[:, 3] = HEADER0, HEADER3
     cnt = np.arange(n) if counter is None else np.asarray(counter)
-    rows[:, 1:3] = (cnt.astype(np.int64) & 0xFFFF).astype(">u2").view(np.uint8).reshape(n, 2)
-    rows[:, 4:8] = (ticks & 0xFFFFFFFF).astype(">u4").view(np.uint8).reshape(n, 4)
+    rows[:, 1:3] = (cnt.astype(np.int64) & 0xFFFF).astype('>u2').view(np.uint8).reshape(n, 2)
+    rows[:, 4:8] = (ticks & 0xFFFFFFFF).astype('>u4').view(np.uint8).reshape(n, 4)
     vals = np.concatenate([np.asarray(accel_raw), np.asarray(gyro_raw)], axis=2).reshape(n, 48)
-    rows[:, 8:104] = vals.astype(">i2").view(np.uint8).reshape(n, 96)
+    rows[:, 8:104] = vals.astype('>i2').view(np.uint8).reshape(n, 96)
     s = rows[:, :104].sum(axis=1, dtype=np.int64) & 0xFFFF
-    rows[:, 104:106] = s.astype(">u2").view(np.uint8).reshape(n, 2)
+    rows[:, 104:106] = s.astype('>u2').view(np.uint8).reshape(n, 2)
     return rows.tobytes()
 
 
-def to_recording(data: Mimu4444Data, source: str = "") -> ImuRecording:
-    """The generic form (formats.ImuRecording): one ImuStream per IMU, imu_1..imu_8,
-    all on the packets' stamps."""
-    imus = tuple(ImuStream(
-        name=NAMES[k], t=data.t, gyro=data.gyro[:, k], rotation=data.rotations[k], accel=data.accel[:, k],
-        gyro_saturated=data.gyro_saturated[:, k], accel_saturated=data.accel_saturated[:, k],
-        position=data.positions[k], gyro_saturation_limit=GYRO_SATURATION_LIMIT, gyro_quantization=GYRO_LSB,
-        accel_saturation_limit=ACCEL_SATURATION_LIMIT, accel_quantization=ACCEL_LSB,
-    ) for k in range(N_IMU))
-    return ImuRecording(source=source, format="mimu4444", imus=imus, info=dataclasses.asdict(data.stats))
+def to_recording(data: Mimu4444Data, source: str = '') -> ImuRecording:
+    """
+    Return the generic form (formats.ImuRecording).
+
+    One ImuStream per IMU, imu_1..imu_8, all on the packets' stamps.
+    """
+    imus = tuple(
+        ImuStream(
+            name=NAMES[k],
+            t=data.t,
+            gyro=data.gyro[:, k],
+            rotation=data.rotations[k],
+            accel=data.accel[:, k],
+            gyro_saturated=data.gyro_saturated[:, k],
+            accel_saturated=data.accel_saturated[:, k],
+            position=data.positions[k],
+            gyro_saturation_limit=GYRO_SATURATION_LIMIT,
+            gyro_quantization=GYRO_LSB,
+            accel_saturation_limit=ACCEL_SATURATION_LIMIT,
+            accel_quantization=ACCEL_LSB,
+        )
+        for k in range(N_IMU)
+    )
+    return ImuRecording(
+        source=source, format='mimu4444', imus=imus, info=dataclasses.asdict(data.stats)
+    )
 
 
 def load_recording(path: str | Path) -> ImuRecording:

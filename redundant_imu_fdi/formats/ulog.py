@@ -1,4 +1,5 @@
-"""PX4 ULog (.ulg), read with pyulog.
+"""
+PX4 ULog (.ulg), read with pyulog.
 
 IMUs: every instance of sensor_gyro (rad/s; stamp: timestamp_sample where logged, else
 timestamp, us since boot), with the sensor_accel instance of the same number
@@ -30,39 +31,39 @@ from .frames import euler_dcm, flu_mounting, frd_to_flu, px4_rotation
 from .recording import ImuRecording, ImuStream
 
 LOW_RATE_HZ = 50.0
-TOPICS = ("sensor_gyro", "sensor_accel", "sensor_combined", "vehicle_gps_position", "sensor_gps")
+TOPICS = ('sensor_gyro', 'sensor_accel', 'sensor_combined', 'vehicle_gps_position', 'sensor_gps')
 
 
 def _stamps(d) -> np.ndarray:
-    t = d.data.get("timestamp_sample")
+    t = d.data.get('timestamp_sample')
     if t is None or not np.any(t):
-        t = d.data["timestamp"]
+        t = d.data['timestamp']
     return np.asarray(t, dtype=np.float64)
 
 
 def _mounting(params: dict, device_id: int) -> tuple[np.ndarray, str]:
     """(sensor-to-body FRD DCM, where it came from) for a sensor_gyro device id."""
-    n = next((k for k in range(8) if int(params.get(f"CAL_GYRO{k}_ID", -1)) == device_id), None)
-    rot = int(params.get(f"CAL_GYRO{n}_ROT", -1)) if n is not None else -1
+    n = next((k for k in range(8) if int(params.get(f'CAL_GYRO{k}_ID', -1)) == device_id), None)
+    rot = int(params.get(f'CAL_GYRO{n}_ROT', -1)) if n is not None else -1
     if rot >= 0:
-        what, r = f"CAL_GYRO{n}_ROT = {rot} (external)", px4_rotation(rot)
+        what, r = f'CAL_GYRO{n}_ROT = {rot} (external)', px4_rotation(rot)
     else:
-        board = int(params.get("SENS_BOARD_ROT", 0))
-        what, r = f"SENS_BOARD_ROT = {board}", px4_rotation(board)
-    off = [float(params.get(f"SENS_BOARD_{a}_OFF", 0.0)) for a in "XYZ"]
+        board = int(params.get('SENS_BOARD_ROT', 0))
+        what, r = f'SENS_BOARD_ROT = {board}', px4_rotation(board)
+    off = [float(params.get(f'SENS_BOARD_{a}_OFF', 0.0)) for a in 'XYZ']
     if any(off):
         r = euler_dcm(*np.radians(off)) @ r
-        what += f", SENS_BOARD_X/Y/Z_OFF = {off[0]:g}/{off[1]:g}/{off[2]:g} deg"
+        what += f', SENS_BOARD_X/Y/Z_OFF = {off[0]:g}/{off[1]:g}/{off[2]:g} deg'
     return r, what
 
 
 def _start_utc(ulog, t0_us: float) -> float | None:
     for d in ulog.data_list:
-        if d.name in ("vehicle_gps_position", "sensor_gps") and "time_utc_usec" in d.data:
-            utc = np.asarray(d.data["time_utc_usec"], np.float64)
+        if d.name in ('vehicle_gps_position', 'sensor_gps') and 'time_utc_usec' in d.data:
+            utc = np.asarray(d.data['time_utc_usec'], np.float64)
             k = np.flatnonzero(utc > 0)
             if k.size:
-                offset = utc[k[0]] - float(d.data["timestamp"][k[0]])
+                offset = utc[k[0]] - float(d.data['timestamp'][k[0]])
                 return float((t0_us + offset) * 1e-6)
     return None
 
@@ -78,61 +79,77 @@ def load_recording(path: Path) -> ImuRecording:
     try:
         ulog = ULog(str(path), list(TOPICS), disable_str_exceptions=True)
     except Exception as e:  # noqa: BLE001 - pyulog raises what it meets
-        raise ValueError(f"{path}: not a readable ULog ({type(e).__name__}: {e})") from None
+        raise ValueError(f'{path}: not a readable ULog ({type(e).__name__}: {e})') from None
     params = ulog.initial_parameters
-    gyros = sorted((d for d in ulog.data_list if d.name == "sensor_gyro"), key=lambda d: d.multi_id)
-    accels = {d.multi_id: d for d in ulog.data_list if d.name == "sensor_accel"}
+    gyros = sorted(
+        (d for d in ulog.data_list if d.name == 'sensor_gyro'), key=lambda d: d.multi_id
+    )
+    accels = {d.multi_id: d for d in ulog.data_list if d.name == 'sensor_accel'}
     warnings: list[str] = []
     mountings: list[str] = []
     raw: list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
     if gyros:
         for d in gyros:
             t = _stamps(d)
-            gyro = _vec(d, ("x", "y", "z"))
-            if "x_raw" in d.data:  # before v1.11: rotated to the body frame by the driver
-                r, what = np.eye(3), "identity (sensor_gyro with x_raw: rotated by the driver)"
+            gyro = _vec(d, ('x', 'y', 'z'))
+            if 'x_raw' in d.data:  # before v1.11: rotated to the body frame by the driver
+                r, what = np.eye(3), 'identity (sensor_gyro with x_raw: rotated by the driver)'
             else:
-                dev = int(d.data["device_id"][0]) if "device_id" in d.data else -1
+                dev = int(d.data['device_id'][0]) if 'device_id' in d.data else -1
                 r, what = _mounting(params, dev)
             accel = None
             a = accels.get(d.multi_id)
-            if a is not None and a.data["timestamp"].size > 1:
-                ta, va = _stamps(a), _vec(a, ("x", "y", "z"))
+            if a is not None and a.data['timestamp'].size > 1:
+                ta, va = _stamps(a), _vec(a, ('x', 'y', 'z'))
                 accel = np.stack([np.interp(t, ta, va[:, k]) for k in range(3)], axis=1)
-            raw.append((f"imu_{d.multi_id}", t, gyro, r, accel))
-            mountings.append(f"imu_{d.multi_id}: {what}")
+            raw.append((f'imu_{d.multi_id}', t, gyro, r, accel))
+            mountings.append(f'imu_{d.multi_id}: {what}')
     else:
-        comb = next((d for d in ulog.data_list if d.name == "sensor_combined"), None)
+        comb = next((d for d in ulog.data_list if d.name == 'sensor_combined'), None)
         if comb is None:
-            names = ", ".join(sorted({d.name for d in ulog.data_list})) or "none"
-            raise ValueError(f"{path}: no sensor_gyro and no sensor_combined in the log (read topics: {names})")
-        t = np.asarray(comb.data["timestamp"], np.float64)
-        gyro = _vec(comb, ("gyro_rad[0]", "gyro_rad[1]", "gyro_rad[2]"))
-        accel = (_vec(comb, ("accelerometer_m_s2[0]", "accelerometer_m_s2[1]", "accelerometer_m_s2[2]"))
-                 if "accelerometer_m_s2[0]" in comb.data else None)
-        raw.append(("imu_0", t, gyro, np.eye(3), accel))
-        mountings.append("imu_0: identity (sensor_combined: already in the body frame)")
-        warnings.append("only sensor_combined was logged: one IMU (the one PX4 selected), no redundancy to "
-                        "check; log sensor_gyro for every IMU (logger profile, SDLOG_PROFILE)")
+            names = ', '.join(sorted({d.name for d in ulog.data_list})) or 'none'
+            raise ValueError(
+                f'{path}: no sensor_gyro and no sensor_combined in the log (read topics: {names})'
+            )
+        t = np.asarray(comb.data['timestamp'], np.float64)
+        gyro = _vec(comb, ('gyro_rad[0]', 'gyro_rad[1]', 'gyro_rad[2]'))
+        accel = (
+            _vec(comb, ('accelerometer_m_s2[0]', 'accelerometer_m_s2[1]', 'accelerometer_m_s2[2]'))
+            if 'accelerometer_m_s2[0]' in comb.data
+            else None
+        )
+        raw.append(('imu_0', t, gyro, np.eye(3), accel))
+        mountings.append('imu_0: identity (sensor_combined: already in the body frame)')
+        warnings.append(
+            'only sensor_combined was logged: one IMU (the one PX4 selected), no redundancy to '
+            'check; log sensor_gyro for every IMU (logger profile, SDLOG_PROFILE)'
+        )
     t0 = min(float(t[0]) for _, t, *_ in raw if t.size)
     imus = []
     for name, t, gyro, r, accel in raw:
-        order = np.argsort(t, kind="stable")
+        order = np.argsort(t, kind='stable')
         stream = ImuStream(name=name, t=(t[order] - t0) * 1e-6, gyro=frd_to_flu(gyro[order]),
                            rotation=flu_mounting(r),
                            accel=None if accel is None else frd_to_flu(accel[order]))
         imus.append(stream)
         rate = stream.sample_rate()
         if stream.n > 1 and rate < LOW_RATE_HZ:
-            warnings.append(f"{name}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): the logger decimates "
-                            f"without averaging, so the data alias and a short fault can fall between samples")
+            warnings.append(
+                f'{name}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): the logger decimates '
+                f'without averaging, so the data alias and a short fault can fall between samples'
+            )
     if ulog.dropouts:
         lost = sum(int(x.duration) for x in ulog.dropouts)
-        warnings.append(f"{len(ulog.dropouts)} logger dropouts ({lost} ms lost)")
-    info = {"imu_messages": sum(s.n for s in imus), "instances": len(imus), "mounting": "; ".join(mountings),
-            "warnings": warnings, "frame": "FRD logged, converted to FLU (y, z negated)",
-            "topic": "sensor_gyro" if gyros else "sensor_combined"}
+        warnings.append(f'{len(ulog.dropouts)} logger dropouts ({lost} ms lost)')
+    info = {
+        'imu_messages': sum(s.n for s in imus),
+        'instances': len(imus),
+        'mounting': '; '.join(mountings),
+        'warnings': warnings,
+        'frame': 'FRD logged, converted to FLU (y, z negated)',
+        'topic': 'sensor_gyro' if gyros else 'sensor_combined',
+    }
     utc = _start_utc(ulog, t0)
     if utc is not None:
-        info["start_utc"] = utc
-    return ImuRecording(str(path), "ulog", tuple(imus), info)
+        info['start_utc'] = utc
+    return ImuRecording(str(path), 'ulog', tuple(imus), info)

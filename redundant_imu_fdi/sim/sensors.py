@@ -1,11 +1,10 @@
 """Uncertain factors of eq. (8): misalignment H_m, scale-factor error E_SF, bias b_s."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from redundant_imu_fdi.core.geometry import Geometry
 
 DEG = math.pi / 180.0  # rad per degree
@@ -29,17 +28,17 @@ class SensorErrors:
         hm = np.asarray(self.misalignment, dtype=float)
         m = hm.shape[0] if hm.ndim == 2 else -1
         if hm.ndim != 2 or hm.shape[1] != 3:
-            raise ValueError(f"SensorErrors.misalignment: expected shape (m, 3), got {hm.shape}")
-        for name in ("scale_factor", "bias"):
+            raise ValueError(f'SensorErrors.misalignment: expected shape (m, 3), got {hm.shape}')
+        for name in ('scale_factor', 'bias'):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (m,):
-                raise ValueError(f"SensorErrors.{name}: expected shape ({m},), got {v.shape}")
+                raise ValueError(f'SensorErrors.{name}: expected shape ({m},), got {v.shape}')
             if not np.all(np.isfinite(v)):
-                raise ValueError(f"SensorErrors.{name}: non-finite entries")
+                raise ValueError(f'SensorErrors.{name}: non-finite entries')
             object.__setattr__(self, name, v)
         if not np.all(np.isfinite(hm)):
-            raise ValueError("SensorErrors.misalignment: non-finite entries")
-        object.__setattr__(self, "misalignment", hm)
+            raise ValueError('SensorErrors.misalignment: non-finite entries')
+        object.__setattr__(self, 'misalignment', hm)
 
     @property
     def m(self) -> int:
@@ -55,7 +54,8 @@ class SensorErrors:
 
     @property
     def bias_star(self) -> np.ndarray:
-        """b*_s: eq. (8) adds b_s outside the scale factor, so b*_s = b_s here.
+        """
+        b*_s: eq. (8) adds b_s outside the scale factor, so b*_s = b_s here.
 
         (The alternative (I + E_SF) b_s differs by 5 ppm of 1 deg/h, far below noise.)
         """
@@ -74,7 +74,8 @@ def table1_errors(
     bias: float = TABLE1_BIAS,
     scale_factor: float = TABLE1_SCALE_FACTOR,
 ) -> SensorErrors:
-    """Draw one sensor set's errors with Table 1's values as standard deviations.
+    """
+    Draw one sensor set's errors with Table 1's values as standard deviations.
 
     Misalignment: each sensor's axis h_i is tilted by an angle theta_i ~ N(0, misalignment)
     towards a direction d_i uniform on the circle perpendicular to h_i, so the true axis
@@ -83,9 +84,13 @@ def table1_errors(
     are N(0, value). Draw order (fixed): tilt angles, tilt directions, scale factors,
     biases.
     """
-    for name, v in (("misalignment", misalignment), ("bias", bias), ("scale_factor", scale_factor)):
+    for name, v in (
+        ('misalignment', misalignment),
+        ('bias', bias),
+        ('scale_factor', scale_factor),
+    ):
         if not (math.isfinite(v) and v >= 0.0):
-            raise ValueError(f"{name}: must be a finite std >= 0, got {v!r}")
+            raise ValueError(f'{name}: must be a finite std >= 0, got {v!r}')
     h = geometry.axes
     m = geometry.m
     theta = rng.normal(0.0, 1.0, m) * misalignment

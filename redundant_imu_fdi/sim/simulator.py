@@ -1,4 +1,5 @@
-"""Seeded simulator of m single-axis gyros, eq. (8), vectorized over samples.
+"""
+Seeded simulator of m single-axis gyros, eq. (8), vectorized over samples.
 
     m = (I + E_SF)(H_n + H_m) omega + b_s + f + nu,   nu ~ N(0, diag(noise_std^2))
 
@@ -10,15 +11,14 @@ the same seed differ by the fault only.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 import numpy as np
-
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.sim.faults import Fault, FaultError
-from redundant_imu_fdi.sim.sensors import DEG_PER_HOUR, SensorErrors, no_errors, table1_errors
+from redundant_imu_fdi.sim.sensors import DEG_PER_HOUR, no_errors, SensorErrors, table1_errors
 from redundant_imu_fdi.sim.trajectory import Table2, Trajectory
 
 #: Sample-index tolerance: an onset within 1e-6 of a period before a stamp starts there.
@@ -27,9 +27,12 @@ _INDEX_TOL = 1e-6
 
 @dataclass(frozen=True, eq=False)
 class SimResult:
-    """One simulated run. ``measurements`` is NaN where ``missing`` (dropout: no message
-    at all) and where a NaN fault made the sensor send NaN (a message with NaN inside,
-    ``missing`` False)."""
+    """
+    One simulated run.
+
+    ``measurements`` is NaN where ``missing`` (dropout: no message at all) and where a NaN fault
+    made the sensor send NaN (a message with NaN inside, ``missing`` False).
+    """
 
     t: np.ndarray  # (n,) s, t0 + k / sample_rate
     true_rate: np.ndarray  # (n, 3) rad/s, body frame
@@ -83,12 +86,13 @@ def simulate(
     sample_rate: float = 50.0,
     trajectory: Trajectory | None = None,
     noise_std: float | Sequence[float] | np.ndarray = DEG_PER_HOUR,
-    errors: str | SensorErrors | None = "table1",
+    errors: str | SensorErrors | None = 'table1',
     faults: Sequence[Fault] = (),
     seed: int = 0,
     t0: float = 0.0,
 ) -> SimResult:
-    """Simulate ``round(duration * sample_rate)`` sample-sets at t0 + k / sample_rate.
+    """
+    Simulate ``round(duration * sample_rate)`` sample-sets at t0 + k / sample_rate.
 
     ``errors``: "table1" draws Table 1 errors (seeded), None means ideal sensors, or a
     given SensorErrors. ``trajectory`` defaults to Table2(). Faults compose in this
@@ -100,35 +104,37 @@ def simulate(
     if not isinstance(geometry, Geometry):
         geometry = Geometry.from_axes(geometry)
     m = geometry.m
-    for name, v in (("duration", duration), ("sample_rate", sample_rate)):
+    for name, v in (('duration', duration), ('sample_rate', sample_rate)):
         if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
     if not math.isfinite(t0):
-        raise ValueError(f"t0: must be finite, got {t0!r}")
+        raise ValueError(f't0: must be finite, got {t0!r}')
     n = int(round(duration * sample_rate))
     if n < 1:
-        raise ValueError(f"duration: {duration} s at {sample_rate} Hz gives no sample")
+        raise ValueError(f'duration: {duration} s at {sample_rate} Hz gives no sample')
     sigma = np.asarray(noise_std, dtype=float)
     if sigma.ndim == 0:
         sigma = np.full(m, float(sigma))
     if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
-        raise ValueError(f"noise_std: expected one or {m} finite values >= 0, got {noise_std!r}")
+        raise ValueError(f'noise_std: expected one or {m} finite values >= 0, got {noise_std!r}')
     faults = tuple(faults)
     for j, f in enumerate(faults):
         if not isinstance(f, Fault):
-            raise FaultError(f"faults: item {j} is not a Fault: {f!r}")
+            raise FaultError(f'faults: item {j} is not a Fault: {f!r}')
         if f.sensor >= m:
-            raise FaultError(f"sensor: fault {j} names sensor {f.sensor}, only {m} sensors (0..{m - 1})")
+            raise FaultError(
+                f'sensor: fault {j} names sensor {f.sensor}, only {m} sensors (0..{m - 1})'
+            )
     trajectory = Table2() if trajectory is None else trajectory
 
     err_rng, noise_rng, fault_root = np.random.default_rng(seed).spawn(3)
     fault_rngs = fault_root.spawn(len(faults))
     if isinstance(errors, SensorErrors):
         if errors.m != m:
-            raise ValueError(f"errors: SensorErrors for {errors.m} sensors, geometry has {m}")
+            raise ValueError(f'errors: SensorErrors for {errors.m} sensors, geometry has {m}')
     elif errors is None:
         errors = no_errors(m)
-    elif errors == "table1":
+    elif errors == 'table1':
         errors = table1_errors(geometry, err_rng)
     else:
         raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
@@ -136,7 +142,7 @@ def simulate(
     t = t0 + np.arange(n) / sample_rate
     w = np.asarray(trajectory.rate(t), dtype=float)
     if w.shape != (n, 3):
-        raise ValueError(f"trajectory: rate(t) returned shape {w.shape}, expected ({n}, 3)")
+        raise ValueError(f'trajectory: rate(t) returned shape {w.shape}, expected ({n}, 3)')
     noise = noise_rng.standard_normal((n, m)) * sigma
 
     gain = np.ones((n, m))
@@ -144,15 +150,15 @@ def simulate(
     additive = np.zeros((n, m))
     for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
         i, s = f.sensor, slice(k0, k1)
-        if f.kind == "scale":
+        if f.kind == 'scale':
             gain[s, i] *= 1.0 + f.size
-        elif f.kind == "noise":
+        elif f.kind == 'noise':
             noise[s, i] *= f.size
-        elif f.kind == "bias":
+        elif f.kind == 'bias':
             additive[s, i] += f.size * sigma[i]
-        elif f.kind == "ramp":
+        elif f.kind == 'ramp':
             additive[s, i] += f.size * sigma[i] * (t[s] - f.onset)
-        elif f.kind == "spikes":
+        elif f.kind == 'spikes':
             # drawn over the whole run so the pattern does not depend on the span
             hit = rng.random(n) < f.probability
             sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
@@ -160,14 +166,14 @@ def simulate(
     y = (w @ errors.measurement_matrix(geometry).T) * gain + errors.bias + additive + noise
 
     missing = np.zeros((n, m), dtype=bool)
-    for kind in ("stuck", "nan", "dropout"):
+    for kind in ('stuck', 'nan', 'dropout'):
         for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
             if f.kind != kind or k0 >= k1:
                 continue
             i = f.sensor
-            if kind == "stuck":
+            if kind == 'stuck':
                 y[k0:k1, i] = y[k0, i]
-            elif kind == "nan":
+            elif kind == 'nan':
                 y[k0:k1, i] = np.where((rng.random(n) < f.probability)[k0:k1], np.nan, y[k0:k1, i])
             else:
                 missing[k0:k1, i] = True

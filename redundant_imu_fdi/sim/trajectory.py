@@ -1,4 +1,5 @@
-"""Body angular-rate trajectories omega(t) for the simulator (rad/s, body frame).
+"""
+Body angular-rate trajectories omega(t) for the simulator (rad/s, body frame).
 
 Each trajectory is a small frozen dataclass with ``rate(t) -> (..., 3)``, evaluated on
 any array of times at once, so the simulator never loops over samples. Every one is a
@@ -7,8 +8,8 @@ or on where it starts.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
@@ -27,24 +28,25 @@ TABLE2_AXIS = (1.0 / math.sqrt(3.0),) * 3
 def _unit(axis: Sequence[float], name: str) -> tuple[float, float, float]:
     a = np.asarray(axis, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected 3 finite numbers, got {axis!r}")
+        raise ValueError(f'{name}: expected 3 finite numbers, got {axis!r}')
     n = float(np.linalg.norm(a))
     if n == 0.0:
-        raise ValueError(f"{name}: zero vector has no direction")
+        raise ValueError(f'{name}: zero vector has no direction')
     return tuple(float(x) for x in a / n)  # type: ignore[return-value]
 
 
 def _finite(value: float, name: str, positive: bool = False, nonneg: bool = False) -> float:
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0.0) or (nonneg and v < 0.0):
-        need = "> 0" if positive else ">= 0" if nonneg else "finite"
-        raise ValueError(f"{name}: must be {need}, got {value!r}")
+        need = '> 0' if positive else '>= 0' if nonneg else 'finite'
+        raise ValueError(f'{name}: must be {need}, got {value!r}')
     return v
 
 
 @dataclass(frozen=True)
 class Table2:
-    """The paper's Table 2, about a fixed unit ``axis`` (the paper gives none).
+    """
+    The paper's Table 2, about a fixed unit ``axis`` (the paper gives none).
 
     0-80 s: 10 deg/s * sin(2 pi t / 20); 80-130 s: 0; from 130 s: 30 deg/s. Beyond the
     table's 180 s the 30 deg/s is held; before t = 0 the body is at rest.
@@ -53,7 +55,7 @@ class Table2:
     axis: tuple[float, float, float] = TABLE2_AXIS
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "axis", _unit(self.axis, "Table2.axis"))
+        object.__setattr__(self, 'axis', _unit(self.axis, 'Table2.axis'))
 
     def magnitude(self, t: np.ndarray) -> np.ndarray:
         """Signed rate about the axis, rad/s."""
@@ -75,8 +77,8 @@ class ConstantRate:
     def __init__(self, rate: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         r = np.asarray(rate, dtype=float)
         if r.shape != (3,) or not np.all(np.isfinite(r)):
-            raise ValueError(f"ConstantRate.rate: expected 3 finite numbers (rad/s), got {rate!r}")
-        object.__setattr__(self, "rate_xyz", tuple(float(x) for x in r))
+            raise ValueError(f'ConstantRate.rate: expected 3 finite numbers (rad/s), got {rate!r}')
+        object.__setattr__(self, 'rate_xyz', tuple(float(x) for x in r))
 
     def rate(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
@@ -93,10 +95,10 @@ class Sinusoid:
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _finite(self.amplitude, "Sinusoid.amplitude"))
-        object.__setattr__(self, "period", _finite(self.period, "Sinusoid.period", positive=True))
-        object.__setattr__(self, "axis", _unit(self.axis, "Sinusoid.axis"))
-        object.__setattr__(self, "phase", _finite(self.phase, "Sinusoid.phase"))
+        object.__setattr__(self, 'amplitude', _finite(self.amplitude, 'Sinusoid.amplitude'))
+        object.__setattr__(self, 'period', _finite(self.period, 'Sinusoid.period', positive=True))
+        object.__setattr__(self, 'axis', _unit(self.axis, 'Sinusoid.axis'))
+        object.__setattr__(self, 'phase', _finite(self.phase, 'Sinusoid.phase'))
 
     def rate(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
@@ -106,7 +108,8 @@ class Sinusoid:
 
 @dataclass(frozen=True)
 class SmoothRandom:
-    """Smooth random motion about all three axes, a stationary Gaussian process.
+    """
+    Smooth random motion about all three axes, a stationary Gaussian process.
 
     Each axis is a random-phase sum of ``n_terms`` cosines whose angular frequencies
     are drawn from N(0, 1/correlation_time^2): the ensemble autocorrelation is
@@ -122,14 +125,14 @@ class SmoothRandom:
     n_terms: int = 64
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "std", _finite(self.std, "SmoothRandom.std", nonneg=True))
+        object.__setattr__(self, 'std', _finite(self.std, 'SmoothRandom.std', nonneg=True))
         object.__setattr__(
             self,
-            "correlation_time",
-            _finite(self.correlation_time, "SmoothRandom.correlation_time", positive=True),
+            'correlation_time',
+            _finite(self.correlation_time, 'SmoothRandom.correlation_time', positive=True),
         )
         if int(self.n_terms) < 1:
-            raise ValueError(f"SmoothRandom.n_terms: must be >= 1, got {self.n_terms!r}")
+            raise ValueError(f'SmoothRandom.n_terms: must be >= 1, got {self.n_terms!r}')
 
     def _terms(self) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng(self.seed)
@@ -145,8 +148,8 @@ class SmoothRandom:
         gain = self.std * math.sqrt(2.0 / self.n_terms)
         chunk = 1 << 15  # bounds the (chunk, 3, n_terms) temporary to ~50 MB
         for s in range(0, flat.size, chunk):
-            arg = flat[s : s + chunk, None, None] * omega + phase
-            out[s : s + chunk] = gain * np.cos(arg).sum(axis=-1)
+            arg = flat[s:s + chunk, None, None] * omega + phase
+            out[s:s + chunk] = gain * np.cos(arg).sum(axis=-1)
         return out.reshape(t.shape + (3,))
 
 
@@ -158,8 +161,8 @@ class Trajectory(Protocol):
 
 #: Name -> factory (keyword arguments as the dataclass) for the CLI.
 TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
-    "table2": Table2,
-    "constant": ConstantRate,
-    "sinusoid": Sinusoid,
-    "random": SmoothRandom,
+    'table2': Table2,
+    'constant': ConstantRate,
+    'sinusoid': Sinusoid,
+    'random': SmoothRandom,
 }
