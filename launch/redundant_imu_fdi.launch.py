@@ -1,4 +1,5 @@
-"""Start the redundant_imu_fdi lifecycle node with the package's parameter file.
+"""
+Start the redundant_imu_fdi lifecycle node with the package's parameter file.
 
     ros2 launch redundant_imu_fdi redundant_imu_fdi.launch.py [params_file:=/path/to.yaml]
         [autostart:=true|false]
@@ -26,33 +27,33 @@ from lifecycle_msgs.msg import Transition
 
 def generate_launch_description():
     default_params = os.path.join(
-        get_package_share_directory("redundant_imu_fdi"), "config", "redundant_imu_fdi.yaml"
+        get_package_share_directory('redundant_imu_fdi'), 'config', 'redundant_imu_fdi.yaml'
     )
-    params_file = LaunchConfiguration("params_file")
-    autostart = LaunchConfiguration("autostart")
+    params_file = LaunchConfiguration('params_file')
+    autostart = LaunchConfiguration('autostart')
     node = LifecycleNode(
-        package="redundant_imu_fdi",
-        executable="fdi_node",
-        name="redundant_imu_fdi",
-        namespace="",
+        package='redundant_imu_fdi',
+        executable='fdi_node',
+        name='redundant_imu_fdi',
+        namespace='',
         # the node's own autostart off: the transitions below (or a manager) take it
-        parameters=[params_file, {"autostart": False}],
-        output="screen",
+        parameters=[params_file, {'autostart': False}],
+        output='screen',
     )
     configure = RegisterEventHandler(OnProcessStart(target_action=node, on_start=[
         EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
                                     transition_id=Transition.TRANSITION_CONFIGURE)),
     ]), condition=IfCondition(autostart))
     activate = RegisterEventHandler(OnStateTransition(
-        target_lifecycle_node=node, start_state="configuring", goal_state="inactive",
+        target_lifecycle_node=node, start_state='configuring', goal_state='inactive',
         entities=[EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
                                               transition_id=Transition.TRANSITION_ACTIVATE))],
     ), condition=IfCondition(autostart))
     return LaunchDescription([
-        DeclareLaunchArgument("params_file", default_value=default_params,
-                              description="ROS 2 parameter file of the node"),
-        DeclareLaunchArgument("autostart", default_value="true",
-                              description="configure and activate the node at start"),
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 parameter file of the node'),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='configure and activate the node at start'),
         node,
         configure,
         activate,

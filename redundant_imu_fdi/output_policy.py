@@ -1,4 +1,5 @@
-"""What the FDI publishes, and when: one policy for fdi_node and ``replay`` (no ROS here).
+"""
+What the FDI publishes, and when: one policy for fdi_node and ``replay`` (no ROS here).
 
 :class:`OutputPolicy` takes the pipeline's epochs and tells an :class:`Outputs` (the
 node's publishers, the replay's MCAP writer) what to publish for each: the fused rate,
@@ -51,13 +52,13 @@ active, :func:`lifecycle_status` is the one status it publishes, under the set's
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Any, Mapping, Protocol, Sequence
 
 #: DiagnosticStatus levels (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2, STALE 3).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
-PREFIX = "redundant_imu_fdi"
+PREFIX = 'redundant_imu_fdi'
 #: /diagnostics at once on a WARN flip at most this often, s of data time; isolations,
 #: calibrations and mode changes are always at once.
 WARN_REPUBLISH_MIN = 0.1
@@ -69,7 +70,7 @@ _SEVERITY = {OK: 0, WARN: 1, STALE: 2, ERROR: 3}
 
 def enum_text(value) -> str:
     """Enum (str subclass) or str -> its string value (a core Mode, Capability or reason)."""
-    return getattr(value, "value", value)
+    return getattr(value, 'value', value)
 
 
 # ----------------------------------------------------------------------- state
@@ -83,11 +84,11 @@ class SensorState:
     samples: int = 0                      # samples received (valid or not)
     rejected: Mapping[str, int] = field(default_factory=dict)   # reason -> count
     active: bool = True
-    isolation_reason: str = ""            # "" while active
-    last_stamp: float = float("nan")      # stamp of the last sample (s)
-    silent_for: float = float("inf")      # s since the last message (inf: never)
-    noise_estimate: float = float("nan")  # rad/s, from data at the end of calibration
-    noise_std: float = float("nan")       # rad/s, what the test runs on
+    isolation_reason: str = ''            # "" while active
+    last_stamp: float = float('nan')      # stamp of the last sample (s)
+    silent_for: float = float('inf')      # s since the last message (inf: never)
+    noise_estimate: float = float('nan')  # rad/s, from data at the end of calibration
+    noise_std: float = float('nan')       # rad/s, what the test runs on
     noise_configured: float = 0.0         # rad/s, the noise_std parameter (0 = estimate)
     noise_warning: bool = False           # configured off the estimate by more than 2x
 
@@ -96,30 +97,33 @@ class SensorState:
 class SetState:
     """What is known of the gyro set at publication time."""
 
-    mode: str = "calibrating"
-    capability: str = "isolation"
-    method: str = "advanced"
+    mode: str = 'calibrating'
+    capability: str = 'isolation'
+    method: str = 'advanced'
     threshold: float = 0.0
     epochs: int = 0
     sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
     fault_detected: bool = False  # latched "detected, not isolable"
     bad_messages: int = 0  # input messages that could not be read
     internal_errors: int = 0  # exceptions caught in the per-message path
-    event_log: str = "off"  # "ok", "off", or why it fails ("" is never used)
+    event_log: str = 'off'  # "ok", "off", or why it fails ("" is never used)
     event_log_failures: int = 0  # records (isolations, resets) that did not reach the disk
-    persist_isolations: str = "off"  # "on", "off" or "broken" (an isolation is not on disk)
+    persist_isolations: str = 'off'  # "on", "off" or "broken" (an isolation is not on disk)
     incomplete_sets: int = 0  # sets without an active gyro's sample (lost, late, wait over)
     missing_sets: int = 0  # sets of which no sample came at all (gaps in the set stamps)
     inconsistent: bool = False  # Monitor.inconsistent: isolations held back (latched)
-    inconsistent_reason: str = ""
-    calibration: str = ""  # the stored calibration's status (calibration_file.CalibrationStore)
-    calibration_warning: str = ""  # why it was not used / not stored ("" = nothing to say)
+    inconsistent_reason: str = ''
+    calibration: str = ''  # the stored calibration's status (calibration_file.CalibrationStore)
+    calibration_warning: str = ''  # why it was not used / not stored ("" = nothing to say)
 
 
 @dataclass
 class Status:
-    """One DiagnosticStatus, ROS-free: level (OK..STALE), name, hardware_id, message and
-    the key-value pairs in order."""
+    """
+    One DiagnosticStatus, ROS-free.
+
+    Level (OK..STALE), name, hardware_id, message and the key-value pairs in order.
+    """
 
     level: int
     name: str
@@ -131,8 +135,11 @@ class Status:
 def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[float],
                   isolation_reason: Sequence[str], silent_for: Sequence[float],
                   rejected: Sequence[Mapping[str, int]]) -> list[SensorState]:
-    """One SensorState per sensor from the Monitor and its last EpochResult (None: none
-    yet); the rest is what the caller counts (messages, stamps, silence, rejects)."""
+    """
+    One SensorState per sensor from the Monitor and its last EpochResult (None.
+
+    None yet); the rest is what the caller counts (messages, stamps, silence, rejects).
+    """
     active = monitor.active
     estimate, in_use = monitor.noise_estimate, monitor.noise_std
     configured = monitor.config.noise_std
@@ -144,7 +151,7 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
             parity=float(result.parity[i]) if result is not None else 0.0,
             modified_parity=float(result.modified_parity[i]) if result is not None else 0.0,
             samples=int(samples[i]), rejected=rejected[i], active=bool(active[i]),
-            isolation_reason=isolation_reason[i] if not active[i] else "",
+            isolation_reason=isolation_reason[i] if not active[i] else '',
             last_stamp=float(last_stamp[i]), silent_for=float(silent_for[i]),
             noise_estimate=float(estimate[i]), noise_std=float(in_use[i]),
             noise_configured=float(configured[i]), noise_warning=name in warned))
@@ -153,17 +160,21 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
 
 def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,
               internal_errors: int = 0, **counts: Any) -> SetState:
-    """The SetState of the Monitor; ``calibration`` a calibration_file.CalibrationStore;
-    ``counts``: the caller's other SetState fields (event log, dropped sets)."""
+    """
+    Return the SetState of the Monitor.
+
+    ``calibration`` a calibration_file.CalibrationStore; ``counts``: the caller's other SetState
+    fields (event log, dropped sets).
+    """
     inconsistent = bool(monitor.inconsistent)
     return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability),
                     method=method, threshold=float(monitor.threshold), epochs=int(epochs),
                     sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                     bad_messages=int(bad_messages), internal_errors=int(internal_errors),
                     inconsistent=inconsistent,
-                    inconsistent_reason=monitor.inconsistent_reason if inconsistent else "",
-                    calibration=calibration.status if calibration is not None else "off",
-                    calibration_warning=calibration.warning if calibration is not None else "",
+                    inconsistent_reason=monitor.inconsistent_reason if inconsistent else '',
+                    calibration=calibration.status if calibration is not None else 'off',
+                    calibration_warning=calibration.warning if calibration is not None else '',
                     **counts)
 
 
@@ -174,8 +185,11 @@ def rejected_counts(pipeline, m: int) -> list[dict[str, int]]:
 
 
 def hardware_ids(config) -> list[str]:
-    """The hardware_id of each channel: its device's name (``FdiConfig.devices()``:
-    device_names, else the topic)."""
+    """
+    Return the hardware_id of each channel.
+
+    Its device's name (``FdiConfig.devices()``: device_names, else the topic).
+    """
     index, names = config.devices()
     return [names[d] for d in index]
 
@@ -201,8 +215,12 @@ def _llr_warn(s: SensorState, threshold: float, warn_fraction: float) -> bool:
 def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
                         sensors: Sequence[SensorState], state: SetState, warn_fraction: float,
                         stale_timeout: float, prefix: str = PREFIX) -> list[Status]:
-    """Per gyro, per device, then the set (module docstring). ``hardware``: the device
-    name of each channel (hardware_ids(); channels with the same one are one device)."""
+    """
+    Per gyro, per device, then the set (module docstring).
+
+    ``hardware``: the device name of each channel (hardware_ids(); channels with the same one are
+    one device).
+    """
     wf, stale = float(warn_fraction), float(stale_timeout)
     out: list[Status] = []
     levels, messages = [], []
@@ -212,29 +230,29 @@ def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
         if level == ERROR:
             message = f"isolated ({s.isolation_reason or 'unknown'})"
         elif level == STALE:
-            message = ("no message received" if s.silent_for == math.inf
-                       else f"no message for {s.silent_for:.1f} s")
+            message = ('no message received' if s.silent_for == math.inf
+                       else f'no message for {s.silent_for:.1f} s')
         elif level == WARN and _llr_warn(s, state.threshold, wf):
-            message = f"llr {s.llr:.3g} above {wf:g} of threshold {state.threshold:.3g}"
+            message = f'llr {s.llr:.3g} above {wf:g} of threshold {state.threshold:.3g}'
         elif level == WARN:
             message = _noise_message(s)
         else:
-            message = "ok"
+            message = 'ok'
         messages.append(message)
         rejected_total = sum(s.rejected.values())
         values = [
-            ("llr", _f(s.llr)), ("threshold", _f(state.threshold)),
-            ("parity", _f(s.parity)), ("modified_parity", _f(s.modified_parity)),
-            ("samples", str(s.samples)), ("rejected", str(rejected_total)),
+            ('llr', _f(s.llr)), ('threshold', _f(state.threshold)),
+            ('parity', _f(s.parity)), ('modified_parity', _f(s.modified_parity)),
+            ('samples', str(s.samples)), ('rejected', str(rejected_total)),
         ]
-        values += [(f"rejected_{reason}", str(n)) for reason, n in sorted(s.rejected.items())]
-        values += [("active", str(s.active).lower()), ("last_stamp", _f(s.last_stamp, ".9f"))]
-        values += [("noise_estimate", _f(s.noise_estimate)), ("noise_std", _f(s.noise_std)),
-                   ("noise_configured", _f(s.noise_configured)),
-                   ("noise_warning", str(s.noise_warning).lower())]
+        values += [(f'rejected_{reason}', str(n)) for reason, n in sorted(s.rejected.items())]
+        values += [('active', str(s.active).lower()), ('last_stamp', _f(s.last_stamp, '.9f'))]
+        values += [('noise_estimate', _f(s.noise_estimate)), ('noise_std', _f(s.noise_std)),
+                   ('noise_configured', _f(s.noise_configured)),
+                   ('noise_warning', str(s.noise_warning).lower())]
         if not s.active:
-            values.append(("isolation_reason", s.isolation_reason))
-        out.append(Status(level, f"{prefix}: {name}", hw, message, values))
+            values.append(('isolation_reason', s.isolation_reason))
+        out.append(Status(level, f'{prefix}: {name}', hw, message, values))
 
     devices: dict[str, list[int]] = {}
     for i, hw in enumerate(hardware[: len(sensors)]):
@@ -250,66 +268,66 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
     conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
-    if st.capability == "none":
-        conditions.append((ERROR, f"{active} gyros active: fused rate only, no FDI"))
+    if st.capability == 'none':
+        conditions.append((ERROR, f'{active} gyros active: fused rate only, no FDI'))
     if levels and all(lv == STALE for lv in levels):
-        conditions.append((STALE, "no gyro is publishing"))
+        conditions.append((STALE, 'no gyro is publishing'))
     if st.fault_detected:
-        conditions.append((ERROR, f"fault detected, not isolable ({active} active)"))
+        conditions.append((ERROR, f'fault detected, not isolable ({active} active)'))
     if st.inconsistent:
-        why = st.inconsistent_reason or "more alarms than one fault explains"
-        conditions.append((ERROR, f"inconsistent: {why}; nothing isolated until the statistics "
-                                  "clear"))
-    if (isolated or st.capability == "detection_only") and st.capability != "none":
-        conditions.append((WARN, f"{isolated} isolated, {active} active, "
-                                 f"capability {st.capability}"))
+        why = st.inconsistent_reason or 'more alarms than one fault explains'
+        conditions.append((ERROR, f'inconsistent: {why}; nothing isolated until the statistics '
+                                  'clear'))
+    if (isolated or st.capability == 'detection_only') and st.capability != 'none':
+        conditions.append((WARN, f'{isolated} isolated, {active} active, '
+                                 f'capability {st.capability}'))
     if st.sensitivity < LOW_SENSITIVITY:
-        conditions.append((WARN, f"sensitivity {st.sensitivity:.2f}: calibration saw too little "
-                                 "motion to learn the misalignment; call ~/reset while moving"))
+        conditions.append((WARN, f'sensitivity {st.sensitivity:.2f}: calibration saw too little '
+                                 'motion to learn the misalignment; call ~/reset while moving'))
     if st.calibration_warning:
         conditions.append((WARN, st.calibration_warning))
     noisy = [n for n, s in zip(names, sensors) if s.noise_warning]
     if noisy:
-        conditions.append((WARN, "noise_std off the estimate by more than 2x on "
-                                 + ", ".join(noisy)))
+        conditions.append((WARN, 'noise_std off the estimate by more than 2x on '
+                                 + ', '.join(noisy)))
     if conditions:
         level = conditions[0][0]
-        message = "; ".join(m for _, m in conditions)
+        message = '; '.join(m for _, m in conditions)
     else:
-        level, message = OK, f"{st.mode}, {active} active"
-    if st.event_log not in ("ok", "off"):
-        log_msg = (f"event log failing ({st.event_log}): {st.event_log_failures} record(s) "
-                   "not on disk")
-        if st.persist_isolations == "broken":
-            log_msg += "; persist_isolations broken"
-        message = log_msg if level == OK else f"{log_msg}; {message}"
+        level, message = OK, f'{st.mode}, {active} active'
+    if st.event_log not in ('ok', 'off'):
+        log_msg = (f'event log failing ({st.event_log}): {st.event_log_failures} record(s) '
+                   'not on disk')
+        if st.persist_isolations == 'broken':
+            log_msg += '; persist_isolations broken'
+        message = log_msg if level == OK else f'{log_msg}; {message}'
         level = ERROR
-    values = [("mode", st.mode), ("active", str(active)), ("capability", st.capability),
-              ("method", st.method), ("threshold", _f(st.threshold)),
-              ("epochs", str(st.epochs)), ("sensitivity", _f(st.sensitivity, ".3f")),
-              ("fault_detected", str(st.fault_detected).lower()),
-              ("inconsistent", str(st.inconsistent).lower()),
-              ("bad_messages", str(st.bad_messages)),
-              ("internal_errors", str(st.internal_errors)),
-              ("incomplete_sets", str(st.incomplete_sets)),
-              ("missing_sets", str(st.missing_sets)),
-              ("event_log", st.event_log), ("event_log_failures", str(st.event_log_failures)),
-              ("persist_isolations", st.persist_isolations),
-              ("calibration", st.calibration)]
+    values = [('mode', st.mode), ('active', str(active)), ('capability', st.capability),
+              ('method', st.method), ('threshold', _f(st.threshold)),
+              ('epochs', str(st.epochs)), ('sensitivity', _f(st.sensitivity, '.3f')),
+              ('fault_detected', str(st.fault_detected).lower()),
+              ('inconsistent', str(st.inconsistent).lower()),
+              ('bad_messages', str(st.bad_messages)),
+              ('internal_errors', str(st.internal_errors)),
+              ('incomplete_sets', str(st.incomplete_sets)),
+              ('missing_sets', str(st.missing_sets)),
+              ('event_log', st.event_log), ('event_log_failures', str(st.event_log_failures)),
+              ('persist_isolations', st.persist_isolations),
+              ('calibration', st.calibration)]
     if st.inconsistent:
-        values.append(("inconsistent_reason", st.inconsistent_reason))
-    return Status(level, f"{prefix}: gyro set", prefix, message, values)
+        values.append(('inconsistent_reason', st.inconsistent_reason))
+    return Status(level, f'{prefix}: gyro set', prefix, message, values)
 
 
 def _noise_message(s: SensorState) -> str:
-    return (f"noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s "
-            f"configured: off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)")
+    return (f'noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s '
+            f'configured: off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)')
 
 
 def _device_status(prefix: str, device: str, channels: list[int], names: Sequence[str],
                    sensors: Sequence[SensorState], levels: list[int],
                    messages: list[str]) -> Status:
-    """The device's status: the worst level of its channels, naming the channels at it."""
+    """Return the device's status: the worst level of its channels, naming the channels at it."""
     level = max((levels[i] for i in channels), key=_SEVERITY.__getitem__)
     n = len(channels)
     active = sum(1 for i in channels if sensors[i].active)
@@ -317,31 +335,33 @@ def _device_status(prefix: str, device: str, channels: list[int], names: Sequenc
         message = f"ok, {n} channel{'s' if n != 1 else ''}"
     else:
         worst = [i for i in channels if levels[i] == level]
-        message = "; ".join(f"{names[i]}: {messages[i]}" for i in worst)
+        message = '; '.join(f'{names[i]}: {messages[i]}' for i in worst)
     llr = [sensors[i].llr for i in channels if sensors[i].active]
-    values = [("channels", ", ".join(names[i] for i in channels)), ("active", str(active)),
-              ("isolated", str(n - active)), ("llr_max", _f(max(llr) if llr else 0.0))]
-    return Status(level, f"{prefix}: device {device}", device, message, values)
+    values = [('channels', ', '.join(names[i] for i in channels)), ('active', str(active)),
+              ('isolated', str(n - active)), ('llr_max', _f(max(llr) if llr else 0.0))]
+    return Status(level, f'{prefix}: device {device}', device, message, values)
 
 
-def lifecycle_status(prefix: str, state: str, error: str = "") -> Status:
-    """The one status while the node is not active, under the set status's name (so an
+def lifecycle_status(prefix: str, state: str, error: str = '') -> Status:
+    """
+    The one status while the node is not active, under the set status's name (so an
     aggregator or dashboard that watches the set sees it): WARN unconfigured or inactive
     (no monitoring, nothing fused), ERROR when the last configure or activate failed,
-    with the reason (the parameter named first, as ConfigError gives it)."""
+    with the reason (the parameter named first, as ConfigError gives it).
+    """
     if error:
-        level, message = ERROR, f"{state}: {error}"
-    elif state == "inactive":
-        level, message = WARN, "inactive: not monitoring, nothing published (activate to resume)"
+        level, message = ERROR, f'{state}: {error}'
+    elif state == 'inactive':
+        level, message = WARN, 'inactive: not monitoring, nothing published (activate to resume)'
     else:
-        level, message = WARN, f"{state}: not monitoring (configure and activate to start)"
-    values = [("lifecycle_state", state)]
+        level, message = WARN, f'{state}: not monitoring (configure and activate to start)'
+    values = [('lifecycle_state', state)]
     if error:
-        values.append(("error", error))
-    return Status(level, f"{prefix}: gyro set", prefix, message, values)
+        values.append(('error', error))
+    return Status(level, f'{prefix}: gyro set', prefix, message, values)
 
 
-def _f(x: float, fmt: str = ".6g") -> str:
+def _f(x: float, fmt: str = '.6g') -> str:
     return format(float(x), fmt)
 
 
@@ -366,8 +386,10 @@ class Outputs(Protocol):
 
 
 class OutputPolicy:
-    """Per-epoch publication decisions (module docstring) and what the diagnostics read
-    of the epochs: the epoch count, the last result, each gyro's isolation reason.
+    """
+    Per-epoch publication decisions (module docstring) and what the diagnostics read of the epochs.
+
+    The epoch count, the last result, each gyro's isolation reason.
 
     ``periodic``: /diagnostics also every ``periodic`` s of data time (the replay); None
     when the caller publishes periodically on a clock of its own (the node's timer).
@@ -378,9 +400,9 @@ class OutputPolicy:
         self.periodic = periodic
         self.epochs = 0
         self.last_result = None
-        self.isolation_reason = [""] * m
+        self.isolation_reason = [''] * m
         #: "loaded" / "calibrated": ~/calibration is due at the first monitored epoch
-        self.calibration_pending = ""
+        self.calibration_pending = ''
         #: events published with the first epoch, stamped with it (persisted isolations)
         self.held_events: list = []
         self._mode = None
@@ -391,21 +413,28 @@ class OutputPolicy:
         self._next_periodic = -math.inf
 
     def restart(self, readmit: bool) -> None:
-        """After ~/reset (``readmit``: isolations cleared) or ~/calibrate: the next epoch
-        is a first one again (mode and WARN flags published afresh)."""
+        """
+        After ~/reset (``readmit``.
+
+        Isolations cleared) or ~/calibrate: the next epoch is a first one again (mode and WARN
+        flags published afresh).
+        """
         if readmit:
-            self.isolation_reason = [""] * len(self.isolation_reason)
+            self.isolation_reason = [''] * len(self.isolation_reason)
             self.held_events.clear()  # persisted isolations not published yet: re-admitted
-        self.calibration_pending = ""
+        self.calibration_pending = ''
         self.last_result = None
         self._mode = None
         self._warn = None
         self._warn_due = False
 
     def handle(self, results, warn_fraction: float, health_decimation: int) -> None:
-        """The epochs ``results`` (in order) through the policy, to ``outputs``.
-        ``warn_fraction`` and ``health_decimation`` are passed per call: both are live
-        parameters of the node."""
+        """
+        The epochs ``results`` (in order) through the policy, to ``outputs``.
+
+        ``warn_fraction`` and ``health_decimation`` are passed per call: both are live parameters
+        of the node.
+        """
         out = self.outputs
         for r in results:
             diag = False
@@ -422,8 +451,8 @@ class OutputPolicy:
                     self.isolation_reason[ev.sensor_index] = enum_text(ev.reason)
                 out.event(ev, True)
                 diag = True
-            if self.calibration_pending and r.processed and enum_text(r.mode) != "calibrating":
-                source, self.calibration_pending = self.calibration_pending, ""
+            if self.calibration_pending and r.processed and enum_text(r.mode) != 'calibrating':
+                source, self.calibration_pending = self.calibration_pending, ''
                 out.calibration(r, source)
                 diag = True
             w = r.fused_rate
@@ -454,9 +483,13 @@ class OutputPolicy:
     def statuses(self, pipeline, config, samples: Sequence[int], last_stamp: Sequence[float],
                  silent_for: Sequence[float], calibration=None, prefix: str = PREFIX,
                  **set_fields: Any) -> list[Status]:
-        """/diagnostics now: the pipeline's state, this policy's record of the epochs and
-        the caller's counters (messages per gyro, last stamps, silence; ``set_fields``:
-        bad_messages, internal_errors, the event log's state)."""
+        """
+        /diagnostics now.
+
+        The pipeline's state, this policy's record of the epochs and the caller's counters
+        (messages per gyro, last stamps, silence; ``set_fields``: bad_messages, internal_errors,
+        the event log's state).
+        """
         monitor = pipeline.monitor
         sensors = sensor_states(monitor, self.last_result, samples, last_stamp,
                                 self.isolation_reason, silent_for,

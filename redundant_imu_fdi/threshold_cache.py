@@ -1,6 +1,9 @@
-"""Threshold roots kept across processes: core.threshold.threshold_for_arl(alpha, target)
-is deterministic and costs ~0.5-2 s per (alpha, target) (Brook & Evans chains), which a
-replay of a short log or each fleet worker would otherwise pay for every new geometry.
+"""
+Threshold roots kept across processes.
+
+core.threshold.threshold_for_arl(alpha, target) is deterministic and costs ~0.5-2 s per (alpha,
+target) (Brook & Evans chains), which a replay of a short log or each fleet worker would otherwise
+pay for every new geometry.
 
 The roots the core found (core.threshold.KNOWN_ROOTS) are written to
 $XDG_CACHE_HOME/redundant_imu_fdi/threshold_roots.json (~/.cache if unset), keyed by
@@ -17,37 +20,38 @@ from pathlib import Path
 
 from redundant_imu_fdi.core import threshold
 
-DISABLE_ENV = "REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE"
+DISABLE_ENV = 'REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE'
 _loaded: set[str] = set()
 
 
 def path() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "redundant_imu_fdi" / "threshold_roots.json"
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return Path(base) / 'redundant_imu_fdi' / 'threshold_roots.json'
 
 
 #: thread settings that change the chain's LAPACK solve in the last digits (Dask's nanny
 #: sets them to 1 in its workers): roots are kept per setting
-_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
 def _tag() -> str:
     import numpy
     import scipy
 
-    threads = ", ".join(f"{k}={os.environ.get(k, '')}" for k in _THREAD_ENV)
-    return f"numpy {numpy.__version__}, scipy {scipy.__version__}, {threads}, cpus {os.cpu_count()}, chain 1"
+    threads = ', '.join(f"{k}={os.environ.get(k, '')}" for k in _THREAD_ENV)
+    return (f'numpy {numpy.__version__}, scipy {scipy.__version__}, {threads}, cpus '
+            f'{os.cpu_count()}, chain 1')
 
 
 def _enabled() -> bool:
-    return os.environ.get(DISABLE_ENV, "") in ("", "0")
+    return os.environ.get(DISABLE_ENV, '') in ('', '0')
 
 
 def _doc(p: Path) -> dict[str, dict[str, float]]:
-    """tag -> roots of the file (empty if absent or unreadable)."""
+    """Tag -> roots of the file (empty if absent or unreadable)."""
     try:
         doc = json.loads(p.read_text())
-        return {str(t): {str(k): float(v) for k, v in r.items()} for t, r in doc["by_tag"].items()}
+        return {str(t): {str(k): float(v) for k, v in r.items()} for t, r in doc['by_tag'].items()}
     except (OSError, ValueError, KeyError, AttributeError, TypeError):
         return {}
 
@@ -67,7 +71,7 @@ def load() -> int:
     n = 0
     for key, b in _read(p).items():
         try:
-            alpha, target = (float(x) for x in key.split(":"))
+            alpha, target = (float(x) for x in key.split(':'))
         except ValueError:
             continue
         threshold.KNOWN_ROOTS.setdefault((alpha, target), b)
@@ -82,14 +86,14 @@ def save() -> None:
     p = path()
     doc = _doc(p)
     roots = doc.setdefault(_tag(), {})
-    new = {f"{a!r}:{t!r}": float(b) for (a, t), b in threshold.KNOWN_ROOTS.items()}
+    new = {f'{a!r}:{t!r}': float(b) for (a, t), b in threshold.KNOWN_ROOTS.items()}
     if all(k in roots for k in new):
         return
     roots.update(new)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_name(f"{p.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"by_tag": doc}, indent=0, sort_keys=True) + "\n")
+        tmp = p.with_name(f'{p.name}.{os.getpid()}.tmp')
+        tmp.write_text(json.dumps({'by_tag': doc}, indent=0, sort_keys=True) + '\n')
         os.replace(tmp, p)
     except OSError:
         pass

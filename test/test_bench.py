@@ -1,6 +1,10 @@
-"""`make bench` at small sizes: the report runs, its JSON has the promised schema and
-every figure is a finite number with its command. Values are not asserted (no timed
-assertions in tests; the targets are reported by the benchmark itself)."""
+"""
+`make bench` at small sizes.
+
+The report runs, its JSON has the promised schema and every figure is a finite number with its
+command. Values are not asserted (no timed assertions in tests; the targets are reported by the
+benchmark itself).
+"""
 from __future__ import annotations
 
 import json
@@ -10,31 +14,52 @@ import sys
 
 from redundant_imu_fdi.bench.load import cpu_load, run_load
 
-FIGURE_KEYS = {"section", "name", "value", "unit", "target", "ok", "command", "date"}
+FIGURE_KEYS = {'section', 'name', 'value', 'unit', 'target', 'ok', 'command', 'date'}
 
 
 def test_quick_report_schema(tmp_path) -> None:
-    out = tmp_path / "docs"
-    p = subprocess.run([sys.executable, "-m", "redundant_imu_fdi.bench.report", "--quick", "--skip-dds",
-                        "--out", str(out)], capture_output=True, text=True, timeout=300)
+    out = tmp_path / 'docs'
+    p = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'redundant_imu_fdi.bench.report',
+            '--quick',
+            '--skip-dds',
+            '--out',
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
-    data = json.loads((out / "bench.json").read_text())
-    assert {"command", "mode", "machine", "figures", "details", "errors"} <= set(data)
-    assert data["mode"] == "quick" and data["errors"] == {}
-    assert {"cpu", "cores", "python", "numpy"} <= set(data["machine"])
-    sections = {f["section"] for f in data["figures"]}
-    assert sections == {"core", "replay", "soak", "fleet"}
-    for f in data["figures"]:
+    data = json.loads((out / 'bench.json').read_text())
+    assert {'command', 'mode', 'machine', 'figures', 'details', 'errors'} <= set(data)
+    assert data['mode'] == 'quick' and data['errors'] == {}
+    assert {'cpu', 'cores', 'python', 'numpy'} <= set(data['machine'])
+    sections = {f['section'] for f in data['figures']}
+    assert sections == {'core', 'replay', 'soak', 'fleet'}
+    for f in data['figures']:
         assert set(f) == FIGURE_KEYS
-        assert math.isfinite(f["value"]), f
-        assert f["command"].startswith("python -m redundant_imu_fdi.bench.report")
-    names = " ".join(f["name"] for f in data["figures"])
-    for needle in ("Monitor.update", "TwoStageKalmanFilter", "AugmentedKalmanFilter", "replay throughput",
-                   "isolations in", "max LLR / B", "--summary-only throughput", "speed-up", "peak RSS"):
+        assert math.isfinite(f['value']), f
+        assert f['command'].startswith('python -m redundant_imu_fdi.bench.report')
+    names = ' '.join(f['name'] for f in data['figures'])
+    for needle in (
+        'Monitor.update',
+        'TwoStageKalmanFilter',
+        'AugmentedKalmanFilter',
+        'replay throughput',
+        'isolations in',
+        'max LLR / B',
+        '--summary-only throughput',
+        'speed-up',
+        'peak RSS',
+    ):
         assert needle in names
-    md = (out / "bench.md").read_text()
-    assert md.count("\n|") >= len(data["figures"]) + 1
-    assert "figure" in p.stdout  # the printed table
+    md = (out / 'bench.md').read_text()
+    assert md.count('\n|') >= len(data['figures']) + 1
+    assert 'figure' in p.stdout  # the printed table
 
 
 def test_competing_load_runs_and_is_stopped() -> None:
@@ -45,22 +70,31 @@ def test_competing_load_runs_and_is_stopped() -> None:
         time.sleep(0.5)
         assert len(procs) == 1 and procs[0].is_running()
         assert sum(procs[0].cpu_times()[:2]) > 0.0
-    assert not procs[0].is_running() or procs[0].status() == "zombie"
+    assert not procs[0].is_running() or procs[0].status() == 'zombie'
 
 
 def test_dds_load_figures_are_finite() -> None:
-    """One short run of the load generator against the FDI node over loopback DDS, with
-    the competing load of the loaded bench rows (one busy-loop core)."""
+    """
+    One short run of the load generator against the FDI node over loopback DDS, with
+    the competing load of the loaded bench rows (one busy-loop core).
+    """
     from ros_helpers import ensure_rclpy
 
     ensure_rclpy()  # the test process's context (run_load then leaves it alone)
-    r = run_load("fdi", 100.0, 1.5, warmup=2.0, calibration_time=1.0, competing_load=1)
+    r = run_load('fdi', 100.0, 1.5, warmup=2.0, calibration_time=1.0, competing_load=1)
     d = r.as_dict()
     assert r.published_sets == 150
     assert 0 < r.received_sets <= r.published_sets
     assert r.dropped_sets == r.published_sets - r.received_sets
-    for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms", "cpu_share", "rss_start_mb", "rss_end_mb",
-              "competing_load_share"):
+    for k in (
+        'latency_p50_ms',
+        'latency_p99_ms',
+        'latency_max_ms',
+        'cpu_share',
+        'rss_start_mb',
+        'rss_end_mb',
+        'competing_load_share',
+    ):
         assert math.isfinite(d[k]) and d[k] >= 0, k
     assert r.latency_p50_ms <= r.latency_p99_ms <= r.latency_max_ms
     assert r.competing_load == 1 and r.competing_load_share > 0.0

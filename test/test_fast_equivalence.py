@@ -1,4 +1,5 @@
-"""The compiled paths (redundant_imu_fdi/fast) give the pure-Python core's results.
+"""
+The compiled paths (redundant_imu_fdi/fast) give the pure-Python core's results.
 
 Each test runs the reference (core) and the compiled path on the same inputs and compares
 everything they produce. Tolerance: 1e-12 of each quantity's scale over the run (its
@@ -13,14 +14,14 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("numba")
+pytest.importorskip('numba')
 
 from redundant_imu_fdi import fast  # noqa: E402
 from redundant_imu_fdi.bag.reader import read_gyro_samples, sample_plan  # noqa: E402
@@ -31,13 +32,20 @@ from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
 from redundant_imu_fdi.fast.assembly import BatchAssembler, SetBlock  # noqa: E402
 from redundant_imu_fdi.fast.mcap import sample_blocks  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
-from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate  # noqa: E402
+from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-BAGS = ROOT / "bags"
+BAGS = ROOT / 'bags'
 RTOL = 1e-12
-ARRAYS = ("fused_rate", "fused_covariance", "parity", "modified_parity", "controlled_parity", "llr")
-TIMING = ("elapsed_s", "epochs_per_second", "setup_s")
+ARRAYS = (
+    'fused_rate',
+    'fused_covariance',
+    'parity',
+    'modified_parity',
+    'controlled_parity',
+    'llr',
+)
+TIMING = ('elapsed_s', 'epochs_per_second', 'setup_s')
 
 
 def _event_key(e):
@@ -51,30 +59,51 @@ def _close(a: float, b: float, scale: float) -> bool:
 
 def compare_runs(ref: list, got: list) -> None:
     assert len(ref) == len(got)
-    scale = {f: max(float(np.nanmax(np.abs(getattr(r, f)), initial=0.0)) for r in ref) for f in ARRAYS}
-    llr_scale = max(scale["llr"], 1.0)
+    scale = {
+        f: max(float(np.nanmax(np.abs(getattr(r, f)), initial=0.0)) for r in ref) for f in ARRAYS
+    }
+    llr_scale = max(scale['llr'], 1.0)
     for k, (a, b) in enumerate(zip(ref, got)):
         assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
-        assert a.stamp == b.stamp and np.array_equal(a.active, b.active) and np.array_equal(a.present, b.present), k
-        assert (a.threshold == b.threshold) or (a.threshold != a.threshold and b.threshold != b.threshold), k
+        assert (
+            a.stamp == b.stamp
+            and np.array_equal(a.active, b.active)
+            and np.array_equal(a.present, b.present)
+        ), k
+        assert (a.threshold == b.threshold) or (
+            a.threshold != a.threshold and b.threshold != b.threshold
+        ), k
         assert _close(a.motion_std, b.motion_std, max(a.motion_std, 1e-300)), k
         for f in ARRAYS:
             x, y = np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float)
             assert np.array_equal(np.isnan(x), np.isnan(y)), (k, f)
             d = np.abs(np.nan_to_num(x) - np.nan_to_num(y))
-            assert float(d.max(initial=0.0)) <= RTOL * max(scale[f], 1e-300), (k, f, float(d.max()), scale[f])
+            assert float(d.max(initial=0.0)) <= RTOL * max(scale[f], 1e-300), (
+                k,
+                f,
+                float(d.max()),
+                scale[f],
+            )
         assert [_event_key(e) for e in a.events] == [_event_key(e) for e in b.events], k
         for ea, eb in zip(a.events, b.events):
-            assert _close(ea.llr, eb.llr, llr_scale) and _close(ea.threshold, eb.threshold, llr_scale), k
+            assert _close(ea.llr, eb.llr, llr_scale) and _close(
+                ea.threshold, eb.threshold, llr_scale
+            ), k
 
 
 def compare_monitors(ref: Monitor, got: FastMonitor) -> None:
-    assert ref.mode == got.mode and np.array_equal(ref.active, got.active) and ref.epochs == got.epochs
-    for name in ("samples", "invalid", "missing"):
+    assert (
+        ref.mode == got.mode
+        and np.array_equal(ref.active, got.active)
+        and ref.epochs == got.epochs
+    )
+    for name in ('samples', 'invalid', 'missing'):
         assert np.array_equal(getattr(ref, name), getattr(got, name)), name
     assert np.array_equal(np.isnan(ref.noise_estimate), np.isnan(got.noise_estimate))
     np.testing.assert_allclose(ref.noise_std, got.noise_std, rtol=RTOL, atol=0)
-    np.testing.assert_allclose(ref.motion_coefficients, got.motion_coefficients, rtol=1e-9, atol=1e-300)
+    np.testing.assert_allclose(
+        ref.motion_coefficients, got.motion_coefficients, rtol=1e-9, atol=1e-300
+    )
     assert ref.inconsistent == got.inconsistent and ref.fault_detected == got.fault_detected
     assert ref.sensitivity == pytest.approx(got.sensitivity, rel=RTOL)
 
@@ -98,13 +127,23 @@ def run_both(cfg: FdiConfig, t, y, invalid=None, offsets=None, state=None, **ove
 
 def _sim(duration: float, faults=(), seed: int = 3, cfg: FdiConfig | None = None):
     cfg = cfg or FdiConfig.defaults()
-    return simulate(cfg.geometry(), duration, cfg.sample_rate, SmoothRandom(seed=seed), seed=seed, faults=list(faults))
+    return simulate(
+        cfg.geometry(),
+        duration,
+        cfg.sample_rate,
+        SmoothRandom(seed=seed),
+        seed=seed,
+        faults=list(faults),
+    )
 
 
 def test_nominal_with_calibration_from_data():
-    """Defaults (noise from data, motion model, tracking, error budget): the warm-up
-    before the first noise estimate (2 s) in the core, the calibration's KF and the
-    monitoring compiled, the end of calibration (noise estimate, design) in the core."""
+    """
+    Defaults (noise from data, motion model, tracking, error budget).
+
+    The warm-up before the first noise estimate (2 s) in the core, the calibration's KF and the
+    monitoring compiled, the end of calibration (noise estimate, design) in the core.
+    """
     sim = _sim(50.0)
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
     assert got.fast_epochs >= 2350 and got.core_epochs <= 110
@@ -113,20 +152,30 @@ def test_nominal_with_calibration_from_data():
 
 
 def test_isolation_reconfiguration_and_detection_only():
-    """Two bias faults: two isolations (reconfiguration to 5, then 4 sensors), then a
-    third fault on the 4-sensor set, which can only be detected (DETECTION_ONLY)."""
-    faults = [Fault(2, "bias", 38.0, size=10.0), Fault(4, "bias", 46.0, size=10.0), Fault(0, "bias", 54.0, size=12.0)]
+    """
+    Two bias faults.
+
+    Two isolations (reconfiguration to 5, then 4 sensors), then a third fault on the 4-sensor set,
+    which can only be detected (DETECTION_ONLY).
+    """
+    faults = [
+        Fault(2, 'bias', 38.0, size=10.0),
+        Fault(4, 'bias', 46.0, size=10.0),
+        Fault(0, 'bias', 54.0, size=12.0),
+    ]
     sim = _sim(62.0, faults, seed=5)
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
     reasons = [e.reason.value for r in res for e in r.events]
-    assert reasons.count("sprt") == 2 and "detected_not_isolable" in reasons, reasons
-    assert ref.mode.value == "detection_only"
+    assert reasons.count('sprt') == 2 and 'detected_not_isolable' in reasons, reasons
+    assert ref.mode.value == 'detection_only'
     assert got.fast_epochs > 500
 
 
 def test_missing_invalid_samples_and_a_timeout():
-    """Missing samples (NaN, not flagged), invalid ones (flagged) and a gyro that stops
-    for good (timeout isolation): the core takes those epochs, the kernel the others."""
+    """
+    Missing samples (NaN, not flagged), invalid ones (flagged) and a gyro that stops
+    for good (timeout isolation): the core takes those epochs, the kernel the others.
+    """
     sim = _sim(45.0, seed=7)
     rng = np.random.default_rng(7)
     y = sim.measurements.copy()
@@ -139,7 +188,7 @@ def test_missing_invalid_samples_and_a_timeout():
     y[int(40.0 * 50):, 1] = np.nan  # gyro_2 stops: timeout, then its NaN is an inactive sensor's
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, y, invalid=invalid)
     reasons = [e.reason.value for r in res for e in r.events]
-    assert "timeout" in reasons
+    assert 'timeout' in reasons
     assert got.fast_epochs > 1500 and got.core_epochs > 150
 
 
@@ -152,48 +201,65 @@ def test_stored_calibration_starts_compiled():
         first.update(float(sim.t[k]), sim.measurements[k])
     state = first.calibration_state()
     assert state is not None
-    later = _sim(20.0, [Fault(3, "bias", 10.0, size=10.0)], seed=10)
+    later = _sim(20.0, [Fault(3, 'bias', 10.0, size=10.0)], seed=10)
     ref, got, res = run_both(cfg, later.t, later.measurements, state=state)
     assert got.core_epochs <= 2 and any(r.events for r in res)
 
 
 def test_paper_setup_modified_sprt_and_no_compensation():
-    """FdiConfig.paper() (frozen X and b, no motion model, configured noise) with the
-    modified SPRT, and with the raw parity (compensation none)."""
-    sim = _sim(40.0, [Fault(1, "bias", 30.0, size=10.0)], seed=11, cfg=FdiConfig.paper())
-    for changes in ({"method": "modified"}, {"compensation": "none"}):
+    """
+    FdiConfig.paper() (frozen X and b, no motion model, configured noise) with the
+    modified SPRT, and with the raw parity (compensation none).
+    """
+    sim = _sim(40.0, [Fault(1, 'bias', 30.0, size=10.0)], seed=11, cfg=FdiConfig.paper())
+    for changes in ({'method': 'modified'}, {'compensation': 'none'}):
         cfg = FdiConfig.paper(**changes)
         ref, got, _ = run_both(cfg, sim.t, sim.measurements)
         assert got.fast_epochs > 400
 
 
 def test_unsynchronised_offsets_and_isolate_false():
-    """Per-sample stamp offsets (the skew term of unsynchronised devices) and
-    isolate=False (alarms not acted on)."""
-    sim = _sim(45.0, [Fault(5, "bias", 35.0, size=40.0)], seed=13)
+    """
+    Per-sample stamp offsets (the skew term of unsynchronised devices) and
+    isolate=False (alarms not acted on).
+    """
+    sim = _sim(45.0, [Fault(5, 'bias', 35.0, size=40.0)], seed=13)
     rng = np.random.default_rng(13)
     offsets = rng.uniform(-0.001, 0.001, size=sim.measurements.shape)
-    ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements, offsets=offsets, isolate=False)
-    assert not any(r.events for r in res) and max(float(r.llr.max()) / r.threshold for r in res[-50:]) > 1
+    ref, got, res = run_both(
+        FdiConfig.defaults(), sim.t, sim.measurements, offsets=offsets, isolate=False
+    )
+    assert (
+        not any(r.events for r in res)
+        and max(float(r.llr.max()) / r.threshold for r in res[-50:]) > 1
+    )
     assert got.fast_epochs > 500
 
 
-@pytest.mark.parametrize("changes", [{"method": "glt"}, {"compensation": "compensated"}])
+@pytest.mark.parametrize('changes', [{'method': 'glt'}, {'compensation': 'compensated'}])
 def test_configurations_outside_the_kernel_run_the_core(changes):
-    """GLT (or PX4, Nikiforov) and the compensated parity are not covered after the
+    """
+    GLT (or PX4, Nikiforov) and the compensated parity are not covered after the
     calibration (which is the same for every method): every monitoring epoch is the
-    core's, with its results."""
+    core's, with its results.
+    """
     cfg = FdiConfig.paper(**changes)
-    sim = _sim(32.0, [Fault(2, "bias", 26.0, size=10.0)], seed=15, cfg=cfg)
+    sim = _sim(32.0, [Fault(2, 'bias', 26.0, size=10.0)], seed=15, cfg=cfg)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
-    monitoring = sum(1 for r in res if r.mode.value != "calibrating")
-    assert monitoring > 50 and got.core_epochs == monitoring and got.fast_epochs == len(sim.t) - monitoring
+    monitoring = sum(1 for r in res if r.mode.value != 'calibrating')
+    assert (
+        monitoring > 50
+        and got.core_epochs == monitoring
+        and got.fast_epochs == len(sim.t) - monitoring
+    )
 
 
 # ------------------------------------------------------------------ assembler
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:
-    """Jitter, missing, zero stamps, NaN, duplicates, a backward time jump, one sensor's
-    clock off for 2 s and another at 3x the rate for 2 s."""
+    """
+    Jitter, missing, zero stamps, NaN, duplicates, a backward time jump, one sensor's
+    clock off for 2 s and another at 3x the rate for 2 s.
+    """
     out, period = [], 1.0 / rate
     for k in range(n):
         base = 1.7e9 + k * period - (5.0 if 800 <= k < 900 else 0.0)
@@ -203,7 +269,7 @@ def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[in
                 continue
             st = base + rng.uniform(-0.004, 0.004) + (0.3 if i == 2 and 1500 <= k < 1600 else 0.0)
             st = 0.0 if r > 0.995 else st
-            v = float("nan") if 0.99 < r <= 0.995 else float(rng.normal())
+            v = float('nan') if 0.99 < r <= 0.995 else float(rng.normal())
             out.append((int(i), st, v))
             if 0.985 < r <= 0.99:
                 out.append((int(i), st, v))
@@ -217,7 +283,7 @@ def _set_key(s):
             None if s.offsets is None else s.offsets.tolist())
 
 
-@pytest.mark.parametrize("groups", [None, [0, 0, 0, 1, 1, 1]])
+@pytest.mark.parametrize('groups', [None, [0, 0, 0, 1, 1, 1]])
 def test_assembler_kernel_gives_the_cores_sets(groups):
     samples = _stream(np.random.default_rng(1))
     ref = SampleSetAssembler(6, 50.0, groups=groups)
@@ -232,18 +298,28 @@ def test_assembler_kernel_gives_the_cores_sets(groups):
             got += [seg.sample_set(k) for k in range(seg.n)] if isinstance(seg, SetBlock) else seg
     got += batch.flush()
     assert [_set_key(s) for s in got] == [_set_key(s) for s in expected]
-    for name in ("received", "rejected"):
+    for name in ('received', 'rejected'):
         assert np.array_equal(getattr(ref, name), getattr(core, name)), name
     for r in REASONS:
         assert np.array_equal(ref.rejected_by_reason[r], core.rejected_by_reason[r]), r
-    assert (ref.time_jumps, ref.emitted, ref.clock_alarms) == (core.time_jumps, core.emitted, core.clock_alarms)
-    assert ref.time_jumps >= 1 and ref.rejected_by_reason["clock"].sum() > 0 and ref.rejected_by_reason["rate"].sum() > 0
+    assert (ref.time_jumps, ref.emitted, ref.clock_alarms) == (
+        core.time_jumps,
+        core.emitted,
+        core.clock_alarms,
+    )
+    assert (
+        ref.time_jumps >= 1
+        and ref.rejected_by_reason['clock'].sum() > 0
+        and ref.rejected_by_reason['rate'].sum() > 0
+    )
     assert batch.kernel_samples > 0.8 * len(samples) and batch.core_samples > 0
 
 
 # ------------------------------------------------------------------ bag reading
 def _blocks_as_samples(bag, cfg) -> list[tuple[int, float, float]]:
-    blocks = sample_blocks(bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    blocks = sample_blocks(
+        bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    )
     assert blocks is not None
     out = []
     for s, t, v in blocks:
@@ -252,26 +328,36 @@ def _blocks_as_samples(bag, cfg) -> list[tuple[int, float, float]]:
 
 
 def _same_samples(a, b) -> bool:
-    return len(a) == len(b) and all(x[0] == y[0] and x[1] == y[1] and (x[2] == y[2] or (x[2] != x[2] and y[2] != y[2]))
-                                    for x, y in zip(a, b))
+    return len(a) == len(b) and all(
+        x[0] == y[0] and x[1] == y[1] and (x[2] == y[2] or (x[2] != x[2] and y[2] != y[2]))
+        for x, y in zip(a, b)
+    )
 
 
-@pytest.mark.parametrize("bag, params", [("bias_fault.mcap", None), ("two_imus.mcap", "two_imus.yaml"),
-                                         ("mimu4444_exp1_excerpt.mcap", "mimu4444_exp1_excerpt.params.yaml")])
+@pytest.mark.parametrize(
+    'bag, params',
+    [
+        ('bias_fault.mcap', None),
+        ('two_imus.mcap', 'two_imus.yaml'),
+        ('mimu4444_exp1_excerpt.mcap', 'mimu4444_exp1_excerpt.params.yaml'),
+    ],
+)
 def test_block_reader_gives_the_reference_samples(bag, params):
     cfg = FdiConfig.from_yaml(str(BAGS / params)) if params else FdiConfig.defaults()
-    ref = list(read_gyro_samples(BAGS / bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    ref = list(
+        read_gyro_samples(BAGS / bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    )
     assert _same_samples(_blocks_as_samples(BAGS / bag, cfg), ref) and len(ref) > 1000
 
 
-@pytest.mark.parametrize("kind", ["vector3_stamped", "float64"])
+@pytest.mark.parametrize('kind', ['vector3_stamped', 'float64'])
 def test_block_reader_other_message_types(tmp_path, kind):
     from redundant_imu_fdi.bag.synth import write_sim_bag
 
     cfg = FdiConfig.defaults().replace(sensor_types=(kind,) * 6)
     sim = _sim(4.0, seed=2)
     sim.measurements[5:9, 2] = np.nan
-    bag = write_sim_bag(tmp_path / "b.mcap", sim, msg_type=kind)
+    bag = write_sim_bag(tmp_path / 'b.mcap', sim, msg_type=kind)
     ref = list(read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     assert _same_samples(_blocks_as_samples(bag, cfg), ref) and len(ref) == 6 * len(sim.t)
 
@@ -280,8 +366,13 @@ def test_block_reader_leaves_db3_to_the_reference(tmp_path):
     from redundant_imu_fdi.bag.synth import write_sim_bag
 
     cfg = FdiConfig.defaults()
-    bag = write_sim_bag(tmp_path / "b.db3", _sim(2.0), storage="sqlite3")
-    assert sample_blocks(bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)) is None
+    bag = write_sim_bag(tmp_path / 'b.db3', _sim(2.0), storage='sqlite3')
+    assert (
+        sample_blocks(
+            bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+        )
+        is None
+    )
 
 
 # ------------------------------------------------------------------ replay --summary-only
@@ -292,9 +383,11 @@ def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=Non
         if compiled:
             os.environ.pop(key, None)
         else:
-            os.environ[key] = "1"
+            os.environ[key] = '1'
         fast._STATE.clear()
-        argv = ["replay", str(bag), "--out", str(out), "--summary-only"] + (["--params", params] if params else [])
+        argv = ['replay', str(bag), '--out', str(out), '--summary-only'] + (
+            ['--params', params] if params else []
+        )
         assert main(argv) == 0
     finally:
         if old is None:
@@ -302,7 +395,7 @@ def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=Non
         else:
             os.environ[key] = old
         fast._STATE.clear()
-    return json.loads((out / "summary.json").read_text())
+    return json.loads((out / 'summary.json').read_text())
 
 
 def _same_summary(a: dict, b: dict) -> None:
@@ -323,40 +416,75 @@ def _float_close(a, b) -> bool:
     return False
 
 
-@pytest.mark.parametrize("bag, params", [("bias_fault.mcap", None), ("two_imus.mcap", "two_imus.yaml"),
-                                         ("mimu4444_exp1_excerpt.mcap", "mimu4444_exp1_excerpt.params.yaml")])
+@pytest.mark.parametrize(
+    'bag, params',
+    [
+        ('bias_fault.mcap', None),
+        ('two_imus.mcap', 'two_imus.yaml'),
+        ('mimu4444_exp1_excerpt.mcap', 'mimu4444_exp1_excerpt.params.yaml'),
+    ],
+)
 def test_summary_only_compiled_is_the_reference(tmp_path, bag, params):
     p = str(BAGS / params) if params else None
-    ref = _replay(BAGS / bag, tmp_path / "ref", p, compiled=False)
-    got = _replay(BAGS / bag, tmp_path / "fast", p, compiled=True)
+    ref = _replay(BAGS / bag, tmp_path / 'ref', p, compiled=False)
+    got = _replay(BAGS / bag, tmp_path / 'fast', p, compiled=True)
     _same_summary(ref, got)
-    assert got["epochs"] > 1000
+    assert got['epochs'] > 1000
 
 
 def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):
-    """A chunk the block reader cannot read: the reference reader takes over at the same
-    sample and reports its own error."""
-    data = bytearray((BAGS / "bias_fault.mcap").read_bytes())
+    """
+    A chunk the block reader cannot read.
+
+    The reference reader takes over at the same sample and reports its own error.
+    """
+    data = bytearray((BAGS / 'bias_fault.mcap').read_bytes())
     mid = len(data) // 2
     data[mid:mid + 4096] = bytes(4096)
-    bag = tmp_path / "corrupt.mcap"
+    bag = tmp_path / 'corrupt.mcap'
     bag.write_bytes(bytes(data))
     errors = []
     for compiled in (False, True):
-        p = subprocess.run([sys.executable, "-m", "redundant_imu_fdi.cli.main", "replay", str(bag), "--out",
-                            str(tmp_path / str(compiled)), "--summary-only"], capture_output=True, text=True,
-                           env={**os.environ, **({} if compiled else {fast.DISABLE_ENV: "1"})}, timeout=300)
+        p = subprocess.run(
+            [
+                sys.executable,
+                '-m',
+                'redundant_imu_fdi.cli.main',
+                'replay',
+                str(bag),
+                '--out',
+                str(tmp_path / str(compiled)),
+                '--summary-only',
+            ],
+            capture_output=True,
+            text=True,
+            env={**os.environ, **({} if compiled else {fast.DISABLE_ENV: '1'})},
+            timeout=300,
+        )
         errors.append((p.returncode, p.stderr.strip().splitlines()[-1]))
     assert errors[0] == errors[1] and errors[0][0] != 0, errors
 
 
 def test_without_numba_the_reference_runs_and_says_so(tmp_path):
     """The compiled path off (as without numba): one line on stderr, the same summary."""
-    env = {**os.environ, fast.DISABLE_ENV: "1"}
-    p = subprocess.run([sys.executable, "-m", "redundant_imu_fdi.cli.main", "replay", str(BAGS / "nominal.mcap"),
-                        "--out", str(tmp_path / "ref"), "--summary-only"], capture_output=True, text=True, env=env,
-                       timeout=300)
+    env = {**os.environ, fast.DISABLE_ENV: '1'}
+    p = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'redundant_imu_fdi.cli.main',
+            'replay',
+            str(BAGS / 'nominal.mcap'),
+            '--out',
+            str(tmp_path / 'ref'),
+            '--summary-only',
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
-    assert "runs the pure-Python reference path" in p.stderr and fast.DISABLE_ENV in p.stderr
-    got = _replay(BAGS / "nominal.mcap", tmp_path / "fast", None, compiled=True)
-    _same_summary(json.loads((tmp_path / "ref" / "summary.json").read_text()), got)
+    assert 'runs the pure-Python reference path' in p.stderr and fast.DISABLE_ENV in p.stderr
+    got = _replay(BAGS / 'nominal.mcap', tmp_path / 'fast', None, compiled=True)
+    _same_summary(json.loads((tmp_path / 'ref' / 'summary.json').read_text()), got)

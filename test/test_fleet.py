@@ -1,6 +1,10 @@
-"""`redundant-imu-fdi fleet`: bags found, each through the replay pipeline, fleet.json /
-fleet.md, error entries, exit codes, resume, local workers and a loopback Dask cluster;
-and `replay --summary-only` (the path fleet uses) against the full replay."""
+"""
+`redundant-imu-fdi fleet`.
+
+Bags found, each through the replay pipeline, fleet.json / fleet.md, error entries, exit codes,
+resume, local workers and a loopback Dask cluster; and `replay --summary-only` (the path fleet
+uses) against the full replay.
+"""
 from __future__ import annotations
 
 import json
@@ -15,9 +19,9 @@ from redundant_imu_fdi.cli.common import CliError
 from redundant_imu_fdi.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
-BAGS = ROOT / "bags"
-PARAMS = str(ROOT / "config" / "redundant_imu_fdi.yaml")
-TIMING = ("elapsed_s", "setup_s", "epochs_per_second", "reused")
+BAGS = ROOT / 'bags'
+PARAMS = str(ROOT / 'config' / 'redundant_imu_fdi.yaml')
+TIMING = ('elapsed_s', 'setup_s', 'epochs_per_second', 'reused')
 
 
 def _strip(d):
@@ -42,13 +46,13 @@ def _close(a, b) -> bool:
     return a == b
 
 
-@pytest.fixture(params=[True, False], ids=["compiled", "reference"])
+@pytest.fixture(params=[True, False], ids=['compiled', 'reference'])
 def compiled(request, monkeypatch):
     """summary-only on the compiled paths, or with them off (the pure-Python reference)."""
     from redundant_imu_fdi import fast
 
     if not request.param:
-        monkeypatch.setenv(fast.DISABLE_ENV, "1")
+        monkeypatch.setenv(fast.DISABLE_ENV, '1')
     elif not fast.available():
         pytest.skip(fast.reason())
     fast.reset()
@@ -58,167 +62,226 @@ def compiled(request, monkeypatch):
 
 @pytest.fixture
 def fleet_dir(tmp_path):
-    """Two vehicles: veh_a flies the 10-sigma bias bag and a nominal one, veh_b a nominal
-    one and a truncated (corrupt) MCAP."""
-    root = tmp_path / "logs"
-    (root / "veh_a").mkdir(parents=True)
-    (root / "veh_b").mkdir()
-    shutil.copy(BAGS / "bias_fault.mcap", root / "veh_a" / "flight1.mcap")
-    shutil.copy(BAGS / "nominal.mcap", root / "veh_a" / "flight2.mcap")
-    shutil.copy(BAGS / "nominal.mcap", root / "veh_b" / "flight1.mcap")
-    (root / "veh_b" / "corrupt.mcap").write_bytes((BAGS / "nominal.mcap").read_bytes()[:5000])
+    """
+    Two vehicles.
+
+    veh_a flies the 10-sigma bias bag and a nominal one, veh_b a nominal one and a truncated
+    (corrupt) MCAP.
+    """
+    root = tmp_path / 'logs'
+    (root / 'veh_a').mkdir(parents=True)
+    (root / 'veh_b').mkdir()
+    shutil.copy(BAGS / 'bias_fault.mcap', root / 'veh_a' / 'flight1.mcap')
+    shutil.copy(BAGS / 'nominal.mcap', root / 'veh_a' / 'flight2.mcap')
+    shutil.copy(BAGS / 'nominal.mcap', root / 'veh_b' / 'flight1.mcap')
+    (root / 'veh_b' / 'corrupt.mcap').write_bytes((BAGS / 'nominal.mcap').read_bytes()[:5000])
     return root
 
 
 def _fleet(paths, out, *extra) -> tuple[int, dict]:
-    rc = main(["fleet", *map(str, paths), "--params", PARAMS, "--out", str(out), *extra])
-    return rc, json.loads((out / "fleet.json").read_text())
+    rc = main(['fleet', *map(str, paths), '--params', PARAMS, '--out', str(out), *extra])
+    return rc, json.loads((out / 'fleet.json').read_text())
 
 
 # ------------------------------------------------------------------ finding bags, names
 def test_find_bags_walks_directories_globs_and_bag_directories(tmp_path):
-    (tmp_path / "a" / "deep").mkdir(parents=True)
-    (tmp_path / "a" / "x.mcap").write_bytes(b"")
-    (tmp_path / "a" / "deep" / "y.db3").write_bytes(b"")
-    (tmp_path / "a" / "notes.txt").write_text("not a bag")
-    bagdir = tmp_path / "a" / "dirbag"
+    (tmp_path / 'a' / 'deep').mkdir(parents=True)
+    (tmp_path / 'a' / 'x.mcap').write_bytes(b'')
+    (tmp_path / 'a' / 'deep' / 'y.db3').write_bytes(b'')
+    (tmp_path / 'a' / 'notes.txt').write_text('not a bag')
+    bagdir = tmp_path / 'a' / 'dirbag'
     bagdir.mkdir()
-    (bagdir / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    (bagdir / "dirbag_0.mcap").write_bytes(b"")  # inside the bag directory: not a bag of its own
-    found = fleet.find_bags([str(tmp_path / "a")])
-    assert found == [(tmp_path / "a" / p).resolve() for p in ("x.mcap", "deep/y.db3", "dirbag")]
+    (bagdir / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    (bagdir / 'dirbag_0.mcap').write_bytes(b'')  # inside the bag directory: not a bag of its own
+    found = fleet.find_bags([str(tmp_path / 'a')])
+    assert found == [(tmp_path / 'a' / p).resolve() for p in ('x.mcap', 'deep/y.db3', 'dirbag')]
     # a glob, and the same bag named twice: once
-    assert fleet.find_bags([str(tmp_path / "a" / "*.mcap"), str(tmp_path / "a" / "x.mcap")]) == \
-        [(tmp_path / "a" / "x.mcap").resolve()]
-    with pytest.raises(CliError, match="no such file"):
-        fleet.find_bags([str(tmp_path / "missing.mcap")])
-    with pytest.raises(CliError, match="matches nothing"):
-        fleet.find_bags([str(tmp_path / "*.nothing")])
-    (tmp_path / "empty").mkdir()
-    with pytest.raises(CliError, match="no bag"):
-        fleet.find_bags([str(tmp_path / "empty")])
+    assert fleet.find_bags([str(tmp_path / 'a' / '*.mcap'), str(tmp_path / 'a' / 'x.mcap')]) == \
+        [(tmp_path / 'a' / 'x.mcap').resolve()]
+    with pytest.raises(CliError, match='no such file'):
+        fleet.find_bags([str(tmp_path / 'missing.mcap')])
+    with pytest.raises(CliError, match='matches nothing'):
+        fleet.find_bags([str(tmp_path / '*.nothing')])
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(CliError, match='no bag'):
+        fleet.find_bags([str(tmp_path / 'empty')])
 
 
 def test_bag_names_are_stems_told_apart_by_their_directories():
-    bags = [Path("/l/veh_a/flight1.mcap"), Path("/l/veh_b/flight1.mcap"), Path("/l/veh_b/flight2.db3"),
-            Path("/l/veh_c/run")]
-    assert fleet.bag_names(bags) == ["veh_a__flight1", "veh_b__flight1", "flight2", "run"]
+    bags = [
+        Path('/l/veh_a/flight1.mcap'),
+        Path('/l/veh_b/flight1.mcap'),
+        Path('/l/veh_b/flight2.db3'),
+        Path('/l/veh_c/run'),
+    ]
+    assert fleet.bag_names(bags) == ['veh_a__flight1', 'veh_b__flight1', 'flight2', 'run']
 
 
 def test_vehicle_from_the_directory_or_a_pattern():
     import re
 
-    bag = Path("/data/fleet/drone-07/2026-05-01/log3.mcap")
-    assert fleet.vehicle_of(bag, None) == "2026-05-01"
-    assert fleet.vehicle_of(bag, re.compile(r"/(?P<vehicle>drone-\d+)/")) == "drone-07"
-    assert fleet.vehicle_of(bag, re.compile(r"fleet/([^/]+)")) == "drone-07"
-    assert fleet.vehicle_of(bag, re.compile(r"nomatch")) == "2026-05-01"
+    bag = Path('/data/fleet/drone-07/2026-05-01/log3.mcap')
+    assert fleet.vehicle_of(bag, None) == '2026-05-01'
+    assert fleet.vehicle_of(bag, re.compile(r'/(?P<vehicle>drone-\d+)/')) == 'drone-07'
+    assert fleet.vehicle_of(bag, re.compile(r'fleet/([^/]+)')) == 'drone-07'
+    assert fleet.vehicle_of(bag, re.compile(r'nomatch')) == '2026-05-01'
 
 
 # ------------------------------------------------------------------ the run
 def test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry(fleet_dir, tmp_path):
-    out = tmp_path / "out"
+    out = tmp_path / 'out'
     rc, doc = _fleet([fleet_dir], out)
     assert rc == fleet.EXIT_FAILED == 2  # a bag failed; that wins over the isolation
-    by_name = {e["name"]: e for e in doc["bags"]}
-    assert set(by_name) == {"veh_a__flight1", "flight2", "veh_b__flight1", "corrupt"}
-    bad = by_name["corrupt"]
-    assert bad["status"] == "error" and "corrupt.mcap" in bad["error"] and "\n" not in bad["error"]
-    assert bad["epochs"] == 0 and bad["vehicle"] == "veh_b"
-    assert doc["counts"] == {"bags": 4, "ok": 3, "error": 1, "with_detections": 1, "reused": 0}
+    by_name = {e['name']: e for e in doc['bags']}
+    assert set(by_name) == {'veh_a__flight1', 'flight2', 'veh_b__flight1', 'corrupt'}
+    bad = by_name['corrupt']
+    assert bad['status'] == 'error' and 'corrupt.mcap' in bad['error'] and '\n' not in bad['error']
+    assert bad['epochs'] == 0 and bad['vehicle'] == 'veh_b'
+    assert doc['counts'] == {'bags': 4, 'ok': 3, 'error': 1, 'with_detections': 1, 'reused': 0}
 
     # every ok entry is the replay's own result for that bag (the same code path)
-    for name, src in (("veh_a__flight1", "bias_fault"), ("flight2", "nominal")):
+    for name, src in (('veh_a__flight1', 'bias_fault'), ('flight2', 'nominal')):
         e = by_name[name]
-        assert e["status"] == "ok" and e["error"] == "" and e["vehicle"] == "veh_a"
-        run = replay.run_replay(BAGS / f"{src}.mcap", replay.load_config(PARAMS, None), tmp_path / src,
-                                plots=False)
+        assert e['status'] == 'ok' and e['error'] == '' and e['vehicle'] == 'veh_a'
+        run = replay.run_replay(
+            BAGS / f'{src}.mcap', replay.load_config(PARAMS, None), tmp_path / src, plots=False
+        )
         s = run.summary
-        for key in ("epochs", "isolations", "detections_not_isolable", "max_llr_fraction_of_threshold",
-                    "first_stamp", "last_stamp"):
+        for key in (
+            'epochs',
+            'isolations',
+            'detections_not_isolable',
+            'max_llr_fraction_of_threshold',
+            'first_stamp',
+            'last_stamp',
+        ):
             assert _close(e[key], s[key]), key
         mon = run.pipeline.monitor
         frac = run.series.fraction_max()
-        for i, sensor in enumerate(doc["sensors"]):
-            st = e["sensors"][sensor]
-            assert _close(st["noise_estimate"], float(mon.noise_estimate[i]))
-            assert _close(st["noise_std"], float(mon.noise_std[i]))
-            assert _close(st["max_llr_fraction_of_threshold"], float(frac[i]))
-        assert _close(_strip(json.loads((out / name / "summary.json").read_text())), {**_strip(s), "bag": e["bag"]})
-    iso = by_name["veh_a__flight1"]["isolations"]
-    assert [(v["sensor"], v["reason"]) for v in iso] == [("gyro_3", "sprt")]
-    assert by_name["veh_a__flight1"]["sensors"]["gyro_3"]["max_llr_fraction_of_threshold"] >= 1.0
-    assert all(by_name["flight2"]["sensors"][s]["max_llr_fraction_of_threshold"] < 1.0 for s in doc["sensors"])
-    assert not (out / "flight2" / "fdi.mcap").exists()  # summary only by default
+        for i, sensor in enumerate(doc['sensors']):
+            st = e['sensors'][sensor]
+            assert _close(st['noise_estimate'], float(mon.noise_estimate[i]))
+            assert _close(st['noise_std'], float(mon.noise_std[i]))
+            assert _close(st['max_llr_fraction_of_threshold'], float(frac[i]))
+        assert _close(
+            _strip(json.loads((out / name / 'summary.json').read_text())),
+            {**_strip(s), 'bag': e['bag']},
+        )
+    iso = by_name['veh_a__flight1']['isolations']
+    assert [(v['sensor'], v['reason']) for v in iso] == [('gyro_3', 'sprt')]
+    assert by_name['veh_a__flight1']['sensors']['gyro_3']['max_llr_fraction_of_threshold'] >= 1.0
+    assert all(
+        by_name['flight2']['sensors'][s]['max_llr_fraction_of_threshold'] < 1.0
+        for s in doc['sensors']
+    )
+    assert not (out / 'flight2' / 'fdi.mcap').exists()  # summary only by default
 
-    md = (out / "fleet.md").read_text()
-    assert "| veh_a | 0 | 0 | 1 | 0 | 0 | 0 | 0 |" in md and "| veh_b | 0 | 0 | 0 | 0 | 0 | 0 | 0 |" in md
-    assert "## Failed bags" in md and "corrupt.mcap" in md
-    for png in ("fleet_isolations.png", "fleet_statistic.png", "fleet_noise.png"):
-        assert f"({png})" in md and (out / png).stat().st_size > 5000
+    md = (out / 'fleet.md').read_text()
+    assert (
+        '| veh_a | 0 | 0 | 1 | 0 | 0 | 0 | 0 |' in md
+        and '| veh_b | 0 | 0 | 0 | 0 | 0 | 0 | 0 |' in md
+    )
+    assert '## Failed bags' in md and 'corrupt.mcap' in md
+    for png in ('fleet_isolations.png', 'fleet_statistic.png', 'fleet_noise.png'):
+        assert f'({png})' in md and (out / png).stat().st_size > 5000
 
 
 def test_exit_codes_say_whether_anything_was_detected(tmp_path):
-    rc, doc = _fleet([BAGS / "nominal.mcap"], tmp_path / "n")
-    assert rc == fleet.EXIT_OK == 0 and doc["exit_code"] == 0
-    rc, _ = _fleet([BAGS / "nominal.mcap", BAGS / "bias_fault.mcap"], tmp_path / "b")
+    rc, doc = _fleet([BAGS / 'nominal.mcap'], tmp_path / 'n')
+    assert rc == fleet.EXIT_OK == 0 and doc['exit_code'] == 0
+    rc, _ = _fleet([BAGS / 'nominal.mcap', BAGS / 'bias_fault.mcap'], tmp_path / 'b')
     assert rc == fleet.EXIT_DETECTED == 1
     # bad arguments: 2 with nothing run
-    assert main(["fleet", str(tmp_path / "none.mcap"), "--params", PARAMS, "--out", str(tmp_path / "x")]) == 2
-    assert main(["fleet", str(BAGS / "nominal.mcap"), "--params", PARAMS, "--out", str(tmp_path / "x"),
-                 "--workers", "0"]) == 2
-    assert not (tmp_path / "x" / "fleet.json").exists()
+    assert (
+        main(
+            [
+                'fleet',
+                str(tmp_path / 'none.mcap'),
+                '--params',
+                PARAMS,
+                '--out',
+                str(tmp_path / 'x'),
+            ]
+        )
+        == 2
+    )
+    assert (
+        main(
+            [
+                'fleet',
+                str(BAGS / 'nominal.mcap'),
+                '--params',
+                PARAMS,
+                '--out',
+                str(tmp_path / 'x'),
+                '--workers',
+                '0',
+            ]
+        )
+        == 2
+    )
+    assert not (tmp_path / 'x' / 'fleet.json').exists()
 
 
 def test_resume_skips_what_is_done_with_the_same_config_and_content(fleet_dir, tmp_path):
-    out = tmp_path / "out"
+    out = tmp_path / 'out'
     _fleet([fleet_dir], out)
-    summary = out / "flight2" / "summary.json"
+    summary = out / 'flight2' / 'summary.json'
     mtime = summary.stat().st_mtime_ns
-    first = json.loads((out / "fleet.json").read_text())
+    first = json.loads((out / 'fleet.json').read_text())
     rc, doc = _fleet([fleet_dir], out)
-    assert rc == 2 and doc["counts"]["reused"] == 3  # the corrupt bag is retried, the others not
+    assert rc == 2 and doc['counts']['reused'] == 3  # the corrupt bag is retried, the others not
     assert summary.stat().st_mtime_ns == mtime
-    assert [_strip(e) for e in doc["bags"]] == [_strip(e) for e in first["bags"]]
+    assert [_strip(e) for e in doc['bags']] == [_strip(e) for e in first['bags']]
     # a bag rewritten (new mtime) is redone; so is every bag under another configuration
-    bag = fleet_dir / "veh_a" / "flight2.mcap"
+    bag = fleet_dir / 'veh_a' / 'flight2.mcap'
     os.utime(bag, ns=(bag.stat().st_atime_ns, bag.stat().st_mtime_ns + 10**9))
     _, doc = _fleet([fleet_dir], out)
-    assert {e["name"] for e in doc["bags"] if not e["reused"]} == {"flight2", "corrupt"}
-    _, doc = _fleet([fleet_dir], out, "--method", "modified")
-    assert doc["counts"]["reused"] == 0 and doc["method"] == "modified"
-    _, doc = _fleet([fleet_dir], out, "--method", "modified", "--force")
-    assert doc["counts"]["reused"] == 0
+    assert {e['name'] for e in doc['bags'] if not e['reused']} == {'flight2', 'corrupt'}
+    _, doc = _fleet([fleet_dir], out, '--method', 'modified')
+    assert doc['counts']['reused'] == 0 and doc['method'] == 'modified'
+    _, doc = _fleet([fleet_dir], out, '--method', 'modified', '--force')
+    assert doc['counts']['reused'] == 0
 
 
 def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(fleet_dir, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip('distributed')
     import dask
 
-    _, local = _fleet([fleet_dir], tmp_path / "one")
-    _, two = _fleet([fleet_dir], tmp_path / "two", "--workers", "2")
-    assert [_strip(e) for e in two["bags"]] == [_strip(e) for e in local["bags"]]
+    _, local = _fleet([fleet_dir], tmp_path / 'one')
+    _, two = _fleet([fleet_dir], tmp_path / 'two', '--workers', '2')
+    assert [_strip(e) for e in two['bags']] == [_strip(e) for e in local['bags']]
     # Dask's nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1 by default; the
     # threshold design (core/threshold.py: a linear solve inside brentq, rtol 1e-7) then
     # lands ~1e-7 away from this process's multithreaded-BLAS value. Workers started with
     # the same environment as this process give the same bits: that is what is checked.
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
-        with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=None) as cluster:
-            rc, remote = _fleet([fleet_dir], tmp_path / "dask", "--scheduler", cluster.scheduler_address)
+    with dask.config.set({'distributed.nanny.pre-spawn-environ': {}}):
+        with distributed.LocalCluster(
+            host='127.0.0.1',
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        ) as cluster:
+            rc, remote = _fleet(
+                [fleet_dir], tmp_path / 'dask', '--scheduler', cluster.scheduler_address
+            )
     assert rc == 2
-    assert [_strip(e) for e in remote["bags"]] == [_strip(e) for e in local["bags"]]
+    assert [_strip(e) for e in remote['bags']] == [_strip(e) for e in local['bags']]
 
 
 # ------------------------------------------------------------------ replay --summary-only
-@pytest.mark.parametrize("block", [4096, 257])  # one block, and maxima folded over 12 blocks
+@pytest.mark.parametrize('block', [4096, 257])  # one block, and maxima folded over 12 blocks
 def test_summary_only_gives_the_full_replays_summary(tmp_path, monkeypatch, block, compiled):
-    monkeypatch.setattr(replay._Peaks, "BLOCK", block)
+    monkeypatch.setattr(replay._Peaks, 'BLOCK', block)
     cfg = replay.load_config(PARAMS, None)
-    full = replay.run_replay(BAGS / "bias_fault.mcap", cfg, tmp_path / "full", plots=False)
-    only = replay.run_replay(BAGS / "bias_fault.mcap", cfg, tmp_path / "only", summary_only=True)
+    full = replay.run_replay(BAGS / 'bias_fault.mcap', cfg, tmp_path / 'full', plots=False)
+    only = replay.run_replay(BAGS / 'bias_fault.mcap', cfg, tmp_path / 'only', summary_only=True)
     if compiled:
-        assert type(only.pipeline.monitor).__name__ == "FastMonitor" and only.pipeline.monitor.fast_epochs > 1000
+        assert (
+            type(only.pipeline.monitor).__name__ == 'FastMonitor'
+            and only.pipeline.monitor.fast_epochs > 1000
+        )
         assert _close(_strip(only.summary), _strip(full.summary))
         assert _close(list(only.series.fraction_max()), list(full.series.fraction_max()))
         assert _close(list(only.series.llr_max()), list(full.series.llr_max()))
@@ -226,10 +289,12 @@ def test_summary_only_gives_the_full_replays_summary(tmp_path, monkeypatch, bloc
         assert _strip(only.summary) == _strip(full.summary)
         assert list(only.series.fraction_max()) == list(full.series.fraction_max())
         assert list(only.series.llr_max()) == list(full.series.llr_max())
-    assert sorted(p.name for p in (tmp_path / "only").iterdir()) == ["summary.json"]
+    assert sorted(p.name for p in (tmp_path / 'only').iterdir()) == ['summary.json']
 
 
 def test_replay_cli_summary_only(tmp_path, capsys):
-    assert main(["replay", str(BAGS / "nominal.mcap"), "--out", str(tmp_path), "--summary-only"]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
-    assert "fdi.mcap" not in capsys.readouterr().out
+    assert (
+        main(['replay', str(BAGS / 'nominal.mcap'), '--out', str(tmp_path), '--summary-only']) == 0
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['summary.json']
+    assert 'fdi.mcap' not in capsys.readouterr().out

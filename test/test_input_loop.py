@@ -6,20 +6,19 @@ import time
 
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor
-from std_msgs.msg import Float64
-
 from redundant_imu_fdi.bench.load import LoadResult, pooled
 from redundant_imu_fdi.ros.fast_io import InputLoop
 from redundant_imu_fdi.ros.inputs import RELIABLE_INPUT_QOS
 from ros_helpers import ensure_rclpy
+from std_msgs.msg import Float64
 
 
 def test_takes_every_message_of_every_topic_in_order_on_its_own_thread():
     import rclpy
 
     ensure_rclpy()
-    pub_node = rclpy.create_node("test_input_loop_pub")
-    sub_node = rclpy.create_node("test_input_loop_sub")
+    pub_node = rclpy.create_node('test_input_loop_pub')
+    sub_node = rclpy.create_node('test_input_loop_sub')
     got: dict[int, list[float]] = {i: [] for i in range(3)}
     threads: set[str] = set()
     lock = threading.Lock()
@@ -32,8 +31,11 @@ def test_takes_every_message_of_every_topic_in_order_on_its_own_thread():
         return cb
 
     for i in range(3):
-        loop.subscribe(Float64, f"/test_input_loop/t{i}", on(i), RELIABLE_INPUT_QOS, raw=False)
-    pubs = [pub_node.create_publisher(Float64, f"/test_input_loop/t{i}", RELIABLE_INPUT_QOS) for i in range(3)]
+        loop.subscribe(Float64, f'/test_input_loop/t{i}', on(i), RELIABLE_INPUT_QOS, raw=False)
+    pubs = [
+        pub_node.create_publisher(Float64, f'/test_input_loop/t{i}', RELIABLE_INPUT_QOS)
+        for i in range(3)
+    ]
     ex = SingleThreadedExecutor()  # spins the subscriber's node: it must never take the inputs
     ex.add_node(sub_node)
     spinner = threading.Thread(target=ex.spin, daemon=True)
@@ -50,10 +52,11 @@ def test_takes_every_message_of_every_topic_in_order_on_its_own_thread():
         while sum(map(len, got.values())) < 3 * n and time.monotonic() < deadline:
             time.sleep(0.05)
         loop.stop()
-        assert not any(t.name.endswith("_inputs") for t in threading.enumerate())  # stop() joined it
+        # stop() joined it
+        assert not any(t.name.endswith('_inputs') for t in threading.enumerate())
         for i in range(3):
-            assert got[i] == [float(k) for k in range(n)], f"topic {i}: lost or reordered"
-        assert threads == {"test_input_loop_sub_inputs"}  # never the executor's thread
+            assert got[i] == [float(k) for k in range(n)], f'topic {i}: lost or reordered'
+        assert threads == {'test_input_loop_sub_inputs'}  # never the executor's thread
     finally:
         loop.stop()
         ex.shutdown()
@@ -63,8 +66,23 @@ def test_takes_every_message_of_every_topic_in_order_on_its_own_thread():
 
 def _result(lat: list[float], dropped: int, cpu: float, dur: float) -> LoadResult:
     n = len(lat) + dropped
-    return LoadResult("fdi", 1000.0, dur, n, len(lat), dropped, 0.0, 0.0, 0.0, cpu, 0.1, 100.0, 101.0, "x",
-                      latencies_ms=np.asarray(lat))
+    return LoadResult(
+        'fdi',
+        1000.0,
+        dur,
+        n,
+        len(lat),
+        dropped,
+        0.0,
+        0.0,
+        0.0,
+        cpu,
+        0.1,
+        100.0,
+        101.0,
+        'x',
+        latencies_ms=np.asarray(lat),
+    )
 
 
 def test_pooled_runs_pool_counts_and_latencies():
@@ -75,4 +93,4 @@ def test_pooled_runs_pool_counts_and_latencies():
     lat = np.r_[a.latencies_ms, b.latencies_ms]
     assert p.latency_p99_ms == np.percentile(lat, 99) and p.latency_max_ms == 9.0
     assert abs(p.cpu_share - 0.35) < 1e-12  # time-weighted: (0.2*10 + 0.4*30) / 40
-    assert p.duration_s == 40.0 and "latencies_ms" not in p.as_dict()
+    assert p.duration_s == 40.0 and 'latencies_ms' not in p.as_dict()

@@ -1,4 +1,5 @@
-"""fast_io (issue 12): the node's performance paths change how, never what.
+"""
+fast_io (issue 12): the node's performance paths change how, never what.
 
 Two FdiNodes in this process, one with ``fast_io: true`` (raw-CDR inputs on its input
 thread, template serializers) and one with ``fast_io: false`` (plain rclpy subscriptions
@@ -25,9 +26,9 @@ from ros_helpers import ensure_rclpy
 
 RATE = 50.0
 STAMP0 = 1_700_000_000.0
-PARAMS = {"event_log": "", "calibration_file": "", "calibration_time": 5.0, "threshold": 24.0,
-          "input_qos": "reliable", "sync_wait": 1.0, "sensor_timeout": 3.0, "stale_timeout": 10.0,
-          "autostart": False}
+PARAMS = {'event_log': '', 'calibration_file': '', 'calibration_time': 5.0, 'threshold': 24.0,
+          'input_qos': 'reliable', 'sync_wait': 1.0, 'sensor_timeout': 3.0, 'stale_timeout': 10.0,
+          'autostart': False}
 
 
 def _stream() -> np.ndarray:
@@ -35,15 +36,15 @@ def _stream() -> np.ndarray:
     from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, SmoothRandom, simulate
 
     res = simulate(Geometry.dodecahedron(), 10.0, sample_rate=RATE,
-                   trajectory=SmoothRandom(seed=2003), noise_std=DEG_PER_HOUR, errors="table1",
-                   seed=2003, faults=(Fault(2, "bias", 7.0, 10.0),))
+                   trajectory=SmoothRandom(seed=2003), noise_std=DEG_PER_HOUR, errors='table1',
+                   seed=2003, faults=(Fault(2, 'bias', 7.0, 10.0),))
     return np.asarray(res.measurements)
 
 
 def matched(pubs, test, names) -> bool:
     """Each gyro publisher sees both nodes, and both nodes' ~/fused_imu are seen."""
     return (all(p.get_subscription_count() >= 2 for p in pubs)
-            and all(test.count_publishers(f"/{n}/fused_imu") >= 1 for n in names.values()))
+            and all(test.count_publishers(f'/{n}/fused_imu') >= 1 for n in names.values()))
 
 
 def test_fast_io_and_plain_rclpy_give_the_same_outputs():
@@ -59,14 +60,14 @@ def test_fast_io_and_plain_rclpy_give_the_same_outputs():
 
     ensure_rclpy()
     pid = os.getpid()
-    names = {True: f"fdi_fast_io_{pid}", False: f"fdi_plain_io_{pid}"}
+    names = {True: f'fdi_fast_io_{pid}', False: f'fdi_plain_io_{pid}'}
     nodes = {}
     for fast, name in names.items():
         params = [Parameter(k, value=v) for k, v in PARAMS.items()]
-        params.append(Parameter("fast_io", value=fast))
+        params.append(Parameter('fast_io', value=fast))
         nodes[fast] = FdiNode(parameter_overrides=params,
-                              cli_args=["--ros-args", "-r", f"__node:={name}"])
-    test = rclpy.create_node(f"fast_io_test_{pid}")
+                              cli_args=['--ros-args', '-r', f'__node:={name}'])
+    test = rclpy.create_node(f'fast_io_test_{pid}')
     reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.RELIABLE)
     latched = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
@@ -83,10 +84,10 @@ def test_fast_io_and_plain_rclpy_give_the_same_outputs():
         return cb
 
     for fast, name in names.items():
-        test.create_subscription(Imu, f"/{name}/fused_imu", on_fused(fast), reliable)
-        test.create_subscription(IsolationEvent, f"/{name}/isolation_events", events[fast].append,
+        test.create_subscription(Imu, f'/{name}/fused_imu', on_fused(fast), reliable)
+        test.create_subscription(IsolationEvent, f'/{name}/isolation_events', events[fast].append,
                                  latched)
-    pubs = [test.create_publisher(Imu, f"/gyros/gyro_{i + 1}", reliable) for i in range(6)]
+    pubs = [test.create_publisher(Imu, f'/gyros/gyro_{i + 1}', reliable) for i in range(6)]
     ex = SingleThreadedExecutor()
     for n in (*nodes.values(), test):
         ex.add_node(n)
@@ -96,8 +97,8 @@ def test_fast_io_and_plain_rclpy_give_the_same_outputs():
             assert n.trigger_configure() == TransitionCallbackReturn.SUCCESS, n.config_error
             assert n.trigger_activate() == TransitionCallbackReturn.SUCCESS
         threads = {t.name for t in threading.enumerate()}
-        assert f"{names[True]}_inputs" in threads and f"{names[False]}_inputs" not in threads
-        gyro_subs = {fast: [s for s in n.subscriptions if s.topic_name.startswith("/gyros/")]
+        assert f'{names[True]}_inputs' in threads and f'{names[False]}_inputs' not in threads
+        gyro_subs = {fast: [s for s in n.subscriptions if s.topic_name.startswith('/gyros/')]
                      for fast, n in nodes.items()}
         assert [s.raw for s in gyro_subs[True]] == [True] * 6
         assert [s.raw for s in gyro_subs[False]] == [False] * 6
@@ -132,5 +133,5 @@ def test_fast_io_and_plain_rclpy_give_the_same_outputs():
     assert fused[True] == fused[False]
     got = {fast: [(e.sensor_name, e.reason_text, e.header.stamp.sec, e.header.stamp.nanosec)
                   for e in evs] for fast, evs in events.items()}
-    assert [g[:2] for g in got[True]] == [("gyro_3", "sprt")]
+    assert [g[:2] for g in got[True]] == [('gyro_3', 'sprt')]
     assert got[True] == got[False]

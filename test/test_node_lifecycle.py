@@ -1,4 +1,5 @@
-"""fdi_node's lifecycle driven the ros2 way (issue 12): ``~/change_state`` from another node.
+"""
+fdi_node's lifecycle driven the ros2 way (issue 12): ``~/change_state`` from another node.
 
 One node process, started with ``autostart: false`` (as the launch file's LifecycleNode
 is) and a parameter file whose ``sensor_axes`` has 5 values. Outcomes, in order:
@@ -24,21 +25,24 @@ import time
 
 import numpy as np
 import pytest
-import yaml
-
 from redundant_imu_fdi.config import FdiConfig
 from ros_helpers import ensure_rclpy, ros_processes, script  # noqa: F401  (fixture)
+import yaml
 
-NAME = f"fdi_lifecycle_{os.getpid()}"
-FDI = "/" + NAME
+NAME = f'fdi_lifecycle_{os.getpid()}'
+FDI = '/' + NAME
 RATE = 50.0
 STAMP0 = 1_700_000_000.0
 GOOD_AXES = [float(v) for row in FdiConfig.defaults().sensor_axes for v in row]
 
 
 class Driver:
-    """What a lifecycle manager and a dashboard do: change_state / get_state /
-    set_parameters clients, the gyro publishers, ~/fused_imu and /diagnostics kept."""
+    """
+    What a lifecycle manager and a dashboard do.
+
+    change_state / get_state / set_parameters clients, the gyro publishers, ~/fused_imu and
+    /diagnostics kept.
+    """
 
     def __init__(self) -> None:
         import rclpy
@@ -50,19 +54,19 @@ class Driver:
         from sensor_msgs.msg import Imu
 
         ensure_rclpy()
-        self.node = rclpy.create_node(f"lifecycle_driver_{os.getpid()}")
+        self.node = rclpy.create_node(f'lifecycle_driver_{os.getpid()}')
         reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE)
         self.Imu = Imu
-        self.pubs = [self.node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", reliable)
+        self.pubs = [self.node.create_publisher(Imu, f'/gyros/gyro_{i + 1}', reliable)
                      for i in range(6)]
         self.fused: list = []
         self.diag: list = []
-        self.node.create_subscription(Imu, f"{FDI}/fused_imu", self.fused.append, reliable)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        self.change = self.node.create_client(ChangeState, f"{FDI}/change_state")
-        self.get = self.node.create_client(GetState, f"{FDI}/get_state")
-        self.setp = self.node.create_client(SetParameters, f"{FDI}/set_parameters")
+        self.node.create_subscription(Imu, f'{FDI}/fused_imu', self.fused.append, reliable)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.change = self.node.create_client(ChangeState, f'{FDI}/change_state')
+        self.get = self.node.create_client(GetState, f'{FDI}/get_state')
+        self.setp = self.node.create_client(SetParameters, f'{FDI}/set_parameters')
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
         self.thread = threading.Thread(target=self.ex.spin, daemon=True)
@@ -75,7 +79,7 @@ class Driver:
         self.node.destroy_node()
 
     def _on_diag(self, msg) -> None:
-        if any(s.name.startswith(NAME + ": ") for s in msg.status):
+        if any(s.name.startswith(NAME + ': ') for s in msg.status):
             self.diag.append(msg)
 
     @staticmethod
@@ -89,7 +93,7 @@ class Driver:
 
     def call(self, client, request, timeout: float = 15.0):
         fut = client.call_async(request)
-        assert self.wait(fut.done, timeout), f"no answer from {client.srv_name}"
+        assert self.wait(fut.done, timeout), f'no answer from {client.srv_name}'
         return fut.result()
 
     def transition(self, label: str) -> bool:
@@ -109,7 +113,7 @@ class Driver:
         from rcl_interfaces.srv import SetParameters
 
         value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=axes)
-        p = Parameter(name="sensor_axes", value=value)
+        p = Parameter(name='sensor_axes', value=value)
         return self.call(self.setp, SetParameters.Request(parameters=[p])).results[0]
 
     def publish(self, n: int, pace: float = 0.004) -> None:
@@ -124,10 +128,10 @@ class Driver:
             time.sleep(pace)
 
     def set_status(self, since: int = 0):
-        """The node's last 'gyro set' status after diag[since:] (None if none)."""
+        """Return the node's last 'gyro set' status after diag[since:] (None if none)."""
         for arr in reversed(self.diag[since:]):
             for st in arr.status:
-                if st.name == f"{NAME}: gyro set":
+                if st.name == f'{NAME}: gyro set':
                     return st
         return None
 
@@ -148,8 +152,8 @@ def _values(st) -> dict[str, str]:
 
 
 def _state(st) -> str:
-    """The lifecycle_state of a not-active node's status ("" while active)."""
-    return _values(st).get("lifecycle_state", "")
+    """Return the lifecycle_state of a not-active node's status ("" while active)."""
+    return _values(st).get('lifecycle_state', '')
 
 
 def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
@@ -157,77 +161,77 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
     from diagnostic_msgs.msg import DiagnosticStatus
 
     d = driver
-    params = tmp_path / "bad_axes.yaml"
-    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
-        "autostart": False, "sensor_axes": GOOD_AXES[:5], "calibration_time": 1.0,
-        "input_qos": "reliable", "event_log": "", "calibration_file": "", "sync_wait": 0.5,
-        "sensor_timeout": 2.0, "stale_timeout": 5.0}}}))
-    proc = ros_processes([script("fdi_node"), "--ros-args", "-r", f"__node:={NAME}",
-                          "--params-file", str(params)])
+    params = tmp_path / 'bad_axes.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
+        'autostart': False, 'sensor_axes': GOOD_AXES[:5], 'calibration_time': 1.0,
+        'input_qos': 'reliable', 'event_log': '', 'calibration_file': '', 'sync_wait': 0.5,
+        'sensor_timeout': 2.0, 'stale_timeout': 5.0}}}))
+    proc = ros_processes([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
+                          '--params-file', str(params)])
     assert d.change.wait_for_service(timeout_sec=30.0), proc.output()[-3000:]
 
     # unconfigured, and /diagnostics says so (the periodic array of a plain publisher)
-    ok, st = d.set_status_becomes(lambda s: _state(s) == "unconfigured", timeout=10.0)
+    ok, st = d.set_status_becomes(lambda s: _state(s) == 'unconfigured', timeout=10.0)
     assert ok, (st, proc.output()[-3000:])
-    assert st.level == DiagnosticStatus.WARN and d.state() == "unconfigured"
+    assert st.level == DiagnosticStatus.WARN and d.state() == 'unconfigured'
 
     # a configure failure leaves it unconfigured, the reason on /diagnostics
     n = len(d.diag)
-    assert not d.transition("configure")
-    assert d.state() == "unconfigured"
+    assert not d.transition('configure')
+    assert d.state() == 'unconfigured'
     ok, st = d.set_status_becomes(lambda s: s.level == DiagnosticStatus.ERROR, since=n)
     assert ok, st
-    assert "configure failed: sensor_axes:" in st.message, st.message
-    assert "3 per sensor" in st.message, st.message
-    assert _values(st)["lifecycle_state"] == "unconfigured"
+    assert 'configure failed: sensor_axes:' in st.message, st.message
+    assert '3 per sensor' in st.message, st.message
+    assert _values(st)['lifecycle_state'] == 'unconfigured'
 
     # fixed while unconfigured: configure -> inactive, nothing fused from samples
     assert d.set_axes(GOOD_AXES).successful
     n = len(d.diag)
-    assert d.transition("configure") and d.state() == "inactive"
-    ok, st = d.set_status_becomes(lambda s: _state(s) == "inactive", since=n)
+    assert d.transition('configure') and d.state() == 'inactive'
+    ok, st = d.set_status_becomes(lambda s: _state(s) == 'inactive', since=n)
     assert ok and st.level == DiagnosticStatus.WARN, st
     d.publish(25)
     time.sleep(1.0)
     assert d.fused == []
 
     # activate: samples in, fused out, gyro statuses on /diagnostics
-    assert d.transition("activate") and d.state() == "active"
+    assert d.transition('activate') and d.state() == 'active'
     d.publish(50)
     assert d.wait(lambda: len(d.fused) >= 45, 10.0), (len(d.fused), proc.output()[-3000:])
     n = len(d.diag)
-    gyro_1 = f"{NAME}: gyro_1"
+    gyro_1 = f'{NAME}: gyro_1'
     assert d.wait(lambda: any(s.name == gyro_1 for a in d.diag[n:] for s in a.status), 5.0)
     first_run = len(d.fused)
 
     # deactivate: nothing published from further samples
-    assert d.transition("deactivate") and d.state() == "inactive"
+    assert d.transition('deactivate') and d.state() == 'inactive'
     time.sleep(0.3)
     n_fused = len(d.fused)
     assert n_fused >= first_run  # the flush at deactivate may add the sets still pending
     d.publish(25)
     time.sleep(1.0)
     assert len(d.fused) == n_fused
-    ok, st = d.set_status_becomes(lambda s: _state(s) == "inactive")
+    ok, st = d.set_status_becomes(lambda s: _state(s) == 'inactive')
     assert ok, st
 
     # cleanup: unconfigured, no error
-    assert d.transition("cleanup") and d.state() == "unconfigured"
-    ok, st = d.set_status_becomes(lambda s: _state(s) == "unconfigured")
-    assert ok and st.level == DiagnosticStatus.WARN and "error" not in _values(st), st
+    assert d.transition('cleanup') and d.state() == 'unconfigured'
+    ok, st = d.set_status_becomes(lambda s: _state(s) == 'unconfigured')
+    assert ok and st.level == DiagnosticStatus.WARN and 'error' not in _values(st), st
 
     # and up again: a fresh pipeline (calibrating), fused output flowing
-    assert d.transition("configure") and d.transition("activate") and d.state() == "active"
+    assert d.transition('configure') and d.transition('activate') and d.state() == 'active'
     n = len(d.diag)
     d.publish(50)
     assert d.wait(lambda: len(d.fused) >= n_fused + 45, 10.0), \
         (len(d.fused) - n_fused, proc.output()[-3000:])
-    ok, st = d.set_status_becomes(lambda s: "mode" in _values(s), since=n)
-    assert ok and _values(st)["mode"] in ("calibrating", "monitoring"), st
-    assert int(_values(st)["epochs"]) <= 50  # counted from the new configure
+    ok, st = d.set_status_becomes(lambda s: 'mode' in _values(s), since=n)
+    assert ok and _values(st)['mode'] in ('calibrating', 'monitoring'), st
+    assert int(_values(st)['epochs']) <= 50  # counted from the new configure
 
     # deactivate twice over: the second flush has nothing pending (it once raised)
-    assert d.transition("deactivate") and d.transition("activate") and d.transition("deactivate")
-    assert d.state() == "inactive"
+    assert d.transition('deactivate') and d.transition('activate') and d.transition('deactivate')
+    assert d.state() == 'inactive'
     assert proc.poll() is None
-    assert "flush failed" not in proc.output()
+    assert 'flush failed' not in proc.output()

@@ -1,5 +1,8 @@
-"""One output policy (issue 12): a bag through fdi_node and through ``replay`` gives the
-same sequence of diagnostic levels per status.
+"""
+One output policy (issue 12).
+
+A bag through fdi_node and through ``replay`` gives the same sequence of diagnostic levels per
+status.
 
 The bag (bag/synth.py, the committed bags' motion, errors and noise; 24 s at 50 Hz,
 calibration 10 s to keep it short): a 10-sigma bias on gyro_3 from 15 s (isolated, sprt;
@@ -28,24 +31,23 @@ of the epoch-triggered ones, which are made by the same policy from the same epo
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from ros_helpers import ensure_rclpy, ROOT
 
-from ros_helpers import ROOT, ensure_rclpy
-
-sys.path.insert(0, str(ROOT / "scripts"))
+sys.path.insert(0, str(ROOT / 'scripts'))
 
 STALE = 3
 #: both sides. Kept short: health every 50 epochs (no diagnostics depend on it), B fixed
 #: (the designed one, ~24, costs seconds of ARL design at each reconfiguration)
-PARAMS = {"event_log": "", "calibration_file": "", "stale_timeout": 10.0, "health_decimation": 50,
-          "calibration_time": 10.0, "threshold": 24.0}
+PARAMS = {'event_log': '', 'calibration_file': '', 'stale_timeout': 10.0, 'health_decimation': 50,
+          'calibration_time': 10.0, 'threshold': 24.0}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def bag(tmp_path_factory) -> Path:
     from make_bags import NOISE, RATE, SEED
 
@@ -54,17 +56,17 @@ def bag(tmp_path_factory) -> Path:
     from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate
 
     res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=RATE,
-                   trajectory=SmoothRandom(seed=SEED), noise_std=NOISE, errors="table1", seed=SEED,
-                   faults=(Fault(2, "bias", 15.0, 10.0), Fault(4, "dropout", 20.0)))
-    return write_sim_bag(tmp_path_factory.mktemp("policy") / "two_faults.mcap", res)
+                   trajectory=SmoothRandom(seed=SEED), noise_std=NOISE, errors='table1', seed=SEED,
+                   faults=(Fault(2, 'bias', 15.0, 10.0), Fault(4, 'dropout', 20.0)))
+    return write_sim_bag(tmp_path_factory.mktemp('policy') / 'two_faults.mcap', res)
 
 
 def _levels(arrays, prefix: str) -> dict[str, list[int]]:
-    """status name (prefix stripped) -> levels, consecutive repeats removed."""
+    """Status name (prefix stripped) -> levels, consecutive repeats removed."""
     out: dict[str, list[int]] = {}
     for arr in arrays:
         for s in arr.status:
-            if not s.name.startswith(prefix + ": "):
+            if not s.name.startswith(prefix + ': '):
                 continue
             seq = out.setdefault(s.name[len(prefix) + 2:], [])
             if not seq or seq[-1] != s.level[0]:
@@ -81,8 +83,8 @@ def _replay_arrays(bag: Path, out: Path) -> list:
     from redundant_imu_fdi.config import FdiConfig
 
     run_replay(bag, FdiConfig.defaults().replace(**PARAMS), out, plots=False)
-    with Reader(out / "fdi.mcap") as reader:
-        conns = [c for c in reader.connections if c.topic == "/diagnostics"]
+    with Reader(out / 'fdi.mcap') as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
         return [deserialize_message(bytes(d), DiagnosticArray)
                 for _, _, d in reader.messages(connections=conns)]
 
@@ -102,17 +104,17 @@ def _node_arrays(bag: Path, name: str) -> list:
 
     ensure_rclpy()
     params = [Parameter(k, value=v) for k, v in PARAMS.items()]
-    params += [Parameter("fast_io", value=False), Parameter("autostart", value=False)]
-    node = FdiNode(parameter_overrides=params, cli_args=["--ros-args", "-r", f"__node:={name}"])
-    listener = rclpy.create_node(f"{name}_listener")
+    params += [Parameter('fast_io', value=False), Parameter('autostart', value=False)]
+    node = FdiNode(parameter_overrides=params, cli_args=['--ros-args', '-r', f'__node:={name}'])
+    listener = rclpy.create_node(f'{name}_listener')
     arrays: list = []
     qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE)
 
     def on_diagnostics(arr) -> None:
-        if any(s.name.startswith(name + ": ") for s in arr.status):
+        if any(s.name.startswith(name + ': ') for s in arr.status):
             arrays.append(arr)
-    listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos)
+    listener.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, qos)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(listener)
@@ -133,7 +135,7 @@ def _node_arrays(bag: Path, name: str) -> list:
         end = time.monotonic() + 20.0
         while not arrays and time.monotonic() < end:
             spin(0.05)
-        assert arrays, "no /diagnostics from the node"
+        assert arrays, 'no /diagnostics from the node'
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         topics = set(node.config.sensor_topics)
         subs = {s.topic_name: s for s in node.subscriptions if s.topic_name in topics}
@@ -157,18 +159,18 @@ def _node_arrays(bag: Path, name: str) -> list:
 
 
 def test_node_and_replay_publish_the_same_diagnostic_levels(bag, tmp_path):
-    name = f"fdi_vs_replay_{os.getpid()}"
+    name = f'fdi_vs_replay_{os.getpid()}'
     node_arrays = []
     for arr in _node_arrays(bag, name):
-        values = {kv.key: kv.value for s in arr.status if s.name == f"{name}: gyro set"
+        values = {kv.key: kv.value for s in arr.status if s.name == f'{name}: gyro set'
                   for kv in s.values}
-        if "lifecycle_state" not in values and values.get("epochs") != "0":
+        if 'lifecycle_state' not in values and values.get('epochs') != '0':
             node_arrays.append(arr)
     node = _levels(node_arrays, name)
-    replay = _levels(_replay_arrays(bag, tmp_path / "replay"), "redundant_imu_fdi")
+    replay = _levels(_replay_arrays(bag, tmp_path / 'replay'), 'redundant_imu_fdi')
     # what the bag holds, so the comparison is not of two empty or constant sequences
     OK, WARN, ERROR = 0, 1, 2
-    assert replay["gyro_3"] == [OK, WARN, ERROR] and replay["gyro_5"] == [OK, ERROR]
-    assert replay["gyro set"] == [OK, WARN] and replay["device /gyros/gyro_3"] == [OK, WARN, ERROR]
+    assert replay['gyro_3'] == [OK, WARN, ERROR] and replay['gyro_5'] == [OK, ERROR]
+    assert replay['gyro set'] == [OK, WARN] and replay['device /gyros/gyro_3'] == [OK, WARN, ERROR]
     assert all(STALE not in seq for seq in list(node.values()) + list(replay.values()))
     assert node == replay

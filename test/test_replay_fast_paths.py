@@ -1,14 +1,15 @@
-"""The replay's bulk paths give what the plain paths give: patched-template serializers vs
-rclpy, the one-struct MCAP write vs rosbags' Writer.write, the tee'd single pass vs two
-reads, and the Monitor's / assembler's common-epoch shortcuts vs the general path."""
+"""
+The replay's bulk paths give what the plain paths give.
+
+patched-template serializers vs rclpy, the one-struct MCAP write vs rosbags' Writer.write, the
+tee'd single pass vs two reads, and the Monitor's / assembler's common-epoch shortcuts vs the
+general path.
+"""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.rosbag2 import Reader
-from sensor_msgs.msg import Imu
-
 from redundant_imu_fdi.bag.reader import read_gyro_samples
 from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
 from redundant_imu_fdi.cli.main import main
@@ -19,8 +20,10 @@ from redundant_imu_fdi.core.sequential import isolation_alarm
 from redundant_imu_fdi.ros import conversions as conv
 from redundant_imu_fdi.ros import fast_io
 from redundant_imu_fdi_msgs.msg import FdiHealth
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import Imu
 
-TOPICS = [f"/gyros/gyro_{i}" for i in range(1, 7)]
+TOPICS = [f'/gyros/gyro_{i}' for i in range(1, 7)]
 
 
 class _Result:
@@ -29,12 +32,12 @@ class _Result:
 
 def _random_result(rng, m: int, k: int) -> _Result:
     r = _Result()
-    r.stamp = [0.0, -1.0, float("nan"), 1.7e9 + rng.random(), 100 * rng.random()][k % 5]
+    r.stamp = [0.0, -1.0, float('nan'), 1.7e9 + rng.random(), 100 * rng.random()][k % 5]
     r.mode = list(Mode)[k % 4]
     r.threshold = 30 * rng.random()
     r.fused_rate = rng.normal(size=3) if k % 3 else np.full(3, np.nan)
     r.fused_covariance = rng.normal(size=(3, 3)) if k % 4 else np.full((3, 3), np.nan)
-    for name in ("llr", "parity", "modified_parity", "controlled_parity"):
+    for name in ('llr', 'parity', 'modified_parity', 'controlled_parity'):
         v = rng.normal(size=m)
         v[rng.random(m) < 0.2] = np.nan
         setattr(r, name, v)
@@ -45,27 +48,35 @@ def _random_result(rng, m: int, k: int) -> _Result:
 
 def _same(a: bytes, b: bytes, cls) -> bool:
     # rclpy leaves CDR padding bytes uninitialised, so equal messages are compared decoded
-    return len(a) == len(b) and repr(deserialize_message(a, cls)) == repr(deserialize_message(b, cls))
+    return len(a) == len(b) and repr(deserialize_message(a, cls)) == repr(
+        deserialize_message(b, cls)
+    )
 
 
-@pytest.mark.parametrize("frame", ["", "b", "base_link", "abcdefg"])
-@pytest.mark.parametrize("m", [0, 1, 4, 6, 7])
+@pytest.mark.parametrize('frame', ['', 'b', 'base_link', 'abcdefg'])
+@pytest.mark.parametrize('m', [0, 1, 4, 6, 7])
 def test_serializers_give_rclpys_messages(frame, m):
     rng = np.random.default_rng(m)
     names = [f"g{'x' * i}" for i in range(m)]  # names of every length: every alignment
-    fused, health = fast_io.FusedImuSerializer(frame), fast_io.HealthSerializer(names, "advanced", frame)
+    fused, health = fast_io.FusedImuSerializer(frame), fast_io.HealthSerializer(
+        names, 'advanced', frame
+    )
     for k in range(40):
         r = _random_result(rng, m, k)
         assert _same(fused(r), serialize_message(conv.fused_imu_msg(r, frame)), Imu)
-        assert _same(health(r), serialize_message(conv.health_msg(r, names, "advanced", frame)), FdiHealth)
+        assert _same(
+            health(r), serialize_message(conv.health_msg(r, names, 'advanced', frame)), FdiHealth
+        )
 
 
 def _write_both(tmp_path, use_fast: bool):
     store = typestore()
-    path = tmp_path / ("fast" if use_fast else "plain") / "out.mcap"  # the name is in the metadata
+    path = tmp_path / ('fast' if use_fast else 'plain') / 'out.mcap'  # the name is in the metadata
     rng = np.random.default_rng(3)
-    with open_writer(path, "mcap") as w:
-        conns = [w.add_connection(f"/t{i}", "std_msgs/msg/String", typestore=store) for i in range(3)]
+    with open_writer(path, 'mcap') as w:
+        conns = [
+            w.add_connection(f'/t{i}', 'std_msgs/msg/String', typestore=store) for i in range(3)
+        ]
         write = message_writer(w) if use_fast else w.write
         for k in range(6000):  # > 1 MiB: chunks are closed on the way
             data = rng.bytes(int(rng.integers(0, 600)))
@@ -79,12 +90,12 @@ def test_message_writer_writes_what_writer_write_writes(tmp_path):
 
 
 def test_tee_sees_every_message_of_the_one_pass(tmp_path):
-    bag = tmp_path / "b.mcap"
-    assert main(["simulate", str(bag), "--duration", "2", "--seed", "1"]) == 0
+    bag = tmp_path / 'b.mcap'
+    assert main(['simulate', str(bag), '--duration', '2', '--seed', '1']) == 0
     seen = []
-    tee_samples = list(read_gyro_samples(bag, TOPICS, ["imu"], ["x"],
+    tee_samples = list(read_gyro_samples(bag, TOPICS, ['imu'], ['x'],
                                          tee=lambda c, t, d: seen.append((c.topic, t, bytes(d)))))
-    assert tee_samples == list(read_gyro_samples(bag, TOPICS, ["imu"], ["x"]))
+    assert tee_samples == list(read_gyro_samples(bag, TOPICS, ['imu'], ['x']))
     with Reader(bag) as r:
         assert seen == [(c.topic, t, bytes(d)) for c, t, d in r.messages()]
 
@@ -119,7 +130,9 @@ def test_assembler_shortcut_matches_a_scan_per_sample():
         for i in order:
             if rng.random() < 0.05:
                 continue  # missing
-            stamp = 1.0 + k * 0.02 + rng.uniform(-0.004, 0.004) - (0.05 if rng.random() < 0.02 else 0)
+            stamp = (
+                1.0 + k * 0.02 + rng.uniform(-0.004, 0.004) - (0.05 if rng.random() < 0.02 else 0)
+            )
             got += fast.push(int(i), stamp, float(rng.normal()))
             ref_sets = slow.push(int(i), stamp, 0.0)
             slow._emit(ref_sets, force=False)  # the full scan after every sample

@@ -1,5 +1,7 @@
-"""Threshold roots kept across processes (redundant_imu_fdi/threshold_cache.py) and the
-detector's B-only design: the same B as the full design, not recomputed once kept."""
+"""
+Threshold roots kept across processes (redundant_imu_fdi/threshold_cache.py) and the
+detector's B-only design: the same B as the full design, not recomputed once kept.
+"""
 from __future__ import annotations
 
 import json
@@ -15,8 +17,8 @@ from redundant_imu_fdi.core import threshold
 @pytest.fixture
 def fresh(tmp_path, monkeypatch):
     """An empty cache directory and no roots known in this process."""
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    monkeypatch.setattr(threshold, "KNOWN_ROOTS", {})
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold._cached_threshold.cache_clear()
     threshold_cache._loaded.clear()
     yield tmp_path
@@ -40,33 +42,33 @@ def test_roots_saved_then_loaded_give_the_same_b_without_the_chain(fresh, monkey
     assert roots
     threshold_cache.save()
     doc = json.loads(threshold_cache.path().read_text())
-    assert list(doc["by_tag"]) == [threshold_cache._tag()]
+    assert list(doc['by_tag']) == [threshold_cache._tag()]
     # a new process: nothing known, the file read back; the chain must not run
-    monkeypatch.setattr(threshold, "KNOWN_ROOTS", {})
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold._cached_threshold.cache_clear()
     threshold_cache._loaded.clear()
     assert threshold_cache.load() == len(roots)
     assert threshold.KNOWN_ROOTS == roots
 
     def no_chain(*a, **k):
-        raise AssertionError("threshold_for_arl ran although its root was kept")
+        raise AssertionError('threshold_for_arl ran although its root was kept')
 
-    monkeypatch.setattr(threshold, "threshold_for_arl", no_chain)
+    monkeypatch.setattr(threshold, 'threshold_for_arl', no_chain)
     assert _design(g) == b
 
 
 def test_roots_of_another_tag_or_with_the_cache_off_are_not_used(fresh, monkeypatch):
     p = threshold_cache.path()
     p.parent.mkdir(parents=True)
-    p.write_text(json.dumps({"by_tag": {"numpy 0.0, other": {"4.2426:1.0": 1.0}}}))
+    p.write_text(json.dumps({'by_tag': {'numpy 0.0, other': {'4.2426:1.0': 1.0}}}))
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}
     threshold_cache._loaded.clear()
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")  # another BLAS setting: another tag
+    monkeypatch.setenv('OPENBLAS_NUM_THREADS', '1')  # another BLAS setting: another tag
     _design(FdiConfig.defaults().geometry())
     threshold_cache.save()
-    tags = json.loads(p.read_text())["by_tag"]
-    assert len(tags) == 2 and "numpy 0.0, other" in tags  # kept, not used
-    monkeypatch.setenv(threshold_cache.DISABLE_ENV, "1")
-    monkeypatch.setattr(threshold, "KNOWN_ROOTS", {})
+    tags = json.loads(p.read_text())['by_tag']
+    assert len(tags) == 2 and 'numpy 0.0, other' in tags  # kept, not used
+    monkeypatch.setenv(threshold_cache.DISABLE_ENV, '1')
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold_cache._loaded.clear()
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}

@@ -1,5 +1,7 @@
-"""Long logs for the memory bench (issue 13: a one-hour 1 kHz six-gyro log, 3.6 M epochs),
-written block by block in bounded memory.
+"""
+Long logs for the memory bench (issue 13.
+
+A one-hour 1 kHz six-gyro log, 3.6 M epochs), written block by block in bounded memory.
 
 The simulator (sim.simulate) holds the whole run and writes ~7 messages per epoch one by
 one: for 3.6 M epochs that is minutes and gigabytes before the replay starts. Here the
@@ -14,9 +16,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
-from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0, default_names, default_topics
-from redundant_imu_fdi.bag.typestore import IMU, message_writer, open_writer, typestore, value_offset
+from redundant_imu_fdi.bag.synth import default_names, DEFAULT_STAMP0, default_topics
+from redundant_imu_fdi.bag.typestore import (
+    IMU,
+    message_writer,
+    open_writer,
+    typestore,
+    value_offset,
+)
 from redundant_imu_fdi.config import FdiConfig
 
 NOISE = 2e-3  # rad/s per sample (a MEMS gyro at 1 kHz)
@@ -26,20 +33,26 @@ BLOCK = 20_000  # epochs per block
 def _imu_template(frame_id: str, variance: float) -> bytes:
     store = typestore()
     t = store.types
-    vec = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    vec = t['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
     cov_o, cov_w, cov_a = np.zeros(9), np.zeros(9), np.zeros(9)
     cov_o[0] = cov_a[0] = -1.0
     cov_w[0] = variance
-    msg = t[IMU](header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
-                                                 frame_id=frame_id),
-                 orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-                 orientation_covariance=cov_o, angular_velocity=vec, angular_velocity_covariance=cov_w,
-                 linear_acceleration=vec, linear_acceleration_covariance=cov_a)
+    msg = t[IMU](
+        header=t['std_msgs/msg/Header'](
+            stamp=t['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id=frame_id
+        ),
+        orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=cov_o,
+        angular_velocity=vec,
+        angular_velocity_covariance=cov_w,
+        linear_acceleration=vec,
+        linear_acceleration_covariance=cov_a,
+    )
     return bytes(store.serialize_cdr(msg, IMU))
 
 
 def write_imu_log(path: Path, duration: float, rate: float = 1000.0, seed: int = 21) -> Path:
-    """A nominal six-gyro bag of ``duration`` s at ``rate`` Hz (module docstring)."""
+    """Return a nominal six-gyro bag of ``duration`` s at ``rate`` Hz (module docstring)."""
     cfg = FdiConfig.defaults()
     axes = cfg.geometry().axes
     m = axes.shape[0]
@@ -50,7 +63,7 @@ def write_imu_log(path: Path, duration: float, rate: float = 1000.0, seed: int =
     bias = rng.normal(0.0, 5e-3, size=m)
     n = int(round(duration * rate))
     t0 = np.int64(round(DEFAULT_STAMP0 * 1e9))
-    with open_writer(path, "mcap", overwrite=True) as writer:
+    with open_writer(path, 'mcap', overwrite=True) as writer:
         store = typestore()
         conns = [writer.add_connection(tp, IMU, typestore=store) for tp in topics]
         write = message_writer(writer)
@@ -65,14 +78,14 @@ def write_imu_log(path: Path, duration: float, rate: float = 1000.0, seed: int =
                 for j in range(3):
                     w[:, ax] += 0.1 * np.sin(2 * np.pi * freq[ax, j] * t + phase[ax, j])
             meas = w @ axes.T + bias + rng.normal(0.0, NOISE, size=(k.size, m))
-            sec = (ts // 1_000_000_000).astype("<i4")
-            nsec = (ts % 1_000_000_000).astype("<u4")
+            sec = (ts // 1_000_000_000).astype('<i4')
+            nsec = (ts % 1_000_000_000).astype('<u4')
             rows = []
             for i in range(m):
                 r = np.tile(tpls[i], (k.size, 1))
                 r[:, 4:8] = sec.view(np.uint8).reshape(-1, 4)
                 r[:, 8:12] = nsec.view(np.uint8).reshape(-1, 4)
-                r[:, offs[i]:offs[i] + 8] = meas[:, i].astype("<f8").view(np.uint8).reshape(-1, 8)
+                r[:, offs[i]:offs[i] + 8] = meas[:, i].astype('<f8').view(np.uint8).reshape(-1, 8)
                 rows.append(r)
             tl = ts.tolist()
             for j in range(k.size):
@@ -82,6 +95,6 @@ def write_imu_log(path: Path, duration: float, rate: float = 1000.0, seed: int =
 
 
 def params_file(path: Path, rate: float = 1000.0) -> Path:
-    """The node's parameters for these logs: the defaults at ``rate``."""
-    path.write_text(f"/**:\n  ros__parameters:\n    sample_rate: {float(rate)!r}\n")
+    """Return the node's parameters for these logs: the defaults at ``rate``."""
+    path.write_text(f'/**:\n  ros__parameters:\n    sample_rate: {float(rate)!r}\n')
     return path

@@ -1,4 +1,5 @@
-"""Per-call cost of the core: Monitor epoch, Kalman filter steps (perf_counter_ns).
+"""
+Per-call cost of the core: Monitor epoch, Kalman filter steps (perf_counter_ns).
 
 Each call is timed on its own, so the median and p90 are over calls, not averages of
 batches; the timer's own cost (~0.1 us) is included and not subtracted.
@@ -8,21 +9,22 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from redundant_imu_fdi.config import FdiConfig
-from redundant_imu_fdi.sim import SmoothRandom, simulate
+from redundant_imu_fdi.sim import simulate, SmoothRandom
 
 
 def _stats(ns: np.ndarray) -> dict:
     us = ns / 1e3
-    return {"median_us": float(np.median(us)), "p90_us": float(np.percentile(us, 90)),
-            "mean_us": float(us.mean()), "calls": int(us.size)}
+    return {'median_us': float(np.median(us)), 'p90_us': float(np.percentile(us, 90)),
+            'mean_us': float(us.mean()), 'calls': int(us.size)}
 
 
 def monitor_epoch_cost(epochs: int = 20_000, seed: int = 3) -> dict:
-    """us per Monitor.update in MONITORING, 6 sensors, Table 1 errors, defaults.
+    """
+    Us per Monitor.update in MONITORING, 6 sensors, Table 1 errors, defaults.
 
-    The calibration epochs are run first and not timed."""
+    The calibration epochs are run first and not timed.
+    """
     from redundant_imu_fdi.bench.runs import make_monitor
 
     cfg = FdiConfig.defaults()
@@ -44,18 +46,24 @@ def monitor_epoch_cost(epochs: int = 20_000, seed: int = 3) -> dict:
         ns[j] = clock() - a
         modes.add(r.mode.value)
     out = _stats(ns)
-    out["modes"] = sorted(modes)
+    out['modes'] = sorted(modes)
     return out
 
 
 def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
-    """The core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) on the same
+    """
+    The core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) on the same
     epochs, interleaved call by call (the same machine state for both): us per update in
-    MONITORING, 6 sensors, defaults. ``fast`` is None without numba."""
+    MONITORING, 6 sensors, defaults. ``fast`` is None without numba.
+    """
     from redundant_imu_fdi import fast
 
     if not fast.available():
-        return {"core": monitor_epoch_cost(epochs, seed), "fast": None, "fast_unavailable": fast.reason()}
+        return {
+            'core': monitor_epoch_cost(epochs, seed),
+            'fast': None,
+            'fast_unavailable': fast.reason(),
+        }
     from redundant_imu_fdi.bench.runs import make_monitor
     from redundant_imu_fdi.fast.monitor import FastMonitor
     from redundant_imu_fdi.fast.replay import prepare
@@ -84,14 +92,20 @@ def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
         c = clock()
         nc[j], nf[j] = b - a, c - b
     sc, sf = _stats(nc), _stats(nf)
-    sf["compiled_epochs"] = int(quick.fast_epochs)
-    return {"core": sc, "fast": sf, "ratio_median": sc["median_us"] / sf["median_us"]}
+    sf['compiled_epochs'] = int(quick.fast_epochs)
+    return {'core': sc, 'fast': sf, 'ratio_median': sc['median_us'] / sf['median_us']}
 
 
 def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
-    """TwoStageKalmanFilter.step vs AugmentedKalmanFilter.step on the same parity data,
-    interleaved call by call so both see the same machine state; ratio = aug / two-stage."""
-    from redundant_imu_fdi.core.kalman import AugmentedKalmanFilter, KalmanConfig, TwoStageKalmanFilter
+    """
+    TwoStageKalmanFilter.step vs AugmentedKalmanFilter.step on the same parity data,
+    interleaved call by call so both see the same machine state; ratio = aug / two-stage.
+    """
+    from redundant_imu_fdi.core.kalman import (
+        AugmentedKalmanFilter,
+        KalmanConfig,
+        TwoStageKalmanFilter,
+    )
 
     cfg = FdiConfig.paper()
     g = cfg.geometry()
@@ -113,5 +127,5 @@ def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
         c = clock()
         ns2[k], nsa[k] = b - a, c - b
     s2, sa = _stats(ns2), _stats(nsa)
-    return {"two_stage": s2, "augmented": sa, "ratio_median": sa["median_us"] / s2["median_us"],
-            "state_dim": int(3 * g.m + g.m)}
+    return {'two_stage': s2, 'augmented': sa, 'ratio_median': sa['median_us'] / s2['median_us'],
+            'state_dim': int(3 * g.m + g.m)}

@@ -1,6 +1,9 @@
-"""Fleet and summary-only figures (issue 13): `replay --summary-only` throughput, `fleet`
-scaling from 1 to 2 local workers, and the peak resident memory of a replay against the
-log's length (summary-only streams; the full replay keeps the plots' series).
+"""
+Fleet and summary-only figures (issue 13).
+
+`replay --summary-only` throughput, `fleet` scaling from 1 to 2 local workers, and the peak
+resident memory of a replay against the log's length (summary-only streams; the full replay keeps
+the plots' series).
 
 Bags are the replay bench's (bench/replay.make_bag: 50 Hz, six gyros, one bias fault),
 and for the one-hour 1 kHz log bench/bigbag.py's. Throughput is epochs / the replay's
@@ -13,97 +16,162 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 from redundant_imu_fdi.bench.replay import make_bag
 
 
-def _cli(args: list[str], env: dict | None = None, timeout: float = 3600) -> tuple[float, subprocess.CompletedProcess]:
-    """`redundant-imu-fdi ARGS` in a fresh process (imports, numba's cache, threshold
-    roots loaded as a user's command loads them); its wall time."""
+def _cli(
+    args: list[str], env: dict | None = None, timeout: float = 3600
+) -> tuple[float, subprocess.CompletedProcess]:
+    """
+    `redundant-imu-fdi ARGS` in a fresh process (imports, numba's cache, threshold
+    roots loaded as a user's command loads them); its wall time.
+    """
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "redundant_imu_fdi.cli.main", *args], capture_output=True, text=True,
-                       env={**os.environ, **(env or {})}, timeout=timeout)
+    p = subprocess.run(
+        [sys.executable, '-m', 'redundant_imu_fdi.cli.main', *args],
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        timeout=timeout,
+    )
     return time.perf_counter() - t0, p
 
 
 def summary_only_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
-    """epochs/s of `replay BAG --summary-only` on a ``duration`` s bag, each run a fresh
+    """
+    epochs/s of `replay BAG --summary-only` on a ``duration`` s bag, each run a fresh
     process with its own threshold-root cache (threshold_cache): "cold" is the first run
     of this configuration (its threshold designs computed, ~1-3 s), "warm" the next (the
     designs read back), "reference" the pure-Python path (numba off) after them. epochs/s is the replay's own (after set-up, bag reading included);
-    set-up (imports not counted, numba's cache, the typestore) and the wall are reported."""
+    set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
+    """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        bag = make_bag(Path(tmp) / "bench.mcap", duration)
-        env = {"XDG_CACHE_HOME": str(Path(tmp) / "cache")}
+        bag = make_bag(Path(tmp) / 'bench.mcap', duration)
+        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
         runs = {}
-        for name in ("cold", "warm", "reference"):
+        for name in ('cold', 'warm', 'reference'):
             out = Path(tmp) / name
-            extra = {"REDUNDANT_IMU_FDI_NO_NUMBA": "1"} if name == "reference" else {}
-            wall, p = _cli(["replay", str(bag), "--out", str(out), "--summary-only"], {**env, **extra})
+            extra = {'REDUNDANT_IMU_FDI_NO_NUMBA': '1'} if name == 'reference' else {}
+            wall, p = _cli(
+                ['replay', str(bag), '--out', str(out), '--summary-only'], {**env, **extra}
+            )
             if p.returncode != 0:
-                raise RuntimeError(f"replay --summary-only exited {p.returncode}: {p.stderr[-500:]}")
-            s = json.loads((out / "summary.json").read_text())
-            runs[name] = {"epochs": s["epochs"], "elapsed_s": s["elapsed_s"], "setup_s": s["setup_s"],
-                          "wall_s": wall, "epochs_per_s": s["epochs_per_second"],
-                          "compiled": "pure-Python reference path" not in p.stderr}
-    w = runs["warm"]
-    return {"bag_duration_s": duration, "epochs": w["epochs"], "elapsed_s": w["elapsed_s"], "wall_s": w["wall_s"],
-            "epochs_per_s": w["epochs_per_s"], "cold_epochs_per_s": runs["cold"]["epochs_per_s"],
-            "reference_epochs_per_s": runs["reference"]["epochs_per_s"], "runs": runs,
-            "command": f"redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros) --out DIR --summary-only"}
+                raise RuntimeError(
+                    f'replay --summary-only exited {p.returncode}: {p.stderr[-500:]}'
+                )
+            s = json.loads((out / 'summary.json').read_text())
+            runs[name] = {
+                'epochs': s['epochs'],
+                'elapsed_s': s['elapsed_s'],
+                'setup_s': s['setup_s'],
+                'wall_s': wall,
+                'epochs_per_s': s['epochs_per_second'],
+                'compiled': 'pure-Python reference path' not in p.stderr,
+            }
+    w = runs['warm']
+    return {
+        'bag_duration_s': duration,
+        'epochs': w['epochs'],
+        'elapsed_s': w['elapsed_s'],
+        'wall_s': w['wall_s'],
+        'epochs_per_s': w['epochs_per_s'],
+        'cold_epochs_per_s': runs['cold']['epochs_per_s'],
+        'reference_epochs_per_s': runs['reference']['epochs_per_s'],
+        'runs': runs,
+        'command': f'redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros) --out DIR '
+                   '--summary-only',
+    }
 
 
 def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1)) -> dict:
-    """`fleet` over ``n_bags`` bags with --workers 1 and --workers 2, each a fresh process,
+    """
+    `fleet` over ``n_bags`` bags with --workers 1 and --workers 2, each a fresh process,
     in the order ``order``, 1 2 2 1 by default (the machine is shared: its load moves between runs, so the
     ratio is taken within the one sequence, pooled). "bags" is the phase that runs the
     bags (fleet.json wall_s); "command" the whole command (imports, set-up, the report
     and its plots: the same serial work for 1 and 2 workers). The threshold roots are
-    designed once beforehand (a replay of one bag), as after any earlier run."""
+    designed once beforehand (a replay of one bag), as after any earlier run.
+    """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        root = Path(tmp) / "logs"
-        (root / "veh_0").mkdir(parents=True)
-        first = make_bag(root / "veh_0" / "log_0.mcap", duration, seed=11)
+        root = Path(tmp) / 'logs'
+        (root / 'veh_0').mkdir(parents=True)
+        first = make_bag(root / 'veh_0' / 'log_0.mcap', duration, seed=11)
         for k in range(1, n_bags):
-            dst = root / f"veh_{k % 2}" / f"log_{k}.mcap"
+            dst = root / f'veh_{k % 2}' / f'log_{k}.mcap'
             dst.parent.mkdir(exist_ok=True)
             shutil.copy(first, dst)
-        env = {"XDG_CACHE_HOME": str(Path(tmp) / "cache")}
+        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
         params = _params(Path(tmp))
-        _cli(["replay", str(first), "--params", params, "--out", str(Path(tmp) / "warm"), "--summary-only"], env)
+        _cli(
+            [
+                'replay',
+                str(first),
+                '--params',
+                params,
+                '--out',
+                str(Path(tmp) / 'warm'),
+                '--summary-only',
+            ],
+            env,
+        )
         load0 = os.getloadavg()[0]
         walls: dict[int, list[float]] = {1: [], 2: []}
         phases: dict[int, list[float]] = {1: [], 2: []}
         epochs = 0
         for k, workers in enumerate(order):
-            out = Path(tmp) / f"out{k}"
-            wall, p = _cli(["fleet", str(root), "--params", params, "--out", str(out), "--workers", str(workers)], env)
+            out = Path(tmp) / f'out{k}'
+            wall, p = _cli(
+                [
+                    'fleet',
+                    str(root),
+                    '--params',
+                    params,
+                    '--out',
+                    str(out),
+                    '--workers',
+                    str(workers),
+                ],
+                env,
+            )
             if p.returncode not in (0, 1):
-                raise RuntimeError(f"fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}")
-            doc = json.loads((out / "fleet.json").read_text())
+                raise RuntimeError(
+                    f'fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}'
+                )
+            doc = json.loads((out / 'fleet.json').read_text())
             walls[workers].append(wall)
-            phases[workers].append(doc["wall_s"])
-            epochs = sum(e["epochs"] for e in doc["bags"])
+            phases[workers].append(doc['wall_s'])
+            epochs = sum(e['epochs'] for e in doc['bags'])
         load1 = os.getloadavg()[0]
-    return {"bags": n_bags, "bag_duration_s": duration, "epochs": epochs, "order": list(order),
-            "wall_1_s": walls[1], "wall_2_s": walls[2], "bags_1_s": phases[1], "bags_2_s": phases[2],
-            "speedup": sum(phases[1]) / sum(phases[2]), "speedup_command": sum(walls[1]) / sum(walls[2]),
-            "load_average_1min": [load0, load1],
-            "command": f"redundant-imu-fdi fleet DIR({n_bags} bags of {duration:g} s) --params P --out OUT "
-                       f"--workers 1 | 2 (order {' '.join(map(str, order))}, fresh processes)"}
+    return {
+        'bags': n_bags,
+        'bag_duration_s': duration,
+        'epochs': epochs,
+        'order': list(order),
+        'wall_1_s': walls[1],
+        'wall_2_s': walls[2],
+        'bags_1_s': phases[1],
+        'bags_2_s': phases[2],
+        'speedup': sum(phases[1]) / sum(phases[2]),
+        'speedup_command': sum(walls[1]) / sum(walls[2]),
+        'load_average_1min': [load0, load1],
+        'command': f'redundant-imu-fdi fleet DIR({n_bags} bags of {duration:g} s) --params P '
+                   '--out OUT '
+        f"--workers 1 | 2 (order {' '.join(map(str, order))}, fresh processes)",
+    }
 
 
 def _params(tmp: Path) -> str:
-    p = tmp / "defaults.yaml"
+    p = tmp / 'defaults.yaml'
     if not p.exists():
-        p.write_text("/**:\n  ros__parameters:\n    method: advanced\n")
+        p.write_text('/**:\n  ros__parameters:\n    method: advanced\n')
     return str(p)
 
 
@@ -113,55 +181,82 @@ def replay_peak_rss(durations: tuple[float, ...] = (600.0, 1800.0), summary_only
     rows = []
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         for d in durations:
-            bag = make_bag(Path(tmp) / f"b{d:g}.mcap", d)
-            argv = [sys.executable, "-c", _CHILD, str(bag), str(Path(tmp) / f"o{d:g}")]
+            bag = make_bag(Path(tmp) / f'b{d:g}.mcap', d)
+            argv = [sys.executable, '-c', _CHILD, str(bag), str(Path(tmp) / f'o{d:g}')]
             if summary_only:
-                argv.append("--summary-only")
+                argv.append('--summary-only')
             else:
-                argv.append("--no-plots")
+                argv.append('--no-plots')
             p = subprocess.run(argv, capture_output=True, text=True, timeout=3600)
             if p.returncode != 0:
-                raise RuntimeError(f"replay child exited {p.returncode}: {p.stderr[-500:]}")
+                raise RuntimeError(f'replay child exited {p.returncode}: {p.stderr[-500:]}')
             r = json.loads(p.stdout.strip().splitlines()[-1])
-            rows.append({"bag_duration_s": d, "epochs": r["epochs"], "peak_rss_mb": r["peak_rss_mb"]})
+            rows.append(
+                {'bag_duration_s': d, 'epochs': r['epochs'], 'peak_rss_mb': r['peak_rss_mb']}
+            )
             bag.unlink()
-    mode = "--summary-only" if summary_only else "--no-plots"
-    return {"rows": rows, "summary_only": summary_only,
-            "growth_mb_per_million_epochs": _slope(rows),
-            "command": f"redundant-imu-fdi replay BAG --out DIR {mode} (child process, peak RSS)"}
+    mode = '--summary-only' if summary_only else '--no-plots'
+    return {'rows': rows, 'summary_only': summary_only,
+            'growth_mb_per_million_epochs': _slope(rows),
+            'command': f'redundant-imu-fdi replay BAG --out DIR {mode} (child process, peak RSS)'}
 
 
-def long_log_peak_rss(duration: float = 3600.0, rate: float = 1000.0, workdir: str | None = None) -> dict:
-    """Peak RSS (MB) of `replay BAG --summary-only` in a child process on a nominal
-    six-gyro log of ``duration`` s at ``rate`` Hz (bench/bigbag.py), and its epochs/s."""
+def long_log_peak_rss(
+    duration: float = 3600.0, rate: float = 1000.0, workdir: str | None = None
+) -> dict:
+    """
+    Peak RSS (MB) of `replay BAG --summary-only` in a child process on a nominal
+    six-gyro log of ``duration`` s at ``rate`` Hz (bench/bigbag.py), and its epochs/s.
+    """
     from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
 
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         t0 = time.perf_counter()
-        bag = write_imu_log(Path(tmp) / "long.mcap", duration, rate)
+        bag = write_imu_log(Path(tmp) / 'long.mcap', duration, rate)
         write_s = time.perf_counter() - t0
         size = bag.stat().st_size
-        params = params_file(Path(tmp) / "params.yaml", rate)
-        argv = [sys.executable, "-c", _CHILD, str(bag), str(Path(tmp) / "out"), "--summary-only", "--params",
-                str(params)]
+        params = params_file(Path(tmp) / 'params.yaml', rate)
+        argv = [
+            sys.executable,
+            '-c',
+            _CHILD,
+            str(bag),
+            str(Path(tmp) / 'out'),
+            '--summary-only',
+            '--params',
+            str(params),
+        ]
         t0 = time.perf_counter()
         p = subprocess.run(argv, capture_output=True, text=True, timeout=7200)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
-            raise RuntimeError(f"replay child exited {p.returncode}: {p.stderr[-500:]}")
+            raise RuntimeError(f'replay child exited {p.returncode}: {p.stderr[-500:]}')
         r = json.loads(p.stdout.strip().splitlines()[-1])
-        s = json.loads((Path(tmp) / "out" / "summary.json").read_text())
-    return {"duration_s": duration, "rate_hz": rate, "epochs": r["epochs"], "peak_rss_mb": r["peak_rss_mb"],
-            "bag_mb": size / 1e6, "bag_write_s": write_s, "wall_s": wall, "epochs_per_s": s["epochs_per_second"],
-            "isolations": len(s["isolations"]),
-            "command": f"redundant-imu-fdi replay BAG({duration:g} s, {rate:g} Hz, 6 gyros, bench.bigbag) --out DIR "
-                       f"--summary-only --params P (child process, peak RSS)"}
+        s = json.loads((Path(tmp) / 'out' / 'summary.json').read_text())
+    return {
+        'duration_s': duration,
+        'rate_hz': rate,
+        'epochs': r['epochs'],
+        'peak_rss_mb': r['peak_rss_mb'],
+        'bag_mb': size / 1e6,
+        'bag_write_s': write_s,
+        'wall_s': wall,
+        'epochs_per_s': s['epochs_per_second'],
+        'isolations': len(s['isolations']),
+        'command': f'redundant-imu-fdi replay BAG({duration:g} s, {rate:g} Hz, 6 gyros, '
+                   'bench.bigbag) --out DIR '
+        f'--summary-only --params P (child process, peak RSS)',
+    }
 
 
 def _slope(rows: list[dict]) -> float:
-    if len(rows) < 2 or rows[-1]["epochs"] == rows[0]["epochs"]:
-        return float("nan")
-    return (rows[-1]["peak_rss_mb"] - rows[0]["peak_rss_mb"]) / (rows[-1]["epochs"] - rows[0]["epochs"]) * 1e6
+    if len(rows) < 2 or rows[-1]['epochs'] == rows[0]['epochs']:
+        return float('nan')
+    return (
+        (rows[-1]['peak_rss_mb'] - rows[0]['peak_rss_mb'])
+        / (rows[-1]['epochs'] - rows[0]['epochs'])
+        * 1e6
+    )
 
 
 # The child: run the CLI's replay, print epochs and its own peak RSS. VmHWM (Linux) is the

@@ -1,4 +1,5 @@
-"""DDS load benchmark: the FDI node (or the pass-through relay) under six Imu topics.
+"""
+DDS load benchmark: the FDI node (or the pass-through relay) under six Imu topics.
 
 One process (this one) is both the load generator and the receiver, so publication and
 reception times are read from the same clock (``time.perf_counter``): a side table maps
@@ -22,20 +23,20 @@ receiver never saw.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager, ExitStack
+from dataclasses import asdict, dataclass, field, replace
 import os
+from pathlib import Path
 import struct
 import subprocess
 import sys
 import threading
 import time
-from contextlib import ExitStack, contextmanager
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
-FDI_NODE = "redundant_imu_fdi"
-RELAY_NODE = "bench_relay"
+FDI_NODE = 'redundant_imu_fdi'
+RELAY_NODE = 'bench_relay'
 NOISE_STD = 4.8481e-6  # rad/s, the node's default noise_std (1 deg/h)
 
 
@@ -64,19 +65,23 @@ class LoadResult:
 
     def as_dict(self) -> dict:
         d = asdict(self)
-        del d["latencies_ms"]
+        del d['latencies_ms']
         return d
 
 
 def _percentiles(lat_ms: np.ndarray) -> tuple[float, float, float]:
     if not lat_ms.size:
-        return (float("nan"),) * 3
+        return (float('nan'),) * 3
     return float(np.percentile(lat_ms, 50)), float(np.percentile(lat_ms, 99)), float(lat_ms.max())
 
 
 def pooled(results: list[LoadResult]) -> LoadResult:
-    """One result of several runs of the same node and rate: counts and latencies pooled,
-    CPU shares time-weighted, RSS from the first run's start to the last run's end."""
+    """
+    One result of several runs of the same node and rate.
+
+    Counts and latencies pooled, CPU shares time-weighted, RSS from the first run's start to the
+    last run's end.
+    """
     w = np.array([r.duration_s for r in results])
     lat = np.concatenate([r.latencies_ms for r in results])
     p50, p99, mx = _percentiles(lat)
@@ -86,24 +91,35 @@ def pooled(results: list[LoadResult]) -> LoadResult:
         return None if any(v is None for v in vals) else sum(vals)
 
     return replace(
-        results[0], duration_s=float(w.sum()),
+        results[0],
+        duration_s=float(w.sum()),
         published_sets=sum(r.published_sets for r in results),
         received_sets=sum(r.received_sets for r in results),
         dropped_sets=sum(r.dropped_sets for r in results),
-        latency_p50_ms=p50, latency_p99_ms=p99, latency_max_ms=mx,
+        latency_p50_ms=p50,
+        latency_p99_ms=p99,
+        latency_max_ms=mx,
         cpu_share=float(np.average([r.cpu_share for r in results], weights=w)),
         load_cpu_share=float(np.average([r.load_cpu_share for r in results], weights=w)),
-        rss_end_mb=results[-1].rss_end_mb, segments=sum(r.segments for r in results), latencies_ms=lat,
-        competing_load_share=float(np.average([r.competing_load_share for r in results], weights=w)),
-        node_incomplete_sets=total("node_incomplete_sets"), node_missing_sets=total("node_missing_sets"))
+        rss_end_mb=results[-1].rss_end_mb,
+        segments=sum(r.segments for r in results),
+        latencies_ms=lat,
+        competing_load_share=float(
+            np.average([r.competing_load_share for r in results], weights=w)
+        ),
+        node_incomplete_sets=total('node_incomplete_sets'),
+        node_missing_sets=total('node_missing_sets'),
+    )
 
 
 def run_abba(rate: float, duration: float, **kwargs) -> dict[str, LoadResult]:
-    """FDI and relay at ``rate``, ``duration`` s each, in four half-length runs ordered
+    """
+    FDI and relay at ``rate``, ``duration`` s each, in four half-length runs ordered
     fdi, relay, relay, fdi and pooled per node: a slow drift of the machine's load (other
-    jobs, thermal) then weighs on both nodes alike, and their ratio holds."""
-    runs: dict[str, list[LoadResult]] = {"fdi": [], "relay": []}
-    for kind in ("fdi", "relay", "relay", "fdi"):
+    jobs, thermal) then weighs on both nodes alike, and their ratio holds.
+    """
+    runs: dict[str, list[LoadResult]] = {'fdi': [], 'relay': []}
+    for kind in ('fdi', 'relay', 'relay', 'fdi'):
         runs[kind].append(run_load(kind, rate, duration / 2.0, **kwargs))
     return {kind: pooled(rs) for kind, rs in runs.items()}
 
@@ -120,16 +136,26 @@ while time.monotonic() < end:
 
 @contextmanager
 def cpu_load(cores: int, max_s: float):
-    """``cores`` busy-loop processes (one core each), for at most ``max_s`` s; stopped on
-    exit (SIGTERM, then SIGKILL). Yields their psutil.Process objects."""
+    """
+    ``cores`` busy-loop processes (one core each), for at most ``max_s`` s.
+
+    Stopped on exit (SIGTERM, then SIGKILL). Yields their psutil.Process objects.
+    """
     import psutil
 
     deadline = time.monotonic() + max_s
     # a session of its own, as another program on the vehicle: with the kernel's autogroup
     # scheduling it would otherwise share the bench's group and starve the load generator
-    procs = [subprocess.Popen([sys.executable, "-c", _BUSY, repr(deadline)], stdin=subprocess.DEVNULL,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-             for _ in range(cores)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, '-c', _BUSY, repr(deadline)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for _ in range(cores)
+    ]
     try:
         yield [psutil.Process(p.pid) for p in procs]
     finally:
@@ -147,18 +173,18 @@ def _cpu_s(procs) -> float:
     try:
         return sum(sum(p.cpu_times()[:2]) for p in procs)
     except Exception:  # noqa: BLE001 - a process gone
-        return float("nan")
+        return float('nan')
 
 
 def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
     """Console script of the node with the benchmark's parameters."""
-    exe = Path(sys.executable).parent / ("fdi_node" if kind == "fdi" else "relay_node")
-    args = [str(exe), "--ros-args", "-p", f"sample_rate:={float(rate)}"]
-    if kind == "fdi":
-        args += ["-p", f"calibration_time:={float(calibration_time)}", "-p", "event_log:=''",
-                 "-p", "calibration_file:=''"]
+    exe = Path(sys.executable).parent / ('fdi_node' if kind == 'fdi' else 'relay_node')
+    args = [str(exe), '--ros-args', '-p', f'sample_rate:={float(rate)}']
+    if kind == 'fdi':
+        args += ['-p', f'calibration_time:={float(calibration_time)}', '-p', "event_log:=''",
+                 '-p', "calibration_file:=''"]
     else:
-        args += ["-r", f"__node:={RELAY_NODE}"]
+        args += ['-r', f'__node:={RELAY_NODE}']
     return args
 
 
@@ -170,15 +196,17 @@ def _rss_mb(proc) -> float:
     try:
         return proc.memory_info().rss / 2**20
     except Exception:  # process gone
-        return float("nan")
+        return float('nan')
 
 
 def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
              calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
              start_timeout: float = 30.0, competing_load: int = 0) -> LoadResult:
-    """Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure
+    """
+    Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure
     the window after the warm-up (the FDI node is past calibration by then);
-    ``competing_load`` busy-loop processes run from before the node starts to the end."""
+    ``competing_load`` busy-loop processes run from before the node starts to the end.
+    """
     import psutil
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -192,22 +220,30 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
 
     cmd = node_command(kind, rate, calibration_time)
     stack = ExitStack()  # the competing load: bounded, and stopped in the finally below
-    load = stack.enter_context(cpu_load(competing_load, start_timeout + warmup + duration + settle + 30.0)) \
-        if competing_load else []
-    log = open(os.environ.get("LOAD_NODE_LOG", os.devnull), "wb")
+    load = (
+        stack.enter_context(
+            cpu_load(competing_load, start_timeout + warmup + duration + settle + 30.0)
+        )
+        if competing_load
+        else []
+    )
+    log = open(os.environ.get('LOAD_NODE_LOG', os.devnull), 'wb')
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     ps = psutil.Process(proc.pid)
     me = psutil.Process()
     own_init = not rclpy.ok()
     if own_init:
         rclpy.init()
-    node = rclpy.create_node(f"bench_load_{kind}_{int(rate)}")
-    pubs = [node.create_publisher(Imu, f"/gyros/gyro_{i + 1}", qos_profile_sensor_data) for i in range(6)]
+    node = rclpy.create_node(f'bench_load_{kind}_{int(rate)}')
+    pubs = [
+        node.create_publisher(Imu, f'/gyros/gyro_{i + 1}', qos_profile_sensor_data)
+        for i in range(6)
+    ]
     received: list[tuple[int, float]] = []
 
     # raw receive: the stamp at its CDR offset (bytes 4..12), no message object; the
     # generator and the receiver share the 2 cores with the node, so both stay cheap
-    stamp_of = struct.Struct("<iI").unpack_from
+    stamp_of = struct.Struct('<iI').unpack_from
 
     def on_fused(data: bytes) -> None:
         t = time.perf_counter()
@@ -217,18 +253,20 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     # the nodes' own input thread and QoS (QUEUE_SECONDS deep): the receiver is as lean as
     # their inputs, and a stall of this process is not counted as the node's drop
     receiver = InputLoop(node, threading.Lock())
-    receiver.subscribe(Imu, _fused_topic(kind), on_fused, input_qos("sensor_data", rate), raw=True)
+    receiver.subscribe(Imu, _fused_topic(kind), on_fused, input_qos('sensor_data', rate), raw=True)
     counted: list[tuple[float, int, int]] = []  # (perf_counter, incomplete_sets, missing_sets)
 
     def on_diagnostics(msg) -> None:
         for st in msg.status:
-            if st.name == f"{FDI_NODE}: gyro set":
+            if st.name == f'{FDI_NODE}: gyro set':
                 v = {kv.key: kv.value for kv in st.values}
-                if "incomplete_sets" in v:
-                    counted.append((time.perf_counter(), int(v["incomplete_sets"]), int(v["missing_sets"])))
+                if 'incomplete_sets' in v:
+                    counted.append(
+                        (time.perf_counter(), int(v['incomplete_sets']), int(v['missing_sets']))
+                    )
 
-    if kind == "fdi":
-        receiver.subscribe(DiagnosticArray, "/diagnostics", on_diagnostics, 10, raw=False)
+    if kind == 'fdi':
+        receiver.subscribe(DiagnosticArray, '/diagnostics', on_diagnostics, 10, raw=False)
     tune_interpreter()  # this process is the receiver's executable: the nodes' settings
     receiver.start()
     try:
@@ -236,11 +274,16 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         while time.monotonic() < t_end:
             if proc.poll() is not None:
                 raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode} at start")
-            if all(p.get_subscription_count() > 0 for p in pubs) and node.count_publishers(_fused_topic(kind)) > 0:
+            if (
+                all(p.get_subscription_count() > 0 for p in pubs)
+                and node.count_publishers(_fused_topic(kind)) > 0
+            ):
                 break
             time.sleep(0.1)
         else:
-            raise RuntimeError(f"{' '.join(cmd)}: no subscription to /gyros/* within {start_timeout} s")
+            raise RuntimeError(
+                f"{' '.join(cmd)}: no subscription to /gyros/* within {start_timeout} s"
+            )
         time.sleep(0.5)  # let discovery settle both ways
 
         n_warm = int(round(warmup * rate))
@@ -251,13 +294,15 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         templates = []
         for i in range(6):
             msg = Imu()
-            msg.header.frame_id = f"gyro_{i + 1}"
+            msg.header.frame_id = f'gyro_{i + 1}'
             msg.orientation_covariance[0] = -1.0
             tpl = bytearray(serialize_message(msg))
             if not tpl[1] & 1:
-                raise RuntimeError("big-endian CDR from rclpy: the load generator assumes little-endian")
+                raise RuntimeError(
+                    'big-endian CDR from rclpy: the load generator assumes little-endian'
+                )
             templates.append((tpl, value_offset(bytes(tpl), IMU), pubs[i].publish))
-        pack_stamp, pack_d = struct.Struct("<iI").pack_into, struct.Struct("<d").pack_into
+        pack_stamp, pack_d = struct.Struct('<iI').pack_into, struct.Struct('<d').pack_into
         pub_time = np.full(n, np.nan)
         stamp_ns = np.empty(n, dtype=np.int64)
         wall0_ns = time.time_ns()
@@ -266,8 +311,13 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         t0 = time.perf_counter()
         for k in range(n):
             if k == n_warm:
-                cpu["start"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
-                cpu["load_start"] = _cpu_s(load)
+                cpu['start'] = (
+                    time.perf_counter(),
+                    sum(ps.cpu_times()[:2]),
+                    _rss_mb(ps),
+                    sum(me.cpu_times()[:2]),
+                )
+                cpu['load_start'] = _cpu_s(load)
             deadline = t0 + k / rate
             delay = deadline - time.perf_counter()
             if delay > 0:
@@ -280,12 +330,17 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
                 pack_d(tpl, off, v)
                 publish(bytes(tpl))
             pub_time[k] = time.perf_counter()
-        cpu["end"] = (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps), sum(me.cpu_times()[:2]))
-        cpu["load_end"] = _cpu_s(load)
+        cpu['end'] = (
+            time.perf_counter(),
+            sum(ps.cpu_times()[:2]),
+            _rss_mb(ps),
+            sum(me.cpu_times()[:2]),
+        )
+        cpu['load_end'] = _cpu_s(load)
         time.sleep(settle)
-        if kind == "fdi":  # the node's counts after the window: its next /diagnostics
+        if kind == 'fdi':  # the node's counts after the window: its next /diagnostics
             t_wait = time.monotonic() + 3.0
-            while not (counted and counted[-1][0] > cpu["end"][0]) and time.monotonic() < t_wait:
+            while not (counted and counted[-1][0] > cpu['end'][0]) and time.monotonic() < t_wait:
                 time.sleep(0.05)
     finally:
         receiver.stop()
@@ -313,22 +368,37 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         seen.add(k)
         lat.append(t - pub_time[k])
     lat_ms = np.asarray(lat) * 1e3
-    (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu["start"], cpu["end"]
+    (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu['start'], cpu['end']
     p50, p99, mx = _percentiles(lat_ms)
     # the node's own counts over the window: from its last /diagnostics before the window
     # (within one diagnostics_period) to its first after it
     before = [c for c in counted if c[0] <= w0]
     after = [c for c in counted if c[0] > w1]
-    node_counts = (after[0][1] - before[-1][1], after[0][2] - before[-1][2]) if before and after else (None, None)
+    node_counts = (
+        (after[0][1] - before[-1][1], after[0][2] - before[-1][2])
+        if before and after
+        else (None, None)
+    )
     return LoadResult(
-        node=kind, rate_hz=float(rate), duration_s=float(duration),
-        published_sets=int(n - n_warm), received_sets=len(seen),
+        node=kind,
+        rate_hz=float(rate),
+        duration_s=float(duration),
+        published_sets=int(n - n_warm),
+        received_sets=len(seen),
         dropped_sets=int(n - n_warm - len(seen)),
-        latency_p50_ms=p50, latency_p99_ms=p99, latency_max_ms=mx,
-        cpu_share=float((c1 - c0) / (w1 - w0)), load_cpu_share=float((o1 - o0) / (w1 - w0)),
-        rss_start_mb=float(r0), rss_end_mb=float(r1),
-        command=" ".join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
-        latencies_ms=lat_ms, competing_load=int(competing_load),
-        competing_load_share=float((cpu["load_end"] - cpu["load_start"]) / (w1 - w0)) if load else 0.0,
-        node_incomplete_sets=node_counts[0], node_missing_sets=node_counts[1],
+        latency_p50_ms=p50,
+        latency_p99_ms=p99,
+        latency_max_ms=mx,
+        cpu_share=float((c1 - c0) / (w1 - w0)),
+        load_cpu_share=float((o1 - o0) / (w1 - w0)),
+        rss_start_mb=float(r0),
+        rss_end_mb=float(r1),
+        command=' '.join(Path(cmd[0]).name if i == 0 else a for i, a in enumerate(cmd)),
+        latencies_ms=lat_ms,
+        competing_load=int(competing_load),
+        competing_load_share=(
+            float((cpu['load_end'] - cpu['load_start']) / (w1 - w0)) if load else 0.0
+        ),
+        node_incomplete_sets=node_counts[0],
+        node_missing_sets=node_counts[1],
     )

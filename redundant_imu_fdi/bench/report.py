@@ -1,5 +1,8 @@
-"""`make bench`: every figure of issue 5 in one table, written as docs/bench.json and
-docs/bench.md, each figure with the command that produced it.
+"""
+`make bench`.
+
+Every figure of issue 5 in one table, written as docs/bench.json and docs/bench.md, each figure
+with the command that produced it.
 
     python -m redundant_imu_fdi.bench.report --out docs [--quick] [--skip-dds]
 
@@ -18,23 +21,46 @@ import argparse
 import json
 import math
 import os
+from pathlib import Path
 import sys
 import time
 import traceback
-from pathlib import Path
 from typing import Any, Callable
 
 from redundant_imu_fdi import dds_loopback
 from redundant_imu_fdi.bench.machine import machine
 
 SIZES = {
-    "full": dict(monitor_epochs=20_000, kf_steps=5_000, replay_s=600.0, soak_h=6.0,
-                 dds_s=60.0, dds_warmup=5.0, dds_cal=3.0, memory_s=600.0,
-                 fleet_bags=8, fleet_s=600.0, fleet_order=(1, 2, 2, 1), rss_s=(2_000.0, 20_000.0),
-                 long_log=(3600.0, 1000.0)),
-    "quick": dict(monitor_epochs=1_000, kf_steps=300, replay_s=60.0, soak_h=0.02,
-                  dds_s=2.0, dds_warmup=2.0, dds_cal=1.0, memory_s=3.0,
-                  fleet_bags=2, fleet_s=40.0, fleet_order=(1, 2), rss_s=(40.0, 80.0), long_log=(40.0, 1000.0)),
+    'full': {
+        'monitor_epochs': 20_000,
+        'kf_steps': 5_000,
+        'replay_s': 600.0,
+        'soak_h': 6.0,
+        'dds_s': 60.0,
+        'dds_warmup': 5.0,
+        'dds_cal': 3.0,
+        'memory_s': 600.0,
+        'fleet_bags': 8,
+        'fleet_s': 600.0,
+        'fleet_order': (1, 2, 2, 1),
+        'rss_s': (2_000.0, 20_000.0),
+        'long_log': (3600.0, 1000.0),
+    },
+    'quick': {
+        'monitor_epochs': 1_000,
+        'kf_steps': 300,
+        'replay_s': 60.0,
+        'soak_h': 0.02,
+        'dds_s': 2.0,
+        'dds_warmup': 2.0,
+        'dds_cal': 1.0,
+        'memory_s': 3.0,
+        'fleet_bags': 2,
+        'fleet_s': 40.0,
+        'fleet_order': (1, 2),
+        'rss_s': (40.0, 80.0),
+        'long_log': (40.0, 1000.0),
+    },
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
 #: Rates of the runs under a competing load of LOAD_CORES busy-loop cores (issue 11).
@@ -44,26 +70,26 @@ LOAD_CORES = 1
 
 class Report:
     def __init__(self, argv: list[str]) -> None:
-        self.command = "python -m redundant_imu_fdi.bench.report " + " ".join(argv)
-        self.date = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+        self.command = 'python -m redundant_imu_fdi.bench.report ' + ' '.join(argv)
+        self.date = time.strftime('%Y-%m-%d %H:%M:%S %Z')
         self.figures: list[dict[str, Any]] = []
         self.details: dict[str, Any] = {}
         self.errors: dict[str, str] = {}
 
     def add(self, section: str, name: str, value: float, unit: str, command: str,
-            target: str = "", ok: bool | None = None) -> None:
-        self.figures.append({"section": section, "name": name, "value": float(value), "unit": unit,
-                             "target": target, "ok": ok, "command": command, "date": self.date})
+            target: str = '', ok: bool | None = None) -> None:
+        self.figures.append({'section': section, 'name': name, 'value': float(value), 'unit': unit,
+                             'target': target, 'ok': ok, 'command': command, 'date': self.date})
 
     def section(self, name: str, fn: Callable[[], None]) -> None:
         t0 = time.perf_counter()
-        print(f"== {name} ...", file=sys.stderr, flush=True)
+        print(f'== {name} ...', file=sys.stderr, flush=True)
         try:
             fn()
         except Exception as e:  # reported in the JSON, exit non-zero at the end
-            self.errors[name] = f"{type(e).__name__}: {e}"
+            self.errors[name] = f'{type(e).__name__}: {e}'
             traceback.print_exc()
-        print(f"   {name}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        print(f'   {name}: {time.perf_counter() - t0:.1f} s', file=sys.stderr, flush=True)
 
 
 #: the issue-13 baselines the figures are reported against
@@ -74,100 +100,198 @@ BASE_MONITOR_US = 30.6  # us per Monitor.update before issue 13
 def _core(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench.core_timing import kalman_step_cost, monitor_epoch_cost_pair
 
-    pair = monitor_epoch_cost_pair(s["monitor_epochs"])
-    m = pair["core"]
-    rep.details["monitor"] = m
-    c = (f"{cmd}  (bench.core_timing.monitor_epoch_cost_pair({s['monitor_epochs']}): core Monitor and "
-         f"FastMonitor interleaved call by call)")
-    rep.add("core", "Monitor.update (core, pure Python), MONITORING, 6 gyros, median", m["median_us"], "us", c,
-            "<= 100 us", m["median_us"] <= 100.0)
-    rep.add("core", "Monitor.update (core, pure Python), MONITORING, 6 gyros, p90", m["p90_us"], "us", c)
-    f = pair["fast"]
-    rep.details["monitor_fast"] = pair
+    pair = monitor_epoch_cost_pair(s['monitor_epochs'])
+    m = pair['core']
+    rep.details['monitor'] = m
+    c = (
+        f"{cmd}  (bench.core_timing.monitor_epoch_cost_pair({s['monitor_epochs']}): core Monitor "
+        'and FastMonitor interleaved call by call)'
+    )
+    rep.add(
+        'core',
+        'Monitor.update (core, pure Python), MONITORING, 6 gyros, median',
+        m['median_us'],
+        'us',
+        c,
+        '<= 100 us',
+        m['median_us'] <= 100.0,
+    )
+    rep.add(
+        'core',
+        'Monitor.update (core, pure Python), MONITORING, 6 gyros, p90',
+        m['p90_us'],
+        'us',
+        c,
+    )
+    f = pair['fast']
+    rep.details['monitor_fast'] = pair
     if f is not None:
-        rep.add("core", "FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, median", f["median_us"], "us",
-                c, "<= 10 us", f["median_us"] <= 10.0)
-        rep.add("core", "FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, p90", f["p90_us"], "us", c)
-        rep.add("core", "core / FastMonitor per-sample time (same run)", pair["ratio_median"], "x", c)
-        rep.add("core", f"{BASE_MONITOR_US:g} us (Monitor before issue 13) / FastMonitor median",
-                BASE_MONITOR_US / f["median_us"], "x", f"{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)")
-    k = kalman_step_cost(s["kf_steps"])
-    rep.details["kalman"] = k
+        rep.add(
+            'core',
+            'FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, median',
+            f['median_us'],
+            'us',
+            c,
+            '<= 10 us',
+            f['median_us'] <= 10.0,
+        )
+        rep.add(
+            'core',
+            'FastMonitor.update (compiled, per sample), MONITORING, 6 gyros, p90',
+            f['p90_us'],
+            'us',
+            c,
+        )
+        rep.add(
+            'core', 'core / FastMonitor per-sample time (same run)', pair['ratio_median'], 'x', c
+        )
+        rep.add(
+            'core',
+            f'{BASE_MONITOR_US:g} us (Monitor before issue 13) / FastMonitor median',
+            BASE_MONITOR_US / f['median_us'],
+            'x',
+            f'{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)',
+        )
+    k = kalman_step_cost(s['kf_steps'])
+    rep.details['kalman'] = k
     c = f"{cmd}  (bench.core_timing.kalman_step_cost({s['kf_steps']}), interleaved)"
-    rep.add("core", "TwoStageKalmanFilter.step, median", k["two_stage"]["median_us"], "us", c)
-    rep.add("core", "AugmentedKalmanFilter.step, median", k["augmented"]["median_us"], "us", c)
-    rep.add("core", "augmented / two-stage step time", k["ratio_median"], "x", c,
-            "> 1 (paper: two-stage cheaper)", k["ratio_median"] > 1.0)
+    rep.add('core', 'TwoStageKalmanFilter.step, median', k['two_stage']['median_us'], 'us', c)
+    rep.add('core', 'AugmentedKalmanFilter.step, median', k['augmented']['median_us'], 'us', c)
+    rep.add('core', 'augmented / two-stage step time', k['ratio_median'], 'x', c,
+            '> 1 (paper: two-stage cheaper)', k['ratio_median'] > 1.0)
 
 
 def _replay(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench.replay import replay_throughput
 
-    r = replay_throughput(s["replay_s"])
-    rep.details["replay"] = r
-    rep.add("replay", "replay throughput (bag reading included)", r["epochs_per_s"], "epochs/s",
-            f"{cmd}  ({r['command']})", ">= 5000", r["epochs_per_s"] >= 5000)
+    r = replay_throughput(s['replay_s'])
+    rep.details['replay'] = r
+    rep.add('replay', 'replay throughput (bag reading included)', r['epochs_per_s'], 'epochs/s',
+            f"{cmd}  ({r['command']})", '>= 5000', r['epochs_per_s'] >= 5000)
 
 
 def _fleet(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench import fleet as fb
 
-    r = fb.summary_only_throughput(s["replay_s"])
-    rep.details["replay_summary_only"] = r
+    r = fb.summary_only_throughput(s['replay_s'])
+    rep.details['replay_summary_only'] = r
     c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']}, a fresh process per run)"
-    rep.add("fleet", "replay --summary-only throughput (bag reading included; threshold roots of an earlier run)",
-            r["epochs_per_s"], "epochs/s", c, ">= 50000", r["epochs_per_s"] >= 50_000)
-    rep.add("fleet", "replay --summary-only throughput, first run of the configuration (threshold designs in it)",
-            r["cold_epochs_per_s"], "epochs/s", c)
-    rep.add("fleet", "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
-            r["runs"]["warm"]["setup_s"], "s", c)
-    rep.add("fleet", "replay --summary-only, pure-Python reference path (numba off), same bag",
-            r["reference_epochs_per_s"], "epochs/s", c)
-    rep.add("fleet", "replay --summary-only compiled / pure-Python reference (same run)",
-            r["epochs_per_s"] / r["reference_epochs_per_s"], "x", c)
-    rep.add("fleet", f"replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before issue 13)",
-            r["epochs_per_s"] / BASE_REPLAY, "x", f"{cmd}  (the throughput above / {BASE_REPLAY:g})")
-    r = fb.fleet_scaling(s["fleet_bags"], s["fleet_s"], order=tuple(s["fleet_order"]))
-    rep.details["fleet_scaling"] = r
-    c = f"{cmd}  ({r['command']}; 1-min load average {r['load_average_1min'][0]:.1f} -> {r['load_average_1min'][1]:.1f})"
-    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up, bag phase ({r['bags']} bags)", r["speedup"], "x",
-            c, ">= 1.7", r["speedup"] >= 1.7)
-    rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
-            r["speedup_command"], "x", c)
-    d, hz = s["long_log"]
+    rep.add(
+        'fleet',
+        'replay --summary-only throughput (bag reading included; threshold roots of an earlier '
+        'run)',
+        r['epochs_per_s'],
+        'epochs/s',
+        c,
+        '>= 50000',
+        r['epochs_per_s'] >= 50_000,
+    )
+    rep.add(
+        'fleet',
+        'replay --summary-only throughput, first run of the configuration (threshold designs in '
+        'it)',
+        r['cold_epochs_per_s'],
+        'epochs/s',
+        c,
+    )
+    rep.add('fleet', "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
+            r['runs']['warm']['setup_s'], 's', c)
+    rep.add('fleet', 'replay --summary-only, pure-Python reference path (numba off), same bag',
+            r['reference_epochs_per_s'], 'epochs/s', c)
+    rep.add('fleet', 'replay --summary-only compiled / pure-Python reference (same run)',
+            r['epochs_per_s'] / r['reference_epochs_per_s'], 'x', c)
+    rep.add(
+        'fleet',
+        f'replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before issue 13)',
+        r['epochs_per_s'] / BASE_REPLAY,
+        'x',
+        f'{cmd}  (the throughput above / {BASE_REPLAY:g})',
+    )
+    r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']))
+    rep.details['fleet_scaling'] = r
+    c = (f"{cmd}  ({r['command']}; 1-min load average {r['load_average_1min'][0]:.1f} -> "
+         f"{r['load_average_1min'][1]:.1f})")
+    rep.add(
+        'fleet',
+        f"fleet --workers 2 / --workers 1 speed-up, bag phase ({r['bags']} bags)",
+        r['speedup'],
+        'x',
+        c,
+        '>= 1.7',
+        r['speedup'] >= 1.7,
+    )
+    rep.add('fleet', f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
+            r['speedup_command'], 'x', c)
+    d, hz = s['long_log']
     r = fb.long_log_peak_rss(d, hz)
-    rep.details["long_log_rss"] = r
+    rep.details['long_log_rss'] = r
     c = f"{cmd}  (bench.fleet.long_log_peak_rss: {r['command']})"
-    rep.add("fleet", f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
-            r["peak_rss_mb"], "MB", c, "< 500 MB", r["peak_rss_mb"] < 500)
-    rep.add("fleet", f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz", r["epochs_per_s"],
-            "epochs/s", c)
+    rep.add(
+        'fleet',
+        f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
+        r['peak_rss_mb'],
+        'MB',
+        c,
+        '< 500 MB',
+        r['peak_rss_mb'] < 500,
+    )
+    rep.add(
+        'fleet',
+        f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz",
+        r['epochs_per_s'],
+        'epochs/s',
+        c,
+    )
     for summary_only in (True, False):
-        r = fb.replay_peak_rss(tuple(s["rss_s"]), summary_only=summary_only)
-        rep.details["replay_rss" + ("_summary_only" if summary_only else "_full")] = r
-        tag = "--summary-only" if summary_only else "full (--no-plots)"
-        for row in r["rows"]:
-            rep.add("fleet", f"replay {tag} peak RSS, {row['epochs']} epochs", row["peak_rss_mb"], "MB",
-                    f"{cmd}  ({r['command']})")
-        rep.add("fleet", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
-                f"{cmd}  ({r['command']})")
+        r = fb.replay_peak_rss(tuple(s['rss_s']), summary_only=summary_only)
+        rep.details['replay_rss' + ('_summary_only' if summary_only else '_full')] = r
+        tag = '--summary-only' if summary_only else 'full (--no-plots)'
+        for row in r['rows']:
+            rep.add(
+                'fleet',
+                f"replay {tag} peak RSS, {row['epochs']} epochs",
+                row['peak_rss_mb'],
+                'MB',
+                f"{cmd}  ({r['command']})",
+            )
+        rep.add(
+            'fleet',
+            f'replay {tag} RSS growth',
+            r['growth_mb_per_million_epochs'],
+            'MB per 1M epochs',
+            f"{cmd}  ({r['command']})",
+        )
         if not summary_only:  # the full replay keeps the plots' series: it grows (no target)
-            last = r["rows"][-1]
-            at = last["peak_rss_mb"] + r["growth_mb_per_million_epochs"] * (3.6 - last["epochs"] / 1e6)
-            rep.add("fleet", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
-                    f"{cmd}  (the last row + growth x the epochs left)")
+            last = r['rows'][-1]
+            at = last['peak_rss_mb'] + r['growth_mb_per_million_epochs'] * (
+                3.6 - last['epochs'] / 1e6
+            )
+            rep.add(
+                'fleet',
+                f'replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)',
+                at,
+                'MB',
+                f'{cmd}  (the last row + growth x the epochs left)',
+            )
 
 
 def _soak(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench.soak import soak
 
-    r = soak(s["soak_h"])
-    rep.details["soak"] = r
+    r = soak(s['soak_h'])
+    rep.details['soak'] = r
     c = f"{cmd}  (bench.soak.soak({s['soak_h']:g} h): {r['trajectory']}, Table 1 errors, 50 Hz)"
-    rep.add("soak", f"isolations in {s['soak_h']:g} h nominal", r["isolations"], "count", c, "0",
-            r["isolations"] == 0)
-    rep.add("soak", f"max LLR / B in {s['soak_h']:g} h nominal", r["max_llr_fraction_of_B"], "fraction",
-            c, "< 1", r["max_llr_fraction_of_B"] < 1.0)
+    rep.add('soak', f"isolations in {s['soak_h']:g} h nominal", r['isolations'], 'count', c, '0',
+            r['isolations'] == 0)
+    rep.add(
+        'soak',
+        f"max LLR / B in {s['soak_h']:g} h nominal",
+        r['max_llr_fraction_of_B'],
+        'fraction',
+        c,
+        '< 1',
+        r['max_llr_fraction_of_B'] < 1.0,
+    )
 
 
 def _dds(rep: Report, s: dict, cmd: str) -> None:
@@ -175,63 +299,100 @@ def _dds(rep: Report, s: dict, cmd: str) -> None:
 
     rows = []
     for rate in DDS_RATES:
-        pair = run_abba(rate, s["dds_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"])
-        for kind in ("fdi", "relay"):
+        pair = run_abba(rate, s['dds_s'], warmup=s['dds_warmup'], calibration_time=s['dds_cal'])
+        for kind in ('fdi', 'relay'):
             r = pair[kind]
             rows.append(r.as_dict())
-            c = (f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s): {r.segments} runs of "
-                 f"{r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi: {r.command})")
-            tag = f"{kind} {rate:g} Hz"
-            at1k = rate == 1000.0 and kind == "fdi"
-            rep.add("dds", f"{tag}: dropped sets of {r.published_sets}", r.dropped_sets, "count", c,
-                    "0" if at1k else "", (r.dropped_sets == 0) if at1k else None)
-            rep.add("dds", f"{tag}: latency p50", r.latency_p50_ms, "ms", c)
-            rep.add("dds", f"{tag}: latency p99", r.latency_p99_ms, "ms", c,
-                    "< 2 ms" if at1k else "", (r.latency_p99_ms < 2.0) if at1k else None)
-            rep.add("dds", f"{tag}: latency max", r.latency_max_ms, "ms", c)
-            rep.add("dds", f"{tag}: CPU share (1 = one core)", r.cpu_share, "cores", c)
-        ratio = pair["fdi"].latency_p99_ms / pair["relay"].latency_p99_ms
-        rep.add("dds", f"FDI / relay p99 latency at {rate:g} Hz", ratio, "x",
-                f"{cmd}  (same run, interleaved fdi relay relay fdi)", "<= 1.5" if rate == 1000.0 else "",
-                (ratio <= 1.5) if rate == 1000.0 else None)
-    rep.details["dds_load"] = rows
-    r = run_load("fdi", 200.0, s["memory_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"])
-    rep.details["memory"] = r.as_dict()
+            c = (
+                f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s): {r.segments} runs "
+                f'of {r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi: '
+                f'{r.command})'
+            )
+            tag = f'{kind} {rate:g} Hz'
+            at1k = rate == 1000.0 and kind == 'fdi'
+            rep.add(
+                'dds',
+                f'{tag}: dropped sets of {r.published_sets}',
+                r.dropped_sets,
+                'count',
+                c,
+                '0' if at1k else '',
+                (r.dropped_sets == 0) if at1k else None,
+            )
+            rep.add('dds', f'{tag}: latency p50', r.latency_p50_ms, 'ms', c)
+            rep.add('dds', f'{tag}: latency p99', r.latency_p99_ms, 'ms', c,
+                    '< 2 ms' if at1k else '', (r.latency_p99_ms < 2.0) if at1k else None)
+            rep.add('dds', f'{tag}: latency max', r.latency_max_ms, 'ms', c)
+            rep.add('dds', f'{tag}: CPU share (1 = one core)', r.cpu_share, 'cores', c)
+        ratio = pair['fdi'].latency_p99_ms / pair['relay'].latency_p99_ms
+        rep.add(
+            'dds',
+            f'FDI / relay p99 latency at {rate:g} Hz',
+            ratio,
+            'x',
+            f'{cmd}  (same run, interleaved fdi relay relay fdi)',
+            '<= 1.5' if rate == 1000.0 else '',
+            (ratio <= 1.5) if rate == 1000.0 else None,
+        )
+    rep.details['dds_load'] = rows
+    r = run_load(
+        'fdi', 200.0, s['memory_s'], warmup=s['dds_warmup'], calibration_time=s['dds_cal']
+    )
+    rep.details['memory'] = r.as_dict()
     c = f"{cmd}  (bench.load.run_load('fdi', 200 Hz, {s['memory_s']:g} s): {r.command})"
-    rep.add("memory", f"fdi RSS at start of {s['memory_s']:g} s at 200 Hz", r.rss_start_mb, "MB", c)
-    rep.add("memory", f"fdi RSS at end of {s['memory_s']:g} s at 200 Hz", r.rss_end_mb, "MB", c,
-            "no growth (< +1 MB)", r.rss_end_mb - r.rss_start_mb < 1.0)
+    rep.add(
+        'memory', f"fdi RSS at start of {s['memory_s']:g} s at 200 Hz", r.rss_start_mb, 'MB', c
+    )
+    rep.add('memory', f"fdi RSS at end of {s['memory_s']:g} s at 200 Hz", r.rss_end_mb, 'MB', c,
+            'no growth (< +1 MB)', r.rss_end_mb - r.rss_start_mb < 1.0)
 
 
 def _dds_loaded(rep: Report, s: dict, cmd: str) -> None:
-    """FDI and relay, ABBA, with LOAD_CORES busy-loop processes started by the bench
+    """
+    FDI and relay, ABBA, with LOAD_CORES busy-loop processes started by the bench
     beside each node run. Target: the FDI drops no more sets than the relay; the sets it
-    does drop are counted in its own diagnostics (incomplete_sets + missing_sets)."""
+    does drop are counted in its own diagnostics (incomplete_sets + missing_sets).
+    """
     from redundant_imu_fdi.bench.load import run_abba
 
     rows = []
     for rate in LOADED_RATES:
-        pair = run_abba(rate, s["dds_s"], warmup=s["dds_warmup"], calibration_time=s["dds_cal"],
+        pair = run_abba(rate, s['dds_s'], warmup=s['dds_warmup'], calibration_time=s['dds_cal'],
                         competing_load=LOAD_CORES)
-        fdi, relay = pair["fdi"], pair["relay"]
+        fdi, relay = pair['fdi'], pair['relay']
         for kind, r in pair.items():
             rows.append(r.as_dict())
-            c = (f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s, competing_load={LOAD_CORES}): "
-                 f"{r.segments} runs of {r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi, "
-                 f"{LOAD_CORES} busy-loop core(s) at {r.competing_load_share:.2f} core beside the node: {r.command})")
-            tag = f"{kind} {rate:g} Hz, {LOAD_CORES}-core load"
-            rep.add("dds_load", f"{tag}: dropped sets of {r.published_sets}", r.dropped_sets, "count", c,
-                    "<= relay's" if kind == "fdi" else "", (fdi.dropped_sets <= relay.dropped_sets)
-                    if kind == "fdi" else None)
-            rep.add("dds_load", f"{tag}: latency p99", r.latency_p99_ms, "ms", c)
-            rep.add("dds_load", f"{tag}: latency max", r.latency_max_ms, "ms", c)
-            rep.add("dds_load", f"{tag}: CPU share (1 = one core)", r.cpu_share, "cores", c)
-            if kind == "fdi" and r.node_incomplete_sets is not None:
-                rep.add("dds_load", f"{tag}: sets the node counted dropped (incomplete + missing)",
-                        r.node_incomplete_sets + r.node_missing_sets, "count", c)
-        rep.add("dds_load", f"FDI / relay p99 latency at {rate:g} Hz, {LOAD_CORES}-core load",
-                fdi.latency_p99_ms / relay.latency_p99_ms, "x", f"{cmd}  (same run, interleaved fdi relay relay fdi)")
-    rep.details["dds_load_competing"] = rows
+            c = (
+                f"{cmd}  (bench.load.run_abba({rate:g} Hz, {s['dds_s']:g} s, "
+                f'competing_load={LOAD_CORES}): {r.segments} runs of '
+                f'{r.duration_s / r.segments:g} s pooled, order fdi relay relay fdi, {LOAD_CORES} '
+                f'busy-loop core(s) at {r.competing_load_share:.2f} core beside the node: '
+                f'{r.command})'
+            )
+            tag = f'{kind} {rate:g} Hz, {LOAD_CORES}-core load'
+            rep.add(
+                'dds_load',
+                f'{tag}: dropped sets of {r.published_sets}',
+                r.dropped_sets,
+                'count',
+                c,
+                "<= relay's" if kind == 'fdi' else '',
+                (fdi.dropped_sets <= relay.dropped_sets) if kind == 'fdi' else None,
+            )
+            rep.add('dds_load', f'{tag}: latency p99', r.latency_p99_ms, 'ms', c)
+            rep.add('dds_load', f'{tag}: latency max', r.latency_max_ms, 'ms', c)
+            rep.add('dds_load', f'{tag}: CPU share (1 = one core)', r.cpu_share, 'cores', c)
+            if kind == 'fdi' and r.node_incomplete_sets is not None:
+                rep.add('dds_load', f'{tag}: sets the node counted dropped (incomplete + missing)',
+                        r.node_incomplete_sets + r.node_missing_sets, 'count', c)
+        rep.add(
+            'dds_load',
+            f'FDI / relay p99 latency at {rate:g} Hz, {LOAD_CORES}-core load',
+            fdi.latency_p99_ms / relay.latency_p99_ms,
+            'x',
+            f'{cmd}  (same run, interleaved fdi relay relay fdi)',
+        )
+    rep.details['dds_load_competing'] = rows
 
 
 def _fmt(v: float) -> str:
@@ -239,129 +400,159 @@ def _fmt(v: float) -> str:
         return str(v)
     if v == int(v) and abs(v) < 1e9:
         return str(int(v))
-    return f"{v:.4g}"
+    return f'{v:.4g}'
 
 
 def render(data: dict) -> str:
-    mc = data["machine"]
-    runs = data.get("runs") or [{"command": data["command"], "mode": data["mode"], "date": data["date"],
-                                 "sections": sorted({f["section"] for f in data["figures"]})}]
-    lines = ["# Benchmark report", ""]
+    mc = data['machine']
+    runs = data.get('runs') or [
+        {
+            'command': data['command'],
+            'mode': data['mode'],
+            'date': data['date'],
+            'sections': sorted({f['section'] for f in data['figures']}),
+        }
+    ]
+    lines = ['# Benchmark report', '']
     if len(runs) == 1:
-        lines += [f"Generated by `{runs[0]['command']}` ({runs[0]['mode']} sizes) on {runs[0]['date']}.", ""]
+        lines += [
+            f"Generated by `{runs[0]['command']}` ({runs[0]['mode']} sizes) on {runs[0]['date']}.",
+            '',
+        ]
     else:
-        lines += ["Generated by these runs, the later ones re-running some sections (`--only`) and keeping the "
-                  "other figures; each figure's command and date say which run it is from:", ""]
-        lines += [f"- `{r['command']}` ({r['mode']} sizes, sections {', '.join(r['sections'])}) on {r['date']}"
-                  for r in runs]
-        lines.append("")
+        lines += [
+            'Generated by these runs, the later ones re-running some sections (`--only`) and '
+            "keeping the other figures; each figure's command and date say which run it is from:",
+            '',
+        ]
+        lines += [
+            f"- `{r['command']}` ({r['mode']} sizes, sections {', '.join(r['sections'])}) on "
+            f"{r['date']}"
+            for r in runs
+        ]
+        lines.append('')
     lines += [
         f"Machine: {mc['cpu']}, {mc['cores']} cores, {mc['memory_gb']} GB; {mc['os']}; "
-        f"Python {mc['python']}, numpy {mc['numpy']}, {mc['rmw'] or 'rmw default'}.", "",
-        "| section | figure | value | unit | target | met | command | date |",
-        "|---|---|---|---|---|---|---|---|",
+        f"Python {mc['python']}, numpy {mc['numpy']}, {mc['rmw'] or 'rmw default'}.", '',
+        '| section | figure | value | unit | target | met | command | date |',
+        '|---|---|---|---|---|---|---|---|',
     ]
-    for f in data["figures"]:
-        met = "" if f["ok"] is None else ("yes" if f["ok"] else "**no**")
+    for f in data['figures']:
+        met = '' if f['ok'] is None else ('yes' if f['ok'] else '**no**')
         lines.append(f"| {f['section']} | {f['name']} | {_fmt(f['value'])} | {f['unit']} | "
                      f"{f['target']} | {met} | `{f['command']}` | {f.get('date', data['date'])} |")
-    lines += ["", "Notes", "", *NOTES]
-    if data["errors"]:
-        lines += ["", "Sections that failed:", ""]
-        lines += [f"- {k}: {v}" for k, v in data["errors"].items()]
-    return "\n".join(lines) + "\n"
+    lines += ['', 'Notes', '', *NOTES]
+    if data['errors']:
+        lines += ['', 'Sections that failed:', '']
+        lines += [f'- {k}: {v}' for k, v in data['errors'].items()]
+    return '\n'.join(lines) + '\n'
 
 
 def table(data: dict) -> str:
-    rows = [(f["section"], f["name"], _fmt(f["value"]), f["unit"], f["target"],
-             "" if f["ok"] is None else ("yes" if f["ok"] else "NO")) for f in data["figures"]]
-    head = ("section", "figure", "value", "unit", "target", "met")
+    rows = [(f['section'], f['name'], _fmt(f['value']), f['unit'], f['target'],
+             '' if f['ok'] is None else ('yes' if f['ok'] else 'NO')) for f in data['figures']]
+    head = ('section', 'figure', 'value', 'unit', 'target', 'met')
     w = [max(len(str(r[i])) for r in rows + [head]) for i in range(6)]
-    out = ["  ".join(h.ljust(w[i]) for i, h in enumerate(head))]
-    out += ["  ".join(str(c).ljust(w[i]) for i, c in enumerate(r)) for r in rows]
-    return "\n".join(out)
+    out = ['  '.join(h.ljust(w[i]) for i, h in enumerate(head))]
+    out += ['  '.join(str(c).ljust(w[i]) for i, c in enumerate(r)) for r in rows]
+    return '\n'.join(out)
 
 
-SECTIONS = ("core", "replay", "soak", "fleet", "dds", "dds_load")
+SECTIONS = ('core', 'replay', 'soak', 'fleet', 'dds', 'dds_load')
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
     "- The machine is shared (2 cores, other engineers' tests and benches beside these runs): "
-    "compared figures are measured in one run, interleaved (core Monitor and FastMonitor call by "
-    "call; fleet 1 2 2 1 workers), and the fleet rows give the 1-min load average.",
-    "- Compiled paths (redundant_imu_fdi/fast, numba): replay --summary-only and fleet run the "
-    "MCAP block reader, the assembler kernel and the Monitor kernel; FastMonitor is the per-sample "
-    "Monitor on the same kernel. The pure-Python core is the tested reference "
-    "(test/test_fast_equivalence.py, 1e-12).",
+    'compared figures are measured in one run, interleaved (core Monitor and FastMonitor call by '
+    'call; fleet 1 2 2 1 workers), and the fleet rows give the 1-min load average.',
+    '- Compiled paths (redundant_imu_fdi/fast, numba): replay --summary-only and fleet run the '
+    'MCAP block reader, the assembler kernel and the Monitor kernel; FastMonitor is the '
+    'per-sample Monitor on the same kernel. The pure-Python core is the tested reference '
+    '(test/test_fast_equivalence.py, 1e-12).',
     "- Summary-only throughput is the replay's own epochs / elapsed (bag reading included, after "
-    "set-up). The first run of a configuration designs its thresholds (Brook & Evans chains, ~1-3 s "
-    "per new geometry, also after an isolation); their roots are kept across runs "
-    "(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.",
-    "- Fleet: the bag phase is what the workers share; the whole command adds the serial imports, "
-    "set-up and the report with its plots (the same for 1 and 2 workers). On a loaded machine a "
-    "second worker gets the share of a core that the other tenants leave.",
-    "- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not "
+    'set-up). The first run of a configuration designs its thresholds (Brook & Evans chains, '
+    '~1-3 s per new geometry, also after an isolation); their roots are kept across runs '
+    '(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.',
+    '- Fleet: the bag phase is what the workers share; the whole command adds the serial imports, '
+    'set-up and the report with its plots (the same for 1 and 2 workers). On a loaded machine a '
+    'second worker gets the share of a core that the other tenants leave.',
+    '- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not '
     "extrapolated: peak RSS (VmHWM) of the replay's child process.",
 ]
 
 
 def _merge(path: Path, data: dict, sections: list[str]) -> dict:
-    """This run's figures of ``sections`` in place of those of the earlier report at
-    ``path``; its other figures (and details) kept, each with its run's command and date."""
+    """
+    This run's figures of ``sections`` in place of those of the earlier report at ``path``.
+
+    Its other figures (and details) kept, each with its run's command and date.
+    """
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
         return data
-    keep = [{**f, "date": f.get("date", old.get("date", ""))} for f in old.get("figures", [])
-            if f["section"] not in sections]
+    keep = [{**f, 'date': f.get('date', old.get('date', ''))} for f in old.get('figures', [])
+            if f['section'] not in sections]
     order = {name: i for i, name in enumerate(SECTIONS)}
-    figures = sorted(keep + data["figures"], key=lambda f: order.get(f["section"], len(order)))
-    runs = old.get("runs") or [{"command": old.get("command", ""), "mode": old.get("mode", ""),
-                                "date": old.get("date", ""),
-                                "sections": sorted({f["section"] for f in old.get("figures", [])})}]
-    runs = [{**r, "sections": [x for x in r["sections"] if x not in sections]} for r in runs
-            if set(r["sections"]) - set(sections)]
-    return {**data, "figures": figures, "details": {**old.get("details", {}), **data["details"]},
-            "runs": runs + data["runs"]}
+    figures = sorted(keep + data['figures'], key=lambda f: order.get(f['section'], len(order)))
+    runs = old.get('runs') or [
+        {
+            'command': old.get('command', ''),
+            'mode': old.get('mode', ''),
+            'date': old.get('date', ''),
+            'sections': sorted({f['section'] for f in old.get('figures', [])}),
+        }
+    ]
+    runs = [{**r, 'sections': [x for x in r['sections'] if x not in sections]} for r in runs
+            if set(r['sections']) - set(sections)]
+    return {**data, 'figures': figures, 'details': {**old.get('details', {}), **data['details']},
+            'runs': runs + data['runs']}
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    ap = argparse.ArgumentParser(prog="python -m redundant_imu_fdi.bench.report", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="docs", help="directory for bench.json and bench.md")
-    ap.add_argument("--quick", action="store_true", help="small sizes (seconds)")
-    ap.add_argument("--skip-dds", action="store_true", help="leave out the node-over-DDS sections")
-    ap.add_argument("--only", default="", metavar="SECTIONS",
-                    help=f"comma-separated sections to run ({', '.join(SECTIONS)}); the other figures are kept "
-                         "from OUT/bench.json, each with the command and date of its own run")
+    ap = argparse.ArgumentParser(
+        prog='python -m redundant_imu_fdi.bench.report', description=__doc__.split('\n\n')[0]
+    )
+    ap.add_argument('--out', default='docs', help='directory for bench.json and bench.md')
+    ap.add_argument('--quick', action='store_true', help='small sizes (seconds)')
+    ap.add_argument('--skip-dds', action='store_true', help='leave out the node-over-DDS sections')
+    ap.add_argument(
+        '--only',
+        default='',
+        metavar='SECTIONS',
+        help=f"comma-separated sections to run ({', '.join(SECTIONS)}); the other figures are "
+             'kept '
+        'from OUT/bench.json, each with the command and date of its own run',
+    )
     args = ap.parse_args(argv)
-    mode = "quick" if args.quick else "full"
+    mode = 'quick' if args.quick else 'full'
     s = SIZES[mode]
-    only = [x for x in args.only.split(",") if x]
+    only = [x for x in args.only.split(',') if x]
     bad = [x for x in only if x not in SECTIONS]
     if bad:
         ap.error(f"--only: unknown section(s) {', '.join(bad)} (one of {', '.join(SECTIONS)})")
     rep = Report(argv)
     cmd = rep.command
-    runs = {"core": lambda: _core(rep, s, cmd), "replay": lambda: _replay(rep, s, cmd),
-            "soak": lambda: _soak(rep, s, cmd), "fleet": lambda: _fleet(rep, s, cmd),
-            "dds": lambda: _dds(rep, s, cmd), "dds_load": lambda: _dds_loaded(rep, s, cmd)}
-    chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith("dds"))]
+    runs = {'core': lambda: _core(rep, s, cmd), 'replay': lambda: _replay(rep, s, cmd),
+            'soak': lambda: _soak(rep, s, cmd), 'fleet': lambda: _fleet(rep, s, cmd),
+            'dds': lambda: _dds(rep, s, cmd), 'dds_load': lambda: _dds_loaded(rep, s, cmd)}
+    chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith('dds'))]
     for name in SECTIONS:
         if name in chosen:
-            if name.startswith("dds"):
+            if name.startswith('dds'):
                 dds_loopback.apply(os.environ)  # before rclpy loads (ground rule: 127.0.0.1 only)
             rep.section(name, runs[name])
     out = Path(args.out)
-    this = {"command": cmd, "mode": mode, "date": rep.date, "sections": chosen}
-    data = {"command": cmd, "mode": mode, "date": rep.date,
-            "machine": machine(), "sizes": s, "skip_dds": bool(args.skip_dds),
-            "figures": rep.figures, "details": rep.details, "errors": rep.errors, "runs": [this]}
+    this = {'command': cmd, 'mode': mode, 'date': rep.date, 'sections': chosen}
+    data = {'command': cmd, 'mode': mode, 'date': rep.date,
+            'machine': machine(), 'sizes': s, 'skip_dds': bool(args.skip_dds),
+            'figures': rep.figures, 'details': rep.details, 'errors': rep.errors, 'runs': [this]}
     if only:
-        data = _merge(out / "bench.json", data, chosen)
+        data = _merge(out / 'bench.json', data, chosen)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.json").write_text(json.dumps(data, indent=2, default=str) + "\n")
-    (out / "bench.md").write_text(render(data))
+    (out / 'bench.json').write_text(json.dumps(data, indent=2, default=str) + '\n')
+    (out / 'bench.md').write_text(render(data))
     print(table(data))
     print(f"\nwritten: {out / 'bench.json'}, {out / 'bench.md'}")
     if rep.errors:
@@ -370,5 +561,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

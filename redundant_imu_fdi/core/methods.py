@@ -1,4 +1,5 @@
-"""The detectors behind one interface, selectable by name: ``make_detector(params, ...)``.
+"""
+The detectors behind one interface, selectable by name: ``make_detector(params, ...)``.
 
 Every detector has ``name``, ``threshold``, ``isolating``, ``init_state(batch_shape)``,
 ``step(state, parity, k)``, ``statistic(state)``, ``alarm(state)``, ``onset(state)`` and
@@ -6,28 +7,28 @@ Every detector has ``name``, ``threshold``, ``isolating``, ``init_state(batch_sh
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import functools
 import math
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from scipy.stats import chi2
 
 from .geometry import Capability, Geometry
-from .sequential import ParitySPRT, check_geometry, isolation_alarm, per_sensor
+from .sequential import check_geometry, isolation_alarm, ParitySPRT, per_sensor
 
-METHODS = ("advanced", "modified", "glt", "px4", "nikiforov")
+METHODS = ('advanced', 'modified', 'glt', 'px4', 'nikiforov')
 
 
 @dataclass(frozen=True)
 class DetectorParams:
     """What selects and tunes a detector (the node's parameters of the same names)."""
 
-    method: str = "advanced"
+    method: str = 'advanced'
     design_fault_ratio: float = 6.0  # F/N of the design bias fault
     threshold: float | None = None  # None: designed from false_alarm_mtbf
-    threshold_method: str = "arl"  # "arl" or "eq7" (core/threshold.py)
+    threshold_method: str = 'arl'  # "arl" or "eq7" (core/threshold.py)
     false_alarm_mtbf: float = 9.4608e7  # s, per system (3 years)
     sample_rate: float = 50.0  # Hz
     px4_rate_threshold: float = math.radians(7.0)  # rad/s, EKF2_SEL_IMU_RAT
@@ -36,16 +37,24 @@ class DetectorParams:
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
-            raise ValueError(f"method: unknown {self.method!r}, expected one of {', '.join(METHODS)}")
-        for name in ("design_fault_ratio", "false_alarm_mtbf", "sample_rate",
-                     "px4_rate_threshold", "px4_angle_threshold"):
+            raise ValueError(
+                f"method: unknown {self.method!r}, expected one of {', '.join(METHODS)}"
+            )
+        for name in ('design_fault_ratio', 'false_alarm_mtbf', 'sample_rate',
+                     'px4_rate_threshold', 'px4_angle_threshold'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {v}")
-        if self.threshold is not None and not (math.isfinite(self.threshold) and self.threshold > 0):
-            raise ValueError(f"threshold: must be finite and > 0 (or None = designed), got {self.threshold}")
+                raise ValueError(f'{name}: must be finite and > 0, got {v}')
+        if self.threshold is not None and not (
+            math.isfinite(self.threshold) and self.threshold > 0
+        ):
+            raise ValueError(
+                f'threshold: must be finite and > 0 (or None = designed), got {self.threshold}'
+            )
         if int(self.glt_persistence) != self.glt_persistence or self.glt_persistence < 1:
-            raise ValueError(f"glt_persistence: must be an integer >= 1, got {self.glt_persistence}")
+            raise ValueError(
+                f'glt_persistence: must be an integer >= 1, got {self.glt_persistence}'
+            )
 
     @property
     def mtbf_samples(self) -> float:
@@ -106,7 +115,8 @@ class _PerSensor:
 
 
 class GLT(_PerSensor):
-    """Generalized Likelihood Test (Daly, Gai & Harrison 1979) with a persistence count.
+    """
+    Generalized Likelihood Test (Daly, Gai & Harrison 1979) with a persistence count.
 
     Detection: D = q^T (U R U^T)^-1 q, q = U p, chi2(m-3) under H0, over the level whose
     per-epoch exceedance probability is 1 / (false_alarm_mtbf * sample_rate). Isolation:
@@ -114,26 +124,26 @@ class GLT(_PerSensor):
     (U R U^T)^-1 u_i, u_i = U e_i; with equal noise this is p_i^2 / sigma_p,i^2, the
     largest normalised parity projection.
 
-    Decision: the published statistic is the persistence count (consecutive detecting
-    epochs with the same isolated sensor, 0 for the others) and ``threshold`` is
-    ``glt_persistence``, so "llr >= threshold" means the same for every method. The chi2
-    level is ``detection_threshold``. Persistence makes the false-alarm rate far lower
-    than the per-epoch target (no false alarm in 2000 x 60 s at a 60 s target, white
-    noise, dodecahedron): the GLT is conservative, and so slower, by construction. With a non-isolating geometry every sensor's
-    count follows the detections and the alarm has index -1.
+    Decision: the published statistic is the persistence count (consecutive detecting epochs with
+    the same isolated sensor, 0 for the others) and ``threshold`` is ``glt_persistence``, so "llr
+    >= threshold" means the same for every method. The chi2 level is ``detection_threshold``.
+    Persistence makes the false-alarm rate far lower than the per-epoch target (no false alarm in
+    2000 x 60 s at a 60 s target, white noise, dodecahedron): the GLT is conservative, and so
+    slower, by construction. With a non-isolating geometry every sensor's count follows the
+    detections and the alarm has index -1.
     """
 
-    name = "glt"
+    name = 'glt'
 
     def __init__(self, geometry: Geometry, noise_std: np.ndarray, params: DetectorParams) -> None:
         check_geometry(geometry)
         self.m = geometry.m
-        r = per_sensor(noise_std, self.m, "noise_std") ** 2
+        r = per_sensor(noise_std, self.m, 'noise_std') ** 2
         u = geometry.basis  # (m-3, m)
         s_inv = np.linalg.inv((u * r) @ u.T)
         self._d = s_inv  # D = q S^-1 q
         g = s_inv @ u  # (m-3, m): columns g_i
-        self._glr_num = g / np.sqrt(np.einsum("ki,ki->i", g, u))  # GLR_i = (q . col_i)^2
+        self._glr_num = g / np.sqrt(np.einsum('ki,ki->i', g, u))  # GLR_i = (q . col_i)^2
         self._u = u
         self.isolating = geometry.capability is Capability.ISOLATION
         self.threshold = float(params.glt_persistence)
@@ -144,7 +154,7 @@ class GLT(_PerSensor):
 
     def step(self, state: StatState, parity: np.ndarray, k: int) -> np.ndarray:
         q = parity @ self._u.T
-        detected = np.einsum("...i,ij,...j->...", q, self._d, q) > self.detection_threshold
+        detected = np.einsum('...i,ij,...j->...', q, self._d, q) > self.detection_threshold
         if self.isolating:
             hit = np.argmax(np.abs(q @ self._glr_num), axis=-1)[..., None] == np.arange(self.m)
             hit &= detected[..., None]
@@ -157,7 +167,8 @@ class GLT(_PerSensor):
 
 
 class PX4Selector(_PerSensor):
-    """PX4 EKF2 IMU selector as a peer baseline (EKF2_SEL_IMU_RAT / _ANG).
+    """
+    PX4 EKF2 IMU selector as a peer baseline (EKF2_SEL_IMU_RAT / _ANG).
 
     For single-axis skewed gyros the analogue of |gyro_i - mean| is the LS residual
     |m_i - h_i^T w_LS| = |p_i|. Per epoch: e_i <- 0.95 e_i + 0.05 |p_i|, acc_i <- max(0,
@@ -170,7 +181,7 @@ class PX4Selector(_PerSensor):
     detect only gross faults, which is the honest result of the comparison.
     """
 
-    name = "px4"
+    name = 'px4'
 
     def __init__(self, geometry: Geometry, noise_std: np.ndarray, params: DetectorParams) -> None:
         check_geometry(geometry)
@@ -205,7 +216,8 @@ class NikiforovState:
 
 
 class Nikiforov:
-    """Recursive multi-hypothesis change detection-isolation (Nikiforov, IEEE Trans. IT 41(1), 1995).
+    """
+    Recursive multi-hypothesis change detection-isolation (Nikiforov, IEEE Trans. IT 41(1), 1995).
 
     On the whitened parity y = L^-1 U p (L L^T = U R U^T, y ~ N(0, I) under H0):
     H_0 no fault, H_l (l = 1..2m) a bias of +F_i or -F_i on sensor i (F_i =
@@ -229,12 +241,12 @@ class Nikiforov:
     g_{l,0} (the 2m CUSUMs against no fault) and the alarm has index -1.
     """
 
-    name = "nikiforov"
+    name = 'nikiforov'
 
     def __init__(self, geometry: Geometry, noise_std: np.ndarray, params: DetectorParams) -> None:
         check_geometry(geometry)
         m = self.m = geometry.m
-        noise = per_sensor(noise_std, m, "noise_std")
+        noise = per_sensor(noise_std, m, 'noise_std')
         u = geometry.basis
         chol = np.linalg.cholesky((u * noise**2) @ u.T)
         self._w = np.linalg.solve(chol, u)  # y = p @ W.T
@@ -242,7 +254,7 @@ class Nikiforov:
         signature = self._w * f  # (m-3, m): +F_i direction of sensor i in y
         mu = np.concatenate([np.zeros((1, m - 3)), signature.T, -signature.T])  # (H, m-3)
         self._mu_t = mu.T.copy()
-        self._c = 0.5 * np.einsum("hk,hk->h", mu, mu)
+        self._c = 0.5 * np.einsum('hk,hk->h', mu, mu)
         self._h = 2 * m + 1
         offdiag = ~np.eye(self._h, dtype=bool)
         self._offdiag = offdiag
@@ -274,7 +286,7 @@ class Nikiforov:
 
     def statistic(self, state: NikiforovState) -> np.ndarray:
         s = self._hyp_stat(state)
-        return np.maximum(s[..., : self.m], s[..., self.m :])
+        return np.maximum(s[..., : self.m], s[..., self.m:])
 
     def alarm(self, state: NikiforovState) -> tuple[np.ndarray, np.ndarray]:
         return isolation_alarm(self.statistic(state), self.threshold, self.isolating)
@@ -282,19 +294,30 @@ class Nikiforov:
     def onset(self, state: NikiforovState) -> np.ndarray:
         s = self._hyp_stat(state)
         lz = state.last_zero[..., 1:]
-        return np.where(s[..., : self.m] >= s[..., self.m :], lz[..., : self.m], lz[..., self.m :])
+        return np.where(s[..., : self.m] >= s[..., self.m:], lz[..., : self.m], lz[..., self.m:])
 
     def clear(self, state: NikiforovState, mask: np.ndarray) -> None:
         state.g[mask] = 0.0
         state.last_zero[mask] = state.k[mask][..., None]
 
 
-def _designed_threshold(params: DetectorParams, geometry: Geometry, noise_std: np.ndarray) -> float:
-    """B from core/threshold.py, memoised: a design costs ~1 s, and reconfiguration or a
-    Monte Carlo asks for the same few (geometry, noise, target) designs again."""
+def _designed_threshold(
+    params: DetectorParams, geometry: Geometry, noise_std: np.ndarray
+) -> float:
+    """
+    B from core/threshold.py, memoised.
+
+    A design costs ~1 s, and reconfiguration or a Monte Carlo asks for the same few (geometry,
+    noise, target) designs again.
+    """
     return _design_cached(
-        params.design_fault_ratio, geometry.axes.tobytes(), geometry.m, tuple(map(float, noise_std)),
-        params.sample_rate, params.false_alarm_mtbf, params.threshold_method,
+        params.design_fault_ratio,
+        geometry.axes.tobytes(),
+        geometry.m,
+        tuple(map(float, noise_std)),
+        params.sample_rate,
+        params.false_alarm_mtbf,
+        params.threshold_method,
     )
 
 
@@ -309,7 +332,8 @@ def _design_cached(ratio, axes, m, noise, rate, mtbf, method) -> float:
 def make_detector(
     params: DetectorParams | str, geometry: Geometry, noise_std: float | np.ndarray
 ) -> Detector:
-    """The detector ``params.method`` for ``geometry`` (a method name uses the defaults).
+    """
+    Return the detector ``params.method`` for ``geometry`` (a method name uses the defaults).
 
     ``params.threshold`` overrides the designed SPRT threshold B (advanced, modified);
     the other methods derive theirs from false_alarm_mtbf as their docstrings say.
@@ -317,10 +341,18 @@ def make_detector(
     if isinstance(params, str):
         params = DetectorParams(method=params)
     elif params.method not in METHODS:  # a params object built around __post_init__
-        raise ValueError(f"method: unknown {params.method!r}, expected one of {', '.join(METHODS)}")
-    noise = per_sensor(noise_std, geometry.m, "noise_std")
-    if params.method in ("advanced", "modified"):
-        b = params.threshold if params.threshold is not None else _designed_threshold(params, geometry, noise)
-        return ParitySPRT(geometry, noise, params.design_fault_ratio, b, controlled=params.method == "advanced")
-    cls = {"glt": GLT, "px4": PX4Selector, "nikiforov": Nikiforov}[params.method]
+        raise ValueError(
+            f"method: unknown {params.method!r}, expected one of {', '.join(METHODS)}"
+        )
+    noise = per_sensor(noise_std, geometry.m, 'noise_std')
+    if params.method in ('advanced', 'modified'):
+        b = (
+            params.threshold
+            if params.threshold is not None
+            else _designed_threshold(params, geometry, noise)
+        )
+        return ParitySPRT(
+            geometry, noise, params.design_fault_ratio, b, controlled=params.method == 'advanced'
+        )
+    cls = {'glt': GLT, 'px4': PX4Selector, 'nikiforov': Nikiforov}[params.method]
     return cls(geometry, noise, params)

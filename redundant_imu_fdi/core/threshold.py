@@ -1,4 +1,5 @@
-"""Threshold design for the Modified SPRT / CUSUM on the folded parity, eqs. (4)-(7).
+"""
+Threshold design for the Modified SPRT / CUSUM on the folded parity, eqs. (4)-(7).
 
 Normalised form: z = p_i / sigma_p,i ~ N(mu, 1), alpha = a1 / sigma_p,i. The LLR
 increment (4) is (a1 / sigma_p^2)(|p_i| - a1/2) = alpha (|z| - alpha/2), and the
@@ -7,9 +8,9 @@ an alarm when S_k >= B. Run lengths are in samples.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
+import math
 from typing import Sequence
 
 import numpy as np
@@ -44,10 +45,10 @@ def _check_alpha(alpha: float) -> float:
     alpha = float(alpha)
     if not math.isfinite(alpha) or alpha <= MIN_ALPHA:
         raise ThresholdDesignError(
-            f"alpha: a1/sigma_p = {alpha:.4g} <= {MIN_ALPHA:.4f}: with the folded parity "
-            f"E|p_i| = 0.798 sigma_p > a1/2 under no fault, so the LLR increment has a "
-            f"positive mean and the CUSUM drifts upward with no fault (false alarms at a "
-            f"rate no threshold controls); choose a larger design fault"
+            f'alpha: a1/sigma_p = {alpha:.4g} <= {MIN_ALPHA:.4f}: with the folded parity '
+            f'E|p_i| = 0.798 sigma_p > a1/2 under no fault, so the LLR increment has a '
+            f'positive mean and the CUSUM drifts upward with no fault (false alarms at a '
+            f'rate no threshold controls); choose a larger design fault'
         )
     return alpha
 
@@ -64,7 +65,8 @@ def _folded_cdf_diff(lo: np.ndarray, hi: np.ndarray, mu: float) -> np.ndarray:
 
 
 def _arl_chain(alpha: float, threshold: float, mu: float, n: int) -> float:
-    """Brook & Evans (1972) Markov chain with n states on [0, B).
+    """
+    Brook & Evans (1972) Markov chain with n states on [0, B).
 
     State 0 is [0, w/2) (it holds the atom at 0), state j is [(j - 1/2) w, (j + 1/2) w),
     w = B / (n - 1/2), each represented by its centre j w; transitions from the exact
@@ -91,7 +93,8 @@ def _arl_chain(alpha: float, threshold: float, mu: float, n: int) -> float:
 
 
 def arl(alpha: float, threshold: float, mu: float = 0.0, n_states: int = 200) -> float:
-    """Average run length (samples, start at S = 0) of the folded-|z| CUSUM.
+    """
+    Average run length (samples, start at S = 0) of the folded-|z| CUSUM.
 
     Brook & Evans chain with n_states and 2 n_states, Richardson-extrapolated (the chain's
     error is O(1/n^2)); <= 1e-4 relative for alpha in [2, 8] and ARLs of 1e2..1e11 at
@@ -105,9 +108,9 @@ def arl(alpha: float, threshold: float, mu: float = 0.0, n_states: int = 200) ->
     """
     alpha, threshold = float(alpha), float(threshold)
     if not (math.isfinite(alpha) and alpha > 0):
-        raise ValueError(f"alpha: must be finite and > 0, got {alpha!r}")
+        raise ValueError(f'alpha: must be finite and > 0, got {alpha!r}')
     if not (math.isfinite(threshold) and threshold >= 0):
-        raise ValueError(f"threshold: must be finite and >= 0, got {threshold!r}")
+        raise ValueError(f'threshold: must be finite and >= 0, got {threshold!r}')
     if threshold == 0.0:
         return 1.0  # S_1 >= 0 always
     l1 = _arl_chain(alpha, threshold, mu, n_states)
@@ -119,19 +122,21 @@ def arl(alpha: float, threshold: float, mu: float = 0.0, n_states: int = 200) ->
 
 def folded_moments(mu: float = 0.0) -> tuple[float, float]:
     """Mean and variance of |z|, z ~ N(mu, 1)."""
-    mean = math.sqrt(2.0 / math.pi) * math.exp(-0.5 * mu * mu) + mu * (1.0 - 2.0 * float(ndtr(-mu)))
+    mean = math.sqrt(2.0 / math.pi) * math.exp(-0.5 * mu * mu) + mu * (
+        1.0 - 2.0 * float(ndtr(-mu))
+    )
     return mean, 1.0 + mu * mu - mean * mean
 
 
 def _log_mgf(theta: float, alpha: float, mu: float) -> float:
-    """ln E exp(theta alpha (|z| - alpha/2)), z ~ N(mu, 1)."""
+    """Ln E exp(theta alpha (|z| - alpha/2)), z ~ N(mu, 1)."""
     s = theta * alpha
     return (-theta * alpha * alpha / 2.0 + s * s / 2.0
             + float(np.logaddexp(s * mu + log_ndtr(mu + s), -s * mu + log_ndtr(s - mu))))
 
 
 def _tilt(alpha: float, mu: float, mean: float) -> float:
-    """The root theta != 0 of E exp(theta X) = 1 (sign opposite to E X)."""
+    """Return the root theta != 0 of E exp(theta X) = 1 (sign opposite to E X)."""
     sign = 1.0 if mean < 0.0 else -1.0
     edge = sign
     while _log_mgf(edge, alpha, mu) < 0.0:
@@ -140,8 +145,9 @@ def _tilt(alpha: float, mu: float, mean: float) -> float:
     return float(brentq(_log_mgf, lo, hi, args=(alpha, mu), xtol=1e-12))
 
 
-def siegmund_arl(alpha: float, threshold: float, mu: float = 0.0, method: str = "tilt") -> float:
-    """Siegmund's (1985) ARL approximation, a cross-check of :func:`arl`.
+def siegmund_arl(alpha: float, threshold: float, mu: float = 0.0, method: str = 'tilt') -> float:
+    """
+    Siegmund's (1985) ARL approximation, a cross-check of :func:`arl`.
 
     ARL = (exp(theta b) - theta b - 1) / (theta |E X|), b = B + 1.166 std(X), X the
     increment alpha(|z| - alpha/2) and theta != 0 the root of E exp(theta X) = 1. For
@@ -159,31 +165,36 @@ def siegmund_arl(alpha: float, threshold: float, mu: float = 0.0, method: str = 
     Gaussian overshoot correction is wrong.
     Under a fault (positive drift) theta < 0 and the same formula gives the delay.
     """
-    if method not in ("tilt", "moments"):
-        raise ValueError(f"method: {method!r} is not one of tilt, moments")
+    if method not in ('tilt', 'moments'):
+        raise ValueError(f'method: {method!r} is not one of tilt, moments')
     mean_z, var_z = folded_moments(mu)
     mean = alpha * (mean_z - alpha / 2.0)
     std = alpha * math.sqrt(var_z)
     b = threshold + SIEGMUND_RHO * std
     if abs(mean) < 1e-12 * std:
         return (b / std) ** 2
-    theta = -2.0 * mean / (std * std) if method == "moments" else _tilt(alpha, mu, mean)
+    theta = -2.0 * mean / (std * std) if method == 'moments' else _tilt(alpha, mu, mean)
     tb = theta * b
     return (math.expm1(tb) - tb) / abs(theta * mean)
 
 
-def threshold_for_arl(alpha: float, target_arl_samples: float, guess: float | None = None) -> float:
-    """B such that arl(alpha, B) = target (in-control ARL, samples); refuses alpha <= MIN_ALPHA.
+def threshold_for_arl(
+    alpha: float, target_arl_samples: float, guess: float | None = None
+) -> float:
+    """
+    B such that arl(alpha, B) = target (in-control ARL, samples); refuses alpha <= MIN_ALPHA.
 
     ``guess``: a starting B (e.g. the root for a nearby alpha), saves chain evaluations.
     """
     alpha = _check_alpha(alpha)
     target = float(target_arl_samples)
     if not (math.isfinite(target) and target > 1.0):
-        raise ValueError(f"target_arl_samples: must be finite and > 1, got {target!r}")
+        raise ValueError(f'target_arl_samples: must be finite and > 1, got {target!r}')
     if target > MAX_TARGET_ARL:
-        raise ThresholdDesignError(f"target_arl_samples: {target:.3g} samples is beyond {MAX_TARGET_ARL:.0e}, "
-                                   "the longest run length the ARL chain resolves")
+        raise ThresholdDesignError(
+            f'target_arl_samples: {target:.3g} samples is beyond {MAX_TARGET_ARL:.0e}, '
+            'the longest run length the ARL chain resolves'
+        )
     log_target = math.log(target)
 
     def f(b: float) -> float:
@@ -215,12 +226,13 @@ def threshold_for_arl(alpha: float, target_arl_samples: float, guess: float | No
     while f(hi) < 0.0:
         hi *= 2.0
         if hi > 1e4:
-            raise ThresholdDesignError(f"target_arl_samples: {target:.3g} not reached by B <= 1e4")
+            raise ThresholdDesignError(f'target_arl_samples: {target:.3g} not reached by B <= 1e4')
     return float(brentq(f, B_MIN, hi, xtol=1e-9, rtol=1e-7))
 
 
 def threshold_eq7(a1: float, sigma: float, mtbf_s: float, sample_rate: float) -> float:
-    """Eq. (7) as the paper writes it: B = ln( a1^2 / (2 sigma^2) * T ).
+    """
+    Eq. (7) as the paper writes it: B = ln( a1^2 / (2 sigma^2) * T ).
 
     Reading: the extracted text of (7) holds ln, a1 squared over 2 sigma^2, a product
     with T, "the guaranteed time that no false alarm occurs". The LLR (4) counts samples,
@@ -232,14 +244,20 @@ def threshold_eq7(a1: float, sigma: float, mtbf_s: float, sample_rate: float) ->
     sigma_p = 0.707 sigma, so a1^2 / (2 sigma_p^2) = 25) this gives
     ln(25 * 4.73e9) = 25.5; no choice of T's unit makes 5.0813 with a1 of a few sigma.
     """
-    for name, v in (("a1", a1), ("sigma", sigma), ("mtbf_s", mtbf_s), ("sample_rate", sample_rate)):
+    for name, v in (
+        ('a1', a1),
+        ('sigma', sigma),
+        ('mtbf_s', mtbf_s),
+        ('sample_rate', sample_rate),
+    ):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
     return math.log(a1 * a1 / (2.0 * sigma * sigma) * mtbf_s * sample_rate)
 
 
 def detection_delay_arl(alpha: float, threshold: float, mu: float) -> float:
-    """ARL (samples) under a fault whose parity mean is mu sigma_p, CUSUM started at 0.
+    """
+    ARL (samples) under a fault whose parity mean is mu sigma_p, CUSUM started at 0.
 
     Starting at 0 is the worst case of the CUSUM (Lorden's delay), so this is the
     conservative detection delay, counted from the first faulty sample.
@@ -295,9 +313,10 @@ def design_threshold(
     noise_std: Sequence[float] | np.ndarray,
     sample_rate: float,
     mtbf_system_s: float,
-    method: str = "arl",
+    method: str = 'arl',
 ) -> ThresholdDesign:
-    """One B for all sensors from a design fault F_i = ratio * noise_std_i.
+    """
+    One B for all sensors from a design fault F_i = ratio * noise_std_i.
 
     a1_i = F_i V_ii (the parity mean of that fault), sigma_p,i from the geometry,
     alpha_i = a1_i / sigma_p,i. A system false alarm is the first of the m sensors'
@@ -306,8 +325,9 @@ def design_threshold(
     the controlled parity (22)-(24), which holds all but the largest component at zero
     increment, only lengthen the system's run length. B = max_i threshold_for_arl.
     """
-    b, b_arl, b_eq7, alpha, keys, mtbf_sensor = _design_b(design_fault_ratio, geometry, noise_std, sample_rate,
-                                                          mtbf_system_s, method)
+    b, b_arl, b_eq7, alpha, keys, mtbf_sensor = _design_b(
+        design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method
+    )
     arl_at_b = {key: arl(key, b) for key in keys}
     arls = np.array([arl_at_b[round(float(al), ALPHA_DECIMALS)] for al in alpha])
     return ThresholdDesign(
@@ -323,20 +343,31 @@ def design_threshold(
     )
 
 
-def design_b(design_fault_ratio: float, geometry: Geometry, noise_std: Sequence[float] | np.ndarray,
-             sample_rate: float, mtbf_system_s: float, method: str = "arl") -> float:
-    """design_threshold(...).threshold without the ARLs at B it reports (the detector
-    needs B only; the same B)."""
-    return float(_design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method)[0])
+def design_b(
+    design_fault_ratio: float,
+    geometry: Geometry,
+    noise_std: Sequence[float] | np.ndarray,
+    sample_rate: float,
+    mtbf_system_s: float,
+    method: str = 'arl',
+) -> float:
+    """
+    design_threshold(...).threshold without the ARLs at B it reports (the detector needs B only.
+
+    The same B).
+    """
+    return float(
+        _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method)[0]
+    )
 
 
 def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method):
     if method not in THRESHOLD_METHODS:
-        raise ValueError(f"threshold_method: {method!r} is not one of arl, eq7")
-    for name, v in (("design_fault_ratio", design_fault_ratio), ("sample_rate", sample_rate),
-                    ("false_alarm_mtbf", mtbf_system_s)):
+        raise ValueError(f'threshold_method: {method!r} is not one of arl, eq7')
+    for name, v in (('design_fault_ratio', design_fault_ratio), ('sample_rate', sample_rate),
+                    ('false_alarm_mtbf', mtbf_system_s)):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
     m = geometry.m
     noise = np.broadcast_to(np.asarray(noise_std, dtype=float), (m,))
     v_ii = np.diag(geometry.projector)
@@ -349,19 +380,21 @@ def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_
         try:
             _check_alpha(alpha[i])
         except ThresholdDesignError as e:
-            raise ThresholdDesignError(f"design_fault_ratio: sensor {i}: {e}") from None
+            raise ThresholdDesignError(f'design_fault_ratio: sensor {i}: {e}') from None
     mtbf_sensor = m * mtbf_system_s
     target = mtbf_sensor * sample_rate
     if target > MAX_TARGET_ARL:
         raise ThresholdDesignError(
-            f"false_alarm_mtbf: {mtbf_system_s:.4g} s asks each of the {m} sensors for a run length of "
-            f"{target:.3g} samples at {sample_rate:g} Hz, beyond the {MAX_TARGET_ARL:.0e} the ARL design resolves "
-            f"(at most {MAX_TARGET_ARL / (m * sample_rate):.4g} s here)")
+            f'false_alarm_mtbf: {mtbf_system_s:.4g} s asks each of the {m} sensors for a run '
+            f'length of {target:.3g} samples at {sample_rate:g} Hz, beyond the '
+            f'{MAX_TARGET_ARL:.0e} the ARL design resolves (at most '
+            f'{MAX_TARGET_ARL / (m * sample_rate):.4g} s here)'
+        )
     # alphas equal to 1e-4 (the 4-decimal axes of Fig. 3 make the dodecahedron's differ
     # by ~3e-5) share one root: B moves by ~1e-4 per 1e-4 of alpha, and a reconfiguration
     # then costs one or two chain root-finds instead of m.
     keys = sorted({round(float(al), ALPHA_DECIMALS) for al in alpha})
     b_arl = max(_cached_threshold(key, target) for key in keys)
     b_eq7 = max(threshold_eq7(a, s, mtbf_system_s, sample_rate) for a, s in zip(a1, sigma_p))
-    b = b_arl if method == "arl" else b_eq7
+    b = b_arl if method == 'arl' else b_eq7
     return b, b_arl, b_eq7, alpha, keys, mtbf_sensor

@@ -1,4 +1,5 @@
-"""The assembler's common sample as a numba kernel (core/assembly.py SampleSetAssembler.push).
+"""
+The assembler's common sample as a numba kernel (core/assembly.py SampleSetAssembler.push).
 
 Covered: rules 1 and 3-5 (zero stamp, duplicate, out of order, late, non-finite,
 saturated), rule 2 when the sample agrees with the consensus (the cached window and the
@@ -12,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+import numpy as np
 
 CAP = 64  # samples per sensor FIFO
 # float state slots
@@ -22,7 +23,8 @@ FS_NEWEST, FS_LAST_REF, FS_OLDEST, FS_LO, FS_HI, FS_SIZE = range(6)
 IS_PENDING, IS_NONEMPTY, IS_EMITTED, IS_JUMP_FLAG, IS_SIZE = range(5)
 # float constants
 FC_TOL, FC_WAIT, FC_WINDOW, FC_BEHIND, FC_TJT, FC_HALF, FC_SAT, FC_RATE, FC_SIZE = range(9)
-R_ZERO, R_NONFINITE, R_SATURATED, R_DUPLICATE, R_OOO, R_LATE = range(6)  # core.assembly.REASONS order
+# core.assembly.REASONS order
+R_ZERO, R_NONFINITE, R_SATURATED, R_DUPLICATE, R_OOO, R_LATE = range(6)
 RATE_WINDOW = 16
 RATE_OVER = 1.5
 
@@ -46,8 +48,11 @@ def _voter_last(last, members, nmem, voters, m, out):
 def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate_n, rate_t0,
              q_stamp, q_value, q_bad, q_head, q_len, received, rejected, by_reason,
              o_stamp, o_rates, o_invalid, o_off, o_has_off, o_jump, o_n):
-    """Push samples i = 0.. until one is not covered; returns i (n when all were). Sets
-    are appended to the o_* buffers (o_n[0] of them so far)."""
+    """
+    Push samples i = 0.. until one is not covered; returns i (n when all were).
+
+    Sets are appended to the o_* buffers (o_n[0] of them so far).
+    """
     n = sensor.shape[0]
     m = last.shape[0]
     voters = nmem.shape[0]
@@ -147,8 +152,26 @@ def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate
                 fs[FS_OLDEST] = t
         if ist[IS_NONEMPTY] < m and fs[FS_NEWEST] - fs[FS_OLDEST] <= wait:
             continue
-        _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates, o_invalid, o_off,
-              o_has_off, o_jump, o_n, m, tol, wait)
+        _emit(
+            fc,
+            fs,
+            ist,
+            q_stamp,
+            q_value,
+            q_bad,
+            q_head,
+            q_len,
+            o_stamp,
+            o_rates,
+            o_invalid,
+            o_off,
+            o_has_off,
+            o_jump,
+            o_n,
+            m,
+            tol,
+            wait,
+        )
     return n
 
 
@@ -219,9 +242,32 @@ def warm() -> None:
     m = 1
     fc = np.zeros(FC_SIZE)
     fc[FC_RATE] = 1.0
-    assemble(np.zeros(0, i8), np.zeros(0), np.zeros(0), fc, np.zeros(m, i8), np.zeros((m, 1), i8),
-             np.ones(m, i8), np.zeros(FS_SIZE), np.zeros(IS_SIZE, i8), np.zeros(m), np.zeros(m, i8), np.zeros(m),
-             np.zeros((m, CAP)), np.zeros((m, CAP)), np.zeros((m, CAP), np.bool_), np.zeros(m, i8), np.zeros(m, i8),
-             np.zeros(m, i8), np.zeros(m, i8), np.zeros((6, m), i8), np.zeros(0, f8), np.zeros((0, m)),
-             np.zeros((0, m), np.bool_), np.zeros((0, m)), np.zeros(0, np.bool_), np.zeros(0, np.bool_),
-             np.zeros(1, i8))
+    assemble(
+        np.zeros(0, i8),
+        np.zeros(0),
+        np.zeros(0),
+        fc,
+        np.zeros(m, i8),
+        np.zeros((m, 1), i8),
+        np.ones(m, i8),
+        np.zeros(FS_SIZE),
+        np.zeros(IS_SIZE, i8),
+        np.zeros(m),
+        np.zeros(m, i8),
+        np.zeros(m),
+        np.zeros((m, CAP)),
+        np.zeros((m, CAP)),
+        np.zeros((m, CAP), np.bool_),
+        np.zeros(m, i8),
+        np.zeros(m, i8),
+        np.zeros(m, i8),
+        np.zeros(m, i8),
+        np.zeros((6, m), i8),
+        np.zeros(0, f8),
+        np.zeros((0, m)),
+        np.zeros((0, m), np.bool_),
+        np.zeros((0, m)),
+        np.zeros(0, np.bool_),
+        np.zeros(0, np.bool_),
+        np.zeros(1, i8),
+    )

@@ -1,4 +1,5 @@
-"""Gyro samples of a chunked MCAP bag, decoded in blocks (bag/reader.py read_gyro_samples).
+"""
+Gyro samples of a chunked MCAP bag, decoded in blocks (bag/reader.py read_gyro_samples).
 
 The reference reader goes message by message through rosbags and struct; here each
 chunk is decompressed once (rosbags' own ``decompress``: the same checks) and a numba
@@ -19,17 +20,19 @@ from __future__ import annotations
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 from numba import njit
-
+import numpy as np
 from redundant_imu_fdi.bag.typestore import FLOAT64, IMU
 
-KIND = {IMU: 0, "geometry_msgs/msg/Vector3Stamped": 1, FLOAT64: 2}
+KIND = {IMU: 0, 'geometry_msgs/msg/Vector3Stamped': 1, FLOAT64: 2}
 
 
 class Stop(Exception):
-    """The kernel met what only the reference reader reports (``samples``: how many
-    samples the blocks before held)."""
+    """
+    The kernel met what only the reference reader reports (``samples``.
+
+    How many samples the blocks before held).
+    """
 
     def __init__(self, samples: int) -> None:
         super().__init__(samples)
@@ -51,10 +54,14 @@ def _f64(b, p, le, tmp):
 
 
 @njit(cache=True)
-def decode_chunk(buf, start, stop, kind, nslot, slot_sensor, slot_off, o_sensor, o_stamp, o_value, o_time):
-    """Message records of one decompressed chunk -> samples (sensor, stamp, value) and
+def decode_chunk(
+    buf, start, stop, kind, nslot, slot_sensor, slot_off, o_sensor, o_stamp, o_value, o_time
+):
+    """
+    Message records of one decompressed chunk -> samples (sensor, stamp, value) and
     each sample's log time, in record order; returns (samples, status): status 0 ok,
-    1 a malformed record or truncated message (the reference reader's to report)."""
+    1 a malformed record or truncated message (the reference reader's to report).
+    """
     n = buf.shape[0]
     pos = 0
     k = 0
@@ -116,7 +123,9 @@ def decode_chunk(buf, start, stop, kind, nslot, slot_sensor, slot_off, o_sensor,
 
 def _tables(storage, wanted) -> tuple | None:
     """Per channel id: message kind (-1 = not read), slots (sensor, byte offset)."""
-    conns = [c for c in storage.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]]
+    conns = [
+        c for c in storage.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]
+    ]
     if not conns:
         return None
     top = max(c.id for c in storage.connections) + 1
@@ -134,15 +143,19 @@ def _tables(storage, wanted) -> tuple | None:
     return kind, nslot, sensor, off, {c.id for c in conns}
 
 
-def sample_blocks(bag_path: str | Path, wanted: dict) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
-    """Blocks (sensor, stamp, value) in the reference reader's order, or None when the bag
-    is not covered (module docstring). ``wanted``: bag/reader._plan's topic -> (type, slots)."""
+def sample_blocks(
+    bag_path: str | Path, wanted: dict
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
+    """
+    Blocks (sensor, stamp, value) in the reference reader's order, or None when the bag
+    is not covered (module docstring). ``wanted``: bag/reader._plan's topic -> (type, slots).
+    """
     from rosbags.rosbag2.storage_mcap import McapReader
 
     from redundant_imu_fdi.bag.reader import open_bag
 
     reader = open_bag(bag_path)
-    storage = getattr(reader, "storage", None)
+    storage = getattr(reader, 'storage', None)
     try:
         if not isinstance(storage, McapReader) or not storage.chunks or storage.bio is None:
             return None
@@ -172,7 +185,7 @@ def _blocks(reader, storage, chunks, tables):
         for c in chunks:
             try:
                 bio.seek(c.chunk_start_offset + 9 + 24)
-                crc = int.from_bytes(bio.read(4), "little")
+                crc = int.from_bytes(bio.read(4), 'little')
                 bio.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
                 data = bio.read(c.compressed_size)
                 if len(data) != c.compressed_size:
@@ -186,14 +199,29 @@ def _blocks(reader, storage, chunks, tables):
             cap = (buf.size // 31 + 1) * width
             o_sensor, o_stamp = np.empty(cap, np.int64), np.empty(cap)
             o_value, o_time = np.empty(cap), np.empty(cap, np.int64)
-            k, status = decode_chunk(buf, c.message_start_time, c.message_end_time + 1, kind, nslot, sensor, off,
-                                     o_sensor, o_stamp, o_value, o_time)
+            k, status = decode_chunk(
+                buf,
+                c.message_start_time,
+                c.message_end_time + 1,
+                kind,
+                nslot,
+                sensor,
+                off,
+                o_sensor,
+                o_stamp,
+                o_value,
+                o_time,
+            )
             if status:
                 raise Stop(done)
             t = o_time[:k]
             if k > 1 and np.any(t[1:] < t[:-1]):
-                order = np.argsort(t, kind="stable")
-                o_sensor, o_stamp, o_value = o_sensor[:k][order], o_stamp[:k][order], o_value[:k][order]
+                order = np.argsort(t, kind='stable')
+                o_sensor, o_stamp, o_value = (
+                    o_sensor[:k][order],
+                    o_stamp[:k][order],
+                    o_value[:k][order],
+                )
             done += k
             yield o_sensor[:k], o_stamp[:k], o_value[:k]
     finally:
@@ -203,5 +231,16 @@ def _blocks(reader, storage, chunks, tables):
 def warm() -> None:
     """Load the kernel with the types of the real calls (monitor_kernel.warm)."""
     i8 = np.int64
-    decode_chunk(np.frombuffer(b"", dtype=np.uint8), 0, 1, np.zeros(1, i8), np.zeros(1, i8), np.zeros((1, 1), i8),
-                 np.zeros((1, 1), i8), np.zeros(0, i8), np.zeros(0), np.zeros(0), np.zeros(0, i8))
+    decode_chunk(
+        np.frombuffer(b'', dtype=np.uint8),
+        0,
+        1,
+        np.zeros(1, i8),
+        np.zeros(1, i8),
+        np.zeros((1, 1), i8),
+        np.zeros((1, 1), i8),
+        np.zeros(0, i8),
+        np.zeros(0),
+        np.zeros(0),
+        np.zeros(0, i8),
+    )

@@ -1,6 +1,8 @@
-"""FastMonitor: core.monitor.Monitor with its common epoch in the numba kernel
-(fast/monitor_kernel.py); every other epoch, and every other configuration, is the
-core's own code.
+"""
+FastMonitor.
+
+core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_kernel.py); every
+other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation
 modified or none. Not covered (the core runs every epoch): glt, px4, nikiforov,
@@ -21,11 +23,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-
 from redundant_imu_fdi.core import monitor as core_monitor
 from redundant_imu_fdi.core import variance as core_variance
-from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor
 from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
+from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor
 from redundant_imu_fdi.core.sequential import ParitySPRT
 
 from . import monitor_kernel as mk
@@ -37,20 +38,22 @@ _EMPTYB = np.zeros((1, 1), dtype=bool)
 
 def not_covered(config) -> str:
     """Why a MonitorConfig is outside the kernel ('' if covered)."""
-    if config.detector.method not in ("advanced", "modified"):
-        return f"method {config.detector.method} (the kernel covers advanced and modified)"
-    if config.compensation not in ("modified", "none"):
-        return f"compensation {config.compensation} (the kernel covers modified and none)"
-    return ""
+    if config.detector.method not in ('advanced', 'modified'):
+        return f'method {config.detector.method} (the kernel covers advanced and modified)'
+    if config.compensation not in ('modified', 'none'):
+        return f'compensation {config.compensation} (the kernel covers modified and none)'
+    return ''
 
 
 class FastMonitor(Monitor):
-    """A Monitor whose covered epochs run compiled; the results are the core's (to rounding).
+    """
+    A Monitor whose covered epochs run compiled; the results are the core's (to rounding).
 
     While epochs run compiled, the kernel's buffers hold the state: the core's arrays are
     adopted as views of them (``_adopt``), its scalars are written back (``_to_core``)
     before any core code runs or any state is read (every public method and property
-    that reads it is wrapped here)."""
+    that reads it is wrapped here).
+    """
 
     def __init__(self, geometry, config) -> None:
         self._pack: tuple | None = None
@@ -70,7 +73,7 @@ class FastMonitor(Monitor):
             self._owned = False
             self._store_scalars()
 
-    def _configure(self, idx, kf="transfer") -> None:
+    def _configure(self, idx, kf='transfer') -> None:
         self._to_core()
         self._pack = None
         super()._configure(idx, kf)
@@ -135,14 +138,19 @@ class FastMonitor(Monitor):
 
     # ------------------------------------------------------------ packing
     def covered(self) -> bool:
-        """The next complete epoch can run compiled."""
+        """Return the next complete epoch can run compiled."""
         if self._V is None or self._pinv is None:
             return False
         if self._mode is Mode.CALIBRATING:  # after the warm-up, with the paper's constant bias
             kf = self._kf
             return type(kf) is TwoStageKalmanFilter and kf._qb == 0.0
-        return (not self._why and self._mode in _FAST_MODES and isinstance(self._det, ParitySPRT)
-                and self._state is not None and (self.config.compensation == "none" or hasattr(self._comp, "X")))
+        return (
+            not self._why
+            and self._mode in _FAST_MODES
+            and isinstance(self._det, ParitySPRT)
+            and self._state is not None
+            and (self.config.compensation == 'none' or hasattr(self._comp, 'X'))
+        )
 
     def _build_pack(self) -> tuple:
         """The per-set constants in the kernel's cursor order (monitor_kernel.monitor_epochs)."""
@@ -165,45 +173,122 @@ class FastMonitor(Monitor):
         dev_e0 = np.array([t[2] for _, t in devs], float)
         dev_q = np.array([t[4] for _, t in devs], float)
         calibrating = self._mode is Mode.CALIBRATING
-        modified = cfg.compensation == "modified" and not calibrating
+        modified = cfg.compensation == 'modified' and not calibrating
         sprt = isinstance(det, ParitySPRT) and not calibrating
         kf = self._kf
-        ci = np.concatenate([np.array([
-            ma, m, int(self._full), 0 if modified else 1, int(cfg.motion_model), int(cfg.calibration_covariance),
-            int(bool(comp.tracking)), int(sprt and bool(det._control)), int(cfg.isolate), int(self._budget), ndev,
-            dmax, int(calibrating),
-        ], dtype=np.int64), idx, dev_of, dev_count, dev_dof, dev_idx.ravel()])
+        ci = np.concatenate(
+            [
+                np.array(
+                    [
+                        ma,
+                        m,
+                        int(self._full),
+                        0 if modified else 1,
+                        int(cfg.motion_model),
+                        int(cfg.calibration_covariance),
+                        int(bool(comp.tracking)),
+                        int(sprt and bool(det._control)),
+                        int(cfg.isolate),
+                        int(self._budget),
+                        ndev,
+                        dmax,
+                        int(calibrating),
+                    ],
+                    dtype=np.int64,
+                ),
+                idx,
+                dev_of,
+                dev_count,
+                dev_dof,
+                dev_idx.ravel(),
+            ]
+        )
         bt = self._budget_terms
-        header = np.array([
-            self._threshold, self._health.timeout, comp._gain, motion.dt, motion.release_time, motion.learn_time,
-            motion._noise2, bt._mis, bt._sf, bt._bias, core_monitor.LEARN_GATE, core_variance.BUDGET_RATE**2,
-            core_variance.BUDGET_ACCEL**2, core_variance.LEARNED_MARGIN, cfg.calibration_time,
-            kf._a if calibrating else 0.0, kf._qx if calibrating else 0.0, motion._e0_all, motion._q_all,
-            motion._dof_all,
-        ], float)
-        W = getattr(comp, "W", None) if cfg.calibration_covariance and not calibrating else None
+        header = np.array(
+            [
+                self._threshold,
+                self._health.timeout,
+                comp._gain,
+                motion.dt,
+                motion.release_time,
+                motion.learn_time,
+                motion._noise2,
+                bt._mis,
+                bt._sf,
+                bt._bias,
+                core_monitor.LEARN_GATE,
+                core_variance.BUDGET_RATE**2,
+                core_variance.BUDGET_ACCEL**2,
+                core_variance.LEARNED_MARGIN,
+                cfg.calibration_time,
+                kf._a if calibrating else 0.0,
+                kf._qx if calibrating else 0.0,
+                motion._e0_all,
+                motion._q_all,
+                motion._dof_all,
+            ],
+            float,
+        )
+        W = getattr(comp, 'W', None) if cfg.calibration_covariance and not calibrating else None
         zeros = np.zeros(ma)
-        cf = np.concatenate([
-            header, np.asarray(self._pinv, float).ravel(), np.asarray(self._cov, float).ravel(),
-            np.asarray(self._noise2_act, float).ravel(), np.asarray(self._axes_act, float).ravel(),
-            np.asarray(self._V, float).ravel(),
-            (np.asarray(comp.X, float) if modified else np.zeros((ma, 3))).ravel(),
-            np.asarray(comp._sp2, float).ravel(), np.asarray(comp._vii, float).ravel(),
-            np.asarray(comp._v2, float).ravel(),
-            (np.zeros((ma, 4, 4)) if W is None else np.asarray(W, float)).ravel(),
-            np.asarray(motion._sp, float).ravel(),
-            *((np.asarray(det._gain, float).ravel(), np.asarray(det._half, float).ravel(),
-               np.asarray(det._inv_sigma, float).ravel()) if sprt else (zeros, zeros, zeros)),
-            dev_e0, dev_q, dev_inv.ravel(),
-            *((np.asarray(kf._u, float).ravel(), np.asarray(kf._r_y, float).ravel()) if calibrating else ()),
-        ])
+        cf = np.concatenate(
+            [
+                header,
+                np.asarray(self._pinv, float).ravel(),
+                np.asarray(self._cov, float).ravel(),
+                np.asarray(self._noise2_act, float).ravel(),
+                np.asarray(self._axes_act, float).ravel(),
+                np.asarray(self._V, float).ravel(),
+                (np.asarray(comp.X, float) if modified else np.zeros((ma, 3))).ravel(),
+                np.asarray(comp._sp2, float).ravel(),
+                np.asarray(comp._vii, float).ravel(),
+                np.asarray(comp._v2, float).ravel(),
+                (np.zeros((ma, 4, 4)) if W is None else np.asarray(W, float)).ravel(),
+                np.asarray(motion._sp, float).ravel(),
+                *(
+                    (
+                        np.asarray(det._gain, float).ravel(),
+                        np.asarray(det._half, float).ravel(),
+                        np.asarray(det._inv_sigma, float).ravel(),
+                    )
+                    if sprt
+                    else (zeros, zeros, zeros)
+                ),
+                dev_e0,
+                dev_q,
+                dev_inv.ravel(),
+                *(
+                    (np.asarray(kf._u, float).ravel(), np.asarray(kf._r_y, float).ravel())
+                    if calibrating
+                    else ()
+                ),
+            ]
+        )
         fb, ib, views = self._adopt(ma)
         cf, ci = np.ascontiguousarray(cf), np.ascontiguousarray(ci)
         # what every call passes: stable while the pack is (every rebinding path rebuilds it)
-        args = (cf, ci, fb, ib, self._active, self._ring, self._guard._ring, self._guard._scale, self._wk)
+        args = (
+            cf,
+            ci,
+            fb,
+            ib,
+            self._active,
+            self._ring,
+            self._guard._ring,
+            self._guard._scale,
+            self._wk,
+        )
         if calibrating:  # scratch allocated by numpy (monitor_kernel.monitor_epochs says why)
-            kfa = (kf.x_bar, kf.P_bar, kf.b_hat, kf.P_b, kf.blend, np.empty((kf.r, kf.n)), np.empty((kf.r, kf.n)),
-                   np.empty(kf.n))
+            kfa = (
+                kf.x_bar,
+                kf.P_bar,
+                kf.b_hat,
+                kf.P_b,
+                kf.blend,
+                np.empty((kf.r, kf.n)),
+                np.empty((kf.r, kf.n)),
+                np.empty(kf.n),
+            )
         else:
             kfa = _EMPTY_KF
         return cf, ci, fb, ib, views, args, kfa
@@ -230,7 +315,7 @@ class FastMonitor(Monitor):
             st.llr, q = take(fb, q, ma, st.llr)
         else:  # calibrating: no detector yet, or one the kernel does not run
             q += ma
-        if hasattr(comp, "b") and np.size(comp.b) == ma:
+        if hasattr(comp, 'b') and np.size(comp.b) == ma:
             comp.b, q = take(fb, q, ma, comp.b)
         else:
             q += ma
@@ -240,11 +325,11 @@ class FastMonitor(Monitor):
             q += ma
         mo._sff, q = take(fb, q, 4, mo._sff, (2, 2))
         mo._sfy, q = take(fb, q, 2, mo._sfy)
-        views["coef"], q = take(fb, q, 2)
-        views["prev_rate"], q = take(fb, q, 3)
-        views["acc"], q = take(fb, q, 3)
-        views["prev_fused"], q = take(fb, q, 3)
-        views["scale"], q = take(fb, q, ma)
+        views['coef'], q = take(fb, q, 2)
+        views['prev_rate'], q = take(fb, q, 3)
+        views['acc'], q = take(fb, q, 3)
+        views['prev_fused'], q = take(fb, q, 3)
+        views['scale'], q = take(fb, q, ma)
         h._last_valid, q = take(fb, q, m, h._last_valid)
         q = 0
         if sprt:
@@ -256,24 +341,36 @@ class FastMonitor(Monitor):
         h.invalid, q = take(ib, q, m, h.invalid)
         h.missing, q = take(ib, q, m, h.missing)
         h._consec, q = take(ib, q, m, h._consec)
-        views["sc"] = fb[:mk.SC_SIZE]
-        views["adopted"] = self._adopted()
+        views['sc'] = fb[:mk.SC_SIZE]
+        views['adopted'] = self._adopted()
         return fb, ib, views
 
     def _adopted(self) -> tuple:
-        """The core's arrays that are views of the state buffers (identity, for _valid)."""
+        """Return the core's arrays that are views of the state buffers (identity, for _valid)."""
         st, comp, h, mo = self._state, self._comp, self._health, self._motion
-        return (getattr(st, "llr", None), getattr(st, "last_reset", None), getattr(comp, "b", None), comp.db,
-                mo._sff, mo._sfy, h._last_valid, h.samples, h.invalid, h.missing, h._consec, self._kf)
+        return (
+            getattr(st, 'llr', None),
+            getattr(st, 'last_reset', None),
+            getattr(comp, 'b', None),
+            comp.db,
+            mo._sff,
+            mo._sfy,
+            h._last_valid,
+            h.samples,
+            h.invalid,
+            h.missing,
+            h._consec,
+            self._kf,
+        )
 
     def _valid(self, pack) -> bool:
         """After the core ran an epoch: the pack still describes the objects (nothing rebound)."""
-        return all(a is b for a, b in zip(pack[4]["adopted"], self._adopted()))
+        return all(a is b for a, b in zip(pack[4]['adopted'], self._adopted()))
 
     # ------------------------------------------------------------------ scalars
     def _load_scalars(self) -> None:
         v = self._pack[4]
-        sc, h, mo, comp, g = v["sc"], self._health, self._motion, self._comp, self._guard
+        sc, h, mo, comp, g = v['sc'], self._health, self._motion, self._comp, self._guard
         sc[mk.SC_EPOCHS] = h.epochs
         sc[mk.SC_CONSEC_NZ] = h._consec_nonzero
         sc[mk.SC_RESTART] = h._restart_clocks
@@ -286,25 +383,25 @@ class FastMonitor(Monitor):
         pr = mo._prev_rate
         sc[mk.SC_HAS_PREV_RATE] = pr is not None
         if pr is not None:
-            v["prev_rate"][:] = pr
-        v["acc"][:] = mo.acc
+            v['prev_rate'][:] = pr
+        v['acc'][:] = mo.acc
         sc[mk.SC_LATCHED] = g.latched
         sc[mk.SC_K0] = np.nan if g._k0 is None else g._k0
         pf = self._prev_fused
         sc[mk.SC_HAS_PREV_FUSED] = pf is not None
         if pf is not None:
-            v["prev_fused"][:] = pf
+            v['prev_fused'][:] = pf
         s = comp.scale_last
         sc[mk.SC_HAS_SCALE] = s is not None
         if s is not None:
-            v["scale"][:] = s
+            v['scale'][:] = s
         sc[mk.SC_COEF_CHANGED] = 0.0
-        v["coef"][:] = mo.coef
+        v['coef'][:] = mo.coef
         sc[mk.SC_CALIB_ELAPSED] = self._calib_elapsed
 
     def _store_scalars(self) -> None:
         v = self._pack[4]
-        sc, h, mo, comp, g = v["sc"], self._health, self._motion, self._comp, self._guard
+        sc, h, mo, comp, g = v['sc'], self._health, self._motion, self._comp, self._guard
         h.epochs = int(sc[mk.SC_EPOCHS])
         h._consec_nonzero = bool(sc[mk.SC_CONSEC_NZ])
         h._restart_clocks = bool(sc[mk.SC_RESTART])
@@ -316,25 +413,34 @@ class FastMonitor(Monitor):
         mo._n = int(sc[mk.SC_NLEARN])
         mo.last_excess = float(sc[mk.SC_EXCESS])
         if sc[mk.SC_HAS_PREV_RATE]:
-            mo._prev_rate = v["prev_rate"].copy()
-            mo.acc = v["acc"].copy()
+            mo._prev_rate = v['prev_rate'].copy()
+            mo.acc = v['acc'].copy()
         g.latched = bool(sc[mk.SC_LATCHED])
         k0 = sc[mk.SC_K0]
         g._k0 = None if k0 != k0 else int(k0)
         if sc[mk.SC_HAS_PREV_FUSED]:
-            self._prev_fused = v["prev_fused"].copy()
+            self._prev_fused = v['prev_fused'].copy()
         if sc[mk.SC_HAS_SCALE]:
-            comp.scale_last = v["scale"].copy()
+            comp.scale_last = v['scale'].copy()
         if sc[mk.SC_COEF_CHANGED]:
-            mo.coef = v["coef"].copy()
+            mo.coef = v['coef'].copy()
         self._calib_elapsed = float(sc[mk.SC_CALIB_ELAPSED])
 
     # ------------------------------------------------------------------ epochs
-    def run_kernel(self, stamps: np.ndarray, rates: np.ndarray, invalid: np.ndarray | None,
-                   offsets: np.ndarray | None, has_off: np.ndarray, out: np.ndarray) -> tuple[int, int]:
-        """Covered epochs of the (n,) stamps / (n, m) rates from the first, into ``out``
+    def run_kernel(
+        self,
+        stamps: np.ndarray,
+        rates: np.ndarray,
+        invalid: np.ndarray | None,
+        offsets: np.ndarray | None,
+        has_off: np.ndarray,
+        out: np.ndarray,
+    ) -> tuple[int, int]:
+        """
+        Covered epochs of the (n,) stamps / (n, m) rates from the first, into ``out``
         (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs. The caller
-        checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current."""
+        checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
+        """
         pack = self._pack
         if pack is None:
             self._to_core()
@@ -366,10 +472,11 @@ class FastMonitor(Monitor):
         return i, status
 
     def decide_alarm(self, stamp: float) -> list:
-        """The core's decision on the epoch the kernel stopped at with ALARM."""
+        """Return the core's decision on the epoch the kernel stopped at with ALARM."""
         stat = self._det.statistic(self._state)
-        events = self._decide(self._det, self._state, stat, self._threshold, self._idx, self._k - 1,
-                              float(stamp))
+        events = self._decide(
+            self._det, self._state, stat, self._threshold, self._idx, self._k - 1, float(stamp)
+        )
         if self._pack is not None and not self._valid(self._pack):  # the core rebound an array
             self._pack = None
         return events
@@ -403,27 +510,57 @@ class FastMonitor(Monitor):
         return self.result_from_row(out[0], stamp, mode, threshold, np.isfinite(rates), events,
                                     status == mk.CALIBRATED)
 
-    def result_from_row(self, row: np.ndarray, stamp: float, mode: Mode, threshold: float,
-                        present: np.ndarray, events: tuple, calibrated: bool = False) -> EpochResult:
-        """The EpochResult of a kernel output row (its arrays are views of ``row``), built
-        as the dataclass would be (fields without a value here take their defaults)."""
+    def result_from_row(
+        self,
+        row: np.ndarray,
+        stamp: float,
+        mode: Mode,
+        threshold: float,
+        present: np.ndarray,
+        events: tuple,
+        calibrated: bool = False,
+    ) -> EpochResult:
+        """
+        The EpochResult of a kernel output row (its arrays are views of ``row``), built
+        as the dataclass would be (fields without a value here take their defaults).
+        """
         m = self.m
         b = 12
         r = _new_result(EpochResult)
         d = r.__dict__
         d.update(_RESULT_DEFAULTS)
-        d.update(stamp=stamp, mode=mode, processed=True, fused_rate=row[0:3],
-                 fused_covariance=row[3:12].reshape(3, 3), parity=row[b:b + m], modified_parity=row[b + m:b + 2 * m],
-                 controlled_parity=row[b + 2 * m:b + 3 * m], llr=row[b + 3 * m:b + 4 * m], threshold=threshold,
-                 active=self._active.copy(), present=present, events=events, motion_std=float(row[b + 4 * m]),
-                 calibrated=calibrated)
+        d.update(
+            stamp=stamp,
+            mode=mode,
+            processed=True,
+            fused_rate=row[0:3],
+            fused_covariance=row[3:12].reshape(3, 3),
+            parity=row[b:b + m],
+            modified_parity=row[b + m:b + 2 * m],
+            controlled_parity=row[b + 2 * m:b + 3 * m],
+            llr=row[b + 3 * m:b + 4 * m],
+            threshold=threshold,
+            active=self._active.copy(),
+            present=present,
+            events=events,
+            motion_std=float(row[b + 4 * m]),
+            calibrated=calibrated,
+        )
         return r
 
 
 _HAS_OFF = (np.zeros(1, dtype=bool), np.ones(1, dtype=bool))
 _EMPTY_CAL = np.zeros((0, 4))
-_EMPTY_KF = (np.zeros(3), np.zeros((3, 3)), np.zeros(1), np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((1, 3)),
-             np.zeros((1, 3)), np.zeros(3))
+_EMPTY_KF = (
+    np.zeros(3),
+    np.zeros((3, 3)),
+    np.zeros(1),
+    np.zeros((1, 1)),
+    np.zeros((3, 1)),
+    np.zeros((1, 3)),
+    np.zeros((1, 3)),
+    np.zeros(3),
+)
 _new_result = object.__new__
 _RESULT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpochResult)
                     if f.default is not dataclasses.MISSING}

@@ -1,4 +1,5 @@
-"""The Monitor's common epoch as one numba kernel (core/monitor.py Monitor.update).
+"""
+The Monitor's common epoch as one numba kernel (core/monitor.py Monitor.update).
 
 Covered: a complete epoch (every active sensor valid) in MONITORING or DETECTION_ONLY,
 compensation "modified" or "none", the SPRT detectors (advanced, modified); motion model,
@@ -19,21 +20,58 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+import numpy as np
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
 # scalar state slots
-SC_EPOCHS, SC_CONSEC_NZ, SC_RESTART, SC_PREV_STAMP, SC_K, SC_S2, SC_ENV, SC_NLEARN, SC_EXCESS, \
-    SC_HAS_PREV_RATE, SC_LATCHED, SC_K0, SC_HAS_PREV_FUSED, SC_HAS_SCALE, SC_COEF_CHANGED, SC_CALIB_ELAPSED, \
-    SC_KF_STEPPED, SC_SIZE = range(18)
+(
+    SC_EPOCHS,
+    SC_CONSEC_NZ,
+    SC_RESTART,
+    SC_PREV_STAMP,
+    SC_K,
+    SC_S2,
+    SC_ENV,
+    SC_NLEARN,
+    SC_EXCESS,
+    SC_HAS_PREV_RATE,
+    SC_LATCHED,
+    SC_K0,
+    SC_HAS_PREV_FUSED,
+    SC_HAS_SCALE,
+    SC_COEF_CHANGED,
+    SC_CALIB_ELAPSED,
+    SC_KF_STEPPED,
+    SC_SIZE,
+) = range(18)
 # int constants (header)
 CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_ISOLATE, CI_BUDGET, \
     CI_NDEV, CI_DMAX, CI_CALIBRATING, CI_HEADER = range(14)
 # float constants (header)
-CF_THRESHOLD, CF_TIMEOUT, CF_GAIN, CF_MDT, CF_RELEASE, CF_LEARN_TIME, CF_NOISE2, CF_BMIS, CF_BSF, \
-    CF_BBIAS, CF_LEARN_GATE, CF_BUDGET_RATE2, CF_BUDGET_ACCEL2, CF_LEARNED_MARGIN, CF_CALIB_TIME, CF_KF_A, \
-    CF_KF_QX, CF_E0_ALL, CF_Q_ALL, CF_DOF_ALL, CF_HEADER = range(21)
+(
+    CF_THRESHOLD,
+    CF_TIMEOUT,
+    CF_GAIN,
+    CF_MDT,
+    CF_RELEASE,
+    CF_LEARN_TIME,
+    CF_NOISE2,
+    CF_BMIS,
+    CF_BSF,
+    CF_BBIAS,
+    CF_LEARN_GATE,
+    CF_BUDGET_RATE2,
+    CF_BUDGET_ACCEL2,
+    CF_LEARNED_MARGIN,
+    CF_CALIB_TIME,
+    CF_KF_A,
+    CF_KF_QX,
+    CF_E0_ALL,
+    CF_Q_ALL,
+    CF_DOF_ALL,
+    CF_HEADER,
+) = range(21)
 RING = 1 << 16  # core.monitor._RING
 GRING = 1 << 12  # core.decision.RING
 
@@ -49,8 +87,11 @@ def state_sizes(m: int, ma: int) -> tuple[int, int]:
 
 
 def out_width(m: int) -> int:
-    """Columns of the per-epoch output row: fused (3), covariance (9), parity, modified,
-    controlled, llr (m each), motion_std."""
+    """
+    Columns of the per-epoch output row.
+
+    Fused (3), covariance (9), parity, modified, controlled, llr (m each), motion_std.
+    """
     return 12 + 4 * m + 1
 
 
@@ -99,17 +140,44 @@ def _nnls2(a, b, out):
 
 
 @njit(cache=True)
-def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci, fb, ib, active,
-                   mring, gring, gscale, wk, out, x_bar, P_bar, b_hat, P_b, blend, kf_k1, kf_k2, kf_x, cal_out):
-    """Epochs i = 0.. of the inputs until one is not covered; returns (i, status):
-    DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done, the
-    decision pending), CALIBRATED (epoch i ended the calibration: the core finishes
-    it). ``fb`` / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at
-    least work_size(m) floats. Calibrating (CI_CALIBRATING): the two-stage KF's arrays
-    are updated in place and each epoch's (p, w) goes to ``cal_out`` rows; ``kf_k1``,
-    ``kf_k2`` (r x 3m) and ``kf_x`` (3m) are scratch allocated by numpy: OpenBLAS's
-    small products depend on where their operands lie, and results held there give the
-    core's bits (test_fast_equivalence)."""
+def monitor_epochs(
+    stamps,
+    rates,
+    invalid,
+    has_invalid,
+    offsets,
+    has_off,
+    cf,
+    ci,
+    fb,
+    ib,
+    active,
+    mring,
+    gring,
+    gscale,
+    wk,
+    out,
+    x_bar,
+    P_bar,
+    b_hat,
+    P_b,
+    blend,
+    kf_k1,
+    kf_k2,
+    kf_x,
+    cal_out,
+):
+    """
+    Epochs i = 0.. of the inputs until one is not covered.
+
+    Returns (i, status): DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done,
+    the decision pending), CALIBRATED (epoch i ended the calibration: the core finishes it). ``fb``
+    / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at least work_size(m) floats.
+    Calibrating (CI_CALIBRATING): the two-stage KF's arrays are updated in place and each epoch's
+    (p, w) goes to ``cal_out`` rows; ``kf_k1``, ``kf_k2`` (r x 3m) and ``kf_x`` (3m) are scratch
+    allocated by numpy: OpenBLAS's small products depend on where their operands lie, and results
+    held there give the core's bits (test_fast_equivalence).
+    """
     n = stamps.shape[0]
     ma = ci[CI_MA]
     m = ci[CI_M]
@@ -339,11 +407,45 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
             for a in range(ma):
                 ps[a] = (p[a] - tmp[a]) - b_hat[a]
             if motion_model:
-                _motion_all(ps, fused, dt, sc, sff, sfy, coef, prev_rate, acc, cf[CF_E0_ALL], cf[CF_Q_ALL],
-                            int(cf[CF_DOF_ALL]), mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma)
+                _motion_all(
+                    ps,
+                    fused,
+                    dt,
+                    sc,
+                    sff,
+                    sfy,
+                    coef,
+                    prev_rate,
+                    acc,
+                    cf[CF_E0_ALL],
+                    cf[CF_Q_ALL],
+                    int(cf[CF_DOF_ALL]),
+                    mdt,
+                    release,
+                    learn_time,
+                    mnoise2,
+                    br2,
+                    ba2,
+                    lmargin,
+                    ma,
+                )
             sc[SC_CALIB_ELAPSED] += dt
-            _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX], ma,
-                     kf_k1, kf_k2)
+            _kf_step(
+                p,
+                fused,
+                x_bar,
+                P_bar,
+                b_hat,
+                P_b,
+                blend,
+                u_kf,
+                ry_kf,
+                cf[CF_KF_A],
+                cf[CF_KF_QX],
+                ma,
+                kf_k1,
+                kf_k2,
+            )
             sc[SC_KF_STEPPED] = 1.0
             _kf_x(x_bar, blend, b_hat, kf_x)
             np.dot(kf_x.reshape((ma, 3)), fused, tmp)
@@ -388,9 +490,35 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
             for a in range(ma):
                 ps[a] = (p[a] - tmp[a]) - comp_b[a]
             if motion_model:
-                s2 = _motion(ps, fused, dt, sc[SC_LATCHED] == 0.0, sc, sff, sfy, coef, prev_rate, acc,
-                             msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv, pd,
-                             mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma)
+                s2 = _motion(
+                    ps,
+                    fused,
+                    dt,
+                    sc[SC_LATCHED] == 0.0,
+                    sc,
+                    sff,
+                    sfy,
+                    coef,
+                    prev_rate,
+                    acc,
+                    msp,
+                    dev_of,
+                    dev_count,
+                    dev_dof,
+                    dev_idx,
+                    dev_e0,
+                    dev_q,
+                    dev_inv,
+                    pd,
+                    mdt,
+                    release,
+                    learn_time,
+                    mnoise2,
+                    br2,
+                    ba2,
+                    lmargin,
+                    ma,
+                )
             has_skew = False
             if has_off[i] and sc[SC_HAS_PREV_FUSED] != 0.0 and dt > 0:
                 for r in range(3):
@@ -522,8 +650,35 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, cf, ci
 
 
 @njit(cache=True)
-def _motion(ps, fused, dt, learn, sc, sff, sfy, coef, prev_rate, acc, msp, dev_of, dev_count, dev_dof,
-            dev_idx, dev_e0, dev_q, dev_inv, pd, mdt, release, learn_time, mnoise2, br2, ba2, lmargin, ma):
+def _motion(
+    ps,
+    fused,
+    dt,
+    learn,
+    sc,
+    sff,
+    sfy,
+    coef,
+    prev_rate,
+    acc,
+    msp,
+    dev_of,
+    dev_count,
+    dev_dof,
+    dev_idx,
+    dev_e0,
+    dev_q,
+    dev_inv,
+    pd,
+    mdt,
+    release,
+    learn_time,
+    mnoise2,
+    br2,
+    ba2,
+    lmargin,
+    ma,
+):
     """core/variance.py MotionVariance.update (fault_free=False); returns s^2."""
     has_prev = sc[SC_HAS_PREV_RATE] != 0.0
     if not has_prev or dt <= 0:
@@ -653,10 +808,33 @@ def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k
 
 
 @njit(cache=True)
-def _motion_all(ps, fused, dt, sc, sff, sfy, coef, prev_rate, acc, e0, q, dof, mdt, release, learn_time,
-                mnoise2, br2, ba2, lmargin, ma):
-    """MotionVariance.update(fault_free=True, learn=True): the whole parity is model error
-    or noise (calibration)."""
+def _motion_all(
+    ps,
+    fused,
+    dt,
+    sc,
+    sff,
+    sfy,
+    coef,
+    prev_rate,
+    acc,
+    e0,
+    q,
+    dof,
+    mdt,
+    release,
+    learn_time,
+    mnoise2,
+    br2,
+    ba2,
+    lmargin,
+    ma,
+):
+    """
+    MotionVariance.update(fault_free=True, learn=True).
+
+    The whole parity is model error or noise (calibration).
+    """
     has_prev = sc[SC_HAS_PREV_RATE] != 0.0
     if not has_prev or dt <= 0:
         acc[0] = 0.0
@@ -716,16 +894,40 @@ def _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time):
 
 
 def warm() -> None:
-    """Load the kernel (numba's on-disk cache, or compile once) with the types of the
-    real calls, so a run does not pay it at its first epoch."""
+    """
+    Load the kernel (numba's on-disk cache, or compile once) with the types of the
+    real calls, so a run does not pay it at its first epoch.
+    """
     ci = np.zeros(CI_HEADER, dtype=np.int64)
     ci[CI_M] = 1
     ci[CI_DMAX] = 1
     fb = np.zeros(state_sizes(1, 0)[0])
     ib = np.zeros(state_sizes(1, 0)[1], dtype=np.int64)
     z2, b2 = np.zeros((0, 1)), np.zeros((0, 1), dtype=np.bool_)
-    monitor_epochs(np.zeros(0), z2, b2, False, z2, np.zeros(0, dtype=np.bool_), np.zeros(CF_HEADER + 9), ci, fb, ib,
-                   np.zeros(1, dtype=np.bool_), np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING),
-                   np.zeros(work_size(1)), np.zeros((0, out_width(1))), np.zeros(3), np.zeros((3, 3)), np.zeros(1),
-                   np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(3),
-                   np.zeros((0, 4)))
+    monitor_epochs(
+        np.zeros(0),
+        z2,
+        b2,
+        False,
+        z2,
+        np.zeros(0, dtype=np.bool_),
+        np.zeros(CF_HEADER + 9),
+        ci,
+        fb,
+        ib,
+        np.zeros(1, dtype=np.bool_),
+        np.zeros(RING),
+        np.zeros((GRING, 1)),
+        np.zeros(GRING),
+        np.zeros(work_size(1)),
+        np.zeros((0, out_width(1))),
+        np.zeros(3),
+        np.zeros((3, 3)),
+        np.zeros(1),
+        np.zeros((1, 1)),
+        np.zeros((3, 1)),
+        np.zeros((1, 3)),
+        np.zeros((1, 3)),
+        np.zeros(3),
+        np.zeros((0, 4)),
+    )

@@ -1,8 +1,11 @@
-"""`replay --summary-only` (and so `fleet`) through the compiled paths: MCAP blocks
-(fast/mcap.py) -> assembler kernel (fast/assembly.py) -> Monitor kernel (fast/monitor.py),
-folded into the summary's running maxima block by block, as cli/replay._summary_only
-does epoch by epoch. Every set the kernels do not cover goes through the pipeline's own
-``_run`` (the core), so the summary is the reference's (test/test_fast_equivalence.py).
+"""
+`replay --summary-only` (and so `fleet`) through the compiled paths.
+
+MCAP blocks (fast/mcap.py) -> assembler kernel (fast/assembly.py) -> Monitor kernel
+(fast/monitor.py), folded into the summary's running maxima block by block, as
+cli/replay._summary_only does epoch by epoch. Every set the kernels do not cover goes through the
+pipeline's own ``_run`` (the core), so the summary is the reference's
+(test/test_fast_equivalence.py).
 
 Fallbacks, each to the reference code for that part only: a bag the block reader does
 not cover -> the reference sample reader (bag/reader.py) in blocks; samples the
@@ -25,9 +28,13 @@ _WARM: list[bool] = []
 
 
 def prepare() -> bool:
-    """Once per process: the kernels loaded (numba's cache) and the threshold roots of
-    earlier runs (threshold_cache) read, so that no run pays them at its first epochs; a
-    fleet calls it before it forks its workers. False when numba is not available."""
+    """
+    Once per process.
+
+    The kernels loaded (numba's cache) and the threshold roots of earlier runs (threshold_cache)
+    read, so that no run pays them at its first epochs; a fleet calls it before it forks its
+    workers. False when numba is not available.
+    """
     if not fast.available():
         return False
     if not _WARM:
@@ -45,10 +52,13 @@ def prepare() -> bool:
 
 
 def use_fast(pipeline) -> bool:
-    """Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration);
-    False (with one line on stderr) when numba is not available."""
+    """
+    Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration).
+
+    False (with one line on stderr) when numba is not available.
+    """
     if not prepare():
-        fast.warn_once("replay --summary-only")
+        fast.warn_once('replay --summary-only')
         return False
     from .monitor import FastMonitor
 
@@ -85,7 +95,9 @@ def _reference_blocks(samples, skip: int = 0):
         if not rows:
             return
         a = np.array(rows, dtype=float).reshape(-1, 3)
-        yield a[:, 0].astype(np.int64), np.ascontiguousarray(a[:, 1]), np.ascontiguousarray(a[:, 2])
+        yield a[:, 0].astype(np.int64), np.ascontiguousarray(a[:, 1]), np.ascontiguousarray(
+            a[:, 2]
+        )
 
 
 def _source(bag, cfg, samples):
@@ -94,7 +106,9 @@ def _source(bag, cfg, samples):
 
     from .mcap import Stop, sample_blocks
 
-    blocks = sample_blocks(bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    blocks = sample_blocks(
+        bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    )
     if blocks is None:
         yield from _reference_blocks(samples)
         return
@@ -106,10 +120,13 @@ def _source(bag, cfg, samples):
 
 def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, peaks, summarize,
                  total: int = 0) -> tuple:
-    """cli/replay's summary-only pass on the compiled paths (the pipeline holds a
-    FastMonitor): (summary, series, first epoch's mode). ``peaks``: the replay's running
-    maxima class; ``summarize``: its summary(bag, cfg, pipeline, events, epochs, series,
-    elapsed); ``total``: messages for the progress bar (0 = none)."""
+    """
+    cli/replay's summary-only pass on the compiled paths (the pipeline holds a FastMonitor).
+
+    (summary, series, first epoch's mode). ``peaks``: the replay's running maxima class;
+    ``summarize``: its summary(bag, cfg, pipeline, events, epochs, series, elapsed); ``total``:
+    messages for the progress bar (0 = none).
+    """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
 
@@ -121,13 +138,13 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
     pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
     asm = BatchAssembler(pipeline.assembler)
     mon = pipeline.monitor
-    state = {"first_mode": None}
+    state = {'first_mode': None}
     rate = float(cfg.sample_rate)
     width = mk.out_width(cfg.m)
 
     def add_results(results) -> None:
-        if results and state["first_mode"] is None:
-            state["first_mode"] = results[0].mode.value
+        if results and state['first_mode'] is None:
+            state['first_mode'] = results[0].mode.value
         for r in results:
             series.add(r)
             if r.events:
@@ -146,12 +163,18 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
             jumps = np.flatnonzero(b.jump[i:])
             if jumps.size:
                 stop = i + int(jumps[0])
-            j, status = mon.run_kernel(b.stamp[i:stop], b.rates[i:stop], b.invalid[i:stop], b.offsets[i:stop],
-                                       b.has_off[i:stop], out[i:stop])
+            j, status = mon.run_kernel(
+                b.stamp[i:stop],
+                b.rates[i:stop],
+                b.invalid[i:stop],
+                b.offsets[i:stop],
+                b.has_off[i:stop],
+                out[i:stop],
+            )
             done = j + (1 if status in (mk.ALARM, mk.CALIBRATED) else 0)
             if done:
-                if state["first_mode"] is None:
-                    state["first_mode"] = mode.value
+                if state['first_mode'] is None:
+                    state['first_mode'] = mode.value
                 _count_gaps(pipeline, b.stamp[i:i + done], rate)
                 llr = out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m]
                 if status == mk.CALIBRATED:  # that epoch's B is the one designed at its end
@@ -169,7 +192,7 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
                 add_results(pipeline._run([b.sample_set(i)]))
                 i += 1
 
-    bar = progress_bar(total, "replay", "msg")
+    bar = progress_bar(total, 'replay', 'msg')
     try:
         for sensor, stamp, value in _source(bag, cfg, samples):
             for seg in asm.push_block(sensor, stamp, value):
@@ -187,7 +210,11 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
     from redundant_imu_fdi import threshold_cache
 
     threshold_cache.save()
-    return summarize(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, state["first_mode"]
+    return (
+        summarize(bag, cfg, pipeline, events, series.epochs, series, elapsed),
+        series,
+        state['first_mode'],
+    )
 
 
 def _count_gaps(pipeline, stamps: np.ndarray, rate: float) -> None:
@@ -200,4 +227,3 @@ def _count_gaps(pipeline, stamps: np.ndarray, rate: float) -> None:
     if big.size:
         pipeline.missing_sets += int(sum(int(round(float(g))) - 1 for g in big))
     pipeline._prev_stamp = float(stamps[-1])
-
