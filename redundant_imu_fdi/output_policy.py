@@ -344,10 +344,11 @@ def _device_status(prefix: str, device: str, channels: list[int], names: Sequenc
 
 def lifecycle_status(prefix: str, state: str, error: str = '') -> Status:
     """
-    The one status while the node is not active, under the set status's name (so an
-    aggregator or dashboard that watches the set sees it): WARN unconfigured or inactive
-    (no monitoring, nothing fused), ERROR when the last configure or activate failed,
-    with the reason (the parameter named first, as ConfigError gives it).
+    Return the one status while the node is not active, under the set status's name.
+
+    The set's name, so an aggregator or dashboard that watches the set sees it: WARN
+    unconfigured or inactive (no monitoring, nothing fused), ERROR when the last configure
+    or activate failed, with the reason (the parameter named first, as ConfigError gives it).
     """
     if error:
         level, message = ERROR, f'{state}: {error}'
@@ -370,16 +371,16 @@ class Outputs(Protocol):
     """Where OutputPolicy's decisions go: fdi_node's publishers, the replay's MCAP."""
 
     def fused(self, result) -> None:
-        """The epoch's ~/fused_imu."""
+        """Publish the epoch's ~/fused_imu."""
 
     def health(self, result) -> None:
-        """The epoch's ~/health."""
+        """Publish the epoch's ~/health."""
 
     def event(self, event, fresh: bool) -> None:
-        """``fresh``: False for a held event (on record already, e.g. in the event log)."""
+        """Publish an event; ``fresh`` False for a held one (on record already, e.g. event log)."""
 
     def calibration(self, result, source: str) -> None:
-        """~/calibration ("loaded" or "calibrated") at the epoch ``result``."""
+        """Publish ~/calibration at the epoch ``result``, "loaded" or "calibrated"."""
 
     def diagnostics(self, stamp: float) -> None:
         """/diagnostics now (``stamp``: the data time of the epoch that made it due)."""
@@ -430,7 +431,7 @@ class OutputPolicy:
 
     def handle(self, results, warn_fraction: float, health_decimation: int) -> None:
         """
-        The epochs ``results`` (in order) through the policy, to ``outputs``.
+        Pass the epochs ``results`` (in order) through the policy, to ``outputs``.
 
         ``warn_fraction`` and ``health_decimation`` are passed per call: both are live parameters
         of the node.

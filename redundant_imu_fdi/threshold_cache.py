@@ -80,7 +80,7 @@ def load() -> int:
 
 
 def save() -> None:
-    """The core's roots merged into the cache file (atomic replace; best effort)."""
+    """Merge the core's roots into the cache file (atomic replace; best effort)."""
     if not _enabled() or not threshold.KNOWN_ROOTS:
         return
     p = path()

@@ -75,8 +75,9 @@ def test_competing_load_runs_and_is_stopped() -> None:
 
 def test_dds_load_figures_are_finite() -> None:
     """
-    One short run of the load generator against the FDI node over loopback DDS, with
-    the competing load of the loaded bench rows (one busy-loop core).
+    One short run of the load generator against the FDI node over loopback DDS.
+
+    With the competing load of the loaded bench rows (one busy-loop core).
     """
     from ros_helpers import ensure_rclpy
 

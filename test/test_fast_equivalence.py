@@ -173,8 +173,9 @@ def test_isolation_reconfiguration_and_detection_only():
 
 def test_missing_invalid_samples_and_a_timeout():
     """
-    Missing samples (NaN, not flagged), invalid ones (flagged) and a gyro that stops
-    for good (timeout isolation): the core takes those epochs, the kernel the others.
+    Missing samples (NaN, not flagged), invalid ones (flagged), a gyro that stops for good.
+
+    The stop is a timeout isolation: the core takes those epochs, the kernel the others.
     """
     sim = _sim(45.0, seed=7)
     rng = np.random.default_rng(7)
@@ -208,8 +209,9 @@ def test_stored_calibration_starts_compiled():
 
 def test_paper_setup_modified_sprt_and_no_compensation():
     """
-    FdiConfig.paper() (frozen X and b, no motion model, configured noise) with the
-    modified SPRT, and with the raw parity (compensation none).
+    FdiConfig.paper() with the modified SPRT, and with the raw parity (compensation none).
+
+    The paper set-up: frozen X and b, no motion model, configured noise.
     """
     sim = _sim(40.0, [Fault(1, 'bias', 30.0, size=10.0)], seed=11, cfg=FdiConfig.paper())
     for changes in ({'method': 'modified'}, {'compensation': 'none'}):
@@ -220,8 +222,9 @@ def test_paper_setup_modified_sprt_and_no_compensation():
 
 def test_unsynchronised_offsets_and_isolate_false():
     """
-    Per-sample stamp offsets (the skew term of unsynchronised devices) and
-    isolate=False (alarms not acted on).
+    Per-sample stamp offsets (unsynchronised devices' skew) and isolate=False (no action).
+
+    isolate=False: alarms are not acted on.
     """
     sim = _sim(45.0, [Fault(5, 'bias', 35.0, size=40.0)], seed=13)
     rng = np.random.default_rng(13)
@@ -239,9 +242,10 @@ def test_unsynchronised_offsets_and_isolate_false():
 @pytest.mark.parametrize('changes', [{'method': 'glt'}, {'compensation': 'compensated'}])
 def test_configurations_outside_the_kernel_run_the_core(changes):
     """
-    GLT (or PX4, Nikiforov) and the compensated parity are not covered after the
-    calibration (which is the same for every method): every monitoring epoch is the
-    core's, with its results.
+    GLT (or PX4, Nikiforov) and the compensated parity are not covered after calibration.
+
+    The calibration is the same for every method: every monitoring epoch is the core's,
+    with its results.
     """
     cfg = FdiConfig.paper(**changes)
     sim = _sim(32.0, [Fault(2, 'bias', 26.0, size=10.0)], seed=15, cfg=cfg)
@@ -257,8 +261,9 @@ def test_configurations_outside_the_kernel_run_the_core(changes):
 # ------------------------------------------------------------------ assembler
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:
     """
-    Jitter, missing, zero stamps, NaN, duplicates, a backward time jump, one sensor's
-    clock off for 2 s and another at 3x the rate for 2 s.
+    Return a stream with jitter, missing, zero stamps, NaN, duplicates, a backward jump.
+
+    Also one sensor's clock off for 2 s and another at 3x the rate for 2 s.
     """
     out, period = [], 1.0 / rate
     for k in range(n):

@@ -25,7 +25,7 @@ TIMING = ('elapsed_s', 'setup_s', 'epochs_per_second', 'reused')
 
 
 def _strip(d):
-    """A summary or an entry without what differs from run to run (timings, the reuse flag)."""
+    """Return a summary or an entry without what differs from run to run (timings, reuse flag)."""
     return {k: v for k, v in d.items() if k not in TIMING}
 
 

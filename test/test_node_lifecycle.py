@@ -26,7 +26,7 @@ import time
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
-from ros_helpers import ensure_rclpy, ros_processes, script  # noqa: F401  (fixture)
+from ros_helpers import ensure_rclpy, script
 import yaml
 
 NAME = f'fdi_lifecycle_{os.getpid()}'
@@ -157,7 +157,7 @@ def _state(st) -> str:
 
 
 def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
-        driver, ros_processes, tmp_path):  # noqa: F811 - ros_processes is a fixture
+        driver, ros_processes, tmp_path):
     from diagnostic_msgs.msg import DiagnosticStatus
 
     d = driver

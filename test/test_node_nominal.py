@@ -38,8 +38,9 @@ RELIABLE = QoSProfile(
 
 def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_stamp, timeout=40.0):
     """
-    Publish the bag's gyro messages (raw CDR) at `rate`, leaving out `drop_topic` from
-    stamp `drop_from` on, spinning the dashboard in between.
+    Publish the bag's gyro messages (raw CDR) at `rate`, leaving out `drop_topic`.
+
+    Left out from stamp `drop_from` on, spinning the dashboard in between.
     """
     pubs = {
         f'/gyros/gyro_{i}': node.create_publisher(Imu, f'/gyros/gyro_{i}', RELIABLE)

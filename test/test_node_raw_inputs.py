@@ -1,13 +1,11 @@
-"""
-The node's raw (CDR) input readers and pre-serialized outputs (issue 5, ros/fast_io.py) against rclpy.
-"""
+"""The node's raw (CDR) input readers and pre-serialized outputs (issue 5, fast_io) vs rclpy."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 pytest.importorskip('rclpy')
-from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402, I100 (after the importorskip)
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from redundant_imu_fdi.ros import conversions as conv  # noqa: E402
 from redundant_imu_fdi.ros import fast_io  # noqa: E402

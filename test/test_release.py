@@ -63,7 +63,8 @@ def test_catkin_prepare_release_can_bump_every_version(tmp_path):
     packages = {str(tmp_path / n): parse_package(tmp_path / n / 'package.xml') for n in PACKAGES}
     update_versions(packages, '9.8.7')
     assert {parse_package(tmp_path / n / 'package.xml').version for n in PACKAGES} == {'9.8.7'}
-    assert 'version="9.8.7"' in (tmp_path / 'redundant_imu_fdi' / 'setup.py').read_text()
+    setup_py = (tmp_path / 'redundant_imu_fdi' / 'setup.py').read_text()
+    assert re.search(r'version=([\'"])9\.8\.7\1', setup_py)  # catkin keeps the quote style
 
 
 @pytest.mark.parametrize('name', PACKAGES)

@@ -1,6 +1,7 @@
 """
-Threshold roots kept across processes (redundant_imu_fdi/threshold_cache.py) and the
-detector's B-only design: the same B as the full design, not recomputed once kept.
+Threshold roots kept across processes (redundant_imu_fdi/threshold_cache.py).
+
+And the detector's B-only design: the same B as the full design, not recomputed once kept.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from redundant_imu_fdi.core import threshold
 
 @pytest.fixture
 def fresh(tmp_path, monkeypatch):
-    """An empty cache directory and no roots known in this process."""
+    """Give an empty cache directory and no roots known in this process."""
     monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
     monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold._cached_threshold.cache_clear()

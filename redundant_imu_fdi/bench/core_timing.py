@@ -52,9 +52,10 @@ def monitor_epoch_cost(epochs: int = 20_000, seed: int = 3) -> dict:
 
 def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
     """
-    The core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) on the same
-    epochs, interleaved call by call (the same machine state for both): us per update in
-    MONITORING, 6 sensors, defaults. ``fast`` is None without numba.
+    Time the core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) together.
+
+    The same epochs, interleaved call by call (the same machine state for both): us per
+    update in MONITORING, 6 sensors, defaults. ``fast`` is None without numba.
     """
     from redundant_imu_fdi import fast
 
@@ -98,8 +99,9 @@ def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
 
 def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
     """
-    TwoStageKalmanFilter.step vs AugmentedKalmanFilter.step on the same parity data,
-    interleaved call by call so both see the same machine state; ratio = aug / two-stage.
+    Time TwoStageKalmanFilter.step against AugmentedKalmanFilter.step on the same parity data.
+
+    Interleaved call by call so both see the same machine state; ratio = aug / two-stage.
     """
     from redundant_imu_fdi.core.kalman import (
         AugmentedKalmanFilter,

@@ -30,8 +30,9 @@ def _cli(
     args: list[str], env: dict | None = None, timeout: float = 3600
 ) -> tuple[float, subprocess.CompletedProcess]:
     """
-    `redundant-imu-fdi ARGS` in a fresh process (imports, numba's cache, threshold
-    roots loaded as a user's command loads them); its wall time.
+    Run `redundant-imu-fdi ARGS` in a fresh process; return its wall time and result.
+
+    Fresh: imports, numba's cache, threshold roots loaded as a user's command loads them.
     """
     t0 = time.perf_counter()
     p = subprocess.run(
@@ -46,11 +47,13 @@ def _cli(
 
 def summary_only_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
     """
-    epochs/s of `replay BAG --summary-only` on a ``duration`` s bag, each run a fresh
-    process with its own threshold-root cache (threshold_cache): "cold" is the first run
-    of this configuration (its threshold designs computed, ~1-3 s), "warm" the next (the
-    designs read back), "reference" the pure-Python path (numba off) after them. epochs/s is the replay's own (after set-up, bag reading included);
-    set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
+    Measure the epochs/s of `replay BAG --summary-only` on a ``duration`` s bag.
+
+    Each run is a fresh process with its own threshold-root cache (threshold_cache): "cold"
+    is the first run of this configuration (its threshold designs computed, ~1-3 s), "warm"
+    the next (the designs read back), "reference" the pure-Python path (numba off) after
+    them. epochs/s is the replay's own (after set-up, bag reading included); set-up
+    (imports not counted, numba's cache, the typestore) and the wall are reported.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / 'bench.mcap', duration)
@@ -93,12 +96,14 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1)) -> dict:
     """
-    `fleet` over ``n_bags`` bags with --workers 1 and --workers 2, each a fresh process,
-    in the order ``order``, 1 2 2 1 by default (the machine is shared: its load moves between runs, so the
-    ratio is taken within the one sequence, pooled). "bags" is the phase that runs the
-    bags (fleet.json wall_s); "command" the whole command (imports, set-up, the report
-    and its plots: the same serial work for 1 and 2 workers). The threshold roots are
-    designed once beforehand (a replay of one bag), as after any earlier run.
+    Run `fleet` over ``n_bags`` bags with --workers 1 and --workers 2, each a fresh process.
+
+    In the order ``order``, 1 2 2 1 by default (the machine is shared: its load moves
+    between runs, so the ratio is taken within the one sequence, pooled). "bags" is the
+    phase that runs the bags (fleet.json wall_s); "command" the whole command (imports,
+    set-up, the report and its plots: the same serial work for 1 and 2 workers). The
+    threshold roots are designed once beforehand (a replay of one bag), as after any
+    earlier run.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         root = Path(tmp) / 'logs'
@@ -205,8 +210,10 @@ def long_log_peak_rss(
     duration: float = 3600.0, rate: float = 1000.0, workdir: str | None = None
 ) -> dict:
     """
-    Peak RSS (MB) of `replay BAG --summary-only` in a child process on a nominal
-    six-gyro log of ``duration`` s at ``rate`` Hz (bench/bigbag.py), and its epochs/s.
+    Measure the peak RSS (MB) and epochs/s of `replay BAG --summary-only` on a long log.
+
+    In a child process, on a nominal six-gyro log of ``duration`` s at ``rate`` Hz
+    (bench/bigbag.py).
     """
     from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
 

@@ -114,9 +114,10 @@ def pooled(results: list[LoadResult]) -> LoadResult:
 
 def run_abba(rate: float, duration: float, **kwargs) -> dict[str, LoadResult]:
     """
-    FDI and relay at ``rate``, ``duration`` s each, in four half-length runs ordered
-    fdi, relay, relay, fdi and pooled per node: a slow drift of the machine's load (other
-    jobs, thermal) then weighs on both nodes alike, and their ratio holds.
+    Run FDI and relay at ``rate``, ``duration`` s each, in four half-length runs (ABBA).
+
+    The runs are ordered fdi, relay, relay, fdi and pooled per node: a slow drift of the
+    machine's load (other jobs, thermal) then weighs on both nodes alike, and their ratio holds.
     """
     runs: dict[str, list[LoadResult]] = {'fdi': [], 'relay': []}
     for kind in ('fdi', 'relay', 'relay', 'fdi'):
@@ -203,9 +204,10 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
              calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
              start_timeout: float = 30.0, competing_load: int = 0) -> LoadResult:
     """
-    Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure
-    the window after the warm-up (the FDI node is past calibration by then);
-    ``competing_load`` busy-loop processes run from before the node starts to the end.
+    Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure.
+
+    The window measured is the one after the warm-up (the FDI node is past calibration by
+    then); ``competing_load`` busy-loop processes run from before the node starts to the end.
     """
     import psutil
     import rclpy
@@ -356,7 +358,6 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         log.close()
         stack.close()
 
-    window = slice(n_warm, n)
     # the set's stamp is the mean of its members' stamps as float seconds (~0.2 us of
     # rounding at epoch 1.7e9 s): match it to the nearest scheduled stamp
     lat = []

@@ -349,9 +349,10 @@ def _dds(rep: Report, s: dict, cmd: str) -> None:
 
 def _dds_loaded(rep: Report, s: dict, cmd: str) -> None:
     """
-    FDI and relay, ABBA, with LOAD_CORES busy-loop processes started by the bench
-    beside each node run. Target: the FDI drops no more sets than the relay; the sets it
-    does drop are counted in its own diagnostics (incomplete_sets + missing_sets).
+    FDI and relay, ABBA, with LOAD_CORES busy-loop processes beside each node run.
+
+    The processes are started by the bench. Target: the FDI drops no more sets than the relay;
+    the sets it does drop are counted in its own diagnostics (incomplete_sets + missing_sets).
     """
     from redundant_imu_fdi.bench.load import run_abba
 
@@ -483,7 +484,7 @@ NOTES = [
 
 def _merge(path: Path, data: dict, sections: list[str]) -> dict:
     """
-    This run's figures of ``sections`` in place of those of the earlier report at ``path``.
+    Put this run's figures of ``sections`` in place of those of the report at ``path``.
 
     Its other figures (and details) kept, each with its run's command and date.
     """
@@ -512,7 +513,8 @@ def _merge(path: Path, data: dict, sections: list[str]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(
-        prog='python -m redundant_imu_fdi.bench.report', description=__doc__.split('\n\n')[0]
+        prog='python -m redundant_imu_fdi.bench.report',
+        description=__doc__.strip().split('\n\n')[0],
     )
     ap.add_argument('--out', default='docs', help='directory for bench.json and bench.md')
     ap.add_argument('--quick', action='store_true', help='small sizes (seconds)')

@@ -230,6 +230,6 @@ class BatchAssembler:
         return segments
 
     def flush(self) -> list[SampleSet]:
-        """Return the core's flush (every pending set out, held samples dropped)."""
+        """Flush as the core does: every pending set out, held samples dropped."""
         self._to_core()
         return self.core.flush()

@@ -178,7 +178,7 @@ def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate
 @njit(cache=True)
 def _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates, o_invalid, o_off,
           o_has_off, o_jump, o_n, m, tol, wait):
-    """core.assembly SampleSetAssembler._emit (force=False, nothing offending)."""
+    """Emit as core.assembly's SampleSetAssembler._emit does (force=False, nothing offending)."""
     cap = q_stamp.shape[1]
     while ist[IS_PENDING]:
         ref = np.inf

@@ -58,9 +58,11 @@ def decode_chunk(
     buf, start, stop, kind, nslot, slot_sensor, slot_off, o_sensor, o_stamp, o_value, o_time
 ):
     """
-    Message records of one decompressed chunk -> samples (sensor, stamp, value) and
-    each sample's log time, in record order; returns (samples, status): status 0 ok,
-    1 a malformed record or truncated message (the reference reader's to report).
+    Decode the Message records of one decompressed chunk into samples.
+
+    Samples (sensor, stamp, value) and each sample's log time, in record order; returns
+    (samples, status): status 0 ok, 1 a malformed record or truncated message (the
+    reference reader's to report).
     """
     n = buf.shape[0]
     pos = 0
@@ -147,8 +149,10 @@ def sample_blocks(
     bag_path: str | Path, wanted: dict
 ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
     """
-    Blocks (sensor, stamp, value) in the reference reader's order, or None when the bag
-    is not covered (module docstring). ``wanted``: bag/reader._plan's topic -> (type, slots).
+    Yield blocks (sensor, stamp, value) in the reference reader's order.
+
+    None when the bag is not covered (module docstring). ``wanted``: bag/reader._plan's
+    topic -> (type, slots).
     """
     from rosbags.rosbag2.storage_mcap import McapReader
 

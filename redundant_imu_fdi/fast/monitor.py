@@ -68,7 +68,7 @@ class FastMonitor(Monitor):
 
     # ------------------------------------------------------------ the core's API
     def _to_core(self) -> None:
-        """The kernel's scalars back into the core's objects (before core code runs)."""
+        """Write the kernel's scalars back into the core's objects (before core code runs)."""
         if self._owned:
             self._owned = False
             self._store_scalars()
@@ -153,7 +153,7 @@ class FastMonitor(Monitor):
         )
 
     def _build_pack(self) -> tuple:
-        """The per-set constants in the kernel's cursor order (monitor_kernel.monitor_epochs)."""
+        """Pack the per-set constants in the kernel's cursor order (monitor_epochs)."""
         cfg = self.config
         comp, motion, det = self._comp, self._motion, self._det
         idx = np.asarray(self._idx, dtype=np.int64)
@@ -437,9 +437,10 @@ class FastMonitor(Monitor):
         out: np.ndarray,
     ) -> tuple[int, int]:
         """
-        Covered epochs of the (n,) stamps / (n, m) rates from the first, into ``out``
-        (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs. The caller
-        checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
+        Run the covered epochs of the (n,) stamps / (n, m) rates from the first.
+
+        Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs. The
+        caller checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
         """
         pack = self._pack
         if pack is None:
@@ -521,8 +522,9 @@ class FastMonitor(Monitor):
         calibrated: bool = False,
     ) -> EpochResult:
         """
-        The EpochResult of a kernel output row (its arrays are views of ``row``), built
-        as the dataclass would be (fields without a value here take their defaults).
+        Build the EpochResult of a kernel output row (its arrays are views of ``row``).
+
+        Built as the dataclass would be (fields without a value here take their defaults).
         """
         m = self.m
         b = 12

@@ -97,7 +97,7 @@ def out_width(m: int) -> int:
 
 @njit(cache=True)
 def _nnls2(a, b, out):
-    """core.variance._nnls2 (2 x 2 normal equations, c >= 0) into ``out``."""
+    """Solve as core.variance._nnls2 does (2 x 2 normal equations, c >= 0), into ``out``."""
     a00 = a[0, 0] + 1e-300
     a11 = a[1, 1] + 1e-300
     a01 = a[0, 1]
@@ -895,8 +895,9 @@ def _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time):
 
 def warm() -> None:
     """
-    Load the kernel (numba's on-disk cache, or compile once) with the types of the
-    real calls, so a run does not pay it at its first epoch.
+    Load the kernel (numba's on-disk cache, or compile once) with the real calls' types.
+
+    So a run does not pay it at its first epoch.
     """
     ci = np.zeros(CI_HEADER, dtype=np.int64)
     ci[CI_M] = 1

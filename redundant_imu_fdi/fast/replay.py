@@ -88,7 +88,7 @@ def _peaks_class(base):
 
 
 def _reference_blocks(samples, skip: int = 0):
-    """The reference reader's samples in blocks of BLOCK (after ``skip`` of them)."""
+    """Yield the reference reader's samples in blocks of BLOCK (after ``skip`` of them)."""
     it = itertools.islice(samples, skip, None) if skip else iter(samples)
     while True:
         rows = list(itertools.islice(it, BLOCK))

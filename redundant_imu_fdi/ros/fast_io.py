@@ -87,8 +87,10 @@ _RAW_LAYOUT = {'imu': (104, 296), 'vector3_stamped': (0, 24)}
 
 def raw_stamped_vector(kind: str) -> Callable[[bytes], tuple[float, tuple] | None]:
     """
-    ``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
-    Vector3Stamped's vector, read at its offset; None if the bytes are not that layout.
+    Return ``fn(cdr) -> (stamp_s, (x, y, z))``, the stamp and vector of ``kind``'s CDR.
+
+    An Imu's angular_velocity or a Vector3Stamped's vector, read at its offset; None if
+    the bytes are not that layout.
     """
     skip, size = _RAW_LAYOUT[kind]
 
@@ -170,10 +172,11 @@ class InputGroup(ReentrantCallbackGroup):
 
 class InputLoop:
     """
-    Waits on the input subscriptions and takes every queued message, one per
-    subscription per round (round robin keeps the topics' samples in stamp order, as the
-    executor's pass over ready subscriptions does), calling each one's callback under
-    ``lock``. Subscriptions are added while stopped; stop() before destroying them.
+    Waits on the input subscriptions and takes every queued message.
+
+    One per subscription per round (round robin keeps the topics' samples in stamp order,
+    as the executor's pass over ready subscriptions does), calling each one's callback
+    under ``lock``. Subscriptions are added while stopped; stop() before destroying them.
     """
 
     def __init__(self, node, lock: threading.Lock) -> None:
@@ -345,8 +348,10 @@ class FusedImuSerializer:
 
 class HealthSerializer:
     """
-    ``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
-    template per mode (the mode string is the one layout field that changes).
+    Serializes health messages by patching a template per mode.
+
+    The bytes of ``serialize_message(health_msg(result, names, method, frame_id))``; the
+    mode string is the one layout field that changes.
     """
 
     def __init__(self, names: Sequence[str], method: str, frame_id: str = '') -> None:
