@@ -7,7 +7,11 @@ File (a YAML mapping): ``format`` (1), ``written_at`` (UTC, ISO 8601) and
 that ended the calibration), ``sample_rate`` (Hz), then ``Monitor.calibration_state()``:
 ``digest`` (hash of the sensor names and axes), ``names``, ``noise_estimate`` and
 ``noise_std`` (rad/s), the KF state ``x``, ``b`` and covariance ``P``, ``motion`` (the
-variance model's coefficients and their normal equations).
+variance model's coefficients and their normal equations); with accelerometers
+(``FdiPipeline.calibration_state()``, issue 10) the same for them under ``accel``, with
+their ``positions``. ``load_into`` takes a Monitor or an FdiPipeline (gyros' names and
+axes checked here, the accelerometers' part by the pipeline); a file without ``accel``
+is a gyros-only calibration, as before.
 
 Write: a temporary file in the same directory, flushed and fsynced, renamed over the
 file (``os.replace``, atomic on POSIX), then the directory fsynced: a crash or a power cut
@@ -202,6 +206,8 @@ class CalibrationStore:
             digest = geometry_digest(monitor.names, monitor.geometry0.axes)
             doc = read(path, self.sample_rate, self.max_age, now, digest, list(monitor.names))
             state = {k: doc[k] for k in STATE_KEYS}
+            if "accel" in doc:  # the accelerometers' part (issue 10; FdiPipeline.load_calibration)
+                state["accel"] = doc["accel"]
             touched = True
             monitor.load_calibration(state)
         except FileNotFoundError:

@@ -17,6 +17,7 @@ Decisions where the table is silent:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -121,6 +122,17 @@ class FdiConfig:
     px4_rate_threshold: float = 0.1222
     px4_angle_threshold: float = 0.2618
     glt_persistence: int = 3
+    # -- accelerometers (issue 10): the other half of each IMU; () = gyros only. Per
+    # channel (n = len(accel_names)); accel_axes / accel_positions stored like sensor_axes.
+    accel_names: tuple[str, ...] = ()
+    accel_topics: tuple[str, ...] = ()
+    accel_types: tuple[str, ...] = ()  # imu (linear_acceleration) | vector3_stamped
+    accel_fields: tuple[str, ...] = ()
+    accel_axes: tuple[tuple[float, float, float], ...] = ()  # body-frame unit axes
+    accel_positions: tuple[tuple[float, float, float], ...] = ()  # m, body frame
+    accel_noise_std: tuple[float, ...] = ()  # m/s^2 per sample, 0 = estimate from data
+    accel_quantization: tuple[float, ...] = ()  # m/s^2 per LSB, 0 = unknown
+    accel_saturation_limit: float = 0.0  # m/s^2, |value| >= limit is saturated; 0 = off
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -146,6 +158,7 @@ class FdiConfig:
         if unknown:
             raise unknown_parameters_error(unknown)
         m, axes = _sensor_count(d)
+        n = len(_as_list("accel_names", d["accel_names"])) if d.get("accel_names") is not None else 0
         out: dict[str, Any] = {}
         for name, kind in _SPEC.items():
             if name not in d:
@@ -153,6 +166,8 @@ class FdiConfig:
             v = d[name]
             if name == "sensor_axes":
                 out[name] = axes
+            elif kind in ("per_accel_str", "per_accel_float", "accel_rows"):
+                out[name] = _per_accel(name, v, n, kind)
             elif kind == "per_sensor_str":
                 out[name] = _per_sensor(name, v, m, str)
             elif kind == "per_sensor_float":
@@ -174,6 +189,7 @@ class FdiConfig:
         for name in ("sensor_types", "sensor_fields", "noise_std", "quantization"):
             if name not in out:
                 out[name] = (getattr(cls, name)[0],) * m
+        out.update(_accel_defaults(out, n))
         return cls(**out)
 
     @classmethod
@@ -262,10 +278,10 @@ class FdiConfig:
             raise ConfigError("quantization", f"must be finite and >= 0 rad/s per LSB, got {list(self.quantization)}")
         if self.isolation_scope not in ("device", "channel"):
             raise ConfigError("isolation_scope", f"unknown value {self.isolation_scope!r}; expected one of device, channel")
-        n_dev = len(dict.fromkeys(self.sensor_topics))
+        n_dev = len(dict.fromkeys(self.sensor_topics + self.accel_topics))
         if self.device_names and len(self.device_names) != n_dev:
             raise ConfigError("device_names", f"{len(self.device_names)} names for {n_dev} devices "
-                              "(topics, in order of first appearance)")
+                              "(topics of gyros then accelerometers, in order of first appearance)")
         if self.device_names and len(set(self.device_names)) != len(self.device_names):
             raise ConfigError("device_names", "duplicate entries")
         sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
@@ -285,6 +301,7 @@ class FdiConfig:
             if getattr(self, name) < 1:
                 raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
         self._check_ranges()
+        self._check_accel()
         if not 0.0 < self.warn_fraction < 1.0:
             raise ConfigError("warn_fraction", f"must be in (0, 1), got {self.warn_fraction}")
         if not 0.0 < self.sync_tolerance < 1.0:
@@ -332,6 +349,78 @@ class FdiConfig:
                f"the threshold design resolves run lengths (m x mtbf x sample_rate) up to "
                f"{MAX_TARGET_ARL:.0e} samples")
 
+    def _check_accel(self) -> None:
+        """The accelerometer parameters (issue 10), each refusal naming its parameter. With
+        accelerometers: at least 4 channels (as for the gyros), names unique across gyros
+        and accelerometers, one entry per channel, unit axes (1e-3) of rank 3, finite
+        positions; a topic carries one message type, and a topic with
+        ``linear_acceleration`` is an Imu (a Vector3Stamped holds one vector: a gyro's or
+        an accelerometer's, not both)."""
+        n = len(self.accel_names)
+        if any(not v for v in self.accel_names):
+            raise ConfigError("accel_names", "empty entry")
+        if 0 < n < 4:
+            raise ConfigError("accel_names", f"{n} accelerometers given, at least 4 are needed for FDI (or none)")
+        both = self.sensor_names + self.accel_names
+        dup = sorted({v for v in self.accel_names if both.count(v) > 1})
+        if dup:
+            raise ConfigError("accel_names", f"duplicate entries (across gyros and accelerometers) {dup}")
+        for name in ("accel_topics", "accel_types", "accel_fields", "accel_axes", "accel_positions",
+                     "accel_noise_std", "accel_quantization"):
+            k = len(getattr(self, name))
+            if k == 0 and n and name in ("accel_axes", "accel_positions"):
+                raise ConfigError(name, f"required with {n} accelerometers (accel_names): double[3n], "
+                                  + ("body-frame unit axes" if name == "accel_axes" else "m, body frame"))
+            if k != n:
+                raise ConfigError(name, f"{k} entries for {n} accelerometers (accel_names)")
+        if any(not v for v in self.accel_topics):
+            raise ConfigError("accel_topics", "empty entry")
+        for name, allowed in (("accel_types", ACCEL_TYPES), ("accel_fields", SENSOR_FIELDS)):
+            bad = [v for v in getattr(self, name) if v not in allowed]
+            if bad:
+                raise ConfigError(name, f"unknown value {bad[0]!r}; expected one of {', '.join(allowed)}")
+        channels = list(zip(self.accel_topics, self.accel_fields))
+        dup = sorted({f"{t}[{f}]" for t, f in channels if channels.count((t, f)) > 1})
+        if dup:
+            raise ConfigError("accel_topics", f"the same topic and field for two accelerometers: {dup}")
+        kinds = dict(zip(self.sensor_topics, self.sensor_types))
+        for t, kind in zip(self.accel_topics, self.accel_types):
+            other = kinds.setdefault(t, kind)
+            if other != kind:
+                raise ConfigError("accel_types", f"topic {t} given two message types ({other}, {kind})")
+        if n:
+            try:
+                Geometry.from_axes(self.accel_axes, name="accel_axes")
+            except GeometryError as e:
+                msg = str(e)
+                raise ConfigError("accel_axes", msg.split(": ", 1)[1] if msg.startswith("accel_axes: ") else msg)
+        if any(len(row) != 3 for row in self.accel_positions):
+            raise ConfigError("accel_positions", "each position must have 3 components (x, y, z in m)")
+        pos = np.asarray(self.accel_positions, float).reshape(n, 3)
+        if not np.all(np.isfinite(pos)) or np.any(np.abs(pos) > MAX_LEVER_ARM):
+            raise ConfigError("accel_positions", f"must be finite and within {MAX_LEVER_ARM:g} m of the body "
+                              f"origin, got {pos.ravel().tolist()}")
+        for name, unit in (("accel_noise_std", "m/s^2 (0 = estimate)"), ("accel_quantization", "m/s^2 per LSB")):
+            v = np.asarray(getattr(self, name), float)
+            if not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ConfigError(name, f"must be finite and >= 0 {unit}, got {list(getattr(self, name))}")
+        v = self.accel_saturation_limit
+        if not math.isfinite(v) or v < 0:
+            raise ConfigError("accel_saturation_limit", f"must be finite and >= 0 m/s^2 (0 = off), got {v}")
+        if n and np.any(np.asarray(self.accel_noise_std) == 0) and self.calibration_time <= 0:
+            raise ConfigError("accel_noise_std", "0 (estimate from data) needs calibration_time > 0")
+        if n:  # the design fault as for the gyros (see __post_init__)
+            sig = np.asarray(self.accel_noise_std, float)
+            sig = np.where(sig > 0, sig, 1.0) if np.all(sig == 0) else np.where(sig > 0, sig, sig[sig > 0].min())
+            g = self.accel_geometry()
+            alpha = float(np.min(self.design_fault_ratio * sig * np.diag(g.projector) / g.parity_std(sig)))
+            if alpha <= MIN_ALPHA:
+                raise ConfigError("design_fault_ratio", f"too small for the accelerometers: a1/sigma_p = "
+                                  f"{alpha:.3f} <= {MIN_ALPHA:.3f}")
+        if n and self.false_alarm_mtbf > MAX_TARGET_ARL / (n * self.sample_rate):
+            raise ConfigError("false_alarm_mtbf", f"must be at most {MAX_TARGET_ARL / (n * self.sample_rate):.4g} s "
+                              f"with {n} accelerometers (n x mtbf x sample_rate <= {MAX_TARGET_ARL:.0e})")
+
     # ---------------------------------------------------------------- derived
     @property
     def m(self) -> int:
@@ -348,9 +437,10 @@ class FdiConfig:
         return np.asarray(self.noise_std, float)
 
     def devices(self) -> tuple[tuple[int, ...], tuple[str, ...]]:
-        """Device index per sensor (channels sharing a topic are one IMU, in order of first
-        appearance) and the device names (``device_names``, else the topics)."""
-        order = list(dict.fromkeys(self.sensor_topics))
+        """Device index per gyro (channels sharing a topic are one IMU, in order of first
+        appearance over the gyro then the accelerometer topics) and the device names
+        (``device_names``, else the topics), all devices."""
+        order = list(dict.fromkeys(self.sensor_topics + self.accel_topics))
         index = tuple(order.index(t) for t in self.sensor_topics)
         names = tuple(self.device_names) if self.device_names else tuple(order)
         return index, names
@@ -393,9 +483,64 @@ class FdiConfig:
             tracking_time=self.tracking_time,
             motion_model=self.motion_model,
             devices=self.devices()[0],
-            device_names=self.devices()[1],
+            device_names=self.devices()[1][: max(self.devices()[0]) + 1],
             isolation_scope=self.isolation_scope,
             cascade_window=self.cascade_window,
+        )
+        kw.update(overrides)
+        return MonitorConfig(**kw)
+
+    # accelerometers (issue 10)
+    @property
+    def n_accel(self) -> int:
+        return len(self.accel_names)
+
+    def accel_geometry(self) -> Geometry:
+        return Geometry.from_axes(self.accel_axes, name="accel_axes")
+
+    def accel_positions_array(self) -> np.ndarray:
+        """(n, 3) m, body frame."""
+        return np.asarray(self.accel_positions, float).reshape(self.n_accel, 3)
+
+    def accel_devices(self) -> tuple[int, ...]:
+        """Device index per accelerometer, in the numbering of :meth:`devices` (an
+        accelerometer on a gyro's topic is that gyro's device)."""
+        order = list(dict.fromkeys(self.sensor_topics + self.accel_topics))
+        return tuple(order.index(t) for t in self.accel_topics)
+
+    def accel_monitor_config(self, **overrides: Any):
+        """The MonitorConfig of the accelerometers' Monitor (None without them): the gyros'
+        settings with the accelerometers' channels, noise, quantization and the
+        specific-force constants of ACCEL_* (priors, stand-in noise, PX4 thresholds)."""
+        if not self.n_accel:
+            return None
+        from .core.monitor import MonitorConfig
+
+        index = self.accel_devices()
+        det = dataclasses.replace(self.detector_params(), px4_rate_threshold=ACCEL_PX4_THRESHOLDS[0],
+                                  px4_angle_threshold=ACCEL_PX4_THRESHOLDS[1])
+        kw: dict[str, Any] = dict(
+            names=self.accel_names,
+            noise_std=np.asarray(self.accel_noise_std, float),
+            sample_rate=self.sample_rate,
+            calibration_time=self.calibration_time,
+            compensation=self.compensation,
+            detector=det,
+            kalman=KalmanConfig(tau=self.kf_tau, x_std=self.kf_x_std, bias_std=ACCEL_KF_BIAS_STD,
+                                bias_walk=0.0),
+            sensor_timeout=self.sensor_timeout,
+            error_std=(self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
+            max_consecutive_invalid=self.max_consecutive_invalid,
+            quantization=np.asarray(self.accel_quantization, float),
+            tracking_time=self.tracking_time,
+            motion_model=self.motion_model,
+            devices=index,
+            device_names=self.devices()[1][: max(index) + 1],
+            isolation_scope=self.isolation_scope,
+            cascade_window=self.cascade_window,
+            noise_unknown=ACCEL_NOISE_UNKNOWN,
+            motion_budget=ACCEL_MOTION_BUDGET,
+            kind="accel",
         )
         kw.update(overrides)
         return MonitorConfig(**kw)
@@ -406,7 +551,7 @@ class FdiConfig:
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "sensor_axes":
+            if f.name in ("sensor_axes", "accel_axes", "accel_positions"):
                 v = [float(x) for row in v for x in row]
             elif isinstance(v, tuple):
                 v = list(v)
@@ -429,10 +574,73 @@ for _f in fields(FdiConfig):
         _SPEC[_f.name] = "per_sensor_str"
     elif _f.name in ("noise_std", "quantization"):
         _SPEC[_f.name] = "per_sensor_float"
-    elif _f.name in ("sensor_names", "sensor_topics", "device_names"):
+    elif _f.name in ("sensor_names", "sensor_topics", "device_names", "accel_names"):
         _SPEC[_f.name] = "str_list"
+    elif _f.name in ("accel_topics", "accel_types", "accel_fields"):
+        _SPEC[_f.name] = "per_accel_str"
+    elif _f.name in ("accel_noise_std", "accel_quantization"):
+        _SPEC[_f.name] = "per_accel_float"
+    elif _f.name in ("accel_axes", "accel_positions"):
+        _SPEC[_f.name] = "accel_rows"
     else:
         _SPEC[_f.name] = {"float": float, "int": int, "bool": bool, "str": str}[_f.type]
+
+
+# -- accelerometers (issue 10) ---------------------------------------------------------
+ACCEL_TYPES = ("imu", "vector3_stamped")
+#: m/s^2, prior std of an accelerometer's bias in the KF (consumer MEMS zero-g offsets are
+#: up to 80-150 mg; the gyros' kf_bias_std is in rad/s); its random walk is 0
+ACCEL_KF_BIAS_STD = 1.5
+#: m/s^2, the accelerometers' bias in the fused specific force's error budget (1 mg)
+ACCEL_BIAS_STD = 0.0098
+#: m/s^2, stand-in noise before the first estimate (fused covariance only)
+ACCEL_NOISE_UNKNOWN = 0.05
+#: PX4's accelerometer thresholds for method px4 (EKF2_SEL_IMU_ACC m/s^2, EKF2_SEL_IMU_VEL m/s)
+ACCEL_PX4_THRESHOLDS = (1.0, 0.5)
+#: the motion-aware variance's budget for specific force: relative error, s of |f_dot|
+ACCEL_MOTION_BUDGET = (0.1, 2e-3)
+#: m: an accelerometer further than this from the body origin is a unit mistake (mm?)
+MAX_LEVER_ARM = 100.0
+
+
+def _per_accel(name: str, v: Any, n: int, kind: str) -> tuple:
+    """An accelerometer parameter from YAML / ROS: strings or doubles 1|n, rows double[3n]."""
+    if kind == "per_accel_str" and name == "accel_topics":
+        if v is None:
+            return ()
+        return tuple(_scalar(f"{name}[{i}]", x, str) for i, x in enumerate(_as_list(name, v)))
+    if kind == "accel_rows":
+        raw = [] if v is None else _as_list(name, v)
+        if raw and all(isinstance(r, (list, tuple, np.ndarray)) for r in raw):
+            if any(len(r) != 3 for r in raw):
+                raise ConfigError(name, "each row must have 3 components")
+            raw = [x for r in raw for x in r]
+        flat = [_scalar(name, x, float) for x in raw]
+        if len(flat) != 3 * n:
+            raise ConfigError(name, f"{len(flat)} values for {n} accelerometers: expected {3 * n} (double[3n])")
+        return tuple(tuple(flat[i: i + 3]) for i in range(0, len(flat), 3))
+    vals = [] if v is None else (_as_list(name, v) if isinstance(v, (list, tuple, np.ndarray)) else [v])
+    vals = [_scalar(name, x, str if kind == "per_accel_str" else float) for x in vals]
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise ConfigError(name, f"{len(vals)} entries: expected 1 or {n} (one per accelerometer)")
+    return tuple(vals)
+
+
+def _accel_defaults(out: dict[str, Any], n: int) -> dict[str, Any]:
+    """Missing accelerometer parameters: topics /accels/<name> (as the gyros' /gyros/<name>),
+    imu, x, noise 0 (estimate), quantization 0; axes and positions have no default
+    (FdiConfig._check_accel requires them)."""
+    names = out.get("accel_names", ())
+    d: dict[str, Any] = {}
+    if "accel_topics" not in out:
+        d["accel_topics"] = tuple(f"/accels/{a}" for a in names)
+    for name, value in (("accel_types", "imu"), ("accel_fields", "x"), ("accel_noise_std", 0.0),
+                        ("accel_quantization", 0.0)):
+        if name not in out:
+            d[name] = (value,) * n
+    return d
 
 
 def unknown_parameters_error(unknown) -> ConfigError:

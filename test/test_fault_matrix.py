@@ -225,6 +225,17 @@ BAD_PARAMETERS = [
     ("cascade_window", float("nan")),
     ("calibration_file", 5),
     ("calibration_max_age", -1.0),
+    # accelerometers (issue 10): alone, with no accel_names, a list of another count
+    ("accel_names", ["a1", "a2"]),  # fewer than 4
+    ("accel_names", ["gyro_1", "a2", "a3", "a4"]),  # a gyro's name
+    ("accel_topics", ["/a"]),
+    ("accel_types", ["imu", "imu"]),
+    ("accel_fields", ["x", "y"]),
+    ("accel_axes", [1.0, 0.0, 0.0]),
+    ("accel_positions", [0.0, 0.0, 0.0]),
+    ("accel_noise_std", [0.1, 0.1]),
+    ("accel_quantization", [0.1, 0.1]),
+    ("accel_saturation_limit", -1.0),
     ("no_such_parameter", 1.0),
     ("sampel_rate", 100.0),  # a typo: refused, not silently ignored (issue 11)
     # ranges (issue 11): beyond them the node misbehaves

@@ -46,7 +46,8 @@ max(wait, 3 T)):
 3. stamp equal to that sensor's previous stamp -> "duplicate"; smaller -> "out_of_order".
 4. stamp <= (reference of the last emitted set) + tol -> "late": it belongs to a set
    already emitted (or an older one); "rate" if the sensor is over-rate (rule 6).
-5. value non-finite -> "non_finite"; |value| >= saturation_limit (if > 0) ->
+5. value non-finite -> "non_finite"; |value| >= saturation_limit (if > 0; one for all
+   sensors or one per sensor: gyros and accelerometers in one set) ->
    "saturated". Both are counted as rejected *and* take their place in the set of that
    stamp with ``invalid`` set and the rate NaN, so the Monitor can count consecutive
    invalid samples; the value itself never goes anywhere.
@@ -125,7 +126,7 @@ class SampleSetAssembler:
         tolerance: float = 0.5,
         wait: float = 0.1,
         time_jump_threshold: float = 1.0,
-        saturation_limit: float = 0.0,
+        saturation_limit: float | Sequence[float] = 0.0,
         groups: Sequence[Hashable] | None = None,
         clock_isolation_time: float = 0.25,
     ) -> None:
@@ -139,8 +140,10 @@ class SampleSetAssembler:
             raise ValueError(f"wait: must be finite and >= 0, got {wait}")
         if not (math.isfinite(time_jump_threshold) and time_jump_threshold > 0):
             raise ValueError(f"time_jump_threshold: must be finite and > 0, got {time_jump_threshold}")
-        if not (math.isfinite(saturation_limit) and saturation_limit >= 0):
-            raise ValueError(f"saturation_limit: must be finite and >= 0, got {saturation_limit}")
+        limits = [float(v) for v in (saturation_limit if isinstance(saturation_limit, Sequence)
+                                      else [saturation_limit] * m)]
+        if len(limits) != m or not all(math.isfinite(v) and v >= 0 for v in limits):
+            raise ValueError(f"saturation_limit: must be one or {m} values, finite and >= 0, got {saturation_limit}")
         if not (math.isfinite(clock_isolation_time) and clock_isolation_time >= 0):
             raise ValueError(f"clock_isolation_time: must be finite and >= 0, got {clock_isolation_time}")
         if groups is not None and len(groups) != m:
@@ -155,7 +158,8 @@ class SampleSetAssembler:
         # half-width of the cached window (rule 2's fast path): it must not hide a step
         # back of time_jump_threshold either
         self._half = min(0.5 * self.window, 0.5 * self.time_jump_threshold)
-        self.saturation_limit = float(saturation_limit) if saturation_limit > 0 else math.inf
+        #: per sensor; inf = off
+        self.saturation_limit = [v if v > 0 else math.inf for v in limits]
         self.clock_isolation_time = float(clock_isolation_time)
         ids: dict = {}
         self._group = [ids.setdefault(g, len(ids)) for g in (groups if groups is not None else range(self.m))]
@@ -365,7 +369,7 @@ class SampleSetAssembler:
             value = float(value)
         except (TypeError, ValueError):
             value = math.nan
-        invalid = not math.isfinite(value) or abs(value) >= self.saturation_limit
+        invalid = not math.isfinite(value) or abs(value) >= self.saturation_limit[sensor]
         if invalid:
             self._reject(sensor, "non_finite" if not math.isfinite(value) else "saturated")
             value = math.nan

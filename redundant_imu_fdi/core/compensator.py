@@ -105,13 +105,15 @@ class Compensator:
             self.db += step
             self.b += step
 
-    def scale(self, w: np.ndarray, s2: float, skew: np.ndarray | None = None) -> np.ndarray:
-        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2 [+ skew]) (module docstring);
-        ``skew`` (m,): each sensor's (h_j . w_dot dt_j)^2 of unsynchronised stamps, carried
-        into the parity as sum_j V_ij^2 skew_j."""
+    def scale(self, w: np.ndarray, s2: float, extra: np.ndarray | None = None) -> np.ndarray:
+        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2 [+ extra]) (module docstring);
+        ``extra`` (m,): each sensor's variance beyond noise and model error, independent
+        between sensors, carried into the parity as sum_j V_ij^2 extra_j: the
+        (h_j . w_dot dt_j)^2 of unsynchronised stamps, and for accelerometers the variance
+        of their lever-arm compensation (core/lever_arm.py)."""
         var = self._sp2 + self._vii * s2
-        if skew is not None:
-            var = var + self._v2 @ skew
+        if extra is not None:
+            var = var + self._v2 @ extra
         if self.calibration_covariance:
             v4 = self._v4
             v4[:3] = w

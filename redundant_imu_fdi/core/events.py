@@ -31,3 +31,4 @@ class IsolationEvent:
     active_sensors: tuple[str, ...]
     capability: Capability
     device: str = ""  # the device (IMU) of the sensor; "" when not one sensor's
+    kind: str = "gyro"  # "gyro" or "accel": what sensor_index and sensor_name index (issue 10)

@@ -74,7 +74,7 @@ from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
 from .noise import calibrated_noise, noise_in_use, provisional_noise
-from .variance import MotionVariance
+from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
 __all__ = ["COMPENSATIONS", "EpochResult", "IsolationEvent", "Mode", "Monitor", "MonitorConfig",
            "Reason", "SCOPES"]
@@ -84,7 +84,8 @@ SCOPES = ("device", "channel")
 _RING = 1 << 16  # epochs of stamps kept for onset estimates
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
 LEARN_GATE = 0.25
-#: stand-in noise (rad/s) before the first estimate, for the fused covariance only
+#: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
+#: gyros' default of MonitorConfig.noise_unknown)
 _NOISE_UNKNOWN = 1e-3
 #: a configured noise off by more than this factor from the estimate is reported
 NOISE_WARN_RATIO = 2.0
@@ -102,7 +103,7 @@ class EpochResult:
     stamp: float
     mode: Mode
     processed: bool  # the epoch went through the KF / detector (all active sensors valid)
-    fused_rate: np.ndarray  # (3,) rad/s, NaN if < 3 usable sensors
+    fused_rate: np.ndarray  # (3,) sensor units (rad/s; m/s^2 for accelerometers), NaN if < 3 usable
     fused_covariance: np.ndarray  # (3, 3)
     parity: np.ndarray  # (m,) original sensor order, 0 if inactive, NaN if not computed
     modified_parity: np.ndarray
@@ -113,7 +114,10 @@ class EpochResult:
     present: np.ndarray  # (m,) bool: a valid sample this epoch
     events: tuple[IsolationEvent, ...] = ()
     calibrated: bool = False  # calibration ended at this epoch
-    motion_std: float = 0.0  # rad/s: sqrt of the model-error variance s^2(t) (core/variance.py)
+    motion_std: float = 0.0  # sensor units: sqrt of the model-error variance s^2(t) (core/variance.py)
+    #: the accelerometers' result of the same epoch (core/pipeline.py; None without them):
+    #: fused_rate is then the fused specific force at the body origin, m/s^2
+    accel: "EpochResult | None" = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,7 +126,7 @@ class MonitorConfig:
     parameters. ``isolate=False`` runs the statistics without acting on alarms."""
 
     names: tuple[str, ...]
-    noise_std: np.ndarray  # rad/s per sensor; 0 = estimate from data
+    noise_std: np.ndarray  # per sensor, sensor units (rad/s, m/s^2); 0 = estimate from data
     sample_rate: float
     calibration_time: float = 10.0
     compensation: str = "modified"
@@ -131,12 +135,12 @@ class MonitorConfig:
     sensor_timeout: float = 0.5
     max_consecutive_invalid: int = 25
     isolate: bool = True
-    #: (misalignment rad, scale factor, bias rad/s) std of the sensor errors left in the
+    #: (misalignment rad, scale factor, bias in sensor units) std of the sensor errors left in the
     #: fused rate (core/error_budget.py); (0, 0, 0) = noise only.
     error_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     #: scale the modified parity by its calibrated uncertainty (core/compensator.py)
     calibration_covariance: bool = True
-    #: rad/s per LSB per sensor (0 = unknown): floor of the noise estimate (LSB / sqrt 12)
+    #: sensor units per LSB per sensor (0 = unknown): floor of the noise estimate (LSB / sqrt 12)
     quantization: np.ndarray | float = 0.0
     #: s, bandwidth of the tracking of X and b after calibration; 0 = frozen (the paper)
     tracking_time: float = 0.0
@@ -148,6 +152,14 @@ class MonitorConfig:
     isolation_scope: str = "device"
     #: s: an alarm on another device this soon after an isolation is a cascade
     cascade_window: float = 1.0
+    #: sensor units: stand-in noise before the first estimate (fused covariance only);
+    #: rad/s for gyros, m/s^2 for accelerometers
+    noise_unknown: float = _NOISE_UNKNOWN
+    #: the motion-aware variance's error budget (core/variance.py): (relative error of the
+    #: fused value, s of its rate of change); unit-free, the same form for any sensor
+    motion_budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL)
+    #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
+    kind: str = "gyro"
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -166,6 +178,13 @@ class MonitorConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v}")
+        if self.kind not in ("gyro", "accel"):
+            raise ValueError(f"kind: {self.kind!r} is not one of gyro, accel")
+        if not (math.isfinite(self.noise_unknown) and self.noise_unknown > 0):
+            raise ValueError(f"noise_unknown: must be finite and > 0, got {self.noise_unknown}")
+        if len(self.motion_budget) != 2 or not all(math.isfinite(v) and v >= 0 for v in self.motion_budget):
+            raise ValueError(f"motion_budget: expected 2 finite values >= 0, got {self.motion_budget}")
+        object.__setattr__(self, "motion_budget", tuple(float(v) for v in self.motion_budget))
         for name in ("calibration_time", "tracking_time", "cascade_window"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -239,7 +258,7 @@ class Monitor:
         self._budget = any(v > 0 for v in config.error_std)
         self._dt = 1.0 / config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
-        self._motion = MotionVariance(self._dt)
+        self._motion = MotionVariance(self._dt, budget=config.motion_budget)
         self._guard = CascadeGuard(config.cascade_window)
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
         self._zeros = _readonly(np.zeros(self.m))
@@ -294,7 +313,7 @@ class Monitor:
         self._calib_p: list[np.ndarray] = []
         self._calib_w: list[np.ndarray] = []
         self._warm: list[np.ndarray] = []
-        self._noise = np.where(self._configured_noise > 0, self._configured_noise, _NOISE_UNKNOWN)
+        self._noise = np.where(self._configured_noise > 0, self._configured_noise, self.config.noise_unknown)
         self._noise_known = bool(np.all(self._configured_noise > 0))
         self._motion.reset_envelope()
         self._kf = None
@@ -342,12 +361,12 @@ class Monitor:
 
     @property
     def noise_std(self) -> np.ndarray:
-        """Noise the test runs on (rad/s): configured, or estimated at calibration."""
+        """Noise the test runs on (sensor units): configured, or estimated at calibration."""
         return self._noise.copy()
 
     @property
     def motion_coefficients(self) -> tuple[float, float]:
-        """Learned (c_w, c_a) of the variance model: rad/s per rad/s, s."""
+        """Learned (c_w, c_a) of the variance model: sensor units per sensor unit, s."""
         c = self._motion.coef
         return float(math.sqrt(c[0])), float(math.sqrt(c[1]))
 
@@ -548,6 +567,19 @@ class Monitor:
         return self._isolate([index], Reason(reason), float(stamp), [llr],
                              float(stamp if onset is None else onset))[0]
 
+    def isolate_group(self, indices, reason: str, stamp: float, onset: float | None = None) -> list[IsolationEvent]:
+        """:meth:`isolate` for several sensors at once (one reconfiguration): those still
+        active, in the order given; [] if none is (core.pipeline: a device isolated by
+        the other Monitor)."""
+        group = [int(i) for i in indices]
+        if any(not 0 <= i < self.m for i in group):
+            raise ValueError(f"indices: {group} are not all sensors (0..{self.m - 1})")
+        group = [i for i in group if self._active[i]]
+        if not group:
+            return []
+        llrs = [self._llr_of(i) for i in group]
+        return self._isolate(group, Reason(reason), float(stamp), llrs, float(stamp if onset is None else onset))
+
     def _llr_of(self, index: int) -> float:
         if self._state is None:
             return math.nan
@@ -562,7 +594,7 @@ class Monitor:
         return [IsolationEvent(
             stamp=stamp, sensor_index=i, sensor_name=self.names[i], reason=reason, llr=llr,
             threshold=threshold, onset_stamp=onset, active_sensors=tuple(self.names[j] for j in self._idx),
-            capability=self._capability, device=self.device_names[self.devices[i]],
+            capability=self._capability, device=self.device_names[self.devices[i]], kind=self.config.kind,
         ) for i, llr in zip(indices, llrs)]
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
@@ -576,15 +608,22 @@ class Monitor:
         return IsolationEvent(
             stamp=stamp, sensor_index=-1, sensor_name="", reason=reason, llr=llr,
             threshold=self._threshold, onset_stamp=onset,
-            active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability)
+            active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability,
+            kind=self.config.kind)
 
     # ----------------------------------------------------------------- epoch
     def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None,
-               offsets: np.ndarray | None = None) -> EpochResult:
-        """One sample-set: ``rates`` (m,) rad/s, NaN where missing or invalid;
-        ``invalid`` (m,) marks samples that came with a bad value (see module doc);
-        ``offsets`` (m,) s, each sample's stamp minus ``stamp`` (unsynchronised devices,
-        issue 9 item 8): their error h_j . w_dot dt_j enters the test's variance."""
+               offsets: np.ndarray | None = None, variance: np.ndarray | None = None,
+               testable: bool = True) -> EpochResult:
+        """One sample-set: ``rates`` (m,) in sensor units (rad/s, m/s^2), NaN where missing
+        or invalid; ``invalid`` (m,) marks samples that came with a bad value (see module
+        doc); ``offsets`` (m,) s, each sample's stamp minus ``stamp`` (unsynchronised
+        devices, issue 9 item 8): their error h_j . w_dot dt_j enters the test's
+        variance; ``variance`` (m,) sensor units^2, each sample's own extra variance
+        (the accelerometers' lever-arm compensation), into the test's variance the same
+        way. ``testable`` False: the samples count as received for the sensors' health
+        (no timeout, nothing invalid) but the epoch is not processed: statistics held,
+        parity and fused value NaN (the accelerometers while no fused gyro rate exists)."""
         cfg = self.config
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)
@@ -598,6 +637,8 @@ class Monitor:
                 events += self._isolate([i], reason, stamp, [self._llr_of(i)], stamp)
         active = self._active
         self._just_calibrated = False
+        if not testable:
+            return self._held(stamp, valid, events)
 
         idx = self._idx
         if self._full:
@@ -652,6 +693,9 @@ class Monitor:
             if offsets is not None and prev is not None and dt > 0:
                 off = offsets if self._full else offsets[idx]
                 skew = (self._axes_act @ ((fused - prev) / dt) * off) ** 2
+            if variance is not None:
+                own = variance if self._full else variance[idx]
+                skew = own if skew is None else skew + own
             ps_test = ps * self._comp.scale(fused, s2, skew) if (cfg.calibration_covariance or cfg.motion_model
                                                                   or skew is not None) else ps
         elif comp == "none":
@@ -680,6 +724,20 @@ class Monitor:
         return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=ctrl,
                            llr=llr, active=self._active.copy(), events=tuple(events),
                            motion_std=math.sqrt(s2), **base)
+
+    def _held(self, stamp: float, valid: np.ndarray, events: list[IsolationEvent]) -> EpochResult:
+        """An epoch not processed (``testable`` False): statistics held, nothing NaN-free to
+        publish; the next processed epoch does not difference against the last one."""
+        llr = np.zeros(self.m)
+        if self._mode not in (Mode.CALIBRATING, Mode.NO_FDI) and self._state is not None:
+            llr[self._idx] = self._det.statistic(self._state)
+        self._prev_fused = None
+        self._motion.forget_rate()
+        n = self._nan_m
+        return EpochResult(stamp=stamp, mode=self._mode, processed=False, fused_rate=self._nan3,
+                           fused_covariance=self._nan33, parity=n, modified_parity=n, controlled_parity=n,
+                           llr=llr, threshold=self._threshold, active=self._active.copy(), present=valid,
+                           events=tuple(events))
 
     def _decide(self, det, state, stat: np.ndarray, threshold: float, idx: np.ndarray, k: int,
                 stamp: float) -> list[IsolationEvent]:

@@ -23,6 +23,22 @@ without the sample of an active sensor (lost in transport, late, or not come whe
 sync_wait ran out; an invalid sample is counted as rejected instead), ``missing_sets`` =
 sets of which no sample came at all, from the gaps of more than 1.5 periods between
 consecutive set stamps (not across a time jump).
+
+Accelerometers (issue 10; none configured = exactly the gyros-only path): channels
+0..m-1 are the gyros, m..m+n-1 the accelerometers, in one assembler (a topic's gyro and
+accelerometer channels share a clock: one voter; each channel its own saturation limit).
+Per set the gyros go first; their fused rate w (and covariance, and motion_std) gives the
+lever-arm compensation of the accelerometers (core/lever_arm.py), whose compensated
+specific forces go through a second Monitor, the same algorithm, with the compensation's
+variance as each channel's extra variance. Its result is ``EpochResult.accel`` of the
+gyros' result. No fused rate (fewer than 3 gyros valid, e.g. saturated in a fast turn),
+or no w_dot yet (first epoch, after a gap): that accelerometer epoch is held
+(``testable`` False: its statistics held, its samples still count as received).
+Devices, under isolation_scope device: a device all of whose channels one Monitor has
+isolated is isolated in the other too, with the event's reason, stamp and onset, its
+events on that Monitor's result of the same epoch (gyros first, then accelerometers;
+an accelerometer isolation reaches the gyros in the same epoch's result). Clock
+isolations (the assembler) cover every channel of the voter, in both.
 """
 from __future__ import annotations
 
@@ -33,21 +49,37 @@ import numpy as np
 
 from ..config import FdiConfig
 from .assembly import SampleSet, SampleSetAssembler
+from .events import IsolationEvent
+from .lever_arm import LeverArm
 from .monitor import EpochResult, Monitor
 
 
 class FdiPipeline:
     """Assembler + Monitor configured from an :class:`FdiConfig`."""
 
-    def __init__(self, config: FdiConfig, **monitor_overrides) -> None:
+    def __init__(self, config: FdiConfig, accel_overrides: dict | None = None, **monitor_overrides) -> None:
         self.config = config
+        m, n = config.m, config.n_accel
         self.assembler = SampleSetAssembler(
-            config.m, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
-            time_jump_threshold=config.time_jump_threshold, saturation_limit=config.saturation_limit,
+            m + n, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
+            time_jump_threshold=config.time_jump_threshold,
+            saturation_limit=(config.saturation_limit if not n else
+                              [config.saturation_limit] * m + [config.accel_saturation_limit] * n),
             groups=stamp_groups(config),
             clock_isolation_time=0.5 * config.sensor_timeout,
         )
         self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
+        #: the accelerometers' Monitor (None without accelerometers)
+        self.accel_monitor: Monitor | None = None
+        self._m, self._n = m, n
+        if n:
+            self.accel_monitor = Monitor(config.accel_geometry(),
+                                         config.accel_monitor_config(**(accel_overrides or {})))
+            self.lever_arm = LeverArm(self.accel_monitor.geometry0.axes, config.accel_positions_array(),
+                                      config.sample_rate)
+            self._model_cov: dict[int, np.ndarray] = {}
+            self._gyro_s = 0.0
+            self._calibrated = [False, False]
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
         self.incomplete_sets = 0
         self.missing_sets = 0
@@ -58,6 +90,8 @@ class FdiPipeline:
         self.on_calibrated = None
 
     def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
+        if self._n:
+            return self._run_with_accel(sets)
         mon = self.monitor
         out = []
         for s in sets:
@@ -86,11 +120,105 @@ class FdiPipeline:
         events = []
         for sensors, _, onset in self._clock_alarms:
             for i in sensors:
+                if i >= self._m:
+                    continue
                 ev = self.monitor.isolate(i, "clock", stamp, onset=min(onset, stamp))
                 if ev is not None:
                     events.append(ev)
-        self._clock_alarms.clear()
+        if not self._n:
+            self._clock_alarms.clear()
         return tuple(events)
+
+    # ------------------------------------------------------------- accelerometers
+    def _run_with_accel(self, sets: list[SampleSet]) -> list[EpochResult]:
+        """_run with accelerometers (module docstring)."""
+        mon, acc, m = self.monitor, self.accel_monitor, self._m
+        out = []
+        for s in sets:
+            if s.time_jump:
+                mon.notify_time_jump()
+                acc.notify_time_jump()
+                self.lever_arm.reset()
+                self._prev_stamp = math.nan
+            gap = (s.stamp - self._prev_stamp) * self._rate  # in periods; NaN at the start
+            if gap > 1.5:
+                self.missing_sets += int(round(gap)) - 1
+            self._prev_stamp = s.stamp
+            rates, invalid, off = s.rates, s.invalid, s.offsets
+            if (np.isnan(rates) & ~invalid & np.concatenate([mon.active, acc.active])).any():
+                self.incomplete_sets += 1
+            g_pre: list[IsolationEvent] = []
+            a_pre: list[IsolationEvent] = []
+            if self._clock_alarms:
+                g_pre = list(self._isolate_clock(s.stamp))
+                for sensors, _, onset in self._clock_alarms:
+                    a_pre += acc.isolate_group([i - m for i in sensors if i >= m], "clock", s.stamp,
+                                               onset=min(onset, s.stamp))
+                self._clock_alarms.clear()
+            rg = mon.update(s.stamp, rates[:m], invalid[:m], None if off is None else off[:m])
+            a_pre += self._couple(g_pre + list(rg.events), mon, acc)
+            ra = self._accel_epoch(s, rg)
+            if a_pre:
+                ra = dataclasses.replace(ra, events=tuple(a_pre) + ra.events, active=acc.active)
+            g_post = self._couple(a_pre + list(ra.events), acc, mon)
+            rg = dataclasses.replace(rg, events=tuple(g_pre) + rg.events + tuple(g_post),
+                                     active=mon.active if g_post else rg.active, accel=ra)
+            out.append(rg)
+            if rg.calibrated or ra.calibrated:
+                self._calibrated[0] |= rg.calibrated
+                self._calibrated[1] |= ra.calibrated
+                if all(self._calibrated) and self.on_calibrated is not None:
+                    self.on_calibrated(rg.stamp)
+        return out
+
+    def _accel_epoch(self, s: SampleSet, rg: EpochResult) -> EpochResult:
+        """The accelerometers of set ``s``, compensated with the gyros' result ``rg``."""
+        acc, m = self.accel_monitor, self._m
+        f, inv = s.rates[m:], s.invalid[m:]
+        off = None if s.offsets is None else s.offsets[m:]
+        if rg.processed:
+            self._gyro_s = rg.motion_std
+        w = rg.fused_rate
+        step = None
+        if np.isfinite(w).all():
+            step = self.lever_arm.step(s.stamp, w, rg.fused_covariance, self._model_covariance())
+        else:
+            self.lever_arm.reset()
+        if step is None:
+            return acc.update(s.stamp, f, inv, off, testable=False)
+        c, var = step
+        return acc.update(s.stamp, f - c, inv, off, variance=var)
+
+    def _model_covariance(self) -> np.ndarray | None:
+        """s_g^2 (H^T H)^-1: the gyros' model error (motion_std per gyro) in their fused rate."""
+        g = self.monitor.geometry
+        if g is None or self._gyro_s <= 0:
+            return None
+        key = id(g)
+        hth = self._model_cov.get(key)
+        if hth is None:
+            if len(self._model_cov) > 64:
+                self._model_cov.clear()
+            hth = self._model_cov[key] = g.pinv @ g.pinv.T
+        return self._gyro_s**2 * hth
+
+    def _couple(self, events, src: Monitor, dst: Monitor) -> list[IsolationEvent]:
+        """Device scope: each device of ``events`` left with no active channel in ``src`` is
+        isolated in ``dst`` too (same reason, stamp and onset)."""
+        if self.config.isolation_scope != "device" or not events:
+            return []
+        out: list[IsolationEvent] = []
+        done: set[int] = set()
+        active = src.active
+        for ev in events:
+            if ev.sensor_index < 0 or ev.kind != src.config.kind:
+                continue
+            d = int(src.devices[ev.sensor_index])
+            if d in done or active[src.devices == d].any():
+                continue
+            done.add(d)
+            out += dst.isolate_group(np.flatnonzero(dst.devices == d), ev.reason, ev.stamp, ev.onset_stamp)
+        return out
 
     def push(self, sensor: int, stamp: float, value: float) -> list[EpochResult]:
         """One sample of sensor ``sensor`` (index in config order); the epochs it completed."""
@@ -105,8 +233,59 @@ class FdiPipeline:
         """Re-admit all sensors and calibrate again (the node's ~/reset); a sensor whose
         clock is still off is isolated again after the clock isolation time."""
         self.monitor.reset()
+        if self._n:
+            self.accel_monitor.reset()
+            self.lever_arm.reset()
+            self._calibrated = [False, False]
         self._clock_alarms.clear()
         self.assembler.rearm()
+
+    def recalibrate(self) -> None:
+        """Calibrate again with the sensors active now, gyros and accelerometers (~/calibrate)."""
+        self.monitor.recalibrate()
+        if self._n:
+            self.accel_monitor.recalibrate()
+            self._calibrated = [False, False]
+
+    # ------------------------------------------------------- stored calibration
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The gyros' names: with :attr:`geometry0`, what calibration_file checks the stored
+        calibration against (the accelerometers' part carries its own digest)."""
+        return self.monitor.names
+
+    @property
+    def geometry0(self):
+        return self.monitor.geometry0
+
+    def calibration_state(self) -> dict | None:
+        """Monitor.calibration_state() of the gyros; with accelerometers, theirs (with their
+        positions) under ``accel``, and None until both have calibrated."""
+        state = self.monitor.calibration_state()
+        if state is None or not self._n:
+            return state
+        a = self.accel_monitor.calibration_state()
+        if a is None:
+            return None
+        a["positions"] = self.config.accel_positions_array().tolist()
+        return {**state, "accel": a}
+
+    def load_calibration(self, state: dict) -> None:
+        """Both Monitors from :meth:`calibration_state`'s form; a gyros-only file (no
+        ``accel``) loads into a gyros-only pipeline. Raises ValueError naming the mismatch."""
+        accel = state.get("accel")
+        if (accel is None) != (not self._n):
+            raise ValueError("calibration does not match: " + (
+                "it holds no accelerometers, accel_names are configured" if accel is None
+                else "it holds accelerometers, none are configured"))
+        if accel is not None:
+            pos = np.asarray(accel.get("positions", []), float)
+            if pos.shape != (self._n, 3) or not np.allclose(pos, self.config.accel_positions_array(), atol=1e-6):
+                raise ValueError("calibration does not match the accelerometers' positions")
+            self.accel_monitor.load_calibration({k: v for k, v in accel.items() if k != "positions"})
+            self._calibrated = [True, True]
+            self.lever_arm.reset()
+        self.monitor.load_calibration({k: v for k, v in state.items() if k != "accel"})
 
     # counters
     @property
@@ -131,7 +310,9 @@ class FdiPipeline:
 
 
 def stamp_groups(config: FdiConfig) -> list[tuple]:
-    """One key per sensor, equal for sensors whose stamps come from one clock: the
-    channels of one stamped topic. Float64 sensors are stamped on arrival, one by one."""
-    return [(t, k) if k != "float64" else ("float64", i)
-            for i, (t, k) in enumerate(zip(config.sensor_topics, config.sensor_types))]
+    """One key per channel (gyros, then accelerometers), equal for channels whose stamps
+    come from one clock: the channels of one stamped topic. Float64 sensors are stamped on
+    arrival, one by one."""
+    topics = config.sensor_topics + config.accel_topics
+    kinds = config.sensor_types + config.accel_types
+    return [(t, k) if k != "float64" else ("float64", i) for i, (t, k) in enumerate(zip(topics, kinds))]

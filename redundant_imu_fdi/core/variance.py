@@ -53,8 +53,9 @@ class MotionVariance:
     """s^2(t) of the module docstring for the active geometry."""
 
     def __init__(self, dt: float, release_time: float = 1.0, learn_time: float = 600.0,
-                 quantile: float = 1.0 - 1e-4) -> None:
+                 quantile: float = 1.0 - 1e-4, budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL)) -> None:
         self.dt = float(dt)
+        self._budget2 = (float(budget[0]) ** 2, float(budget[1]) ** 2)
         self.release_time = float(release_time)
         self.learn_time = float(learn_time)
         self.quantile = float(quantile)
@@ -95,6 +96,10 @@ class MotionVariance:
         self._q_all = float(chi2.ppf(self.quantile, m - 3) / (m - 3)) if m > 3 else math.inf
         self._prev_rate = None
 
+    def forget_rate(self) -> None:
+        """The next epoch is not the one after the last (an epoch was skipped): no rate change."""
+        self._prev_rate = None
+
     def reset_envelope(self) -> None:
         self._env = 0.0
         self.s2 = 0.0
@@ -121,7 +126,7 @@ class MotionVariance:
             idx, inv, e0, dof, q = self._dev[int(self._dev_of[j])]
             pd = parity[idx]
             resid = energy - float(pd @ inv @ pd)
-        budget = BUDGET_RATE**2 * w2 + BUDGET_ACCEL**2 * acc2
+        budget = self._budget2[0] * w2 + self._budget2[1] * acc2
         if dof > 0:
             inst = max(0.0, resid - q * e0) / dof
             self.last_excess = (resid - e0) / dof

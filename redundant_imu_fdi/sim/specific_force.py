@@ -1,0 +1,208 @@
+"""Seeded simulator of redundant accelerometers on a turning, accelerating body (issue 10).
+
+Accelerometer k, axis a_k (body frame), at r_k (m, body frame) reads
+
+    m_k = (1 + sf_k)(a_k + da_k)^T f_k + b_k + fault_k + nu_k,   nu_k ~ N(0, sigma_k^2)
+    f_k = f_0 + w_dot x r_k + w x (w x r_k),   f_0 = a_0 - g_b
+
+the specific force at its place: f_0 at the body origin (a_0 the origin's acceleration in
+body axes, ``acceleration``; g_b gravity in body axes), plus the lever-arm terms of the
+rotation w(t) (the gyros' trajectory, so gyros and accelerometers see one motion).
+w_dot is the trajectory's derivative by a central difference of 1e-5 s (exact to
+~1e-10 relative for the smooth trajectories; a step in w, Table2 at 130 s, is a spike).
+Gravity in body axes follows the attitude: dg_b/dt = -w x g_b, integrated sample to
+sample by the exact rotation of the rate at the interval's midpoint, ``substeps`` per
+sample (the error is O((|w| dt)^3) per step), from g_b(t0) = -gravity * ``up`` (the body's
+``up`` axis against gravity: at rest f_0 = +gravity * up).
+
+Errors and faults are the gyro simulator's (sim/sensors.py, sim/faults.py) in m/s^2:
+a bias fault of size F is F * sigma of that accelerometer. Randomness as in
+sim/simulator.py: one seed split into streams for errors, noise and each fault.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.lever_arm import specific_force
+from redundant_imu_fdi.sim.faults import Fault, FaultError
+from redundant_imu_fdi.sim.sensors import SensorErrors, no_errors, table1_errors
+from redundant_imu_fdi.sim.simulator import _span
+from redundant_imu_fdi.sim.trajectory import Trajectory
+
+GRAVITY = 9.80665  # m/s^2
+_H = 1e-5  # s, step of the trajectory's derivative
+
+
+@dataclass(frozen=True, eq=False)
+class AccelSimResult:
+    """One simulated run of n_acc accelerometers (``measurements`` NaN where missing)."""
+
+    t: np.ndarray  # (n,) s
+    true_rate: np.ndarray  # (n, 3) rad/s
+    true_rate_dot: np.ndarray  # (n, 3) rad/s^2
+    specific_force: np.ndarray  # (n, 3) m/s^2 at the body origin (f_0)
+    gravity_body: np.ndarray  # (n, 3) m/s^2, gravity in body axes
+    measurements: np.ndarray  # (n, n_acc) m/s^2
+    missing: np.ndarray  # (n, n_acc) bool
+    geometry: Geometry
+    positions: np.ndarray  # (n_acc, 3) m
+    noise_std: np.ndarray  # (n_acc,) m/s^2
+    sample_rate: float
+    faults: tuple[Fault, ...]
+    errors: SensorErrors
+    seed: int | None = 0
+
+    @property
+    def m(self) -> int:
+        return int(self.measurements.shape[1])
+
+
+def rate_derivative(trajectory: Trajectory, t: np.ndarray) -> np.ndarray:
+    """(n, 3) rad/s^2: central difference of the trajectory's rate, step 1e-5 s."""
+    return (np.asarray(trajectory.rate(t + _H)) - np.asarray(trajectory.rate(t - _H))) / (2.0 * _H)
+
+
+def gravity_in_body(trajectory: Trajectory, t: np.ndarray, gravity: float = GRAVITY,
+                    up: Sequence[float] = (0.0, 0.0, 1.0), substeps: int = 4) -> np.ndarray:
+    """(n, 3) gravity in body axes along the attitude the rate turns (module docstring)."""
+    u = np.asarray(up, float)
+    u = u / np.linalg.norm(u)
+    n = t.shape[0]
+    out = np.empty((n, 3))
+    g = -gravity * u
+    out[0] = g
+    if n == 1:
+        return out
+    # midpoints of every substep, rates at once
+    frac = (np.arange(substeps) + 0.5) / substeps
+    tm = t[:-1, None] + np.diff(t)[:, None] * frac[None, :]
+    wm = np.asarray(trajectory.rate(tm.ravel())).reshape(n - 1, substeps, 3)
+    h = (np.diff(t) / substeps)[:, None, None]
+    # body-frame vector of a fixed world vector: g <- R(-w h) g, Rodrigues
+    theta = wm * h
+    for k in range(n - 1):
+        for j in range(substeps):
+            th = theta[k, j]
+            a = math.sqrt(th @ th)
+            if a > 0.0:
+                kx = th / a
+                c, s = math.cos(a), math.sin(a)
+                g = g * c - np.cross(kx, g) * s + kx * (kx @ g) * (1.0 - c)
+        out[k + 1] = g
+    return out
+
+
+def simulate_accel(
+    geometry: Geometry | Sequence[Sequence[float]] | np.ndarray,
+    positions: Sequence[Sequence[float]] | np.ndarray,
+    duration: float,
+    sample_rate: float = 50.0,
+    trajectory: Trajectory | None = None,
+    acceleration: Trajectory | None = None,
+    noise_std: float | Sequence[float] | np.ndarray = 0.02,
+    errors: str | SensorErrors | None = None,
+    faults: Sequence[Fault] = (),
+    seed: int = 0,
+    t0: float = 0.0,
+    gravity: float = GRAVITY,
+    up: Sequence[float] = (0.0, 0.0, 1.0),
+    substeps: int = 4,
+) -> AccelSimResult:
+    """Simulate ``round(duration * sample_rate)`` samples at t0 + k / sample_rate.
+
+    ``trajectory``: the rotation (rate(t), rad/s; default at rest), shared with the gyros'
+    :func:`simulate`; ``acceleration``: the origin's acceleration in body axes (anything
+    with ``rate(t) -> (..., 3)`` in m/s^2, e.g. SmoothRandom; default none). ``errors``:
+    None (ideal), "table1" (the gyros' Table 1 factors, bias 0: use SensorErrors for
+    accelerometer-sized ones) or a SensorErrors in m/s^2. Faults compose as in
+    :func:`simulate` (scale, noise, bias/ramp/spikes, stuck, nan, dropout)."""
+    from redundant_imu_fdi.sim.trajectory import ConstantRate
+
+    if not isinstance(geometry, Geometry):
+        geometry = Geometry.from_axes(geometry, name="accel_axes")
+    m = geometry.m
+    pos = np.asarray(positions, float)
+    if pos.shape != (m, 3) or not np.all(np.isfinite(pos)):
+        raise ValueError(f"positions: expected ({m}, 3) finite values (m), got shape {pos.shape}")
+    for name, v in (("duration", duration), ("sample_rate", sample_rate), ("gravity", gravity + 1.0)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+    n = int(round(duration * sample_rate))
+    if n < 1:
+        raise ValueError(f"duration: {duration} s at {sample_rate} Hz gives no sample")
+    sigma = np.asarray(noise_std, dtype=float)
+    if sigma.ndim == 0:
+        sigma = np.full(m, float(sigma))
+    if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
+        raise ValueError(f"noise_std: expected one or {m} finite values >= 0, got {noise_std!r}")
+    faults = tuple(faults)
+    for j, f in enumerate(faults):
+        if not isinstance(f, Fault):
+            raise FaultError(f"faults: item {j} is not a Fault: {f!r}")
+        if f.sensor >= m:
+            raise FaultError(f"sensor: fault {j} names accelerometer {f.sensor}, only {m} (0..{m - 1})")
+    trajectory = ConstantRate() if trajectory is None else trajectory
+
+    err_rng, noise_rng, fault_root = np.random.default_rng(seed).spawn(3)
+    fault_rngs = fault_root.spawn(len(faults))
+    if isinstance(errors, SensorErrors):
+        if errors.m != m:
+            raise ValueError(f"errors: SensorErrors for {errors.m} sensors, geometry has {m}")
+    elif errors is None:
+        errors = no_errors(m)
+    elif errors == "table1":
+        errors = table1_errors(geometry, err_rng, bias=0.0)
+    else:
+        raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
+
+    t = t0 + np.arange(n) / sample_rate
+    w = np.asarray(trajectory.rate(t), float)
+    wd = rate_derivative(trajectory, t)
+    g_b = gravity_in_body(trajectory, t, gravity, up, substeps)
+    a0 = np.zeros((n, 3)) if acceleration is None else np.asarray(acceleration.rate(t), float)
+    f0 = a0 - g_b
+    f = specific_force(f0, w, wd, pos)  # (n, m, 3)
+    hm = errors.measurement_matrix(geometry)  # (m, 3)
+    true = np.einsum("nkj,kj->nk", f, hm)
+    noise = noise_rng.standard_normal((n, m)) * sigma
+
+    gain = np.ones((n, m))
+    spans = [_span(fl, t0, sample_rate, n) for fl in faults]
+    additive = np.zeros((n, m))
+    for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
+        i, s = fl.sensor, slice(k0, k1)
+        if fl.kind == "scale":
+            gain[s, i] *= 1.0 + fl.size
+        elif fl.kind == "noise":
+            noise[s, i] *= fl.size
+        elif fl.kind == "bias":
+            additive[s, i] += fl.size * sigma[i]
+        elif fl.kind == "ramp":
+            additive[s, i] += fl.size * sigma[i] * (t[s] - fl.onset)
+        elif fl.kind == "spikes":
+            hit = rng.random(n) < fl.probability
+            sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+            additive[s, i] += (hit * sign * fl.size * sigma[i])[s]
+    y = true * gain + errors.bias + additive + noise
+    missing = np.zeros((n, m), dtype=bool)
+    for kind in ("stuck", "nan", "dropout"):
+        for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
+            if fl.kind != kind or k0 >= k1:
+                continue
+            i = fl.sensor
+            if kind == "stuck":
+                y[k0:k1, i] = y[k0, i]
+            elif kind == "nan":
+                y[k0:k1, i] = np.where((rng.random(n) < fl.probability)[k0:k1], np.nan, y[k0:k1, i])
+            else:
+                missing[k0:k1, i] = True
+    y[missing] = np.nan
+    return AccelSimResult(t=t, true_rate=w, true_rate_dot=wd, specific_force=f0, gravity_body=g_b,
+                          measurements=y, missing=missing, geometry=geometry, positions=pos,
+                          noise_std=sigma, sample_rate=float(sample_rate), faults=faults, errors=errors,
+                          seed=seed)

@@ -1,0 +1,369 @@
+"""Issue 10: accelerometers with lever arms, through the same Monitor as the gyros.
+
+Synthetic sets: the MIMU4444 layout (8 IMUs, 1.3 cm lever arms, 62.5 Hz) or four rotated
+IMUs at 50 Hz; gyro noise 0.2 deg/s, accelerometer noise 0.06 m/s^2 per sample (what the
+real array shows at rest), only geometry, positions, rate and saturation configured.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from redundant_imu_fdi.config import ConfigError, FdiConfig
+from redundant_imu_fdi.core.events import IsolationEvent
+from redundant_imu_fdi.core.lever_arm import LeverArm, specific_force
+from redundant_imu_fdi.core.pipeline import FdiPipeline
+from redundant_imu_fdi.formats import mimu4444 as M
+from redundant_imu_fdi.sim import ConstantRate, Fault, SmoothRandom, simulate
+from redundant_imu_fdi.sim.specific_force import simulate_accel
+
+GYRO_SIG = np.radians(0.2)
+ACC_SIG = 0.06
+
+
+def _rot(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def _params(rotations, positions, rate, **extra) -> dict:
+    """One Imu topic per IMU: gyros imuK_g{x,y,z} and accelerometers imuK_a{x,y,z}."""
+    n = len(rotations)
+    axes = np.vstack(rotations).ravel().tolist()
+    names = [f"imu{k + 1}_g{a}" for k in range(n) for a in "xyz"]
+    topics = [f"/imu_{k + 1}/data" for k in range(n) for _ in range(3)]
+    return {"sensor_names": names, "sensor_topics": topics, "sensor_fields": ["x", "y", "z"] * n,
+            "sensor_axes": axes, "sample_rate": rate,
+            "accel_names": [s.replace("_g", "_a") for s in names], "accel_topics": topics,
+            "accel_fields": ["x", "y", "z"] * n, "accel_axes": axes,
+            "accel_positions": np.repeat(np.asarray(positions, float), 3, axis=0).ravel().tolist(), **extra}
+
+
+FOUR = [np.eye(3), _rot([1, 0, 0], 0.5), _rot([0, 1, 0], 0.5), _rot([0, 0, 1], 0.5)]
+FOUR_POS = [[0.02, 0.01, 0.0], [-0.02, 0.01, 0.0], [0.02, -0.01, 0.005], [-0.02, -0.01, -0.005]]
+
+
+# ------------------------------------------------------------------ parameters
+def _base() -> dict:
+    return _params(FOUR, FOUR_POS, 50.0)
+
+
+def test_accelerometer_parameters_parsed_and_defaulted():
+    cfg = FdiConfig.from_mapping(_base())
+    assert cfg.n_accel == 12 and cfg.accel_types == ("imu",) * 12 and cfg.accel_noise_std == (0.0,) * 12
+    assert cfg.accel_positions[3] == (-0.02, 0.01, 0.0)
+    # on the gyros' topics: the same devices, named by topic in order of first appearance
+    assert cfg.accel_devices() == cfg.devices()[0]
+    p = dict(_base())
+    del p["accel_topics"]
+    cfg = FdiConfig.from_mapping(p)  # missing topics default as the gyros' do: /accels/<name>
+    assert cfg.accel_topics[0] == "/accels/imu1_ax"
+    assert cfg.devices()[1][:4] == ("/imu_1/data", "/imu_2/data", "/imu_3/data", "/imu_4/data")
+    assert len(cfg.devices()[1]) == 4 + 12 and cfg.accel_devices()[0] == 4
+    # gyros only, the default: no accelerometer anywhere
+    d = FdiConfig.defaults()
+    assert d.n_accel == 0 and d.accel_monitor_config() is None and FdiPipeline(d).accel_monitor is None
+    # the parameters round-trip as ROS values (rows flat, double[3n])
+    back = FdiConfig.from_mapping(cfg.to_ros_parameters())
+    assert back == cfg
+
+
+BAD = [
+    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0] * 11}),  # 11 axes for 12
+    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.02] * 4}),  # not unit
+    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0] * 12}),  # rank 1
+    ("accel_axes", {"accel_axes": None}),  # missing
+    ("accel_positions", {"accel_positions": [0.0, 0.0, 0.0] * 13}),
+    ("accel_positions", {"accel_positions": None}),
+    ("accel_positions", {"accel_positions": [float("nan")] * 36}),
+    ("accel_names", {"accel_names": ["imu1_gx"] + [f"a{i}" for i in range(11)]}),  # a gyro's name
+    ("accel_names", {"accel_names": ["a"] * 12}),
+    ("accel_topics", {"accel_fields": ["x"] * 12}),  # (topic, field) twice
+    ("accel_types", {"accel_types": ["vector3_stamped"] * 12}),  # the gyros' Imu topics
+    ("accel_types", {"accel_types": ["float64"]}),  # no linear_acceleration in a Float64
+    ("accel_fields", {"accel_fields": ["w"]}),
+    ("accel_noise_std", {"accel_noise_std": [-0.1]}),
+    ("accel_noise_std", {"accel_noise_std": [0.1] * 5}),
+    ("accel_quantization", {"accel_quantization": [float("inf")]}),
+    ("accel_saturation_limit", {"accel_saturation_limit": float("nan")}),
+]
+
+
+@pytest.mark.parametrize("name,change", BAD, ids=[f"{n}-{i}" for i, (n, _) in enumerate(BAD)])
+def test_bad_accelerometer_parameters_refused_naming_them(name, change):
+    p = {**_base(), **change}
+    p = {k: v for k, v in p.items() if v is not None}
+    with pytest.raises(ConfigError) as info:
+        FdiConfig.from_mapping(p)
+    assert info.value.parameter == name, str(info.value)
+
+
+def test_vector3_stamped_accelerometer_topics_of_their_own():
+    p = _base()
+    p["accel_topics"] = [f"/imu_{k // 3 + 1}/accel" for k in range(12)]
+    p["accel_types"] = ["vector3_stamped"]
+    cfg = FdiConfig.from_mapping(p)
+    assert cfg.accel_devices()[0] == 4  # their own devices after the gyros'
+    # a device_names list then names 8 devices
+    with pytest.raises(ConfigError, match="device_names"):
+        FdiConfig.from_mapping({**p, "device_names": ["a", "b", "c", "d"]})
+
+
+# ------------------------------------------------------------------ lever arm
+def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
+    """f_k = f_0 + w_dot x r_k + w x (w x r_k) against the second derivative of a body
+    point's world position (rotation about a fixed axis, angle theta0 + w0 t + alpha t^2/2,
+    origin at rest): exact up to the finite difference's error (~1e-6 relative)."""
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    w0, alpha, t, h = 12.0, 150.0, 0.37, 1e-4
+    r = np.array([0.0095, -0.0095, 0.001])
+
+    def world(tt):
+        return _rot(axis, 0.2 + w0 * tt + 0.5 * alpha * tt * tt) @ r
+
+    acc_world = (world(t + h) - 2 * world(t) + world(t - h)) / h**2
+    body = _rot(axis, 0.2 + w0 * t + 0.5 * alpha * t * t).T @ acc_world
+    w, wd = (w0 + alpha * t) * axis, alpha * axis
+    f = specific_force(np.zeros(3), w, wd, r[None])[0]
+    np.testing.assert_allclose(f, body, rtol=1e-5, atol=1e-6)
+
+
+def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
+    """m_k = a_k . f_k with f_k from f_0, w, w_dot, r_k; w linear in time (constant w_dot:
+    the backward difference is exact): m_k - c_k = a_k . f_0 to rounding (1e-9 m/s^2)."""
+    rng = np.random.default_rng(4)
+    axes = np.vstack(FOUR)
+    pos = np.repeat(np.asarray(FOUR_POS), 3, axis=0)
+    lever = LeverArm(axes, pos, 50.0)
+    w0, wd = rng.normal(0, 10, 3), rng.normal(0, 300, 3)
+    zero = np.zeros((3, 3))
+    assert lever.step(0.0, w0, zero) is None  # no w_dot yet: the epoch is held
+    for k in range(1, 6):
+        t = k / 50.0
+        w = w0 + wd * t
+        f0 = rng.normal(0, 20, 3)
+        m = np.einsum("kj,kj->k", axes, specific_force(f0, w, wd, pos))
+        c, var = lever.step(t, w, zero)
+        np.testing.assert_allclose(m - c, axes @ f0, atol=1e-9)
+        assert np.all(var >= 0)  # noise-free fused rate: only the change of w_dot (0 after k=2)
+        if k > 2:
+            np.testing.assert_allclose(var, 0.0, atol=1e-18)
+    # the variance grows with the fused rate's noise: d c / d w_dot = r x a over dt
+    _, var = lever.step(6 / 50.0, w0 + wd * 6 / 50.0, np.eye(3) * 1e-6)
+    assert np.all(var > 0)
+    assert lever.step(1.0, w0, zero) is None  # a gap: w_dot is not formed across it
+
+
+# ------------------------------------------------------------------ the pipeline
+def _mimu_params(lever: bool = True, **extra) -> dict:
+    p = _params(list(M.ROTATIONS), M.POSITIONS if lever else np.zeros((8, 3)), 62.5,
+                saturation_limit=M.GYRO_SATURATION_LIMIT, accel_saturation_limit=M.ACCEL_SATURATION_LIMIT)
+    p.update(extra)
+    return p
+
+
+class _AfterRest:
+    """A trajectory at rest until ``start``, then ``inner`` faded in over ``ramp`` s."""
+
+    def __init__(self, inner, start: float, ramp: float = 2.0) -> None:
+        self.inner, self.start, self.ramp = inner, start, ramp
+
+    def rate(self, t):
+        t = np.asarray(t, float)
+        x = np.clip((t - self.start) / self.ramp, 0.0, 1.0)
+        return self.inner.rate(t) * (x * x * (3.0 - 2.0 * x))[..., None]
+
+
+def _run(cfg: FdiConfig, gyro, acc):
+    """Every sample through FdiPipeline.push in stamp order: gyros 0..m-1, accelerometers
+    m..m+n-1; returns the pipeline and its gyro results (each with .accel)."""
+    pipe = FdiPipeline(cfg)
+    m, n = cfg.m, cfg.n_accel
+    out = []
+    for k in range(gyro.t.size):
+        st = float(gyro.t[k])
+        for i in range(m):
+            out += pipe.push(i, st, float(gyro.measurements[k, i]))
+        for i in range(n):
+            out += pipe.push(m + i, st, float(acc.measurements[k, i]))
+    out += pipe.flush()
+    return pipe, out
+
+
+def _turning(faults=(), gyro_faults=(), duration=100.0, seed=3):
+    """The MIMU4444 layout at rest for 35 s (calibration), then turning by hand: smooth
+    random rotation of std 8.5 rad/s per axis, peaks at 34 rad/s (under the gyros'
+    +-2000 deg/s), 15.7 m/s^2 of centripetal term at the IMUs; the origin accelerates by
+    3 m/s^2 rms."""
+    axes = np.vstack(M.ROTATIONS)
+    traj = _AfterRest(SmoothRandom(seed=seed, std=8.5, correlation_time=1.0), 35.0)
+    g = simulate(axes, duration, 62.5, traj, noise_std=GYRO_SIG, errors=None, seed=seed, t0=1.0,
+                 faults=gyro_faults)
+    a = simulate_accel(axes, np.repeat(M.POSITIONS, 3, axis=0), duration, 62.5, traj,
+                       acceleration=SmoothRandom(seed=seed + 1, std=3.0, correlation_time=1.0),
+                       noise_std=ACC_SIG, errors=None, seed=seed, t0=1.0, faults=faults)
+    return g, a
+
+
+def test_channel_index_space_and_results_carry_the_accelerometers():
+    g, a = _turning(duration=40.0)
+    cfg = FdiConfig.from_mapping(_mimu_params())
+    pipe, out = _run(cfg, g, a)
+    assert pipe.received.shape == (48,) and np.all(pipe.received == g.t.size)
+    assert pipe.rejected.shape == (48,)
+    assert len(out) == g.t.size and all(r.accel is not None for r in out)
+    last = out[-1]
+    assert last.accel.llr.shape == (24,) and last.accel.fused_covariance.shape == (3, 3)
+    assert pipe.accel_monitor.mode.value == "monitoring"
+    # the fused specific force at the origin, against the truth (5 sigma of its covariance)
+    err = last.accel.fused_rate - a.specific_force[-1]
+    assert np.all(np.abs(err) < 5 * np.sqrt(np.diag(last.accel.fused_covariance)) + 0.05)
+    assert out[0].accel.processed is False  # no w_dot at the first epoch: held
+    # gyros only: the same results with no accelerometer result
+    gyro_only = FdiPipeline(FdiConfig.from_mapping({k: v for k, v in _mimu_params().items()
+                                                    if not k.startswith("accel_")}))
+    r = []
+    for k in range(50):
+        for i in range(24):
+            r += gyro_only.push(i, float(g.t[k]), float(g.measurements[k, i]))
+    assert r and all(x.accel is None for x in r)
+
+
+def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
+    """35 rad/s on 1.3 cm lever arms, 1 m/s^2 bias on imu5_ax 35 s into the turns. With
+    the compensation: no false alarm, the bias isolated at once (with imu5's gyros, device
+    scope). Without (positions configured as 0): the motion-aware test takes the lever
+    arms for model error and loses the fault (sensitivity ~0.02); without it too, the same
+    turns give alarms on every device (inconsistent events)."""
+    fault = [Fault(12, "bias", 70.0, size=1.0 / ACC_SIG)]
+    g, a = _turning(faults=fault)
+    pipe, out = _run(FdiConfig.from_mapping(_mimu_params()), g, a)
+    acc_ev = [e for r in out for e in r.accel.events]
+    assert [e.sensor_name for e in acc_ev] == ["imu5_ax", "imu5_ay", "imu5_az"], acc_ev
+    assert all(e.kind == "accel" and e.device == "/imu_5/data" for e in acc_ev)
+    assert 70.0 <= acc_ev[0].stamp <= 72.0
+    gyro_ev = [e for r in out for e in r.events]
+    assert sorted(e.sensor_name for e in gyro_ev) == ["imu5_gx", "imu5_gy", "imu5_gz"]
+    assert {e.stamp for e in gyro_ev} == {acc_ev[0].stamp} and all(e.kind == "gyro" for e in gyro_ev)
+    peak_before = max(float(np.max(r.accel.llr) / r.accel.threshold) for r in out
+                      if r.accel.mode.value == "monitoring" and r.stamp < 70.0)
+    assert peak_before < 0.8  # the healthy turns before the fault (measured 0.24)
+
+    pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
+    assert not [e for r in out0 for e in r.accel.events]  # the fault is lost
+    assert pipe0.accel_monitor.sensitivity < 0.1
+    _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a)
+    reasons = {str(e.reason) for r in out1 if r.stamp < 70.0 for e in r.accel.events}
+    assert "inconsistent" in reasons or "sprt" in reasons
+
+
+def _four(faults=(), gyro_faults=(), seed=6):
+    axes = np.vstack(FOUR)
+    traj = SmoothRandom(seed=seed, std=np.radians(30.0))
+    g = simulate(axes, 50.0, 50.0, traj, noise_std=GYRO_SIG, errors=None, seed=seed, t0=1.0, faults=gyro_faults)
+    a = simulate_accel(axes, np.repeat(FOUR_POS, 3, axis=0), 50.0, 50.0, traj, noise_std=ACC_SIG,
+                       errors=None, seed=seed, t0=1.0, faults=faults)
+    return g, a
+
+
+@pytest.mark.parametrize("scope", ["device", "channel"])
+def test_accelerometer_fault_isolates_its_device_gyros_and_the_reverse(scope):
+    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, isolation_scope=scope))
+    # 10 sigma on imu3's y accelerometer from 40 s
+    g, a = _four(faults=[Fault(7, "bias", 40.0, size=10.0)])
+    pipe, out = _run(cfg, g, a)
+    acc = [e for r in out for e in r.accel.events]
+    gyr = [e for r in out for e in r.events]
+    if scope == "channel":
+        assert [e.sensor_name for e in acc] == ["imu3_ay"] and gyr == []
+    else:
+        assert [e.sensor_name for e in acc] == ["imu3_ay", "imu3_ax", "imu3_az"]
+        assert [e.sensor_name for e in gyr] == ["imu3_gx", "imu3_gy", "imu3_gz"]
+        assert {(e.stamp, e.onset_stamp, str(e.reason)) for e in gyr} == {(acc[0].stamp, acc[0].onset_stamp, "sprt")}
+        assert not pipe.monitor.active[6:9].any() and pipe.monitor.active[[0, 1, 2, 3, 4, 5, 9, 10, 11]].all()
+    assert 40.0 <= acc[0].stamp <= 42.0
+    # the reverse: a gyro fault takes imu2's accelerometers with it (device scope)
+    g, a = _four(gyro_faults=[Fault(4, "bias", 40.0, size=10.0)])
+    pipe, out = _run(cfg, g, a)
+    acc = [e for r in out for e in r.accel.events]
+    gyr = [e for r in out for e in r.events]
+    assert gyr[0].sensor_name == "imu2_gy" and 40.0 <= gyr[0].stamp <= 42.0
+    if scope == "device":
+        assert sorted(e.sensor_name for e in acc) == ["imu2_ax", "imu2_ay", "imu2_az"]
+        assert all(e.stamp == gyr[0].stamp and e.kind == "accel" for e in acc)
+        # the accelerometers go on with w from the three IMUs left
+        assert out[-1].accel.processed and pipe.accel_monitor.mode.value == "monitoring"
+    else:
+        assert acc == []
+
+
+def test_isolation_event_kind_defaults_to_gyro():
+    fields = {f.name: f.default for f in dataclasses.fields(IsolationEvent)}
+    assert fields["kind"] == "gyro"
+
+
+def test_no_fused_gyro_rate_holds_the_accelerometers_without_counting_them_missing():
+    """Every gyro saturated for 0.4 s (20 samples, under max_consecutive_invalid) in the
+    middle of monitoring: no fused rate, so the accelerometer epochs are held (not
+    processed, statistics kept); their samples count as valid (nothing missing, invalid
+    or timed out)."""
+    g, a = _four()
+    gm = g.measurements.copy()
+    gm[(g.t >= 40.0) & (g.t < 40.4)] = 50.0  # rad/s, over the limit
+    g = dataclasses.replace(g, measurements=gm)
+    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, saturation_limit=34.0))
+    pipe, out = _run(cfg, g, a)
+    assert len(out) == g.t.size  # one result per epoch, in order
+    held = [out[k].accel for k in np.flatnonzero((g.t >= 40.0) & (g.t < 40.4))]
+    assert held and not any(r.processed for r in held)
+    assert all(r.active.all() for r in held) and not [e for r in out for e in r.accel.events]
+    assert pipe.accel_monitor.missing.sum() == 0 and pipe.accel_monitor.invalid.sum() == 0
+    assert out[-1].accel.processed
+
+
+def test_stored_calibration_covers_both_and_gyro_only_files_still_load(tmp_path):
+    from redundant_imu_fdi.calibration_file import CalibrationStore
+
+    g, a = _four()
+    cfg = FdiConfig.from_mapping(_base())
+    pipe, _ = _run(cfg, g, a)
+    state = pipe.calibration_state()
+    assert state is not None and "accel" in state and state["accel"]["positions"][0] == FOUR_POS[0]
+    # one file, written and read by the store the node and replay use
+    store = CalibrationStore(str(tmp_path / "cal.yaml"), cfg.sample_rate)
+    store.save(store.snapshot(pipe, float(g.t[-1])))
+    fresh = FdiPipeline(cfg)
+    res = store.load_into(fresh)
+    assert res.loaded, res.message
+    assert fresh.monitor.mode.value == "monitoring" and fresh.accel_monitor.mode.value == "monitoring"
+    fresh = FdiPipeline(cfg)
+    fresh.load_calibration(state)
+    assert fresh.monitor.mode.value == "monitoring" and fresh.accel_monitor.mode.value == "monitoring"
+    np.testing.assert_allclose(fresh.accel_monitor.noise_std, pipe.accel_monitor.noise_std)
+    gyro_only = {k: v for k, v in state.items() if k != "accel"}
+    with pytest.raises(ValueError, match="no accelerometers"):
+        FdiPipeline(cfg).load_calibration(gyro_only)
+    moved = {**state, "accel": {**state["accel"], "positions": (np.array(FOUR_POS).repeat(3, 0) * 2).tolist()}}
+    with pytest.raises(ValueError, match="positions"):
+        FdiPipeline(cfg).load_calibration(moved)
+    plain = FdiConfig.from_mapping({k: v for k, v in _base().items() if not k.startswith("accel_")})
+    p2 = FdiPipeline(plain)
+    p2.load_calibration(gyro_only)  # the old (gyros-only) form, as before
+    assert p2.monitor.mode.value == "monitoring"
+    with pytest.raises(ValueError, match="holds accelerometers"):
+        FdiPipeline(plain).load_calibration(state)
+
+
+def test_at_rest_static_accelerometer_set_quiet_and_bias_isolated():
+    """At rest (gravity only, 1 g along z): no alarm, and a 1 m/s^2 bias found."""
+    axes = np.vstack(FOUR)
+    a = simulate_accel(axes, np.repeat(FOUR_POS, 3, axis=0), 60.0, 50.0, ConstantRate(), noise_std=ACC_SIG,
+                       seed=2, t0=1.0, faults=[Fault(1, "bias", 45.0, size=1.0 / ACC_SIG)])
+    np.testing.assert_allclose(a.specific_force[0], [0.0, 0.0, 9.80665])
+    g = simulate(axes, 60.0, 50.0, ConstantRate(), noise_std=GYRO_SIG, errors=None, seed=2, t0=1.0)
+    pipe, out = _run(FdiConfig.from_mapping(_base()), g, a)
+    acc = [e for r in out for e in r.accel.events]
+    assert acc and acc[0].sensor_name == "imu1_ay" and 45.0 <= acc[0].stamp <= 47.0
