@@ -50,6 +50,24 @@
     # device_names: [imu_a, imu_b]
     isolation_scope: device
 
+    # --- the accelerometers (structural; issue 10) --------------------------------------
+    # [] (the default: a parameter file cannot hold an empty list, so they are comments
+    # here) = gyros only. One name per accelerometer, unique over gyros and
+    # accelerometers; the order is the accelerometer index of the accel_* outputs. An
+    # accelerometer on a gyro's Imu topic is read from the same message
+    # (linear_acceleration.<field>) and is that gyro's device: the device logic (device
+    # scope, clock) applies to both. "(1|n)": one value for all or one per accelerometer.
+    # accel_names: [imu1_ax, imu1_ay, imu1_az, imu2_ax, imu2_ay, imu2_az, ...]
+    # accel_topics: [/imu_1/data, /imu_1/data, /imu_1/data, ...]  # default /accels/<name>
+    # accel_types: [imu]        # (1|n) imu (linear_acceleration) or vector3_stamped; default imu
+    # accel_fields: ['x', 'y', 'z', ...]  # (1|n) quoted: a bare y is a bool to ROS; default x
+    # accel_axes: [...]         # body-frame unit axes, row by row (double[3n]); required
+    # accel_positions: [...]    # where each sits, body frame, m (double[3n]); required
+    # accel_noise_std: [0.0]    # (1|n) m/s^2 per sample; 0 = estimate from data
+    # accel_quantization: [0.0] # (1|n) m/s^2 per LSB; 0 = unknown
+    # |specific force| >= this is rejected as saturated, m/s^2; 0 = off.
+    accel_saturation_limit: 0.0
+
     # --- outputs ----------------------------------------------------------------------
     # frame_id of ~/fused_imu and ~/health (live).
     body_frame_id: base_link

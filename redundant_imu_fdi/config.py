@@ -164,9 +164,11 @@ class FdiConfig:
             if name not in d:
                 continue
             v = d[name]
+            if kind in _ACCEL_KINDS and (v is None or (isinstance(v, (list, tuple)) and not v)):
+                continue  # [] is how the node declares these (their default): not given, defaults apply
             if name == "sensor_axes":
                 out[name] = axes
-            elif kind in ("per_accel_str", "per_accel_float", "accel_rows"):
+            elif kind in _ACCEL_KINDS:
                 out[name] = _per_accel(name, v, n, kind)
             elif kind == "per_sensor_str":
                 out[name] = _per_sensor(name, v, m, str)
@@ -388,6 +390,11 @@ class FdiConfig:
             other = kinds.setdefault(t, kind)
             if other != kind:
                 raise ConfigError("accel_types", f"topic {t} given two message types ({other}, {kind})")
+        shared = [t for t, kind in zip(self.accel_topics, self.accel_types)
+                  if kind == "vector3_stamped" and t in self.sensor_topics]
+        if shared:  # its one vector is the gyro's rate: the topic has no linear_acceleration
+            raise ConfigError("accel_topics", f"{shared[0]} is a gyro's Vector3Stamped topic: it has no "
+                              "linear_acceleration (an accelerometer shares an Imu topic, or has its own)")
         if n:
             try:
                 Geometry.from_axes(self.accel_axes, name="accel_axes")
@@ -588,6 +595,7 @@ for _f in fields(FdiConfig):
 
 # -- accelerometers (issue 10) ---------------------------------------------------------
 ACCEL_TYPES = ("imu", "vector3_stamped")
+_ACCEL_KINDS = ("per_accel_str", "per_accel_float", "accel_rows")
 #: m/s^2, prior std of an accelerometer's bias in the KF (consumer MEMS zero-g offsets are
 #: up to 80-150 mg; the gyros' kf_bias_std is in rad/s); its random walk is 0
 ACCEL_KF_BIAS_STD = 1.5

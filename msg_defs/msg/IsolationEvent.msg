@@ -14,7 +14,8 @@ uint8 CAPABILITY_DETECTION_ONLY = 1 # 4 sensors remain: faults are detected, not
 uint8 CAPABILITY_NONE = 2           # 3 or fewer remain: fused rate only, no FDI
 
 std_msgs/Header header           # stamp: the epoch (sample instant) of the decision
-int32 sensor_index               # 0-based index in sensor_names; -1 when not isolable
+string sensor_kind               # "gyro" or "accel" (issue 10): which Monitor decided, what sensor_index indexes
+int32 sensor_index               # 0-based index in sensor_names (gyro) or accel_names (accel); -1 when not isolable
 string sensor_name               # empty when not isolable
 string device                    # the device (IMU) of the sensor: device_names, else its topic
 uint8 reason                     # one of REASON_*
@@ -22,6 +23,6 @@ string reason_text               # "sprt", "timeout", "invalid_data", "detected_
 float64 llr                      # the test statistic at the decision (0 for timeout / invalid data)
 float64 threshold                # the threshold B in force
 builtin_interfaces/Time onset    # estimated fault onset: last reset of that sensor's CUSUM
-string[] active_sensors          # names of the sensors still in use after this event
-uint8 capability                 # one of CAPABILITY_*, after this event
+string[] active_sensors          # names of the sensors of that kind still in use after this event
+uint8 capability                 # one of CAPABILITY_*, after this event (of that kind's set)
 string capability_text           # "isolation", "detection_only", "none"

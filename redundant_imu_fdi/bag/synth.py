@@ -7,6 +7,13 @@ covariance[0] = -1, angular_velocity_covariance[diag of field] = noise variance;
 geometry_msgs/Vector3Stamped (.vector.<field>); or std_msgs/Float64 (no stamp).
 Truth: /truth/angular_velocity (Vector3Stamped, body rate), /truth/faults and
 /truth/info (std_msgs/String, JSON, once at the first stamp). Log time = stamp.
+
+Accelerometers (issue 10, ``accel`` = sim.specific_force.AccelSimResult of the same
+instants): each on its topic, in the same message as the gyros of that topic (an Imu:
+linear_acceleration.<field>, its covariance diagonal = noise variance) or on one of its
+own (Imu, or Vector3Stamped .vector.<field>). Truth: /truth/specific_force
+(Vector3Stamped, f_0 at the body origin, m/s^2) and /truth/accel_faults (String, JSON,
+as /truth/faults with accelerometer names); /truth/info gets an "accel" entry.
 """
 from __future__ import annotations
 
@@ -26,6 +33,10 @@ from .typestore import (FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, VECTOR3
 TRUTH_RATE_TOPIC = "/truth/angular_velocity"
 TRUTH_FAULTS_TOPIC = "/truth/faults"
 TRUTH_INFO_TOPIC = "/truth/info"
+TRUTH_FORCE_TOPIC = "/truth/specific_force"
+TRUTH_ACCEL_FAULTS_TOPIC = "/truth/accel_faults"
+#: payload bytes from an Imu's angular_velocity to its linear_acceleration
+ACCEL_AFTER_RATE = 96
 TRUTH_FRAME = "base_link"
 DEFAULT_STAMP0 = 1700000000.0
 
@@ -71,8 +82,11 @@ def _fault_dict(fault: Any, names: Sequence[str], stamp0: float) -> dict[str, An
     return d
 
 
-def _template(msgtype: str, frame_id: str, variances: dict[int, float]) -> bytes:
-    """rosbags-serialized message with zero stamp and values; patched per sample."""
+def _template(msgtype: str, frame_id: str, variances: dict[int, float],
+              accel_variances: dict[int, float] | None = None) -> bytes:
+    """rosbags-serialized message with zero stamp and values; patched per sample.
+    ``accel_variances`` (Imu): the linear_acceleration covariance diagonal (else
+    covariance[0] = -1, not provided)."""
     store = typestore()
     T = store.types
     Time, Header, Vector3 = (T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"],
@@ -84,6 +98,10 @@ def _template(msgtype: str, frame_id: str, variances: dict[int, float]) -> bytes
         cov_o[0] = cov_a[0] = -1.0
         for i, var in variances.items():
             cov_w[4 * i] = var
+        if accel_variances:
+            cov_a[0] = 0.0
+            for i, var in accel_variances.items():
+                cov_a[4 * i] = var
         msg = T[IMU](header=header,
                      orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
                      orientation_covariance=cov_o, angular_velocity=zero3,
@@ -105,7 +123,9 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
                   topics: Sequence[str] | None = None, storage: str = "mcap",
                   msg_type: str | Sequence[str] = "imu", stamp0: float = DEFAULT_STAMP0,
                   extra: dict | None = None, fields: str | Sequence[str] | None = None,
-                  overwrite: bool = False) -> Path:
+                  overwrite: bool = False, accel: Any = None, accel_names: Sequence[str] | None = None,
+                  accel_topics: Sequence[str] | None = None, accel_fields: str | Sequence[str] | None = None,
+                  accel_msg_type: str | Sequence[str] = "imu") -> Path:
     """Write `result` (sim.SimResult) as a rosbag2 at `path` (.mcap / .db3 file or a dir).
 
     names/topics/msg_type/fields: one per sensor (or one for all; msg_type an alias imu,
@@ -116,11 +136,17 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
     message is skipped only when every sensor on it is missing). A NaN measurement that
     is not `missing` is written as NaN: that is the 'nan' fault. Stamps are
     stamp0 + t in integer nanoseconds.
+
+    ``accel`` (AccelSimResult, the same instants as ``result``): its channels named
+    ``accel_names`` (default accel_<k>) on ``accel_topics`` (default /accels/<name>),
+    ``accel_fields`` and ``accel_msg_type`` (imu or vector3_stamped) per channel, one for
+    all or one each; on a gyro's topic they share its message (module docstring).
     """
     t = np.asarray(result.t, dtype=float)
     meas = np.asarray(result.measurements, dtype=float)
     n, m = meas.shape
     missing = np.asarray(getattr(result, "missing", np.zeros((n, m), bool)), dtype=bool)
+    acc_channels, acc_noise = _accel_channels(accel, t, accel_names, accel_topics, accel_fields, accel_msg_type)
     names = list(names) if names is not None else default_names(m)
     topics = list(topics) if topics is not None else default_topics(names)
     if len(names) != m or len(topics) != m:
@@ -133,15 +159,28 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
         if f not in FIELD_INDEX:
             raise ValueError(f"fields: {f!r} (sensor {names[i]}) is not x, y or z")
     noise = np.broadcast_to(np.asarray(result.noise_std, dtype=float), (m,))
+    # channels: gyros 0..m-1, then accelerometers m..; member 1 = an Imu's linear_acceleration
+    topics_all = topics + [c[0] for c in acc_channels]
+    types_all = types + [c[1] for c in acc_channels]
+    fields_all = fields + [c[2] for c in acc_channels]
+    member = [0] * m + [int(c[1] == IMU) for c in acc_channels]
+    noise_all = np.concatenate([noise, acc_noise])
+    if acc_channels:
+        acc_meas = np.asarray(accel.measurements, dtype=float)
+        meas = np.concatenate([meas, acc_meas], axis=1)
+        missing = np.concatenate([missing, np.asarray(accel.missing, dtype=bool)], axis=1)
+    if any(tp in topics for tp, mt, _, _ in acc_channels if mt != IMU):
+        raise ValueError("accel_topics: a Vector3Stamped accelerometer cannot share a gyro's topic")
 
     # Topic groups in first-appearance order.
     groups: dict[str, list[int]] = {}
-    for i, topic in enumerate(topics):
+    for i, topic in enumerate(topics_all):
         groups.setdefault(topic, []).append(i)
     for topic, idx in groups.items():
-        if len({types[i] for i in idx}) > 1 or len({fields[i] for i in idx}) < len(idx):  # noqa: SIM102
+        slots = {(member[i], fields_all[i]) for i in idx}
+        if len({types_all[i] for i in idx}) > 1 or len(slots) < len(idx):  # noqa: SIM102
             raise ValueError(f"topics: sensors on {topic} need one msg_type and distinct fields")
-        if types[idx[0]] == FLOAT64 and len(idx) > 1:
+        if types_all[idx[0]] == FLOAT64 and len(idx) > 1:
             raise ValueError(f"topics: {topic} is Float64 and cannot carry several sensors")
 
     stamp_ns = np.int64(round(stamp0 * 1e9)) + np.rint(t * 1e9).astype(np.int64)
@@ -150,6 +189,8 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
     truth = np.asarray(result.true_rate, dtype=float)
 
     faults = [_fault_dict(f, names, stamp0) for f in getattr(result, "faults", ())]
+    a_names = [c[3] for c in acc_channels]
+    accel_faults = [_fault_dict(f, a_names, stamp0) for f in getattr(accel, "faults", ())] if acc_channels else []
     geometry = getattr(result, "geometry", None)
     info = {
         "seed": getattr(result, "seed", None),
@@ -160,28 +201,45 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
         "names": names, "topics": topics, "fields": fields, "types": types,
         "stamp0": stamp0, "samples": int(n),
     }
+    if acc_channels:
+        info["accel"] = {"names": a_names, "topics": [c[0] for c in acc_channels],
+                         "fields": [c[2] for c in acc_channels], "types": [c[1] for c in acc_channels],
+                         "noise_std": acc_noise.tolist(), "axes": np.asarray(accel.geometry.axes).tolist(),
+                         "positions": np.asarray(accel.positions).tolist()}
     info.update(extra or {})
 
     store = typestore()
     with open_writer(path, storage, overwrite=overwrite) as writer:
         plans = []  # (connection, template, value offset or None, [(sensor, byte offset)])
+        all_names = names + a_names
         for topic, idx in groups.items():
-            mt = types[idx[0]]
-            frame = names[idx[0]] if len(idx) == 1 else topic.strip("/").replace("/", "_")
-            tpl = _template(mt, frame, {FIELD_INDEX[fields[i]]: float(noise[i]) ** 2 for i in idx})
+            mt = types_all[idx[0]]
+            frame = all_names[idx[0]] if len(idx) == 1 else topic.strip("/").replace("/", "_")
+            tpl = _template(mt, frame, {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2
+                                        for i in idx if not member[i]},
+                            {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if member[i]})
             base = value_offset(tpl, mt)
             conn = writer.add_connection(topic, mt, typestore=store)
             stride = 0 if mt == FLOAT64 else 8  # Float64 has one value: fields do not apply
-            plans.append((conn, tpl, mt != FLOAT64, [(i, base + stride * FIELD_INDEX[fields[i]]) for i in idx]))
+            plans.append((conn, tpl, mt != FLOAT64, [(i, base + ACCEL_AFTER_RATE * member[i]
+                                                      + stride * FIELD_INDEX[fields_all[i]]) for i in idx]))
         c_rate = writer.add_connection(TRUTH_RATE_TOPIC, VECTOR3_STAMPED, typestore=store)
         c_faults = writer.add_connection(TRUTH_FAULTS_TOPIC, STRING, typestore=store)
         c_info = writer.add_connection(TRUTH_INFO_TOPIC, STRING, typestore=store)
         tpl_truth = _template(VECTOR3_STAMPED, TRUTH_FRAME, {})
         off_truth = value_offset(tpl_truth, VECTOR3_STAMPED)
+        c_force = None
+        if acc_channels:
+            c_force = writer.add_connection(TRUTH_FORCE_TOPIC, VECTOR3_STAMPED, typestore=store)
+            c_acc_faults = writer.add_connection(TRUTH_ACCEL_FAULTS_TOPIC, STRING, typestore=store)
+            force = np.asarray(accel.specific_force, dtype=float)
 
         if n:
             writer.write(c_faults, int(stamp_ns[0]), _string_msg(json.dumps(faults, default=_json_default)))
             writer.write(c_info, int(stamp_ns[0]), _string_msg(json.dumps(info, default=_json_default)))
+            if c_force is not None:
+                writer.write(c_acc_faults, int(stamp_ns[0]),
+                             _string_msg(json.dumps(accel_faults, default=_json_default)))
         pack_stamp, pack_d, pack_3d = struct.Struct("<iI").pack_into, struct.Struct("<d").pack_into, \
             struct.Struct("<3d").pack_into
         meas_l, miss_l = meas.tolist(), missing.tolist()
@@ -201,4 +259,33 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
             pack_stamp(buf, 4, s, ns)
             pack_3d(buf, off_truth, *truth[k])
             writer.write(c_rate, ts, bytes(buf))
+            if c_force is not None:
+                buf = bytearray(tpl_truth)
+                pack_stamp(buf, 4, s, ns)
+                pack_3d(buf, off_truth, *force[k])
+                writer.write(c_force, ts, bytes(buf))
     return Path(path)
+
+
+def _accel_channels(accel: Any, t: np.ndarray, names, topics, fields,
+                    msg_type) -> tuple[list[tuple[str, str, str, str]], np.ndarray]:
+    """[(topic, msgtype, field, name)] per accelerometer channel and their noise (write_sim_bag)."""
+    if accel is None:
+        return [], np.zeros(0)
+    at = np.asarray(accel.t, dtype=float)
+    if at.shape != t.shape or not np.allclose(at, t, rtol=0.0, atol=1e-9):
+        raise ValueError("accel: its instants are not the gyros' (simulate both with one duration, rate and t0)")
+    k = int(np.asarray(accel.measurements).shape[1])
+    names = list(names) if names is not None else [f"accel_{j + 1}" for j in range(k)]
+    topics = list(topics) if topics is not None else [f"/accels/{a}" for a in names]
+    if len(names) != k or len(topics) != k:
+        raise ValueError(f"accel_names/accel_topics: need {k} entries, got {len(names)}/{len(topics)}")
+    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, k, "imu", "accel_msg_type")]
+    fields = _per_sensor(fields, k, "x", "accel_fields")
+    for j, (mt, f) in enumerate(zip(types, fields)):
+        if mt not in (IMU, VECTOR3_STAMPED):
+            raise ValueError(f"accel_msg_type: {mt!r} ({names[j]}) is not imu or vector3_stamped")
+        if f not in FIELD_INDEX:
+            raise ValueError(f"accel_fields: {f!r} ({names[j]}) is not x, y or z")
+    noise = np.broadcast_to(np.asarray(accel.noise_std, dtype=float), (k,)).astype(float)
+    return list(zip(topics, types, fields, names)), noise

@@ -88,8 +88,13 @@ def sample_extractor(kind: str, field: str = "x") -> Callable[..., tuple[float, 
 def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
     """sensor_msgs/Imu with the fused angular velocity (rad/s) and its covariance.
 
-    Orientation and linear acceleration are not provided (covariance[0] = -1). With fewer
-    than 3 usable sensors the rate is NaN and the rate covariance is marked -1 too.
+    Orientation is not provided (covariance[0] = -1). With fewer than 3 usable sensors
+    the rate is NaN and the rate covariance is marked -1 too. Linear acceleration: the
+    fused specific force at the body origin (m/s^2) and its covariance when the result
+    carries the accelerometers' (``result.accel``, issue 10); without accelerometers it
+    is not provided (0, covariance[0] = -1, as before); with accelerometers but none
+    fused this epoch (held: no fused gyro rate; fewer than 3 usable) NaN, covariance[0]
+    = -1 (not 0: a reader that skips the covariance must not see free fall).
     ``out`` lets a caller reuse one message (the publish path serializes it at once).
     """
     msg = out if out is not None else Imu()
@@ -101,12 +106,31 @@ def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
     cov = np.asarray(result.fused_covariance, dtype=float).reshape(9)
     msg.angular_velocity_covariance = cov if np.all(np.isfinite(cov)) else _NO_DATA
     msg.orientation_covariance[0] = -1.0
-    msg.linear_acceleration_covariance[0] = -1.0
+    f, fcov = accel_fields(result)
+    la = msg.linear_acceleration
+    la.x, la.y, la.z = f
+    msg.linear_acceleration_covariance = fcov
     return msg
 
 
-def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") -> FdiHealth:
-    """FdiHealth of one epoch (arrays in the order of ``names``)."""
+def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
+    """(linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``
+    (fused_imu_msg's rule): the accelerometers' fused specific force, or (0, 0, 0) /
+    (NaN, NaN, NaN) with covariance[0] = -1 (no accelerometers / none fused)."""
+    acc = getattr(result, "accel", None)
+    if acc is None:
+        return (0.0, 0.0, 0.0), _NO_DATA
+    f = np.asarray(acc.fused_rate, dtype=float)
+    if not np.isfinite(f).all():
+        return (math.nan, math.nan, math.nan), _NO_DATA
+    cov = np.asarray(acc.fused_covariance, dtype=float).reshape(9)
+    return (float(f[0]), float(f[1]), float(f[2])), (cov if np.isfinite(cov).all() else _NO_DATA)
+
+
+def health_msg(result, names: Sequence[str], method: str, frame_id: str = "",
+               accel_names: Sequence[str] = ()) -> FdiHealth:
+    """FdiHealth of one epoch (arrays in the order of ``names``); the accel_* fields from
+    ``result.accel`` (in the order of ``accel_names``; empty without accelerometers)."""
     msg = FdiHealth()
     msg.header.stamp = sec_to_stamp(result.stamp)
     msg.header.frame_id = frame_id
@@ -120,6 +144,17 @@ def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") ->
     msg.controlled_parity = np.asarray(result.controlled_parity, dtype=float)
     msg.active = [bool(a) for a in result.active]
     msg.present = [bool(p) for p in result.present]
+    acc = getattr(result, "accel", None)
+    if acc is not None:
+        msg.accel_mode = enum_text(acc.mode)
+        msg.accel_threshold = float(acc.threshold)
+        msg.accel_names = list(accel_names)
+        msg.accel_llr = np.asarray(acc.llr, dtype=float)
+        msg.accel_parity = np.asarray(acc.parity, dtype=float)
+        msg.accel_modified_parity = np.asarray(acc.modified_parity, dtype=float)
+        msg.accel_controlled_parity = np.asarray(acc.controlled_parity, dtype=float)
+        msg.accel_active = [bool(a) for a in acc.active]
+        msg.accel_present = [bool(p) for p in acc.present]
     return msg
 
 
@@ -128,6 +163,7 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     msg = IsolationEvent()
     msg.header.stamp = sec_to_stamp(event.stamp)
     msg.header.frame_id = frame_id
+    msg.sensor_kind = getattr(event, "kind", "gyro")
     msg.sensor_index = int(event.sensor_index)
     msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
     msg.device = event.device
@@ -144,12 +180,30 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     return msg
 
 
-def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "") -> FdiCalibration:
+def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "",
+                    accel_monitor=None) -> FdiCalibration:
     """FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
-    configured and in use, the 2x warnings, the motion model, sensitivity and B)."""
+    configured and in use, the 2x warnings, the motion model, sensitivity and B), and in
+    ``accel_monitor`` (the accelerometers' Monitor, issue 10: the accel_* fields; NaN
+    scalars without it)."""
     from redundant_imu_fdi.core.monitor import geometry_digest
 
     msg = FdiCalibration()
+    msg.accel_motion_rate_coefficient = msg.accel_motion_acceleration_coefficient = math.nan
+    msg.accel_sensitivity = msg.accel_threshold = math.nan
+    if accel_monitor is not None:
+        a = accel_monitor
+        msg.accel_names = list(a.names)
+        msg.accel_noise_estimate = np.asarray(a.noise_estimate, dtype=float)
+        msg.accel_noise_configured = np.asarray(a.config.noise_std, dtype=float)
+        msg.accel_noise_std = np.asarray(a.noise_std, dtype=float)
+        warned = {w[0] for w in a.noise_warnings}
+        msg.accel_noise_warning = [n in warned for n in a.names]
+        c_w, c_a = a.motion_coefficients
+        msg.accel_motion_rate_coefficient = float(c_w)
+        msg.accel_motion_acceleration_coefficient = float(c_a)
+        msg.accel_sensitivity = float(a.sensitivity)
+        msg.accel_threshold = float(a.threshold)
     msg.header.stamp = sec_to_stamp(stamp)
     msg.header.frame_id = frame_id
     msg.source = source
@@ -227,6 +281,7 @@ class FusedImuSerializer:
         if self._tpl is not None:
             base = 4 + _align(_cdr_string_end(tpl, 8), 8)  # orientation
             self._w, self._cov = base + 104, base + 128  # angular_velocity, its covariance
+            self._f, self._fcov = base + 200, base + 224  # linear_acceleration, its covariance
             if len(tpl) != base + 296:
                 self._tpl = None
 
@@ -241,32 +296,35 @@ class FusedImuSerializer:
         if not np.isfinite(cov).all():
             cov = _NO_DATA
         buf[self._cov:self._cov + 72] = cov.astype("<f8", copy=False).tobytes()
+        if getattr(result, "accel", None) is not None:  # else the template's: 0, covariance[0] = -1
+            f, fcov = accel_fields(result)
+            _D3.pack_into(buf, self._f, *f)
+            buf[self._fcov:self._fcov + 72] = fcov.astype("<f8", copy=False).tobytes()
         return bytes(buf)
 
 
 class HealthSerializer:
-    """``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
-    template per mode (the mode string is the one layout field that changes)."""
+    """``serialize_message(health_msg(result, names, method, frame_id, accel_names))``, by
+    patching a template per mode (the mode strings, the gyros' and the accelerometers',
+    are the layout fields that change)."""
 
-    def __init__(self, names: Sequence[str], method: str, frame_id: str = "") -> None:
+    def __init__(self, names: Sequence[str], method: str, frame_id: str = "",
+                 accel_names: Sequence[str] = ()) -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
         self.names, self.method, self.frame_id = list(names), method, frame_id
-        self._m = len(self.names)
-        self._templates: dict[str, tuple | None] = {}
+        self.accel_names = list(accel_names)
+        self._m, self._n = len(self.names), len(self.accel_names)
+        self._templates: dict[tuple, tuple | None] = {}
 
-    def _template(self, mode: str) -> tuple | None:
-        """(template, threshold offset, [4 float64 array offsets], [2 bool array offsets])."""
-        m = self._m
-        r = _NanResult(m, mode)
-        tpl = self._serialize(health_msg(r, self.names, self.method, self.frame_id))
-        if not tpl[1] & 1:
-            return None
-        pos = _cdr_string_end(tpl, 8)  # frame_id
-        pos = _cdr_string_end(tpl, pos)  # mode
-        pos = _cdr_string_end(tpl, pos)  # method
-        thr = _align(pos, 8)
+    def _message(self, result):
+        return health_msg(result, self.names, self.method, self.frame_id, self.accel_names)
+
+    @staticmethod
+    def _arrays(tpl: bytes, thr: int, m: int) -> tuple[int, list[int], list[int]]:
+        """From the threshold at payload offset ``thr``: past the ``m`` names, the offsets
+        of the 4 float64 and 2 bool arrays of ``m`` entries; returns (end, doubles, bools)."""
         pos = _align(thr + 8, 4) + 4  # names: count
         for _ in range(m):
             pos = _cdr_string_end(tpl, pos)
@@ -281,36 +339,69 @@ class HealthSerializer:
             pos = _align(pos, 4) + 4
             bools.append(4 + pos)
             pos += m
-        if len(tpl) != 4 + pos:
+        return pos, doubles, bools
+
+    def _template(self, mode: str, accel_mode: str | None) -> tuple | None:
+        """(template, [gyro block, accel block or None]): a block is (threshold offset,
+        [4 float64 array offsets], [2 bool array offsets], entries)."""
+        m, n = self._m, self._n
+        r = _NanResult(m, mode, n if accel_mode is not None else None, accel_mode or "")
+        tpl = self._serialize(self._message(r))
+        if not tpl[1] & 1:
             return None
-        return tpl, 4 + thr, doubles, bools
+        pos = _cdr_string_end(tpl, 8)  # frame_id
+        pos = _cdr_string_end(tpl, pos)  # mode
+        pos = _cdr_string_end(tpl, pos)  # method
+        thr = _align(pos, 8)
+        pos, doubles, bools = self._arrays(tpl, thr, m)
+        blocks = [(4 + thr, doubles, bools, m)]
+        pos = _cdr_string_end(tpl, pos)  # accel_mode
+        thr = _align(pos, 8)
+        k = n if accel_mode is not None else 0
+        pos, doubles, bools = self._arrays(tpl, thr, k)
+        blocks.append((4 + thr, doubles, bools, k) if accel_mode is not None else None)
+        # rclpy's buffer is the typesupport's size estimate, which counts an 8-byte
+        # alignment for every float64 array, empty ones too (the accel_* arrays without
+        # accelerometers); the serializer writes none for an empty one: up to 7 bytes of
+        # padding each at the end
+        empty = 4 * (m == 0) + 4 * (k == 0)
+        if not 4 + pos <= len(tpl) <= 4 + pos + 7 * empty:
+            return None
+        return tpl, blocks
 
     def __call__(self, result) -> bytes:
-        mode = enum_text(result.mode)
-        entry = self._templates.get(mode, False)
+        acc = getattr(result, "accel", None)
+        key = (enum_text(result.mode), None if acc is None else enum_text(acc.mode))
+        entry = self._templates.get(key, False)
         if entry is False:
-            entry = self._templates[mode] = self._template(mode)
-        m = self._m
-        arrays = (result.llr, result.parity, result.modified_parity, result.controlled_parity)
-        flags = (result.active, result.present)
-        if entry is None or any(len(a) != m for a in arrays + flags):
-            return self._serialize(health_msg(result, self.names, self.method, self.frame_id))
-        tpl, thr, doubles, bools = entry
+            entry = self._templates[key] = self._template(*key)
+        parts = [result] if acc is None else [result, acc]
+        sizes = [self._m] if acc is None else [self._m, self._n]
+        if entry is None or any(len(a) != k for r, k in zip(parts, sizes) for a in _health_arrays(r)):
+            return self._serialize(self._message(result))
+        tpl, blocks = entry
         buf = bytearray(tpl)
         _STAMP.pack_into(buf, 4, *_stamp_fields(result.stamp))
-        _D.pack_into(buf, thr, float(result.threshold))
-        n = 8 * m
-        for off, a in zip(doubles, arrays):
-            buf[off:off + n] = np.asarray(a, dtype="<f8").tobytes()
-        for off, a in zip(bools, flags):
-            buf[off:off + m] = np.asarray(a, dtype=bool).tobytes()
+        for r, (thr, doubles, bools, m) in zip(parts, blocks):
+            _D.pack_into(buf, thr, float(r.threshold))
+            arrays = _health_arrays(r)
+            n = 8 * m
+            for off, a in zip(doubles, arrays[:4]):
+                buf[off:off + n] = np.asarray(a, dtype="<f8").tobytes()
+            for off, a in zip(bools, arrays[4:]):
+                buf[off:off + m] = np.asarray(a, dtype=bool).tobytes()
         return bytes(buf)
 
 
-class _NanResult:
-    """The fields health_msg / fused_imu_msg read, for a template."""
+def _health_arrays(r) -> tuple:
+    return r.llr, r.parity, r.modified_parity, r.controlled_parity, r.active, r.present
 
-    def __init__(self, m: int, mode: str = "calibrating") -> None:
+
+class _NanResult:
+    """The fields health_msg / fused_imu_msg read, for a template (``n`` accelerometers
+    in ``accel``; None: no accelerometers)."""
+
+    def __init__(self, m: int, mode: str = "calibrating", n: int | None = None, accel_mode: str = "") -> None:
         self.stamp = 0.0
         self.mode = mode
         self.threshold = 0.0
@@ -318,6 +409,7 @@ class _NanResult:
         self.fused_covariance = np.zeros((3, 3))
         self.llr = self.parity = self.modified_parity = self.controlled_parity = np.zeros(m)
         self.active = self.present = np.zeros(m, dtype=bool)
+        self.accel = None if n is None else _NanResult(n, accel_mode)
 
 
 _NAN_RESULT = _NanResult(0)
@@ -339,10 +431,30 @@ _RAW_D = (struct.Struct(">d"), struct.Struct("<d"))
 _RAW_LAYOUT = {"imu": (104, 296), "vector3_stamped": (0, 24)}
 
 
-def raw_stamped_vector(kind: str) -> Callable[[bytes], tuple[float, tuple[float, float, float]] | None]:
+#: payload bytes from an Imu's angular_velocity to its linear_acceleration (the vector
+#: and its covariance)
+_RAW_ACCEL_AFTER_RATE = 96
+
+
+def raw_stamped_vector(kind: str, accel: bool = False) -> Callable[[bytes], tuple[float, tuple[float, ...]] | None]:
     """``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
-    Vector3Stamped's vector, read at its offset; None if the bytes are not that layout."""
+    Vector3Stamped's vector, read at its offset; None if the bytes are not that layout.
+    ``accel`` (Imu only, issue 10): (x, y, z, ax, ay, az), the angular velocity then the
+    linear acceleration."""
     skip, size = _RAW_LAYOUT[kind]
+    if accel:
+        if kind != "imu":
+            raise ValueError(f"{kind}: only an Imu carries linear_acceleration")
+        read_rate = raw_stamped_vector(kind)
+
+        def read_both(data: bytes):
+            sample = read_rate(data)
+            if sample is None:
+                return None
+            le = data[1]
+            base = 4 + ((12 + _RAW_U32[le].unpack_from(data, 12)[0] + 7) & ~7)
+            return sample[0], sample[1] + _RAW_D3[le].unpack_from(data, base + skip + _RAW_ACCEL_AFTER_RATE)
+        return read_both
 
     def read(data: bytes):
         n = len(data)

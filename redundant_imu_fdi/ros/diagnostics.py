@@ -59,6 +59,7 @@ class SensorState:
     noise_std: float = float("nan")       # rad/s, what the test runs on
     noise_configured: float = 0.0         # rad/s, the noise_std parameter (0 = estimate)
     noise_warning: bool = False           # configured off the estimate by more than 2x
+    unit: str = "rad/s"                   # of the values above: m/s^2 for an accelerometer
 
 
 @dataclass
@@ -107,17 +108,59 @@ def _llr_warn(s: SensorState, threshold: float, warn_fraction: float) -> bool:
 _SEVERITY = {OK: 0, WARN: 1, STALE: 2, ERROR: 3}
 
 
+@dataclass
+class AccelDiagnostics:
+    """The accelerometers' part of /diagnostics (issue 10): their channels (names, the
+    device name of each, their states) and their set (the accelerometers' Monitor)."""
+
+    names: Sequence[str]
+    hardware_ids: Sequence[str]
+    sensors: Sequence[SensorState]
+    set_state: SetState
+
+
 def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequence[str],
                      sensors: Sequence[SensorState], set_state: SetState, config,
-                     prefix: str = PREFIX) -> DiagnosticArray:
+                     prefix: str = PREFIX, accel: AccelDiagnostics | None = None) -> DiagnosticArray:
     """DiagnosticArray for ``now_stamp``; ``config`` gives warn_fraction and stale_timeout.
     ``hardware_ids``: the device name of each channel (channels with the same one are one
     device). Statuses are named "<prefix>: <gyro>", "<prefix>: device <device>" and
     "<prefix>: gyro set" with the node's name as prefix, so two FDI nodes (two gyro
-    clusters) on one /diagnostics stay apart."""
+    clusters) on one /diagnostics stay apart. With ``accel``: a status per accelerometer
+    channel after the gyros' ("<prefix>: <accelerometer>", the same levels and messages,
+    against their own threshold), devices over both (a device's channels: its gyros, then
+    its accelerometers), and "<prefix>: accel set" last (the set rules for the
+    accelerometers' Monitor; the event log is the gyro set's)."""
     wf, stale = float(config.warn_fraction), float(config.stale_timeout)
     arr = DiagnosticArray()
     arr.header.stamp = now_stamp
+    levels, messages = _channel_statuses(arr, prefix, names, hardware_ids, sensors, set_state, wf, stale)
+    all_names, all_hw, all_sensors = list(names), list(hardware_ids[: len(sensors)]), list(sensors)
+    if accel is not None:
+        a_levels, a_messages = _channel_statuses(arr, prefix, accel.names, accel.hardware_ids, accel.sensors,
+                                                 accel.set_state, wf, stale)
+        all_names += list(accel.names)
+        all_hw += list(accel.hardware_ids[: len(accel.sensors)])
+        all_sensors += list(accel.sensors)
+        all_levels, all_messages = levels + a_levels, messages + a_messages
+    else:
+        all_levels, all_messages = levels, messages
+
+    devices: dict[str, list[int]] = {}
+    for i, hw in enumerate(all_hw):
+        devices.setdefault(hw, []).append(i)
+    for hw, channels in devices.items():
+        arr.status.append(_device_status(prefix, hw, channels, all_names, all_sensors, all_levels, all_messages))
+    arr.status.append(_set_status(prefix, names, sensors, levels, set_state))
+    if accel is not None:
+        arr.status.append(_set_status(prefix, accel.names, accel.sensors, a_levels, accel.set_state, "accel"))
+    return arr
+
+
+def _channel_statuses(arr: DiagnosticArray, prefix: str, names: Sequence[str], hardware_ids: Sequence[str],
+                      sensors: Sequence[SensorState], set_state: SetState, wf: float,
+                      stale: float) -> tuple[list[int], list[str]]:
+    """One status per channel appended to ``arr``; their (levels, messages)."""
     levels, messages = [], []
     for name, hw, s in zip(names, hardware_ids, sensors):
         level = sensor_level(s, set_state.threshold, wf, stale)
@@ -148,20 +191,26 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
         if not s.active:
             values.append(("isolation_reason", s.isolation_reason))
         arr.status.append(_status(level, f"{prefix}: {name}", hw, message, values))
+    return levels, messages
 
-    devices: dict[str, list[int]] = {}
-    for i, hw in enumerate(hardware_ids[: len(sensors)]):
-        devices.setdefault(hw, []).append(i)
-    for hw, channels in devices.items():
-        arr.status.append(_device_status(prefix, hw, channels, names, sensors, levels, messages))
 
+#: the set status's words per kind of sensor: (plural, what is fused, status name)
+_KIND_WORDS = {"gyro": ("gyros", "fused rate", "gyro set"),
+               "accel": ("accelerometers", "fused specific force", "accel set")}
+
+
+def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState], levels: list[int],
+                set_state: SetState, kind: str = "gyro") -> DiagnosticStatus:
+    """The set's status (module docstring) of the gyros or (``kind`` "accel") of the
+    accelerometers."""
+    plural, fused, status_name = _KIND_WORDS[kind]
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
     conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
     if set_state.capability == "none":
-        conditions.append((ERROR, f"{active} gyros active: fused rate only, no FDI"))
+        conditions.append((ERROR, f"{active} {plural} active: {fused} only, no FDI"))
     if levels and all(lv == STALE for lv in levels):
-        conditions.append((STALE, "no gyro is publishing"))
+        conditions.append((STALE, f"no {plural[:-1]} is publishing"))
     if set_state.fault_detected:
         conditions.append((ERROR, f"fault detected, not isolable ({active} active)"))
     if set_state.inconsistent:
@@ -201,13 +250,13 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware_ids: Sequen
               ("calibration", set_state.calibration)]
     if set_state.inconsistent:
         values.append(("inconsistent_reason", set_state.inconsistent_reason))
-    arr.status.append(_status(level, f"{prefix}: gyro set", prefix, message, values))
-    return arr
+    return _status(level, f"{prefix}: {status_name}", prefix, message, values)
 
 
 def _noise_message(s: SensorState) -> str:
-    return (f"noise {s.noise_estimate:.3g} rad/s measured, {s.noise_configured:.3g} rad/s configured: "
-            f"off by more than 2x (the test runs on {s.noise_std:.3g} rad/s)")
+    u = s.unit
+    return (f"noise {s.noise_estimate:.3g} {u} measured, {s.noise_configured:.3g} {u} configured: "
+            f"off by more than 2x (the test runs on {s.noise_std:.3g} {u})")
 
 
 def _device_status(prefix: str, device: str, channels: list[int], names: Sequence[str],
@@ -238,7 +287,9 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
                   isolation_reason: Sequence[str], silent_for: Sequence[float],
                   rejected: Sequence[Mapping[str, int]]) -> list[SensorState]:
     """One SensorState per sensor from the Monitor and its last EpochResult (None: none
-    yet); the rest is what the caller counts (messages, stamps, silence, rejects)."""
+    yet); the rest is what the caller counts (messages, stamps, silence, rejects). The
+    accelerometers' Monitor (``config.kind`` "accel") gives them in m/s^2."""
+    unit = "m/s^2" if getattr(monitor.config, "kind", "gyro") == "accel" else "rad/s"
     active = monitor.active
     estimate, in_use = monitor.noise_estimate, monitor.noise_std
     configured = monitor.config.noise_std
@@ -253,8 +304,31 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
             isolation_reason=isolation_reason[i] if not active[i] else "",
             last_stamp=float(last_stamp[i]), silent_for=float(silent_for[i]),
             noise_estimate=float(estimate[i]), noise_std=float(in_use[i]),
-            noise_configured=float(configured[i]), noise_warning=name in warned))
+            noise_configured=float(configured[i]), noise_warning=name in warned, unit=unit))
     return out
+
+
+def event_channel(event, m: int) -> int:
+    """The channel index (gyros 0..m-1, accelerometers m..m+n-1) of an event naming a
+    sensor: ``sensor_index`` indexes sensor_names, or accel_names for kind "accel"."""
+    return int(event.sensor_index) + (m if getattr(event, "kind", "gyro") == "accel" else 0)
+
+
+def accel_diagnostics(pipeline, config, result, samples: Sequence[int], last_stamp: Sequence[float],
+                      isolation_reason: Sequence[str], silent_for: Sequence[float],
+                      rejected: Sequence[Mapping[str, int]], epochs: int) -> AccelDiagnostics | None:
+    """The accelerometers' AccelDiagnostics (None without them) from the pipeline, the last
+    gyro EpochResult (its ``accel``) and the caller's per-channel counts, given over all
+    m + n channels (gyros first, as FdiPipeline.push indexes them)."""
+    acc = pipeline.accel_monitor
+    if acc is None:
+        return None
+    m = config.m
+    devices = config.devices()[1]
+    hw = [devices[d] for d in config.accel_devices()]
+    sensors = sensor_states(acc, None if result is None else result.accel, samples[m:], last_stamp[m:],
+                            isolation_reason[m:], silent_for[m:], rejected[m:])
+    return AccelDiagnostics(config.accel_names, hw, sensors, set_state(acc, config.method, epochs))
 
 
 def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,

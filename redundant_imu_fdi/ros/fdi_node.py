@@ -1,10 +1,10 @@
-"""The lifecycle node ``redundant_imu_fdi``: six gyro topics in, FDI outputs out.
+"""The lifecycle node ``redundant_imu_fdi``: six gyro topics (and accelerometers) in, FDI outputs out.
 
 A thin rclpy layer over ``core.pipeline.FdiPipeline`` (assembly + Monitor); nothing of the
 algorithm is here. Topics (relative names resolve in the node's namespace):
 
-- in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``), QoS per
-  ``input_qos``;
+- in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``) and
+  ``accel_topics`` (Imu / Vector3Stamped per ``accel_types``), QoS per ``input_qos``;
 - out: ``~/fused_imu`` (Imu), ``~/health`` (FdiHealth, every ``health_decimation``
   epochs), ``~/isolation_events`` (IsolationEvent; reliable, transient local, depth 1000),
   ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change),
@@ -45,6 +45,14 @@ Decisions where the issue is silent:
   never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
   diagnostics) and logged throttled; the node never dies of a bad message.
+- Accelerometers (``accel_*``, issue 10): an accelerometer on a gyro's Imu topic is read
+  from the same subscription (``linear_acceleration``), one on a topic of its own from
+  its Imu or Vector3Stamped; each is channel m + j of the pipeline. Their events,
+  diagnostics (a status per channel, the devices over both, an "accel set" status),
+  ~/health accel_* fields, ~/calibration accel_* fields and ~/fused_imu
+  linear_acceleration come from the accelerometers' Monitor; the event log and
+  persist_isolations hold them by name (names are unique over both), ~/reset and
+  ~/calibrate cover both, and the stored calibration holds both.
 """
 from __future__ import annotations
 
@@ -71,7 +79,8 @@ from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from . import conversions as conv
-from .diagnostics import SensorState, SetState, diagnostic_array, hardware_ids
+from .diagnostics import AccelDiagnostics, SensorState, SetState, accel_diagnostics, diagnostic_array, event_channel
+from .diagnostics import hardware_ids
 from .diagnostics import sensor_states as _sensor_states, set_state as _set_state
 from .inputs import InputLoop, channel_groups, input_callback, input_qos
 from .names import check_topics
@@ -126,6 +135,15 @@ DESCRIPTIONS: dict[str, str] = {
     "px4_rate_threshold": "method px4: inconsistency rate threshold, rad/s",
     "px4_angle_threshold": "method px4: accumulated inconsistency threshold, rad",
     "glt_persistence": "method glt: consecutive alarms before isolating",
+    "accel_names": "one name per accelerometer ([] = gyros only); accelerometer index of the accel_* outputs",
+    "accel_topics": "input topic per accelerometer (a gyro's Imu topic: the same subscription)",
+    "accel_types": "(1|n) imu (linear_acceleration) or vector3_stamped",
+    "accel_fields": "(1|n) component with the specific force: x, y or z",
+    "accel_axes": "body-frame unit axes of the accelerometers, row by row (double[3n]; required)",
+    "accel_positions": "where each accelerometer sits, body frame, m (double[3n]; required)",
+    "accel_noise_std": "(1|n) accelerometer white noise std per sample, m/s^2; 0 = estimate",
+    "accel_quantization": "(1|n) accelerometer resolution, m/s^2 per LSB; 0 = unknown",
+    "accel_saturation_limit": "m/s^2; |specific force| >= limit is rejected as saturated; 0 = off",
 }
 
 EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -185,7 +203,7 @@ class FdiNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self.lifecycle_state = "inactive"
         self.get_logger().info(
-            f"configured: {self.config.m} gyros, method {self.config.method}, "
+            f"configured: {self.config.m} gyros, {self.config.n_accel} accelerometers, method {self.config.method}, "
             f"threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz")
         return TransitionCallbackReturn.SUCCESS
 
@@ -237,7 +255,8 @@ class FdiNode(LifecycleNode):
 
         cfg = self.config
         self._pipeline = FdiPipeline(cfg)
-        m = cfg.m
+        # per channel: the gyros, then the accelerometers (FdiPipeline.push's index)
+        m = cfg.m + cfg.n_accel
         self._rx = [0] * m
         self._last_stamp = [math.nan] * m
         self._isolation_reason = [""] * m
@@ -261,7 +280,7 @@ class FdiNode(LifecycleNode):
             raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
         self._pending_events = []
         self._calibration = CalibrationStore(cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age)
-        loaded = self._calibration.load_into(self._pipeline.monitor)
+        loaded = self._calibration.load_into(self._pipeline)  # both Monitors (issue 10)
         if loaded.warning:
             self.get_logger().warning(loaded.message)
         elif loaded.status != "off":
@@ -272,15 +291,19 @@ class FdiNode(LifecycleNode):
             stamp = math.nan  # the first epoch's stamp, at publication (_publish_persisted)
             for record in isolated_since_reset(path):
                 name = record.get("sensor_name", "")
-                # by name: the log outlives a reordering of sensor_names
-                index = cfg.sensor_names.index(name) if name in cfg.sensor_names else -1
-                if index < 0 or not self._pipeline.monitor.active[index]:
+                # by name (unique over gyros and accelerometers): the log outlives a
+                # reordering of sensor_names / accel_names
+                accel = name in cfg.accel_names
+                names = cfg.accel_names if accel else cfg.sensor_names
+                monitor = self._pipeline.accel_monitor if accel else self._pipeline.monitor
+                index = names.index(name) if name in names else -1
+                if index < 0 or not monitor.active[index]:
                     continue
-                ev = self._pipeline.monitor.isolate(index, "persisted", stamp)
-                self._isolation_reason[index] = "persisted"
+                ev = monitor.isolate(index, "persisted", stamp)
+                self._isolation_reason[event_channel(ev, cfg.m)] = "persisted"
                 self._pending_events.append(ev)
                 self.get_logger().warning(
-                    f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
+                    f"{name} kept isolated: logged in {path} since the last "
                     "reset (persist_isolations; call ~/reset to re-admit)")
         # depth 100: the input thread can emit several epochs in one burst, and a reliable
         # subscriber must not lose any of them to a short history
@@ -314,7 +337,7 @@ class FdiNode(LifecycleNode):
         tick = min(0.2, cfg.stale_timeout / 5.0)
         self._stale_seen = list(self._rx)
         now = self._now()
-        self._seen_at = [now] * cfg.m
+        self._seen_at = [now] * len(self._rx)
         self._ever = [n > 0 for n in self._rx]
         self._stale_bytes = b""
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
@@ -408,7 +431,7 @@ class FdiNode(LifecycleNode):
         if self._ser_frame != cfg.body_frame_id:
             self._ser_frame = cfg.body_frame_id
             self._ser = (conv.FusedImuSerializer(cfg.body_frame_id),
-                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id))
+                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id, cfg.accel_names))
         return self._ser
 
     def _handle(self, results) -> None:
@@ -423,7 +446,8 @@ class FdiNode(LifecycleNode):
             diag_now = True
         for r in results:
             self._epochs += 1
-            for ev in r.events:
+            # the gyros' events, then the accelerometers' (issue 10), as the pipeline gives them
+            for ev in (r.events if r.accel is None else r.events + r.accel.events):
                 self._emit_event(ev)
                 diag_now = True
             if self._calibration_pending and r.processed and conv.enum_text(r.mode) != "calibrating":
@@ -441,6 +465,8 @@ class FdiNode(LifecycleNode):
                 diag_now = True
         self._last_result = r
         warn = (r.llr > cfg.warn_fraction * r.threshold).tobytes()
+        if r.accel is not None:
+            warn += (r.accel.llr > cfg.warn_fraction * r.accel.threshold).tobytes()
         if warn != self._warn_bytes:
             self._warn_bytes = warn
             t = time.monotonic()
@@ -461,26 +487,28 @@ class FdiNode(LifecycleNode):
     def _on_calibrated(self, stamp: float) -> None:
         """End of a calibration (in the pipeline, before the next epoch): store it."""
         store = self._calibration
-        doc = store.snapshot(self._pipeline.monitor, stamp)
+        doc = store.snapshot(self._pipeline, stamp)  # both Monitors (issue 10)
         store.save(doc, background=True)
         self._calibration_pending = "calibrated"
-        warnings = self._pipeline.monitor.noise_warnings
-        for name, configured, estimate in warnings:
-            self.get_logger().warning(
-                f"{name}: noise {estimate:.3g} rad/s measured, noise_std {configured:.3g} rad/s configured "
-                "(off by more than 2x)")
+        acc = self._pipeline.accel_monitor
+        for monitor, param, unit in ((self._pipeline.monitor, "noise_std", "rad/s"),
+                                     (acc, "accel_noise_std", "m/s^2")):
+            for name, configured, estimate in (monitor.noise_warnings if monitor is not None else ()):
+                self.get_logger().warning(
+                    f"{name}: noise {estimate:.3g} {unit} measured, {param} {configured:.3g} {unit} configured "
+                    "(off by more than 2x)")
 
     def _publish_calibration(self, stamp: float) -> None:
         """~/calibration (latched) for the calibration in force."""
         source, self._calibration_pending = self._calibration_pending, ""
         path = str(self._calibration.path) if self._calibration.path is not None else ""
         self._calibration_pub.publish(conv.calibration_msg(
-            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id))
+            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id, self._pipeline.accel_monitor))
 
     def _emit_event(self, ev) -> None:
         """Log (fsync) first, then publish: a published event is always on disk."""
         if ev.sensor_index >= 0:
-            self._isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
+            self._isolation_reason[event_channel(ev, self.config.m)] = conv.enum_text(ev.reason)
         if self._event_log is not None:
             try:
                 self._event_log.append(ev)
@@ -488,8 +516,11 @@ class FdiNode(LifecycleNode):
                 self._log_failed(e, "the event is published but not on disk")
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         reason = conv.enum_text(ev.reason)
-        who = ev.sensor_name or (f"nothing isolated ({self._pipeline.monitor.inconsistent_reason})"
+        monitor = self._pipeline.accel_monitor if ev.kind == "accel" else self._pipeline.monitor
+        who = ev.sensor_name or (f"nothing isolated ({monitor.inconsistent_reason})"
                                  if reason == "inconsistent" else "fault detected, not isolable")
+        if ev.kind == "accel":
+            who = f"accelerometers: {who}"
         self.get_logger().warning(
             f"{reason}: {who} at "
             f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
@@ -536,17 +567,26 @@ class FdiNode(LifecycleNode):
             self._stale_bytes = stale
             self._publish_diagnostics()
 
-    def sensor_states(self) -> list[SensorState]:
+    def _silent(self) -> list[float]:
+        """Per channel: node-clock s since its last message (inf: never)."""
         now = self._now()
         ever = getattr(self, "_ever", None)
-        silent = [now - self._seen_at[i] if ever and ever[i] else math.inf for i in range(self.config.m)]
+        return [now - self._seen_at[i] if ever and ever[i] else math.inf for i in range(len(self._rx))]
+
+    def sensor_states(self) -> list[SensorState]:
+        """The gyros' states (the accelerometers': accel_states)."""
         return _sensor_states(self._pipeline.monitor, self._last_result, self._rx, self._last_stamp,
-                              self._isolation_reason, silent, self._rejected())
+                              self._isolation_reason, self._silent(), self._rejected())
+
+    def accel_states(self) -> AccelDiagnostics | None:
+        """The accelerometers' part of /diagnostics (None without accelerometers)."""
+        return accel_diagnostics(self._pipeline, self.config, self._last_result, self._rx, self._last_stamp,
+                                 self._isolation_reason, self._silent(), self._rejected(), self._epochs)
 
     def _rejected(self) -> list[dict[str, int]]:
-        """Per sensor: reason -> count, from the pipeline's counters."""
-        counts = self._pipeline.rejected_by_reason  # reason -> (m,) counts
-        return [{k: int(v[i]) for k, v in counts.items()} for i in range(self.config.m)]
+        """Per channel (gyros, then accelerometers): reason -> count, from the pipeline's counters."""
+        counts = self._pipeline.rejected_by_reason  # reason -> (m + n,) counts
+        return [{k: int(v[i]) for k, v in counts.items()} for i in range(len(self._rx))]
 
     def set_state(self) -> SetState:
         log = self._event_log_state()
@@ -565,7 +605,7 @@ class FdiNode(LifecycleNode):
             return
         arr = diagnostic_array(self.get_clock().now().to_msg(), self.config.sensor_names,
                                hardware_ids(self.config), self.sensor_states(), self.set_state(), self.config,
-                               prefix=self.get_name())
+                               prefix=self.get_name(), accel=self.accel_states())
         self._diag_pub.publish(arr)
 
     # --------------------------------------------------------------- service
@@ -588,15 +628,16 @@ class FdiNode(LifecycleNode):
                 self._log_unsaved, self._log_error = 0, ""  # what was lost is reset now
             except Exception as e:  # noqa: BLE001
                 self._log_failed(e, "the log still holds the isolations before this reset")
-        self._isolation_reason = [""] * self.config.m
+        self._isolation_reason = [""] * len(self._rx)
         self._last_result = None
         self._last_mode = None
         self._warn_bytes = b""
-        self.get_logger().info("reset: all gyros re-admitted, calibrating again")
+        n = self.config.n_accel
+        what = f"{self.config.m} gyros" + (f" and {n} accelerometers" if n else "")
+        self.get_logger().info(f"reset: all {what} re-admitted, calibrating again")
         self._publish_diagnostics()
         response.success = True
-        response.message = (f"{self.config.m} gyros re-admitted; calibrating for "
-                            f"{self.config.calibration_time:g} s")
+        response.message = f"{what} re-admitted; calibrating for {self.config.calibration_time:g} s"
         return response
 
     def _on_calibrate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -604,18 +645,21 @@ class FdiNode(LifecycleNode):
             if self._pipeline is None:
                 response.success, response.message = False, "not configured"
                 return response
-            monitor = self._pipeline.monitor
-            monitor.recalibrate()
+            self._pipeline.recalibrate()  # gyros and accelerometers (issue 10)
             self._calibration_pending = ""
             self._last_result = None
             self._last_mode = None
             self._warn_bytes = b""
-            n = int(sum(bool(a) for a in monitor.active))
-            self.get_logger().info(f"calibrate: calibrating again with the {n} active gyros")
+            n = int(sum(bool(a) for a in self._pipeline.monitor.active))
+            what = f"the {n} active gyros"
+            acc = self._pipeline.accel_monitor
+            if acc is not None:
+                what += f" and {int(sum(bool(a) for a in acc.active))} active accelerometers"
+            self.get_logger().info(f"calibrate: calibrating again with {what}")
             self._publish_diagnostics()
             response.success = True
             path = self._calibration.path
-            response.message = (f"calibrating for {self.config.calibration_time:g} s with the {n} active gyros"
+            response.message = (f"calibrating for {self.config.calibration_time:g} s with {what}"
                                 + ("" if path is None else f"; then stored in {path}"))
             return response
 

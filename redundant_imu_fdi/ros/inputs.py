@@ -70,17 +70,38 @@ def input_qos(name: str, sample_rate: float = 0.0) -> QoSProfile:
     return QoSProfile(depth=depth, history=base.history, reliability=base.reliability, durability=base.durability)
 
 
-def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]]]:
-    """[(topic, type, [(sensor index, field), ...])]: one subscription per topic and type.
-    Float64 topics are never grouped (one channel per message)."""
+#: An Imu's member holding an accelerometer channel (its field is "linear_acceleration.x")
+ACCEL_MEMBER = "linear_acceleration"
+
+
+def channel_groups(cfg: FdiConfig, accel: bool = True) -> list[tuple[str, str, list[tuple[int, str]]]]:
+    """[(topic, type, [(channel index, field), ...])]: one subscription per topic and type.
+    Float64 topics are never grouped (one channel per message). Channels: the gyros
+    0..m-1, then (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index, issue
+    10), on the same subscription as the gyros of their topic; an accelerometer's field on
+    an Imu is ``linear_acceleration.<x|y|z>``, on a Vector3Stamped the vector's."""
     groups: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
     for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
         groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
+    if accel:
+        m = cfg.m
+        for j, (topic, kind, field) in enumerate(zip(cfg.accel_topics, cfg.accel_types, cfg.accel_fields)):
+            groups.setdefault((topic, kind, -1), []).append((m + j, f"{ACCEL_MEMBER}.{field}" if kind == "imu"
+                                                             else field))
     return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
 
 
+def _member(kind: str, field: str) -> tuple[str, str]:
+    """(message member, component) of a channel's field (channel_groups)."""
+    if "." in field:
+        member, comp = field.split(".", 1)
+        return member, comp
+    return ("angular_velocity" if kind == "imu" else "vector"), field
+
+
 def input_callback(kind: str, channels: list[tuple[int, str]], process, decode, clock):
-    """The callback of one input topic: ``process(sensor, stamp, value)`` per channel.
+    """The callback of one input topic: ``process(channel, stamp, value)`` per channel
+    (``channels`` as channel_groups gives them).
 
     With RAW_INPUTS it takes the CDR bytes and reads stamp and value at their offsets
     (conversions.raw_*); bytes of another layout go through ``decode`` (the message, or
@@ -106,18 +127,19 @@ def input_callback(kind: str, channels: list[tuple[int, str]], process, decode, 
             process(i, clock.now().nanoseconds * 1e-9, v)
         return raw_float_cb
 
-    vector = "angular_velocity" if kind == "imu" else "vector"
+    members = [(i, *_member(kind, field)) for i, field in channels]
 
     def cb(msg):
         st = msg.header.stamp
         t = st.sec + st.nanosec * 1e-9
-        v = getattr(msg, vector)
-        for i, field in channels:
-            process(i, t, getattr(v, field))
+        for i, member, comp in members:
+            process(i, t, getattr(getattr(msg, member), comp))
     if not RAW_INPUTS:
         return cb
-    read = conv.raw_stamped_vector(kind)
-    slots = [(i, "xyz".index(field)) for i, field in channels]
+    accel = any(member == ACCEL_MEMBER for _, member, _ in members)
+    read = conv.raw_stamped_vector(kind, accel=accel)
+    # the raw reader's values: the rate (or vector) x, y, z, then linear_acceleration's
+    slots = [(i, "xyz".index(comp) + (3 if member == ACCEL_MEMBER else 0)) for i, member, comp in members]
 
     def raw_cb(data):
         sample = read(data)

@@ -52,7 +52,7 @@ class RelayNode(Node):
         self._bad_messages = 0
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._inputs = InputLoop(self, threading.Lock())  # fdi_node's input thread
-        for topic, kind, channels in channel_groups(cfg):
+        for topic, kind, channels in channel_groups(cfg, accel=False):  # the gyros: its assembler's m
             self._inputs.subscribe(conv.INPUT_TYPES[kind], topic, self._make_callback(channels, kind), qos)
         self._inputs.start()
 
