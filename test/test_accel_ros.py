@@ -97,6 +97,8 @@ def _result(rng, m: int, n: int | None, k: int) -> _R:
 
     r = one(m, list(Mode)[k % 4])
     r.accel = None if n is None else one(n, list(Mode)[(k // 4) % 4])
+    if r.accel is not None and k % 5 == 0:  # held: no fused specific force this epoch
+        r.accel.fused_rate = np.full(3, np.nan)
     return r
 
 
@@ -105,21 +107,27 @@ def _same(a: bytes, b: bytes, cls) -> bool:
     return len(a) == len(b) and repr(deserialize_message(a, cls)) == repr(deserialize_message(b, cls))
 
 
-@pytest.mark.parametrize("n", [None, 0, 1, 4, 12])
+@pytest.mark.parametrize("n", [None, 4, 12])
 @pytest.mark.parametrize("frame", ["", "base_link"])
-def test_serializers_with_accelerometers_give_the_builders_messages(n, frame):
+def test_fused_imu_serializer_with_accelerometers_gives_the_builders_message(n, frame):
     rng = np.random.default_rng(0 if n is None else n + 1)
-    names = [f"g{'x' * i}" for i in range(6)]
-    accel = [] if n is None else [f"a{'y' * i}" for i in range(n)]  # every alignment
     fused = conv.FusedImuSerializer(frame)
-    health = conv.HealthSerializer(names, "advanced", frame, accel)
     for k in range(32):
         r = _result(rng, 6, n, k)
         assert _same(fused(r), serialize_message(conv.fused_imu_msg(r, frame)), Imu)
-        assert _same(health(r), serialize_message(conv.health_msg(r, names, "advanced", frame, accel)), FdiHealth)
-    # every (gyro mode, accel mode) pair seen took a template, none fell back to rclpy
-    # (gyros only too: the empty accel_* arrays must not cost the replay its fast path)
-    assert all(t is not None for t in health._templates.values()) and len(health._templates) >= 4
+
+
+def test_accelerometer_health_is_an_fdi_health_of_their_result():
+    """~/accel_health: the same message and serializer, over the accelerometers' result."""
+    rng = np.random.default_rng(5)
+    health = conv.HealthSerializer(ACCELS, "advanced", "base_link")
+    for k in range(16):
+        r = _result(rng, 12, 12, k).accel
+        data = health(r)
+        assert _same(data, serialize_message(conv.health_msg(r, ACCELS, "advanced", "base_link")), FdiHealth)
+        msg = deserialize_message(data, FdiHealth)
+        assert list(msg.names) == ACCELS and list(msg.llr) == list(r.llr)
+    assert all(t is not None for t in health._templates.values())  # the template path, no fallback
 
 
 def test_fused_imu_linear_acceleration_convention():
@@ -151,18 +159,14 @@ def test_isolation_event_names_the_kind_and_the_channel():
     assert IsolationEvent().sensor_kind == ""
 
 
-def test_calibration_message_carries_the_accelerometers():
+def test_accelerometer_calibration_message_is_an_fdi_calibration_of_their_monitor():
     from redundant_imu_fdi.core.pipeline import FdiPipeline
 
-    pipe = FdiPipeline(_cfg())
-    msg = conv.calibration_msg(pipe.monitor, 3.0, "calibrated", "", "base_link", pipe.accel_monitor)
-    assert list(msg.names) == GYROS and list(msg.accel_names) == ACCELS
-    assert len(msg.accel_noise_std) == 12 and list(msg.accel_noise_configured) == [0.0] * 12
-    assert msg.accel_threshold == pytest.approx(pipe.accel_monitor.threshold, nan_ok=True)
-    plain = conv.calibration_msg(pipe.monitor, 3.0, "calibrated")
-    assert list(plain.accel_names) == [] and math.isnan(plain.accel_threshold)
-    serialize_message(msg), serialize_message(plain)
-    assert FdiCalibration().accel_names == []
+    pipe = FdiPipeline(_cfg(accel_noise_std=[0.06]))
+    msg = conv.calibration_msg(pipe.accel_monitor, 3.0, "calibrated", "", "base_link")
+    assert list(msg.names) == ACCELS and list(msg.noise_configured) == [0.06] * 12
+    assert len(msg.noise_std) == 12 and msg.threshold == pytest.approx(pipe.accel_monitor.threshold, nan_ok=True)
+    assert deserialize_message(serialize_message(msg), FdiCalibration).names == ACCELS
 
 
 def _states(n: int, changes: dict[int, dict] | None = None) -> list[SensorState]:

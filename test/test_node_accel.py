@@ -24,9 +24,9 @@ from redundant_imu_fdi.core.event_log import read_events
 from redundant_imu_fdi.ros.conversions import stamp_to_sec
 from redundant_imu_fdi.sim import Fault, SmoothRandom, simulate
 from redundant_imu_fdi.sim.specific_force import simulate_accel
-from redundant_imu_fdi_msgs.msg import IsolationEvent
+from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from ros_helpers import ensure_rclpy, script, spin_until, start_process
-from test_node import NODE, TEST_PARAMS, Dashboard
+from test_node import EVENTS_QOS, NODE, RELIABLE, TEST_PARAMS, Dashboard
 
 RATE = 50.0
 DURATION = 30.0
@@ -93,13 +93,17 @@ def run(tmp_path_factory):
                          log_path=tmp / "fdi_node.log")
     node = rclpy.create_node("test_accel_dashboard")
     dash = Dashboard(node)
+    dash.accel_health, dash.accel_calibration, dash.calibration = [], [], []
+    node.create_subscription(FdiHealth, f"{NODE}/accel_health", dash.accel_health.append, RELIABLE)
+    node.create_subscription(FdiCalibration, f"{NODE}/accel_calibration", dash.accel_calibration.append, EVENTS_QOS)
+    node.create_subscription(FdiCalibration, f"{NODE}/calibration", dash.calibration.append, EVENTS_QOS)
     assert spin_until(node, lambda: node.count_publishers(f"{NODE}/health") >= 1, 30.0), proc.output()
     player = BagPlayer(bag, node=node, rate=2.0, qos="reliable", depth=1000, topics=sorted(set(TOPICS)),
                        wait_subscribers=1, wait_timeout=20.0, start_delay=1.0)
     thread = threading.Thread(target=player.play, daemon=True)
     thread.start()
-    done = spin_until(node, lambda: bool(dash.health) and
-                      stamp_to_sec(dash.health[-1].header.stamp) >= LAST_STAMP - 1e-3, 60.0)
+    done = spin_until(node, lambda: all(h and stamp_to_sec(h[-1].header.stamp) >= LAST_STAMP - 1e-3
+                                        for h in (dash.health, dash.accel_health)), 60.0)
     thread.join(5.0)
     player.close()
     assert done, f"node did not fuse the whole bag; node output:\n{proc.output()}"
@@ -178,14 +182,33 @@ def test_diagnostics_show_the_accelerometer_channel_error(run):
     assert values["active"] == "9"
 
 
-def test_health_carries_the_accelerometer_statistics(run):
-    h = run["dash"].health[-1]
-    assert list(h.accel_names) == ACCELS and h.accel_mode == "monitoring" and h.accel_threshold > 0
-    assert list(h.accel_active) == [not (6 <= j < 9) for j in range(12)]
-    assert len(h.accel_llr) == 12 and all(h.accel_present)
+def test_accel_health_carries_the_accelerometer_statistics_with_the_gyros_stamps(run):
+    dash = run["dash"]
+    h = dash.accel_health[-1]
+    assert list(h.names) == ACCELS and h.mode == "monitoring" and h.threshold > 0
     assert list(h.active) == [not (6 <= j < 9) for j in range(12)]
-    first = run["dash"].health[0]
-    assert first.accel_mode == "calibrating"
+    assert len(h.llr) == 12 and all(h.present)
+    assert list(dash.health[-1].active) == [not (6 <= j < 9) for j in range(12)]
+    assert dash.accel_health[0].mode == "calibrating"
+    # one per ~/health, at the same stamps (every epoch at health_decimation 1)
+    stamps = [stamp_to_sec(x.header.stamp) for x in dash.accel_health]
+    assert stamps == [stamp_to_sec(x.header.stamp) for x in dash.health]
+    # imu3_ay's statistic: under B in the monitoring before the onset (0.17 B seen), over
+    # it in the epoch that isolated it
+    at = next(x for x in dash.accel_health if not x.active[7])
+    before = [x for x in dash.accel_health if x.mode == "monitoring" and stamp_to_sec(x.header.stamp) < ONSET]
+    assert before and max(max(x.llr) / x.threshold for x in before) < 0.5
+    assert stamp_to_sec(at.header.stamp) >= ONSET and at.llr[7] >= at.threshold
+
+
+def test_accel_calibration_published_with_the_gyros(run):
+    dash = run["dash"]
+    assert len(dash.calibration) == len(dash.accel_calibration) == 1
+    cal = dash.accel_calibration[0]
+    assert cal.header.stamp == dash.calibration[0].header.stamp and cal.source == "calibrated"
+    assert list(cal.names) == ACCELS and list(cal.noise_configured) == [0.0] * 12
+    # learned in calibration, m/s^2 (0.06 simulated, up to 20 % high in turns: 0.067-0.070 seen)
+    assert all(0.05 <= v <= 0.08 for v in cal.noise_estimate) and cal.threshold > 0
 
 
 def test_event_log_holds_the_accelerometer_events_and_persists_them(run, tmp_path):

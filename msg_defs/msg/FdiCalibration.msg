@@ -1,8 +1,11 @@
 # The calibration in force in redundant_imu_fdi: published on ~/calibration (reliable,
 # transient local, depth 1: a late subscriber gets the last one) at the first monitored
 # epoch after each end of calibration and after a stored calibration was loaded.
-# Arrays are sized by the number of gyros, in the order of sensor_names (the accel_*
-# arrays by the accelerometers, in the order of accel_names). SI units.
+# Arrays are sized by the number of sensors, in the order of sensor_names. SI units.
+# ~/calibration: the gyros (rad/s); ~/accel_calibration (issue 10, only with
+# accelerometers): the accelerometers' (names = accel_names, noise in m/s^2, the motion
+# coefficients in (m/s^2) per (m/s^2) and s), published with the gyros' (one stored
+# calibration holds both).
 
 std_msgs/Header header           # stamp: the epoch of publication (data time); frame_id = body_frame_id
 string source                    # "calibrated" (learned from data in this run) or "loaded" (calibration_file)
@@ -17,16 +20,3 @@ float64 motion_rate_coefficient  # c_w of the motion-aware variance model, rad/s
 float64 motion_acceleration_coefficient  # c_a of the model, s (rad/s per rad/s^2)
 float64 sensitivity              # smallest scale of the test at publication (1 = full; < 1: unlearned misalignment or motion)
 float64 threshold                # decision threshold B in force
-
-# Accelerometers (issue 10): the accelerometers' calibration, learned with the gyros'
-# (one stored calibration for both), arrays in the order of accel_names, m/s^2. Without
-# accelerometers: empty arrays, NaN scalars.
-string[] accel_names
-float64[] accel_noise_estimate       # m/s^2: white noise per sample estimated from data (NaN: not estimated)
-float64[] accel_noise_configured     # m/s^2: the accel_noise_std parameter (0 = estimate from data)
-float64[] accel_noise_std            # m/s^2: the noise their test runs on
-bool[] accel_noise_warning           # configured off the estimate by more than 2x
-float64 accel_motion_rate_coefficient          # c_w of their motion-aware variance model, (m/s^2) per (m/s^2)
-float64 accel_motion_acceleration_coefficient  # c_a of their model, s
-float64 accel_sensitivity            # smallest scale of their test (1 = full)
-float64 accel_threshold              # their decision threshold B

@@ -13,9 +13,11 @@ directories prefixed (vehicle_a__flight1). By default only the summary is comput
 DIR/fleet.json: one entry per bag, in the order the bags were found: bag, name,
 vehicle, status (ok | error), error (one line), epochs, first_stamp, last_stamp,
 isolations and detections_not_isolable (the replay's schema), max_llr_fraction_of_threshold,
-and per sensor noise_estimate (rad/s, the Monitor's estimate from the calibration; null
-when not estimated), noise_std (rad/s, the value in use) and max_llr_fraction_of_threshold
-(largest LLR / B of that sensor over the epochs, each epoch with its own B).
+and per sensor (the gyros, then the accelerometers of accel_names, issue 10; "kind" gyro
+or accel) noise_estimate (rad/s, m/s^2 for an accelerometer: the Monitor's estimate from
+the calibration; null when not estimated), noise_std (the value in use) and
+max_llr_fraction_of_threshold (largest LLR / B of that sensor over the epochs, each epoch
+with its own B; an accelerometer against the accelerometers' B).
 DIR/fleet.md: the report, with fleet_isolations.png (isolations per vehicle and sensor),
 fleet_statistic.png (largest statistic / B per sensor, log by log) and fleet_noise.png
 (noise estimate per sensor against the bags' start stamps), and a watch list.
@@ -55,7 +57,7 @@ from .common import CliError, one_line, progress_bar
 EXIT_OK, EXIT_DETECTED, EXIT_FAILED = 0, 1, 2
 BAG_SUFFIXES = (".mcap", ".db3")
 ENTRY_FILE = "fleet_entry.json"
-STALE = ("fdi.mcap", "llr.png", "parity.png")  # a replay's full outputs, removed before a summary-only run
+STALE = ("fdi.mcap", "llr.png", "parity.png", "accel_llr.png")  # a replay's full outputs, removed before a summary-only run
 TIMING_KEYS = ("elapsed_s", "reused")  # what differs between two runs of the same work
 
 
@@ -184,17 +186,23 @@ def _float_or_none(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _sensor_stats(run) -> dict[str, dict[str, float | None]]:
+def _sensor_stats(run) -> dict[str, dict[str, Any]]:
+    """Per sensor, gyros then accelerometers (issue 10; noise in m/s^2 for them)."""
     import numpy as np
 
-    mon = run.pipeline.monitor
-    names = list(run.pipeline.config.sensor_names)
-    m = len(names)
-    est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
-    std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)
-    frac = run.series.fraction_max()
-    return {n: {"noise_estimate": _float_or_none(est[i]), "noise_std": _float_or_none(std[i]),
-                "max_llr_fraction_of_threshold": _float_or_none(frac[i])} for i, n in enumerate(names)}
+    cfg = run.pipeline.config
+    out: dict[str, dict[str, Any]] = {}
+    for mon, names, frac, kind in ((run.pipeline.monitor, cfg.sensor_names, run.series.fraction_max(), "gyro"),
+                                   (run.pipeline.accel_monitor, cfg.accel_names, run.series.accel_fraction_max(),
+                                    "accel")):
+        m = len(names)
+        if not m:
+            continue
+        est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
+        std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)
+        out.update({n: {"kind": kind, "noise_estimate": _float_or_none(est[i]), "noise_std": _float_or_none(std[i]),
+                        "max_llr_fraction_of_threshold": _float_or_none(frac[i])} for i, n in enumerate(names)})
+    return out
 
 
 def _write_json(path: Path, doc: Any) -> None:
@@ -229,7 +237,8 @@ def run_bag(task: dict[str, Any]) -> dict[str, Any]:
                      isolations=s["isolations"], detections_not_isolable=s["detections_not_isolable"],
                      max_llr_fraction_of_threshold=s["max_llr_fraction_of_threshold"],
                      threshold=s["threshold"], rejected_samples=s["rejected_samples"],
-                     active_sensors_final=s["active_sensors_final"], sensors=_sensor_stats(run))
+                     active_sensors_final=s["active_sensors_final"],
+                     accel_active_sensors_final=s["accel_active_sensors_final"], sensors=_sensor_stats(run))
     except CliError as e:
         entry["error"] = one_line(e)
     except Exception as e:  # noqa: BLE001 - any failure of one bag is that bag's error entry
@@ -311,7 +320,9 @@ def fleet_document(entries: list[dict], cfg, args_text: str, complete: bool = Tr
         "config_digest": config_digest(cfg),
         "method": cfg.method,
         "sensors": list(cfg.sensor_names),
-        "units": {"noise_estimate": "rad/s, 1 sigma per sample", "noise_std": "rad/s, 1 sigma per sample",
+        "accel_sensors": list(cfg.accel_names),
+        "units": {"noise_estimate": "rad/s (accelerometers: m/s^2), 1 sigma per sample",
+                  "noise_std": "rad/s (accelerometers: m/s^2), 1 sigma per sample",
                   "stamps": "s (header stamp time)"},
         "exit_code": exit_code(entries),
         "counts": {"bags": len(entries), "ok": len(ok), "error": len(entries) - len(ok),

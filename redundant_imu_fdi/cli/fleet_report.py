@@ -3,7 +3,7 @@
 Figures (matplotlib, Agg): fleet_isolations.png (isolation events per vehicle and sensor,
 and the detections no sensor was named for), fleet_statistic.png (each log's largest
 LLR / B per sensor, one panel per vehicle, the line at 1 is B) and fleet_noise.png (each
-log's noise estimate per sensor, deg/h as in the paper, against the log's start stamp). Logs are placed
+log's noise estimate per gyro, deg/h as in the paper, against the log's start stamp). Logs are placed
 at their start stamp when every log of the vehicle has a distinct absolute one (after
 2001), else one after the other in name order.
 
@@ -160,15 +160,18 @@ def _fmt(v: float | None, spec: str = ".3g") -> str:
 
 
 def write_report(out: Path, doc: dict[str, Any]) -> Path:
-    """fleet.md and its three figures in ``out``; returns the .md path."""
-    entries, sensors = doc["bags"], doc["sensors"]
+    """fleet.md and its three figures in ``out``; returns the .md path. The accelerometers
+    (``accel_sensors``, issue 10) are in the isolations, the watch list and the statistic
+    figure after the gyros; the noise figure is the gyros' (deg/h)."""
+    entries, gyros = doc["bags"], doc["sensors"]
+    sensors = gyros + doc.get("accel_sensors", [])
     counts = isolation_counts(entries, sensors)
     plot_isolations(out / "fleet_isolations.png", counts, sensors)
     _per_vehicle_plot(out / "fleet_statistic.png", entries, sensors,
                       lambda s: s.get("max_llr_fraction_of_threshold"), "largest LLR / B",
                       "Largest statistic per sensor, log by log", hline=1.0)
     deg_h = 180.0 / math.pi * 3600.0
-    _per_vehicle_plot(out / "fleet_noise.png", entries, sensors,
+    _per_vehicle_plot(out / "fleet_noise.png", entries, gyros,
                       lambda s: None if s.get("noise_estimate") is None else s["noise_estimate"] * deg_h,
                       "noise estimate (deg/h)", "Noise estimate per sensor over time (1 sigma per sample)")
     c = doc["counts"]

@@ -5,7 +5,9 @@ The samples of the configured topics go, in bag order, through core.pipeline.Fdi
 rclpy from the node's conversion functions (ros/conversions.py, ros/diagnostics.py).
 Written in OUT: summary.json, fdi.mcap (every input topic copied raw, plus
 /redundant_imu_fdi/fused_imu, /redundant_imu_fdi/health, /diagnostics,
-/redundant_imu_fdi/isolation_events, /redundant_imu_fdi/calibration), llr.png and parity.png.
+/redundant_imu_fdi/isolation_events, /redundant_imu_fdi/calibration; with accelerometers
+also /redundant_imu_fdi/accel_health and /redundant_imu_fdi/accel_calibration), llr.png and
+parity.png (and accel_llr.png with accelerometers).
 With --summary-only only summary.json: no message is built or written, and the per-epoch
 series is folded into running maxima block by block, so memory does not grow with the log.
 
@@ -33,6 +35,16 @@ Decisions where the node's behaviour needs a stand-in offline:
 - A configured topic absent from the bag or recorded with another type is not read: a
   warning on stderr, and "topics_not_read" in summary.json names it (the sensor, the
   configured type, the types found); that gyro then times out, as it would in the node.
+- Accelerometers (accel_*, issue 10) are read from their topics (an Imu's
+  linear_acceleration, a Vector3Stamped's vector) and replayed as the node runs them:
+  their events are in "isolations" (and the other lists) like the gyros', each entry
+  with its "kind" (gyro / accel; "index" indexes accel_names for accel);
+  rejected_by_sensor, noise (m/s^2 for them) and noise_warnings include them by name,
+  with their "kind";
+  "accel_sensors", "accel_threshold", "accel_threshold_final",
+  "accel_motion_coefficients", "accel_active_sensors_final" and
+  "accel_max_llr_fraction_of_threshold" give their set. accel_llr.png plots their
+  statistics.
 
 Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
 messages copied raw in the pass that yields the samples (so inputs and outputs share
@@ -64,6 +76,11 @@ OUTPUT_TOPICS = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     f"{NS}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
     f"{NS}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
+}
+#: with accelerometers (issue 10): the accelerometers' Monitor, as the node publishes it
+ACCEL_OUTPUT_TOPICS = {
+    f"{NS}/accel_health": "redundant_imu_fdi_msgs/msg/FdiHealth",
+    f"{NS}/accel_calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
 }
 
 
@@ -119,16 +136,19 @@ def run(args: argparse.Namespace) -> int:
                  cal["warning"]} - {""}:
         print(f"replay: warning: {text}", file=sys.stderr)
     for w in summary["noise_warnings"]:
-        print(f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} rad/s measured, noise_std "
-              f"{w['configured']:.3g} rad/s configured (off by more than 2x)", file=sys.stderr)
-    iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']})" for e in summary["isolations"]) or "none"
+        unit, param = ("m/s^2", "accel_noise_std") if w["kind"] == "accel" else ("rad/s", "noise_std")
+        print(f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} {unit} measured, {param} "
+              f"{w['configured']:.3g} {unit} configured (off by more than 2x)", file=sys.stderr)
+    iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']}{', accel' if e['kind'] == 'accel' else ''})"
+                    for e in summary["isolations"]) or "none"
     print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
           f"not isolable: {len(summary['detections_not_isolable'])}; active: "
-          f"{', '.join(summary['active_sensors_final'])}")
+          f"{', '.join(summary['active_sensors_final'] + summary['accel_active_sensors_final'])}")
     print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json"
           + ("" if args.summary_only else ", fdi.mcap")
-          + ("" if args.no_plots or args.summary_only else ", llr.png, parity.png")
+          + ("" if args.no_plots or args.summary_only else ", llr.png, parity.png"
+             + (", accel_llr.png" if summary["accel_sensors"] else ""))
           + (f"; calibration stored in {cal['written_to']}" if cal["writes"] else ""))
     return 0
 
@@ -140,19 +160,27 @@ def config_digest(cfg) -> str:
 
 
 class _Series:
-    """Per-epoch arrays for the plots, preallocated from the bag's message count."""
+    """Per-epoch arrays for the plots, preallocated from the bag's message count; with
+    ``n_accel`` accelerometers their statistic and threshold too (``accel_llr``,
+    ``accel_b``)."""
 
-    def __init__(self, n: int, m: int) -> None:
+    def __init__(self, n: int, m: int, n_accel: int = 0) -> None:
         self.n = 0
         self.t = np.empty(n)
         self.b = np.empty(n)
         self.llr = np.empty((n, m))
         self.parity = np.empty((n, m))
         self.modified = np.empty((n, m))
+        self.n_accel = n_accel
+        self._arrays = ("t", "b", "llr", "parity", "modified")
+        if n_accel:
+            self.accel_b = np.empty(n)
+            self.accel_llr = np.empty((n, n_accel))
+            self._arrays += ("accel_b", "accel_llr")
 
     def add(self, r) -> None:
         if self.n == self.t.shape[0]:
-            for name in ("t", "b", "llr", "parity", "modified"):
+            for name in self._arrays:
                 a = getattr(self, name)
                 setattr(self, name, np.concatenate([a, np.empty_like(a)]))
         k = self.n
@@ -161,6 +189,9 @@ class _Series:
         self.llr[k] = r.llr
         self.parity[k] = r.parity
         self.modified[k] = r.modified_parity
+        if self.n_accel:
+            self.accel_b[k] = r.accel.threshold
+            self.accel_llr[k] = r.accel.llr
         self.n = k + 1
 
     def first_last(self) -> tuple[float, float] | None:
@@ -176,6 +207,16 @@ class _Series:
     def fraction_max(self) -> np.ndarray:
         """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
         return _fraction_max(self.llr[: self.n], self.b[: self.n])
+
+    def accel_b0(self) -> float:
+        """The accelerometers' first designed B (NaN without them or before it)."""
+        return _first_finite(self.accel_b[: self.n], math.nan) if self.n_accel else math.nan
+
+    def accel_fraction_max(self) -> np.ndarray:
+        """(n_accel,) largest llr / B of each accelerometer, as fraction_max."""
+        if not self.n_accel:
+            return np.zeros(0)
+        return _fraction_max(self.accel_llr[: self.n], self.accel_b[: self.n])
 
 
 def prepare_out(out: Path) -> None:
@@ -200,7 +241,8 @@ def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
     from redundant_imu_fdi.bag.typestore import TYPE_ALIASES
 
     out = []
-    for name, topic, kind in zip(cfg.sensor_names, cfg.sensor_topics, cfg.sensor_types):
+    for name, topic, kind in zip(cfg.sensor_names + cfg.accel_names, cfg.sensor_topics + cfg.accel_topics,
+                                 cfg.sensor_types + cfg.accel_types):
         want = TYPE_ALIASES.get(kind, kind)
         found = sorted(types.get(topic, ()))
         if want not in found:
@@ -222,14 +264,16 @@ class _Peaks(_Series):
 
     BLOCK = 4096
 
-    def __init__(self, n: int, m: int) -> None:
-        super().__init__(self.BLOCK, m)
+    def __init__(self, n: int, m: int, n_accel: int = 0) -> None:
+        super().__init__(self.BLOCK, m, n_accel)
         self.total = 0
         self.first: float | None = None
         self.last = math.nan
         self._b0 = math.nan
         self._llr = np.full(m, -np.inf)
         self._frac = np.full(m, np.nan)
+        self._accel_b0 = math.nan
+        self._accel_frac = np.full(n_accel, np.nan)
 
     def add(self, r) -> None:
         if self.n == self.BLOCK:
@@ -246,6 +290,10 @@ class _Peaks(_Series):
             self._b0 = _first_finite(self.b[:n], math.nan)
         np.maximum(self._llr, np.max(self.llr[:n], axis=0), out=self._llr)
         self._frac = np.fmax(self._frac, _fraction_max(self.llr[:n], self.b[:n]))
+        if self.n_accel:
+            if self._accel_b0 != self._accel_b0:
+                self._accel_b0 = _first_finite(self.accel_b[:n], math.nan)
+            self._accel_frac = np.fmax(self._accel_frac, _fraction_max(self.accel_llr[:n], self.accel_b[:n]))
         self.last = float(self.t[n - 1])
         self.total += n
         self.n = 0
@@ -266,6 +314,14 @@ class _Peaks(_Series):
         self._fold()
         return self._frac.copy()
 
+    def accel_b0(self) -> float:
+        self._fold()
+        return self._accel_b0
+
+    def accel_fraction_max(self) -> np.ndarray:
+        self._fold()
+        return self._accel_frac.copy()
+
     @property
     def epochs(self) -> int:
         return self.total + self.n
@@ -281,7 +337,7 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
     with reader_cls(bag) as reader:
         for c in reader.connections:
             types.setdefault(c.topic, set()).add(c.msgtype)
-            if c.topic in OUTPUT_TOPICS:
+            if c.topic in OUTPUT_TOPICS or c.topic in ACCEL_OUTPUT_TOPICS:
                 continue  # a bag that is itself a replay output: its outputs are redone
             try:
                 conns[c.id] = writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
@@ -343,7 +399,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     tee = _Tee()
     try:
         samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
-                                    tee=None if summary_only else tee)
+                                    tee=None if summary_only else tee,
+                                    accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields) if cfg.n_accel else None)
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:
@@ -355,7 +412,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
     loaded = None
     if calibration:
-        loaded = store.load_into(monitor, path=calibration)
+        loaded = store.load_into(pipeline, path=calibration)  # both Monitors (issue 10)
         if loaded.status == "none":
             raise CliError(f"--calibration {calibration}: no such file")
     out.mkdir(parents=True, exist_ok=True)
@@ -363,9 +420,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
     events: list = []
-    rx = [0] * m
-    last = [math.nan] * m
-    isolation_reason = [""] * m
+    channels = m + cfg.n_accel  # gyros, then accelerometers (FdiPipeline.push's index)
+    rx = [0] * channels
+    last = [math.nan] * channels
+    isolation_reason = [""] * channels
     state = {"epochs": 0, "next_diag": -math.inf, "mode": None, "last": None, "newest": -math.inf,
              "first_mode": None, "pending": "loaded" if loaded is not None and loaded.loaded else ""}
     period, dec = cfg.diagnostics_period, cfg.health_decimation
@@ -388,7 +446,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     from rclpy.serialization import serialize_message  # the messages' modules: only what writes them
 
     from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, sensor_states, set_state
+    from redundant_imu_fdi.ros.diagnostics import (accel_diagnostics, diagnostic_array, event_channel, hardware_ids,
+                                                   sensor_states, set_state)
 
     with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
         try:
@@ -400,34 +459,38 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             found = f"recorded as {', '.join(d['found'])}" if d["found"] else "not in the bag"
             print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
                   f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
-        c = {topic: writer.add_connection(topic, mt, typestore=types) for topic, mt in OUTPUT_TOPICS.items()}
+        outputs = {**OUTPUT_TOPICS, **(ACCEL_OUTPUT_TOPICS if cfg.n_accel else {})}
+        c = {topic: writer.add_connection(topic, mt, typestore=types) for topic, mt in outputs.items()}
         c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
         c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
         c_calib = c[f"{NS}/calibration"]
         write = message_writer(writer)
         fused_bytes = conv.FusedImuSerializer(frame)
         health_bytes = conv.HealthSerializer(names, cfg.method, frame)
+        accel_health_bytes = conv.HealthSerializer(cfg.accel_names, cfg.method, frame) if cfg.n_accel else None
 
         def copy(conn, log_ns: int, data) -> None:
             # the input copied raw in the pass that reads it (log time kept)
             w = copy_to.get(conn.id)
             if w is not None:
                 write(w, log_ns, data)
-        n_est = max([counts.get(t, 0) for t in cfg.sensor_topics] + [16]) + 16
-        series = _Series(n_est, m)
+        n_est = max([counts.get(t, 0) for t in cfg.sensor_topics + cfg.accel_topics] + [16]) + 16
+        series = _Series(n_est, m, cfg.n_accel)
         hw = hardware_ids(cfg)
 
         def diagnostics(stamp: float) -> None:
             silent = [(stamp - t) if t == t else math.inf for t in last]
-            sensors = sensor_states(monitor, state["last"], rx, last, isolation_reason, silent,
-                                    _rejected(pipeline, m))
+            rejected = _rejected(pipeline, channels)
+            sensors = sensor_states(monitor, state["last"], rx, last, isolation_reason, silent, rejected)
             st = set_state(monitor, cfg.method, state["epochs"], store,
                            incomplete_sets=pipeline.incomplete_sets, missing_sets=pipeline.missing_sets)
-            arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg)
+            acc = accel_diagnostics(pipeline, cfg, state["last"], rx, last, isolation_reason, silent, rejected,
+                                    state["epochs"])
+            arr = diagnostic_array(conv.sec_to_stamp(stamp), names, hw, sensors, st, cfg, accel=acc)
             write(c_diag, _ns(stamp), serialize_message(arr))
 
         def on_calibrated(stamp: float) -> None:
-            store.save(store.snapshot(monitor, stamp))
+            store.save(store.snapshot(pipeline, stamp))
             state["pending"] = "calibrated"
 
         pipeline.on_calibrated = on_calibrated
@@ -438,16 +501,19 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                 state["epochs"] += 1
                 series.add(r)
                 ts = _ns(r.stamp)
-                for ev in r.events:
+                for ev in (r.events if r.accel is None else r.events + r.accel.events):
                     events.append(ev)
                     if ev.sensor_index >= 0:
-                        isolation_reason[ev.sensor_index] = conv.enum_text(ev.reason)
+                        isolation_reason[event_channel(ev, m)] = conv.enum_text(ev.reason)
                     write(c_events, ts, serialize_message(conv.isolation_event_msg(ev, frame)))
                     diag_now = True
                 if state["pending"] and r.processed and conv.enum_text(r.mode) != "calibrating":
                     source, state["pending"] = state["pending"], ""
                     path = (str(store.path) if store.path else "") if source == "calibrated" else calibration
                     write(c_calib, ts, serialize_message(conv.calibration_msg(monitor, r.stamp, source, path, frame)))
+                    if cfg.n_accel:
+                        write(c[f"{NS}/accel_calibration"], ts, serialize_message(
+                            conv.calibration_msg(pipeline.accel_monitor, r.stamp, source, path, frame)))
                     diag_now = True
                 if state["first_mode"] is None:
                     state["first_mode"] = conv.enum_text(r.mode)
@@ -456,6 +522,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                     write(c_fused, ts, fused_bytes(r))
                 if state["epochs"] % dec == 0:
                     write(c_health, ts, health_bytes(r))
+                    if accel_health_bytes is not None:
+                        write(c[f"{NS}/accel_health"], ts, accel_health_bytes(r.accel))
                 if r.mode is not state["mode"]:
                     state["mode"] = r.mode
                     diag_now = True
@@ -467,7 +535,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
 
         tee.target = copy
         push = pipeline.push
-        bar = progress_bar(sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics)), "replay", "msg")
+        bar = progress_bar(sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics + cfg.accel_topics)),
+                           "replay", "msg")
         tick, every = 0, 4096
         try:
             for i, stamp, value in samples:
@@ -535,10 +604,10 @@ def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, s
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.core.monitor import Mode
 
-    series = _Peaks(0, cfg.m)
+    series = _Peaks(0, cfg.m, cfg.n_accel)
     events: list = []
     push, add = pipeline.push, series.add
-    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
+    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(pipeline, stamp))
     first_mode = None
     bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
     tick, every = 0, 4096
@@ -552,6 +621,8 @@ def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, s
                     add(r)
                     if r.events:
                         events.extend(r.events)
+                    if r.accel is not None and r.accel.events:
+                        events.extend(r.accel.events)
             tick += 1
             if tick == every:
                 bar.update(tick)
@@ -559,6 +630,8 @@ def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, s
         for r in pipeline.flush():
             add(r)
             events.extend(r.events)
+            if r.accel is not None:
+                events.extend(r.accel.events)
     except BagError as e:
         raise CliError(one_line(e)) from None
     finally:
@@ -599,7 +672,8 @@ def _finite(x: float) -> float | None:
 def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, Any]:
     from redundant_imu_fdi.ros.conversions import enum_text
 
-    per_sensor = _rejected(pipeline, cfg.m)
+    all_names = cfg.sensor_names + cfg.accel_names  # unique over both (FdiConfig)
+    per_sensor = _rejected(pipeline, len(all_names))
     by_reason: dict[str, int] = {}
     for d in per_sensor:
         for k, v in d.items():
@@ -607,19 +681,37 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
     isolations, not_isolable, inconsistent = [], [], []
     for ev in events:
         d = {"sensor": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
-             "stamp": float(ev.stamp), "reason": enum_text(ev.reason), "llr": _finite(ev.llr),
+             "kind": ev.kind, "stamp": float(ev.stamp), "reason": enum_text(ev.reason), "llr": _finite(ev.llr),
              "threshold": _finite(ev.threshold), "onset_stamp": _finite(ev.onset_stamp),
              "active_sensors": list(ev.active_sensors), "capability": enum_text(ev.capability)}
         if ev.sensor_index >= 0:
             isolations.append(d)
         else:
             (inconsistent if enum_text(ev.reason) == "inconsistent" else not_isolable).append(d)
-    monitor = pipeline.monitor
-    conf = monitor.config.noise_std
-    noise = {n: {"estimate": _finite(monitor.noise_estimate[i]), "in_use": _finite(monitor.noise_std[i]),
-                 "configured": float(conf[i])} for i, n in enumerate(cfg.sensor_names)}
+    monitor, acc = pipeline.monitor, pipeline.accel_monitor
+    noise = {}
+    for mon, kind in ((monitor, "gyro"), (acc, "accel")):
+        if mon is not None:
+            conf = mon.config.noise_std
+            noise.update({n: {"estimate": _finite(mon.noise_estimate[i]), "in_use": _finite(mon.noise_std[i]),
+                              "configured": float(conf[i]), "kind": kind} for i, n in enumerate(mon.names)})
     c_w, c_a = monitor.motion_coefficients
     fl = series.first_last()
+    accel: dict[str, Any] = {
+        "accel_sensors": list(cfg.accel_names),
+        "accel_threshold": None, "accel_threshold_final": None, "accel_motion_coefficients": None,
+        "accel_active_sensors_final": [], "accel_max_llr_fraction_of_threshold": None}
+    if acc is not None:
+        a_w, a_a = acc.motion_coefficients
+        frac = series.accel_fraction_max()
+        accel.update({
+            "accel_threshold": _finite(_first_finite(np.array([series.accel_b0()]), float(acc.threshold))),
+            "accel_threshold_final": _finite(acc.threshold),
+            "accel_motion_coefficients": {"c_w": a_w, "c_a": a_a},  # (m/s^2) per (m/s^2); s
+            "accel_active_sensors_final": [n for n, a in zip(cfg.accel_names, acc.active) if a],
+            "accel_max_llr_fraction_of_threshold": _finite(np.nanmax(frac)) if fl and np.isfinite(frac).any()
+            else None,
+        })
     return {
         "bag": str(bag),
         "method": cfg.method,
@@ -634,18 +726,22 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         "last_stamp": _finite(fl[1]) if fl else None,
         "rejected_samples": int(sum(by_reason.values())),
         "rejected_by_reason": by_reason,
-        "rejected_by_sensor": {n: d for n, d in zip(cfg.sensor_names, per_sensor)},
+        "rejected_by_sensor": {n: d for n, d in zip(all_names, per_sensor)},
         "incomplete_sets": int(pipeline.incomplete_sets),  # an active gyro's sample absent
         "missing_sets": int(pipeline.missing_sets),  # no sample at all (gaps in the set stamps)
         "isolations": isolations,
         "detections_not_isolable": not_isolable,
         "inconsistent": inconsistent,
-        "noise": noise,  # rad/s per sensor: estimated from data, in use by the test, configured (0 = estimate)
-        "noise_warnings": [{"sensor": n, "configured": c, "estimate": e} for n, c, e in monitor.noise_warnings],
+        # per sensor (gyros rad/s, accelerometers m/s^2): estimated from data, in use by
+        # the test, configured (0 = estimate)
+        "noise": noise,
+        "noise_warnings": [{"sensor": n, "configured": c, "estimate": e, "kind": mon.config.kind}
+                           for mon in (monitor, acc) if mon is not None for n, c, e in mon.noise_warnings],
         "motion_coefficients": {"c_w": c_w, "c_a": c_a},  # rad/s per rad/s; s
         "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
         "max_llr_fraction_of_threshold": _finite(np.max(series.llr_max()) / monitor.threshold)
         if fl else None,
+        **accel,  # the accelerometers' set (issue 10; gyros only: empty / None)
         "elapsed_s": elapsed,  # bag copy + reading + pipeline + messages, after set-up
         "epochs_per_second": epochs / elapsed if elapsed > 0 else 0.0,
     }
@@ -663,9 +759,15 @@ def _plots(out: Path, s: _Series, names, events, cfg) -> None:
     n = s.n
     t = s.t[:n]
     t0 = float(t[0]) if n else 0.0
-    marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events]
+    marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events
+             if ev.kind == "gyro"]
     plot_llr(out / "llr.png", t - t0, s.llr[:n], s.b[:n], names, events=marks,
              title=f"LLR per sensor, method {cfg.method} (t = 0 at stamp {t0:.3f} s)")
+    if s.n_accel:
+        marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events
+                 if ev.kind == "accel"]
+        plot_llr(out / "accel_llr.png", t - t0, s.accel_llr[:n], s.accel_b[:n], cfg.accel_names, events=marks,
+                 title=f"LLR per accelerometer, method {cfg.method} (t = 0 at stamp {t0:.3f} s)")
     plot_parity(out / "parity.png", t - t0, s.parity[:n], s.modified[:n], names,
                 title=f"raw and {cfg.compensation} parity (t = 0 at stamp {t0:.3f} s)",
                 modified_label=f"{cfg.compensation} parity")

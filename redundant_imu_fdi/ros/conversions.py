@@ -127,10 +127,8 @@ def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
     return (float(f[0]), float(f[1]), float(f[2])), (cov if np.isfinite(cov).all() else _NO_DATA)
 
 
-def health_msg(result, names: Sequence[str], method: str, frame_id: str = "",
-               accel_names: Sequence[str] = ()) -> FdiHealth:
-    """FdiHealth of one epoch (arrays in the order of ``names``); the accel_* fields from
-    ``result.accel`` (in the order of ``accel_names``; empty without accelerometers)."""
+def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") -> FdiHealth:
+    """FdiHealth of one epoch (arrays in the order of ``names``)."""
     msg = FdiHealth()
     msg.header.stamp = sec_to_stamp(result.stamp)
     msg.header.frame_id = frame_id
@@ -144,17 +142,6 @@ def health_msg(result, names: Sequence[str], method: str, frame_id: str = "",
     msg.controlled_parity = np.asarray(result.controlled_parity, dtype=float)
     msg.active = [bool(a) for a in result.active]
     msg.present = [bool(p) for p in result.present]
-    acc = getattr(result, "accel", None)
-    if acc is not None:
-        msg.accel_mode = enum_text(acc.mode)
-        msg.accel_threshold = float(acc.threshold)
-        msg.accel_names = list(accel_names)
-        msg.accel_llr = np.asarray(acc.llr, dtype=float)
-        msg.accel_parity = np.asarray(acc.parity, dtype=float)
-        msg.accel_modified_parity = np.asarray(acc.modified_parity, dtype=float)
-        msg.accel_controlled_parity = np.asarray(acc.controlled_parity, dtype=float)
-        msg.accel_active = [bool(a) for a in acc.active]
-        msg.accel_present = [bool(p) for p in acc.present]
     return msg
 
 
@@ -180,30 +167,12 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     return msg
 
 
-def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "",
-                    accel_monitor=None) -> FdiCalibration:
+def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "") -> FdiCalibration:
     """FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
-    configured and in use, the 2x warnings, the motion model, sensitivity and B), and in
-    ``accel_monitor`` (the accelerometers' Monitor, issue 10: the accel_* fields; NaN
-    scalars without it)."""
+    configured and in use, the 2x warnings, the motion model, sensitivity and B)."""
     from redundant_imu_fdi.core.monitor import geometry_digest
 
     msg = FdiCalibration()
-    msg.accel_motion_rate_coefficient = msg.accel_motion_acceleration_coefficient = math.nan
-    msg.accel_sensitivity = msg.accel_threshold = math.nan
-    if accel_monitor is not None:
-        a = accel_monitor
-        msg.accel_names = list(a.names)
-        msg.accel_noise_estimate = np.asarray(a.noise_estimate, dtype=float)
-        msg.accel_noise_configured = np.asarray(a.config.noise_std, dtype=float)
-        msg.accel_noise_std = np.asarray(a.noise_std, dtype=float)
-        warned = {w[0] for w in a.noise_warnings}
-        msg.accel_noise_warning = [n in warned for n in a.names]
-        c_w, c_a = a.motion_coefficients
-        msg.accel_motion_rate_coefficient = float(c_w)
-        msg.accel_motion_acceleration_coefficient = float(c_a)
-        msg.accel_sensitivity = float(a.sensitivity)
-        msg.accel_threshold = float(a.threshold)
     msg.header.stamp = sec_to_stamp(stamp)
     msg.header.frame_id = frame_id
     msg.source = source
@@ -304,27 +273,28 @@ class FusedImuSerializer:
 
 
 class HealthSerializer:
-    """``serialize_message(health_msg(result, names, method, frame_id, accel_names))``, by
-    patching a template per mode (the mode strings, the gyros' and the accelerometers',
-    are the layout fields that change)."""
+    """``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
+    template per mode (the mode string is the one layout field that changes)."""
 
-    def __init__(self, names: Sequence[str], method: str, frame_id: str = "",
-                 accel_names: Sequence[str] = ()) -> None:
+    def __init__(self, names: Sequence[str], method: str, frame_id: str = "") -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
         self.names, self.method, self.frame_id = list(names), method, frame_id
-        self.accel_names = list(accel_names)
-        self._m, self._n = len(self.names), len(self.accel_names)
-        self._templates: dict[tuple, tuple | None] = {}
+        self._m = len(self.names)
+        self._templates: dict[str, tuple | None] = {}
 
-    def _message(self, result):
-        return health_msg(result, self.names, self.method, self.frame_id, self.accel_names)
-
-    @staticmethod
-    def _arrays(tpl: bytes, thr: int, m: int) -> tuple[int, list[int], list[int]]:
-        """From the threshold at payload offset ``thr``: past the ``m`` names, the offsets
-        of the 4 float64 and 2 bool arrays of ``m`` entries; returns (end, doubles, bools)."""
+    def _template(self, mode: str) -> tuple | None:
+        """(template, threshold offset, [4 float64 array offsets], [2 bool array offsets])."""
+        m = self._m
+        r = _NanResult(m, mode)
+        tpl = self._serialize(health_msg(r, self.names, self.method, self.frame_id))
+        if not tpl[1] & 1:
+            return None
+        pos = _cdr_string_end(tpl, 8)  # frame_id
+        pos = _cdr_string_end(tpl, pos)  # mode
+        pos = _cdr_string_end(tpl, pos)  # method
+        thr = _align(pos, 8)
         pos = _align(thr + 8, 4) + 4  # names: count
         for _ in range(m):
             pos = _cdr_string_end(tpl, pos)
@@ -339,69 +309,36 @@ class HealthSerializer:
             pos = _align(pos, 4) + 4
             bools.append(4 + pos)
             pos += m
-        return pos, doubles, bools
-
-    def _template(self, mode: str, accel_mode: str | None) -> tuple | None:
-        """(template, [gyro block, accel block or None]): a block is (threshold offset,
-        [4 float64 array offsets], [2 bool array offsets], entries)."""
-        m, n = self._m, self._n
-        r = _NanResult(m, mode, n if accel_mode is not None else None, accel_mode or "")
-        tpl = self._serialize(self._message(r))
-        if not tpl[1] & 1:
+        if len(tpl) != 4 + pos:
             return None
-        pos = _cdr_string_end(tpl, 8)  # frame_id
-        pos = _cdr_string_end(tpl, pos)  # mode
-        pos = _cdr_string_end(tpl, pos)  # method
-        thr = _align(pos, 8)
-        pos, doubles, bools = self._arrays(tpl, thr, m)
-        blocks = [(4 + thr, doubles, bools, m)]
-        pos = _cdr_string_end(tpl, pos)  # accel_mode
-        thr = _align(pos, 8)
-        k = n if accel_mode is not None else 0
-        pos, doubles, bools = self._arrays(tpl, thr, k)
-        blocks.append((4 + thr, doubles, bools, k) if accel_mode is not None else None)
-        # rclpy's buffer is the typesupport's size estimate, which counts an 8-byte
-        # alignment for every float64 array, empty ones too (the accel_* arrays without
-        # accelerometers); the serializer writes none for an empty one: up to 7 bytes of
-        # padding each at the end
-        empty = 4 * (m == 0) + 4 * (k == 0)
-        if not 4 + pos <= len(tpl) <= 4 + pos + 7 * empty:
-            return None
-        return tpl, blocks
+        return tpl, 4 + thr, doubles, bools
 
     def __call__(self, result) -> bytes:
-        acc = getattr(result, "accel", None)
-        key = (enum_text(result.mode), None if acc is None else enum_text(acc.mode))
-        entry = self._templates.get(key, False)
+        mode = enum_text(result.mode)
+        entry = self._templates.get(mode, False)
         if entry is False:
-            entry = self._templates[key] = self._template(*key)
-        parts = [result] if acc is None else [result, acc]
-        sizes = [self._m] if acc is None else [self._m, self._n]
-        if entry is None or any(len(a) != k for r, k in zip(parts, sizes) for a in _health_arrays(r)):
-            return self._serialize(self._message(result))
-        tpl, blocks = entry
+            entry = self._templates[mode] = self._template(mode)
+        m = self._m
+        arrays = (result.llr, result.parity, result.modified_parity, result.controlled_parity)
+        flags = (result.active, result.present)
+        if entry is None or any(len(a) != m for a in arrays + flags):
+            return self._serialize(health_msg(result, self.names, self.method, self.frame_id))
+        tpl, thr, doubles, bools = entry
         buf = bytearray(tpl)
         _STAMP.pack_into(buf, 4, *_stamp_fields(result.stamp))
-        for r, (thr, doubles, bools, m) in zip(parts, blocks):
-            _D.pack_into(buf, thr, float(r.threshold))
-            arrays = _health_arrays(r)
-            n = 8 * m
-            for off, a in zip(doubles, arrays[:4]):
-                buf[off:off + n] = np.asarray(a, dtype="<f8").tobytes()
-            for off, a in zip(bools, arrays[4:]):
-                buf[off:off + m] = np.asarray(a, dtype=bool).tobytes()
+        _D.pack_into(buf, thr, float(result.threshold))
+        n = 8 * m
+        for off, a in zip(doubles, arrays):
+            buf[off:off + n] = np.asarray(a, dtype="<f8").tobytes()
+        for off, a in zip(bools, flags):
+            buf[off:off + m] = np.asarray(a, dtype=bool).tobytes()
         return bytes(buf)
 
 
-def _health_arrays(r) -> tuple:
-    return r.llr, r.parity, r.modified_parity, r.controlled_parity, r.active, r.present
-
-
 class _NanResult:
-    """The fields health_msg / fused_imu_msg read, for a template (``n`` accelerometers
-    in ``accel``; None: no accelerometers)."""
+    """The fields health_msg / fused_imu_msg read, for a template."""
 
-    def __init__(self, m: int, mode: str = "calibrating", n: int | None = None, accel_mode: str = "") -> None:
+    def __init__(self, m: int, mode: str = "calibrating") -> None:
         self.stamp = 0.0
         self.mode = mode
         self.threshold = 0.0
@@ -409,7 +346,6 @@ class _NanResult:
         self.fused_covariance = np.zeros((3, 3))
         self.llr = self.parity = self.modified_parity = self.controlled_parity = np.zeros(m)
         self.active = self.present = np.zeros(m, dtype=bool)
-        self.accel = None if n is None else _NanResult(n, accel_mode)
 
 
 _NAN_RESULT = _NanResult(0)

@@ -10,6 +10,7 @@ algorithm is here. Topics (relative names resolve in the node's namespace):
   ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change),
   ``~/calibration`` (FdiCalibration; reliable, transient local, depth 1: the calibration
   in force, published at the first monitored epoch after each calibration or a load);
+  with accelerometers ``~/accel_health`` and ``~/accel_calibration``, the same for them;
 - services ``~/reset`` and ``~/calibrate`` (std_srvs/Trigger).
 
 Decisions where the issue is silent:
@@ -49,8 +50,11 @@ Decisions where the issue is silent:
   from the same subscription (``linear_acceleration``), one on a topic of its own from
   its Imu or Vector3Stamped; each is channel m + j of the pipeline. Their events,
   diagnostics (a status per channel, the devices over both, an "accel set" status),
-  ~/health accel_* fields, ~/calibration accel_* fields and ~/fused_imu
-  linear_acceleration come from the accelerometers' Monitor; the event log and
+  ~/accel_health and ~/accel_calibration (FdiHealth / FdiCalibration of the
+  accelerometers' Monitor, published with ~/health and ~/calibration; topics of their
+  own rather than new fields: empty float64 arrays in every gyros-only message would
+  make rclpy's serialized buffers longer than their CDR, which rosbags refuses to read)
+  and ~/fused_imu linear_acceleration come from the accelerometers' Monitor; the event log and
   persist_isolations hold them by name (names are unique over both), ~/reset and
   ~/calibrate cover both, and the stored calibration holds both.
 """
@@ -312,12 +316,17 @@ class FdiNode(LifecycleNode):
         self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "/diagnostics", 10)
         self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
+        if cfg.n_accel:  # the accelerometers' Monitor: the same messages on topics of their own
+            self._accel_health_pub = self.create_lifecycle_publisher(FdiHealth, "~/accel_health", OUTPUT_DEPTH)
+            self._accel_calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/accel_calibration",
+                                                                          CALIBRATION_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
         self._rebuild = False
 
     def _teardown_build(self) -> None:
-        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub", "_calibration_pub"):
+        for attr in ("_fused_pub", "_health_pub", "_events_pub", "_diag_pub", "_calibration_pub",
+                     "_accel_health_pub", "_accel_calibration_pub"):
             pub = self.__dict__.pop(attr, None)
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
@@ -426,12 +435,14 @@ class FdiNode(LifecycleNode):
             return None
 
     def _serializers(self) -> tuple:
-        """(fused_imu, health) serializers for the current body_frame_id (a live parameter)."""
+        """(fused_imu, health, accel_health or None) serializers for the current
+        body_frame_id (a live parameter)."""
         cfg = self.config
         if self._ser_frame != cfg.body_frame_id:
             self._ser_frame = cfg.body_frame_id
             self._ser = (conv.FusedImuSerializer(cfg.body_frame_id),
-                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id, cfg.accel_names))
+                         conv.HealthSerializer(cfg.sensor_names, cfg.method, cfg.body_frame_id),
+                         conv.HealthSerializer(cfg.accel_names, cfg.method, cfg.body_frame_id) if cfg.n_accel else None)
         return self._ser
 
     def _handle(self, results) -> None:
@@ -439,7 +450,7 @@ class FdiNode(LifecycleNode):
         dec = cfg.health_decimation
         if not results:  # the flush at deactivate may have nothing
             return
-        fused_bytes, health_bytes = self._serializers()
+        fused_bytes, health_bytes, accel_health_bytes = self._serializers()
         diag_now = False
         if self._pending_events:
             self._publish_persisted(results[0].stamp)
@@ -460,6 +471,8 @@ class FdiNode(LifecycleNode):
                 self._fused_pub.publish(fused_bytes(r))
             if self._epochs % dec == 0:
                 self._health_pub.publish(health_bytes(r))
+                if accel_health_bytes is not None:  # the accelerometers' Monitor, same stamp (issue 10)
+                    self._accel_health_pub.publish(accel_health_bytes(r.accel))
             if r.mode is not self._last_mode:
                 self._last_mode = r.mode
                 diag_now = True
@@ -503,7 +516,10 @@ class FdiNode(LifecycleNode):
         source, self._calibration_pending = self._calibration_pending, ""
         path = str(self._calibration.path) if self._calibration.path is not None else ""
         self._calibration_pub.publish(conv.calibration_msg(
-            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id, self._pipeline.accel_monitor))
+            self._pipeline.monitor, stamp, source, path, self.config.body_frame_id))
+        if self._pipeline.accel_monitor is not None:  # one stored calibration holds both
+            self._accel_calibration_pub.publish(conv.calibration_msg(
+                self._pipeline.accel_monitor, stamp, source, path, self.config.body_frame_id))
 
     def _emit_event(self, ev) -> None:
         """Log (fsync) first, then publish: a published event is always on disk."""
