@@ -3,7 +3,8 @@
 #   ros2 run diagnostic_aggregator aggregator_node --ros-args --params-file \
 #     $(ros2 pkg prefix redundant_imu_fdi)/share/redundant_imu_fdi/config/diagnostic_aggregator.yaml
 # The node names its statuses "<node name>: <sensor>", "<node name>: gyro set" and, per
-# device, "<node name>: device <name>" (ros/diagnostics.py). The matchers below are for
+# device, "<node name>: device <name>" (ros/diagnostics.py); with accelerometers also
+# "<node name>: <accelerometer>" and "<node name>: accel set". The matchers below are for
 # the default node name (redundant_imu_fdi) and sensor names (gyro_1 ... gyro_6); a
 # renamed node or other sensor names need the prefixes edited. Every status of the node
 # is matched by exactly one analyzer (test/test_dashboards.py checks it on a replay).
@@ -30,3 +31,11 @@ analyzers:
           path: Devices
           startswith: [ 'redundant_imu_fdi: device ' ]
           remove_prefix: [ 'redundant_imu_fdi: device ' ]
+        # with accelerometers (accel_names, issue 10): their set; their channels are
+        # named by accel_names (no default): add an analyzer for them, e.g. for the
+        # import's names imu1_ax ...: regex: [ 'redundant_imu_fdi: imu[0-9]+_a[xyz]' ]
+        accel_set:
+          type: diagnostic_aggregator/GenericAnalyzer
+          path: Accelerometer set
+          name: [ 'redundant_imu_fdi: accel set' ]
+          remove_prefix: [ 'redundant_imu_fdi: ' ]

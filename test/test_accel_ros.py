@@ -59,6 +59,23 @@ def test_input_callback_reads_rate_and_linear_acceleration_of_one_imu(raw, monke
     assert got == [(3, t, 0.1), (4, t, 0.2), (5, t, 0.3), (15, t, 1.5), (16, t, -2.5), (17, t, 9.75)]
 
 
+@pytest.mark.parametrize("raw", [True, False])
+def test_input_callback_reads_an_accelerometer_topic_of_its_own(raw, monkeypatch):
+    from redundant_imu_fdi.ros import inputs
+
+    monkeypatch.setattr(inputs, "RAW_INPUTS", raw)
+    own = _cfg(accel_topics=[f"/acc/{a}" for a in ACCELS], accel_types=["vector3_stamped"])
+    (topic, kind, channels), = [g for g in channel_groups(own) if g[0] == "/acc/imu2_az"]
+    msg = Vector3Stamped()
+    msg.header.stamp.sec = 1_700_000_002
+    msg.vector.x, msg.vector.y, msg.vector.z = 1.0, 2.0, 9.5
+    got = []
+    cb = input_callback(kind, channels, lambda i, t, v: got.append((i, t, v)),
+                        lambda data: deserialize_message(data, Vector3Stamped), None)
+    cb(serialize_message(msg) if raw else msg)
+    assert got == [(12 + ACCELS.index("imu2_az"), 1_700_000_002.0, 9.5)]
+
+
 @pytest.mark.parametrize("frame_id", ["", "a", "imu_1", "x" * 13])
 def test_raw_reader_of_linear_acceleration_matches_the_message(frame_id):
     rng = np.random.default_rng(len(frame_id))
@@ -211,3 +228,11 @@ def test_diagnostics_one_status_per_accelerometer_devices_over_both_and_an_accel
                                                                                       capability="none")))
     st = arr.status[-1]
     assert st.level == DiagnosticStatus.ERROR and st.message.startswith("12 accelerometers active: fused specific force")
+
+
+def test_aggregator_groups_the_accel_set_once():
+    from test_dashboards import PREFIX as P, _analyzers, matches
+
+    analyzers = _analyzers()
+    assert [p for p, a in analyzers.items() if matches(a, f"{P}: accel set")] == ["/Redundant IMU FDI/Accelerometer set"]
+    assert not any(matches(a, "other_fdi: accel set") for a in analyzers.values())
