@@ -61,6 +61,81 @@
     device_names: [imu_1, imu_2, imu_3,
                    imu_4, imu_5, imu_6,
                    imu_7, imu_8]
+    accel_names: [imu1_ax, imu1_ay, imu1_az,
+                  imu2_ax, imu2_ay, imu2_az,
+                  imu3_ax, imu3_ay, imu3_az,
+                  imu4_ax, imu4_ay, imu4_az,
+                  imu5_ax, imu5_ay, imu5_az,
+                  imu6_ax, imu6_ay, imu6_az,
+                  imu7_ax, imu7_ay, imu7_az,
+                  imu8_ax, imu8_ay, imu8_az]
+    accel_topics: [/imu_1/data, /imu_1/data, /imu_1/data,
+                   /imu_2/data, /imu_2/data, /imu_2/data,
+                   /imu_3/data, /imu_3/data, /imu_3/data,
+                   /imu_4/data, /imu_4/data, /imu_4/data,
+                   /imu_5/data, /imu_5/data, /imu_5/data,
+                   /imu_6/data, /imu_6/data, /imu_6/data,
+                   /imu_7/data, /imu_7/data, /imu_7/data,
+                   /imu_8/data, /imu_8/data, /imu_8/data]
+    accel_types: [imu]
+    accel_fields: [x, "y", z,
+                   x, "y", z,
+                   x, "y", z,
+                   x, "y", z,
+                   x, "y", z,
+                   x, "y", z,
+                   x, "y", z,
+                   x, "y", z]
+    accel_axes: [1.0, 0.0, 0.0,   # imu1_ax
+                 0.0, 1.0, 0.0,   # imu1_ay
+                 0.0, 0.0, 1.0,   # imu1_az
+                 0.0, -1.0, 0.0,  # imu2_ax
+                 -1.0, 0.0, 0.0,  # imu2_ay
+                 0.0, 0.0, -1.0,  # imu2_az
+                 1.0, 0.0, 0.0,   # imu3_ax
+                 0.0, 1.0, 0.0,   # imu3_ay
+                 0.0, 0.0, 1.0,   # imu3_az
+                 0.0, -1.0, 0.0,  # imu4_ax
+                 -1.0, 0.0, 0.0,  # imu4_ay
+                 0.0, 0.0, -1.0,  # imu4_az
+                 1.0, 0.0, 0.0,   # imu5_ax
+                 0.0, 1.0, 0.0,   # imu5_ay
+                 0.0, 0.0, 1.0,   # imu5_az
+                 0.0, -1.0, 0.0,  # imu6_ax
+                 -1.0, 0.0, 0.0,  # imu6_ay
+                 0.0, 0.0, -1.0,  # imu6_az
+                 1.0, 0.0, 0.0,   # imu7_ax
+                 0.0, 1.0, 0.0,   # imu7_ay
+                 0.0, 0.0, 1.0,   # imu7_az
+                 0.0, -1.0, 0.0,  # imu8_ax
+                 -1.0, 0.0, 0.0,  # imu8_ay
+                 0.0, 0.0, -1.0]  # imu8_az
+    accel_positions: [-0.00945, 0.00945, 0.001,    # imu1_ax
+                      -0.00945, 0.00945, 0.001,    # imu1_ay
+                      -0.00945, 0.00945, 0.001,    # imu1_az
+                      -0.00945, 0.00945, -0.001,   # imu2_ax
+                      -0.00945, 0.00945, -0.001,   # imu2_ay
+                      -0.00945, 0.00945, -0.001,   # imu2_az
+                      -0.00945, -0.00945, 0.001,   # imu3_ax
+                      -0.00945, -0.00945, 0.001,   # imu3_ay
+                      -0.00945, -0.00945, 0.001,   # imu3_az
+                      -0.00945, -0.00945, -0.001,  # imu4_ax
+                      -0.00945, -0.00945, -0.001,  # imu4_ay
+                      -0.00945, -0.00945, -0.001,  # imu4_az
+                      0.00945, 0.00945, 0.001,     # imu5_ax
+                      0.00945, 0.00945, 0.001,     # imu5_ay
+                      0.00945, 0.00945, 0.001,     # imu5_az
+                      0.00945, 0.00945, -0.001,    # imu6_ax
+                      0.00945, 0.00945, -0.001,    # imu6_ay
+                      0.00945, 0.00945, -0.001,    # imu6_az
+                      0.00945, -0.00945, 0.001,    # imu7_ax
+                      0.00945, -0.00945, 0.001,    # imu7_ay
+                      0.00945, -0.00945, 0.001,    # imu7_az
+                      0.00945, -0.00945, -0.001,   # imu8_ax
+                      0.00945, -0.00945, -0.001,   # imu8_ay
+                      0.00945, -0.00945, -0.001]   # imu8_az
+    accel_saturation_limit: 156.89921739501952  # m/s^2: |specific force| >= this is rejected as saturated
+    accel_quantization: 0.0047884033203125  # m/s^2 per LSB
     # Accelerometers: linear_acceleration of the same topics (m/s^2, IMU axes), 0.0047884 m/s^2 per LSB, saturated at 156.899 m/s^2.
     # IMU positions (m, board frame):
     #   imu_1: [-0.00945, 0.00945, 0.001]

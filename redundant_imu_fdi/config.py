@@ -526,7 +526,7 @@ class FdiConfig:
             calibration_time=self.calibration_time,
             compensation=self.compensation,
             detector=det,
-            kalman=KalmanConfig(tau=self.kf_tau, x_std=self.kf_x_std, bias_std=ACCEL_KF_BIAS_STD,
+            kalman=KalmanConfig(tau=self.kf_tau, x_std=ACCEL_KF_X_STD, bias_std=ACCEL_KF_BIAS_STD,
                                 bias_walk=0.0),
             sensor_timeout=self.sensor_timeout,
             error_std=(self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
@@ -540,6 +540,7 @@ class FdiConfig:
             cascade_window=self.cascade_window,
             noise_unknown=ACCEL_NOISE_UNKNOWN,
             motion_budget=ACCEL_MOTION_BUDGET,
+            motion_reference_time=self.tracking_time if self.tracking_time > 0 else ACCEL_REFERENCE_TIME,
             kind="accel",
         )
         kw.update(overrides)
@@ -591,6 +592,10 @@ ACCEL_TYPES = ("imu", "vector3_stamped")
 #: m/s^2, prior std of an accelerometer's bias in the KF (consumer MEMS zero-g offsets are
 #: up to 80-150 mg; the gyros' kf_bias_std is in rad/s); its random walk is 0
 ACCEL_KF_BIAS_STD = 1.5
+#: prior std of the accelerometers' V H*_m entries (misalignment, scale): see
+#: docs/architecture.md (a wide prior lets slow bias drift at rest, against the tilt
+#: jitter of a "still" pose, teach X values that explode in the next turn)
+ACCEL_KF_X_STD = 0.005
 #: m/s^2, the accelerometers' bias in the fused specific force's error budget (1 mg)
 ACCEL_BIAS_STD = 0.0098
 #: m/s^2, stand-in noise before the first estimate (fused covariance only)
@@ -599,6 +604,9 @@ ACCEL_NOISE_UNKNOWN = 0.05
 ACCEL_PX4_THRESHOLDS = (1.0, 0.5)
 #: the motion-aware variance's budget for specific force: relative error, s of |f_dot|
 ACCEL_MOTION_BUDGET = (0.1, 2e-3)
+#: s: without tracking (tracking_time 0), the slow mean of the specific force that the
+#: variance model's features depart from (with tracking: tracking_time)
+ACCEL_REFERENCE_TIME = 60.0
 #: m: an accelerometer further than this from the body origin is a unit mistake (mm?)
 MAX_LEVER_ARM = 100.0
 

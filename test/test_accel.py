@@ -367,3 +367,43 @@ def test_at_rest_static_accelerometer_set_quiet_and_bias_isolated():
     pipe, out = _run(FdiConfig.from_mapping(_base()), g, a)
     acc = [e for r in out for e in r.accel.events]
     assert acc and acc[0].sensor_name == "imu1_ay" and 45.0 <= acc[0].stamp <= 47.0
+
+
+# ------------------------------------------------------------------ simulator, Monte Carlo
+def test_simulated_specific_force_follows_attitude_lever_arms_and_faults():
+    """Constant 1 rad/s about x from rest with z up: gravity in body axes turns by -w t
+    (exact rotation, 4 substeps: 1e-9 relative); an IMU at r sees the centripetal term
+    w x (w x r); a bias fault adds F sigma from its onset; the noise and errors streams do
+    not depend on the faults (same seed, same draws)."""
+    axes = np.vstack(FOUR)
+    pos = np.repeat(FOUR_POS, 3, axis=0)
+    w = np.array([1.0, 0.0, 0.0])
+    kw = dict(trajectory=ConstantRate(w), noise_std=0.0, seed=5)
+    a = simulate_accel(axes, pos, 3.0, 50.0, **kw)
+    t = a.t
+    expect = np.stack([np.zeros_like(t), -9.80665 * np.sin(t), -9.80665 * np.cos(t)], axis=1)
+    np.testing.assert_allclose(a.gravity_body, expect, atol=1e-8)
+    f = specific_force(-expect, np.broadcast_to(w, (t.size, 3)), np.zeros((t.size, 3)), pos)
+    np.testing.assert_allclose(a.measurements, np.einsum("nkj,kj->nk", f, axes), atol=1e-8)
+    b = simulate_accel(axes, pos, 3.0, 50.0, faults=[Fault(2, "bias", 1.0, size=5.0)],
+                       **{**kw, "noise_std": 0.1})
+    c = simulate_accel(axes, pos, 3.0, 50.0, **{**kw, "noise_std": 0.1})
+    d = b.measurements - c.measurements
+    np.testing.assert_allclose(d[t >= 1.0, 2], 0.5, atol=1e-12)
+    assert np.all(d[t < 1.0] == 0) and np.all(np.delete(d, 2, axis=1) == 0)
+
+
+def test_accelerometer_monte_carlo_curves():
+    """F/N curves on the accelerometers' geometries, small size: no isolation at F/N 0
+    (a false alarm within 200 runs x 15 s at a 3-year target is ~1e-5), ~all correct at
+    F/N 10 (the Monte Carlo of the gyros gives 100 % there), delays above Lorden's bound."""
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    for name, m in (("three_imus", 9), ("mimu4444", 24)):
+        pr = mc.accel_protocol(name, chunk=100)
+        assert pr.geometry().m == m
+        st = mc.run_study(["advanced"], [0.0, 10.0], runs=200, seed=2, protocol=pr)
+        p0, p10 = st.point("advanced", 0.0), st.point("advanced", 10.0)
+        assert p0.false_pct == 0.0 and p0.correct_pct == 0.0
+        assert p10.correct_pct >= 98.0 and p10.false_pct <= 1.0
+        assert p10.delay_mean_s >= p10.lorden_bound_s

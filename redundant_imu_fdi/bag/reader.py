@@ -1,4 +1,5 @@
-"""Read gyro samples (and the simulator's truth) from a rosbag2 (.mcap, .db3 or a dir).
+"""Read gyro (and accelerometer) samples, and the simulator's truth, from a rosbag2
+(.mcap, .db3 or a dir).
 
 Only the configured topics are read, and each sample is picked out of the CDR bytes at
 its known offset instead of deserializing the message (typestore.value_offset): this is
@@ -83,8 +84,15 @@ def _resolve(topics: Sequence[str], types: Sequence[str], fields: Sequence[str])
     return types, fields
 
 
+#: bytes from an Imu's angular_velocity to its linear_acceleration (the vector and its
+#: 9-double covariance)
+ACCEL_AFTER_GYRO = 96
+
+
 def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
-                      fields: Sequence[str], tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
+                      fields: Sequence[str], tee: Tee | None = None,
+                      accel: tuple[Sequence[str], Sequence[str], Sequence[str]] | None = None,
+                      ) -> Iterator[tuple[int, float, float]]:
     """(sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
 
     topics/types/fields: one per sensor (types and fields may be one for all; types are
@@ -102,22 +110,36 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
     misread). The bag is opened and checked here, before the first sample, so BagError
     (unreadable bag, or none of the configured topics with its configured type) is
     raised by this call rather than by the first next().
+
+    ``accel`` (topics, types, fields) of accelerometer channels (issue 10): they yield
+    index len(topics) + j, from ``linear_acceleration`` (Imu) or the vector
+    (Vector3Stamped); Float64 is refused.
     """
     types, fields = _resolve(topics, types, fields)
+    extra: list[tuple[str, str, str, int]] = []
+    if accel is not None and len(accel[0]):
+        a_types, a_fields = _resolve(accel[0], accel[1], accel[2])
+        if FLOAT64 in a_types:
+            raise ValueError("accel types: float64 has no linear_acceleration")
+        extra = [(t, mt, f, ACCEL_AFTER_GYRO if mt == IMU else 0) for t, mt, f in zip(accel[0], a_types, a_fields)]
     reader = _open(bag_path)
     try:
-        wanted = _plan(reader, topics, types, fields, bag_path)
+        wanted = _plan(reader, topics, types, fields, bag_path, extra)
     finally:
         reader.close()
     return _samples(bag_path, wanted, tee)
 
 
-def _plan(reader: Reader, topics, types, fields, bag_path) -> dict[str, tuple[str, list[tuple[int, int]]]]:
+def _plan(reader: Reader, topics, types, fields, bag_path,
+          extra=()) -> dict[str, tuple[str, list[tuple[int, int]]]]:
     present = {c.topic: c.msgtype for c in reader.connections}
     wanted: dict[str, tuple[str, list[tuple[int, int]]]] = {}
     for i, (topic, mt, f) in enumerate(zip(topics, types, fields)):
         if present.get(topic) == mt:
             wanted.setdefault(topic, (mt, []))[1].append((i, 0 if mt == FLOAT64 else 8 * FIELD_INDEX[f]))
+    for j, (topic, mt, f, shift) in enumerate(extra):
+        if present.get(topic) == mt:
+            wanted.setdefault(topic, (mt, []))[1].append((len(topics) + j, shift + 8 * FIELD_INDEX[f]))
     if not wanted:
         found = ", ".join(f"{t} [{present[t]}]" for t in topics if t in present) or "none of them"
         raise BagError(f"{bag_path}: none of the configured topics with their configured types "

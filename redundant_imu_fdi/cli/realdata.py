@@ -14,10 +14,17 @@ threshold B per channel after calibration (max of llr / B over the epochs not
 calibrating: >= 1 on a channel is an alarm); the samples rejected as saturated.
 
 ``--inject CHANNEL:KIND:ONSET:SIZE`` (repeatable) adds a fault to one channel before the
-pipeline: CHANNEL a name (imu3_gx) or an index, KIND ``bias`` (SIZE rad/s) or ``ramp``
-(SIZE rad/s per s), ONSET s of recording time. A sample at or over saturation_limit keeps
-its value (a clipped reading stays clipped). The line then gives the delay from the
-onset to the first isolation of that channel.
+pipeline: CHANNEL a name (imu3_gx, or an accelerometer: imu3_ax) or an index (gyros
+0..m-1, then accelerometers), KIND ``bias`` (SIZE rad/s, m/s^2 for an accelerometer) or
+``ramp`` (SIZE per s), ONSET s of recording time. A sample at or over its saturation
+limit keeps its value (a clipped reading stays clipped). The line then gives the delay
+from the onset to the first isolation of that channel.
+
+Accelerometers (issue 10): when the parameters have ``accel_names`` (``import`` writes
+them for a recording with accelerometers and positions, the MIMU4444's), their channels
+go through the pipeline too, and the result has the same figures for them under
+``accel_*`` keys (isolations, events, largest statistic over B, noise estimates, motion
+coefficients, the epochs held for want of a fused gyro rate).
 
 ``--series DIR`` writes DIR/<name>.npz per recording (t, llr / B, fused rate, mode) for
 plots. Times are recording time: stamp - stamp0 (the import's 1700000000 s).
@@ -46,8 +53,9 @@ class Injection:
     onset: float  # s of recording time
     size: float  # rad/s, or rad/s per s
 
-    def describe(self, names) -> str:
-        unit = "rad/s" if self.kind == "bias" else "rad/s/s"
+    def describe(self, names, m: int | None = None) -> str:
+        unit = "m/s^2" if m is not None and self.channel >= m else "rad/s"
+        unit = unit if self.kind == "bias" else unit + "/s"
         return f"{self.kind} {self.size:g} {unit} on {names[self.channel]} from {self.onset:g} s"
 
 
@@ -168,30 +176,38 @@ def recording_samples(rec, cfg, stamp0: float) -> tuple[np.ndarray, np.ndarray, 
     where = {}
     for imu in rec.imus:
         for c, name in enumerate(imu.channel_names):
-            where[name] = (imu, c)
+            where[name] = (imu, c, "gyro")
+        if imu.accel is not None:
+            for c, name in enumerate(imu.accel_channel_names):
+                where[name] = (imu, c, "accel")
     idx, st, val = [], [], []
-    for i, name in enumerate(cfg.sensor_names):
+    for i, name in enumerate(cfg.sensor_names + cfg.accel_names):
         if name not in where:
-            raise CliError(f"sensor_names: {name!r} is not a channel of the recording")
-        imu, c = where[name]
+            what = "sensor_names" if i < cfg.m else "accel_names"
+            raise CliError(f"{what}: {name!r} is not a channel of the recording")
+        imu, c, kind = where[name]
         ns = stamps_ns(imu.t, stamp0)
         idx.append(np.full(imu.n, i, np.int64))
         st.append((ns // 1_000_000_000) + (ns % 1_000_000_000) * 1e-9)
-        val.append(np.asarray(imu.gyro[:, c], float))
+        val.append(np.asarray((imu.gyro if kind == "gyro" else imu.accel)[:, c], float))
     idx_a, st_a, val_a = np.concatenate(idx), np.concatenate(st), np.concatenate(val)
     order = np.lexsort((idx_a, st_a))
     return idx_a[order], st_a[order], val_a[order]
 
 
 def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list[Injection],
-           stamp0: float, saturation_limit: float) -> np.ndarray:
-    """The values with the faults added (saturated samples kept as they are)."""
+           stamp0: float, saturation_limit: float | np.ndarray) -> np.ndarray:
+    """The values with the faults added (saturated samples kept as they are);
+    ``saturation_limit`` one for all, or one per channel (0 = off)."""
     out = values.copy()
+    limits = np.broadcast_to(np.asarray(saturation_limit, float), (int(idx.max(initial=0)) + 1,)) \
+        if np.ndim(saturation_limit) == 0 else np.asarray(saturation_limit, float)
     for f in faults:
         t = stamps - stamp0
         k = (idx == f.channel) & (t >= f.onset)
-        if saturation_limit > 0:
-            k &= ~(np.abs(values) >= saturation_limit)
+        lim = limits[f.channel]
+        if lim > 0:
+            k &= ~(np.abs(values) >= lim)
         out[k] += f.size if f.kind == "bias" else f.size * (t[k] - f.onset)
     return out
 
@@ -200,7 +216,8 @@ def _bag_samples(bag: Path, cfg) -> Iterator[tuple[int, float, float]]:
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
 
     try:
-        yield from read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+        yield from read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
+                                     accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields))
     except BagError as e:
         raise CliError(one_line(e)) from None
 
@@ -247,18 +264,25 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         cfg = build_config(known, extra, method, f"{path} (generated parameters + --params)")
         idx, stamps, values = recording_samples(rec, cfg, stamp0)
         source, saturated_in_file = rec.format, sum(imu.saturated_count() for imu in rec.imus)
-    faults = [parse_injection(s, cfg.sensor_names) for s in injections]
+    all_names = cfg.sensor_names + cfg.accel_names
+    faults = [parse_injection(s, all_names) for s in injections]
     if faults:
-        values = inject(idx, stamps, values, faults, stamp0, cfg.saturation_limit)
+        values = inject(idx, stamps, values, faults, stamp0,
+                        np.r_[np.full(cfg.m, cfg.saturation_limit), np.full(cfg.n_accel, cfg.accel_saturation_limit)])
     t_pipe = time.perf_counter()
     try:
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f"parameters: {one_line(e)}") from None
     m, names = cfg.m, list(cfg.sensor_names)
+    n_acc, acc_names = cfg.n_accel, list(cfg.accel_names)
     t_run = time.perf_counter()
 
     max_ratio = np.zeros(m)
+    acc_ratio = np.zeros(n_acc)
+    acc_events: list = []
+    acc_held = [0]
+    ser_a: list = []
     events: list = []
     calibrated_at = None
     keep = series is not None
@@ -277,11 +301,20 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
             if r.events:
                 events.extend(r.events)
             last_mode = r.mode
+            a = r.accel
+            if a is not None:
+                if a.mode is not calibrating:
+                    np.fmax(acc_ratio, a.llr / a.threshold, out=acc_ratio)
+                    acc_held[0] += not a.processed
+                if a.events:
+                    acc_events.extend(a.events)
             if keep:
                 ser_t.append(r.stamp)
                 ser_r.append(r.llr / r.threshold)
                 ser_w.append(r.fused_rate)
                 ser_mode.append(modes[r.mode])
+                if a is not None:
+                    ser_a.append(a.llr / a.threshold if a.mode is not calibrating else np.full(n_acc, np.nan))
 
     push = pipeline.push
     bar = progress_bar(int(idx.shape[0]), path.name, "sample")
@@ -304,12 +337,17 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
 
     rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}
     sat_by_channel = pipeline.rejected_by_reason.get("saturated", np.zeros(m))
-    iso, other = [], []
-    for ev in events:
-        d = {"channel": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
-             "t": float(ev.stamp - stamp0), "reason": str(getattr(ev.reason, "value", ev.reason)),
-             "llr_over_b": float(ev.llr / ev.threshold) if ev.threshold > 0 and math.isfinite(ev.llr) else None}
-        (iso if ev.sensor_index >= 0 else other).append(d)
+    def split(evs) -> tuple[list, list]:
+        iso, other = [], []
+        for ev in evs:
+            d = {"channel": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
+                 "t": float(ev.stamp - stamp0), "reason": str(getattr(ev.reason, "value", ev.reason)),
+                 "llr_over_b": float(ev.llr / ev.threshold) if ev.threshold > 0 and math.isfinite(ev.llr) else None}
+            (iso if ev.sensor_index >= 0 else other).append(d)
+        return iso, other
+
+    iso, other = split(events)
+    acc_iso, acc_other = split(acc_events)
     result: dict[str, Any] = {
         "recording": str(path),
         "source": source,
@@ -338,18 +376,38 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         "saturated_in_file": saturated_in_file,
         "rejected_by_reason": {k: v for k, v in rejected.items() if v},
         "injected": [],
+        "accel_channels": n_acc,
         "read_s": t_pipe - t_read,
         "setup_s": t_run - t_pipe,
         "run_s": elapsed,
         "epochs_per_s": epochs / elapsed if elapsed > 0 else 0.0,
     }
+    amon = pipeline.accel_monitor
+    if amon is not None:
+        result.update({
+            "accel_threshold": float(amon.threshold) if epochs else None,
+            "accel_isolations": acc_iso,
+            "accel_other_events": acc_other,
+            "accel_active_final": [n for n, a in zip(acc_names, amon.active) if a],
+            "accel_final_mode": str(amon.mode.value),
+            "accel_max_stat_over_b": {n: float(x) for n, x in zip(acc_names, acc_ratio)},
+            "accel_noise_estimate": {n: float(x) for n, x in zip(acc_names, amon.noise_estimate)},  # m/s^2
+            "accel_noise_in_use": {n: float(x) for n, x in zip(acc_names, amon.noise_std)},
+            "accel_motion_coefficients": list(amon.motion_coefficients) if cfg.motion_model and epochs else None,
+            # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
+            "accel_held_epochs": int(acc_held[0]),
+        })
     for f in faults:
-        first = next((d for d in iso if d["index"] == f.channel), None)
+        is_acc = f.channel >= m
+        pool = acc_iso if is_acc else iso
+        j = f.channel - m if is_acc else f.channel
+        first = next((d for d in pool if d["index"] == j), None)
         result["injected"].append({
-            "channel": names[f.channel], "kind": f.kind, "onset": f.onset, "size": f.size,
+            "channel": all_names[f.channel], "kind": f.kind, "onset": f.onset, "size": f.size,
+            "accel": is_acc,
             "isolated_at": first["t"] if first else None,
             "delay_s": first["t"] - f.onset if first else None,
-            "others_isolated_before": sum(1 for d in iso if d["index"] != f.channel
+            "others_isolated_before": sum(1 for d in pool if d["index"] != j
                                           and (first is None or d["t"] < first["t"])),
         })
     if series is not None:
@@ -359,7 +417,9 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
                             stat_over_b=np.asarray(ser_r, np.float32).reshape(-1, m),
                             fused_rate=np.asarray(ser_w, float).reshape(-1, 3),
                             mode=np.asarray(ser_mode, np.int8), names=np.asarray(names),
-                            modes=np.asarray([mo.value for mo in Mode]))
+                            modes=np.asarray([mo.value for mo in Mode]),
+                            accel_stat_over_b=np.asarray(ser_a, np.float32).reshape(-1, n_acc),
+                            accel_names=np.asarray(acc_names))
         result["series"] = str(series / f"{name}.npz")
     return result
 
@@ -383,6 +443,13 @@ def line(r: dict[str, Any]) -> str:
             + (f"; events: {other}" if other else "")
             + f"; final {r['final_mode']}; max stat/B after calibration: {stat}; "
             f"saturated samples {r['saturated_samples']}")
+    if r.get("accel_channels"):
+        a_iso = ", ".join(f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r["accel_isolations"]) or "none"
+        a_oth = ", ".join(f"{d['reason']} {d['t']:.2f} s" for d in r["accel_other_events"])
+        peak = max(r["accel_max_stat_over_b"].values(), default=0.0)
+        text += (f"; accelerometers ({r['accel_channels']} ch, B {r['accel_threshold'] or 0:.4g}): "
+                 f"{len(r['accel_isolations'])} isolations: {a_iso}" + (f"; events: {a_oth}" if a_oth else "")
+                 + f"; max stat/B {peak:.3g}; {r['accel_held_epochs']} epochs held")
     for f in r["injected"]:
         text += (f"; injected {f['kind']} {f['size']:g} on {f['channel']} at {f['onset']:g} s: "
                  + (f"isolated after {f['delay_s']:.2f} s ({f['others_isolated_before']} others first)"

@@ -146,7 +146,7 @@ def _fmt(x: float, nd: int = 3) -> str:
 
 
 def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict,
-               real: str = "") -> Path:
+               real: str = "", accel: Sequence = ()) -> Path:
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core.threshold import design_threshold
     from redundant_imu_fdi.core.geometry import Geometry
@@ -224,6 +224,8 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
           f"{mth}: " + ", ".join(f"F/N {f:g} {study.point(mth, f).ambiguous_pct:.1f}" for f in fns_table)
           for mth in study.methods) + ".\n")
     w("Full table: `figures/montecarlo.csv` / `figures/montecarlo.json`.\n")
+    if accel:
+        _accel_mc(w, accel)
     w("## Where the reproduction differs from the paper, and why\n")
     for item in (
         f"**Threshold.** B = {d.threshold_arl:.3f} from the run length of the CUSUM actually run (Markov "
@@ -259,6 +261,46 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
     return page
 
 
+ACCEL_GEOMETRIES = ("three_imus", "mimu4444")
+
+
+def accel_studies(sizes: dict, seed: int, quick: bool, workers: int) -> list:
+    """The accelerometers' F/N curves (issue 10): mc.accel_protocol per geometry, the
+    Advanced SPRT, written as figures/montecarlo_accel_<geometry>.*."""
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    out = []
+    for name in ACCEL_GEOMETRIES:
+        pr = mc.accel_protocol(name, chunk=100 if quick else 1000)
+        out.append((name, mc.run_study(["advanced"], sizes["accel_fn"], sizes["accel_runs"], seed, pr,
+                                       workers=workers)))
+    return out
+
+
+def _accel_mc(w, accel) -> None:
+    w("### Monte Carlo: accelerometers (issue 10)\n")
+    w("The same protocol on the accelerometers' axes (`mc.accel_protocol`): after the lever-arm "
+      "compensation their parity is white noise plus the fault, so F/N is in units of the accelerometer "
+      "noise (a 1 m/s² bias on a 0.05 m/s² accelerometer is F/N = 20). Advanced SPRT, the node's defaults "
+      "(design F/N 6, 3 years per set of accelerometers), threshold designed for each geometry. Still or "
+      "slow motion, as Figs. 10–11: in a turn the compensation's variance lowers the test scale (test/"
+      "test_accel.py: at 34 rad/s on 1.3 cm arms a 1 m/s² bias is still isolated within 0.02 s).\n")
+    fns = [f for f in (2.0, 3.0, 4.0, 6.0, 10.0, 20.0) if f in accel[0][1].fn]
+    w("| geometry | runs | B | " + " | ".join(f"F/N {f:g}: correct / false / delay s (× bound)" for f in fns) + " |")
+    w("|" + "---|" * (len(fns) + 3))
+    for name, st in accel:
+        cells = []
+        for f in fns:
+            p = st.point("advanced", f)
+            cells.append(f"{p.correct_pct:.1f} / {p.false_pct:.1f} / {_fmt(p.delay_mean_s)} ({_fmt(p.delay_ratio, 2)})")
+        w(f"| {st.protocol.label} | {st.runs} | {st.points[0].threshold:.3f} | " + " | ".join(cells) + " |")
+    w("")
+    for name, _ in accel:
+        for kind in ("isolation", "delay"):
+            w(f"![montecarlo_accel_{name}_{kind}.png](figures/montecarlo_accel_{name}_{kind}.png)\n")
+    w("Tables: `figures/montecarlo_accel_<geometry>.csv` / `.json`.\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from redundant_imu_fdi.core.methods import METHODS
     from redundant_imu_fdi.mc import montecarlo as mc
@@ -281,10 +323,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     figdir.mkdir(parents=True, exist_ok=True)
     if args.quick:
         sizes = {"label": "quick (--quick)", "duration": 110.0, "runs": 100, "fn": [0.0, 2.0, 4.0, 10.0, 20.0],
-                 "hours": 0.02, "workers": 1}
+                 "hours": 0.02, "workers": 1, "accel_runs": 100, "accel_fn": [0.0, 4.0, 10.0]}
     else:
         sizes = {"label": "full", "duration": 180.0, "runs": 10_000, "fn": list(mc.DEFAULT_FN), "hours": 1.0,
-                 "workers": args.workers}
+                 "workers": args.workers, "accel_runs": 2000,
+                 "accel_fn": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0]}
     t0 = time.perf_counter()
     facts = paper_figures(figdir, sizes["duration"])
     t1 = time.perf_counter()
@@ -297,6 +340,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         bar.close()
     paths = mc.write_outputs(study, figdir)
+    accel = accel_studies(sizes, args.seed, args.quick, sizes["workers"])
+    for name, st in accel:
+        mc.write_outputs(st, figdir, stem=f"montecarlo_accel_{name}")
     t2 = time.perf_counter()
     fa = [nominal_false_alarms(mth, sizes["hours"], seed=SEED + 1 + j) for j, mth in enumerate(METHODS)]
     t3 = time.perf_counter()
@@ -306,7 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t4 = time.perf_counter()
     timings = {"total": t4 - t0, "detail": f"Figs. 4–9 {t1 - t0:.0f} s, Monte Carlo {t2 - t1:.0f} s, "
                                            f"nominal runs {t3 - t2:.0f} s, real recordings {t4 - t3:.0f} s"}
-    page = write_page(out, facts, study, fa, sizes, timings, real)
+    page = write_page(out, facts, study, fa, sizes, timings, real, accel)
     print(f"wrote {page} and {len(list(figdir.glob('*.png')))} figures in {figdir} ({timings['total']:.0f} s: "
           f"{timings['detail']})")
     return 0

@@ -12,7 +12,12 @@ never used for a choice) goes through cli.realdata.evaluate three times:
   healthy run's fused rate): the delay to its isolation and what else was isolated;
 - "before": FdiConfig.paper() (noise configured, X and b frozen, no motion model, the
   paper's KF tau) with the issue's user parameters (noise 0.2 deg/s, priors 2 % and
-  3 deg/s), channel scope as before devices existed (BEFORE_EXTRA).
+  3 deg/s), channel scope as before devices existed (BEFORE_EXTRA), gyros only;
+- accelerometers (issue 10), when the recording's parameters have them (the import
+  writes them with the positions of IMU_positions.csv): the healthy run's accelerometer
+  figures (isolations, largest statistic over B, noise, held epochs, stat/B against |w|),
+  and a fourth run with ACCEL_INJECT_SIZE (1 m/s^2) on ACCEL_INJECT_CHANNEL from the same
+  onset at rest.
 
 The source is a directory of exp_*/data.bin, or one imported bag (the committed
 excerpt, for the test suite); a missing source leaves a note, not an error.
@@ -32,6 +37,8 @@ DEVELOPMENT = ("exp_1", "exp_2", "exp_3")
 HELD_OUT = "exp_4"
 INJECT_CHANNEL = "imu5_gx"
 INJECT_SIZE = math.radians(3.0)  # rad/s (3 deg/s)
+ACCEL_INJECT_CHANNEL = "imu5_ax"
+ACCEL_INJECT_SIZE = 1.0  # m/s^2
 REST_RATE = 0.05  # rad/s: |w| below this is "at rest"
 REST_SPAN = 20.0  # s of rest wanted after the onset
 DEG = math.pi / 180.0
@@ -52,7 +59,13 @@ def before_extra() -> dict[str, Any]:
 
     p = FdiConfig.paper()
     return {"noise_std": [3.49e-3], "tracking_time": p.tracking_time, "motion_model": p.motion_model,
-            "kf_tau": p.kf_tau, "kf_x_std": 0.02, "kf_bias_std": 0.05236, "isolation_scope": "channel"}
+            "kf_tau": p.kf_tau, "kf_x_std": 0.02, "kf_bias_std": 0.05236, "isolation_scope": "channel",
+            **NO_ACCEL}
+
+
+#: the parameters that take the accelerometers out (the code before issue 10 had none)
+NO_ACCEL = {k: [] for k in ("accel_names", "accel_topics", "accel_types", "accel_fields", "accel_axes",
+                            "accel_positions", "accel_noise_std", "accel_quantization")}
 
 
 def before_command(rec: str) -> str:
@@ -147,6 +160,30 @@ def study(name: str, rec: Path, figdir: Path, tmp: Path) -> dict[str, Any]:
     onset = None
     if healthy["calibrated_at"] is not None:
         onset = rest_onset(ser["t"], rate, healthy["calibrated_at"])
+    accel = None
+    if healthy.get("accel_channels"):
+        a = ser["accel_stat_over_b"].astype(float)
+        astat = np.where(np.isnan(a), -np.inf, a).max(axis=1)
+        ashown = monitoring & np.isfinite(astat) & np.isfinite(rate)
+        afig = f"realdata_{name}_accel_stat_vs_rate.png"
+        plot_stat_vs_rate(figdir / afig, rate[ashown], astat[ashown],
+                          f"{name}: accelerometers' statistic against the board's rate (B = "
+                          f"{healthy['accel_threshold']:.3g})")
+        accel = {"figure": afig, "no_stat": int(np.sum(monitoring & ~ashown)), "injected": None}
+        if onset is not None:
+            r = evaluate(rec, injections=[f"{ACCEL_INJECT_CHANNEL}:bias:{onset:.3f}:{ACCEL_INJECT_SIZE}"])
+            f = dict(r["injected"][0])
+            first = f["isolated_at"]
+            f["with_it"] = sorted(d["channel"] for d in r["accel_isolations"]
+                                  if d["channel"] != ACCEL_INJECT_CHANNEL and first is not None
+                                  and abs(d["t"] - first) < 1e-9)
+            f["gyros_with_it"] = sorted(d["channel"] for d in r["isolations"]
+                                        if first is not None and abs(d["t"] - first) < 1e-9)
+            f["others"] = sorted({d["channel"] for d in r["accel_isolations"] + r["isolations"]
+                                  if d["channel"] != ACCEL_INJECT_CHANNEL}
+                                 - set(f["with_it"]) - set(f["gyros_with_it"]))
+            f["other_events"] = r["accel_other_events"] + r["other_events"]
+            accel["injected"] = f
     injected = None
     if onset is not None:
         r = evaluate(rec, injections=[f"{INJECT_CHANNEL}:bias:{onset:.3f}:{INJECT_SIZE}"])
@@ -160,7 +197,7 @@ def study(name: str, rec: Path, figdir: Path, tmp: Path) -> dict[str, Any]:
         injected["other_events"] = r["other_events"]
     before = evaluate(rec, extra=before_extra())
     return {"name": name, "rec": rec, "healthy": healthy, "figure": fig, "onset": onset,
-            "no_stat": int(np.sum(monitoring & ~shown)),
+            "no_stat": int(np.sum(monitoring & ~shown)), "accel": accel,
             "injected": injected, "before": before, "wall_s": time.perf_counter() - t0}
 
 
@@ -299,7 +336,86 @@ def section(source: Path, figdir: Path) -> str:
     w("| after (defaults): isolations / inconsistent events / max stat/B | " + " | ".join(
         _ba(s["healthy"]) for s in ordered) + " |")
     w("")
+    if any(s["accel"] for s in ordered):
+        _accel_section(w, dev, out)
     return "\n".join(L) + "\n"
+
+
+ACCEL_HEAD = ("| recording | B | max stat/B after calibration (channel) | isolations | other events | "
+              "epochs held (no fused gyro rate) | motion coefficients c_f / c_fdot (per m/s², s) | "
+              f"1 m/s² bias on {ACCEL_INJECT_CHANNEL} at rest: delay to isolation |\n|" + "---|" * 8)
+
+
+def _accel_row(s: dict) -> str:
+    h, a = s["healthy"], s["accel"]
+    ch, peak = max(h["accel_max_stat_over_b"].items(), key=lambda kv: kv[1])
+    mc = h.get("accel_motion_coefficients")
+    mc_txt = f"{mc[0]:.3g} / {mc[1]:.3g}" if mc else "–"
+    iso = h["accel_isolations"]
+    iso_txt = "none" if not iso else f"{len(iso)}: " + ", ".join(f"{d['channel']} {d['t']:.1f} s" for d in iso[:6])
+    ev = _events({"other_events": h["accel_other_events"]})
+    f = a["injected"]
+    if s["onset"] is None:
+        inj = f"no {REST_SPAN:g} s stretch at rest after calibration"
+    elif f is None or f["delay_s"] is None:
+        inj = f"from {s['onset']:.1f} s: not isolated"
+    else:
+        inj = (f"from {s['onset']:.1f} s: {f['delay_s']:.2f} s; with it "
+               + (", ".join(f["with_it"] + f["gyros_with_it"]) or "nothing")
+               + "; other isolations " + (", ".join(f["others"]) or "none"))
+    return (f"| {s['name']} | {h['accel_threshold']:.3g} | {peak:.3f} ({ch}) | {iso_txt} | {ev} | "
+            f"{h['accel_held_epochs']} | {mc_txt} | {inj} |")
+
+
+def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
+    """Real recordings: accelerometers (issue 10 item 5)."""
+    ordered = [s for s in dev + out if s["accel"]]
+    w("## Real recordings: accelerometers (MIMU4444, issue 10)\n")
+    w("The same runs: the 24 accelerometer channels (imu1_ax … imu8_az, `linear_acceleration` of the same "
+      "topics, the IMUs' mounting as the gyros', positions from IMU_positions.csv: 1.3 cm lever arms) go "
+      "through the second Monitor on lever-arm-compensated specific force, with the same defaults and only "
+      "what the recording gives (`accel_*` of the import: names, axes, positions, saturation 16 g, "
+      "quantization). All are believed healthy. Device scope couples the two Monitors: an IMU isolated by "
+      "one is isolated by the other. Epochs held: the accelerometers are not tested while no fused gyro "
+      "rate exists (gyros saturated at ±2000 deg/s in the shaking).\n")
+    w(f"The injected fault: +{ACCEL_INJECT_SIZE:g} m/s² on {ACCEL_INJECT_CHANNEL} from the same onset at "
+      f"rest as the gyros' injection above: `redundant-imu-fdi realdata REC --inject "
+      f"{ACCEL_INJECT_CHANNEL}:bias:ONSET:{ACCEL_INJECT_SIZE:g}`.\n")
+    d = [s for s in dev if s["accel"]]
+    o = [s for s in out if s["accel"]]
+    if d:
+        w("### Development recordings (accelerometers)\n")
+        w(ACCEL_HEAD)
+        for s in d:
+            w(_accel_row(s))
+        w("")
+    if o:
+        w(f"### Held-out check: {HELD_OUT} (accelerometers)\n")
+        w(f"{HELD_OUT} was left out of every choice of issue 10 (the derivative scheme, the variance of the "
+          "compensation, priors, the variance model's reference) and is run with the same settings.\n")
+        w(ACCEL_HEAD)
+        for s in o:
+            w(_accel_row(s))
+        w("")
+    w("### Accelerometer noise estimates (m/s², from each recording's calibration)\n")
+    chans = list(ordered[0]["healthy"]["accel_noise_estimate"])
+    w("| channel | " + " | ".join(s["name"] + (" (held out)" if s in o else "") for s in ordered) + " |")
+    w("|---|" + "---|" * len(ordered))
+    for c in chans:
+        w(f"| {c} | " + " | ".join(_num(s["healthy"]["accel_noise_estimate"][c]) for s in ordered) + " |")
+    w("")
+    w("### Accelerometers' statistic against the board's rate\n")
+    for s in ordered:
+        a = s["accel"]
+        peak = max(s["healthy"]["accel_max_stat_over_b"].values())
+        w(f"![{a['figure']}](figures/{a['figure']})\n")
+        w(f"{s['name']}{' (held out)' if s in o else ''}: max {peak:.3f} B"
+          + (f"; {a['no_stat']} monitored epochs without a statistic or fused rate (held) not shown"
+             if a["no_stat"] else "") + ".\n")
+
+
+def _num(v: float) -> str:
+    return "–" if not math.isfinite(v) else f"{v:.4f}"
 
 
 def _ba(r: dict) -> str:

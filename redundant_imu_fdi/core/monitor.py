@@ -158,6 +158,9 @@ class MonitorConfig:
     #: the motion-aware variance's error budget (core/variance.py): (relative error of the
     #: fused value, s of its rate of change); unit-free, the same form for any sensor
     motion_budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL)
+    #: s; > 0: the variance model's first feature is the fused value's departure from its
+    #: mean over this time (accelerometers: gravity), 0: the value itself (gyros)
+    motion_reference_time: float = 0.0
     #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
     kind: str = "gyro"
 
@@ -185,7 +188,7 @@ class MonitorConfig:
         if len(self.motion_budget) != 2 or not all(math.isfinite(v) and v >= 0 for v in self.motion_budget):
             raise ValueError(f"motion_budget: expected 2 finite values >= 0, got {self.motion_budget}")
         object.__setattr__(self, "motion_budget", tuple(float(v) for v in self.motion_budget))
-        for name in ("calibration_time", "tracking_time", "cascade_window"):
+        for name in ("calibration_time", "tracking_time", "cascade_window", "motion_reference_time"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: must be finite and >= 0, got {v}")
@@ -258,7 +261,8 @@ class Monitor:
         self._budget = any(v > 0 for v in config.error_std)
         self._dt = 1.0 / config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
-        self._motion = MotionVariance(self._dt, budget=config.motion_budget)
+        self._motion = MotionVariance(self._dt, budget=config.motion_budget,
+                                      reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
         self._zeros = _readonly(np.zeros(self.m))
@@ -453,8 +457,11 @@ class Monitor:
         return Mode.DETECTION_ONLY if c is Capability.DETECTION_ONLY else Mode.NO_FDI
 
     # ----------------------------------------------------------- calibration
-    def _calibration_epoch(self, p: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
-        """One complete epoch while calibrating; returns the compensated parity."""
+    def _calibration_epoch(self, p: np.ndarray, w: np.ndarray, dt: float, extra: float = 0.0) -> np.ndarray:
+        """One complete epoch while calibrating; returns the compensated parity. ``extra``:
+        an isotropic variance per sensor added to the KF's R for this epoch, from outside
+        (the largest of the samples' own variances: the accelerometers' lever-arm
+        compensation in a turn teaches the filter little), never from its own residual."""
         cfg = self.config
         self._calib_elapsed += dt
         if self._kf is None:  # warm-up: noise not known yet, the KF waits for it
@@ -473,7 +480,7 @@ class Monitor:
         # Not fed back into the KF's R here: before the filter has converged its own
         # residual is large, an inflated R slows it further, and the loop diverged (a
         # trial: the modified parity at 100 sigma_p after 25 s of 10 deg/s motion).
-        ps = self._comp.calibrate(p, w, 0.0)
+        ps = self._comp.calibrate(p, w, extra)
         if len(self._calib_p) < 100_000:
             self._calib_p.append(p)
             self._calib_w.append(w)
@@ -673,7 +680,10 @@ class Monitor:
 
         p = self._V @ m_act
         if mode is Mode.CALIBRATING:
-            ps = self._calibration_epoch(p, fused, dt)
+            extra = 0.0
+            if variance is not None:
+                extra = float((variance if self._full else variance[idx]).max())
+            ps = self._calibration_epoch(p, fused, dt, extra)
             parity, mod = self._scatter(p, ps)
             base["threshold"] = self._threshold
             return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=mod,

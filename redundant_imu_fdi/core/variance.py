@@ -3,7 +3,9 @@
 On a real array the sensors disagree more when the body turns fast or accelerates
 (scale-factor nonlinearity, g-sensitivity, filter and sampling differences). The model
 adds to each sensor an error of variance s^2(t), the same for all sensors (isotropic),
-so the parity gains s^2(t) V:
+so the parity gains s^2(t) V (w is the fused value: a rate for gyros, a specific force
+for accelerometers, whose first feature is then its departure from a slow mean,
+``reference_time``: see docs/architecture.md):
 
     var p_i(t) = (V R V)_ii + v^T W_i v + V_ii s^2(t)          (docs/architecture.md)
 
@@ -53,8 +55,14 @@ class MotionVariance:
     """s^2(t) of the module docstring for the active geometry."""
 
     def __init__(self, dt: float, release_time: float = 1.0, learn_time: float = 600.0,
-                 quantile: float = 1.0 - 1e-4, budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL)) -> None:
+                 quantile: float = 1.0 - 1e-4, budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL),
+                 reference_time: float = 0.0) -> None:
         self.dt = float(dt)
+        #: s; > 0: the first feature is the value's departure from its own exponential mean
+        #: over this time, not the value (accelerometers: gravity is always there, and what
+        #: it does through scale and misalignment at a still pose the tracked bias absorbs)
+        self.reference_time = float(reference_time)
+        self._ref: np.ndarray | None = None
         self._budget2 = (float(budget[0]) ** 2, float(budget[1]) ** 2)
         self.release_time = float(release_time)
         self.learn_time = float(learn_time)
@@ -104,6 +112,7 @@ class MotionVariance:
         self._env = 0.0
         self.s2 = 0.0
         self._prev_rate = None
+        self._ref = None
 
     def update(self, parity: np.ndarray, rate: np.ndarray, dt: float, fault_free: bool,
                learn: bool) -> float:
@@ -116,7 +125,17 @@ class MotionVariance:
         else:
             self.acc = (rate - prev) / dt  # rad/s^2, the LS rate's change (for the skew term)
             acc2 = float(self.acc @ self.acc)
-        w2 = float(rate @ rate)
+        if self.reference_time > 0:
+            ref = self._ref
+            if ref is None:
+                ref = rate
+            elif dt > 0:
+                ref = ref + (rate - ref) * min(1.0, dt / self.reference_time)
+            self._ref = ref
+            u = rate - ref
+            w2 = float(u @ u)
+        else:
+            w2 = float(rate @ rate)
         energy = float(parity @ parity)
         if fault_free:
             e0, dof, q = self._e0_all, self._dof_all, self._q_all

@@ -19,13 +19,17 @@ import numpy as np
 
 from .recording import AXES, ImuRecording
 
-#: determined by the recording, written only when FdiConfig knows them (issue 9)
-OPTIONAL = ("quantization", "device_names")
+#: determined by the recording, written only when FdiConfig knows them (issue 9; the
+#: accelerometers of issue 10, when every IMU has them and its position)
+OPTIONAL = ("quantization", "device_names", "accel_names", "accel_topics", "accel_types", "accel_fields",
+            "accel_axes", "accel_positions", "accel_quantization", "accel_saturation_limit")
 
 
 _UNITS = {"sample_rate": "Hz, the measured median rate",
           "saturation_limit": "rad/s: |rate| >= this is rejected as saturated",
-          "quantization": "rad/s per LSB", "device_names": "one per IMU (topic), in channel order"}
+          "quantization": "rad/s per LSB", "device_names": "one per IMU (topic), in channel order",
+          "accel_quantization": "m/s^2 per LSB",
+          "accel_saturation_limit": "m/s^2: |specific force| >= this is rejected as saturated"}
 
 
 def params_path(bag: str | Path) -> Path:
@@ -71,7 +75,35 @@ def node_parameters(rec: ImuRecording) -> dict[str, Any]:
     if all(q > 0 for q in quant):
         params["quantization"] = _one_or_list(quant)
     params["device_names"] = [imu.name for imu in rec.imus]
+    params.update(_accel_parameters(rec))
     return params
+
+
+def _accel_parameters(rec: ImuRecording) -> dict[str, Any]:
+    """The accelerometers (issue 10) when every IMU has them and its position: channels
+    imu1_ax ... on the IMU's topic (linear_acceleration.<axis>), the same mounting rows as
+    its gyros, the IMU's position for its three channels. Else none (a lever arm is not
+    guessed: the notes say the accelerometers are there)."""
+    if not rec.imus or any(imu.accel is None or imu.position is None for imu in rec.imus):
+        return {}
+    names, topics, fields, axes, pos, quant = [], [], [], [], [], []
+    for imu in rec.imus:
+        rot = np.asarray(imu.rotation, float)
+        for c, axis in enumerate(AXES):
+            names.append(imu.accel_channel_names[c])
+            topics.append(imu.topic)
+            fields.append(axis)
+            axes.extend(float(v) + 0.0 for v in rot[c])
+            pos.extend(float(v) + 0.0 for v in imu.position)
+            quant.append(float(imu.accel_quantization))
+    out: dict[str, Any] = {"accel_names": names, "accel_topics": topics, "accel_types": ["imu"],
+                           "accel_fields": fields, "accel_axes": axes, "accel_positions": pos}
+    limits = [imu.accel_saturation_limit for imu in rec.imus if imu.accel_saturation_limit > 0]
+    if limits:
+        out["accel_saturation_limit"] = float(min(limits))
+    if all(q > 0 for q in quant):
+        out["accel_quantization"] = _one_or_list(quant)
+    return out
 
 
 def split_known(params: dict[str, Any], known: frozenset[str] | None = None) -> tuple[dict, dict]:
@@ -144,6 +176,8 @@ def params_yaml(rec: ImuRecording, bag: str | Path | None = None, known: frozens
     for name, v in params.items():
         if name == "sensor_axes":  # one channel per line
             out += _line(name, v, "    ", 3, params["sensor_names"])
+        elif name in ("accel_axes", "accel_positions"):
+            out += _line(name, v, "    ", 3, params["accel_names"])
         else:
             lines = _line(name, v, "    ", per_imu)
             if len(lines) == 1 and name in _UNITS:

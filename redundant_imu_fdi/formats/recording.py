@@ -59,6 +59,12 @@ class ImuStream:
         stem = self.name.replace("_", "")
         return tuple(f"{stem}_g{a}" for a in AXES)
 
+    @property
+    def accel_channel_names(self) -> tuple[str, ...]:
+        """imu_1 -> imu1_ax, imu1_ay, imu1_az (its accelerometer channels)."""
+        stem = self.name.replace("_", "")
+        return tuple(f"{stem}_a{a}" for a in AXES)
+
     def sample_rate(self) -> float:
         """Median rate (Hz) of the positive stamp steps; 0 with fewer than 2 samples."""
         d = np.diff(self.t)

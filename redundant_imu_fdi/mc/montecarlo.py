@@ -29,6 +29,13 @@ spawn_key=(round(1000 f), c)): the same for every method (common random numbers,
 method comparison is paired) and independent of which chunks run where or in which
 order, or of which other F/N points are asked for. The chunk size is part of the
 protocol (runs are split into chunks of ``chunk`` runs, the last one shorter).
+
+Accelerometers (issue 10): the same protocol on another geometry (``Protocol.axes``):
+the accelerometers' parity, after the lever-arm compensation, is the same white noise
+plus a bias in the units of their noise, so their F/N curves are this study on their
+axes (:func:`accel_protocol`: three co-aligned IMUs, the MIMU4444 array). What the
+compensation adds in a turn (its variance, core/lever_arm.py) lowers the test scale the
+way the gyros' motion model does; the study is the still / slow case, as Figs. 10-11.
 """
 from __future__ import annotations
 
@@ -68,6 +75,13 @@ class Protocol:
     horizon: float = 10.0  # s after onset
     chunk: int = 2000  # runs per chunk (part of the seeding)
     detector: tuple[tuple[str, object], ...] = ()  # DetectorParams overrides
+    #: sensor axes (rows), None = the dodecahedron (Fig. 3); the fault's sensor is drawn
+    #: uniformly among them
+    axes: tuple[tuple[float, float, float], ...] | None = None
+    label: str = ""  # what the axes are (plots, tables)
+
+    def geometry(self) -> Geometry:
+        return Geometry.dodecahedron() if self.axes is None else _geometry(self.axes)
 
     @property
     def onset_k(self) -> int:
@@ -148,22 +162,51 @@ def _params(method: str, protocol: Protocol):
 
 
 @lru_cache(maxsize=16)
+def _geometry(axes: tuple) -> Geometry:
+    return Geometry.from_axes(np.asarray(axes, float), name="axes")
+
+
+@lru_cache(maxsize=16)
 def _detector(method: str, protocol: Protocol):
     from redundant_imu_fdi.core.methods import make_detector
 
-    return make_detector(_params(method, protocol), Geometry.dodecahedron(), protocol.noise_std)
+    return make_detector(_params(method, protocol), protocol.geometry(), protocol.noise_std)
 
 
 def lorden_bound_s(fn: float, protocol: Protocol, false_alarm_mtbf: float) -> float:
     """Lorden's lower bound on the mean delay, ln(gamma) / I samples, in seconds.
 
-    I = F^2 V_kk / (2 sigma^2) (the same for every sensor of the dodecahedron);
+    I = F^2 V_kk / (2 sigma^2) (the same for every sensor of the dodecahedron; the mean
+    of the bound over the sensors otherwise, the faulty one being drawn uniformly);
     gamma = false_alarm_mtbf * rate. Infinite at F/N = 0.
     """
-    vkk = float(np.diag(Geometry.dodecahedron().projector)[0])
-    info = fn**2 * vkk / 2.0
+    vkk = np.diag(protocol.geometry().projector)
+    if fn == 0.0:
+        return math.inf
     gamma = false_alarm_mtbf * protocol.sample_rate
-    return math.inf if info == 0.0 else math.log(gamma) / info / protocol.sample_rate
+    if protocol.axes is None:
+        return math.log(gamma) / (fn**2 * float(vkk[0]) / 2.0) / protocol.sample_rate
+    return float(np.mean(math.log(gamma) / (fn**2 * vkk / 2.0))) / protocol.sample_rate
+
+
+def accel_protocol(name: str, **kw) -> Protocol:
+    """The accelerometers' study (module docstring): ``three_imus`` = three co-aligned
+    3-axis IMUs (9 channels, a drone's usual set; each axis has three sensors), or
+    ``mimu4444`` = the real array's 24 channels (8 IMUs, half of them turned over), at its
+    62.5 Hz. Noise 0.05 m/s^2 per sample (the results do not depend on it)."""
+    if name == "three_imus":
+        axes = np.tile(np.eye(3), (3, 1))
+        kw.setdefault("label", "accelerometers, three co-aligned IMUs (9 channels)")
+    elif name == "mimu4444":
+        from redundant_imu_fdi.formats.mimu4444 import ROTATIONS
+
+        axes = np.vstack(ROTATIONS)
+        kw.setdefault("label", "accelerometers, MIMU4444 array (24 channels)")
+        kw.setdefault("sample_rate", 62.5)
+    else:
+        raise ValueError(f"name: {name!r} is not one of three_imus, mimu4444")
+    kw.setdefault("noise_std", 0.05)
+    return Protocol(axes=tuple(tuple(float(v) for v in row) for row in axes), **kw)
 
 
 def _subset_state(state: object, keep: np.ndarray) -> None:
@@ -178,7 +221,7 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
     """Simulate one chunk of runs for one method and F/N (pure function of the task)."""
     pr = task.protocol
     det = _detector(task.method, pr)
-    geom = Geometry.dodecahedron()
+    geom = pr.geometry()
     u = geom.basis  # (m-3, m)
     m = geom.m
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(int(round(1000 * task.fn)), task.chunk_index)))
@@ -311,15 +354,15 @@ def run_study(
     return Study(_summarize(results, methods, fns, runs, protocol, mtbf), protocol, seed, runs, methods, fns, mtbf)
 
 
-def write_outputs(study: Study, out: Path) -> dict[str, Path]:
-    """montecarlo.csv, montecarlo.json, montecarlo_isolation.png, montecarlo_delay.png."""
+def write_outputs(study: Study, out: Path, stem: str = "montecarlo") -> dict[str, Path]:
+    """STEM.csv, STEM.json, STEM_isolation.png, STEM_delay.png (STEM montecarlo)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "csv": out / "montecarlo.csv",
-        "json": out / "montecarlo.json",
-        "isolation_png": out / "montecarlo_isolation.png",
-        "delay_png": out / "montecarlo_delay.png",
+        "csv": out / f"{stem}.csv",
+        "json": out / f"{stem}.json",
+        "isolation_png": out / f"{stem}_isolation.png",
+        "delay_png": out / f"{stem}_delay.png",
     }
     with paths["csv"].open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -363,7 +406,8 @@ def plot_isolation(study: Study, path: Path) -> None:
         ax.set_xlabel("F/N")
         ax.set_ylabel("%")
         ax.set_ylim(-2, 102)
-        ax.set_title(f"{title} ({study.runs} runs per point)")
+        ax.set_title(f"{title} ({study.runs} runs per point)" + (f"\n{study.protocol.label}" if study.protocol.label
+                                                                  else ""), fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()

@@ -1,4 +1,5 @@
-"""Seeded simulator of redundant single-axis gyros (numpy only): eq. (8) with faults."""
+"""Seeded simulator of redundant single-axis gyros (numpy only): eq. (8) with faults; and of
+accelerometers on the same motion (specific_force.py, issue 10)."""
 from redundant_imu_fdi.sim.faults import FAULT_KINDS, Fault, FaultError, parse_fault
 from redundant_imu_fdi.sim.sensors import (
     DEG,
@@ -11,6 +12,7 @@ from redundant_imu_fdi.sim.sensors import (
     table1_errors,
 )
 from redundant_imu_fdi.sim.simulator import SimResult, fault_onset_index, simulate
+from redundant_imu_fdi.sim.specific_force import GRAVITY, AccelSimResult, simulate_accel
 from redundant_imu_fdi.sim.trajectory import (
     TABLE2_AXIS,
     TRAJECTORIES,
@@ -22,6 +24,9 @@ from redundant_imu_fdi.sim.trajectory import (
 )
 
 __all__ = [
+    "GRAVITY",
+    "AccelSimResult",
+    "simulate_accel",
     "DEG",
     "DEG_PER_HOUR",
     "FAULT_KINDS",
