@@ -16,9 +16,10 @@ from redundant_imu_fdi.core.events import IsolationEvent as CoreEvent
 from redundant_imu_fdi.core.geometry import Capability
 from redundant_imu_fdi.core.monitor import Mode
 from redundant_imu_fdi.ros import conversions as conv
+from redundant_imu_fdi.ros import fast_io
 from redundant_imu_fdi.ros.diagnostics import (AccelDiagnostics, SensorState, SetState, diagnostic_array,
                                                event_channel, hardware_ids)
-from redundant_imu_fdi.ros.inputs import channel_groups, input_callback
+from redundant_imu_fdi.ros.inputs import channel_groups, message_callback
 from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from test_node_accel import ACCELS, GYROS, TOPICS, parameters
 
@@ -40,11 +41,16 @@ def test_accelerometers_share_their_gyros_subscription_at_channel_m_plus_j():
     assert g["/acc/imu1_ay"] == ("vector3_stamped", [(13, "y")])
 
 
-@pytest.mark.parametrize("raw", [True, False])
-def test_input_callback_reads_rate_and_linear_acceleration_of_one_imu(raw, monkeypatch):
-    from redundant_imu_fdi.ros import inputs
+def _callback(raw: bool, kind: str, channels, process, msgtype):
+    """The node's input callback: fast_io's raw one (CDR bytes) or the message one."""
+    if raw:
+        return fast_io.raw_input_callback(kind, channels, process,
+                                          lambda data: deserialize_message(data, msgtype), None)
+    return message_callback(kind, channels, process, None)
 
-    monkeypatch.setattr(inputs, "RAW_INPUTS", raw)
+
+@pytest.mark.parametrize("raw", [True, False])
+def test_input_callback_reads_rate_and_linear_acceleration_of_one_imu(raw):
     (topic, kind, channels), = [g for g in channel_groups(_cfg()) if g[0] == "/imu_2/data"]
     msg = Imu()
     msg.header.frame_id = "imu_2"
@@ -52,26 +58,21 @@ def test_input_callback_reads_rate_and_linear_acceleration_of_one_imu(raw, monke
     msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = 0.1, 0.2, 0.3
     msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = 1.5, -2.5, 9.75
     got = []
-    cb = input_callback(kind, channels, lambda i, t, v: got.append((i, t, v)),
-                        lambda data: deserialize_message(data, Imu), None)
+    cb = _callback(raw, kind, channels, lambda i, t, v: got.append((i, t, v)), Imu)
     cb(serialize_message(msg) if raw else msg)
     t = 1_700_000_001.25
     assert got == [(3, t, 0.1), (4, t, 0.2), (5, t, 0.3), (15, t, 1.5), (16, t, -2.5), (17, t, 9.75)]
 
 
 @pytest.mark.parametrize("raw", [True, False])
-def test_input_callback_reads_an_accelerometer_topic_of_its_own(raw, monkeypatch):
-    from redundant_imu_fdi.ros import inputs
-
-    monkeypatch.setattr(inputs, "RAW_INPUTS", raw)
+def test_input_callback_reads_an_accelerometer_topic_of_its_own(raw):
     own = _cfg(accel_topics=[f"/acc/{a}" for a in ACCELS], accel_types=["vector3_stamped"])
     (topic, kind, channels), = [g for g in channel_groups(own) if g[0] == "/acc/imu2_az"]
     msg = Vector3Stamped()
     msg.header.stamp.sec = 1_700_000_002
     msg.vector.x, msg.vector.y, msg.vector.z = 1.0, 2.0, 9.5
     got = []
-    cb = input_callback(kind, channels, lambda i, t, v: got.append((i, t, v)),
-                        lambda data: deserialize_message(data, Vector3Stamped), None)
+    cb = _callback(raw, kind, channels, lambda i, t, v: got.append((i, t, v)), Vector3Stamped)
     cb(serialize_message(msg) if raw else msg)
     assert got == [(12 + ACCELS.index("imu2_az"), 1_700_000_002.0, 9.5)]
 
@@ -87,12 +88,12 @@ def test_raw_reader_of_linear_acceleration_matches_the_message(frame_id):
     msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = f
     msg.angular_velocity_covariance = rng.standard_normal(9)  # in between: must be skipped
     data = serialize_message(msg)
-    stamp, v = conv.raw_stamped_vector("imu", accel=True)(data)
+    stamp, v = fast_io.raw_stamped_vector("imu", accel=True)(data)
     assert stamp == conv.imu_sample(msg)[0] and list(v) == w + f
-    assert conv.raw_stamped_vector("imu", accel=True)(data[:-1]) is None
+    assert fast_io.raw_stamped_vector("imu", accel=True)(data[:-1]) is None
     with pytest.raises(ValueError, match="linear_acceleration"):
-        conv.raw_stamped_vector("vector3_stamped", accel=True)
-    assert conv.raw_stamped_vector("imu", accel=True)(serialize_message(Vector3Stamped())) is None
+        fast_io.raw_stamped_vector("vector3_stamped", accel=True)
+    assert fast_io.raw_stamped_vector("imu", accel=True)(serialize_message(Vector3Stamped())) is None
 
 
 class _R:
@@ -128,7 +129,7 @@ def _same(a: bytes, b: bytes, cls) -> bool:
 @pytest.mark.parametrize("frame", ["", "base_link"])
 def test_fused_imu_serializer_with_accelerometers_gives_the_builders_message(n, frame):
     rng = np.random.default_rng(0 if n is None else n + 1)
-    fused = conv.FusedImuSerializer(frame)
+    fused = fast_io.FusedImuSerializer(frame)
     for k in range(32):
         r = _result(rng, 6, n, k)
         assert _same(fused(r), serialize_message(conv.fused_imu_msg(r, frame)), Imu)
@@ -137,7 +138,7 @@ def test_fused_imu_serializer_with_accelerometers_gives_the_builders_message(n, 
 def test_accelerometer_health_is_an_fdi_health_of_their_result():
     """~/accel_health: the same message and serializer, over the accelerometers' result."""
     rng = np.random.default_rng(5)
-    health = conv.HealthSerializer(ACCELS, "advanced", "base_link")
+    health = fast_io.HealthSerializer(ACCELS, "advanced", "base_link")
     for k in range(16):
         r = _result(rng, 12, 12, k).accel
         data = health(r)

@@ -231,11 +231,12 @@ def test_event_log_holds_the_accelerometer_events_and_persists_them(run, tmp_pat
         pipe = node._pipeline
         assert list(pipe.accel_monitor.active) == [not (6 <= j < 9) for j in range(12)]
         assert list(pipe.monitor.active) == [not (6 <= j < 9) for j in range(12)]
-        held = sorted((e.kind, e.sensor_name, str(e.reason)) for e in node._pending_events)
+        held = sorted((e.kind, e.sensor_name, str(e.reason)) for e in node._policy.held_events)
         assert held == sorted([("accel", a, "persisted") for a in ACCELS[6:9]]
                               + [("gyro", g, "persisted") for g in GYROS[6:9]])
-        states = node.accel_states()
-        assert [s.isolation_reason for s in states.sensors][6:9] == ["persisted"] * 3
+        # the reasons by channel (gyros, then accelerometers), for the diagnostics
+        reasons = node._policy.isolation_reason
+        assert len(reasons) == 24 and reasons[6:9] == reasons[18:21] == ["persisted"] * 3
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)

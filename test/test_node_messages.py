@@ -149,12 +149,14 @@ def test_shipped_parameter_file_is_the_defaults():
     """config/redundant_imu_fdi.yaml lists every parameter with its default value."""
     import yaml
 
+    from redundant_imu_fdi.params_spec import PARAMS
+
     params = yaml.safe_load((ROOT / "config" / "redundant_imu_fdi.yaml").read_text())["/**"]["ros__parameters"]
-    # device_names and the accelerometers' arrays default to empty arrays, which a ROS
-    # parameter file cannot hold (no type): the file documents them in comments
-    empty = {n for n, v in FdiConfig.defaults().to_ros_parameters().items() if v == []}
-    assert empty == {"device_names", "accel_names", "accel_topics", "accel_types", "accel_fields", "accel_axes",
-                     "accel_positions", "accel_noise_std", "accel_quantization"}
+    # device_names and the accelerometers' names, topics, axes and positions default to
+    # empty arrays, which a ROS parameter file cannot hold (no type): the file documents
+    # them in comments
+    empty = {p.name for p in PARAMS if p.is_array and not p.default}
+    assert empty == {"device_names", "accel_names", "accel_topics", "accel_axes", "accel_positions"}
     assert set(params) == set(FdiConfig.defaults().to_ros_parameters()) - empty
     assert FdiConfig.from_mapping(params) == FdiConfig.defaults()
 

@@ -190,18 +190,20 @@ def _sensor_stats(run) -> dict[str, dict[str, Any]]:
     """Per sensor, gyros then accelerometers (issue 10; noise in m/s^2 for them)."""
     import numpy as np
 
-    cfg = run.pipeline.config
+    pipe = run.pipeline
     out: dict[str, dict[str, Any]] = {}
-    for mon, names, frac, kind in ((run.pipeline.monitor, cfg.sensor_names, run.series.fraction_max(), "gyro"),
-                                   (run.pipeline.accel_monitor, cfg.accel_names, run.series.accel_fraction_max(),
-                                    "accel")):
-        m = len(names)
-        if not m:
+    for mon, frac, kind in ((pipe.monitor, run.series.fraction_max(), "gyro"),
+                            (pipe.accel_monitor, run.series.accel_fraction_max(), "accel")):
+        if mon is None:
             continue
+        names = list(mon.names)
+        m = len(names)
         est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
         std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)
-        out.update({n: {"kind": kind, "noise_estimate": _float_or_none(est[i]), "noise_std": _float_or_none(std[i]),
-                        "max_llr_fraction_of_threshold": _float_or_none(frac[i])} for i, n in enumerate(names)})
+        out.update({n: {"kind": kind, "noise_estimate": _float_or_none(est[i]),
+                        "noise_std": _float_or_none(std[i]),
+                        "max_llr_fraction_of_threshold": _float_or_none(frac[i])}
+                    for i, n in enumerate(names)})
     return out
 
 

@@ -39,44 +39,100 @@ isolated is isolated in the other too, with the event's reason, stamp and onset,
 events on that Monitor's result of the same epoch (gyros first, then accelerometers;
 an accelerometer isolation reaches the gyros in the same epoch's result). Clock
 isolations (the assembler) cover every channel of the voter, in both.
+
+Configured by a :class:`PipelineConfig` (core configs only: core/ imports nothing
+outside core/), or by anything with a ``pipeline_config()`` method giving one, such as
+the node's FdiConfig, so ``FdiPipeline(FdiConfig...)`` reads as before.
 """
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 import math
+from typing import Hashable, Protocol
 
 import numpy as np
 
-from ..config import FdiConfig
 from .assembly import SampleSet, SampleSetAssembler
 from .events import IsolationEvent
+from .geometry import Geometry
 from .lever_arm import LeverArm
-from .monitor import EpochResult, Monitor
+from .monitor import EpochResult, Monitor, MonitorConfig
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """
+    What FdiPipeline needs: the Monitor's config and geometry, and the assembler's.
+
+    m and the sample rate are the Monitor's (names, sample_rate); ``stamp_groups`` gives
+    one key per channel (gyros, then accelerometers), equal for channels whose stamps
+    come from one clock (None: each its own); ``clock_isolation_time`` is how long a
+    sensor's stamps may stay off the others' before it is isolated (reason clock).
+    Accelerometers (issue 10; None = gyros only): their Monitor's config and geometry,
+    their positions (n x 3, m, body frame) and saturation limit.
+    """
+
+    geometry: Geometry
+    monitor: MonitorConfig
+    sync_tolerance: float  # fraction of the period
+    sync_wait: float  # s
+    time_jump_threshold: float  # s
+    saturation_limit: float  # rad/s, 0 = off
+    clock_isolation_time: float  # s
+    stamp_groups: tuple[Hashable, ...] | None = None
+    accel_geometry: Geometry | None = None
+    accel_monitor: MonitorConfig | None = None
+    accel_positions: tuple[tuple[float, float, float], ...] = ()  # m, body frame
+    accel_saturation_limit: float = 0.0  # m/s^2, 0 = off
+
+    @property
+    def n_accel(self) -> int:
+        return 0 if self.accel_monitor is None else len(self.accel_monitor.names)
+
+    def accel_positions_array(self) -> np.ndarray:
+        """(n, 3) m, body frame."""
+        return np.asarray(self.accel_positions, float).reshape(self.n_accel, 3)
+
+
+class PipelineConfigSource(Protocol):
+    """Anything that gives a PipelineConfig (the node's FdiConfig does)."""
+
+    def pipeline_config(self) -> PipelineConfig: ...
 
 
 class FdiPipeline:
-    """Assembler + Monitor configured from an :class:`FdiConfig`."""
+    """Assembler + Monitor configured from a :class:`PipelineConfig`."""
 
-    def __init__(self, config: FdiConfig, accel_overrides: dict | None = None, **monitor_overrides) -> None:
+    def __init__(self, config: PipelineConfig | PipelineConfigSource, accel_overrides: dict | None = None,
+                 **monitor_overrides) -> None:
+        if not isinstance(config, PipelineConfig):
+            config = config.pipeline_config()
+        if monitor_overrides:
+            config = dataclasses.replace(config, monitor=dataclasses.replace(config.monitor,
+                                                                             **monitor_overrides))
+        if accel_overrides and config.accel_monitor is not None:
+            config = dataclasses.replace(config, accel_monitor=dataclasses.replace(config.accel_monitor,
+                                                                                   **accel_overrides))
         self.config = config
-        m, n = config.m, config.n_accel
+        mon = config.monitor
+        m, n = len(mon.names), config.n_accel
         self.assembler = SampleSetAssembler(
-            m + n, config.sample_rate, tolerance=config.sync_tolerance, wait=config.sync_wait,
-            time_jump_threshold=config.time_jump_threshold,
+            m + n, mon.sample_rate, tolerance=config.sync_tolerance,
+            wait=config.sync_wait, time_jump_threshold=config.time_jump_threshold,
             saturation_limit=(config.saturation_limit if not n else
                               [config.saturation_limit] * m + [config.accel_saturation_limit] * n),
-            groups=stamp_groups(config),
-            clock_isolation_time=0.5 * config.sensor_timeout,
+            groups=config.stamp_groups,
+            clock_isolation_time=config.clock_isolation_time,
         )
-        self.monitor = Monitor(config.geometry(), config.monitor_config(**monitor_overrides))
+        self.monitor = Monitor(config.geometry, mon)
         #: the accelerometers' Monitor (None without accelerometers)
         self.accel_monitor: Monitor | None = None
         self._m, self._n = m, n
         if n:
-            self.accel_monitor = Monitor(config.accel_geometry(),
-                                         config.accel_monitor_config(**(accel_overrides or {})))
+            self.accel_monitor = Monitor(config.accel_geometry, config.accel_monitor)
             self.lever_arm = LeverArm(self.accel_monitor.geometry0.axes, config.accel_positions_array(),
-                                      config.sample_rate)
+                                      mon.sample_rate)
             self._model_cov: dict[int, np.ndarray] = {}
             self._gyro_s = 0.0
             self._calibrated = [False, False]
@@ -84,7 +140,7 @@ class FdiPipeline:
         self.incomplete_sets = 0
         self.missing_sets = 0
         self._prev_stamp = math.nan
-        self._rate = config.sample_rate
+        self._rate = mon.sample_rate
         #: called with the stamp of the epoch that ended a calibration, before the next
         #: epoch: Monitor.calibration_state() is then that calibration's (the stored one)
         self.on_calibrated = None
@@ -205,7 +261,7 @@ class FdiPipeline:
     def _couple(self, events, src: Monitor, dst: Monitor) -> list[IsolationEvent]:
         """Device scope: each device of ``events`` left with no active channel in ``src`` is
         isolated in ``dst`` too (same reason, stamp and onset)."""
-        if self.config.isolation_scope != "device" or not events:
+        if self.config.monitor.isolation_scope != "device" or not events:
             return []
         out: list[IsolationEvent] = []
         done: set[int] = set()
@@ -308,11 +364,3 @@ class FdiPipeline:
     def epochs(self) -> int:
         return self.monitor.epochs
 
-
-def stamp_groups(config: FdiConfig) -> list[tuple]:
-    """One key per channel (gyros, then accelerometers), equal for channels whose stamps
-    come from one clock: the channels of one stamped topic. Float64 sensors are stamped on
-    arrival, one by one."""
-    topics = config.sensor_topics + config.accel_topics
-    kinds = config.sensor_types + config.accel_types
-    return [(t, k) if k != "float64" else ("float64", i) for i, (t, k) in enumerate(zip(topics, kinds))]
