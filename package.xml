@@ -24,17 +24,18 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- rosbags, dask[distributed] (bag tools, Monte Carlo and fleet workers), pymavlink and
        pyulog (ArduPilot / PX4 log import) come from PyPI, pinned in requirements.lock -->
 
   <test_depend>ament_flake8</test_depend>
-  <test_depend>lifecycle_msgs</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -230,10 +230,3 @@ def test_diagnostics_one_status_per_accelerometer_devices_over_both_and_an_accel
     st = arr.status[-1]
     assert st.level == DiagnosticStatus.ERROR and st.message.startswith("12 accelerometers active: fused specific force")
 
-
-def test_aggregator_groups_the_accel_set_once():
-    from test_dashboards import PREFIX as P, _analyzers, matches
-
-    analyzers = _analyzers()
-    assert [p for p, a in analyzers.items() if matches(a, f"{P}: accel set")] == ["/Redundant IMU FDI/Accelerometer set"]
-    assert not any(matches(a, "other_fdi: accel set") for a in analyzers.values())

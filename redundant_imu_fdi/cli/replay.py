@@ -414,6 +414,13 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f"parameters: {one_line(e)}") from None
+    compiled = False
+    # the compiled paths (redundant_imu_fdi/fast), where numba is there; they cover the
+    # gyros' Monitor alone: with accelerometers the core's own path (issue 10)
+    if summary_only and not cfg.n_accel:
+        from redundant_imu_fdi.fast import replay as fast_replay
+
+        compiled = fast_replay.use_fast(pipeline)
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
     store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
@@ -438,7 +445,12 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                 "status": store.status, "warning": store.warning}
 
     if summary_only:
-        run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
+        if compiled:
+            run = _SummaryOnlyRun(*fast_replay.summary_only(
+                bag, cfg, pipeline, samples, t_start, store, monitor, _Peaks, _summary,
+                _message_counts(bag) if progress else 0))
+        else:
+            run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
         s = run.summary
         s["first_epoch_mode"] = run.first_mode
         s["calibration"] = calibration_summary()
