@@ -49,6 +49,20 @@
     # (an isolation takes the whole IMU out) or channel.
     # device_names: [imu_a, imu_b]
     isolation_scope: device
+    # Accelerometers (issue 10): the other half of each IMU, through the same test on
+    # lever-arm-compensated specific force. [] (the default) = gyros only. One entry per
+    # channel: accel_types imu (linear_acceleration) | vector3_stamped, accel_fields
+    # x | y | z, accel_axes double[3n] body-frame unit axes, accel_positions double[3n]
+    # (m, body frame: where each sits), accel_noise_std m/s^2 (0 = estimate),
+    # accel_quantization m/s^2 per LSB. An accelerometer on a gyro's topic is that
+    # gyro's device (one IMU). Empty arrays cannot be written here (no type):
+    # accel_names: [imu_a_ax, imu_a_ay, imu_a_az, imu_b_ax, imu_b_ay, imu_b_az]
+    # accel_topics: [/imu_a/data, /imu_a/data, /imu_a/data, /imu_b/data, /imu_b/data, /imu_b/data]
+    # accel_fields: ["x", "y", "z", "x", "y", "z"]
+    # accel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, ...]
+    # accel_positions: [0.05, 0.0, 0.0, 0.05, 0.0, 0.0, 0.05, 0.0, 0.0, ...]
+    # m/s^2; |value| >= limit is rejected as saturated; 0 = off.
+    accel_saturation_limit: 0.0
 
     # --- outputs ----------------------------------------------------------------------
     # frame_id of ~/fused_imu and ~/health (live).

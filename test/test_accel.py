@@ -222,14 +222,21 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
     err = last.accel.fused_rate - a.specific_force[-1]
     assert np.all(np.abs(err) < 5 * np.sqrt(np.diag(last.accel.fused_covariance)) + 0.05)
     assert out[0].accel.processed is False  # no w_dot at the first epoch: held
-    # gyros only: the same results with no accelerometer result
+    # the gyros' results do not depend on the accelerometers (no isolation here): those of
+    # the gyros alone, which carry no accelerometer result, up to the rounding of the set
+    # stamp (the mean of 48 member stamps instead of 24: 1e-15 s)
     gyro_only = FdiPipeline(FdiConfig.from_mapping({k: v for k, v in _mimu_params().items()
                                                     if not k.startswith("accel_")}))
     r = []
-    for k in range(50):
+    for k in range(g.t.size):
         for i in range(24):
             r += gyro_only.push(i, float(g.t[k]), float(g.measurements[k, i]))
-    assert r and all(x.accel is None for x in r)
+    r += gyro_only.flush()
+    assert len(r) == len(out) and all(x.accel is None for x in r)
+    for x, y in zip(r, out):
+        assert x.stamp == pytest.approx(y.stamp, abs=1e-12) and x.mode is y.mode and x.events == y.events
+        for name in ("fused_rate", "fused_covariance", "llr", "modified_parity"):
+            np.testing.assert_allclose(getattr(x, name), getattr(y, name), rtol=1e-9, atol=1e-12)
 
 
 def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():

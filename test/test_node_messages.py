@@ -150,9 +150,11 @@ def test_shipped_parameter_file_is_the_defaults():
     import yaml
 
     params = yaml.safe_load((ROOT / "config" / "redundant_imu_fdi.yaml").read_text())["/**"]["ros__parameters"]
-    # device_names defaults to an empty string array, which a ROS parameter file cannot
-    # hold (no type): the file documents it in a comment
-    assert set(params) == set(FdiConfig.defaults().to_ros_parameters()) - {"device_names"}
+    # device_names and the accelerometers' arrays default to empty arrays, which a ROS
+    # parameter file cannot hold (no type): the file documents them in a comment
+    empty = {k for k, v in FdiConfig.defaults().to_ros_parameters().items() if v == []}
+    assert empty >= {"device_names", "accel_names", "accel_axes", "accel_positions"}
+    assert set(params) == set(FdiConfig.defaults().to_ros_parameters()) - empty
     assert FdiConfig.from_mapping(params) == FdiConfig.defaults()
 
 

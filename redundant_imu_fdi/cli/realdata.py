@@ -335,8 +335,9 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     elapsed = time.perf_counter() - t_run
     epochs = pipeline.epochs
 
-    rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}
-    sat_by_channel = pipeline.rejected_by_reason.get("saturated", np.zeros(m))
+    rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}  # all channels
+    sat_all = pipeline.rejected_by_reason.get("saturated", np.zeros(m + n_acc))
+    sat_by_channel = sat_all[:m]
     def split(evs) -> tuple[list, list]:
         iso, other = [], []
         for ev in evs:
@@ -371,7 +372,7 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         # learned (c_w rad/s per rad/s, c_a s) of the variance model; None without it
         "motion_coefficients": (list(pipeline.monitor.motion_coefficients)
                                 if cfg.motion_model and epochs else None),
-        "saturated_samples": int(rejected.get("saturated", 0)),
+        "saturated_samples": int(np.sum(sat_by_channel)),  # gyros
         "saturated_by_channel": {n: int(x) for n, x in zip(names, sat_by_channel) if x},
         "saturated_in_file": saturated_in_file,
         "rejected_by_reason": {k: v for k, v in rejected.items() if v},
@@ -396,6 +397,7 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
             "accel_motion_coefficients": list(amon.motion_coefficients) if cfg.motion_model and epochs else None,
             # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
             "accel_held_epochs": int(acc_held[0]),
+            "accel_saturated_samples": int(np.sum(sat_all[m:])),
         })
     for f in faults:
         is_acc = f.channel >= m

@@ -343,7 +343,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     tee = _Tee()
     try:
         samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
-                                    tee=None if summary_only else tee)
+                                    tee=None if summary_only else tee,
+                                    accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields))
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:

@@ -342,8 +342,8 @@ def section(source: Path, figdir: Path) -> str:
 
 
 ACCEL_HEAD = ("| recording | B | max stat/B after calibration (channel) | isolations | other events | "
-              "epochs held (no fused gyro rate) | motion coefficients c_f / c_fdot (per m/s², s) | "
-              f"1 m/s² bias on {ACCEL_INJECT_CHANNEL} at rest: delay to isolation |\n|" + "---|" * 8)
+              "epochs held (no fused gyro rate) | saturated samples | motion coefficients c_f / c_fdot "
+              f"(per m/s², s) | 1 m/s² bias on {ACCEL_INJECT_CHANNEL} at rest: delay to isolation |\n|" + "---|" * 9)
 
 
 def _accel_row(s: dict) -> str:
@@ -364,7 +364,7 @@ def _accel_row(s: dict) -> str:
                + (", ".join(f["with_it"] + f["gyros_with_it"]) or "nothing")
                + "; other isolations " + (", ".join(f["others"]) or "none"))
     return (f"| {s['name']} | {h['accel_threshold']:.3g} | {peak:.3f} ({ch}) | {iso_txt} | {ev} | "
-            f"{h['accel_held_epochs']} | {mc_txt} | {inj} |")
+            f"{h['accel_held_epochs']} | {h['accel_saturated_samples']} | {mc_txt} | {inj} |")
 
 
 def _accel_section(w, dev: list[dict], out: list[dict]) -> None:

@@ -406,8 +406,10 @@ def plot_isolation(study: Study, path: Path) -> None:
         ax.set_xlabel("F/N")
         ax.set_ylabel("%")
         ax.set_ylim(-2, 102)
-        ax.set_title(f"{title} ({study.runs} runs per point)" + (f"\n{study.protocol.label}" if study.protocol.label
-                                                                  else ""), fontsize=10)
+        if study.protocol.label:
+            ax.set_title(f"{title} ({study.runs} runs per point)\n{study.protocol.label}", fontsize=10)
+        else:
+            ax.set_title(f"{title} ({study.runs} runs per point)")
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()
