@@ -67,6 +67,41 @@
     # What an isolation takes out: the whole device (IMU) or the channel.
     isolation_scope: device
 
+    # --- the accelerometers ---------------------------------------------------------------
+    # One name per accelerometer ([] = gyros only); the order is the accelerometer index of
+    # the accel_* outputs. Their number is n (none, or at least 4); names are unique over
+    # gyros and accelerometers. An accelerometer on a gyro's Imu topic is read from the same
+    # message (linear_acceleration.<field>) and is that gyro's device: the device logic
+    # (isolation scope, clock) applies to both. A parameter file cannot hold an empty list:
+    # the names, topics, axes and positions are commented out.
+    # accel_names: [imu1_ax, imu1_ay, imu1_az, imu2_ax, imu2_ay, imu2_az, ...]
+    # (n) Input topic per accelerometer (a gyro's Imu topic: the same subscription). Without
+    # it, /accels/<name> for each name.
+    # accel_topics: [/imu_1/data, /imu_1/data, /imu_1/data, ...]
+    # (1|n) Message type per accelerometer topic: imu (sensor_msgs/Imu,
+    # linear_acceleration.<field>) or vector3_stamped (geometry_msgs/Vector3Stamped,
+    # vector.<field>; not a gyro's topic: its one vector is the rate).
+    accel_types: [imu]
+    # (1|n) Component carrying the accelerometer's specific force. One of: x, y, z. Quote y
+    # in a list: a bare y is a bool to ROS ('x', 'y', 'z').
+    accel_fields: [x]
+    # (3n) Body-frame unit sensitive axis of each accelerometer, row by row; required with
+    # accelerometers. Rank 3, unit rows (within 1e-3).
+    # accel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, ...]
+    # (3n) Where each accelerometer sits (body frame), row by row; required with
+    # accelerometers [m]. Must be in [-100, 100] m. The lever arms: f_k = f_0 + w_dot x r_k
+    # + w x (w x r_k) is compensated with the fused gyro rate.
+    # accel_positions: [0.0065, 0.0065, 0.0, 0.0065, 0.0065, 0.0, ...]
+    # (1|n) Accelerometer white noise std per sample; 0 = estimated from data during
+    # calibration [m/s^2]. Must be >= 0 m/s^2.
+    accel_noise_std: [0.0]
+    # (1|n) Accelerometer quantization step (per LSB), floor of the noise estimate; 0 =
+    # unknown [m/s^2]. Must be >= 0 m/s^2.
+    accel_quantization: [0.0]
+    # |specific force| >= this is rejected as saturated; 0 = off [m/s^2]. Must be >= 0
+    # m/s^2.
+    accel_saturation_limit: 0.0
+
     # --- outputs --------------------------------------------------------------------------
     # The frame_id of ~/fused_imu and ~/health (live).
     body_frame_id: base_link

@@ -22,6 +22,7 @@ Decisions where the table is silent:
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import difflib
 import math
@@ -37,6 +38,7 @@ from .core.monitor import MonitorConfig
 from .core.pipeline import PipelineConfig
 from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA
 from .core.threshold import THRESHOLD_METHODS  # noqa: F401 - re-exported
+from .params_spec import ACCEL_TYPES, MAX_LEVER_ARM  # noqa: F401 - re-exported
 from .params_spec import COMPENSATIONS, INPUT_QOS, SENSOR_FIELDS, SENSOR_TYPES  # noqa: F401
 from .params_spec import ConfigError, COUNTERS, MAX_DESIGN_FAULT_RATIO, PARAMS, SPEC  # noqa: F401
 
@@ -56,6 +58,7 @@ _KF = _kalman_defaults()
 _DERIVED: dict[str, Callable[[dict[str, Any], dict[str, int]], Any]] = {
     'sensor_names': lambda out, counts: tuple(f'gyro_{i + 1}' for i in range(counts['m'])),
     'sensor_topics': lambda out, counts: tuple(f'/gyros/{n}' for n in out['sensor_names']),
+    'accel_topics': lambda out, counts: tuple(f'/accels/{n}' for n in out['accel_names']),
 }
 
 
@@ -204,16 +207,18 @@ class FdiConfig:
             if msg.startswith('sensor_axes: '):
                 msg = msg.split(': ', 1)[1]
             raise ConfigError('sensor_axes', msg) from None
-        n_dev = len(dict.fromkeys(self.sensor_topics))
+        n_dev = len(dict.fromkeys(self.sensor_topics + self.accel_topics))
         if self.device_names and len(self.device_names) != n_dev:
             raise ConfigError('device_names', f'{len(self.device_names)} names for {n_dev} '
-                              'devices (topics, in order of first appearance)')
+                              'devices (topics of gyros then accelerometers, in order of first '
+                              'appearance)')
         if self.device_names and len(set(self.device_names)) != len(self.device_names):
             raise ConfigError('device_names', 'duplicate entries')
         sig = np.asarray(self.noise_std, float)
         if np.any(sig == 0) and self.calibration_time <= 0:
             raise ConfigError('noise_std', '0 (estimate from data) needs calibration_time > 0')
         self._check_ranges()
+        self._check_accel()
         # a1 = F V_kk (parity mean of a bias F on sensor k), sigma_p,k = sqrt((V R V)_kk)
         floor = 1.0 if np.all(sig == 0) else sig[sig > 0].min()
         sig = np.where(sig > 0, sig, floor)
@@ -252,6 +257,69 @@ class FdiConfig:
                f'the threshold design resolves run lengths (m x mtbf x sample_rate) up to '
                f'{MAX_TARGET_ARL:.0e} samples')
 
+    def _check_accel(self) -> None:
+        """
+        Check the accelerometer parameters (issue 10), each refusal naming its parameter.
+
+        The spec checks types, choices, ranges and the counts; here: none or at least 4
+        channels, names unique across gyros and accelerometers, unit axes (1e-3) of rank
+        3; a topic carries one message type, and a topic with ``linear_acceleration`` is
+        an Imu (a gyro's Vector3Stamped holds its rate, not a specific force).
+        """
+        n = len(self.accel_names)
+        if 0 < n < 4:
+            raise ConfigError('accel_names', f'{n} accelerometers given, at least 4 are needed '
+                                             'for FDI (or none)')
+        for name in ('accel_names', 'accel_topics'):
+            if any(not v for v in getattr(self, name)):
+                raise ConfigError(name, 'empty entry')
+        both = self.sensor_names + self.accel_names
+        dup = sorted({v for v in self.accel_names if both.count(v) > 1})
+        if dup:
+            raise ConfigError('accel_names',
+                              f'duplicate entries (across gyros and accelerometers) {dup}')
+        channels = list(zip(self.accel_topics, self.accel_fields))
+        dup = sorted({f'{t}[{f}]' for t, f in channels if channels.count((t, f)) > 1})
+        if dup:
+            raise ConfigError('accel_topics',
+                              f'the same topic and field for two accelerometers: {dup}')
+        kinds = dict(zip(self.sensor_topics, self.sensor_types))
+        for t, kind in zip(self.accel_topics, self.accel_types):
+            other = kinds.setdefault(t, kind)
+            if other != kind:
+                raise ConfigError('accel_types',
+                                  f'topic {t} given two message types ({other}, {kind})')
+        shared = [t for t, kind in zip(self.accel_topics, self.accel_types)
+                  if kind == 'vector3_stamped' and t in self.sensor_topics]
+        if shared:  # its one vector is the gyro's rate: the topic has no linear_acceleration
+            raise ConfigError('accel_topics', f"{shared[0]} is a gyro's Vector3Stamped topic: "
+                                              'it has no linear_acceleration (an accelerometer '
+                                              'shares an Imu topic, or has its own)')
+        if not n:
+            return
+        try:
+            g = Geometry.from_axes(self.accel_axes, name='accel_axes')
+        except GeometryError as e:
+            msg = str(e)
+            if msg.startswith('accel_axes: '):
+                msg = msg.split(': ', 1)[1]
+            raise ConfigError('accel_axes', msg) from None
+        sig = np.asarray(self.accel_noise_std, float)
+        if np.any(sig == 0) and self.calibration_time <= 0:
+            raise ConfigError('accel_noise_std',
+                              '0 (estimate from data) needs calibration_time > 0')
+        sig = np.where(sig > 0, sig, 1.0 if np.all(sig == 0) else sig[sig > 0].min())
+        a1 = self.design_fault_ratio * sig * np.diag(g.projector)
+        alpha = float(np.min(a1 / g.parity_std(sig)))
+        if alpha <= MIN_ALPHA:  # the design fault as for the gyros (see __post_init__)
+            raise ConfigError('design_fault_ratio', 'too small for the accelerometers: '
+                                                    f'a1/sigma_p = {alpha:.3f} <= {MIN_ALPHA:.3f}')
+        if self.false_alarm_mtbf > MAX_TARGET_ARL / (n * self.sample_rate):
+            raise ConfigError('false_alarm_mtbf',
+                              f'must be at most {MAX_TARGET_ARL / (n * self.sample_rate):.4g} s '
+                              f'with {n} accelerometers (n x mtbf x sample_rate <= '
+                              f'{MAX_TARGET_ARL:.0e})')
+
     # ---------------------------------------------------------------- derived
     @property
     def m(self) -> int:
@@ -271,10 +339,11 @@ class FdiConfig:
         """
         Return the device index per sensor and the device names.
 
-        Channels sharing a topic are one IMU, in order of first appearance; the names are
-        ``device_names``, else the topics.
+        Channels sharing a topic are one IMU, in order of first appearance over the gyro
+        then the accelerometer topics; the names are ``device_names``, else the topics,
+        all devices (an accelerometer on a gyro's topic is that gyro's device).
         """
-        order = list(dict.fromkeys(self.sensor_topics))
+        order = list(dict.fromkeys(self.sensor_topics + self.accel_topics))
         index = tuple(order.index(t) for t in self.sensor_topics)
         names = tuple(self.device_names) if self.device_names else tuple(order)
         return index, names
@@ -314,10 +383,72 @@ class FdiConfig:
             'tracking_time': self.tracking_time,
             'motion_model': self.motion_model,
             'devices': self.devices()[0],
-            'device_names': self.devices()[1],
+            'device_names': self.devices()[1][: max(self.devices()[0]) + 1],
             'isolation_scope': self.isolation_scope,
             'cascade_window': self.cascade_window,
         }
+        kw.update(overrides)
+        return MonitorConfig(**kw)
+
+    # accelerometers (issue 10)
+    @property
+    def n_accel(self) -> int:
+        return len(self.accel_names)
+
+    def accel_geometry(self) -> Geometry:
+        return Geometry.from_axes(self.accel_axes, name='accel_axes')
+
+    def accel_positions_array(self) -> np.ndarray:
+        """Return the (n, 3) positions, m, body frame."""
+        return np.asarray(self.accel_positions, float).reshape(self.n_accel, 3)
+
+    def accel_devices(self) -> tuple[int, ...]:
+        """
+        Return the device index per accelerometer, in the numbering of :meth:`devices`.
+
+        An accelerometer on a gyro's topic is that gyro's device.
+        """
+        order = list(dict.fromkeys(self.sensor_topics + self.accel_topics))
+        return tuple(order.index(t) for t in self.accel_topics)
+
+    def accel_monitor_config(self, **overrides: Any) -> MonitorConfig | None:
+        """
+        Return the MonitorConfig of the accelerometers' Monitor (None without them).
+
+        The gyros' settings with the accelerometers' channels, noise, quantization and
+        the specific-force constants of ACCEL_* (priors, stand-in noise, PX4 thresholds).
+        """
+        if not self.n_accel:
+            return None
+        index = self.accel_devices()
+        det = dataclasses.replace(self.detector_params(),
+                                  px4_rate_threshold=ACCEL_PX4_THRESHOLDS[0],
+                                  px4_angle_threshold=ACCEL_PX4_THRESHOLDS[1])
+        kw: dict[str, Any] = dict(
+            names=self.accel_names,
+            noise_std=np.asarray(self.accel_noise_std, float),
+            sample_rate=self.sample_rate,
+            calibration_time=self.calibration_time,
+            compensation=self.compensation,
+            detector=det,
+            kalman=KalmanConfig(tau=self.kf_tau, x_std=ACCEL_KF_X_STD, bias_std=ACCEL_KF_BIAS_STD,
+                                bias_walk=0.0),
+            sensor_timeout=self.sensor_timeout,
+            error_std=(self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
+            max_consecutive_invalid=self.max_consecutive_invalid,
+            quantization=np.asarray(self.accel_quantization, float),
+            tracking_time=self.tracking_time,
+            motion_model=self.motion_model,
+            devices=index,
+            device_names=self.devices()[1][: max(index) + 1],
+            isolation_scope=self.isolation_scope,
+            cascade_window=self.cascade_window,
+            noise_unknown=ACCEL_NOISE_UNKNOWN,
+            motion_budget=ACCEL_MOTION_BUDGET,
+            motion_reference_time=(self.tracking_time if self.tracking_time > 0
+                                   else ACCEL_REFERENCE_TIME),
+            kind='accel',
+        )
         kw.update(overrides)
         return MonitorConfig(**kw)
 
@@ -327,28 +458,57 @@ class FdiConfig:
 
     def stamp_groups(self) -> list[tuple]:
         """
-        Return one key per sensor, equal for sensors whose stamps come from one clock.
+        Return one key per channel, equal for channels whose stamps come from one clock.
 
-        Those are the channels of one stamped topic; Float64 sensors are stamped on
-        arrival, one by one.
+        Those are the channels of one stamped topic (gyros, then accelerometers: a
+        topic's gyro and accelerometer channels share a clock); Float64 sensors are
+        stamped on arrival, one by one.
         """
+        topics = self.sensor_topics + self.accel_topics
+        kinds = self.sensor_types + self.accel_types
         return [(t, k) if k != 'float64' else ('float64', i)
-                for i, (t, k) in enumerate(zip(self.sensor_topics, self.sensor_types))]
+                for i, (t, k) in enumerate(zip(topics, kinds))]
 
     def pipeline_config(self, **monitor_overrides: Any) -> PipelineConfig:
         """Return the core's configs of these parameters (core.pipeline.FdiPipeline's)."""
+        n = self.n_accel
         return PipelineConfig(
             geometry=self.geometry(), monitor=self.monitor_config(**monitor_overrides),
             sync_tolerance=self.sync_tolerance, sync_wait=self.sync_wait,
             time_jump_threshold=self.time_jump_threshold,
             saturation_limit=self.saturation_limit, stamp_groups=tuple(self.stamp_groups()),
-            clock_isolation_time=0.5 * self.sensor_timeout)
+            clock_isolation_time=0.5 * self.sensor_timeout,
+            accel_geometry=self.accel_geometry() if n else None,
+            accel_monitor=self.accel_monitor_config(),
+            accel_positions=tuple(self.accel_positions),
+            accel_saturation_limit=self.accel_saturation_limit)
 
     def replace(self, **changes: Any) -> 'FdiConfig':
         """Return a copy with some parameters changed (ROS-style values, validated)."""
         d = self.to_ros_parameters()
         d.update(changes)
         return FdiConfig.from_mapping(d)
+
+
+# -- accelerometers (issue 10) ---------------------------------------------------------
+#: m/s^2, prior std of an accelerometer's bias in the KF (consumer MEMS zero-g offsets are
+#: up to 80-150 mg; the gyros' kf_bias_std is in rad/s); its random walk is 0
+ACCEL_KF_BIAS_STD = 1.5
+#: prior std of the accelerometers' V H*_m entries (misalignment, scale): see
+#: docs/architecture.md (a wide prior lets slow bias drift at rest, against the tilt
+#: jitter of a "still" pose, teach X values that explode in the next turn)
+ACCEL_KF_X_STD = 0.005
+#: m/s^2, the accelerometers' bias in the fused specific force's error budget (1 mg)
+ACCEL_BIAS_STD = 0.0098
+#: m/s^2, stand-in noise before the first estimate (fused covariance only)
+ACCEL_NOISE_UNKNOWN = 0.05
+#: PX4's accelerometer thresholds for method px4 (EKF2_SEL_IMU_ACC m/s^2, EKF2_SEL_IMU_VEL m/s)
+ACCEL_PX4_THRESHOLDS = (1.0, 0.5)
+#: the motion-aware variance's budget for specific force: relative error, s of |f_dot|
+ACCEL_MOTION_BUDGET = (0.1, 2e-3)
+#: s: without tracking (tracking_time 0), the slow mean of the specific force that the
+#: variance model's features depart from (with tracking: tracking_time)
+ACCEL_REFERENCE_TIME = 60.0
 
 
 def _counts(given: Mapping[str, Any]) -> dict[str, int]:

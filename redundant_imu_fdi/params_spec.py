@@ -60,6 +60,10 @@ _SIZE = re.compile(r'(?:|([a-z])|1\|([a-z])|3([a-z]))\Z')
 _RANGE = re.compile(r'([\[(])\s*([^,]+),\s*([^\])]+)([\])])\Z')
 SENSOR_TYPES = ('imu', 'vector3_stamped', 'float64')
 SENSOR_FIELDS = ('x', 'y', 'z')
+#: accelerometer message types: the ones with a specific force (issue 10)
+ACCEL_TYPES = ('imu', 'vector3_stamped')
+#: m: an accelerometer further than this from the body origin is a unit mistake (mm?)
+MAX_LEVER_ARM = 100.0
 INPUT_QOS = ('sensor_data', 'reliable')
 #: design_fault_ratio's upper bound (also threshold --a1-ratio's): a larger design fault
 #: only detects faults far beyond any gyro error the test is for.
@@ -364,6 +368,53 @@ PARAMS: tuple[Param, ...] = (
     Param('isolation_scope', 'string', _MONITOR['isolation_scope'],
           'what an isolation takes out: the whole device (IMU) or the channel',
           group='the gyros', choices=SCOPES),
+    # ------------------------------------------------------- the accelerometers
+    Param('accel_names', 'string[]', [],
+          'one name per accelerometer ([] = gyros only); the order is the accelerometer index '
+          'of the accel_* outputs', group='the accelerometers', counts='n',
+          shown='[] (gyros only)',
+          example='[imu1_ax, imu1_ay, imu1_az, imu2_ax, imu2_ay, imu2_az, ...]',
+          details='Their number is n (none, or at least 4); names are unique over gyros and '
+                  'accelerometers. An accelerometer on a gyro\'s Imu topic is read from the same '
+                  'message (linear_acceleration.<field>) and is that gyro\'s device: the device '
+                  'logic (isolation scope, clock) applies to both. A parameter file cannot hold '
+                  'an empty list: the names, topics, axes and positions are commented out.'),
+    Param('accel_topics', 'string[]', [],
+          'input topic per accelerometer (a gyro\'s Imu topic: the same subscription)',
+          group='the accelerometers', size='n', shown='/accels/<name>',
+          example='[/imu_1/data, /imu_1/data, /imu_1/data, ...]',
+          details='Without it, /accels/<name> for each name.'),
+    Param('accel_types', 'string[]', ['imu'],
+          'message type per accelerometer topic: imu (sensor_msgs/Imu, '
+          'linear_acceleration.<field>) or vector3_stamped (geometry_msgs/Vector3Stamped, '
+          'vector.<field>; not a gyro\'s topic: its one vector is the rate)',
+          group='the accelerometers', size='1|n', choices=ACCEL_TYPES),
+    Param('accel_fields', 'string[]', ['x'],
+          "component carrying the accelerometer's specific force", group='the accelerometers',
+          size='1|n', choices=SENSOR_FIELDS,
+          details="Quote y in a list: a bare y is a bool to ROS ('x', 'y', 'z')."),
+    Param('accel_axes', 'double[]', [],
+          'body-frame unit sensitive axis of each accelerometer, row by row; required with '
+          'accelerometers', group='the accelerometers', size='3n', shown='required',
+          example='[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, ...]',
+          details='Rank 3, unit rows (within 1e-3).'),
+    Param('accel_positions', 'double[]', [],
+          'where each accelerometer sits (body frame), row by row; required with accelerometers',
+          unit='m', group='the accelerometers', size='3n', shown='required',
+          range=f'[{-MAX_LEVER_ARM:g}, {MAX_LEVER_ARM:g}]',
+          note='further than that from the body origin is a unit mistake',
+          example='[0.0065, 0.0065, 0.0, 0.0065, 0.0065, 0.0, ...]',
+          details='The lever arms: f_k = f_0 + w_dot x r_k + w x (w x r_k) is compensated '
+                  'with the fused gyro rate.'),
+    Param('accel_noise_std', 'double[]', [0.0],
+          'accelerometer white noise std per sample; 0 = estimated from data during '
+          'calibration', unit='m/s^2', group='the accelerometers', size='1|n', range='[0, inf)'),
+    Param('accel_quantization', 'double[]', [0.0],
+          'accelerometer quantization step (per LSB), floor of the noise estimate; 0 = unknown',
+          unit='m/s^2', group='the accelerometers', size='1|n', range='[0, inf)'),
+    Param('accel_saturation_limit', 'double', 0.0,
+          '|specific force| >= this is rejected as saturated; 0 = off', unit='m/s^2',
+          group='the accelerometers', range='[0, inf)'),
     # ----------------------------------------------------------------- outputs
     Param('body_frame_id', 'string', 'base_link', 'the frame_id of ~/fused_imu and ~/health',
           group='outputs', change=LIVE),

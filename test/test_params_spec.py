@@ -126,12 +126,12 @@ def test_an_entry_is_checked_when_written():
 NEW_ENTRIES = """
 import redundant_imu_fdi.params_spec as s
 s.PARAMS += (
-    s.Param('accel_names', 'string[]', [], 'one name per accelerometer', group='accelerometers',
-            counts='n'),
-    s.Param('accel_noise_std', 'double[]', [0.0], 'white noise std per sample', unit='m/s^2',
-            group='accelerometers', size='1|n', range='[0, inf)'),
-    s.Param('accel_positions', 'double[]', [], 'where each accelerometer sits', unit='m',
-            group='accelerometers', size='3n'),
+    s.Param('mag_names', 'string[]', [], 'one name per magnetometer', group='magnetometers',
+            counts='k'),
+    s.Param('mag_noise_std', 'double[]', [0.0], 'white noise std per sample', unit='T',
+            group='magnetometers', size='1|k', range='[0, inf)'),
+    s.Param('mag_positions', 'double[]', [], 'where each magnetometer sits', unit='m',
+            group='magnetometers', size='3k'),
 )
 s.SPEC.clear(); s.SPEC.update({p.name: p for p in s.PARAMS})
 s.COUNTERS.clear(); s.COUNTERS.update({p.counts: p.name for p in s.PARAMS if p.counts})
@@ -139,33 +139,34 @@ from redundant_imu_fdi import params_docs
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.ros.parameters import descriptor
 c = FdiConfig()
-assert c.accel_names == () and c.accel_noise_std == () and c.accel_positions == ()
-c = FdiConfig.from_mapping({'accel_names': ['a', 'b'], 'accel_noise_std': 0.01,
-                            'accel_positions': [[0, 0, 0.1], [0, 0, -0.1]]})
-assert c.accel_noise_std == (0.01, 0.01), c.accel_noise_std
-assert c.accel_positions == ((0.0, 0.0, 0.1), (0.0, 0.0, -0.1))
+assert c.mag_names == () and c.mag_noise_std == () and c.mag_positions == ()
+c = FdiConfig.from_mapping({'mag_names': ['a', 'b'], 'mag_noise_std': 0.01,
+                            'mag_positions': [[0, 0, 0.1], [0, 0, -0.1]]})
+assert c.mag_noise_std == (0.01, 0.01), c.mag_noise_std
+assert c.mag_positions == ((0.0, 0.0, 0.1), (0.0, 0.0, -0.1))
 assert FdiConfig.from_mapping(c.to_ros_parameters()) == c
-for bad, name in (({'accel_names': ['a'], 'accel_positions': [0.0] * 6}, 'accel_positions'),
-                  ({'accel_names': ['a', 'b'], 'accel_noise_std': [1.0] * 3}, 'accel_noise_std'),
-                  ({'accel_names': ['a'], 'accel_noise_std': -1.0}, 'accel_noise_std'),
-                  ({'accel_names': ['a']}, 'accel_positions')):  # no default for n = 1
+for bad, name in (({'mag_names': ['a'], 'mag_positions': [0.0] * 6}, 'mag_positions'),
+                  ({'mag_names': ['a', 'b'], 'mag_noise_std': [1.0] * 3}, 'mag_noise_std'),
+                  ({'mag_names': ['a'], 'mag_noise_std': -1.0}, 'mag_noise_std'),
+                  ({'mag_names': ['a']}, 'mag_positions')):  # no default for k = 1
     try:
         FdiConfig.from_mapping(bad)
         raise SystemExit(f'accepted {bad}')
     except ConfigError as e:
         assert e.parameter == name, (bad, e)
-assert descriptor(s.SPEC['accel_noise_std']).type == 8  # PARAMETER_DOUBLE_ARRAY
+assert descriptor(s.SPEC['mag_noise_std']).type == 8  # PARAMETER_DOUBLE_ARRAY
 text = params_docs.parameter_file()
-assert '# --- accelerometers' in text and 'accel_noise_std: [0.0]' in text
-assert '# accel_names: [...]' in text
-assert '| `accel_positions` | double[3n] |' in params_docs.table()
+assert '# --- magnetometers' in text and 'mag_noise_std: [0.0]' in text
+assert '# mag_names: [...]' in text
+assert '| `mag_positions` | double[3k] |' in params_docs.table()
 print('ok')
 """
 
 
 def test_a_new_parameter_is_one_entry():
     """
-    Add entries of another group of sensors: they reach everything.
+    Add entries of another group of sensors: they reach everything (a made-up group,
+    magnetometers, with its own count letter: the accelerometers are in the spec now).
 
     FdiConfig (fields, 1|n expansion, 3n rows, sizes checked), the ROS descriptor, the
     parameter file and the table; in a process of its own (the spec is module state).

@@ -2,6 +2,10 @@
 # transient local, depth 1: a late subscriber gets the last one) at the first monitored
 # epoch after each end of calibration and after a stored calibration was loaded.
 # Arrays are sized by the number of sensors, in the order of sensor_names. SI units.
+# ~/calibration: the gyros (rad/s); ~/accel_calibration (issue 10, only with
+# accelerometers): the accelerometers' (names = accel_names, noise in m/s^2, the motion
+# coefficients in (m/s^2) per (m/s^2) and s), published with the gyros' (one stored
+# calibration holds both).
 
 std_msgs/Header header           # stamp: the epoch of publication (data time); frame_id = body_frame_id
 string source                    # "calibrated" (learned from data in this run) or "loaded" (calibration_file)

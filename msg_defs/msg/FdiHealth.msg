@@ -1,5 +1,7 @@
 # Per-epoch state of redundant_imu_fdi. Arrays are sized by the number of sensors,
-# in the order of sensor_names.
+# in the order of sensor_names. ~/health: the gyros (rad/s); ~/accel_health (issue 10,
+# only with accelerometers): the accelerometers' Monitor in the same epoch (same stamp),
+# names = accel_names, parities in m/s^2.
 
 std_msgs/Header header     # stamp of the sample-set; frame_id = body_frame_id
 string mode                # "calibrating", "monitoring", "detection_only", "no_fdi"

@@ -91,8 +91,13 @@ def sample_extractor(kind: str, field: str = "x") -> Callable[..., tuple[float, 
 def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
     """sensor_msgs/Imu with the fused angular velocity (rad/s) and its covariance.
 
-    Orientation and linear acceleration are not provided (covariance[0] = -1). With fewer
-    than 3 usable sensors the rate is NaN and the rate covariance is marked -1 too.
+    Orientation is not provided (covariance[0] = -1). With fewer than 3 usable sensors
+    the rate is NaN and the rate covariance is marked -1 too. Linear acceleration: the
+    fused specific force at the body origin (m/s^2) and its covariance when the result
+    carries the accelerometers' (``result.accel``, issue 10); without accelerometers it
+    is not provided (0, covariance[0] = -1, as before); with accelerometers but none
+    fused this epoch (held: no fused gyro rate; fewer than 3 usable) NaN, covariance[0]
+    = -1 (not 0: a reader that skips the covariance must not see free fall).
     ``out`` lets a caller reuse one message (the publish path serializes it at once).
     """
     msg = out if out is not None else Imu()
@@ -104,8 +109,25 @@ def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
     cov = np.asarray(result.fused_covariance, dtype=float).reshape(9)
     msg.angular_velocity_covariance = cov if np.all(np.isfinite(cov)) else NO_DATA
     msg.orientation_covariance[0] = -1.0
-    msg.linear_acceleration_covariance[0] = -1.0
+    f, fcov = accel_fields(result)
+    la = msg.linear_acceleration
+    la.x, la.y, la.z = f
+    msg.linear_acceleration_covariance = fcov
     return msg
+
+
+def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
+    """(linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``
+    (fused_imu_msg's rule): the accelerometers' fused specific force, or (0, 0, 0) /
+    (NaN, NaN, NaN) with covariance[0] = -1 (no accelerometers / none fused)."""
+    acc = getattr(result, "accel", None)
+    if acc is None:
+        return (0.0, 0.0, 0.0), NO_DATA
+    f = np.asarray(acc.fused_rate, dtype=float)
+    if not np.isfinite(f).all():
+        return (math.nan, math.nan, math.nan), NO_DATA
+    cov = np.asarray(acc.fused_covariance, dtype=float).reshape(9)
+    return (float(f[0]), float(f[1]), float(f[2])), (cov if np.isfinite(cov).all() else NO_DATA)
 
 
 def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") -> FdiHealth:
@@ -131,6 +153,7 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     msg = IsolationEvent()
     msg.header.stamp = sec_to_stamp(event.stamp)
     msg.header.frame_id = frame_id
+    msg.sensor_kind = getattr(event, "kind", "gyro")
     msg.sensor_index = int(event.sensor_index)
     msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
     msg.device = event.device

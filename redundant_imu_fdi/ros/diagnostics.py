@@ -12,8 +12,9 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..output_policy import (  # noqa: F401 - re-exported: the diagnostics' vocabulary
-    ERROR, OK, PREFIX, STALE, WARN, SensorState, SetState, Status, diagnostic_statuses,
-    hardware_ids, sensor_states, set_state)
+    AccelDiagnostics, ERROR, OK, PREFIX, STALE, WARN, SensorState, SetState, Status,
+    accel_diagnostics, diagnostic_statuses, event_channel, hardware_ids, sensor_states,
+    set_state)
 
 
 def to_array(now_stamp: Time, statuses: Sequence[Status]) -> DiagnosticArray:
@@ -33,9 +34,10 @@ def to_msg(s: Status) -> DiagnosticStatus:
 
 def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware: Sequence[str],
                      sensors: Sequence[SensorState], state: SetState, config,
-                     prefix: str = PREFIX) -> DiagnosticArray:
+                     prefix: str = PREFIX,
+                     accel: AccelDiagnostics | None = None) -> DiagnosticArray:
     """DiagnosticArray for ``now_stamp`` (output_policy.diagnostic_statuses); ``config``
-    gives warn_fraction and stale_timeout."""
+    gives warn_fraction and stale_timeout; ``accel``: the accelerometers' part."""
     return to_array(now_stamp, diagnostic_statuses(names, hardware, sensors, state,
                                                    config.warn_fraction, config.stale_timeout,
-                                                   prefix))
+                                                   prefix, accel))

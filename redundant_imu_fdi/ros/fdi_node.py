@@ -1,16 +1,17 @@
-"""The lifecycle node ``redundant_imu_fdi``: six gyro topics in, FDI outputs out.
+"""The lifecycle node ``redundant_imu_fdi``: six gyro topics (and accelerometers) in, FDI outputs out.
 
 A thin rclpy layer over ``core.pipeline.FdiPipeline`` (assembly + Monitor); nothing of the
 algorithm is here, and what is published when is ``output_policy.OutputPolicy`` (shared
 with the replay). Topics (relative names resolve in the node's namespace):
 
-- in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``), QoS per
-  ``input_qos``;
+- in: ``sensor_topics`` (Imu / Vector3Stamped / Float64 per ``sensor_types``) and
+  ``accel_topics`` (Imu / Vector3Stamped per ``accel_types``), QoS per ``input_qos``;
 - out: ``~/fused_imu`` (Imu), ``~/health`` (FdiHealth, every ``health_decimation``
   epochs), ``~/isolation_events`` (IsolationEvent; reliable, transient local, depth 1000),
   ``/diagnostics`` (DiagnosticArray every ``diagnostics_period`` and at once on a change),
   ``~/calibration`` (FdiCalibration; reliable, transient local, depth 1: the calibration
   in force, published at the first monitored epoch after each calibration or a load);
+  with accelerometers ``~/accel_health`` and ``~/accel_calibration``, the same for them;
 - services ``~/reset`` and ``~/calibrate`` (std_srvs/Trigger).
 
 Decisions where the issue is silent:
@@ -67,6 +68,18 @@ Decisions where the issue is silent:
   diagnostics) and logged throttled; the node never dies of a bad message.
 - STALE is node-clock silence: a gyro with a message since the last stale tick is not
   silent, whatever the time since the tick before.
+- Accelerometers (``accel_*``, issue 10): an accelerometer on a gyro's Imu topic is read
+  from the same subscription (``linear_acceleration``), one on a topic of its own from
+  its Imu or Vector3Stamped; each is channel m + j of the pipeline, and the per-channel
+  counters (messages, stamps, silence) run over all m + n. Their events, diagnostics
+  (a status per channel, the devices over both, an "accel set" status), ~/accel_health
+  and ~/accel_calibration (FdiHealth / FdiCalibration of the accelerometers' Monitor,
+  published with ~/health and ~/calibration; topics of their own rather than new
+  fields: an empty float64[] in every gyros-only message made rclpy's buffer longer
+  than its CDR, which rosbags refuses to read) and ~/fused_imu linear_acceleration come
+  from the accelerometers' Monitor; the event log and persist_isolations hold them by
+  name (names are unique over both), ~/reset and ~/calibrate cover both, and the stored
+  calibration holds both.
 """
 from __future__ import annotations
 
@@ -92,7 +105,7 @@ from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from ..params_spec import LIVE, SPEC
-from ..output_policy import OutputPolicy, SetState, lifecycle_status, set_state
+from ..output_policy import OutputPolicy, SetState, event_channel, lifecycle_status, set_state
 from . import conversions as conv
 from . import fast_io
 from .diagnostics import to_array
@@ -143,6 +156,7 @@ class FdiNode(LifecycleNode):
         self._out_frame: str | None = None  # body_frame_id of the output builders
         self._fused_out = None  # result -> Imu (bytes with fast_io)
         self._health_out = None  # result -> FdiHealth (bytes with fast_io)
+        self._accel_health_out = None  # the accelerometers' result -> FdiHealth
         self._outputs = SimpleNamespace(  # OutputPolicy's outputs: the publishers below
             fused=self._publish_fused, health=self._publish_health, event=self._emit_event,
             calibration=self._publish_calibration,
@@ -151,6 +165,8 @@ class FdiNode(LifecycleNode):
         self._health_pub = None
         self._events_pub = None
         self._calibration_pub = None
+        self._accel_health_pub = None  # with accelerometers (issue 10)
+        self._accel_calibration_pub = None
         self._reset_srv = None
         self._calibrate_srv = None
         # activate: node-clock silence per gyro (STALE)
@@ -200,7 +216,8 @@ class FdiNode(LifecycleNode):
         self.config_error, self._failure = None, ""
         self.lifecycle_state = "inactive"
         self.get_logger().info(
-            f"configured: {self.config.m} gyros, method {self.config.method}, "
+            f"configured: {self.config.m} gyros, {self.config.n_accel} accelerometers, "
+            f"method {self.config.method}, "
             f"threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz")
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
@@ -264,8 +281,8 @@ class FdiNode(LifecycleNode):
 
         cfg = self.config
         self._pipeline = FdiPipeline(cfg)
-        self._policy = policy = OutputPolicy(cfg.m, self._outputs)
-        m = cfg.m
+        self._policy = policy = OutputPolicy(cfg.m, self._outputs, n=cfg.n_accel)
+        m = cfg.m + cfg.n_accel  # per channel: the gyros, then the accelerometers
         self._rx = [0] * m
         self._last_stamp = [math.nan] * m
         self._internal_errors = 0
@@ -281,7 +298,7 @@ class FdiNode(LifecycleNode):
         except OSError as e:
             raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
         self._calibration = CalibrationStore(cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age)
-        loaded = self._calibration.load_into(self._pipeline.monitor)
+        loaded = self._calibration.load_into(self._pipeline)  # both Monitors (issue 10)
         if loaded.warning:
             self.get_logger().warning(loaded.message)
         elif loaded.status != "off":
@@ -292,15 +309,19 @@ class FdiNode(LifecycleNode):
             stamp = math.nan  # the first epoch's stamp, at publication (OutputPolicy.held_events)
             for record in isolated_since_reset(path):
                 name = record.get("sensor_name", "")
-                # by name: the log outlives a reordering of sensor_names
-                index = cfg.sensor_names.index(name) if name in cfg.sensor_names else -1
-                if index < 0 or not self._pipeline.monitor.active[index]:
+                # by name (unique over gyros and accelerometers): the log outlives a
+                # reordering of sensor_names / accel_names
+                accel = name in cfg.accel_names
+                names = cfg.accel_names if accel else cfg.sensor_names
+                monitor = self._pipeline.accel_monitor if accel else self._pipeline.monitor
+                index = names.index(name) if name in names else -1
+                if index < 0 or not monitor.active[index]:
                     continue
-                ev = self._pipeline.monitor.isolate(index, "persisted", stamp)
-                policy.isolation_reason[index] = "persisted"
+                ev = monitor.isolate(index, "persisted", stamp)
+                policy.isolation_reason[event_channel(ev, cfg.m)] = "persisted"
                 policy.held_events.append(ev)
                 self.get_logger().warning(
-                    f"{cfg.sensor_names[index]} kept isolated: logged in {path} since the last "
+                    f"{name} kept isolated: logged in {path} since the last "
                     "reset (persist_isolations; call ~/reset to re-admit)")
         # depth 100: the input thread can emit several epochs in one burst, and a reliable
         # subscriber must not lose any of them to a short history
@@ -308,14 +329,20 @@ class FdiNode(LifecycleNode):
         self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)
         self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
         self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
+        if cfg.n_accel:  # the accelerometers' Monitor: the same messages on topics of their own
+            self._accel_health_pub = self.create_lifecycle_publisher(FdiHealth, "~/accel_health", OUTPUT_DEPTH)
+            self._accel_calibration_pub = self.create_lifecycle_publisher(
+                FdiCalibration, "~/accel_calibration", CALIBRATION_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
 
     def _teardown_build(self) -> None:
-        for pub in (self._fused_pub, self._health_pub, self._events_pub, self._calibration_pub):
+        for pub in (self._fused_pub, self._health_pub, self._events_pub, self._calibration_pub,
+                    self._accel_health_pub, self._accel_calibration_pub):
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
         self._fused_pub = self._health_pub = self._events_pub = self._calibration_pub = None
+        self._accel_health_pub = self._accel_calibration_pub = None
         for srv in (self._reset_srv, self._calibrate_srv):
             if srv is not None:
                 self.destroy_service(srv)
@@ -334,7 +361,7 @@ class FdiNode(LifecycleNode):
         tick = min(0.2, cfg.stale_timeout / 5.0)
         self._stale_seen = list(self._rx)
         now = self._now()
-        self._seen_at = [now] * cfg.m
+        self._seen_at = [now] * len(self._rx)
         self._ever = [n > 0 for n in self._rx]
         self._stale_bytes = b""
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
@@ -452,13 +479,16 @@ class FdiNode(LifecycleNode):
         with fast_io rclpy's bytes from patched templates (fast_io), else message objects."""
         cfg = self.config
         frame, names, method = cfg.body_frame_id, list(cfg.sensor_names), cfg.method
+        accel = list(cfg.accel_names)
         self._out_frame = frame
         if cfg.fast_io:
             self._fused_out = fast_io.FusedImuSerializer(frame)
             self._health_out = fast_io.HealthSerializer(names, method, frame)
+            self._accel_health_out = fast_io.HealthSerializer(accel, method, frame) if accel else None
         else:
             self._fused_out = lambda r: conv.fused_imu_msg(r, frame)
             self._health_out = lambda r: conv.health_msg(r, names, method, frame)
+            self._accel_health_out = (lambda r: conv.health_msg(r, accel, method, frame)) if accel else None
 
     def _handle(self, results) -> None:
         """Epochs -> OutputPolicy -> the publishers (under the state lock)."""
@@ -474,24 +504,30 @@ class FdiNode(LifecycleNode):
 
     def _publish_health(self, r) -> None:
         self._health_pub.publish(self._health_out(r))
+        if self._accel_health_out is not None:  # the accelerometers' Monitor, same stamp
+            self._accel_health_pub.publish(self._accel_health_out(r.accel))
 
     def _on_calibrated(self, stamp: float) -> None:
         """End of a calibration (in the pipeline, before the next epoch): store it."""
         store = self._calibration
-        doc = store.snapshot(self._pipeline.monitor, stamp)
+        doc = store.snapshot(self._pipeline, stamp)  # both Monitors (issue 10)
         store.save(doc, background=True)
         self._policy.calibration_pending = "calibrated"
-        warnings = self._pipeline.monitor.noise_warnings
-        for name, configured, estimate in warnings:
-            self.get_logger().warning(
-                f"{name}: noise {estimate:.3g} rad/s measured, noise_std {configured:.3g} rad/s configured "
-                "(off by more than 2x)")
+        for monitor, param, unit in ((self._pipeline.monitor, "noise_std", "rad/s"),
+                                     (self._pipeline.accel_monitor, "accel_noise_std", "m/s^2")):
+            for name, configured, estimate in (monitor.noise_warnings if monitor is not None else ()):
+                self.get_logger().warning(
+                    f"{name}: noise {estimate:.3g} {unit} measured, {param} {configured:.3g} {unit} "
+                    "configured (off by more than 2x)")
 
     def _publish_calibration(self, r, source: str) -> None:
         """~/calibration (latched) for the calibration in force."""
         path = str(self._calibration.path) if self._calibration.path is not None else ""
         self._calibration_pub.publish(conv.calibration_msg(
             self._pipeline.monitor, r.stamp, source, path, self.config.body_frame_id))
+        if self._pipeline.accel_monitor is not None:  # one stored calibration holds both
+            self._accel_calibration_pub.publish(conv.calibration_msg(
+                self._pipeline.accel_monitor, r.stamp, source, path, self.config.body_frame_id))
 
     def _emit_event(self, ev, fresh: bool) -> None:
         """Log (fsync) first, then publish: a published event is always on disk. A held
@@ -506,8 +542,11 @@ class FdiNode(LifecycleNode):
                 self._log_failed(e, "the event is published but not on disk")
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         reason = conv.enum_text(ev.reason)
-        who = ev.sensor_name or (f"nothing isolated ({self._pipeline.monitor.inconsistent_reason})"
+        monitor = self._pipeline.accel_monitor if ev.kind == "accel" else self._pipeline.monitor
+        who = ev.sensor_name or (f"nothing isolated ({monitor.inconsistent_reason})"
                                  if reason == "inconsistent" else "fault detected, not isolable")
+        if ev.kind == "accel":
+            who = f"accelerometers: {who}"
         self.get_logger().warning(
             f"{reason}: {who} at "
             f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
@@ -611,11 +650,12 @@ class FdiNode(LifecycleNode):
                 self._log_unsaved, self._log_error = 0, ""  # what was lost is reset now
             except Exception as e:  # noqa: BLE001
                 self._log_failed(e, "the log still holds the isolations before this reset")
-        self.get_logger().info("reset: all gyros re-admitted, calibrating again")
+        n = self.config.n_accel
+        what = f"{self.config.m} gyros" + (f" and {n} accelerometers" if n else "")
+        self.get_logger().info(f"reset: all {what} re-admitted, calibrating again")
         self._publish_diagnostics()
         response.success = True
-        response.message = (f"{self.config.m} gyros re-admitted; calibrating for "
-                            f"{self.config.calibration_time:g} s")
+        response.message = f"{what} re-admitted; calibrating for {self.config.calibration_time:g} s"
         return response
 
     def _on_calibrate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -623,15 +663,18 @@ class FdiNode(LifecycleNode):
             if self._pipeline is None:
                 response.success, response.message = False, "not configured"
                 return response
-            monitor = self._pipeline.monitor
-            monitor.recalibrate()
+            self._pipeline.recalibrate()  # gyros and accelerometers (issue 10)
             self._policy.restart(readmit=False)
-            n = int(sum(bool(a) for a in monitor.active))
-            self.get_logger().info(f"calibrate: calibrating again with the {n} active gyros")
+            n = int(sum(bool(a) for a in self._pipeline.monitor.active))
+            what = f"the {n} active gyros"
+            acc = self._pipeline.accel_monitor
+            if acc is not None:
+                what += f" and {int(sum(bool(a) for a in acc.active))} active accelerometers"
+            self.get_logger().info(f"calibrate: calibrating again with {what}")
             self._publish_diagnostics()
             response.success = True
             path = self._calibration.path
-            response.message = (f"calibrating for {self.config.calibration_time:g} s with the {n} active gyros"
+            response.message = (f"calibrating for {self.config.calibration_time:g} s with {what}"
                                 + ("" if path is None else f"; then stored in {path}"))
             return response
 

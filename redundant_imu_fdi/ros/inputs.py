@@ -37,31 +37,51 @@ def input_qos(name: str, sample_rate: float = 0.0) -> QoSProfile:
     return QoSProfile(depth=depth, history=base.history, reliability=base.reliability, durability=base.durability)
 
 
-def channel_groups(cfg: FdiConfig) -> list[tuple[str, str, list[tuple[int, str]]]]:
-    """[(topic, type, [(sensor index, field), ...])]: one subscription per topic and type.
-    Float64 topics are never grouped (one channel per message)."""
+#: An Imu's member holding an accelerometer channel (its field is "linear_acceleration.x")
+ACCEL_MEMBER = "linear_acceleration"
+
+
+def channel_groups(cfg: FdiConfig, accel: bool = True) -> list[tuple[str, str, list[tuple[int, str]]]]:
+    """[(topic, type, [(channel index, field), ...])]: one subscription per topic and type.
+    Float64 topics are never grouped (one channel per message). Channels: the gyros
+    0..m-1, then (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index, issue
+    10), on the same subscription as the gyros of their topic; an accelerometer's field on
+    an Imu is ``linear_acceleration.<x|y|z>``, on a Vector3Stamped the vector's."""
     groups: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
     for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
         groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
+    if accel:
+        m = cfg.m
+        for j, (topic, kind, field) in enumerate(zip(cfg.accel_topics, cfg.accel_types, cfg.accel_fields)):
+            groups.setdefault((topic, kind, -1), []).append((m + j, f"{ACCEL_MEMBER}.{field}" if kind == "imu"
+                                                             else field))
     return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
 
 
+def member(kind: str, field: str) -> tuple[str, str]:
+    """(message member, component) of a channel's field as channel_groups gives it."""
+    if "." in field:
+        name, comp = field.split(".", 1)
+        return name, comp
+    return ("angular_velocity" if kind == "imu" else "vector"), field
+
+
 def message_callback(kind: str, channels: list[tuple[int, str]], process, clock):
-    """The callback of one input topic's messages: ``process(sensor, stamp, value)`` per
-    channel (several channels may share a topic: one IMU's three axes). Float64 carries
-    no stamp and is stamped on arrival by ``clock``."""
+    """The callback of one input topic's messages: ``process(channel, stamp, value)`` per
+    channel (several channels may share a topic: one IMU's three axes, and its
+    accelerometers' ``linear_acceleration``; ``channels`` as channel_groups gives them).
+    Float64 carries no stamp and is stamped on arrival by ``clock``."""
     if kind == "float64":
         ((i, _),) = channels  # a Float64 carries one channel
 
         def float_cb(msg):
             process(i, clock.now().nanoseconds * 1e-9, msg.data)
         return float_cb
-    vector = "angular_velocity" if kind == "imu" else "vector"
+    members = [(i, *member(kind, field)) for i, field in channels]
 
     def cb(msg):
         st = msg.header.stamp
         t = st.sec + st.nanosec * 1e-9
-        v = getattr(msg, vector)
-        for i, field in channels:
-            process(i, t, getattr(v, field))
+        for i, name, comp in members:
+            process(i, t, getattr(getattr(msg, name), comp))
     return cb

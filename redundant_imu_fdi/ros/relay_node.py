@@ -59,7 +59,7 @@ class RelayNode(Node):
         self._process = process
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._inputs = fast_io.InputLoop(self, threading.Lock())  # fdi_node's input thread
-        for topic, kind, channels in channel_groups(cfg):
+        for topic, kind, channels in channel_groups(cfg, accel=False):  # the gyros: its assembler's m
             msgtype = conv.INPUT_TYPES[kind]
             if cfg.fast_io:
                 self._inputs.subscribe(msgtype, topic, self._make_callback(channels, kind), qos)
