@@ -414,3 +414,28 @@ def test_accelerometer_monte_carlo_curves():
         assert p0.false_pct == 0.0 and p0.correct_pct == 0.0
         assert p10.correct_pct >= 98.0 and p10.false_pct <= 1.0
         assert p10.delay_mean_s >= p10.lorden_bound_s
+
+
+def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
+    """imu2's topic (its gyros and accelerometers: one clock, one voter) stamped 0.7 s
+    ahead from 40 s: both Monitors isolate imu2 with reason clock at the same stamp, the
+    rest goes on (the fused rate from the other three IMUs)."""
+    g, a = _four()
+    # B given (about the designed value): no threshold design per reconfigured geometry
+    cfg = FdiConfig.from_mapping({**_base(), "threshold": 25.0})
+    pipe = FdiPipeline(cfg)
+    m, n = cfg.m, cfg.n_accel
+    late = set(range(3, 6))
+    out = []
+    for k in range(g.t.size):
+        st = float(g.t[k])
+        for i in range(m + n):
+            bad = (i % m if i >= m else i) in late and st >= 40.0
+            v = g.measurements[k, i] if i < m else a.measurements[k, i - m]
+            out += pipe.push(i, st + (0.7 if bad else 0.0), float(v))
+    gyr = [e for r in out for e in r.events]
+    acc = [e for r in out for e in r.accel.events]
+    assert sorted(e.sensor_name for e in gyr) == ["imu2_gx", "imu2_gy", "imu2_gz"]
+    assert sorted(e.sensor_name for e in acc) == ["imu2_ax", "imu2_ay", "imu2_az"]
+    assert {str(e.reason) for e in gyr + acc} == {"clock"} and len({e.stamp for e in gyr + acc}) == 1
+    assert out[-1].accel.processed and pipe.accel_monitor.mode.value == "monitoring"
