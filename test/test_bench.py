@@ -23,7 +23,7 @@ def test_quick_report_schema(tmp_path) -> None:
     assert data["mode"] == "quick" and data["errors"] == {}
     assert {"cpu", "cores", "python", "numpy"} <= set(data["machine"])
     sections = {f["section"] for f in data["figures"]}
-    assert sections == {"core", "replay", "soak", "fleet"}
+    assert sections == {"core", "replay", "soak", "fleet", "fleet_memory"}
     for f in data["figures"]:
         assert set(f) == FIGURE_KEYS
         assert math.isfinite(f["value"]), f

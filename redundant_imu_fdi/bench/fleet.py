@@ -66,7 +66,9 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
     ratio is taken within the one sequence, pooled). "bags" is the phase that runs the
     bags (fleet.json wall_s); "command" the whole command (imports, set-up, the report
     and its plots: the same serial work for 1 and 2 workers). The threshold roots are
-    designed once beforehand (a replay of one bag), as after any earlier run."""
+    designed once beforehand (a replay of one bag), as after any earlier run. The control
+    (machine_parallelism, before and after) says what speed-up the machine gave a second
+    process at the time."""
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         root = Path(tmp) / "logs"
         (root / "veh_0").mkdir(parents=True)
@@ -79,6 +81,7 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
         params = _params(Path(tmp))
         _cli(["replay", str(first), "--params", params, "--out", str(Path(tmp) / "warm"), "--summary-only"], env)
         load0 = os.getloadavg()[0]
+        control = machine_parallelism()
         walls: dict[int, list[float]] = {1: [], 2: []}
         phases: dict[int, list[float]] = {1: [], 2: []}
         epochs = 0
@@ -91,13 +94,44 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
             walls[workers].append(wall)
             phases[workers].append(doc["wall_s"])
             epochs = sum(e["epochs"] for e in doc["bags"])
+        control2 = machine_parallelism()
         load1 = os.getloadavg()[0]
+    machine = (control["speedup"] + control2["speedup"]) / 2
     return {"bags": n_bags, "bag_duration_s": duration, "epochs": epochs, "order": list(order),
+            "machine_speedup": machine, "machine_control": [control, control2],
             "wall_1_s": walls[1], "wall_2_s": walls[2], "bags_1_s": phases[1], "bags_2_s": phases[2],
             "speedup": sum(phases[1]) / sum(phases[2]), "speedup_command": sum(walls[1]) / sum(walls[2]),
             "load_average_1min": [load0, load1],
             "command": f"redundant-imu-fdi fleet DIR({n_bags} bags of {duration:g} s) --params P --out OUT "
                        f"--workers 1 | 2 (order {' '.join(map(str, order))}, fresh processes)"}
+
+
+def _burn(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i
+    return s
+
+
+def machine_parallelism(n: int = 2_000_000, jobs: int = 4) -> dict:
+    """The control of the fleet figure: a CPU-bound job (a Python loop) run ``jobs`` times
+    in one process and in a pool of 2, in the order 1 2 2 1: the speed-up the machine
+    gives a second process right now (2 on an idle 2-core machine; less when other
+    tenants take the second core)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    times: dict[int, list[float]] = {1: [], 2: []}
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_burn, [1, 1]))  # workers started
+        for workers in (1, 2, 2, 1):
+            t0 = time.perf_counter()
+            if workers == 1:
+                for _ in range(jobs):
+                    _burn(n)
+            else:
+                list(pool.map(_burn, [n] * jobs))
+            times[workers].append(time.perf_counter() - t0)
+    return {"serial_s": times[1], "pool2_s": times[2], "speedup": sum(times[1]) / sum(times[2])}
 
 
 def _params(tmp: Path) -> str:

@@ -134,27 +134,36 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
             c, ">= 1.7", r["speedup"] >= 1.7)
     rep.add("fleet", f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
             r["speedup_command"], "x", c)
+    rep.add("fleet", "control: 2 processes / 1 on a CPU-bound loop, the same minutes (what the machine gives)",
+            r["machine_speedup"], "x", f"{cmd}  (bench.fleet.machine_parallelism, before and after the fleet runs)")
+    rep.add("fleet", "fleet bag-phase speed-up / the control's", r["speedup"] / r["machine_speedup"], "x",
+            f"{cmd}  (the two figures above)")
+
+
+def _fleet_memory(rep: Report, s: dict, cmd: str) -> None:
+    from redundant_imu_fdi.bench import fleet as fb
+
     d, hz = s["long_log"]
     r = fb.long_log_peak_rss(d, hz)
     rep.details["long_log_rss"] = r
     c = f"{cmd}  (bench.fleet.long_log_peak_rss: {r['command']})"
-    rep.add("fleet", f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
+    rep.add("fleet_memory", f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
             r["peak_rss_mb"], "MB", c, "< 500 MB", r["peak_rss_mb"] < 500)
-    rep.add("fleet", f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz", r["epochs_per_s"],
+    rep.add("fleet_memory", f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz", r["epochs_per_s"],
             "epochs/s", c)
     for summary_only in (True, False):
         r = fb.replay_peak_rss(tuple(s["rss_s"]), summary_only=summary_only)
         rep.details["replay_rss" + ("_summary_only" if summary_only else "_full")] = r
         tag = "--summary-only" if summary_only else "full (--no-plots)"
         for row in r["rows"]:
-            rep.add("fleet", f"replay {tag} peak RSS, {row['epochs']} epochs", row["peak_rss_mb"], "MB",
+            rep.add("fleet_memory", f"replay {tag} peak RSS, {row['epochs']} epochs", row["peak_rss_mb"], "MB",
                     f"{cmd}  ({r['command']})")
-        rep.add("fleet", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
+        rep.add("fleet_memory", f"replay {tag} RSS growth", r["growth_mb_per_million_epochs"], "MB per 1M epochs",
                 f"{cmd}  ({r['command']})")
         if not summary_only:  # the full replay keeps the plots' series: it grows (no target)
             last = r["rows"][-1]
             at = last["peak_rss_mb"] + r["growth_mb_per_million_epochs"] * (3.6 - last["epochs"] / 1e6)
-            rep.add("fleet", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
+            rep.add("fleet_memory", f"replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)", at, "MB",
                     f"{cmd}  (the last row + growth x the epochs left)")
 
 
@@ -282,7 +291,7 @@ def table(data: dict) -> str:
     return "\n".join(out)
 
 
-SECTIONS = ("core", "replay", "soak", "fleet", "dds", "dds_load")
+SECTIONS = ("core", "replay", "soak", "fleet", "fleet_memory", "dds", "dds_load")
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
@@ -345,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = rep.command
     runs = {"core": lambda: _core(rep, s, cmd), "replay": lambda: _replay(rep, s, cmd),
             "soak": lambda: _soak(rep, s, cmd), "fleet": lambda: _fleet(rep, s, cmd),
+            "fleet_memory": lambda: _fleet_memory(rep, s, cmd),
             "dds": lambda: _dds(rep, s, cmd), "dds_load": lambda: _dds_loaded(rep, s, cmd)}
     chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith("dds"))]
     for name in SECTIONS:
