@@ -307,8 +307,14 @@ NOTES = [
     "per new geometry, also after an isolation); their roots are kept across runs "
     "(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.",
     "- Fleet: the bag phase is what the workers share; the whole command adds the serial imports, "
-    "set-up and the report with its plots (the same for 1 and 2 workers). On a loaded machine a "
-    "second worker gets the share of a core that the other tenants leave.",
+    "set-up and the report with its plots (the same for 1 and 2 workers). Each worker's fixed costs "
+    "(numba's kernels, the typestore, the threshold roots) are loaded once in the parent before the "
+    "workers fork. On a loaded machine a second worker gets the share of a core that the other "
+    "tenants leave: the control row measures that share in the same minutes (a CPU-bound loop in 1 "
+    "and 2 processes), and the last fleet row compares the fleet's speed-up with it.",
+    "- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same "
+    "epochs; their ratio carries across machine loads better than either time (the 30.6 us "
+    "baseline was the core Monitor on a quieter machine).",
     "- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not "
     "extrapolated: peak RSS (VmHWM) of the replay's child process.",
 ]
@@ -340,10 +346,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs", help="directory for bench.json and bench.md")
     ap.add_argument("--quick", action="store_true", help="small sizes (seconds)")
     ap.add_argument("--skip-dds", action="store_true", help="leave out the node-over-DDS sections")
+    ap.add_argument("--render", action="store_true",
+                    help="only write OUT/bench.md again from OUT/bench.json (no section runs)")
     ap.add_argument("--only", default="", metavar="SECTIONS",
                     help=f"comma-separated sections to run ({', '.join(SECTIONS)}); the other figures are kept "
                          "from OUT/bench.json, each with the command and date of its own run")
     args = ap.parse_args(argv)
+    if args.render:
+        out = Path(args.out)
+        (out / "bench.md").write_text(render(json.loads((out / "bench.json").read_text())))
+        print(f"written: {out / 'bench.md'}")
+        return 0
     mode = "quick" if args.quick else "full"
     s = SIZES[mode]
     only = [x for x in args.only.split(",") if x]
