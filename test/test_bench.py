@@ -39,7 +39,7 @@ def test_quick_report_schema(tmp_path) -> None:
     assert data['mode'] == 'quick' and data['errors'] == {}
     assert {'cpu', 'cores', 'python', 'numpy'} <= set(data['machine'])
     sections = {f['section'] for f in data['figures']}
-    assert sections == {'core', 'replay', 'soak', 'fleet'}
+    assert sections == {'core', 'replay', 'soak', 'fleet', 'fleet_memory'}
     for f in data['figures']:
         assert set(f) == FIGURE_KEYS
         assert math.isfinite(f['value']), f
@@ -75,7 +75,7 @@ def test_competing_load_runs_and_is_stopped() -> None:
 
 def test_dds_load_figures_are_finite() -> None:
     """
-    One short run of the load generator against the FDI node over loopback DDS.
+    Run the load generator once, briefly, against the FDI node over loopback DDS.
 
     With the competing load of the loaded bench rows (one busy-loop core).
     """

@@ -30,9 +30,9 @@ def _cli(
     args: list[str], env: dict | None = None, timeout: float = 3600
 ) -> tuple[float, subprocess.CompletedProcess]:
     """
-    Run `redundant-imu-fdi ARGS` in a fresh process; return its wall time and result.
+    Run `redundant-imu-fdi ARGS` in a fresh process; return its wall time.
 
-    Fresh: imports, numba's cache, threshold roots loaded as a user's command loads them.
+    Imports, numba's cache and threshold roots are loaded as a user's command loads them.
     """
     t0 = time.perf_counter()
     p = subprocess.run(
@@ -47,13 +47,13 @@ def _cli(
 
 def summary_only_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
     """
-    Measure the epochs/s of `replay BAG --summary-only` on a ``duration`` s bag.
+    Measure epochs/s of `replay BAG --summary-only` on a ``duration`` s bag.
 
-    Each run is a fresh process with its own threshold-root cache (threshold_cache): "cold"
-    is the first run of this configuration (its threshold designs computed, ~1-3 s), "warm"
-    the next (the designs read back), "reference" the pure-Python path (numba off) after
-    them. epochs/s is the replay's own (after set-up, bag reading included); set-up
-    (imports not counted, numba's cache, the typestore) and the wall are reported.
+    Each run is a fresh process with its own threshold-root cache (threshold_cache):
+    "cold" is the first run of this configuration (its threshold designs computed, ~1-3
+    s), "warm" the next (the designs read back), "reference" the pure-Python path (numba
+    off) after them. epochs/s is the replay's own (after set-up, bag reading included);
+    set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / 'bench.mcap', duration)
@@ -96,14 +96,16 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1)) -> dict:
     """
-    Run `fleet` over ``n_bags`` bags with --workers 1 and --workers 2, each a fresh process.
+    Time `fleet` over ``n_bags`` bags with --workers 1 and --workers 2.
 
-    In the order ``order``, 1 2 2 1 by default (the machine is shared: its load moves
-    between runs, so the ratio is taken within the one sequence, pooled). "bags" is the
-    phase that runs the bags (fleet.json wall_s); "command" the whole command (imports,
-    set-up, the report and its plots: the same serial work for 1 and 2 workers). The
-    threshold roots are designed once beforehand (a replay of one bag), as after any
-    earlier run.
+    Each run is a fresh process, in the order ``order``, 1 2 2 1 by default (the
+    machine is shared: its load moves between runs, so the ratio is taken within the one
+    sequence, pooled). "bags" is the phase that runs the
+    bags (fleet.json wall_s); "command" the whole command (imports, set-up, the report
+    and its plots: the same serial work for 1 and 2 workers). The threshold roots are
+    designed once beforehand (a replay of one bag), as after any earlier run. The control
+    (machine_parallelism, before and after) says what speed-up the machine gave a second
+    process at the time.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         root = Path(tmp) / 'logs'
@@ -128,6 +130,7 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
             env,
         )
         load0 = os.getloadavg()[0]
+        control = machine_parallelism()
         walls: dict[int, list[float]] = {1: [], 2: []}
         phases: dict[int, list[float]] = {1: [], 2: []}
         epochs = 0
@@ -154,12 +157,16 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
             walls[workers].append(wall)
             phases[workers].append(doc['wall_s'])
             epochs = sum(e['epochs'] for e in doc['bags'])
+        control2 = machine_parallelism()
         load1 = os.getloadavg()[0]
+    machine = (control['speedup'] + control2['speedup']) / 2
     return {
         'bags': n_bags,
         'bag_duration_s': duration,
         'epochs': epochs,
         'order': list(order),
+        'machine_speedup': machine,
+        'machine_control': [control, control2],
         'wall_1_s': walls[1],
         'wall_2_s': walls[2],
         'bags_1_s': phases[1],
@@ -171,6 +178,37 @@ def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None 
                    '--out OUT '
         f"--workers 1 | 2 (order {' '.join(map(str, order))}, fresh processes)",
     }
+
+
+def _burn(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i
+    return s
+
+
+def machine_parallelism(n: int = 2_000_000, jobs: int = 4) -> dict:
+    """
+    Return the control of the fleet figure.
+
+    A CPU-bound job (a Python loop) run ``jobs`` times in one process and in a pool of 2, in the
+    order 1 2 2 1: the speed-up the machine gives a second process right now (2 on an idle 2-core
+    machine; less when other tenants take the second core).
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    times: dict[int, list[float]] = {1: [], 2: []}
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_burn, [1, 1]))  # workers started
+        for workers in (1, 2, 2, 1):
+            t0 = time.perf_counter()
+            if workers == 1:
+                for _ in range(jobs):
+                    _burn(n)
+            else:
+                list(pool.map(_burn, [n] * jobs))
+            times[workers].append(time.perf_counter() - t0)
+    return {'serial_s': times[1], 'pool2_s': times[2], 'speedup': sum(times[1]) / sum(times[2])}
 
 
 def _params(tmp: Path) -> str:
@@ -210,7 +248,7 @@ def long_log_peak_rss(
     duration: float = 3600.0, rate: float = 1000.0, workdir: str | None = None
 ) -> dict:
     """
-    Measure the peak RSS (MB) and epochs/s of `replay BAG --summary-only` on a long log.
+    Measure the peak RSS (MB) and epochs/s of `replay BAG --summary-only`.
 
     In a child process, on a nominal six-gyro log of ``duration`` s at ``rate`` Hz
     (bench/bigbag.py).

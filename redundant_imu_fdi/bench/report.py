@@ -222,12 +222,31 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
     )
     rep.add('fleet', f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
             r['speedup_command'], 'x', c)
+    rep.add(
+        'fleet',
+        'control: 2 processes / 1 on a CPU-bound loop, the same minutes (what the machine gives)',
+        r['machine_speedup'],
+        'x',
+        f'{cmd}  (bench.fleet.machine_parallelism, before and after the fleet runs)',
+    )
+    rep.add(
+        'fleet',
+        "fleet bag-phase speed-up / the control's",
+        r['speedup'] / r['machine_speedup'],
+        'x',
+        f'{cmd}  (the two figures above)',
+    )
+
+
+def _fleet_memory(rep: Report, s: dict, cmd: str) -> None:
+    from redundant_imu_fdi.bench import fleet as fb
+
     d, hz = s['long_log']
     r = fb.long_log_peak_rss(d, hz)
     rep.details['long_log_rss'] = r
     c = f"{cmd}  (bench.fleet.long_log_peak_rss: {r['command']})"
     rep.add(
-        'fleet',
+        'fleet_memory',
         f"replay --summary-only peak RSS, {r['epochs']} epochs ({d:g} s at {hz:g} Hz, 6 gyros)",
         r['peak_rss_mb'],
         'MB',
@@ -236,7 +255,7 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         r['peak_rss_mb'] < 500,
     )
     rep.add(
-        'fleet',
+        'fleet_memory',
         f"replay --summary-only throughput, {r['epochs']} epochs at {hz:g} Hz",
         r['epochs_per_s'],
         'epochs/s',
@@ -248,14 +267,14 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         tag = '--summary-only' if summary_only else 'full (--no-plots)'
         for row in r['rows']:
             rep.add(
-                'fleet',
+                'fleet_memory',
                 f"replay {tag} peak RSS, {row['epochs']} epochs",
                 row['peak_rss_mb'],
                 'MB',
                 f"{cmd}  ({r['command']})",
             )
         rep.add(
-            'fleet',
+            'fleet_memory',
             f'replay {tag} RSS growth',
             r['growth_mb_per_million_epochs'],
             'MB per 1M epochs',
@@ -267,7 +286,7 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
                 3.6 - last['epochs'] / 1e6
             )
             rep.add(
-                'fleet',
+                'fleet_memory',
                 f'replay {tag} peak RSS extrapolated to 3.6 M epochs (1 h, 1 kHz)',
                 at,
                 'MB',
@@ -349,10 +368,11 @@ def _dds(rep: Report, s: dict, cmd: str) -> None:
 
 def _dds_loaded(rep: Report, s: dict, cmd: str) -> None:
     """
-    FDI and relay, ABBA, with LOAD_CORES busy-loop processes beside each node run.
+    Run FDI and relay, ABBA, under load.
 
-    The processes are started by the bench. Target: the FDI drops no more sets than the relay;
-    the sets it does drop are counted in its own diagnostics (incomplete_sets + missing_sets).
+    LOAD_CORES busy-loop processes are started by the bench beside each node run. Target: the FDI
+    drops no more sets than the relay; the sets it does drop are counted in its own diagnostics
+    (incomplete_sets + missing_sets).
     """
     from redundant_imu_fdi.bench.load import run_abba
 
@@ -459,7 +479,7 @@ def table(data: dict) -> str:
     return '\n'.join(out)
 
 
-SECTIONS = ('core', 'replay', 'soak', 'fleet', 'dds', 'dds_load')
+SECTIONS = ('core', 'replay', 'soak', 'fleet', 'fleet_memory', 'dds', 'dds_load')
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
@@ -474,9 +494,16 @@ NOTES = [
     'set-up). The first run of a configuration designs its thresholds (Brook & Evans chains, '
     '~1-3 s per new geometry, also after an isolation); their roots are kept across runs '
     '(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.',
-    '- Fleet: the bag phase is what the workers share; the whole command adds the serial imports, '
-    'set-up and the report with its plots (the same for 1 and 2 workers). On a loaded machine a '
-    'second worker gets the share of a core that the other tenants leave.',
+    '- Fleet: the bag phase is what the workers share; the whole command adds the serial '
+    "imports, set-up and the report with its plots (the same for 1 and 2 workers). Each worker's "
+    "fixed costs (numba's kernels, the typestore, the threshold roots) are loaded once in the "
+    'parent before the workers fork. On a loaded machine a second worker gets the share of a '
+    'core that the other tenants leave: the control row measures that share in the same minutes '
+    "(a CPU-bound loop in 1 and 2 processes), and the last fleet row compares the fleet's "
+    'speed-up with it.',
+    '- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same '
+    'epochs; their ratio carries across machine loads better than either time (the 30.6 us '
+    'baseline was the core Monitor on a quieter machine).',
     '- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not '
     "extrapolated: peak RSS (VmHWM) of the replay's child process.",
 ]
@@ -484,7 +511,7 @@ NOTES = [
 
 def _merge(path: Path, data: dict, sections: list[str]) -> dict:
     """
-    Put this run's figures of ``sections`` in place of those of the report at ``path``.
+    Put this run's figures of ``sections`` in place of those of the earlier report at ``path``.
 
     Its other figures (and details) kept, each with its run's command and date.
     """
@@ -513,12 +540,13 @@ def _merge(path: Path, data: dict, sections: list[str]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(
-        prog='python -m redundant_imu_fdi.bench.report',
-        description=__doc__.strip().split('\n\n')[0],
+        prog='python -m redundant_imu_fdi.bench.report', description=__doc__.split('\n\n')[0]
     )
     ap.add_argument('--out', default='docs', help='directory for bench.json and bench.md')
     ap.add_argument('--quick', action='store_true', help='small sizes (seconds)')
     ap.add_argument('--skip-dds', action='store_true', help='leave out the node-over-DDS sections')
+    ap.add_argument('--render', action='store_true',
+                    help='only write OUT/bench.md again from OUT/bench.json (no section runs)')
     ap.add_argument(
         '--only',
         default='',
@@ -528,6 +556,11 @@ def main(argv: list[str] | None = None) -> int:
         'from OUT/bench.json, each with the command and date of its own run',
     )
     args = ap.parse_args(argv)
+    if args.render:
+        out = Path(args.out)
+        (out / 'bench.md').write_text(render(json.loads((out / 'bench.json').read_text())))
+        print(f"written: {out / 'bench.md'}")
+        return 0
     mode = 'quick' if args.quick else 'full'
     s = SIZES[mode]
     only = [x for x in args.only.split(',') if x]
@@ -538,6 +571,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = rep.command
     runs = {'core': lambda: _core(rep, s, cmd), 'replay': lambda: _replay(rep, s, cmd),
             'soak': lambda: _soak(rep, s, cmd), 'fleet': lambda: _fleet(rep, s, cmd),
+            'fleet_memory': lambda: _fleet_memory(rep, s, cmd),
             'dds': lambda: _dds(rep, s, cmd), 'dds_load': lambda: _dds_loaded(rep, s, cmd)}
     chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith('dds'))]
     for name in SECTIONS:
