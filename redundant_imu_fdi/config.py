@@ -424,31 +424,33 @@ class FdiConfig:
         det = dataclasses.replace(self.detector_params(),
                                   px4_rate_threshold=ACCEL_PX4_THRESHOLDS[0],
                                   px4_angle_threshold=ACCEL_PX4_THRESHOLDS[1])
-        kw: dict[str, Any] = dict(
-            names=self.accel_names,
-            noise_std=np.asarray(self.accel_noise_std, float),
-            sample_rate=self.sample_rate,
-            calibration_time=self.calibration_time,
-            compensation=self.compensation,
-            detector=det,
-            kalman=KalmanConfig(tau=self.kf_tau, x_std=ACCEL_KF_X_STD, bias_std=ACCEL_KF_BIAS_STD,
-                                bias_walk=0.0),
-            sensor_timeout=self.sensor_timeout,
-            error_std=(self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
-            max_consecutive_invalid=self.max_consecutive_invalid,
-            quantization=np.asarray(self.accel_quantization, float),
-            tracking_time=self.tracking_time,
-            motion_model=self.motion_model,
-            devices=index,
-            device_names=self.devices()[1][: max(index) + 1],
-            isolation_scope=self.isolation_scope,
-            cascade_window=self.cascade_window,
-            noise_unknown=ACCEL_NOISE_UNKNOWN,
-            motion_budget=ACCEL_MOTION_BUDGET,
-            motion_reference_time=(self.tracking_time if self.tracking_time > 0
-                                   else ACCEL_REFERENCE_TIME),
-            kind='accel',
-        )
+        kw: dict[str, Any] = {
+            'names': self.accel_names,
+            'noise_std': np.asarray(self.accel_noise_std, float),
+            'sample_rate': self.sample_rate,
+            'calibration_time': self.calibration_time,
+            'compensation': self.compensation,
+            'detector': det,
+            'kalman': KalmanConfig(
+                tau=self.kf_tau, x_std=ACCEL_KF_X_STD, bias_std=ACCEL_KF_BIAS_STD, bias_walk=0.0
+            ),
+            'sensor_timeout': self.sensor_timeout,
+            'error_std': (self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
+            'max_consecutive_invalid': self.max_consecutive_invalid,
+            'quantization': np.asarray(self.accel_quantization, float),
+            'tracking_time': self.tracking_time,
+            'motion_model': self.motion_model,
+            'devices': index,
+            'device_names': self.devices()[1][: max(index) + 1],
+            'isolation_scope': self.isolation_scope,
+            'cascade_window': self.cascade_window,
+            'noise_unknown': ACCEL_NOISE_UNKNOWN,
+            'motion_budget': ACCEL_MOTION_BUDGET,
+            'motion_reference_time': (
+                self.tracking_time if self.tracking_time > 0 else ACCEL_REFERENCE_TIME
+            ),
+            'kind': 'accel',
+        }
         kw.update(overrides)
         return MonitorConfig(**kw)
 

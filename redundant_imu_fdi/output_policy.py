@@ -1,4 +1,5 @@
-"""What the FDI publishes, and when: one policy for fdi_node and ``replay`` (no ROS here).
+"""
+What the FDI publishes, and when: one policy for fdi_node and ``replay`` (no ROS here).
 
 :class:`OutputPolicy` takes the pipeline's epochs and tells an :class:`Outputs` (the
 node's publishers, the replay's MCAP writer) what to publish for each: the fused rate,
@@ -61,13 +62,13 @@ accelerometers' Monitor; the event log's state stays on the gyro set).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Any, Mapping, Protocol, Sequence
 
 #: DiagnosticStatus levels (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2, STALE 3).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
-PREFIX = "redundant_imu_fdi"
+PREFIX = 'redundant_imu_fdi'
 #: /diagnostics at once on a WARN flip at most this often, s of data time; isolations,
 #: calibrations and mode changes are always at once.
 WARN_REPUBLISH_MIN = 0.1
@@ -79,7 +80,7 @@ _SEVERITY = {OK: 0, WARN: 1, STALE: 2, ERROR: 3}
 
 def enum_text(value) -> str:
     """Enum (str subclass) or str -> its string value (a core Mode, Capability or reason)."""
-    return getattr(value, "value", value)
+    return getattr(value, 'value', value)
 
 
 # ----------------------------------------------------------------------- state
@@ -93,44 +94,47 @@ class SensorState:
     samples: int = 0                      # samples received (valid or not)
     rejected: Mapping[str, int] = field(default_factory=dict)   # reason -> count
     active: bool = True
-    isolation_reason: str = ""            # "" while active
-    last_stamp: float = float("nan")      # stamp of the last sample (s)
-    silent_for: float = float("inf")      # s since the last message (inf: never)
-    noise_estimate: float = float("nan")  # rad/s, from data at the end of calibration
-    noise_std: float = float("nan")       # rad/s, what the test runs on
+    isolation_reason: str = ''            # "" while active
+    last_stamp: float = float('nan')      # stamp of the last sample (s)
+    silent_for: float = float('inf')      # s since the last message (inf: never)
+    noise_estimate: float = float('nan')  # rad/s, from data at the end of calibration
+    noise_std: float = float('nan')       # rad/s, what the test runs on
     noise_configured: float = 0.0         # rad/s, the noise_std parameter (0 = estimate)
     noise_warning: bool = False           # configured off the estimate by more than 2x
-    unit: str = "rad/s"                   # of the noise values: m/s^2 for an accelerometer
+    unit: str = 'rad/s'                   # of the noise values: m/s^2 for an accelerometer
 
 
 @dataclass
 class SetState:
     """What is known of the gyro set at publication time."""
 
-    mode: str = "calibrating"
-    capability: str = "isolation"
-    method: str = "advanced"
+    mode: str = 'calibrating'
+    capability: str = 'isolation'
+    method: str = 'advanced'
     threshold: float = 0.0
     epochs: int = 0
     sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
     fault_detected: bool = False  # latched "detected, not isolable"
     bad_messages: int = 0  # input messages that could not be read
     internal_errors: int = 0  # exceptions caught in the per-message path
-    event_log: str = "off"  # "ok", "off", or why it fails ("" is never used)
+    event_log: str = 'off'  # "ok", "off", or why it fails ("" is never used)
     event_log_failures: int = 0  # records (isolations, resets) that did not reach the disk
-    persist_isolations: str = "off"  # "on", "off" or "broken" (an isolation is not on disk)
+    persist_isolations: str = 'off'  # "on", "off" or "broken" (an isolation is not on disk)
     incomplete_sets: int = 0  # sets without an active gyro's sample (lost, late, wait over)
     missing_sets: int = 0  # sets of which no sample came at all (gaps in the set stamps)
     inconsistent: bool = False  # Monitor.inconsistent: isolations held back (latched)
-    inconsistent_reason: str = ""
-    calibration: str = ""  # the stored calibration's status (calibration_file.CalibrationStore)
-    calibration_warning: str = ""  # why it was not used / not stored ("" = nothing to say)
+    inconsistent_reason: str = ''
+    calibration: str = ''  # the stored calibration's status (calibration_file.CalibrationStore)
+    calibration_warning: str = ''  # why it was not used / not stored ("" = nothing to say)
 
 
 @dataclass
 class Status:
-    """One DiagnosticStatus, ROS-free: level (OK..STALE), name, hardware_id, message and
-    the key-value pairs in order."""
+    """
+    One DiagnosticStatus, ROS-free.
+
+    Level (OK..STALE), name, hardware_id, message and the key-value pairs in order.
+    """
 
     level: int
     name: str
@@ -142,10 +146,13 @@ class Status:
 def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[float],
                   isolation_reason: Sequence[str], silent_for: Sequence[float],
                   rejected: Sequence[Mapping[str, int]]) -> list[SensorState]:
-    """One SensorState per sensor from the Monitor and its last EpochResult (None: none
-    yet); the rest is what the caller counts (messages, stamps, silence, rejects). The
-    accelerometers' Monitor (``config.kind`` "accel") gives them in m/s^2."""
-    unit = "m/s^2" if getattr(monitor.config, "kind", "gyro") == "accel" else "rad/s"
+    """
+    One SensorState per sensor from the Monitor and its last EpochResult (None.
+
+    None yet); the rest is what the caller counts (messages, stamps, silence, rejects). The
+    accelerometers' Monitor (``config.kind`` "accel") gives them in m/s^2.
+    """
+    unit = 'm/s^2' if getattr(monitor.config, 'kind', 'gyro') == 'accel' else 'rad/s'
     active = monitor.active
     estimate, in_use = monitor.noise_estimate, monitor.noise_std
     configured = monitor.config.noise_std
@@ -157,7 +164,7 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
             parity=float(result.parity[i]) if result is not None else 0.0,
             modified_parity=float(result.modified_parity[i]) if result is not None else 0.0,
             samples=int(samples[i]), rejected=rejected[i], active=bool(active[i]),
-            isolation_reason=isolation_reason[i] if not active[i] else "",
+            isolation_reason=isolation_reason[i] if not active[i] else '',
             last_stamp=float(last_stamp[i]), silent_for=float(silent_for[i]),
             noise_estimate=float(estimate[i]), noise_std=float(in_use[i]),
             noise_configured=float(configured[i]), noise_warning=name in warned, unit=unit))
@@ -166,8 +173,12 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
 
 @dataclass
 class AccelDiagnostics:
-    """The accelerometers' part of /diagnostics (issue 10): their channels (names, the
-    device name of each, their states) and their set (the accelerometers' Monitor)."""
+    """
+    The accelerometers' part of /diagnostics (issue 10).
+
+    Their channels (names, the device name of each, their states) and their set (the
+    accelerometers' Monitor).
+    """
 
     names: Sequence[str]
     hardware: Sequence[str]
@@ -176,18 +187,23 @@ class AccelDiagnostics:
 
 
 def event_channel(event, m: int) -> int:
-    """The channel index (gyros 0..m-1, accelerometers m..m+n-1) of an event naming a
-    sensor: ``sensor_index`` indexes sensor_names, or accel_names for kind "accel"."""
-    return int(event.sensor_index) + (m if getattr(event, "kind", "gyro") == "accel" else 0)
+    """
+    Return the channel index (gyros 0..m-1, accelerometers m..m+n-1) of an event naming a sensor.
+
+    ``sensor_index`` indexes sensor_names, or accel_names for kind "accel".
+    """
+    return int(event.sensor_index) + (m if getattr(event, 'kind', 'gyro') == 'accel' else 0)
 
 
 def accel_diagnostics(pipeline, config, result, samples: Sequence[int],
                       last_stamp: Sequence[float], isolation_reason: Sequence[str],
                       silent_for: Sequence[float], rejected: Sequence[Mapping[str, int]],
                       epochs: int) -> AccelDiagnostics | None:
-    """The accelerometers' AccelDiagnostics (None without them) from the pipeline, the last
+    """
+    The accelerometers' AccelDiagnostics (None without them) from the pipeline, the last
     gyro EpochResult (its ``accel``) and the caller's per-channel counts, given over all
-    m + n channels (gyros first)."""
+    m + n channels (gyros first).
+    """
     acc = pipeline.accel_monitor
     if acc is None:
         return None
@@ -201,17 +217,21 @@ def accel_diagnostics(pipeline, config, result, samples: Sequence[int],
 
 def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,
               internal_errors: int = 0, **counts: Any) -> SetState:
-    """The SetState of the Monitor; ``calibration`` a calibration_file.CalibrationStore;
-    ``counts``: the caller's other SetState fields (event log, dropped sets)."""
+    """
+    Return the SetState of the Monitor.
+
+    ``calibration`` a calibration_file.CalibrationStore; ``counts``: the caller's other SetState
+    fields (event log, dropped sets).
+    """
     inconsistent = bool(monitor.inconsistent)
     return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability),
                     method=method, threshold=float(monitor.threshold), epochs=int(epochs),
                     sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                     bad_messages=int(bad_messages), internal_errors=int(internal_errors),
                     inconsistent=inconsistent,
-                    inconsistent_reason=monitor.inconsistent_reason if inconsistent else "",
-                    calibration=calibration.status if calibration is not None else "off",
-                    calibration_warning=calibration.warning if calibration is not None else "",
+                    inconsistent_reason=monitor.inconsistent_reason if inconsistent else '',
+                    calibration=calibration.status if calibration is not None else 'off',
+                    calibration_warning=calibration.warning if calibration is not None else '',
                     **counts)
 
 
@@ -222,8 +242,11 @@ def rejected_counts(pipeline, m: int) -> list[dict[str, int]]:
 
 
 def hardware_ids(config) -> list[str]:
-    """The hardware_id of each channel: its device's name (``FdiConfig.devices()``:
-    device_names, else the topic)."""
+    """
+    Return the hardware_id of each channel.
+
+    Its device's name (``FdiConfig.devices()``: device_names, else the topic).
+    """
     index, names = config.devices()
     return [names[d] for d in index]
 
@@ -250,9 +273,12 @@ def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
                         sensors: Sequence[SensorState], state: SetState, warn_fraction: float,
                         stale_timeout: float, prefix: str = PREFIX,
                         accel: AccelDiagnostics | None = None) -> list[Status]:
-    """Per gyro (then per accelerometer), per device, then the set (and the accelerometers'
-    set; module docstring). ``hardware``: the device name of each channel (hardware_ids();
-    channels with the same one are one device)."""
+    """
+    Per gyro (then per accelerometer), per device, then the set (and the accelerometers' set.
+
+    Module docstring). ``hardware``: the device name of each channel (hardware_ids(); channels with
+    the same one are one device).
+    """
     wf, stale = float(warn_fraction), float(stale_timeout)
     out: list[Status] = []
     levels, messages = _channel_statuses(out, prefix, names, hardware, sensors, state, wf, stale)
@@ -273,7 +299,7 @@ def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
                                   all_messages))
     out.append(_set_status(prefix, names, sensors, levels, state))
     if accel is not None:
-        out.append(_set_status(prefix, accel.names, accel.sensors, a_levels, accel.state, "accel"))
+        out.append(_set_status(prefix, accel.names, accel.sensors, a_levels, accel.state, 'accel'))
     return out
 
 
@@ -288,106 +314,107 @@ def _channel_statuses(out: list[Status], prefix: str, names: Sequence[str],
         if level == ERROR:
             message = f"isolated ({s.isolation_reason or 'unknown'})"
         elif level == STALE:
-            message = ("no message received" if s.silent_for == math.inf
-                       else f"no message for {s.silent_for:.1f} s")
+            message = ('no message received' if s.silent_for == math.inf
+                       else f'no message for {s.silent_for:.1f} s')
         elif level == WARN and _llr_warn(s, state.threshold, wf):
-            message = f"llr {s.llr:.3g} above {wf:g} of threshold {state.threshold:.3g}"
+            message = f'llr {s.llr:.3g} above {wf:g} of threshold {state.threshold:.3g}'
         elif level == WARN:
             message = _noise_message(s)
         else:
-            message = "ok"
+            message = 'ok'
         messages.append(message)
         rejected_total = sum(s.rejected.values())
         values = [
-            ("llr", _f(s.llr)), ("threshold", _f(state.threshold)),
-            ("parity", _f(s.parity)), ("modified_parity", _f(s.modified_parity)),
-            ("samples", str(s.samples)), ("rejected", str(rejected_total)),
+            ('llr', _f(s.llr)), ('threshold', _f(state.threshold)),
+            ('parity', _f(s.parity)), ('modified_parity', _f(s.modified_parity)),
+            ('samples', str(s.samples)), ('rejected', str(rejected_total)),
         ]
-        values += [(f"rejected_{reason}", str(n)) for reason, n in sorted(s.rejected.items())]
-        values += [("active", str(s.active).lower()), ("last_stamp", _f(s.last_stamp, ".9f"))]
-        values += [("noise_estimate", _f(s.noise_estimate)), ("noise_std", _f(s.noise_std)),
-                   ("noise_configured", _f(s.noise_configured)),
-                   ("noise_warning", str(s.noise_warning).lower())]
+        values += [(f'rejected_{reason}', str(n)) for reason, n in sorted(s.rejected.items())]
+        values += [('active', str(s.active).lower()), ('last_stamp', _f(s.last_stamp, '.9f'))]
+        values += [('noise_estimate', _f(s.noise_estimate)), ('noise_std', _f(s.noise_std)),
+                   ('noise_configured', _f(s.noise_configured)),
+                   ('noise_warning', str(s.noise_warning).lower())]
         if not s.active:
-            values.append(("isolation_reason", s.isolation_reason))
-        out.append(Status(level, f"{prefix}: {name}", hw, message, values))
+            values.append(('isolation_reason', s.isolation_reason))
+        out.append(Status(level, f'{prefix}: {name}', hw, message, values))
     return levels, messages
 
 
 #: the set status's words per kind of sensor: (plural, what is fused, status name)
-_KIND_WORDS = {"gyro": ("gyros", "fused rate", "gyro set"),
-               "accel": ("accelerometers", "fused specific force", "accel set")}
+_KIND_WORDS = {'gyro': ('gyros', 'fused rate', 'gyro set'),
+               'accel': ('accelerometers', 'fused specific force', 'accel set')}
 
 
 def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState],
-                levels: list[int], st: SetState, kind: str = "gyro") -> Status:
-    """The set's status (module docstring) of the gyros or (``kind`` "accel") of the
-    accelerometers."""
+                levels: list[int], st: SetState, kind: str = 'gyro') -> Status:
+    """
+    The set's status (module docstring) of the gyros or (``kind`` "accel") of the accelerometers.
+    """
     plural, fused, status_name = _KIND_WORDS[kind]
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
     conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
-    if st.capability == "none":
-        conditions.append((ERROR, f"{active} {plural} active: {fused} only, no FDI"))
+    if st.capability == 'none':
+        conditions.append((ERROR, f'{active} {plural} active: {fused} only, no FDI'))
     if levels and all(lv == STALE for lv in levels):
-        conditions.append((STALE, f"no {plural[:-1]} is publishing"))
+        conditions.append((STALE, f'no {plural[:-1]} is publishing'))
     if st.fault_detected:
-        conditions.append((ERROR, f"fault detected, not isolable ({active} active)"))
+        conditions.append((ERROR, f'fault detected, not isolable ({active} active)'))
     if st.inconsistent:
-        why = st.inconsistent_reason or "more alarms than one fault explains"
-        conditions.append((ERROR, f"inconsistent: {why}; nothing isolated until the statistics "
-                                  "clear"))
-    if (isolated or st.capability == "detection_only") and st.capability != "none":
-        conditions.append((WARN, f"{isolated} isolated, {active} active, "
-                                 f"capability {st.capability}"))
+        why = st.inconsistent_reason or 'more alarms than one fault explains'
+        conditions.append((ERROR, f'inconsistent: {why}; nothing isolated until the statistics '
+                                  'clear'))
+    if (isolated or st.capability == 'detection_only') and st.capability != 'none':
+        conditions.append((WARN, f'{isolated} isolated, {active} active, '
+                                 f'capability {st.capability}'))
     if st.sensitivity < LOW_SENSITIVITY:
-        conditions.append((WARN, f"sensitivity {st.sensitivity:.2f}: calibration saw too little "
-                                 "motion to learn the misalignment; call ~/reset while moving"))
+        conditions.append((WARN, f'sensitivity {st.sensitivity:.2f}: calibration saw too little '
+                                 'motion to learn the misalignment; call ~/reset while moving'))
     if st.calibration_warning:
         conditions.append((WARN, st.calibration_warning))
     noisy = [n for n, s in zip(names, sensors) if s.noise_warning]
     if noisy:
-        conditions.append((WARN, "noise_std off the estimate by more than 2x on "
-                                 + ", ".join(noisy)))
+        conditions.append((WARN, 'noise_std off the estimate by more than 2x on '
+                                 + ', '.join(noisy)))
     if conditions:
         level = conditions[0][0]
-        message = "; ".join(m for _, m in conditions)
+        message = '; '.join(m for _, m in conditions)
     else:
-        level, message = OK, f"{st.mode}, {active} active"
-    if st.event_log not in ("ok", "off"):
-        log_msg = (f"event log failing ({st.event_log}): {st.event_log_failures} record(s) "
-                   "not on disk")
-        if st.persist_isolations == "broken":
-            log_msg += "; persist_isolations broken"
-        message = log_msg if level == OK else f"{log_msg}; {message}"
+        level, message = OK, f'{st.mode}, {active} active'
+    if st.event_log not in ('ok', 'off'):
+        log_msg = (f'event log failing ({st.event_log}): {st.event_log_failures} record(s) '
+                   'not on disk')
+        if st.persist_isolations == 'broken':
+            log_msg += '; persist_isolations broken'
+        message = log_msg if level == OK else f'{log_msg}; {message}'
         level = ERROR
-    values = [("mode", st.mode), ("active", str(active)), ("capability", st.capability),
-              ("method", st.method), ("threshold", _f(st.threshold)),
-              ("epochs", str(st.epochs)), ("sensitivity", _f(st.sensitivity, ".3f")),
-              ("fault_detected", str(st.fault_detected).lower()),
-              ("inconsistent", str(st.inconsistent).lower()),
-              ("bad_messages", str(st.bad_messages)),
-              ("internal_errors", str(st.internal_errors)),
-              ("incomplete_sets", str(st.incomplete_sets)),
-              ("missing_sets", str(st.missing_sets)),
-              ("event_log", st.event_log), ("event_log_failures", str(st.event_log_failures)),
-              ("persist_isolations", st.persist_isolations),
-              ("calibration", st.calibration)]
+    values = [('mode', st.mode), ('active', str(active)), ('capability', st.capability),
+              ('method', st.method), ('threshold', _f(st.threshold)),
+              ('epochs', str(st.epochs)), ('sensitivity', _f(st.sensitivity, '.3f')),
+              ('fault_detected', str(st.fault_detected).lower()),
+              ('inconsistent', str(st.inconsistent).lower()),
+              ('bad_messages', str(st.bad_messages)),
+              ('internal_errors', str(st.internal_errors)),
+              ('incomplete_sets', str(st.incomplete_sets)),
+              ('missing_sets', str(st.missing_sets)),
+              ('event_log', st.event_log), ('event_log_failures', str(st.event_log_failures)),
+              ('persist_isolations', st.persist_isolations),
+              ('calibration', st.calibration)]
     if st.inconsistent:
-        values.append(("inconsistent_reason", st.inconsistent_reason))
-    return Status(level, f"{prefix}: {status_name}", prefix, message, values)
+        values.append(('inconsistent_reason', st.inconsistent_reason))
+    return Status(level, f'{prefix}: {status_name}', prefix, message, values)
 
 
 def _noise_message(s: SensorState) -> str:
     u = s.unit
-    return (f"noise {s.noise_estimate:.3g} {u} measured, {s.noise_configured:.3g} {u} "
-            f"configured: off by more than 2x (the test runs on {s.noise_std:.3g} {u})")
+    return (f'noise {s.noise_estimate:.3g} {u} measured, {s.noise_configured:.3g} {u} '
+            f'configured: off by more than 2x (the test runs on {s.noise_std:.3g} {u})')
 
 
 def _device_status(prefix: str, device: str, channels: list[int], names: Sequence[str],
                    sensors: Sequence[SensorState], levels: list[int],
                    messages: list[str]) -> Status:
-    """The device's status: the worst level of its channels, naming the channels at it."""
+    """Return the device's status: the worst level of its channels, naming the channels at it."""
     level = max((levels[i] for i in channels), key=_SEVERITY.__getitem__)
     n = len(channels)
     active = sum(1 for i in channels if sensors[i].active)
@@ -395,31 +422,33 @@ def _device_status(prefix: str, device: str, channels: list[int], names: Sequenc
         message = f"ok, {n} channel{'s' if n != 1 else ''}"
     else:
         worst = [i for i in channels if levels[i] == level]
-        message = "; ".join(f"{names[i]}: {messages[i]}" for i in worst)
+        message = '; '.join(f'{names[i]}: {messages[i]}' for i in worst)
     llr = [sensors[i].llr for i in channels if sensors[i].active]
-    values = [("channels", ", ".join(names[i] for i in channels)), ("active", str(active)),
-              ("isolated", str(n - active)), ("llr_max", _f(max(llr) if llr else 0.0))]
-    return Status(level, f"{prefix}: device {device}", device, message, values)
+    values = [('channels', ', '.join(names[i] for i in channels)), ('active', str(active)),
+              ('isolated', str(n - active)), ('llr_max', _f(max(llr) if llr else 0.0))]
+    return Status(level, f'{prefix}: device {device}', device, message, values)
 
 
-def lifecycle_status(prefix: str, state: str, error: str = "") -> Status:
-    """The one status while the node is not active, under the set status's name (so an
+def lifecycle_status(prefix: str, state: str, error: str = '') -> Status:
+    """
+    The one status while the node is not active, under the set status's name (so an
     aggregator or dashboard that watches the set sees it): WARN unconfigured or inactive
     (no monitoring, nothing fused), ERROR when the last configure or activate failed,
-    with the reason (the parameter named first, as ConfigError gives it)."""
+    with the reason (the parameter named first, as ConfigError gives it).
+    """
     if error:
-        level, message = ERROR, f"{state}: {error}"
-    elif state == "inactive":
-        level, message = WARN, "inactive: not monitoring, nothing published (activate to resume)"
+        level, message = ERROR, f'{state}: {error}'
+    elif state == 'inactive':
+        level, message = WARN, 'inactive: not monitoring, nothing published (activate to resume)'
     else:
-        level, message = WARN, f"{state}: not monitoring (configure and activate to start)"
-    values = [("lifecycle_state", state)]
+        level, message = WARN, f'{state}: not monitoring (configure and activate to start)'
+    values = [('lifecycle_state', state)]
     if error:
-        values.append(("error", error))
-    return Status(level, f"{prefix}: gyro set", prefix, message, values)
+        values.append(('error', error))
+    return Status(level, f'{prefix}: gyro set', prefix, message, values)
 
 
-def _f(x: float, fmt: str = ".6g") -> str:
+def _f(x: float, fmt: str = '.6g') -> str:
     return format(float(x), fmt)
 
 
@@ -437,17 +466,21 @@ class Outputs(Protocol):
         """``fresh``: False for a held event (on record already, e.g. in the event log)."""
 
     def calibration(self, result, source: str) -> None:
-        """~/calibration ("loaded" or "calibrated") at the epoch ``result`` (and
-        ~/accel_calibration with accelerometers)."""
+        """
+        ~/calibration ("loaded" or "calibrated") at the epoch ``result`` (and
+        ~/accel_calibration with accelerometers).
+        """
 
     def diagnostics(self, stamp: float) -> None:
         """/diagnostics now (``stamp``: the data time of the epoch that made it due)."""
 
 
 class OutputPolicy:
-    """Per-epoch publication decisions (module docstring) and what the diagnostics read
-    of the epochs: the epoch count, the last result, each channel's isolation reason
-    (``channels``: the gyros, then the accelerometers).
+    """
+    Per-epoch publication decisions (module docstring) and what the diagnostics read of the epochs.
+
+    The epoch count, the last result, each channel's isolation reason (``channels``: the gyros,
+    then the accelerometers).
 
     ``periodic``: /diagnostics also every ``periodic`` s of data time (the replay); None
     when the caller publishes periodically on a clock of its own (the node's timer).
@@ -460,9 +493,9 @@ class OutputPolicy:
         self.epochs = 0
         self.last_result = None
         self._m = m
-        self.isolation_reason = [""] * (m + n)
+        self.isolation_reason = [''] * (m + n)
         #: "loaded" / "calibrated": ~/calibration is due at the first monitored epoch
-        self.calibration_pending = ""
+        self.calibration_pending = ''
         #: events published with the first epoch, stamped with it (persisted isolations)
         self.held_events: list = []
         self._mode = None
@@ -474,21 +507,28 @@ class OutputPolicy:
         self._next_periodic = -math.inf
 
     def restart(self, readmit: bool) -> None:
-        """After ~/reset (``readmit``: isolations cleared) or ~/calibrate: the next epoch
-        is a first one again (mode and WARN flags published afresh)."""
+        """
+        After ~/reset (``readmit``.
+
+        Isolations cleared) or ~/calibrate: the next epoch is a first one again (mode and WARN
+        flags published afresh).
+        """
         if readmit:
-            self.isolation_reason = [""] * len(self.isolation_reason)
+            self.isolation_reason = [''] * len(self.isolation_reason)
             self.held_events.clear()  # persisted isolations not published yet: re-admitted
-        self.calibration_pending = ""
+        self.calibration_pending = ''
         self.last_result = None
         self._mode = None
         self._warn = None
         self._warn_due = False
 
     def handle(self, results, warn_fraction: float, health_decimation: int) -> None:
-        """The epochs ``results`` (in order) through the policy, to ``outputs``.
-        ``warn_fraction`` and ``health_decimation`` are passed per call: both are live
-        parameters of the node."""
+        """
+        The epochs ``results`` (in order) through the policy, to ``outputs``.
+
+        ``warn_fraction`` and ``health_decimation`` are passed per call: both are live parameters
+        of the node.
+        """
         out = self.outputs
         for r in results:
             diag = False
@@ -500,15 +540,15 @@ class OutputPolicy:
                     out.event(_restamped(ev, r.stamp), False)
                 diag = True
             self.epochs += 1
-            acc = getattr(r, "accel", None)
+            acc = getattr(r, 'accel', None)
             # the gyros' events, then the accelerometers' (issue 10), as the pipeline orders them
             for ev in (r.events if acc is None else r.events + acc.events):
                 if ev.sensor_index >= 0:
                     self.isolation_reason[event_channel(ev, self._m)] = enum_text(ev.reason)
                 out.event(ev, True)
                 diag = True
-            if self.calibration_pending and r.processed and enum_text(r.mode) != "calibrating":
-                source, self.calibration_pending = self.calibration_pending, ""
+            if self.calibration_pending and r.processed and enum_text(r.mode) != 'calibrating':
+                source, self.calibration_pending = self.calibration_pending, ''
                 out.calibration(r, source)
                 diag = True
             w = r.fused_rate
@@ -543,9 +583,13 @@ class OutputPolicy:
     def statuses(self, pipeline, config, samples: Sequence[int], last_stamp: Sequence[float],
                  silent_for: Sequence[float], calibration=None, prefix: str = PREFIX,
                  **set_fields: Any) -> list[Status]:
-        """/diagnostics now: the pipeline's state, this policy's record of the epochs and
-        the caller's counters (messages per gyro, last stamps, silence; ``set_fields``:
-        bad_messages, internal_errors, the event log's state)."""
+        """
+        /diagnostics now.
+
+        The pipeline's state, this policy's record of the epochs and the caller's counters
+        (messages per gyro, last stamps, silence; ``set_fields``: bad_messages, internal_errors,
+        the event log's state).
+        """
         monitor = pipeline.monitor
         rejected = rejected_counts(pipeline, len(self.isolation_reason))
         sensors = sensor_states(monitor, self.last_result, samples, last_stamp,

@@ -1,4 +1,5 @@
-"""Issue 10: accelerometers with lever arms, through the same Monitor as the gyros.
+"""
+Issue 10: accelerometers with lever arms, through the same Monitor as the gyros.
 
 Synthetic sets: the MIMU4444 layout (8 IMUs, 1.3 cm lever arms, 62.5 Hz) or four rotated
 IMUs at 50 Hz; gyro noise 0.2 deg/s, accelerometer noise 0.06 m/s^2 per sample (what the
@@ -10,13 +11,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.core.events import IsolationEvent
 from redundant_imu_fdi.core.lever_arm import LeverArm, specific_force
 from redundant_imu_fdi.core.pipeline import FdiPipeline
 from redundant_imu_fdi.formats import mimu4444 as M
-from redundant_imu_fdi.sim import ConstantRate, Fault, SmoothRandom, simulate
+from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom
 from redundant_imu_fdi.sim.specific_force import simulate_accel
 
 GYRO_SIG = np.radians(0.2)
@@ -33,13 +33,21 @@ def _params(rotations, positions, rate, **extra) -> dict:
     """One Imu topic per IMU: gyros imuK_g{x,y,z} and accelerometers imuK_a{x,y,z}."""
     n = len(rotations)
     axes = np.vstack(rotations).ravel().tolist()
-    names = [f"imu{k + 1}_g{a}" for k in range(n) for a in "xyz"]
-    topics = [f"/imu_{k + 1}/data" for k in range(n) for _ in range(3)]
-    return {"sensor_names": names, "sensor_topics": topics, "sensor_fields": ["x", "y", "z"] * n,
-            "sensor_axes": axes, "sample_rate": rate,
-            "accel_names": [s.replace("_g", "_a") for s in names], "accel_topics": topics,
-            "accel_fields": ["x", "y", "z"] * n, "accel_axes": axes,
-            "accel_positions": np.repeat(np.asarray(positions, float), 3, axis=0).ravel().tolist(), **extra}
+    names = [f'imu{k + 1}_g{a}' for k in range(n) for a in 'xyz']
+    topics = [f'/imu_{k + 1}/data' for k in range(n) for _ in range(3)]
+    return {
+        'sensor_names': names,
+        'sensor_topics': topics,
+        'sensor_fields': ['x', 'y', 'z'] * n,
+        'sensor_axes': axes,
+        'sample_rate': rate,
+        'accel_names': [s.replace('_g', '_a') for s in names],
+        'accel_topics': topics,
+        'accel_fields': ['x', 'y', 'z'] * n,
+        'accel_axes': axes,
+        'accel_positions': np.repeat(np.asarray(positions, float), 3, axis=0).ravel().tolist(),
+        **extra,
+    }
 
 
 FOUR = [np.eye(3), _rot([1, 0, 0], 0.5), _rot([0, 1, 0], 0.5), _rot([0, 0, 1], 0.5)]
@@ -53,46 +61,54 @@ def _base() -> dict:
 
 def test_accelerometer_parameters_parsed_and_defaulted():
     cfg = FdiConfig.from_mapping(_base())
-    assert cfg.n_accel == 12 and cfg.accel_types == ("imu",) * 12 and cfg.accel_noise_std == (0.0,) * 12
+    assert (
+        cfg.n_accel == 12
+        and cfg.accel_types == ('imu',) * 12
+        and cfg.accel_noise_std == (0.0,) * 12
+    )
     assert cfg.accel_positions[3] == (-0.02, 0.01, 0.0)
     # on the gyros' topics: the same devices, named by topic in order of first appearance
     assert cfg.accel_devices() == cfg.devices()[0]
     p = dict(_base())
-    del p["accel_topics"]
+    del p['accel_topics']
     cfg = FdiConfig.from_mapping(p)  # missing topics default as the gyros' do: /accels/<name>
-    assert cfg.accel_topics[0] == "/accels/imu1_ax"
-    assert cfg.devices()[1][:4] == ("/imu_1/data", "/imu_2/data", "/imu_3/data", "/imu_4/data")
+    assert cfg.accel_topics[0] == '/accels/imu1_ax'
+    assert cfg.devices()[1][:4] == ('/imu_1/data', '/imu_2/data', '/imu_3/data', '/imu_4/data')
     assert len(cfg.devices()[1]) == 4 + 12 and cfg.accel_devices()[0] == 4
     # gyros only, the default: no accelerometer anywhere
     d = FdiConfig.defaults()
-    assert d.n_accel == 0 and d.accel_monitor_config() is None and FdiPipeline(d).accel_monitor is None
+    assert (
+        d.n_accel == 0
+        and d.accel_monitor_config() is None
+        and FdiPipeline(d).accel_monitor is None
+    )
     # the parameters round-trip as ROS values (rows flat, double[3n])
     back = FdiConfig.from_mapping(cfg.to_ros_parameters())
     assert back == cfg
 
 
 BAD = [
-    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0] * 11}),  # 11 axes for 12
-    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.02] * 4}),  # not unit
-    ("accel_axes", {"accel_axes": [1.0, 0.0, 0.0] * 12}),  # rank 1
-    ("accel_axes", {"accel_axes": None}),  # missing
-    ("accel_positions", {"accel_positions": [0.0, 0.0, 0.0] * 13}),
-    ("accel_positions", {"accel_positions": None}),
-    ("accel_positions", {"accel_positions": [float("nan")] * 36}),
-    ("accel_names", {"accel_names": ["imu1_gx"] + [f"a{i}" for i in range(11)]}),  # a gyro's name
-    ("accel_names", {"accel_names": ["a"] * 12}),
-    ("accel_topics", {"accel_fields": ["x"] * 12}),  # (topic, field) twice
-    ("accel_types", {"accel_types": ["vector3_stamped"] * 12}),  # the gyros' Imu topics
-    ("accel_types", {"accel_types": ["float64"]}),  # no linear_acceleration in a Float64
-    ("accel_fields", {"accel_fields": ["w"]}),
-    ("accel_noise_std", {"accel_noise_std": [-0.1]}),
-    ("accel_noise_std", {"accel_noise_std": [0.1] * 5}),
-    ("accel_quantization", {"accel_quantization": [float("inf")]}),
-    ("accel_saturation_limit", {"accel_saturation_limit": float("nan")}),
+    ('accel_axes', {'accel_axes': [1.0, 0.0, 0.0] * 11}),  # 11 axes for 12
+    ('accel_axes', {'accel_axes': [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.02] * 4}),  # not unit
+    ('accel_axes', {'accel_axes': [1.0, 0.0, 0.0] * 12}),  # rank 1
+    ('accel_axes', {'accel_axes': None}),  # missing
+    ('accel_positions', {'accel_positions': [0.0, 0.0, 0.0] * 13}),
+    ('accel_positions', {'accel_positions': None}),
+    ('accel_positions', {'accel_positions': [float('nan')] * 36}),
+    ('accel_names', {'accel_names': ['imu1_gx'] + [f'a{i}' for i in range(11)]}),  # a gyro's name
+    ('accel_names', {'accel_names': ['a'] * 12}),
+    ('accel_topics', {'accel_fields': ['x'] * 12}),  # (topic, field) twice
+    ('accel_types', {'accel_types': ['vector3_stamped'] * 12}),  # the gyros' Imu topics
+    ('accel_types', {'accel_types': ['float64']}),  # no linear_acceleration in a Float64
+    ('accel_fields', {'accel_fields': ['w']}),
+    ('accel_noise_std', {'accel_noise_std': [-0.1]}),
+    ('accel_noise_std', {'accel_noise_std': [0.1] * 5}),
+    ('accel_quantization', {'accel_quantization': [float('inf')]}),
+    ('accel_saturation_limit', {'accel_saturation_limit': float('nan')}),
 ]
 
 
-@pytest.mark.parametrize("name,change", BAD, ids=[f"{n}-{i}" for i, (n, _) in enumerate(BAD)])
+@pytest.mark.parametrize('name,change', BAD, ids=[f'{n}-{i}' for i, (n, _) in enumerate(BAD)])
 def test_bad_accelerometer_parameters_refused_naming_them(name, change):
     p = {**_base(), **change}
     p = {k: v for k, v in p.items() if v is not None}
@@ -103,20 +119,22 @@ def test_bad_accelerometer_parameters_refused_naming_them(name, change):
 
 def test_vector3_stamped_accelerometer_topics_of_their_own():
     p = _base()
-    p["accel_topics"] = [f"/imu_{k // 3 + 1}/accel" for k in range(12)]
-    p["accel_types"] = ["vector3_stamped"]
+    p['accel_topics'] = [f'/imu_{k // 3 + 1}/accel' for k in range(12)]
+    p['accel_types'] = ['vector3_stamped']
     cfg = FdiConfig.from_mapping(p)
     assert cfg.accel_devices()[0] == 4  # their own devices after the gyros'
     # a device_names list then names 8 devices
-    with pytest.raises(ConfigError, match="device_names"):
-        FdiConfig.from_mapping({**p, "device_names": ["a", "b", "c", "d"]})
+    with pytest.raises(ConfigError, match='device_names'):
+        FdiConfig.from_mapping({**p, 'device_names': ['a', 'b', 'c', 'd']})
 
 
 # ------------------------------------------------------------------ lever arm
 def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
-    """f_k = f_0 + w_dot x r_k + w x (w x r_k) against the second derivative of a body
+    """
+    f_k = f_0 + w_dot x r_k + w x (w x r_k) against the second derivative of a body
     point's world position (rotation about a fixed axis, angle theta0 + w0 t + alpha t^2/2,
-    origin at rest): exact up to the finite difference's error (~1e-6 relative)."""
+    origin at rest): exact up to the finite difference's error (~1e-6 relative).
+    """
     axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     w0, alpha, t, h = 12.0, 150.0, 0.37, 1e-4
     r = np.array([0.0095, -0.0095, 0.001])
@@ -132,8 +150,12 @@ def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
 
 
 def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
-    """m_k = a_k . f_k with f_k from f_0, w, w_dot, r_k; w linear in time (constant w_dot:
-    the backward difference is exact): m_k - c_k = a_k . f_0 to rounding (1e-9 m/s^2)."""
+    """
+    m_k = a_k .
+
+    f_k with f_k from f_0, w, w_dot, r_k; w linear in time (constant w_dot: the backward difference
+    is exact): m_k - c_k = a_k . f_0 to rounding (1e-9 m/s^2).
+    """
     rng = np.random.default_rng(4)
     axes = np.vstack(FOUR)
     pos = np.repeat(np.asarray(FOUR_POS), 3, axis=0)
@@ -145,7 +167,7 @@ def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
         t = k / 50.0
         w = w0 + wd * t
         f0 = rng.normal(0, 20, 3)
-        m = np.einsum("kj,kj->k", axes, specific_force(f0, w, wd, pos))
+        m = np.einsum('kj,kj->k', axes, specific_force(f0, w, wd, pos))
         c, var = lever.step(t, w, zero)
         np.testing.assert_allclose(m - c, axes @ f0, atol=1e-9)
         assert np.all(var >= 0)  # noise-free fused rate: only the change of w_dot (0 after k=2)
@@ -159,8 +181,13 @@ def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
 
 # ------------------------------------------------------------------ the pipeline
 def _mimu_params(lever: bool = True, **extra) -> dict:
-    p = _params(list(M.ROTATIONS), M.POSITIONS if lever else np.zeros((8, 3)), 62.5,
-                saturation_limit=M.GYRO_SATURATION_LIMIT, accel_saturation_limit=M.ACCEL_SATURATION_LIMIT)
+    p = _params(
+        list(M.ROTATIONS),
+        M.POSITIONS if lever else np.zeros((8, 3)),
+        62.5,
+        saturation_limit=M.GYRO_SATURATION_LIMIT,
+        accel_saturation_limit=M.ACCEL_SATURATION_LIMIT,
+    )
     p.update(extra)
     return p
 
@@ -178,8 +205,12 @@ class _AfterRest:
 
 
 def _run(cfg: FdiConfig, gyro, acc):
-    """Every sample through FdiPipeline.push in stamp order: gyros 0..m-1, accelerometers
-    m..m+n-1; returns the pipeline and its gyro results (each with .accel)."""
+    """
+    Every sample through FdiPipeline.push in stamp order.
+
+    Gyros 0..m-1, accelerometers m..m+n-1; returns the pipeline and its gyro results (each with
+    .accel).
+    """
     pipe = FdiPipeline(cfg)
     m, n = cfg.m, cfg.n_accel
     out = []
@@ -194,10 +225,12 @@ def _run(cfg: FdiConfig, gyro, acc):
 
 
 def _turning(faults=(), gyro_faults=(), duration=100.0, seed=3):
-    """The MIMU4444 layout at rest for 35 s (calibration), then turning by hand: smooth
-    random rotation of std 8.5 rad/s per axis, peaks at 34 rad/s (under the gyros'
-    +-2000 deg/s), 15.7 m/s^2 of centripetal term at the IMUs; the origin accelerates by
-    3 m/s^2 rms."""
+    """
+    Return the MIMU4444 layout at rest for 35 s (calibration), then turning by hand.
+
+    Smooth random rotation of std 8.5 rad/s per axis, peaks at 34 rad/s (under the gyros' +-2000
+    deg/s), 15.7 m/s^2 of centripetal term at the IMUs; the origin accelerates by 3 m/s^2 rms.
+    """
     axes = np.vstack(M.ROTATIONS)
     traj = _AfterRest(SmoothRandom(seed=seed, std=8.5, correlation_time=1.0), 35.0)
     g = simulate(axes, duration, 62.5, traj, noise_std=GYRO_SIG, errors=None, seed=seed, t0=1.0,
@@ -217,7 +250,7 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
     assert len(out) == g.t.size and all(r.accel is not None for r in out)
     last = out[-1]
     assert last.accel.llr.shape == (24,) and last.accel.fused_covariance.shape == (3, 3)
-    assert pipe.accel_monitor.mode.value == "monitoring"
+    assert pipe.accel_monitor.mode.value == 'monitoring'
     # the fused specific force at the origin, against the truth (5 sigma of its covariance)
     err = last.accel.fused_rate - a.specific_force[-1]
     assert np.all(np.abs(err) < 5 * np.sqrt(np.diag(last.accel.fused_covariance)) + 0.05)
@@ -226,7 +259,7 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
     # the gyros alone, which carry no accelerometer result, up to the rounding of the set
     # stamp (the mean of 48 member stamps instead of 24: 1e-15 s)
     gyro_only = FdiPipeline(FdiConfig.from_mapping({k: v for k, v in _mimu_params().items()
-                                                    if not k.startswith("accel_")}))
+                                                    if not k.startswith('accel_')}))
     r = []
     for k in range(g.t.size):
         for i in range(24):
@@ -234,29 +267,38 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
     r += gyro_only.flush()
     assert len(r) == len(out) and all(x.accel is None for x in r)
     for x, y in zip(r, out):
-        assert x.stamp == pytest.approx(y.stamp, abs=1e-12) and x.mode is y.mode and x.events == y.events
-        for name in ("fused_rate", "fused_covariance", "llr", "modified_parity"):
+        assert (
+            x.stamp == pytest.approx(y.stamp, abs=1e-12)
+            and x.mode is y.mode
+            and x.events == y.events
+        )
+        for name in ('fused_rate', 'fused_covariance', 'llr', 'modified_parity'):
             np.testing.assert_allclose(getattr(x, name), getattr(y, name), rtol=1e-9, atol=1e-12)
 
 
 def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
-    """35 rad/s on 1.3 cm lever arms, 1 m/s^2 bias on imu5_ax 35 s into the turns. With
-    the compensation: no false alarm, the bias isolated at once (with imu5's gyros, device
-    scope). Without (positions configured as 0): the motion-aware test takes the lever
-    arms for model error and loses the fault (sensitivity ~0.02); without it too, the same
-    turns give alarms on every device (inconsistent events)."""
-    fault = [Fault(12, "bias", 70.0, size=1.0 / ACC_SIG)]
+    """
+    35 rad/s on 1.3 cm lever arms, 1 m/s^2 bias on imu5_ax 35 s into the turns.
+
+    With the compensation: no false alarm, the bias isolated at once (with imu5's gyros, device
+    scope). Without (positions configured as 0): the motion-aware test takes the lever arms for
+    model error and loses the fault (sensitivity ~0.02); without it too, the same turns give alarms
+    on every device (inconsistent events).
+    """
+    fault = [Fault(12, 'bias', 70.0, size=1.0 / ACC_SIG)]
     g, a = _turning(faults=fault)
     pipe, out = _run(FdiConfig.from_mapping(_mimu_params()), g, a)
     acc_ev = [e for r in out for e in r.accel.events]
-    assert [e.sensor_name for e in acc_ev] == ["imu5_ax", "imu5_ay", "imu5_az"], acc_ev
-    assert all(e.kind == "accel" and e.device == "/imu_5/data" for e in acc_ev)
+    assert [e.sensor_name for e in acc_ev] == ['imu5_ax', 'imu5_ay', 'imu5_az'], acc_ev
+    assert all(e.kind == 'accel' and e.device == '/imu_5/data' for e in acc_ev)
     assert 70.0 <= acc_ev[0].stamp <= 72.0
     gyro_ev = [e for r in out for e in r.events]
-    assert sorted(e.sensor_name for e in gyro_ev) == ["imu5_gx", "imu5_gy", "imu5_gz"]
-    assert {e.stamp for e in gyro_ev} == {acc_ev[0].stamp} and all(e.kind == "gyro" for e in gyro_ev)
+    assert sorted(e.sensor_name for e in gyro_ev) == ['imu5_gx', 'imu5_gy', 'imu5_gz']
+    assert {e.stamp for e in gyro_ev} == {acc_ev[0].stamp} and all(
+        e.kind == 'gyro' for e in gyro_ev
+    )
     peak_before = max(float(np.max(r.accel.llr) / r.accel.threshold) for r in out
-                      if r.accel.mode.value == "monitoring" and r.stamp < 70.0)
+                      if r.accel.mode.value == 'monitoring' and r.stamp < 70.0)
     assert peak_before < 0.8  # the healthy turns before the fault (measured 0.24)
 
     pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
@@ -264,59 +306,76 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
     assert pipe0.accel_monitor.sensitivity < 0.1
     _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a)
     reasons = {str(e.reason) for r in out1 if r.stamp < 70.0 for e in r.accel.events}
-    assert "inconsistent" in reasons or "sprt" in reasons
+    assert 'inconsistent' in reasons or 'sprt' in reasons
 
 
 def _four(faults=(), gyro_faults=(), seed=6):
     axes = np.vstack(FOUR)
     traj = SmoothRandom(seed=seed, std=np.radians(30.0))
-    g = simulate(axes, 50.0, 50.0, traj, noise_std=GYRO_SIG, errors=None, seed=seed, t0=1.0, faults=gyro_faults)
+    g = simulate(
+        axes,
+        50.0,
+        50.0,
+        traj,
+        noise_std=GYRO_SIG,
+        errors=None,
+        seed=seed,
+        t0=1.0,
+        faults=gyro_faults,
+    )
     a = simulate_accel(axes, np.repeat(FOUR_POS, 3, axis=0), 50.0, 50.0, traj, noise_std=ACC_SIG,
                        errors=None, seed=seed, t0=1.0, faults=faults)
     return g, a
 
 
-@pytest.mark.parametrize("scope", ["device", "channel"])
+@pytest.mark.parametrize('scope', ['device', 'channel'])
 def test_accelerometer_fault_isolates_its_device_gyros_and_the_reverse(scope):
     cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, isolation_scope=scope))
     # 10 sigma on imu3's y accelerometer from 40 s
-    g, a = _four(faults=[Fault(7, "bias", 40.0, size=10.0)])
+    g, a = _four(faults=[Fault(7, 'bias', 40.0, size=10.0)])
     pipe, out = _run(cfg, g, a)
     acc = [e for r in out for e in r.accel.events]
     gyr = [e for r in out for e in r.events]
-    if scope == "channel":
-        assert [e.sensor_name for e in acc] == ["imu3_ay"] and gyr == []
+    if scope == 'channel':
+        assert [e.sensor_name for e in acc] == ['imu3_ay'] and gyr == []
     else:
-        assert [e.sensor_name for e in acc] == ["imu3_ay", "imu3_ax", "imu3_az"]
-        assert [e.sensor_name for e in gyr] == ["imu3_gx", "imu3_gy", "imu3_gz"]
-        assert {(e.stamp, e.onset_stamp, str(e.reason)) for e in gyr} == {(acc[0].stamp, acc[0].onset_stamp, "sprt")}
-        assert not pipe.monitor.active[6:9].any() and pipe.monitor.active[[0, 1, 2, 3, 4, 5, 9, 10, 11]].all()
+        assert [e.sensor_name for e in acc] == ['imu3_ay', 'imu3_ax', 'imu3_az']
+        assert [e.sensor_name for e in gyr] == ['imu3_gx', 'imu3_gy', 'imu3_gz']
+        assert {(e.stamp, e.onset_stamp, str(e.reason)) for e in gyr} == {
+            (acc[0].stamp, acc[0].onset_stamp, 'sprt')
+        }
+        assert (
+            not pipe.monitor.active[6:9].any()
+            and pipe.monitor.active[[0, 1, 2, 3, 4, 5, 9, 10, 11]].all()
+        )
     assert 40.0 <= acc[0].stamp <= 42.0
     # the reverse: a gyro fault takes imu2's accelerometers with it (device scope)
-    g, a = _four(gyro_faults=[Fault(4, "bias", 40.0, size=10.0)])
+    g, a = _four(gyro_faults=[Fault(4, 'bias', 40.0, size=10.0)])
     pipe, out = _run(cfg, g, a)
     acc = [e for r in out for e in r.accel.events]
     gyr = [e for r in out for e in r.events]
-    assert gyr[0].sensor_name == "imu2_gy" and 40.0 <= gyr[0].stamp <= 42.0
-    if scope == "device":
-        assert sorted(e.sensor_name for e in acc) == ["imu2_ax", "imu2_ay", "imu2_az"]
-        assert all(e.stamp == gyr[0].stamp and e.kind == "accel" for e in acc)
+    assert gyr[0].sensor_name == 'imu2_gy' and 40.0 <= gyr[0].stamp <= 42.0
+    if scope == 'device':
+        assert sorted(e.sensor_name for e in acc) == ['imu2_ax', 'imu2_ay', 'imu2_az']
+        assert all(e.stamp == gyr[0].stamp and e.kind == 'accel' for e in acc)
         # the accelerometers go on with w from the three IMUs left
-        assert out[-1].accel.processed and pipe.accel_monitor.mode.value == "monitoring"
+        assert out[-1].accel.processed and pipe.accel_monitor.mode.value == 'monitoring'
     else:
         assert acc == []
 
 
 def test_isolation_event_kind_defaults_to_gyro():
     fields = {f.name: f.default for f in dataclasses.fields(IsolationEvent)}
-    assert fields["kind"] == "gyro"
+    assert fields['kind'] == 'gyro'
 
 
 def test_no_fused_gyro_rate_holds_the_accelerometers_without_counting_them_missing():
-    """Every gyro saturated for 0.4 s (20 samples, under max_consecutive_invalid) in the
+    """
+    Every gyro saturated for 0.4 s (20 samples, under max_consecutive_invalid) in the
     middle of monitoring: no fused rate, so the accelerometer epochs are held (not
     processed, statistics kept); their samples count as valid (nothing missing, invalid
-    or timed out)."""
+    or timed out).
+    """
     g, a = _four()
     gm = g.measurements.copy()
     gm[(g.t >= 40.0) & (g.t < 40.4)] = 50.0  # rad/s, over the limit
@@ -338,79 +397,104 @@ def test_stored_calibration_covers_both_and_gyro_only_files_still_load(tmp_path)
     cfg = FdiConfig.from_mapping(_base())
     pipe, _ = _run(cfg, g, a)
     state = pipe.calibration_state()
-    assert state is not None and "accel" in state and state["accel"]["positions"][0] == FOUR_POS[0]
+    assert state is not None and 'accel' in state and state['accel']['positions'][0] == FOUR_POS[0]
     # one file, written and read by the store the node and replay use
-    store = CalibrationStore(str(tmp_path / "cal.yaml"), cfg.sample_rate)
+    store = CalibrationStore(str(tmp_path / 'cal.yaml'), cfg.sample_rate)
     store.save(store.snapshot(pipe, float(g.t[-1])))
     fresh = FdiPipeline(cfg)
     res = store.load_into(fresh)
     assert res.loaded, res.message
-    assert fresh.monitor.mode.value == "monitoring" and fresh.accel_monitor.mode.value == "monitoring"
+    assert (
+        fresh.monitor.mode.value == 'monitoring' and fresh.accel_monitor.mode.value == 'monitoring'
+    )
     fresh = FdiPipeline(cfg)
     fresh.load_calibration(state)
-    assert fresh.monitor.mode.value == "monitoring" and fresh.accel_monitor.mode.value == "monitoring"
+    assert (
+        fresh.monitor.mode.value == 'monitoring' and fresh.accel_monitor.mode.value == 'monitoring'
+    )
     np.testing.assert_allclose(fresh.accel_monitor.noise_std, pipe.accel_monitor.noise_std)
-    gyro_only = {k: v for k, v in state.items() if k != "accel"}
-    with pytest.raises(ValueError, match="no accelerometers"):
+    gyro_only = {k: v for k, v in state.items() if k != 'accel'}
+    with pytest.raises(ValueError, match='no accelerometers'):
         FdiPipeline(cfg).load_calibration(gyro_only)
-    moved = {**state, "accel": {**state["accel"], "positions": (np.array(FOUR_POS).repeat(3, 0) * 2).tolist()}}
-    with pytest.raises(ValueError, match="positions"):
+    moved = {
+        **state,
+        'accel': {**state['accel'], 'positions': (np.array(FOUR_POS).repeat(3, 0) * 2).tolist()},
+    }
+    with pytest.raises(ValueError, match='positions'):
         FdiPipeline(cfg).load_calibration(moved)
-    plain = FdiConfig.from_mapping({k: v for k, v in _base().items() if not k.startswith("accel_")})
+    plain = FdiConfig.from_mapping(
+        {k: v for k, v in _base().items() if not k.startswith('accel_')}
+    )
     p2 = FdiPipeline(plain)
     p2.load_calibration(gyro_only)  # the old (gyros-only) form, as before
-    assert p2.monitor.mode.value == "monitoring"
-    with pytest.raises(ValueError, match="holds accelerometers"):
+    assert p2.monitor.mode.value == 'monitoring'
+    with pytest.raises(ValueError, match='holds accelerometers'):
         FdiPipeline(plain).load_calibration(state)
 
 
 def test_at_rest_static_accelerometer_set_quiet_and_bias_isolated():
     """At rest (gravity only, 1 g along z): no alarm, and a 1 m/s^2 bias found."""
     axes = np.vstack(FOUR)
-    a = simulate_accel(axes, np.repeat(FOUR_POS, 3, axis=0), 60.0, 50.0, ConstantRate(), noise_std=ACC_SIG,
-                       seed=2, t0=1.0, faults=[Fault(1, "bias", 45.0, size=1.0 / ACC_SIG)])
+    a = simulate_accel(
+        axes,
+        np.repeat(FOUR_POS, 3, axis=0),
+        60.0,
+        50.0,
+        ConstantRate(),
+        noise_std=ACC_SIG,
+        seed=2,
+        t0=1.0,
+        faults=[Fault(1, 'bias', 45.0, size=1.0 / ACC_SIG)],
+    )
     np.testing.assert_allclose(a.specific_force[0], [0.0, 0.0, 9.80665])
     g = simulate(axes, 60.0, 50.0, ConstantRate(), noise_std=GYRO_SIG, errors=None, seed=2, t0=1.0)
     pipe, out = _run(FdiConfig.from_mapping(_base()), g, a)
     acc = [e for r in out for e in r.accel.events]
-    assert acc and acc[0].sensor_name == "imu1_ay" and 45.0 <= acc[0].stamp <= 47.0
+    assert acc and acc[0].sensor_name == 'imu1_ay' and 45.0 <= acc[0].stamp <= 47.0
 
 
 # ------------------------------------------------------------------ simulator, Monte Carlo
 def test_simulated_specific_force_follows_attitude_lever_arms_and_faults():
-    """Constant 1 rad/s about x from rest with z up: gravity in body axes turns by -w t
-    (exact rotation, 4 substeps: 1e-9 relative); an IMU at r sees the centripetal term
-    w x (w x r); a bias fault adds F sigma from its onset; the noise and errors streams do
-    not depend on the faults (same seed, same draws)."""
+    """
+    Constant 1 rad/s about x from rest with z up.
+
+    Gravity in body axes turns by -w t (exact rotation, 4 substeps: 1e-9 relative); an IMU at r
+    sees the centripetal term w x (w x r); a bias fault adds F sigma from its onset; the noise and
+    errors streams do not depend on the faults (same seed, same draws).
+    """
     axes = np.vstack(FOUR)
     pos = np.repeat(FOUR_POS, 3, axis=0)
     w = np.array([1.0, 0.0, 0.0])
-    kw = dict(trajectory=ConstantRate(w), noise_std=0.0, seed=5)
+    kw = {'trajectory': ConstantRate(w), 'noise_std': 0.0, 'seed': 5}
     a = simulate_accel(axes, pos, 3.0, 50.0, **kw)
     t = a.t
     expect = np.stack([np.zeros_like(t), -9.80665 * np.sin(t), -9.80665 * np.cos(t)], axis=1)
     np.testing.assert_allclose(a.gravity_body, expect, atol=1e-8)
     f = specific_force(-expect, np.broadcast_to(w, (t.size, 3)), np.zeros((t.size, 3)), pos)
-    np.testing.assert_allclose(a.measurements, np.einsum("nkj,kj->nk", f, axes), atol=1e-8)
-    b = simulate_accel(axes, pos, 3.0, 50.0, faults=[Fault(2, "bias", 1.0, size=5.0)],
-                       **{**kw, "noise_std": 0.1})
-    c = simulate_accel(axes, pos, 3.0, 50.0, **{**kw, "noise_std": 0.1})
+    np.testing.assert_allclose(a.measurements, np.einsum('nkj,kj->nk', f, axes), atol=1e-8)
+    b = simulate_accel(axes, pos, 3.0, 50.0, faults=[Fault(2, 'bias', 1.0, size=5.0)],
+                       **{**kw, 'noise_std': 0.1})
+    c = simulate_accel(axes, pos, 3.0, 50.0, **{**kw, 'noise_std': 0.1})
     d = b.measurements - c.measurements
     np.testing.assert_allclose(d[t >= 1.0, 2], 0.5, atol=1e-12)
     assert np.all(d[t < 1.0] == 0) and np.all(np.delete(d, 2, axis=1) == 0)
 
 
 def test_accelerometer_monte_carlo_curves():
-    """F/N curves on the accelerometers' geometries, small size: no isolation at F/N 0
-    (a false alarm within 200 runs x 15 s at a 3-year target is ~1e-5), ~all correct at
-    F/N 10 (the Monte Carlo of the gyros gives 100 % there), delays above Lorden's bound."""
+    """
+    F/N curves on the accelerometers' geometries, small size.
+
+    No isolation at F/N 0 (a false alarm within 200 runs x 15 s at a 3-year target is ~1e-5), ~all
+    correct at F/N 10 (the Monte Carlo of the gyros gives 100 % there), delays above Lorden's
+    bound.
+    """
     from redundant_imu_fdi.mc import montecarlo as mc
 
-    for name, m in (("three_imus", 9), ("mimu4444", 24)):
+    for name, m in (('three_imus', 9), ('mimu4444', 24)):
         pr = mc.accel_protocol(name, chunk=100)
         assert pr.geometry().m == m
-        st = mc.run_study(["advanced"], [0.0, 10.0], runs=200, seed=2, protocol=pr)
-        p0, p10 = st.point("advanced", 0.0), st.point("advanced", 10.0)
+        st = mc.run_study(['advanced'], [0.0, 10.0], runs=200, seed=2, protocol=pr)
+        p0, p10 = st.point('advanced', 0.0), st.point('advanced', 10.0)
         assert p0.false_pct == 0.0 and p0.correct_pct == 0.0
         assert p10.correct_pct >= 98.0 and p10.false_pct <= 1.0
         assert p10.delay_mean_s >= p10.lorden_bound_s

@@ -334,9 +334,11 @@ def test_aggregator_puts_device_statuses_in_devices(device):
 def test_aggregator_groups_the_accel_set_once():
     """With accelerometers (issue 10) the node adds "<node name>: accel set"."""
     analyzers = _analyzers()
-    name = f"{PREFIX}: accel set"
-    assert [p for p, a in analyzers.items() if matches(a, name)] == ["/Redundant IMU FDI/Accelerometer set"]
-    assert not any(matches(a, "other_fdi: accel set") for a in analyzers.values())
+    name = f'{PREFIX}: accel set'
+    assert [p for p, a in analyzers.items() if matches(a, name)] == [
+        '/Redundant IMU FDI/Accelerometer set'
+    ]
+    assert not any(matches(a, 'other_fdi: accel set') for a in analyzers.values())
 
 
 def test_aggregator_leaves_other_nodes_statuses_alone():

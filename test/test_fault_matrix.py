@@ -1,5 +1,7 @@
-"""Fault and bad-input matrix (issue 5): every row has a documented outcome, and none
-may crash, hang or isolate a healthy gyro.
+"""
+Fault and bad-input matrix (issue 5).
+
+Every row has a documented outcome, and none may crash, hang or isolate a healthy gyro.
 
 Monitor rows run 20-30 s of monitoring of simulated Table 2 motion at 50 Hz after the
 node's default calibration (30 s), with the node's other defaults too (B from a 3-year
@@ -11,15 +13,14 @@ configuration rows through FdiConfig.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import fields
+import math
 
 import numpy as np
 import pytest
-
 from redundant_imu_fdi.bench.runs import make_monitor, run_monitor
 from redundant_imu_fdi.config import ConfigError, FdiConfig
-from redundant_imu_fdi.sim import Fault, SmoothRandom, Table2, simulate
+from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom, Table2
 
 RATE = 50.0
 CAL = FdiConfig.defaults().calibration_time  # s, the node default (30 s)
@@ -28,8 +29,11 @@ SENSORS = range(6)
 
 
 def _sim(duration: float, faults=(), seed: int = 7, errors=None, trajectory=None):
-    """Fault rows use ideal sensors (errors=None) so that each row tests its fault; the
-    uncertain factors have their own nominal rows below and the soak (test_soak.py)."""
+    """
+    Fault rows use ideal sensors (errors=None) so that each row tests its fault.
+
+    The uncertain factors have their own nominal rows below and the soak (test_soak.py).
+    """
     return simulate(_geometry(), duration, RATE, trajectory or Table2(), faults=faults,
                     seed=seed, errors=errors)
 
@@ -40,7 +44,7 @@ def _geometry():
 
 #: the paper's tactical gyros with their noise configured (1 deg/h, as the simulator makes
 #: them); the defaults otherwise, noise learning included (issue 9 item 4)
-TACTICAL = FdiConfig.from_mapping({"noise_std": [4.8481e-6]})
+TACTICAL = FdiConfig.from_mapping({'noise_std': [4.8481e-6]})
 
 
 def _run(sim, config: FdiConfig | None = None):
@@ -53,20 +57,20 @@ def _run(sim, config: FdiConfig | None = None):
 # the design fault (F/N = 6) once it has developed, so isolation within the window is
 # the promised outcome; the window only bounds the run, it is not a timing assertion.
 DETECTED = {
-    "bias": (10.0, 0.01, 5.0),
-    "ramp": (1.0, 0.01, 12.0),  # 1 sigma/s: 6 sigma after 6 s
-    "stuck": (0.0, 0.01, 5.0),  # frozen at its value at onset; the body keeps turning
-    "noise": (10.0, 0.01, 5.0),  # std x10 on one gyro
-    "scale": (1e-3, 0.01, 5.0),  # 1000 ppm of ~10 deg/s = ~36 deg/h = ~36 sigma
-    "spikes": (40.0, 0.05, 10.0),  # +-40 sigma on 5 % of the samples
+    'bias': (10.0, 0.01, 5.0),
+    'ramp': (1.0, 0.01, 12.0),  # 1 sigma/s: 6 sigma after 6 s
+    'stuck': (0.0, 0.01, 5.0),  # frozen at its value at onset; the body keeps turning
+    'noise': (10.0, 0.01, 5.0),  # std x10 on one gyro
+    'scale': (1e-3, 0.01, 5.0),  # 1000 ppm of ~10 deg/s = ~36 deg/h = ~36 sigma
+    'spikes': (40.0, 0.05, 10.0),  # +-40 sigma on 5 % of the samples
 }
 
 
-MOTION_FAULTS = ("scale", "stuck")
+MOTION_FAULTS = ('scale', 'stuck')
 
 
-@pytest.mark.parametrize("sensor", SENSORS)
-@pytest.mark.parametrize("kind", sorted(DETECTED))
+@pytest.mark.parametrize('sensor', SENSORS)
+@pytest.mark.parametrize('kind', sorted(DETECTED))
 def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int) -> None:
     size, prob, window = DETECTED[kind]
     fault = Fault(sensor, kind, ONSET, size=size, probability=prob)
@@ -77,23 +81,26 @@ def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int) -> None:
     run = _run(_sim(ONSET + 15.0, [fault], seed=100 + sensor, trajectory=traj))
     assert [e.sensor_index for e in run.events] == [sensor], run.events
     ev = run.events[0]
-    assert ev.reason == "sprt"
+    assert ev.reason == 'sprt'
     assert ONSET <= ev.stamp <= ONSET + window
     assert ev.llr >= ev.threshold > 0
     # Page's change-time estimate: the last zero of that CUSUM, before the alarm; it may
     # precede the onset by noise-driven excursions (a few seconds at most at this design).
     assert ONSET - 5.0 <= ev.onset_stamp <= ev.stamp
-    assert len(ev.active_sensors) == 5 and f"gyro_{sensor + 1}" not in ev.active_sensors
-    assert ev.capability.value == "isolation"  # 5 dodecahedron gyros still isolate
+    assert len(ev.active_sensors) == 5 and f'gyro_{sensor + 1}' not in ev.active_sensors
+    assert ev.capability.value == 'isolation'  # 5 dodecahedron gyros still isolate
     assert np.all(np.isfinite(run.fused_error[-10:]))
 
 
-@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize('sensor', SENSORS)
 def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: int) -> None:
-    """0.005 sigma/s for 15 s is 0.075 sigma at the end: far below the design fault.
-    Outcome: no isolation, and the fused rate moves only by the drift's own LS share."""
+    """
+    0.005 sigma/s for 15 s is 0.075 sigma at the end: far below the design fault.
+
+    Outcome: no isolation, and the fused rate moves only by the drift's own LS share.
+    """
     rate = 0.005
-    fault = Fault(sensor, "ramp", ONSET, size=rate)
+    fault = Fault(sensor, 'ramp', ONSET, size=rate)
     faulty = _sim(ONSET + 15.0, [fault], seed=200 + sensor)
     nominal = _sim(ONSET + 15.0, [], seed=200 + sensor)  # same seed: differs by the fault only
     run_f, run_n = _run(faulty), _run(nominal)
@@ -107,160 +114,171 @@ def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: 
 
 
 # ---------------------------------------------------------------- sequences
-@pytest.mark.parametrize("first,second", [(0, 3), (2, 5), (4, 1)])
+@pytest.mark.parametrize('first,second', [(0, 3), (2, 5), (4, 1)])
 def test_second_fault_after_first_isolation_is_isolated(first: int, second: int) -> None:
-    faults = [Fault(first, "bias", ONSET, size=10.0), Fault(second, "bias", ONSET + 10.0, size=10.0)]
+    faults = [
+        Fault(first, 'bias', ONSET, size=10.0),
+        Fault(second, 'bias', ONSET + 10.0, size=10.0),
+    ]
     run = _run(_sim(ONSET + 20.0, faults, seed=300 + first))
-    assert [(e.sensor_index, e.reason) for e in run.events] == [(first, "sprt"), (second, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in run.events] == [(first, 'sprt'), (second, 'sprt')]
     assert run.events[1].stamp >= ONSET + 10.0
     assert len(run.events[1].active_sensors) == 4
     # 4 gyros left: detection only (rank-1 parity)
-    assert run.events[1].capability.value == "detection_only"
+    assert run.events[1].capability.value == 'detection_only'
 
 
-@pytest.mark.parametrize("sensors", [(0, 3, 5), (1, 2, 4)])
+@pytest.mark.parametrize('sensors', [(0, 3, 5), (1, 2, 4)])
 def test_third_fault_is_detected_not_isolable(sensors: tuple[int, int, int]) -> None:
     a, b, c = sensors
-    faults = [Fault(a, "bias", ONSET, size=10.0), Fault(b, "bias", ONSET + 10.0, size=10.0),
-              Fault(c, "bias", ONSET + 20.0, size=10.0)]
+    faults = [Fault(a, 'bias', ONSET, size=10.0), Fault(b, 'bias', ONSET + 10.0, size=10.0),
+              Fault(c, 'bias', ONSET + 20.0, size=10.0)]
     run = _run(_sim(ONSET + 30.0, faults, seed=400 + a))
     got = [(e.sensor_index, e.reason) for e in run.events]
-    assert got[:2] == [(a, "sprt"), (b, "sprt")]
+    assert got[:2] == [(a, 'sprt'), (b, 'sprt')]
     third = run.events[2:]
-    assert third, "the third fault was not reported"
+    assert third, 'the third fault was not reported'
     # outcome: reported as a detection with no sensor named, never a guess at a sensor
-    assert all(e.reason == "detected_not_isolable" and e.sensor_index == -1 for e in third)
+    assert all(e.reason == 'detected_not_isolable' and e.sensor_index == -1 for e in third)
     assert len(third) == 1  # one event per fault (latched), not one per re-crossing
     assert third[0].stamp >= ONSET + 20.0
-    assert run.modes[-1][1].value == "detection_only"
+    assert run.modes[-1][1].value == 'detection_only'
 
 
-@pytest.mark.parametrize("sensor", [0, 3, 5])
+@pytest.mark.parametrize('sensor', [0, 3, 5])
 def test_fault_during_calibration_absorbed_without_wrong_isolation(sensor: int) -> None:
-    """A 10 sigma bias from t = 1 s, during the calibration (CAL s). Assumption (a) of eq.
-    (21) (no fault at the start) is broken, so the outcome is whatever the KF made of
-    the step when it froze X and b at the end of calibration: mostly taken for the
-    sensor's fixed bias, the rest left in the modified parity (observed: the faulty gyro
-    is isolated right after calibration for some sensors, not at all for others). What
-    is promised, and asserted: no healthy gyro is ever isolated, and an isolation, if
-    any, names the faulty gyro and comes after calibration."""
-    fault = Fault(sensor, "bias", 1.0, size=10.0)
+    """
+    A 10 sigma bias from t = 1 s, during the calibration (CAL s).
+
+    Assumption (a) of eq. (21) (no fault at the start) is broken, so the outcome is whatever the KF
+    made of the step when it froze X and b at the end of calibration: mostly taken for the sensor's
+    fixed bias, the rest left in the modified parity (observed: the faulty gyro is isolated right
+    after calibration for some sensors, not at all for others). What is promised, and asserted: no
+    healthy gyro is ever isolated, and an isolation, if any, names the faulty gyro and comes after
+    calibration.
+    """
+    fault = Fault(sensor, 'bias', 1.0, size=10.0)
     run = _run(_sim(CAL + 30.0, [fault], seed=500 + sensor))
     assert [e.sensor_index for e in run.events] in ([], [sensor])
-    assert all(e.reason == "sprt" and e.stamp >= CAL for e in run.events)
-    assert run.modes[0][1].value == "calibrating" and run.modes[1][1].value == "monitoring"
+    assert all(e.reason == 'sprt' and e.stamp >= CAL for e in run.events)
+    assert run.modes[0][1].value == 'calibrating' and run.modes[1][1].value == 'monitoring'
 
 
-@pytest.mark.parametrize("trajectory", ["table2", "random"])
-@pytest.mark.parametrize("seed", [101, 102, 104])
+@pytest.mark.parametrize('trajectory', ['table2', 'random'])
+@pytest.mark.parametrize('seed', [101, 102, 104])
 def test_nominal_run_with_uncertain_factors_has_no_isolation(seed: int, trajectory: str) -> None:
-    """Table 1 misalignment, scale factor and bias, 30 s after calibration: the modified
-    parity (21) must keep every LLR below B (Fig. 7); at the 3-year design a crossing in
-    30 s has probability ~3e-7, so one is a compensation defect."""
-    traj = Table2() if trajectory == "table2" else SmoothRandom(seed=seed)
-    run = _run(_sim(CAL + 30.0, [], seed=seed, errors="table1", trajectory=traj))
+    """
+    Table 1 misalignment, scale factor and bias, 30 s after calibration.
+
+    The modified parity (21) must keep every LLR below B (Fig. 7); at the 3-year design a crossing
+    in 30 s has probability ~3e-7, so one is a compensation defect.
+    """
+    traj = Table2() if trajectory == 'table2' else SmoothRandom(seed=seed)
+    run = _run(_sim(CAL + 30.0, [], seed=seed, errors='table1', trajectory=traj))
     assert run.events == []
-    assert [m.value for _, m in run.modes] == ["calibrating", "monitoring"]
+    assert [m.value for _, m in run.modes] == ['calibrating', 'monitoring']
     assert math.isclose(run.modes[1][0], CAL, abs_tol=2.0 / RATE)
     assert run.max_llr_fraction < 1.0
 
 
 # ---------------------------------------------------------------- configuration
 BAD_PARAMETERS = [
-    ("sensor_names", ["a", "a", "b", "c", "d", "e"]),
-    ("sensor_names", "gyro_1"),
-    ("sensor_topics", ["/g"] * 6),
-    ("sensor_types", ["imu"] * 5),
-    ("sensor_types", "quaternion"),
-    ("sensor_fields", "w"),
-    ("sensor_axes", [1.0, 0.0, 0.0] * 6),  # rank 1
-    ("sensor_axes", [2.0, 0.0, 0.0] * 6),  # not unit
-    ("sensor_axes", [1.0, 0.0] * 6),  # not 3 per sensor
-    ("noise_std", -1e-6),
-    ("noise_std", float("nan")),
-    ("noise_std", [1e-6] * 5),
-    ("sample_rate", 0.0),
-    ("sample_rate", float("inf")),
-    ("sample_rate", "fast"),
-    ("body_frame_id", 3),
-    ("autostart", "yes"),
-    ("method", "kalman"),
-    ("compensation", "full"),
-    ("calibration_time", -1.0),
-    ("design_fault_ratio", 1.0),  # a1 / sigma_p < 1.596: CUSUM drifts up with no fault
-    ("design_fault_ratio", 0.0),
-    ("false_alarm_mtbf", 0.0),
-    ("threshold", -1.0),
-    ("threshold_method", "siegmund"),
-    ("warn_fraction", 1.5),
-    ("warn_fraction", 0.0),
-    ("sensor_timeout", 0.0),
-    ("max_consecutive_invalid", 0),
-    ("max_consecutive_invalid", 2.5),
-    ("saturation_limit", -1.0),
-    ("sync_tolerance", 1.0),
-    ("sync_wait", -0.1),
-    ("time_jump_threshold", 0.0),
-    ("health_decimation", 0),
-    ("diagnostics_period", 0.0),
-    ("stale_timeout", -1.0),
-    ("event_log", 5),
-    ("persist_isolations", 1),
-    ("input_qos", "best_effort"),
-    ("kf_tau", 0.0),
-    ("kf_x_std", -1.0),
-    ("kf_bias_std", 0.0),
-    ("kf_bias_walk", -1.0),
-    ("px4_rate_threshold", 0.0),
-    ("px4_angle_threshold", -1.0),
-    ("glt_persistence", 0),
-    ("misalignment_std", -1e-4),
-    ("scale_factor_std", float("nan")),
-    ("bias_std", -1e-6),
-    ("quantization", -1e-3),
-    ("tracking_time", -1.0),
-    ("motion_model", "yes"),
-    ("fast_io", "true"),  # a string, not a bool
-    ("device_names", ["imu_a"]),  # 1 name for 6 devices (topics)
-    ("isolation_scope", "imu"),
-    ("cascade_window", float("nan")),
-    ("calibration_file", 5),
-    ("calibration_max_age", -1.0),
+    ('sensor_names', ['a', 'a', 'b', 'c', 'd', 'e']),
+    ('sensor_names', 'gyro_1'),
+    ('sensor_topics', ['/g'] * 6),
+    ('sensor_types', ['imu'] * 5),
+    ('sensor_types', 'quaternion'),
+    ('sensor_fields', 'w'),
+    ('sensor_axes', [1.0, 0.0, 0.0] * 6),  # rank 1
+    ('sensor_axes', [2.0, 0.0, 0.0] * 6),  # not unit
+    ('sensor_axes', [1.0, 0.0] * 6),  # not 3 per sensor
+    ('noise_std', -1e-6),
+    ('noise_std', float('nan')),
+    ('noise_std', [1e-6] * 5),
+    ('sample_rate', 0.0),
+    ('sample_rate', float('inf')),
+    ('sample_rate', 'fast'),
+    ('body_frame_id', 3),
+    ('autostart', 'yes'),
+    ('method', 'kalman'),
+    ('compensation', 'full'),
+    ('calibration_time', -1.0),
+    ('design_fault_ratio', 1.0),  # a1 / sigma_p < 1.596: CUSUM drifts up with no fault
+    ('design_fault_ratio', 0.0),
+    ('false_alarm_mtbf', 0.0),
+    ('threshold', -1.0),
+    ('threshold_method', 'siegmund'),
+    ('warn_fraction', 1.5),
+    ('warn_fraction', 0.0),
+    ('sensor_timeout', 0.0),
+    ('max_consecutive_invalid', 0),
+    ('max_consecutive_invalid', 2.5),
+    ('saturation_limit', -1.0),
+    ('sync_tolerance', 1.0),
+    ('sync_wait', -0.1),
+    ('time_jump_threshold', 0.0),
+    ('health_decimation', 0),
+    ('diagnostics_period', 0.0),
+    ('stale_timeout', -1.0),
+    ('event_log', 5),
+    ('persist_isolations', 1),
+    ('input_qos', 'best_effort'),
+    ('kf_tau', 0.0),
+    ('kf_x_std', -1.0),
+    ('kf_bias_std', 0.0),
+    ('kf_bias_walk', -1.0),
+    ('px4_rate_threshold', 0.0),
+    ('px4_angle_threshold', -1.0),
+    ('glt_persistence', 0),
+    ('misalignment_std', -1e-4),
+    ('scale_factor_std', float('nan')),
+    ('bias_std', -1e-6),
+    ('quantization', -1e-3),
+    ('tracking_time', -1.0),
+    ('motion_model', 'yes'),
+    ('fast_io', 'true'),  # a string, not a bool
+    ('device_names', ['imu_a']),  # 1 name for 6 devices (topics)
+    ('isolation_scope', 'imu'),
+    ('cascade_window', float('nan')),
+    ('calibration_file', 5),
+    ('calibration_max_age', -1.0),
     # accelerometers (issue 10): alone, with no accel_names, a list of another count
-    ("accel_names", ["a1", "a2"]),  # fewer than 4
-    ("accel_names", ["gyro_1", "a2", "a3", "a4"]),  # a gyro's name
-    ("accel_topics", ["/a"]),
-    ("accel_types", ["imu", "imu"]),
-    ("accel_fields", ["x", "y"]),
-    ("accel_axes", [1.0, 0.0, 0.0]),
-    ("accel_positions", [0.0, 0.0, 0.0]),
-    ("accel_noise_std", [0.1, 0.1]),
-    ("accel_quantization", [0.1, 0.1]),
-    ("accel_saturation_limit", -1.0),
-    ("no_such_parameter", 1.0),
-    ("sampel_rate", 100.0),  # a typo: refused, not silently ignored (issue 11)
+    ('accel_names', ['a1', 'a2']),  # fewer than 4
+    ('accel_names', ['gyro_1', 'a2', 'a3', 'a4']),  # a gyro's name
+    ('accel_topics', ['/a']),
+    ('accel_types', ['imu', 'imu']),
+    ('accel_fields', ['x', 'y']),
+    ('accel_axes', [1.0, 0.0, 0.0]),
+    ('accel_positions', [0.0, 0.0, 0.0]),
+    ('accel_noise_std', [0.1, 0.1]),
+    ('accel_quantization', [0.1, 0.1]),
+    ('accel_saturation_limit', -1.0),
+    ('no_such_parameter', 1.0),
+    ('sampel_rate', 100.0),  # a typo: refused, not silently ignored (issue 11)
     # ranges (issue 11): beyond them the node misbehaves
-    ("sync_wait", 1e9),  # the fused rate stalls at the first dropout
-    ("sync_wait", 0.6),  # longer than sensor_timeout (0.5 s)
-    ("diagnostics_period", 1e-6),  # 2,200 arrays/s
-    ("diagnostics_period", 1e4),
-    ("sensor_timeout", 1e3),
-    ("sensor_timeout", 0.01),  # under two periods at 50 Hz
-    ("stale_timeout", 1e-4),
-    ("stale_timeout", 1e4),
-    ("time_jump_threshold", 1e9),  # a real jump back never recognised
-    ("time_jump_threshold", 0.05),  # under sync_wait (0.1 s)
-    ("health_decimation", 10**9),
-    ("calibration_time", 1e9),
-    ("false_alarm_mtbf", 1e300),  # beyond what the ARL design resolves
-    ("false_alarm_mtbf", 0.1),
-    ("design_fault_ratio", 1e6),
-    ("sample_rate", 1e6),
-    ("sample_rate", 0.1),
+    ('sync_wait', 1e9),  # the fused rate stalls at the first dropout
+    ('sync_wait', 0.6),  # longer than sensor_timeout (0.5 s)
+    ('diagnostics_period', 1e-6),  # 2,200 arrays/s
+    ('diagnostics_period', 1e4),
+    ('sensor_timeout', 1e3),
+    ('sensor_timeout', 0.01),  # under two periods at 50 Hz
+    ('stale_timeout', 1e-4),
+    ('stale_timeout', 1e4),
+    ('time_jump_threshold', 1e9),  # a real jump back never recognised
+    ('time_jump_threshold', 0.05),  # under sync_wait (0.1 s)
+    ('health_decimation', 10**9),
+    ('calibration_time', 1e9),
+    ('false_alarm_mtbf', 1e300),  # beyond what the ARL design resolves
+    ('false_alarm_mtbf', 0.1),
+    ('design_fault_ratio', 1e6),
+    ('sample_rate', 1e6),
+    ('sample_rate', 0.1),
 ]
 
 
-@pytest.mark.parametrize("name,value", BAD_PARAMETERS, ids=[f"{n}={v!r}"[:40] for n, v in BAD_PARAMETERS])
+@pytest.mark.parametrize(
+    'name,value', BAD_PARAMETERS, ids=[f'{n}={v!r}'[:40] for n, v in BAD_PARAMETERS]
+)
 def test_invalid_parameter_rejected_naming_it(name: str, value) -> None:
     with pytest.raises(ConfigError) as info:
         FdiConfig.from_mapping({name: value})
@@ -271,49 +289,58 @@ def test_invalid_parameter_rejected_naming_it(name: str, value) -> None:
 #: The edges of every range of issue 11: accepted. Third item: the other parameters the
 #: edge needs (sync_wait <= sensor_timeout <= ...; the defaults otherwise).
 EDGES = [
-    ("sync_wait", 0.0, {}), ("sync_wait", 1.0, {"sensor_timeout": 3.0}),
-    ("diagnostics_period", 0.05, {}), ("diagnostics_period", 60.0, {}),
-    ("sensor_timeout", 0.04, {"sync_wait": 0.04}), ("sensor_timeout", 10.0, {}),
-    ("stale_timeout", 0.1, {}), ("stale_timeout", 60.0, {}),
-    ("time_jump_threshold", 0.1, {}), ("time_jump_threshold", 60.0, {}),
-    ("health_decimation", 3000, {}), ("calibration_time", 3600.0, {}),
-    ("false_alarm_mtbf", 1.0, {}), ("false_alarm_mtbf", 3.3e10, {}), ("design_fault_ratio", 100.0, {}),
-    ("sample_rate", 1.0, {"sensor_timeout": 2.0, "time_jump_threshold": 2.0}), ("sample_rate", 10_000.0, {}),
+    ('sync_wait', 0.0, {}),
+    ('sync_wait', 1.0, {'sensor_timeout': 3.0}),
+    ('diagnostics_period', 0.05, {}),
+    ('diagnostics_period', 60.0, {}),
+    ('sensor_timeout', 0.04, {'sync_wait': 0.04}),
+    ('sensor_timeout', 10.0, {}),
+    ('stale_timeout', 0.1, {}),
+    ('stale_timeout', 60.0, {}),
+    ('time_jump_threshold', 0.1, {}),
+    ('time_jump_threshold', 60.0, {}),
+    ('health_decimation', 3000, {}),
+    ('calibration_time', 3600.0, {}),
+    ('false_alarm_mtbf', 1.0, {}),
+    ('false_alarm_mtbf', 3.3e10, {}),
+    ('design_fault_ratio', 100.0, {}),
+    ('sample_rate', 1.0, {'sensor_timeout': 2.0, 'time_jump_threshold': 2.0}),
+    ('sample_rate', 10_000.0, {}),
 ]
 
 
-@pytest.mark.parametrize("name,value,others", EDGES, ids=[f"{n}={v!r}" for n, v, _ in EDGES])
+@pytest.mark.parametrize('name,value,others', EDGES, ids=[f'{n}={v!r}' for n, v, _ in EDGES])
 def test_range_edges_accepted(name: str, value, others: dict) -> None:
     assert getattr(FdiConfig.from_mapping({**others, name: value}), name) == value
 
 
-@pytest.mark.parametrize("name,value", [("sync_wait", 1e9), ("diagnostics_period", 1e-6)])
+@pytest.mark.parametrize('name,value', [('sync_wait', 1e9), ('diagnostics_period', 1e-6)])
 def test_range_refusal_gives_the_range(name: str, value) -> None:
-    with pytest.raises(ConfigError, match=r"must be in \[[0-9.e+-]+, [0-9.e+-]+\] s, got"):
+    with pytest.raises(ConfigError, match=r'must be in \[[0-9.e+-]+, [0-9.e+-]+\] s, got'):
         FdiConfig.from_mapping({name: value})
 
 
 # A parameter file as the node reads it (rcl): YAML 1.2 numbers are doubles in both.
 YAML_ROWS = [
-    ("noise_std: 1e-6", "noise_std", (1e-6,) * 6),
-    ("false_alarm_mtbf: 1.0e9", "false_alarm_mtbf", 1e9),
-    ("sample_rate: 0x64", "sample_rate", 100.0),  # strtol base 0, as rcl
-    ("persist_isolations: y", "persist_isolations", True),  # an rcl bool word
-    ("body_frame_id: 1_000", "body_frame_id", "1_000"),  # a string for rcl, 1000 for YAML 1.1
+    ('noise_std: 1e-6', 'noise_std', (1e-6,) * 6),
+    ('false_alarm_mtbf: 1.0e9', 'false_alarm_mtbf', 1e9),
+    ('sample_rate: 0x64', 'sample_rate', 100.0),  # strtol base 0, as rcl
+    ('persist_isolations: y', 'persist_isolations', True),  # an rcl bool word
+    ('body_frame_id: 1_000', 'body_frame_id', '1_000'),  # a string for rcl, 1000 for YAML 1.1
 ]
 
 
-@pytest.mark.parametrize("line,name,value", YAML_ROWS, ids=[r[0] for r in YAML_ROWS])
+@pytest.mark.parametrize('line,name,value', YAML_ROWS, ids=[r[0] for r in YAML_ROWS])
 def test_parameter_file_read_as_ros_reads_it(tmp_path, line: str, name: str, value) -> None:
-    f = tmp_path / "p.yaml"
-    f.write_text(f"/**:\n  ros__parameters:\n    {line}\n")
+    f = tmp_path / 'p.yaml'
+    f.write_text(f'/**:\n  ros__parameters:\n    {line}\n')
     assert getattr(FdiConfig.from_yaml(f), name) == value
 
 
 def test_every_parameter_has_an_invalid_row() -> None:
     covered = {n for n, _ in BAD_PARAMETERS}
     missing = {f.name for f in fields(FdiConfig)} - covered
-    assert not missing, f"no invalid-value row for {sorted(missing)}"
+    assert not missing, f'no invalid-value row for {sorted(missing)}'
 
 
 # ---------------------------------------------------------------- data rows (FdiPipeline)
@@ -350,7 +377,7 @@ def _feed(pipe, samples):
     results = []
     for i, s, v in samples:
         results.extend(pipe.push(i, s, v))
-    if hasattr(pipe, "flush"):
+    if hasattr(pipe, 'flush'):
         results.extend(pipe.flush())
     return results
 
@@ -361,22 +388,29 @@ def _events(results):
 
 def _rejects(pipe, reason: str) -> np.ndarray:
     """Per-sensor reject count for a reason (SampleSetAssembler.rejected_by_reason)."""
-    src = getattr(pipe, "rejected_by_reason", None)
+    src = getattr(pipe, 'rejected_by_reason', None)
     if src is None:
         src = pipe.assembler.rejected_by_reason
     return np.asarray(src.get(reason, np.zeros(6)))
 
 
-@pytest.mark.parametrize("sensor", [0, 4])
+@pytest.mark.parametrize('sensor', [0, 4])
 def test_nan_and_inf_values_rejected_and_counted(sensor: int) -> None:
     stamps, values = _stream()
-    bad = {150: math.nan, 160: math.inf, 170: -math.inf, 200: math.nan, 230: math.inf, 260: -math.inf}
+    bad = {
+        150: math.nan,
+        160: math.inf,
+        170: -math.inf,
+        200: math.nan,
+        230: math.inf,
+        260: -math.inf,
+    }
     for k, v in bad.items():
         values[k, sensor] = v
     pipe = _pipeline()
     res = _feed(pipe, _samples(stamps, values))
     assert _events(res) == []
-    assert _rejects(pipe, "non_finite")[sensor] == len(bad)
+    assert _rejects(pipe, 'non_finite')[sensor] == len(bad)
     assert len(res) == DATA_N  # every set still comes out, without the bad sample
     assert pipe.incomplete_sets == 0  # the sample came: counted as rejected, not as lost
     for k in bad:
@@ -392,7 +426,7 @@ def test_zero_stamps_rejected_and_counted() -> None:
     pipe = _pipeline()
     res = _feed(pipe, _samples(stamps, values))
     assert _events(res) == []
-    assert _rejects(pipe, "zero_stamp")[2] == 3
+    assert _rejects(pipe, 'zero_stamp')[2] == 3
     assert not any(r.stamp == 0.0 for r in res)
 
 
@@ -408,22 +442,31 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
     pipe = _pipeline()
     res = _feed(pipe, samples)
     assert _events(res) == []
-    assert _rejects(pipe, "duplicate")[1] == 1
+    assert _rejects(pipe, 'duplicate')[1] == 1
     # the re-sent sample is 0.2 s old, more than the sync window (sync_wait 0.1 s) behind
     # the other gyros: since issue 11 that is "clock" (off the consensus), held and
     # dropped at gyro_5's next sample; within the window it would be out_of_order / late
-    assert _rejects(pipe, "out_of_order")[4] + _rejects(pipe, "late")[4] + _rejects(pipe, "clock")[4] == 1
+    assert (
+        _rejects(pipe, 'out_of_order')[4] + _rejects(pipe, 'late')[4] + _rejects(pipe, 'clock')[4]
+        == 1
+    )
     assert len(res) == DATA_N and all(r.present.all() for r in res)
 
 
 def test_lost_samples_and_sets_are_counted_never_silent() -> None:
-    """Issue 11: gyro_4 loses sets 150-159 (10 samples), then every gyro loses sets
-    250-254 (a stall that overflowed every input queue). Outcome: 10 incomplete sets and
-    5 missing sets counted, every other set comes out complete, no isolation (0.1 s and
-    0.2 s are under sensor_timeout)."""
+    """
+    Issue 11.
+
+    gyro_4 loses sets 150-159 (10 samples), then every gyro loses sets 250-254 (a stall that
+    overflowed every input queue). Outcome: 10 incomplete sets and 5 missing sets counted, every
+    other set comes out complete, no isolation (0.1 s and 0.2 s are under sensor_timeout).
+    """
     stamps, values = _stream()
     pipe = _pipeline()
-    res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: (i == 3 and 150 <= k < 160) or 250 <= k < 255))
+    res = _feed(
+        pipe,
+        _samples(stamps, values, skip=lambda k, i: (i == 3 and 150 <= k < 160) or 250 <= k < 255),
+    )
     assert _events(res) == []
     assert (pipe.incomplete_sets, pipe.missing_sets) == (10, 5)
     assert len(res) == DATA_N - 5
@@ -431,8 +474,12 @@ def test_lost_samples_and_sets_are_counted_never_silent() -> None:
 
 
 def test_stamps_jittered_by_half_a_period_still_assemble() -> None:
-    """Each stamp off by up to +-1/4 period: a set spans at most half a period, the
-    sync_tolerance (0.5 of the period), so every set is assembled complete."""
+    """
+    Each stamp off by up to +-1/4 period.
+
+    A set spans at most half a period, the sync_tolerance (0.5 of the period), so every set is
+    assembled complete.
+    """
     stamps, values = _stream()
     stamps = stamps + np.random.default_rng(9).uniform(-0.25, 0.25, stamps.shape) / DATA_RATE
     pipe = _pipeline()
@@ -442,8 +489,11 @@ def test_stamps_jittered_by_half_a_period_still_assemble() -> None:
 
 
 def test_gyro_starting_late_joins_without_isolation() -> None:
-    """gyro_4 starts 0.4 s late (less than sensor_timeout, during calibration): the sets
-    before come out with 5 gyros, then it joins; no isolation."""
+    """
+    gyro_4 starts 0.4 s late (less than sensor_timeout, during calibration).
+
+    The sets before come out with 5 gyros, then it joins; no isolation.
+    """
     stamps, values = _stream()
     pipe = _pipeline()
     res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: i == 3 and k < 20))
@@ -452,15 +502,18 @@ def test_gyro_starting_late_joins_without_isolation() -> None:
 
 
 def test_silent_gyro_isolated_by_timeout_and_stays_isolated_when_back() -> None:
-    """gyro_3 silent from 4 s (set 200) to 6 s, then back. Outcome: isolated with reason
-    timeout once sensor_timeout (0.5 s of stamp time) has passed; still isolated after it
-    returns (a gyro that dropped out is not trusted again without ~/reset); re-admitted
-    by reset."""
+    """
+    gyro_3 silent from 4 s (set 200) to 6 s, then back.
+
+    Outcome: isolated with reason timeout once sensor_timeout (0.5 s of stamp time) has passed;
+    still isolated after it returns (a gyro that dropped out is not trusted again without ~/reset);
+    re-admitted by reset.
+    """
     stamps, values = _stream()
     pipe = _pipeline()
     res = _feed(pipe, _samples(stamps, values, skip=lambda k, i: i == 2 and 200 <= k < 300))
     ev = _events(res)
-    assert [(e.sensor_index, e.reason) for e in ev] == [(2, "timeout")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(2, 'timeout')]
     assert T0 + 4.0 + 0.5 - 0.03 <= ev[0].stamp <= T0 + 4.0 + 0.5 + 0.1
     # incomplete while gyro_3 was active (0.5 s = 25 sets, to the set of its isolation);
     # sets without an isolated gyro are complete
@@ -473,8 +526,11 @@ def test_silent_gyro_isolated_by_timeout_and_stays_isolated_when_back() -> None:
 
 
 def test_backward_time_jump_resets_without_isolation() -> None:
-    """After 8 s the stream starts again at T0 (a bag played twice): no isolation, the
-    sets after the jump come out."""
+    """
+    After 8 s the stream starts again at T0 (a bag played twice).
+
+    No isolation, the sets after the jump come out.
+    """
     stamps, values = _stream()
     s2, v2 = _stream(200, seed=8)
     samples = list(_samples(stamps, values)) + list(_samples(s2, v2))
@@ -488,18 +544,21 @@ def test_backward_time_jump_resets_without_isolation() -> None:
 
 
 def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
-    """saturation_limit 0.1 rad/s. A 10-sample clip on gyro_1 is rejected (saturated)
-    and counted, no isolation. A gyro stuck at its limit for more than
-    max_consecutive_invalid (25) samples is isolated with reason invalid_data: its
-    output carries no information while it is pinned."""
+    """
+    saturation_limit 0.1 rad/s.
+
+    A 10-sample clip on gyro_1 is rejected (saturated) and counted, no isolation. A gyro stuck at
+    its limit for more than max_consecutive_invalid (25) samples is isolated with reason
+    invalid_data: its output carries no information while it is pinned.
+    """
     limit = 0.1
     stamps, values = _stream()
     values[150:160, 0] = limit
     values[250:300, 5] = -limit
     pipe = _pipeline(saturation_limit=limit)
     res = _feed(pipe, _samples(stamps, values))
-    assert _rejects(pipe, "saturated")[0] == 10
-    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(5, "invalid_data")]
+    assert _rejects(pipe, 'saturated')[0] == 10
+    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(5, 'invalid_data')]
 
 
 # ---------------------------------------------------------------- clock faults (issue 11)
@@ -513,11 +572,16 @@ CLOCK_ISOLATION = 0.25  # s: sensor_timeout / 2 at the defaults
 CLOCK_T = 1.0 / RATE
 
 
-def _clock_run(offset: float | None, start: float = CLOCK_FROM, single: bool = False, bias: bool = True,
-               t0: float = T0):
+def _clock_run(
+    offset: float | None,
+    start: float = CLOCK_FROM,
+    single: bool = False,
+    bias: bool = True,
+    t0: float = T0,
+):
     from redundant_imu_fdi.core.pipeline import FdiPipeline
 
-    faults = [Fault(BIAS, "bias", ONSET, size=10.0)] if bias else []
+    faults = [Fault(BIAS, 'bias', ONSET, size=10.0)] if bias else []
     sim = _sim(ONSET + 10.0, faults, seed=21)
     pipe = FdiPipeline(FdiConfig.defaults())
     res = []
@@ -529,66 +593,87 @@ def _clock_run(offset: float | None, start: float = CLOCK_FROM, single: bool = F
     return pipe, res + pipe.flush(), sim
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def clock_reference():
-    """The same run without the clock fault: gyro_3 isolated at its usual delay."""
+    """Return the same run without the clock fault: gyro_3 isolated at its usual delay."""
     pipe, res, _ = _clock_run(None)
     (ev,) = _events(res)
-    assert (ev.sensor_index, ev.reason) == (BIAS, "sprt")
+    assert (ev.sensor_index, ev.reason) == (BIAS, 'sprt')
     return ev.stamp - T0
 
 
-@pytest.mark.parametrize("offset", [0.12, 0.7, -5.0, 1e8])
-def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(offset, clock_reference) -> None:
-    """gyro_2 stamped ``offset`` from CLOCK_FROM on. Outcome: every one of its samples
-    from then on is rejected "clock"; it is isolated with reason clock after
-    CLOCK_ISOLATION of consensus time (before the Monitor's timeout, 0.5 s); no other
-    gyro is isolated, no set loses another gyro, nothing resets; the bias on gyro_3 is
-    isolated at its usual delay, plus at most 3 periods (measured +1: the five-gyro
-    parity carries a smaller share of the fault than the six-gyro one)."""
+@pytest.mark.parametrize('offset', [0.12, 0.7, -5.0, 1e8])
+def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(
+    offset, clock_reference
+) -> None:
+    """
+    gyro_2 stamped ``offset`` from CLOCK_FROM on.
+
+    Outcome: every one of its samples from then on is rejected "clock"; it is isolated with reason
+    clock after CLOCK_ISOLATION of consensus time (before the Monitor's timeout, 0.5 s); no other
+    gyro is isolated, no set loses another gyro, nothing resets; the bias on gyro_3 is isolated at
+    its usual delay, plus at most 3 periods (measured +1: the five-gyro parity carries a smaller
+    share of the fault than the six-gyro one).
+    """
     pipe, res, sim = _clock_run(offset)
     ev = _events(res)
-    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, "clock"), (BIAS, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, 'clock'), (BIAS, 'sprt')]
     clock, bias = ev
     assert T0 + CLOCK_FROM - CLOCK_T - 1e-6 <= clock.onset_stamp <= T0 + CLOCK_FROM + 1e-6
-    assert CLOCK_ISOLATION <= clock.stamp - clock.onset_stamp <= CLOCK_ISOLATION + 2 * CLOCK_T + 1e-6
-    assert len(clock.active_sensors) == 5 and clock.capability.value == "isolation"
+    assert (
+        CLOCK_ISOLATION <= clock.stamp - clock.onset_stamp <= CLOCK_ISOLATION + 2 * CLOCK_T + 1e-6
+    )
+    assert len(clock.active_sensors) == 5 and clock.capability.value == 'isolation'
     delay = bias.stamp - T0 - ONSET
-    assert 0 <= delay <= clock_reference - ONSET + 3 * CLOCK_T + 1e-6, (delay, clock_reference - ONSET)
+    assert 0 <= delay <= clock_reference - ONSET + 3 * CLOCK_T + 1e-6, (
+        delay,
+        clock_reference - ONSET,
+    )
     n_bad = int(np.sum(sim.t >= CLOCK_FROM - 1e-9))
-    assert _rejects(pipe, "clock")[CLOCK_BAD] == n_bad and pipe.rejected.sum() == n_bad
+    assert _rejects(pipe, 'clock')[CLOCK_BAD] == n_bad and pipe.rejected.sum() == n_bad
     assert pipe.time_jumps == 0 and len(res) == len(sim.t)
     assert all(np.delete(r.present, CLOCK_BAD).all() for r in res)
 
 
 def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_reference) -> None:
-    """One gyro_2 message stamped 0.7 s ahead: rejected "clock" once, no isolation of
-    gyro_2, the bias on gyro_3 isolated at exactly its usual stamp."""
+    """
+    One gyro_2 message stamped 0.7 s ahead.
+
+    Rejected "clock" once, no isolation of gyro_2, the bias on gyro_3 isolated at exactly its usual
+    stamp.
+    """
     pipe, res, _ = _clock_run(0.7, single=True)
     ev = _events(res)
-    assert [(e.sensor_index, e.reason) for e in ev] == [(BIAS, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(BIAS, 'sprt')]
     assert ev[0].stamp - T0 == pytest.approx(clock_reference, abs=1e-6)
-    assert _rejects(pipe, "clock")[CLOCK_BAD] == 1 and pipe.rejected.sum() == 1
+    assert _rejects(pipe, 'clock')[CLOCK_BAD] == 1 and pipe.rejected.sum() == 1
     assert pipe.time_jumps == 0
 
 
-def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(clock_reference) -> None:
-    """The worst case: gyro_2's clock goes 0.7 s off at the very onset of gyro_3's bias.
-    Until gyro_2 is isolated (CLOCK_ISOLATION) every epoch lacks an active gyro and the
-    Monitor holds the detector, so the bias waits that long; outcome asserted: still
-    both isolated, reasons right, delay <= usual + CLOCK_ISOLATION + 3 periods."""
+def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(
+    clock_reference,
+) -> None:
+    """
+    The worst case: gyro_2's clock goes 0.7 s off at the very onset of gyro_3's bias.
+
+    Until gyro_2 is isolated (CLOCK_ISOLATION) every epoch lacks an active gyro and the Monitor
+    holds the detector, so the bias waits that long; outcome asserted: still both isolated, reasons
+    right, delay <= usual + CLOCK_ISOLATION + 3 periods.
+    """
     pipe, res, _ = _clock_run(0.7, start=ONSET)
     ev = _events(res)
-    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, "clock"), (BIAS, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, 'clock'), (BIAS, 'sprt')]
     delay = ev[1].stamp - T0 - ONSET
     assert delay <= clock_reference - ONSET + CLOCK_ISOLATION + 3 * CLOCK_T + 1e-6
 
 
 def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_healthy_one() -> None:
-    """A run (gyro_2 off by +0.7 s from CLOCK_FROM, no bias), then the same sensors again
+    """
+    A run (gyro_2 off by +0.7 s from CLOCK_FROM, no bias), then the same sensors again
     from 10 s earlier (every gyro at once, a looping bag). Outcome: one time jump, no
     timeout, the only isolation is gyro_2 (clock), once; after the jump every set has the
-    five healthy gyros."""
+    five healthy gyros.
+    """
     from redundant_imu_fdi.core.pipeline import FdiPipeline
 
     sim = _sim(ONSET + 2.0, [], seed=22)
@@ -603,20 +688,24 @@ def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_hea
         runs.append(res)
     runs[1] += pipe.flush()
     assert pipe.time_jumps == 1
-    assert [(e.sensor_index, e.reason) for e in _events(runs[0] + runs[1])] == [(CLOCK_BAD, "clock")]
+    assert [(e.sensor_index, e.reason) for e in _events(runs[0] + runs[1])] == [
+        (CLOCK_BAD, 'clock')
+    ]
     # the second pass; the first pass's last sets, emitted at the jump, have later stamps
     second = [r for r in runs[1] if r.stamp <= T0 - 10.0 + sim.t[-1] + 1e-6]
     assert len(second) == len(sim.t) and all(np.delete(r.present, CLOCK_BAD).all() for r in second)
 
 
 def test_over_rate_gyro_decimated_calibration_and_isolation_go_on(clock_reference) -> None:
-    """gyro_5 (index 4) delivers four samples per period from the start (its stamps every
+    """
+    gyro_5 (index 4) delivers four samples per period from the start (its stamps every
     T / 4, the same rate value). Outcome: three of four rejected "rate", calibration ends
     on time (the epochs stay complete), no gyro is isolated for it and the bias on gyro_3
-    is isolated at its usual stamp."""
+    is isolated at its usual stamp.
+    """
     from redundant_imu_fdi.core.pipeline import FdiPipeline
 
-    sim = _sim(ONSET + 10.0, [Fault(BIAS, "bias", ONSET, size=10.0)], seed=21)
+    sim = _sim(ONSET + 10.0, [Fault(BIAS, 'bias', ONSET, size=10.0)], seed=21)
     pipe = FdiPipeline(FdiConfig.defaults())
     res = []
     for k, t in enumerate(sim.t):
@@ -624,9 +713,9 @@ def test_over_rate_gyro_decimated_calibration_and_isolation_go_on(clock_referenc
             for j in range(4 if i == 4 else 1):
                 res += pipe.push(i, T0 + t + j * CLOCK_T / 4, float(sim.measurements[k, i]))
     res += pipe.flush()
-    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(BIAS, "sprt")]
+    assert [(e.sensor_index, e.reason) for e in _events(res)] == [(BIAS, 'sprt')]
     assert _events(res)[0].stamp - T0 == pytest.approx(clock_reference, abs=1e-6)
-    monitoring = next(r.stamp for r in res if r.mode.value == "monitoring") - T0
+    monitoring = next(r.stamp for r in res if r.mode.value == 'monitoring') - T0
     assert monitoring == pytest.approx(CAL, abs=3 * CLOCK_T)
-    rate = _rejects(pipe, "rate")[4]
+    rate = _rejects(pipe, 'rate')[4]
     assert 3 * len(sim.t) - 40 <= rate <= 3 * len(sim.t) and pipe.rejected.sum() == rate

@@ -165,8 +165,10 @@ print('ok')
 
 def test_a_new_parameter_is_one_entry():
     """
-    Add entries of another group of sensors: they reach everything (a made-up group,
-    magnetometers, with its own count letter: the accelerometers are in the spec now).
+    Add entries of another group of sensors.
+
+    They reach everything (a made-up group, magnetometers, with its own count letter: the
+    accelerometers are in the spec now).
 
     FdiConfig (fields, 1|n expansion, 3n rows, sizes checked), the ROS descriptor, the
     parameter file and the table; in a process of its own (the spec is module state).

@@ -1,4 +1,5 @@
-"""Issues 9 (item 9) and 10 (item 5) on the committed real excerpt
+"""
+Issues 9 (item 9) and 10 (item 5) on the committed real excerpt
 (bags/mimu4444_exp1_excerpt.mcap, 0-95 s of exp_1: 8 MEMS IMUs, 24 healthy gyro and 24
 healthy accelerometer channels, three turns by hand up to 3 rad/s).
 
@@ -16,54 +17,54 @@ import pytest
 
 from redundant_imu_fdi.cli.realdata import evaluate
 
-BAG = Path(__file__).resolve().parents[1] / "bags" / "mimu4444_exp1_excerpt.mcap"
+BAG = Path(__file__).resolve().parents[1] / 'bags' / 'mimu4444_exp1_excerpt.mcap'
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def healthy() -> dict:
     return evaluate(BAG)
 
 
 def test_no_healthy_channel_isolated_on_the_real_excerpt(healthy):
-    assert healthy["channels"] == 24
-    assert healthy["isolations"] == [], healthy["isolations"]
+    assert healthy['channels'] == 24
+    assert healthy['isolations'] == [], healthy['isolations']
     # the turn at 48.2 s took 14 channels down before issue 9; the peak stays below B
-    peak = max(healthy["max_stat_over_b"].values())
+    peak = max(healthy['max_stat_over_b'].values())
     assert 0.0 < peak < 1.0
-    print(f"\nexcerpt: max statistic / B = {peak:.3f}")
+    print(f'\nexcerpt: max statistic / B = {peak:.3f}')
 
 
 def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s():
     # 49.7-72.0 s of the excerpt is a still pose; 3 deg/s on one channel from 55 s
-    r = evaluate(BAG, injections=[f"imu5_gx:bias:55:{math.radians(3.0)}"])
-    (f,) = r["injected"]
-    assert f["isolated_at"] is not None and 0.0 <= f["delay_s"] <= 20.0, f
-    assert f["others_isolated_before"] == 0
+    r = evaluate(BAG, injections=[f'imu5_gx:bias:55:{math.radians(3.0)}'])
+    (f,) = r['injected']
+    assert f['isolated_at'] is not None and 0.0 <= f['delay_s'] <= 20.0, f
+    assert f['others_isolated_before'] == 0
     # device scope: imu5 leaves whole, nothing else does (its accelerometers with it)
-    assert sorted(d["channel"] for d in r["isolations"]) == ["imu5_gx", "imu5_gy", "imu5_gz"]
-    assert sorted(d["channel"] for d in r["accel_isolations"]) == ["imu5_ax", "imu5_ay", "imu5_az"]
-    assert {d["t"] for d in r["accel_isolations"]} == {f["isolated_at"]}
+    assert sorted(d['channel'] for d in r['isolations']) == ['imu5_gx', 'imu5_gy', 'imu5_gz']
+    assert sorted(d['channel'] for d in r['accel_isolations']) == ['imu5_ax', 'imu5_ay', 'imu5_az']
+    assert {d['t'] for d in r['accel_isolations']} == {f['isolated_at']}
 
 
 def test_the_excerpt_carries_accelerometers_and_none_is_isolated(healthy):
-    assert healthy["accel_channels"] == 24
-    assert healthy["accel_isolations"] == [] and healthy["accel_other_events"] == []
-    peak = max(healthy["accel_max_stat_over_b"].values())
+    assert healthy['accel_channels'] == 24
+    assert healthy['accel_isolations'] == [] and healthy['accel_other_events'] == []
+    peak = max(healthy['accel_max_stat_over_b'].values())
     assert 0.0 < peak < 1.0  # measured 0.12: the turns at 24, 48 and 72 s stay well below B
-    assert healthy["accel_final_mode"] == "monitoring" and healthy["accel_held_epochs"] <= 3
+    assert healthy['accel_final_mode'] == 'monitoring' and healthy['accel_held_epochs'] <= 3
     # the noise learned at rest: MEMS accelerometers of tens of mg (0.02-0.2 m/s^2 per sample)
-    est = list(healthy["accel_noise_estimate"].values())
+    est = list(healthy['accel_noise_estimate'].values())
     assert all(0.01 < v < 0.3 for v in est), est
-    print(f"\nexcerpt accelerometers: max statistic / B = {peak:.3f}")
+    print(f'\nexcerpt accelerometers: max statistic / B = {peak:.3f}')
 
 
 def test_injected_1_m_s2_accelerometer_bias_at_rest_isolated_within_20_s():
     # the still pose 49.7-72.0 s; 1 m/s^2 on imu5_ax from 55 s
-    r = evaluate(BAG, injections=["imu5_ax:bias:55:1.0"])
-    (f,) = r["injected"]
-    assert f["accel"] and f["isolated_at"] is not None and 0.0 <= f["delay_s"] <= 20.0, f
-    assert f["others_isolated_before"] == 0
+    r = evaluate(BAG, injections=['imu5_ax:bias:55:1.0'])
+    (f,) = r['injected']
+    assert f['accel'] and f['isolated_at'] is not None and 0.0 <= f['delay_s'] <= 20.0, f
+    assert f['others_isolated_before'] == 0
     # device scope: imu5's accelerometers and gyros leave together, nothing else
-    assert sorted(d["channel"] for d in r["accel_isolations"]) == ["imu5_ax", "imu5_ay", "imu5_az"]
-    assert sorted(d["channel"] for d in r["isolations"]) == ["imu5_gx", "imu5_gy", "imu5_gz"]
-    assert {d["t"] for d in r["isolations"]} == {f["isolated_at"]}
+    assert sorted(d['channel'] for d in r['accel_isolations']) == ['imu5_ax', 'imu5_ay', 'imu5_az']
+    assert sorted(d['channel'] for d in r['isolations']) == ['imu5_gx', 'imu5_gy', 'imu5_gz']
+    assert {d['t'] for d in r['isolations']} == {f['isolated_at']}

@@ -1,4 +1,5 @@
-"""Read gyro (and accelerometer) samples, and the simulator's truth, from a rosbag2
+"""
+Read gyro (and accelerometer) samples, and the simulator's truth, from a rosbag2
 (.mcap, .db3 or a dir).
 
 Only the configured topics are read, and each sample is picked out of the CDR bytes at
@@ -9,24 +10,26 @@ definition in the bag, which costs more than reading a 30 s bag.
 """
 from __future__ import annotations
 
-import json
-import struct
 from collections.abc import Callable, Iterator, Sequence
+import json
 from pathlib import Path
+import struct
 from typing import Any, NamedTuple
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from .typestore import FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, VECTOR3_STAMPED, typestore, value_offset
+from .typestore import (
+    FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, typestore, value_offset, VECTOR3_STAMPED,
+)
 
-TRUTH_RATE_TOPIC = "/truth/angular_velocity"
-TRUTH_FAULTS_TOPIC = "/truth/faults"
-TRUTH_INFO_TOPIC = "/truth/info"
+TRUTH_RATE_TOPIC = '/truth/angular_velocity'
+TRUTH_FAULTS_TOPIC = '/truth/faults'
+TRUTH_INFO_TOPIC = '/truth/info'
 INPUT_TYPES = (IMU, VECTOR3_STAMPED, FLOAT64)
 
-_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
-_DOUBLE = (struct.Struct(">d"), struct.Struct("<d"))
+_STAMP = (struct.Struct('>iI'), struct.Struct('<iI'))
+_DOUBLE = (struct.Struct('>d'), struct.Struct('<d'))
 
 
 #: ``tee(connection, log_ns, data)``: sees every raw message of the bag (read_gyro_samples).
@@ -44,19 +47,19 @@ class Truth(NamedTuple):
 
 
 def one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split()) or type(err).__name__
-    return text if len(text) <= 200 else text[:197] + "..."
+    text = ' '.join(str(err).split()) or type(err).__name__
+    return text if len(text) <= 200 else text[:197] + '...'
 
 
 def _open(bag_path: str | Path) -> Reader:
     path = Path(bag_path)
     if not path.exists():
-        raise BagError(f"{path}: no such file or directory")
+        raise BagError(f'{path}: no such file or directory')
     try:
         reader = Reader(path)
         reader.open()
     except Exception as err:  # noqa: BLE001 - rosbags raises many kinds on a bad file
-        raise BagError(f"{path}: not a readable rosbag2 ({one_line(err)})") from None
+        raise BagError(f'{path}: not a readable rosbag2 ({one_line(err)})') from None
     return reader
 
 
@@ -67,8 +70,12 @@ def open_bag(bag_path: str | Path) -> Reader:
 
 def sample_plan(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
                 fields: Sequence[str]) -> dict[str, tuple[str, list[tuple[int, int]]]]:
-    """What read_gyro_samples reads of the bag: topic -> (message type, [(sensor, byte
-    offset of the value in the vector)]); its checks and errors."""
+    """
+    What read_gyro_samples reads of the bag.
+
+    Topic -> (message type, [(sensor, byte offset of the value in the vector)]); its checks and
+    errors.
+    """
     types, fields = _resolve(topics, types, fields)
     reader = _open(bag_path)
     try:
@@ -86,18 +93,20 @@ def bag_topics(bag_path: str | Path) -> dict[str, str]:
         reader.close()
 
 
-def _resolve(topics: Sequence[str], types: Sequence[str], fields: Sequence[str]) -> tuple[list[str], list[str]]:
+def _resolve(
+    topics: Sequence[str], types: Sequence[str], fields: Sequence[str]
+) -> tuple[list[str], list[str]]:
     m = len(topics)
     types = list(types) * m if len(types) == 1 else list(types)
     fields = list(fields) * m if len(fields) == 1 else list(fields)
     if len(types) != m or len(fields) != m:
-        raise ValueError(f"types/fields: need 1 or {m} entries, got {len(types)}/{len(fields)}")
+        raise ValueError(f'types/fields: need 1 or {m} entries, got {len(types)}/{len(fields)}')
     types = [TYPE_ALIASES.get(t, t) for t in types]
     for i, (t, f) in enumerate(zip(types, fields)):
         if t not in INPUT_TYPES:
-            raise ValueError(f"types: {t!r} (sensor {i}) is not imu, vector3_stamped or float64")
+            raise ValueError(f'types: {t!r} (sensor {i}) is not imu, vector3_stamped or float64')
         if t != FLOAT64 and f not in FIELD_INDEX:
-            raise ValueError(f"fields: {f!r} (sensor {i}) is not x, y or z")
+            raise ValueError(f'fields: {f!r} (sensor {i}) is not x, y or z')
     return types, fields
 
 
@@ -110,7 +119,8 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
                       fields: Sequence[str], tee: Tee | None = None,
                       accel: tuple[Sequence[str], Sequence[str], Sequence[str]] | None = None,
                       ) -> Iterator[tuple[int, float, float]]:
-    """(sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
+    """
+    (sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
 
     topics/types/fields: one per sensor (types and fields may be one for all; types are
     the node's aliases imu / vector3_stamped / float64 or full names). Sensors may share
@@ -137,8 +147,11 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
     if accel is not None and len(accel[0]):
         a_types, a_fields = _resolve(accel[0], accel[1], accel[2])
         if FLOAT64 in a_types:
-            raise ValueError("accel types: float64 has no linear_acceleration")
-        extra = [(t, mt, f, ACCEL_AFTER_GYRO if mt == IMU else 0) for t, mt, f in zip(accel[0], a_types, a_fields)]
+            raise ValueError('accel types: float64 has no linear_acceleration')
+        extra = [
+            (t, mt, f, ACCEL_AFTER_GYRO if mt == IMU else 0)
+            for t, mt, f in zip(accel[0], a_types, a_fields)
+        ]
     reader = _open(bag_path)
     try:
         wanted = _plan(reader, topics, types, fields, bag_path, extra)
@@ -153,13 +166,17 @@ def _plan(reader: Reader, topics, types, fields, bag_path,
     wanted: dict[str, tuple[str, list[tuple[int, int]]]] = {}
     for i, (topic, mt, f) in enumerate(zip(topics, types, fields)):
         if present.get(topic) == mt:
-            wanted.setdefault(topic, (mt, []))[1].append((i, 0 if mt == FLOAT64 else 8 * FIELD_INDEX[f]))
+            wanted.setdefault(topic, (mt, []))[1].append(
+                (i, 0 if mt == FLOAT64 else 8 * FIELD_INDEX[f])
+            )
     for j, (topic, mt, f, shift) in enumerate(extra):
         if present.get(topic) == mt:
-            wanted.setdefault(topic, (mt, []))[1].append((len(topics) + j, shift + 8 * FIELD_INDEX[f]))
+            wanted.setdefault(topic, (mt, []))[1].append(
+                (len(topics) + j, shift + 8 * FIELD_INDEX[f])
+            )
     if not wanted:
-        found = ", ".join(f"{t} [{present[t]}]" for t in topics if t in present) or "none of them"
-        raise BagError(f"{bag_path}: none of the configured topics with their configured types "
+        found = ', '.join(f'{t} [{present[t]}]' for t in topics if t in present) or 'none of them'
+        raise BagError(f'{bag_path}: none of the configured topics with their configured types '
                        f"({', '.join(dict.fromkeys(topics))}); present: {found}")
     return wanted
 
@@ -169,13 +186,15 @@ def _raw(reader: Reader, conns, bag_path) -> Iterator[tuple[Any, int, bytes]]:
     try:
         yield from reader.messages(connections=conns)
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{bag_path}: unreadable ({one_line(err)})") from None
+        raise BagError(f'{bag_path}: unreadable ({one_line(err)})') from None
 
 
 def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
     reader = _open(bag_path)
     try:
-        conns = [c for c in reader.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]]
+        conns = [
+            c for c in reader.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]
+        ]
         plans = {c.id: wanted[c.topic] for c in conns}
         read = reader.connections if tee is not None else conns
         stamp_le, stamp_be = _STAMP[1].unpack_from, _STAMP[0].unpack_from
@@ -199,7 +218,7 @@ def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, fl
                 unpack = double[le]
                 values = [unpack(data, base + off)[0] for _, off in slots]
             except (struct.error, IndexError) as err:
-                raise BagError(f"{bag_path}: truncated message ({one_line(err)})") from None
+                raise BagError(f'{bag_path}: truncated message ({one_line(err)})') from None
             for (i, _), value in zip(slots, values):
                 yield i, stamp, value
     finally:
@@ -208,14 +227,21 @@ def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, fl
 
 def _read_strings(reader: Reader, topic: str) -> list[str]:
     conns = [c for c in reader.connections if c.topic == topic and c.msgtype == STRING]
-    return [typestore().deserialize_cdr(d, STRING).data for _, _, d in reader.messages(connections=conns)]
+    return [
+        typestore().deserialize_cdr(d, STRING).data
+        for _, _, d in reader.messages(connections=conns)
+    ]
 
 
 def read_truth(bag_path: str | Path) -> Truth | None:
-    """The simulator's truth (synth.write_sim_bag topics); None if the bag has none."""
+    """Return the simulator's truth (synth.write_sim_bag topics); None if the bag has none."""
     reader = _open(bag_path)
     try:
-        conns = [c for c in reader.connections if c.topic == TRUTH_RATE_TOPIC and c.msgtype == VECTOR3_STAMPED]
+        conns = [
+            c
+            for c in reader.connections
+            if c.topic == TRUTH_RATE_TOPIC and c.msgtype == VECTOR3_STAMPED
+        ]
         if not conns:
             return None
         t, w = [], []
@@ -223,14 +249,18 @@ def read_truth(bag_path: str | Path) -> Truth | None:
             le = data[1] & 1
             sec, nsec = _STAMP[le].unpack_from(data, 4)
             t.append(sec + nsec * 1e-9)
-            w.append(struct.unpack_from("<3d" if le else ">3d", data, value_offset(data, VECTOR3_STAMPED)))
+            w.append(
+                struct.unpack_from(
+                    '<3d' if le else '>3d', data, value_offset(data, VECTOR3_STAMPED)
+                )
+            )
         texts = _read_strings(reader, TRUTH_FAULTS_TOPIC)
         faults = json.loads(texts[0]) if texts else []
         return Truth(np.asarray(t), np.asarray(w, dtype=float).reshape(-1, 3), faults)
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{bag_path}: unreadable truth ({one_line(err)})") from None
+        raise BagError(f'{bag_path}: unreadable truth ({one_line(err)})') from None
     finally:
         reader.close()
 

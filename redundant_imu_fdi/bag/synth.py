@@ -1,4 +1,5 @@
-"""Write a simulated run as a rosbag2 in the node's input convention, plus the truth.
+"""
+Write a simulated run as a rosbag2 in the node's input convention, plus the truth.
 
 Inputs (one message per sensor, or per topic when sensors share a topic, per sample):
 sensor_msgs/Imu with the rate in angular_velocity.<field>, header.stamp = sampling
@@ -17,36 +18,38 @@ as /truth/faults with accelerometer names); /truth/info gets an "accel" entry.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 import dataclasses
 import enum
 import json
-import struct
-from collections.abc import Sequence
 from pathlib import Path
+import struct
 from typing import Any
 
 import numpy as np
 
-from .typestore import (FIELD_INDEX, FLOAT64, IMU, STRING, TYPE_ALIASES, VECTOR3_STAMPED,
-                        open_writer, typestore, value_offset)
+from .typestore import (
+    FIELD_INDEX, FLOAT64, IMU, open_writer, STRING, TYPE_ALIASES, typestore, value_offset,
+    VECTOR3_STAMPED,
+)
 
-TRUTH_RATE_TOPIC = "/truth/angular_velocity"
-TRUTH_FAULTS_TOPIC = "/truth/faults"
-TRUTH_INFO_TOPIC = "/truth/info"
-TRUTH_FORCE_TOPIC = "/truth/specific_force"
-TRUTH_ACCEL_FAULTS_TOPIC = "/truth/accel_faults"
+TRUTH_RATE_TOPIC = '/truth/angular_velocity'
+TRUTH_FAULTS_TOPIC = '/truth/faults'
+TRUTH_INFO_TOPIC = '/truth/info'
+TRUTH_FORCE_TOPIC = '/truth/specific_force'
+TRUTH_ACCEL_FAULTS_TOPIC = '/truth/accel_faults'
 #: payload bytes from an Imu's angular_velocity to its linear_acceleration
 ACCEL_AFTER_RATE = 96
-TRUTH_FRAME = "base_link"
+TRUTH_FRAME = 'base_link'
 DEFAULT_STAMP0 = 1700000000.0
 
 
 def default_names(m: int) -> list[str]:
-    return [f"gyro_{i + 1}" for i in range(m)]
+    return [f'gyro_{i + 1}' for i in range(m)]
 
 
 def default_topics(names: Sequence[str]) -> list[str]:
-    return [f"/gyros/{n}" for n in names]
+    return [f'/gyros/{n}' for n in names]
 
 
 def _per_sensor(value: str | Sequence[str] | None, m: int, default: str, what: str) -> list[str]:
@@ -56,7 +59,7 @@ def _per_sensor(value: str | Sequence[str] | None, m: int, default: str, what: s
     if len(values) == 1:
         values *= m
     if len(values) != m:
-        raise ValueError(f"{what}: {len(values)} entries for {m} sensors")
+        raise ValueError(f'{what}: {len(values)} entries for {m} sensors')
     return values
 
 
@@ -75,22 +78,25 @@ def _json_default(obj: Any) -> Any:
 def _fault_dict(fault: Any, names: Sequence[str], stamp0: float) -> dict[str, Any]:
     d = dataclasses.asdict(fault) if dataclasses.is_dataclass(fault) else dict(vars(fault))
     d = json.loads(json.dumps(d, default=_json_default))
-    d["sensor_name"] = names[int(d["sensor"])]
-    d["onset_stamp"] = stamp0 + float(d["onset"])
-    if d.get("end") is not None:
-        d["end_stamp"] = stamp0 + float(d["end"])
+    d['sensor_name'] = names[int(d['sensor'])]
+    d['onset_stamp'] = stamp0 + float(d['onset'])
+    if d.get('end') is not None:
+        d['end_stamp'] = stamp0 + float(d['end'])
     return d
 
 
 def _template(msgtype: str, frame_id: str, variances: dict[int, float],
               accel_variances: dict[int, float] | None = None) -> bytes:
-    """rosbags-serialized message with zero stamp and values; patched per sample.
-    ``accel_variances`` (Imu): the linear_acceleration covariance diagonal (else
-    covariance[0] = -1, not provided)."""
+    """
+    rosbags-serialized message with zero stamp and values; patched per sample.
+
+    ``accel_variances`` (Imu): the linear_acceleration covariance diagonal (else covariance[0] =
+    -1, not provided).
+    """
     store = typestore()
     T = store.types
-    Time, Header, Vector3 = (T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"],
-                             T["geometry_msgs/msg/Vector3"])
+    Time, Header, Vector3 = (T['builtin_interfaces/msg/Time'], T['std_msgs/msg/Header'],
+                             T['geometry_msgs/msg/Vector3'])
     header = Header(stamp=Time(sec=0, nanosec=0), frame_id=frame_id)
     zero3 = Vector3(x=0.0, y=0.0, z=0.0)
     if msgtype == IMU:
@@ -103,7 +109,7 @@ def _template(msgtype: str, frame_id: str, variances: dict[int, float],
             for i, var in accel_variances.items():
                 cov_a[4 * i] = var
         msg = T[IMU](header=header,
-                     orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                     orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0),
                      orientation_covariance=cov_o, angular_velocity=zero3,
                      angular_velocity_covariance=cov_w, linear_acceleration=zero3,
                      linear_acceleration_covariance=cov_a)
@@ -119,14 +125,25 @@ def _string_msg(text: str) -> bytes:
     return bytes(store.serialize_cdr(store.types[STRING](data=text), STRING))
 
 
-def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = None,
-                  topics: Sequence[str] | None = None, storage: str = "mcap",
-                  msg_type: str | Sequence[str] = "imu", stamp0: float = DEFAULT_STAMP0,
-                  extra: dict | None = None, fields: str | Sequence[str] | None = None,
-                  overwrite: bool = False, accel: Any = None, accel_names: Sequence[str] | None = None,
-                  accel_topics: Sequence[str] | None = None, accel_fields: str | Sequence[str] | None = None,
-                  accel_msg_type: str | Sequence[str] = "imu") -> Path:
-    """Write `result` (sim.SimResult) as a rosbag2 at `path` (.mcap / .db3 file or a dir).
+def write_sim_bag(
+    path: str | Path,
+    result: Any,
+    names: Sequence[str] | None = None,
+    topics: Sequence[str] | None = None,
+    storage: str = 'mcap',
+    msg_type: str | Sequence[str] = 'imu',
+    stamp0: float = DEFAULT_STAMP0,
+    extra: dict | None = None,
+    fields: str | Sequence[str] | None = None,
+    overwrite: bool = False,
+    accel: Any = None,
+    accel_names: Sequence[str] | None = None,
+    accel_topics: Sequence[str] | None = None,
+    accel_fields: str | Sequence[str] | None = None,
+    accel_msg_type: str | Sequence[str] = 'imu',
+) -> Path:
+    """
+    Write `result` (sim.SimResult) as a rosbag2 at `path` (.mcap / .db3 file or a dir).
 
     names/topics/msg_type/fields: one per sensor (or one for all; msg_type an alias imu,
     vector3_stamped, float64). Sensors listed on the same topic share one message per
@@ -145,19 +162,23 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
     t = np.asarray(result.t, dtype=float)
     meas = np.asarray(result.measurements, dtype=float)
     n, m = meas.shape
-    missing = np.asarray(getattr(result, "missing", np.zeros((n, m), bool)), dtype=bool)
-    acc_channels, acc_noise = _accel_channels(accel, t, accel_names, accel_topics, accel_fields, accel_msg_type)
+    missing = np.asarray(getattr(result, 'missing', np.zeros((n, m), bool)), dtype=bool)
+    acc_channels, acc_noise = _accel_channels(
+        accel, t, accel_names, accel_topics, accel_fields, accel_msg_type
+    )
     names = list(names) if names is not None else default_names(m)
     topics = list(topics) if topics is not None else default_topics(names)
     if len(names) != m or len(topics) != m:
-        raise ValueError(f"names/topics: need {m} entries, got {len(names)}/{len(topics)}")
-    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, m, "imu", "msg_type")]
-    fields = _per_sensor(fields, m, "x", "fields")
+        raise ValueError(f'names/topics: need {m} entries, got {len(names)}/{len(topics)}')
+    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, m, 'imu', 'msg_type')]
+    fields = _per_sensor(fields, m, 'x', 'fields')
     for i, (mt, f) in enumerate(zip(types, fields)):
         if mt not in (IMU, VECTOR3_STAMPED, FLOAT64):
-            raise ValueError(f"msg_type: {mt!r} (sensor {names[i]}) is not imu, vector3_stamped or float64")
+            raise ValueError(
+                f'msg_type: {mt!r} (sensor {names[i]}) is not imu, vector3_stamped or float64'
+            )
         if f not in FIELD_INDEX:
-            raise ValueError(f"fields: {f!r} (sensor {names[i]}) is not x, y or z")
+            raise ValueError(f'fields: {f!r} (sensor {names[i]}) is not x, y or z')
     noise = np.broadcast_to(np.asarray(result.noise_std, dtype=float), (m,))
     # channels: gyros 0..m-1, then accelerometers m..; member 1 = an Imu's linear_acceleration
     topics_all = topics + [c[0] for c in acc_channels]
@@ -170,7 +191,9 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
         meas = np.concatenate([meas, acc_meas], axis=1)
         missing = np.concatenate([missing, np.asarray(accel.missing, dtype=bool)], axis=1)
     if any(tp in topics for tp, mt, _, _ in acc_channels if mt != IMU):
-        raise ValueError("accel_topics: a Vector3Stamped accelerometer cannot share a gyro's topic")
+        raise ValueError(
+            "accel_topics: a Vector3Stamped accelerometer cannot share a gyro's topic"
+        )
 
     # Topic groups in first-appearance order.
     groups: dict[str, list[int]] = {}
@@ -179,33 +202,42 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
     for topic, idx in groups.items():
         slots = {(member[i], fields_all[i]) for i in idx}
         if len({types_all[i] for i in idx}) > 1 or len(slots) < len(idx):  # noqa: SIM102
-            raise ValueError(f"topics: sensors on {topic} need one msg_type and distinct fields")
+            raise ValueError(f'topics: sensors on {topic} need one msg_type and distinct fields')
         if types_all[idx[0]] == FLOAT64 and len(idx) > 1:
-            raise ValueError(f"topics: {topic} is Float64 and cannot carry several sensors")
+            raise ValueError(f'topics: {topic} is Float64 and cannot carry several sensors')
 
     stamp_ns = np.int64(round(stamp0 * 1e9)) + np.rint(t * 1e9).astype(np.int64)
     sec = (stamp_ns // 1_000_000_000).astype(np.int64)
     nsec = (stamp_ns % 1_000_000_000).astype(np.int64)
     truth = np.asarray(result.true_rate, dtype=float)
 
-    faults = [_fault_dict(f, names, stamp0) for f in getattr(result, "faults", ())]
+    faults = [_fault_dict(f, names, stamp0) for f in getattr(result, 'faults', ())]
     a_names = [c[3] for c in acc_channels]
-    accel_faults = [_fault_dict(f, a_names, stamp0) for f in getattr(accel, "faults", ())] if acc_channels else []
-    geometry = getattr(result, "geometry", None)
+    accel_faults = (
+        [_fault_dict(f, a_names, stamp0) for f in getattr(accel, 'faults', ())]
+        if acc_channels
+        else []
+    )
+    geometry = getattr(result, 'geometry', None)
     info = {
-        "seed": getattr(result, "seed", None),
-        "sample_rate": float(getattr(result, "sample_rate", 0.0) or 0.0),
-        "noise_std": noise.tolist(),
-        "axes": np.asarray(geometry.axes).tolist() if geometry is not None else None,
-        "trajectory": getattr(result, "trajectory", None),
-        "names": names, "topics": topics, "fields": fields, "types": types,
-        "stamp0": stamp0, "samples": int(n),
+        'seed': getattr(result, 'seed', None),
+        'sample_rate': float(getattr(result, 'sample_rate', 0.0) or 0.0),
+        'noise_std': noise.tolist(),
+        'axes': np.asarray(geometry.axes).tolist() if geometry is not None else None,
+        'trajectory': getattr(result, 'trajectory', None),
+        'names': names, 'topics': topics, 'fields': fields, 'types': types,
+        'stamp0': stamp0, 'samples': int(n),
     }
     if acc_channels:
-        info["accel"] = {"names": a_names, "topics": [c[0] for c in acc_channels],
-                         "fields": [c[2] for c in acc_channels], "types": [c[1] for c in acc_channels],
-                         "noise_std": acc_noise.tolist(), "axes": np.asarray(accel.geometry.axes).tolist(),
-                         "positions": np.asarray(accel.positions).tolist()}
+        info['accel'] = {
+            'names': a_names,
+            'topics': [c[0] for c in acc_channels],
+            'fields': [c[2] for c in acc_channels],
+            'types': [c[1] for c in acc_channels],
+            'noise_std': acc_noise.tolist(),
+            'axes': np.asarray(accel.geometry.axes).tolist(),
+            'positions': np.asarray(accel.positions).tolist(),
+        }
     info.update(extra or {})
 
     store = typestore()
@@ -214,15 +246,36 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
         all_names = names + a_names
         for topic, idx in groups.items():
             mt = types_all[idx[0]]
-            frame = all_names[idx[0]] if len(idx) == 1 else topic.strip("/").replace("/", "_")
-            tpl = _template(mt, frame, {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2
-                                        for i in idx if not member[i]},
-                            {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if member[i]})
+            frame = all_names[idx[0]] if len(idx) == 1 else topic.strip('/').replace('/', '_')
+            tpl = _template(
+                mt,
+                frame,
+                {
+                    FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2
+                    for i in idx
+                    if not member[i]
+                },
+                {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if member[i]},
+            )
             base = value_offset(tpl, mt)
             conn = writer.add_connection(topic, mt, typestore=store)
             stride = 0 if mt == FLOAT64 else 8  # Float64 has one value: fields do not apply
-            plans.append((conn, tpl, mt != FLOAT64, [(i, base + ACCEL_AFTER_RATE * member[i]
-                                                      + stride * FIELD_INDEX[fields_all[i]]) for i in idx]))
+            plans.append(
+                (
+                    conn,
+                    tpl,
+                    mt != FLOAT64,
+                    [
+                        (
+                            i,
+                            base
+                            + ACCEL_AFTER_RATE * member[i]
+                            + stride * FIELD_INDEX[fields_all[i]],
+                        )
+                        for i in idx
+                    ],
+                )
+            )
         c_rate = writer.add_connection(TRUTH_RATE_TOPIC, VECTOR3_STAMPED, typestore=store)
         c_faults = writer.add_connection(TRUTH_FAULTS_TOPIC, STRING, typestore=store)
         c_info = writer.add_connection(TRUTH_INFO_TOPIC, STRING, typestore=store)
@@ -235,13 +288,20 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
             force = np.asarray(accel.specific_force, dtype=float)
 
         if n:
-            writer.write(c_faults, int(stamp_ns[0]), _string_msg(json.dumps(faults, default=_json_default)))
-            writer.write(c_info, int(stamp_ns[0]), _string_msg(json.dumps(info, default=_json_default)))
+            writer.write(
+                c_faults, int(stamp_ns[0]), _string_msg(json.dumps(faults, default=_json_default))
+            )
+            writer.write(
+                c_info, int(stamp_ns[0]), _string_msg(json.dumps(info, default=_json_default))
+            )
             if c_force is not None:
                 writer.write(c_acc_faults, int(stamp_ns[0]),
                              _string_msg(json.dumps(accel_faults, default=_json_default)))
-        pack_stamp, pack_d, pack_3d = struct.Struct("<iI").pack_into, struct.Struct("<d").pack_into, \
-            struct.Struct("<3d").pack_into
+        pack_stamp, pack_d, pack_3d = (
+            struct.Struct('<iI').pack_into,
+            struct.Struct('<d').pack_into,
+            struct.Struct('<3d').pack_into,
+        )
         meas_l, miss_l = meas.tolist(), missing.tolist()
         for k in range(n):
             ts, s, ns = int(stamp_ns[k]), int(sec[k]), int(nsec[k])
@@ -253,7 +313,7 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
                 if stamped:
                     pack_stamp(buf, 4, s, ns)
                 for i, off in slots:
-                    pack_d(buf, off, float("nan") if miss[i] else row[i])
+                    pack_d(buf, off, float('nan') if miss[i] else row[i])
                 writer.write(conn, ts, bytes(buf))
             buf = bytearray(tpl_truth)
             pack_stamp(buf, 4, s, ns)
@@ -269,23 +329,29 @@ def write_sim_bag(path: str | Path, result: Any, names: Sequence[str] | None = N
 
 def _accel_channels(accel: Any, t: np.ndarray, names, topics, fields,
                     msg_type) -> tuple[list[tuple[str, str, str, str]], np.ndarray]:
-    """[(topic, msgtype, field, name)] per accelerometer channel and their noise (write_sim_bag)."""
+    """
+    [(topic, msgtype, field, name)] per accelerometer channel and their noise (write_sim_bag).
+    """
     if accel is None:
         return [], np.zeros(0)
     at = np.asarray(accel.t, dtype=float)
     if at.shape != t.shape or not np.allclose(at, t, rtol=0.0, atol=1e-9):
-        raise ValueError("accel: its instants are not the gyros' (simulate both with one duration, rate and t0)")
+        raise ValueError(
+            "accel: its instants are not the gyros' (simulate both with one duration, rate and t0)"
+        )
     k = int(np.asarray(accel.measurements).shape[1])
-    names = list(names) if names is not None else [f"accel_{j + 1}" for j in range(k)]
-    topics = list(topics) if topics is not None else [f"/accels/{a}" for a in names]
+    names = list(names) if names is not None else [f'accel_{j + 1}' for j in range(k)]
+    topics = list(topics) if topics is not None else [f'/accels/{a}' for a in names]
     if len(names) != k or len(topics) != k:
-        raise ValueError(f"accel_names/accel_topics: need {k} entries, got {len(names)}/{len(topics)}")
-    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, k, "imu", "accel_msg_type")]
-    fields = _per_sensor(fields, k, "x", "accel_fields")
+        raise ValueError(
+            f'accel_names/accel_topics: need {k} entries, got {len(names)}/{len(topics)}'
+        )
+    types = [TYPE_ALIASES.get(x, x) for x in _per_sensor(msg_type, k, 'imu', 'accel_msg_type')]
+    fields = _per_sensor(fields, k, 'x', 'accel_fields')
     for j, (mt, f) in enumerate(zip(types, fields)):
         if mt not in (IMU, VECTOR3_STAMPED):
-            raise ValueError(f"accel_msg_type: {mt!r} ({names[j]}) is not imu or vector3_stamped")
+            raise ValueError(f'accel_msg_type: {mt!r} ({names[j]}) is not imu or vector3_stamped')
         if f not in FIELD_INDEX:
-            raise ValueError(f"accel_fields: {f!r} ({names[j]}) is not x, y or z")
+            raise ValueError(f'accel_fields: {f!r} ({names[j]}) is not x, y or z')
     noise = np.broadcast_to(np.asarray(accel.noise_std, dtype=float), (k,)).astype(float)
     return list(zip(topics, types, fields, names)), noise

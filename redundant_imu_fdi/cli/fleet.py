@@ -1,5 +1,7 @@
-"""`redundant-imu-fdi fleet PATH... --params FILE --out DIR [--workers N | --scheduler ADDRESS]`:
-every bag of a fleet through the replay pipeline; one report of the health of all IMUs.
+"""
+`redundant-imu-fdi fleet PATH... --params FILE --out DIR [--workers N | --scheduler ADDRESS]`.
+
+Every bag of a fleet through the replay pipeline; one report of the health of all IMUs.
 
 PATH is a bag (.mcap, .db3 or a bag directory), a directory searched recursively for
 bags (a directory holding metadata.yaml is one bag), or a glob ('logs/**/*.mcap',
@@ -46,45 +48,67 @@ import glob
 import hashlib
 import json
 import os
+from pathlib import Path
 import re
 import sys
 import time
-from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from .common import CliError, one_line, progress_bar
 
 EXIT_OK, EXIT_DETECTED, EXIT_FAILED = 0, 1, 2
-BAG_SUFFIXES = (".mcap", ".db3")
-ENTRY_FILE = "fleet_entry.json"
-STALE = ("fdi.mcap", "llr.png", "parity.png", "accel_llr.png")  # a replay's full outputs, removed before a summary-only run
-TIMING_KEYS = ("elapsed_s", "reused")  # what differs between two runs of the same work
+BAG_SUFFIXES = ('.mcap', '.db3')
+ENTRY_FILE = 'fleet_entry.json'
+# a replay's full outputs, removed before a summary-only run
+STALE = ('fdi.mcap', 'llr.png', 'parity.png', 'accel_llr.png')
+TIMING_KEYS = ('elapsed_s', 'reused')  # what differs between two runs of the same work
 
 
 def add_parser(sub) -> None:
     from redundant_imu_fdi.core.methods import METHODS
 
-    p = sub.add_parser("fleet", help="every bag of a fleet through the replay pipeline; fleet.json + fleet.md",
-                       description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n", 1)[1],
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("paths", nargs="+", metavar="PATH", help="a bag, a directory of bags (recursive) or a glob")
-    p.add_argument("--params", required=True, metavar="FILE", help="the node's ROS 2 parameter YAML, for every bag")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
+    p = sub.add_parser(
+        'fleet',
+        help='every bag of a fleet through the replay pipeline; fleet.json + fleet.md',
+        description=__doc__.splitlines()[0],
+        epilog=__doc__.split('\n\n', 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        'paths', nargs='+', metavar='PATH', help='a bag, a directory of bags (recursive) or a glob'
+    )
+    p.add_argument(
+        '--params',
+        required=True,
+        metavar='FILE',
+        help="the node's ROS 2 parameter YAML, for every bag",
+    )
+    p.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    p.add_argument('--method', choices=METHODS, help="override the parameter file's method")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
-    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of an existing Dask scheduler (tcp://host:port)")
-    p.add_argument("--vehicle-from", default=None, metavar="REGEX",
-                   help="vehicle name from the bag's path (default: the directory holding the bag)")
-    p.add_argument("--full", action="store_true", help="also write each bag's fdi.mcap, llr.png, parity.png")
-    p.add_argument("--force", action="store_true", help="redo bags already done with this configuration")
+    g.add_argument(
+        '--workers', type=int, default=1, metavar='N', help='local worker processes (default 1)'
+    )
+    g.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                   help='address of an existing Dask scheduler (tcp://host:port)')
+    p.add_argument(
+        '--vehicle-from',
+        default=None,
+        metavar='REGEX',
+        help="vehicle name from the bag's path (default: the directory holding the bag)",
+    )
+    p.add_argument(
+        '--full', action='store_true', help="also write each bag's fdi.mcap, llr.png, parity.png"
+    )
+    p.add_argument(
+        '--force', action='store_true', help='redo bags already done with this configuration'
+    )
     p.set_defaults(func=run)
 
 
 # ------------------------------------------------------------------ finding the bags
 def _is_bag_dir(p: Path) -> bool:
-    return p.is_dir() and (p / "metadata.yaml").is_file()
+    return p.is_dir() and (p / 'metadata.yaml').is_file()
 
 
 def _walk(root: Path) -> list[Path]:
@@ -102,8 +126,10 @@ def _walk(root: Path) -> list[Path]:
 
 
 def find_bags(paths: Iterable[str]) -> list[Path]:
-    """Every bag the PATHs name, absolute, each once, in the order found (CliError if a
-    PATH names nothing)."""
+    """
+    Every bag the PATHs name, absolute, each once, in the order found (CliError if a
+    PATH names nothing).
+    """
     out: dict[Path, None] = {}
     for text in paths:
         p = Path(text)
@@ -112,17 +138,18 @@ def find_bags(paths: Iterable[str]) -> list[Path]:
         elif glob.has_magic(text):
             matches = [Path(m) for m in sorted(glob.glob(text, recursive=True))]
             if not matches:
-                raise CliError(f"{text}: the pattern matches nothing")
+                raise CliError(f'{text}: the pattern matches nothing')
         else:
-            raise CliError(f"{text}: no such file or directory")
+            raise CliError(f'{text}: no such file or directory')
         bags: list[Path] = []
         for m in matches:
             if m.is_dir() and not _is_bag_dir(m):
                 bags += _walk(m)
             else:
-                bags.append(m)  # a file named explicitly is taken as a bag (an error entry if it is not)
+                # a file named explicitly is taken as a bag (an error entry if it is not)
+                bags.append(m)
         if not bags:
-            raise CliError(f"{text}: no bag (.mcap, .db3 or a directory with metadata.yaml) found")
+            raise CliError(f'{text}: no bag (.mcap, .db3 or a directory with metadata.yaml) found')
         for b in bags:
             out.setdefault(b.resolve(), None)
     return list(out)
@@ -133,13 +160,17 @@ def _stem(bag: Path) -> str:
 
 
 def bag_names(bags: list[Path]) -> list[str]:
-    """One output-directory name per bag: its stem, with as many parent directory names
-    prefixed (joined by '__') as it takes to tell apart bags of the same stem."""
+    """
+    One output-directory name per bag.
+
+    Its stem, with as many parent directory names prefixed (joined by '__') as it takes to tell
+    apart bags of the same stem.
+    """
     depth = [1] * len(bags)
 
     def name(i: int) -> str:
         parts = [*bags[i].parent.parts[1:], _stem(bags[i])]
-        return "__".join(parts[-depth[i]:])
+        return '__'.join(parts[-depth[i]:])
 
     for _ in range(max((len(b.parts) for b in bags), default=1)):
         names = [name(i) for i in range(len(bags))]
@@ -150,28 +181,30 @@ def bag_names(bags: list[Path]) -> list[str]:
             if n in dup:
                 depth[i] += 1
     names = [name(i) for i in range(len(bags))]
-    return [f"{n}__{i}" if names.count(n) > 1 else n for i, n in enumerate(names)]
+    return [f'{n}__{i}' if names.count(n) > 1 else n for i, n in enumerate(names)]
 
 
 def vehicle_of(bag: Path, pattern: re.Pattern | None) -> str:
-    """The vehicle a bag belongs to (see the module docstring)."""
+    """Return the vehicle a bag belongs to (see the module docstring)."""
     if pattern is not None:
         m = pattern.search(bag.as_posix())
         if m:
-            if "vehicle" in pattern.groupindex and m.group("vehicle"):
-                return m.group("vehicle")
+            if 'vehicle' in pattern.groupindex and m.group('vehicle'):
+                return m.group('vehicle')
             if pattern.groups >= 1 and m.group(1):
                 return m.group(1)
             return m.group(0)
-    return bag.parent.name or "/"
+    return bag.parent.name or '/'
 
 
 def fingerprint(bag: Path) -> str:
     """sha256 of (relative path, size, mtime_ns) of every file of the bag."""
     p = Path(bag)
     if p.is_dir():
-        files = sorted(f for f in p.rglob("*") if f.is_file())
-        rows = [(f.relative_to(p).as_posix(), f.stat().st_size, f.stat().st_mtime_ns) for f in files]
+        files = sorted(f for f in p.rglob('*') if f.is_file())
+        rows = [
+            (f.relative_to(p).as_posix(), f.stat().st_size, f.stat().st_mtime_ns) for f in files
+        ]
     else:
         st = p.stat()
         rows = [(p.name, st.st_size, st.st_mtime_ns)]
@@ -192,85 +225,107 @@ def _sensor_stats(run) -> dict[str, dict[str, Any]]:
 
     pipe = run.pipeline
     out: dict[str, dict[str, Any]] = {}
-    for mon, frac, kind in ((pipe.monitor, run.series.fraction_max(), "gyro"),
-                            (pipe.accel_monitor, run.series.accel_fraction_max(), "accel")):
+    for mon, frac, kind in ((pipe.monitor, run.series.fraction_max(), 'gyro'),
+                            (pipe.accel_monitor, run.series.accel_fraction_max(), 'accel')):
         if mon is None:
             continue
         names = list(mon.names)
         m = len(names)
-        est = np.asarray(getattr(mon, "noise_estimate", np.full(m, np.nan)), float).reshape(m)
-        std = np.asarray(getattr(mon, "noise_std", np.full(m, np.nan)), float).reshape(m)
-        out.update({n: {"kind": kind, "noise_estimate": _float_or_none(est[i]),
-                        "noise_std": _float_or_none(std[i]),
-                        "max_llr_fraction_of_threshold": _float_or_none(frac[i])}
+        est = np.asarray(getattr(mon, 'noise_estimate', np.full(m, np.nan)), float).reshape(m)
+        std = np.asarray(getattr(mon, 'noise_std', np.full(m, np.nan)), float).reshape(m)
+        out.update({n: {'kind': kind, 'noise_estimate': _float_or_none(est[i]),
+                        'noise_std': _float_or_none(std[i]),
+                        'max_llr_fraction_of_threshold': _float_or_none(frac[i])}
                     for i, n in enumerate(names)})
     return out
 
 
 def _write_json(path: Path, doc: Any) -> None:
     """Write then rename: a record is whole or absent (an interrupted run leaves no half)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(json.dumps(doc, indent=1) + '\n')
     os.replace(tmp, path)
 
 
 def run_bag(task: dict[str, Any]) -> dict[str, Any]:
-    """Replay one bag into task['out']; its fleet entry (also DIR/<name>/fleet_entry.json).
-    Never raises for a bad bag: the reason is the entry's error."""
+    """
+    Replay one bag into task['out']; its fleet entry (also DIR/<name>/fleet_entry.json).
+
+    Never raises for a bad bag: the reason is the entry's error.
+    """
     from .replay import config_digest, run_replay
 
     t0 = time.perf_counter()
-    bag, out, cfg, full = Path(task["bag"]), Path(task["out"]), task["config"], bool(task["full"])
+    bag, out, cfg, full = Path(task['bag']), Path(task['out']), task['config'], bool(task['full'])
     entry: dict[str, Any] = {
-        "bag": str(bag), "name": task["name"], "vehicle": task["vehicle"], "status": "error", "error": "",
-        "epochs": 0, "first_stamp": None, "last_stamp": None, "isolations": [], "detections_not_isolable": [],
-        "max_llr_fraction_of_threshold": None, "sensors": {}, "config_digest": config_digest(cfg),
-        "bag_fingerprint": None, "outputs": "full" if full else "summary",
+        'bag': str(bag),
+        'name': task['name'],
+        'vehicle': task['vehicle'],
+        'status': 'error',
+        'error': '',
+        'epochs': 0,
+        'first_stamp': None,
+        'last_stamp': None,
+        'isolations': [],
+        'detections_not_isolable': [],
+        'max_llr_fraction_of_threshold': None,
+        'sensors': {},
+        'config_digest': config_digest(cfg),
+        'bag_fingerprint': None,
+        'outputs': 'full' if full else 'summary',
     }
     try:
-        entry["bag_fingerprint"] = fingerprint(bag)
+        entry['bag_fingerprint'] = fingerprint(bag)
         out.mkdir(parents=True, exist_ok=True)
         if not full:
             for f in STALE:
                 (out / f).unlink(missing_ok=True)
         run = run_replay(bag, cfg, out, plots=full, progress=False, summary_only=not full)
         s = run.summary
-        entry.update(status="ok", epochs=int(s["epochs"]), first_stamp=s["first_stamp"], last_stamp=s["last_stamp"],
-                     isolations=s["isolations"], detections_not_isolable=s["detections_not_isolable"],
-                     max_llr_fraction_of_threshold=s["max_llr_fraction_of_threshold"],
-                     threshold=s["threshold"], rejected_samples=s["rejected_samples"],
-                     active_sensors_final=s["active_sensors_final"],
-                     accel_active_sensors_final=s["accel_active_sensors_final"], sensors=_sensor_stats(run))
+        entry.update(
+            status='ok',
+            epochs=int(s['epochs']),
+            first_stamp=s['first_stamp'],
+            last_stamp=s['last_stamp'],
+            isolations=s['isolations'],
+            detections_not_isolable=s['detections_not_isolable'],
+            max_llr_fraction_of_threshold=s['max_llr_fraction_of_threshold'],
+            threshold=s['threshold'],
+            rejected_samples=s['rejected_samples'],
+            active_sensors_final=s['active_sensors_final'],
+            accel_active_sensors_final=s['accel_active_sensors_final'],
+            sensors=_sensor_stats(run),
+        )
     except CliError as e:
-        entry["error"] = one_line(e)
+        entry['error'] = one_line(e)
     except Exception as e:  # noqa: BLE001 - any failure of one bag is that bag's error entry
-        entry["error"] = f"{type(e).__name__}: {one_line(e)}"
-    entry["elapsed_s"] = time.perf_counter() - t0
+        entry['error'] = f'{type(e).__name__}: {one_line(e)}'
+    entry['elapsed_s'] = time.perf_counter() - t0
     try:
         out.mkdir(parents=True, exist_ok=True)
         _write_json(out / ENTRY_FILE, entry)
     except OSError as e:
-        if entry["status"] == "ok":
-            entry.update(status="error", error=f"{out / ENTRY_FILE}: cannot write ({one_line(e)})")
+        if entry['status'] == 'ok':
+            entry.update(status='error', error=f'{out / ENTRY_FILE}: cannot write ({one_line(e)})')
     return entry
 
 
 def done_entry(task: dict[str, Any]) -> dict[str, Any] | None:
-    """The bag's record if it was done with this configuration, content and outputs."""
+    """Return the bag's record if it was done with this configuration, content and outputs."""
     from .replay import config_digest
 
-    path = Path(task["out"]) / ENTRY_FILE
+    path = Path(task['out']) / ENTRY_FILE
     try:
         entry = json.loads(path.read_text())
-        same = (entry.get("status") == "ok" and entry.get("bag") == task["bag"]
-                and entry.get("config_digest") == config_digest(task["config"])
-                and entry.get("outputs") == ("full" if task["full"] else "summary")
-                and entry.get("bag_fingerprint") == fingerprint(Path(task["bag"])))
+        same = (entry.get('status') == 'ok' and entry.get('bag') == task['bag']
+                and entry.get('config_digest') == config_digest(task['config'])
+                and entry.get('outputs') == ('full' if task['full'] else 'summary')
+                and entry.get('bag_fingerprint') == fingerprint(Path(task['bag'])))
     except (OSError, ValueError, AttributeError):
         return None
     if not same:
         return None
-    entry.update(name=task["name"], vehicle=task["vehicle"])  # the names of this run
+    entry.update(name=task['name'], vehicle=task['vehicle'])  # the names of this run
     return entry
 
 
@@ -305,44 +360,54 @@ def run_tasks(tasks: list[dict], workers: int = 1, scheduler: str | None = None,
 
 
 def exit_code(entries: list[dict]) -> int:
-    if any(e["status"] != "ok" for e in entries):
+    if any(e['status'] != 'ok' for e in entries):
         return EXIT_FAILED
-    if any(e["isolations"] or e["detections_not_isolable"] for e in entries):
+    if any(e['isolations'] or e['detections_not_isolable'] for e in entries):
         return EXIT_DETECTED
     return EXIT_OK
 
 
-def fleet_document(entries: list[dict], cfg, args_text: str, complete: bool = True) -> dict[str, Any]:
+def fleet_document(
+    entries: list[dict], cfg, args_text: str, complete: bool = True
+) -> dict[str, Any]:
     from .replay import config_digest
 
-    ok = [e for e in entries if e["status"] == "ok"]
+    ok = [e for e in entries if e['status'] == 'ok']
     return {
-        "command": args_text,
-        "complete": complete,
-        "config_digest": config_digest(cfg),
-        "method": cfg.method,
-        "sensors": list(cfg.sensor_names),
-        "accel_sensors": list(cfg.accel_names),
-        "units": {"noise_estimate": "rad/s (accelerometers: m/s^2), 1 sigma per sample",
-                  "noise_std": "rad/s (accelerometers: m/s^2), 1 sigma per sample",
-                  "stamps": "s (header stamp time)"},
-        "exit_code": exit_code(entries),
-        "counts": {"bags": len(entries), "ok": len(ok), "error": len(entries) - len(ok),
-                   "with_detections": sum(1 for e in ok if e["isolations"] or e["detections_not_isolable"]),
-                   "reused": sum(1 for e in entries if e.get("reused"))},
-        "bags": entries,
+        'command': args_text,
+        'complete': complete,
+        'config_digest': config_digest(cfg),
+        'method': cfg.method,
+        'sensors': list(cfg.sensor_names),
+        'accel_sensors': list(cfg.accel_names),
+        'units': {
+            'noise_estimate': 'rad/s (accelerometers: m/s^2), 1 sigma per sample',
+            'noise_std': 'rad/s (accelerometers: m/s^2), 1 sigma per sample',
+            'stamps': 's (header stamp time)',
+        },
+        'exit_code': exit_code(entries),
+        'counts': {
+            'bags': len(entries),
+            'ok': len(ok),
+            'error': len(entries) - len(ok),
+            'with_detections': sum(
+                1 for e in ok if e['isolations'] or e['detections_not_isolable']
+            ),
+            'reused': sum(1 for e in entries if e.get('reused')),
+        },
+        'bags': entries,
     }
 
 
 def _command_text(args: argparse.Namespace) -> str:
-    parts = ["redundant-imu-fdi fleet", *args.paths, "--params", args.params, "--out", args.out]
-    for opt in ("method", "scheduler", "vehicle_from"):
+    parts = ['redundant-imu-fdi fleet', *args.paths, '--params', args.params, '--out', args.out]
+    for opt in ('method', 'scheduler', 'vehicle_from'):
         if getattr(args, opt):
             parts += [f"--{opt.replace('_', '-')}", str(getattr(args, opt))]
     if args.workers != 1:
-        parts += ["--workers", str(args.workers)]
-    parts += [f"--{f}" for f in ("full", "force") if getattr(args, f)]
-    return " ".join(parts)
+        parts += ['--workers', str(args.workers)]
+    parts += [f'--{f}' for f in ('full', 'force') if getattr(args, f)]
+    return ' '.join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -350,38 +415,38 @@ def run(args: argparse.Namespace) -> int:
     from .replay import load_config
 
     if args.workers < 1:
-        raise CliError(f"--workers: must be >= 1, got {args.workers}")
+        raise CliError(f'--workers: must be >= 1, got {args.workers}')
     pattern = None
     if args.vehicle_from:
         try:
             pattern = re.compile(args.vehicle_from)
         except re.error as e:
-            raise CliError(f"--vehicle-from: bad pattern ({one_line(e)})") from None
+            raise CliError(f'--vehicle-from: bad pattern ({one_line(e)})') from None
     cfg = load_config(args.params, args.method)
     try:
         from redundant_imu_fdi.core.pipeline import FdiPipeline
 
         FdiPipeline(cfg)  # a bad configuration fails here, once, not once per bag
     except ValueError as e:
-        raise CliError(f"parameters: {one_line(e)}") from None
+        raise CliError(f'parameters: {one_line(e)}') from None
     bags = find_bags(args.paths)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = bag_names(bags)
-    tasks = [{"bag": str(b), "name": n, "vehicle": vehicle_of(b, pattern), "out": str(out / n),
-              "config": cfg, "full": bool(args.full)} for b, n in zip(bags, names)]
+    tasks = [{'bag': str(b), 'name': n, 'vehicle': vehicle_of(b, pattern), 'out': str(out / n),
+              'config': cfg, 'full': bool(args.full)} for b, n in zip(bags, names)]
     entries: list[dict | None] = [None] * len(tasks)
     if not args.force:
         for i, t in enumerate(tasks):
             e = done_entry(t)
             if e is not None:
-                entries[i] = {**e, "reused": True}
+                entries[i] = {**e, 'reused': True}
     todo = [i for i, e in enumerate(entries) if e is None]
     if todo and not args.full:  # the compiled kernels loaded once here, before workers fork
         from redundant_imu_fdi.fast.replay import prepare
 
         prepare()
-    bar = progress_bar(len(tasks), "fleet", "bag")
+    bar = progress_bar(len(tasks), 'fleet', 'bag')
     bar.update(len(tasks) - len(todo))
     text = _command_text(args)
     t0 = time.perf_counter()
@@ -390,22 +455,25 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         bar.close()
         finished = [e for e in entries if e is not None]
-        _write_json(out / "fleet.json", fleet_document(finished, cfg, text, complete=False))
+        _write_json(out / 'fleet.json', fleet_document(finished, cfg, text, complete=False))
         raise
     finally:
         bar.close()
     for i, e in zip(todo, done):
-        entries[i] = {**e, "reused": False}
+        entries[i] = {**e, 'reused': False}
     wall = time.perf_counter() - t0
     doc = fleet_document(entries, cfg, text)
-    doc["wall_s"] = wall
-    _write_json(out / "fleet.json", doc)
+    doc['wall_s'] = wall
+    _write_json(out / 'fleet.json', doc)
     write_report(out, doc)
-    c = doc["counts"]
-    epochs = sum(e["epochs"] for e in entries if not e.get("reused"))
-    print(f"{c['bags']} bags: {c['ok']} ok, {c['error']} failed, {c['with_detections']} with detections, "
-          f"{c['reused']} already done; {epochs} epochs in {wall:.1f} s; wrote {out}/fleet.json, fleet.md")
+    c = doc['counts']
+    epochs = sum(e['epochs'] for e in entries if not e.get('reused'))
+    print(
+        f"{c['bags']} bags: {c['ok']} ok, {c['error']} failed, {c['with_detections']} with "
+        f"detections, {c['reused']} already done; {epochs} epochs in {wall:.1f} s; wrote "
+        f'{out}/fleet.json, fleet.md'
+    )
     for e in entries:
-        if e["status"] != "ok":
+        if e['status'] != 'ok':
             print(f"  error {e['name']}: {e['error']}", file=sys.stderr)
-    return doc["exit_code"]
+    return doc['exit_code']

@@ -1,11 +1,12 @@
-"""DIR/fleet.md and its figures, from the fleet document (cli/fleet.py's fleet.json).
+"""
+DIR/fleet.md and its figures, from the fleet document (cli/fleet.py's fleet.json).
 
-Figures (matplotlib, Agg): fleet_isolations.png (isolation events per vehicle and sensor,
-and the detections no sensor was named for), fleet_statistic.png (each log's largest
-LLR / B per sensor, one panel per vehicle, the line at 1 is B) and fleet_noise.png (each
-log's noise estimate per gyro, deg/h as in the paper, against the log's start stamp). Logs are placed
-at their start stamp when every log of the vehicle has a distinct absolute one (after
-2001), else one after the other in name order.
+Figures (matplotlib, Agg): fleet_isolations.png (isolation events per vehicle and sensor, and the
+detections no sensor was named for), fleet_statistic.png (each log's largest LLR / B per sensor,
+one panel per vehicle, the line at 1 is B) and fleet_noise.png (each log's noise estimate per gyro,
+deg/h as in the paper, against the log's start stamp). Logs are placed at their start stamp when
+every log of the vehicle has a distinct absolute one (after 2001), else one after the other in name
+order.
 
 The watch list is a reading aid, not an FDI decision: a sensor whose latest noise
 estimate is WATCH_NOISE_RATIO times the median of its earlier ones (at least
@@ -15,8 +16,8 @@ WATCH_FRACTION without an isolation.
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
@@ -25,14 +26,17 @@ WATCH_NOISE_RATIO = 1.5
 WATCH_HISTORY = 2
 WATCH_FRACTION = 0.5
 ABSOLUTE_STAMP = 1e9  # s: a stamp after 2001-09-09 is taken as a date (UTC)
-EXIT_TEXT = {0: "every bag ok, nothing detected", 1: "every bag ok, a sensor isolated or a fault detected",
-             2: "a bag failed"}
+EXIT_TEXT = {
+    0: 'every bag ok, nothing detected',
+    1: 'every bag ok, a sensor isolated or a fault detected',
+    2: 'a bag failed',
+}
 
 
 def _plt():
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     return plt
@@ -40,20 +44,25 @@ def _plt():
 
 def when(stamp: float | None) -> str:
     if stamp is None:
-        return "-"
+        return '-'
     if stamp >= ABSOLUTE_STAMP:
-        return time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(stamp))
-    return f"{stamp:.3f} s"
+        return time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(stamp))
+    return f'{stamp:.3f} s'
 
 
 def _by_vehicle(entries: list[dict]) -> dict[str, list[dict]]:
-    """vehicle -> its ok logs, by start stamp then name (vehicles in name order)."""
+    """Vehicle -> its ok logs, by start stamp then name (vehicles in name order)."""
     out: dict[str, list[dict]] = {}
     for e in entries:
-        if e["status"] == "ok":
-            out.setdefault(e["vehicle"], []).append(e)
+        if e['status'] == 'ok':
+            out.setdefault(e['vehicle'], []).append(e)
     for logs in out.values():
-        logs.sort(key=lambda e: (e["first_stamp"] if e["first_stamp"] is not None else math.inf, e["name"]))
+        logs.sort(
+            key=lambda e: (
+                e['first_stamp'] if e['first_stamp'] is not None else math.inf,
+                e['name'],
+            )
+        )
     return dict(sorted(out.items()))
 
 
@@ -61,22 +70,24 @@ def _x(logs: list[dict]):
     """Positions of a vehicle's logs: datetimes if the stamps allow, else 1..n; and the label."""
     import datetime as dt
 
-    stamps = [e["first_stamp"] for e in logs]
-    if all(s is not None and s >= ABSOLUTE_STAMP for s in stamps) and len(set(stamps)) == len(stamps):
-        return [dt.datetime.fromtimestamp(s, dt.timezone.utc) for s in stamps], "log start (UTC)"
-    return list(range(1, len(logs) + 1)), "log (by start stamp, then name)"
+    stamps = [e['first_stamp'] for e in logs]
+    if all(s is not None and s >= ABSOLUTE_STAMP for s in stamps) and len(set(stamps)) == len(
+        stamps
+    ):
+        return [dt.datetime.fromtimestamp(s, dt.timezone.utc) for s in stamps], 'log start (UTC)'
+    return list(range(1, len(logs) + 1)), 'log (by start stamp, then name)'
 
 
 def isolation_counts(entries: list[dict], sensors: list[str]) -> dict[str, dict[str, int]]:
-    """vehicle -> sensor -> isolation events; key None: detections not isolable."""
+    """Vehicle -> sensor -> isolation events; key None: detections not isolable."""
     out: dict[str, dict[str, int]] = {}
     for e in entries:
-        if e["status"] != "ok":
+        if e['status'] != 'ok':
             continue
-        row = out.setdefault(e["vehicle"], {**{s: 0 for s in sensors}, None: 0})
-        for ev in e["isolations"]:
-            row[ev["sensor"]] = row.get(ev["sensor"], 0) + 1
-        row[None] += len(e["detections_not_isolable"])
+        row = out.setdefault(e['vehicle'], {**{s: 0 for s in sensors}, None: 0})
+        for ev in e['isolations']:
+            row[ev['sensor']] = row.get(ev['sensor'], 0) + 1
+        row[None] += len(e['detections_not_isolable'])
     return dict(sorted(out.items()))
 
 
@@ -85,36 +96,48 @@ def watch_list(entries: list[dict], sensors: list[str]) -> list[tuple[str, str, 
     rows = []
     for vehicle, logs in _by_vehicle(entries).items():
         last = logs[-1]
-        isolated = {ev["sensor"] for ev in last["isolations"]}
+        isolated = {ev['sensor'] for ev in last['isolations']}
         for s in sensors:
-            st = [e["sensors"].get(s, {}) for e in logs]
-            est = [x.get("noise_estimate") for x in st]
+            st = [e['sensors'].get(s, {}) for e in logs]
+            est = [x.get('noise_estimate') for x in st]
             now, before = est[-1], [v for v in est[:-1] if v is not None]
             if now is not None and len(before) >= WATCH_HISTORY and np.median(before) > 0:
                 ratio = now / float(np.median(before))
                 if ratio >= WATCH_NOISE_RATIO:
-                    rows.append((vehicle, s, f"noise estimate {ratio:.2f} x its median over {len(before)} "
-                                             f"earlier logs (latest: {last['name']})"))
-            f = st[-1].get("max_llr_fraction_of_threshold")
+                    rows.append(
+                        (
+                            vehicle,
+                            s,
+                            f'noise estimate {ratio:.2f} x its median over {len(before)} '
+                            f"earlier logs (latest: {last['name']})",
+                        )
+                    )
+            f = st[-1].get('max_llr_fraction_of_threshold')
             if f is not None and f >= WATCH_FRACTION and s not in isolated:
-                rows.append((vehicle, s, f"largest LLR reached {f:.2f} B without an isolation ({last['name']})"))
+                rows.append(
+                    (
+                        vehicle,
+                        s,
+                        f"largest LLR reached {f:.2f} B without an isolation ({last['name']})",
+                    )
+                )
     return rows
 
 
 def plot_isolations(path: Path, counts: dict[str, dict], sensors: list[str]) -> None:
     plt = _plt()
-    vehicles = list(counts) or ["(no bag ok)"]
+    vehicles = list(counts) or ['(no bag ok)']
     cols = [*sensors, None]
     fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(vehicles) + 3), 4.0))
     width = 0.8 / len(cols)
     x = np.arange(len(vehicles))
     for k, s in enumerate(cols):
         h = [counts.get(v, {}).get(s, 0) for v in vehicles]
-        ax.bar(x + (k - (len(cols) - 1) / 2) * width, h, width, label=s or "not isolable",
-               hatch="//" if s is None else None)
+        ax.bar(x + (k - (len(cols) - 1) / 2) * width, h, width, label=s or 'not isolable',
+               hatch='//' if s is None else None)
     ax.set_xticks(x, vehicles, rotation=30 if len(vehicles) > 6 else 0)
-    ax.set_ylabel("isolation events (all logs)")
-    ax.set_title("Isolations per vehicle and sensor")
+    ax.set_ylabel('isolation events (all logs)')
+    ax.set_title('Isolations per vehicle and sensor')
     ax.yaxis.get_major_locator().set_params(integer=True)
     ax.legend(fontsize=7, ncol=min(len(cols), 7))
     fig.tight_layout()
@@ -131,19 +154,21 @@ def _per_vehicle_plot(path: Path, entries: list[dict], sensors: list[str], value
     for ax, (vehicle, logs) in zip(axes[:, 0], groups.items()):
         x, xlabel = _x(logs)
         for s in sensors:
-            y = [value(e["sensors"].get(s, {})) for e in logs]
+            y = [value(e['sensors'].get(s, {})) for e in logs]
             y = [np.nan if v is None else v for v in y]
-            ax.plot(x, y, "o-", ms=4, lw=0.8, label=s)
+            ax.plot(x, y, 'o-', ms=4, lw=0.8, label=s)
         if hline is not None:
-            ax.axhline(hline, color="k", ls="--", lw=1.0, label="B")
+            ax.axhline(hline, color='k', ls='--', lw=1.0, label='B')
         if isinstance(x[0], int):  # logs one after the other: named
-            ax.set_xticks(x, [e["name"] for e in logs], fontsize=7, rotation=20 if len(logs) > 4 else 0)
-        ax.set_title(vehicle, fontsize=9, loc="left")
+            ax.set_xticks(
+                x, [e['name'] for e in logs], fontsize=7, rotation=20 if len(logs) > 4 else 0
+            )
+        ax.set_title(vehicle, fontsize=9, loc='left')
         ax.set_ylabel(ylabel, fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
         ax.legend(fontsize=6, ncol=min(len(sensors) + 1, 8))
     if not groups:
-        axes[0, 0].text(0.5, 0.5, "no bag ok", ha="center", transform=axes[0, 0].transAxes)
+        axes[0, 0].text(0.5, 0.5, 'no bag ok', ha='center', transform=axes[0, 0].transAxes)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -151,62 +176,103 @@ def _per_vehicle_plot(path: Path, entries: list[dict], sensors: list[str], value
 
 
 def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
-    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + \
-        ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)] + \
+        ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
 
 
-def _fmt(v: float | None, spec: str = ".3g") -> str:
-    return "-" if v is None else format(v, spec)
+def _fmt(v: float | None, spec: str = '.3g') -> str:
+    return '-' if v is None else format(v, spec)
 
 
 def write_report(out: Path, doc: dict[str, Any]) -> Path:
-    """fleet.md and its three figures in ``out``; returns the .md path. The accelerometers
-    (``accel_sensors``, issue 10) are in the isolations, the watch list and the statistic
-    figure after the gyros; the noise figure is the gyros' (deg/h)."""
-    entries, gyros = doc["bags"], doc["sensors"]
-    sensors = gyros + doc.get("accel_sensors", [])
+    """
+    fleet.md and its three figures in ``out``; returns the .md path.
+
+    The accelerometers (``accel_sensors``, issue 10) are in the isolations, the watch list and the
+    statistic figure after the gyros; the noise figure is the gyros' (deg/h).
+    """
+    entries, gyros = doc['bags'], doc['sensors']
+    sensors = gyros + doc.get('accel_sensors', [])
     counts = isolation_counts(entries, sensors)
-    plot_isolations(out / "fleet_isolations.png", counts, sensors)
-    _per_vehicle_plot(out / "fleet_statistic.png", entries, sensors,
-                      lambda s: s.get("max_llr_fraction_of_threshold"), "largest LLR / B",
-                      "Largest statistic per sensor, log by log", hline=1.0)
+    plot_isolations(out / 'fleet_isolations.png', counts, sensors)
+    _per_vehicle_plot(out / 'fleet_statistic.png', entries, sensors,
+                      lambda s: s.get('max_llr_fraction_of_threshold'), 'largest LLR / B',
+                      'Largest statistic per sensor, log by log', hline=1.0)
     deg_h = 180.0 / math.pi * 3600.0
-    _per_vehicle_plot(out / "fleet_noise.png", entries, gyros,
-                      lambda s: None if s.get("noise_estimate") is None else s["noise_estimate"] * deg_h,
-                      "noise estimate (deg/h)", "Noise estimate per sensor over time (1 sigma per sample)")
-    c = doc["counts"]
+    _per_vehicle_plot(
+        out / 'fleet_noise.png',
+        entries,
+        gyros,
+        lambda s: None if s.get('noise_estimate') is None else s['noise_estimate'] * deg_h,
+        'noise estimate (deg/h)',
+        'Noise estimate per sensor over time (1 sigma per sample)',
+    )
+    c = doc['counts']
     lines = [
-        "# Fleet report", "",
-        f"`{doc['command']}`", "",
-        f"{c['bags']} bags: {c['ok']} ok, {c['error']} failed, {c['with_detections']} with a detection, "
-        f"{c['reused']} done by an earlier run with the same configuration. Method {doc['method']}, "
-        f"configuration digest {doc['config_digest'][:12]}. Exit status {doc['exit_code']} "
-        f"({EXIT_TEXT[doc['exit_code']]})." + ("" if doc.get("complete", True) else " **Interrupted.**"), "",
-        "## Isolations per vehicle and sensor", "",
+        '# Fleet report',
+        '',
+        f"`{doc['command']}`",
+        '',
+        f"{c['bags']} bags: {c['ok']} ok, {c['error']} failed, {c['with_detections']} with a "
+        f"detection, {c['reused']} done by an earlier run with the same configuration. Method "
+        f"{doc['method']}, configuration digest {doc['config_digest'][:12]}. Exit status "
+        f"{doc['exit_code']} ({EXIT_TEXT[doc['exit_code']]})."
+        + ('' if doc.get('complete', True) else ' **Interrupted.**'),
+        '',
+        '## Isolations per vehicle and sensor',
+        '',
     ]
-    lines += _md_table(["vehicle", *sensors, "not isolable"],
-                       [[v, *[row.get(s, 0) for s in sensors], row[None]] for v, row in counts.items()])
-    lines += ["", "![isolations](fleet_isolations.png)", "", "## Watch list", ""]
+    lines += _md_table(
+        ['vehicle', *sensors, 'not isolable'],
+        [[v, *[row.get(s, 0) for s in sensors], row[None]] for v, row in counts.items()],
+    )
+    lines += ['', '![isolations](fleet_isolations.png)', '', '## Watch list', '']
     watch = watch_list(entries, sensors)
-    lines += (_md_table(["vehicle", "sensor", "why"], [list(r) for r in watch]) if watch else
-              ["Nothing: no rising noise estimate, no statistic near B without an isolation."])
-    lines += ["", f"(noise estimate >= {WATCH_NOISE_RATIO} x its median over >= {WATCH_HISTORY} earlier logs, "
-                  f"or largest LLR >= {WATCH_FRACTION} B in the latest log without an isolation)", "",
-              "## Largest statistic per sensor", "", "![statistic](fleet_statistic.png)", "",
-              "## Noise estimate per sensor over time", "", "![noise](fleet_noise.png)", "",
-              "## Logs", ""]
+    lines += (_md_table(['vehicle', 'sensor', 'why'], [list(r) for r in watch]) if watch else
+              ['Nothing: no rising noise estimate, no statistic near B without an isolation.'])
+    lines += [
+        '',
+        f'(noise estimate >= {WATCH_NOISE_RATIO} x its median over >= {WATCH_HISTORY} earlier '
+        f'logs, or largest LLR >= {WATCH_FRACTION} B in the latest log without an isolation)',
+        '',
+        '## Largest statistic per sensor',
+        '',
+        '![statistic](fleet_statistic.png)',
+        '',
+        '## Noise estimate per sensor over time',
+        '',
+        '![noise](fleet_noise.png)',
+        '',
+        '## Logs',
+        '',
+    ]
     rows = []
-    for e in sorted(entries, key=lambda e: (e["vehicle"], e["first_stamp"] or math.inf, e["name"])):
-        iso = ", ".join(f"{ev['sensor']} ({ev['reason']})" for ev in e["isolations"]) or "-"
-        if e["detections_not_isolable"]:
+    for e in sorted(
+        entries, key=lambda e: (e['vehicle'], e['first_stamp'] or math.inf, e['name'])
+    ):
+        iso = ', '.join(f"{ev['sensor']} ({ev['reason']})" for ev in e['isolations']) or '-'
+        if e['detections_not_isolable']:
             iso += f"; {len(e['detections_not_isolable'])} not isolable"
-        rows.append([e["vehicle"], e["name"], when(e["first_stamp"]), e["epochs"], e["status"], iso,
-                     _fmt(e["max_llr_fraction_of_threshold"])])
-    lines += _md_table(["vehicle", "bag", "start", "epochs", "status", "isolations", "max LLR / B"], rows)
-    failed = [e for e in entries if e["status"] != "ok"]
+        rows.append(
+            [
+                e['vehicle'],
+                e['name'],
+                when(e['first_stamp']),
+                e['epochs'],
+                e['status'],
+                iso,
+                _fmt(e['max_llr_fraction_of_threshold']),
+            ]
+        )
+    lines += _md_table(
+        ['vehicle', 'bag', 'start', 'epochs', 'status', 'isolations', 'max LLR / B'], rows
+    )
+    failed = [e for e in entries if e['status'] != 'ok']
     if failed:
-        lines += ["", "## Failed bags", ""]
-        lines += _md_table(["bag", "error"], [[e["bag"], e["error"].replace("|", "\\|")] for e in failed])
-    path = out / "fleet.md"
-    path.write_text("\n".join(lines) + "\n")
+        lines += ['', '## Failed bags', '']
+        lines += _md_table(
+            ['bag', 'error'], [[e['bag'], e['error'].replace('|', '\\|')] for e in failed]
+        )
+    path = out / 'fleet.md'
+    path.write_text('\n'.join(lines) + '\n')
     return path

@@ -1,12 +1,15 @@
-"""`redundant-imu-fdi realdata REC...`: run recordings of real IMUs through the offline
-pipeline and print, per recording, what the FDI made of them.
+"""
+`redundant-imu-fdi realdata REC...`.
 
-REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), read
-directly (no bag), or a bag written by `import` (its OUT.params.yaml is read from beside
-it). The parameters are those `import` writes (channels, topics, mounting, rate,
-saturation), updated by the ``--params`` YAML (a ROS 2 parameter file, or a plain
-mapping) and then by each ``--set NAME=VALUE`` (e.g. ``--set noise_std=3.49e-3``). The samples go in stamp order through core.pipeline.FdiPipeline.push, as in
-`replay` (no output bag, no plots).
+Run recordings of real IMUs through the offline pipeline and print, per recording, what the FDI
+made of them.
+
+REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), read directly (no
+bag), or a bag written by `import` (its OUT.params.yaml is read from beside it). The parameters are
+those `import` writes (channels, topics, mounting, rate, saturation), updated by the ``--params``
+YAML (a ROS 2 parameter file, or a plain mapping) and then by each ``--set NAME=VALUE`` (e.g.
+``--set noise_std=3.49e-3``). The samples go in stamp order through core.pipeline.FdiPipeline.push,
+as in `replay` (no output bag, no plots).
 
 Printed per recording (``--json``: a JSON list instead): epochs; isolations (channel,
 recording time, reason); events without a sensor; the largest statistic over the
@@ -32,18 +35,18 @@ plots. Times are recording time: stamp - stamp0 (the import's 1700000000 s).
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import json
 import math
-import time
-from dataclasses import dataclass
 from pathlib import Path
+import time
 from typing import Any, Iterator
 
 import numpy as np
 
 from .common import CliError, one_line, progress_bar
 
-INJECT_KINDS = ("bias", "ramp")
+INJECT_KINDS = ('bias', 'ramp')
 
 
 @dataclass(frozen=True)
@@ -54,58 +57,90 @@ class Injection:
     size: float  # rad/s, or rad/s per s
 
     def describe(self, names, m: int | None = None) -> str:
-        unit = "m/s^2" if m is not None and self.channel >= m else "rad/s"
-        unit = unit if self.kind == "bias" else unit + "/s"
-        return f"{self.kind} {self.size:g} {unit} on {names[self.channel]} from {self.onset:g} s"
+        unit = 'm/s^2' if m is not None and self.channel >= m else 'rad/s'
+        unit = unit if self.kind == 'bias' else unit + '/s'
+        return f'{self.kind} {self.size:g} {unit} on {names[self.channel]} from {self.onset:g} s'
 
 
 def add_parser(sub) -> None:
     from redundant_imu_fdi.core.methods import METHODS
     from redundant_imu_fdi.formats import FORMATS
 
-    p = sub.add_parser("realdata", help="evaluate the FDI on real recordings (data.bin or imported bags)",
-                       description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n", 1)[1],
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("recordings", nargs="+", metavar="REC", help="data.bin (any importable format) or an imported bag")
-    p.add_argument("--params", metavar="FILE", help="parameters over the generated ones (ROS 2 YAML or a mapping)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=YAML",
-                   help="one parameter over the others, e.g. noise_std=3.49e-3 (repeatable)")
-    p.add_argument("--method", choices=METHODS, help="override the method")
-    p.add_argument("--format", default="auto", choices=("auto", *FORMATS), help="format of non-bag recordings")
-    p.add_argument("--start", type=float, default=None, metavar="S", help="recording time to start at")
-    p.add_argument("--end", type=float, default=None, metavar="S", help="recording time to stop at")
-    p.add_argument("--inject", action="append", default=[], metavar="CHANNEL:KIND:ONSET:SIZE",
-                   help="add a fault to one channel (repeatable): KIND bias (rad/s) or ramp (rad/s per s)")
-    p.add_argument("--series", metavar="DIR", help="write DIR/<name>.npz (t, llr/B, fused rate, mode)")
-    p.add_argument("--json", action="store_true", help="print a JSON list (one entry per recording)")
+    p = sub.add_parser(
+        'realdata',
+        help='evaluate the FDI on real recordings (data.bin or imported bags)',
+        description=__doc__.splitlines()[0],
+        epilog=__doc__.split('\n\n', 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        'recordings',
+        nargs='+',
+        metavar='REC',
+        help='data.bin (any importable format) or an imported bag',
+    )
+    p.add_argument(
+        '--params',
+        metavar='FILE',
+        help='parameters over the generated ones (ROS 2 YAML or a mapping)',
+    )
+    p.add_argument('--set', action='append', default=[], metavar='NAME=YAML',
+                   help='one parameter over the others, e.g. noise_std=3.49e-3 (repeatable)')
+    p.add_argument('--method', choices=METHODS, help='override the method')
+    p.add_argument(
+        '--format', default='auto', choices=('auto', *FORMATS), help='format of non-bag recordings'
+    )
+    p.add_argument(
+        '--start', type=float, default=None, metavar='S', help='recording time to start at'
+    )
+    p.add_argument(
+        '--end', type=float, default=None, metavar='S', help='recording time to stop at'
+    )
+    p.add_argument(
+        '--inject',
+        action='append',
+        default=[],
+        metavar='CHANNEL:KIND:ONSET:SIZE',
+        help='add a fault to one channel (repeatable): KIND bias (rad/s) or ramp (rad/s per s)',
+    )
+    p.add_argument(
+        '--series', metavar='DIR', help='write DIR/<name>.npz (t, llr/B, fused rate, mode)'
+    )
+    p.add_argument(
+        '--json', action='store_true', help='print a JSON list (one entry per recording)'
+    )
     p.set_defaults(func=run)
 
 
 # ------------------------------------------------------------------ parameters
-def read_parameter_mapping(path: str | Path, node_name: str = "redundant_imu_fdi") -> dict[str, Any]:
-    """name -> value from a ROS 2 parameter file (``/**`` then the node's keys), or from a
-    plain mapping of parameters."""
+def read_parameter_mapping(
+    path: str | Path, node_name: str = 'redundant_imu_fdi'
+) -> dict[str, Any]:
+    """
+    name -> value from a ROS 2 parameter file (``/**`` then the node's keys), or from a
+    plain mapping of parameters.
+    """
     import yaml
 
     try:
-        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        doc = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
     except (OSError, yaml.YAMLError) as e:
-        raise CliError(f"{path}: cannot read parameter file ({one_line(e)})") from None
+        raise CliError(f'{path}: cannot read parameter file ({one_line(e)})') from None
     if doc is None:
         return {}
     if not isinstance(doc, dict):
-        raise CliError(f"{path}: not a parameter mapping")
-    sections = [k for k in ("/**", node_name, "/" + node_name) if k in doc]
+        raise CliError(f'{path}: not a parameter mapping')
+    sections = [k for k in ('/**', node_name, '/' + node_name) if k in doc]
     if not sections:
-        if any(isinstance(v, dict) and "ros__parameters" in v for v in doc.values()):
+        if any(isinstance(v, dict) and 'ros__parameters' in v for v in doc.values()):
             raise CliError(f"{path}: no '/**' or '{node_name}' key with ros__parameters")
         return dict(doc)
     out: dict[str, Any] = {}
     for k in sections:
         sect = doc[k]
-        if not isinstance(sect, dict) or not isinstance(sect.get("ros__parameters"), dict):
+        if not isinstance(sect, dict) or not isinstance(sect.get('ros__parameters'), dict):
             raise CliError(f"{path}: key {k!r} has no 'ros__parameters' mapping")
-        out.update(sect["ros__parameters"])
+        out.update(sect['ros__parameters'])
     return out
 
 
@@ -114,13 +149,13 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 
     out = {}
     for text in items:
-        name, sep, value = text.partition("=")
+        name, sep, value = text.partition('=')
         if not sep or not name.strip():
-            raise CliError(f"--set: expected NAME=VALUE, got {text!r}")
+            raise CliError(f'--set: expected NAME=VALUE, got {text!r}')
         try:
             out[name.strip()] = yaml.safe_load(value)
         except yaml.YAMLError as e:
-            raise CliError(f"--set {text!r}: {one_line(e)}") from None
+            raise CliError(f'--set {text!r}: {one_line(e)}') from None
     return out
 
 
@@ -129,17 +164,17 @@ def build_config(base: dict[str, Any], extra: dict[str, Any], method: str | None
 
     params = {**base, **extra}
     if method:
-        params["method"] = method
+        params['method'] = method
     try:
         return FdiConfig.from_mapping(params)
     except ConfigError as e:
-        raise CliError(f"{what}: {one_line(e)}") from None
+        raise CliError(f'{what}: {one_line(e)}') from None
 
 
 def parse_injection(text: str, names) -> Injection:
-    parts = text.split(":")
+    parts = text.split(':')
     if len(parts) != 4:
-        raise CliError(f"--inject: expected CHANNEL:KIND:ONSET:SIZE, got {text!r}")
+        raise CliError(f'--inject: expected CHANNEL:KIND:ONSET:SIZE, got {text!r}')
     ch, kind = parts[0].strip(), parts[1].strip()
     if ch in names:
         index = list(names).index(ch)
@@ -147,49 +182,53 @@ def parse_injection(text: str, names) -> Injection:
         try:
             index = int(ch)
         except ValueError:
-            raise CliError(f"--inject: channel {ch!r} is neither an index nor a channel name "
-                           f"({names[0]} ... {names[-1]})") from None
+            raise CliError(f'--inject: channel {ch!r} is neither an index nor a channel name '
+                           f'({names[0]} ... {names[-1]})') from None
         if not 0 <= index < len(names):
-            raise CliError(f"--inject: channel index {index} out of 0..{len(names) - 1}")
+            raise CliError(f'--inject: channel index {index} out of 0..{len(names) - 1}')
     if kind not in INJECT_KINDS:
         raise CliError(f"--inject: kind {kind!r} is not one of {', '.join(INJECT_KINDS)}")
     try:
         onset, size = float(parts[2]), float(parts[3])
     except ValueError:
-        raise CliError(f"--inject: ONSET and SIZE must be numbers, got {text!r}") from None
+        raise CliError(f'--inject: ONSET and SIZE must be numbers, got {text!r}') from None
     if not (math.isfinite(onset) and math.isfinite(size)):
-        raise CliError(f"--inject: ONSET and SIZE must be finite, got {text!r}")
+        raise CliError(f'--inject: ONSET and SIZE must be finite, got {text!r}')
     return Injection(index, kind, onset, size)
 
 
 # ------------------------------------------------------------------ samples
 def is_bag(path: Path) -> bool:
-    return path.suffix in (".mcap", ".db3") or (path.is_dir() and (path / "metadata.yaml").is_file())
+    return path.suffix in ('.mcap', '.db3') or (
+        path.is_dir() and (path / 'metadata.yaml').is_file()
+    )
 
 
 def recording_samples(rec, cfg, stamp0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(channel (N,), stamp s (N,), value (N,)) of every configured channel, in stamp order
+    """
+    (channel (N,), stamp s (N,), value (N,)) of every configured channel, in stamp order
     (ties in channel order): the samples an imported bag of ``rec`` yields, with the
-    same float stamps (sec + nsec * 1e-9 of the ns stamp)."""
+    same float stamps (sec + nsec * 1e-9 of the ns stamp).
+    """
     from redundant_imu_fdi.bag.imu_bag import stamps_ns
 
     where = {}
     for imu in rec.imus:
         for c, name in enumerate(imu.channel_names):
-            where[name] = (imu, c, "gyro")
+            where[name] = (imu, c, 'gyro')
         if imu.accel is not None:
             for c, name in enumerate(imu.accel_channel_names):
-                where[name] = (imu, c, "accel")
+                where[name] = (imu, c, 'accel')
     idx, st, val = [], [], []
     for i, name in enumerate(cfg.sensor_names + cfg.accel_names):
         if name not in where:
-            what = "sensor_names" if i < cfg.m else "accel_names"
-            raise CliError(f"{what}: {name!r} is not a channel of the recording")
+            what = 'sensor_names' if i < cfg.m else 'accel_names'
+            raise CliError(f'{what}: {name!r} is not a channel of the recording')
         imu, c, kind = where[name]
         ns = stamps_ns(imu.t, stamp0)
         idx.append(np.full(imu.n, i, np.int64))
         st.append((ns // 1_000_000_000) + (ns % 1_000_000_000) * 1e-9)
-        val.append(np.asarray((imu.gyro if kind == "gyro" else imu.accel)[:, c], float))
+        val.append(np.asarray((imu.gyro if kind == 'gyro' else imu.accel)[:, c], float))
     idx_a, st_a, val_a = np.concatenate(idx), np.concatenate(st), np.concatenate(val)
     order = np.lexsort((idx_a, st_a))
     return idx_a[order], st_a[order], val_a[order]
@@ -197,8 +236,11 @@ def recording_samples(rec, cfg, stamp0: float) -> tuple[np.ndarray, np.ndarray, 
 
 def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list[Injection],
            stamp0: float, saturation_limit: float | np.ndarray) -> np.ndarray:
-    """The values with the faults added (saturated samples kept as they are);
-    ``saturation_limit`` one for all, or one per channel (0 = off)."""
+    """
+    Return the values with the faults added (saturated samples kept as they are).
+
+    ``saturation_limit`` one for all, or one per channel (0 = off).
+    """
     out = values.copy()
     limits = np.broadcast_to(np.asarray(saturation_limit, float), (int(idx.max(initial=0)) + 1,)) \
         if np.ndim(saturation_limit) == 0 else np.asarray(saturation_limit, float)
@@ -208,7 +250,7 @@ def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list
         lim = limits[f.channel]
         if lim > 0:
             k &= ~(np.abs(values) >= lim)
-        out[k] += f.size if f.kind == "bias" else f.size * (t[k] - f.onset)
+        out[k] += f.size if f.kind == 'bias' else f.size * (t[k] - f.onset)
     return out
 
 
@@ -232,7 +274,7 @@ def _bag_arrays(bag: Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 # ------------------------------------------------------------------ evaluation
 def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: list[str] = (),
-             method: str | None = None, fmt: str | None = "auto", start: float | None = None,
+             method: str | None = None, fmt: str | None = 'auto', start: float | None = None,
              end: float | None = None, series: Path | None = None) -> dict[str, Any]:
     """Run one recording; returns its result (the --json entry)."""
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
@@ -250,30 +292,44 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         sidecar = fparams.params_path(path)
         base = read_parameter_mapping(sidecar) if sidecar.is_file() else {}
         if not base and not extra:
-            raise CliError(f"{path}: no {sidecar.name} beside the bag (write one with `import`, or give --params)")
+            raise CliError(
+                f'{path}: no {sidecar.name} beside the bag (write one with `import`, or give '
+                '--params)'
+            )
         cfg = build_config(base, extra, method, str(sidecar if base else path))
         idx, stamps, values = _bag_arrays(path, cfg)
         if start is not None or end is not None:
             t = stamps - stamp0
-            k = (t >= (-math.inf if start is None else start)) & (t < (math.inf if end is None else end))
+            k = (t >= (-math.inf if start is None else start)) & (
+                t < (math.inf if end is None else end)
+            )
             idx, stamps, values = idx[k], stamps[k], values[k]
-        source, saturated_in_file = "bag", None
+        source, saturated_in_file = 'bag', None
     else:
         rec = load_recording(path, fmt, start, end)
         known, _ = fparams.split_known(fparams.node_parameters(rec))
-        cfg = build_config(known, extra, method, f"{path} (generated parameters + --params)")
+        cfg = build_config(known, extra, method, f'{path} (generated parameters + --params)')
         idx, stamps, values = recording_samples(rec, cfg, stamp0)
         source, saturated_in_file = rec.format, sum(imu.saturated_count() for imu in rec.imus)
     all_names = cfg.sensor_names + cfg.accel_names
     faults = [parse_injection(s, all_names) for s in injections]
     if faults:
-        values = inject(idx, stamps, values, faults, stamp0,
-                        np.r_[np.full(cfg.m, cfg.saturation_limit), np.full(cfg.n_accel, cfg.accel_saturation_limit)])
+        values = inject(
+            idx,
+            stamps,
+            values,
+            faults,
+            stamp0,
+            np.r_[
+                np.full(cfg.m, cfg.saturation_limit),
+                np.full(cfg.n_accel, cfg.accel_saturation_limit),
+            ],
+        )
     t_pipe = time.perf_counter()
     try:
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
-        raise CliError(f"parameters: {one_line(e)}") from None
+        raise CliError(f'parameters: {one_line(e)}') from None
     m, names = cfg.m, list(cfg.sensor_names)
     n_acc, acc_names = cfg.n_accel, list(cfg.accel_names)
     t_run = time.perf_counter()
@@ -314,10 +370,14 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
                 ser_w.append(r.fused_rate)
                 ser_mode.append(modes[r.mode])
                 if a is not None:
-                    ser_a.append(a.llr / a.threshold if a.mode is not calibrating else np.full(n_acc, np.nan))
+                    ser_a.append(
+                        a.llr / a.threshold
+                        if a.mode is not calibrating
+                        else np.full(n_acc, np.nan)
+                    )
 
     push = pipeline.push
-    bar = progress_bar(int(idx.shape[0]), path.name, "sample")
+    bar = progress_bar(int(idx.shape[0]), path.name, 'sample')
     every, tick = 8192, 0
     try:
         for i, s, v in zip(idx.tolist(), stamps.tolist(), values.tolist()):
@@ -336,93 +396,111 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     epochs = pipeline.epochs
 
     rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}  # all channels
-    sat_all = pipeline.rejected_by_reason.get("saturated", np.zeros(m + n_acc))
+    sat_all = pipeline.rejected_by_reason.get('saturated', np.zeros(m + n_acc))
     sat_by_channel = sat_all[:m]
     def split(evs) -> tuple[list, list]:
         iso, other = [], []
         for ev in evs:
-            d = {"channel": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
-                 "t": float(ev.stamp - stamp0), "reason": str(getattr(ev.reason, "value", ev.reason)),
-                 "llr_over_b": float(ev.llr / ev.threshold) if ev.threshold > 0 and math.isfinite(ev.llr) else None}
+            d = {
+                'channel': ev.sensor_name if ev.sensor_index >= 0 else None,
+                'index': int(ev.sensor_index),
+                't': float(ev.stamp - stamp0),
+                'reason': str(getattr(ev.reason, 'value', ev.reason)),
+                'llr_over_b': (
+                    float(ev.llr / ev.threshold)
+                    if ev.threshold > 0 and math.isfinite(ev.llr)
+                    else None
+                ),
+            }
             (iso if ev.sensor_index >= 0 else other).append(d)
         return iso, other
 
     iso, other = split(events)
     acc_iso, acc_other = split(acc_events)
     result: dict[str, Any] = {
-        "recording": str(path),
-        "source": source,
-        "channels": m,
-        "sample_rate": cfg.sample_rate,
-        "method": cfg.method,
-        "noise_std": _compact(cfg.noise_std),
-        "threshold": float(pipeline.monitor.threshold) if epochs else None,
-        "epochs": int(epochs),
-        "t_first": float(stamps[0] - stamp0) if stamps.size else None,
-        "t_last": float(stamps[-1] - stamp0) if stamps.size else None,
-        "calibrated_at": float(calibrated_at - stamp0) if calibrated_at is not None else None,
-        "isolations": iso,
-        "other_events": other,
-        "final_mode": str(getattr(last_mode, "value", last_mode)) if last_mode is not None else None,
-        "active_final": [n for n, a in zip(names, pipeline.monitor.active) if a],
-        "max_stat_over_b": {n: float(x) for n, x in zip(names, max_ratio)},
+        'recording': str(path),
+        'source': source,
+        'channels': m,
+        'sample_rate': cfg.sample_rate,
+        'method': cfg.method,
+        'noise_std': _compact(cfg.noise_std),
+        'threshold': float(pipeline.monitor.threshold) if epochs else None,
+        'epochs': int(epochs),
+        't_first': float(stamps[0] - stamp0) if stamps.size else None,
+        't_last': float(stamps[-1] - stamp0) if stamps.size else None,
+        'calibrated_at': float(calibrated_at - stamp0) if calibrated_at is not None else None,
+        'isolations': iso,
+        'other_events': other,
+        'final_mode': (
+            str(getattr(last_mode, 'value', last_mode)) if last_mode is not None else None
+        ),
+        'active_final': [n for n, a in zip(names, pipeline.monitor.active) if a],
+        'max_stat_over_b': {n: float(x) for n, x in zip(names, max_ratio)},
         # rad/s: the calibration's estimate (NaN where none) and what the test runs on
-        "noise_estimate": {n: float(x) for n, x in zip(names, pipeline.monitor.noise_estimate)},
-        "noise_in_use": {n: float(x) for n, x in zip(names, pipeline.monitor.noise_std)},
+        'noise_estimate': {n: float(x) for n, x in zip(names, pipeline.monitor.noise_estimate)},
+        'noise_in_use': {n: float(x) for n, x in zip(names, pipeline.monitor.noise_std)},
         # learned (c_w rad/s per rad/s, c_a s) of the variance model; None without it
-        "motion_coefficients": (list(pipeline.monitor.motion_coefficients)
-                                if cfg.motion_model and epochs else None),
-        "saturated_samples": int(np.sum(sat_by_channel)),  # gyros
-        "saturated_by_channel": {n: int(x) for n, x in zip(names, sat_by_channel) if x},
-        "saturated_in_file": saturated_in_file,
-        "rejected_by_reason": {k: v for k, v in rejected.items() if v},
-        "injected": [],
-        "accel_channels": n_acc,
-        "read_s": t_pipe - t_read,
-        "setup_s": t_run - t_pipe,
-        "run_s": elapsed,
-        "epochs_per_s": epochs / elapsed if elapsed > 0 else 0.0,
+        'motion_coefficients': (
+            list(pipeline.monitor.motion_coefficients) if cfg.motion_model and epochs else None
+        ),
+        'saturated_samples': int(np.sum(sat_by_channel)),  # gyros
+        'saturated_by_channel': {n: int(x) for n, x in zip(names, sat_by_channel) if x},
+        'saturated_in_file': saturated_in_file,
+        'rejected_by_reason': {k: v for k, v in rejected.items() if v},
+        'injected': [],
+        'accel_channels': n_acc,
+        'read_s': t_pipe - t_read,
+        'setup_s': t_run - t_pipe,
+        'run_s': elapsed,
+        'epochs_per_s': epochs / elapsed if elapsed > 0 else 0.0,
     }
     amon = pipeline.accel_monitor
     if amon is not None:
-        result.update({
-            "accel_threshold": float(amon.threshold) if epochs else None,
-            "accel_isolations": acc_iso,
-            "accel_other_events": acc_other,
-            "accel_active_final": [n for n, a in zip(acc_names, amon.active) if a],
-            "accel_final_mode": str(amon.mode.value),
-            "accel_max_stat_over_b": {n: float(x) for n, x in zip(acc_names, acc_ratio)},
-            "accel_noise_estimate": {n: float(x) for n, x in zip(acc_names, amon.noise_estimate)},  # m/s^2
-            "accel_noise_in_use": {n: float(x) for n, x in zip(acc_names, amon.noise_std)},
-            "accel_motion_coefficients": list(amon.motion_coefficients) if cfg.motion_model and epochs else None,
-            # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
-            "accel_held_epochs": int(acc_held[0]),
-            "accel_saturated_samples": int(np.sum(sat_all[m:])),
-        })
+        result.update(
+            {
+                'accel_threshold': float(amon.threshold) if epochs else None,
+                'accel_isolations': acc_iso,
+                'accel_other_events': acc_other,
+                'accel_active_final': [n for n, a in zip(acc_names, amon.active) if a],
+                'accel_final_mode': str(amon.mode.value),
+                'accel_max_stat_over_b': {n: float(x) for n, x in zip(acc_names, acc_ratio)},
+                # m/s^2
+                'accel_noise_estimate': {
+                    n: float(x) for n, x in zip(acc_names, amon.noise_estimate)
+                },
+                'accel_noise_in_use': {n: float(x) for n, x in zip(acc_names, amon.noise_std)},
+                'accel_motion_coefficients': (
+                    list(amon.motion_coefficients) if cfg.motion_model and epochs else None
+                ),
+                # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
+                'accel_held_epochs': int(acc_held[0]),
+                'accel_saturated_samples': int(np.sum(sat_all[m:])),
+            }
+        )
     for f in faults:
         is_acc = f.channel >= m
         pool = acc_iso if is_acc else iso
         j = f.channel - m if is_acc else f.channel
-        first = next((d for d in pool if d["index"] == j), None)
-        result["injected"].append({
-            "channel": all_names[f.channel], "kind": f.kind, "onset": f.onset, "size": f.size,
-            "accel": is_acc,
-            "isolated_at": first["t"] if first else None,
-            "delay_s": first["t"] - f.onset if first else None,
-            "others_isolated_before": sum(1 for d in pool if d["index"] != j
-                                          and (first is None or d["t"] < first["t"])),
+        first = next((d for d in pool if d['index'] == j), None)
+        result['injected'].append({
+            'channel': all_names[f.channel], 'kind': f.kind, 'onset': f.onset, 'size': f.size,
+            'accel': is_acc,
+            'isolated_at': first['t'] if first else None,
+            'delay_s': first['t'] - f.onset if first else None,
+            'others_isolated_before': sum(1 for d in pool if d['index'] != j
+                                          and (first is None or d['t'] < first['t'])),
         })
     if series is not None:
         series.mkdir(parents=True, exist_ok=True)
-        name = "_".join(path.with_suffix("").parts[-2:]) if path.name == "data.bin" else path.stem
-        np.savez_compressed(series / f"{name}.npz", t=np.asarray(ser_t) - stamp0,
+        name = '_'.join(path.with_suffix('').parts[-2:]) if path.name == 'data.bin' else path.stem
+        np.savez_compressed(series / f'{name}.npz', t=np.asarray(ser_t) - stamp0,
                             stat_over_b=np.asarray(ser_r, np.float32).reshape(-1, m),
                             fused_rate=np.asarray(ser_w, float).reshape(-1, 3),
                             mode=np.asarray(ser_mode, np.int8), names=np.asarray(names),
                             modes=np.asarray([mo.value for mo in Mode]),
                             accel_stat_over_b=np.asarray(ser_a, np.float32).reshape(-1, n_acc),
                             accel_names=np.asarray(acc_names))
-        result["series"] = str(series / f"{name}.npz")
+        result['series'] = str(series / f'{name}.npz')
     return result
 
 
@@ -433,34 +511,47 @@ def _compact(values) -> float | list[float]:
 
 def line(r: dict[str, Any]) -> str:
     """One line per recording."""
-    iso = ", ".join(f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r["isolations"]) or "none"
-    other = ", ".join(f"{d['reason']} {d['t']:.2f} s" for d in r["other_events"])
-    stat = " ".join(f"{n} {x:.3g}" for n, x in r["max_stat_over_b"].items())
-    cal = f"{r['calibrated_at']:.1f} s" if r["calibrated_at"] is not None else "never"
-    span = f"{r['t_first']:.1f}-{r['t_last']:.1f} s" if r["t_first"] is not None else "no samples"
-    b = f"{r['threshold']:.4g}" if r["threshold"] is not None else "-"
+    iso = (
+        ', '.join(f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r['isolations'])
+        or 'none'
+    )
+    other = ', '.join(f"{d['reason']} {d['t']:.2f} s" for d in r['other_events'])
+    stat = ' '.join(f'{n} {x:.3g}' for n, x in r['max_stat_over_b'].items())
+    cal = f"{r['calibrated_at']:.1f} s" if r['calibrated_at'] is not None else 'never'
+    span = f"{r['t_first']:.1f}-{r['t_last']:.1f} s" if r['t_first'] is not None else 'no samples'
+    b = f"{r['threshold']:.4g}" if r['threshold'] is not None else '-'
     text = (f"{r['recording']}: {r['epochs']} epochs ({span}, {r['channels']} ch, "
             f"{r['sample_rate']:g} Hz, noise_std {_fmt(r['noise_std'])}, B {b}), "
             f"calibrated at {cal}; {len(r['isolations'])} isolations: {iso}"
-            + (f"; events: {other}" if other else "")
+            + (f'; events: {other}' if other else '')
             + f"; final {r['final_mode']}; max stat/B after calibration: {stat}; "
             f"saturated samples {r['saturated_samples']}")
-    if r.get("accel_channels"):
-        a_iso = ", ".join(f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r["accel_isolations"]) or "none"
-        a_oth = ", ".join(f"{d['reason']} {d['t']:.2f} s" for d in r["accel_other_events"])
-        peak = max(r["accel_max_stat_over_b"].values(), default=0.0)
-        text += (f"; accelerometers ({r['accel_channels']} ch, B {r['accel_threshold'] or 0:.4g}): "
-                 f"{len(r['accel_isolations'])} isolations: {a_iso}" + (f"; events: {a_oth}" if a_oth else "")
-                 + f"; max stat/B {peak:.3g}; {r['accel_held_epochs']} epochs held")
-    for f in r["injected"]:
-        text += (f"; injected {f['kind']} {f['size']:g} on {f['channel']} at {f['onset']:g} s: "
-                 + (f"isolated after {f['delay_s']:.2f} s ({f['others_isolated_before']} others first)"
-                    if f["delay_s"] is not None else "not isolated"))
+    if r.get('accel_channels'):
+        a_iso = (
+            ', '.join(
+                f"{d['channel']} {d['t']:.2f} s {d['reason']}" for d in r['accel_isolations']
+            )
+            or 'none'
+        )
+        a_oth = ', '.join(f"{d['reason']} {d['t']:.2f} s" for d in r['accel_other_events'])
+        peak = max(r['accel_max_stat_over_b'].values(), default=0.0)
+        text += (
+            f"; accelerometers ({r['accel_channels']} ch, B {r['accel_threshold'] or 0:.4g}): "
+            f"{len(r['accel_isolations'])} isolations: {a_iso}"
+            + (f'; events: {a_oth}' if a_oth else '')
+            + f"; max stat/B {peak:.3g}; {r['accel_held_epochs']} epochs held"
+        )
+    for f in r['injected']:
+        text += f"; injected {f['kind']} {f['size']:g} on {f['channel']} at {f['onset']:g} s: " + (
+            f"isolated after {f['delay_s']:.2f} s ({f['others_isolated_before']} others first)"
+            if f['delay_s'] is not None
+            else 'not isolated'
+        )
     return text + f"; {r['run_s']:.1f} s ({r['epochs_per_s']:.0f} epochs/s)"
 
 
 def _fmt(v) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+    return f'{v:.4g}' if isinstance(v, float) else '[' + ', '.join(f'{x:.3g}' for x in v) + ']'
 
 
 def run(args: argparse.Namespace) -> int:
@@ -476,5 +567,3 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(results, indent=1))
     return 0
-
-

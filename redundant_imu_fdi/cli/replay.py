@@ -1,4 +1,5 @@
-"""`redundant-imu-fdi replay BAG`: run a bag through the node's pipeline, offline, no DDS.
+"""
+`redundant-imu-fdi replay BAG`: run a bag through the node's pipeline, offline, no DDS.
 
 The samples of the configured topics go, in bag order, through core.pipeline.FdiPipeline
 (the node's own assembly + Monitor), and what the node would publish is serialized with
@@ -57,13 +58,13 @@ HealthSerializer) and every record goes through typestore.message_writer. Events
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import hashlib
 import json
 import math
+from pathlib import Path
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
@@ -71,38 +72,55 @@ import numpy as np
 
 from .common import CliError, one_line, progress_bar
 
-NS = "/redundant_imu_fdi"
+NS = '/redundant_imu_fdi'
 OUTPUT_TOPICS = {
-    f"{NS}/fused_imu": "sensor_msgs/msg/Imu",
-    f"{NS}/health": "redundant_imu_fdi_msgs/msg/FdiHealth",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    f"{NS}/isolation_events": "redundant_imu_fdi_msgs/msg/IsolationEvent",
-    f"{NS}/calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
+    f'{NS}/fused_imu': 'sensor_msgs/msg/Imu',
+    f'{NS}/health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    f'{NS}/isolation_events': 'redundant_imu_fdi_msgs/msg/IsolationEvent',
+    f'{NS}/calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
 }
 #: with accelerometers (issue 10): the accelerometers' Monitor, as the node publishes it
 ACCEL_OUTPUT_TOPICS = {
-    f"{NS}/accel_health": "redundant_imu_fdi_msgs/msg/FdiHealth",
-    f"{NS}/accel_calibration": "redundant_imu_fdi_msgs/msg/FdiCalibration",
+    f'{NS}/accel_health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
+    f'{NS}/accel_calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
 }
 
 
 def add_parser(sub) -> None:
     from redundant_imu_fdi.core.methods import METHODS
 
-    p = sub.add_parser("replay", help="run a bag through the FDI pipeline; summary, MCAP and plots",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("bag", metavar="BAG", help="rosbag2: .mcap, .db3 or a bag directory")
-    p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameter YAML (/** or node-name key)")
-    p.add_argument("--method", choices=METHODS, help="override the parameter file's method")
-    p.add_argument("--out", default="out/replay", metavar="DIR", help="output directory (default out/replay)")
-    p.add_argument("--no-plots", action="store_true", help="skip llr.png and parity.png")
-    p.add_argument("--summary-only", action="store_true",
-                   help="write summary.json only (no fdi.mcap, no plots; streams: memory does not grow with the log)")
-    p.add_argument("--calibration", metavar="FILE",
-                   help="stored calibration to start from (monitoring from the first sample if it matches)")
-    p.add_argument("--calibration-out", metavar="FILE",
-                   help="store the calibration here at each end of calibration (default: the parameter "
-                        "file's calibration_file, unless it is the node's default path)")
+    p = sub.add_parser(
+        'replay',
+        help='run a bag through the FDI pipeline; summary, MCAP and plots',
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument('bag', metavar='BAG', help='rosbag2: .mcap, .db3 or a bag directory')
+    p.add_argument(
+        '--params', metavar='FILE', help="the node's ROS 2 parameter YAML (/** or node-name key)"
+    )
+    p.add_argument('--method', choices=METHODS, help="override the parameter file's method")
+    p.add_argument(
+        '--out', default='out/replay', metavar='DIR', help='output directory (default out/replay)'
+    )
+    p.add_argument('--no-plots', action='store_true', help='skip llr.png and parity.png')
+    p.add_argument(
+        '--summary-only',
+        action='store_true',
+        help='write summary.json only (no fdi.mcap, no plots; streams: memory does not grow with '
+             'the log)',
+    )
+    p.add_argument(
+        '--calibration',
+        metavar='FILE',
+        help='stored calibration to start from (monitoring from the first sample if it matches)',
+    )
+    p.add_argument(
+        '--calibration-out',
+        metavar='FILE',
+        help='store the calibration here at each end of calibration (default: the parameter '
+        "file's calibration_file, unless it is the node's default path)",
+    )
     p.set_defaults(func=run)
 
 
@@ -117,46 +135,68 @@ def load_config(params: str | None, method: str | None):
             cfg = cfg.replace(method=method)
         check_topics(cfg)  # as the node checks them at configure
     except ConfigError as e:
-        raise CliError(f"{params}: {one_line(e)}") from None
+        raise CliError(f'{params}: {one_line(e)}') from None
     except OSError as e:
-        raise CliError(f"{params}: cannot read parameter file ({one_line(e)})") from None
+        raise CliError(f'{params}: cannot read parameter file ({one_line(e)})') from None
     except Exception as e:  # noqa: BLE001 - YAML syntax errors and the like
-        raise CliError(f"{params}: bad parameter file ({one_line(e)})") from None
+        raise CliError(f'{params}: bad parameter file ({one_line(e)})') from None
     return cfg
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.params, args.method)
     try:
-        summary = replay(args.bag, cfg, Path(args.out), plots=not args.no_plots, progress=sys.stderr.isatty(),
-                         calibration=args.calibration, calibration_out=args.calibration_out,
-                         summary_only=args.summary_only)
+        summary = replay(
+            args.bag,
+            cfg,
+            Path(args.out),
+            plots=not args.no_plots,
+            progress=sys.stderr.isatty(),
+            calibration=args.calibration,
+            calibration_out=args.calibration_out,
+            summary_only=args.summary_only,
+        )
     except OSError as e:  # OUT failing while written (a full disk): one line, no traceback
-        raise CliError(f"--out {args.out}: {e.strerror or one_line(e)} ({e.filename or args.out})") from None
-    cal = summary["calibration"]
-    for text in {cal["load_message"] if cal["load_status"] in ("corrupt", "mismatch", "stale") else "",
-                 cal["warning"]} - {""}:
-        print(f"replay: warning: {text}", file=sys.stderr)
-    for w in summary["noise_warnings"]:
-        unit, param = ("m/s^2", "accel_noise_std") if w["kind"] == "accel" else ("rad/s", "noise_std")
-        print(f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} {unit} measured, {param} "
-              f"{w['configured']:.3g} {unit} configured (off by more than 2x)", file=sys.stderr)
-    iso = ", ".join(f"{e['sensor']} at {e['stamp']:.3f} ({e['reason']}{', accel' if e['kind'] == 'accel' else ''})"
-                    for e in summary["isolations"]) or "none"
+        raise CliError(
+            f'--out {args.out}: {e.strerror or one_line(e)} ({e.filename or args.out})'
+        ) from None
+    cal = summary['calibration']
+    for text in {
+        cal['load_message'] if cal['load_status'] in ('corrupt', 'mismatch', 'stale') else '',
+        cal['warning'],
+    } - {''}:
+        print(f'replay: warning: {text}', file=sys.stderr)
+    for w in summary['noise_warnings']:
+        unit, param = (
+            ('m/s^2', 'accel_noise_std') if w['kind'] == 'accel' else ('rad/s', 'noise_std')
+        )
+        print(
+            f"replay: warning: {w['sensor']}: noise {w['estimate']:.3g} {unit} measured, {param} "
+            f"{w['configured']:.3g} {unit} configured (off by more than 2x)",
+            file=sys.stderr,
+        )
+    iso = (
+        ', '.join(
+            f"{e['sensor']} at {e['stamp']:.3f} "
+            f"({e['reason']}{', accel' if e['kind'] == 'accel' else ''})"
+            for e in summary['isolations']
+        )
+        or 'none'
+    )
     print(f"{summary['epochs']} epochs, {summary['rejected_samples']} rejected samples, method "
           f"{summary['method']}, B = {summary['threshold']:.4g}; isolations: {iso}; "
           f"not isolable: {len(summary['detections_not_isolable'])}; active: "
           f"{', '.join(summary['active_sensors_final'] + summary['accel_active_sensors_final'])}")
     print(f"{summary['epochs_per_second']:.0f} epochs/s; wrote {args.out}/summary.json"
-          + ("" if args.summary_only else ", fdi.mcap")
-          + ("" if args.no_plots or args.summary_only else ", llr.png, parity.png"
-             + (", accel_llr.png" if summary["accel_sensors"] else ""))
-          + (f"; calibration stored in {cal['written_to']}" if cal["writes"] else ""))
+          + ('' if args.summary_only else ', fdi.mcap')
+          + ('' if args.no_plots or args.summary_only else ', llr.png, parity.png'
+             + (', accel_llr.png' if summary['accel_sensors'] else ''))
+          + (f"; calibration stored in {cal['written_to']}" if cal['writes'] else ''))
     return 0
 
 
 #: Parameters that change how outputs are made, never what: left out of config_digest.
-NOT_TUNING = frozenset({"fast_io"})
+NOT_TUNING = frozenset({'fast_io'})
 
 
 def config_digest(cfg) -> str:
@@ -167,9 +207,11 @@ def config_digest(cfg) -> str:
 
 
 class _Series:
-    """Per-epoch arrays for the plots, preallocated from the bag's message count; with
-    ``n_accel`` accelerometers their statistic and threshold too (``accel_llr``,
-    ``accel_b``)."""
+    """
+    Per-epoch arrays for the plots, preallocated from the bag's message count.
+
+    With ``n_accel`` accelerometers their statistic and threshold too (``accel_llr``, ``accel_b``).
+    """
 
     def __init__(self, n: int, m: int, n_accel: int = 0) -> None:
         self.n = 0
@@ -179,11 +221,11 @@ class _Series:
         self.parity = np.empty((n, m))
         self.modified = np.empty((n, m))
         self.n_accel = n_accel
-        self._arrays = ("t", "b", "llr", "parity", "modified")
+        self._arrays = ('t', 'b', 'llr', 'parity', 'modified')
         if n_accel:
             self.accel_b = np.empty(n)
             self.accel_llr = np.empty((n, n_accel))
-            self._arrays += ("accel_b", "accel_llr")
+            self._arrays += ('accel_b', 'accel_llr')
 
     def add(self, r) -> None:
         if self.n == self.t.shape[0]:
@@ -216,7 +258,7 @@ class _Series:
         return _fraction_max(self.llr[: self.n], self.b[: self.n])
 
     def accel_b0(self) -> float:
-        """The accelerometers' first designed B (NaN without them or before it)."""
+        """Return the accelerometers' first designed B (NaN without them or before it)."""
         return _first_finite(self.accel_b[: self.n], math.nan) if self.n_accel else math.nan
 
     def accel_fraction_max(self) -> np.ndarray:
@@ -227,8 +269,11 @@ class _Series:
 
 
 def prepare_out(out: Path) -> None:
-    """OUT made (parents too) and proved writable before the bag is read: one-line error
-    for a file, a place under a file, or a directory that cannot take files."""
+    """
+    OUT made (parents too) and proved writable before the bag is read.
+
+    one-line error for a file, a place under a file, or a directory that cannot take files.
+    """
     import tempfile
 
     try:
@@ -236,24 +281,32 @@ def prepare_out(out: Path) -> None:
         with tempfile.TemporaryFile(dir=out):
             pass
     except FileExistsError:
-        raise CliError(f"--out {out}: exists and is not a directory") from None
+        raise CliError(f'--out {out}: exists and is not a directory') from None
     except OSError as e:
-        raise CliError(f"--out {out}: cannot write there ({e.strerror or one_line(e)})") from None
+        raise CliError(f'--out {out}: cannot write there ({e.strerror or one_line(e)})') from None
 
 
 def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
-    """Configured topics the replay cannot read: absent from the bag, or recorded with
-    another message type (their samples would be misread; the node's DDS never matches
-    them either). One entry per sensor: its gyro will time out."""
+    """
+    Configure topics the replay cannot read.
+
+    Absent from the bag, or recorded with another message type (their samples would be misread; the
+    node's DDS never matches them either). One entry per sensor: its gyro will time out.
+    """
     from redundant_imu_fdi.bag.typestore import TYPE_ALIASES
 
     out = []
-    for name, topic, kind in zip(cfg.sensor_names + cfg.accel_names, cfg.sensor_topics + cfg.accel_topics,
-                                 cfg.sensor_types + cfg.accel_types):
+    for name, topic, kind in zip(
+        cfg.sensor_names + cfg.accel_names,
+        cfg.sensor_topics + cfg.accel_topics,
+        cfg.sensor_types + cfg.accel_types,
+    ):
         want = TYPE_ALIASES.get(kind, kind)
         found = sorted(types.get(topic, ()))
         if want not in found:
-            out.append({"sensor": name, "topic": topic, "configured": want, "found": found or None})
+            out.append(
+                {'sensor': name, 'topic': topic, 'configured': want, 'found': found or None}
+            )
     return out
 
 
@@ -265,9 +318,12 @@ def _fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class _Peaks(_Series):
-    """What the summary needs of the series, in bounded memory (--summary-only): epochs
-    go into a block of BLOCK rows (the same per-epoch cost as _Series.add), each full block
-    is folded into the running maxima."""
+    """
+    What the summary needs of the series, in bounded memory (--summary-only).
+
+    Epochs go into a block of BLOCK rows (the same per-epoch cost as _Series.add), each full block
+    is folded into the running maxima.
+    """
 
     BLOCK = 4096
 
@@ -300,7 +356,9 @@ class _Peaks(_Series):
         if self.n_accel:
             if self._accel_b0 != self._accel_b0:
                 self._accel_b0 = _first_finite(self.accel_b[:n], math.nan)
-            self._accel_frac = np.fmax(self._accel_frac, _fraction_max(self.accel_llr[:n], self.accel_b[:n]))
+            self._accel_frac = np.fmax(
+                self._accel_frac, _fraction_max(self.accel_llr[:n], self.accel_b[:n])
+            )
         self.last = float(self.t[n - 1])
         self.total += n
         self.n = 0
@@ -334,10 +392,15 @@ class _Peaks(_Series):
         return self.total + self.n
 
 
-def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, Any], dict[str, int],
-                                                                     dict[str, set[str]]]:
-    """The input bag's connections added to ``writer``, for the raw copy: input connection
-    id -> output connection, topic -> message count, topic -> message types recorded."""
+def _input_connections(
+    reader_cls, bag: Path, writer, store
+) -> tuple[dict[int, Any], dict[str, int], dict[str, set[str]]]:
+    """
+    Return the input bag's connections added to ``writer``, for the raw copy.
+
+    Input connection id -> output connection, topic -> message count, topic -> message types
+    recorded.
+    """
     counts: dict[str, int] = {}
     conns: dict[int, Any] = {}
     types: dict[str, set[str]] = {}
@@ -347,7 +410,9 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
             if c.topic in OUTPUT_TOPICS or c.topic in ACCEL_OUTPUT_TOPICS:
                 continue  # a bag that is itself a replay output: its outputs are redone
             try:
-                conns[c.id] = writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
+                conns[c.id] = writer.add_connection(
+                    c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest
+                )
             except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
                 conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
             counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
@@ -355,8 +420,12 @@ def _input_connections(reader_cls, bag: Path, writer, store) -> tuple[dict[int, 
 
 
 def calibration_target(cfg, calibration_out: str | None) -> str:
-    """Where the replay stores its calibration (module docstring): ``calibration_out``,
-    else the parameters' calibration_file unless it is the node's default path."""
+    """
+    Where the replay stores its calibration (module docstring).
+
+    ``calibration_out``, else the parameters' calibration_file unless it is the node's default
+    path.
+    """
     import os
 
     from redundant_imu_fdi.config import FdiConfig
@@ -365,23 +434,30 @@ def calibration_target(cfg, calibration_out: str | None) -> str:
         return calibration_out
     default = os.path.expanduser(FdiConfig.defaults().calibration_file)
     path = cfg.calibration_file
-    return "" if not path or os.path.expanduser(path) == default else path
+    return '' if not path or os.path.expanduser(path) == default else path
 
 
 def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
            calibration: str | None = None, calibration_out: str | None = None,
            summary_only: bool = False) -> dict[str, Any]:
-    """Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also
-    summary.json). ``calibration``: a stored calibration to start from;
-    ``calibration_out``: where to store it (see :func:`calibration_target`)."""
+    """
+    Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also summary.json).
+
+    ``calibration``: a stored calibration to start from; ``calibration_out``: where to store it
+    (see :func:`calibration_target`).
+    """
     return run_replay(bag, cfg, out, plots=plots, progress=progress, calibration=calibration,
                       calibration_out=calibration_out, summary_only=summary_only).summary
 
 
 @dataclass
 class ReplayRun:
-    """What a replay leaves: its summary, the pipeline at the end (monitor state: noise
-    estimates, active set) and the series (or its maxima with summary_only)."""
+    """
+    What a replay leaves.
+
+    Its summary, the pipeline at the end (monitor state: noise estimates, active set) and the
+    series (or its maxima with summary_only).
+    """
 
     summary: dict[str, Any]
     pipeline: Any
@@ -391,8 +467,10 @@ class ReplayRun:
 def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
                calibration: str | None = None, calibration_out: str | None = None,
                summary_only: bool = False) -> ReplayRun:
-    """:func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
-    noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots)."""
+    """
+    :func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
+    noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots).
+    """
     from rosbags.rosbag2 import Reader
 
     from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
@@ -405,15 +483,20 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     prepare_out(out)
     tee = _Tee()
     try:
-        samples = read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
-                                    tee=None if summary_only else tee,
-                                    accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields) if cfg.n_accel else None)
+        samples = read_gyro_samples(
+            bag,
+            cfg.sensor_topics,
+            cfg.sensor_types,
+            cfg.sensor_fields,
+            tee=None if summary_only else tee,
+            accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields) if cfg.n_accel else None,
+        )
     except BagError as e:
         raise CliError(one_line(e)) from None
     try:
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
-        raise CliError(f"parameters: {one_line(e)}") from None
+        raise CliError(f'parameters: {one_line(e)}') from None
     compiled = False
     # the compiled paths (redundant_imu_fdi/fast), where numba is there; they cover the
     # gyros' Monitor alone: with accelerometers the core's own path (issue 10)
@@ -423,12 +506,14 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         compiled = fast_replay.use_fast(pipeline)
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
-    store = CalibrationStore(calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age)
+    store = CalibrationStore(
+        calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age
+    )
     loaded = None
     if calibration:
         loaded = store.load_into(pipeline, path=calibration)  # both Monitors (issue 10)
-        if loaded.status == "none":
-            raise CliError(f"--calibration {calibration}: no such file")
+        if loaded.status == 'none':
+            raise CliError(f'--calibration {calibration}: no such file')
     out.mkdir(parents=True, exist_ok=True)
     types = typestore()
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
@@ -439,10 +524,15 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     last = [math.nan] * channels
 
     def calibration_summary() -> dict[str, Any]:
-        return {"loaded_from": calibration, "load_status": loaded.status if loaded is not None else None,
-                "load_message": loaded.message if loaded is not None else None,
-                "written_to": str(store.path) if store.path is not None else None, "writes": store.saved,
-                "status": store.status, "warning": store.warning}
+        return {
+            'loaded_from': calibration,
+            'load_status': loaded.status if loaded is not None else None,
+            'load_message': loaded.message if loaded is not None else None,
+            'written_to': str(store.path) if store.path is not None else None,
+            'writes': store.saved,
+            'status': store.status,
+            'warning': store.warning,
+        }
 
     if summary_only:
         if compiled:
@@ -452,34 +542,38 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         else:
             run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
         s = run.summary
-        s["first_epoch_mode"] = run.first_mode
-        s["calibration"] = calibration_summary()
-        s["setup_s"] = t_start - t_setup
-        s["topics_not_read"] = topics_not_read(cfg, _bag_types(Reader, bag))
-        (out / "summary.json").write_text(json.dumps(s, indent=1, default=_json_default) + "\n")
+        s['first_epoch_mode'] = run.first_mode
+        s['calibration'] = calibration_summary()
+        s['setup_s'] = t_start - t_setup
+        s['topics_not_read'] = topics_not_read(cfg, _bag_types(Reader, bag))
+        (out / 'summary.json').write_text(json.dumps(s, indent=1, default=_json_default) + '\n')
         return ReplayRun(s, pipeline, run.series)
-    from rclpy.serialization import serialize_message  # the messages' modules: only what writes them
+    # the messages' modules: only what writes them
+    from rclpy.serialization import serialize_message
 
     from redundant_imu_fdi.output_policy import OutputPolicy
     from redundant_imu_fdi.ros import conversions as conv
     from redundant_imu_fdi.ros import fast_io
     from redundant_imu_fdi.ros.diagnostics import to_array
 
-    with open_writer(out / "fdi.mcap", "mcap", overwrite=True) as writer:
+    with open_writer(out / 'fdi.mcap', 'mcap', overwrite=True) as writer:
         try:
             copy_to, counts, bag_types = _input_connections(Reader, bag, writer, types)
         except Exception as e:  # noqa: BLE001
-            raise CliError(f"{bag}: unreadable ({one_line(e)})") from None
+            raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
         not_read = topics_not_read(cfg, bag_types)
         for d in not_read:
-            found = f"recorded as {', '.join(d['found'])}" if d["found"] else "not in the bag"
+            found = f"recorded as {', '.join(d['found'])}" if d['found'] else 'not in the bag'
             print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
                   f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
         outputs_topics = {**OUTPUT_TOPICS, **(ACCEL_OUTPUT_TOPICS if cfg.n_accel else {})}
-        c = {topic: writer.add_connection(topic, mt, typestore=types) for topic, mt in outputs_topics.items()}
-        c_fused, c_health = c[f"{NS}/fused_imu"], c[f"{NS}/health"]
-        c_diag, c_events = c["/diagnostics"], c[f"{NS}/isolation_events"]
-        c_calib = c[f"{NS}/calibration"]
+        c = {
+            topic: writer.add_connection(topic, mt, typestore=types)
+            for topic, mt in outputs_topics.items()
+        }
+        c_fused, c_health = c[f'{NS}/fused_imu'], c[f'{NS}/health']
+        c_diag, c_events = c['/diagnostics'], c[f'{NS}/isolation_events']
+        c_calib = c[f'{NS}/calibration']
         write = message_writer(writer)
         accel_names = list(cfg.accel_names)
         if cfg.fast_io:  # rclpy's bytes from patched templates
@@ -511,19 +605,19 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         def health(r) -> None:
             write(c_health, _ns(r.stamp), health_bytes(r))
             if r.accel is not None:  # the accelerometers' Monitor, as the node's ~/accel_health
-                write(c[f"{NS}/accel_health"], _ns(r.stamp), accel_health_bytes(r.accel))
+                write(c[f'{NS}/accel_health'], _ns(r.stamp), accel_health_bytes(r.accel))
 
         def event(ev, fresh: bool) -> None:
             events.append(ev)
             write(c_events, _ns(ev.stamp), serialize_message(conv.isolation_event_msg(ev, frame)))
 
         def calibration_record(r, source: str) -> None:
-            path = calibration if source != "calibrated" else str(store.path) if store.path else ""
+            path = calibration if source != 'calibrated' else str(store.path) if store.path else ''
             msg = conv.calibration_msg(monitor, r.stamp, source, path, frame)
             write(c_calib, _ns(r.stamp), serialize_message(msg))
             if pipeline.accel_monitor is not None:  # one stored calibration holds both
                 msg = conv.calibration_msg(pipeline.accel_monitor, r.stamp, source, path, frame)
-                write(c[f"{NS}/accel_calibration"], _ns(r.stamp), serialize_message(msg))
+                write(c[f'{NS}/accel_calibration'], _ns(r.stamp), serialize_message(msg))
 
         def diagnostics(stamp: float) -> None:
             silent = [(stamp - t) if t == t else math.inf for t in last]  # data time
@@ -534,11 +628,11 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         outputs = SimpleNamespace(fused=fused, health=health, event=event,
                                   calibration=calibration_record, diagnostics=diagnostics)
         policy = OutputPolicy(m, outputs, periodic=cfg.diagnostics_period, n=cfg.n_accel)
-        policy.calibration_pending = "loaded" if loaded is not None and loaded.loaded else ""
+        policy.calibration_pending = 'loaded' if loaded is not None and loaded.loaded else ''
 
         def on_calibrated(stamp: float) -> None:
             store.save(store.snapshot(pipeline, stamp))  # both Monitors
-            policy.calibration_pending = "calibrated"
+            policy.calibration_pending = 'calibrated'
 
         pipeline.on_calibrated = on_calibrated
         first_mode: list[str] = []
@@ -553,8 +647,11 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
 
         tee.target = copy
         push = pipeline.push
-        bar = progress_bar(sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics + cfg.accel_topics)),
-                           "replay", "msg")
+        bar = progress_bar(
+            sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics + cfg.accel_topics)),
+            'replay',
+            'msg',
+        )
         tick, every = 0, 4096
         try:
             for i, stamp, value in samples:
@@ -576,18 +673,18 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     elapsed = time.perf_counter() - t_start
 
     summary = _summary(bag, cfg, pipeline, events, policy.epochs, series, elapsed)
-    summary["first_epoch_mode"] = first_mode[0] if first_mode else None
-    summary["calibration"] = calibration_summary()
-    summary["setup_s"] = t_start - t_setup
-    summary["topics_not_read"] = not_read
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    summary['first_epoch_mode'] = first_mode[0] if first_mode else None
+    summary['calibration'] = calibration_summary()
+    summary['setup_s'] = t_start - t_setup
+    summary['topics_not_read'] = not_read
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1, default=_json_default) + '\n')
     if plots:
         _plots(out, series, names, events, cfg)
     return ReplayRun(summary, pipeline, series)
 
 
 def _bag_types(reader_cls, bag: Path) -> dict[str, set[str]]:
-    """topic -> the message types recorded on it."""
+    """Topic -> the message types recorded on it."""
     out: dict[str, set[str]] = {}
     try:
         with reader_cls(bag) as reader:
@@ -611,14 +708,18 @@ def _message_counts(bag: Path) -> int:
 @dataclass
 class _SummaryOnlyRun:
     summary: dict[str, Any]
-    series: "_Peaks"
+    series: '_Peaks'
     first_mode: str | None
 
 
 def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, store,
                   monitor) -> _SummaryOnlyRun:
-    """The replay without output messages: the same pipeline, its epochs folded into the
-    summary's maxima (_Peaks); the same summary as the full pass (calibration stored too)."""
+    """
+    Return the replay without output messages.
+
+    The same pipeline, its epochs folded into the summary's maxima (_Peaks); the same summary as
+    the full pass (calibration stored too).
+    """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.core.monitor import Mode
 
@@ -627,14 +728,18 @@ def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, s
     push, add = pipeline.push, series.add
     pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(pipeline, stamp))
     first_mode = None
-    bar = progress_bar(_message_counts(bag) if progress else 0, "replay", "msg")
+    bar = progress_bar(_message_counts(bag) if progress else 0, 'replay', 'msg')
     tick, every = 0, 4096
     try:
         for i, stamp, value in samples:
             results = push(i, stamp, value)
             if results:
                 if first_mode is None:
-                    first_mode = results[0].mode.value if isinstance(results[0].mode, Mode) else str(results[0].mode)
+                    first_mode = (
+                        results[0].mode.value
+                        if isinstance(results[0].mode, Mode)
+                        else str(results[0].mode)
+                    )
                 for r in results:
                     add(r)
                     if r.events:
@@ -656,7 +761,9 @@ def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, s
         bar.update(tick)
         bar.close()
     elapsed = time.perf_counter() - t_start
-    return _SummaryOnlyRun(_summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, first_mode)
+    return _SummaryOnlyRun(
+        _summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, first_mode
+    )
 
 
 class _Tee:
@@ -674,7 +781,7 @@ def _ns(stamp: float) -> int:
 
 def _rejected(pipeline, m: int) -> list[dict[str, int]]:
     """Per sensor: reason -> count, from the pipeline's counters (as the node reads them)."""
-    counts = getattr(pipeline, "rejected_by_reason", None)
+    counts = getattr(pipeline, 'rejected_by_reason', None)
     if counts is None:
         return [{} for _ in range(m)]
     if isinstance(counts, dict):
@@ -698,70 +805,99 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
             by_reason[k] = by_reason.get(k, 0) + int(v)
     isolations, not_isolable, inconsistent = [], [], []
     for ev in events:
-        d = {"sensor": ev.sensor_name if ev.sensor_index >= 0 else None, "index": int(ev.sensor_index),
-             "kind": ev.kind, "stamp": float(ev.stamp), "reason": enum_text(ev.reason), "llr": _finite(ev.llr),
-             "threshold": _finite(ev.threshold), "onset_stamp": _finite(ev.onset_stamp),
-             "active_sensors": list(ev.active_sensors), "capability": enum_text(ev.capability)}
+        d = {
+            'sensor': ev.sensor_name if ev.sensor_index >= 0 else None,
+            'index': int(ev.sensor_index),
+            'kind': ev.kind,
+            'stamp': float(ev.stamp),
+            'reason': enum_text(ev.reason),
+            'llr': _finite(ev.llr),
+            'threshold': _finite(ev.threshold),
+            'onset_stamp': _finite(ev.onset_stamp),
+            'active_sensors': list(ev.active_sensors),
+            'capability': enum_text(ev.capability),
+        }
         if ev.sensor_index >= 0:
             isolations.append(d)
         else:
-            (inconsistent if enum_text(ev.reason) == "inconsistent" else not_isolable).append(d)
+            (inconsistent if enum_text(ev.reason) == 'inconsistent' else not_isolable).append(d)
     monitor, acc = pipeline.monitor, pipeline.accel_monitor
     noise = {}
-    for mon, kind in ((monitor, "gyro"), (acc, "accel")):
+    for mon, kind in ((monitor, 'gyro'), (acc, 'accel')):
         if mon is not None:
             conf = mon.config.noise_std
-            noise.update({n: {"estimate": _finite(mon.noise_estimate[i]), "in_use": _finite(mon.noise_std[i]),
-                              "configured": float(conf[i]), "kind": kind} for i, n in enumerate(mon.names)})
+            noise.update(
+                {
+                    n: {
+                        'estimate': _finite(mon.noise_estimate[i]),
+                        'in_use': _finite(mon.noise_std[i]),
+                        'configured': float(conf[i]),
+                        'kind': kind,
+                    }
+                    for i, n in enumerate(mon.names)
+                }
+            )
     c_w, c_a = monitor.motion_coefficients
     fl = series.first_last()
     accel: dict[str, Any] = {
-        "accel_sensors": list(cfg.accel_names),
-        "accel_threshold": None, "accel_threshold_final": None, "accel_motion_coefficients": None,
-        "accel_active_sensors_final": [], "accel_max_llr_fraction_of_threshold": None}
+        'accel_sensors': list(cfg.accel_names),
+        'accel_threshold': None, 'accel_threshold_final': None, 'accel_motion_coefficients': None,
+        'accel_active_sensors_final': [], 'accel_max_llr_fraction_of_threshold': None}
     if acc is not None:
         a_w, a_a = acc.motion_coefficients
         frac = series.accel_fraction_max()
-        accel.update({
-            "accel_threshold": _finite(_first_finite(np.array([series.accel_b0()]), float(acc.threshold))),
-            "accel_threshold_final": _finite(acc.threshold),
-            "accel_motion_coefficients": {"c_w": a_w, "c_a": a_a},  # (m/s^2) per (m/s^2); s
-            "accel_active_sensors_final": [n for n, a in zip(cfg.accel_names, acc.active) if a],
-            "accel_max_llr_fraction_of_threshold": _finite(np.nanmax(frac)) if fl and np.isfinite(frac).any()
-            else None,
-        })
+        accel.update(
+            {
+                'accel_threshold': _finite(
+                    _first_finite(np.array([series.accel_b0()]), float(acc.threshold))
+                ),
+                'accel_threshold_final': _finite(acc.threshold),
+                'accel_motion_coefficients': {'c_w': a_w, 'c_a': a_a},  # (m/s^2) per (m/s^2); s
+                'accel_active_sensors_final': [
+                    n for n, a in zip(cfg.accel_names, acc.active) if a
+                ],
+                'accel_max_llr_fraction_of_threshold': (
+                    _finite(np.nanmax(frac)) if fl and np.isfinite(frac).any() else None
+                ),
+            }
+        )
     return {
-        "bag": str(bag),
-        "method": cfg.method,
-        "compensation": cfg.compensation,
+        'bag': str(bag),
+        'method': cfg.method,
+        'compensation': cfg.compensation,
         # B of the full set: the first designed one (NaN while the noise is being learned)
-        "threshold": _first_finite(np.array([series.b0()]), float(monitor.threshold)),
-        "threshold_final": float(monitor.threshold),  # B of the set left (reconfigured)
-        "config_digest": config_digest(cfg),
-        "sensors": list(cfg.sensor_names),
-        "epochs": int(epochs),
-        "first_stamp": _finite(fl[0]) if fl else None,
-        "last_stamp": _finite(fl[1]) if fl else None,
-        "rejected_samples": int(sum(by_reason.values())),
-        "rejected_by_reason": by_reason,
-        "rejected_by_sensor": {n: d for n, d in zip(all_names, per_sensor)},
-        "incomplete_sets": int(pipeline.incomplete_sets),  # an active gyro's sample absent
-        "missing_sets": int(pipeline.missing_sets),  # no sample at all (gaps in the set stamps)
-        "isolations": isolations,
-        "detections_not_isolable": not_isolable,
-        "inconsistent": inconsistent,
+        'threshold': _first_finite(np.array([series.b0()]), float(monitor.threshold)),
+        'threshold_final': float(monitor.threshold),  # B of the set left (reconfigured)
+        'config_digest': config_digest(cfg),
+        'sensors': list(cfg.sensor_names),
+        'epochs': int(epochs),
+        'first_stamp': _finite(fl[0]) if fl else None,
+        'last_stamp': _finite(fl[1]) if fl else None,
+        'rejected_samples': int(sum(by_reason.values())),
+        'rejected_by_reason': by_reason,
+        'rejected_by_sensor': {n: d for n, d in zip(all_names, per_sensor)},
+        'incomplete_sets': int(pipeline.incomplete_sets),  # an active gyro's sample absent
+        'missing_sets': int(pipeline.missing_sets),  # no sample at all (gaps in the set stamps)
+        'isolations': isolations,
+        'detections_not_isolable': not_isolable,
+        'inconsistent': inconsistent,
         # per sensor (gyros rad/s, accelerometers m/s^2): estimated from data, in use by
         # the test, configured (0 = estimate)
-        "noise": noise,
-        "noise_warnings": [{"sensor": n, "configured": c, "estimate": e, "kind": mon.config.kind}
-                           for mon in (monitor, acc) if mon is not None for n, c, e in mon.noise_warnings],
-        "motion_coefficients": {"c_w": c_w, "c_a": c_a},  # rad/s per rad/s; s
-        "active_sensors_final": [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
-        "max_llr_fraction_of_threshold": _finite(np.max(series.llr_max()) / monitor.threshold)
-        if fl else None,
+        'noise': noise,
+        'noise_warnings': [
+            {'sensor': n, 'configured': c, 'estimate': e, 'kind': mon.config.kind}
+            for mon in (monitor, acc)
+            if mon is not None
+            for n, c, e in mon.noise_warnings
+        ],
+        'motion_coefficients': {'c_w': c_w, 'c_a': c_a},  # rad/s per rad/s; s
+        'active_sensors_final': [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
+        'max_llr_fraction_of_threshold': (
+            _finite(np.max(series.llr_max()) / monitor.threshold) if fl else None
+        ),
         **accel,  # the accelerometers' set (issue 10; gyros only: empty / None)
-        "elapsed_s": elapsed,  # bag copy + reading + pipeline + messages, after set-up
-        "epochs_per_second": epochs / elapsed if elapsed > 0 else 0.0,
+        'elapsed_s': elapsed,  # bag copy + reading + pipeline + messages, after set-up
+        'epochs_per_second': epochs / elapsed if elapsed > 0 else 0.0,
     }
 
 
@@ -778,17 +914,27 @@ def _plots(out: Path, s: _Series, names, events, cfg) -> None:
     t = s.t[:n]
     t0 = float(t[0]) if n else 0.0
     marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events
-             if ev.kind == "gyro"]
-    plot_llr(out / "llr.png", t - t0, s.llr[:n], s.b[:n], names, events=marks,
-             title=f"LLR per sensor, method {cfg.method} (t = 0 at stamp {t0:.3f} s)")
+             if ev.kind == 'gyro']
+    plot_llr(out / 'llr.png', t - t0, s.llr[:n], s.b[:n], names, events=marks,
+             title=f'LLR per sensor, method {cfg.method} (t = 0 at stamp {t0:.3f} s)')
     if s.n_accel:
-        marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events
-                 if ev.kind == "accel"]
-        plot_llr(out / "accel_llr.png", t - t0, s.accel_llr[:n], s.accel_b[:n], cfg.accel_names, events=marks,
-                 title=f"LLR per accelerometer, method {cfg.method} (t = 0 at stamp {t0:.3f} s)")
-    plot_parity(out / "parity.png", t - t0, s.parity[:n], s.modified[:n], names,
-                title=f"raw and {cfg.compensation} parity (t = 0 at stamp {t0:.3f} s)",
-                modified_label=f"{cfg.compensation} parity")
+        marks = [
+            (ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})")
+            for ev in events
+            if ev.kind == 'accel'
+        ]
+        plot_llr(
+            out / 'accel_llr.png',
+            t - t0,
+            s.accel_llr[:n],
+            s.accel_b[:n],
+            cfg.accel_names,
+            events=marks,
+            title=f'LLR per accelerometer, method {cfg.method} (t = 0 at stamp {t0:.3f} s)',
+        )
+    plot_parity(out / 'parity.png', t - t0, s.parity[:n], s.modified[:n], names,
+                title=f'raw and {cfg.compensation} parity (t = 0 at stamp {t0:.3f} s)',
+                modified_label=f'{cfg.compensation} parity')
 
 
 def _first_finite(values: np.ndarray, default: float) -> float:

@@ -1,4 +1,5 @@
-"""Per-sensor samples -> sample-sets by stamp (the node's and the replay's input stage).
+"""
+Per-sensor samples -> sample-sets by stamp (the node's and the replay's input stage).
 
 Each sensor publishes on its own topic, so the Monitor's epoch (one rate per sensor at
 one instant) has to be assembled from stamps. Rules, in the order they are applied to a
@@ -79,14 +80,23 @@ an offending sensor). Measured: +0.1 to +0.3 us per sample (1000 Hz, m = 6 and 2
 """
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
+import math
 from typing import Hashable, Sequence
 
 import numpy as np
 
-REASONS = ("zero_stamp", "non_finite", "saturated", "duplicate", "out_of_order", "late", "clock", "rate")
+REASONS = (
+    'zero_stamp',
+    'non_finite',
+    'saturated',
+    'duplicate',
+    'out_of_order',
+    'late',
+    'clock',
+    'rate',
+)
 #: Samples per over-rate check, and the rate ratios that set / clear it (rule 6).
 RATE_WINDOW = 16
 RATE_OVER = 1.5
@@ -96,8 +106,12 @@ _NAN = math.nan
 
 @dataclass(frozen=True, eq=False)
 class SampleSet:
-    """One epoch: ``rates`` (m,) NaN where missing or invalid; ``invalid`` (m,) marks a
-    sample that came but was non-finite or saturated."""
+    """
+    One epoch.
+
+    ``rates`` (m,) NaN where missing or invalid; ``invalid`` (m,) marks a sample that came but was
+    non-finite or saturated.
+    """
 
     stamp: float
     rates: np.ndarray
@@ -114,10 +128,12 @@ class SampleSet:
 
 
 class SampleSetAssembler:
-    """Group per-sensor samples into :class:`SampleSet` s (rules in the module docstring).
+    """
+    Group per-sensor samples into :class:`SampleSet` s (rules in the module docstring).
 
     ``groups``: one hashable per sensor, equal for sensors whose stamps come from one
-    clock (channels of one topic); default: every sensor its own voter."""
+    clock (channels of one topic); default: every sensor its own voter.
+    """
 
     def __init__(
         self,
@@ -131,23 +147,32 @@ class SampleSetAssembler:
         clock_isolation_time: float = 0.25,
     ) -> None:
         if m < 1:
-            raise ValueError(f"m: must be >= 1, got {m}")
+            raise ValueError(f'm: must be >= 1, got {m}')
         if not (math.isfinite(sample_rate) and sample_rate > 0):
-            raise ValueError(f"sample_rate: must be finite and > 0, got {sample_rate}")
+            raise ValueError(f'sample_rate: must be finite and > 0, got {sample_rate}')
         if not 0.0 < tolerance < 1.0:
-            raise ValueError(f"tolerance: must be in (0, 1) (fraction of the period), got {tolerance}")
+            raise ValueError(
+                f'tolerance: must be in (0, 1) (fraction of the period), got {tolerance}'
+            )
         if not (math.isfinite(wait) and wait >= 0):
-            raise ValueError(f"wait: must be finite and >= 0, got {wait}")
+            raise ValueError(f'wait: must be finite and >= 0, got {wait}')
         if not (math.isfinite(time_jump_threshold) and time_jump_threshold > 0):
-            raise ValueError(f"time_jump_threshold: must be finite and > 0, got {time_jump_threshold}")
+            raise ValueError(
+                f'time_jump_threshold: must be finite and > 0, got {time_jump_threshold}'
+            )
         limits = [float(v) for v in (saturation_limit if isinstance(saturation_limit, Sequence)
                                       else [saturation_limit] * m)]
         if len(limits) != m or not all(math.isfinite(v) and v >= 0 for v in limits):
-            raise ValueError(f"saturation_limit: must be one or {m} values, finite and >= 0, got {saturation_limit}")
+            raise ValueError(
+                f'saturation_limit: must be one or {m} values, finite and >= 0, got '
+                f'{saturation_limit}'
+            )
         if not (math.isfinite(clock_isolation_time) and clock_isolation_time >= 0):
-            raise ValueError(f"clock_isolation_time: must be finite and >= 0, got {clock_isolation_time}")
+            raise ValueError(
+                f'clock_isolation_time: must be finite and >= 0, got {clock_isolation_time}'
+            )
         if groups is not None and len(groups) != m:
-            raise ValueError(f"groups: {len(groups)} entries for {m} sensors")
+            raise ValueError(f'groups: {len(groups)} entries for {m} sensors')
         self.m = int(m)
         self.sample_rate = float(sample_rate)
         self.tol = float(tolerance) / float(sample_rate)
@@ -162,9 +187,13 @@ class SampleSetAssembler:
         self.saturation_limit = [v if v > 0 else math.inf for v in limits]
         self.clock_isolation_time = float(clock_isolation_time)
         ids: dict = {}
-        self._group = [ids.setdefault(g, len(ids)) for g in (groups if groups is not None else range(self.m))]
+        self._group = [
+            ids.setdefault(g, len(ids)) for g in (groups if groups is not None else range(self.m))
+        ]
         self._voters = len(ids)
-        self._members = [[i for i in range(self.m) if self._group[i] == g] for g in range(self._voters)]
+        self._members = [
+            [i for i in range(self.m) if self._group[i] == g] for g in range(self._voters)
+        ]
         self.received = np.zeros(self.m, dtype=np.int64)
         self.rejected = np.zeros(self.m, dtype=np.int64)
         self.rejected_by_reason = {r: np.zeros(self.m, dtype=np.int64) for r in REASONS}
@@ -213,7 +242,11 @@ class SampleSetAssembler:
     @property
     def offending(self) -> list[int]:
         """Sensors whose stamps are off the consensus now (held, not used)."""
-        return [i for i in range(self.m) if self._off_start[self._group[i]] == self._off_start[self._group[i]]]
+        return [
+            i
+            for i in range(self.m)
+            if self._off_start[self._group[i]] == self._off_start[self._group[i]]
+        ]
 
     @property
     def over_rate(self) -> list[int]:
@@ -225,7 +258,7 @@ class SampleSetAssembler:
         self.received[sensor] += 1
         stamp = float(stamp)
         if stamp == 0.0 or not math.isfinite(stamp):
-            self._reject(sensor, "zero_stamp")
+            self._reject(sensor, 'zero_stamp')
             return []
         out: list[SampleSet] = []
         if (stamp < self._lo or stamp > self._hi) and not self._clock(sensor, stamp, value, out):
@@ -235,7 +268,7 @@ class SampleSetAssembler:
 
     # ------------------------------------------------------------------ rule 2
     def _clock(self, sensor: int, stamp: float, value: float, out: list[SampleSet]) -> bool:
-        """The O(voters) judgement; True if the sample goes on (rule 3)."""
+        """Return the O(voters) judgement; True if the sample goes on (rule 3)."""
         g = self._group[sensor]
         vlast, w = self._voter_last(), self.window
         top = max(vlast)
@@ -261,7 +294,7 @@ class SampleSetAssembler:
     def _suspect(self, sensor: int, g: int, stamp: float, value: float, consensus: float,
                  live_from: float, out: list[SampleSet]) -> None:
         if self._held[sensor] is not None:
-            self._reject(sensor, "clock")
+            self._reject(sensor, 'clock')
         else:
             self._nheld += 1
         self._held[sensor] = (stamp, value)
@@ -269,7 +302,11 @@ class SampleSetAssembler:
         w = self.window
         moved = [h for h, t in enumerate(self._vheld) if abs(t - stamp) <= w]
         vlast = self._voter_last()
-        voters = sum(1 for h in range(self._voters) if vlast[h] >= live_from or self._vheld[h] == self._vheld[h])
+        voters = sum(
+            1
+            for h in range(self._voters)
+            if vlast[h] >= live_from or self._vheld[h] == self._vheld[h]
+        )
         if 2 * len(moved) > voters:
             self._majority_move(moved, stamp, consensus, out)
             return
@@ -302,7 +339,9 @@ class SampleSetAssembler:
         for i in self._members[g]:
             self._off[i] = False
 
-    def _majority_move(self, moved: list[int], stamp: float, consensus: float, out: list[SampleSet]) -> None:
+    def _majority_move(
+        self, moved: list[int], stamp: float, consensus: float, out: list[SampleSet]
+    ) -> None:
         """More than half of the voters left the time base together: the set moved."""
         replay = []
         for h in moved:
@@ -331,14 +370,17 @@ class SampleSetAssembler:
     def _drop_held(self) -> None:
         for i, held in enumerate(self._held):
             if held is not None:
-                self._reject(i, "clock")
+                self._reject(i, 'clock')
                 self._held[i] = None
         self._nheld = 0
         self._vheld = [_NAN] * self._voters
 
     def rearm(self) -> None:
-        """Clock offences start over (the Monitor's reset: a sensor still off is found
-        again after clock_isolation_time)."""
+        """
+        Clock offences start over (the Monitor's reset.
+
+        A sensor still off is found again after clock_isolation_time).
+        """
         for g in range(self._voters):
             if self._off_start[g] == self._off_start[g]:
                 self._end_offence(g)
@@ -347,17 +389,17 @@ class SampleSetAssembler:
     def _admit(self, sensor: int, stamp: float, value: float, out: list[SampleSet]) -> None:
         last = self._last[sensor]
         if stamp <= last:
-            self._reject(sensor, "duplicate" if stamp == last else "out_of_order")
+            self._reject(sensor, 'duplicate' if stamp == last else 'out_of_order')
             return
         if stamp <= self._last_ref + self.tol:
-            self._reject(sensor, "rate" if self._fast[sensor] else "late")
+            self._reject(sensor, 'rate' if self._fast[sensor] else 'late')
             return
         self._last[sensor] = stamp
         if self._nheld and self._held[sensor] is not None:
             self._held[sensor] = None
             self._nheld -= 1
             self._vheld[self._group[sensor]] = _NAN
-            self._reject(sensor, "clock")
+            self._reject(sensor, 'clock')
         if self._noff and self._off[sensor]:
             self._end_offence(self._group[sensor])
         n = self._rate_n[sensor] + 1
@@ -371,7 +413,7 @@ class SampleSetAssembler:
             value = math.nan
         invalid = not math.isfinite(value) or abs(value) >= self.saturation_limit[sensor]
         if invalid:
-            self._reject(sensor, "non_finite" if not math.isfinite(value) else "saturated")
+            self._reject(sensor, 'non_finite' if not math.isfinite(value) else 'saturated')
             value = math.nan
         q = self._fifo[sensor]
         q.append((stamp, value, invalid))
@@ -389,8 +431,12 @@ class SampleSetAssembler:
         self._emit(out, force=False)
 
     def _rate_check(self, sensor: int, stamp: float) -> None:
-        """Rule 6: the span of the last RATE_WINDOW intervals against RATE_WINDOW periods;
-        this sample starts the next window."""
+        """
+        Rule 6.
+
+        The span of the last RATE_WINDOW intervals against RATE_WINDOW periods; this sample starts
+        the next window.
+        """
         t0 = self._rate_t0[sensor]
         self._rate_t0[sensor] = stamp
         self._rate_n[sensor] = 1
@@ -404,8 +450,11 @@ class SampleSetAssembler:
             self._nfast -= 1
 
     def flush(self) -> list[SampleSet]:
-        """Emit every pending set, complete or not (end of a bag, shutdown); held samples
-        are dropped ("clock")."""
+        """
+        Emit every pending set, complete or not (end of a bag, shutdown).
+
+        Held samples are dropped ("clock").
+        """
         out: list[SampleSet] = []
         self._emit(out, force=True)
         if self._nheld:
@@ -453,15 +502,19 @@ class SampleSetAssembler:
             self._oldest = min(heads, default=math.inf)
 
     def _waiting(self, members) -> bool:
-        """An incomplete set still waits: a sensor that is not offending is missing."""
+        """Return an incomplete set still waits: a sensor that is not offending is missing."""
         if not self._noff:
             return True
         off = self._off
         return sum(1 for i in members if not off[i]) < self._expected
 
     def _emit_decimating(self, out: list[SampleSet], force: bool) -> None:
-        """_emit with over-rate sensors (rule 6): they never set the reference; each set
-        takes their sample closest to it, the rest is rejected ("rate")."""
+        """
+        _emit with over-rate sensors (rule 6).
+
+        They never set the reference; each set takes their sample closest to it, the rest is
+        rejected ("rate").
+        """
         fifo, m, nan, fast, tol = self._fifo, self.m, math.nan, self._fast, self.tol
         try:
             while self._pending:
@@ -480,7 +533,7 @@ class SampleSetAssembler:
                     while q and q[0][0] < lo:  # between sets: excess
                         q.popleft()
                         self._pending -= 1
-                        self._reject(i, "rate")
+                        self._reject(i, 'rate')
                     k, best, dist = 0, 0, math.inf
                     for j, e in enumerate(q):
                         if e[0] > lim:
@@ -492,7 +545,12 @@ class SampleSetAssembler:
                         picks[i] = (best, k)
                 if not picks:
                     continue  # only excess was pending
-                if len(picks) < m and not force and self._newest - ref <= self.wait and self._waiting(picks):
+                if (
+                    len(picks) < m
+                    and not force
+                    and self._newest - ref <= self.wait
+                    and self._waiting(picks)
+                ):
                     return
                 rates = [nan] * m
                 invalid = [False] * m
@@ -508,7 +566,7 @@ class SampleSetAssembler:
                             invalid[i] = bad
                             stamps[i] = s
                         else:
-                            self._reject(i, "rate")
+                            self._reject(i, 'rate')
                     self._pending -= k
                 self._last_ref = ref
                 self.emitted += 1
@@ -519,12 +577,18 @@ class SampleSetAssembler:
         finally:
             heads = [q[0][0] for i, q in enumerate(fifo) if q and not fast[i]]
             self._nonempty = sum(1 for q in fifo if q)
-            self._oldest = min(heads) if heads else min((q[0][0] for q in fifo if q), default=math.inf)
+            self._oldest = (
+                min(heads) if heads else min((q[0][0] for q in fifo if q), default=math.inf)
+            )
 
 
 def _offsets(stamps: list[float], mean: float, ref: float) -> np.ndarray | None:
-    """Members' stamp offsets from the set stamp; None when they all share the oldest one
-    (one clock: the offsets are 0 and the Monitor need not carry them)."""
+    """
+    Members' stamp offsets from the set stamp.
+
+    None when they all share the oldest one (one clock: the offsets are 0 and the Monitor need not
+    carry them).
+    """
     if all(s == ref or s != s for s in stamps):
         return None
     off = np.array(stamps) - mean

@@ -1,4 +1,5 @@
-"""The compensator: two-stage KF (12)-(19), modified parity (21) and its variance.
+"""
+The compensator: two-stage KF (12)-(19), modified parity (21) and its variance.
 
 Calibration: the KF learns X = V H*_m and b from complete epochs (noise from data first
 when it is not configured, core/noise.py). After it:
@@ -43,8 +44,12 @@ class Compensator:
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
               keep: list[int] | None = None) -> None:
-        """For a new active set; ``keep`` (positions in the old set) carries the tracked
-        bias change over a reconfiguration: db' = V' S db, as the KF's transfer does."""
+        """
+        For a new active set.
+
+        ``keep`` (positions in the old set) carries the tracked bias change over a reconfiguration:
+        db' = V' S db, as the KF's transfer does.
+        """
         old_db = self.db
         self.db = np.zeros(geometry.m)
         if keep is not None and old_db.size >= len(keep):
@@ -85,7 +90,7 @@ class Compensator:
         order = np.array([[3 * j, 3 * j + 1, 3 * j + 2, 3 * m + j] for j in range(m)]).ravel()
         q = kf.P[np.ix_(order, order)].reshape(m, 4, m, 4)
         v = self.V
-        self.W = np.einsum("ij,il,jalb->iab", v, v, q)
+        self.W = np.einsum('ij,il,jalb->iab', v, v, q)
 
     # ------------------------------------------------------------ per epoch
     def calibrate(self, p: np.ndarray, w: np.ndarray, s2: float) -> np.ndarray:
@@ -106,11 +111,14 @@ class Compensator:
             self.b += step
 
     def scale(self, w: np.ndarray, s2: float, extra: np.ndarray | None = None) -> np.ndarray:
-        """sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2 [+ extra]) (module docstring);
-        ``extra`` (m,): each sensor's variance beyond noise and model error, independent
-        between sensors, carried into the parity as sum_j V_ij^2 extra_j: the
-        (h_j . w_dot dt_j)^2 of unsynchronised stamps, and for accelerometers the variance
-        of their lever-arm compensation (core/lever_arm.py)."""
+        """
+        sigma_p / sqrt(sigma_p^2 + var e + V_ii s^2 [+ extra]) (module docstring).
+
+        ``extra`` (m,): each sensor's variance beyond noise and model error, independent between
+        sensors, carried into the parity as sum_j V_ij^2 extra_j: the (h_j . w_dot dt_j)^2 of
+        unsynchronised stamps, and for accelerometers the variance of their lever-arm compensation
+        (core/lever_arm.py).
+        """
         var = self._sp2 + self._vii * s2
         if extra is not None:
             var = var + self._v2 @ extra
@@ -118,6 +126,6 @@ class Compensator:
             v4 = self._v4
             v4[:3] = w
             # a quadratic form of a covariance: >= 0 up to rounding
-            var = var + np.maximum(np.einsum("a,iab,b->i", v4, self.W, v4), 0.0)
+            var = var + np.maximum(np.einsum('a,iab,b->i', v4, self.W, v4), 0.0)
         self.scale_last = s = np.sqrt(self._sp2 / var)
         return s

@@ -10,13 +10,13 @@ from .geometry import Capability
 class Reason(StrEnum):
     """Why a sensor left the active set (IsolationEvent.msg REASON_* in the same order)."""
 
-    SPRT = "sprt"  # the sequential test isolated it
-    TIMEOUT = "timeout"  # no valid sample for sensor_timeout
-    INVALID_DATA = "invalid_data"  # max_consecutive_invalid bad samples in a row
-    DETECTED_NOT_ISOLABLE = "detected_not_isolable"  # 4 sensors: a fault, not which (index -1)
-    PERSISTED = "persisted"  # isolated in an earlier run (event log)
-    CLOCK = "clock"  # its stamps disagree with the others' (assembly)
-    INCONSISTENT = "inconsistent"  # more alarms than one fault explains: nothing isolated (-1)
+    SPRT = 'sprt'  # the sequential test isolated it
+    TIMEOUT = 'timeout'  # no valid sample for sensor_timeout
+    INVALID_DATA = 'invalid_data'  # max_consecutive_invalid bad samples in a row
+    DETECTED_NOT_ISOLABLE = 'detected_not_isolable'  # 4 sensors: a fault, not which (index -1)
+    PERSISTED = 'persisted'  # isolated in an earlier run (event log)
+    CLOCK = 'clock'  # its stamps disagree with the others' (assembly)
+    INCONSISTENT = 'inconsistent'  # more alarms than one fault explains: nothing isolated (-1)
 
 
 @dataclass(frozen=True)
@@ -30,5 +30,5 @@ class IsolationEvent:
     onset_stamp: float
     active_sensors: tuple[str, ...]
     capability: Capability
-    device: str = ""  # the device (IMU) of the sensor; "" when not one sensor's
-    kind: str = "gyro"  # "gyro" or "accel": what sensor_index and sensor_name index (issue 10)
+    device: str = ''  # the device (IMU) of the sensor; "" when not one sensor's
+    kind: str = 'gyro'  # "gyro" or "accel": what sensor_index and sensor_name index (issue 10)

@@ -1,4 +1,5 @@
-"""Lever-arm compensation of accelerometers to the body origin (issue 10), and its variance.
+"""
+Lever-arm compensation of accelerometers to the body origin (issue 10), and its variance.
 
 An accelerometer at r_k (body frame) on a rigid body turning at w with angular
 acceleration w_dot measures, along its axis a_k, the specific force of its own place:
@@ -48,9 +49,9 @@ class LeverArm:
         self.axes = np.asarray(axes, float)
         self.positions = np.asarray(positions, float)
         if self.axes.shape != self.positions.shape or self.axes.shape[1:] != (3,):
-            raise ValueError(f"positions: shape {self.positions.shape} for axes {self.axes.shape}")
+            raise ValueError(f'positions: shape {self.positions.shape} for axes {self.axes.shape}')
         self._rxa = np.cross(self.positions, self.axes)  # J_a rows
-        self._ar = np.einsum("ij,ij->i", self.axes, self.positions)  # a_k . r_k
+        self._ar = np.einsum('ij,ij->i', self.axes, self.positions)  # a_k . r_k
         #: s: a step longer than max_gap periods is a gap, w_dot is not formed across it
         self._max_dt = max_gap / float(sample_rate)
         self.reset()
@@ -63,9 +64,11 @@ class LeverArm:
 
     def step(self, stamp: float, w: np.ndarray, cov_noise: np.ndarray,
              cov_model: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-        """(c (n,), var c (n,)) for the epoch at ``stamp`` with fused rate ``w`` (rad/s) of
+        """
+        (c (n,), var c (n,)) for the epoch at ``stamp`` with fused rate ``w`` (rad/s) of
         noise covariance ``cov_noise`` and model-error covariance ``cov_model`` (3 x 3);
-        None when w_dot cannot be formed (first epoch, after a gap or a step back)."""
+        None when w_dot cannot be formed (first epoch, after a gap or a step back).
+        """
         prev, self._prev = self._prev, (stamp, w)
         if prev is None:
             self._prev_wd = None
@@ -83,19 +86,27 @@ class LeverArm:
         jw = aw[:, None] * pos + wr[:, None] * axes - 2.0 * self._ar[:, None] * w
         ja = rxa / dt
         j1 = jw + ja
-        var = np.einsum("ia,ab,ib->i", j1, cov_noise, j1) + np.einsum("ia,ab,ib->i", ja, cov_noise, ja)
+        var = np.einsum('ia,ab,ib->i', j1, cov_noise, j1) + np.einsum(
+            'ia,ab,ib->i', ja, cov_noise, ja
+        )
         if cov_model is not None:
-            var += np.einsum("ia,ab,ib->i", jw, cov_model, jw)
-        var += float(change @ change) / 3.0 * np.einsum("ij,ij->i", rxa, rxa)
+            var += np.einsum('ia,ab,ib->i', jw, cov_model, jw)
+        var += float(change @ change) / 3.0 * np.einsum('ij,ij->i', rxa, rxa)
         return c, np.maximum(var, 0.0)
 
 
-def specific_force(f0: np.ndarray, w: np.ndarray, w_dot: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """(..., n, 3) specific force at each position: f_0 + w_dot x r + w x (w x r), for
-    f0, w, w_dot (..., 3) and positions (n, 3) (the simulator's and the tests' truth)."""
+def specific_force(
+    f0: np.ndarray, w: np.ndarray, w_dot: np.ndarray, positions: np.ndarray
+) -> np.ndarray:
+    """
+    (..., n, 3) specific force at each position.
+
+    f_0 + w_dot x r + w x (w x r), for f0, w, w_dot (..., 3) and positions (n, 3) (the simulator's
+    and the tests' truth).
+    """
     f0, w, wd = (np.asarray(x, float)[..., None, :] for x in (f0, w, w_dot))
     r = np.asarray(positions, float)
     return f0 + np.cross(wd, r) + np.cross(w, np.cross(w, r))
 
 
-__all__ = ["LeverArm", "specific_force"]
+__all__ = ['LeverArm', 'specific_force']

@@ -1,4 +1,5 @@
-"""Monitor: one sample-set in, everything downstream needs out (Fig. 2, issue 3 item 6).
+"""
+Monitor: one sample-set in, everything downstream needs out (Fig. 2, issue 3 item 6).
 
 Modes: CALIBRATING -> MONITORING -> (isolations, reconfiguration) -> DETECTION_ONLY
 (4 sensors) -> NO_FDI (3 sensors: fused rate only).
@@ -58,10 +59,10 @@ isolation and reconfiguration.
 """
 from __future__ import annotations
 
-import hashlib
-import math
 from dataclasses import dataclass, field
 from enum import Enum
+import hashlib
+import math
 
 import numpy as np
 
@@ -76,11 +77,11 @@ from .methods import DetectorParams, make_detector
 from .noise import calibrated_noise, noise_in_use, provisional_noise
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
-__all__ = ["COMPENSATIONS", "EpochResult", "IsolationEvent", "Mode", "Monitor", "MonitorConfig",
-           "Reason", "SCOPES"]
+__all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 'MonitorConfig',
+           'Reason', 'SCOPES']
 
-COMPENSATIONS = ("modified", "none", "compensated")
-SCOPES = ("device", "channel")
+COMPENSATIONS = ('modified', 'none', 'compensated')
+SCOPES = ('device', 'channel')
 _RING = 1 << 16  # epochs of stamps kept for onset estimates
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
 LEARN_GATE = 0.25
@@ -92,10 +93,10 @@ NOISE_WARN_RATIO = 2.0
 
 
 class Mode(str, Enum):
-    CALIBRATING = "calibrating"
-    MONITORING = "monitoring"
-    DETECTION_ONLY = "detection_only"
-    NO_FDI = "no_fdi"
+    CALIBRATING = 'calibrating'
+    MONITORING = 'monitoring'
+    DETECTION_ONLY = 'detection_only'
+    NO_FDI = 'no_fdi'
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +104,8 @@ class EpochResult:
     stamp: float
     mode: Mode
     processed: bool  # the epoch went through the KF / detector (all active sensors valid)
-    fused_rate: np.ndarray  # (3,) sensor units (rad/s; m/s^2 for accelerometers), NaN if < 3 usable
+    # (3,) sensor units (rad/s; m/s^2 for accelerometers), NaN if < 3 usable
+    fused_rate: np.ndarray
     fused_covariance: np.ndarray  # (3, 3)
     parity: np.ndarray  # (m,) original sensor order, 0 if inactive, NaN if not computed
     modified_parity: np.ndarray
@@ -114,22 +116,26 @@ class EpochResult:
     present: np.ndarray  # (m,) bool: a valid sample this epoch
     events: tuple[IsolationEvent, ...] = ()
     calibrated: bool = False  # calibration ended at this epoch
-    motion_std: float = 0.0  # sensor units: sqrt of the model-error variance s^2(t) (core/variance.py)
+    # sensor units: sqrt of the model-error variance s^2(t) (core/variance.py)
+    motion_std: float = 0.0
     #: the accelerometers' result of the same epoch (core/pipeline.py; None without them):
     #: fused_rate is then the fused specific force at the body origin, m/s^2
-    accel: "EpochResult | None" = None
+    accel: 'EpochResult | None' = None
 
 
 @dataclass(frozen=True, eq=False)
 class MonitorConfig:
-    """What the Monitor needs; ``FdiConfig.monitor_config()`` builds it from the node's
-    parameters. ``isolate=False`` runs the statistics without acting on alarms."""
+    """
+    What the Monitor needs; ``FdiConfig.monitor_config()`` builds it from the node's parameters.
+
+    ``isolate=False`` runs the statistics without acting on alarms.
+    """
 
     names: tuple[str, ...]
     noise_std: np.ndarray  # per sensor, sensor units (rad/s, m/s^2); 0 = estimate from data
     sample_rate: float
     calibration_time: float = 10.0
-    compensation: str = "modified"
+    compensation: str = 'modified'
     detector: DetectorParams = field(default_factory=DetectorParams)
     kalman: KalmanConfig = field(default_factory=KalmanConfig)
     sensor_timeout: float = 0.5
@@ -149,7 +155,7 @@ class MonitorConfig:
     #: device index per sensor (channels of one IMU); None = each sensor its own device
     devices: tuple[int, ...] | None = None
     device_names: tuple[str, ...] | None = None
-    isolation_scope: str = "device"
+    isolation_scope: str = 'device'
     #: s: an alarm on another device this soon after an isolation is a cascade
     cascade_window: float = 1.0
     #: sensor units: stand-in noise before the first estimate (fused covariance only);
@@ -162,59 +168,81 @@ class MonitorConfig:
     #: mean over this time (accelerometers: gravity), 0: the value itself (gyros)
     motion_reference_time: float = 0.0
     #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
-    kind: str = "gyro"
+    kind: str = 'gyro'
 
     def __post_init__(self) -> None:
         m = len(self.names)
-        object.__setattr__(self, "names", tuple(self.names))
-        for name in ("noise_std", "quantization"):
+        object.__setattr__(self, 'names', tuple(self.names))
+        for name in ('noise_std', 'quantization'):
             a = np.broadcast_to(np.asarray(getattr(self, name), float), (m,)).copy()
             if not np.all(np.isfinite(a) & (a >= 0)):
-                raise ValueError(f"{name}: must be finite and >= 0, got {getattr(self, name)}")
+                raise ValueError(f'{name}: must be finite and >= 0, got {getattr(self, name)}')
             a.flags.writeable = False
             object.__setattr__(self, name, a)
         if self.compensation not in COMPENSATIONS:
-            raise ValueError(f"compensation: {self.compensation!r} is not one of {', '.join(COMPENSATIONS)}")
+            raise ValueError(
+                f"compensation: {self.compensation!r} is not one of {', '.join(COMPENSATIONS)}"
+            )
         if self.isolation_scope not in SCOPES:
-            raise ValueError(f"isolation_scope: {self.isolation_scope!r} is not one of {', '.join(SCOPES)}")
-        for name in ("sample_rate", "sensor_timeout"):
+            raise ValueError(
+                f"isolation_scope: {self.isolation_scope!r} is not one of {', '.join(SCOPES)}"
+            )
+        for name in ('sample_rate', 'sensor_timeout'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {v}")
-        if self.kind not in ("gyro", "accel"):
-            raise ValueError(f"kind: {self.kind!r} is not one of gyro, accel")
+                raise ValueError(f'{name}: must be finite and > 0, got {v}')
+        if self.kind not in ('gyro', 'accel'):
+            raise ValueError(f'kind: {self.kind!r} is not one of gyro, accel')
         if not (math.isfinite(self.noise_unknown) and self.noise_unknown > 0):
-            raise ValueError(f"noise_unknown: must be finite and > 0, got {self.noise_unknown}")
-        if len(self.motion_budget) != 2 or not all(math.isfinite(v) and v >= 0 for v in self.motion_budget):
-            raise ValueError(f"motion_budget: expected 2 finite values >= 0, got {self.motion_budget}")
-        object.__setattr__(self, "motion_budget", tuple(float(v) for v in self.motion_budget))
-        for name in ("calibration_time", "tracking_time", "cascade_window", "motion_reference_time"):
+            raise ValueError(f'noise_unknown: must be finite and > 0, got {self.noise_unknown}')
+        if len(self.motion_budget) != 2 or not all(
+            math.isfinite(v) and v >= 0 for v in self.motion_budget
+        ):
+            raise ValueError(
+                f'motion_budget: expected 2 finite values >= 0, got {self.motion_budget}'
+            )
+        object.__setattr__(self, 'motion_budget', tuple(float(v) for v in self.motion_budget))
+        for name in (
+            'calibration_time',
+            'tracking_time',
+            'cascade_window',
+            'motion_reference_time',
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {v}")
+                raise ValueError(f'{name}: must be finite and >= 0, got {v}')
         if np.any(self.noise_std == 0) and self.calibration_time <= 0:
-            raise ValueError("noise_std: 0 (estimate) needs calibration_time > 0")
-        if len(self.error_std) != 3 or not all(math.isfinite(v) and v >= 0 for v in self.error_std):
-            raise ValueError(f"error_std: expected 3 finite values >= 0, got {self.error_std}")
-        object.__setattr__(self, "error_std", tuple(float(v) for v in self.error_std))
+            raise ValueError('noise_std: 0 (estimate) needs calibration_time > 0')
+        if len(self.error_std) != 3 or not all(
+            math.isfinite(v) and v >= 0 for v in self.error_std
+        ):
+            raise ValueError(f'error_std: expected 3 finite values >= 0, got {self.error_std}')
+        object.__setattr__(self, 'error_std', tuple(float(v) for v in self.error_std))
         if self.max_consecutive_invalid < 1:
-            raise ValueError(f"max_consecutive_invalid: must be >= 1, got {self.max_consecutive_invalid}")
+            raise ValueError(
+                f'max_consecutive_invalid: must be >= 1, got {self.max_consecutive_invalid}'
+            )
         devices = tuple(range(m)) if self.devices is None else tuple(int(d) for d in self.devices)
         if len(devices) != m or min(devices, default=0) < 0:
-            raise ValueError(f"devices: expected {m} indices >= 0, got {self.devices}")
-        object.__setattr__(self, "devices", devices)
+            raise ValueError(f'devices: expected {m} indices >= 0, got {self.devices}')
+        object.__setattr__(self, 'devices', devices)
         n_dev = max(devices, default=-1) + 1
         names = self.device_names
         if names is None:
-            names = tuple(self.names[devices.index(d)] if d in devices else f"device_{d}" for d in range(n_dev))
+            names = tuple(
+                self.names[devices.index(d)] if d in devices else f'device_{d}'
+                for d in range(n_dev)
+            )
         if len(names) != n_dev:
-            raise ValueError(f"device_names: {len(names)} names for {n_dev} devices")
-        object.__setattr__(self, "device_names", tuple(names))
+            raise ValueError(f'device_names: {len(names)} names for {n_dev} devices')
+        object.__setattr__(self, 'device_names', tuple(names))
 
     @classmethod
-    def for_geometry(cls, geometry: Geometry, noise_std, sample_rate: float, **kw) -> "MonitorConfig":
+    def for_geometry(
+        cls, geometry: Geometry, noise_std, sample_rate: float, **kw
+    ) -> 'MonitorConfig':
         """Names gyro_1..m (tests, studies)."""
-        return cls(names=tuple(f"gyro_{i + 1}" for i in range(geometry.m)), noise_std=noise_std,
+        return cls(names=tuple(f'gyro_{i + 1}' for i in range(geometry.m)), noise_std=noise_std,
                    sample_rate=sample_rate, **kw)
 
 
@@ -239,7 +267,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
     """Identity of a sensor set for a stored calibration: names and axes (1e-6)."""
-    h = hashlib.sha256("\n".join(names).encode())
+    h = hashlib.sha256('\n'.join(names).encode())
     h.update(np.round(np.asarray(axes, float), 6).tobytes())
     return h.hexdigest()[:16]
 
@@ -249,7 +277,7 @@ class Monitor:
 
     def __init__(self, geometry: Geometry, config: MonitorConfig) -> None:
         if len(config.names) != geometry.m:
-            raise ValueError(f"names: {len(config.names)} names for {geometry.m} sensors")
+            raise ValueError(f'names: {len(config.names)} names for {geometry.m} sensors')
         self.geometry0 = geometry
         self.config = config
         self.m = geometry.m
@@ -274,7 +302,7 @@ class Monitor:
         self._fallback: dict[bytes, tuple | None] = {}
         self.noise_estimate = np.full(self.m, np.nan)
         self.noise_warnings: tuple[tuple[str, float, float], ...] = ()
-        self.inconsistent_reason = ""
+        self.inconsistent_reason = ''
         self.reset()
 
     # counters (core/health.py)
@@ -317,11 +345,13 @@ class Monitor:
         self._calib_p: list[np.ndarray] = []
         self._calib_w: list[np.ndarray] = []
         self._warm: list[np.ndarray] = []
-        self._noise = np.where(self._configured_noise > 0, self._configured_noise, self.config.noise_unknown)
+        self._noise = np.where(
+            self._configured_noise > 0, self._configured_noise, self.config.noise_unknown
+        )
         self._noise_known = bool(np.all(self._configured_noise > 0))
         self._motion.reset_envelope()
         self._kf = None
-        self._configure(np.flatnonzero(self._active), kf="new" if self._noise_known else None)
+        self._configure(np.flatnonzero(self._active), kf='new' if self._noise_known else None)
 
     def notify_time_jump(self) -> None:
         """Backward jump of stamp time: timeout clocks restart, no isolation."""
@@ -376,16 +406,22 @@ class Monitor:
 
     @property
     def sensitivity(self) -> float:
-        """Smallest scale of the last epoch's test (1 = nothing lowers it; calibration
-        at rest or violent motion give << 1)."""
+        """
+        Smallest scale of the last epoch's test (1 = nothing lowers it.
+
+        Calibration at rest or violent motion give << 1).
+        """
         scale = self._comp.scale_last
         if scale is None or self._mode not in (Mode.MONITORING, Mode.DETECTION_ONLY):
             return 1.0
         return float(scale.min())
 
-    def _configure(self, idx: np.ndarray, kf: object = "transfer") -> None:
-        """Precompute everything the per-epoch path needs for the active set ``idx``.
-        ``kf``: "new" (prior), "transfer" (reconfiguration) or None (noise not known yet)."""
+    def _configure(self, idx: np.ndarray, kf: object = 'transfer') -> None:
+        """
+        Precompute everything the per-epoch path needs for the active set ``idx``.
+
+        ``kf``: "new" (prior), "transfer" (reconfiguration) or None (noise not known yet).
+        """
         self._fault_detected = False
         old_idx = self._idx
         self._idx = idx = np.asarray(idx, dtype=np.intp)
@@ -413,10 +449,10 @@ class Monitor:
         self._prev_fused: np.ndarray | None = None
         if g is not None and g.can_detect:
             self._V = g.projector
-            if kf == "new":
+            if kf == 'new':
                 self._kf = TwoStageKalmanFilter(g, noise, self._dt, self.config.kalman)
-            keep = list(range(idx.size)) if kf == "keep" and idx.size == old_idx.size else None
-            if kf == "transfer" and self._kf is not None:
+            keep = list(range(idx.size)) if kf == 'keep' and idx.size == old_idx.size else None
+            if kf == 'transfer' and self._kf is not None:
                 keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
                 self._kf = self._kf.transfer(keep, g)
             if kf is None:
@@ -457,11 +493,16 @@ class Monitor:
         return Mode.DETECTION_ONLY if c is Capability.DETECTION_ONLY else Mode.NO_FDI
 
     # ----------------------------------------------------------- calibration
-    def _calibration_epoch(self, p: np.ndarray, w: np.ndarray, dt: float, extra: float = 0.0) -> np.ndarray:
-        """One complete epoch while calibrating; returns the compensated parity. ``extra``:
-        an isotropic variance per sensor added to the KF's R for this epoch, from outside
-        (the largest of the samples' own variances: the accelerometers' lever-arm
-        compensation in a turn teaches the filter little), never from its own residual."""
+    def _calibration_epoch(
+        self, p: np.ndarray, w: np.ndarray, dt: float, extra: float = 0.0
+    ) -> np.ndarray:
+        """
+        One complete epoch while calibrating; returns the compensated parity.
+
+        ``extra``: an isotropic variance per sensor added to the KF's R for this epoch, from
+        outside (the largest of the samples' own variances: the accelerometers' lever-arm
+        compensation in a turn teaches the filter little), never from its own residual.
+        """
         cfg = self.config
         self._calib_elapsed += dt
         if self._kf is None:  # warm-up: noise not known yet, the KF waits for it
@@ -472,11 +513,13 @@ class Monitor:
                 prov = provisional_noise(np.array(self._warm), self._V, self._floor[idx])
                 self._noise[idx] = np.where(self._configured_noise[idx] > 0,
                                             np.maximum(self._configured_noise[idx], prov), prov)
-                self._configure(idx, kf="new")
+                self._configure(idx, kf='new')
                 self._warm = []
             return p
         if cfg.motion_model:  # learns from the residual before this epoch's update
-            self._motion.update(p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True)
+            self._motion.update(
+                p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True
+            )
         # Not fed back into the KF's R here: before the filter has converged its own
         # residual is large, an inflated R slows it further, and the loop diverged (a
         # trial: the modified parity at 100 sigma_p after 25 s of 10 deg/s motion).
@@ -510,82 +553,103 @@ class Monitor:
         self._calib_p, self._calib_w = [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one
-        self._configure(idx, kf="keep")
+        self._configure(idx, kf='keep')
         self._just_calibrated = True
 
     # ----------------------------------------------------- stored calibration
     def calibration_state(self) -> dict | None:
-        """What a stored calibration holds (core types only), None unless calibrated with
-        every sensor active."""
+        """
+        What a stored calibration holds (core types only), None unless calibrated with
+        every sensor active.
+        """
         if self._kf is None or not self._full or self._mode is Mode.CALIBRATING:
             return None
         kf = self._kf
         return {
-            "digest": geometry_digest(self.names, self.geometry0.axes),
-            "names": list(self.names),
-            "noise_estimate": [float(v) for v in self.noise_estimate],
-            "noise_std": [float(v) for v in self._noise],
+            'digest': geometry_digest(self.names, self.geometry0.axes),
+            'names': list(self.names),
+            'noise_estimate': [float(v) for v in self.noise_estimate],
+            'noise_std': [float(v) for v in self._noise],
             # b as tracked since calibration (the KF's b + the compensator's db)
-            "x": kf.x.tolist(), "b": (kf.b + self._comp.db).tolist(),
-            "P": kf.P.tolist(),
-            "motion": self._motion.state(),
+            'x': kf.x.tolist(), 'b': (kf.b + self._comp.db).tolist(),
+            'P': kf.P.tolist(),
+            'motion': self._motion.state(),
         }
 
     def load_calibration(self, state: dict) -> None:
-        """Start monitoring from a stored calibration (all sensors active). Raises
-        ValueError naming what does not match."""
+        """
+        Start monitoring from a stored calibration (all sensors active).
+
+        Raises ValueError naming what does not match.
+        """
         digest = geometry_digest(self.names, self.geometry0.axes)
-        if state.get("digest") != digest or list(state.get("names", [])) != list(self.names):
-            raise ValueError("calibration does not match the sensor names and axes")
+        if state.get('digest') != digest or list(state.get('names', [])) != list(self.names):
+            raise ValueError('calibration does not match the sensor names and axes')
         m = self.m
-        noise = np.asarray(state["noise_std"], float)
-        x = np.asarray(state["x"], float)
-        b = np.asarray(state["b"], float)
-        p = np.asarray(state["P"], float)
-        if noise.shape != (m,) or x.shape != (3 * m,) or b.shape != (m,) or p.shape != (4 * m, 4 * m):
-            raise ValueError("calibration arrays have the wrong sizes")
+        noise = np.asarray(state['noise_std'], float)
+        x = np.asarray(state['x'], float)
+        b = np.asarray(state['b'], float)
+        p = np.asarray(state['P'], float)
+        if (
+            noise.shape != (m,)
+            or x.shape != (3 * m,)
+            or b.shape != (m,)
+            or p.shape != (4 * m, 4 * m)
+        ):
+            raise ValueError('calibration arrays have the wrong sizes')
         if not (np.all(np.isfinite(noise)) and np.all(noise > 0) and np.all(np.isfinite(x))
                 and np.all(np.isfinite(b)) and np.all(np.isfinite(p))):
-            raise ValueError("calibration holds non-finite or non-positive values")
+            raise ValueError('calibration holds non-finite or non-positive values')
         conf = self._configured_noise
         self._active[:] = True
         self._noise = np.where(conf > 0, np.maximum(conf, noise), noise)
-        self.noise_estimate = np.asarray(state.get("noise_estimate", noise), float).reshape(m)
+        self.noise_estimate = np.asarray(state.get('noise_estimate', noise), float).reshape(m)
         self._noise_known = True
-        self._motion.load(state["motion"])
+        self._motion.load(state['motion'])
         self._mode = Mode.MONITORING
         self._kf = None
-        self._configure(np.arange(m), kf="new")
+        self._configure(np.arange(m), kf='new')
         self._kf._set_augmented(np.concatenate([x, b]), 0.5 * (p + p.T))
         self._comp.setup(self._geom, self._noise, self._kf)
         self._comp.start_tracking()
 
     # ------------------------------------------------------------- isolation
-    def isolate(self, index: int, reason: str, stamp: float, onset: float | None = None) -> IsolationEvent | None:
-        """Isolate sensor ``index`` (original order) from outside, e.g. "persisted" at
+    def isolate(
+        self, index: int, reason: str, stamp: float, onset: float | None = None
+    ) -> IsolationEvent | None:
+        """
+        Isolate sensor ``index`` (original order) from outside, e.g. "persisted" at
         start or "clock" (core.pipeline); None if it is already isolated. ``onset``
-        defaults to ``stamp``."""
+        defaults to ``stamp``.
+        """
         index = int(index)
         if not 0 <= index < self.m:
-            raise ValueError(f"index: {index} is not a sensor (0..{self.m - 1})")
+            raise ValueError(f'index: {index} is not a sensor (0..{self.m - 1})')
         if not self._active[index]:
             return None
         llr = self._llr_of(index)
         return self._isolate([index], Reason(reason), float(stamp), [llr],
                              float(stamp if onset is None else onset))[0]
 
-    def isolate_group(self, indices, reason: str, stamp: float, onset: float | None = None) -> list[IsolationEvent]:
-        """:meth:`isolate` for several sensors at once (one reconfiguration): those still
-        active, in the order given; [] if none is (core.pipeline: a device isolated by
-        the other Monitor)."""
+    def isolate_group(
+        self, indices, reason: str, stamp: float, onset: float | None = None
+    ) -> list[IsolationEvent]:
+        """
+        :meth:`isolate` for several sensors at once (one reconfiguration).
+
+        Those still active, in the order given; [] if none is (core.pipeline: a device isolated by
+        the other Monitor).
+        """
         group = [int(i) for i in indices]
         if any(not 0 <= i < self.m for i in group):
-            raise ValueError(f"indices: {group} are not all sensors (0..{self.m - 1})")
+            raise ValueError(f'indices: {group} are not all sensors (0..{self.m - 1})')
         group = [i for i in group if self._active[i]]
         if not group:
             return []
         llrs = [self._llr_of(i) for i in group]
-        return self._isolate(group, Reason(reason), float(stamp), llrs, float(stamp if onset is None else onset))
+        return self._isolate(
+            group, Reason(reason), float(stamp), llrs, float(stamp if onset is None else onset)
+        )
 
     def _llr_of(self, index: int) -> float:
         if self._state is None:
@@ -598,11 +662,22 @@ class Monitor:
         threshold = self._threshold
         self._active[indices] = False
         self._configure(np.flatnonzero(self._active))
-        return [IsolationEvent(
-            stamp=stamp, sensor_index=i, sensor_name=self.names[i], reason=reason, llr=llr,
-            threshold=threshold, onset_stamp=onset, active_sensors=tuple(self.names[j] for j in self._idx),
-            capability=self._capability, device=self.device_names[self.devices[i]], kind=self.config.kind,
-        ) for i, llr in zip(indices, llrs)]
+        return [
+            IsolationEvent(
+                stamp=stamp,
+                sensor_index=i,
+                sensor_name=self.names[i],
+                reason=reason,
+                llr=llr,
+                threshold=threshold,
+                onset_stamp=onset,
+                active_sensors=tuple(self.names[j] for j in self._idx),
+                capability=self._capability,
+                device=self.device_names[self.devices[i]],
+                kind=self.config.kind,
+            )
+            for i, llr in zip(indices, llrs)
+        ]
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
         """Stamp of detector epoch ``k_onset`` (first epoch after the last zero)."""
@@ -613,7 +688,7 @@ class Monitor:
 
     def _event(self, reason: Reason, stamp: float, llr: float, onset: float) -> IsolationEvent:
         return IsolationEvent(
-            stamp=stamp, sensor_index=-1, sensor_name="", reason=reason, llr=llr,
+            stamp=stamp, sensor_index=-1, sensor_name='', reason=reason, llr=llr,
             threshold=self._threshold, onset_stamp=onset,
             active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability,
             kind=self.config.kind)
@@ -622,15 +697,18 @@ class Monitor:
     def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None,
                offsets: np.ndarray | None = None, variance: np.ndarray | None = None,
                testable: bool = True) -> EpochResult:
-        """One sample-set: ``rates`` (m,) in sensor units (rad/s, m/s^2), NaN where missing
-        or invalid; ``invalid`` (m,) marks samples that came with a bad value (see module
-        doc); ``offsets`` (m,) s, each sample's stamp minus ``stamp`` (unsynchronised
-        devices, issue 9 item 8): their error h_j . w_dot dt_j enters the test's
-        variance; ``variance`` (m,) sensor units^2, each sample's own extra variance
-        (the accelerometers' lever-arm compensation), into the test's variance the same
-        way. ``testable`` False: the samples count as received for the sensors' health
-        (no timeout, nothing invalid) but the epoch is not processed: statistics held,
-        parity and fused value NaN (the accelerometers while no fused gyro rate exists)."""
+        """
+        One sample-set.
+
+        ``rates`` (m,) in sensor units (rad/s, m/s^2), NaN where missing or invalid; ``invalid``
+        (m,) marks samples that came with a bad value (see module doc); ``offsets`` (m,) s, each
+        sample's stamp minus ``stamp`` (unsynchronised devices, issue 9 item 8): their error h_j .
+        w_dot dt_j enters the test's variance; ``variance`` (m,) sensor units^2, each sample's own
+        extra variance (the accelerometers' lever-arm compensation), into the test's variance the
+        same way. ``testable`` False: the samples count as received for the sensors' health (no
+        timeout, nothing invalid) but the epoch is not processed: statistics held, parity and fused
+        value NaN (the accelerometers while no fused gyro rate exists).
+        """
         cfg = self.config
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)
@@ -664,12 +742,20 @@ class Monitor:
         else:
             fused, cov = self._fused_fallback(rates, valid & active)
 
-        base = dict(stamp=stamp, mode=mode, fused_rate=fused, fused_covariance=cov,
-                    threshold=self._threshold, present=valid)
+        base = {'stamp': stamp, 'mode': mode, 'fused_rate': fused, 'fused_covariance': cov,
+                'threshold': self._threshold, 'present': valid}
         if mode is Mode.NO_FDI or self._V is None:
             z = self._zeros
-            return EpochResult(processed=complete, parity=z, modified_parity=z, controlled_parity=z,
-                               llr=z, active=active.copy(), events=tuple(events), **base)
+            return EpochResult(
+                processed=complete,
+                parity=z,
+                modified_parity=z,
+                controlled_parity=z,
+                llr=z,
+                active=active.copy(),
+                events=tuple(events),
+                **base,
+            )
         if not complete:
             llr = np.zeros(self.m)
             if mode is not Mode.CALIBRATING and self._state is not None:
@@ -685,19 +771,29 @@ class Monitor:
                 extra = float((variance if self._full else variance[idx]).max())
             ps = self._calibration_epoch(p, fused, dt, extra)
             parity, mod = self._scatter(p, ps)
-            base["threshold"] = self._threshold
-            return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=mod,
-                               llr=self._zeros, active=self._active.copy(), events=tuple(events),
-                               calibrated=self._just_calibrated, motion_std=math.sqrt(self._motion.s2),
-                               **base)
+            base['threshold'] = self._threshold
+            return EpochResult(
+                processed=True,
+                parity=parity,
+                modified_parity=mod,
+                controlled_parity=mod,
+                llr=self._zeros,
+                active=self._active.copy(),
+                events=tuple(events),
+                calibrated=self._just_calibrated,
+                motion_std=math.sqrt(self._motion.s2),
+                **base,
+            )
 
         comp = cfg.compensation
         s2 = 0.0
         kf = self._kf
-        if comp == "modified":
+        if comp == 'modified':
             ps = self._comp.modified(p, fused)
             if cfg.motion_model:
-                s2 = self._motion.update(ps, fused, dt, fault_free=False, learn=not self._guard.latched)
+                s2 = self._motion.update(
+                    ps, fused, dt, fault_free=False, learn=not self._guard.latched
+                )
             skew = None
             prev, self._prev_fused = self._prev_fused, fused
             if offsets is not None and prev is not None and dt > 0:
@@ -706,9 +802,12 @@ class Monitor:
             if variance is not None:
                 own = variance if self._full else variance[idx]
                 skew = own if skew is None else skew + own
-            ps_test = ps * self._comp.scale(fused, s2, skew) if (cfg.calibration_covariance or cfg.motion_model
-                                                                  or skew is not None) else ps
-        elif comp == "none":
+            ps_test = (
+                ps * self._comp.scale(fused, s2, skew)
+                if (cfg.calibration_covariance or cfg.motion_model or skew is not None)
+                else ps
+            )
+        elif comp == 'none':
             ps = ps_test = p
         else:  # "compensated" (20): innovation of the still-running filter
             ps = ps_test = p - kf.X @ fused - kf.b
@@ -723,31 +822,55 @@ class Monitor:
         # the guard sees the parity under one scale per epoch: a single fault stays in its
         # device's span, which unequal scales per component would tilt out of it
         scale = self._comp.scale_last if ps_test is not ps else None
-        s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size  # np.mean's sum and division
+        # np.mean's sum and division
+        s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size
         self._guard.record(k, ps * s_bar, s_bar)
-        if comp == "modified":
+        if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
             self._comp.learn(ps, learn)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
             events += self._decide(det, state, stat, threshold, idx, k, stamp)
-        return EpochResult(processed=True, parity=parity, modified_parity=mod, controlled_parity=ctrl,
-                           llr=llr, active=self._active.copy(), events=tuple(events),
-                           motion_std=math.sqrt(s2), **base)
+        return EpochResult(
+            processed=True,
+            parity=parity,
+            modified_parity=mod,
+            controlled_parity=ctrl,
+            llr=llr,
+            active=self._active.copy(),
+            events=tuple(events),
+            motion_std=math.sqrt(s2),
+            **base,
+        )
 
     def _held(self, stamp: float, valid: np.ndarray, events: list[IsolationEvent]) -> EpochResult:
-        """An epoch not processed (``testable`` False): statistics held, nothing NaN-free to
-        publish; the next processed epoch does not difference against the last one."""
+        """
+        Return an epoch not processed (``testable`` False).
+
+        Statistics held, nothing NaN-free to publish; the next processed epoch does not difference
+        against the last one.
+        """
         llr = np.zeros(self.m)
         if self._mode not in (Mode.CALIBRATING, Mode.NO_FDI) and self._state is not None:
             llr[self._idx] = self._det.statistic(self._state)
         self._prev_fused = None
         self._motion.forget_rate()
         n = self._nan_m
-        return EpochResult(stamp=stamp, mode=self._mode, processed=False, fused_rate=self._nan3,
-                           fused_covariance=self._nan33, parity=n, modified_parity=n, controlled_parity=n,
-                           llr=llr, threshold=self._threshold, active=self._active.copy(), present=valid,
-                           events=tuple(events))
+        return EpochResult(
+            stamp=stamp,
+            mode=self._mode,
+            processed=False,
+            fused_rate=self._nan3,
+            fused_covariance=self._nan33,
+            parity=n,
+            modified_parity=n,
+            controlled_parity=n,
+            llr=llr,
+            threshold=self._threshold,
+            active=self._active.copy(),
+            present=valid,
+            events=tuple(events),
+        )
 
     def _decide(self, det, state, stat: np.ndarray, threshold: float, idx: np.ndarray, k: int,
                 stamp: float) -> list[IsolationEvent]:
@@ -769,11 +892,13 @@ class Monitor:
             if why:
                 guard.latched = True
                 self.inconsistent_reason = why
-                ev = self._event(Reason.INCONSISTENT, stamp, float(stat[j]), self._onset_stamp(onset_k, stamp))
+                ev = self._event(
+                    Reason.INCONSISTENT, stamp, float(stat[j]), self._onset_stamp(onset_k, stamp)
+                )
                 np.minimum(stat, threshold, out=stat)
                 return [ev]
             onset = self._onset_stamp(onset_k, stamp)
-            if self.config.isolation_scope == "device":
+            if self.config.isolation_scope == 'device':
                 group = [int(c) for c in idx[self._local_devices == self.devices[i]]]
                 group.sort(key=lambda c: c != i)  # the alarmed channel first
             else:
@@ -792,8 +917,11 @@ class Monitor:
         return [ev]
 
     def _scatter(self, *local: np.ndarray) -> list[np.ndarray]:
-        """Active-set vectors -> (m,) arrays in sensor order, 0 for inactive sensors; no
-        two results share memory (the caller passes no array the detector keeps)."""
+        """
+        Active-set vectors -> (m,) arrays in sensor order, 0 for inactive sensors.
+
+        No two results share memory (the caller passes no array the detector keeps).
+        """
         if self._full:
             out: list[np.ndarray] = []
             for a in local:
@@ -822,6 +950,8 @@ class Monitor:
         sub, pinv, cov = entry
         fused = pinv @ rates[sub]
         if self._budget:
-            var = self._noise2[sub] + sensor_error_variance(self.geometry0.axes[sub], fused, *self.config.error_std)
+            var = self._noise2[sub] + sensor_error_variance(
+                self.geometry0.axes[sub], fused, *self.config.error_std
+            )
             cov = fused_covariance(pinv, var)
         return fused, cov

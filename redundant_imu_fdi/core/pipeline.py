@@ -1,4 +1,5 @@
-"""FdiPipeline: samples in, epochs out. The one path shared by the node and the replay.
+"""
+FdiPipeline: samples in, epochs out. The one path shared by the node and the replay.
 
 SampleSetAssembler (stamps -> sample-sets, rejects counted) feeding a Monitor; a time
 jump seen by the assembler is forwarded to :meth:`Monitor.notify_time_jump` before the
@@ -104,16 +105,21 @@ class PipelineConfigSource(Protocol):
 class FdiPipeline:
     """Assembler + Monitor configured from a :class:`PipelineConfig`."""
 
-    def __init__(self, config: PipelineConfig | PipelineConfigSource, accel_overrides: dict | None = None,
-                 **monitor_overrides) -> None:
+    def __init__(
+        self,
+        config: PipelineConfig | PipelineConfigSource,
+        accel_overrides: dict | None = None,
+        **monitor_overrides,
+    ) -> None:
         if not isinstance(config, PipelineConfig):
             config = config.pipeline_config()
         if monitor_overrides:
             config = dataclasses.replace(config, monitor=dataclasses.replace(config.monitor,
                                                                              **monitor_overrides))
         if accel_overrides and config.accel_monitor is not None:
-            config = dataclasses.replace(config, accel_monitor=dataclasses.replace(config.accel_monitor,
-                                                                                   **accel_overrides))
+            config = dataclasses.replace(
+                config, accel_monitor=dataclasses.replace(config.accel_monitor, **accel_overrides)
+            )
         self.config = config
         mon = config.monitor
         m, n = len(mon.names), config.n_accel
@@ -131,8 +137,9 @@ class FdiPipeline:
         self._m, self._n = m, n
         if n:
             self.accel_monitor = Monitor(config.accel_geometry, config.accel_monitor)
-            self.lever_arm = LeverArm(self.accel_monitor.geometry0.axes, config.accel_positions_array(),
-                                      mon.sample_rate)
+            self.lever_arm = LeverArm(
+                self.accel_monitor.geometry0.axes, config.accel_positions_array(), mon.sample_rate
+            )
             self._model_cov: dict[int, np.ndarray] = {}
             self._gyro_s = 0.0
             self._calibrated = [False, False]
@@ -160,7 +167,8 @@ class FdiPipeline:
             self._prev_stamp = s.stamp
             rates = s.rates
             total = rates.sum()
-            if total != total and (np.isnan(rates) & ~s.invalid & mon.active).any():  # a NaN first: cheap
+            # a NaN first: cheap
+            if total != total and (np.isnan(rates) & ~s.invalid & mon.active).any():
                 self.incomplete_sets += 1
             if self._clock_alarms:
                 events = self._isolate_clock(s.stamp)
@@ -178,7 +186,7 @@ class FdiPipeline:
             for i in sensors:
                 if i >= self._m:
                     continue
-                ev = self.monitor.isolate(i, "clock", stamp, onset=min(onset, stamp))
+                ev = self.monitor.isolate(i, 'clock', stamp, onset=min(onset, stamp))
                 if ev is not None:
                     events.append(ev)
         if not self._n:
@@ -208,8 +216,12 @@ class FdiPipeline:
             if self._clock_alarms:
                 g_pre = list(self._isolate_clock(s.stamp))
                 for sensors, _, onset in self._clock_alarms:
-                    a_pre += acc.isolate_group([i - m for i in sensors if i >= m], "clock", s.stamp,
-                                               onset=min(onset, s.stamp))
+                    a_pre += acc.isolate_group(
+                        [i - m for i in sensors if i >= m],
+                        'clock',
+                        s.stamp,
+                        onset=min(onset, s.stamp),
+                    )
                 self._clock_alarms.clear()
             rg = mon.update(s.stamp, rates[:m], invalid[:m], None if off is None else off[:m])
             a_pre += self._couple(g_pre + list(rg.events), mon, acc)
@@ -228,7 +240,7 @@ class FdiPipeline:
         return out
 
     def _accel_epoch(self, s: SampleSet, rg: EpochResult) -> EpochResult:
-        """The accelerometers of set ``s``, compensated with the gyros' result ``rg``."""
+        """Return the accelerometers of set ``s``, compensated with the gyros' result ``rg``."""
         acc, m = self.accel_monitor, self._m
         f, inv = s.rates[m:], s.invalid[m:]
         off = None if s.offsets is None else s.offsets[m:]
@@ -259,9 +271,13 @@ class FdiPipeline:
         return self._gyro_s**2 * hth
 
     def _couple(self, events, src: Monitor, dst: Monitor) -> list[IsolationEvent]:
-        """Device scope: each device of ``events`` left with no active channel in ``src`` is
-        isolated in ``dst`` too (same reason, stamp and onset)."""
-        if self.config.monitor.isolation_scope != "device" or not events:
+        """
+        Device scope.
+
+        Each device of ``events`` left with no active channel in ``src`` is isolated in ``dst`` too
+        (same reason, stamp and onset).
+        """
+        if self.config.monitor.isolation_scope != 'device' or not events:
             return []
         out: list[IsolationEvent] = []
         done: set[int] = set()
@@ -273,7 +289,9 @@ class FdiPipeline:
             if d in done or active[src.devices == d].any():
                 continue
             done.add(d)
-            out += dst.isolate_group(np.flatnonzero(dst.devices == d), ev.reason, ev.stamp, ev.onset_stamp)
+            out += dst.isolate_group(
+                np.flatnonzero(dst.devices == d), ev.reason, ev.stamp, ev.onset_stamp
+            )
         return out
 
     def push(self, sensor: int, stamp: float, value: float) -> list[EpochResult]:
@@ -286,8 +304,11 @@ class FdiPipeline:
         return self._run(self.assembler.flush())
 
     def reset(self) -> None:
-        """Re-admit all sensors and calibrate again (the node's ~/reset); a sensor whose
-        clock is still off is isolated again after the clock isolation time."""
+        """
+        Re-admit all sensors and calibrate again (the node's ~/reset).
+
+        A sensor whose clock is still off is isolated again after the clock isolation time.
+        """
         self.monitor.reset()
         if self._n:
             self.accel_monitor.reset()
@@ -306,8 +327,12 @@ class FdiPipeline:
     # ------------------------------------------------------- stored calibration
     @property
     def names(self) -> tuple[str, ...]:
-        """The gyros' names: with :attr:`geometry0`, what calibration_file checks the stored
-        calibration against (the accelerometers' part carries its own digest)."""
+        """
+        The gyros' names.
+
+        With :attr:`geometry0`, what calibration_file checks the stored calibration against (the
+        accelerometers' part carries its own digest).
+        """
         return self.monitor.names
 
     @property
@@ -315,33 +340,45 @@ class FdiPipeline:
         return self.monitor.geometry0
 
     def calibration_state(self) -> dict | None:
-        """Monitor.calibration_state() of the gyros; with accelerometers, theirs (with their
-        positions) under ``accel``, and None until both have calibrated."""
+        """
+        Monitor.calibration_state() of the gyros.
+
+        With accelerometers, theirs (with their positions) under ``accel``, and None until both
+        have calibrated.
+        """
         state = self.monitor.calibration_state()
         if state is None or not self._n:
             return state
         a = self.accel_monitor.calibration_state()
         if a is None:
             return None
-        a["positions"] = self.config.accel_positions_array().tolist()
-        return {**state, "accel": a}
+        a['positions'] = self.config.accel_positions_array().tolist()
+        return {**state, 'accel': a}
 
     def load_calibration(self, state: dict) -> None:
-        """Both Monitors from :meth:`calibration_state`'s form; a gyros-only file (no
-        ``accel``) loads into a gyros-only pipeline. Raises ValueError naming the mismatch."""
-        accel = state.get("accel")
+        """
+        Both Monitors from :meth:`calibration_state`'s form.
+
+        A gyros-only file (no ``accel``) loads into a gyros-only pipeline. Raises ValueError naming
+        the mismatch.
+        """
+        accel = state.get('accel')
         if (accel is None) != (not self._n):
-            raise ValueError("calibration does not match: " + (
-                "it holds no accelerometers, accel_names are configured" if accel is None
-                else "it holds accelerometers, none are configured"))
+            raise ValueError('calibration does not match: ' + (
+                'it holds no accelerometers, accel_names are configured' if accel is None
+                else 'it holds accelerometers, none are configured'))
         if accel is not None:
-            pos = np.asarray(accel.get("positions", []), float)
-            if pos.shape != (self._n, 3) or not np.allclose(pos, self.config.accel_positions_array(), atol=1e-6):
+            pos = np.asarray(accel.get('positions', []), float)
+            if pos.shape != (self._n, 3) or not np.allclose(
+                pos, self.config.accel_positions_array(), atol=1e-6
+            ):
                 raise ValueError("calibration does not match the accelerometers' positions")
-            self.accel_monitor.load_calibration({k: v for k, v in accel.items() if k != "positions"})
+            self.accel_monitor.load_calibration(
+                {k: v for k, v in accel.items() if k != 'positions'}
+            )
             self._calibrated = [True, True]
             self.lever_arm.reset()
-        self.monitor.load_calibration({k: v for k, v in state.items() if k != "accel"})
+        self.monitor.load_calibration({k: v for k, v in state.items() if k != 'accel'})
 
     # counters
     @property
@@ -363,4 +400,3 @@ class FdiPipeline:
     @property
     def epochs(self) -> int:
         return self.monitor.epochs
-

@@ -1,4 +1,5 @@
-"""Motion-aware variance of the parity (issue 9 item 2): what white noise does not explain.
+"""
+Motion-aware variance of the parity (issue 9 item 2): what white noise does not explain.
 
 On a real array the sensors disagree more when the body turns fast or accelerates
 (scale-factor nonlinearity, g-sensitivity, filter and sampling differences). The model
@@ -54,9 +55,15 @@ LEARNED_MARGIN = 10.0  # the cap is at least this multiple of the learned varian
 class MotionVariance:
     """s^2(t) of the module docstring for the active geometry."""
 
-    def __init__(self, dt: float, release_time: float = 1.0, learn_time: float = 600.0,
-                 quantile: float = 1.0 - 1e-4, budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL),
-                 reference_time: float = 0.0) -> None:
+    def __init__(
+        self,
+        dt: float,
+        release_time: float = 1.0,
+        learn_time: float = 600.0,
+        quantile: float = 1.0 - 1e-4,
+        budget: tuple[float, float] = (BUDGET_RATE, BUDGET_ACCEL),
+        reference_time: float = 0.0,
+    ) -> None:
         self.dt = float(dt)
         #: s; > 0: the first feature is the value's departure from its own exponential mean
         #: over this time, not the value (accelerometers: gravity is always there, and what
@@ -116,8 +123,11 @@ class MotionVariance:
 
     def update(self, parity: np.ndarray, rate: np.ndarray, dt: float, fault_free: bool,
                learn: bool) -> float:
-        """s^2 for this epoch from the compensated parity (active set) and the LS rate.
-        ``fault_free`` (calibration): the whole parity is model error or noise."""
+        """
+        s^2 for this epoch from the compensated parity (active set) and the LS rate.
+
+        ``fault_free`` (calibration): the whole parity is model error or noise.
+        """
         prev = self._prev_rate
         self._prev_rate = rate
         if prev is None or dt <= 0:
@@ -180,16 +190,20 @@ class MotionVariance:
             self.coef = _nnls2(self._sff, self._sfy)
 
     def state(self) -> dict[str, list[float]]:
-        return {"coef": self.coef.tolist(), "sff": self._sff.ravel().tolist(), "sfy": self._sfy.tolist()}
+        return {
+            'coef': self.coef.tolist(),
+            'sff': self._sff.ravel().tolist(),
+            'sfy': self._sfy.tolist(),
+        }
 
     def load(self, state: dict) -> None:
-        self.coef = np.asarray(state["coef"], float).reshape(2)
-        self._sff = np.asarray(state["sff"], float).reshape(2, 2)
-        self._sfy = np.asarray(state["sfy"], float).reshape(2)
+        self.coef = np.asarray(state['coef'], float).reshape(2)
+        self._sff = np.asarray(state['sff'], float).reshape(2, 2)
+        self._sfy = np.asarray(state['sfy'], float).reshape(2)
 
 
 def _nnls2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """min |A^1/2 c - ...| over c >= 0 for the 2x2 normal equations A c = b."""
+    """Min |A^1/2 c - ...| over c >= 0 for the 2x2 normal equations A c = b."""
     try:
         c = np.linalg.solve(a + 1e-300 * np.eye(2), b)
     except np.linalg.LinAlgError:

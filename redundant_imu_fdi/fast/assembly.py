@@ -1,5 +1,8 @@
-"""BatchAssembler: blocks of samples through the assembler kernel (fast/assembly_kernel.py),
-with the core's SampleSetAssembler taking every sample the kernel does not cover.
+"""
+BatchAssembler.
+
+Blocks of samples through the assembler kernel (fast/assembly_kernel.py), with the core's
+SampleSetAssembler taking every sample the kernel does not cover.
 
 The kernel's arrays hold the state while it runs; they are written into the core's
 assembler before it takes a sample and read back when the core's state is clean again
@@ -23,7 +26,7 @@ RESUME = 256  # samples the core keeps after it took one
 class SetBlock:
     """Sets the kernel emitted, as arrays (rows 0..n-1)."""
 
-    __slots__ = ("n", "stamp", "rates", "invalid", "offsets", "has_off", "jump")
+    __slots__ = ('n', 'stamp', 'rates', 'invalid', 'offsets', 'has_off', 'jump')
 
     def __init__(self, n, stamp, rates, invalid, offsets, has_off, jump) -> None:
         self.n, self.stamp, self.rates, self.invalid = n, stamp, rates, invalid
@@ -31,13 +34,22 @@ class SetBlock:
 
     def sample_set(self, k: int) -> SampleSet:
         """Row k as the core's SampleSet."""
-        return SampleSet(float(self.stamp[k]), self.rates[k].copy(), self.invalid[k].copy(), bool(self.jump[k]),
-                         self.offsets[k].copy() if self.has_off[k] else None)
+        return SampleSet(
+            float(self.stamp[k]),
+            self.rates[k].copy(),
+            self.invalid[k].copy(),
+            bool(self.jump[k]),
+            self.offsets[k].copy() if self.has_off[k] else None,
+        )
 
 
 class BatchAssembler:
-    """Wraps the core's ``assembler``; :meth:`push_block` returns the sets in order, as
-    SetBlock (kernel) and lists of SampleSet (core) segments."""
+    """
+    Wraps the core's ``assembler``.
+
+    :meth:`push_block` returns the sets in order, as SetBlock (kernel) and lists of SampleSet
+    (core) segments.
+    """
 
     def __init__(self, assembler: SampleSetAssembler) -> None:
         a = self.core = assembler
@@ -45,13 +57,17 @@ class BatchAssembler:
         self.m = m
         self.fc = np.zeros(ak.FC_SIZE)
         self.fc[ak.FC_TOL], self.fc[ak.FC_WAIT], self.fc[ak.FC_WINDOW] = a.tol, a.wait, a.window
-        self.fc[ak.FC_BEHIND], self.fc[ak.FC_TJT], self.fc[ak.FC_HALF] = a._behind, a.time_jump_threshold, a._half
+        self.fc[ak.FC_BEHIND], self.fc[ak.FC_TJT], self.fc[ak.FC_HALF] = (
+            a._behind,
+            a.time_jump_threshold,
+            a._half,
+        )
         # the core keeps a limit per channel (issue 10: gyros and accelerometers); the
         # kernel one for all, the gyros' (an accelerometer pipeline is not compiled)
         limits = np.asarray(a.saturation_limit, float).ravel()
         if not np.all(limits == limits[0]):
-            raise ValueError(f"saturation limits differ between channels ({sorted(set(limits))}): "
-                             "the kernel takes one")
+            raise ValueError(f'saturation limits differ between channels ({sorted(set(limits))}): '
+                             'the kernel takes one')
         self.fc[ak.FC_SAT], self.fc[ak.FC_RATE] = limits[0], a.sample_rate
         self.group = np.asarray(a._group, dtype=np.int64)
         nv = a._voters
@@ -79,11 +95,20 @@ class BatchAssembler:
     # ------------------------------------------------------------ state hand-over
     def _clean(self) -> bool:
         a = self.core
-        return not a._nheld and not a._noff and not a._nfast and all(len(q) <= ak.CAP for q in a._fifo)
+        return (
+            not a._nheld
+            and not a._noff
+            and not a._nfast
+            and all(len(q) <= ak.CAP for q in a._fifo)
+        )
 
     def _from_core(self) -> None:
         a, m = self.core, self.m
-        self.fs[ak.FS_NEWEST], self.fs[ak.FS_LAST_REF], self.fs[ak.FS_OLDEST] = a._newest, a._last_ref, a._oldest
+        self.fs[ak.FS_NEWEST], self.fs[ak.FS_LAST_REF], self.fs[ak.FS_OLDEST] = (
+            a._newest,
+            a._last_ref,
+            a._oldest,
+        )
         self.fs[ak.FS_LO], self.fs[ak.FS_HI] = a._lo, a._hi
         self.ist[ak.IS_PENDING], self.ist[ak.IS_NONEMPTY] = a._pending, a._nonempty
         self.ist[ak.IS_EMITTED], self.ist[ak.IS_JUMP_FLAG] = a.emitted, int(a._jump_flag)
@@ -104,7 +129,9 @@ class BatchAssembler:
             return
         self._in_kernel = False
         a, m = self.core, self.m
-        a._newest, a._last_ref, a._oldest = (float(x) for x in self.fs[[ak.FS_NEWEST, ak.FS_LAST_REF, ak.FS_OLDEST]])
+        a._newest, a._last_ref, a._oldest = (
+            float(x) for x in self.fs[[ak.FS_NEWEST, ak.FS_LAST_REF, ak.FS_OLDEST]]
+        )
         a._lo, a._hi = float(self.fs[ak.FS_LO]), float(self.fs[ak.FS_HI])
         a._pending, a._nonempty = int(self.ist[ak.IS_PENDING]), int(self.ist[ak.IS_NONEMPTY])
         a.emitted, a._jump_flag = int(self.ist[ak.IS_EMITTED]), bool(self.ist[ak.IS_JUMP_FLAG])
@@ -113,16 +140,25 @@ class BatchAssembler:
         a._rate_t0 = [float(x) for x in self.rate_t0]
         for s in range(m):
             h, n, cap = int(self.q_head[s]), int(self.q_len[s]), ak.CAP
-            a._fifo[s] = deque((float(self.q_stamp[s, (h + j) % cap]), float(self.q_value[s, (h + j) % cap]),
-                                bool(self.q_bad[s, (h + j) % cap])) for j in range(n))
+            a._fifo[s] = deque(
+                (
+                    float(self.q_stamp[s, (h + j) % cap]),
+                    float(self.q_value[s, (h + j) % cap]),
+                    bool(self.q_bad[s, (h + j) % cap]),
+                )
+                for j in range(n)
+            )
         for r, name in enumerate(REASONS[:6]):
             a.rejected_by_reason[name] += self.by_reason[r]
         self.by_reason[:] = 0
 
     # ------------------------------------------------------------------ pushing
     def push_block(self, sensor: np.ndarray, stamp: np.ndarray, value: np.ndarray) -> list:
-        """Samples (n,) in bag order -> the sets they completed, in order: a list of
-        SetBlock and list[SampleSet] segments."""
+        """
+        Sample (n,) in bag order -> the sets they completed, in order.
+
+        A list of SetBlock and list[SampleSet] segments.
+        """
         n = sensor.shape[0]
         segments: list = []
         i = 0
@@ -134,15 +170,53 @@ class BatchAssembler:
                 cap = (n - i) + self.m * ak.CAP + 1
                 o_stamp, o_rates = np.empty(cap), np.empty((cap, self.m))
                 o_invalid, o_off = np.empty((cap, self.m), dtype=bool), np.empty((cap, self.m))
-                o_has, o_jump, o_n = np.empty(cap, dtype=bool), np.empty(cap, dtype=bool), np.zeros(1, np.int64)
-                j = ak.assemble(sensor[i:], stamp[i:], value[i:], self.fc, self.group, self.members, self.nmem,
-                                self.fs, self.ist, self.last, self.rate_n, self.rate_t0, self.q_stamp,
-                                self.q_value, self.q_bad, self.q_head, self.q_len, a.received, a.rejected,
-                                self.by_reason, o_stamp, o_rates, o_invalid, o_off, o_has, o_jump, o_n)
+                o_has, o_jump, o_n = (
+                    np.empty(cap, dtype=bool),
+                    np.empty(cap, dtype=bool),
+                    np.zeros(1, np.int64),
+                )
+                j = ak.assemble(
+                    sensor[i:],
+                    stamp[i:],
+                    value[i:],
+                    self.fc,
+                    self.group,
+                    self.members,
+                    self.nmem,
+                    self.fs,
+                    self.ist,
+                    self.last,
+                    self.rate_n,
+                    self.rate_t0,
+                    self.q_stamp,
+                    self.q_value,
+                    self.q_bad,
+                    self.q_head,
+                    self.q_len,
+                    a.received,
+                    a.rejected,
+                    self.by_reason,
+                    o_stamp,
+                    o_rates,
+                    o_invalid,
+                    o_off,
+                    o_has,
+                    o_jump,
+                    o_n,
+                )
                 k = int(o_n[0])
                 if k:
-                    segments.append(SetBlock(k, o_stamp[:k], o_rates[:k], o_invalid[:k], o_off[:k], o_has[:k],
-                                             o_jump[:k]))
+                    segments.append(
+                        SetBlock(
+                            k,
+                            o_stamp[:k],
+                            o_rates[:k],
+                            o_invalid[:k],
+                            o_off[:k],
+                            o_has[:k],
+                            o_jump[:k],
+                        )
+                    )
                 self.kernel_samples += j
                 i += j
                 if i < n:  # the core takes this sample and RESUME more
@@ -162,6 +236,6 @@ class BatchAssembler:
         return segments
 
     def flush(self) -> list[SampleSet]:
-        """The core's flush (every pending set out, held samples dropped)."""
+        """Return the core's flush (every pending set out, held samples dropped)."""
         self._to_core()
         return self.core.flush()

@@ -1,4 +1,5 @@
-"""Vectorized Monte Carlo of isolation performance against F/N (the study of Figs. 10-11).
+"""
+Vectorized Monte Carlo of isolation performance against F/N (the study of Figs. 10-11).
 
 The paper gives no run protocol; this is the one used here (also in docs/results.md):
 
@@ -39,17 +40,16 @@ way the gyros' motion model does; the study is the still / slow case, as Figs. 1
 """
 from __future__ import annotations
 
-import csv
-import json
-import math
 from concurrent.futures import ProcessPoolExecutor
+import csv
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
+import json
+import math
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
-
 from redundant_imu_fdi.core.geometry import Geometry
 
 DEG_H = math.pi / 180.0 / 3600.0  # rad/s per deg/h
@@ -57,11 +57,11 @@ DEG_H = math.pi / 180.0 / 3600.0  # rad/s per deg/h
 CORRECT, FALSE, MISSED = 0, 1, 2
 
 DEFAULT_FN = tuple(float(f) for f in range(21))
-DEFAULT_METHODS = ("advanced", "modified")
+DEFAULT_METHODS = ('advanced', 'modified')
 
 CSV_COLUMNS = (
-    "method", "fn", "runs", "correct_pct", "false_pct", "missed_pct",
-    "delay_mean_s", "delay_p95_s", "lorden_bound_s", "delay_ratio", "ambiguous_pct", "threshold",
+    'method', 'fn', 'runs', 'correct_pct', 'false_pct', 'missed_pct',
+    'delay_mean_s', 'delay_p95_s', 'lorden_bound_s', 'delay_ratio', 'ambiguous_pct', 'threshold',
 )
 
 
@@ -78,7 +78,7 @@ class Protocol:
     #: sensor axes (rows), None = the dodecahedron (Fig. 3); the fault's sensor is drawn
     #: uniformly among them
     axes: tuple[tuple[float, float, float], ...] | None = None
-    label: str = ""  # what the axes are (plots, tables)
+    label: str = ''  # what the axes are (plots, tables)
 
     def geometry(self) -> Geometry:
         return Geometry.dodecahedron() if self.axes is None else _geometry(self.axes)
@@ -110,7 +110,8 @@ class ChunkResult:
     outcomes: np.ndarray  # (runs,) CORRECT / FALSE / MISSED
     delays: np.ndarray  # (runs,) s, NaN unless correct
     threshold: float
-    ambiguous: np.ndarray | None = None  # (runs,) bool: more than one statistic over B at the decision
+    # (runs,) bool: more than one statistic over B at the decision
+    ambiguous: np.ndarray | None = None
 
 
 @dataclass
@@ -154,16 +155,16 @@ def _params(method: str, protocol: Protocol):
 
     cfg = FdiConfig.defaults()
     kw = {k: getattr(cfg, k) for k in DetectorParams.__dataclass_fields__ if hasattr(cfg, k)}
-    kw["threshold"] = kw.get("threshold") or None  # the node's 0 = designed
-    kw["sample_rate"] = protocol.sample_rate
+    kw['threshold'] = kw.get('threshold') or None  # the node's 0 = designed
+    kw['sample_rate'] = protocol.sample_rate
     kw.update(dict(protocol.detector))
-    kw["method"] = method
+    kw['method'] = method
     return DetectorParams(**kw)
 
 
 @lru_cache(maxsize=16)
 def _geometry(axes: tuple) -> Geometry:
-    return Geometry.from_axes(np.asarray(axes, float), name="axes")
+    return Geometry.from_axes(np.asarray(axes, float), name='axes')
 
 
 @lru_cache(maxsize=16)
@@ -174,7 +175,8 @@ def _detector(method: str, protocol: Protocol):
 
 
 def lorden_bound_s(fn: float, protocol: Protocol, false_alarm_mtbf: float) -> float:
-    """Lorden's lower bound on the mean delay, ln(gamma) / I samples, in seconds.
+    """
+    Lorden's lower bound on the mean delay, ln(gamma) / I samples, in seconds.
 
     I = F^2 V_kk / (2 sigma^2) (the same for every sensor of the dodecahedron; the mean
     of the bound over the sensors otherwise, the faulty one being drawn uniformly);
@@ -190,22 +192,25 @@ def lorden_bound_s(fn: float, protocol: Protocol, false_alarm_mtbf: float) -> fl
 
 
 def accel_protocol(name: str, **kw) -> Protocol:
-    """The accelerometers' study (module docstring): ``three_imus`` = three co-aligned
-    3-axis IMUs (9 channels, a drone's usual set; each axis has three sensors), or
-    ``mimu4444`` = the real array's 24 channels (8 IMUs, half of them turned over), at its
-    62.5 Hz. Noise 0.05 m/s^2 per sample (the results do not depend on it)."""
-    if name == "three_imus":
+    """
+    Return the accelerometers' study (module docstring).
+
+    ``three_imus`` = three co-aligned 3-axis IMUs (9 channels, a drone's usual set; each axis has
+    three sensors), or ``mimu4444`` = the real array's 24 channels (8 IMUs, half of them turned
+    over), at its 62.5 Hz. Noise 0.05 m/s^2 per sample (the results do not depend on it).
+    """
+    if name == 'three_imus':
         axes = np.tile(np.eye(3), (3, 1))
-        kw.setdefault("label", "accelerometers, three co-aligned IMUs (9 channels)")
-    elif name == "mimu4444":
+        kw.setdefault('label', 'accelerometers, three co-aligned IMUs (9 channels)')
+    elif name == 'mimu4444':
         from redundant_imu_fdi.formats.mimu4444 import ROTATIONS
 
         axes = np.vstack(ROTATIONS)
-        kw.setdefault("label", "accelerometers, MIMU4444 array (24 channels)")
-        kw.setdefault("sample_rate", 62.5)
+        kw.setdefault('label', 'accelerometers, MIMU4444 array (24 channels)')
+        kw.setdefault('sample_rate', 62.5)
     else:
-        raise ValueError(f"name: {name!r} is not one of three_imus, mimu4444")
-    kw.setdefault("noise_std", 0.05)
+        raise ValueError(f'name: {name!r} is not one of three_imus, mimu4444')
+    kw.setdefault('noise_std', 0.05)
     return Protocol(axes=tuple(tuple(float(v) for v in row) for row in axes), **kw)
 
 
@@ -224,7 +229,9 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
     geom = pr.geometry()
     u = geom.basis  # (m-3, m)
     m = geom.m
-    rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(int(round(1000 * task.fn)), task.chunk_index)))
+    rng = np.random.default_rng(
+        np.random.SeedSequence(task.seed, spawn_key=(int(round(1000 * task.fn)), task.chunk_index))
+    )
     n = task.runs
     sensor = rng.integers(0, m, n)
     sign = rng.choice(np.array([-1.0, 1.0]), n)
@@ -265,19 +272,29 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
             _subset_state(state, keep)
         if live.size == 0:
             break
-    return ChunkResult(task.method, task.fn, task.chunk_index, outcomes, delays, det.threshold, ambiguous)
+    return ChunkResult(
+        task.method, task.fn, task.chunk_index, outcomes, delays, det.threshold, ambiguous
+    )
 
 
-def tasks(methods: Sequence[str], fns: Sequence[float], runs: int, seed: int, protocol: Protocol) -> list[ChunkTask]:
+def tasks(
+    methods: Sequence[str], fns: Sequence[float], runs: int, seed: int, protocol: Protocol
+) -> list[ChunkTask]:
     out = []
     for method in methods:
         for fn in fns:
             for c, start in enumerate(range(0, runs, protocol.chunk)):
-                out.append(ChunkTask(method, float(fn), c, min(protocol.chunk, runs - start), seed, protocol))
+                out.append(
+                    ChunkTask(
+                        method, float(fn), c, min(protocol.chunk, runs - start), seed, protocol
+                    )
+                )
     return out
 
 
-def _summarize(results: Iterable[ChunkResult], methods, fns, runs, protocol, mtbf) -> list[PointResult]:
+def _summarize(
+    results: Iterable[ChunkResult], methods, fns, runs, protocol, mtbf
+) -> list[PointResult]:
     groups: dict[tuple[str, float], list[ChunkResult]] = {}
     for r in results:
         groups.setdefault((r.method, r.fn), []).append(r)
@@ -315,19 +332,20 @@ def run_study(
     scheduler: str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> Study:
-    """Run the study; ``workers`` local processes or a Dask cluster at ``scheduler``.
+    """
+    Run the study; ``workers`` local processes or a Dask cluster at ``scheduler``.
 
     The numbers are the same whatever the scheduling (see the module docstring).
     ``progress(n)`` is called with the number of chunks just finished.
     """
     if runs < 1:
-        raise ValueError(f"runs: must be >= 1, got {runs}")
+        raise ValueError(f'runs: must be >= 1, got {runs}')
     if workers < 1:
-        raise ValueError(f"workers: must be >= 1, got {workers}")
+        raise ValueError(f'workers: must be >= 1, got {workers}')
     methods = tuple(methods)
     fns = tuple(float(f) for f in fns)
     if any(not math.isfinite(f) or f < 0 for f in fns):
-        raise ValueError(f"fn: F/N values must be finite and >= 0, got {fns}")
+        raise ValueError(f'fn: F/N values must be finite and >= 0, got {fns}')
     for mth in methods:
         _detector(mth, protocol)  # validates the method name before any work is sent
     todo = tasks(methods, fns, runs, seed, protocol)
@@ -351,33 +369,47 @@ def run_study(
             results.append(run_chunk(t))
             tick(1)
     mtbf = _params(methods[0], protocol).false_alarm_mtbf if methods else 0.0
-    return Study(_summarize(results, methods, fns, runs, protocol, mtbf), protocol, seed, runs, methods, fns, mtbf)
+    return Study(
+        _summarize(results, methods, fns, runs, protocol, mtbf),
+        protocol,
+        seed,
+        runs,
+        methods,
+        fns,
+        mtbf,
+    )
 
 
-def write_outputs(study: Study, out: Path, stem: str = "montecarlo") -> dict[str, Path]:
+def write_outputs(study: Study, out: Path, stem: str = 'montecarlo') -> dict[str, Path]:
     """STEM.csv, STEM.json, STEM_isolation.png, STEM_delay.png (STEM montecarlo)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "csv": out / f"{stem}.csv",
-        "json": out / f"{stem}.json",
-        "isolation_png": out / f"{stem}_isolation.png",
-        "delay_png": out / f"{stem}_delay.png",
+        'csv': out / f'{stem}.csv',
+        'json': out / f'{stem}.json',
+        'isolation_png': out / f'{stem}_isolation.png',
+        'delay_png': out / f'{stem}_delay.png',
     }
-    with paths["csv"].open("w", newline="") as fh:
+    with paths['csv'].open('w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for p in study.points:
             w.writerow([getattr(p, c) for c in CSV_COLUMNS])
     doc = {
-        "protocol": asdict(study.protocol) | {"onset_k": study.protocol.onset_k, "n_steps": study.protocol.n_steps},
-        "seed": study.seed, "runs": study.runs, "methods": list(study.methods), "fn": list(study.fn),
-        "false_alarm_mtbf": study.false_alarm_mtbf,
-        "points": [asdict(p) for p in study.points],
+        'protocol': asdict(study.protocol)
+        | {'onset_k': study.protocol.onset_k, 'n_steps': study.protocol.n_steps},
+        'seed': study.seed,
+        'runs': study.runs,
+        'methods': list(study.methods),
+        'fn': list(study.fn),
+        'false_alarm_mtbf': study.false_alarm_mtbf,
+        'points': [asdict(p) for p in study.points],
     }
-    paths["json"].write_text(json.dumps(doc, indent=1, default=_json_default, allow_nan=True) + "\n")
-    plot_isolation(study, paths["isolation_png"])
-    plot_delay(study, paths["delay_png"])
+    paths['json'].write_text(
+        json.dumps(doc, indent=1, default=_json_default, allow_nan=True) + '\n'
+    )
+    plot_isolation(study, paths['isolation_png'])
+    plot_delay(study, paths['delay_png'])
     return paths
 
 
@@ -393,23 +425,25 @@ def plot_isolation(study: Study, path: Path) -> None:
     """Correct and false isolation % vs F/N per method (Figs. 10, 11)."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
     for mth in study.methods:
         pts = [p for p in study.points if p.method == mth]
         fn = [p.fn for p in pts]
-        a.plot(fn, [p.correct_pct for p in pts], "o-", ms=3, label=mth)
-        b.plot(fn, [p.false_pct for p in pts], "o-", ms=3, label=mth)
-    for ax, title in ((a, "correct isolation"), (b, "false isolation")):
-        ax.set_xlabel("F/N")
-        ax.set_ylabel("%")
+        a.plot(fn, [p.correct_pct for p in pts], 'o-', ms=3, label=mth)
+        b.plot(fn, [p.false_pct for p in pts], 'o-', ms=3, label=mth)
+    for ax, title in ((a, 'correct isolation'), (b, 'false isolation')):
+        ax.set_xlabel('F/N')
+        ax.set_ylabel('%')
         ax.set_ylim(-2, 102)
         if study.protocol.label:
-            ax.set_title(f"{title} ({study.runs} runs per point)\n{study.protocol.label}", fontsize=10)
+            ax.set_title(
+                f'{title} ({study.runs} runs per point)\n{study.protocol.label}', fontsize=10
+            )
         else:
-            ax.set_title(f"{title} ({study.runs} runs per point)")
+            ax.set_title(f'{title} ({study.runs} runs per point)')
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()
@@ -421,23 +455,31 @@ def plot_delay(study: Study, path: Path) -> None:
     """Mean and 95th-percentile delay vs F/N with the Lorden lower bound."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for mth in study.methods:
         pts = [p for p in study.points if p.method == mth and p.fn > 0]
-        line, = ax.plot([p.fn for p in pts], [p.delay_mean_s for p in pts], "o-", ms=3, label=f"{mth} mean")
-        ax.plot([p.fn for p in pts], [p.delay_p95_s for p in pts], ":", color=line.get_color(), label=f"{mth} p95")
+        (line,) = ax.plot(
+            [p.fn for p in pts], [p.delay_mean_s for p in pts], 'o-', ms=3, label=f'{mth} mean'
+        )
+        ax.plot(
+            [p.fn for p in pts],
+            [p.delay_p95_s for p in pts],
+            ':',
+            color=line.get_color(),
+            label=f'{mth} p95',
+        )
     fns = [f for f in study.fn if f > 0]
-    ax.plot(fns, [lorden_bound_s(f, study.protocol, study.false_alarm_mtbf) for f in fns], "k--",
-            label="Lorden bound ln(γ)/I")
-    ax.axhline(1.0 / study.protocol.sample_rate, color="0.6", lw=0.8, label="one sample")
-    ax.set_yscale("log")
-    ax.set_xlabel("F/N")
-    ax.set_ylabel("isolation delay (s)")
-    ax.set_title("isolation delay of correct isolations")
-    ax.grid(alpha=0.3, which="both")
+    ax.plot(fns, [lorden_bound_s(f, study.protocol, study.false_alarm_mtbf) for f in fns], 'k--',
+            label='Lorden bound ln(γ)/I')
+    ax.axhline(1.0 / study.protocol.sample_rate, color='0.6', lw=0.8, label='one sample')
+    ax.set_yscale('log')
+    ax.set_xlabel('F/N')
+    ax.set_ylabel('isolation delay (s)')
+    ax.set_title('isolation delay of correct isolations')
+    ax.grid(alpha=0.3, which='both')
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -1,4 +1,5 @@
-"""Messages <-> numbers for the node and the offline replay (no node state here).
+"""
+Messages <-> numbers for the node and the offline replay (no node state here).
 
 Inputs give ``(stamp_s, value)``; outputs are built from a core ``EpochResult`` or
 ``IsolationEvent``. The offline replay serializes the same messages into an MCAP with
@@ -12,38 +13,37 @@ import array
 import math
 from typing import Any, Callable, Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
+import numpy as np
+from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
-
-from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 
 from ..output_policy import enum_text
 
 #: sensor_types value -> message class.
-INPUT_TYPES: dict[str, type] = {"imu": Imu, "vector3_stamped": Vector3Stamped, "float64": Float64}
+INPUT_TYPES: dict[str, type] = {'imu': Imu, 'vector3_stamped': Vector3Stamped, 'float64': Float64}
 #: sensor_types whose stamp is the arrival time given by the caller (the weakest option:
 #: transport delay and jitter enter the sample-set assembly).
-ARRIVAL_STAMPED = frozenset({"float64"})
+ARRIVAL_STAMPED = frozenset({'float64'})
 
 REASON_CODES: dict[str, int] = {
-    "sprt": IsolationEvent.REASON_SPRT,
-    "timeout": IsolationEvent.REASON_TIMEOUT,
-    "invalid_data": IsolationEvent.REASON_INVALID_DATA,
-    "detected_not_isolable": IsolationEvent.REASON_DETECTED_NOT_ISOLABLE,
+    'sprt': IsolationEvent.REASON_SPRT,
+    'timeout': IsolationEvent.REASON_TIMEOUT,
+    'invalid_data': IsolationEvent.REASON_INVALID_DATA,
+    'detected_not_isolable': IsolationEvent.REASON_DETECTED_NOT_ISOLABLE,
     # re-isolated at start from the event log (persist_isolations)
-    "persisted": IsolationEvent.REASON_PERSISTED,
+    'persisted': IsolationEvent.REASON_PERSISTED,
     # its stamps stayed off the consensus of the other sensors (core.assembly rule 2)
-    "clock": IsolationEvent.REASON_CLOCK,
+    'clock': IsolationEvent.REASON_CLOCK,
     # more alarms than one fault explains (core/decision.py): nothing isolated
-    "inconsistent": IsolationEvent.REASON_INCONSISTENT,
+    'inconsistent': IsolationEvent.REASON_INCONSISTENT,
 }
 CAPABILITY_CODES: dict[str, int] = {
-    "isolation": IsolationEvent.CAPABILITY_ISOLATION,
-    "detection_only": IsolationEvent.CAPABILITY_DETECTION_ONLY,
-    "none": IsolationEvent.CAPABILITY_NONE,
+    'isolation': IsolationEvent.CAPABILITY_ISOLATION,
+    'detection_only': IsolationEvent.CAPABILITY_DETECTION_ONLY,
+    'none': IsolationEvent.CAPABILITY_NONE,
 }
 
 NO_DATA = np.array([-1.0, 0, 0, 0, 0, 0, 0, 0, 0])  # REP-145: element 0 = -1 means "not provided"
@@ -61,13 +61,13 @@ def sec_to_stamp(t: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def imu_sample(msg: Imu, field: str = "x") -> tuple[float, float]:
+def imu_sample(msg: Imu, field: str = 'x') -> tuple[float, float]:
     """One gyro channel of an Imu: ``angular_velocity.<field>`` at the header stamp."""
     st = msg.header.stamp
     return st.sec + st.nanosec * 1e-9, getattr(msg.angular_velocity, field)
 
 
-def vector3_sample(msg: Vector3Stamped, field: str = "x") -> tuple[float, float]:
+def vector3_sample(msg: Vector3Stamped, field: str = 'x') -> tuple[float, float]:
     st = msg.header.stamp
     return st.sec + st.nanosec * 1e-9, getattr(msg.vector, field)
 
@@ -77,19 +77,22 @@ def float64_sample(msg: Float64, arrival_s: float) -> tuple[float, float]:
     return arrival_s, msg.data
 
 
-def sample_extractor(kind: str, field: str = "x") -> Callable[..., tuple[float, float]]:
+def sample_extractor(kind: str, field: str = 'x') -> Callable[..., tuple[float, float]]:
     """``fn(msg[, arrival_s]) -> (stamp_s, value)`` for a sensor_types entry."""
-    if kind == "imu":
+    if kind == 'imu':
         return lambda msg: imu_sample(msg, field)
-    if kind == "vector3_stamped":
+    if kind == 'vector3_stamped':
         return lambda msg: vector3_sample(msg, field)
-    if kind == "float64":
+    if kind == 'float64':
         return float64_sample
-    raise ValueError(f"sensor_types: unknown message type {kind!r} (expected one of {sorted(INPUT_TYPES)})")
+    raise ValueError(
+        f'sensor_types: unknown message type {kind!r} (expected one of {sorted(INPUT_TYPES)})'
+    )
 
 
 def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
-    """sensor_msgs/Imu with the fused angular velocity (rad/s) and its covariance.
+    """
+    sensor_msgs/Imu with the fused angular velocity (rad/s) and its covariance.
 
     Orientation is not provided (covariance[0] = -1). With fewer than 3 usable sensors
     the rate is NaN and the rate covariance is marked -1 too. Linear acceleration: the
@@ -117,10 +120,12 @@ def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
 
 
 def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
-    """(linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``
+    """
+    (linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``
     (fused_imu_msg's rule): the accelerometers' fused specific force, or (0, 0, 0) /
-    (NaN, NaN, NaN) with covariance[0] = -1 (no accelerometers / none fused)."""
-    acc = getattr(result, "accel", None)
+    (NaN, NaN, NaN) with covariance[0] = -1 (no accelerometers / none fused).
+    """
+    acc = getattr(result, 'accel', None)
     if acc is None:
         return (0.0, 0.0, 0.0), NO_DATA
     f = np.asarray(acc.fused_rate, dtype=float)
@@ -130,8 +135,8 @@ def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
     return (float(f[0]), float(f[1]), float(f[2])), (cov if np.isfinite(cov).all() else NO_DATA)
 
 
-def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") -> FdiHealth:
-    """FdiHealth of one epoch (arrays in the order of ``names``)."""
+def health_msg(result, names: Sequence[str], method: str, frame_id: str = '') -> FdiHealth:
+    """``FdiHealth`` of one epoch (arrays in the order of ``names``)."""
     msg = FdiHealth()
     msg.header.stamp = sec_to_stamp(result.stamp)
     msg.header.frame_id = frame_id
@@ -148,14 +153,14 @@ def health_msg(result, names: Sequence[str], method: str, frame_id: str = "") ->
     return msg
 
 
-def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
-    """IsolationEvent from a core IsolationEvent (reason / capability as codes and text)."""
+def isolation_event_msg(event, frame_id: str = '') -> IsolationEvent:
+    """``IsolationEvent`` from a core IsolationEvent (reason / capability as codes and text)."""
     msg = IsolationEvent()
     msg.header.stamp = sec_to_stamp(event.stamp)
     msg.header.frame_id = frame_id
-    msg.sensor_kind = getattr(event, "kind", "gyro")
+    msg.sensor_kind = getattr(event, 'kind', 'gyro')
     msg.sensor_index = int(event.sensor_index)
-    msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ""
+    msg.sensor_name = event.sensor_name if event.sensor_index >= 0 else ''
     msg.device = event.device
     reason = enum_text(event.reason)
     msg.reason = REASON_CODES[reason]
@@ -170,9 +175,13 @@ def isolation_event_msg(event, frame_id: str = "") -> IsolationEvent:
     return msg
 
 
-def calibration_msg(monitor, stamp: float, source: str, file: str = "", frame_id: str = "") -> FdiCalibration:
-    """FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
-    configured and in use, the 2x warnings, the motion model, sensitivity and B)."""
+def calibration_msg(
+    monitor, stamp: float, source: str, file: str = '', frame_id: str = ''
+) -> FdiCalibration:
+    """
+    FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
+    configured and in use, the 2x warnings, the motion model, sensitivity and B).
+    """
     from redundant_imu_fdi.core.monitor import geometry_digest
 
     msg = FdiCalibration()
@@ -199,6 +208,6 @@ def parameter_value(v: Any) -> Any:
     """ROS parameter value -> what FdiConfig.from_mapping takes (arrays as lists)."""
     if isinstance(v, (array.array, tuple)):
         return list(v)
-    if hasattr(v, "tolist"):
+    if hasattr(v, 'tolist'):
         return v.tolist()
     return v

@@ -1,4 +1,5 @@
-"""/diagnostics as a DiagnosticArray: the statuses of ``output_policy`` packed into messages.
+"""
+/diagnostics as a DiagnosticArray: the statuses of ``output_policy`` packed into messages.
 
 What the statuses say (levels, messages, key-values, names) is decided in
 redundant_imu_fdi/output_policy.py, without ROS, for the node and the replay alike; this
@@ -18,7 +19,7 @@ from ..output_policy import (  # noqa: F401 - re-exported: the diagnostics' voca
 
 
 def to_array(now_stamp: Time, statuses: Sequence[Status]) -> DiagnosticArray:
-    """DiagnosticArray of ``statuses`` stamped ``now_stamp``."""
+    """``DiagnosticArray`` of ``statuses`` stamped ``now_stamp``."""
     arr = DiagnosticArray()
     arr.header.stamp = now_stamp
     arr.status = [to_msg(s) for s in statuses]
@@ -36,8 +37,11 @@ def diagnostic_array(now_stamp: Time, names: Sequence[str], hardware: Sequence[s
                      sensors: Sequence[SensorState], state: SetState, config,
                      prefix: str = PREFIX,
                      accel: AccelDiagnostics | None = None) -> DiagnosticArray:
-    """DiagnosticArray for ``now_stamp`` (output_policy.diagnostic_statuses); ``config``
-    gives warn_fraction and stale_timeout; ``accel``: the accelerometers' part."""
+    """
+    ``DiagnosticArray`` for ``now_stamp`` (output_policy.diagnostic_statuses).
+
+    ``config`` gives warn_fraction and stale_timeout; ``accel``: the accelerometers' part.
+    """
     return to_array(now_stamp, diagnostic_statuses(names, hardware, sensors, state,
                                                    config.warn_fraction, config.stale_timeout,
                                                    prefix, accel))

@@ -1,4 +1,5 @@
-"""The performance paths of fdi_node, the relay and the replay, in one place (issue 12).
+"""
+The performance paths of fdi_node, the relay and the replay, in one place (issue 12).
 
 Everything here is behind the ``fast_io`` parameter (default true, read at configure);
 with ``fast_io: false`` the node uses plain rclpy subscriptions on its executor and
@@ -24,12 +25,12 @@ test_node_raw_inputs, test_replay_fast_paths, test_fast_io).
 """
 from __future__ import annotations
 
+from contextlib import ExitStack
 import gc
 import math
 import struct
 import sys
 import threading
-from contextlib import ExitStack
 from typing import Callable, Sequence
 
 import numpy as np
@@ -39,7 +40,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
-from .conversions import NO_DATA, accel_fields, enum_text, fused_imu_msg, health_msg
+from .conversions import accel_fields, enum_text, fused_imu_msg, health_msg, NO_DATA
 from .inputs import ACCEL_MEMBER, member, message_callback
 
 #: Rounds over the subscriptions per lock hold: the executor thread (a reset, a timer)
@@ -55,12 +56,14 @@ SWITCH_INTERVAL = 0.0002
 
 
 def tune_interpreter() -> None:
-    """Process-wide settings for the input thread, for an executable to call once its
-    node is set up: the GIL switch interval down to SWITCH_INTERVAL, and every object
-    alive now (modules, node, pipeline) moved out of the cyclic garbage collector's reach
-    (gc.freeze): a full collection then walks only what the epochs allocate, instead of
-    pausing the samples for ms (the p99 latency at 1000 Hz went from 0.7 ms to 2-3 ms
-    in some runs without it)."""
+    """
+    Process-wide settings for the input thread, for an executable to call once its node is set up.
+
+    The GIL switch interval down to SWITCH_INTERVAL, and every object alive now (modules, node,
+    pipeline) moved out of the cyclic garbage collector's reach (gc.freeze): a full collection then
+    walks only what the epochs allocate, instead of pausing the samples for ms (the p99 latency at
+    1000 Hz went from 0.7 ms to 2-3 ms in some runs without it).
+    """
     if sys.getswitchinterval() > SWITCH_INTERVAL:
         sys.setswitchinterval(SWITCH_INTERVAL)
     gc.freeze()
@@ -72,14 +75,14 @@ def tune_interpreter() -> None:
 # object is built per sample. Anything that does not have the expected layout returns
 # None and the caller falls back to deserialize_message (a bad message is counted there).
 
-_RAW_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
-_RAW_U32 = (struct.Struct(">I"), struct.Struct("<I"))
-_RAW_D3 = (struct.Struct(">3d"), struct.Struct("<3d"))
-_RAW_D = (struct.Struct(">d"), struct.Struct("<d"))
+_RAW_STAMP = (struct.Struct('>iI'), struct.Struct('<iI'))
+_RAW_U32 = (struct.Struct('>I'), struct.Struct('<I'))
+_RAW_D3 = (struct.Struct('>3d'), struct.Struct('<3d'))
+_RAW_D = (struct.Struct('>d'), struct.Struct('<d'))
 #: payload bytes after the header's frame_id (aligned to 8) up to the vector, and the
 #: minimum payload that must follow it: Imu = orientation + its covariance, then
 #: angular_velocity, its covariance, linear_acceleration, its covariance (296 bytes).
-_RAW_LAYOUT = {"imu": (104, 296), "vector3_stamped": (0, 24)}
+_RAW_LAYOUT = {'imu': (104, 296), 'vector3_stamped': (0, 24)}
 
 
 #: payload bytes from an Imu's angular_velocity to its linear_acceleration (the vector
@@ -89,14 +92,16 @@ _RAW_ACCEL_AFTER_RATE = 96
 
 def raw_stamped_vector(kind: str,
                        accel: bool = False) -> Callable[[bytes], tuple[float, tuple] | None]:
-    """``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
+    """
+    ``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
     Vector3Stamped's vector, read at its offset; None if the bytes are not that layout.
     ``accel`` (Imu only, issue 10): (x, y, z, ax, ay, az), the angular velocity then the
-    linear acceleration."""
+    linear acceleration.
+    """
     skip, size = _RAW_LAYOUT[kind]
     if accel:
-        if kind != "imu":
-            raise ValueError(f"{kind}: only an Imu carries linear_acceleration")
+        if kind != 'imu':
+            raise ValueError(f'{kind}: only an Imu carries linear_acceleration')
         read_rate = raw_stamped_vector(kind)
         after = skip + _RAW_ACCEL_AFTER_RATE
 
@@ -133,12 +138,15 @@ def raw_float64(data: bytes) -> float | None:
 
 
 def raw_input_callback(kind: str, channels: list[tuple[int, str]], process, decode, clock):
-    """inputs.message_callback for a raw subscription: ``cb(cdr)`` reads stamp and value
-    at their offsets and calls ``process(sensor, stamp, value)`` per channel; bytes of
-    another layout go through ``decode`` (the message, or None when undecodable) and the
-    message path. Float64 is stamped on arrival by ``clock``."""
+    """
+    inputs.message_callback for a raw subscription.
+
+    ``cb(cdr)`` reads stamp and value at their offsets and calls ``process(sensor, stamp, value)``
+    per channel; bytes of another layout go through ``decode`` (the message, or None when
+    undecodable) and the message path. Float64 is stamped on arrival by ``clock``.
+    """
     on_message = message_callback(kind, channels, process, clock)
-    if kind == "float64":
+    if kind == 'float64':
         ((i, _),) = channels  # a Float64 carries one channel
         read_data = raw_float64
 
@@ -155,7 +163,7 @@ def raw_input_callback(kind: str, channels: list[tuple[int, str]], process, deco
     accel = any(name == ACCEL_MEMBER for _, name, _ in members)
     read = raw_stamped_vector(kind, accel=accel)
     # the raw reader's values: the rate (or vector) x, y, z, then linear_acceleration's
-    slots = [(i, "xyz".index(comp) + (3 if name == ACCEL_MEMBER else 0))
+    slots = [(i, 'xyz'.index(comp) + (3 if name == ACCEL_MEMBER else 0))
              for i, name, comp in members]
 
     def raw_cb(data):
@@ -173,21 +181,26 @@ def raw_input_callback(kind: str, channels: list[tuple[int, str]], process, deco
 
 # --- the input thread -------------------------------------------------------------------
 class InputGroup(ReentrantCallbackGroup):
-    """Callback group of the input subscriptions and their QoS event handlers: the
-    executor never waits on them (InputLoop takes the subscriptions). With the event
-    handlers left to the executor, its wait returned at once on every input sample (the
-    events share the subscription's status condition in rmw_fastrtps) and it spun at
-    100 % CPU; an input that never arrives still shows, as STALE in the diagnostics."""
+    """
+    Callback group of the input subscriptions and their QoS event handlers.
+
+    The executor never waits on them (InputLoop takes the subscriptions). With the event handlers
+    left to the executor, its wait returned at once on every input sample (the events share the
+    subscription's status condition in rmw_fastrtps) and it spun at 100 % CPU; an input that never
+    arrives still shows, as STALE in the diagnostics.
+    """
 
     def can_execute(self, entity) -> bool:
         return False
 
 
 class InputLoop:
-    """Waits on the input subscriptions and takes every queued message, one per
+    """
+    Waits on the input subscriptions and takes every queued message, one per
     subscription per round (round robin keeps the topics' samples in stamp order, as the
     executor's pass over ready subscriptions does), calling each one's callback under
-    ``lock``. Subscriptions are added while stopped; stop() before destroying them."""
+    ``lock``. Subscriptions are added while stopped; stop() before destroying them.
+    """
 
     def __init__(self, node, lock: threading.Lock) -> None:
         self._node = node
@@ -202,23 +215,29 @@ class InputLoop:
 
     def subscribe(self, msgtype: type, topic: str, callback: Callable, qos: QoSProfile | int,
                   raw: bool = True) -> Subscription:
-        """A subscription taken by this loop; ``callback`` gets CDR bytes if ``raw``,
-        else the message."""
+        """
+        Return a subscription taken by this loop.
+
+        ``callback`` gets CDR bytes if ``raw``, else the message.
+        """
         if self._thread is not None:
-            raise RuntimeError("InputLoop.subscribe while running: stop() first")
+            raise RuntimeError('InputLoop.subscribe while running: stop() first')
         sub = self._node.create_subscription(msgtype, topic, callback, qos,
                                              callback_group=self._group, raw=raw)
         self._subs.append(sub)
         return sub
 
     def start(self) -> None:
-        """Start the thread (the process-wide settings are the executable's:
-        :func:`tune_interpreter`)."""
+        """
+        Start the thread (the process-wide settings are the executable's.
+
+        :func:`tune_interpreter`).
+        """
         if self._thread is not None or not self._subs:
             return
         self._stop = False
         self._wake = GuardCondition(None, None, self._node.context)
-        self._thread = threading.Thread(target=self._run, name=f"{self._node.get_name()}_inputs",
+        self._thread = threading.Thread(target=self._run, name=f'{self._node.get_name()}_inputs',
                                         daemon=True)
         self._thread.start()
 
@@ -285,7 +304,7 @@ class InputLoop:
         except Exception as e:  # noqa: BLE001
             if context.ok() and not self._stop:  # else: shut down under the wait
                 # the stale timer then flags every input (diagnostics STALE): loud, not silent
-                self._node.get_logger().error(f"input loop ended: {type(e).__name__}: {e}")
+                self._node.get_logger().error(f'input loop ended: {type(e).__name__}: {e}')
 
 
 # --- serialized outputs ---------------------------------------------------------------
@@ -315,10 +334,10 @@ def _stamp_fields(t: float) -> tuple[int, int]:
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
-_U32 = struct.Struct("<I")
-_STAMP = struct.Struct("<iI")
-_D = struct.Struct("<d")
-_D3 = struct.Struct("<3d")
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_D = struct.Struct('<d')
+_D3 = struct.Struct('<3d')
 
 
 class FusedImuSerializer:
@@ -347,19 +366,21 @@ class FusedImuSerializer:
         cov = np.asarray(result.fused_covariance, dtype=float).reshape(9)
         if not np.isfinite(cov).all():
             cov = NO_DATA
-        buf[self._cov:self._cov + 72] = cov.astype("<f8", copy=False).tobytes()
-        if getattr(result, "accel", None) is not None:  # else the template's: 0, cov[0] -1
+        buf[self._cov:self._cov + 72] = cov.astype('<f8', copy=False).tobytes()
+        if getattr(result, 'accel', None) is not None:  # else the template's: 0, cov[0] -1
             f, fcov = accel_fields(result)
             _D3.pack_into(buf, self._f, *f)
-            buf[self._fcov:self._fcov + 72] = fcov.astype("<f8", copy=False).tobytes()
+            buf[self._fcov:self._fcov + 72] = fcov.astype('<f8', copy=False).tobytes()
         return bytes(buf)
 
 
 class HealthSerializer:
-    """``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
-    template per mode (the mode string is the one layout field that changes)."""
+    """
+    ``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
+    template per mode (the mode string is the one layout field that changes).
+    """
 
-    def __init__(self, names: Sequence[str], method: str, frame_id: str = "") -> None:
+    def __init__(self, names: Sequence[str], method: str, frame_id: str = '') -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -412,7 +433,7 @@ class HealthSerializer:
         _D.pack_into(buf, thr, float(result.threshold))
         n = 8 * m
         for off, a in zip(doubles, arrays):
-            buf[off:off + n] = np.asarray(a, dtype="<f8").tobytes()
+            buf[off:off + n] = np.asarray(a, dtype='<f8').tobytes()
         for off, a in zip(bools, flags):
             buf[off:off + m] = np.asarray(a, dtype=bool).tobytes()
         return bytes(buf)
@@ -421,7 +442,7 @@ class HealthSerializer:
 class _NanResult:
     """The fields health_msg / fused_imu_msg read, for a template."""
 
-    def __init__(self, m: int, mode: str = "calibrating") -> None:
+    def __init__(self, m: int, mode: str = 'calibrating') -> None:
         self.stamp = 0.0
         self.mode = mode
         self.threshold = 0.0

@@ -1,4 +1,5 @@
-"""The lifecycle node ``redundant_imu_fdi``: six gyro topics (and accelerometers) in, FDI outputs out.
+"""
+The lifecycle node ``redundant_imu_fdi``: six gyro topics (and accelerometers) in, FDI outputs out.
 
 A thin rclpy layer over ``core.pipeline.FdiPipeline`` (assembly + Monitor); nothing of the
 algorithm is here, and what is published when is ``output_policy.OutputPolicy`` (shared
@@ -90,36 +91,43 @@ import threading
 from types import SimpleNamespace
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.serialization import deserialize_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
-
-from ..calibration_file import CalibrationStore
-from ..config import ConfigError, FdiConfig, unknown_parameters_error
-from ..params_spec import LIVE, SPEC
-from ..output_policy import OutputPolicy, SetState, event_channel, lifecycle_status, set_state
 from . import conversions as conv
 from . import fast_io
 from .diagnostics import to_array
 from .inputs import channel_groups, input_qos, message_callback
 from .names import check_topics
 from .parameters import NodeParameters
+from ..calibration_file import CalibrationStore
+from ..config import ConfigError, FdiConfig, unknown_parameters_error
+from ..output_policy import event_channel, lifecycle_status, OutputPolicy, set_state, SetState
+from ..params_spec import LIVE, SPEC
 
-NODE_NAME = "redundant_imu_fdi"
+NODE_NAME = 'redundant_imu_fdi'
 
-EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EVENTS_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: ~/calibration: latched, the last one only
-CALIBRATION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CALIBRATION_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: History depth of ~/fused_imu and ~/health.
 OUTPUT_DEPTH = 100
 #: /diagnostics period before a configure has validated diagnostics_period, s.
@@ -133,8 +141,8 @@ class FdiNode(LifecycleNode):
         self.config: FdiConfig | None = None
         #: why the last configure (or activate) failed; None after one succeeded
         self.config_error: ConfigError | None = None
-        self.lifecycle_state = "unconfigured"
-        self._failure = ""  # "configure failed: <config_error>" for /diagnostics
+        self.lifecycle_state = 'unconfigured'
+        self._failure = ''  # "configure failed: <config_error>" for /diagnostics
         # the input thread (fast_io.InputLoop) and the executor's callbacks change the
         # state below under this lock
         self._lock = threading.Lock()
@@ -151,8 +159,8 @@ class FdiNode(LifecycleNode):
         self._internal_errors = 0
         self._log_failures = 0  # records that did not reach the disk, in all
         self._log_unsaved = 0  # ... since the last reset record that did
-        self._log_error = ""  # why the last of them failed
-        self._log_problem = ""  # what EventLog.problem() said last
+        self._log_error = ''  # why the last of them failed
+        self._log_problem = ''  # what EventLog.problem() said last
         self._out_frame: str | None = None  # body_frame_id of the output builders
         self._fused_out = None  # result -> Imu (bytes with fast_io)
         self._health_out = None  # result -> FdiHealth (bytes with fast_io)
@@ -174,9 +182,9 @@ class FdiNode(LifecycleNode):
         self._stale_seen: list[int] = []  # messages per gyro at the last stale tick
         self._seen_at: list[float] = []  # node clock of the tick that saw a new message
         self._ever: list[bool] = []  # a message ever seen
-        self._stale_bytes = b""
+        self._stale_bytes = b''
         # every state: /diagnostics, a plain publisher (it must speak while unconfigured)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._diag_timer = self.create_timer(self._declared_period(),
                                              self._locked(self._publish_diagnostics))
         self.add_pre_set_parameters_callback(self._params.pre_set)
@@ -185,17 +193,20 @@ class FdiNode(LifecycleNode):
 
     def _declared_period(self) -> float:
         """diagnostics_period as given, if it is one FdiConfig would take, else the default."""
-        v = self.get_parameter("diagnostics_period").value
+        v = self.get_parameter('diagnostics_period').value
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.05 <= v <= 60.0
         return float(v) if ok else DEFAULT_DIAGNOSTICS_PERIOD
 
     # ------------------------------------------------------------- lifecycle
     def autostart(self) -> bool:
-        """With ``autostart`` (``ros2 run``): configure, then activate, by the node's own
-        transitions, the ones a lifecycle manager would request. False if either failed
-        (the reason is logged and on /diagnostics); True without autostart (the node
-        waits, unconfigured, for a manager)."""
-        if not self.get_parameter("autostart").value:
+        """
+        With ``autostart`` (``ros2 run``).
+
+        configure, then activate, by the node's own transitions, the ones a lifecycle manager would
+        request. False if either failed (the reason is logged and on /diagnostics); True without
+        autostart (the node waits, unconfigured, for a manager).
+        """
+        if not self.get_parameter('autostart').value:
             return True
         if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             return False
@@ -210,15 +221,15 @@ class FdiNode(LifecycleNode):
             check_topics(self.config, self.get_name(), self.get_namespace())
             self._build()
         except ConfigError as e:
-            return self._failed("configure", e)
+            return self._failed('configure', e)
         except Exception as e:  # noqa: BLE001 - a failed configure must not kill the process
-            return self._failed("configure", ConfigError("parameters", f"{type(e).__name__}: {e}"))
-        self.config_error, self._failure = None, ""
-        self.lifecycle_state = "inactive"
+            return self._failed('configure', ConfigError('parameters', f'{type(e).__name__}: {e}'))
+        self.config_error, self._failure = None, ''
+        self.lifecycle_state = 'inactive'
         self.get_logger().info(
-            f"configured: {self.config.m} gyros, {self.config.n_accel} accelerometers, "
-            f"method {self.config.method}, "
-            f"threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz")
+            f'configured: {self.config.m} gyros, {self.config.n_accel} accelerometers, '
+            f'method {self.config.method}, '
+            f'threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz')
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
@@ -226,34 +237,34 @@ class FdiNode(LifecycleNode):
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._start_io()
         with self._lock:
-            self.config_error, self._failure = None, ""
-            self.lifecycle_state = "active"
+            self.config_error, self._failure = None, ''
+            self.lifecycle_state = 'active'
             self._publish_diagnostics()
         return ret
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop_io()
-        self.lifecycle_state = "inactive"
+        self.lifecycle_state = 'inactive'
         ret = super().on_deactivate(state)
         self._publish_diagnostics()
         return ret
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._teardown_build()
-        self.lifecycle_state = "unconfigured"
+        self.lifecycle_state = 'unconfigured'
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop_io()
         self._teardown_build()
-        self.lifecycle_state = "finalized"
+        self.lifecycle_state = 'finalized'
         return TransitionCallbackReturn.SUCCESS
 
     def _failed(self, transition: str, err: ConfigError) -> TransitionCallbackReturn:
         """A transition that failed: logged, nothing of it left, the reason on /diagnostics."""
         self.config_error = err
-        self._failure = f"{transition} failed: {err}"
+        self._failure = f'{transition} failed: {err}'
         self.get_logger().error(self._failure)
         self._teardown_build()
         self._publish_diagnostics()
@@ -261,8 +272,10 @@ class FdiNode(LifecycleNode):
 
     # ----------------------------------------------------------------- build
     def _unknown_overrides(self) -> list[str]:
-        """Names given in a parameter file or by ``-p`` that the node does not declare
-        (rclpy would ignore them: allow_undeclared_parameters is off)."""
+        """
+        Names given in a parameter file or by ``-p`` that the node does not declare
+        (rclpy would ignore them: allow_undeclared_parameters is off).
+        """
         return sorted(set(self._parameter_overrides) - set(self._parameters))
 
     def _parameter_mapping(self) -> dict[str, Any]:
@@ -290,25 +303,27 @@ class FdiNode(LifecycleNode):
         self._out_frame = None
         self._log_failures = 0
         self._log_unsaved = 0
-        self._log_error = ""
-        self._log_problem = ""
-        path = os.path.expanduser(cfg.event_log) if cfg.event_log else ""
+        self._log_error = ''
+        self._log_problem = ''
+        path = os.path.expanduser(cfg.event_log) if cfg.event_log else ''
         try:
             self._event_log = EventLog(path) if path else None
         except OSError as e:
-            raise ConfigError("event_log", f"cannot open {path!r}: {e}") from e
-        self._calibration = CalibrationStore(cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age)
+            raise ConfigError('event_log', f'cannot open {path!r}: {e}') from e
+        self._calibration = CalibrationStore(
+            cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age
+        )
         loaded = self._calibration.load_into(self._pipeline)  # both Monitors (issue 10)
         if loaded.warning:
             self.get_logger().warning(loaded.message)
-        elif loaded.status != "off":
+        elif loaded.status != 'off':
             self.get_logger().info(loaded.message)
-        policy.calibration_pending = "loaded" if loaded.loaded else ""
+        policy.calibration_pending = 'loaded' if loaded.loaded else ''
         self._pipeline.on_calibrated = self._on_calibrated
         if cfg.persist_isolations and path and os.path.exists(path):
             stamp = math.nan  # the first epoch's stamp, at publication (OutputPolicy.held_events)
             for record in isolated_since_reset(path):
-                name = record.get("sensor_name", "")
+                name = record.get('sensor_name', '')
                 # by name (unique over gyros and accelerometers): the log outlives a
                 # reordering of sensor_names / accel_names
                 accel = name in cfg.accel_names
@@ -317,24 +332,30 @@ class FdiNode(LifecycleNode):
                 index = names.index(name) if name in names else -1
                 if index < 0 or not monitor.active[index]:
                     continue
-                ev = monitor.isolate(index, "persisted", stamp)
-                policy.isolation_reason[event_channel(ev, cfg.m)] = "persisted"
+                ev = monitor.isolate(index, 'persisted', stamp)
+                policy.isolation_reason[event_channel(ev, cfg.m)] = 'persisted'
                 policy.held_events.append(ev)
                 self.get_logger().warning(
-                    f"{name} kept isolated: logged in {path} since the last "
-                    "reset (persist_isolations; call ~/reset to re-admit)")
+                    f'{name} kept isolated: logged in {path} since the last '
+                    'reset (persist_isolations; call ~/reset to re-admit)')
         # depth 100: the input thread can emit several epochs in one burst, and a reliable
         # subscriber must not lose any of them to a short history
-        self._fused_pub = self.create_lifecycle_publisher(Imu, "~/fused_imu", OUTPUT_DEPTH)
-        self._health_pub = self.create_lifecycle_publisher(FdiHealth, "~/health", OUTPUT_DEPTH)
-        self._events_pub = self.create_lifecycle_publisher(IsolationEvent, "~/isolation_events", EVENTS_QOS)
-        self._calibration_pub = self.create_lifecycle_publisher(FdiCalibration, "~/calibration", CALIBRATION_QOS)
+        self._fused_pub = self.create_lifecycle_publisher(Imu, '~/fused_imu', OUTPUT_DEPTH)
+        self._health_pub = self.create_lifecycle_publisher(FdiHealth, '~/health', OUTPUT_DEPTH)
+        self._events_pub = self.create_lifecycle_publisher(
+            IsolationEvent, '~/isolation_events', EVENTS_QOS
+        )
+        self._calibration_pub = self.create_lifecycle_publisher(
+            FdiCalibration, '~/calibration', CALIBRATION_QOS
+        )
         if cfg.n_accel:  # the accelerometers' Monitor: the same messages on topics of their own
-            self._accel_health_pub = self.create_lifecycle_publisher(FdiHealth, "~/accel_health", OUTPUT_DEPTH)
+            self._accel_health_pub = self.create_lifecycle_publisher(
+                FdiHealth, '~/accel_health', OUTPUT_DEPTH
+            )
             self._accel_calibration_pub = self.create_lifecycle_publisher(
-                FdiCalibration, "~/accel_calibration", CALIBRATION_QOS)
-        self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
-        self._calibrate_srv = self.create_service(Trigger, "~/calibrate", self._on_calibrate)
+                FdiCalibration, '~/accel_calibration', CALIBRATION_QOS)
+        self._reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
+        self._calibrate_srv = self.create_service(Trigger, '~/calibrate', self._on_calibrate)
 
     def _teardown_build(self) -> None:
         for pub in (self._fused_pub, self._health_pub, self._events_pub, self._calibration_pub,
@@ -363,7 +384,7 @@ class FdiNode(LifecycleNode):
         now = self._now()
         self._seen_at = [now] * len(self._rx)
         self._ever = [n > 0 for n in self._rx]
-        self._stale_bytes = b""
+        self._stale_bytes = b''
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
         clock = self.get_clock()
         for topic, kind, channels in channel_groups(cfg):
@@ -391,7 +412,7 @@ class FdiNode(LifecycleNode):
                 try:
                     self._handle(self._pipeline.flush())
                 except Exception as e:  # noqa: BLE001
-                    self.get_logger().error(f"flush failed: {type(e).__name__}: {e}")
+                    self.get_logger().error(f'flush failed: {type(e).__name__}: {e}')
 
     def _locked(self, callback):
         """``callback`` run under the state lock (timers, on the executor's thread)."""
@@ -403,8 +424,12 @@ class FdiNode(LifecycleNode):
         return run
 
     def _guarded(self, callback):
-        """An input callback on the executor (fast_io false): under the state lock, and an
-        exception is counted (``internal_errors``), never raised into the executor."""
+        """
+        Return an input callback on the executor (fast_io false).
+
+        Under the state lock, and an exception is counted (``internal_errors``), never raised into
+        the executor.
+        """
         lock = self._lock
 
         def run(msg):
@@ -413,7 +438,7 @@ class FdiNode(LifecycleNode):
                     callback(msg)
                 except Exception as e:  # noqa: BLE001
                     self._internal_errors += 1
-                    self.get_logger().error(f"input callback: {type(e).__name__}: {e}",
+                    self.get_logger().error(f'input callback: {type(e).__name__}: {e}',
                                             throttle_duration_sec=5.0)
         return run
 
@@ -424,11 +449,14 @@ class FdiNode(LifecycleNode):
     def _restart_diag_timer(self) -> None:
         if self._diag_timer is not None:
             self.destroy_timer(self._diag_timer)
-        self._diag_timer = self.create_timer(self.config.diagnostics_period, self._locked(self._publish_diagnostics))
+        self._diag_timer = self.create_timer(
+            self.config.diagnostics_period, self._locked(self._publish_diagnostics)
+        )
 
     # ------------------------------------------------------------- data path
     def _make_process(self):
-        """One lean closure: (sensor, stamp, value) -> pipeline -> outputs.
+        """
+        One lean closure: (sensor, stamp, value) -> pipeline -> outputs.
 
         A topic may carry several channels (two 3-axis IMUs as six gyros): one
         subscription, one call per channel, in sensor order. With fast_io the input
@@ -451,32 +479,37 @@ class FdiNode(LifecycleNode):
                 results = push(i, stamp, value)
             except Exception as e:  # noqa: BLE001 - counted, never raised into the executor
                 self._internal_errors += 1
-                self.get_logger().error(f"pipeline error on sensor {i}: {type(e).__name__}: {e}",
+                self.get_logger().error(f'pipeline error on sensor {i}: {type(e).__name__}: {e}',
                                         throttle_duration_sec=5.0)
                 return
             if assembler.time_jumps != jumps[0]:
                 jumps[0] = assembler.time_jumps
                 self.get_logger().warning(
-                    f"time jumped back to {assembler.newest:.3f} s (most gyros at once): sample-set "
-                    "assembly reset, no isolation", throttle_duration_sec=5.0)
+                    f'time jumped back to {assembler.newest:.3f} s (most gyros at once): '
+                    'sample-set assembly reset, no isolation',
+                    throttle_duration_sec=5.0,
+                )
             if results:
                 handle(results)
 
         return process
 
     def _decode(self, data: bytes, kind: str):
-        """The message of bytes the raw reader did not take, or None (counted, logged)."""
+        """Return the message of bytes the raw reader did not take, or None (counted, logged)."""
         try:
             return deserialize_message(data, conv.INPUT_TYPES[kind])
         except Exception as e:  # noqa: BLE001 - a bad message never reaches the executor
             self._bad_messages += 1
-            self.get_logger().error(f"undecodable {kind} message ({len(data)} bytes) dropped: "
-                                    f"{type(e).__name__}: {e}", throttle_duration_sec=5.0)
+            self.get_logger().error(f'undecodable {kind} message ({len(data)} bytes) dropped: '
+                                    f'{type(e).__name__}: {e}', throttle_duration_sec=5.0)
             return None
 
     def _output_builders(self) -> None:
-        """fused_imu and health builders for the current body_frame_id (a live parameter):
-        with fast_io rclpy's bytes from patched templates (fast_io), else message objects."""
+        """
+        fused_imu and health builders for the current body_frame_id (a live parameter).
+
+        With fast_io rclpy's bytes from patched templates (fast_io), else message objects.
+        """
         cfg = self.config
         frame, names, method = cfg.body_frame_id, list(cfg.sensor_names), cfg.method
         accel = list(cfg.accel_names)
@@ -484,11 +517,15 @@ class FdiNode(LifecycleNode):
         if cfg.fast_io:
             self._fused_out = fast_io.FusedImuSerializer(frame)
             self._health_out = fast_io.HealthSerializer(names, method, frame)
-            self._accel_health_out = fast_io.HealthSerializer(accel, method, frame) if accel else None
+            self._accel_health_out = (
+                fast_io.HealthSerializer(accel, method, frame) if accel else None
+            )
         else:
             self._fused_out = lambda r: conv.fused_imu_msg(r, frame)
             self._health_out = lambda r: conv.health_msg(r, names, method, frame)
-            self._accel_health_out = (lambda r: conv.health_msg(r, accel, method, frame)) if accel else None
+            self._accel_health_out = (
+                (lambda r: conv.health_msg(r, accel, method, frame)) if accel else None
+            )
 
     def _handle(self, results) -> None:
         """Epochs -> OutputPolicy -> the publishers (under the state lock)."""
@@ -512,17 +549,20 @@ class FdiNode(LifecycleNode):
         store = self._calibration
         doc = store.snapshot(self._pipeline, stamp)  # both Monitors (issue 10)
         store.save(doc, background=True)
-        self._policy.calibration_pending = "calibrated"
-        for monitor, param, unit in ((self._pipeline.monitor, "noise_std", "rad/s"),
-                                     (self._pipeline.accel_monitor, "accel_noise_std", "m/s^2")):
-            for name, configured, estimate in (monitor.noise_warnings if monitor is not None else ()):
+        self._policy.calibration_pending = 'calibrated'
+        for monitor, param, unit in ((self._pipeline.monitor, 'noise_std', 'rad/s'),
+                                     (self._pipeline.accel_monitor, 'accel_noise_std', 'm/s^2')):
+            for name, configured, estimate in (
+                monitor.noise_warnings if monitor is not None else ()
+            ):
                 self.get_logger().warning(
-                    f"{name}: noise {estimate:.3g} {unit} measured, {param} {configured:.3g} {unit} "
-                    "configured (off by more than 2x)")
+                    f'{name}: noise {estimate:.3g} {unit} measured, {param} {configured:.3g} '
+                    f'{unit} configured (off by more than 2x)'
+                )
 
     def _publish_calibration(self, r, source: str) -> None:
         """~/calibration (latched) for the calibration in force."""
-        path = str(self._calibration.path) if self._calibration.path is not None else ""
+        path = str(self._calibration.path) if self._calibration.path is not None else ''
         self._calibration_pub.publish(conv.calibration_msg(
             self._pipeline.monitor, r.stamp, source, path, self.config.body_frame_id))
         if self._pipeline.accel_monitor is not None:  # one stored calibration holds both
@@ -530,8 +570,11 @@ class FdiNode(LifecycleNode):
                 self._pipeline.accel_monitor, r.stamp, source, path, self.config.body_frame_id))
 
     def _emit_event(self, ev, fresh: bool) -> None:
-        """Log (fsync) first, then publish: a published event is always on disk. A held
-        (persisted) event is on record already: published only."""
+        """
+        Log (fsync) first, then publish: a published event is always on disk.
+
+        A held (persisted) event is on record already: published only.
+        """
         if not fresh:
             self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
             return
@@ -539,40 +582,48 @@ class FdiNode(LifecycleNode):
             try:
                 self._event_log.append(ev)
             except Exception as e:  # noqa: BLE001
-                self._log_failed(e, "the event is published but not on disk")
+                self._log_failed(e, 'the event is published but not on disk')
         self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
         reason = conv.enum_text(ev.reason)
-        monitor = self._pipeline.accel_monitor if ev.kind == "accel" else self._pipeline.monitor
-        who = ev.sensor_name or (f"nothing isolated ({monitor.inconsistent_reason})"
-                                 if reason == "inconsistent" else "fault detected, not isolable")
-        if ev.kind == "accel":
-            who = f"accelerometers: {who}"
+        monitor = self._pipeline.accel_monitor if ev.kind == 'accel' else self._pipeline.monitor
+        who = ev.sensor_name or (f'nothing isolated ({monitor.inconsistent_reason})'
+                                 if reason == 'inconsistent' else 'fault detected, not isolable')
+        if ev.kind == 'accel':
+            who = f'accelerometers: {who}'
         self.get_logger().warning(
-            f"{reason}: {who} at "
-            f"{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: "
+            f'{reason}: {who} at '
+            f'{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: '
             f"{', '.join(ev.active_sensors)}")
 
     def _log_failed(self, err: Exception, consequence: str) -> None:
-        """A record not written: counted, and the set goes ERROR until a reset record is
-        written (issue 11); persist_isolations cannot restore what is not on disk."""
+        """
+        A record not written.
+
+        counted, and the set goes ERROR until a reset record is written (issue 11);
+        persist_isolations cannot restore what is not on disk.
+        """
         self._log_failures += 1
         self._log_unsaved += 1
-        reason = getattr(err, "strerror", None) or f"{type(err).__name__}: {err}"
-        self._log_error = f"write failed: {reason}"
-        self.get_logger().error(f"event log {self.config.event_log}: {self._log_error}; {consequence}")
+        reason = getattr(err, 'strerror', None) or f'{type(err).__name__}: {err}'
+        self._log_error = f'write failed: {reason}'
+        self.get_logger().error(
+            f'event log {self.config.event_log}: {self._log_error}; {consequence}'
+        )
 
     def _event_log_state(self) -> str:
         """"off", "ok", or why records are (or will be) lost."""
         if self._event_log is None:
-            return "off"
+            return 'off'
         if self._log_unsaved:
             return self._log_error
         problem = self._event_log.problem()
         if problem != self._log_problem:
             self._log_problem = problem
             if problem:
-                self.get_logger().error(f"event log: {problem}; the next isolation will not be on disk")
-        return problem or "ok"
+                self.get_logger().error(
+                    f'event log: {problem}; the next isolation will not be on disk'
+                )
+        return problem or 'ok'
 
     # ------------------------------------------------------------ diagnostics
     def _now(self) -> float:
@@ -594,8 +645,11 @@ class FdiNode(LifecycleNode):
             self._publish_diagnostics()
 
     def _silent_for(self) -> list[float]:
-        """Node-clock s since each gyro's last message: 0 if one came since the last stale
-        tick, inf if none ever did."""
+        """
+        Node-clock s since each gyro's last message.
+
+        0 if one came since the last stale tick, inf if none ever did.
+        """
         now = self._now()
         return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i]
                 else math.inf for i, n in enumerate(self._rx)]
@@ -603,26 +657,30 @@ class FdiNode(LifecycleNode):
     def _set_fields(self) -> dict[str, Any]:
         """The node's own SetState fields: messages and exceptions counted, the event log."""
         log = self._event_log_state()
-        persist = ("on" if log == "ok" else "broken") if self.config.persist_isolations else "off"
-        return {"bad_messages": self._bad_messages,
-                "internal_errors": self._internal_errors + self._inputs.errors,
-                "event_log": log, "event_log_failures": self._log_failures,
-                "persist_isolations": persist}
+        persist = ('on' if log == 'ok' else 'broken') if self.config.persist_isolations else 'off'
+        return {'bad_messages': self._bad_messages,
+                'internal_errors': self._internal_errors + self._inputs.errors,
+                'event_log': log, 'event_log_failures': self._log_failures,
+                'persist_isolations': persist}
 
     def set_state(self) -> SetState:
-        """The set status's state now (configured only)."""
+        """Return the set status's state now (configured only)."""
         p = self._pipeline
         return set_state(p.monitor, self.config.method, self._policy.epochs, self._calibration,
                          incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
                          **self._set_fields())
 
     def _publish_diagnostics(self) -> None:
-        """/diagnostics now: the gyro, device and set statuses while active, else the
-        lifecycle state (and why the last transition failed)."""
+        """
+        /diagnostics now.
+
+        The gyro, device and set statuses while active, else the lifecycle state (and why the last
+        transition failed).
+        """
         state = self.lifecycle_state
-        if state == "finalized":
+        if state == 'finalized':
             return
-        if state == "active" and self._pipeline is not None:
+        if state == 'active' and self._pipeline is not None:
             statuses = self._policy.statuses(self._pipeline, self.config, self._rx,
                                              self._last_stamp, self._silent_for(),
                                              self._calibration, prefix=self.get_name(),
@@ -638,7 +696,7 @@ class FdiNode(LifecycleNode):
 
     def _reset(self, response: Trigger.Response) -> Trigger.Response:
         if self._pipeline is None:
-            response.success, response.message = False, "not configured"
+            response.success, response.message = False, 'not configured'
             return response
         self._pipeline.reset()
         self._policy.restart(readmit=True)
@@ -647,35 +705,39 @@ class FdiNode(LifecycleNode):
         if self._event_log is not None:
             try:
                 self._event_log.append_reset(stamp)
-                self._log_unsaved, self._log_error = 0, ""  # what was lost is reset now
+                self._log_unsaved, self._log_error = 0, ''  # what was lost is reset now
             except Exception as e:  # noqa: BLE001
-                self._log_failed(e, "the log still holds the isolations before this reset")
+                self._log_failed(e, 'the log still holds the isolations before this reset')
         n = self.config.n_accel
-        what = f"{self.config.m} gyros" + (f" and {n} accelerometers" if n else "")
-        self.get_logger().info(f"reset: all {what} re-admitted, calibrating again")
+        what = f'{self.config.m} gyros' + (f' and {n} accelerometers' if n else '')
+        self.get_logger().info(f'reset: all {what} re-admitted, calibrating again')
         self._publish_diagnostics()
         response.success = True
-        response.message = f"{what} re-admitted; calibrating for {self.config.calibration_time:g} s"
+        response.message = (
+            f'{what} re-admitted; calibrating for {self.config.calibration_time:g} s'
+        )
         return response
 
-    def _on_calibrate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    def _on_calibrate(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         with self._lock:
             if self._pipeline is None:
-                response.success, response.message = False, "not configured"
+                response.success, response.message = False, 'not configured'
                 return response
             self._pipeline.recalibrate()  # gyros and accelerometers (issue 10)
             self._policy.restart(readmit=False)
             n = int(sum(bool(a) for a in self._pipeline.monitor.active))
-            what = f"the {n} active gyros"
+            what = f'the {n} active gyros'
             acc = self._pipeline.accel_monitor
             if acc is not None:
-                what += f" and {int(sum(bool(a) for a in acc.active))} active accelerometers"
-            self.get_logger().info(f"calibrate: calibrating again with {what}")
+                what += f' and {int(sum(bool(a) for a in acc.active))} active accelerometers'
+            self.get_logger().info(f'calibrate: calibrating again with {what}')
             self._publish_diagnostics()
             response.success = True
             path = self._calibration.path
-            response.message = (f"calibrating for {self.config.calibration_time:g} s with {what}"
-                                + ("" if path is None else f"; then stored in {path}"))
+            response.message = (f'calibrating for {self.config.calibration_time:g} s with {what}'
+                                + ('' if path is None else f'; then stored in {path}'))
             return response
 
     # ------------------------------------------------------------ parameters
@@ -743,23 +805,28 @@ class FdiNode(LifecycleNode):
 
 
 def make_executor():
-    """SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental
-    EventsExecutor. It stays opt-in: in trials here (rclpy 7.1.6, Fast DDS) it delivered
-    no message at all, to this lifecycle node, to the plain relay and to a plain node in
-    one process, spun at 100 % CPU and ignored SIGTERM. With fast_io the input
-    subscriptions are not the executor's anyway (fast_io.InputLoop): it runs timers,
-    services and parameters."""
-    if os.environ.get("FDI_NODE_EXECUTOR") == "events":
+    """
+    SingleThreadedExecutor; FDI_NODE_EXECUTOR=events tries rclpy's experimental EventsExecutor.
+
+    It stays opt-in: in trials here (rclpy 7.1.6, Fast DDS) it delivered no message at all, to this
+    lifecycle node, to the plain relay and to a plain node in one process, spun at 100 % CPU and
+    ignored SIGTERM. With fast_io the input subscriptions are not the executor's anyway
+    (fast_io.InputLoop): it runs timers, services and parameters.
+    """
+    if os.environ.get('FDI_NODE_EXECUTOR') == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
     return SingleThreadedExecutor()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``fdi_node``; exit code 1 when autostart's configure or activate
-    fails (the node logs why). With fast_io the process-wide interpreter settings are
-    made here (fast_io.tune_interpreter), after autostart: gc.freeze then covers the
-    pipeline built at configure."""
+    """
+    Console script ``fdi_node``.
+
+    Exit code 1 when autostart's configure or activate fails (the node logs why). With fast_io the
+    process-wide interpreter settings are made here (fast_io.tune_interpreter), after autostart:
+    gc.freeze then covers the pipeline built at configure.
+    """
     rclpy.init(args=args)
     node = FdiNode()
     rc = 0
@@ -767,7 +834,7 @@ def main(args: list[str] | None = None) -> int:
         if not node.autostart():
             rc = 1
         else:
-            if node.get_parameter("fast_io").value is True:
+            if node.get_parameter('fast_io').value is True:
                 fast_io.tune_interpreter()
             executor = make_executor()
             executor.add_node(node)
@@ -785,5 +852,5 @@ def main(args: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

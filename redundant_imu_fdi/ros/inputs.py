@@ -1,6 +1,8 @@
-"""The input side of fdi_node and of the relay, written once: QoS, one subscription per
-topic, and the callback of a message. The raw-CDR path and the input thread (fast_io
-true) are in ``fast_io``.
+"""
+The input side of fdi_node and of the relay, written once.
+
+QoS, one subscription per topic, and the callback of a message. The raw-CDR path and the input
+thread (fast_io true) are in ``fast_io``.
 """
 from __future__ import annotations
 
@@ -27,51 +29,69 @@ QUEUE_SECONDS = 1.0
 
 
 def input_qos(name: str, sample_rate: float = 0.0) -> QoSProfile:
-    """sensor_data: best effort, volatile (also matches reliable publishers), keep last
-    max(100, QUEUE_SECONDS of samples); reliable: keep last max(1000, the same) (bag
-    replay faster than real time)."""
-    base = SENSOR_INPUT_QOS if name == "sensor_data" else RELIABLE_INPUT_QOS
+    """
+    sensor_data.
+
+    Best effort, volatile (also matches reliable publishers), keep last max(100, QUEUE_SECONDS of
+    samples); reliable: keep last max(1000, the same) (bag replay faster than real time).
+    """
+    base = SENSOR_INPUT_QOS if name == 'sensor_data' else RELIABLE_INPUT_QOS
     depth = max(base.depth, int(math.ceil(QUEUE_SECONDS * sample_rate)))
     if depth == base.depth:
         return base
-    return QoSProfile(depth=depth, history=base.history, reliability=base.reliability, durability=base.durability)
+    return QoSProfile(
+        depth=depth, history=base.history, reliability=base.reliability, durability=base.durability
+    )
 
 
 #: An Imu's member holding an accelerometer channel (its field is "linear_acceleration.x")
-ACCEL_MEMBER = "linear_acceleration"
+ACCEL_MEMBER = 'linear_acceleration'
 
 
-def channel_groups(cfg: FdiConfig, accel: bool = True) -> list[tuple[str, str, list[tuple[int, str]]]]:
-    """[(topic, type, [(channel index, field), ...])]: one subscription per topic and type.
-    Float64 topics are never grouped (one channel per message). Channels: the gyros
-    0..m-1, then (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index, issue
-    10), on the same subscription as the gyros of their topic; an accelerometer's field on
-    an Imu is ``linear_acceleration.<x|y|z>``, on a Vector3Stamped the vector's."""
+def channel_groups(
+    cfg: FdiConfig, accel: bool = True
+) -> list[tuple[str, str, list[tuple[int, str]]]]:
+    """
+    [(topic, type, [(channel index, field), ...])]: one subscription per topic and type.
+
+    Float64 topics are never grouped (one channel per message). Channels: the gyros 0..m-1, then
+    (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index, issue 10), on the same
+    subscription as the gyros of their topic; an accelerometer's field on an Imu is
+    ``linear_acceleration.<x|y|z>``, on a Vector3Stamped the vector's.
+    """
     groups: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
-    for i, (topic, kind, field) in enumerate(zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)):
-        groups.setdefault((topic, kind, i if kind == "float64" else -1), []).append((i, field))
+    for i, (topic, kind, field) in enumerate(
+        zip(cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+    ):
+        groups.setdefault((topic, kind, i if kind == 'float64' else -1), []).append((i, field))
     if accel:
         m = cfg.m
-        for j, (topic, kind, field) in enumerate(zip(cfg.accel_topics, cfg.accel_types, cfg.accel_fields)):
-            groups.setdefault((topic, kind, -1), []).append((m + j, f"{ACCEL_MEMBER}.{field}" if kind == "imu"
-                                                             else field))
+        for j, (topic, kind, field) in enumerate(
+            zip(cfg.accel_topics, cfg.accel_types, cfg.accel_fields)
+        ):
+            groups.setdefault((topic, kind, -1), []).append(
+                (m + j, f'{ACCEL_MEMBER}.{field}' if kind == 'imu' else field)
+            )
     return [(topic, kind, channels) for (topic, kind, _), channels in groups.items()]
 
 
 def member(kind: str, field: str) -> tuple[str, str]:
     """(message member, component) of a channel's field as channel_groups gives it."""
-    if "." in field:
-        name, comp = field.split(".", 1)
+    if '.' in field:
+        name, comp = field.split('.', 1)
         return name, comp
-    return ("angular_velocity" if kind == "imu" else "vector"), field
+    return ('angular_velocity' if kind == 'imu' else 'vector'), field
 
 
 def message_callback(kind: str, channels: list[tuple[int, str]], process, clock):
-    """The callback of one input topic's messages: ``process(channel, stamp, value)`` per
-    channel (several channels may share a topic: one IMU's three axes, and its
-    accelerometers' ``linear_acceleration``; ``channels`` as channel_groups gives them).
-    Float64 carries no stamp and is stamped on arrival by ``clock``."""
-    if kind == "float64":
+    """
+    Return the callback of one input topic's messages.
+
+    ``process(channel, stamp, value)`` per channel (several channels may share a topic: one IMU's
+    three axes, and its accelerometers' ``linear_acceleration``; ``channels`` as channel_groups
+    gives them). Float64 carries no stamp and is stamped on arrival by ``clock``.
+    """
+    if kind == 'float64':
         ((i, _),) = channels  # a Float64 carries one channel
 
         def float_cb(msg):

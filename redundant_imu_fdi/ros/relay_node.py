@@ -1,4 +1,5 @@
-"""Pass-through relay ``fdi_relay``: the load benchmark's reference (issue 5).
+"""
+Pass-through relay ``fdi_relay``: the load benchmark's reference (issue 5).
 
 Same parameters file, same input topics, QoS, callbacks and sample-set assembler
 (core.assembly.SampleSetAssembler) as fdi_node; per assembled set it publishes one Imu on
@@ -19,16 +20,16 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
-from ..config import ConfigError, FdiConfig, unknown_parameters_error
-from ..core.assembly import SampleSetAssembler
 from . import conversions as conv
 from . import fast_io
 from .fdi_node import make_executor
 from .inputs import channel_groups, input_qos, message_callback
 from .names import check_topics
 from .parameters import NodeParameters
+from ..config import ConfigError, FdiConfig, unknown_parameters_error
+from ..core.assembly import SampleSetAssembler
 
-NODE_NAME = "fdi_relay"
+NODE_NAME = 'fdi_relay'
 
 
 class RelayNode(Node):
@@ -41,9 +42,15 @@ class RelayNode(Node):
         self.config = FdiConfig.from_mapping(params.mapping())
         check_topics(self.config, self.get_name(), self.get_namespace())
         cfg = self.config
-        self.assembler = SampleSetAssembler(cfg.m, cfg.sample_rate, cfg.sync_tolerance, cfg.sync_wait,
-                                            cfg.time_jump_threshold, cfg.saturation_limit)
-        self._pub = self.create_publisher(Imu, "~/fused_imu", 10)
+        self.assembler = SampleSetAssembler(
+            cfg.m,
+            cfg.sample_rate,
+            cfg.sync_tolerance,
+            cfg.sync_wait,
+            cfg.time_jump_threshold,
+            cfg.saturation_limit,
+        )
+        self._pub = self.create_publisher(Imu, '~/fused_imu', 10)
         # the Imu the relay publishes (frame, covariance[0] = -1 flags); with fast_io
         # serialized once and patched per set: the same per-epoch work as fdi_node's
         frame = cfg.body_frame_id
@@ -59,7 +66,8 @@ class RelayNode(Node):
         self._process = process
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._inputs = fast_io.InputLoop(self, threading.Lock())  # fdi_node's input thread
-        for topic, kind, channels in channel_groups(cfg, accel=False):  # the gyros: its assembler's m
+        # the gyros: its assembler's m
+        for topic, kind, channels in channel_groups(cfg, accel=False):
             msgtype = conv.INPUT_TYPES[kind]
             if cfg.fast_io:
                 self._inputs.subscribe(msgtype, topic, self._make_callback(channels, kind), qos)
@@ -77,7 +85,9 @@ class RelayNode(Node):
                 return deserialize_message(data, msgtype)
             except Exception as e:  # noqa: BLE001
                 self._bad_messages += 1
-                self.get_logger().error(f"undecodable {kind} message dropped: {e}", throttle_duration_sec=5.0)
+                self.get_logger().error(
+                    f'undecodable {kind} message dropped: {e}', throttle_duration_sec=5.0
+                )
                 return None
 
         return fast_io.raw_input_callback(kind, channels, self._process, decode, self.get_clock())
@@ -90,7 +100,7 @@ class RelayNode(Node):
         out = _RelayResult()
         for s in sets:
             out.stamp = s.stamp
-            out.fused_rate[0] = float(np.nanmean(s.rates)) if s.present.any() else float("nan")
+            out.fused_rate[0] = float(np.nanmean(s.rates)) if s.present.any() else float('nan')
             self._pub.publish(self._serialize(out))
 
 
@@ -108,7 +118,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = RelayNode()
     except ConfigError as e:
-        print(f"relay_node: bad parameter {e}", file=sys.stderr)
+        print(f'relay_node: bad parameter {e}', file=sys.stderr)
         rclpy.shutdown()
         sys.exit(1)
     if node.config.fast_io:
@@ -126,5 +136,5 @@ def main(args: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

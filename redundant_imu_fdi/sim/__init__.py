@@ -1,52 +1,43 @@
-"""Seeded simulator of redundant single-axis gyros (numpy only): eq. (8) with faults; and of
-accelerometers on the same motion (specific_force.py, issue 10)."""
-from redundant_imu_fdi.sim.faults import FAULT_KINDS, Fault, FaultError, parse_fault
+"""
+Seeded simulator of redundant single-axis gyros (numpy only).
+
+eq. (8) with faults; and of accelerometers on the same motion (specific_force.py, issue 10).
+"""
+from redundant_imu_fdi.sim.faults import Fault, FAULT_KINDS, FaultError, parse_fault
 from redundant_imu_fdi.sim.sensors import (
-    DEG,
-    DEG_PER_HOUR,
-    TABLE1_BIAS,
-    TABLE1_MISALIGNMENT,
+    DEG, DEG_PER_HOUR, no_errors, SensorErrors, TABLE1_BIAS, table1_errors, TABLE1_MISALIGNMENT,
     TABLE1_SCALE_FACTOR,
-    SensorErrors,
-    no_errors,
-    table1_errors,
 )
-from redundant_imu_fdi.sim.simulator import SimResult, fault_onset_index, simulate
-from redundant_imu_fdi.sim.specific_force import GRAVITY, AccelSimResult, simulate_accel
+from redundant_imu_fdi.sim.simulator import fault_onset_index, SimResult, simulate
+from redundant_imu_fdi.sim.specific_force import AccelSimResult, GRAVITY, simulate_accel
 from redundant_imu_fdi.sim.trajectory import (
-    TABLE2_AXIS,
-    TRAJECTORIES,
-    ConstantRate,
-    Sinusoid,
-    SmoothRandom,
-    Table2,
-    Trajectory,
+    ConstantRate, Sinusoid, SmoothRandom, Table2, TABLE2_AXIS, TRAJECTORIES, Trajectory,
 )
 
 __all__ = [
-    "GRAVITY",
-    "AccelSimResult",
-    "simulate_accel",
-    "DEG",
-    "DEG_PER_HOUR",
-    "FAULT_KINDS",
-    "TABLE1_BIAS",
-    "TABLE1_MISALIGNMENT",
-    "TABLE1_SCALE_FACTOR",
-    "TABLE2_AXIS",
-    "TRAJECTORIES",
-    "ConstantRate",
-    "Fault",
-    "FaultError",
-    "SensorErrors",
-    "SimResult",
-    "Sinusoid",
-    "SmoothRandom",
-    "Table2",
-    "Trajectory",
-    "fault_onset_index",
-    "no_errors",
-    "parse_fault",
-    "simulate",
-    "table1_errors",
+    'GRAVITY',
+    'AccelSimResult',
+    'simulate_accel',
+    'DEG',
+    'DEG_PER_HOUR',
+    'FAULT_KINDS',
+    'TABLE1_BIAS',
+    'TABLE1_MISALIGNMENT',
+    'TABLE1_SCALE_FACTOR',
+    'TABLE2_AXIS',
+    'TRAJECTORIES',
+    'ConstantRate',
+    'Fault',
+    'FaultError',
+    'SensorErrors',
+    'SimResult',
+    'Sinusoid',
+    'SmoothRandom',
+    'Table2',
+    'Trajectory',
+    'fault_onset_index',
+    'no_errors',
+    'parse_fault',
+    'simulate',
+    'table1_errors',
 ]

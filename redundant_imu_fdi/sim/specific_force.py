@@ -1,4 +1,5 @@
-"""Seeded simulator of redundant accelerometers on a turning, accelerating body (issue 10).
+"""
+Seeded simulator of redundant accelerometers on a turning, accelerating body (issue 10).
 
 Accelerometer k, axis a_k (body frame), at r_k (m, body frame) reads
 
@@ -21,16 +22,15 @@ sim/simulator.py: one seed split into streams for errors, noise and each fault.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 import numpy as np
-
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.lever_arm import specific_force
 from redundant_imu_fdi.sim.faults import Fault, FaultError
-from redundant_imu_fdi.sim.sensors import SensorErrors, no_errors, table1_errors
+from redundant_imu_fdi.sim.sensors import no_errors, SensorErrors, table1_errors
 from redundant_imu_fdi.sim.simulator import _span
 from redundant_imu_fdi.sim.trajectory import Trajectory
 
@@ -113,49 +113,57 @@ def simulate_accel(
     up: Sequence[float] = (0.0, 0.0, 1.0),
     substeps: int = 4,
 ) -> AccelSimResult:
-    """Simulate ``round(duration * sample_rate)`` samples at t0 + k / sample_rate.
+    """
+    Simulate ``round(duration * sample_rate)`` samples at t0 + k / sample_rate.
 
     ``trajectory``: the rotation (rate(t), rad/s; default at rest), shared with the gyros'
     :func:`simulate`; ``acceleration``: the origin's acceleration in body axes (anything
     with ``rate(t) -> (..., 3)`` in m/s^2, e.g. SmoothRandom; default none). ``errors``:
     None (ideal), "table1" (the gyros' Table 1 factors, bias 0: use SensorErrors for
     accelerometer-sized ones) or a SensorErrors in m/s^2. Faults compose as in
-    :func:`simulate` (scale, noise, bias/ramp/spikes, stuck, nan, dropout)."""
+    :func:`simulate` (scale, noise, bias/ramp/spikes, stuck, nan, dropout).
+    """
     from redundant_imu_fdi.sim.trajectory import ConstantRate
 
     if not isinstance(geometry, Geometry):
-        geometry = Geometry.from_axes(geometry, name="accel_axes")
+        geometry = Geometry.from_axes(geometry, name='accel_axes')
     m = geometry.m
     pos = np.asarray(positions, float)
     if pos.shape != (m, 3) or not np.all(np.isfinite(pos)):
-        raise ValueError(f"positions: expected ({m}, 3) finite values (m), got shape {pos.shape}")
-    for name, v in (("duration", duration), ("sample_rate", sample_rate), ("gravity", gravity + 1.0)):
+        raise ValueError(f'positions: expected ({m}, 3) finite values (m), got shape {pos.shape}')
+    for name, v in (
+        ('duration', duration),
+        ('sample_rate', sample_rate),
+        ('gravity', gravity + 1.0),
+    ):
         if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
     n = int(round(duration * sample_rate))
     if n < 1:
-        raise ValueError(f"duration: {duration} s at {sample_rate} Hz gives no sample")
+        raise ValueError(f'duration: {duration} s at {sample_rate} Hz gives no sample')
     sigma = np.asarray(noise_std, dtype=float)
     if sigma.ndim == 0:
         sigma = np.full(m, float(sigma))
     if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
-        raise ValueError(f"noise_std: expected one or {m} finite values >= 0, got {noise_std!r}")
+        raise ValueError(f'noise_std: expected one or {m} finite values >= 0, got {noise_std!r}')
     faults = tuple(faults)
     for j, f in enumerate(faults):
         if not isinstance(f, Fault):
-            raise FaultError(f"faults: item {j} is not a Fault: {f!r}")
+            raise FaultError(f'faults: item {j} is not a Fault: {f!r}')
         if f.sensor >= m:
-            raise FaultError(f"sensor: fault {j} names accelerometer {f.sensor}, only {m} (0..{m - 1})")
+            raise FaultError(
+                f'sensor: fault {j} names accelerometer {f.sensor}, only {m} (0..{m - 1})'
+            )
     trajectory = ConstantRate() if trajectory is None else trajectory
 
     err_rng, noise_rng, fault_root = np.random.default_rng(seed).spawn(3)
     fault_rngs = fault_root.spawn(len(faults))
     if isinstance(errors, SensorErrors):
         if errors.m != m:
-            raise ValueError(f"errors: SensorErrors for {errors.m} sensors, geometry has {m}")
+            raise ValueError(f'errors: SensorErrors for {errors.m} sensors, geometry has {m}')
     elif errors is None:
         errors = no_errors(m)
-    elif errors == "table1":
+    elif errors == 'table1':
         errors = table1_errors(geometry, err_rng, bias=0.0)
     else:
         raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
@@ -168,7 +176,7 @@ def simulate_accel(
     f0 = a0 - g_b
     f = specific_force(f0, w, wd, pos)  # (n, m, 3)
     hm = errors.measurement_matrix(geometry)  # (m, 3)
-    true = np.einsum("nkj,kj->nk", f, hm)
+    true = np.einsum('nkj,kj->nk', f, hm)
     noise = noise_rng.standard_normal((n, m)) * sigma
 
     gain = np.ones((n, m))
@@ -176,33 +184,47 @@ def simulate_accel(
     additive = np.zeros((n, m))
     for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
         i, s = fl.sensor, slice(k0, k1)
-        if fl.kind == "scale":
+        if fl.kind == 'scale':
             gain[s, i] *= 1.0 + fl.size
-        elif fl.kind == "noise":
+        elif fl.kind == 'noise':
             noise[s, i] *= fl.size
-        elif fl.kind == "bias":
+        elif fl.kind == 'bias':
             additive[s, i] += fl.size * sigma[i]
-        elif fl.kind == "ramp":
+        elif fl.kind == 'ramp':
             additive[s, i] += fl.size * sigma[i] * (t[s] - fl.onset)
-        elif fl.kind == "spikes":
+        elif fl.kind == 'spikes':
             hit = rng.random(n) < fl.probability
             sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
             additive[s, i] += (hit * sign * fl.size * sigma[i])[s]
     y = true * gain + errors.bias + additive + noise
     missing = np.zeros((n, m), dtype=bool)
-    for kind in ("stuck", "nan", "dropout"):
+    for kind in ('stuck', 'nan', 'dropout'):
         for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
             if fl.kind != kind or k0 >= k1:
                 continue
             i = fl.sensor
-            if kind == "stuck":
+            if kind == 'stuck':
                 y[k0:k1, i] = y[k0, i]
-            elif kind == "nan":
-                y[k0:k1, i] = np.where((rng.random(n) < fl.probability)[k0:k1], np.nan, y[k0:k1, i])
+            elif kind == 'nan':
+                y[k0:k1, i] = np.where(
+                    (rng.random(n) < fl.probability)[k0:k1], np.nan, y[k0:k1, i]
+                )
             else:
                 missing[k0:k1, i] = True
     y[missing] = np.nan
-    return AccelSimResult(t=t, true_rate=w, true_rate_dot=wd, specific_force=f0, gravity_body=g_b,
-                          measurements=y, missing=missing, geometry=geometry, positions=pos,
-                          noise_std=sigma, sample_rate=float(sample_rate), faults=faults, errors=errors,
-                          seed=seed)
+    return AccelSimResult(
+        t=t,
+        true_rate=w,
+        true_rate_dot=wd,
+        specific_force=f0,
+        gravity_body=g_b,
+        measurements=y,
+        missing=missing,
+        geometry=geometry,
+        positions=pos,
+        noise_std=sigma,
+        sample_rate=float(sample_rate),
+        faults=faults,
+        errors=errors,
+        seed=seed,
+    )
