@@ -72,7 +72,7 @@ class CalibrationFileError(ValueError):
 
 
 def document(state: dict, stamp: float, sample_rate: float, now: float | None = None) -> dict:
-    """The file's mapping for ``Monitor.calibration_state()`` ended at data time ``stamp``."""
+    """Build the file's mapping for ``Monitor.calibration_state()`` ended at ``stamp``."""
     now = time.time() if now is None else float(now)
     written = _dt.datetime.fromtimestamp(now, _dt.timezone.utc).isoformat(timespec='seconds')
     doc = {
@@ -133,9 +133,11 @@ def read(
     names: list[str] | None = None,
 ) -> dict:
     """
-    The file's mapping, checked in this order for the module docstring's corrupt,
-    mismatch (``digest`` and ``names`` of the sensor set, ``sample_rate``; None = not
-    checked) and stale. Raises FileNotFoundError or CalibrationFileError.
+    Return the file's mapping, checked for the module docstring's corrupt, mismatch, stale.
+
+    Checked in this order: corrupt, mismatch (``digest`` and ``names`` of the sensor set,
+    ``sample_rate``; None = not checked) and stale. Raises FileNotFoundError or
+    CalibrationFileError.
     """
     path = Path(path)
     try:
@@ -274,8 +276,9 @@ class CalibrationStore:
 
     def snapshot(self, monitor, stamp: float, now: float | None = None) -> dict | None:
         """
-        The document for the calibration that just ended (None if the Monitor has no
-        full-set calibration: a sensor was isolated during it).
+        Return the document for the calibration that just ended.
+
+        None if the Monitor has no full-set calibration: a sensor was isolated during it.
         """
         self.source = 'calibrated'
         state = monitor.calibration_state()

@@ -669,8 +669,9 @@ def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(
 
 def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_healthy_one() -> None:
     """
-    A run (gyro_2 off by +0.7 s from CLOCK_FROM, no bias), then the same sensors again
-    from 10 s earlier (every gyro at once, a looping bag). Outcome: one time jump, no
+    A run (gyro_2 off by +0.7 s from CLOCK_FROM, no bias), then the same sensors again.
+
+    Again from 10 s earlier (every gyro at once, a looping bag). Outcome: one time jump, no
     timeout, the only isolation is gyro_2 (clock), once; after the jump every set has the
     five healthy gyros.
     """
@@ -698,10 +699,11 @@ def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_hea
 
 def test_over_rate_gyro_decimated_calibration_and_isolation_go_on(clock_reference) -> None:
     """
-    gyro_5 (index 4) delivers four samples per period from the start (its stamps every
-    T / 4, the same rate value). Outcome: three of four rejected "rate", calibration ends
-    on time (the epochs stay complete), no gyro is isolated for it and the bias on gyro_3
-    is isolated at its usual stamp.
+    Gyro_5 (index 4) delivers four samples per period from the start.
+
+    Its stamps every T / 4, the same rate value. Outcome: three of four rejected "rate",
+    calibration ends on time (the epochs stay complete), no gyro is isolated for it and the
+    bias on gyro_3 is isolated at its usual stamp.
     """
     from redundant_imu_fdi.core.pipeline import FdiPipeline
 

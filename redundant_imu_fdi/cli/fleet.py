@@ -127,8 +127,9 @@ def _walk(root: Path) -> list[Path]:
 
 def find_bags(paths: Iterable[str]) -> list[Path]:
     """
-    Every bag the PATHs name, absolute, each once, in the order found (CliError if a
-    PATH names nothing).
+    Return every bag the PATHs name, absolute, each once, in the order found.
+
+    CliError if a PATH names nothing.
     """
     out: dict[Path, None] = {}
     for text in paths:

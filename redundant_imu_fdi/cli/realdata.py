@@ -117,8 +117,9 @@ def read_parameter_mapping(
     path: str | Path, node_name: str = 'redundant_imu_fdi'
 ) -> dict[str, Any]:
     """
-    name -> value from a ROS 2 parameter file (``/**`` then the node's keys), or from a
-    plain mapping of parameters.
+    Read name -> value from a ROS 2 parameter file or from a plain mapping of parameters.
+
+    A parameter file has ``/**`` then the node's keys.
     """
     import yaml
 
@@ -206,9 +207,10 @@ def is_bag(path: Path) -> bool:
 
 def recording_samples(rec, cfg, stamp0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    (channel (N,), stamp s (N,), value (N,)) of every configured channel, in stamp order
-    (ties in channel order): the samples an imported bag of ``rec`` yields, with the
-    same float stamps (sec + nsec * 1e-9 of the ns stamp).
+    Return (channel (N,), stamp s (N,), value (N,)) of every configured channel, stamp order.
+
+    Ties in channel order: the samples an imported bag of ``rec`` yields, with the same float
+    stamps (sec + nsec * 1e-9 of the ns stamp).
     """
     from redundant_imu_fdi.bag.imu_bag import stamps_ns
 

@@ -468,8 +468,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
                calibration: str | None = None, calibration_out: str | None = None,
                summary_only: bool = False) -> ReplayRun:
     """
-    :func:`replay`, returning the pipeline and the series too (fleet reads the monitor's
-    noise estimates). ``summary_only``: summary.json alone, streamed (no fdi.mcap, no plots).
+    Run :func:`replay`, returning the pipeline and the series too.
+
+    Fleet reads the monitor's noise estimates. ``summary_only``: summary.json alone, streamed
+    (no fdi.mcap, no plots).
     """
     from rosbags.rosbag2 import Reader
 

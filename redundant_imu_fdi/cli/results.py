@@ -84,7 +84,7 @@ def monitor_run(
 
 
 def nominal_false_alarms(method: str, hours: float, seed: int) -> dict:
-    """False isolations per hour of a nominal run with uncertain factors (isolating Monitor)."""
+    """Count false isolations per hour, nominal run with uncertain factors (isolating Monitor)."""
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.sim import SmoothRandom
 

@@ -58,7 +58,7 @@ ISSUE_BEFORE = (
 
 
 def before_extra() -> dict[str, Any]:
-    """The old behaviour as parameters: FdiConfig.paper()'s model with the user's values."""
+    """Return the old behaviour as parameters: FdiConfig.paper()'s model with the user's values."""
     from redundant_imu_fdi.config import FdiConfig
 
     p = FdiConfig.paper()
@@ -116,8 +116,10 @@ def sources(path: Path) -> list[tuple[str, Path, bool]]:
 
 def rest_onset(t: np.ndarray, rate: np.ndarray, after: float) -> float | None:
     """
-    Start of the first stretch at or after ``after`` where |rate| < REST_RATE for at
-    least REST_SPAN s (t sorted; a gap in t ends a stretch only through |rate|).
+    Return the start of the first stretch at or after ``after`` where |rate| < REST_RATE.
+
+    The stretch lasts at least REST_SPAN s (t sorted; a gap in t ends a stretch only through
+    |rate|).
     """
     k = t >= after
     t, still = t[k], rate[k] < REST_RATE
@@ -284,7 +286,7 @@ HEAD = (
 
 
 def section(source: Path, figdir: Path) -> str:
-    """Return the markdown of the section (figures written into figdir)."""
+    """Return the markdown of the section, figures written into figdir."""
     t0 = time.perf_counter()
     L: list[str] = []
     w = L.append

@@ -463,7 +463,7 @@ class SampleSetAssembler:
 
     @property
     def pending(self) -> int:
-        """Samples waiting for their set."""
+        """Return the samples waiting for their set."""
         return self._pending
 
     def _emit(self, out: list[SampleSet], force: bool) -> None:

@@ -367,17 +367,17 @@ class Monitor:
 
     @property
     def capability(self) -> Capability:
-        """What the active set can do (isolation, detection only, none)."""
+        """Return what the active set can do (isolation, detection only, none)."""
         return self._capability
 
     @property
     def fault_detected(self) -> bool:
-        """A fault was detected with a non-isolating set (latched until reset)."""
+        """Tell whether a fault was detected with a non-isolating set (latched until reset)."""
         return self._fault_detected
 
     @property
     def inconsistent(self) -> bool:
-        """The cascade guard holds isolations back (latched until the statistics clear)."""
+        """Tell whether the cascade guard holds isolations back (latched till statistics clear)."""
         return self._guard.latched
 
     @property
@@ -559,8 +559,9 @@ class Monitor:
     # ----------------------------------------------------- stored calibration
     def calibration_state(self) -> dict | None:
         """
-        What a stored calibration holds (core types only), None unless calibrated with
-        every sensor active.
+        Return what a stored calibration holds (core types only).
+
+        None unless calibrated with every sensor active.
         """
         if self._kf is None or not self._full or self._mode is Mode.CALIBRATING:
             return None
@@ -618,9 +619,9 @@ class Monitor:
         self, index: int, reason: str, stamp: float, onset: float | None = None
     ) -> IsolationEvent | None:
         """
-        Isolate sensor ``index`` (original order) from outside, e.g. "persisted" at
-        start or "clock" (core.pipeline); None if it is already isolated. ``onset``
-        defaults to ``stamp``.
+        Isolate sensor ``index`` (original order) from outside; None if it is already isolated.
+
+        E.g. "persisted" at start or "clock" (core.pipeline). ``onset`` defaults to ``stamp``.
         """
         index = int(index)
         if not 0 <= index < self.m:

@@ -224,7 +224,7 @@ def params_yaml(
 
 def _notes(rec: ImuRecording) -> list[str]:
     """
-    What else the recording says (no parameter reads it).
+    Return what else the recording says (no parameter reads it).
 
     Mounting source, frame, the reader's warnings, accelerometers, positions.
     """

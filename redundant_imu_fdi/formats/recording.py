@@ -57,7 +57,7 @@ class ImuStream:
 
     @property
     def topic(self) -> str:
-        """The IMU's sensor_msgs/Imu topic in an imported bag."""
+        """Return the IMU's sensor_msgs/Imu topic in an imported bag."""
         return f'/{self.name}/data'
 
     @property

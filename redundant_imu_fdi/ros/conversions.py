@@ -179,8 +179,10 @@ def calibration_msg(
     monitor, stamp: float, source: str, file: str = '', frame_id: str = ''
 ) -> FdiCalibration:
     """
-    FdiCalibration of the calibration in force in ``monitor`` (noise estimated,
-    configured and in use, the 2x warnings, the motion model, sensitivity and B).
+    Build the ``FdiCalibration`` of the calibration in force in ``monitor``.
+
+    Noise estimated, configured and in use, the 2x warnings, the motion model, sensitivity
+    and B.
     """
     from redundant_imu_fdi.core.monitor import geometry_digest
 

@@ -273,8 +273,9 @@ class FdiNode(LifecycleNode):
     # ----------------------------------------------------------------- build
     def _unknown_overrides(self) -> list[str]:
         """
-        Names given in a parameter file or by ``-p`` that the node does not declare
-        (rclpy would ignore them: allow_undeclared_parameters is off).
+        Return the names given in a parameter file or by ``-p`` that the node does not declare.
+
+        rclpy would ignore them: allow_undeclared_parameters is off.
         """
         return sorted(set(self._parameter_overrides) - set(self._parameters))
 
@@ -415,7 +416,7 @@ class FdiNode(LifecycleNode):
                     self.get_logger().error(f'flush failed: {type(e).__name__}: {e}')
 
     def _locked(self, callback):
-        """``callback`` run under the state lock (timers, on the executor's thread)."""
+        """Run ``callback`` under the state lock (timers, on the executor's thread)."""
         lock = self._lock
 
         def run(*args):
@@ -597,7 +598,7 @@ class FdiNode(LifecycleNode):
 
     def _log_failed(self, err: Exception, consequence: str) -> None:
         """
-        A record not written.
+        Count a record not written.
 
         counted, and the set goes ERROR until a reset record is written (issue 11);
         persist_isolations cannot restore what is not on disk.
@@ -611,7 +612,7 @@ class FdiNode(LifecycleNode):
         )
 
     def _event_log_state(self) -> str:
-        """"off", "ok", or why records are (or will be) lost."""
+        """Return 'off', 'ok', or why records are (or will be) lost."""
         if self._event_log is None:
             return 'off'
         if self._log_unsaved:
