@@ -200,9 +200,10 @@ def accel_diagnostics(pipeline, config, result, samples: Sequence[int],
                       silent_for: Sequence[float], rejected: Sequence[Mapping[str, int]],
                       epochs: int) -> AccelDiagnostics | None:
     """
-    The accelerometers' AccelDiagnostics (None without them) from the pipeline, the last
-    gyro EpochResult (its ``accel``) and the caller's per-channel counts, given over all
-    m + n channels (gyros first).
+    Build the accelerometers' AccelDiagnostics (None without them).
+
+    From the pipeline, the last gyro EpochResult (its ``accel``) and the caller's per-channel
+    counts, given over all m + n channels (gyros first).
     """
     acc = pipeline.accel_monitor
     if acc is None:
@@ -347,9 +348,7 @@ _KIND_WORDS = {'gyro': ('gyros', 'fused rate', 'gyro set'),
 
 def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState],
                 levels: list[int], st: SetState, kind: str = 'gyro') -> Status:
-    """
-    The set's status (module docstring) of the gyros or (``kind`` "accel") of the accelerometers.
-    """
+    """Return the set's status (module docstring) of the gyros or (kind "accel") the accels."""
     plural, fused, status_name = _KIND_WORDS[kind]
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
@@ -431,10 +430,11 @@ def _device_status(prefix: str, device: str, channels: list[int], names: Sequenc
 
 def lifecycle_status(prefix: str, state: str, error: str = '') -> Status:
     """
-    The one status while the node is not active, under the set status's name (so an
-    aggregator or dashboard that watches the set sees it): WARN unconfigured or inactive
-    (no monitoring, nothing fused), ERROR when the last configure or activate failed,
-    with the reason (the parameter named first, as ConfigError gives it).
+    Return the one status while the node is not active, under the set status's name.
+
+    So an aggregator or dashboard that watches the set sees it: WARN unconfigured or inactive
+    (no monitoring, nothing fused), ERROR when the last configure or activate failed, with the
+    reason (the parameter named first, as ConfigError gives it).
     """
     if error:
         level, message = ERROR, f'{state}: {error}'
@@ -457,18 +457,19 @@ class Outputs(Protocol):
     """Where OutputPolicy's decisions go: fdi_node's publishers, the replay's MCAP."""
 
     def fused(self, result) -> None:
-        """The epoch's ~/fused_imu."""
+        """Publish the epoch's ~/fused_imu."""
 
     def health(self, result) -> None:
-        """The epoch's ~/health (and ~/accel_health of ``result.accel``)."""
+        """Publish the epoch's ~/health, and ~/accel_health of ``result.accel``."""
 
     def event(self, event, fresh: bool) -> None:
-        """``fresh``: False for a held event (on record already, e.g. in the event log)."""
+        """Publish ``event``; ``fresh`` is False for a held one (on record already: event log)."""
 
     def calibration(self, result, source: str) -> None:
         """
-        ~/calibration ("loaded" or "calibrated") at the epoch ``result`` (and
-        ~/accel_calibration with accelerometers).
+        Publish ~/calibration, "loaded" or "calibrated", at the epoch ``result``.
+
+        With accelerometers, ~/accel_calibration too.
         """
 
     def diagnostics(self, stamp: float) -> None:
@@ -524,7 +525,7 @@ class OutputPolicy:
 
     def handle(self, results, warn_fraction: float, health_decimation: int) -> None:
         """
-        The epochs ``results`` (in order) through the policy, to ``outputs``.
+        Pass the epochs ``results`` (in order) through the policy, to ``outputs``.
 
         ``warn_fraction`` and ``health_decimation`` are passed per call: both are live parameters
         of the node.

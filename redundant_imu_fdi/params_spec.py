@@ -375,19 +375,19 @@ PARAMS: tuple[Param, ...] = (
           shown='[] (gyros only)',
           example='[imu1_ax, imu1_ay, imu1_az, imu2_ax, imu2_ay, imu2_az, ...]',
           details='Their number is n (none, or at least 4); names are unique over gyros and '
-                  'accelerometers. An accelerometer on a gyro\'s Imu topic is read from the same '
-                  'message (linear_acceleration.<field>) and is that gyro\'s device: the device '
+                  "accelerometers. An accelerometer on a gyro's Imu topic is read from the same "
+                  "message (linear_acceleration.<field>) and is that gyro's device: the device "
                   'logic (isolation scope, clock) applies to both. A parameter file cannot hold '
                   'an empty list: the names, topics, axes and positions are commented out.'),
     Param('accel_topics', 'string[]', [],
-          'input topic per accelerometer (a gyro\'s Imu topic: the same subscription)',
+          "input topic per accelerometer (a gyro's Imu topic: the same subscription)",
           group='the accelerometers', size='n', shown='/accels/<name>',
           example='[/imu_1/data, /imu_1/data, /imu_1/data, ...]',
           details='Without it, /accels/<name> for each name.'),
     Param('accel_types', 'string[]', ['imu'],
           'message type per accelerometer topic: imu (sensor_msgs/Imu, '
           'linear_acceleration.<field>) or vector3_stamped (geometry_msgs/Vector3Stamped, '
-          'vector.<field>; not a gyro\'s topic: its one vector is the rate)',
+          "vector.<field>; not a gyro's topic: its one vector is the rate)",
           group='the accelerometers', size='1|n', choices=ACCEL_TYPES),
     Param('accel_fields', 'string[]', ['x'],
           "component carrying the accelerometer's specific force", group='the accelerometers',

@@ -131,9 +131,11 @@ def test_vector3_stamped_accelerometer_topics_of_their_own():
 # ------------------------------------------------------------------ lever arm
 def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
     """
-    f_k = f_0 + w_dot x r_k + w x (w x r_k) against the second derivative of a body
-    point's world position (rotation about a fixed axis, angle theta0 + w0 t + alpha t^2/2,
-    origin at rest): exact up to the finite difference's error (~1e-6 relative).
+    Check f_k = f_0 + w_dot x r_k + w x (w x r_k) against the kinematics.
+
+    The second derivative of a body point's world position (rotation about a fixed axis,
+    angle theta0 + w0 t + alpha t^2/2, origin at rest): exact up to the finite difference's
+    error (~1e-6 relative).
     """
     axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     w0, alpha, t, h = 12.0, 150.0, 0.37, 1e-4
@@ -371,10 +373,11 @@ def test_isolation_event_kind_defaults_to_gyro():
 
 def test_no_fused_gyro_rate_holds_the_accelerometers_without_counting_them_missing():
     """
-    Every gyro saturated for 0.4 s (20 samples, under max_consecutive_invalid) in the
-    middle of monitoring: no fused rate, so the accelerometer epochs are held (not
-    processed, statistics kept); their samples count as valid (nothing missing, invalid
-    or timed out).
+    Every gyro saturated for 0.4 s in the middle of monitoring holds the accelerometers.
+
+    20 samples, under max_consecutive_invalid: no fused rate, so the accelerometer epochs are
+    held (not processed, statistics kept); their samples count as valid (nothing missing,
+    invalid or timed out).
     """
     g, a = _four()
     gm = g.measurements.copy()

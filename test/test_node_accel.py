@@ -76,7 +76,7 @@ def parameters(**extra) -> dict:
 
 
 def write_params(path, **params):
-    """A ROS parameter file; JSON is YAML whose strings are quoted (a bare y is a bool to rcl)."""
+    """Write a ROS parameter file; JSON is YAML whose strings are quoted (bare y: bool to rcl)."""
     path.write_text(json.dumps({'/**': {'ros__parameters': params}}, indent=1))
     return path
 
@@ -114,7 +114,7 @@ def make_bag(path):
 
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    """The node after the whole bag, with everything the dashboard received."""
+    """Run the node over the whole bag; return it with everything the dashboard received."""
     ensure_rclpy()
     import rclpy
 

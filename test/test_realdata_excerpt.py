@@ -1,7 +1,8 @@
 """
-Issues 9 (item 9) and 10 (item 5) on the committed real excerpt
-(bags/mimu4444_exp1_excerpt.mcap, 0-95 s of exp_1: 8 MEMS IMUs, 24 healthy gyro and 24
-healthy accelerometer channels, three turns by hand up to 3 rad/s).
+Issues 9 (item 9) and 10 (item 5) on the committed real excerpt.
+
+The excerpt is bags/mimu4444_exp1_excerpt.mcap (0-95 s of exp_1: 8 MEMS IMUs, 24 healthy
+gyro and 24 healthy accelerometer channels, three turns by hand up to 3 rad/s).
 
 Only what the import wrote is configured: channels, topics, mounting, rate and
 saturation, and for the accelerometers their axes, positions (IMU_positions.csv),

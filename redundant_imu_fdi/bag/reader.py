@@ -1,6 +1,7 @@
 """
-Read gyro (and accelerometer) samples, and the simulator's truth, from a rosbag2
-(.mcap, .db3 or a dir).
+Read gyro (and accelerometer) samples, and the simulator's truth, from a rosbag2.
+
+The bag is a .mcap, a .db3 or a dir.
 
 Only the configured topics are read, and each sample is picked out of the CDR bytes at
 its known offset instead of deserializing the message (typestore.value_offset): this is
@@ -64,14 +65,14 @@ def _open(bag_path: str | Path) -> Reader:
 
 
 def open_bag(bag_path: str | Path) -> Reader:
-    """The bag opened with rosbags' Reader (BagError if it cannot be): the caller closes it."""
+    """Open the bag with rosbags' Reader (BagError if it cannot be): the caller closes it."""
     return _open(bag_path)
 
 
 def sample_plan(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
                 fields: Sequence[str]) -> dict[str, tuple[str, list[tuple[int, int]]]]:
     """
-    What read_gyro_samples reads of the bag.
+    Plan what read_gyro_samples reads of the bag.
 
     Topic -> (message type, [(sensor, byte offset of the value in the vector)]); its checks and
     errors.

@@ -329,9 +329,7 @@ def write_sim_bag(
 
 def _accel_channels(accel: Any, t: np.ndarray, names, topics, fields,
                     msg_type) -> tuple[list[tuple[str, str, str, str]], np.ndarray]:
-    """
-    [(topic, msgtype, field, name)] per accelerometer channel and their noise (write_sim_bag).
-    """
+    """Give [(topic, msgtype, field, name)] per accelerometer channel, their noise (sim bag)."""
     if accel is None:
         return [], np.zeros(0)
     at = np.asarray(accel.t, dtype=float)

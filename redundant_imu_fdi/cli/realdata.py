@@ -400,6 +400,7 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}  # all channels
     sat_all = pipeline.rejected_by_reason.get('saturated', np.zeros(m + n_acc))
     sat_by_channel = sat_all[:m]
+
     def split(evs) -> tuple[list, list]:
         iso, other = [], []
         for ev in evs:

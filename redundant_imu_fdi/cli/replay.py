@@ -877,7 +877,7 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         'last_stamp': _finite(fl[1]) if fl else None,
         'rejected_samples': int(sum(by_reason.values())),
         'rejected_by_reason': by_reason,
-        'rejected_by_sensor': {n: d for n, d in zip(all_names, per_sensor)},
+        'rejected_by_sensor': dict(zip(all_names, per_sensor)),
         'incomplete_sets': int(pipeline.incomplete_sets),  # an active gyro's sample absent
         'missing_sets': int(pipeline.missing_sets),  # no sample at all (gaps in the set stamps)
         'isolations': isolations,

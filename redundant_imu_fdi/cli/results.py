@@ -434,7 +434,8 @@ def _accel_mc(w, accel) -> None:
     for name, _ in accel:
         for kind in ('isolation', 'delay'):
             w(
-                f'![montecarlo_accel_{name}_{kind}.png](figures/montecarlo_accel_{name}_{kind}.png)\n'
+                f'![montecarlo_accel_{name}_{kind}.png]'
+                f'(figures/montecarlo_accel_{name}_{kind}.png)\n'
             )
     w('Tables: `figures/montecarlo_accel_<geometry>.csv` / `.json`.\n')
 
@@ -500,7 +501,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              workers=sizes['workers'], progress=bar.update)
     finally:
         bar.close()
-    paths = mc.write_outputs(study, figdir)
+    mc.write_outputs(study, figdir)
     accel = accel_studies(sizes, args.seed, args.quick, sizes['workers'])
     for name, st in accel:
         mc.write_outputs(st, figdir, stem=f'montecarlo_accel_{name}')

@@ -53,8 +53,8 @@ max(wait, 3 T)):
    stamp with ``invalid`` set and the rate NaN, so the Monitor can count consecutive
    invalid samples; the value itself never goes anywhere.
 6. Over-rate: every RATE_WINDOW (16) sample intervals a sensor's stamp span is
-   compared with 16 T. Above RATE_OVER (1.5) x sample_rate the sensor is over-rate until it is below
-   RATE_BACK (1.2) x again. An over-rate sensor never sets a set's reference, and of its
+   compared with 16 T. Above RATE_OVER (1.5) x sample_rate the sensor is over-rate until it is
+   below RATE_BACK (1.2) x again. An over-rate sensor never sets a set's reference, and of its
    samples each set takes the one closest to the reference (within tol); the others
    are rejected, "rate". Without that, a gyro at 4 x the rate made three sets of one
    sample per epoch: incomplete epochs, so calibration and detection stood still.
@@ -161,7 +161,7 @@ class SampleSetAssembler:
                 f'time_jump_threshold: must be finite and > 0, got {time_jump_threshold}'
             )
         limits = [float(v) for v in (saturation_limit if isinstance(saturation_limit, Sequence)
-                                      else [saturation_limit] * m)]
+                                     else [saturation_limit] * m)]
         if len(limits) != m or not all(math.isfinite(v) and v >= 0 for v in limits):
             raise ValueError(
                 f'saturation_limit: must be one or {m} values, finite and >= 0, got '

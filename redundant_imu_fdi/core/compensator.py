@@ -30,7 +30,6 @@ from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
 
 
-
 class Compensator:
     """KF state and the modified parity of the active set."""
 

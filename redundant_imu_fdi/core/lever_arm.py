@@ -65,9 +65,10 @@ class LeverArm:
     def step(self, stamp: float, w: np.ndarray, cov_noise: np.ndarray,
              cov_model: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
         """
-        (c (n,), var c (n,)) for the epoch at ``stamp`` with fused rate ``w`` (rad/s) of
-        noise covariance ``cov_noise`` and model-error covariance ``cov_model`` (3 x 3);
-        None when w_dot cannot be formed (first epoch, after a gap or a step back).
+        Return (c (n,), var c (n,)) for the epoch at ``stamp`` with fused rate ``w`` (rad/s).
+
+        ``w`` has noise covariance ``cov_noise`` and model-error covariance ``cov_model``
+        (3 x 3); None when w_dot cannot be formed (first epoch, after a gap or a step back).
         """
         prev, self._prev = self._prev, (stamp, w)
         if prev is None:

@@ -328,7 +328,7 @@ class FdiPipeline:
     @property
     def names(self) -> tuple[str, ...]:
         """
-        The gyros' names.
+        Return the gyros' names.
 
         With :attr:`geometry0`, what calibration_file checks the stored calibration against (the
         accelerometers' part carries its own digest).
@@ -341,7 +341,7 @@ class FdiPipeline:
 
     def calibration_state(self) -> dict | None:
         """
-        Monitor.calibration_state() of the gyros.
+        Return the gyros' state as Monitor.calibration_state gives it.
 
         With accelerometers, theirs (with their positions) under ``accel``, and None until both
         have calibrated.

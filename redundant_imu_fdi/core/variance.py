@@ -112,7 +112,7 @@ class MotionVariance:
         self._prev_rate = None
 
     def forget_rate(self) -> None:
-        """The next epoch is not the one after the last (an epoch was skipped): no rate change."""
+        """Forget the last rate: the next epoch does not follow it (one was skipped), no change."""
         self._prev_rate = None
 
     def reset_envelope(self) -> None:

@@ -236,6 +236,6 @@ class BatchAssembler:
         return segments
 
     def flush(self) -> list[SampleSet]:
-        """Return the core's flush (every pending set out, held samples dropped)."""
+        """Return the core's flush: every pending set out, held samples dropped."""
         self._to_core()
         return self.core.flush()

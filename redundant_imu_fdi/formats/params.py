@@ -237,7 +237,7 @@ def _notes(rec: ImuRecording) -> list[str]:
     if a:
         q, lim = a[0].accel_quantization, a[0].accel_saturation_limit
         out.append(
-            f'    # Accelerometers: linear_acceleration of the same topics (m/s^2, IMU axes)'
+            '    # Accelerometers: linear_acceleration of the same topics (m/s^2, IMU axes)'
             + (f', {q:.6g} m/s^2 per LSB' if q > 0 else '')
             + (f', saturated at {lim:.6g} m/s^2' if lim > 0 else '')
             + '.'

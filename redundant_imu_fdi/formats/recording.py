@@ -94,7 +94,7 @@ class ImuRecording:
     """A recording of one or more IMUs on one board."""
 
     source: str  # the file it was read from
-    format: str  # the format's name (formats.FORMATS)
+    format: str  # noqa: A003 - the format's name (formats.FORMATS)
     imus: tuple[ImuStream, ...]
     info: dict[str, Any] = field(default_factory=dict)  # what the reader found (counts)
     attribution: str = ''  # licence / origin of the data, one paragraph

@@ -121,8 +121,9 @@ def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
 
 def accel_fields(result) -> tuple[tuple[float, float, float], np.ndarray]:
     """
-    (linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``
-    (fused_imu_msg's rule): the accelerometers' fused specific force, or (0, 0, 0) /
+    Return (linear_acceleration, its covariance (9,)) of ~/fused_imu for ``result``.
+
+    The fused_imu_msg rule: the accelerometers' fused specific force, or (0, 0, 0) /
     (NaN, NaN, NaN) with covariance[0] = -1 (no accelerometers / none fused).
     """
     acc = getattr(result, 'accel', None)

@@ -13,9 +13,9 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..output_policy import (  # noqa: F401 - re-exported: the diagnostics' vocabulary
-    AccelDiagnostics, ERROR, OK, PREFIX, STALE, WARN, SensorState, SetState, Status,
-    accel_diagnostics, diagnostic_statuses, event_channel, hardware_ids, sensor_states,
-    set_state)
+    accel_diagnostics, AccelDiagnostics, diagnostic_statuses, ERROR, event_channel,
+    hardware_ids, OK, PREFIX, sensor_states, SensorState, set_state, SetState, STALE,
+    Status, WARN)
 
 
 def to_array(now_stamp: Time, statuses: Sequence[Status]) -> DiagnosticArray:

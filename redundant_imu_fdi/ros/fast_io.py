@@ -93,9 +93,10 @@ _RAW_ACCEL_AFTER_RATE = 96
 def raw_stamped_vector(kind: str,
                        accel: bool = False) -> Callable[[bytes], tuple[float, tuple] | None]:
     """
-    ``fn(cdr) -> (stamp_s, (x, y, z))`` of an Imu's angular_velocity or a
-    Vector3Stamped's vector, read at its offset; None if the bytes are not that layout.
-    ``accel`` (Imu only, issue 10): (x, y, z, ax, ay, az), the angular velocity then the
+    Return ``fn(cdr) -> (stamp_s, (x, y, z))``, read at its offset.
+
+    Of an Imu's angular_velocity or a Vector3Stamped's vector; None if the bytes are not that
+    layout. ``accel`` (Imu only, issue 10): (x, y, z, ax, ay, az), the angular velocity then the
     linear acceleration.
     """
     skip, size = _RAW_LAYOUT[kind]
@@ -196,8 +197,9 @@ class InputGroup(ReentrantCallbackGroup):
 
 class InputLoop:
     """
-    Waits on the input subscriptions and takes every queued message, one per
-    subscription per round (round robin keeps the topics' samples in stamp order, as the
+    Waits on the input subscriptions and takes every queued message.
+
+    One per subscription per round (round robin keeps the topics' samples in stamp order, as the
     executor's pass over ready subscriptions does), calling each one's callback under
     ``lock``. Subscriptions are added while stopped; stop() before destroying them.
     """
@@ -376,8 +378,9 @@ class FusedImuSerializer:
 
 class HealthSerializer:
     """
-    ``serialize_message(health_msg(result, names, method, frame_id))``, by patching a
-    template per mode (the mode string is the one layout field that changes).
+    Gives ``serialize_message(health_msg(result, names, method, frame_id))`` fast.
+
+    By patching a template per mode (the mode string is the one layout field that changes).
     """
 
     def __init__(self, names: Sequence[str], method: str, frame_id: str = '') -> None:

@@ -262,7 +262,7 @@ class FdiNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _failed(self, transition: str, err: ConfigError) -> TransitionCallbackReturn:
-        """A transition that failed: logged, nothing of it left, the reason on /diagnostics."""
+        """Fail a transition: logged, nothing of it left, the reason on /diagnostics."""
         self.config_error = err
         self._failure = f'{transition} failed: {err}'
         self.get_logger().error(self._failure)
@@ -656,7 +656,7 @@ class FdiNode(LifecycleNode):
                 else math.inf for i, n in enumerate(self._rx)]
 
     def _set_fields(self) -> dict[str, Any]:
-        """The node's own SetState fields: messages and exceptions counted, the event log."""
+        """Return the node's own SetState fields: messages and exceptions counted, event log."""
         log = self._event_log_state()
         persist = ('on' if log == 'ok' else 'broken') if self.config.persist_isolations else 'off'
         return {'bad_messages': self._bad_messages,

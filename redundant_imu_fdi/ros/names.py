@@ -25,16 +25,17 @@ def _reason(err: Exception) -> str:
 
 def check_topics(cfg, node_name: str = NODE_NAME, namespace: str = '/') -> None:
     """
-    Raise ConfigError("sensor_topics", ...) (or "accel_topics") for the first topic
-    rcl would refuse (after expansion of relative and ``~`` names in ``namespace`` /
-    ``node_name``).
+    Raise ConfigError("sensor_topics", ...) (or "accel_topics") for a topic rcl refuses.
+
+    The first one, after expansion of relative and ``~`` names in ``namespace`` /
+    ``node_name``.
     """
     for param, names, topics in (('sensor_topics', cfg.sensor_names, cfg.sensor_topics),
                                  ('accel_topics', cfg.accel_names, cfg.accel_topics)):
         for name, topic in zip(names, topics):
             try:
                 validate_full_topic_name(expand_topic_name(topic, node_name, namespace))
-            except Exception as e:  # noqa: BLE001 - ValueError or rclpy's InvalidTopicNameException
+            except Exception as e:  # noqa: BLE001 - ValueError or InvalidTopicNameException
                 raise ConfigError(
                     param, f'{topic!r} ({name}) is not a valid topic name: {_reason(e)}'
                 ) from None
