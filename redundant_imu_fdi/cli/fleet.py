@@ -70,7 +70,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         'fleet',
         help='every bag of a fleet through the replay pipeline; fleet.json + fleet.md',
-        description=__doc__.splitlines()[0],
+        description=__doc__.strip().splitlines()[0],
         epilog=__doc__.split('\n\n', 1)[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

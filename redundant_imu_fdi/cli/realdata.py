@@ -69,7 +69,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         'realdata',
         help='evaluate the FDI on real recordings (data.bin or imported bags)',
-        description=__doc__.splitlines()[0],
+        description=__doc__.strip().splitlines()[0],
         epilog=__doc__.split('\n\n', 1)[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -93,7 +93,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         'replay',
         help='run a bag through the FDI pipeline; summary, MCAP and plots',
-        description=__doc__.splitlines()[0],
+        description=__doc__.strip().splitlines()[0],
     )
     p.add_argument('bag', metavar='BAG', help='rosbag2: .mcap, .db3 or a bag directory')
     p.add_argument(

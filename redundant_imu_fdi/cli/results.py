@@ -448,7 +448,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .common import progress_bar
 
     ap = argparse.ArgumentParser(
-        prog='redundant_imu_fdi.cli.results', description=__doc__.splitlines()[0]
+        prog='redundant_imu_fdi.cli.results', description=__doc__.strip().splitlines()[0]
     )
     ap.add_argument('--out', default='docs', help='directory of results.md (figures/ under it)')
     ap.add_argument('--quick', action='store_true', help="tiny sizes (the test suite's run)")
