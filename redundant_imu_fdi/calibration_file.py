@@ -236,9 +236,9 @@ class CalibrationStore:
         self, monitor, now: float | None = None, path: str | os.PathLike | None = None
     ) -> LoadResult:
         """
-        Read the file (or ``path``.
+        Read the file into :meth:`Monitor.load_calibration`; never raises.
 
-        replay's --calibration) into :meth:`Monitor.load_calibration`; never raises.
+        ``path`` (replay's --calibration) reads that file instead.
         """
         path = self.path if path is None else Path(os.path.expanduser(str(path)))
         if path is None:

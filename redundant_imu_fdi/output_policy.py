@@ -147,9 +147,9 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
                   isolation_reason: Sequence[str], silent_for: Sequence[float],
                   rejected: Sequence[Mapping[str, int]]) -> list[SensorState]:
     """
-    One SensorState per sensor from the Monitor and its last EpochResult (None.
+    One SensorState per sensor from the Monitor and its last EpochResult (None: none yet).
 
-    None yet); the rest is what the caller counts (messages, stamps, silence, rejects). The
+    The rest is what the caller counts (messages, stamps, silence, rejects). The
     accelerometers' Monitor (``config.kind`` "accel") gives them in m/s^2.
     """
     unit = 'm/s^2' if getattr(monitor.config, 'kind', 'gyro') == 'accel' else 'rad/s'
@@ -275,10 +275,10 @@ def diagnostic_statuses(names: Sequence[str], hardware: Sequence[str],
                         stale_timeout: float, prefix: str = PREFIX,
                         accel: AccelDiagnostics | None = None) -> list[Status]:
     """
-    Per gyro (then per accelerometer), per device, then the set (and the accelerometers' set.
+    Per gyro (then per accelerometer), per device, then the set (and the accelerometers' set).
 
-    Module docstring). ``hardware``: the device name of each channel (hardware_ids(); channels with
-    the same one are one device).
+    See the module docstring. ``hardware``: the device name of each channel (hardware_ids();
+    channels with the same one are one device).
     """
     wf, stale = float(warn_fraction), float(stale_timeout)
     out: list[Status] = []
@@ -509,10 +509,9 @@ class OutputPolicy:
 
     def restart(self, readmit: bool) -> None:
         """
-        After ~/reset (``readmit``.
+        Start over after ~/reset (``readmit``: isolations cleared) or ~/calibrate.
 
-        Isolations cleared) or ~/calibrate: the next epoch is a first one again (mode and WARN
-        flags published afresh).
+        The next epoch is a first one again (mode and WARN flags published afresh).
         """
         if readmit:
             self.isolation_reason = [''] * len(self.isolation_reason)

@@ -153,10 +153,10 @@ def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
 
 def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
     """
-    m_k = a_k .
+    Lever-arm compensation is exact on a synthetic rigid body.
 
-    f_k with f_k from f_0, w, w_dot, r_k; w linear in time (constant w_dot: the backward difference
-    is exact): m_k - c_k = a_k . f_0 to rounding (1e-9 m/s^2).
+    m_k = a_k . f_k with f_k from f_0, w, w_dot, r_k; w linear in time (constant w_dot: the
+    backward difference is exact): m_k - c_k = a_k . f_0 to rounding (1e-9 m/s^2).
     """
     rng = np.random.default_rng(4)
     axes = np.vstack(FOUR)

@@ -455,7 +455,7 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
 
 def test_lost_samples_and_sets_are_counted_never_silent() -> None:
     """
-    Issue 11.
+    Lost samples and sets are counted, never silent (issue 11).
 
     gyro_4 loses sets 150-159 (10 samples), then every gyro loses sets 250-254 (a stall that
     overflowed every input queue). Outcome: 10 incomplete sets and 5 missing sets counted, every

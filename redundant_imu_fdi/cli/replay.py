@@ -270,9 +270,9 @@ class _Series:
 
 def prepare_out(out: Path) -> None:
     """
-    OUT made (parents too) and proved writable before the bag is read.
+    Make OUT (parents too) and prove it writable before the bag is read.
 
-    one-line error for a file, a place under a file, or a directory that cannot take files.
+    A one-line error for a file, a place under a file, or a directory that cannot take files.
     """
     import tempfile
 

@@ -377,9 +377,9 @@ class SampleSetAssembler:
 
     def rearm(self) -> None:
         """
-        Clock offences start over (the Monitor's reset.
+        Start the clock offences over (the Monitor's reset).
 
-        A sensor still off is found again after clock_isolation_time).
+        A sensor still off is found again after clock_isolation_time.
         """
         for g in range(self._voters):
             if self._off_start[g] == self._off_start[g]:

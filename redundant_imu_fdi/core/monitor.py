@@ -407,9 +407,9 @@ class Monitor:
     @property
     def sensitivity(self) -> float:
         """
-        Smallest scale of the last epoch's test (1 = nothing lowers it.
+        Smallest scale of the last epoch's test (1 = nothing lowers it).
 
-        Calibration at rest or violent motion give << 1).
+        Calibration at rest or violent motion give << 1.
         """
         scale = self._comp.scale_last
         if scale is None or self._mode not in (Mode.MONITORING, Mode.DETECTION_ONLY):

@@ -163,10 +163,10 @@ def _line(
     name: str, v: Any, indent: str, group: int = 0, labels: list[str] | None = None
 ) -> list[str]:
     """
-    ``name.
+    Return the ``name: value`` line(s) of one parameter.
 
-    value``; a list of more than ``group`` items is wrapped ``group`` per line (one IMU), each
-    wrapped line commented with its ``labels`` entry.
+    A list of more than ``group`` items is wrapped ``group`` per line (one IMU), each wrapped
+    line commented with its ``labels`` entry.
     """
     if not isinstance(v, (list, tuple)) or group <= 0 or len(v) <= group:
         return [f'{indent}{name}: {_value(v)}']

@@ -231,9 +231,9 @@ class InputLoop:
 
     def start(self) -> None:
         """
-        Start the thread (the process-wide settings are the executable's.
+        Start the thread.
 
-        :func:`tune_interpreter`).
+        The process-wide settings are the executable's: :func:`tune_interpreter`.
         """
         if self._thread is not None or not self._subs:
             return

@@ -200,11 +200,11 @@ class FdiNode(LifecycleNode):
     # ------------------------------------------------------------- lifecycle
     def autostart(self) -> bool:
         """
-        With ``autostart`` (``ros2 run``).
+        Configure, then activate, with ``autostart`` (``ros2 run``).
 
-        configure, then activate, by the node's own transitions, the ones a lifecycle manager would
-        request. False if either failed (the reason is logged and on /diagnostics); True without
-        autostart (the node waits, unconfigured, for a manager).
+        Both by the node's own transitions, the ones a lifecycle manager would request. False if
+        either failed (the reason is logged and on /diagnostics); True without autostart (the
+        node waits, unconfigured, for a manager).
         """
         if not self.get_parameter('autostart').value:
             return True
@@ -600,7 +600,7 @@ class FdiNode(LifecycleNode):
         """
         Count a record not written.
 
-        counted, and the set goes ERROR until a reset record is written (issue 11);
+        The set goes ERROR until a reset record is written (issue 11);
         persist_isolations cannot restore what is not on disk.
         """
         self._log_failures += 1
