@@ -114,6 +114,7 @@ class FdiConfig:
             # None: an empty array as some ROS paths give it
             given[name] = p.accept([] if v is None and p.is_array else v)
         counts = _counts(given)
+        _check_accel_names(given, counts)
         out: dict[str, Any] = {}
         for p in PARAMS:
             count = counts.get(p.per)
@@ -525,11 +526,31 @@ def _counts(given: Mapping[str, Any]) -> dict[str, int]:
         rows = [p.name for p in PARAMS if p.per == symbol and p.width == 3 and p.name in given]
         if counter in given:
             counts[symbol] = len(given[counter])
-        elif rows:
+        elif rows and counter in _DERIVED:  # names that follow the count (gyro_1..m)
             counts[symbol] = len(given[rows[0]]) // 3
         else:
             counts[symbol] = len(SPEC[counter].default)
     return counts
+
+
+def _check_accel_names(given: Mapping[str, Any], counts: dict[str, int]) -> None:
+    """
+    Refuse accelerometer names before the sizes that follow from them.
+
+    A set of 1-3 accelerometers, or a name a gyro has, is the fault of ``accel_names``,
+    not of the arrays sized by it (issue 10 item 6: the bad parameter is named).
+    """
+    names = tuple(given.get('accel_names') or ())
+    if 0 < len(names) < 4:
+        raise ConfigError('accel_names', f'{len(names)} accelerometers given, at least 4 are '
+                                         'needed for FDI (or none)')
+    gyros = (tuple(given['sensor_names']) if 'sensor_names' in given
+             else _DERIVED['sensor_names']({}, counts))
+    both = gyros + names
+    dup = sorted({v for v in names if both.count(v) > 1})
+    if dup:
+        raise ConfigError('accel_names',
+                          f'duplicate entries (across gyros and accelerometers) {dup}')
 
 
 def unknown_parameters_error(unknown) -> ConfigError:

@@ -504,12 +504,16 @@ def test_accelerometer_monte_carlo_curves():
 
 
 def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
-    """imu2's topic (its gyros and accelerometers: one clock, one voter) stamped 0.7 s
+    """
+    Isolate a topic's gyros and accelerometers together on a bad clock.
+
+    imu2's topic (its gyros and accelerometers: one clock, one voter) is stamped 0.7 s
     ahead from 40 s: both Monitors isolate imu2 with reason clock at the same stamp, the
-    rest goes on (the fused rate from the other three IMUs)."""
+    rest goes on (the fused rate from the other three IMUs).
+    """
     g, a = _four()
     # B given (about the designed value): no threshold design per reconfigured geometry
-    cfg = FdiConfig.from_mapping({**_base(), "threshold": 25.0})
+    cfg = FdiConfig.from_mapping({**_base(), 'threshold': 25.0})
     pipe = FdiPipeline(cfg)
     m, n = cfg.m, cfg.n_accel
     late = set(range(3, 6))
@@ -522,7 +526,9 @@ def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
             out += pipe.push(i, st + (0.7 if bad else 0.0), float(v))
     gyr = [e for r in out for e in r.events]
     acc = [e for r in out for e in r.accel.events]
-    assert sorted(e.sensor_name for e in gyr) == ["imu2_gx", "imu2_gy", "imu2_gz"]
-    assert sorted(e.sensor_name for e in acc) == ["imu2_ax", "imu2_ay", "imu2_az"]
-    assert {str(e.reason) for e in gyr + acc} == {"clock"} and len({e.stamp for e in gyr + acc}) == 1
-    assert out[-1].accel.processed and pipe.accel_monitor.mode.value == "monitoring"
+    assert sorted(e.sensor_name for e in gyr) == ['imu2_gx', 'imu2_gy', 'imu2_gz']
+    assert sorted(e.sensor_name for e in acc) == ['imu2_ax', 'imu2_ay', 'imu2_az']
+    assert {str(e.reason) for e in gyr + acc} == {'clock'} and len(
+        {e.stamp for e in gyr + acc}
+    ) == 1
+    assert out[-1].accel.processed and pipe.accel_monitor.mode.value == 'monitoring'
