@@ -70,6 +70,12 @@ def fault_onset_index(result: SimResult, fault: Fault) -> int:
     return _span(fault, float(result.t[0]), result.sample_rate, result.n)[0]
 
 
+def fault_span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
+    """Sample indices [k0, k1) of n samples at t0 + k / rate where ``fault`` is active
+    (sim/specific_force.py uses the gyros' rule)."""
+    return _span(fault, t0, rate, n)
+
+
 def _span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
     def index(stamp: float) -> int:
         return int(min(max(math.ceil((stamp - t0) * rate - _INDEX_TOL), 0), n))

@@ -31,7 +31,7 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.lever_arm import specific_force
 from redundant_imu_fdi.sim.faults import Fault, FaultError
 from redundant_imu_fdi.sim.sensors import SensorErrors, no_errors, table1_errors
-from redundant_imu_fdi.sim.simulator import _span
+from redundant_imu_fdi.sim.simulator import fault_span
 from redundant_imu_fdi.sim.trajectory import Trajectory
 
 GRAVITY = 9.80665  # m/s^2
@@ -172,7 +172,7 @@ def simulate_accel(
     noise = noise_rng.standard_normal((n, m)) * sigma
 
     gain = np.ones((n, m))
-    spans = [_span(fl, t0, sample_rate, n) for fl in faults]
+    spans = [fault_span(fl, t0, sample_rate, n) for fl in faults]
     additive = np.zeros((n, m))
     for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
         i, s = fl.sensor, slice(k0, k1)
