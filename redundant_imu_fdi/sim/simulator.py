@@ -75,8 +75,9 @@ def fault_onset_index(result: SimResult, fault: Fault) -> int:
 
 def fault_span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
     """
-    Sample indices [k0, k1) of n samples at t0 + k / rate where ``fault`` is active
-    (sim/specific_force.py uses the gyros' rule).
+    Return the sample indices [k0, k1) where ``fault`` is active.
+
+    Of n samples at t0 + k / rate (sim/specific_force.py uses the gyros' rule).
     """
     return _span(fault, t0, rate, n)
 
