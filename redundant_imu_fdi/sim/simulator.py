@@ -73,13 +73,50 @@ def fault_onset_index(result: SimResult, fault: Fault) -> int:
     return _span(fault, float(result.t[0]), result.sample_rate, result.n)[0]
 
 
-def fault_span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
+def faulty_output(true: np.ndarray, bias: np.ndarray, noise: np.ndarray, sigma: np.ndarray,
+                  t: np.ndarray, faults: tuple[Fault, ...], fault_rngs: list, t0: float,
+                  rate: float) -> tuple[np.ndarray, np.ndarray]:
     """
-    Return the sample indices [k0, k1) where ``fault`` is active.
+    Return the outputs (n, m) with the faults applied, and the missing mask.
 
-    Of n samples at t0 + k / rate (sim/specific_force.py uses the gyros' rule).
+    The composition of eq. (8) for gyros and accelerometers alike: scale and noise change
+    their terms, bias/ramp/spikes add (in units of ``sigma``), then stuck freezes the
+    result, then nan, then dropout override it. ``noise`` is changed in place.
     """
-    return _span(fault, t0, rate, n)
+    n, m = true.shape
+    gain = np.ones((n, m))
+    spans = [_span(f, t0, rate, n) for f in faults]
+    additive = np.zeros((n, m))
+    for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
+        i, s = f.sensor, slice(k0, k1)
+        if f.kind == 'scale':
+            gain[s, i] *= 1.0 + f.size
+        elif f.kind == 'noise':
+            noise[s, i] *= f.size
+        elif f.kind == 'bias':
+            additive[s, i] += f.size * sigma[i]
+        elif f.kind == 'ramp':
+            additive[s, i] += f.size * sigma[i] * (t[s] - f.onset)
+        elif f.kind == 'spikes':
+            # drawn over the whole run so the pattern does not depend on the span
+            hit = rng.random(n) < f.probability
+            sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+            additive[s, i] += (hit * sign * f.size * sigma[i])[s]
+    y = true * gain + bias + additive + noise
+    missing = np.zeros((n, m), dtype=bool)
+    for kind in ('stuck', 'nan', 'dropout'):
+        for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
+            if f.kind != kind or k0 >= k1:
+                continue
+            i = f.sensor
+            if kind == 'stuck':
+                y[k0:k1, i] = y[k0, i]
+            elif kind == 'nan':
+                y[k0:k1, i] = np.where((rng.random(n) < f.probability)[k0:k1], np.nan, y[k0:k1, i])
+            else:
+                missing[k0:k1, i] = True
+    y[missing] = np.nan
+    return y, missing
 
 
 def _span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
@@ -154,39 +191,8 @@ def simulate(
         raise ValueError(f'trajectory: rate(t) returned shape {w.shape}, expected ({n}, 3)')
     noise = noise_rng.standard_normal((n, m)) * sigma
 
-    gain = np.ones((n, m))
-    spans = [_span(f, t0, sample_rate, n) for f in faults]
-    additive = np.zeros((n, m))
-    for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
-        i, s = f.sensor, slice(k0, k1)
-        if f.kind == 'scale':
-            gain[s, i] *= 1.0 + f.size
-        elif f.kind == 'noise':
-            noise[s, i] *= f.size
-        elif f.kind == 'bias':
-            additive[s, i] += f.size * sigma[i]
-        elif f.kind == 'ramp':
-            additive[s, i] += f.size * sigma[i] * (t[s] - f.onset)
-        elif f.kind == 'spikes':
-            # drawn over the whole run so the pattern does not depend on the span
-            hit = rng.random(n) < f.probability
-            sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
-            additive[s, i] += (hit * sign * f.size * sigma[i])[s]
-    y = (w @ errors.measurement_matrix(geometry).T) * gain + errors.bias + additive + noise
-
-    missing = np.zeros((n, m), dtype=bool)
-    for kind in ('stuck', 'nan', 'dropout'):
-        for f, (k0, k1), rng in zip(faults, spans, fault_rngs):
-            if f.kind != kind or k0 >= k1:
-                continue
-            i = f.sensor
-            if kind == 'stuck':
-                y[k0:k1, i] = y[k0, i]
-            elif kind == 'nan':
-                y[k0:k1, i] = np.where((rng.random(n) < f.probability)[k0:k1], np.nan, y[k0:k1, i])
-            else:
-                missing[k0:k1, i] = True
-    y[missing] = np.nan
+    y, missing = faulty_output(w @ errors.measurement_matrix(geometry).T, errors.bias, noise,
+                               sigma, t, faults, fault_rngs, t0, sample_rate)
     return SimResult(
         t=t,
         true_rate=w,

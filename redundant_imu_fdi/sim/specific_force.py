@@ -31,7 +31,7 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.lever_arm import specific_force
 from redundant_imu_fdi.sim.faults import Fault, FaultError
 from redundant_imu_fdi.sim.sensors import no_errors, SensorErrors, table1_errors
-from redundant_imu_fdi.sim.simulator import fault_span
+from redundant_imu_fdi.sim.simulator import faulty_output
 from redundant_imu_fdi.sim.trajectory import Trajectory
 
 GRAVITY = 9.80665  # m/s^2
@@ -179,39 +179,8 @@ def simulate_accel(
     true = np.einsum('nkj,kj->nk', f, hm)
     noise = noise_rng.standard_normal((n, m)) * sigma
 
-    gain = np.ones((n, m))
-    spans = [fault_span(fl, t0, sample_rate, n) for fl in faults]
-    additive = np.zeros((n, m))
-    for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
-        i, s = fl.sensor, slice(k0, k1)
-        if fl.kind == 'scale':
-            gain[s, i] *= 1.0 + fl.size
-        elif fl.kind == 'noise':
-            noise[s, i] *= fl.size
-        elif fl.kind == 'bias':
-            additive[s, i] += fl.size * sigma[i]
-        elif fl.kind == 'ramp':
-            additive[s, i] += fl.size * sigma[i] * (t[s] - fl.onset)
-        elif fl.kind == 'spikes':
-            hit = rng.random(n) < fl.probability
-            sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
-            additive[s, i] += (hit * sign * fl.size * sigma[i])[s]
-    y = true * gain + errors.bias + additive + noise
-    missing = np.zeros((n, m), dtype=bool)
-    for kind in ('stuck', 'nan', 'dropout'):
-        for fl, (k0, k1), rng in zip(faults, spans, fault_rngs):
-            if fl.kind != kind or k0 >= k1:
-                continue
-            i = fl.sensor
-            if kind == 'stuck':
-                y[k0:k1, i] = y[k0, i]
-            elif kind == 'nan':
-                y[k0:k1, i] = np.where(
-                    (rng.random(n) < fl.probability)[k0:k1], np.nan, y[k0:k1, i]
-                )
-            else:
-                missing[k0:k1, i] = True
-    y[missing] = np.nan
+    y, missing = faulty_output(true, errors.bias, noise, sigma, t, faults, fault_rngs, t0,
+                               sample_rate)
     return AccelSimResult(
         t=t,
         true_rate=w,
