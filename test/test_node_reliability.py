@@ -109,10 +109,12 @@ class Harness:
             time.sleep(0.02)
         return True
 
-    def wait_node(self, proc, timeout: float = 30.0) -> None:
+    def wait_node(self, proc, timeout: float = 90.0) -> None:
         # matched both ways, gyro topics and ~/health: a health writer not yet matched on
         # a loaded machine drops what it publishes (volatile), and a test counting health
-        # messages then fails for the test's sake, not the node's
+        # messages then fails for the test's sake, not the node's. The wait ends as soon
+        # as both match; 90 s only bounds a start-up that a loaded 2-core machine slowed
+        # (imports, threshold design on a cold cache, discovery): 30 s once ran out.
         ok = self.wait(lambda: proc.poll() is not None or (
             all(p.get_subscription_count() for p in self.pubs)
             and self.node.count_publishers(f'{self.fdi}/health') > 0), timeout)
