@@ -6,6 +6,11 @@ callback. Live parameters apply at once; structural ones are refused while activ
 inactive, applied at the next configure: ``node.config`` always describes the running
 pipeline. The node runs in this process on a context of its own (DDS on loopback, no
 traffic needed): the transitions are called directly, as the console script does.
+
+Named to run after test_node_reliability: run before it in one pytest process, the
+in-process nodes here left that test's subprocess node unmatched (configured, never seen
+subscribing) in two clean-clone runs; alone, and after this file, both pass. Not
+understood yet; the order keeps the suite honest meanwhile (see the closing note).
 """
 from __future__ import annotations
 
