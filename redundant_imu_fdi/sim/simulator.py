@@ -126,6 +126,57 @@ def _span(fault: Fault, t0: float, rate: float, n: int) -> tuple[int, int]:
     return index(fault.onset), (n if fault.end is None else index(fault.end))
 
 
+def checked_run(m: int, duration: float, sample_rate: float, t0: float, noise_std,
+                faults: Sequence[Fault], what: str = 'sensor') -> tuple[int, np.ndarray, tuple]:
+    """
+    Check a simulation's inputs; return the sample count, the noise per sensor and the faults.
+
+    Shared by :func:`simulate` and sim.specific_force (``what`` names the sensors).
+    """
+    for name, v in (('duration', duration), ('sample_rate', sample_rate)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
+    if not math.isfinite(t0):
+        raise ValueError(f't0: must be finite, got {t0!r}')
+    n = int(round(duration * sample_rate))
+    if n < 1:
+        raise ValueError(f'duration: {duration} s at {sample_rate} Hz gives no sample')
+    sigma = np.asarray(noise_std, dtype=float)
+    if sigma.ndim == 0:
+        sigma = np.full(m, float(sigma))
+    if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
+        raise ValueError(f'noise_std: expected one or {m} finite values >= 0, got {noise_std!r}')
+    faults = tuple(faults)
+    for j, f in enumerate(faults):
+        if not isinstance(f, Fault):
+            raise FaultError(f'faults: item {j} is not a Fault: {f!r}')
+        if f.sensor >= m:
+            raise FaultError(
+                f'sensor: fault {j} names {what} {f.sensor}, only {m} {what}s (0..{m - 1})'
+            )
+    return n, sigma, faults
+
+
+def drawn_errors(errors: str | SensorErrors | None, geometry: Geometry, rng,
+                 **table1: float) -> SensorErrors:
+    """
+    Return the sensor errors: given, none (None) or Table 1's drawn with ``rng``.
+
+    ``table1`` passes on to table1_errors (the accelerometers take bias=0).
+    """
+    if isinstance(errors, SensorErrors):
+        if errors.m != geometry.m:
+            raise ValueError(
+                f'errors: SensorErrors for {errors.m} sensors, geometry has {geometry.m}'
+            )
+        return errors
+    if errors is None:
+        return no_errors(geometry.m)
+    if errors == 'table1':
+        return table1_errors(geometry, rng, **table1)
+    raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
+
+
 def simulate(
     geometry: Geometry | Sequence[Sequence[float]] | np.ndarray,
     duration: float,
@@ -150,40 +201,12 @@ def simulate(
     if not isinstance(geometry, Geometry):
         geometry = Geometry.from_axes(geometry)
     m = geometry.m
-    for name, v in (('duration', duration), ('sample_rate', sample_rate)):
-        if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
-    if not math.isfinite(t0):
-        raise ValueError(f't0: must be finite, got {t0!r}')
-    n = int(round(duration * sample_rate))
-    if n < 1:
-        raise ValueError(f'duration: {duration} s at {sample_rate} Hz gives no sample')
-    sigma = np.asarray(noise_std, dtype=float)
-    if sigma.ndim == 0:
-        sigma = np.full(m, float(sigma))
-    if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
-        raise ValueError(f'noise_std: expected one or {m} finite values >= 0, got {noise_std!r}')
-    faults = tuple(faults)
-    for j, f in enumerate(faults):
-        if not isinstance(f, Fault):
-            raise FaultError(f'faults: item {j} is not a Fault: {f!r}')
-        if f.sensor >= m:
-            raise FaultError(
-                f'sensor: fault {j} names sensor {f.sensor}, only {m} sensors (0..{m - 1})'
-            )
+    n, sigma, faults = checked_run(m, duration, sample_rate, t0, noise_std, faults)
     trajectory = Table2() if trajectory is None else trajectory
 
     err_rng, noise_rng, fault_root = np.random.default_rng(seed).spawn(3)
     fault_rngs = fault_root.spawn(len(faults))
-    if isinstance(errors, SensorErrors):
-        if errors.m != m:
-            raise ValueError(f'errors: SensorErrors for {errors.m} sensors, geometry has {m}')
-    elif errors is None:
-        errors = no_errors(m)
-    elif errors == 'table1':
-        errors = table1_errors(geometry, err_rng)
-    else:
-        raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
+    errors = drawn_errors(errors, geometry, err_rng)
 
     t = t0 + np.arange(n) / sample_rate
     w = np.asarray(trajectory.rate(t), dtype=float)

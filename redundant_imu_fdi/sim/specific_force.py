@@ -29,9 +29,9 @@ from typing import Sequence
 import numpy as np
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.lever_arm import specific_force
-from redundant_imu_fdi.sim.faults import Fault, FaultError
-from redundant_imu_fdi.sim.sensors import no_errors, SensorErrors, table1_errors
-from redundant_imu_fdi.sim.simulator import faulty_output
+from redundant_imu_fdi.sim.faults import Fault
+from redundant_imu_fdi.sim.sensors import SensorErrors
+from redundant_imu_fdi.sim.simulator import checked_run, drawn_errors, faulty_output
 from redundant_imu_fdi.sim.trajectory import Trajectory
 
 GRAVITY = 9.80665  # m/s^2
@@ -131,42 +131,15 @@ def simulate_accel(
     pos = np.asarray(positions, float)
     if pos.shape != (m, 3) or not np.all(np.isfinite(pos)):
         raise ValueError(f'positions: expected ({m}, 3) finite values (m), got shape {pos.shape}')
-    for name, v in (
-        ('duration', duration),
-        ('sample_rate', sample_rate),
-        ('gravity', gravity + 1.0),
-    ):
-        if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f'{name}: must be finite and > 0, got {v!r}')
-    n = int(round(duration * sample_rate))
-    if n < 1:
-        raise ValueError(f'duration: {duration} s at {sample_rate} Hz gives no sample')
-    sigma = np.asarray(noise_std, dtype=float)
-    if sigma.ndim == 0:
-        sigma = np.full(m, float(sigma))
-    if sigma.shape != (m,) or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
-        raise ValueError(f'noise_std: expected one or {m} finite values >= 0, got {noise_std!r}')
-    faults = tuple(faults)
-    for j, f in enumerate(faults):
-        if not isinstance(f, Fault):
-            raise FaultError(f'faults: item {j} is not a Fault: {f!r}')
-        if f.sensor >= m:
-            raise FaultError(
-                f'sensor: fault {j} names accelerometer {f.sensor}, only {m} (0..{m - 1})'
-            )
+    if not (math.isfinite(gravity) and gravity >= 0.0):
+        raise ValueError(f'gravity: must be finite and >= 0, got {gravity!r}')
+    n, sigma, faults = checked_run(m, duration, sample_rate, t0, noise_std, faults,
+                                   what='accelerometer')
     trajectory = ConstantRate() if trajectory is None else trajectory
 
     err_rng, noise_rng, fault_root = np.random.default_rng(seed).spawn(3)
     fault_rngs = fault_root.spawn(len(faults))
-    if isinstance(errors, SensorErrors):
-        if errors.m != m:
-            raise ValueError(f'errors: SensorErrors for {errors.m} sensors, geometry has {m}')
-    elif errors is None:
-        errors = no_errors(m)
-    elif errors == 'table1':
-        errors = table1_errors(geometry, err_rng, bias=0.0)
-    else:
-        raise ValueError(f"errors: expected 'table1', None or SensorErrors, got {errors!r}")
+    errors = drawn_errors(errors, geometry, err_rng, bias=0.0)
 
     t = t0 + np.arange(n) / sample_rate
     w = np.asarray(trajectory.rate(t), float)
