@@ -33,7 +33,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- rosbags, dask[distributed] (bag tools, Monte Carlo and fleet workers), pymavlink and
-       pyulog (ArduPilot / PX4 log import) come from PyPI, pinned in requirements.lock -->
+       pyulog (ArduPilot / PX4 log import), threadpoolctl (fleet's one BLAS thread) come from
+       PyPI, pinned in requirements.lock -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

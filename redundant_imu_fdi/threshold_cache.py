@@ -8,9 +8,9 @@ pay for every new geometry.
 The roots the core found (core.threshold.KNOWN_ROOTS) are written to
 $XDG_CACHE_HOME/redundant_imu_fdi/threshold_roots.json (~/.cache if unset), keyed by
 alpha and target as exact float reprs, under a tag of the numpy and scipy versions and
-the BLAS thread settings (the chain's LAPACK solve), and loaded back before a run: the
-same B, not recomputed. Roots of other tags in the file are kept and not used.
-REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1 turns it off.
+the BLAS threads in force (the chain's LAPACK solve: redundant_imu_fdi/blas.py; fleet runs
+on one), and loaded back before a run: the same B, not recomputed. Roots of other tags in
+the file are kept and not used. REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1 turns it off.
 """
 from __future__ import annotations
 
@@ -29,17 +29,14 @@ def path() -> Path:
     return Path(base) / 'redundant_imu_fdi' / 'threshold_roots.json'
 
 
-#: thread settings that change the chain's LAPACK solve in the last digits (Dask's nanny
-#: sets them to 1 in its workers): roots are kept per setting
-_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
-
-
 def _tag() -> str:
+    """Return the roots' tag: numpy, scipy, the BLAS threads in force (the chain's solve)."""
     import numpy
     import scipy
 
-    threads = ', '.join(f"{k}={os.environ.get(k, '')}" for k in _THREAD_ENV)
-    return (f'numpy {numpy.__version__}, scipy {scipy.__version__}, {threads}, cpus '
+    from redundant_imu_fdi.blas import threads_text
+
+    return (f'numpy {numpy.__version__}, scipy {scipy.__version__}, {threads_text()}, cpus '
             f'{os.cpu_count()}, chain 1')
 
 

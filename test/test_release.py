@@ -26,7 +26,7 @@ PACKAGES = {'redundant_imu_fdi': ROOT, 'redundant_imu_fdi_msgs': ROOT / 'msg_def
 #: whitespace collapsed: the full canonical text, appendix included.
 APACHE_2_SHA256 = '0ffddef9e48f8a09aed5caf2d44f7ba1c1be2d9b8e0a6f693b1635b2d5566645'
 #: Imported modules without a rosdep key: installed from PyPI (requirements.lock).
-PIP_ONLY = {'rosbags', 'dask', 'distributed', 'pymavlink', 'pyulog'}
+PIP_ONLY = {'rosbags', 'dask', 'distributed', 'pymavlink', 'pyulog', 'threadpoolctl'}
 #: Module name -> rosdep key, where they differ.
 ROSDEP_KEY = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
               'matplotlib': 'python3-matplotlib', 'psutil': 'python3-psutil',

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from redundant_imu_fdi import threshold_cache
+from redundant_imu_fdi.blas import one_thread
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import threshold
 
@@ -64,11 +65,14 @@ def test_roots_of_another_tag_or_with_the_cache_off_are_not_used(fresh, monkeypa
     p.write_text(json.dumps({'by_tag': {'numpy 0.0, other': {'4.2426:1.0': 1.0}}}))
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}
     threshold_cache._loaded.clear()
-    monkeypatch.setenv('OPENBLAS_NUM_THREADS', '1')  # another BLAS setting: another tag
-    _design(FdiConfig.defaults().geometry())
-    threshold_cache.save()
+    with one_thread():  # the BLAS threads in force are in the tag (fleet runs on one)
+        assert 'blas threads 1' in threshold_cache._tag()
+        _design(FdiConfig.defaults().geometry())
+        threshold_cache.save()
     tags = json.loads(p.read_text())['by_tag']
     assert len(tags) == 2 and 'numpy 0.0, other' in tags  # kept, not used
+    # outside the block, as many threads as BLAS chose: another tag unless that is one too
+    assert (threshold_cache._tag() in tags) == ('blas threads 1' in threshold_cache._tag())
     monkeypatch.setenv(threshold_cache.DISABLE_ENV, '1')
     monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold_cache._loaded.clear()
