@@ -244,30 +244,129 @@ def test_resume_skips_what_is_done_with_the_same_config_and_content(fleet_dir, t
     assert doc['counts']['reused'] == 0
 
 
-def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(fleet_dir, tmp_path):
+class _Bar:
+    """progress_bar's stand-in: what the fleet told its bar."""
+
+    def __init__(self, bars: list, total: int) -> None:
+        self.total, self.n, self.closed = total, 0, False
+        bars.append(self)
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+
+    def close(self) -> None:
+        self.closed = True
+
+
+@pytest.fixture
+def bars(monkeypatch):
+    """Every progress bar fleet opens, recorded."""
+    made: list[_Bar] = []
+    monkeypatch.setattr(fleet, 'progress_bar', lambda total, desc, unit='it': _Bar(made, total))
+    return made
+
+
+def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(
+    fleet_dir, tmp_path, bars
+):
+    """
+    The same bits on 1 and 2 local workers and on a default loopback Dask cluster.
+
+    Its nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1; this process has 2 BLAS threads,
+    which move the threshold design's root by ~1e-7 (blas.py): fleet runs every bag on one, so
+    the results match without configuring the cluster. The progress bar counts every bag, each
+    way.
+    """
     distributed = pytest.importorskip('distributed')
-    import dask
 
     _, local = _fleet([fleet_dir], tmp_path / 'one')
     _, two = _fleet([fleet_dir], tmp_path / 'two', '--workers', '2')
     assert [_strip(e) for e in two['bags']] == [_strip(e) for e in local['bags']]
-    # Dask's nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1 by default; the
-    # threshold design (core/threshold.py: a linear solve inside brentq, rtol 1e-7) then
-    # lands ~1e-7 away from this process's multithreaded-BLAS value. Workers started with
-    # the same environment as this process give the same bits: that is what is checked.
-    with dask.config.set({'distributed.nanny.pre-spawn-environ': {}}):
-        with distributed.LocalCluster(
-            host='127.0.0.1',
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        ) as cluster:
-            rc, remote = _fleet(
-                [fleet_dir], tmp_path / 'dask', '--scheduler', cluster.scheduler_address
-            )
+    with distributed.LocalCluster(
+        host='127.0.0.1',
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+    ) as cluster:
+        rc, remote = _fleet(
+            [fleet_dir], tmp_path / 'dask', '--scheduler', cluster.scheduler_address
+        )
     assert rc == 2
     assert [_strip(e) for e in remote['bags']] == [_strip(e) for e in local['bags']]
+    assert [(b.total, b.n, b.closed) for b in bars] == [(4, 4, True)] * 3
+    # a second run: the three ok bags counted at once as done, the corrupt one run again
+    _fleet([fleet_dir], tmp_path / 'two', '--workers', '2')
+    assert (bars[-1].total, bars[-1].n) == (4, 4)
+
+
+def test_a_scheduler_that_cannot_be_reached_is_a_one_line_error(fleet_dir, tmp_path, capsys):
+    pytest.importorskip('distributed')
+    import dask
+
+    with dask.config.set({'distributed.comm.timeouts.connect': '1s'}):
+        rc = main(['fleet', str(fleet_dir), '--params', PARAMS, '--out', str(tmp_path / 'o'),
+                   '--scheduler', 'tcp://127.0.0.1:9'])
+    assert rc == 2
+    assert '--scheduler tcp://127.0.0.1:9: cannot connect' in capsys.readouterr().err
+
+
+def _stops_at(name: str, action):
+    """Return run_replay doing ``action`` for the bag file ``name``, the real replay otherwise."""
+    real = replay.run_replay
+
+    def run(bag, *a, **k):
+        if Path(bag).name == name and Path(bag).parent.name == 'veh_b':
+            action()
+        return real(bag, *a, **k)
+
+    return run
+
+
+def test_an_interrupted_run_keeps_what_it_did_and_the_next_continues(
+    fleet_dir, tmp_path, monkeypatch, capsys
+):
+    out = tmp_path / 'out'
+
+    def interrupt():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(replay, 'run_replay', _stops_at('flight1.mcap', interrupt))
+    assert main(['fleet', str(fleet_dir), '--params', PARAMS, '--out', str(out)]) == 130
+    assert '3 of 4 bags done' in capsys.readouterr().err
+    doc = json.loads((out / 'fleet.json').read_text())
+    assert doc['complete'] is False and 'Interrupted' in (out / 'fleet.md').read_text()
+    assert [(e['name'], e['status']) for e in doc['bags']] == [
+        ('veh_a__flight1', 'ok'), ('flight2', 'ok'), ('corrupt', 'error')]
+    monkeypatch.undo()
+    rc, doc = _fleet([fleet_dir], out)
+    assert rc == 2 and doc['complete'] is True
+    assert [(e['name'], e['reused']) for e in doc['bags']] == [
+        ('veh_a__flight1', True), ('flight2', True), ('corrupt', False),
+        ('veh_b__flight1', False)]
+
+
+def test_a_worker_that_dies_is_its_bags_error_and_the_others_still_run(
+    fleet_dir, tmp_path, monkeypatch
+):
+    """veh_b/flight1 kills its worker process (os._exit, as a crash or the OOM killer would)."""
+    _, ref = _fleet([fleet_dir], tmp_path / 'ref')
+    monkeypatch.setattr(replay, 'run_replay', _stops_at('flight1.mcap', lambda: os._exit(9)))
+    rc, doc = _fleet([fleet_dir], tmp_path / 'out', '--workers', '2')
+    assert rc == 2 and doc['complete'] is True
+    by_name = {e['name']: e for e in doc['bags']}
+    dead = by_name.pop('veh_b__flight1')
+    assert dead['status'] == 'error' and dead['error'] == fleet.DIED and dead['vehicle'] == 'veh_b'
+    assert not (tmp_path / 'out' / 'veh_b__flight1' / fleet.RUNNING_FILE).exists()
+    # every other bag as in a run without the crash (the corrupt one still its own error)
+    assert {n: _strip(e) for n, e in by_name.items()} == {
+        e['name']: _strip(e) for e in ref['bags'] if e['name'] != 'veh_b__flight1'}
+    # the next run, without the crash, does that bag and reuses the others
+    monkeypatch.undo()
+    _, doc = _fleet([fleet_dir], tmp_path / 'out', '--workers', '2')
+    assert {e['name'] for e in doc['bags'] if not e['reused']} == {'veh_b__flight1', 'corrupt'}
+    assert _strip(doc['bags'][3]) == _strip(ref['bags'][3])
+    assert doc['bags'][3]['name'] == 'veh_b__flight1' and doc['bags'][3]['status'] == 'ok'
 
 
 # ------------------------------------------------------------------ replay --summary-only

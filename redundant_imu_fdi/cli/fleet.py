@@ -32,14 +32,20 @@ Resumable: DIR/<name>/fleet_entry.json records the configuration digest (replay'
 config_digest), the bag's fingerprint (size and mtime of each of its files: a copied or
 rewritten bag is redone, an untouched one is not re-read to be hashed) and the outputs
 (summary or full). A bag whose record is ok with the same three is skipped; errors are
-retried. --force redoes every bag.
+retried. --force redoes every bag. An interrupted run (Ctrl-C, a lost cluster) writes
+fleet.json (complete: false) and fleet.md with the bags done so far; the same command
+then continues.
 
 --workers N: N local processes. --scheduler ADDRESS: an existing Dask cluster
-(dask.distributed); its workers must reach the bags and DIR by the same paths.
+(dask.distributed); its workers must reach the bags and DIR by the same paths. Every
+bag runs with one BLAS thread (redundant_imu_fdi/blas.py), so the results are the same
+bits on 1 or N workers and on any cluster. A worker process that dies (a crash, killed
+out of memory) is the error entry of the bag it ran; the other bags still run.
 
 Exit status: 0 every bag ok and nothing detected; 1 every bag ok and at least one
 isolated a sensor or detected a fault it could not isolate; 2 at least one bag failed
-(error entry), or a bad argument / no bag found (nothing run). 2 wins over 1.
+(error entry), or a bad argument / no bag found (nothing run). 2 wins over 1. 130
+interrupted (what was done is kept).
 """
 from __future__ import annotations
 
@@ -59,6 +65,7 @@ from .common import CliError, one_line, progress_bar
 EXIT_OK, EXIT_DETECTED, EXIT_FAILED = 0, 1, 2
 BAG_SUFFIXES = ('.mcap', '.db3')
 ENTRY_FILE = 'fleet_entry.json'
+RUNNING_FILE = '.fleet_running'  # in DIR/<name>/ while its bag runs (run_bag)
 # a replay's full outputs, removed before a summary-only run
 STALE = ('fdi.mcap', 'llr.png', 'parity.png', 'accel_llr.png')
 TIMING_KEYS = ('elapsed_s', 'reused')  # what differs between two runs of the same work
@@ -252,29 +259,32 @@ def run_bag(task: dict[str, Any]) -> dict[str, Any]:
     """
     Replay one bag into task['out']; its fleet entry (also DIR/<name>/fleet_entry.json).
 
-    Never raises for a bad bag: the reason is the entry's error.
+    Never raises for a bad bag: the reason is the entry's error. One BLAS thread (blas.py: the
+    same bits on any worker). DIR/<name>/RUNNING_FILE marks the bag while it runs: a worker
+    process that dies leaves it, which tells the bag that killed it (run_tasks).
     """
+    from redundant_imu_fdi.blas import one_thread
+
+    out = Path(task['out'])
+    marker = out / RUNNING_FILE
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+    except OSError:
+        pass  # the entry's write says it
+    try:
+        with one_thread():
+            return _run_bag(task)
+    finally:
+        marker.unlink(missing_ok=True)
+
+
+def _run_bag(task: dict[str, Any]) -> dict[str, Any]:
     from .replay import config_digest, run_replay
 
     t0 = time.perf_counter()
     bag, out, cfg, full = Path(task['bag']), Path(task['out']), task['config'], bool(task['full'])
-    entry: dict[str, Any] = {
-        'bag': str(bag),
-        'name': task['name'],
-        'vehicle': task['vehicle'],
-        'status': 'error',
-        'error': '',
-        'epochs': 0,
-        'first_stamp': None,
-        'last_stamp': None,
-        'isolations': [],
-        'detections_not_isolable': [],
-        'max_llr_fraction_of_threshold': None,
-        'sensors': {},
-        'config_digest': config_digest(cfg),
-        'bag_fingerprint': None,
-        'outputs': 'full' if full else 'summary',
-    }
+    entry = _entry(task, config_digest(cfg))
     try:
         entry['bag_fingerprint'] = fingerprint(bag)
         out.mkdir(parents=True, exist_ok=True)
@@ -311,6 +321,40 @@ def run_bag(task: dict[str, Any]) -> dict[str, Any]:
     return entry
 
 
+def _entry(task: dict[str, Any], digest: str) -> dict[str, Any]:
+    """Return a bag's entry before its run: an error with no reason yet."""
+    return {
+        'bag': str(task['bag']),
+        'name': task['name'],
+        'vehicle': task['vehicle'],
+        'status': 'error',
+        'error': '',
+        'epochs': 0,
+        'first_stamp': None,
+        'last_stamp': None,
+        'isolations': [],
+        'detections_not_isolable': [],
+        'max_llr_fraction_of_threshold': None,
+        'sensors': {},
+        'config_digest': digest,
+        'bag_fingerprint': None,
+        'outputs': 'full' if task['full'] else 'summary',
+    }
+
+
+def failed_entry(task: dict[str, Any], reason: str) -> dict[str, Any]:
+    """Return the error entry of a bag whose worker failed outside run_bag (it died)."""
+    from .replay import config_digest
+
+    entry = _entry(task, config_digest(task['config']))
+    entry.update(error=reason, elapsed_s=0.0)
+    try:
+        _write_json(Path(task['out']) / ENTRY_FILE, entry)
+    except OSError:
+        pass
+    return entry
+
+
 def done_entry(task: dict[str, Any]) -> dict[str, Any] | None:
     """Return the bag's record if it was done with this configuration, content and outputs."""
     from .replay import config_digest
@@ -331,33 +375,92 @@ def done_entry(task: dict[str, Any]) -> dict[str, Any] | None:
 
 
 # ------------------------------------------------------------------ scheduling
+DIED = ('the worker process running this bag died (a crash, or killed by the OS: out of '
+        'memory?)')
+
+
 def run_tasks(tasks: list[dict], workers: int = 1, scheduler: str | None = None,
-              tick: Callable[[int], None] | None = None) -> list[dict]:
-    """Entries of ``tasks``, in task order, whatever the order they finish in."""
-    tick = tick or (lambda n: None)
+              on_done: Callable[[int, dict], None] | None = None) -> list[dict]:
+    """
+    Return the entries of ``tasks``, in task order, whatever the order they finish in.
+
+    ``on_done(i, entry)`` as each finishes (the progress bar; what an interrupted run keeps).
+    A worker that dies is that bag's error entry, and the other bags still run: with Dask the
+    scheduler retries the task on other workers first (distributed.scheduler.allowed-failures);
+    locally the bags that were running when the pool broke (their RUNNING_FILE left) are run
+    again one at a time, and the one whose pool breaks alone gets the entry.
+    """
     results: dict[int, dict] = {}
+
+    def done(i: int, entry: dict) -> None:
+        results[i] = entry
+        if on_done is not None:
+            on_done(i, entry)
+
     if scheduler is not None:
-        from distributed import Client, as_completed
-
-        with Client(scheduler) as client:
-            futures = client.map(run_bag, tasks, pure=False)
-            index = {f.key: i for i, f in enumerate(futures)}
-            for fut in as_completed(futures):
-                results[index[fut.key]] = fut.result()
-                tick(1)
+        _run_dask(tasks, scheduler, done)
     elif workers > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(run_bag, t): i for i, t in enumerate(tasks)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                tick(1)
+        _run_pool(tasks, workers, done)
     else:
         for i, t in enumerate(tasks):
-            results[i] = run_bag(t)
-            tick(1)
+            done(i, run_bag(t))
     return [results[i] for i in range(len(tasks))]
+
+
+def _run_dask(tasks: list[dict], scheduler: str, done: Callable[[int, dict], None]) -> None:
+    from distributed import Client, as_completed
+
+    try:
+        client = Client(scheduler)
+    except (OSError, ValueError) as e:  # refused, timed out, a bad address
+        raise CliError(f'--scheduler {scheduler}: cannot connect ({one_line(e)})') from None
+    with client:
+        futures = client.map(run_bag, tasks, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            i = index[fut.key]
+            try:
+                entry = fut.result()
+            except Exception as e:  # noqa: BLE001 - KilledWorker and the like: this bag's error
+                entry = failed_entry(tasks[i], f'{DIED}: {type(e).__name__}: {one_line(e)}')
+            done(i, entry)
+
+
+def _run_pool(tasks: list[dict], workers: int, done: Callable[[int, dict], None]) -> None:
+    from concurrent.futures import as_completed, ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    todo = list(range(len(tasks)))
+    suspect: set[int] = set()  # running when a pool broke: run again alone
+    while todo:
+        alone = [i for i in todo if i in suspect]
+        batch = alone[:1] or todo
+        pool = ProcessPoolExecutor(max_workers=1 if alone else min(workers, len(batch)))
+        broken: list[int] = []
+        try:
+            futures = {pool.submit(run_bag, tasks[i]): i for i in batch}
+            for fut in as_completed(futures):
+                i = futures[fut]
+                try:
+                    entry = fut.result()
+                except BrokenProcessPool:
+                    broken.append(i)
+                    continue
+                except Exception as e:  # noqa: BLE001 - e.g. an entry that cannot be pickled
+                    entry = failed_entry(tasks[i], f'{type(e).__name__}: {one_line(e)}')
+                todo.remove(i)
+                done(i, entry)
+        finally:
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        markers = {i: Path(tasks[i]['out']) / RUNNING_FILE for i in broken}
+        if alone:  # its pool broke with it alone
+            for i in broken:
+                todo.remove(i)
+                done(i, failed_entry(tasks[i], DIED))
+        else:  # no marker left (the pool broke before any bag started): every one of them
+            suspect.update([i for i in broken if markers[i].exists()] or broken)
+        for m in markers.values():
+            m.unlink(missing_ok=True)
 
 
 def exit_code(entries: list[dict]) -> int:
@@ -412,8 +515,7 @@ def _command_text(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .fleet_report import write_report
-    from .replay import load_config
+    from redundant_imu_fdi.blas import one_thread
 
     if args.workers < 1:
         raise CliError(f'--workers: must be >= 1, got {args.workers}')
@@ -423,13 +525,35 @@ def run(args: argparse.Namespace) -> int:
             pattern = re.compile(args.vehicle_from)
         except re.error as e:
             raise CliError(f'--vehicle-from: bad pattern ({one_line(e)})') from None
-    cfg = load_config(args.params, args.method)
+    with one_thread():  # every bag on one BLAS thread (blas.py), the designs here too
+        return _run(args, pattern)
+
+
+def _prepare(cfg, full: bool) -> None:
+    """
+    Do once, before the workers fork, what every bag would otherwise do again.
+
+    The compiled kernels and the kept threshold roots loaded (fast.replay.prepare), then the
+    configuration's pipeline built: a bad configuration fails here, once, and its threshold design
+    is known to every forked worker.
+    """
+    if not full:
+        from redundant_imu_fdi.fast.replay import prepare
+
+        prepare()
     try:
         from redundant_imu_fdi.core.pipeline import FdiPipeline
 
-        FdiPipeline(cfg)  # a bad configuration fails here, once, not once per bag
+        FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
+
+
+def _run(args: argparse.Namespace, pattern: re.Pattern | None) -> int:
+    from .fleet_report import write_report
+    from .replay import load_config
+
+    cfg = load_config(args.params, args.method)
     bags = find_bags(args.paths)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -443,25 +567,31 @@ def run(args: argparse.Namespace) -> int:
             if e is not None:
                 entries[i] = {**e, 'reused': True}
     todo = [i for i, e in enumerate(entries) if e is None]
-    if todo and not args.full:  # the compiled kernels loaded once here, before workers fork
-        from redundant_imu_fdi.fast.replay import prepare
-
-        prepare()
+    if todo:
+        _prepare(cfg, args.full)
     bar = progress_bar(len(tasks), 'fleet', 'bag')
     bar.update(len(tasks) - len(todo))
     text = _command_text(args)
+
+    def on_done(k: int, entry: dict) -> None:
+        entries[todo[k]] = {**entry, 'reused': False}
+        bar.update(1)
+
     t0 = time.perf_counter()
     try:
-        done = run_tasks([tasks[i] for i in todo], args.workers, args.scheduler, bar.update)
-    except KeyboardInterrupt:
+        run_tasks([tasks[i] for i in todo], args.workers, args.scheduler, on_done)
+    except BaseException:  # interrupted, or the cluster lost: what is done is kept
         bar.close()
         finished = [e for e in entries if e is not None]
-        _write_json(out / 'fleet.json', fleet_document(finished, cfg, text, complete=False))
+        doc = fleet_document(finished, cfg, text, complete=False)
+        doc['wall_s'] = time.perf_counter() - t0
+        _write_json(out / 'fleet.json', doc)
+        write_report(out, doc)
+        print(f'{len(finished)} of {len(tasks)} bags done; wrote {out}/fleet.json, fleet.md '
+              '(incomplete: run the same command again to continue)', file=sys.stderr)
         raise
     finally:
         bar.close()
-    for i, e in zip(todo, done):
-        entries[i] = {**e, 'reused': False}
     wall = time.perf_counter() - t0
     doc = fleet_document(entries, cfg, text)
     doc['wall_s'] = wall
