@@ -14,7 +14,7 @@ import shutil
 
 import pytest
 
-from redundant_imu_fdi.cli import fleet, replay
+from redundant_imu_fdi.cli import fleet, fleet_report, replay
 from redundant_imu_fdi.cli.common import CliError
 from redundant_imu_fdi.cli.main import main
 
@@ -367,6 +367,55 @@ def test_a_worker_that_dies_is_its_bags_error_and_the_others_still_run(
     assert {e['name'] for e in doc['bags'] if not e['reused']} == {'veh_b__flight1', 'corrupt'}
     assert _strip(doc['bags'][3]) == _strip(ref['bags'][3])
     assert doc['bags'][3]['name'] == 'veh_b__flight1' and doc['bags'][3]['status'] == 'ok'
+
+
+# ------------------------------------------------------------------ the report
+def test_a_gyro_getting_noisier_log_by_log_is_on_the_watch_list(tmp_path):
+    """
+    One vehicle: three nominal flights, then one where gyro_2's noise is 3 x (from the start).
+
+    Its calibrated noise estimate rises (measured 2.2 x the earlier logs' median), which puts it,
+    and only it, on the watch list for its noise, though nothing reaches B; the report's noise
+    figure plots it. A nominal log's estimate moves +-15 % between seeds (1.13, 1.06, 0.98 x
+    the configured noise in three seeds), far from the list's 1.5 x.
+    """
+    logs = tmp_path / 'logs' / 'drone_7'
+    logs.mkdir(parents=True)
+    for k, extra in enumerate([[], [], [], ['--fault', 'gyro_2:noise:0:3']]):
+        assert main(['simulate', str(logs / f'flight{k + 1}.mcap'), '--duration', '40',
+                     '--seed', str(k + 1), *extra]) == 0
+    rc, doc = _fleet([tmp_path / 'logs'], tmp_path / 'out')
+    assert rc == 0  # nothing detected: the watch list is a reading aid, not a detection
+    noise = {e['name']: e['sensors']['gyro_2']['noise_estimate'] for e in doc['bags']}
+    earlier = sorted(noise[f'flight{k}'] for k in (1, 2, 3))
+    assert noise['flight4'] >= fleet_report.WATCH_NOISE_RATIO * earlier[1]
+    assert fleet_report.watch_list(doc['bags'], doc['sensors']) == [
+        ('drone_7', 'gyro_2',
+         f"noise estimate {noise['flight4'] / earlier[1]:.2f} x its median over 3 earlier "
+         'logs (latest: flight4)')]
+    md = (tmp_path / 'out' / 'fleet.md').read_text()
+    assert '| drone_7 | gyro_2 | noise estimate' in md and md.count('| drone_7 | gyro_') == 1
+
+
+def test_logs_are_placed_at_their_start_time_where_the_stamps_allow():
+    import datetime as dt
+
+    day = 86400.0
+    logs = [{'first_stamp': 1.75e9 + k * day, 'name': f'l{k}'} for k in range(3)]
+    x, label = fleet_report._x(logs)
+    assert label == 'log start (UTC)' and x[2] - x[0] == dt.timedelta(days=2)
+    # stamps from boot (no date), or two logs starting at the same stamp: one after the other
+    for stamps in ([12.0, 30.0, 55.0], [1.75e9, 1.75e9, 1.75e9 + day]):
+        x, label = fleet_report._x([{'first_stamp': s} for s in stamps])
+        assert x == [1, 2, 3] and label.startswith('log (by start stamp')
+    # the watch list takes the logs in time order, whatever order the bags were found in
+    entry = {'status': 'ok', 'vehicle': 'v', 'isolations': [], 'detections_not_isolable': []}
+    rows = [{**entry, 'name': n, 'first_stamp': 1.75e9 + t * day,
+             'sensors': {'g': {'noise_estimate': v, 'max_llr_fraction_of_threshold': 0.1}}}
+            for n, t, v in (('late', 3, 3.0), ('a', 0, 1.0), ('b', 1, 1.1), ('c', 2, 0.9))]
+    assert [r[:2] for r in fleet_report.watch_list(rows, ['g'])] == [('v', 'g')]
+    rows[0]['first_stamp'] = 1.75e9 - day  # now the earliest: nothing rises
+    assert fleet_report.watch_list(rows, ['g']) == []
 
 
 # ------------------------------------------------------------------ replay --summary-only

@@ -22,7 +22,8 @@ max_llr_fraction_of_threshold (largest LLR / B of that sensor over the epochs, e
 with its own B; an accelerometer against the accelerometers' B).
 DIR/fleet.md: the report, with fleet_isolations.png (isolations per vehicle and sensor),
 fleet_statistic.png (largest statistic / B per sensor, log by log) and fleet_noise.png
-(noise estimate per sensor against the bags' start stamps), and a watch list.
+(noise estimate per sensor against the bags' start stamps; fleet_accel_noise.png the
+accelerometers'), and a watch list.
 
 Vehicle: the name of the directory that holds the bag; --vehicle-from REGEX takes it
 from the bag's absolute path instead (group 'vehicle' if the pattern names one, else

@@ -4,7 +4,8 @@ DIR/fleet.md and its figures, from the fleet document (cli/fleet.py's fleet.json
 Figures (matplotlib, Agg): fleet_isolations.png (isolation events per vehicle and sensor, and the
 detections no sensor was named for), fleet_statistic.png (each log's largest LLR / B per sensor,
 one panel per vehicle, the line at 1 is B) and fleet_noise.png (each log's noise estimate per gyro,
-deg/h as in the paper, against the log's start stamp). Logs are placed at their start stamp when
+deg/h as in the paper, against the log's start stamp; fleet_accel_noise.png the accelerometers',
+m/s^2, when the configuration has them). Logs are placed at their start stamp when
 every log of the vehicle has a distinct absolute one (after 2001), else one after the other in name
 order.
 
@@ -189,7 +190,8 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
     fleet.md and its three figures in ``out``; returns the .md path.
 
     The accelerometers (``accel_sensors``, issue 10) are in the isolations, the watch list and the
-    statistic figure after the gyros; the noise figure is the gyros' (deg/h).
+    statistic figure after the gyros; the noise figure is the gyros' (deg/h), theirs
+    fleet_accel_noise.png (m/s^2).
     """
     entries, gyros = doc['bags'], doc['sensors']
     sensors = gyros + doc.get('accel_sensors', [])
@@ -207,6 +209,16 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
         'noise estimate (deg/h)',
         'Noise estimate per sensor over time (1 sigma per sample)',
     )
+    accels = doc.get('accel_sensors', [])
+    if accels:
+        _per_vehicle_plot(
+            out / 'fleet_accel_noise.png',
+            entries,
+            accels,
+            lambda s: s.get('noise_estimate'),
+            'noise estimate (m/s^2)',
+            'Accelerometer noise estimate per sensor over time (1 sigma per sample)',
+        )
     c = doc['counts']
     lines = [
         '# Fleet report',
@@ -243,6 +255,10 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
         '',
         '![noise](fleet_noise.png)',
         '',
+    ]
+    if accels:
+        lines += ['![accelerometer noise](fleet_accel_noise.png)', '']
+    lines += [
         '## Logs',
         '',
     ]
