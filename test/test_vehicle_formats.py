@@ -179,6 +179,17 @@ def test_ulog_mounting_from_the_logs_parameters(tmp_path):
     np.testing.assert_array_equal(rec.imus[0].t, (t_us - t_us[0]) * 1e-6)
     # the first GPS message's UTC minus its boot time, at the first IMU sample
     assert rec.info['start_utc'] == pytest.approx(1_750_000_000.0 + t_us[0] * 1e-6, abs=1e-6)
+    # the log as pyulog itself writes it (it writes a log it parsed; it has no API to build
+    # one): the same recording
+    from pyulog import ULog
+
+    again = tmp_path / 'rewritten.ulg'
+    ULog(str(log)).write_ulog(str(again))
+    rec2 = load(again)
+    assert rec2.info == rec.info and [s.name for s in rec2.imus] == [s.name for s in rec.imus]
+    for a, b in zip(rec.imus, rec2.imus):
+        for field in ('t', 'gyro', 'accel', 'rotation'):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
     out = tmp_path / 'px4.mcap'
     assert main(['import', str(log), '--out', str(out)]) == 0
     cfg, a = _bag_samples(out)
@@ -304,6 +315,19 @@ def test_csv_mapping_errors_name_the_field(tmp_path, capsys):
     assert main(['import', str(tmp_path / 'd.csv'), '--format', 'ulog', '--mapping', 'x.yaml',
                  '--out', str(tmp_path / 'p.mcap')]) == 2
     assert 'not an option of the ulog format' in capsys.readouterr().err
+
+
+def test_ardupilot_low_rate_and_a_single_imu_are_warned(tmp_path):
+    n = 40
+    t = 1_000_000 + 40_000 * np.arange(n)  # 25 Hz
+    g = np.zeros((1, n, 3))
+    rec = load(write_dataflash(tmp_path / 'slow.bin', t, g, g))
+    assert rec.sample_rate() == pytest.approx(25.0)
+    assert any('imu_0: logged at 25 Hz (< 50 Hz)' in w for w in rec.info['warnings'])
+    assert '1 IMU in the log: no redundancy to check' in rec.info['warnings']
+    fast = load(write_dataflash(tmp_path / 'fast.bin', 1_000_000 + 2_500 * np.arange(n),
+                                np.zeros((2, n, 3)), np.zeros((2, n, 3))))
+    assert fast.info['warnings'] == []  # 400 Hz, two IMUs
 
 
 def test_mounting_option_overrides_the_logs(tmp_path, capsys):
