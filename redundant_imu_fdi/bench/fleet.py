@@ -6,11 +6,11 @@ resident memory of a replay against the log's length (summary-only streams; the 
 the plots' series).
 
 Bags are the replay bench's (bench/replay.make_bag: 50 Hz, six gyros, one bias fault),
-and for the one-hour 1 kHz log bench/bigbag.py's. Throughput is epochs / the replay's
-own elapsed time (bag reading included, after set-up), as replay's summary reports it,
-each run a fresh process; fleet scaling is the phase that runs the bags and the whole
-command, 1 and 2 workers in the order 1 2 2 1; memory is the peak RSS (VmHWM) of a
-child process running the CLI.
+and for the fleet's flight logs (600 s at 200 Hz) and the one-hour 1 kHz log
+bench/bigbag.py's. Throughput is epochs / the replay's own elapsed time (bag reading
+included, after set-up), as replay's summary reports it, each run a fresh process; fleet
+scaling is the phase that runs the bags and the whole command, 1 and 2 workers in the
+order 1 2 2 1; memory is the peak RSS (VmHWM) of a child process running the CLI.
 """
 from __future__ import annotations
 
@@ -93,90 +93,116 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
     }
 
 
-def fleet_scaling(n_bags: int = 4, duration: float = 120.0, workdir: str | None = None,
-                  order: tuple[int, ...] = (1, 2, 2, 1)) -> dict:
+def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
+                  order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
+                  small: tuple[int, float] | None = (8, 120.0)) -> dict:
     """
-    Time `fleet` over ``n_bags`` bags with --workers 1 and --workers 2.
+    Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
-    Each run is a fresh process, in the order ``order``, 1 2 2 1 by default (the
+    The fleet: ``n_bags`` copies of one nominal six-gyro log of ``duration`` s at ``rate`` Hz
+    (bench/bigbag.py, written once), half under each of two vehicles; ``small`` (bags, s) adds the
+    earlier row, copies of bench/replay.make_bag's 50 Hz bag with its bias fault, where the fixed
+    costs weigh more. Each run is a fresh process, in the order ``order``, 1 2 2 1 by default (the
     machine is shared: its load moves between runs, so the ratio is taken within the one
-    sequence, pooled). "bags" is the phase that runs the
-    bags (fleet.json wall_s); "command" the whole command (imports, set-up, the report
-    and its plots: the same serial work for 1 and 2 workers). The threshold roots are
-    designed once beforehand (a replay of one bag), as after any earlier run. The control
-    (machine_parallelism, before and after) says what speed-up the machine gave a second
-    process at the time.
+    sequence, pooled). "bags" is the phase that runs the bags (fleet.json wall_s), "command" the
+    whole command (imports, set-up, the report and its plots: the same serial work for 1 and 2
+    workers). The threshold roots are designed once beforehand (a fleet run over one bag, on one
+    BLAS thread as every fleet run), as after any earlier run. The control (machine_parallelism,
+    before and after, the same minutes) says what speed-up the machine gave a second process then.
+    Fixed costs (1 worker, the mean over its runs): per command, the wall minus the bag phase;
+    per bag, its fleet time outside the replay's epochs (set-up, fingerprint, outputs).
     """
+    from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
+
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        root = Path(tmp) / 'logs'
-        (root / 'veh_0').mkdir(parents=True)
-        first = make_bag(root / 'veh_0' / 'log_0.mcap', duration, seed=11)
-        for k in range(1, n_bags):
-            dst = root / f'veh_{k % 2}' / f'log_{k}.mcap'
-            dst.parent.mkdir(exist_ok=True)
-            shutil.copy(first, dst)
-        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
-        params = _params(Path(tmp))
-        _cli(
-            [
-                'replay',
-                str(first),
-                '--params',
-                params,
-                '--out',
-                str(Path(tmp) / 'warm'),
-                '--summary-only',
-            ],
-            env,
-        )
+        tmp = Path(tmp)
+        env = {'XDG_CACHE_HOME': str(tmp / 'cache')}
+        t0 = time.perf_counter()
+        first = write_imu_log(tmp / 'log.mcap', duration, rate)
+        write_s = time.perf_counter() - t0
+        fleets = [('flight', _copies(first, tmp / 'flights', n_bags),
+                   str(params_file(tmp / 'flights.yaml', rate)))]
+        if small:
+            bag = make_bag(tmp / 'small.mcap', small[1], seed=11)
+            fleets.append(('small', _copies(bag, tmp / 'small', small[0]), _params(tmp)))
+        for name, root, params in fleets:  # the threshold roots, as an earlier run left them
+            _cli(['fleet', str(next(root.rglob('*.mcap'))), '--params', params, '--out',
+                  str(tmp / f'warm_{name}')], env)
         load0 = os.getloadavg()[0]
         control = machine_parallelism()
-        walls: dict[int, list[float]] = {1: [], 2: []}
-        phases: dict[int, list[float]] = {1: [], 2: []}
-        epochs = 0
-        for k, workers in enumerate(order):
-            out = Path(tmp) / f'out{k}'
-            wall, p = _cli(
-                [
-                    'fleet',
-                    str(root),
-                    '--params',
-                    params,
-                    '--out',
-                    str(out),
-                    '--workers',
-                    str(workers),
-                ],
-                env,
-            )
-            if p.returncode not in (0, 1):
-                raise RuntimeError(
-                    f'fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}'
-                )
-            doc = json.loads((out / 'fleet.json').read_text())
-            walls[workers].append(wall)
-            phases[workers].append(doc['wall_s'])
-            epochs = sum(e['epochs'] for e in doc['bags'])
+        rows = {name: _scaling(root, params, order, env, tmp / name)
+                for name, root, params in fleets}
         control2 = machine_parallelism()
         load1 = os.getloadavg()[0]
     machine = (control['speedup'] + control2['speedup']) / 2
-    return {
+    r = rows['flight']
+    out = {
+        **r,
         'bags': n_bags,
         'bag_duration_s': duration,
-        'epochs': epochs,
+        'rate_hz': rate,
+        'bag_write_s': write_s,
         'order': list(order),
         'machine_speedup': machine,
         'machine_control': [control, control2],
+        'load_average_1min': [load0, load1],
+        'command': f'redundant-imu-fdi fleet DIR({n_bags} logs of {duration:g} s at {rate:g} Hz, '
+                   f'6 gyros) --params P --out OUT --workers 1 | 2 (order '
+                   f"{' '.join(map(str, order))}, fresh processes)",
+    }
+    if small:
+        out['small'] = {
+            **rows['small'], 'bags': small[0], 'bag_duration_s': small[1], 'rate_hz': 50.0,
+            'command': f'redundant-imu-fdi fleet DIR({small[0]} bags of {small[1]:g} s at 50 '
+                       f"Hz, 6 gyros) --params P --out OUT --workers 1 | 2 (order "
+                       f"{' '.join(map(str, order))}, fresh processes)",
+        }
+    return out
+
+
+def _copies(bag: Path, root: Path, n: int) -> Path:
+    """``n`` copies of ``bag`` under root/veh_0 and root/veh_1 (a fleet of two vehicles)."""
+    for k in range(n):
+        dst = root / f'veh_{k % 2}' / f'log_{k}.mcap'
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(bag, dst)
+    return root
+
+
+def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Path) -> dict:
+    """Fleet runs over ``root`` in ``order``: walls, bag phases, their ratios, fixed costs."""
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    phases: dict[int, list[float]] = {1: [], 2: []}
+    per_bag: list[float] = []
+    epochs = 0
+    for k, workers in enumerate(order):
+        out = tmp / f'out{k}'
+        wall, p = _cli(['fleet', str(root), '--params', params, '--out', str(out), '--workers',
+                        str(workers)], env)
+        if p.returncode not in (0, 1):
+            raise RuntimeError(
+                f'fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}'
+            )
+        doc = json.loads((out / 'fleet.json').read_text())
+        walls[workers].append(wall)
+        phases[workers].append(doc['wall_s'])
+        epochs = sum(e['epochs'] for e in doc['bags'])
+        if workers == 1:
+            for e in doc['bags']:
+                s = json.loads((out / e['name'] / 'summary.json').read_text())
+                per_bag.append(e['elapsed_s'] - s['elapsed_s'])
+    one = [w - b for w, b in zip(walls[1], phases[1])]
+    return {
+        'epochs': epochs,
         'wall_1_s': walls[1],
         'wall_2_s': walls[2],
         'bags_1_s': phases[1],
         'bags_2_s': phases[2],
         'speedup': sum(phases[1]) / sum(phases[2]),
         'speedup_command': sum(walls[1]) / sum(walls[2]),
-        'load_average_1min': [load0, load1],
-        'command': f'redundant-imu-fdi fleet DIR({n_bags} bags of {duration:g} s) --params P '
-                   '--out OUT '
-        f"--workers 1 | 2 (order {' '.join(map(str, order))}, fresh processes)",
+        'epochs_per_s_1': epochs * len(phases[1]) / sum(phases[1]),
+        'fixed_per_command_s': sum(one) / len(one),
+        'fixed_per_bag_s': sum(per_bag) / len(per_bag),
     }
 
 

@@ -42,6 +42,8 @@ SIZES = {
         'memory_s': 600.0,
         'fleet_bags': 8,
         'fleet_s': 600.0,
+        'fleet_rate': 200.0,
+        'fleet_small': (8, 120.0),
         'fleet_order': (1, 2, 2, 1),
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
@@ -57,6 +59,8 @@ SIZES = {
         'memory_s': 3.0,
         'fleet_bags': 2,
         'fleet_s': 40.0,
+        'fleet_rate': 200.0,
+        'fleet_small': (2, 40.0),
         'fleet_order': (1, 2),
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
@@ -207,34 +211,44 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         'x',
         f'{cmd}  (the throughput above / {BASE_REPLAY:g})',
     )
-    r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']))
+    r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']),
+                         rate=s['fleet_rate'], small=tuple(s['fleet_small']))
     rep.details['fleet_scaling'] = r
-    c = (f"{cmd}  ({r['command']}; 1-min load average {r['load_average_1min'][0]:.1f} -> "
-         f"{r['load_average_1min'][1]:.1f})")
-    rep.add(
-        'fleet',
-        f"fleet --workers 2 / --workers 1 speed-up, bag phase ({r['bags']} bags)",
-        r['speedup'],
-        'x',
-        c,
-        '>= 1.7',
-        r['speedup'] >= 1.7,
-    )
-    rep.add('fleet', f"fleet --workers 2 / --workers 1 speed-up, whole command ({r['bags']} bags)",
+    load = (f"1-min load average {r['load_average_1min'][0]:.1f} -> "
+            f"{r['load_average_1min'][1]:.1f}")
+    c = f"{cmd}  ({r['command']}; {load})"
+    what = f"{r['bags']} logs of {r['bag_duration_s']:g} s at {r['rate_hz']:g} Hz"
+    rep.add('fleet', f'fleet --workers 2 / --workers 1 speed-up, bag phase ({what})',
+            r['speedup'], 'x', c, '>= 1.7', r['speedup'] >= 1.7)
+    rep.add('fleet', f'fleet --workers 2 / --workers 1 speed-up, whole command ({what})',
             r['speedup_command'], 'x', c)
+    rep.add('fleet', f'fleet --workers 1 throughput, bag phase ({what})', r['epochs_per_s_1'],
+            'epochs/s', c)
+    rep.add('fleet', 'fleet fixed cost per command (imports, set-up, report; wall - bag phase)',
+            r['fixed_per_command_s'], 's', c)
+    rep.add('fleet', "fleet fixed cost per bag (its time outside the replay's epochs)",
+            r['fixed_per_bag_s'], 's', c)
+    sm = r.get('small')
+    if sm:
+        c2 = f"{cmd}  ({sm['command']}; {load})"
+        what2 = f"{sm['bags']} bags of {sm['bag_duration_s']:g} s at {sm['rate_hz']:g} Hz"
+        rep.add('fleet', f'fleet --workers 2 / --workers 1 speed-up, bag phase ({what2})',
+                sm['speedup'], 'x', c2)
+        rep.add('fleet', f'fleet --workers 2 / --workers 1 speed-up, whole command ({what2})',
+                sm['speedup_command'], 'x', c2)
     rep.add(
         'fleet',
         'control: 2 processes / 1 on a CPU-bound loop, the same minutes (what the machine gives)',
         r['machine_speedup'],
         'x',
-        f'{cmd}  (bench.fleet.machine_parallelism, before and after the fleet runs)',
+        f'{cmd}  (bench.fleet.machine_parallelism, before and after the fleet runs; {load})',
     )
     rep.add(
         'fleet',
-        "fleet bag-phase speed-up / the control's",
+        f"fleet bag-phase speed-up ({what}) / the control's",
         r['speedup'] / r['machine_speedup'],
         'x',
-        f'{cmd}  (the two figures above)',
+        f'{cmd}  (the figures above)',
     )
 
 
@@ -494,10 +508,13 @@ NOTES = [
     'set-up). The first run of a configuration designs its thresholds (Brook & Evans chains, '
     '~1-3 s per new geometry, also after an isolation); their roots are kept across runs '
     '(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.',
-    '- Fleet: the bag phase is what the workers share; the whole command adds the serial '
-    "imports, set-up and the report with its plots (the same for 1 and 2 workers). Each worker's "
-    "fixed costs (numba's kernels, the typestore, the threshold roots) are loaded once in the "
-    'parent before the workers fork. On a loaded machine a second worker gets the share of a '
+    '- Fleet: flight logs of 600 s at 200 Hz (bench/bigbag.py, nominal), and the earlier '
+    'small bags (120 s at 50 Hz, a bias fault) where the fixed costs weigh more. The bag phase '
+    'is what the workers share; the whole command adds the serial imports (~1 s, scipy.stats '
+    'through the core), set-up and the report with its plots (the same for 1 and 2 workers): '
+    "the fixed-cost rows. Each worker's fixed costs (numba's kernels, the typestore, the "
+    "threshold roots, the modules a bag's replay imports, the configuration's threshold "
+    'design) are done once in the parent before the workers fork. On a loaded machine a second worker gets the share of a '
     'core that the other tenants leave: the control row measures that share in the same minutes '
     "(a CPU-bound loop in 1 and 2 processes), and the last fleet row compares the fleet's "
     'speed-up with it.',

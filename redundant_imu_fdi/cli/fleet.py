@@ -69,6 +69,11 @@ ENTRY_FILE = 'fleet_entry.json'
 RUNNING_FILE = '.fleet_running'  # in DIR/<name>/ while its bag runs (run_bag)
 # a replay's full outputs, removed before a summary-only run
 STALE = ('fdi.mcap', 'llr.png', 'parity.png', 'accel_llr.png')
+#: what a bag's summary-only replay imports at its first use (its messages' conversions, the
+#: calibration store, the node's output policy, the compiled Monitor): imported before the fork
+PRELOAD = ('redundant_imu_fdi.ros.conversions', 'redundant_imu_fdi.calibration_file',
+           'redundant_imu_fdi.output_policy', 'redundant_imu_fdi.fast.assembly',
+           'redundant_imu_fdi.fast.monitor')
 TIMING_KEYS = ('elapsed_s', 'reused')  # what differs between two runs of the same work
 
 
@@ -534,14 +539,22 @@ def _prepare(cfg, full: bool) -> None:
     """
     Do once, before the workers fork, what every bag would otherwise do again.
 
-    The compiled kernels and the kept threshold roots loaded (fast.replay.prepare), then the
+    The compiled kernels and the kept threshold roots loaded (fast.replay.prepare), the modules
+    every bag's replay imports on its first use (PRELOAD: ~60 ms a worker), then the
     configuration's pipeline built: a bad configuration fails here, once, and its threshold design
     is known to every forked worker.
     """
+    import importlib
+
     if not full:
         from redundant_imu_fdi.fast.replay import prepare
 
         prepare()
+    for name in PRELOAD:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # a module moved: its bag imports it, as before
+            pass
     try:
         from redundant_imu_fdi.core.pipeline import FdiPipeline
 
