@@ -150,7 +150,8 @@ def test_fleet_entries_carry_the_accelerometers(full, bag):
     md = (out / 'fleet.md').read_text()
     assert 'imu3_ay' in md
     # the accelerometers' noise over time: a figure of their own (m/s^2)
-    assert '(fleet_accel_noise.png)' in md and (out / 'fleet_accel_noise.png').stat().st_size > 5000
+    png = out / 'fleet_accel_noise.png'
+    assert '(fleet_accel_noise.png)' in md and png.stat().st_size > 5000
 
 
 def test_an_accelerometer_topic_not_in_the_bag_is_named(bag, tmp_path):

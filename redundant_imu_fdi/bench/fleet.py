@@ -154,7 +154,7 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
         out['small'] = {
             **rows['small'], 'bags': small[0], 'bag_duration_s': small[1], 'rate_hz': 50.0,
             'command': f'redundant-imu-fdi fleet DIR({small[0]} bags of {small[1]:g} s at 50 '
-                       f"Hz, 6 gyros) --params P --out OUT --workers 1 | 2 (order "
+                       'Hz, 6 gyros) --params P --out OUT --workers 1 | 2 (order '
                        f"{' '.join(map(str, order))}, fresh processes)",
         }
     return out

@@ -514,10 +514,10 @@ NOTES = [
     'through the core), set-up and the report with its plots (the same for 1 and 2 workers): '
     "the fixed-cost rows. Each worker's fixed costs (numba's kernels, the typestore, the "
     "threshold roots, the modules a bag's replay imports, the configuration's threshold "
-    'design) are done once in the parent before the workers fork. On a loaded machine a second worker gets the share of a '
-    'core that the other tenants leave: the control row measures that share in the same minutes '
-    "(a CPU-bound loop in 1 and 2 processes), and the last fleet row compares the fleet's "
-    'speed-up with it.',
+    'design) are done once in the parent before the workers fork. On a loaded machine a second '
+    'worker gets the share of a core that the other tenants leave: the control row measures '
+    'that share in the same minutes (a CPU-bound loop in 1 and 2 processes), and the last fleet '
+    "row compares the fleet's speed-up with it.",
     '- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same '
     'epochs; their ratio carries across machine loads better than either time (the 30.6 us '
     'baseline was the core Monitor on a quieter machine).',
