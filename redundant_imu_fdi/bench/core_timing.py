@@ -54,8 +54,9 @@ def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
     """
     Time the core Monitor and the compiled FastMonitor (redundant_imu_fdi/fast) together.
 
-    The same epochs, interleaved call by call (the same machine state for both): us per
-    update in MONITORING, 6 sensors, defaults. ``fast`` is None without numba.
+    The same epochs, interleaved call by call (the same machine state for both), each called
+    as the pipeline calls it (rates and invalid flags): us per update in MONITORING, 6 sensors,
+    defaults. ``fast`` is None without numba.
     """
     from redundant_imu_fdi import fast
 
@@ -83,13 +84,14 @@ def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
     nc = np.empty(epochs, dtype=np.int64)
     nf = np.empty(epochs, dtype=np.int64)
     clock = time.perf_counter_ns
+    flags = np.zeros(y.shape[1], dtype=bool)  # as the pipeline calls it: SampleSet.invalid
     for j in range(epochs):
         k = cal + j
         stamp, row = float(t[k]), y[k]
         a = clock()
-        core.update(stamp, row)
+        core.update(stamp, row, flags)
         b = clock()
-        quick.update(stamp, row)
+        quick.update(stamp, row, flags)
         c = clock()
         nc[j], nf[j] = b - a, c - b
     sc, sf = _stats(nc), _stats(nf)

@@ -196,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 #: Parameters that change how outputs are made, never what: left out of config_digest.
-NOT_TUNING = frozenset({'fast_io'})
+NOT_TUNING = frozenset({'fast_io', 'compiled'})  # how it runs, not what it computes
 
 
 def config_digest(cfg) -> str:

@@ -97,6 +97,11 @@ class FastMonitor(Monitor):
         self._pack = None
         return super().isolate(index, reason, stamp, onset)
 
+    def isolate_group(self, indices, reason, stamp, onset=None):
+        self._to_core()
+        self._pack = None
+        return super().isolate_group(indices, reason, stamp, onset)
+
     def load_calibration(self, state: dict) -> None:
         self._to_core()
         self._pack = None
@@ -483,7 +488,14 @@ class FastMonitor(Monitor):
         return events
 
     def update(self, stamp, rates, invalid=None, offsets=None) -> EpochResult:
-        if self._pack is None and not self.covered():  # a pack exists only while covered
+        pack = self._pack
+        if pack is not None and self._owned and offsets is None and pack[6] is _EMPTY_KF:
+            # the per-sample path's common epoch (monitor_one: 1-D, C-ordered float / bool rows)
+            rates = np.ascontiguousarray(rates, dtype=float)
+            flags = _NO_FLAGS if invalid is None else np.ascontiguousarray(invalid, dtype=bool)
+            if rates.ndim == 1 and flags.ndim == 1:
+                return self._common_epoch(float(stamp), rates, flags, invalid is not None, pack[5])
+        if pack is None and not self.covered():  # a pack exists only while covered
             self._to_core()
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets)
@@ -498,11 +510,7 @@ class FastMonitor(Monitor):
             None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, m),
             _HAS_OFF[offsets is not None], out)
         if status == mk.FALLBACK:
-            self.core_epochs += 1
-            r = super().update(stamp, rates, invalid, offsets)
-            if self._pack is not None and not self._valid(self._pack):  # the core rebound an array
-                self._pack = None
-            return r
+            return self._core_epoch(stamp, rates, invalid, offsets)
         self.fast_epochs += 1
         events = ()
         threshold = self._threshold  # after a calibration ended: the one designed for it
@@ -510,6 +518,56 @@ class FastMonitor(Monitor):
             events = tuple(self.decide_alarm(stamp))
         return self.result_from_row(out[0], stamp, mode, threshold, np.isfinite(rates), events,
                                     status == mk.CALIBRATED)
+
+    def _core_epoch(self, stamp, rates, invalid, offsets) -> EpochResult:
+        """Run the epoch the kernel left untouched through the core."""
+        self.core_epochs += 1
+        r = super().update(stamp, rates, invalid, offsets)
+        if self._pack is not None and not self._valid(self._pack):  # the core rebound an array
+            self._pack = None
+        return r
+
+    def _common_epoch(self, stamp: float, rates: np.ndarray, flags: np.ndarray,
+                      has_flags: bool, args: tuple) -> EpochResult:
+        """
+        Run the per-sample path's epoch without offsets, not calibrating.
+
+        One short kernel call (monitor_one) and the EpochResult built here, as result_from_row
+        builds it: each step costs here, every epoch of the node.
+        """
+        mode = self._mode
+        row = np.empty(self._width)
+        status = mk.monitor_one(stamp, rates, flags, has_flags, *args, row)
+        threshold = self._threshold  # the epoch's, before an isolation redesigns it
+        events = ()
+        if status != mk.DONE:  # ALARM or FALLBACK (not calibrating: never CALIBRATED)
+            self._to_core()
+            if status == mk.FALLBACK:
+                return self._core_epoch(stamp, rates, flags if has_flags else None, None)
+            events = tuple(self.decide_alarm(stamp))
+        self.fast_epochs += 1
+        m = self.m
+        b = 12
+        r = _new_result(EpochResult)
+        d = r.__dict__
+        d.update(_RESULT_DEFAULTS)
+        d.update(
+            stamp=stamp,
+            mode=mode,
+            processed=True,
+            fused_rate=row[0:3],
+            fused_covariance=row[3:12].reshape(3, 3),
+            parity=row[b:b + m],
+            modified_parity=row[b + m:b + 2 * m],
+            controlled_parity=row[b + 2 * m:b + 3 * m],
+            llr=row[b + 3 * m:b + 4 * m],
+            threshold=threshold,
+            active=self._active.copy(),
+            present=np.isfinite(rates),
+            events=events,
+            motion_std=float(row[b + 4 * m]),
+        )
+        return r
 
     def result_from_row(
         self,
@@ -552,6 +610,7 @@ class FastMonitor(Monitor):
 
 
 _HAS_OFF = (np.zeros(1, dtype=bool), np.ones(1, dtype=bool))
+_NO_FLAGS = np.zeros(1, dtype=bool)  # monitor_one's invalid without flags (not read)
 _EMPTY_CAL = np.zeros((0, 4))
 _EMPTY_KF = (
     np.zeros(3),

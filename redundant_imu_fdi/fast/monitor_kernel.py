@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 from numba import njit
 import numpy as np
 
@@ -893,6 +894,36 @@ def _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time):
         sc[SC_COEF_CHANGED] = 1.0
 
 
+@njit(cache=True)
+def monitor_one(stamp, rates, invalid, has_invalid, cf, ci, fb, ib, active, mring, gring, gscale,
+                wk, out):
+    """
+    monitor_epochs for one epoch without offsets, not calibrating; (m,) rows, ``out`` 1-D.
+
+    Its one-row and unused arguments are made here: numba's dispatch from Python costs about
+    0.1 us per argument, so the per-sample path passes 14, not 25. Returns the status.
+    """
+    m = rates.shape[0]
+    if m != ci[CI_M] or (has_invalid and invalid.shape[0] != m):
+        raise ValueError('rates / invalid: wrong number of channels')
+    buf = np.zeros(m + 14)  # the epoch's row and the unused arguments: views of one allocation
+    buf[0] = stamp
+    for j in range(m):
+        buf[1 + j] = rates[j]
+    z = buf[m + 1:]
+    zb = np.zeros(1 + m, dtype=np.bool_)
+    if has_invalid:
+        for j in range(m):
+            zb[1 + j] = invalid[j]
+    _i, status = monitor_epochs(
+        buf[:1], buf[1:m + 1].reshape((1, m)), zb[1:].reshape((1, m)), has_invalid,
+        z[:1].reshape((1, 1)), zb[:1], cf, ci, fb, ib, active, mring, gring, gscale, wk,
+        out.reshape((1, out.shape[0])),
+        z[:3], z[:9].reshape((3, 3)), z[:1], z[:1].reshape((1, 1)), z[:3].reshape((3, 1)),
+        z[:3].reshape((1, 3)), z[:3].reshape((1, 3)), z[:3], z[:0].reshape((0, 4)))
+    return status
+
+
 def warm() -> None:
     """
     Load the kernel (numba's on-disk cache, or compile once) with the real calls' types.
@@ -932,3 +963,8 @@ def warm() -> None:
         np.zeros(3),
         np.zeros((0, 4)),
     )
+    one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, np.zeros(CF_HEADER + 9), ci, fb,
+           ib, np.zeros(1, dtype=np.bool_),
+           np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING), np.zeros(work_size(1)),
+           np.zeros(out_width(1)))
+    monitor_one.compile(tuple(numba.typeof(a) for a in one))  # compiled, not run

@@ -51,14 +51,14 @@ def prepare() -> bool:
     return True
 
 
-def use_fast(pipeline) -> bool:
+def use_fast(pipeline, what: str = 'replay --summary-only') -> bool:
     """
     Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration).
 
-    False (with one line on stderr) when numba is not available.
+    False (with one line on stderr naming ``what``) when numba is not available.
     """
     if not prepare():
-        fast.warn_once('replay --summary-only')
+        fast.warn_once(what)
         return False
     from .monitor import FastMonitor
 

@@ -32,6 +32,9 @@ Decisions where the issue is silent:
 - ``fast_io`` (ros/fast_io.py): raw-CDR inputs on an input thread of their own and
   template serializers; false: plain rclpy subscriptions on the executor and message
   objects. Read at configure (structural).
+- ``compiled`` (fast/monitor.py): the gyro Monitor is a FastMonitor, its common epoch one
+  compiled call (numba), every other epoch the core's; false (or numba missing: one line
+  on stderr): the pure-Python core, the tested reference. Read at configure.
 - A parameter given (file or ``-p``) that the node does not declare, e.g. a typo, and a
   sensor topic rcl would refuse, fail configure with the name (issue 11).
 - Parameters (params_spec, declared typed by ros/parameters.py): a set is normalised in
@@ -295,6 +298,10 @@ class FdiNode(LifecycleNode):
 
         cfg = self.config
         self._pipeline = FdiPipeline(cfg)
+        if cfg.compiled:  # before the stored calibration is loaded into it
+            from ..fast.replay import use_fast
+
+            use_fast(self._pipeline, 'the node')
         self._policy = policy = OutputPolicy(cfg.m, self._outputs, n=cfg.n_accel)
         m = cfg.m + cfg.n_accel  # per channel: the gyros, then the accelerometers
         self._rx = [0] * m
