@@ -510,8 +510,8 @@ NOTES = [
     '(redundant_imu_fdi/threshold_cache.py, the same B), so the next run reads them.',
     '- Fleet: flight logs of 600 s at 200 Hz (bench/bigbag.py, nominal), and the earlier '
     'small bags (120 s at 50 Hz, a bias fault) where the fixed costs weigh more. The bag phase '
-    'is what the workers share; the whole command adds the serial imports (~1 s, scipy.stats '
-    'through the core), set-up and the report with its plots (the same for 1 and 2 workers): '
+    'is what the workers share; the whole command adds the serial imports (scipy, numba, rosbags; '
+    'matplotlib), set-up and the report with its plots (the same for 1 and 2 workers): '
     "the fixed-cost rows. Each worker's fixed costs (numba's kernels, the typestore, the "
     "threshold roots, the modules a bag's replay imports, the configuration's threshold "
     'design) are done once in the parent before the workers fork. On a loaded machine a second '

@@ -29,8 +29,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2
 
+from . import chi_square
 from .geometry import Geometry
 
 RING = 1 << 12  # epochs of test parity kept for the consistency check
@@ -64,7 +64,7 @@ class CascadeGuard:
             inv = np.linalg.pinv(vdd, rcond=1e-9)
             dof = (m - 3) - int(np.linalg.matrix_rank(vdd, tol=1e-9))
             e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
-            crit = float(chi2.isf(P_INCONSISTENT, dof)) if dof > 0 else math.inf
+            crit = chi_square.isf(P_INCONSISTENT, dof) if dof > 0 else math.inf
             self._sub[int(d)] = (idx, inv, e0, dof, crit)
         self._ring = np.zeros((RING, m))
         self._scale = np.ones(RING)

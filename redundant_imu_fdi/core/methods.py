@@ -13,8 +13,8 @@ import math
 from typing import Protocol
 
 import numpy as np
-from scipy.stats import chi2
 
+from . import chi_square
 from .geometry import Capability, Geometry
 from .sequential import check_geometry, isolation_alarm, ParitySPRT, per_sensor
 
@@ -147,7 +147,7 @@ class GLT(_PerSensor):
         self._u = u
         self.isolating = geometry.capability is Capability.ISOLATION
         self.threshold = float(params.glt_persistence)
-        self.detection_threshold = float(chi2.isf(1.0 / params.mtbf_samples, self.m - 3))
+        self.detection_threshold = chi_square.isf(1.0 / params.mtbf_samples, self.m - 3)
 
     def init_state(self, batch_shape: tuple[int, ...] = ()) -> StatState:
         return _stat_state(batch_shape, self.m, ())

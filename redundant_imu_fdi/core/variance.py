@@ -43,8 +43,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2
 
+from . import chi_square
 from .geometry import Geometry
 
 BUDGET_RATE = 0.1  # rad/s of model error per rad/s of rate
@@ -103,12 +103,12 @@ class MotionVariance:
             rank = int(np.linalg.matrix_rank(vdd, tol=1e-9))
             dof = (m - 3) - rank
             e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
-            q = float(chi2.ppf(self.quantile, dof) / dof) if dof > 0 else math.inf
+            q = chi_square.ppf(self.quantile, dof) / dof if dof > 0 else math.inf
             self._dev[int(d)] = (idx, inv, e0, dof, q)
         self._e0_all = total
         self._noise2 = float(np.mean(r))
         self._dof_all = m - 3
-        self._q_all = float(chi2.ppf(self.quantile, m - 3) / (m - 3)) if m > 3 else math.inf
+        self._q_all = chi_square.ppf(self.quantile, m - 3) / (m - 3) if m > 3 else math.inf
         self._prev_rate = None
 
     def forget_rate(self) -> None:
