@@ -444,8 +444,19 @@ class FdiNode(LifecycleNode):
         return run
 
     def destroy_node(self) -> None:
+        """
+        Destroy the node and its lifecycle state machine, so its DDS participant goes now.
+
+        rclpy's LifecycleNode leaves its state machine (the ~/transition_event publisher and a
+        reference to the rcl node) to the garbage collector, and the participant lives as long
+        as the rcl node: in a process that goes on (tests), until a cyclic collection. Each such
+        participant keeps its participant id (and ports), so the next ones take higher ids; two
+        participants past the 4 that unicast discovery announces to (Fast DDS
+        maxInitialPeersRange) never meet (test_node_parameters).
+        """
         self._inputs.stop()
         super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
 
     def _restart_diag_timer(self) -> None:
         if self._diag_timer is not None:
