@@ -5,16 +5,14 @@ Declarations from the spec, validation in the on-set callback, effects in the po
 callback. Live parameters apply at once; structural ones are refused while active and staged while
 inactive, applied at the next configure: ``node.config`` always describes the running
 pipeline. The node runs in this process on a context of its own (DDS on loopback, no
-traffic needed): the transitions are called directly, as the console script does.
-
-Named to run after test_node_reliability: run before it in one pytest process, the
-in-process nodes here left that test's subprocess node unmatched (configured, never seen
-subscribing) in two clean-clone runs; alone, and after this file, both pass. Not
-understood yet; the order keeps the suite honest meanwhile (see the closing note).
+traffic needed): the transitions are called directly, as the console script does. A
+destroyed node leaves nothing in DDS: its participant goes with it.
 """
 from __future__ import annotations
 
+import gc
 import math
+import os
 
 import pytest
 from rcl_interfaces.msg import ParameterType
@@ -23,7 +21,7 @@ from rclpy.parameter import Parameter
 
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.params_spec import LIVE, PARAMS, READ_ONLY
-from ros_helpers import ROOT
+from ros_helpers import ROOT, spin_until
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 #: no files under ~/.ros from these nodes
@@ -208,3 +206,38 @@ def test_live_parameters_are_the_specs():
     live = {p.name for p in PARAMS if p.change == LIVE}
     assert live == {'warn_fraction', 'health_decimation', 'diagnostics_period', 'stale_timeout',
                     'body_frame_id'}
+
+
+def test_a_destroyed_node_leaves_the_dds_graph_at_once(ros_node):
+    """
+    destroy_node() takes the node's DDS participant with it, not the garbage collector later.
+
+    The cyclic collector is off meanwhile, so only destroy_node() can end it. A participant left
+    alive keeps its participant id: after enough of them a later process's node and the test's
+    participants all sit past the ids unicast discovery announces to, and never match (the
+    reliability tests' node, run after this file). Timeout 10 s: the participant's removal is
+    announced at once over loopback; the lease (20 s) would only end a lost announcement.
+    """
+    import rclpy
+
+    from redundant_imu_fdi.ros.fdi_node import FdiNode
+
+    name = f'fdi_destroyed_{os.getpid()}'
+
+    def seen() -> bool:
+        return any(n == name for n, _ in ros_node.get_node_names_and_namespaces())
+
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, args=['--ros-args', *QUIET, '-r', f'__node:={name}'])
+        node = FdiNode(context=ctx)
+        assert node.trigger_configure() == SUCCESS and node.trigger_activate() == SUCCESS
+        assert spin_until(ros_node, seen, 10.0), 'node never seen'
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        assert spin_until(ros_node, lambda: not seen(), 10.0), 'still in the graph'
+    finally:
+        if was_enabled:
+            gc.enable()
