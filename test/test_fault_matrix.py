@@ -237,6 +237,7 @@ BAD_PARAMETERS = [
     ('tracking_time', -1.0),
     ('motion_model', 'yes'),
     ('fast_io', 'true'),  # a string, not a bool
+    ('compiled', 1),  # an integer, not a bool
     ('device_names', ['imu_a']),  # 1 name for 6 devices (topics)
     ('isolation_scope', 'imu'),
     ('cascade_window', float('nan')),

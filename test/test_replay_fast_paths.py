@@ -141,3 +141,39 @@ def test_assembler_shortcut_matches_a_scan_per_sample():
     ref += slow.flush()
     assert [s.stamp for s in got] == [s.stamp for s in ref]
     assert [np.isnan(s.rates).tolist() for s in got] == [np.isnan(s.rates).tolist() for s in ref]
+
+
+def test_full_replay_runs_the_compiled_monitor_and_gives_the_cores_results(tmp_path):
+    """
+    `compiled` true (default): the full replay's gyro Monitor is a FastMonitor, as the node's.
+
+    compiled false: the core's Monitor, the reference. On the committed bias-fault bag the two
+    give the same isolation and the same statistics to 1e-12 of their scale over the run (the
+    kernel does the core's arithmetic: rounding at most; test_fast_equivalence's tolerance).
+    """
+    from pathlib import Path
+
+    from redundant_imu_fdi import fast
+    from redundant_imu_fdi.cli.replay import run_replay
+    from redundant_imu_fdi.config import FdiConfig
+    from redundant_imu_fdi.core.monitor import Monitor
+
+    if not fast.available():
+        pytest.skip(f'numba: {fast.reason()}')
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+
+    bag = Path(__file__).resolve().parents[1] / 'bags' / 'bias_fault.mcap'
+    cfg = FdiConfig.defaults().replace(event_log='', calibration_file='')
+    ref = run_replay(bag, cfg.replace(compiled=False), tmp_path / 'core', plots=False)
+    got = run_replay(bag, cfg, tmp_path / 'compiled', plots=False)
+    assert type(ref.pipeline.monitor) is Monitor
+    quick = got.pipeline.monitor
+    assert isinstance(quick, FastMonitor) and quick.fast_epochs > 1000
+    assert [(e['sensor'], e['reason']) for e in ref.summary['isolations']] == [('gyro_3', 'sprt')]
+    for e, f in zip(ref.summary['isolations'], got.summary['isolations'], strict=True):
+        e, f = dict(e), dict(f)
+        assert abs(e.pop('llr') - f.pop('llr')) <= 1e-12 * abs(f.get('threshold', 1.0)), (e, f)
+        assert e == f
+    a, b = ref.series.llr[:ref.series.n], got.series.llr[:got.series.n]
+    assert a.shape == b.shape
+    assert float(np.max(np.abs(a - b))) <= 1e-12 * float(np.max(np.abs(a)))

@@ -499,13 +499,16 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
-    compiled = False
-    # the compiled paths (redundant_imu_fdi/fast), where numba is there; they cover the
-    # gyros' Monitor alone: with accelerometers the core's own path (issue 10)
-    if summary_only and not cfg.n_accel:
+    # the compiled paths (redundant_imu_fdi/fast) with `compiled` on (the node's parameter) and
+    # numba there: the gyros' Monitor is a FastMonitor, as in the node, on every path; the batch
+    # pass of --summary-only covers the gyros alone (with accelerometers: the per-sample loop)
+    batch = False
+    if cfg.compiled:
         from redundant_imu_fdi.fast import replay as fast_replay
 
-        compiled = fast_replay.use_fast(pipeline)
+        what = 'replay --summary-only' if summary_only else 'replay'
+        fast = fast_replay.use_fast(pipeline, what)
+        batch = fast and summary_only and not cfg.n_accel
     monitor = pipeline.monitor
     m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
     store = CalibrationStore(
@@ -537,7 +540,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         }
 
     if summary_only:
-        if compiled:
+        if batch:
             run = _SummaryOnlyRun(*fast_replay.summary_only(
                 bag, cfg, pipeline, samples, t_start, store, monitor, _Peaks, _summary,
                 _message_counts(bag) if progress else 0))
