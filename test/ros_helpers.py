@@ -233,3 +233,22 @@ def ros_processes(tmp_path):
     yield start
     for proc in started:
         proc.stop()
+
+
+def two_fault_bag(path: Path, seed: int = 2003) -> Path:
+    """
+    Write the two-fault bag of the in-process node tests (bag/synth.py) at ``path``.
+
+    24 s at 50 Hz with the committed bags' motion, errors and noise (scripts/make_bags.py's seed):
+    a 10-sigma bias on gyro_3 from 15 s (an sprt isolation) and gyro_5 silent from 20 s (a
+    timeout isolation).
+    """
+    from redundant_imu_fdi.bag.synth import write_sim_bag
+    from redundant_imu_fdi.core.geometry import Geometry
+    from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, SmoothRandom, simulate
+
+    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=50.0,
+                   trajectory=SmoothRandom(seed=seed), noise_std=DEG_PER_HOUR, errors='table1',
+                   seed=seed,
+                   faults=(Fault(2, 'bias', 15.0, 10.0), Fault(4, 'dropout', 20.0)))
+    return write_sim_bag(path, res)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import ensure_rclpy
+from ros_helpers import ensure_rclpy, two_fault_bag
 
 SEED = 2003
 PARAMS = {'event_log': '', 'calibration_file': '', 'stale_timeout': 10.0, 'health_decimation': 50,
@@ -30,15 +30,7 @@ RTOL = 1e-12
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory) -> Path:
-    from redundant_imu_fdi.bag.synth import write_sim_bag
-    from redundant_imu_fdi.core.geometry import Geometry
-    from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, SmoothRandom, simulate
-
-    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=50.0,
-                   trajectory=SmoothRandom(seed=SEED), noise_std=DEG_PER_HOUR, errors='table1',
-                   seed=SEED,
-                   faults=(Fault(2, 'bias', 15.0, 10.0), Fault(4, 'dropout', 20.0)))
-    return write_sim_bag(tmp_path_factory.mktemp('compiled') / 'two_faults.mcap', res)
+    return two_fault_bag(tmp_path_factory.mktemp('compiled') / 'two_faults.mcap', SEED)
 
 
 def _run_node(bag: Path, compiled: bool) -> tuple[list, object]:

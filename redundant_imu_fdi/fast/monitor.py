@@ -532,8 +532,8 @@ class FastMonitor(Monitor):
         """
         Run the per-sample path's epoch without offsets, not calibrating.
 
-        One short kernel call (monitor_one) and the EpochResult built here, as result_from_row
-        builds it: each step costs here, every epoch of the node.
+        One short kernel call (monitor_one) with the epoch's 1-D rows: each step costs here,
+        every epoch of the node.
         """
         mode = self._mode
         row = np.empty(self._width)
@@ -546,28 +546,7 @@ class FastMonitor(Monitor):
                 return self._core_epoch(stamp, rates, flags if has_flags else None, None)
             events = tuple(self.decide_alarm(stamp))
         self.fast_epochs += 1
-        m = self.m
-        b = 12
-        r = _new_result(EpochResult)
-        d = r.__dict__
-        d.update(_RESULT_DEFAULTS)
-        d.update(
-            stamp=stamp,
-            mode=mode,
-            processed=True,
-            fused_rate=row[0:3],
-            fused_covariance=row[3:12].reshape(3, 3),
-            parity=row[b:b + m],
-            modified_parity=row[b + m:b + 2 * m],
-            controlled_parity=row[b + 2 * m:b + 3 * m],
-            llr=row[b + 3 * m:b + 4 * m],
-            threshold=threshold,
-            active=self._active.copy(),
-            present=np.isfinite(rates),
-            events=events,
-            motion_std=float(row[b + 4 * m]),
-        )
-        return r
+        return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates), events)
 
     def result_from_row(
         self,
