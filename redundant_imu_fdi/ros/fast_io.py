@@ -31,7 +31,7 @@ import math
 import struct
 import sys
 import threading
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -41,10 +41,11 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from .conversions import accel_fields, enum_text, fused_imu_msg, health_msg, NO_DATA
+from .input_order import StampOrder
 from .inputs import ACCEL_MEMBER, member, message_callback
 
-#: Rounds over the subscriptions per lock hold: the executor thread (a reset, a timer)
-#: waits at most this many rounds, then the loop takes the lock again.
+#: Messages taken per subscription per pass (round robin), then dispatched in stamp order
+#: under one lock hold: the executor thread (a reset, a timer) waits at most that long.
 ROUNDS_PER_LOCK = 16
 #: The loop's wait timeout, s: how soon it notices a shut-down context.
 WAIT_TIMEOUT = 0.5
@@ -199,9 +200,12 @@ class InputLoop:
     """
     Waits on the input subscriptions and takes every queued message.
 
-    One per subscription per round (round robin keeps the topics' samples in stamp order, as the
-    executor's pass over ready subscriptions does), calling each one's callback under
-    ``lock``. Subscriptions are added while stopped; stop() before destroying them.
+    Up to ROUNDS_PER_LOCK per subscription per pass, round robin, then their callbacks under
+    ``lock`` in header stamp order across the topics (input_order.StampOrder: a topic's own
+    order is kept; Float64, unstamped, first). Round robin alone served a short queue's fresh
+    samples beside long backlogs' old ones when the node was behind: a healthy gyro back from
+    a silence looked ahead and was isolated "clock". Subscriptions are added while stopped;
+    stop() before destroying them.
     """
 
     def __init__(self, node, lock: threading.Lock) -> None:
@@ -265,8 +269,10 @@ class InputLoop:
 
     def _run(self) -> None:
         context = self._node.context
-        takes = [(s.handle.take_message, s.msg_type, s.raw, s.callback) for s in self._subs]
-        lock, rounds = self._lock, range(ROUNDS_PER_LOCK)
+        takes = [(s.handle.take_message, s.msg_type, s.raw, stamp_reader(s.msg_type, s.raw))
+                 for s in self._subs]
+        callbacks = [s.callback for s in self._subs]
+        lock, rounds = self._lock, ROUNDS_PER_LOCK
         timeout_ns = int(WAIT_TIMEOUT * 1e9)
         try:
             with ExitStack() as held:  # the handles stay valid while the loop runs
@@ -276,6 +282,7 @@ class InputLoop:
                 held.enter_context(context.handle)
                 handles = [s.handle for s in self._subs]
                 n = len(handles)
+                order = StampOrder(n)
                 while not self._stop and context.ok():
                     # a new wait set per wait, as the executor makes: one reused across
                     # waits (clear_entities + add) missed wake-ups under rmw_fastrtps,
@@ -287,26 +294,69 @@ class InputLoop:
                     wait_set.wait(timeout_ns)
                     more = True
                     while more and not self._stop:
-                        more = False
-                        with lock:
-                            for _ in rounds:
-                                taken = False
-                                for take, mtype, raw, cb in takes:
-                                    got = take(mtype, raw)
-                                    if got is not None:
-                                        taken = True
-                                        try:
-                                            cb(got[0])
-                                        except Exception:  # noqa: BLE001 - counted
-                                            self.errors += 1  # and the loop goes on
-                                if not taken:
-                                    break
-                            else:
-                                more = True  # data after ROUNDS_PER_LOCK: let the lock go once
+                        # take (no node state: outside the lock), then dispatch in stamp order
+                        ready, more = take_pass(takes, order, rounds)
+                        if ready:
+                            with lock:
+                                for j, data in ready:
+                                    try:
+                                        callbacks[j](data)
+                                    except Exception:  # noqa: BLE001 - counted
+                                        self.errors += 1  # and the loop goes on
         except Exception as e:  # noqa: BLE001
             if context.ok() and not self._stop:  # else: shut down under the wait
                 # the stale timer then flags every input (diagnostics STALE): loud, not silent
                 self._node.get_logger().error(f'input loop ended: {type(e).__name__}: {e}')
+
+
+def take_pass(takes: Sequence[tuple], order: StampOrder,
+              rounds: int) -> tuple[list[tuple[int, Any]], bool]:
+    """
+    One pass of InputLoop: up to ``rounds`` messages per subscription, round robin, ordered.
+
+    ``takes[j]`` = (take(msg_type, raw) -> (data, ...) | None, msg_type, raw, stamp reader |
+    None). Returns order.release(): [(j, data)] in dispatch order, and whether to take again.
+    """
+    order.begin()
+    live = [j for j in range(len(takes)) if not order.blocked(j)]
+    for _ in range(rounds):
+        if not live:
+            break
+        still = []
+        for j in live:
+            take, mtype, raw, stamp_of = takes[j]
+            got = take(mtype, raw)
+            if got is None:
+                order.empty(j)
+            elif order.add(j, stamp_of(got[0]) if stamp_of else None, got[0]):
+                still.append(j)
+        live = still
+    return order.release()
+
+
+def raw_stamp(data: bytes) -> float | None:
+    """header.stamp of a stamped message's CDR bytes (payload offset 0), s; None if not CDR."""
+    if len(data) < 12 or data[0] != 0 or data[1] > 1:
+        return None
+    sec, nsec = _RAW_STAMP[data[1]].unpack_from(data, 4)
+    return sec + nsec * 1e-9
+
+
+def _msg_stamp(msg) -> float:
+    st = msg.header.stamp
+    return st.sec + st.nanosec * 1e-9
+
+
+def stamp_reader(msgtype: type, raw: bool) -> Callable[[Any], float | None] | None:
+    """
+    The header stamp of ``msgtype``'s messages (CDR bytes if ``raw``), for the input order.
+
+    None for a type whose first field is not a std_msgs/Header (Float64: stamped on arrival).
+    """
+    fields = msgtype.get_fields_and_field_types()
+    if next(iter(fields), None) != 'header' or fields['header'] != 'std_msgs/Header':
+        return None
+    return raw_stamp if raw else _msg_stamp
 
 
 # --- serialized outputs ---------------------------------------------------------------
