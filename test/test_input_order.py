@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from collections import deque
 
-import pytest
 from geometry_msgs.msg import Vector3Stamped
+import pytest
 from rclpy.serialization import serialize_message
 from redundant_imu_fdi.ros.fast_io import raw_stamp, stamp_reader, take_pass
 from redundant_imu_fdi.ros.input_order import StampOrder
@@ -46,7 +46,7 @@ def _drain(queues, rounds=16, stamped=True):
 
 
 def _round_robin(queues):
-    """The old InputLoop: one message per topic per round, dispatched at once."""
+    """Dispatch as the old InputLoop did: one message per topic per round, at once."""
     out = []
     while any(queues):
         out += [q.popleft() for q in queues if q]
@@ -105,7 +105,8 @@ def test_a_topic_that_gave_the_bound_holds_newer_items_back_to_the_next_pass():
 def test_a_whole_set_jump_back_in_the_backlog_stays_one_jump():
     # a looped bag: every topic sends sets 290-299, then 0-19 (stamps back 6 s); topic 2
     # is behind in the loop (its queue holds less of the old part)
-    sets = [list(range(290, 300)) + list(range(20))] * 2 + [list(range(295, 300)) + list(range(20))]
+    looped = list(range(290, 300)) + list(range(20))
+    sets = [looped, looped, looped[5:]]
     out = _drain(_queues(sets), rounds=4)
     ks = [k for _, k, _ in out]
     first_new = ks.index(0)

@@ -15,7 +15,10 @@ test_node_raw_inputs, test_replay_fast_paths, test_fast_io).
   py-spy, and the node's CPU share 0.86 of a core. The executor keeps timers, services
   and parameters, and never sees the input subscriptions (InputGroup). Both threads
   change the node's state under one lock, so a reset or a parameter change never lands
-  in the middle of an epoch.
+  in the middle of an epoch. Taken messages are handed on in header stamp order across
+  the topics (input_order.StampOrder), so a node that fell behind does not see a short
+  queue's fresh samples beside long backlogs' old ones. ``fast_io: false`` keeps the
+  executor's round robin (one message per ready subscription per wait): not reordered.
 - :func:`raw_input_callback`: stamp and value read at their CDR offsets, no message
   object per sample (``raw_stamped_vector``, ``raw_float64``).
 - :class:`FusedImuSerializer`, :class:`HealthSerializer`: the per-epoch outputs as
@@ -349,7 +352,7 @@ def _msg_stamp(msg) -> float:
 
 def stamp_reader(msgtype: type, raw: bool) -> Callable[[Any], float | None] | None:
     """
-    The header stamp of ``msgtype``'s messages (CDR bytes if ``raw``), for the input order.
+    Return the header stamp reader of ``msgtype``'s messages (CDR bytes if ``raw``), s.
 
     None for a type whose first field is not a std_msgs/Header (Float64: stamped on arrival).
     """

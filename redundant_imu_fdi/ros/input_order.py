@@ -53,7 +53,7 @@ class StampOrder:
         return self._blocked[j] is not None
 
     def begin(self) -> None:
-        """A new pass: every topic not blocked may give the bound."""
+        """Start a pass: every topic not blocked may give the bound."""
         blocked = self._blocked
         self._open = [b is None for b in blocked]
 
