@@ -15,10 +15,11 @@ test_node_raw_inputs, test_replay_fast_paths, test_fast_io).
   py-spy, and the node's CPU share 0.86 of a core. The executor keeps timers, services
   and parameters, and never sees the input subscriptions (InputGroup). Both threads
   change the node's state under one lock, so a reset or a parameter change never lands
-  in the middle of an epoch. Taken messages are handed on in header stamp order across
-  the topics (input_order.StampOrder), so a node that fell behind does not see a short
-  queue's fresh samples beside long backlogs' old ones. ``fast_io: false`` keeps the
-  executor's round robin (one message per ready subscription per wait): not reordered.
+  in the middle of an epoch. Taken messages are handed on in arrival order across the
+  topics (DDS received_timestamp, input_order.ArrivalOrder), so a node that fell behind
+  does not see a short queue's fresh samples beside long backlogs' old ones. With
+  ``fast_io: false`` the executor's round robin (one message per ready subscription per
+  wait) stays: not reordered.
 - :func:`raw_input_callback`: stamp and value read at their CDR offsets, no message
   object per sample (``raw_stamped_vector``, ``raw_float64``).
 - :class:`FusedImuSerializer`, :class:`HealthSerializer`: the per-epoch outputs as
@@ -44,10 +45,10 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from .conversions import accel_fields, enum_text, fused_imu_msg, health_msg, NO_DATA
-from .input_order import StampOrder
+from .input_order import ArrivalOrder
 from .inputs import ACCEL_MEMBER, member, message_callback
 
-#: Messages taken per subscription per pass (round robin), then dispatched in stamp order
+#: Messages taken per subscription per pass (round robin), then dispatched in arrival order
 #: under one lock hold: the executor thread (a reset, a timer) waits at most that long.
 ROUNDS_PER_LOCK = 16
 #: The loop's wait timeout, s: how soon it notices a shut-down context.
@@ -204,10 +205,11 @@ class InputLoop:
     Waits on the input subscriptions and takes every queued message.
 
     Up to ROUNDS_PER_LOCK per subscription per pass, round robin, then their callbacks under
-    ``lock`` in header stamp order across the topics (input_order.StampOrder: a topic's own
-    order is kept; Float64, unstamped, first). Round robin alone served a short queue's fresh
-    samples beside long backlogs' old ones when the node was behind: a healthy gyro back from
-    a silence looked ahead and was isolated "clock". Subscriptions are added while stopped;
+    ``lock`` in arrival order across the topics (DDS received_timestamp,
+    input_order.ArrivalOrder; a topic's own order kept): the order they would have had with
+    the node not behind. Round robin alone served a short queue's fresh samples beside long
+    backlogs' old ones when the node was behind: a healthy gyro back from a silence looked
+    ahead and was isolated "clock". Subscriptions are added while stopped;
     stop() before destroying them.
     """
 
@@ -272,8 +274,7 @@ class InputLoop:
 
     def _run(self) -> None:
         context = self._node.context
-        takes = [(s.handle.take_message, s.msg_type, s.raw, stamp_reader(s.msg_type, s.raw))
-                 for s in self._subs]
+        takes = [(s.handle.take_message, s.msg_type, s.raw) for s in self._subs]
         callbacks = [s.callback for s in self._subs]
         lock, rounds = self._lock, ROUNDS_PER_LOCK
         timeout_ns = int(WAIT_TIMEOUT * 1e9)
@@ -285,7 +286,7 @@ class InputLoop:
                 held.enter_context(context.handle)
                 handles = [s.handle for s in self._subs]
                 n = len(handles)
-                order = StampOrder(n)
+                order = ArrivalOrder(n)
                 while not self._stop and context.ok():
                     # a new wait set per wait, as the executor makes: one reused across
                     # waits (clear_entities + add) missed wake-ups under rmw_fastrtps,
@@ -297,7 +298,7 @@ class InputLoop:
                     wait_set.wait(timeout_ns)
                     more = True
                     while more and not self._stop:
-                        # take (no node state: outside the lock), then dispatch in stamp order
+                        # take (no node state: outside the lock), dispatch in arrival order
                         ready, more = take_pass(takes, order, rounds)
                         if ready:
                             with lock:
@@ -312,13 +313,15 @@ class InputLoop:
                 self._node.get_logger().error(f'input loop ended: {type(e).__name__}: {e}')
 
 
-def take_pass(takes: Sequence[tuple], order: StampOrder,
+def take_pass(takes: Sequence[tuple], order: ArrivalOrder,
               rounds: int) -> tuple[list[tuple[int, Any]], bool]:
     """
-    One pass of InputLoop: up to ``rounds`` messages per subscription, round robin, ordered.
+    Take up to ``rounds`` messages per subscription, round robin, and order them (one pass).
 
-    ``takes[j]`` = (take(msg_type, raw) -> (data, ...) | None, msg_type, raw, stamp reader |
-    None). Returns order.release(): [(j, data)] in dispatch order, and whether to take again.
+    ``takes[j]`` = (take(msg_type, raw) -> (data, message_info) | None, msg_type, raw); the key
+    is the message info's ``received_timestamp`` (ns, DDS arrival at this node; 0 where the rmw
+    gives none: take order). Returns order.release(): [(j, data)] in dispatch order, and
+    whether to take again before waiting.
     """
     order.begin()
     live = [j for j in range(len(takes)) if not order.blocked(j)]
@@ -327,39 +330,14 @@ def take_pass(takes: Sequence[tuple], order: StampOrder,
             break
         still = []
         for j in live:
-            take, mtype, raw, stamp_of = takes[j]
+            take, mtype, raw = takes[j]
             got = take(mtype, raw)
             if got is None:
                 order.empty(j)
-            elif order.add(j, stamp_of(got[0]) if stamp_of else None, got[0]):
+            elif order.add(j, got[1].get('received_timestamp'), got[0]):
                 still.append(j)
         live = still
     return order.release()
-
-
-def raw_stamp(data: bytes) -> float | None:
-    """header.stamp of a stamped message's CDR bytes (payload offset 0), s; None if not CDR."""
-    if len(data) < 12 or data[0] != 0 or data[1] > 1:
-        return None
-    sec, nsec = _RAW_STAMP[data[1]].unpack_from(data, 4)
-    return sec + nsec * 1e-9
-
-
-def _msg_stamp(msg) -> float:
-    st = msg.header.stamp
-    return st.sec + st.nanosec * 1e-9
-
-
-def stamp_reader(msgtype: type, raw: bool) -> Callable[[Any], float | None] | None:
-    """
-    Return the header stamp reader of ``msgtype``'s messages (CDR bytes if ``raw``), s.
-
-    None for a type whose first field is not a std_msgs/Header (Float64: stamped on arrival).
-    """
-    fields = msgtype.get_fields_and_field_types()
-    if next(iter(fields), None) != 'header' or fields['header'] != 'std_msgs/Header':
-        return None
-    return raw_stamp if raw else _msg_stamp
 
 
 # --- serialized outputs ---------------------------------------------------------------
