@@ -15,7 +15,11 @@ test_node_raw_inputs, test_replay_fast_paths, test_fast_io).
   py-spy, and the node's CPU share 0.86 of a core. The executor keeps timers, services
   and parameters, and never sees the input subscriptions (InputGroup). Both threads
   change the node's state under one lock, so a reset or a parameter change never lands
-  in the middle of an epoch.
+  in the middle of an epoch. Taken messages are handed on in arrival order across the
+  topics (DDS received_timestamp, input_order.ArrivalOrder), so a node that fell behind
+  does not see a short queue's fresh samples beside long backlogs' old ones. With
+  ``fast_io: false`` the executor's round robin (one message per ready subscription per
+  wait) stays: not reordered.
 - :func:`raw_input_callback`: stamp and value read at their CDR offsets, no message
   object per sample (``raw_stamped_vector``, ``raw_float64``).
 - :class:`FusedImuSerializer`, :class:`HealthSerializer`: the per-epoch outputs as
@@ -31,7 +35,7 @@ import math
 import struct
 import sys
 import threading
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -41,10 +45,11 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from .conversions import accel_fields, enum_text, fused_imu_msg, health_msg, NO_DATA
+from .input_order import ArrivalOrder
 from .inputs import ACCEL_MEMBER, member, message_callback
 
-#: Rounds over the subscriptions per lock hold: the executor thread (a reset, a timer)
-#: waits at most this many rounds, then the loop takes the lock again.
+#: Messages taken per subscription per pass (round robin), then dispatched in arrival order
+#: under one lock hold: the executor thread (a reset, a timer) waits at most that long.
 ROUNDS_PER_LOCK = 16
 #: The loop's wait timeout, s: how soon it notices a shut-down context.
 WAIT_TIMEOUT = 0.5
@@ -199,9 +204,13 @@ class InputLoop:
     """
     Waits on the input subscriptions and takes every queued message.
 
-    One per subscription per round (round robin keeps the topics' samples in stamp order, as the
-    executor's pass over ready subscriptions does), calling each one's callback under
-    ``lock``. Subscriptions are added while stopped; stop() before destroying them.
+    Up to ROUNDS_PER_LOCK per subscription per pass, round robin, then their callbacks under
+    ``lock`` in arrival order across the topics (DDS received_timestamp,
+    input_order.ArrivalOrder; a topic's own order kept): the order they would have had with
+    the node not behind. Round robin alone served a short queue's fresh samples beside long
+    backlogs' old ones when the node was behind: a healthy gyro back from a silence looked
+    ahead and was isolated "clock". Subscriptions are added while stopped;
+    stop() before destroying them.
     """
 
     def __init__(self, node, lock: threading.Lock) -> None:
@@ -265,8 +274,9 @@ class InputLoop:
 
     def _run(self) -> None:
         context = self._node.context
-        takes = [(s.handle.take_message, s.msg_type, s.raw, s.callback) for s in self._subs]
-        lock, rounds = self._lock, range(ROUNDS_PER_LOCK)
+        takes = [(s.handle.take_message, s.msg_type, s.raw) for s in self._subs]
+        callbacks = [s.callback for s in self._subs]
+        lock, rounds = self._lock, ROUNDS_PER_LOCK
         timeout_ns = int(WAIT_TIMEOUT * 1e9)
         try:
             with ExitStack() as held:  # the handles stay valid while the loop runs
@@ -276,6 +286,7 @@ class InputLoop:
                 held.enter_context(context.handle)
                 handles = [s.handle for s in self._subs]
                 n = len(handles)
+                order = ArrivalOrder(n)
                 while not self._stop and context.ok():
                     # a new wait set per wait, as the executor makes: one reused across
                     # waits (clear_entities + add) missed wake-ups under rmw_fastrtps,
@@ -287,26 +298,46 @@ class InputLoop:
                     wait_set.wait(timeout_ns)
                     more = True
                     while more and not self._stop:
-                        more = False
-                        with lock:
-                            for _ in rounds:
-                                taken = False
-                                for take, mtype, raw, cb in takes:
-                                    got = take(mtype, raw)
-                                    if got is not None:
-                                        taken = True
-                                        try:
-                                            cb(got[0])
-                                        except Exception:  # noqa: BLE001 - counted
-                                            self.errors += 1  # and the loop goes on
-                                if not taken:
-                                    break
-                            else:
-                                more = True  # data after ROUNDS_PER_LOCK: let the lock go once
+                        # take (no node state: outside the lock), dispatch in arrival order
+                        ready, more = take_pass(takes, order, rounds)
+                        if ready:
+                            with lock:
+                                for j, data in ready:
+                                    try:
+                                        callbacks[j](data)
+                                    except Exception:  # noqa: BLE001 - counted
+                                        self.errors += 1  # and the loop goes on
         except Exception as e:  # noqa: BLE001
             if context.ok() and not self._stop:  # else: shut down under the wait
                 # the stale timer then flags every input (diagnostics STALE): loud, not silent
                 self._node.get_logger().error(f'input loop ended: {type(e).__name__}: {e}')
+
+
+def take_pass(takes: Sequence[tuple], order: ArrivalOrder,
+              rounds: int) -> tuple[list[tuple[int, Any]], bool]:
+    """
+    Take up to ``rounds`` messages per subscription, round robin, and order them (one pass).
+
+    ``takes[j]`` = (take(msg_type, raw) -> (data, message_info) | None, msg_type, raw); the key
+    is the message info's ``received_timestamp`` (ns, DDS arrival at this node; 0 where the rmw
+    gives none: take order). Returns order.release(): [(j, data)] in dispatch order, and
+    whether to take again before waiting.
+    """
+    order.begin()
+    live = [j for j in range(len(takes)) if not order.blocked(j)]
+    for _ in range(rounds):
+        if not live:
+            break
+        still = []
+        for j in live:
+            take, mtype, raw = takes[j]
+            got = take(mtype, raw)
+            if got is None:
+                order.empty(j)
+            elif order.add(j, got[1].get('received_timestamp'), got[0]):
+                still.append(j)
+        live = still
+    return order.release()
 
 
 # --- serialized outputs ---------------------------------------------------------------
