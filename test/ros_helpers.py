@@ -252,3 +252,13 @@ def two_fault_bag(path: Path, seed: int = 2003) -> Path:
                    seed=seed,
                    faults=(Fault(2, 'bias', 15.0, 10.0), Fault(4, 'dropout', 20.0)))
     return write_sim_bag(path, res)
+
+
+def wait_until(cond: Callable[[], bool], timeout: float, period: float = 0.02) -> bool:
+    """Poll ``cond`` every ``period`` s (its own thread spins, not this one); False at timeout."""
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            return False
+        time.sleep(period)
+    return True

@@ -19,22 +19,13 @@ import time
 
 import numpy as np
 
-from ros_helpers import ensure_rclpy
+from ros_helpers import ensure_rclpy, wait_until
 
 RATE = 50.0
 STAMP0 = 1_700_000_000.0
 NOISE = 4.8481e-6
 PARAMS = {'event_log': '', 'calibration_file': '', 'calibration_time': 2.0, 'threshold': 24.0,
           'input_qos': 'reliable', 'stale_timeout': 30.0, 'autostart': False}
-
-
-def _wait(cond, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.02)
-    return True
 
 
 def test_a_backlog_with_one_short_queue_isolates_nothing():
@@ -87,17 +78,17 @@ def test_a_backlog_with_one_short_queue_isolates_nothing():
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS, node.config_error
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         spinner.start()
-        assert _wait(lambda: all(p.get_subscription_count() for p in pubs)
-                     and test.count_publishers(f'/{name}/fused_imu') > 0, 30.0)
+        assert wait_until(lambda: all(p.get_subscription_count() for p in pubs)
+                          and test.count_publishers(f'/{name}/fused_imu') > 0, 30.0)
         time.sleep(0.5)  # the node's readers match the writers too
         publish(0, 150)  # 3 s: calibrated at 2 s
-        assert _wait(lambda: last[0] >= STAMP0 + 140 / RATE, 30.0), last[0] - STAMP0
+        assert wait_until(lambda: last[0] >= STAMP0 + 140 / RATE, 30.0), last[0] - STAMP0
         with node._lock:  # the node is behind: its input thread hands nothing on
             publish(150, 10, silent={3})
             publish(160, 40)
             time.sleep(1.0)  # let the reliable writers deliver into the queues
         publish(200, 30)
-        assert _wait(lambda: last[0] >= STAMP0 + 220 / RATE, 30.0), last[0] - STAMP0
+        assert wait_until(lambda: last[0] >= STAMP0 + 220 / RATE, 30.0), last[0] - STAMP0
         with node._lock:
             p = node._pipeline
             clock = int(p.assembler.rejected_by_reason['clock'].sum())

@@ -26,7 +26,7 @@ import time
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
-from ros_helpers import ensure_rclpy, script
+from ros_helpers import ensure_rclpy, script, wait_until
 import yaml
 
 NAME = f'fdi_lifecycle_{os.getpid()}'
@@ -82,14 +82,7 @@ class Driver:
         if any(s.name.startswith(NAME + ': ') for s in msg.status):
             self.diag.append(msg)
 
-    @staticmethod
-    def wait(cond, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while not cond():
-            if time.monotonic() > end:
-                return False
-            time.sleep(0.02)
-        return True
+    wait = staticmethod(wait_until)
 
     def call(self, client, request, timeout: float = 15.0):
         fut = client.call_async(request)

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_helpers import script
+from ros_helpers import script, wait_until
 
 pytest.importorskip('redundant_imu_fdi.core.pipeline')
 
@@ -101,13 +101,7 @@ class Harness:
         self.node.destroy_node()
         rclpy_shutdown(self.context)
 
-    def wait(self, cond, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while not cond():
-            if time.monotonic() > end:
-                return False
-            time.sleep(0.02)
-        return True
+    wait = staticmethod(wait_until)
 
     def wait_node(self, proc, timeout: float = 90.0) -> None:
         # matched both ways, gyro topics and ~/health: a health writer not yet matched on

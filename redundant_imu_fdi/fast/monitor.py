@@ -20,8 +20,6 @@ must fill needs its line there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from redundant_imu_fdi.core import monitor as core_monitor
 from redundant_imu_fdi.core import variance as core_variance
@@ -494,7 +492,19 @@ class FastMonitor(Monitor):
             rates = np.ascontiguousarray(rates, dtype=float)
             flags = _NO_FLAGS if invalid is None else np.ascontiguousarray(invalid, dtype=bool)
             if rates.ndim == 1 and flags.ndim == 1:
-                return self._common_epoch(float(stamp), rates, flags, invalid is not None, pack[5])
+                # one short kernel call (monitor_one): each step costs here, every epoch
+                mode, stamp, row = self._mode, float(stamp), np.empty(self._width)
+                status = mk.monitor_one(stamp, rates, flags, invalid is not None, *pack[5], row)
+                threshold = self._threshold  # the epoch's, before an isolation redesigns it
+                events = ()
+                if status != mk.DONE:  # ALARM or FALLBACK (not calibrating: never CALIBRATED)
+                    self._to_core()
+                    if status == mk.FALLBACK:
+                        return self._core_epoch(stamp, rates, invalid, None)
+                    events = tuple(self.decide_alarm(stamp))
+                self.fast_epochs += 1
+                return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates),
+                                            events)
         if pack is None and not self.covered():  # a pack exists only while covered
             self._to_core()
             self.core_epochs += 1
@@ -527,27 +537,6 @@ class FastMonitor(Monitor):
             self._pack = None
         return r
 
-    def _common_epoch(self, stamp: float, rates: np.ndarray, flags: np.ndarray,
-                      has_flags: bool, args: tuple) -> EpochResult:
-        """
-        Run the per-sample path's epoch without offsets, not calibrating.
-
-        One short kernel call (monitor_one) with the epoch's 1-D rows: each step costs here,
-        every epoch of the node.
-        """
-        mode = self._mode
-        row = np.empty(self._width)
-        status = mk.monitor_one(stamp, rates, flags, has_flags, *args, row)
-        threshold = self._threshold  # the epoch's, before an isolation redesigns it
-        events = ()
-        if status != mk.DONE:  # ALARM or FALLBACK (not calibrating: never CALIBRATED)
-            self._to_core()
-            if status == mk.FALLBACK:
-                return self._core_epoch(stamp, rates, flags if has_flags else None, None)
-            events = tuple(self.decide_alarm(stamp))
-        self.fast_epochs += 1
-        return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates), events)
-
     def result_from_row(
         self,
         row: np.ndarray,
@@ -561,14 +550,13 @@ class FastMonitor(Monitor):
         """
         Build the EpochResult of a kernel output row (its arrays are views of ``row``).
 
-        Built as the dataclass would be (fields without a value here take their defaults).
+        Built as the dataclass would be, without its __init__; the fields not set here (accel)
+        read their defaults, the dataclass's class attributes.
         """
         m = self.m
         b = 12
         r = _new_result(EpochResult)
-        d = r.__dict__
-        d.update(_RESULT_DEFAULTS)
-        d.update(
+        r.__dict__.update(
             stamp=stamp,
             mode=mode,
             processed=True,
@@ -602,5 +590,3 @@ _EMPTY_KF = (
     np.zeros(3),
 )
 _new_result = object.__new__
-_RESULT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpochResult)
-                    if f.default is not dataclasses.MISSING}
