@@ -21,7 +21,9 @@ from __future__ import annotations
 import math
 
 import numba
-from numba import njit
+from numba import carray, njit
+from numba.core import types as nbtypes
+from numba.extending import intrinsic
 import numpy as np
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
@@ -894,6 +896,29 @@ def _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time):
         sc[SC_COEF_CHANGED] = 1.0
 
 
+@intrinsic
+def _data(typingctx, arr):
+    """Return the data pointer of ``arr`` (for numba.carray)."""
+    sig = nbtypes.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _bare(a):
+    """
+    Return ``a`` as an array without a MemInfo: its views cost no reference counting.
+
+    monitor_epochs makes ~60 views of its arguments; numba counts references on each with
+    atomic operations, ~1 us per call (most of the per-sample kernel's set-up). Only for
+    arrays the caller keeps alive for the whole call (the arguments from Python).
+    """
+    return carray(_data(a), a.shape)
+
+
 @njit(cache=True)
 def monitor_one(stamp, rates, invalid, has_invalid, cf, ci, fb, ib, active, mring, gring, gscale,
                 wk, out):
@@ -901,7 +926,8 @@ def monitor_one(stamp, rates, invalid, has_invalid, cf, ci, fb, ib, active, mrin
     monitor_epochs for one epoch without offsets, not calibrating; (m,) rows, ``out`` 1-D.
 
     Its one-row and unused arguments are made here: numba's dispatch from Python costs about
-    0.1 us per argument, so the per-sample path passes 14, not 25. Returns the status.
+    0.1 us per argument, so the per-sample path passes 14, not 25; the others go on as bare
+    arrays (_bare: the Python caller holds them). Returns the status.
     """
     m = rates.shape[0]
     if m != ci[CI_M] or (has_invalid and invalid.shape[0] != m):
@@ -917,8 +943,9 @@ def monitor_one(stamp, rates, invalid, has_invalid, cf, ci, fb, ib, active, mrin
             zb[1 + j] = invalid[j]
     _i, status = monitor_epochs(
         buf[:1], buf[1:m + 1].reshape((1, m)), zb[1:].reshape((1, m)), has_invalid,
-        z[:1].reshape((1, 1)), zb[:1], cf, ci, fb, ib, active, mring, gring, gscale, wk,
-        out.reshape((1, out.shape[0])),
+        z[:1].reshape((1, 1)), zb[:1], _bare(cf), _bare(ci), _bare(fb), _bare(ib), _bare(active),
+        _bare(mring), _bare(gring), _bare(gscale), _bare(wk),
+        _bare(out).reshape((1, out.shape[0])),
         z[:3], z[:9].reshape((3, 3)), z[:1], z[:1].reshape((1, 1)), z[:3].reshape((3, 1)),
         z[:3].reshape((1, 3)), z[:3].reshape((1, 3)), z[:3], z[:0].reshape((0, 4)))
     return status
