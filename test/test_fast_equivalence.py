@@ -493,3 +493,14 @@ def test_without_numba_the_reference_runs_and_says_so(tmp_path):
     assert 'runs the pure-Python reference path' in p.stderr and fast.DISABLE_ENV in p.stderr
     got = _replay(BAGS / 'nominal.mcap', tmp_path / 'fast', None, compiled=True)
     _same_summary(json.loads((tmp_path / 'ref' / 'summary.json').read_text()), got)
+
+
+def test_the_per_sample_kernel_refuses_an_array_it_cannot_read_in_c_order():
+    """monitor_one hands its arguments on without a MemInfo (_bare): C-ordered ones only."""
+    from redundant_imu_fdi.fast import monitor_kernel as mk
+
+    strided = np.zeros((4, 6))[:, ::2]
+    with pytest.raises(ValueError, match='C-contiguous'):
+        mk._bare(strided)
+    a = np.arange(6.0).reshape(2, 3)
+    assert np.array_equal(mk._bare(a), a)

@@ -914,8 +914,11 @@ def _bare(a):
 
     monitor_epochs makes ~60 views of its arguments; numba counts references on each with
     atomic operations, ~1 us per call (most of the per-sample kernel's set-up). Only for
-    arrays the caller keeps alive for the whole call (the arguments from Python).
+    arrays the caller keeps alive for the whole call (the arguments from Python), and
+    C-ordered ones (carray reads the data in C order: anything else is refused).
     """
+    if not a.flags.c_contiguous:
+        raise ValueError('monitor_one: an argument is not C-contiguous')
     return carray(_data(a), a.shape)
 
 
