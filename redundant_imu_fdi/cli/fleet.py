@@ -551,10 +551,7 @@ def _prepare(cfg, full: bool) -> None:
 
         prepare()
     for name in PRELOAD:
-        try:
-            importlib.import_module(name)
-        except ImportError:  # a module moved: its bag imports it, as before
-            pass
+        importlib.import_module(name)
     try:
         from redundant_imu_fdi.core.pipeline import FdiPipeline
 
