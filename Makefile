@@ -50,8 +50,11 @@ $(MSG_BUILD):
 
 $(STAMP): | $(MSG_BUILD)
 
+# TESTS / PYTEST_ARGS narrow a run: make test TESTS=test/test_monitor.py PYTEST_ARGS='-k calib'
+TESTS ?= test
+PYTEST_ARGS ?=
 test: setup
-	$(PY) -m pytest -q -p no:cacheprovider test
+	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;
