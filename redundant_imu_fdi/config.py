@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 import difflib
-import math
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -38,11 +37,11 @@ from .core.monitor import MonitorConfig
 from .core.pipeline import PipelineConfig
 from .core.threshold import MAX_TARGET_ARL, MIN_ALPHA
 from .core.threshold import THRESHOLD_METHODS  # noqa: F401 - re-exported
+from .interface import NODE_NAME
 from .params_spec import ACCEL_TYPES, MAX_LEVER_ARM  # noqa: F401 - re-exported
 from .params_spec import COMPENSATIONS, INPUT_QOS, SENSOR_FIELDS, SENSOR_TYPES  # noqa: F401
 from .params_spec import ConfigError, COUNTERS, MAX_DESIGN_FAULT_RATIO, PARAMS, SPEC  # noqa: F401
-
-DEG_H = math.pi / 180.0 / 3600.0  # 1 deg/h in rad/s
+from .units import DEG_H
 
 
 def _kalman_defaults() -> dict[str, float]:
@@ -130,7 +129,7 @@ class FdiConfig:
         return cls(**out)
 
     @classmethod
-    def from_yaml(cls, path: str | Path, node_name: str = 'redundant_imu_fdi') -> 'FdiConfig':
+    def from_yaml(cls, path: str | Path, node_name: str = NODE_NAME) -> 'FdiConfig':
         """
         Build from a ROS 2 parameter file.
 

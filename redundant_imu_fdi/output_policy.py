@@ -66,9 +66,11 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Mapping, Protocol, Sequence
 
+from .interface import NODE_NAME
+
 #: DiagnosticStatus levels (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2, STALE 3).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
-PREFIX = 'redundant_imu_fdi'
+PREFIX = NODE_NAME  # the statuses' prefix: the node's name
 #: /diagnostics at once on a WARN flip at most this often, s of data time; isolations,
 #: calibrations and mode changes are always at once.
 WARN_REPUBLISH_MIN = 0.1

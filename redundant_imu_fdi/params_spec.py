@@ -38,12 +38,14 @@ timeouts, the filter's bias walk), the entry takes the core's: nothing is copied
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+import inspect
 import math
 import re
 from typing import Any
 
 import numpy as np
 
+from .core.assembly import SampleSetAssembler
 from .core.geometry import DODECAHEDRON_AXES
 from .core.kalman import KalmanConfig
 from .core.methods import DetectorParams, METHODS
@@ -86,6 +88,10 @@ def _defaults(cls) -> dict[str, Any]:
 _DETECTOR = _defaults(DetectorParams)
 _MONITOR = _defaults(MonitorConfig)
 _KALMAN = _defaults(KalmanConfig)
+#: the assembler's keyword defaults (sync_tolerance, sync_wait, ...): the core's, not copies
+_ASSEMBLER = {name: p.default for name, p in
+              inspect.signature(SampleSetAssembler.__init__).parameters.items()
+              if p.default is not inspect.Parameter.empty}
 
 
 @dataclass(frozen=True)
@@ -520,20 +526,20 @@ PARAMS: tuple[Param, ...] = (
     Param('max_consecutive_invalid', 'int', _MONITOR['max_consecutive_invalid'],
           'consecutive invalid (non-finite, saturated) samples -> isolated (reason '
           'invalid_data)', group='bad data and time', range='[1, inf)'),
-    Param('saturation_limit', 'double', 0.0,
+    Param('saturation_limit', 'double', _ASSEMBLER['saturation_limit'],
           '|rate| >= this is rejected as saturated; 0 = off', unit='rad/s',
           group='bad data and time', range='[0, inf)'),
-    Param('sync_tolerance', 'double', 0.5,
+    Param('sync_tolerance', 'double', _ASSEMBLER['tolerance'],
           'stamps within this fraction of the period belong to the same sample-set',
           group='bad data and time', range='(0, 1)'),
-    Param('sync_wait', 'double', 0.1,
+    Param('sync_wait', 'double', _ASSEMBLER['wait'],
           'stamp time to wait for a late gyro before emitting an incomplete sample-set; also '
           'the sync window of clock faults (how far off the other gyros)', unit='s',
           group='bad data and time', range='[0, 1]',
           note='every dropout holds the fused rate back by sync_wait; at most 1 s and at most '
                'sensor_timeout',
           details='And at most sensor_timeout.'),
-    Param('time_jump_threshold', 'double', 1.0,
+    Param('time_jump_threshold', 'double', _ASSEMBLER['time_jump_threshold'],
           'most gyros this far back at once resets the assembly (bag loop, sim clock reset) '
           'with a warning and no isolation', unit='s', group='bad data and time',
           range='(0, 60]',

@@ -194,7 +194,7 @@ def test_a_bad_file_is_a_warn_and_a_fresh_calibration(setup, tmp_path, content, 
     )
     try:
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-        state = node.set_state()
+        state = node.gyro_set_state()
         assert state.mode == 'calibrating'
         assert (
             f'({kind}: ' in state.calibration_warning

@@ -50,13 +50,7 @@ def _run_node(bag: Path, compiled: bool) -> tuple[list, object]:
     results: list = []
     try:
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS, node.config_error
-        handle = node._handle
-
-        def record(rs) -> None:
-            results.extend(rs)
-            handle(rs)
-
-        node._handle = record  # the input callbacks take it at activate
+        node.session.on_results = results.extend  # every epoch, before it is published
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         topics = set(node.config.sensor_topics)
         subs = {s.topic_name: s for s in node.subscriptions if s.topic_name in topics}

@@ -33,7 +33,7 @@ _STAMP = (struct.Struct('>iI'), struct.Struct('<iI'))
 _DOUBLE = (struct.Struct('>d'), struct.Struct('<d'))
 
 
-#: ``tee(connection, log_ns, data)``: sees every raw message of the bag (read_gyro_samples).
+#: ``tee(connection, log_ns, data)``: sees every raw message of the bag (read_samples).
 Tee = Callable[[Any, int, bytes], None]
 
 
@@ -72,7 +72,7 @@ def open_bag(bag_path: str | Path) -> Reader:
 def sample_plan(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
                 fields: Sequence[str]) -> dict[str, tuple[str, list[tuple[int, int]]]]:
     """
-    Plan what read_gyro_samples reads of the bag.
+    Plan what read_samples reads of the bag.
 
     Topic -> (message type, [(sensor, byte offset of the value in the vector)]); its checks and
     errors.
@@ -116,12 +116,12 @@ def _resolve(
 ACCEL_AFTER_GYRO = 96
 
 
-def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
-                      fields: Sequence[str], tee: Tee | None = None,
-                      accel: tuple[Sequence[str], Sequence[str], Sequence[str]] | None = None,
-                      ) -> Iterator[tuple[int, float, float]]:
+def read_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
+                 fields: Sequence[str], tee: Tee | None = None,
+                 accel: tuple[Sequence[str], Sequence[str], Sequence[str]] | None = None,
+                 ) -> Iterator[tuple[int, float, float]]:
     """
-    (sensor_index, stamp_s, value) for every configured sample, in bag (log-time) order.
+    (channel, stamp_s, value) of every configured gyro and accelerometer, in bag (log-time) order.
 
     topics/types/fields: one per sensor (types and fields may be one for all; types are
     the node's aliases imu / vector3_stamped / float64 or full names). Sensors may share
@@ -159,6 +159,10 @@ def read_gyro_samples(bag_path: str | Path, topics: Sequence[str], types: Sequen
     finally:
         reader.close()
     return _samples(bag_path, wanted, tee)
+
+
+#: The former name of read_samples (which reads accelerometer channels too), kept for callers.
+read_gyro_samples = read_samples
 
 
 def _plan(reader: Reader, topics, types, fields, bag_path,

@@ -35,7 +35,9 @@ import time
 
 import numpy as np
 
-FDI_NODE = 'redundant_imu_fdi'
+from ..interface import NODE_NAME
+
+FDI_NODE = NODE_NAME
 RELAY_NODE = 'bench_relay'
 NOISE_STD = 4.8481e-6  # rad/s, the node's default noise_std (1 deg/h)
 

@@ -20,17 +20,12 @@ import threading
 import time
 
 from .. import dds_loopback
+from ..interface import NODE_NAME, node_namespace, output_topics
 
 ROOT = Path(__file__).resolve().parents[2]
-NODE = '/redundant_imu_fdi'
+NODE = node_namespace(NODE_NAME)
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
-OUTPUTS = {
-    f'{NODE}/fused_imu': 'sensor_msgs/msg/Imu',
-    f'{NODE}/health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
-    f'{NODE}/isolation_events': 'redundant_imu_fdi_msgs/msg/IsolationEvent',
-    f'{NODE}/calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
+OUTPUTS = output_topics()  # the node's outputs (gyros: the demo bag has no accelerometers)
 
 
 def loopback_env() -> None:

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-DEG_H = math.pi / 180.0 / 3600.0
+from ..units import DEG_H
 
 
 def _plt():

@@ -8,8 +8,8 @@ REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), 
 bag), or a bag written by `import` (its OUT.params.yaml is read from beside it). The parameters are
 those `import` writes (channels, topics, mounting, rate, saturation), updated by the ``--params``
 YAML (a ROS 2 parameter file, or a plain mapping) and then by each ``--set NAME=VALUE`` (e.g.
-``--set noise_std=3.49e-3``). The samples go in stamp order through core.pipeline.FdiPipeline.push,
-as in `replay` (no output bag, no plots).
+``--set noise_std=3.49e-3``). The samples go in stamp order through the session's push loop
+(session.FdiSession.feed), as in `replay` (no output bag, no plots, no stored calibration).
 
 Printed per recording (``--json``: a JSON list instead): epochs; isolations (channel,
 recording time, reason); events without a sensor; the largest statistic over the
@@ -45,6 +45,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .common import CliError, one_line, progress_bar
+from ..interface import NODE_NAME
 
 INJECT_KINDS = ('bias', 'ramp')
 
@@ -114,7 +115,7 @@ def add_parser(sub) -> None:
 
 # ------------------------------------------------------------------ parameters
 def read_parameter_mapping(
-    path: str | Path, node_name: str = 'redundant_imu_fdi'
+    path: str | Path, node_name: str = NODE_NAME
 ) -> dict[str, Any]:
     """
     Read name -> value from a ROS 2 parameter file or from a plain mapping of parameters.
@@ -257,11 +258,11 @@ def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list
 
 
 def _bag_samples(bag: Path, cfg) -> Iterator[tuple[int, float, float]]:
-    from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
+    from redundant_imu_fdi.bag.reader import BagError, read_samples
 
     try:
-        yield from read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
-                                     accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields))
+        yield from read_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
+                                accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields))
     except BagError as e:
         raise CliError(one_line(e)) from None
 
@@ -281,8 +282,8 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     """Run one recording; returns its result (the --json entry)."""
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
     from redundant_imu_fdi.core.monitor import Mode
-    from redundant_imu_fdi.core.pipeline import FdiPipeline
     from redundant_imu_fdi.formats import params as fparams
+    from redundant_imu_fdi.session import FdiSession
 
     from .import_cmd import load_recording
 
@@ -329,9 +330,13 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         )
     t_pipe = time.perf_counter()
     try:
-        pipeline = FdiPipeline(cfg)
+        # no event log and no stored calibration (an evaluation never touches the vehicle's
+        # files); the reference core (compiled off): realdata's figures are the reference's
+        session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False,
+                             compiled=False)
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
+    pipeline = session.pipeline
     m, names = cfg.m, list(cfg.sensor_names)
     n_acc, acc_names = cfg.n_accel, list(cfg.accel_names)
     t_run = time.perf_counter()
@@ -378,21 +383,12 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
                         else np.full(n_acc, np.nan)
                     )
 
-    push = pipeline.push
+    session.on_results = handle
     bar = progress_bar(int(idx.shape[0]), path.name, 'sample')
-    every, tick = 8192, 0
     try:
-        for i, s, v in zip(idx.tolist(), stamps.tolist(), values.tolist()):
-            out = push(i, s, v)
-            if out:
-                handle(out)
-            tick += 1
-            if tick == every:
-                bar.update(tick)
-                tick = 0
-        handle(pipeline.flush())
+        session.feed(zip(idx.tolist(), stamps.tolist(), values.tolist()), progress=bar.update,
+                     every=8192)
     finally:
-        bar.update(tick)
         bar.close()
     elapsed = time.perf_counter() - t_run
     epochs = pipeline.epochs

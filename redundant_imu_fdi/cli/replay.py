@@ -65,26 +65,19 @@ import math
 from pathlib import Path
 import sys
 import time
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from .common import CliError, one_line, progress_bar
 
-NS = '/redundant_imu_fdi'
-OUTPUT_TOPICS = {
-    f'{NS}/fused_imu': 'sensor_msgs/msg/Imu',
-    f'{NS}/health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    f'{NS}/isolation_events': 'redundant_imu_fdi_msgs/msg/IsolationEvent',
-    f'{NS}/calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
-}
-#: with accelerometers (issue 10): the accelerometers' Monitor, as the node publishes it
-ACCEL_OUTPUT_TOPICS = {
-    f'{NS}/accel_health': 'redundant_imu_fdi_msgs/msg/FdiHealth',
-    f'{NS}/accel_calibration': 'redundant_imu_fdi_msgs/msg/FdiCalibration',
-}
+from ..interface import NODE_NAME, node_namespace, output_topics
+
+NS = node_namespace(NODE_NAME)
+OUTPUT_TOPICS = output_topics(accel=False)
+#: with accelerometers: the accelerometers' Monitor, as the node publishes it
+ACCEL_OUTPUT_TOPICS = {k: v for k, v in output_topics(accel=True).items()
+                       if k not in OUTPUT_TOPICS}
 
 
 def add_parser(sub) -> None:
@@ -475,17 +468,14 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     """
     from rosbags.rosbag2 import Reader
 
-    from redundant_imu_fdi.bag.reader import BagError, read_gyro_samples
-    from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
-    from redundant_imu_fdi.calibration_file import CalibrationStore
-    from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.bag.reader import BagError, read_samples
 
     bag = Path(bag)
     t_setup = time.perf_counter()
     prepare_out(out)
     tee = _Tee()
     try:
-        samples = read_gyro_samples(
+        samples = read_samples(
             bag,
             cfg.sensor_topics,
             cfg.sensor_types,
@@ -495,40 +485,22 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         )
     except BagError as e:
         raise CliError(one_line(e)) from None
-    try:
-        pipeline = FdiPipeline(cfg)
-    except ValueError as e:
-        raise CliError(f'parameters: {one_line(e)}') from None
-    # the compiled paths (redundant_imu_fdi/fast) with `compiled` on (the node's parameter) and
-    # numba there: the gyros' Monitor is a FastMonitor, as in the node, on every path; the batch
-    # pass of --summary-only covers the gyros alone (with accelerometers: the per-sample loop)
-    batch = False
-    if cfg.compiled:
-        from redundant_imu_fdi.fast import replay as fast_replay
-
-        what = 'replay --summary-only' if summary_only else 'replay'
-        fast = fast_replay.use_fast(pipeline, what)
-        batch = fast and summary_only and not cfg.n_accel
-    monitor = pipeline.monitor
-    m, names, frame = cfg.m, list(cfg.sensor_names), cfg.body_frame_id
-    store = CalibrationStore(
-        calibration_target(cfg, calibration_out), cfg.sample_rate, cfg.calibration_max_age
-    )
+    session = _session(cfg, None if summary_only else _McapOutputs(), summary_only,
+                       calibration_target(cfg, calibration_out))
+    pipeline = session.pipeline
+    # the batch pass of --summary-only covers the gyros alone (with accelerometers: the
+    # per-sample loop); the gyros' Monitor is a FastMonitor on every path with `compiled`
+    batch = session.compiled and summary_only and not cfg.n_accel
     loaded = None
     if calibration:
-        loaded = store.load_into(pipeline, path=calibration)  # both Monitors (issue 10)
+        loaded = session.load_calibration(calibration)  # both Monitors
         if loaded.status == 'none':
             raise CliError(f'--calibration {calibration}: no such file')
     out.mkdir(parents=True, exist_ok=True)
-    types = typestore()
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
-    events: list = []
-    channels = m + cfg.n_accel  # gyros, then accelerometers (FdiPipeline.push's index)
-    rx = [0] * channels
-    last = [math.nan] * channels
-
     def calibration_summary() -> dict[str, Any]:
+        store = session.calibration
         return {
             'loaded_from': calibration,
             'load_status': loaded.status if loaded is not None else None,
@@ -541,11 +513,13 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
 
     if summary_only:
         if batch:
+            from redundant_imu_fdi.fast import replay as fast_replay
+
             run = _SummaryOnlyRun(*fast_replay.summary_only(
-                bag, cfg, pipeline, samples, t_start, store, monitor, _Peaks, _summary,
+                bag, cfg, session, samples, t_start, _Peaks, _summary,
                 _message_counts(bag) if progress else 0))
         else:
-            run = _summary_only(bag, cfg, pipeline, samples, t_start, progress, store, monitor)
+            run = _summary_only(bag, cfg, session, samples, t_start, progress)
         s = run.summary
         s['first_epoch_mode'] = run.first_mode
         s['calibration'] = calibration_summary()
@@ -553,17 +527,13 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         s['topics_not_read'] = topics_not_read(cfg, _bag_types(Reader, bag))
         (out / 'summary.json').write_text(json.dumps(s, indent=1, default=_json_default) + '\n')
         return ReplayRun(s, pipeline, run.series)
-    # the messages' modules: only what writes them
-    from rclpy.serialization import serialize_message
+    from redundant_imu_fdi.bag.typestore import open_writer, typestore
+    from redundant_imu_fdi.ros.conversions import enum_text
 
-    from redundant_imu_fdi.output_policy import OutputPolicy
-    from redundant_imu_fdi.ros import conversions as conv
-    from redundant_imu_fdi.ros import fast_io
-    from redundant_imu_fdi.ros.diagnostics import to_array
-
+    outputs = session.outputs
     with open_writer(out / 'fdi.mcap', 'mcap', overwrite=True) as writer:
         try:
-            copy_to, counts, bag_types = _input_connections(Reader, bag, writer, types)
+            copy_to, counts, bag_types = _input_connections(Reader, bag, writer, typestore())
         except Exception as e:  # noqa: BLE001
             raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
         not_read = topics_not_read(cfg, bag_types)
@@ -571,29 +541,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             found = f"recorded as {', '.join(d['found'])}" if d['found'] else 'not in the bag'
             print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
                   f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
-        outputs_topics = {**OUTPUT_TOPICS, **(ACCEL_OUTPUT_TOPICS if cfg.n_accel else {})}
-        c = {
-            topic: writer.add_connection(topic, mt, typestore=types)
-            for topic, mt in outputs_topics.items()
-        }
-        c_fused, c_health = c[f'{NS}/fused_imu'], c[f'{NS}/health']
-        c_diag, c_events = c['/diagnostics'], c[f'{NS}/isolation_events']
-        c_calib = c[f'{NS}/calibration']
-        write = message_writer(writer)
-        accel_names = list(cfg.accel_names)
-        if cfg.fast_io:  # rclpy's bytes from patched templates
-            fused_bytes = fast_io.FusedImuSerializer(frame)
-            health_bytes = fast_io.HealthSerializer(names, cfg.method, frame)
-            accel_health_bytes = fast_io.HealthSerializer(accel_names, cfg.method, frame)
-        else:
-            def fused_bytes(r):
-                return serialize_message(conv.fused_imu_msg(r, frame))
-
-            def health_bytes(r):
-                return serialize_message(conv.health_msg(r, names, cfg.method, frame))
-
-            def accel_health_bytes(r):
-                return serialize_message(conv.health_msg(r, accel_names, cfg.method, frame))
+        outputs.start(writer, cfg)
+        write = outputs.write
 
         def copy(conn, log_ns: int, data) -> None:
             # the input copied raw in the pass that reads it (log time kept)
@@ -601,91 +550,114 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             if w is not None:
                 write(w, log_ns, data)
         n_est = max([counts.get(t, 0) for t in cfg.sensor_topics + cfg.accel_topics] + [16]) + 16
-        series = _Series(n_est, m, cfg.n_accel)
-
-        # what OutputPolicy publishes, as records at the messages' header stamps
-        def fused(r) -> None:
-            write(c_fused, _ns(r.stamp), fused_bytes(r))
-
-        def health(r) -> None:
-            write(c_health, _ns(r.stamp), health_bytes(r))
-            if r.accel is not None:  # the accelerometers' Monitor, as the node's ~/accel_health
-                write(c[f'{NS}/accel_health'], _ns(r.stamp), accel_health_bytes(r.accel))
-
-        def event(ev, fresh: bool) -> None:
-            events.append(ev)
-            write(c_events, _ns(ev.stamp), serialize_message(conv.isolation_event_msg(ev, frame)))
-
-        def calibration_record(r, source: str) -> None:
-            path = calibration if source != 'calibrated' else str(store.path) if store.path else ''
-            msg = conv.calibration_msg(monitor, r.stamp, source, path, frame)
-            write(c_calib, _ns(r.stamp), serialize_message(msg))
-            if pipeline.accel_monitor is not None:  # one stored calibration holds both
-                msg = conv.calibration_msg(pipeline.accel_monitor, r.stamp, source, path, frame)
-                write(c[f'{NS}/accel_calibration'], _ns(r.stamp), serialize_message(msg))
-
-        def diagnostics(stamp: float) -> None:
-            silent = [(stamp - t) if t == t else math.inf for t in last]  # data time
-            statuses = policy.statuses(pipeline, cfg, rx, last, silent, store, prefix=NS[1:])
-            arr = to_array(conv.sec_to_stamp(stamp), statuses)
-            write(c_diag, _ns(stamp), serialize_message(arr))
-
-        outputs = SimpleNamespace(fused=fused, health=health, event=event,
-                                  calibration=calibration_record, diagnostics=diagnostics)
-        policy = OutputPolicy(m, outputs, periodic=cfg.diagnostics_period, n=cfg.n_accel)
-        policy.calibration_pending = 'loaded' if loaded is not None and loaded.loaded else ''
-
-        def on_calibrated(stamp: float) -> None:
-            store.save(store.snapshot(pipeline, stamp))  # both Monitors
-            policy.calibration_pending = 'calibrated'
-
-        pipeline.on_calibrated = on_calibrated
+        series = _Series(n_est, cfg.m, cfg.n_accel)
         first_mode: list[str] = []
-        wf, dec = cfg.warn_fraction, cfg.health_decimation
 
-        def handle(results) -> None:
-            if results and not first_mode:
-                first_mode.append(conv.enum_text(results[0].mode))
+        def on_results(results) -> None:
+            if not first_mode:
+                first_mode.append(enum_text(results[0].mode))
             for r in results:
                 series.add(r)
-            policy.handle(results, wf, dec)
 
+        session.on_results = on_results
         tee.target = copy
-        push = pipeline.push
         bar = progress_bar(
             sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics + cfg.accel_topics)),
             'replay',
             'msg',
         )
-        tick, every = 0, 4096
         try:
-            for i, stamp, value in samples:
-                rx[i] += 1
-                last[i] = stamp
-                results = push(i, stamp, value)
-                if results:
-                    handle(results)
-                tick += 1
-                if tick == every:
-                    bar.update(tick)
-                    tick = 0
-            handle(pipeline.flush())
+            session.feed(samples, progress=bar.update)
         except BagError as e:
             raise CliError(one_line(e)) from None
         finally:
-            bar.update(tick)
             bar.close()
     elapsed = time.perf_counter() - t_start
 
-    summary = _summary(bag, cfg, pipeline, events, policy.epochs, series, elapsed)
+    summary = _summary(bag, cfg, pipeline, outputs.events, session.epochs, series, elapsed)
     summary['first_epoch_mode'] = first_mode[0] if first_mode else None
     summary['calibration'] = calibration_summary()
     summary['setup_s'] = t_start - t_setup
     summary['topics_not_read'] = not_read
     (out / 'summary.json').write_text(json.dumps(summary, indent=1, default=_json_default) + '\n')
     if plots:
-        _plots(out, series, names, events, cfg)
+        _plots(out, series, list(cfg.sensor_names), outputs.events, cfg)
     return ReplayRun(summary, pipeline, series)
+
+
+def _session(cfg, outputs, summary_only: bool, calibration_file: str):
+    """
+    Build the replay's FdiSession: no event log, calibrations stored in the foreground.
+
+    /diagnostics every diagnostics_period of data time; a pipeline error stops the run (an offline
+    run has no one to keep alive).
+    """
+    from redundant_imu_fdi.session import FdiSession
+
+    if cfg.compiled:  # the kernels, the MCAP block reader and the typestore, loaded once
+        from redundant_imu_fdi.fast import replay as fast_replay
+
+        fast_replay.prepare()
+    try:
+        return FdiSession(cfg, outputs, event_log=False, calibration_file=calibration_file,
+                          periodic=cfg.diagnostics_period, background_save=False, guard=False,
+                          compiled_as='replay --summary-only' if summary_only else 'replay')
+    except ValueError as e:
+        raise CliError(f'parameters: {one_line(e)}') from None
+
+
+class _McapOutputs:
+    """
+    The session's outputs as fdi.mcap records at the messages' header stamps.
+
+    :meth:`start` adds the output connections once the writer is open; the events are kept for the
+    summary. Log lines are dropped: the summary and run() report what the node would log.
+    """
+
+    def __init__(self) -> None:
+        self.events: list = []
+        self.write = None
+        self._c: dict[str, Any] = {}
+        self._messages = None
+
+    def start(self, writer, cfg) -> None:
+        from redundant_imu_fdi.bag.typestore import message_writer, typestore
+        from redundant_imu_fdi.interface import ACCEL_OUTPUTS, DIAGNOSTICS_TOPIC, OUTPUTS
+        from redundant_imu_fdi.ros.outputs import OutputMessages
+
+        types = typestore()
+        topics = {**OUTPUT_TOPICS, **(ACCEL_OUTPUT_TOPICS if cfg.n_accel else {})}
+        conns = {topic: writer.add_connection(topic, mt, typestore=types)
+                 for topic, mt in topics.items()}
+        # by ~/ name, as OutputMessages names them
+        self._c = {name: conns[f'{NS}/{name}'] for name in {**OUTPUTS, **ACCEL_OUTPUTS}
+                   if f'{NS}/{name}' in conns}
+        self._c['diagnostics'] = conns[DIAGNOSTICS_TOPIC]
+        self.write = message_writer(writer)
+        self._messages = OutputMessages(cfg, serialized=True)
+
+    def fused(self, r) -> None:
+        self.write(self._c['fused_imu'], _ns(r.stamp), self._messages.fused(r))
+
+    def health(self, r) -> None:
+        self.write(self._c['health'], _ns(r.stamp), self._messages.health(r))
+        if r.accel is not None:  # the accelerometers' Monitor, as the node's ~/accel_health
+            self.write(self._c['accel_health'], _ns(r.stamp),
+                       self._messages.accel_health(r.accel))
+
+    def event(self, ev) -> None:
+        self.events.append(ev)
+        self.write(self._c['isolation_events'], _ns(ev.stamp), self._messages.event(ev))
+
+    def calibration(self, r, source: str, path: str, monitors) -> None:
+        for name, data in self._messages.calibrations(r, source, path, monitors):
+            self.write(self._c[name], _ns(r.stamp), data)
+
+    def diagnostics(self, stamp: float, statuses) -> None:
+        self.write(self._c['diagnostics'], _ns(stamp), self._messages.diagnostics(stamp, statuses))
+
+    def log(self, level: str, text: str) -> None:
+        pass
 
 
 def _bag_types(reader_cls, bag: Path) -> dict[str, set[str]]:
@@ -695,7 +667,7 @@ def _bag_types(reader_cls, bag: Path) -> dict[str, set[str]]:
         with reader_cls(bag) as reader:
             for c in reader.connections:
                 out.setdefault(c.topic, set()).add(c.msgtype)
-    except Exception:  # noqa: BLE001 - a bag read_gyro_samples opened; only for the warning
+    except Exception:  # noqa: BLE001 - a bag read_samples opened; only for the warning
         pass
     return out
 
@@ -717,62 +689,48 @@ class _SummaryOnlyRun:
     first_mode: str | None
 
 
-def _summary_only(bag, cfg, pipeline, samples, t_start: float, progress: bool, store,
-                  monitor) -> _SummaryOnlyRun:
+def _summary_only(bag, cfg, session, samples, t_start: float, progress: bool) -> _SummaryOnlyRun:
     """
     Return the replay without output messages.
 
-    The same pipeline, its epochs folded into the summary's maxima (_Peaks); the same summary as
-    the full pass (calibration stored too).
+    The same session (no outputs: no policy, no message), its epochs folded into the summary's
+    maxima (_Peaks); the same summary as the full pass (calibration stored too).
     """
     from redundant_imu_fdi.bag.reader import BagError
-    from redundant_imu_fdi.core.monitor import Mode
+    from redundant_imu_fdi.ros.conversions import enum_text
 
     series = _Peaks(0, cfg.m, cfg.n_accel)
     events: list = []
-    push, add = pipeline.push, series.add
-    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(pipeline, stamp))
-    first_mode = None
-    bar = progress_bar(_message_counts(bag) if progress else 0, 'replay', 'msg')
-    tick, every = 0, 4096
-    try:
-        for i, stamp, value in samples:
-            results = push(i, stamp, value)
-            if results:
-                if first_mode is None:
-                    first_mode = (
-                        results[0].mode.value
-                        if isinstance(results[0].mode, Mode)
-                        else str(results[0].mode)
-                    )
-                for r in results:
-                    add(r)
-                    if r.events:
-                        events.extend(r.events)
-                    if r.accel is not None and r.accel.events:
-                        events.extend(r.accel.events)
-            tick += 1
-            if tick == every:
-                bar.update(tick)
-                tick = 0
-        for r in pipeline.flush():
+    add = series.add
+    first_mode: list[str] = []
+
+    def on_results(results) -> None:
+        if not first_mode:
+            first_mode.append(enum_text(results[0].mode))
+        for r in results:
             add(r)
-            events.extend(r.events)
-            if r.accel is not None:
+            if r.events:
+                events.extend(r.events)
+            if r.accel is not None and r.accel.events:
                 events.extend(r.accel.events)
+
+    session.on_results = on_results
+    bar = progress_bar(_message_counts(bag) if progress else 0, 'replay', 'msg')
+    try:
+        session.feed(samples, progress=bar.update)
     except BagError as e:
         raise CliError(one_line(e)) from None
     finally:
-        bar.update(tick)
         bar.close()
     elapsed = time.perf_counter() - t_start
     return _SummaryOnlyRun(
-        _summary(bag, cfg, pipeline, events, series.epochs, series, elapsed), series, first_mode
+        _summary(bag, cfg, session.pipeline, events, series.epochs, series, elapsed), series,
+        first_mode[0] if first_mode else None,
     )
 
 
 class _Tee:
-    """read_gyro_samples' tee, pointed at the copy once the writer is open."""
+    """read_samples' tee, pointed at the copy once the writer is open."""
 
     target = None
 

@@ -18,8 +18,8 @@ import math
 from pathlib import Path
 
 from .common import CliError, one_line
+from ..units import DEG_H
 
-DEG_H = math.pi / 180.0 / 3600.0
 NAMES = tuple(f'gyro_{i + 1}' for i in range(6))
 #: Peak memory per sample-set of simulate + write_sim_bag, bytes: tracemalloc peaks of
 #: 270-310 (table2) and 1900-3100 (random) per set for 2e4-8e4 sets, rounded up.

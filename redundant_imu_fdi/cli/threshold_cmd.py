@@ -20,8 +20,7 @@ from redundant_imu_fdi.config import MAX_DESIGN_FAULT_RATIO
 from redundant_imu_fdi.core.geometry import Geometry, GeometryError
 
 from .common import CliError, one_line
-
-DEG_H = math.pi / 180.0 / 3600.0
+from ..units import DEG_H
 
 
 def cone_axes(m: int) -> np.ndarray:

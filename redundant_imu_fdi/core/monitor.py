@@ -101,6 +101,15 @@ class Mode(str, Enum):
 
 @dataclass(frozen=True, eq=False)
 class EpochResult:
+    """
+    One epoch of a Monitor.
+
+    ``fused_rate`` is the fused measurement in the sensors' own units: the angular rate (rad/s)
+    of the gyros' Monitor, the specific force (m/s^2) of the accelerometers' Monitor (whose
+    results come as ``accel`` of the gyros'); the name is the gyros' case, which every face
+    reads.
+    """
+
     stamp: float
     mode: Mode
     processed: bool  # the epoch went through the KF / detector (all active sensors valid)

@@ -1,5 +1,5 @@
 """
-Gyro samples of a chunked MCAP bag, decoded in blocks (bag/reader.py read_gyro_samples).
+Gyro samples of a chunked MCAP bag, decoded in blocks (bag/reader.py read_samples).
 
 The reference reader goes message by message through rosbags and struct; here each
 chunk is decompressed once (rosbags' own ``decompress``: the same checks) and a numba

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from redundant_imu_fdi import fast
+from .swap import prepare_kernels, use_fast  # noqa: F401 - use_fast: the replay's entry
 
 BLOCK = 8192  # samples per block from the reference reader
 
@@ -29,41 +29,21 @@ _WARM: list[bool] = []
 
 def prepare() -> bool:
     """
-    Once per process.
+    Once per process: :func:`fast.swap.prepare_kernels`, the MCAP block reader and the typestore.
 
-    The kernels loaded (numba's cache) and the threshold roots of earlier runs (threshold_cache)
-    read, so that no run pays them at its first epochs; a fleet calls it before it forks its
-    workers. False when numba is not available.
+    So that no run pays them at its first epochs; a fleet calls it before it forks its workers.
+    False when numba is not available.
     """
-    if not fast.available():
+    if not prepare_kernels():
         return False
     if not _WARM:
-        from redundant_imu_fdi import threshold_cache
         from redundant_imu_fdi.bag.typestore import typestore
 
-        from . import assembly_kernel, mcap, monitor_kernel
+        from . import mcap
 
         typestore()  # parsed once (run_replay asks for it; forked workers inherit it)
-        threshold_cache.load()
-        for module in (mcap, assembly_kernel, monitor_kernel):
-            module.warm()
+        mcap.warm()
         _WARM.append(True)
-    return True
-
-
-def use_fast(pipeline, what: str = 'replay --summary-only') -> bool:
-    """
-    Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration).
-
-    False (with one line on stderr naming ``what``) when numba is not available.
-    """
-    if not prepare():
-        fast.warn_once(what)
-        return False
-    from .monitor import FastMonitor
-
-    mon = pipeline.monitor
-    pipeline.monitor = FastMonitor(mon.geometry0, mon.config)
     return True
 
 
@@ -118,14 +98,16 @@ def _source(bag, cfg, samples):
         yield from _reference_blocks(samples, s.samples)
 
 
-def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, peaks, summarize,
+def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
                  total: int = 0) -> tuple:
     """
-    cli/replay's summary-only pass on the compiled paths (the pipeline holds a FastMonitor).
+    Run cli/replay's summary-only pass on the compiled paths (the session holds a FastMonitor).
 
-    (summary, series, first epoch's mode). ``peaks``: the replay's running maxima class;
-    ``summarize``: its summary(bag, cfg, pipeline, events, epochs, series, elapsed); ``total``:
-    messages for the progress bar (0 = none).
+    (summary, series, first epoch's mode). The session has no outputs: the epochs the core runs
+    go through :meth:`FdiSession.handle` to its on_results (set here), the kernel's rows into the
+    series directly; the session stores each calibration (pipeline.on_calibrated). ``peaks``: the
+    replay's running maxima class; ``summarize``: its summary(bag, cfg, pipeline, events, epochs,
+    series, elapsed); ``total``: messages for the progress bar (0 = none).
     """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
@@ -133,9 +115,9 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
     from . import monitor_kernel as mk
     from .assembly import BatchAssembler, SetBlock
 
+    pipeline = session.pipeline
     series = _peaks_class(peaks)(0, cfg.m)
     events: list = []
-    pipeline.on_calibrated = lambda stamp: store.save(store.snapshot(monitor, stamp))
     asm = BatchAssembler(pipeline.assembler)
     mon = pipeline.monitor
     state = {'first_mode': None}
@@ -150,12 +132,15 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
             if r.events:
                 events.extend(r.events)
 
+    session.on_results = add_results
+    handle = session.handle
+
     def run_block(b: SetBlock) -> None:
         i, n = 0, b.n
         out = np.empty((n, width))
         while i < n:
             if pipeline._clock_alarms or b.jump[i] or not mon.covered():
-                add_results(pipeline._run([b.sample_set(i)]))
+                handle(pipeline._run([b.sample_set(i)]))
                 i += 1
                 continue
             mode, threshold = mon.mode, mon.threshold
@@ -189,7 +174,7 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
                 pipeline.on_calibrated(float(b.stamp[i + j]))
             i += done
             if status == mk.FALLBACK:
-                add_results(pipeline._run([b.sample_set(i)]))
+                handle(pipeline._run([b.sample_set(i)]))
                 i += 1
 
     bar = progress_bar(total, 'replay', 'msg')
@@ -199,9 +184,9 @@ def summary_only(bag, cfg, pipeline, samples, t_start: float, store, monitor, pe
                 if isinstance(seg, SetBlock):
                     run_block(seg)
                 else:
-                    add_results(pipeline._run(seg))
+                    handle(pipeline._run(seg))
             bar.update(int(sensor.shape[0]))
-        add_results(pipeline._run(asm.flush()))
+        handle(pipeline._run(asm.flush()))
     except BagError as e:
         raise CliError(one_line(e)) from None
     finally:

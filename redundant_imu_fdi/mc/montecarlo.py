@@ -51,8 +51,8 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.units import DEG_H
 
-DEG_H = math.pi / 180.0 / 3600.0  # rad/s per deg/h
 
 CORRECT, FALSE, MISSED = 0, 1, 2
 

@@ -91,7 +91,6 @@ import math
 import os
 import sys
 import threading
-from types import SimpleNamespace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -110,13 +109,13 @@ from . import fast_io
 from .diagnostics import to_array
 from .inputs import channel_groups, input_qos, message_callback
 from .names import check_topics
+from .outputs import OutputMessages
 from .parameters import NodeParameters
-from ..calibration_file import CalibrationStore
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
-from ..output_policy import event_channel, lifecycle_status, OutputPolicy, set_state, SetState
+from ..interface import NODE_NAME
+from ..output_policy import lifecycle_status, OutputPolicy, SetState
 from ..params_spec import LIVE, SPEC
-
-NODE_NAME = 'redundant_imu_fdi'
+from ..session import FdiSession
 
 EVENTS_QOS = QoSProfile(
     depth=1000,
@@ -151,27 +150,10 @@ class FdiNode(LifecycleNode):
         self._lock = threading.Lock()
         self._inputs = fast_io.InputLoop(self, self._lock)  # the inputs with fast_io
         self._subs: list = []  # the inputs without fast_io (plain subscriptions)
-        # configure: pipeline, policy, event log, stored calibration, counters
-        self._pipeline = None
-        self._policy: OutputPolicy | None = None
-        self._event_log = None
-        self._calibration: CalibrationStore | None = None
-        self._rx: list[int] = []  # messages per gyro
-        self._last_stamp: list[float] = []  # stamp of each gyro's last sample
-        self._bad_messages = 0
-        self._internal_errors = 0
-        self._log_failures = 0  # records that did not reach the disk, in all
-        self._log_unsaved = 0  # ... since the last reset record that did
-        self._log_error = ''  # why the last of them failed
-        self._log_problem = ''  # what EventLog.problem() said last
-        self._out_frame: str | None = None  # body_frame_id of the output builders
-        self._fused_out = None  # result -> Imu (bytes with fast_io)
-        self._health_out = None  # result -> FdiHealth (bytes with fast_io)
-        self._accel_health_out = None  # the accelerometers' result -> FdiHealth
-        self._outputs = SimpleNamespace(  # OutputPolicy's outputs: the publishers below
-            fused=self._publish_fused, health=self._publish_health, event=self._emit_event,
-            calibration=self._publish_calibration,
-            diagnostics=lambda stamp: self._publish_diagnostics())
+        # configure: the session (pipeline, policy, event log, stored calibration, counters)
+        # and the output message builders for its configuration
+        self._session: FdiSession | None = None
+        self._messages: OutputMessages | None = None
         self._fused_pub = None
         self._health_pub = None
         self._events_pub = None
@@ -292,60 +274,15 @@ class FdiNode(LifecycleNode):
         return self._params.mapping()
 
     def _build(self) -> None:
-        """Pipeline, output policy, event log, publishers, services (configure)."""
-        from ..core.event_log import EventLog, isolated_since_reset
-        from ..core.pipeline import FdiPipeline
-
+        """Build the session (pipeline, policy, event log, calibration), publishers, services."""
         cfg = self.config
-        self._pipeline = FdiPipeline(cfg)
-        if cfg.compiled:  # before the stored calibration is loaded into it
-            from ..fast.replay import use_fast
-
-            use_fast(self._pipeline, 'the node')
-        self._policy = policy = OutputPolicy(cfg.m, self._outputs, n=cfg.n_accel)
-        m = cfg.m + cfg.n_accel  # per channel: the gyros, then the accelerometers
-        self._rx = [0] * m
-        self._last_stamp = [math.nan] * m
-        self._internal_errors = 0
-        self._bad_messages = 0
-        self._out_frame = None
-        self._log_failures = 0
-        self._log_unsaved = 0
-        self._log_error = ''
-        self._log_problem = ''
-        path = os.path.expanduser(cfg.event_log) if cfg.event_log else ''
-        try:
-            self._event_log = EventLog(path) if path else None
-        except OSError as e:
-            raise ConfigError('event_log', f'cannot open {path!r}: {e}') from e
-        self._calibration = CalibrationStore(
-            cfg.calibration_file, cfg.sample_rate, cfg.calibration_max_age
-        )
-        loaded = self._calibration.load_into(self._pipeline)  # both Monitors (issue 10)
-        if loaded.warning:
-            self.get_logger().warning(loaded.message)
-        elif loaded.status != 'off':
-            self.get_logger().info(loaded.message)
-        policy.calibration_pending = 'loaded' if loaded.loaded else ''
-        self._pipeline.on_calibrated = self._on_calibrated
-        if cfg.persist_isolations and path and os.path.exists(path):
-            stamp = math.nan  # the first epoch's stamp, at publication (OutputPolicy.held_events)
-            for record in isolated_since_reset(path):
-                name = record.get('sensor_name', '')
-                # by name (unique over gyros and accelerometers): the log outlives a
-                # reordering of sensor_names / accel_names
-                accel = name in cfg.accel_names
-                names = cfg.accel_names if accel else cfg.sensor_names
-                monitor = self._pipeline.accel_monitor if accel else self._pipeline.monitor
-                index = names.index(name) if name in names else -1
-                if index < 0 or not monitor.active[index]:
-                    continue
-                ev = monitor.isolate(index, 'persisted', stamp)
-                policy.isolation_reason[event_channel(ev, cfg.m)] = 'persisted'
-                policy.held_events.append(ev)
-                self.get_logger().warning(
-                    f'{name} kept isolated: logged in {path} since the last '
-                    'reset (persist_isolations; call ~/reset to re-admit)')
+        self._session = session = FdiSession(
+            cfg, _NodeOutputs(self), prefix=self.get_name(),
+            silence=lambda stamp: self._silent_for(), now=self._now, compiled_as='the node',
+            input_errors=lambda: self._inputs.errors)
+        self._messages = OutputMessages(cfg)
+        session.load_calibration()  # before persisted isolations are restored
+        session.restore_isolations()
         # depth 100: the input thread can emit several epochs in one burst, and a reliable
         # subscriber must not lose any of them to a short history
         self._fused_pub = self.create_lifecycle_publisher(Imu, '~/fused_imu', OUTPUT_DEPTH)
@@ -376,28 +313,49 @@ class FdiNode(LifecycleNode):
             if srv is not None:
                 self.destroy_service(srv)
         self._reset_srv = self._calibrate_srv = None
-        if self._event_log is not None:
-            self._event_log.close()
-        self._event_log = None
-        self._pipeline = None
-        self._policy = None
-        self._calibration = None
+        if self._session is not None:
+            self._session.close()
+        self._session = None
+        self._messages = None
+
+    @property
+    def session(self) -> FdiSession | None:
+        """Return the running FdiSession while configured, else None."""
+        return self._session
+
+    @property
+    def _pipeline(self):
+        """Return the session's pipeline (None while unconfigured)."""
+        return self._session.pipeline if self._session is not None else None
+
+    @property
+    def _policy(self) -> OutputPolicy | None:
+        """Return the session's output policy (None while unconfigured)."""
+        return self._session.policy if self._session is not None else None
 
     def _start_io(self) -> None:
         cfg = self.config
         qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._restart_diag_timer()
         tick = min(0.2, cfg.stale_timeout / 5.0)
-        self._stale_seen = list(self._rx)
+        received = self._session.received
+        self._stale_seen = list(received)
         now = self._now()
-        self._seen_at = [now] * len(self._rx)
-        self._ever = [n > 0 for n in self._rx]
+        self._seen_at = [now] * len(received)
+        self._ever = [n > 0 for n in received]
         self._stale_bytes = b''
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
         clock = self.get_clock()
+        # one sample -> FdiSession.push: counted, pipeline, policy, publishers. A topic may
+        # carry several channels (two 3-axis IMUs as six gyros): one subscription, one call per
+        # channel, in sensor order. With fast_io the input callback reads stamp and value at
+        # their CDR offsets (fast_io.raw_input_callback): at 1000 Hz on six topics, building a
+        # message object per sample is most of the node's time. Bytes of another layout are
+        # deserialized and go the message path; bytes that do not deserialize are counted
+        # (bad_messages) and dropped.
+        process = self._session.push
         for topic, kind, channels in channel_groups(cfg):
             msgtype = conv.INPUT_TYPES[kind]
-            process = self._make_process()
             if cfg.fast_io:  # raw CDR, taken by the input thread
                 def decode(data, k=kind):
                     return self._decode(data, k)
@@ -415,10 +373,10 @@ class FdiNode(LifecycleNode):
         if self._stale_timer is not None:
             self.destroy_timer(self._stale_timer)
             self._stale_timer = None
-        if self._pipeline is not None:
+        if self._session is not None:
             with self._lock:
                 try:
-                    self._handle(self._pipeline.flush())
+                    self._session.flush()
                 except Exception as e:  # noqa: BLE001
                     self.get_logger().error(f'flush failed: {type(e).__name__}: {e}')
 
@@ -445,9 +403,7 @@ class FdiNode(LifecycleNode):
                 try:
                     callback(msg)
                 except Exception as e:  # noqa: BLE001
-                    self._internal_errors += 1
-                    self.get_logger().error(f'input callback: {type(e).__name__}: {e}',
-                                            throttle_duration_sec=5.0)
+                    self._session.input_error(f'input callback: {type(e).__name__}: {e}')
         return run
 
     def destroy_node(self) -> None:
@@ -473,176 +429,14 @@ class FdiNode(LifecycleNode):
         )
 
     # ------------------------------------------------------------- data path
-    def _make_process(self):
-        """
-        One lean closure: (sensor, stamp, value) -> pipeline -> outputs.
-
-        A topic may carry several channels (two 3-axis IMUs as six gyros): one
-        subscription, one call per channel, in sensor order. With fast_io the input
-        callback reads stamp and value at their CDR offsets (fast_io.raw_input_callback):
-        at 1000 Hz on six topics, building a message object per sample is most of the
-        node's time (issue 5). Bytes of another layout are deserialized and go the
-        message path; bytes that do not deserialize are counted (``bad_messages``) and
-        dropped.
-        """
-        push = self._pipeline.push
-        handle = self._handle
-        rx, last = self._rx, self._last_stamp
-        assembler = self._pipeline.assembler
-        jumps = [assembler.time_jumps]
-
-        def process(i: int, stamp: float, value: float) -> None:
-            rx[i] += 1
-            last[i] = stamp
-            try:
-                results = push(i, stamp, value)
-            except Exception as e:  # noqa: BLE001 - counted, never raised into the executor
-                self._internal_errors += 1
-                self.get_logger().error(f'pipeline error on sensor {i}: {type(e).__name__}: {e}',
-                                        throttle_duration_sec=5.0)
-                return
-            if assembler.time_jumps != jumps[0]:
-                jumps[0] = assembler.time_jumps
-                self.get_logger().warning(
-                    f'time jumped back to {assembler.newest:.3f} s (most gyros at once): '
-                    'sample-set assembly reset, no isolation',
-                    throttle_duration_sec=5.0,
-                )
-            if results:
-                handle(results)
-
-        return process
-
     def _decode(self, data: bytes, kind: str):
         """Return the message of bytes the raw reader did not take, or None (counted, logged)."""
         try:
             return deserialize_message(data, conv.INPUT_TYPES[kind])
         except Exception as e:  # noqa: BLE001 - a bad message never reaches the executor
-            self._bad_messages += 1
-            self.get_logger().error(f'undecodable {kind} message ({len(data)} bytes) dropped: '
-                                    f'{type(e).__name__}: {e}', throttle_duration_sec=5.0)
+            self._session.bad_message(f'undecodable {kind} message ({len(data)} bytes) dropped: '
+                                      f'{type(e).__name__}: {e}')
             return None
-
-    def _output_builders(self) -> None:
-        """
-        fused_imu and health builders for the current body_frame_id (a live parameter).
-
-        With fast_io rclpy's bytes from patched templates (fast_io), else message objects.
-        """
-        cfg = self.config
-        frame, names, method = cfg.body_frame_id, list(cfg.sensor_names), cfg.method
-        accel = list(cfg.accel_names)
-        self._out_frame = frame
-        if cfg.fast_io:
-            self._fused_out = fast_io.FusedImuSerializer(frame)
-            self._health_out = fast_io.HealthSerializer(names, method, frame)
-            self._accel_health_out = (
-                fast_io.HealthSerializer(accel, method, frame) if accel else None
-            )
-        else:
-            self._fused_out = lambda r: conv.fused_imu_msg(r, frame)
-            self._health_out = lambda r: conv.health_msg(r, names, method, frame)
-            self._accel_health_out = (
-                (lambda r: conv.health_msg(r, accel, method, frame)) if accel else None
-            )
-
-    def _handle(self, results) -> None:
-        """Epochs -> OutputPolicy -> the publishers (under the state lock)."""
-        if not results:  # the flush at deactivate may have nothing
-            return
-        cfg = self.config
-        if cfg.body_frame_id != self._out_frame:
-            self._output_builders()
-        self._policy.handle(results, cfg.warn_fraction, cfg.health_decimation)
-
-    def _publish_fused(self, r) -> None:
-        self._fused_pub.publish(self._fused_out(r))
-
-    def _publish_health(self, r) -> None:
-        self._health_pub.publish(self._health_out(r))
-        if self._accel_health_out is not None:  # the accelerometers' Monitor, same stamp
-            self._accel_health_pub.publish(self._accel_health_out(r.accel))
-
-    def _on_calibrated(self, stamp: float) -> None:
-        """End of a calibration (in the pipeline, before the next epoch): store it."""
-        store = self._calibration
-        doc = store.snapshot(self._pipeline, stamp)  # both Monitors (issue 10)
-        store.save(doc, background=True)
-        self._policy.calibration_pending = 'calibrated'
-        for monitor, param, unit in ((self._pipeline.monitor, 'noise_std', 'rad/s'),
-                                     (self._pipeline.accel_monitor, 'accel_noise_std', 'm/s^2')):
-            for name, configured, estimate in (
-                monitor.noise_warnings if monitor is not None else ()
-            ):
-                self.get_logger().warning(
-                    f'{name}: noise {estimate:.3g} {unit} measured, {param} {configured:.3g} '
-                    f'{unit} configured (off by more than 2x)'
-                )
-
-    def _publish_calibration(self, r, source: str) -> None:
-        """~/calibration (latched) for the calibration in force."""
-        path = str(self._calibration.path) if self._calibration.path is not None else ''
-        self._calibration_pub.publish(conv.calibration_msg(
-            self._pipeline.monitor, r.stamp, source, path, self.config.body_frame_id))
-        if self._pipeline.accel_monitor is not None:  # one stored calibration holds both
-            self._accel_calibration_pub.publish(conv.calibration_msg(
-                self._pipeline.accel_monitor, r.stamp, source, path, self.config.body_frame_id))
-
-    def _emit_event(self, ev, fresh: bool) -> None:
-        """
-        Log (fsync) first, then publish: a published event is always on disk.
-
-        A held (persisted) event is on record already: published only.
-        """
-        if not fresh:
-            self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
-            return
-        if self._event_log is not None:
-            try:
-                self._event_log.append(ev)
-            except Exception as e:  # noqa: BLE001
-                self._log_failed(e, 'the event is published but not on disk')
-        self._events_pub.publish(conv.isolation_event_msg(ev, self.config.body_frame_id))
-        reason = conv.enum_text(ev.reason)
-        monitor = self._pipeline.accel_monitor if ev.kind == 'accel' else self._pipeline.monitor
-        who = ev.sensor_name or (f'nothing isolated ({monitor.inconsistent_reason})'
-                                 if reason == 'inconsistent' else 'fault detected, not isolable')
-        if ev.kind == 'accel':
-            who = f'accelerometers: {who}'
-        self.get_logger().warning(
-            f'{reason}: {who} at '
-            f'{ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); active: '
-            f"{', '.join(ev.active_sensors)}")
-
-    def _log_failed(self, err: Exception, consequence: str) -> None:
-        """
-        Count a record not written.
-
-        The set goes ERROR until a reset record is written (issue 11);
-        persist_isolations cannot restore what is not on disk.
-        """
-        self._log_failures += 1
-        self._log_unsaved += 1
-        reason = getattr(err, 'strerror', None) or f'{type(err).__name__}: {err}'
-        self._log_error = f'write failed: {reason}'
-        self.get_logger().error(
-            f'event log {self.config.event_log}: {self._log_error}; {consequence}'
-        )
-
-    def _event_log_state(self) -> str:
-        """Return 'off', 'ok', or why records are (or will be) lost."""
-        if self._event_log is None:
-            return 'off'
-        if self._log_unsaved:
-            return self._log_error
-        problem = self._event_log.problem()
-        if problem != self._log_problem:
-            self._log_problem = problem
-            if problem:
-                self.get_logger().error(
-                    f'event log: {problem}; the next isolation will not be on disk'
-                )
-        return problem or 'ok'
 
     # ------------------------------------------------------------ diagnostics
     def _now(self) -> float:
@@ -652,7 +446,7 @@ class FdiNode(LifecycleNode):
         now = self._now()
         stale = bytearray()
         timeout = self.config.stale_timeout
-        for i, n in enumerate(self._rx):
+        for i, n in enumerate(self._session.received):
             if n != self._stale_seen[i]:
                 self._stale_seen[i] = n
                 self._seen_at[i] = now
@@ -671,23 +465,11 @@ class FdiNode(LifecycleNode):
         """
         now = self._now()
         return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i]
-                else math.inf for i, n in enumerate(self._rx)]
+                else math.inf for i, n in enumerate(self._session.received)]
 
-    def _set_fields(self) -> dict[str, Any]:
-        """Return the node's own SetState fields: messages and exceptions counted, event log."""
-        log = self._event_log_state()
-        persist = ('on' if log == 'ok' else 'broken') if self.config.persist_isolations else 'off'
-        return {'bad_messages': self._bad_messages,
-                'internal_errors': self._internal_errors + self._inputs.errors,
-                'event_log': log, 'event_log_failures': self._log_failures,
-                'persist_isolations': persist}
-
-    def set_state(self) -> SetState:
-        """Return the set status's state now (configured only)."""
-        p = self._pipeline
-        return set_state(p.monitor, self.config.method, self._policy.epochs, self._calibration,
-                         incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
-                         **self._set_fields())
+    def gyro_set_state(self) -> SetState:
+        """Return the gyro set status's state now (configured only)."""
+        return self._session.gyro_set_state()
 
     def _publish_diagnostics(self) -> None:
         """
@@ -699,11 +481,8 @@ class FdiNode(LifecycleNode):
         state = self.lifecycle_state
         if state == 'finalized':
             return
-        if state == 'active' and self._pipeline is not None:
-            statuses = self._policy.statuses(self._pipeline, self.config, self._rx,
-                                             self._last_stamp, self._silent_for(),
-                                             self._calibration, prefix=self.get_name(),
-                                             **self._set_fields())
+        if state == 'active' and self._session is not None:
+            statuses = self._session.statuses(self._silent_for())
         else:
             statuses = [lifecycle_status(self.get_name(), state, self._failure)]
         self._diag_pub.publish(to_array(self.get_clock().now().to_msg(), statuses))
@@ -714,49 +493,24 @@ class FdiNode(LifecycleNode):
             return self._reset(response)
 
     def _reset(self, response: Trigger.Response) -> Trigger.Response:
-        if self._pipeline is None:
+        if self._session is None:
             response.success, response.message = False, 'not configured'
             return response
-        self._pipeline.reset()
-        self._policy.restart(readmit=True)
-        newest = self._pipeline.assembler.newest
-        stamp = newest if math.isfinite(newest) else self._now()
-        if self._event_log is not None:
-            try:
-                self._event_log.append_reset(stamp)
-                self._log_unsaved, self._log_error = 0, ''  # what was lost is reset now
-            except Exception as e:  # noqa: BLE001
-                self._log_failed(e, 'the log still holds the isolations before this reset')
-        n = self.config.n_accel
-        what = f'{self.config.m} gyros' + (f' and {n} accelerometers' if n else '')
-        self.get_logger().info(f'reset: all {what} re-admitted, calibrating again')
+        response.message = self._session.reset()
         self._publish_diagnostics()
         response.success = True
-        response.message = (
-            f'{what} re-admitted; calibrating for {self.config.calibration_time:g} s'
-        )
         return response
 
     def _on_calibrate(
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
         with self._lock:
-            if self._pipeline is None:
+            if self._session is None:
                 response.success, response.message = False, 'not configured'
                 return response
-            self._pipeline.recalibrate()  # gyros and accelerometers (issue 10)
-            self._policy.restart(readmit=False)
-            n = int(sum(bool(a) for a in self._pipeline.monitor.active))
-            what = f'the {n} active gyros'
-            acc = self._pipeline.accel_monitor
-            if acc is not None:
-                what += f' and {int(sum(bool(a) for a in acc.active))} active accelerometers'
-            self.get_logger().info(f'calibrate: calibrating again with {what}')
+            response.message = self._session.recalibrate()  # gyros and accelerometers
             self._publish_diagnostics()
             response.success = True
-            path = self._calibration.path
-            response.message = (f'calibrating for {self.config.calibration_time:g} s with {what}'
-                                + ('' if path is None else f'; then stored in {path}'))
             return response
 
     # ------------------------------------------------------------ parameters
@@ -815,12 +569,52 @@ class FdiNode(LifecycleNode):
         if live:
             with self._lock:
                 old, self.config = self.config, self.config.replace(**live)
+                self._session.config = self.config
+                if self.config.body_frame_id != old.body_frame_id:
+                    self._messages = OutputMessages(self.config)
             period_changed = self.config.diagnostics_period != old.diagnostics_period
             if period_changed and self.lifecycle_state == 'active':
                 self._restart_diag_timer()
         if staged:
             self.get_logger().info(f"{', '.join(staged)} staged: applied at the next configure "
                                    '(cleanup, configure); the running pipeline keeps its values')
+
+
+class _NodeOutputs:
+    """The session's outputs (session.SessionOutputs): the node's publishers and logger."""
+
+    def __init__(self, node: FdiNode) -> None:
+        self._node = node
+        self._logger = node.get_logger()
+
+    def fused(self, r) -> None:
+        node = self._node
+        node._fused_pub.publish(node._messages.fused(r))
+
+    def health(self, r) -> None:
+        node = self._node
+        node._health_pub.publish(node._messages.health(r))
+        if r.accel is not None:  # the accelerometers' Monitor, same stamp
+            node._accel_health_pub.publish(node._messages.accel_health(r.accel))
+
+    def event(self, ev) -> None:
+        node = self._node
+        node._events_pub.publish(node._messages.event(ev))
+
+    def calibration(self, r, source: str, path: str, monitors) -> None:
+        node = self._node
+        pubs = {'calibration': node._calibration_pub,
+                'accel_calibration': node._accel_calibration_pub}
+        for name, msg in node._messages.calibrations(r, source, path, monitors):
+            pubs[name].publish(msg)
+
+    def diagnostics(self, stamp: float, statuses) -> None:
+        node = self._node
+        if node.lifecycle_state != 'finalized':
+            node._diag_pub.publish(to_array(node.get_clock().now().to_msg(), statuses))
+
+    def log(self, level: str, text: str) -> None:
+        getattr(self._logger, level)(text)
 
 
 def make_executor():

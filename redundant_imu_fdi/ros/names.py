@@ -12,8 +12,7 @@ from rclpy.expand_topic_name import expand_topic_name
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from ..config import ConfigError
-
-NODE_NAME = 'redundant_imu_fdi'
+from ..interface import NODE_NAME
 
 
 def _reason(err: Exception) -> str:

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.units import DEG_H
 
 DEG = math.pi / 180.0  # rad per degree
-DEG_PER_HOUR = math.pi / 180.0 / 3600.0  # rad/s per deg/h
+DEG_PER_HOUR = DEG_H  # rad/s per deg/h
 
 #: Table 1 of the paper (1-sigma values).
 TABLE1_MISALIGNMENT = 5e-4  # rad
