@@ -614,7 +614,16 @@ class _NodeOutputs:
             node._diag_pub.publish(to_array(node.get_clock().now().to_msg(), statuses))
 
     def log(self, level: str, text: str) -> None:
-        getattr(self._logger, level)(text)
+        # one call site per severity: rclpy refuses two severities from one call site
+        logger = self._logger
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warning':
+            logger.warning(text)
+        elif level == 'info':
+            logger.info(text)
+        else:
+            logger.debug(text)
 
 
 def make_executor():
