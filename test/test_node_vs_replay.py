@@ -215,7 +215,7 @@ def test_node_and_replay_publish_the_same_diagnostic_levels(bag, tmp_path):
 
 
 def _nan_safe(v):
-    """NaN as the string 'nan', so that two NaNs compare equal (and nothing else does)."""
+    """Return ``v``, a NaN as the string 'nan': two NaNs compare equal, nothing else does."""
     return 'nan' if isinstance(v, float) and v != v else v
 
 

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
-
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.event_log import read_events
 from redundant_imu_fdi.session import FdiSession
+import yaml
 
 RATE = 50.0
 T0 = 1_700_000_000.0
