@@ -22,7 +22,7 @@ Per epoch, in this order (node and replay alike):
   replay) also every ``periodic`` s of data time. The node adds its own periodic array
   on a node-clock timer, and one when a gyro goes STALE (node-clock silence).
 
-Decision where the issue is silent: the WARN limit runs on data time in both (it was
+Decision: the WARN limit runs on data time in both (it was
 wall-clock time in the node, and absent in the replay): the same epochs then give the
 same arrays in both, and a bag replayed at 4x into the node may publish 4x as often.
 
@@ -42,15 +42,15 @@ the message); WARN when a gyro is isolated or only detection is left, at low
 sensitivity, when the stored calibration could not be used or stored (the reason), or
 when a noise_std is off by more than 2x; OK otherwise (calibrating included); the other
 conditions' messages appended. A failing event log (a record not written, or the log
-found unwritable) makes the set ERROR whatever the rest says, with the reason first
-(issue 11): an isolation that is not on disk is not restored by persist_isolations.
+found unwritable) makes the set ERROR whatever the rest says, with the reason first:
+an isolation that is not on disk is not restored by persist_isolations.
 
 Statuses are named "<prefix>: <gyro>", "<prefix>: device <device>" and "<prefix>: gyro
 set", the prefix being the node's name, so diagnostic_aggregator groups them by node and
 two FDI nodes (two gyro clusters) on one /diagnostics stay apart. While the node is not
 active, :func:`lifecycle_status` is the one status it publishes, under the set's name.
 
-Accelerometers (issue 10): channels are indexed gyros 0..m-1, then accelerometers
+Accelerometers: channels are indexed gyros 0..m-1, then accelerometers
 m..m+n-1 (FdiPipeline.push's index; :func:`event_channel`). Each epoch's accelerometer
 events follow the gyros' (as the pipeline orders them), their WARN flags join the gyros',
 and ``~/health`` / ``~/calibration`` cover both (the outputs publish the accelerometers'
@@ -176,7 +176,7 @@ def sensor_states(monitor, result, samples: Sequence[int], last_stamp: Sequence[
 @dataclass
 class AccelDiagnostics:
     """
-    The accelerometers' part of /diagnostics (issue 10).
+    The accelerometers' part of /diagnostics.
 
     Their channels (names, the device name of each, their states) and their set (the
     accelerometers' Monitor).
@@ -543,7 +543,7 @@ class OutputPolicy:
                 diag = True
             self.epochs += 1
             acc = getattr(r, 'accel', None)
-            # the gyros' events, then the accelerometers' (issue 10), as the pipeline orders them
+            # the gyros' events, then the accelerometers', as the pipeline orders them
             for ev in (r.events if acc is None else r.events + acc.events):
                 if ev.sensor_index >= 0:
                     self.isolation_reason[event_channel(ev, self._m)] = enum_text(ev.reason)

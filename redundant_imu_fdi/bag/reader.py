@@ -139,7 +139,7 @@ def read_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[st
     (unreadable bag, or none of the configured topics with its configured type) is
     raised by this call rather than by the first next().
 
-    ``accel`` (topics, types, fields) of accelerometer channels (issue 10): they yield
+    ``accel`` (topics, types, fields) of accelerometer channels: they yield
     index len(topics) + j, from ``linear_acceleration`` (Imu) or the vector
     (Vector3Stamped); Float64 is refused.
     """

@@ -14,7 +14,7 @@ the offered rate does not sag under load; the receiver is the nodes' own input t
 Both nodes run with the same arguments (topics, sample_rate, QoS), so the FDI's cost is
 the ratio of the two figures measured in the same run, which holds on a noisy machine.
 
-A vehicle computer is never idle (issue 11): ``competing_load=n`` runs n busy-loop
+A vehicle computer is never idle: ``competing_load=n`` runs n busy-loop
 processes (one core each) from before the node starts to the end of the run, started and
 stopped by run_load itself (each also ends on its own after a bound). With the FDI node
 the receiver also reads its /diagnostics, so the sets the node itself counted as dropped

@@ -23,7 +23,7 @@ pipeline: CHANNEL a name (imu3_gx, or an accelerometer: imu3_ax) or an index (gy
 limit keeps its value (a clipped reading stays clipped). The line then gives the delay
 from the onset to the first isolation of that channel.
 
-Accelerometers (issue 10): when the parameters have ``accel_names`` (``import`` writes
+Accelerometers: when the parameters have ``accel_names`` (``import`` writes
 them for a recording with accelerometers and positions, the MIMU4444's), their channels
 go through the pipeline too, and the result has the same figures for them under
 ``accel_*`` keys (isolations, events, largest statistic over B, noise estimates, motion

@@ -38,7 +38,7 @@ Decisions where the node's behaviour needs a stand-in offline:
 - A configured topic absent from the bag or recorded with another type is not read: a
   warning on stderr, and "topics_not_read" in summary.json names it (the sensor, the
   configured type, the types found); that gyro then times out, as it would in the node.
-- Accelerometers (accel_*, issue 10) are read from their topics (an Imu's
+- Accelerometers (accel_*) are read from their topics (an Imu's
   linear_acceleration, a Vector3Stamped's vector) and replayed as the node runs them:
   their events are in "isolations" (and the other lists) like the gyros', each entry
   with its "kind" (gyro / accel; "index" indexes accel_names for accel);
@@ -48,7 +48,8 @@ Decisions where the node's behaviour needs a stand-in offline:
   "accel_max_llr_fraction_of_threshold" give their set. accel_llr.png plots their
   statistics.
 
-Speed (issue 5: >= 5,000 epochs/s with the bag reading): the bag is read once, its
+Speed (at least 5,000 epochs/s with the bag reading, so that a day of logs replays in
+minutes): the bag is read once, its
 messages copied raw in the pass that yields the samples (so inputs and outputs share
 fdi.mcap's chunks; readers order them by log time); with fast_io (the default) fused_imu
 and health are patched rclpy-serialized templates (fast_io.FusedImuSerializer /
@@ -385,31 +386,64 @@ class _Peaks(_Series):
         return self.total + self.n
 
 
-def _input_connections(
-    reader_cls, bag: Path, writer, store
-) -> tuple[dict[int, Any], dict[str, int], dict[str, set[str]]]:
+@dataclass
+class BagOverview:
     """
-    Return the input bag's connections added to ``writer``, for the raw copy.
+    The bag's connections, read once and handed down.
 
-    Input connection id -> output connection, topic -> message count, topic -> message types
-    recorded.
+    For the raw copy (their definitions), topics_not_read (the types recorded per topic) and the
+    progress bar (message counts).
     """
-    counts: dict[str, int] = {}
-    conns: dict[int, Any] = {}
-    types: dict[str, set[str]] = {}
-    with reader_cls(bag) as reader:
-        for c in reader.connections:
+
+    connections: list
+    types: dict[str, set[str]]
+
+    @classmethod
+    def read(cls, bag: Path) -> 'BagOverview':
+        """Open ``bag`` once for its connections (raises what rosbags raises)."""
+        from rosbags.rosbag2 import Reader
+
+        with Reader(bag) as reader:
+            conns = list(reader.connections)
+        types: dict[str, set[str]] = {}
+        for c in conns:
             types.setdefault(c.topic, set()).add(c.msgtype)
-            if c.topic in OUTPUT_TOPICS or c.topic in ACCEL_OUTPUT_TOPICS:
-                continue  # a bag that is itself a replay output: its outputs are redone
-            try:
-                conns[c.id] = writer.add_connection(
-                    c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest
-                )
-            except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
-                conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
-            counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
-    return conns, counts, types
+        return cls(conns, types)
+
+    @classmethod
+    def read_or_empty(cls, bag: Path) -> 'BagOverview':
+        """Return :meth:`read`, or nothing known when it fails (a bag read_samples opened)."""
+        try:
+            return cls.read(bag)
+        except Exception:  # noqa: BLE001 - only for a warning and the progress bar
+            return cls([], {})
+
+    def inputs(self) -> list:
+        """Return the connections to copy: all but a replay's own outputs (they are redone)."""
+        return [c for c in self.connections
+                if c.topic not in OUTPUT_TOPICS and c.topic not in ACCEL_OUTPUT_TOPICS]
+
+    def count(self, topics) -> int:
+        """Return the messages on ``topics`` (each topic once) among the inputs."""
+        wanted = set(topics)
+        return sum(int(c.msgcount) for c in self.inputs() if c.topic in wanted)
+
+    def total(self) -> int:
+        """Return every message of the bag (the summary-only progress bar)."""
+        return sum(int(c.msgcount) for c in self.connections)
+
+
+def _input_connections(overview: BagOverview, writer, store) -> dict[int, Any]:
+    """Return input connection id -> its copy in ``writer`` (the raw copy of the inputs)."""
+    conns: dict[int, Any] = {}
+    for c in overview.inputs():
+        try:
+            conns[c.id] = writer.add_connection(
+                c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest
+            )
+        except Exception:  # noqa: BLE001 - no definition stored: take the typestore's
+            conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store)
+    return conns
 
 
 def calibration_target(cfg, calibration_out: str | None) -> str:
@@ -464,83 +498,119 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     Run :func:`replay`, returning the pipeline and the series too.
 
     Fleet reads the monitor's noise estimates. ``summary_only``: summary.json alone, streamed
-    (no fdi.mcap, no plots).
+    (no fdi.mcap, no plots). Set-up (OUT, the bag's samples, the session, a stored calibration),
+    one pass, then the summary and the plots.
     """
-    from rosbags.rosbag2 import Reader
-
-    from redundant_imu_fdi.bag.reader import BagError, read_samples
-
     bag = Path(bag)
     t_setup = time.perf_counter()
     prepare_out(out)
-    tee = _Tee()
+    tee = None if summary_only else _Tee()
+    samples = _open_samples(bag, cfg, tee)
+    session = _session(cfg, None if summary_only else _McapOutputs(), summary_only,
+                       calibration_target(cfg, calibration_out))
+    loaded = _load_calibration(session, calibration)
+    t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
+    if summary_only:
+        run = _summary_only_pass(bag, cfg, session, samples, t_start, progress)
+    else:
+        run = _full_pass(bag, cfg, session, samples, tee, out, t_start)
+    s = run.summary
+    s['first_epoch_mode'] = run.first_mode
+    s['calibration'] = _calibration_summary(session.calibration, calibration, loaded)
+    s['setup_s'] = t_start - t_setup
+    s['topics_not_read'] = run.not_read
+    (out / 'summary.json').write_text(json.dumps(s, indent=1, default=_json_default) + '\n')
+    if plots and not summary_only:
+        _plots(out, run.series, list(cfg.sensor_names), session.outputs.events, cfg)
+    return ReplayRun(s, session.pipeline, run.series)
+
+
+def _open_samples(bag: Path, cfg, tee):
+    """Return the bag's samples of every configured channel (bag.reader.read_samples)."""
+    from redundant_imu_fdi.bag.reader import BagError, read_samples
+
     try:
-        samples = read_samples(
-            bag,
-            cfg.sensor_topics,
-            cfg.sensor_types,
-            cfg.sensor_fields,
-            tee=None if summary_only else tee,
+        return read_samples(
+            bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee,
             accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields) if cfg.n_accel else None,
         )
     except BagError as e:
         raise CliError(one_line(e)) from None
-    session = _session(cfg, None if summary_only else _McapOutputs(), summary_only,
-                       calibration_target(cfg, calibration_out))
-    pipeline = session.pipeline
-    # the batch pass of --summary-only covers the gyros alone (with accelerometers: the
-    # per-sample loop); the gyros' Monitor is a FastMonitor on every path with `compiled`
-    batch = session.compiled and summary_only and not cfg.n_accel
-    loaded = None
-    if calibration:
-        loaded = session.load_calibration(calibration)  # both Monitors
-        if loaded.status == 'none':
-            raise CliError(f'--calibration {calibration}: no such file')
-    out.mkdir(parents=True, exist_ok=True)
-    t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
-    def calibration_summary() -> dict[str, Any]:
-        store = session.calibration
-        return {
-            'loaded_from': calibration,
-            'load_status': loaded.status if loaded is not None else None,
-            'load_message': loaded.message if loaded is not None else None,
-            'written_to': str(store.path) if store.path is not None else None,
-            'writes': store.saved,
-            'status': store.status,
-            'warning': store.warning,
-        }
 
-    if summary_only:
-        if batch:
-            from redundant_imu_fdi.fast import replay as fast_replay
+def _load_calibration(session, calibration: str | None):
+    """Load ``--calibration FILE`` into the session (None without it): a missing FILE fails."""
+    if not calibration:
+        return None
+    loaded = session.load_calibration(calibration)  # both Monitors
+    if loaded.status == 'none':
+        raise CliError(f'--calibration {calibration}: no such file')
+    return loaded
 
-            run = _SummaryOnlyRun(*fast_replay.summary_only(
-                bag, cfg, session, samples, t_start, _Peaks, _summary,
-                _message_counts(bag) if progress else 0))
-        else:
-            run = _summary_only(bag, cfg, session, samples, t_start, progress)
-        s = run.summary
-        s['first_epoch_mode'] = run.first_mode
-        s['calibration'] = calibration_summary()
-        s['setup_s'] = t_start - t_setup
-        s['topics_not_read'] = topics_not_read(cfg, _bag_types(Reader, bag))
-        (out / 'summary.json').write_text(json.dumps(s, indent=1, default=_json_default) + '\n')
-        return ReplayRun(s, pipeline, run.series)
+
+def _calibration_summary(store, calibration: str | None, loaded) -> dict[str, Any]:
+    """Return summary.json's "calibration": what was loaded, where it is stored, its status."""
+    return {
+        'loaded_from': calibration,
+        'load_status': loaded.status if loaded is not None else None,
+        'load_message': loaded.message if loaded is not None else None,
+        'written_to': str(store.path) if store.path is not None else None,
+        'writes': store.saved,
+        'status': store.status,
+        'warning': store.warning,
+    }
+
+
+@dataclass
+class _Pass:
+    """What one pass over the bag leaves: the summary so far, the series, its first mode."""
+
+    summary: dict[str, Any]
+    series: Any
+    first_mode: str | None
+    not_read: list[dict[str, Any]]
+
+
+def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: bool) -> _Pass:
+    """
+    Run the pass of --summary-only: no output message, the epochs folded into running maxima.
+
+    The compiled batch pass (fast/replay.py) with ``compiled`` on and no accelerometers, else the
+    per-sample loop.
+    """
+    overview = BagOverview.read_or_empty(bag)
+    total = overview.total() if progress else 0
+    if session.compiled and not cfg.n_accel:
+        from redundant_imu_fdi.fast import replay as fast_replay
+
+        summary, series, first_mode = fast_replay.summary_only(
+            bag, cfg, session, samples, t_start, _Peaks, _summary, total)
+    else:
+        summary, series, first_mode = _summary_only(bag, cfg, session, samples, t_start, total)
+    return _Pass(summary, series, first_mode, topics_not_read(cfg, overview.types))
+
+
+def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: float) -> _Pass:
+    """
+    Run the full pass: fdi.mcap with the inputs copied raw and the session's outputs.
+
+    The copy is made in the pass that reads the samples (``tee``), so inputs and outputs share
+    fdi.mcap's chunks.
+    """
+    from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.bag.typestore import open_writer, typestore
     from redundant_imu_fdi.ros.conversions import enum_text
 
+    try:
+        overview = BagOverview.read(bag)
+    except Exception as e:  # noqa: BLE001
+        raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
+    not_read = topics_not_read(cfg, overview.types)
+    _warn_not_read(not_read)
     outputs = session.outputs
+    channels = cfg.sensor_topics + cfg.accel_topics
     with open_writer(out / 'fdi.mcap', 'mcap', overwrite=True) as writer:
-        try:
-            copy_to, counts, bag_types = _input_connections(Reader, bag, writer, typestore())
-        except Exception as e:  # noqa: BLE001
-            raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
-        not_read = topics_not_read(cfg, bag_types)
-        for d in not_read:
-            found = f"recorded as {', '.join(d['found'])}" if d['found'] else 'not in the bag'
-            print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
-                  f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
+        copy_to = _input_connections(overview, writer, typestore())
         outputs.start(writer, cfg)
         write = outputs.write
 
@@ -549,7 +619,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             w = copy_to.get(conn.id)
             if w is not None:
                 write(w, log_ns, data)
-        n_est = max([counts.get(t, 0) for t in cfg.sensor_topics + cfg.accel_topics] + [16]) + 16
+        n_est = max([overview.count([t]) for t in channels] + [16]) + 16
         series = _Series(n_est, cfg.m, cfg.n_accel)
         first_mode: list[str] = []
 
@@ -561,11 +631,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
 
         session.on_results = on_results
         tee.target = copy
-        bar = progress_bar(
-            sum(counts.get(t, 0) for t in dict.fromkeys(cfg.sensor_topics + cfg.accel_topics)),
-            'replay',
-            'msg',
-        )
+        bar = progress_bar(overview.count(channels), 'replay', 'msg')
         try:
             session.feed(samples, progress=bar.update)
         except BagError as e:
@@ -573,16 +639,17 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         finally:
             bar.close()
     elapsed = time.perf_counter() - t_start
+    summary = _summary(bag, cfg, session.pipeline, outputs.events, session.epochs, series,
+                       elapsed)
+    return _Pass(summary, series, first_mode[0] if first_mode else None, not_read)
 
-    summary = _summary(bag, cfg, pipeline, outputs.events, session.epochs, series, elapsed)
-    summary['first_epoch_mode'] = first_mode[0] if first_mode else None
-    summary['calibration'] = calibration_summary()
-    summary['setup_s'] = t_start - t_setup
-    summary['topics_not_read'] = not_read
-    (out / 'summary.json').write_text(json.dumps(summary, indent=1, default=_json_default) + '\n')
-    if plots:
-        _plots(out, series, list(cfg.sensor_names), outputs.events, cfg)
-    return ReplayRun(summary, pipeline, series)
+
+def _warn_not_read(not_read: list[dict[str, Any]]) -> None:
+    """One stderr line per configured topic the replay cannot read."""
+    for d in not_read:
+        found = f"recorded as {', '.join(d['found'])}" if d['found'] else 'not in the bag'
+        print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
+              f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
 
 
 def _session(cfg, outputs, summary_only: bool, calibration_file: str):
@@ -660,41 +727,13 @@ class _McapOutputs:
         pass
 
 
-def _bag_types(reader_cls, bag: Path) -> dict[str, set[str]]:
-    """Topic -> the message types recorded on it."""
-    out: dict[str, set[str]] = {}
-    try:
-        with reader_cls(bag) as reader:
-            for c in reader.connections:
-                out.setdefault(c.topic, set()).add(c.msgtype)
-    except Exception:  # noqa: BLE001 - a bag read_samples opened; only for the warning
-        pass
-    return out
-
-
-def _message_counts(bag: Path) -> int:
-    from rosbags.rosbag2 import Reader
-
-    try:
-        with Reader(bag) as reader:
-            return sum(int(c.msgcount) for c in reader.connections)
-    except Exception:  # noqa: BLE001 - only the progress bar's total
-        return 0
-
-
-@dataclass
-class _SummaryOnlyRun:
-    summary: dict[str, Any]
-    series: '_Peaks'
-    first_mode: str | None
-
-
-def _summary_only(bag, cfg, session, samples, t_start: float, progress: bool) -> _SummaryOnlyRun:
+def _summary_only(bag, cfg, session, samples, t_start: float, total: int = 0) -> tuple:
     """
-    Return the replay without output messages.
+    Run the replay without output messages: (summary, series, first epoch's mode).
 
     The same session (no outputs: no policy, no message), its epochs folded into the summary's
-    maxima (_Peaks); the same summary as the full pass (calibration stored too).
+    maxima (_Peaks); the same summary as the full pass (calibration stored too). ``total``:
+    messages for the progress bar (0 = none).
     """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.ros.conversions import enum_text
@@ -715,7 +754,7 @@ def _summary_only(bag, cfg, session, samples, t_start: float, progress: bool) ->
                 events.extend(r.accel.events)
 
     session.on_results = on_results
-    bar = progress_bar(_message_counts(bag) if progress else 0, 'replay', 'msg')
+    bar = progress_bar(total, 'replay', 'msg')
     try:
         session.feed(samples, progress=bar.update)
     except BagError as e:
@@ -723,10 +762,8 @@ def _summary_only(bag, cfg, session, samples, t_start: float, progress: bool) ->
     finally:
         bar.close()
     elapsed = time.perf_counter() - t_start
-    return _SummaryOnlyRun(
-        _summary(bag, cfg, session.pipeline, events, series.epochs, series, elapsed), series,
-        first_mode[0] if first_mode else None,
-    )
+    summary = _summary(bag, cfg, session.pipeline, events, series.epochs, series, elapsed)
+    return summary, series, first_mode[0] if first_mode else None
 
 
 class _Tee:
@@ -858,7 +895,7 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         'max_llr_fraction_of_threshold': (
             _finite(np.max(series.llr_max()) / monitor.threshold) if fl else None
         ),
-        **accel,  # the accelerometers' set (issue 10; gyros only: empty / None)
+        **accel,  # the accelerometers' set (gyros only: empty / None)
         'elapsed_s': elapsed,  # bag copy + reading + pipeline + messages, after set-up
         'epochs_per_second': epochs / elapsed if elapsed > 0 else 0.0,
     }

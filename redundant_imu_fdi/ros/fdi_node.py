@@ -15,9 +15,9 @@ with the replay). Topics (relative names resolve in the node's namespace):
   with accelerometers ``~/accel_health`` and ``~/accel_calibration``, the same for them;
 - services ``~/reset`` and ``~/calibrate`` (std_srvs/Trigger).
 
-Decisions where the issue is silent:
+Decisions, and why:
 
-- Lifecycle (issue 12): the outputs are lifecycle publishers created at configure;
+- Lifecycle: the outputs are lifecycle publishers created at configure;
   subscriptions and the stale timer exist only while active (deactivate = stop
   listening; the pipeline keeps its state, so activate resumes; cleanup drops it).
   /diagnostics is a plain publisher that lives as long as the node, so it speaks in
@@ -36,7 +36,8 @@ Decisions where the issue is silent:
   compiled call (numba), every other epoch the core's; false (or numba missing: one line
   on stderr): the pure-Python core, the tested reference. Read at configure.
 - A parameter given (file or ``-p``) that the node does not declare, e.g. a typo, and a
-  sensor topic rcl would refuse, fail configure with the name (issue 11).
+  sensor topic rcl would refuse, fail configure with the name: a typo must not silently
+  keep a default, and a bad topic must not surface as an exception at activate.
 - Parameters (params_spec, declared typed by ros/parameters.py): a set is normalised in
   the pre-set callback (an integer for a double, one value for a 1|m array), checked in
   the on-set callback (the spec's type, range and choices, then the whole set with
@@ -50,7 +51,8 @@ Decisions where the issue is silent:
 - Every isolation event is appended to the event log (fsynced) before it is published; a
   failing log never holds back the event, and is loud: the set status goes ERROR with the
   reason, ``event_log_failures`` counts the lost records and ``persist_isolations`` reads
-  broken, until a reset record is written (issue 11). The log is also probed at every
+  broken, until a reset record is written: persist_isolations cannot restore what is not on
+  disk. The log is also probed at every
   /diagnostics (EventLog.problem), so an unwritable log shows before the next event.
 - With persist_isolations the sensors logged since the last reset are isolated again at
   configure (reason "persisted", not logged a second time). The event is published with
@@ -72,7 +74,7 @@ Decisions where the issue is silent:
   diagnostics) and logged throttled; the node never dies of a bad message.
 - STALE is node-clock silence: a gyro with a message since the last stale tick is not
   silent, whatever the time since the tick before.
-- Accelerometers (``accel_*``, issue 10): an accelerometer on a gyro's Imu topic is read
+- Accelerometers (``accel_*``): an accelerometer on a gyro's Imu topic is read
   from the same subscription (``linear_acceleration``), one on a topic of its own from
   its Imu or Vector3Stamped; each is channel m + j of the pipeline, and the per-channel
   counters (messages, stamps, silence) run over all m + n. Their events, diagnostics
@@ -158,7 +160,7 @@ class FdiNode(LifecycleNode):
         self._health_pub = None
         self._events_pub = None
         self._calibration_pub = None
-        self._accel_health_pub = None  # with accelerometers (issue 10)
+        self._accel_health_pub = None  # with accelerometers
         self._accel_calibration_pub = None
         self._reset_srv = None
         self._calibrate_srv = None

@@ -1,5 +1,5 @@
 """
-Topic names judged by rcl's own rules, before anything subscribes (issue 11).
+Topic names judged by rcl's own rules, before anything subscribes.
 
 A bad ``sensor_topics`` entry is refused at configure (node) and before a replay, with the name and
 rcl's reason, instead of an exception out of create_subscription at activate.
