@@ -105,6 +105,21 @@
     # |specific force| >= this is rejected as saturated; 0 = off [m/s^2]. Must be >= 0
     # m/s^2.
     accel_saturation_limit: 0.0
+    # Accelerometers' bias std of the fused specific force's error budget (1 mg) [m/s^2].
+    # Must be >= 0 m/s^2.
+    accel_bias_std: 0.0098
+    # Accelerometers' two-stage KF: prior std of the misalignment / scale-factor entries.
+    # Must be > 0.
+    accel_kf_x_std: 0.005
+    # Accelerometers' two-stage KF: prior bias std (consumer MEMS zero-g offsets are up to
+    # 80-150 mg); its random walk is 0 [m/s^2]. Must be > 0 m/s^2.
+    accel_kf_bias_std: 1.5
+    # Method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC) [m/s^2]. Must
+    # be > 0 m/s^2.
+    accel_px4_rate_threshold: 1.0
+    # Method px4, accelerometers: accumulated inconsistency threshold (EKF2_SEL_IMU_VEL)
+    # [m/s]. Must be > 0 m/s.
+    accel_px4_angle_threshold: 0.5
 
     # --- outputs --------------------------------------------------------------------------
     # The frame_id of ~/fused_imu and ~/health (live).

@@ -416,14 +416,15 @@ class FdiConfig:
         Return the MonitorConfig of the accelerometers' Monitor (None without them).
 
         The gyros' settings with the accelerometers' channels, noise, quantization and
-        the specific-force constants of ACCEL_* (priors, stand-in noise, PX4 thresholds).
+        their accel_* parameters (priors, error-budget bias, PX4 thresholds) and the
+        specific-force constants ACCEL_* (stand-in noise, motion budget).
         """
         if not self.n_accel:
             return None
         index = self.accel_devices()
         det = dataclasses.replace(self.detector_params(),
-                                  px4_rate_threshold=ACCEL_PX4_THRESHOLDS[0],
-                                  px4_angle_threshold=ACCEL_PX4_THRESHOLDS[1])
+                                  px4_rate_threshold=self.accel_px4_rate_threshold,
+                                  px4_angle_threshold=self.accel_px4_angle_threshold)
         kw: dict[str, Any] = {
             'names': self.accel_names,
             'noise_std': np.asarray(self.accel_noise_std, float),
@@ -432,10 +433,11 @@ class FdiConfig:
             'compensation': self.compensation,
             'detector': det,
             'kalman': KalmanConfig(
-                tau=self.kf_tau, x_std=ACCEL_KF_X_STD, bias_std=ACCEL_KF_BIAS_STD, bias_walk=0.0
+                tau=self.kf_tau, x_std=self.accel_kf_x_std, bias_std=self.accel_kf_bias_std,
+                bias_walk=0.0
             ),
             'sensor_timeout': self.sensor_timeout,
-            'error_std': (self.misalignment_std, self.scale_factor_std, ACCEL_BIAS_STD),
+            'error_std': (self.misalignment_std, self.scale_factor_std, self.accel_bias_std),
             'max_consecutive_invalid': self.max_consecutive_invalid,
             'quantization': np.asarray(self.accel_quantization, float),
             'tracking_time': self.tracking_time,
@@ -492,20 +494,12 @@ class FdiConfig:
         return FdiConfig.from_mapping(d)
 
 
-# -- accelerometers (issue 10) ---------------------------------------------------------
-#: m/s^2, prior std of an accelerometer's bias in the KF (consumer MEMS zero-g offsets are
-#: up to 80-150 mg; the gyros' kf_bias_std is in rad/s); its random walk is 0
-ACCEL_KF_BIAS_STD = 1.5
-#: prior std of the accelerometers' V H*_m entries (misalignment, scale): see
-#: docs/architecture.md (a wide prior lets slow bias drift at rest, against the tilt
-#: jitter of a "still" pose, teach X values that explode in the next turn)
-ACCEL_KF_X_STD = 0.005
-#: m/s^2, the accelerometers' bias in the fused specific force's error budget (1 mg)
-ACCEL_BIAS_STD = 0.0098
+# -- accelerometers ---------------------------------------------------------------------
+# Their KF priors, error-budget bias and PX4 thresholds are parameters (params_spec: accel_*,
+# the counterparts of the gyros' kf_x_std, kf_bias_std, bias_std, px4_*). The constants below
+# are the counterparts of MonitorConfig constants that are not parameters for the gyros either.
 #: m/s^2, stand-in noise before the first estimate (fused covariance only)
 ACCEL_NOISE_UNKNOWN = 0.05
-#: PX4's accelerometer thresholds for method px4 (EKF2_SEL_IMU_ACC m/s^2, EKF2_SEL_IMU_VEL m/s)
-ACCEL_PX4_THRESHOLDS = (1.0, 0.5)
 #: the motion-aware variance's budget for specific force: relative error, s of |f_dot|
 ACCEL_MOTION_BUDGET = (0.1, 2e-3)
 #: s: without tracking (tracking_time 0), the slow mean of the specific force that the

@@ -425,6 +425,25 @@ PARAMS: tuple[Param, ...] = (
     Param('accel_saturation_limit', 'double', 0.0,
           '|specific force| >= this is rejected as saturated; 0 = off', unit='m/s^2',
           group='the accelerometers', range='[0, inf)'),
+    Param('accel_bias_std', 'double', 0.0098,
+          "accelerometers' bias std of the fused specific force's error budget (1 mg)",
+          unit='m/s^2', group='the accelerometers', range='[0, inf)'),
+    Param('accel_kf_x_std', 'double', 0.005,
+          "accelerometers' two-stage KF: prior std of the misalignment / scale-factor entries",
+          unit='1', group='the accelerometers', range='(0, inf)',
+          note='a wide prior lets slow bias drift at rest, against the tilt jitter of a '
+               '"still" pose, teach X values that explode in the next turn '
+               '(docs/architecture.md)'),
+    Param('accel_kf_bias_std', 'double', 1.5,
+          "accelerometers' two-stage KF: prior bias std (consumer MEMS zero-g offsets are up "
+          'to 80-150 mg); its random walk is 0', unit='m/s^2', group='the accelerometers',
+          range='(0, inf)'),
+    Param('accel_px4_rate_threshold', 'double', 1.0,
+          'method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC)',
+          unit='m/s^2', group='the accelerometers', range='(0, inf)'),
+    Param('accel_px4_angle_threshold', 'double', 0.5,
+          'method px4, accelerometers: accumulated inconsistency threshold (EKF2_SEL_IMU_VEL)',
+          unit='m/s', group='the accelerometers', range='(0, inf)'),
     # ----------------------------------------------------------------- outputs
     Param('body_frame_id', 'string', 'base_link', 'the frame_id of ~/fused_imu and ~/health',
           group='outputs', change=LIVE),
