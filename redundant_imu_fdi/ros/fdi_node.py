@@ -23,7 +23,17 @@ Decisions where the issue is silent:
   /diagnostics is a plain publisher that lives as long as the node, so it speaks in
   every state: while active the gyro, device and set statuses; otherwise one status
   under the set's name (output_policy.lifecycle_status): WARN unconfigured or inactive,
-  ERROR when the last configure or activate failed, with the reason.
+  ERROR when the last transition failed, with the reason.
+- A ``~/change_state`` request the current state has not got (a second configure, an id
+  that does not exist) is answered ``success: false`` with a WARN naming the state and the
+  transition (ros/lifecycle_guard.py); rclpy would raise inside its service and end the
+  process. A transition that raises returns ERROR with the exception kept: rcl runs
+  on_error, which drops the inputs and the pipeline, so the node's state, rcl's
+  (unconfigured) and /diagnostics (ERROR: the transition, the exception, the state) agree.
+- Parameter files (ros/param_files.py): checked before rclpy.init, so a missing one, one
+  that is not YAML or a bare y among strings is one line on stderr and exit 2, not an
+  rcl traceback. Each configure logs which node name's sections applied from which files
+  (INFO) and WARNs about a file with none for this node.
 - ``autostart`` (``ros2 run``): :meth:`FdiNode.autostart` takes the configure and activate
   transitions itself, as a lifecycle manager would request them; when configure fails
   the executable exits 1 with the reason logged. Under a manager (the launch file:
@@ -87,16 +97,19 @@ Decisions where the issue is silent:
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 import os
 import sys
 import threading
+import traceback
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -106,8 +119,10 @@ from std_srvs.srv import Trigger
 
 from . import conversions as conv
 from . import fast_io
+from . import param_files
 from .diagnostics import to_array
 from .inputs import channel_groups, input_qos, message_callback
+from .lifecycle_guard import guard_change_state
 from .names import check_topics
 from .outputs import OutputMessages
 from .parameters import NodeParameters
@@ -116,6 +131,8 @@ from ..interface import NODE_NAME
 from ..output_policy import lifecycle_status, OutputPolicy, SetState
 from ..params_spec import LIVE, SPEC
 from ..session import FdiSession
+
+RCLError = _rclpy.RCLError
 
 EVENTS_QOS = QoSProfile(
     depth=1000,
@@ -137,8 +154,20 @@ DEFAULT_DIAGNOSTICS_PERIOD = 1.0
 
 
 class FdiNode(LifecycleNode):
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, argv: Sequence[str] | None = None, **kwargs: Any) -> None:
+        """
+        Declare the parameters; nothing is built before configure.
+
+        ``argv``: the process arguments rclpy.init read, for the parameter files configure
+        reports (param_files.applied_sections); main() passes them.
+        """
         super().__init__(NODE_NAME, **kwargs)
+        self._argv = None if argv is None else [*argv, *(kwargs.get('cli_args') or ())]
+        # a transition the current state has not got: success false and a WARN, never an
+        # RCLError out of rclpy's service callback (which ends the process)
+        guard_change_state(self, lambda text: self.get_logger().warning(text))
+        #: why the transition that raised failed, for on_error (rclpy drops the exception)
+        self._raised = ''
         self._params = NodeParameters(self)  # declared typed, from params_spec
         self.config: FdiConfig | None = None
         #: why the last configure (or activate) failed; None after one succeeded
@@ -198,6 +227,7 @@ class FdiNode(LifecycleNode):
         return self.trigger_activate() == TransitionCallbackReturn.SUCCESS
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._report_parameter_sources()
         try:
             unknown = self._unknown_overrides()
             if unknown:  # a typo in a parameter file would silently keep the default
@@ -211,16 +241,21 @@ class FdiNode(LifecycleNode):
             return self._failed('configure', ConfigError('parameters', f'{type(e).__name__}: {e}'))
         self.config_error, self._failure = None, ''
         self.lifecycle_state = 'inactive'
+        b = self._pipeline.monitor.threshold
+        threshold = (f'threshold {b:.4g}' if math.isfinite(b) else
+                     'threshold designed after calibration (noise estimated from the data)')
         self.get_logger().info(
             f'configured: {self.config.m} gyros, {self.config.n_accel} accelerometers, '
-            f'method {self.config.method}, '
-            f'threshold {self._pipeline.monitor.threshold:.4g}, {self.config.sample_rate:g} Hz')
+            f'method {self.config.method}, {threshold}, {self.config.sample_rate:g} Hz')
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        ret = super().on_activate(state)  # activates the lifecycle publishers
-        self._start_io()
+        try:
+            ret = super().on_activate(state)  # activates the lifecycle publishers
+            self._start_io()
+        except Exception as e:  # noqa: BLE001 - on_error makes the state tell the truth
+            return self._raise_to_on_error('activate', e)
         with self._lock:
             self.config_error, self._failure = None, ''
             self.lifecycle_state = 'active'
@@ -228,23 +263,96 @@ class FdiNode(LifecycleNode):
         return ret
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop_io()
-        self.lifecycle_state = 'inactive'
-        ret = super().on_deactivate(state)
+        try:
+            self._stop_io()
+            self.lifecycle_state = 'inactive'
+            ret = super().on_deactivate(state)
+        except Exception as e:  # noqa: BLE001
+            return self._raise_to_on_error('deactivate', e)
         self._publish_diagnostics()
         return ret
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._teardown_build()
+        try:
+            self._teardown_build()
+        except Exception as e:  # noqa: BLE001
+            return self._raise_to_on_error('cleanup', e)
         self.lifecycle_state = 'unconfigured'
+        self._failure = ''
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop_io()
-        self._teardown_build()
+        try:
+            self._stop_io()
+            self._teardown_build()
+        except Exception as e:  # noqa: BLE001
+            return self._raise_to_on_error('shutdown', e)
         self.lifecycle_state = 'finalized'
         return TransitionCallbackReturn.SUCCESS
+
+    def _raise_to_on_error(self, transition: str, err: Exception) -> TransitionCallbackReturn:
+        """
+        Keep why ``transition`` raised and return ERROR: rcl then runs :meth:`on_error`.
+
+        rclpy would turn the exception into ERROR too, but drop it; here it is logged with
+        where it was raised.
+        """
+        frame = traceback.extract_tb(err.__traceback__)[-1] if err.__traceback__ else None
+        where = f' (at {os.path.basename(frame.filename)}:{frame.lineno})' if frame else ''
+        self._raised = f"{transition} failed: {type(err).__name__}: {' '.join(str(err).split())}"
+        self.get_logger().error(self._raised + where)
+        return TransitionCallbackReturn.ERROR
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        After a transition raised: drop what was built and say so; rcl goes to unconfigured.
+
+        The node's own state, ``lifecycle_state`` and /diagnostics (ERROR, the reason) then
+        agree with rcl's. If even the teardown raises, FAILURE: rcl finalizes the node.
+        """
+        reason = self._raised or f'a transition from {state.label} raised'
+        self._raised = ''
+        try:
+            self._stop_io()
+            self._teardown_build()
+        except Exception as e:  # noqa: BLE001
+            self.lifecycle_state = 'finalized'
+            self._failure = f'{reason}; on_error: teardown failed ({type(e).__name__}: {e})'
+            self.get_logger().error(f'{self._failure}: finalized')
+            return TransitionCallbackReturn.FAILURE
+        self.lifecycle_state = 'unconfigured'
+        self._failure = f'{reason}; on_error: pipeline dropped (configure to start again)'
+        self.get_logger().error(f'{self._failure}; state unconfigured (was {state.label})')
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _report_parameter_sources(self) -> None:
+        """
+        INFO: which node name's parameters apply, from which files; WARN: a file with none.
+
+        ROS applies a file's sections for other node names to nothing, silently: a node that
+        monitors safety says which name it looked for.
+        """
+        fqn = self.get_fully_qualified_name()
+        if self._argv is None:  # built in-process without its arguments: sources unknown
+            self.get_logger().info(f'parameters for {fqn}: {len(self._parameter_overrides)} '
+                                   'given (the process arguments were not passed to FdiNode)')
+            return
+        files = param_files.params_files(self._argv)
+        applied = param_files.applied_sections(fqn, files)
+        used = [f"{f} ({', '.join(s)})" for f, s in applied if s]
+        cli = param_files.cli_parameters(self._argv)
+        parts = ([f"from {'; '.join(used)}"] if used else []) + (
+            [f"-p {', '.join(cli)}"] if cli else [])
+        self.get_logger().info(f"parameters for {fqn}: {', '.join(parts) or 'defaults'}"
+                               + ('' if files else ' (no --params-file)'))
+        for f, s in applied:
+            if not s:
+                found = ', '.join(param_files.sections(f)) or 'none'
+                self.get_logger().warning(
+                    f'--params-file {f} has no section for {fqn} (its sections: {found}; '
+                    'none is /**): none of its parameters apply to this node')
 
     def _failed(self, transition: str, err: ConfigError) -> TransitionCallbackReturn:
         """Fail a transition: logged, nothing of it left, the reason on /diagnostics."""
@@ -645,12 +753,20 @@ def main(args: list[str] | None = None) -> int:
     """
     Console script ``fdi_node``.
 
-    Exit code 1 when autostart's configure or activate fails (the node logs why). With fast_io the
-    process-wide interpreter settings are made here (fast_io.tune_interpreter), after autostart:
-    gc.freeze then covers the pipeline built at configure.
+    Exit code 1 when autostart's configure or activate fails (the node logs why); 2 with one line
+    on stderr when a parameter file is missing, not YAML or refused by rcl (param_files). With
+    fast_io the process-wide interpreter settings are made here (fast_io.tune_interpreter), after
+    autostart: gc.freeze then covers the pipeline built at configure.
     """
-    rclpy.init(args=args)
-    node = FdiNode()
+    argv = sys.argv if args is None else list(args)
+    try:
+        for path in param_files.params_files(argv):
+            param_files.check_file(path)
+        rclpy.init(args=args)
+    except (param_files.ParamFileError, RCLError) as e:
+        print(f'fdi_node: error: {param_files.rcl_one_line(e)}', file=sys.stderr)
+        sys.exit(2)
+    node = FdiNode(argv)
     rc = 0
     try:
         if not node.autostart():
