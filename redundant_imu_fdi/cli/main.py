@@ -1,10 +1,12 @@
 """
 `redundant-imu-fdi simulate | replay | fleet | montecarlo | threshold | import | realdata`.
 
-The core, offline, no DDS.
+The core, offline, no DDS; and `lifecycle | param` for a running node (cli/ros_cmd.py,
+loopback DDS), where ros2cli is not installed.
 
 Exit codes: 0 success; 2 a bad input (unreadable bag, no configured topics, bad
-parameter file, bad option, refused threshold design) with a one-line reason on stderr.
+parameter file, bad option, refused threshold design; for lifecycle / param: no such node
+or parameter) with a one-line reason on stderr; lifecycle / param: 1 the node refused.
 fleet: 1 when every bag ran and one detected a fault, 2 when a bag failed (fleet --help).
 """
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .common import CliError, one_line, PROG, progress_bar
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import fleet, import_cmd, realdata, replay, simulate, threshold_cmd
+    from . import fleet, import_cmd, realdata, replay, ros_cmd, simulate, threshold_cmd
 
     from redundant_imu_fdi import __version__
 
@@ -31,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     threshold_cmd.add_parser(sub)
     import_cmd.add_parser(sub)
     realdata.add_parser(sub)
+    ros_cmd.add_parsers(sub)
     return parser
 
 

@@ -1,0 +1,95 @@
+"""
+`redundant-imu-fdi lifecycle` and `param` against a running fdi_node, over loopback DDS.
+
+Each command runs as its own process (the console script, this test run's domain), as a
+user types it where ros2cli is not installed. One node, ``autostart: false``:
+
+- ``lifecycle get`` prints the state, ``set configure`` moves it and says so, a second
+  ``set configure`` is refused (exit 1, one line naming the state and the transitions it
+  has) and the node lives on, ``list`` prints the current state's transitions;
+- ``param get`` prints a value as YAML, ``set`` sets one (read as YAML: ``100`` for a
+  double), ``set`` of a value the node refuses exits 1 with the node's reason, ``list``
+  names the node's parameters;
+- no such parameter, no such node: exit 2 and one line.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+
+import pytest
+from ros_helpers import ros_env, script
+import yaml
+
+NAME = f'fdi_cli_{os.getpid()}'
+
+
+def cli(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
+    return subprocess.run([script('redundant-imu-fdi'), *args, '--timeout', f'{timeout:g}'],
+                          env=ros_env(), capture_output=True, text=True, timeout=120)
+
+
+def one_line(res: subprocess.CompletedProcess) -> str:
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, res.stderr
+    return lines[0]
+
+
+@pytest.fixture
+def node(ros_processes, tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
+        'autostart': False, 'event_log': '', 'calibration_file': ''}}}))
+    proc = ros_processes([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
+                          '--params-file', str(params)])
+    res = cli('lifecycle', 'get', NAME, timeout=60.0)  # waits for the node to come up
+    assert res.returncode == 0, (res.stderr, proc.output()[-3000:])
+    assert res.stdout.strip() == 'unconfigured [1]'
+    return proc
+
+
+def test_lifecycle_commands(node):
+    res = cli('lifecycle', 'set', NAME, 'configure')
+    assert res.returncode == 0 and res.stdout.strip() == f'configure: done, /{NAME} is inactive'
+    res = cli('lifecycle', 'set', NAME, 'configure')
+    assert res.returncode == 1, res
+    line = one_line(res)
+    assert f'configure: refused by /{NAME}, which is inactive' in line, line
+    assert 'cleanup [2], activate [3], shutdown [6]' in line, line
+    assert node.poll() is None
+    res = cli('lifecycle', 'list', NAME)
+    assert res.returncode == 0
+    assert res.stdout.splitlines() == ['cleanup [2]', 'activate [3]', 'shutdown [6]']
+    res = cli('lifecycle', 'set', NAME, '3')  # by id
+    assert res.returncode == 0 and res.stdout.strip() == f'3: done, /{NAME} is active'
+    assert cli('lifecycle', 'get', '/' + NAME).stdout.strip() == 'active [3]'
+
+
+def test_param_commands(node):
+    res = cli('param', 'get', NAME, 'sample_rate')
+    assert res.returncode == 0 and res.stdout.strip() == 'sample_rate: 50.0', res
+    res = cli('param', 'set', NAME, 'sample_rate', '100')  # an int for a double, staged
+    assert res.returncode == 0 and res.stdout.strip() == 'sample_rate: 100.0 (set)', res
+    assert cli('param', 'get', NAME, 'sample_rate').stdout.strip() == 'sample_rate: 100.0'
+    res = cli('param', 'get', NAME, 'sensor_fields')
+    assert res.stdout.strip() == 'sensor_fields: [x]', res  # a string array, as YAML
+    res = cli('param', 'set', NAME, 'sample_rate', '-5')
+    assert res.returncode == 1, res
+    line = one_line(res)
+    assert line.startswith(f'redundant-imu-fdi param: sample_rate: refused by /{NAME}: '), line
+    assert 'sample_rate' in line.split('refused by', 1)[1], line
+    assert cli('param', 'get', NAME, 'sample_rate').stdout.strip() == 'sample_rate: 100.0'
+    res = cli('param', 'list', NAME)
+    names = res.stdout.split()
+    assert res.returncode == 0 and {'sample_rate', 'sensor_axes', 'autostart'} <= set(names)
+    assert names == sorted(names)
+    res = cli('param', 'get', NAME, 'no_such_parameter')
+    assert res.returncode == 2 and "has no parameter 'no_such_parameter'" in one_line(res)
+
+
+def test_no_such_node_is_one_line_exit_2():
+    res = cli('lifecycle', 'get', f'no_such_node_{os.getpid()}', timeout=2.0)
+    assert res.returncode == 2, res
+    line = one_line(res)
+    assert line.startswith('redundant-imu-fdi lifecycle: error: no node /no_such_node_'), line
+    assert 'ROS_DOMAIN_ID' in line and 'did not appear within 2 s' in line, line
