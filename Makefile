@@ -11,23 +11,17 @@ STAMP := $(VENV)/.setup-done
 MSG_BUILD := $(CURDIR)/.build/redundant_imu_fdi_msgs
 
 # DDS stays on 127.0.0.1 (loopback-only Fast DDS profile); each make run gets its own
-# domain unless ROS_DOMAIN_ID is already set.
-export AMENT_PREFIX_PATH := $(VENV)
-export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
-export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
-# SYSTEM_DEFAULT: the profile decides (LOCALHOST makes rmw_fastrtps add sockets on every
-# interface); the unexported variables add peers or transports past the profile
-# (redundant_imu_fdi/dds_loopback.py does the same for Python entry points)
-export ROS_AUTOMATIC_DISCOVERY_RANGE := SYSTEM_DEFAULT
-unexport ROS_LOCALHOST_ONLY ROS_STATIC_PEERS ROS_DISCOVERY_SERVER ROS_SUPER_CLIENT FASTDDS_BUILTIN_TRANSPORTS FASTDDS_DEFAULT_PROFILES_FILE FASTDDS_ENVIRONMENT_FILE
-export ROS_LOG_DIR := $(CURDIR)/.ros_log
+# domain unless ROS_DOMAIN_ID is already set. The variables are those of scripts/env.sh
+# (from redundant_imu_fdi/dds_loopback.py), which every target that runs ROS sources: the
+# same line a user's shell takes (`source scripts/env.sh`, or `make shell`).
 ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
+ENV := source $(CURDIR)/scripts/env.sh &&
 
-.PHONY: setup test lint lint-fix demo bench results bags excerpt params clean distclean
+.PHONY: setup shell test lint lint-fix demo bench results bags excerpt params clean distclean
 
 setup: $(STAMP)
-	@$(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
+	@$(ENV) $(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
 
 $(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg)
 	@echo "== setting up $(VENV) (first run only)"
@@ -35,15 +29,20 @@ $(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.t
 	  echo "python venv module missing; installing python3-venv"; \
 	  apt-get update -qq && apt-get install -y -qq python3-venv && $(PYTHON) -m venv $(VENV); }
 	$(PY) -m pip install -q --disable-pip-version-check -r requirements.lock
-	source $(VENV)/bin/activate && \
+	$(ENV) source $(VENV)/bin/activate && \
 	  cmake -S msg_defs -B $(MSG_BUILD) -DCMAKE_INSTALL_PREFIX=$(VENV) -DBUILD_TESTING=OFF \
 	    -DPython3_EXECUTABLE=$(PY) > $(CURDIR)/.build/msgs.log 2>&1 || { cat $(CURDIR)/.build/msgs.log; exit 1; }
-	source $(VENV)/bin/activate && cmake --build $(MSG_BUILD) -j2 >> $(CURDIR)/.build/msgs.log 2>&1 \
+	$(ENV) source $(VENV)/bin/activate && cmake --build $(MSG_BUILD) -j2 >> $(CURDIR)/.build/msgs.log 2>&1 \
 	  && cmake --install $(MSG_BUILD) >> $(CURDIR)/.build/msgs.log 2>&1 || { tail -50 $(CURDIR)/.build/msgs.log; exit 1; }
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
-	$(PY) -m redundant_imu_fdi.fast.warm
+	$(ENV) $(PY) -m redundant_imu_fdi.fast.warm
 	@touch $(STAMP)
 	@echo "== setup done"
+
+# an interactive shell with the venv's tools and the ROS / DDS environment of the targets
+# (the README's commands work in it; `exit` leaves)
+shell: setup
+	@$(ENV) echo "redundant_imu_fdi: venv tools on PATH, loopback DDS, ROS_DOMAIN_ID=$$ROS_DOMAIN_ID (exit to leave)" && exec bash -i
 
 $(MSG_BUILD):
 	mkdir -p $@
@@ -54,7 +53,7 @@ $(STAMP): | $(MSG_BUILD)
 TESTS ?= test
 PYTEST_ARGS ?=
 test: setup
-	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;
@@ -64,35 +63,35 @@ test: setup
 LINT_PATHS := redundant_imu_fdi test launch scripts setup.py
 
 lint: setup
-	@rc=0; \
+	@$(ENV) rc=0; \
 	echo "== ament_flake8"; $(VENV)/bin/ament_flake8 $(LINT_PATHS) || rc=1; \
 	echo "== ament_pep257"; $(VENV)/bin/ament_pep257 $(LINT_PATHS) || rc=1; \
 	exit $$rc
 
 lint-fix: setup
-	$(PY) scripts/lint_fix.py $(LINT_PATHS)
+	$(ENV) $(PY) scripts/lint_fix.py $(LINT_PATHS)
 
 # config/redundant_imu_fdi.yaml and the parameter tables of README.md and
 # docs/architecture.md, from redundant_imu_fdi/params_spec.py (a test checks they are current)
 params: setup
-	$(PY) -m redundant_imu_fdi.params_docs
+	$(ENV) $(PY) -m redundant_imu_fdi.params_docs
 
 demo: setup
-	$(PY) -m redundant_imu_fdi.cli.demo
+	$(ENV) $(PY) -m redundant_imu_fdi.cli.demo
 
 bench: setup
-	$(PY) -m redundant_imu_fdi.bench.report --out docs
+	$(ENV) $(PY) -m redundant_imu_fdi.bench.report --out docs
 
 results: setup
-	$(PY) -m redundant_imu_fdi.cli.results --out docs --realdata $(REALDATA)
+	$(ENV) $(PY) -m redundant_imu_fdi.cli.results --out docs --realdata $(REALDATA)
 
 bags: setup
-	$(PY) scripts/make_bags.py bags
+	$(ENV) $(PY) scripts/make_bags.py bags
 
 # the real-data excerpt (bags/mimu4444_exp1_excerpt.*) from the shared recordings
 REALDATA ?= $(CURDIR)/../shared/realdata/mimu4444
 excerpt: setup
-	$(PY) scripts/make_realdata_excerpt.py --data $(REALDATA) --out bags
+	$(ENV) $(PY) scripts/make_realdata_excerpt.py --data $(REALDATA) --out bags
 
 clean:
 	rm -rf .build .ros_log out .pytest_cache

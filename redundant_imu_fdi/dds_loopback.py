@@ -49,3 +49,24 @@ def apply(environ: MutableMapping[str, str] = os.environ) -> MutableMapping[str,
     environ.setdefault('ROS_LOG_DIR', str(ROOT / '.ros_log'))
     environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     return environ
+
+
+def shell_lines(environ: MutableMapping[str, str] = os.environ) -> str:
+    """
+    Return the bash lines that give a shell what :func:`apply` gives ``environ``.
+
+    ``scripts/env.sh`` evaluates them (for a user's shell and for every make target), so the
+    variables are written here only. AMENT_PREFIX_PATH is this interpreter's prefix (the venv).
+    """
+    import shlex
+
+    env = apply(dict(environ))
+    env['AMENT_PREFIX_PATH'] = sys.prefix  # the venv's ROS packages, as make sets it
+    names = (*FORCED, 'ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'AMENT_PREFIX_PATH')
+    lines = [f'export {n}={shlex.quote(env[n])}' for n in names]
+    lines.append('unset ' + ' '.join(REMOVED))
+    return '\n'.join(lines) + '\n'
+
+
+if __name__ == '__main__':
+    sys.stdout.write(shell_lines())

@@ -169,7 +169,11 @@ def test_a_restart_with_the_file_monitors_from_its_first_sample(setup):
         assert not dash.events
         values = {kv.key: kv.value for kv in dash.last_status()[f'{name}: gyro set'].values}
         assert values['calibration'].startswith(f"loaded {setup['cal']}")
-        assert 'loaded' in proc.output()
+        # the visible INFO at configure: from where, of what date
+        written = cf.read(setup['cal'])['written_at']
+        line = f"stored calibration {setup['cal']} loaded (written {written})"
+        assert any('[INFO]' in ln and line in ln for ln in proc.output().splitlines()), \
+            proc.output()[-3000:]
     finally:
         proc.stop()
 

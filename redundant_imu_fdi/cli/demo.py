@@ -38,6 +38,20 @@ def node_executable() -> str:
     return str(exe) if exe.exists() else shutil.which('fdi_node') or 'fdi_node'
 
 
+def event_line(sensor: str, t: float, onset: float, reason: str, llr: float, threshold: float,
+               active: list[str], capability: str) -> str:
+    """
+    Return the demo's line for one isolation event (times in s since the bag's start).
+
+    The README quotes it; test/test_readme_figures.py checks the quote against this line of
+    the same pipeline run offline.
+    """
+    return (f"  {sensor or '(not isolable)'}: isolated at t = {t:.3f} s, reason {reason}, "
+            f'llr {llr:.2f} vs threshold {threshold:.2f}, estimated onset t = {onset:.3f} s '
+            f"(decided {t - onset:.3f} s after it); still active: {', '.join(active)} "
+            f'({capability})')
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='demo', description=__doc__.strip().splitlines()[0])
     p.add_argument('--bag', type=Path, default=ROOT / 'bags' / 'bias_fault.mcap')
@@ -140,13 +154,9 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(f'Isolation events ({len(events)}):')
         for e in events:
-            t, onset = stamp_to_sec(e.header.stamp), stamp_to_sec(e.onset)
-            print(
-                f"  {e.sensor_name or '(not isolable)'}: isolated at t = {t - t0:.3f} s, reason "
-                f'{e.reason_text}, llr {e.llr:.2f} vs threshold {e.threshold:.2f}, estimated '
-                f'onset t = {onset - t0:.3f} s (decided {t - onset:.3f} s after it); still '
-                f"active: {', '.join(e.active_sensors)} ({e.capability_text})"
-            )
+            print(event_line(e.sensor_name, stamp_to_sec(e.header.stamp) - t0,
+                             stamp_to_sec(e.onset) - t0, e.reason_text, e.llr, e.threshold,
+                             e.active_sensors, e.capability_text))
         if not events:
             print('  none')
         print('\nFinal diagnostics:')
