@@ -93,3 +93,29 @@ def test_no_such_node_is_one_line_exit_2():
     line = one_line(res)
     assert line.startswith('redundant-imu-fdi lifecycle: error: no node /no_such_node_'), line
     assert 'ROS_DOMAIN_ID' in line and 'did not appear within 2 s' in line, line
+
+
+@pytest.mark.parametrize('value, text', [
+    (['x', 'y', 'z'], "[x, 'y', z]"),  # a bare y would be a bool to rcl: quoted
+    (4.8481e-06, '4.8481e-06'), (True, 'true'), ('', "''"), ([1.0, 0.0], '[1.0, 0.0]'),
+])
+def test_values_print_as_a_parameter_file_takes_them(value, text):
+    from redundant_imu_fdi.cli.ros_cmd import yaml_text
+
+    assert yaml_text(value) == text
+
+
+def test_set_values_read_as_yaml():
+    from rcl_interfaces.msg import ParameterType
+    from redundant_imu_fdi.cli.common import CliError
+    from redundant_imu_fdi.cli.ros_cmd import parameter_from_text
+
+    assert parameter_from_text('p', '100').value.integer_value == 100
+    msg = parameter_from_text('p', '[1, 2.5]').value  # ints among floats: a double array
+    assert msg.type == ParameterType.PARAMETER_DOUBLE_ARRAY and list(msg.double_array_value) == [
+        1.0, 2.5]
+    assert parameter_from_text('p', "['x', 'y']").value.string_array_value == ['x', 'y']
+    with pytest.raises(CliError, match='empty or null'):
+        parameter_from_text('p', '')
+    with pytest.raises(CliError, match="quote it, 'y'"):
+        parameter_from_text('p', '[x, true]')

@@ -86,15 +86,19 @@ class ServiceCaller:
         rclpy.init(context=self._ctx, args=[])
         self._node = rclpy.create_node(f'redundant_imu_fdi_cli_{os.getpid()}', context=self._ctx,
                                        start_parameter_services=False)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._executor = SingleThreadedExecutor(context=self._ctx)
+        self._executor.add_node(self._node)
 
     def close(self) -> None:
+        """Executor, node, context: in this order (an executor left to gc outlives its context)."""
+        self._executor.shutdown()
         self._node.destroy_node()
         self._rclpy.shutdown(context=self._ctx)
 
     def call(self, srv_type, service: str, request):
         """Return the response of ``<node>/<service>``; CliError if it does not answer."""
-        from rclpy.executors import SingleThreadedExecutor
-
         name = f'{self.target}/{service}'
         client = self._node.create_client(srv_type, name)
         try:
@@ -104,12 +108,9 @@ class ServiceCaller:
                     f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; the node's shell "
                     'and this one need the same: source scripts/env.sh in both)')
             future = client.call_async(request)
-            executor = SingleThreadedExecutor(context=self._ctx)
-            executor.add_node(self._node)
             deadline = time.monotonic() + self.timeout
             while not future.done() and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-            executor.remove_node(self._node)
+                self._executor.spin_once(timeout_sec=0.05)
             if not future.done():
                 raise CliError(f'{name}: no answer within {self.timeout:g} s')
             return future.result()
@@ -182,11 +183,19 @@ def _set_state(caller: ServiceCaller, transition: str) -> int:
 
 # ------------------------------------------------------------------- parameters
 def yaml_text(value: Any) -> str:
-    """Return ``value`` as one line of YAML flow style (what a parameter file or set takes)."""
+    """
+    Return ``value`` as one line of YAML flow style (what a parameter file or set takes).
+
+    A string rcl would read as a bool (a bare y, on, ...) is quoted.
+    """
     import yaml
 
-    if isinstance(value, tuple):
-        value = list(value)
+    from ..ros.param_files import RCL_BOOLS
+
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(yaml_text(v) for v in value) + ']'
+    if isinstance(value, str) and value in RCL_BOOLS:
+        return f"'{value}'"
     return yaml.safe_dump([value], default_flow_style=True, width=1 << 30).strip()[1:-1]
 
 
@@ -208,7 +217,10 @@ def parameter_from_text(name: str, text: str):
     try:
         return Parameter(name, value=value).to_parameter_msg()
     except (TypeError, ValueError) as e:
-        raise CliError(f'VALUE: {text!r} is not a ROS parameter value ({e})') from None
+        hint = ''
+        if isinstance(value, list) and {bool, str} <= {type(v) for v in value}:
+            hint = "; a bare y, n, yes, no, on or off is a bool in YAML: quote it, 'y'"
+        raise CliError(f'VALUE: {text!r} is not a ROS parameter value ({e}{hint})') from None
 
 
 def _get(caller: ServiceCaller, names: list[str]) -> list:

@@ -227,7 +227,10 @@ class FdiNode(LifecycleNode):
         return self.trigger_activate() == TransitionCallbackReturn.SUCCESS
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._report_parameter_sources()
+        try:
+            self._report_parameter_sources()
+        except Exception as e:  # noqa: BLE001 - a report, never a reason to fail configure
+            self.get_logger().warning(f'parameter sources not reported: {type(e).__name__}: {e}')
         try:
             unknown = self._unknown_overrides()
             if unknown:  # a typo in a parameter file would silently keep the default
