@@ -33,7 +33,7 @@ def test_readme_quotes_the_demo_event_line(tmp_path):
 
 
 def test_the_readme_csv_mapping_example_imports(tmp_path):
-    """The README's mapping, as printed, reads a CSV with those columns (keys the importer knows)."""
+    """The README's mapping, as printed, reads a CSV with those columns."""
     import numpy as np
     from redundant_imu_fdi.formats.csv_table import load_recording
 
