@@ -1,8 +1,10 @@
 """
 `redundant-imu-fdi lifecycle` and `param` against a running fdi_node, over loopback DDS.
 
-Each command runs as its own process (the console script, this test run's domain), as a
-user types it where ros2cli is not installed. One node, ``autostart: false``:
+Some commands run as their own process (the console script, this test run's domain), as a
+user types them where ros2cli is not installed; the others through cli.main.main in this
+process (the same code, its own rclpy context; a process start costs seconds). One node,
+``autostart: false``:
 
 - ``lifecycle get`` prints the state, ``set configure`` moves it and says so, a second
   ``set configure`` is refused (exit 1, one line naming the state and the transitions it
@@ -24,9 +26,23 @@ import yaml
 NAME = f'fdi_cli_{os.getpid()}'
 
 
-def cli(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
+def cli_process(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
+    """Run the console script as its own process."""
     return subprocess.run([script('redundant-imu-fdi'), *args, '--timeout', f'{timeout:g}'],
                           env=ros_env(), capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``redundant-imu-fdi ARGS`` in this process: (exit code, stdout, stderr)."""
+    from redundant_imu_fdi.cli.main import main
+
+    def run(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
+        capsys.readouterr()
+        rc = main([*args, '--timeout', f'{timeout:g}'])
+        out = capsys.readouterr()
+        return subprocess.CompletedProcess(list(args), rc, out.out, out.err)
+    return run
 
 
 def one_line(res: subprocess.CompletedProcess) -> str:
@@ -42,16 +58,16 @@ def node(ros_processes, tmp_path):
         'autostart': False, 'event_log': '', 'calibration_file': ''}}}))
     proc = ros_processes([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
                           '--params-file', str(params)])
-    res = cli('lifecycle', 'get', NAME, timeout=60.0)  # waits for the node to come up
+    res = cli_process('lifecycle', 'get', NAME, timeout=60.0)  # waits for the node to come up
     assert res.returncode == 0, (res.stderr, proc.output()[-3000:])
     assert res.stdout.strip() == 'unconfigured [1]'
     return proc
 
 
-def test_lifecycle_commands(node):
+def test_lifecycle_commands(node, cli):
     res = cli('lifecycle', 'set', NAME, 'configure')
     assert res.returncode == 0 and res.stdout.strip() == f'configure: done, /{NAME} is inactive'
-    res = cli('lifecycle', 'set', NAME, 'configure')
+    res = cli_process('lifecycle', 'set', NAME, 'configure')
     assert res.returncode == 1, res
     line = one_line(res)
     assert f'configure: refused by /{NAME}, which is inactive' in line, line
@@ -65,7 +81,7 @@ def test_lifecycle_commands(node):
     assert cli('lifecycle', 'get', '/' + NAME).stdout.strip() == 'active [3]'
 
 
-def test_param_commands(node):
+def test_param_commands(node, cli):
     res = cli('param', 'get', NAME, 'sample_rate')
     assert res.returncode == 0 and res.stdout.strip() == 'sample_rate: 50.0', res
     res = cli('param', 'set', NAME, 'sample_rate', '100')  # an int for a double, staged
@@ -88,7 +104,7 @@ def test_param_commands(node):
 
 
 def test_no_such_node_is_one_line_exit_2():
-    res = cli('lifecycle', 'get', f'no_such_node_{os.getpid()}', timeout=2.0)
+    res = cli_process('lifecycle', 'get', f'no_such_node_{os.getpid()}', timeout=2.0)
     assert res.returncode == 2, res
     line = one_line(res)
     assert line.startswith('redundant-imu-fdi lifecycle: error: no node /no_such_node_'), line
