@@ -35,8 +35,7 @@ class FailOnce:
 
 
 @pytest.fixture
-def rig():
-    import rclpy
+def rig(ros_node):
     from diagnostic_msgs.msg import DiagnosticArray
     from lifecycle_msgs.srv import ChangeState, GetState
     from rclpy.executors import SingleThreadedExecutor
@@ -51,7 +50,7 @@ def rig():
                  Parameter('compiled', value=False), Parameter('threshold', value=24.0)]
     node = FdiNode(parameter_overrides=overrides,
                    cli_args=['--ros-args', '-r', f'__node:={NAME}'])
-    driver = rclpy.create_node(f'transition_errors_driver_{os.getpid()}')
+    driver = ros_node  # the manager and the dashboard
     diag: list = []
     driver.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 100)
     change = driver.create_client(ChangeState, f'/{NAME}/change_state')
@@ -84,7 +83,6 @@ def rig():
 
     yield node, transition, state, diag, set_status
     ex.shutdown()
-    driver.destroy_node()
     node.destroy_node()
 
 
