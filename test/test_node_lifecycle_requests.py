@@ -130,7 +130,7 @@ def test_every_transition_from_every_primary_state(manager, ros_processes, tmp_p
     assert m.state(main) == 'unconfigured'
     _refuse_all_invalid(m, proc, main, 'unconfigured')
     assert m.change(main, label='configure') and m.state(main) == 'inactive'
-    # the second configure (issue: it raised inside rclpy and killed the process)
+    # the second configure (it once raised inside rclpy and ended the process)
     assert not m.change(main, label='configure')
     assert not m.change(main, transition_id=1)
     assert m.state(main) == 'inactive' and proc.poll() is None
