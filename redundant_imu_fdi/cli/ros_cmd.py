@@ -103,10 +103,11 @@ class ServiceCaller:
         client = self._node.create_client(srv_type, name)
         try:
             if not client.wait_for_service(timeout_sec=self.timeout):
+                domain = os.environ.get('ROS_DOMAIN_ID', '0')
                 raise CliError(
                     f'no node {self.target}: {name} did not appear within {self.timeout:g} s '
-                    f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; the node's shell "
-                    'and this one need the same: source scripts/env.sh in both)')
+                    f'(this shell has ROS_DOMAIN_ID {domain}; the node needs the same: '
+                    f'export ROS_DOMAIN_ID={domain} in its shell before it starts)')
             future = client.call_async(request)
             deadline = time.monotonic() + self.timeout
             while not future.done() and time.monotonic() < deadline:
