@@ -1,4 +1,4 @@
-# redundant_imu_fdi: the two commands are `make demo` and `make test`.
+# redundant_imu_fdi: the two commands are `make demo` and `make test` (`make help` lists all).
 # Each sets up what it needs on first use (make setup): a .venv with the pinned
 # ros-jazzy-* wheels and the other dependencies, the interface package built into it,
 # and this package installed in the layout `ros2 run` expects.
@@ -18,7 +18,22 @@ ROS_DOMAIN_ID ?= $(shell echo $$(( 100 + $$$$ % 100 )))
 export ROS_DOMAIN_ID
 ENV := source $(CURDIR)/scripts/env.sh &&
 
-.PHONY: setup shell test lint lint-fix demo bench results bags excerpt params clean distclean
+.PHONY: help setup shell test test-fast lint lint-fix demo bench results bags excerpt params clean distclean
+
+help:
+	@echo 'make demo        the simulated demo (node, player, dashboard)'
+	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs)'
+	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
+	@echo '                 narrow either: TESTS=test/test_x.py PYTEST_ARGS="-k name"'
+	@echo '                 or pick layers: make test PYTEST_ARGS="-m '"'"'not dds and not slow'"'"'"'
+	@echo 'make lint        ament_flake8 and ament_pep257 (lint-fix: the mechanical fixes)'
+	@echo 'make params      regenerate the parameter file and tables from params_spec.py'
+	@echo 'make bench       the benchmarks into docs/bench.md (long)'
+	@echo 'make results     the results into docs/results.md (long; REALDATA=...)'
+	@echo 'make bags        the committed bags; make excerpt: the real-data excerpt'
+	@echo 'make setup       the .venv (first use of any target does it)'
+	@echo 'make shell       a shell with the venv tools and the loopback DDS environment'
+	@echo 'make clean       builds and logs; make distclean: also the .venv'
 
 setup: $(STAMP)
 	@$(ENV) $(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
@@ -49,11 +64,19 @@ $(MSG_BUILD):
 
 $(STAMP): | $(MSG_BUILD)
 
+# The test layers (markers given in test/conftest.py): unit (the default), dds (node processes,
+# rclpy nodes), slow (soak, long Monte Carlo, colcon, bench, long real-data studies), linter.
+# `make test` runs all of them (CI: .ci/run); `make test-fast` the unit layer only.
 # TESTS / PYTEST_ARGS narrow a run: make test TESTS=test/test_monitor.py PYTEST_ARGS='-k calib'
+# or a layer: make test PYTEST_ARGS="-m 'not dds'". pytest exits 5 when nothing is selected.
 TESTS ?= test
 PYTEST_ARGS ?=
+PYTEST := $(ENV) $(PY) -m pytest -q -p no:cacheprovider
 test: setup
-	$(ENV) $(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS) $(TESTS)
+	$(PYTEST) $(PYTEST_ARGS) $(TESTS)
+
+test-fast: setup
+	$(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;

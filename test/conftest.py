@@ -1,12 +1,32 @@
 """
-Test-wide settings.
+Test-wide settings and the test layers.
 
 DDS on loopback only, one ROS_DOMAIN_ID per test run, and the caches a run keeps (threshold roots,
-redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's.
-"""
-import os
-import tempfile
+redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's: one
+directory for the whole run, shared by every test and every process the tests start.
 
+Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default), ``dds``, ``slow``
+or ``linter``, assigned here at collection, so a new test needs no marker of its own:
+
+- ``dds``: the test, one of its fixtures, or a function or class of a test module they use
+  reaches ``ros_node`` / ``ros_processes``, ``ensure_rclpy`` / ``start_process``
+  (test/ros_helpers.py) or imports ``rclpy`` itself (an rclpy context, node or process);
+- ``slow``: the modules and tests of :data:`SLOW` (soak, long Monte Carlo, colcon, bench, the
+  long real-data studies), whatever else they use;
+- ``linter``: marked in its module (test_lint.py).
+
+A test classified ``unit`` that starts rclpy or a process through ros_helpers anyway fails with
+the reason, so ``make test-fast`` (``-m unit``) never touches DDS.
+"""
+from __future__ import annotations
+
+import inspect
+import os
+from pathlib import Path
+import tempfile
+import types
+
+import pytest
 from redundant_imu_fdi import dds_loopback  # before rclpy loads
 
 dds_loopback.apply(os.environ)
@@ -14,4 +34,135 @@ os.environ['XDG_CACHE_HOME'] = tempfile.mkdtemp(prefix='redundant_imu_fdi_test_c
 
 # the DDS fixtures for every test module (a module that imported them would redefine them
 # as test arguments, flake8's F811); ros_helpers loads no rclpy at import
-from ros_helpers import ros_node, ros_processes  # noqa: E402, F401, I100
+import ros_helpers  # noqa: E402, I100
+from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
+
+TEST_DIR = Path(__file__).resolve().parent
+
+#: Slow tests: a module name (all of its tests) or a test's node id without parameters, with why.
+SLOW = {
+    'test_soak.py': 'a 1-hour soak and a 2400 s false-alarm run through the Monitor',
+    'test_colcon_build.py': 'colcon builds both packages in a fresh workspace',
+    'test_bench.py': 'the quick bench report and its load processes',
+    'test_false_alarm_rate.py': 'Monte Carlo run lengths against the designed MTBF',
+}
+
+#: Fixtures that are DDS by themselves.
+DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
+#: Functions of ros_helpers that start rclpy or a process.
+DDS_ENTRIES = (ros_helpers.ensure_rclpy, ros_helpers.start_process)
+LAYERS = ('unit', 'dds', 'slow', 'linter')
+
+
+def _codes(code: types.CodeType):
+    """``code`` and the code of its lambdas, comprehensions and nested functions."""
+    yield code
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            yield from _codes(c)
+
+
+def _in_tests(obj) -> bool:
+    """True for a function or class defined in a module of this directory (not ros_helpers)."""
+    try:
+        f = inspect.getsourcefile(obj)
+    except TypeError:
+        return False
+    return f is not None and Path(f).resolve().parent == TEST_DIR and \
+        Path(f).name != 'ros_helpers.py'
+
+
+def _functions(obj):
+    """The plain functions behind a function, method, fixture or class (its methods)."""
+    obj = getattr(obj, '__wrapped__', obj)
+    obj = getattr(obj, '__func__', obj)
+    if isinstance(obj, type):
+        for v in vars(obj).values():
+            if isinstance(v, (staticmethod, classmethod)):
+                v = v.__func__
+            if isinstance(v, property):
+                v = v.fget
+            if isinstance(v, types.FunctionType):
+                yield v
+    elif isinstance(obj, types.FunctionType):
+        yield obj
+
+
+def _uses_dds(obj, seen: dict[int, bool]) -> bool:
+    """
+    True if ``obj`` reaches DDS: it imports rclpy, calls a DDS entry or names a DDS fixture.
+
+    Follows the globals its code names into functions and classes of the test modules.
+    """
+    key = id(obj)
+    if key in seen:
+        return seen[key]
+    seen[key] = False  # a cycle adds nothing
+    found = False
+    for fn in _functions(obj):
+        g = fn.__globals__
+        for code in _codes(fn.__code__):
+            names = set(code.co_names) | set(code.co_varnames[:code.co_argcount])
+            if 'rclpy' in names or names & DDS_FIXTURES:
+                found = True
+            for name in code.co_names:
+                ref = g.get(name)
+                if ref is None:
+                    continue
+                if any(ref is e for e in DDS_ENTRIES) or (
+                        _in_tests(ref) and _uses_dds(ref, seen)):
+                    found = True
+            if found:
+                break
+        if found:
+            break
+    seen[key] = found
+    return found
+
+
+def _slow_reason(item: pytest.Item) -> str | None:
+    module = Path(str(item.fspath)).name
+    base = item.nodeid.split('[', 1)[0]
+    for key in (module, base, base.split('/')[-1]):
+        if key in SLOW:
+            return SLOW[key]
+    return None
+
+
+def layer(item: pytest.Item, seen: dict[int, bool]) -> str:
+    """The layer of ``item``: linter (its own marker), slow (:data:`SLOW`), dds or unit."""
+    if item.get_closest_marker('linter'):
+        return 'linter'
+    if _slow_reason(item) is not None:
+        return 'slow'
+    if DDS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+        return 'dds'
+    funcs = [getattr(item, 'function', None)]
+    info = getattr(item, '_fixtureinfo', None)
+    if info is not None:
+        for defs in info.name2fixturedefs.values():
+            funcs += [d.func for d in defs]
+    if any(f is not None and _uses_dds(f, seen) for f in funcs):
+        return 'dds'
+    return 'unit'
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Give every collected test its one layer marker (module docstring)."""
+    seen: dict[int, bool] = {}
+    for item in items:
+        name = layer(item, seen)
+        for other in LAYERS:
+            if other != name and item.get_closest_marker(other):
+                raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
+        if not item.get_closest_marker(name):
+            item.add_marker(getattr(pytest.mark, name))
+
+
+@pytest.fixture(autouse=True)
+def _unit_tests_stay_off_dds(request: pytest.FixtureRequest):
+    """Make ensure_rclpy / start_process refuse inside a test not classified dds or slow."""
+    dds = any(request.node.get_closest_marker(m) for m in ('dds', 'slow'))
+    ros_helpers.UNIT_TEST = None if dds else request.node.nodeid
+    yield
+    ros_helpers.UNIT_TEST = None

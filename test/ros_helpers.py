@@ -30,6 +30,17 @@ PREFIX = Path(sys.prefix)  # the venv: a ROS prefix (lib/, share/, bin/)
 BIN = Path(sys.executable).parent
 
 _live: list['RosProcess'] = []
+#: Node id of the running test when conftest classified it neither dds nor slow: it must not
+#: start rclpy or a process (conftest.py's layers).
+UNIT_TEST: str | None = None
+
+
+def _refuse_in_unit_test(what: str) -> None:
+    if UNIT_TEST is not None:
+        raise RuntimeError(
+            f'{UNIT_TEST} {what}, but test/conftest.py classified it unit: it does not reach '
+            'ros_node / ros_processes / ensure_rclpy / start_process through its fixtures or the '
+            'functions of the test modules it names; add it to conftest.SLOW or use the fixtures')
 
 
 _homes: list[str] = []
@@ -150,6 +161,7 @@ def start_process(
     Output goes to `log_path` (default: ROS_LOG_DIR/test_processes/<name>-<time>.log). The
     process is stopped by the `ros_processes` fixture or, at the latest, when pytest exits.
     """
+    _refuse_in_unit_test(f'starts {Path(str(args[0])).name}')
     if log_path is None:
         name = Path(str(args[0])).name
         log_path = Path(os.environ.get('ROS_LOG_DIR', ROOT / '.ros_log')) / 'test_processes' / \
@@ -167,6 +179,7 @@ def _stop_all() -> None:
 
 def ensure_rclpy() -> None:
     """rclpy.init() once for this process (shut down at exit)."""
+    _refuse_in_unit_test('initialises rclpy')
     import rclpy
 
     if not rclpy.ok():

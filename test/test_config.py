@@ -167,10 +167,20 @@ def test_bad_parameter_in_yaml_is_named(tmp_path):
         FdiConfig.from_yaml(f)
 
 
-def test_project_parameter_file_loads():
+def test_project_parameter_file_loads_every_value_it_holds_which_are_the_defaults():
+    """config/redundant_imu_fdi.yaml through from_yaml, the path replay and fleet read it by."""
     from pathlib import Path
 
-    FdiConfig.from_yaml(Path(__file__).resolve().parents[1] / 'config' / 'redundant_imu_fdi.yaml')
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / 'config' / 'redundant_imu_fdi.yaml'
+    in_file = yaml.safe_load(path.read_text())['/**']['ros__parameters']
+    loaded = FdiConfig.from_yaml(path)
+    as_params = loaded.to_ros_parameters()
+    assert len(in_file) > 40 and set(in_file) <= set(as_params)
+    scalars = {k: v for k, v in in_file.items() if not isinstance(v, list)}  # lists: 1|m entries
+    assert len(scalars) > 20 and {k: as_params[k] for k in scalars} == scalars
+    assert loaded == FdiConfig.from_mapping(in_file) == FdiConfig.defaults()
 
 
 def test_replace_validates():

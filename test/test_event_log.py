@@ -34,7 +34,7 @@ def test_lines_written_and_fsynced(tmp_path, monkeypatch):
 
 
 def test_isolation_event_dataclass_is_serialised(tmp_path):
-    mon = pytest.importorskip('redundant_imu_fdi.core.monitor')
+    from redundant_imu_fdi.core import monitor as mon
     from redundant_imu_fdi.core.geometry import Capability
 
     ev = mon.IsolationEvent(

@@ -5,14 +5,15 @@ One node process (console entry point) serves every test of this module (module-
 bags/bias_fault.mcap (60 s) is replayed into it at 2x the recorded rate. For the test run the
 inputs are reliable (``input_qos: reliable``, player reliable depth 1000): faster than real time a
 best-effort path could drop samples under load, and the test asserts that every sample arrived
-(samples == 3000 per gyro), so a drop would be a test artefact, not a node fault. Tests run in file
-order; the reset test is last because it changes state.
+(samples == 3000 per gyro), so a drop would be a test artefact, not a node fault. The tests read
+what the module's fixtures kept, in any order: ``run`` the outputs of the bag and the diagnostics
+right after it, ``stale`` the statuses once the inputs fell silent, ``reset`` the node after its
+reset service (which needs ``stale`` first, since a reset changes what the node reports).
 """
 from __future__ import annotations
 
 from pathlib import Path
 import threading
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -30,7 +31,9 @@ import yaml
 
 BAG = ROOT / 'bags' / 'bias_fault.mcap'
 ONSET = 1700000045.0  # bias on gyro_3 (index 2) from t = 45 s (default calibration: 0-30 s)
-LAST_STAMP = 1700000000.0 + 2999 / 50.0
+FIRST_STAMP = 1700000000.0
+EPOCHS = 3000  # 60 s at 50 Hz
+LAST_STAMP = FIRST_STAMP + (EPOCHS - 1) / 50.0
 RATE = 2.0
 #: Parameters of the test runs. Replaying six topics faster than recorded turns any
 #: wall-clock skew between topics (a loaded 2-core machine running other tests) into
@@ -69,21 +72,12 @@ class Dashboard:
         fdi = fdi or NODE
         self.node = node
         self.fused, self.health, self.events, self.diagnostics = [], [], [], []
-        self.events_at, self.diagnostics_at = [], []  # (monotonic arrival time)
         node.create_subscription(Imu, f'{fdi}/fused_imu', self.fused.append, RELIABLE)
         node.create_subscription(FdiHealth, f'{fdi}/health', self.health.append, RELIABLE)
         node.create_subscription(
-            IsolationEvent, f'{fdi}/isolation_events', self._on_event, EVENTS_QOS
+            IsolationEvent, f'{fdi}/isolation_events', self.events.append, EVENTS_QOS
         )
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
-
-    def _on_event(self, msg):
-        self.events.append(msg)
-        self.events_at.append(time.monotonic())
-
-    def _on_diagnostics(self, msg):
-        self.diagnostics.append(msg)
-        self.diagnostics_at.append((time.monotonic(), msg))
+        node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 100)
 
     def last_status(self) -> dict[str, DiagnosticStatus]:
         return {s.name: s for s in self.diagnostics[-1].status} if self.diagnostics else {}
@@ -118,6 +112,20 @@ def play_into(
     return done
 
 
+def _epochs(status: dict[str, DiagnosticStatus]) -> int:
+    values = {kv.key: kv.value for kv in status['redundant_imu_fdi: gyro set'].values}
+    return int(values.get('epochs', -1))
+
+
+def _final(dash: Dashboard) -> dict[str, DiagnosticStatus] | None:
+    """The statuses of the first array published after the bag's last epoch, if one came."""
+    for d in dash.diagnostics:
+        status = {s.name: s for s in d.status}
+        if 'redundant_imu_fdi: gyro set' in status and _epochs(status) >= EPOCHS:
+            return status
+    return None
+
+
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
     """Return the node after the whole fault bag, with everything the dashboard received."""
@@ -145,9 +153,10 @@ def run(tmp_path_factory):
     ), proc.output()
     ok = play_into(node, BAG, RATE, dash, LAST_STAMP)
     assert ok, f'node did not fuse the whole bag; node output:\n{proc.output()}'
-    n = len(dash.diagnostics)
-    spin_until(node, lambda: len(dash.diagnostics) > n, 2.5)  # one periodic array after the end
-    yield {'proc': proc, 'node': node, 'dash': dash, 'log': log, 'tmp': tmp}
+    # the first array of the whole bag (within the 1 s period, long before anything goes stale)
+    spin_until(node, lambda: _final(dash) is not None, 5.0)
+    yield {'proc': proc, 'node': node, 'dash': dash, 'log': log, 'tmp': tmp,
+           'final': _final(dash)}
     node.destroy_node()
     proc.stop()
 
@@ -174,15 +183,15 @@ def test_faulty_gyro_isolated_once_near_onset(run):
 
 
 def test_every_sample_arrived_and_no_reject(run):
-    status = run['dash'].last_status()
+    status = run['final']
     for i in range(1, 7):
         values = {kv.key: kv.value for kv in status[f'redundant_imu_fdi: gyro_{i}'].values}
-        assert values['samples'] == '3000', values
+        assert values['samples'] == str(EPOCHS), values
         assert values['rejected'] == '0', values
 
 
 def test_diagnostics_levels_per_gyro(run):
-    status = run['dash'].last_status()
+    status = run['final']
     g3 = status['redundant_imu_fdi: gyro_3']
     assert g3.level == DiagnosticStatus.ERROR and 'sprt' in g3.message
     assert g3.hardware_id == '/gyros/gyro_3'
@@ -200,14 +209,19 @@ def test_diagnostics_levels_per_gyro(run):
 
 def test_diagnostics_published_at_once_on_isolation(run):
     """
-    The first array with gyro_3 in ERROR arrives within 0.3 s of the event.
+    The first array with gyro_3 in ERROR is the node's state at the isolating epoch itself.
 
-    The 1 Hz periodic array alone would be that quick only 30 % of the time.
+    Every set of the bag is one epoch (3000, stamps 20 ms apart), so the event's stamp gives its
+    epoch count. A periodic array (1 Hz against 100 epochs/s of stamp time at rate 2) would show
+    that count only if its timer fell between the isolating epoch and the next, ~1 % of runs.
     """
     dash = run['dash']
-    first_error = next(t for t, d in dash.diagnostics_at if any(
+    assert _epochs(run['final']) == EPOCHS
+    first_error = next(d for d in dash.diagnostics if any(
         s.name.endswith('gyro_3') and s.level == DiagnosticStatus.ERROR for s in d.status))
-    assert 0.0 <= first_error - dash.events_at[0] < 0.3
+    status = {s.name: s for s in first_error.status}
+    event_epoch = round((stamp_to_sec(dash.events[0].header.stamp) - FIRST_STAMP) * 50.0) + 1
+    assert _epochs(status) == event_epoch
 
 
 def test_fused_rate_within_3_sigma_of_truth(run):
@@ -264,28 +278,48 @@ def test_late_joiner_gets_the_event(run):
         late.destroy_node()
 
 
-def test_silent_gyros_go_stale_isolated_stays_error(run):
+@pytest.fixture(scope='module')
+def stale(run):
+    """Whether the five silent gyros went STALE in time, and the statuses then."""
     dash = run['dash']
-    stale = lambda: dash.diagnostics and all(  # noqa: E731
+    went = lambda: dash.diagnostics and all(  # noqa: E731
         dash.last_status()[f'redundant_imu_fdi: gyro_{i}'].level == DiagnosticStatus.STALE
         for i in (1, 2, 4, 5, 6)
     )
-    assert spin_until(run['node'], stale, 8.0)  # stale_timeout 3 s + 1 s period + tick
-    assert dash.last_status()['redundant_imu_fdi: gyro_3'].level == DiagnosticStatus.ERROR
+    ok = spin_until(run['node'], went, 8.0)  # stale_timeout 3 s + 1 s period + tick
+    return {'ok': ok, 'status': dash.last_status()}
 
 
-def test_reset_readmits_all_and_calibrates(run):
+@pytest.fixture(scope='module')
+def reset(run, stale):
+    """The reset service's answer and the first statuses after it (once ``stale`` is kept)."""
     node, dash = run['node'], run['dash']
     client = node.create_client(Trigger, f'{NODE}/reset')
-    assert client.wait_for_service(timeout_sec=10.0)
-    n = len(dash.diagnostics)
-    future = client.call_async(Trigger.Request())
-    assert spin_until(node, future.done, 10.0)
-    assert future.result().success, future.result().message
-    assert spin_until(node, lambda: len(dash.diagnostics) > n, 3.0)
-    values = {kv.key: kv.value for kv in dash.last_status()['redundant_imu_fdi: gyro set'].values}
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        assert spin_until(node, future.done, 10.0)
+        # the reset's own array goes out before the answer; at most one older array can still be
+        # in flight ahead of it (one writer keeps its order): two arrivals after the answer end
+        # with the reset's array or a periodic one after it (no input since: the same state)
+        n = len(dash.diagnostics)
+        arrived = spin_until(node, lambda: len(dash.diagnostics) >= n + 2, 5.0)
+        return {'response': future.result(), 'arrived': arrived, 'status': dash.last_status(),
+                'records': read_events(run['log'])}
+    finally:
+        node.destroy_client(client)
+
+
+def test_silent_gyros_go_stale_isolated_stays_error(stale):
+    assert stale['ok'], stale['status']
+    assert stale['status']['redundant_imu_fdi: gyro_3'].level == DiagnosticStatus.ERROR
+
+
+def test_reset_readmits_all_and_calibrates(reset):
+    assert reset['response'].success, reset['response'].message
+    assert reset['arrived']
+    status = reset['status']
+    values = {kv.key: kv.value for kv in status['redundant_imu_fdi: gyro set'].values}
     assert values['mode'] == 'calibrating' and values['active'] == '6'
-    assert dash.last_status()['redundant_imu_fdi: gyro_3'].level != DiagnosticStatus.ERROR
-    records = read_events(run['log'])
-    assert records[-1]['type'] == 'reset'
-    node.destroy_client(client)
+    assert status['redundant_imu_fdi: gyro_3'].level != DiagnosticStatus.ERROR
+    assert reset['records'][-1]['type'] == 'reset'

@@ -1,13 +1,13 @@
 """ros/conversions.py and ros/diagnostics.py without DDS: messages from core results."""
 import math
 from pathlib import Path
-import py_compile
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.core import monitor
 from redundant_imu_fdi.core.geometry import Capability, Geometry
 from redundant_imu_fdi.ros import conversions as conv
 from redundant_imu_fdi.ros.diagnostics import diagnostic_array, hardware_ids, SensorState, SetState
@@ -16,7 +16,6 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 ROOT = Path(__file__).resolve().parents[1]
-monitor = pytest.importorskip('redundant_imu_fdi.core.monitor')
 
 
 def _result(stamp=1700000012.25, m=6, seed=0):
@@ -181,10 +180,6 @@ def test_set_status_error_without_fdi():
     arr = diagnostic_array(conv.sec_to_stamp(1.0), cfg.sensor_names, cfg.sensor_topics, sensors,
                            SetState(mode='no_fdi', capability='none', threshold=12.0), cfg)
     assert arr.status[-1].level == DiagnosticStatus.ERROR
-
-
-def test_launch_file_compiles():
-    py_compile.compile(str(ROOT / 'launch' / 'redundant_imu_fdi.launch.py'), doraise=True)
 
 
 def test_shipped_parameter_file_is_the_defaults():

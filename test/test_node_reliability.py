@@ -21,8 +21,6 @@ import numpy as np
 import pytest
 from ros_helpers import script, wait_until
 
-pytest.importorskip('redundant_imu_fdi.core.pipeline')
-
 RATE = 50.0
 NOISE = 4.8481e-6
 STAMP0 = 1_700_000_000.0
