@@ -3,7 +3,10 @@ Test-wide settings and the test layers.
 
 DDS on loopback only, one ROS_DOMAIN_ID per test run, and the caches a run keeps (threshold roots,
 redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's: one
-directory for the whole run, shared by every test and every process the tests start.
+directory for the whole run, shared by every test and every process the tests start. The roots
+this process finds (core.threshold.KNOWN_ROOTS, kept for the whole session) are written there
+after each test, so a node or replay process started later reads them instead of running the
+chains again (each root costs 0.5-4 s of CPU).
 
 Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default), ``dds``, ``slow``
 or ``linter``, assigned here at collection, so a new test needs no marker of its own:
@@ -20,9 +23,11 @@ the reason, so ``make test-fast`` (``-m unit``) never touches DDS.
 """
 from __future__ import annotations
 
+import atexit
 import inspect
 import os
 from pathlib import Path
+import shutil
 import tempfile
 import types
 
@@ -31,11 +36,14 @@ from redundant_imu_fdi import dds_loopback  # before rclpy loads
 
 dds_loopback.apply(os.environ)
 os.environ['XDG_CACHE_HOME'] = tempfile.mkdtemp(prefix='redundant_imu_fdi_test_cache_')
+atexit.register(shutil.rmtree, os.environ['XDG_CACHE_HOME'], True)
 
 # the DDS fixtures for every test module (a module that imported them would redefine them
 # as test arguments, flake8's F811); ros_helpers loads no rclpy at import
 import ros_helpers  # noqa: E402, I100
 from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
+
+from redundant_imu_fdi import threshold_cache  # noqa: E402, I100
 
 TEST_DIR = Path(__file__).resolve().parent
 
@@ -55,7 +63,7 @@ LAYERS = ('unit', 'dds', 'slow', 'linter')
 
 
 def _codes(code: types.CodeType):
-    """``code`` and the code of its lambdas, comprehensions and nested functions."""
+    """Yield ``code`` and the code of its lambdas, comprehensions and nested functions."""
     yield code
     for c in code.co_consts:
         if isinstance(c, types.CodeType):
@@ -63,7 +71,7 @@ def _codes(code: types.CodeType):
 
 
 def _in_tests(obj) -> bool:
-    """True for a function or class defined in a module of this directory (not ros_helpers)."""
+    """Tell whether ``obj`` is a function or class of a test module (ros_helpers excluded)."""
     try:
         f = inspect.getsourcefile(obj)
     except TypeError:
@@ -73,7 +81,7 @@ def _in_tests(obj) -> bool:
 
 
 def _functions(obj):
-    """The plain functions behind a function, method, fixture or class (its methods)."""
+    """Yield the plain functions behind a function, method, fixture or class (its methods)."""
     obj = getattr(obj, '__wrapped__', obj)
     obj = getattr(obj, '__func__', obj)
     if isinstance(obj, type):
@@ -88,36 +96,34 @@ def _functions(obj):
         yield obj
 
 
-def _uses_dds(obj, seen: dict[int, bool]) -> bool:
+def _reaches_dds(obj, visiting: set[int]) -> bool:
     """
-    True if ``obj`` reaches DDS: it imports rclpy, calls a DDS entry or names a DDS fixture.
+    Tell whether ``obj`` reaches DDS: it imports rclpy, calls a DDS entry or names a DDS fixture.
 
     Follows the globals its code names into functions and classes of the test modules.
     """
-    key = id(obj)
-    if key in seen:
-        return seen[key]
-    seen[key] = False  # a cycle adds nothing
-    found = False
+    if id(obj) in visiting:
+        return False  # a cycle adds nothing the first visit does not find
+    visiting.add(id(obj))
     for fn in _functions(obj):
         g = fn.__globals__
         for code in _codes(fn.__code__):
             names = set(code.co_names) | set(code.co_varnames[:code.co_argcount])
             if 'rclpy' in names or names & DDS_FIXTURES:
-                found = True
+                return True
             for name in code.co_names:
                 ref = g.get(name)
-                if ref is None:
-                    continue
-                if any(ref is e for e in DDS_ENTRIES) or (
-                        _in_tests(ref) and _uses_dds(ref, seen)):
-                    found = True
-            if found:
-                break
-        if found:
-            break
-    seen[key] = found
-    return found
+                if ref is not None and (any(ref is e for e in DDS_ENTRIES) or (
+                        _in_tests(ref) and _reaches_dds(ref, visiting))):
+                    return True
+    return False
+
+
+def _uses_dds(obj, known: dict[object, bool]) -> bool:
+    """Return :func:`_reaches_dds` of ``obj``, kept in ``known`` (holding ``obj``: no id reuse)."""
+    if obj not in known:
+        known[obj] = _reaches_dds(obj, set())
+    return known[obj]
 
 
 def _slow_reason(item: pytest.Item) -> str | None:
@@ -129,8 +135,8 @@ def _slow_reason(item: pytest.Item) -> str | None:
     return None
 
 
-def layer(item: pytest.Item, seen: dict[int, bool]) -> str:
-    """The layer of ``item``: linter (its own marker), slow (:data:`SLOW`), dds or unit."""
+def layer(item: pytest.Item, known: dict[object, bool]) -> str:
+    """Return the layer of ``item``: linter (its own marker), slow (:data:`SLOW`), dds or unit."""
     if item.get_closest_marker('linter'):
         return 'linter'
     if _slow_reason(item) is not None:
@@ -142,16 +148,16 @@ def layer(item: pytest.Item, seen: dict[int, bool]) -> str:
     if info is not None:
         for defs in info.name2fixturedefs.values():
             funcs += [d.func for d in defs]
-    if any(f is not None and _uses_dds(f, seen) for f in funcs):
+    if any(f is not None and _uses_dds(f, known) for f in funcs):
         return 'dds'
     return 'unit'
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Give every collected test its one layer marker (module docstring)."""
-    seen: dict[int, bool] = {}
+    known: dict[object, bool] = {}
     for item in items:
-        name = layer(item, seen)
+        name = layer(item, known)
         for other in LAYERS:
             if other != name and item.get_closest_marker(other):
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
@@ -166,3 +172,8 @@ def _unit_tests_stay_off_dds(request: pytest.FixtureRequest):
     ros_helpers.UNIT_TEST = None if dds else request.node.nodeid
     yield
     ros_helpers.UNIT_TEST = None
+
+
+def pytest_runtest_logfinish(nodeid: str, location) -> None:
+    """Write the roots found so far to this run's cache (nothing when none is new)."""
+    threshold_cache.save()

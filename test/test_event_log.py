@@ -2,8 +2,6 @@
 import json
 import os
 
-import pytest
-
 from redundant_imu_fdi.core import event_log as el
 from redundant_imu_fdi.core.event_log import EventLog, isolated_since_reset, read_events, read_log
 

@@ -118,7 +118,7 @@ def _epochs(status: dict[str, DiagnosticStatus]) -> int:
 
 
 def _final(dash: Dashboard) -> dict[str, DiagnosticStatus] | None:
-    """The statuses of the first array published after the bag's last epoch, if one came."""
+    """Return the statuses of the first array published after the bag's last epoch, or None."""
     for d in dash.diagnostics:
         status = {s.name: s for s in d.status}
         if 'redundant_imu_fdi: gyro set' in status and _epochs(status) >= EPOCHS:
@@ -280,7 +280,7 @@ def test_late_joiner_gets_the_event(run):
 
 @pytest.fixture(scope='module')
 def stale(run):
-    """Whether the five silent gyros went STALE in time, and the statuses then."""
+    """Wait for the five silent gyros to go STALE: whether they did in time, the statuses then."""
     dash = run['dash']
     went = lambda: dash.diagnostics and all(  # noqa: E731
         dash.last_status()[f'redundant_imu_fdi: gyro_{i}'].level == DiagnosticStatus.STALE
@@ -292,7 +292,7 @@ def stale(run):
 
 @pytest.fixture(scope='module')
 def reset(run, stale):
-    """The reset service's answer and the first statuses after it (once ``stale`` is kept)."""
+    """Call the reset service (once ``stale`` is kept): its answer and the statuses after it."""
     node, dash = run['node'], run['dash']
     client = node.create_client(Trigger, f'{NODE}/reset')
     try:
