@@ -47,12 +47,21 @@ from redundant_imu_fdi import threshold_cache  # noqa: E402, I100
 
 TEST_DIR = Path(__file__).resolve().parent
 
-#: Slow tests: a module name (all of its tests) or a test's node id without parameters, with why.
+#: Slow tests, with why: a module (all its tests), ``module::test`` (all its parameter sets) or
+#: ``module::test[id]``. The studies that cost more than ~10 s of CPU each (T.durations: per-test
+#: CPU on this 2-core machine); everything else is fast enough for the unit layer.
 SLOW = {
     'test_soak.py': 'a 1-hour soak and a 2400 s false-alarm run through the Monitor',
     'test_colcon_build.py': 'colcon builds both packages in a fresh workspace',
     'test_bench.py': 'the quick bench report and its load processes',
     'test_false_alarm_rate.py': 'Monte Carlo run lengths against the designed MTBF',
+    'test_cli.py::test_results_quick': 'the quick results study: every paper figure, the method '
+                                       'comparison and the real-data excerpt',
+    'test_fast_equivalence.py::test_summary_only_compiled_is_the_reference[mimu4444_exp1_excerpt'
+    '.mcap-mimu4444_exp1_excerpt.params.yaml]': 'the real-data excerpt (24 gyros) through the '
+                                                'pure-Python reference',
+    'test_accel.py::test_turning_body_quiet_with_lever_arm_compensation_and_not_without':
+        'three 100 s runs of 24 gyros and 24 accelerometers through the per-sample pipeline',
 }
 
 #: Fixtures that are DDS by themselves.
@@ -127,9 +136,9 @@ def _uses_dds(obj, known: dict[object, bool]) -> bool:
 
 
 def _slow_reason(item: pytest.Item) -> str | None:
-    module = Path(str(item.fspath)).name
-    base = item.nodeid.split('[', 1)[0]
-    for key in (module, base, base.split('/')[-1]):
+    """Return why ``item`` is slow (:data:`SLOW`: its module, the test, or one parameter set)."""
+    tail = item.nodeid.split('/')[-1]
+    for key in (Path(str(item.fspath)).name, tail.split('[', 1)[0], tail):
         if key in SLOW:
             return SLOW[key]
     return None
