@@ -98,6 +98,7 @@ def nominal(tmp_path_factory):
         'log': log,
         'events_after_nominal': list(dash.events),
         'modes_after_nominal': [h.mode for h in dash.health],
+        'records_after_nominal': read_events(log),  # the later tests add to the log
     }
     yield state
     node.destroy_node()
@@ -107,7 +108,7 @@ def nominal(tmp_path_factory):
 def test_nominal_bag_isolates_nothing(nominal):
     assert nominal['events_after_nominal'] == []
     assert nominal['modes_after_nominal'][-1] == 'monitoring'  # it did leave calibration
-    assert not [r for r in read_events(nominal['log']) if r.get('type') == 'isolation']
+    assert not [r for r in nominal['records_after_nominal'] if r.get('type') == 'isolation']
 
 
 def _set(node, params: dict) -> list:
