@@ -62,6 +62,12 @@ SLOW = {
                                                 'pure-Python reference',
     'test_accel.py::test_turning_body_quiet_with_lever_arm_compensation_and_not_without':
         'three 100 s runs of 24 gyros and 24 accelerometers through the per-sample pipeline',
+    'test_fleet.py::test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results':
+        'a loopback dask cluster and two worker processes over the committed bags',
+    'test_montecarlo.py::test_dask_cluster_gives_the_same_numbers_as_the_local_run':
+        'a loopback dask cluster (scheduler and worker processes)',
+    'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
+    '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }
 
 #: Fixtures that are DDS by themselves.
