@@ -112,8 +112,8 @@ def test_package_xml_declares_what_the_code_imports_and_nothing_unused():
     runtime = _keys(_top_level_imports(list((ROOT / 'redundant_imu_fdi').rglob('*.py'))
                                        + list((ROOT / 'launch').glob('*.py'))))
     tests = _keys(_top_level_imports(list((ROOT / 'test').glob('*.py'))))
-    # test/, scripts/ modules
-    tests -= {'ros_helpers', 'test_node', 'vehicle_logs', 'make_bags', 'test_node_accel'}
+    # the test directory's own modules (helpers, conftest, one test module imported by another)
+    tests -= {p.stem for p in (ROOT / 'test').glob('*.py')} | {'make_bags'}  # make_bags: scripts/
     assert runtime - run_deps == set(), 'imported at run time but not an exec_depend'
     assert tests - run_deps - test_deps == set(), 'imported by the tests but not a (test_)depend'
     assert run_deps - runtime == set(), 'declared but never imported'
