@@ -48,8 +48,8 @@ from redundant_imu_fdi import threshold_cache  # noqa: E402, I100
 TEST_DIR = Path(__file__).resolve().parent
 
 #: Slow tests, with why: a module (all its tests), ``module::test`` (all its parameter sets) or
-#: ``module::test[id]``. The studies that cost more than ~10 s of CPU each (T.durations: per-test
-#: CPU on this 2-core machine); everything else is fast enough for the unit layer.
+#: ``module::test[id]``: soaks, long Monte Carlo, colcon, bench, clusters of processes, and the
+#: studies that cost ~25 s of CPU or more each (pytest --durations on a 2-core machine).
 SLOW = {
     'test_soak.py': 'a 1-hour soak and a 2400 s false-alarm run through the Monitor',
     'test_colcon_build.py': 'colcon builds both packages in a fresh workspace',
