@@ -2,8 +2,6 @@
 import json
 import os
 
-import pytest
-
 from redundant_imu_fdi.core import event_log as el
 from redundant_imu_fdi.core.event_log import EventLog, isolated_since_reset, read_events, read_log
 
@@ -34,7 +32,7 @@ def test_lines_written_and_fsynced(tmp_path, monkeypatch):
 
 
 def test_isolation_event_dataclass_is_serialised(tmp_path):
-    mon = pytest.importorskip('redundant_imu_fdi.core.monitor')
+    from redundant_imu_fdi.core import monitor as mon
     from redundant_imu_fdi.core.geometry import Capability
 
     ev = mon.IsolationEvent(
