@@ -201,7 +201,9 @@ class FdiConfig:
             if shared.setdefault(t, kind) != kind:
                 raise ConfigError('sensor_types', f'topic {t} given two message types')
         try:
-            geometry = Geometry.from_axes(self.sensor_axes, name='sensor_axes')
+            geometry = Geometry.from_axes(
+                self.sensor_axes, name='sensor_axes', labels=self.sensor_names
+            )
         except GeometryError as e:
             msg = str(e)
             if msg.startswith('sensor_axes: '):
@@ -298,7 +300,7 @@ class FdiConfig:
         if not n:
             return
         try:
-            g = Geometry.from_axes(self.accel_axes, name='accel_axes')
+            g = Geometry.from_axes(self.accel_axes, name='accel_axes', labels=self.accel_names)
         except GeometryError as e:
             msg = str(e)
             if msg.startswith('accel_axes: '):

@@ -128,6 +128,9 @@ class SetState:
     inconsistent_reason: str = ''
     calibration: str = ''  # the stored calibration's status (calibration_file.CalibrationStore)
     calibration_warning: str = ''  # why it was not used / not stored ("" = nothing to say)
+    #: the data against the parameters (core/data_check.py): (level 'warn' | 'error', message)
+    data_findings: tuple[tuple[str, str], ...] = ()
+    refused: str = ''  # why the pipeline refuses to monitor ("" while it monitors)
 
 
 @dataclass
@@ -355,6 +358,11 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
     active = sum(1 for s in sensors if s.active)
     isolated = len(sensors) - active
     conditions: list[tuple[int, str]] = []  # (level, message), first = the set's level
+    if st.refused:
+        conditions.append((ERROR, st.refused))
+    findings = [(ERROR if lv == 'error' else WARN, msg) for lv, msg in st.data_findings
+                if msg not in st.refused]
+    conditions += [c for c in findings if c[0] == ERROR]
     if st.capability == 'none':
         conditions.append((ERROR, f'{active} {plural} active: {fused} only, no FDI'))
     if levels and all(lv == STALE for lv in levels):
@@ -373,6 +381,7 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
                                  'motion to learn the misalignment; call ~/reset while moving'))
     if st.calibration_warning:
         conditions.append((WARN, st.calibration_warning))
+    conditions += [c for c in findings if c[0] == WARN]
     noisy = [n for n, s in zip(names, sensors) if s.noise_warning]
     if noisy:
         conditions.append((WARN, 'noise_std off the estimate by more than 2x on '
@@ -400,7 +409,9 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
               ('missing_sets', str(st.missing_sets)),
               ('event_log', st.event_log), ('event_log_failures', str(st.event_log_failures)),
               ('persist_isolations', st.persist_isolations),
-              ('calibration', st.calibration)]
+              ('calibration', st.calibration),
+              ('data_check', 'refused' if st.refused else
+               f'{len(st.data_findings)} finding(s)' if st.data_findings else 'ok')]
     if st.inconsistent:
         values.append(('inconsistent_reason', st.inconsistent_reason))
     return Status(level, f'{prefix}: {status_name}', prefix, message, values)
@@ -596,9 +607,11 @@ class OutputPolicy:
         rejected = rejected_counts(pipeline, len(self.isolation_reason))
         sensors = sensor_states(monitor, self.last_result, samples, last_stamp,
                                 self.isolation_reason, silent_for, rejected)
+        findings = tuple((f.level, f.message) for f in getattr(pipeline, 'data_findings', ()))
         st = set_state(monitor, config.method, self.epochs, calibration,
                        incomplete_sets=pipeline.incomplete_sets,
-                       missing_sets=pipeline.missing_sets, **set_fields)
+                       missing_sets=pipeline.missing_sets, data_findings=findings,
+                       refused=getattr(pipeline, 'refused', ''), **set_fields)
         accel = accel_diagnostics(pipeline, config, self.last_result, samples, last_stamp,
                                   self.isolation_reason, silent_for, rejected, self.epochs)
         return diagnostic_statuses(config.sensor_names, hardware_ids(config), sensors, st,

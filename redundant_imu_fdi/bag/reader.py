@@ -56,6 +56,13 @@ def _open(bag_path: str | Path) -> Reader:
     path = Path(bag_path)
     if not path.exists():
         raise BagError(f'{path}: no such file or directory')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        inside = sorted(p.name for p in path.iterdir() if p.suffix in ('.mcap', '.db3'))
+        if not inside:
+            raise BagError(f'{path}: no bag in it (a directory without metadata.yaml or any '
+                           '.mcap / .db3 file)')
+        raise BagError(f'{path}: a directory without metadata.yaml, not a rosbag2 directory; '
+                       f"give the bag file itself ({', '.join(inside[:3])})")
     try:
         reader = Reader(path)
         reader.open()

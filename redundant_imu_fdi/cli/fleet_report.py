@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from .plots import sensor_colours
+
 WATCH_NOISE_RATIO = 1.5
 WATCH_HISTORY = 2
 WATCH_FRACTION = 0.5
@@ -67,16 +69,38 @@ def _by_vehicle(entries: list[dict]) -> dict[str, list[dict]]:
     return dict(sorted(out.items()))
 
 
+#: s: the least span of a dated time axis (one log alone otherwise gets matplotlib's years)
+MIN_AXIS_SPAN = 600.0
+
+
 def _x(logs: list[dict]):
-    """Positions of a vehicle's logs: datetimes if the stamps allow, else 1..n; and the label."""
+    """
+    Positions of a vehicle's logs and the axis label.
+
+    Datetimes if every log has an absolute start stamp and the starts differ (at least two
+    logs), else 1..n (the logs named on the axis).
+    """
     import datetime as dt
 
     stamps = [e['first_stamp'] for e in logs]
-    if all(s is not None and s >= ABSOLUTE_STAMP for s in stamps) and len(set(stamps)) == len(
-        stamps
-    ):
+    if (len(stamps) > 1 and all(s is not None and s >= ABSOLUTE_STAMP for s in stamps)
+            and len(set(stamps)) == len(stamps)):
         return [dt.datetime.fromtimestamp(s, dt.timezone.utc) for s in stamps], 'log start (UTC)'
     return list(range(1, len(logs) + 1)), 'log (by start stamp, then name)'
+
+
+def _fit_dates(ax, x: list) -> None:
+    """Make a dated axis span the logs (with a margin), labelled in dates and times that fit."""
+    import datetime as dt
+
+    import matplotlib.dates as mdates
+
+    span = (max(x) - min(x)).total_seconds()
+    pad = dt.timedelta(seconds=max(0.05 * span, 0.5 * max(MIN_AXIS_SPAN - span, 0.0), 1.0))
+    ax.set_xlim(min(x) - pad, max(x) + pad)
+    loc = mdates.AutoDateLocator(minticks=3, maxticks=7)
+    ax.xaxis.set_major_locator(loc)
+    ax.xaxis.set_major_formatter(mdates.ConciseDateFormatter(loc))
 
 
 def isolation_counts(entries: list[dict], sensors: list[str]) -> dict[str, dict[str, int]]:
@@ -129,18 +153,20 @@ def plot_isolations(path: Path, counts: dict[str, dict], sensors: list[str]) -> 
     plt = _plt()
     vehicles = list(counts) or ['(no bag ok)']
     cols = [*sensors, None]
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(vehicles) + 3), 4.0))
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(vehicles) + 3) + 2.0, 4.0))
     width = 0.8 / len(cols)
     x = np.arange(len(vehicles))
+    colours = sensor_colours(len(sensors)) + ['0.6']  # not isolable: grey, hatched
     for k, s in enumerate(cols):
         h = [counts.get(v, {}).get(s, 0) for v in vehicles]
         ax.bar(x + (k - (len(cols) - 1) / 2) * width, h, width, label=s or 'not isolable',
-               hatch='//' if s is None else None)
+               hatch='//' if s is None else None, color=colours[k])
     ax.set_xticks(x, vehicles, rotation=30 if len(vehicles) > 6 else 0)
     ax.set_ylabel('isolation events (all logs)')
     ax.set_title('Isolations per vehicle and sensor')
     ax.yaxis.get_major_locator().set_params(integer=True)
-    ax.legend(fontsize=7, ncol=min(len(cols), 7))
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+              ncol=1 if len(cols) < 14 else 2)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -151,23 +177,28 @@ def _per_vehicle_plot(path: Path, entries: list[dict], sensors: list[str], value
     plt = _plt()
     groups = _by_vehicle(entries)
     n = max(len(groups), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.4 * n + 0.8), squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(10, 2.4 * n + 0.8), squeeze=False)
+    colours = sensor_colours(len(sensors))
     for ax, (vehicle, logs) in zip(axes[:, 0], groups.items()):
         x, xlabel = _x(logs)
         for s in sensors:
             y = [value(e['sensors'].get(s, {})) for e in logs]
             y = [np.nan if v is None else v for v in y]
-            ax.plot(x, y, 'o-', ms=4, lw=0.8, label=s)
+            ax.plot(x, y, 'o-', ms=4, lw=0.8, label=s, color=colours[sensors.index(s)])
         if hline is not None:
             ax.axhline(hline, color='k', ls='--', lw=1.0, label='B')
         if isinstance(x[0], int):  # logs one after the other: named
             ax.set_xticks(
                 x, [e['name'] for e in logs], fontsize=7, rotation=20 if len(logs) > 4 else 0
             )
+            ax.set_xlim(0.5, len(x) + 0.5)
+        else:
+            _fit_dates(ax, x)
         ax.set_title(vehicle, fontsize=9, loc='left')
         ax.set_ylabel(ylabel, fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
-        ax.legend(fontsize=6, ncol=min(len(sensors) + 1, 8))
+        ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                  ncol=1 if len(sensors) < 12 else 2)
     if not groups:
         axes[0, 0].text(0.5, 0.5, 'no bag ok', ha='center', transform=axes[0, 0].transAxes)
     fig.suptitle(title)

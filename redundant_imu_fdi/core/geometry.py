@@ -57,9 +57,12 @@ class Geometry:
         unit_tol: float = 1e-3,
         min_sensors: int = 4,
         name: str = 'sensor_axes',
+        labels: Sequence[str] | None = None,
     ) -> 'Geometry':
         """
         Validate axes: shape (m, 3), unit rows within ``unit_tol``, rank 3, m >= min_sensors.
+
+        ``labels`` (the sensors' names) name a bad row in the error.
 
         Axes are normalised after the check, so a row given to 4 decimals (Fig. 3) is
         used as an exact unit vector.
@@ -77,9 +80,12 @@ class Geometry:
         norms = np.linalg.norm(a, axis=1)
         bad = np.flatnonzero(np.abs(norms - 1.0) > unit_tol)
         if bad.size:
+            k = int(bad[0])
+            who = f'row {k}'
+            if labels is not None and k < len(labels):
+                who = f'{labels[k]} (row {k})'
             raise GeometryError(
-                f'{name}: row {int(bad[0])} has norm {norms[bad[0]]:.6f}, not a unit vector '
-                f'(tolerance {unit_tol})'
+                f'{name}: {who} has norm {norms[k]:.6f}, not a unit vector (tolerance {unit_tol})'
             )
         a = a / norms[:, None]
         if np.linalg.matrix_rank(a, tol=1e-6) < 3:

@@ -67,6 +67,7 @@ import math
 import numpy as np
 
 from .compensator import Compensator
+from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
 from .error_budget import ErrorBudget, fused_covariance, sensor_error_variance
 from .events import IsolationEvent, Reason
@@ -90,6 +91,9 @@ LEARN_GATE = 0.25
 _NOISE_UNKNOWN = 1e-3
 #: a configured noise off by more than this factor from the estimate is reported
 NOISE_WARN_RATIO = 2.0
+#: fewest epochs a noise estimate is made from (calibrated_noise keeps about a quarter of the
+#: calibration's: its quieter half of the second half); fewer: nothing measured, no estimate
+MIN_NOISE_EPOCHS = 64
 
 
 class Mode(str, Enum):
@@ -311,6 +315,8 @@ class Monitor:
         self._fallback: dict[bytes, tuple | None] = {}
         self.noise_estimate = np.full(self.m, np.nan)
         self.noise_warnings: tuple[tuple[str, float, float], ...] = ()
+        #: the mounting check of the last calibration (core/data_check.py)
+        self.mounting_findings: tuple[Finding, ...] = ()
         self.inconsistent_reason = ''
         self.reset()
 
@@ -544,21 +550,34 @@ class Monitor:
         """Noise from data, the detector for it, then tracking (or frozen X, b)."""
         idx = self._idx
         kf = self._kf
+        conf = self._configured_noise[idx]
+        self.noise_warnings = ()
+        # a calibration that measured (almost) nothing gives no estimate and no warning; a
+        # sensor without a configured noise keeps what there is (it needs one)
+        measured = len(self._calib_p) >= MIN_NOISE_EPOCHS or bool(np.any(conf <= 0))
+        self.mounting_findings = ()
         if self._calib_p:
             p = np.array(self._calib_p)
             w = np.array(self._calib_w)
+            fit = mounting_fit(p, w, self.geometry0.axes[idx])
+            self.mounting_findings = tuple(mounting_findings(
+                tuple(self.names[i] for i in idx), self.config.kind,
+                self.geometry0.axes[idx], fit))
+        if self._calib_p and measured:
             ps = p - w @ kf.X.T - kf.b
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
             self.noise_estimate[:] = np.nan
             self.noise_estimate[idx] = est
-            conf = self._configured_noise[idx]
             self._noise[idx] = noise_in_use(conf, est, s_meas, self._V, n_used)
-            warn = []
-            for i, c, e in zip(idx, conf, est):
-                if c > 0 and (e > NOISE_WARN_RATIO * c or e < c / NOISE_WARN_RATIO):
-                    warn.append((self.names[i], float(c), float(e)))
-            self.noise_warnings = tuple(warn)
+            if len(self._calib_p) >= MIN_NOISE_EPOCHS:
+                warn = []
+                for i, c, e in zip(idx, conf, est):
+                    if c > 0 and (e > NOISE_WARN_RATIO * c or e < c / NOISE_WARN_RATIO):
+                        warn.append((self.names[i], float(c), float(e)))
+                self.noise_warnings = tuple(warn)
             kf.set_noise(self._noise[idx])
+        else:
+            self.noise_estimate[:] = np.nan
         self._calib_p, self._calib_w = [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one

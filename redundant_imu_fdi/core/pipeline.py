@@ -41,6 +41,12 @@ events on that Monitor's result of the same epoch (gyros first, then acceleromet
 an accelerometer isolation reaches the gyros in the same epoch's result). Clock
 isolations (the assembler) cover every channel of the voter, in both.
 
+The data checked against the parameters (core/data_check.py): each channel's first stamps
+give its rate (:attr:`rate_findings`); a rate off by 2x or more sets :attr:`refused` (the
+reason) and from then on no set reaches a Monitor: no epoch, no decision, until the pipeline
+is made again with a fitting sample_rate. The Monitors' calibrations check the mounting
+(``Monitor.mounting_findings``); :attr:`data_findings` lists both.
+
 Configured by a :class:`PipelineConfig` (core configs only: core/ imports nothing
 outside core/), or by anything with a ``pipeline_config()`` method giving one, such as
 the node's FdiConfig, so ``FdiPipeline(FdiConfig...)`` reads as before.
@@ -55,6 +61,7 @@ from typing import Hashable, Protocol
 import numpy as np
 
 from .assembly import SampleSet, SampleSetAssembler
+from .data_check import Finding, rate_findings, RateMeter
 from .events import IsolationEvent
 from .geometry import Geometry
 from .lever_arm import LeverArm
@@ -148,13 +155,61 @@ class FdiPipeline:
         self.missing_sets = 0
         self._prev_stamp = math.nan
         self._rate = mon.sample_rate
+        self.rate_meter = RateMeter(m + n)
+        #: the measured rates' findings (set once the meter is full, or at flush)
+        self.rate_findings: list[Finding] = []
+        self.measured_rates = np.full(m + n, np.nan)
+        self._rates_checked = False
+        #: why the pipeline refuses to monitor ('' while it monitors)
+        self.refused = ''
+        #: called with new findings (a list of data_check.Finding) when the rates are judged
+        #: and at each end of calibration that found something (the node logs them)
+        self.on_findings = None
         #: called with the stamp of the epoch that ended a calibration, before the next
         #: epoch: Monitor.calibration_state() is then that calibration's (the stored one)
         self.on_calibrated = None
 
-    def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
+    def observe_stamps(self, channels: np.ndarray, stamps: np.ndarray) -> None:
+        """Stamps of samples pushed some other way (the compiled replay's blocks) for the rates."""
+        if not self._rates_checked:
+            self.rate_meter.add_block(channels, stamps)
+            if self.rate_meter.full:
+                self.check_rates()
+
+    def check_rates(self) -> None:
+        """Judge the rates measured so far (once; at the latest at flush)."""
+        if self._rates_checked:
+            return
+        self._rates_checked = True
+        self.measured_rates = self.rate_meter.rates()
+        names = self.monitor.names + (self.accel_monitor.names if self._n else ())
+        self.rate_findings, self.refused = rate_findings(names, self._rate, self.measured_rates)
+        if self.rate_findings and self.on_findings is not None:
+            self.on_findings(list(self.rate_findings))
+
+    @property
+    def data_findings(self) -> list[Finding]:
+        """Return the rates' findings, then the gyros' and the accelerometers' mounting ones."""
+        out = list(self.rate_findings) + list(self.monitor.mounting_findings)
         if self._n:
-            return self._run_with_accel(sets)
+            out += list(self.accel_monitor.mounting_findings)
+        return out
+
+    def _run(self, sets: list[SampleSet]) -> list[EpochResult]:
+        if self.refused:
+            return []
+        out = self._run_with_accel(sets) if self._n else self._run_gyros(sets)
+        for r in out:
+            if r.calibrated or (r.accel is not None and r.accel.calibrated):
+                self.check_rates()  # a channel that never came does not hold the check back
+                found = list(self.monitor.mounting_findings) if r.calibrated else []
+                if r.accel is not None and r.accel.calibrated:
+                    found += list(self.accel_monitor.mounting_findings)
+                if found and self.on_findings is not None:
+                    self.on_findings(found)
+        return out
+
+    def _run_gyros(self, sets: list[SampleSet]) -> list[EpochResult]:
         mon = self.monitor
         out = []
         for s in sets:
@@ -296,11 +351,17 @@ class FdiPipeline:
 
     def push(self, sensor: int, stamp: float, value: float) -> list[EpochResult]:
         """One sample of sensor ``sensor`` (index in config order); the epochs it completed."""
+        if not self._rates_checked:
+            meter = self.rate_meter
+            meter.add(sensor, stamp)
+            if meter.full:
+                self.check_rates()
         sets = self.assembler.push(sensor, stamp, value)
         return self._run(sets) if sets else []
 
     def flush(self) -> list[EpochResult]:
         """Process every pending set (end of a bag, shutdown)."""
+        self.check_rates()
         return self._run(self.assembler.flush())
 
     def reset(self) -> None:

@@ -17,9 +17,21 @@ The mapping is the --mapping file, else FILE.yaml beside FILE.csv (data.csv -> d
         saturation_limit: 34.9         # optional, in gyro_unit
       imu_b: {gyro: [gx_b, gy_b, gz_b]}
 
-The first line is the header. An empty or non-numeric cell is a missing value: an IMU
-keeps the rows where its three gyro cells are numbers (IMUs at different rates can share
-one table). With frame frd the data and the rotation are converted as frames.py says.
+The first line is the header. An empty cell (or "nan") is a missing value: an IMU keeps
+the rows where its three gyro cells are numbers (IMUs at different rates can share one
+table). With frame frd the data and the rotation are converted as frames.py says.
+
+Nothing is changed silently. Errors, each naming the CSV row (file line) and column:
+
+- a cell that is neither empty nor a number (``ERR``, ``1,5``);
+- time going backwards (a row's time before the previous row's);
+- two rows of one IMU at the same time with different values;
+- a rate no IMU has (below MIN_RATE or above MAX_RATE Hz with the declared time unit, e.g.
+  times in ms declared as s): the message names the unit that would fit.
+
+Warnings, with their counts, in the recording's info (printed by ``import`` and written into
+OUT.params.yaml): rows of an IMU repeated exactly (same time, same values; the repeats
+dropped), and rows where an IMU has some but not all of its three gyro cells (dropped).
 Every error names the mapping field or the CSV row at fault.
 """
 from __future__ import annotations
@@ -38,6 +50,11 @@ TIME_UNITS = {'s': 1.0, 'ms': 1e-3, 'us': 1e-6, 'ns': 1e-9}
 GYRO_UNITS = {'rad/s': 1.0, 'deg/s': math.pi / 180.0}
 ACCEL_UNITS = {'m/s^2': 1.0, 'm/s2': 1.0, 'g': 9.80665}
 FRAMES = ('flu', 'frd')
+#: Hz: sample rates outside these, with the declared time unit, are a wrong unit (an IMU
+#: samples at 1 Hz to 100 kHz; ms read as s gives 1000x too low a rate)
+MIN_RATE = 1.0
+MAX_RATE = 100e3
+_MISSING = ('', 'nan', 'NaN', 'NAN')
 
 
 def mapping_path(path: Path) -> Path:
@@ -79,7 +96,11 @@ def _read_mapping(path: Path) -> dict:
 
 
 def _table(path: Path, delimiter: str) -> tuple[list[str], np.ndarray]:
-    """Return the header and the cells as floats (NaN where empty or not a number)."""
+    """
+    Return the header and the cells as floats (NaN where empty).
+
+    A cell that is not a number is an error naming its row (the file's line) and column.
+    """
     try:
         with open(path, newline='') as f:
             rows = list(csv.reader(f, delimiter=delimiter))
@@ -96,8 +117,66 @@ def _table(path: Path, delimiter: str) -> tuple[list[str], np.ndarray]:
             try:
                 data[r, c] = float(cell)
             except ValueError:
-                pass  # empty or text: missing
+                if cell.strip() not in _MISSING:
+                    raise ValueError(
+                        f'{path}: row {r + 2}, column {header[c]!r}: {cell!r} is not a number '
+                        '(an empty cell is a missing value)'
+                    ) from None
     return header, data
+
+
+def _check_time(path: Path, column: str, t: np.ndarray) -> None:
+    """Time never goes backwards between rows that have one (the error names both rows)."""
+    rows = np.flatnonzero(np.isfinite(t))
+    back = np.flatnonzero(np.diff(t[rows]) < 0)
+    if back.size:
+        a, b = rows[back[0]], rows[back[0] + 1]
+        raise ValueError(
+            f'{path}: row {b + 2}, column {column!r}: time {t[b]:.9g} s goes back from '
+            f'{t[a]:.9g} s (row {a + 2}); sort the table or cut it into pieces'
+        )
+
+
+def _check_rate(path: Path, where: str, t: np.ndarray, unit: str) -> None:
+    """Check the rate is in MIN_RATE..MAX_RATE with the declared unit, else name one that fits."""
+    d = np.diff(t)
+    d = d[d > 0]
+    if d.size < 1:
+        return
+    rate = 1.0 / float(np.median(d))
+    if MIN_RATE <= rate <= MAX_RATE:
+        return
+    fits = [u for u, k in TIME_UNITS.items()
+            if MIN_RATE <= rate * TIME_UNITS[unit] / k <= MAX_RATE]
+    hint = ''
+    if fits:
+        fitted = rate * TIME_UNITS[unit] / TIME_UNITS[fits[0]]
+        hint = f'; with time.unit {fits[0]} it is {fitted:.4g} Hz'
+    raise ValueError(
+        f'{path}: mapping time.unit: {unit} gives {where} a rate of {rate:.4g} Hz (median step '
+        f'{1.0 / rate:.4g} {unit}), outside {MIN_RATE:g} to {MAX_RATE:g} Hz{hint}'
+    )
+
+
+def _duplicates(path: Path, where: str, t: np.ndarray, values: np.ndarray,
+                rows: np.ndarray) -> np.ndarray:
+    """
+    Keep-mask of an IMU's rows (time-sorted): exact repeats are dropped (counted by the caller).
+
+    Two rows at one time with different values are an error naming both.
+    """
+    same = np.flatnonzero(np.diff(t) == 0) + 1
+    keep = np.ones(t.size, dtype=bool)
+    for k in same:
+        a, b = values[k - 1], values[k]
+        if np.array_equal(a, b, equal_nan=True):
+            keep[k] = False
+        else:
+            raise ValueError(
+                f'{path}: rows {rows[k - 1] + 2} and {rows[k] + 2}: {where} has two samples at '
+                f'time {t[k]:.9g} s with different values'
+            )
+    return keep
 
 
 def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecording:
@@ -115,6 +194,7 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
             f"mapping time.column: {time['column']!r} not in the CSV header ({', '.join(header)})"
         )
     t_scale = _choice(time, 'unit', TIME_UNITS, 's')
+    t_unit = time.get('unit', 's')
     g_scale = _choice(m, 'gyro_unit', GYRO_UNITS, 'rad/s')
     a_scale = _choice(m, 'accel_unit', ACCEL_UNITS, 'm/s^2')
     frd = _choice(m, 'frame', FRAMES, 'flu') == 'frd'
@@ -123,26 +203,44 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
     if not np.any(good_t):
         raise ValueError(f"{path}: no numeric time in column {time['column']!r}")
     t0 = float(np.min(t_all[good_t]))
-    imus = []
+    _check_time(path, time['column'], t_all)
+    imus, warnings, counts = [], [], {}
     for name, spec in m['imus'].items():
         where = f'imus.{name}'
         if not isinstance(spec, dict):
             raise ValueError(f'mapping {where}: expected {{gyro: [x, y, z], ...}}')
         g = _columns(spec.get('gyro'), f'{where}.gyro', header)
         gyro = data[:, g] * g_scale
-        keep = good_t & np.all(np.isfinite(gyro), axis=1)
+        finite = np.isfinite(gyro)
+        keep = good_t & np.all(finite, axis=1)
+        partial = int(np.count_nonzero(good_t & finite.any(axis=1) & ~finite.all(axis=1)))
+        if partial:
+            counts[f'{name}_partial_rows_dropped'] = partial
+            warnings.append(f'{name}: {partial} rows with some but not all of its three gyro '
+                            'cells, dropped')
         accel = None
+        cols = list(g)
         if spec.get('accel') is not None:
-            accel = data[:, _columns(spec['accel'], f'{where}.accel', header)][keep] * a_scale
+            a_cols = _columns(spec['accel'], f'{where}.accel', header)
+            cols += a_cols
+            accel = data[:, a_cols][keep] * a_scale
         try:
             rot = np.asarray(spec.get('rotation', np.eye(3)), float).reshape(3, 3)
         except ValueError:
             raise ValueError(f'mapping {where}.rotation: expected 3 rows of 3 numbers') from None
+        rows = np.flatnonzero(keep)
         gyro, t = gyro[keep], t_all[keep] - t0
-        order = np.argsort(t, kind='stable')
-        gyro, t = gyro[order], t[order]
-        if accel is not None:
-            accel = accel[order]
+        # time never goes back (checked above): the rows are in time order already
+        unique = _duplicates(path, f'IMU {name}', t, data[rows][:, cols], rows)
+        dup = int(np.count_nonzero(~unique))
+        if dup:
+            counts[f'{name}_duplicate_rows_dropped'] = dup
+            warnings.append(f'{name}: {dup} rows repeated exactly (same time and values), '
+                            'the repeats dropped')
+            gyro, t = gyro[unique], t[unique]
+            if accel is not None:
+                accel = accel[unique]
+        _check_rate(path, f'IMU {name}', t, t_unit)
         if frd:
             gyro[:, 1:] *= -1.0
             if accel is not None:
@@ -172,6 +270,8 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
             raise ValueError(f'mapping {where}: no row with numbers in all three gyro columns')
     info = {
         'rows': int(data.shape[0]),
+        **counts,
+        'warnings': warnings,
         'mapping': str(mpath),
         'frame': 'FRD, converted to FLU' if frd else 'FLU',
         'mounting': 'from the mapping (identity where it gives none)',

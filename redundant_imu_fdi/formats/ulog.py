@@ -78,6 +78,10 @@ def load_recording(path: Path) -> ImuRecording:
     path = Path(path)
     try:
         ulog = ULog(str(path), list(TOPICS), disable_str_exceptions=True)
+    except OSError as e:  # pyulog's resync seeks before the start of a short, corrupt file
+        size = path.stat().st_size if path.exists() else 0
+        raise ValueError(f'{path}: not a readable ULog ({size} bytes: cut short or corrupt; '
+                         f'{e.strerror or type(e).__name__})') from None
     except Exception as e:  # noqa: BLE001 - pyulog raises what it meets
         raise ValueError(f'{path}: not a readable ULog ({type(e).__name__}: {e})') from None
     params = ulog.initial_parameters
