@@ -165,6 +165,7 @@ class FdiSession:
         self.calibration = CalibrationStore(target, cfg.sample_rate, cfg.calibration_max_age)
         self.loaded_from = ''  # the file the calibration in force was loaded from
         self.pipeline.on_calibrated = self._on_calibrated
+        self.pipeline.on_findings = self._on_findings
 
     # ----------------------------------------------------------------- set-up
     def monitors(self) -> list:
@@ -329,6 +330,22 @@ class FdiSession:
                 self._log('warning', f'{name}: noise {estimate:.3g} {unit} measured, {param} '
                                      f'{configured:.3g} {unit} configured (off by more than 2x)')
 
+    def _on_findings(self, findings) -> None:
+        """
+        Log what the data check found (core/data_check.py); /diagnostics at once for the rates.
+
+        A mounting finding comes with its calibration, whose own /diagnostics follow.
+        """
+        for f in findings:
+            self._log('error' if f.level == 'error' else 'warning', f.message)
+        if self.pipeline.refused:
+            self._log('error', self.pipeline.refused)
+        stamps = [t for t in self.last_stamp if t == t]
+        if (self.policy is not None and stamps
+                and any(f.parameter == 'sample_rate' for f in findings)):
+            stamp = max(stamps)
+            self.outputs.diagnostics(stamp, self.statuses(self.silence(stamp)))
+
     # ------------------------------------------------------------------ events
     def _emit_event(self, ev, fresh: bool) -> None:
         """
@@ -449,7 +466,8 @@ class FdiSession:
         p = self.pipeline
         return set_state(p.monitor, self.config.method, self.epochs, self.calibration,
                          incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
-                         **self.set_fields())
+                         data_findings=tuple((f.level, f.message) for f in p.data_findings),
+                         refused=p.refused, **self.set_fields())
 
     def statuses(self, silent_for: Sequence[float]) -> list[Status]:
         """/diagnostics now: every channel, device and set status (needs outputs: the policy)."""

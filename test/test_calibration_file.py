@@ -309,7 +309,7 @@ def test_a_calibration_learned_on_one_log_serves_the_next(logs, tmp_path):
 
 
 @pytest.mark.parametrize('bad', ['corrupt', 'mismatch'])
-def test_replay_with_a_bad_calibration_warns_calibrates_and_stores_a_good_one(
+def test_replay_with_a_bad_calibration_fails_or_with_fallback_warns_and_calibrates(
     logs, tmp_path, capsys, bad
 ):
     _, a, _ = logs
@@ -323,8 +323,11 @@ def test_replay_with_a_bad_calibration_warns_calibrates_and_stores_a_good_one(
                'P': np.eye(24).tolist(), 'motion': {'coef': [0.0, 0.0]}}
         cf.write(cal, doc)
     out = tmp_path / 'out'
-    assert main(['replay', str(a), '--out', str(out), '--no-plots', '--calibration', str(cal),
-                 '--calibration-out', str(cal)]) == 0
+    args = ['replay', str(a), '--out', str(out), '--no-plots', '--calibration', str(cal),
+            '--calibration-out', str(cal)]
+    assert main(args) == 2  # the file was asked for: unusable is an error without the option
+    assert f'({bad}: ' in capsys.readouterr().err
+    assert main(args + ['--calibration-fallback']) == 0
     assert f'({bad}: ' in capsys.readouterr().err
     s = json.loads((out / 'summary.json').read_text())
     assert s['calibration']['load_status'] == bad and s['first_epoch_mode'] == 'calibrating'

@@ -27,14 +27,18 @@ Decisions where the node's behaviour needs a stand-in offline:
   "inconsistent" the inconsistent ones (sensor_index -1, nothing isolated).
 - Stored calibration (redundant_imu_fdi/calibration_file.py, the node's policy):
   ``--calibration FILE`` is read before the first sample, as the node reads its
-  calibration_file at configure (a missing FILE is an error: it was asked for; a
-  corrupt, mismatching or stale one a warning, a WARN in /diagnostics and a fresh
-  calibration). The file is written at each end of calibration to ``--calibration-out
-  FILE``, else to the parameter file's calibration_file unless that is the node's
+  calibration_file at configure (a missing, corrupt, mismatching or stale FILE is an
+  error, exit 2: it was asked for; with ``--calibration-fallback`` an unusable one is a
+  warning, a WARN in /diagnostics and a fresh calibration, as the node does). The file is
+  written at each end of calibration to ``--calibration-out FILE``, else to the parameter file's calibration_file unless that is the node's
   default path: an offline run never overwrites the vehicle's own file unless asked to.
   A calibration learned on one log then serves the next log of the same vehicle.
   "rejected_by_reason" counts every assembly reason (core.assembly.REASONS: clock and
   rate included).
+- The data checked against the parameters (core/data_check.py): "data_check" in summary.json
+  (measured rates, findings naming the parameter, the configured and the measured value, and
+  "refused", why nothing was monitored: a rate 2x or more off sample_rate), each finding on
+  stderr; a refusal exits 2 after summary.json is written.
 - A configured topic absent from the bag or recorded with another type is not read: a
   warning on stderr, and "topics_not_read" in summary.json names it (the sensor, the
   configured type, the types found); that gyro then times out, as it would in the node.
@@ -109,6 +113,12 @@ def add_parser(sub) -> None:
         help='stored calibration to start from (monitoring from the first sample if it matches)',
     )
     p.add_argument(
+        '--calibration-fallback',
+        action='store_true',
+        help='with --calibration: if FILE is corrupt, does not match or is stale, warn and '
+             'calibrate afresh (default: exit 2, the file was asked for)',
+    )
+    p.add_argument(
         '--calibration-out',
         metavar='FILE',
         help='store the calibration here at each end of calibration (default: the parameter '
@@ -146,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
             progress=sys.stderr.isatty(),
             calibration=args.calibration,
+            calibration_fallback=args.calibration_fallback,
             calibration_out=args.calibration_out,
             summary_only=args.summary_only,
         )
@@ -159,6 +170,13 @@ def run(args: argparse.Namespace) -> int:
         cal['warning'],
     } - {''}:
         print(f'replay: warning: {text}', file=sys.stderr)
+    for f in summary['data_check']['findings']:
+        word = 'error' if f['level'] == 'error' else 'warning'
+        print(f"replay: {word}: {f['message']}", file=sys.stderr)
+    refused = summary['data_check']['refused']
+    if refused:
+        print(f'replay: error: {refused}; wrote {args.out}/summary.json', file=sys.stderr)
+        return 2
     for w in summary['noise_warnings']:
         unit, param = (
             ('m/s^2', 'accel_noise_std') if w['kind'] == 'accel' else ('rad/s', 'noise_std')
@@ -213,12 +231,14 @@ class _Series:
         self.llr = np.empty((n, m))
         self.parity = np.empty((n, m))
         self.modified = np.empty((n, m))
+        self.active = np.empty((n, m), dtype=bool)
         self.n_accel = n_accel
-        self._arrays = ('t', 'b', 'llr', 'parity', 'modified')
+        self._arrays = ('t', 'b', 'llr', 'parity', 'modified', 'active')
         if n_accel:
             self.accel_b = np.empty(n)
             self.accel_llr = np.empty((n, n_accel))
-            self._arrays += ('accel_b', 'accel_llr')
+            self.accel_active = np.empty((n, n_accel), dtype=bool)
+            self._arrays += ('accel_b', 'accel_llr', 'accel_active')
 
     def add(self, r) -> None:
         if self.n == self.t.shape[0]:
@@ -231,10 +251,23 @@ class _Series:
         self.llr[k] = r.llr
         self.parity[k] = r.parity
         self.modified[k] = r.modified_parity
+        self.active[k] = r.active
         if self.n_accel:
             self.accel_b[k] = r.accel.threshold
             self.accel_llr[k] = r.accel.llr
+            self.accel_active[k] = r.accel.active
         self.n = k + 1
+
+    def plotted(self, name: str) -> np.ndarray:
+        """
+        Series ``name`` (llr, parity, modified, accel_llr) as drawn: NaN where isolated.
+
+        The Monitor reports an isolated sensor as 0; drawn as 0 it would look healthy. The epoch
+        that isolated it still carries its value (the statistic over B): the gap starts after it.
+        """
+        active = (self.accel_active if name.startswith('accel_') else self.active)[: self.n]
+        drawn = np.concatenate([active[:1], active[:-1]]) if self.n else active
+        return np.where(drawn, getattr(self, name)[: self.n], np.nan)
 
     def first_last(self) -> tuple[float, float] | None:
         return (float(self.t[0]), float(self.t[self.n - 1])) if self.n else None
@@ -432,15 +465,18 @@ def calibration_target(cfg, calibration_out: str | None) -> str:
 
 def replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
            calibration: str | None = None, calibration_out: str | None = None,
-           summary_only: bool = False) -> dict[str, Any]:
+           summary_only: bool = False,
+           calibration_fallback: bool = False) -> dict[str, Any]:
     """
     Replay ``bag`` with config ``cfg`` into ``out``; returns the summary (also summary.json).
 
-    ``calibration``: a stored calibration to start from; ``calibration_out``: where to store it
-    (see :func:`calibration_target`).
+    ``calibration``: a stored calibration to start from (unusable: exit 2, unless
+    ``calibration_fallback``); ``calibration_out``: where to store it (see
+    :func:`calibration_target`).
     """
     return run_replay(bag, cfg, out, plots=plots, progress=progress, calibration=calibration,
-                      calibration_out=calibration_out, summary_only=summary_only).summary
+                      calibration_out=calibration_out, summary_only=summary_only,
+                      calibration_fallback=calibration_fallback).summary
 
 
 @dataclass
@@ -459,7 +495,8 @@ class ReplayRun:
 
 def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
                calibration: str | None = None, calibration_out: str | None = None,
-               summary_only: bool = False) -> ReplayRun:
+               summary_only: bool = False,
+               calibration_fallback: bool = False) -> ReplayRun:
     """
     Run :func:`replay`, returning the pipeline and the series too.
 
@@ -496,6 +533,10 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
         loaded = session.load_calibration(calibration)  # both Monitors
         if loaded.status == 'none':
             raise CliError(f'--calibration {calibration}: no such file')
+        if loaded.status in ('corrupt', 'mismatch', 'stale') and not calibration_fallback:
+            why = loaded.message.removesuffix('; calibrating afresh')
+            raise CliError(f'--calibration {calibration}: {why} (--calibration-fallback '
+                           'calibrates afresh instead)')
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
 
@@ -854,6 +895,9 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
             for n, c, e in mon.noise_warnings
         ],
         'motion_coefficients': {'c_w': c_w, 'c_a': c_a},  # rad/s per rad/s; s
+        # the data against the parameters (core/data_check.py): rates from the stamps, the
+        # mounting from the calibration; "refused": why no epoch was monitored (or null)
+        'data_check': data_check(pipeline, all_names),
         'active_sensors_final': [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
         'max_llr_fraction_of_threshold': (
             _finite(np.max(series.llr_max()) / monitor.threshold) if fl else None
@@ -861,6 +905,16 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         **accel,  # the accelerometers' set (issue 10; gyros only: empty / None)
         'elapsed_s': elapsed,  # bag copy + reading + pipeline + messages, after set-up
         'epochs_per_second': epochs / elapsed if elapsed > 0 else 0.0,
+    }
+
+
+def data_check(pipeline, names) -> dict[str, Any]:
+    """Return summary.json's data_check: measured rates (Hz; null: too few), findings, refusal."""
+    return {
+        'measured_rates': {n: _finite(round(float(r), 3)) for n, r in
+                           zip(names, pipeline.measured_rates)},
+        'findings': [f.as_dict() for f in pipeline.data_findings],
+        'refused': pipeline.refused or None,
     }
 
 
@@ -876,28 +930,31 @@ def _plots(out: Path, s: _Series, names, events, cfg) -> None:
     n = s.n
     t = s.t[:n]
     t0 = float(t[0]) if n else 0.0
-    marks = [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})") for ev in events
-             if ev.kind == 'gyro']
-    plot_llr(out / 'llr.png', t - t0, s.llr[:n], s.b[:n], names, events=marks,
+
+    def marks(kind: str) -> list[tuple[float, str]]:
+        return [(ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})")
+                for ev in events if ev.kind == kind]
+
+    def faulty(kind: str) -> list[int]:
+        return [int(ev.sensor_index) for ev in events if ev.kind == kind and ev.sensor_index >= 0]
+
+    plot_llr(out / 'llr.png', t - t0, s.plotted('llr'), s.b[:n], names, events=marks('gyro'),
+             highlight=faulty('gyro'),
              title=f'LLR per sensor, method {cfg.method} (t = 0 at stamp {t0:.3f} s)')
     if s.n_accel:
-        marks = [
-            (ev.stamp - t0, f"{ev.sensor_name or 'not isolable'} ({ev.reason})")
-            for ev in events
-            if ev.kind == 'accel'
-        ]
         plot_llr(
             out / 'accel_llr.png',
             t - t0,
-            s.accel_llr[:n],
+            s.plotted('accel_llr'),
             s.accel_b[:n],
             cfg.accel_names,
-            events=marks,
+            events=marks('accel'),
+            highlight=faulty('accel'),
             title=f'LLR per accelerometer, method {cfg.method} (t = 0 at stamp {t0:.3f} s)',
         )
-    plot_parity(out / 'parity.png', t - t0, s.parity[:n], s.modified[:n], names,
+    plot_parity(out / 'parity.png', t - t0, s.plotted('parity'), s.plotted('modified'), names,
                 title=f'raw and {cfg.compensation} parity (t = 0 at stamp {t0:.3f} s)',
-                modified_label=f'{cfg.compensation} parity')
+                modified_label=f'{cfg.compensation} parity', events=marks('gyro'))
 
 
 def _first_finite(values: np.ndarray, default: float) -> float:

@@ -136,6 +136,8 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
     handle = session.handle
 
     def run_block(b: SetBlock) -> None:
+        if pipeline.refused:  # the rates do not fit sample_rate: no epoch (core/pipeline.py)
+            return
         i, n = 0, b.n
         out = np.empty((n, width))
         while i < n:
@@ -180,12 +182,14 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
     bar = progress_bar(total, 'replay', 'msg')
     try:
         for sensor, stamp, value in _source(bag, cfg, samples):
+            pipeline.observe_stamps(sensor, stamp)
             for seg in asm.push_block(sensor, stamp, value):
                 if isinstance(seg, SetBlock):
                     run_block(seg)
                 else:
                     handle(pipeline._run(seg))
             bar.update(int(sensor.shape[0]))
+        pipeline.check_rates()
         handle(pipeline._run(asm.flush()))
     except BagError as e:
         raise CliError(one_line(e)) from None
