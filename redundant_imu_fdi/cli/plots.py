@@ -47,10 +47,12 @@ def sensor_colours(m: int) -> list:
     return list(base[:m])
 
 
-def _legend_outside(ax, fontsize: int = 8) -> None:
-    """Put the legend right of the axes, clear of the data."""
+def _legend_outside(ax, fontsize: int = 8, order: Sequence[str] = ()) -> None:
+    """Put the legend right of the axes, clear of the data (``order``: these labels first)."""
     handles, labels = ax.get_legend_handles_labels()
     by = dict(zip(labels, handles))
+    first = {k: by[k] for k in order if k in by}
+    by = {**first, **{k: v for k, v in by.items() if k not in first}}
     ax.legend(by.values(), by.keys(), fontsize=fontsize, loc='upper left',
               bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
               ncol=1 if len(by) <= 16 else 2)
@@ -100,7 +102,7 @@ def plot_llr(path: str | Path, t: np.ndarray, llr: np.ndarray, threshold: float 
     ax.set_ylabel('LLR')
     ax.set_title(title or 'log-likelihood ratio per sensor', pad=14 + 10 * min(len(events), 3))
     ax.grid(alpha=0.3)
-    _legend_outside(ax)
+    _legend_outside(ax, order=names)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
