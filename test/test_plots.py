@@ -98,3 +98,17 @@ def test_a_fleets_dated_axis_spans_its_logs():
     logs = [{'first_stamp': 1.7e9, 'name': 'a'}, {'first_stamp': 1.7e9, 'name': 'b'}]
     assert fleet_report._x(logs)[0] == [1, 2]
     assert fleet_report._x(logs[:1])[0] == [1]
+
+
+def test_a_replay_that_never_ends_calibration_plots_without_a_runtime_warning(tmp_path):
+    """B is NaN throughout (noise still being learned): no 'All-NaN slice' on the terminal."""
+    import warnings
+
+    from redundant_imu_fdi.cli.main import main
+
+    bag = tmp_path / 'short.mcap'
+    assert main(['simulate', str(bag), '--duration', '5', '--rate', '50']) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', RuntimeWarning)
+        assert main(['replay', str(bag), '--out', str(tmp_path / 'r')]) == 0
+    assert (tmp_path / 'r' / 'llr.png').stat().st_size > 10_000

@@ -200,3 +200,19 @@ def test_without_outputs_the_epochs_go_to_on_results_and_the_calibration_is_stor
     events = [e.sensor_name for r in seen for e in r.events]
     assert events == ['gyro_3']
     assert session.calibration.saved == 1
+
+
+def test_a_rate_4x_off_is_logged_refused_and_the_set_status_says_why(tmp_path):
+    """The node's path: sample_rate 200 on a 50 Hz stream (core/data_check.py)."""
+    rec = Recorder()
+    session = FdiSession(_config(tmp_path, sample_rate=200.0), rec)
+    session.feed(_samples(4.0, fault=True))
+    errors = [text for level, text in rec.lines if level == 'error']
+    assert any('sample_rate: 200 Hz configured' in t and 'arrive at 50 Hz' in t for t in errors)
+    assert any(t.startswith('not monitoring:') for t in errors)
+    assert rec.of('event') == []  # the bias at 4 s: no decision on data that do not fit
+    # /diagnostics at once, the gyro set ERROR (level 2) with the reason
+    name, level = rec.of('diagnostics')[-1][2][-1]
+    assert name.endswith('gyro set') and level == 2
+    state = session.gyro_set_state()
+    assert 'arrive at 50 Hz' in state.refused and state.data_findings[0][0] == 'error'

@@ -30,8 +30,9 @@ Decisions where the node's behaviour needs a stand-in offline:
   calibration_file at configure (a missing, corrupt, mismatching or stale FILE is an
   error, exit 2: it was asked for; with ``--calibration-fallback`` an unusable one is a
   warning, a WARN in /diagnostics and a fresh calibration, as the node does). The file is
-  written at each end of calibration to ``--calibration-out FILE``, else to the parameter file's calibration_file unless that is the node's
-  default path: an offline run never overwrites the vehicle's own file unless asked to.
+  written at each end of calibration to ``--calibration-out FILE``, else to the parameter
+  file's calibration_file unless that is the node's default path: an offline run never
+  overwrites the vehicle's own file unless asked to.
   A calibration learned on one log then serves the next log of the same vehicle.
   "rejected_by_reason" counts every assembly reason (core.assembly.REASONS: clock and
   rate included).
