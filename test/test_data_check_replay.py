@@ -159,3 +159,12 @@ def test_every_ansfl_quad_flight_is_quiet_and_a_flipped_z_is_found():
         assert [f.sensors for f in found] == [('imu2_gx',)], flight
         assert found[0].level == 'error' and found[0].measured[0] > 0.0
         assert float(found[0].message.split(' deg off')[0].split()[-1]) > 90.0
+
+
+def test_a_fleet_bag_whose_rate_does_not_fit_is_an_error_entry(tmp_path):
+    params = _params(tmp_path / 'p.yaml', sample_rate=200.0)
+    out = tmp_path / 'fleet'
+    assert main(['fleet', str(BAGS / 'nominal.mcap'), '--params', str(params), '--out',
+                 str(out), '--workers', '1']) == 2
+    (entry,) = json.loads((out / 'fleet.json').read_text())['bags']
+    assert entry['status'] == 'error' and 'arrive at 50 Hz' in entry['error']

@@ -299,6 +299,8 @@ def _run_bag(task: dict[str, Any]) -> dict[str, Any]:
                 (out / f).unlink(missing_ok=True)
         run = run_replay(bag, cfg, out, plots=full, progress=False, summary_only=not full)
         s = run.summary
+        if s['data_check']['refused']:  # the data do not fit the parameters: nothing monitored
+            raise CliError(s['data_check']['refused'])
         entry.update(
             status='ok',
             epochs=int(s['epochs']),
