@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from redundant_imu_fdi.cli.main import main
 from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.methods import DetectorParams
 from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
 from rosbags.highlevel import AnyReader
 import yaml
@@ -137,8 +138,10 @@ def _calibrate_on(flight: str, axes: np.ndarray) -> Monitor:
     rates = np.radians(np.hstack([g[:n, 1:] for g in gyro]))  # deg/s -> rad/s
     names = tuple(f'imu{i // 3 + 1}_g{"xyz"[i % 3]}' for i in range(12))
     g = Geometry.from_axes(axes)
+    # B fixed: the mounting check needs no threshold design (seconds per flight's noise)
     mon = Monitor(g, MonitorConfig(names=names, noise_std=0.0, sample_rate=120.0,
-                                   calibration_time=10.0))
+                                   calibration_time=10.0,
+                                   detector=DetectorParams(threshold=24.0, sample_rate=120.0)))
     for k in np.flatnonzero(t <= 11.0):
         mon.update(1_700_000_000.0 + float(t[k]), rates[k])
     assert mon.mode.value == 'monitoring'
