@@ -71,12 +71,12 @@ $(STAMP): | $(MSG_BUILD)
 # or a layer: make test PYTEST_ARGS="-m 'not dds'". pytest exits 5 when nothing is selected.
 TESTS ?= test
 PYTEST_ARGS ?=
-PYTEST := $(ENV) $(PY) -m pytest -q -p no:cacheprovider
+PYTEST := $(PY) -m pytest -q -p no:cacheprovider
 test: setup
-	$(PYTEST) $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(PYTEST) $(PYTEST_ARGS) $(TESTS)
 
 test-fast: setup
-	$(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;

@@ -12,14 +12,14 @@ Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default)
 or ``linter``, assigned here at collection, so a new test needs no marker of its own:
 
 - ``dds``: the test, one of its fixtures, or a function or class of a test module they use
-  reaches ``ros_node`` / ``ros_processes``, ``ensure_rclpy`` / ``start_process``
+  reaches ``ros_node`` / ``ros_processes``, ``ensure_rclpy`` / ``start_process`` / ``ros_env``
   (test/ros_helpers.py) or imports ``rclpy`` itself (an rclpy context, node or process);
 - ``slow``: the modules and tests of :data:`SLOW` (soak, long Monte Carlo, colcon, bench, the
   long real-data studies), whatever else they use;
 - ``linter``: marked in its module (test_lint.py).
 
-A test classified ``unit`` that starts rclpy or a process through ros_helpers anyway fails with
-the reason, so ``make test-fast`` (``-m unit``) never touches DDS.
+A test classified ``unit`` that starts rclpy, a process or a ROS environment through ros_helpers
+anyway fails with the reason, so ``make test-fast`` (``-m unit``) never touches DDS.
 """
 from __future__ import annotations
 
@@ -72,8 +72,8 @@ SLOW = {
 
 #: Fixtures that are DDS by themselves.
 DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
-#: Functions of ros_helpers that start rclpy or a process.
-DDS_ENTRIES = (ros_helpers.ensure_rclpy, ros_helpers.start_process)
+#: Functions of ros_helpers that start rclpy or a process, or make a ROS process's environment.
+DDS_ENTRIES = (ros_helpers.ensure_rclpy, ros_helpers.start_process, ros_helpers.ros_env)
 LAYERS = ('unit', 'dds', 'slow', 'linter')
 
 

@@ -39,8 +39,9 @@ def _refuse_in_unit_test(what: str) -> None:
     if UNIT_TEST is not None:
         raise RuntimeError(
             f'{UNIT_TEST} {what}, but test/conftest.py classified it unit: it does not reach '
-            'ros_node / ros_processes / ensure_rclpy / start_process through its fixtures or the '
-            'functions of the test modules it names; add it to conftest.SLOW or use the fixtures')
+            'ros_node / ros_processes / ensure_rclpy / start_process / ros_env through its '
+            'fixtures or the functions of the test modules it names; call one of them by its '
+            'name or add the test to conftest.SLOW')
 
 
 _homes: list[str] = []
@@ -68,6 +69,7 @@ def ros_env(**overrides: str) -> dict[str, str]:
     AMENT_PREFIX_PATH and first on PATH, unbuffered Python output, a fresh HOME
     (:func:`fresh_home`). Keyword arguments override (e.g. ROS_DOMAIN_ID="7").
     """
+    _refuse_in_unit_test('makes a ROS process environment')
     env = dds_loopback.apply(dict(os.environ))
     env.update(
         AMENT_PREFIX_PATH=env.get('AMENT_PREFIX_PATH') or str(PREFIX),

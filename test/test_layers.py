@@ -69,9 +69,12 @@ def test_every_slow_entry_names_a_module_and_test_that_exist():
 def test_this_test_is_unit_and_may_not_start_rclpy(request):
     """It names the entries as attributes of ros_helpers: the classification does not follow."""
     assert request.node.get_closest_marker('unit')
-    assert conftest.DDS_ENTRIES == (ros_helpers.ensure_rclpy, ros_helpers.start_process)
+    assert conftest.DDS_ENTRIES == (
+        ros_helpers.ensure_rclpy, ros_helpers.start_process, ros_helpers.ros_env)
     assert ros_helpers.UNIT_TEST == request.node.nodeid
     with pytest.raises(RuntimeError, match='classified it unit'):
         ros_helpers.ensure_rclpy()
     with pytest.raises(RuntimeError, match='starts fdi_node'):
         ros_helpers.start_process(['fdi_node'])
+    with pytest.raises(RuntimeError, match='makes a ROS process environment'):
+        ros_helpers.ros_env()
