@@ -96,7 +96,8 @@ class FdiConfig:
         X and b frozen after calibration, no motion model, the Table 1-sized priors of
         core.kalman.KalmanConfig.
         """
-        d = {'noise_std': [DEG_H], 'tracking_time': 0.0, 'motion_model': False, **_KF}
+        d = {'noise_std': [DEG_H], 'tracking_time': 0.0, 'motion_model': False,
+             'evidence_time': 0.0, 'settle_time': 0.0, **_KF}
         d.update(changes)
         return cls.from_mapping(d)
 
@@ -387,6 +388,8 @@ class FdiConfig:
             'device_names': self.devices()[1][: max(self.devices()[0]) + 1],
             'isolation_scope': self.isolation_scope,
             'cascade_window': self.cascade_window,
+            'evidence_time': self.evidence_time,
+            'settle_time': self.settle_time,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)
@@ -445,6 +448,8 @@ class FdiConfig:
             'device_names': self.devices()[1][: max(index) + 1],
             'isolation_scope': self.isolation_scope,
             'cascade_window': self.cascade_window,
+            'evidence_time': self.evidence_time,
+            'settle_time': self.settle_time,
             'noise_unknown': ACCEL_NOISE_UNKNOWN,
             'motion_budget': ACCEL_MOTION_BUDGET,
             'motion_reference_time': (

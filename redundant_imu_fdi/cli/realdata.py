@@ -18,10 +18,11 @@ calibrating: >= 1 on a channel is an alarm); the samples rejected as saturated.
 
 ``--inject CHANNEL:KIND:ONSET:SIZE`` (repeatable) adds a fault to one channel before the
 pipeline: CHANNEL a name (imu3_gx, or an accelerometer: imu3_ax) or an index (gyros
-0..m-1, then accelerometers), KIND ``bias`` (SIZE rad/s, m/s^2 for an accelerometer) or
-``ramp`` (SIZE per s), ONSET s of recording time. A sample at or over its saturation
-limit keeps its value (a clipped reading stays clipped). The line then gives the delay
-from the onset to the first isolation of that channel.
+0..m-1, then accelerometers), KIND ``bias`` (SIZE rad/s, m/s^2 for an accelerometer),
+``ramp`` (SIZE per s), ``stuck`` (the output frozen at its value at ONSET; SIZE
+unused) or ``noise`` (white Gaussian noise of std SIZE added, seeded), ONSET s of
+recording time. A sample at or over its saturation limit keeps its value (a clipped
+reading stays clipped). The line then gives the delay from the onset to the first isolation of that channel.
 
 Accelerometers (issue 10): when the parameters have ``accel_names`` (``import`` writes
 them for a recording with accelerometers and positions, the MIMU4444's), their channels
@@ -46,19 +47,21 @@ import numpy as np
 
 from .common import CliError, one_line, progress_bar
 
-INJECT_KINDS = ('bias', 'ramp')
+INJECT_KINDS = ('bias', 'ramp', 'stuck', 'noise')
+#: seed of the white noise a ``noise`` injection adds (reproducible runs)
+NOISE_SEED = 2026
 
 
 @dataclass(frozen=True)
 class Injection:
     channel: int
-    kind: str  # bias: + size from onset; ramp: + size * (t - onset)
+    kind: str  # bias: + size from onset; ramp: + size * (t - onset); stuck; noise: + N(0, size^2)
     onset: float  # s of recording time
     size: float  # rad/s, or rad/s per s
 
     def describe(self, names, m: int | None = None) -> str:
         unit = 'm/s^2' if m is not None and self.channel >= m else 'rad/s'
-        unit = unit if self.kind == 'bias' else unit + '/s'
+        unit = unit + '/s' if self.kind == 'ramp' else unit
         return f'{self.kind} {self.size:g} {unit} on {names[self.channel]} from {self.onset:g} s'
 
 
@@ -252,7 +255,14 @@ def inject(idx: np.ndarray, stamps: np.ndarray, values: np.ndarray, faults: list
         lim = limits[f.channel]
         if lim > 0:
             k &= ~(np.abs(values) >= lim)
-        out[k] += f.size if f.kind == 'bias' else f.size * (t[k] - f.onset)
+        if f.kind == 'stuck':
+            if k.any():
+                out[k] = out[np.flatnonzero(k)[0]]
+        elif f.kind == 'noise':
+            rng = np.random.default_rng([NOISE_SEED, f.channel])
+            out[k] += f.size * rng.standard_normal(int(k.sum()))
+        else:
+            out[k] += f.size if f.kind == 'bias' else f.size * (t[k] - f.onset)
     return out
 
 
@@ -332,6 +342,10 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         pipeline = FdiPipeline(cfg)
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
+    if cfg.compiled:  # the node's default: the gyros' Monitor compiled (fast/), as in replay
+        from redundant_imu_fdi.fast.replay import use_fast
+
+        use_fast(pipeline, 'realdata')
     m, names = cfg.m, list(cfg.sensor_names)
     n_acc, acc_names = cfg.n_accel, list(cfg.accel_names)
     t_run = time.perf_counter()

@@ -444,7 +444,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from redundant_imu_fdi.core.methods import METHODS
     from redundant_imu_fdi.mc import montecarlo as mc
 
-    from . import results_real
+    from . import results_flight, results_real
     from .common import progress_bar
 
     ap = argparse.ArgumentParser(
@@ -463,6 +463,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="MIMU4444 recordings (exp_*/data.bin) or one imported bag for the 'Real "
         "recordings' section (default ../shared/realdata/mimu4444 from the repo root; "
         'with --quick the committed excerpt bags/mimu4444_exp1_excerpt.mcap)',
+    )
+    ap.add_argument(
+        '--flights',
+        metavar='DIR',
+        default=None,
+        help="quadrotor flights (*/path_*/IMU_1.csv) for the 'Real flights' section (default "
+        '../shared/realdata/ansfl_quad from the repo root; skipped with --quick)',
     )
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -514,6 +521,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     source = Path(args.realdata) if args.realdata else (
         results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
     real = results_real.section(source, figdir)
+    if args.quick:
+        real += ('## Real flights (quadrotor, four IMUs, issue 18)\n\nNot run with --quick '
+                 '(about 600 runs of the offline pipeline); `make results` runs it.\n')
+    else:
+        real += results_flight.section(
+            Path(args.flights) if args.flights else results_flight.DEFAULT_SOURCE, figdir,
+            progress=lambda name: print('flights:', name, flush=True))
     t4 = time.perf_counter()
     timings = {
         'total': t4 - t0,

@@ -67,6 +67,8 @@ def before_extra() -> dict[str, Any]:
         'tracking_time': p.tracking_time,
         'motion_model': p.motion_model,
         'kf_tau': p.kf_tau,
+        'evidence_time': p.evidence_time,
+        'settle_time': p.settle_time,
         'kf_x_std': 0.02,
         'kf_bias_std': 0.05236,
         'isolation_scope': 'channel',

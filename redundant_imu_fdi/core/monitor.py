@@ -169,6 +169,12 @@ class MonitorConfig:
     motion_reference_time: float = 0.0
     #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
     kind: str = 'gyro'
+    #: s: the least time of evidence that carries an SPRT statistic from 0 to B (one epoch
+    #: adds at most B / (evidence_time * sample_rate)); 0 = unbounded (the paper)
+    evidence_time: float = 0.0
+    #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
+    #: time (the estimates settle; it never starts high); 0 = at once (the paper)
+    settle_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -207,6 +213,8 @@ class MonitorConfig:
             'tracking_time',
             'cascade_window',
             'motion_reference_time',
+            'evidence_time',
+            'settle_time',
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -288,6 +296,8 @@ class Monitor:
         self._floor = np.asarray(config.quantization, float) / math.sqrt(12.0)
         self._budget = any(v > 0 for v in config.error_std)
         self._dt = 1.0 / config.sample_rate
+        #: monitoring epochs over which the sensitivity rises after calibration
+        self._settle_n = config.settle_time * config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
@@ -467,6 +477,9 @@ class Monitor:
                     noise = np.full(idx.size, float(noise.max()))
                     self._noise[idx] = noise
                     self._det = _detector(self.config.detector, g, noise)
+                limit = getattr(self._det, 'limit_increment', None)
+                if limit is not None and self.config.evidence_time > 0:
+                    limit(self.config.evidence_time * self.config.sample_rate)
                 self._state = self._det.init_state()
                 self._threshold = float(self._det.threshold)
             else:
@@ -816,13 +829,15 @@ class Monitor:
         k = self._k
         self._ring[k % _RING] = stamp
         self._k = k + 1
+        # the guard sees the parity under one scale per epoch: a single fault stays in its
+        # device's span, which unequal scales per component would tilt out of it
+        scale = self._comp.scale_last if ps_test is not ps else None
+        if k < self._settle_n:  # sensitivity (k + 1) / n after calibration (settle_time)
+            ps_test = ps_test * ((k + 1) / self._settle_n)
         det, state = self._det, self._state
         pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
         threshold = self._threshold
-        # the guard sees the parity under one scale per epoch: a single fault stays in its
-        # device's span, which unequal scales per component would tilt out of it
-        scale = self._comp.scale_last if ps_test is not ps else None
         # np.mean's sum and division
         s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size
         self._guard.record(k, ps * s_bar, s_bar)

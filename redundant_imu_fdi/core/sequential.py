@@ -86,6 +86,17 @@ class ParitySPRT:
       rounding, so the control is not applied (p* = p) and :meth:`alarm` reports index -1.
     - The onset estimate is the last epoch k at which the sensor's CUSUM was 0 (Page's
       change-time estimate); -1 if it has been positive since the first step.
+    - :meth:`limit_increment` (the Monitor's ``evidence_time``): each step's increment is
+      clipped to [-B/n, +B/n] (|p*_i| to a1_i/2 -+ B / (gain_i n)), so no run of fewer than
+      n steps carries a statistic from 0 to B (heavy-tailed deviations: a burst of a few
+      samples is not a fault, however large). Both sides are clipped: with the top alone a
+      single ordinary sample would undo n steps of a fault's evidence. The statistic is
+      then a reflected walk of steps within +-B/n that drifts up only where |p*_i| exceeds
+      a1_i/2 in more than about half of the samples (a sign test at the CUSUM's reference):
+      under H0 that fraction is P(|p_i| > a1_i/2), 1 % for Gaussian noise at F/N 6, so the
+      walk must climb n net steps against a strong downward drift and false alarms are far
+      rarer than B's design; a fault costs at least n steps, about n / (2 P - 1) for a
+      fault that puts a fraction P of the samples over a1_i/2.
 
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
@@ -121,6 +132,18 @@ class ParitySPRT:
         self._inv_sigma = 1.0 / self.sigma_p
         self._control = self.controlled and self.isolating
         self._arange = np.arange(m)
+        self._lo: np.ndarray | None = None
+        self._hi: np.ndarray | None = None
+
+    def limit_increment(self, steps: float) -> None:
+        """Clip each increment to +-B / ``steps`` (class docstring); 0 removes the clip."""
+        if not (np.isfinite(steps) and steps >= 0):
+            raise ValueError(f'steps: must be finite and >= 0, got {steps}')
+        if steps == 0:
+            self._lo = self._hi = None
+            return
+        d = self.threshold / (self._gain * steps)  # in |p| units
+        self._lo, self._hi = self._half - d, self._half + d
 
     def init_state(self, batch_shape: tuple[int, ...] = ()) -> SPRTState:
         shape = (*batch_shape, self.m)
@@ -145,7 +168,8 @@ class ParitySPRT:
         """One epoch of (6) on p* (controlled) or p; returns the parity that drove it."""
         p = self.control(parity) if self._control else parity
         llr = state.llr
-        llr += self._gain * (np.abs(p) - self._half)
+        a = np.abs(p) if self._hi is None else np.clip(np.abs(p), self._lo, self._hi)
+        llr += self._gain * (a - self._half)
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k
         state.k[...] = k

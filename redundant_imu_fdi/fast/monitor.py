@@ -229,6 +229,8 @@ class FastMonitor(Monitor):
                 motion._e0_all,
                 motion._q_all,
                 motion._dof_all,
+                self.config.evidence_time * self.config.sample_rate if sprt else 0.0,
+                self._settle_n,
             ],
             float,
         )

@@ -73,8 +73,10 @@ CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_IS
     CF_E0_ALL,
     CF_Q_ALL,
     CF_DOF_ALL,
+    CF_EVIDENCE_N,
+    CF_SETTLE_N,
     CF_HEADER,
-) = range(21)
+) = range(23)
 RING = 1 << 16  # core.monitor._RING
 GRING = 1 << 12  # core.decision.RING
 
@@ -243,6 +245,8 @@ def monitor_epochs(
     consec = ib[q:q + m]
 
     threshold = cf[CF_THRESHOLD]
+    evidence_n = cf[CF_EVIDENCE_N]
+    settle_n = cf[CF_SETTLE_N]
     timeout = cf[CF_TIMEOUT]
     gain = cf[CF_GAIN]
     mdt = cf[CF_MDT]
@@ -568,6 +572,10 @@ def monitor_epochs(
         k = int(sc[SC_K])
         mring[k % RING] = stamp
         sc[SC_K] = k + 1
+        if k < settle_n:  # the sensitivity ramp after calibration (settle_time)
+            ramp = (k + 1) / settle_n
+            for a in range(ma):
+                pst[a] = pst[a] * ramp
         if control:
             jmax = 0
             best = -1.0
@@ -586,7 +594,14 @@ def monitor_epochs(
                 pc[a] = pst[a]
         smax = -np.inf
         for a in range(ma):
-            v = llr[a] + dgain[a] * (abs(pc[a]) - dhalf[a])
+            ap = abs(pc[a])
+            if evidence_n > 0.0:  # ParitySPRT.limit_increment: |p| within half -+ d
+                d = threshold / (dgain[a] * evidence_n)
+                if ap > dhalf[a] + d:
+                    ap = dhalf[a] + d
+                elif ap < dhalf[a] - d:
+                    ap = dhalf[a] - d
+            v = llr[a] + dgain[a] * (ap - dhalf[a])
             if v < 0.0:
                 v = 0.0
             llr[a] = v

@@ -134,6 +134,15 @@ def _register_builtin() -> None:
     )
     register(
         Format(
+            'ansfl_quad',
+            'flight segment: IMU_1.csv ... IMU_n.csv side by side (time, Euler, Acc, Gyr)',
+            ('.csv',),
+            lambda head: head.startswith(b'time,Euler_X,Euler_Y,Euler_Z,Acc_X'),
+            _lazy('ansfl_quad', 'load_recording'),
+        )
+    )
+    register(
+        Format(
             'csv',
             'CSV table, time column + named channels, with a YAML mapping',
             ('.csv',),

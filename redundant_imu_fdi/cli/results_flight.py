@@ -1,0 +1,433 @@
+"""
+The "Real flights" section of docs/results.md (issue 18 item 6).
+
+Quadrotor flight segments (four Xsens DOT IMUs, 120 Hz, each segment starting in the air),
+read with formats/ansfl_quad.py and run through cli.realdata.evaluate (the offline pipeline,
+the compiled Monitor where it covers the method) with only the user-level parameters
+(USER: channels, axes, rate from the files; calibration 10 s; noise estimated).
+
+Per flight and method (this project's default, ``method: px4``):
+
+- healthy: the isolations (every one is false: the IMUs are believed healthy);
+- a bias on FAULT_CHANNEL from ONSET (and from LATE_ONSET for 10 deg/s where the flight is
+  long enough) for each size of SIZES: the delay to the first isolation of its IMU within
+  HORIZON s (15 s for 5 deg/s, as the issue asks), and anything else isolated;
+- the channel stuck (its output frozen) and noise x3 on it (white noise of std
+  sqrt(8) times its estimated noise added: the total is three times the estimate);
+- with the accelerometers on (default method only): healthy, and ACCEL_SIZE on
+  ACCEL_CHANNEL.
+
+ArduPilot's gyro consistency rule is applied to the same samples as its arming check does
+(AP_Arming: each gyro against the primary, vector difference over 5 deg/s; failing when it
+has not passed for 10 s), run continuously over the whole segment: :func:`ardupilot_flags`.
+Its gyros are low-passed first as ArduPilot's are (INS_GYRO_FILTER 20 Hz; two first-order
+sections here). FAULT_CHANNEL is on imu_3, not the primary imu_1: a fault on the primary
+makes every other gyro inconsistent with it, which this rule cannot tell apart.
+
+The flights are split up front: DEVELOPMENT (the segments the choices of issue 18 were made
+on) and the rest, reported apart as held out.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+DEG = math.pi / 180.0
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'ansfl_quad'
+#: chosen before any run: two early horizontal sessions, one of the rough later ones, two
+#: vertical; every other segment is held out
+DEVELOPMENT = ('Horizontal/path_1', 'Horizontal/path_2', 'Horizontal/path_16',
+               'Vertical/path_1', 'Vertical/path_6')
+USER = {'calibration_time': 10.0, 'noise_std': [0.0]}
+FAULT_IMU = 'imu_3'
+FAULT_CHANNEL = 'imu3_gx'
+ACCEL_CHANNEL = 'imu3_az'
+ACCEL_SIZE = 5.0  # m/s^2
+ONSET = 12.0  # s of recording time: 2 s after the 10 s calibration
+LATE_ONSET = 20.0  # s: the second onset of the 10 deg/s bias
+SIZES = (3.0, 5.0, 7.0, 10.0, 14.0, 20.0, 28.0)  # deg/s
+DELAY_SIZES = (5.0, 10.0, 20.0)  # deg/s: the table's delay columns
+HORIZON = 5.0  # s
+HORIZON_5 = 15.0  # s: the issue's window for 5 deg/s
+METHODS = ('default', 'px4')
+AP_THRESHOLD = 5.0 * DEG  # rad/s
+AP_TIME = 10.0  # s
+AP_FILTER_HZ = 20.0  # INS_GYRO_FILTER
+
+
+def flights(source: Path) -> list[tuple[str, Path, bool]]:
+    """(name, IMU_1.csv, held out) of every segment under ``source``, development first."""
+    found = sorted(
+        (p.parent for p in Path(source).glob('*/path_*/IMU_1.csv')),
+        key=lambda d: (d.parent.name, int(d.name.split('_')[1])),
+    )
+    out = [(f'{d.parent.name}/{d.name}', d / 'IMU_1.csv') for d in found]
+    dev = [(n, p, False) for n, p in out if n in DEVELOPMENT]
+    return dev + [(n, p, True) for n, p in out if n not in DEVELOPMENT]
+
+
+def no_accel() -> dict[str, list]:
+    """Parameters that take the accelerometers out (the gyros alone)."""
+    from .results_real import NO_ACCEL
+
+    return dict(NO_ACCEL)
+
+
+def _extra(method: str, accel: bool) -> dict[str, Any]:
+    extra = dict(USER)
+    if not accel:
+        extra.update(no_accel())
+    if method != 'default':
+        extra['method'] = method
+    return extra
+
+
+# ------------------------------------------------------------------ ArduPilot
+def low_pass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
+    """Two first-order low-pass sections at ``cutoff`` Hz along axis 0."""
+    alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff / rate)
+    y = np.array(x, float)
+    for _ in range(2):
+        acc = y[0].copy()
+        for k in range(y.shape[0]):
+            acc += alpha * (y[k] - acc)
+            y[k] = acc
+    return y
+
+
+def ardupilot_flags(t: np.ndarray, gyro: np.ndarray, rate: float,
+                    threshold: float = AP_THRESHOLD, hold: float = AP_TIME) -> list[float | None]:
+    """
+    First time each IMU fails the consistency rule (None: never), ``gyro`` (n, imus, 3) rad/s.
+
+    Inconsistent: |g_i - g_primary| > threshold (vector norm, low-passed gyros); failed when
+    it has been inconsistent for ``hold`` s without a pass. The primary (IMU 0) is never failed
+    by the rule itself.
+    """
+    g = low_pass(gyro, rate, AP_FILTER_HZ)
+    bad = np.linalg.norm(g - g[:, :1, :], axis=2) > threshold  # (n, imus)
+    out: list[float | None] = [None]
+    for i in range(1, g.shape[1]):
+        last_pass = t[0]
+        hit = None
+        for k in range(t.size):
+            if not bad[k, i]:
+                last_pass = t[k]
+            elif t[k] - last_pass >= hold:
+                hit = float(t[k])
+                break
+        out.append(hit)
+    return out
+
+
+def ardupilot_run(rec_path: Path, faults: list[tuple[str, float, float]]) -> list[float | None]:
+    """ardupilot_flags on the recording with ``faults`` (kind, onset, size) on FAULT_CHANNEL."""
+    from redundant_imu_fdi.formats import ansfl_quad
+
+    from .realdata import inject, Injection
+
+    rec = ansfl_quad.load_recording(rec_path)
+    n = min(imu.n for imu in rec.imus)
+    t = rec.imus[0].t[:n]
+    gyro = np.stack([imu.gyro[:n] for imu in rec.imus], axis=1)
+    names = [c for imu in rec.imus for c in imu.channel_names]
+    ch = names.index(FAULT_CHANNEL)
+    flat = gyro.reshape(n, -1).T.ravel()  # channel-major
+    idx = np.repeat(np.arange(len(names)), n)
+    stamps = np.tile(t, len(names))
+    vals = inject(idx, stamps, flat, [Injection(ch, k, o, s) for k, o, s in faults], 0.0, 0.0)
+    gyro = vals.reshape(len(names), n).T.reshape(n, len(rec.imus), 3)
+    return ardupilot_flags(t, gyro, rec.sample_rate())
+
+
+# ------------------------------------------------------------------ runs
+def _run(rec: Path, method: str, accel: bool = False, inject: list[str] = (),
+         end: float | None = None) -> dict[str, Any]:
+    from .realdata import evaluate
+
+    return evaluate(rec, _extra(method, accel), list(inject), fmt='ansfl_quad', end=end)
+
+
+def _device_of(channel: str) -> str:
+    return channel.split('_')[0]
+
+
+def _fault_outcome(r: dict, channel: str, onset: float, accel: bool = False) -> dict[str, Any]:
+    """Delay to the first isolation of ``channel``'s IMU; what else was isolated."""
+    pool = r['accel_isolations'] if accel else r['isolations']
+    dev = _device_of(channel)
+    mine = [d for d in pool if _device_of(d['channel']) == dev and d['t'] >= onset]
+    first = min((d['t'] for d in mine), default=None)
+    others = sorted({d['channel'] for d in r['isolations'] + r.get('accel_isolations', [])
+                     if _device_of(d['channel']) != dev})
+    return {'delay': None if first is None else first - onset, 'others': others,
+            'events': [d['reason'] for d in r['other_events'] + r.get('accel_other_events', [])]}
+
+
+def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
+                 methods: tuple[str, ...] = METHODS, accel: bool = True,
+                 kinds: tuple[str, ...] = ('stuck', 'noise')) -> dict[str, Any]:
+    """Every run of one flight (module docstring)."""
+    from redundant_imu_fdi.formats import ansfl_quad
+
+    t0 = time.perf_counter()
+    duration = ansfl_quad.load_recording(rec).duration
+    out: dict[str, Any] = {'name': name, 'duration': duration, 'methods': {}}
+    for method in methods:
+        res: dict[str, Any] = {}
+        healthy = _run(rec, method)
+        res['healthy'] = [(d['channel'], d['t']) for d in healthy['isolations']]
+        res['healthy_events'] = [d['reason'] for d in healthy['other_events']]
+        res['max_stat'] = max(healthy['max_stat_over_b'].values(), default=0.0)
+        res['calibrated_at'] = healthy['calibrated_at']
+        est = healthy['noise_estimate'].get(FAULT_CHANNEL, math.nan)
+        res['bias'] = {}
+        for size in sizes:
+            horizon = HORIZON_5 if size == 5.0 else HORIZON
+            onsets = [ONSET] + ([LATE_ONSET] if size == 10.0 else [])
+            for onset in onsets:
+                if onset + horizon > duration:
+                    continue
+                r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:bias:{onset}:{size * DEG}'],
+                         end=onset + horizon)
+                res['bias'][(size, onset)] = _fault_outcome(r, FAULT_CHANNEL, onset)
+        for kind in kinds:
+            if ONSET + HORIZON_5 > duration or (kind == 'noise' and not math.isfinite(est)):
+                continue
+            size = math.sqrt(8.0) * est if kind == 'noise' else 0.0
+            r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:{kind}:{ONSET}:{size}'],
+                     end=ONSET + HORIZON_5)
+            res[kind] = _fault_outcome(r, FAULT_CHANNEL, ONSET)
+        if accel and method == 'default':
+            h = _run(rec, method, accel=True)
+            res['accel_healthy'] = [(d['channel'], d['t']) for d in h['accel_isolations']
+                                    + h['isolations']]
+            if ONSET + HORIZON <= duration:
+                r = _run(rec, method, accel=True,
+                         inject=[f'{ACCEL_CHANNEL}:bias:{ONSET}:{ACCEL_SIZE}'],
+                         end=ONSET + HORIZON)
+                res['accel_bias'] = _fault_outcome(r, ACCEL_CHANNEL, ONSET, accel=True)
+        out['methods'][method] = res
+    ap: dict[str, Any] = {'healthy': [], 'bias': {}}
+    flags = ardupilot_run(rec, [])
+    ap['healthy'] = [(f'imu_{i + 1}', f) for i, f in enumerate(flags) if f is not None]
+    fi = int(FAULT_IMU.split('_')[1]) - 1
+    for size in sizes:
+        horizon = HORIZON_5 if size == 5.0 else HORIZON
+        if ONSET + horizon > duration:
+            continue
+        flags = ardupilot_run(rec, [('bias', ONSET, size * DEG)])
+        hit = flags[fi]
+        ap['bias'][(size, ONSET)] = {
+            'delay': hit - ONSET if hit is not None and hit - ONSET <= horizon else None,
+            'others': [f'imu_{i + 1}' for i, f in enumerate(flags) if f is not None and i != fi],
+        }
+    for kind in [k for k in kinds if k == 'stuck']:
+        if ONSET + HORIZON_5 <= duration:
+            flags = ardupilot_run(rec, [(kind, ONSET, 0.0)])
+            hit = flags[fi]
+            ap[kind] = {'delay': hit - ONSET if hit is not None else None}
+    out['methods']['ardupilot'] = ap
+    out['wall_s'] = time.perf_counter() - t0
+    return out
+
+
+# ------------------------------------------------------------------ summary
+ROWS = (('default', "this project's default"), ('px4', '`method: px4` (PX4 EKF2 selector)'),
+        ('ardupilot', "ArduPilot's gyro consistency (5 deg/s for 10 s, continuous)"))
+
+
+def summarize(studies: list[dict], method: str, sizes: tuple[float, ...] = SIZES) -> dict:
+    """Return the table's row for one method over ``studies``."""
+    healthy = sum(len(s['methods'][method]['healthy']) for s in studies)
+    flights_with = sum(bool(s['methods'][method]['healthy']) for s in studies)
+    smallest = None
+    for size in sizes:
+        runs = [v for s in studies for (sz, _), v in s['methods'][method]['bias'].items()
+                if sz == size]
+        if runs and all(v['delay'] is not None and v['delay'] <= HORIZON for v in runs):
+            smallest = size
+            break
+    delays = {}
+    for size in DELAY_SIZES:
+        runs = [v for s in studies for (sz, _), v in s['methods'][method]['bias'].items()
+                if sz == size]
+        got = [v['delay'] for v in runs if v['delay'] is not None]
+        delays[size] = (got, len(runs))
+    found = {}
+    for kind in ('stuck', 'noise'):
+        runs = [s['methods'][method][kind] for s in studies if kind in s['methods'][method]]
+        found[kind] = (sum(v['delay'] is not None for v in runs), len(runs))
+    wrong = sum(len(v.get('others', [])) > 0 for s in studies
+                for v in s['methods'][method]['bias'].values())
+    return {'healthy': healthy, 'flights_with': flights_with, 'n': len(studies),
+            'smallest': smallest, 'delays': delays, 'found': found, 'wrong': wrong}
+
+
+def _delay_cell(got: list[float], n: int) -> str:
+    if not n:
+        return '–'
+    if not got:
+        return f'never (0 of {n})'
+    return (f'median {np.median(got):.2f} s, max {max(got):.2f} s ({len(got)} of {n})')
+
+
+def table(studies: list[dict], methods=ROWS) -> list[str]:
+    """Return the markdown rows of the Real flights table, one per method."""
+    L = ['| method | healthy isolations (flights with any) | smallest bias isolated within '
+         '5 s in every flight | delay at 5 deg/s (15 s window) | delay at 10 deg/s | delay '
+         'at 20 deg/s | stuck found | noise ×3 found | fault runs with another IMU '
+         'isolated |',
+         '|---|---|---|---|---|---|---|---|---|']
+    for key, label in methods:
+        if not studies or key not in studies[0]['methods']:
+            continue
+        s = summarize(studies, key)
+        smallest = f"{s['smallest']:g} deg/s" if s['smallest'] is not None else \
+            f'none up to {max(SIZES):g} deg/s'
+        found = {k: (f'{a} of {b}' if b else 'not run') for k, (a, b) in s['found'].items()}
+        if key == 'ardupilot':
+            found['noise'] = 'not applicable (no noise test)'
+        L.append(f"| {label} | {s['healthy']} ({s['flights_with']} of {s['n']}) | {smallest} | "
+                 + ' | '.join(_delay_cell(*s['delays'][z]) for z in DELAY_SIZES)
+                 + f" | {found['stuck']} | {found['noise']} | {s['wrong']} |")
+    return L
+
+
+def plot_flight(path: Path, rec: Path, title: str) -> None:
+    """max_k stat_k / B against time with the body rate |w|, default method, healthy."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import tempfile
+
+    from .realdata import evaluate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        r = evaluate(rec, _extra('default', False), fmt='ansfl_quad', series=Path(tmp))
+        ser = np.load(r['series'])
+        t, x = ser['t'], ser['stat_over_b'].astype(float)
+        w = np.linalg.norm(ser['fused_rate'], axis=1) / DEG
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    ax.plot(t, np.nanmax(np.where(np.isnan(x), -np.inf, x), axis=1), 'C0', lw=1.0,
+            label='max over channels of statistic / B')
+    ax.axhline(1.0, color='k', ls='--', lw=1.0, label='B')
+    ax.set_xlabel('recording time (s)')
+    ax.set_ylabel('statistic / B')
+    ax.set_ylim(0, 1.2)
+    ax2 = ax.twinx()
+    ax2.plot(t, w, 'C1', lw=0.6, alpha=0.6, label='|w| (deg/s)')
+    ax2.set_ylabel('body rate |w| (deg/s)')
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc='upper left', fontsize=8)
+    ax2.legend(loc='upper right', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
+            sizes: tuple[float, ...] = SIZES, progress: Callable[[str], None] | None = None,
+            plots: int = 3, methods: tuple[str, ...] = METHODS, accel: bool = True,
+            kinds: tuple[str, ...] = ('stuck', 'noise')) -> str:
+    """Return the section's markdown (figures into figdir); ``names`` limits the flights."""
+    t0 = time.perf_counter()
+    L: list[str] = ['## Real flights (quadrotor, four IMUs, issue 18)\n']
+    found = flights(source)
+    if names is not None:
+        found = [f for f in found if f[0] in names]
+    if not found:
+        L.append(f'Flights not found at `{os.path.relpath(source, REPO)}` (*/path_*/IMU_1.csv): '
+                 'section skipped.\n')
+        return '\n'.join(L) + '\n'
+    studies = []
+    for name, rec, held in found:
+        if progress:
+            progress(name)
+        s = study_flight(name, rec, sizes, methods, accel, kinds)
+        s['held_out'] = held
+        studies.append(s)
+    dev = [s for s in studies if not s['held_out']]
+    out = [s for s in studies if s['held_out']]
+    L.append(
+        f'Source: `{os.path.relpath(source, REPO)}` ({len(studies)} segments: a DJI Phantom 4 '
+        'with four Xsens DOT IMUs, 120 Hz, every segment starting in the air; D. Hurwitz and '
+        'I. Klein 2023, not committed). Configured: what the files give (channels, axes, '
+        "rate) and `calibration_time: 10`, `noise_std: [0.0]`; everything else the node's "
+        'defaults (device scope). Injected on '
+        f'`{FAULT_CHANNEL}` from {ONSET:g} s (10 deg/s also from {LATE_ONSET:g} s where the '
+        f'segment is long enough), each run ending {HORIZON:g} s after the onset '
+        f'({HORIZON_5:g} s for 5 deg/s, stuck and noise). Noise ×3: white noise of std '
+        f"sqrt(8) × the channel's estimated noise added. Accelerometers: {ACCEL_SIZE:g} m/s² "
+        f'on `{ACCEL_CHANNEL}`. Command: `make results` (this section: '
+        '`python -m redundant_imu_fdi.cli.results_flight`).\n')
+    for label, group in (('Development flights', dev), ('Held-out flights', out)):
+        if not group:
+            continue
+        L.append(f"### {label}: {', '.join(s['name'] for s in group)}\n")
+        L += table(group)
+        L.append('')
+    if dev and out:
+        L.append('### All flights\n')
+        L += table(studies)
+        L.append('')
+    L.append('### Per flight (default method)\n')
+    L.append('| flight | duration (s) | healthy isolations | max stat/B | 10 deg/s delays (s) '
+             '| accelerometers: healthy isolations | 5 m/s² delay (s) |')
+    L.append('|---|---|---|---|---|---|---|')
+    for s in studies:
+        r = s['methods']['default']
+        d10 = [v['delay'] for (sz, _), v in r['bias'].items() if sz == 10.0]
+        d10s = ', '.join('never' if d is None else f'{d:.2f}' for d in d10) or '–'
+        iso = ', '.join(f'{c} {t:.1f} s' for c, t in r['healthy'][:3]) or 'none'
+        acc = r.get('accel_healthy')
+        acc_s = '–' if acc is None else (', '.join(f'{c} {t:.1f} s' for c, t in acc[:3])
+                                         or 'none')
+        ab = r.get('accel_bias')
+        ab_s = '–' if ab is None else ('never' if ab['delay'] is None else f"{ab['delay']:.2f}")
+        L.append(f"| {s['name']}{' (held out)' if s['held_out'] else ''} | {s['duration']:.1f} "
+                 f"| {iso} | {r['max_stat']:.3f} | {d10s} | {acc_s} | {ab_s} |")
+    L.append('')
+    for s in studies[:plots]:
+        fig = f"flight_{s['name'].replace('/', '_')}.png"
+        rec = next(p for n, p, _ in found if n == s['name'])
+        plot_flight(figdir / fig, rec, f"{s['name']}: statistic / B and body rate (default)")
+        L.append(f'![{fig}](figures/{fig})\n')
+    L.append(f'Wall time of this section: {time.perf_counter() - t0:.0f} s.\n')
+    return '\n'.join(L) + '\n'
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog='redundant_imu_fdi.cli.results_flight',
+                                 description='the "Real flights" section, printed')
+    ap.add_argument('--source', default=str(DEFAULT_SOURCE))
+    ap.add_argument('--flights', nargs='*', default=None, help='names, e.g. Vertical/path_6')
+    ap.add_argument('--sizes', default=','.join(f'{s:g}' for s in SIZES), help='deg/s')
+    ap.add_argument('--methods', default=','.join(METHODS), help='default,px4')
+    ap.add_argument('--kinds', default='stuck,noise', help="stuck,noise or 'none'")
+    ap.add_argument('--no-accel', action='store_true', help='gyros only')
+    ap.add_argument('--plots', type=int, default=3, help='flights plotted')
+    ap.add_argument('--figures', default='out/figures')
+    args = ap.parse_args(argv)
+    figdir = Path(args.figures)
+    figdir.mkdir(parents=True, exist_ok=True)
+    sizes = tuple(float(x) for x in args.sizes.split(','))
+    kinds = tuple(k for k in args.kinds.split(',') if k and k != 'none')
+    print(section(Path(args.source), figdir, tuple(args.flights) if args.flights else None,
+                  sizes, progress=lambda n: print('…', n, flush=True), plots=args.plots,
+                  methods=tuple(args.methods.split(',')), accel=not args.no_accel,
+                  kinds=kinds))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

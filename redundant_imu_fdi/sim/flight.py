@@ -1,0 +1,98 @@
+"""
+Flight-like data of co-aligned consumer IMUs, for tests that run without the shared flights.
+
+What the quadrotor recordings show (../shared/realdata/ansfl_quad/README.md) and the paper's
+model lacks:
+
+- motion from the first sample (a segment starts in the air: calibration happens moving),
+  a sum of sinusoids per axis with rates of 100-300 deg/s;
+- heavy-tailed vibration: each IMU's error is Student-t (``tail_dof``) white noise, plus
+  rare bursts (``burst_rate`` per s, ``burst_samples`` long) many times the noise;
+- unsynchronised IMUs: IMU k samples the body rate ``offsets[k]`` s late (its own clock
+  and filter), so the deviations grow with the angular acceleration;
+- a small scale-factor and misalignment error per IMU, constant.
+
+:func:`flight` returns the stamps, the rates (n, imus, 3) rad/s and the specific forces
+(n, imus, 3) m/s^2; :func:`write_csv` writes them in the recordings' layout (IMU_k.csv,
+deg/s), so formats/ansfl_quad.py reads them as it reads a real segment.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+
+DEG = math.pi / 180.0
+G = 9.80665
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    duration: float = 30.0  # s
+    rate: float = 120.0  # Hz
+    imus: int = 4
+    noise_std: float = 1.5 * DEG  # rad/s, the Student-t's scale
+    tail_dof: float = 3.0  # Student-t degrees of freedom (3: heavy tails, finite variance)
+    burst_rate: float = 0.5  # bursts per s over all IMUs
+    burst_samples: int = 3  # samples per burst
+    burst_size: float = 25.0 * DEG  # rad/s: peak of a burst
+    #: s: each IMU's sampling delay (unsynchronised clocks); None: 0, +4, -3, +6 ms ...
+    offsets: tuple[float, ...] | None = None
+    max_rate: float = 200.0 * DEG  # rad/s: amplitude of the largest sinusoid
+    scale_std: float = 3e-3  # 1, per-axis scale-factor error
+    misalignment_std: float = 2e-3  # rad
+    accel_noise_std: float = 0.5  # m/s^2
+    seed: int = 0
+
+
+def _body_rate(t: np.ndarray, spec: FlightSpec, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3) rad/s: three sinusoids per axis, random phase, from t = 0 (already moving)."""
+    w = np.zeros((t.size, 3))
+    for axis in range(3):
+        for k, (amp, period) in enumerate(((1.0, 4.0), (0.4, 1.3), (0.15, 0.45))):
+            w[:, axis] += amp * spec.max_rate * (0.5 + 0.5 * axis / 2) * np.sin(
+                2 * math.pi * t / (period * (1 + 0.2 * axis)) + rng.uniform(0, 2 * math.pi)
+            )
+    return w
+
+
+def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (t (n,), gyro (n, imus, 3) rad/s, accel (n, imus, 3) m/s^2), seeded."""
+    rng = np.random.default_rng(spec.seed)
+    n = int(round(spec.duration * spec.rate))
+    t = np.arange(n) / spec.rate
+    offsets = spec.offsets
+    if offsets is None:
+        offsets = tuple((0.0, 4e-3, -3e-3, 6e-3, -5e-3, 2e-3)[k % 6] for k in range(spec.imus))
+    if len(offsets) != spec.imus:
+        raise ValueError(f'offsets: {len(offsets)} values for {spec.imus} IMUs')
+    gyro = np.empty((n, spec.imus, 3))
+    accel = np.empty((n, spec.imus, 3))
+    for k in range(spec.imus):
+        # the same motion for every IMU (one phase draw), seen offsets[k] s late
+        true = _body_rate(t - offsets[k], spec, np.random.default_rng(spec.seed + 1))
+        m = np.eye(3) + np.diag(rng.normal(0, spec.scale_std, 3)) + rng.normal(
+            0, spec.misalignment_std, (3, 3)) * (1 - np.eye(3))
+        e = rng.standard_t(spec.tail_dof, (n, 3)) * spec.noise_std
+        gyro[:, k] = true @ m.T + e
+        accel[:, k] = np.array([0.0, 0.0, G]) + rng.normal(0, spec.accel_noise_std, (n, 3))
+    bursts = rng.poisson(spec.burst_rate * spec.duration)
+    for _ in range(bursts):
+        k, axis = rng.integers(spec.imus), rng.integers(3)
+        at = rng.integers(0, max(1, n - spec.burst_samples))
+        gyro[at:at + spec.burst_samples, k, axis] += spec.burst_size * rng.choice((-1.0, 1.0))
+    return t, gyro, accel
+
+
+def write_csv(folder: str | Path, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray) -> Path:
+    """Write IMU_1.csv ... in the flight recordings' columns; returns IMU_1.csv."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    header = 'time,Euler_X,Euler_Y,Euler_Z,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z'
+    for k in range(gyro.shape[1]):
+        rows = np.column_stack([t, np.zeros((t.size, 3)), accel[:, k], gyro[:, k] / DEG])
+        np.savetxt(folder / f'IMU_{k + 1}.csv', rows, delimiter=',', header=header,
+                   comments='', fmt='%.9g')
+    return folder / 'IMU_1.csv'

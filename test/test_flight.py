@@ -1,0 +1,184 @@
+"""
+Issue 18: the Monitor on quadrotor flights (four co-aligned consumer IMUs, 120 Hz).
+
+Synthetic flights (sim/flight.py: motion from the first sample, heavy-tailed vibration and
+bursts, unsynchronised IMUs) run anywhere; the shared recordings
+(../shared/realdata/ansfl_quad) are replayed when present and skipped with a reason when not.
+Every run: formats/ansfl_quad.py -> cli.realdata.evaluate (the offline pipeline), with only the
+user-level parameters of cli.results_flight.USER.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from redundant_imu_fdi.cli import results_flight as rf
+from redundant_imu_fdi.cli.realdata import evaluate
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.monitor import Monitor
+from redundant_imu_fdi.core.sequential import ParitySPRT
+from redundant_imu_fdi.formats import ansfl_quad, detect
+from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
+
+DEG = math.pi / 180.0
+SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
+needs_shared = pytest.mark.skipif(
+    not (SHARED / 'Horizontal' / 'path_2' / 'IMU_1.csv').is_file(),
+    reason='../shared/realdata/ansfl_quad not present (the flights are not committed)',
+)
+
+
+@pytest.fixture(scope='module')
+def synthetic(tmp_path_factory) -> Path:
+    """Return IMU_1.csv of a 20 s synthetic flight (seed 1) in the recordings' layout."""
+    t, g, a = flight(FlightSpec(duration=20.0, seed=1))
+    return write_csv(tmp_path_factory.mktemp('flight'), t, g, a)
+
+
+def _run(rec: Path, inject=(), end=None, **extra):
+    params = {**rf._extra('default', False), **extra}
+    return evaluate(rec, params, list(inject), fmt='ansfl_quad', end=end)
+
+
+# ------------------------------------------------------------------ the format
+def test_flight_folder_reads_as_four_imus(synthetic):
+    rec = ansfl_quad.load_recording(synthetic)
+    assert detect(synthetic).name == 'ansfl_quad'
+    assert [imu.name for imu in rec.imus] == ['imu_1', 'imu_2', 'imu_3', 'imu_4']
+    t, g, _ = flight(FlightSpec(duration=20.0, seed=1))
+    # deg/s in the file, rad/s read back (9 significant digits written)
+    np.testing.assert_allclose(rec.imus[2].gyro, g[:, 2], rtol=1e-7, atol=1e-9)
+    assert rec.sample_rate() == pytest.approx(120.0, rel=1e-6)
+
+
+# ------------------------------------------------------------------ heavy tails (item 4)
+def test_increment_cap_needs_evidence_time_of_samples():
+    """With limit_increment(n) no run of fewer than n samples, however large, reaches B."""
+    g = Geometry.from_axes(np.tile(np.eye(3), (4, 1)))
+    det = ParitySPRT(g, np.full(12, 1.0), 6.0, 25.0)
+    det.limit_increment(30)
+    st = det.init_state()
+    burst = np.zeros(12)
+    burst[4] = 1e6  # a single sample a million sigma out
+    for k in range(29):
+        det.step(st, burst, k)
+    assert st.llr[4] < det.threshold  # 29 samples: short of B by construction
+    assert st.llr[4] == pytest.approx(29 * det.threshold / 30)
+    det.step(st, burst, 29)
+    assert st.llr[4] >= det.threshold - 1e-9  # the 30th reaches it: the cost is n samples
+    quiet = np.zeros(12)
+    det.step(st, quiet, 30)  # an ordinary sample takes back at most B / n, not n steps
+    assert st.llr[4] == pytest.approx(29 * det.threshold / 30)
+
+
+def test_burst_isolates_without_cap_and_not_with_it(synthetic):
+    """
+    A 6-sample burst of 40 deg/s on one healthy gyro (synthetic flight).
+
+    Without the cap it alone carries the channel over B; with evidence_time 0.5 s (60
+    samples) it cannot.
+    """
+    burst = [f'imu2_gy:bias:14.0:{40 * DEG}', f'imu2_gy:bias:14.05:{-40 * DEG}']
+    capped = _run(synthetic, burst)
+    bare = _run(synthetic, burst, evidence_time=0.0)
+    assert [d['channel'] for d in capped['isolations']] == []
+    assert 'imu2_gy' in [d['channel'] for d in bare['isolations']]
+
+
+# ------------------------------------------------------------------ calibration in flight
+def test_sensitivity_rises_from_zero_after_calibration():
+    """
+    settle_time 2 s after a calibration in flight: the test sees (k + 1) / n of the parity.
+
+    The largest normalised component of the controlled parity is the uncapped one times the
+    ramp, and every statistic stays at or below the one without the ramp (never higher).
+    """
+    cfg = FdiConfig.from_mapping({**rf.USER, 'sample_rate': 120.0,
+                                  'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
+                                  'sensor_names': [f'g{i}' for i in range(12)],
+                                  'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
+                                  'sensor_fields': ['x', 'y', 'z'] * 4,
+                                  'sensor_types': ['imu']})
+    t, g, _ = flight(FlightSpec(duration=13.0, seed=3, burst_rate=0.0))
+    rates = g.reshape(t.size, 12)
+    out, mons = {}, {}
+    for settle in (0.0, 2.0):
+        mon = mons[settle] = Monitor(cfg.geometry(), cfg.monitor_config(settle_time=settle))
+        res = [mon.update(float(s), r) for s, r in zip(t, rates)]
+        out[settle] = [r for r in res if r.mode.value != 'calibrating']
+    half = mons[0.0]._det._half  # a1 / 2: where the control clamps a component
+    n = 2.0 * 120.0
+    for k in (0, 10, 100, 239, 300):
+        a, b = out[0.0][k], out[2.0][k]
+        free = ~np.isclose(np.abs(a.controlled_parity), half)  # the argmax and those below a1/2
+        ratio = min(1.0, (k + 1) / n)
+        np.testing.assert_allclose(b.controlled_parity[free], a.controlled_parity[free] * ratio,
+                                   rtol=1e-9, atol=1e-15)
+    for a, b in zip(out[0.0], out[2.0]):
+        assert np.all(b.llr <= a.llr + 1e-12)
+
+
+# ------------------------------------------------------------------ synthetic flights
+def test_synthetic_flight_healthy_then_biased(synthetic):
+    """Healthy: nothing isolated. A 10 deg/s bias on imu3_gx at 12 s: imu_3 within 5 s, alone."""
+    healthy = _run(synthetic)
+    assert healthy['isolations'] == [] and healthy['other_events'] == []
+    r = _run(synthetic, [f'imu3_gx:bias:12.0:{10 * DEG}'])
+    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    assert out['delay'] is not None and out['delay'] <= 5.0
+    assert out['others'] == []
+
+
+def test_ardupilot_rule_needs_ten_seconds():
+    """An IMU 6 deg/s off the primary fails ArduPilot's rule after 10 s, not before."""
+    rate = 120.0
+    t = np.arange(int(20 * rate)) / rate
+    gyro = np.zeros((t.size, 3, 3))
+    gyro[t >= 5.0, 2, 0] = 6.0 * DEG
+    flags = rf.ardupilot_flags(t, gyro, rate)
+    assert flags[0] is None and flags[1] is None
+    assert flags[2] == pytest.approx(15.0, abs=0.1)  # 10 s after 5 s (+ the filter's lag)
+
+
+def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
+    """
+    The section at a small size: one flight, 10 deg/s, the default method and ArduPilot.
+
+    The synthetic flight is laid out as a shared segment (Horizontal/path_1, a development
+    flight); the table's rows say 0 healthy isolations, 10 deg/s found, stuck found.
+    """
+    src = tmp_path / 'flights' / 'Horizontal' / 'path_1'
+    src.mkdir(parents=True)
+    for p in synthetic.parent.glob('IMU_*.csv'):
+        (src / p.name).write_bytes(p.read_bytes())
+    md = rf.section(tmp_path / 'flights', tmp_path, sizes=(10.0,), methods=('default',),
+                    accel=False, plots=1)
+    rows = [ln for ln in md.splitlines() if ln.startswith('| this project')]
+    assert rows, md
+    cells = [c.strip() for c in rows[0].split('|')[1:-1]]
+    assert cells[1] == '0 (0 of 1)'  # healthy isolations
+    assert cells[2] == '10 deg/s'  # the smallest (only) size, isolated within 5 s
+    assert cells[6].startswith('1 of 1')  # stuck found
+    assert any(ln.startswith("| ArduPilot") or 'ArduPilot' in ln for ln in md.splitlines())
+    assert (tmp_path / 'flight_Horizontal_path_1.png').is_file()
+
+
+# ------------------------------------------------------------------ the shared flights
+@needs_shared
+@pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1'])
+def test_shared_flight_healthy(name):
+    r = _run(SHARED / name / 'IMU_1.csv')
+    assert r['isolations'] == [], r['isolations']
+    assert r['calibrated_at'] == pytest.approx(10.0, abs=0.1)
+
+
+@needs_shared
+def test_shared_flight_bias_isolated_within_5_s():
+    r = _run(SHARED / 'Horizontal' / 'path_2' / 'IMU_1.csv', [f'imu3_gx:bias:12.0:{10 * DEG}'],
+             end=17.0)
+    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    assert out['delay'] is not None and out['delay'] <= 5.0
+    assert out['others'] == []
