@@ -5,7 +5,8 @@ Synthetic flights (sim/flight.py: motion from the first sample, heavy-tailed vib
 bursts, unsynchronised IMUs) run anywhere; the shared recordings
 (../shared/realdata/ansfl_quad) are replayed when present and skipped with a reason when not.
 Every run: formats/ansfl_quad.py -> cli.realdata.evaluate (the offline pipeline), with only the
-user-level parameters of cli.results_flight.USER.
+user-level parameters of cli.results_flight.USER. The whole-flight replays and the study's
+section are marked slow (about a minute each on a loaded machine).
 """
 from __future__ import annotations
 
@@ -143,6 +144,7 @@ def test_ardupilot_rule_needs_ten_seconds():
     assert flags[2] == pytest.approx(15.0, abs=0.1)  # 10 s after 5 s (+ the filter's lag)
 
 
+@pytest.mark.slow
 def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
     """
     The section at a small size: one flight, 10 deg/s, the default method and ArduPilot.
@@ -162,12 +164,13 @@ def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
     assert cells[1] == '0 (0 of 1)'  # healthy isolations
     assert cells[2] == '10 deg/s'  # the smallest (only) size, isolated within 5 s
     assert cells[6].startswith('1 of 1')  # stuck found
-    assert any(ln.startswith("| ArduPilot") or 'ArduPilot' in ln for ln in md.splitlines())
+    assert any('ArduPilot' in ln for ln in md.splitlines())
     assert (tmp_path / 'flight_Horizontal_path_1.png').is_file()
 
 
 # ------------------------------------------------------------------ the shared flights
 @needs_shared
+@pytest.mark.slow
 @pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1'])
 def test_shared_flight_healthy(name):
     r = _run(SHARED / name / 'IMU_1.csv')

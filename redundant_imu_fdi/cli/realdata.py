@@ -22,7 +22,8 @@ pipeline: CHANNEL a name (imu3_gx, or an accelerometer: imu3_ax) or an index (gy
 ``ramp`` (SIZE per s), ``stuck`` (the output frozen at its value at ONSET; SIZE
 unused) or ``noise`` (white Gaussian noise of std SIZE added, seeded), ONSET s of
 recording time. A sample at or over its saturation limit keeps its value (a clipped
-reading stays clipped). The line then gives the delay from the onset to the first isolation of that channel.
+reading stays clipped). The line then gives the delay from the onset to the first
+isolation of that channel.
 
 Accelerometers (issue 10): when the parameters have ``accel_names`` (``import`` writes
 them for a recording with accelerometers and positions, the MIMU4444's), their channels
@@ -515,7 +516,8 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
                             fused_rate=np.asarray(ser_w, float).reshape(-1, 3),
                             mode=np.asarray(ser_mode, np.int8), names=np.asarray(names),
                             modes=np.asarray([mo.value for mo in Mode]),
-                            accel_stat_over_b=np.asarray(ser_a, np.float32).reshape(-1, n_acc),
+                            accel_stat_over_b=np.asarray(ser_a, np.float32).reshape(
+                                len(ser_a) if n_acc else len(ser_t), n_acc),
                             accel_names=np.asarray(acc_names))
         result['series'] = str(series / f'{name}.npz')
     return result

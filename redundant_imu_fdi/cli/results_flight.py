@@ -13,7 +13,8 @@ Per flight and method (this project's default, ``method: px4``):
   long enough) for each size of SIZES: the delay to the first isolation of its IMU within
   HORIZON s (15 s for 5 deg/s, as the issue asks), and anything else isolated;
 - the channel stuck (its output frozen) and noise x3 on it (white noise of std
-  sqrt(8) times its estimated noise added: the total is three times the estimate);
+  sqrt(8) times its estimated noise added: the total is three times the estimate), each
+  run to HORIZON_5 s after the onset or the segment's end;
 - with the accelerometers on (default method only): healthy, and ACCEL_SIZE on
   ACCEL_CHANNEL.
 
@@ -198,11 +199,11 @@ def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
                          end=onset + horizon)
                 res['bias'][(size, onset)] = _fault_outcome(r, FAULT_CHANNEL, onset)
         for kind in kinds:
-            if ONSET + HORIZON_5 > duration or (kind == 'noise' and not math.isfinite(est)):
+            if ONSET + HORIZON > duration or (kind == 'noise' and not math.isfinite(est)):
                 continue
             size = math.sqrt(8.0) * est if kind == 'noise' else 0.0
             r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:{kind}:{ONSET}:{size}'],
-                     end=ONSET + HORIZON_5)
+                     end=min(ONSET + HORIZON_5, duration + 1.0))
             res[kind] = _fault_outcome(r, FAULT_CHANNEL, ONSET)
         if accel and method == 'default':
             h = _run(rec, method, accel=True)
@@ -229,7 +230,7 @@ def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
             'others': [f'imu_{i + 1}' for i, f in enumerate(flags) if f is not None and i != fi],
         }
     for kind in [k for k in kinds if k == 'stuck']:
-        if ONSET + HORIZON_5 <= duration:
+        if ONSET + HORIZON <= duration:
             flags = ardupilot_run(rec, [(kind, ONSET, 0.0)])
             hit = flags[fi]
             ap[kind] = {'delay': hit - ONSET if hit is not None else None}
@@ -378,12 +379,12 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         L.append('### All flights\n')
         L += table(studies)
         L.append('')
-    L.append('### Per flight (default method)\n')
+    L.append(f'### Per flight (method {methods[0]})\n')
     L.append('| flight | duration (s) | healthy isolations | max stat/B | 10 deg/s delays (s) '
              '| accelerometers: healthy isolations | 5 m/s² delay (s) |')
     L.append('|---|---|---|---|---|---|---|')
     for s in studies:
-        r = s['methods']['default']
+        r = s['methods'][methods[0]]
         d10 = [v['delay'] for (sz, _), v in r['bias'].items() if sz == 10.0]
         d10s = ', '.join('never' if d is None else f'{d:.2f}' for d in d10) or '–'
         iso = ', '.join(f'{c} {t:.1f} s' for c, t in r['healthy'][:3]) or 'none'

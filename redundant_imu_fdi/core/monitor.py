@@ -31,6 +31,12 @@ isolation and reconfiguration.
   sigma_p: after a calibration in motion nothing changes (scale ~1); after one at rest
   the unlearned misalignment lowers sensitivity (``sensitivity``) instead of isolating
   healthy gyros at the first manoeuvre.
+- After calibration (``settle_time`` > 0) the test sees (k + 1) / n of the scaled parity
+  for its first n = settle_time * sample_rate monitoring epochs: the sensitivity starts at
+  0 and rises to 1 while the frozen estimates meet data they were not calibrated on (a
+  calibration in flight ends without a step). ``evidence_time`` bounds each SPRT step to
+  +-B / (evidence_time * sample_rate) (core/sequential.py ``limit_increment``): no burst
+  shorter than it isolates.
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
   outputs NaN); the fused rate falls back to the active sensors present (LS, if >= 3
