@@ -205,4 +205,6 @@ def test_pipeline_from_config_with_jitter():
     assert len(out) == sim.n == pipe.epochs and pipe.rejected.sum() == 0
     ev = events(out)
     assert [(e.sensor_index, e.reason) for e in ev] == [(2, 'sprt')]
-    assert t0 + 15.0 - 0.2 * T <= ev[0].stamp <= t0 + 15.2  # set stamp = mean of jittered stamps
+    # set stamp = mean of jittered stamps; no sooner than evidence_time (the bounded SPRT step)
+    late = cfg.evidence_time
+    assert t0 + 15.0 + late - T - 0.2 * T <= ev[0].stamp <= t0 + 15.2 + late

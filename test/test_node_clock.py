@@ -162,7 +162,9 @@ def test_good_bag_bias_isolated_as_offline(runs):
     run = runs['good']
     assert [(n, r) for n, r, _ in run['events']] == [('gyro_5', 'sprt')]
     assert run['events'][0][2] == pytest.approx(run['expected'][0][2], abs=1e-6)
-    assert 0.0 <= _delay(run['events'], 'gyro_5') <= 0.1  # 10 sigma: a few samples
+    # 10 sigma: a few samples past evidence_time (the bounded SPRT step: no sooner)
+    late = FdiConfig.defaults().replace(**PARAMS).evidence_time
+    assert late - 0.1 <= _delay(run['events'], 'gyro_5') <= late + 0.1
 
 
 @pytest.mark.parametrize('scenario', PERSISTENT)

@@ -250,7 +250,9 @@ def test_unsynchronised_imu_at_1_5_ms_gives_no_false_alarm_during_manoeuvres(mot
     assert pipe.monitor.mode.value == 'monitoring'
     assert events == [], events
     if not motion_model:
-        mon = _monitor(cfg)
+        # the control without the offsets on the unbounded test: with evidence_time the
+        # skew's short bursts no longer carry a channel over B even without the offsets
+        mon = _monitor(cfg.replace(evidence_time=0.0, settle_time=0.0))
         control = []
         for k in range(stamps.shape[0]):
             control += mon.update(float(stamps[k].mean()), values[k]).events
