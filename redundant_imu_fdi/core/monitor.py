@@ -263,14 +263,24 @@ class MonitorConfig:
 _DETECTORS: dict[tuple, object] = {}
 
 
-def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray):
-    """make_detector, cached: the threshold design is costly and detectors are stateless."""
-    key = (params, geometry.axes.tobytes(), noise.tobytes())
+def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray,
+              evidence_steps: float = 0.0):
+    """
+    make_detector, cached: the threshold design is costly and detectors are stateless.
+
+    ``evidence_steps`` (> 0: ParitySPRT.limit_increment) is part of the key: a shared detector
+    is never changed after it is made.
+    """
+    key = (params, geometry.axes.tobytes(), noise.tobytes(), float(evidence_steps))
     d = _DETECTORS.get(key)
     if d is None:
         if len(_DETECTORS) > 256:
             _DETECTORS.clear()
-        d = _DETECTORS[key] = make_detector(params, geometry, noise)
+        d = make_detector(params, geometry, noise)
+        limit = getattr(d, 'limit_increment', None)
+        if limit is not None and evidence_steps > 0:
+            limit(evidence_steps)
+        _DETECTORS[key] = d
     return d
 
 
@@ -474,18 +484,16 @@ class Monitor:
             if kf is None:
                 self._kf = None
             if self._noise_known:
+                steps = self.config.evidence_time * self.config.sample_rate
                 try:
-                    self._det = _detector(self.config.detector, g, noise)
+                    self._det = _detector(self.config.detector, g, noise, steps)
                 except ValueError:
                     # unequal noise can leave a sensor whose design fault its parity
                     # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
                     # the set's largest noise for all, which is never below the data
                     noise = np.full(idx.size, float(noise.max()))
                     self._noise[idx] = noise
-                    self._det = _detector(self.config.detector, g, noise)
-                limit = getattr(self._det, 'limit_increment', None)
-                if limit is not None and self.config.evidence_time > 0:
-                    limit(self.config.evidence_time * self.config.sample_rate)
+                    self._det = _detector(self.config.detector, g, noise, steps)
                 self._state = self._det.init_state()
                 self._threshold = float(self._det.threshold)
             else:
