@@ -31,6 +31,12 @@ isolation and reconfiguration.
   sigma_p: after a calibration in motion nothing changes (scale ~1); after one at rest
   the unlearned misalignment lowers sensitivity (``sensitivity``) instead of isolating
   healthy gyros at the first manoeuvre.
+- After calibration (``settle_time`` > 0) the test sees (k + 1) / n of the scaled parity
+  for its first n = settle_time * sample_rate monitoring epochs: the sensitivity starts at
+  0 and rises to 1 while the frozen estimates meet data they were not calibrated on (a
+  calibration in flight ends without a step). ``evidence_time`` bounds each SPRT step to
+  +-B / (evidence_time * sample_rate) (core/sequential.py ``limit_increment``): no burst
+  shorter than it isolates.
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
   outputs NaN); the fused rate falls back to the active sensors present (LS, if >= 3
@@ -182,6 +188,12 @@ class MonitorConfig:
     motion_reference_time: float = 0.0
     #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
     kind: str = 'gyro'
+    #: s: the least time of evidence that carries an SPRT statistic from 0 to B (one epoch
+    #: adds at most B / (evidence_time * sample_rate)); 0 = unbounded (the paper)
+    evidence_time: float = 0.0
+    #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
+    #: time (the estimates settle; it never starts high); 0 = at once (the paper)
+    settle_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -220,6 +232,8 @@ class MonitorConfig:
             'tracking_time',
             'cascade_window',
             'motion_reference_time',
+            'evidence_time',
+            'settle_time',
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -262,14 +276,24 @@ class MonitorConfig:
 _DETECTORS: dict[tuple, object] = {}
 
 
-def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray):
-    """make_detector, cached: the threshold design is costly and detectors are stateless."""
-    key = (params, geometry.axes.tobytes(), noise.tobytes())
+def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray,
+              evidence_steps: float = 0.0):
+    """
+    make_detector, cached: the threshold design is costly and detectors are stateless.
+
+    ``evidence_steps`` (> 0: ParitySPRT.limit_increment) is part of the key: a shared detector
+    is never changed after it is made.
+    """
+    key = (params, geometry.axes.tobytes(), noise.tobytes(), float(evidence_steps))
     d = _DETECTORS.get(key)
     if d is None:
         if len(_DETECTORS) > 256:
             _DETECTORS.clear()
-        d = _DETECTORS[key] = make_detector(params, geometry, noise)
+        d = make_detector(params, geometry, noise)
+        limit = getattr(d, 'limit_increment', None)
+        if limit is not None and evidence_steps > 0:
+            limit(evidence_steps)
+        _DETECTORS[key] = d
     return d
 
 
@@ -301,6 +325,8 @@ class Monitor:
         self._floor = np.asarray(config.quantization, float) / math.sqrt(12.0)
         self._budget = any(v > 0 for v in config.error_std)
         self._dt = 1.0 / config.sample_rate
+        #: monitoring epochs over which the sensitivity rises after calibration
+        self._settle_n = config.settle_time * config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
@@ -473,15 +499,16 @@ class Monitor:
             if kf is None:
                 self._kf = None
             if self._noise_known:
+                steps = self.config.evidence_time * self.config.sample_rate
                 try:
-                    self._det = _detector(self.config.detector, g, noise)
+                    self._det = _detector(self.config.detector, g, noise, steps)
                 except ValueError:
                     # unequal noise can leave a sensor whose design fault its parity
                     # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
                     # the set's largest noise for all, which is never below the data
                     noise = np.full(idx.size, float(noise.max()))
                     self._noise[idx] = noise
-                    self._det = _detector(self.config.detector, g, noise)
+                    self._det = _detector(self.config.detector, g, noise, steps)
                 self._state = self._det.init_state()
                 self._threshold = float(self._det.threshold)
             else:
@@ -844,13 +871,15 @@ class Monitor:
         k = self._k
         self._ring[k % _RING] = stamp
         self._k = k + 1
+        # the guard sees the parity under one scale per epoch: a single fault stays in its
+        # device's span, which unequal scales per component would tilt out of it
+        scale = self._comp.scale_last if ps_test is not ps else None
+        if k < self._settle_n:  # sensitivity (k + 1) / n after calibration (settle_time)
+            ps_test = ps_test * ((k + 1) / self._settle_n)
         det, state = self._det, self._state
         pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
         threshold = self._threshold
-        # the guard sees the parity under one scale per epoch: a single fault stays in its
-        # device's span, which unequal scales per component would tilt out of it
-        scale = self._comp.scale_last if ps_test is not ps else None
         # np.mean's sum and division
         s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size
         self._guard.record(k, ps * s_bar, s_bar)
