@@ -114,6 +114,8 @@ class SetState:
     capability: str = 'isolation'
     method: str = 'advanced'
     threshold: float = 0.0
+    #: "exact" (the designed B) or "bound" (the conservative bound until the design is ready)
+    threshold_source: str = 'exact'
     epochs: int = 0
     sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
     fault_detected: bool = False  # latched "detected, not isolable"
@@ -231,7 +233,8 @@ def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_me
     """
     inconsistent = bool(monitor.inconsistent)
     return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability),
-                    method=method, threshold=float(monitor.threshold), epochs=int(epochs),
+                    method=method, threshold=float(monitor.threshold),
+                    threshold_source=monitor.threshold_source, epochs=int(epochs),
                     sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                     bad_messages=int(bad_messages), internal_errors=int(internal_errors),
                     inconsistent=inconsistent,
@@ -400,6 +403,7 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
         level = ERROR
     values = [('mode', st.mode), ('active', str(active)), ('capability', st.capability),
               ('method', st.method), ('threshold', _f(st.threshold)),
+              ('threshold_source', st.threshold_source),
               ('epochs', str(st.epochs)), ('sensitivity', _f(st.sensitivity, '.3f')),
               ('fault_detected', str(st.fault_detected).lower()),
               ('inconsistent', str(st.inconsistent).lower()),

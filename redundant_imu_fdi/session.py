@@ -103,7 +103,10 @@ class FdiSession:
     accepted yet (default: wall time). ``compiled_as``: what runs, named in the one stderr line
     when ``compiled`` is on and numba is missing. ``compiled``: overrides cfg.compiled (None: the
     parameter's). ``input_errors``: the transport's own count of exceptions it caught (the
-    node's input thread), added to internal_errors.
+    node's input thread), added to internal_errors. ``background_designs`` (the node): no
+    epoch waits on a threshold design (core/designer.py: the bound until the exact B is ready,
+    designed in a worker process); False (offline): each design is waited for, the results do
+    not depend on the machine's speed.
 
     Set up in this order: construct (pipeline, compiled swap, policy, event log, store), then
     :meth:`load_calibration`, then :meth:`restore_isolations`, then samples.
@@ -115,7 +118,9 @@ class FdiSession:
                  guard: bool = True, silence: Callable[[float], list[float]] | None = None,
                  now: Callable[[], float] | None = None, compiled_as: str = 'the node',
                  input_errors: Callable[[], int] | None = None,
-                 compiled: bool | None = None) -> None:
+                 compiled: bool | None = None, background_designs: bool = False) -> None:
+        from . import threshold_cache
+        from .core.designer import ThresholdDesigner
         from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
 
@@ -129,7 +134,13 @@ class FdiSession:
         self._input_errors = input_errors if input_errors is not None else (lambda: 0)
         #: called with every non-empty list of epochs, before the policy publishes them
         self.on_results: Callable[[list], None] | None = None
-        self.pipeline = FdiPipeline(cfg)  # a ValueError names what the core refused
+        threshold_cache.load()  # the roots of earlier runs, before the first design
+        #: where B comes from (core/designer.py): offline the exact design, waited for; the
+        #: node's in a worker process, the bound until it is ready, the roots saved as designed
+        self.designer = (ThresholdDesigner(background=True, on_designed=threshold_cache.save)
+                         if background_designs else None)
+        # a ValueError names what the core refused
+        self.pipeline = FdiPipeline(cfg, designer=self.designer)
         self.compiled = False
         if cfg.compiled if compiled is None else compiled:  # before a stored calibration loads
             from .fast.swap import use_fast
@@ -223,10 +234,12 @@ class FdiSession:
         return held
 
     def close(self) -> None:
-        """Close the event log (the session is done)."""
+        """Close the event log and stop the threshold designer's worker (the session is done)."""
         if self.event_log is not None:
             self.event_log.close()
         self.event_log = None
+        if self.designer is not None:
+            self.designer.close()
 
     # -------------------------------------------------------------- data path
     def push(self, channel: int, stamp: float, value: float) -> list:
@@ -372,8 +385,9 @@ class FdiSession:
                                  if reason == 'inconsistent' else 'fault detected, not isolable')
         if ev.kind == 'accel':
             who = f'accelerometers: {who}'
-        return (f'{reason}: {who} at {ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}); '
-                f"active: {', '.join(ev.active_sensors)}")
+        bound = ', the bound until the design is ready' if ev.threshold_source == 'bound' else ''
+        return (f'{reason}: {who} at {ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}'
+                f"{bound}); active: {', '.join(ev.active_sensors)}")
 
     def _log_failed(self, err: Exception, consequence: str) -> None:
         """

@@ -380,6 +380,52 @@ def test_block_reader_leaves_db3_to_the_reference(tmp_path):
     )
 
 
+def _bag_directory(path: Path, parts: list) -> Path:
+    """
+    Write a rosbag2 directory of one .mcap per SimResult in ``parts`` (metadata.yaml lists them).
+
+    The layout ``ros2 bag record`` writes when it splits a recording (max bag size / duration).
+    """
+    import shutil
+
+    from redundant_imu_fdi.bag.synth import write_sim_bag
+    import yaml
+
+    docs = []
+    for k, sim in enumerate(parts):
+        one = write_sim_bag(path.parent / f'{path.name}_part{k}', sim)
+        docs.append(yaml.safe_load((one / 'metadata.yaml').read_text()))
+        if k == 0:
+            shutil.move(str(one), str(path))
+        else:
+            shutil.move(str(one / f'{one.name}.mcap'), str(path / f'{one.name}.mcap'))
+            shutil.rmtree(one)
+    meta = docs[0]['rosbag2_bagfile_information']
+    for d in docs[1:]:
+        other = d['rosbag2_bagfile_information']
+        meta['files'] += other['files']
+        meta['relative_file_paths'] += other['relative_file_paths']
+        meta['message_count'] += other['message_count']
+        counts = {t['topic_metadata']['name']: t['message_count']
+                  for t in other['topics_with_message_count']}
+        for t in meta['topics_with_message_count']:
+            t['message_count'] += counts.get(t['topic_metadata']['name'], 0)
+    (path / 'metadata.yaml').write_text(yaml.safe_dump(docs[0]))
+    return path
+
+
+@pytest.mark.parametrize('files', [1, 3])
+def test_block_reader_covers_a_bag_directory_of_one_or_several_mcap_files(tmp_path, files):
+    cfg = FdiConfig.defaults()
+    parts = [simulate(cfg.geometry(), 2.0, cfg.sample_rate, SmoothRandom(seed=20 + k),
+                      seed=20 + k, t0=2.0 * k) for k in range(files)]
+    bag = _bag_directory(tmp_path / 'recorded', parts)
+    assert sorted(p.suffix for p in bag.iterdir()) == ['.mcap'] * files + ['.yaml']
+    ref = list(read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    assert len(ref) == 6 * sum(len(p.t) for p in parts)
+    assert _same_samples(_blocks_as_samples(bag, cfg), ref)
+
+
 # ------------------------------------------------------------------ replay --summary-only
 def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=None) -> dict:
     key = fast.DISABLE_ENV
@@ -435,6 +481,20 @@ def test_summary_only_compiled_is_the_reference(tmp_path, bag, params):
     got = _replay(BAGS / bag, tmp_path / 'fast', p, compiled=True)
     _same_summary(ref, got)
     assert got['epochs'] > 1000
+
+
+@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
+def test_largest_llr_fraction_counts_the_epochs_that_decided(tmp_path, compiled):
+    # an SPRT isolation's llr is at or over its B at the epoch that decided: the summary's
+    # largest llr / B (the fleet's ranking) is at least that, not the llr over the B of the set
+    # left after the isolation
+    s = _replay(BAGS / 'bias_fault.mcap', tmp_path / 'o', None, compiled=compiled)
+    sprt = [e for e in s['isolations'] if e['reason'] == 'sprt']
+    assert sprt and s['threshold_final'] != s['threshold']
+    decided = max(e['llr'] / e['threshold'] for e in sprt)
+    assert decided >= 1.0
+    assert s['max_llr_fraction_of_threshold'] >= decided
+    assert all(e['threshold_source'] == 'exact' for e in s['isolations'])  # offline: waited
 
 
 def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):

@@ -104,6 +104,59 @@ def test_ardupilot_log_imports_three_imus_in_flu_with_the_logged_values(
     assert 'AHRS_ORIENTATION = 2, applied by the autopilot' in text and 'converted to FLU' in text
 
 
+def test_ardupilot_format_without_a_message_is_not_an_imu(tmp_path, capsys):
+    # IMU and IMU2 logged, IMU3 only declared (the firmware writes the format of every type it
+    # could log): two IMUs, the third left out and said so, its topic not in the parameters
+    rate, n = 100.0, 300
+    t_us = 5_000_000 + np.round(np.arange(n) * 1e6 / rate).astype(np.int64)
+    rng = np.random.default_rng(2)
+    gyro = rng.normal(0, 0.01, (2, n, 3))
+    accel = np.broadcast_to([0.0, 0.0, -9.80665], (2, n, 3)) + rng.normal(0, 0.05, (2, n, 3))
+    log = write_dataflash(tmp_path / 'phantom.bin', t_us, gyro, accel, old_style=True,
+                          declared_only=1)
+    rec = load(log)
+    assert [s.name for s in rec.imus] == ['imu_0', 'imu_1'] and all(s.n == n for s in rec.imus)
+    assert rec.info['instances'] == 2 and rec.info['instances_without_samples'] == 1
+    out = tmp_path / 'phantom.mcap'
+    assert main(['import', str(log), '--out', str(out), '--stamp0', str(STAMP0)]) == 0
+    captured = capsys.readouterr()
+    assert '2 IMUs (ardupilot)' in captured.out
+    assert 'warning: IMU3: a format in the log but not one message: not an IMU' in captured.err
+    text = fparams.params_path(out).read_text()
+    assert '# Warning: IMU3: a format in the log but not one message: not an IMU, left out' in text
+    cfg, a = _bag_samples(out)
+    assert cfg.m == 6 and '/imu_2/data' not in cfg.sensor_topics
+    assert sorted(set(a[:, 0].astype(int))) == list(range(6))
+
+
+@pytest.mark.parametrize('summary_only', [False, True], ids=['full', 'summary-only'])
+def test_replay_lists_configured_topics_it_cannot_read_and_warns(tmp_path, capsys, summary_only):
+    # gyro_6's topic recorded without one message (a connection, no data: the phantom IMU of an
+    # earlier import), gyro_5's not recorded at all: both listed, both warned about
+    import json
+
+    from redundant_imu_fdi.bag.synth import write_sim_bag
+    from redundant_imu_fdi.core.geometry import Geometry
+    from redundant_imu_fdi.sim import Fault, simulate
+
+    sim = simulate(Geometry.dodecahedron(), 2.0, 50.0, seed=3, faults=[Fault(5, 'dropout', 0.0)])
+    topics = [f'/gyros/gyro_{i}' for i in range(1, 5)] + ['/elsewhere/gyro_5', '/gyros/gyro_6']
+    bag = write_sim_bag(tmp_path / 'b.mcap', sim, topics=topics)
+    out = tmp_path / 'o'
+    argv = ['replay', str(bag), '--out', str(out)] + (['--summary-only'] if summary_only
+                                                      else ['--no-plots'])
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    s = json.loads((out / 'summary.json').read_text())
+    got = {d['topic']: d for d in s['topics_not_read']}
+    assert set(got) == {'/gyros/gyro_5', '/gyros/gyro_6'}
+    assert got['/gyros/gyro_5']['found'] is None
+    assert got['/gyros/gyro_6']['found'] == ['sensor_msgs/msg/Imu']
+    assert got['/gyros/gyro_6']['messages'] == 0
+    assert 'warning: /gyros/gyro_5 (gyro_5) is not in the bag' in err
+    assert 'warning: /gyros/gyro_6 (gyro_6) is recorded without a message' in err
+
+
 def test_ardupilot_replayed_isolates_a_bias_on_one_imu_axis(tmp_path, capsys):
     """
     An imported 3-IMU log (9 parallel channels) through replay with the imported parameter file.

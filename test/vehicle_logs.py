@@ -52,19 +52,21 @@ class DataFlashWriter:
 
 
 def write_dataflash(path: Path, t_us: np.ndarray, gyro: np.ndarray, accel: np.ndarray,
-                    params: dict[str, float] | None = None, old_style: bool = False) -> Path:
+                    params: dict[str, float] | None = None, old_style: bool = False,
+                    declared_only: int = 0) -> Path:
     """
     IMU messages of k instances.
 
     t_us (n,), gyro / accel (k, n, 3) in FRD (rad/s, m/s^2), interleaved in time as ArduPilot
-    writes them. ``old_style``: IMU, IMU2, IMU3 types.
+    writes them. ``old_style``: IMU, IMU2, IMU3 types; ``declared_only`` more of those types
+    declared (FMT) with no message, as a firmware that declares every type it could write.
     """
     w = DataFlashWriter()
     w.declare(0x81, 'PARM', 'QNf', 'TimeUS,Name,Value')
     w.declare(0x82, 'FMTU', 'QBNN', 'TimeUS,FmtType,UnitIds,MultIds')
     k = gyro.shape[0]
     if old_style:
-        for i in range(k):
+        for i in range(k + declared_only):
             w.declare(0x83 + i, 'IMU' if i == 0 else f'IMU{i + 1}', *OLD_IMU_FORMAT)
     else:
         w.declare(0x83, 'IMU', *IMU_FORMAT)

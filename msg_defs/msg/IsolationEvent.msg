@@ -22,6 +22,7 @@ uint8 reason                     # one of REASON_*
 string reason_text               # "sprt", "timeout", "invalid_data", "detected_not_isolable", "persisted", "clock", "inconsistent"
 float64 llr                      # the test statistic at the decision (0 for timeout / invalid data)
 float64 threshold                # the threshold B in force
+string threshold_source         # "exact": B is the designed one (or given); "bound": the conservative bound in force until the design was ready (never below it)
 builtin_interfaces/Time onset    # estimated fault onset: last reset of that sensor's CUSUM
 string[] active_sensors          # names of the sensors of that kind still in use after this event
 uint8 capability                 # one of CAPABILITY_*, after this event (of that kind's set)

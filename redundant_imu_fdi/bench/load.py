@@ -20,6 +20,13 @@ stopped by run_load itself (each also ends on its own after a bound). With the F
 the receiver also reads its /diagnostics, so the sets the node itself counted as dropped
 (incomplete_sets + missing_sets over the measured window) stand beside the sets the
 receiver never saw.
+
+Faults (``faults``: gyro, onset s into the measured window, bias in noise sigmas): the receiver
+also takes the node's ~/isolation_events; each isolation's event latency is its reception
+time minus the publication of the deciding sample (the event's stamp is that set's), and the
+fused-rate latency over the isolation is the largest of the sets from the deciding sample to
+ISOLATION_WINDOW s after it. ``cache_dir`` gives the node its own threshold cache
+(XDG_CACHE_HOME): an empty directory is a cold cache, every design computed in that run.
 """
 from __future__ import annotations
 
@@ -40,6 +47,8 @@ from ..interface import NODE_NAME
 FDI_NODE = NODE_NAME
 RELAY_NODE = 'bench_relay'
 NOISE_STD = 4.8481e-6  # rad/s, the node's default noise_std (1 deg/h)
+#: s after an isolation's deciding sample over which its fused-rate latency is taken
+ISOLATION_WINDOW = 1.0
 
 
 @dataclass
@@ -63,6 +72,10 @@ class LoadResult:
     competing_load_share: float = 0.0  # their CPU share over the window (1.0 = one core)
     node_incomplete_sets: int | None = None  # fdi: its diagnostics' counts over the window
     node_missing_sets: int | None = None
+    #: faults: per isolation event received, in order: sensor_index, reason, threshold_source,
+    #: deciding-sample offset in the window (s), event latency (ms), fused latency max over
+    #: ISOLATION_WINDOW (ms)
+    isolations: list[dict] = field(default_factory=list)
     latencies_ms: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
 
     def as_dict(self) -> dict:
@@ -204,12 +217,15 @@ def _rss_mb(proc) -> float:
 
 def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
              calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
-             start_timeout: float = 30.0, competing_load: int = 0) -> LoadResult:
+             start_timeout: float = 30.0, competing_load: int = 0,
+             faults: tuple[tuple[int, float, float], ...] = (),
+             cache_dir: str | None = None) -> LoadResult:
     """
     Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure.
 
     The window measured is the one after the warm-up (the FDI node is past calibration by
-    then); ``competing_load`` busy-loop processes run from before the node starts to the end.
+    then); ``competing_load`` busy-loop processes run from before the node starts to the end;
+    ``faults`` and ``cache_dir`` as the module docstring says.
     """
     import psutil
     import rclpy
@@ -232,7 +248,9 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         else []
     )
     log = open(os.environ.get('LOAD_NODE_LOG', os.devnull), 'wb')
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    env = dict(os.environ, XDG_CACHE_HOME=cache_dir) if cache_dir else None
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            env=env)
     ps = psutil.Process(proc.pid)
     me = psutil.Process()
     own_init = not rclpy.ok()
@@ -269,8 +287,20 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
                         (time.perf_counter(), int(v['incomplete_sets']), int(v['missing_sets']))
                     )
 
+    events: list[tuple[float, int, int, str, str]] = []  # (t, stamp ns, index, reason, source)
+
+    def on_event(msg) -> None:
+        events.append((time.perf_counter(),
+                       msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                       int(msg.sensor_index), msg.reason_text, msg.threshold_source))
+
     if kind == 'fdi':
         receiver.subscribe(DiagnosticArray, '/diagnostics', on_diagnostics, 10, raw=False)
+    if kind == 'fdi' and faults:
+        from redundant_imu_fdi_msgs.msg import IsolationEvent
+
+        receiver.subscribe(IsolationEvent, f'/{FDI_NODE}/isolation_events', on_event, 10,
+                           raw=False)
     tune_interpreter()  # this process is the receiver's executable: the nodes' settings
     receiver.start()
     try:
@@ -293,6 +323,8 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         n_warm = int(round(warmup * rate))
         n = n_warm + int(round(duration * rate))
         values = np.random.default_rng(seed).standard_normal((n, 6)) * NOISE_STD
+        for gyro, onset, size in faults:  # a bias from onset s into the window on
+            values[n_warm + int(round(onset * rate)):, gyro] += size * NOISE_STD
         # pre-serialized: one CDR template per gyro, stamp and angular_velocity.x patched
         # into a bytearray (publish takes bytes: one copy per sample)
         templates = []
@@ -364,13 +396,27 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     # rounding at epoch 1.7e9 s): match it to the nearest scheduled stamp
     lat = []
     seen = set()
+    by_k = np.full(n, np.nan)
     for s, t in received:
         k = int(round((s - wall0_ns) / period_ns))
         if k < n_warm or k >= n or k in seen or abs(s - stamp_ns[k]) > period_ns // 4:
             continue
         seen.add(k)
         lat.append(t - pub_time[k])
+        by_k[k] = lat[-1] * 1e3
     lat_ms = np.asarray(lat) * 1e3
+    isolations = []
+    for t, s, index, reason, source in events:
+        k = int(round((s - wall0_ns) / period_ns))
+        if not 0 <= k < n:
+            continue
+        span = by_k[k:k + int(round(ISOLATION_WINDOW * rate)) + 1]
+        isolations.append({
+            'sensor_index': index, 'reason': reason, 'threshold_source': source,
+            'at_s': (k - n_warm) / rate, 'event_latency_ms': (t - pub_time[k]) * 1e3,
+            'fused_latency_max_ms': float(np.nanmax(span)) if np.isfinite(span).any()
+            else float('nan'),
+        })
     (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu['start'], cpu['end']
     p50, p99, mx = _percentiles(lat_ms)
     # the node's own counts over the window: from its last /diagnostics before the window
@@ -404,4 +450,5 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         ),
         node_incomplete_sets=node_counts[0],
         node_missing_sets=node_counts[1],
+        isolations=isolations,
     )

@@ -39,6 +39,7 @@ SIZES = {
         'dds_s': 60.0,
         'dds_warmup': 5.0,
         'dds_cal': 3.0,
+        'faults_s': 20.0,
         'memory_s': 600.0,
         'fleet_bags': 8,
         'fleet_s': 600.0,
@@ -56,6 +57,7 @@ SIZES = {
         'dds_s': 2.0,
         'dds_warmup': 2.0,
         'dds_cal': 1.0,
+        'faults_s': 4.0,
         'memory_s': 3.0,
         'fleet_bags': 2,
         'fleet_s': 40.0,
@@ -197,6 +199,16 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         r['cold_epochs_per_s'],
         'epochs/s',
         c,
+    )
+    rep.add(
+        'fleet',
+        'replay --summary-only throughput, the same bag as a rosbag2 directory (metadata.yaml '
+        "beside the .mcap: ros2 bag record's layout)",
+        r['directory_epochs_per_s'],
+        'epochs/s',
+        c,
+        '>= 50000',
+        r['directory_epochs_per_s'] >= 50_000,
     )
     rep.add('fleet', "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
             r['runs']['warm']['setup_s'], 's', c)
@@ -493,7 +505,7 @@ def table(data: dict) -> str:
     return '\n'.join(out)
 
 
-SECTIONS = ('core', 'replay', 'soak', 'fleet', 'fleet_memory', 'dds', 'dds_load')
+SECTIONS = ('core', 'replay', 'soak', 'fleet', 'fleet_memory', 'dds', 'dds_load', 'dds_faults')
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
@@ -521,6 +533,22 @@ NOTES = [
     '- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same '
     'epochs; their ratio carries across machine loads better than either time (the 30.6 us '
     'baseline was the core Monitor on a quieter machine).',
+    '- dds_faults, before (issue 19, the node designing B inside the epoch that reconfigures, '
+    'under the node lock; 1 kHz, six gyros, two 10 sigma bias faults 7 s apart):\n\n'
+    '  | | dropped sets | fused-rate latency p99 | max | sets later than 100 ms | isolation '
+    'announced after the deciding sample |\n'
+    '  |---|---|---|---|---|---|\n'
+    '  | no fault, quiet machine | 0 | 1.1-1.6 ms | 6 ms | 0 | - |\n'
+    '  | two faults, quiet machine | 0 | 166 ms | 314 ms | 431 | 0.17 s and 0.31 s |\n'
+    '  | same, `REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1` | 0 | 230 ms | 365 ms | 701 | 0.26 s '
+    'and 0.36 s |\n'
+    '  | two faults, machine busy with two other processes | 1,898 | 996 ms | 1,959 ms | 5,222 '
+    '| 1.96 s and 1.77 s |\n\n'
+    '  Now B comes from core/designer.py: the exact design when it is ready (designed at '
+    'configure and at the end of calibration for every set one isolation reaches, in a worker '
+    'process at the lowest CPU priority, kept in the threshold cache), else at once the '
+    'conservative bound ln(target)/theta (never below the exact B), switched to the exact B when '
+    'it is ready; the event and /diagnostics say which (threshold_source).',
     '- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not '
     "extrapolated: peak RSS (VmHWM) of the replay's child process.",
 ]
@@ -552,6 +580,70 @@ def _merge(path: Path, data: dict, sections: list[str]) -> dict:
             if set(r['sections']) - set(sections)]
     return {**data, 'figures': figures, 'details': {**old.get('details', {}), **data['details']},
             'runs': runs + data['runs']}
+
+
+#: two 10 sigma bias faults, 7 s apart (gyro, s into the measured window, sigmas)
+FAULTS = ((1, 5.0, 10.0), (4, 12.0, 10.0))
+FAULTS_RATE = 1000.0
+
+
+def _dds_faults(rep: Report, s: dict, cmd: str) -> None:
+    """
+    Run the node at 1 kHz at two faults, cold threshold cache, beside a no-fault run.
+
+    Quiet machine: fdi without fault, then with the two faults (a fresh, empty threshold cache for
+    each run: every design of that run is computed in it). Busy machine (LOAD_CORES busy-loop
+    cores): the relay, fdi without fault, fdi with the faults. Targets: 0 dropped sets; the
+    fused-rate latency maximum over the isolations at most 3x the no-fault maximum; each isolation
+    event within 5 ms of its deciding sample; under load the same, as ratios to the relay.
+    """
+    import tempfile
+
+    from redundant_imu_fdi.bench.load import ISOLATION_WINDOW, run_load
+
+    dur = s['faults_s']
+    faults = tuple((g, t * dur / 20.0, size) for g, t, size in FAULTS)  # 5 s and 12 s of 20
+    rows = []
+    for load in (0, LOAD_CORES):
+        tag = f'{FAULTS_RATE:g} Hz' + (f', {load}-core load' if load else ', quiet')
+        runs = {}
+        for name, kind, fl in (('relay', 'relay', ()), ('no fault', 'fdi', ()),
+                               ('two faults', 'fdi', faults)):
+            if name == 'relay' and not load:
+                continue
+            with tempfile.TemporaryDirectory(prefix='bench_cold_cache_') as cache:
+                runs[name] = r = run_load(kind, FAULTS_RATE, dur, warmup=s['dds_warmup'],
+                                          calibration_time=s['dds_cal'], competing_load=load,
+                                          faults=fl, cache_dir=cache if kind == 'fdi' else None)
+            rows.append({'run': name, **r.as_dict()})
+        base, two = runs['no fault'], runs['two faults']
+        warm, cal = s['dds_warmup'], s['dds_cal']
+        c = (f'{cmd}  (bench.load.run_load at {FAULTS_RATE:g} Hz, {dur:g} s after '
+             f'{warm:g} s warm-up, calibration {cal:g} s, empty '
+             f'XDG_CACHE_HOME per fdi run; faults (gyro index, s into the window, sigmas) '
+             f'{faults}; competing_load={load}: {two.command})')
+        for name, r in runs.items():
+            rep.add('dds_faults', f'{tag}, {name}: dropped sets of {r.published_sets}',
+                    r.dropped_sets, 'count', c, '0' if not load else '',
+                    (r.dropped_sets == 0) if not load else None)
+            rep.add('dds_faults', f'{tag}, {name}: latency p99', r.latency_p99_ms, 'ms', c)
+            rep.add('dds_faults', f'{tag}, {name}: latency max', r.latency_max_ms, 'ms', c)
+        isos = [i for i in two.isolations if i['reason'] == 'sprt']
+        rep.add('dds_faults', f'{tag}: SPRT isolations of the {len(faults)} faults', len(isos),
+                'count', c, str(len(faults)), len(isos) == len(faults))
+        ref = runs['relay'] if load else base
+        ref_name = 'relay' if load else 'no-fault'
+        for k, i in enumerate(isos):
+            what = (f"{tag}, isolation {k + 1} (gyro index {i['sensor_index']}, "
+                    f"B {i['threshold_source']})")
+            rep.add('dds_faults', f'{what}: event after the deciding sample',
+                    i['event_latency_ms'], 'ms', c, '<= 5 ms', i['event_latency_ms'] <= 5.0)
+            ratio = i['fused_latency_max_ms'] / ref.latency_max_ms
+            rep.add('dds_faults',
+                    f'{what}: fused latency max over {ISOLATION_WINDOW:g} s / {ref_name} max '
+                    f'({i["fused_latency_max_ms"]:.3g} / {ref.latency_max_ms:.3g} ms)',
+                    ratio, 'x', c, '<= 3', ratio <= 3.0)
+    rep.details['dds_faults'] = rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -589,7 +681,8 @@ def main(argv: list[str] | None = None) -> int:
     runs = {'core': lambda: _core(rep, s, cmd), 'replay': lambda: _replay(rep, s, cmd),
             'soak': lambda: _soak(rep, s, cmd), 'fleet': lambda: _fleet(rep, s, cmd),
             'fleet_memory': lambda: _fleet_memory(rep, s, cmd),
-            'dds': lambda: _dds(rep, s, cmd), 'dds_load': lambda: _dds_loaded(rep, s, cmd)}
+            'dds': lambda: _dds(rep, s, cmd), 'dds_load': lambda: _dds_loaded(rep, s, cmd),
+            'dds_faults': lambda: _dds_faults(rep, s, cmd)}
     chosen = only or [x for x in SECTIONS if not (args.skip_dds and x.startswith('dds'))]
     for name in SECTIONS:
         if name in chosen:

@@ -314,12 +314,15 @@ def prepare_out(out: Path) -> None:
         raise CliError(f'--out {out}: cannot write there ({e.strerror or one_line(e)})') from None
 
 
-def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
+def topics_not_read(cfg, types: dict[str, set[str]],
+                    counts: dict[str, int] | None = None) -> list[dict[str, Any]]:
     """
     Configure topics the replay cannot read.
 
-    Absent from the bag, or recorded with another message type (their samples would be misread; the
-    node's DDS never matches them either). One entry per sensor: its gyro will time out.
+    Absent from the bag, recorded with another message type (their samples would be misread; the
+    node's DDS never matches them either), or recorded without a single message (a connection and
+    no data: an IMU declared and never logged); ``counts``: topic -> messages. One entry per
+    sensor: its gyro will time out.
     """
     from redundant_imu_fdi.bag.typestore import TYPE_ALIASES
 
@@ -335,6 +338,9 @@ def topics_not_read(cfg, types: dict[str, set[str]]) -> list[dict[str, Any]]:
             out.append(
                 {'sensor': name, 'topic': topic, 'configured': want, 'found': found or None}
             )
+        elif counts is not None and counts.get(topic, 0) == 0:
+            out.append({'sensor': name, 'topic': topic, 'configured': want, 'found': found,
+                        'messages': 0})
     return out
 
 
@@ -431,6 +437,14 @@ class BagOverview:
 
     connections: list
     types: dict[str, set[str]]
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Return topic -> messages recorded on it (every connection of the topic)."""
+        out: dict[str, int] = {}
+        for c in self.connections:
+            out[c.topic] = out.get(c.topic, 0) + int(c.msgcount)
+        return out
 
     @classmethod
     def read(cls, bag: Path) -> 'BagOverview':
@@ -557,6 +571,7 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     s['calibration'] = _calibration_summary(session.calibration, calibration, loaded)
     s['setup_s'] = t_start - t_setup
     s['topics_not_read'] = run.not_read
+    _save_roots()
     (out / 'summary.json').write_text(json.dumps(s, indent=1, default=_json_default) + '\n')
     if plots and not summary_only:
         _plots(out, run.series, list(cfg.sensor_names), session.outputs.events, cfg)
@@ -634,7 +649,9 @@ def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: boo
             bag, cfg, session, samples, t_start, _Peaks, _summary, total)
     else:
         summary, series, first_mode = _summary_only(bag, cfg, session, samples, t_start, total)
-    return _Pass(summary, series, first_mode, topics_not_read(cfg, overview.types))
+    not_read = topics_not_read(cfg, overview.types, overview.counts)
+    _warn_not_read(not_read)
+    return _Pass(summary, series, first_mode, not_read)
 
 
 def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: float) -> _Pass:
@@ -652,7 +669,7 @@ def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: floa
         overview = BagOverview.read(bag)
     except Exception as e:  # noqa: BLE001
         raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
-    not_read = topics_not_read(cfg, overview.types)
+    not_read = topics_not_read(cfg, overview.types, overview.counts)
     _warn_not_read(not_read)
     outputs = session.outputs
     channels = cfg.sensor_topics + cfg.accel_topics
@@ -691,10 +708,22 @@ def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: floa
     return _Pass(summary, series, first_mode[0] if first_mode else None, not_read)
 
 
+def _save_roots() -> None:
+    """Keep the run's threshold roots (threshold_cache): offline every design was waited for."""
+    from redundant_imu_fdi import threshold_cache
+
+    threshold_cache.save()
+
+
 def _warn_not_read(not_read: list[dict[str, Any]]) -> None:
     """One stderr line per configured topic the replay cannot read."""
     for d in not_read:
-        found = f"recorded as {', '.join(d['found'])}" if d['found'] else 'not in the bag'
+        if d.get('messages') == 0:
+            found = 'recorded without a message'
+        elif d['found']:
+            found = f"recorded as {', '.join(d['found'])}"
+        else:
+            found = 'not in the bag'
         print(f"replay: warning: {d['topic']} ({d['sensor']}) is {found}, configured "
               f"{d['configured']}: not read, {d['sensor']} will time out", file=sys.stderr)
 
@@ -860,6 +889,7 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
             'reason': enum_text(ev.reason),
             'llr': _finite(ev.llr),
             'threshold': _finite(ev.threshold),
+            'threshold_source': ev.threshold_source,
             'onset_stamp': _finite(ev.onset_stamp),
             'active_sensors': list(ev.active_sensors),
             'capability': enum_text(ev.capability),
@@ -886,6 +916,8 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
             )
     c_w, c_a = monitor.motion_coefficients
     fl = series.first_last()
+    frac = series.fraction_max() if fl else np.zeros(0)
+    gyro_frac = _finite(np.nanmax(frac)) if np.isfinite(frac).any() else None
     accel: dict[str, Any] = {
         'accel_sensors': list(cfg.accel_names),
         'accel_threshold': None, 'accel_threshold_final': None, 'accel_motion_coefficients': None,
@@ -942,9 +974,9 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
         # mounting from the calibration; "refused": why no epoch was monitored (or null)
         'data_check': data_check(pipeline, all_names),
         'active_sensors_final': [n for n, a in zip(cfg.sensor_names, monitor.active) if a],
-        'max_llr_fraction_of_threshold': (
-            _finite(np.max(series.llr_max()) / monitor.threshold) if fl else None
-        ),
+        # each epoch's llr over that epoch's B: the epochs that decided an isolation count
+        # (the final B is another set's, after the reconfiguration)
+        'max_llr_fraction_of_threshold': gyro_frac,
         **accel,  # the accelerometers' set (gyros only: empty / None)
         'elapsed_s': elapsed,  # bag copy + reading + pipeline + messages, after set-up
         'epochs_per_second': epochs / elapsed if elapsed > 0 else 0.0,

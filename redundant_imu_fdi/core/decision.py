@@ -9,7 +9,9 @@ real-array cascade: 14 healthy channels in 0.2 s). The guard turns such an alarm
 
 1. statistics at/over B on channels of two or more devices at once;
 2. an alarm on another device within ``window`` s of an isolation ("still inconsistent
-   after an isolation");
+   after an isolation"), unless rule 3 can judge it (a quiet window) and finds it one
+   device's fault: a second fault 100 ms after the first is then isolated, not held back
+   until reset (rule 2 guards where the parity carries systematic errors);
 3. the mean parity since the alarm's onset (each epoch under one scale, the mean of the
    test's), x_bar over n epochs, is not explained by
    the alarmed sensor's device D: with r = |x_bar|^2 - x_D^T V_DD^+ x_D, the residual
@@ -86,28 +88,36 @@ class CascadeGuard:
         over = global_device_of_local[stat >= threshold]
         if np.unique(over).size > 1:
             return 'alarms on several devices at once'
-        if stamp - self._last_iso_stamp <= self.window and device_global != self._last_iso_device:
+        judged, why = self._one_device(j, onset_k, k)
+        if why:
+            return why
+        if (not judged and stamp - self._last_iso_stamp <= self.window
+                and device_global != self._last_iso_device):
             return (
                 f'a second device alarmed {stamp - self._last_iso_stamp:.3f} s after an isolation'
             )
+        return ''
+
+    def _one_device(self, j: int, onset_k: int, k: int) -> tuple[bool, str]:
+        """Rule 3: (whether it could judge, '' or why the parity is not one device's fault)."""
         idx, inv, e0, dof, crit = self._sub[int(self._devices[j])]
         if dof <= 0 or self._k0 is None:
-            return ''
+            return False, ''
         first = max(onset_k, self._k0, k - RING + 1)
         n = k - first + 1
         if n < 1:
-            return ''
+            return False, ''
         rows = np.arange(first, k + 1) % RING
         if float(self._scale[rows].mean()) < QUIET_SCALE:
-            return ''
+            return False, ''
         xbar = self._ring[rows].mean(axis=0)
         total = float(xbar @ xbar)
         xd = xbar[idx]
         r = total - float(xd @ inv @ xd)
         if total > 0 and n * r * dof / e0 > crit and r > RESIDUAL_FRACTION * total:
-            return (f"the parity since the onset is not one device's fault (residual "
-                    f'{r / total:.0%} of it over {n} epochs)')
-        return ''
+            return True, (f"the parity since the onset is not one device's fault (residual "
+                          f'{r / total:.0%} of it over {n} epochs)')
+        return True, ''
 
     def release(self, stat: np.ndarray, threshold: float) -> bool:
         """Unlatch once every statistic is below RELEASE_FRACTION * B; True when it did."""

@@ -32,3 +32,6 @@ class IsolationEvent:
     capability: Capability
     device: str = ''  # the device (IMU) of the sensor; "" when not one sensor's
     kind: str = 'gyro'  # "gyro" or "accel": what sensor_index and sensor_name index (issue 10)
+    #: "exact": ``threshold`` is the designed B; "bound": the conservative bound in force while
+    #: the exact design was not ready (core/designer.py)
+    threshold_source: str = 'exact'

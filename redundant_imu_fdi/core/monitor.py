@@ -65,6 +65,7 @@ isolation and reconfiguration.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 import hashlib
@@ -75,6 +76,7 @@ import numpy as np
 from .compensator import Compensator
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
+from .designer import BOUND, design_key, EXACT, needs_design, ThresholdDesigner, WAITING
 from .error_budget import ErrorBudget, fused_covariance, sensor_error_variance
 from .events import IsolationEvent, Reason
 from .geometry import Capability, Geometry, GeometryError
@@ -82,6 +84,7 @@ from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
 from .noise import calibrated_noise, noise_in_use, provisional_noise
+from .threshold import design_keys
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
 __all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 'MonitorConfig',
@@ -312,7 +315,14 @@ def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
 class Monitor:
     """FDI over one geometry; feed :meth:`update` one sample-set at a time."""
 
-    def __init__(self, geometry: Geometry, config: MonitorConfig) -> None:
+    def __init__(self, geometry: Geometry, config: MonitorConfig,
+                 designer: ThresholdDesigner | None = None) -> None:
+        """
+        Monitor ``geometry`` with ``config``.
+
+        ``designer``: where B comes from (None: the waiting one, offline; the node's works in
+        the background, core/designer.py).
+        """
         if len(config.names) != geometry.m:
             raise ValueError(f'names: {len(config.names)} names for {geometry.m} sensors')
         self.geometry0 = geometry
@@ -344,6 +354,9 @@ class Monitor:
         #: the mounting check of the last calibration (core/data_check.py)
         self.mounting_findings: tuple[Finding, ...] = ()
         self.inconsistent_reason = ''
+        self.designer: ThresholdDesigner = WAITING if designer is None else designer
+        self._threshold_source = EXACT
+        self._pending = None  # the design key of a B on the bound, until the exact one is ready
         self.reset()
 
     # counters (core/health.py)
@@ -426,6 +439,11 @@ class Monitor:
         return self._threshold
 
     @property
+    def threshold_source(self) -> str:
+        """Return "exact" (designed, given or eq. 7) or "bound" (until the exact B is ready)."""
+        return self._threshold_source
+
+    @property
     def geometry(self) -> Geometry | None:
         """Geometry of the active sensors (None below 3)."""
         return self._geom
@@ -501,18 +519,20 @@ class Monitor:
             if self._noise_known:
                 steps = self.config.evidence_time * self.config.sample_rate
                 try:
-                    self._det = _detector(self.config.detector, g, noise, steps)
+                    self._det = self._new_detector(g, noise, steps)
                 except ValueError:
                     # unequal noise can leave a sensor whose design fault its parity
                     # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
                     # the set's largest noise for all, which is never below the data
                     noise = np.full(idx.size, float(noise.max()))
                     self._noise[idx] = noise
-                    self._det = _detector(self.config.detector, g, noise, steps)
+                    self._det = self._new_detector(g, noise, steps)
                 self._state = self._det.init_state()
                 self._threshold = float(self._det.threshold)
+                self._prepare_reachable(idx)
             else:
                 self._det, self._state, self._threshold = None, None, math.nan
+                self._pending, self._threshold_source = None, EXACT
             self._k0 = self._k
             self._comp.setup(g, noise, self._kf, keep)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
@@ -525,8 +545,81 @@ class Monitor:
             self._det = None
             self._state = None
             self._threshold = math.nan
+            self._pending, self._threshold_source = None, EXACT
         if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
+
+    def _new_detector(self, g: Geometry, noise: np.ndarray, steps: float = 0.0):
+        """
+        Build the detector of a configuration, its B from the designer at once (never a wait).
+
+        B on the bound: the design key is kept, :meth:`_poll_design` switches to the exact B.
+        """
+        params = self.config.detector
+        self._pending, self._threshold_source = None, EXACT
+        if not needs_design(params):
+            return _detector(params, g, noise, steps)
+        b, source = self.designer.threshold(params, g, noise)
+        det = _detector(dataclasses.replace(params, threshold=b), g, noise, steps)
+        if source == BOUND:
+            self._pending = (params, g, noise.copy(), design_key(params, g, noise), steps)
+            self._threshold_source = BOUND
+        return det
+
+    def poll_design(self) -> None:
+        """Switch to the exact B if it is ready and the bound is in force (cheap otherwise)."""
+        if self._pending is not None:
+            self._poll_design()
+
+    def _poll_design(self) -> None:
+        """Switch from the bound to the exact B once the designer has it (the LLRs run on)."""
+        b = self.designer.ready(self._pending[3])
+        if b is not None:
+            self._switch_design(b)
+
+    def _switch_design(self, b: float) -> None:
+        params, g, noise, _, steps = self._pending
+        self._pending = None
+        self._det = _detector(dataclasses.replace(params, threshold=b), g, noise, steps)
+        self._threshold = float(b)
+        self._threshold_source = EXACT
+
+    def _prepare_reachable(self, idx: np.ndarray) -> None:
+        """
+        Queue the designs of every set one isolation of the set ``idx`` can reach.
+
+        Each device removed (isolation_scope device), or each channel (channel): the noise is
+        the one that set will run on (the same fallback to the largest as :meth:`_configure`).
+        """
+        params = self.config.detector
+        if not (self.designer.background and needs_design(params)):
+            return
+        idx = idx.copy()
+        local = self.devices[idx]
+        if self.config.isolation_scope == 'device':
+            drops = [idx[local == d] for d in dict.fromkeys(local.tolist())]
+        else:
+            drops = [idx[[j]] for j in range(idx.size)]
+        geometry0, noise_all = self.geometry0, self._noise.copy()
+
+        def configurations():
+            for drop in drops:
+                rest = np.setdiff1d(idx, drop)
+                if rest.size < 4:
+                    continue
+                try:
+                    g = geometry0.subset(rest.tolist())
+                except GeometryError:
+                    continue
+                noise = noise_all[rest]
+                try:
+                    design_keys(params.design_fault_ratio, g, noise, params.sample_rate,
+                                params.false_alarm_mtbf)
+                except ValueError:
+                    noise = np.full(rest.size, float(noise.max()))
+                yield params, g, noise
+
+        self.designer.prepare_later(configurations)
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability
@@ -715,7 +808,7 @@ class Monitor:
 
     def _isolate(self, indices: list[int], reason: Reason, stamp: float, llrs: list[float],
                  onset: float) -> list[IsolationEvent]:
-        threshold = self._threshold
+        threshold, source = self._threshold, self._threshold_source
         self._active[indices] = False
         self._configure(np.flatnonzero(self._active))
         return [
@@ -731,6 +824,7 @@ class Monitor:
                 capability=self._capability,
                 device=self.device_names[self.devices[i]],
                 kind=self.config.kind,
+                threshold_source=source,
             )
             for i, llr in zip(indices, llrs)
         ]
@@ -747,7 +841,7 @@ class Monitor:
             stamp=stamp, sensor_index=-1, sensor_name='', reason=reason, llr=llr,
             threshold=self._threshold, onset_stamp=onset,
             active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability,
-            kind=self.config.kind)
+            kind=self.config.kind, threshold_source=self._threshold_source)
 
     # ----------------------------------------------------------------- epoch
     def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None,
@@ -765,6 +859,8 @@ class Monitor:
         timeout, nothing invalid) but the epoch is not processed: statistics held, parity and fused
         value NaN (the accelerometers while no fused gyro rate exists).
         """
+        if self._pending is not None:
+            self._poll_design()
         cfg = self.config
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)

@@ -62,6 +62,7 @@ import numpy as np
 
 from .assembly import SampleSet, SampleSetAssembler
 from .data_check import Finding, rate_findings, RateMeter
+from .designer import ThresholdDesigner
 from .events import IsolationEvent
 from .geometry import Geometry
 from .lever_arm import LeverArm
@@ -116,8 +117,15 @@ class FdiPipeline:
         self,
         config: PipelineConfig | PipelineConfigSource,
         accel_overrides: dict | None = None,
+        designer: ThresholdDesigner | None = None,
         **monitor_overrides,
     ) -> None:
+        """
+        Build the assembler and the Monitors.
+
+        ``designer``: where both Monitors' B come from (None: computed when needed, offline;
+        the node passes one working in the background, core/designer.py).
+        """
         if not isinstance(config, PipelineConfig):
             config = config.pipeline_config()
         if monitor_overrides:
@@ -138,12 +146,13 @@ class FdiPipeline:
             groups=config.stamp_groups,
             clock_isolation_time=config.clock_isolation_time,
         )
-        self.monitor = Monitor(config.geometry, mon)
+        self.designer = designer
+        self.monitor = Monitor(config.geometry, mon, designer)
         #: the accelerometers' Monitor (None without accelerometers)
         self.accel_monitor: Monitor | None = None
         self._m, self._n = m, n
         if n:
-            self.accel_monitor = Monitor(config.accel_geometry, config.accel_monitor)
+            self.accel_monitor = Monitor(config.accel_geometry, config.accel_monitor, designer)
             self.lever_arm = LeverArm(
                 self.accel_monitor.geometry0.axes, config.accel_positions_array(), mon.sample_rate
             )

@@ -361,8 +361,70 @@ def design_b(
     )
 
 
+def threshold_bound(alpha: float, target_arl_samples: float) -> float:
+    """
+    Return a B never below threshold_for_arl(alpha, target): ln(target) / theta, in microseconds.
+
+    theta > 0 is the root of E exp(theta X) = 1 of the in-control increment X = alpha (|z| -
+    alpha/2). Proof: exp(theta W_n) of the random walk W started at 0 is a martingale of mean 1,
+    so one excursion of the CUSUM from 0 reaches B with probability <= exp(-theta B) (Ville's
+    inequality); every excursion lasts >= 1 sample, so ARL(B) >= exp(theta B) (Lorden 1971). At
+    B' = ln(target) / theta, ARL(B') >= target = ARL(B_exact), and the ARL grows with B: B' >=
+    B_exact. The margin is the overshoot and the excursions' length the exact design accounts
+    for (test_threshold: 2-6 over the project's geometries), so the bound is conservative, never
+    unsafe: a fault takes longer to reach it, no false alarm comes sooner.
+    """
+    alpha = _check_alpha(alpha)
+    target = float(target_arl_samples)
+    if not (math.isfinite(target) and target > 1.0):
+        raise ValueError(f'target_arl_samples: must be finite and > 1, got {target!r}')
+    return math.log(target) / _tilt(alpha, 0.0, -1.0)
+
+
+def design_keys(
+    design_fault_ratio: float,
+    geometry: Geometry,
+    noise_std: Sequence[float] | np.ndarray,
+    sample_rate: float,
+    mtbf_system_s: float,
+) -> tuple[tuple[float, ...], float]:
+    """Return the (alpha keys, target) whose threshold_for_arl roots an "arl" design takes."""
+    _, _, _, _, keys, mtbf_sensor = _design_b(
+        design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, 'keys'
+    )
+    return tuple(keys), mtbf_sensor * sample_rate
+
+
+def known_design_b(
+    design_fault_ratio: float,
+    geometry: Geometry,
+    noise_std: Sequence[float] | np.ndarray,
+    sample_rate: float,
+    mtbf_system_s: float,
+) -> float | None:
+    """design_b(..., "arl") if every root it needs is known (KNOWN_ROOTS), else None; no chain."""
+    keys, target = design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
+                               mtbf_system_s)
+    roots = [KNOWN_ROOTS.get((key, target)) for key in keys]
+    return None if any(b is None for b in roots) else float(max(roots))
+
+
+def bound_design_b(
+    design_fault_ratio: float,
+    geometry: Geometry,
+    noise_std: Sequence[float] | np.ndarray,
+    sample_rate: float,
+    mtbf_system_s: float,
+) -> float:
+    """Return the "arl" design with threshold_bound for each root: never below design_b's."""
+    keys, target = design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
+                               mtbf_system_s)
+    return float(max(threshold_bound(key, target) for key in keys))
+
+
 def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method):
-    if method not in THRESHOLD_METHODS:
+    """B in force, B arl, B eq7, alphas, their keys, per-sensor MTBF; method "keys": no roots."""
+    if method not in (*THRESHOLD_METHODS, 'keys'):
         raise ValueError(f'threshold_method: {method!r} is not one of arl, eq7')
     for name, v in (('design_fault_ratio', design_fault_ratio), ('sample_rate', sample_rate),
                     ('false_alarm_mtbf', mtbf_system_s)):
@@ -394,6 +456,8 @@ def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_
     # by ~3e-5) share one root: B moves by ~1e-4 per 1e-4 of alpha, and a reconfiguration
     # then costs one or two chain root-finds instead of m.
     keys = sorted({round(float(al), ALPHA_DECIMALS) for al in alpha})
+    if method == 'keys':
+        return math.nan, math.nan, math.nan, alpha, keys, mtbf_sensor
     b_arl = max(_cached_threshold(key, target) for key in keys)
     b_eq7 = max(threshold_eq7(a, s, mtbf_system_s, sample_rate) for a, s in zip(a1, sigma_p))
     b = b_arl if method == 'arl' else b_eq7

@@ -9,11 +9,15 @@ typestore.value_offset), either byte order. The order is rosbags': chunks merged
 time (then chunk offset), each chunk's messages stably sorted by log time.
 
 Covered: one .mcap file with a chunk index whose chunks (those holding a configured
-channel) do not overlap in time. Anything else (a .db3, a bag directory, an unindexed
-file, overlapping chunks) returns None from :func:`sample_blocks` and the caller takes
-the reference reader. A chunk the kernel cannot decode (a truncated message) ends the
-blocks with ``Stop``: the caller continues with the reference reader past the samples
-it already has, so that reader raises its own error at the same sample.
+channel) do not overlap in time, and a rosbag2 directory (metadata.yaml beside one or several
+such .mcap files, the layout ``ros2 bag record`` writes) whose files are all covered: rosbags
+reads a directory's files one after the other in the order metadata.yaml lists them (not merged
+by time), and so do the blocks here, each file with its own channel ids. Anything else (a .db3,
+an unindexed file, overlapping chunks, per-message compression) returns None from
+:func:`sample_blocks` and the caller takes the reference reader. A chunk the kernel cannot
+decode (a truncated message) ends the blocks with ``Stop``: the caller continues with the
+reference reader past the samples it already has, so that reader raises its own error at the
+same sample.
 """
 from __future__ import annotations
 
@@ -159,77 +163,105 @@ def sample_blocks(
     from redundant_imu_fdi.bag.reader import open_bag
 
     reader = open_bag(bag_path)
-    storage = getattr(reader, 'storage', None)
     try:
-        if not isinstance(storage, McapReader) or not storage.chunks or storage.bio is None:
+        plans = _plans(reader, wanted, McapReader)
+    except Exception:  # noqa: BLE001 - anything unexpected: the reference reader
+        plans = None
+    if not plans:
+        reader.close()
+        return None
+    return _blocks(reader, plans)
+
+
+def _plans(reader, wanted: dict, mcap_reader: type) -> list[tuple] | None:
+    """
+    Plan the blocks of each storage file, in the reference reader's order.
+
+    (storage, chunks, tables) per file; None if the bag is not covered.
+    """
+    storage = getattr(reader, 'storage', None)
+    files = getattr(storage, 'storages', None)  # a rosbag2 directory: its files, in order
+    if files is None:
+        files = [storage]
+    elif getattr(storage.metadata, 'compression_mode', '') == 'message':
+        return None  # each message compressed on its own: the reference reader's
+    plans = []
+    for st in files:
+        if not isinstance(st, mcap_reader) or not st.chunks or st.bio is None:
             return None
-        tables = _tables(storage, wanted)
+        tables = _tables(st, wanted)
         if tables is None:
-            return None
+            continue  # none of the configured topics in this file: nothing to read there
         ids = tables[4]
-        chunks = [c for c in storage.chunks if any(c.channel_count.get(i, 0) for i in ids)]
+        chunks = [c for c in st.chunks if any(c.channel_count.get(i, 0) for i in ids)]
         chunks.sort(key=lambda c: c.chunk_start_offset)
         for a, b in zip(chunks, chunks[1:]):
             if a.message_end_time > b.message_start_time:
                 return None  # overlapping chunks: rosbags' merge interleaves them
-    except Exception:  # noqa: BLE001 - anything unexpected: the reference reader
+        plans.append((st, chunks, tables))
+    return plans
+
+
+def _blocks(reader, plans):
+    done = 0
+    try:
+        for storage, chunks, tables in plans:
+            for block in _file_blocks(storage, chunks, tables, done):
+                done += block[0].shape[0]
+                yield block
+    finally:
         reader.close()
-        return None
-    return _blocks(reader, storage, chunks, tables)
 
 
-def _blocks(reader, storage, chunks, tables):
+def _file_blocks(storage, chunks, tables, done: int):
+    """One file's blocks; ``done``: the samples of the files before (for Stop)."""
     from rosbags.rosbag2.storage_mcap import decompress
 
     kind, nslot, sensor, off, _ = tables
     width = sensor.shape[1]
     bio = storage.bio
-    done = 0
-    try:
-        for c in chunks:
-            try:
-                bio.seek(c.chunk_start_offset + 9 + 24)
-                crc = int.from_bytes(bio.read(4), 'little')
-                bio.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
-                data = bio.read(c.compressed_size)
-                if len(data) != c.compressed_size:
-                    raise Stop(done)
-                raw = decompress(data, c.compression, c.uncompressed_size, crc)
-            except Stop:
-                raise
-            except Exception:  # noqa: BLE001 - the reference reader reports it
-                raise Stop(done) from None
-            buf = np.frombuffer(raw, dtype=np.uint8)
-            cap = (buf.size // 31 + 1) * width
-            o_sensor, o_stamp = np.empty(cap, np.int64), np.empty(cap)
-            o_value, o_time = np.empty(cap), np.empty(cap, np.int64)
-            k, status = decode_chunk(
-                buf,
-                c.message_start_time,
-                c.message_end_time + 1,
-                kind,
-                nslot,
-                sensor,
-                off,
-                o_sensor,
-                o_stamp,
-                o_value,
-                o_time,
-            )
-            if status:
+    for c in chunks:
+        try:
+            bio.seek(c.chunk_start_offset + 9 + 24)
+            crc = int.from_bytes(bio.read(4), 'little')
+            bio.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
+            data = bio.read(c.compressed_size)
+            if len(data) != c.compressed_size:
                 raise Stop(done)
-            t = o_time[:k]
-            if k > 1 and np.any(t[1:] < t[:-1]):
-                order = np.argsort(t, kind='stable')
-                o_sensor, o_stamp, o_value = (
-                    o_sensor[:k][order],
-                    o_stamp[:k][order],
-                    o_value[:k][order],
-                )
-            done += k
-            yield o_sensor[:k], o_stamp[:k], o_value[:k]
-    finally:
-        reader.close()
+            raw = decompress(data, c.compression, c.uncompressed_size, crc)
+        except Stop:
+            raise
+        except Exception:  # noqa: BLE001 - the reference reader reports it
+            raise Stop(done) from None
+        buf = np.frombuffer(raw, dtype=np.uint8)
+        cap = (buf.size // 31 + 1) * width
+        o_sensor, o_stamp = np.empty(cap, np.int64), np.empty(cap)
+        o_value, o_time = np.empty(cap), np.empty(cap, np.int64)
+        k, status = decode_chunk(
+            buf,
+            c.message_start_time,
+            c.message_end_time + 1,
+            kind,
+            nslot,
+            sensor,
+            off,
+            o_sensor,
+            o_stamp,
+            o_value,
+            o_time,
+        )
+        if status:
+            raise Stop(done)
+        t = o_time[:k]
+        if k > 1 and np.any(t[1:] < t[:-1]):
+            order = np.argsort(t, kind='stable')
+            o_sensor, o_stamp, o_value = (
+                o_sensor[:k][order],
+                o_stamp[:k][order],
+                o_value[:k][order],
+            )
+        done += k
+        yield o_sensor[:k], o_stamp[:k], o_value[:k]
 
 
 def warm() -> None:

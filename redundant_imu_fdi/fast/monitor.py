@@ -53,11 +53,11 @@ class FastMonitor(Monitor):
     that reads it is wrapped here).
     """
 
-    def __init__(self, geometry, config) -> None:
+    def __init__(self, geometry, config, designer=None) -> None:
         self._pack: tuple | None = None
         self._owned = False  # the kernel's scalars are the live ones
         self._why = not_covered(config)
-        super().__init__(geometry, config)
+        super().__init__(geometry, config, designer)
         self._wk = np.empty(mk.work_size(self.m))
         self._width = mk.out_width(self.m)
         #: epochs that ran compiled / through the core (for the tests and the bench)
@@ -80,6 +80,12 @@ class FastMonitor(Monitor):
         self._to_core()
         self._pack = None
         super().reset()
+
+    def _switch_design(self, b: float) -> None:
+        """Put the exact B in place of the bound: a new detector, so a new pack."""
+        self._to_core()
+        self._pack = None
+        super()._switch_design(b)
 
     def recalibrate(self) -> None:
         self._to_core()
@@ -488,6 +494,8 @@ class FastMonitor(Monitor):
         return events
 
     def update(self, stamp, rates, invalid=None, offsets=None) -> EpochResult:
+        if self._pending is not None:
+            self._poll_design()
         pack = self._pack
         if pack is not None and self._owned and offsets is None and pack[6] is _EMPTY_KF:
             # the per-sample path's common epoch (monitor_one: 1-D, C-ordered float / bool rows)

@@ -145,6 +145,7 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
                 handle(pipeline._run([b.sample_set(i)]))
                 i += 1
                 continue
+            mon.poll_design()  # a background designer's exact B (the waiting one has no bound)
             mode, threshold = mon.mode, mon.threshold
             stop = n
             jumps = np.flatnonzero(b.jump[i:])

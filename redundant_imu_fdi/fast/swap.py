@@ -44,5 +44,5 @@ def use_fast(pipeline, what: str = 'replay --summary-only') -> bool:
     from .monitor import FastMonitor
 
     mon = pipeline.monitor
-    pipeline.monitor = FastMonitor(mon.geometry0, mon.config)
+    pipeline.monitor = FastMonitor(mon.geometry0, mon.config, mon.designer)
     return True

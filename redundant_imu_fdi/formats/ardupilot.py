@@ -98,8 +98,13 @@ def _start_utc(reader, t0_us: float) -> float | None:
     return None
 
 
-def _instances(reader, buf) -> dict[int, dict[str, np.ndarray]]:
-    """Instance -> columns (time in us, gyro, accel)."""
+def _instances(reader, buf) -> tuple[dict[int, dict[str, np.ndarray]], list[str]]:
+    """
+    Instance -> columns (time in us, gyro, accel); the message types declared without a message.
+
+    A log may hold the format of IMU3 (the firmware declares every type it could write) and no
+    IMU3 message: an instance without a sample is not an IMU (it would time out at once).
+    """
     want = ('TimeUS', 'TimeMS', 'I', 'GyrX', 'GyrY', 'GyrZ', 'AccX', 'AccY', 'AccZ')
     found: dict[int, dict[str, np.ndarray]] = {}
     names = reader.name_to_id
@@ -110,11 +115,16 @@ def _instances(reader, buf) -> dict[int, dict[str, np.ndarray]]:
         for i in np.unique(inst):
             k = inst == i
             found[int(i)] = {c: v[k] for c, v in cols.items()}
-        return found
+        return found, []
+    empty = []
     for i, name in enumerate(('IMU', 'IMU2', 'IMU3', 'IMU4')):
         if name in names:
-            found[i] = _columns(reader, buf, names[name], want)
-    return found
+            cols = _columns(reader, buf, names[name], want)
+            if any(v.size for v in cols.values()):
+                found[i] = cols
+            else:
+                empty.append(name)
+    return found, empty
 
 
 def load_recording(path: Path) -> ImuRecording:
@@ -129,13 +139,17 @@ def load_recording(path: Path) -> ImuRecording:
         ) from None
     buf = np.frombuffer(reader.data_map, np.uint8)
     try:
-        found = _instances(reader, buf)
+        found, empty = _instances(reader, buf)
         params = _params(reader, buf)
         if not found:
             types = ', '.join(sorted(reader.name_to_id)) or 'none'
             raise ValueError(
                 f'{path}: no IMU message (IMU, IMU2, IMU3) in the log; message types: {types}'
             )
+        left_out = [
+            f'{name}: a format in the log but not one message: not an IMU, left out'
+            for name in empty
+        ]
         time_us = {}
         for i, c in found.items():
             if 'GyrX' not in c:
@@ -147,7 +161,7 @@ def load_recording(path: Path) -> ImuRecording:
             else:
                 raise ValueError(f'{path}: IMU instance {i} has no TimeUS or TimeMS column')
         t0 = min(float(t[0]) for t in time_us.values() if t.size)
-        imus, warnings = [], []
+        imus, warnings = [], list(left_out)
         for i in sorted(found):
             c = found[i]
             order = np.argsort(time_us[i], kind='stable')
@@ -180,6 +194,7 @@ def load_recording(path: Path) -> ImuRecording:
         info = {
             'imu_messages': sum(s.n for s in imus),
             'instances': len(imus),
+            'instances_without_samples': len(empty),
             'mounting': mounting,
             'warnings': warnings,
             'frame': 'FRD logged, converted to FLU (y, z negated)',

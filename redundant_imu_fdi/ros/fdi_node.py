@@ -392,7 +392,7 @@ class FdiNode(LifecycleNode):
         self._session = session = FdiSession(
             cfg, _NodeOutputs(self), prefix=self.get_name(),
             silence=lambda stamp: self._silent_for(), now=self._now, compiled_as='the node',
-            input_errors=lambda: self._inputs.errors)
+            input_errors=lambda: self._inputs.errors, background_designs=True)
         self._messages = OutputMessages(cfg)
         session.load_calibration()  # before persisted isolations are restored
         session.restore_isolations()

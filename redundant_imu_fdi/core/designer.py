@@ -1,0 +1,287 @@
+"""
+Threshold designs ahead of need, off the data path.
+
+An "arl" design (core/threshold.py) costs about 1 s per Brook & Evans root; the epoch that
+reconfigures must not wait for one. A :class:`ThresholdDesigner` answers the Monitor at once:
+
+- the exact B when every root it needs is known (designed earlier, or loaded from the threshold
+  cache): source "exact";
+- otherwise, in the background mode (the node), the conservative bound of
+  ``threshold.bound_design_b`` (never below the exact B: no false alarm comes sooner, a fault
+  takes a little longer) with source "bound", and the exact design queued on one worker
+  process; the Monitor polls :meth:`ready` each epoch and switches when it is there;
+- in the waiting mode (replay, fleet, Monte Carlo: nothing is real time) the exact design is
+  computed on the spot, so an offline result does not depend on how fast the machine was.
+
+:meth:`prepare` queues designs the Monitor may need next (every configuration one isolation can
+reach); the waiting mode ignores it (designs are computed when needed). ``on_designed`` runs in
+this process after each design (the node saves the roots to the threshold cache there).
+
+Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
+releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
+waited on it (measured: epochs of up to 0.57 s at 1 kHz with the design on a thread, 0.04 s
+without). The worker process (core/design_worker.py, started as a plain command: no fork of a
+process with DDS threads, no import of the caller's main module) shares nothing with the data
+path; the roots it finds come back with each design and enter ``threshold.KNOWN_ROOTS`` here.
+The roots already known go to it with the job: the same B as a design in this process.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ThreadPoolExecutor
+import json
+import os
+import subprocess
+import sys
+import threading
+
+import numpy as np
+
+from . import threshold as th
+from .design_worker import encode_key, roots_dict, roots_list
+from .geometry import Geometry
+from .methods import DetectorParams
+
+EXACT = 'exact'
+BOUND = 'bound'
+#: threshold sources: designed (or given / eq. 7), or the conservative bound until it is
+THRESHOLD_SOURCES = (EXACT, BOUND)
+
+DesignKey = tuple
+
+
+def needs_design(params: DetectorParams) -> bool:
+    """Tell whether B comes from the ARL chain (SPRT methods, threshold not given, "arl")."""
+    return (params.method in ('advanced', 'modified') and params.threshold is None
+            and params.threshold_method == 'arl')
+
+
+def design_key(params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> DesignKey:
+    """Return what one design depends on (hashable)."""
+    return (params.design_fault_ratio, geometry.axes.tobytes(), geometry.m,
+            tuple(float(v) for v in noise), params.sample_rate, params.false_alarm_mtbf)
+
+
+def _args(key: DesignKey) -> tuple:
+    ratio, axes, m, noise, rate, mtbf = key
+    return ratio, Geometry(axes=np.frombuffer(axes).reshape(m, 3)), np.array(noise), rate, mtbf
+
+
+def _roots_of(key: DesignKey) -> dict:
+    """Return the roots ``key``'s design takes that are known here."""
+    keys, target = th.design_keys(*_args(key))
+    return {(k, target): th.KNOWN_ROOTS[(k, target)] for k in keys
+            if (k, target) in th.KNOWN_ROOTS}
+
+
+def design_job(key: DesignKey, known: dict) -> tuple[float, dict]:
+    """Run in the worker process: (B, the roots of that design) given the roots ``known``."""
+    th.KNOWN_ROOTS.update(known)
+    b = th.design_b(*_args(key), method='arl')
+    return b, _roots_of(key)
+
+
+class _Worker:
+    """The design worker process, and the thread that reads its replies into futures."""
+
+    def __init__(self) -> None:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        module = __name__.rsplit('.', 1)[0] + '.design_worker'
+        self._proc = subprocess.Popen([sys.executable, '-m', module], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, text=True, bufsize=1, env=env)
+        self._futures: dict[int, Future] = {}
+        self._next = 0
+        self._lock = threading.Lock()
+        threading.Thread(target=self._read, name='threshold_design_replies', daemon=True).start()
+
+    def submit(self, key: DesignKey, known: dict) -> Future:
+        future: Future = Future()
+        with self._lock:
+            job, self._next = self._next, self._next + 1
+            self._futures[job] = future
+            try:
+                self._proc.stdin.write(json.dumps(
+                    {'id': job, 'key': encode_key(key), 'known': roots_list(known)}) + '\n')
+                self._proc.stdin.flush()
+            except (OSError, ValueError) as e:  # the worker is gone
+                del self._futures[job]
+                future.set_exception(RuntimeError(f'threshold design worker: {e}'))
+        return future
+
+    def _read(self) -> None:
+        for line in self._proc.stdout:
+            reply = json.loads(line)
+            with self._lock:
+                future = self._futures.pop(reply['id'], None)
+            if future is None:
+                continue
+            if 'error' in reply:
+                future.set_exception(th.ThresholdDesignError(reply['error']))
+            else:
+                future.set_result((float(reply['b']), roots_dict(reply['roots'])))
+        with self._lock:
+            left, self._futures = list(self._futures.values()), {}
+        for future in left:
+            future.set_exception(RuntimeError('threshold design worker ended'))
+
+    def close(self) -> None:
+        """End the worker (its stdin closed; killed if it is inside a design)."""
+        try:
+            self._proc.stdin.close()
+        except OSError:
+            pass
+        self._proc.terminate()
+        try:
+            self._proc.wait(5)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+
+
+class ThresholdDesigner:
+    """Exact B when known, else the bound (background) or the design on the spot (waiting)."""
+
+    def __init__(self, background: bool = False,
+                 on_designed: Callable[[], None] | None = None) -> None:
+        self.background = bool(background)
+        self.on_designed = on_designed
+        self._exact: dict[DesignKey, float] = {}
+        self._queued: dict[DesignKey, Future] = {}
+        self._lock = threading.Lock()
+        self._pool: _Worker | None = None
+        self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
+        #: designs computed (by the worker or on the spot), and answers given with the bound
+        self.designed = 0
+        self.bounds_used = 0
+
+    def threshold(self, params: DetectorParams, geometry: Geometry,
+                  noise: np.ndarray) -> tuple[float, str]:
+        """(B, source) for the data path; raises ThresholdDesignError as design_b does."""
+        key = design_key(params, geometry, noise)
+        b = self.ready(key)
+        if b is not None:
+            return b, EXACT
+        if not self.background:
+            b = self._design(key)
+            return b, EXACT
+        bound = th.bound_design_b(*_args(key))  # validates alpha (ThresholdDesignError)
+        self._submit(key)
+        self.bounds_used += 1
+        return bound, BOUND
+
+    def ready(self, key: DesignKey) -> float | None:
+        """Return the exact B of ``key`` if designed or all its roots are known, else None."""
+        b = self._exact.get(key)
+        if b is None:
+            b = th.known_design_b(*_args(key))
+            if b is not None:
+                self._exact[key] = b
+        return b
+
+    def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
+        """Queue the design of a configuration the Monitor may need (background mode only)."""
+        if not self.background or not needs_design(params):
+            return
+        key = design_key(params, geometry, noise)
+        if key in self._exact or key in self._queued:
+            return
+        try:
+            if self.ready(key) is None:
+                th.design_keys(*_args(key))  # a design that cannot exist is not queued
+                self._submit(key)
+        except ValueError:
+            pass  # the Monitor meets that error itself when it needs this design
+
+    def prepare_later(self, configurations: Callable[[], Iterable[tuple]]) -> None:
+        """
+        :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the worker.
+
+        The sets are built there too (a subset's geometry costs ~0.1 ms, a 24-channel array's
+        24 of them would cost the epoch that reconfigures). Background mode only.
+        """
+        if not self.background:
+            return
+
+        def job() -> None:
+            for params, geometry, noise in configurations():
+                self.prepare(params, geometry, noise)
+
+        with self._lock:
+            if self._prep is None:
+                self._prep = ThreadPoolExecutor(max_workers=1,
+                                                thread_name_prefix='threshold_prepare')
+            self._queued[('prepare', len(self._queued))] = self._prep.submit(job)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until every queued design is done (tests, the bench); False on timeout."""
+        done = 0
+        while True:  # a prepare job queues more
+            with self._lock:
+                futures = list(self._queued.values())
+            if len(futures) == done:
+                return True
+            done = len(futures)
+            for f in futures:
+                try:
+                    f.result(timeout)
+                except TimeoutError:
+                    return False
+                except Exception:  # noqa: BLE001 - a failed design is the Monitor's to meet
+                    pass
+
+    @property
+    def pending(self) -> int:
+        """Designs queued and not done."""
+        with self._lock:
+            return sum(not f.done() for f in self._queued.values())
+
+    def close(self) -> None:
+        """Stop the worker process (queued designs are dropped)."""
+        with self._lock:
+            prep, pool = self._prep, self._pool
+            self._prep = self._pool = None
+        if prep is not None:
+            prep.shutdown(wait=False, cancel_futures=True)
+        if pool is not None:
+            pool.close()
+
+    def _submit(self, key: DesignKey) -> None:
+        with self._lock:
+            if key in self._queued:
+                return
+            if self._pool is None:
+                self._pool = _Worker()
+            inner = self._pool.submit(key, _roots_of(key))
+            self._queued[key] = outer = Future()
+        inner.add_done_callback(lambda f: self._done(key, f, outer))
+
+    def _done(self, key: DesignKey, inner: Future, outer: Future) -> None:
+        """Take a design back from the worker: its B and roots here, then ``on_designed``."""
+        try:
+            b, roots = inner.result()
+        except BaseException as e:  # noqa: BLE001 - the Monitor meets it itself (bound in force)
+            outer.set_exception(e)
+            return
+        for root_key, root in roots.items():
+            th.KNOWN_ROOTS.setdefault(root_key, root)
+        self._record(key, b)
+        outer.set_result(b)
+
+    def _design(self, key: DesignKey) -> float:
+        """Design ``key`` in this process (the waiting mode)."""
+        b = th.design_b(*_args(key), method='arl')
+        self._record(key, b)
+        return b
+
+    def _record(self, key: DesignKey, b: float) -> None:
+        self._exact[key] = b
+        self.designed += 1
+        if self.on_designed is not None:
+            try:
+                self.on_designed()
+            except Exception:  # noqa: BLE001 - saving the roots is best effort
+                pass
+
+
+#: the offline default: every design computed when needed (deterministic results)
+WAITING = ThresholdDesigner(background=False)

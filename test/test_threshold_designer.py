@@ -1,0 +1,210 @@
+"""
+No epoch waits on a threshold design (core/designer.py, core/threshold.py threshold_bound).
+
+- the bound ln(target) / theta is never below the exact ARL design, over the configurations the
+  project runs (its proof is in threshold_bound's docstring; here the Brook & Evans chain checks
+  it root by root);
+- a Monitor whose designer works in the background runs at once on the bound when no design is
+  ready, says so (threshold_source, the event's field), switches to the exact B when it is
+  ready, and has the designs of every set one isolation reaches ready before it is needed;
+- a second fault 100 ms after the first, within the first second after calibration ends, is
+  detected and isolated (seeded simulation at 1 kHz).
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from redundant_imu_fdi.core import threshold as th
+from redundant_imu_fdi.core.designer import BOUND, design_key, EXACT, ThresholdDesigner
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.kalman import KalmanConfig
+from redundant_imu_fdi.core.methods import DetectorParams
+from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
+from redundant_imu_fdi.output_policy import set_state
+from redundant_imu_fdi.ros.conversions import isolation_event_msg
+from redundant_imu_fdi.sim import Fault, simulate
+
+SIG = 4.8481e-6  # 1 deg/h in rad/s
+MTBF = 9.4608e7  # s, the default false_alarm_mtbf (3 years)
+
+
+@pytest.fixture
+def cold(monkeypatch):
+    """No root known in this process (the threshold cache's loaded roots put aside)."""
+    monkeypatch.setattr(th, 'KNOWN_ROOTS', {})
+    th._cached_threshold.cache_clear()
+    yield
+    th._cached_threshold.cache_clear()
+
+
+def _aligned(n_imu: int) -> Geometry:
+    """Return n IMUs mounted alike, 3 channels each (mimu4444: 8, ansfl_quad: 4)."""
+    return Geometry(axes=np.tile(np.eye(3), (n_imu, 1)))
+
+
+def _configs():
+    """(geometry, rate): the sets the project runs, and those one isolation leaves of them."""
+    dodec = Geometry.dodecahedron()
+    out = []
+    for rate in (50.0, 1000.0):  # the paper's rate, the node's bench rate
+        out += [(dodec, rate), (dodec.subset([1, 2, 3, 4, 5]), rate),
+                (dodec.subset([0, 2, 3, 4, 5]), rate)]
+    for n_imu, rate in ((4, 120.0), (8, 125.0)):  # ansfl_quad, mimu4444
+        g = _aligned(n_imu)
+        out += [(g, rate), (g.subset(list(range(3, 3 * n_imu))), rate)]
+    return out
+
+
+def test_bound_is_never_below_the_exact_design_on_the_projects_configurations(cold):
+    # each distinct (alpha, target) root once: the design is the max over them, and so is the
+    # bound, so the ordering root by root gives it design by design
+    roots = set()
+    for g, rate in _configs():
+        keys, target = th.design_keys(6.0, g, SIG, rate, MTBF)
+        roots.update((k, target) for k in keys)
+    assert len(roots) >= 6
+    for alpha, target in sorted(roots):
+        exact = th.threshold_for_arl(alpha, target)
+        bound = th.threshold_bound(alpha, target)
+        # the proof gives ARL(bound) >= target; the chain resolves ln ARL to 1e-4
+        assert bound >= exact, (alpha, target)
+        assert th.arl(alpha, bound) >= target * (1 - 1e-3)
+        # and it is a usable test, not a wall: a few units above the exact B
+        assert bound - exact < 10.0, (alpha, target, bound, exact)
+    for g, rate in _configs()[:3]:
+        assert th.bound_design_b(6.0, g, SIG, rate, MTBF) >= th.design_b(6.0, g, SIG, rate, MTBF)
+
+
+def test_bound_refuses_what_the_design_refuses():
+    with pytest.raises(th.ThresholdDesignError, match='alpha'):
+        th.threshold_bound(1.5, 1e9)
+    with pytest.raises(ValueError, match='target_arl_samples'):
+        th.threshold_bound(4.0, 0.5)
+
+
+class _HeldDesigner(ThresholdDesigner):
+    """A background designer whose jobs reach the worker only at :meth:`release` (a slow one)."""
+
+    def __init__(self) -> None:
+        super().__init__(background=True)
+        self.held: list = []
+        self.released = False
+        self._hold = threading.Lock()
+
+    def _submit(self, key) -> None:
+        with self._hold:
+            if not self.released:
+                self.held.append(key)
+                return
+        super()._submit(key)
+
+    def release(self, keys=None) -> None:
+        """Let the jobs of ``keys`` (None: all, and every later one) reach the worker."""
+        with self._hold:
+            if keys is None:
+                self.released, go, self.held = True, self.held, []
+            else:
+                go = [k for k in self.held if k in keys]
+                self.held = [k for k in self.held if k not in keys]
+        for key in go:
+            super()._submit(key)
+
+
+def _monitor(designer, rate=50.0, **kw) -> Monitor:
+    g = Geometry.dodecahedron()
+    kw.setdefault('calibration_time', 2.0)
+    cfg = MonitorConfig.for_geometry(
+        g, SIG, rate, kalman=KalmanConfig(), detector=DetectorParams(sample_rate=rate), **kw)
+    return Monitor(g, cfg, designer)
+
+
+def test_monitor_runs_on_the_bound_then_switches_to_the_exact_b(cold):
+    designer = _HeldDesigner()
+    try:
+        sim = simulate(Geometry.dodecahedron(), 6.0, 50.0, noise_std=SIG, seed=4,
+                       faults=[Fault(2, 'bias', 3.0, 10.0)])
+        mon = _monitor(designer)
+        # configured noise: the full set's B is needed at once, and nothing is known
+        assert mon.threshold_source == BOUND
+        bound = mon.threshold
+        results = [mon.update(t, row) for t, row in zip(sim.t, sim.measurements)]
+        (ev,) = [e for r in results for e in r.events]
+        assert ev.reason == 'sprt' and ev.sensor_index == 2
+        # decided on the bound, and said so; B never below the exact one
+        assert ev.threshold_source == BOUND and ev.threshold == bound
+        assert {r.threshold for r in results if r.stamp < ev.stamp} == {bound}
+        # what the node publishes says so too: the event message, the set's diagnostics
+        assert isolation_event_msg(ev).threshold_source == BOUND
+        assert set_state(mon, 'advanced', len(results)).threshold_source == BOUND
+        assert all(r.mode is not Mode.CALIBRATING for r in results if r.stamp >= 2.1)
+        full = design_key(mon.config.detector, Geometry.dodecahedron(), np.full(6, SIG))
+        five = design_key(mon.config.detector, mon.geometry, np.full(5, SIG))
+        # every set one more isolation reaches (4 sensors) was asked for, off the data path
+        left = np.flatnonzero(mon.active)
+        fours = {design_key(mon.config.detector,
+                            Geometry.dodecahedron().subset([int(i) for i in left if i != drop]),
+                            np.full(4, SIG)) for drop in left}
+        assert designer.wait(60)  # the set builders (prepare_later) done: their jobs held
+        assert {full, five} | fours <= set(designer.held)
+        designer.release({full, five})
+        assert designer.wait(300)
+        exact = th.design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
+        r = mon.update(6.0, sim.measurements[-1])
+        assert mon.threshold_source == EXACT and r.threshold == mon.threshold == exact
+        assert set_state(mon, 'advanced', len(results) + 1).threshold_source == EXACT
+        assert exact < th.bound_design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
+        # the full set's exact B was designed too (for a reset)
+        assert designer.ready(full) == th.design_b(6.0, Geometry.dodecahedron(), SIG, 50.0, MTBF)
+    finally:
+        designer.close()
+
+
+def test_reachable_designs_are_ready_before_the_isolation_needs_them(cold):
+    designer = ThresholdDesigner(background=True)
+    try:
+        mon = _monitor(designer)
+        assert designer.wait(300)
+        sim = simulate(Geometry.dodecahedron(), 6.0, 50.0, noise_std=SIG, seed=5,
+                       faults=[Fault(4, 'bias', 3.0, 10.0)])
+        results = [mon.update(t, row) for t, row in zip(sim.t, sim.measurements)]
+        (ev,) = [e for r in results for e in r.events]
+        assert ev.sensor_index == 4 and ev.threshold_source == EXACT
+        # the reconfiguration found its design ready: no bound was ever used after the first
+        assert mon.threshold_source == EXACT and designer.bounds_used == 1
+        assert mon.threshold == th.design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
+    finally:
+        designer.close()
+
+
+def test_waiting_designer_gives_the_exact_b_at_once():
+    mon = _monitor(None)
+    assert mon.threshold_source == EXACT
+    assert mon.threshold == th.design_b(6.0, Geometry.dodecahedron(), SIG, 50.0, MTBF)
+
+
+@pytest.mark.parametrize('background', [False, True], ids=['waiting', 'background'])
+def test_second_fault_100_ms_after_the_first_right_after_calibration_is_isolated(background):
+    # 1 kHz, six gyros, calibration 2 s; gyro_2 biased 0.3 s after calibration ends and gyro_5
+    # 100 ms later: both within the first second of monitoring. A 10 sigma bias adds ~20 to
+    # the LLR per sample: each is isolated within a few ms of its onset (50 ms allowed for the
+    # tail of the noise), on the bound or the exact B (the background designer is not waited
+    # for: the node's case with a cold cache).
+    rate = 1000.0
+    designer = ThresholdDesigner(background=background)
+    try:
+        faults = [Fault(1, 'bias', 2.3, 10.0), Fault(4, 'bias', 2.4, 10.0)]
+        sim = simulate(Geometry.dodecahedron(), 2.8, rate, noise_std=SIG, seed=19,
+                       faults=faults, errors=None)
+        mon = _monitor(designer, rate=rate)
+        results = [mon.update(t, row) for t, row in zip(sim.t, sim.measurements)]
+        evs = [e for r in results for e in r.events]
+        assert [(e.reason, e.sensor_index) for e in evs] == [('sprt', 1), ('sprt', 4)]
+        for e, f in zip(evs, faults):
+            assert f.onset <= e.stamp <= f.onset + 0.05
+            assert e.llr >= e.threshold
+        assert mon.mode is Mode.DETECTION_ONLY and not mon.inconsistent
+    finally:
+        designer.close()
