@@ -195,7 +195,8 @@
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # An alarm on another device this soon after an isolation is a cascade: one
-    # "inconsistent" event, nothing isolated [s]. Must be >= 0 s.
+    # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
+    # device's fault: a second fault, isolated) [s]. Must be >= 0 s.
     cascade_window: 1.0
     # Method px4: inconsistency rate threshold (7 deg/s, EKF2_SEL_IMU_RAT) [rad/s]. Must be
     # > 0 rad/s.

@@ -533,7 +533,8 @@ PARAMS: tuple[Param, ...] = (
           group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
-          '"inconsistent" event, nothing isolated', unit='s', group='detection',
+          '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '
+          "device's fault: a second fault, isolated)", unit='s', group='detection',
           range='[0, inf)'),
     Param('px4_rate_threshold', 'double', _DETECTOR['px4_rate_threshold'],
           'method px4: inconsistency rate threshold (7 deg/s, EKF2_SEL_IMU_RAT)', unit='rad/s',

@@ -102,3 +102,22 @@ def test_dds_load_figures_are_finite() -> None:
     # the node's own counts of dropped sets over the window, read from its /diagnostics
     assert r.node_incomplete_sets is not None and r.node_incomplete_sets >= 0
     assert r.node_missing_sets is not None and r.node_missing_sets >= 0
+
+
+def test_dds_fault_run_reports_its_isolation(tmp_path) -> None:
+    """
+    A bias fault offered to the node: its isolation event comes back, timed from the deciding set.
+
+    A cold threshold cache (an empty XDG_CACHE_HOME for the node); figures finite, not asserted.
+    """
+    from ros_helpers import ensure_rclpy
+
+    ensure_rclpy()
+    r = run_load('fdi', 100.0, 3.0, warmup=2.0, calibration_time=1.0,
+                 faults=((1, 1.0, 30.0),), cache_dir=str(tmp_path))
+    (iso,) = r.isolations
+    assert (iso['sensor_index'], iso['reason']) == (1, 'sprt')
+    assert iso['threshold_source'] in ('exact', 'bound')
+    assert 1.0 <= iso['at_s'] <= 1.5  # the deciding set: at or after the onset, in the window
+    for k in ('event_latency_ms', 'fused_latency_max_ms'):
+        assert math.isfinite(iso[k]) and iso[k] >= 0, k

@@ -116,8 +116,8 @@ class _HeldDesigner(ThresholdDesigner):
 def _monitor(designer, rate=50.0, **kw) -> Monitor:
     g = Geometry.dodecahedron()
     kw.setdefault('calibration_time', 2.0)
-    cfg = MonitorConfig.for_geometry(
-        g, SIG, rate, kalman=KalmanConfig(), detector=DetectorParams(sample_rate=rate), **kw)
+    kw.setdefault('detector', DetectorParams(sample_rate=rate))
+    cfg = MonitorConfig.for_geometry(g, SIG, rate, kalman=KalmanConfig(), **kw)
     return Monitor(g, cfg, designer)
 
 
@@ -206,5 +206,35 @@ def test_second_fault_100_ms_after_the_first_right_after_calibration_is_isolated
             assert f.onset <= e.stamp <= f.onset + 0.05
             assert e.llr >= e.threshold
         assert mon.mode is Mode.DETECTION_ONLY and not mon.inconsistent
+    finally:
+        designer.close()
+
+
+def test_stored_calibration_reset_and_recalibrate_never_wait(cold):
+    # a stored calibration loads onto the bound when nothing is designed; once the exact B is
+    # there, a reset and a recalibration take it at once (the designer keeps it)
+    g = Geometry.dodecahedron()
+    sim = simulate(g, 3.0, 50.0, noise_std=SIG, seed=6)
+    fixed = _monitor(None, detector=DetectorParams(threshold=24.0))
+    for t, row in zip(sim.t, sim.measurements):
+        fixed.update(t, row)
+    state = fixed.calibration_state()
+    assert state is not None
+    designer = _HeldDesigner()
+    try:
+        mon = _monitor(designer)
+        assert mon.threshold_source == BOUND
+        mon.load_calibration(state)
+        assert mon.mode is Mode.MONITORING and mon.threshold_source == BOUND
+        full = design_key(mon.config.detector, g, mon.noise_std)
+        designer.release({full})
+        assert designer.wait(300)
+        mon.poll_design()
+        exact = mon.threshold
+        assert mon.threshold_source == EXACT
+        assert exact == th.design_b(6.0, g, mon.noise_std, 50.0, MTBF)
+        for again in (mon.reset, mon.recalibrate):
+            again()
+            assert mon.threshold_source == EXACT and mon.threshold == exact
     finally:
         designer.close()
