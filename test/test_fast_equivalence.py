@@ -171,6 +171,47 @@ def test_isolation_reconfiguration_and_detection_only():
     assert got.fast_epochs > 500
 
 
+def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
+    """
+    B on the bound, then the exact B handed over at one epoch, in both Monitors.
+
+    A background designer whose exact B the test gives (no worker): the kernel's pack is
+    rebuilt at the switch; the first fault decided on the bound, the second on the exact B.
+    """
+    from redundant_imu_fdi.core import threshold as th
+    from redundant_imu_fdi.core.designer import design_key, ThresholdDesigner
+
+    class Given(ThresholdDesigner):
+        def __init__(self) -> None:
+            super().__init__(background=True)
+
+        def _submit(self, key) -> None:
+            pass  # the test gives the exact B
+
+    cfg = FdiConfig.defaults()
+    sim = _sim(54.0, [Fault(2, 'bias', 38.0, size=10.0), Fault(4, 'bias', 46.0, size=10.0)],
+               seed=5)
+    designers = (Given(), Given())
+    ref = Monitor(cfg.geometry(), cfg.monitor_config(), designers[0])
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config(), designers[1])
+    a, b = [], []
+    for t, row in zip(sim.t, sim.measurements):
+        if t >= 42.0 and ref.threshold_source == 'bound':  # hand the exact B over at once
+            args = (ref.config.detector, ref.geometry, ref.noise_std[ref.active])
+            exact = th.design_b(6.0, ref.geometry, args[2], cfg.sample_rate,
+                                cfg.false_alarm_mtbf)
+            for d in designers:
+                d._exact[design_key(*args)] = exact
+        a.append(ref.update(float(t), row))
+        b.append(got.update(float(t), row))
+    compare_runs(a, b)
+    compare_monitors(ref, got)
+    evs = [e for r in a for e in r.events if e.reason.value == 'sprt']
+    assert [(e.sensor_index, e.threshold_source) for e in evs] == [(2, 'bound'), (4, 'exact')]
+    switched = [k for k in range(1, len(a)) if a[k].threshold < a[k - 1].threshold]
+    assert switched and a[switched[0]].stamp >= 42.0 and got.fast_epochs > 1000
+
+
 def test_missing_invalid_samples_and_a_timeout():
     """
     Missing samples (NaN, not flagged), invalid ones (flagged), a gyro that stops for good.

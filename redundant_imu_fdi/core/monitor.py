@@ -55,6 +55,10 @@ isolation and reconfiguration.
   was last 0 (Page's change-time estimate). Reconfiguration: new geometry, KF
   transferred (core.kalman ``transfer``), a new detector (threshold designed for the
   new geometry), statistics restarted.
+- B comes from :attr:`designer` (core/designer.py) at once: the exact design if known, else
+  (the node's background designer) the bound, never below it, until the exact B is ready;
+  :attr:`threshold_source` and each event's say which. Every configuration queues the designs
+  of the sets one more isolation reaches. No epoch waits on a design.
 - DETECTION_ONLY (4 sensors): the first alarm emits one "detected_not_isolable" event
   (sensor_index -1) and latches :attr:`fault_detected`; the statistics are cleared and
   keep running (they are still published), but a persisting fault emits no further
