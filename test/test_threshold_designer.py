@@ -238,3 +238,15 @@ def test_stored_calibration_reset_and_recalibrate_never_wait(cold):
             assert mon.threshold_source == EXACT and mon.threshold == exact
     finally:
         designer.close()
+
+
+def test_eq7_design_runs_no_chain(cold):
+    # eq. (7) is closed-form: its reconfigurations need no root and no bound
+    g = Geometry.dodecahedron().subset([0, 1, 2, 3, 4])
+    b = th.design_b(6.0, g, SIG, 1000.0, MTBF, method='eq7')
+    assert th.KNOWN_ROOTS == {}
+    mon = _monitor(ThresholdDesigner(background=True),
+                   detector=DetectorParams(sample_rate=50.0, threshold_method='eq7'))
+    assert mon.threshold_source == EXACT and th.KNOWN_ROOTS == {}
+    # the B design_threshold reports (it computes the ARL design beside it)
+    assert b == th.design_threshold(6.0, g, SIG, 1000.0, MTBF, method='eq7').threshold

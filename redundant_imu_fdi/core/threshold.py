@@ -354,11 +354,10 @@ def design_b(
     """
     design_threshold(...).threshold without the ARLs at B it reports (the detector needs B only.
 
-    The same B).
+    The same B). "eq7" runs no chain: it needs none (a reconfiguration on eq. 7 never waits).
     """
-    return float(
-        _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method)[0]
-    )
+    return float(_design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s,
+                           method, need_arl=method == 'arl')[0])
 
 
 def threshold_bound(alpha: float, target_arl_samples: float) -> float:
@@ -422,7 +421,8 @@ def bound_design_b(
     return float(max(threshold_bound(key, target) for key in keys))
 
 
-def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method):
+def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_s, method,
+              need_arl: bool = True):
     """B in force, B arl, B eq7, alphas, their keys, per-sensor MTBF; method "keys": no roots."""
     if method not in (*THRESHOLD_METHODS, 'keys'):
         raise ValueError(f'threshold_method: {method!r} is not one of arl, eq7')
@@ -458,7 +458,7 @@ def _design_b(design_fault_ratio, geometry, noise_std, sample_rate, mtbf_system_
     keys = sorted({round(float(al), ALPHA_DECIMALS) for al in alpha})
     if method == 'keys':
         return math.nan, math.nan, math.nan, alpha, keys, mtbf_sensor
-    b_arl = max(_cached_threshold(key, target) for key in keys)
+    b_arl = max(_cached_threshold(key, target) for key in keys) if need_arl else math.nan
     b_eq7 = max(threshold_eq7(a, s, mtbf_system_s, sample_rate) for a, s in zip(a1, sigma_p))
     b = b_arl if method == 'arl' else b_eq7
     return b, b_arl, b_eq7, alpha, keys, mtbf_sensor
