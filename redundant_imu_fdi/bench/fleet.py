@@ -51,23 +51,19 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 
     Each run is a fresh process with its own threshold-root cache (threshold_cache):
     "cold" is the first run of this configuration (its threshold designs computed, ~1-3
-    s), "warm" the next (the designs read back), "directory" the same bag as a rosbag2
-    directory (metadata.yaml beside its .mcap, the layout ``ros2 bag record`` writes),
-    "reference" the pure-Python path (numba off) after them. epochs/s is the replay's own
-    (after set-up, bag reading included); set-up (imports not counted, numba's cache, the
-    typestore) and the wall are reported.
+    s), "warm" the next (the designs read back), "reference" the pure-Python path (numba
+    off) after them. epochs/s is the replay's own (after set-up, bag reading included);
+    set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / 'bench.mcap', duration)
-        directory = make_bag(Path(tmp) / 'bench_dir', duration)  # the same samples (seeded)
         env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
         runs = {}
-        for name in ('cold', 'warm', 'directory', 'reference'):
+        for name in ('cold', 'warm', 'reference'):
             out = Path(tmp) / name
             extra = {'REDUNDANT_IMU_FDI_NO_NUMBA': '1'} if name == 'reference' else {}
             wall, p = _cli(
-                ['replay', str(directory if name == 'directory' else bag), '--out', str(out),
-                 '--summary-only'], {**env, **extra}
+                ['replay', str(bag), '--out', str(out), '--summary-only'], {**env, **extra}
             )
             if p.returncode != 0:
                 raise RuntimeError(
@@ -90,11 +86,43 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
         'wall_s': w['wall_s'],
         'epochs_per_s': w['epochs_per_s'],
         'cold_epochs_per_s': runs['cold']['epochs_per_s'],
-        'directory_epochs_per_s': runs['directory']['epochs_per_s'],
         'reference_epochs_per_s': runs['reference']['epochs_per_s'],
         'runs': runs,
         'command': f'redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros) --out DIR '
                    '--summary-only',
+    }
+
+
+def layout_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
+    """
+    Measure `replay BAG --summary-only` on one bag as a .mcap file and as a rosbag2 directory.
+
+    The directory (metadata.yaml beside its .mcap) is the layout ``ros2 bag record`` writes; the
+    same samples (make_bag is seeded). Each a fresh process, the threshold roots of a first run
+    (not timed) read back; epochs/s is the replay's own.
+    """
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        bags = {'file': make_bag(Path(tmp) / 'bench.mcap', duration),
+                'directory': make_bag(Path(tmp) / 'bench_dir', duration)}
+        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
+        runs = {}
+        for name in ('warm-up', 'file', 'directory'):
+            bag = bags['file' if name == 'warm-up' else name]
+            out = Path(tmp) / name
+            _, p = _cli(['replay', str(bag), '--out', str(out), '--summary-only'], env)
+            if p.returncode != 0:
+                raise RuntimeError(
+                    f'replay --summary-only exited {p.returncode}: {p.stderr[-500:]}'
+                )
+            s = json.loads((out / 'summary.json').read_text())
+            runs[name] = {'epochs': s['epochs'], 'epochs_per_s': s['epochs_per_second']}
+    return {
+        'bag_duration_s': duration,
+        'file_epochs_per_s': runs['file']['epochs_per_s'],
+        'directory_epochs_per_s': runs['directory']['epochs_per_s'],
+        'runs': runs,
+        'command': f'redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros; a .mcap file, '
+                   'then a rosbag2 directory) --out DIR --summary-only',
     }
 
 

@@ -174,6 +174,20 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
     rep.details['replay'] = r
     rep.add('replay', 'replay throughput (bag reading included)', r['epochs_per_s'], 'epochs/s',
             f"{cmd}  ({r['command']})", '>= 5000', r['epochs_per_s'] >= 5000)
+    from redundant_imu_fdi.bench.fleet import layout_throughput
+
+    lay = layout_throughput(s['replay_s'])
+    rep.details['replay_layout'] = lay
+    c = f"{cmd}  (bench.fleet.layout_throughput: {lay['command']}, a fresh process per run)"
+    rep.add('replay', 'replay --summary-only on a .mcap file', lay['file_epochs_per_s'],
+            'epochs/s', c)
+    rep.add('replay', 'replay --summary-only on the same bag as a rosbag2 directory '
+            "(metadata.yaml beside the .mcap: ros2 bag record's layout)",
+            lay['directory_epochs_per_s'], 'epochs/s', c, '>= 50000',
+            lay['directory_epochs_per_s'] >= 50_000)
+    ratio = lay['directory_epochs_per_s'] / lay['file_epochs_per_s']
+    rep.add('replay', 'replay --summary-only, rosbag2 directory / .mcap file (same run)', ratio,
+            'x', c, '>= 0.8 (the same compiled reader)', ratio >= 0.8)
 
 
 def _fleet(rep: Report, s: dict, cmd: str) -> None:
@@ -199,16 +213,6 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         r['cold_epochs_per_s'],
         'epochs/s',
         c,
-    )
-    rep.add(
-        'fleet',
-        'replay --summary-only throughput, the same bag as a rosbag2 directory (metadata.yaml '
-        "beside the .mcap: ros2 bag record's layout)",
-        r['directory_epochs_per_s'],
-        'epochs/s',
-        c,
-        '>= 50000',
-        r['directory_epochs_per_s'] >= 50_000,
     )
     rep.add('fleet', "replay --summary-only set-up (numba's cache, typestore; before the epochs)",
             r['runs']['warm']['setup_s'], 's', c)
