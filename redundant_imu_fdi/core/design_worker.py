@@ -51,7 +51,10 @@ def main() -> int:
     except (AttributeError, OSError):
         pass
     out = sys.stdout
+    parent = os.getppid()
     for line in sys.stdin:
+        if os.getppid() != parent:
+            return 0  # the caller is gone: the jobs still in the pipe are nobody's
         if not line.strip():
             continue
         job = json.loads(line)
