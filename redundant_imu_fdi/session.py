@@ -120,7 +120,7 @@ class FdiSession:
                  input_errors: Callable[[], int] | None = None,
                  compiled: bool | None = None, background_designs: bool = False) -> None:
         from . import threshold_cache
-        from .core.designer import ThresholdDesigner
+        from .core.designer import needs_design, ThresholdDesigner
         from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
 
@@ -141,6 +141,9 @@ class FdiSession:
                          if background_designs else None)
         # a ValueError names what the core refused
         self.pipeline = FdiPipeline(cfg, designer=self.designer)
+        if self.designer is not None and any(needs_design(m.config.detector)
+                                             for m in self.monitors()):
+            self.designer.start()  # the worker's start off the data path
         self.compiled = False
         if cfg.compiled if compiled is None else compiled:  # before a stored calibration loads
             from .fast.swap import use_fast

@@ -192,6 +192,22 @@ class ThresholdDesigner:
         except ValueError:
             pass  # the Monitor meets that error itself when it needs this design
 
+    def start(self) -> None:
+        """
+        Start the worker process now, on a thread of its own (background mode).
+
+        Its start (fork, exec: ~5-20 ms) then never falls in the epoch that first needs the
+        bound; without this call the worker starts at that first need.
+        """
+        if self.background:
+            threading.Thread(target=self._start_worker, name='threshold_design_start',
+                             daemon=True).start()
+
+    def _start_worker(self) -> None:
+        with self._lock:
+            if self._pool is None:
+                self._pool = _Worker()
+
     def prepare_later(self, configurations: Callable[[], Iterable[tuple]]) -> None:
         """
         :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the worker.
