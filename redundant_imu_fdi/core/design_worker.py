@@ -14,6 +14,8 @@ from __future__ import annotations
 import json
 import os
 import sys
+import threading
+import time
 
 #: the worker's niceness (19: lowest priority); it holds no lock the data path waits on
 WORKER_NICE = 19
@@ -42,6 +44,14 @@ def roots_dict(data: list) -> dict:
     return {(float(a), float(t)): float(b) for a, t, b in data}
 
 
+def _watch(parent: int) -> None:
+    """End the process within a second of its caller's end, even inside a design."""
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:
+            os._exit(0)
+
+
 def main() -> int:
     """Serve design jobs until stdin ends."""
     from .designer import design_job
@@ -52,6 +62,7 @@ def main() -> int:
         pass
     out = sys.stdout
     parent = os.getppid()
+    threading.Thread(target=_watch, args=(parent,), daemon=True).start()
     for line in sys.stdin:
         if os.getppid() != parent:
             return 0  # the caller is gone: the jobs still in the pipe are nobody's
