@@ -66,6 +66,9 @@ SLOW = {
         'a loopback dask cluster and two worker processes over the committed bags',
     'test_montecarlo.py::test_dask_cluster_gives_the_same_numbers_as_the_local_run':
         'a loopback dask cluster (scheduler and worker processes)',
+    'test_flight.py::test_study_section_on_a_synthetic_flight':
+        'the flights study section on a synthetic flight (every method, each fault)',
+    'test_flight.py::test_shared_flight_healthy': 'two whole shared flights through the pipeline',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }

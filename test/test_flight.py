@@ -144,7 +144,6 @@ def test_ardupilot_rule_needs_ten_seconds():
     assert flags[2] == pytest.approx(15.0, abs=0.1)  # 10 s after 5 s (+ the filter's lag)
 
 
-@pytest.mark.slow
 def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
     """
     The section at a small size: one flight, 10 deg/s, the default method and ArduPilot.
@@ -170,7 +169,6 @@ def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
 
 # ------------------------------------------------------------------ the shared flights
 @needs_shared
-@pytest.mark.slow
 @pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1'])
 def test_shared_flight_healthy(name):
     r = _run(SHARED / name / 'IMU_1.csv')
