@@ -82,7 +82,10 @@ __all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 
 
 COMPENSATIONS = ('modified', 'none', 'compensated')
 SCOPES = ('device', 'channel')
-_RING = 1 << 16  # epochs of stamps kept for onset estimates
+#: epochs of stamps kept for onset estimates (the ring's length; the kernel reads it too)
+STAMP_RING = 1 << 16
+#: calibration epochs of (parity, fused rate) kept for the noise estimate, at most
+CALIBRATION_KEPT = 100_000
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
 LEARN_GATE = 0.25
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
@@ -338,7 +341,7 @@ class Monitor:
         self.health.restart()
         self._k = 0
         self._k0 = 0
-        self._ring = np.zeros(_RING)
+        self._ring = np.zeros(STAMP_RING)
         self._mode = Mode.CALIBRATING
         self._guard = CascadeGuard(self.config.cascade_window)
         self._start_calibration()
@@ -533,7 +536,7 @@ class Monitor:
         # residual is large, an inflated R slows it further, and the loop diverged (a
         # trial: the modified parity at 100 sigma_p after 25 s of 10 deg/s motion).
         ps = self._comp.calibrate(p, w, extra)
-        if len(self._calib_p) < 100_000:
+        if len(self._calib_p) < CALIBRATION_KEPT:
             self._calib_p.append(p)
             self._calib_w.append(w)
         if self._calib_elapsed >= cfg.calibration_time:
@@ -692,8 +695,8 @@ class Monitor:
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
         """Stamp of detector epoch ``k_onset`` (first epoch after the last zero)."""
         k_onset = max(int(k_onset), self._k0)
-        if self._k - k_onset < _RING:
-            return float(self._ring[k_onset % _RING])
+        if self._k - k_onset < STAMP_RING:
+            return float(self._ring[k_onset % STAMP_RING])
         return stamp - (self._k - k_onset) * self._dt
 
     def _event(self, reason: Reason, stamp: float, llr: float, onset: float) -> IsolationEvent:
@@ -823,7 +826,7 @@ class Monitor:
             ps = ps_test = p - kf.X @ fused - kf.b
             kf.step(p, fused)
         k = self._k
-        self._ring[k % _RING] = stamp
+        self._ring[k % STAMP_RING] = stamp
         self._k = k + 1
         det, state = self._det, self._state
         pc = det.step(state, ps_test, k)

@@ -294,6 +294,9 @@ class FastMonitor(Monitor):
             )
         else:
             kfa = _EMPTY_KF
+        named = dict(zip(mk.PACK_ARGS, args))
+        named.update(zip(mk.KF_ARGS, kfa))
+        mk.check_shapes(named, mk.pack_shapes(m, ma, ndev, dmax, calibrating))
         return cf, ci, fb, ib, views, args, kfa
 
     def _adopt(self, ma: int) -> tuple:
@@ -459,12 +462,14 @@ class FastMonitor(Monitor):
             cal = np.empty((stamps.shape[0], ma + 3))
         else:
             cal = _EMPTY_CAL
+        mk.check_epoch_inputs(self.m, self._idx.size, stamps, rates, invalid, offsets, has_off,
+                              out, None if cal is _EMPTY_CAL else cal)
         i, status = mk.monitor_epochs(
             stamps, rates, _EMPTYB if invalid is None else invalid, invalid is not None,
             _EMPTY2 if offsets is None else offsets, has_off, *args, out, *kfa, cal)
         if cal is not _EMPTY_CAL:  # Monitor._calibration_epoch keeps (p, w) for the noise estimate
             done = i + (1 if status == mk.CALIBRATED else 0)
-            room = max(0, 100_000 - len(self._calib_p))
+            room = max(0, core_monitor.CALIBRATION_KEPT - len(self._calib_p))
             rows = cal[:min(done, room)]
             self._calib_p.extend(rows[:, :ma])
             self._calib_w.extend(rows[:, ma:])
@@ -491,7 +496,8 @@ class FastMonitor(Monitor):
             # the per-sample path's common epoch (monitor_one: 1-D, C-ordered float / bool rows)
             rates = np.ascontiguousarray(rates, dtype=float)
             flags = _NO_FLAGS if invalid is None else np.ascontiguousarray(invalid, dtype=bool)
-            if rates.ndim == 1 and flags.ndim == 1:
+            m = self.m
+            if rates.shape == (m,) and (invalid is None or flags.shape == (m,)):
                 # one short kernel call (monitor_one): each step costs here, every epoch
                 mode, stamp, row = self._mode, float(stamp), np.empty(self._width)
                 status = mk.monitor_one(stamp, rates, flags, invalid is not None, *pack[5], row)
@@ -510,14 +516,13 @@ class FastMonitor(Monitor):
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets)
         rates = np.asarray(rates, dtype=float)
-        m = self.m
         stamp = float(stamp)
         mode = self._mode
         out = np.empty((1, self._width))
         i, status = self.run_kernel(
-            np.array([stamp]), rates.reshape(1, m),
-            None if invalid is None else np.asarray(invalid, dtype=bool).reshape(1, m),
-            None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, m),
+            np.array([stamp]), rates.reshape(1, -1),
+            None if invalid is None else np.asarray(invalid, dtype=bool).reshape(1, -1),
+            None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, -1),
             _HAS_OFF[offsets is not None], out)
         if status == mk.FALLBACK:
             return self._core_epoch(stamp, rates, invalid, offsets)

@@ -25,6 +25,8 @@ from numba import carray, njit
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 import numpy as np
+from redundant_imu_fdi.core.decision import RING as GUARD_RING
+from redundant_imu_fdi.core.monitor import STAMP_RING
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
 # scalar state slots
@@ -75,8 +77,9 @@ CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_IS
     CF_DOF_ALL,
     CF_HEADER,
 ) = range(21)
-RING = 1 << 16  # core.monitor._RING
-GRING = 1 << 12  # core.decision.RING
+# The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
+# these globals: numba freezes a global into the compiled code and its on-disk cache is
+# keyed on this file only, so a changed core constant would not reach a cached kernel.
 
 
 def work_size(m: int) -> int:
@@ -96,6 +99,83 @@ def out_width(m: int) -> int:
     Fused (3), covariance (9), parity, modified, controlled, llr (m each), motion_std.
     """
     return 12 + 4 * m + 1
+
+
+#: monitor_epochs' per-set arguments (FastMonitor's pack), in call order
+PACK_ARGS = ('cf', 'ci', 'fb', 'ib', 'active', 'mring', 'gring', 'gscale', 'wk')
+#: its calibration KF's arguments (the core's arrays, then scratch), in call order
+KF_ARGS = ('x_bar', 'P_bar', 'b_hat', 'P_b', 'blend', 'kf_k1', 'kf_k2', 'kf_x')
+_INT_ARGS = ('ci', 'ib')
+
+
+def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, int]:
+    """
+    (floats, ints) of ``cf`` / ``ci`` as monitor_epochs' cursors read them.
+
+    cf: header, pinv 3ma, cov 9, noise2 ma, axes 3ma, V ma^2, X 3ma, sp2 ma, vii ma, v2 ma^2,
+    W 16ma, motion sp ma, SPRT gain, half, 1/sigma ma each, per device e0, q and inverse
+    (dmax^2), calibrating: U r ma and R_y r^2 (r = ma - 3). ci: header, idx and device of
+    each active sensor, per device count and dof, device index table (ndev x dmax).
+    """
+    r = ma - 3 if calibrating else 0
+    floats = CF_HEADER + 32 * ma + 2 * ma * ma + 9 + 2 * ndev + ndev * dmax * dmax \
+        + r * ma + r * r
+    ints = CI_HEADER + 2 * ma + 2 * ndev + ndev * dmax
+    return floats, ints
+
+
+def pack_shapes(m: int, ma: int, ndev: int, dmax: int,
+                calibrating: bool) -> dict[str, tuple[int, ...]]:
+    """Shape of every per-set array monitor_epochs indexes, by argument name."""
+    nf, ni = pack_sizes(ma, ndev, dmax, calibrating)
+    sf, si = state_sizes(m, ma)
+    shapes = {
+        'cf': (nf,), 'ci': (ni,), 'fb': (sf,), 'ib': (si,), 'active': (m,),
+        'mring': (STAMP_RING,), 'gring': (GUARD_RING, ma), 'gscale': (GUARD_RING,),
+        'wk': (work_size(m),),
+    }
+    if calibrating:
+        n3, r = 3 * ma, ma - 3
+        shapes.update(x_bar=(n3,), P_bar=(n3, n3), b_hat=(ma,), P_b=(ma, ma), blend=(n3, ma),
+                      kf_k1=(r, n3), kf_k2=(r, n3), kf_x=(n3,))
+    return shapes
+
+
+def check_shapes(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...]]) -> None:
+    """
+    Refuse an array whose shape or dtype is not the one the kernel indexes, naming it.
+
+    numba does not check bounds: a short array would be read and written past its end.
+    """
+    for name, shape in shapes.items():
+        a = arrays[name]
+        want = np.int64 if name in _INT_ARGS else (np.bool_ if name == 'active' else np.float64)
+        if a.shape != shape or a.dtype != want:
+            raise ValueError(
+                f'monitor kernel argument {name}: shape {a.shape} {a.dtype}, the kernel '
+                f'indexes {shape} {np.dtype(want)}'
+            )
+
+
+def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
+                       invalid: np.ndarray | None, offsets: np.ndarray | None,
+                       has_off: np.ndarray, out: np.ndarray, cal: np.ndarray | None) -> None:
+    """Refuse per-call inputs of monitor_epochs (n epochs) that it would index out of bounds."""
+    n = stamps.shape[0]
+    shapes = {'stamps': (stamps, (n,)), 'rates': (rates, (n, m)), 'has_off': (has_off, (n,))}
+    if invalid is not None:
+        shapes['invalid'] = (invalid, (n, m))
+    if offsets is not None and has_off.any():
+        shapes['offsets'] = (offsets, (n, m))
+    if cal is not None:
+        shapes['cal'] = (cal, (n, ma + 3))
+    for name, (a, shape) in shapes.items():
+        if a.shape != shape:
+            raise ValueError(f'monitor kernel input {name}: shape {a.shape}, expected {shape}')
+    if out.ndim != 2 or out.shape[0] < n or out.shape[1] != out_width(m):
+        raise ValueError(
+            f'monitor kernel output out: shape {out.shape}, expected ({n}, {out_width(m)})'
+        )
 
 
 @njit(cache=True)
@@ -566,7 +646,7 @@ def monitor_epochs(
                     pst[a] = ps[a]
         # ---- monitor ring, SPRT step (4)-(6) / (22)-(24)
         k = int(sc[SC_K])
-        mring[k % RING] = stamp
+        mring[k % mring.shape[0]] = stamp
         sc[SC_K] = k + 1
         if control:
             jmax = 0
@@ -604,7 +684,7 @@ def monitor_epochs(
             sbar = s / ma
         if sc[SC_K0] != sc[SC_K0]:
             sc[SC_K0] = k
-        g = k % GRING
+        g = k % gscale.shape[0]
         for a in range(ma):
             gring[g, a] = ps[a] * sbar
         gscale[g] = sbar
@@ -978,9 +1058,9 @@ def warm() -> None:
         fb,
         ib,
         np.zeros(1, dtype=np.bool_),
-        np.zeros(RING),
-        np.zeros((GRING, 1)),
-        np.zeros(GRING),
+        np.zeros(STAMP_RING),
+        np.zeros((GUARD_RING, 1)),
+        np.zeros(GUARD_RING),
         np.zeros(work_size(1)),
         np.zeros((0, out_width(1))),
         np.zeros(3),
@@ -995,6 +1075,7 @@ def warm() -> None:
     )
     one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, np.zeros(CF_HEADER + 9), ci, fb,
            ib, np.zeros(1, dtype=np.bool_),
-           np.zeros(RING), np.zeros((GRING, 1)), np.zeros(GRING), np.zeros(work_size(1)),
+           np.zeros(STAMP_RING), np.zeros((GUARD_RING, 1)), np.zeros(GUARD_RING),
+           np.zeros(work_size(1)),
            np.zeros(out_width(1)))
     monitor_one.compile(tuple(numba.typeof(a) for a in one))  # compiled, not run
