@@ -18,10 +18,11 @@ from pathlib import Path
 import subprocess
 import sys
 
+from compiled_path import require_numba
 import numpy as np
 import pytest
 
-pytest.importorskip('numba')
+require_numba()
 
 from redundant_imu_fdi import fast  # noqa: E402
 from redundant_imu_fdi.bag.reader import read_gyro_samples, sample_plan  # noqa: E402

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from compiled_path import require_numba
 import numpy as np
 import pytest
 from ros_helpers import ensure_rclpy, two_fault_bag
@@ -69,11 +70,9 @@ def _events(results) -> list[tuple]:
 
 
 def test_compiled_node_gives_the_core_nodes_epochs(bag):
-    from redundant_imu_fdi import fast
     from redundant_imu_fdi.core.monitor import Monitor
 
-    if not fast.available():
-        pytest.skip(f'numba: {fast.reason()}')
+    require_numba()
     from redundant_imu_fdi.fast.monitor import FastMonitor
 
     ref, core = _run_node(bag, compiled=False)

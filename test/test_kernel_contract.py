@@ -1,0 +1,257 @@
+"""
+The compiled Monitor's contract with the core: shapes, ring lengths, randomized equivalence.
+
+Shapes are checked at the kernel's boundary; the rings wrap at the core's length.
+
+The randomized test (hypothesis, derandomized: the same 25 scenarios every run, so a failure
+repeats) draws geometry (the six dodecahedron gyros, or 2-4 co-aligned 3-axis IMUs), noise
+(level, configured or estimated), faults (bias, stuck, noise), dropouts (missing and flagged
+samples, a sensor that stops), motion, and the kernel's options (method, compensation,
+motion model, tracking). Both Monitors get the same epochs; every epoch's results are
+compared per element against that epoch's own scale of the quantity (its largest magnitude
+in that epoch; for the parities, V m - X w - b, at least the raw parity's and the epoch's
+rate's, the size of the terms the subtraction cancels), to RTOL = 1e-12: the kernel does the
+core's arithmetic with BLAS for the products as numpy's @, so what differs are loop-ordered
+sums, ~1e-16 relative, carried on by the tracking and the CUSUMs for a few hundred epochs.
+The llr's scale is at least the epoch's threshold B, the level the statistic is compared
+with: a CUSUM sums increments of order gain |p|, each with its rounding, and a difference of
+1e-12 B cannot move a decision (a statistic reset to 0 in one path and 1e-17 in the other is
+rounding). Modes, active sets, thresholds, events and counters must be identical.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+from compiled_path import require_numba
+from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
+import pytest
+
+require_numba()
+
+from redundant_imu_fdi.config import FdiConfig  # noqa: E402
+from redundant_imu_fdi.core import decision as core_decision  # noqa: E402
+from redundant_imu_fdi.core import monitor as core_monitor  # noqa: E402
+from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
+from redundant_imu_fdi.fast import monitor_kernel as mk  # noqa: E402
+from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
+from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom  # noqa: E402
+
+RTOL = 1e-12
+ARRAYS = ('fused_rate', 'fused_covariance', 'parity', 'modified_parity', 'controlled_parity',
+          'llr')
+DEG = np.pi / 180.0
+RATE = 50.0
+
+
+def _config(n_imus: int, calibration_time: float, noise: float, **params) -> FdiConfig:
+    """Six dodecahedron gyros (n_imus 0) or n_imus co-aligned 3-axis IMUs."""
+    d = {'calibration_time': calibration_time, 'noise_std': [noise], **params}
+    if n_imus:
+        d.update(
+            sensor_names=[f'imu{i}_{a}' for i in range(n_imus) for a in 'xyz'],
+            sensor_topics=[f'/imu{i}/data' for i in range(n_imus) for _ in 'xyz'],
+            sensor_types=['imu'],
+            sensor_fields=['x', 'y', 'z'] * n_imus,
+            sensor_axes=[float(v) for v in np.tile(np.eye(3), (n_imus, 1)).ravel()],
+        )
+    return FdiConfig.from_mapping(d)
+
+
+def _per_epoch_close(a, b, k: int) -> None:
+    """Compare one epoch's results of the core (a) and the compiled path (b)."""
+    assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
+    assert a.stamp == b.stamp and np.array_equal(a.active, b.active), k
+    assert np.array_equal(a.present, b.present), k
+    assert a.threshold == b.threshold or (a.threshold != a.threshold and b.threshold
+                                          != b.threshold), k
+    scales = {}
+    rate_scale = float(np.abs(np.nan_to_num(a.fused_rate)).max(initial=0.0))
+    for f in ARRAYS:
+        x, y = np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float)
+        assert np.array_equal(np.isnan(x), np.isnan(y)), (k, f)
+        x, y = np.nan_to_num(x), np.nan_to_num(y)
+        scale = scales[f] = max(float(np.abs(x).max(initial=0.0)),
+                                float(np.abs(y).max(initial=0.0)))
+        if f in ('parity', 'modified_parity', 'controlled_parity'):  # V m - X w - b
+            scale = max(scale, scales['parity'], rate_scale)
+        if f == 'llr':  # the statistic's own scale is B, the level it is compared with
+            scale = max(scale, a.threshold if math.isfinite(a.threshold) else 1.0)
+        err = float(np.abs(x - y).max(initial=0.0))
+        assert err <= RTOL * scale or err == 0.0, (k, f, err, scale)
+    ms = max(abs(a.motion_std), abs(b.motion_std))
+    assert abs(a.motion_std - b.motion_std) <= RTOL * ms or a.motion_std == b.motion_std, k
+    ea = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
+          for e in a.events]
+    eb = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
+          for e in b.events]
+    assert ea == eb, k
+
+
+@st.composite
+def scenarios(draw) -> dict:
+    """One randomized run: geometry, noise, motion, faults, dropouts, kernel options."""
+    n_imus = draw(st.sampled_from([0, 2, 3, 4]))
+    m = 6 if n_imus == 0 else 3 * n_imus
+    calibration = draw(st.sampled_from([4.0, 6.0]))
+    duration = calibration + draw(st.floats(8.0, 14.0))
+    noise = 10.0 ** draw(st.floats(-5.0, -2.5))  # rad/s per sample: tactical to MEMS grade
+    faults = []
+    for _ in range(draw(st.integers(0, 2))):
+        kind = draw(st.sampled_from(['bias', 'stuck', 'noise']))
+        size = draw(st.floats(3.0, 20.0)) if kind != 'noise' else draw(st.floats(2.0, 8.0))
+        faults.append(Fault(draw(st.integers(0, m - 1)), kind,
+                            draw(st.floats(calibration + 0.5, duration - 1.0)), size=size))
+    motion = draw(st.sampled_from(['rest', 'constant', 'smooth']))
+    return {
+        'n_imus': n_imus,
+        'm': m,
+        'calibration': calibration,
+        'duration': duration,
+        'noise': noise,
+        'configured_noise': draw(st.booleans()),
+        'faults': faults,
+        'motion': motion,
+        'motion_std': draw(st.floats(1.0, 30.0)) * DEG,
+        'missing': draw(st.sampled_from([0.0, 0.002, 0.02])),
+        'flagged': draw(st.sampled_from([0.0, 0.005])),
+        'stops': draw(st.one_of(st.none(), st.integers(0, m - 1))),
+        'method': draw(st.sampled_from(['advanced', 'modified'])),
+        'compensation': draw(st.sampled_from(['modified', 'none'])),
+        'motion_model': draw(st.booleans()),
+        'tracking_time': draw(st.sampled_from([0.0, 20.0])),
+        'seed': draw(st.integers(0, 2**16)),
+    }
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(s=scenarios())
+def test_fast_monitor_equals_the_core_monitor_per_element(s):
+    """The compiled and the core Monitor give the same epochs on a randomized scenario."""
+    cfg = _config(s['n_imus'], s['calibration'], s['noise'] if s['configured_noise'] else 0.0,
+                  method=s['method'], compensation=s['compensation'],
+                  motion_model=s['motion_model'], tracking_time=s['tracking_time'])
+    trajectory = {
+        'rest': ConstantRate((0.0, 0.0, 0.0)),
+        'constant': ConstantRate((s['motion_std'], -0.5 * s['motion_std'], 0.2 * s['motion_std'])),
+        'smooth': SmoothRandom(std=s['motion_std'], seed=s['seed']),
+    }[s['motion']]
+    sim = simulate(cfg.geometry(), s['duration'], RATE, trajectory, noise_std=s['noise'],
+                   faults=s['faults'], seed=s['seed'])
+    rng = np.random.default_rng(s['seed'])
+    y = sim.measurements.copy()
+    y[rng.random(y.shape) < s['missing']] = np.nan
+    invalid = rng.random(y.shape) < s['flagged']
+    y[invalid] = np.nan
+    if s['stops'] is not None:  # a sensor that stops for good: a timeout isolation
+        y[int((s['duration'] - 2.0) * RATE):, s['stops']] = np.nan
+    ref = Monitor(cfg.geometry(), cfg.monitor_config())
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    for k in range(len(sim.t)):
+        flags = invalid[k] if invalid[k].any() else None
+        try:
+            a = ref.update(float(sim.t[k]), y[k], flags)
+        except ValueError as e:  # the core refuses (a set it cannot design for): so must this
+            with pytest.raises(type(e), match=re.escape(str(e))):
+                got.update(float(sim.t[k]), y[k], flags)
+            break
+        b = got.update(float(sim.t[k]), y[k], flags)
+        _per_epoch_close(a, b, k)
+    assert got.fast_epochs > 0  # the compiled path ran (every scenario here is covered)
+    assert ref.mode == got.mode and ref.epochs == got.epochs
+    assert np.array_equal(ref.active, got.active)
+    for name in ('samples', 'invalid', 'missing'):
+        assert np.array_equal(getattr(ref, name), getattr(got, name)), name
+
+
+# ------------------------------------------------------------------ shapes at the boundary
+def _monitor_pair(n: int = 20) -> tuple[Monitor, FastMonitor, np.ndarray, np.ndarray]:
+    """Return a core and a compiled Monitor (calibration 2 s, noise configured) and their data."""
+    cfg = _config(0, 2.0, 5e-4)
+    sim = simulate(cfg.geometry(), 2.0 + n / RATE, RATE, SmoothRandom(seed=4), noise_std=5e-4,
+                   seed=4)
+    return (Monitor(cfg.geometry(), cfg.monitor_config()),
+            FastMonitor(cfg.geometry(), cfg.monitor_config()), sim.t, sim.measurements)
+
+
+@pytest.mark.parametrize('module, name, argument', [
+    (core_monitor, 'STAMP_RING', 'mring'),
+    (core_decision, 'RING', 'gring'),
+])
+def test_a_ring_of_another_length_than_the_kernels_is_refused(monkeypatch, module, name,
+                                                              argument):
+    """The core allocating a ring the kernel was not built for: an error naming the array."""
+    monkeypatch.setattr(module, name, 64)
+    _, got, t, y = _monitor_pair()
+    with pytest.raises(ValueError, match=f'monitor kernel argument {argument}: shape'):
+        for k in range(len(t)):
+            got.update(float(t[k]), y[k])
+
+
+def test_the_kernel_indexes_the_rings_by_their_own_length(monkeypatch):
+    """
+    Rings of 64 epochs in core and kernel alike: the kernel wraps where the core does.
+
+    A kernel that wrapped at a length of its own would write past these arrays or read
+    other epochs' stamps (the onset estimate) and parity (the guard's consistency check).
+    """
+    for module, name in ((core_monitor, 'STAMP_RING'), (core_decision, 'RING'),
+                         (mk, 'STAMP_RING'), (mk, 'GUARD_RING')):
+        monkeypatch.setattr(module, name, 64)
+    cfg = _config(0, 3.0, 5e-4)
+    sim = simulate(cfg.geometry(), 12.0, RATE, SmoothRandom(seed=6), noise_std=5e-4, seed=6,
+                   faults=[Fault(2, 'bias', 6.0, size=12.0)])
+    ref = Monitor(cfg.geometry(), cfg.monitor_config())
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    events = []
+    for k in range(len(sim.t)):
+        a = ref.update(float(sim.t[k]), sim.measurements[k])
+        b = got.update(float(sim.t[k]), sim.measurements[k])
+        _per_epoch_close(a, b, k)
+        events += a.events
+    assert got.fast_epochs > 300 and got._ring.shape == (64,)
+    assert [e.reason.value for e in events] == ['sprt'], events
+
+
+@pytest.mark.parametrize('field, bad', [
+    ('rates', lambda n, m: np.zeros((n, m - 1))),
+    ('stamps', lambda n, m: np.zeros((n, 1))),
+    ('invalid', lambda n, m: np.zeros((n, m + 1), dtype=bool)),
+    ('out', lambda n, m: np.zeros((n - 1, mk.out_width(m)))),
+])
+def test_run_kernel_refuses_inputs_of_the_wrong_shape(field, bad):
+    """A block the kernel would index past its end is refused before it runs, by name."""
+    ref, got, t, y = _monitor_pair()
+    for k in range(len(t) - 5):  # into MONITORING, the pack built
+        ref.update(float(t[k]), y[k])
+        got.update(float(t[k]), y[k])
+    assert got.covered()
+    n, m = 5, got.m
+    args = {'stamps': t[-n:], 'rates': y[-n:], 'invalid': np.zeros((n, m), dtype=bool),
+            'out': np.empty((n, mk.out_width(m)))}
+    args[field] = bad(n, m)
+    with pytest.raises(ValueError, match=f'monitor kernel (input|output) {field}: shape'):
+        got.run_kernel(args['stamps'], args['rates'], args['invalid'], None,
+                       np.zeros(len(args['stamps']), dtype=bool), args['out'])
+
+
+@pytest.mark.parametrize('n_imus', [0, 2, 4])
+def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
+    """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices."""
+    cfg = _config(n_imus, 2.0, 5e-4)
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    sim = simulate(cfg.geometry(), 2.5, RATE, SmoothRandom(seed=4), noise_std=5e-4, seed=4)
+    seen = set()
+    for k in range(len(sim.t)):
+        got.update(float(sim.t[k]), sim.measurements[k])
+        if got._pack is None:
+            continue
+        cf, ci = got._pack[0], got._pack[1]
+        ma = int(ci[mk.CI_MA])
+        calibrating = bool(ci[mk.CI_CALIBRATING])
+        seen.add(calibrating)
+        want = mk.pack_sizes(ma, int(ci[mk.CI_NDEV]), int(ci[mk.CI_DMAX]), calibrating)
+        assert (cf.size, ci.size) == want and ma == got.m
+    assert seen == {True, False}
