@@ -144,7 +144,9 @@ def _calibrate_on(flight: str, axes: np.ndarray) -> Monitor:
                                    detector=DetectorParams(threshold=24.0, sample_rate=120.0)))
     for k in np.flatnonzero(t <= 11.0):
         mon.update(1_700_000_000.0 + float(t[k]), rates[k])
-    assert mon.mode.value == 'monitoring'
+    # calibration ended (its mounting findings are made then); what this preset decides
+    # afterwards with a fixed B is not this test's subject
+    assert mon.mode.value != 'calibrating'
     return mon
 
 

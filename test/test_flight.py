@@ -97,7 +97,7 @@ def test_sensitivity_rises_from_zero_after_calibration():
     The largest normalised component of the controlled parity is the uncapped one times the
     ramp, and every statistic stays at or below the one without the ramp (never higher).
     """
-    cfg = FdiConfig.from_mapping({**rf.USER, 'sample_rate': 120.0,
+    cfg = FdiConfig.from_mapping({**rf.USER, **rf.FLIGHT, 'sample_rate': 120.0,
                                   'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
                                   'sensor_names': [f'g{i}' for i in range(12)],
                                   'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
