@@ -136,7 +136,7 @@ def _register_builtin() -> None:
         Format(
             'ansfl_quad',
             'flight segment: IMU_1.csv ... IMU_n.csv side by side (time, Euler, Acc, Gyr)',
-            ('.csv',),
+            (),  # by its header only: any other .csv is the mapped CSV table's
             lambda head: head.startswith(b'time,Euler_X,Euler_Y,Euler_Z,Acc_X'),
             _lazy('ansfl_quad', 'load_recording'),
         )
