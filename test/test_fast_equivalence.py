@@ -189,6 +189,11 @@ def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
         def _submit(self, key) -> None:
             pass  # the test gives the exact B
 
+        def ready(self, key):
+            # only what the test gives: roots earlier tests of this process left in
+            # threshold.KNOWN_ROOTS would make the first design exact at once
+            return self._exact.get(key)
+
     cfg = FdiConfig.defaults()
     sim = _sim(54.0, [Fault(2, 'bias', 38.0, size=10.0), Fault(4, 'bias', 46.0, size=10.0)],
                seed=5)
