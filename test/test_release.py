@@ -31,7 +31,8 @@ PIP_ONLY = {'rosbags', 'dask', 'distributed', 'pymavlink', 'pyulog', 'threadpool
 ROSDEP_KEY = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
               'matplotlib': 'python3-matplotlib', 'psutil': 'python3-psutil',
               'tqdm': 'python3-tqdm', 'pytest': 'python3-pytest',
-              'catkin_pkg': 'python3-catkin-pkg', 'numba': 'python3-numba'}
+              'catkin_pkg': 'python3-catkin-pkg', 'numba': 'python3-numba',
+              'hypothesis': 'python3-hypothesis'}
 
 
 def _setup_py_version() -> str:
