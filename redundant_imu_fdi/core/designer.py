@@ -147,6 +147,7 @@ class ThresholdDesigner:
         self.on_designed = on_designed
         self._exact: dict[DesignKey, float] = {}
         self._queued: dict[DesignKey, Future] = {}
+        self._polled: dict[DesignKey, int] = {}  # designs done at each key's last full check
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
         self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
@@ -168,6 +169,20 @@ class ThresholdDesigner:
         self._submit(key)
         self.bounds_used += 1
         return bound, BOUND
+
+    def poll(self, key: DesignKey) -> float | None:
+        """
+        :meth:`ready` for a per-epoch call: a dictionary look-up.
+
+        The full check (every root of ``key`` known) runs again only after a design has come
+        back since this key's last one: recomputing the keys at every epoch while the bound is
+        in force cost the node its real time at 1 kHz.
+        """
+        b = self._exact.get(key)
+        if b is not None or self._polled.get(key) == self.designed:
+            return b
+        self._polled[key] = self.designed
+        return self.ready(key)
 
     def ready(self, key: DesignKey) -> float | None:
         """Return the exact B of ``key`` if designed or all its roots are known, else None."""

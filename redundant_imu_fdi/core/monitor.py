@@ -580,7 +580,7 @@ class Monitor:
 
     def _poll_design(self) -> None:
         """Switch from the bound to the exact B once the designer has it (the LLRs run on)."""
-        b = self.designer.ready(self._pending[3])
+        b = self.designer.poll(self._pending[3])
         if b is not None:
             self._switch_design(b)
 
