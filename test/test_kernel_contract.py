@@ -177,15 +177,15 @@ def _monitor_pair(n: int = 20) -> tuple[Monitor, FastMonitor, np.ndarray, np.nda
 
 
 @pytest.mark.parametrize('module, name, argument', [
-    (core_monitor, 'STAMP_RING', 'mring'),
-    (core_decision, 'RING', 'gring'),
+    (core_monitor, 'STAMP_RING', 'monitor.stamp_ring'),
+    (core_decision, 'RING', 'guard.ring'),
 ])
 def test_a_ring_of_another_length_than_the_kernels_is_refused(monkeypatch, module, name,
                                                               argument):
     """The core allocating a ring the kernel was not built for: an error naming the array."""
     monkeypatch.setattr(module, name, 64)
     _, got, t, y = _monitor_pair()
-    with pytest.raises(ValueError, match=f'monitor kernel argument {argument}: shape'):
+    with pytest.raises(ValueError, match=f'monitor kernel argument {re.escape(argument)}: shape'):
         for k in range(len(t)):
             got.update(float(t[k]), y[k])
 
@@ -246,9 +246,9 @@ def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
     seen = set()
     for k in range(len(sim.t)):
         got.update(float(sim.t[k]), sim.measurements[k])
-        if got._pack is None:
+        if got.state is None:
             continue
-        cf, ci = got._pack[0], got._pack[1]
+        cf, ci = got.state.cf, got.state.ci
         ma = int(ci[mk.CI_MA])
         calibrating = bool(ci[mk.CI_CALIBRATING])
         seen.add(calibrating)

@@ -28,6 +28,7 @@ import numpy as np
 
 from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
+from .monitor_state import MonitorState
 
 
 class Compensator:
@@ -128,3 +129,45 @@ class Compensator:
             var = var + np.maximum(np.einsum('a,iab,b->i', v4, self.W, v4), 0.0)
         self.scale_last = s = np.sqrt(self._sp2 / var)
         return s
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState, modified: bool, covariance: bool) -> None:
+        """
+        Write the test's constants into ``st``.
+
+        ``modified``: X of (21) (else zeros: the raw parity); ``covariance``: W (else zeros).
+        """
+        ma = st.dims.ma
+        st.put('compensator.tracking', bool(self.tracking))
+        st.put('compensator.gain', self._gain)
+        st.put('compensator.X', self.X if modified else np.zeros((ma, 3)))
+        st.put('compensator.sp2', self._sp2)
+        st.put('compensator.vii', self._vii)
+        st.put('compensator.v2', self._v2)
+        w = getattr(self, 'W', None) if covariance else None
+        st.put('compensator.W', np.zeros((ma, 4, 4)) if w is None else w)
+
+    def _has(self, name: str, ma: int) -> bool:
+        a = getattr(self, name, None)
+        return a is not None and a.size == ma
+
+    def export_state(self, st: MonitorState) -> None:
+        """Copy scale_last into ``st``; b and db (of the active set) become its views."""
+        s = self.scale_last
+        st.put('compensator.has_scale', s is not None)
+        if s is not None:
+            st.put('compensator.scale_last', s)
+        ma = st.dims.ma
+        if self._has('b', ma):
+            self.b = st.share('compensator.b', self.b)
+        if self._has('db', ma):
+            self.db = st.share('compensator.db', self.db)
+
+    def import_state(self, st: MonitorState) -> None:
+        if st.get('compensator.has_scale'):
+            self.scale_last = st.get('compensator.scale_last').copy()
+        ma = st.dims.ma
+        if self._has('b', ma):
+            self.b = st.take('compensator.b', self.b)
+        if self._has('db', ma):
+            self.db = st.take('compensator.db', self.db)

@@ -34,6 +34,7 @@ import numpy as np
 
 from . import chi_square
 from .geometry import Geometry
+from .monitor_state import MonitorState
 
 RING = 1 << 12  # epochs of test parity kept for the consistency check
 P_INCONSISTENT = 1e-4
@@ -125,3 +126,18 @@ class CascadeGuard:
             self.latched = False
             return True
         return False
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_state(self, st: MonitorState) -> None:
+        """Copy the latch and first epoch into ``st``; pass the rings as they are."""
+        st.put('guard.latched', self.latched)
+        st.put('guard.k0', math.nan if self._k0 is None else self._k0)
+        st.bind('guard.ring', self._ring)
+        st.bind('guard.scale', self._scale)
+
+    def import_state(self, st: MonitorState) -> None:
+        self.latched = bool(st.get('guard.latched'))
+        k0 = st.get('guard.k0')
+        self._k0 = None if k0 != k0 else int(k0)
+        self._ring = st.take('guard.ring', self._ring)
+        self._scale = st.take('guard.scale', self._scale)

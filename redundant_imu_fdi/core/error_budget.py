@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .monitor_state import MonitorState
+
 
 def sensor_error_variance(
     axes: np.ndarray, rate: np.ndarray, misalignment: float, scale_factor: float, bias: float
@@ -52,3 +54,9 @@ class ErrorBudget:
         along = self.axes @ rate
         perp2 = np.maximum(rate @ rate - along * along, 0.0)
         return self._mis * perp2 + self._sf * along * along + self._bias
+
+    def export_constants(self, st: MonitorState) -> None:
+        """Write the squared stds into ``st`` (core/monitor_state.py)."""
+        st.put('budget.misalignment2', self._mis)
+        st.put('budget.scale_factor2', self._sf)
+        st.put('budget.bias2', self._bias)

@@ -6,9 +6,12 @@ failure). Decisions are in the Monitor's module docstring.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .events import Reason
+from .monitor_state import MonitorState
 
 
 class SensorHealth:
@@ -83,3 +86,31 @@ class SensorHealth:
         failing = [(int(i), Reason.TIMEOUT if timed_out[i] else Reason.INVALID_DATA)
                    for i in np.flatnonzero(timed_out | bad)]
         return dt, failing
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState) -> None:
+        st.put('health.timeout', self.timeout)
+
+    def export_state(self, st: MonitorState) -> None:
+        """Counters and clocks into ``st``; the arrays become its views."""
+        st.put('health.epochs', self.epochs)
+        st.put('health.consec_nonzero', self._consec_nonzero)
+        st.put('health.restart_clocks', self._restart_clocks)
+        st.put('health.prev_stamp', math.nan if self._prev_stamp is None else self._prev_stamp)
+        self._last_valid = st.share('health.last_valid', self._last_valid)
+        self.samples = st.share('health.samples', self.samples)
+        self.invalid = st.share('health.invalid', self.invalid)
+        self.missing = st.share('health.missing', self.missing)
+        self._consec = st.share('health.consec', self._consec)
+
+    def import_state(self, st: MonitorState) -> None:
+        self.epochs = int(st.get('health.epochs'))
+        self._consec_nonzero = bool(st.get('health.consec_nonzero'))
+        self._restart_clocks = bool(st.get('health.restart_clocks'))
+        ps = st.get('health.prev_stamp')
+        self._prev_stamp = None if ps != ps else ps
+        self._last_valid = st.take('health.last_valid', self._last_valid)
+        self.samples = st.take('health.samples', self.samples)
+        self.invalid = st.take('health.invalid', self.invalid)
+        self.missing = st.take('health.missing', self.missing)
+        self._consec = st.take('health.consec', self._consec)

@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from .geometry import Geometry
+from .monitor_state import MonitorState
 
 
 @dataclass(frozen=True)
@@ -273,6 +274,23 @@ class TwoStageKalmanFilter(_ParityFilter):
         self.P_bar = p[:n, :n] - self.blend @ p[n:, :n]
         self.b_hat = z[n:].copy()
         self.x_bar = z[:n] - self.blend @ self.b_hat
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState) -> None:
+        """Write the time update's constants and the parity basis into ``st``."""
+        st.put('kf.a', self._a)
+        st.put('kf.qx', self._qx)
+        st.put('kf.u', self._u)
+        st.put('kf.r_y', self._r_y)
+
+    def export_state(self, st: MonitorState) -> None:
+        """Pass the filter's arrays as they are (the kernel steps them in place)."""
+        for name in ('x_bar', 'P_bar', 'b_hat', 'P_b', 'blend'):
+            st.bind('kf.' + name, getattr(self, name))
+
+    def import_state(self, st: MonitorState) -> None:
+        for name in ('x_bar', 'P_bar', 'b_hat', 'P_b', 'blend'):
+            setattr(self, name, st.take('kf.' + name, getattr(self, name)))
 
 
 class AugmentedKalmanFilter(_ParityFilter):

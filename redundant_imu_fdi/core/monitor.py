@@ -77,6 +77,7 @@ import math
 
 import numpy as np
 
+from . import decision
 from .compensator import Compensator
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
@@ -87,7 +88,9 @@ from .geometry import Capability, Geometry, GeometryError
 from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
+from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
+from .sequential import ParitySPRT
 from .threshold import design_keys
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
@@ -769,6 +772,129 @@ class Monitor:
         self._comp.setup(self._geom, self._noise, self._kf)
         self._comp.start_tracking()
 
+    # ------------------------------------- the compiled Monitor's state (core/monitor_state.py)
+    @property
+    def parity_ready(self) -> bool:
+        """Tell whether the active set has a parity space and a fused rate (>= 4 sensors)."""
+        return self._V is not None and self._pinv is not None
+
+    @property
+    def detector(self):
+        """Return the detector of the active set, None while it has none (noise unknown, < 4)."""
+        return self._det if self._state is not None else None
+
+    @property
+    def compensator(self) -> Compensator:
+        return self._comp
+
+    def state_dims(self) -> Dims:
+        """Sizes of this configuration's :class:`MonitorState`."""
+        ndev, dmax = self._motion.device_dims()
+        return Dims(m=self.m, ma=int(self._idx.size), ndev=ndev, dmax=dmax,
+                    calibrating=self._mode is Mode.CALIBRATING, stamp_ring=STAMP_RING,
+                    guard_ring=decision.RING)
+
+    def _sprt(self) -> bool:
+        return self._state is not None and isinstance(self._det, ParitySPRT)
+
+    def export_constants(self, st: MonitorState) -> None:
+        """
+        Write the configuration's constants into ``st`` (once per active set, design, mode).
+
+        While calibrating the test runs on the raw parity and no detector steps: their fields
+        stay 0, the calibration KF's are set.
+        """
+        cfg = self.config
+        calibrating = st.dims.calibrating
+        modified = cfg.compensation == 'modified' and not calibrating
+        sprt = self._sprt() and not calibrating
+        put = st.put
+        put('monitor.ma', self._idx.size)
+        put('monitor.m', self.m)
+        put('monitor.full', self._full)
+        put('monitor.raw_parity', not modified)
+        put('monitor.motion_model', cfg.motion_model)
+        put('monitor.calibration_covariance', cfg.calibration_covariance)
+        put('monitor.isolate', cfg.isolate)
+        put('monitor.budget', self._budget)
+        put('monitor.calibrating', calibrating)
+        put('monitor.idx', self._idx.astype(np.int64))
+        put('monitor.threshold', self._threshold)
+        put('monitor.learn_gate', LEARN_GATE)
+        put('monitor.calibration_time', cfg.calibration_time)
+        put('monitor.evidence_n', cfg.evidence_time * cfg.sample_rate if sprt else 0.0)
+        put('monitor.settle_n', self._settle_n)
+        put('monitor.pinv', self._pinv)
+        put('monitor.cov', self._cov)
+        put('monitor.noise2_act', self._noise2_act)
+        put('monitor.axes_act', self._axes_act)
+        put('monitor.V', self._V)
+        self.health.export_constants(st)
+        self._comp.export_constants(st, modified, cfg.calibration_covariance and not calibrating)
+        self._motion.export_constants(st)
+        self._budget_terms.export_constants(st)
+        if sprt:
+            self._det.export_constants(st)
+        if calibrating:
+            self._kf.export_constants(st)
+
+    def export_state(self, st: MonitorState) -> None:
+        """
+        Write the state into ``st``: scalars copied, arrays shared (core/monitor_state.py).
+
+        From here until :meth:`import_state` what the state holds is the Monitor's.
+        """
+        st.put('monitor.k', self._k)
+        pf = self._prev_fused
+        st.put('monitor.has_prev_fused', pf is not None)
+        if pf is not None:
+            st.put('monitor.prev_fused', pf)
+        st.put('monitor.calib_elapsed', self._calib_elapsed)
+        st.put('kf.stepped', False)
+        st.bind('monitor.active', self._active)
+        st.bind('monitor.stamp_ring', self._ring)
+        self.health.export_state(st)
+        self._motion.export_state(st)
+        self._comp.export_state(st)
+        self._guard.export_state(st)
+        if self._sprt():
+            ParitySPRT.export_state(st, self._state)
+        if st.dims.calibrating:
+            self._kf.export_state(st)
+
+    def import_state(self, st: MonitorState) -> None:
+        """Read the state back from ``st`` (after epochs run on it elsewhere)."""
+        self._k = int(st.get('monitor.k'))
+        if st.get('monitor.has_prev_fused'):
+            self._prev_fused = st.get('monitor.prev_fused').copy()
+        self._calib_elapsed = st.get('monitor.calib_elapsed')
+        self._active = st.take('monitor.active', self._active)
+        self._ring = st.take('monitor.stamp_ring', self._ring)
+        self.health.import_state(st)
+        self._motion.import_state(st)
+        self._comp.import_state(st)
+        self._guard.import_state(st)
+        if self._sprt():
+            ParitySPRT.import_state(st, self._state)
+        if st.dims.calibrating:
+            self._kf.import_state(st)
+
+    def record_calibration(self, parity: np.ndarray, rate: np.ndarray) -> None:
+        """Keep rows of (p, w) of calibration epochs run elsewhere, for the noise estimate."""
+        room = max(0, CALIBRATION_KEPT - len(self._calib_p))
+        self._calib_p.extend(parity[:room])
+        self._calib_w.extend(rate[:room])
+
+    def end_calibration(self) -> None:
+        """End the calibration now (its time was reached in epochs run elsewhere)."""
+        self._finish_calibration()
+
+    def decide(self, stamp: float) -> list[IsolationEvent]:
+        """Return the decision on the statistics of the last detector epoch (run elsewhere)."""
+        stat = self._det.statistic(self._state)
+        return self._decide(self._det, self._state, stat, self._threshold, self._idx,
+                            self._k - 1, float(stamp))
+
     # ------------------------------------------------------------- isolation
     def isolate(
         self, index: int, reason: str, stamp: float, onset: float | None = None
@@ -983,8 +1109,7 @@ class Monitor:
         pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
         threshold = self._threshold
-        # np.mean's sum and division
-        s_bar = 1.0 if scale is None else float(scale.sum()) / scale.size
+        s_bar = 1.0 if scale is None else float(scale.mean())
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import Capability, Geometry
+from .monitor_state import MonitorState
 
 
 @dataclass
@@ -188,3 +189,24 @@ class ParitySPRT:
         """Restart the LLRs of the masked batch entries (after a detection-only alarm)."""
         state.llr[mask] = 0.0
         state.last_reset[mask] = state.k[mask][..., None]
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState) -> None:
+        """Write the step's constants (6), (22)-(24) into ``st``."""
+        st.put('sprt.control', self._control)
+        st.put('sprt.gain', self._gain)
+        st.put('sprt.half', self._half)
+        st.put('sprt.inv_sigma', self._inv_sigma)
+
+    @staticmethod
+    def export_state(st: MonitorState, state: SPRTState) -> None:
+        """Share the statistics of ``state`` (unbatched): they become views of ``st``."""
+        state.llr = st.share('sprt.llr', state.llr)
+        state.last_reset = st.share('sprt.last_reset', state.last_reset)
+        state.k = st.share('sprt.k', state.k)
+
+    @staticmethod
+    def import_state(st: MonitorState, state: SPRTState) -> None:
+        state.llr = st.take('sprt.llr', state.llr)
+        state.last_reset = st.take('sprt.last_reset', state.last_reset)
+        state.k = st.take('sprt.k', state.k)

@@ -46,6 +46,7 @@ import numpy as np
 
 from . import chi_square
 from .geometry import Geometry
+from .monitor_state import MonitorState
 
 BUDGET_RATE = 0.1  # rad/s of model error per rad/s of rate
 BUDGET_ACCEL = 2e-3  # s: rad/s of model error per rad/s^2 of angular acceleration
@@ -200,6 +201,71 @@ class MotionVariance:
         self.coef = np.asarray(state['coef'], float).reshape(2)
         self._sff = np.asarray(state['sff'], float).reshape(2, 2)
         self._sfy = np.asarray(state['sfy'], float).reshape(2)
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def device_dims(self) -> tuple[int, int]:
+        """(devices of the active set, channels of the largest): the state's ndev, dmax."""
+        return len(self._dev), max((len(t[0]) for t in self._dev.values()), default=1) or 1
+
+    def export_constants(self, st: MonitorState) -> None:
+        """Write the per-device projections (slots in device order) and the constants."""
+        devs = list(self._dev.items())
+        slot = {d: s for s, (d, _) in enumerate(devs)}
+        ndev, dmax = st.dims.ndev, st.dims.dmax
+        dev_idx = np.zeros((ndev, dmax), dtype=np.int64)
+        dev_inv = np.zeros((ndev, dmax, dmax))
+        for s, (_, (didx, inv, _e0, _dof, _q)) in enumerate(devs):
+            dev_idx[s, :len(didx)] = didx
+            dev_inv[s, :len(didx), :len(didx)] = inv
+        st.put('motion.ndev', ndev)
+        st.put('motion.dmax', dmax)
+        st.put('motion.dev_of', np.array([slot[int(d)] for d in self._dev_of], dtype=np.int64))
+        st.put('motion.dev_count', np.array([len(t[0]) for _, t in devs], dtype=np.int64))
+        st.put('motion.dev_dof', np.array([t[3] for _, t in devs], dtype=np.int64))
+        st.put('motion.dev_idx', dev_idx)
+        st.put('motion.dev_e0', np.array([t[2] for _, t in devs], float))
+        st.put('motion.dev_q', np.array([t[4] for _, t in devs], float))
+        st.put('motion.dev_inv', dev_inv)
+        st.put('motion.dt', self.dt)
+        st.put('motion.release_time', self.release_time)
+        st.put('motion.learn_time', self.learn_time)
+        st.put('motion.noise2', self._noise2)
+        st.put('motion.budget_rate2', self._budget2[0])
+        st.put('motion.budget_accel2', self._budget2[1])
+        st.put('motion.learned_margin', LEARNED_MARGIN)
+        st.put('motion.e0_all', self._e0_all)
+        st.put('motion.q_all', self._q_all)
+        st.put('motion.dof_all', self._dof_all)
+        st.put('motion.sp', self._sp)
+
+    def export_state(self, st: MonitorState) -> None:
+        """Scalars, the last rate, acc and coef copied; the learning sums become views."""
+        st.put('motion.s2', self.s2)
+        st.put('motion.env', self._env)
+        st.put('motion.n_learned', self._n)
+        st.put('motion.last_excess', self.last_excess)
+        pr = self._prev_rate
+        st.put('motion.has_prev_rate', pr is not None)
+        if pr is not None:
+            st.put('motion.prev_rate', pr)
+        st.put('motion.acc', self.acc)
+        st.put('motion.coef', self.coef)
+        st.put('motion.coef_changed', False)
+        self._sff = st.share('motion.sff', self._sff)
+        self._sfy = st.share('motion.sfy', self._sfy)
+
+    def import_state(self, st: MonitorState) -> None:
+        self.s2 = st.get('motion.s2')
+        self._env = st.get('motion.env')
+        self._n = int(st.get('motion.n_learned'))
+        self.last_excess = st.get('motion.last_excess')
+        if st.get('motion.has_prev_rate'):
+            self._prev_rate = st.get('motion.prev_rate').copy()
+            self.acc = st.get('motion.acc').copy()
+        if st.get('motion.coef_changed'):
+            self.coef = st.get('motion.coef').copy()
+        self._sff = st.take('motion.sff', self._sff)
+        self._sfy = st.take('motion.sfy', self._sfy)
 
 
 def _nnls2(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -29,56 +29,104 @@ from redundant_imu_fdi.core.decision import RING as GUARD_RING
 from redundant_imu_fdi.core.monitor import STAMP_RING
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
+#: the Monitor's state (core/monitor_state.py FIELDS) in the order this kernel reads each
+#: buffer: a scalar's slot is its position here, the arrays follow in monitor_epochs' cursor
+#: order. FastMonitor lays the state out so and refuses a field missing or extra by name.
+LAYOUT = {
+    'ci': (
+        'monitor.ma', 'monitor.m', 'monitor.full', 'monitor.raw_parity', 'monitor.motion_model',
+        'monitor.calibration_covariance', 'compensator.tracking', 'sprt.control',
+        'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
+        # arrays
+        'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof', 'motion.dev_idx',
+    ),
+    'cf': (
+        'monitor.threshold', 'health.timeout', 'compensator.gain', 'motion.dt',
+        'motion.release_time', 'motion.learn_time', 'motion.noise2', 'budget.misalignment2',
+        'budget.scale_factor2', 'budget.bias2', 'monitor.learn_gate', 'motion.budget_rate2',
+        'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
+        'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
+        'monitor.settle_n',
+        # arrays
+        'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
+        'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
+        'compensator.W', 'motion.sp', 'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
+        'motion.dev_e0', 'motion.dev_q', 'motion.dev_inv', 'kf.u', 'kf.r_y',
+    ),
+    'fb': (
+        'health.epochs', 'health.consec_nonzero', 'health.restart_clocks', 'health.prev_stamp',
+        'monitor.k', 'motion.s2', 'motion.env', 'motion.n_learned', 'motion.last_excess',
+        'motion.has_prev_rate', 'guard.latched', 'guard.k0', 'monitor.has_prev_fused',
+        'compensator.has_scale', 'motion.coef_changed', 'monitor.calib_elapsed', 'kf.stepped',
+        # arrays
+        'sprt.llr', 'compensator.b', 'compensator.db', 'motion.sff', 'motion.sfy', 'motion.coef',
+        'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'compensator.scale_last',
+        'health.last_valid',
+    ),
+    'ib': (
+        'sprt.last_reset', 'sprt.k', 'health.samples', 'health.invalid', 'health.missing',
+        'health.consec',
+    ),
+}
+_SC, _CI, _CF = LAYOUT['fb'].index, LAYOUT['ci'].index, LAYOUT['cf'].index
 # scalar state slots
-(
-    SC_EPOCHS,
-    SC_CONSEC_NZ,
-    SC_RESTART,
-    SC_PREV_STAMP,
-    SC_K,
-    SC_S2,
-    SC_ENV,
-    SC_NLEARN,
-    SC_EXCESS,
-    SC_HAS_PREV_RATE,
-    SC_LATCHED,
-    SC_K0,
-    SC_HAS_PREV_FUSED,
-    SC_HAS_SCALE,
-    SC_COEF_CHANGED,
-    SC_CALIB_ELAPSED,
-    SC_KF_STEPPED,
-    SC_SIZE,
-) = range(18)
+SC_EPOCHS = _SC('health.epochs')
+SC_CONSEC_NZ = _SC('health.consec_nonzero')
+SC_RESTART = _SC('health.restart_clocks')
+SC_PREV_STAMP = _SC('health.prev_stamp')
+SC_K = _SC('monitor.k')
+SC_S2 = _SC('motion.s2')
+SC_ENV = _SC('motion.env')
+SC_NLEARN = _SC('motion.n_learned')
+SC_EXCESS = _SC('motion.last_excess')
+SC_HAS_PREV_RATE = _SC('motion.has_prev_rate')
+SC_LATCHED = _SC('guard.latched')
+SC_K0 = _SC('guard.k0')
+SC_HAS_PREV_FUSED = _SC('monitor.has_prev_fused')
+SC_HAS_SCALE = _SC('compensator.has_scale')
+SC_COEF_CHANGED = _SC('motion.coef_changed')
+SC_CALIB_ELAPSED = _SC('monitor.calib_elapsed')
+SC_KF_STEPPED = _SC('kf.stepped')
+SC_SIZE = _SC('sprt.llr')  # the first array
 # int constants (header)
-CI_MA, CI_M, CI_FULL, CI_COMP, CI_MOTION, CI_CALCOV, CI_TRACK, CI_CONTROL, CI_ISOLATE, CI_BUDGET, \
-    CI_NDEV, CI_DMAX, CI_CALIBRATING, CI_HEADER = range(14)
+CI_MA = _CI('monitor.ma')
+CI_M = _CI('monitor.m')
+CI_FULL = _CI('monitor.full')
+CI_COMP = _CI('monitor.raw_parity')
+CI_MOTION = _CI('monitor.motion_model')
+CI_CALCOV = _CI('monitor.calibration_covariance')
+CI_TRACK = _CI('compensator.tracking')
+CI_CONTROL = _CI('sprt.control')
+CI_ISOLATE = _CI('monitor.isolate')
+CI_BUDGET = _CI('monitor.budget')
+CI_NDEV = _CI('motion.ndev')
+CI_DMAX = _CI('motion.dmax')
+CI_CALIBRATING = _CI('monitor.calibrating')
+CI_HEADER = _CI('monitor.idx')
 # float constants (header)
-(
-    CF_THRESHOLD,
-    CF_TIMEOUT,
-    CF_GAIN,
-    CF_MDT,
-    CF_RELEASE,
-    CF_LEARN_TIME,
-    CF_NOISE2,
-    CF_BMIS,
-    CF_BSF,
-    CF_BBIAS,
-    CF_LEARN_GATE,
-    CF_BUDGET_RATE2,
-    CF_BUDGET_ACCEL2,
-    CF_LEARNED_MARGIN,
-    CF_CALIB_TIME,
-    CF_KF_A,
-    CF_KF_QX,
-    CF_E0_ALL,
-    CF_Q_ALL,
-    CF_DOF_ALL,
-    CF_EVIDENCE_N,
-    CF_SETTLE_N,
-    CF_HEADER,
-) = range(23)
+CF_THRESHOLD = _CF('monitor.threshold')
+CF_TIMEOUT = _CF('health.timeout')
+CF_GAIN = _CF('compensator.gain')
+CF_MDT = _CF('motion.dt')
+CF_RELEASE = _CF('motion.release_time')
+CF_LEARN_TIME = _CF('motion.learn_time')
+CF_NOISE2 = _CF('motion.noise2')
+CF_BMIS = _CF('budget.misalignment2')
+CF_BSF = _CF('budget.scale_factor2')
+CF_BBIAS = _CF('budget.bias2')
+CF_LEARN_GATE = _CF('monitor.learn_gate')
+CF_BUDGET_RATE2 = _CF('motion.budget_rate2')
+CF_BUDGET_ACCEL2 = _CF('motion.budget_accel2')
+CF_LEARNED_MARGIN = _CF('motion.learned_margin')
+CF_CALIB_TIME = _CF('monitor.calibration_time')
+CF_KF_A = _CF('kf.a')
+CF_KF_QX = _CF('kf.qx')
+CF_E0_ALL = _CF('motion.e0_all')
+CF_Q_ALL = _CF('motion.q_all')
+CF_DOF_ALL = _CF('motion.dof_all')
+CF_EVIDENCE_N = _CF('monitor.evidence_n')
+CF_SETTLE_N = _CF('monitor.settle_n')
+CF_HEADER = _CF('monitor.pinv')
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
 # keyed on this file only, so a changed core constant would not reach a cached kernel.
@@ -103,11 +151,14 @@ def out_width(m: int) -> int:
     return 12 + 4 * m + 1
 
 
-#: monitor_epochs' per-set arguments (FastMonitor's pack), in call order
-PACK_ARGS = ('cf', 'ci', 'fb', 'ib', 'active', 'mring', 'gring', 'gscale', 'wk')
-#: its calibration KF's arguments (the core's arrays, then scratch), in call order
-KF_ARGS = ('x_bar', 'P_bar', 'b_hat', 'P_b', 'blend', 'kf_k1', 'kf_k2', 'kf_x')
+#: monitor_epochs' per-set arguments, in call order: the state's buffers and arg fields
+#: (core/monitor_state.py), then scratch
+PACK_ARGS = ('cf', 'ci', 'fb', 'ib', 'monitor.active', 'monitor.stamp_ring', 'guard.ring',
+             'guard.scale', 'wk')
+#: its calibration KF's arguments (the state's arg fields, then scratch), in call order
+KF_ARGS = ('kf.x_bar', 'kf.P_bar', 'kf.b_hat', 'kf.P_b', 'kf.blend', 'kf_k1', 'kf_k2', 'kf_x')
 _INT_ARGS = ('ci', 'ib')
+_BOOL_ARGS = ('monitor.active',)
 
 
 def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, int]:
@@ -132,14 +183,15 @@ def pack_shapes(m: int, ma: int, ndev: int, dmax: int,
     nf, ni = pack_sizes(ma, ndev, dmax, calibrating)
     sf, si = state_sizes(m, ma)
     shapes = {
-        'cf': (nf,), 'ci': (ni,), 'fb': (sf,), 'ib': (si,), 'active': (m,),
-        'mring': (STAMP_RING,), 'gring': (GUARD_RING, ma), 'gscale': (GUARD_RING,),
-        'wk': (work_size(m),),
+        'cf': (nf,), 'ci': (ni,), 'fb': (sf,), 'ib': (si,), 'monitor.active': (m,),
+        'monitor.stamp_ring': (STAMP_RING,), 'guard.ring': (GUARD_RING, ma),
+        'guard.scale': (GUARD_RING,), 'wk': (work_size(m),),
     }
     if calibrating:
         n3, r = 3 * ma, ma - 3
-        shapes.update(x_bar=(n3,), P_bar=(n3, n3), b_hat=(ma,), P_b=(ma, ma), blend=(n3, ma),
-                      kf_k1=(r, n3), kf_k2=(r, n3), kf_x=(n3,))
+        shapes.update({'kf.x_bar': (n3,), 'kf.P_bar': (n3, n3), 'kf.b_hat': (ma,),
+                       'kf.P_b': (ma, ma), 'kf.blend': (n3, ma), 'kf_k1': (r, n3),
+                       'kf_k2': (r, n3), 'kf_x': (n3,)})
     return shapes
 
 
@@ -151,7 +203,8 @@ def check_shapes(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...
     """
     for name, shape in shapes.items():
         a = arrays[name]
-        want = np.int64 if name in _INT_ARGS else (np.bool_ if name == 'active' else np.float64)
+        want = np.int64 if name in _INT_ARGS else (
+            np.bool_ if name in _BOOL_ARGS else np.float64)
         if a.shape != shape or a.dtype != want:
             raise ValueError(
                 f'monitor kernel argument {name}: shape {a.shape} {a.dtype}, the kernel '
