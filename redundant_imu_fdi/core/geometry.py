@@ -29,6 +29,9 @@ DODECAHEDRON_AXES = np.array(
 
 #: Two sensors whose parity directions have |cos| above this cannot be told apart.
 PARALLEL_COS = 1.0 - 1e-6
+#: A sensor whose parity column is this short (V_ii = |V e_i|^2) has no redundancy: no other
+#: sensor measures its axis, a fault on it is invisible to the parity (0 / 0 in its test)
+NO_REDUNDANCY = 1e-9
 
 
 class Capability(str, Enum):
@@ -36,7 +39,7 @@ class Capability(str, Enum):
 
     ISOLATION = 'isolation'  # m >= 5, no two parity directions parallel
     DETECTION_ONLY = 'detection_only'  # m = 4 (or parallel parity directions)
-    NONE = 'none'  # m <= 3: a rate solution, no redundancy
+    NONE = 'none'  # m <= 3, or a sensor without redundancy: a rate solution only
 
 
 class GeometryError(ValueError):
@@ -130,8 +133,23 @@ class Geometry:
         return v / np.linalg.norm(v, axis=0, keepdims=True)
 
     @cached_property
-    def capability(self) -> Capability:
+    def unmonitored(self) -> tuple[int, ...]:
+        """Local positions of the sensors without redundancy (V_ii below NO_REDUNDANCY)."""
         if self.m <= 3:
+            return tuple(range(self.m))
+        return tuple(int(i) for i in np.flatnonzero(np.diag(self.projector) < NO_REDUNDANCY))
+
+    @cached_property
+    def capability(self) -> Capability:
+        """
+        Return what the set can do.
+
+        A set with a sensor that no other measures (two co-aligned IMUs less one channel) gives
+        the rate only: a fault on that sensor does not reach the parity (its column of V is 0),
+        so its test has nothing to run on (sigma_p = a1 = 0) and no threshold can be designed
+        for the set; the detectors test every active sensor.
+        """
+        if self.m <= 3 or self.unmonitored:
             return Capability.NONE
         if self.m == 4:
             return Capability.DETECTION_ONLY

@@ -621,6 +621,8 @@ class Monitor:
                     g = geometry0.subset(rest.tolist())
                 except GeometryError:
                     continue
+                if not g.can_detect:  # nothing to design for
+                    continue
                 noise = noise_all[rest]
                 try:
                     design_keys(params.design_fault_ratio, g, noise, params.sample_rate,
