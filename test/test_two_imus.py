@@ -70,8 +70,8 @@ def test_two_co_aligned_imus_less_one_channel_can_only_give_the_rate(lost):
 
 
 @pytest.mark.parametrize('method, compensation', [('modified', 'none'), ('advanced', 'modified')])
-def test_a_stopped_channel_of_two_co_aligned_imus_leaves_the_rate_without_fdi(method,
-                                                                            compensation):
+def test_a_stopped_channel_of_two_co_aligned_imus_leaves_the_rate_without_fdi(
+        method, compensation):
     """
     The channel is isolated, the Monitor goes on with the fused rate only (no exception).
 
