@@ -34,6 +34,7 @@ from typing import Iterable
 import numpy as np
 
 CONST, COPY, VIEW, ARG = 'const', 'copy', 'view', 'arg'
+_SCALARS = frozenset((float, int, bool, np.float64, np.int64, np.bool_))
 KINDS = (CONST, COPY, VIEW, ARG)
 F8, I8, B1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
 
@@ -238,6 +239,8 @@ class MonitorState:
         _check_layout(layout)
         self.layout = layout
         self.views: dict[str, np.ndarray] = {}
+        #: (buffer, index) of each scalar field: a hand-over's puts and gets index these
+        self._slots: dict[str, tuple[np.ndarray, int]] = {}
         for store, names in layout.items():
             shapes = [dims.shape(SPEC[n]) for n in names]
             sizes = [int(np.prod(s, dtype=np.int64)) for s in shapes]
@@ -247,6 +250,8 @@ class MonitorState:
             pos = 0
             for name, shape, size in zip(names, shapes, sizes):
                 self.views[name] = buf[pos:pos + size].reshape(shape)
+                if shape == ():
+                    self._slots[name] = (buf, pos)
                 pos += size
         self.args: dict[str, np.ndarray] = {
             f.name: np.zeros(dims.shape(f), dtype=f.dtype) for f in FIELDS if f.kind == ARG
@@ -255,6 +260,10 @@ class MonitorState:
     # ------------------------------------------------------------ owners' side
     def put(self, name: str, value) -> None:
         """Write a const or copy field (the value's shape must be the field's)."""
+        slot = self._slots.get(name)
+        if slot is not None and type(value) in _SCALARS:
+            slot[0][slot[1]] = value
+            return
         v = self.views[name]
         if np.shape(value) != v.shape:
             raise ValueError(f'monitor state field {name}: shape {np.shape(value)}, '
@@ -263,8 +272,8 @@ class MonitorState:
 
     def get(self, name: str):
         """Return a copy field: a Python float for a scalar, else the state's view (copy it)."""
-        v = self.views[name]
-        return float(v) if v.ndim == 0 else v
+        slot = self._slots.get(name)
+        return float(slot[0][slot[1]]) if slot is not None else self.views[name]
 
     def share(self, name: str, current: np.ndarray) -> np.ndarray:
         """Return the view an owner keeps as its array ``current`` (its values copied in)."""

@@ -12,9 +12,12 @@ runs the core's decision on it. Anything else stops it before the epoch (status
 FALLBACK) and the caller runs the core's update. Results agree with the core's to
 rounding (summation order of the small products), see test/test_fast_equivalence.py.
 
-Layout: the per-set constants are packed by fast/monitor.py (``pack``) into one float
-and one int array, read back here with the same cursor order; state arrays of the core's
-objects are passed as they are and updated in place; scalars travel in ``sc`` (SC_*).
+Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
+the core) packed into four buffers in the order ``LAYOUT`` below declares: the per-set
+constants in ``cf`` / ``ci``, the state in ``fb`` / ``ib`` (the core's arrays are views of
+them; scalars travel in ``sc``, the SC_* slots), read back here with the same cursor order;
+the rings, the active mask and the calibration KF's arrays are the core's, passed as they
+are and updated in place.
 """
 from __future__ import annotations
 
