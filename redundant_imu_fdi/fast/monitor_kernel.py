@@ -343,7 +343,7 @@ def monitor_epochs(
     dev_dof = ci[pos:pos + ndev]
     pos += ndev
     dev_idx = ci[pos:pos + ndev * dmax].reshape((ndev, dmax))
-    # state (fast/monitor.py adopts the core's arrays as views of fb / ib in this order)
+    # state (LAYOUT's order: the owners' arrays are views of fb / ib, core/monitor_state.py)
     sc = fb[0:SC_SIZE]
     q = SC_SIZE
     llr = fb[q:q + ma]
