@@ -14,9 +14,13 @@ rate's, the size of the terms the subtraction cancels), to RTOL = 1e-12: the ker
 core's arithmetic with BLAS for the products as numpy's @, so what differs are loop-ordered
 sums, ~1e-16 relative, carried on by the tracking and the CUSUMs for a few hundred epochs.
 The llr's scale is at least the epoch's threshold B, the level the statistic is compared
-with: a CUSUM sums increments of order gain |p|, each with its rounding, and a difference of
-1e-12 B cannot move a decision (a statistic reset to 0 in one path and 1e-17 in the other is
-rounding). Modes, active sets, thresholds, events and counters must be identical.
+with, times the number of epochs the statistic has summed so far: each epoch adds an
+increment gain |p| - drift whose two terms are each of order B at most (a larger one decides
+at once) and cancel, each carrying the parity's relative difference of about 1e-12, so the
+paths may drift apart by up to 1e-12 B per epoch summed, not by 1e-12 of the statistic's
+present value (seen: 1.4e-11 on an llr of 0.36 after one increment of 6 gyros at 1e-5 rad/s).
+A difference of 1e-12 of that scale cannot move a decision, and the decisions themselves are
+compared exactly: modes, active sets, thresholds, events and counters must be identical.
 """
 from __future__ import annotations
 
@@ -59,8 +63,11 @@ def _config(n_imus: int, calibration_time: float, noise: float, **params) -> Fdi
     return FdiConfig.from_mapping(d)
 
 
-def _per_epoch_close(a, b, k: int) -> None:
-    """Compare one epoch's results of the core (a) and the compiled path (b)."""
+def _per_epoch_close(a, b, k: int, travel: float = 0.0) -> None:
+    """Compare one epoch's results of the core (a) and the compiled path (b).
+
+    ``travel``: B times the epochs the core's llr has summed up to this one (its rounding).
+    """
     assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
     assert a.stamp == b.stamp and np.array_equal(a.active, b.active), k
     assert np.array_equal(a.present, b.present), k
@@ -77,7 +84,7 @@ def _per_epoch_close(a, b, k: int) -> None:
         if f in ('parity', 'modified_parity', 'controlled_parity'):  # V m - X w - b
             scale = max(scale, scales['parity'], rate_scale)
         if f == 'llr':  # the statistic's own scale is B, the level it is compared with
-            scale = max(scale, a.threshold if math.isfinite(a.threshold) else 1.0)
+            scale = max(scale, travel, a.threshold if math.isfinite(a.threshold) else 1.0)
         err = float(np.abs(x - y).max(initial=0.0))
         assert err <= RTOL * scale or err == 0.0, (k, f, err, scale)
     ms = max(abs(a.motion_std), abs(b.motion_std))
@@ -149,6 +156,7 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
         y[int((s['duration'] - 2.0) * RATE):, s['stops']] = np.nan
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    travel = 0.0
     for k in range(len(sim.t)):
         flags = invalid[k] if invalid[k].any() else None
         try:
@@ -158,7 +166,9 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
                 got.update(float(sim.t[k]), y[k], flags)
             break
         b = got.update(float(sim.t[k]), y[k], flags)
-        _per_epoch_close(a, b, k)
+        if math.isfinite(a.threshold):
+            travel += a.threshold
+        _per_epoch_close(a, b, k, travel)
     assert got.fast_epochs > 0  # the compiled path ran (every scenario here is covered)
     assert ref.mode == got.mode and ref.epochs == got.epochs
     assert np.array_equal(ref.active, got.active)
