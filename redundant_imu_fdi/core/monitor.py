@@ -1078,8 +1078,11 @@ class Monitor:
         if comp == 'modified':
             ps = self._comp.modified(p, fused)
             if cfg.motion_model:
+                # while the KF still learns X the residual is its unlearned part, which W
+                # already carries: not a motion model to learn
                 s2 = self._motion.update(
-                    ps, fused, dt, fault_free=False, learn=not self._guard.latched
+                    ps, fused, dt, fault_free=False,
+                    learn=not (self._guard.latched or self._comp.learning)
                 )
             skew = None
             prev, self._prev_fused = self._prev_fused, fused
@@ -1115,7 +1118,13 @@ class Monitor:
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            self._comp.learn(ps, learn)
+            if self._comp.learning:
+                extra = 0.0
+                if variance is not None:
+                    extra = float((variance if self._full else variance[idx]).max())
+                self._comp.learn(ps, learn, p, fused, extra)
+            else:
+                self._comp.learn(ps, learn)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
             events += self._decide(det, state, stat, threshold, idx, k, stamp)
