@@ -167,8 +167,8 @@ def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     assert not ref._comp.learning and not got._comp.learning
     # 30 s calibration (compiled after the warm-up), ~1000 learning epochs in the core, the
     # rest compiled
-    assert got.core_epochs >= 500 and got.fast_epochs >= 1400 + 500, (got.core_epochs,
-                                                                        got.fast_epochs)
+    counts = (got.core_epochs, got.fast_epochs)
+    assert got.core_epochs >= 500 and got.fast_epochs >= 1400 + 500, counts
     assert not any(r.events for r in res)
 
 

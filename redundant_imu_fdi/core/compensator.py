@@ -113,12 +113,12 @@ class Compensator:
         return np.linalg.eigvalsh(self.W[:, :3, :3])[:, -1]
 
     def unseen(self) -> bool:
-        """Some direction of X still holds more than UNSEEN_FRACTION of its prior variance."""
+        """Return whether a direction of X keeps over UNSEEN_FRACTION of its prior variance."""
         prior = self.kf.config.x_std**2 * self._vii
         return bool(np.any(self._top() > UNSEEN_FRACTION * prior))
 
     def unlearned(self) -> bool:
-        """X at LEARN_RATE still worth more than LEARN_FRACTION of some sigma_p,i^2."""
+        """Return whether X at LEARN_RATE is worth over LEARN_FRACTION of some sigma_p,i^2."""
         return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
 
     def _snapshot(self) -> None:
