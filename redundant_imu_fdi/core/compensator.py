@@ -14,7 +14,7 @@ when it is not configured, core/noise.py). After it:
   priors wide enough for MEMS and tactical noise its covariance spans 1e8 and lost
   definiteness once motion began (a trial gave false isolations 5 s into the first
   manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
-- Unlearned directions (``learning``, with tracking on): a calibration at rest cannot see X
+- Unlearned directions (``learning``, with tracking on, gyros): a calibration at rest cannot see X
   (X w = 0), so its covariance leaves X at its prior and the first manoeuvre scales the test
   down to nothing (a 10 sigma bias was never seen). When calibration ends with a direction
   of X it did not see, lambda_max(W_i[:3, :3]) > UNSEEN_FRACTION x_std^2 V_ii for some i
@@ -59,8 +59,11 @@ LEARN_CHECK = 16
 class Compensator:
     """KF state and the modified parity of the active set."""
 
-    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool) -> None:
+    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
+                 learn_unseen: bool = True) -> None:
         self.dt = float(dt)
+        #: whether ``learning`` may start at all (the Monitor: gyros only)
+        self.learn_unseen = bool(learn_unseen)
         self.tracking_time = float(tracking_time)
         self.calibration_covariance = bool(calibration_covariance)
         self.kf: TwoStageKalmanFilter | None = None
@@ -105,7 +108,7 @@ class Compensator:
         self.tracking = self.tracking_time > 0 and self.kf is not None
         self._snapshot()
         self._refresh_W()
-        self.learning = self.tracking and self.unseen()
+        self.learning = self.learn_unseen and self.tracking and self.unseen()
         self._learn_epochs = 0
 
     def _top(self) -> np.ndarray:

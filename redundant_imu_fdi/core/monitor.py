@@ -351,7 +351,10 @@ class Monitor:
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
-        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
+        # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
+        # rest, so their X is never unseen in the same way; not validated for them)
+        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
+                                 learn_unseen=config.kind == 'gyro')
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
