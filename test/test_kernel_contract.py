@@ -64,7 +64,8 @@ def _config(n_imus: int, calibration_time: float, noise: float, **params) -> Fdi
 
 
 def _per_epoch_close(a, b, k: int, travel: float = 0.0) -> None:
-    """Compare one epoch's results of the core (a) and the compiled path (b).
+    """
+    Compare one epoch's results of the core (a) and the compiled path (b).
 
     ``travel``: B times the epochs the core's llr has summed up to this one (its rounding).
     """
