@@ -230,8 +230,8 @@
     time_jump_threshold: 1.0
 
     # --- persistence and start-up ---------------------------------------------------------
-    # JSON-lines log of every isolation event, fsynced before the event is published; "" =
-    # off. "~" is the user's home.
+    # JSON-lines log of every isolation event, written before the event is published
+    # (fsynced right after, off the data path); "" = off. "~" is the user's home.
     event_log: ~/.ros/redundant_imu_fdi/events.jsonl
     # Re-isolate at configure the gyros logged as isolated since the last ~/reset.
     persist_isolations: false

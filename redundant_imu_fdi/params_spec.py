@@ -579,8 +579,9 @@ PARAMS: tuple[Param, ...] = (
           details='And at least max(sync_wait, two periods).'),
     # ------------------------------------------------ persistence and start-up
     Param('event_log', 'string', '~/.ros/redundant_imu_fdi/events.jsonl',
-          'JSON-lines log of every isolation event, fsynced before the event is published; '
-          '"" = off', group='persistence and start-up', details='"~" is the user\'s home.'),
+          'JSON-lines log of every isolation event, written before the event is published '
+          '(fsynced right after, off the data path); "" = off', group='persistence and start-up',
+          details='"~" is the user\'s home.'),
     Param('persist_isolations', 'bool', False,
           're-isolate at configure the gyros logged as isolated since the last ~/reset',
           group='persistence and start-up'),

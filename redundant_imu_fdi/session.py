@@ -7,8 +7,10 @@ It owns what a running monitor is besides its transport:
 - the output policy (output_policy.OutputPolicy: what is published when);
 - the stored calibration (calibration_file.CalibrationStore: loaded before the first sample,
   stored at each end of calibration, its noise warnings logged);
-- the event log (core.event_log.EventLog: every fresh isolation appended and fsynced before it
-  is published, the failures counted, the reset record, persisted isolations restored);
+- the event log (core.event_log.EventLog: every fresh isolation written to the log's file
+  before it is published, fsynced off the data path, the failures counted, the reset record,
+  persisted isolations restored); a fresh isolation is published when the Monitor decides it,
+  before the reconfiguration that follows (Monitor.on_isolated);
 - the per-channel counters (messages, last stamps), bad messages and internal errors;
 - reset and recalibrate, and the diagnostics statuses.
 
@@ -76,7 +78,7 @@ class _PolicyOutputs:
         self.health = out.health
 
     def event(self, ev, fresh: bool) -> None:
-        self._s._emit_event(ev, fresh)
+        self._s._event_due(ev, fresh)
 
     def calibration(self, result, source: str) -> None:
         s = self._s
@@ -95,7 +97,8 @@ class FdiSession:
     cfg.event_log (the node; replay writes none). ``calibration_file``: where calibrations are
     stored (None: cfg.calibration_file). ``periodic``: /diagnostics every that many s of data
     time too (replay; the node runs its own timer). ``background_save``: store calibrations
-    from a thread (the node: an fsync must not stall the input path). ``guard``: an exception
+    from a thread, and fsync the event log from its own thread (the node: an fsync must not
+    stall the input path, core/event_log.py). ``guard``: an exception
     from the pipeline on one sample is counted and logged, never raised (the node must not die
     of a bad message; an offline run stops on it instead). ``silence``: stamp -> s since each
     channel's last message, for the STALE level (default: data time, as replay judges it; the
@@ -171,7 +174,7 @@ class FdiSession:
         if event_log and cfg.event_log:
             path = os.path.expanduser(cfg.event_log)
             try:
-                self.event_log = EventLog(path)
+                self.event_log = EventLog(path, background_sync=background_save)
             except OSError as e:
                 raise ConfigError('event_log', f'cannot open {path!r}: {e}') from e
             self.event_log_path = path
@@ -180,6 +183,12 @@ class FdiSession:
         self.loaded_from = ''  # the file the calibration in force was loaded from
         self.pipeline.on_calibrated = self._on_calibrated
         self.pipeline.on_findings = self._on_findings
+        #: fresh events published at their decision, ahead of their epoch (see _isolated_now)
+        self._sent_early: list = []
+        self._live = False  # inside push / flush: decisions of the data path
+        if self.policy is not None:
+            for monitor in self.monitors():
+                monitor.on_isolated = self._isolated_now
 
     # ----------------------------------------------------------------- set-up
     def monitors(self) -> list:
@@ -253,16 +262,19 @@ class FdiSession:
         """
         self.received[channel] += 1
         self.last_stamp[channel] = stamp
-        if self.guard:
-            try:
-                results = self.pipeline.push(channel, stamp, value)
-            except Exception as e:  # noqa: BLE001 - counted, never raised into the transport
-                self.internal_errors += 1
-                self._log('error', f'pipeline error on sensor {channel}: {type(e).__name__}: {e}',
-                          throttle='pipeline')
-                return []
-        else:
+        self._live = True
+        try:
             results = self.pipeline.push(channel, stamp, value)
+        except Exception as e:  # noqa: BLE001 - counted, never raised into the transport
+            if not self.guard:
+                raise
+            self.internal_errors += 1
+            self._sent_early.clear()  # their epoch never comes to the policy
+            self._log('error', f'pipeline error on sensor {channel}: {type(e).__name__}: {e}',
+                      throttle='pipeline')
+            return []
+        finally:
+            self._live = False
         jumps = self.pipeline.assembler.time_jumps
         if jumps != self._jumps:
             self._jumps = jumps
@@ -300,7 +312,11 @@ class FdiSession:
 
     def flush(self) -> list:
         """Emit the sets still held (end of input, deactivate) and handle their epochs."""
-        results = self.pipeline.flush()
+        self._live = True
+        try:
+            results = self.pipeline.flush()
+        finally:
+            self._live = False
         if results:
             self.handle(results)
         return results
@@ -312,6 +328,7 @@ class FdiSession:
         if self.policy is not None:
             cfg = self.config
             self.policy.handle(results, cfg.warn_fraction, cfg.health_decimation)
+            self._sent_early.clear()
 
     def bad_message(self, text: str) -> None:
         """Count an input message that could not be read, and log why (throttled)."""
@@ -363,11 +380,38 @@ class FdiSession:
             self.outputs.diagnostics(stamp, self.statuses(self.silence(stamp)))
 
     # ------------------------------------------------------------------ events
+    def _isolated_now(self, events: list) -> None:
+        """
+        Publish an isolation's events the moment the Monitor decides it (Monitor.on_isolated).
+
+        The Monitor's reconfiguration after an isolation (~7 ms at six gyros) and the rest of the
+        epoch then come after the announcement, not before it; the policy, handling the epoch,
+        skips these events (they are out already) and does the rest of their bookkeeping.
+        Only on the data path (push, flush): an isolation at set-up (persisted) is held.
+        """
+        if not self._live:
+            return
+        for ev in events:
+            self._emit_event(ev, True)
+            self._sent_early.append(ev)
+
+    def _event_due(self, ev, fresh: bool) -> None:
+        """Publish the policy's event unless :meth:`_isolated_now` published it already."""
+        sent = self._sent_early
+        for j, early in enumerate(sent):
+            if early is ev:
+                del sent[j]
+                return
+        self._emit_event(ev, fresh)
+
     def _emit_event(self, ev, fresh: bool) -> None:
         """
-        Log (fsync) first, then publish: a published event is always on disk.
+        Log first, then publish: a published event is in the log's file (core/event_log.py).
 
-        A held (persisted) event is on record already: published only, no log line.
+        The record is written to the operating system before the event is published (it
+        survives a crash of this process); its fsync (a power loss) follows on the log's own
+        thread, off the data path. A held (persisted) event is on record already: published
+        only, no log line.
         """
         if not fresh:
             self.outputs.event(ev)
@@ -409,6 +453,13 @@ class FdiSession:
         """Return 'off', 'ok', or why records are (or will be) lost (the log is probed)."""
         if self.event_log is None:
             return 'off'
+        lost, why = self.event_log.take_sync_failures()
+        if lost:  # written to the file, but its fsync failed: not safe through a power loss
+            self.log_failures += lost
+            self._log_unsaved += lost
+            self._log_error = f'fsync failed: {why}'
+            self._log('error', f'event log {self.config.event_log}: {self._log_error}; '
+                               f'{lost} record(s) may not be on disk')
         if self._log_unsaved:
             return self._log_error
         problem = self.event_log.problem()

@@ -80,3 +80,44 @@ def test_reset_semantics(tmp_path):
         'isolation',
         'reset',
     ]
+
+
+def test_background_sync_writes_at_once_and_fsyncs_on_its_own_thread(tmp_path, monkeypatch):
+    """The line is in the file when append returns; the fsync follows on the log's thread."""
+    import threading
+
+    gate = threading.Event()
+    synced = []
+    real = os.fsync
+
+    def slow_fsync(fd):
+        gate.wait(10.0)  # held until the test has read the file: the append did not wait for it
+        synced.append(threading.current_thread().name)
+        real(fd)
+
+    monkeypatch.setattr(el.os, 'fsync', slow_fsync)
+    path = tmp_path / 'events.jsonl'
+    log = EventLog(path, background_sync=True)
+    log.append(event(2, 101.0))
+    assert json.loads(path.read_text().splitlines()[0])['sensor_index'] == 2
+    assert synced == [] and not log.wait_synced(0.05)  # the fsync is still held
+    gate.set()
+    assert log.wait_synced(10.0)
+    assert synced == ['event_log_fsync']
+    log.append(event(4, 150.0))
+    log.close()  # fsyncs what was written before it closes
+    assert len(synced) == 2 and len(read_events(path)) == 2
+    assert log.take_sync_failures() == (0, '')
+
+
+def test_a_failed_background_fsync_is_counted_not_lost(tmp_path, monkeypatch):
+    def failing(fd):
+        raise OSError(5, 'Input/output error')
+
+    monkeypatch.setattr(el.os, 'fsync', failing)
+    log = EventLog(tmp_path / 'events.jsonl', background_sync=True)
+    log.append(event(1, 10.0))
+    assert log.wait_synced(10.0)
+    assert log.take_sync_failures() == (1, 'Input/output error')
+    assert log.take_sync_failures() == (0, 'Input/output error')  # taken once
+    log.close()

@@ -177,3 +177,41 @@ def test_full_replay_runs_the_compiled_monitor_and_gives_the_cores_results(tmp_p
     a, b = ref.series.llr[:ref.series.n], got.series.llr[:got.series.n]
     assert a.shape == b.shape
     assert float(np.max(np.abs(a - b))) <= 1e-12 * float(np.max(np.abs(a)))
+
+
+@pytest.mark.parametrize('layout', ['file', 'directory'])
+@pytest.mark.parametrize('path', ['summary-only compiled', 'summary-only reference', 'full'])
+def test_a_replay_opens_its_bag_once(tmp_path, monkeypatch, layout, path):
+    """
+    One replay, one open of the bag: its plan, connections, samples and blocks from one reader.
+
+    rosbags' Reader.open is counted: a .mcap file and the rosbag2 directory `ros2 bag record`
+    writes (metadata.yaml beside the .mcap), on the compiled summary-only path (the MCAP block
+    reader), the reference one and the full replay (the raw copy and topics_not_read too).
+    """
+    from redundant_imu_fdi import fast
+    from redundant_imu_fdi.bag.synth import write_sim_bag
+    from redundant_imu_fdi.cli.replay import run_replay
+    from redundant_imu_fdi.config import FdiConfig
+    from redundant_imu_fdi.sim import simulate, SmoothRandom
+
+    compiled = path != 'summary-only reference'
+    if compiled and path.startswith('summary') and not fast.available():
+        pytest.fail(f'numba: {fast.reason()}')  # the compiled path is the one under test
+    cfg = FdiConfig.defaults().replace(event_log='', calibration_file='', compiled=compiled)
+    sim = simulate(cfg.geometry(), 2.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5)
+    rec = write_sim_bag(tmp_path / 'recorded', sim)
+    bag = rec if layout == 'directory' else rec / f'{rec.name}.mcap'
+    assert bag.exists() and (layout == 'file') == bag.is_file()
+    opens = []
+    real = Reader.open
+
+    def counted(self):
+        opens.append(str(self.path))
+        return real(self)
+
+    monkeypatch.setattr(Reader, 'open', counted)
+    run = run_replay(bag, cfg, tmp_path / 'out', plots=False,
+                     summary_only=path.startswith('summary'))
+    assert run.summary['epochs'] == len(sim.t)  # the bag was read to its end
+    assert len(opens) == 1, opens

@@ -216,3 +216,54 @@ def test_a_rate_4x_off_is_logged_refused_and_the_set_status_says_why(tmp_path):
     assert name.endswith('gyro set') and level == 2
     state = session.gyro_set_state()
     assert 'arrive at 50 Hz' in state.refused and state.data_findings[0][0] == 'error'
+
+
+def test_an_isolation_is_published_before_the_monitor_reconfigures(tmp_path, monkeypatch):
+    """
+    The event goes out when the Monitor decides it, ahead of the reconfiguration that follows.
+
+    Monitor._configure is wrapped to mark the recorder's call list: the event must come before
+    the reconfiguration's mark, once, with the fields of the epoch's own event (the capability
+    and the active set after the isolation), and still after its record reached the log.
+    """
+    from redundant_imu_fdi.core.monitor import Monitor
+
+    cfg = _config(tmp_path)
+    rec = Recorder(cfg.event_log)
+    real = Monitor._configure
+
+    def marked(self, idx, kf='transfer'):
+        rec.calls.append(('configure', len(idx)))
+        return real(self, idx, kf)
+
+    monkeypatch.setattr(Monitor, '_configure', marked)
+    session = FdiSession(cfg, rec, background_save=True)  # the node's: fsync on a thread
+    session.load_calibration()
+    epoch_events = []
+    session.on_results = lambda results: epoch_events.extend(
+        ev for r in results for ev in r.events)
+    session.feed(_samples(8.0))
+    assert session.gyro_set_state().event_log == 'ok'
+    session.close()
+    order = [c[:2] if c[0] == 'configure' else c[0] for c in rec.calls
+             if c[0] in ('configure', 'event')]
+    assert order[-2:] == ['event', ('configure', 5)]  # the isolation's reconfiguration: 5 left
+    assert [e[2:] for e in rec.of('event')] == [('gyro_3', 'sprt')]  # published once
+    (ev,) = epoch_events
+    assert ev.active_sensors == ('gyro_1', 'gyro_2', 'gyro_4', 'gyro_5', 'gyro_6')
+    assert str(getattr(ev.capability, 'value', ev.capability)) == 'isolation'
+    assert rec.logged_at_publication == [1]
+
+
+def test_a_persisted_isolation_at_set_up_is_held_not_published_early(faulted, tmp_path):
+    session, rec, cfg = faulted
+    cfg2 = cfg.replace(persist_isolations=True)
+    rec2 = Recorder(cfg2.event_log)
+    again = FdiSession(cfg2, rec2, background_save=False)
+    again.load_calibration()
+    assert [e.sensor_name for e in again.restore_isolations()] == ['gyro_3']
+    assert rec2.of('event') == []  # held for the first epoch
+    again.feed(_samples(0.1, fault=False, t0=T0 + 100.0))
+    again.close()
+    assert [e[2:] for e in rec2.of('event')] == [('gyro_3', 'persisted')]
+    assert len(read_events(cfg.event_log)) == 1  # not logged a second time

@@ -150,22 +150,61 @@ def read_samples(bag_path: str | Path, topics: Sequence[str], types: Sequence[st
     index len(topics) + j, from ``linear_acceleration`` (Imu) or the vector
     (Vector3Stamped); Float64 is refused.
     """
-    types, fields = _resolve(topics, types, fields)
-    extra: list[tuple[str, str, str, int]] = []
-    if accel is not None and len(accel[0]):
-        a_types, a_fields = _resolve(accel[0], accel[1], accel[2])
-        if FLOAT64 in a_types:
-            raise ValueError('accel types: float64 has no linear_acceleration')
-        extra = [
-            (t, mt, f, ACCEL_AFTER_GYRO if mt == IMU else 0)
-            for t, mt, f in zip(accel[0], a_types, a_fields)
-        ]
-    reader = _open(bag_path)
-    try:
-        wanted = _plan(reader, topics, types, fields, bag_path, extra)
-    finally:
-        reader.close()
-    return _samples(bag_path, wanted, tee)
+    source = BagSource(bag_path, topics, types, fields, accel)
+    return source.samples(tee, close=True)
+
+
+class BagSource:
+    """
+    One bag, opened once: its connections, the plan of the configured channels, its samples.
+
+    What a replay needs of the bag comes from this one open reader: the connections (the copy,
+    topics_not_read, the progress bar), :attr:`wanted` (the plan read_samples follows), the
+    samples (:meth:`samples`) and the reader itself for the compiled block reader
+    (fast/mcap.sample_blocks). Opened and checked at construction (BagError, ValueError as
+    read_samples raises them); the caller closes it (or a context manager does).
+    """
+
+    def __init__(self, bag_path: str | Path, topics: Sequence[str], types: Sequence[str],
+                 fields: Sequence[str],
+                 accel: tuple[Sequence[str], Sequence[str], Sequence[str]] | None = None) -> None:
+        types, fields = _resolve(topics, types, fields)
+        extra: list[tuple[str, str, str, int]] = []
+        if accel is not None and len(accel[0]):
+            a_types, a_fields = _resolve(accel[0], accel[1], accel[2])
+            if FLOAT64 in a_types:
+                raise ValueError('accel types: float64 has no linear_acceleration')
+            extra = [
+                (t, mt, f, ACCEL_AFTER_GYRO if mt == IMU else 0)
+                for t, mt, f in zip(accel[0], a_types, a_fields)
+            ]
+        self.path = bag_path
+        self.reader = _open(bag_path)
+        try:
+            #: topic -> (message type, [(channel, byte offset of the value in its vector)])
+            self.wanted = _plan(self.reader, topics, types, fields, bag_path, extra)
+        except BaseException:
+            self.reader.close()
+            raise
+        #: every connection of the bag, read once at the open
+        self.connections = list(self.reader.connections)
+
+    def samples(self, tee: Tee | None = None,
+                close: bool = False) -> Iterator[tuple[int, float, float]]:
+        """read_samples' (channel, stamp, value) from this reader; ``close``: close it after."""
+        return _samples(self.reader, self.path, self.wanted, tee, close)
+
+    def close(self) -> None:
+        """Close the reader (a second call does nothing)."""
+        if self.reader is not None:
+            self.reader.close()
+            self.reader = None
+
+    def __enter__(self) -> 'BagSource':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 #: The former name of read_samples (which reads accelerometer channels too), kept for callers.
@@ -201,8 +240,8 @@ def _raw(reader: Reader, conns, bag_path) -> Iterator[tuple[Any, int, bytes]]:
         raise BagError(f'{bag_path}: unreadable ({one_line(err)})') from None
 
 
-def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, float, float]]:
-    reader = _open(bag_path)
+def _samples(reader: Reader, bag_path, wanted, tee: Tee | None = None,
+             close: bool = False) -> Iterator[tuple[int, float, float]]:
     try:
         conns = [
             c for c in reader.connections if c.topic in wanted and c.msgtype == wanted[c.topic][0]
@@ -234,7 +273,8 @@ def _samples(bag_path, wanted, tee: Tee | None = None) -> Iterator[tuple[int, fl
             for (i, _), value in zip(slots, values):
                 yield i, stamp, value
     finally:
-        reader.close()
+        if close:
+            reader.close()
 
 
 def _read_strings(reader: Reader, topic: str) -> list[str]:

@@ -6,6 +6,7 @@ batches; the timer's own cost (~0.1 us) is included and not subtracted.
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -133,3 +134,117 @@ def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
     s2, sa = _stats(ns2), _stats(nsa)
     return {'two_stage': s2, 'augmented': sa, 'ratio_median': sa['median_us'] / s2['median_us'],
             'state_dim': int(3 * g.m + g.m)}
+
+
+class _Quiet:
+    """A SessionOutputs that publishes nothing (the session's own costs, no transport's)."""
+
+    def __init__(self, clock) -> None:
+        self.event_at: list[int] = []  # clock() at each event published
+        self._clock = clock
+
+    def fused(self, r) -> None:
+        pass
+
+    def health(self, r) -> None:
+        pass
+
+    def event(self, ev) -> None:
+        self.event_at.append(self._clock())
+
+    def calibration(self, r, source, path, monitors) -> None:
+        pass
+
+    def diagnostics(self, stamp, statuses) -> None:
+        pass
+
+    def log(self, level, text) -> None:
+        pass
+
+
+def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibration: float = 3.0,
+                          faults: tuple = ((1, 10.0), (4, 15.0)), seed: int = 0) -> dict:
+    """
+    CPU and wall time of the epochs that end calibration and that isolate, as the node runs them.
+
+    The node's session (FdiSession: compiled Monitor where numba is, the designer in the
+    background, the output policy) without a transport, fed ``rate`` Hz of six gyros of white
+    noise at the default noise_std with a 10 sigma bias on each (gyro, onset s) of ``faults``,
+    from an empty threshold cache (every root designed in this run, off the data path). Each
+    sample-set (its six pushes) is timed: CPU (time.process_time_ns of this process: the worker
+    process's designs are not in it) and wall. ``event_after_us``: from the start of the deciding
+    set's pushes to the event's publication. ``calibration_end``: the set in which the pipeline
+    reported the end of calibration; ``first_monitored``: the set after it. ``normal``: the
+    monitored sets that decided nothing.
+    """
+    import tempfile
+
+    from redundant_imu_fdi.core import threshold as th
+    from redundant_imu_fdi.session import FdiSession
+
+    noise = 4.8481e-6  # rad/s: the default noise_std (1 deg/h), as bench/load.py
+    cfg = FdiConfig.defaults().replace(sample_rate=float(rate), calibration_time=calibration,
+                                       event_log='', calibration_file='')
+    n = int(round(seconds * rate))
+    values = np.random.default_rng(seed).standard_normal((n, 6)) * noise
+    for gyro, onset in faults:
+        values[int(round(onset * rate)):, gyro] += 10.0 * noise
+    wall, cpu = time.perf_counter_ns, time.thread_time_ns
+    known = dict(th.KNOWN_ROOTS)
+    th.KNOWN_ROOTS.clear()  # a cold cache: the node's first start
+    out = _Quiet(wall)
+    with tempfile.TemporaryDirectory(prefix='bench_cold_cache_') as cache:
+        old = os.environ.get('XDG_CACHE_HOME')
+        os.environ['XDG_CACHE_HOME'] = cache
+        try:
+            session = FdiSession(cfg, out, background_designs=True,
+                                 silence=lambda stamp: [0.0] * 6)
+            session.load_calibration()
+            ended: list[float] = []  # the end of calibration, when the pipeline reports it
+            report = session.pipeline.on_calibrated
+            session.pipeline.on_calibrated = lambda stamp: (ended.append(stamp), report(stamp))
+            push = session.push
+            cal_k, rows, normal = None, [], []
+            t0 = 1.7e9
+            for k in range(n):
+                stamp, row = t0 + k / rate, values[k].tolist()
+                a, c = wall(), cpu()
+                results = []
+                for i in range(6):
+                    results += push(i, stamp, row[i])
+                w_ns, c_ns = wall() - a, cpu() - c
+                modes = [r.mode.value for r in results]
+                events = [ev for r in results for ev in r.events]
+                if cal_k is None and ended:
+                    cal_k = k
+                    rows.append(('calibration_end', k, w_ns, c_ns, None, ''))
+                elif cal_k is not None and k == cal_k + 1:
+                    rows.append(('first_monitored', k, w_ns, c_ns, None, ''))
+                elif events:
+                    after = out.event_at[-1] - a if out.event_at else None
+                    rows.append(('isolation', k, w_ns, c_ns, after, events[0].threshold_source))
+                elif cal_k is not None and modes:
+                    normal.append((w_ns, c_ns))
+            designer = session.designer
+            pending, designed, bounds = designer.pending, designer.designed, designer.bounds_used
+            session.close()
+        finally:
+            if old is None:
+                os.environ.pop('XDG_CACHE_HOME', None)
+            else:
+                os.environ['XDG_CACHE_HOME'] = old
+            th.KNOWN_ROOTS.clear()
+            th.KNOWN_ROOTS.update(known)
+    nw = np.array([w for w, _ in normal]) / 1e3
+    nc = np.array([c for _, c in normal]) / 1e3
+    return {
+        'rate_hz': float(rate),
+        'compiled': bool(session.compiled),
+        'epochs': [{'what': what, 'at_s': k / rate, 'wall_us': w / 1e3, 'cpu_us': c / 1e3,
+                    'event_after_us': None if after is None else after / 1e3,
+                    'threshold_source': src}
+                   for what, k, w, c, after, src in rows],
+        'normal': {'wall_median_us': float(np.median(nw)), 'cpu_median_us': float(np.median(nc)),
+                   'cpu_p99_us': float(np.percentile(nc, 99)), 'sets': int(nc.size)},
+        'designs': {'designed': designed, 'bound_used': bounds, 'pending_at_end': pending},
+    }

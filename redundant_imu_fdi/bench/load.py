@@ -192,12 +192,14 @@ def _cpu_s(procs) -> float:
         return float('nan')
 
 
-def node_command(kind: str, rate: float, calibration_time: float) -> list[str]:
-    """Console script of the node with the benchmark's parameters."""
+def node_command(kind: str, rate: float, calibration_time: float,
+                 event_log: str = '') -> list[str]:
+    """Console script of the node with the benchmark's parameters (``event_log``: '' = off)."""
     exe = Path(sys.executable).parent / ('fdi_node' if kind == 'fdi' else 'relay_node')
     args = [str(exe), '--ros-args', '-p', f'sample_rate:={float(rate)}']
     if kind == 'fdi':
-        args += ['-p', f'calibration_time:={float(calibration_time)}', '-p', "event_log:=''",
+        log = f'event_log:={event_log}' if event_log else "event_log:=''"
+        args += ['-p', f'calibration_time:={float(calibration_time)}', '-p', log,
                  '-p', "calibration_file:=''"]
     else:
         args += ['-r', f'__node:={RELAY_NODE}']
@@ -219,13 +221,14 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
              calibration_time: float = 3.0, settle: float = 1.0, seed: int = 0,
              start_timeout: float = 30.0, competing_load: int = 0,
              faults: tuple[tuple[int, float, float], ...] = (),
-             cache_dir: str | None = None) -> LoadResult:
+             cache_dir: str | None = None, event_log: str = '') -> LoadResult:
     """
     Start the node, offer ``warmup + duration`` s of six topics at ``rate``, measure.
 
     The window measured is the one after the warm-up (the FDI node is past calibration by
     then); ``competing_load`` busy-loop processes run from before the node starts to the end;
-    ``faults`` and ``cache_dir`` as the module docstring says.
+    ``faults`` and ``cache_dir`` as the module docstring says; ``event_log``: the node's event
+    log file ('' = off), so an isolation's latency includes writing its record.
     """
     import psutil
     import rclpy
@@ -238,7 +241,7 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     from ..ros.fast_io import InputLoop, tune_interpreter
     from ..ros.inputs import input_qos
 
-    cmd = node_command(kind, rate, calibration_time)
+    cmd = node_command(kind, rate, calibration_time, event_log if kind == 'fdi' else '')
     stack = ExitStack()  # the competing load: bounded, and stopped in the finally below
     load = (
         stack.enter_context(

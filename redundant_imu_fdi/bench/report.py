@@ -40,6 +40,7 @@ SIZES = {
         'dds_warmup': 5.0,
         'dds_cal': 3.0,
         'faults_s': 20.0,
+        'transition_s': 17.0,
         'memory_s': 600.0,
         'fleet_bags': 8,
         'fleet_s': 600.0,
@@ -58,6 +59,7 @@ SIZES = {
         'dds_warmup': 2.0,
         'dds_cal': 1.0,
         'faults_s': 4.0,
+        'transition_s': 6.0,
         'memory_s': 3.0,
         'fleet_bags': 2,
         'fleet_s': 40.0,
@@ -158,6 +160,7 @@ def _core(rep: Report, s: dict, cmd: str) -> None:
             'x',
             f'{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)',
         )
+    _transitions(rep, s, cmd)
     k = kalman_step_cost(s['kf_steps'])
     rep.details['kalman'] = k
     c = f"{cmd}  (bench.core_timing.kalman_step_cost({s['kf_steps']}), interleaved)"
@@ -165,6 +168,39 @@ def _core(rep: Report, s: dict, cmd: str) -> None:
     rep.add('core', 'AugmentedKalmanFilter.step, median', k['augmented']['median_us'], 'us', c)
     rep.add('core', 'augmented / two-stage step time', k['ratio_median'], 'x', c,
             '> 1 (paper: two-stage cheaper)', k['ratio_median'] > 1.0)
+
+
+def _transitions(rep: Report, s: dict, cmd: str) -> None:
+    """Time the node's session at 1 kHz: the sets that end calibration and that isolate."""
+    from redundant_imu_fdi.bench.core_timing import transition_epoch_cost
+
+    seconds = s['transition_s']
+    faults = ((1, seconds * 10.0 / 17.0), (4, seconds * 15.0 / 17.0))
+    t = transition_epoch_cost(1000.0, seconds, s['dds_cal'], faults)
+    rep.details['transitions'] = t
+    cal = s['dds_cal']
+    c = (f'{cmd}  (bench.core_timing.transition_epoch_cost(1000 Hz, {seconds:g} s, calibration '
+         f'{cal:g} s, 10 sigma faults (gyro, s) '
+         f"{tuple((g, round(at, 3)) for g, at in faults)}): FdiSession as the node's, "
+         f"{'compiled' if t['compiled'] else 'pure-Python'} Monitor, designs in the background, "
+         'cold threshold cache, no transport; CPU = this thread (time.thread_time))')
+    normal = t['normal']['cpu_median_us']
+    rep.add('core', 'session set (six pushes), 1 kHz, MONITORING, nothing decided: CPU median',
+            normal, 'us', c)
+    n_iso = 0
+    for e in t['epochs']:
+        if e['what'] == 'isolation':
+            n_iso += 1
+            what = f"isolation set {n_iso} (B {e['threshold_source']})"
+        else:
+            what = e['what'].replace('_', ' ') + ' set'
+        rep.add('core', f'session {what}: CPU', e['cpu_us'], 'us', c)
+        rep.add('core', f'session {what}: CPU / a set that decided nothing',
+                e['cpu_us'] / normal, 'x', c)
+        if e['event_after_us'] is not None:
+            rep.add('core', f'session {what}: event published after the set began',
+                    e['event_after_us'] / 1e3, 'ms', c, '<= 5 ms',
+                    e['event_after_us'] <= 5000.0)
 
 
 def _replay(rep: Report, s: dict, cmd: str) -> None:
@@ -616,15 +652,18 @@ def _dds_faults(rep: Report, s: dict, cmd: str) -> None:
             if name == 'relay' and not load:
                 continue
             with tempfile.TemporaryDirectory(prefix='bench_cold_cache_') as cache:
+                log = os.path.join(cache, 'events.jsonl') if kind == 'fdi' else ''
                 runs[name] = r = run_load(kind, FAULTS_RATE, dur, warmup=s['dds_warmup'],
                                           calibration_time=s['dds_cal'], competing_load=load,
-                                          faults=fl, cache_dir=cache if kind == 'fdi' else None)
+                                          faults=fl, cache_dir=cache if kind == 'fdi' else None,
+                                          event_log=log)
             rows.append({'run': name, **r.as_dict()})
         base, two = runs['no fault'], runs['two faults']
         warm, cal = s['dds_warmup'], s['dds_cal']
         c = (f'{cmd}  (bench.load.run_load at {FAULTS_RATE:g} Hz, {dur:g} s after '
              f'{warm:g} s warm-up, calibration {cal:g} s, empty '
-             f'XDG_CACHE_HOME per fdi run; faults (gyro index, s into the window, sigmas) '
+             f'XDG_CACHE_HOME and an event log in it per fdi run; faults (gyro index, s into the '
+             f'window, sigmas) '
              f'{faults}; competing_load={load}: {two.command})')
         for name, r in runs.items():
             rep.add('dds_faults', f'{tag}, {name}: dropped sets of {r.published_sets}',

@@ -447,24 +447,13 @@ class BagOverview:
         return out
 
     @classmethod
-    def read(cls, bag: Path) -> 'BagOverview':
-        """Open ``bag`` once for its connections (raises what rosbags raises)."""
-        from rosbags.rosbag2 import Reader
-
-        with Reader(bag) as reader:
-            conns = list(reader.connections)
+    def of(cls, connections) -> 'BagOverview':
+        """Return the overview of a bag's connections (bag.reader.BagSource.connections)."""
+        conns = list(connections)
         types: dict[str, set[str]] = {}
         for c in conns:
             types.setdefault(c.topic, set()).add(c.msgtype)
         return cls(conns, types)
-
-    @classmethod
-    def read_or_empty(cls, bag: Path) -> 'BagOverview':
-        """Return :meth:`read`, or nothing known when it fails (a bag read_samples opened)."""
-        try:
-            return cls.read(bag)
-        except Exception:  # noqa: BLE001 - only for a warning and the progress bar
-            return cls([], {})
 
     def inputs(self) -> list:
         """Return the connections to copy: all but a replay's own outputs (they are redone)."""
@@ -557,15 +546,18 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     t_setup = time.perf_counter()
     prepare_out(out)
     tee = None if summary_only else _Tee()
-    samples = _open_samples(bag, cfg, tee)
-    session = _session(cfg, None if summary_only else _McapOutputs(), summary_only,
-                       calibration_target(cfg, calibration_out))
-    loaded = _load_calibration(session, calibration, calibration_fallback)
-    t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
-    if summary_only:
-        run = _summary_only_pass(bag, cfg, session, samples, t_start, progress)
-    else:
-        run = _full_pass(bag, cfg, session, samples, tee, out, t_start)
+    with _open_source(bag, cfg) as source:  # the bag opened once, for everything below
+        samples = source.samples(tee)
+        overview = BagOverview.of(source.connections)
+        session = _session(cfg, None if summary_only else _McapOutputs(), summary_only,
+                           calibration_target(cfg, calibration_out))
+        loaded = _load_calibration(session, calibration, calibration_fallback)
+        t_start = time.perf_counter()  # after the pipeline's set-up (threshold design)
+        if summary_only:
+            run = _summary_only_pass(bag, cfg, session, samples, t_start, progress, source,
+                                     overview)
+        else:
+            run = _full_pass(bag, cfg, session, samples, tee, out, t_start, overview)
     s = run.summary
     s['first_epoch_mode'] = run.first_mode
     s['calibration'] = _calibration_summary(session.calibration, calibration, loaded)
@@ -578,13 +570,17 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
     return ReplayRun(s, session.pipeline, run.series)
 
 
-def _open_samples(bag: Path, cfg, tee):
-    """Return the bag's samples of every configured channel (bag.reader.read_samples)."""
-    from redundant_imu_fdi.bag.reader import BagError, read_samples
+def _open_source(bag: Path, cfg):
+    """
+    Open the bag once for the replay (bag.reader.BagSource), every configured channel planned.
+
+    Its connections, plan, samples and reader serve the whole run; the caller closes it.
+    """
+    from redundant_imu_fdi.bag.reader import BagError, BagSource
 
     try:
-        return read_samples(
-            bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields, tee=tee,
+        return BagSource(
+            bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
             accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields) if cfg.n_accel else None,
         )
     except BagError as e:
@@ -633,20 +629,20 @@ class _Pass:
     not_read: list[dict[str, Any]]
 
 
-def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: bool) -> _Pass:
+def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: bool, source,
+                       overview: 'BagOverview') -> _Pass:
     """
     Run the pass of --summary-only: no output message, the epochs folded into running maxima.
 
     The compiled batch pass (fast/replay.py) with ``compiled`` on and no accelerometers, else the
-    per-sample loop.
+    per-sample loop; both read the bag through ``source`` (bag.reader.BagSource, opened once).
     """
-    overview = BagOverview.read_or_empty(bag)
     total = overview.total() if progress else 0
     if session.compiled and not cfg.n_accel:
         from redundant_imu_fdi.fast import replay as fast_replay
 
         summary, series, first_mode = fast_replay.summary_only(
-            bag, cfg, session, samples, t_start, _Peaks, _summary, total)
+            bag, cfg, session, samples, t_start, _Peaks, _summary, total, source=source)
     else:
         summary, series, first_mode = _summary_only(bag, cfg, session, samples, t_start, total)
     not_read = topics_not_read(cfg, overview.types, overview.counts)
@@ -654,7 +650,8 @@ def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: boo
     return _Pass(summary, series, first_mode, not_read)
 
 
-def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: float) -> _Pass:
+def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: float,
+               overview: 'BagOverview') -> _Pass:
     """
     Run the full pass: fdi.mcap with the inputs copied raw and the session's outputs.
 
@@ -665,10 +662,6 @@ def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: floa
     from redundant_imu_fdi.bag.typestore import open_writer, typestore
     from redundant_imu_fdi.ros.conversions import enum_text
 
-    try:
-        overview = BagOverview.read(bag)
-    except Exception as e:  # noqa: BLE001
-        raise CliError(f'{bag}: unreadable ({one_line(e)})') from None
     not_read = topics_not_read(cfg, overview.types, overview.counts)
     _warn_not_read(not_read)
     outputs = session.outputs

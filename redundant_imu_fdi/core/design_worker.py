@@ -6,8 +6,14 @@ One JSON object a line on stdin: {"id", "key", "known"}, the design key of core/
 back on stdout per job: {"id", "b", "roots"} (the design's roots, the same form) or {"id",
 "error"}. Floats cross as JSON (Python's repr: exact). A process of its own, started with a
 plain command (no multiprocessing: a spawned child would import the caller's main module), so
-the design's numpy never holds the data path's GIL; it runs at the lowest CPU priority. Ends at
-the end of stdin.
+the design's numpy never holds the data path's GIL. Ends at the end of stdin.
+
+Its CPU priority (:func:`idle_priority`): SCHED_IDLE where the kernel has it, else nice 19. At
+nice 19 the scheduler still lets a running worker finish its slice (a few ms) before the waking
+data path gets the core: on a loaded 2-core machine that was the node's latency. A SCHED_IDLE
+task is preempted at once by any ordinary one, so the worker runs on idle CPU only. It stays in
+its caller's session: with the kernel's autogroups a session of its own would compete with the
+node as an equal.
 """
 from __future__ import annotations
 
@@ -17,8 +23,24 @@ import sys
 import threading
 import time
 
-#: the worker's niceness (19: lowest priority); it holds no lock the data path waits on
+#: the worker's niceness (19: lowest priority) under SCHED_IDLE or where it is missing
 WORKER_NICE = 19
+
+
+def idle_priority() -> str:
+    """Put this process on idle CPU only; return the policy it got ("idle", "nice 19", "")."""
+    got = ''
+    try:
+        os.nice(WORKER_NICE)
+        got = f'nice {WORKER_NICE}'
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        got = 'idle'
+    except (AttributeError, OSError):
+        pass
+    return got
 
 
 def encode_key(key: tuple) -> list:
@@ -54,12 +76,11 @@ def _watch(parent: int) -> None:
 
 def main() -> int:
     """Serve design jobs until stdin ends."""
+    # the idle CPU only: a design never takes a core from the data path; before numpy's import,
+    # so the threads its BLAS starts inherit the policy (Linux: per thread)
+    idle_priority()
     from .designer import design_job
 
-    try:  # the idle CPU only: a design never takes a core from the data path
-        os.nice(WORKER_NICE)
-    except (AttributeError, OSError):
-        pass
     out = sys.stdout
     parent = os.getppid()
     threading.Thread(target=_watch, args=(parent,), daemon=True).start()

@@ -1,11 +1,19 @@
 """
-Append-only JSON-lines event log: one line per isolation event, fsync'd (issue 5).
+Append-only JSON-lines event log: one line per isolation event, fsync'd.
 
 Each line is a JSON object: the :class:`~redundant_imu_fdi.core.monitor.IsolationEvent`
 fields plus ``"type": "isolation"`` and ``"wall_time"`` (s since the epoch), or a reset
-record ``{"type": "reset", "stamp", "wall_time"}``. Every append is flushed and
-``os.fsync``'d before it returns, so an event that was published is on disk even if
-the process is killed right after. A crash can still leave a truncated last line; the
+record ``{"type": "reset", "stamp", "wall_time"}``. What an append guarantees when it returns:
+
+- always: the line is in the operating system's file (one unbuffered ``os.write``), so an event
+  published after it is in the log even if this process is killed right after;
+- ``background_sync`` False (default): it is also ``os.fsync``'d: on disk, through a power loss;
+- ``background_sync`` True (the node): the fsync runs on the log's own thread, at once, off the
+  caller's path (an fsync costs 0.2-5 ms here, more on a busy disk: the node's isolation event
+  must not wait for it); a power loss in that window can lose the line. :meth:`wait_synced`
+  waits for it, and a failed fsync is counted (:meth:`take_sync_failures`), never silent.
+
+A crash can still leave a truncated last line; the
 readers skip it (and any other line that does not parse) and count it, and a new
 EventLog on that file first ends the partial line so the next event stays readable. Non-finite
 floats are written as null (strict JSON).
@@ -24,6 +32,7 @@ import json
 import math
 import os
 from pathlib import Path
+import threading
 import time
 from typing import Any, Mapping
 
@@ -49,13 +58,46 @@ MIN_FREE_BYTES = 64 * 1024
 class EventLog:
     """Append events to ``path`` (``~`` expanded; parent directories created)."""
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, background_sync: bool = False) -> None:
         self.path = Path(os.path.expanduser(str(path)))
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered, O_APPEND: a failed write leaves nothing in a buffer to be written
         # later behind a newer record
         self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
         self._torn = True  # a crash may have left a partial line: end it before writing
+        self.background_sync = bool(background_sync)
+        self._cond = threading.Condition()
+        self._written = 0  # records written (in the OS's file)
+        self._synced = 0  # ... of them fsync'd or failed to be
+        self._sync_failed = 0  # records whose fsync failed, not yet taken
+        self._sync_error = ''
+        self._syncer: threading.Thread | None = None
+        if self.background_sync:
+            self._syncer = threading.Thread(target=self._sync_loop, name='event_log_fsync',
+                                            daemon=True)
+            self._syncer.start()
+
+    def _sync_loop(self) -> None:
+        """Fsync each batch of written records at once (the log's thread; the GIL released)."""
+        cond = self._cond
+        while True:
+            with cond:
+                while self._synced == self._written and self._fd >= 0:
+                    cond.wait()
+                if self._synced == self._written:
+                    return  # closed, nothing left
+                upto, fd = self._written, self._fd
+            error = ''
+            try:
+                os.fsync(fd)
+            except OSError as e:
+                error = e.strerror or str(e)
+            with cond:
+                if error:
+                    self._sync_failed += upto - self._synced
+                    self._sync_error = error
+                self._synced = upto
+                cond.notify_all()
 
     def _end_partial_line(self) -> None:
         size = os.fstat(self._fd).st_size
@@ -73,11 +115,29 @@ class EventLog:
             if self._torn:
                 self._end_partial_line()
             self._write_all(line)
-            os.fsync(self._fd)
+            if not self.background_sync:
+                os.fsync(self._fd)
         except OSError:
             self._torn = True
             raise
         self._torn = False
+        with self._cond:
+            self._written += 1
+            if self.background_sync:
+                self._cond.notify_all()
+            else:
+                self._synced = self._written
+
+    def wait_synced(self, timeout: float | None = None) -> bool:
+        """Wait until every record written so far is fsync'd (or failed); False on timeout."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._synced >= self._written, timeout)
+
+    def take_sync_failures(self) -> tuple[int, str]:
+        """Return (records whose background fsync failed since the last call, the last error)."""
+        with self._cond:
+            n, self._sync_failed = self._sync_failed, 0
+            return n, self._sync_error
 
     def problem(self) -> str:
         """Why the next append would fail ("" when none is known); no write is made."""
@@ -116,9 +176,17 @@ class EventLog:
         return record
 
     def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
+        """Close the file, after the fsync of every record written (background_sync)."""
+        if self._fd < 0:
+            return
+        if self._syncer is not None:
+            self.wait_synced(10.0)
+        with self._cond:
+            fd, self._fd = self._fd, -1
+            self._cond.notify_all()
+        if self._syncer is not None:
+            self._syncer.join(10.0)
+        os.close(fd)
 
     def __enter__(self) -> 'EventLog':
         return self

@@ -69,6 +69,7 @@ isolation and reconfiguration.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
@@ -367,6 +368,12 @@ class Monitor:
         self.designer: ThresholdDesigner = WAITING if designer is None else designer
         self._threshold_source = EXACT
         self._pending = None  # the design key of a B on the bound, until the exact one is ready
+        #: called with an isolation's events the moment they are decided, before the
+        #: reconfiguration that follows them (~7 ms at six gyros: subset, KF transfer, guard,
+        #: variance, B); the epoch's result carries the same objects. The node publishes them
+        #: from here, so an isolation is announced without waiting for the new configuration.
+        self.on_isolated: Callable[[list[IsolationEvent]], None] | None = None
+        self._next_geom: tuple[bytes, Geometry | None] | None = None  # _isolate -> _configure
         self.reset()
 
     # counters (core/health.py)
@@ -497,10 +504,9 @@ class Monitor:
         if idx.size != old_idx.size:  # calibration buffers are per active set
             self._warm, self._calib_p, self._calib_w = [], [], []
         self._fallback.clear()
-        try:
-            self._geom = self.geometry0.subset(idx.tolist()) if idx.size >= 3 else None
-        except GeometryError:
-            self._geom = None
+        ahead, self._next_geom = self._next_geom, None
+        self._geom = (ahead[1] if ahead is not None and ahead[0] == idx.tobytes()
+                      else self._subset(idx))
         g = self._geom
         noise = self._noise[idx]
         self._full = idx.size == self.m
@@ -558,6 +564,13 @@ class Monitor:
             self._pending, self._threshold_source = None, EXACT
         if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
+
+    def _subset(self, idx: np.ndarray) -> Geometry | None:
+        """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
+        try:
+            return self.geometry0.subset(idx.tolist()) if idx.size >= 3 else None
+        except GeometryError:
+            return None
 
     def _new_detector(self, g: Geometry, noise: np.ndarray, steps: float = 0.0):
         """
@@ -945,8 +958,11 @@ class Monitor:
                  onset: float) -> list[IsolationEvent]:
         threshold, source = self._threshold, self._threshold_source
         self._active[indices] = False
-        self._configure(np.flatnonzero(self._active))
-        return [
+        idx = np.flatnonzero(self._active).astype(np.intp)
+        g = self._subset(idx)  # the capability after it, which the event states
+        self._next_geom = (idx.tobytes(), g)
+        capability = Capability.NONE if g is None else g.capability
+        events = [
             IsolationEvent(
                 stamp=stamp,
                 sensor_index=i,
@@ -955,14 +971,18 @@ class Monitor:
                 llr=llr,
                 threshold=threshold,
                 onset_stamp=onset,
-                active_sensors=tuple(self.names[j] for j in self._idx),
-                capability=self._capability,
+                active_sensors=tuple(self.names[j] for j in idx),
+                capability=capability,
                 device=self.device_names[self.devices[i]],
                 kind=self.config.kind,
                 threshold_source=source,
             )
             for i, llr in zip(indices, llrs)
         ]
+        if self.on_isolated is not None:
+            self.on_isolated(events)
+        self._configure(idx)
+        return events
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
         """Stamp of detector epoch ``k_onset`` (first epoch after the last zero)."""

@@ -150,27 +150,32 @@ def _tables(storage, wanted) -> tuple | None:
 
 
 def sample_blocks(
-    bag_path: str | Path, wanted: dict
+    bag_path: str | Path, wanted: dict, reader=None
 ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
     """
     Yield blocks (sensor, stamp, value) in the reference reader's order.
 
     None when the bag is not covered (module docstring). ``wanted``: bag/reader._plan's
-    topic -> (type, slots).
+    topic -> (type, slots). ``reader``: the bag's open rosbags Reader (bag/reader.BagSource:
+    the bag opened once), left open for its owner; None: the bag is opened here and closed
+    after the last block.
     """
     from rosbags.rosbag2.storage_mcap import McapReader
 
     from redundant_imu_fdi.bag.reader import open_bag
 
-    reader = open_bag(bag_path)
+    owned = reader is None
+    if owned:
+        reader = open_bag(bag_path)
     try:
         plans = _plans(reader, wanted, McapReader)
     except Exception:  # noqa: BLE001 - anything unexpected: the reference reader
         plans = None
     if not plans:
-        reader.close()
+        if owned:
+            reader.close()
         return None
-    return _blocks(reader, plans)
+    return _blocks(reader, plans, owned)
 
 
 def _plans(reader, wanted: dict, mcap_reader: type) -> list[tuple] | None:
@@ -202,7 +207,7 @@ def _plans(reader, wanted: dict, mcap_reader: type) -> list[tuple] | None:
     return plans
 
 
-def _blocks(reader, plans):
+def _blocks(reader, plans, close: bool = True):
     done = 0
     try:
         for storage, chunks, tables in plans:
@@ -210,7 +215,8 @@ def _blocks(reader, plans):
                 done += block[0].shape[0]
                 yield block
     finally:
-        reader.close()
+        if close:
+            reader.close()
 
 
 def _file_blocks(storage, chunks, tables, done: int):

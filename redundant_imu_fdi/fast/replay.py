@@ -80,15 +80,23 @@ def _reference_blocks(samples, skip: int = 0):
         )
 
 
-def _source(bag, cfg, samples):
-    """Sample blocks: the MCAP block reader where it covers the bag, else the reference."""
+def _source(bag, cfg, samples, source=None):
+    """
+    Sample blocks: the MCAP block reader where it covers the bag, else the reference.
+
+    ``source``: the bag opened once (bag/reader.BagSource: its reader and plan are used, no
+    second open); None: the bag is opened and planned here.
+    """
     from redundant_imu_fdi.bag.reader import sample_plan
 
     from .mcap import Stop, sample_blocks
 
-    blocks = sample_blocks(
-        bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
-    )
+    if source is not None:
+        blocks = sample_blocks(bag, source.wanted, reader=source.reader)
+    else:
+        blocks = sample_blocks(
+            bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+        )
     if blocks is None:
         yield from _reference_blocks(samples)
         return
@@ -99,7 +107,7 @@ def _source(bag, cfg, samples):
 
 
 def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
-                 total: int = 0) -> tuple:
+                 total: int = 0, source=None) -> tuple:
     """
     Run cli/replay's summary-only pass on the compiled paths (the session holds a FastMonitor).
 
@@ -107,7 +115,8 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
     go through :meth:`FdiSession.handle` to its on_results (set here), the kernel's rows into the
     series directly; the session stores each calibration (pipeline.on_calibrated). ``peaks``: the
     replay's running maxima class; ``summarize``: its summary(bag, cfg, pipeline, events, epochs,
-    series, elapsed); ``total``: messages for the progress bar (0 = none).
+    series, elapsed); ``total``: messages for the progress bar (0 = none); ``source``: the bag
+    opened once (bag/reader.BagSource), read through its reader.
     """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
@@ -182,7 +191,7 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
 
     bar = progress_bar(total, 'replay', 'msg')
     try:
-        for sensor, stamp, value in _source(bag, cfg, samples):
+        for sensor, stamp, value in _source(bag, cfg, samples, source):
             pipeline.observe_stamps(sensor, stamp)
             for seg in asm.push_block(sensor, stamp, value):
                 if isinstance(seg, SetBlock):

@@ -58,7 +58,9 @@ Decisions, and why:
   describes. A set is refused when it makes a valid set of parameters invalid; when
   they are invalid already (a configure failed on them) it is accepted if the spec
   takes the value, so they can be fixed one at a time.
-- Every isolation event is appended to the event log (fsynced) before it is published; a
+- Every isolation event is published the moment the Monitor decides it, before the
+  reconfiguration that follows (session.FdiSession, Monitor.on_isolated), and written to
+  the event log before it is published (fsynced on the log's own thread right after); a
   failing log never holds back the event, and is loud: the set status goes ERROR with the
   reason, ``event_log_failures`` counts the lost records and ``persist_isolations`` reads
   broken, until a reset record is written: persist_isolations cannot restore what is not on
