@@ -186,9 +186,8 @@ class FdiSession:
         #: fresh events published at their decision, ahead of their epoch (see _isolated_now)
         self._sent_early: list = []
         self._live = False  # inside push / flush: decisions of the data path
-        if self.policy is not None:
-            for monitor in self.monitors():
-                monitor.on_isolated = self._isolated_now
+        if self.policy is not None:  # the gyros' only: see _isolated_now
+            self.pipeline.monitor.on_isolated = self._isolated_now
 
     # ----------------------------------------------------------------- set-up
     def monitors(self) -> list:
@@ -387,7 +386,9 @@ class FdiSession:
         The Monitor's reconfiguration after an isolation (~7 ms at six gyros) and the rest of the
         epoch then come after the announcement, not before it; the policy, handling the epoch,
         skips these events (they are out already) and does the rest of their bookkeeping.
-        Only on the data path (push, flush): an isolation at set-up (persisted) is held.
+        Only on the data path (push, flush): an isolation at set-up (persisted) is held. The gyros'
+        Monitor only: its events come first in an epoch's order (core/pipeline.py: the gyros',
+        then the accelerometers'), so publishing them early keeps the order the policy gives.
         """
         if not self._live:
             return

@@ -586,9 +586,19 @@ NOTES = [
     '| 1.96 s and 1.77 s |\n\n'
     '  Now B comes from core/designer.py: the exact design when it is ready (designed at '
     'configure and at the end of calibration for every set one isolation reaches, in a worker '
-    'process at the lowest CPU priority, kept in the threshold cache), else at once the '
+    'process on idle CPU only (SCHED_IDLE), kept in the threshold cache), else at once the '
     'conservative bound ln(target)/theta (never below the exact B), switched to the exact B when '
-    'it is ready; the event and /diagnostics say which (threshold_source).',
+    'it is ready; the event and /diagnostics say which (threshold_source). The isolation event '
+    'is published when the Monitor decides it, before the reconfiguration that follows (the '
+    "core rows 'session isolation set': its CPU, and the event's time from the set's start), "
+    'and its event-log record (on in these runs) is written to the file first, its fsync on the '
+    "log's own thread. A B 'bound' in a fault row: the worker had no idle CPU for the exact "
+    'design before that isolation (a busy machine).',
+    '- core, session rows: FdiSession as the node runs it (compiled Monitor, background designs, '
+    'output policy), without a transport, at 1 kHz from a cold threshold cache; CPU is the '
+    "feeding thread's (time.thread_time), so a busy machine's waits are not in it. The dds rows "
+    'of the same run add the transport (six raw takes, the fused and health messages): compare '
+    "'session set' with the dds CPU share / rate.",
     '- Memory: the one-hour 1 kHz six-gyro log (3.6 M epochs, bench/bigbag.py) is measured, not '
     "extrapolated: peak RSS (VmHWM) of the replay's child process.",
 ]
