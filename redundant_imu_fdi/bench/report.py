@@ -549,6 +549,13 @@ SECTIONS = ('core', 'replay', 'soak', 'fleet', 'fleet_memory', 'dds', 'dds_load'
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
+    '- The run of core, dds and dds_faults on 2026-12-24 02:54-03:18 UTC had the 1-min load '
+    "average at 6-12 on the 2 cores (other developers' test suites): the relay itself dropped "
+    '34368 of 60000 sets at 1 kHz and 10034 of 20000 in dds_faults, and its latency was 1.4 s. '
+    'Those dds and dds_faults rows measure the machine; only their same-run ratios (FDI / relay, '
+    'fault / no fault) and the core rows (CPU of the thread, interleaved pairs) carry over. '
+    'Every dds_faults event latency there includes that queueing (about 1 s); the core row '
+    "'event published after the set began' is the node's own path.",
     "- The machine is shared (2 cores, other engineers' tests and benches beside these runs): "
     'compared figures are measured in one run, interleaved (core Monitor and FastMonitor call by '
     'call; fleet 1 2 2 1 workers), and the fleet rows give the 1-min load average.',

@@ -979,9 +979,11 @@ class Monitor:
             )
             for i, llr in zip(indices, llrs)
         ]
-        if self.on_isolated is not None:
-            self.on_isolated(events)
-        self._configure(idx)
+        try:
+            if self.on_isolated is not None:
+                self.on_isolated(events)
+        finally:  # the new configuration even if the announcement raised
+            self._configure(idx)
         return events
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
