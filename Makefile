@@ -24,6 +24,7 @@ help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
 	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs)'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
+	@echo '                 both on 2 processes (JOBS=1: one), from the threshold seed (SEED=0: none)'
 	@echo '                 narrow either: TESTS=test/test_x.py PYTEST_ARGS="-k name"'
 	@echo '                 or pick layers: make test PYTEST_ARGS="-m '"'"'not dds and not slow'"'"'"'
 	@echo 'make lint        ament_flake8 and ament_pep257 (lint-fix: the mechanical fixes)'
@@ -71,12 +72,23 @@ $(STAMP): | $(MSG_BUILD)
 # or a layer: make test PYTEST_ARGS="-m 'not dds'". pytest exits 5 when nothing is selected.
 TESTS ?= test
 PYTEST_ARGS ?=
-PYTEST := $(PY) -m pytest -q -p no:cacheprovider
+# JOBS test processes (pytest-xdist): 2 for the whole suite, 1 (no xdist) once TESTS narrows it.
+# The tests that reach DDS stay in one worker, one after another (xdist group, test/conftest.py).
+JOBS ?= $(if $(filter test,$(TESTS)),2,1)
+XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadgroup)
+PYTEST := $(PY) -m pytest -q -p no:cacheprovider $(XDIST)
+# The threshold roots the tests design (test/threshold_designs.txt), computed on every core
+# before the run into a seed under .build that each run starts from (scripts/threshold_seed.py;
+# quick once it holds them all). SEED=0 skips it: every run designs its roots itself.
+SEED ?= 1
+SEED_BASE := $(CURDIR)/.build/test_threshold_seed
+WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
+  && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
 test: setup
-	$(ENV) $(PYTEST) $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(WITH_SEED) $(PYTEST) $(PYTEST_ARGS) $(TESTS)
 
 test-fast: setup
-	$(ENV) $(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(WITH_SEED) $(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;

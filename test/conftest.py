@@ -3,10 +3,16 @@ Test-wide settings and the test layers.
 
 DDS on loopback only, one ROS_DOMAIN_ID per test run, and the caches a run keeps (threshold roots,
 redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's: one
-directory for the whole run, shared by every test and every process the tests start. The roots
-this process finds (core.threshold.KNOWN_ROOTS, kept for the whole session) are written there
-after each test, so a node or replay process started later reads them instead of running the
-chains again (each root costs 0.5-4 s of CPU).
+directory for the whole run, shared by every test, every xdist worker and every process the tests
+start. The roots a process finds (core.threshold.KNOWN_ROOTS, kept for the whole session) are
+written there after each test, so a node or replay process started later reads them instead of
+running the chains again (each root costs 0.5-4 s of CPU). ``make test`` starts the directory from
+the threshold seed (scripts/threshold_seed.py: the roots of test/threshold_designs.txt, computed
+before the run) and gives the run's roots back to the seed at the end.
+
+``make test`` runs on two xdist workers (``--dist loadgroup``): every test that reaches DDS is in
+one xdist group (:data:`DDS_GROUP`), so those run one after another in one worker, on this run's
+one domain, while the other worker takes the rest.
 
 Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default), ``dds``, ``slow``
 or ``linter``, assigned here at collection, so a new test needs no marker of its own:
@@ -25,6 +31,7 @@ from __future__ import annotations
 
 import atexit
 import inspect
+import json
 import os
 from pathlib import Path
 import shutil
@@ -35,8 +42,39 @@ import pytest
 from redundant_imu_fdi import dds_loopback  # before rclpy loads
 
 dds_loopback.apply(os.environ)
-os.environ['XDG_CACHE_HOME'] = tempfile.mkdtemp(prefix='redundant_imu_fdi_test_cache_')
-atexit.register(shutil.rmtree, os.environ['XDG_CACHE_HOME'], True)
+#: Set by the first process of a run (pytest, or xdist's controller) to the run's cache
+#: directory; xdist's workers inherit it and share the directory instead of making their own.
+RUN_CACHE_ENV = 'REDUNDANT_IMU_FDI_TEST_RUN_CACHE'
+#: A threshold_cache file of roots computed before the run (make test: scripts/threshold_seed.py);
+#: the run starts from a copy and gives the roots it found back at its end.
+SEED_ENV = 'REDUNDANT_IMU_FDI_TEST_SEED'
+ROOTS_FILE = Path('redundant_imu_fdi') / 'threshold_roots.json'
+
+
+def _give_back(run: Path, seed: Path) -> None:
+    """Merge the run's roots into the seed file (atomic replace; best effort)."""
+    try:
+        doc = json.loads(seed.read_text())['by_tag'] if seed.is_file() else {}
+        for tag, roots in json.loads((run / ROOTS_FILE).read_text())['by_tag'].items():
+            doc.setdefault(tag, {}).update(roots)
+        tmp = seed.with_name(f'{seed.name}.{os.getpid()}.tmp')
+        tmp.write_text(json.dumps({'by_tag': doc}, indent=0, sort_keys=True) + '\n')
+        os.replace(tmp, seed)
+    except (OSError, ValueError, KeyError, AttributeError):
+        pass
+
+
+if RUN_CACHE_ENV not in os.environ:
+    _run = Path(tempfile.mkdtemp(prefix='redundant_imu_fdi_test_cache_'))
+    os.environ[RUN_CACHE_ENV] = str(_run)
+    atexit.register(shutil.rmtree, _run, True)  # registered first: runs last
+    if os.environ.get(SEED_ENV):
+        _seed = Path(os.environ[SEED_ENV])
+        if _seed.is_file():
+            (_run / ROOTS_FILE).parent.mkdir(parents=True)
+            shutil.copyfile(_seed, _run / ROOTS_FILE)
+        atexit.register(_give_back, _run, _seed)
+os.environ['XDG_CACHE_HOME'] = os.environ[RUN_CACHE_ENV]
 
 # the DDS fixtures for every test module (a module that imported them would redefine them
 # as test arguments, flake8's F811); ros_helpers loads no rclpy at import
@@ -78,6 +116,9 @@ DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
 #: Functions of ros_helpers that start rclpy or a process, or make a ROS process's environment.
 DDS_ENTRIES = (ros_helpers.ensure_rclpy, ros_helpers.start_process, ros_helpers.ros_env)
 LAYERS = ('unit', 'dds', 'slow', 'linter')
+#: The xdist group of every test that reaches DDS (``--dist loadgroup``: one worker runs them
+#: one after another, on this run's one ROS_DOMAIN_ID, while the other workers take the rest).
+DDS_GROUP = 'dds'
 
 
 def _codes(code: types.CodeType):
@@ -159,18 +200,22 @@ def layer(item: pytest.Item, known: dict[object, bool]) -> str:
         return 'linter'
     if _slow_reason(item) is not None:
         return 'slow'
+    return 'dds' if _item_uses_dds(item, known) else 'unit'
+
+
+def _item_uses_dds(item: pytest.Item, known: dict[object, bool]) -> bool:
+    """Tell whether ``item``, one of its fixtures, or what they call reaches DDS."""
     if DDS_FIXTURES & set(getattr(item, 'fixturenames', ())):
-        return 'dds'
+        return True
     funcs = [getattr(item, 'function', None)]
     info = getattr(item, '_fixtureinfo', None)
     if info is not None:
         for defs in info.name2fixturedefs.values():
             funcs += [d.func for d in defs]
-    if any(f is not None and _uses_dds(f, known) for f in funcs):
-        return 'dds'
-    return 'unit'
+    return any(f is not None and _uses_dds(f, known) for f in funcs)
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group markers
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Give every collected test its one layer marker (module docstring)."""
     known: dict[object, bool] = {}
@@ -181,6 +226,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
         if not item.get_closest_marker(name):
             item.add_marker(getattr(pytest.mark, name))
+        if name == 'dds' or (name == 'slow' and _item_uses_dds(item, known)):
+            item.add_marker(pytest.mark.xdist_group(DDS_GROUP))
 
 
 @pytest.fixture(autouse=True)

@@ -1,0 +1,137 @@
+"""
+The threshold seed of a test run (scripts/threshold_seed.py, test/conftest.py).
+
+The seed only saves time if it holds the same B a test would design itself, under the tag of the
+BLAS threads the test designs with, and only while core/threshold.py is the code that made it.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import conftest
+from redundant_imu_fdi import blas, threshold_cache
+from redundant_imu_fdi.core import threshold
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / 'scripts' / 'threshold_seed.py'
+#: two chain roots (0.4-0.7 s of CPU each) and one the chain never runs for (B_MIN: alpha 20
+#: alarms at the first sample), on one BLAS thread and on BLAS's default
+ENTRIES = [('all', 3.0, 10000.0), ('1', 6.0, 1000.0), ('all', 20.0, 100.0)]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location('threshold_seed', SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _designs(path: Path, entries) -> Path:
+    path.write_text('# test\n' + ''.join(f'{th} {a!r} {t!r}\n' for th, a, t in entries))
+    return path
+
+
+def _tag_of(threads: str) -> str:
+    with blas.one_thread() if threads == '1' else _nothing():
+        return threshold_cache._tag()
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(tmp_path):
+    designs = _designs(tmp_path / 'designs.txt', ENTRIES)
+    out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
+                          '--designs', str(designs), '--jobs', '2'],
+                         capture_output=True, text=True, check=True, timeout=120)
+    seed = Path(out.stdout.strip())
+    assert seed.parent.parent == _script().seed_dir(tmp_path / 'seed')
+    assert '3 roots' in out.stderr
+    by_tag = json.loads(seed.read_text())['by_tag']
+    for th, a, t in ENTRIES:
+        with blas.one_thread() if th == '1' else _nothing():
+            expected = threshold.threshold_for_arl(a, t)
+        assert by_tag[_tag_of(th)][f'{a!r}:{t!r}'] == expected  # the same bits
+    # a second build finds them all and computes nothing
+    again = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
+                            '--designs', str(designs)],
+                           capture_output=True, text=True, check=True, timeout=120)
+    assert again.stdout.strip() == str(seed) and 'roots' not in again.stderr
+    # record lists what the seed holds
+    listed = tmp_path / 'listed.txt'
+    subprocess.run([sys.executable, str(SCRIPT), 'record', str(seed), '--designs', str(listed)],
+                   capture_output=True, text=True, check=True, timeout=60)
+    assert sorted(_script().read_designs(listed)) == sorted(ENTRIES)
+
+
+def test_the_seed_is_keyed_by_the_chain_code(tmp_path, monkeypatch):
+    mod = _script()
+    base = tmp_path / 'seed'
+    first = mod.seed_dir(base)
+    copy = tmp_path / 'threshold.py'
+    copy.write_bytes(mod.THRESHOLD_PY.read_bytes())
+    monkeypatch.setattr(mod, 'THRESHOLD_PY', copy)
+    assert mod.seed_dir(base) == first
+    copy.write_bytes(copy.read_bytes() + b'\n# changed\n')
+    assert mod.seed_dir(base) != first  # a changed chain never reads the old roots
+
+
+def test_a_malformed_designs_line_is_named(tmp_path):
+    bad = tmp_path / 'd.txt'
+    bad.write_text('# ok\nall 3.0 10000.0\n2 3.0 10000.0\n')
+    out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 's'),
+                          '--designs', str(bad)], capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and 'd.txt:3:' in out.stderr and "'2 3.0 10000.0'" in out.stderr
+
+
+def test_a_run_gives_its_roots_back_to_the_seed(tmp_path):
+    seed = tmp_path / 'seed.json'
+    seed.write_text(json.dumps({'by_tag': {'a': {'1.0:2.0': 3.0}, 'b': {'4.0:5.0': 6.0}}}))
+    run = tmp_path / 'run'
+    (run / conftest.ROOTS_FILE).parent.mkdir(parents=True)
+    (run / conftest.ROOTS_FILE).write_text(
+        json.dumps({'by_tag': {'a': {'1.0:2.0': 3.0, '7.0:8.0': 9.0}, 'c': {'1.5:2.5': 0.5}}}))
+    conftest._give_back(run, seed)
+    assert json.loads(seed.read_text())['by_tag'] == {
+        'a': {'1.0:2.0': 3.0, '7.0:8.0': 9.0}, 'b': {'4.0:5.0': 6.0}, 'c': {'1.5:2.5': 0.5}}
+    conftest._give_back(tmp_path / 'no_run', seed)  # a run that designed nothing: unchanged
+    assert json.loads(seed.read_text())['by_tag']['c'] == {'1.5:2.5': 0.5}
+
+
+PROBE = """
+import pytest
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items):
+    for item in items:
+        layer = [m for m in ('unit', 'dds', 'slow', 'linter') if item.get_closest_marker(m)]
+        groups = [m.args[0] for m in item.iter_markers('xdist_group')]
+        print('PROBE', item.nodeid, ','.join(layer), ','.join(groups), sep='\\t')
+"""
+
+
+def test_every_test_that_reaches_dds_runs_in_the_one_dds_group(tmp_path):
+    """The dds tests share one xdist worker (make test's --dist loadgroup); no unit test does."""
+    (tmp_path / 'layer_probe.py').write_text(PROBE)
+    env = {**os.environ, 'PYTHONPATH': str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, '-m', 'pytest', '--collect-only', '-q', '-p', 'layer_probe',
+         '-p', 'no:cacheprovider', 'test/test_node.py', 'test/test_config.py'],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    rows = [line.split('\t')[1:] for line in out.stdout.splitlines()
+            if line.startswith('PROBE\t')]
+    assert rows, out.stdout + out.stderr
+    layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows}
+    assert layers == {('test/test_node.py', 'dds', conftest.DDS_GROUP),
+                      ('test/test_config.py', 'unit', '')}, layers
