@@ -29,7 +29,7 @@ def path() -> Path:
     return Path(base) / 'redundant_imu_fdi' / 'threshold_roots.json'
 
 
-def _tag() -> str:
+def tag() -> str:
     """Return the roots' tag: numpy, scipy, the BLAS threads in force (the chain's solve)."""
     import numpy
     import scipy
@@ -54,7 +54,7 @@ def _doc(p: Path) -> dict[str, dict[str, float]]:
 
 
 def _read(p: Path) -> dict[str, float]:
-    return _doc(p).get(_tag(), {})
+    return _doc(p).get(tag(), {})
 
 
 def load() -> int:
@@ -82,7 +82,7 @@ def save() -> None:
         return
     p = path()
     doc = _doc(p)
-    roots = doc.setdefault(_tag(), {})
+    roots = doc.setdefault(tag(), {})
     new = {f'{a!r}:{t!r}': float(b) for (a, t), b in threshold.KNOWN_ROOTS.items()}
     if all(k in roots for k in new):
         return

@@ -94,10 +94,14 @@ def build(base: Path, designs: Path, jobs: int) -> Path:
     from redundant_imu_fdi.core import threshold
 
     listed = read_designs(designs) if designs.is_file() else []
+    try:
+        by_tag = json.loads(threshold_cache.path().read_text())['by_tag']
+    except (OSError, ValueError, KeyError):
+        by_tag = {}
     todo = []
     for threads in THREADS:
         with _threads(threads):
-            have = threshold_cache._read(threshold_cache.path())
+            have = by_tag.get(threshold_cache.tag(), {})
         todo += [e for e in listed if e[0] == threads and f'{e[1]!r}:{e[2]!r}' not in have]
     if todo:
         print(f'== threshold seed: {len(todo)} roots on {jobs} processes into {d}',

@@ -83,6 +83,10 @@ from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
 
 from redundant_imu_fdi import threshold_cache  # noqa: E402, I100
 
+# the run's roots (the seed's, with make test) into this process: tests that build a Monitor
+# directly design from them as the node and replay processes do (FdiSession loads them)
+threshold_cache.load()
+
 TEST_DIR = Path(__file__).resolve().parent
 
 #: Slow tests, with why: a module (all its tests), ``module::test`` (all its parameter sets) or

@@ -44,7 +44,7 @@ def test_roots_saved_then_loaded_give_the_same_b_without_the_chain(fresh, monkey
     assert roots
     threshold_cache.save()
     doc = json.loads(threshold_cache.path().read_text())
-    assert list(doc['by_tag']) == [threshold_cache._tag()]
+    assert list(doc['by_tag']) == [threshold_cache.tag()]
     # a new process: nothing known, the file read back; the chain must not run
     monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold._cached_threshold.cache_clear()
@@ -66,13 +66,13 @@ def test_roots_of_another_tag_or_with_the_cache_off_are_not_used(fresh, monkeypa
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}
     threshold_cache._loaded.clear()
     with one_thread():  # the BLAS threads in force are in the tag (fleet runs on one)
-        assert 'blas threads 1' in threshold_cache._tag()
+        assert 'blas threads 1' in threshold_cache.tag()
         _design(FdiConfig.defaults().geometry())
         threshold_cache.save()
     tags = json.loads(p.read_text())['by_tag']
     assert len(tags) == 2 and 'numpy 0.0, other' in tags  # kept, not used
     # outside the block, as many threads as BLAS chose: another tag unless that is one too
-    assert (threshold_cache._tag() in tags) == ('blas threads 1' in threshold_cache._tag())
+    assert (threshold_cache.tag() in tags) == ('blas threads 1' in threshold_cache.tag())
     monkeypatch.setenv(threshold_cache.DISABLE_ENV, '1')
     monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold_cache._loaded.clear()

@@ -14,6 +14,7 @@ import subprocess
 import sys
 
 import conftest
+import pytest
 from redundant_imu_fdi import blas, threshold_cache
 from redundant_imu_fdi.core import threshold
 
@@ -38,7 +39,7 @@ def _designs(path: Path, entries) -> Path:
 
 def _tag_of(threads: str) -> str:
     with blas.one_thread() if threads == '1' else _nothing():
-        return threshold_cache._tag()
+        return threshold_cache.tag()
 
 
 class _nothing:
@@ -135,3 +136,20 @@ def test_every_test_that_reaches_dds_runs_in_the_one_dds_group(tmp_path):
     layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows}
     assert layers == {('test/test_node.py', 'dds', conftest.DDS_GROUP),
                       ('test/test_config.py', 'unit', '')}, layers
+
+
+def test_each_test_process_starts_with_the_seeds_roots():
+    """
+    Check that conftest loads the run's roots into every test process (each xdist worker).
+
+    Not only the processes FdiSession starts: a Monitor built in a test designs from them too.
+    """
+    seed = os.environ.get(conftest.SEED_ENV)
+    if not seed or not Path(seed).is_file():
+        pytest.skip('no threshold seed for this run (make test / make test-fast give one)')
+    roots = json.loads(Path(seed).read_text())['by_tag'].get(threshold_cache.tag(), {})
+    if not roots:
+        pytest.skip('the seed holds no root of this process tag')
+    for key, b in roots.items():
+        a, t = (float(x) for x in key.split(':'))
+        assert threshold.KNOWN_ROOTS.get((a, t)) == b, key
