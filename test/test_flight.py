@@ -153,6 +153,15 @@ def test_burst_isolates_without_cap_and_not_with_it(synthetic):
     assert 'imu2_gy' in [d['channel'] for d in bare['isolations']]
 
 
+def test_the_node_defaults_bound_the_evidence_and_the_paper_does_not():
+    """The flight design is the default (FdiConfig); the paper's set-up keeps the bare CUSUM."""
+    d, p = FdiConfig.defaults(), FdiConfig.paper()
+    assert d.evidence_time > 0 and d.settle_time > 0
+    assert p.evidence_time == 0 and p.settle_time == 0
+    mc = d.monitor_config()
+    assert (mc.evidence_time, mc.settle_time) == (d.evidence_time, d.settle_time)
+
+
 # ------------------------------------------------------------------ calibration in flight
 def test_sensitivity_rises_from_zero_after_calibration():
     """
@@ -258,10 +267,12 @@ def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
 
 # ------------------------------------------------------------------ the shared flights
 @needs_shared
-@pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1'])
+@pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1', 'Vertical/path_6'])
 def test_shared_flight_healthy(name):
+    """Development flights that lost healthy IMUs before the defaults bounded the evidence."""
     r = _run(SHARED / name / 'IMU_1.csv')
     assert r['isolations'] == [], r['isolations']
+    assert r['other_events'] == [], r['other_events']
     assert r['calibrated_at'] == pytest.approx(10.0, abs=0.1)
 
 
