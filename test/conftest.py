@@ -110,7 +110,7 @@ SLOW = {
         'a loopback dask cluster (scheduler and worker processes)',
     'test_flight.py::test_study_section_on_a_synthetic_flight':
         'the flights study section on a synthetic flight (every method, each fault)',
-    'test_flight.py::test_shared_flight_healthy': 'three shared flights through the pipeline',
+    'test_flight.py::test_shared_flight_healthy': 'two whole shared flights through the pipeline',
     'test_flight.py::test_shared_flight_second_fault_after_an_isolation':
         'a shared flight through the pipeline, two faults',
     'test_calibration_uncertainty.py::test_boot_at_rest_then_motion_learns_misalignment_and_'
