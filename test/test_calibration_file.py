@@ -117,8 +117,13 @@ def test_a_loaded_calibration_monitors_from_the_first_sample(calibrated, tmp_pat
     assert res.loaded and not res.warning and store.warning == '' and 'loaded' in store.status
     assert fresh.monitor.mode is Mode.MONITORING
     state = fresh.monitor.calibration_state()
-    for key in ('digest', 'names', 'x', 'b', 'noise_std'):
+    for key in ('digest', 'names', 'noise_std'):
         assert state[key] == doc[key], key
+    # the filter holds x as x_bar + blend b_hat (two-stage form): loading splits the file's x
+    # into those and the state joins them again, a rounding of one ulp of the largest term
+    for key in ('x', 'b'):
+        np.testing.assert_allclose(state[key], doc[key], rtol=0,
+                                   atol=4e-16 * np.abs(doc[key]).max(), err_msg=key)
     # symmetrised on load: its asymmetry was rounding, ~1e-12 of its largest entry
     np.testing.assert_allclose(state['P'], doc['P'], rtol=0, atol=1e-12 * np.abs(doc['P']).max())
     sim = simulate(GEOMETRY, 0.2, trajectory=ConstantRate((0.0, 0.0, 0.0)), errors=VEHICLE, seed=6)
