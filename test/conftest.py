@@ -81,7 +81,7 @@ os.environ['XDG_CACHE_HOME'] = os.environ[RUN_CACHE_ENV]
 import ros_helpers  # noqa: E402, I100
 from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
 
-from redundant_imu_fdi import threshold_cache  # noqa: E402, I100
+from redundant_imu_fdi import blas, threshold_cache  # noqa: E402, I100
 
 # the run's roots (the seed's, with make test) into this process: tests that build a Monitor
 # directly design from them as the node and replay processes do (FdiSession loads them)
@@ -241,6 +241,24 @@ def _unit_tests_stay_off_dds(request: pytest.FixtureRequest):
     ros_helpers.UNIT_TEST = None if dds else request.node.nodeid
     yield
     ros_helpers.UNIT_TEST = None
+
+
+@pytest.fixture(autouse=True)
+def _blas_thread_environment_restored():
+    """
+    Put back the BLAS thread variables a test changed in os.environ.
+
+    distributed's LocalCluster leaves OPENBLAS/OMP/MKL_NUM_THREADS=1 in the process that starts
+    it (its nanny's pre-spawn environment): every process a later test starts would run BLAS on
+    one thread, whose threshold roots carry another tag than the seed's (redundant_imu_fdi/blas.py).
+    """
+    before = {k: os.environ.get(k) for k in blas.THREAD_ENV}
+    yield
+    for k, v in before.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 def pytest_runtest_logfinish(nodeid: str, location) -> None:
