@@ -250,7 +250,7 @@ def _blas_thread_environment_restored():
 
     distributed's LocalCluster leaves OPENBLAS/OMP/MKL_NUM_THREADS=1 in the process that starts
     it (its nanny's pre-spawn environment): every process a later test starts would run BLAS on
-    one thread, whose threshold roots carry another tag than the seed's (redundant_imu_fdi/blas.py).
+    one thread, whose threshold roots carry another tag than the seed's (see blas.py).
     """
     before = {k: os.environ.get(k) for k in blas.THREAD_ENV}
     yield
