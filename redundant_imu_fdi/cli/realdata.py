@@ -287,58 +287,251 @@ def _bag_arrays(bag: Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 # ------------------------------------------------------------------ evaluation
+@dataclass
+class Samples:
+    """A recording's samples in stamp order, with the configuration they were read for."""
+
+    cfg: Any  # config.FdiConfig
+    idx: np.ndarray  # (N,) channel index: gyros 0..m-1, then accelerometers
+    stamps: np.ndarray  # (N,) s
+    values: np.ndarray  # (N,) rad/s or m/s^2
+    source: str  # 'bag' or the recording's format
+    saturated_in_file: int | None  # samples the file marks saturated (None: a bag)
+
+
+def load_samples(path: Path, extra: dict[str, Any], method: str | None, fmt: str | None,
+                 start: float | None, end: float | None, stamp0: float) -> Samples:
+    """Read a bag (with its OUT.params.yaml) or a recording, within [start, end) s."""
+    from redundant_imu_fdi.formats import params as fparams
+
+    from .import_cmd import load_recording
+
+    if not is_bag(path):
+        rec = load_recording(path, fmt, start, end)
+        known, _ = fparams.split_known(fparams.node_parameters(rec))
+        cfg = build_config(known, extra, method, f'{path} (generated parameters + --params)')
+        idx, stamps, values = recording_samples(rec, cfg, stamp0)
+        return Samples(cfg, idx, stamps, values, rec.format,
+                       sum(imu.saturated_count() for imu in rec.imus))
+    sidecar = fparams.params_path(path)
+    base = read_parameter_mapping(sidecar) if sidecar.is_file() else {}
+    if not base and not extra:
+        raise CliError(
+            f'{path}: no {sidecar.name} beside the bag (write one with `import`, or give '
+            '--params)'
+        )
+    cfg = build_config(base, extra, method, str(sidecar if base else path))
+    idx, stamps, values = _bag_arrays(path, cfg)
+    if start is not None or end is not None:
+        t = stamps - stamp0
+        k = (t >= (-math.inf if start is None else start)) & (
+            t < (math.inf if end is None else end)
+        )
+        idx, stamps, values = idx[k], stamps[k], values[k]
+    return Samples(cfg, idx, stamps, values, 'bag', None)
+
+
+class Collector:
+    """
+    The session's results reduced to what a recording's result reports.
+
+    The largest llr / B per channel over the epochs after calibration (np.fmax for the
+    accelerometers: NaN while one is held), the events, and with ``keep`` the series.
+    """
+
+    def __init__(self, m: int, n_accel: int, keep: bool) -> None:
+        from redundant_imu_fdi.core.monitor import Mode
+
+        self.max_ratio = np.zeros(m)
+        self.acc_ratio = np.zeros(n_accel)
+        self.events: list = []
+        self.acc_events: list = []
+        self.acc_held = 0  # monitored accelerometer epochs held (no fused gyro rate)
+        self.calibrated_at: float | None = None  # stamp of the first epoch after calibration
+        self.last_mode = None
+        self.keep = keep
+        self.n_accel = n_accel
+        self.t: list = []
+        self.ratio: list = []
+        self.rate: list = []
+        self.mode: list = []
+        self.acc: list = []
+        self._calibrating = Mode.CALIBRATING
+        self._modes = {mo: k for k, mo in enumerate(Mode)}
+
+    def __call__(self, results) -> None:
+        calibrating = self._calibrating
+        for r in results:
+            if r.mode is not calibrating:
+                if self.calibrated_at is None:
+                    self.calibrated_at = r.stamp
+                np.maximum(self.max_ratio, r.llr / r.threshold, out=self.max_ratio)
+            if r.events:
+                self.events.extend(r.events)
+            self.last_mode = r.mode
+            a = r.accel
+            if a is not None:
+                if a.mode is not calibrating:
+                    np.fmax(self.acc_ratio, a.llr / a.threshold, out=self.acc_ratio)
+                    self.acc_held += not a.processed
+                if a.events:
+                    self.acc_events.extend(a.events)
+            if self.keep:
+                self.t.append(r.stamp)
+                self.ratio.append(r.llr / r.threshold)
+                self.rate.append(r.fused_rate)
+                self.mode.append(self._modes[r.mode])
+                if a is not None:
+                    self.acc.append(
+                        a.llr / a.threshold
+                        if a.mode is not calibrating
+                        else np.full(self.n_accel, np.nan)
+                    )
+
+    def write_series(self, out: Path, stamp0: float, names: list[str],
+                     acc_names: list[str]) -> None:
+        """Write the series as ``out`` (.npz): recording time, llr / B, fused rate, mode."""
+        from redundant_imu_fdi.core.monitor import Mode
+
+        m, n_acc = len(names), self.n_accel
+        out.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(out, t=np.asarray(self.t) - stamp0,
+                            stat_over_b=np.asarray(self.ratio, np.float32).reshape(-1, m),
+                            fused_rate=np.asarray(self.rate, float).reshape(-1, 3),
+                            mode=np.asarray(self.mode, np.int8), names=np.asarray(names),
+                            modes=np.asarray([mo.value for mo in Mode]),
+                            accel_stat_over_b=np.asarray(self.acc, np.float32).reshape(
+                                len(self.acc) if n_acc else len(self.t), n_acc),
+                            accel_names=np.asarray(acc_names))
+
+
+def event_dicts(evs, stamp0: float) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Return (isolations, events without a sensor) as the result's dicts."""
+    iso, other = [], []
+    for ev in evs:
+        d = {
+            'channel': ev.sensor_name if ev.sensor_index >= 0 else None,
+            'index': int(ev.sensor_index),
+            't': float(ev.stamp - stamp0),
+            'reason': str(getattr(ev.reason, 'value', ev.reason)),
+            'llr_over_b': (
+                float(ev.llr / ev.threshold)
+                if ev.threshold > 0 and math.isfinite(ev.llr)
+                else None
+            ),
+        }
+        (iso if ev.sensor_index >= 0 else other).append(d)
+    return iso, other
+
+
+def _gyro_summary(path: Path, s: Samples, pipeline, col: Collector, iso: list, other: list,
+                  stamp0: float) -> dict[str, Any]:
+    """Return the result's gyro keys (the --json entry but timings, accelerometers, faults)."""
+    cfg, stamps = s.cfg, s.stamps
+    names, m, epochs, mon = list(cfg.sensor_names), cfg.m, pipeline.epochs, pipeline.monitor
+    rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}  # all channels
+    sat_by_channel = pipeline.rejected_by_reason.get('saturated', np.zeros(m + cfg.n_accel))[:m]
+    return {
+        'recording': str(path),
+        'source': s.source,
+        'channels': m,
+        'sample_rate': cfg.sample_rate,
+        'method': cfg.method,
+        'noise_std': _compact(cfg.noise_std),
+        'threshold': float(mon.threshold) if epochs else None,
+        'epochs': int(epochs),
+        't_first': float(stamps[0] - stamp0) if stamps.size else None,
+        't_last': float(stamps[-1] - stamp0) if stamps.size else None,
+        'calibrated_at': (
+            float(col.calibrated_at - stamp0) if col.calibrated_at is not None else None
+        ),
+        'isolations': iso,
+        'other_events': other,
+        'final_mode': (
+            str(getattr(col.last_mode, 'value', col.last_mode))
+            if col.last_mode is not None else None
+        ),
+        'active_final': [n for n, a in zip(names, mon.active) if a],
+        'max_stat_over_b': {n: float(x) for n, x in zip(names, col.max_ratio)},
+        # rad/s: the calibration's estimate (NaN where none) and what the test runs on
+        'noise_estimate': {n: float(x) for n, x in zip(names, mon.noise_estimate)},
+        'noise_in_use': {n: float(x) for n, x in zip(names, mon.noise_std)},
+        # learned (c_w rad/s per rad/s, c_a s) of the variance model; None without it
+        'motion_coefficients': (
+            list(mon.motion_coefficients) if cfg.motion_model and epochs else None
+        ),
+        'saturated_samples': int(np.sum(sat_by_channel)),  # gyros
+        'saturated_by_channel': {n: int(x) for n, x in zip(names, sat_by_channel) if x},
+        'saturated_in_file': s.saturated_in_file,
+        'rejected_by_reason': {k: v for k, v in rejected.items() if v},
+        'injected': [],
+        'accel_channels': cfg.n_accel,
+    }
+
+
+def _accel_summary(cfg, pipeline, col: Collector, acc_iso: list,
+                   acc_other: list) -> dict[str, Any]:
+    """Return the result's accel_* keys (the accelerometers' Monitor)."""
+    amon, epochs, m = pipeline.accel_monitor, pipeline.epochs, cfg.m
+    acc_names = list(cfg.accel_names)
+    sat_all = pipeline.rejected_by_reason.get('saturated', np.zeros(m + cfg.n_accel))
+    return {
+        'accel_threshold': float(amon.threshold) if epochs else None,
+        'accel_isolations': acc_iso,
+        'accel_other_events': acc_other,
+        'accel_active_final': [n for n, a in zip(acc_names, amon.active) if a],
+        'accel_final_mode': str(amon.mode.value),
+        'accel_max_stat_over_b': {n: float(x) for n, x in zip(acc_names, col.acc_ratio)},
+        # m/s^2
+        'accel_noise_estimate': {n: float(x) for n, x in zip(acc_names, amon.noise_estimate)},
+        'accel_noise_in_use': {n: float(x) for n, x in zip(acc_names, amon.noise_std)},
+        'accel_motion_coefficients': (
+            list(amon.motion_coefficients) if cfg.motion_model and epochs else None
+        ),
+        # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
+        'accel_held_epochs': int(col.acc_held),
+        'accel_saturated_samples': int(np.sum(sat_all[m:])),
+    }
+
+
+def injected_outcomes(faults: list[Injection], iso: list, acc_iso: list, m: int,
+                      all_names: list[str]) -> list[dict[str, Any]]:
+    """Per injected fault: its channel's first isolation, the delay, others isolated first."""
+    out = []
+    for f in faults:
+        is_acc = f.channel >= m
+        pool = acc_iso if is_acc else iso
+        j = f.channel - m if is_acc else f.channel
+        first = next((d for d in pool if d['index'] == j), None)
+        out.append({
+            'channel': all_names[f.channel], 'kind': f.kind, 'onset': f.onset, 'size': f.size,
+            'accel': is_acc,
+            'isolated_at': first['t'] if first else None,
+            'delay_s': first['t'] - f.onset if first else None,
+            'others_isolated_before': sum(1 for d in pool if d['index'] != j
+                                          and (first is None or d['t'] < first['t'])),
+        })
+    return out
+
+
 def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: list[str] = (),
              method: str | None = None, fmt: str | None = 'auto', start: float | None = None,
              end: float | None = None, series: Path | None = None) -> dict[str, Any]:
     """Run one recording; returns its result (the --json entry)."""
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
-    from redundant_imu_fdi.core.monitor import Mode
-    from redundant_imu_fdi.formats import params as fparams
     from redundant_imu_fdi.session import FdiSession
 
-    from .import_cmd import load_recording
-
     path = Path(path)
-    extra = dict(extra or {})
     stamp0 = DEFAULT_STAMP0
     t_read = time.perf_counter()
-    if is_bag(path):
-        sidecar = fparams.params_path(path)
-        base = read_parameter_mapping(sidecar) if sidecar.is_file() else {}
-        if not base and not extra:
-            raise CliError(
-                f'{path}: no {sidecar.name} beside the bag (write one with `import`, or give '
-                '--params)'
-            )
-        cfg = build_config(base, extra, method, str(sidecar if base else path))
-        idx, stamps, values = _bag_arrays(path, cfg)
-        if start is not None or end is not None:
-            t = stamps - stamp0
-            k = (t >= (-math.inf if start is None else start)) & (
-                t < (math.inf if end is None else end)
-            )
-            idx, stamps, values = idx[k], stamps[k], values[k]
-        source, saturated_in_file = 'bag', None
-    else:
-        rec = load_recording(path, fmt, start, end)
-        known, _ = fparams.split_known(fparams.node_parameters(rec))
-        cfg = build_config(known, extra, method, f'{path} (generated parameters + --params)')
-        idx, stamps, values = recording_samples(rec, cfg, stamp0)
-        source, saturated_in_file = rec.format, sum(imu.saturated_count() for imu in rec.imus)
+    s = load_samples(path, dict(extra or {}), method, fmt, start, end, stamp0)
+    cfg = s.cfg
     all_names = cfg.sensor_names + cfg.accel_names
-    faults = [parse_injection(s, all_names) for s in injections]
+    faults = [parse_injection(text, all_names) for text in injections]
     if faults:
-        values = inject(
-            idx,
-            stamps,
-            values,
-            faults,
-            stamp0,
-            np.r_[
-                np.full(cfg.m, cfg.saturation_limit),
-                np.full(cfg.n_accel, cfg.accel_saturation_limit),
-            ],
-        )
+        limits = np.r_[np.full(cfg.m, cfg.saturation_limit),
+                       np.full(cfg.n_accel, cfg.accel_saturation_limit)]
+        s.values = inject(s.idx, s.stamps, s.values, faults, stamp0, limits)
     t_pipe = time.perf_counter()
     try:
         # no event log and no stored calibration (an evaluation never touches the vehicle's
@@ -349,169 +542,33 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
     pipeline = session.pipeline
-    m, names = cfg.m, list(cfg.sensor_names)
-    n_acc, acc_names = cfg.n_accel, list(cfg.accel_names)
     t_run = time.perf_counter()
-
-    max_ratio = np.zeros(m)
-    acc_ratio = np.zeros(n_acc)
-    acc_events: list = []
-    acc_held = [0]
-    ser_a: list = []
-    events: list = []
-    calibrated_at = None
-    keep = series is not None
-    ser_t, ser_r, ser_w, ser_mode = [], [], [], []
-    calibrating = Mode.CALIBRATING
-    modes = {mo: k for k, mo in enumerate(Mode)}
-    last_mode = None
-
-    def handle(results) -> None:
-        nonlocal calibrated_at, last_mode
-        for r in results:
-            if r.mode is not calibrating:
-                if calibrated_at is None:
-                    calibrated_at = r.stamp
-                np.maximum(max_ratio, r.llr / r.threshold, out=max_ratio)
-            if r.events:
-                events.extend(r.events)
-            last_mode = r.mode
-            a = r.accel
-            if a is not None:
-                if a.mode is not calibrating:
-                    np.fmax(acc_ratio, a.llr / a.threshold, out=acc_ratio)
-                    acc_held[0] += not a.processed
-                if a.events:
-                    acc_events.extend(a.events)
-            if keep:
-                ser_t.append(r.stamp)
-                ser_r.append(r.llr / r.threshold)
-                ser_w.append(r.fused_rate)
-                ser_mode.append(modes[r.mode])
-                if a is not None:
-                    ser_a.append(
-                        a.llr / a.threshold
-                        if a.mode is not calibrating
-                        else np.full(n_acc, np.nan)
-                    )
-
-    session.on_results = handle
-    bar = progress_bar(int(idx.shape[0]), path.name, 'sample')
+    col = Collector(cfg.m, cfg.n_accel, keep=series is not None)
+    session.on_results = col
+    bar = progress_bar(int(s.idx.shape[0]), path.name, 'sample')
     try:
-        session.feed(zip(idx.tolist(), stamps.tolist(), values.tolist()), progress=bar.update,
-                     every=8192)
+        session.feed(zip(s.idx.tolist(), s.stamps.tolist(), s.values.tolist()),
+                     progress=bar.update, every=8192)
     finally:
         bar.close()
     elapsed = time.perf_counter() - t_run
-    epochs = pipeline.epochs
 
-    rejected = {k: int(np.sum(v)) for k, v in pipeline.rejected_by_reason.items()}  # all channels
-    sat_all = pipeline.rejected_by_reason.get('saturated', np.zeros(m + n_acc))
-    sat_by_channel = sat_all[:m]
-
-    def split(evs) -> tuple[list, list]:
-        iso, other = [], []
-        for ev in evs:
-            d = {
-                'channel': ev.sensor_name if ev.sensor_index >= 0 else None,
-                'index': int(ev.sensor_index),
-                't': float(ev.stamp - stamp0),
-                'reason': str(getattr(ev.reason, 'value', ev.reason)),
-                'llr_over_b': (
-                    float(ev.llr / ev.threshold)
-                    if ev.threshold > 0 and math.isfinite(ev.llr)
-                    else None
-                ),
-            }
-            (iso if ev.sensor_index >= 0 else other).append(d)
-        return iso, other
-
-    iso, other = split(events)
-    acc_iso, acc_other = split(acc_events)
-    result: dict[str, Any] = {
-        'recording': str(path),
-        'source': source,
-        'channels': m,
-        'sample_rate': cfg.sample_rate,
-        'method': cfg.method,
-        'noise_std': _compact(cfg.noise_std),
-        'threshold': float(pipeline.monitor.threshold) if epochs else None,
-        'epochs': int(epochs),
-        't_first': float(stamps[0] - stamp0) if stamps.size else None,
-        't_last': float(stamps[-1] - stamp0) if stamps.size else None,
-        'calibrated_at': float(calibrated_at - stamp0) if calibrated_at is not None else None,
-        'isolations': iso,
-        'other_events': other,
-        'final_mode': (
-            str(getattr(last_mode, 'value', last_mode)) if last_mode is not None else None
-        ),
-        'active_final': [n for n, a in zip(names, pipeline.monitor.active) if a],
-        'max_stat_over_b': {n: float(x) for n, x in zip(names, max_ratio)},
-        # rad/s: the calibration's estimate (NaN where none) and what the test runs on
-        'noise_estimate': {n: float(x) for n, x in zip(names, pipeline.monitor.noise_estimate)},
-        'noise_in_use': {n: float(x) for n, x in zip(names, pipeline.monitor.noise_std)},
-        # learned (c_w rad/s per rad/s, c_a s) of the variance model; None without it
-        'motion_coefficients': (
-            list(pipeline.monitor.motion_coefficients) if cfg.motion_model and epochs else None
-        ),
-        'saturated_samples': int(np.sum(sat_by_channel)),  # gyros
-        'saturated_by_channel': {n: int(x) for n, x in zip(names, sat_by_channel) if x},
-        'saturated_in_file': saturated_in_file,
-        'rejected_by_reason': {k: v for k, v in rejected.items() if v},
-        'injected': [],
-        'accel_channels': n_acc,
+    iso, other = event_dicts(col.events, stamp0)
+    acc_iso, acc_other = event_dicts(col.acc_events, stamp0)
+    result = _gyro_summary(path, s, pipeline, col, iso, other, stamp0)
+    result.update({
         'read_s': t_pipe - t_read,
         'setup_s': t_run - t_pipe,
         'run_s': elapsed,
-        'epochs_per_s': epochs / elapsed if elapsed > 0 else 0.0,
-    }
-    amon = pipeline.accel_monitor
-    if amon is not None:
-        result.update(
-            {
-                'accel_threshold': float(amon.threshold) if epochs else None,
-                'accel_isolations': acc_iso,
-                'accel_other_events': acc_other,
-                'accel_active_final': [n for n, a in zip(acc_names, amon.active) if a],
-                'accel_final_mode': str(amon.mode.value),
-                'accel_max_stat_over_b': {n: float(x) for n, x in zip(acc_names, acc_ratio)},
-                # m/s^2
-                'accel_noise_estimate': {
-                    n: float(x) for n, x in zip(acc_names, amon.noise_estimate)
-                },
-                'accel_noise_in_use': {n: float(x) for n, x in zip(acc_names, amon.noise_std)},
-                'accel_motion_coefficients': (
-                    list(amon.motion_coefficients) if cfg.motion_model and epochs else None
-                ),
-                # monitored epochs held (no fused gyro rate, or no w_dot yet after a gap)
-                'accel_held_epochs': int(acc_held[0]),
-                'accel_saturated_samples': int(np.sum(sat_all[m:])),
-            }
-        )
-    for f in faults:
-        is_acc = f.channel >= m
-        pool = acc_iso if is_acc else iso
-        j = f.channel - m if is_acc else f.channel
-        first = next((d for d in pool if d['index'] == j), None)
-        result['injected'].append({
-            'channel': all_names[f.channel], 'kind': f.kind, 'onset': f.onset, 'size': f.size,
-            'accel': is_acc,
-            'isolated_at': first['t'] if first else None,
-            'delay_s': first['t'] - f.onset if first else None,
-            'others_isolated_before': sum(1 for d in pool if d['index'] != j
-                                          and (first is None or d['t'] < first['t'])),
-        })
+        'epochs_per_s': pipeline.epochs / elapsed if elapsed > 0 else 0.0,
+    })
+    if pipeline.accel_monitor is not None:
+        result.update(_accel_summary(cfg, pipeline, col, acc_iso, acc_other))
+    result['injected'] = injected_outcomes(faults, iso, acc_iso, cfg.m, all_names)
     if series is not None:
-        series.mkdir(parents=True, exist_ok=True)
         name = '_'.join(path.with_suffix('').parts[-2:]) if path.name == 'data.bin' else path.stem
-        np.savez_compressed(series / f'{name}.npz', t=np.asarray(ser_t) - stamp0,
-                            stat_over_b=np.asarray(ser_r, np.float32).reshape(-1, m),
-                            fused_rate=np.asarray(ser_w, float).reshape(-1, 3),
-                            mode=np.asarray(ser_mode, np.int8), names=np.asarray(names),
-                            modes=np.asarray([mo.value for mo in Mode]),
-                            accel_stat_over_b=np.asarray(ser_a, np.float32).reshape(
-                                len(ser_a) if n_acc else len(ser_t), n_acc),
-                            accel_names=np.asarray(acc_names))
+        col.write_series(series / f'{name}.npz', stamp0, list(cfg.sensor_names),
+                         list(cfg.accel_names))
         result['series'] = str(series / f'{name}.npz')
     return result
 
