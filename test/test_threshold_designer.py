@@ -250,3 +250,47 @@ def test_eq7_design_runs_no_chain(cold):
     assert mon.threshold_source == EXACT and th.KNOWN_ROOTS == {}
     # the B design_threshold reports (it computes the ARL design beside it)
     assert b == th.design_threshold(6.0, g, SIG, 1000.0, MTBF, method='eq7').threshold
+
+
+def test_the_isolating_epoch_finds_its_sets_geometry_built_off_the_data_path(cold, monkeypatch):
+    """
+    The event's capability and active set come from a geometry the design preparation built.
+
+    Monitor._prepare_reachable builds every set one isolation reaches on the designer's thread,
+    with its capability; the epoch that isolates then builds no Geometry before the event is
+    announced (Monitor.on_isolated), and the event says what the set computed inline says.
+    """
+    designer = _HeldDesigner()  # no design runs: the geometries alone are under test
+    me = threading.current_thread()
+    built_here: list[tuple] = []
+    real = Geometry.subset
+
+    def subset(self, keep):
+        if threading.current_thread() is me:
+            built_here.append(tuple(keep))
+        return real(self, keep)
+
+    monkeypatch.setattr(Geometry, 'subset', subset)
+    try:
+        sim = simulate(Geometry.dodecahedron(), 6.0, 50.0, noise_std=SIG, seed=4,
+                       faults=[Fault(2, 'bias', 3.0, 10.0)])
+        mon = _monitor(designer)
+        at_announcement: list[list] = []
+        mon.on_isolated = lambda events: at_announcement.append(list(built_here))
+        results, prepared = [], False
+        for t, row in zip(sim.t, sim.measurements):
+            results.append(mon.update(t, row))
+            if not prepared and mon.mode is not Mode.CALIBRATING:
+                assert designer.wait(60)  # the reachable sets of the full set are built
+                prepared = True
+                built_here.clear()
+        (ev,) = [e for r in results for e in r.events]
+        assert ev.sensor_index == 2
+        assert at_announcement == [[]]  # no geometry built on the data path before the event
+        left = [i for i in range(6) if i != 2]
+        inline = real(Geometry.dodecahedron(), left)
+        assert ev.capability == inline.capability
+        assert ev.active_sensors == tuple(mon.names[i] for i in left)
+        np.testing.assert_array_equal(mon.geometry.axes, inline.axes)
+    finally:
+        designer.close()

@@ -163,8 +163,14 @@ class EventLog:
         return ''
 
     def append(self, event: Any) -> dict:
-        """Write one isolation event (an IsolationEvent or a mapping of its fields)."""
-        d = dataclasses.asdict(event) if dataclasses.is_dataclass(event) else dict(event)
+        """
+        Write one isolation event (an IsolationEvent or a mapping of its fields).
+
+        Its fields are read one level deep (they are scalars, enums and tuples of names):
+        dataclasses.asdict's deep copy was a third of an append, on the path to the publish.
+        """
+        d = ({f.name: getattr(event, f.name) for f in dataclasses.fields(event)}
+             if dataclasses.is_dataclass(event) else dict(event))
         record = {'type': 'isolation', **d, 'wall_time': time.time()}
         self._write(record)
         return record

@@ -337,6 +337,10 @@ class Monitor:
         if len(config.names) != geometry.m:
             raise ValueError(f'names: {len(config.names)} names for {geometry.m} sensors')
         self.geometry0 = geometry
+        #: geometries of the sets one isolation can reach, built off the data path with their
+        #: designs (_prepare_reachable), so the epoch that isolates finds its set's geometry and
+        #: capability ready for the event; keyed by the active indices' bytes (intp)
+        self._reachable: dict[bytes, Geometry] = {}
         self.config = config
         self.m = geometry.m
         self.names = config.names
@@ -567,6 +571,9 @@ class Monitor:
 
     def _subset(self, idx: np.ndarray) -> Geometry | None:
         """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
+        g = self._reachable.get(idx.astype(np.intp, copy=False).tobytes())
+        if g is not None:
+            return g
         try:
             return self.geometry0.subset(idx.tolist()) if idx.size >= 3 else None
         except GeometryError:
@@ -624,16 +631,19 @@ class Monitor:
         else:
             drops = [idx[[j]] for j in range(idx.size)]
         geometry0, noise_all = self.geometry0, self._noise.copy()
+        reachable = self._reachable
 
         def configurations():
             for drop in drops:
-                rest = np.setdiff1d(idx, drop)
+                rest = np.setdiff1d(idx, drop).astype(np.intp)
                 if rest.size < 4:
                     continue
                 try:
                     g = geometry0.subset(rest.tolist())
                 except GeometryError:
                     continue
+                g.capability  # computed here, read by the isolation's event
+                reachable[rest.tobytes()] = g
                 if not g.can_detect:  # nothing to design for
                     continue
                 noise = noise_all[rest]

@@ -252,6 +252,11 @@ class InputLoop:
                                         daemon=True)
         self._thread.start()
 
+    def is_current(self) -> bool:
+        """Tell whether the caller runs on this loop's thread (inside an input callback)."""
+        thread = self._thread
+        return thread is not None and thread is threading.current_thread()
+
     def stop(self) -> None:
         """End the thread (at once: the guard condition wakes its wait)."""
         thread, self._thread = self._thread, None

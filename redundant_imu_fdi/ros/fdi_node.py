@@ -124,6 +124,7 @@ from std_srvs.srv import Trigger
 from . import conversions as conv
 from . import fast_io
 from . import param_files
+from .deferred import DeferredWork
 from .diagnostics import to_array
 from .inputs import channel_groups, input_qos, message_callback
 from .lifecycle_guard import guard_change_state
@@ -203,6 +204,10 @@ class FdiNode(LifecycleNode):
         self._stale_bytes = b''
         # every state: /diagnostics, a plain publisher (it must speak while unconfigured)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # the input thread's log lines and /diagnostics arrays, run by the executor (deferred.py)
+        self._wake = self.create_guard_condition(lambda: self._deferred.run())
+        self._deferred = DeferredWork(wake=self._wake.trigger, on_error=lambda text: (
+            self.get_logger().error(f'deferred output failed: {text}')))
         self._diag_timer = self.create_timer(self._declared_period(),
                                              self._locked(self._publish_diagnostics))
         self.add_pre_set_parameters_callback(self._params.pre_set)
@@ -295,6 +300,7 @@ class FdiNode(LifecycleNode):
             self._teardown_build()
         except Exception as e:  # noqa: BLE001
             return self._raise_to_on_error('shutdown', e)
+        self._deferred.run()  # before the state says finalized (no /diagnostics after it)
         self.lifecycle_state = 'finalized'
         return TransitionCallbackReturn.SUCCESS
 
@@ -533,6 +539,7 @@ class FdiNode(LifecycleNode):
         maxInitialPeersRange) never meet (test_node_parameters).
         """
         self._inputs.stop()
+        self._deferred.run()  # the input thread's last lines
         super().destroy_node()
         self._state_machine.destroy_when_not_in_use()
 
@@ -593,6 +600,7 @@ class FdiNode(LifecycleNode):
         The gyro, device and set statuses while active, else the lifecycle state (and why the last
         transition failed).
         """
+        self._deferred.run()  # older arrays and lines of the input thread first
         state = self.lifecycle_state
         if state == 'finalized':
             return
@@ -724,11 +732,31 @@ class _NodeOutputs:
             pubs[name].publish(msg)
 
     def diagnostics(self, stamp: float, statuses) -> None:
+        # the statuses are this epoch's; building and publishing them is the executor's
+        self._now_or_later(self._publish, statuses)
+
+    def _publish(self, statuses) -> None:
         node = self._node
         if node.lifecycle_state != 'finalized':
             node._diag_pub.publish(to_array(node.get_clock().now().to_msg(), statuses))
 
     def log(self, level: str, text: str) -> None:
+        self._now_or_later(self._log, level, text)
+
+    def _now_or_later(self, fn, *args) -> None:
+        """
+        ``fn(*args)`` on the executor: deferred from the input thread (deferred.py), else now.
+
+        Now only after what was deferred before it, so lines and arrays keep their order.
+        """
+        node = self._node
+        if node._inputs.is_current():
+            node._deferred.defer(fn, *args)
+        else:
+            node._deferred.run()
+            fn(*args)
+
+    def _log(self, level: str, text: str) -> None:
         # one call site per severity: rclpy refuses two severities from one call site
         logger = self._logger
         if level == 'error':
