@@ -67,9 +67,13 @@ def _args(key: DesignKey) -> tuple:
     return ratio, Geometry(axes=np.frombuffer(axes).reshape(m, 3)), np.array(noise), rate, mtbf
 
 
-def _roots_of(key: DesignKey) -> dict:
-    """Return the roots ``key``'s design takes that are known here."""
-    keys, target = th.design_keys(*_args(key))
+def _roots_of(key: DesignKey, alphas: tuple | None = None) -> dict:
+    """
+    Return the roots ``key``'s design takes that are known here.
+
+    ``alphas``: th.design_keys of ``key`` if known already (else computed).
+    """
+    keys, target = th.design_keys(*_args(key)) if alphas is None else alphas
     return {(k, target): th.KNOWN_ROOTS[(k, target)] for k in keys
             if (k, target) in th.KNOWN_ROOTS}
 
@@ -148,6 +152,9 @@ class ThresholdDesigner:
         self._exact: dict[DesignKey, float] = {}
         self._queued: dict[DesignKey, Future] = {}
         self._polled: dict[DesignKey, int] = {}  # designs done at each key's last full check
+        #: th.design_keys of each key met (its alphas' keys and the target ARL): computed once,
+        #: they were computed three times per reconfiguration (~0.3 ms each at six gyros)
+        self._alphas: dict[DesignKey, tuple] = {}
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
         self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
@@ -165,7 +172,8 @@ class ThresholdDesigner:
         if not self.background:
             b = self._design(key)
             return b, EXACT
-        bound = th.bound_design_b(*_args(key))  # validates alpha (ThresholdDesignError)
+        keys, target = self._design_keys(key)  # validates alpha (ThresholdDesignError)
+        bound = float(max(th.threshold_bound(k, target) for k in keys))  # th.bound_design_b
         self._submit(key)
         self.bounds_used += 1
         return bound, BOUND
@@ -188,10 +196,18 @@ class ThresholdDesigner:
         """Return the exact B of ``key`` if designed or all its roots are known, else None."""
         b = self._exact.get(key)
         if b is None:
-            b = th.known_design_b(*_args(key))
-            if b is not None:
-                self._exact[key] = b
+            keys, target = self._design_keys(key)  # th.known_design_b, its keys kept
+            roots = [th.KNOWN_ROOTS.get((k, target)) for k in keys]
+            if all(r is not None for r in roots):
+                b = self._exact[key] = float(max(roots))
         return b
+
+    def _design_keys(self, key: DesignKey) -> tuple:
+        """Return th.design_keys of ``key`` (raises as it does), computed once per key."""
+        got = self._alphas.get(key)
+        if got is None:
+            got = self._alphas[key] = th.design_keys(*_args(key))
+        return got
 
     def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
         """Queue the design of a configuration the Monitor may need (background mode only)."""
@@ -201,8 +217,11 @@ class ThresholdDesigner:
         if key in self._exact or key in self._queued:
             return
         try:
+            if key not in self._alphas:  # on the geometry given: its projector is built
+                self._alphas[key] = th.design_keys(params.design_fault_ratio, geometry, noise,
+                                                   params.sample_rate, params.false_alarm_mtbf)
             if self.ready(key) is None:
-                th.design_keys(*_args(key))  # a design that cannot exist is not queued
+                self._design_keys(key)  # a design that cannot exist is not queued
                 self._submit(key)
         except ValueError:
             pass  # the Monitor meets that error itself when it needs this design
@@ -282,7 +301,7 @@ class ThresholdDesigner:
                 return
             if self._pool is None:
                 self._pool = _Worker()
-            inner = self._pool.submit(key, _roots_of(key))
+            inner = self._pool.submit(key, _roots_of(key, self._design_keys(key)))
             self._queued[key] = outer = Future()
         inner.add_done_callback(lambda f: self._done(key, f, outer))
 
