@@ -66,6 +66,11 @@ Decisions, and why:
   broken, until a reset record is written: persist_isolations cannot restore what is not on
   disk. The log is also probed at every
   /diagnostics (EventLog.problem), so an unwritable log shows before the next event.
+- On the input thread only what decides runs: the epochs, the statuses of a /diagnostics array
+  due at once, the event's log record and its publication. Its log lines and the building and
+  publishing of those arrays run on the executor thread, in order (ros/deferred.py): each cost
+  more than an epoch, and at an isolation they held up the deciding sample and the sets after
+  it. Lines and arrays of any other thread go out at once, after the deferred ones.
 - With persist_isolations the sensors logged since the last reset are isolated again at
   configure (reason "persisted", not logged a second time). The event is published with
   the first epoch and stamped with its stamp: data time, like every other event (at
