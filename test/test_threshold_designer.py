@@ -294,3 +294,46 @@ def test_the_isolating_epoch_finds_its_sets_geometry_built_off_the_data_path(col
         np.testing.assert_array_equal(mon.geometry.axes, inline.axes)
     finally:
         designer.close()
+
+
+class _Pool:
+    """The worker's stand-in: each submitted design waits for the test to finish it."""
+
+    def __init__(self) -> None:
+        self.jobs: list = []
+
+    def submit(self, key, known):
+        from concurrent.futures import Future
+
+        f: Future = Future()
+        self.jobs.append((key, f))
+        return f
+
+    def close(self) -> None:
+        pass
+
+
+def test_the_roots_are_saved_once_per_batch_of_designs_not_per_design(cold):
+    """
+    on_designed (the node's threshold-cache save, ms of CPU in its process) runs once a batch.
+
+    Three designs queued: none saved while any is out, one save when the last comes back, and
+    close() saves what came back since (none here: nothing left unsaved).
+    """
+    saves: list[int] = []
+    designer = ThresholdDesigner(background=True, on_designed=lambda: saves.append(1))
+    pool = designer._pool = _Pool()
+    g = Geometry.dodecahedron()
+    params = DetectorParams(sample_rate=50.0)
+    for drop in range(3):
+        keep = [i for i in range(6) if i != drop]
+        b, source = designer.threshold(params, g.subset(keep), np.full(5, SIG))
+        assert source == BOUND
+    assert len(pool.jobs) == 3
+    for n, (key, f) in enumerate(pool.jobs):
+        assert saves == []  # a design is still out
+        f.set_result((20.0 + n, {}))
+        assert designer.ready(key) == 20.0 + n
+    assert saves == [1] and designer.designed == 3
+    designer.close()
+    assert saves == [1]

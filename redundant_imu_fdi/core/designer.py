@@ -15,7 +15,9 @@ reconfigures must not wait for one. A :class:`ThresholdDesigner` answers the Mon
 
 :meth:`prepare` queues designs the Monitor may need next (every configuration one isolation can
 reach); the waiting mode ignores it (designs are computed when needed). ``on_designed`` runs in
-this process after each design (the node saves the roots to the threshold cache there).
+this process after each design, in the background mode after each batch (no design left
+queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
+there).
 
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
@@ -161,6 +163,7 @@ class ThresholdDesigner:
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
+        self._unannounced = 0  # designs recorded since on_designed last ran
 
     def threshold(self, params: DetectorParams, geometry: Geometry,
                   noise: np.ndarray) -> tuple[float, str]:
@@ -286,7 +289,8 @@ class ThresholdDesigner:
             return sum(not f.done() for f in self._queued.values())
 
     def close(self) -> None:
-        """Stop the worker process (queued designs are dropped)."""
+        """Stop the worker process (queued designs are dropped; on_designed for those done)."""
+        self._announce()
         with self._lock:
             prep, pool = self._prep, self._pool
             self._prep = self._pool = None
@@ -314,8 +318,12 @@ class ThresholdDesigner:
             return
         for root_key, root in roots.items():
             th.KNOWN_ROOTS.setdefault(root_key, root)
-        self._record(key, b)
+        self._record(key, b, announce=False)
         outer.set_result(b)
+        with self._lock:  # the batch done (no design left queued): one on_designed for all
+            left = any(not f.done() for k, f in self._queued.items() if k[0] != 'prepare')
+        if not left:
+            self._announce()
 
     def _design(self, key: DesignKey) -> float:
         """Design ``key`` in this process (the waiting mode)."""
@@ -323,9 +331,24 @@ class ThresholdDesigner:
         self._record(key, b)
         return b
 
-    def _record(self, key: DesignKey, b: float) -> None:
+    def _record(self, key: DesignKey, b: float, announce: bool = True) -> None:
         self._exact[key] = b
         self.designed += 1
+        self._unannounced += 1
+        if announce:
+            self._announce()
+
+    def _announce(self) -> None:
+        """
+        Run ``on_designed`` for the designs recorded since its last run.
+
+        In the background mode once per batch (no design left queued), not per design: the
+        node saves the threshold cache there, 3-18 ms of CPU per save (50-2000 roots), in the
+        node's process, and a calibration's end queues a dozen designs.
+        """
+        if not self._unannounced:
+            return
+        self._unannounced = 0
         if self.on_designed is not None:
             try:
                 self.on_designed()
