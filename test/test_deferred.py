@@ -71,7 +71,7 @@ class _Logger:
 
 
 def _node(lines: list, published: list, input_thread: list):
-    """The parts of FdiNode that _NodeOutputs uses; ``input_thread[0]``: the input thread."""
+    """Return the parts of FdiNode that _NodeOutputs uses (input_thread[0]: its input thread)."""
     logger = _Logger(lines)
     return SimpleNamespace(
         get_logger=lambda: logger,
