@@ -61,13 +61,22 @@ def _node(argv: list[str]) -> None:
     real_hook = s_mod.FdiSession._isolated_now
 
     def hook(self, events):
+        if not hasattr(self.outputs, 'traced'):  # the node's publish of an event, timed
+            publish = self.outputs.event
+
+            def event(ev):
+                step('publish')
+                try:
+                    return publish(ev)
+                finally:
+                    step('publish end')
+            self.outputs.event, self.outputs.traced = event, True
         if self._live and events:
             isolations.append({'stamp': events[0].stamp, 'epoch': len(epochs) - 1,
                                'steps': [('on_isolated', now(), cpu())]})
         return real_hook(self, events)
     s_mod.FdiSession._isolated_now = hook
     timed(log_mod.EventLog, 'append', 'event log record')
-    timed(node_mod._NodeOutputs, 'event', 'publish')
     timed(core_mod.Monitor, '_configure', 'reconfiguration')
 
     def dump() -> None:
@@ -145,6 +154,7 @@ def _drive(seconds: float, load: int) -> int:
 
 
 def main() -> int:
+    """Drive the bench and print the path; ``--node ARGS``: be the traced node."""
     if len(sys.argv) > 1 and sys.argv[1] == '--node':
         _node(sys.argv[2:])
         return 0
