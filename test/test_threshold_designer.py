@@ -250,3 +250,90 @@ def test_eq7_design_runs_no_chain(cold):
     assert mon.threshold_source == EXACT and th.KNOWN_ROOTS == {}
     # the B design_threshold reports (it computes the ARL design beside it)
     assert b == th.design_threshold(6.0, g, SIG, 1000.0, MTBF, method='eq7').threshold
+
+
+def test_the_isolating_epoch_finds_its_sets_geometry_built_off_the_data_path(cold, monkeypatch):
+    """
+    The event's capability and active set come from a geometry the design preparation built.
+
+    Monitor._prepare_reachable builds every set one isolation reaches on the designer's thread,
+    with its capability; the epoch that isolates then builds no Geometry before the event is
+    announced (Monitor.on_isolated), and the event says what the set computed inline says.
+    """
+    designer = _HeldDesigner()  # no design runs: the geometries alone are under test
+    me = threading.current_thread()
+    built_here: list[tuple] = []
+    real = Geometry.subset
+
+    def subset(self, keep):
+        if threading.current_thread() is me:
+            built_here.append(tuple(keep))
+        return real(self, keep)
+
+    monkeypatch.setattr(Geometry, 'subset', subset)
+    try:
+        sim = simulate(Geometry.dodecahedron(), 6.0, 50.0, noise_std=SIG, seed=4,
+                       faults=[Fault(2, 'bias', 3.0, 10.0)])
+        mon = _monitor(designer)
+        at_announcement: list[list] = []
+        mon.on_isolated = lambda events: at_announcement.append(list(built_here))
+        results, prepared = [], False
+        for t, row in zip(sim.t, sim.measurements):
+            results.append(mon.update(t, row))
+            if not prepared and mon.mode is not Mode.CALIBRATING:
+                assert designer.wait(60)  # the reachable sets of the full set are built
+                prepared = True
+                built_here.clear()
+        (ev,) = [e for r in results for e in r.events]
+        assert ev.sensor_index == 2
+        assert at_announcement == [[]]  # no geometry built on the data path before the event
+        left = [i for i in range(6) if i != 2]
+        inline = real(Geometry.dodecahedron(), left)
+        assert ev.capability == inline.capability
+        assert ev.active_sensors == tuple(mon.names[i] for i in left)
+        np.testing.assert_array_equal(mon.geometry.axes, inline.axes)
+    finally:
+        designer.close()
+
+
+class _Pool:
+    """The worker's stand-in: each submitted design waits for the test to finish it."""
+
+    def __init__(self) -> None:
+        self.jobs: list = []
+
+    def submit(self, key, known):
+        from concurrent.futures import Future
+
+        f: Future = Future()
+        self.jobs.append((key, f))
+        return f
+
+    def close(self) -> None:
+        pass
+
+
+def test_the_roots_are_saved_once_per_batch_of_designs_not_per_design(cold):
+    """
+    on_designed (the node's threshold-cache save, ms of CPU in its process) runs once a batch.
+
+    Three designs queued: none saved while any is out, one save when the last comes back, and
+    close() saves what came back since (none here: nothing left unsaved).
+    """
+    saves: list[int] = []
+    designer = ThresholdDesigner(background=True, on_designed=lambda: saves.append(1))
+    pool = designer._pool = _Pool()
+    g = Geometry.dodecahedron()
+    params = DetectorParams(sample_rate=50.0)
+    for drop in range(3):
+        keep = [i for i in range(6) if i != drop]
+        b, source = designer.threshold(params, g.subset(keep), np.full(5, SIG))
+        assert source == BOUND
+    assert len(pool.jobs) == 3
+    for n, (key, f) in enumerate(pool.jobs):
+        assert saves == []  # a design is still out
+        f.set_result((20.0 + n, {}))
+        assert designer.ready(key) == 20.0 + n
+    assert saves == [1] and designer.designed == 3
+    designer.close()
+    assert saves == [1]

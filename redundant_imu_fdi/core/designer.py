@@ -15,7 +15,9 @@ reconfigures must not wait for one. A :class:`ThresholdDesigner` answers the Mon
 
 :meth:`prepare` queues designs the Monitor may need next (every configuration one isolation can
 reach); the waiting mode ignores it (designs are computed when needed). ``on_designed`` runs in
-this process after each design (the node saves the roots to the threshold cache there).
+this process after each design, in the background mode after each batch (no design left
+queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
+there).
 
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
@@ -67,9 +69,13 @@ def _args(key: DesignKey) -> tuple:
     return ratio, Geometry(axes=np.frombuffer(axes).reshape(m, 3)), np.array(noise), rate, mtbf
 
 
-def _roots_of(key: DesignKey) -> dict:
-    """Return the roots ``key``'s design takes that are known here."""
-    keys, target = th.design_keys(*_args(key))
+def _roots_of(key: DesignKey, alphas: tuple | None = None) -> dict:
+    """
+    Return the roots ``key``'s design takes that are known here.
+
+    ``alphas``: th.design_keys of ``key`` if known already (else computed).
+    """
+    keys, target = th.design_keys(*_args(key)) if alphas is None else alphas
     return {(k, target): th.KNOWN_ROOTS[(k, target)] for k in keys
             if (k, target) in th.KNOWN_ROOTS}
 
@@ -148,12 +154,16 @@ class ThresholdDesigner:
         self._exact: dict[DesignKey, float] = {}
         self._queued: dict[DesignKey, Future] = {}
         self._polled: dict[DesignKey, int] = {}  # designs done at each key's last full check
+        #: th.design_keys of each key met (its alphas' keys and the target ARL): computed once,
+        #: they were computed three times per reconfiguration (~0.3 ms each at six gyros)
+        self._alphas: dict[DesignKey, tuple] = {}
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
         self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
+        self._unannounced = 0  # designs recorded since on_designed last ran
 
     def threshold(self, params: DetectorParams, geometry: Geometry,
                   noise: np.ndarray) -> tuple[float, str]:
@@ -165,7 +175,8 @@ class ThresholdDesigner:
         if not self.background:
             b = self._design(key)
             return b, EXACT
-        bound = th.bound_design_b(*_args(key))  # validates alpha (ThresholdDesignError)
+        keys, target = self._design_keys(key)  # validates alpha (ThresholdDesignError)
+        bound = float(max(th.threshold_bound(k, target) for k in keys))  # th.bound_design_b
         self._submit(key)
         self.bounds_used += 1
         return bound, BOUND
@@ -188,10 +199,18 @@ class ThresholdDesigner:
         """Return the exact B of ``key`` if designed or all its roots are known, else None."""
         b = self._exact.get(key)
         if b is None:
-            b = th.known_design_b(*_args(key))
-            if b is not None:
-                self._exact[key] = b
+            keys, target = self._design_keys(key)  # th.known_design_b, its keys kept
+            roots = [th.KNOWN_ROOTS.get((k, target)) for k in keys]
+            if all(r is not None for r in roots):
+                b = self._exact[key] = float(max(roots))
         return b
+
+    def _design_keys(self, key: DesignKey) -> tuple:
+        """Return th.design_keys of ``key`` (raises as it does), computed once per key."""
+        got = self._alphas.get(key)
+        if got is None:
+            got = self._alphas[key] = th.design_keys(*_args(key))
+        return got
 
     def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
         """Queue the design of a configuration the Monitor may need (background mode only)."""
@@ -201,8 +220,11 @@ class ThresholdDesigner:
         if key in self._exact or key in self._queued:
             return
         try:
+            if key not in self._alphas:  # on the geometry given: its projector is built
+                self._alphas[key] = th.design_keys(params.design_fault_ratio, geometry, noise,
+                                                   params.sample_rate, params.false_alarm_mtbf)
             if self.ready(key) is None:
-                th.design_keys(*_args(key))  # a design that cannot exist is not queued
+                self._design_keys(key)  # a design that cannot exist is not queued
                 self._submit(key)
         except ValueError:
             pass  # the Monitor meets that error itself when it needs this design
@@ -267,7 +289,8 @@ class ThresholdDesigner:
             return sum(not f.done() for f in self._queued.values())
 
     def close(self) -> None:
-        """Stop the worker process (queued designs are dropped)."""
+        """Stop the worker process (queued designs are dropped; on_designed for those done)."""
+        self._announce()
         with self._lock:
             prep, pool = self._prep, self._pool
             self._prep = self._pool = None
@@ -282,7 +305,7 @@ class ThresholdDesigner:
                 return
             if self._pool is None:
                 self._pool = _Worker()
-            inner = self._pool.submit(key, _roots_of(key))
+            inner = self._pool.submit(key, _roots_of(key, self._design_keys(key)))
             self._queued[key] = outer = Future()
         inner.add_done_callback(lambda f: self._done(key, f, outer))
 
@@ -295,8 +318,12 @@ class ThresholdDesigner:
             return
         for root_key, root in roots.items():
             th.KNOWN_ROOTS.setdefault(root_key, root)
-        self._record(key, b)
+        self._record(key, b, announce=False)
         outer.set_result(b)
+        with self._lock:  # the batch done (no design left queued): one on_designed for all
+            left = any(not f.done() for k, f in self._queued.items() if k[0] != 'prepare')
+        if not left:
+            self._announce()
 
     def _design(self, key: DesignKey) -> float:
         """Design ``key`` in this process (the waiting mode)."""
@@ -304,9 +331,24 @@ class ThresholdDesigner:
         self._record(key, b)
         return b
 
-    def _record(self, key: DesignKey, b: float) -> None:
+    def _record(self, key: DesignKey, b: float, announce: bool = True) -> None:
         self._exact[key] = b
         self.designed += 1
+        self._unannounced += 1
+        if announce:
+            self._announce()
+
+    def _announce(self) -> None:
+        """
+        Run ``on_designed`` for the designs recorded since its last run.
+
+        In the background mode once per batch (no design left queued), not per design: the
+        node saves the threshold cache there, 3-18 ms of CPU per save (50-2000 roots), in the
+        node's process, and a calibration's end queues a dozen designs.
+        """
+        if not self._unannounced:
+            return
+        self._unannounced = 0
         if self.on_designed is not None:
             try:
                 self.on_designed()
