@@ -24,7 +24,8 @@ help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
 	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs)'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
-	@echo '                 one process (JOBS=2: two, for the unit layer), from the threshold seed (SEED=0: none)'
+	@echo '                 on 2 xdist workers, each its own ROS_DOMAIN_ID (JOBS=1: one process),'
+	@echo '                 from the threshold seed (SEED=0: none)'
 	@echo '                 narrow either: TESTS=test/test_x.py PYTEST_ARGS="-k name"'
 	@echo '                 or pick layers: make test PYTEST_ARGS="-m '"'"'not dds and not slow'"'"'"'
 	@echo 'make lint        ament_flake8 and ament_pep257 (lint-fix: the mechanical fixes)'
@@ -72,11 +73,10 @@ $(STAMP): | $(MSG_BUILD)
 # or a layer: make test PYTEST_ARGS="-m 'not dds'". pytest exits 5 when nothing is selected.
 TESTS ?= test
 PYTEST_ARGS ?=
-# JOBS test processes (pytest-xdist), 1 by default: on 2 the tests known to reach DDS stay in one
-# worker (xdist group, test/conftest.py), but node tests outside it share the run's ROS_DOMAIN_ID
-# with that worker's nodes (a full run on 2 lost 30 node tests to the crosstalk); the unit layer
-# runs well on 2: make test-fast JOBS=2.
-JOBS ?= 1
+# JOBS test processes (pytest-xdist), 2 by default (JOBS=1: one process). Each worker runs on a
+# ROS_DOMAIN_ID of its own (the run's plus its index, test/conftest.py), so the node tests of
+# both workers never see each other's nodes and topics.
+JOBS ?= 2
 XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadgroup)
 PYTEST := $(PY) -m pytest -q -p no:cacheprovider $(XDIST)
 # The threshold roots the tests design (test/threshold_designs.txt), computed on every core

@@ -1,8 +1,8 @@
 """
 Test-wide settings and the test layers.
 
-DDS on loopback only, one ROS_DOMAIN_ID per test run, and the caches a run keeps (threshold roots,
-redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's: one
+DDS on loopback only, one ROS_DOMAIN_ID per xdist worker, and the caches a run keeps (threshold
+roots, redundant_imu_fdi/threshold_cache.py) in a directory of this test run, not the user's: one
 directory for the whole run, shared by every test, every xdist worker and every process the tests
 start. The roots a process finds (core.threshold.KNOWN_ROOTS, kept for the whole session) are
 written there after each test, so a node or replay process started later reads them instead of
@@ -10,9 +10,13 @@ running the chains again (each root costs 0.5-4 s of CPU). ``make test`` starts 
 the threshold seed (scripts/threshold_seed.py: the roots of test/threshold_designs.txt, computed
 before the run) and gives the run's roots back to the seed at the end.
 
-``make test`` runs on two xdist workers (``--dist loadgroup``): every test that reaches DDS is in
-one xdist group (:data:`DDS_GROUP`), so those run one after another in one worker, on this run's
-one domain, while the other worker takes the rest.
+``make test`` runs on two xdist workers. Each worker has a ROS_DOMAIN_ID of its own
+(:func:`worker_domain`: the run's domain plus the worker's index), set here before rclpy loads, so
+the nodes, node processes and subscriptions of the tests one worker runs never see the other's
+(same node names, same topics, other QoS); its HOME, logs and caches are per process already
+(ros_helpers.fresh_home, the log name's pid) or shared on purpose (the threshold cache). The tests
+of a module that share one of its module-scoped fixtures run in one worker (an xdist group), so
+the fixture is computed once; the rest are spread test by test.
 
 Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default), ``dds``, ``slow``
 or ``linter``, assigned here at collection, so a new test needs no marker of its own:
@@ -41,6 +45,30 @@ import types
 import pytest
 from redundant_imu_fdi import dds_loopback  # before rclpy loads
 
+#: Fast DDS's largest domain id with the default port mapping (port 7400 + 250 * domain).
+MAX_DOMAIN = 232
+
+
+def worker_domain(base: int, worker: str | None) -> int:
+    """
+    Return the ROS_DOMAIN_ID of xdist worker ``worker`` (gw0, gw1, ...) in a run on ``base``.
+
+    ``base + index`` (``base - index`` past :data:`MAX_DOMAIN`): workers of one run never share a
+    domain; outside xdist (``worker`` None) the run's own.
+    """
+    if not worker:
+        return base
+    index = int(worker.lstrip('gw'))
+    return base + index if base + index <= MAX_DOMAIN else base - index
+
+
+#: The run's ROS_DOMAIN_ID, kept by its first process (pytest, or xdist's controller) for the
+#: workers it starts.
+RUN_DOMAIN_ENV = 'REDUNDANT_IMU_FDI_TEST_RUN_DOMAIN'
+os.environ.setdefault(RUN_DOMAIN_ENV,
+                      os.environ.get('ROS_DOMAIN_ID', str(100 + os.getpid() % 100)))
+os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ[RUN_DOMAIN_ENV]),
+                                                os.environ.get('PYTEST_XDIST_WORKER')))
 dds_loopback.apply(os.environ)
 #: Set by the first process of a run (pytest, or xdist's controller) to the run's cache
 #: directory; xdist's workers inherit it and share the directory instead of making their own.
@@ -120,9 +148,6 @@ DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
 #: Functions of ros_helpers that start rclpy or a process, or make a ROS process's environment.
 DDS_ENTRIES = (ros_helpers.ensure_rclpy, ros_helpers.start_process, ros_helpers.ros_env)
 LAYERS = ('unit', 'dds', 'slow', 'linter')
-#: The xdist group of every test that reaches DDS (``--dist loadgroup``: one worker runs them
-#: one after another, on this run's one ROS_DOMAIN_ID, while the other workers take the rest).
-DDS_GROUP = 'dds'
 
 
 def _codes(code: types.CodeType):
@@ -219,9 +244,33 @@ def _item_uses_dds(item: pytest.Item, known: dict[object, bool]) -> bool:
     return any(f is not None and _uses_dds(f, known) for f in funcs)
 
 
+def shares_a_module_fixture(item: pytest.Item) -> bool:
+    """Tell whether ``item`` uses a module- or class-scoped fixture of its own test module."""
+    info = getattr(item, '_fixtureinfo', None)
+    if info is None:
+        return False
+    module = Path(str(item.fspath)).resolve()
+    for defs in info.name2fixturedefs.values():
+        d = defs[-1]  # the definition this test gets
+        try:
+            where = Path(inspect.getsourcefile(d.func)).resolve()
+        except TypeError:
+            continue
+        if d.scope in ('module', 'class') and where == module:
+            return True
+    return False
+
+
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group markers
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Give every collected test its one layer marker (module docstring)."""
+    """
+    Give every collected test its one layer marker (module docstring), and its xdist group.
+
+    The tests of a module that share a module- or class-scoped fixture of it (a node process, a
+    replay, a study: computed once) go to one xdist worker together (``--dist loadgroup``, the
+    group named by the module), in the module's order; every other test goes to whichever worker
+    is free.
+    """
     known: dict[object, bool] = {}
     for item in items:
         name = layer(item, known)
@@ -230,8 +279,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
         if not item.get_closest_marker(name):
             item.add_marker(getattr(pytest.mark, name))
-        if name == 'dds' or (name == 'slow' and _item_uses_dds(item, known)):
-            item.add_marker(pytest.mark.xdist_group(DDS_GROUP))
+        if shares_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split('::', 1)[0]))
 
 
 @pytest.fixture(autouse=True)

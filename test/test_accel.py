@@ -268,14 +268,13 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
             r += gyro_only.push(i, float(g.t[k]), float(g.measurements[k, i]))
     r += gyro_only.flush()
     assert len(r) == len(out) and all(x.accel is None for x in r)
-    for x, y in zip(r, out):
-        assert (
-            x.stamp == pytest.approx(y.stamp, abs=1e-12)
-            and x.mode is y.mode
-            and x.events == y.events
-        )
-        for name in ('fused_rate', 'fused_covariance', 'llr', 'modified_parity'):
-            np.testing.assert_allclose(getattr(x, name), getattr(y, name), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose([x.stamp for x in r], [y.stamp for y in out], rtol=0, atol=1e-12)
+    assert [(x.mode, x.events) for x in r] == [(y.mode, y.events) for y in out]
+    for name in ('fused_rate', 'fused_covariance', 'llr', 'modified_parity'):
+        # every epoch's every element (stacked: one comparison, the same per-element bound)
+        np.testing.assert_allclose(np.stack([getattr(x, name) for x in r]),
+                                   np.stack([getattr(y, name) for y in out]),
+                                   rtol=1e-9, atol=1e-12, err_msg=name)
 
 
 def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():

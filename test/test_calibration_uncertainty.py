@@ -25,7 +25,8 @@ class RestThenMove:
         return np.where((t < self.rest)[..., None], 0.0, self.move.rate(t))
 
 
-def _run(trajectory, seed, **overrides):
+def _run(trajectory, seed, until_first_event=False, **overrides):
+    """Return the events and the monitoring epochs' sensitivities (until_first_event: up to one)."""
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
     sim = simulate(
@@ -43,13 +44,15 @@ def _run(trajectory, seed, **overrides):
         events += r.events
         if r.mode.value == 'monitoring':
             sens.append(mon.sensitivity)
+        if events and until_first_event:
+            break
     return events, np.array(sens)
 
 
 @pytest.mark.parametrize('seed', [1, 2])
 def test_calibration_at_rest_gives_no_false_isolation_and_reports_low_sensitivity(seed):
     rest = RestThenMove(35.0, SmoothRandom(seed=seed))  # calibration (30 s) entirely at rest
-    unscaled, _ = _run(rest, seed, calibration_covariance=False)
+    unscaled, _ = _run(rest, seed, until_first_event=True, calibration_covariance=False)
     assert unscaled, 'the scenario must provoke false isolations without the scaling'
     events, sens = _run(rest, seed)
     assert events == []

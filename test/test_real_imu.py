@@ -24,13 +24,16 @@ def _monitor(cfg: FdiConfig) -> Monitor:
     return Monitor(cfg.geometry(), cfg.monitor_config())
 
 
-def _feed(mon: Monitor, t: np.ndarray, rates: np.ndarray):
+def _feed(mon: Monitor, t: np.ndarray, rates: np.ndarray, until_first_event: bool = False):
+    """Return the events and the peak statistic over B (until_first_event: up to one event)."""
     events, peak = [], 0.0
     for k in range(t.size):
         r = mon.update(float(t[k]), rates[k])
         events += r.events
         if r.mode.value != 'calibrating' and np.isfinite(r.threshold):
             peak = max(peak, float(r.llr.max() / r.threshold))
+        if events and until_first_event:
+            break
     return events, peak
 
 
@@ -68,7 +71,8 @@ def test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration_d
     # the CUSUM's stationary law puts it above B/2 about once in 1e6 epochs per sensor
     # without drift; with the drift tracked it stays there (measured 0.3-0.4 B)
     assert peak < 0.8
-    frozen, _ = _feed(_monitor(cfg.replace(tracking_time=0.0)), sim.t, rates)
+    frozen, _ = _feed(_monitor(cfg.replace(tracking_time=0.0)), sim.t, rates,
+                      until_first_event=True)
     assert frozen, 'the drift must provoke false isolations with a frozen calibration'
 
 

@@ -122,8 +122,13 @@ def pytest_collection_modifyitems(items):
 """
 
 
-def test_every_test_that_reaches_dds_runs_in_the_one_dds_group(tmp_path):
-    """The dds tests share one xdist worker (make test's --dist loadgroup); no unit test does."""
+def test_every_test_gets_its_one_layer_and_a_group_only_for_a_module_fixture(tmp_path):
+    """
+    Check the layers (by what a test reaches) and the xdist groups.
+
+    A group holds the tests of a module that share a module-scoped fixture of it (test_node's node
+    run); no group ties the dds tests to one worker (each worker has its own domain).
+    """
     (tmp_path / 'layer_probe.py').write_text(PROBE)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}
     out = subprocess.run(
@@ -133,9 +138,22 @@ def test_every_test_that_reaches_dds_runs_in_the_one_dds_group(tmp_path):
     rows = [line.split('\t')[1:] for line in out.stdout.splitlines()
             if line.startswith('PROBE\t')]
     assert rows, out.stdout + out.stderr
-    layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows}
-    assert layers == {('test/test_node.py', 'dds', conftest.DDS_GROUP),
-                      ('test/test_config.py', 'unit', '')}, layers
+    got = {r[0].split('@')[0]: (r[1], r[2]) for r in rows}
+    # every test of test_node.py observes its module-scoped node run (fixture run)
+    assert {v for k, v in got.items() if k.startswith('test/test_node.py::')} == \
+        {('dds', 'test/test_node.py')}
+    assert {v for k, v in got.items() if k.startswith('test/test_config.py::')} == {('unit', '')}
+
+
+def test_each_xdist_worker_has_a_domain_of_its_own():
+    """Workers of one run never share a ROS_DOMAIN_ID, and every one is a valid Fast DDS domain."""
+    assert conftest.worker_domain(150, None) == 150  # one process: the run's domain
+    for base in (0, 100, 199, 231, conftest.MAX_DOMAIN):
+        domains = [conftest.worker_domain(base, f'gw{k}') for k in range(4)]
+        assert len(set(domains)) == 4, (base, domains)
+        assert all(0 <= d <= conftest.MAX_DOMAIN for d in domains), (base, domains)
+    assert os.environ['ROS_DOMAIN_ID'] == str(conftest.worker_domain(
+        int(os.environ[conftest.RUN_DOMAIN_ENV]), os.environ.get('PYTEST_XDIST_WORKER')))
 
 
 def test_each_test_process_starts_with_the_seeds_roots():
