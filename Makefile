@@ -78,7 +78,10 @@ PYTEST_ARGS ?=
 # both workers never see each other's nodes and topics.
 JOBS ?= 2
 XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadgroup)
-PYTEST := $(PY) -m pytest -q -p no:cacheprovider $(XDIST)
+# Bytecode is written (test/__pycache__, gitignored) even where PYTHONDONTWRITEBYTECODE is set:
+# otherwise each test process rewrites the asserts of all 85 test modules again (~10 s of CPU
+# each, half of its collection).
+PYTEST := env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -p no:cacheprovider $(XDIST)
 # The threshold roots the tests design (test/threshold_designs.txt), computed on every core
 # before the run into a seed under .build that each run starts from (scripts/threshold_seed.py;
 # quick once it holds them all). SEED=0 skips it: every run designs its roots itself.

@@ -247,18 +247,10 @@ def _item_uses_dds(item: pytest.Item, known: dict[object, bool]) -> bool:
 def shares_a_module_fixture(item: pytest.Item) -> bool:
     """Tell whether ``item`` uses a module- or class-scoped fixture of its own test module."""
     info = getattr(item, '_fixtureinfo', None)
-    if info is None:
-        return False
-    module = Path(str(item.fspath)).resolve()
-    for defs in info.name2fixturedefs.values():
-        d = defs[-1]  # the definition this test gets
-        try:
-            where = Path(inspect.getsourcefile(d.func)).resolve()
-        except TypeError:
-            continue
-        if d.scope in ('module', 'class') and where == module:
-            return True
-    return False
+    module = item.nodeid.split('::', 1)[0]
+    return info is not None and any(
+        defs[-1].scope in ('module', 'class') and defs[-1].baseid == module  # the one it gets
+        for defs in info.name2fixturedefs.values())
 
 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group markers
