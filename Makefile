@@ -24,7 +24,8 @@ help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
 	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs)'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
-	@echo '                 on 2 xdist workers, each its own ROS_DOMAIN_ID (JOBS=1: one process),'
+	@echo '                 on 2 xdist workers, a module per worker, each worker its own ROS_DOMAIN_ID'
+	@echo '                 (JOBS=1: one process, e.g. for one module),'
 	@echo '                 from the threshold seed (SEED=0: none)'
 	@echo '                 narrow either: TESTS=test/test_x.py PYTEST_ARGS="-k name"'
 	@echo '                 or pick layers: make test PYTEST_ARGS="-m '"'"'not dds and not slow'"'"'"'
@@ -75,9 +76,10 @@ TESTS ?= test
 PYTEST_ARGS ?=
 # JOBS test processes (pytest-xdist), 2 by default (JOBS=1: one process). Each worker runs on a
 # ROS_DOMAIN_ID of its own (the run's plus its index, test/conftest.py), so the node tests of
-# both workers never see each other's nodes and topics.
+# both workers never see each other's nodes and topics; each module runs whole in one worker, in
+# its order (--dist loadfile), its module-scoped fixtures (node runs, replays) computed once.
 JOBS ?= 2
-XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadgroup)
+XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadfile)
 # Bytecode is written (test/__pycache__, gitignored) even where PYTHONDONTWRITEBYTECODE is set:
 # otherwise each test process rewrites the asserts of all 85 test modules again (~10 s of CPU
 # each, half of its collection).

@@ -14,9 +14,11 @@ before the run) and gives the run's roots back to the seed at the end.
 (:func:`worker_domain`: the run's domain plus the worker's index), set here before rclpy loads, so
 the nodes, node processes and subscriptions of the tests one worker runs never see the other's
 (same node names, same topics, other QoS); its HOME, logs and caches are per process already
-(ros_helpers.fresh_home, the log name's pid) or shared on purpose (the threshold cache). The tests
-of a module that share one of its module-scoped fixtures run in one worker (an xdist group), so
-the fixture is computed once; the rest are spread test by test.
+(ros_helpers.fresh_home, the log name's pid) or shared on purpose (the threshold cache). A module
+runs whole in one worker, in its order (``--dist loadfile``): its module-scoped fixtures (a node
+process, a replay, a study) are computed once, and tests that build on an earlier one of their
+module keep it. (``xdist_group`` / ``--dist loadgroup`` groups nothing with pytest 9: xdist 3.8
+renames a grouped test's ``_nodeid``, which pytest 9 no longer reads.)
 
 Layers (markers, setup.cfg): every test is exactly one of ``unit`` (the default), ``dds``, ``slow``
 or ``linter``, assigned here at collection, so a new test needs no marker of its own:
@@ -244,25 +246,9 @@ def _item_uses_dds(item: pytest.Item, known: dict[object, bool]) -> bool:
     return any(f is not None and _uses_dds(f, known) for f in funcs)
 
 
-def shares_a_module_fixture(item: pytest.Item) -> bool:
-    """Tell whether ``item`` uses a module- or class-scoped fixture of its own test module."""
-    info = getattr(item, '_fixtureinfo', None)
-    module = item.nodeid.split('::', 1)[0]
-    return info is not None and any(
-        defs[-1].scope in ('module', 'class') and defs[-1].baseid == module  # the one it gets
-        for defs in info.name2fixturedefs.values())
-
-
-@pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group markers
+@pytest.hookimpl(tryfirst=True)  # before -m selects by them
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """
-    Give every collected test its one layer marker (module docstring), and its xdist group.
-
-    The tests of a module that share a module- or class-scoped fixture of it (a node process, a
-    replay, a study: computed once) go to one xdist worker together (``--dist loadgroup``, the
-    group named by the module), in the module's order; every other test goes to whichever worker
-    is free.
-    """
+    """Give every collected test its one layer marker (module docstring)."""
     known: dict[object, bool] = {}
     for item in items:
         name = layer(item, known)
@@ -271,8 +257,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
         if not item.get_closest_marker(name):
             item.add_marker(getattr(pytest.mark, name))
-        if shares_a_module_fixture(item):
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split('::', 1)[0]))
 
 
 @pytest.fixture(autouse=True)

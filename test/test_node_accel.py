@@ -164,6 +164,9 @@ def run(tmp_path_factory):
         'proc': proc,
         'node': node,
         'dash': dash,
+        # the statuses right after the bag: later tests spin on, and past stale_timeout (3 s)
+        # the silent channels go STALE
+        'final': dash.last_status(),
         'log': log,
         'tmp': tmp,
         'accel': accel,
@@ -223,7 +226,7 @@ def test_fused_specific_force_close_to_the_truth(run):
 
 
 def test_diagnostics_show_the_accelerometer_channel_error(run):
-    status = run['dash'].last_status()
+    status = run['final']
     ay = status[f'{PREFIX}: imu3_ay']
     assert (
         ay.level == DiagnosticStatus.ERROR

@@ -117,18 +117,12 @@ import pytest
 def pytest_collection_modifyitems(items):
     for item in items:
         layer = [m for m in ('unit', 'dds', 'slow', 'linter') if item.get_closest_marker(m)]
-        groups = [m.args[0] for m in item.iter_markers('xdist_group')]
-        print('PROBE', item.nodeid, ','.join(layer), ','.join(groups), sep='\\t')
+        print('PROBE', item.nodeid, ','.join(layer), sep='\\t')
 """
 
 
-def test_every_test_gets_its_one_layer_and_a_group_only_for_a_module_fixture(tmp_path):
-    """
-    Check the layers (by what a test reaches) and the xdist groups.
-
-    A group holds the tests of a module that share a module-scoped fixture of it (test_node's node
-    run); no group ties the dds tests to one worker (each worker has its own domain).
-    """
+def test_every_test_gets_its_one_layer(tmp_path):
+    """Layers by what a test reaches: a node module is dds, a configuration module unit."""
     (tmp_path / 'layer_probe.py').write_text(PROBE)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}
     out = subprocess.run(
@@ -138,11 +132,8 @@ def test_every_test_gets_its_one_layer_and_a_group_only_for_a_module_fixture(tmp
     rows = [line.split('\t')[1:] for line in out.stdout.splitlines()
             if line.startswith('PROBE\t')]
     assert rows, out.stdout + out.stderr
-    got = {r[0].split('@')[0]: (r[1], r[2]) for r in rows}
-    # every test of test_node.py observes its module-scoped node run (fixture run)
-    assert {v for k, v in got.items() if k.startswith('test/test_node.py::')} == \
-        {('dds', 'test/test_node.py')}
-    assert {v for k, v in got.items() if k.startswith('test/test_config.py::')} == {('unit', '')}
+    layers = {(r[0].split('::')[0], r[1]) for r in rows}
+    assert layers == {('test/test_node.py', 'dds'), ('test/test_config.py', 'unit')}, layers
 
 
 def test_each_xdist_worker_has_a_domain_of_its_own():
