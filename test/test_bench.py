@@ -31,7 +31,9 @@ def test_quick_report_schema(tmp_path) -> None:
         ],
         capture_output=True,
         text=True,
-        timeout=300,
+        # a hang guard, not a speed check: 64 s of CPU took 302 s beside another xdist worker
+        # and four other test runs on 2 cores
+        timeout=900,
     )
     assert p.returncode == 0, p.stderr[-2000:]
     data = json.loads((out / 'bench.json').read_text())

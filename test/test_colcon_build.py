@@ -32,7 +32,8 @@ def test_colcon_builds_both_packages(tmp_path):
     proc = subprocess.run(
         [str(VENV_BIN / 'colcon'), 'build', '--base-paths', str(src), str(src / 'msg_defs'),
          '--cmake-args', '-DBUILD_TESTING=OFF', f'-DPython3_EXECUTABLE={sys.executable}'],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240,
+        cwd=tmp_path, env=env, capture_output=True, text=True,
+        timeout=900,  # a hang guard: the build took 244 s on a loaded 2-core machine
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert '2 packages finished' in proc.stdout
