@@ -26,7 +26,7 @@ class RestThenMove:
 
 
 def _run(trajectory, seed, until_first_event=False, **overrides):
-    """Return the events and the monitoring epochs' sensitivities (until_first_event: up to one)."""
+    """Return the events and the monitoring epochs' sensitivities (until_first_event: to one)."""
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
     sim = simulate(
