@@ -22,7 +22,8 @@ ENV := source $(CURDIR)/scripts/env.sh &&
 
 help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
-	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs)'
+	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs); the dds'
+	@echo '                 layer after the rest, in one process'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
 	@echo '                 on 2 xdist workers, a module per worker, each worker its own ROS_DOMAIN_ID'
 	@echo '                 (JOBS=1: one process, e.g. for one module),'
@@ -83,7 +84,7 @@ XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadfile)
 # Bytecode is written (test/__pycache__, gitignored) even where PYTHONDONTWRITEBYTECODE is set:
 # otherwise each test process rewrites the asserts of all 85 test modules again (~10 s of CPU
 # each, half of its collection).
-PYTEST := env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -p no:cacheprovider $(XDIST)
+PYTEST := env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -p no:cacheprovider
 # The threshold roots the tests design (test/threshold_designs.txt), computed on every core
 # before the run into a seed under .build that each run starts from (scripts/threshold_seed.py;
 # quick once it holds them all). SEED=0 skips it: every run designs its roots itself.
@@ -91,11 +92,23 @@ SEED ?= 1
 SEED_BASE := $(CURDIR)/.build/test_threshold_seed
 WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
   && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
+# make test on JOBS workers: everything but the dds layer on the workers, then the dds layer (node
+# processes at up to 1 kHz, timing-sensitive) in one process with the machine to itself: with two
+# node modules at once on 2 shared cores, node tests lost samples and saw channels go stale. A
+# PYTEST_ARGS with its own -m is one run. Exit: the first failure's, 5 only when neither selected.
+SPLIT := $(if $(XDIST),$(if $(filter -m,$(PYTEST_ARGS)),,1))
 test: setup
-	$(ENV) $(WITH_SEED) $(PYTEST) $(PYTEST_ARGS) $(TESTS)
+ifeq ($(SPLIT),1)
+	$(ENV) $(WITH_SEED) { $(PYTEST) $(XDIST) -m 'not dds' $(PYTEST_ARGS) $(TESTS); a=$$?; \
+	  $(PYTEST) -p no:xdist -m dds $(PYTEST_ARGS) $(TESTS); b=$$?; \
+	  if [ $$a = 5 ] && [ $$b = 5 ]; then exit 5; fi; \
+	  for r in $$a $$b; do case $$r in 0|5) ;; *) exit $$r ;; esac; done; }
+else
+	$(ENV) $(WITH_SEED) $(PYTEST) $(XDIST) $(PYTEST_ARGS) $(TESTS)
+endif
 
 test-fast: setup
-	$(ENV) $(WITH_SEED) $(PYTEST) -m unit $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(WITH_SEED) $(PYTEST) $(XDIST) -m unit $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;
