@@ -22,8 +22,8 @@ ENV := source $(CURDIR)/scripts/env.sh &&
 
 help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
-	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs); the dds'
-	@echo '                 layer after the rest, in one process'
+	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs); the tests'
+	@echo '                 that reach DDS (marker serial) after the rest, in one process'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
 	@echo '                 on 2 xdist workers, a module per worker, each worker its own ROS_DOMAIN_ID'
 	@echo '                 (JOBS=1: one process, e.g. for one module),'
@@ -92,15 +92,16 @@ SEED ?= 1
 SEED_BASE := $(CURDIR)/.build/test_threshold_seed
 WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
   && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
-# make test on JOBS workers: everything but the dds layer on the workers, then the dds layer (node
-# processes at up to 1 kHz, timing-sensitive) in one process with the machine to itself: with two
+# make test on JOBS workers: everything but the tests that reach DDS on the workers, then those
+# (marker serial: the dds layer and the slow tests with node processes, e.g. the bench's 1 kHz
+# runs; timing-sensitive) in one process with the machine to itself: with two
 # node modules at once on 2 shared cores, node tests lost samples and saw channels go stale. A
 # PYTEST_ARGS with its own -m is one run. Exit: the first failure's, 5 only when neither selected.
 SPLIT := $(if $(XDIST),$(if $(filter -m,$(PYTEST_ARGS)),,1))
 test: setup
 ifeq ($(SPLIT),1)
-	$(ENV) $(WITH_SEED) { $(PYTEST) $(XDIST) -m 'not dds' $(PYTEST_ARGS) $(TESTS); a=$$?; \
-	  $(PYTEST) -p no:xdist -m dds $(PYTEST_ARGS) $(TESTS); b=$$?; \
+	$(ENV) $(WITH_SEED) { $(PYTEST) $(XDIST) -m 'not serial' $(PYTEST_ARGS) $(TESTS); a=$$?; \
+	  $(PYTEST) -p no:xdist -m serial $(PYTEST_ARGS) $(TESTS); b=$$?; \
 	  if [ $$a = 5 ] && [ $$b = 5 ]; then exit 5; fi; \
 	  for r in $$a $$b; do case $$r in 0|5) ;; *) exit $$r ;; esac; done; }
 else

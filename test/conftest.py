@@ -145,6 +145,12 @@ SLOW = {
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }
 
+#: Slow tests that start node processes through the project's own runners (not ros_helpers):
+#: marked serial with the dds layer, so make test runs them in its one-process pass.
+SERIAL = {
+    'test_bench.py': 'the bench runs the node at 1 kHz, beside a relay and competing load',
+}
+
 #: Fixtures that are DDS by themselves.
 DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
 #: Functions of ros_helpers that start rclpy or a process, or make a ROS process's environment.
@@ -216,13 +222,18 @@ def _uses_dds(obj, known: dict[object, bool]) -> bool:
     return known[obj]
 
 
-def _slow_reason(item: pytest.Item) -> str | None:
-    """Return why ``item`` is slow (:data:`SLOW`: its module, the test, or one parameter set)."""
+def _reason(item: pytest.Item, table: dict[str, str]) -> str | None:
+    """Return ``item``'s entry of ``table`` (:data:`SLOW`: its module, the test, a parameter)."""
     tail = item.nodeid.split('/')[-1]
     for key in (Path(str(item.fspath)).name, tail.split('[', 1)[0], tail):
-        if key in SLOW:
-            return SLOW[key]
+        if key in table:
+            return table[key]
     return None
+
+
+def _slow_reason(item: pytest.Item) -> str | None:
+    """Return why ``item`` is slow (:data:`SLOW`)."""
+    return _reason(item, SLOW)
 
 
 def layer(item: pytest.Item, known: dict[object, bool]) -> str:
@@ -257,6 +268,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
         if not item.get_closest_marker(name):
             item.add_marker(getattr(pytest.mark, name))
+        if name == 'dds' or _reason(item, SERIAL) is not None or (
+                name == 'slow' and _item_uses_dds(item, known)):
+            item.add_marker(pytest.mark.serial)
 
 
 @pytest.fixture(autouse=True)

@@ -117,23 +117,31 @@ import pytest
 def pytest_collection_modifyitems(items):
     for item in items:
         layer = [m for m in ('unit', 'dds', 'slow', 'linter') if item.get_closest_marker(m)]
-        print('PROBE', item.nodeid, ','.join(layer), sep='\\t')
+        serial = 'serial' if item.get_closest_marker('serial') else ''
+        print('PROBE', item.nodeid, ','.join(layer), serial, sep='\\t')
 """
 
 
 def test_every_test_gets_its_one_layer(tmp_path):
-    """Layers by what a test reaches: a node module is dds, a configuration module unit."""
+    """
+    Layers by what a test reaches: a node module is dds, a configuration module unit.
+
+    make test's one-process pass (marker serial) holds the dds layer and the bench's node runs
+    (slow, started by the bench's own runner), and nothing of a unit module.
+    """
     (tmp_path / 'layer_probe.py').write_text(PROBE)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}
     out = subprocess.run(
         [sys.executable, '-m', 'pytest', '--collect-only', '-q', '-p', 'layer_probe',
-         '-p', 'no:cacheprovider', 'test/test_node.py', 'test/test_config.py'],
+         '-p', 'no:cacheprovider', 'test/test_node.py', 'test/test_config.py',
+         'test/test_bench.py'],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     rows = [line.split('\t')[1:] for line in out.stdout.splitlines()
             if line.startswith('PROBE\t')]
     assert rows, out.stdout + out.stderr
-    layers = {(r[0].split('::')[0], r[1]) for r in rows}
-    assert layers == {('test/test_node.py', 'dds'), ('test/test_config.py', 'unit')}, layers
+    layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows}
+    assert layers == {('test/test_node.py', 'dds', 'serial'), ('test/test_config.py', 'unit', ''),
+                      ('test/test_bench.py', 'slow', 'serial')}, layers
 
 
 def test_each_xdist_worker_has_a_domain_of_its_own():
