@@ -184,15 +184,16 @@
     # [s]. Must be >= 0 s.
     tracking_time: 60.0
     # Methods advanced / modified: the least time of evidence that carries a statistic from
-    # 0 to B (one epoch adds at most B / (evidence_time * sample_rate)): a burst of
-    # heavy-tailed samples shorter than it isolates nothing, a fault costs at least it; 0 =
-    # unbounded (the paper); 0.5 for flight (the flights study), which also misses sparse
-    # spikes [s]. Must be in [0, 60] s.
-    evidence_time: 0.0
+    # 0 to B (one epoch adds at most B / (evidence_time * sample_rate) and takes back at
+    # most a quarter of that; a sample 20 sigma out counts in full): a burst of heavy-tailed
+    # samples shorter than it isolates nothing, a fault costs at least it unless gross; 0 =
+    # unbounded (the paper) [s]. Must be in [0, 60] s.
+    evidence_time: 0.5
     # After calibration the sensitivity rises linearly from 0 to 1 over this time (the
-    # estimates settle: a calibration in flight ends without a step); 0 = at once; 2 for
-    # flight (the flights study) [s]. Must be in [0, 600] s.
-    settle_time: 0.0
+    # estimates meet data they were not calibrated on: a calibration in flight ends without
+    # a step, and the test never starts high); 0 = at once (the paper) [s]. Must be in [0,
+    # 600] s.
+    settle_time: 2.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # An alarm on another device this soon after an isolation is a cascade: one

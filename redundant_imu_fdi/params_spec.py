@@ -519,16 +519,17 @@ PARAMS: tuple[Param, ...] = (
     Param('tracking_time', 'double', 60.0,
           'after calibration: time constant of the tracking of X and b; 0 = frozen (the paper)',
           unit='s', group='detection', range='[0, inf)'),
-    Param('evidence_time', 'double', 0.0,
+    Param('evidence_time', 'double', 0.5,
           'methods advanced / modified: the least time of evidence that carries a statistic '
-          'from 0 to B (one epoch adds at most B / (evidence_time * sample_rate)): a burst of '
-          'heavy-tailed samples shorter than it isolates nothing, a fault costs at least it; '
-          '0 = unbounded (the paper); 0.5 for flight (the flights study), which also misses '
-          'sparse spikes', unit='s', group='detection', range='[0, 60]'),
-    Param('settle_time', 'double', 0.0,
+          'from 0 to B (one epoch adds at most B / (evidence_time * sample_rate) and takes '
+          'back at most a quarter of that; a sample 20 sigma out counts in full): a burst of '
+          'heavy-tailed samples shorter than it isolates nothing, a fault costs at least it '
+          'unless gross; 0 = unbounded (the paper)', unit='s', group='detection',
+          range='[0, 60]'),
+    Param('settle_time', 'double', 2.0,
           'after calibration the sensitivity rises linearly from 0 to 1 over this time (the '
-          'estimates settle: a calibration in flight ends without a step); 0 = at once; 2 for '
-          'flight (the flights study)',
+          'estimates meet data they were not calibrated on: a calibration in flight ends '
+          'without a step, and the test never starts high); 0 = at once (the paper)',
           unit='s', group='detection', range='[0, 600]'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',

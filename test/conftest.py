@@ -140,7 +140,7 @@ SLOW = {
         'a loopback dask cluster (scheduler and worker processes)',
     'test_flight.py::test_study_section_on_a_synthetic_flight':
         'the flights study section on a synthetic flight (every method, each fault)',
-    'test_flight.py::test_shared_flight_healthy': 'two whole shared flights through the pipeline',
+    'test_flight.py::test_shared_flight_healthy': 'three shared flights through the pipeline',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }

@@ -20,7 +20,7 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.core.sequential import ParitySPRT
+from redundant_imu_fdi.core.sequential import GROSS_Z, ParitySPRT
 from redundant_imu_fdi.formats import ansfl_quad, detect
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 
@@ -56,23 +56,87 @@ def test_flight_folder_reads_as_four_imus(synthetic):
 
 
 # ------------------------------------------------------------------ heavy tails (item 4)
-def test_increment_cap_needs_evidence_time_of_samples():
-    """With limit_increment(n) no run of fewer than n samples, however large, reaches B."""
+def _capped_detector(n: float = 30.0, n_d: float = 120.0) -> ParitySPRT:
     g = Geometry.from_axes(np.tile(np.eye(3), (4, 1)))
     det = ParitySPRT(g, np.full(12, 1.0), 6.0, 25.0)
-    det.limit_increment(30)
+    det.limit_increment(n, n_d)
+    return det
+
+
+def test_increment_cap_needs_evidence_time_of_samples():
+    """With limit_increment(n, n_d) no run of fewer than n non-gross samples reaches B."""
+    det = _capped_detector()
     st = det.init_state()
     burst = np.zeros(12)
-    burst[4] = 1e6  # a single sample a million sigma out
+    burst[4] = 0.999 * GROSS_Z * det.sigma_p[4]  # just short of gross: capped
     for k in range(29):
         det.step(st, burst, k)
     assert st.llr[4] < det.threshold  # 29 samples: short of B by construction
     assert st.llr[4] == pytest.approx(29 * det.threshold / 30)
     det.step(st, burst, 29)
     assert st.llr[4] >= det.threshold - 1e-9  # the 30th reaches it: the cost is n samples
-    quiet = np.zeros(12)
-    det.step(st, quiet, 30)  # an ordinary sample takes back at most B / n, not n steps
-    assert st.llr[4] == pytest.approx(29 * det.threshold / 30)
+    det.step(st, np.zeros(12), 30)  # an ordinary sample takes back at most B / n_d
+    assert st.llr[4] == pytest.approx(30 * det.threshold / 30 - det.threshold / 120)
+
+
+def test_gross_sample_counts_in_full():
+    """A sample GROSS_Z sigma_p out is not capped: the unclipped increment, as in the paper."""
+    det = _capped_detector()
+    st = det.init_state()
+    p = np.zeros(12)
+    p[2] = GROSS_Z * det.sigma_p[2] * 1.001
+    det.step(st, p, 0)
+    a1 = det.a1[2]
+    assert st.llr[2] == pytest.approx(a1 / det.sigma_p[2] ** 2 * (abs(p[2]) - a1 / 2))
+
+
+def test_capped_statistic_is_never_above_the_unclipped_without_floor():
+    """
+    Cap alone (n_d = 0): every statistic at or below the CUSUM's on the same parity.
+
+    Student-t (3 dof) parity, 20000 epochs, seed 5: the bounded test's false-alarm design
+    stays a bound (its increments are pointwise at most the CUSUM's).
+    """
+    capped, bare = _capped_detector(30.0, 0.0), _capped_detector(0.0, 0.0)
+    sc, sb = capped.init_state(), bare.init_state()
+    rng = np.random.default_rng(5)
+    x = rng.standard_t(3, size=(20000, 12)) * capped.sigma_p
+    worst = 0.0
+    for k, p in enumerate(x):
+        capped.step(sc, p, k)
+        bare.step(sb, p, k)
+        worst = max(worst, float(np.max(sc.llr - sb.llr)))
+    assert worst <= 1e-9
+
+
+def test_sparse_gross_spikes_accumulate_and_bursts_do_not():
+    """
+    Gaussian parity with +-40 sigma spikes on 5 % of one channel's samples: over B.
+
+    The same stream with 6-sample bursts of 8 sigma (below GROSS_Z: what the flights' worst
+    deviations look like, see docs/results.md) every 200 samples instead: never over B.
+    Seeded (7); 4000 epochs.
+    """
+    rng = np.random.default_rng(7)
+    n = 4000
+    for kind in ('spikes', 'bursts'):
+        det = _capped_detector(60.0, 240.0)
+        st = det.init_state()
+        x = rng.standard_normal((n, 12)) * det.sigma_p
+        if kind == 'spikes':
+            hit = rng.random(n) < 0.05
+            x[hit, 7] = 40.0 * det.sigma_p[7] * rng.choice([-1.0, 1.0], hit.sum())
+        else:
+            for k0 in range(100, n, 200):
+                x[k0:k0 + 6, 7] = 8.0 * det.sigma_p[7]
+        top = 0.0
+        for k, p in enumerate(x):
+            det.step(st, p, k)
+            top = max(top, float(st.llr[7]))
+        if kind == 'spikes':
+            assert top >= det.threshold
+        else:
+            assert top < det.threshold
 
 
 def test_burst_isolates_without_cap_and_not_with_it(synthetic):
@@ -87,6 +151,15 @@ def test_burst_isolates_without_cap_and_not_with_it(synthetic):
     bare = _run(synthetic, burst, evidence_time=0.0)
     assert [d['channel'] for d in capped['isolations']] == []
     assert 'imu2_gy' in [d['channel'] for d in bare['isolations']]
+
+
+def test_the_node_defaults_bound_the_evidence_and_the_paper_does_not():
+    """The flight design is the default (FdiConfig); the paper's set-up keeps the bare CUSUM."""
+    d, p = FdiConfig.defaults(), FdiConfig.paper()
+    assert d.evidence_time > 0 and d.settle_time > 0
+    assert p.evidence_time == 0 and p.settle_time == 0
+    mc = d.monitor_config()
+    assert (mc.evidence_time, mc.settle_time) == (d.evidence_time, d.settle_time)
 
 
 # ------------------------------------------------------------------ calibration in flight
@@ -169,10 +242,12 @@ def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
 
 # ------------------------------------------------------------------ the shared flights
 @needs_shared
-@pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1'])
+@pytest.mark.parametrize('name', ['Horizontal/path_2', 'Vertical/path_1', 'Vertical/path_6'])
 def test_shared_flight_healthy(name):
+    """Development flights that lost healthy IMUs before the defaults bounded the evidence."""
     r = _run(SHARED / name / 'IMU_1.csv')
     assert r['isolations'] == [], r['isolations']
+    assert r['other_events'] == [], r['other_events']
     assert r['calibrated_at'] == pytest.approx(10.0, abs=0.1)
 
 

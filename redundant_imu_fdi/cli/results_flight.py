@@ -46,9 +46,9 @@ DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'ansfl_quad'
 DEVELOPMENT = ('Horizontal/path_1', 'Horizontal/path_2', 'Horizontal/path_16',
                'Vertical/path_1', 'Vertical/path_6')
 USER = {'calibration_time': 10.0, 'noise_std': [0.0]}
-#: the flight settings of this project's row (opt-in parameters, 0 by default): a bounded
-#: SPRT step and a sensitivity that settles after a calibration in flight
-FLIGHT = {'evidence_time': 0.5, 'settle_time': 2.0}
+#: settings of this project's row beyond USER: none (its row is the node's defaults, the
+#: bounded SPRT step and the settling after calibration included)
+FLIGHT: dict[str, float] = {}
 FAULT_IMU = 'imu_3'
 FAULT_CHANNEL = 'imu3_gx'
 ACCEL_CHANNEL = 'imu3_az'

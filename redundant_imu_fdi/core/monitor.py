@@ -31,12 +31,14 @@ isolation and reconfiguration.
   sigma_p: after a calibration in motion nothing changes (scale ~1); after one at rest
   the unlearned misalignment lowers sensitivity (``sensitivity``) instead of isolating
   healthy gyros at the first manoeuvre.
-- After calibration (``settle_time`` > 0) the test sees (k + 1) / n of the scaled parity
-  for its first n = settle_time * sample_rate monitoring epochs: the sensitivity starts at
-  0 and rises to 1 while the frozen estimates meet data they were not calibrated on (a
-  calibration in flight ends without a step). ``evidence_time`` bounds each SPRT step to
-  +-B / (evidence_time * sample_rate) (core/sequential.py ``limit_increment``): no burst
-  shorter than it isolates.
+- After calibration (``settle_time`` > 0; 2 s in the node's defaults) the test sees (k + 1) / n
+  of the scaled parity for its first n = settle_time * sample_rate monitoring epochs: the
+  sensitivity starts at 0 and rises to 1 while the frozen estimates meet data they were not
+  calibrated on (a calibration in flight ends without a step). ``evidence_time`` (0.5 s in the
+  node's defaults) caps each SPRT step at +B / n, n = evidence_time * sample_rate, and floors
+  it at -B / (EVIDENCE_FLOOR_RATIO n); a gross sample (GROSS_Z sigma_p) counts in full
+  (core/sequential.py ``limit_increment``): no burst shorter than it isolates. Both are 0 in
+  MonitorConfig (the detector-level studies) and in FdiConfig.paper().
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
   outputs NaN); the fused rate falls back to the active sensors present (LS, if >= 3
@@ -91,7 +93,7 @@ from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
-from .sequential import ParitySPRT
+from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_Z, ParitySPRT
 from .threshold import design_keys
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
@@ -203,7 +205,8 @@ class MonitorConfig:
     #: what the sensors are, named in the events (IsolationEvent.kind): gyro | accel
     kind: str = 'gyro'
     #: s: the least time of evidence that carries an SPRT statistic from 0 to B (one epoch
-    #: adds at most B / (evidence_time * sample_rate)); 0 = unbounded (the paper)
+    #: adds at most B / (evidence_time * sample_rate), takes back at most a quarter of that;
+    #: gross samples count in full); 0 = unbounded (the paper)
     evidence_time: float = 0.0
     #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
     #: time (the estimates settle; it never starts high); 0 = at once (the paper)
@@ -291,22 +294,23 @@ _DETECTORS: dict[tuple, object] = {}
 
 
 def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray,
-              evidence_steps: float = 0.0):
+              evidence_steps: tuple[float, float] = (0.0, 0.0)):
     """
     make_detector, cached: the threshold design is costly and detectors are stateless.
 
-    ``evidence_steps`` (> 0: ParitySPRT.limit_increment) is part of the key: a shared detector
-    is never changed after it is made.
+    ``evidence_steps`` (n, n_d), n > 0: ParitySPRT.limit_increment(n, n_d), is part of the key:
+    a shared detector is never changed after it is made.
     """
-    key = (params, geometry.axes.tobytes(), noise.tobytes(), float(evidence_steps))
+    n, n_d = (float(v) for v in evidence_steps)
+    key = (params, geometry.axes.tobytes(), noise.tobytes(), n, n_d)
     d = _DETECTORS.get(key)
     if d is None:
         if len(_DETECTORS) > 256:
             _DETECTORS.clear()
         d = make_detector(params, geometry, noise)
         limit = getattr(d, 'limit_increment', None)
-        if limit is not None and evidence_steps > 0:
-            limit(evidence_steps)
+        if limit is not None and n > 0:
+            limit(n, n_d)
         _DETECTORS[key] = d
     return d
 
@@ -537,7 +541,7 @@ class Monitor:
             if kf is None:
                 self._kf = None
             if self._noise_known:
-                steps = self.config.evidence_time * self.config.sample_rate
+                steps = self._evidence_steps()
                 try:
                     self._det = self._new_detector(g, noise, steps)
                 except ValueError:
@@ -579,7 +583,13 @@ class Monitor:
         except GeometryError:
             return None
 
-    def _new_detector(self, g: Geometry, noise: np.ndarray, steps: float = 0.0):
+    def _evidence_steps(self) -> tuple[float, float]:
+        """(n, n_d) of ParitySPRT.limit_increment from ``evidence_time`` (0, 0: unbounded)."""
+        n = self.config.evidence_time * self.config.sample_rate
+        return n, n * EVIDENCE_FLOOR_RATIO
+
+    def _new_detector(self, g: Geometry, noise: np.ndarray,
+                      steps: tuple[float, float] = (0.0, 0.0)):
         """
         Build the detector of a configuration, its B from the designer at once (never a wait).
 
@@ -847,8 +857,11 @@ class Monitor:
         put('monitor.threshold', self._threshold)
         put('monitor.learn_gate', LEARN_GATE)
         put('monitor.calibration_time', cfg.calibration_time)
-        put('monitor.evidence_n', cfg.evidence_time * cfg.sample_rate if sprt else 0.0)
+        evidence = self._evidence_steps() if sprt else (0.0, 0.0)
+        put('monitor.evidence_n', evidence[0])
         put('monitor.settle_n', self._settle_n)
+        put('monitor.evidence_dn', evidence[1])
+        put('sprt.gross_z', GROSS_Z)
         put('monitor.pinv', self._pinv)
         put('monitor.cov', self._cov)
         put('monitor.noise2_act', self._noise2_act)

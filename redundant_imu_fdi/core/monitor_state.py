@@ -112,6 +112,8 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.dof_all', MV, CONST, f8, (), 'm - 3'),
     ('monitor.evidence_n', M, CONST, f8, (), 'evidence_time * sample_rate (0: unbounded)'),
     ('monitor.settle_n', M, CONST, f8, (), 'epochs of the sensitivity ramp'),
+    ('monitor.evidence_dn', M, CONST, f8, (), 'EVIDENCE_FLOOR_RATIO * evidence_n (0: no floor)'),
+    ('sprt.gross_z', M, CONST, f8, (), 'GROSS_Z: scaled parity counted in full'),
     ('monitor.pinv', M, CONST, f8, (3, 'ma'), 'H^+ of the active set (15)'),
     ('monitor.cov', M, CONST, f8, (3, 3), 'fused covariance (noise only)'),
     ('monitor.noise2_act', M, CONST, f8, ('ma',), 'noise variance of the active sensors'),

@@ -63,6 +63,14 @@ def check_geometry(geometry: Geometry) -> None:
         raise ValueError(f'geometry: {geometry.m} sensors have no redundancy, nothing to detect')
 
 
+#: scaled parity (in sigma_p) from which a sample counts in full (limit_increment)
+GROSS_Z = 20.0
+#: n_d / n of the Monitor's evidence bound: one ordinary sample takes back at most a quarter
+#: of what one sample can add (a sustained fault with samples under the reference keeps its
+#: evidence; the flights study: 0 healthy isolations with it, as without)
+EVIDENCE_FLOOR_RATIO = 4.0
+
+
 class ParitySPRT:
     """
     Modified SPRT (4)-(6) per parity component; ``controlled=True`` is the Advanced SPRT.
@@ -87,17 +95,20 @@ class ParitySPRT:
       rounding, so the control is not applied (p* = p) and :meth:`alarm` reports index -1.
     - The onset estimate is the last epoch k at which the sensor's CUSUM was 0 (Page's
       change-time estimate); -1 if it has been positive since the first step.
-    - :meth:`limit_increment` (the Monitor's ``evidence_time``): each step's increment is
-      clipped to [-B/n, +B/n] (|p*_i| to a1_i/2 -+ B / (gain_i n)), so no run of fewer than
-      n steps carries a statistic from 0 to B (heavy-tailed deviations: a burst of a few
-      samples is not a fault, however large). Both sides are clipped: with the top alone a
-      single ordinary sample would undo n steps of a fault's evidence. The statistic is
-      then a reflected walk of steps within +-B/n that drifts up only where |p*_i| exceeds
-      a1_i/2 in more than about half of the samples (a sign test at the CUSUM's reference):
-      under H0 that fraction is P(|p_i| > a1_i/2), 1 % for Gaussian noise at F/N 6, so the
-      walk must climb n net steps against a strong downward drift and false alarms are far
-      rarer than B's design; a fault costs at least n steps, about n / (2 P - 1) for a
-      fault that puts a fraction P of the samples over a1_i/2.
+    - :meth:`limit_increment` (the Monitor's ``evidence_time``, on by default in the node): a
+      bounded-influence CUSUM. Each step's increment is capped at +B/n (|p*_i| at most
+      a1_i/2 + B / (gain_i n)), so no run of fewer than n steps carries a statistic from 0 to B:
+      heavy-tailed deviations (a burst of a few samples, however large within the range the
+      data show) are not a fault. Below, the increment is floored at -B/n_d (``down_steps``
+      n_d >= n; 0 = no floor): one ordinary sample takes back at most B/n_d of a fault's
+      evidence. Gross samples are exempt from the cap: where |p*_i| / sigma_p,i >= GROSS_Z
+      the increment is the unclipped one, as in the paper: no healthy channel has shown such
+      a sample (the 27 shared flights' scaled deviations stay below 8.1 sigma_p over ~7.5e5
+      samples; on the Student-t(3) synthetic flights of sim/flight.py a limit of 12 isolated a
+      healthy IMU, 20 none on three seeds), while the fault
+      matrix's +-40 sigma spikes on a dodecahedron gyro are 28 sigma_p, so sparse spikes
+      still isolate). Every statistic is at most the unclipped CUSUM's where the floor is off,
+      so the false-alarm design stays a bound; a fault costs at least n steps unless gross.
 
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
@@ -136,15 +147,22 @@ class ParitySPRT:
         self._lo: np.ndarray | None = None
         self._hi: np.ndarray | None = None
 
-    def limit_increment(self, steps: float) -> None:
-        """Clip each increment to +-B / ``steps`` (class docstring); 0 removes the clip."""
-        if not (np.isfinite(steps) and steps >= 0):
-            raise ValueError(f'steps: must be finite and >= 0, got {steps}')
+    def limit_increment(self, steps: float, down_steps: float = 0.0) -> None:
+        """
+        Cap each increment at +B / ``steps``, floor it at -B / ``down_steps`` (class docstring).
+
+        ``steps`` 0 removes both; ``down_steps`` 0 keeps the floor off. Samples at or beyond
+        GROSS_Z sigma_p are not capped.
+        """
+        for name, v in (('steps', steps), ('down_steps', down_steps)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f'{name}: must be finite and >= 0, got {v}')
         if steps == 0:
             self._lo = self._hi = None
             return
-        d = self.threshold / (self._gain * steps)  # in |p| units
-        self._lo, self._hi = self._half - d, self._half + d
+        self._hi = self._half + self.threshold / (self._gain * steps)  # in |p| units
+        self._lo = (self._half - self.threshold / (self._gain * down_steps)
+                    if down_steps > 0 else None)
 
     def init_state(self, batch_shape: tuple[int, ...] = ()) -> SPRTState:
         shape = (*batch_shape, self.m)
@@ -169,7 +187,11 @@ class ParitySPRT:
         """One epoch of (6) on p* (controlled) or p; returns the parity that drove it."""
         p = self.control(parity) if self._control else parity
         llr = state.llr
-        a = np.abs(p) if self._hi is None else np.clip(np.abs(p), self._lo, self._hi)
+        a = np.abs(p)
+        if self._hi is not None:
+            a = np.where(a * self._inv_sigma >= GROSS_Z, a, np.minimum(a, self._hi))
+            if self._lo is not None:
+                np.maximum(a, self._lo, out=a)
         llr += self._gain * (a - self._half)
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k

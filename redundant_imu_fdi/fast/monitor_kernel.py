@@ -49,7 +49,7 @@ LAYOUT = {
         'budget.scale_factor2', 'budget.bias2', 'monitor.learn_gate', 'motion.budget_rate2',
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
-        'monitor.settle_n',
+        'monitor.settle_n', 'monitor.evidence_dn', 'sprt.gross_z',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -129,6 +129,8 @@ CF_Q_ALL = _CF('motion.q_all')
 CF_DOF_ALL = _CF('motion.dof_all')
 CF_EVIDENCE_N = _CF('monitor.evidence_n')
 CF_SETTLE_N = _CF('monitor.settle_n')
+CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
+CF_GROSS_Z = _CF('sprt.gross_z')
 CF_HEADER = _CF('monitor.pinv')
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
@@ -383,6 +385,8 @@ def monitor_epochs(
     threshold = cf[CF_THRESHOLD]
     evidence_n = cf[CF_EVIDENCE_N]
     settle_n = cf[CF_SETTLE_N]
+    evidence_dn = cf[CF_EVIDENCE_DN]
+    gross_z = cf[CF_GROSS_Z]
     timeout = cf[CF_TIMEOUT]
     gain = cf[CF_GAIN]
     mdt = cf[CF_MDT]
@@ -731,12 +735,15 @@ def monitor_epochs(
         smax = -np.inf
         for a in range(ma):
             ap = abs(pc[a])
-            if evidence_n > 0.0:  # ParitySPRT.limit_increment: |p| within half -+ d
-                d = threshold / (dgain[a] * evidence_n)
-                if ap > dhalf[a] + d:
-                    ap = dhalf[a] + d
-                elif ap < dhalf[a] - d:
-                    ap = dhalf[a] - d
+            if evidence_n > 0.0:  # ParitySPRT.limit_increment: cap, floor, gross in full
+                if ap * dinv[a] < gross_z:
+                    hi = dhalf[a] + threshold / (dgain[a] * evidence_n)
+                    if ap > hi:
+                        ap = hi
+                if evidence_dn > 0.0:
+                    lo = dhalf[a] - threshold / (dgain[a] * evidence_dn)
+                    if ap < lo:
+                        ap = lo
             v = llr[a] + dgain[a] * (ap - dhalf[a])
             if v < 0.0:
                 v = 0.0
