@@ -419,7 +419,15 @@ def test_two_faults_at_once_are_one_inconsistent_event_and_an_error(tmp_path):
     assert len(s['isolations']) == 1 and s['isolations'][0]['sensor'] in ('gyro_1', 'gyro_4')
     assert len(s['inconsistent']) == 1 and s['detections_not_isolable'] == []
     inc = s['inconsistent'][0]
-    assert inc['index'] == -1 and inc['sensor'] is None and 14.0 <= inc['stamp'] - STAMP0 <= 15.0
+    assert inc['index'] == -1 and inc['sensor'] is None
+    # The first alarm: no sample of a 10 sigma bias on one gyro is gross (about 7 sigma_p, under
+    # GROSS_Z), so each SPRT step adds at most B / (evidence_time * rate): it comes after the
+    # onset and within evidence_time of it, plus 0.5 s for the two-stage filter absorbing part
+    # of the step. The second device alarms within cascade_window of that isolation.
+    cfg = FdiConfig.defaults()
+    first = s['isolations'][0]['stamp'] - STAMP0
+    assert 14.0 <= first <= 14.0 + cfg.evidence_time + 0.5, first
+    assert first < inc['stamp'] - STAMP0 <= first + cfg.cascade_window, (first, inc['stamp'])
     events = _messages(tmp_path / 'o' / 'fdi.mcap', f'{NS}/isolation_events')
     last = events[-1]
     assert (last.reason, last.reason_text, last.sensor_index, last.sensor_name) == (

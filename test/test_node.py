@@ -21,6 +21,7 @@ import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from redundant_imu_fdi.bag.player import BagPlayer
 from redundant_imu_fdi.bag.reader import read_truth
+from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.event_log import read_events
 from redundant_imu_fdi.ros.conversions import stamp_to_sec
 from redundant_imu_fdi_msgs.msg import FdiHealth, IsolationEvent
@@ -35,6 +36,17 @@ FIRST_STAMP = 1700000000.0
 EPOCHS = 3000  # 60 s at 50 Hz
 LAST_STAMP = FIRST_STAMP + (EPOCHS - 1) / 50.0
 RATE = 2.0
+#: s after the onset by which a 10 sigma bias is isolated under the node's defaults. The
+#: bias moves the faulty sensor's normalised parity by 10 * sqrt(V_ii) sigma_p (~7 on the
+#: dodecahedron; at most 10, V_ii <= 1): in the paper's unbounded SPRT each sample adds ~20
+#: against B ~20-30, an alarm within a few samples. The defaults bound the step
+#: (evidence_time: at most B / (evidence_time * sample_rate) per sample; under GROSS_Z = 20
+#: sigma_p every sample is capped), so from a statistic at 0 the alarm takes evidence_time *
+#: sample_rate samples, evidence_time less one sample after the onset (0.48 s at 50 Hz); 0.5 s
+#: more leaves room for the compensation filter absorbing part of the step (samples under
+#: the cap), and is still far below any false-alarm explanation (none in the 15 s of
+#: monitoring before it).
+DECISION_BOUND = FdiConfig.defaults().evidence_time + 0.5
 #: Parameters of the test runs. Replaying six topics faster than recorded turns any
 #: wall-clock skew between topics (a loaded 2-core machine running other tests) into
 #: RATE x that skew of stamp time: sync_wait 1.0 s / sensor_timeout 3.0 s of stamp time
@@ -168,12 +180,8 @@ def test_faulty_gyro_isolated_once_near_onset(run):
     ]
     ev = events[0]
     t = stamp_to_sec(ev.header.stamp)
-    # A 10 sigma bias moves gyro_3's normalised parity by 10 * sqrt(V_33) ~ 7 sigma: each
-    # sample adds ~20 to the CUSUM against a threshold of ~20-30, so the alarm comes
-    # within a few samples (tens of ms). 0.5 s (25 samples) leaves room for the
-    # compensation filter absorbing part of the step, and is still far below any
-    # false-alarm explanation (none in the 15 s of monitoring before it).
-    assert ONSET <= t <= ONSET + 0.5
+    # the bounded SPRT step's cost, derived at DECISION_BOUND
+    assert ONSET <= t <= ONSET + DECISION_BOUND, t - ONSET
     assert ev.llr >= ev.threshold > 0
     onset = stamp_to_sec(ev.onset)
     assert ONSET - 0.5 <= onset <= t  # CUSUM's last reset: at or just before the true onset

@@ -28,7 +28,7 @@ from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom
 from redundant_imu_fdi.sim.specific_force import simulate_accel
 from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
 from ros_helpers import ensure_rclpy, script, spin_until, start_process
-from test_node import Dashboard, EVENTS_QOS, NODE, RELIABLE, TEST_PARAMS
+from test_node import Dashboard, DECISION_BOUND, EVENTS_QOS, NODE, RELIABLE, TEST_PARAMS
 
 RATE = 50.0
 DURATION = 30.0
@@ -190,8 +190,8 @@ def test_accelerometer_isolated_by_name_with_kind_and_its_device_gyros_follow(ru
     assert [g[1] for g in gyro] == [GYROS.index(g[2]) for g in gyro]
     first = next(e for e in events if e.sensor_name == 'imu3_ay')
     t = stamp_to_sec(first.header.stamp)
-    # 10 sigma: the alarm within a few samples of the onset (0.5 s as for the gyros' test)
-    assert ONSET <= t <= ONSET + 0.5
+    # 10 sigma: the bounded SPRT step's cost, as for the gyros' test (test_node.DECISION_BOUND)
+    assert ONSET <= t <= ONSET + DECISION_BOUND, t - ONSET
     assert first.llr >= first.threshold > 0 and first.reason == IsolationEvent.REASON_SPRT
     assert {stamp_to_sec(e.header.stamp) for e in events} == {t}
     # active_sensors: the accelerometers left after the event (its own kind's set)

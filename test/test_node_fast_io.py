@@ -122,7 +122,14 @@ def test_fast_io_and_plain_rclpy_give_the_same_outputs():
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and min(len(f) for f in fused.values()) < expected:
             time.sleep(0.05)
-        time.sleep(0.5)
+        # the tail's sets reach the two nodes' publishers at different moments on a loaded
+        # machine: compare once both counts are equal and have held for 1 s (or 30 s passed)
+        held, counts = time.monotonic(), None
+        while time.monotonic() < deadline + 30.0 and time.monotonic() - held < 1.0:
+            now = tuple(len(f) for f in fused.values())
+            if now != counts or now[0] != now[1]:
+                held, counts = time.monotonic(), now
+            time.sleep(0.05)
     finally:
         ex.shutdown()
         if spinner is not None:
