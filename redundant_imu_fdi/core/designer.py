@@ -175,8 +175,7 @@ class ThresholdDesigner:
         if not self.background:
             b = self._design(key)
             return b, EXACT
-        keys, target = self._design_keys(key)  # validates alpha (ThresholdDesignError)
-        bound = float(max(th.threshold_bound(k, target) for k in keys))  # th.bound_design_b
+        bound = th.bound_b(*self._design_keys(key))  # validates alpha (ThresholdDesignError)
         self._submit(key)
         self.bounds_used += 1
         return bound, BOUND
@@ -199,17 +198,23 @@ class ThresholdDesigner:
         """Return the exact B of ``key`` if designed or all its roots are known, else None."""
         b = self._exact.get(key)
         if b is None:
-            keys, target = self._design_keys(key)  # th.known_design_b, its keys kept
-            roots = [th.KNOWN_ROOTS.get((k, target)) for k in keys]
-            if all(r is not None for r in roots):
-                b = self._exact[key] = float(max(roots))
+            b = th.known_b(*self._design_keys(key))
+            if b is not None:
+                self._exact[key] = b
         return b
 
-    def _design_keys(self, key: DesignKey) -> tuple:
-        """Return th.design_keys of ``key`` (raises as it does), computed once per key."""
+    def _design_keys(self, key: DesignKey, geometry: Geometry | None = None) -> tuple:
+        """
+        Return th.design_keys of ``key`` (raises as it does), computed once per key.
+
+        ``geometry``: ``key``'s geometry if built already (its projector is reused).
+        """
         got = self._alphas.get(key)
         if got is None:
-            got = self._alphas[key] = th.design_keys(*_args(key))
+            ratio, _, _, noise, rate, mtbf = key
+            args = _args(key) if geometry is None else (ratio, geometry, np.array(noise), rate,
+                                                        mtbf)
+            got = self._alphas[key] = th.design_keys(*args)
         return got
 
     def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
@@ -220,11 +225,10 @@ class ThresholdDesigner:
         if key in self._exact or key in self._queued:
             return
         try:
-            if key not in self._alphas:  # on the geometry given: its projector is built
-                self._alphas[key] = th.design_keys(params.design_fault_ratio, geometry, noise,
-                                                   params.sample_rate, params.false_alarm_mtbf)
+            # on the geometry given (its projector is built); raises for a design that cannot
+            # exist, which is not queued
+            self._design_keys(key, geometry)
             if self.ready(key) is None:
-                self._design_keys(key)  # a design that cannot exist is not queued
                 self._submit(key)
         except ValueError:
             pass  # the Monitor meets that error itself when it needs this design

@@ -402,8 +402,12 @@ def known_design_b(
     mtbf_system_s: float,
 ) -> float | None:
     """design_b(..., "arl") if every root it needs is known (KNOWN_ROOTS), else None; no chain."""
-    keys, target = design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
-                               mtbf_system_s)
+    return known_b(*design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
+                                mtbf_system_s))
+
+
+def known_b(keys: Sequence[float], target: float) -> float | None:
+    """Return the design of design_keys' ``keys`` and ``target`` from KNOWN_ROOTS, else None."""
     roots = [KNOWN_ROOTS.get((key, target)) for key in keys]
     return None if any(b is None for b in roots) else float(max(roots))
 
@@ -416,8 +420,12 @@ def bound_design_b(
     mtbf_system_s: float,
 ) -> float:
     """Return the "arl" design with threshold_bound for each root: never below design_b's."""
-    keys, target = design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
-                               mtbf_system_s)
+    return bound_b(*design_keys(design_fault_ratio, geometry, noise_std, sample_rate,
+                                mtbf_system_s))
+
+
+def bound_b(keys: Sequence[float], target: float) -> float:
+    """Return the bound design of design_keys' ``keys`` and ``target`` (threshold_bound each)."""
     return float(max(threshold_bound(key, target) for key in keys))
 
 
