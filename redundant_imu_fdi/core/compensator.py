@@ -43,12 +43,13 @@ class Compensator:
         self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
-              keep: list[int] | None = None) -> None:
+              keep: list[int] | None = None, plan: tuple | None = None) -> None:
         """
         For a new active set.
 
         ``keep`` (positions in the old set) carries the tracked bias change over a reconfiguration:
-        db' = V' S db, as the KF's transfer does.
+        db' = V' S db, as the KF's transfer does. ``plan``: :meth:`plan` of the same arguments,
+        built earlier (off the data path).
         """
         old_db = self.db
         self.db = np.zeros(geometry.m)
@@ -57,15 +58,23 @@ class Compensator:
         self.geometry = geometry
         self.kf = kf
         self.V = geometry.projector
-        self._sp2 = geometry.parity_std(noise) ** 2
+        if plan is None:
+            plan = self.plan(geometry, noise, kf)
+        self._sp2, self._vii, self._v2, w = plan
         self._v4 = np.ones(4)
-        self._vii = np.diag(self.V).copy()
-        self._v2 = self.V**2
         self.scale_last: np.ndarray | None = None
         if kf is not None:
             self._snapshot()
-            self._refresh_W()
+            self.W = w
         self._gain = self.dt / self.tracking_time if self.tracking_time > 0 else 0.0
+
+    @staticmethod
+    def plan(geometry: Geometry, noise: np.ndarray,
+             kf: TwoStageKalmanFilter | None) -> tuple:
+        """(sigma_p^2, diag V, V^2, W or None) of a set: its constants, no state (off the path)."""
+        v = geometry.projector
+        w = None if kf is None else Compensator._w_of(kf, v)
+        return geometry.parity_std(noise) ** 2, np.diag(v).copy(), v**2, w
 
     def set_noise(self, noise: np.ndarray) -> None:
         self._sp2 = self.geometry.parity_std(noise) ** 2
@@ -85,12 +94,14 @@ class Compensator:
 
     def _refresh_W(self) -> None:
         """W_i of the module docstring from the KF's covariance."""
-        kf = self.kf
+        self.W = self._w_of(self.kf, self.V)
+
+    @staticmethod
+    def _w_of(kf: TwoStageKalmanFilter, v: np.ndarray) -> np.ndarray:
         m = kf.m
         order = np.array([[3 * j, 3 * j + 1, 3 * j + 2, 3 * m + j] for j in range(m)]).ravel()
         q = kf.P[np.ix_(order, order)].reshape(m, 4, m, 4)
-        v = self.V
-        self.W = np.einsum('ij,il,jalb->iab', v, v, q)
+        return np.einsum('ij,il,jalb->iab', v, v, q)
 
     # ------------------------------------------------------------ per epoch
     def calibrate(self, p: np.ndarray, w: np.ndarray, s2: float) -> np.ndarray:

@@ -55,20 +55,34 @@ class CascadeGuard:
         self._last_iso_device = -1
 
     def configure(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> None:
+        self.apply(self.plan(geometry, noise_std, devices))
+
+    @staticmethod
+    def plan(geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> tuple:
+        """
+        Return the active set's per-device projections (no state: built off the data path).
+
+        Per device D: (its channels, V_DD^+, E0_D, dof_D, the chi2 critical value).
+        """
         v = geometry.projector
         m = geometry.m
         vrv = (v * np.asarray(noise_std, float) ** 2) @ v
         total = float(np.trace(vrv))
-        self._devices = np.asarray(devices)
-        self._sub: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
-        for d in np.unique(self._devices):
-            idx = np.flatnonzero(self._devices == d)
+        devices = np.asarray(devices)
+        sub: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
+        for d in np.unique(devices):
+            idx = np.flatnonzero(devices == d)
             vdd = v[np.ix_(idx, idx)]
             inv = np.linalg.pinv(vdd, rcond=1e-9)
             dof = (m - 3) - int(np.linalg.matrix_rank(vdd, tol=1e-9))
             e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
             crit = chi_square.isf(P_INCONSISTENT, dof) if dof > 0 else math.inf
-            self._sub[int(d)] = (idx, inv, e0, dof, crit)
+            sub[int(d)] = (idx, inv, e0, dof, crit)
+        return m, devices, sub
+
+    def apply(self, plan: tuple) -> None:
+        """Take a :meth:`plan` for the active set: empty rings, the latch as it was."""
+        m, self._devices, self._sub = plan
         self._ring = np.zeros((RING, m))
         self._scale = np.ones(RING)
         self._k0: int | None = None

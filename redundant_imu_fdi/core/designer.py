@@ -157,6 +157,7 @@ class ThresholdDesigner:
         #: th.design_keys of each key met (its alphas' keys and the target ARL): computed once,
         #: they were computed three times per reconfiguration (~0.3 ms each at six gyros)
         self._alphas: dict[DesignKey, tuple] = {}
+        self._bounds: dict[DesignKey, float] = {}  # th.bound_b of each key met
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
         self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
@@ -175,7 +176,7 @@ class ThresholdDesigner:
         if not self.background:
             b = self._design(key)
             return b, EXACT
-        bound = th.bound_b(*self._design_keys(key))  # validates alpha (ThresholdDesignError)
+        bound = self._bound(key)  # validates alpha (ThresholdDesignError)
         self._submit(key)
         self.bounds_used += 1
         return bound, BOUND
@@ -201,6 +202,13 @@ class ThresholdDesigner:
             b = th.known_b(*self._design_keys(key))
             if b is not None:
                 self._exact[key] = b
+        return b
+
+    def _bound(self, key: DesignKey, geometry: Geometry | None = None) -> float:
+        """Return th.bound_b of ``key``, computed once (seven root searches at six gyros)."""
+        b = self._bounds.get(key)
+        if b is None:
+            b = self._bounds[key] = th.bound_b(*self._design_keys(key, geometry))
         return b
 
     def _design_keys(self, key: DesignKey, geometry: Geometry | None = None) -> tuple:
@@ -232,6 +240,28 @@ class ThresholdDesigner:
                 self._submit(key)
         except ValueError:
             pass  # the Monitor meets that error itself when it needs this design
+
+    def when_known(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray,
+                   fn: Callable[[float], None]) -> None:
+        """
+        Call ``fn(B)`` with the B :meth:`threshold` would answer now, and with the exact B.
+
+        The exact one when its queued design comes back, on the thread that takes it back (a
+        configuration built ahead gets the detector of either). Counts nothing, queues
+        nothing; raises ThresholdDesignError as :meth:`threshold` does.
+        """
+        key = design_key(params, geometry, noise)
+        b = self.ready(key)
+        if b is not None:
+            fn(b)
+            return
+        fn(self._bound(key, geometry))
+        with self._lock:
+            future = self._queued.get(key)
+        if future is not None:
+            future.add_done_callback(
+                lambda f: fn(f.result()) if not f.cancelled() and f.exception() is None
+                else None)
 
     def start(self) -> None:
         """

@@ -327,6 +327,33 @@ def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
     return h.hexdigest()[:16]
 
 
+@dataclass
+class _PreparedSet:
+    """
+    The configuration of a set one isolation reaches, built off the data path.
+
+    Adopted by the reconfiguration when ``parent`` is the set in force, ``kf_from`` its KF and
+    ``noise_in`` its noise (else the epoch builds it itself). ``noise``: what the set runs on
+    (the largest-noise fallback applied); ``detectors``: by B (the bound, the exact B).
+    """
+
+    parent: bytes
+    kf_from: object
+    noise_in: np.ndarray
+    noise: np.ndarray
+    geometry: Geometry
+    cov: np.ndarray
+    budget: ErrorBudget
+    keep: list
+    kf: object
+    comp: tuple
+    motion: tuple
+    guard: tuple
+    detectors: dict
+    #: what a compiled Monitor builds ahead for the set (fast/monitor.py: its state's buffers)
+    ahead: object = None
+
+
 class Monitor:
     """FDI over one geometry; feed :meth:`update` one sample-set at a time."""
 
@@ -382,6 +409,17 @@ class Monitor:
         #: from here, so an isolation is announced without waiting for the new configuration.
         self.on_isolated: Callable[[list[IsolationEvent]], None] | None = None
         self._next_geom: tuple[bytes, Geometry | None] | None = None  # _isolate -> _configure
+        #: the sets one isolation of the current set reaches, each with every constant of its
+        #: configuration (_PreparedSet), built off the data path by _prepare_reachable while
+        #: monitoring; keyed by the active indices' bytes. A new dict per configuration.
+        self._prepared: dict[bytes, _PreparedSet] = {}
+        #: how the last reconfiguration after an isolation was built: "prepared" (adopted) or
+        #: "inline" (nothing ready: built in the epoch); "" before any
+        self.reconfiguration_source = ''
+        #: reconfigurations that adopted a prepared set / built it in the epoch
+        self.reconfigurations_prepared = 0
+        self.reconfigurations_inline = 0
+        self._adopted: _PreparedSet | None = None  # the set the last _configure adopted
         self.reset()
 
     # counters (core/health.py)
@@ -513,19 +551,34 @@ class Monitor:
             self._warm, self._calib_p, self._calib_w = [], [], []
         self._fallback.clear()
         ahead, self._next_geom = self._next_geom, None
-        self._geom = (ahead[1] if ahead is not None and ahead[0] == idx.tobytes()
-                      else self._subset(idx))
+        prep = self._adoptable(idx, old_idx) if kf == 'transfer' else None
+        self._adopted = prep
+        if kf == 'transfer' and self._mode is not Mode.CALIBRATING:
+            self.reconfiguration_source = 'inline' if prep is None else 'prepared'
+            if prep is None:
+                self.reconfigurations_inline += 1
+            else:
+                self.reconfigurations_prepared += 1
+        if prep is not None:
+            self._geom = prep.geometry
+        else:
+            self._geom = (ahead[1] if ahead is not None and ahead[0] == idx.tobytes()
+                          else self._subset(idx))
         g = self._geom
         noise = self._noise[idx]
         self._full = idx.size == self.m
         self._noise2 = self._noise**2
         self._noise2_act = self._noise2[idx]
-        self._budget_terms = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
-        if g is None:
-            self._pinv, self._cov = None, self._nan33
+        if prep is not None:
+            self._budget_terms = prep.budget
+            self._pinv, self._cov = g.pinv, prep.cov
         else:
-            self._pinv = g.pinv
-            self._cov = _readonly(g.fused_covariance(noise))
+            self._budget_terms = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
+            if g is None:
+                self._pinv, self._cov = None, self._nan33
+            else:
+                self._pinv = g.pinv
+                self._cov = _readonly(g.fused_covariance(noise))
         self._capability = Capability.NONE if g is None else g.capability
         self._local_devices = self.devices[idx]
         self._axes_act = self.geometry0.axes[idx]
@@ -535,12 +588,21 @@ class Monitor:
             if kf == 'new':
                 self._kf = TwoStageKalmanFilter(g, noise, self._dt, self.config.kalman)
             keep = list(range(idx.size)) if kf == 'keep' and idx.size == old_idx.size else None
-            if kf == 'transfer' and self._kf is not None:
+            if prep is not None:
+                keep, self._kf = prep.keep, prep.kf
+            elif kf == 'transfer' and self._kf is not None:
                 keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
                 self._kf = self._kf.transfer(keep, g)
             if kf is None:
                 self._kf = None
-            if self._noise_known:
+            if prep is not None:
+                noise = prep.noise
+                self._noise[idx] = noise
+                self._det = self._new_detector(g, noise, self._evidence_steps(), prep.detectors)
+                self._state = self._det.init_state()
+                self._threshold = float(self._det.threshold)
+                self._prepare_reachable(idx)
+            elif self._noise_known:
                 steps = self._evidence_steps()
                 try:
                     self._det = self._new_detector(g, noise, steps)
@@ -558,11 +620,15 @@ class Monitor:
                 self._det, self._state, self._threshold = None, None, math.nan
                 self._pending, self._threshold_source = None, EXACT
             self._k0 = self._k
-            self._comp.setup(g, noise, self._kf, keep)
+            self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
                 self._comp.start_tracking()
-            self._motion.configure(g, noise, self._local_devices)
-            self._guard.configure(g, noise, self._local_devices)
+            if prep is not None:
+                self._motion.apply(prep.motion)
+                self._guard.apply(prep.guard)
+            else:
+                self._motion.configure(g, noise, self._local_devices)
+                self._guard.configure(g, noise, self._local_devices)
         else:
             self._V = None
             self._kf = None
@@ -589,18 +655,21 @@ class Monitor:
         return n, n * EVIDENCE_FLOOR_RATIO
 
     def _new_detector(self, g: Geometry, noise: np.ndarray,
-                      steps: tuple[float, float] = (0.0, 0.0)):
+                      steps: tuple[float, float] = (0.0, 0.0), built: dict | None = None):
         """
         Build the detector of a configuration, its B from the designer at once (never a wait).
 
         B on the bound: the design key is kept, :meth:`_poll_design` switches to the exact B.
+        ``built``: detectors of this configuration built ahead, by B (taken if B is one of them).
         """
         params = self.config.detector
         self._pending, self._threshold_source = None, EXACT
         if not needs_design(params):
             return _detector(params, g, noise, steps)
         b, source = self.designer.threshold(params, g, noise)
-        det = _detector(dataclasses.replace(params, threshold=b), g, noise, steps)
+        det = None if built is None else built.get(b)
+        if det is None:
+            det = _detector(dataclasses.replace(params, threshold=b), g, noise, steps)
         if source == BOUND:
             self._pending = (params, g, noise.copy(), design_key(params, g, noise), steps)
             self._threshold_source = BOUND
@@ -642,6 +711,10 @@ class Monitor:
             drops = [idx[[j]] for j in range(idx.size)]
         geometry0, noise_all = self.geometry0, self._noise.copy()
         reachable = self._reachable
+        self._prepared = prepared = {}
+        # the whole configuration too once calibrated (the KF no longer steps: its transfer
+        # and the test's constants are fixed until the next configuration)
+        kf = self._kf if self._mode is not Mode.CALIBRATING else None
 
         def configurations():
             for drop in drops:
@@ -663,8 +736,58 @@ class Monitor:
                 except ValueError:
                     noise = np.full(rest.size, float(noise.max()))
                 yield params, g, noise
+                if kf is not None:
+                    prepared[rest.tobytes()] = self._prepare_set(idx, rest, g, noise_all[rest],
+                                                                 noise, kf)
 
         self.designer.prepare_later(configurations)
+
+    def _prepare_set(self, parent: np.ndarray, idx: np.ndarray, g: Geometry,
+                     noise_in: np.ndarray, noise: np.ndarray,
+                     kf: TwoStageKalmanFilter) -> '_PreparedSet':
+        """
+        Build every constant of the set ``idx`` reached from ``parent`` (off the data path).
+
+        What :meth:`_configure` computes from the geometry, the noise and the calibrated KF: the
+        fused covariance, the error budget, the KF's transfer, the test's constants, the
+        variance model's and the guard's projections, and the detector for the B the designer
+        has now (and for the exact B when its design comes back, on the designer's thread).
+        """
+        keep = [int(np.flatnonzero(parent == i)[0]) for i in idx]
+        new_kf = kf.transfer(keep, g)
+        devices = self.devices[idx]
+        detectors: dict[float, object] = {}
+        prep = _PreparedSet(
+            parent=parent.tobytes(), kf_from=kf, noise_in=noise_in.copy(), noise=noise,
+            geometry=g, cov=_readonly(g.fused_covariance(noise_in)),
+            budget=ErrorBudget(self.geometry0.axes[idx], *self.config.error_std),
+            keep=keep, kf=new_kf, comp=Compensator.plan(g, noise, new_kf),
+            motion=self._motion.plan(g, noise, devices),
+            guard=CascadeGuard.plan(g, noise, devices), detectors=detectors)
+        params, steps = self.config.detector, self._evidence_steps()
+
+        def build(b: float) -> None:
+            if b not in detectors:
+                detectors[b] = _detector(dataclasses.replace(params, threshold=b), g, noise,
+                                         steps)
+        try:
+            self.designer.when_known(params, g, noise, build)
+        except ValueError:
+            pass  # a design that cannot exist: the epoch meets the error itself (inline)
+        return prep
+
+    def _adoptable(self, idx: np.ndarray, old_idx: np.ndarray) -> '_PreparedSet | None':
+        """
+        Return the prepared set ``idx`` if it is still this configuration's, else None.
+
+        Still valid: reached from the set in force, the same noise, the same calibrated KF.
+        """
+        prep = self._prepared.get(idx.tobytes())
+        if (prep is None or self._mode is Mode.CALIBRATING or prep.kf_from is not self._kf
+                or prep.parent != old_idx.tobytes()
+                or not np.array_equal(prep.noise_in, self._noise[idx])):
+            return None
+        return prep
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability

@@ -29,6 +29,7 @@ kernel's use of it (its name in the kernel's layout, at the place its cursor rea
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Iterable
 
 import numpy as np
@@ -226,6 +227,11 @@ def spec_order() -> dict[str, tuple[str, ...]]:
     return {k: tuple(v) for k, v in out.items()}
 
 
+def prepare(dims: Dims, layout: dict[str, Iterable[str]] | None = None) -> None:
+    """Compute the plan of a state at ``dims`` ahead of need (a set an isolation reaches)."""
+    _plan(dims, spec_order() if layout is None else layout)
+
+
 class MonitorState:
     """
     The fields of :data:`FIELDS` for one configuration (:class:`Dims`), by name.
@@ -237,26 +243,21 @@ class MonitorState:
 
     def __init__(self, dims: Dims, layout: dict[str, Iterable[str]] | None = None) -> None:
         self.dims = dims
-        layout = spec_order() if layout is None else {k: tuple(v) for k, v in layout.items()}
-        _check_layout(layout)
-        self.layout = layout
+        plan = _plan(dims, spec_order() if layout is None else layout)
+        self.layout = plan.layout
         self.views: dict[str, np.ndarray] = {}
         #: (buffer, index) of each scalar field: a hand-over's puts and gets index these
         self._slots: dict[str, tuple[np.ndarray, int]] = {}
-        for store, names in layout.items():
-            shapes = [dims.shape(SPEC[n]) for n in names]
-            sizes = [int(np.prod(s, dtype=np.int64)) for s in shapes]
-            buf = np.empty(sum(sizes), dtype=F8 if 'f' in store else I8)
-            buf[:] = 0
+        views, slots = self.views, self._slots
+        for store, (size, dtype, fields) in plan.stores.items():
+            buf = np.zeros(size, dtype=dtype)
             setattr(self, store, buf)
-            pos = 0
-            for name, shape, size in zip(names, shapes, sizes):
-                self.views[name] = buf[pos:pos + size].reshape(shape)
+            for name, pos, end, shape in fields:
+                views[name] = buf[pos:end].reshape(shape)
                 if shape == ():
-                    self._slots[name] = (buf, pos)
-                pos += size
+                    slots[name] = (buf, pos)
         self.args: dict[str, np.ndarray] = {
-            f.name: np.zeros(dims.shape(f), dtype=f.dtype) for f in FIELDS if f.kind == ARG
+            name: np.zeros(shape, dtype=dtype) for name, shape, dtype in plan.args
         }
 
     # ------------------------------------------------------------ owners' side
@@ -314,8 +315,61 @@ class MonitorState:
             raise ValueError(f'monitor state field {name}: missing from the state')
         for name in sorted(names - set(SPEC)):
             raise ValueError(f'monitor state field {name}: not in the spec')
-        for f in FIELDS:
-            _check_array(f.name, self.array(f.name), self.dims.shape(f), f.dtype)
+        for name, shape, dtype in _shapes(self.dims):
+            _check_array(name, self.array(name), shape, dtype)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """Where each field of one (Dims, layout) lives: buffer sizes, offsets, shapes, args."""
+
+    layout: dict[str, tuple[str, ...]]
+    #: store -> (size, dtype, ((name, start, end, shape), ...))
+    stores: dict[str, tuple[int, np.dtype, tuple]]
+    args: tuple[tuple[str, tuple[int, ...], np.dtype], ...]
+
+
+#: plans by (dims, layout): a configuration's state is built from sizes computed once (a
+#: reconfiguration built them anew per field, ~100 np.prod calls, on the data path)
+_PLANS: dict[tuple, _Plan] = {}
+
+
+_LAYOUTS_CHECKED: set[tuple] = set()
+_SHAPES: dict[Dims, tuple] = {}
+
+
+def _shapes(dims: Dims) -> tuple[tuple[str, tuple[int, ...], np.dtype], ...]:
+    """(name, shape, dtype) of every field at ``dims``, in the table's order (cached)."""
+    got = _SHAPES.get(dims)
+    if got is None:
+        got = _SHAPES[dims] = tuple((f.name, dims.shape(f), f.dtype) for f in FIELDS)
+    return got
+
+
+def _plan(dims: Dims, layout: dict[str, Iterable[str]]) -> _Plan:
+    """Return the (cached) plan of ``dims`` and ``layout`` (the layout checked once)."""
+    layout = {k: tuple(v) for k, v in layout.items()}
+    layout_key = tuple(sorted(layout.items()))
+    key = (dims, layout_key)
+    plan = _PLANS.get(key)
+    if plan is not None:
+        return plan
+    if layout_key not in _LAYOUTS_CHECKED:
+        _check_layout(layout)
+        _LAYOUTS_CHECKED.add(layout_key)
+    shapes = {name: shape for name, shape, _ in _shapes(dims)}
+    stores = {}
+    for store, names in layout.items():
+        fields, pos = [], 0
+        for name in names:
+            shape = shapes[name]
+            size = math.prod(shape)
+            fields.append((name, pos, pos + size, shape))
+            pos += size
+        stores[store] = (pos, F8 if 'f' in store else I8, tuple(fields))
+    args = tuple((f.name, shapes[f.name], f.dtype) for f in FIELDS if f.kind == ARG)
+    plan = _PLANS[key] = _Plan(layout, stores, args)
+    return plan
 
 
 def _check_array(name: str, a, shape: tuple, dtype: np.dtype) -> None:

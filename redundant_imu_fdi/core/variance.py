@@ -88,28 +88,38 @@ class MotionVariance:
 
     def configure(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> None:
         """Precompute the per-device projections for the active set (local devices)."""
+        self.apply(self.plan(geometry, noise_std, devices))
+
+    def plan(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> tuple:
+        """
+        Return :meth:`configure`'s projections without touching the state (off the data path).
+
+        Per device D: (its channels, V_DD^+, E0_D, dof_D, q); then sigma_p, E0, dof, q of the
+        whole parity and the mean noise variance.
+        """
         v = geometry.projector
         m = geometry.m
         r = np.asarray(noise_std, float) ** 2
         vrv = (v * r) @ v
         total = float(np.sum(r * np.diag(v)))
-        self._m = m
-        self._dev_of = np.asarray(devices)
-        self._sp = np.sqrt(np.diag(vrv))
-        self._dev: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
-        for d in np.unique(self._dev_of):
-            idx = np.flatnonzero(self._dev_of == d)
+        dev_of = np.asarray(devices)
+        dev: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
+        for d in np.unique(dev_of):
+            idx = np.flatnonzero(dev_of == d)
             vdd = v[np.ix_(idx, idx)]
             inv = np.linalg.pinv(vdd, rcond=1e-9)
             rank = int(np.linalg.matrix_rank(vdd, tol=1e-9))
             dof = (m - 3) - rank
             e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
             q = chi_square.ppf(self.quantile, dof) / dof if dof > 0 else math.inf
-            self._dev[int(d)] = (idx, inv, e0, dof, q)
-        self._e0_all = total
-        self._noise2 = float(np.mean(r))
-        self._dof_all = m - 3
-        self._q_all = chi_square.ppf(self.quantile, m - 3) / (m - 3) if m > 3 else math.inf
+            dev[int(d)] = (idx, inv, e0, dof, q)
+        q_all = chi_square.ppf(self.quantile, m - 3) / (m - 3) if m > 3 else math.inf
+        return (m, dev_of, np.sqrt(np.diag(vrv)), dev, total, float(np.mean(r)), m - 3, q_all)
+
+    def apply(self, plan: tuple) -> None:
+        """Take a :meth:`plan` for the active set (what was learned stays; the last rate goes)."""
+        (self._m, self._dev_of, self._sp, self._dev, self._e0_all, self._noise2, self._dof_all,
+         self._q_all) = plan
         self._prev_rate = None
 
     def forget_rate(self) -> None:

@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
-from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor
-from redundant_imu_fdi.core.monitor_state import MonitorState
+from redundant_imu_fdi.core import decision
+from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor, STAMP_RING
+from redundant_imu_fdi.core.monitor_state import Dims, MonitorState
 from redundant_imu_fdi.core.sequential import ParitySPRT
 
 from . import monitor_kernel as mk
@@ -57,6 +58,7 @@ class FastMonitor(Monitor):
 
     def __init__(self, geometry, config, designer=None) -> None:
         self._pack: tuple | None = None
+        self._ready_state: MonitorState | None = None
         self._owned = False  # the kernel's scalars are the live ones
         self._why = not_covered(config)
         super().__init__(geometry, config, designer)
@@ -77,6 +79,18 @@ class FastMonitor(Monitor):
         self._to_core()
         self._pack = None
         super()._configure(idx, kf)
+        prep = self._adopted
+        self._ready_state = None if prep is None else prep.ahead
+
+    def _prepare_set(self, parent, idx, g, noise_in, noise, kf):
+        """The core's prepared set, with the state buffers of its pack (off the data path)."""
+        prep = super()._prepare_set(parent, idx, g, noise_in, noise, kf)
+        devices = prep.motion[3]
+        dims = Dims(m=self.m, ma=int(idx.size), ndev=len(devices),
+                    dmax=max((len(t[0]) for t in devices.values()), default=1) or 1,
+                    calibrating=False, stamp_ring=STAMP_RING, guard_ring=decision.RING)
+        prep.ahead = MonitorState(dims, mk.LAYOUT)
+        return prep
 
     def reset(self) -> None:
         self._to_core()
@@ -175,7 +189,11 @@ class FastMonitor(Monitor):
         Laid out in the kernel's order (monitor_kernel.LAYOUT), every field checked by name,
         dtype and shape (MonitorState.check), the buffers' sizes against the kernel's cursors.
         """
-        st = MonitorState(self.state_dims(), mk.LAYOUT)
+        dims, ready = self.state_dims(), self._ready_state
+        self._ready_state = None
+        # the state built ahead for a set an isolation reached (Monitor._prepare_set), if it is
+        # this configuration's
+        st = ready if ready is not None and ready.dims == dims else MonitorState(dims, mk.LAYOUT)
         self.export_constants(st)
         self.export_state(st)
         st.check()
