@@ -411,18 +411,23 @@ class FdiSession:
 
         The record is written to the operating system before the event is published (it
         survives a crash of this process); its fsync (a power loss) follows on the log's own
-        thread, off the data path. A held (persisted) event is on record already: published
+        thread, off the data path, woken only after the publish (a thread woken before it took
+        the GIL from this one on its way to the fsync: on a busy machine the event waited for
+        that thread to get a CPU back). A held (persisted) event is on record already: published
         only, no log line.
         """
         if not fresh:
             self.outputs.event(ev)
             return
-        if self.event_log is not None:
+        log = self.event_log
+        if log is not None:
             try:
-                self.event_log.append(ev)
+                log.append(ev, wake=False)
             except Exception as e:  # noqa: BLE001 - a failing log never holds back the event
                 self._log_failed(e, 'the event is published but not on disk')
         self.outputs.event(ev)
+        if log is not None:  # the fsync's thread woken after the publish, not before it
+            log.sync_now()
         self._log('warning', self.event_text(ev))
 
     def event_text(self, ev) -> str:

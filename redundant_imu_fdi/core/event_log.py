@@ -109,7 +109,7 @@ class EventLog:
         while view:
             view = view[os.write(self._fd, view):]
 
-    def _write(self, record: Mapping[str, Any]) -> None:
+    def _write(self, record: Mapping[str, Any], wake: bool = True) -> None:
         line = (json.dumps(_clean(record), allow_nan=False) + '\n').encode()
         try:
             if self._torn:
@@ -123,14 +123,26 @@ class EventLog:
         self._torn = False
         with self._cond:
             self._written += 1
-            if self.background_sync:
-                self._cond.notify_all()
-            else:
+            if not self.background_sync:
                 self._synced = self._written
+            elif wake:
+                self._cond.notify_all()
+
+    def sync_now(self) -> None:
+        """
+        Wake the log's thread for the records written with ``wake=False`` (background_sync).
+
+        The caller's next step then no longer waits on it: a woken thread takes the GIL from
+        the caller to reach its fsync, and on a busy machine it can lose its CPU holding it.
+        """
+        if self.background_sync:
+            with self._cond:
+                self._cond.notify_all()
 
     def wait_synced(self, timeout: float | None = None) -> bool:
         """Wait until every record written so far is fsync'd (or failed); False on timeout."""
         with self._cond:
+            self._cond.notify_all()  # records written without waking the log's thread
             return self._cond.wait_for(lambda: self._synced >= self._written, timeout)
 
     def take_sync_failures(self) -> tuple[int, str]:
@@ -162,17 +174,19 @@ class EventLog:
             return f'disk full ({free} bytes free for {self.path})'
         return ''
 
-    def append(self, event: Any) -> dict:
+    def append(self, event: Any, wake: bool = True) -> dict:
         """
         Write one isolation event (an IsolationEvent or a mapping of its fields).
 
         Its fields are read one level deep (they are scalars, enums and tuples of names):
         dataclasses.asdict's deep copy was a third of an append, on the path to the publish.
+        ``wake`` False (background_sync): the fsync waits for :meth:`sync_now` (the node
+        publishes the event first; the record is in the file either way).
         """
         d = ({f.name: getattr(event, f.name) for f in dataclasses.fields(event)}
              if dataclasses.is_dataclass(event) else dict(event))
         record = {'type': 'isolation', **d, 'wall_time': time.time()}
-        self._write(record)
+        self._write(record, wake)
         return record
 
     def append_reset(self, stamp: float) -> dict:
