@@ -116,6 +116,9 @@ class SetState:
     threshold: float = 0.0
     #: "exact" (the designed B) or "bound" (the conservative bound until the design is ready)
     threshold_source: str = 'exact'
+    #: the last reconfiguration after an isolation: "prepared" (its set built ahead, off the
+    #: data path, and adopted) or "inline" (nothing ready: built in the epoch); "" before any
+    reconfiguration: str = ''
     epochs: int = 0
     sensitivity: float = 1.0  # Monitor.sensitivity: < 1 when calibration left X unknown
     fault_detected: bool = False  # latched "detected, not isolable"
@@ -234,7 +237,9 @@ def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_me
     inconsistent = bool(monitor.inconsistent)
     return SetState(mode=enum_text(monitor.mode), capability=enum_text(monitor.capability),
                     method=method, threshold=float(monitor.threshold),
-                    threshold_source=monitor.threshold_source, epochs=int(epochs),
+                    threshold_source=monitor.threshold_source,
+                    reconfiguration=getattr(monitor, 'reconfiguration_source', ''),
+                    epochs=int(epochs),
                     sensitivity=monitor.sensitivity, fault_detected=monitor.fault_detected,
                     bad_messages=int(bad_messages), internal_errors=int(internal_errors),
                     inconsistent=inconsistent,
@@ -416,6 +421,8 @@ def _set_status(prefix: str, names: Sequence[str], sensors: Sequence[SensorState
               ('calibration', st.calibration),
               ('data_check', 'refused' if st.refused else
                f'{len(st.data_findings)} finding(s)' if st.data_findings else 'ok')]
+    if st.reconfiguration:
+        values.append(('reconfiguration', st.reconfiguration))
     if st.inconsistent:
         values.append(('inconsistent_reason', st.inconsistent_reason))
     return Status(level, f'{prefix}: {status_name}', prefix, message, values)
