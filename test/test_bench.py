@@ -121,5 +121,5 @@ def test_dds_fault_run_reports_its_isolation(tmp_path) -> None:
     assert (iso['sensor_index'], iso['reason']) == (1, 'sprt')
     assert iso['threshold_source'] in ('exact', 'bound')
     assert 1.0 <= iso['at_s'] <= 1.5  # the deciding set: at or after the onset, in the window
-    for k in ('event_latency_ms', 'fused_latency_max_ms'):
+    for k in ('event_latency_ms', 'fused_latency_max_ms', 'deciding_set_latency_ms'):
         assert math.isfinite(iso[k]) and iso[k] >= 0, k

@@ -74,7 +74,7 @@ class LoadResult:
     node_missing_sets: int | None = None
     #: faults: per isolation event received, in order: sensor_index, reason, threshold_source,
     #: deciding-sample offset in the window (s), event latency (ms), fused latency max over
-    #: ISOLATION_WINDOW (ms)
+    #: ISOLATION_WINDOW (ms), the deciding set's fused-rate latency (ms)
     isolations: list[dict] = field(default_factory=list)
     latencies_ms: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
 
@@ -419,6 +419,9 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
             'at_s': (k - n_warm) / rate, 'event_latency_ms': (t - pub_time[k]) * 1e3,
             'fused_latency_max_ms': float(np.nanmax(span)) if np.isfinite(span).any()
             else float('nan'),
+            # the deciding set's own fused rate: what the machine's queueing gave the data at
+            # that moment (NaN if that set was not received)
+            'deciding_set_latency_ms': float(by_k[k]),
         })
     (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu['start'], cpu['end']
     p50, p99, mx = _percentiles(lat_ms)

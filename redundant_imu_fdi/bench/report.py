@@ -698,6 +698,15 @@ def _dds_faults(rep: Report, s: dict, cmd: str) -> None:
                     f"B {i['threshold_source']})")
             rep.add('dds_faults', f'{what}: event after the deciding sample',
                     i['event_latency_ms'], 'ms', c, '<= 5 ms', i['event_latency_ms'] <= 5.0)
+            # the deciding set's own fused rate, the same moment: a wait both show is the
+            # machine's queueing before the node took the sample, not the event's path
+            rep.add('dds_faults', f"{what}: the deciding set's fused-rate latency",
+                    i.get('deciding_set_latency_ms', math.nan), 'ms', c)
+            if load:  # the busy machine: the event's latency against the relay's, same run
+                ratio = i['event_latency_ms'] / ref.latency_p99_ms
+                rep.add('dds_faults', f'{what}: event after the deciding sample / relay p99 '
+                        f'({i["event_latency_ms"]:.3g} / {ref.latency_p99_ms:.3g} ms)', ratio,
+                        'x', c, '<= 3', ratio <= 3.0)
             ratio = i['fused_latency_max_ms'] / ref.latency_max_ms
             rep.add('dds_faults',
                     f'{what}: fused latency max over {ISOLATION_WINDOW:g} s / {ref_name} max '
