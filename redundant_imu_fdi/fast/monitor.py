@@ -23,8 +23,8 @@ running the core; a field that a later EpochResult gains takes its default here
 from __future__ import annotations
 
 import numpy as np
-from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
 from redundant_imu_fdi.core import decision
+from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
 from redundant_imu_fdi.core.monitor import EpochResult, Mode, Monitor, STAMP_RING
 from redundant_imu_fdi.core.monitor_state import Dims, MonitorState
 from redundant_imu_fdi.core.sequential import ParitySPRT
@@ -83,7 +83,7 @@ class FastMonitor(Monitor):
         self._ready_state = None if prep is None else prep.ahead
 
     def _prepare_set(self, parent, idx, g, noise_in, noise, kf):
-        """The core's prepared set, with the state buffers of its pack (off the data path)."""
+        """Build the core's prepared set and its pack's state buffers (off the data path)."""
         prep = super()._prepare_set(parent, idx, g, noise_in, noise, kf)
         devices = prep.motion[3]
         dims = Dims(m=self.m, ma=int(idx.size), ndev=len(devices),
