@@ -130,3 +130,24 @@ def test_the_isolating_epoch_builds_no_kalman_transfer_or_projection(monkeypatch
         designer.close()
     assert at_isolation == [(1, [])]
     assert mon.reconfiguration_source == 'prepared'
+
+
+def test_with_a_kalman_filter_that_keeps_running_the_isolation_builds_its_set_inline():
+    """Compensation "compensated": the KF steps every epoch, so no set is built ahead of it."""
+    cfg = FdiConfig.defaults().replace(compensation='compensated')
+    sim = simulate(cfg.geometry(), 44.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
+                   faults=[Fault(1, 'bias', 38.0, size=10.0)])
+    designer = _BoundOnly()
+    mon = Monitor(cfg.geometry(), cfg.monitor_config(), designer)
+    events, waited = [], False
+    try:
+        for t, row in zip(sim.t, sim.measurements):
+            events += mon.update(float(t), row).events
+            if not waited and mon.mode is not Mode.CALIBRATING:
+                assert designer.wait(60)
+                waited = True
+    finally:
+        designer.close()
+    assert [e.sensor_index for e in events] == [1]
+    assert (mon.reconfigurations_prepared, mon.reconfigurations_inline) == (0, 1)
+    assert mon.reconfiguration_source == 'inline'

@@ -713,8 +713,10 @@ class Monitor:
         reachable = self._reachable
         self._prepared = prepared = {}
         # the whole configuration too once calibrated (the KF no longer steps: its transfer
-        # and the test's constants are fixed until the next configuration)
-        kf = self._kf if self._mode is not Mode.CALIBRATING else None
+        # and the test's constants are fixed until the next configuration), except with
+        # compensation "compensated", whose KF runs on every epoch
+        kf = (self._kf if self._mode is not Mode.CALIBRATING
+              and self.config.compensation != 'compensated' else None)
 
         def configurations():
             for drop in drops:
