@@ -23,7 +23,7 @@ ENV := source $(CURDIR)/scripts/env.sh &&
 help:
 	@echo 'make demo        the simulated demo (node, player, dashboard)'
 	@echo 'make test        every test: unit, dds, slow and linter layers (what CI runs); the tests'
-	@echo '                 that reach DDS (marker serial) after the rest, in one process'
+	@echo '                 that reach DDS (marker serial) in one process beside the rest (niced)'
 	@echo 'make test-fast   the unit layer only (no DDS, no node process, no slow study)'
 	@echo '                 on 2 xdist workers, a module per worker, each worker its own ROS_DOMAIN_ID'
 	@echo '                 (JOBS=1: one process, e.g. for one module),'
@@ -92,16 +92,28 @@ SEED ?= 1
 SEED_BASE := $(CURDIR)/.build/test_threshold_seed
 WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
   && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
-# make test on JOBS workers: everything but the tests that reach DDS on the workers, then those
-# (marker serial: the dds layer and the slow tests with node processes, e.g. the bench's 1 kHz
-# runs; timing-sensitive) in one process with the machine to itself: with two
-# node modules at once on 2 shared cores, node tests lost samples and saw channels go stale. A
-# PYTEST_ARGS with its own -m is one run. Exit: the first failure's, 5 only when neither selected.
+# make test on JOBS workers: the tests that reach DDS (marker serial: the dds layer and the slow
+# tests with node processes, e.g. the bench's 1 kHz runs; timing-sensitive) in one process, at
+# the same time as everything else on the workers under `nice -n 19`. The one process and its
+# node processes take the CPU they need first (they mostly wait on bags played in real time);
+# the workers fill the rest. Two node modules never run at once: with node modules on both
+# workers (2 shared cores), node tests lost samples and saw channels go stale. The serial run is
+# on a ROS_DOMAIN_ID of its own (the workers' are the next ones, test/conftest.py) and writes to
+# $(SERIAL_LOG), shown when both are done. A PYTEST_ARGS with its own -m is one run.
+# Exit: the first failure's, 5 only when neither selected anything.
 SPLIT := $(if $(XDIST),$(if $(filter -m,$(PYTEST_ARGS)),,1))
+SERIAL_LOG := $(CURDIR)/.build/test-serial.log
+# the workers' base domain: past the serial run's, inside Fast DDS's 0-232
+WORKER_DOMAIN := w=$$(( ROS_DOMAIN_ID + 1 + $(JOBS) <= 232 ? ROS_DOMAIN_ID + 1 : ROS_DOMAIN_ID - 1 - $(JOBS) ))
 test: setup
 ifeq ($(SPLIT),1)
-	$(ENV) $(WITH_SEED) { $(PYTEST) $(XDIST) -m 'not serial' $(PYTEST_ARGS) $(TESTS); a=$$?; \
-	  $(PYTEST) -p no:xdist -m serial $(PYTEST_ARGS) $(TESTS); b=$$?; \
+	@mkdir -p $(dir $(SERIAL_LOG))
+	$(ENV) $(WITH_SEED) $(WORKER_DOMAIN) && { \
+	  $(PYTEST) -p no:xdist -m serial $(PYTEST_ARGS) $(TESTS) >$(SERIAL_LOG) 2>&1 & s=$$!; \
+	  ROS_DOMAIN_ID=$$w nice -n 19 $(PYTEST) $(XDIST) -m 'not serial' $(PYTEST_ARGS) $(TESTS); \
+	  a=$$?; echo "== waiting for the serial run (progress: $(SERIAL_LOG))"; wait $$s; b=$$?; \
+	  echo "== the tests that reach DDS (marker serial, one process, beside the above):"; \
+	  cat $(SERIAL_LOG); \
 	  if [ $$a = 5 ] && [ $$b = 5 ]; then exit 5; fi; \
 	  for r in $$a $$b; do case $$r in 0|5) ;; *) exit $$r ;; esac; done; }
 else

@@ -145,10 +145,16 @@ SLOW = {
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }
 
+#: The modules holding a :data:`SLOW` entry, in its order (:func:`start_order`).
+FIRST = {m: i for i, m in enumerate(dict.fromkeys(k.split('::')[0] for k in SLOW))}
+
 #: Slow tests that start node processes through the project's own runners (not ros_helpers):
 #: marked serial with the dds layer, so make test runs them in its one-process pass.
 SERIAL = {
-    'test_bench.py': 'the bench runs the node at 1 kHz, beside a relay and competing load',
+    'test_bench.py::test_dds_load_figures_are_finite': 'the bench runs the node at 1 kHz, beside '
+                                                       'a relay and competing load',
+    'test_bench.py::test_dds_fault_run_reports_its_isolation': 'the bench offers a fault to the '
+                                                               'node over DDS',
 }
 
 #: Fixtures that are DDS by themselves.
@@ -271,6 +277,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if name == 'dds' or _reason(item, SERIAL) is not None or (
                 name == 'slow' and _item_uses_dds(item, known)):
             item.add_marker(pytest.mark.serial)
+    items[:] = sorted(items, key=start_order)
+
+
+def start_order(item: pytest.Item) -> int:
+    """
+    Return where ``item``'s module starts in the run: the modules of :data:`SLOW` first.
+
+    ``--dist loadfile`` hands whole modules to the workers in collection order; a long module
+    handed out last would leave one worker running it alone. The order of :data:`SLOW` is theirs
+    (a stable sort keeps each module's own test order, and the rest alphabetical).
+    """
+    module = Path(str(item.fspath)).name
+    return FIRST.get(module, len(FIRST))
 
 
 @pytest.fixture(autouse=True)

@@ -54,8 +54,8 @@ def test_a_call_of_an_entry_by_its_imported_name_is_dds():
     assert conftest._reaches_dds(g['f'], set())
 
 
-def test_every_slow_entry_names_a_module_and_test_that_exist():
-    for key in conftest.SLOW:
+def test_every_slow_and_serial_entry_names_a_module_and_test_that_exist():
+    for key in {**conftest.SLOW, **conftest.SERIAL}:
         module, _, test = key.partition('::')
         path = TEST_DIR / module
         assert path.is_file(), key
@@ -78,3 +78,16 @@ def test_this_test_is_unit_and_may_not_start_rclpy(request):
         ros_helpers.start_process(['fdi_node'])
     with pytest.raises(RuntimeError, match='makes a ROS process environment'):
         ros_helpers.ros_env()
+
+
+class _Item:
+    def __init__(self, module: str):
+        self.fspath = TEST_DIR / module
+
+
+def test_the_modules_of_the_slow_list_start_first_in_its_order():
+    """--dist loadfile hands modules out in collection order: the long ones go first."""
+    slow = list(dict.fromkeys(k.split('::')[0] for k in conftest.SLOW))
+    names = ['test_a.py', slow[-1], 'test_b.py', slow[0], slow[1]]
+    ordered = sorted((_Item(n) for n in names), key=conftest.start_order)
+    assert [i.fspath.name for i in ordered] == [slow[0], slow[1], slow[-1], 'test_a.py', 'test_b.py']
