@@ -2,8 +2,9 @@
 fdi_node over loopback DDS: nominal bag, time jump + silent gyro, parameters.
 
 One node process for the module: the nominal bag (60 s) at 2x (no isolation), then the same bag
-again, which jumps 60 s back in time (the assembly resets, no isolation), with gyro_6 silent from
-stamp 1700000040 (isolated by timeout, while monitoring). Inputs are reliable for the test run (see
+again from stamp 1700000030 on, which jumps 30 s back in time (the assembly resets, no isolation;
+the Monitor keeps monitoring), with gyro_6 silent from stamp 1700000040 (isolated by timeout,
+while monitoring). Inputs are reliable for the test run (see
 test_node.py). Bad parameter files are checked on their own short-lived processes.
 """
 from __future__ import annotations
@@ -27,6 +28,9 @@ from test_node import Dashboard, play_into, RATE, TEST_PARAMS, write_params
 BAG = ROOT / 'bags' / 'nominal.mcap'
 LAST_STAMP = 1700000000.0 + 2999 / 50.0
 SILENT_FROM = 1700000040.0
+#: where the second play starts: 30 s back from the first play's end (time_jump_threshold 1 s),
+#: 10 s of sets from all six before gyro_6 falls silent
+REPLAY_FROM = 1700000030.0
 # Its own node name: the fault-bag run of test_node.py stopped a node called
 # redundant_imu_fdi just before, and a service client can match that stale server.
 NODE_NAME = f'fdi_nominal_{os.getpid()}'
@@ -36,11 +40,13 @@ RELIABLE = QoSProfile(
 )
 
 
-def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_stamp, timeout=40.0):
+def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_stamp, timeout=40.0,
+                    start_from=0.0):
     """
     Publish the bag's gyro messages (raw CDR) at `rate`, leaving out `drop_topic`.
 
-    Left out from stamp `drop_from` on, spinning the dashboard in between.
+    Messages stamped before `start_from` are not played; `drop_topic`'s are left out from stamp
+    `drop_from` on. The dashboard spins in between.
     """
     pubs = {
         f'/gyros/gyro_{i}': node.create_publisher(Imu, f'/gyros/gyro_{i}', RELIABLE)
@@ -54,11 +60,15 @@ def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_sta
     spin_until(dashboard.node, lambda: False, 1.0)  # let the node's readers match these writers
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic in pubs]
-        t_wall0, t_log0 = time.monotonic(), None
+        t_wall0, t_log0 = None, None
         for conn, log_ns, data in reader.messages(connections=conns):
-            t_log0 = log_ns if t_log0 is None else t_log0
             sec, nsec = struct.unpack_from('<iI', data, 4)  # CDR LE header: Header.stamp first
-            if conn.topic == drop_topic and sec + nsec * 1e-9 >= drop_from:
+            stamp = sec + nsec * 1e-9
+            if stamp < start_from:
+                continue
+            if t_log0 is None:  # the first message played: the pace's origin
+                t_wall0, t_log0 = time.monotonic(), log_ns
+            if conn.topic == drop_topic and stamp >= drop_from:
                 continue
             while (delay := t_wall0 + (log_ns - t_log0) * 1e-9 / rate - time.monotonic()) > 0:
                 spin_until(dashboard.node, lambda: False, min(delay, 0.01))
@@ -153,10 +163,10 @@ def test_time_jump_then_silent_gyro_isolated_by_timeout(nominal):
     node, dash = nominal['node'], nominal['dash']
     # the last sync_wait of sets stays pending: no later sample completes them
     assert replay_dropping(node, BAG, RATE, '/gyros/gyro_6', SILENT_FROM, dash,
-                           LAST_STAMP - TEST_PARAMS['sync_wait'] - 0.05), \
-        nominal['proc'].output()
+                           LAST_STAMP - TEST_PARAMS['sync_wait'] - 0.05,
+                           start_from=REPLAY_FROM), nominal['proc'].output()
     events = dash.events[len(nominal['events_after_nominal']):]
-    # The jump back by 60 s isolates nothing; gyro_6's silence does, once, by timeout:
+    # The jump back by 30 s isolates nothing; gyro_6's silence does, once, by timeout:
     # after sensor_timeout of stamp time without it (its last sample is one period
     # before SILENT_FROM), plus at most sync_wait before its absence is final and two
     # periods of stamp granularity.
