@@ -32,6 +32,11 @@ or ``linter``, assigned here at collection, so a new test needs no marker of its
 
 A test classified ``unit`` that starts rclpy, a process or a ROS environment through ros_helpers
 anyway fails with the reason, so ``make test-fast`` (``-m unit``) never touches DDS.
+
+Marker ``serial`` (not a layer): the tests ``make test`` runs in one process of their own, beside
+the workers' run: the dds layer but :data:`ON_WORKERS` (dds tests that stream no samples), and the
+slow tests that reach DDS or are listed in :data:`SERIAL`. Collection hands the modules of
+:data:`SLOW` out first (:func:`start_order`).
 """
 from __future__ import annotations
 
@@ -157,6 +162,25 @@ SERIAL = {
                                                                'node over DDS',
 }
 
+#: Modules and tests whose dds tests stream no samples (parameters and files checked at configure,
+#: lifecycle and parameter services, start-up logs, sockets): nothing in them depends on how
+#: fast a node keeps up, so make test runs them on the workers (ROS_DOMAIN_IDs of their own),
+#: not in the one-process pass with the node runs that do.
+ON_WORKERS = {
+    'test_node_parameters.py': 'in-process nodes: declared parameters, sets, configure',
+    'test_param_files.py': 'parameter files read by node and replay alike',
+    'test_node_start_checks.py': 'bad parameter files: exit 2 with one line',
+    'test_node_param_sources.py': 'which files and sections applied: the start-up log',
+    'test_node_lifecycle_requests.py': 'change_state / get_state services from every state',
+    'test_node_transition_errors.py': 'a failing transition: state and diagnostics after it',
+    'test_loopback.py': "the sockets of a node and a subscriber",
+    'test_cli_ros.py': 'the CLI against a node: lifecycle and parameter services',
+    'test_node_nominal.py::test_bad_parameter_file_exits_nonzero_naming_it':
+        'a bad parameter file: the exit code and the line naming it',
+    'test_node_accel.py::test_bad_accelerometer_parameters_refused_at_configure_naming_them':
+        "configure's refusals, in-process",
+}
+
 #: Fixtures that are DDS by themselves.
 DDS_FIXTURES = frozenset({'ros_node', 'ros_processes'})
 #: Functions of ros_helpers that start rclpy or a process, or make a ROS process's environment.
@@ -274,7 +298,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 raise pytest.UsageError(f'{item.nodeid}: marked {other}, but it is {name}')
         if not item.get_closest_marker(name):
             item.add_marker(getattr(pytest.mark, name))
-        if name == 'dds' or _reason(item, SERIAL) is not None or (
+        if name == 'dds' and _reason(item, ON_WORKERS) is not None:
+            pass  # streams no samples: on the workers
+        elif name == 'dds' or _reason(item, SERIAL) is not None or (
                 name == 'slow' and _item_uses_dds(item, known)):
             item.add_marker(pytest.mark.serial)
     items[:] = sorted(items, key=start_order)

@@ -54,8 +54,8 @@ def test_a_call_of_an_entry_by_its_imported_name_is_dds():
     assert conftest._reaches_dds(g['f'], set())
 
 
-def test_every_slow_and_serial_entry_names_a_module_and_test_that_exist():
-    for key in {**conftest.SLOW, **conftest.SERIAL}:
+def test_every_slow_serial_and_worker_entry_names_a_module_and_test_that_exist():
+    for key in {**conftest.SLOW, **conftest.SERIAL, **conftest.ON_WORKERS}:
         module, _, test = key.partition('::')
         path = TEST_DIR / module
         assert path.is_file(), key
