@@ -173,7 +173,7 @@ ON_WORKERS = {
     'test_node_param_sources.py': 'which files and sections applied: the start-up log',
     'test_node_lifecycle_requests.py': 'change_state / get_state services from every state',
     'test_node_transition_errors.py': 'a failing transition: state and diagnostics after it',
-    'test_loopback.py': "the sockets of a node and a subscriber",
+    'test_loopback.py': 'the sockets of a node and a subscriber',
     'test_cli_ros.py': 'the CLI against a node: lifecycle and parameter services',
     'test_node_nominal.py::test_bad_parameter_file_exits_nonzero_naming_it':
         'a bad parameter file: the exit code and the line naming it',

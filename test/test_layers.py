@@ -90,4 +90,5 @@ def test_the_modules_of_the_slow_list_start_first_in_its_order():
     slow = list(dict.fromkeys(k.split('::')[0] for k in conftest.SLOW))
     names = ['test_a.py', slow[-1], 'test_b.py', slow[0], slow[1]]
     ordered = sorted((_Item(n) for n in names), key=conftest.start_order)
-    assert [i.fspath.name for i in ordered] == [slow[0], slow[1], slow[-1], 'test_a.py', 'test_b.py']
+    assert [i.fspath.name for i in ordered] == [slow[0], slow[1], slow[-1],
+                                                'test_a.py', 'test_b.py']
