@@ -12,7 +12,9 @@ No epoch waits on a threshold design (core/designer.py, core/threshold.py thresh
 """
 from __future__ import annotations
 
+import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -58,16 +60,20 @@ def _configs():
     return out
 
 
-def test_bound_is_never_below_the_exact_design_on_the_projects_configurations(cold):
+def test_bound_is_never_below_the_exact_design_on_the_projects_configurations():
     # each distinct (alpha, target) root once: the design is the max over them, and so is the
-    # bound, so the ordering root by root gives it design by design
+    # bound, so the ordering root by root gives it design by design. The exact roots are the
+    # chain's, from the run's threshold seed where it holds them (computed by this
+    # core/threshold.py before the run) or computed here
     roots = set()
     for g, rate in _configs():
         keys, target = th.design_keys(6.0, g, SIG, rate, MTBF)
         roots.update((k, target) for k in keys)
     assert len(roots) >= 6
     for alpha, target in sorted(roots):
-        exact = th.threshold_for_arl(alpha, target)
+        exact = th.known_b([alpha], target)
+        if exact is None:
+            exact = th.threshold_for_arl(alpha, target)
         bound = th.threshold_bound(alpha, target)
         # the proof gives ARL(bound) >= target; the chain resolves ln ARL to 1e-4
         assert bound >= exact, (alpha, target)
@@ -85,11 +91,21 @@ def test_bound_refuses_what_the_design_refuses():
         th.threshold_bound(4.0, 0.5)
 
 
+def _background(**kw) -> ThresholdDesigner:
+    """
+    Return a background designer whose worker runs at this process's priority.
+
+    The tests wait on its designs; on the idle CPU only (the node's worker) it would not run
+    while the other test workers keep both cores busy (minutes of wall for seconds of CPU).
+    """
+    return ThresholdDesigner(background=True, idle_worker=False, **kw)
+
+
 class _HeldDesigner(ThresholdDesigner):
     """A background designer whose jobs reach the worker only at :meth:`release` (a slow one)."""
 
     def __init__(self) -> None:
-        super().__init__(background=True)
+        super().__init__(background=True, idle_worker=False)
         self.held: list = []
         self.released = False
         self._hold = threading.Lock()
@@ -163,7 +179,7 @@ def test_monitor_runs_on_the_bound_then_switches_to_the_exact_b(cold):
 
 
 def test_reachable_designs_are_ready_before_the_isolation_needs_them(cold):
-    designer = ThresholdDesigner(background=True)
+    designer = _background()
     try:
         mon = _monitor(designer)
         assert designer.wait(300)
@@ -175,8 +191,38 @@ def test_reachable_designs_are_ready_before_the_isolation_needs_them(cold):
         # the reconfiguration found its design ready: no bound was ever used after the first
         assert mon.threshold_source == EXACT and designer.bounds_used == 1
         assert mon.threshold == th.design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
+        # the worker that designed them ran at this process's priority (idle_worker=False)
+        assert _policy(designer.worker_pid) == _policy(0)
     finally:
         designer.close()
+
+
+#: the node's design worker: SCHED_IDLE, nice 19
+IDLE = (getattr(os, 'SCHED_IDLE', None), 19)
+
+
+def _policy(pid: int) -> tuple[int, int]:
+    """(scheduling policy, niceness) of process ``pid``."""
+    return os.sched_getscheduler(pid), os.getpriority(os.PRIO_PROCESS, pid)
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='no SCHED_IDLE on this system')
+def test_the_node_designers_worker_runs_on_idle_cpu_only():
+    # the default (the node's): the worker puts itself on SCHED_IDLE at nice 19 as it starts
+    # (design_worker.idle_priority); the tests' workers keep this process's priority (see
+    # test_reachable_designs_are_ready_before_the_isolation_needs_them). Polled, not timed: the
+    # policy is the worker's first act, 60 s is only how long a broken worker is waited for.
+    designer = ThresholdDesigner(background=True)
+    try:
+        designer.start()
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and (
+                designer.worker_pid is None or _policy(designer.worker_pid) != IDLE):
+            time.sleep(0.01)
+        assert designer.worker_pid is not None and _policy(designer.worker_pid) == IDLE
+    finally:
+        designer.close()
+    assert designer.worker_pid is None
 
 
 def test_waiting_designer_gives_the_exact_b_at_once():
@@ -193,7 +239,7 @@ def test_second_fault_100_ms_after_the_first_right_after_calibration_is_isolated
     # tail of the noise), on the bound or the exact B (the background designer is not waited
     # for: the node's case with a cold cache).
     rate = 1000.0
-    designer = ThresholdDesigner(background=background)
+    designer = _background() if background else ThresholdDesigner()
     try:
         faults = [Fault(1, 'bias', 2.3, 10.0), Fault(4, 'bias', 2.4, 10.0)]
         sim = simulate(Geometry.dodecahedron(), 2.8, rate, noise_std=SIG, seed=19,
@@ -245,7 +291,7 @@ def test_eq7_design_runs_no_chain(cold):
     g = Geometry.dodecahedron().subset([0, 1, 2, 3, 4])
     b = th.design_b(6.0, g, SIG, 1000.0, MTBF, method='eq7')
     assert th.KNOWN_ROOTS == {}
-    mon = _monitor(ThresholdDesigner(background=True),
+    mon = _monitor(_background(),
                    detector=DetectorParams(sample_rate=50.0, threshold_method='eq7'))
     assert mon.threshold_source == EXACT and th.KNOWN_ROOTS == {}
     # the B design_threshold reports (it computes the ARL design beside it)
@@ -321,7 +367,7 @@ def test_the_roots_are_saved_once_per_batch_of_designs_not_per_design(cold):
     close() saves what came back since (none here: nothing left unsaved).
     """
     saves: list[int] = []
-    designer = ThresholdDesigner(background=True, on_designed=lambda: saves.append(1))
+    designer = _background(on_designed=lambda: saves.append(1))
     pool = designer._pool = _Pool()
     g = Geometry.dodecahedron()
     params = DetectorParams(sample_rate=50.0)

@@ -13,7 +13,8 @@ nice 19 the scheduler still lets a running worker finish its slice (a few ms) be
 data path gets the core: on a loaded 2-core machine that was the node's latency. A SCHED_IDLE
 task is preempted at once by any ordinary one, so the worker runs on idle CPU only. It stays in
 its caller's session: with the kernel's autogroups a session of its own would compete with the
-node as an equal.
+node as an equal. With the argument ``--same-priority`` it keeps its caller's priority (a caller
+that waits on its designs: ThresholdDesigner's ``idle_worker=False``).
 """
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ import sys
 import threading
 import time
 
+#: the argument that keeps the caller's priority instead of :func:`idle_priority`
+SAME_PRIORITY = '--same-priority'
 #: the worker's niceness (19: lowest priority) under SCHED_IDLE or where it is missing
 WORKER_NICE = 19
 
@@ -74,11 +77,12 @@ def _watch(parent: int) -> None:
             os._exit(0)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     """Serve design jobs until stdin ends."""
     # the idle CPU only: a design never takes a core from the data path; before numpy's import,
     # so the threads its BLAS starts inherit the policy (Linux: per thread)
-    idle_priority()
+    if SAME_PRIORITY not in (sys.argv[1:] if argv is None else argv):
+        idle_priority()
     from .designer import design_job
 
     out = sys.stdout

@@ -40,7 +40,7 @@ import threading
 import numpy as np
 
 from . import threshold as th
-from .design_worker import encode_key, roots_dict, roots_list
+from .design_worker import encode_key, roots_dict, roots_list, SAME_PRIORITY
 from .geometry import Geometry
 from .methods import DetectorParams
 
@@ -90,11 +90,13 @@ def design_job(key: DesignKey, known: dict) -> tuple[float, dict]:
 class _Worker:
     """The design worker process, and the thread that reads its replies into futures."""
 
-    def __init__(self) -> None:
+    def __init__(self, idle: bool = True) -> None:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         module = __name__.rsplit('.', 1)[0] + '.design_worker'
-        self._proc = subprocess.Popen([sys.executable, '-m', module], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE, text=True, bufsize=1, env=env)
+        argv = [sys.executable, '-m', module] + ([] if idle else [SAME_PRIORITY])
+        self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      text=True, bufsize=1, env=env)
+        self.pid = self._proc.pid
         self._futures: dict[int, Future] = {}
         self._next = 0
         self._lock = threading.Lock()
@@ -145,11 +147,19 @@ class _Worker:
 
 
 class ThresholdDesigner:
-    """Exact B when known, else the bound (background) or the design on the spot (waiting)."""
+    """
+    Exact B when known, else the bound (background) or the design on the spot (waiting).
+
+    ``idle_worker``: the worker process runs on idle CPU only (the node: its data path first).
+    False keeps the caller's priority, for a caller that waits on its designs (the tests): on a
+    machine whose cores are all busy, an idle-priority worker would not run until one is free.
+    """
 
     def __init__(self, background: bool = False,
-                 on_designed: Callable[[], None] | None = None) -> None:
+                 on_designed: Callable[[], None] | None = None,
+                 idle_worker: bool = True) -> None:
         self.background = bool(background)
+        self.idle_worker = bool(idle_worker)
         self.on_designed = on_designed
         self._exact: dict[DesignKey, float] = {}
         self._queued: dict[DesignKey, Future] = {}
@@ -247,7 +257,13 @@ class ThresholdDesigner:
     def _start_worker(self) -> None:
         with self._lock:
             if self._pool is None:
-                self._pool = _Worker()
+                self._pool = _Worker(self.idle_worker)
+
+    @property
+    def worker_pid(self) -> int | None:
+        """Return the worker process's id (None before it starts, and after :meth:`close`)."""
+        pool = self._pool
+        return None if pool is None else pool.pid
 
     def prepare_later(self, configurations: Callable[[], Iterable[tuple]]) -> None:
         """
@@ -308,7 +324,7 @@ class ThresholdDesigner:
             if key in self._queued:
                 return
             if self._pool is None:
-                self._pool = _Worker()
+                self._pool = _Worker(self.idle_worker)
             inner = self._pool.submit(key, _roots_of(key, self._design_keys(key)))
             self._queued[key] = outer = Future()
         inner.add_done_callback(lambda f: self._done(key, f, outer))
