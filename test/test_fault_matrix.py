@@ -5,7 +5,8 @@ Every row has a documented outcome, and none may crash, hang or isolate a health
 
 Monitor rows run 20-30 s of monitoring of simulated Table 2 motion at 50 Hz after the
 node's default calibration (30 s), with the node's other defaults too (B from a 3-year
-MTBF); fault rows on ideal sensors, the nominal rows with the Table 1 uncertain factors.
+MTBF, the compiled Monitor); fault rows on ideal sensors, the nominal rows with the Table 1
+uncertain factors.
 So a false isolation in any row is a real defect, not bad luck: at that design the
 chance of a false alarm of the set within 30 s of monitoring is ~30 s / 9.5e7 s = 3e-7.
 Data rows go through FdiPipeline (the node's path from per-sensor samples to epochs);
@@ -18,7 +19,7 @@ import math
 
 import numpy as np
 import pytest
-from redundant_imu_fdi.bench.runs import make_monitor, run_monitor
+from redundant_imu_fdi.bench.runs import run_monitor
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom, Table2
 
@@ -47,8 +48,22 @@ def _geometry():
 TACTICAL = FdiConfig.from_mapping({'noise_std': [4.8481e-6]})
 
 
+def _monitor(config: FdiConfig):
+    """
+    Return the node's gyro Monitor for ``config``: compiled (``compiled: true``, its default).
+
+    The compiled Monitor's results are the core's to rounding, per element, on randomized runs
+    (test_kernel_contract.py, test_fast_equivalence.py); here each row's outcome is asserted on
+    the path the node takes, at a tenth of the core's CPU in the monitoring epochs.
+    """
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+
+    assert config.compiled
+    return FastMonitor(config.geometry(), config.monitor_config())
+
+
 def _run(sim, config: FdiConfig | None = None):
-    return run_monitor(make_monitor(config or TACTICAL), sim.t, sim.measurements, sim.true_rate)
+    return run_monitor(_monitor(config or TACTICAL), sim.t, sim.measurements, sim.true_rate)
 
 
 # ---------------------------------------------------------------- single faults
@@ -581,6 +596,17 @@ CLOCK_ISOLATION = 0.25  # s: sensor_timeout / 2 at the defaults
 CLOCK_T = 1.0 / RATE
 
 
+def _node_pipeline():
+    """Return the node's pipeline at its defaults: the gyros' Monitor compiled (FdiSession's)."""
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.fast.swap import use_fast
+
+    cfg = FdiConfig.defaults()
+    pipe = FdiPipeline(cfg)
+    assert cfg.compiled and use_fast(pipe, 'the fault matrix')
+    return pipe
+
+
 def _clock_run(
     offset: float | None,
     start: float = CLOCK_FROM,
@@ -588,11 +614,9 @@ def _clock_run(
     bias: bool = True,
     t0: float = T0,
 ):
-    from redundant_imu_fdi.core.pipeline import FdiPipeline
-
     faults = [Fault(BIAS, 'bias', ONSET, size=10.0)] if bias else []
     sim = _sim(ONSET + 10.0, faults, seed=21)
-    pipe = FdiPipeline(FdiConfig.defaults())
+    pipe = _node_pipeline()
     res = []
     for k, t in enumerate(sim.t):
         hit = offset is not None and (abs(t - start) < 1e-9 if single else t >= start - 1e-9)
@@ -684,10 +708,8 @@ def test_whole_set_time_jump_with_a_clock_faulty_gyro_resets_and_isolates_no_hea
     timeout, the only isolation is gyro_2 (clock), once; after the jump every set has the
     five healthy gyros.
     """
-    from redundant_imu_fdi.core.pipeline import FdiPipeline
-
     sim = _sim(ONSET + 2.0, [], seed=22)
-    pipe = FdiPipeline(FdiConfig.defaults())
+    pipe = _node_pipeline()
     runs = []
     for t0 in (T0, T0 - 10.0):
         res = []
@@ -714,10 +736,8 @@ def test_over_rate_gyro_decimated_calibration_and_isolation_go_on(clock_referenc
     calibration ends on time (the epochs stay complete), no gyro is isolated for it and the
     bias on gyro_3 is isolated at its usual stamp.
     """
-    from redundant_imu_fdi.core.pipeline import FdiPipeline
-
     sim = _sim(ONSET + 10.0, [Fault(BIAS, 'bias', ONSET, size=10.0)], seed=21)
-    pipe = FdiPipeline(FdiConfig.defaults())
+    pipe = _node_pipeline()
     res = []
     for k, t in enumerate(sim.t):
         for i in range(6):
