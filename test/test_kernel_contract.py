@@ -63,38 +63,73 @@ def _config(n_imus: int, calibration_time: float, noise: float, **params) -> Fdi
     return FdiConfig.from_mapping(d)
 
 
-def _per_epoch_close(a, b, k: int, travel: float = 0.0) -> None:
+class _Epochs:
     """
-    Compare one epoch's results of the core (a) and the compiled path (b).
+    The core's (a) and the compiled path's (b) results of one run, epoch by epoch.
 
-    ``travel``: B times the epochs the core's llr has summed up to this one (its rounding).
+    :meth:`add` compares an epoch's decisions at once (modes, stamps, thresholds, events);
+    :meth:`check` its arrays, all epochs stacked (the same element-wise comparison as one epoch
+    at a time, at a fraction of its numpy calls).
     """
-    assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
-    assert a.stamp == b.stamp and np.array_equal(a.active, b.active), k
-    assert np.array_equal(a.present, b.present), k
-    assert a.threshold == b.threshold or (a.threshold != a.threshold and b.threshold
-                                          != b.threshold), k
-    scales = {}
-    rate_scale = float(np.abs(np.nan_to_num(a.fused_rate)).max(initial=0.0))
-    for f in ARRAYS:
-        x, y = np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float)
-        assert np.array_equal(np.isnan(x), np.isnan(y)), (k, f)
-        x, y = np.nan_to_num(x), np.nan_to_num(y)
-        scale = scales[f] = max(float(np.abs(x).max(initial=0.0)),
-                                float(np.abs(y).max(initial=0.0)))
-        if f in ('parity', 'modified_parity', 'controlled_parity'):  # V m - X w - b
-            scale = max(scale, scales['parity'], rate_scale)
-        if f == 'llr':  # the statistic's own scale is B, the level it is compared with
-            scale = max(scale, travel, a.threshold if math.isfinite(a.threshold) else 1.0)
-        err = float(np.abs(x - y).max(initial=0.0))
-        assert err <= RTOL * scale or err == 0.0, (k, f, err, scale)
-    ms = max(abs(a.motion_std), abs(b.motion_std))
-    assert abs(a.motion_std - b.motion_std) <= RTOL * ms or a.motion_std == b.motion_std, k
-    ea = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
-          for e in a.events]
-    eb = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
-          for e in b.events]
-    assert ea == eb, k
+
+    def __init__(self) -> None:
+        self.a: list = []
+        self.b: list = []
+        self.travel: list[float] = []
+
+    def add(self, a, b, k: int, travel: float = 0.0) -> None:
+        """
+        Compare epoch ``k``'s decisions; keep its arrays for :meth:`check`.
+
+        ``travel``: B times the epochs the core's llr has summed up to this one (its rounding).
+        """
+        assert k == len(self.a)
+        assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
+        assert a.stamp == b.stamp, k
+        assert a.threshold == b.threshold or (a.threshold != a.threshold and b.threshold
+                                              != b.threshold), k
+        ms = max(abs(a.motion_std), abs(b.motion_std))
+        assert abs(a.motion_std - b.motion_std) <= RTOL * ms or a.motion_std == b.motion_std, k
+        ea = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
+              for e in a.events]
+        eb = [(e.sensor_index, str(e.reason), e.stamp, e.onset_stamp, e.active_sensors, e.device)
+              for e in b.events]
+        assert ea == eb, k
+        self.a.append(a)
+        self.b.append(b)
+        self.travel.append(travel)
+
+    def _stack(self, f: str) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([np.asarray(getattr(r, f)) for r in self.a]),
+                np.array([np.asarray(getattr(r, f)) for r in self.b]))
+
+    def check(self) -> None:
+        """Compare every epoch's arrays: exactly (active, present), else to RTOL of its scale."""
+        if not self.a:
+            return
+        for f in ('active', 'present'):
+            x, y = self._stack(f)
+            bad = np.flatnonzero((x != y).reshape(len(x), -1).any(axis=1))
+            assert bad.size == 0, (int(bad[0]), f)
+        rate_scale = np.abs(np.nan_to_num(self._stack('fused_rate')[0])).reshape(
+            len(self.a), -1).max(axis=1, initial=0.0)
+        threshold = np.array([r.threshold for r in self.a], float)
+        scales = {}
+        for f in ARRAYS:
+            x, y = (v.astype(float).reshape(len(self.a), -1) for v in self._stack(f))
+            nan = np.isnan(x) != np.isnan(y)
+            assert not nan.any(), (int(np.flatnonzero(nan.any(axis=1))[0]), f)
+            x, y = np.nan_to_num(x), np.nan_to_num(y)
+            scale = scales[f] = np.maximum(np.abs(x).max(axis=1, initial=0.0),
+                                           np.abs(y).max(axis=1, initial=0.0))
+            if f in ('parity', 'modified_parity', 'controlled_parity'):  # V m - X w - b
+                scale = np.maximum.reduce([scale, scales['parity'], rate_scale])
+            if f == 'llr':  # the statistic's own scale is B, the level it is compared with
+                scale = np.maximum.reduce([scale, np.array(self.travel),
+                                           np.where(np.isfinite(threshold), threshold, 1.0)])
+            err = np.abs(x - y).max(axis=1, initial=0.0)
+            bad = np.flatnonzero(~((err <= RTOL * scale) | (err == 0.0)))
+            assert bad.size == 0, (int(bad[0]), f, float(err[bad[0]]), float(scale[bad[0]]))
 
 
 @st.composite
@@ -158,6 +193,7 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
     travel = 0.0
+    epochs = _Epochs()
     for k in range(len(sim.t)):
         flags = invalid[k] if invalid[k].any() else None
         try:
@@ -169,7 +205,8 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
         b = got.update(float(sim.t[k]), y[k], flags)
         if math.isfinite(a.threshold):
             travel += a.threshold
-        _per_epoch_close(a, b, k, travel)
+        epochs.add(a, b, k, travel)
+    epochs.check()
     assert got.fast_epochs > 0  # the compiled path ran (every scenario here is covered)
     assert ref.mode == got.mode and ref.epochs == got.epochs
     assert np.array_equal(ref.active, got.active)
@@ -218,12 +255,13 @@ def test_the_kernel_indexes_the_rings_by_their_own_length(monkeypatch):
                    faults=[Fault(2, 'bias', 6.0, size=12.0)])
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
-    events = []
+    events, epochs = [], _Epochs()
     for k in range(len(sim.t)):
         a = ref.update(float(sim.t[k]), sim.measurements[k])
         b = got.update(float(sim.t[k]), sim.measurements[k])
-        _per_epoch_close(a, b, k)
+        epochs.add(a, b, k)
         events += a.events
+    epochs.check()
     assert got.fast_epochs > 300 and got._ring.shape == (64,)
     assert [e.reason.value for e in events] == ['sprt'], events
 
