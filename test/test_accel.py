@@ -15,6 +15,7 @@ from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.core.events import IsolationEvent
 from redundant_imu_fdi.core.lever_arm import LeverArm, specific_force
 from redundant_imu_fdi.core.pipeline import FdiPipeline
+from redundant_imu_fdi.fast.swap import use_fast
 from redundant_imu_fdi.formats import mimu4444 as M
 from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom
 from redundant_imu_fdi.sim.specific_force import simulate_accel
@@ -211,9 +212,11 @@ def _run(cfg: FdiConfig, gyro, acc):
     Every sample through FdiPipeline.push in stamp order.
 
     Gyros 0..m-1, accelerometers m..m+n-1; returns the pipeline and its gyro results (each with
-    .accel).
+    .accel). The gyros' Monitor is the node's (compiled when ``cfg.compiled``, its default:
+    equal to the core's per element, test_fast_equivalence.py); the accelerometers' is the core's.
     """
     pipe = FdiPipeline(cfg)
+    assert not cfg.compiled or use_fast(pipe, 'test_accel')
     m, n = cfg.m, cfg.n_accel
     out = []
     for k in range(gyro.t.size):
@@ -311,6 +314,27 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
 
 
 def _four(faults=(), gyro_faults=(), seed=6):
+    """
+    Return the four-IMU gyro and accelerometer runs (50 s, 50 Hz, turning), read-only.
+
+    Kept per arguments for the module (the accelerometers' attitude integration is ~2 s of CPU
+    a run, and seven tests share three runs); a test that changes one copies it first.
+    """
+    key = (tuple(faults), tuple(gyro_faults), seed)
+    if key not in _FOUR:
+        g, a = _four_run(*key)
+        for r in (g, a):
+            for v in vars(r).values():
+                if isinstance(v, np.ndarray):
+                    v.setflags(write=False)
+        _FOUR[key] = g, a
+    return _FOUR[key]
+
+
+_FOUR: dict[tuple, tuple] = {}
+
+
+def _four_run(faults, gyro_faults, seed):
     axes = np.vstack(FOUR)
     traj = SmoothRandom(seed=seed, std=np.radians(30.0))
     g = simulate(
