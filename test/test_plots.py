@@ -10,7 +10,6 @@ from __future__ import annotations
 import datetime as dt
 import math
 
-import matplotlib
 import numpy as np
 import pytest
 from redundant_imu_fdi.cli import fleet_report
@@ -20,7 +19,6 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
 from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom
 
-matplotlib.use('Agg')
 SIGMA = 4.8481e-6
 
 
@@ -61,11 +59,15 @@ def test_an_isolated_sensors_plotted_series_is_nan_after_isolation_and_drawn_bef
 
 @pytest.mark.parametrize('m', [4, 6, 9, 12, 18, 24, 48])
 def test_sensor_colours_never_repeat_and_are_never_black_or_grey(m):
-    colours = [matplotlib.colors.to_rgb(c) for c in sensor_colours(m)]
+    # matplotlib imported where it is used (as cli/plots.py does): not in every process that
+    # collects this module
+    from matplotlib.colors import to_rgb
+
+    colours = [to_rgb(c) for c in sensor_colours(m)]
     assert len(colours) == m and len(set(colours)) == m
     for r, g, b in colours:
         assert max(r, g, b) - min(r, g, b) > 0.05  # not a grey (nor black)
-    event = matplotlib.colors.to_rgb(EVENT_STYLE['color'])
+    event = to_rgb(EVENT_STYLE['color'])
     assert event not in colours
 
 
@@ -82,6 +84,9 @@ def test_plots_draw_with_gaps_events_and_a_highlight(tmp_path):
 
 
 def test_a_fleets_dated_axis_spans_its_logs():
+    import matplotlib
+
+    matplotlib.use('Agg')
     import matplotlib.dates as mdates
     import matplotlib.pyplot as plt
 
