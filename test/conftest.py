@@ -141,6 +141,10 @@ SLOW = {
     'test_flight.py::test_study_section_on_a_synthetic_flight':
         'the flights study section on a synthetic flight (every method, each fault)',
     'test_flight.py::test_shared_flight_healthy': 'two whole shared flights through the pipeline',
+    'test_flight.py::test_shared_flight_second_fault_after_an_isolation':
+        'a shared flight through the pipeline, two faults',
+    'test_calibration_uncertainty.py::test_boot_at_rest_then_motion_learns_misalignment_and_'
+    'isolates_a_10_sigma_bias': '206 s of a six-gyro set through the core Monitor',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
 }

@@ -1,40 +1,31 @@
 """
-The test is scaled by what calibration left unknown (Monitor._test_scale).
+The test is scaled by what calibration left unknown (Monitor._test_scale), and learns it later.
 
 A vehicle that stands still while the two-stage KF calibrates gives it no way to learn
 the misalignment (X w = 0 at rest). Without the scaling, the first manoeuvre turns the
 unlearned misalignment (5e-4 rad x 10 deg/s ~ 25 sigma_p at 1 deg/h noise) into false
 isolations of healthy gyros; with it, the test loses sensitivity instead, and says so.
+With tracking on, the KF goes on learning the directions calibration did not see once
+motion arrives (core/compensator.py ``learning``), and the sensitivity comes back.
 """
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.sim import simulate, SmoothRandom, table1_errors
+from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table1_errors
 
 
-@dataclass(frozen=True)
-class RestThenMove:
-    rest: float
-    move: SmoothRandom
-
-    def rate(self, t):
-        t = np.asarray(t, float)
-        return np.where((t < self.rest)[..., None], 0.0, self.move.rate(t))
-
-
-def _run(trajectory, seed, until_first_event=False, **overrides):
-    """Return the events and the monitoring epochs' sensitivities (until_first_event: to one)."""
+def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, **overrides):
+    """Return the events and the monitoring epochs' (t, sensitivity); until_first_event: to one."""
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
     sim = simulate(
         g,
-        120.0,
+        duration,
         cfg.sample_rate,
         trajectory,
         errors=table1_errors(g, np.random.default_rng(seed)),
+        faults=faults,
         seed=seed,
     )
     mon = Monitor(g, cfg.monitor_config(**overrides))
@@ -43,7 +34,7 @@ def _run(trajectory, seed, until_first_event=False, **overrides):
         r = mon.update(float(t), row)
         events += r.events
         if r.mode.value == 'monitoring':
-            sens.append(mon.sensitivity)
+            sens.append((t, mon.sensitivity))
         if events and until_first_event:
             break
     return events, np.array(sens)
@@ -51,13 +42,15 @@ def _run(trajectory, seed, until_first_event=False, **overrides):
 
 @pytest.mark.parametrize('seed', [1, 2])
 def test_calibration_at_rest_gives_no_false_isolation_and_reports_low_sensitivity(seed):
-    rest = RestThenMove(35.0, SmoothRandom(seed=seed))  # calibration (30 s) entirely at rest
-    unscaled, _ = _run(rest, seed, until_first_event=True, calibration_covariance=False)
+    rest = RestThen(35.0, SmoothRandom(seed=seed))  # calibration (30 s) entirely at rest
+    # frozen X, b (tracking 0): the scaling alone, without the later learning
+    unscaled, _ = _run(rest, seed, until_first_event=True, calibration_covariance=False,
+                       tracking_time=0.0)
     assert unscaled, 'the scenario must provoke false isolations without the scaling'
-    events, sens = _run(rest, seed)
+    events, sens = _run(rest, seed, tracking_time=0.0)
     assert events == []
     # moving at ~10 deg/s with the misalignment unknown (prior 2e-3): sigma_e >> sigma_p
-    assert sens.min() < 0.1
+    assert sens[:, 1].min() < 0.1
 
 
 @pytest.mark.parametrize('seed', [1, 2])
@@ -66,4 +59,25 @@ def test_calibration_in_motion_keeps_full_sensitivity(seed):
     assert events == []
     # 30 s of motion pins X and b to well under sigma_p: the scale stays ~1 (measured
     # >= 0.98 on such runs; 0.95 leaves room for other seeds)
-    assert sens.min() > 0.95
+    assert sens[:, 1].min() > 0.95
+
+
+def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bias():
+    """
+    Static for 60 s (calibration 30 s at rest), then tumbling; Table 1 errors, defaults.
+
+    A 10 sigma bias at 200 s on gyro 3: isolated within 5 s, nothing before (the noise and
+    errors do not depend on the fault, so the run before 200 s is the healthy run).
+    Before the KF went on learning after calibration, the first motion took the sensitivity
+    to 0.001 for good and this bias was never isolated.
+    """
+    seed = 1
+    events, sens = _run(RestThen(60.0, SmoothRandom(seed=seed)), seed, duration=206.0,
+                        faults=[Fault(2, 'bias', 200.0, size=10.0)])
+    assert [(e.sensor_index, e.reason.value) for e in events] == [(2, 'sprt')], events
+    assert 200.0 <= events[0].stamp <= 205.0
+    t, s = sens[:, 0], sens[:, 1]
+    # the unlearned misalignment at the first motion (prior 0.05 x 10 deg/s >> sigma_p) ...
+    assert s[(t > 60.0) & (t < 62.0)].min() < 0.1
+    # ... learned within 100 s of motion (measured: back above 0.99 by 80 s; 0.95 leaves room)
+    assert s[(t > 160.0) & (t < 200.0)].min() > 0.95

@@ -33,7 +33,7 @@ from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
 from redundant_imu_fdi.fast.assembly import BatchAssembler, SetBlock  # noqa: E402
 from redundant_imu_fdi.fast.mcap import sample_blocks  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
-from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom  # noqa: E402
+from redundant_imu_fdi.sim import DEG, Fault, RestThen, simulate, SmoothRandom  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
@@ -149,6 +149,26 @@ def test_nominal_with_calibration_from_data():
     ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
     assert got.fast_epochs >= 2350 and got.core_epochs <= 110
     assert sum(r.calibrated for r in res) == 1
+    assert not any(r.events for r in res)
+
+
+def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
+    """
+    A calibration at rest, then motion: the KF still learning runs in the core, then compiled.
+
+    While the KF learns the misalignment calibration could not see (core/compensator.py
+    ``learning``) FastMonitor hands the epochs to the core; once it stops, the kernel takes
+    over with the learned X, b and covariance (measured: learning ends at 49.8 s of 70).
+    """
+    cfg = FdiConfig.defaults()
+    sim = simulate(cfg.geometry(), 70.0, cfg.sample_rate,
+                   RestThen(32.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    assert not ref._comp.learning and not got._comp.learning
+    # 30 s calibration (compiled after the warm-up), ~1000 learning epochs in the core, the
+    # rest compiled
+    counts = (got.core_epochs, got.fast_epochs)
+    assert got.core_epochs >= 500 and got.fast_epochs >= 1400 + 500, counts
     assert not any(r.events for r in res)
 
 

@@ -133,6 +133,31 @@ def test_synthetic_flight_healthy_then_biased(synthetic):
     assert out['others'] == []
 
 
+def _first_isolation(r: dict, device: str, after: float) -> float | None:
+    return min((d['t'] for d in r['isolations'] if d['channel'].split('_')[0] == device
+                and d['t'] >= after), default=None)
+
+
+def test_three_coaligned_imus_left_isolate_a_second_fault(tmp_path):
+    """
+    Four IMUs, imu_3 biased at 12 s and isolated; then imu_2 biased at 20 s: isolated too.
+
+    The three co-aligned IMUs left (nine channels, parity of dimension 6, each IMU's span of
+    dimension 3) still isolate; nothing else is isolated and no cascade is declared. (Both
+    faults present before the first is isolated is two devices over B at once: one
+    "inconsistent" event by design, not this test.)
+    """
+    t, g, a = flight(FlightSpec(duration=26.0, seed=1))
+    rec = write_csv(tmp_path, t, g, a)
+    r = _run(rec, [f'imu3_gx:bias:12.0:{10 * DEG}', f'imu2_gy:bias:20.0:{10 * DEG}'])
+    first = _first_isolation(r, 'imu3', 12.0)
+    second = _first_isolation(r, 'imu2', 20.0)
+    assert first is not None and first <= 17.0, r['isolations']
+    assert second is not None and second <= 25.0, r['isolations']
+    assert {d['channel'].split('_')[0] for d in r['isolations']} == {'imu3', 'imu2'}
+    assert r['other_events'] == []
+
+
 def test_ardupilot_rule_needs_ten_seconds():
     """An IMU 6 deg/s off the primary fails ArduPilot's rule after 10 s, not before."""
     rate = 120.0
@@ -174,6 +199,18 @@ def test_shared_flight_healthy(name):
     r = _run(SHARED / name / 'IMU_1.csv')
     assert r['isolations'] == [], r['isolations']
     assert r['calibrated_at'] == pytest.approx(10.0, abs=0.1)
+
+
+@needs_shared
+def test_shared_flight_second_fault_after_an_isolation():
+    """Horizontal 2: imu_3 biased 10 deg/s at 12 s and isolated, then imu_2 at 18 s: isolated."""
+    r = _run(SHARED / 'Horizontal' / 'path_2' / 'IMU_1.csv',
+             [f'imu3_gx:bias:12.0:{10 * DEG}', f'imu2_gy:bias:18.0:{10 * DEG}'], end=24.0)
+    first = _first_isolation(r, 'imu3', 12.0)
+    second = _first_isolation(r, 'imu2', 18.0)
+    assert first is not None and first <= 17.0, r['isolations']
+    assert second is not None and second <= 23.0, r['isolations']
+    assert {d['channel'].split('_')[0] for d in r['isolations']} == {'imu3', 'imu2'}
 
 
 @needs_shared

@@ -179,8 +179,13 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
 
 # ------------------------------------------------------------------ shapes at the boundary
 def _monitor_pair(n: int = 20) -> tuple[Monitor, FastMonitor, np.ndarray, np.ndarray]:
-    """Return a core and a compiled Monitor (calibration 2 s, noise configured) and their data."""
-    cfg = _config(0, 2.0, 5e-4)
+    """
+    Return a core and a compiled Monitor (calibration 2 s, noise configured) and their data.
+
+    Tracking off: 2 s of slow motion leave X unseen in one direction (0.46 of its prior), and
+    with tracking the KF would go on learning in the core (core/compensator.py ``learning``).
+    """
+    cfg = _config(0, 2.0, 5e-4, tracking_time=0.0)
     sim = simulate(cfg.geometry(), 2.0 + n / RATE, RATE, SmoothRandom(seed=4), noise_std=5e-4,
                    seed=4)
     return (Monitor(cfg.geometry(), cfg.monitor_config()),
@@ -251,7 +256,7 @@ def test_run_kernel_refuses_inputs_of_the_wrong_shape(field, bad):
 @pytest.mark.parametrize('n_imus', [0, 2, 4])
 def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
     """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices."""
-    cfg = _config(n_imus, 2.0, 5e-4)
+    cfg = _config(n_imus, 2.0, 5e-4, tracking_time=0.0)  # as _monitor_pair
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
     sim = simulate(cfg.geometry(), 2.5, RATE, SmoothRandom(seed=4), noise_std=5e-4, seed=4)
     seen = set()

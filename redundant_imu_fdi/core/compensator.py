@@ -14,6 +14,19 @@ when it is not configured, core/noise.py). After it:
   priors wide enough for MEMS and tactical noise its covariance spans 1e8 and lost
   definiteness once motion began (a trial gave false isolations 5 s into the first
   manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
+- Unlearned directions (``learning``, with tracking on, gyros): a calibration at rest cannot see X
+  (X w = 0), so its covariance leaves X at its prior and the first manoeuvre scales the test
+  down to nothing (a 10 sigma bias was never seen). When calibration ends with a direction
+  of X it did not see, lambda_max(W_i[:3, :3]) > UNSEEN_FRACTION x_std^2 V_ii for some i
+  (V_ii x_std^2 I is the prior's W_i), the two-stage KF keeps running after calibration on
+  p - db (the calibration goes on in the directions it did not see; b's drift stays the
+  tracking's), under the tracking's gate; X, b and W follow it, so the sensitivity comes
+  back as motion makes X observable. It stops for good once X at LEARN_RATE is worth at
+  most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
+  LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its
+  X is known to a fraction 1e-5 or less of the prior). Cost: the KF step per epoch while it
+  runs (the compiled Monitor hands those epochs to the core); a fault that arrives with the
+  first motion may be learned into X before the test can see it.
 
 The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
 
@@ -30,16 +43,34 @@ from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
 from .monitor_state import MonitorState
 
+#: rad/s: the rate at which the calibration's remaining X uncertainty is judged (1 rad/s,
+#: an ordinary manoeuvre of a vehicle; the flights reach 6 rad/s)
+LEARN_RATE = 1.0
+#: the KF keeps learning while X at LEARN_RATE is worth more than this fraction of a
+#: component's noise variance (a sensitivity loss of 1 % at LEARN_RATE)
+LEARN_FRACTION = 0.02
+#: a direction of X keeping more than this fraction of its prior variance was not seen in
+#: calibration (at rest: 1; after seconds of motion: 1e-5 or less)
+UNSEEN_FRACTION = 0.01
+#: epochs between two checks whether the learning may stop (an eigenvalue per component)
+LEARN_CHECK = 16
+
 
 class Compensator:
     """KF state and the modified parity of the active set."""
 
-    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool) -> None:
+    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
+                 learn_unseen: bool = True) -> None:
         self.dt = float(dt)
+        #: whether ``learning`` may start at all (the Monitor: gyros only)
+        self.learn_unseen = bool(learn_unseen)
         self.tracking_time = float(tracking_time)
         self.calibration_covariance = bool(calibration_covariance)
         self.kf: TwoStageKalmanFilter | None = None
         self.tracking = False
+        #: the KF still learns after calibration (the directions calibration did not see)
+        self.learning = False
+        self._learn_epochs = 0
         self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
@@ -77,6 +108,21 @@ class Compensator:
         self.tracking = self.tracking_time > 0 and self.kf is not None
         self._snapshot()
         self._refresh_W()
+        self.learning = self.learn_unseen and self.tracking and self.unseen()
+        self._learn_epochs = 0
+
+    def _top(self) -> np.ndarray:
+        """lambda_max(W_i[:3, :3]) per component: the worst direction of X left unknown."""
+        return np.linalg.eigvalsh(self.W[:, :3, :3])[:, -1]
+
+    def unseen(self) -> bool:
+        """Return whether a direction of X keeps over UNSEEN_FRACTION of its prior variance."""
+        prior = self.kf.config.x_std**2 * self._vii
+        return bool(np.any(self._top() > UNSEEN_FRACTION * prior))
+
+    def unlearned(self) -> bool:
+        """Return whether X at LEARN_RATE is worth over LEARN_FRACTION of some sigma_p,i^2."""
+        return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
 
     def _snapshot(self) -> None:
         kf = self.kf
@@ -103,8 +149,21 @@ class Compensator:
         """(21): p - X w - b with the estimates in force (frozen, or before the update)."""
         return p - self.X @ w - self.b
 
-    def learn(self, ps: np.ndarray, learn: bool) -> None:
-        """Tracking of b after the epoch's test (module docstring); nothing when frozen."""
+    def learn(self, ps: np.ndarray, learn: bool, p: np.ndarray | None = None,
+              w: np.ndarray | None = None, extra: float = 0.0) -> None:
+        """
+        Tracking of b after the epoch's test (module docstring); nothing when frozen.
+
+        While ``learning`` also the KF's step on the parity ``p`` less the tracked change and the
+        rate ``w`` (``extra`` as in :meth:`calibrate`), X, b and W from it.
+        """
+        if self.learning and learn and p is not None:
+            self.kf.step(p - self.db, w, extra)
+            self._snapshot()
+            self._refresh_W()
+            self._learn_epochs += 1
+            if self._learn_epochs % LEARN_CHECK == 0 and not self.unlearned():
+                self.learning = False
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
             self.db += step

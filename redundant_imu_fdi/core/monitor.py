@@ -356,7 +356,10 @@ class Monitor:
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
-        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
+        # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
+        # rest, so their X is never unseen in the same way; not validated for them)
+        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
+                                 learn_unseen=config.kind == 'gyro')
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
@@ -1110,8 +1113,11 @@ class Monitor:
         if comp == 'modified':
             ps = self._comp.modified(p, fused)
             if cfg.motion_model:
+                # while the KF still learns X the residual is its unlearned part, which W
+                # already carries: not a motion model to learn
                 s2 = self._motion.update(
-                    ps, fused, dt, fault_free=False, learn=not self._guard.latched
+                    ps, fused, dt, fault_free=False,
+                    learn=not (self._guard.latched or self._comp.learning)
                 )
             skew = None
             prev, self._prev_fused = self._prev_fused, fused
@@ -1147,7 +1153,13 @@ class Monitor:
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            self._comp.learn(ps, learn)
+            if self._comp.learning:
+                extra = 0.0
+                if variance is not None:
+                    extra = float((variance if self._full else variance[idx]).max())
+                self._comp.learn(ps, learn, p, fused, extra)
+            else:
+                self._comp.learn(ps, learn)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
             events += self._decide(det, state, stat, threshold, idx, k, stamp)

@@ -161,6 +161,8 @@ class FastMonitor(Monitor):
             and mode in _FAST_MODES
             and isinstance(self.detector, ParitySPRT)
             and (self.config.compensation == 'none' or hasattr(self.compensator, 'X'))
+            # the KF still learning after a calibration at rest runs in the core
+            and not self.compensator.learning
         )
 
     @property

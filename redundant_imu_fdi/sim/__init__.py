@@ -11,7 +11,7 @@ from redundant_imu_fdi.sim.sensors import (
 from redundant_imu_fdi.sim.simulator import fault_onset_index, SimResult, simulate
 from redundant_imu_fdi.sim.specific_force import AccelSimResult, GRAVITY, simulate_accel
 from redundant_imu_fdi.sim.trajectory import (
-    ConstantRate, Sinusoid, SmoothRandom, Table2, TABLE2_AXIS, TRAJECTORIES, Trajectory,
+    ConstantRate, RestThen, Sinusoid, SmoothRandom, Table2, TABLE2_AXIS, TRAJECTORIES, Trajectory,
 )
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     'ConstantRate',
     'Fault',
     'FaultError',
+    'RestThen',
     'SensorErrors',
     'SimResult',
     'Sinusoid',

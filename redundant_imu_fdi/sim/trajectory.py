@@ -160,6 +160,25 @@ class Trajectory(Protocol):
 
 
 #: Name -> factory (keyword arguments as the dataclass) for the CLI.
+@dataclass(frozen=True)
+class RestThen:
+    """
+    At rest until ``rest`` s, then ``then`` (a vehicle that boots on the ground, then moves).
+
+    The rate jumps at ``rest`` from 0 to then.rate(rest) (a step, as a take-off is to the KF).
+    """
+
+    rest: float
+    then: Trajectory
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'rest', _finite(self.rest, 'RestThen.rest', nonneg=True))
+
+    def rate(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return np.where((t < self.rest)[..., None], 0.0, self.then.rate(t))
+
+
 TRAJECTORIES: dict[str, Callable[..., Trajectory]] = {
     'table2': Table2,
     'constant': ConstantRate,
