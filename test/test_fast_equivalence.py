@@ -33,7 +33,9 @@ from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
 from redundant_imu_fdi.fast.assembly import BatchAssembler, SetBlock  # noqa: E402
 from redundant_imu_fdi.fast.mcap import sample_blocks  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
-from redundant_imu_fdi.sim import DEG, Fault, RestThen, simulate, SmoothRandom  # noqa: E402
+from redundant_imu_fdi.sim import (  # noqa: E402
+    ConstantRate, DEG, Fault, RestThen, simulate, SmoothRandom,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
@@ -154,21 +156,63 @@ def test_nominal_with_calibration_from_data():
 
 def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     """
-    A calibration at rest, then motion: the KF still learning runs in the core, then compiled.
+    A calibration at rest, then motion: the KF learns in the core while motion shows X.
 
-    While the KF learns the misalignment calibration could not see (core/compensator.py
-    ``learning``) FastMonitor hands the epochs to the core; once it stops, the kernel takes
-    over with the learned X, b and covariance (measured: learning ends at 49.8 s of 70).
+    The epochs whose rate shows the misalignment calibration could not see (core/compensator.py
+    ``visible``) step the KF in the core; once X is learned to where it costs the test under
+    1 % (the same motion no longer shows it) the kernel takes the epochs back with the learned
+    X, b and covariance. Measured: about 600 epochs stepped the KF, in 32-52 s; the rest of
+    the 38 s of motion ran compiled.
     """
     cfg = FdiConfig.defaults()
     sim = simulate(cfg.geometry(), 70.0, cfg.sample_rate,
                    RestThen(32.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
-    assert not ref._comp.learning and not got._comp.learning
-    # 30 s calibration (compiled after the warm-up), ~1000 learning epochs in the core, the
-    # rest compiled
+    # 30 deg/s never learns X to the 1 rad/s level: learning stays on, quiet
+    assert ref._comp.learning and got._comp.learning
+    assert got._comp.revision == ref._comp.revision >= 300  # the KF stepped, in the core
+    # 30 s calibration (compiled after the warm-up), the learning in the core, then compiled
     counts = (got.core_epochs, got.fast_epochs)
-    assert got.core_epochs >= 500 and got.fast_epochs >= 1400 + 500, counts
+    assert got.core_epochs >= 400 and got.fast_epochs >= 1400 + 1000, counts
+    assert got.sensitivity > 0.99  # learned (measured 0.998)
+    assert not any(r.events for r in res)
+
+
+def test_at_rest_after_a_calibration_at_rest_the_core_and_compiled_agree():
+    """
+    A calibration at rest leaves X unseen (learning on); at rest the KF never steps.
+
+    At rest no epoch shows X (the rate is noise about the calibration's, core/compensator.py
+    ``visible``), so every monitoring epoch runs compiled: the core runs only the
+    calibration's warm-up (2 s) and its end.
+    """
+    cfg = FdiConfig.defaults()
+    sim = simulate(cfg.geometry(), 60.0, cfg.sample_rate, ConstantRate(), seed=5)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    assert got._comp.learning and got._comp.revision == ref._comp.revision == 0
+    assert sum(r.mode.value == 'monitoring' for r in res) >= 29 * cfg.sample_rate
+    assert got.core_epochs <= 2 * cfg.sample_rate + 2, (got.core_epochs, got.fast_epochs)
+    assert not any(r.events for r in res)
+
+
+def test_at_rest_at_1_khz_after_a_calibration_at_rest_every_epoch_runs_compiled():
+    """
+    The bench's case (``dds_faults``: 1 kHz, at rest): the learning never takes an epoch.
+
+    Calibration 10 s at rest, then 15 s (15 000 epochs) at rest: each is within 6 sigma of
+    the calibration's rate (3 dof) with probability 1 - 7e-8, so none goes to the core; the
+    core runs the warm-up (2 s, 2000 epochs) and the calibration's end only. Before, a node
+    at rest after a calibration at rest kept every epoch in the core for good.
+    """
+    rate = 1000.0
+    cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=10.0)
+    sim = simulate(cfg.geometry(), 25.0, rate, ConstantRate(), seed=5)
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    res = [got.update(float(t), y) for t, y in zip(sim.t, sim.measurements)]
+    assert got._comp.learning and got._comp.revision == 0, 'calibration at rest: X unseen'
+    assert sum(r.mode.value == 'monitoring' for r in res) >= 14_900
+    assert got.core_epochs <= 2 * rate + 2, (got.core_epochs, got.fast_epochs)
+    assert got.fast_epochs >= len(res) - 2 * rate - 2
     assert not any(r.events for r in res)
 
 

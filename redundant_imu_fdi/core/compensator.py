@@ -14,19 +14,36 @@ when it is not configured, core/noise.py). After it:
   priors wide enough for MEMS and tactical noise its covariance spans 1e8 and lost
   definiteness once motion began (a trial gave false isolations 5 s into the first
   manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
-- Unlearned directions (``learning``, with tracking on, gyros): a calibration at rest cannot see X
-  (X w = 0), so its covariance leaves X at its prior and the first manoeuvre scales the test
+- Unlearned directions (``learning``, with tracking and the calibration covariance on, gyros):
+  a calibration at rest cannot see X (X w = 0), so its covariance leaves X at its prior and the first manoeuvre scales the test
   down to nothing (a 10 sigma bias was never seen). When calibration ends with a direction
   of X it did not see, lambda_max(W_i[:3, :3]) > UNSEEN_FRACTION x_std^2 V_ii for some i
-  (V_ii x_std^2 I is the prior's W_i), the two-stage KF keeps running after calibration on
+  (V_ii x_std^2 I is the prior's W_i), the two-stage KF keeps stepping after calibration on
   p - db (the calibration goes on in the directions it did not see; b's drift stays the
   tracking's), under the tracking's gate; X, b and W follow it, so the sensitivity comes
   back as motion makes X observable. It stops for good once X at LEARN_RATE is worth at
   most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
   LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its
-  X is known to a fraction 1e-5 or less of the prior). Cost: the KF step per epoch while it
-  runs (the compiled Monitor hands those epochs to the core); a fault that arrives with the
-  first motion may be learned into X before the test can see it.
+  X is known to a fraction 1e-5 or less of the prior). A fault that arrives with the first
+  motion may be learned into X before the test can see it.
+- Which epochs step it (``visible``): only those whose rate shows the X still unlearned,
+
+      (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2  and  v^T W_i v > LEARN_FRACTION sigma_p,i^2
+      for some i  (v = [w; 1]),
+
+  w_c the mean rate calibration saw, C the fused rate's noise covariance. The first says the
+  vehicle moves (6 sigma of the fused noise in 3 dof: a false "moving" once in 1.3e7 epochs
+  at rest; at rest the rate is noise, and X w_noise is not information on X, the noise is in
+  the regressor); the second that X w is visible against sigma_p: an epoch it refuses costs
+  the test at most 1 % of its sensitivity (scale >= 1 / sqrt(1 + LEARN_FRACTION)) and would
+  teach the KF at most a fraction LEARN_FRACTION of what it does not know. Why: a node that
+  boots at rest and stays there never stops learning; stepping the KF on every epoch kept it
+  in the core for good (the 1 kHz bench at rest dropped 17 % of its sets). With this rule an
+  epoch at rest is the compiled kernel's common epoch (the kernel hands an epoch it finds
+  visible to the core, ``fast/monitor_kernel``), and once motion brought the core in it keeps
+  the epochs until QUIET_TIME of them in a row were not visible (``busy``): a hand-over costs
+  about 0.1-0.2 ms, so motion that comes and goes hands over at most once per QUIET_TIME. The
+  KF's step costs the core's epoch only while the vehicle moves and X is not yet learned.
 
 The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
 
@@ -54,6 +71,11 @@ LEARN_FRACTION = 0.02
 UNSEEN_FRACTION = 0.01
 #: epochs between two checks whether the learning may stop (an eigenvalue per component)
 LEARN_CHECK = 16
+#: the rate differs from calibration's by more than this many sigma of the fused noise
+#: (Mahalanobis, 3 dof: P(chi2_3 > 36) = 7.4e-8 per epoch at rest)
+REST_SIGMA = 6.0
+#: s: epochs in a row not ``visible`` before the compiled Monitor takes the epochs back
+QUIET_TIME = 0.5
 
 
 class Compensator:
@@ -71,6 +93,14 @@ class Compensator:
         #: the KF still learns after calibration (the directions calibration did not see)
         self.learning = False
         self._learn_epochs = 0
+        #: the rate calibration saw (its mean; zeros for a stored calibration)
+        self.rest_rate = np.zeros(3)
+        #: KF steps taken after calibration (a compiled state built before is stale)
+        self.revision = 0
+        #: epochs in a row not ``visible`` while learning (QUIET_TIME of them: ``busy`` ends)
+        self.quiet = 0
+        self._quiet_n = max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1
+        self._visible = False
         self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
@@ -88,7 +118,7 @@ class Compensator:
         self.geometry = geometry
         self.kf = kf
         self.V = geometry.projector
-        self._sp2 = geometry.parity_std(noise) ** 2
+        self._set_noise_terms(noise)
         self._v4 = np.ones(4)
         self._vii = np.diag(self.V).copy()
         self._v2 = self.V**2
@@ -98,8 +128,14 @@ class Compensator:
             self._refresh_W()
         self._gain = self.dt / self.tracking_time if self.tracking_time > 0 else 0.0
 
+    def _set_noise_terms(self, noise: np.ndarray) -> None:
+        """sigma_p^2 and C^-1 / REST_SIGMA^2 (C the fused rate's noise covariance)."""
+        g = self.geometry
+        self._sp2 = g.parity_std(noise) ** 2
+        self.rest_inv = np.linalg.pinv(g.fused_covariance(noise)) / REST_SIGMA**2
+
     def set_noise(self, noise: np.ndarray) -> None:
-        self._sp2 = self.geometry.parity_std(noise) ** 2
+        self._set_noise_terms(noise)
         if self.kf is not None:
             self.kf.set_noise(noise)
 
@@ -108,8 +144,35 @@ class Compensator:
         self.tracking = self.tracking_time > 0 and self.kf is not None
         self._snapshot()
         self._refresh_W()
-        self.learning = self.learn_unseen and self.tracking and self.unseen()
+        self.learning = (self.learn_unseen and self.tracking and self.calibration_covariance
+                         and self.unseen())
         self._learn_epochs = 0
+        self.quiet = self._quiet_n
+        self._visible = False
+
+    @property
+    def busy(self) -> bool:
+        """Whether the core keeps the epochs: learning, and motion seen less than QUIET_TIME ago."""
+        return self.learning and self.quiet < self._quiet_n
+
+    def visible(self, w: np.ndarray) -> bool:
+        """
+        Tell whether this epoch's rate shows the X still unlearned (module docstring).
+
+        Counts ``quiet`` epochs; False when not learning.
+        """
+        if not self.learning:
+            return False
+        d = w - self.rest_rate
+        vis = float(d @ self.rest_inv @ d) > 1.0
+        if vis:
+            v4 = self._v4
+            v4[:3] = w
+            q = np.einsum('a,iab,b->i', v4, self.W, v4)
+            vis = bool(np.any(q > LEARN_FRACTION * self._sp2))
+        self.quiet = 0 if vis else self.quiet + 1
+        self._visible = vis
+        return vis
 
     def _top(self) -> np.ndarray:
         """lambda_max(W_i[:3, :3]) per component: the worst direction of X left unknown."""
@@ -154,13 +217,15 @@ class Compensator:
         """
         Tracking of b after the epoch's test (module docstring); nothing when frozen.
 
-        While ``learning`` also the KF's step on the parity ``p`` less the tracked change and the
-        rate ``w`` (``extra`` as in :meth:`calibrate`), X, b and W from it.
+        On an epoch :meth:`visible` found showing X, also the KF's step on the parity ``p`` less
+        the tracked change and the rate ``w`` (``extra`` as in :meth:`calibrate`), X, b and W
+        from it.
         """
-        if self.learning and learn and p is not None:
+        if self._visible and self.learning and learn and p is not None:
             self.kf.step(p - self.db, w, extra)
             self._snapshot()
             self._refresh_W()
+            self.revision += 1
             self._learn_epochs += 1
             if self._learn_epochs % LEARN_CHECK == 0 and not self.unlearned():
                 self.learning = False
@@ -198,6 +263,10 @@ class Compensator:
         """
         ma = st.dims.ma
         st.put('compensator.tracking', bool(self.tracking))
+        st.put('compensator.learning', bool(self.learning and modified))
+        st.put('compensator.learn_fraction', LEARN_FRACTION)
+        st.put('compensator.rest_rate', self.rest_rate)
+        st.put('compensator.rest_inv', self.rest_inv)
         st.put('compensator.gain', self._gain)
         st.put('compensator.X', self.X if modified else np.zeros((ma, 3)))
         st.put('compensator.sp2', self._sp2)

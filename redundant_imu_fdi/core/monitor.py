@@ -721,6 +721,8 @@ class Monitor:
             self.mounting_findings = tuple(mounting_findings(
                 tuple(self.names[i] for i in idx), self.config.kind,
                 self.geometry0.axes[idx], fit))
+        # the rate calibration saw: learning X later needs a rate that differs from it
+        self._comp.rest_rate = w.mean(axis=0) if self._calib_p else np.zeros(3)
         if self._calib_p and measured:
             ps = p - w @ kf.X.T - kf.b
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
@@ -1112,12 +1114,14 @@ class Monitor:
         kf = self._kf
         if comp == 'modified':
             ps = self._comp.modified(p, fused)
+            # an epoch whose rate shows the X still unlearned (the KF steps on it below)
+            visible = self._comp.visible(fused)
             if cfg.motion_model:
-                # while the KF still learns X the residual is its unlearned part, which W
-                # already carries: not a motion model to learn
+                # there the residual is X's unlearned part, which W already carries: not a
+                # motion model to learn
                 s2 = self._motion.update(
                     ps, fused, dt, fault_free=False,
-                    learn=not (self._guard.latched or self._comp.learning)
+                    learn=not (self._guard.latched or visible)
                 )
             skew = None
             prev, self._prev_fused = self._prev_fused, fused
@@ -1153,7 +1157,7 @@ class Monitor:
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            if self._comp.learning:
+            if visible:
                 extra = 0.0
                 if variance is not None:
                     extra = float((variance if self._full else variance[idx]).max())

@@ -58,6 +58,7 @@ class FastMonitor(Monitor):
     def __init__(self, geometry, config, designer=None) -> None:
         self._pack: tuple | None = None
         self._owned = False  # the kernel's scalars are the live ones
+        self._revision = -1  # the compensator's revision the pack's constants are of
         self._why = not_covered(config)
         super().__init__(geometry, config, designer)
         self._wk = np.empty(mk.work_size(self.m))
@@ -161,8 +162,9 @@ class FastMonitor(Monitor):
             and mode in _FAST_MODES
             and isinstance(self.detector, ParitySPRT)
             and (self.config.compensation == 'none' or hasattr(self.compensator, 'X'))
-            # the KF still learning after a calibration at rest runs in the core
-            and not self.compensator.learning
+            # the KF learning what a calibration at rest did not see, while the rate shows
+            # it (core/compensator.py ``visible``, ``busy``), runs in the core
+            and not self.compensator.busy
         )
 
     @property
@@ -233,9 +235,12 @@ class FastMonitor(Monitor):
         caller checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
         """
         pack = self._pack
+        if pack is not None and not self._owned and self._revision != self.compensator.revision:
+            pack = self._pack = None  # the core's KF stepped since: X and W are new constants
         if pack is None:
             self._to_core()
             pack = self._pack = self._build_pack()
+            self._revision = self.compensator.revision
         if not self._owned:
             self._load()
             self._owned = True
@@ -284,7 +289,9 @@ class FastMonitor(Monitor):
                 self.fast_epochs += 1
                 return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates),
                                             events)
-        if pack is None and not self.covered():  # a pack exists only while covered
+        # a pack exists only while covered; with one, the core keeps the epochs it took over
+        # while the compensator is busy learning (its ``busy``: no hand-over per epoch)
+        if (pack is None or not self._owned) and not self.covered():
             self._to_core()
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets)

@@ -40,6 +40,7 @@ LAYOUT = {
         'monitor.ma', 'monitor.m', 'monitor.full', 'monitor.raw_parity', 'monitor.motion_model',
         'monitor.calibration_covariance', 'compensator.tracking', 'sprt.control',
         'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
+        'compensator.learning',
         # arrays
         'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof', 'motion.dev_idx',
     ),
@@ -49,11 +50,11 @@ LAYOUT = {
         'budget.scale_factor2', 'budget.bias2', 'monitor.learn_gate', 'motion.budget_rate2',
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
-        'monitor.settle_n',
+        'monitor.settle_n', 'compensator.learn_fraction',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
-        'compensator.W', 'motion.sp', 'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
+        'compensator.W', 'compensator.rest_rate', 'compensator.rest_inv', 'motion.sp', 'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
         'motion.dev_e0', 'motion.dev_q', 'motion.dev_inv', 'kf.u', 'kf.r_y',
     ),
     'fb': (
@@ -105,6 +106,7 @@ CI_BUDGET = _CI('monitor.budget')
 CI_NDEV = _CI('motion.ndev')
 CI_DMAX = _CI('motion.dmax')
 CI_CALIBRATING = _CI('monitor.calibrating')
+CI_LEARNING = _CI('compensator.learning')
 CI_HEADER = _CI('monitor.idx')
 # float constants (header)
 CF_THRESHOLD = _CF('monitor.threshold')
@@ -129,6 +131,7 @@ CF_Q_ALL = _CF('motion.q_all')
 CF_DOF_ALL = _CF('motion.dof_all')
 CF_EVIDENCE_N = _CF('monitor.evidence_n')
 CF_SETTLE_N = _CF('monitor.settle_n')
+CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_HEADER = _CF('monitor.pinv')
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
@@ -169,12 +172,12 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
     (floats, ints) of ``cf`` / ``ci`` as monitor_epochs' cursors read them.
 
     cf: header, pinv 3ma, cov 9, noise2 ma, axes 3ma, V ma^2, X 3ma, sp2 ma, vii ma, v2 ma^2,
-    W 16ma, motion sp ma, SPRT gain, half, 1/sigma ma each, per device e0, q and inverse
+    W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per device e0, q and inverse
     (dmax^2), calibrating: U r ma and R_y r^2 (r = ma - 3). ci: header, idx and device of
     each active sensor, per device count and dof, device index table (ndev x dmax).
     """
     r = ma - 3 if calibrating else 0
-    floats = CF_HEADER + 32 * ma + 2 * ma * ma + 9 + 2 * ndev + ndev * dmax * dmax \
+    floats = CF_HEADER + 32 * ma + 2 * ma * ma + 21 + 2 * ndev + ndev * dmax * dmax \
         + r * ma + r * r
     ints = CI_HEADER + 2 * ma + 2 * ndev + ndev * dmax
     return floats, ints
@@ -333,6 +336,7 @@ def monitor_epochs(
     ndev = ci[CI_NDEV]
     dmax = ci[CI_DMAX]
     calibrating = ci[CI_CALIBRATING] != 0
+    learning = ci[CI_LEARNING] != 0
     pos = CI_HEADER
     idx = ci[pos:pos + ma]
     pos += ma
@@ -417,6 +421,10 @@ def monitor_epochs(
     pos += ma * ma
     W = cf[pos:pos + 16 * ma].reshape((ma, 4, 4))
     pos += 16 * ma
+    rest_rate = cf[pos:pos + 3]
+    pos += 3
+    rest_inv = cf[pos:pos + 9].reshape((3, 3))
+    pos += 9
     msp = cf[pos:pos + ma]
     pos += ma
     dgain = cf[pos:pos + ma]
@@ -483,6 +491,12 @@ def monitor_epochs(
             for a in range(ma):
                 if not valid[idx[a]]:
                     return i, FALLBACK
+        if learning:  # Compensator.visible: the KF steps on this epoch, in the core
+            for a in range(ma):
+                mact[a] = rates[i, idx[a]]
+            np.dot(pinv, mact, fused)
+            if _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4, ma):
+                return i, FALLBACK
         # ---- health (core/health.py SensorHealth.update, complete epoch: nothing fails)
         sc[SC_EPOCHS] += 1.0
         if all_valid:
@@ -801,6 +815,33 @@ def monitor_epochs(
             elif smax >= threshold:
                 return i, ALARM
     return n, DONE
+
+
+@njit(cache=True)
+def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4, ma):
+    """Compensator.visible: the rate moved off calibration's and X w shows against sigma_p."""
+    d2 = 0.0
+    for r in range(3):
+        t = 0.0
+        for c in range(3):
+            t += rest_inv[r, c] * (fused[c] - rest_rate[c])
+        d2 += (fused[r] - rest_rate[r]) * t
+    if d2 <= 1.0:
+        return False
+    v4[0] = fused[0]
+    v4[1] = fused[1]
+    v4[2] = fused[2]
+    v4[3] = 1.0
+    for a in range(ma):
+        q = 0.0
+        for x in range(4):
+            t = 0.0
+            for y in range(4):
+                t += W[a, x, y] * v4[y]
+            q += v4[x] * t
+        if q > fraction * sp2[a]:
+            return True
+    return False
 
 
 @njit(cache=True)
