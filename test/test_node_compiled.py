@@ -92,3 +92,29 @@ def test_compiled_node_gives_the_core_nodes_epochs(bag):
         assert float(np.nanmax(np.abs(a - b), initial=0.0)) <= RTOL * scale, field
     assert [r.threshold for r in ref] == [r.threshold for r in got]
     assert all(np.array_equal(x.active, y.active) for x, y in zip(ref, got))
+
+
+def test_node_at_rest_after_a_calibration_at_rest_runs_every_epoch_compiled(tmp_path):
+    """
+    A node that calibrates at rest and stays there: its monitoring epochs all run compiled.
+
+    The calibration at rest leaves the misalignment unseen, so the KF goes on learning it
+    (core/compensator.py ``learning``); it steps only on epochs whose rate shows it, and at rest
+    none does, so the compiled Monitor keeps every epoch after the calibration's end. 24 s at
+    50 Hz, calibration 10 s: about 700 monitoring epochs; the core runs the warm-up (2 s) and
+    the end of calibration only. Without the rule every monitoring epoch ran in the core.
+    """
+    from redundant_imu_fdi.bag.synth import write_sim_bag
+    from redundant_imu_fdi.core.geometry import Geometry
+    from redundant_imu_fdi.sim import ConstantRate, DEG_PER_HOUR, simulate
+
+    require_numba()
+    res = simulate(Geometry.dodecahedron(), 24.0, sample_rate=50.0, trajectory=ConstantRate(),
+                   noise_std=DEG_PER_HOUR, errors='table1', seed=SEED)
+    results, quick = _run_node(write_sim_bag(tmp_path / 'rest.mcap', res), compiled=True)
+    monitoring = sum(r.mode.value == 'monitoring' for r in results)
+    assert monitoring >= 650
+    assert quick.compensator.learning and quick.compensator.revision == 0
+    assert quick.core_epochs <= 2 * 50 + 2, (quick.core_epochs, quick.fast_epochs)
+    assert quick.fast_epochs >= monitoring
+    assert _events(results) == []

@@ -1153,6 +1153,7 @@ def warm() -> None:
     So a run does not pay it at its first epoch.
     """
     ci = np.zeros(CI_HEADER, dtype=np.int64)
+    cf = np.zeros(pack_sizes(0, 0, 1, False)[0])
     ci[CI_M] = 1
     ci[CI_DMAX] = 1
     fb = np.zeros(state_sizes(1, 0)[0])
@@ -1165,7 +1166,7 @@ def warm() -> None:
         False,
         z2,
         np.zeros(0, dtype=np.bool_),
-        np.zeros(CF_HEADER + 9),
+        cf,
         ci,
         fb,
         ib,
@@ -1185,7 +1186,7 @@ def warm() -> None:
         np.zeros(3),
         np.zeros((0, 4)),
     )
-    one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, np.zeros(CF_HEADER + 9), ci, fb,
+    one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, cf, ci, fb,
            ib, np.zeros(1, dtype=np.bool_),
            np.zeros(STAMP_RING), np.zeros((GUARD_RING, 1)), np.zeros(GUARD_RING),
            np.zeros(work_size(1)),
