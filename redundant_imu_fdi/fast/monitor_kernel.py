@@ -9,7 +9,9 @@ arithmetic, health counters -> fused rate and covariance -> parity -> modified p
 (21) -> motion variance -> test scale -> SPRT step -> guard record -> tracking of b; an
 alarm (not latched) stops it with the epoch's body done (status ALARM) and the caller
 runs the core's decision on it. Anything else stops it before the epoch (status
-FALLBACK) and the caller runs the core's update. Results agree with the core's to
+FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
+calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
+on which the core steps the KF. Results agree with the core's to
 rounding (summation order of the small products), see test/test_fast_equivalence.py.
 
 Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
