@@ -15,17 +15,17 @@ when it is not configured, core/noise.py). After it:
   definiteness once motion began (a trial gave false isolations 5 s into the first
   manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
 - Unlearned directions (``learning``, with tracking and the calibration covariance on, gyros):
-  a calibration at rest cannot see X (X w = 0), so its covariance leaves X at its prior and the first manoeuvre scales the test
-  down to nothing (a 10 sigma bias was never seen). When calibration ends with a direction
-  of X it did not see, lambda_max(W_i[:3, :3]) > UNSEEN_FRACTION x_std^2 V_ii for some i
-  (V_ii x_std^2 I is the prior's W_i), the two-stage KF keeps stepping after calibration on
-  p - db (the calibration goes on in the directions it did not see; b's drift stays the
-  tracking's), under the tracking's gate; X, b and W follow it, so the sensitivity comes
-  back as motion makes X observable. It stops for good once X at LEARN_RATE is worth at
-  most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
-  LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its
-  X is known to a fraction 1e-5 or less of the prior). A fault that arrives with the first
-  motion may be learned into X before the test can see it.
+  a calibration at rest cannot see X (X w = 0), so its covariance leaves X at its prior and
+  the first manoeuvre scales the test down to nothing (a 10 sigma bias was never seen). When
+  calibration ends with a direction of X it did not see, lambda_max(W_i[:3, :3]) >
+  UNSEEN_FRACTION x_std^2 V_ii for some i (V_ii x_std^2 I is the prior's W_i), the two-stage
+  KF keeps stepping after calibration on p - db (the calibration goes on in the directions it
+  did not see; b's drift stays the tracking's), under the tracking's gate; X, b and W follow
+  it, so the sensitivity comes back as motion makes X observable. It stops for good once X at
+  LEARN_RATE is worth at most LEARN_FRACTION of every component's noise variance,
+  lambda_max(W_i[:3, :3]) LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion
+  never starts it (its X is known to a fraction 1e-5 or less of the prior). A fault that
+  arrives with the first motion may be learned into X before the test can see it.
 - Which epochs step it (``visible``): only those whose rate shows the X still unlearned,
 
       (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2  and  v^T W_i v > LEARN_FRACTION sigma_p,i^2
@@ -152,7 +152,7 @@ class Compensator:
 
     @property
     def busy(self) -> bool:
-        """Whether the core keeps the epochs: learning, and motion seen less than QUIET_TIME ago."""
+        """Tell whether the core keeps the epochs: learning, motion seen under QUIET_TIME ago."""
         return self.learning and self.quiet < self._quiet_n
 
     def visible(self, w: np.ndarray) -> bool:

@@ -56,7 +56,8 @@ LAYOUT = {
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
-        'compensator.W', 'compensator.rest_rate', 'compensator.rest_inv', 'motion.sp', 'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
+        'compensator.W', 'compensator.rest_rate', 'compensator.rest_inv', 'motion.sp',
+        'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
         'motion.dev_e0', 'motion.dev_q', 'motion.dev_inv', 'kf.u', 'kf.r_y',
     ),
     'fb': (
@@ -174,9 +175,10 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
     (floats, ints) of ``cf`` / ``ci`` as monitor_epochs' cursors read them.
 
     cf: header, pinv 3ma, cov 9, noise2 ma, axes 3ma, V ma^2, X 3ma, sp2 ma, vii ma, v2 ma^2,
-    W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per device e0, q and inverse
-    (dmax^2), calibrating: U r ma and R_y r^2 (r = ma - 3). ci: header, idx and device of
-    each active sensor, per device count and dof, device index table (ndev x dmax).
+    W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per
+    device e0, q and inverse (dmax^2), calibrating: U r ma and R_y r^2 (r = ma - 3). ci:
+    header, idx and device of each active sensor, per device count and dof, device index table
+    (ndev x dmax).
     """
     r = ma - 3 if calibrating else 0
     floats = CF_HEADER + 32 * ma + 2 * ma * ma + 21 + 2 * ndev + ndev * dmax * dmax \
