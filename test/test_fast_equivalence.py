@@ -161,8 +161,8 @@ def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     The epochs whose rate shows the misalignment calibration could not see (core/compensator.py
     ``visible``) step the KF in the core; once X is learned to where it costs the test under
     1 % (the same motion no longer shows it) the kernel takes the epochs back with the learned
-    X, b and covariance. Measured: about 600 epochs stepped the KF, in 32-52 s; the rest of
-    the 38 s of motion ran compiled.
+    X, b and covariance. Measured: ~480 KF steps, ~620 epochs in the core, mostly in 32-52 s;
+    the rest of the 38 s of motion ran compiled.
     """
     cfg = FdiConfig.defaults()
     sim = simulate(cfg.geometry(), 70.0, cfg.sample_rate,
