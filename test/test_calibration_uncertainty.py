@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table1_errors
+from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, Table2, table1_errors
 
 
 def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, **overrides):
@@ -81,3 +81,33 @@ def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bi
     assert s[(t > 60.0) & (t < 62.0)].min() < 0.1
     # ... learned within 100 s of motion (measured: back above 0.99 by 80 s; 0.95 leaves room)
     assert s[(t > 160.0) & (t < 200.0)].min() > 0.95
+
+
+def test_a_fault_while_the_kf_learns_is_isolated_not_learned():
+    """
+    Calibration 2 s at low rate (X left unseen), then Table 2's motion: the KF learns X.
+
+    A 30 sigma bias on gyro 2 at 2.6 s and a 10 sigma one on gyro 5 at 3.6 s arrive while
+    it learns; each is isolated within evidence_time + 3 periods of its onset, the least
+    time the bounded SPRT takes (evidence_time * sample_rate capped steps) and the delay it
+    has without the learning. When the KF stepped on the epochs right after an onset it
+    explained the fault as X w: the 30 sigma bias was never isolated, the 10 sigma one
+    took 0.6 s.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0)
+    g = cfg.geometry()
+    onsets = {1: 2.6, 4: 3.6}
+    sim = simulate(g, 5.0, cfg.sample_rate, Table2(), errors=None, seed=31,
+                   faults=[Fault(1, 'bias', 2.6, size=30.0), Fault(4, 'bias', 3.6, size=10.0)])
+    mon = Monitor(g, cfg.monitor_config())
+    events, learning_at = [], {}
+    for t, row in zip(sim.t, sim.measurements):
+        for i, onset in onsets.items():
+            if i not in learning_at and t >= onset:
+                learning_at[i] = mon.compensator.learning
+        events += mon.update(float(t), row).events
+    assert learning_at == {1: True, 4: True}, 'both faults must arrive while the KF learns'
+    assert [(e.sensor_index, e.reason.value) for e in events] == [(1, 'sprt'), (4, 'sprt')]
+    bound = cfg.evidence_time + 3.0 / cfg.sample_rate
+    for e in events:
+        assert 0.0 <= e.stamp - onsets[e.sensor_index] <= bound, (e, bound)

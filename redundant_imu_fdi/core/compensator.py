@@ -44,6 +44,21 @@ when it is not configured, core/noise.py). After it:
   the epochs until QUIET_TIME of them in a row were not visible (``busy``): a hand-over costs
   about 0.1-0.2 ms, so motion that comes and goes hands over at most once per QUIET_TIME. The
   KF's step costs the core's epoch only while the vehicle moves and X is not yet learned.
+- Never on a fault (``evidence``): the KF steps on a visible epoch only LEARN_DELAY epochs
+  after it (n = evidence_time * sample_rate, the least number of samples that carries a
+  statistic from 0 to B; QUIET_TIME without a bounded SPRT), and only if in between no
+  statistic held more evidence than one sample can add (max_i S_i < B / n; LEARN_GATE B
+  without a bound) and the guard did not latch; else the epochs waiting are dropped, and
+  so are they at a reconfiguration. Why: while X is unlearned its prior is wide and the KF
+  explains any new residual as X w, a fault's too (a bias on a gyro whose rate moves, or a
+  fault on a set just reconfigured); it went into X before the test, whose step is capped
+  at B / n, had gathered evidence of it (a 10 sigma bias decided 0.18 s late, a 5 sigma one
+  never, on a 50 Hz set). A fault the test decides in T samples puts some statistic over
+  B / n after about T / n of them, so with the delay of n samples no fault decided within
+  n^2 samples (12.5 s at 50 Hz) is learned; one the test at its current sensitivity cannot
+  see is indistinguishable from X. Cost: the sensitivity comes back n samples later (0.5 s
+  of the tens of seconds motion takes to teach X), and the healthy epochs that waited while
+  some statistic stood over B / n are not learned (a few in a thousand, measured).
 
 The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
 
@@ -53,6 +68,8 @@ W_i = sum_jl V_ij V_il cov([X_j; b_j], [X_l; b_l]) from the KF's covariance, ref
 s^2(t) from core/variance.py.
 """
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
@@ -76,14 +93,28 @@ LEARN_CHECK = 16
 REST_SIGMA = 6.0
 #: s: epochs in a row not ``visible`` before the compiled Monitor takes the epochs back
 QUIET_TIME = 0.5
+#: fraction of B over which a statistic stops the tracking of b (a fault is rising), and the
+#: learning of X without a bounded SPRT (core/monitor.py uses it as its LEARN_GATE)
+LEARN_GATE = 0.25
 
 
 class Compensator:
     """KF state and the modified parity of the active set."""
 
     def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
-                 learn_unseen: bool = True) -> None:
+                 learn_unseen: bool = True, evidence_steps: float = 0.0) -> None:
         self.dt = float(dt)
+        n = float(evidence_steps)
+        if not (np.isfinite(n) and n >= 0):
+            raise ValueError(f'evidence_steps: must be finite and >= 0, got {evidence_steps}')
+        #: epochs a visible epoch waits before the KF steps on it (module docstring)
+        self.learn_delay = (max(1, int(round(n))) if n > 0
+                            else max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1)
+        #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped
+        self.learn_gate = 1.0 / n if n > 1.0 / LEARN_GATE else LEARN_GATE
+        #: the visible epochs waiting: (epoch, p - db, w, extra)
+        self._pending: deque[tuple[int, np.ndarray, np.ndarray, float]] = deque()
+        self._epoch = 0
         #: whether ``learning`` may start at all (the Monitor: gyros only)
         self.learn_unseen = bool(learn_unseen)
         self.tracking_time = float(tracking_time)
@@ -149,11 +180,12 @@ class Compensator:
         self._learn_epochs = 0
         self.quiet = self._quiet_n
         self._visible = False
+        self._pending.clear()
 
     @property
     def busy(self) -> bool:
-        """Tell whether the core keeps the epochs: learning, motion seen under QUIET_TIME ago."""
-        return self.learning and self.quiet < self._quiet_n
+        """Tell whether the core keeps the epochs: learning, motion under QUIET_TIME ago or waiting."""
+        return self.learning and (self.quiet < self._quiet_n or bool(self._pending))
 
     def visible(self, w: np.ndarray) -> bool:
         """
@@ -187,6 +219,33 @@ class Compensator:
         """Return whether X at LEARN_RATE is worth over LEARN_FRACTION of some sigma_p,i^2."""
         return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
 
+    def _learn_unseen(self, quiet: bool, p: np.ndarray | None, w: np.ndarray | None,
+                      extra: float) -> None:
+        """Queue a visible epoch, step the KF on those that waited learn_delay quiet epochs."""
+        self._epoch += 1
+        pending = self._pending
+        if not quiet:  # evidence is building up: a fault hypothesis, not motion
+            pending.clear()
+            return
+        if self._visible and p is not None:
+            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra)))
+        stepped = False
+        while pending and pending[0][0] <= self._epoch - self.learn_delay:
+            _, y, w0, e0 = pending.popleft()
+            self.kf.step(y, w0, e0)
+            stepped = True
+            self._learn_epochs += 1
+            if self._learn_epochs % LEARN_CHECK == 0:
+                self._snapshot()
+                self._refresh_W()
+                if not self.unlearned():
+                    self.learning = False
+                    pending.clear()
+        if stepped:
+            self._snapshot()
+            self._refresh_W()
+            self.revision += 1
+
     def _snapshot(self) -> None:
         kf = self.kf
         self.X = kf.X.copy()
@@ -213,22 +272,17 @@ class Compensator:
         return p - self.X @ w - self.b
 
     def learn(self, ps: np.ndarray, learn: bool, p: np.ndarray | None = None,
-              w: np.ndarray | None = None, extra: float = 0.0) -> None:
+              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0) -> None:
         """
         Tracking of b after the epoch's test (module docstring); nothing when frozen.
 
-        On an epoch :meth:`visible` found showing X, also the KF's step on the parity ``p`` less
-        the tracked change and the rate ``w`` (``extra`` as in :meth:`calibrate`), X, b and W
-        from it.
+        While ``learning``, the KF's step on the parity ``p`` less the tracked change and the
+        rate ``w`` (``extra`` as in :meth:`calibrate`) of an epoch :meth:`visible` found showing
+        X, learn_delay epochs later if no statistic rose over learn_gate B meanwhile
+        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it.
         """
-        if self._visible and self.learning and learn and p is not None:
-            self.kf.step(p - self.db, w, extra)
-            self._snapshot()
-            self._refresh_W()
-            self.revision += 1
-            self._learn_epochs += 1
-            if self._learn_epochs % LEARN_CHECK == 0 and not self.unlearned():
-                self.learning = False
+        if self.learning:
+            self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
             self.db += step

@@ -81,7 +81,7 @@ import math
 import numpy as np
 
 from . import decision
-from .compensator import Compensator
+from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
 from .designer import BOUND, design_key, EXACT, needs_design, ThresholdDesigner, WAITING
@@ -107,7 +107,7 @@ STAMP_RING = 1 << 16
 #: calibration epochs of (parity, fused rate) kept for the noise estimate, at most
 CALIBRATION_KEPT = 100_000
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
-LEARN_GATE = 0.25
+LEARN_GATE = COMPENSATOR_LEARN_GATE
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
 #: gyros' default of MonitorConfig.noise_unknown)
 _NOISE_UNKNOWN = 1e-3
@@ -363,7 +363,9 @@ class Monitor:
         # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
         # rest, so their X is never unseen in the same way; not validated for them)
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
-                                 learn_unseen=config.kind == 'gyro')
+                                 learn_unseen=config.kind == 'gyro',
+                                 evidence_steps=self._evidence_steps()[0]
+                                 if config.detector.method in ('advanced', 'modified') else 0.0)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
@@ -1170,11 +1172,11 @@ class Monitor:
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            if visible:
+            if self._comp.learning:
                 extra = 0.0
-                if variance is not None:
+                if visible and variance is not None:
                     extra = float((variance if self._full else variance[idx]).max())
-                self._comp.learn(ps, learn, p, fused, extra)
+                self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
             else:
                 self._comp.learn(ps, learn)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
