@@ -20,12 +20,11 @@ when it is not configured, core/noise.py). After it:
   calibration ends with a direction of X it did not see, lambda_max(W_i[:3, :3]) >
   UNSEEN_FRACTION x_std^2 V_ii for some i (V_ii x_std^2 I is the prior's W_i), the two-stage
   KF keeps stepping after calibration on p - db (the calibration goes on in the directions it
-  did not see; b's drift stays the tracking's), under the tracking's gate; X, b and W follow
-  it, so the sensitivity comes back as motion makes X observable. It stops for good once X at
-  LEARN_RATE is worth at most LEARN_FRACTION of every component's noise variance,
-  lambda_max(W_i[:3, :3]) LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion
-  never starts it (its X is known to a fraction 1e-5 or less of the prior). A fault that
-  arrives with the first motion may be learned into X before the test can see it.
+  did not see; b's drift stays the tracking's); X, b and W follow it, so the sensitivity
+  comes back as motion makes X observable. It stops for good once X at LEARN_RATE is worth
+  at most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
+  LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its X
+  is known to a fraction 1e-5 or less of the prior).
 - Which epochs step it (``visible``): only those whose rate shows the X still unlearned,
 
       (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2  and  v^T W_i v > LEARN_FRACTION sigma_p,i^2
@@ -44,21 +43,22 @@ when it is not configured, core/noise.py). After it:
   the epochs until QUIET_TIME of them in a row were not visible (``busy``): a hand-over costs
   about 0.1-0.2 ms, so motion that comes and goes hands over at most once per QUIET_TIME. The
   KF's step costs the core's epoch only while the vehicle moves and X is not yet learned.
-- Never on a fault (``evidence``): the KF steps on a visible epoch only LEARN_DELAY epochs
-  after it (n = evidence_time * sample_rate, the least number of samples that carries a
-  statistic from 0 to B; QUIET_TIME without a bounded SPRT), and only if in between no
-  statistic held more evidence than one sample can add (max_i S_i < B / n; LEARN_GATE B
-  without a bound) and the guard did not latch; else the epochs waiting are dropped, and
-  so are they at a reconfiguration. Why: while X is unlearned its prior is wide and the KF
-  explains any new residual as X w, a fault's too (a bias on a gyro whose rate moves, or a
-  fault on a set just reconfigured); it went into X before the test, whose step is capped
-  at B / n, had gathered evidence of it (a 10 sigma bias decided 0.18 s late, a 5 sigma one
-  never, on a 50 Hz set). A fault the test decides in T samples puts some statistic over
-  B / n after about T / n of them, so with the delay of n samples no fault decided within
-  n^2 samples (12.5 s at 50 Hz) is learned; one the test at its current sensitivity cannot
-  see is indistinguishable from X. Cost: the sensitivity comes back n samples later (0.5 s
-  of the tens of seconds motion takes to teach X), and the healthy epochs that waited while
-  some statistic stood over B / n are not learned (a few in a thousand, measured).
+- Never on a fault (``learn_delay``, ``learn_gate``): the KF steps on a visible epoch only
+  learn_delay epochs after it (n = evidence_time * sample_rate, the least number of samples
+  that carries a statistic from 0 to B; QUIET_TIME without a bounded SPRT), and only if in
+  between no statistic held more evidence than one sample can add (max_i S_i < B / n;
+  LEARN_GATE B without a bound) and the guard did not latch; else the epochs waiting are
+  dropped, and so are they at a reconfiguration. Why: while X is unlearned its prior is wide
+  and the KF explains any new residual as X w, a fault's too (a bias on a gyro whose rate
+  moves, or a fault on a set just reconfigured); it went into X before the test, whose step is
+  capped at B / n, had gathered evidence of it (on a 50 Hz set: a 30 sigma bias never
+  isolated, a 10 sigma one on a set just reconfigured decided 0.18 s late). A fault the test
+  decides in T samples puts some statistic over B / n after about T / n of them, so with the
+  delay of n samples no fault decided within n^2 samples (12.5 s at 50 Hz) is learned; one the
+  test at its current sensitivity cannot see is indistinguishable from X. Cost: the
+  sensitivity comes back n samples later (0.5 s of the tens of seconds motion takes to teach
+  X; the boot-at-rest run of the tests: over 0.9 at 76.7 s instead of 76.2 s), and the healthy
+  epochs that waited while some statistic stood over B / n are not learned.
 
 The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
 
@@ -184,7 +184,7 @@ class Compensator:
 
     @property
     def busy(self) -> bool:
-        """Tell whether the core keeps the epochs: learning, motion under QUIET_TIME ago or waiting."""
+        """Tell whether the core keeps the epochs: learning, and motion or a step still due."""
         return self.learning and (self.quiet < self._quiet_n or bool(self._pending))
 
     def visible(self, w: np.ndarray) -> bool:

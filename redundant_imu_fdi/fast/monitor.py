@@ -12,9 +12,9 @@ and an alarm's decision (the kernel runs its body, the core decides); the calibr
 warm-up (before the first noise estimate) and its end (noise estimate, design); a
 calibration KF with a bias random walk (kf_bias_walk > 0); after a calibration at rest, an
 epoch whose rate shows the misalignment it left unlearned (the KF steps on it, core/
-compensator.py ``visible``) and the epochs after it until 0.5 s of them showed nothing
-(``busy``); the pack is then built anew (X and W changed). The kernel runs on one
-MonitorState (core/monitor_state.py: the one table of what it shares with the core),
+compensator.py ``visible``) and the epochs after it until 0.5 s of them showed nothing and
+none waits for its delayed KF step (``busy``); the pack is then built anew (X and W
+changed). The kernel runs on one MonitorState (core/monitor_state.py: the one table of what it shares with the core),
 built once per configuration (``_pack``) in the kernel's layout and checked against the
 spec; at each hand-over the core exports its state into it and imports it back. A
 Monitor of other channels (accelerometers) is not this class: a pipeline swaps in a
