@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, Table2, table1_errors
+from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table1_errors, Table2
 
 
 def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, **overrides):

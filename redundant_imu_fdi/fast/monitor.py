@@ -4,22 +4,21 @@ FastMonitor.
 core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_kernel.py); every
 other epoch, and every other configuration, is the core's own code.
 
-Covered configurations: method advanced or modified (the SPRT detectors), compensation
-modified or none. Not covered (the core runs every epoch): glt, px4, nikiforov,
-compensation "compensated" (its KF runs each epoch). Not covered epochs in any
-configuration: calibration, NO_FDI, an epoch with an active sensor missing or invalid,
-and an alarm's decision (the kernel runs its body, the core decides); the calibration's
-warm-up (before the first noise estimate) and its end (noise estimate, design); a
-calibration KF with a bias random walk (kf_bias_walk > 0); after a calibration at rest, an
-epoch whose rate shows the misalignment it left unlearned (the KF steps on it, core/
-compensator.py ``visible``) and the epochs after it until 0.5 s of them showed nothing and
-none waits for its delayed KF step (``busy``); the pack is then built anew (X and W
-changed). The kernel runs on one MonitorState (core/monitor_state.py: the one table of what it shares with the core),
-built once per configuration (``_pack``) in the kernel's layout and checked against the
-spec; at each hand-over the core exports its state into it and imports it back. A
-Monitor of other channels (accelerometers) is not this class: a pipeline swaps in a
-FastMonitor for its gyro Monitor only (fast/replay.use_fast), so such a Monitor keeps
-running the core; a field that a later EpochResult gains takes its default here
+Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
+or none. Not covered (the core runs every epoch): glt, px4, nikiforov, compensation
+"compensated" (its KF runs each epoch). Not covered epochs in any configuration: calibration,
+NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
+runs its body, the core decides); the calibration's warm-up (before the first noise estimate)
+and its end (noise estimate, design); a calibration KF with a bias random walk (kf_bias_walk
+> 0); after a calibration at rest, an epoch whose rate shows the misalignment it left unlearned
+(the KF steps on it, core/compensator.py ``visible``) and the epochs after it until 0.5 s of
+them showed nothing and none waits for its delayed KF step (``busy``); the pack is then built
+anew (X and W changed). The kernel runs on one MonitorState (core/monitor_state.py: the one
+table of what it shares with the core), built once per configuration (``_pack``) in the
+kernel's layout and checked against the spec; at each hand-over the core exports its state into
+it and imports it back. A Monitor of other channels (accelerometers) is not this class: a
+pipeline swaps in a FastMonitor for its gyro Monitor only (fast/replay.use_fast), so such a
+Monitor keeps running the core; a field that a later EpochResult gains takes its default here
 (``result_from_row``), so a field the gyro path must fill needs its line there, or a
 ``not_covered`` reason.
 """
