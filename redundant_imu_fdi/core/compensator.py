@@ -14,6 +14,51 @@ when it is not configured, core/noise.py). After it:
   priors wide enough for MEMS and tactical noise its covariance spans 1e8 and lost
   definiteness once motion began (a trial gave false isolations 5 s into the first
   manoeuvre after a calibration at rest); its calibrated covariance still scales the test.
+- Unlearned directions (``learning``, with tracking and the calibration covariance on, gyros):
+  a calibration at rest cannot see X (X w = 0), so its covariance leaves X at its prior and
+  the first manoeuvre scales the test down to nothing (a 10 sigma bias was never seen). When
+  calibration ends with a direction of X it did not see, lambda_max(W_i[:3, :3]) >
+  UNSEEN_FRACTION x_std^2 V_ii for some i (V_ii x_std^2 I is the prior's W_i), the two-stage
+  KF keeps stepping after calibration on p - db (the calibration goes on in the directions it
+  did not see; b's drift stays the tracking's); X, b and W follow it, so the sensitivity
+  comes back as motion makes X observable. It stops for good once X at LEARN_RATE is worth
+  at most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
+  LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its X
+  is known to a fraction 1e-5 or less of the prior).
+- Which epochs step it (``visible``): only those whose rate shows the X still unlearned,
+
+      (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2  and  v^T W_i v > LEARN_FRACTION sigma_p,i^2
+      for some i  (v = [w; 1]),
+
+  w_c the mean rate calibration saw, C the fused rate's noise covariance. The first says the
+  vehicle moves (6 sigma of the fused noise in 3 dof: a false "moving" once in 1.3e7 epochs
+  at rest; at rest the rate is noise, and X w_noise is not information on X, the noise is in
+  the regressor); the second that X w is visible against sigma_p: an epoch it refuses costs
+  the test at most 1 % of its sensitivity (scale >= 1 / sqrt(1 + LEARN_FRACTION)) and would
+  teach the KF at most a fraction LEARN_FRACTION of what it does not know. Why: a node that
+  boots at rest and stays there never stops learning; stepping the KF on every epoch kept it
+  in the core for good (the 1 kHz bench at rest dropped 17 % of its sets). With this rule an
+  epoch at rest is the compiled kernel's common epoch (the kernel hands an epoch it finds
+  visible to the core, ``fast/monitor_kernel``), and once motion brought the core in it keeps
+  the epochs until QUIET_TIME of them in a row were not visible (``busy``): a hand-over costs
+  about 0.1-0.2 ms, so motion that comes and goes hands over at most once per QUIET_TIME. The
+  KF's step costs the core's epoch only while the vehicle moves and X is not yet learned.
+- Never on a fault (``learn_delay``, ``learn_gate``): the KF steps on a visible epoch only
+  learn_delay epochs after it (n = evidence_time * sample_rate, the least number of samples
+  that carries a statistic from 0 to B; QUIET_TIME without a bounded SPRT), and only if in
+  between no statistic held more evidence than one sample can add (max_i S_i < B / n;
+  LEARN_GATE B without a bound) and the guard did not latch; else the epochs waiting are
+  dropped, and so are they at a reconfiguration. Why: while X is unlearned its prior is wide
+  and the KF explains any new residual as X w, a fault's too (a bias on a gyro whose rate
+  moves, or a fault on a set just reconfigured); it went into X before the test, whose step is
+  capped at B / n, had gathered evidence of it (on a 50 Hz set: a 30 sigma bias never
+  isolated, a 10 sigma one on a set just reconfigured decided 0.18 s late). A fault the test
+  decides in T samples puts some statistic over B / n after about T / n of them, so with the
+  delay of n samples no fault decided within n^2 samples (12.5 s at 50 Hz) is learned; one the
+  test at its current sensitivity cannot see is indistinguishable from X. Cost: the
+  sensitivity comes back n samples later (0.5 s of the tens of seconds motion takes to teach
+  X; the boot-at-rest run of the tests: over 0.9 at 76.7 s instead of 76.2 s), and the healthy
+  epochs that waited while some statistic stood over B / n are not learned.
 
 The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
 
@@ -24,22 +69,69 @@ s^2(t) from core/variance.py.
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
 from .monitor_state import MonitorState
 
+#: rad/s: the rate at which the calibration's remaining X uncertainty is judged (1 rad/s,
+#: an ordinary manoeuvre of a vehicle; the flights reach 6 rad/s)
+LEARN_RATE = 1.0
+#: the KF keeps learning while X at LEARN_RATE is worth more than this fraction of a
+#: component's noise variance (a sensitivity loss of 1 % at LEARN_RATE)
+LEARN_FRACTION = 0.02
+#: a direction of X keeping more than this fraction of its prior variance was not seen in
+#: calibration (at rest: 1; after seconds of motion: 1e-5 or less)
+UNSEEN_FRACTION = 0.01
+#: epochs between two checks whether the learning may stop (an eigenvalue per component)
+LEARN_CHECK = 16
+#: the rate differs from calibration's by more than this many sigma of the fused noise
+#: (Mahalanobis, 3 dof: P(chi2_3 > 36) = 7.4e-8 per epoch at rest)
+REST_SIGMA = 6.0
+#: s: epochs in a row not ``visible`` before the compiled Monitor takes the epochs back
+QUIET_TIME = 0.5
+#: fraction of B over which a statistic stops the tracking of b (a fault is rising), and the
+#: learning of X without a bounded SPRT (core/monitor.py uses it as its LEARN_GATE)
+LEARN_GATE = 0.25
+
 
 class Compensator:
     """KF state and the modified parity of the active set."""
 
-    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool) -> None:
+    def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
+                 learn_unseen: bool = True, evidence_steps: float = 0.0) -> None:
         self.dt = float(dt)
+        n = float(evidence_steps)
+        if not (np.isfinite(n) and n >= 0):
+            raise ValueError(f'evidence_steps: must be finite and >= 0, got {evidence_steps}')
+        #: epochs a visible epoch waits before the KF steps on it (module docstring)
+        self.learn_delay = (max(1, int(round(n))) if n > 0
+                            else max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1)
+        #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped
+        self.learn_gate = 1.0 / n if n > 1.0 / LEARN_GATE else LEARN_GATE
+        #: the visible epochs waiting: (epoch, p - db, w, extra)
+        self._pending: deque[tuple[int, np.ndarray, np.ndarray, float]] = deque()
+        self._epoch = 0
+        #: whether ``learning`` may start at all (the Monitor: gyros only)
+        self.learn_unseen = bool(learn_unseen)
         self.tracking_time = float(tracking_time)
         self.calibration_covariance = bool(calibration_covariance)
         self.kf: TwoStageKalmanFilter | None = None
         self.tracking = False
+        #: the KF still learns after calibration (the directions calibration did not see)
+        self.learning = False
+        self._learn_epochs = 0
+        #: the rate calibration saw (its mean; zeros for a stored calibration)
+        self.rest_rate = np.zeros(3)
+        #: KF steps taken after calibration (a compiled state built before is stale)
+        self.revision = 0
+        #: epochs in a row not ``visible`` while learning (QUIET_TIME of them: ``busy`` ends)
+        self.quiet = 0
+        self._quiet_n = max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1
+        self._visible = False
         self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
@@ -60,7 +152,7 @@ class Compensator:
         self.V = geometry.projector
         if plan is None:
             plan = self.plan(geometry, noise, kf)
-        self._sp2, self._vii, self._v2, w = plan
+        self._sp2, self.rest_inv, self._vii, self._v2, w = plan
         self._v4 = np.ones(4)
         self.scale_last: np.ndarray | None = None
         if kf is not None:
@@ -71,13 +163,23 @@ class Compensator:
     @staticmethod
     def plan(geometry: Geometry, noise: np.ndarray,
              kf: TwoStageKalmanFilter | None) -> tuple:
-        """(sigma_p^2, diag V, V^2, W or None) of a set: its constants, no state (off the path)."""
+        """(sigma_p^2, C^-1 / REST_SIGMA^2, diag V, V^2, W or None) of a set (off the path)."""
         v = geometry.projector
         w = None if kf is None else Compensator._w_of(kf, v)
-        return geometry.parity_std(noise) ** 2, np.diag(v).copy(), v**2, w
+        sp2, rest_inv = Compensator._noise_terms(geometry, noise)
+        return sp2, rest_inv, np.diag(v).copy(), v**2, w
+
+    @staticmethod
+    def _noise_terms(geometry: Geometry, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """sigma_p^2 and C^-1 / REST_SIGMA^2 (C the fused rate's noise covariance)."""
+        return (geometry.parity_std(noise) ** 2,
+                np.linalg.pinv(geometry.fused_covariance(noise)) / REST_SIGMA**2)
+
+    def _set_noise_terms(self, noise: np.ndarray) -> None:
+        self._sp2, self.rest_inv = self._noise_terms(self.geometry, noise)
 
     def set_noise(self, noise: np.ndarray) -> None:
-        self._sp2 = self.geometry.parity_std(noise) ** 2
+        self._set_noise_terms(noise)
         if self.kf is not None:
             self.kf.set_noise(noise)
 
@@ -86,6 +188,76 @@ class Compensator:
         self.tracking = self.tracking_time > 0 and self.kf is not None
         self._snapshot()
         self._refresh_W()
+        self.learning = (self.learn_unseen and self.tracking and self.calibration_covariance
+                         and self.unseen())
+        self._learn_epochs = 0
+        self.quiet = self._quiet_n
+        self._visible = False
+        self._pending.clear()
+
+    @property
+    def busy(self) -> bool:
+        """Tell whether the core keeps the epochs: learning, and motion or a step still due."""
+        return self.learning and (self.quiet < self._quiet_n or bool(self._pending))
+
+    def visible(self, w: np.ndarray) -> bool:
+        """
+        Tell whether this epoch's rate shows the X still unlearned (module docstring).
+
+        Counts ``quiet`` epochs; False when not learning.
+        """
+        if not self.learning:
+            return False
+        d = w - self.rest_rate
+        vis = float(d @ self.rest_inv @ d) > 1.0
+        if vis:
+            v4 = self._v4
+            v4[:3] = w
+            q = np.einsum('a,iab,b->i', v4, self.W, v4)
+            vis = bool(np.any(q > LEARN_FRACTION * self._sp2))
+        self.quiet = 0 if vis else self.quiet + 1
+        self._visible = vis
+        return vis
+
+    def _top(self) -> np.ndarray:
+        """lambda_max(W_i[:3, :3]) per component: the worst direction of X left unknown."""
+        return np.linalg.eigvalsh(self.W[:, :3, :3])[:, -1]
+
+    def unseen(self) -> bool:
+        """Return whether a direction of X keeps over UNSEEN_FRACTION of its prior variance."""
+        prior = self.kf.config.x_std**2 * self._vii
+        return bool(np.any(self._top() > UNSEEN_FRACTION * prior))
+
+    def unlearned(self) -> bool:
+        """Return whether X at LEARN_RATE is worth over LEARN_FRACTION of some sigma_p,i^2."""
+        return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
+
+    def _learn_unseen(self, quiet: bool, p: np.ndarray | None, w: np.ndarray | None,
+                      extra: float) -> None:
+        """Queue a visible epoch, step the KF on those that waited learn_delay quiet epochs."""
+        self._epoch += 1
+        pending = self._pending
+        if not quiet:  # evidence is building up: a fault hypothesis, not motion
+            pending.clear()
+            return
+        if self._visible and p is not None:
+            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra)))
+        stepped = False
+        while pending and pending[0][0] <= self._epoch - self.learn_delay:
+            _, y, w0, e0 = pending.popleft()
+            self.kf.step(y, w0, e0)
+            stepped = True
+            self._learn_epochs += 1
+            if self._learn_epochs % LEARN_CHECK == 0:
+                self._snapshot()
+                self._refresh_W()
+                if not self.unlearned():
+                    self.learning = False
+                    pending.clear()
+        if stepped:
+            self._snapshot()
+            self._refresh_W()
+            self.revision += 1
 
     def _snapshot(self) -> None:
         kf = self.kf
@@ -114,8 +286,18 @@ class Compensator:
         """(21): p - X w - b with the estimates in force (frozen, or before the update)."""
         return p - self.X @ w - self.b
 
-    def learn(self, ps: np.ndarray, learn: bool) -> None:
-        """Tracking of b after the epoch's test (module docstring); nothing when frozen."""
+    def learn(self, ps: np.ndarray, learn: bool, p: np.ndarray | None = None,
+              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0) -> None:
+        """
+        Tracking of b after the epoch's test (module docstring); nothing when frozen.
+
+        While ``learning``, the KF's step on the parity ``p`` less the tracked change and the
+        rate ``w`` (``extra`` as in :meth:`calibrate`) of an epoch :meth:`visible` found showing
+        X, learn_delay epochs later if no statistic rose over learn_gate B meanwhile
+        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it.
+        """
+        if self.learning:
+            self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
             self.db += step
@@ -150,6 +332,10 @@ class Compensator:
         """
         ma = st.dims.ma
         st.put('compensator.tracking', bool(self.tracking))
+        st.put('compensator.learning', bool(self.learning and modified))
+        st.put('compensator.learn_fraction', LEARN_FRACTION)
+        st.put('compensator.rest_rate', self.rest_rate)
+        st.put('compensator.rest_inv', self.rest_inv)
         st.put('compensator.gain', self._gain)
         st.put('compensator.X', self.X if modified else np.zeros((ma, 3)))
         st.put('compensator.sp2', self._sp2)

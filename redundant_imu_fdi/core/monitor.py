@@ -81,7 +81,7 @@ import math
 import numpy as np
 
 from . import decision
-from .compensator import Compensator
+from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
 from .designer import BOUND, design_key, EXACT, needs_design, ThresholdDesigner, WAITING
@@ -107,7 +107,7 @@ STAMP_RING = 1 << 16
 #: calibration epochs of (parity, fused rate) kept for the noise estimate, at most
 CALIBRATION_KEPT = 100_000
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
-LEARN_GATE = 0.25
+LEARN_GATE = COMPENSATOR_LEARN_GATE
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
 #: gyros' default of MonitorConfig.noise_unknown)
 _NOISE_UNKNOWN = 1e-3
@@ -387,7 +387,12 @@ class Monitor:
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
-        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
+        # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
+        # rest, so their X is never unseen in the same way; not validated for them)
+        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
+                                 learn_unseen=config.kind == 'gyro',
+                                 evidence_steps=self._evidence_steps()[0]
+                                 if config.detector.method in ('advanced', 'modified') else 0.0)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
@@ -853,6 +858,8 @@ class Monitor:
             self.mounting_findings = tuple(mounting_findings(
                 tuple(self.names[i] for i in idx), self.config.kind,
                 self.geometry0.axes[idx], fit))
+        # the rate calibration saw: learning X later needs a rate that differs from it
+        self._comp.rest_rate = w.mean(axis=0) if self._calib_p else np.zeros(3)
         if self._calib_p and measured:
             ps = p - w @ kf.X.T - kf.b
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
@@ -1247,9 +1254,14 @@ class Monitor:
         kf = self._kf
         if comp == 'modified':
             ps = self._comp.modified(p, fused)
+            # an epoch whose rate shows the X still unlearned (the KF steps on it below)
+            visible = self._comp.visible(fused)
             if cfg.motion_model:
+                # there the residual is X's unlearned part, which W already carries: not a
+                # motion model to learn
                 s2 = self._motion.update(
-                    ps, fused, dt, fault_free=False, learn=not self._guard.latched
+                    ps, fused, dt, fault_free=False,
+                    learn=not (self._guard.latched or visible)
                 )
             skew = None
             prev, self._prev_fused = self._prev_fused, fused
@@ -1285,7 +1297,13 @@ class Monitor:
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            self._comp.learn(ps, learn)
+            if self._comp.learning:
+                extra = 0.0
+                if visible and variance is not None:
+                    extra = float((variance if self._full else variance[idx]).max())
+                self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
+            else:
+                self._comp.learn(ps, learn)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
             events += self._decide(det, state, stat, threshold, idx, k, stamp)

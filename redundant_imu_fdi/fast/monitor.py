@@ -4,19 +4,21 @@ FastMonitor.
 core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_kernel.py); every
 other epoch, and every other configuration, is the core's own code.
 
-Covered configurations: method advanced or modified (the SPRT detectors), compensation
-modified or none. Not covered (the core runs every epoch): glt, px4, nikiforov,
-compensation "compensated" (its KF runs each epoch). Not covered epochs in any
-configuration: calibration, NO_FDI, an epoch with an active sensor missing or invalid,
-and an alarm's decision (the kernel runs its body, the core decides); the calibration's
-warm-up (before the first noise estimate) and its end (noise estimate, design); a
-calibration KF with a bias random walk (kf_bias_walk > 0). The kernel runs on one
-MonitorState (core/monitor_state.py: the one table of what it shares with the core),
-built once per configuration (``_pack``) in the kernel's layout and checked against the
-spec; at each hand-over the core exports its state into it and imports it back. A
-Monitor of other channels (accelerometers) is not this class: a pipeline swaps in a
-FastMonitor for its gyro Monitor only (fast/replay.use_fast), so such a Monitor keeps
-running the core; a field that a later EpochResult gains takes its default here
+Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
+or none. Not covered (the core runs every epoch): glt, px4, nikiforov, compensation
+"compensated" (its KF runs each epoch). Not covered epochs in any configuration: calibration,
+NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
+runs its body, the core decides); the calibration's warm-up (before the first noise estimate)
+and its end (noise estimate, design); a calibration KF with a bias random walk (kf_bias_walk
+> 0); after a calibration at rest, an epoch whose rate shows the misalignment it left unlearned
+(the KF steps on it, core/compensator.py ``visible``) and the epochs after it until 0.5 s of
+them showed nothing and none waits for its delayed KF step (``busy``); the pack is then built
+anew (X and W changed). The kernel runs on one MonitorState (core/monitor_state.py: the one
+table of what it shares with the core), built once per configuration (``_pack``) in the
+kernel's layout and checked against the spec; at each hand-over the core exports its state into
+it and imports it back. A Monitor of other channels (accelerometers) is not this class: a
+pipeline swaps in a FastMonitor for its gyro Monitor only (fast/replay.use_fast), so such a
+Monitor keeps running the core; a field that a later EpochResult gains takes its default here
 (``result_from_row``), so a field the gyro path must fill needs its line there, or a
 ``not_covered`` reason.
 """
@@ -60,6 +62,7 @@ class FastMonitor(Monitor):
         self._pack: tuple | None = None
         self._ready_state: MonitorState | None = None
         self._owned = False  # the kernel's scalars are the live ones
+        self._revision = -1  # the compensator's revision the pack's constants are of
         self._why = not_covered(config)
         super().__init__(geometry, config, designer)
         self._wk = np.empty(mk.work_size(self.m))
@@ -175,6 +178,9 @@ class FastMonitor(Monitor):
             and mode in _FAST_MODES
             and isinstance(self.detector, ParitySPRT)
             and (self.config.compensation == 'none' or hasattr(self.compensator, 'X'))
+            # the KF learning what a calibration at rest did not see, while the rate shows
+            # it (core/compensator.py ``visible``, ``busy``), runs in the core
+            and not self.compensator.busy
         )
 
     @property
@@ -249,9 +255,12 @@ class FastMonitor(Monitor):
         caller checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
         """
         pack = self._pack
+        if pack is not None and not self._owned and self._revision != self.compensator.revision:
+            pack = self._pack = None  # the core's KF stepped since: X and W are new constants
         if pack is None:
             self._to_core()
             pack = self._pack = self._build_pack()
+            self._revision = self.compensator.revision
         if not self._owned:
             self._load()
             self._owned = True
@@ -300,7 +309,9 @@ class FastMonitor(Monitor):
                 self.fast_epochs += 1
                 return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates),
                                             events)
-        if pack is None and not self.covered():  # a pack exists only while covered
+        # a pack exists only while covered; with one, the core keeps the epochs it took over
+        # while the compensator is busy learning (its ``busy``: no hand-over per epoch)
+        if (pack is None or not self._owned) and not self.covered():
             self._to_core()
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets)
