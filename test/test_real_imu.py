@@ -6,6 +6,11 @@ devices, cascade guard).
 
 MEMS set: the paper's dodecahedron of single-axis gyros at 0.01 deg/s noise per sample
 (1.745e-4 rad/s) unless a test says otherwise; only geometry and rate are configured.
+
+The Monitor is the FastMonitor, the one the node runs by default (parameter ``compiled``): its
+monitoring epochs run compiled and equal the core's per element (test_fast_equivalence.py,
+test_kernel_contract.py); every other epoch is the core's own code. Hours of epochs cost 7x less
+CPU that way.
 """
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ import pytest
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Capability
 from redundant_imu_fdi.core.monitor import Monitor
+from redundant_imu_fdi.fast.monitor import FastMonitor
 from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom
 
 SIG = np.radians(0.01)  # rad/s per sample
@@ -21,7 +27,8 @@ RATE = 20.0  # Hz: hours of data stay cheap (the statistics are per sample)
 
 
 def _monitor(cfg: FdiConfig) -> Monitor:
-    return Monitor(cfg.geometry(), cfg.monitor_config())
+    """Return the node's default gyro Monitor for ``cfg`` (compiled common epoch)."""
+    return FastMonitor(cfg.geometry(), cfg.monitor_config())
 
 
 def _feed(mon: Monitor, t: np.ndarray, rates: np.ndarray, until_first_event: bool = False):

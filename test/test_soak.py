@@ -4,13 +4,17 @@ Soak and false alarms through the Monitor (issue 5).
 The 1-hour soak runs here; the full 6 hours runs in `make bench` (bench/soak.py, the
 same function), since 6 h at 50 Hz is 1.08 M Monitor epochs, more than this file's
 share of the test budget.
+
+Both run the FastMonitor, the Monitor the node runs by default (parameter ``compiled``): its
+epochs are the core's to rounding, per element (test_fast_equivalence.py,
+test_kernel_contract.py), and at 7x less CPU per epoch an hour of epochs fits here.
 """
 from __future__ import annotations
 
 
-from redundant_imu_fdi.bench.runs import make_monitor
 from redundant_imu_fdi.bench.soak import soak
 from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.fast.monitor import FastMonitor
 from redundant_imu_fdi.sim import ConstantRate, simulate
 
 
@@ -21,8 +25,8 @@ def test_one_hour_nominal_soak_with_uncertain_factors_has_no_isolation() -> None
     P(false alarm of the set in 1 h) ~ 1 h / 26280 h = 4e-5 by design, so any isolation is a defect
     (a growing LLR from uncompensated factors), not chance.
     """
-    r = soak(1.0, seed=11)
-    assert r['epochs'] == 180_000
+    r = soak(1.0, seed=11, compiled=True)
+    assert r['epochs'] == 180_000 and r['monitor'] == 'compiled'
     assert r['isolations'] == 0, r['events']
     frac = r['max_llr_fraction_of_B']
     print(f"\n1 h soak: max LLR = {r['max_llr']:.3f} = {frac:.3f} B (B = {r['threshold']:.3f})")
@@ -44,8 +48,8 @@ def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
     # the design's own noise (configured): a learned one covers the data, so it is above
     # the truth by its sampling error and the measured MTBF would be longer than designed
     cfg = FdiConfig.paper(false_alarm_mtbf=target, calibration_time=1.0)
-    mon = make_monitor(cfg)
     g = cfg.geometry()
+    mon = FastMonitor(g, cfg.monitor_config())
     monitoring_s, alarms, healthy = 0.0, 0, set()
     period = cfg.period
     for chunk in range(5):
@@ -59,6 +63,7 @@ def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
                 alarms += 1
                 healthy.update(e.reason for e in r.events)
                 mon.reset()
+    assert mon.fast_epochs > 0.9 * monitoring_s / period  # the compiled path ran them
     assert alarms >= 5, f'{alarms} false alarms in {monitoring_s:.0f} s'
     measured = monitoring_s / alarms
     print(f'\nmeasured system MTBF {measured:.1f} s over {alarms} alarms (target {target} s)')

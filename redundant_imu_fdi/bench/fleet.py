@@ -128,7 +128,8 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None) -> di
 
 def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
-                  small: tuple[int, float] | None = (8, 120.0)) -> dict:
+                  small: tuple[int, float] | None = (8, 120.0),
+                  control_n: int = 2_000_000) -> dict:
     """
     Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
@@ -141,7 +142,8 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
     whole command (imports, set-up, the report and its plots: the same serial work for 1 and 2
     workers). The threshold roots are designed once beforehand (a fleet run over one bag, on one
     BLAS thread as every fleet run), as after any earlier run. The control (machine_parallelism,
-    before and after, the same minutes) says what speed-up the machine gave a second process then.
+    before and after, the same minutes, ``control_n`` loop steps per job) says what speed-up the
+    machine gave a second process then.
     Fixed costs (1 worker, the mean over its runs): per command, the wall minus the bag phase;
     per bag, its fleet time outside the replay's epochs (set-up, fingerprint, outputs).
     """
@@ -162,10 +164,10 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
             _cli(['fleet', str(next(root.rglob('*.mcap'))), '--params', params, '--out',
                   str(tmp / f'warm_{name}')], env)
         load0 = os.getloadavg()[0]
-        control = machine_parallelism()
+        control = machine_parallelism(control_n)
         rows = {name: _scaling(root, params, order, env, tmp / name)
                 for name, root, params in fleets}
-        control2 = machine_parallelism()
+        control2 = machine_parallelism(control_n)
         load1 = os.getloadavg()[0]
     machine = (control['speedup'] + control2['speedup']) / 2
     r = rows['flight']

@@ -47,6 +47,7 @@ SIZES = {
         'fleet_rate': 200.0,
         'fleet_small': (8, 120.0),
         'fleet_order': (1, 2, 2, 1),
+        'control_n': 2_000_000,
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
     },
@@ -66,6 +67,7 @@ SIZES = {
         'fleet_rate': 200.0,
         'fleet_small': (2, 40.0),
         'fleet_order': (1, 2),
+        'control_n': 200_000,
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
     },
@@ -264,7 +266,8 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         f'{cmd}  (the throughput above / {BASE_REPLAY:g})',
     )
     r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']),
-                         rate=s['fleet_rate'], small=tuple(s['fleet_small']))
+                         rate=s['fleet_rate'], small=tuple(s['fleet_small']),
+                         control_n=s['control_n'])
     rep.details['fleet_scaling'] = r
     load = (f"1-min load average {r['load_average_1min'][0]:.1f} -> "
             f"{r['load_average_1min'][1]:.1f}")
