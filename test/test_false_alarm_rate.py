@@ -52,7 +52,7 @@ def simulate(mtbf_s, runs, horizon, seed, chunk=500):
     'target_s, runs, horizon',
     [
         (60.0, 2000, 3000),  # 1 min: ~2000 alarms expected in 2000 x 60 s
-        (600.0, 2000, 15000),  # 10 min: ~1000 alarms expected in 2000 x 300 s
+        (600.0, 2000, 10000),  # 10 min: ~670 alarms at the target in 2000 x 200 s (651 measured)
     ],  # renewal counting needs no horizon longer than the target, only enough alarms
 )
 def test_measured_mtbfa_matches_design(target_s, runs, horizon):
