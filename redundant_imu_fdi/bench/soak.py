@@ -4,9 +4,9 @@ Soak: hours of nominal operation through the Monitor, simulated in chunks.
 Table 1 uncertain factors, SmoothRandom motion (not the paper's Table 2), 50 Hz, the
 node's defaults (B from a 3-year MTBF). The sensor errors are drawn once and the
 simulator is called chunk by chunk with a continuing t0 (the trajectory is a function of
-time alone), so memory stays bounded for any duration. ``compiled`` runs the same epochs through the
-FastMonitor (the numba kernel, equal to the core per element: test_fast_equivalence.py), the
-Monitor the node runs by default.
+time alone), so memory stays bounded for any duration. ``compiled`` runs the same epochs
+through the FastMonitor (the numba kernel, equal to the core per element:
+test_fast_equivalence.py), the Monitor the node runs by default.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ TRAJECTORY = {'std': 0.1745, 'correlation_time': 2.0}  # 10 deg/s per axis, 2 s 
 
 
 def soak(hours: float, seed: int = 11, chunk_s: float = 600.0, compiled: bool = False) -> dict:
-    """Run ``hours`` of nominal data through a Monitor of the node's defaults (core or compiled)."""
+    """Run ``hours`` of nominal data through a Monitor of the node's defaults (core or kernel)."""
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
     errors = table1_errors(g, np.random.default_rng(seed))
