@@ -247,10 +247,12 @@ def test_unsynchronised_imu_at_1_5_ms_gives_no_false_alarm_during_manoeuvres(mot
     error too, at the price of sensitivity in motion).
     """
     from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.fast.swap import use_fast
 
     cfg, stamps, values = _unsync_data(1.5e-3)
     cfg = cfg.replace(motion_model=motion_model)
     pipe = FdiPipeline(cfg)
+    assert use_fast(pipe, 'this test')  # the node's default Monitor, as _monitor's
     events = []
     order = np.argsort(stamps, axis=None, kind='stable')
     m = cfg.m
