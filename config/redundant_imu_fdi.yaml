@@ -196,6 +196,10 @@
     settle_time: 2.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
+    # Gyros: learn each sensor's apparent delay on the angular acceleration (own clocks,
+    # filters) and remove it from the parity before the test; the motion-aware variance then
+    # charges only what it leaves (runs in the core Monitor, not the compiled one).
+    lag_model: false
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

@@ -391,6 +391,7 @@ class FdiConfig:
             'cascade_window': self.cascade_window,
             'evidence_time': self.evidence_time,
             'settle_time': self.settle_time,
+            'lag_model': self.lag_model,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

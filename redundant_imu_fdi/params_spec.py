@@ -534,6 +534,11 @@ PARAMS: tuple[Param, ...] = (
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),
+    Param('lag_model', 'bool', False,
+          'gyros: learn each sensor\'s apparent delay on the angular acceleration (own clocks, '
+          'filters) and remove it from the parity before the test; the motion-aware variance '
+          'then charges only what it leaves (runs in the core Monitor, not the compiled one)',
+          group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

@@ -123,6 +123,8 @@ TEST_DIR = Path(__file__).resolve().parent
 #: ``module::test[id]``: soaks, long Monte Carlo, colcon, bench, clusters of processes, and the
 #: studies that cost ~25 s of CPU or more each (pytest --durations on a 2-core machine).
 SLOW = {
+    'test_lag.py::test_synthetic_unsynchronised_flight_lags_converge_and_bias_is_found_sooner':
+        'two 17 s synthetic flights through the core Monitor (the lag term is not compiled)',
     'test_soak.py': 'a 1-hour soak and a 2400 s false-alarm run through the Monitor',
     'test_colcon_build.py': 'colcon builds both packages in a fresh workspace',
     'test_bench.py': 'the quick bench report and its load processes',

@@ -46,9 +46,9 @@ DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'ansfl_quad'
 DEVELOPMENT = ('Horizontal/path_1', 'Horizontal/path_2', 'Horizontal/path_16',
                'Vertical/path_1', 'Vertical/path_6')
 USER = {'calibration_time': 10.0, 'noise_std': [0.0]}
-#: settings of this project's row beyond USER: none (its row is the node's defaults, the
-#: bounded SPRT step and the settling after calibration included)
-FLIGHT: dict[str, float] = {}
+#: settings of this project's row beyond USER: none by default (its row is the node's
+#: defaults, the bounded SPRT step and the settling after calibration included); --set adds
+FLIGHT: dict[str, Any] = {}
 FAULT_IMU = 'imu_3'
 FAULT_CHANNEL = 'imu3_gx'
 ACCEL_CHANNEL = 'imu3_az'
@@ -423,7 +423,14 @@ def main(argv=None) -> int:
     ap.add_argument('--no-accel', action='store_true', help='gyros only')
     ap.add_argument('--plots', type=int, default=3, help='flights plotted')
     ap.add_argument('--figures', default='out/figures')
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help="a parameter of the default row beyond the node's defaults, e.g. "
+                         'lag_model=true (repeatable)')
     args = ap.parse_args(argv)
+    if args.set:
+        from .realdata import parse_set
+
+        FLIGHT.update(parse_set(args.set))
     figdir = Path(args.figures)
     figdir.mkdir(parents=True, exist_ok=True)
     sizes = tuple(float(x) for x in args.sizes.split(','))

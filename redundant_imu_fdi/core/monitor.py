@@ -90,6 +90,7 @@ from .events import IsolationEvent, Reason
 from .geometry import Capability, Geometry, GeometryError
 from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
+from .lag import LagTerm
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
@@ -187,6 +188,9 @@ class MonitorConfig:
     tracking_time: float = 0.0
     #: the motion-aware variance model (core/variance.py)
     motion_model: bool = False
+    #: the lag term: each sensor's apparent delay on the angular acceleration, learned and
+    #: removed from the parity before the test (core/lag.py)
+    lag_model: bool = False
     #: device index per sensor (channels of one IMU); None = each sensor its own device
     devices: tuple[int, ...] | None = None
     device_names: tuple[str, ...] | None = None
@@ -360,6 +364,7 @@ class Monitor:
         self._motion = MotionVariance(self._dt, budget=config.motion_budget,
                                       reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
+        self._lag = LagTerm(self._dt) if config.lag_model else None
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
@@ -423,6 +428,7 @@ class Monitor:
         self._calib_elapsed = 0.0
         self._calib_p: list[np.ndarray] = []
         self._calib_w: list[np.ndarray] = []
+        self._calib_g: list[np.ndarray] = []  # the lag term's regressors (core/lag.py)
         self._warm: list[np.ndarray] = []
         self._noise = np.where(
             self._configured_noise > 0, self._configured_noise, self.config.noise_unknown
@@ -489,6 +495,19 @@ class Monitor:
         return float(math.sqrt(c[0])), float(math.sqrt(c[1]))
 
     @property
+    def lag_estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        Return the lag term's (tau, its std) per sensor of the active set, s (core/lag.py).
+
+        Least-norm: a lag common to all sensors (of one axis, when co-aligned) is not
+        observable and not in it. None without ``lag_model``.
+        """
+        lag = self._lag
+        if lag is None:
+            return None
+        return lag.tau.copy(), np.sqrt(lag.tau_var)
+
+    @property
     def sensitivity(self) -> float:
         """
         Smallest scale of the last epoch's test (1 = nothing lowers it).
@@ -510,7 +529,7 @@ class Monitor:
         old_idx = self._idx
         self._idx = idx = np.asarray(idx, dtype=np.intp)
         if idx.size != old_idx.size:  # calibration buffers are per active set
-            self._warm, self._calib_p, self._calib_w = [], [], []
+            self._warm, self._calib_p, self._calib_w, self._calib_g = [], [], [], []
         self._fallback.clear()
         ahead, self._next_geom = self._next_geom, None
         self._geom = (ahead[1] if ahead is not None and ahead[0] == idx.tobytes()
@@ -562,6 +581,8 @@ class Monitor:
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
                 self._comp.start_tracking()
             self._motion.configure(g, noise, self._local_devices)
+            if self._lag is not None:
+                self._lag.configure(g, keep)
             self._guard.configure(g, noise, self._local_devices)
         else:
             self._V = None
@@ -696,10 +717,16 @@ class Monitor:
                 self._configure(idx, kf='new')
                 self._warm = []
             return p
-        if cfg.motion_model:  # learns from the residual before this epoch's update
-            self._motion.update(
-                p - self._kf.X @ w - self._kf.b, w, dt, fault_free=True, learn=True
-            )
+        lag = self._lag
+        if cfg.motion_model or lag is not None:  # learn from the residual before the update
+            r = p - self._kf.X @ w - self._kf.b
+            if lag is not None:
+                lag.regressor(w, dt)
+                rc = r + lag.correction()
+                lag.learn(r, rc)
+                r = rc
+            if cfg.motion_model:
+                self._motion.update(r, w, dt, fault_free=True, learn=True)
         # Not fed back into the KF's R here: before the filter has converged its own
         # residual is large, an inflated R slows it further, and the loop diverged (a
         # trial: the modified parity at 100 sigma_p after 25 s of 10 deg/s motion).
@@ -707,6 +734,8 @@ class Monitor:
         if len(self._calib_p) < CALIBRATION_KEPT:
             self._calib_p.append(p)
             self._calib_w.append(w)
+            if lag is not None:
+                self._calib_g.append(lag.g)
         if self._calib_elapsed >= cfg.calibration_time:
             self._finish_calibration()
         return ps
@@ -730,6 +759,8 @@ class Monitor:
                 self.geometry0.axes[idx], fit))
         if self._calib_p and measured:
             ps = p - w @ kf.X.T - kf.b
+            if self._lag is not None and len(self._calib_g) == len(ps):
+                ps = ps + (np.array(self._calib_g) * self._lag.tau) @ self._V.T
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
             self.noise_estimate[:] = np.nan
             self.noise_estimate[idx] = est
@@ -743,7 +774,7 @@ class Monitor:
             kf.set_noise(self._noise[idx])
         else:
             self.noise_estimate[:] = np.nan
-        self._calib_p, self._calib_w = [], []
+        self._calib_p, self._calib_w, self._calib_g = [], [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one
         self._configure(idx, kf='keep')
@@ -768,6 +799,7 @@ class Monitor:
             'x': kf.x.tolist(), 'b': (kf.b + self._comp.db).tolist(),
             'P': kf.P.tolist(),
             'motion': self._motion.state(),
+            **({'lag': self._lag.state()} if self._lag is not None else {}),
         }
 
     def load_calibration(self, state: dict) -> None:
@@ -806,6 +838,8 @@ class Monitor:
         self._kf._set_augmented(np.concatenate([x, b]), 0.5 * (p + p.T))
         self._comp.setup(self._geom, self._noise, self._kf)
         self._comp.start_tracking()
+        if self._lag is not None and 'lag' in state:
+            self._lag.load(state['lag'])
 
     # ------------------------------------- the compiled Monitor's state (core/monitor_state.py)
     @property
@@ -1122,6 +1156,10 @@ class Monitor:
         kf = self._kf
         if comp == 'modified':
             ps = self._comp.modified(p, fused)
+            lag = self._lag
+            if lag is not None:
+                lag.regressor(fused, dt)
+                ps_raw, ps = ps, ps + lag.correction()
             if cfg.motion_model:
                 s2 = self._motion.update(
                     ps, fused, dt, fault_free=False, learn=not self._guard.latched
@@ -1133,6 +1171,9 @@ class Monitor:
                 skew = (self._axes_act @ ((fused - prev) / dt) * off) ** 2
             if variance is not None:
                 own = variance if self._full else variance[idx]
+                skew = own if skew is None else skew + own
+            if lag is not None:
+                own = lag.variance()
                 skew = own if skew is None else skew + own
             ps_test = (
                 ps * self._comp.scale(fused, s2, skew)
@@ -1161,6 +1202,8 @@ class Monitor:
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
             self._comp.learn(ps, learn)
+            if lag is not None and learn:
+                lag.learn(ps_raw, ps)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
             events += self._decide(det, state, stat, threshold, idx, k, stamp)
@@ -1188,6 +1231,8 @@ class Monitor:
             llr[self._idx] = self._det.statistic(self._state)
         self._prev_fused = None
         self._motion.forget_rate()
+        if self._lag is not None:
+            self._lag.forget_rate()
         n = self._nan_m
         return EpochResult(
             stamp=stamp,

@@ -41,6 +41,8 @@ def not_covered(config) -> str:
         return f'method {config.detector.method} (the kernel covers advanced and modified)'
     if config.compensation not in ('modified', 'none'):
         return f'compensation {config.compensation} (the kernel covers modified and none)'
+    if getattr(config, 'lag_model', False):
+        return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
     return ''
 
 
@@ -150,8 +152,8 @@ class FastMonitor(Monitor):
     # ------------------------------------------------------------ packing
     def covered(self) -> bool:
         """Return the next complete epoch can run compiled."""
-        if not self.parity_ready:
-            return False
+        if not self.parity_ready or getattr(self.config, 'lag_model', False):
+            return False  # the lag term runs in the core Monitor, calibration included
         mode = self.mode
         if mode is Mode.CALIBRATING:  # after the warm-up, with the paper's constant bias
             kf = self.kalman

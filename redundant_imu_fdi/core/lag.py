@@ -1,0 +1,147 @@
+"""
+The lag term: each sensor's apparent delay on the body's angular acceleration.
+
+Unsynchronised IMUs (own clocks, resampled, different filter delays) see the rate late or
+early; sensor j, tau_j s late, measures h_j . w(t - tau_j) ~ h_j . w - tau_j h_j . w_dot, so
+the modified parity carries a term that follows the angular acceleration:
+
+    p_s ~ -V (g o tau) + noise,   g = H w_dot   (g_j = h_j . w_dot, o element by element)
+
+with w_dot the fused rate's change over the epoch, (w_k - w_{k-1}) / dt. tau (m,) is the
+least-squares fit over the epochs, exponentially weighted over ``learn_time``:
+
+    S = sum lam^k (g g^T) o V,   r = sum lam^k g o p_s,   tau = -S^+ r
+
+(the normal equations of min |p_s + V (g o tau)|^2; p_s lies in the parity space, V p_s = p_s).
+A lag common to all sensors moves no parity (V H = 0): S is singular there and the
+pseudo-inverse takes the least-norm tau. Its uncertainty: cov tau = sigma^2 S^+, sigma^2 the
+weighted mean residual energy per parity dimension; each sensor's share of it, g_j^2 (S^+)_jj
+sigma^2, enters the test's variance as an independent sensor error (as unsynchronised stamps
+do), and the compensated parity p_s + V (g o tau) is what the test and the motion-aware
+variance see: the variance model charges only what the lag does not explain.
+
+Learned in calibration (no fault, the paper's assumption (a)) and in tracking where the
+decision lets the bias learn (a statistic not rising). A bias fault is not correlated with
+w_dot (zero mean over a manoeuvre), so the fit does not absorb it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: epochs between two solutions of the normal equations (the fit changes slowly)
+SOLVE_EVERY = 32
+#: relative cut of S's eigenvalues: below it a direction carries no information (a common lag)
+RCOND = 1e-8
+#: s: the lag's prior bound; an estimate beyond it is clipped (a 40 ms filter delay at 120 Hz
+#: is five samples; more is not a lag but a fault or an unmodelled effect)
+MAX_LAG = 0.05
+
+
+class LagTerm:
+    """tau of the module docstring for the active set; off until it has been learned from."""
+
+    def __init__(self, dt: float, learn_time: float = 600.0) -> None:
+        self.dt = float(dt)
+        self.learn_time = float(learn_time)
+        self._lam = math.exp(-self.dt / self.learn_time)
+        self.tau = np.zeros(0)
+        self.tau_var = np.zeros(0)
+        self._S = np.zeros((0, 0))
+        self._r = np.zeros(0)
+        self._e = 0.0  # weighted residual energy
+        self._w = 0.0  # weighted parity dimensions
+        self._n = 0
+        self._prev: np.ndarray | None = None
+        self.g = np.zeros(0)
+
+    def configure(self, geometry, keep: list[int] | None = None) -> None:
+        """
+        For a new active set; ``keep`` (positions in the old set) carries tau over.
+
+        The sums restart with the kept lags as a prior of their own information (the diagonal
+        of the old S): the new V changes every product.
+        """
+        m = geometry.m
+        self.V = geometry.projector
+        self.H = geometry.axes
+        self._dof = float(m - 3)
+        old_tau, old_S, old_var = self.tau, self._S, self.tau_var
+        self.tau = np.zeros(m)
+        self.tau_var = np.zeros(m)
+        self._S = np.zeros((m, m))
+        self._r = np.zeros(m)
+        if keep is not None and old_tau.size >= len(keep) and len(keep) == m:
+            d = np.diag(old_S)[keep]
+            self.tau = old_tau[keep].copy()
+            self.tau_var = old_var[keep].copy()
+            self._S = np.diag(d)
+            self._r = -d * self.tau
+        else:
+            self._e = self._w = 0.0
+            self._n = 0
+        self._prev = None
+        self.g = np.zeros(m)
+
+    def forget_rate(self) -> None:
+        """Forget the last rate: the next epoch does not follow it (one was skipped)."""
+        self._prev = None
+
+    def regressor(self, rate: np.ndarray, dt: float) -> np.ndarray:
+        """Return g = H w_dot for this epoch (zeros on the first epoch after a gap)."""
+        prev, self._prev = self._prev, rate
+        if prev is None or dt <= 0:
+            self.g = np.zeros(self.tau.size)
+        else:
+            self.g = self.H @ ((rate - prev) / dt)
+        return self.g
+
+    def correction(self) -> np.ndarray:
+        """V (g o tau): add to the modified parity to remove the lag."""
+        return self.V @ (self.g * self.tau)
+
+    def variance(self) -> np.ndarray:
+        """(m,) each sensor's variance of the lag's estimate this epoch, g_j^2 var tau_j."""
+        return self.g**2 * self.tau_var
+
+    def learn(self, ps: np.ndarray, compensated: np.ndarray) -> None:
+        """
+        Accumulate one epoch: ``ps`` the modified parity before the lag, ``compensated`` after.
+
+        The residual energy of ``compensated`` gives sigma^2.
+        """
+        g = self.g
+        lam = self._lam
+        self._S *= lam
+        self._S += np.outer(g, g) * self.V
+        self._r *= lam
+        self._r += g * ps
+        self._e = lam * self._e + float(compensated @ compensated)
+        self._w = lam * self._w + self._dof
+        self._n += 1
+        if self._n % SOLVE_EVERY == 0:
+            self.solve()
+
+    def solve(self) -> None:
+        """Solve tau = -S^+ r and its variance sigma^2 diag S^+ (module docstring)."""
+        s = 0.5 * (self._S + self._S.T)
+        if not np.any(s):
+            return
+        inv = np.linalg.pinv(s, rcond=RCOND, hermitian=True)
+        sigma2 = self._e / self._w if self._w > 0 else 0.0
+        self.tau = np.clip(-inv @ self._r, -MAX_LAG, MAX_LAG)
+        self.tau_var = sigma2 * np.maximum(np.diag(inv), 0.0)
+
+    def state(self) -> dict[str, list[float]]:
+        return {'tau': self.tau.tolist(), 'tau_var': self.tau_var.tolist(),
+                'S': self._S.ravel().tolist(), 'r': self._r.tolist(),
+                'e': [self._e, self._w]}
+
+    def load(self, state: dict) -> None:
+        m = self.tau.size
+        self.tau = np.asarray(state['tau'], float).reshape(m)
+        self.tau_var = np.asarray(state['tau_var'], float).reshape(m)
+        self._S = np.asarray(state['S'], float).reshape(m, m)
+        self._r = np.asarray(state['r'], float).reshape(m)
+        self._e, self._w = (float(v) for v in state['e'])
