@@ -535,7 +535,7 @@ PARAMS: tuple[Param, ...] = (
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),
     Param('lag_model', 'bool', False,
-          'gyros: learn each sensor\'s apparent delay on the angular acceleration (own clocks, '
+          "gyros: learn each sensor's apparent delay on the angular acceleration (own clocks, "
           'filters) and remove it from the parity before the test; the motion-aware variance '
           'then charges only what it leaves (runs in the core Monitor, not the compiled one)',
           group='detection'),

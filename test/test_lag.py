@@ -87,9 +87,10 @@ def test_synthetic_unsynchronised_flight_lags_converge_and_bias_is_found_sooner(
     differenced fused rate, whose noise attenuates a least-squares slope by var(signal) /
     (var(signal) + var(noise)) (13 % at 30 s, measured with and without the noise), the
     first-order expansion of a 25 ms delay on the 0.45 s sinusoid loses 4 %, and the first
-    seconds of the fit meet a filter that has not converged (35 % low at 12 s, 14 % at 30 s). A 10 deg/s bias on g6 (imu 2, x) from 12 s: isolated, its
-    IMU only, within 5 s with the term, and not sooner (here: not within 5 s) without it,
-    where the motion-aware variance charges the lags' deviation as model error.
+    seconds of the fit meet a filter that has not converged (35 % low at 12 s, 14 % at 30 s).
+    A 10 deg/s bias on g6 (imu 2, x) from 12 s: isolated, its IMU only, within 5 s with the
+    term, and not sooner (here: not within 5 s) without it, where the motion-aware variance
+    charges the lags' deviation as model error.
     """
     spec = FlightSpec(duration=17.0, seed=4, offsets=OFFSETS, noise_std=0.5 * DEG)
     t, g, _ = flight(spec)
