@@ -127,7 +127,8 @@ def test_every_test_gets_its_one_layer(tmp_path):
     Layers by what a test reaches: a node module is dds, a configuration module unit.
 
     make test's one-process pass (marker serial) holds the dds layer and the bench's node runs
-    (slow, started by the bench's own runner), and nothing of a unit module.
+    (slow, started by the bench's own runner: conftest.SERIAL), and nothing of a unit module nor
+    the bench's report (slow, no node).
     """
     (tmp_path / 'layer_probe.py').write_text(PROBE)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}
@@ -139,9 +140,14 @@ def test_every_test_gets_its_one_layer(tmp_path):
     rows = [line.split('\t')[1:] for line in out.stdout.splitlines()
             if line.startswith('PROBE\t')]
     assert rows, out.stdout + out.stderr
-    layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows}
-    assert layers == {('test/test_node.py', 'dds', 'serial'), ('test/test_config.py', 'unit', ''),
-                      ('test/test_bench.py', 'slow', 'serial')}, layers
+    layers = {(r[0].split('::')[0], r[1], r[2]) for r in rows
+              if not r[0].startswith('test/test_bench.py')}
+    assert layers == {('test/test_node.py', 'dds', 'serial'), ('test/test_config.py', 'unit', '')}
+    bench = {r[0].split('::')[1].split('[')[0]: (r[1], r[2]) for r in rows
+             if r[0].startswith('test/test_bench.py')}
+    node_runs = {k.split('::')[1] for k in conftest.SERIAL if k.startswith('test_bench.py::')}
+    assert node_runs and {k for k, v in bench.items() if v == ('slow', 'serial')} == node_runs
+    assert {v for k, v in bench.items() if k not in node_runs} == {('slow', '')}, bench
 
 
 def test_each_xdist_worker_has_a_domain_of_its_own():
