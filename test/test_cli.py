@@ -441,3 +441,8 @@ def test_results_quick(tmp_path):
         r'from ([\d.]+) s: ([\d.]+) s; with it imu5_gy, imu5_gz; other isolations none', page
     )
     assert inj and 30.0 <= float(inj.group(1)) and float(inj.group(2)) <= 20.0, inj
+    # --quick leaves out the accelerometer injection run (test_realdata_excerpt.py isolates the
+    # same 1 m/s^2 bias at rest on the excerpt) and says so in the accelerometers' row
+    arow = [ln for ln in page.splitlines() if ln.startswith('| mimu4444_exp1_excerpt | ')
+            and ln.endswith('| not run with --quick |')]
+    assert len(arow) == 1 and arow[0].count('|') == 10, arow  # the 9 columns of ACCEL_HEAD

@@ -2,7 +2,7 @@
 cli/results_real.py pieces that need no recording.
 
 The rest stretch that places the injected fault, the missing-source note, the "before" parameters
-(issue 9 item 10).
+(issue 9 item 10), the accelerometers' row with and without its injection run.
 """
 from __future__ import annotations
 
@@ -46,3 +46,22 @@ def test_before_is_the_paper_model_with_the_user_parameters():
     cmd = rr.before_command('REC')
     for k in extra:
         assert f'--set {k}=' in cmd
+
+
+def _accel_study(injected, run: bool = True) -> dict:
+    healthy = {'accel_max_stat_over_b': {'imu1_ax': 0.2, 'imu5_ax': 0.4},
+               'accel_motion_coefficients': [0.01, 0.002], 'accel_isolations': [],
+               'accel_other_events': [], 'accel_threshold': 12.5, 'accel_held_epochs': 3,
+               'accel_saturated_samples': 0}
+    return {'name': 'rec', 'onset': 49.4, 'healthy': healthy,
+            'accel': {'injected': injected, 'inject_run': run}}
+
+
+def test_accel_row_gives_the_injection_outcome_or_that_it_was_not_run():
+    f = {'delay_s': 1.25, 'with_it': ['imu5_ay'], 'gyros_with_it': ['imu5_gx'], 'others': []}
+    row = rr._accel_row(_accel_study(f))
+    assert row.count('|') == 10 and '| 0.400 (imu5_ax) | none |' in row
+    assert row.endswith('| from 49.4 s: 1.25 s; with it imu5_ay, imu5_gx; other isolations none |')
+    missed = rr._accel_row(_accel_study({'delay_s': None}))
+    assert missed.endswith('| from 49.4 s: not isolated |')
+    assert rr._accel_row(_accel_study(None, run=False)).endswith('| not run with --quick |')

@@ -9,7 +9,8 @@ from t = 100 s where a figure has a fault; ``isolate=False`` so the statistics r
 after an alarm, as the paper's figures show them. Figs. 10-11 and the method comparison
 come from mc/montecarlo.py; the false alarms per hour from the Monitor on nominal runs
 WITH the uncertain factors (SmoothRandom motion, Table 1 errors). ``--quick`` shrinks
-every study (for the test suite); the page says which size made it. The "Real
+every study (for the test suite; the real-data section on the committed excerpt without its
+accelerometer injection run); the page says which size made it. The "Real
 recordings" section (issue 9) is cli/results_real.py.
 """
 from __future__ import annotations
@@ -520,7 +521,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t3 = time.perf_counter()
     source = Path(args.realdata) if args.realdata else (
         results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
-    real = results_real.section(source, figdir)
+    real = results_real.section(source, figdir, inject_accel=not args.quick)
     if args.quick:
         real += ('## Real flights (quadrotor, four IMUs, issue 18)\n\nNot run with --quick '
                  '(about 600 runs of the offline pipeline); `make results` runs it.\n')

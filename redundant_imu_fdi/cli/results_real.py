@@ -167,8 +167,10 @@ def plot_stat_vs_rate(path: Path, rate: np.ndarray, stat: np.ndarray, title: str
     plt.close(fig)
 
 
-def study(name: str, rec: Path, figdir: Path, tmp: Path) -> dict[str, Any]:
-    """Return the three runs of one recording, and its figure."""
+def study(name: str, rec: Path, figdir: Path, tmp: Path,
+          inject_accel: bool = True) -> dict[str, Any]:
+    """Return the runs of one recording, and its figure (no accelerometer injection if not
+    inject_accel)."""
     from redundant_imu_fdi.core.monitor import Mode
 
     from .realdata import evaluate
@@ -201,8 +203,9 @@ def study(name: str, rec: Path, figdir: Path, tmp: Path) -> dict[str, Any]:
         plot_stat_vs_rate(figdir / afig, rate[ashown], astat[ashown],
                           f"{name}: accelerometers' statistic against the board's rate (B = "
                           f"{healthy['accel_threshold']:.3g})")
-        accel = {'figure': afig, 'no_stat': int(np.sum(monitoring & ~ashown)), 'injected': None}
-        if onset is not None:
+        accel = {'figure': afig, 'no_stat': int(np.sum(monitoring & ~ashown)), 'injected': None,
+                 'inject_run': inject_accel}
+        if onset is not None and inject_accel:
             r = evaluate(
                 rec, injections=[f'{ACCEL_INJECT_CHANNEL}:bias:{onset:.3f}:{ACCEL_INJECT_SIZE}']
             )
@@ -287,8 +290,13 @@ HEAD = (
 )
 
 
-def section(source: Path, figdir: Path) -> str:
-    """Return the markdown of the section, figures written into figdir."""
+def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
+    """
+    Return the markdown of the section, figures written into figdir.
+
+    inject_accel False leaves out the accelerometer injection run (one of four runs per
+    recording; results --quick, whose real-data claims test_realdata_excerpt.py checks).
+    """
     t0 = time.perf_counter()
     L: list[str] = []
     w = L.append
@@ -302,7 +310,8 @@ def section(source: Path, figdir: Path) -> str:
         )
         return '\n'.join(L) + '\n'
     with tempfile.TemporaryDirectory() as tmp:
-        studies = [(held, study(name, rec, figdir, Path(tmp))) for name, rec, held in found]
+        studies = [(held, study(name, rec, figdir, Path(tmp), inject_accel))
+                   for name, rec, held in found]
     dev = [s for held, s in studies if not held]
     out = [s for held, s in studies if held]
     names = [s['name'] for _, s in studies]
@@ -432,6 +441,8 @@ def _accel_row(s: dict) -> str:
     f = a['injected']
     if s['onset'] is None:
         inj = f'no {REST_SPAN:g} s stretch at rest after calibration'
+    elif not a.get('inject_run', True):
+        inj = 'not run with --quick'
     elif f is None or f['delay_s'] is None:
         inj = f"from {s['onset']:.1f} s: not isolated"
     else:
