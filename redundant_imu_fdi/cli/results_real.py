@@ -169,8 +169,7 @@ def plot_stat_vs_rate(path: Path, rate: np.ndarray, stat: np.ndarray, title: str
 
 def study(name: str, rec: Path, figdir: Path, tmp: Path,
           inject_accel: bool = True) -> dict[str, Any]:
-    """Return the runs of one recording, and its figure (no accelerometer injection if not
-    inject_accel)."""
+    """Return the runs of one recording, and its figure (inject_accel: the accelerometer run)."""
     from redundant_imu_fdi.core.monitor import Mode
 
     from .realdata import evaluate
