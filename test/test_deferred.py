@@ -1,7 +1,7 @@
 """
 The node's input thread hands its log lines and /diagnostics arrays to the executor.
 
-ros/deferred.py (DeferredWork) and fdi_node._NodeOutputs: what the input thread would log or
+ros/deferred.py (DeferredWork) and publishers.NodeOutputs: what the input thread would log or
 publish on /diagnostics waits, in order, for the executor thread; the isolation event itself
 is published on the input thread, before any of them runs. On any other thread (the executor,
 a transition) a line or array goes out at once, after the deferred ones before it.
@@ -12,7 +12,7 @@ import threading
 from types import SimpleNamespace
 
 from redundant_imu_fdi.ros.deferred import DeferredWork
-from redundant_imu_fdi.ros.fdi_node import _NodeOutputs
+from redundant_imu_fdi.ros.publishers import NodeOutputs
 
 
 def test_deferred_calls_wait_for_run_and_run_in_order():
@@ -70,24 +70,25 @@ class _Logger:
         self._lines.append(('debug', text))
 
 
-def _node(lines: list, published: list, input_thread: list):
-    """Return the parts of FdiNode that _NodeOutputs uses (input_thread[0]: its input thread)."""
-    logger = _Logger(lines)
-    return SimpleNamespace(
-        get_logger=lambda: logger,
-        _inputs=SimpleNamespace(
-            is_current=lambda: bool(input_thread) and threading.current_thread()
-            is input_thread[0]),
-        _deferred=DeferredWork(),
-        _events_pub=SimpleNamespace(publish=lambda msg: published.append(('event', msg))),
-        _messages=SimpleNamespace(event=lambda ev: ev),
-        lifecycle_state='active')
+def _outputs(lines: list, published: list, input_thread: list,
+             deferred: DeferredWork) -> NodeOutputs:
+    """Return the node's NodeOutputs on stand-in publishers (input_thread[0]: its input thread)."""
+    publishers = SimpleNamespace(
+        events=SimpleNamespace(publish=lambda msg: published.append(('event', msg))),
+        messages=SimpleNamespace(event=lambda ev: ev))
+    return NodeOutputs(
+        publishers=lambda: publishers,
+        publish_diagnostics=lambda statuses: published.append(('diagnostics', statuses)),
+        deferred=deferred,
+        on_input_thread=lambda: bool(input_thread) and threading.current_thread()
+        is input_thread[0],
+        logger=_Logger(lines))
 
 
 def test_the_input_thread_publishes_the_event_and_defers_its_line_to_the_executor():
     lines, published, input_thread = [], [], []
-    node = _node(lines, published, input_thread)
-    out = _NodeOutputs(node)
+    deferred = DeferredWork()
+    out = _outputs(lines, published, input_thread, deferred)
 
     def isolation() -> None:  # what FdiSession._emit_event does on the input thread
         out.event('gyro_3 isolated')
@@ -98,8 +99,8 @@ def test_the_input_thread_publishes_the_event_and_defers_its_line_to_the_executo
     t.start()
     t.join()
     assert published == [('event', 'gyro_3 isolated')]  # out on the input thread
-    assert lines == [] and len(node._deferred) == 1  # the line waits for the executor
+    assert lines == [] and len(deferred) == 1  # the line waits for the executor
     # on the executor (this thread) a new line goes out at once, after the older deferred one
     out.log('info', 'reset: all 6 gyros re-admitted')
     assert lines == [('warning', 'sprt: gyro_3'), ('info', 'reset: all 6 gyros re-admitted')]
-    assert len(node._deferred) == 0
+    assert len(deferred) == 0

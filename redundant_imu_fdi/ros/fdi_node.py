@@ -111,7 +111,6 @@ import math
 import os
 import sys
 import threading
-import traceback
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -120,93 +119,67 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
-from redundant_imu_fdi_msgs.msg import FdiCalibration, FdiHealth, IsolationEvent
-from sensor_msgs.msg import Imu
-from std_srvs.srv import Trigger
 
-from . import conversions as conv
 from . import fast_io
 from . import param_files
+from . import parameter_sets
 from .deferred import DeferredWork
 from .diagnostics import to_array
-from .inputs import channel_groups, input_qos, message_callback
+from .lifecycle import TransitionRecord
 from .lifecycle_guard import guard_change_state
 from .names import check_topics
-from .outputs import OutputMessages
 from .parameters import NodeParameters
+from .publishers import CALIBRATION_QOS, EVENTS_QOS, NodeOutputs, OUTPUT_DEPTH  # noqa: F401
+from .publishers import OutputPublishers
+from .services import NodeServices
+from .silence import SilenceWatch
+from .subscriptions import NodeInputs
 from ..config import ConfigError, FdiConfig, unknown_parameters_error
 from ..interface import NODE_NAME
 from ..output_policy import lifecycle_status, OutputPolicy, SetState
-from ..params_spec import LIVE, SPEC
 from ..session import FdiSession
 
 RCLError = _rclpy.RCLError
 
-EVENTS_QOS = QoSProfile(
-    depth=1000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: ~/calibration: latched, the last one only
-CALIBRATION_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: History depth of ~/fused_imu and ~/health.
-OUTPUT_DEPTH = 100
 #: /diagnostics period before a configure has validated diagnostics_period, s.
 DEFAULT_DIAGNOSTICS_PERIOD = 1.0
 
 
 class FdiNode(LifecycleNode):
+    """
+    The lifecycle node: the parts below, composed; each transition builds or drops some.
+
+    configure: the session (pipeline, policy, event log, stored calibration, counters), the
+    publishers (publishers.py) and services (services.py); activate: the inputs
+    (subscriptions.py) and the silence watch (silence.py); every state: the parameters
+    (parameters.py, parameter_sets.py), /diagnostics, the deferred work (deferred.py) and the
+    transition record (lifecycle.py).
+    """
+
     def __init__(self, argv: Sequence[str] | None = None, **kwargs: Any) -> None:
         """
         Declare the parameters; nothing is built before configure.
 
         ``argv``: the process arguments rclpy.init read, for the parameter files configure
-        reports (param_files.applied_sections); main() passes them.
+        reports (param_files.sources_report); main() passes them.
         """
         super().__init__(NODE_NAME, **kwargs)
         self._argv = None if argv is None else [*argv, *(kwargs.get('cli_args') or ())]
         # a transition the current state has not got: success false and a WARN, never an
         # RCLError out of rclpy's service callback (which ends the process)
         guard_change_state(self, lambda text: self.get_logger().warning(text))
-        #: why the transition that raised failed, for on_error (rclpy drops the exception)
-        self._raised = ''
+        self._record = TransitionRecord()
         self._params = NodeParameters(self)  # declared typed, from params_spec
         self.config: FdiConfig | None = None
-        #: why the last configure (or activate) failed; None after one succeeded
-        self.config_error: ConfigError | None = None
-        self.lifecycle_state = 'unconfigured'
-        self._failure = ''  # "configure failed: <config_error>" for /diagnostics
         # the input thread (fast_io.InputLoop) and the executor's callbacks change the
         # state below under this lock
         self._lock = threading.Lock()
-        self._inputs = fast_io.InputLoop(self, self._lock)  # the inputs with fast_io
-        self._subs: list = []  # the inputs without fast_io (plain subscriptions)
-        # configure: the session (pipeline, policy, event log, stored calibration, counters)
-        # and the output message builders for its configuration
-        self._session: FdiSession | None = None
-        self._messages: OutputMessages | None = None
-        self._fused_pub = None
-        self._health_pub = None
-        self._events_pub = None
-        self._calibration_pub = None
-        self._accel_health_pub = None  # with accelerometers
-        self._accel_calibration_pub = None
-        self._reset_srv = None
-        self._calibrate_srv = None
-        # activate: node-clock silence per gyro (STALE)
-        self._stale_timer = None
-        self._stale_seen: list[int] = []  # messages per gyro at the last stale tick
-        self._seen_at: list[float] = []  # node clock of the tick that saw a new message
-        self._ever: list[bool] = []  # a message ever seen
-        self._stale_bytes = b''
+        self._inputs = NodeInputs(self, self._lock)
+        self._session: FdiSession | None = None  # configure .. cleanup
+        self._output_pubs: OutputPublishers | None = None
+        self._trigger_services: NodeServices | None = None
+        self._stale_timer = None  # activate .. deactivate: node-clock silence (STALE)
+        self._silence = SilenceWatch()
         # every state: /diagnostics, a plain publisher (it must speak while unconfigured)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # the input thread's log lines and /diagnostics arrays, run by the executor (deferred.py)
@@ -224,6 +197,35 @@ class FdiNode(LifecycleNode):
         v = self.get_parameter('diagnostics_period').value
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0.05 <= v <= 60.0
         return float(v) if ok else DEFAULT_DIAGNOSTICS_PERIOD
+
+    @property
+    def lifecycle_state(self) -> str:
+        """Return the state the node reports: unconfigured, inactive, active or finalized."""
+        return self._record.state
+
+    @property
+    def config_error(self) -> ConfigError | None:
+        """Return why the last configure (or activate) failed; None after one succeeded."""
+        return self._record.config_error
+
+    @property
+    def session(self) -> FdiSession | None:
+        """Return the running FdiSession while configured, else None."""
+        return self._session
+
+    @property
+    def _pipeline(self):
+        """Return the session's pipeline (None while unconfigured)."""
+        return self._session.pipeline if self._session is not None else None
+
+    @property
+    def _policy(self) -> OutputPolicy | None:
+        """Return the session's output policy (None while unconfigured)."""
+        return self._session.policy if self._session is not None else None
+
+    def gyro_set_state(self) -> SetState:
+        """Return the gyro set status's state now (configured only)."""
+        return self._session.gyro_set_state()
 
     # ------------------------------------------------------------- lifecycle
     def autostart(self) -> bool:
@@ -256,8 +258,7 @@ class FdiNode(LifecycleNode):
             return self._failed('configure', e)
         except Exception as e:  # noqa: BLE001 - a failed configure must not kill the process
             return self._failed('configure', ConfigError('parameters', f'{type(e).__name__}: {e}'))
-        self.config_error, self._failure = None, ''
-        self.lifecycle_state = 'inactive'
+        self._record.succeeded('inactive')
         b = self._pipeline.monitor.threshold
         threshold = (f'threshold {b:.4g}' if math.isfinite(b) else
                      'threshold designed after calibration (noise estimated from the data)')
@@ -274,15 +275,14 @@ class FdiNode(LifecycleNode):
         except Exception as e:  # noqa: BLE001 - on_error makes the state tell the truth
             return self._raise_to_on_error('activate', e)
         with self._lock:
-            self.config_error, self._failure = None, ''
-            self.lifecycle_state = 'active'
+            self._record.succeeded('active')
             self._publish_diagnostics()
         return ret
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
             self._stop_io()
-            self.lifecycle_state = 'inactive'
+            self._record.state = 'inactive'
             ret = super().on_deactivate(state)
         except Exception as e:  # noqa: BLE001
             return self._raise_to_on_error('deactivate', e)
@@ -294,8 +294,7 @@ class FdiNode(LifecycleNode):
             self._teardown_build()
         except Exception as e:  # noqa: BLE001
             return self._raise_to_on_error('cleanup', e)
-        self.lifecycle_state = 'unconfigured'
-        self._failure = ''
+        self._record.state, self._record.failure = 'unconfigured', ''
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
@@ -306,20 +305,12 @@ class FdiNode(LifecycleNode):
         except Exception as e:  # noqa: BLE001
             return self._raise_to_on_error('shutdown', e)
         self._deferred.run()  # before the state says finalized (no /diagnostics after it)
-        self.lifecycle_state = 'finalized'
+        self._record.state = 'finalized'
         return TransitionCallbackReturn.SUCCESS
 
     def _raise_to_on_error(self, transition: str, err: Exception) -> TransitionCallbackReturn:
-        """
-        Keep why ``transition`` raised and return ERROR: rcl then runs :meth:`on_error`.
-
-        rclpy would turn the exception into ERROR too, but drop it; here it is logged with
-        where it was raised.
-        """
-        frame = traceback.extract_tb(err.__traceback__)[-1] if err.__traceback__ else None
-        where = f' (at {os.path.basename(frame.filename)}:{frame.lineno})' if frame else ''
-        self._raised = f"{transition} failed: {type(err).__name__}: {' '.join(str(err).split())}"
-        self.get_logger().error(self._raised + where)
+        """Keep why ``transition`` raised (TransitionRecord.raised); rcl then runs on_error."""
+        self._record.raised(transition, err, self.get_logger().error)
         return TransitionCallbackReturn.ERROR
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -329,57 +320,32 @@ class FdiNode(LifecycleNode):
         The node's own state, ``lifecycle_state`` and /diagnostics (ERROR, the reason) then
         agree with rcl's. If even the teardown raises, FAILURE: rcl finalizes the node.
         """
-        reason = self._raised or f'a transition from {state.label} raised'
-        self._raised = ''
         try:
             self._stop_io()
             self._teardown_build()
         except Exception as e:  # noqa: BLE001
-            self.lifecycle_state = 'finalized'
-            self._failure = f'{reason}; on_error: teardown failed ({type(e).__name__}: {e})'
-            self.get_logger().error(f'{self._failure}: finalized')
+            self._record.lost(state.label, e, self.get_logger().error)
             return TransitionCallbackReturn.FAILURE
-        self.lifecycle_state = 'unconfigured'
-        self._failure = f'{reason}; on_error: pipeline dropped (configure to start again)'
-        self.get_logger().error(f'{self._failure}; state unconfigured (was {state.label})')
+        self._record.recovered(state.label, self.get_logger().error)
         self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
 
-    def _report_parameter_sources(self) -> None:
-        """
-        INFO: which node name's parameters apply, from which files; WARN: a file with none.
-
-        ROS applies a file's sections for other node names to nothing, silently: a node that
-        monitors safety says which name it looked for.
-        """
-        fqn = self.get_fully_qualified_name()
-        if self._argv is None:  # built in-process without its arguments: sources unknown
-            self.get_logger().info(f'parameters for {fqn}: {len(self._parameter_overrides)} '
-                                   'given (the process arguments were not passed to FdiNode)')
-            return
-        files = param_files.params_files(self._argv)
-        applied = param_files.applied_sections(fqn, files)
-        used = [f"{f} ({', '.join(s)})" for f, s in applied if s]
-        cli = param_files.cli_parameters(self._argv)
-        parts = ([f"from {'; '.join(used)}"] if used else []) + (
-            [f"-p {', '.join(cli)}"] if cli else [])
-        self.get_logger().info(f"parameters for {fqn}: {', '.join(parts) or 'defaults'}"
-                               + ('' if files else ' (no --params-file)'))
-        for f, s in applied:
-            if not s:
-                found = ', '.join(param_files.sections(f)) or 'none'
-                self.get_logger().warning(
-                    f'--params-file {f} has no section for {fqn} (its sections: {found}; '
-                    'none is /**): none of its parameters apply to this node')
-
     def _failed(self, transition: str, err: ConfigError) -> TransitionCallbackReturn:
         """Fail a transition: logged, nothing of it left, the reason on /diagnostics."""
-        self.config_error = err
-        self._failure = f'{transition} failed: {err}'
-        self.get_logger().error(self._failure)
+        self._record.failed(transition, err, self.get_logger().error)
         self._teardown_build()
         self._publish_diagnostics()
         return TransitionCallbackReturn.FAILURE
+
+    def _report_parameter_sources(self) -> None:
+        """Log which node name's parameters apply, from which files (param_files)."""
+        logger = self.get_logger()
+        for level, text in param_files.sources_report(
+                self.get_fully_qualified_name(), self._argv, len(self._parameter_overrides)):
+            if level == 'warning':
+                logger.warning(text)
+            else:
+                logger.info(text)
 
     # ----------------------------------------------------------------- build
     def _unknown_overrides(self) -> list[str]:
@@ -402,100 +368,40 @@ class FdiNode(LifecycleNode):
     def _build(self) -> None:
         """Build the session (pipeline, policy, event log, calibration), publishers, services."""
         cfg = self.config
+        outputs = NodeOutputs(lambda: self._output_pubs, self._publish_statuses, self._deferred,
+                              self._inputs.is_current, self.get_logger())
         self._session = session = FdiSession(
-            cfg, _NodeOutputs(self), prefix=self.get_name(),
+            cfg, outputs, prefix=self.get_name(),
             silence=lambda stamp: self._silent_for(), now=self._now, compiled_as='the node',
             input_errors=lambda: self._inputs.errors, background_designs=True)
-        self._messages = OutputMessages(cfg)
+        self._output_pubs = OutputPublishers(self, cfg)
         session.load_calibration()  # before persisted isolations are restored
         session.restore_isolations()
-        # depth 100: the input thread can emit several epochs in one burst, and a reliable
-        # subscriber must not lose any of them to a short history
-        self._fused_pub = self.create_lifecycle_publisher(Imu, '~/fused_imu', OUTPUT_DEPTH)
-        self._health_pub = self.create_lifecycle_publisher(FdiHealth, '~/health', OUTPUT_DEPTH)
-        self._events_pub = self.create_lifecycle_publisher(
-            IsolationEvent, '~/isolation_events', EVENTS_QOS
-        )
-        self._calibration_pub = self.create_lifecycle_publisher(
-            FdiCalibration, '~/calibration', CALIBRATION_QOS
-        )
-        if cfg.n_accel:  # the accelerometers' Monitor: the same messages on topics of their own
-            self._accel_health_pub = self.create_lifecycle_publisher(
-                FdiHealth, '~/accel_health', OUTPUT_DEPTH
-            )
-            self._accel_calibration_pub = self.create_lifecycle_publisher(
-                FdiCalibration, '~/accel_calibration', CALIBRATION_QOS)
-        self._reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
-        self._calibrate_srv = self.create_service(Trigger, '~/calibrate', self._on_calibrate)
+        self._trigger_services = NodeServices(self, lambda: self._session, self._lock,
+                                      self._publish_diagnostics)
 
     def _teardown_build(self) -> None:
-        for pub in (self._fused_pub, self._health_pub, self._events_pub, self._calibration_pub,
-                    self._accel_health_pub, self._accel_calibration_pub):
-            if pub is not None:
-                self.destroy_lifecycle_publisher(pub)
-        self._fused_pub = self._health_pub = self._events_pub = self._calibration_pub = None
-        self._accel_health_pub = self._accel_calibration_pub = None
-        for srv in (self._reset_srv, self._calibrate_srv):
-            if srv is not None:
-                self.destroy_service(srv)
-        self._reset_srv = self._calibrate_srv = None
+        if self._output_pubs is not None:
+            self._output_pubs.destroy()
+        self._output_pubs = None
+        if self._trigger_services is not None:
+            self._trigger_services.destroy()
+        self._trigger_services = None
         if self._session is not None:
             self._session.close()
         self._session = None
-        self._messages = None
-
-    @property
-    def session(self) -> FdiSession | None:
-        """Return the running FdiSession while configured, else None."""
-        return self._session
-
-    @property
-    def _pipeline(self):
-        """Return the session's pipeline (None while unconfigured)."""
-        return self._session.pipeline if self._session is not None else None
-
-    @property
-    def _policy(self) -> OutputPolicy | None:
-        """Return the session's output policy (None while unconfigured)."""
-        return self._session.policy if self._session is not None else None
 
     def _start_io(self) -> None:
+        """Activate: the /diagnostics period, the silence watch and the inputs."""
         cfg = self.config
-        qos = input_qos(cfg.input_qos, cfg.sample_rate)
         self._restart_diag_timer()
+        self._silence.start(self._session.received, self._now())
         tick = min(0.2, cfg.stale_timeout / 5.0)
-        received = self._session.received
-        self._stale_seen = list(received)
-        now = self._now()
-        self._seen_at = [now] * len(received)
-        self._ever = [n > 0 for n in received]
-        self._stale_bytes = b''
         self._stale_timer = self.create_timer(tick, self._locked(self._on_stale_tick))
-        clock = self.get_clock()
-        # one sample -> FdiSession.push: counted, pipeline, policy, publishers. A topic may
-        # carry several channels (two 3-axis IMUs as six gyros): one subscription, one call per
-        # channel, in sensor order. With fast_io the input callback reads stamp and value at
-        # their CDR offsets (fast_io.raw_input_callback): at 1000 Hz on six topics, building a
-        # message object per sample is most of the node's time. Bytes of another layout are
-        # deserialized and go the message path; bytes that do not deserialize are counted
-        # (bad_messages) and dropped.
-        process = self._session.push
-        for topic, kind, channels in channel_groups(cfg):
-            msgtype = conv.INPUT_TYPES[kind]
-            if cfg.fast_io:  # raw CDR, taken by the input thread
-                def decode(data, k=kind):
-                    return self._decode(data, k)
-                cb = fast_io.raw_input_callback(kind, channels, process, decode, clock)
-                self._inputs.subscribe(msgtype, topic, cb, qos)
-            else:  # plain rclpy: the executor takes them
-                cb = self._guarded(message_callback(kind, channels, process, clock))
-                self._subs.append(self.create_subscription(msgtype, topic, cb, qos))
-        self._inputs.start()  # nothing to start without fast_io
+        self._inputs.subscribe(cfg, self._session)
 
     def _stop_io(self) -> None:
-        for sub in self._inputs.clear() + self._subs:  # the input thread has ended
-            self.destroy_subscription(sub)
-        self._subs = []
+        self._inputs.unsubscribe()
         if self._stale_timer is not None:
             self.destroy_timer(self._stale_timer)
             self._stale_timer = None
@@ -515,23 +421,6 @@ class FdiNode(LifecycleNode):
                 return callback(*args)
         return run
 
-    def _guarded(self, callback):
-        """
-        Return an input callback on the executor (fast_io false).
-
-        Under the state lock, and an exception is counted (``internal_errors``), never raised into
-        the executor.
-        """
-        lock = self._lock
-
-        def run(msg):
-            with lock:
-                try:
-                    callback(msg)
-                except Exception as e:  # noqa: BLE001
-                    self._session.input_error(f'input callback: {type(e).__name__}: {e}')
-        return run
-
     def destroy_node(self) -> None:
         """
         Destroy the node and its lifecycle state machine, so its DDS participant goes now.
@@ -548,6 +437,7 @@ class FdiNode(LifecycleNode):
         super().destroy_node()
         self._state_machine.destroy_when_not_in_use()
 
+    # ------------------------------------------------------------ diagnostics
     def _restart_diag_timer(self) -> None:
         if self._diag_timer is not None:
             self.destroy_timer(self._diag_timer)
@@ -555,48 +445,16 @@ class FdiNode(LifecycleNode):
             self.config.diagnostics_period, self._locked(self._publish_diagnostics)
         )
 
-    # ------------------------------------------------------------- data path
-    def _decode(self, data: bytes, kind: str):
-        """Return the message of bytes the raw reader did not take, or None (counted, logged)."""
-        try:
-            return deserialize_message(data, conv.INPUT_TYPES[kind])
-        except Exception as e:  # noqa: BLE001 - a bad message never reaches the executor
-            self._session.bad_message(f'undecodable {kind} message ({len(data)} bytes) dropped: '
-                                      f'{type(e).__name__}: {e}')
-            return None
-
-    # ------------------------------------------------------------ diagnostics
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_stale_tick(self) -> None:
-        now = self._now()
-        stale = bytearray()
-        timeout = self.config.stale_timeout
-        for i, n in enumerate(self._session.received):
-            if n != self._stale_seen[i]:
-                self._stale_seen[i] = n
-                self._seen_at[i] = now
-                self._ever[i] = True
-            stale.append(not self._ever[i] or now - self._seen_at[i] > timeout)
-        stale = bytes(stale)
-        if stale != self._stale_bytes:
-            self._stale_bytes = stale
+        if self._silence.tick(self._session.received, self._now(), self.config.stale_timeout):
             self._publish_diagnostics()
 
     def _silent_for(self) -> list[float]:
-        """
-        Node-clock s since each gyro's last message.
-
-        0 if one came since the last stale tick, inf if none ever did.
-        """
-        now = self._now()
-        return [0.0 if n != self._stale_seen[i] else now - self._seen_at[i] if self._ever[i]
-                else math.inf for i, n in enumerate(self._session.received)]
-
-    def gyro_set_state(self) -> SetState:
-        """Return the gyro set status's state now (configured only)."""
-        return self._session.gyro_set_state()
+        """Node-clock s since each channel's last message (silence.SilenceWatch.silent_for)."""
+        return self._silence.silent_for(self._session.received, self._now())
 
     def _publish_diagnostics(self) -> None:
         """
@@ -612,74 +470,24 @@ class FdiNode(LifecycleNode):
         if state == 'active' and self._session is not None:
             statuses = self._session.statuses(self._silent_for())
         else:
-            statuses = [lifecycle_status(self.get_name(), state, self._failure)]
+            statuses = [lifecycle_status(self.get_name(), state, self._record.failure)]
         self._diag_pub.publish(to_array(self.get_clock().now().to_msg(), statuses))
 
-    # --------------------------------------------------------------- service
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
-            return self._reset(response)
-
-    def _reset(self, response: Trigger.Response) -> Trigger.Response:
-        if self._session is None:
-            response.success, response.message = False, 'not configured'
-            return response
-        response.message = self._session.reset()
-        self._publish_diagnostics()
-        response.success = True
-        return response
-
-    def _on_calibrate(
-        self, request: Trigger.Request, response: Trigger.Response
-    ) -> Trigger.Response:
-        with self._lock:
-            if self._session is None:
-                response.success, response.message = False, 'not configured'
-                return response
-            response.message = self._session.recalibrate()  # gyros and accelerometers
-            self._publish_diagnostics()
-            response.success = True
-            return response
+    def _publish_statuses(self, statuses) -> None:
+        """/diagnostics of the session's ``statuses`` (computed in their epoch), stamped now."""
+        if self.lifecycle_state != 'finalized':
+            self._diag_pub.publish(to_array(self.get_clock().now().to_msg(), statuses))
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
-        """Validate a set (the on-set callback); _after_set_parameters has its effects."""
-        err = self._params.refusal(params)  # the spec's type, range, choices (pre-set)
-        if err is not None:
-            return SetParametersResult(successful=False, reason=str(err))
-        changes = {p.name: conv.parameter_value(p.value) for p in params if p.name in SPEC}
-        structural = sorted(n for n in changes if SPEC[n].change != LIVE)
-        if structural and self.lifecycle_state == 'active':
-            return SetParametersResult(successful=False, reason=(
-                f'{structural[0]}: structural parameter, changeable only while unconfigured '
-                'or inactive (deactivate first; applied at the next configure)'))
-        err = self._check_set(changes)
-        if err is not None:
-            return SetParametersResult(successful=False, reason=str(err))
+        """Validate a set (the on-set callback, parameter_sets.set_refusal)."""
+        why = parameter_sets.set_refusal(
+            self._params, params, self.lifecycle_state == 'active',
+            self.config if self._pipeline is not None else None,
+            self.get_name(), self.get_namespace())
+        if why is not None:
+            return SetParametersResult(successful=False, reason=str(why))
         return SetParametersResult(successful=True)
-
-    def _check_set(self, changes: dict[str, Any]) -> ConfigError | None:
-        """Return the refusal of ``changes`` as a whole (FdiConfig, topic names), or None."""
-        def check(values: dict[str, Any]) -> None:
-            cfg = FdiConfig.from_mapping(NodeParameters.given(values))
-            check_topics(cfg, self.get_name(), self.get_namespace())
-
-        values = self._params.values()
-        try:
-            check({**values, **changes})
-        except ConfigError as e:
-            try:
-                check(values)
-            except ConfigError:
-                return None  # invalid before: to be fixed one parameter at a time
-            return e
-        live = {n: v for n, v in changes.items() if SPEC[n].change == LIVE}
-        if live and self._pipeline is not None:  # what runs, with the live changes
-            try:
-                self.config.replace(**live)
-            except ConfigError as e:
-                return e
-        return None
 
     def _after_set_parameters(self, params) -> None:
         """
@@ -689,9 +497,7 @@ class FdiNode(LifecycleNode):
         parameters hold them until the next configure).
         """
         self._params.accepted(params)
-        changes = {p.name: conv.parameter_value(p.value) for p in params if p.name in SPEC}
-        live = {n: v for n, v in changes.items() if SPEC[n].change == LIVE}
-        staged = sorted(n for n in changes if SPEC[n].change != LIVE)
+        live, staged = parameter_sets.live_and_staged(params)
         if self._pipeline is None:
             return  # nothing runs: the next configure reads every parameter
         if live:
@@ -699,79 +505,13 @@ class FdiNode(LifecycleNode):
                 old, self.config = self.config, self.config.replace(**live)
                 self._session.config = self.config
                 if self.config.body_frame_id != old.body_frame_id:
-                    self._messages = OutputMessages(self.config)
+                    self._output_pubs.reconfigure(self.config)
             period_changed = self.config.diagnostics_period != old.diagnostics_period
             if period_changed and self.lifecycle_state == 'active':
                 self._restart_diag_timer()
         if staged:
             self.get_logger().info(f"{', '.join(staged)} staged: applied at the next configure "
                                    '(cleanup, configure); the running pipeline keeps its values')
-
-
-class _NodeOutputs:
-    """The session's outputs (session.SessionOutputs): the node's publishers and logger."""
-
-    def __init__(self, node: FdiNode) -> None:
-        self._node = node
-        self._logger = node.get_logger()
-
-    def fused(self, r) -> None:
-        node = self._node
-        node._fused_pub.publish(node._messages.fused(r))
-
-    def health(self, r) -> None:
-        node = self._node
-        node._health_pub.publish(node._messages.health(r))
-        if r.accel is not None:  # the accelerometers' Monitor, same stamp
-            node._accel_health_pub.publish(node._messages.accel_health(r.accel))
-
-    def event(self, ev) -> None:
-        node = self._node
-        node._events_pub.publish(node._messages.event(ev))
-
-    def calibration(self, r, source: str, path: str, monitors) -> None:
-        node = self._node
-        pubs = {'calibration': node._calibration_pub,
-                'accel_calibration': node._accel_calibration_pub}
-        for name, msg in node._messages.calibrations(r, source, path, monitors):
-            pubs[name].publish(msg)
-
-    def diagnostics(self, stamp: float, statuses) -> None:
-        # the statuses are this epoch's; building and publishing them is the executor's
-        self._now_or_later(self._publish, statuses)
-
-    def _publish(self, statuses) -> None:
-        node = self._node
-        if node.lifecycle_state != 'finalized':
-            node._diag_pub.publish(to_array(node.get_clock().now().to_msg(), statuses))
-
-    def log(self, level: str, text: str) -> None:
-        self._now_or_later(self._log, level, text)
-
-    def _now_or_later(self, fn, *args) -> None:
-        """
-        ``fn(*args)`` on the executor: deferred from the input thread (deferred.py), else now.
-
-        Now only after what was deferred before it, so lines and arrays keep their order.
-        """
-        node = self._node
-        if node._inputs.is_current():
-            node._deferred.defer(fn, *args)
-        else:
-            node._deferred.run()
-            fn(*args)
-
-    def _log(self, level: str, text: str) -> None:
-        # one call site per severity: rclpy refuses two severities from one call site
-        logger = self._logger
-        if level == 'error':
-            logger.error(text)
-        elif level == 'warning':
-            logger.warning(text)
-        elif level == 'info':
-            logger.info(text)
-        else:
-            logger.debug(text)
 
 
 def make_executor():

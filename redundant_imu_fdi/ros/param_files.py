@@ -169,3 +169,33 @@ def rcl_one_line(err: BaseException) -> str:
     text = ' '.join(str(err).split())
     text = re.sub(r', at [^,]*\.c:\d+', '', text)
     return text.replace('failed to initialize rcl: ', '')
+
+
+def sources_report(fqn: str, argv: Sequence[str] | None,
+                   n_overrides: int) -> list[tuple[str, str]]:
+    """
+    Return the configure report, ``[(level, text)]``: which files and ``-p`` gave ``fqn``'s values.
+
+    INFO: the sections that applied, from which files; WARN: a file with none for ``fqn``.
+    ROS applies a file's sections for other node names to nothing, silently: a node that
+    monitors safety says which name it looked for. ``argv`` None (a node built in-process
+    without its arguments): only the count of ``n_overrides``.
+    """
+    if argv is None:
+        return [('info', f'parameters for {fqn}: {n_overrides} given (the process arguments '
+                         'were not passed to FdiNode)')]
+    files = params_files(argv)
+    applied = applied_sections(fqn, files)
+    used = [f"{f} ({', '.join(s)})" for f, s in applied if s]
+    cli = cli_parameters(argv)
+    parts = ([f"from {'; '.join(used)}"] if used else []) + (
+        [f"-p {', '.join(cli)}"] if cli else [])
+    report = [('info', f"parameters for {fqn}: {', '.join(parts) or 'defaults'}"
+                       + ('' if files else ' (no --params-file)'))]
+    for f, s in applied:
+        if not s:
+            found = ', '.join(sections(f)) or 'none'
+            report.append(('warning', f'--params-file {f} has no section for {fqn} (its '
+                                      f'sections: {found}; none is /**): none of its '
+                                      'parameters apply to this node'))
+    return report
