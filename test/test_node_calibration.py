@@ -26,7 +26,7 @@ from rclpy.parameter import Parameter
 from redundant_imu_fdi import calibration_file as cf
 from redundant_imu_fdi.bag.synth import write_sim_bag
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.ros.fdi_node import CALIBRATION_QOS
+from redundant_imu_fdi.ros.publishers import CALIBRATION_QOS
 from redundant_imu_fdi.sim import simulate, SmoothRandom, table1_errors
 from redundant_imu_fdi_msgs.msg import FdiCalibration
 from ros_helpers import ensure_rclpy, script, spin_until, start_process

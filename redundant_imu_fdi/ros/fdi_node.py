@@ -27,8 +27,8 @@ Decisions, and why:
 - A ``~/change_state`` request the current state has not got (a second configure, an id
   that does not exist) is answered ``success: false`` with a WARN naming the state and the
   transition (ros/lifecycle_guard.py); rclpy would raise inside its service and end the
-  process. A transition that raises returns ERROR with the exception kept: rcl runs
-  on_error, which drops the inputs and the pipeline, so the node's state, rcl's
+  process. A transition that raises returns ERROR with the exception kept (ros/lifecycle.py):
+  rcl runs on_error, which drops the inputs and the pipeline, so the node's state, rcl's
   (unconfigured) and /diagnostics (ERROR: the transition, the exception, the state) agree.
 - Parameter files (ros/param_files.py): checked before rclpy.init, so a missing one, one
   that is not YAML or a bare y among strings is one line on stderr and exit 2, not an
@@ -50,8 +50,8 @@ Decisions, and why:
   keep a default, and a bad topic must not surface as an exception at activate.
 - Parameters (params_spec, declared typed by ros/parameters.py): a set is normalised in
   the pre-set callback (an integer for a double, one value for a 1|m array), checked in
-  the on-set callback (the spec's type, range and choices, then the whole set with
-  FdiConfig and the topic names) and takes effect in the post-set callback. Live
+  the on-set callback (ros/parameter_sets.py: the spec's type, range and choices, then the
+  whole set with FdiConfig and the topic names) and takes effect in the post-set callback. Live
   parameters apply at once in any state. Structural ones are refused while active
   (reason given) and staged while unconfigured or inactive: applied at the next
   configure (cleanup, configure), never to the running pipeline, which ``self.config``
@@ -75,7 +75,7 @@ Decisions, and why:
   configure (reason "persisted", not logged a second time). The event is published with
   the first epoch and stamped with its stamp: data time, like every other event (at
   configure there is no data time yet; the node clock may be another time base).
-- ~/reset re-admits all sensors, calibrates again and appends a reset record to the log,
+- ~/reset (ros/services.py) re-admits all sensors, calibrates again and appends a reset record to the log,
   stamped with the newest accepted sample stamp (a held bad stamp never counts).
 - Stored calibration (``calibration_file``, redundant_imu_fdi/calibration_file.py): read
   at configure (before persisted isolations are restored); when it matches, the node
@@ -89,7 +89,7 @@ Decisions, and why:
   never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
   diagnostics) and logged throttled; the node never dies of a bad message.
-- STALE is node-clock silence: a gyro with a message since the last stale tick is not
+- STALE is node-clock silence (ros/silence.py): a gyro with a message since the last stale tick is not
   silent, whatever the time since the tick before.
 - Accelerometers (``accel_*``): an accelerometer on a gyro's Imu topic is read
   from the same subscription (``linear_acceleration``), one on a topic of its own from
@@ -129,8 +129,7 @@ from .lifecycle import TransitionRecord
 from .lifecycle_guard import guard_change_state
 from .names import check_topics
 from .parameters import NodeParameters
-from .publishers import CALIBRATION_QOS, EVENTS_QOS, NodeOutputs, OUTPUT_DEPTH  # noqa: F401
-from .publishers import OutputPublishers
+from .publishers import NodeOutputs, OutputPublishers
 from .services import NodeServices
 from .silence import SilenceWatch
 from .subscriptions import NodeInputs
