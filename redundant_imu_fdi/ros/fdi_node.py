@@ -75,8 +75,9 @@ Decisions, and why:
   configure (reason "persisted", not logged a second time). The event is published with
   the first epoch and stamped with its stamp: data time, like every other event (at
   configure there is no data time yet; the node clock may be another time base).
-- ~/reset (ros/services.py) re-admits all sensors, calibrates again and appends a reset record to the log,
-  stamped with the newest accepted sample stamp (a held bad stamp never counts).
+- ~/reset (ros/services.py) re-admits all sensors, calibrates again and appends a reset
+  record to the log, stamped with the newest accepted sample stamp (a held bad stamp never
+  counts).
 - Stored calibration (``calibration_file``, redundant_imu_fdi/calibration_file.py): read
   at configure (before persisted isolations are restored); when it matches, the node
   monitors from its first sample. A missing file is a first start (info); a corrupt,
@@ -89,8 +90,8 @@ Decisions, and why:
   never for one gyro's bad stamps: those are that gyro's clock fault (core.assembly).
 - An exception from the pipeline on one message is counted (``internal_errors`` in the
   diagnostics) and logged throttled; the node never dies of a bad message.
-- STALE is node-clock silence (ros/silence.py): a gyro with a message since the last stale tick is not
-  silent, whatever the time since the tick before.
+- STALE is node-clock silence (ros/silence.py): a gyro with a message since the last stale
+  tick is not silent, whatever the time since the tick before.
 - Accelerometers (``accel_*``): an accelerometer on a gyro's Imu topic is read
   from the same subscription (``linear_acceleration``), one on a topic of its own from
   its Imu or Vector3Stamped; each is channel m + j of the pipeline, and the per-channel
@@ -377,7 +378,7 @@ class FdiNode(LifecycleNode):
         session.load_calibration()  # before persisted isolations are restored
         session.restore_isolations()
         self._trigger_services = NodeServices(self, lambda: self._session, self._lock,
-                                      self._publish_diagnostics)
+                                              self._publish_diagnostics)
 
     def _teardown_build(self) -> None:
         if self._output_pubs is not None:
