@@ -212,8 +212,8 @@ def _run(cfg: FdiConfig, gyro, acc):
     Every sample through FdiPipeline.push in stamp order.
 
     Gyros 0..m-1, accelerometers m..m+n-1; returns the pipeline and its gyro results (each with
-    .accel). The gyros' Monitor is the node's (compiled when ``cfg.compiled``, its default:
-    equal to the core's per element, test_fast_equivalence.py); the accelerometers' is the core's.
+    .accel). The Monitors are the node's (both compiled when ``cfg.compiled``, its default:
+    equal to the core's per element, test_fast_equivalence.py).
     """
     pipe = FdiPipeline(cfg)
     assert not cfg.compiled or use_fast(pipe, 'test_accel')

@@ -371,6 +371,84 @@ def test_configurations_outside_the_kernel_run_the_core(changes):
 
 
 # ------------------------------------------------------------------ assembler
+def _accel_pipelines(duration: float, faults=(), gap=None, seed: int = 6):
+    """
+    Four IMUs (gyros and accelerometers with lever arms) turning at 50 Hz, through two pipelines.
+
+    The core's and one with use_fast (both Monitors compiled); ``gap`` (t0, t1): 10 of the 12
+    gyros missing then (no fused rate: the accelerometers' epochs held). Returns both pipelines
+    and their results.
+    """
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+    from redundant_imu_fdi.fast.swap import use_fast
+    from redundant_imu_fdi.sim.specific_force import simulate_accel
+
+    rot = [np.eye(3)]
+    for axis in np.eye(3):
+        k = np.cross(np.eye(3), axis)
+        rot.append(np.eye(3) + math.sin(0.5) * k + (1 - math.cos(0.5)) * k @ k)
+    pos = [[0.02, 0.01, 0.0], [-0.02, 0.01, 0.0], [0.02, -0.01, 0.005], [-0.02, -0.01, -0.005]]
+    axes = np.vstack(rot)
+    names = [f'imu{k + 1}_g{a}' for k in range(4) for a in 'xyz']
+    topics = [f'/imu_{k + 1}/data' for k in range(4) for _ in range(3)]
+    cfg = FdiConfig.from_mapping({
+        'sensor_names': names, 'sensor_topics': topics, 'sensor_fields': ['x', 'y', 'z'] * 4,
+        'sensor_axes': axes.ravel().tolist(), 'sample_rate': 50.0,
+        'accel_names': [s.replace('_g', '_a') for s in names], 'accel_topics': topics,
+        'accel_fields': ['x', 'y', 'z'] * 4, 'accel_axes': axes.ravel().tolist(),
+        'accel_positions': np.repeat(np.asarray(pos), 3, axis=0).ravel().tolist(),
+    })
+    traj = SmoothRandom(seed=seed, std=math.radians(30.0))
+    g = simulate(axes, duration, 50.0, traj, noise_std=math.radians(0.2), errors=None, seed=seed,
+                 t0=1.0)
+    a = simulate_accel(axes, np.repeat(pos, 3, axis=0), duration, 50.0, traj, noise_std=0.06,
+                       errors=None, seed=seed, t0=1.0, faults=list(faults))
+    gyro = g.measurements.copy()
+    if gap is not None:
+        gyro[(g.t >= gap[0]) & (g.t < gap[1]), 2:] = np.nan
+    ref, got = FdiPipeline(cfg), FdiPipeline(cfg)
+    assert use_fast(got, 'test_fast_equivalence')
+    runs = []
+    for pipe in (ref, got):
+        out = []
+        for k in range(g.t.size):
+            st = float(g.t[k])
+            for i in range(12):
+                if gyro[k, i] == gyro[k, i]:
+                    out += pipe.push(i, st, float(gyro[k, i]))
+            for i in range(12):
+                out += pipe.push(12 + i, st, float(a.measurements[k, i]))
+        runs.append(out + pipe.flush())
+    return ref, got, runs[0], runs[1]
+
+
+def test_accelerometer_monitor_compiled_gives_the_cores_results():
+    """
+    The accelerometers' Monitor compiled: per-epoch extra variance, held epochs, an isolation.
+
+    Its calibration KF with the lever-arm compensation's variance in R, its monitoring with that
+    variance in the test's, the epochs held while no fused gyro rate exists (the core's) and an
+    accelerometer bias isolated with its device: per element as the core's, gyros and
+    accelerometers (compare_runs' tolerance).
+    """
+    from redundant_imu_fdi.fast.monitor import FastMonitor as Fast
+
+    fault = Fault(4, 'bias', 38.0, size=10.0)  # imu2_ax, 10 sigma (0.6 m/s^2)
+    # calibration until 31.5 s; the gap in the monitoring
+    ref, got, a, b = _accel_pipelines(46.0, [fault], gap=(34.0, 34.5))
+    acc = got.accel_monitor
+    assert isinstance(acc, Fast) and type(ref.accel_monitor) is Monitor
+    compare_runs(a, b)
+    compare_runs([r.accel for r in a], [r.accel for r in b])
+    compare_monitors(ref.accel_monitor, acc)
+    held = [r for r in b if not r.accel.processed and r.accel.mode.value == 'monitoring']
+    isolated = {e.sensor_name for r in b for e in r.accel.events if e.reason == 'sprt'}
+    assert len(held) >= 20 and isolated == {'imu2_ax', 'imu2_ay', 'imu2_az'}
+    # compiled: the calibration after its warm-up and the monitoring; the core: the warm-up,
+    # the held epochs, the calibration's end and the isolation's reconfiguration
+    assert acc.fast_epochs > 2000 and acc.core_epochs < 200, (acc.fast_epochs, acc.core_epochs)
+
+
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:
     """
     Return a stream with jitter, missing, zero stamps, NaN, duplicates, a backward jump.

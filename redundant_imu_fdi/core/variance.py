@@ -243,6 +243,7 @@ class MotionVariance:
         st.put('motion.budget_rate2', self._budget2[0])
         st.put('motion.budget_accel2', self._budget2[1])
         st.put('motion.learned_margin', LEARNED_MARGIN)
+        st.put('motion.reference_time', self.reference_time)
         st.put('motion.e0_all', self._e0_all)
         st.put('motion.q_all', self._q_all)
         st.put('motion.dof_all', self._dof_all)
@@ -261,6 +262,10 @@ class MotionVariance:
         st.put('motion.acc', self.acc)
         st.put('motion.coef', self.coef)
         st.put('motion.coef_changed', False)
+        ref = self._ref
+        st.put('motion.has_ref', ref is not None)
+        if ref is not None:
+            st.put('motion.ref', ref)
         self._sff = st.share('motion.sff', self._sff)
         self._sfy = st.share('motion.sfy', self._sfy)
 
@@ -274,6 +279,7 @@ class MotionVariance:
             self.acc = st.get('motion.acc').copy()
         if st.get('motion.coef_changed'):
             self.coef = st.get('motion.coef').copy()
+        self._ref = st.get('motion.ref').copy() if st.get('motion.has_ref') else None
         self._sff = st.take('motion.sff', self._sff)
         self._sfy = st.take('motion.sfy', self._sfy)
 

@@ -16,11 +16,13 @@ them showed nothing and none waits for its delayed KF step (``busy``); the pack 
 anew (X and W changed). The kernel runs on one MonitorState (core/monitor_state.py: the one
 table of what it shares with the core), built once per configuration (``_pack``) in the
 kernel's layout and checked against the spec; at each hand-over the core exports its state into
-it and imports it back. A Monitor of other channels (accelerometers) is not this class: a
-pipeline swaps in a FastMonitor for its gyro Monitor only (fast/replay.use_fast), so such a
-Monitor keeps running the core; a field that a later EpochResult gains takes its default here
-(``result_from_row``), so a field the gyro path must fill needs its line there, or a
-``not_covered`` reason.
+it and imports it back. The accelerometers' Monitor is this class too (fast/swap.use_fast swaps
+both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
+into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
+value's running mean, ``motion_reference_time``) is kernel state; an epoch held
+(``testable=False``: no fused gyro rate) runs the core. A field that a later EpochResult gains
+takes its default here (``result_from_row``), so a field the Monitors must fill needs its line
+there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
@@ -249,12 +251,16 @@ class FastMonitor(Monitor):
         offsets: np.ndarray | None,
         has_off: np.ndarray,
         out: np.ndarray,
+        variance: np.ndarray | None = None,
+        has_var: np.ndarray | None = None,
     ) -> tuple[int, int]:
         """
         Run the covered epochs of the (n,) stamps / (n, m) rates from the first.
 
-        Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs. The
-        caller checked :meth:`covered`; after ALARM or FALLBACK the core's objects are current.
+        Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs.
+        ``variance`` (n, m): each sample's extra variance, in the epochs ``has_var`` (n,) marks
+        (Monitor.update's ``variance``). The caller checked :meth:`covered`; after ALARM or
+        FALLBACK the core's objects are current.
         """
         pack = self._pack
         if pack is not None and not self._owned and self._revision != self.compensator.revision:
@@ -270,11 +276,16 @@ class FastMonitor(Monitor):
         args, kfa = pack[1], pack[2]
         ma = pack[0].dims.ma
         cal = _EMPTY_CAL if kfa is _EMPTY_KF else np.empty((stamps.shape[0], ma + 3))
+        if has_var is None:
+            has_var = np.zeros(stamps.shape[0], dtype=bool)
+        if variance is None:
+            variance = _EMPTY2
         mk.check_epoch_inputs(self.m, ma, stamps, rates, invalid, offsets, has_off,
-                              out, None if cal is _EMPTY_CAL else cal)
+                              out, None if cal is _EMPTY_CAL else cal, variance, has_var)
         i, status = mk.monitor_epochs(
             stamps, rates, _EMPTYB if invalid is None else invalid, invalid is not None,
-            _EMPTY2 if offsets is None else offsets, has_off, *args, out, *kfa, cal)
+            _EMPTY2 if offsets is None else offsets, has_off, variance, has_var, *args, out,
+            *kfa, cal)
         if cal is not _EMPTY_CAL:  # the core keeps (p, w) for the noise estimate
             rows = cal[:i + (1 if status == mk.CALIBRATED else 0)]
             self.record_calibration(rows[:, :ma], rows[:, ma:])
@@ -289,24 +300,31 @@ class FastMonitor(Monitor):
         """Return the core's decision on the epoch the kernel stopped at with ALARM."""
         return self.decide(stamp)
 
-    def update(self, stamp, rates, invalid=None, offsets=None) -> EpochResult:
+    def update(self, stamp, rates, invalid=None, offsets=None, variance=None,
+               testable=True) -> EpochResult:
         self.poll_design()
+        if not testable:  # a held epoch (rare: no fused gyro rate): the core's
+            self._to_core()
+            return self._core_epoch(stamp, rates, invalid, offsets, variance, testable)
         pack = self._pack
         if pack is not None and self._owned and offsets is None and pack[2] is _EMPTY_KF:
             # the per-sample path's common epoch (monitor_one: 1-D, C-ordered float / bool rows)
             rates = np.ascontiguousarray(rates, dtype=float)
             flags = _NO_FLAGS if invalid is None else np.ascontiguousarray(invalid, dtype=bool)
+            own = _NO_VAR if variance is None else np.ascontiguousarray(variance, dtype=float)
             m = self.m
-            if rates.shape == (m,) and (invalid is None or flags.shape == (m,)):
+            if rates.shape == (m,) and (invalid is None or flags.shape == (m,)) and (
+                    variance is None or own.shape == (m,)):
                 # one short kernel call (monitor_one): each step costs here, every epoch
                 mode, stamp, row = self.mode, float(stamp), np.empty(self._width)
-                status = mk.monitor_one(stamp, rates, flags, invalid is not None, *pack[1], row)
+                status = mk.monitor_one(stamp, rates, flags, invalid is not None, own,
+                                        variance is not None, *pack[1], row)
                 threshold = self.threshold  # the epoch's, before an isolation redesigns it
                 events = ()
                 if status != mk.DONE:  # ALARM or FALLBACK (not calibrating: never CALIBRATED)
                     self._to_core()
                     if status == mk.FALLBACK:
-                        return self._core_epoch(stamp, rates, invalid, None)
+                        return self._core_epoch(stamp, rates, invalid, None, variance)
                     events = tuple(self.decide_alarm(stamp))
                 self.fast_epochs += 1
                 return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates),
@@ -316,7 +334,7 @@ class FastMonitor(Monitor):
         if (pack is None or not self._owned) and not self.covered():
             self._to_core()
             self.core_epochs += 1
-            return super().update(stamp, rates, invalid, offsets)
+            return super().update(stamp, rates, invalid, offsets, variance)
         rates = np.asarray(rates, dtype=float)
         stamp = float(stamp)
         mode = self.mode
@@ -325,9 +343,11 @@ class FastMonitor(Monitor):
             np.array([stamp]), rates.reshape(1, -1),
             None if invalid is None else np.asarray(invalid, dtype=bool).reshape(1, -1),
             None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, -1),
-            _HAS_OFF[offsets is not None], out)
+            _HAS_OFF[offsets is not None], out,
+            None if variance is None else np.asarray(variance, dtype=float).reshape(1, -1),
+            _HAS_OFF[variance is not None])
         if status == mk.FALLBACK:
-            return self._core_epoch(stamp, rates, invalid, offsets)
+            return self._core_epoch(stamp, rates, invalid, offsets, variance)
         self.fast_epochs += 1
         events = ()
         threshold = self.threshold  # after a calibration ended: the one designed for it
@@ -336,10 +356,11 @@ class FastMonitor(Monitor):
         return self.result_from_row(out[0], stamp, mode, threshold, np.isfinite(rates), events,
                                     status == mk.CALIBRATED)
 
-    def _core_epoch(self, stamp, rates, invalid, offsets) -> EpochResult:
+    def _core_epoch(self, stamp, rates, invalid, offsets, variance=None,
+                    testable=True) -> EpochResult:
         """Run the epoch the kernel left untouched through the core."""
         self.core_epochs += 1
-        return super().update(stamp, rates, invalid, offsets)
+        return super().update(stamp, rates, invalid, offsets, variance, testable)
 
     def result_from_row(
         self,
@@ -383,6 +404,7 @@ class FastMonitor(Monitor):
 _BUFFERS = ('cf', 'ci', 'fb', 'ib')
 _HAS_OFF = (np.zeros(1, dtype=bool), np.ones(1, dtype=bool))
 _NO_FLAGS = np.zeros(1, dtype=bool)  # monitor_one's invalid without flags (not read)
+_NO_VAR = np.zeros(1)  # monitor_one's variance without one (not read)
 _EMPTY_CAL = np.zeros((0, 4))
 _EMPTY_KF = (
     np.zeros(3),

@@ -3,8 +3,10 @@ The Monitor's common epoch as one numba kernel (core/monitor.py Monitor.update).
 
 Covered: a complete epoch (every active sensor valid) in MONITORING or DETECTION_ONLY,
 compensation "modified" or "none", the SPRT detectors (advanced, modified); motion model,
-tracking, calibration covariance, error budget, unsynchronised offsets and the cascade
-guard's latch as configured. The kernel does, in the core's order and with its
+tracking, calibration covariance, error budget, unsynchronised offsets, each sample's own extra
+variance (the accelerometers' lever-arm compensation: the test's variance and the calibration
+KF's R), the motion model's reference (accelerometers: gravity) and the cascade guard's latch
+as configured. The kernel does, in the core's order and with its
 arithmetic, health counters -> fused rate and covariance -> parity -> modified parity
 (21) -> motion variance -> test scale -> SPRT step -> guard record -> tracking of b; an
 alarm (not latched) stops it with the epoch's body done (status ALARM) and the caller
@@ -53,6 +55,7 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
         'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
+        'motion.reference_time',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -65,9 +68,11 @@ LAYOUT = {
         'monitor.k', 'motion.s2', 'motion.env', 'motion.n_learned', 'motion.last_excess',
         'motion.has_prev_rate', 'guard.latched', 'guard.k0', 'monitor.has_prev_fused',
         'compensator.has_scale', 'motion.coef_changed', 'monitor.calib_elapsed', 'kf.stepped',
+        'motion.has_ref',
         # arrays
         'sprt.llr', 'compensator.b', 'compensator.db', 'motion.sff', 'motion.sfy', 'motion.coef',
-        'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'compensator.scale_last',
+        'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'motion.ref',
+        'compensator.scale_last',
         'health.last_valid',
     ),
     'ib': (
@@ -94,6 +99,7 @@ SC_HAS_SCALE = _SC('compensator.has_scale')
 SC_COEF_CHANGED = _SC('motion.coef_changed')
 SC_CALIB_ELAPSED = _SC('monitor.calib_elapsed')
 SC_KF_STEPPED = _SC('kf.stepped')
+SC_HAS_REF = _SC('motion.has_ref')
 SC_SIZE = _SC('sprt.llr')  # the first array
 # int constants (header)
 CI_MA = _CI('monitor.ma')
@@ -137,6 +143,7 @@ CF_SETTLE_N = _CF('monitor.settle_n')
 CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
+CF_REF_TIME = _CF('motion.reference_time')
 CF_HEADER = _CF('monitor.pinv')
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
@@ -145,12 +152,12 @@ CF_HEADER = _CF('monitor.pinv')
 
 def work_size(m: int) -> int:
     """Floats of scratch the kernel needs (``wk``)."""
-    return 11 * m + 19 + m
+    return 11 * m + 22 + m
 
 
 def state_sizes(m: int, ma: int) -> tuple[int, int]:
     """(floats, ints) of the state buffers for m sensors, ma of them active."""
-    return SC_SIZE + 4 * ma + 17 + m, ma + 1 + 4 * m
+    return SC_SIZE + 4 * ma + 20 + m, ma + 1 + 4 * m
 
 
 def out_width(m: int) -> int:
@@ -226,7 +233,9 @@ def check_shapes(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...
 
 def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
                        invalid: np.ndarray | None, offsets: np.ndarray | None,
-                       has_off: np.ndarray, out: np.ndarray, cal: np.ndarray | None) -> None:
+                       has_off: np.ndarray, out: np.ndarray, cal: np.ndarray | None,
+                       variance: np.ndarray | None = None,
+                       has_var: np.ndarray | None = None) -> None:
     """Refuse per-call inputs of monitor_epochs (n epochs) that it would index out of bounds."""
     n = stamps.shape[0]
     shapes = {'stamps': (stamps, (n,)), 'rates': (rates, (n, m)), 'has_off': (has_off, (n,))}
@@ -234,6 +243,10 @@ def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
         shapes['invalid'] = (invalid, (n, m))
     if offsets is not None and has_off.any():
         shapes['offsets'] = (offsets, (n, m))
+    if has_var is not None:
+        shapes['has_var'] = (has_var, (n,))
+        if has_var.any():
+            shapes['variance'] = (variance, (n, m))
     if cal is not None:
         shapes['cal'] = (cal, (n, ma + 3))
     for name, (a, shape) in shapes.items():
@@ -297,6 +310,8 @@ def monitor_epochs(
     has_invalid,
     offsets,
     has_off,
+    variance,
+    has_var,
     cf,
     ci,
     fb,
@@ -374,6 +389,8 @@ def monitor_epochs(
     q += 3
     prev_fused = fb[q:q + 3]
     q += 3
+    ref = fb[q:q + 3]
+    q += 3
     scale_last = fb[q:q + ma]
     q += ma
     last_valid = fb[q:q + m]
@@ -408,6 +425,7 @@ def monitor_epochs(
     br2 = cf[CF_BUDGET_RATE2]
     ba2 = cf[CF_BUDGET_ACCEL2]
     lmargin = cf[CF_LEARNED_MARGIN]
+    ref_time = cf[CF_REF_TIME]
     pos = CF_HEADER
     pinv = cf[pos:pos + 3 * ma].reshape((3, ma))
     pos += 3 * ma
@@ -483,6 +501,8 @@ def monitor_epochs(
     w += 4
     cov = wk[w:w + 9].reshape((3, 3))
     w += 9
+    u3 = wk[w:w + 3]
+    w += 3
     pd = wk[w:w + dmax]
     valid = np.empty(m, np.bool_)
 
@@ -593,8 +613,18 @@ def monitor_epochs(
                     ba2,
                     lmargin,
                     ma,
+                    ref,
+                    ref_time,
+                    u3,
                 )
             sc[SC_CALIB_ELAPSED] += dt
+            # the largest of the samples' own variances, into the KF's R (isotropic)
+            extra = 0.0
+            if has_var[i]:
+                for a in range(ma):
+                    v = variance[i, idx[a]]
+                    if a == 0 or v > extra:
+                        extra = v
             _kf_step(
                 p,
                 fused,
@@ -610,6 +640,7 @@ def monitor_epochs(
                 ma,
                 kf_k1,
                 kf_k2,
+                extra,
             )
             sc[SC_KF_STEPPED] = 1.0
             _kf_x(x_bar, blend, b_hat, kf_x)
@@ -683,6 +714,9 @@ def monitor_epochs(
                     ba2,
                     lmargin,
                     ma,
+                    ref,
+                    ref_time,
+                    u3,
                 )
             has_skew = False
             if has_off[i] and sc[SC_HAS_PREV_FUSED] != 0.0 and dt > 0:
@@ -692,6 +726,11 @@ def monitor_epochs(
                 for a in range(ma):
                     e = along[a] * offsets[i, idx[a]]
                     skew[a] = e * e
+                has_skew = True
+            if has_var[i]:  # each sample's own extra variance (accelerometers: lever arm)
+                for a in range(ma):
+                    own = variance[i, idx[a]]
+                    skew[a] = skew[a] + own if has_skew else own
                 has_skew = True
             prev_fused[0] = fused[0]
             prev_fused[1] = fused[1]
@@ -856,6 +895,32 @@ def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4, ma):
 
 
 @njit(cache=True)
+def _feature_w2(fused, dt, sc, ref, ref_time, u3):
+    """
+    MotionVariance.update's first feature: |w|^2, or |w - ref|^2 with a reference.
+
+    reference_time > 0 (accelerometers: gravity): ref is the fused value's running mean,
+    ref + (w - ref) min(1, dt / reference_time), the first epoch's w to begin with.
+    """
+    if ref_time <= 0:
+        return np.dot(fused, fused)
+    if sc[SC_HAS_REF] == 0.0:
+        ref[0] = fused[0]
+        ref[1] = fused[1]
+        ref[2] = fused[2]
+        sc[SC_HAS_REF] = 1.0
+    elif dt > 0:
+        g = min(1.0, dt / ref_time)
+        ref[0] = ref[0] + (fused[0] - ref[0]) * g
+        ref[1] = ref[1] + (fused[1] - ref[1]) * g
+        ref[2] = ref[2] + (fused[2] - ref[2]) * g
+    u3[0] = fused[0] - ref[0]
+    u3[1] = fused[1] - ref[1]
+    u3[2] = fused[2] - ref[2]
+    return np.dot(u3, u3)
+
+
+@njit(cache=True)
 def _motion(
     ps,
     fused,
@@ -884,6 +949,9 @@ def _motion(
     ba2,
     lmargin,
     ma,
+    ref,
+    ref_time,
+    u3,
 ):
     """core/variance.py MotionVariance.update (fault_free=False); returns s^2."""
     has_prev = sc[SC_HAS_PREV_RATE] != 0.0
@@ -901,7 +969,7 @@ def _motion(
     prev_rate[1] = fused[1]
     prev_rate[2] = fused[2]
     sc[SC_HAS_PREV_RATE] = 1.0
-    w2 = np.dot(fused, fused)
+    w2 = _feature_w2(fused, dt, sc, ref, ref_time, u3)
     energy = np.dot(ps, ps)
     j = 0
     best = -1.0
@@ -951,8 +1019,8 @@ def _kf_x(x_bar, blend, b_hat, out):
 
 
 @njit(cache=True)
-def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k2):
-    """TwoStageKalmanFilter.step(parity, w, 0) with bias_walk = 0, in place (core/kalman.py)."""
+def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k2, extra):
+    """TwoStageKalmanFilter.step(parity, w, extra), bias_walk = 0, in place (core/kalman.py)."""
     n = 3 * m
     r = m - 3
     # predict (P_b^- = P_b: three scalings)
@@ -984,6 +1052,9 @@ def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k
     for q in range(r):
         for c in range(r):
             s_bar[q, c] += r_y[q, c]
+    if extra != 0.0:  # U (extra I) U^T = extra I
+        for q in range(r):
+            s_bar[q, q] += extra
     s_b = np.dot(sp, s.T)
     for q in range(r):
         for c in range(r):
@@ -1035,6 +1106,9 @@ def _motion_all(
     ba2,
     lmargin,
     ma,
+    ref,
+    ref_time,
+    u3,
 ):
     """
     MotionVariance.update(fault_free=True, learn=True).
@@ -1056,7 +1130,7 @@ def _motion_all(
     prev_rate[1] = fused[1]
     prev_rate[2] = fused[2]
     sc[SC_HAS_PREV_RATE] = 1.0
-    w2 = np.dot(fused, fused)
+    w2 = _feature_w2(fused, dt, sc, ref, ref_time, u3)
     resid = np.dot(ps, ps)
     budget = br2 * w2 + ba2 * acc2
     if dof > 0:
@@ -1126,30 +1200,38 @@ def _bare(a):
 
 
 @njit(cache=True)
-def monitor_one(stamp, rates, invalid, has_invalid, cf, ci, fb, ib, active, mring, gring, gscale,
-                wk, out):
+def monitor_one(stamp, rates, invalid, has_invalid, variance, has_var, cf, ci, fb, ib, active,
+                mring, gring, gscale, wk, out):
     """
     monitor_epochs for one epoch without offsets, not calibrating; (m,) rows, ``out`` 1-D.
 
     Its one-row and unused arguments are made here: numba's dispatch from Python costs about
-    0.1 us per argument, so the per-sample path passes 14, not 25; the others go on as bare
-    arrays (_bare: the Python caller holds them). Returns the status.
+    0.1 us per argument, so the per-sample path passes 16, not 27; the others go on as bare
+    arrays (_bare: the Python caller holds them). ``variance`` (m,) is read if ``has_var``.
+    Returns the status.
     """
     m = rates.shape[0]
-    if m != ci[CI_M] or (has_invalid and invalid.shape[0] != m):
-        raise ValueError('rates / invalid: wrong number of channels')
-    buf = np.zeros(m + 14)  # the epoch's row and the unused arguments: views of one allocation
+    if m != ci[CI_M] or (has_invalid and invalid.shape[0] != m) or (
+            has_var and variance.shape[0] != m):
+        raise ValueError('rates / invalid / variance: wrong number of channels')
+    # the epoch's rows and the unused arguments: views of one allocation
+    buf = np.zeros(2 * m + 14)
     buf[0] = stamp
     for j in range(m):
         buf[1 + j] = rates[j]
-    z = buf[m + 1:]
-    zb = np.zeros(1 + m, dtype=np.bool_)
+    if has_var:
+        for j in range(m):
+            buf[1 + m + j] = variance[j]
+    z = buf[2 * m + 1:]
+    zb = np.zeros(2 + m, dtype=np.bool_)
+    zb[1] = has_var
     if has_invalid:
         for j in range(m):
-            zb[1 + j] = invalid[j]
+            zb[2 + j] = invalid[j]
     _i, status = monitor_epochs(
-        buf[:1], buf[1:m + 1].reshape((1, m)), zb[1:].reshape((1, m)), has_invalid,
-        z[:1].reshape((1, 1)), zb[:1], _bare(cf), _bare(ci), _bare(fb), _bare(ib), _bare(active),
+        buf[:1], buf[1:m + 1].reshape((1, m)), zb[2:].reshape((1, m)), has_invalid,
+        z[:1].reshape((1, 1)), zb[:1], buf[1 + m:2 * m + 1].reshape((1, m)), zb[1:2], _bare(cf),
+        _bare(ci), _bare(fb), _bare(ib), _bare(active),
         _bare(mring), _bare(gring), _bare(gscale), _bare(wk),
         _bare(out).reshape((1, out.shape[0])),
         z[:3], z[:9].reshape((3, 3)), z[:1], z[:1].reshape((1, 1)), z[:3].reshape((3, 1)),
@@ -1177,6 +1259,8 @@ def warm() -> None:
         False,
         z2,
         np.zeros(0, dtype=np.bool_),
+        z2,
+        np.zeros(0, dtype=np.bool_),
         cf,
         ci,
         fb,
@@ -1197,7 +1281,7 @@ def warm() -> None:
         np.zeros(3),
         np.zeros((0, 4)),
     )
-    one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, cf, ci, fb,
+    one = (0.0, np.zeros(1), np.zeros(1, dtype=np.bool_), False, np.zeros(1), False, cf, ci, fb,
            ib, np.zeros(1, dtype=np.bool_),
            np.zeros(STAMP_RING), np.zeros((GUARD_RING, 1)), np.zeros(GUARD_RING),
            np.zeros(work_size(1)),

@@ -34,9 +34,11 @@ def prepare_kernels() -> bool:
 
 def use_fast(pipeline, what: str = 'replay --summary-only') -> bool:
     """
-    Swap a FastMonitor into ``pipeline`` (before any sample or stored calibration).
+    Swap FastMonitors into ``pipeline`` (before any sample or stored calibration).
 
-    False (with one line on stderr naming ``what``) when numba is not available.
+    The gyros' Monitor and, with accelerometers, theirs (the same algorithm; its per-epoch
+    extra variance is a kernel input). False (with one line on stderr naming ``what``) when
+    numba is not available.
     """
     if not prepare_kernels():
         fast.warn_once(what)
@@ -45,4 +47,7 @@ def use_fast(pipeline, what: str = 'replay --summary-only') -> bool:
 
     mon = pipeline.monitor
     pipeline.monitor = FastMonitor(mon.geometry0, mon.config, mon.designer)
+    acc = pipeline.accel_monitor
+    if acc is not None:
+        pipeline.accel_monitor = FastMonitor(acc.geometry0, acc.config, acc.designer)
     return True
