@@ -60,9 +60,9 @@
     # (ros/fast_io.py); false = plain rclpy subscriptions and messages, same outputs
     # (read-only).
     fast_io: true
-    # The gyro Monitor's common epoch compiled (numba, redundant_imu_fdi/fast) where it
-    # covers the method; false = the pure-Python core (the reference), same results to 1e-12
-    # (read-only).
+    # The gyro and accelerometer Monitors' common epoch compiled (numba,
+    # redundant_imu_fdi/fast) where it covers the method; false = the pure-Python core (the
+    # reference), same results to 1e-12 (read-only).
     compiled: true
     # One name per device (topic), in order of first appearance; [] = the topics. A
     # parameter file cannot hold the empty default (an empty list has no type in rcl), so it

@@ -367,8 +367,8 @@ PARAMS: tuple[Param, ...] = (
           '(ros/fast_io.py); false = plain rclpy subscriptions and messages, same outputs',
           group='the gyros', change=READ_ONLY),
     Param('compiled', 'bool', True,
-          "the gyro Monitor's common epoch compiled (numba, redundant_imu_fdi/fast) where it "
-          'covers the method; false = the pure-Python core (the reference), same results to '
+          "the gyro and accelerometer Monitors' common epoch compiled (numba, "
+          'redundant_imu_fdi/fast) where it covers the method; false = the pure-Python core (the reference), same results to '
           '1e-12', group='the gyros', change=READ_ONLY),
     Param('device_names', 'string[]', [],
           'one name per device (topic), in order of first appearance; [] = the topics',
