@@ -368,8 +368,8 @@ PARAMS: tuple[Param, ...] = (
           group='the gyros', change=READ_ONLY),
     Param('compiled', 'bool', True,
           "the gyro and accelerometer Monitors' common epoch compiled (numba, "
-          'redundant_imu_fdi/fast) where it covers the method; false = the pure-Python core (the reference), same results to '
-          '1e-12', group='the gyros', change=READ_ONLY),
+          'redundant_imu_fdi/fast) where it covers the method; false = the pure-Python core '
+          '(the reference), same results to 1e-12', group='the gyros', change=READ_ONLY),
     Param('device_names', 'string[]', [],
           'one name per device (topic), in order of first appearance; [] = the topics',
           group='the gyros', shown='[] (the topics)', example='[imu_a, imu_b]',
