@@ -8,6 +8,9 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := $(CURDIR)/.venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.setup-done
+# the numba kernels' cache, warmed again when the kernel's source changes (a pull that changes it
+# would otherwise leave the first node compiling for a minute or more, past its start-up wait)
+KERNELS := $(VENV)/.kernels-warm
 MSG_BUILD := $(CURDIR)/.build/redundant_imu_fdi_msgs
 
 # DDS stays on 127.0.0.1 (loopback-only Fast DDS profile); each make run gets its own
@@ -39,7 +42,7 @@ help:
 	@echo 'make shell       a shell with the venv tools and the loopback DDS environment'
 	@echo 'make clean       builds and logs; make distclean: also the .venv'
 
-setup: $(STAMP)
+setup: $(STAMP) $(KERNELS)
 	@$(ENV) $(PY) -m redundant_imu_fdi.ros.install_layout $(VENV)
 
 $(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg)
@@ -62,6 +65,10 @@ $(STAMP): requirements.lock setup.py setup.cfg package.xml msg_defs/CMakeLists.t
 # (the README's commands work in it; `exit` leaves)
 shell: setup
 	@$(ENV) echo "redundant_imu_fdi: venv tools on PATH, loopback DDS, ROS_DOMAIN_ID=$$ROS_DOMAIN_ID (exit to leave)" && exec bash -i
+
+$(KERNELS): $(STAMP) redundant_imu_fdi/fast/monitor_kernel.py
+	@$(ENV) $(PY) -m redundant_imu_fdi.fast.warm
+	@touch $@
 
 $(MSG_BUILD):
 	mkdir -p $@
