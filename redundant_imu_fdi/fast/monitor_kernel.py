@@ -303,61 +303,16 @@ def _nnls2(a, b, out):
 
 
 @njit(cache=True)
-def monitor_epochs(
-    stamps,
-    rates,
-    invalid,
-    has_invalid,
-    offsets,
-    has_off,
-    variance,
-    has_var,
-    cf,
-    ci,
-    fb,
-    ib,
-    active,
-    mring,
-    gring,
-    gscale,
-    wk,
-    out,
-    x_bar,
-    P_bar,
-    b_hat,
-    P_b,
-    blend,
-    kf_k1,
-    kf_k2,
-    kf_x,
-    cal_out,
-):
+def _int_constants(ci):
     """
-    Epochs i = 0.. of the inputs until one is not covered.
+    ci's arrays after the header, in pack_sizes' cursor order.
 
-    Returns (i, status): DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done,
-    the decision pending), CALIBRATED (epoch i ended the calibration: the core finishes it). ``fb``
-    / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at least work_size(m) floats.
-    Calibrating (CI_CALIBRATING): the two-stage KF's arrays are updated in place and each epoch's
-    (p, w) goes to ``cal_out`` rows; ``kf_k1``, ``kf_k2`` (r x 3m) and ``kf_x`` (3m) are scratch
-    allocated by numpy: OpenBLAS's small products depend on where their operands lie, and results
-    held there give the core's bits (test_fast_equivalence).
+    The active sensors' indices, then the motion model's device table (each active sensor's
+    device; per device its count, dof and sensors).
     """
-    n = stamps.shape[0]
     ma = ci[CI_MA]
-    m = ci[CI_M]
-    full = ci[CI_FULL] != 0
-    comp_none = ci[CI_COMP] == 1
-    motion_model = ci[CI_MOTION] != 0
-    calcov = ci[CI_CALCOV] != 0
-    tracking = ci[CI_TRACK] != 0
-    control = ci[CI_CONTROL] != 0
-    isolate = ci[CI_ISOLATE] != 0
-    budget = ci[CI_BUDGET] != 0
     ndev = ci[CI_NDEV]
     dmax = ci[CI_DMAX]
-    calibrating = ci[CI_CALIBRATING] != 0
-    learning = ci[CI_LEARNING] != 0
     pos = CI_HEADER
     idx = ci[pos:pos + ma]
     pos += ma
@@ -368,64 +323,18 @@ def monitor_epochs(
     dev_dof = ci[pos:pos + ndev]
     pos += ndev
     dev_idx = ci[pos:pos + ndev * dmax].reshape((ndev, dmax))
-    # state (LAYOUT's order: the owners' arrays are views of fb / ib, core/monitor_state.py)
-    sc = fb[0:SC_SIZE]
-    q = SC_SIZE
-    llr = fb[q:q + ma]
-    q += ma
-    comp_b = fb[q:q + ma]
-    q += ma
-    comp_db = fb[q:q + ma]
-    q += ma
-    sff = fb[q:q + 4].reshape((2, 2))
-    q += 4
-    sfy = fb[q:q + 2]
-    q += 2
-    coef = fb[q:q + 2]
-    q += 2
-    prev_rate = fb[q:q + 3]
-    q += 3
-    acc = fb[q:q + 3]
-    q += 3
-    prev_fused = fb[q:q + 3]
-    q += 3
-    ref = fb[q:q + 3]
-    q += 3
-    scale_last = fb[q:q + ma]
-    q += ma
-    last_valid = fb[q:q + m]
-    q = 0
-    last_reset = ib[q:q + ma]
-    q += ma
-    state_k = ib[q:q + 1]
-    q += 1
-    samples = ib[q:q + m]
-    q += m
-    n_invalid = ib[q:q + m]
-    q += m
-    n_missing = ib[q:q + m]
-    q += m
-    consec = ib[q:q + m]
+    return idx, dev_of, dev_count, dev_dof, dev_idx
 
-    threshold = cf[CF_THRESHOLD]
-    evidence_n = cf[CF_EVIDENCE_N]
-    settle_n = cf[CF_SETTLE_N]
-    evidence_dn = cf[CF_EVIDENCE_DN]
-    gross_z = cf[CF_GROSS_Z]
-    timeout = cf[CF_TIMEOUT]
-    gain = cf[CF_GAIN]
-    mdt = cf[CF_MDT]
-    release = cf[CF_RELEASE]
-    learn_time = cf[CF_LEARN_TIME]
-    mnoise2 = cf[CF_NOISE2]
-    bmis = cf[CF_BMIS]
-    bsf = cf[CF_BSF]
-    bbias = cf[CF_BBIAS]
-    learn_gate = cf[CF_LEARN_GATE]
-    br2 = cf[CF_BUDGET_RATE2]
-    ba2 = cf[CF_BUDGET_ACCEL2]
-    lmargin = cf[CF_LEARNED_MARGIN]
-    ref_time = cf[CF_REF_TIME]
+
+@njit(cache=True)
+def _float_constants(cf, ma, ndev, dmax, calibrating):
+    """
+    cf's arrays after the header, in pack_sizes' cursor order, grouped by owner.
+
+    Returns (fusion, V, comp, motion_dev, sprt, kf): fusion (pinv, cov0, noise2_act, axes);
+    comp (X, sp2, vii, v2, W, rest_rate, rest_inv); motion_dev (sp, e0, q, inv per device);
+    sprt (gain, half, 1/sigma); kf (U, R_y), empty unless calibrating.
+    """
     pos = CF_HEADER
     pinv = cf[pos:pos + 3 * ma].reshape((3, ma))
     pos += 3 * ma
@@ -469,7 +378,68 @@ def monitor_epochs(
     u_kf = cf[pos:pos + r_kf * ma].reshape((r_kf, ma))
     pos += r_kf * ma
     ry_kf = cf[pos:pos + r_kf * r_kf].reshape((r_kf, r_kf))
+    return ((pinv, cov0, noise2_act, axes), V, (X, sp2, vii, v2, W, rest_rate, rest_inv),
+            (msp, dev_e0, dev_q, dev_inv), (dgain, dhalf, dinv), (u_kf, ry_kf))
 
+
+@njit(cache=True)
+def _state_arrays(fb, ib, ma, m):
+    """
+    The state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
+
+    Returns (sprt, comp, motion, health): sprt (llr, last_reset, k); comp (b, db, scale_last,
+    prev_fused); motion (sff, sfy, coef, prev_rate, acc, ref); health (samples, invalid,
+    missing, consec, last_valid).
+    """
+    q = SC_SIZE
+    llr = fb[q:q + ma]
+    q += ma
+    comp_b = fb[q:q + ma]
+    q += ma
+    comp_db = fb[q:q + ma]
+    q += ma
+    sff = fb[q:q + 4].reshape((2, 2))
+    q += 4
+    sfy = fb[q:q + 2]
+    q += 2
+    coef = fb[q:q + 2]
+    q += 2
+    prev_rate = fb[q:q + 3]
+    q += 3
+    acc = fb[q:q + 3]
+    q += 3
+    prev_fused = fb[q:q + 3]
+    q += 3
+    ref = fb[q:q + 3]
+    q += 3
+    scale_last = fb[q:q + ma]
+    q += ma
+    last_valid = fb[q:q + m]
+    q = 0
+    last_reset = ib[q:q + ma]
+    q += ma
+    state_k = ib[q:q + 1]
+    q += 1
+    samples = ib[q:q + m]
+    q += m
+    n_invalid = ib[q:q + m]
+    q += m
+    n_missing = ib[q:q + m]
+    q += m
+    consec = ib[q:q + m]
+    return ((llr, last_reset, state_k), (comp_b, comp_db, scale_last, prev_fused),
+            (sff, sfy, coef, prev_rate, acc, ref), (samples, n_invalid, n_missing, consec,
+                                                    last_valid))
+
+
+@njit(cache=True)
+def _scratch(wk, ma, dmax):
+    """
+    The scratch vectors of one epoch, views of ``wk`` (work_size floats).
+
+    Returns (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov,
+    u3, pd).
+    """
     w = 0
     mact = wk[w:w + ma]
     w += ma
@@ -504,371 +474,560 @@ def monitor_epochs(
     u3 = wk[w:w + 3]
     w += 3
     pd = wk[w:w + dmax]
-    valid = np.empty(m, np.bool_)
+    return (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov, u3,
+            pd)
 
+
+@njit(cache=True)
+def monitor_epochs(
+    stamps,
+    rates,
+    invalid,
+    has_invalid,
+    offsets,
+    has_off,
+    variance,
+    has_var,
+    cf,
+    ci,
+    fb,
+    ib,
+    active,
+    mring,
+    gring,
+    gscale,
+    wk,
+    out,
+    x_bar,
+    P_bar,
+    b_hat,
+    P_b,
+    blend,
+    kf_k1,
+    kf_k2,
+    kf_x,
+    cal_out,
+):
+    """
+    Epochs i = 0.. of the inputs until one is not covered.
+
+    Returns (i, status): DONE (all n), FALLBACK (epoch i untouched) or ALARM (epoch i's body done,
+    the decision pending), CALIBRATED (epoch i ended the calibration: the core finishes it). ``fb``
+    / ``ib``: the float / int state (state_sizes), ``wk`` scratch of at least work_size(m) floats.
+    Calibrating (CI_CALIBRATING): the two-stage KF's arrays are updated in place and each epoch's
+    (p, w) goes to ``cal_out`` rows; ``kf_k1``, ``kf_k2`` (r x 3m) and ``kf_x`` (3m) are scratch
+    allocated by numpy: OpenBLAS's small products depend on where their operands lie, and results
+    held there give the core's bits (test_fast_equivalence). Each epoch's steps are
+    Monitor.update's, one helper each (docs/architecture.md, "The compiled Monitor").
+    """
+    n = stamps.shape[0]
+    ma = ci[CI_MA]
+    m = ci[CI_M]
+    full = ci[CI_FULL] != 0
+    comp_none = ci[CI_COMP] == 1
+    isolate = ci[CI_ISOLATE] != 0
+    calibrating = ci[CI_CALIBRATING] != 0
+    learning = ci[CI_LEARNING] != 0
+    threshold = cf[CF_THRESHOLD]
+    idx, dev_of, dev_count, dev_dof, dev_idx = _int_constants(ci)
+    fusion, V, comp, motion_dev, sprt, kf = _float_constants(cf, ma, ci[CI_NDEV], ci[CI_DMAX],
+                                                             calibrating)
+    msp, dev_e0, dev_q, dev_inv = motion_dev
+    devices = (msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv)
+    sprt_state, comp_state, motion, health = _state_arrays(fb, ib, ma, m)
+    llr = sprt_state[0]
+    sc = fb[0:SC_SIZE]
+    (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov, u3,
+     pd) = _scratch(wk, ma, ci[CI_DMAX])
+    valid = np.empty(m, np.bool_)
     for i in range(n):
         stamp = stamps[i]
         # ---- coverage (nothing mutated before this passes)
-        all_valid = True
-        for j in range(m):
-            v = rates[i, j]
-            valid[j] = not (math.isinf(v) or math.isnan(v))
-            if not valid[j]:
-                all_valid = False
-        if not all_valid:
-            for a in range(ma):
-                if not valid[idx[a]]:
-                    return i, FALLBACK
-        if learning:  # Compensator.visible: the KF steps on this epoch, in the core
-            for a in range(ma):
-                mact[a] = rates[i, idx[a]]
-            np.dot(pinv, mact, fused)
-            if _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4, ma):
-                return i, FALLBACK
-        # ---- health (core/health.py SensorHealth.update, complete epoch: nothing fails)
-        sc[SC_EPOCHS] += 1.0
-        if all_valid:
-            for j in range(m):
-                samples[j] += 1
-            if sc[SC_CONSEC_NZ] != 0.0:
-                for j in range(m):
-                    consec[j] = 0
-                sc[SC_CONSEC_NZ] = 0.0
-        else:
-            for j in range(m):
-                if has_invalid:
-                    bad = invalid[i, j] and not valid[j]
-                    if not valid[j] and not bad:
-                        n_missing[j] += 1
-                else:
-                    bad = not valid[j]
-                if valid[j]:
-                    samples[j] += 1
-                    consec[j] = 0
-                if bad:
-                    n_invalid[j] += 1
-                    consec[j] += 1
-            sc[SC_CONSEC_NZ] = 1.0
-        prev = sc[SC_PREV_STAMP]
-        dt = 0.0 if prev != prev else stamp - prev
-        if sc[SC_RESTART] != 0.0 or dt < 0 or dt > timeout:
-            for j in range(m):
-                last_valid[j] = stamp
-            sc[SC_RESTART] = 0.0
-            dt = 0.0
-        sc[SC_PREV_STAMP] = stamp
-        for j in range(m):
-            if valid[j]:
-                last_valid[j] = stamp
-        # ---- fused rate (15) and its covariance
-        # matrix-vector products through BLAS (np.dot), as numpy's @ does: the same sums
-        for a in range(ma):
-            mact[a] = rates[i, idx[a]]
-        np.dot(pinv, mact, fused)
-        if budget:
-            ww = np.dot(fused, fused)
-            np.dot(axes, fused, along)
-            for a in range(ma):
-                al = along[a]
-                perp2 = max(ww - al * al, 0.0)
-                bvar[a] = noise2_act[a] + (bmis * perp2 + bsf * al * al + bbias)
-            for r in range(3):
-                for c in range(3):
-                    s = 0.0
-                    for a in range(ma):
-                        s += (pinv[r, a] * bvar[a]) * pinv[c, a]
-                    cov[r, c] = s
-        else:
-            for r in range(3):
-                for c in range(3):
-                    cov[r, c] = cov0[r, c]
-        # ---- parity
-        np.dot(V, mact, p)
+        all_valid = _all_valid(rates, i, valid)
+        if not all_valid and not _active_valid(valid, idx):
+            return i, FALLBACK
+        if learning and _unlearned_visible(rates, i, idx, fusion[0], comp, cf, mact, fused, v4):
+            return i, FALLBACK  # Compensator.visible: the KF steps on this epoch, in the core
+        dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
+        _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
+                    cov)
+        np.dot(V, mact, p)  # parity
         if calibrating:
-            # Monitor._calibration_epoch: motion model on the residual before the update,
-            # then the KF step (12)-(19) and the parity it compensates
-            _kf_x(x_bar, blend, b_hat, kf_x)
-            np.dot(kf_x.reshape((ma, 3)), fused, tmp)
-            for a in range(ma):
-                ps[a] = (p[a] - tmp[a]) - b_hat[a]
-            if motion_model:
-                _motion_all(
-                    ps,
-                    fused,
-                    dt,
-                    sc,
-                    sff,
-                    sfy,
-                    coef,
-                    prev_rate,
-                    acc,
-                    cf[CF_E0_ALL],
-                    cf[CF_Q_ALL],
-                    int(cf[CF_DOF_ALL]),
-                    mdt,
-                    release,
-                    learn_time,
-                    mnoise2,
-                    br2,
-                    ba2,
-                    lmargin,
-                    ma,
-                    ref,
-                    ref_time,
-                    u3,
-                )
-            sc[SC_CALIB_ELAPSED] += dt
-            # the largest of the samples' own variances, into the KF's R (isotropic)
-            extra = 0.0
-            if has_var[i]:
-                for a in range(ma):
-                    v = variance[i, idx[a]]
-                    if a == 0 or v > extra:
-                        extra = v
-            _kf_step(
-                p,
-                fused,
-                x_bar,
-                P_bar,
-                b_hat,
-                P_b,
-                blend,
-                u_kf,
-                ry_kf,
-                cf[CF_KF_A],
-                cf[CF_KF_QX],
-                ma,
-                kf_k1,
-                kf_k2,
-                extra,
-            )
-            sc[SC_KF_STEPPED] = 1.0
-            _kf_x(x_bar, blend, b_hat, kf_x)
-            np.dot(kf_x.reshape((ma, 3)), fused, tmp)
-            for a in range(ma):
-                ps[a] = (p[a] - tmp[a]) - b_hat[a]
-            o = out[i]
-            o[0] = fused[0]
-            o[1] = fused[1]
-            o[2] = fused[2]
-            for r in range(3):
-                for c in range(3):
-                    o[3 + 3 * r + c] = cov[r, c]
-            base = 12
-            if not full:
-                for j in range(4 * m):
-                    o[base + j] = 0.0
-            for a in range(ma):
-                j = idx[a]
-                o[base + j] = p[a]
-                o[base + m + j] = ps[a]
-                o[base + 2 * m + j] = ps[a]
-                o[base + 3 * m + j] = 0.0
-            o[base + 4 * m] = math.sqrt(sc[SC_S2])
-            co = cal_out[i]
-            for a in range(ma):
-                co[a] = p[a]
-            co[ma] = fused[0]
-            co[ma + 1] = fused[1]
-            co[ma + 2] = fused[2]
-            if sc[SC_CALIB_ELAPSED] >= cf[CF_CALIB_TIME]:
+            done = _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar,
+                                      b_hat, P_b, blend, kf_k1, kf_k2, kf_x, ci[CI_MOTION] != 0,
+                                      sc, motion, devices, cf, tmp, ps, pd, u3)
+            _write_out(out[i], fused, cov, p, ps, ps, llr, False, sc[SC_S2], idx, full)
+            _write_calibration_row(cal_out[i], p, fused)
+            if done:
                 return i, CALIBRATED
             continue
-        s2 = 0.0
-        scaled = False
-        if comp_none:
-            for a in range(ma):
-                ps[a] = p[a]
-                pst[a] = p[a]
-        else:
-            # (21) p - X w - b
-            np.dot(X, fused, tmp)
-            for a in range(ma):
-                ps[a] = (p[a] - tmp[a]) - comp_b[a]
-            if motion_model:
-                s2 = _motion(
-                    ps,
-                    fused,
-                    dt,
-                    sc[SC_LATCHED] == 0.0,
-                    sc,
-                    sff,
-                    sfy,
-                    coef,
-                    prev_rate,
-                    acc,
-                    msp,
-                    dev_of,
-                    dev_count,
-                    dev_dof,
-                    dev_idx,
-                    dev_e0,
-                    dev_q,
-                    dev_inv,
-                    pd,
-                    mdt,
-                    release,
-                    learn_time,
-                    mnoise2,
-                    br2,
-                    ba2,
-                    lmargin,
-                    ma,
-                    ref,
-                    ref_time,
-                    u3,
-                )
-            has_skew = False
-            if has_off[i] and sc[SC_HAS_PREV_FUSED] != 0.0 and dt > 0:
-                for r in range(3):
-                    wdot[r] = (fused[r] - prev_fused[r]) / dt
-                np.dot(axes, wdot, along)
-                for a in range(ma):
-                    e = along[a] * offsets[i, idx[a]]
-                    skew[a] = e * e
-                has_skew = True
-            if has_var[i]:  # each sample's own extra variance (accelerometers: lever arm)
-                for a in range(ma):
-                    own = variance[i, idx[a]]
-                    skew[a] = skew[a] + own if has_skew else own
-                has_skew = True
-            prev_fused[0] = fused[0]
-            prev_fused[1] = fused[1]
-            prev_fused[2] = fused[2]
-            sc[SC_HAS_PREV_FUSED] = 1.0
-            if calcov or motion_model or has_skew:
-                # Compensator.scale
-                for a in range(ma):
-                    var[a] = sp2[a] + vii[a] * s2
-                if has_skew:
-                    np.dot(v2, skew, tmp)
-                    for a in range(ma):
-                        var[a] = var[a] + tmp[a]
-                if calcov:
-                    v4[0] = fused[0]
-                    v4[1] = fused[1]
-                    v4[2] = fused[2]
-                    v4[3] = 1.0
-                    for a in range(ma):
-                        q = 0.0
-                        for x in range(4):
-                            t = 0.0
-                            for y in range(4):
-                                t += W[a, x, y] * v4[y]
-                            q += v4[x] * t
-                        var[a] = var[a] + max(q, 0.0)
-                for a in range(ma):
-                    scale_last[a] = math.sqrt(sp2[a] / var[a])
-                    pst[a] = ps[a] * scale_last[a]
-                sc[SC_HAS_SCALE] = 1.0
-                scaled = True
-            else:
-                for a in range(ma):
-                    pst[a] = ps[a]
-        # ---- monitor ring, SPRT step (4)-(6) / (22)-(24)
-        k = int(sc[SC_K])
-        mring[k % mring.shape[0]] = stamp
-        sc[SC_K] = k + 1
-        if k < settle_n:  # the sensitivity ramp after calibration (settle_time)
-            ramp = (k + 1) / settle_n
-            for a in range(ma):
-                pst[a] = pst[a] * ramp
-        if control:
-            jmax = 0
-            best = -1.0
-            for a in range(ma):
-                z = abs(pst[a]) * dinv[a]
-                if z > best or a == 0:
-                    best = z
-                    jmax = a
-            for a in range(ma):
-                if abs(pst[a]) > dhalf[a] and a != jmax:
-                    pc[a] = math.copysign(dhalf[a], pst[a])
-                else:
-                    pc[a] = pst[a]
-        else:
-            for a in range(ma):
-                pc[a] = pst[a]
-        smax = -np.inf
-        for a in range(ma):
-            ap = abs(pc[a])
-            if evidence_n > 0.0:  # ParitySPRT.limit_increment: cap, floor, gross in full
-                if ap * dinv[a] < gross_z:
-                    hi = dhalf[a] + threshold / (dgain[a] * evidence_n)
-                    if ap > hi:
-                        ap = hi
-                if evidence_dn > 0.0:
-                    lo = dhalf[a] - threshold / (dgain[a] * evidence_dn)
-                    if ap < lo:
-                        ap = lo
-            v = llr[a] + dgain[a] * (ap - dhalf[a])
-            if v < 0.0:
-                v = 0.0
-            llr[a] = v
-            if v == 0.0:
-                last_reset[a] = k
-            if v > smax:
-                smax = v
-        state_k[0] = k
-        # ---- guard record (one scale per epoch), tracking of b
-        sbar = 1.0
-        if scaled:
-            s = 0.0
-            for a in range(ma):
-                s += scale_last[a]
-            sbar = s / ma
-        if sc[SC_K0] != sc[SC_K0]:
-            sc[SC_K0] = k
-        g = k % gscale.shape[0]
-        for a in range(ma):
-            gring[g, a] = ps[a] * sbar
-        gscale[g] = sbar
+        s2, scaled = _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
+                                 ci, cf, sc, idx, fusion[3], comp, comp_state, motion, devices,
+                                 tmp, ps, pst, var, along, skew, wdot, v4, pd, u3)
+        k = _stamp_ring(stamp, sc, mring)
+        _settle(pst, k, cf[CF_SETTLE_N])
+        smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
+        _guard_record(k, ps, comp_state[2], scaled, sc, gring, gscale)
         if not comp_none:
-            learn = sc[SC_LATCHED] == 0.0 and smax < learn_gate * threshold
-            if tracking and learn and sc[SC_HAS_SCALE] != 0.0:
-                for a in range(ma):
-                    tmp[a] = gain * scale_last[a] ** 2 * ps[a]
-                np.dot(V, tmp, step)
-                for a in range(ma):
-                    comp_db[a] += step[a]
-                    comp_b[a] += step[a]
-        # ---- outputs (sensor order, 0 for inactive sensors)
-        o = out[i]
-        o[0] = fused[0]
-        o[1] = fused[1]
-        o[2] = fused[2]
-        for r in range(3):
-            for c in range(3):
-                o[3 + 3 * r + c] = cov[r, c]
-        base = 12
-        if not full:
-            for j in range(4 * m):
-                o[base + j] = 0.0
-        for a in range(ma):
-            j = idx[a]
-            o[base + j] = p[a]
-            o[base + m + j] = ps[a]
-            o[base + 2 * m + j] = pc[a]
-            o[base + 3 * m + j] = llr[a]
-        o[base + 4 * m] = math.sqrt(s2)
-        # ---- decision: the latch is held here, an alarm goes to the core
-        if isolate:
-            if sc[SC_LATCHED] != 0.0:
-                rmax = -np.inf
-                for a in range(ma):
-                    if llr[a] > threshold:
-                        llr[a] = threshold
-                    if llr[a] > rmax:
-                        rmax = llr[a]
-                if ma == 0 or rmax < 0.1 * threshold:  # core.decision.RELEASE_FRACTION
-                    sc[SC_LATCHED] = 0.0
-            elif smax >= threshold:
-                return i, ALARM
+            _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
+        _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
+        if isolate and _decide(llr, smax, threshold, sc):
+            return i, ALARM
     return n, DONE
 
 
 @njit(cache=True)
-def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4, ma):
+def _all_valid(rates, i, valid):
+    """Mark epoch i's finite rates in ``valid``; True if all are."""
+    all_valid = True
+    for j in range(valid.shape[0]):
+        v = rates[i, j]
+        valid[j] = not (math.isinf(v) or math.isnan(v))
+        if not valid[j]:
+            all_valid = False
+    return all_valid
+
+
+@njit(cache=True)
+def _active_valid(valid, idx):
+    """Every active sensor has a valid rate (the epoch is complete)."""
+    for a in range(idx.shape[0]):
+        if not valid[idx[a]]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
+    """Compensator.visible on epoch i's fused rate (the caller falls back to the core)."""
+    X, sp2, vii, v2, W, rest_rate, rest_inv = comp
+    for a in range(idx.shape[0]):
+        mact[a] = rates[i, idx[a]]
+    np.dot(pinv, mact, fused)
+    return _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4)
+
+
+@njit(cache=True)
+def _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf):
+    """
+    SensorHealth.update on a complete epoch (no sensor fails); returns dt.
+
+    dt = stamp - previous stamp, 0 at the first epoch and where the clocks restart (a backward
+    stamp, a gap over the timeout, notify_time_jump).
+    """
+    samples, n_invalid, n_missing, consec, last_valid = health
+    m = valid.shape[0]
+    sc[SC_EPOCHS] += 1.0
+    if all_valid:
+        for j in range(m):
+            samples[j] += 1
+        if sc[SC_CONSEC_NZ] != 0.0:
+            for j in range(m):
+                consec[j] = 0
+            sc[SC_CONSEC_NZ] = 0.0
+    else:
+        for j in range(m):
+            if has_invalid:
+                bad = invalid[i, j] and not valid[j]
+                if not valid[j] and not bad:
+                    n_missing[j] += 1
+            else:
+                bad = not valid[j]
+            if valid[j]:
+                samples[j] += 1
+                consec[j] = 0
+            if bad:
+                n_invalid[j] += 1
+                consec[j] += 1
+        sc[SC_CONSEC_NZ] = 1.0
+    prev = sc[SC_PREV_STAMP]
+    dt = 0.0 if prev != prev else stamp - prev
+    if sc[SC_RESTART] != 0.0 or dt < 0 or dt > cf[CF_TIMEOUT]:
+        for j in range(m):
+            last_valid[j] = stamp
+        sc[SC_RESTART] = 0.0
+        dt = 0.0
+    sc[SC_PREV_STAMP] = stamp
+    for j in range(m):
+        if valid[j]:
+            last_valid[j] = stamp
+    return dt
+
+
+@njit(cache=True)
+def _fused_rate(rates, i, idx, fusion, budget, cf, mact, fused, along, bvar, cov):
+    """
+    Fused rate (15) w = H+ m_act and its covariance, into ``fused`` / ``cov``.
+
+    With the error budget: cov = H+ diag(noise^2 + budget(w)) H+^T (core/error_budget.py),
+    else the configuration's. Matrix-vector products through BLAS (np.dot), as numpy's @ does:
+    the same sums.
+    """
+    pinv, cov0, noise2_act, axes = fusion
+    ma = idx.shape[0]
+    for a in range(ma):
+        mact[a] = rates[i, idx[a]]
+    np.dot(pinv, mact, fused)
+    if budget:
+        bmis = cf[CF_BMIS]
+        bsf = cf[CF_BSF]
+        bbias = cf[CF_BBIAS]
+        ww = np.dot(fused, fused)
+        np.dot(axes, fused, along)
+        for a in range(ma):
+            al = along[a]
+            perp2 = max(ww - al * al, 0.0)
+            bvar[a] = noise2_act[a] + (bmis * perp2 + bsf * al * al + bbias)
+        for r in range(3):
+            for c in range(3):
+                s = 0.0
+                for a in range(ma):
+                    s += (pinv[r, a] * bvar[a]) * pinv[c, a]
+                cov[r, c] = s
+    else:
+        for r in range(3):
+            for c in range(3):
+                cov[r, c] = cov0[r, c]
+
+
+@njit(cache=True)
+def _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar, b_hat, P_b,
+                       blend, kf_k1, kf_k2, kf_x, motion_model, sc, motion, devices, cf, tmp, ps,
+                       pd, u3):
+    """
+    Monitor._calibration_epoch: the motion model on the residual before the update, then the
+    KF step (12)-(19) and the parity it compensates, into ``ps``; True when calibration ends.
+    """
+    _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps)
+    if motion_model:
+        _motion_variance(ps, fused, dt, True, True, sc, motion, devices, cf, pd, u3)
+    sc[SC_CALIB_ELAPSED] += dt
+    u_kf, ry_kf = kf
+    _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX],
+             idx.shape[0], kf_k1, kf_k2, _largest_own_variance(variance, has_var, i, idx))
+    sc[SC_KF_STEPPED] = 1.0
+    _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps)
+    return sc[SC_CALIB_ELAPSED] >= cf[CF_CALIB_TIME]
+
+
+@njit(cache=True)
+def _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps):
+    """The parity the calibration KF compensates: p - X w - b, X and b the KF's, into ``ps``."""
+    _kf_x(x_bar, blend, b_hat, kf_x)
+    np.dot(kf_x.reshape((ps.shape[0], 3)), fused, tmp)
+    for a in range(ps.shape[0]):
+        ps[a] = (p[a] - tmp[a]) - b_hat[a]
+
+
+@njit(cache=True)
+def _largest_own_variance(variance, has_var, i, idx):
+    """The largest of epoch i's own variances over the active sensors (the KF's isotropic R)."""
+    extra = 0.0
+    if has_var[i]:
+        for a in range(idx.shape[0]):
+            v = variance[i, idx[a]]
+            if a == 0 or v > extra:
+                extra = v
+    return extra
+
+
+@njit(cache=True)
+def _write_calibration_row(co, p, fused):
+    """One calibration epoch's (p, w) for the core's noise estimate."""
+    ma = p.shape[0]
+    for a in range(ma):
+        co[a] = p[a]
+    co[ma] = fused[0]
+    co[ma + 1] = fused[1]
+    co[ma + 2] = fused[2]
+
+
+@njit(cache=True)
+def _write_out(o, fused, cov, p, ps, pc, llr, has_llr, s2, idx, full):
+    """
+    One output row: fused (3), covariance (9), parity, modified, controlled, llr, motion_std.
+
+    In sensor order, 0 for inactive sensors; llr 0 unless ``has_llr`` (calibration).
+    """
+    o[0] = fused[0]
+    o[1] = fused[1]
+    o[2] = fused[2]
+    for r in range(3):
+        for c in range(3):
+            o[3 + 3 * r + c] = cov[r, c]
+    base = 12
+    m = (o.shape[0] - 13) // 4
+    if not full:
+        for j in range(4 * m):
+            o[base + j] = 0.0
+    for a in range(idx.shape[0]):
+        j = idx[a]
+        o[base + j] = p[a]
+        o[base + m + j] = ps[a]
+        o[base + 2 * m + j] = pc[a]
+        o[base + 3 * m + j] = llr[a] if has_llr else 0.0
+    o[base + 4 * m] = math.sqrt(s2)
+
+
+@njit(cache=True)
+def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none, ci, cf, sc, idx,
+                axes, comp, comp_state, motion, devices, tmp, ps, pst, var, along, skew, wdot, v4,
+                pd, u3):
+    """
+    Monitor._compensate: the modified parity (21) into ``ps`` and the test's into ``pst``.
+
+    "modified": p_s = p - X w - b, the motion variance s^2, the skew of unsynchronised stamps
+    and each sample's own variance, the test scale; "none": p_s = p. Returns (s^2, scaled).
+    """
+    s2 = 0.0
+    if comp_none:
+        for a in range(ps.shape[0]):
+            ps[a] = p[a]
+            pst[a] = p[a]
+        return s2, False
+    X = comp[0]
+    comp_b, prev_fused = comp_state[0], comp_state[3]
+    _modified_parity(p, fused, X, comp_b, tmp, ps)
+    motion_model = ci[CI_MOTION] != 0
+    if motion_model:
+        s2 = _motion_variance(ps, fused, dt, False, sc[SC_LATCHED] == 0.0, sc, motion, devices,
+                              cf, pd, u3)
+    has_skew = _skew_variance(i, fused, dt, offsets, has_off, variance, has_var, idx, axes,
+                              prev_fused, sc, wdot, along, skew)
+    prev_fused[0] = fused[0]
+    prev_fused[1] = fused[1]
+    prev_fused[2] = fused[2]
+    sc[SC_HAS_PREV_FUSED] = 1.0
+    calcov = ci[CI_CALCOV] != 0
+    if calcov or motion_model or has_skew:
+        _test_scale(ps, fused, s2, has_skew, skew, calcov, comp, comp_state[2], sc, var, tmp,
+                    v4, pst)
+        return s2, True
+    for a in range(ps.shape[0]):
+        pst[a] = ps[a]
+    return s2, False
+
+
+@njit(cache=True)
+def _modified_parity(p, fused, X, comp_b, tmp, ps):
+    """Compensator.modified (21): p_s = p - X w - b, into ``ps``."""
+    np.dot(X, fused, tmp)
+    for a in range(ps.shape[0]):
+        ps[a] = (p[a] - tmp[a]) - comp_b[a]
+
+
+@njit(cache=True)
+def _skew_variance(i, fused, dt, offsets, has_off, variance, has_var, idx, axes, prev_fused, sc,
+                   wdot, along, skew):
+    """
+    The test's extra variance per active sensor, into ``skew``; False if there is none.
+
+    Unsynchronised stamps: (h_j . w_dot dt_j)^2, w_dot the fused rate differenced over the
+    epoch; plus each sample's own variance (accelerometers: lever arm).
+    """
+    ma = idx.shape[0]
+    has_skew = False
+    if has_off[i] and sc[SC_HAS_PREV_FUSED] != 0.0 and dt > 0:
+        for r in range(3):
+            wdot[r] = (fused[r] - prev_fused[r]) / dt
+        np.dot(axes, wdot, along)
+        for a in range(ma):
+            e = along[a] * offsets[i, idx[a]]
+            skew[a] = e * e
+        has_skew = True
+    if has_var[i]:
+        for a in range(ma):
+            own = variance[i, idx[a]]
+            skew[a] = skew[a] + own if has_skew else own
+        has_skew = True
+    return has_skew
+
+
+@njit(cache=True)
+def _homogeneous(fused, v4):
+    """v = (w, 1), into ``v4``."""
+    v4[0] = fused[0]
+    v4[1] = fused[1]
+    v4[2] = fused[2]
+    v4[3] = 1.0
+
+
+@njit(cache=True)
+def _quadratic_form(W, a, v4):
+    """v^T W_a v: the variance of sensor a's compensation error X w + b, v = (w, 1)."""
+    q = 0.0
+    for x in range(4):
+        t = 0.0
+        for y in range(4):
+            t += W[a, x, y] * v4[y]
+        q += v4[x] * t
+    return q
+
+
+@njit(cache=True)
+def _test_scale(ps, fused, s2, has_skew, skew, calcov, comp, scale_last, sc, var, tmp, v4, pst):
+    """
+    Compensator.scale: p_s sqrt(sigma_p^2 / var) into ``pst``, the scale into ``scale_last``.
+
+    var = sigma_p^2 + V_ii s^2 (+ V^2 skew) (+ max(v^T W v, 0) with the calibration covariance).
+    """
+    X, sp2, vii, v2, W, rest_rate, rest_inv = comp
+    ma = ps.shape[0]
+    for a in range(ma):
+        var[a] = sp2[a] + vii[a] * s2
+    if has_skew:
+        np.dot(v2, skew, tmp)
+        for a in range(ma):
+            var[a] = var[a] + tmp[a]
+    if calcov:
+        _homogeneous(fused, v4)
+        for a in range(ma):
+            var[a] = var[a] + max(_quadratic_form(W, a, v4), 0.0)
+    for a in range(ma):
+        scale_last[a] = math.sqrt(sp2[a] / var[a])
+        pst[a] = ps[a] * scale_last[a]
+    sc[SC_HAS_SCALE] = 1.0
+
+
+@njit(cache=True)
+def _stamp_ring(stamp, sc, mring):
+    """The epoch's stamp into the onset ring; returns the epoch's k."""
+    k = int(sc[SC_K])
+    mring[k % mring.shape[0]] = stamp
+    sc[SC_K] = k + 1
+    return k
+
+
+@njit(cache=True)
+def _settle(pst, k, settle_n):
+    """The sensitivity ramp after calibration: (k + 1) / n_s for the first n_s epochs."""
+    if k < settle_n:
+        ramp = (k + 1) / settle_n
+        for a in range(pst.shape[0]):
+            pst[a] = pst[a] * ramp
+
+
+@njit(cache=True)
+def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
+    """
+    ParitySPRT.step (4)-(6) / (22)-(24) with the bound; returns the largest statistic.
+
+    The control (22) into ``pc``, then llr <- max(0, llr + gain (|pc| - half)), the increment
+    limited as ParitySPRT.limit_increment does (cap +B/n, floor -B/(4n), gross in full).
+    """
+    dgain, dhalf, dinv = sprt
+    llr, last_reset, state_k = sprt_state
+    _control(pst, pc, dhalf, dinv, control)
+    evidence_n = cf[CF_EVIDENCE_N]
+    evidence_dn = cf[CF_EVIDENCE_DN]
+    gross_z = cf[CF_GROSS_Z]
+    smax = -np.inf
+    for a in range(pc.shape[0]):
+        ap = abs(pc[a])
+        if evidence_n > 0.0:
+            if ap * dinv[a] < gross_z:
+                hi = dhalf[a] + threshold / (dgain[a] * evidence_n)
+                if ap > hi:
+                    ap = hi
+            if evidence_dn > 0.0:
+                lo = dhalf[a] - threshold / (dgain[a] * evidence_dn)
+                if ap < lo:
+                    ap = lo
+        v = llr[a] + dgain[a] * (ap - dhalf[a])
+        if v < 0.0:
+            v = 0.0
+        llr[a] = v
+        if v == 0.0:
+            last_reset[a] = k
+        if v > smax:
+            smax = v
+    state_k[0] = k
+    return smax
+
+
+@njit(cache=True)
+def _control(pst, pc, dhalf, dinv, control):
+    """(22): every component but the largest (in sigma) clipped to +-half, into ``pc``."""
+    ma = pst.shape[0]
+    if control:
+        jmax = 0
+        best = -1.0
+        for a in range(ma):
+            z = abs(pst[a]) * dinv[a]
+            if z > best or a == 0:
+                best = z
+                jmax = a
+        for a in range(ma):
+            if abs(pst[a]) > dhalf[a] and a != jmax:
+                pc[a] = math.copysign(dhalf[a], pst[a])
+            else:
+                pc[a] = pst[a]
+    else:
+        for a in range(ma):
+            pc[a] = pst[a]
+
+
+@njit(cache=True)
+def _guard_record(k, ps, scale_last, scaled, sc, gring, gscale):
+    """CascadeGuard.record: the parity under one scale per epoch (their mean) into the ring."""
+    ma = ps.shape[0]
+    sbar = 1.0
+    if scaled:
+        s = 0.0
+        for a in range(ma):
+            s += scale_last[a]
+        sbar = s / ma
+    if sc[SC_K0] != sc[SC_K0]:
+        sc[SC_K0] = k
+    g = k % gscale.shape[0]
+    for a in range(ma):
+        gring[g, a] = ps[a] * sbar
+    gscale[g] = sbar
+
+
+@njit(cache=True)
+def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
+    """
+    Compensator.learn (tracking of b): b += V (gain s^2 p_s), while no statistic rises.
+
+    Gated as the core gates it: the guard not latched and every statistic under
+    learn_gate B.
+    """
+    comp_b, comp_db, scale_last, prev_fused = comp_state
+    learn = sc[SC_LATCHED] == 0.0 and smax < cf[CF_LEARN_GATE] * threshold
+    if tracking and learn and sc[SC_HAS_SCALE] != 0.0:
+        gain = cf[CF_GAIN]
+        for a in range(ps.shape[0]):
+            tmp[a] = gain * scale_last[a] ** 2 * ps[a]
+        np.dot(V, tmp, step)
+        for a in range(ps.shape[0]):
+            comp_db[a] += step[a]
+            comp_b[a] += step[a]
+
+
+@njit(cache=True)
+def _decide(llr, smax, threshold, sc):
+    """
+    Monitor._decide's part the kernel holds: a latched guard; True on an alarm (for the core).
+
+    Latched: the statistics held at B until all are under RELEASE_FRACTION B.
+    """
+    if sc[SC_LATCHED] != 0.0:
+        ma = llr.shape[0]
+        rmax = -np.inf
+        for a in range(ma):
+            if llr[a] > threshold:
+                llr[a] = threshold
+            if llr[a] > rmax:
+                rmax = llr[a]
+        if ma == 0 or rmax < 0.1 * threshold:  # core.decision.RELEASE_FRACTION
+            sc[SC_LATCHED] = 0.0
+        return False
+    return smax >= threshold
+
+
+@njit(cache=True)
+def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4):
     """Compensator.visible: the rate moved off calibration's and X w shows against sigma_p."""
     d2 = 0.0
     for r in range(3):
@@ -878,20 +1037,99 @@ def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4, ma):
         d2 += (fused[r] - rest_rate[r]) * t
     if d2 <= 1.0:
         return False
-    v4[0] = fused[0]
-    v4[1] = fused[1]
-    v4[2] = fused[2]
-    v4[3] = 1.0
-    for a in range(ma):
-        q = 0.0
-        for x in range(4):
-            t = 0.0
-            for y in range(4):
-                t += W[a, x, y] * v4[y]
-            q += v4[x] * t
-        if q > fraction * sp2[a]:
+    _homogeneous(fused, v4)
+    for a in range(sp2.shape[0]):
+        if _quadratic_form(W, a, v4) > fraction * sp2[a]:
             return True
     return False
+
+
+@njit(cache=True)
+def _motion_variance(ps, fused, dt, fault_free, learn, sc, motion, devices, cf, pd, u3):
+    """
+    MotionVariance.update: s^2 of the model error the motion leaves in the parity; returns it.
+
+    Features |w|^2 (or |w - ref|^2) and |w_dot|^2; the residual is the whole parity's energy
+    (``fault_free``: calibration) or what the device of the largest |p_s|/sigma leaves out of
+    it; envelope and learned model as core/variance.py.
+    """
+    sff, sfy, coef, prev_rate, acc, ref = motion
+    has_prev = sc[SC_HAS_PREV_RATE] != 0.0
+    acc2 = _rate_change(fused, dt, has_prev, prev_rate, acc)
+    sc[SC_HAS_PREV_RATE] = 1.0
+    w2 = _feature_w2(fused, dt, sc, ref, cf[CF_REF_TIME], u3)
+    if fault_free:
+        resid = np.dot(ps, ps)
+        e0 = cf[CF_E0_ALL]
+        q = cf[CF_Q_ALL]
+        dof = int(cf[CF_DOF_ALL])
+    else:
+        resid, e0, q, dof = _device_residual(ps, devices, pd)
+    budget = cf[CF_BUDGET_RATE2] * w2 + cf[CF_BUDGET_ACCEL2] * acc2
+    if dof > 0:
+        inst = max(0.0, resid - q * e0) / dof
+        excess = (resid - e0) / dof
+        sc[SC_EXCESS] = excess
+        if learn and has_prev and budget > cf[CF_NOISE2]:
+            _learn(w2, acc2, excess, sc, sff, sfy, coef, cf[CF_MDT], cf[CF_LEARN_TIME])
+    else:
+        inst = 0.0
+    model = coef[0] * w2 + coef[1] * acc2
+    cap = max(budget, cf[CF_LEARNED_MARGIN] * model)
+    decay = math.exp(-dt / cf[CF_RELEASE]) if dt > 0 else 1.0
+    env = max(min(inst, cap), sc[SC_ENV] * decay)
+    sc[SC_ENV] = env
+    s2 = max(env, model)
+    sc[SC_S2] = s2
+    return s2
+
+
+@njit(cache=True)
+def _rate_change(fused, dt, has_prev, prev_rate, acc):
+    """w_dot = (w - w_prev) / dt into ``acc`` (0 without a previous rate); returns |w_dot|^2."""
+    if not has_prev or dt <= 0:
+        acc[0] = 0.0
+        acc[1] = 0.0
+        acc[2] = 0.0
+        acc2 = 0.0
+    else:
+        acc[0] = (fused[0] - prev_rate[0]) / dt
+        acc[1] = (fused[1] - prev_rate[1]) / dt
+        acc[2] = (fused[2] - prev_rate[2]) / dt
+        acc2 = np.dot(acc, acc)
+    prev_rate[0] = fused[0]
+    prev_rate[1] = fused[1]
+    prev_rate[2] = fused[2]
+    return acc2
+
+
+@njit(cache=True)
+def _device_residual(ps, devices, pd):
+    """
+    |p_s|^2 less the part in the span of the device of the largest |p_s| / sigma.
+
+    Returns (residual, e0, q, dof) of that device (core/variance.py MotionVariance._dev).
+    """
+    msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv = devices
+    energy = np.dot(ps, ps)
+    j = 0
+    best = -1.0
+    for a in range(ps.shape[0]):
+        z = abs(ps[a]) / msp[a]
+        if z > best or a == 0:
+            best = z
+            j = a
+    d = dev_of[j]
+    nd = dev_count[d]
+    pdv = pd[:nd]
+    for r in range(nd):
+        pdv[r] = ps[dev_idx[d, r]]
+    if nd == dev_inv.shape[1]:
+        inv = dev_inv[d]
+    else:
+        inv = np.ascontiguousarray(dev_inv[d, :nd, :nd])
+    quad = np.dot(np.dot(pdv, inv), pdv)
+    return energy - quad, dev_e0[d], dev_q[d], dev_dof[d]
 
 
 @njit(cache=True)
@@ -918,96 +1156,6 @@ def _feature_w2(fused, dt, sc, ref, ref_time, u3):
     u3[1] = fused[1] - ref[1]
     u3[2] = fused[2] - ref[2]
     return np.dot(u3, u3)
-
-
-@njit(cache=True)
-def _motion(
-    ps,
-    fused,
-    dt,
-    learn,
-    sc,
-    sff,
-    sfy,
-    coef,
-    prev_rate,
-    acc,
-    msp,
-    dev_of,
-    dev_count,
-    dev_dof,
-    dev_idx,
-    dev_e0,
-    dev_q,
-    dev_inv,
-    pd,
-    mdt,
-    release,
-    learn_time,
-    mnoise2,
-    br2,
-    ba2,
-    lmargin,
-    ma,
-    ref,
-    ref_time,
-    u3,
-):
-    """core/variance.py MotionVariance.update (fault_free=False); returns s^2."""
-    has_prev = sc[SC_HAS_PREV_RATE] != 0.0
-    if not has_prev or dt <= 0:
-        acc[0] = 0.0
-        acc[1] = 0.0
-        acc[2] = 0.0
-        acc2 = 0.0
-    else:
-        acc[0] = (fused[0] - prev_rate[0]) / dt
-        acc[1] = (fused[1] - prev_rate[1]) / dt
-        acc[2] = (fused[2] - prev_rate[2]) / dt
-        acc2 = np.dot(acc, acc)
-    prev_rate[0] = fused[0]
-    prev_rate[1] = fused[1]
-    prev_rate[2] = fused[2]
-    sc[SC_HAS_PREV_RATE] = 1.0
-    w2 = _feature_w2(fused, dt, sc, ref, ref_time, u3)
-    energy = np.dot(ps, ps)
-    j = 0
-    best = -1.0
-    for a in range(ma):
-        z = abs(ps[a]) / msp[a]
-        if z > best or a == 0:
-            best = z
-            j = a
-    d = dev_of[j]
-    nd = dev_count[d]
-    pdv = pd[:nd]
-    for r in range(nd):
-        pdv[r] = ps[dev_idx[d, r]]
-    if nd == dev_inv.shape[1]:
-        inv = dev_inv[d]
-    else:
-        inv = np.ascontiguousarray(dev_inv[d, :nd, :nd])
-    quad = np.dot(np.dot(pdv, inv), pdv)
-    resid = energy - quad
-    dof = dev_dof[d]
-    e0 = dev_e0[d]
-    budget = br2 * w2 + ba2 * acc2
-    if dof > 0:
-        inst = max(0.0, resid - dev_q[d] * e0) / dof
-        excess = (resid - e0) / dof
-        sc[SC_EXCESS] = excess
-        if learn and has_prev and budget > mnoise2:
-            _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time)
-    else:
-        inst = 0.0
-    model = coef[0] * w2 + coef[1] * acc2
-    cap = max(budget, lmargin * model)
-    decay = math.exp(-dt / release) if dt > 0 else 1.0
-    env = max(min(inst, cap), sc[SC_ENV] * decay)
-    sc[SC_ENV] = env
-    s2 = max(env, model)
-    sc[SC_S2] = s2
-    return s2
 
 
 @njit(cache=True)
@@ -1082,71 +1230,6 @@ def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k
             P_b[j, c] = v
             P_b[c, j] = v
     blend -= np.dot(k_bar.T, s)
-
-
-@njit(cache=True)
-def _motion_all(
-    ps,
-    fused,
-    dt,
-    sc,
-    sff,
-    sfy,
-    coef,
-    prev_rate,
-    acc,
-    e0,
-    q,
-    dof,
-    mdt,
-    release,
-    learn_time,
-    mnoise2,
-    br2,
-    ba2,
-    lmargin,
-    ma,
-    ref,
-    ref_time,
-    u3,
-):
-    """
-    MotionVariance.update(fault_free=True, learn=True).
-
-    The whole parity is model error or noise (calibration).
-    """
-    has_prev = sc[SC_HAS_PREV_RATE] != 0.0
-    if not has_prev or dt <= 0:
-        acc[0] = 0.0
-        acc[1] = 0.0
-        acc[2] = 0.0
-        acc2 = 0.0
-    else:
-        acc[0] = (fused[0] - prev_rate[0]) / dt
-        acc[1] = (fused[1] - prev_rate[1]) / dt
-        acc[2] = (fused[2] - prev_rate[2]) / dt
-        acc2 = np.dot(acc, acc)
-    prev_rate[0] = fused[0]
-    prev_rate[1] = fused[1]
-    prev_rate[2] = fused[2]
-    sc[SC_HAS_PREV_RATE] = 1.0
-    w2 = _feature_w2(fused, dt, sc, ref, ref_time, u3)
-    resid = np.dot(ps, ps)
-    budget = br2 * w2 + ba2 * acc2
-    if dof > 0:
-        inst = max(0.0, resid - q * e0) / dof
-        excess = (resid - e0) / dof
-        sc[SC_EXCESS] = excess
-        if has_prev and budget > mnoise2:
-            _learn(w2, acc2, excess, sc, sff, sfy, coef, mdt, learn_time)
-    else:
-        inst = 0.0
-    model = coef[0] * w2 + coef[1] * acc2
-    cap = max(budget, lmargin * model)
-    decay = math.exp(-dt / release) if dt > 0 else 1.0
-    env = max(min(inst, cap), sc[SC_ENV] * decay)
-    sc[SC_ENV] = env
-    sc[SC_S2] = max(env, model)
 
 
 @njit(cache=True)
