@@ -1204,21 +1204,19 @@ class Monitor:
         same way. ``testable`` False: the samples count as received for the sensors' health (no
         timeout, nothing invalid) but the epoch is not processed: statistics held, parity and fused
         value NaN (the accelerometers while no fused gyro rate exists).
+
+        The steps, one method each (the compiled kernel has a function of the same name for
+        each, docs/architecture.md): _health_step, _fused_rate, parity, _calibration_result
+        while calibrating, else _compensate, _stamp_ring, _settle, _sprt_step, _guard_record,
+        _track, _decide.
         """
         if self._pending is not None:
             self._poll_design()
-        cfg = self.config
         stamp = float(stamp)
         rates = np.asarray(rates, dtype=float)
         valid = np.isfinite(rates)
         all_valid = bool(valid.all())
-        inv = None if invalid is None else np.asarray(invalid, dtype=bool)
-        dt, failing = self.health.update(stamp, valid, all_valid, inv, self._active)
-        events: list[IsolationEvent] = []
-        for i, reason in failing:
-            if self._active[i]:
-                events += self._isolate([i], reason, stamp, [self._llr_of(i)], stamp)
-        active = self._active
+        dt, events = self._health_step(stamp, valid, all_valid, invalid)
         self._just_calibrated = False
         if not testable:
             return self._held(stamp, valid, events)
@@ -1230,16 +1228,7 @@ class Monitor:
             m_act = rates[idx]
             complete = all_valid or bool(valid[idx].all())
         mode = self._mode
-
-        # fused rate (15) over the active sensors present
-        if complete and self._pinv is not None:
-            fused = self._pinv @ m_act
-            cov = self._cov
-            if self._budget:
-                cov = fused_covariance(self._pinv, self._noise2_act + self._budget_terms(fused))
-        else:
-            fused, cov = self._fused_fallback(rates, valid & active)
-
+        fused, cov = self._fused_rate(rates, valid, m_act, complete)
         base = {'stamp': stamp, 'mode': mode, 'fused_rate': fused, 'fused_covariance': cov,
                 'threshold': self._threshold, 'present': valid}
         if mode is Mode.NO_FDI or self._V is None:
@@ -1250,7 +1239,7 @@ class Monitor:
                 modified_parity=z,
                 controlled_parity=z,
                 llr=z,
-                active=active.copy(),
+                active=self._active.copy(),
                 events=tuple(events),
                 **base,
             )
@@ -1260,96 +1249,24 @@ class Monitor:
                 llr[idx] = self._det.statistic(self._state)
             n = self._nan_m
             return EpochResult(processed=False, parity=n, modified_parity=n, controlled_parity=n,
-                               llr=llr, active=active.copy(), events=tuple(events), **base)
+                               llr=llr, active=self._active.copy(), events=tuple(events), **base)
 
-        p = self._V @ m_act
+        p = self._V @ m_act  # parity
         if mode is Mode.CALIBRATING:
-            extra = 0.0
-            if variance is not None:
-                extra = float((variance if self._full else variance[idx]).max())
-            ps = self._calibration_epoch(p, fused, dt, extra)
-            parity, mod = self._scatter(p, ps)
-            base['threshold'] = self._threshold
-            return EpochResult(
-                processed=True,
-                parity=parity,
-                modified_parity=mod,
-                controlled_parity=mod,
-                llr=self._zeros,
-                active=self._active.copy(),
-                events=tuple(events),
-                calibrated=self._just_calibrated,
-                motion_std=math.sqrt(self._motion.s2),
-                **base,
-            )
-
-        comp = cfg.compensation
-        s2 = 0.0
-        kf = self._kf
-        if comp == 'modified':
-            ps = self._comp.modified(p, fused)
-            # an epoch whose rate shows the X still unlearned (the KF steps on it below)
-            visible = self._comp.visible(fused)
-            lag = self._lag
-            if lag is not None:
-                lag.regressor(fused, dt)
-                ps_raw, ps = ps, ps + lag.correction()
-            if cfg.motion_model:
-                # there the residual is X's unlearned part, which W already carries: not a
-                # motion model to learn
-                s2 = self._motion.update(
-                    ps, fused, dt, fault_free=False,
-                    learn=not (self._guard.latched or visible)
-                )
-            skew = None
-            prev, self._prev_fused = self._prev_fused, fused
-            if offsets is not None and prev is not None and dt > 0:
-                off = offsets if self._full else offsets[idx]
-                skew = (self._axes_act @ ((fused - prev) / dt) * off) ** 2
-            if variance is not None:
-                own = variance if self._full else variance[idx]
-                skew = own if skew is None else skew + own
-            if lag is not None:
-                own = lag.variance()
-                skew = own if skew is None else skew + own
-            ps_test = (
-                ps * self._comp.scale(fused, s2, skew)
-                if (cfg.calibration_covariance or cfg.motion_model or skew is not None)
-                else ps
-            )
-        elif comp == 'none':
-            ps = ps_test = p
-        else:  # "compensated" (20): innovation of the still-running filter
-            ps = ps_test = p - kf.X @ fused - kf.b
-            kf.step(p, fused)
-        k = self._k
-        self._ring[k % STAMP_RING] = stamp
-        self._k = k + 1
+            return self._calibration_result(p, fused, dt, variance, events, base)
+        ps, ps_test, s2, visible, ps_raw = self._compensate(p, fused, dt, offsets, variance)
+        k = self._stamp_ring(stamp)
         # the guard sees the parity under one scale per epoch: a single fault stays in its
         # device's span, which unequal scales per component would tilt out of it
         scale = self._comp.scale_last if ps_test is not ps else None
-        if k < self._settle_n:  # sensitivity (k + 1) / n after calibration (settle_time)
-            ps_test = ps_test * ((k + 1) / self._settle_n)
-        det, state = self._det, self._state
-        pc = det.step(state, ps_test, k)
-        stat = det.statistic(state)
+        ps_test = self._settle(ps_test, k)
+        pc, stat = self._sprt_step(ps_test, k)
         threshold = self._threshold
-        s_bar = 1.0 if scale is None else float(scale.mean())
-        self._guard.record(k, ps * s_bar, s_bar)
-        if comp == 'modified':
-            learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-            if self._comp.learning:
-                extra = 0.0
-                if visible and variance is not None:
-                    extra = float((variance if self._full else variance[idx]).max())
-                self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
-            else:
-                self._comp.learn(ps, learn)
-            if lag is not None and learn:
-                lag.learn(ps_raw, ps)
+        self._guard_record(k, ps, scale)
+        self._track(ps, p, fused, stat, threshold, visible, variance, ps_raw)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
-        if cfg.isolate:
-            events += self._decide(det, state, stat, threshold, idx, k, stamp)
+        if self.config.isolate:
+            events += self._decide(self._det, self._state, stat, threshold, idx, k, stamp)
         return EpochResult(
             processed=True,
             parity=parity,
@@ -1361,6 +1278,170 @@ class Monitor:
             motion_std=math.sqrt(s2),
             **base,
         )
+
+    def _health_step(self, stamp: float, valid: np.ndarray, all_valid: bool,
+                     invalid: np.ndarray | None) -> tuple[float, list[IsolationEvent]]:
+        """SensorHealth.update, then the isolations it asks for; returns (dt, events)."""
+        inv = None if invalid is None else np.asarray(invalid, dtype=bool)
+        dt, failing = self.health.update(stamp, valid, all_valid, inv, self._active)
+        events: list[IsolationEvent] = []
+        for i, reason in failing:
+            if self._active[i]:
+                events += self._isolate([i], reason, stamp, [self._llr_of(i)], stamp)
+        return dt, events
+
+    def _fused_rate(self, rates: np.ndarray, valid: np.ndarray, m_act: np.ndarray,
+                    complete: bool) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Fused rate (15) w = H+ m over the active sensors and its covariance.
+
+        With the error budget the covariance is H+ diag(noise^2 + budget(w)) H+^T; an epoch
+        an active sensor misses falls back to the active sensors present (_fused_fallback).
+        """
+        if complete and self._pinv is not None:
+            fused = self._pinv @ m_act
+            cov = self._cov
+            if self._budget:
+                cov = fused_covariance(self._pinv, self._noise2_act + self._budget_terms(fused))
+            return fused, cov
+        return self._fused_fallback(rates, valid & self._active)
+
+    def _largest_own_variance(self, variance: np.ndarray) -> float:
+        """Return the largest of the active sensors' own variances (the KF's isotropic extra R)."""
+        return float((variance if self._full else variance[self._idx]).max())
+
+    def _calibration_result(self, p: np.ndarray, fused: np.ndarray, dt: float,
+                            variance: np.ndarray | None, events: list[IsolationEvent],
+                            base: dict) -> EpochResult:
+        """Run a complete calibration epoch (_calibration_epoch); its result has no test, llr 0."""
+        extra = 0.0 if variance is None else self._largest_own_variance(variance)
+        ps = self._calibration_epoch(p, fused, dt, extra)
+        parity, mod = self._scatter(p, ps)
+        base['threshold'] = self._threshold
+        return EpochResult(
+            processed=True,
+            parity=parity,
+            modified_parity=mod,
+            controlled_parity=mod,
+            llr=self._zeros,
+            active=self._active.copy(),
+            events=tuple(events),
+            calibrated=self._just_calibrated,
+            motion_std=math.sqrt(self._motion.s2),
+            **base,
+        )
+
+    def _compensate(
+        self, p: np.ndarray, fused: np.ndarray, dt: float, offsets: np.ndarray | None,
+        variance: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, float, bool, np.ndarray | None]:
+        """
+        Compensate the parity; returns (p_s, p_s for the test, s^2, visible, p_s before lag).
+
+        "modified" (21): p_s = p - X w - b (+ the lag term), the motion variance s^2, the skew of
+        unsynchronised stamps and each sample's own variance, and the test scale
+        (Compensator.scale); "none": p; "compensated" (20): the innovation of the still-running
+        KF. ``visible``: the rate shows the X a calibration at rest left unlearned.
+        """
+        cfg = self.config
+        comp = cfg.compensation
+        if comp == 'none':
+            return p, p, 0.0, False, None
+        if comp != 'modified':  # "compensated" (20): innovation of the still-running filter
+            kf = self._kf
+            ps = p - kf.X @ fused - kf.b
+            kf.step(p, fused)
+            return ps, ps, 0.0, False, None
+        s2 = 0.0
+        ps = ps_raw = self._comp.modified(p, fused)
+        # an epoch whose rate shows the X still unlearned (the KF steps on it in _track)
+        visible = self._comp.visible(fused)
+        lag = self._lag
+        if lag is not None:
+            lag.regressor(fused, dt)
+            ps = ps + lag.correction()
+        if cfg.motion_model:
+            # there the residual is X's unlearned part, which W already carries: not a
+            # motion model to learn
+            s2 = self._motion.update(
+                ps, fused, dt, fault_free=False,
+                learn=not (self._guard.latched or visible)
+            )
+        skew = self._skew_variance(fused, dt, offsets, variance)
+        ps_test = (
+            ps * self._comp.scale(fused, s2, skew)
+            if (cfg.calibration_covariance or cfg.motion_model or skew is not None)
+            else ps
+        )
+        return ps, ps_test, s2, visible, ps_raw
+
+    def _skew_variance(self, fused: np.ndarray, dt: float, offsets: np.ndarray | None,
+                       variance: np.ndarray | None) -> np.ndarray | None:
+        """
+        Sum the test's extra variance per active sensor (None: none); keep w for the next epoch.
+
+        Unsynchronised stamps: (h_j . w_dot dt_j)^2, w_dot the fused rate differenced over the
+        epoch; each sample's own variance (accelerometers: lever arm); the lag term's.
+        """
+        idx = self._idx
+        skew = None
+        prev, self._prev_fused = self._prev_fused, fused
+        if offsets is not None and prev is not None and dt > 0:
+            off = offsets if self._full else offsets[idx]
+            skew = (self._axes_act @ ((fused - prev) / dt) * off) ** 2
+        if variance is not None:
+            own = variance if self._full else variance[idx]
+            skew = own if skew is None else skew + own
+        if self._lag is not None:
+            own = self._lag.variance()
+            skew = own if skew is None else skew + own
+        return skew
+
+    def _stamp_ring(self, stamp: float) -> int:
+        """Put the epoch's stamp into the onset ring; returns the epoch's k."""
+        k = self._k
+        self._ring[k % STAMP_RING] = stamp
+        self._k = k + 1
+        return k
+
+    def _settle(self, ps_test: np.ndarray, k: int) -> np.ndarray:
+        """Sensitivity (k + 1) / n_s for the first n_s epochs after calibration (settle_time)."""
+        if k < self._settle_n:
+            return ps_test * ((k + 1) / self._settle_n)
+        return ps_test
+
+    def _sprt_step(self, ps_test: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Step the detector (control, bounded increment); returns (controlled, statistic)."""
+        det, state = self._det, self._state
+        pc = det.step(state, ps_test, k)
+        return pc, det.statistic(state)
+
+    def _guard_record(self, k: int, ps: np.ndarray, scale: np.ndarray | None) -> None:
+        """CascadeGuard.record: the parity under one scale per epoch (the scales' mean)."""
+        s_bar = 1.0 if scale is None else float(scale.mean())
+        self._guard.record(k, ps * s_bar, s_bar)
+
+    def _track(self, ps: np.ndarray, p: np.ndarray, fused: np.ndarray, stat: np.ndarray,
+               threshold: float, visible: bool, variance: np.ndarray | None,
+               ps_raw: np.ndarray | None) -> None:
+        """
+        Run Compensator.learn ("modified"): X and b follow while no fault rises.
+
+        Learning while the guard is not latched and no statistic is over LEARN_GATE B; the lag
+        term learns under the same gate.
+        """
+        if self.config.compensation != 'modified':
+            return
+        learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
+        if self._comp.learning:
+            extra = 0.0
+            if visible and variance is not None:
+                extra = self._largest_own_variance(variance)
+            self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
+        else:
+            self._comp.learn(ps, learn)
+        if self._lag is not None and learn:
+            self._lag.learn(ps_raw, ps)
 
     def _held(self, stamp: float, valid: np.ndarray, events: list[IsolationEvent]) -> EpochResult:
         """

@@ -14,7 +14,8 @@ runs the core's decision on it. Anything else stops it before the epoch (status
 FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
 calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
 on which the core steps the KF. Results agree with the core's to
-rounding (summation order of the small products), see test/test_fast_equivalence.py.
+rounding (summation order of the small products), see test/test_fast_equivalence.py. Each
+step is one helper named as the core's (docs/architecture.md, "The compiled Monitor").
 
 Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
 the core) packed into four buffers in the order ``LAYOUT`` below declares: the per-set
@@ -37,8 +38,9 @@ from redundant_imu_fdi.core.monitor import STAMP_RING
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
 #: the Monitor's state (core/monitor_state.py FIELDS) in the order this kernel reads each
-#: buffer: a scalar's slot is its position here, the arrays follow in monitor_epochs' cursor
-#: order. FastMonitor lays the state out so and refuses a field missing or extra by name.
+#: buffer: a scalar's slot is its position here, the arrays follow in the cursor order of
+#: _int_constants, _float_constants and _state_arrays. FastMonitor lays the state out so and
+#: refuses a field missing or extra by name.
 LAYOUT = {
     'ci': (
         'monitor.ma', 'monitor.m', 'monitor.full', 'monitor.raw_parity', 'monitor.motion_model',
@@ -145,6 +147,10 @@ CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
 CF_REF_TIME = _CF('motion.reference_time')
 CF_HEADER = _CF('monitor.pinv')
+#: the epoch's steps are inlined into monitor_epochs (numba's IR): one function again for LLVM,
+#: so a step costs what its body did in the loop (a call would count references on every
+#: array it is handed, each epoch)
+_STEP = 'always'
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
 # keyed on this file only, so a changed core constant would not reach a cached kernel.
@@ -181,7 +187,7 @@ _BOOL_ARGS = ('monitor.active',)
 
 def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, int]:
     """
-    (floats, ints) of ``cf`` / ``ci`` as monitor_epochs' cursors read them.
+    (floats, ints) of ``cf`` / ``ci`` as _float_constants / _int_constants' cursors read them.
 
     cf: header, pinv 3ma, cov 9, noise2 ma, axes 3ma, V ma^2, X 3ma, sp2 ma, vii ma, v2 ma^2,
     W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per
@@ -305,7 +311,7 @@ def _nnls2(a, b, out):
 @njit(cache=True)
 def _int_constants(ci):
     """
-    ci's arrays after the header, in pack_sizes' cursor order.
+    Read ``ci``'s arrays after the header, in pack_sizes' cursor order.
 
     The active sensors' indices, then the motion model's device table (each active sensor's
     device; per device its count, dof and sensors).
@@ -329,7 +335,7 @@ def _int_constants(ci):
 @njit(cache=True)
 def _float_constants(cf, ma, ndev, dmax, calibrating):
     """
-    cf's arrays after the header, in pack_sizes' cursor order, grouped by owner.
+    Read ``cf``'s arrays after the header, in pack_sizes' cursor order, grouped by owner.
 
     Returns (fusion, V, comp, motion_dev, sprt, kf): fusion (pinv, cov0, noise2_act, axes);
     comp (X, sp2, vii, v2, W, rest_rate, rest_inv); motion_dev (sp, e0, q, inv per device);
@@ -385,7 +391,7 @@ def _float_constants(cf, ma, ndev, dmax, calibrating):
 @njit(cache=True)
 def _state_arrays(fb, ib, ma, m):
     """
-    The state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
+    Read the state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
 
     Returns (sprt, comp, motion, health): sprt (llr, last_reset, k); comp (b, db, scale_last,
     prev_fused); motion (sff, sfy, coef, prev_rate, acc, ref); health (samples, invalid,
@@ -435,7 +441,7 @@ def _state_arrays(fb, ib, ma, m):
 @njit(cache=True)
 def _scratch(wk, ma, dmax):
     """
-    The scratch vectors of one epoch, views of ``wk`` (work_size floats).
+    Cut the scratch vectors of one epoch out of ``wk`` (work_size floats).
 
     Returns (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov,
     u3, pd).
@@ -520,6 +526,10 @@ def monitor_epochs(
     held there give the core's bits (test_fast_equivalence). Each epoch's steps are
     Monitor.update's, one helper each (docs/architecture.md, "The compiled Monitor").
     """
+    # the per-set arrays bare (_bare: the caller holds them for the call): the steps' views of
+    # them cost no reference counting per epoch (a per-epoch atomic count on each, else)
+    cf, ci, fb, ib, wk = _bare(cf), _bare(ci), _bare(fb), _bare(ib), _bare(wk)
+    mring, gring, gscale = _bare(mring), _bare(gring), _bare(gscale)
     n = stamps.shape[0]
     ma = ci[CI_MA]
     m = ci[CI_M]
@@ -576,7 +586,7 @@ def monitor_epochs(
     return n, DONE
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _all_valid(rates, i, valid):
     """Mark epoch i's finite rates in ``valid``; True if all are."""
     all_valid = True
@@ -588,7 +598,7 @@ def _all_valid(rates, i, valid):
     return all_valid
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _active_valid(valid, idx):
     """Every active sensor has a valid rate (the epoch is complete)."""
     for a in range(idx.shape[0]):
@@ -597,7 +607,7 @@ def _active_valid(valid, idx):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
     """Compensator.visible on epoch i's fused rate (the caller falls back to the core)."""
     X, sp2, vii, v2, W, rest_rate, rest_inv = comp
@@ -607,7 +617,7 @@ def _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
     return _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf):
     """
     SensorHealth.update on a complete epoch (no sensor fails); returns dt.
@@ -654,7 +664,7 @@ def _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, c
     return dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _fused_rate(rates, i, idx, fusion, budget, cf, mact, fused, along, bvar, cov):
     """
     Fused rate (15) w = H+ m_act and its covariance, into ``fused`` / ``cov``.
@@ -695,8 +705,10 @@ def _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar
                        blend, kf_k1, kf_k2, kf_x, motion_model, sc, motion, devices, cf, tmp, ps,
                        pd, u3):
     """
-    Monitor._calibration_epoch: the motion model on the residual before the update, then the
-    KF step (12)-(19) and the parity it compensates, into ``ps``; True when calibration ends.
+    Run Monitor._calibration_epoch; True when the calibration ends.
+
+    The motion model on the residual before the update, then the KF step (12)-(19) and the
+    parity it compensates, into ``ps``.
     """
     _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps)
     if motion_model:
@@ -710,18 +722,18 @@ def _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar
     return sc[SC_CALIB_ELAPSED] >= cf[CF_CALIB_TIME]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps):
-    """The parity the calibration KF compensates: p - X w - b, X and b the KF's, into ``ps``."""
+    """Compensate the parity with the calibration KF's X and b: p - X w - b, into ``ps``."""
     _kf_x(x_bar, blend, b_hat, kf_x)
     np.dot(kf_x.reshape((ps.shape[0], 3)), fused, tmp)
     for a in range(ps.shape[0]):
         ps[a] = (p[a] - tmp[a]) - b_hat[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _largest_own_variance(variance, has_var, i, idx):
-    """The largest of epoch i's own variances over the active sensors (the KF's isotropic R)."""
+    """Return the largest of epoch i's own variances over the active sensors (the KF's R)."""
     extra = 0.0
     if has_var[i]:
         for a in range(idx.shape[0]):
@@ -731,7 +743,7 @@ def _largest_own_variance(variance, has_var, i, idx):
     return extra
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _write_calibration_row(co, p, fused):
     """One calibration epoch's (p, w) for the core's noise estimate."""
     ma = p.shape[0]
@@ -742,7 +754,7 @@ def _write_calibration_row(co, p, fused):
     co[ma + 2] = fused[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _write_out(o, fused, cov, p, ps, pc, llr, has_llr, s2, idx, full):
     """
     One output row: fused (3), covariance (9), parity, modified, controlled, llr, motion_std.
@@ -769,7 +781,7 @@ def _write_out(o, fused, cov, p, ps, pc, llr, has_llr, s2, idx, full):
     o[base + 4 * m] = math.sqrt(s2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none, ci, cf, sc, idx,
                 axes, comp, comp_state, motion, devices, tmp, ps, pst, var, along, skew, wdot, v4,
                 pd, u3):
@@ -808,7 +820,7 @@ def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
     return s2, False
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _modified_parity(p, fused, X, comp_b, tmp, ps):
     """Compensator.modified (21): p_s = p - X w - b, into ``ps``."""
     np.dot(X, fused, tmp)
@@ -816,11 +828,11 @@ def _modified_parity(p, fused, X, comp_b, tmp, ps):
         ps[a] = (p[a] - tmp[a]) - comp_b[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _skew_variance(i, fused, dt, offsets, has_off, variance, has_var, idx, axes, prev_fused, sc,
                    wdot, along, skew):
     """
-    The test's extra variance per active sensor, into ``skew``; False if there is none.
+    Sum the test's extra variance per active sensor into ``skew``; False if there is none.
 
     Unsynchronised stamps: (h_j . w_dot dt_j)^2, w_dot the fused rate differenced over the
     epoch; plus each sample's own variance (accelerometers: lever arm).
@@ -843,16 +855,16 @@ def _skew_variance(i, fused, dt, offsets, has_off, variance, has_var, idx, axes,
     return has_skew
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _homogeneous(fused, v4):
-    """v = (w, 1), into ``v4``."""
+    """Write v = (w, 1) into ``v4``."""
     v4[0] = fused[0]
     v4[1] = fused[1]
     v4[2] = fused[2]
     v4[3] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _quadratic_form(W, a, v4):
     """v^T W_a v: the variance of sensor a's compensation error X w + b, v = (w, 1)."""
     q = 0.0
@@ -864,7 +876,7 @@ def _quadratic_form(W, a, v4):
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _test_scale(ps, fused, s2, has_skew, skew, calcov, comp, scale_last, sc, var, tmp, v4, pst):
     """
     Compensator.scale: p_s sqrt(sigma_p^2 / var) into ``pst``, the scale into ``scale_last``.
@@ -889,25 +901,25 @@ def _test_scale(ps, fused, s2, has_skew, skew, calcov, comp, scale_last, sc, var
     sc[SC_HAS_SCALE] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _stamp_ring(stamp, sc, mring):
-    """The epoch's stamp into the onset ring; returns the epoch's k."""
+    """Put the epoch's stamp into the onset ring; returns the epoch's k."""
     k = int(sc[SC_K])
     mring[k % mring.shape[0]] = stamp
     sc[SC_K] = k + 1
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _settle(pst, k, settle_n):
-    """The sensitivity ramp after calibration: (k + 1) / n_s for the first n_s epochs."""
+    """Ramp the sensitivity after calibration: (k + 1) / n_s for the first n_s epochs."""
     if k < settle_n:
         ramp = (k + 1) / settle_n
         for a in range(pst.shape[0]):
             pst[a] = pst[a] * ramp
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
     """
     ParitySPRT.step (4)-(6) / (22)-(24) with the bound; returns the largest statistic.
@@ -945,7 +957,7 @@ def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
     return smax
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _control(pst, pc, dhalf, dinv, control):
     """(22): every component but the largest (in sigma) clipped to +-half, into ``pc``."""
     ma = pst.shape[0]
@@ -967,7 +979,7 @@ def _control(pst, pc, dhalf, dinv, control):
             pc[a] = pst[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _guard_record(k, ps, scale_last, scaled, sc, gring, gscale):
     """CascadeGuard.record: the parity under one scale per epoch (their mean) into the ring."""
     ma = ps.shape[0]
@@ -985,7 +997,7 @@ def _guard_record(k, ps, scale_last, scaled, sc, gring, gscale):
     gscale[g] = sbar
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
     """
     Compensator.learn (tracking of b): b += V (gain s^2 p_s), while no statistic rises.
@@ -1005,7 +1017,7 @@ def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
             comp_b[a] += step[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _decide(llr, smax, threshold, sc):
     """
     Monitor._decide's part the kernel holds: a latched guard; True on an alarm (for the core).
@@ -1026,7 +1038,7 @@ def _decide(llr, smax, threshold, sc):
     return smax >= threshold
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4):
     """Compensator.visible: the rate moved off calibration's and X w shows against sigma_p."""
     d2 = 0.0
@@ -1044,7 +1056,7 @@ def _visible(fused, rest_rate, rest_inv, W, sp2, fraction, v4):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _motion_variance(ps, fused, dt, fault_free, learn, sc, motion, devices, cf, pd, u3):
     """
     MotionVariance.update: s^2 of the model error the motion leaves in the parity; returns it.
@@ -1084,7 +1096,7 @@ def _motion_variance(ps, fused, dt, fault_free, learn, sc, motion, devices, cf, 
     return s2
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _rate_change(fused, dt, has_prev, prev_rate, acc):
     """w_dot = (w - w_prev) / dt into ``acc`` (0 without a previous rate); returns |w_dot|^2."""
     if not has_prev or dt <= 0:
@@ -1103,7 +1115,7 @@ def _rate_change(fused, dt, has_prev, prev_rate, acc):
     return acc2
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _device_residual(ps, devices, pd):
     """
     |p_s|^2 less the part in the span of the device of the largest |p_s| / sigma.
@@ -1132,7 +1144,7 @@ def _device_residual(ps, devices, pd):
     return energy - quad, dev_e0[d], dev_q[d], dev_dof[d]
 
 
-@njit(cache=True)
+@njit(cache=True, inline=_STEP)
 def _feature_w2(fused, dt, sc, ref, ref_time, u3):
     """
     MotionVariance.update's first feature: |w|^2, or |w - ref|^2 with a reference.
@@ -1272,13 +1284,14 @@ def _bare(a):
     """
     Return ``a`` as an array without a MemInfo: its views cost no reference counting.
 
-    monitor_epochs makes ~60 views of its arguments; numba counts references on each with
-    atomic operations, ~1 us per call (most of the per-sample kernel's set-up). Only for
-    arrays the caller keeps alive for the whole call (the arguments from Python), and
-    C-ordered ones (carray reads the data in C order: anything else is refused).
+    monitor_epochs makes ~60 views of its arguments and hands them to its steps each epoch;
+    numba counts references on each with atomic operations, ~1 us per call (most of the
+    per-sample kernel's set-up) and more per epoch in its steps. Only for arrays the caller
+    keeps alive for the whole call (the arguments from Python), and C-ordered ones (carray
+    reads the data in C order: anything else is refused).
     """
     if not a.flags.c_contiguous:
-        raise ValueError('monitor_one: an argument is not C-contiguous')
+        raise ValueError('monitor kernel: an argument is not C-contiguous')
     return carray(_data(a), a.shape)
 
 
