@@ -3,8 +3,10 @@
 
 Some commands run as their own process (the console script, this test run's domain), as a
 user types them where ros2cli is not installed; the others through cli.main.main in this
-process (the same code, its own rclpy context; a process start costs seconds). One node,
-``autostart: false``:
+process (the same code, its own rclpy context; a process start costs seconds). One node
+process, ``autostart: false``, serves the module; before each test that uses it, it is brought
+back to its start (unconfigured, sample_rate 50.0) through its own lifecycle and parameter
+services, so either test runs alone or after the other:
 
 - ``lifecycle get`` prints the state, ``set configure`` moves it and says so, a second
   ``set configure`` is refused (exit 1, one line naming the state and the transitions it
@@ -16,11 +18,13 @@ process (the same code, its own rclpy context; a process start costs seconds). O
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 
 import pytest
-from ros_helpers import ros_env, script
+from ros_helpers import ros_env, script, start_process
 import yaml
 
 NAME = f'fdi_cli_{os.getpid()}'
@@ -32,17 +36,20 @@ def cli_process(*args: str, timeout: float = 10.0) -> subprocess.CompletedProces
                           env=ros_env(), capture_output=True, text=True, timeout=120)
 
 
-@pytest.fixture
-def cli(capsys):
-    """Run ``redundant-imu-fdi ARGS`` in this process: (exit code, stdout, stderr)."""
+def cli_in_process(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
+    """Run ``redundant-imu-fdi ARGS`` through cli.main.main here: exit code, stdout, stderr."""
     from redundant_imu_fdi.cli.main import main
 
-    def run(*args: str, timeout: float = 10.0) -> subprocess.CompletedProcess:
-        capsys.readouterr()
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = main([*args, '--timeout', f'{timeout:g}'])
-        out = capsys.readouterr()
-        return subprocess.CompletedProcess(list(args), rc, out.out, out.err)
-    return run
+    return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture
+def cli():
+    """Run ``redundant-imu-fdi ARGS`` in this process: (exit code, stdout, stderr)."""
+    return cli_in_process
 
 
 def one_line(res: subprocess.CompletedProcess) -> str:
@@ -51,17 +58,40 @@ def one_line(res: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
-@pytest.fixture
-def node(ros_processes, tmp_path):
-    params = tmp_path / 'p.yaml'
+@pytest.fixture(scope='module')
+def node_process(tmp_path_factory):
+    """Start the module's node; return it once its lifecycle service answers."""
+    tmp = tmp_path_factory.mktemp('fdi_cli')
+    params = tmp / 'p.yaml'
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
         'autostart': False, 'event_log': '', 'calibration_file': ''}}}))
-    proc = ros_processes([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
-                          '--params-file', str(params)])
-    res = cli_process('lifecycle', 'get', NAME, timeout=60.0)  # waits for the node to come up
-    assert res.returncode == 0, (res.stderr, proc.output()[-3000:])
-    assert res.stdout.strip() == 'unconfigured [1]'
-    return proc
+    proc = start_process([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
+                          '--params-file', str(params)], log_path=tmp / 'fdi_node.log')
+    try:
+        res = cli_in_process('lifecycle', 'get', NAME, timeout=60.0)  # waits for it to come up
+        assert res.returncode == 0, (res.stderr, proc.output()[-3000:])
+        assert res.stdout.strip() == 'unconfigured [1]'
+        yield proc
+    finally:
+        proc.stop()
+
+
+#: the way back to unconfigured from each state a test leaves the node in
+BACK = {'unconfigured [1]': [], 'inactive [2]': ['cleanup'],
+        'active [3]': ['deactivate', 'cleanup']}
+
+
+@pytest.fixture
+def node(node_process):
+    """Return the module's node, alive, back at unconfigured with sample_rate 50.0 (its start)."""
+    assert node_process.poll() is None, node_process.output()[-3000:]
+    state = cli_in_process('lifecycle', 'get', NAME).stdout.strip()
+    for transition in BACK[state]:
+        assert cli_in_process('lifecycle', 'set', NAME, transition).returncode == 0
+    res = cli_in_process('param', 'set', NAME, 'sample_rate', '50.0')
+    assert res.returncode == 0, res
+    assert cli_in_process('lifecycle', 'get', NAME).stdout.strip() == 'unconfigured [1]'
+    return node_process
 
 
 def test_lifecycle_commands(node, cli):

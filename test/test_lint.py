@@ -2,13 +2,17 @@
 The ament linters over the package's Python (issue 12), as ``make lint`` runs them.
 
 ament_flake8 and ament_pep257 with their own ament configuration (the ``linter`` tests of a
-ROS 2 Python package); and scripts/lint_fix.py, the mechanical fixer, on a dirty sample.
+ROS 2 Python package), over the files they have not passed as they are now (test/lint_runner.py:
+a run after a clean one reads only the files changed since; make lint reads every file); that
+this still fails on a real lint error, per tool; and scripts/lint_fix.py, the mechanical fixer,
+on a dirty sample.
 """
 import ast
 from pathlib import Path
 import subprocess
 import sys
 
+import lint_runner
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,8 +29,44 @@ def _run(tool: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess
 @pytest.mark.linter
 @pytest.mark.parametrize('tool', ['ament_flake8', 'ament_pep257'])
 def test_tree_is_lint_clean(tool):
-    res = _run(tool, *PATHS)
-    assert res.returncode == 0, res.stdout[:6000] + res.stderr[-2000:]
+    """
+    The tool passes every file; those it passed before as they are now are not read again.
+
+    test/lint_runner.py: the tools judge each file alone, and a file's key holds its bytes, the
+    tools' versions and configuration (make lint: every file, every time).
+    """
+    res, checked = lint_runner.lint(tool, PATHS)
+    assert res is None or res.returncode == 0, res.stdout[:6000] + res.stderr[-2000:]
+
+
+CLEAN = '"""A module."""\n\n\ndef f(x):\n    """Return x."""\n    return x\n'
+#: tool -> (the clean module with one error of that tool's, its code)
+ERRORS = {
+    'ament_flake8': (CLEAN.replace('\n\n\ndef', '\nimport os\n\n\ndef'), 'F401'),
+    'ament_pep257': (CLEAN.replace('"""Return x."""', '"""returns x"""'), 'D403'),
+}
+
+
+@pytest.mark.linter
+@pytest.mark.parametrize('tool', sorted(ERRORS))
+def test_the_cached_run_fails_on_a_real_lint_error_and_rechecks_a_changed_file(tmp_path, tool):
+    """A file passed once and then changed is checked again, and the tool finds its error."""
+    tree, cache = tmp_path / 'tree', tmp_path / 'cache'
+    (tree / 'pkg' / '_skipped').mkdir(parents=True)  # a directory the ament tools do not read
+    (tree / 'pkg' / '_skipped' / 'any.py').write_text('x=1\n')
+    module = tree / 'pkg' / 'mod.py'
+    module.write_text(CLEAN)
+    assert lint_runner.python_files(['pkg'], tree) == ['pkg/mod.py']
+    res, checked = lint_runner.lint(tool, ['pkg'], tree, cache)
+    assert res.returncode == 0 and checked == ['pkg/mod.py'], res.stdout
+    assert lint_runner.lint(tool, ['pkg'], tree, cache) == (None, [])  # passed as it is: kept
+    dirty, code = ERRORS[tool]
+    module.write_text(dirty)
+    res, checked = lint_runner.lint(tool, ['pkg'], tree, cache)
+    out = res.stdout + res.stderr
+    assert checked == ['pkg/mod.py'] and res.returncode != 0 and code in out, out
+    # a failure is not kept: the next run checks the file again
+    assert lint_runner.stale(tool, ['pkg'], tree, cache) == ['pkg/mod.py']
 
 
 DIRTY = '''"""module docstring whose summary runs on past the end of its first line and so on. Then
