@@ -2,9 +2,9 @@
 fdi_node over loopback DDS: nominal bag, time jump + silent gyro, parameters.
 
 One node process for the module: the nominal bag (60 s) at 2x (no isolation), then the same bag
-again from stamp 1700000030 on, which jumps 30 s back in time (the assembly resets, no isolation;
-the Monitor keeps monitoring), with gyro_6 silent from stamp 1700000040 (isolated by timeout,
-while monitoring). Inputs are reliable for the test run (see
+again from stamp 1700000030 to 1700000045.5, which jumps 30 s back in time (the assembly resets,
+no isolation; the Monitor keeps monitoring), with gyro_6 silent from stamp 1700000040 (isolated
+by timeout, while monitoring). Inputs are reliable for the test run (see
 test_node.py). Bad parameter files are checked on their own short-lived processes.
 """
 from __future__ import annotations
@@ -31,6 +31,12 @@ SILENT_FROM = 1700000040.0
 #: where the second play starts: 30 s back from the first play's end (time_jump_threshold 1 s),
 #: 10 s of sets from all six before gyro_6 falls silent
 REPLAY_FROM = 1700000030.0
+#: where it ends: the timeout isolation falls by SILENT_FROM + sensor_timeout + sync_wait + 0.04
+#: (44.04 s); the node is waited for until its last sample (45.48 s) - sync_wait - 0.05 (44.43 s).
+#: The rest of the bag (to 60 s) would add 14.5 s of five healthy gyros (a sixth of the module's
+#: samples) and nothing the test asserts: no false isolation is shown on the nominal bag's whole
+#: 60 s (test_nominal_bag_isolates_nothing).
+REPLAY_TO = 1700000045.5
 # Its own node name: the fault-bag run of test_node.py stopped a node called
 # redundant_imu_fdi just before, and a service client can match that stale server.
 NODE_NAME = f'fdi_nominal_{os.getpid()}'
@@ -41,12 +47,12 @@ RELIABLE = QoSProfile(
 
 
 def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_stamp, timeout=40.0,
-                    start_from=0.0):
+                    start_from=0.0, stop_at=float('inf')):
     """
     Publish the bag's gyro messages (raw CDR) at `rate`, leaving out `drop_topic`.
 
-    Messages stamped before `start_from` are not played; `drop_topic`'s are left out from stamp
-    `drop_from` on. The dashboard spins in between.
+    Messages stamped before `start_from` or from `stop_at` on are not played; `drop_topic`'s are
+    left out from stamp `drop_from` on. The dashboard spins in between.
     """
     pubs = {
         f'/gyros/gyro_{i}': node.create_publisher(Imu, f'/gyros/gyro_{i}', RELIABLE)
@@ -66,6 +72,8 @@ def replay_dropping(node, bag, rate, drop_topic, drop_from, dashboard, until_sta
             stamp = sec + nsec * 1e-9
             if stamp < start_from:
                 continue
+            if stamp >= stop_at:
+                break
             if t_log0 is None:  # the first message played: the pace's origin
                 t_wall0, t_log0 = time.monotonic(), log_ns
             if conn.topic == drop_topic and stamp >= drop_from:
@@ -163,8 +171,8 @@ def test_time_jump_then_silent_gyro_isolated_by_timeout(nominal):
     node, dash = nominal['node'], nominal['dash']
     # the last sync_wait of sets stays pending: no later sample completes them
     assert replay_dropping(node, BAG, RATE, '/gyros/gyro_6', SILENT_FROM, dash,
-                           LAST_STAMP - TEST_PARAMS['sync_wait'] - 0.05,
-                           start_from=REPLAY_FROM), nominal['proc'].output()
+                           REPLAY_TO - 0.02 - TEST_PARAMS['sync_wait'] - 0.05,
+                           start_from=REPLAY_FROM, stop_at=REPLAY_TO), nominal['proc'].output()
     events = dash.events[len(nominal['events_after_nominal']):]
     # The jump back by 30 s isolates nothing; gyro_6's silence does, once, by timeout:
     # after sensor_timeout of stamp time without it (its last sample is one period
