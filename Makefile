@@ -134,7 +134,8 @@ test-fast: setup
 # configuration (flake8: max line length 99, google import order, the ament plugin set;
 # pep257: the "ament" convention), over the Python of the package. Both always run; the
 # target fails if either finds an error. `make test` runs the same through test/test_lint.py
-# (the `linter` tests). Mechanical findings: `make lint-fix` (scripts/lint_fix.py).
+# (the `linter` tests) over the files not passed as they are now (test/lint_runner.py, keys in
+# .build/lint_clean). Mechanical findings: `make lint-fix` (scripts/lint_fix.py).
 LINT_PATHS := redundant_imu_fdi test launch scripts setup.py
 
 lint: setup
