@@ -158,15 +158,14 @@ def run(tmp_path_factory):
     thread.join(5.0)
     player.close()
     assert done, f'node did not fuse the whole bag; node output:\n{proc.output()}'
-    n = len(dash.diagnostics)
-    spin_until(node, lambda: len(dash.diagnostics) > n, 2.5)  # one periodic array after the end
+    spin_until(node, lambda: _after_the_bag(dash) is not None, 5.0)  # within the 1 s period
     yield {
         'proc': proc,
         'node': node,
         'dash': dash,
-        # the statuses right after the bag: later tests spin on, and past stale_timeout (3 s)
-        # the silent channels go STALE
-        'final': dash.last_status(),
+        # the statuses right after the bag: later arrays, past stale_timeout (3 s), show the
+        # silent channels STALE
+        'final': _after_the_bag(dash),
         'log': log,
         'tmp': tmp,
         'accel': accel,
@@ -174,6 +173,23 @@ def run(tmp_path_factory):
     }
     node.destroy_node()
     proc.stop()
+
+
+def _after_the_bag(dash) -> dict[str, DiagnosticStatus] | None:
+    """
+    Return the statuses of the first array published after the bag's last epoch, or None.
+
+    Not the last array received: on a loaded machine this process can reach the bag's end late,
+    behind arrays the node published after stale_timeout of silence (seen: 'no message for 7.8
+    s', STALE).
+    """
+    for d in dash.diagnostics:
+        status = {s.name: s for s in d.status}
+        if f'{PREFIX}: gyro set' in status:
+            values = {kv.key: kv.value for kv in status[f'{PREFIX}: gyro set'].values}
+            if int(values.get('epochs', -1)) >= int(DURATION * RATE):
+                return status
+    return None
 
 
 def test_accelerometer_isolated_by_name_with_kind_and_its_device_gyros_follow(run):
