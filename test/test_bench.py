@@ -4,6 +4,12 @@
 The report runs, its JSON has the promised schema and every figure is a finite number with its
 command. Values are not asserted (no timed assertions in tests; the targets are reported by the
 benchmark itself).
+
+--quick runs each section's code path once at the smallest sizes that reach it (SIZES['quick']
+in bench/report.py says why each holds): its figures are not the bench's, only its schema and
+finiteness are checked here. Most of its CPU is the fresh processes each figure is defined by
+(imports, numba's cache, the report's plots; ~4-7 s each), so quick runs the fewest of them: one
+fleet run per worker count, no warm-up runs, no second (small-bag) fleet.
 """
 from __future__ import annotations
 

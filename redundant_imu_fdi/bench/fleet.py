@@ -93,20 +93,22 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
     }
 
 
-def layout_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
+def layout_throughput(duration: float = 600.0, workdir: str | None = None,
+                      warm_up: bool = True) -> dict:
     """
     Measure `replay BAG --summary-only` on one bag as a .mcap file and as a rosbag2 directory.
 
     The directory (metadata.yaml beside its .mcap) is the layout ``ros2 bag record`` writes; the
     same samples (make_bag is seeded). Each a fresh process, the threshold roots of a first run
-    (not timed) read back; epochs/s is the replay's own.
+    (not timed; ``warm_up`` False: none, the file's run designs them) read back; epochs/s is the
+    replay's own.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bags = {'file': make_bag(Path(tmp) / 'bench.mcap', duration),
                 'directory': make_bag(Path(tmp) / 'bench_dir', duration)}
         env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
         runs = {}
-        for name in ('warm-up', 'file', 'directory'):
+        for name in ('warm-up', 'file', 'directory')[0 if warm_up else 1:]:
             bag = bags['file' if name == 'warm-up' else name]
             out = Path(tmp) / name
             _, p = _cli(['replay', str(bag), '--out', str(out), '--summary-only'], env)
@@ -129,7 +131,7 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None) -> di
 def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
                   small: tuple[int, float] | None = (8, 120.0),
-                  control_n: int = 2_000_000) -> dict:
+                  control_n: int = 2_000_000, warm_up: bool = True) -> dict:
     """
     Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
@@ -141,7 +143,8 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
     sequence, pooled). "bags" is the phase that runs the bags (fleet.json wall_s), "command" the
     whole command (imports, set-up, the report and its plots: the same serial work for 1 and 2
     workers). The threshold roots are designed once beforehand (a fleet run over one bag, on one
-    BLAS thread as every fleet run), as after any earlier run. The control (machine_parallelism,
+    BLAS thread as every fleet run), as after any earlier run (``warm_up`` False: not, the first
+    timed run designs them). The control (machine_parallelism,
     before and after, the same minutes, ``control_n`` loop steps per job) says what speed-up the
     machine gave a second process then.
     Fixed costs (1 worker, the mean over its runs): per command, the wall minus the bag phase;
@@ -160,7 +163,7 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
         if small:
             bag = make_bag(tmp / 'small.mcap', small[1], seed=11)
             fleets.append(('small', _copies(bag, tmp / 'small', small[0]), _params(tmp)))
-        for name, root, params in fleets:  # the threshold roots, as an earlier run left them
+        for name, root, params in fleets if warm_up else ():  # the roots, as a run left them
             _cli(['fleet', str(next(root.rglob('*.mcap'))), '--params', params, '--out',
                   str(tmp / f'warm_{name}')], env)
         load0 = os.getloadavg()[0]

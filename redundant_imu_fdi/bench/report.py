@@ -47,14 +47,21 @@ SIZES = {
         'fleet_rate': 200.0,
         'fleet_small': (8, 120.0),
         'fleet_order': (1, 2, 2, 1),
+        'warm_up': True,
         'control_n': 2_000_000,
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
     },
+    # Each section's code path once, not its figures (the test suite's run, test_bench.py):
+    # replay_s 40 s is the default 30 s calibration, then monitoring with make_bag's bias at
+    # 35 s (both modes, an isolation); the fleet runs 1 and 2 workers once each over two logs,
+    # without the small-bag fleet (the same fleet_scaling code over make_bag's bags, which the
+    # replay and fleet sections run) and without the warm-up runs that only fill the threshold
+    # cache before a timed run (the timed run is the same command; its first run designs).
     'quick': {
         'monitor_epochs': 1_000,
         'kf_steps': 300,
-        'replay_s': 60.0,
+        'replay_s': 40.0,
         'soak_h': 0.02,
         'dds_s': 2.0,
         'dds_warmup': 2.0,
@@ -65,8 +72,9 @@ SIZES = {
         'fleet_bags': 2,
         'fleet_s': 40.0,
         'fleet_rate': 200.0,
-        'fleet_small': (2, 40.0),
+        'fleet_small': None,
         'fleet_order': (1, 2),
+        'warm_up': False,
         'control_n': 200_000,
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
@@ -92,14 +100,21 @@ class Report:
                              'target': target, 'ok': ok, 'command': command, 'date': self.date})
 
     def section(self, name: str, fn: Callable[[], None]) -> None:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_with_children()
         print(f'== {name} ...', file=sys.stderr, flush=True)
         try:
             fn()
         except Exception as e:  # reported in the JSON, exit non-zero at the end
             self.errors[name] = f'{type(e).__name__}: {e}'
             traceback.print_exc()
-        print(f'   {name}: {time.perf_counter() - t0:.1f} s', file=sys.stderr, flush=True)
+        print(f'   {name}: {time.perf_counter() - t0:.1f} s, CPU {_cpu_with_children() - c0:.1f} s'
+              ' (this process and the children it waited for)', file=sys.stderr, flush=True)
+
+
+def _cpu_with_children() -> float:
+    """Return the CPU seconds of this process and its waited-for children (os.times)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 #: the issue-13 baselines the figures are reported against
@@ -214,7 +229,7 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
             f"{cmd}  ({r['command']})", '>= 5000', r['epochs_per_s'] >= 5000)
     from redundant_imu_fdi.bench.fleet import layout_throughput
 
-    lay = layout_throughput(s['replay_s'])
+    lay = layout_throughput(s['replay_s'], warm_up=s['warm_up'])
     rep.details['replay_layout'] = lay
     c = f"{cmd}  (bench.fleet.layout_throughput: {lay['command']}, a fresh process per run)"
     rep.add('replay', 'replay --summary-only on a .mcap file', lay['file_epochs_per_s'],
@@ -265,9 +280,10 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
         'x',
         f'{cmd}  (the throughput above / {BASE_REPLAY:g})',
     )
+    small = tuple(s['fleet_small']) if s['fleet_small'] else None
     r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']),
-                         rate=s['fleet_rate'], small=tuple(s['fleet_small']),
-                         control_n=s['control_n'])
+                         rate=s['fleet_rate'], small=small, control_n=s['control_n'],
+                         warm_up=s['warm_up'])
     rep.details['fleet_scaling'] = r
     load = (f"1-min load average {r['load_average_1min'][0]:.1f} -> "
             f"{r['load_average_1min'][1]:.1f}")
