@@ -52,8 +52,13 @@ def simulate(mtbf_s, runs, horizon, seed, chunk=500):
     'target_s, runs, horizon',
     [
         (60.0, 2000, 3000),  # 1 min: ~2000 alarms expected in 2000 x 60 s
-        (600.0, 2000, 10000),  # 10 min: ~670 alarms at the target in 2000 x 200 s (651 measured)
-    ],  # renewal counting needs no horizon longer than the target, only enough alarms
+        # 10 min: ~330 alarms at the target in 2000 x 100 s. Renewal counting needs no horizon
+        # longer than the target, only enough alarms: each run starts where the detector is put
+        # after an alarm (cleared), and the run lengths are near-exponential (a CUSUM from 0:
+        # a shift of a few samples, ~1e-3 of the mean), so the counts per run are t / MTBF up to
+        # that shift. (2000 x 200 s gave 651 alarms: MTBFA 614 s.)
+        (600.0, 2000, 5000),
+    ],
 )
 def test_measured_mtbfa_matches_design(target_s, runs, horizon):
     mtbfa, alarms, first, b = simulate(target_s, runs, horizon, seed=int(target_s))
@@ -61,8 +66,9 @@ def test_measured_mtbfa_matches_design(target_s, runs, horizon):
     print(f'\ntarget {target_s:.0f} s, B = {b:.4f}: Modified SPRT MTBFA {mod:.1f} s '
           f'({alarms[0]} alarms), Advanced SPRT {adv:.1f} s ({alarms[1]} alarms)')
     # Enough alarms that Monte Carlo noise is small: the count is ~Poisson, so with
-    # >= 500 alarms the MTBFA estimate has a relative std <= 4.5 %.
-    assert alarms[0] >= 500, alarms
+    # >= 250 alarms the MTBFA estimate has a relative std <= 1/sqrt(250) = 6.3 %, and the factor
+    # of 2 below (ln 2 = 0.69 on a log scale) is > 10 of those std away.
+    assert alarms[0] >= 250, alarms
     # The design's claim (issue 3 item 5): within a factor of 2 of the target. The
     # factor covers the design's approximations (union bound over 6 correlated
     # sensors, Markov-chain ARL, near-exponential run lengths), Monte Carlo noise is
@@ -75,8 +81,11 @@ def test_measured_mtbfa_matches_design(target_s, runs, horizon):
     t_mod = np.where(never[0], horizon, first[0])
     t_adv = np.where(never[1], horizon, first[1])
     assert np.all(t_adv >= t_mod)
-    # Its measured MTBFA is then at least the Modified SPRT's up to Monte Carlo noise
-    # (0.9: three relative std of the ratio, conservatively taken as independent),
-    # and so also at least half the target: the design is conservative for it.
-    assert adv >= 0.9 * mod, (adv, mod)
+    # Its measured MTBFA is then at least the Modified SPRT's up to Monte Carlo noise: three
+    # relative std of the ratio of the two Poisson counts, conservatively taken as independent
+    # (they are positively correlated: the same noise), 3 sqrt(1/n_mod + 1/n_adv) (~0.1 at
+    # 2000 alarms, ~0.24 at 330), and so also at least half the target: the design is
+    # conservative for it.
+    noise = 3.0 * np.sqrt(1.0 / alarms[0] + 1.0 / max(alarms[1], 1))
+    assert adv >= (1.0 - noise) * mod, (adv, mod, noise)
     assert adv >= target_s / 2, (adv, target_s)

@@ -57,11 +57,27 @@ def monitor_run(
     rate: float = 50.0,
     calibration_time: float = FIGURE_CALIBRATION,
 ) -> Run:
-    """One Monitor run on simulated data (the paper's set-up unless told otherwise)."""
+    """
+    One Monitor run on simulated data (the paper's set-up unless told otherwise).
+
+    The FastMonitor, as the node runs by default: its epochs are the core Monitor's to rounding,
+    per element (test_fast_equivalence.py, test_kernel_contract.py); the methods the kernel does
+    not cover (fast.monitor.not_covered) run in the core Monitor it is. Without numba, the core
+    Monitor (fast.available).
+    """
+    from redundant_imu_fdi import fast
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core.geometry import Geometry
     from redundant_imu_fdi.core.monitor import Monitor
     from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, Table2, simulate
+
+    monitor_class = Monitor
+    if fast.available():
+        from redundant_imu_fdi.fast.monitor import FastMonitor
+
+        monitor_class = FastMonitor
+    else:
+        fast.warn_once('the results study')
 
     geom = Geometry.dodecahedron()
     faults = [Fault(sensor=FAULT_SENSOR, kind='bias', onset=100.0, size=10.0)] if fault else []
@@ -70,7 +86,7 @@ def monitor_run(
     )
     cfg = FdiConfig.paper(method=method, compensation=compensation, sample_rate=rate,
                           calibration_time=calibration_time)
-    mon = Monitor(geom, cfg.monitor_config(isolate=isolate))
+    mon = monitor_class(geom, cfg.monitor_config(isolate=isolate))
     n, m = sim.measurements.shape
     out = Run(sim.t, np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty(n), [])
     update = mon.update
@@ -482,7 +498,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             'duration': 110.0,
             'runs': 100,
             'fn': [0.0, 2.0, 4.0, 10.0, 20.0],
-            'hours': 0.02,
+            # 36 s: the defaults' 30 s calibration, then 6 s of the isolating Monitor per method
+            # (the path that counts false isolations and the peak LLR / B; no rate to quote)
+            'hours': 0.01,
             'workers': 1,
             'accel_runs': 100,
             'accel_fn': [0.0, 4.0, 10.0],
