@@ -217,6 +217,51 @@ def test_at_rest_at_1_khz_after_a_calibration_at_rest_every_epoch_runs_compiled(
     assert not any(r.events for r in res)
 
 
+def test_a_fault_at_rest_while_x_is_unlearned_runs_compiled_once_its_evidence_holds():
+    """
+    The bench's fault case (``dds_faults``: 1 kHz, calibration at rest, 10 sigma bias faults).
+
+    A 10 sigma bias on one of six gyros moves the fused rate by ~7 sigma of its noise, so each
+    epoch of the fault is ``visible`` (core/compensator.py) while the KF still learns X. The
+    core queues none of them (a statistic stands over learn_gate B: a fault hypothesis), and
+    once max_i S_i >= Compensator.hold_gate B the kernel runs them, with the core's results.
+    Before, the core kept every epoch from the onset to the isolation (~0.5 ms each: the node
+    fell 0.24 s behind at 1 kHz before deciding).
+
+    Bound: each S_i rises by at most B / n per sample (n = evidence_time * rate = 500), so the
+    isolation takes >= n epochs after the onset, while hold_gate B = B / n + 2 B / (4 n) is
+    passed after a few: the bias is ~7 sigma_p, every step of the faulty component is at or
+    near its cap. At most 5 % of the epochs from an onset to its isolation in the core leaves
+    room for the noise's first steps and fails at once if the core keeps them all again.
+    """
+    rate, noise = 1000.0, 4.8481e-6
+    cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=3.0,
+                                       noise_std=(noise,) * 6)
+    onsets = {1: 5.0, 4: 8.0}
+    sim = simulate(cfg.geometry(), 10.0, rate, ConstantRate(), seed=5,
+                   faults=[Fault(i, 'bias', t, size=10.0) for i, t in onsets.items()])
+    ref = Monitor(cfg.geometry(), cfg.monitor_config())
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    a, b, core_at, fast_at = [], [], [], []
+    for t, y in zip(sim.t, sim.measurements):
+        a.append(ref.update(float(t), y))
+        b.append(got.update(float(t), y))
+        core_at.append(got.core_epochs)
+        fast_at.append(got.fast_epochs)
+    compare_runs(a, b)
+    compare_monitors(ref, got)
+    assert got._comp.learning and got._comp.revision == 0, 'calibration at rest: X unseen'
+    decided = {e.sensor_index: k for k, r in enumerate(b) for e in r.events}
+    assert [e.reason.value for r in b for e in r.events] == ['sprt', 'sprt']
+    for sensor, onset in onsets.items():
+        k0, k1 = int(round(onset * rate)), decided[sensor]
+        span = k1 - k0
+        core, compiled = core_at[k1] - core_at[k0], fast_at[k1] - fast_at[k0]
+        assert span >= 0.9 * cfg.evidence_time * rate, (sensor, span)
+        assert core + compiled == span, (sensor, core, compiled, span)
+        assert core <= 0.05 * span, (sensor, core, compiled, span)
+
+
 def test_isolation_reconfiguration_and_detection_only():
     """
     Two bias faults.

@@ -102,16 +102,27 @@ class Compensator:
     """KF state and the modified parity of the active set."""
 
     def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
-                 learn_unseen: bool = True, evidence_steps: float = 0.0) -> None:
+                 learn_unseen: bool = True, evidence_steps: float = 0.0,
+                 floor_steps: float = 0.0) -> None:
         self.dt = float(dt)
         n = float(evidence_steps)
         if not (np.isfinite(n) and n >= 0):
             raise ValueError(f'evidence_steps: must be finite and >= 0, got {evidence_steps}')
+        nd = float(floor_steps)
+        if not (np.isfinite(nd) and nd >= 0):
+            raise ValueError(f'floor_steps: must be finite and >= 0, got {floor_steps}')
         #: epochs a visible epoch waits before the KF steps on it (module docstring)
         self.learn_delay = (max(1, int(round(n))) if n > 0
                             else max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1)
         #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped
         self.learn_gate = 1.0 / n if n > 1.0 / LEARN_GATE else LEARN_GATE
+        #: evidence (max_i S_i / B) at or over which the next epoch, visible or not, is surely
+        #: not queued: learn_gate plus two of the SPRT's largest falls in one step (B / n_d,
+        #: ParitySPRT.limit_increment's floor, n_d = ``floor_steps``; one would do, the second
+        #: is the rounding's margin); 0 (none) without a floor (``held``, ``busy``)
+        self.hold_gate = self.learn_gate + 2.0 / nd if nd > 0 else 0.0
+        #: the last epoch's evidence was at or over hold_gate: a fault hypothesis holds
+        self.held = False
         #: the visible epochs waiting: (epoch, p - db, w, extra)
         self._pending: deque[tuple[int, np.ndarray, np.ndarray, float]] = deque()
         self._epoch = 0
@@ -193,12 +204,25 @@ class Compensator:
         self._learn_epochs = 0
         self.quiet = self._quiet_n
         self._visible = False
+        self.held = False
         self._pending.clear()
 
     @property
     def busy(self) -> bool:
-        """Tell whether the core keeps the epochs: learning, and motion or a step still due."""
-        return self.learning and (self.quiet < self._quiet_n or bool(self._pending))
+        """
+        Tell whether the core keeps the epochs: learning, and motion or a step still due.
+
+        Not while a fault hypothesis holds (``held``, nothing waiting): the next epoch is then
+        never queued (some statistic stays at or over learn_gate B after the SPRT's largest
+        fall), and the compiled kernel runs it even if visible (fast/monitor_kernel: the same
+        test, max_i S_i >= hold_gate B, on the state it has).
+        Without this a fault at rest, whose bias moves the fused rate by more than REST_SIGMA
+        (a 10 sigma bias on one of six gyros: 7 sigma of the fused noise), kept every epoch from
+        its onset to its isolation in the core (~0.5 ms each at six gyros): at 1 kHz the node
+        fell 0.24 s behind before it decided.
+        """
+        return self.learning and (bool(self._pending)
+                                  or (self.quiet < self._quiet_n and not self.held))
 
     def visible(self, w: np.ndarray) -> bool:
         """
@@ -297,6 +321,7 @@ class Compensator:
         (``evidence`` = max_i S_i / B, module docstring); X, b and W from it.
         """
         if self.learning:
+            self.held = self.hold_gate > 0 and evidence >= self.hold_gate
             self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
@@ -334,6 +359,7 @@ class Compensator:
         st.put('compensator.tracking', bool(self.tracking))
         st.put('compensator.learning', bool(self.learning and modified))
         st.put('compensator.learn_fraction', LEARN_FRACTION)
+        st.put('compensator.hold_gate', self.hold_gate if self.learning and modified else 0.0)
         st.put('compensator.rest_rate', self.rest_rate)
         st.put('compensator.rest_inv', self.rest_inv)
         st.put('compensator.gain', self._gain)

@@ -397,6 +397,8 @@ class Monitor:
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
                                  learn_unseen=config.kind == 'gyro',
                                  evidence_steps=self._evidence_steps()[0]
+                                 if config.detector.method in ('advanced', 'modified') else 0.0,
+                                 floor_steps=self._evidence_steps()[1]
                                  if config.detector.method in ('advanced', 'modified') else 0.0)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))

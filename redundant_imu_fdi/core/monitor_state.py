@@ -116,6 +116,8 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('monitor.evidence_n', M, CONST, f8, (), 'evidence_time * sample_rate (0: unbounded)'),
     ('monitor.settle_n', M, CONST, f8, (), 'epochs of the sensitivity ramp'),
     ('compensator.learn_fraction', C, CONST, f8, (), 'LEARN_FRACTION (X w visible vs sigma_p^2)'),
+    ('compensator.hold_gate', C, CONST, f8, (),
+     'S / B from which a visible epoch is never queued (0: none; it runs compiled)'),
     ('monitor.evidence_dn', M, CONST, f8, (), 'EVIDENCE_FLOOR_RATIO * evidence_n (0: no floor)'),
     ('sprt.gross_z', M, CONST, f8, (), 'GROSS_Z: scaled parity counted in full'),
     ('motion.reference_time', MV, CONST, f8, (),

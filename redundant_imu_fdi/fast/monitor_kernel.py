@@ -13,7 +13,8 @@ alarm (not latched) stops it with the epoch's body done (status ALARM) and the c
 runs the core's decision on it. Anything else stops it before the epoch (status
 FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
 calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
-on which the core steps the KF. Results agree with the core's to
+on which the core may step the KF, unless a fault hypothesis holds (some S_i at or over
+Compensator.hold_gate B before the step: the core would queue nothing, the kernel runs it). Results agree with the core's to
 rounding (summation order of the small products), see test/test_fast_equivalence.py.
 
 Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
@@ -55,7 +56,7 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
         'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
-        'motion.reference_time',
+        'motion.reference_time', 'compensator.hold_gate',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -144,6 +145,7 @@ CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
 CF_REF_TIME = _CF('motion.reference_time')
+CF_HOLD_GATE = _CF('compensator.hold_gate')
 CF_HEADER = _CF('monitor.pinv')
 # The rings' lengths are the core's. The kernel reads them from the arrays' shapes, not as
 # these globals: numba freezes a global into the compiled code and its on-disk cache is
@@ -519,12 +521,26 @@ def monitor_epochs(
             for a in range(ma):
                 if not valid[idx[a]]:
                     return i, FALLBACK
-        if learning:  # Compensator.visible: the KF steps on this epoch, in the core
+        vis = False
+        if learning:  # Compensator.visible: the KF may step on this epoch, in the core
             for a in range(ma):
                 mact[a] = rates[i, idx[a]]
             np.dot(pinv, mact, fused)
             if _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4, ma):
-                return i, FALLBACK
+                # unless a fault hypothesis holds (Compensator.hold_gate): every S_i falls by at
+                # most B / n_d in one step, so some S_i stays at or over learn_gate B and the
+                # core would queue nothing; the kernel runs it (the motion model not learning)
+                hold = cf[CF_HOLD_GATE] * threshold
+                held = hold > 0.0 and ma > 0
+                if held:
+                    smax0 = -np.inf
+                    for a in range(ma):
+                        if llr[a] > smax0:
+                            smax0 = llr[a]
+                    held = smax0 >= hold
+                if not held:
+                    return i, FALLBACK
+                vis = True
         # ---- health (core/health.py SensorHealth.update, complete epoch: nothing fails)
         sc[SC_EPOCHS] += 1.0
         if all_valid:
@@ -690,7 +706,7 @@ def monitor_epochs(
                     ps,
                     fused,
                     dt,
-                    sc[SC_LATCHED] == 0.0,
+                    sc[SC_LATCHED] == 0.0 and not vis,
                     sc,
                     sff,
                     sfy,
