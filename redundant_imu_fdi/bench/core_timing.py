@@ -175,7 +175,9 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
     process's designs are not in it) and wall. ``event_after_us``: from the start of the deciding
     set's pushes to the event's publication. ``calibration_end``: the set in which the pipeline
     reported the end of calibration; ``first_monitored``: the set after it. ``normal``: the
-    monitored sets that decided nothing.
+    monitored sets that decided nothing. ``faults_to_isolation``: per fault, the sets from its
+    onset to the set that isolated it: their CPU (median per set, and in all) and how many of
+    their epochs the core Monitor ran instead of the compiled kernel (None without numba).
     """
     import tempfile
 
@@ -204,6 +206,9 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
             report = session.pipeline.on_calibrated
             session.pipeline.on_calibrated = lambda stamp: (ended.append(stamp), report(stamp))
             push = session.push
+            mon = session.pipeline.monitor
+            core_at = np.zeros(n, dtype=np.int64)  # core Monitor epochs so far, after each set
+            cpu_at = np.zeros(n, dtype=np.int64)
             cal_k, rows, normal = None, [], []
             t0 = 1.7e9
             for k in range(n):
@@ -213,6 +218,7 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
                 for i in range(6):
                     results += push(i, stamp, row[i])
                 w_ns, c_ns = wall() - a, cpu() - c
+                cpu_at[k], core_at[k] = c_ns, getattr(mon, 'core_epochs', 0)
                 modes = [r.mode.value for r in results]
                 events = [ev for r in results for ev in r.events]
                 if cal_k is None and ended:
@@ -235,6 +241,15 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
                 os.environ['XDG_CACHE_HOME'] = old
             th.KNOWN_ROOTS.clear()
             th.KNOWN_ROOTS.update(known)
+    isolated = [k for what, k, *_ in rows if what == 'isolation']
+    spans = []
+    for (gyro, onset), k1 in zip(faults, isolated):
+        k0 = int(round(onset * rate))
+        c = cpu_at[k0:k1] / 1e3
+        spans.append({'gyro': gyro, 'sets': int(k1 - k0), 'cpu_median_us': float(np.median(c)),
+                      'cpu_ms': float(c.sum() / 1e3),
+                      'core_epochs': (int(core_at[k1 - 1] - core_at[k0 - 1])
+                                      if session.compiled else None)})
     nw = np.array([w for w, _ in normal]) / 1e3
     nc = np.array([c for _, c in normal]) / 1e3
     return {
@@ -247,4 +262,5 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
         'normal': {'wall_median_us': float(np.median(nw)), 'cpu_median_us': float(np.median(nc)),
                    'cpu_p99_us': float(np.percentile(nc, 99)), 'sets': int(nc.size)},
         'designs': {'designed': designed, 'bound_used': bounds, 'pending_at_end': pending},
+        'faults_to_isolation': spans,
     }

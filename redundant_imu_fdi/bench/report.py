@@ -203,6 +203,15 @@ def _transitions(rep: Report, s: dict, cmd: str) -> None:
             rep.add('core', f'session {what}: event published after the set began',
                     e['event_after_us'] / 1e3, 'ms', c, '<= 5 ms',
                     e['event_after_us'] <= 5000.0)
+    for j, f in enumerate(t['faults_to_isolation']):
+        # the sets while a fault's evidence builds up: a 10 sigma bias at rest moves the fused
+        # rate, which the compiled Monitor once handed to the core for every one of them
+        what = f"session sets from fault {j + 1}'s onset to its isolation ({f['sets']} sets)"
+        rep.add('core', f'{what}: CPU median', f['cpu_median_us'], 'us', c)
+        rep.add('core', f'{what}: CPU median / a set that decided nothing',
+                f['cpu_median_us'] / normal, 'x', c)
+        if f['core_epochs'] is not None:
+            rep.add('core', f'{what}: epochs the core Monitor ran', f['core_epochs'], 'count', c)
 
 
 def _replay(rep: Report, s: dict, cmd: str) -> None:
