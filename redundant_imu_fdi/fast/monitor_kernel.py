@@ -14,8 +14,9 @@ runs the core's decision on it. Anything else stops it before the epoch (status
 FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
 calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
 on which the core may step the KF, unless a fault hypothesis holds (some S_i at or over
-Compensator.hold_gate B before the step: the core would queue nothing, the kernel runs it). Results agree with the core's to
-rounding (summation order of the small products), see test/test_fast_equivalence.py.
+Compensator.hold_gate B before the step: the core would queue nothing, the kernel runs it).
+Results agree with the core's to rounding (summation order of the small products), see
+test/test_fast_equivalence.py.
 
 Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
 the core) packed into four buffers in the order ``LAYOUT`` below declares: the per-set
