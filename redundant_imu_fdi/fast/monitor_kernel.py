@@ -13,9 +13,11 @@ alarm (not latched) stops it with the epoch's body done (status ALARM) and the c
 runs the core's decision on it. Anything else stops it before the epoch (status
 FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
 calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
-on which the core steps the KF. Results agree with the core's to
-rounding (summation order of the small products), see test/test_fast_equivalence.py. Each
-step is one helper named as the core's (docs/architecture.md, "The compiled Monitor").
+on which the core may step the KF, unless a fault hypothesis holds (some S_i at or over
+Compensator.hold_gate B before the step: the core would queue nothing, the kernel runs it).
+Results agree with the core's to rounding (summation order of the small products), see
+test/test_fast_equivalence.py. Each step is one helper named as the core's
+(docs/architecture.md, "The compiled Monitor").
 
 Layout: the Monitor's state (core/monitor_state.py, one table of every field shared with
 the core) packed into four buffers in the order ``LAYOUT`` below declares: the per-set
@@ -57,7 +59,7 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
         'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
-        'motion.reference_time',
+        'motion.reference_time', 'compensator.hold_gate',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -146,6 +148,7 @@ CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
 CF_REF_TIME = _CF('motion.reference_time')
+CF_HOLD_GATE = _CF('compensator.hold_gate')
 CF_HEADER = _CF('monitor.pinv')
 #: the epoch's steps are inlined into monitor_epochs (numba's IR): one function again for LLVM,
 #: so a step costs what its body did in the loop (a call would count references on every
@@ -556,8 +559,14 @@ def monitor_epochs(
         all_valid = _all_valid(rates, i, valid)
         if not all_valid and not _active_valid(valid, idx):
             return i, FALLBACK
+        vis = False
         if learning and _unlearned_visible(rates, i, idx, fusion[0], comp, cf, mact, fused, v4):
-            return i, FALLBACK  # Compensator.visible: the KF steps on this epoch, in the core
+            # Compensator.visible: the KF may step on this epoch, in the core, unless a fault
+            # hypothesis holds (Compensator.hold_gate): the kernel runs it, the motion model
+            # not learning
+            if not _fault_held(llr, ma, cf[CF_HOLD_GATE] * threshold):
+                return i, FALLBACK
+            vis = True
         dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
         _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
                     cov)
@@ -573,7 +582,7 @@ def monitor_epochs(
             continue
         s2, scaled = _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
                                  ci, cf, sc, idx, fusion[3], comp, comp_state, motion, devices,
-                                 tmp, ps, pst, var, along, skew, wdot, v4, pd, u3)
+                                 tmp, ps, pst, var, along, skew, wdot, v4, pd, u3, vis)
         k = _stamp_ring(stamp, sc, mring)
         _settle(pst, k, cf[CF_SETTLE_N])
         smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
@@ -615,6 +624,22 @@ def _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
         mact[a] = rates[i, idx[a]]
     np.dot(pinv, mact, fused)
     return _visible(fused, rest_rate, rest_inv, W, sp2, cf[CF_LEARN_FRACTION], v4)
+
+
+@njit(cache=True, inline=_STEP)
+def _fault_held(llr, ma, hold):
+    """
+    Some S_i at or over ``hold`` (Compensator.hold_gate B) before the step.
+
+    Every S_i falls by at most B / n_d in one step, so one stays at or over learn_gate B and the
+    core would queue nothing for the KF: the kernel runs the epoch (0: no gate).
+    """
+    if hold <= 0.0 or ma == 0:
+        return False
+    for a in range(ma):
+        if llr[a] >= hold:
+            return True
+    return False
 
 
 @njit(cache=True, inline=_STEP)
@@ -784,12 +809,14 @@ def _write_out(o, fused, cov, p, ps, pc, llr, has_llr, s2, idx, full):
 @njit(cache=True, inline=_STEP)
 def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none, ci, cf, sc, idx,
                 axes, comp, comp_state, motion, devices, tmp, ps, pst, var, along, skew, wdot, v4,
-                pd, u3):
+                pd, u3, held):
     """
     Monitor._compensate: the modified parity (21) into ``ps`` and the test's into ``pst``.
 
     "modified": p_s = p - X w - b, the motion variance s^2, the skew of unsynchronised stamps
     and each sample's own variance, the test scale; "none": p_s = p. Returns (s^2, scaled).
+    ``held``: a visible epoch run under a fault hypothesis (_fault_held): the motion model does
+    not learn on it.
     """
     s2 = 0.0
     if comp_none:
@@ -802,8 +829,8 @@ def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
     _modified_parity(p, fused, X, comp_b, tmp, ps)
     motion_model = ci[CI_MOTION] != 0
     if motion_model:
-        s2 = _motion_variance(ps, fused, dt, False, sc[SC_LATCHED] == 0.0, sc, motion, devices,
-                              cf, pd, u3)
+        s2 = _motion_variance(ps, fused, dt, False, sc[SC_LATCHED] == 0.0 and not held, sc,
+                              motion, devices, cf, pd, u3)
     has_skew = _skew_variance(i, fused, dt, offsets, has_off, variance, has_var, idx, axes,
                               prev_fused, sc, wdot, along, skew)
     prev_fused[0] = fused[0]
