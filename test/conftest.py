@@ -150,6 +150,8 @@ SLOW = {
     'test_flight.py::test_shared_flight_healthy': 'three shared flights through the pipeline',
     'test_flight.py::test_shared_flight_second_fault_after_an_isolation':
         'a shared flight through the pipeline, two faults',
+    'test_flight.py::test_shared_flight_accelerometers_healthy_and_x_bias':
+        'a shared flight with its 12 accelerometers through the pipeline, healthy and biased',
     'test_calibration_uncertainty.py::test_boot_at_rest_then_motion_learns_misalignment_and_'
     'isolates_a_10_sigma_bias': '206 s of a six-gyro set through the core Monitor',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'

@@ -39,8 +39,8 @@ def synthetic(tmp_path_factory) -> Path:
     return write_csv(tmp_path_factory.mktemp('flight'), t, g, a)
 
 
-def _run(rec: Path, inject=(), end=None, **extra):
-    params = {**rf._extra('default', False), **extra}
+def _run(rec: Path, inject=(), end=None, accel=False, **extra):
+    params = {**rf._extra('default', accel), **extra}
     return evaluate(rec, params, list(inject), fmt='ansfl_quad', end=end)
 
 
@@ -206,6 +206,67 @@ def test_synthetic_flight_healthy_then_biased(synthetic):
     assert out['others'] == []
 
 
+# ------------------------------------------------------------------ accelerometers in flight
+#: the flights' accelerometer deviation per body axis (m/s^2 per sample, rms over the
+#: development flights' IMUs: x 1.5-3.7, y 0.7-1.5, z 2.7-4.1)
+FLIGHT_VIBRATION = (2.0, 0.9, 3.3)
+
+
+def test_synthetic_vibration_is_what_the_flights_show():
+    """
+    The differenced vibration: rms s per sample, 0.5 s means far below s / sqrt(60).
+
+    Telescoping gives a 60-sample mean of std s / 60 = 0.13 s / sqrt(60) (seeds 0-5: at
+    most 0.20 s / sqrt(60)); the bound 0.5 s / sqrt(60) is what white noise of rms s would
+    break by a factor of 2. The rms of 3600 Student-t(3) differences is erratic (infinite
+    4th moment: seeds 0-5 give 0.89-1.30 s), hence rtol 0.3 (seed 3: 0.95-1.07 s); a scale
+    off by sqrt(2) (no /sqrt(2)) or sqrt(3) (t not normalised) still fails it.
+    """
+    spec = FlightSpec(duration=30.0, seed=3, accel_vibration_std=FLIGHT_VIBRATION,
+                      accel_noise_std=0.0)
+    _, _, a = flight(spec)
+    e = a - np.array([0.0, 0.0, 9.80665])
+    rms = np.sqrt((e ** 2).mean(axis=0))  # (imus, 3)
+    np.testing.assert_allclose(rms, np.broadcast_to(FLIGHT_VIBRATION, rms.shape), rtol=0.3)
+    means = e[: 60 * (e.shape[0] // 60)].reshape(-1, 60, *e.shape[1:]).mean(axis=1)
+    assert np.all(means.std(axis=0) < 0.5 * np.asarray(FLIGHT_VIBRATION) / math.sqrt(60))
+    with pytest.raises(ValueError, match='accel_vibration_std'):
+        flight(FlightSpec(accel_vibration_std=(1.0, -1.0, 0.0)))
+
+
+def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
+    """
+    Accelerometers on (positions 0, as the flights'): healthy, nothing isolated; 5 m/s^2 on
+    imu3_az from 12 s: imu_3 isolated within 5 s, nothing else.
+
+    The synthetic accelerometers carry 0.5 m/s^2 of white noise: 5 m/s^2 is 10 sigma a
+    sample, the per-sample test's regime (at the flights' vibration it is not: the next test).
+    """
+    healthy = _run(synthetic, accel=True)
+    assert healthy['accel_channels'] == 12
+    assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
+    assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
+    r = _run(synthetic, ['imu3_az:bias:12.0:5.0'], end=17.0, accel=True)
+    out = rf._fault_outcome(r, 'imu3_az', 12.0, accel=True)
+    assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
+    assert out['others'] == []
+
+
+def test_synthetic_flight_vibration_no_healthy_accelerometer_isolated(tmp_path):
+    """
+    The flights' accelerometer vibration (heavy-tailed, per-sample rms up to 3.3 m/s^2, a
+    calibration that starts moving): no healthy IMU isolated through its accelerometers.
+    """
+    t, g, a = flight(FlightSpec(duration=20.0, seed=1, accel_vibration_std=FLIGHT_VIBRATION))
+    rec = write_csv(tmp_path, t, g, a)
+    r = _run(rec, accel=True)
+    assert r['isolations'] == [] and r['accel_isolations'] == [], r['accel_isolations']
+    assert r['other_events'] == [] and r['accel_other_events'] == []
+    # the noise estimate saw the vibration: z (3.3 m/s^2) over y (0.9 m/s^2) on every IMU
+    est = r['accel_noise_estimate']
+    assert all(est[f'imu{k}_az'] > 2.0 * est[f'imu{k}_ay'] for k in range(1, 5)), est
+
+
 def _first_isolation(r: dict, device: str, after: float) -> float | None:
     return min((d['t'] for d in r['isolations'] if d['channel'].split('_')[0] == device
                 and d['t'] >= after), default=None)
@@ -294,4 +355,23 @@ def test_shared_flight_bias_isolated_within_5_s():
              end=17.0)
     out = rf._fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and out['delay'] <= 5.0
+    assert out['others'] == []
+
+
+@needs_shared
+def test_shared_flight_accelerometers_healthy_and_x_bias():
+    """
+    Horizontal 16 (development) with the accelerometers on: healthy, nothing isolated over
+    the whole flight; 5 m/s^2 on imu3_ax from 12 s: imu_3 within 5 s (measured 0.97 s), alone.
+
+    Not z: at the flights' z vibration (rms 2.9-3.3 m/s^2 on this flight) the per-sample test
+    does not isolate 5 m/s^2 (docs/results.md "Real flights").
+    """
+    rec = SHARED / 'Horizontal' / 'path_16' / 'IMU_1.csv'
+    healthy = _run(rec, accel=True)
+    assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
+    assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
+    r = _run(rec, ['imu3_ax:bias:12.0:5.0'], end=17.0, accel=True)
+    out = rf._fault_outcome(r, 'imu3_ax', 12.0, accel=True)
+    assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
     assert out['others'] == []

@@ -15,8 +15,9 @@ Per flight and method (this project's default, ``method: px4``):
 - the channel stuck (its output frozen) and noise x3 on it (white noise of std
   sqrt(8) times its estimated noise added: the total is three times the estimate), each
   run to HORIZON_5 s after the onset or the segment's end;
-- with the accelerometers on (default method only): healthy, and ACCEL_SIZE on
-  ACCEL_CHANNEL.
+- with the accelerometers on (default method only): healthy, and ACCEL_SIZE on each of
+  ACCEL_CHANNELS (z, then x of imu_3) from each of ACCEL_ONSETS that fits, each run to
+  HORIZON s after the onset: the delay to the first isolation of its IMU.
 
 ArduPilot's gyro consistency rule is applied to the same samples as its arming check does
 (AP_Arming: each gyro against the primary, vector difference over 5 deg/s; failing when it
@@ -51,8 +52,9 @@ USER = {'calibration_time': 10.0, 'noise_std': [0.0]}
 FLIGHT: dict[str, Any] = {}
 FAULT_IMU = 'imu_3'
 FAULT_CHANNEL = 'imu3_gx'
-ACCEL_CHANNEL = 'imu3_az'
+ACCEL_CHANNELS = ('imu3_az', 'imu3_ax')
 ACCEL_SIZE = 5.0  # m/s^2
+ACCEL_ONSETS = (12.0,)  # s of recording time: more with --accel-onsets
 ONSET = 12.0  # s of recording time: 2 s after the 10 s calibration
 LATE_ONSET = 20.0  # s: the second onset of the 10 deg/s bias
 SIZES = (3.0, 5.0, 7.0, 10.0, 14.0, 20.0, 28.0)  # deg/s
@@ -178,7 +180,8 @@ def _fault_outcome(r: dict, channel: str, onset: float, accel: bool = False) -> 
 
 def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
                  methods: tuple[str, ...] = METHODS, accel: bool = True,
-                 kinds: tuple[str, ...] = ('stuck', 'noise')) -> dict[str, Any]:
+                 kinds: tuple[str, ...] = ('stuck', 'noise'),
+                 accel_onsets: tuple[float, ...] = ACCEL_ONSETS) -> dict[str, Any]:
     """Every run of one flight (module docstring)."""
     from redundant_imu_fdi.formats import ansfl_quad
 
@@ -214,11 +217,17 @@ def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
             h = _run(rec, method, accel=True)
             res['accel_healthy'] = [(d['channel'], d['t']) for d in h['accel_isolations']
                                     + h['isolations']]
-            if ONSET + HORIZON <= duration:
-                r = _run(rec, method, accel=True,
-                         inject=[f'{ACCEL_CHANNEL}:bias:{ONSET}:{ACCEL_SIZE}'],
-                         end=ONSET + HORIZON)
-                res['accel_bias'] = _fault_outcome(r, ACCEL_CHANNEL, ONSET, accel=True)
+            res['accel_max_stat'] = max(h['accel_max_stat_over_b'].values(), default=0.0)
+            res['accel_bias'] = {}
+            for channel in ACCEL_CHANNELS:
+                for onset in accel_onsets:
+                    if onset + HORIZON > duration:
+                        continue
+                    r = _run(rec, method, accel=True,
+                             inject=[f'{channel}:bias:{onset}:{ACCEL_SIZE}'],
+                             end=onset + HORIZON)
+                    res['accel_bias'][(channel, onset)] = _fault_outcome(r, channel, onset,
+                                                                         accel=True)
         out['methods'][method] = res
     ap: dict[str, Any] = {'healthy': [], 'bias': {}}
     flags = ardupilot_run(rec, [])
@@ -295,14 +304,40 @@ def table(studies: list[dict], methods=ROWS) -> list[str]:
         if not studies or key not in studies[0]['methods']:
             continue
         s = summarize(studies, key)
+        ran = any(st['methods'][key]['bias'] for st in studies)
         smallest = f"{s['smallest']:g} deg/s" if s['smallest'] is not None else \
-            f'none up to {max(SIZES):g} deg/s'
+            (f'none up to {max(SIZES):g} deg/s' if ran else 'not run')
         found = {k: (f'{a} of {b}' if b else 'not run') for k, (a, b) in s['found'].items()}
         if key == 'ardupilot':
             found['noise'] = 'not applicable (no noise test)'
         L.append(f"| {label} | {s['healthy']} ({s['flights_with']} of {s['n']}) | {smallest} | "
                  + ' | '.join(_delay_cell(*s['delays'][z]) for z in DELAY_SIZES)
                  + f" | {found['stuck']} | {found['noise']} | {s['wrong']} |")
+    return L
+
+
+def accel_table(studies: list[dict]) -> list[str]:
+    """Markdown rows: the accelerometers (default method) over ``studies``."""
+    runs = [s['methods']['default'] for s in studies
+            if 'accel_healthy' in s['methods'].get('default', {})]
+    if not runs:
+        return []
+    healthy = sum(len(r['accel_healthy']) for r in runs)
+    flights_with = sum(bool(r['accel_healthy']) for r in runs)
+    L = ['| accelerometers on | healthy isolations (flights with any) | largest statistic / B '
+         'healthy | ' + ' | '.join(f'{ACCEL_SIZE:g} m/s² on {c}: within {HORIZON:g} s'
+                                   for c in ACCEL_CHANNELS)
+         + ' | fault runs with another IMU isolated |',
+         '|---|---|---|' + '---|' * len(ACCEL_CHANNELS) + '---|']
+    cells = []
+    wrong = 0
+    for c in ACCEL_CHANNELS:
+        out = [v for r in runs for (ch, _), v in r['accel_bias'].items() if ch == c]
+        cells.append(_delay_cell([v['delay'] for v in out if v['delay'] is not None], len(out)))
+        wrong += sum(bool(v['others']) for v in out)
+    L.append(f"| this project's default | {healthy} ({flights_with} of {len(runs)}) | "
+             f"{max(r['accel_max_stat'] for r in runs):.3f} | " + ' | '.join(cells)
+             + f' | {wrong} |')
     return L
 
 
@@ -342,7 +377,8 @@ def plot_flight(path: Path, rec: Path, title: str) -> None:
 def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
             sizes: tuple[float, ...] = SIZES, progress: Callable[[str], None] | None = None,
             plots: int = 3, methods: tuple[str, ...] = METHODS, accel: bool = True,
-            kinds: tuple[str, ...] = ('stuck', 'noise')) -> str:
+            kinds: tuple[str, ...] = ('stuck', 'noise'),
+            accel_onsets: tuple[float, ...] = ACCEL_ONSETS) -> str:
     """Return the section's markdown (figures into figdir); ``names`` limits the flights."""
     t0 = time.perf_counter()
     L: list[str] = ['## Real flights (quadrotor, four IMUs, issue 18)\n']
@@ -357,7 +393,7 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
     for name, rec, held in found:
         if progress:
             progress(name)
-        s = study_flight(name, rec, sizes, methods, accel, kinds)
+        s = study_flight(name, rec, sizes, methods, accel, kinds, accel_onsets)
         s['held_out'] = held
         studies.append(s)
     dev = [s for s in studies if not s['held_out']]
@@ -372,7 +408,8 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         f'segment is long enough), each run ending {HORIZON:g} s after the onset '
         f'({HORIZON_5:g} s for 5 deg/s, stuck and noise). Noise ×3: white noise of std '
         f"sqrt(8) × the channel's estimated noise added. Accelerometers: {ACCEL_SIZE:g} m/s² "
-        f'on `{ACCEL_CHANNEL}`. Command: `make results` (this section: '
+        f"on {' and '.join(f'`{c}`' for c in ACCEL_CHANNELS)} from "
+        f"{', '.join(f'{o:g}' for o in accel_onsets)} s. Command: `make results` (this section: "
         '`python -m redundant_imu_fdi.cli.results_flight`).\n')
     for label, group in (('Development flights', dev), ('Held-out flights', out)):
         if not group:
@@ -380,14 +417,19 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         L.append(f"### {label}: {', '.join(s['name'] for s in group)}\n")
         L += table(group)
         L.append('')
+        if accel:
+            L += accel_table(group)
+            L.append('')
     if dev and out:
         L.append('### All flights\n')
         L += table(studies)
         L.append('')
     L.append(f'### Per flight (method {methods[0]})\n')
     L.append('| flight | duration (s) | healthy isolations | max stat/B | 10 deg/s delays (s) '
-             '| accelerometers: healthy isolations | 5 m/s² delay (s) |')
-    L.append('|---|---|---|---|---|---|---|')
+             '| accelerometers: healthy isolations | accelerometers: max stat/B | '
+             + ' | '.join(f'{ACCEL_SIZE:g} m/s² on {c}: delays (s)' for c in ACCEL_CHANNELS)
+             + ' |')
+    L.append('|---|---|---|---|---|---|---|' + '---|' * len(ACCEL_CHANNELS))
     for s in studies:
         r = s['methods'][methods[0]]
         d10 = [v['delay'] for (sz, _), v in r['bias'].items() if sz == 10.0]
@@ -397,9 +439,13 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         acc_s = '–' if acc is None else (', '.join(f'{c} {t:.1f} s' for c, t in acc[:3])
                                          or 'none')
         ab = r.get('accel_bias')
-        ab_s = '–' if ab is None else ('never' if ab['delay'] is None else f"{ab['delay']:.2f}")
+        ab_s = [', '.join('never' if v['delay'] is None else f"{v['delay']:.2f}"
+                          for (ch, _), v in (ab or {}).items() if ch == c) or '–'
+                for c in ACCEL_CHANNELS]
+        amax = '–' if acc is None else f"{r['accel_max_stat']:.3f}"
         L.append(f"| {s['name']}{' (held out)' if s['held_out'] else ''} | {s['duration']:.1f} "
-                 f"| {iso} | {r['max_stat']:.3f} | {d10s} | {acc_s} | {ab_s} |")
+                 f"| {iso} | {r['max_stat']:.3f} | {d10s} | {acc_s} | {amax} | "
+                 + ' | '.join(ab_s) + ' |')
     L.append('')
     for s in studies[:plots]:
         fig = f"flight_{s['name'].replace('/', '_')}.png"
@@ -417,10 +463,15 @@ def main(argv=None) -> int:
                                  description='the "Real flights" section, printed')
     ap.add_argument('--source', default=str(DEFAULT_SOURCE))
     ap.add_argument('--flights', nargs='*', default=None, help='names, e.g. Vertical/path_6')
-    ap.add_argument('--sizes', default=','.join(f'{s:g}' for s in SIZES), help='deg/s')
+    ap.add_argument('--held-out', action='store_true',
+                    help='the held-out flights only (every one not in DEVELOPMENT)')
+    ap.add_argument('--sizes', default=','.join(f'{s:g}' for s in SIZES),
+                    help="deg/s, or 'none' (no gyro bias runs)")
     ap.add_argument('--methods', default=','.join(METHODS), help='default,px4')
     ap.add_argument('--kinds', default='stuck,noise', help="stuck,noise or 'none'")
     ap.add_argument('--no-accel', action='store_true', help='gyros only')
+    ap.add_argument('--accel-onsets', default=','.join(f'{o:g}' for o in ACCEL_ONSETS),
+                    help='s of recording time: the accelerometer bias onsets')
     ap.add_argument('--plots', type=int, default=3, help='flights plotted')
     ap.add_argument('--figures', default='out/figures')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
@@ -433,12 +484,17 @@ def main(argv=None) -> int:
         FLIGHT.update(parse_set(args.set))
     figdir = Path(args.figures)
     figdir.mkdir(parents=True, exist_ok=True)
-    sizes = tuple(float(x) for x in args.sizes.split(','))
+    sizes = tuple(float(x) for x in args.sizes.split(',') if x and x != 'none')
+    onsets = tuple(float(x) for x in args.accel_onsets.split(','))
     kinds = tuple(k for k in args.kinds.split(',') if k and k != 'none')
-    print(section(Path(args.source), figdir, tuple(args.flights) if args.flights else None,
+    names = tuple(args.flights) if args.flights else None
+    if args.held_out:
+        names = tuple(n for n, _, held in flights(Path(args.source))
+                      if held and (names is None or n in names))
+    print(section(Path(args.source), figdir, names,
                   sizes, progress=lambda n: print('…', n, flush=True), plots=args.plots,
                   methods=tuple(args.methods.split(',')), accel=not args.no_accel,
-                  kinds=kinds))
+                  kinds=kinds, accel_onsets=onsets))
     return 0
 
 

@@ -10,7 +10,13 @@ model lacks:
   rare bursts (``burst_rate`` per s, ``burst_samples`` long) many times the noise;
 - unsynchronised IMUs: IMU k samples the body rate ``offsets[k]`` s late (its own clock
   and filter), so the deviations grow with the angular acceleration;
-- a small scale-factor and misalignment error per IMU, constant.
+- a small scale-factor and misalignment error per IMU, constant;
+- accelerometers: gravity plus white noise (``accel_noise_std``) and, optionally, the
+  flights' vibration (``accel_vibration_std``, per body axis): the first difference of
+  Student-t noise, e_k = s (u_k - u_{k-1}) / sqrt(2). Its rms is s per sample, but a mean of
+  n samples telescopes to s (u_n - u_0) / (n sqrt(2)), of std s / n rather than s / sqrt(n):
+  the DOTs' deviations in flight are of that kind (rms 0.7-4 m/s^2 per sample, 0.5 s means
+  0.2-0.5 of what white noise of that rms would give, docs/results.md "Real flights").
 
 :func:`flight` returns the stamps, the rates (n, imus, 3) rad/s and the specific forces
 (n, imus, 3) m/s^2; :func:`write_csv` writes them in the recordings' layout (IMU_k.csv,
@@ -44,6 +50,9 @@ class FlightSpec:
     scale_std: float = 3e-3  # 1, per-axis scale-factor error
     misalignment_std: float = 2e-3  # rad
     accel_noise_std: float = 0.5  # m/s^2
+    #: m/s^2 per sample, per body axis (x, y, z): the differenced vibration; 0 = none. The
+    #: flights' level is about (2.0, 0.9, 3.3)
+    accel_vibration_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     seed: int = 0
 
 
@@ -78,6 +87,15 @@ def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.
         e = rng.standard_t(spec.tail_dof, (n, 3)) * spec.noise_std
         gyro[:, k] = true @ m.T + e
         accel[:, k] = np.array([0.0, 0.0, G]) + rng.normal(0, spec.accel_noise_std, (n, 3))
+    vib = np.asarray(spec.accel_vibration_std, float)
+    if vib.shape != (3,) or not np.all(np.isfinite(vib) & (vib >= 0)):
+        raise ValueError(f'accel_vibration_std: three finite values >= 0, got {vib}')
+    if vib.any():
+        # its own generator: the gyros and the white accelerometer noise stay as without it
+        vrng = np.random.default_rng([spec.seed, 7])
+        u = vrng.standard_t(spec.tail_dof, (n + 1, spec.imus, 3))
+        u /= math.sqrt(spec.tail_dof / (spec.tail_dof - 2.0))  # unit variance
+        accel += vib * np.diff(u, axis=0) / math.sqrt(2.0)
     bursts = rng.poisson(spec.burst_rate * spec.duration)
     for _ in range(bursts):
         k, axis = rng.integers(spec.imus), rng.integers(3)
