@@ -236,9 +236,9 @@ def test_synthetic_vibration_is_what_the_flights_show():
 
 def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
     """
-    Accelerometers on (positions 0, as the flights'): healthy, nothing isolated; 5 m/s^2 on
-    imu3_az from 12 s: imu_3 isolated within 5 s, nothing else.
+    Accelerometers on: healthy, nothing isolated; 5 m/s^2 on imu3_az: imu_3 within 5 s.
 
+    Positions 0, as the flights'; the bias from 12 s, nothing else isolated.
     The synthetic accelerometers carry 0.5 m/s^2 of white noise: 5 m/s^2 is 10 sigma a
     sample, the per-sample test's regime (at the flights' vibration it is not: the next test).
     """
@@ -254,8 +254,9 @@ def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
 
 def test_synthetic_flight_vibration_no_healthy_accelerometer_isolated(tmp_path):
     """
-    The flights' accelerometer vibration (heavy-tailed, per-sample rms up to 3.3 m/s^2, a
-    calibration that starts moving): no healthy IMU isolated through its accelerometers.
+    The flights' accelerometer vibration: no healthy IMU isolated through its accelerometers.
+
+    Heavy-tailed, per-sample rms up to 3.3 m/s^2, a calibration that starts moving.
     """
     t, g, a = flight(FlightSpec(duration=20.0, seed=1, accel_vibration_std=FLIGHT_VIBRATION))
     rec = write_csv(tmp_path, t, g, a)
@@ -361,8 +362,10 @@ def test_shared_flight_bias_isolated_within_5_s():
 @needs_shared
 def test_shared_flight_accelerometers_healthy_and_x_bias():
     """
-    Horizontal 16 (development) with the accelerometers on: healthy, nothing isolated over
-    the whole flight; 5 m/s^2 on imu3_ax from 12 s: imu_3 within 5 s (measured 0.97 s), alone.
+    Horizontal 16 with the accelerometers on: healthy quiet, 5 m/s^2 on x found within 5 s.
+
+    A development flight: nothing isolated over the whole flight; 5 m/s^2 on imu3_ax from
+    12 s: imu_3 within 5 s (measured 0.97 s), alone.
 
     Not z: at the flights' z vibration (rms 2.9-3.3 m/s^2 on this flight) the per-sample test
     does not isolate 5 m/s^2 (docs/results.md "Real flights").
