@@ -108,7 +108,10 @@ def test_replay_mcap_holds_inputs_and_outputs(bias_replay):
 
 
 def test_replay_nominal_isolates_nothing(tmp_path):
-    assert main(['replay', str(BAGS / 'nominal.mcap'), '--out', str(tmp_path), '--no-plots']) == 0
+    # summary.json alone (--summary-only: the same summary as the full pass, test_fleet.py's
+    # test_summary_only_gives_the_full_replays_summary; the full pass is bias_replay's)
+    assert main(['replay', str(BAGS / 'nominal.mcap'), '--out', str(tmp_path),
+                 '--summary-only']) == 0
     s = json.loads((tmp_path / 'summary.json').read_text())
     assert s['isolations'] == [] and s['detections_not_isolable'] == []
     assert len(s['active_sensors_final']) == 6
@@ -121,20 +124,10 @@ def test_replay_a_simulated_200_hz_bag_with_another_fault(tmp_path):
                  '--fault', 'gyro_5:bias:34:10']) == 0
     params = tmp_path / 'p.yaml'
     params.write_text('/**:\n  ros__parameters:\n    sample_rate: 200.0\n')
-    assert (
-        main(
-            [
-                'replay',
-                str(bag),
-                '--params',
-                str(params),
-                '--out',
-                str(tmp_path / 'o'),
-                '--no-plots',
-            ]
-        )
-        == 0
-    )
+    # what is asked of the rate and the fault is in summary.json: --summary-only gives the full
+    # pass's summary (test_fleet.py), at a fifteenth of its CPU (no fdi.mcap written)
+    assert main(['replay', str(bag), '--params', str(params), '--out', str(tmp_path / 'o'),
+                 '--summary-only']) == 0
     s = json.loads((tmp_path / 'o' / 'summary.json').read_text())
     assert [e['sensor'] for e in s['isolations']] == ['gyro_5']
     assert STAMP0 + 34.0 <= s['isolations'][0]['stamp'] < STAMP0 + 35.0
@@ -183,43 +176,25 @@ def test_replay_processes_nans_gaps_and_out_of_order(tmp_path):
 
 @pytest.mark.parametrize('key', ['/**', 'redundant_imu_fdi'])
 def test_replay_params_file_with_either_key_and_method_override(tmp_path, key):
+    """
+    A parameter file under either key applies; --method overrides the file's.
+
+    What is checked is in summary.json, so --summary-only (the same summary as the full pass,
+    test_fleet.py's test_summary_only_gives_the_full_replays_summary; the same load_config).
+    """
     params = tmp_path / 'p.yaml'
     params.write_text(
         f'{key}:\n  ros__parameters:\n    method: modified\n    calibration_time: 5.0\n'
     )
     out = tmp_path / 'o'
-    assert (
-        main(
-            [
-                'replay',
-                str(BAGS / 'bias_fault.mcap'),
-                '--params',
-                str(params),
-                '--out',
-                str(out),
-                '--no-plots',
-            ]
-        )
-        == 0
-    )
+    bag = str(BAGS / 'bias_fault.mcap')
+    assert main(['replay', bag, '--params', str(params), '--out', str(out),
+                 '--summary-only']) == 0
     s = json.loads((out / 'summary.json').read_text())
     assert s['method'] == 'modified' and s['isolations'][0]['sensor'] == 'gyro_3'
-    assert (
-        main(
-            [
-                'replay',
-                str(BAGS / 'bias_fault.mcap'),
-                '--params',
-                str(params),
-                '--method',
-                'glt',
-                '--out',
-                str(out),
-                '--no-plots',
-            ]
-        )
-        == 0
-    )
+    assert s['threshold'] > 0 and s['epochs'] == 3000
+    assert main(['replay', bag, '--params', str(params), '--method', 'glt', '--out', str(out),
+                 '--summary-only']) == 0
     s2 = json.loads((out / 'summary.json').read_text())
     assert s2['method'] == 'glt' and s2['config_digest'] != s['config_digest']
 

@@ -78,6 +78,27 @@ def fleet_dir(tmp_path):
     return root
 
 
+_FULL: dict[tuple[str, bool], replay.ReplayRun] = {}
+
+
+def _full_replay(src: str, out: Path) -> replay.ReplayRun:
+    """
+    Return the full replay (no plots) of bags/``src``.mcap under the project parameters.
+
+    Kept for the module per bag and per path (compiled, or the pure-Python reference with the
+    compiled paths off): the same inputs give the same run (2.5 s of CPU), which both block
+    sizes of the summary-only test compare against, read only (the block is summary-only's
+    alone). ``out`` holds the first call's outputs.
+    """
+    from redundant_imu_fdi import fast
+
+    key = (src, fast.available())
+    if key not in _FULL:
+        _FULL[key] = replay.run_replay(BAGS / f'{src}.mcap', replay.load_config(PARAMS, None), out,
+                                       plots=False)
+    return _FULL[key]
+
+
 def _fleet(paths, out, *extra) -> tuple[int, dict]:
     rc = main(['fleet', *map(str, paths), '--params', PARAMS, '--out', str(out), *extra])
     return rc, json.loads((out / 'fleet.json').read_text())
@@ -139,13 +160,13 @@ def test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry(fleet_di
     assert bad['epochs'] == 0 and bad['vehicle'] == 'veh_b'
     assert doc['counts'] == {'bags': 4, 'ok': 3, 'error': 1, 'with_detections': 1, 'reused': 0}
 
-    # every ok entry is the replay's own result for that bag (the same code path)
+    # every ok entry is the replay's own result for that bag (the same code path: the
+    # summary-only replay, whose summary is the full replay's, test_summary_only_gives_...)
     for name, src in (('veh_a__flight1', 'bias_fault'), ('flight2', 'nominal')):
         e = by_name[name]
         assert e['status'] == 'ok' and e['error'] == '' and e['vehicle'] == 'veh_a'
-        run = replay.run_replay(
-            BAGS / f'{src}.mcap', replay.load_config(PARAMS, None), tmp_path / src, plots=False
-        )
+        run = replay.run_replay(BAGS / f'{src}.mcap', replay.load_config(PARAMS, None),
+                                tmp_path / src, summary_only=True)
         s = run.summary
         for key in (
             'epochs',
@@ -423,7 +444,7 @@ def test_logs_are_placed_at_their_start_time_where_the_stamps_allow():
 def test_summary_only_gives_the_full_replays_summary(tmp_path, monkeypatch, block, compiled):
     monkeypatch.setattr(replay._Peaks, 'BLOCK', block)
     cfg = replay.load_config(PARAMS, None)
-    full = replay.run_replay(BAGS / 'bias_fault.mcap', cfg, tmp_path / 'full', plots=False)
+    full = _full_replay('bias_fault', tmp_path / 'full')
     only = replay.run_replay(BAGS / 'bias_fault.mcap', cfg, tmp_path / 'only', summary_only=True)
     if compiled:
         assert (
