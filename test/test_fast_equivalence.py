@@ -60,12 +60,42 @@ def _close(a: float, b: float, scale: float) -> bool:
     return (a != a and b != b) or abs(a - b) <= RTOL * max(scale, 1e-300)
 
 
+def _stacked(runs: list, f: str) -> list[np.ndarray]:
+    """Return quantity ``f`` of every epoch, stacked into one array per run of equal shapes."""
+    out, start = [], 0
+    arrays = [np.asarray(getattr(r, f), float) for r in runs]
+    for k in range(1, len(arrays) + 1):
+        if k == len(arrays) or arrays[k].shape != arrays[start].shape:
+            out.append(np.stack(arrays[start:k]))
+            start = k
+    return out
+
+
+def _compare_arrays(ref: list, got: list, f: str) -> None:
+    """
+    Quantity ``f`` of every epoch: NaN where the reference has NaN, else within RTOL of its scale.
+
+    The scale is the quantity's largest magnitude over the run; the epochs are stacked (runs of
+    one shape: the active set changes it) for one comparison, the same element-wise bound as
+    an epoch at a time at a fraction of its numpy calls.
+    """
+    a, b = _stacked(ref, f), _stacked(got, f)
+    assert [x.shape for x in a] == [y.shape for y in b], f
+    scale = max(float(np.nanmax(np.abs(x), initial=0.0)) for x in a) if a else 0.0
+    k0 = 0
+    for x, y in zip(a, b):
+        d = np.abs(np.nan_to_num(x) - np.nan_to_num(y))
+        bad = np.flatnonzero((np.isnan(x) != np.isnan(y)).reshape(len(x), -1).any(axis=1)
+                             | (d > RTOL * max(scale, 1e-300)).reshape(len(x), -1).any(axis=1))
+        assert bad.size == 0, (k0 + int(bad[0]), f, float(d[bad[0]].max()), scale)
+        k0 += len(x)
+
+
 def compare_runs(ref: list, got: list) -> None:
     assert len(ref) == len(got)
-    scale = {
-        f: max(float(np.nanmax(np.abs(getattr(r, f)), initial=0.0)) for r in ref) for f in ARRAYS
-    }
-    llr_scale = max(scale['llr'], 1.0)
+    llr_scale = max(
+        max((float(np.nanmax(np.abs(r.llr), initial=0.0)) for r in ref), default=0.0), 1.0
+    )
     for k, (a, b) in enumerate(zip(ref, got)):
         assert a.mode == b.mode and a.processed == b.processed and a.calibrated == b.calibrated, k
         assert (
@@ -77,21 +107,13 @@ def compare_runs(ref: list, got: list) -> None:
             a.threshold != a.threshold and b.threshold != b.threshold
         ), k
         assert _close(a.motion_std, b.motion_std, max(a.motion_std, 1e-300)), k
-        for f in ARRAYS:
-            x, y = np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float)
-            assert np.array_equal(np.isnan(x), np.isnan(y)), (k, f)
-            d = np.abs(np.nan_to_num(x) - np.nan_to_num(y))
-            assert float(d.max(initial=0.0)) <= RTOL * max(scale[f], 1e-300), (
-                k,
-                f,
-                float(d.max()),
-                scale[f],
-            )
         assert [_event_key(e) for e in a.events] == [_event_key(e) for e in b.events], k
         for ea, eb in zip(a.events, b.events):
             assert _close(ea.llr, eb.llr, llr_scale) and _close(
                 ea.threshold, eb.threshold, llr_scale
             ), k
+    for f in ARRAYS:
+        _compare_arrays(ref, got, f)
 
 
 def compare_monitors(ref: Monitor, got: FastMonitor) -> None:
@@ -371,7 +393,8 @@ def test_configurations_outside_the_kernel_run_the_core(changes):
 
 
 # ------------------------------------------------------------------ assembler
-def _accel_pipelines(duration: float, faults=(), gap=None, seed: int = 6):
+def _accel_pipelines(duration: float, faults=(), gap=None, seed: int = 6,
+                     calibration_time: float = 30.0):
     """
     Four IMUs (gyros and accelerometers with lever arms) turning at 50 Hz, through two pipelines.
 
@@ -397,6 +420,7 @@ def _accel_pipelines(duration: float, faults=(), gap=None, seed: int = 6):
         'accel_names': [s.replace('_g', '_a') for s in names], 'accel_topics': topics,
         'accel_fields': ['x', 'y', 'z'] * 4, 'accel_axes': axes.ravel().tolist(),
         'accel_positions': np.repeat(np.asarray(pos), 3, axis=0).ravel().tolist(),
+        'calibration_time': calibration_time,
     })
     traj = SmoothRandom(seed=seed, std=math.radians(30.0))
     g = simulate(axes, duration, 50.0, traj, noise_std=math.radians(0.2), errors=None, seed=seed,
@@ -430,12 +454,17 @@ def test_accelerometer_monitor_compiled_gives_the_cores_results():
     variance in the test's, the epochs held while no fused gyro rate exists (the core's) and an
     accelerometer bias isolated with its device: per element as the core's, gyros and
     accelerometers (compare_runs' tolerance).
+
+    A 10 s calibration (not the default 30 s: the same epochs of the same kinds, calibration
+    warm-up, calibration, its end, held epochs, monitoring, an isolation, in 26 s instead of
+    46 s of the two per-sample pipelines; what is compared does not depend on how long each
+    lasts).
     """
     from redundant_imu_fdi.fast.monitor import FastMonitor as Fast
 
-    fault = Fault(4, 'bias', 38.0, size=10.0)  # imu2_ax, 10 sigma (0.6 m/s^2)
-    # calibration until 31.5 s; the gap in the monitoring
-    ref, got, a, b = _accel_pipelines(46.0, [fault], gap=(34.0, 34.5))
+    fault = Fault(4, 'bias', 18.0, size=10.0)  # imu2_ax, 10 sigma (0.6 m/s^2)
+    # calibration until 11.5 s; the gap in the monitoring
+    ref, got, a, b = _accel_pipelines(26.0, [fault], gap=(14.0, 14.5), calibration_time=10.0)
     acc = got.accel_monitor
     assert isinstance(acc, Fast) and type(ref.accel_monitor) is Monitor
     compare_runs(a, b)
@@ -446,7 +475,7 @@ def test_accelerometer_monitor_compiled_gives_the_cores_results():
     assert len(held) >= 20 and isolated == {'imu2_ax', 'imu2_ay', 'imu2_az'}
     # compiled: the calibration after its warm-up and the monitoring; the core: the warm-up,
     # the held epochs, the calibration's end and the isolation's reconfiguration
-    assert acc.fast_epochs > 2000 and acc.core_epochs < 200, (acc.fast_epochs, acc.core_epochs)
+    assert acc.fast_epochs > 1000 and acc.core_epochs < 200, (acc.fast_epochs, acc.core_epochs)
 
 
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:
