@@ -229,15 +229,15 @@ def _run(cfg: FdiConfig, gyro, acc):
     return pipe, out
 
 
-def _turning(faults=(), gyro_faults=(), duration=100.0, seed=3):
+def _turning(faults=(), gyro_faults=(), duration=100.0, seed=3, rest=35.0):
     """
-    Return the MIMU4444 layout at rest for 35 s (calibration), then turning by hand.
+    Return the MIMU4444 layout at rest for ``rest`` s (calibration), then turning by hand.
 
     Smooth random rotation of std 8.5 rad/s per axis, peaks at 34 rad/s (under the gyros' +-2000
     deg/s), 15.7 m/s^2 of centripetal term at the IMUs; the origin accelerates by 3 m/s^2 rms.
     """
     axes = np.vstack(M.ROTATIONS)
-    traj = _AfterRest(SmoothRandom(seed=seed, std=8.5, correlation_time=1.0), 35.0)
+    traj = _AfterRest(SmoothRandom(seed=seed, std=8.5, correlation_time=1.0), rest)
     g = simulate(axes, duration, 62.5, traj, noise_std=GYRO_SIG, errors=None, seed=seed, t0=1.0,
                  faults=gyro_faults)
     a = simulate_accel(axes, np.repeat(M.POSITIONS, 3, axis=0), duration, 62.5, traj,
@@ -247,8 +247,17 @@ def _turning(faults=(), gyro_faults=(), duration=100.0, seed=3):
 
 
 def test_channel_index_space_and_results_carry_the_accelerometers():
-    g, a = _turning(duration=40.0)
-    cfg = FdiConfig.from_mapping(_mimu_params())
+    """
+    48 channels in one index space; gyro results as without the accelerometers.
+
+    A 10 s calibration at rest, then 5 s of turns (the last 3 at full rate) as the default 30 s
+    calibration before the same 5 s would give: what is checked is the layout of the results,
+    the fused specific force in the turns and the gyros' independence, none of which needs the
+    longer calibration (its noise estimate is then within ~6 % instead of ~3 %, inside the
+    5 sigma bound below). 17 s instead of 40: the two per-sample runs cost 2.4 x less.
+    """
+    g, a = _turning(duration=17.0, rest=12.0)
+    cfg = FdiConfig.from_mapping(_mimu_params(calibration_time=10.0))
     pipe, out = _run(cfg, g, a)
     assert pipe.received.shape == (48,) and np.all(pipe.received == g.t.size)
     assert pipe.rejected.shape == (48,)
@@ -263,8 +272,9 @@ def test_channel_index_space_and_results_carry_the_accelerometers():
     # the gyros' results do not depend on the accelerometers (no isolation here): those of
     # the gyros alone, which carry no accelerometer result, up to the rounding of the set
     # stamp (the mean of 48 member stamps instead of 24: 1e-15 s)
-    gyro_only = FdiPipeline(FdiConfig.from_mapping({k: v for k, v in _mimu_params().items()
-                                                    if not k.startswith('accel_')}))
+    gyro_only = FdiPipeline(FdiConfig.from_mapping({
+        k: v for k, v in _mimu_params(calibration_time=10.0).items() if not k.startswith('accel_')
+    }))
     r = []
     for k in range(g.t.size):
         for i in range(24):
