@@ -392,6 +392,7 @@ class FdiConfig:
             'evidence_time': self.evidence_time,
             'settle_time': self.settle_time,
             'lag_model': self.lag_model,
+            'block_time': self.block_time,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

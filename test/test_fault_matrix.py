@@ -236,6 +236,8 @@ BAD_PARAMETERS = [
     ('evidence_time', -0.5),
     ('evidence_time', 61.0),
     ('settle_time', -1.0),
+    ('block_time', -0.5),
+    ('block_time', 61.0),
     ('saturation_limit', -1.0),
     ('sync_tolerance', 1.0),
     ('sync_wait', -0.1),

@@ -81,6 +81,7 @@ import math
 import numpy as np
 
 from . import decision
+from .block_test import BlockMeanTest
 from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
@@ -215,6 +216,10 @@ class MonitorConfig:
     #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
     #: time (the estimates settle; it never starts high); 0 = at once (the paper)
     settle_time: float = 0.0
+    #: s: > 0 adds the low-frequency test (core/block_test.py): a CUSUM on the parity's means
+    #: over blocks of this time, scaled by their spread measured in calibration; the set's
+    #: false-alarm budget is split in halves between it and the per-sample test; 0 = off
+    block_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -255,6 +260,7 @@ class MonitorConfig:
             'motion_reference_time',
             'evidence_time',
             'settle_time',
+            'block_time',
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -392,6 +398,16 @@ class Monitor:
                                       reference_time=config.motion_reference_time)
         self._guard = CascadeGuard(config.cascade_window)
         self._lag = LagTerm(self._dt) if config.lag_model else None
+        # the false-alarm budget in halves when the low-frequency test runs beside (each
+        # test designed for twice the set's mtbf: the rates add up to the set's)
+        self._params = config.detector
+        self._block = None
+        self._block_state = None
+        if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
+            mtbf = 2.0 * config.detector.false_alarm_mtbf
+            self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
+            self._block = BlockMeanTest(config.block_time, config.sample_rate,
+                                        config.detector.design_fault_ratio, mtbf)
         # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
         # rest, so their X is never unseen in the same way; not validated for them)
         self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
@@ -644,6 +660,7 @@ class Monitor:
                 self._det, self._state, self._threshold = None, None, math.nan
                 self._pending, self._threshold_source = None, EXACT
             self._k0 = self._k
+            self._configure_block(idx, g)
             self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
                 self._comp.start_tracking()
@@ -662,8 +679,19 @@ class Monitor:
             self._state = None
             self._threshold = math.nan
             self._pending, self._threshold_source = None, EXACT
+            self._block_state = None
         if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
+
+    def _configure_block(self, idx: np.ndarray, g: Geometry) -> None:
+        """The low-frequency test of the active set: its sigma_b, B_b and a new state."""
+        self._block_state = None
+        block = self._block
+        if block is None or self._mode is Mode.CALIBRATING or self._state is None:
+            return
+        block.configure(idx, g.projector, g.capability is Capability.ISOLATION)
+        if block.ready:
+            self._block_state = block.init_state()
 
     def _subset(self, idx: np.ndarray) -> Geometry | None:
         """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
@@ -688,7 +716,7 @@ class Monitor:
         B on the bound: the design key is kept, :meth:`_poll_design` switches to the exact B.
         ``built``: detectors of this configuration built ahead, by B (taken if B is one of them).
         """
-        params = self.config.detector
+        params = self._params
         self._pending, self._threshold_source = None, EXACT
         if not needs_design(params):
             return _detector(params, g, noise, steps)
@@ -726,7 +754,7 @@ class Monitor:
         Each device removed (isolation_scope device), or each channel (channel): the noise is
         the one that set will run on (the same fallback to the largest as :meth:`_configure`).
         """
-        params = self.config.detector
+        params = self._params
         if not (self.designer.background and needs_design(params)):
             return
         idx = idx.copy()
@@ -792,7 +820,7 @@ class Monitor:
             keep=keep, kf=new_kf, comp=Compensator.plan(g, noise, new_kf),
             motion=self._motion.plan(g, noise, devices),
             guard=CascadeGuard.plan(g, noise, devices), detectors=detectors)
-        params, steps = self.config.detector, self._evidence_steps()
+        params, steps = self._params, self._evidence_steps()
 
         def build(b: float) -> None:
             if b not in detectors:
@@ -894,6 +922,8 @@ class Monitor:
             if self._lag is not None and len(self._calib_g) == len(ps):
                 ps = ps + (np.array(self._calib_g) * self._lag.tau) @ self._V.T
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
+            if self._block is not None:
+                self._block.calibrate(ps, idx, self._V, self.m)
             self.noise_estimate[:] = np.nan
             self.noise_estimate[idx] = est
             self._noise[idx] = noise_in_use(conf, est, s_meas, self._V, n_used)
@@ -906,6 +936,8 @@ class Monitor:
             kf.set_noise(self._noise[idx])
         else:
             self.noise_estimate[:] = np.nan
+            if self._block is not None:
+                self._block.forget()
         self._calib_p, self._calib_w, self._calib_g = [], [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one
@@ -964,6 +996,8 @@ class Monitor:
         self.noise_estimate = np.asarray(state.get('noise_estimate', noise), float).reshape(m)
         self._noise_known = True
         self._motion.load(state['motion'])
+        if self._block is not None:  # no calibration blocks are stored: the test stays off
+            self._block.forget()
         self._mode = Mode.MONITORING
         self._kf = None
         self._configure(np.arange(m), kf='new')
@@ -1334,10 +1368,14 @@ class Monitor:
         pc = det.step(state, ps_test, k)
         stat = det.statistic(state)
         threshold = self._threshold
+        bstate = self._block_state
+        block_done = bstate is not None and self._block.step(bstate, ps_test, k)
         s_bar = 1.0 if scale is None else float(scale.mean())
         self._guard.record(k, ps * s_bar, s_bar)
         if comp == 'modified':
             learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
+            if learn and bstate is not None and bstate.llr.size:  # nor while a bias builds up
+                learn = float(bstate.llr.max()) < LEARN_GATE * self._block.threshold
             if self._comp.learning:
                 extra = 0.0
                 if visible and variance is not None:
@@ -1349,7 +1387,10 @@ class Monitor:
                 lag.learn(ps_raw, ps)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if cfg.isolate:
-            events += self._decide(det, state, stat, threshold, idx, k, stamp)
+            new = self._decide(det, state, stat, threshold, idx, k, stamp)
+            if not new and block_done and not self._guard.latched:
+                new = self._decide_block(bstate, idx, k, stamp)
+            events += new
         return EpochResult(
             processed=True,
             parity=parity,
@@ -1436,6 +1477,15 @@ class Monitor:
         self._fault_detected = True
         det.clear(state, np.True_)
         return [ev]
+
+    def _decide_block(self, bstate, idx: np.ndarray, k: int,
+                      stamp: float) -> list[IsolationEvent]:
+        """The low-frequency test's alarm, on the per-sample test's decision path."""
+        block = self._block
+        new = self._decide(block, bstate, bstate.llr, block.threshold, idx, k, stamp)
+        if any(e.reason is Reason.INCONSISTENT for e in new):
+            block.clear(bstate, True)  # its evidence starts again (the guard latched)
+        return new
 
     def _scatter(self, *local: np.ndarray) -> list[np.ndarray]:
         """

@@ -48,6 +48,8 @@ def not_covered(config) -> str:
         return f'compensation {config.compensation} (the kernel covers modified and none)'
     if getattr(config, 'lag_model', False):
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
+    if getattr(config, 'block_time', 0.0) > 0:
+        return 'block_time (the low-frequency test, core/block_test.py, runs in the core Monitor)'
     return ''
 
 

@@ -1,0 +1,194 @@
+"""
+The low-frequency test: a CUSUM per sensor on the parity's block means.
+
+Beside the per-sample SPRT (core/sequential.py), for a bias small against a vibration that is
+mostly high-frequency. Every n_b = block_time x sample_rate monitoring epochs the block mean
+pbar of the test's parity (the scaled parity the per-sample test steps on) is taken. Its
+spread is measured in calibration, not assumed (the parity's autocorrelation makes it differ
+from sigma_p / sqrt(n_b) either way): each component's rms of block means over the
+calibration, raised to its upper confidence bound over the few blocks a calibration holds
+(chi-square, n blocks, known mean 0: s_i sqrt(n / chi2_ppf(1 - BLOCK_CONFIDENCE, n))), then
+solved for a block noise s_j per sensor as the noise estimate is (core/noise.py), so that
+Sigma = V diag(s^2) V is the block means' covariance. A bias b on sensor j puts v_j b on pbar
+(v_j the projector's column j); the score of sensor j is the GLR direction
+
+    z_j = v_j^T Sigma^+ pbar / sqrt(v_j^T Sigma^+ v_j)      (unit variance under no fault)
+
+so a fault is largest on its own sensor (Cauchy-Schwarz) whatever the noise per sensor. The
+CUSUM is the per-sample one's form with the design fault design_fault_ratio x s_j
+(alpha_j = design_fault_ratio s_j sqrt(v_j^T Sigma^+ v_j), at least MIN_BLOCK_ALPHA; equal
+noise: ratio sqrt(V_jj), the per-sample test's alpha), controlled as (22)-(24) (only the
+largest |z| may rise):
+
+    S_j <- max(0, S_j + clip(alpha_j (|z_j| - alpha_j / 2), -B_b / (4 n_e), +B_b / n_e))
+
+B_b = max_j of core/threshold.py's B for alpha_j and the block test's share of the
+false-alarm budget (per sensor ma x mtbf x block rate blocks, the union bound of the
+per-sample design). The increment is bounded as the per-sample test's (``evidence_time``): no
+run of fewer than n_e = BLOCK_EVIDENCE blocks carries S from 0 to B_b (a burst of a few
+samples moves one or two block means), one quiet block takes back at most a quarter of that.
+The test has the detector interface the Monitor's decision takes (statistic, alarm, onset,
+clear), so an alarm goes the per-sample test's isolation path. Its onset is in the Monitor's
+epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import chi_square
+from .noise import solve_sensor_noise
+from .sequential import isolation_alarm
+from .threshold import threshold_for_arl
+
+#: one-sided confidence of the upper bound on sigma_b from the calibration's blocks
+BLOCK_CONFIDENCE = 0.95
+#: the least number of blocks that carries a statistic from 0 to B_b
+BLOCK_EVIDENCE = 4.0
+#: a quiet block takes back at most 1 / (BLOCK_FLOOR_RATIO x BLOCK_EVIDENCE) of B_b
+BLOCK_FLOOR_RATIO = 4.0
+#: the least alpha_j: a sensor far quieter than the others of its axis has a design fault of
+#: ratio x s_j that its score barely carries; the CUSUM needs alpha > 1.596 to drift down with
+#: no fault (core/threshold.py MIN_ALPHA), and the ARL chain resolves it well from 2
+MIN_BLOCK_ALPHA = 2.0
+#: the fewest calibration blocks from which sigma_b is estimated (else the test stays off)
+MIN_BLOCKS = 4
+
+
+@dataclass
+class BlockState:
+    """Statistics (ma,), the epoch each was last 0 (ma,), and the running block sum (ma,)."""
+
+    llr: np.ndarray
+    last_reset: np.ndarray
+    total: np.ndarray
+    count: int = 0
+    k: int = -1
+
+
+def block_means(rows: np.ndarray, n_block: int) -> np.ndarray:
+    """Mean of each whole block of ``n_block`` rows of (N, m): (N // n_block, m)."""
+    rows = np.asarray(rows, float)
+    nb = rows.shape[0] // n_block
+    return rows[: nb * n_block].reshape(nb, n_block, rows.shape[1]).mean(axis=1)
+
+
+def sigma_upper(means: np.ndarray, confidence: float = BLOCK_CONFIDENCE) -> np.ndarray:
+    """Upper confidence bound on the block means' spread (mean known 0), per column."""
+    n = means.shape[0]
+    s2 = np.mean(means**2, axis=0)
+    return np.sqrt(n * s2 / chi_square.ppf(1.0 - confidence, n))
+
+
+class BlockMeanTest:
+    """The low-frequency test of one Monitor (module docstring)."""
+
+    name = 'block'
+
+    def __init__(self, block_time: float, sample_rate: float, design_fault_ratio: float,
+                 mtbf_s: float) -> None:
+        n = int(round(block_time * sample_rate))
+        if n < 2:
+            raise ValueError(f'block_time: {block_time} s is under two samples at '
+                             f'{sample_rate} Hz')
+        self.n_block = n
+        self.ratio = float(design_fault_ratio)
+        self._mtbf = float(mtbf_s)
+        self._block_rate = sample_rate / n
+        self.block_noise: np.ndarray | None = None  # (m,) s_j per sensor, NaN if unmeasured
+        self.threshold = math.nan
+        self.isolating = False
+        self.alpha: np.ndarray | None = None  # (ma,) of the active set; None: the test is off
+
+    @property
+    def ready(self) -> bool:
+        """Whether the test runs on the active set (a calibration measured its sensors)."""
+        return self.alpha is not None
+
+    def calibrate(self, residual: np.ndarray, idx: np.ndarray, projector: np.ndarray,
+                  m: int) -> None:
+        """Block noise per sensor (m,) from the calibration's compensated parity rows (N, ma)."""
+        means = block_means(residual, self.n_block)
+        self.block_noise = None
+        if means.shape[0] < MIN_BLOCKS:
+            return
+        s = sigma_upper(means)
+        noise = np.full(m, np.nan)  # a sensor the calibration did not see: unmeasured
+        noise[idx] = solve_sensor_noise(s, projector, np.zeros(len(idx)), means.shape[0])
+        self.block_noise = noise
+
+    def forget(self) -> None:
+        """No calibration blocks (a stored calibration, a recalibration): the test is off."""
+        self.block_noise = None
+        self.alpha = None
+
+    def configure(self, idx: np.ndarray, projector: np.ndarray, isolating: bool) -> None:
+        """Scores, alpha_j and B_b for the active set ``idx`` (projector V')."""
+        self.alpha = None
+        noise = self.block_noise
+        if noise is None or noise.size <= int(max(idx)) or not np.all(np.isfinite(noise[idx])):
+            return
+        s2 = noise[idx] ** 2
+        sigma_plus = np.linalg.pinv((projector * s2) @ projector.T)
+        info = np.einsum('ij,jk,ki->i', projector.T, sigma_plus, projector)  # v^T S+ v
+        if not np.all(info > 0):
+            return
+        self._scores = (projector.T @ sigma_plus) / np.sqrt(info)[:, None]
+        alpha = np.maximum(self.ratio * np.sqrt(s2 * info), MIN_BLOCK_ALPHA)
+        target = len(idx) * self._mtbf * self._block_rate
+        self.threshold = max(threshold_for_arl(float(a), target)
+                             for a in np.unique(np.round(alpha, 3)))
+        self.alpha = alpha
+        self._half = 0.5 * alpha
+        self.isolating = bool(isolating)
+        self._hi = self.threshold / BLOCK_EVIDENCE
+        self._lo = -self._hi / BLOCK_FLOOR_RATIO
+
+    def init_state(self) -> BlockState:
+        ma = self.alpha.size
+        return BlockState(llr=np.zeros(ma), last_reset=np.full(ma, -1, dtype=np.int64),
+                          total=np.zeros(ma))
+
+    def scores(self, pbar: np.ndarray) -> np.ndarray:
+        """z (ma,) of a block mean pbar (ma,)."""
+        return self._scores @ pbar
+
+    def step(self, state: BlockState, parity: np.ndarray, k: int) -> bool:
+        """Add epoch ``k``'s test parity; at a block's end update S; True when it did."""
+        state.total += parity
+        state.count += 1
+        state.k = k
+        if state.count < self.n_block:
+            return False
+        z = np.abs(self.scores(state.total / self.n_block))
+        inc = self.alpha * (z - self._half)
+        if self.isolating:  # (22)-(24): only the most likely faulty sensor's may rise
+            j = int(np.argmax(z))
+            rise = inc[j]
+            np.minimum(inc, 0.0, out=inc)
+            inc[j] = rise
+        np.clip(inc, self._lo, self._hi, out=inc)
+        llr = state.llr
+        llr += inc
+        np.maximum(llr, 0.0, out=llr)
+        state.last_reset[llr == 0.0] = k
+        state.total[:] = 0.0
+        state.count = 0
+        return True
+
+    def statistic(self, state: BlockState) -> np.ndarray:
+        return state.llr
+
+    def alarm(self, state: BlockState) -> tuple[np.ndarray, np.ndarray]:
+        return isolation_alarm(state.llr, self.threshold, self.isolating)
+
+    def onset(self, state: BlockState) -> np.ndarray:
+        return state.last_reset
+
+    def clear(self, state: BlockState, mask) -> None:
+        """Restart the statistics (after a detection-only alarm)."""
+        if np.any(mask):
+            state.llr[:] = 0.0
+            state.last_reset[:] = state.k

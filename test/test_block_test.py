@@ -1,0 +1,199 @@
+"""
+The low-frequency test (core/block_test.py, ``block_time``): a CUSUM on the parity's block means.
+
+Unit checks of its scale and bound on seeded Gaussian data; a synthetic flight
+(sim/flight.py) whose vibration is white and large, where a bias under the per-sample test's
+reach is found by the block test within 5 s with no healthy isolation; one shared flight
+replayed (skipped without ../shared).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from redundant_imu_fdi.cli import results_flight as rf
+from redundant_imu_fdi.cli.realdata import evaluate
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.core import chi_square
+from redundant_imu_fdi.core.block_test import (
+    BLOCK_EVIDENCE, block_means, BlockMeanTest, sigma_upper
+)
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.monitor import MonitorConfig
+from redundant_imu_fdi.core.monitor import Mode, Monitor
+from redundant_imu_fdi.fast.monitor import FastMonitor, not_covered
+from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
+
+DEG = math.pi / 180.0
+SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
+needs_shared = pytest.mark.skipif(
+    not (SHARED / 'Horizontal' / 'path_1' / 'IMU_1.csv').is_file(),
+    reason='../shared/realdata/ansfl_quad not present (the flights are not committed)',
+)
+
+
+def _coaligned(imus: int = 4) -> Geometry:
+    return Geometry.from_axes(np.tile(np.eye(3), (imus, 1)))
+
+
+def _calibrated(noise: np.ndarray, n: int = 1200,
+                seed: int = 0) -> tuple[BlockMeanTest, Geometry]:
+    """Return a block test (0.5 s at 120 Hz) calibrated on white parity of noise ``noise``."""
+    g = _coaligned(len(noise) // 3)
+    rng = np.random.default_rng(seed)
+    p = (rng.normal(size=(n, g.m)) * noise) @ g.projector.T
+    t = BlockMeanTest(0.5, 120.0, 6.0, 2 * 9.4608e7)
+    t.calibrate(p, np.arange(g.m), g.projector, g.m)
+    t.configure(np.arange(g.m), g.projector, True)
+    return t, g
+
+
+def test_block_noise_is_the_block_means_spread_bounded_above():
+    """
+    White noise: the block noise per sensor is sigma / sqrt(n_b), raised by the chi-square bound.
+
+    20 blocks give the 95 % bound sqrt(20 / chi2_ppf(0.05, 20)) = 1.36; the solved block noise
+    must lie between the true sigma / sqrt(60) and 2x that (the bound times sampling error).
+    """
+    noise = np.full(12, 2.0 * DEG)
+    t, _ = _calibrated(noise)
+    true = 2.0 * DEG / math.sqrt(60)
+    assert t.ready
+    assert np.all(t.block_noise > true) and np.all(t.block_noise < 2.0 * true)
+    x = np.random.default_rng(3).normal(size=(20, 1))
+    assert sigma_upper(x)[0] == pytest.approx(
+        math.sqrt(np.mean(x**2) * 20 / chi_square.ppf(0.05, 20)))
+    assert block_means(np.arange(10.0)[:, None], 4)[:, 0].tolist() == [1.5, 5.5]
+
+
+def test_scores_have_unit_variance_and_point_at_the_faulty_sensor():
+    """
+    Unequal noise per IMU: z has unit variance under no fault (Sigma^+ scaling), and a bias on
+    one sensor puts the largest |z| on that sensor, not on a quieter sensor of its axis.
+
+    Tolerance: 4000 seeded block means give the variance to +-5 % (4.5 standard errors).
+    """
+    noise = np.repeat([4.0, 1.0, 2.0, 1.0], 3) * DEG
+    t, g = _calibrated(noise, n=6000)
+    rng = np.random.default_rng(1)
+    s = t.block_noise
+    pbar = (rng.normal(size=(4000, 12)) * s) @ g.projector.T
+    z = np.array([t.scores(row) for row in pbar])
+    assert np.all(np.abs(z.var(axis=0) - 1.0) < 0.05)
+    for j in range(12):
+        shift = g.projector[:, j] * 5.0 * s[j]  # 5 block sigmas on sensor j
+        assert int(np.argmax(np.abs(t.scores(shift)))) == j
+
+
+def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
+    """However large the block means, B_b needs BLOCK_EVIDENCE blocks (a burst is one block)."""
+    t, g = _calibrated(np.full(12, 2.0 * DEG))
+    st = t.init_state()
+    huge = g.projector[:, 6] * 1.0  # 1 rad/s on sensor 6: hundreds of block sigmas
+    k = 0
+    for block in range(int(BLOCK_EVIDENCE)):
+        for _ in range(t.n_block):
+            done = t.step(st, huge, k)
+            k += 1
+        assert done
+        assert st.llr[6] == pytest.approx(t.threshold * (block + 1) / BLOCK_EVIDENCE)
+        assert bool(t.alarm(st)[0]) is (block + 1 == BLOCK_EVIDENCE)
+    assert int(t.alarm(st)[1]) == 6
+    assert np.all(np.delete(st.llr, 6) == 0.0)  # the control: only the argmax rises
+
+
+def test_off_in_the_paper_and_the_detector_studies_and_outside_the_kernel():
+    """block_time is 0 in FdiConfig, FdiConfig.paper() and MonitorConfig; on, the core runs it."""
+    assert FdiConfig.from_mapping({}).block_time == 0.0
+    assert FdiConfig.paper().block_time == 0.0
+    cfg = FdiConfig.from_mapping({'block_time': 0.5})
+    mc = cfg.monitor_config()
+    assert mc.block_time == 0.5
+    assert MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0
+                         ).block_time == 0.0
+    assert 'block_time' in not_covered(mc)
+    assert not_covered(cfg.monitor_config(block_time=0.0)) == ''
+    with pytest.raises(ValueError, match='block_time'):
+        MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0,
+                      block_time=-1.0)
+
+
+def test_compiled_monitor_leaves_the_block_test_to_the_core():
+    """
+    With block_time on, every monitoring epoch runs in the core (calibration may run compiled:
+    the block noise is taken where it ends, in the core): the FastMonitor's results are its.
+    """
+    cfg = FdiConfig.from_mapping({
+        **rf.USER, 'sample_rate': 120.0, 'block_time': 0.5,
+        'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
+        'sensor_names': [f'g{i}' for i in range(12)],
+        'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
+        'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu']})
+    mc = cfg.monitor_config()
+    t, g, _ = flight(FlightSpec(duration=12.0, seed=2))
+    fast = FastMonitor(cfg.geometry(), mc)
+    core = Monitor(cfg.geometry(), mc)
+    calibrated = None
+    for s, x in zip(t, g.reshape(t.size, 12)):
+        a, b = fast.update(float(s), x), core.update(float(s), x)
+        np.testing.assert_array_equal(a.llr, b.llr)
+        assert a.events == b.events
+        if calibrated is None and fast.mode is Mode.MONITORING:
+            calibrated = (fast.fast_epochs, fast.core_epochs)
+    assert calibrated is not None
+    assert fast.fast_epochs == calibrated[0] and fast.core_epochs > calibrated[1] + 200
+
+
+# ------------------------------------------------------------------ a synthetic flight
+def _run(rec: Path, inject=(), end=None, **extra):
+    params = {**rf._extra('default', False), **extra}
+    return evaluate(rec, params, list(inject), fmt='ansfl_quad', end=end)
+
+
+@pytest.fixture(scope='module')
+def rough(tmp_path_factory) -> Path:
+    """
+    A 17 s synthetic flight with a large white vibration (Student-t(3), scale 5 deg/s), seed 2.
+
+    The noise estimated in its calibration is 7.1 deg/s: a 10 deg/s bias (7.5 deg/s on its
+    parity component) is 1.2 sigma_p, where the per-sample test, designed for 6 sigma, gains
+    nothing in expectation; the vibration is white, so a 0.5 s block mean has 1/sqrt(60) of
+    its spread and the bias is several of the block means' sigma (after the 1.42 bound).
+    """
+    t, g, a = flight(FlightSpec(duration=17.0, seed=2, noise_std=5.0 * DEG))
+    return write_csv(tmp_path_factory.mktemp('rough'), t, g, a)
+
+
+def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
+    """
+    10 deg/s on imu3_gx at 12 s: not within 5 s without the block test; within 5 s with it
+    (0.5 s blocks; 4.0 s on this seed, at least 2 s by the bound), imu_3 alone, and the
+    healthy flight loses nothing. Seeded: the outcome is one run's, not a rate.
+    """
+    bias = [f'imu3_gx:bias:12.0:{10 * DEG}']
+    without = _run(rough, bias)
+    assert rf._fault_outcome(without, 'imu3_gx', 12.0)['delay'] is None, without['isolations']
+    healthy = _run(rough, block_time=0.5)
+    assert healthy['isolations'] == [] and healthy['other_events'] == []
+    r = _run(rough, bias, block_time=0.5)
+    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    assert out['delay'] is not None and 2.0 <= out['delay'] <= 5.0, r['isolations']
+    assert out['others'] == [] and r['other_events'] == []
+
+
+# ------------------------------------------------------------------ a shared flight
+@needs_shared
+def test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1():
+    """
+    Horizontal 1 (development): 10 deg/s on imu3_gx at 12 s, missed by the defaults within 5 s
+    (docs/results.md), found with block_time 0.5 s, imu_3 alone; the healthy flight keeps all.
+    """
+    rec = SHARED / 'Horizontal' / 'path_1' / 'IMU_1.csv'
+    healthy = _run(rec, block_time=0.5)
+    assert healthy['isolations'] == [] and healthy['other_events'] == []
+    r = _run(rec, [f'imu3_gx:bias:12.0:{10 * DEG}'], end=17.0, block_time=0.5)
+    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    assert out['delay'] is not None and out['delay'] <= 5.0, r['isolations']
+    assert out['others'] == []
