@@ -21,8 +21,7 @@ from redundant_imu_fdi.core.block_test import (
     BLOCK_EVIDENCE, block_means, BlockMeanTest, sigma_upper
 )
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.core.monitor import MonitorConfig
-from redundant_imu_fdi.core.monitor import Mode, Monitor
+from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
 from redundant_imu_fdi.fast.monitor import FastMonitor, not_covered
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 
@@ -70,8 +69,10 @@ def test_block_noise_is_the_block_means_spread_bounded_above():
 
 def test_scores_have_unit_variance_and_point_at_the_faulty_sensor():
     """
-    Unequal noise per IMU: z has unit variance under no fault (Sigma^+ scaling), and a bias on
-    one sensor puts the largest |z| on that sensor, not on a quieter sensor of its axis.
+    Unequal noise per IMU: z has unit variance, and a bias points at its own sensor.
+
+    Unit variance under no fault (the Sigma^+ scaling); a bias on one sensor puts the largest
+    |z| on that sensor, not on a quieter sensor of its axis.
 
     Tolerance: 4000 seeded block means give the variance to +-5 % (4.5 standard errors).
     """
@@ -122,8 +123,10 @@ def test_off_in_the_paper_and_the_detector_studies_and_outside_the_kernel():
 
 def test_compiled_monitor_leaves_the_block_test_to_the_core():
     """
-    With block_time on, every monitoring epoch runs in the core (calibration may run compiled:
-    the block noise is taken where it ends, in the core): the FastMonitor's results are its.
+    With block_time on, every monitoring epoch runs in the core.
+
+    Calibration may run compiled (the block noise is taken where it ends, in the core); the
+    FastMonitor's results are the core's.
     """
     cfg = FdiConfig.from_mapping({
         **rf.USER, 'sample_rate': 120.0, 'block_time': 0.5,
@@ -155,7 +158,7 @@ def _run(rec: Path, inject=(), end=None, **extra):
 @pytest.fixture(scope='module')
 def rough(tmp_path_factory) -> Path:
     """
-    A 17 s synthetic flight with a large white vibration (Student-t(3), scale 5 deg/s), seed 2.
+    Return a 17 s synthetic flight, seed 2, with a large white vibration (Student-t(3), 5 deg/s).
 
     The noise estimated in its calibration is 7.1 deg/s: a 10 deg/s bias (7.5 deg/s on its
     parity component) is 1.2 sigma_p, where the per-sample test, designed for 6 sigma, gains
@@ -168,9 +171,11 @@ def rough(tmp_path_factory) -> Path:
 
 def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     """
-    10 deg/s on imu3_gx at 12 s: not within 5 s without the block test; within 5 s with it
-    (0.5 s blocks; 4.0 s on this seed, at least 2 s by the bound), imu_3 alone, and the
-    healthy flight loses nothing. Seeded: the outcome is one run's, not a rate.
+    10 deg/s on imu3_gx at 12 s: found within 5 s by the block test only.
+
+    Not within 5 s without the block test; within 5 s with it (0.5 s blocks; 4.0 s on this
+    seed, at least 2 s by the bound), imu_3 alone, and the healthy flight loses nothing.
+    Seeded: the outcome is one run's, not a rate.
     """
     bias = [f'imu3_gx:bias:12.0:{10 * DEG}']
     without = _run(rough, bias)
@@ -187,8 +192,10 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
 @needs_shared
 def test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1():
     """
-    Horizontal 1 (development): 10 deg/s on imu3_gx at 12 s, missed by the defaults within 5 s
-    (docs/results.md), found with block_time 0.5 s, imu_3 alone; the healthy flight keeps all.
+    Horizontal 1 (development): 10 deg/s on imu3_gx found within 5 s with block_time 0.5 s.
+
+    Onset 12 s; missed by the defaults within 5 s (docs/results.md); found with the block
+    test, imu_3 alone; the healthy flight keeps all four IMUs.
     """
     rec = SHARED / 'Horizontal' / 'path_1' / 'IMU_1.csv'
     healthy = _run(rec, block_time=0.5)

@@ -33,8 +33,8 @@ epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new cal
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -152,7 +152,7 @@ class BlockMeanTest:
                           total=np.zeros(ma))
 
     def scores(self, pbar: np.ndarray) -> np.ndarray:
-        """z (ma,) of a block mean pbar (ma,)."""
+        """Return the scores z (ma,) of a block mean pbar (ma,)."""
         return self._scores @ pbar
 
     def step(self, state: BlockState, parity: np.ndarray, k: int) -> bool:

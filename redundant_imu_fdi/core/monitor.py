@@ -684,7 +684,7 @@ class Monitor:
             self._mode = self._mode_for_capability()  # nothing to calibrate below 4
 
     def _configure_block(self, idx: np.ndarray, g: Geometry) -> None:
-        """The low-frequency test of the active set: its sigma_b, B_b and a new state."""
+        """Set up the low-frequency test of the active set: its scores, B_b and a new state."""
         self._block_state = None
         block = self._block
         if block is None or self._mode is Mode.CALIBRATING or self._state is None:
@@ -1480,7 +1480,7 @@ class Monitor:
 
     def _decide_block(self, bstate, idx: np.ndarray, k: int,
                       stamp: float) -> list[IsolationEvent]:
-        """The low-frequency test's alarm, on the per-sample test's decision path."""
+        """Decide on the low-frequency test's alarm, on the per-sample test's decision path."""
         block = self._block
         new = self._decide(block, bstate, bstate.llr, block.threshold, idx, k, stamp)
         if any(e.reason is Reason.INCONSISTENT for e in new):
