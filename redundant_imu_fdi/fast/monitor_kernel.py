@@ -629,7 +629,7 @@ def _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
 @njit(cache=True, inline=_STEP)
 def _fault_held(llr, ma, hold):
     """
-    Some S_i at or over ``hold`` (Compensator.hold_gate B) before the step.
+    Return True if some S_i is at or over ``hold`` (Compensator.hold_gate B) before the step.
 
     Every S_i falls by at most B / n_d in one step, so one stays at or over learn_gate B and the
     core would queue nothing for the KF: the kernel runs the epoch (0: no gate).
