@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from redundant_imu_fdi.cli import results_flight as rf
+from redundant_imu_fdi.cli.common import CliError
 from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
@@ -378,3 +379,29 @@ def test_shared_flight_accelerometers_healthy_and_x_bias():
     out = rf._fault_outcome(r, 'imu3_ax', 12.0, accel=True)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
     assert out['others'] == []
+
+
+# ------------------------------------------------------------------ stored calibration
+def test_stored_calibration_carries_to_another_flight(synthetic, tmp_path):
+    """
+    calibration_out stores flight 1's calibration; calibration= starts flight 2 from it.
+
+    Loaded, flight 2 is monitored from its first sample with flight 1's noise, so a
+    10 deg/s bias at 4 s is isolated (imu_3 alone) before flight 2's own 10 s calibration
+    could have ended; a file that is not there is an error naming the option.
+    """
+    cal = tmp_path / 'cal.yaml'
+    params = rf._extra('default', False)
+    first = evaluate(synthetic, params, fmt='ansfl_quad', calibration_out=str(cal))
+    assert cal.is_file() and first['calibrated_at'] >= 10.0
+    t, g, a = flight(FlightSpec(duration=12.0, seed=2))
+    second = write_csv(tmp_path / 'second', t, g, a)
+    r = evaluate(second, params, [f'imu3_gx:bias:4.0:{10 * DEG}'], fmt='ansfl_quad',
+                 calibration=str(cal))
+    assert r['calibrated_at'] == pytest.approx(r['t_first'])
+    assert r['noise_in_use'] == first['noise_in_use']
+    out = rf._fault_outcome(r, 'imu3_gx', 4.0)
+    assert out['delay'] is not None and 4.0 + out['delay'] < 10.0, out
+    assert out['others'] == []
+    with pytest.raises(CliError, match='--calibration'):
+        evaluate(second, params, fmt='ansfl_quad', calibration=str(tmp_path / 'none.yaml'))

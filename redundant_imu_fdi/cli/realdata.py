@@ -9,7 +9,10 @@ bag), or a bag written by `import` (its OUT.params.yaml is read from beside it).
 those `import` writes (channels, topics, mounting, rate, saturation), updated by the ``--params``
 YAML (a ROS 2 parameter file, or a plain mapping) and then by each ``--set NAME=VALUE`` (e.g.
 ``--set noise_std=3.49e-3``). The samples go in stamp order through the session's push loop
-(session.FdiSession.feed), as in `replay` (no output bag, no plots, no stored calibration).
+(session.FdiSession.feed), as in `replay` (no output bag, no plots; no stored calibration
+unless asked: ``--calibration-out FILE`` stores the calibration at its end, ``--calibration
+FILE`` starts from a stored one, monitoring from the first sample; a FILE that does not load
+is an error, as in `replay`).
 
 Printed per recording (``--json``: a JSON list instead): epochs; isolations (channel,
 recording time, reason); events without a sensor; the largest statistic over the
@@ -114,6 +117,10 @@ def add_parser(sub) -> None:
     p.add_argument(
         '--json', action='store_true', help='print a JSON list (one entry per recording)'
     )
+    p.add_argument('--calibration', metavar='FILE',
+                   help='stored calibration to start from (an error if it does not load)')
+    p.add_argument('--calibration-out', metavar='FILE',
+                   help='store the calibration here at its end')
     p.set_defaults(func=run)
 
 
@@ -516,8 +523,16 @@ def injected_outcomes(faults: list[Injection], iso: list, acc_iso: list, m: int,
 
 def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: list[str] = (),
              method: str | None = None, fmt: str | None = 'auto', start: float | None = None,
-             end: float | None = None, series: Path | None = None) -> dict[str, Any]:
-    """Run one recording; returns its result (the --json entry)."""
+             end: float | None = None, series: Path | None = None,
+             calibration: str | None = None,
+             calibration_out: str | None = None) -> dict[str, Any]:
+    """
+    Run one recording; returns its result (the --json entry).
+
+    ``calibration``: a stored calibration loaded before the first sample (CliError if it does
+    not load: it was asked for); ``calibration_out``: where the calibration is stored at its
+    end (written before the next epoch). Neither: no file is read or written.
+    """
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
     from redundant_imu_fdi.session import FdiSession
 
@@ -537,10 +552,14 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         # no event log and no stored calibration (an evaluation never touches the vehicle's
         # files); the gyros' Monitor compiled with ``compiled`` on, as in the node and replay
         # (the same results to 1e-12: test_fast_equivalence), for the flight studies' speed
-        session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False,
-                             compiled_as='realdata')
+        session = FdiSession(cfg, None, event_log=False, calibration_file=calibration_out or '',
+                             background_save=False, guard=False, compiled_as='realdata')
     except ValueError as e:
         raise CliError(f'parameters: {one_line(e)}') from None
+    if calibration is not None:
+        loaded = session.load_calibration(calibration)
+        if not loaded.loaded:
+            raise CliError(f'--calibration {calibration}: {loaded.message}')
     pipeline = session.pipeline
     t_run = time.perf_counter()
     col = Collector(cfg.m, cfg.n_accel, keep=series is not None)
@@ -561,6 +580,7 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
         'setup_s': t_run - t_pipe,
         'run_s': elapsed,
         'epochs_per_s': pipeline.epochs / elapsed if elapsed > 0 else 0.0,
+        'calibration_loaded': calibration,
     })
     if pipeline.accel_monitor is not None:
         result.update(_accel_summary(cfg, pipeline, col, acc_iso, acc_other))
@@ -629,7 +649,8 @@ def run(args: argparse.Namespace) -> int:
     results = []
     for rec in args.recordings:
         r = evaluate(rec, extra, args.inject, args.method, args.format, args.start, args.end,
-                     Path(args.series) if args.series else None)
+                     Path(args.series) if args.series else None, args.calibration,
+                     args.calibration_out)
         results.append(r)
         if not args.json:
             print(line(r), flush=True)
