@@ -10,6 +10,7 @@ section are marked slow (about a minute each on a loaded machine).
 """
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -405,3 +406,20 @@ def test_stored_calibration_carries_to_another_flight(synthetic, tmp_path):
     assert out['others'] == []
     with pytest.raises(CliError, match='--calibration'):
         evaluate(second, params, fmt='ansfl_quad', calibration=str(tmp_path / 'none.yaml'))
+
+
+def test_realdata_cli_stores_and_demands_the_calibration(synthetic, tmp_path, capsys):
+    """`realdata --calibration-out FILE` writes FILE; `--calibration` of a missing file: exit 2."""
+    from redundant_imu_fdi.cli.main import main
+
+    cal = tmp_path / 'cli.yaml'
+    base = ['realdata', str(synthetic), '--format', 'ansfl_quad', '--end', '12',
+            '--set', 'calibration_time=10', '--set', 'noise_std=[0.0]', '--json']
+    assert main([*base, '--calibration-out', str(cal)]) == 0 and cal.is_file()
+    (r,) = json.loads(capsys.readouterr().out)
+    assert r['calibration_loaded'] is None and r['calibrated_at'] >= 10.0
+    assert main([*base, '--calibration', str(cal)]) == 0
+    (r,) = json.loads(capsys.readouterr().out)
+    assert r['calibration_loaded'] == str(cal) and r['calibrated_at'] == r['t_first']
+    assert main([*base, '--calibration', str(tmp_path / 'none.yaml')]) == 2
+    assert '--calibration' in capsys.readouterr().err
