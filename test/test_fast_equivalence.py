@@ -255,12 +255,18 @@ def test_a_fault_at_rest_while_x_is_unlearned_runs_compiled_once_its_evidence_ho
     passed after a few: the bias is ~7 sigma_p, every step of the faulty component is at or
     near its cap. At most 5 % of the epochs from an onset to its isolation in the core leaves
     room for the noise's first steps and fails at once if the core keeps them all again.
+
+    6.5 s (not 10 s: 6500 epochs of both Monitors, not 10 000): each onset is still followed by
+    its isolation (>= evidence_time later, measured 0.50 s and 0.55 s) inside the run, the first
+    a second after the calibration ends (X still unlearned, nothing moves at rest, so a later
+    onset sees the same learning state), the second on the 5-sensor set after the first
+    isolation; the bounds above are per onset-to-isolation span and do not use the run length.
     """
     rate, noise = 1000.0, 4.8481e-6
     cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=3.0,
                                        noise_std=(noise,) * 6)
-    onsets = {1: 5.0, 4: 8.0}
-    sim = simulate(cfg.geometry(), 10.0, rate, ConstantRate(), seed=5,
+    onsets = {1: 4.0, 4: 5.5}
+    sim = simulate(cfg.geometry(), 6.5, rate, ConstantRate(), seed=5,
                    faults=[Fault(i, 'bias', t, size=10.0) for i, t in onsets.items()])
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
