@@ -745,20 +745,42 @@ def _float_close(a, b) -> bool:
         ('mimu4444_exp1_excerpt.mcap', 'mimu4444_exp1_excerpt.params.yaml'),
     ],
 )
-def test_summary_only_compiled_is_the_reference(tmp_path, bag, params):
-    p = str(BAGS / params) if params else None
-    ref = _replay(BAGS / bag, tmp_path / 'ref', p, compiled=False)
-    got = _replay(BAGS / bag, tmp_path / 'fast', p, compiled=True)
+def test_summary_only_compiled_is_the_reference(summaries, bag, params):
+    ref, got = summaries(bag, params)
     _same_summary(ref, got)
     assert got['epochs'] > 1000
 
 
+@pytest.fixture(scope='module')
+def summaries(tmp_path_factory):
+    """
+    Return (reference, compiled) ``replay --summary-only`` summaries of a bag, each replayed once.
+
+    test_largest_llr_fraction reads the same two replays of bias_fault.mcap that
+    test_summary_only_compiled_is_the_reference compares: a replay is deterministic (offline
+    it waits for the exact B), so a second one would give the same summary.
+    """
+    done: dict = {}
+
+    def get(bag: str, params: str | None) -> tuple[dict, dict]:
+        if (bag, params) not in done:
+            out = tmp_path_factory.mktemp('summary')
+            p = str(BAGS / params) if params else None
+            done[bag, params] = tuple(
+                _replay(BAGS / bag, out / name, p, compiled=compiled)
+                for name, compiled in (('ref', False), ('fast', True))
+            )
+        return done[bag, params]
+
+    return get
+
+
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
-def test_largest_llr_fraction_counts_the_epochs_that_decided(tmp_path, compiled):
+def test_largest_llr_fraction_counts_the_epochs_that_decided(summaries, compiled):
     # an SPRT isolation's llr is at or over its B at the epoch that decided: the summary's
     # largest llr / B (the fleet's ranking) is at least that, not the llr over the B of the set
     # left after the isolation
-    s = _replay(BAGS / 'bias_fault.mcap', tmp_path / 'o', None, compiled=compiled)
+    s = summaries('bias_fault.mcap', None)[compiled]
     sprt = [e for e in s['isolations'] if e['reason'] == 'sprt']
     assert sprt and s['threshold_final'] != s['threshold']
     decided = max(e['llr'] / e['threshold'] for e in sprt)
