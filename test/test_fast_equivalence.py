@@ -162,15 +162,26 @@ def _sim(duration: float, faults=(), seed: int = 3, cfg: FdiConfig | None = None
     )
 
 
-def test_nominal_with_calibration_from_data():
+@pytest.fixture(scope='module')
+def nominal_run():
+    """
+    Both Monitors on 50 s of defaults (seed 3), compared per element: (ref, got, results).
+
+    test_stored_calibration_starts_compiled takes its stored calibration from this run's core
+    Monitor instead of a second core run of its own.
+    """
+    sim = _sim(50.0)
+    return run_both(FdiConfig.defaults(), sim.t, sim.measurements)
+
+
+def test_nominal_with_calibration_from_data(nominal_run):
     """
     Defaults (noise from data, motion model, tracking, error budget).
 
     The warm-up before the first noise estimate (2 s) in the core, the calibration's KF and the
     monitoring compiled, the end of calibration (noise estimate, design) in the core.
     """
-    sim = _sim(50.0)
-    ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
+    ref, got, res = nominal_run
     assert got.fast_epochs >= 2350 and got.core_epochs <= 110
     assert sum(r.calibrated for r in res) == 1
     assert not any(r.events for r in res)
@@ -378,14 +389,16 @@ def test_missing_invalid_samples_and_a_timeout():
     assert got.fast_epochs > 1500 and got.core_epochs > 150
 
 
-def test_stored_calibration_starts_compiled():
-    """A stored calibration: monitoring (compiled) from the first epoch."""
+def test_stored_calibration_starts_compiled(nominal_run):
+    """
+    A stored calibration: monitoring (compiled) from the first epoch.
+
+    The calibration is the one the nominal run's core Monitor stored (seed 3; before, a 40 s
+    core run of its own on seed 9): a calibration of another run on other inputs (seed 10)
+    either way, which is what a stored calibration is.
+    """
     cfg = FdiConfig.defaults()
-    sim = _sim(40.0, seed=9)
-    first = Monitor(cfg.geometry(), cfg.monitor_config())
-    for k in range(len(sim.t)):
-        first.update(float(sim.t[k]), sim.measurements[k])
-    state = first.calibration_state()
+    state = nominal_run[0].calibration_state()
     assert state is not None
     later = _sim(20.0, [Fault(3, 'bias', 10.0, size=10.0)], seed=10)
     ref, got, res = run_both(cfg, later.t, later.measurements, state=state)
