@@ -710,7 +710,13 @@ def test_block_reader_covers_a_bag_directory_of_one_or_several_mcap_files(tmp_pa
 
 
 # ------------------------------------------------------------------ replay --summary-only
-def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=None) -> dict:
+def _replay(bag: Path, out: Path, params: str | None, compiled: bool) -> dict:
+    assert _replay_status(bag, out, params, compiled) == 0
+    return json.loads((out / 'summary.json').read_text())
+
+
+def _replay_status(bag: Path, out: Path, params: str | None, compiled: bool) -> int:
+    """Run ``replay --summary-only`` in this process, the compiled path on or off: its status."""
     key = fast.DISABLE_ENV
     old = os.environ.get(key)
     try:
@@ -722,14 +728,13 @@ def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=Non
         argv = ['replay', str(bag), '--out', str(out), '--summary-only'] + (
             ['--params', params] if params else []
         )
-        assert main(argv) == 0
+        return main(argv)
     finally:
         if old is None:
             os.environ.pop(key, None)
         else:
             os.environ[key] = old
         fast._STATE.clear()
-    return json.loads((out / 'summary.json').read_text())
 
 
 def _same_summary(a: dict, b: dict) -> None:
@@ -802,11 +807,13 @@ def test_largest_llr_fraction_counts_the_epochs_that_decided(summaries, compiled
     assert all(e['threshold_source'] == 'exact' for e in s['isolations'])  # offline: waited
 
 
-def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):
+def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path, capsys):
     """
     A chunk the block reader cannot read.
 
-    The reference reader takes over at the same sample and reports its own error.
+    The reference reader takes over at the same sample and reports its own error. Both runs
+    in this process through the CLI's main (not two interpreters: the status and the error
+    line are main's, which the console script returns and prints as they are).
     """
     data = bytearray((BAGS / 'bias_fault.mcap').read_bytes())
     mid = len(data) // 2
@@ -815,23 +822,9 @@ def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):
     bag.write_bytes(bytes(data))
     errors = []
     for compiled in (False, True):
-        p = subprocess.run(
-            [
-                sys.executable,
-                '-m',
-                'redundant_imu_fdi.cli.main',
-                'replay',
-                str(bag),
-                '--out',
-                str(tmp_path / str(compiled)),
-                '--summary-only',
-            ],
-            capture_output=True,
-            text=True,
-            env={**os.environ, **({} if compiled else {fast.DISABLE_ENV: '1'})},
-            timeout=300,
-        )
-        errors.append((p.returncode, p.stderr.strip().splitlines()[-1]))
+        capsys.readouterr()
+        status = _replay_status(bag, tmp_path / str(compiled), None, compiled)
+        errors.append((status, capsys.readouterr().err.strip().splitlines()[-1]))
     assert errors[0] == errors[1] and errors[0][0] != 0, errors
 
 
