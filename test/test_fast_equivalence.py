@@ -162,15 +162,26 @@ def _sim(duration: float, faults=(), seed: int = 3, cfg: FdiConfig | None = None
     )
 
 
-def test_nominal_with_calibration_from_data():
+@pytest.fixture(scope='module')
+def nominal_run():
+    """
+    Both Monitors on 50 s of defaults (seed 3), compared per element: (ref, got, results).
+
+    test_stored_calibration_starts_compiled takes its stored calibration from this run's core
+    Monitor instead of a second core run of its own.
+    """
+    sim = _sim(50.0)
+    return run_both(FdiConfig.defaults(), sim.t, sim.measurements)
+
+
+def test_nominal_with_calibration_from_data(nominal_run):
     """
     Defaults (noise from data, motion model, tracking, error budget).
 
     The warm-up before the first noise estimate (2 s) in the core, the calibration's KF and the
     monitoring compiled, the end of calibration (noise estimate, design) in the core.
     """
-    sim = _sim(50.0)
-    ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
+    ref, got, res = nominal_run
     assert got.fast_epochs >= 2350 and got.core_epochs <= 110
     assert sum(r.calibrated for r in res) == 1
     assert not any(r.events for r in res)
@@ -255,12 +266,18 @@ def test_a_fault_at_rest_while_x_is_unlearned_runs_compiled_once_its_evidence_ho
     passed after a few: the bias is ~7 sigma_p, every step of the faulty component is at or
     near its cap. At most 5 % of the epochs from an onset to its isolation in the core leaves
     room for the noise's first steps and fails at once if the core keeps them all again.
+
+    6.5 s (not 10 s: 6500 epochs of both Monitors, not 10 000): each onset is still followed by
+    its isolation (>= evidence_time later, measured 0.50 s and 0.55 s) inside the run, the first
+    a second after the calibration ends (X still unlearned, nothing moves at rest, so a later
+    onset sees the same learning state), the second on the 5-sensor set after the first
+    isolation; the bounds above are per onset-to-isolation span and do not use the run length.
     """
     rate, noise = 1000.0, 4.8481e-6
     cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=3.0,
                                        noise_std=(noise,) * 6)
-    onsets = {1: 5.0, 4: 8.0}
-    sim = simulate(cfg.geometry(), 10.0, rate, ConstantRate(), seed=5,
+    onsets = {1: 4.0, 4: 5.5}
+    sim = simulate(cfg.geometry(), 6.5, rate, ConstantRate(), seed=5,
                    faults=[Fault(i, 'bias', t, size=10.0) for i, t in onsets.items()])
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
@@ -372,14 +389,16 @@ def test_missing_invalid_samples_and_a_timeout():
     assert got.fast_epochs > 1500 and got.core_epochs > 150
 
 
-def test_stored_calibration_starts_compiled():
-    """A stored calibration: monitoring (compiled) from the first epoch."""
+def test_stored_calibration_starts_compiled(nominal_run):
+    """
+    A stored calibration: monitoring (compiled) from the first epoch.
+
+    The calibration is the one the nominal run's core Monitor stored (seed 3; before, a 40 s
+    core run of its own on seed 9): a calibration of another run on other inputs (seed 10)
+    either way, which is what a stored calibration is.
+    """
     cfg = FdiConfig.defaults()
-    sim = _sim(40.0, seed=9)
-    first = Monitor(cfg.geometry(), cfg.monitor_config())
-    for k in range(len(sim.t)):
-        first.update(float(sim.t[k]), sim.measurements[k])
-    state = first.calibration_state()
+    state = nominal_run[0].calibration_state()
     assert state is not None
     later = _sim(20.0, [Fault(3, 'bias', 10.0, size=10.0)], seed=10)
     ref, got, res = run_both(cfg, later.t, later.measurements, state=state)
@@ -691,7 +710,13 @@ def test_block_reader_covers_a_bag_directory_of_one_or_several_mcap_files(tmp_pa
 
 
 # ------------------------------------------------------------------ replay --summary-only
-def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=None) -> dict:
+def _replay(bag: Path, out: Path, params: str | None, compiled: bool) -> dict:
+    assert _replay_status(bag, out, params, compiled) == 0
+    return json.loads((out / 'summary.json').read_text())
+
+
+def _replay_status(bag: Path, out: Path, params: str | None, compiled: bool) -> int:
+    """Run ``replay --summary-only`` in this process, the compiled path on or off: its status."""
     key = fast.DISABLE_ENV
     old = os.environ.get(key)
     try:
@@ -703,14 +728,13 @@ def _replay(bag: Path, out: Path, params: str | None, compiled: bool, capsys=Non
         argv = ['replay', str(bag), '--out', str(out), '--summary-only'] + (
             ['--params', params] if params else []
         )
-        assert main(argv) == 0
+        return main(argv)
     finally:
         if old is None:
             os.environ.pop(key, None)
         else:
             os.environ[key] = old
         fast._STATE.clear()
-    return json.loads((out / 'summary.json').read_text())
 
 
 def _same_summary(a: dict, b: dict) -> None:
@@ -739,20 +763,42 @@ def _float_close(a, b) -> bool:
         ('mimu4444_exp1_excerpt.mcap', 'mimu4444_exp1_excerpt.params.yaml'),
     ],
 )
-def test_summary_only_compiled_is_the_reference(tmp_path, bag, params):
-    p = str(BAGS / params) if params else None
-    ref = _replay(BAGS / bag, tmp_path / 'ref', p, compiled=False)
-    got = _replay(BAGS / bag, tmp_path / 'fast', p, compiled=True)
+def test_summary_only_compiled_is_the_reference(summaries, bag, params):
+    ref, got = summaries(bag, params)
     _same_summary(ref, got)
     assert got['epochs'] > 1000
 
 
+@pytest.fixture(scope='module')
+def summaries(tmp_path_factory):
+    """
+    Return (reference, compiled) ``replay --summary-only`` summaries of a bag, each replayed once.
+
+    test_largest_llr_fraction reads the same two replays of bias_fault.mcap that
+    test_summary_only_compiled_is_the_reference compares: a replay is deterministic (offline
+    it waits for the exact B), so a second one would give the same summary.
+    """
+    done: dict = {}
+
+    def get(bag: str, params: str | None) -> tuple[dict, dict]:
+        if (bag, params) not in done:
+            out = tmp_path_factory.mktemp('summary')
+            p = str(BAGS / params) if params else None
+            done[bag, params] = tuple(
+                _replay(BAGS / bag, out / name, p, compiled=compiled)
+                for name, compiled in (('ref', False), ('fast', True))
+            )
+        return done[bag, params]
+
+    return get
+
+
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
-def test_largest_llr_fraction_counts_the_epochs_that_decided(tmp_path, compiled):
+def test_largest_llr_fraction_counts_the_epochs_that_decided(summaries, compiled):
     # an SPRT isolation's llr is at or over its B at the epoch that decided: the summary's
     # largest llr / B (the fleet's ranking) is at least that, not the llr over the B of the set
     # left after the isolation
-    s = _replay(BAGS / 'bias_fault.mcap', tmp_path / 'o', None, compiled=compiled)
+    s = summaries('bias_fault.mcap', None)[compiled]
     sprt = [e for e in s['isolations'] if e['reason'] == 'sprt']
     assert sprt and s['threshold_final'] != s['threshold']
     decided = max(e['llr'] / e['threshold'] for e in sprt)
@@ -761,11 +807,13 @@ def test_largest_llr_fraction_counts_the_epochs_that_decided(tmp_path, compiled)
     assert all(e['threshold_source'] == 'exact' for e in s['isolations'])  # offline: waited
 
 
-def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):
+def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path, capsys):
     """
     A chunk the block reader cannot read.
 
-    The reference reader takes over at the same sample and reports its own error.
+    The reference reader takes over at the same sample and reports its own error. Both runs
+    in this process through the CLI's main (not two interpreters: the status and the error
+    line are main's, which the console script returns and prints as they are).
     """
     data = bytearray((BAGS / 'bias_fault.mcap').read_bytes())
     mid = len(data) // 2
@@ -774,23 +822,9 @@ def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path):
     bag.write_bytes(bytes(data))
     errors = []
     for compiled in (False, True):
-        p = subprocess.run(
-            [
-                sys.executable,
-                '-m',
-                'redundant_imu_fdi.cli.main',
-                'replay',
-                str(bag),
-                '--out',
-                str(tmp_path / str(compiled)),
-                '--summary-only',
-            ],
-            capture_output=True,
-            text=True,
-            env={**os.environ, **({} if compiled else {fast.DISABLE_ENV: '1'})},
-            timeout=300,
-        )
-        errors.append((p.returncode, p.stderr.strip().splitlines()[-1]))
+        capsys.readouterr()
+        status = _replay_status(bag, tmp_path / str(compiled), None, compiled)
+        errors.append((status, capsys.readouterr().err.strip().splitlines()[-1]))
     assert errors[0] == errors[1] and errors[0][0] != 0, errors
 
 
