@@ -254,6 +254,16 @@ def test_resume_skips_what_is_done_with_the_same_config_and_content(fleet_dir, t
     assert rc == 2 and doc['counts']['reused'] == 3  # the corrupt bag is retried, the others not
     assert summary.stat().st_mtime_ns == mtime
     assert [_strip(e) for e in doc['bags']] == [_strip(e) for e in first['bags']]
+    # --no-plots: the same report without its figures (the earlier run's removed, none stale);
+    # the bags are reused (it is not part of their outputs), so this costs only the report
+    md_drawn = (out / 'fleet.md').read_text()
+    rc, doc = _fleet([fleet_dir], out, '--no-plots')
+    assert rc == 2 and doc['counts']['reused'] == 3 and doc['command'].endswith(' --no-plots')
+    md = (out / 'fleet.md').read_text()
+    assert not list(out.glob('fleet_*.png')) and '.png)' not in md and '.png)' in md_drawn
+    assert md.count(fleet_report.NOT_DRAWN) == 3
+    tables = [ln for ln in md.splitlines() if ln.startswith('|')]
+    assert tables and tables == [ln for ln in md_drawn.splitlines() if ln.startswith('|')]
     # a bag rewritten (new mtime) is redone; so is every bag under another configuration
     bag = fleet_dir / 'veh_a' / 'flight2.mcap'
     os.utime(bag, ns=(bag.stat().st_atime_ns, bag.stat().st_mtime_ns + 10**9))

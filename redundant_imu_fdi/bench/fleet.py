@@ -131,7 +131,7 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None,
 def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
                   small: tuple[int, float] | None = (8, 120.0),
-                  control_n: int = 2_000_000, warm_up: bool = True) -> dict:
+                  control_n: int = 2_000_000, warm_up: bool = True, plots: bool = True) -> dict:
     """
     Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
@@ -149,6 +149,8 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
     machine gave a second process then.
     Fixed costs (1 worker, the mean over its runs): per command, the wall minus the bag phase;
     per bag, its fleet time outside the replay's epochs (set-up, fingerprint, outputs).
+    ``plots`` False: the fleet runs with --no-plots (fleet.md without its figures; the bag phase
+    is the same, the whole command and its fixed cost lose the plots and matplotlib's import).
     """
     from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
 
@@ -168,11 +170,13 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
                   str(tmp / f'warm_{name}')], env)
         load0 = os.getloadavg()[0]
         control = machine_parallelism(control_n)
-        rows = {name: _scaling(root, params, order, env, tmp / name)
+        extra = [] if plots else ['--no-plots']
+        rows = {name: _scaling(root, params, order, env, tmp / name, extra)
                 for name, root, params in fleets}
         control2 = machine_parallelism(control_n)
         load1 = os.getloadavg()[0]
     machine = (control['speedup'] + control2['speedup']) / 2
+    extra_text = ''.join(' ' + a for a in extra)
     r = rows['flight']
     out = {
         **r,
@@ -184,15 +188,16 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
         'machine_speedup': machine,
         'machine_control': [control, control2],
         'load_average_1min': [load0, load1],
+        'plots': plots,
         'command': f'redundant-imu-fdi fleet DIR({n_bags} logs of {duration:g} s at {rate:g} Hz, '
-                   f'6 gyros) --params P --out OUT --workers 1 | 2 (order '
+                   f'6 gyros) --params P --out OUT --workers 1 | 2{extra_text} (order '
                    f"{' '.join(map(str, order))}, fresh processes)",
     }
     if small:
         out['small'] = {
             **rows['small'], 'bags': small[0], 'bag_duration_s': small[1], 'rate_hz': 50.0,
             'command': f'redundant-imu-fdi fleet DIR({small[0]} bags of {small[1]:g} s at 50 '
-                       'Hz, 6 gyros) --params P --out OUT --workers 1 | 2 (order '
+                       f'Hz, 6 gyros) --params P --out OUT --workers 1 | 2{extra_text} (order '
                        f"{' '.join(map(str, order))}, fresh processes)",
         }
     return out
@@ -207,7 +212,8 @@ def _copies(bag: Path, root: Path, n: int) -> Path:
     return root
 
 
-def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Path) -> dict:
+def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Path,
+             extra: list[str]) -> dict:
     """Fleet runs over ``root`` in ``order``: walls, bag phases, their ratios, fixed costs."""
     walls: dict[int, list[float]] = {1: [], 2: []}
     phases: dict[int, list[float]] = {1: [], 2: []}
@@ -216,7 +222,7 @@ def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Pa
     for k, workers in enumerate(order):
         out = tmp / f'out{k}'
         wall, p = _cli(['fleet', str(root), '--params', params, '--out', str(out), '--workers',
-                        str(workers)], env)
+                        str(workers), *extra], env)
         if p.returncode not in (0, 1):
             raise RuntimeError(
                 f'fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}'

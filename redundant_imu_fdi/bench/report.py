@@ -48,6 +48,7 @@ SIZES = {
         'fleet_small': (8, 120.0),
         'fleet_order': (1, 2, 2, 1),
         'warm_up': True,
+        'fleet_plots': True,
         'control_n': 2_000_000,
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
@@ -57,7 +58,9 @@ SIZES = {
     # 35 s (both modes, an isolation); the fleet runs 1 and 2 workers once each over two logs,
     # without the small-bag fleet (the same fleet_scaling code over make_bag's bags, which the
     # replay and fleet sections run) and without the warm-up runs that only fill the threshold
-    # cache before a timed run (the timed run is the same command; its first run designs).
+    # cache before a timed run (the timed run is the same command; its first run designs);
+    # the fleet runs with --no-plots (the report's figures are test_fleet's: the section's path
+    # is the scaling runs and their timing, the same with or without the figures).
     'quick': {
         'monitor_epochs': 1_000,
         'kf_steps': 300,
@@ -75,6 +78,7 @@ SIZES = {
         'fleet_small': None,
         'fleet_order': (1, 2),
         'warm_up': False,
+        'fleet_plots': False,
         'control_n': 200_000,
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
@@ -292,7 +296,7 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
     small = tuple(s['fleet_small']) if s['fleet_small'] else None
     r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']),
                          rate=s['fleet_rate'], small=small, control_n=s['control_n'],
-                         warm_up=s['warm_up'])
+                         warm_up=s['warm_up'], plots=s['fleet_plots'])
     rep.details['fleet_scaling'] = r
     load = (f"1-min load average {r['load_average_1min'][0]:.1f} -> "
             f"{r['load_average_1min'][1]:.1f}")

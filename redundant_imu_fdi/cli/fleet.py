@@ -23,7 +23,7 @@ with its own B; an accelerometer against the accelerometers' B).
 DIR/fleet.md: the report, with fleet_isolations.png (isolations per vehicle and sensor),
 fleet_statistic.png (largest statistic / B per sensor, log by log) and fleet_noise.png
 (noise estimate per sensor against the bags' start stamps; fleet_accel_noise.png the
-accelerometers'), and a watch list.
+accelerometers'), and a watch list; --no-plots: the same report without the figures.
 
 Vehicle: the name of the directory that holds the bag; --vehicle-from REGEX takes it
 from the bag's absolute path instead (group 'vehicle' if the pattern names one, else
@@ -115,6 +115,11 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         '--force', action='store_true', help='redo bags already done with this configuration'
+    )
+    p.add_argument(
+        '--no-plots',
+        action='store_true',
+        help="fleet.md without its figures (fleet_*.png not drawn); each bag's outputs unchanged",
     )
     p.set_defaults(func=run)
 
@@ -518,7 +523,8 @@ def _command_text(args: argparse.Namespace) -> str:
             parts += [f"--{opt.replace('_', '-')}", str(getattr(args, opt))]
     if args.workers != 1:
         parts += ['--workers', str(args.workers)]
-    parts += [f'--{f}' for f in ('full', 'force') if getattr(args, f)]
+    parts += [f"--{f.replace('_', '-')}" for f in ('full', 'force', 'no_plots')
+              if getattr(args, f)]
     return ' '.join(parts)
 
 
@@ -599,7 +605,7 @@ def _run(args: argparse.Namespace, pattern: re.Pattern | None) -> int:
         doc = fleet_document(finished, cfg, text, complete=False)
         doc['wall_s'] = time.perf_counter() - t0
         _write_json(out / 'fleet.json', doc)
-        write_report(out, doc)
+        write_report(out, doc, plots=not args.no_plots)
         print(f'{len(finished)} of {len(tasks)} bags done; wrote {out}/fleet.json, fleet.md '
               '(incomplete: run the same command again to continue)', file=sys.stderr)
         raise
@@ -609,7 +615,7 @@ def _run(args: argparse.Namespace, pattern: re.Pattern | None) -> int:
     doc = fleet_document(entries, cfg, text)
     doc['wall_s'] = wall
     _write_json(out / 'fleet.json', doc)
-    write_report(out, doc)
+    write_report(out, doc, plots=not args.no_plots)
     c = doc['counts']
     epochs = sum(e['epochs'] for e in entries if not e.get('reused'))
     print(

@@ -28,6 +28,7 @@ from .plots import sensor_colours
 WATCH_NOISE_RATIO = 1.5
 WATCH_HISTORY = 2
 WATCH_FRACTION = 0.5
+NOT_DRAWN = '(figure not drawn: fleet --no-plots)'
 ABSOLUTE_STAMP = 1e9  # s: a stamp after 2001-09-09 is taken as a date (UTC)
 EXIT_TEXT = {
     0: 'every bag ok, nothing detected',
@@ -216,40 +217,29 @@ def _fmt(v: float | None, spec: str = '.3g') -> str:
     return '-' if v is None else format(v, spec)
 
 
-def write_report(out: Path, doc: dict[str, Any]) -> Path:
+#: the report's figures, in the order write_report draws them
+FIGURES = ('fleet_isolations.png', 'fleet_statistic.png', 'fleet_noise.png',
+           'fleet_accel_noise.png')
+
+
+def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
     """
     fleet.md and its three figures in ``out``; returns the .md path.
 
     The accelerometers (``accel_sensors``, issue 10) are in the isolations, the watch list and the
     statistic figure after the gyros; the noise figure is the gyros' (deg/h), theirs
-    fleet_accel_noise.png (m/s^2).
+    fleet_accel_noise.png (m/s^2). ``plots`` False: the same tables without the figures
+    (matplotlib not loaded; figures an earlier run left in ``out`` removed, so none is stale).
     """
     entries, gyros = doc['bags'], doc['sensors']
     sensors = gyros + doc.get('accel_sensors', [])
     counts = isolation_counts(entries, sensors)
-    plot_isolations(out / 'fleet_isolations.png', counts, sensors)
-    _per_vehicle_plot(out / 'fleet_statistic.png', entries, sensors,
-                      lambda s: s.get('max_llr_fraction_of_threshold'), 'largest LLR / B',
-                      'Largest statistic per sensor, log by log', hline=1.0)
-    deg_h = 180.0 / math.pi * 3600.0
-    _per_vehicle_plot(
-        out / 'fleet_noise.png',
-        entries,
-        gyros,
-        lambda s: None if s.get('noise_estimate') is None else s['noise_estimate'] * deg_h,
-        'noise estimate (deg/h)',
-        'Noise estimate per sensor over time (1 sigma per sample)',
-    )
     accels = doc.get('accel_sensors', [])
-    if accels:
-        _per_vehicle_plot(
-            out / 'fleet_accel_noise.png',
-            entries,
-            accels,
-            lambda s: s.get('noise_estimate'),
-            'noise estimate (m/s^2)',
-            'Accelerometer noise estimate per sensor over time (1 sigma per sample)',
-        )
+    if plots:
+        _draw(out, entries, gyros, accels, counts, sensors)
+    else:
+        for name in FIGURES:
+            (out / name).unlink(missing_ok=True)
     c = doc['counts']
     lines = [
         '# Fleet report',
@@ -269,7 +259,8 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
         ['vehicle', *sensors, 'not isolable'],
         [[v, *[row.get(s, 0) for s in sensors], row[None]] for v, row in counts.items()],
     )
-    lines += ['', '![isolations](fleet_isolations.png)', '', '## Watch list', '']
+    lines += ['', '![isolations](fleet_isolations.png)' if plots else NOT_DRAWN, '',
+              '## Watch list', '']
     watch = watch_list(entries, sensors)
     lines += (_md_table(['vehicle', 'sensor', 'why'], [list(r) for r in watch]) if watch else
               ['Nothing: no rising noise estimate, no statistic near B without an isolation.'])
@@ -280,14 +271,14 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
         '',
         '## Largest statistic per sensor',
         '',
-        '![statistic](fleet_statistic.png)',
+        '![statistic](fleet_statistic.png)' if plots else NOT_DRAWN,
         '',
         '## Noise estimate per sensor over time',
         '',
-        '![noise](fleet_noise.png)',
+        '![noise](fleet_noise.png)' if plots else NOT_DRAWN,
         '',
     ]
-    if accels:
+    if accels and plots:
         lines += ['![accelerometer noise](fleet_accel_noise.png)', '']
     lines += [
         '## Logs',
@@ -323,3 +314,30 @@ def write_report(out: Path, doc: dict[str, Any]) -> Path:
     path = out / 'fleet.md'
     path.write_text('\n'.join(lines) + '\n')
     return path
+
+
+def _draw(out: Path, entries: list[dict], gyros: list[str], accels: list[str],
+          counts: dict[str, dict], sensors: list[str]) -> None:
+    """Draw the report's figures (FIGURES) into ``out``."""
+    plot_isolations(out / 'fleet_isolations.png', counts, sensors)
+    _per_vehicle_plot(out / 'fleet_statistic.png', entries, sensors,
+                      lambda s: s.get('max_llr_fraction_of_threshold'), 'largest LLR / B',
+                      'Largest statistic per sensor, log by log', hline=1.0)
+    deg_h = 180.0 / math.pi * 3600.0
+    _per_vehicle_plot(
+        out / 'fleet_noise.png',
+        entries,
+        gyros,
+        lambda s: None if s.get('noise_estimate') is None else s['noise_estimate'] * deg_h,
+        'noise estimate (deg/h)',
+        'Noise estimate per sensor over time (1 sigma per sample)',
+    )
+    if accels:
+        _per_vehicle_plot(
+            out / 'fleet_accel_noise.png',
+            entries,
+            accels,
+            lambda s: s.get('noise_estimate'),
+            'noise estimate (m/s^2)',
+            'Accelerometer noise estimate per sensor over time (1 sigma per sample)',
+        )
