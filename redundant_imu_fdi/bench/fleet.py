@@ -94,19 +94,20 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 
 
 def layout_throughput(duration: float = 600.0, workdir: str | None = None,
-                      warm_up: bool = True) -> dict:
+                      warm_up: bool = True, fresh_cache: bool = True) -> dict:
     """
     Measure `replay BAG --summary-only` on one bag as a .mcap file and as a rosbag2 directory.
 
     The directory (metadata.yaml beside its .mcap) is the layout ``ros2 bag record`` writes; the
     same samples (make_bag is seeded). Each a fresh process, the threshold roots of a first run
     (not timed; ``warm_up`` False: none, the file's run designs them) read back; epochs/s is the
-    replay's own.
+    replay's own. ``fresh_cache`` False: the runs read and add to this environment's threshold
+    cache (XDG_CACHE_HOME, as any command run here does) instead of an empty one of their own.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bags = {'file': make_bag(Path(tmp) / 'bench.mcap', duration),
                 'directory': make_bag(Path(tmp) / 'bench_dir', duration)}
-        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
+        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')} if fresh_cache else {}
         runs = {}
         for name in ('warm-up', 'file', 'directory')[0 if warm_up else 1:]:
             bag = bags['file' if name == 'warm-up' else name]
@@ -131,7 +132,8 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None,
 def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
                   small: tuple[int, float] | None = (8, 120.0),
-                  control_n: int = 2_000_000, warm_up: bool = True, plots: bool = True) -> dict:
+                  control_n: int = 2_000_000, warm_up: bool = True, plots: bool = True,
+                  fresh_cache: bool = True) -> dict:
     """
     Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
@@ -151,12 +153,14 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
     per bag, its fleet time outside the replay's epochs (set-up, fingerprint, outputs).
     ``plots`` False: the fleet runs with --no-plots (fleet.md without its figures; the bag phase
     is the same, the whole command and its fixed cost lose the plots and matplotlib's import).
+    ``fresh_cache`` False: the runs read and add to this environment's threshold cache
+    (XDG_CACHE_HOME) instead of an empty one of their own.
     """
     from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
 
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         tmp = Path(tmp)
-        env = {'XDG_CACHE_HOME': str(tmp / 'cache')}
+        env = {'XDG_CACHE_HOME': str(tmp / 'cache')} if fresh_cache else {}
         t0 = time.perf_counter()
         first = write_imu_log(tmp / 'log.mcap', duration, rate)
         write_s = time.perf_counter() - t0

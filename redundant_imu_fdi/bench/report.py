@@ -49,6 +49,7 @@ SIZES = {
         'fleet_order': (1, 2, 2, 1),
         'warm_up': True,
         'fleet_plots': True,
+        'fresh_cache': True,
         'control_n': 2_000_000,
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
@@ -60,7 +61,10 @@ SIZES = {
     # replay and fleet sections run) and without the warm-up runs that only fill the threshold
     # cache before a timed run (the timed run is the same command; its first run designs);
     # the fleet runs with --no-plots (the report's figures are test_fleet's: the section's path
-    # is the scaling runs and their timing, the same with or without the figures).
+    # is the scaling runs and their timing, the same with or without the figures); the layout
+    # and fleet runs use this environment's threshold cache (the test suite's seeded one, where
+    # the warm-up's roots are), not an empty one: the summary-only section's cold run still
+    # designs in a fresh process, the path those runs would repeat.
     'quick': {
         'monitor_epochs': 1_000,
         'kf_steps': 300,
@@ -79,6 +83,7 @@ SIZES = {
         'fleet_order': (1, 2),
         'warm_up': False,
         'fleet_plots': False,
+        'fresh_cache': False,
         'control_n': 200_000,
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
@@ -242,7 +247,7 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
             f"{cmd}  ({r['command']})", '>= 5000', r['epochs_per_s'] >= 5000)
     from redundant_imu_fdi.bench.fleet import layout_throughput
 
-    lay = layout_throughput(s['replay_s'], warm_up=s['warm_up'])
+    lay = layout_throughput(s['replay_s'], warm_up=s['warm_up'], fresh_cache=s['fresh_cache'])
     rep.details['replay_layout'] = lay
     c = f"{cmd}  (bench.fleet.layout_throughput: {lay['command']}, a fresh process per run)"
     rep.add('replay', 'replay --summary-only on a .mcap file', lay['file_epochs_per_s'],
@@ -296,7 +301,8 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
     small = tuple(s['fleet_small']) if s['fleet_small'] else None
     r = fb.fleet_scaling(s['fleet_bags'], s['fleet_s'], order=tuple(s['fleet_order']),
                          rate=s['fleet_rate'], small=small, control_n=s['control_n'],
-                         warm_up=s['warm_up'], plots=s['fleet_plots'])
+                         warm_up=s['warm_up'], plots=s['fleet_plots'],
+                         fresh_cache=s['fresh_cache'])
     rep.details['fleet_scaling'] = r
     load = (f"1-min load average {r['load_average_1min'][0]:.1f} -> "
             f"{r['load_average_1min'][1]:.1f}")
