@@ -94,19 +94,20 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 
 
 def layout_throughput(duration: float = 600.0, workdir: str | None = None,
-                      warm_up: bool = True) -> dict:
+                      warm_up: bool = True, fresh_cache: bool = True) -> dict:
     """
     Measure `replay BAG --summary-only` on one bag as a .mcap file and as a rosbag2 directory.
 
     The directory (metadata.yaml beside its .mcap) is the layout ``ros2 bag record`` writes; the
     same samples (make_bag is seeded). Each a fresh process, the threshold roots of a first run
     (not timed; ``warm_up`` False: none, the file's run designs them) read back; epochs/s is the
-    replay's own.
+    replay's own. ``fresh_cache`` False: the runs read and add to this environment's threshold
+    cache (XDG_CACHE_HOME, as any command run here does) instead of an empty one of their own.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bags = {'file': make_bag(Path(tmp) / 'bench.mcap', duration),
                 'directory': make_bag(Path(tmp) / 'bench_dir', duration)}
-        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')}
+        env = {'XDG_CACHE_HOME': str(Path(tmp) / 'cache')} if fresh_cache else {}
         runs = {}
         for name in ('warm-up', 'file', 'directory')[0 if warm_up else 1:]:
             bag = bags['file' if name == 'warm-up' else name]
@@ -131,7 +132,8 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None,
 def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None = None,
                   order: tuple[int, ...] = (1, 2, 2, 1), rate: float = 200.0,
                   small: tuple[int, float] | None = (8, 120.0),
-                  control_n: int = 2_000_000, warm_up: bool = True) -> dict:
+                  control_n: int = 2_000_000, warm_up: bool = True, plots: bool = True,
+                  fresh_cache: bool = True) -> dict:
     """
     Time `fleet` over ``n_bags`` flight logs with --workers 1 and --workers 2.
 
@@ -149,12 +151,16 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
     machine gave a second process then.
     Fixed costs (1 worker, the mean over its runs): per command, the wall minus the bag phase;
     per bag, its fleet time outside the replay's epochs (set-up, fingerprint, outputs).
+    ``plots`` False: the fleet runs with --no-plots (fleet.md without its figures; the bag phase
+    is the same, the whole command and its fixed cost lose the plots and matplotlib's import).
+    ``fresh_cache`` False: the runs read and add to this environment's threshold cache
+    (XDG_CACHE_HOME) instead of an empty one of their own.
     """
     from redundant_imu_fdi.bench.bigbag import params_file, write_imu_log
 
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         tmp = Path(tmp)
-        env = {'XDG_CACHE_HOME': str(tmp / 'cache')}
+        env = {'XDG_CACHE_HOME': str(tmp / 'cache')} if fresh_cache else {}
         t0 = time.perf_counter()
         first = write_imu_log(tmp / 'log.mcap', duration, rate)
         write_s = time.perf_counter() - t0
@@ -168,11 +174,13 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
                   str(tmp / f'warm_{name}')], env)
         load0 = os.getloadavg()[0]
         control = machine_parallelism(control_n)
-        rows = {name: _scaling(root, params, order, env, tmp / name)
+        extra = [] if plots else ['--no-plots']
+        rows = {name: _scaling(root, params, order, env, tmp / name, extra)
                 for name, root, params in fleets}
         control2 = machine_parallelism(control_n)
         load1 = os.getloadavg()[0]
     machine = (control['speedup'] + control2['speedup']) / 2
+    extra_text = ''.join(' ' + a for a in extra)
     r = rows['flight']
     out = {
         **r,
@@ -184,15 +192,16 @@ def fleet_scaling(n_bags: int = 8, duration: float = 600.0, workdir: str | None 
         'machine_speedup': machine,
         'machine_control': [control, control2],
         'load_average_1min': [load0, load1],
+        'plots': plots,
         'command': f'redundant-imu-fdi fleet DIR({n_bags} logs of {duration:g} s at {rate:g} Hz, '
-                   f'6 gyros) --params P --out OUT --workers 1 | 2 (order '
+                   f'6 gyros) --params P --out OUT --workers 1 | 2{extra_text} (order '
                    f"{' '.join(map(str, order))}, fresh processes)",
     }
     if small:
         out['small'] = {
             **rows['small'], 'bags': small[0], 'bag_duration_s': small[1], 'rate_hz': 50.0,
             'command': f'redundant-imu-fdi fleet DIR({small[0]} bags of {small[1]:g} s at 50 '
-                       'Hz, 6 gyros) --params P --out OUT --workers 1 | 2 (order '
+                       f'Hz, 6 gyros) --params P --out OUT --workers 1 | 2{extra_text} (order '
                        f"{' '.join(map(str, order))}, fresh processes)",
         }
     return out
@@ -207,7 +216,8 @@ def _copies(bag: Path, root: Path, n: int) -> Path:
     return root
 
 
-def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Path) -> dict:
+def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Path,
+             extra: list[str]) -> dict:
     """Fleet runs over ``root`` in ``order``: walls, bag phases, their ratios, fixed costs."""
     walls: dict[int, list[float]] = {1: [], 2: []}
     phases: dict[int, list[float]] = {1: [], 2: []}
@@ -216,7 +226,7 @@ def _scaling(root: Path, params: str, order: tuple[int, ...], env: dict, tmp: Pa
     for k, workers in enumerate(order):
         out = tmp / f'out{k}'
         wall, p = _cli(['fleet', str(root), '--params', params, '--out', str(out), '--workers',
-                        str(workers)], env)
+                        str(workers), *extra], env)
         if p.returncode not in (0, 1):
             raise RuntimeError(
                 f'fleet --workers {workers} exited {p.returncode}: {p.stderr[-500:]}'
