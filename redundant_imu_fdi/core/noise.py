@@ -12,6 +12,9 @@ noise H^+ and V project onto orthogonal subspaces, so the two are independent.
 from __future__ import annotations
 
 import numpy as np
+# at import, not at first use: the first use is the end of a calibration, on the data path
+# (the import costs ~0.2 s there)
+from scipy.optimize import nnls
 
 #: 1.4826 MAD = sigma for a Gaussian
 MAD_TO_STD = 1.482602218505602
@@ -51,10 +54,6 @@ def solve_sensor_noise(parity_std: np.ndarray, projector: np.ndarray, floor: np.
     if np.all(np.abs(dev) <= max(EQUAL_TOL, 3.0 * MAD_SE / np.sqrt(max(n, 1)))):
         sig = np.full(s.size, np.sqrt(common))
     else:
-        # imported here: scipy.optimize costs ~0.35 s of CPU at every process start, and only
-        # a set whose components differ needs it
-        from scipy.optimize import nnls
-
         sig2, _ = nnls(projector**2, s2)
         sig = np.sqrt(np.maximum(sig2, 0.25 * common))
     implied = np.sqrt(np.einsum('ij,j,ji->i', projector, sig**2, projector))

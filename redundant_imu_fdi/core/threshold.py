@@ -14,6 +14,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy.optimize import brentq
 from scipy.special import log_ndtr, ndtr
 
 from .geometry import Geometry
@@ -141,10 +142,6 @@ def _tilt(alpha: float, mu: float, mean: float) -> float:
     while _log_mgf(edge, alpha, mu) < 0.0:
         edge *= 2.0
     lo, hi = sorted((1e-9 * edge, edge))
-    # imported here: scipy.optimize costs ~0.35 s of CPU at every start of a node or CLI
-    # process, and a design found in the threshold cache needs no root
-    from scipy.optimize import brentq
-
     return float(brentq(_log_mgf, lo, hi, args=(alpha, mu), xtol=1e-12))
 
 
@@ -230,8 +227,6 @@ def threshold_for_arl(
         hi *= 2.0
         if hi > 1e4:
             raise ThresholdDesignError(f'target_arl_samples: {target:.3g} not reached by B <= 1e4')
-    from scipy.optimize import brentq  # here, not at import: see _tilt
-
     return float(brentq(f, B_MIN, hi, xtol=1e-9, rtol=1e-7))
 
 
