@@ -571,12 +571,18 @@ def _set_key(s):
             None if s.offsets is None else s.offsets.tolist())
 
 
-@pytest.mark.parametrize('groups', [None, [0, 0, 0, 1, 1, 1]])
-def test_assembler_kernel_gives_the_cores_sets(groups):
+#: one limit per channel (gyros and accelerometers differ): |N(0, 1)| >= 1.5 on channel 1 and
+#: >= 2 on channel 3 are saturated (~13 % and ~5 % of their samples), the others never
+LIMITS = [0.0, 1.5, 0.0, 2.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize('groups, limits', [(None, 0.0), ([0, 0, 0, 1, 1, 1], 0.0),
+                                            (None, LIMITS)])
+def test_assembler_kernel_gives_the_cores_sets(groups, limits):
     samples = _stream(np.random.default_rng(1))
-    ref = SampleSetAssembler(6, 50.0, groups=groups)
+    ref = SampleSetAssembler(6, 50.0, groups=groups, saturation_limit=limits)
     expected = [s for i, t, v in samples for s in ref.push(i, t, v)] + ref.flush()
-    core = SampleSetAssembler(6, 50.0, groups=groups)
+    core = SampleSetAssembler(6, 50.0, groups=groups, saturation_limit=limits)
     batch = BatchAssembler(core)
     a = np.array(samples)
     sensor, stamp, value = a[:, 0].astype(np.int64), a[:, 1].copy(), a[:, 2].copy()
@@ -601,6 +607,9 @@ def test_assembler_kernel_gives_the_cores_sets(groups):
         and ref.rejected_by_reason['rate'].sum() > 0
     )
     assert batch.kernel_samples > 0.8 * len(samples) and batch.core_samples > 0
+    saturated = ref.rejected_by_reason['saturated']
+    assert (saturated[[1, 3]] > 50).all() if limits else not saturated.any()
+    assert not saturated[[0, 2, 4, 5]].any()
 
 
 # ------------------------------------------------------------------ bag reading

@@ -109,13 +109,43 @@ def test_fdi_mcap_carries_the_accelerometer_outputs(full, bag):
     assert (out / 'accel_llr.png').stat().st_size > 5000
 
 
-def test_summary_only_gives_the_same_summary(full, bag):
+def test_summary_only_gives_the_same_summary(full, bag, monkeypatch):
+    """
+    The compiled batch pass (fast/replay.py) with accelerometers: the full replay's summary.
+
+    Every key but the timings equal: the isolations by name, kind and stamp, the max fractions of
+    both sets, the noise. The pass is the batch one (the assembler kernel took the samples, both
+    Monitors ran compiled epochs), not the per-sample loop.
+    """
+    from redundant_imu_fdi.fast.assembly import BatchAssembler
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+
     s, _ = full
+    made, monitors = [], []
+    init, fast_init = BatchAssembler.__init__, FastMonitor.__init__
+
+    def spy(self, *a, **k):
+        init(self, *a, **k)
+        made.append(self)
+
+    def spy_monitor(self, *a, **k):
+        fast_init(self, *a, **k)
+        monitors.append(self)
+
+    monkeypatch.setattr(BatchAssembler, '__init__', spy)
+    monkeypatch.setattr(FastMonitor, '__init__', spy_monitor)
     out = bag['tmp'] / 'summary_only'
     assert main(['replay', str(bag['bag']), '--params', str(bag['params']), '--out', str(out),
                  '--summary-only']) == 0
     t = json.loads((out / 'summary.json').read_text())
     assert not (out / 'fdi.mcap').exists()
+    (asm,) = made
+    samples = len(GYROS + ACCELS) * t['epochs']
+    assert asm.m == len(GYROS + ACCELS) and asm.kernel_samples > 0.9 * samples, asm.kernel_samples
+    gyro, accel = monitors  # both swapped in (fast/swap.use_fast), both ran compiled epochs
+    assert accel.names == tuple(ACCELS) and gyro.fast_epochs > 0 and accel.fast_epochs > 0
+    assert t['accel_max_llr_fraction_of_threshold'] >= 1 and any(
+        e['kind'] == 'accel' for e in t['isolations'])
     skip = {'elapsed_s', 'epochs_per_second', 'setup_s'}
     assert {k: v for k, v in t.items() if k not in skip} == {
         k: v for k, v in s.items() if k not in skip

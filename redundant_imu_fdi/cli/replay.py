@@ -634,15 +634,15 @@ def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: boo
     """
     Run the pass of --summary-only: no output message, the epochs folded into running maxima.
 
-    The compiled batch pass (fast/replay.py) with ``compiled`` on and no accelerometers, else the
+    The compiled batch pass (fast/replay.py) with ``compiled`` on (accelerometers too), else the
     per-sample loop; both read the bag through ``source`` (bag.reader.BagSource, opened once).
     """
     total = overview.total() if progress else 0
-    if session.compiled and not cfg.n_accel:
+    if session.compiled:
         from redundant_imu_fdi.fast import replay as fast_replay
 
         summary, series, first_mode = fast_replay.summary_only(
-            bag, cfg, session, samples, t_start, _Peaks, _summary, total, source=source)
+            bag, cfg, session, samples, t_start, _Peaks, _summary, source, total)
     else:
         summary, series, first_mode = _summary_only(bag, cfg, session, samples, t_start, total)
     not_read = topics_not_read(cfg, overview.types, overview.counts)

@@ -62,13 +62,9 @@ class BatchAssembler:
             a.time_jump_threshold,
             a._half,
         )
-        # the core keeps a limit per channel (issue 10: gyros and accelerometers); the
-        # kernel one for all, the gyros' (an accelerometer pipeline is not compiled)
-        limits = np.asarray(a.saturation_limit, float).ravel()
-        if not np.all(limits == limits[0]):
-            raise ValueError(f'saturation limits differ between channels ({sorted(set(limits))}): '
-                             'the kernel takes one')
-        self.fc[ak.FC_SAT], self.fc[ak.FC_RATE] = limits[0], a.sample_rate
+        # one limit per channel, as the core keeps them (gyros and accelerometers differ)
+        self.sat = np.asarray(a.saturation_limit, float).ravel().copy()
+        self.fc[ak.FC_RATE] = a.sample_rate
         self.group = np.asarray(a._group, dtype=np.int64)
         nv = a._voters
         self.nmem = np.array([len(x) for x in a._members], dtype=np.int64)
@@ -180,6 +176,7 @@ class BatchAssembler:
                     stamp[i:],
                     value[i:],
                     self.fc,
+                    self.sat,
                     self.group,
                     self.members,
                     self.nmem,

@@ -22,7 +22,7 @@ FS_NEWEST, FS_LAST_REF, FS_OLDEST, FS_LO, FS_HI, FS_SIZE = range(6)
 # int state slots
 IS_PENDING, IS_NONEMPTY, IS_EMITTED, IS_JUMP_FLAG, IS_SIZE = range(5)
 # float constants
-FC_TOL, FC_WAIT, FC_WINDOW, FC_BEHIND, FC_TJT, FC_HALF, FC_SAT, FC_RATE, FC_SIZE = range(9)
+FC_TOL, FC_WAIT, FC_WINDOW, FC_BEHIND, FC_TJT, FC_HALF, FC_RATE, FC_SIZE = range(8)
 # core.assembly.REASONS order
 R_ZERO, R_NONFINITE, R_SATURATED, R_DUPLICATE, R_OOO, R_LATE = range(6)
 RATE_WINDOW = 16
@@ -45,19 +45,20 @@ def _voter_last(last, members, nmem, voters, m, out):
 
 
 @njit(cache=True)
-def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate_n, rate_t0,
+def assemble(sensor, stamp, value, fc, sat, group, members, nmem, fs, ist, last, rate_n, rate_t0,
              q_stamp, q_value, q_bad, q_head, q_len, received, rejected, by_reason,
              o_stamp, o_rates, o_invalid, o_off, o_has_off, o_jump, o_n):
     """
     Push samples i = 0.. until one is not covered; returns i (n when all were).
 
-    Sets are appended to the o_* buffers (o_n[0] of them so far).
+    Sets are appended to the o_* buffers (o_n[0] of them so far). ``sat`` (m,): each channel's
+    saturation limit (inf = off; gyros and accelerometers have their own).
     """
     n = sensor.shape[0]
     m = last.shape[0]
     voters = nmem.shape[0]
     tol, wait, window, behind = fc[FC_TOL], fc[FC_WAIT], fc[FC_WINDOW], fc[FC_BEHIND]
-    tjt, half, sat, rate = fc[FC_TJT], fc[FC_HALF], fc[FC_SAT], fc[FC_RATE]
+    tjt, half, rate = fc[FC_TJT], fc[FC_HALF], fc[FC_RATE]
     nominal = RATE_WINDOW / rate
     vlast = np.empty(voters)
     live = np.empty(voters)
@@ -132,7 +133,7 @@ def assemble(sensor, stamp, value, fc, group, members, nmem, fs, ist, last, rate
             rate_n[s] = 1
         else:
             rate_n[s] = rn
-        bad = math.isinf(v) or math.isnan(v) or abs(v) >= sat
+        bad = math.isinf(v) or math.isnan(v) or abs(v) >= sat[s]
         if bad:
             rejected[s] += 1
             by_reason[R_SATURATED if not (math.isinf(v) or math.isnan(v)) else R_NONFINITE, s] += 1
@@ -247,6 +248,7 @@ def warm() -> None:
         np.zeros(0),
         np.zeros(0),
         fc,
+        np.full(m, np.inf),
         np.zeros(m, i8),
         np.zeros((m, 1), i8),
         np.ones(m, i8),

@@ -7,6 +7,14 @@ cli/replay._summary_only does epoch by epoch. Every set the kernels do not cover
 pipeline's own ``_run`` (the core), so the summary is the reference's
 (test/test_fast_equivalence.py).
 
+With accelerometers the blocks and the assembler kernel take every channel (gyros and
+accelerometers, each with its own saturation limit), and each set of a kernel block goes through
+the pipeline's own epoch (``_run``: the gyros' FastMonitor, the lever-arm compensation with that
+epoch's fused rate, the accelerometers' FastMonitor, the device coupling), both Monitors compiled
+one epoch at a time (FastMonitor.update): the accelerometers' inputs depend on the gyros' result
+of the same epoch, and an accelerometer isolation reaches the gyros in that epoch, so the gyros
+cannot run a block ahead of them.
+
 Fallbacks, each to the reference code for that part only: a bag the block reader does
 not cover -> the reference sample reader (bag/reader.py) in blocks; samples the
 assembler kernel does not cover -> the core's assembler; epochs or configurations the
@@ -80,23 +88,16 @@ def _reference_blocks(samples, skip: int = 0):
         )
 
 
-def _source(bag, cfg, samples, source=None):
+def _source(bag, samples, source):
     """
     Sample blocks: the MCAP block reader where it covers the bag, else the reference.
 
-    ``source``: the bag opened once (bag/reader.BagSource: its reader and plan are used, no
-    second open); None: the bag is opened and planned here.
+    ``source``: the bag opened once (bag/reader.BagSource): its reader and plan (every configured
+    channel, gyros and accelerometers) are used, no second open.
     """
-    from redundant_imu_fdi.bag.reader import sample_plan
-
     from .mcap import Stop, sample_blocks
 
-    if source is not None:
-        blocks = sample_blocks(bag, source.wanted, reader=source.reader)
-    else:
-        blocks = sample_blocks(
-            bag, sample_plan(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
-        )
+    blocks = sample_blocks(bag, source.wanted, reader=source.reader)
     if blocks is None:
         yield from _reference_blocks(samples)
         return
@@ -106,17 +107,17 @@ def _source(bag, cfg, samples, source=None):
         yield from _reference_blocks(samples, s.samples)
 
 
-def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
-                 total: int = 0, source=None) -> tuple:
+def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize, source,
+                 total: int = 0) -> tuple:
     """
-    Run cli/replay's summary-only pass on the compiled paths (the session holds a FastMonitor).
+    Run cli/replay's summary-only pass on the compiled paths (the session holds FastMonitors).
 
     (summary, series, first epoch's mode). The session has no outputs: the epochs the core runs
     go through :meth:`FdiSession.handle` to its on_results (set here), the kernel's rows into the
     series directly; the session stores each calibration (pipeline.on_calibrated). ``peaks``: the
     replay's running maxima class; ``summarize``: its summary(bag, cfg, pipeline, events, epochs,
-    series, elapsed); ``total``: messages for the progress bar (0 = none); ``source``: the bag
-    opened once (bag/reader.BagSource), read through its reader.
+    series, elapsed); ``source``: the bag opened once (bag/reader.BagSource), read through its
+    reader; ``total``: messages for the progress bar (0 = none).
     """
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
@@ -125,7 +126,7 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
     from .assembly import BatchAssembler, SetBlock
 
     pipeline = session.pipeline
-    series = _peaks_class(peaks)(0, cfg.m)
+    series = _peaks_class(peaks)(0, cfg.m, cfg.n_accel)
     events: list = []
     asm = BatchAssembler(pipeline.assembler)
     mon = pipeline.monitor
@@ -140,12 +141,17 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
             series.add(r)
             if r.events:
                 events.extend(r.events)
+            if r.accel is not None and r.accel.events:
+                events.extend(r.accel.events)
 
     session.on_results = add_results
     handle = session.handle
 
     def run_block(b: SetBlock) -> None:
         if pipeline.refused:  # the rates do not fit sample_rate: no epoch (core/pipeline.py)
+            return
+        if pipeline.accel_monitor is not None:  # set by set, the pipeline's epoch (above)
+            handle(pipeline._run([b.sample_set(k) for k in range(b.n)]))
             return
         i, n = 0, b.n
         out = np.empty((n, width))
@@ -191,7 +197,7 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize,
 
     bar = progress_bar(total, 'replay', 'msg')
     try:
-        for sensor, stamp, value in _source(bag, cfg, samples, source):
+        for sensor, stamp, value in _source(bag, samples, source):
             pipeline.observe_stamps(sensor, stamp)
             for seg in asm.push_block(sensor, stamp, value):
                 if isinstance(seg, SetBlock):
