@@ -5,8 +5,9 @@ The ament linters over a tree, skipping the files an earlier run found clean as 
 plugins' work per file: pydocstyle, quotes, builtins, pycodestyle, pyflakes). Both tools judge
 each file alone (no finding of either depends on another file), so a file they passed keeps
 passing while it, the tools and their configuration stay the same. :func:`lint` runs ``tool``
-over the files whose key is not among those it passed before and adds their keys once it
-passes them; the key of a file (:func:`file_key`) is a hash of its bytes and of everything the
+over the files whose key is not among those it passed before and adds the keys of those it
+passed, also when it failed on another (a run after one failing file checks that file alone);
+the key of a file (:func:`file_key`) is a hash of its bytes and of everything the
 verdict depends on (:func:`tool_fingerprint`): the tool, the versions of the linter packages,
 the tool's configuration file, Python's version and the project's own configuration files. A
 file changed in any way is checked again, so the test fails on a real lint error exactly as
@@ -121,7 +122,9 @@ def lint(tool: str, paths: Sequence[str], root: Path = ROOT,
     Run ``tool`` (ament_flake8, ament_pep257) over the files of ``paths`` it has not passed.
 
     Return its result (None when every file was passed before: nothing to run) and the files
-    it checked. The keys of those files are kept when it passes them.
+    it checked. The keys of the files it passed are kept, also when it failed on others (a
+    file it names in a finding, :func:`failed_files`, is not passed; a failure that names none
+    of the files keeps no key).
     """
     keys = _keys(tool, paths, root)
     todo = _stale(keys, cache_dir / f'{tool}.json')
@@ -129,6 +132,26 @@ def lint(tool: str, paths: Sequence[str], root: Path = ROOT,
         return None, []
     res = subprocess.run([str(BIN / tool), *todo], cwd=root, capture_output=True, text=True,
                          timeout=300)
-    if res.returncode == 0:
-        _store(cache_dir / f'{tool}.json', {keys[f] for f in todo})
+    passed = todo
+    if res.returncode != 0:
+        failed = failed_files(res.stdout + '\n' + res.stderr, todo)
+        passed = [f for f in todo if f not in failed] if failed else []
+    if passed:
+        _store(cache_dir / f'{tool}.json', {keys[f] for f in passed})
     return res, todo
+
+
+def failed_files(output: str, files: Sequence[str]) -> set[str]:
+    """
+    Return the files of ``files`` that a tool's output names in a finding.
+
+    Both tools start a finding's line with the file as it was given and a colon (flake8
+    ``FILE:LINE:COL: CODE``, pep257 ``FILE:LINE in ...``, ``FILE: Cannot parse file.``).
+    """
+    given = set(files)
+    out: set[str] = set()
+    for line in output.splitlines():
+        head, colon, _ = line.partition(':')
+        if colon and head in given:
+            out.add(head)
+    return out

@@ -69,6 +69,51 @@ def test_the_cached_run_fails_on_a_real_lint_error_and_rechecks_a_changed_file(t
     assert lint_runner.stale(tool, ['pkg'], tree, cache) == ['pkg/mod.py']
 
 
+@pytest.mark.linter
+@pytest.mark.parametrize('tool', sorted(ERRORS))
+def test_a_failing_run_keeps_the_keys_of_the_files_it_passed(tmp_path, tool):
+    """
+    One file fails: the others' keys are kept, the failing file's is not.
+
+    The next run checks the failing file alone and fails on it again; fixed, it is kept too.
+    """
+    tree, cache = tmp_path / 'tree', tmp_path / 'cache'
+    (tree / 'pkg').mkdir(parents=True)
+    dirty, code = ERRORS[tool]
+    # a key is a file's bytes under the tool's fingerprint: each file its own bytes
+    for name in ('a.py', 'c.py'):
+        (tree / 'pkg' / name).write_text(f'{CLEAN}\n\nNAME = {name!r}\n')
+    (tree / 'pkg' / 'b.py').write_text(dirty)
+    res, checked = lint_runner.lint(tool, ['pkg'], tree, cache)
+    assert res.returncode != 0 and code in res.stdout + res.stderr
+    assert checked == ['pkg/a.py', 'pkg/b.py', 'pkg/c.py']
+    assert lint_runner.stale(tool, ['pkg'], tree, cache) == ['pkg/b.py']
+    res, checked = lint_runner.lint(tool, ['pkg'], tree, cache)
+    assert checked == ['pkg/b.py'] and res.returncode != 0 and code in res.stdout + res.stderr
+    (tree / 'pkg' / 'b.py').write_text(f"{CLEAN}\n\nNAME = 'b.py'\n")
+    res, checked = lint_runner.lint(tool, ['pkg'], tree, cache)
+    assert checked == ['pkg/b.py'] and res.returncode == 0, res.stdout + res.stderr
+    assert lint_runner.stale(tool, ['pkg'], tree, cache) == []
+
+
+@pytest.mark.linter
+def test_a_failure_that_names_no_file_keeps_no_key(tmp_path, monkeypatch):
+    """A tool that fails without naming a file (it crashed): no file is taken as passed."""
+    tree, cache = tmp_path / 'tree', tmp_path / 'cache'
+    (tree / 'pkg').mkdir(parents=True)
+    (tree / 'pkg' / 'a.py').write_text(CLEAN)
+
+    def crashed(cmd, **kw):
+        return subprocess.CompletedProcess(cmd, 1, 'Traceback (most recent call last):\n', '')
+
+    monkeypatch.setattr(lint_runner.subprocess, 'run', crashed)
+    res, checked = lint_runner.lint('ament_flake8', ['pkg'], tree, cache)
+    assert res.returncode == 1 and checked == ['pkg/a.py']
+    assert lint_runner.stale('ament_flake8', ['pkg'], tree, cache) == ['pkg/a.py']
+    out = 'pkg/a.py:2:1: F401 x\n./other.py:1:1: E1\nchecking pkg/a.py\n'
+    assert lint_runner.failed_files(out, ['pkg/a.py', 'pkg/b.py']) == {'pkg/a.py'}
+
+
 DIRTY = '''"""module docstring whose summary runs on past the end of its first line and so on. Then
 more words."""
 import sys
