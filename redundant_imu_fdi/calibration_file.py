@@ -1,5 +1,5 @@
 """
-The stored calibration (issue 9 item 5).
+The stored calibration.
 
 One YAML file per sensor set, written at the end of every calibration and read at configure, so
 that a vehicle booting at rest monitors from its first sample. The node and ``replay`` share this
@@ -11,7 +11,7 @@ that ended the calibration), ``sample_rate`` (Hz), then ``Monitor.calibration_st
 ``digest`` (hash of the sensor names and axes), ``names``, ``noise_estimate`` and
 ``noise_std`` (rad/s), the KF state ``x``, ``b`` and covariance ``P``, ``motion`` (the
 variance model's coefficients and their normal equations); with accelerometers
-(``FdiPipeline.calibration_state()``, issue 10) the same for them under ``accel``, with
+(``FdiPipeline.calibration_state()``) the same for them under ``accel``, with
 their ``positions``. ``load_into`` takes a Monitor or an FdiPipeline (gyros' names and
 axes checked here, the accelerometers' part by the pipeline); a file without ``accel``
 is a gyros-only calibration, as before.
@@ -248,7 +248,7 @@ class CalibrationStore:
             digest = geometry_digest(monitor.names, monitor.geometry0.axes)
             doc = read(path, self.sample_rate, self.max_age, now, digest, list(monitor.names))
             state = {k: doc[k] for k in STATE_KEYS}
-            if 'accel' in doc:  # the accelerometers' part (issue 10; FdiPipeline.load_calibration)
+            if 'accel' in doc:  # the accelerometers' part (FdiPipeline.load_calibration)
                 state['accel'] = doc['accel']
             touched = True
             monitor.load_calibration(state)

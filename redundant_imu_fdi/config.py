@@ -236,7 +236,7 @@ class FdiConfig:
 
     def _check_ranges(self) -> None:
         """
-        Check the ranges that depend on other parameters (issue 11).
+        Check the ranges that depend on other parameters.
 
         The fixed ends are the spec's. Outside them the node misbehaves (sync_wait 1e9
         stalled the fused rate at the first dropout); each refusal names the parameter,
@@ -262,7 +262,7 @@ class FdiConfig:
 
     def _check_accel(self) -> None:
         """
-        Check the accelerometer parameters (issue 10), each refusal naming its parameter.
+        Check the accelerometer parameters, each refusal naming its parameter.
 
         The spec checks types, choices, ranges and the counts; here: none or at least 4
         channels, names unique across gyros and accelerometers, unit axes (1e-3) of rank
@@ -397,7 +397,7 @@ class FdiConfig:
         kw.update(overrides)
         return MonitorConfig(**kw)
 
-    # accelerometers (issue 10)
+    # accelerometers
     @property
     def n_accel(self) -> int:
         return len(self.accel_names)
@@ -540,7 +540,7 @@ def _check_accel_names(given: Mapping[str, Any], counts: dict[str, int]) -> None
     Refuse accelerometer names before the sizes that follow from them.
 
     A set of 1-3 accelerometers, or a name a gyro has, is the fault of ``accel_names``,
-    not of the arrays sized by it (issue 10 item 6: the bad parameter is named).
+    not of the arrays sized by it (the bad parameter is named).
     """
     names = tuple(given.get('accel_names') or ())
     if 0 < len(names) < 4:

@@ -223,11 +223,12 @@ def accel_diagnostics(pipeline, config, result, samples: Sequence[int],
     hw = [devices[d] for d in config.accel_devices()]
     sensors = sensor_states(acc, None if result is None else result.accel, samples[m:],
                             last_stamp[m:], isolation_reason[m:], silent_for[m:], rejected[m:])
-    return AccelDiagnostics(config.accel_names, hw, sensors, set_state(acc, config.method, epochs))
+    return AccelDiagnostics(config.accel_names, hw, sensors,
+                            set_state_of(acc, config.method, epochs))
 
 
-def set_state(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,
-              internal_errors: int = 0, **counts: Any) -> SetState:
+def set_state_of(monitor, method: str, epochs: int, calibration: Any = None, bad_messages: int = 0,
+                 internal_errors: int = 0, **counts: Any) -> SetState:
     """
     Return the SetState of the Monitor.
 
@@ -619,10 +620,10 @@ class OutputPolicy:
         sensors = sensor_states(monitor, self.last_result, samples, last_stamp,
                                 self.isolation_reason, silent_for, rejected)
         findings = tuple((f.level, f.message) for f in getattr(pipeline, 'data_findings', ()))
-        st = set_state(monitor, config.method, self.epochs, calibration,
-                       incomplete_sets=pipeline.incomplete_sets,
-                       missing_sets=pipeline.missing_sets, data_findings=findings,
-                       refused=getattr(pipeline, 'refused', ''), **set_fields)
+        st = set_state_of(monitor, config.method, self.epochs, calibration,
+                          incomplete_sets=pipeline.incomplete_sets,
+                          missing_sets=pipeline.missing_sets, data_findings=findings,
+                          refused=getattr(pipeline, 'refused', ''), **set_fields)
         accel = accel_diagnostics(pipeline, config, self.last_result, samples, last_stamp,
                                   self.isolation_reason, silent_for, rejected, self.epochs)
         return diagnostic_statuses(config.sensor_names, hardware_ids(config), sensors, st,

@@ -1,7 +1,7 @@
 """
 ROS 2 parameter files read the way rcl reads them.
 
-So ``replay --params`` and the node take the same file to the same values (issue 11). No
+So ``replay --params`` and the node take the same file to the same values. No
 ROS import: PyYAML underneath.
 
 PyYAML resolves plain scalars by YAML 1.1, rcl_yaml_param_parser (parse.c, get_value)

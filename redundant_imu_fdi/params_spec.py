@@ -62,7 +62,7 @@ _SIZE = re.compile(r'(?:|([a-z])|1\|([a-z])|3([a-z]))\Z')
 _RANGE = re.compile(r'([\[(])\s*([^,]+),\s*([^\])]+)([\])])\Z')
 SENSOR_TYPES = ('imu', 'vector3_stamped', 'float64')
 SENSOR_FIELDS = ('x', 'y', 'z')
-#: accelerometer message types: the ones with a specific force (issue 10)
+#: accelerometer message types: the ones with a specific force
 ACCEL_TYPES = ('imu', 'vector3_stamped')
 #: m: an accelerometer further than this from the body origin is a unit mistake (mm?)
 MAX_LEVER_ARM = 100.0

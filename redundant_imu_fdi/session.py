@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterable, Protocol, Sequence
 from .calibration_file import CalibrationStore, LoadResult
 from .config import ConfigError
 from .interface import NODE_NAME
-from .output_policy import enum_text, event_channel, OutputPolicy, set_state, SetState, Status
+from .output_policy import enum_text, event_channel, OutputPolicy, set_state_of, SetState, Status
 
 #: Seconds between two log lines of one kind on the per-sample path (a flood of bad input).
 LOG_THROTTLE = 5.0
@@ -538,10 +538,10 @@ class FdiSession:
     def gyro_set_state(self) -> SetState:
         """Return the gyro set's SetState now (what its /diagnostics status is made of)."""
         p = self.pipeline
-        return set_state(p.monitor, self.config.method, self.epochs, self.calibration,
-                         incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
-                         data_findings=tuple((f.level, f.message) for f in p.data_findings),
-                         refused=p.refused, **self.set_fields())
+        return set_state_of(p.monitor, self.config.method, self.epochs, self.calibration,
+                            incomplete_sets=p.incomplete_sets, missing_sets=p.missing_sets,
+                            data_findings=tuple((f.level, f.message) for f in p.data_findings),
+                            refused=p.refused, **self.set_fields())
 
     def statuses(self, silent_for: Sequence[float]) -> list[Status]:
         """/diagnostics now: every channel, device and set status (needs outputs: the policy)."""

@@ -15,9 +15,10 @@ calibration window holds one turn; the recording's own start has the longest sti
 start followed by turns and rests:
 
     0.0-24.2 still | 24.2-25.3 turn (inside the 30 s calibration)
-    25.3-48.1 still (monitoring at rest) | 48.2-49.7 turn (where issue 9 saw 14
-    channels isolated in 0.2 s) | 49.7-72.0 still (22 s: room for a bias injected at
-    rest and isolated within 20 s) | 72.0-73.1 turn | 73.2-95.0 still
+    25.3-48.1 still (monitoring at rest) | 48.2-49.7 turn (where the detector
+    before the motion model isolated 14 channels in 0.2 s) | 49.7-72.0 still (22 s:
+    room for a bias injected at rest and isolated within 20 s) | 72.0-73.1 turn |
+    73.2-95.0 still
 
 95 s x 8 IMUs x 62.5 Hz = 47,504 messages, about 1.9 MB: under the 5 MB limit, and
 short enough for tests that replay it (24 channels through the per-sample pipeline).

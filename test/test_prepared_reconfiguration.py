@@ -25,7 +25,7 @@ from redundant_imu_fdi.core.designer import ThresholdDesigner  # noqa: E402
 from redundant_imu_fdi.core.monitor import Mode, Monitor  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
 from redundant_imu_fdi.output_policy import (  # noqa: E402
-    diagnostic_statuses, SensorState, set_state)
+    diagnostic_statuses, SensorState, set_state_of)
 from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom  # noqa: E402
 
 from test_fast_equivalence import compare_runs  # noqa: E402,I100
@@ -80,7 +80,7 @@ def test_an_isolation_adopts_the_prepared_set_with_the_inline_results(cls):
     for mon, said in ((got_mon, 'prepared'), (ref_mon, 'inline')):
         sensors = [SensorState(active=bool(a)) for a in mon.active]
         statuses = diagnostic_statuses(mon.names, mon.names, sensors,
-                                       set_state(mon, 'advanced', len(got)), 0.5, 1.0)
+                                       set_state_of(mon, 'advanced', len(got)), 0.5, 1.0)
         assert dict(statuses[-1].values)['reconfiguration'] == said
     compare_runs(ref, got)
     assert got_mon.mode is ref_mon.mode is Mode.DETECTION_ONLY  # four gyros left

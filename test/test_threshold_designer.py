@@ -25,7 +25,7 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.kalman import KalmanConfig
 from redundant_imu_fdi.core.methods import DetectorParams
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
-from redundant_imu_fdi.output_policy import set_state
+from redundant_imu_fdi.output_policy import set_state_of
 from redundant_imu_fdi.ros.conversions import isolation_event_msg
 from redundant_imu_fdi.sim import Fault, simulate
 
@@ -154,7 +154,7 @@ def test_monitor_runs_on_the_bound_then_switches_to_the_exact_b(cold):
         assert {r.threshold for r in results if r.stamp < ev.stamp} == {bound}
         # what the node publishes says so too: the event message, the set's diagnostics
         assert isolation_event_msg(ev).threshold_source == BOUND
-        assert set_state(mon, 'advanced', len(results)).threshold_source == BOUND
+        assert set_state_of(mon, 'advanced', len(results)).threshold_source == BOUND
         assert all(r.mode is not Mode.CALIBRATING for r in results if r.stamp >= 2.1)
         full = design_key(mon.config.detector, Geometry.dodecahedron(), np.full(6, SIG))
         five = design_key(mon.config.detector, mon.geometry, np.full(5, SIG))
@@ -170,7 +170,7 @@ def test_monitor_runs_on_the_bound_then_switches_to_the_exact_b(cold):
         exact = th.design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
         r = mon.update(6.0, sim.measurements[-1])
         assert mon.threshold_source == EXACT and r.threshold == mon.threshold == exact
-        assert set_state(mon, 'advanced', len(results) + 1).threshold_source == EXACT
+        assert set_state_of(mon, 'advanced', len(results) + 1).threshold_source == EXACT
         assert exact < th.bound_design_b(6.0, mon.geometry, SIG, 50.0, MTBF)
         # the full set's exact B was designed too (for a reset)
         assert designer.ready(full) == th.design_b(6.0, Geometry.dodecahedron(), SIG, 50.0, MTBF)

@@ -9,7 +9,7 @@ geometry_msgs/Vector3Stamped (.vector.<field>); or std_msgs/Float64 (no stamp).
 Truth: /truth/angular_velocity (Vector3Stamped, body rate), /truth/faults and
 /truth/info (std_msgs/String, JSON, once at the first stamp). Log time = stamp.
 
-Accelerometers (issue 10, ``accel`` = sim.specific_force.AccelSimResult of the same
+Accelerometers (``accel`` = sim.specific_force.AccelSimResult of the same
 instants): each on its topic, in the same message as the gyros of that topic (an Imu:
 linear_acceleration.<field>, its covariance diagonal = noise variance) or on one of its
 own (Imu, or Vector3Stamped .vector.<field>). Truth: /truth/specific_force

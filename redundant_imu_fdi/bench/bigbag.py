@@ -1,5 +1,5 @@
 """
-Long logs for the memory bench (issue 13.
+Long logs for the memory bench.
 
 A one-hour 1 kHz six-gyro log, 3.6 M epochs), written block by block in bounded memory.
 

@@ -1,5 +1,5 @@
 """
-Fleet and summary-only figures (issue 13).
+Fleet and summary-only figures.
 
 `replay --summary-only` throughput, `fleet` scaling from 1 to 2 local workers, and the peak
 resident memory of a replay against the log's length (summary-only streams; the full replay keeps

@@ -1,7 +1,7 @@
 """
 `make bench`.
 
-Every figure of issue 5 in one table, written as docs/bench.json and docs/bench.md, each figure
+Every benchmark figure in one table, written as docs/bench.json and docs/bench.md, each figure
 with the command that produced it.
 
     python -m redundant_imu_fdi.bench.report --out docs [--quick] [--skip-dds]
@@ -90,7 +90,7 @@ SIZES = {
     },
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
-#: Rates of the runs under a competing load of LOAD_CORES busy-loop cores (issue 11).
+#: Rates of the runs under a competing load of LOAD_CORES busy-loop cores.
 LOADED_RATES = (1000.0, 200.0)
 LOAD_CORES = 1
 
@@ -127,8 +127,8 @@ def _cpu_with_children() -> float:
 
 
 #: the issue-13 baselines the figures are reported against
-BASE_REPLAY = 6216.0  # epochs/s, replay before issue 13
-BASE_MONITOR_US = 30.6  # us per Monitor.update before issue 13
+BASE_REPLAY = 6216.0  # epochs/s, replay before the compiled paths
+BASE_MONITOR_US = 30.6  # us per Monitor.update before the compiled paths
 
 
 def _core(rep: Report, s: dict, cmd: str) -> None:

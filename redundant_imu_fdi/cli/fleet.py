@@ -15,7 +15,7 @@ directories prefixed (vehicle_a__flight1). By default only the summary is comput
 DIR/fleet.json: one entry per bag, in the order the bags were found: bag, name,
 vehicle, status (ok | error), error (one line), epochs, first_stamp, last_stamp,
 isolations and detections_not_isolable (the replay's schema), max_llr_fraction_of_threshold,
-and per sensor (the gyros, then the accelerometers of accel_names, issue 10; "kind" gyro
+and per sensor (the gyros, then the accelerometers of accel_names; "kind" gyro
 or accel) noise_estimate (rad/s, m/s^2 for an accelerometer: the Monitor's estimate from
 the calibration; null when not estimated), noise_std (the value in use) and
 max_llr_fraction_of_threshold (largest LLR / B of that sensor over the epochs, each epoch
@@ -239,7 +239,7 @@ def _float_or_none(x) -> float | None:
 
 
 def _sensor_stats(run) -> dict[str, dict[str, Any]]:
-    """Per sensor, gyros then accelerometers (issue 10; noise in m/s^2 for them)."""
+    """Per sensor, gyros then accelerometers (noise in m/s^2 for them)."""
     import numpy as np
 
     pipe = run.pipeline

@@ -226,7 +226,7 @@ def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
     """
     fleet.md and its three figures in ``out``; returns the .md path.
 
-    The accelerometers (``accel_sensors``, issue 10) are in the isolations, the watch list and the
+    The accelerometers (``accel_sensors``) are in the isolations, the watch list and the
     statistic figure after the gyros; the noise figure is the gyros' (deg/h), theirs
     fleet_accel_noise.png (m/s^2). ``plots`` False: the same tables without the figures
     (matplotlib not loaded; figures an earlier run left in ``out`` removed, so none is stale).

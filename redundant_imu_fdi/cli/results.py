@@ -11,7 +11,7 @@ come from mc/montecarlo.py; the false alarms per hour from the Monitor on nomina
 WITH the uncertain factors (SmoothRandom motion, Table 1 errors). ``--quick`` shrinks
 every study (for the test suite; the real-data section on the committed excerpt without its
 accelerometer injection run); the page says which size made it. The "Real
-recordings" section (issue 9) is cli/results_real.py.
+recordings" section is cli/results_real.py.
 """
 from __future__ import annotations
 
@@ -395,7 +395,7 @@ ACCEL_GEOMETRIES = ('three_imus', 'mimu4444')
 
 def accel_studies(sizes: dict, seed: int, quick: bool, workers: int) -> list:
     """
-    Return the accelerometers' F/N curves (issue 10).
+    Return the accelerometers' F/N curves.
 
     mc.accel_protocol per geometry, the Advanced SPRT, written as
     figures/montecarlo_accel_<geometry>.*.

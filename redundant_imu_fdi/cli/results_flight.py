@@ -1,5 +1,5 @@
 """
-The "Real flights" section of docs/results.md (issue 18 item 6).
+The "Real flights" section of docs/results.md.
 
 Quadrotor flight segments (four Xsens DOT IMUs, 120 Hz, each segment starting in the air),
 read with formats/ansfl_quad.py and run through cli.realdata.evaluate (the offline pipeline,
@@ -26,8 +26,8 @@ Its gyros are low-passed first as ArduPilot's are (INS_GYRO_FILTER 20 Hz; two fi
 sections here). FAULT_CHANNEL is on imu_3, not the primary imu_1: a fault on the primary
 makes every other gyro inconsistent with it, which this rule cannot tell apart.
 
-The flights are split up front: DEVELOPMENT (the segments the choices of issue 18 were made
-on) and the rest, reported apart as held out.
+The flights are split up front: DEVELOPMENT (the segments the detector's choices for flight were
+made on) and the rest, reported apart as held out.
 """
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """
-The "Real recordings" section of docs/results.md (issue 9 item 10).
+The "Real recordings" section of docs/results.md.
 
 Each MIMU4444 recording (exp_1-exp_3 for development, exp_4 held out: same settings,
 never used for a choice) goes through cli.realdata.evaluate three times:
@@ -14,7 +14,7 @@ never used for a choice) goes through cli.realdata.evaluate three times:
 - "before": FdiConfig.paper() (noise configured, X and b frozen, no motion model, the
   paper's KF tau) with the issue's user parameters (noise 0.2 deg/s, priors 2 % and
   3 deg/s), channel scope as before devices existed (BEFORE_EXTRA), gyros only;
-- accelerometers (issue 10), when the recording's parameters have them (the import
+- accelerometers, when the recording's parameters have them (the import
   writes them with the positions of IMU_positions.csv): the healthy run's accelerometer
   figures (isolations, largest statistic over B, noise, held epochs, stat/B against |w|),
   and a fourth run with ACCEL_INJECT_SIZE (1 m/s^2) on ACCEL_INJECT_CHANNEL from the same
@@ -46,7 +46,8 @@ DEG = math.pi / 180.0
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'mimu4444'
 EXCERPT = REPO / 'bags' / 'mimu4444_exp1_excerpt.mcap'
-#: The issue's figures for the code before issue 9 (exp_1 only).
+#: The figures of the code before the real-data model (noise from data, motion-aware
+#: variance, cascade guard), as first reported (exp_1 only).
 ISSUE_BEFORE = (
     (
         "user's parameters (noise 0.2 deg/s, priors 3 deg/s and 2 %)",
@@ -76,7 +77,7 @@ def before_extra() -> dict[str, Any]:
     }
 
 
-#: the parameters that take the accelerometers out (the code before issue 10 had none)
+#: the parameters that take the accelerometers out (the code before them had none)
 NO_ACCEL = {
     k: []
     for k in (
@@ -453,7 +454,7 @@ def _accel_row(s: dict) -> str:
 
 
 def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
-    """Real recordings: accelerometers (issue 10 item 5)."""
+    """Real recordings: accelerometers."""
     ordered = [s for s in dev + out if s['accel']]
     w('## Real recordings: accelerometers (MIMU4444, issue 10)\n')
     w(

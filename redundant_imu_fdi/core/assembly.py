@@ -7,7 +7,7 @@ pushed sample (T = 1 / sample_rate, tol = tolerance * T, W = the sync window,
 max(wait, 3 T)):
 
 1. stamp 0 or non-finite -> rejected, "zero_stamp" (an unset header stamp).
-2. Clock (issue 11): the stamp is judged against the *others*, never the others against
+2. Clock: the stamp is judged against the *others*, never the others against
    it. Sensors that share a topic share one stamp and count as one voter (``groups``).
    A voter is live while its last accepted stamp is within W of the newest accepted
    stamp of any voter. The sample agrees with the consensus if its stamp is at most W

@@ -60,7 +60,7 @@ when it is not configured, core/noise.py). After it:
   X; the boot-at-rest run of the tests: over 0.9 at 76.7 s instead of 76.2 s), and the healthy
   epochs that waited while some statistic stood over B / n are not learned.
 
-The test scale (issue 3's calibrated uncertainty, extended by issue 9's motion model):
+The test scale (the calibration's uncertainty, and the motion-aware model error):
 
     scale_i = sigma_p,i / sqrt(sigma_p,i^2 + v^T W_i v + V_ii s^2(t)),  v = [w; 1]
 

@@ -1,5 +1,5 @@
 """
-The decision: cascade guard over the detector's alarms (issue 9 item 6).
+The decision: cascade guard over the detector's alarms.
 
 A single fault, even of a whole device (IMU), puts the parity in the span of that
 device's columns of V. When more is inconsistent than one fault explains, isolating the

@@ -19,7 +19,7 @@ EventLog on that file first ends the partial line so the next event stays readab
 floats are written as null (strict JSON).
 
 A write that fails (a full disk, a file made immutable or read-only) raises OSError to
-the caller, which must report it (fdi_node: diagnostics ERROR, issue 11); a line it left
+the caller, which must report it (fdi_node: diagnostics ERROR); a line it left
 half-written is ended before the next record. :meth:`EventLog.problem` tells, without
 writing, whether the next append can be expected to fail (file gone or replaced, not
 writable, read-only file system, disk full), so the loss is reported before an event.

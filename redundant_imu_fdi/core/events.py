@@ -31,7 +31,7 @@ class IsolationEvent:
     active_sensors: tuple[str, ...]
     capability: Capability
     device: str = ''  # the device (IMU) of the sensor; "" when not one sensor's
-    kind: str = 'gyro'  # "gyro" or "accel": what sensor_index and sensor_name index (issue 10)
+    kind: str = 'gyro'  # "gyro" or "accel": what sensor_index and sensor_name index
     #: "exact": ``threshold`` is the designed B; "bound": the conservative bound in force while
     #: the exact design was not ready (core/designer.py)
     threshold_source: str = 'exact'

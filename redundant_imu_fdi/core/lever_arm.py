@@ -1,5 +1,5 @@
 """
-Lever-arm compensation of accelerometers to the body origin (issue 10), and its variance.
+Lever-arm compensation of accelerometers to the body origin, and its variance.
 
 An accelerometer at r_k (body frame) on a rigid body turning at w with angular
 acceleration w_dot measures, along its axis a_k, the specific force of its own place:

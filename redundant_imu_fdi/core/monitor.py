@@ -1,12 +1,12 @@
 """
-Monitor: one sample-set in, everything downstream needs out (Fig. 2, issue 3 item 6).
+Monitor: one sample-set in, everything downstream needs out (Fig. 2).
 
 Modes: CALIBRATING -> MONITORING -> (isolations, reconfiguration) -> DETECTION_ONLY
 (4 sensors) -> NO_FDI (3 sensors: fused rate only).
 
 Decisions where the paper is silent (each is where the code makes it):
 
-The work is split in three (issue 12): sensor health (core/health.py: timeouts, invalid
+The work is split in three: sensor health (core/health.py: timeouts, invalid
 data, counters), the compensator (core/compensator.py: KF, tracking, the variance model of
 core/variance.py, noise from data of core/noise.py) and the decision (the detector of
 core/methods.py and the cascade guard of core/decision.py); this class runs the modes,
@@ -1234,7 +1234,7 @@ class Monitor:
 
         ``rates`` (m,) in sensor units (rad/s, m/s^2), NaN where missing or invalid; ``invalid``
         (m,) marks samples that came with a bad value (see module doc); ``offsets`` (m,) s, each
-        sample's stamp minus ``stamp`` (unsynchronised devices, issue 9 item 8): their error h_j .
+        sample's stamp minus ``stamp`` (unsynchronised devices): their error h_j .
         w_dot dt_j enters the test's variance; ``variance`` (m,) sensor units^2, each sample's own
         extra variance (the accelerometers' lever-arm compensation), into the test's variance the
         same way. ``testable`` False: the samples count as received for the sensors' health (no

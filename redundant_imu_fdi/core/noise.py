@@ -1,5 +1,5 @@
 """
-White noise of each sensor, learned from data during calibration (issue 9 item 1).
+White noise of each sensor, learned from data during calibration.
 
 Parity components carry the noise of every sensor: diag(V R V) = (V o V) sigma^2 (o the
 element-wise product), R = diag(sigma^2). Each component's variance is measured robustly (1.4826

@@ -5,7 +5,7 @@ SampleSetAssembler (stamps -> sample-sets, rejects counted) feeding a Monitor; a
 jump seen by the assembler is forwarded to :meth:`Monitor.notify_time_jump` before the
 first set after it, so a looping bag causes no timeout isolation.
 
-Clock faults (issue 11): sensors sharing a topic share a clock (one voter of the
+Clock faults: sensors sharing a topic share a clock (one voter of the
 assembler's consensus); a sensor whose stamps stay off the others' for sensor_timeout / 2
 of consensus time is isolated with reason "clock" (:meth:`Monitor.isolate`) before the
 next set goes to the Monitor, event stamp = that set's stamp (the time base of every
@@ -19,13 +19,13 @@ samples arrive late for a while (a loaded machine, one DDS queue behind: seen he
 ~50 ms) is judged behind the others for that long; the sync window (0.1 s) was too
 tight for that. The event rides on that set's EpochResult, before the set's own events.
 
-Dropped sets are counted, never silent (issue 11): ``incomplete_sets`` = sets emitted
+Dropped sets are counted, never silent: ``incomplete_sets`` = sets emitted
 without the sample of an active sensor (lost in transport, late, or not come when
 sync_wait ran out; an invalid sample is counted as rejected instead), ``missing_sets`` =
 sets of which no sample came at all, from the gaps of more than 1.5 periods between
 consecutive set stamps (not across a time jump).
 
-Accelerometers (issue 10; none configured = exactly the gyros-only path): channels
+Accelerometers (none configured = exactly the gyros-only path): channels
 0..m-1 are the gyros, m..m+n-1 the accelerometers, in one assembler (a topic's gyro and
 accelerometer channels share a clock: one voter; each channel its own saturation limit).
 Per set the gyros go first; their fused rate w (and covariance, and motion_std) gives the
@@ -78,7 +78,7 @@ class PipelineConfig:
     one key per channel (gyros, then accelerometers), equal for channels whose stamps
     come from one clock (None: each its own); ``clock_isolation_time`` is how long a
     sensor's stamps may stay off the others' before it is isolated (reason clock).
-    Accelerometers (issue 10; None = gyros only): their Monitor's config and geometry,
+    Accelerometers (None = gyros only): their Monitor's config and geometry,
     their positions (n x 3, m, body frame) and saturation limit.
     """
 

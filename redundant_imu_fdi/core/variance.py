@@ -1,5 +1,5 @@
 """
-Motion-aware variance of the parity (issue 9 item 2): what white noise does not explain.
+Motion-aware variance of the parity: what white noise does not explain.
 
 On a real array the sensors disagree more when the body turns fast or accelerates
 (scale-factor nonlinearity, g-sensitivity, filter and sampling differences). The model

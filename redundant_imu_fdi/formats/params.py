@@ -21,8 +21,8 @@ import numpy as np
 
 from .recording import AXES, ImuRecording
 
-#: determined by the recording, written only when FdiConfig knows them (issue 9; the
-#: accelerometers of issue 10, when every IMU has them and its position)
+#: determined by the recording, written only when FdiConfig knows them (the
+#: accelerometers, when every IMU has them and its position)
 OPTIONAL = (
     'quantization',
     'device_names',
@@ -96,7 +96,7 @@ def node_parameters(rec: ImuRecording) -> dict[str, Any]:
 
 def _accel_parameters(rec: ImuRecording) -> dict[str, Any]:
     """
-    Return the accelerometers (issue 10) when every IMU has them and its position.
+    Return the accelerometers when every IMU has them and its position.
 
     Channels imu1_ax ... on the IMU's topic (linear_acceleration.<axis>), the same mounting rows as
     its gyros, the IMU's position for its three channels. Else none (a lever arm is not guessed:

@@ -31,7 +31,7 @@ method comparison is paired) and independent of which chunks run where or in whi
 order, or of which other F/N points are asked for. The chunk size is part of the
 protocol (runs are split into chunks of ``chunk`` runs, the last one shorter).
 
-Accelerometers (issue 10): the same protocol on another geometry (``Protocol.axes``):
+Accelerometers: the same protocol on another geometry (``Protocol.axes``):
 the accelerometers' parity, after the lever-arm compensation, is the same white noise
 plus a bias in the units of their noise, so their F/N curves are this study on their
 axes (:func:`accel_protocol`: three co-aligned IMUs, the MIMU4444 array). What the

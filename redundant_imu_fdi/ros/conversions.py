@@ -97,7 +97,7 @@ def fused_imu_msg(result, frame_id: str, out: Imu | None = None) -> Imu:
     Orientation is not provided (covariance[0] = -1). With fewer than 3 usable sensors
     the rate is NaN and the rate covariance is marked -1 too. Linear acceleration: the
     fused specific force at the body origin (m/s^2) and its covariance when the result
-    carries the accelerometers' (``result.accel``, issue 10); without accelerometers it
+    carries the accelerometers' (``result.accel``); without accelerometers it
     is not provided (0, covariance[0] = -1, as before); with accelerometers but none
     fused this epoch (held: no fused gyro rate; fewer than 3 usable) NaN, covariance[0]
     = -1 (not 0: a reader that skips the covariance must not see free fall).

@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..output_policy import (  # noqa: F401 - re-exported: the diagnostics' vocabulary
     accel_diagnostics, AccelDiagnostics, diagnostic_statuses, ERROR, event_channel,
-    hardware_ids, OK, PREFIX, sensor_states, SensorState, set_state, SetState, STALE,
+    hardware_ids, OK, PREFIX, sensor_states, SensorState, set_state_of, SetState, STALE,
     Status, WARN)
 
 

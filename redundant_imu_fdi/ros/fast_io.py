@@ -1,5 +1,5 @@
 """
-The performance paths of fdi_node, the relay and the replay, in one place (issue 12).
+The performance paths of fdi_node, the relay and the replay, in one place.
 
 Everything here is behind the ``fast_io`` parameter (default true, read at configure);
 with ``fast_io: false`` the node uses plain rclpy subscriptions on its executor and
@@ -9,7 +9,7 @@ test_node_raw_inputs, test_replay_fast_paths, test_fast_io).
 
 - :class:`InputLoop`: the input subscriptions taken on a thread of their own, with a wait
   set over them alone (rclpy internals: ``_rclpy.WaitSet``, ``handle.take_message``), as
-  raw CDR. Why (issue 5): rclpy's executor rebuilds its wait set over every entity of the
+  raw CDR. Why: rclpy's executor rebuilds its wait set over every entity of the
   node (lifecycle and parameter services, timers, QoS event handlers) at each wake-up; at
   1000 Hz on six topics that rebuild was three quarters of the node's samples under
   py-spy, and the node's CPU share 0.86 of a core. The executor keeps timers, services
@@ -101,7 +101,7 @@ def raw_stamped_vector(kind: str,
     Return ``fn(cdr) -> (stamp_s, (x, y, z))``, read at its offset.
 
     Of an Imu's angular_velocity or a Vector3Stamped's vector; None if the bytes are not that
-    layout. ``accel`` (Imu only, issue 10): (x, y, z, ax, ay, az), the angular velocity then the
+    layout. ``accel`` (Imu only): (x, y, z, ax, ay, az), the angular velocity then the
     linear acceleration.
     """
     skip, size = _RAW_LAYOUT[kind]

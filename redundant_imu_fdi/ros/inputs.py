@@ -22,7 +22,7 @@ SENSOR_INPUT_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 RELIABLE_INPUT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                                 reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.VOLATILE)
-#: s of samples the input queues hold at the sample rate (issue 11): a node descheduled
+#: s of samples the input queues hold at the sample rate: a node descheduled
 #: on a busy machine falls behind and catches up by taking what is queued; a queue of
 #: 0.1 s at 1000 Hz overflowed (dropped sets) whenever the node lagged 0.1 s.
 QUEUE_SECONDS = 1.0
@@ -55,7 +55,7 @@ def channel_groups(
     [(topic, type, [(channel index, field), ...])]: one subscription per topic and type.
 
     Float64 topics are never grouped (one channel per message). Channels: the gyros 0..m-1, then
-    (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index, issue 10), on the same
+    (``accel``) the accelerometers m..m+n-1 (FdiPipeline.push's index), on the same
     subscription as the gyros of their topic; an accelerometer's field on an Imu is
     ``linear_acceleration.<x|y|z>``, on a Vector3Stamped the vector's.
     """

@@ -15,7 +15,7 @@ the overrides before the declaration and to every later set in the pre-set callb
 An override the spec refuses (a string for a double, a value out of range) does not
 stop the node at construction, as rclpy would: the parameter is declared with its
 default and the refusal is kept (:attr:`NodeParameters.errors`), so configure fails
-naming the parameter (issue 11). A refused set keeps its reason too: the pre-set
+naming the parameter. A refused set keeps its reason too: the pre-set
 callback puts the current value in its place (rclpy's type and range checks then pass)
 and :meth:`NodeParameters.refusal` gives the on-set callback the reason, which names
 the parameter, as every refusal of FdiConfig does.

@@ -1,5 +1,5 @@
 """
-Pass-through relay ``fdi_relay``: the load benchmark's reference (issue 5).
+Pass-through relay ``fdi_relay``: the load benchmark's reference.
 
 Same parameters file, same input topics, QoS, callbacks and sample-set assembler
 (core.assembly.SampleSetAssembler) as fdi_node; per assembled set it publishes one Imu on

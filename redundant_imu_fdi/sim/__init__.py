@@ -1,7 +1,7 @@
 """
 Seeded simulator of redundant single-axis gyros (numpy only).
 
-eq. (8) with faults; and of accelerometers on the same motion (specific_force.py, issue 10).
+eq. (8) with faults; and of accelerometers on the same motion (specific_force.py).
 """
 from redundant_imu_fdi.sim.faults import Fault, FAULT_KINDS, FaultError, parse_fault
 from redundant_imu_fdi.sim.sensors import (

@@ -1,5 +1,5 @@
 """
-Seeded simulator of redundant accelerometers on a turning, accelerating body (issue 10).
+Seeded simulator of redundant accelerometers on a turning, accelerating body.
 
 Accelerometer k, axis a_k (body frame), at r_k (m, body frame) reads
 
