@@ -159,13 +159,68 @@ def write_sim_bag(
     ``accel_fields`` and ``accel_msg_type`` (imu or vector3_stamped) per channel, one for
     all or one each; on a gyro's topic they share its message (module docstring).
     """
+    ch = _channels(result, names, topics, msg_type, fields, accel,
+                   _accel_channels(accel, np.asarray(result.t, dtype=float), accel_names,
+                                   accel_topics, accel_fields, accel_msg_type))
     t = np.asarray(result.t, dtype=float)
+    stamp_ns = np.int64(round(stamp0 * 1e9)) + np.rint(t * 1e9).astype(np.int64)
+    docs = _truth_documents(result, accel, ch, stamp0, extra)
+    store = typestore()
+    with open_writer(path, storage, overwrite=overwrite) as writer:
+        plans = _sample_plans(writer, store, ch)
+        truth = _TruthWriter(writer, store, accel if ch.a_names else None)
+        if stamp_ns.size:
+            truth.documents(int(stamp_ns[0]), docs)
+        _write_samples(writer, plans, truth, ch, stamp_ns, np.asarray(result.true_rate, float))
+    return Path(path)
+
+
+@dataclasses.dataclass
+class _Channels:
+    """
+    The channels of a sim bag: gyros 0..m-1, then accelerometers m.. (write_sim_bag).
+
+    Per channel its topic, message type, field, noise and ``member`` (1: an Imu's
+    linear_acceleration); ``groups``: topic -> its channels, in first-appearance order.
+    """
+
+    names: list[str]
+    topics: list[str]
+    types: list[str]
+    fields: list[str]
+    noise: np.ndarray  # the gyros'
+    a_names: list[str]
+    acc: list[tuple[str, str, str, str]]  # per accelerometer (topic, msgtype, field, name)
+    acc_noise: np.ndarray
+    meas: np.ndarray  # (n, m + k), gyros then accelerometers
+    missing: np.ndarray
+    member: list[int]
+    groups: dict[str, list[int]]
+
+    @property
+    def all_names(self) -> list[str]:
+        return self.names + self.a_names
+
+    @property
+    def all_types(self) -> list[str]:
+        return self.types + [c[1] for c in self.acc]
+
+    @property
+    def all_fields(self) -> list[str]:
+        return self.fields + [c[2] for c in self.acc]
+
+    @property
+    def all_noise(self) -> np.ndarray:
+        return np.concatenate([self.noise, self.acc_noise])
+
+
+def _channels(result: Any, names, topics, msg_type, fields, accel: Any,
+              acc_channels: tuple[list, np.ndarray]) -> _Channels:
+    """Check the gyros' names, topics, types and fields; join the accelerometers' channels."""
+    acc, acc_noise = acc_channels
     meas = np.asarray(result.measurements, dtype=float)
     n, m = meas.shape
     missing = np.asarray(getattr(result, 'missing', np.zeros((n, m), bool)), dtype=bool)
-    acc_channels, acc_noise = _accel_channels(
-        accel, t, accel_names, accel_topics, accel_fields, accel_msg_type
-    )
     names = list(names) if names is not None else default_names(m)
     topics = list(topics) if topics is not None else default_topics(names)
     if len(names) != m or len(topics) != m:
@@ -180,151 +235,151 @@ def write_sim_bag(
         if f not in FIELD_INDEX:
             raise ValueError(f'fields: {f!r} (sensor {names[i]}) is not x, y or z')
     noise = np.broadcast_to(np.asarray(result.noise_std, dtype=float), (m,))
-    # channels: gyros 0..m-1, then accelerometers m..; member 1 = an Imu's linear_acceleration
-    topics_all = topics + [c[0] for c in acc_channels]
-    types_all = types + [c[1] for c in acc_channels]
-    fields_all = fields + [c[2] for c in acc_channels]
-    member = [0] * m + [int(c[1] == IMU) for c in acc_channels]
-    noise_all = np.concatenate([noise, acc_noise])
-    if acc_channels:
-        acc_meas = np.asarray(accel.measurements, dtype=float)
-        meas = np.concatenate([meas, acc_meas], axis=1)
+    if acc:
+        meas = np.concatenate([meas, np.asarray(accel.measurements, dtype=float)], axis=1)
         missing = np.concatenate([missing, np.asarray(accel.missing, dtype=bool)], axis=1)
-    if any(tp in topics for tp, mt, _, _ in acc_channels if mt != IMU):
+    if any(tp in topics for tp, mt, _, _ in acc if mt != IMU):
         raise ValueError(
             "accel_topics: a Vector3Stamped accelerometer cannot share a gyro's topic"
         )
-
-    # Topic groups in first-appearance order.
-    groups: dict[str, list[int]] = {}
-    for i, topic in enumerate(topics_all):
-        groups.setdefault(topic, []).append(i)
-    for topic, idx in groups.items():
-        slots = {(member[i], fields_all[i]) for i in idx}
+    ch = _Channels(names, topics, types, fields, noise, [c[3] for c in acc], acc, acc_noise,
+                   meas, missing, [0] * m + [int(c[1] == IMU) for c in acc], {})
+    for i, topic in enumerate(topics + [c[0] for c in acc]):
+        ch.groups.setdefault(topic, []).append(i)
+    types_all, fields_all = ch.all_types, ch.all_fields
+    for topic, idx in ch.groups.items():
+        slots = {(ch.member[i], fields_all[i]) for i in idx}
         if len({types_all[i] for i in idx}) > 1 or len(slots) < len(idx):  # noqa: SIM102
             raise ValueError(f'topics: sensors on {topic} need one msg_type and distinct fields')
         if types_all[idx[0]] == FLOAT64 and len(idx) > 1:
             raise ValueError(f'topics: {topic} is Float64 and cannot carry several sensors')
+    return ch
 
-    stamp_ns = np.int64(round(stamp0 * 1e9)) + np.rint(t * 1e9).astype(np.int64)
-    sec = (stamp_ns // 1_000_000_000).astype(np.int64)
-    nsec = (stamp_ns % 1_000_000_000).astype(np.int64)
-    truth = np.asarray(result.true_rate, dtype=float)
 
-    faults = [_fault_dict(f, names, stamp0) for f in getattr(result, 'faults', ())]
-    a_names = [c[3] for c in acc_channels]
+def _truth_documents(result: Any, accel: Any, ch: _Channels, stamp0: float,
+                     extra: dict | None) -> tuple[list, list, dict]:
+    """Return /truth/faults, /truth/accel_faults and /truth/info (as JSON-able values)."""
+    faults = [_fault_dict(f, ch.names, stamp0) for f in getattr(result, 'faults', ())]
     accel_faults = (
-        [_fault_dict(f, a_names, stamp0) for f in getattr(accel, 'faults', ())]
-        if acc_channels
+        [_fault_dict(f, ch.a_names, stamp0) for f in getattr(accel, 'faults', ())]
+        if ch.acc
         else []
     )
     geometry = getattr(result, 'geometry', None)
     info = {
         'seed': getattr(result, 'seed', None),
         'sample_rate': float(getattr(result, 'sample_rate', 0.0) or 0.0),
-        'noise_std': noise.tolist(),
+        'noise_std': ch.noise.tolist(),
         'axes': np.asarray(geometry.axes).tolist() if geometry is not None else None,
         'trajectory': getattr(result, 'trajectory', None),
-        'names': names, 'topics': topics, 'fields': fields, 'types': types,
-        'stamp0': stamp0, 'samples': int(n),
+        'names': ch.names, 'topics': ch.topics, 'fields': ch.fields, 'types': ch.types,
+        'stamp0': stamp0, 'samples': int(ch.meas.shape[0]),
     }
-    if acc_channels:
+    if ch.acc:
         info['accel'] = {
-            'names': a_names,
-            'topics': [c[0] for c in acc_channels],
-            'fields': [c[2] for c in acc_channels],
-            'types': [c[1] for c in acc_channels],
-            'noise_std': acc_noise.tolist(),
+            'names': ch.a_names,
+            'topics': [c[0] for c in ch.acc],
+            'fields': [c[2] for c in ch.acc],
+            'types': [c[1] for c in ch.acc],
+            'noise_std': ch.acc_noise.tolist(),
             'axes': np.asarray(accel.geometry.axes).tolist(),
             'positions': np.asarray(accel.positions).tolist(),
         }
     info.update(extra or {})
+    return faults, accel_faults, info
 
-    store = typestore()
-    with open_writer(path, storage, overwrite=overwrite) as writer:
-        plans = []  # (connection, template, value offset or None, [(sensor, byte offset)])
-        all_names = names + a_names
-        for topic, idx in groups.items():
-            mt = types_all[idx[0]]
-            frame = all_names[idx[0]] if len(idx) == 1 else topic.strip('/').replace('/', '_')
-            tpl = _template(
-                mt,
-                frame,
-                {
-                    FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2
-                    for i in idx
-                    if not member[i]
-                },
-                {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if member[i]},
-            )
-            base = value_offset(tpl, mt)
-            conn = writer.add_connection(topic, mt, typestore=store)
-            stride = 0 if mt == FLOAT64 else 8  # Float64 has one value: fields do not apply
-            plans.append(
-                (
-                    conn,
-                    tpl,
-                    mt != FLOAT64,
-                    [
-                        (
-                            i,
-                            base
-                            + ACCEL_AFTER_RATE * member[i]
-                            + stride * FIELD_INDEX[fields_all[i]],
-                        )
-                        for i in idx
-                    ],
-                )
-            )
-        c_rate = writer.add_connection(TRUTH_RATE_TOPIC, VECTOR3_STAMPED, typestore=store)
-        c_faults = writer.add_connection(TRUTH_FAULTS_TOPIC, STRING, typestore=store)
-        c_info = writer.add_connection(TRUTH_INFO_TOPIC, STRING, typestore=store)
-        tpl_truth = _template(VECTOR3_STAMPED, TRUTH_FRAME, {})
-        off_truth = value_offset(tpl_truth, VECTOR3_STAMPED)
-        c_force = None
-        if acc_channels:
-            c_force = writer.add_connection(TRUTH_FORCE_TOPIC, VECTOR3_STAMPED, typestore=store)
-            c_acc_faults = writer.add_connection(TRUTH_ACCEL_FAULTS_TOPIC, STRING, typestore=store)
-            force = np.asarray(accel.specific_force, dtype=float)
 
-        if n:
-            writer.write(
-                c_faults, int(stamp_ns[0]), _string_msg(json.dumps(faults, default=_json_default))
-            )
-            writer.write(
-                c_info, int(stamp_ns[0]), _string_msg(json.dumps(info, default=_json_default))
-            )
-            if c_force is not None:
-                writer.write(c_acc_faults, int(stamp_ns[0]),
-                             _string_msg(json.dumps(accel_faults, default=_json_default)))
-        pack_stamp, pack_d, pack_3d = (
-            struct.Struct('<iI').pack_into,
-            struct.Struct('<d').pack_into,
-            struct.Struct('<3d').pack_into,
+def _sample_plans(writer, store, ch: _Channels) -> list[tuple]:
+    """
+    Add one connection per input topic; its message template and where each channel goes.
+
+    [(connection, template, stamped, [(channel, byte offset of its value)])].
+    """
+    plans = []
+    all_names, types_all, fields_all = ch.all_names, ch.all_types, ch.all_fields
+    noise_all, member = ch.all_noise, ch.member
+    for topic, idx in ch.groups.items():
+        mt = types_all[idx[0]]
+        frame = all_names[idx[0]] if len(idx) == 1 else topic.strip('/').replace('/', '_')
+        tpl = _template(
+            mt,
+            frame,
+            {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if not member[i]},
+            {FIELD_INDEX[fields_all[i]]: float(noise_all[i]) ** 2 for i in idx if member[i]},
         )
-        meas_l, miss_l = meas.tolist(), missing.tolist()
-        for k in range(n):
-            ts, s, ns = int(stamp_ns[k]), int(sec[k]), int(nsec[k])
-            row, miss = meas_l[k], miss_l[k]
-            for conn, tpl, stamped, slots in plans:
-                if all(miss[i] for i, _ in slots):
-                    continue
-                buf = bytearray(tpl)
-                if stamped:
-                    pack_stamp(buf, 4, s, ns)
-                for i, off in slots:
-                    pack_d(buf, off, float('nan') if miss[i] else row[i])
-                writer.write(conn, ts, bytes(buf))
+        base = value_offset(tpl, mt)
+        conn = writer.add_connection(topic, mt, typestore=store)
+        stride = 0 if mt == FLOAT64 else 8  # Float64 has one value: fields do not apply
+        slots = [(i, base + ACCEL_AFTER_RATE * member[i] + stride * FIELD_INDEX[fields_all[i]])
+                 for i in idx]
+        plans.append((conn, tpl, mt != FLOAT64, slots))
+    return plans
+
+
+class _TruthWriter:
+    """The truth topics of a sim bag: their connections, the documents, a sample's vectors."""
+
+    def __init__(self, writer, store, accel: Any) -> None:
+        self.writer = writer
+        self.rate = writer.add_connection(TRUTH_RATE_TOPIC, VECTOR3_STAMPED, typestore=store)
+        self.faults = writer.add_connection(TRUTH_FAULTS_TOPIC, STRING, typestore=store)
+        self.info = writer.add_connection(TRUTH_INFO_TOPIC, STRING, typestore=store)
+        self.template = _template(VECTOR3_STAMPED, TRUTH_FRAME, {})
+        self.offset = value_offset(self.template, VECTOR3_STAMPED)
+        self.force = self.accel_faults = None
+        self.specific_force = None
+        if accel is not None:
+            self.force = writer.add_connection(TRUTH_FORCE_TOPIC, VECTOR3_STAMPED,
+                                               typestore=store)
+            self.accel_faults = writer.add_connection(TRUTH_ACCEL_FAULTS_TOPIC, STRING,
+                                                      typestore=store)
+            self.specific_force = np.asarray(accel.specific_force, dtype=float)
+
+    def documents(self, log_ns: int, docs: tuple[list, list, dict]) -> None:
+        """Write /truth/faults, /truth/info (and /truth/accel_faults) once, at ``log_ns``."""
+        faults, accel_faults, info = docs
+        write = self.writer.write
+        write(self.faults, log_ns, _string_msg(json.dumps(faults, default=_json_default)))
+        write(self.info, log_ns, _string_msg(json.dumps(info, default=_json_default)))
+        if self.force is not None:
+            write(self.accel_faults, log_ns,
+                  _string_msg(json.dumps(accel_faults, default=_json_default)))
+
+
+_PACK_STAMP = struct.Struct('<iI').pack_into
+_PACK_D = struct.Struct('<d').pack_into
+_PACK_3D = struct.Struct('<3d').pack_into
+
+
+def _write_samples(writer, plans: list[tuple], truth: _TruthWriter, ch: _Channels,
+                   stamp_ns: np.ndarray, true_rate: np.ndarray) -> None:
+    """Write each sample's input messages (NaN for a missing member) and its truth vectors."""
+    sec = (stamp_ns // 1_000_000_000).astype(np.int64)
+    nsec = (stamp_ns % 1_000_000_000).astype(np.int64)
+    pack_stamp, pack_d, pack_3d = _PACK_STAMP, _PACK_D, _PACK_3D
+    tpl_truth, off_truth, force = truth.template, truth.offset, truth.specific_force
+    meas_l, miss_l = ch.meas.tolist(), ch.missing.tolist()
+    for k in range(stamp_ns.shape[0]):
+        ts, s, ns = int(stamp_ns[k]), int(sec[k]), int(nsec[k])
+        row, miss = meas_l[k], miss_l[k]
+        for conn, tpl, stamped, slots in plans:
+            if all(miss[i] for i, _ in slots):
+                continue
+            buf = bytearray(tpl)
+            if stamped:
+                pack_stamp(buf, 4, s, ns)
+            for i, off in slots:
+                pack_d(buf, off, float('nan') if miss[i] else row[i])
+            writer.write(conn, ts, bytes(buf))
+        buf = bytearray(tpl_truth)
+        pack_stamp(buf, 4, s, ns)
+        pack_3d(buf, off_truth, *true_rate[k])
+        writer.write(truth.rate, ts, bytes(buf))
+        if truth.force is not None:
             buf = bytearray(tpl_truth)
             pack_stamp(buf, 4, s, ns)
-            pack_3d(buf, off_truth, *truth[k])
-            writer.write(c_rate, ts, bytes(buf))
-            if c_force is not None:
-                buf = bytearray(tpl_truth)
-                pack_stamp(buf, 4, s, ns)
-                pack_3d(buf, off_truth, *force[k])
-                writer.write(c_force, ts, bytes(buf))
-    return Path(path)
+            pack_3d(buf, off_truth, *force[k])
+            writer.write(truth.force, ts, bytes(buf))
 
 
 def _accel_channels(accel: Any, t: np.ndarray, names, topics, fields,
