@@ -39,6 +39,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
@@ -232,14 +233,6 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     """
     import psutil
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import qos_profile_sensor_data
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import Imu
-
-    from ..bag.typestore import IMU, value_offset
-    from ..ros.fast_io import InputLoop, tune_interpreter
-    from ..ros.inputs import input_qos
 
     cmd = node_command(kind, rate, calibration_time, event_log if kind == 'fdi' else '')
     stack = ExitStack()  # the competing load: bounded, and stopped in the finally below
@@ -254,84 +247,111 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
     env = dict(os.environ, XDG_CACHE_HOME=cache_dir) if cache_dir else None
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                             env=env)
-    ps = psutil.Process(proc.pid)
-    me = psutil.Process()
     own_init = not rclpy.ok()
     if own_init:
         rclpy.init()
-    node = rclpy.create_node(f'bench_load_{kind}_{int(rate)}')
-    pubs = [
-        node.create_publisher(Imu, f'/gyros/gyro_{i + 1}', qos_profile_sensor_data)
-        for i in range(6)
-    ]
-    received: list[tuple[int, float]] = []
-
-    # raw receive: the stamp at its CDR offset (bytes 4..12), no message object; the
-    # generator and the receiver share the 2 cores with the node, so both stay cheap
-    stamp_of = struct.Struct('<iI').unpack_from
-
-    def on_fused(data: bytes) -> None:
-        t = time.perf_counter()
-        sec, nsec = stamp_of(data, 4)
-        received.append((sec * 1_000_000_000 + nsec, t))
-
-    # the nodes' own input thread and QoS (QUEUE_SECONDS deep): the receiver is as lean as
-    # their inputs, and a stall of this process is not counted as the node's drop
-    receiver = InputLoop(node, threading.Lock())
-    receiver.subscribe(Imu, _fused_topic(kind), on_fused, input_qos('sensor_data', rate), raw=True)
-    counted: list[tuple[float, int, int]] = []  # (perf_counter, incomplete_sets, missing_sets)
-
-    def on_diagnostics(msg) -> None:
-        for st in msg.status:
-            if st.name == f'{FDI_NODE}: gyro set':
-                v = {kv.key: kv.value for kv in st.values}
-                if 'incomplete_sets' in v:
-                    counted.append(
-                        (time.perf_counter(), int(v['incomplete_sets']), int(v['missing_sets']))
-                    )
-
-    events: list[tuple[float, int, int, str, str]] = []  # (t, stamp ns, index, reason, source)
-
-    def on_event(msg) -> None:
-        events.append((time.perf_counter(),
-                       msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
-                       int(msg.sensor_index), msg.reason_text, msg.threshold_source))
-
-    if kind == 'fdi':
-        receiver.subscribe(DiagnosticArray, '/diagnostics', on_diagnostics, 10, raw=False)
-    if kind == 'fdi' and faults:
-        from redundant_imu_fdi_msgs.msg import IsolationEvent
-
-        receiver.subscribe(IsolationEvent, f'/{FDI_NODE}/isolation_events', on_event, 10,
-                           raw=False)
-    tune_interpreter()  # this process is the receiver's executable: the nodes' settings
-    receiver.start()
+    side = _Receiver(kind, rate, bool(faults))
     try:
-        t_end = time.monotonic() + start_timeout
-        while time.monotonic() < t_end:
-            if proc.poll() is not None:
-                raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode} at start")
-            if (
-                all(p.get_subscription_count() > 0 for p in pubs)
-                and node.count_publishers(_fused_topic(kind)) > 0
-            ):
-                break
-            time.sleep(0.1)
-        else:
-            raise RuntimeError(
-                f"{' '.join(cmd)}: no subscription to /gyros/* within {start_timeout} s"
-            )
+        _wait_for_node(proc, cmd, side, kind, start_timeout)
         time.sleep(0.5)  # let discovery settle both ways
-
         n_warm = int(round(warmup * rate))
         n = n_warm + int(round(duration * rate))
         values = np.random.default_rng(seed).standard_normal((n, 6)) * NOISE_STD
         for gyro, onset, size in faults:  # a bias from onset s into the window on
             values[n_warm + int(round(onset * rate)):, gyro] += size * NOISE_STD
-        # pre-serialized: one CDR template per gyro, stamp and angular_velocity.x patched
-        # into a bytearray (publish takes bytes: one copy per sample)
-        templates = []
-        for i in range(6):
+        offered = _offer(side.templates(), values, rate, n_warm, psutil.Process(proc.pid),
+                         load)
+        time.sleep(settle)
+        if kind == 'fdi':  # the node's counts after the window: its next /diagnostics
+            side.wait_for_counts(offered.cpu['end'][0], 3.0)
+    finally:
+        side.close()
+        if own_init:
+            rclpy.shutdown()
+        _stop(proc)
+        log.close()
+        stack.close()
+    return _result(kind, rate, duration, cmd, side, offered, n_warm, competing_load, load)
+
+
+class _Receiver:
+    """
+    The generator's publishers and the receiver: ~/fused_imu (raw), /diagnostics, the events.
+
+    Each fused rate is kept as (stamp ns, perf_counter at reception); with the FDI node the
+    gyro set's counts (perf_counter, incomplete_sets, missing_sets) from /diagnostics and, with
+    faults, each isolation event (perf_counter, stamp ns, index, reason, threshold source).
+    """
+
+    def __init__(self, kind: str, rate: float, faults: bool) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import Imu
+
+        from ..ros.fast_io import InputLoop, tune_interpreter
+        from ..ros.inputs import input_qos
+
+        self.node = rclpy.create_node(f'bench_load_{kind}_{int(rate)}')
+        self.pubs = [
+            self.node.create_publisher(Imu, f'/gyros/gyro_{i + 1}', qos_profile_sensor_data)
+            for i in range(6)
+        ]
+        self.received: list[tuple[int, float]] = []
+        self.counted: list[tuple[float, int, int]] = []
+        self.events: list[tuple[float, int, int, str, str]] = []
+        # the nodes' own input thread and QoS (QUEUE_SECONDS deep): the receiver is as lean as
+        # their inputs, and a stall of this process is not counted as the node's drop
+        self.loop = InputLoop(self.node, threading.Lock())
+        self.loop.subscribe(Imu, _fused_topic(kind), self._on_fused,
+                            input_qos('sensor_data', rate), raw=True)
+        if kind == 'fdi':
+            self.loop.subscribe(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10,
+                                raw=False)
+        if kind == 'fdi' and faults:
+            from redundant_imu_fdi_msgs.msg import IsolationEvent
+
+            self.loop.subscribe(IsolationEvent, f'/{FDI_NODE}/isolation_events',
+                                self._on_event, 10, raw=False)
+        tune_interpreter()  # this process is the receiver's executable: the nodes' settings
+        self.loop.start()
+
+    # raw receive: the stamp at its CDR offset (bytes 4..12), no message object; the
+    # generator and the receiver share the 2 cores with the node, so both stay cheap
+    _stamp_of = struct.Struct('<iI').unpack_from
+
+    def _on_fused(self, data: bytes) -> None:
+        t = time.perf_counter()
+        sec, nsec = self._stamp_of(data, 4)
+        self.received.append((sec * 1_000_000_000 + nsec, t))
+
+    def _on_diagnostics(self, msg) -> None:
+        for st in msg.status:
+            if st.name == f'{FDI_NODE}: gyro set':
+                v = {kv.key: kv.value for kv in st.values}
+                if 'incomplete_sets' in v:
+                    self.counted.append(
+                        (time.perf_counter(), int(v['incomplete_sets']), int(v['missing_sets']))
+                    )
+
+    def _on_event(self, msg) -> None:
+        self.events.append((time.perf_counter(),
+                            msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                            int(msg.sensor_index), msg.reason_text, msg.threshold_source))
+
+    def templates(self) -> list[tuple[bytearray, int, Any]]:
+        """
+        Return one CDR template per gyro (stamp and angular_velocity.x patched), its publish.
+
+        Publish takes bytes: one copy per sample.
+        """
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import Imu
+
+        from ..bag.typestore import IMU, value_offset
+
+        out = []
+        for i, pub in enumerate(self.pubs):
             msg = Imu()
             msg.header.frame_id = f'gyro_{i + 1}'
             msg.orientation_covariance[0] = -1.0
@@ -340,107 +360,169 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
                 raise RuntimeError(
                     'big-endian CDR from rclpy: the load generator assumes little-endian'
                 )
-            templates.append((tpl, value_offset(bytes(tpl), IMU), pubs[i].publish))
-        pack_stamp, pack_d = struct.Struct('<iI').pack_into, struct.Struct('<d').pack_into
-        pub_time = np.full(n, np.nan)
-        stamp_ns = np.empty(n, dtype=np.int64)
-        wall0_ns = time.time_ns()
-        period_ns = int(round(1e9 / rate))
-        cpu = {}
-        t0 = time.perf_counter()
-        for k in range(n):
-            if k == n_warm:
-                cpu['start'] = (
-                    time.perf_counter(),
-                    sum(ps.cpu_times()[:2]),
-                    _rss_mb(ps),
-                    sum(me.cpu_times()[:2]),
-                )
-                cpu['load_start'] = _cpu_s(load)
-            deadline = t0 + k / rate
-            delay = deadline - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            s = wall0_ns + k * period_ns
-            stamp_ns[k] = s
-            sec, nsec = divmod(s, 1_000_000_000)
-            for (tpl, off, publish), v in zip(templates, values[k].tolist()):
-                pack_stamp(tpl, 4, sec, nsec)
-                pack_d(tpl, off, v)
-                publish(bytes(tpl))
-            pub_time[k] = time.perf_counter()
-        cpu['end'] = (
-            time.perf_counter(),
-            sum(ps.cpu_times()[:2]),
-            _rss_mb(ps),
-            sum(me.cpu_times()[:2]),
-        )
-        cpu['load_end'] = _cpu_s(load)
-        time.sleep(settle)
-        if kind == 'fdi':  # the node's counts after the window: its next /diagnostics
-            t_wait = time.monotonic() + 3.0
-            while not (counted and counted[-1][0] > cpu['end'][0]) and time.monotonic() < t_wait:
-                time.sleep(0.05)
-    finally:
-        receiver.stop()
-        node.destroy_node()
-        if own_init:
-            rclpy.shutdown()
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
-        stack.close()
+            out.append((tpl, value_offset(bytes(tpl), IMU), pub.publish))
+        return out
 
-    # the set's stamp is the mean of its members' stamps as float seconds (~0.2 us of
-    # rounding at epoch 1.7e9 s): match it to the nearest scheduled stamp
+    def wait_for_counts(self, after: float, timeout: float) -> None:
+        """Wait (at most ``timeout`` s) for a /diagnostics count taken after ``after``."""
+        t_wait = time.monotonic() + timeout
+        while not (self.counted and self.counted[-1][0] > after) and time.monotonic() < t_wait:
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        self.loop.stop()
+        self.node.destroy_node()
+
+
+def _wait_for_node(proc, cmd: list[str], side: _Receiver, kind: str,
+                   start_timeout: float) -> None:
+    """Wait until the node subscribes to every gyro topic and publishes ~/fused_imu."""
+    t_end = time.monotonic() + start_timeout
+    while time.monotonic() < t_end:
+        if proc.poll() is not None:
+            raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode} at start")
+        if (
+            all(p.get_subscription_count() > 0 for p in side.pubs)
+            and side.node.count_publishers(_fused_topic(kind)) > 0
+        ):
+            return
+        time.sleep(0.1)
+    raise RuntimeError(f"{' '.join(cmd)}: no subscription to /gyros/* within {start_timeout} s")
+
+
+@dataclass
+class _Offered:
+    """What the generator published: per set its stamp and publication time, the CPU marks."""
+
+    pub_time: np.ndarray  # perf_counter once the set's sixth sample was published
+    stamp_ns: np.ndarray
+    wall0_ns: int
+    period_ns: int
+    #: 'start' / 'end' of the window: (perf_counter, node CPU s, node RSS MB, own CPU s);
+    #: 'load_start' / 'load_end': the competing load's CPU s
+    cpu: dict
+
+
+def _offer(templates, values: np.ndarray, rate: float, n_warm: int, ps, load) -> _Offered:
+    """Publish the (n, 6) ``values`` at ``rate`` against absolute deadlines (module docstring)."""
+    import psutil
+
+    me = psutil.Process()
+    n = values.shape[0]
+    pack_stamp, pack_d = struct.Struct('<iI').pack_into, struct.Struct('<d').pack_into
+    pub_time = np.full(n, np.nan)
+    stamp_ns = np.empty(n, dtype=np.int64)
+    wall0_ns = time.time_ns()
+    period_ns = int(round(1e9 / rate))
+    cpu = {}
+
+    def marks() -> tuple[float, float, float, float]:
+        return (time.perf_counter(), sum(ps.cpu_times()[:2]), _rss_mb(ps),
+                sum(me.cpu_times()[:2]))
+
+    t0 = time.perf_counter()
+    for k in range(n):
+        if k == n_warm:
+            cpu['start'] = marks()
+            cpu['load_start'] = _cpu_s(load)
+        deadline = t0 + k / rate
+        delay = deadline - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        s = wall0_ns + k * period_ns
+        stamp_ns[k] = s
+        sec, nsec = divmod(s, 1_000_000_000)
+        for (tpl, off, publish), v in zip(templates, values[k].tolist()):
+            pack_stamp(tpl, 4, sec, nsec)
+            pack_d(tpl, off, v)
+            publish(bytes(tpl))
+        pub_time[k] = time.perf_counter()
+    cpu['end'] = marks()
+    cpu['load_end'] = _cpu_s(load)
+    return _Offered(pub_time, stamp_ns, wall0_ns, period_ns, cpu)
+
+
+def _stop(proc) -> None:
+    """Terminate the node (killed after 10 s)."""
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def _latencies(received, o: _Offered, n_warm: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """
+    Return the window's latencies (ms), the latency per set index (NaN: not received), sets seen.
+
+    The set's stamp is the mean of its members' stamps as float seconds (~0.2 us of rounding
+    at epoch 1.7e9 s): matched to the nearest scheduled stamp.
+    """
+    n = o.stamp_ns.shape[0]
     lat = []
     seen = set()
     by_k = np.full(n, np.nan)
     for s, t in received:
-        k = int(round((s - wall0_ns) / period_ns))
-        if k < n_warm or k >= n or k in seen or abs(s - stamp_ns[k]) > period_ns // 4:
+        k = int(round((s - o.wall0_ns) / o.period_ns))
+        if k < n_warm or k >= n or k in seen or abs(s - o.stamp_ns[k]) > o.period_ns // 4:
             continue
         seen.add(k)
-        lat.append(t - pub_time[k])
+        lat.append(t - o.pub_time[k])
         by_k[k] = lat[-1] * 1e3
-    lat_ms = np.asarray(lat) * 1e3
-    isolations = []
+    return np.asarray(lat) * 1e3, by_k, len(seen)
+
+
+def _isolations(events, o: _Offered, by_k: np.ndarray, rate: float, n_warm: int) -> list[dict]:
+    """Each isolation event: when, its latency, the fused-rate latency over ISOLATION_WINDOW."""
+    n = o.stamp_ns.shape[0]
+    out = []
     for t, s, index, reason, source in events:
-        k = int(round((s - wall0_ns) / period_ns))
+        k = int(round((s - o.wall0_ns) / o.period_ns))
         if not 0 <= k < n:
             continue
         span = by_k[k:k + int(round(ISOLATION_WINDOW * rate)) + 1]
-        isolations.append({
+        out.append({
             'sensor_index': index, 'reason': reason, 'threshold_source': source,
-            'at_s': (k - n_warm) / rate, 'event_latency_ms': (t - pub_time[k]) * 1e3,
+            'at_s': (k - n_warm) / rate, 'event_latency_ms': (t - o.pub_time[k]) * 1e3,
             'fused_latency_max_ms': float(np.nanmax(span)) if np.isfinite(span).any()
             else float('nan'),
             # the deciding set's own fused rate: what the machine's queueing gave the data at
             # that moment (NaN if that set was not received)
             'deciding_set_latency_ms': float(by_k[k]),
         })
-    (w0, c0, r0, o0), (w1, c1, r1, o1) = cpu['start'], cpu['end']
-    p50, p99, mx = _percentiles(lat_ms)
-    # the node's own counts over the window: from its last /diagnostics before the window
-    # (within one diagnostics_period) to its first after it
+    return out
+
+
+def _node_counts(counted, w0: float, w1: float) -> tuple[int | None, int | None]:
+    """
+    Return the node's own dropped-set counts over the window (None, None if unknown).
+
+    From its last /diagnostics before the window (within one diagnostics_period) to its first
+    after it.
+    """
     before = [c for c in counted if c[0] <= w0]
     after = [c for c in counted if c[0] > w1]
-    node_counts = (
-        (after[0][1] - before[-1][1], after[0][2] - before[-1][2])
-        if before and after
-        else (None, None)
-    )
+    if not (before and after):
+        return None, None
+    return after[0][1] - before[-1][1], after[0][2] - before[-1][2]
+
+
+def _result(kind: str, rate: float, duration: float, cmd: list[str], side: _Receiver,
+            o: _Offered, n_warm: int, competing_load: int, load) -> LoadResult:
+    """Return the LoadResult of a run from what it received and offered."""
+    n = o.stamp_ns.shape[0]
+    lat_ms, by_k, seen = _latencies(side.received, o, n_warm)
+    (w0, c0, r0, o0), (w1, c1, r1, o1) = o.cpu['start'], o.cpu['end']
+    p50, p99, mx = _percentiles(lat_ms)
+    node_counts = _node_counts(side.counted, w0, w1)
     return LoadResult(
         node=kind,
         rate_hz=float(rate),
         duration_s=float(duration),
         published_sets=int(n - n_warm),
-        received_sets=len(seen),
-        dropped_sets=int(n - n_warm - len(seen)),
+        received_sets=seen,
+        dropped_sets=int(n - n_warm - seen),
         latency_p50_ms=p50,
         latency_p99_ms=p99,
         latency_max_ms=mx,
@@ -452,9 +534,9 @@ def run_load(kind: str, rate: float, duration: float, warmup: float = 5.0,
         latencies_ms=lat_ms,
         competing_load=int(competing_load),
         competing_load_share=(
-            float((cpu['load_end'] - cpu['load_start']) / (w1 - w0)) if load else 0.0
+            float((o.cpu['load_end'] - o.cpu['load_start']) / (w1 - w0)) if load else 0.0
         ),
         node_incomplete_sets=node_counts[0],
         node_missing_sets=node_counts[1],
-        isolations=isolations,
+        isolations=_isolations(side.events, o, by_k, rate, n_warm),
     )
