@@ -1,7 +1,7 @@
 """
 Sensor health.
 
-timeouts, invalid data and counters (in the manner of PX4's DataValidator: one class, one flag per
+timeouts, invalid data and counters (in the manner of PX4's DataValidator: one class, one check per
 failure). Decisions are in the Monitor's module docstring.
 """
 from __future__ import annotations
@@ -16,10 +16,11 @@ from .monitor_state import MonitorState
 
 class SensorHealth:
     """
-    Per-sensor counters and the two failure flags.
+    Per-sensor counters (``samples``, ``invalid``, ``missing``) and the two failure checks.
 
-    ``timed_out`` (no valid sample for ``timeout`` s of stamp time) and ``invalid``
-    (``max_invalid`` invalid samples in a row).
+    :meth:`update` reports an active sensor as failing with reason timeout (no valid sample for
+    ``timeout`` s of stamp time) or invalid_data (``max_invalid`` invalid samples in a row); no
+    flag is kept here: the Monitor isolates the sensor.
     """
 
     def __init__(self, m: int, timeout: float, max_invalid: int) -> None:
