@@ -293,6 +293,31 @@ def test_run_kernel_refuses_inputs_of_the_wrong_shape(field, bad):
                        np.zeros(len(args['stamps']), dtype=bool), args['out'])
 
 
+def test_a_strided_row_runs_as_a_c_ordered_one_and_a_strided_block_is_refused():
+    """
+    Rows of a Fortran-ordered array (a recording's columns stacked): the kernel gets C rows.
+
+    Per epoch the same results as the core's (compare_runs' tolerance). A strided block handed to
+    run_kernel is refused by name: numba would compile a second specialization for it (25-30 s
+    of CPU at its first call, seen on a 12-gyro recording) and walk it strided.
+    """
+    from test_fast_equivalence import compare_runs
+
+    ref, got, t, y = _monitor_pair()
+    y = np.asfortranarray(y)
+    assert not y[0].flags.c_contiguous
+    a, b = [], []
+    for k in range(len(t) - 5):
+        a.append(ref.update(float(t[k]), y[k]))
+        b.append(got.update(float(t[k]), y[k]))
+    compare_runs(a, b)
+    assert got.covered() and got.fast_epochs > 10
+    n, m = 5, got.m
+    with pytest.raises(ValueError, match='monitor kernel input rates: not C-contiguous'):
+        got.run_kernel(t[-n:], np.asfortranarray(y[-n:]), None, None, np.zeros(n, dtype=bool),
+                       np.empty((n, mk.out_width(m))))
+
+
 @pytest.mark.parametrize('n_imus', [0, 2, 4])
 def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
     """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices."""

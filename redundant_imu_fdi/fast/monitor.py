@@ -337,16 +337,18 @@ class FastMonitor(Monitor):
             self._to_core()
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets, variance)
-        rates = np.asarray(rates, dtype=float)
+        # C-ordered rows: a row of a Fortran-ordered array is strided (check_epoch_inputs)
+        rates = np.ascontiguousarray(rates, dtype=float)
         stamp = float(stamp)
         mode = self.mode
         out = np.empty((1, self._width))
         i, status = self.run_kernel(
             np.array([stamp]), rates.reshape(1, -1),
-            None if invalid is None else np.asarray(invalid, dtype=bool).reshape(1, -1),
-            None if offsets is None else np.asarray(offsets, dtype=float).reshape(1, -1),
+            None if invalid is None else np.ascontiguousarray(invalid, dtype=bool).reshape(1, -1),
+            None if offsets is None else np.ascontiguousarray(offsets, dtype=float).reshape(1, -1),
             _HAS_OFF[offsets is not None], out,
-            None if variance is None else np.asarray(variance, dtype=float).reshape(1, -1),
+            None if variance is None else np.ascontiguousarray(variance,
+                                                               dtype=float).reshape(1, -1),
             _HAS_OFF[variance is not None])
         if status == mk.FALLBACK:
             return self._core_epoch(stamp, rates, invalid, offsets, variance)

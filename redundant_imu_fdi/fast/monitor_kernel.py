@@ -245,7 +245,13 @@ def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
                        has_off: np.ndarray, out: np.ndarray, cal: np.ndarray | None,
                        variance: np.ndarray | None = None,
                        has_var: np.ndarray | None = None) -> None:
-    """Refuse per-call inputs of monitor_epochs (n epochs) that it would index out of bounds."""
+    """
+    Refuse per-call inputs of monitor_epochs (n epochs) that it would index out of bounds.
+
+    And arrays that are not C-contiguous: warm() compiled the kernel for C-ordered ones; a
+    strided one (a row of a Fortran-ordered array) compiles a second specialization at its first
+    call (25-30 s of CPU on this machine) and walks its rows strided.
+    """
     n = stamps.shape[0]
     shapes = {'stamps': (stamps, (n,)), 'rates': (rates, (n, m)), 'has_off': (has_off, (n,))}
     if invalid is not None:
@@ -261,10 +267,15 @@ def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
     for name, (a, shape) in shapes.items():
         if a.shape != shape:
             raise ValueError(f'monitor kernel input {name}: shape {a.shape}, expected {shape}')
+        if not a.flags.c_contiguous:
+            raise ValueError(f'monitor kernel input {name}: not C-contiguous (strides '
+                             f'{a.strides}); np.ascontiguousarray it')
     if out.ndim != 2 or out.shape[0] < n or out.shape[1] != out_width(m):
         raise ValueError(
             f'monitor kernel output out: shape {out.shape}, expected ({n}, {out_width(m)})'
         )
+    if not out.flags.c_contiguous:
+        raise ValueError(f'monitor kernel output out: not C-contiguous (strides {out.strides})')
 
 
 @njit(cache=True)
