@@ -194,11 +194,18 @@ class Compensator:
         if self.kf is not None:
             self.kf.set_noise(noise)
 
-    def start_tracking(self) -> None:
-        """End of calibration: X, b from the KF; b tracked from now on if tracking_time > 0."""
+    def start_tracking(self, after_setup: bool = False) -> None:
+        """
+        End of calibration: X, b from the KF; b tracked from now on if tracking_time > 0.
+
+        ``after_setup``: called right after :meth:`setup`, the KF not stepped since: X, b and W
+        are the KF's already (setup took them, W from the plan), not computed a second time in
+        the epoch that reconfigures.
+        """
         self.tracking = self.tracking_time > 0 and self.kf is not None
-        self._snapshot()
-        self._refresh_W()
+        if not after_setup:
+            self._snapshot()
+            self._refresh_W()
         self.learning = (self.learn_unseen and self.tracking and self.calibration_covariance
                          and self.unseen())
         self._learn_epochs = 0

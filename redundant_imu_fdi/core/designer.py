@@ -19,6 +19,14 @@ this process after each design, in the background mode after each batch (no desi
 queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
 there).
 
+:meth:`prepare_later` builds the sets themselves (geometry, KF transfer, the test's constants) on
+a thread of this process, the set builder: held until the epoch that queued them is over
+(:meth:`start_builds`, at the next epoch), then in pieces with a pause after each
+(PREPARE_PAUSE). Why: an isolation of six gyros queues 25-30 ms of GIL-holding numpy calls;
+started at once and run in one go, they shared the GIL with the rest of the isolation's set
+and held it 4-5 ms at a time in the second after it (measured in-process at 1 kHz: input-thread
+sets of 300-800 us of CPU against 110 us, and waits behind the builder under load).
+
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
 waited on it (measured: epochs of up to 0.57 s at 1 kHz with the design on a thread, 0.04 s
@@ -36,6 +44,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 
@@ -50,6 +59,14 @@ BOUND = 'bound'
 THRESHOLD_SOURCES = (EXACT, BOUND)
 
 DesignKey = tuple
+
+#: s the set builder sleeps after each piece of a prepare_later job (one piece: a set's geometry,
+#: its design's keys, or its constants, 0.1-2 ms of GIL-holding numpy calls). The sleep gives
+#: the GIL and the CPU back, so the data path never waits behind more than one piece, and the
+#: builder's share of a busy CPU stays under half. Measured: an isolation of six gyros queues
+#: 25-30 ms of such work; run in one go it held the GIL for 4-5 ms at a time in the second
+#: after the isolation.
+PREPARE_PAUSE = 0.001
 
 
 def needs_design(params: DetectorParams) -> bool:
@@ -171,6 +188,8 @@ class ThresholdDesigner:
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
         self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
+        #: prepare_later jobs queued and not yet handed to the set builder (start_builds)
+        self._held: list[tuple[Callable[[], None], Future]] = []
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
@@ -235,6 +254,14 @@ class ThresholdDesigner:
             got = self._alphas[key] = th.design_keys(*args)
         return got
 
+    def keys_of(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> tuple:
+        """
+        Return th.design_keys of a configuration, computed once (raises ValueError as it does).
+
+        On ``geometry`` (its projector is reused); :meth:`prepare` of the same then finds them.
+        """
+        return self._design_keys(design_key(params, geometry, noise), geometry)
+
     def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
         """Queue the design of a configuration the Monitor may need (background mode only)."""
         if not self.background or not needs_design(params):
@@ -295,28 +322,51 @@ class ThresholdDesigner:
         pool = self._pool
         return None if pool is None else pool.pid
 
-    def prepare_later(self, configurations: Callable[[], Iterable[tuple]]) -> None:
+    def prepare_later(self, configurations: Callable[[], Iterable[tuple | None]]) -> None:
         """
-        :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the worker.
+        :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the set builder.
 
         The sets are built there too (a subset's geometry costs ~0.1 ms, a 24-channel array's
-        24 of them would cost the epoch that reconfigures). Background mode only.
+        24 of them would cost the epoch that reconfigures). ``configurations()`` yields None
+        where a piece of that work ends; the builder sleeps PREPARE_PAUSE after each piece and
+        each triple. The job is held until :meth:`start_builds`: the epoch that queued it (an
+        isolation's: its event, its new configuration, the rest of its set) never shares the
+        GIL with it. Background mode only.
         """
         if not self.background:
             return
 
         def job() -> None:
-            for params, geometry, noise in configurations():
-                self.prepare(params, geometry, noise)
+            for item in configurations():
+                if item is not None:
+                    self.prepare(*item)
+                time.sleep(PREPARE_PAUSE)
 
         with self._lock:
+            future: Future = Future()
+            self._queued[('prepare', len(self._queued))] = future
+            self._held.append((job, future))
+
+    def start_builds(self) -> None:
+        """
+        Hand the prepare_later jobs held to the set builder (a look-up when none is held).
+
+        The Monitor calls it at the start of each epoch, so a job an epoch queued starts after
+        that epoch, and after whatever its caller did with it (publishing, the next sample).
+        """
+        if not self._held:
+            return
+        with self._lock:
+            held, self._held = self._held, []
             if self._prep is None:
                 self._prep = ThreadPoolExecutor(max_workers=1,
                                                 thread_name_prefix='threshold_prepare')
-            self._queued[('prepare', len(self._queued))] = self._prep.submit(job)
+            for job, future in held:
+                self._prep.submit(_run_into, job, future)
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until every queued design is done (tests, the bench); False on timeout."""
+        self.start_builds()
         done = 0
         while True:  # a prepare job queues more
             with self._lock:
@@ -344,6 +394,9 @@ class ThresholdDesigner:
         with self._lock:
             prep, pool = self._prep, self._pool
             self._prep = self._pool = None
+            held, self._held = self._held, []
+        for _, future in held:  # never started: wait() does not wait for them
+            future.cancel()
         if prep is not None:
             prep.shutdown(wait=False, cancel_futures=True)
         if pool is not None:
@@ -404,6 +457,18 @@ class ThresholdDesigner:
                 self.on_designed()
             except Exception:  # noqa: BLE001 - saving the roots is best effort
                 pass
+
+
+def _run_into(job: Callable[[], None], future: Future) -> None:
+    """Run ``job`` on the set builder, its outcome into ``future`` (wait() reads it)."""
+    if not future.set_running_or_notify_cancel():
+        return
+    try:
+        job()
+    except BaseException as e:  # noqa: BLE001 - a failed build is the Monitor's to meet (inline)
+        future.set_exception(e)
+    else:
+        future.set_result(None)
 
 
 #: the offline default: every design computed when needed (deterministic results)

@@ -71,7 +71,7 @@ isolation and reconfiguration.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
@@ -96,7 +96,6 @@ from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
 from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_Z, ParitySPRT
-from .threshold import design_keys
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
 __all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 'MonitorConfig',
@@ -665,7 +664,7 @@ class Monitor:
             self._configure_block(idx, g)
             self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
-                self._comp.start_tracking()
+                self._comp.start_tracking(after_setup=True)
             if prep is not None:
                 self._motion.apply(prep.motion)
                 self._guard.apply(prep.guard)
@@ -732,7 +731,13 @@ class Monitor:
         return det
 
     def poll_design(self) -> None:
-        """Switch to the exact B if it is ready and the bound is in force (cheap otherwise)."""
+        """
+        Switch to the exact B if it is ready and the bound is in force (cheap otherwise).
+
+        And hand the sets an earlier epoch queued to the designer's set builder
+        (ThresholdDesigner.start_builds): an isolation's builds start after its epoch.
+        """
+        self.designer.start_builds()
         if self._pending is not None:
             self._poll_design()
 
@@ -751,20 +756,17 @@ class Monitor:
 
     def _prepare_reachable(self, idx: np.ndarray) -> None:
         """
-        Queue the designs of every set one isolation of the set ``idx`` can reach.
+        Queue the designs and the sets of every set one isolation of the set ``idx`` can reach.
 
         Each device removed (isolation_scope device), or each channel (channel): the noise is
         the one that set will run on (the same fallback to the largest as :meth:`_configure`).
+        The epoch only takes what the build reads (the set, the noise, the KF); the rest runs on
+        the designer's set builder after this epoch, in pieces (None between them).
         """
         params = self._params
         if not (self.designer.background and needs_design(params)):
             return
         idx = idx.copy()
-        local = self.devices[idx]
-        if self.config.isolation_scope == 'device':
-            drops = [idx[local == d] for d in dict.fromkeys(local.tolist())]
-        else:
-            drops = [idx[[j]] for j in range(idx.size)]
         geometry0, noise_all = self.geometry0, self._noise.copy()
         reachable = self._reachable
         self._prepared = prepared = {}
@@ -775,6 +777,11 @@ class Monitor:
               and self.config.compensation != 'compensated' else None)
 
         def configurations():
+            local = self.devices[idx]
+            if self.config.isolation_scope == 'device':
+                drops = [idx[local == d] for d in dict.fromkeys(local.tolist())]
+            else:
+                drops = [idx[[j]] for j in range(idx.size)]
             for drop in drops:
                 rest = np.setdiff1d(idx, drop).astype(np.intp)
                 if rest.size < 4:
@@ -787,22 +794,22 @@ class Monitor:
                 reachable[rest.tobytes()] = g
                 if not g.can_detect:  # nothing to design for
                     continue
+                yield None
                 noise = noise_all[rest]
                 try:
-                    design_keys(params.design_fault_ratio, g, noise, params.sample_rate,
-                                params.false_alarm_mtbf)
+                    self.designer.keys_of(params, g, noise)
                 except ValueError:
                     noise = np.full(rest.size, float(noise.max()))
                 yield params, g, noise
                 if kf is not None:
-                    prepared[rest.tobytes()] = self._prepare_set(idx, rest, g, noise_all[rest],
-                                                                 noise, kf)
+                    prepared[rest.tobytes()] = yield from self._prepare_set(
+                        idx, rest, g, noise_all[rest], noise, kf)
 
         self.designer.prepare_later(configurations)
 
     def _prepare_set(self, parent: np.ndarray, idx: np.ndarray, g: Geometry,
-                     noise_in: np.ndarray, noise: np.ndarray,
-                     kf: TwoStageKalmanFilter) -> '_PreparedSet':
+                     noise_in: np.ndarray, noise: np.ndarray, kf: TwoStageKalmanFilter
+                     ) -> Generator[None, None, '_PreparedSet']:
         """
         Build every constant of the set ``idx`` reached from ``parent`` (off the data path).
 
@@ -810,18 +817,26 @@ class Monitor:
         fused covariance, the error budget, the KF's transfer, the test's constants, the
         variance model's and the guard's projections, and the detector for the B the designer
         has now (and for the exact B when its design comes back, on the designer's thread).
+        A generator: it yields None after each piece (the set builder pauses there) and returns
+        the set.
         """
         keep = [int(np.flatnonzero(parent == i)[0]) for i in idx]
         new_kf = kf.transfer(keep, g)
+        yield None
         devices = self.devices[idx]
+        comp = Compensator.plan(g, noise, new_kf)
+        cov = _readonly(g.fused_covariance(noise_in))
+        budget = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
+        yield None
+        motion = self._motion.plan(g, noise, devices)
+        yield None
+        guard = CascadeGuard.plan(g, noise, devices)
+        yield None
         detectors: dict[float, object] = {}
         prep = _PreparedSet(
             parent=parent.tobytes(), kf_from=kf, noise_in=noise_in.copy(), noise=noise,
-            geometry=g, cov=_readonly(g.fused_covariance(noise_in)),
-            budget=ErrorBudget(self.geometry0.axes[idx], *self.config.error_std),
-            keep=keep, kf=new_kf, comp=Compensator.plan(g, noise, new_kf),
-            motion=self._motion.plan(g, noise, devices),
-            guard=CascadeGuard.plan(g, noise, devices), detectors=detectors)
+            geometry=g, cov=cov, budget=budget, keep=keep, kf=new_kf, comp=comp, motion=motion,
+            guard=guard, detectors=detectors)
         params, steps = self._params, self._evidence_steps()
 
         def build(b: float) -> None:
@@ -1246,6 +1261,7 @@ class Monitor:
         while calibrating, else _compensate, _stamp_ring, _settle, _sprt_step, _guard_record,
         _track, _decide.
         """
+        self.designer.start_builds()
         if self._pending is not None:
             self._poll_design()
         stamp = float(stamp)

@@ -93,7 +93,8 @@ class FastMonitor(Monitor):
 
     def _prepare_set(self, parent, idx, g, noise_in, noise, kf):
         """Build the core's prepared set and its pack's state buffers (off the data path)."""
-        prep = super()._prepare_set(parent, idx, g, noise_in, noise, kf)
+        prep = yield from super()._prepare_set(parent, idx, g, noise_in, noise, kf)
+        yield None
         devices = prep.motion[3]
         dims = Dims(m=self.m, ma=int(idx.size), ndev=len(devices),
                     dmax=max((len(t[0]) for t in devices.values()), default=1) or 1,
