@@ -60,13 +60,16 @@ THRESHOLD_SOURCES = (EXACT, BOUND)
 
 DesignKey = tuple
 
-#: s the set builder sleeps after each piece of a prepare_later job (one piece: a set's geometry,
-#: its design's keys, or its constants, 0.1-2 ms of GIL-holding numpy calls). The sleep gives
-#: the GIL and the CPU back, so the data path never waits behind more than one piece, and the
-#: builder's share of a busy CPU stays under half. Measured: an isolation of six gyros queues
-#: 25-30 ms of such work; run in one go it held the GIL for 4-5 ms at a time in the second
-#: after the isolation.
+#: s the set builder sleeps after each piece of a prepare_later job (a set's geometry, its
+#: design's keys, the KF's transfer, one projection: 0.1-1 ms of GIL-holding numpy calls each).
+#: The sleep gives the GIL and the CPU back: the data path waits behind one piece at most, and
+#: the builder takes under half of a CPU the data path shares.
 PREPARE_PAUSE = 0.001
+
+
+def _pause() -> None:
+    """Give the GIL and the CPU back between two pieces of the set builder's work."""
+    time.sleep(PREPARE_PAUSE)
 
 
 def needs_design(params: DetectorParams) -> bool:
@@ -340,7 +343,7 @@ class ThresholdDesigner:
             for item in configurations():
                 if item is not None:
                     self.prepare(*item)
-                time.sleep(PREPARE_PAUSE)
+                _pause()
 
         with self._lock:
             future: Future = Future()

@@ -804,6 +804,7 @@ class Monitor:
                 if kf is not None:
                     prepared[rest.tobytes()] = yield from self._prepare_set(
                         idx, rest, g, noise_all[rest], noise, kf)
+                    yield None
 
         self.designer.prepare_later(configurations)
 
