@@ -39,6 +39,10 @@ from .output_policy import enum_text, event_channel, OutputPolicy, set_state, Se
 
 #: Seconds between two log lines of one kind on the per-sample path (a flood of bad input).
 LOG_THROTTLE = 5.0
+#: Share of the sample period given after each set to the sets built ahead (one piece at
+#: least): at 1 kHz one piece of 0.1-1 ms per set (a six-gyro isolation's builds in ~40 sets),
+#: at 50 Hz ~5 ms per set (in a few sets).
+BUILD_SHARE = 0.25
 
 
 class SessionOutputs(Protocol):
@@ -142,6 +146,7 @@ class FdiSession:
         #: node's in a worker process, the bound until it is ready, the roots saved as designed
         self.designer = (ThresholdDesigner(background=True, on_designed=threshold_cache.save)
                          if background_designs else None)
+        self._build_time = BUILD_SHARE / cfg.sample_rate  # s after each set (push)
         # a ValueError names what the core refused
         self.pipeline = FdiPipeline(cfg, designer=self.designer)
         if self.designer is not None and any(needs_design(m.config.detector)
@@ -257,7 +262,10 @@ class FdiSession:
         """
         One sample in: counted, through the pipeline, its epochs to on_results and the policy.
 
-        Returns the epochs it completed (often none).
+        Then, if it completed a set, pieces of the sets the Monitors queued to build ahead
+        (ThresholdDesigner.build_for: 0.1-1 ms each, for BUILD_SHARE of the sample period, one
+        piece at least; on this thread, after the set's outputs, never in the epoch that queued
+        them). Returns the epochs it completed (often none).
         """
         self.received[channel] += 1
         self.last_stamp[channel] = stamp
@@ -282,6 +290,8 @@ class FdiSession:
                       throttle='time_jump')
         if results:
             self.handle(results)
+            if self.designer is not None:  # after the set's outputs (ThresholdDesigner)
+                self.designer.build_for(self._build_time)
         return results
 
     def feed(self, samples: Iterable[tuple[int, float, float]],

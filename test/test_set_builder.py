@@ -1,13 +1,14 @@
 """
-The sets an isolation reaches are built after its epoch, in pieces, never inside it.
+The sets an isolation reaches are built after its epoch, in pieces, on the data path's thread.
 
 Monitor._prepare_reachable queues, in the epoch that reconfigures, the build of every set one
-more isolation reaches (core/designer.py ``prepare_later``). The builder is a thread of the
-data path's process: work it runs shares the GIL with the samples. So the job is held until
-the next epoch starts (``start_builds``): the isolation's event, its new configuration and the
-rest of its epoch come first. Then it runs in pieces with a pause after each (``_pause``:
-the GIL and the CPU back to the data path), never two of the costly steps in one go.
-No timing here: the order of what ran, recorded on each thread.
+more isolation reaches (core/designer.py ``prepare_later``). Nothing runs it then: the session
+runs one piece after each sample-set's outputs (``ThresholdDesigner.build_step``), on the
+thread that pushes the samples, so no other thread of the process holds the GIL while the
+samples wait (a thread holding it is preempted with it on a loaded machine). The pieces
+change when the work runs, not what it computes: test_prepared_reconfiguration compares the
+epochs of prepared and inline reconfigurations.
+No timing here: the order of what ran, and on which thread.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import threading
 import numpy as np
 import pytest
 
+from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import designer as designer_mod
 from redundant_imu_fdi.core import monitor as monitor_mod
 from redundant_imu_fdi.core.designer import ThresholdDesigner
@@ -23,10 +25,13 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.kalman import KalmanConfig
 from redundant_imu_fdi.core.methods import DetectorParams
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
+from redundant_imu_fdi.session import FdiSession
 from redundant_imu_fdi.sim import Fault, simulate
 
 SIG = 4.8481e-6  # 1 deg/h in rad/s
 RATE = 50.0
+#: the costly steps of a set's build (what a piece holds one of at most)
+STEPS = ('subset', 'transfer', 'plan', '_detector', 'MonitorState')
 
 
 class _BoundOnly(ThresholdDesigner):
@@ -42,13 +47,6 @@ class _BoundOnly(ThresholdDesigner):
         return self._exact.get(key)  # not the roots other tests left in this process
 
 
-def _monitor(cls, designer) -> Monitor:
-    g = Geometry.dodecahedron()
-    cfg = MonitorConfig.for_geometry(g, SIG, RATE, kalman=KalmanConfig(), calibration_time=2.0,
-                                     detector=DetectorParams(sample_rate=RATE))
-    return cls(g, cfg, designer)
-
-
 def _classes():
     from compiled_path import require_numba
 
@@ -59,23 +57,13 @@ def _classes():
     return [pytest.param(lambda: Monitor, id='core'), pytest.param(fast, id='compiled')]
 
 
-def _record(monkeypatch, log: list, builder: set, compiled: bool) -> None:
-    """Log the set builder's job starts, its pauses and its costly steps (on its thread)."""
-    real_run = designer_mod._run_into
-
-    def run_into(job, future):
-        builder.add(threading.get_ident())
-        log.append('job')
-        real_run(job, future)
-    monkeypatch.setattr(designer_mod, '_run_into', run_into)
-    monkeypatch.setattr(designer_mod, '_pause', lambda: log.append('pause'))
-
+def _record(monkeypatch, log: list, compiled: bool) -> None:
+    """Log each costly build step with the thread it ran on."""
     def step(owner, name, static=False):
         real = getattr(owner, name)
 
         def run(*a, **k):
-            if threading.get_ident() in builder:
-                log.append(name)
+            log.append((name, threading.get_ident()))
             return real(*a, **k)
         monkeypatch.setattr(owner, name, staticmethod(run) if static else run)
 
@@ -91,49 +79,111 @@ def _record(monkeypatch, log: list, builder: set, compiled: bool) -> None:
 
 
 @pytest.mark.parametrize('make', _classes())
-def test_an_isolation_publishes_and_ends_its_epoch_before_any_set_is_built(monkeypatch, make):
+def test_an_isolation_queues_its_builds_and_each_step_runs_one_piece(monkeypatch, make):
     cls = make()
-    log: list[str] = []
-    builder: set[int] = set()
-    _record(monkeypatch, log, builder, cls is not Monitor)
+    log: list = []
+    _record(monkeypatch, log, cls is not Monitor)
     designer = _BoundOnly()
-    mon = _monitor(cls, designer)
-    mon.on_isolated = lambda events: log.append('event')
-    sim = simulate(Geometry.dodecahedron(), 6.0, RATE, noise_std=SIG, seed=4,
-                   faults=[Fault(2, 'bias', 3.0, 10.0)])
-    decided = None
+    g = Geometry.dodecahedron()
+    cfg = MonitorConfig.for_geometry(g, SIG, RATE, kalman=KalmanConfig(), calibration_time=2.0,
+                                     detector=DetectorParams(sample_rate=RATE))
+    mon = cls(g, cfg, designer)
+    mon.on_isolated = lambda events: log.append(('event', None))
+    sim = simulate(g, 6.0, RATE, noise_std=SIG, seed=4, faults=[Fault(2, 'bias', 3.0, 10.0)])
     try:
-        waited = False
-        for k, (t, row) in enumerate(zip(sim.t, sim.measurements)):
+        calibrated = False
+        for t, row in zip(sim.t, sim.measurements):
             r = mon.update(float(t), row)
-            if not waited and mon.mode is not Mode.CALIBRATING:
-                assert designer.wait(60)  # the full set's reachable sets, built
-                waited = True
-            if r.events:
-                decided = k
-                log.append('epoch returned')
-                # the deciding epoch queued the builds of the sets from the five left and
-                # started none of them: held until the next epoch
-                assert designer.pending == 1
-                assert log[-2:] == ['event', 'epoch returned']
-                at_return = len(log)
-                mon.update(float(sim.t[k + 1]), sim.measurements[k + 1])
+            if not calibrated and mon.mode is not Mode.CALIBRATING:
+                # queued only: the sets of the configure's and of calibration's end
+                assert designer.pending == 2
                 assert designer.wait(60)
+                calibrated = True
+            if r.events:
                 break
+        assert [e.sensor_index for e in r.events] == [2]
+        # the epoch queued the five sets of four and ran none of their steps: the adoption
+        # of the prepared five-set needs none either
+        assert designer.pending == 1
+        assert log[-1] == ('event', None)
+        log.clear()
+        pieces = []
+        while designer.build_step():
+            pieces.append([name for name, _ in log])
+            log.clear()
+        pieces.append([name for name, _ in log])
     finally:
         designer.close()
-    assert decided is not None and r.events[0].sensor_index == 2
-    after = log[at_return:]
-    assert after[0] == 'job'  # the build started in the next epoch, not before
-    # it built the five sets of four (their geometry, KF transfer, projections, detector)
-    assert after.count('subset') == 5 and after.count('transfer') == 5
-    assert after.count('_detector') == 5
+    assert designer.pending == 0
+    done = [name for piece in pieces for name in piece]
+    assert done.count('subset') == 5 and done.count('transfer') == 5
+    assert done.count('_detector') == 5 and done.count('plan') == 15  # comp, motion, guard
     if cls is not Monitor:
-        assert after.count('MonitorState') == 5  # the compiled state buffers, built ahead
-    # in pieces: a pause after each costly step, never two steps in one go
-    steps = [x for x in after if x != 'job']
-    for a, b in zip(steps, steps[1:]):
-        assert not (a != 'pause' and b != 'pause'), (a, b)
+        assert done.count('MonitorState') == 5  # the compiled state buffers, built ahead
+    assert all(len(piece) <= 1 for piece in pieces), pieces  # one costly step per piece
     assert len(mon._prepared) == 5  # noqa: SLF001 - what the next isolation adopts
-    # the results of a set built this way: test_prepared_reconfiguration (prepared = inline)
 
+
+def test_the_session_builds_one_piece_after_each_set_on_its_own_thread(monkeypatch):
+    """Through FdiSession: the event and the set's outputs first, then the builds it queued."""
+    monkeypatch.setattr(ThresholdDesigner, '_submit', lambda self, key: None)  # no worker
+    monkeypatch.setattr(ThresholdDesigner, 'ready', lambda self, key: self._exact.get(key))
+    monkeypatch.setattr(ThresholdDesigner, 'start', lambda self: None)
+    log: list = []
+    _record(monkeypatch, log, compiled=False)
+    real_for = designer_mod.ThresholdDesigner.build_for
+    monkeypatch.setattr(designer_mod.ThresholdDesigner, 'build_for',
+                        lambda self, s: (log.append(('step', None)), real_for(self, s))[1])
+
+    class Out:
+        def fused(self, r):
+            log.append(('fused', r.stamp))
+
+        def health(self, r):
+            pass
+
+        def event(self, ev):
+            log.append(('event', ev.sensor_index))
+
+        def calibration(self, *a):
+            pass
+
+        def diagnostics(self, *a):
+            pass
+
+        def log(self, *a):
+            pass
+
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, event_log='', calibration_file='')
+    session = FdiSession(cfg, Out(), background_designs=True)
+    sim = simulate(cfg.geometry(), 6.0, cfg.sample_rate, noise_std=SIG, seed=4,
+                   faults=[Fault(2, 'bias', 4.5, 10.0)])
+    me = threading.get_ident()
+    try:
+        for t, row in zip(sim.t, sim.measurements):
+            for i, value in enumerate(row):
+                session.push(i, float(t), float(value))
+    finally:
+        session.close()
+    names = [name for name, _ in log]
+    k = names.index('event')
+    assert log[k] == ('event', 2)
+    # the deciding set: its event, its fused rate, then the first piece of what it queued
+    assert names[k + 1:k + 3] == ['fused', 'step'], names[k:k + 6]
+    # the sets of the full set were built ahead (2.5 s of sets since calibration's end, one
+    # piece at least after each: the 50-odd pieces done), so the deciding epoch ran no step
+    assert session.pipeline.monitor.reconfiguration_source == 'prepared'
+    # every costly step of a build ran on the pushing thread, inside a build_for after a set
+    assert {who for name, who in log if name in STEPS} == {me}
+    inside, outside = 0, 0
+    for name in names[k:]:
+        if name == 'step':
+            inside = 1
+        elif name == 'fused':
+            inside = 0
+        elif name in STEPS:
+            outside += not inside
+    assert outside == 0
+    assert names[k:].count('subset') == 5  # the five sets of four, built after the isolation
+    np.testing.assert_array_equal(session.pipeline.monitor.active,
+                                  [True, True, False, True, True, True])

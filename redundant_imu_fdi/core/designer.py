@@ -19,13 +19,18 @@ this process after each design, in the background mode after each batch (no desi
 queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
 there).
 
-:meth:`prepare_later` builds the sets themselves (geometry, KF transfer, the test's constants) on
-a thread of this process, the set builder: held until the epoch that queued them is over
-(:meth:`start_builds`, at the next epoch), then in pieces with a pause after each
-(PREPARE_PAUSE). Why: an isolation of six gyros queues 25-30 ms of GIL-holding numpy calls;
-started at once and run in one go, they shared the GIL with the rest of the isolation's set
-and held it 4-5 ms at a time in the second after it (measured in-process at 1 kHz: input-thread
-sets of 300-800 us of CPU against 110 us, and waits behind the builder under load).
+:meth:`prepare_later` queues the build of the sets themselves (geometry, KF transfer, the test's
+constants): a generator of pieces, 0.1-1 ms of numpy calls each. Nothing runs it at once:
+:meth:`build_step` runs one piece on the caller's thread, :meth:`build_for` pieces for a
+while (the session, after each sample-set's outputs: on the data path's thread, between two
+sets, for a quarter of the sample period), :meth:`wait` runs them all.
+Why not a thread of this process: the pieces hold the GIL, and on a loaded machine a thread
+holding it is preempted with it. Measured in-process at 1 kHz (transition_epoch_cost's session,
+the machine's load 6-8 on its 2 cores): the builder thread took 25-45 ms of CPU in the second after the
+first isolation, and the input thread blocked behind it in 3-16 of those sets, for up to
+11-28 ms; a pause after each piece (the builder sleeping 1 ms) left it at 0-21 sets, up to
+10-21 ms. On the data path's own thread a piece waits for no other thread: it costs the set
+after which it runs, and nothing after it.
 
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
@@ -37,8 +42,9 @@ The roots already known go to it with the job: the same B as a design in this pr
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future
 import json
 import os
 import subprocess
@@ -59,18 +65,6 @@ BOUND = 'bound'
 THRESHOLD_SOURCES = (EXACT, BOUND)
 
 DesignKey = tuple
-
-#: s the set builder sleeps after each piece of a prepare_later job (a set's geometry, its
-#: design's keys, the KF's transfer, one projection: 0.1-1 ms of GIL-holding numpy calls each).
-#: The sleep gives the GIL and the CPU back: the data path waits behind one piece at most, and
-#: the builder takes under half of a CPU the data path shares.
-PREPARE_PAUSE = 0.001
-
-
-def _pause() -> None:
-    """Give the GIL and the CPU back between two pieces of the set builder's work."""
-    time.sleep(PREPARE_PAUSE)
-
 
 def needs_design(params: DetectorParams) -> bool:
     """Tell whether B comes from the ARL chain (SPRT methods, threshold not given, "arl")."""
@@ -190,9 +184,9 @@ class ThresholdDesigner:
         self._bounds: dict[DesignKey, float] = {}  # th.bound_b of each key met
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
-        self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
-        #: prepare_later jobs queued and not yet handed to the set builder (start_builds)
-        self._held: list[tuple[Callable[[], None], Future]] = []
+        #: prepare_later's builds not finished, oldest first (build_step runs their pieces)
+        self._builds: deque[Iterator[tuple | None]] = deque()
+        self._building = threading.Lock()  # one piece at a time (a generator runs on one thread)
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
@@ -327,49 +321,65 @@ class ThresholdDesigner:
 
     def prepare_later(self, configurations: Callable[[], Iterable[tuple | None]]) -> None:
         """
-        :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the set builder.
+        Queue the build of ``configurations()``: :meth:`prepare` each (params, geometry, noise).
 
         The sets are built there too (a subset's geometry costs ~0.1 ms, a 24-channel array's
         24 of them would cost the epoch that reconfigures). ``configurations()`` yields None
-        where a piece of that work ends; the builder sleeps PREPARE_PAUSE after each piece and
-        each triple. The job is held until :meth:`start_builds`: the epoch that queued it (an
-        isolation's: its event, its new configuration, the rest of its set) never shares the
-        GIL with it. Background mode only.
+        where a piece of that work ends. Nothing runs now: :meth:`build_step` runs one piece,
+        :meth:`wait` all of them. Background mode only.
         """
         if not self.background:
             return
+        with self._lock:
+            self._builds.append(iter(configurations()))
 
-        def job() -> None:
-            for item in configurations():
+    def build_for(self, seconds: float) -> bool:
+        """
+        Run pieces of the builds queued for up to ``seconds`` (one at least); True if any is left.
+
+        A look-up when none is queued. The time is checked after each piece: one may run over.
+        """
+        if not self._builds:
+            return False
+        end = time.perf_counter() + seconds
+        while self.build_step():
+            if time.perf_counter() >= end:
+                return True
+        return False
+
+    def build_step(self) -> bool:
+        """
+        Run one piece of the oldest build queued (a look-up when none is); True if any is left.
+
+        A piece runs to the build's next None (or one :meth:`prepare`). A build that raises is
+        dropped: the Monitor builds that set in the epoch that needs it (inline).
+        """
+        if not self._builds:
+            return False
+        with self._building:
+            with self._lock:
+                if not self._builds:
+                    return False
+                build = self._builds[0]
+            try:
+                item = next(build)
                 if item is not None:
                     self.prepare(*item)
-                _pause()
-
-        with self._lock:
-            future: Future = Future()
-            self._queued[('prepare', len(self._queued))] = future
-            self._held.append((job, future))
-
-    def start_builds(self) -> None:
-        """
-        Hand the prepare_later jobs held to the set builder (a look-up when none is held).
-
-        The Monitor calls it at the start of each epoch, so a job an epoch queued starts after
-        that epoch, and after whatever its caller did with it (publishing, the next sample).
-        """
-        if not self._held:
-            return
-        with self._lock:
-            held, self._held = self._held, []
-            if self._prep is None:
-                self._prep = ThreadPoolExecutor(max_workers=1,
-                                                thread_name_prefix='threshold_prepare')
-            for job, future in held:
-                self._prep.submit(_run_into, job, future)
+            except Exception:  # noqa: BLE001 - StopIteration: done; else dropped (inline)
+                with self._lock:
+                    if self._builds and self._builds[0] is build:
+                        self._builds.popleft()
+                    return bool(self._builds)
+            return True
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until every queued design is done (tests, the bench); False on timeout."""
-        self.start_builds()
+        """
+        Run every build queued, then block until every queued design is done; False on timeout.
+
+        The builds run on the caller's thread (tests, the bench).
+        """
+        while self.build_step():
+            pass
         done = 0
         while True:  # a prepare job queues more
             with self._lock:
@@ -387,21 +397,16 @@ class ThresholdDesigner:
 
     @property
     def pending(self) -> int:
-        """Designs queued and not done."""
+        """Designs queued and not done, and builds (prepare_later) not finished."""
         with self._lock:
-            return sum(not f.done() for f in self._queued.values())
+            return sum(not f.done() for f in self._queued.values()) + len(self._builds)
 
     def close(self) -> None:
         """Stop the worker process (queued designs are dropped; on_designed for those done)."""
         self._announce()
         with self._lock:
-            prep, pool = self._prep, self._pool
-            self._prep = self._pool = None
-            held, self._held = self._held, []
-        for _, future in held:  # never started: wait() does not wait for them
-            future.cancel()
-        if prep is not None:
-            prep.shutdown(wait=False, cancel_futures=True)
+            pool, self._pool = self._pool, None
+            self._builds.clear()
         if pool is not None:
             pool.close()
 
@@ -427,7 +432,7 @@ class ThresholdDesigner:
         self._record(key, b, announce=False)
         outer.set_result(b)
         with self._lock:  # the batch done (no design left queued): one on_designed for all
-            left = any(not f.done() for k, f in self._queued.items() if k[0] != 'prepare')
+            left = any(not f.done() for f in self._queued.values())
         if not left:
             self._announce()
 
@@ -460,18 +465,6 @@ class ThresholdDesigner:
                 self.on_designed()
             except Exception:  # noqa: BLE001 - saving the roots is best effort
                 pass
-
-
-def _run_into(job: Callable[[], None], future: Future) -> None:
-    """Run ``job`` on the set builder, its outcome into ``future`` (wait() reads it)."""
-    if not future.set_running_or_notify_cancel():
-        return
-    try:
-        job()
-    except BaseException as e:  # noqa: BLE001 - a failed build is the Monitor's to meet (inline)
-        future.set_exception(e)
-    else:
-        future.set_result(None)
 
 
 #: the offline default: every design computed when needed (deterministic results)

@@ -731,13 +731,7 @@ class Monitor:
         return det
 
     def poll_design(self) -> None:
-        """
-        Switch to the exact B if it is ready and the bound is in force (cheap otherwise).
-
-        And hand the sets an earlier epoch queued to the designer's set builder
-        (ThresholdDesigner.start_builds): an isolation's builds start after its epoch.
-        """
-        self.designer.start_builds()
+        """Switch to the exact B if it is ready and the bound is in force (cheap otherwise)."""
         if self._pending is not None:
             self._poll_design()
 
@@ -760,8 +754,8 @@ class Monitor:
 
         Each device removed (isolation_scope device), or each channel (channel): the noise is
         the one that set will run on (the same fallback to the largest as :meth:`_configure`).
-        The epoch only takes what the build reads (the set, the noise, the KF); the rest runs on
-        the designer's set builder after this epoch, in pieces (None between them).
+        The epoch only takes what the build reads (the set, the noise, the KF); the rest is a
+        build in pieces (None between them) that ThresholdDesigner.build_step runs later.
         """
         params = self._params
         if not (self.designer.background and needs_design(params)):
@@ -818,8 +812,8 @@ class Monitor:
         fused covariance, the error budget, the KF's transfer, the test's constants, the
         variance model's and the guard's projections, and the detector for the B the designer
         has now (and for the exact B when its design comes back, on the designer's thread).
-        A generator: it yields None after each piece (the set builder pauses there) and returns
-        the set.
+        A generator: it yields None after each piece (ThresholdDesigner.build_step stops there)
+        and returns the set.
         """
         keep = [int(np.flatnonzero(parent == i)[0]) for i in idx]
         new_kf = kf.transfer(keep, g)
@@ -1262,7 +1256,6 @@ class Monitor:
         while calibrating, else _compensate, _stamp_ring, _settle, _sprt_step, _guard_record,
         _track, _decide.
         """
-        self.designer.start_builds()
         if self._pending is not None:
             self._poll_design()
         stamp = float(stamp)
