@@ -264,12 +264,14 @@ class FdiSession:
 
         Then, if it completed a set, pieces of the sets the Monitors queued to build ahead
         (ThresholdDesigner.build_for: 0.1-1 ms each, for BUILD_SHARE of the sample period, one
-        piece at least; on this thread, after the set's outputs, never in the epoch that queued
-        them). Returns the epochs it completed (often none).
+        piece at least; on this thread, after the set's outputs, not in a set whose epoch queued
+        one). Returns the epochs it completed (often none).
         """
         self.received[channel] += 1
         self.last_stamp[channel] = stamp
         self._live = True
+        designer = self.designer
+        queued = -1 if designer is None else designer.builds_queued
         try:
             results = self.pipeline.push(channel, stamp, value)
         except Exception as e:  # noqa: BLE001 - counted, never raised into the transport
@@ -290,8 +292,10 @@ class FdiSession:
                       throttle='time_jump')
         if results:
             self.handle(results)
-            if self.designer is not None:  # after the set's outputs (ThresholdDesigner)
-                self.designer.build_for(self._build_time)
+            # after the set's outputs, and not in the set whose epoch queued a build (an
+            # isolation's: its set ends first)
+            if designer is not None and designer.builds_queued == queued:
+                designer.build_for(self._build_time)
         return results
 
     def feed(self, samples: Iterable[tuple[int, float, float]],

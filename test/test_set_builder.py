@@ -3,9 +3,9 @@ The sets an isolation reaches are built after its epoch, in pieces, on the data 
 
 Monitor._prepare_reachable queues, in the epoch that reconfigures, the build of every set one
 more isolation reaches (core/designer.py ``prepare_later``). Nothing runs it then: the session
-runs one piece after each sample-set's outputs (``ThresholdDesigner.build_step``), on the
-thread that pushes the samples, so no other thread of the process holds the GIL while the
-samples wait (a thread holding it is preempted with it on a loaded machine). The pieces
+runs pieces of it after each later sample-set's outputs (``ThresholdDesigner.build_for``, one
+``build_step`` at least), on the thread that pushes the samples, so no other thread of the
+process holds the GIL while the samples wait (a thread holding it is preempted with it on a loaded machine). The pieces
 change when the work runs, not what it computes: test_prepared_reconfiguration compares the
 epochs of prepared and inline reconfigurations.
 No timing here: the order of what ran, and on which thread.
@@ -168,8 +168,9 @@ def test_the_session_builds_one_piece_after_each_set_on_its_own_thread(monkeypat
     names = [name for name, _ in log]
     k = names.index('event')
     assert log[k] == ('event', 2)
-    # the deciding set: its event, its fused rate, then the first piece of what it queued
-    assert names[k + 1:k + 3] == ['fused', 'step'], names[k:k + 6]
+    # the deciding set: its event, its fused rate; the builds it queued start after the next
+    # set's outputs (none in the set that queued them)
+    assert names[k + 1:k + 4] == ['fused', 'fused', 'step'], names[k:k + 6]
     # the sets of the full set were built ahead (2.5 s of sets since calibration's end, one
     # piece at least after each: the 50-odd pieces done), so the deciding epoch ran no step
     assert session.pipeline.monitor.reconfiguration_source == 'prepared'

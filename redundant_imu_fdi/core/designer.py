@@ -26,11 +26,11 @@ while (the session, after each sample-set's outputs: on the data path's thread, 
 sets, for a quarter of the sample period), :meth:`wait` runs them all.
 Why not a thread of this process: the pieces hold the GIL, and on a loaded machine a thread
 holding it is preempted with it. Measured in-process at 1 kHz (transition_epoch_cost's session,
-the machine's load 6-8 on its 2 cores): the builder thread took 25-45 ms of CPU in the second after the
-first isolation, and the input thread blocked behind it in 3-16 of those sets, for up to
-11-28 ms; a pause after each piece (the builder sleeping 1 ms) left it at 0-21 sets, up to
-10-21 ms. On the data path's own thread a piece waits for no other thread: it costs the set
-after which it runs, and nothing after it.
+load 6-8 on 2 cores): the builder thread took 25-45 ms of CPU in the second after the first
+isolation, and the input thread blocked behind it in 3-16 of those sets, for up to 11-28 ms;
+a pause after each piece (the builder sleeping 1 ms) left it at 0-21 sets, up to 10-21 ms.
+On the data path's own thread a piece waits for no other thread: it costs the set after which
+it runs, and nothing after it.
 
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
@@ -65,6 +65,7 @@ BOUND = 'bound'
 THRESHOLD_SOURCES = (EXACT, BOUND)
 
 DesignKey = tuple
+
 
 def needs_design(params: DetectorParams) -> bool:
     """Tell whether B comes from the ARL chain (SPRT methods, threshold not given, "arl")."""
@@ -184,6 +185,8 @@ class ThresholdDesigner:
         self._bounds: dict[DesignKey, float] = {}  # th.bound_b of each key met
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
+        #: builds queued by prepare_later, in all (a caller tells whether a call queued one)
+        self.builds_queued = 0
         #: prepare_later's builds not finished, oldest first (build_step runs their pieces)
         self._builds: deque[Iterator[tuple | None]] = deque()
         self._building = threading.Lock()  # one piece at a time (a generator runs on one thread)
@@ -332,6 +335,7 @@ class ThresholdDesigner:
             return
         with self._lock:
             self._builds.append(iter(configurations()))
+            self.builds_queued += 1
 
     def build_for(self, seconds: float) -> bool:
         """

@@ -339,7 +339,7 @@ def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
 @dataclass
 class _PreparedSet:
     """
-    The configuration of a set one isolation reaches, built off the data path.
+    The configuration of a set one isolation reaches, built ahead, outside any epoch.
 
     Adopted by the reconfiguration when ``parent`` is the set in force, ``kf_from`` its KF and
     ``noise_in`` its noise (else the epoch builds it itself). ``noise``: what the set runs on
@@ -377,9 +377,9 @@ class Monitor:
         if len(config.names) != geometry.m:
             raise ValueError(f'names: {len(config.names)} names for {geometry.m} sensors')
         self.geometry0 = geometry
-        #: geometries of the sets one isolation can reach, built off the data path with their
-        #: designs (_prepare_reachable), so the epoch that isolates finds its set's geometry and
-        #: capability ready for the event; keyed by the active indices' bytes (intp)
+        #: geometries of the sets one isolation can reach, built ahead (outside any epoch) with
+        #: their designs (_prepare_reachable), so the epoch that isolates finds its set's
+        #: geometry and capability ready for the event; keyed by the active indices' bytes (intp)
         self._reachable: dict[bytes, Geometry] = {}
         self.config = config
         self.m = geometry.m
@@ -437,8 +437,8 @@ class Monitor:
         self.on_isolated: Callable[[list[IsolationEvent]], None] | None = None
         self._next_geom: tuple[bytes, Geometry | None] | None = None  # _isolate -> _configure
         #: the sets one isolation of the current set reaches, each with every constant of its
-        #: configuration (_PreparedSet), built off the data path by _prepare_reachable while
-        #: monitoring; keyed by the active indices' bytes. A new dict per configuration.
+        #: configuration (_PreparedSet), built ahead (outside any epoch) by _prepare_reachable
+        #: while monitoring; keyed by the active indices' bytes. A new dict per configuration.
         self._prepared: dict[bytes, _PreparedSet] = {}
         #: how the last reconfiguration after an isolation was built: "prepared" (adopted) or
         #: "inline" (nothing ready: built in the epoch); "" before any
@@ -806,7 +806,7 @@ class Monitor:
                      noise_in: np.ndarray, noise: np.ndarray, kf: TwoStageKalmanFilter
                      ) -> Generator[None, None, '_PreparedSet']:
         """
-        Build every constant of the set ``idx`` reached from ``parent`` (off the data path).
+        Build every constant of the set ``idx`` reached from ``parent`` (outside any epoch).
 
         What :meth:`_configure` computes from the geometry, the noise and the calibrated KF: the
         fused covariance, the error budget, the KF's transfer, the test's constants, the

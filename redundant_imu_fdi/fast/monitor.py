@@ -92,7 +92,7 @@ class FastMonitor(Monitor):
         self._ready_state = None if prep is None else prep.ahead
 
     def _prepare_set(self, parent, idx, g, noise_in, noise, kf):
-        """Build the core's prepared set and its pack's state buffers (off the data path)."""
+        """Build the core's prepared set and its pack's state buffers (outside any epoch)."""
         prep = yield from super()._prepare_set(parent, idx, g, noise_in, noise, kf)
         yield None
         devices = prep.motion[3]
