@@ -5,9 +5,9 @@ Monitor._prepare_reachable queues, in the epoch that reconfigures, the build of 
 more isolation reaches (core/designer.py ``prepare_later``). Nothing runs it then: the session
 runs pieces of it after each later sample-set's outputs (``ThresholdDesigner.build_for``, one
 ``build_step`` at least), on the thread that pushes the samples, so no other thread of the
-process holds the GIL while the samples wait (a thread holding it is preempted with it on a loaded machine). The pieces
-change when the work runs, not what it computes: test_prepared_reconfiguration compares the
-epochs of prepared and inline reconfigurations.
+process holds the GIL while the samples wait (a thread holding it is preempted with it on a
+loaded machine). The pieces change when the work runs, not what it computes:
+test_prepared_reconfiguration compares the epochs of prepared and inline reconfigurations.
 No timing here: the order of what ran, and on which thread.
 """
 from __future__ import annotations
