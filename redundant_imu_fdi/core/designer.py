@@ -19,6 +19,19 @@ this process after each design, in the background mode after each batch (no desi
 queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
 there).
 
+:meth:`prepare_later` queues the build of the sets themselves (geometry, KF transfer, the test's
+constants): a generator of pieces, 0.1-1 ms of numpy calls each. Nothing runs it at once:
+:meth:`build_step` runs one piece on the caller's thread, :meth:`build_for` pieces for a
+while (the session, after each sample-set's outputs: on the data path's thread, between two
+sets, for a quarter of the sample period), :meth:`wait` runs them all.
+Why not a thread of this process: the pieces hold the GIL, and on a loaded machine a thread
+holding it is preempted with it. Measured in-process at 1 kHz (transition_epoch_cost's session,
+load 6-8 on 2 cores): the builder thread took 25-45 ms of CPU in the second after the first
+isolation, and the input thread blocked behind it in 3-16 of those sets, for up to 11-28 ms;
+a pause after each piece (the builder sleeping 1 ms) left it at 0-21 sets, up to 10-21 ms.
+On the data path's own thread a piece waits for no other thread: it costs the set after which
+it runs, and nothing after it.
+
 Why a process, not a thread: a design is ~1 s of numpy calls that hold the GIL between their
 releases; on a loaded machine a thread holding the GIL is preempted with it, and the data path
 waited on it (measured: epochs of up to 0.57 s at 1 kHz with the design on a thread, 0.04 s
@@ -29,13 +42,15 @@ The roots already known go to it with the job: the same B as a design in this pr
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future
 import json
 import os
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 
@@ -170,7 +185,11 @@ class ThresholdDesigner:
         self._bounds: dict[DesignKey, float] = {}  # th.bound_b of each key met
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
-        self._prep: ThreadPoolExecutor | None = None  # builds the sets prepare_later names
+        #: builds queued by prepare_later, in all (a caller tells whether a call queued one)
+        self.builds_queued = 0
+        #: prepare_later's builds not finished, oldest first (build_step runs their pieces)
+        self._builds: deque[Iterator[tuple | None]] = deque()
+        self._building = threading.Lock()  # one piece at a time (a generator runs on one thread)
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
@@ -235,6 +254,14 @@ class ThresholdDesigner:
             got = self._alphas[key] = th.design_keys(*args)
         return got
 
+    def keys_of(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> tuple:
+        """
+        Return th.design_keys of a configuration, computed once (raises ValueError as it does).
+
+        On ``geometry`` (its projector is reused); :meth:`prepare` of the same then finds them.
+        """
+        return self._design_keys(design_key(params, geometry, noise), geometry)
+
     def prepare(self, params: DetectorParams, geometry: Geometry, noise: np.ndarray) -> None:
         """Queue the design of a configuration the Monitor may need (background mode only)."""
         if not self.background or not needs_design(params):
@@ -295,28 +322,68 @@ class ThresholdDesigner:
         pool = self._pool
         return None if pool is None else pool.pid
 
-    def prepare_later(self, configurations: Callable[[], Iterable[tuple]]) -> None:
+    def prepare_later(self, configurations: Callable[[], Iterable[tuple | None]]) -> None:
         """
-        :meth:`prepare` each (params, geometry, noise) of ``configurations()``, on the worker.
+        Queue the build of ``configurations()``: :meth:`prepare` each (params, geometry, noise).
 
         The sets are built there too (a subset's geometry costs ~0.1 ms, a 24-channel array's
-        24 of them would cost the epoch that reconfigures). Background mode only.
+        24 of them would cost the epoch that reconfigures). ``configurations()`` yields None
+        where a piece of that work ends. Nothing runs now: :meth:`build_step` runs one piece,
+        :meth:`wait` all of them. Background mode only.
         """
         if not self.background:
             return
-
-        def job() -> None:
-            for params, geometry, noise in configurations():
-                self.prepare(params, geometry, noise)
-
         with self._lock:
-            if self._prep is None:
-                self._prep = ThreadPoolExecutor(max_workers=1,
-                                                thread_name_prefix='threshold_prepare')
-            self._queued[('prepare', len(self._queued))] = self._prep.submit(job)
+            self._builds.append(iter(configurations()))
+            self.builds_queued += 1
+
+    def build_for(self, seconds: float) -> bool:
+        """
+        Run pieces of the builds queued for up to ``seconds`` (one at least); True if any is left.
+
+        A look-up when none is queued. The time is checked after each piece: one may run over.
+        """
+        if not self._builds:
+            return False
+        end = time.perf_counter() + seconds
+        while self.build_step():
+            if time.perf_counter() >= end:
+                return True
+        return False
+
+    def build_step(self) -> bool:
+        """
+        Run one piece of the oldest build queued (a look-up when none is); True if any is left.
+
+        A piece runs to the build's next None (or one :meth:`prepare`). A build that raises is
+        dropped: the Monitor builds that set in the epoch that needs it (inline).
+        """
+        if not self._builds:
+            return False
+        with self._building:
+            with self._lock:
+                if not self._builds:
+                    return False
+                build = self._builds[0]
+            try:
+                item = next(build)
+                if item is not None:
+                    self.prepare(*item)
+            except Exception:  # noqa: BLE001 - StopIteration: done; else dropped (inline)
+                with self._lock:
+                    if self._builds and self._builds[0] is build:
+                        self._builds.popleft()
+                    return bool(self._builds)
+            return True
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until every queued design is done (tests, the bench); False on timeout."""
+        """
+        Run every build queued, then block until every queued design is done; False on timeout.
+
+        The builds run on the caller's thread (tests, the bench).
+        """
+        while self.build_step():
+            pass
         done = 0
         while True:  # a prepare job queues more
             with self._lock:
@@ -334,18 +401,16 @@ class ThresholdDesigner:
 
     @property
     def pending(self) -> int:
-        """Designs queued and not done."""
+        """Designs queued and not done, and builds (prepare_later) not finished."""
         with self._lock:
-            return sum(not f.done() for f in self._queued.values())
+            return sum(not f.done() for f in self._queued.values()) + len(self._builds)
 
     def close(self) -> None:
         """Stop the worker process (queued designs are dropped; on_designed for those done)."""
         self._announce()
         with self._lock:
-            prep, pool = self._prep, self._pool
-            self._prep = self._pool = None
-        if prep is not None:
-            prep.shutdown(wait=False, cancel_futures=True)
+            pool, self._pool = self._pool, None
+            self._builds.clear()
         if pool is not None:
             pool.close()
 
@@ -371,7 +436,7 @@ class ThresholdDesigner:
         self._record(key, b, announce=False)
         outer.set_result(b)
         with self._lock:  # the batch done (no design left queued): one on_designed for all
-            left = any(not f.done() for k, f in self._queued.items() if k[0] != 'prepare')
+            left = any(not f.done() for f in self._queued.values())
         if not left:
             self._announce()
 

@@ -71,7 +71,7 @@ isolation and reconfiguration.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
@@ -96,7 +96,6 @@ from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
 from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_Z, ParitySPRT
-from .threshold import design_keys
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 
 __all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 'MonitorConfig',
@@ -340,7 +339,7 @@ def geometry_digest(names: tuple[str, ...], axes: np.ndarray) -> str:
 @dataclass
 class _PreparedSet:
     """
-    The configuration of a set one isolation reaches, built off the data path.
+    The configuration of a set one isolation reaches, built ahead, outside any epoch.
 
     Adopted by the reconfiguration when ``parent`` is the set in force, ``kf_from`` its KF and
     ``noise_in`` its noise (else the epoch builds it itself). ``noise``: what the set runs on
@@ -378,9 +377,9 @@ class Monitor:
         if len(config.names) != geometry.m:
             raise ValueError(f'names: {len(config.names)} names for {geometry.m} sensors')
         self.geometry0 = geometry
-        #: geometries of the sets one isolation can reach, built off the data path with their
-        #: designs (_prepare_reachable), so the epoch that isolates finds its set's geometry and
-        #: capability ready for the event; keyed by the active indices' bytes (intp)
+        #: geometries of the sets one isolation can reach, built ahead (outside any epoch) with
+        #: their designs (_prepare_reachable), so the epoch that isolates finds its set's
+        #: geometry and capability ready for the event; keyed by the active indices' bytes (intp)
         self._reachable: dict[bytes, Geometry] = {}
         self.config = config
         self.m = geometry.m
@@ -438,8 +437,8 @@ class Monitor:
         self.on_isolated: Callable[[list[IsolationEvent]], None] | None = None
         self._next_geom: tuple[bytes, Geometry | None] | None = None  # _isolate -> _configure
         #: the sets one isolation of the current set reaches, each with every constant of its
-        #: configuration (_PreparedSet), built off the data path by _prepare_reachable while
-        #: monitoring; keyed by the active indices' bytes. A new dict per configuration.
+        #: configuration (_PreparedSet), built ahead (outside any epoch) by _prepare_reachable
+        #: while monitoring; keyed by the active indices' bytes. A new dict per configuration.
         self._prepared: dict[bytes, _PreparedSet] = {}
         #: how the last reconfiguration after an isolation was built: "prepared" (adopted) or
         #: "inline" (nothing ready: built in the epoch); "" before any
@@ -665,7 +664,7 @@ class Monitor:
             self._configure_block(idx, g)
             self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
             if self._mode is not Mode.CALIBRATING and self._kf is not None:
-                self._comp.start_tracking()
+                self._comp.start_tracking(after_setup=True)
             if prep is not None:
                 self._motion.apply(prep.motion)
                 self._guard.apply(prep.guard)
@@ -751,20 +750,17 @@ class Monitor:
 
     def _prepare_reachable(self, idx: np.ndarray) -> None:
         """
-        Queue the designs of every set one isolation of the set ``idx`` can reach.
+        Queue the designs and the sets of every set one isolation of the set ``idx`` can reach.
 
         Each device removed (isolation_scope device), or each channel (channel): the noise is
         the one that set will run on (the same fallback to the largest as :meth:`_configure`).
+        The epoch only takes what the build reads (the set, the noise, the KF); the rest is a
+        build in pieces (None between them) that ThresholdDesigner.build_step runs later.
         """
         params = self._params
         if not (self.designer.background and needs_design(params)):
             return
         idx = idx.copy()
-        local = self.devices[idx]
-        if self.config.isolation_scope == 'device':
-            drops = [idx[local == d] for d in dict.fromkeys(local.tolist())]
-        else:
-            drops = [idx[[j]] for j in range(idx.size)]
         geometry0, noise_all = self.geometry0, self._noise.copy()
         reachable = self._reachable
         self._prepared = prepared = {}
@@ -775,6 +771,11 @@ class Monitor:
               and self.config.compensation != 'compensated' else None)
 
         def configurations():
+            local = self.devices[idx]
+            if self.config.isolation_scope == 'device':
+                drops = [idx[local == d] for d in dict.fromkeys(local.tolist())]
+            else:
+                drops = [idx[[j]] for j in range(idx.size)]
             for drop in drops:
                 rest = np.setdiff1d(idx, drop).astype(np.intp)
                 if rest.size < 4:
@@ -787,41 +788,50 @@ class Monitor:
                 reachable[rest.tobytes()] = g
                 if not g.can_detect:  # nothing to design for
                     continue
+                yield None
                 noise = noise_all[rest]
                 try:
-                    design_keys(params.design_fault_ratio, g, noise, params.sample_rate,
-                                params.false_alarm_mtbf)
+                    self.designer.keys_of(params, g, noise)
                 except ValueError:
                     noise = np.full(rest.size, float(noise.max()))
                 yield params, g, noise
                 if kf is not None:
-                    prepared[rest.tobytes()] = self._prepare_set(idx, rest, g, noise_all[rest],
-                                                                 noise, kf)
+                    prepared[rest.tobytes()] = yield from self._prepare_set(
+                        idx, rest, g, noise_all[rest], noise, kf)
+                    yield None
 
         self.designer.prepare_later(configurations)
 
     def _prepare_set(self, parent: np.ndarray, idx: np.ndarray, g: Geometry,
-                     noise_in: np.ndarray, noise: np.ndarray,
-                     kf: TwoStageKalmanFilter) -> '_PreparedSet':
+                     noise_in: np.ndarray, noise: np.ndarray, kf: TwoStageKalmanFilter
+                     ) -> Generator[None, None, '_PreparedSet']:
         """
-        Build every constant of the set ``idx`` reached from ``parent`` (off the data path).
+        Build every constant of the set ``idx`` reached from ``parent`` (outside any epoch).
 
         What :meth:`_configure` computes from the geometry, the noise and the calibrated KF: the
         fused covariance, the error budget, the KF's transfer, the test's constants, the
         variance model's and the guard's projections, and the detector for the B the designer
         has now (and for the exact B when its design comes back, on the designer's thread).
+        A generator: it yields None after each piece (ThresholdDesigner.build_step stops there)
+        and returns the set.
         """
         keep = [int(np.flatnonzero(parent == i)[0]) for i in idx]
         new_kf = kf.transfer(keep, g)
+        yield None
         devices = self.devices[idx]
+        comp = Compensator.plan(g, noise, new_kf)
+        cov = _readonly(g.fused_covariance(noise_in))
+        budget = ErrorBudget(self.geometry0.axes[idx], *self.config.error_std)
+        yield None
+        motion = self._motion.plan(g, noise, devices)
+        yield None
+        guard = CascadeGuard.plan(g, noise, devices)
+        yield None
         detectors: dict[float, object] = {}
         prep = _PreparedSet(
             parent=parent.tobytes(), kf_from=kf, noise_in=noise_in.copy(), noise=noise,
-            geometry=g, cov=_readonly(g.fused_covariance(noise_in)),
-            budget=ErrorBudget(self.geometry0.axes[idx], *self.config.error_std),
-            keep=keep, kf=new_kf, comp=Compensator.plan(g, noise, new_kf),
-            motion=self._motion.plan(g, noise, devices),
-            guard=CascadeGuard.plan(g, noise, devices), detectors=detectors)
+            geometry=g, cov=cov, budget=budget, keep=keep, kf=new_kf, comp=comp, motion=motion,
+            guard=guard, detectors=detectors)
         params, steps = self._params, self._evidence_steps()
 
         def build(b: float) -> None:
