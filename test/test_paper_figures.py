@@ -9,10 +9,17 @@ threshold_eq7 in core/threshold.py and docs/results.md). The KF is the node's de
 model (KalmanConfig()); its Markov time
 must be long (the paper's constant misalignment): with tau = 1 h the X estimate wanders
 by ~1e-5 and leaves a ~5 sigma_p parity bias at 30 deg/s, and Fig. 7 fails.
+
+The runs go through the Monitor the node runs, the compiled one (the core's where numba is
+off): its epochs are the core's to 1e-12 per element (test_fast_equivalence.py,
+test_kernel_contract.py), at a third of the core's CPU here; the claims are the method's.
+Horizons: the whole of Table 2 (180 s) where a claim needs its 30 deg/s segment (130-180 s:
+Figs. 7 and 9, the compensation's hardest part); Fig. 5 to the end of the sinusoid (80 s),
+Fig. 8 to its 0.4 s window after the onset: what they assert lies there.
 """
 import numpy as np
 import pytest
-
+from redundant_imu_fdi import fast
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.kalman import KalmanConfig
 from redundant_imu_fdi.core.methods import DetectorParams
@@ -28,11 +35,18 @@ ONSET = 100.0
 
 
 def monitor(method='advanced', compensation='modified', isolate=True, threshold=None):
+    """Return the node's Monitor for the set-up: compiled (numba), else the core's."""
     cfg = MonitorConfig.for_geometry(
         GEOM, SIG, RATE, calibration_time=CAL, compensation=compensation, isolate=isolate,
         detector=DetectorParams(method=method, threshold=threshold), kalman=KalmanConfig(),
     )
-    return Monitor(GEOM, cfg)
+    if not fast.available():
+        return Monitor(GEOM, cfg)
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+
+    mon = FastMonitor(GEOM, cfg)
+    assert mon.covered(), 'every set-up here is one the kernel covers'
+    return mon
 
 
 @pytest.fixture(scope='module')
@@ -49,17 +63,19 @@ def run(mon, sim):
     return res, llr
 
 
-def sim(seed, fault=False):
+def sim(seed, fault=False, duration=180.0):
     faults = [Fault(FAULTY, 'bias', ONSET, 10.0)] if fault else []
-    return simulate(GEOM, 180.0, RATE, noise_std=SIG, faults=faults, seed=seed)
+    return simulate(GEOM, duration, RATE, noise_std=SIG, faults=faults, seed=seed)
 
 
 @pytest.mark.parametrize('seed', [0, 1])
 def test_fig5_uncompensated_parity_crosses_B(B, seed):
-    s = sim(seed)
+    # to the end of the 10 deg/s sinusoid (80 s): the crossing comes within a second of the
+    # calibration's end (measured 60.4 s and 60.7 s), the LLR at 1300 B and 3600 B by 80 s
+    s = sim(seed, duration=80.0)
     res, llr = run(monitor(compensation='none', isolate=False, threshold=B), s)
     # misalignment x rate (5e-4 x 10 deg/s ~ 5 sigma_p) and bias enter the raw parity:
-    # the LLR drifts up with no fault, as in Fig. 5 (up to ~1e5 there)
+    # the LLR drifts up with no fault, as in Fig. 5 (up to ~1e5 there, at 30 deg/s)
     assert llr.max() > 10 * B
     assert (llr[s.t >= CAL] >= B).any(axis=0).sum() >= 1
 
@@ -78,7 +94,8 @@ def test_fig7_modified_parity_stays_below_B(B, seed):
 
 
 def test_fig8_uncontrolled_modified_sprt_drives_a_healthy_llr_over_B(B):
-    s = sim(3, fault=True)
+    s = sim(3, fault=True, duration=ONSET + 0.4 + 1.0 / RATE)  # to the end of the window
+    assert s.t[-1] >= ONSET + 0.4 - 1e-9
     _, llr = run(monitor(method='modified', isolate=False, threshold=B), s)
     healthy = np.delete(np.arange(6), FAULTY)
     before = s.t < ONSET
