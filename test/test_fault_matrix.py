@@ -9,17 +9,27 @@ MTBF, the compiled Monitor); fault rows on ideal sensors, the nominal rows with 
 uncertain factors.
 So a false isolation in any row is a real defect, not bad luck: at that design the
 chance of a false alarm of the set within 30 s of monitoring is ~30 s / 9.5e7 s = 3e-7.
+The rows whose faults start at ONSET run on one noise draw (SEED) and one motion of each kind,
+so they have the same samples before it (the simulator draws the noise before the faults): they
+share that run. One Monitor runs the calibration and the monitoring to ONSET, and each row goes
+on from a copy of it (:func:`from_onset`: the samples asserted equal to the bit, the Monitor
+deterministic, so each row's epochs are those of its own run from the start;
+test_a_row_from_the_shared_start_is_the_row_run_whole checks one). One draw for all of them (not
+one per sensor): what the rows cover is each kind of fault on each sensor, and no row's outcome
+hangs on its draw (faults of 10 sigma and more against the 6 sigma design, a false isolation
+3e-7 per row).
 Data rows go through FdiPipeline (the node's path from per-sensor samples to epochs);
 configuration rows through FdiConfig.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import fields
 import math
 
 import numpy as np
 import pytest
-from redundant_imu_fdi.bench.runs import run_monitor
+from redundant_imu_fdi.bench.runs import MonitorRun, run_monitor
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom, Table2
 
@@ -27,6 +37,7 @@ RATE = 50.0
 CAL = FdiConfig.defaults().calibration_time  # s, the node default (30 s)
 ONSET = CAL + 5.0  # s, 5 s after the end of calibration
 SENSORS = range(6)
+SEED = 100  # the noise of the rows with faults from ONSET (module docstring)
 
 
 def _sim(duration: float, faults=(), seed: int = 7, errors=None, trajectory=None):
@@ -66,6 +77,60 @@ def _run(sim, config: FdiConfig | None = None):
     return run_monitor(_monitor(config or TACTICAL), sim.t, sim.measurements, sim.true_rate)
 
 
+def _joined(head: MonitorRun, tail: MonitorRun) -> MonitorRun:
+    """Return the run of ``head``'s epochs followed by ``tail``'s (one Monitor, copied between)."""
+    modes = head.modes + [m for k, m in enumerate(tail.modes)
+                          if k or not head.modes or m[1] is not head.modes[-1][1]]
+    return MonitorRun(
+        epochs=head.epochs + tail.epochs,
+        events=head.events + tail.events,
+        max_llr_fraction=max(head.max_llr_fraction, tail.max_llr_fraction),
+        modes=modes,
+        fused_error=np.vstack([head.fused_error, tail.fused_error]),
+        monitoring_epochs=head.monitoring_epochs + tail.monitoring_epochs,
+    )
+
+
+@pytest.fixture(scope='module')
+def from_onset():
+    """
+    Return run(sim): :func:`_run` of ``sim``, its epochs before ONSET shared with other rows.
+
+    The first row of a seed and motion runs the Monitor to ONSET and keeps it; each row asserts
+    its samples before ONSET are those (bit for bit), then goes on from a copy of it
+    (FastMonitor's deepcopy: the same state).
+    """
+    starts: dict = {}
+
+    def run(sim) -> MonitorRun:
+        k0 = int(np.searchsorted(sim.t, ONSET - 1e-9))
+        key = (sim.seed, round(float(sim.true_rate[:k0].sum()), 9))
+        if key not in starts:
+            mon = _monitor(TACTICAL)
+            head = run_monitor(mon, sim.t[:k0], sim.measurements[:k0], sim.true_rate[:k0])
+            starts[key] = (sim.t[:k0].copy(), sim.measurements[:k0].copy(), mon, head)
+        t, y, mon, head = starts[key]
+        assert np.array_equal(t, sim.t[:k0]) and np.array_equal(y, sim.measurements[:k0])
+        tail = run_monitor(copy.deepcopy(mon), sim.t[k0:], sim.measurements[k0:],
+                           sim.true_rate[k0:])
+        return _joined(head, tail)
+
+    return run
+
+
+def test_a_row_from_the_shared_start_is_the_row_run_whole(from_onset) -> None:
+    """A row gone on from the shared Monitor at ONSET has the epochs of its run from the start."""
+    sim = _sim(ONSET + 15.0, [Fault(3, 'bias', ONSET, size=10.0)], seed=SEED)
+    whole, shared = _run(sim), from_onset(sim)
+    key = [(e.sensor_index, e.reason, e.stamp, e.onset_stamp, e.llr, e.threshold)
+           for e in whole.events]
+    assert key and key == [(e.sensor_index, e.reason, e.stamp, e.onset_stamp, e.llr,
+                            e.threshold) for e in shared.events]
+    assert whole.modes == shared.modes and whole.epochs == shared.epochs
+    assert whole.max_llr_fraction == shared.max_llr_fraction
+    assert np.array_equal(whole.fused_error, shared.fused_error)
+
+
 # ---------------------------------------------------------------- single faults
 # kind -> (size, probability, latest isolation after onset in s). Sizes are in units of
 # noise_std (F/N), ramp in noise_std per second, scale as a fraction. Each is well above
@@ -86,14 +151,14 @@ MOTION_FAULTS = ('scale', 'stuck')
 
 @pytest.mark.parametrize('sensor', SENSORS)
 @pytest.mark.parametrize('kind', sorted(DETECTED))
-def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int) -> None:
+def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int, from_onset) -> None:
     size, prob, window = DETECTED[kind]
     fault = Fault(sensor, kind, ONSET, size=size, probability=prob)
     # scale and stuck show only where the body turns about the gyro's axis: Table 2's
     # axis is nearly perpendicular to gyro 3 (projection -0.02), so these two kinds run
     # on SmoothRandom motion, which turns every axis (10 deg/s rms each).
-    traj = SmoothRandom(seed=sensor) if kind in MOTION_FAULTS else None
-    run = _run(_sim(ONSET + 15.0, [fault], seed=100 + sensor, trajectory=traj))
+    traj = SmoothRandom(seed=0) if kind in MOTION_FAULTS else None
+    run = from_onset(_sim(ONSET + 15.0, [fault], seed=SEED, trajectory=traj))
     assert [e.sensor_index for e in run.events] == [sensor], run.events
     ev = run.events[0]
     assert ev.reason == 'sprt'
@@ -108,7 +173,8 @@ def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int) -> None:
 
 
 @pytest.mark.parametrize('sensor', SENSORS)
-def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: int) -> None:
+def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: int,
+                                                                      from_onset) -> None:
     """
     0.005 sigma/s for 15 s is 0.075 sigma at the end: far below the design fault.
 
@@ -116,9 +182,9 @@ def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: 
     """
     rate = 0.005
     fault = Fault(sensor, 'ramp', ONSET, size=rate)
-    faulty = _sim(ONSET + 15.0, [fault], seed=200 + sensor)
-    nominal = _sim(ONSET + 15.0, [], seed=200 + sensor)  # same seed: differs by the fault only
-    run_f, run_n = _run(faulty), _run(nominal)
+    faulty = _sim(ONSET + 15.0, [fault], seed=SEED)
+    nominal = _sim(ONSET + 15.0, [], seed=SEED)  # same seed: differs by the fault only
+    run_f, run_n = from_onset(faulty), from_onset(nominal)
     assert run_f.events == [] and run_n.events == []
     assert run_f.max_llr_fraction < 1.0
     drift = rate * faulty.noise_std[sensor] * (faulty.t[-1] - ONSET)
@@ -130,12 +196,13 @@ def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: 
 
 # ---------------------------------------------------------------- sequences
 @pytest.mark.parametrize('first,second', [(0, 3), (2, 5), (4, 1)])
-def test_second_fault_after_first_isolation_is_isolated(first: int, second: int) -> None:
+def test_second_fault_after_first_isolation_is_isolated(first: int, second: int,
+                                                        from_onset) -> None:
     faults = [
         Fault(first, 'bias', ONSET, size=10.0),
         Fault(second, 'bias', ONSET + 10.0, size=10.0),
     ]
-    run = _run(_sim(ONSET + 20.0, faults, seed=300 + first))
+    run = from_onset(_sim(ONSET + 20.0, faults, seed=SEED))
     assert [(e.sensor_index, e.reason) for e in run.events] == [(first, 'sprt'), (second, 'sprt')]
     assert run.events[1].stamp >= ONSET + 10.0
     assert len(run.events[1].active_sensors) == 4
@@ -144,11 +211,12 @@ def test_second_fault_after_first_isolation_is_isolated(first: int, second: int)
 
 
 @pytest.mark.parametrize('sensors', [(0, 3, 5), (1, 2, 4)])
-def test_third_fault_is_detected_not_isolable(sensors: tuple[int, int, int]) -> None:
+def test_third_fault_is_detected_not_isolable(sensors: tuple[int, int, int],
+                                              from_onset) -> None:
     a, b, c = sensors
     faults = [Fault(a, 'bias', ONSET, size=10.0), Fault(b, 'bias', ONSET + 10.0, size=10.0),
               Fault(c, 'bias', ONSET + 20.0, size=10.0)]
-    run = _run(_sim(ONSET + 30.0, faults, seed=400 + a))
+    run = from_onset(_sim(ONSET + 30.0, faults, seed=SEED))
     got = [(e.sensor_index, e.reason) for e in run.events]
     assert got[:2] == [(a, 'sprt'), (b, 'sprt')]
     third = run.events[2:]
@@ -610,29 +678,47 @@ def _node_pipeline():
     return pipe
 
 
-def _clock_run(
-    offset: float | None,
-    start: float = CLOCK_FROM,
-    single: bool = False,
-    bias: bool = True,
-    t0: float = T0,
-):
-    faults = [Fault(BIAS, 'bias', ONSET, size=10.0)] if bias else []
-    sim = _sim(ONSET + 10.0, faults, seed=21)
-    pipe = _node_pipeline()
+def _push(pipe, sim, ks, offset: float | None, start: float, single: bool) -> list:
+    """Push sets ``ks`` of ``sim``, gyro_2 stamped ``offset`` off from ``start`` (or only then)."""
     res = []
-    for k, t in enumerate(sim.t):
+    for k in ks:
+        t = sim.t[k]
         hit = offset is not None and (abs(t - start) < 1e-9 if single else t >= start - 1e-9)
         for i in range(6):
-            stamp = t0 + t + (offset if hit and i == CLOCK_BAD else 0.0)
+            stamp = T0 + t + (offset if hit and i == CLOCK_BAD else 0.0)
             res += pipe.push(i, stamp, float(sim.measurements[k, i]))
+    return res
+
+
+@pytest.fixture(scope='module')
+def clock_start():
+    """
+    Return the clock rows' run (gyro_3 biased at ONSET) to CLOCK_FROM: (pipeline, results, sim).
+
+    No clock fault starts before CLOCK_FROM, so every clock row has these sets first; each goes on
+    from a copy of the pipeline (its assembler and its compiled Monitor in the same state).
+    """
+    sim = _sim(ONSET + 10.0, [Fault(BIAS, 'bias', ONSET, size=10.0)], seed=21)
+    pipe = _node_pipeline()
+    k0 = int(np.searchsorted(sim.t, CLOCK_FROM - 1e-9))
+    res = _push(pipe, sim, range(k0), None, CLOCK_FROM, False)
+    return pipe, res, sim, k0
+
+
+def _clock_run(clock_start, offset: float | None, start: float = CLOCK_FROM,
+               single: bool = False):
+    """Return (pipeline, results, sim) of the clock rows' run, gyro_2's clock off from ``start``."""
+    assert start >= CLOCK_FROM  # the shared sets have no clock fault
+    head, res, sim, k0 = clock_start
+    pipe = copy.deepcopy(head)
+    res = res + _push(pipe, sim, range(k0, len(sim.t)), offset, start, single)
     return pipe, res + pipe.flush(), sim
 
 
 @pytest.fixture(scope='module')
-def clock_reference():
+def clock_reference(clock_start):
     """Return the same run without the clock fault: gyro_3 isolated at its usual delay."""
-    pipe, res, _ = _clock_run(None)
+    pipe, res, _ = _clock_run(clock_start, None)
     (ev,) = _events(res)
     assert (ev.sensor_index, ev.reason) == (BIAS, 'sprt')
     return ev.stamp - T0
@@ -640,7 +726,7 @@ def clock_reference():
 
 @pytest.mark.parametrize('offset', [0.12, 0.7, -5.0, 1e8])
 def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(
-    offset, clock_reference
+    offset, clock_start, clock_reference
 ) -> None:
     """
     gyro_2 stamped ``offset`` from CLOCK_FROM on.
@@ -651,7 +737,7 @@ def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(
     its usual delay, plus at most 3 periods (measured +1: the five-gyro parity carries a smaller
     share of the fault than the six-gyro one).
     """
-    pipe, res, sim = _clock_run(offset)
+    pipe, res, sim = _clock_run(clock_start, offset)
     ev = _events(res)
     assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, 'clock'), (BIAS, 'sprt')]
     clock, bias = ev
@@ -671,14 +757,15 @@ def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(
     assert all(np.delete(r.present, CLOCK_BAD).all() for r in res)
 
 
-def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_reference) -> None:
+def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_start,
+                                                                   clock_reference) -> None:
     """
     One gyro_2 message stamped 0.7 s ahead.
 
     Rejected "clock" once, no isolation of gyro_2, the bias on gyro_3 isolated at exactly its usual
     stamp.
     """
-    pipe, res, _ = _clock_run(0.7, single=True)
+    pipe, res, _ = _clock_run(clock_start, 0.7, single=True)
     ev = _events(res)
     assert [(e.sensor_index, e.reason) for e in ev] == [(BIAS, 'sprt')]
     assert ev[0].stamp - T0 == pytest.approx(clock_reference, abs=1e-6)
@@ -687,7 +774,7 @@ def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_refere
 
 
 def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(
-    clock_reference,
+    clock_start, clock_reference,
 ) -> None:
     """
     The worst case: gyro_2's clock goes 0.7 s off at the very onset of gyro_3's bias.
@@ -696,7 +783,7 @@ def test_clock_fault_at_the_bias_onset_delays_it_by_the_clock_isolation_at_most(
     holds the detector, so the bias waits that long; outcome asserted: still both isolated, reasons
     right, delay <= usual + CLOCK_ISOLATION + 3 periods.
     """
-    pipe, res, _ = _clock_run(0.7, start=ONSET)
+    pipe, res, _ = _clock_run(clock_start, 0.7, start=ONSET)
     ev = _events(res)
     assert [(e.sensor_index, e.reason) for e in ev] == [(CLOCK_BAD, 'clock'), (BIAS, 'sprt')]
     delay = ev[1].stamp - T0 - ONSET

@@ -26,6 +26,8 @@ there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from redundant_imu_fdi.core import decision
 from redundant_imu_fdi.core.kalman import TwoStageKalmanFilter
@@ -76,6 +78,23 @@ class FastMonitor(Monitor):
         #: epochs that ran compiled / through the core (for the tests and the bench)
         self.fast_epochs = 0
         self.core_epochs = 0
+
+    def __deepcopy__(self, memo: dict) -> FastMonitor:
+        """
+        Return an independent FastMonitor in this one's state (copy.deepcopy), the designer shared.
+
+        The kernel's scalars go back to the core's objects first, and the copy builds a pack of
+        its own at its first compiled epoch: the pack's arguments are views of its MonitorState,
+        which copying them array by array would turn into arrays of their own. The designer (a
+        lock, a thread pool) is a service the copies share, not state.
+        """
+        self._to_core()
+        memo[id(self.designer)] = self.designer
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        for name, value in self.__dict__.items():
+            new.__dict__[name] = None if name == '_pack' else copy.deepcopy(value, memo)
+        return new
 
     # ------------------------------------------------------------ the core's API
     def _to_core(self) -> None:
