@@ -7,6 +7,8 @@ general path.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -48,9 +50,34 @@ def _random_result(rng, m: int, k: int) -> _Result:
 
 def _same(a: bytes, b: bytes, cls) -> bool:
     # rclpy leaves CDR padding bytes uninitialised, so equal messages are compared decoded
-    return len(a) == len(b) and repr(deserialize_message(a, cls)) == repr(
-        deserialize_message(b, cls)
-    )
+    return len(a) == len(b) and _equal(deserialize_message(a, cls), deserialize_message(b, cls))
+
+
+def _equal(x, y) -> bool:
+    """
+    Tell whether two decoded values are equal, field by field: what their reprs would tell.
+
+    Floats equal with their signs, NaN equal to NaN (both print "nan"); a field walk, not the
+    reprs themselves (numpy's array printing was 90 % of this module's CPU).
+    """
+    if hasattr(x, 'get_fields_and_field_types'):
+        return type(x) is type(y) and all(
+            _equal(getattr(x, f), getattr(y, f)) for f in x.get_fields_and_field_types())
+    if isinstance(x, (str, bytes, bool, int)) or x is None:
+        return type(x) is type(y) and x == y
+    if isinstance(x, float):
+        return type(y) is float and (x != x and y != y or (
+            x == y and math.copysign(1.0, x) == math.copysign(1.0, y)))
+    if isinstance(x, list) and x and hasattr(x[0], 'get_fields_and_field_types'):
+        return isinstance(y, list) and len(x) == len(y) and all(map(_equal, x, y))
+    a, b = np.asarray(x), np.asarray(y)
+    if a.shape != b.shape or a.dtype.kind != b.dtype.kind:
+        return False
+    if a.dtype.kind != 'f':
+        return bool(np.array_equal(a, b))
+    nan = np.isnan(a)
+    return bool(np.array_equal(nan, np.isnan(b)) and np.array_equal(a[~nan], b[~nan])
+                and np.array_equal(np.signbit(a[~nan]), np.signbit(b[~nan])))
 
 
 @pytest.mark.parametrize('frame', ['', 'b', 'base_link', 'abcdefg'])
