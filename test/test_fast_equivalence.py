@@ -8,6 +8,12 @@ does (the same sums, bit for bit); what is left are sums the kernel orders as a 
 numpy as a reduction (einsum, mean), ~1e-16 relative, which the tracked bias and the
 CUSUMs carry on. Events, modes, active sets and counters must be identical. Every test
 also checks that the compiled path really ran (and, for a fallback, that it did not).
+
+The default calibration (30 s) runs in the nominal test (and the summary-only replays); the tests
+of what comes after it calibrate for SHORT_CAL (10 s): the same epochs of each kind in both
+Monitors (the warm-up, the calibration's KF, its end with the noise estimate and the design, the
+monitoring), 1000 fewer of the core's calibration epochs per run (0.6 ms each); what is
+compared does not depend on how long the calibration lasts.
 """
 from __future__ import annotations
 
@@ -15,8 +21,6 @@ import json
 import math
 import os
 from pathlib import Path
-import subprocess
-import sys
 
 from compiled_path import require_numba
 import numpy as np
@@ -40,6 +44,7 @@ from redundant_imu_fdi.sim import (  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
 RTOL = 1e-12
+SHORT_CAL = 10.0  # s: the calibration of the tests of what follows it (module docstring)
 ARRAYS = (
     'fused_rate',
     'fused_covariance',
@@ -194,12 +199,13 @@ def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     The epochs whose rate shows the misalignment calibration could not see (core/compensator.py
     ``visible``) step the KF in the core; once X is learned to where it costs the test under
     1 % (the same motion no longer shows it) the kernel takes the epochs back with the learned
-    X, b and covariance. Measured: 496 KF steps (each evidence_time after its epoch), 699
-    epochs in the core, mostly in 32-52 s; the rest of the 38 s of motion ran compiled.
+    X, b and covariance. Measured (the default 30 s calibration): 496 KF steps (each
+    evidence_time after its epoch), 699 epochs in the core, mostly in the first 20 s of motion;
+    the rest of the 38 s of motion ran compiled (SHORT_CAL: 774 in the core, 1726 compiled).
     """
-    cfg = FdiConfig.defaults()
-    sim = simulate(cfg.geometry(), 70.0, cfg.sample_rate,
-                   RestThen(32.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
+                   RestThen(SHORT_CAL + 2.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
     # 30 deg/s learns X to about the 1 rad/s level: whether learning ends there is the same
     # in both (measured: it ends after 496 steps)
@@ -207,7 +213,7 @@ def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     assert got._comp.revision == ref._comp.revision >= 300  # the KF stepped, in the core
     # 30 s calibration (compiled after the warm-up), the learning in the core, then compiled
     counts = (got.core_epochs, got.fast_epochs)
-    assert got.core_epochs >= 400 and got.fast_epochs >= 1400 + 1000, counts
+    assert got.core_epochs >= 400 and got.fast_epochs >= 400 + 1000, counts
     assert got.sensitivity > 0.99  # learned (measured 0.998)
     assert not any(r.events for r in res)
 
@@ -220,11 +226,11 @@ def test_at_rest_after_a_calibration_at_rest_the_core_and_compiled_agree():
     ``visible``), so every monitoring epoch runs compiled: the core runs only the
     calibration's warm-up (2 s) and its end.
     """
-    cfg = FdiConfig.defaults()
-    sim = simulate(cfg.geometry(), 60.0, cfg.sample_rate, ConstantRate(), seed=5)
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    sim = simulate(cfg.geometry(), SHORT_CAL + 20.0, cfg.sample_rate, ConstantRate(), seed=5)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
     assert got._comp.learning and got._comp.revision == ref._comp.revision == 0
-    assert sum(r.mode.value == 'monitoring' for r in res) >= 29 * cfg.sample_rate
+    assert sum(r.mode.value == 'monitoring' for r in res) >= 19 * cfg.sample_rate
     assert got.core_epochs <= 2 * cfg.sample_rate + 2, (got.core_epochs, got.fast_epochs)
     assert not any(r.events for r in res)
 
@@ -233,20 +239,22 @@ def test_at_rest_at_1_khz_after_a_calibration_at_rest_every_epoch_runs_compiled(
     """
     The bench's case (``dds_faults``: 1 kHz, at rest): the learning never takes an epoch.
 
-    Calibration 10 s at rest, then 15 s (15 000 epochs) at rest: each is within 6 sigma of
-    the calibration's rate (3 dof) with probability 1 - 7e-8, so none goes to the core; the
-    core runs the warm-up (2 s, 2000 epochs) and the calibration's end only. Before, a node
-    at rest after a calibration at rest kept every epoch in the core for good.
+    Calibration 4 s at rest, then 5 s (5000 epochs) at rest: each is within 6 sigma of the
+    calibration's rate (3 dof) with probability 1 - 7e-8, so none goes to the core; the core
+    runs the warm-up (calibration_time / 4: 1 s, 1000 epochs) and the calibration's end only.
+    Before, a node at rest after a calibration at rest kept every epoch in the core for good
+    (the bench's calibration is 10 s: a longer one only narrows the calibration's rate).
     """
     rate = 1000.0
-    cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=10.0)
-    sim = simulate(cfg.geometry(), 25.0, rate, ConstantRate(), seed=5)
+    cfg = FdiConfig.defaults().replace(sample_rate=rate, calibration_time=4.0)
+    sim = simulate(cfg.geometry(), 9.0, rate, ConstantRate(), seed=5)
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
     res = [got.update(float(t), y) for t, y in zip(sim.t, sim.measurements)]
     assert got._comp.learning and got._comp.revision == 0, 'calibration at rest: X unseen'
-    assert sum(r.mode.value == 'monitoring' for r in res) >= 14_900
-    assert got.core_epochs <= 2 * rate + 2, (got.core_epochs, got.fast_epochs)
-    assert got.fast_epochs >= len(res) - 2 * rate - 2
+    assert sum(r.mode.value == 'monitoring' for r in res) >= 4_900
+    warm = cfg.calibration_time / 4.0 * rate
+    assert got.core_epochs <= warm + 2, (got.core_epochs, got.fast_epochs)
+    assert got.fast_epochs >= len(res) - warm - 2
     assert not any(r.events for r in res)
 
 
@@ -309,12 +317,13 @@ def test_isolation_reconfiguration_and_detection_only():
     which can only be detected (DETECTION_ONLY).
     """
     faults = [
-        Fault(2, 'bias', 38.0, size=10.0),
-        Fault(4, 'bias', 46.0, size=10.0),
-        Fault(0, 'bias', 54.0, size=12.0),
+        Fault(2, 'bias', SHORT_CAL + 8.0, size=10.0),
+        Fault(4, 'bias', SHORT_CAL + 16.0, size=10.0),
+        Fault(0, 'bias', SHORT_CAL + 24.0, size=12.0),
     ]
-    sim = _sim(62.0, faults, seed=5)
-    ref, got, res = run_both(FdiConfig.defaults(), sim.t, sim.measurements)
+    sim = _sim(SHORT_CAL + 32.0, faults, seed=5)
+    ref, got, res = run_both(FdiConfig.defaults().replace(calibration_time=SHORT_CAL), sim.t,
+                             sim.measurements)
     reasons = [e.reason.value for r in res for e in r.events]
     assert reasons.count('sprt') == 2 and 'detected_not_isolable' in reasons, reasons
     assert ref.mode.value == 'detection_only'
@@ -343,15 +352,15 @@ def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
             # threshold.KNOWN_ROOTS would make the first design exact at once
             return self._exact.get(key)
 
-    cfg = FdiConfig.defaults()
-    sim = _sim(54.0, [Fault(2, 'bias', 38.0, size=10.0), Fault(4, 'bias', 46.0, size=10.0)],
-               seed=5)
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    sim = _sim(SHORT_CAL + 24.0, [Fault(2, 'bias', SHORT_CAL + 8.0, size=10.0),
+                                  Fault(4, 'bias', SHORT_CAL + 16.0, size=10.0)], seed=5)
     designers = (Given(), Given())
     ref = Monitor(cfg.geometry(), cfg.monitor_config(), designers[0])
     got = FastMonitor(cfg.geometry(), cfg.monitor_config(), designers[1])
     a, b = [], []
     for t, row in zip(sim.t, sim.measurements):
-        if t >= 42.0 and ref.threshold_source == 'bound':  # hand the exact B over at once
+        if t >= SHORT_CAL + 12.0 and ref.threshold_source == 'bound':  # the exact B, at once
             args = (ref.config.detector, ref.geometry, ref.noise_std[ref.active])
             exact = th.design_b(6.0, ref.geometry, args[2], cfg.sample_rate,
                                 cfg.false_alarm_mtbf)
@@ -364,7 +373,7 @@ def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
     evs = [e for r in a for e in r.events if e.reason.value == 'sprt']
     assert [(e.sensor_index, e.threshold_source) for e in evs] == [(2, 'bound'), (4, 'exact')]
     switched = [k for k in range(1, len(a)) if a[k].threshold < a[k - 1].threshold]
-    assert switched and a[switched[0]].stamp >= 42.0 and got.fast_epochs > 1000
+    assert switched and a[switched[0]].stamp >= SHORT_CAL + 12.0 and got.fast_epochs > 1000
 
 
 def test_missing_invalid_samples_and_a_timeout():
@@ -373,7 +382,7 @@ def test_missing_invalid_samples_and_a_timeout():
 
     The stop is a timeout isolation: the core takes those epochs, the kernel the others.
     """
-    sim = _sim(45.0, seed=7)
+    sim = _sim(SHORT_CAL + 15.0, seed=7)
     rng = np.random.default_rng(7)
     y = sim.measurements.copy()
     invalid = np.zeros(y.shape, dtype=bool)
@@ -382,11 +391,13 @@ def test_missing_invalid_samples_and_a_timeout():
     bad = rng.random(y.shape) < 0.003
     y[bad] = np.nan
     invalid[bad] = True
-    y[int(40.0 * 50):, 1] = np.nan  # gyro_2 stops: timeout, then its NaN is an inactive sensor's
-    ref, got, res = run_both(FdiConfig.defaults(), sim.t, y, invalid=invalid)
+    # gyro_2 stops: timeout, then its NaN is an inactive sensor's
+    y[int((SHORT_CAL + 10.0) * 50):, 1] = np.nan
+    ref, got, res = run_both(FdiConfig.defaults().replace(calibration_time=SHORT_CAL), sim.t, y,
+                             invalid=invalid)
     reasons = [e.reason.value for r in res for e in r.events]
     assert 'timeout' in reasons
-    assert got.fast_epochs > 1500 and got.core_epochs > 150
+    assert got.fast_epochs > 700 and got.core_epochs > 150, (got.fast_epochs, got.core_epochs)
 
 
 def test_stored_calibration_starts_compiled(nominal_run):
@@ -411,9 +422,10 @@ def test_paper_setup_modified_sprt_and_no_compensation():
 
     The paper set-up: frozen X and b, no motion model, configured noise.
     """
-    sim = _sim(40.0, [Fault(1, 'bias', 30.0, size=10.0)], seed=11, cfg=FdiConfig.paper())
+    sim = _sim(SHORT_CAL + 10.0, [Fault(1, 'bias', SHORT_CAL + 2.0, size=10.0)], seed=11,
+               cfg=FdiConfig.paper())
     for changes in ({'method': 'modified'}, {'compensation': 'none'}):
-        cfg = FdiConfig.paper(**changes)
+        cfg = FdiConfig.paper(calibration_time=SHORT_CAL, **changes)
         ref, got, _ = run_both(cfg, sim.t, sim.measurements)
         assert got.fast_epochs > 400
 
@@ -424,11 +436,12 @@ def test_unsynchronised_offsets_and_isolate_false():
 
     isolate=False: alarms are not acted on.
     """
-    sim = _sim(45.0, [Fault(5, 'bias', 35.0, size=40.0)], seed=13)
+    sim = _sim(SHORT_CAL + 15.0, [Fault(5, 'bias', SHORT_CAL + 5.0, size=40.0)], seed=13)
     rng = np.random.default_rng(13)
     offsets = rng.uniform(-0.001, 0.001, size=sim.measurements.shape)
     ref, got, res = run_both(
-        FdiConfig.defaults(), sim.t, sim.measurements, offsets=offsets, isolate=False
+        FdiConfig.defaults().replace(calibration_time=SHORT_CAL), sim.t, sim.measurements,
+        offsets=offsets, isolate=False
     )
     assert (
         not any(r.events for r in res)
@@ -445,8 +458,8 @@ def test_configurations_outside_the_kernel_run_the_core(changes):
     The calibration is the same for every method: every monitoring epoch is the core's,
     with its results.
     """
-    cfg = FdiConfig.paper(**changes)
-    sim = _sim(32.0, [Fault(2, 'bias', 26.0, size=10.0)], seed=15, cfg=cfg)
+    cfg = FdiConfig.paper(calibration_time=SHORT_CAL, **changes)
+    sim = _sim(SHORT_CAL + 2.0, [Fault(2, 'bias', SHORT_CAL + 1.0, size=10.0)], seed=15, cfg=cfg)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
     monitoring = sum(1 for r in res if r.mode.value != 'calibrating')
     assert (
@@ -828,28 +841,19 @@ def test_summary_only_corrupt_bag_fails_as_the_reference(tmp_path, capsys):
     assert errors[0] == errors[1] and errors[0][0] != 0, errors
 
 
-def test_without_numba_the_reference_runs_and_says_so(tmp_path):
-    """The compiled path off (as without numba): one line on stderr, the same summary."""
-    env = {**os.environ, fast.DISABLE_ENV: '1'}
-    p = subprocess.run(
-        [
-            sys.executable,
-            '-m',
-            'redundant_imu_fdi.cli.main',
-            'replay',
-            str(BAGS / 'nominal.mcap'),
-            '--out',
-            str(tmp_path / 'ref'),
-            '--summary-only',
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
-    assert p.returncode == 0, p.stderr
-    assert 'runs the pure-Python reference path' in p.stderr and fast.DISABLE_ENV in p.stderr
+def test_without_numba_the_reference_runs_and_says_so(tmp_path, capsys):
+    """
+    The compiled path off (as without numba): one line on stderr, the same summary.
+
+    In this process through the CLI's main, as the corrupt-bag test (the console script returns
+    main's status and prints what it prints; test_cli.py starts the script itself).
+    """
+    capsys.readouterr()
+    assert _replay_status(BAGS / 'nominal.mcap', tmp_path / 'ref', None, compiled=False) == 0
+    err = capsys.readouterr().err
+    assert 'runs the pure-Python reference path' in err and fast.DISABLE_ENV in err, err
     got = _replay(BAGS / 'nominal.mcap', tmp_path / 'fast', None, compiled=True)
+    assert 'reference path' not in capsys.readouterr().err
     _same_summary(json.loads((tmp_path / 'ref' / 'summary.json').read_text()), got)
 
 
