@@ -32,11 +32,43 @@ def run_filter(f, parity, rate):
     return f
 
 
+def _run_pair(geometry, run, bias_walk: float, duration: float):
+    """
+    Run the two-stage and the augmented filter side by side over the first ``duration`` s.
+
+    Return both and their largest gaps (_compare's four, the innovation's in sigma), taken every
+    250 steps and at the last.
+    """
+    cfg = KalmanConfig(bias_walk=bias_walk)
+    p, w = parity_and_rate(geometry, run.measurements[: int(duration * RATE)])
+    ts = TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
+    aug = AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
+    worst, innov_gap = np.zeros(4), 0.0
+    for k in range(len(p)):
+        ts.step(p[k], w[k])
+        aug.step(p[k], w[k])
+        if k % 250 == 0 or k == len(p) - 1:
+            worst = np.maximum(worst, _compare(ts, aug))
+            innov_gap = max(innov_gap, np.max(np.abs(ts.innovation - aug.innovation)) / SIGMA)
+    return ts, aug, worst, innov_gap
+
+
 @pytest.fixture(scope='module')
-def converged(geometry, run):
+def default_pair(geometry, run):
+    """
+    Both filters of the default model (constant bias) over the whole run, run once.
+
+    test_two_stage_equals_augmented compares them along the way; converged (the two-stage one)
+    and test_transfer_after_isolation (the augmented one) read where they ended.
+    """
+    assert KalmanConfig() == KalmanConfig(bias_walk=0.0)  # the default model is this one
+    return _run_pair(geometry, run, 0.0, 180.0)
+
+
+@pytest.fixture(scope='module')
+def converged(geometry, run, default_pair):
     p, w = parity_and_rate(geometry, run.measurements)
-    f = run_filter(TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT), p, w)
-    return f, p, w
+    return default_pair[0], p, w
 
 
 def _compare(f1, f2):
@@ -53,18 +85,9 @@ def _compare(f1, f2):
 
 
 @pytest.mark.parametrize('bias_walk, duration', [(0.0, 180.0), (1e-7, 40.0)])
-def test_two_stage_equals_augmented(geometry, run, bias_walk, duration):
-    cfg = KalmanConfig(bias_walk=bias_walk)
-    p, w = parity_and_rate(geometry, run.measurements[: int(duration * RATE)])
-    ts = TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
-    aug = AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT, cfg)
-    worst, innov_gap = np.zeros(4), 0.0
-    for k in range(len(p)):
-        ts.step(p[k], w[k])
-        aug.step(p[k], w[k])
-        if k % 250 == 0 or k == len(p) - 1:
-            worst = np.maximum(worst, _compare(ts, aug))
-            innov_gap = max(innov_gap, np.max(np.abs(ts.innovation - aug.innovation)) / SIGMA)
+def test_two_stage_equals_augmented(geometry, run, default_pair, bias_walk, duration):
+    ts, aug, worst, innov_gap = (default_pair if (bias_walk, duration) == (0.0, 180.0)
+                                 else _run_pair(geometry, run, bias_walk, duration))
     # Algebraically equal filters: the measured gap is rounding (<= 3e-10 over 9000 steps with the
     # near-constant default model), so 1e-9 is the issue's tolerance with margin, on estimates (per
     # std and overall), and on covariances (per correlation entry and in Frobenius norm).
@@ -101,7 +124,7 @@ def test_filter_learns_misalignment_and_bias(geometry, run, converged):
     assert np.abs(null @ f.b).max() < 1e-9 * np.abs(f.b).max()
 
 
-def test_transfer_after_isolation(geometry, run, converged):
+def test_transfer_after_isolation(geometry, run, converged, default_pair):
     f6, p6, w6 = converged
     keep = [0, 1, 3, 4, 5]
     g5 = geometry.subset(keep)
@@ -115,9 +138,9 @@ def test_transfer_after_isolation(geometry, run, converged):
     np.testing.assert_allclose(
         v5 @ (geometry.projector @ h_star)[keep], v5 @ h_star[keep], atol=1e-15
     )
-    # The augmented filter transfers to the same state (same linear map).
-    a6 = run_filter(AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT), p6, w6)
-    ta5 = a6.transfer(keep, g5)
+    # The augmented filter (run beside f6 on the same data) transfers to the same state (same
+    # linear map).
+    ta5 = default_pair[1].transfer(keep, g5)
     assert max(_compare(t5, ta5)) < 1e-8
     # A 5-sensor filter recomputed from the same data: its parity V' m[keep] = V'S p6
     # is a function of p6, so both are consistent estimates of the same quantity and
