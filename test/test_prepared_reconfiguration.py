@@ -7,6 +7,9 @@ projections, fused covariance, detector; a compiled Monitor's state buffers too)
 isolates adopts it (``reconfiguration_source`` "prepared") instead of building it; when nothing
 valid is ready it builds it itself ("inline"). Both must give the same epochs, bit for bit in
 the arrays the tests compare (to 1e-12 relative: compiled_path.compare_runs).
+
+The runs calibrate for CAL (10 s, not the default 30 s): what is tested comes after the
+calibration's end (the sets prepared then, the isolations' reconfigurations), whatever its length.
 """
 from __future__ import annotations
 
@@ -30,6 +33,12 @@ from redundant_imu_fdi.sim import Fault, simulate, SmoothRandom  # noqa: E402
 
 from test_fast_equivalence import compare_runs  # noqa: E402,I100
 
+CAL = 10.0  # s, the runs' calibration (module docstring)
+
+
+def _config(**changes) -> FdiConfig:
+    return FdiConfig.defaults().replace(calibration_time=CAL, **changes)
+
 
 class _BoundOnly(ThresholdDesigner):
     """A background designer that never designs: every B is the bound (deterministic)."""
@@ -45,10 +54,11 @@ class _BoundOnly(ThresholdDesigner):
 
 
 def _run(cls, prepared: bool):
-    """Two faults 8 s apart after the default calibration; the sets prepared are waited for."""
-    cfg = FdiConfig.defaults()
-    sim = simulate(cfg.geometry(), 54.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
-                   faults=[Fault(1, 'bias', 38.0, size=10.0), Fault(4, 'bias', 46.0, size=10.0)])
+    """Two faults 8 s apart after the calibration; the sets prepared are waited for."""
+    cfg = _config()
+    sim = simulate(cfg.geometry(), CAL + 24.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
+                   faults=[Fault(1, 'bias', CAL + 8.0, size=10.0),
+                           Fault(4, 'bias', CAL + 16.0, size=10.0)])
     designer = _BoundOnly()
     mon = cls(cfg.geometry(), cfg.monitor_config(), designer)
     if not prepared:
@@ -110,9 +120,9 @@ def test_the_isolating_epoch_builds_no_kalman_transfer_or_projection(monkeypatch
     counted(monitor_mod.CascadeGuard, 'plan')
     counted(monitor_mod.MotionVariance, 'plan')
     counted(monitor_mod.Compensator, 'plan')
-    cfg = FdiConfig.defaults()
-    sim = simulate(cfg.geometry(), 44.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
-                   faults=[Fault(1, 'bias', 38.0, size=10.0)])
+    cfg = _config()
+    sim = simulate(cfg.geometry(), CAL + 14.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
+                   faults=[Fault(1, 'bias', CAL + 8.0, size=10.0)])
     designer = _BoundOnly()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(), designer)
     at_isolation: list[tuple[int, list[str]]] = []
@@ -134,9 +144,9 @@ def test_the_isolating_epoch_builds_no_kalman_transfer_or_projection(monkeypatch
 
 def test_with_a_kalman_filter_that_keeps_running_the_isolation_builds_its_set_inline():
     """Compensation "compensated": the KF steps every epoch, so no set is built ahead of it."""
-    cfg = FdiConfig.defaults().replace(compensation='compensated')
-    sim = simulate(cfg.geometry(), 44.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
-                   faults=[Fault(1, 'bias', 38.0, size=10.0)])
+    cfg = _config(compensation='compensated')
+    sim = simulate(cfg.geometry(), CAL + 14.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
+                   faults=[Fault(1, 'bias', CAL + 8.0, size=10.0)])
     designer = _BoundOnly()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(), designer)
     events, waited = [], False
