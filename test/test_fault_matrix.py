@@ -173,8 +173,9 @@ def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int, from_onset)
 
 
 @pytest.mark.parametrize('sensor', SENSORS)
-def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(sensor: int,
-                                                                      from_onset) -> None:
+def test_ramp_too_slow_to_cross_threshold_stays_undetected_without_harm(
+    sensor: int, from_onset
+) -> None:
     """
     0.005 sigma/s for 15 s is 0.075 sigma at the end: far below the design fault.
 
@@ -707,7 +708,7 @@ def clock_start():
 
 def _clock_run(clock_start, offset: float | None, start: float = CLOCK_FROM,
                single: bool = False):
-    """Return (pipeline, results, sim) of the clock rows' run, gyro_2's clock off from ``start``."""
+    """Return (pipeline, results, sim) of the clock rows' run, gyro_2's clock off from start."""
     assert start >= CLOCK_FROM  # the shared sets have no clock fault
     head, res, sim, k0 = clock_start
     pipe = copy.deepcopy(head)
@@ -757,8 +758,9 @@ def test_one_gyro_clock_off_isolated_clock_bias_on_another_still_isolated(
     assert all(np.delete(r.present, CLOCK_BAD).all() for r in res)
 
 
-def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(clock_start,
-                                                                   clock_reference) -> None:
+def test_single_stray_stamp_rejected_forgotten_bias_delay_unchanged(
+    clock_start, clock_reference
+) -> None:
     """
     One gyro_2 message stamped 0.7 s ahead.
 
