@@ -262,8 +262,12 @@ def _uses_dds(obj, known: dict[object, bool]) -> bool:
 
 def _reason(item: pytest.Item, table: dict[str, str]) -> str | None:
     """Return ``item``'s entry of ``table`` (:data:`SLOW`: its module, the test, a parameter)."""
-    tail = item.nodeid.split('/')[-1]
-    for key in (Path(str(item.fspath)).name, tail.split('[', 1)[0], tail):
+    module = Path(str(item.fspath)).name
+    # the module's file name and the rest of the node id (a parameter id may hold a "/": a
+    # split of the whole node id on "/" would lose the test's name)
+    _, sep, rest = item.nodeid.partition('::')
+    tail = module + sep + rest
+    for key in (module, tail.split('[', 1)[0], tail):
         if key in table:
             return table[key]
     return None
