@@ -7,16 +7,27 @@ unlearned misalignment (5e-4 rad x 10 deg/s ~ 25 sigma_p at 1 deg/h noise) into 
 isolations of healthy gyros; with it, the test loses sensitivity instead, and says so.
 With tracking on, the KF goes on learning the directions calibration did not see once
 motion arrives (core/compensator.py ``learning``), and the sensitivity comes back.
+
+The two seeded pairs of 120 s runs use the FastMonitor (``compiled``, the node's default): its
+epochs equal the core's per element (test_fast_equivalence.py, test_kernel_contract.py; on
+these runs events and every epoch's sensitivity agree to 3e-16) and cost 2-2.6x less CPU; the
+fault while the KF learns runs through the core Monitor itself.
 """
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
+from redundant_imu_fdi.fast.monitor import FastMonitor
 from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table1_errors, Table2
 
 
-def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, **overrides):
-    """Return the events and the monitoring epochs' (t, sensitivity); until_first_event: to one."""
+def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, monitor=Monitor,
+         **overrides):
+    """
+    Return the events and the monitoring epochs' (t, sensitivity); until_first_event: to one.
+
+    ``monitor``: the Monitor class (Monitor, the core, or FastMonitor, compiled).
+    """
     cfg = FdiConfig.defaults()
     g = cfg.geometry()
     sim = simulate(
@@ -28,7 +39,7 @@ def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, *
         faults=faults,
         seed=seed,
     )
-    mon = Monitor(g, cfg.monitor_config(**overrides))
+    mon = monitor(g, cfg.monitor_config(**overrides))
     events, sens = [], []
     for t, row in zip(sim.t, sim.measurements):
         r = mon.update(float(t), row)
@@ -45,9 +56,9 @@ def test_calibration_at_rest_gives_no_false_isolation_and_reports_low_sensitivit
     rest = RestThen(35.0, SmoothRandom(seed=seed))  # calibration (30 s) entirely at rest
     # frozen X, b (tracking 0): the scaling alone, without the later learning
     unscaled, _ = _run(rest, seed, until_first_event=True, calibration_covariance=False,
-                       tracking_time=0.0)
+                       tracking_time=0.0, monitor=FastMonitor)
     assert unscaled, 'the scenario must provoke false isolations without the scaling'
-    events, sens = _run(rest, seed, tracking_time=0.0)
+    events, sens = _run(rest, seed, tracking_time=0.0, monitor=FastMonitor)
     assert events == []
     # moving at ~10 deg/s with the misalignment unknown (prior 2e-3): sigma_e >> sigma_p
     assert sens[:, 1].min() < 0.1
@@ -55,7 +66,7 @@ def test_calibration_at_rest_gives_no_false_isolation_and_reports_low_sensitivit
 
 @pytest.mark.parametrize('seed', [1, 2])
 def test_calibration_in_motion_keeps_full_sensitivity(seed):
-    events, sens = _run(SmoothRandom(seed=seed), seed)
+    events, sens = _run(SmoothRandom(seed=seed), seed, monitor=FastMonitor)
     assert events == []
     # 30 s of motion pins X and b to well under sigma_p: the scale stays ~1 (measured
     # >= 0.98 on such runs; 0.95 leaves room for other seeds)
