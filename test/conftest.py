@@ -156,6 +156,10 @@ SLOW = {
     'isolates_a_10_sigma_bias': '206 s of a six-gyro set through the core Monitor',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
+    'test_data_check_replay.py::test_every_ansfl_quad_flight_is_quiet':
+        "the mounting check over all 27 shared flights' calibrations through the core Monitor",
+    'test_block_test.py::test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1':
+        'a shared flight through the pipeline, healthy and biased',
 }
 
 #: The modules holding a :data:`SLOW` entry, in its order (:func:`start_order`).

@@ -48,9 +48,15 @@ def _set_statuses(mcap: Path) -> list:
 
 
 def test_readme_example_200_hz_replayed_at_the_default_50_says_so_and_refuses(tmp_path, capsys):
+    """
+    The README's `simulate --rate 200 --fault gyro_2:bias:...`, 5 s long (the README's: 60 s).
+
+    The refusal is made on each gyro's first 32 stamps (0.16 s at 200 Hz); the bag's length
+    does not enter it, and the fault at 3 s (the README's at 30 s) is in the bag, never decided.
+    """
     bag = tmp_path / 'OUT.mcap'
-    assert main(['simulate', str(bag), '--duration', '60', '--rate', '200',
-                 '--fault', 'gyro_2:bias:30:8']) == 0
+    assert main(['simulate', str(bag), '--duration', '5', '--rate', '200',
+                 '--fault', 'gyro_2:bias:3:8']) == 0
     capsys.readouterr()
     out = tmp_path / 'r'
     assert main(['replay', str(bag), '--out', str(out), '--no-plots']) == 2
@@ -125,24 +131,37 @@ def test_the_committed_mimu4444_excerpt_is_quiet(tmp_path):
 
 
 # ------------------------------------------------------------------ ansfl_quad
+CALIBRATED_BY = 11.0  # s: the 10 s calibration ends within the first 11 s
+CO_ALIGNED = np.tile(np.eye(3), (4, 1))  # the DOTs, identity in their own axes
+
+
 def _flights() -> list[str]:
     return sorted(glob.glob(str(ANSFL / '*' / 'path_*')))
 
 
-def _calibrate_on(flight: str, axes: np.ndarray) -> Monitor:
-    """Run the Monitor's calibration (10 s, noise from data) over the flight's first 11 s."""
-    gyro = [np.loadtxt(f'{flight}/IMU_{k}.csv', delimiter=',', skiprows=1)[:, [0, 7, 8, 9]]
-            for k in range(1, 5)]
+def _first_seconds(flight: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return the flight's stamps (s) and 12 gyro rates (rad/s) up to CALIBRATED_BY."""
+    rows = int(CALIBRATED_BY * 120.0) + 120  # 1 s past it at 120 Hz
+    gyro = [np.loadtxt(f'{flight}/IMU_{k}.csv', delimiter=',', skiprows=1, usecols=(0, 7, 8, 9),
+                       max_rows=rows) for k in range(1, 5)]
     n = min(len(g) for g in gyro)
     t = gyro[0][:n, 0]
+    assert n < rows or t[-1] > CALIBRATED_BY, flight  # every sample up to it was read
     rates = np.radians(np.hstack([g[:n, 1:] for g in gyro]))  # deg/s -> rad/s
+    keep = t <= CALIBRATED_BY
+    return t[keep], rates[keep]
+
+
+def _calibrate_on(data: tuple[np.ndarray, np.ndarray], axes: np.ndarray) -> Monitor:
+    """Run the Monitor's calibration (10 s, noise from data) over a flight's first 11 s."""
+    t, rates = data
     names = tuple(f'imu{i // 3 + 1}_g{"xyz"[i % 3]}' for i in range(12))
     g = Geometry.from_axes(axes)
     # B fixed: the mounting check needs no threshold design (seconds per flight's noise)
     mon = Monitor(g, MonitorConfig(names=names, noise_std=0.0, sample_rate=120.0,
                                    calibration_time=10.0,
                                    detector=DetectorParams(threshold=24.0, sample_rate=120.0)))
-    for k in np.flatnonzero(t <= 11.0):
+    for k in range(t.size):
         mon.update(1_700_000_000.0 + float(t[k]), rates[k])
     # calibration ended (its mounting findings are made then); what this preset decides
     # afterwards with a fixed B is not this test's subject
@@ -150,20 +169,34 @@ def _calibrate_on(flight: str, axes: np.ndarray) -> Monitor:
     return mon
 
 
-@pytest.mark.skipif(not _flights(), reason='../shared/realdata/ansfl_quad not present')
-def test_every_ansfl_quad_flight_is_quiet_and_a_flipped_z_is_found():
-    co_aligned = np.tile(np.eye(3), (4, 1))  # the DOTs, identity in their own axes
-    for flight in _flights():
-        assert _calibrate_on(flight, co_aligned).mounting_findings == (), flight
-    # the same flights with imu2's x configured reversed: their first 10 s roll (the one
-    # direction they excite, mostly x) shows it; a lower bound of the 180 deg, past 90 deg
-    flipped = co_aligned.copy()
+needs_ansfl = pytest.mark.skipif(not _flights(), reason='../shared/realdata/ansfl_quad not present')
+
+
+@needs_ansfl
+def test_three_ansfl_quad_flights_are_quiet_and_a_flipped_x_is_found():
+    """
+    The first three flights: quiet as mounted; with imu2's x configured reversed, found.
+
+    Their first 10 s roll (the one direction they excite, mostly x) shows the flip; the angle
+    reported is a lower bound of the 180 deg, past 90 deg. All 27 flights: the slow layer's
+    test_every_ansfl_quad_flight_is_quiet.
+    """
+    flipped = CO_ALIGNED.copy()
     flipped[3] = [-1.0, 0.0, 0.0]
     for flight in _flights()[:3]:
-        found = _calibrate_on(flight, flipped).mounting_findings
+        data = _first_seconds(flight)
+        assert _calibrate_on(data, CO_ALIGNED).mounting_findings == (), flight
+        found = _calibrate_on(data, flipped).mounting_findings
         assert [f.sensors for f in found] == [('imu2_gx',)], flight
         assert found[0].level == 'error' and found[0].measured[0] > 0.0
         assert float(found[0].message.split(' deg off')[0].split()[-1]) > 90.0
+
+
+@needs_ansfl
+def test_every_ansfl_quad_flight_is_quiet():
+    """All 27 flights' calibrations with the DOTs co-aligned (1-2 deg): no mounting finding."""
+    for flight in _flights():
+        assert _calibrate_on(_first_seconds(flight), CO_ALIGNED).mounting_findings == (), flight
 
 
 def test_a_fleet_bag_whose_rate_does_not_fit_is_an_error_entry(tmp_path):
