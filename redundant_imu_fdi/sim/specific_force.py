@@ -83,17 +83,21 @@ def gravity_in_body(trajectory: Trajectory, t: np.ndarray, gravity: float = GRAV
     tm = t[:-1, None] + np.diff(t)[:, None] * frac[None, :]
     wm = np.asarray(trajectory.rate(tm.ravel())).reshape(n - 1, substeps, 3)
     h = (np.diff(t) / substeps)[:, None, None]
-    # body-frame vector of a fixed world vector: g <- R(-w h) g, Rodrigues
-    theta = wm * h
+    # body-frame vector of a fixed world vector: g <- R(-w h) g, Rodrigues; on Python floats
+    # (a 3-vector per step: numpy's per-call cost was ~0.1 ms a step, 1 s per 2500 samples)
+    theta = (wm * h).tolist()
+    gx, gy, gz = (float(v) for v in g)
     for k in range(n - 1):
-        for j in range(substeps):
-            th = theta[k, j]
-            a = math.sqrt(th @ th)
+        for tx, ty, tz in theta[k]:
+            a = math.sqrt(tx * tx + ty * ty + tz * tz)
             if a > 0.0:
-                kx = th / a
+                kx, ky, kz = tx / a, ty / a, tz / a
                 c, s = math.cos(a), math.sin(a)
-                g = g * c - np.cross(kx, g) * s + kx * (kx @ g) * (1.0 - c)
-        out[k + 1] = g
+                d = (kx * gx + ky * gy + kz * gz) * (1.0 - c)  # (k . g)(1 - cos a)
+                gx, gy, gz = (gx * c - (ky * gz - kz * gy) * s + kx * d,
+                              gy * c - (kz * gx - kx * gz) * s + ky * d,
+                              gz * c - (kx * gy - ky * gx) * s + kz * d)
+        out[k + 1] = gx, gy, gz
     return out
 
 
