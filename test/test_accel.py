@@ -548,6 +548,8 @@ def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
     # B given (about the designed value): no threshold design per reconfigured geometry
     cfg = FdiConfig.from_mapping({**_base(), 'threshold': 25.0})
     pipe = FdiPipeline(cfg)
+    # the node's Monitors (compiled, as _run's): the clock check is the assembler's
+    assert use_fast(pipe, 'test_accel')
     m, n = cfg.m, cfg.n_accel
     late = set(range(3, 6))
     out = []
