@@ -50,7 +50,21 @@ class _nothing:
         return False
 
 
-def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(tmp_path):
+def _in_process(monkeypatch, *argv: str) -> int:
+    """
+    Run the script's main(argv) in this process, its side effects undone afterwards.
+
+    ``build`` points XDG_CACHE_HOME at the seed and refills threshold.KNOWN_ROOTS when it
+    computes: both are restored at the test's end. The script's own process (argv, exit
+    code, spawned workers) is the first build's subprocess.
+    """
+    monkeypatch.setenv('XDG_CACHE_HOME', os.environ.get('XDG_CACHE_HOME', ''))
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', dict(threshold.KNOWN_ROOTS))
+    return _script().main(list(argv))
+
+
+def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(tmp_path, monkeypatch,
+                                                                        capsys):
     designs = _designs(tmp_path / 'designs.txt', ENTRIES)
     out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
                           '--designs', str(designs), '--jobs', '2'],
@@ -64,14 +78,14 @@ def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(tmp_path)
             expected = threshold.threshold_for_arl(a, t)
         assert by_tag[_tag_of(th)][f'{a!r}:{t!r}'] == expected  # the same bits
     # a second build finds them all and computes nothing
-    again = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
-                            '--designs', str(designs)],
-                           capture_output=True, text=True, check=True, timeout=120)
-    assert again.stdout.strip() == str(seed) and 'roots' not in again.stderr
+    capsys.readouterr()
+    assert _in_process(monkeypatch, 'build', str(tmp_path / 'seed'), '--designs',
+                       str(designs)) == 0
+    again = capsys.readouterr()
+    assert again.out.strip() == str(seed) and 'roots' not in again.err
     # record lists what the seed holds
     listed = tmp_path / 'listed.txt'
-    subprocess.run([sys.executable, str(SCRIPT), 'record', str(seed), '--designs', str(listed)],
-                   capture_output=True, text=True, check=True, timeout=60)
+    assert _in_process(monkeypatch, 'record', str(seed), '--designs', str(listed)) == 0
     assert sorted(_script().read_designs(listed)) == sorted(ENTRIES)
 
 
@@ -87,12 +101,14 @@ def test_the_seed_is_keyed_by_the_chain_code(tmp_path, monkeypatch):
     assert mod.seed_dir(base) != first  # a changed chain never reads the old roots
 
 
-def test_a_malformed_designs_line_is_named(tmp_path):
+def test_a_malformed_designs_line_is_named(tmp_path, monkeypatch):
     bad = tmp_path / 'd.txt'
     bad.write_text('# ok\nall 3.0 10000.0\n2 3.0 10000.0\n')
-    out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 's'),
-                          '--designs', str(bad)], capture_output=True, text=True, timeout=60)
-    assert out.returncode != 0 and 'd.txt:3:' in out.stderr and "'2 3.0 10000.0'" in out.stderr
+    # SystemExit with a message: the interpreter prints it to stderr and exits 1
+    with pytest.raises(SystemExit) as info:
+        _in_process(monkeypatch, 'build', str(tmp_path / 's'), '--designs', str(bad))
+    message = info.value.code
+    assert isinstance(message, str) and 'd.txt:3:' in message and "'2 3.0 10000.0'" in message
 
 
 def test_a_run_gives_its_roots_back_to_the_seed(tmp_path):
