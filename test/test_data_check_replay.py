@@ -169,7 +169,8 @@ def _calibrate_on(data: tuple[np.ndarray, np.ndarray], axes: np.ndarray) -> Moni
     return mon
 
 
-needs_ansfl = pytest.mark.skipif(not _flights(), reason='../shared/realdata/ansfl_quad not present')
+needs_ansfl = pytest.mark.skipif(not _flights(),
+                                 reason='../shared/realdata/ansfl_quad not present')
 
 
 @needs_ansfl

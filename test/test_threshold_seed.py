@@ -63,8 +63,8 @@ def _in_process(monkeypatch, *argv: str) -> int:
     return _script().main(list(argv))
 
 
-def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(tmp_path, monkeypatch,
-                                                                        capsys):
+def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(
+        tmp_path, monkeypatch, capsys):
     designs = _designs(tmp_path / 'designs.txt', ENTRIES)
     out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
                           '--designs', str(designs), '--jobs', '2'],
