@@ -199,13 +199,38 @@ def test_replay_params_file_with_either_key_and_method_override(tmp_path, key):
     assert s2['method'] == 'glt' and s2['config_digest'] != s['config_digest']
 
 
-def test_exit_2_with_one_line_reason(tmp_path):
+def _one_line_error(capsys, argv) -> str:
+    """Run argv in-process: exit 2 and one line on stderr (a traceback would raise here)."""
+    assert main(argv) == 2, argv
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def test_exit_2_with_one_line_reason(tmp_path, capsys):
+    """
+    A bag or parameter file replay cannot use: exit 2, one stderr line naming it.
+
+    The first case through the installed console script (its exit status and stderr as a shell
+    sees them: the argv path, nothing printed at import); the others call the same entry point,
+    main(argv), in-process (each process would cost ~1.5 s of imports and prove nothing more).
+    """
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'not a bag at all' * 10)
     other = tmp_path / 'other.yaml'
     other.write_text('/**:\n  ros__parameters:\n    sensor_topics: [/a, /b, /c, /d, /e, /f]\n')
     bad = tmp_path / 'bad.yaml'
     bad.write_text('/**:\n  ros__parameters:\n    noise_std: -1.0\n')
+    out = ['--out', str(tmp_path / 'o')]
+    p = subprocess.run(
+        _console_script() + ['replay', str(garbage), *out],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'garbage.mcap' in lines[0], p.stderr
     cases = [
         (['replay', str(garbage)], 'garbage.mcap'),
         (['replay', str(tmp_path / 'missing.mcap')], 'missing.mcap'),
@@ -213,23 +238,8 @@ def test_exit_2_with_one_line_reason(tmp_path):
         (['replay', str(BAGS / 'nominal.mcap'), '--params', str(bad)], 'noise_std'),
     ]
     for argv, word in cases:
-        p = subprocess.run(
-            _console_script() + argv + ['--out', str(tmp_path / 'o')],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert p.returncode == 2, (argv, p.stderr)
-        lines = p.stderr.strip().splitlines()
-        assert len(lines) == 1 and word in lines[0], p.stderr
-
-
-def _one_line_error(capsys, argv) -> str:
-    """Run argv in-process: exit 2 and one line on stderr (a traceback would raise here)."""
-    assert main(argv) == 2, argv
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1, lines
-    return lines[0]
+        line = _one_line_error(capsys, argv + out)
+        assert word in line, (argv, line)
 
 
 def test_bad_inputs_get_one_line_never_a_traceback(tmp_path, capsys):
@@ -309,7 +319,11 @@ def _rewrite(src: Path, dst: Path, retype: str | None = None, drop=None) -> None
 def test_replay_warns_about_a_wrong_typed_topic_and_names_it(tmp_path, capsys):
     bag = tmp_path / 'wrong'
     _rewrite(BAGS / 'nominal.mcap', bag, retype='/gyros/gyro_4')
-    assert main(['replay', str(bag), '--out', str(tmp_path / 'o'), '--no-plots']) == 0
+    # --summary-only: the warning and topics_not_read come from the same code in both passes
+    # (cli/replay.py, topics_not_read and _warn_not_read after the bag's overview), and the
+    # timeout the summary reports is the full pass's (test_fleet.py's test_summary_only_gives_
+    # the_full_replays_summary; a timeout in both Monitors: test_fast_equivalence.py)
+    assert main(['replay', str(bag), '--out', str(tmp_path / 'o'), '--summary-only']) == 0
     err = capsys.readouterr().err
     assert 'warning: /gyros/gyro_4 (gyro_4) is recorded as std_msgs/msg/Float64' in err
     s = json.loads((tmp_path / 'o' / 'summary.json').read_text())

@@ -99,8 +99,16 @@ def _full_replay(src: str, out: Path) -> replay.ReplayRun:
     return _FULL[key]
 
 
-def _fleet(paths, out, *extra) -> tuple[int, dict]:
-    rc = main(['fleet', *map(str, paths), '--params', PARAMS, '--out', str(out), *extra])
+def _fleet(paths, out, *extra, plots: bool = False) -> tuple[int, dict]:
+    """
+    Run ``fleet`` in-process; its exit code and fleet.json.
+
+    Without ``plots``, --no-plots: the report's three figures cost more CPU than the replays of
+    the bags, and only test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry
+    looks at them (it also shows --no-plots changes no bag's entry and no table of the report).
+    """
+    args = ['fleet', *map(str, paths), '--params', PARAMS, '--out', str(out), *extra]
+    rc = main(args if plots else [*args, '--no-plots'])
     return rc, json.loads((out / 'fleet.json').read_text())
 
 
@@ -151,7 +159,7 @@ def test_vehicle_from_the_directory_or_a_pattern():
 # ------------------------------------------------------------------ the run
 def test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry(fleet_dir, tmp_path):
     out = tmp_path / 'out'
-    rc, doc = _fleet([fleet_dir], out)
+    rc, doc = _fleet([fleet_dir], out, plots=True)
     assert rc == fleet.EXIT_FAILED == 2  # a bag failed; that wins over the isolation
     by_name = {e['name']: e for e in doc['bags']}
     assert set(by_name) == {'veh_a__flight1', 'flight2', 'veh_b__flight1', 'corrupt'}
@@ -206,6 +214,17 @@ def test_fleet_entries_match_replay_and_a_corrupt_bag_is_an_error_entry(fleet_di
     for png in ('fleet_isolations.png', 'fleet_statistic.png', 'fleet_noise.png'):
         assert f'({png})' in md and (out / png).stat().st_size > 5000
 
+    # --no-plots: the same report without its figures (the earlier run's removed, none stale);
+    # the bags are reused (it is not part of their outputs), so this costs only the report
+    rc, again = _fleet([fleet_dir], out)
+    assert rc == 2 and again['counts']['reused'] == 3 and again['command'].endswith(' --no-plots')
+    assert [_strip(e) for e in again['bags']] == [_strip(e) for e in doc['bags']]
+    bare = (out / 'fleet.md').read_text()
+    assert not list(out.glob('fleet_*.png')) and '.png)' not in bare
+    assert bare.count(fleet_report.NOT_DRAWN) == 3
+    tables = [ln for ln in bare.splitlines() if ln.startswith('|')]
+    assert tables and tables == [ln for ln in md.splitlines() if ln.startswith('|')]
+
 
 def test_exit_codes_say_whether_anything_was_detected(tmp_path):
     rc, doc = _fleet([BAGS / 'nominal.mcap'], tmp_path / 'n')
@@ -254,16 +273,6 @@ def test_resume_skips_what_is_done_with_the_same_config_and_content(fleet_dir, t
     assert rc == 2 and doc['counts']['reused'] == 3  # the corrupt bag is retried, the others not
     assert summary.stat().st_mtime_ns == mtime
     assert [_strip(e) for e in doc['bags']] == [_strip(e) for e in first['bags']]
-    # --no-plots: the same report without its figures (the earlier run's removed, none stale);
-    # the bags are reused (it is not part of their outputs), so this costs only the report
-    md_drawn = (out / 'fleet.md').read_text()
-    rc, doc = _fleet([fleet_dir], out, '--no-plots')
-    assert rc == 2 and doc['counts']['reused'] == 3 and doc['command'].endswith(' --no-plots')
-    md = (out / 'fleet.md').read_text()
-    assert not list(out.glob('fleet_*.png')) and '.png)' not in md and '.png)' in md_drawn
-    assert md.count(fleet_report.NOT_DRAWN) == 3
-    tables = [ln for ln in md.splitlines() if ln.startswith('|')]
-    assert tables and tables == [ln for ln in md_drawn.splitlines() if ln.startswith('|')]
     # a bag rewritten (new mtime) is redone; so is every bag under another configuration
     bag = fleet_dir / 'veh_a' / 'flight2.mcap'
     os.utime(bag, ns=(bag.stat().st_atime_ns, bag.stat().st_mtime_ns + 10**9))
@@ -363,7 +372,8 @@ def test_an_interrupted_run_keeps_what_it_did_and_the_next_continues(
         raise KeyboardInterrupt
 
     monkeypatch.setattr(replay, 'run_replay', _stops_at('flight1.mcap', interrupt))
-    assert main(['fleet', str(fleet_dir), '--params', PARAMS, '--out', str(out)]) == 130
+    assert main(['fleet', str(fleet_dir), '--params', PARAMS, '--out', str(out),
+                 '--no-plots']) == 130
     assert '3 of 4 bags done' in capsys.readouterr().err
     doc = json.loads((out / 'fleet.json').read_text())
     assert doc['complete'] is False and 'Interrupted' in (out / 'fleet.md').read_text()
