@@ -37,9 +37,12 @@ def private_uses(source: str, package: str) -> list[str]:
     """
     uses: list[str] = []
     modules: set[str] = set()  # local names bound to a module of the package
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
+    attributes: list[ast.Attribute] = []  # every name._private, kept for after the walk
+    for node in ast.walk(ast.parse(source)):  # one walk: the tree's nodes are most of the CPU
+        if isinstance(node, ast.Attribute):
+            if _private(node.attr) and isinstance(node.value, ast.Name):
+                attributes.append(node)
+        elif isinstance(node, ast.ImportFrom):
             base = _absolute(node, package)
             if base == PKG or base.startswith(PKG + '.'):
                 for a in node.names:
@@ -51,10 +54,8 @@ def private_uses(source: str, package: str) -> list[str]:
             for a in node.names:
                 if a.name.startswith(PKG + '.') and a.asname:
                     modules.add(a.asname)
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Attribute) and _private(node.attr)
-                and isinstance(node.value, ast.Name) and node.value.id in modules):
-            uses.append(f'{node.value.id}.{node.attr}')
+    # modules is complete only after the walk (an import may follow a use in walk order)
+    uses += [f'{a.value.id}.{a.attr}' for a in attributes if a.value.id in modules]
     return uses
 
 

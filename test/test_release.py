@@ -91,10 +91,26 @@ def test_license_file_is_the_apache_2_text_package_xml_names():
     assert hashlib.sha256(' '.join(text.split()).encode()).hexdigest() == APACHE_2_SHA256
 
 
+#: the nodes that hold statements (an import is a statement: at module level, or in a function,
+#: class, if, try, with, loop or match body); expressions hold none
+_BODIES = (ast.stmt, ast.excepthandler, ast.match_case)
+
+
+def _statements(tree: ast.AST):
+    """Yield every statement of ``tree``, nested ones included, not descending into expressions."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for value in ast.iter_fields(node):
+            if isinstance(value[1], list):
+                todo.extend(v for v in value[1] if isinstance(v, _BODIES))
+
+
 def _top_level_imports(paths) -> set[str]:
     found: set[str] = set()
     for path in paths:
-        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        for node in _statements(ast.parse(path.read_text(encoding='utf-8'))):
             if isinstance(node, ast.Import):
                 found.update(a.name.split('.')[0] for a in node.names)
             elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
