@@ -78,25 +78,34 @@ def fleet_dir(tmp_path):
     return root
 
 
-_FULL: dict[tuple[str, bool], replay.ReplayRun] = {}
+_FULL: dict[str, replay.ReplayRun] = {}
 
 
 def _full_replay(src: str, out: Path) -> replay.ReplayRun:
     """
     Return the full replay (no plots) of bags/``src``.mcap under the project parameters.
 
-    Kept for the module per bag and per path (compiled, or the pure-Python reference with the
-    compiled paths off): the same inputs give the same run (2.5 s of CPU), which both block
-    sizes of the summary-only test compare against, read only (the block is summary-only's
-    alone). ``out`` holds the first call's outputs.
+    The pure-Python reference (the compiled paths off), kept for the module per bag: the same
+    inputs give the same run (2.5 s of CPU), which both paths and both block sizes of the
+    summary-only test compare against, read only (the block is summary-only's alone). ``out``
+    holds the first call's outputs.
     """
     from redundant_imu_fdi import fast
 
-    key = (src, fast.available())
-    if key not in _FULL:
-        _FULL[key] = replay.run_replay(BAGS / f'{src}.mcap', replay.load_config(PARAMS, None), out,
-                                       plots=False)
-    return _FULL[key]
+    if src not in _FULL:
+        before = os.environ.get(fast.DISABLE_ENV)
+        os.environ[fast.DISABLE_ENV] = '1'
+        fast.reset()
+        try:
+            _FULL[src] = replay.run_replay(BAGS / f'{src}.mcap', replay.load_config(PARAMS, None),
+                                           out, plots=False)
+        finally:
+            if before is None:
+                os.environ.pop(fast.DISABLE_ENV)
+            else:
+                os.environ[fast.DISABLE_ENV] = before
+            fast.reset()
+    return _FULL[src]
 
 
 def _fleet(paths, out, *extra, plots: bool = False) -> tuple[int, dict]:
