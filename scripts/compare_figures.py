@@ -1,0 +1,413 @@
+"""
+Every figure of docs/results.md and docs/bench.md made by two commits, compared.
+
+    python scripts/compare_figures.py --old SHA --new SHA --work DIR \
+        [--results] [--bench core,replay] [--quick] [--reuse] [--out docs/figures_compared.md]
+
+Each commit is checked out with ``git archive SHA | tar -x -C DIR/tree-SHA`` and run with this
+tree's venv (PYTHONPATH = the checkout, so the checkout's package is the one imported): the
+command of ``make results`` into DIR/out-SHA/results, and each ``make bench`` section asked for
+(``--only SECTION``) into DIR/out-SHA/bench, old and new back to back per section (the order
+alternating), so the timings of a section see the same minutes of the machine. ``--reuse``
+keeps outputs already in DIR. The figures are then parsed (the numbers of results.md, keyed by
+heading, table row and column, or by the words before them; the rows of bench.json) and
+compared. ``--compare OLD_DIR NEW_DIR`` compares two output directories without running.
+
+Verdicts: ``equal`` (printed alike), ``within rounding`` (printed to different precisions, and
+the finer rounds to the coarser: apart by at most half a unit of the coarser's last digit),
+``changed``, ``measured`` (a time, rate, ratio of times or memory, which the shared machine
+makes: the new / old ratio is given, no verdict), ``old only`` / ``new only``.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as dt
+import json
+import math
+import os
+from pathlib import Path
+import re
+import subprocess
+import sys
+from typing import Iterable, Sequence
+
+REPO = Path(__file__).resolve().parent.parent
+SHARED = REPO.parent / 'shared'
+
+#: a number in prose or a cell: not part of a name (imu5_gx, exp_1, fig4), thousands with commas
+NUM = re.compile(r'(?<![\w.\-/])[-−]?\d{1,3}(?:,\d{3})+(?:\.\d+)?(?![\w])'
+                 r'|(?<![\w.\-/])[-−]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])')
+#: units of the bench figures the machine makes (times, rates, ratios of times, CPU, memory)
+MEASURED_UNITS = {'us', 'ms', 's', 'epochs/s', 'cores', 'x', 'MB', 'MB per 1M epochs'}
+
+
+@dataclasses.dataclass
+class Figure:
+    """One number of a page: where it stands (key), its text and whether the machine makes it."""
+
+    key: str
+    text: str
+    measured: bool = False
+
+    @property
+    def value(self) -> float:
+        """The number (commas of thousands and the typographic minus read)."""
+        return float(self.text.replace(',', '').replace('−', '-'))
+
+
+@dataclasses.dataclass
+class Row:
+    """One line of the comparison."""
+
+    key: str
+    old: str
+    new: str
+    diff: str
+    verdict: str
+
+
+# ---------------------------------------------------------------------------- parsing
+
+def _context(text: str, words: int = 4) -> str:
+    """Return the last ``words`` words of ``text`` with their digits replaced by '#'."""
+    ws = re.sub(r'\d', '#', text).split()
+    return ' '.join(ws[-words:])
+
+
+def _numbers(text: str) -> list[re.Match]:
+    """Return the numbers of ``text`` outside `code`."""
+    spans = [m.span() for m in re.finditer(r'`[^`]*`', text)]
+    return [m for m in NUM.finditer(text)
+            if not any(a <= m.start() < b for a, b in spans)]
+
+
+def parse_results(md: str) -> list[Figure]:
+    """
+    Return the figures of a results.md page.
+
+    A table cell's numbers are keyed ``heading | row label | column [i]``; a paragraph's by
+    ``heading | the paragraph's first words | the four words before the number`` (digits in the
+    keys as '#', so that a changed value keeps its key), a repeated key numbered.
+    """
+    figures: list[Figure] = []
+    seen: dict[str, int] = {}
+    heading = ''
+    header: list[str] = []
+
+    def add(key: str, text: str, measured: bool) -> None:
+        n = seen.get(key, 0)
+        seen[key] = n + 1
+        figures.append(Figure(key if n == 0 else f'{key} #{n + 1}', text, measured))
+
+    for line in md.splitlines():
+        s = line.strip()
+        if s.startswith('#'):
+            heading = s.lstrip('#').strip()
+            header = []
+            continue
+        if not s:
+            header = []
+            continue
+        if s.startswith('![') or line.startswith('    '):
+            continue
+        if s.startswith('|'):
+            cells = [c.strip() for c in s.strip('|').split('|')]
+            if all(re.fullmatch(r':?-+:?', c) for c in cells if c):
+                continue
+            if not header:
+                header = cells
+                continue
+            label = cells[0]
+            for col, cell in zip(header[1:], cells[1:]):
+                nums = _numbers(cell)
+                if not nums:
+                    add(f'{heading} | {label} | {col}', cell, False)
+                for i, m in enumerate(nums):
+                    add(f'{heading} | {label} | {col} [{i + 1}]', m.group(), False)
+            continue
+        header = []
+        lead = _context(' '.join(s.split()[:5]), 5)
+        for m in _numbers(s):
+            before = s[:m.start()]
+            after = s[m.end():]
+            # the page's wall times ('Wall time 1101 s ... (Monte Carlo 474 s, ...)', '496 s
+            # for this section') are the machine's
+            measured = after.startswith(' s') and (
+                'wall time' in before.lower() or after.startswith(' s for this section'))
+            add(f'{heading} | {lead} | {_context(before)}', m.group(), measured)
+    return figures
+
+
+def _bench_name(name: str) -> str:
+    """Return a bench figure's name without the measured values it quotes ('(6.39 / 1.8 ms)')."""
+    return re.sub(r'\s*\([\d.]+ / [\d.]+ ms\)', '', name)
+
+
+def parse_bench(data: dict) -> list[Figure]:
+    """Return the figures of a bench.json: ``section | name [unit]``, measured by their unit."""
+    out: list[Figure] = []
+    seen: dict[str, int] = {}
+    for f in data.get('figures', []):
+        key = f"{f['section']} | {_bench_name(f['name'])} [{f['unit']}]"
+        n = seen.get(key, 0)
+        seen[key] = n + 1
+        v = f['value']
+        text = 'nan' if v is None else f'{v:.4g}'
+        out.append(Figure(key if n == 0 else f'{key} #{n + 1}', text, f['unit'] in MEASURED_UNITS))
+    return out
+
+
+# ---------------------------------------------------------------------------- comparing
+
+def _last_digit(text: str) -> float:
+    """Return one unit of the last printed digit of ``text`` ('0.397' -> 0.001, '1.13e+05' -> 1e3)."""
+    t = text.replace(',', '').replace('−', '-').lower()
+    mant, _, exp = t.partition('e')
+    dec = len(mant.split('.')[1]) if '.' in mant else 0
+    return 10.0 ** (-dec + (int(exp) if exp else 0))
+
+
+def verdict(old: Figure | None, new: Figure | None) -> Row:
+    """Compare one figure of the two trees."""
+    if old is None or new is None:
+        f = old or new
+        return Row(f.key, old.text if old else '', new.text if new else '', '',
+                   'old only' if new is None else 'new only')
+    try:
+        a, b = old.value, new.value
+    except ValueError:
+        same = old.text == new.text
+        return Row(old.key, old.text, new.text, '', 'equal' if same else 'changed')
+    if old.measured or new.measured:
+        ratio = b / a if a else math.nan
+        return Row(old.key, old.text, new.text, f'x{ratio:.3g}', 'measured')
+    d = b - a
+    if old.text == new.text or a == b:
+        v = 'equal'
+    elif abs(d) <= 0.5 * max(_last_digit(old.text), _last_digit(new.text)) * (1 + 1e-9):
+        v = 'within rounding'
+    else:
+        v = 'changed'
+    return Row(old.key, old.text, new.text, '' if d == 0 else f'{d:+.4g}', v)
+
+
+def compare(old: Iterable[Figure], new: Iterable[Figure]) -> list[Row]:
+    """Pair the figures by key (old order, then the new-only ones) and give each a verdict."""
+    o = {f.key: f for f in old}
+    n = {f.key: f for f in new}
+    rows = [verdict(f, n.get(k)) for k, f in o.items()]
+    rows += [verdict(None, f) for k, f in n.items() if k not in o]
+    return rows
+
+
+def counts(rows: Sequence[Row]) -> dict[str, int]:
+    """Return the number of rows per verdict."""
+    c: dict[str, int] = {}
+    for r in rows:
+        c[r.verdict] = c.get(r.verdict, 0) + 1
+    return c
+
+
+# ---------------------------------------------------------------------------- running
+
+def _checkout(sha: str, work: Path) -> Path:
+    """Return the tree of commit ``sha`` under ``work`` (``git archive``; kept if present)."""
+    tree = work / f'tree-{sha}'
+    if not (tree / 'redundant_imu_fdi').is_dir():
+        tree.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(['git', '-C', str(REPO), 'archive', sha], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(['tar', '-x', '-C', str(tree)], input=archive, check=True)
+    return tree
+
+
+def _env(tree: Path) -> dict[str, str]:
+    """Return the environment of a run of ``tree``: its package first on the path."""
+    env = dict(os.environ)
+    env['PYTHONPATH'] = str(tree)
+    return env
+
+
+def _load() -> str:
+    """Return the 1-min load average."""
+    return f'{os.getloadavg()[0]:.1f}'
+
+
+def _run(cmd: list[str], tree: Path, log: Path, nice: int) -> dict:
+    """Run ``cmd`` in ``tree`` (niced), its output to ``log``; return its times and loads."""
+    t0 = dt.datetime.now(dt.timezone.utc)
+    l0 = _load()
+    before = os.times()
+    with open(log, 'w') as fh:
+        rc = subprocess.run(['nice', '-n', str(nice), *cmd], cwd=tree, env=_env(tree),
+                            stdout=fh, stderr=subprocess.STDOUT).returncode
+    after = os.times()
+    wall = (dt.datetime.now(dt.timezone.utc) - t0).total_seconds()
+    cpu = (after.children_user - before.children_user
+           + after.children_system - before.children_system)
+    info = {'cmd': ' '.join(cmd), 'tree': str(tree), 'rc': rc, 'start': f'{t0:%H:%M:%S}',
+            'wall_s': round(wall, 1), 'cpu_s': round(cpu, 1), 'load': f'{l0} -> {_load()}'}
+    print(json.dumps(info), flush=True)
+    return info
+
+
+def run_trees(shas: Sequence[str], work: Path, results: bool, bench: Sequence[str],
+              quick: bool, reuse: bool, nice: int) -> list[dict]:
+    """Run the results and the bench sections in each tree; return the runs' records."""
+    py = sys.executable
+    trees = [_checkout(s, work) for s in shas]
+    runs: list[dict] = []
+    for tree in trees:
+        runs.append(_run([py, '-m', 'redundant_imu_fdi.fast.warm'], tree,
+                         work / f'warm-{tree.name}.log', nice))
+    if results:
+        for sha, tree in zip(shas, trees):
+            out = work / f'out-{sha}' / 'results'
+            if reuse and (out / 'results.md').is_file():
+                continue
+            out.mkdir(parents=True, exist_ok=True)
+            cmd = [py, '-m', 'redundant_imu_fdi.cli.results', '--out', str(out),
+                   '--realdata', str(SHARED / 'realdata' / 'mimu4444')]
+            if "'--flights'" in (tree / 'redundant_imu_fdi' / 'cli' / 'results.py').read_text():
+                # the flights section (hours; absent from the older tree) skipped: no flights
+                cmd += ['--flights', str(work / 'no-flights')]
+            runs.append(_run(cmd + (['--quick'] if quick else []), tree,
+                             work / f'results-{sha}.log', nice))
+    for i, section in enumerate(bench):
+        pairs = list(zip(shas, trees))
+        for sha, tree in pairs if i % 2 == 0 else pairs[::-1]:
+            out = work / f'out-{sha}' / 'bench'
+            done = out / f'.{section}-done'
+            if reuse and done.is_file():
+                continue
+            out.mkdir(parents=True, exist_ok=True)
+            cmd = [py, '-m', 'redundant_imu_fdi.bench.report', '--out', str(out),
+                   '--only', section] + (['--quick'] if quick else [])
+            r = _run(cmd, tree, work / f'bench-{section}-{sha}.log', nice)
+            r['section'] = section
+            runs.append(r)
+            if r['rc'] == 0:
+                done.write_text(json.dumps(r) + '\n')
+    return runs
+
+
+# ---------------------------------------------------------------------------- the page
+
+def _cell(s: str) -> str:
+    return s.replace('|', '\\|')
+
+
+def _table(rows: Sequence[Row]) -> list[str]:
+    """Return the markdown table of ``rows``."""
+    return ['| figure | old | new | diff | verdict |', '|---|---|---|---|---|',
+            *(f'| {_cell(r.key)} | {_cell(r.old)} | {_cell(r.new)} | {r.diff} | {r.verdict} |'
+              for r in rows), '']
+
+
+def _figures(results: Path, bench: Path) -> tuple[list[Figure], list[Figure]]:
+    """Return the figures of a results.md and of a bench.json (none where a file is absent)."""
+    r = parse_results(results.read_text()) if results.is_file() else []
+    b = parse_bench(json.loads(bench.read_text())) if bench.is_file() else []
+    return r, b
+
+
+def _outputs(out: Path) -> tuple[list[Figure], list[Figure]]:
+    """Return the results and bench figures of one run's output directory."""
+    return _figures(out / 'results' / 'results.md', out / 'bench' / 'bench.json')
+
+
+def render(old_name: str, new_name: str, parts: dict[str, list[Row]], command: str,
+           runs: Sequence[dict], notes: str = '') -> str:
+    """Return the comparison page."""
+    L = [f'# Figures compared: {old_name} against {new_name}\n',
+         f'Generated by `{command}` on {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC '
+         '(scripts/compare_figures.py). Verdicts: equal (printed alike), within rounding (the '
+         "finer print rounds to the coarser: apart by at most half a unit of the coarser's last "
+         'digit), changed, measured (a time, rate, ratio '
+         'of times or memory on a shared machine: the new / old ratio, no verdict), old only / '
+         'new only.\n']
+    if notes:
+        L.append(notes.rstrip() + '\n')
+    if runs:
+        L += ['## Runs\n', '| tree | command | start (UTC) | wall s | CPU s | 1-min load |',
+              '|---|---|---|---|---|---|']
+        for r in runs:
+            cmd = r['cmd'].replace(sys.executable, 'python')
+            L.append(f"| {Path(r['tree']).name} | `{_cell(cmd)}` | {r['start']} | {r['wall_s']} "
+                     f"| {r['cpu_s']} | {r['load']} |")
+        L.append('')
+    for title, rows in parts.items():
+        c = counts(rows)
+        L.append(f'## {title}\n')
+        L.append(', '.join(f'{k}: {v}' for k, v in sorted(c.items())) + '\n')
+        rest = [r for r in rows if r.verdict != 'equal']
+        if rest:
+            L.append('Every figure not equal:\n')
+            L += _table(rest)
+        L += ['<details><summary>every figure of this part</summary>\n', *_table(rows),
+              '</details>\n']
+    return '\n'.join(L)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run (or reuse) both trees' outputs and write the comparison page."""
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    ap.add_argument('--old', help='the commit before (git SHA)')
+    ap.add_argument('--new', help='the commit after (git SHA)')
+    ap.add_argument('--work', type=Path, default=Path('/tmp/compare_figures'),
+                    help='checkouts and outputs')
+    ap.add_argument('--results', action='store_true', help="run make results' command")
+    ap.add_argument('--bench', default='', help='bench sections to run, comma-separated')
+    ap.add_argument('--quick', action='store_true', help='the small sizes (--quick of both)')
+    ap.add_argument('--reuse', action='store_true', help='keep outputs already in --work')
+    ap.add_argument('--nice', type=int, default=10)
+    ap.add_argument('--compare', nargs=2, type=Path, metavar=('OLD_DIR', 'NEW_DIR'),
+                    help='compare two output directories (results/results.md, bench/bench.json)')
+    ap.add_argument('--docs', type=Path,
+                    help="a docs directory (results.md, bench.json) to check the new run against "
+                    "(default with --old/--new: the new tree's committed docs)")
+    ap.add_argument('--notes', type=Path, help='markdown put under the page header')
+    ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
+    args = ap.parse_args(argv)
+    runs: list[dict] = []
+    if args.compare:
+        old_dir, new_dir = args.compare
+        old_name, new_name = old_dir.name, new_dir.name
+    else:
+        if not (args.old and args.new):
+            ap.error('--old and --new (or --compare OLD_DIR NEW_DIR)')
+        args.work.mkdir(parents=True, exist_ok=True)
+        bench = [s for s in args.bench.split(',') if s]
+        runs = run_trees([args.old, args.new], args.work, args.results, bench, args.quick,
+                         args.reuse, args.nice)
+        log = args.work / 'runs.jsonl'
+        with open(log, 'a') as fh:
+            fh.writelines(json.dumps(r) + '\n' for r in runs)
+        old_dir, new_dir = args.work / f'out-{args.old}', args.work / f'out-{args.new}'
+        old_name, new_name = args.old, args.new
+        runs = [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+        args.docs = args.docs or args.work / f'tree-{args.new}' / 'docs'
+    (ro, bo), (rn, bn) = _outputs(old_dir), _outputs(new_dir)
+    parts = {f'docs/results.md: {old_name} against {new_name}, this run': compare(ro, rn),
+             f'docs/bench.md (bench.json rows): {old_name} against {new_name}, this run':
+             compare(bo, bn)}
+    if args.docs:
+        rd, bd = _figures(args.docs / 'results.md', args.docs / 'bench.json')
+        ran = {f.key.split(' | ')[0] for f in bn}
+        parts[f'the committed docs/results.md against this run of {new_name}'] = compare(rd, rn)
+        parts[f'the committed docs/bench.json against this run of {new_name} (sections run)'] = \
+            compare([f for f in bd if f.key.split(' | ')[0] in ran], bn)
+    command = 'python scripts/compare_figures.py ' + ' '.join(
+        sys.argv[1:] if argv is None else argv)
+    notes = args.notes.read_text() if args.notes else ''
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(render(old_name, new_name, parts, command, runs, notes))
+    for title, rows in parts.items():
+        print(title, counts(rows))
+    print(f'written: {args.out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

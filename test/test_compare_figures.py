@@ -1,0 +1,155 @@
+"""
+The figure comparison of two trees' outputs (scripts/compare_figures.py).
+
+Two small synthetic outputs (a results.md and a bench.json each) where every verdict occurs once
+at a known place: the parser must key the same figure alike in both (a table cell by heading,
+row and column; a paragraph's number by the words before it, digits not part of the key), and
+each pair must get the verdict its two printed values call for.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+import sys
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / 'scripts' / 'compare_figures.py'
+
+OLD_MD = """# Results
+
+Size of this run: **full**. Wall time 1101 s on this machine (Monte Carlo 474 s).
+
+## Figs. 4-9
+
+Fig. 5 - LLR of the uncompensated parity: it crosses B at t = 11.94 s and reaches 1.13e+05.
+
+Fig. 7 - LLR of the modified parity: at most 0.397 B over the whole run (`make results 3`).
+
+| method | F/N 2: correct / false | max LLR / B |
+|---|---|---|
+| advanced | 2.1 / 0.0 | 0.536 |
+| modified | 3.4 / 0.0 | 0.485 |
+| px4 | 0.0 / 0.0 | – |
+
+| channel | exp_1 |
+|---|---|
+| imu1_gx | 0.155 |
+| imu1_gy | 0.215 |
+| imu9_gz | 1,898 |
+"""
+
+NEW_MD = """# Results
+
+Size of this run: **full**. Wall time 2202 s on this machine (Monte Carlo 948 s).
+
+## Figs. 4-9
+
+Fig. 5 - LLR of the uncompensated parity: it crosses B at t = 11.96 s and reaches 1.13e+05.
+
+Fig. 7 - LLR of the modified parity: at most 0.4 B over the whole run (`make results 4`).
+
+| method | F/N 2: correct / false | max LLR / B |
+|---|---|---|
+| advanced | 2.1 / 0.0 | 0.536 |
+| modified | 3.5 / 0.0 | 0.49 |
+| px4 | 0.0 / 0.0 | 0.000 |
+
+| channel | exp_1 |
+|---|---|
+| imu1_gx | 0.155 |
+| imu2_gx | 0.134 |
+| imu9_gz | 1,898 |
+"""
+
+
+def _bench(p99: float, dropped: int, extra: bool) -> dict:
+    figs = [
+        {'section': 'core', 'name': 'Monitor.update, median', 'value': 50.0, 'unit': 'us'},
+        {'section': 'dds', 'name': 'fdi 1000 Hz: dropped sets of 60000', 'value': dropped,
+         'unit': 'count'},
+        {'section': 'dds', 'name': f'event after the deciding sample / relay p99 ({p99:.3g} / '
+         '1.8 ms)', 'value': p99 / 1.8, 'unit': 'x'},
+        {'section': 'soak', 'name': 'isolations in 6 h nominal', 'value': 0, 'unit': 'count'},
+    ]
+    if extra:
+        figs.append({'section': 'dds_faults', 'name': 'SPRT isolations of the 2 faults',
+                     'value': 2, 'unit': 'count'})
+    return {'figures': figs}
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location('compare_figures', SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # the dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _verdicts(rows) -> dict[str, tuple[str, str, str]]:
+    return {r.key: (r.old, r.new, r.verdict) for r in rows}
+
+
+def test_results_verdicts():
+    """Each figure of the two pages paired by its place, with the verdict its values give."""
+    cf = _script()
+    rows = cf.compare(cf.parse_results(OLD_MD), cf.parse_results(NEW_MD))
+    v = _verdicts(rows)
+    fig = 'Figs. 4-9 | Fig. # - LLR of'
+    # a paragraph's numbers keyed by the words before them: 11.94 -> 11.96 changed (same
+    # precision, different print); 0.397 -> 0.4 within rounding (0.397 rounds to 0.4); a
+    # number in `code` is no figure
+    assert v[f'{fig} | B at t ='] == ('11.94', '11.96', 'changed')
+    assert v[f'{fig} | ##.## s and reaches'] == ('1.13e+05', '1.13e+05', 'equal')
+    assert v[f'{fig} | modified parity: at most'] == ('0.397', '0.4', 'within rounding')
+    assert not any('`' in k or r[0] in ('3', '4') for k, r in v.items())
+    # table cells: heading | row | column [number in the cell]
+    assert v['Figs. 4-9 | advanced | F/N 2: correct / false [1]'][2] == 'equal'
+    # 3.4 -> 3.5: one unit of the same last digit is a change, not rounding
+    assert v['Figs. 4-9 | modified | F/N 2: correct / false [1]'] == ('3.4', '3.5', 'changed')
+    # 0.485 -> 0.49: 0.485 printed to two digits is 0.49 (half a unit of the coarser print)
+    assert v['Figs. 4-9 | modified | max LLR / B [1]'] == ('0.485', '0.49', 'within rounding')
+    # a dash where the new page has a number: the cell's text compared, so changed / new only
+    assert v['Figs. 4-9 | px4 | max LLR / B'] == ('–', '', 'old only')
+    assert v['Figs. 4-9 | px4 | max LLR / B [1]'] == ('', '0.000', 'new only')
+    # rows present in one page only; a thousands separator read as one number
+    assert v['Figs. 4-9 | imu1_gy | exp_1 [1]'][2] == 'old only'
+    assert v['Figs. 4-9 | imu2_gx | exp_1 [1]'][2] == 'new only'
+    assert v['Figs. 4-9 | imu9_gz | exp_1 [1]'] == ('1,898', '1,898', 'equal')
+    # the wall times are the machine's: a ratio, no verdict
+    wall = 'Results | Size of this run: **full**. | run: **full**. Wall time'
+    assert v[wall][2] == 'measured'
+    assert next(r for r in rows if r.key == wall).diff == 'x2'
+    assert cf.counts(rows) == {'equal': 11, 'changed': 2, 'within rounding': 2, 'measured': 2,
+                               'old only': 2, 'new only': 2}
+
+
+def test_bench_verdicts_and_page(tmp_path):
+    """bench.json rows keyed by section and name (its quoted values left out), then the page."""
+    cf = _script()
+    old, new = tmp_path / 'old', tmp_path / 'new'
+    for d, md, bench in ((old, OLD_MD, _bench(6.39, 0, False)),
+                         (new, NEW_MD, _bench(5.14, 38331, True))):
+        (d / 'results').mkdir(parents=True)
+        (d / 'bench').mkdir()
+        (d / 'results' / 'results.md').write_text(md)
+        (d / 'bench' / 'bench.json').write_text(json.dumps(bench))
+    rows = cf.compare(cf.parse_bench(_bench(6.39, 0, False)), cf.parse_bench(
+        _bench(5.14, 38331, True)))
+    v = _verdicts(rows)
+    assert v['core | Monitor.update, median [us]'] == ('50', '50', 'measured')
+    assert v['dds | fdi 1000 Hz: dropped sets of 60000 [count]'] == ('0', '3.833e+04', 'changed')
+    # the ratio's name quotes its two values: keyed without them, so the two runs pair
+    assert v['dds | event after the deciding sample / relay p99 [x]'][2] == 'measured'
+    assert v['soak | isolations in 6 h nominal [count]'][2] == 'equal'
+    assert v['dds_faults | SPRT isolations of the 2 faults [count]'][2] == 'new only'
+    out = tmp_path / 'cmp.md'
+    assert cf.main(['--compare', str(old), str(new), '--docs', str(old / 'results'),
+                    '--out', str(out)]) == 0
+    page = out.read_text()
+    assert '| dds \\| fdi 1000 Hz: dropped sets of 60000 [count] | 0 | 3.833e+04 | +3.833e+04 | ' \
+        'changed |' in page
+    # the results part: its counts line, and the committed page against the new run
+    assert 'changed: 2, equal: 11, measured: 2, new only: 2, old only: 2, within rounding: 2' \
+        in page
+    assert '## the committed docs/results.md against this run of new' in page
