@@ -52,7 +52,7 @@ class Figure:
 
     @property
     def value(self) -> float:
-        """The number (commas of thousands and the typographic minus read)."""
+        """Return the number (commas of thousands and the typographic minus read)."""
         return float(self.text.replace(',', '').replace('−', '-'))
 
 
@@ -161,7 +161,7 @@ def parse_bench(data: dict) -> list[Figure]:
 # ---------------------------------------------------------------------------- comparing
 
 def _last_digit(text: str) -> float:
-    """Return one unit of the last printed digit of ``text`` ('0.397' -> 0.001, '1.13e+05' -> 1e3)."""
+    """Return one unit of the last printed digit ('0.397' -> 0.001, '1.13e+05' -> 1e3)."""
     t = text.replace(',', '').replace('−', '-').lower()
     mant, _, exp = t.partition('e')
     dec = len(mant.split('.')[1]) if '.' in mant else 0
@@ -252,17 +252,23 @@ def _run(cmd: list[str], tree: Path, log: Path, nice: int) -> dict:
     return info
 
 
-def run_trees(shas: Sequence[str], work: Path, results: bool, bench: Sequence[str],
+def run_trees(shas: Sequence[str], work: Path, results: Sequence[str], bench: Sequence[str],
               quick: bool, reuse: bool, nice: int) -> list[dict]:
-    """Run the results and the bench sections in each tree; return the runs' records."""
+    """Run the results (of the trees in ``results``) and the bench sections; return the runs."""
     py = sys.executable
     trees = [_checkout(s, work) for s in shas]
     runs: list[dict] = []
     for tree in trees:
-        runs.append(_run([py, '-m', 'redundant_imu_fdi.fast.warm'], tree,
-                         work / f'warm-{tree.name}.log', nice))
+        # the numba kernels compiled into the tree's own cache before anything is timed
+        warm = _run([py, '-m', 'redundant_imu_fdi.fast.warm'], tree,
+                    work / f'warm-{tree.name}.log', nice)
+        if warm['rc']:
+            raise SystemExit(f'{tree}: the kernels did not compile (see its warm log)')
     if results:
-        for sha, tree in zip(shas, trees):
+        # the new tree first: its page is the one the docs must reproduce
+        for sha, tree in reversed(list(zip(shas, trees))):
+            if sha not in results:
+                continue
             out = work / f'out-{sha}' / 'results'
             if reuse and (out / 'results.md').is_file():
                 continue
@@ -290,6 +296,36 @@ def run_trees(shas: Sequence[str], work: Path, results: bool, bench: Sequence[st
             if r['rc'] == 0:
                 done.write_text(json.dumps(r) + '\n')
     return runs
+
+
+#: the Real recordings section of results.md run with parameters over the defaults (where a run
+#: of the section sets none of its own): argv = parameters (JSON), recordings, output directory
+REAL_WITH = '''
+import json, sys
+from pathlib import Path
+from redundant_imu_fdi.cli import realdata, results_real
+over, src, out = json.loads(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+evaluate = realdata.evaluate
+realdata.evaluate = lambda path, extra=None, *a, **k: evaluate(path, {**over, **(extra or {})},
+                                                                *a, **k)
+(out / 'figures').mkdir(parents=True, exist_ok=True)
+(out / 'results.md').write_text(results_real.section(src, out / 'figures'))
+'''
+
+
+def run_real_with(sha: str, work: Path, settings: dict, label: str, reuse: bool,
+                  nice: int) -> list[dict]:
+    """Run the Real recordings section in tree ``sha`` with ``settings``; return the run."""
+    out = work / f'out-{sha}-{label}' / 'results'
+    if reuse and (out / 'results.md').is_file():
+        return []
+    tree = _checkout(sha, work)
+    cmd = [sys.executable, '-c', REAL_WITH, json.dumps(settings),
+           str(SHARED / 'realdata' / 'mimu4444'), str(out)]
+    r = _run(cmd, tree, work / f'real-{label}-{sha}.log', nice)
+    r['cmd'] = (f'results_real.section(mimu4444) with {json.dumps(settings)} over the defaults '
+                '(scripts/compare_figures.py REAL_WITH)')
+    return [r]
 
 
 # ---------------------------------------------------------------------------- the page
@@ -333,6 +369,8 @@ def render(old_name: str, new_name: str, parts: dict[str, list[Row]], command: s
         L += ['## Runs\n', '| tree | command | start (UTC) | wall s | CPU s | 1-min load |',
               '|---|---|---|---|---|---|']
         for r in runs:
+            if r['cmd'].endswith('redundant_imu_fdi.fast.warm'):
+                continue  # the kernels' compile (or a cache check) before the runs
             cmd = r['cmd'].replace(sys.executable, 'python')
             L.append(f"| {Path(r['tree']).name} | `{_cell(cmd)}` | {r['start']} | {r['wall_s']} "
                      f"| {r['cpu_s']} | {r['load']} |")
@@ -357,7 +395,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--new', help='the commit after (git SHA)')
     ap.add_argument('--work', type=Path, default=Path('/tmp/compare_figures'),
                     help='checkouts and outputs')
-    ap.add_argument('--results', action='store_true', help="run make results' command")
+    ap.add_argument('--results', nargs='?', const='both', choices=('both', 'old', 'new'),
+                    help="run make results' command (in both trees, or only in one: a long run "
+                    'done in parts with --reuse)')
     ap.add_argument('--bench', default='', help='bench sections to run, comma-separated')
     ap.add_argument('--quick', action='store_true', help='the small sizes (--quick of both)')
     ap.add_argument('--reuse', action='store_true', help='keep outputs already in --work')
@@ -365,8 +405,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--compare', nargs=2, type=Path, metavar=('OLD_DIR', 'NEW_DIR'),
                     help='compare two output directories (results/results.md, bench/bench.json)')
     ap.add_argument('--docs', type=Path,
-                    help="a docs directory (results.md, bench.json) to check the new run against "
+                    help='a docs directory (results.md, bench.json) to check the new run against '
                     "(default with --old/--new: the new tree's committed docs)")
+    ap.add_argument('--real-with', action='append', default=[], metavar='NAME=YAML',
+                    help="also the new tree's Real recordings section with this parameter over "
+                    'the defaults (repeatable; e.g. the old defaults evidence_time=0)')
     ap.add_argument('--notes', type=Path, help='markdown put under the page header')
     ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
     args = ap.parse_args(argv)
@@ -379,8 +422,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             ap.error('--old and --new (or --compare OLD_DIR NEW_DIR)')
         args.work.mkdir(parents=True, exist_ok=True)
         bench = [s for s in args.bench.split(',') if s]
-        runs = run_trees([args.old, args.new], args.work, args.results, bench, args.quick,
+        which = {'both': [args.old, args.new], 'old': [args.old], 'new': [args.new],
+                 None: []}[args.results]
+        runs = run_trees([args.old, args.new], args.work, which, bench, args.quick,
                          args.reuse, args.nice)
+        settings = {k: json.loads(v) for k, _, v in (x.partition('=') for x in args.real_with)}
+        label = '-'.join(f'{k}{v}' for k, v in settings.items())
+        if settings:
+            runs += run_real_with(args.new, args.work, settings, label, args.reuse, args.nice)
         log = args.work / 'runs.jsonl'
         with open(log, 'a') as fh:
             fh.writelines(json.dumps(r) + '\n' for r in runs)
@@ -389,7 +438,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         runs = [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
         args.docs = args.docs or args.work / f'tree-{args.new}' / 'docs'
     (ro, bo), (rn, bn) = _outputs(old_dir), _outputs(new_dir)
-    parts = {f'docs/results.md: {old_name} against {new_name}, this run': compare(ro, rn),
+    old_page = f'{old_name}, this run'
+    if not ro and not args.compare:
+        # the old tree's results not (yet) run: its committed page, said so in the titles
+        ro = _figures(args.work / f'tree-{args.old}' / 'docs' / 'results.md', Path())[0]
+        old_page = f'the committed docs/results.md of {old_name}'
+    parts = {f'docs/results.md: {old_page} against {new_name}, this run': compare(ro, rn),
              f'docs/bench.md (bench.json rows): {old_name} against {new_name}, this run':
              compare(bo, bn)}
     if args.docs:
@@ -398,6 +452,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         parts[f'the committed docs/results.md against this run of {new_name}'] = compare(rd, rn)
         parts[f'the committed docs/bench.json against this run of {new_name} (sections run)'] = \
             compare([f for f in bd if f.key.split(' | ')[0] in ran], bn)
+    if not args.compare and settings:
+        rw = _figures(args.work / f'out-{args.new}-{label}' / 'results' / 'results.md',
+                      Path())[0]
+        heads = {f.key.split(' | ')[0] for f in rw}
+        parts[f'Real recordings: {old_page} against {new_name} with '
+              f"{', '.join(args.real_with)}"] = compare(
+            [f for f in ro if f.key.split(' | ')[0] in heads], rw)
     command = 'python scripts/compare_figures.py ' + ' '.join(
         sys.argv[1:] if argv is None else argv)
     notes = args.notes.read_text() if args.notes else ''

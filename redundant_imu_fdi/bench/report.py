@@ -528,6 +528,12 @@ def _fmt(v: float) -> str:
     return f'{v:.4g}'
 
 
+#: where the figures of two commits are compared (scripts/compare_figures.py)
+COMPARED = ('The figures of this report made by the commit before the session redesign '
+            '(6acd452) and by the current tree in one run, side by side: '
+            '[figures_compared.md](figures_compared.md) (`scripts/compare_figures.py`).')
+
+
 def render(data: dict) -> str:
     mc = data['machine']
     runs = data.get('runs') or [
@@ -559,6 +565,7 @@ def render(data: dict) -> str:
     lines += [
         f"Machine: {mc['cpu']}, {mc['cores']} cores, {mc['memory_gb']} GB; {mc['os']}; "
         f"Python {mc['python']}, numpy {mc['numpy']}, {mc['rmw'] or 'rmw default'}.", '',
+        COMPARED, '',
         '| section | figure | value | unit | target | met | command | date |',
         '|---|---|---|---|---|---|---|---|',
     ]

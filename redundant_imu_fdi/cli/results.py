@@ -231,6 +231,12 @@ def _fmt(x: float, nd: int = 3) -> str:
     return f'{x:.{nd}f}'
 
 
+#: where the figures of two commits are compared (scripts/compare_figures.py)
+COMPARED = ('The figures of this page made by the commit before the session redesign '
+            '(6acd452) and by the current tree in one run, side by side: '
+            '[figures_compared.md](figures_compared.md) (`scripts/compare_figures.py`).')
+
+
 def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict,
                real: str = '', accel: Sequence = ()) -> Path:
     from redundant_imu_fdi.config import FdiConfig
@@ -249,6 +255,7 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
         f"Carlo {study.runs} runs per F/N point, nominal false-alarm runs {sizes['hours']:g} h "
         f"per method. Wall time {timings['total']:.0f} s on this machine ({timings['detail']}).\n"
     )
+    w(f'{COMPARED}\n')
     w('## Set-up\n')
     w(
         'Dodecahedron of six single-axis gyros (Fig. 3), 50 Hz, white noise sigma = 1 deg/h '
