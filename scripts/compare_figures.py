@@ -313,17 +313,16 @@ realdata.evaluate = lambda path, extra=None, *a, **k: evaluate(path, {**over, **
 '''
 
 
-def run_real_with(sha: str, work: Path, settings: dict, label: str, reuse: bool,
+def run_real_with(sha: str, work: Path, settings: dict, label: str, source: Path, reuse: bool,
                   nice: int) -> list[dict]:
     """Run the Real recordings section in tree ``sha`` with ``settings``; return the run."""
     out = work / f'out-{sha}-{label}' / 'results'
     if reuse and (out / 'results.md').is_file():
         return []
     tree = _checkout(sha, work)
-    cmd = [sys.executable, '-c', REAL_WITH, json.dumps(settings),
-           str(SHARED / 'realdata' / 'mimu4444'), str(out)]
+    cmd = [sys.executable, '-c', REAL_WITH, json.dumps(settings), str(source), str(out)]
     r = _run(cmd, tree, work / f'real-{label}-{sha}.log', nice)
-    r['cmd'] = (f'results_real.section(mimu4444) with {json.dumps(settings)} over the defaults '
+    r['cmd'] = (f'results_real.section({source}) with {json.dumps(settings)} over the defaults '
                 '(scripts/compare_figures.py REAL_WITH)')
     return [r]
 
@@ -410,6 +409,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--real-with', action='append', default=[], metavar='NAME=YAML',
                     help="also the new tree's Real recordings section with this parameter over "
                     'the defaults (repeatable; e.g. the old defaults evidence_time=0)')
+    ap.add_argument('--real-source', type=Path, default=SHARED / 'realdata' / 'mimu4444',
+                    help='the recordings of --real-with (a directory of exp_*/data.bin: a '
+                    'subset of them is a shorter run)')
     ap.add_argument('--notes', type=Path, help='markdown put under the page header')
     ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
     args = ap.parse_args(argv)
@@ -429,7 +431,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         settings = {k: json.loads(v) for k, _, v in (x.partition('=') for x in args.real_with)}
         label = '-'.join(f'{k}{v}' for k, v in settings.items())
         if settings:
-            runs += run_real_with(args.new, args.work, settings, label, args.reuse, args.nice)
+            runs += run_real_with(args.new, args.work, settings, label, args.real_source,
+                                  args.reuse, args.nice)
         log = args.work / 'runs.jsonl'
         with open(log, 'a') as fh:
             fh.writelines(json.dumps(r) + '\n' for r in runs)
@@ -455,10 +458,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.compare and settings:
         rw = _figures(args.work / f'out-{args.new}-{label}' / 'results' / 'results.md',
                       Path())[0]
-        heads = {f.key.split(' | ')[0] for f in rw}
-        parts[f'Real recordings: {old_page} against {new_name} with '
-              f"{', '.join(args.real_with)}"] = compare(
-            [f for f in ro if f.key.split(' | ')[0] in heads], rw)
+        keys = {f.key for f in rw}  # the recordings run (a subset: only theirs compared)
+        parts[f'Real recordings ({args.real_source.name}): {old_page} against {new_name} with '
+              f"{', '.join(args.real_with)} over its defaults"] = compare(
+            [f for f in ro if f.key in keys], rw)
     command = 'python scripts/compare_figures.py ' + ' '.join(
         sys.argv[1:] if argv is None else argv)
     notes = args.notes.read_text() if args.notes else ''
