@@ -14,7 +14,8 @@ heading, table row and column, or by the words before them; the rows of bench.js
 compared. ``--compare OLD_DIR NEW_DIR`` compares two output directories without running.
 
 Verdicts: ``equal`` (printed alike), ``within rounding`` (printed to different precisions, and
-the finer rounds to the coarser: apart by at most half a unit of the coarser's last digit),
+the finer rounds to the coarser: apart by at most half a unit of the coarser's last digit; an
+integer print is a count, never rounded),
 ``changed``, ``measured`` (a time, rate, ratio of times or memory, which the shared machine
 makes: the new / old ratio is given, no verdict), ``old only`` / ``new only``.
 """
@@ -70,8 +71,8 @@ class Row:
 # ---------------------------------------------------------------------------- parsing
 
 def _context(text: str, words: int = 4) -> str:
-    """Return the last ``words`` words of ``text`` with their digits replaced by '#'."""
-    ws = re.sub(r'\d', '#', text).split()
+    """Return the last ``words`` words of ``text``, each number and `code` span as '#'."""
+    ws = re.sub(r'\d+(?:\.\d+)?', '#', re.sub(r'`[^`]*`', '#', text)).split()
     return ' '.join(ws[-words:])
 
 
@@ -168,6 +169,11 @@ def _last_digit(text: str) -> float:
     return 10.0 ** (-dec + (int(exp) if exp else 0))
 
 
+def _rounded(text: str) -> bool:
+    """Whether ``text`` is a rounded print (decimals or an exponent), not a count or a 0."""
+    return bool(re.search(r'[.eE]', text))
+
+
 def verdict(old: Figure | None, new: Figure | None) -> Row:
     """Compare one figure of the two trees."""
     if old is None or new is None:
@@ -185,7 +191,8 @@ def verdict(old: Figure | None, new: Figure | None) -> Row:
     d = b - a
     if old.text == new.text or a == b:
         v = 'equal'
-    elif abs(d) <= 0.5 * max(_last_digit(old.text), _last_digit(new.text)) * (1 + 1e-9):
+    elif _rounded(old.text) and _rounded(new.text) and abs(d) <= 0.5 * max(
+            _last_digit(old.text), _last_digit(new.text)) * (1 + 1e-9):
         v = 'within rounding'
     else:
         v = 'changed'
@@ -446,15 +453,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the old tree's results not (yet) run: its committed page, said so in the titles
         ro = _figures(args.work / f'tree-{args.old}' / 'docs' / 'results.md', Path())[0]
         old_page = f'the committed docs/results.md of {old_name}'
+    bench_pages = f'{old_name} against {new_name}, this run'
+    bench_ran = bool(bn)
+    if not (bo or bn) and not args.compare:
+        # no bench section run: the two trees' committed bench.json (each row from its own run)
+        bo, bn = (_figures(Path(), args.work / f'tree-{sha}' / 'docs' / 'bench.json')[1]
+                  for sha in (args.old, args.new))
+        bench_pages = (f'the committed docs/bench.json of {old_name} against that of '
+                       f'{new_name} (no section run here: each row from its own run and date)')
     parts = {f'docs/results.md: {old_page} against {new_name}, this run': compare(ro, rn),
-             f'docs/bench.md (bench.json rows): {old_name} against {new_name}, this run':
-             compare(bo, bn)}
+             f'docs/bench.md (bench.json rows): {bench_pages}': compare(bo, bn)}
     if args.docs:
         rd, bd = _figures(args.docs / 'results.md', args.docs / 'bench.json')
         ran = {f.key.split(' | ')[0] for f in bn}
         parts[f'the committed docs/results.md against this run of {new_name}'] = compare(rd, rn)
-        parts[f'the committed docs/bench.json against this run of {new_name} (sections run)'] = \
-            compare([f for f in bd if f.key.split(' | ')[0] in ran], bn)
+        if bench_ran:
+            parts[f'the committed docs/bench.json against this run of {new_name} (sections '
+                  'run)'] = compare([f for f in bd if f.key.split(' | ')[0] in ran], bn)
     if not args.compare and settings:
         rw = _figures(args.work / f'out-{args.new}-{label}' / 'results' / 'results.md',
                       Path())[0]

@@ -96,11 +96,11 @@ def test_results_verdicts():
     rows = cf.compare(cf.parse_results(OLD_MD), cf.parse_results(NEW_MD))
     v = _verdicts(rows)
     fig = 'Figs. 4-9 | Fig. # - LLR of'
-    # a paragraph's numbers keyed by the words before them: 11.94 -> 11.96 changed (same
-    # precision, different print); 0.397 -> 0.4 within rounding (0.397 rounds to 0.4); a
-    # number in `code` is no figure
+    # a paragraph's numbers keyed by the words before them (numbers as '#'): 11.94 -> 11.96
+    # changed (same precision, different print); 0.397 -> 0.4 within rounding (0.397 rounds to
+    # 0.4); a number in `code` is no figure
     assert v[f'{fig} | B at t ='] == ('11.94', '11.96', 'changed')
-    assert v[f'{fig} | ##.## s and reaches'] == ('1.13e+05', '1.13e+05', 'equal')
+    assert v[f'{fig} | # s and reaches'] == ('1.13e+05', '1.13e+05', 'equal')
     assert v[f'{fig} | modified parity: at most'] == ('0.397', '0.4', 'within rounding')
     assert not any('`' in k or r[0] in ('3', '4') for k, r in v.items())
     # table cells: heading | row | column [number in the cell]
@@ -120,6 +120,8 @@ def test_results_verdicts():
     wall = 'Results | Size of this run: **full**. | run: **full**. Wall time'
     assert v[wall][2] == 'measured'
     assert next(r for r in rows if r.key == wall).diff == 'x2'
+    # an integer print is a count or an exact 0, never a rounding of 0.000135
+    assert cf.verdict(cf.Figure('k', '0'), cf.Figure('k', '0.000135')).verdict == 'changed'
     assert cf.counts(rows) == {'equal': 11, 'changed': 2, 'within rounding': 2, 'measured': 2,
                                'old only': 2, 'new only': 2}
 
