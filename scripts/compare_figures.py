@@ -307,7 +307,7 @@ def run_trees(shas: Sequence[str], work: Path, results: Sequence[str], bench: Se
 
 #: the Real recordings section of results.md run with parameters over the defaults (where a run
 #: of the section sets none of its own): argv = parameters (JSON), recordings, output directory
-REAL_WITH = '''
+REAL_WITH = """
 import json, sys
 from pathlib import Path
 from redundant_imu_fdi.cli import realdata, results_real
@@ -317,7 +317,7 @@ realdata.evaluate = lambda path, extra=None, *a, **k: evaluate(path, {**over, **
                                                                 *a, **k)
 (out / 'figures').mkdir(parents=True, exist_ok=True)
 (out / 'results.md').write_text(results_real.section(src, out / 'figures'))
-'''
+"""
 
 
 def run_real_with(sha: str, work: Path, settings: dict, label: str, source: Path, reuse: bool,
