@@ -323,10 +323,10 @@ def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(
     The same bits on 1 and 2 local workers and on a default loopback Dask cluster.
 
     Its nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1; this process runs the local
-    fleets on one BLAS thread per core (``blas.all_threads``, whatever ``make test``'s environment
-    says), which would move the threshold design's root by ~1e-7 (blas.py): fleet runs every bag
-    on one, so the results match without configuring the cluster. The progress bar counts every bag, each
-    way.
+    fleets on one BLAS thread per core (``blas.all_threads``, whatever ``make test``'s
+    environment says), which would move the threshold design's root by ~1e-7 (blas.py): fleet
+    runs every bag on one, so the results match without configuring the cluster. The progress
+    bar counts every bag, each way.
     """
     distributed = pytest.importorskip('distributed')
 

@@ -174,11 +174,16 @@ def test_each_test_process_starts_with_the_seeds_roots():
     Check that conftest loads the run's roots into every test process (each xdist worker).
 
     Not only the processes FdiSession starts: a Monitor built in a test designs from them too.
+    The roots checked are those the designs file lists: the seed held them before the run began,
+    while a run beside this one (``make test``'s serial pass) may give others back to it later.
     """
     seed = os.environ.get(conftest.SEED_ENV)
     if not seed or not Path(seed).is_file():
         pytest.skip('no threshold seed for this run (make test / make test-fast give one)')
-    roots = json.loads(Path(seed).read_text())['by_tag'].get(threshold_cache.tag(), {})
+    listed = {f'{a!r}:{t!r}' for _, a, t in _script().read_designs(_script().DESIGNS)}
+    roots = {k: b for k, b in
+             json.loads(Path(seed).read_text())['by_tag'].get(threshold_cache.tag(), {}).items()
+             if k in listed}
     if not roots:
         pytest.skip('the seed holds no root of this process tag')
     for key, b in roots.items():
