@@ -91,19 +91,13 @@ XDIST := $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS) --dist loadfile)
 # Bytecode is written (test/__pycache__, gitignored) even where PYTHONDONTWRITEBYTECODE is set:
 # otherwise each test process rewrites the asserts of all 85 test modules again (~10 s of CPU
 # each, half of its collection).
-# BLAS (OpenBLAS, numpy's and scipy's) on one thread in every test process and every process a
-# test starts: two xdist workers and the serial run share 2 cores, and BLAS's second thread spins
-# beside them (test_threshold's chain designs: 2x the CPU and the wall time on this machine with
-# two threads, under load). The roots then carry the tag "blas threads 1" (blas.py), the tag fleet
-# runs on everywhere; a test about more threads raises them itself (threadpoolctl).
-TEST_BLAS := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
-PYTEST := env -u PYTHONDONTWRITEBYTECODE $(TEST_BLAS) $(PY) -m pytest -q -p no:cacheprovider
+PYTEST := env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -p no:cacheprovider
 # The threshold roots the tests design (test/threshold_designs.txt), computed on every core
 # before the run into a seed under .build that each run starts from (scripts/threshold_seed.py;
 # quick once it holds them all). SEED=0 skips it: every run designs its roots itself.
 SEED ?= 1
 SEED_BASE := $(CURDIR)/.build/test_threshold_seed
-WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$(env $(TEST_BLAS) $(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
+WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
   && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
 # make test on JOBS workers: the tests that reach DDS (marker serial: the dds layer and the slow
 # tests with node processes, e.g. the bench's 1 kHz runs; timing-sensitive) in one process, at

@@ -31,23 +31,6 @@ def one_thread() -> Iterator[None]:
         yield
 
 
-@contextlib.contextmanager
-def all_threads() -> Iterator[None]:
-    """
-    Every loaded BLAS on one thread per core inside the block, then as before.
-
-    BLAS's own default, whatever OPENBLAS_NUM_THREADS said when it loaded (``make test`` runs on
-    one): the threads of a root listed as ``all`` (scripts/threshold_seed.py).
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # without it the environment decides, as before
-        yield
-        return
-    with threadpool_limits(limits=os.cpu_count() or 1, user_api='blas'):
-        yield
-
-
 def threads_text() -> str:
     """
     Return the thread count numpy's BLAS uses now, e.g. 'blas threads 2'.

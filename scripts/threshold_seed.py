@@ -43,8 +43,7 @@ def seed_dir(base: Path) -> Path:
 
 
 #: BLAS threads of a listed root: ``1`` (fleet runs every bag on one, redundant_imu_fdi/blas.py)
-#: or ``all`` (one per core, BLAS's default; blas.all_threads whatever the environment says): the
-#: last bits of a root depend on them.
+#: or ``all`` (BLAS's default, one per core): the last bits of a root depend on them.
 THREADS = ('1', 'all')
 
 
@@ -69,9 +68,11 @@ def read_designs(path: Path) -> list[tuple[str, float, float]]:
 
 def _threads(threads: str):
     """Return the context that runs BLAS on ``threads`` (THREADS)."""
+    import contextlib
+
     from redundant_imu_fdi import blas
 
-    return blas.one_thread() if threads == '1' else blas.all_threads()
+    return blas.one_thread() if threads == '1' else contextlib.nullcontext()
 
 
 def _root(entry: tuple[str, float, float]) -> tuple[tuple[str, float, float], float | None]:

@@ -14,7 +14,6 @@ import shutil
 
 import pytest
 
-from redundant_imu_fdi import blas
 from redundant_imu_fdi.cli import fleet, fleet_report, replay
 from redundant_imu_fdi.cli.common import CliError
 from redundant_imu_fdi.cli.main import main
@@ -322,17 +321,15 @@ def test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results(
     """
     The same bits on 1 and 2 local workers and on a default loopback Dask cluster.
 
-    Its nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1; this process runs the local
-    fleets on one BLAS thread per core (``blas.all_threads``, whatever ``make test``'s
-    environment says), which would move the threshold design's root by ~1e-7 (blas.py): fleet
-    runs every bag on one, so the results match without configuring the cluster. The progress
-    bar counts every bag, each way.
+    Its nanny starts workers with OPENBLAS/OMP/MKL_NUM_THREADS=1; this process has 2 BLAS threads,
+    which move the threshold design's root by ~1e-7 (blas.py): fleet runs every bag on one, so
+    the results match without configuring the cluster. The progress bar counts every bag, each
+    way.
     """
     distributed = pytest.importorskip('distributed')
 
-    with blas.all_threads():
-        _, local = _fleet([fleet_dir], tmp_path / 'one')
-        _, two = _fleet([fleet_dir], tmp_path / 'two', '--workers', '2')
+    _, local = _fleet([fleet_dir], tmp_path / 'one')
+    _, two = _fleet([fleet_dir], tmp_path / 'two', '--workers', '2')
     assert [_strip(e) for e in two['bags']] == [_strip(e) for e in local['bags']]
     with distributed.LocalCluster(
         host='127.0.0.1',

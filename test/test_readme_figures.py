@@ -6,16 +6,12 @@ and prints one line per isolation event (cli/demo.event_line). The same pipeline
 offline by ``replay`` on the same bag with the same parameter file (the node and the replay
 share it: test_node_vs_replay), gives the event; formatted by the demo's own function, that
 line must be in the README word for word (LLR, threshold, times, the sensors still active).
-The replay runs on BLAS's default threads (one per core), as ``make demo``'s node does whatever
-``make test``'s environment says: the estimated onset is 44.900 s there and 45.000 s on one BLAS
-thread (measured on this bag; the last bits of the linear algebra differ). The README's CSV
-mapping example, as printed, imports a CSV with its columns.
+The README's CSV mapping example, as printed, imports a CSV with its columns.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from redundant_imu_fdi import blas
 from redundant_imu_fdi.bag.reader import read_info
 from redundant_imu_fdi.cli.demo import event_line
 from redundant_imu_fdi.cli.replay import load_config, replay
@@ -26,8 +22,7 @@ BAG = ROOT / 'bags' / 'bias_fault.mcap'
 
 def test_readme_quotes_the_demo_event_line(tmp_path):
     cfg = load_config(str(ROOT / 'config' / 'redundant_imu_fdi.yaml'), None)
-    with blas.all_threads():
-        summary = replay(BAG, cfg, tmp_path / 'out', plots=False, summary_only=True)
+    summary = replay(BAG, cfg, tmp_path / 'out', plots=False, summary_only=True)
     t0 = float(read_info(BAG)['stamp0'])  # the demo's time origin
     lines = [event_line(e['sensor'], e['stamp'] - t0, e['onset_stamp'] - t0, e['reason'],
                         e['llr'], e['threshold'], e['active_sensors'], e['capability'])

@@ -38,8 +38,16 @@ def _designs(path: Path, entries) -> Path:
 
 
 def _tag_of(threads: str) -> str:
-    with blas.one_thread() if threads == '1' else blas.all_threads():
+    with blas.one_thread() if threads == '1' else _nothing():
         return threshold_cache.tag()
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
 
 
 def _in_process(monkeypatch, *argv: str) -> int:
@@ -66,7 +74,7 @@ def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(
     assert '3 roots' in out.stderr
     by_tag = json.loads(seed.read_text())['by_tag']
     for th, a, t in ENTRIES:
-        with blas.one_thread() if th == '1' else blas.all_threads():
+        with blas.one_thread() if th == '1' else _nothing():
             expected = threshold.threshold_for_arl(a, t)
         assert by_tag[_tag_of(th)][f'{a!r}:{t!r}'] == expected  # the same bits
     # a second build finds them all and computes nothing
