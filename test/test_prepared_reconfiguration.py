@@ -16,6 +16,7 @@ from __future__ import annotations
 import inspect
 import threading
 
+from bound_designer import BoundOnlyDesigner
 from compiled_path import require_numba
 import numpy as np
 import pytest
@@ -24,7 +25,6 @@ require_numba()
 
 from redundant_imu_fdi.config import FdiConfig  # noqa: E402
 from redundant_imu_fdi.core import monitor as monitor_mod  # noqa: E402
-from redundant_imu_fdi.core.designer import ThresholdDesigner  # noqa: E402
 from redundant_imu_fdi.core.monitor import Mode, Monitor  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
 from redundant_imu_fdi.output_policy import (  # noqa: E402
@@ -40,26 +40,13 @@ def _config(**changes) -> FdiConfig:
     return FdiConfig.defaults().replace(calibration_time=CAL, **changes)
 
 
-class _BoundOnly(ThresholdDesigner):
-    """A background designer that never designs: every B is the bound (deterministic)."""
-
-    def __init__(self) -> None:
-        super().__init__(background=True)
-
-    def _submit(self, key) -> None:
-        pass
-
-    def ready(self, key):
-        return self._exact.get(key)  # not the roots other tests left in this process
-
-
 def _run(cls, prepared: bool):
     """Two faults 8 s apart after the calibration; the sets prepared are waited for."""
     cfg = _config()
     sim = simulate(cfg.geometry(), CAL + 24.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
                    faults=[Fault(1, 'bias', CAL + 8.0, size=10.0),
                            Fault(4, 'bias', CAL + 16.0, size=10.0)])
-    designer = _BoundOnly()
+    designer = BoundOnlyDesigner()
     mon = cls(cfg.geometry(), cfg.monitor_config(), designer)
     if not prepared:
         mon._adoptable = lambda idx, old_idx: None  # noqa: SLF001 - the inline path
@@ -123,7 +110,7 @@ def test_the_isolating_epoch_builds_no_kalman_transfer_or_projection(monkeypatch
     cfg = _config()
     sim = simulate(cfg.geometry(), CAL + 14.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
                    faults=[Fault(1, 'bias', CAL + 8.0, size=10.0)])
-    designer = _BoundOnly()
+    designer = BoundOnlyDesigner()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(), designer)
     at_isolation: list[tuple[int, list[str]]] = []
     mon.on_isolated = lambda events: here.clear()
@@ -147,7 +134,7 @@ def test_with_a_kalman_filter_that_keeps_running_the_isolation_builds_its_set_in
     cfg = _config(compensation='compensated')
     sim = simulate(cfg.geometry(), CAL + 14.0, cfg.sample_rate, SmoothRandom(seed=5), seed=5,
                    faults=[Fault(1, 'bias', CAL + 8.0, size=10.0)])
-    designer = _BoundOnly()
+    designer = BoundOnlyDesigner()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(), designer)
     events, waited = [], False
     try:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import threading
 
+from bound_designer import BoundOnlyDesigner
 import numpy as np
 import pytest
 
@@ -32,19 +33,6 @@ SIG = 4.8481e-6  # 1 deg/h in rad/s
 RATE = 50.0
 #: the costly steps of a set's build (what a piece holds one of at most)
 STEPS = ('subset', 'transfer', 'plan', '_detector', 'MonitorState')
-
-
-class _BoundOnly(ThresholdDesigner):
-    """A background designer that designs nothing (no worker): B is the bound, deterministic."""
-
-    def __init__(self) -> None:
-        super().__init__(background=True)
-
-    def _submit(self, key) -> None:
-        pass
-
-    def ready(self, key):
-        return self._exact.get(key)  # not the roots other tests left in this process
 
 
 def _classes():
@@ -83,7 +71,7 @@ def test_an_isolation_queues_its_builds_and_each_step_runs_one_piece(monkeypatch
     cls = make()
     log: list = []
     _record(monkeypatch, log, cls is not Monitor)
-    designer = _BoundOnly()
+    designer = BoundOnlyDesigner()
     g = Geometry.dodecahedron()
     cfg = MonitorConfig.for_geometry(g, SIG, RATE, kalman=KalmanConfig(), calibration_time=2.0,
                                      detector=DetectorParams(sample_rate=RATE))
