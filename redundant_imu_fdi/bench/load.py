@@ -3,8 +3,10 @@ DDS load benchmark: the FDI node (or the pass-through relay) under six Imu topic
 
 One process (this one) is both the load generator and the receiver, so publication and
 reception times are read from the same clock (``time.perf_counter``): a side table maps
-each sample-set's stamp to the moment its last (sixth) sample was published, and the
-latency of a ``~/fused_imu`` message is its reception time minus that moment. That is
+each sample-set's stamp to the moment its last (sixth) sample was handed to publish() (read
+before the call: a reading after it can come later than the reply's when this thread is
+preempted), and the latency of a ``~/fused_imu`` message is its reception time minus that
+moment. That is
 the delay the node adds to a complete set; a set the node emits on ``sync_wait`` with a
 sample missing would be timed from the last publication too. Publication runs on the
 main thread against absolute deadlines (k / rate from the start), not an rclpy timer, so
@@ -394,7 +396,7 @@ def _wait_for_node(proc, cmd: list[str], side: _Receiver, kind: str,
 class _Offered:
     """What the generator published: per set its stamp and publication time, the CPU marks."""
 
-    pub_time: np.ndarray  # perf_counter once the set's sixth sample was published
+    pub_time: np.ndarray  # perf_counter just before the set's last sample was published
     stamp_ns: np.ndarray
     wall0_ns: int
     period_ns: int
@@ -432,11 +434,18 @@ def _offer(templates, values: np.ndarray, rate: float, n_warm: int, ps, load) ->
         s = wall0_ns + k * period_ns
         stamp_ns[k] = s
         sec, nsec = divmod(s, 1_000_000_000)
-        for (tpl, off, publish), v in zip(templates, values[k].tolist()):
+        row = values[k].tolist()
+        for (tpl, off, publish), v in zip(templates[:-1], row[:-1]):
             pack_stamp(tpl, 4, sec, nsec)
             pack_d(tpl, off, v)
             publish(bytes(tpl))
+        tpl, off, publish = templates[-1]
+        pack_stamp(tpl, 4, sec, nsec)
+        pack_d(tpl, off, row[-1])
+        data = bytes(tpl)
+        # before the last publish(): the module docstring
         pub_time[k] = time.perf_counter()
+        publish(data)
     cpu['end'] = marks()
     cpu['load_end'] = _cpu_s(load)
     return _Offered(pub_time, stamp_ns, wall0_ns, period_ns, cpu)
