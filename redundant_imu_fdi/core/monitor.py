@@ -583,7 +583,9 @@ class Monitor:
         """
         Precompute everything the per-epoch path needs for the active set ``idx``.
 
-        ``kf``: "new" (prior), "transfer" (reconfiguration) or None (noise not known yet).
+        ``kf``: "new" (prior), "transfer" (reconfiguration), "keep" (the end of calibration) or
+        None (noise not known yet). The set prepared ahead is adopted when it is still valid
+        (:meth:`_adoptable`); else each piece is built here.
         """
         self._fault_detected = False
         old_idx = self._idx
@@ -592,6 +594,23 @@ class Monitor:
             self._warm, self._calib_p, self._calib_w, self._calib_g = [], [], [], []
         self._fallback.clear()
         ahead, self._next_geom = self._next_geom, None
+        prep = self._adopt_prepared(idx, old_idx, kf)
+        g = self._geom = self._set_geometry(idx, prep, ahead)
+        self._configure_fusion(idx, g, prep)
+        if g is not None and g.can_detect:
+            self._configure_detection(idx, old_idx, g, kf, prep)
+        else:
+            self._clear_detection()
+        if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
+            self._mode = self._mode_for_capability()  # nothing to calibrate below 4
+
+    def _adopt_prepared(self, idx: np.ndarray, old_idx: np.ndarray,
+                        kf: object) -> _PreparedSet | None:
+        """
+        Return the prepared set a reconfiguration to ``idx`` adopts (None: built here).
+
+        A reconfiguration while monitoring is counted by how it was built.
+        """
         prep = self._adoptable(idx, old_idx) if kf == 'transfer' else None
         self._adopted = prep
         if kf == 'transfer' and self._mode is not Mode.CALIBRATING:
@@ -600,13 +619,25 @@ class Monitor:
                 self.reconfigurations_inline += 1
             else:
                 self.reconfigurations_prepared += 1
+        return prep
+
+    def _set_geometry(self, idx: np.ndarray, prep: _PreparedSet | None,
+                      ahead: tuple[bytes, Geometry | None] | None) -> Geometry | None:
+        """Return the geometry of ``idx``: the prepared set's, the isolation's, else a subset."""
         if prep is not None:
-            self._geom = prep.geometry
-        else:
-            self._geom = (ahead[1] if ahead is not None and ahead[0] == idx.tobytes()
-                          else self._subset(idx))
-        g = self._geom
-        noise = self._noise[idx]
+            return prep.geometry
+        if ahead is not None and ahead[0] == idx.tobytes():
+            return ahead[1]
+        return self._subset(idx)
+
+    def _configure_fusion(self, idx: np.ndarray, g: Geometry | None,
+                          prep: _PreparedSet | None) -> None:
+        """
+        Set the fusion's constants of ``idx``: squared noise, error budget, pinv, covariance.
+
+        The covariance is the one of the noise in force before any fallback of the test (the
+        prepared set's ``cov`` is built from the same noise, ``noise_in``).
+        """
         self._full = idx.size == self.m
         self._noise2 = self._noise**2
         self._noise2_act = self._noise2[idx]
@@ -619,70 +650,93 @@ class Monitor:
                 self._pinv, self._cov = None, self._nan33
             else:
                 self._pinv = g.pinv
-                self._cov = _readonly(g.fused_covariance(noise))
+                self._cov = _readonly(g.fused_covariance(self._noise[idx]))
         self._capability = Capability.NONE if g is None else g.capability
         self._local_devices = self.devices[idx]
         self._axes_act = self.geometry0.axes[idx]
         self._prev_fused: np.ndarray | None = None
-        if g is not None and g.can_detect:
-            self._V = g.projector
-            if kf == 'new':
-                self._kf = TwoStageKalmanFilter(g, noise, self._dt, self.config.kalman)
-            keep = list(range(idx.size)) if kf == 'keep' and idx.size == old_idx.size else None
-            if prep is not None:
-                keep, self._kf = prep.keep, prep.kf
-            elif kf == 'transfer' and self._kf is not None:
-                keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
-                self._kf = self._kf.transfer(keep, g)
-            if kf is None:
-                self._kf = None
-            if prep is not None:
-                noise = prep.noise
-                self._noise[idx] = noise
-                self._det = self._new_detector(g, noise, self._evidence_steps(), prep.detectors)
-                self._state = self._det.init_state()
-                self._threshold = float(self._det.threshold)
-                self._prepare_reachable(idx)
-            elif self._noise_known:
-                steps = self._evidence_steps()
-                try:
-                    self._det = self._new_detector(g, noise, steps)
-                except ValueError:
-                    # unequal noise can leave a sensor whose design fault its parity
-                    # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
-                    # the set's largest noise for all, which is never below the data
-                    noise = np.full(idx.size, float(noise.max()))
-                    self._noise[idx] = noise
-                    self._det = self._new_detector(g, noise, steps)
-                self._state = self._det.init_state()
-                self._threshold = float(self._det.threshold)
-                self._prepare_reachable(idx)
-            else:
-                self._det, self._state, self._threshold = None, None, math.nan
-                self._pending, self._threshold_source = None, EXACT
-            self._k0 = self._k
-            self._configure_block(idx, g)
-            self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
-            if self._mode is not Mode.CALIBRATING and self._kf is not None:
-                self._comp.start_tracking(after_setup=True)
-            if prep is not None:
-                self._motion.apply(prep.motion)
-                self._guard.apply(prep.guard)
-            else:
-                self._motion.configure(g, noise, self._local_devices)
-                self._guard.configure(g, noise, self._local_devices)
-            if self._lag is not None:
-                self._lag.configure(g, keep)
+
+    def _configure_detection(self, idx: np.ndarray, old_idx: np.ndarray, g: Geometry,
+                             kf: object, prep: _PreparedSet | None) -> None:
+        """Set up the KF, the detector, the low-frequency test, compensation, variance, guard."""
+        self._V = g.projector
+        keep = self._configure_kalman(idx, old_idx, g, kf, prep)
+        noise = self._configure_detector(idx, g, prep)
+        self._k0 = self._k
+        self._configure_block(idx, g)
+        self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
+        if self._mode is not Mode.CALIBRATING and self._kf is not None:
+            self._comp.start_tracking(after_setup=True)
+        if prep is not None:
+            self._motion.apply(prep.motion)
+            self._guard.apply(prep.guard)
         else:
-            self._V = None
+            self._motion.configure(g, noise, self._local_devices)
+            self._guard.configure(g, noise, self._local_devices)
+        if self._lag is not None:
+            self._lag.configure(g, keep)
+
+    def _configure_kalman(self, idx: np.ndarray, old_idx: np.ndarray, g: Geometry, kf: object,
+                          prep: _PreparedSet | None) -> list[int] | None:
+        """
+        Set the two-stage KF of ``idx`` as ``kf`` says; return ``keep``.
+
+        ``keep``: the new set's positions in the old one (the states carried over), None when
+        nothing is carried. A new KF runs on the noise in force before any fallback of the test.
+        """
+        if kf == 'new':
+            self._kf = TwoStageKalmanFilter(g, self._noise[idx], self._dt, self.config.kalman)
+        keep = list(range(idx.size)) if kf == 'keep' and idx.size == old_idx.size else None
+        if prep is not None:
+            keep, self._kf = prep.keep, prep.kf
+        elif kf == 'transfer' and self._kf is not None:
+            keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
+            self._kf = self._kf.transfer(keep, g)
+        if kf is None:
             self._kf = None
-            self._det = None
-            self._state = None
-            self._threshold = math.nan
+        return keep
+
+    def _configure_detector(self, idx: np.ndarray, g: Geometry,
+                            prep: _PreparedSet | None) -> np.ndarray:
+        """
+        Build the detector of ``idx`` and queue the sets it reaches; return the noise it runs on.
+
+        Noise not known yet (calibrating from data): no detector, no threshold.
+        """
+        noise = self._noise[idx]
+        if prep is not None:
+            noise = prep.noise
+            self._noise[idx] = noise
+            self._det = self._new_detector(g, noise, self._evidence_steps(), prep.detectors)
+        elif self._noise_known:
+            steps = self._evidence_steps()
+            try:
+                self._det = self._new_detector(g, noise, steps)
+            except ValueError:
+                # unequal noise can leave a sensor whose design fault its parity
+                # component cannot carry (a1/sigma_p <= 1.596): the test then runs on
+                # the set's largest noise for all, which is never below the data
+                noise = np.full(idx.size, float(noise.max()))
+                self._noise[idx] = noise
+                self._det = self._new_detector(g, noise, steps)
+        else:
+            self._det, self._state, self._threshold = None, None, math.nan
             self._pending, self._threshold_source = None, EXACT
-            self._block_state = None
-        if self._mode is not Mode.CALIBRATING or self._capability is Capability.NONE:
-            self._mode = self._mode_for_capability()  # nothing to calibrate below 4
+            return noise
+        self._state = self._det.init_state()
+        self._threshold = float(self._det.threshold)
+        self._prepare_reachable(idx)
+        return noise
+
+    def _clear_detection(self) -> None:
+        """No detection below 4 sensors (or at rank < 3): no KF, detector, threshold or test."""
+        self._V = None
+        self._kf = None
+        self._det = None
+        self._state = None
+        self._threshold = math.nan
+        self._pending, self._threshold_source = None, EXACT
+        self._block_state = None
 
     def _configure_block(self, idx: np.ndarray, g: Geometry) -> None:
         """Set up the low-frequency test of the active set: its scores, B_b and a new state."""
