@@ -1,5 +1,5 @@
 """
-Issue 10: accelerometers with lever arms, through the same Monitor as the gyros.
+Accelerometers with lever arms, through the same Monitor as the gyros.
 
 Synthetic sets: the MIMU4444 layout (8 IMUs, 1.3 cm lever arms, 62.5 Hz) or four rotated
 IMUs at 50 Hz; gyro noise 0.2 deg/s, accelerometer noise 0.06 m/s^2 per sample (what the

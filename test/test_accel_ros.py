@@ -1,5 +1,5 @@
 """
-Issue 10, the ROS face without DDS.
+The accelerometers' ROS face without DDS.
 
 Accelerometer channels in the input path, the message builders and their pre-serialized forms, and
 the diagnostics' statuses.
@@ -181,7 +181,7 @@ def test_fused_imu_linear_acceleration_convention():
     r.accel.fused_rate = np.full(3, np.nan)  # accelerometers configured, none fused this epoch
     msg = conv.fused_imu_msg(r, 'base_link')
     assert math.isnan(msg.linear_acceleration.x) and msg.linear_acceleration_covariance[0] == -1.0
-    r.accel = None  # gyros only: not provided, as before issue 10
+    r.accel = None  # gyros only: no accelerometers configured: not provided
     msg = conv.fused_imu_msg(r, 'base_link')
     assert (
         msg.linear_acceleration.z == 0.0

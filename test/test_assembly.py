@@ -180,7 +180,7 @@ def test_bad_construction():
         SampleSetAssembler(6, 50.0, tolerance=1.0)
 
 
-# ------------------------------------------------------------------ clock (issue 11)
+# ------------------------------------------ clock: each stamp judged against the others
 def clocked(n, bad, offset, start, m=6, single=False, rng=None):
     """
     Return interleaved() with sensor ``bad`` stamped ``offset`` s off from epoch ``start``.
@@ -354,7 +354,7 @@ def test_rearm_raises_the_alarm_again():
     assert [a[0] for a in asm.clock_alarms] == [(1,)]
 
 
-# ------------------------------------------------------------------ over-rate (issue 11 item 4)
+# ------------------------------------------ over-rate: a faster sensor is decimated
 @pytest.mark.parametrize('factor', [2, 4, 10])
 def test_over_rate_sensor_decimated_sets_stay_complete(factor):
     """

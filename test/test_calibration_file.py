@@ -1,5 +1,5 @@
 """
-Stored calibration (issue 9 item 5) and the replay's calibration outputs (items 1, 6, 7).
+Stored calibration and the replay's calibration outputs.
 
 redundant_imu_fdi/calibration_file.py on its own (atomic write, exact read-back, every
 way a file can be unusable), then through ``redundant-imu-fdi replay``: a calibration

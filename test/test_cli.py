@@ -243,7 +243,7 @@ def test_exit_2_with_one_line_reason(tmp_path, capsys):
 
 
 def test_bad_inputs_get_one_line_never_a_traceback(tmp_path, capsys):
-    """Issue 11, item 5: each case once, with the word its line must hold."""
+    """Each bad input once, with the word its one line must hold."""
     afile = tmp_path / 'afile'
     afile.write_text('x')
     nominal = str(BAGS / 'nominal.mcap')
@@ -343,8 +343,7 @@ def test_replay_counts_dropped_sets(tmp_path):
     """
     gyro_4 loses messages 1500-1509 and every gyro loses 2000-2004.
 
-    10 incomplete and 5 missing sets in summary.json (issue 11: dropped sets are counted, never
-    silent).
+    10 incomplete and 5 missing sets in summary.json (dropped sets are counted, never silent).
     """
     bag = tmp_path / 'dropped'
     _rewrite(BAGS / 'nominal.mcap', bag, drop=lambda topic, k: topic.startswith('/gyros/') and (
@@ -420,7 +419,8 @@ def test_results_quick(tmp_path):
     assert len(figs) >= 8
     for name in figs:
         assert name in page
-    # the real-recordings section on the committed excerpt (--quick's source): issue 9 item 10
+    # the real-recordings section on the committed excerpt (--quick's source), so the page
+    # has its real-IMU figures without the full recordings
     assert (
         '## Real recordings' in page and 'realdata_mimu4444_exp1_excerpt_stat_vs_rate.png' in figs
     )

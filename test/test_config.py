@@ -13,7 +13,7 @@ def test_defaults_are_the_table():
     assert c.m == 6
     assert c.sensor_names == tuple(f'gyro_{i}' for i in range(1, 7))
     assert c.sensor_topics == tuple(f'/gyros/gyro_{i}' for i in range(1, 7))
-    assert c.noise_std == (0.0,) * 6  # learned from data during calibration (issue 9)
+    assert c.noise_std == (0.0,) * 6  # learned from data during calibration
     assert c.tracking_time > 0 and c.motion_model and c.isolation_scope == 'device'
     p = FdiConfig.paper()  # the paper's explicit set-up
     assert p.noise_std == pytest.approx((4.8481e-6,) * 6, rel=1e-4)

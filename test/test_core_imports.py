@@ -1,5 +1,5 @@
 """
-core/ is a leaf (issue 12 item 2): it imports nothing outside core/.
+core/ is a leaf: it imports nothing outside core/.
 
 Plain Python, numpy and scipy only: no other module of the package (config, ros, cli,
 ...), no ROS, no YAML. Checked on the source (every import statement, those inside

@@ -332,7 +332,7 @@ def test_aggregator_puts_device_statuses_in_devices(device):
 
 
 def test_aggregator_groups_the_accel_set_once():
-    """With accelerometers (issue 10) the node adds "<node name>: accel set"."""
+    """With accelerometers the node adds "<node name>: accel set"."""
     analyzers = _analyzers()
     name = f'{PREFIX}: accel set'
     assert [p for p, a in analyzers.items() if matches(a, name)] == [

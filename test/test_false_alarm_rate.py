@@ -1,5 +1,5 @@
 """
-Issue 3 item 5: the designed threshold gives the targeted false-alarm rate, by simulation.
+The designed threshold gives the targeted false-alarm rate, by simulation.
 
 White-noise parity of the dodecahedron (no uncertain factors), 50 Hz, default design
 fault ratio 6, thresholds designed by core/threshold.py (method "arl") for a per-system
@@ -69,7 +69,7 @@ def test_measured_mtbfa_matches_design(target_s, runs, horizon):
     # >= 250 alarms the MTBFA estimate has a relative std <= 1/sqrt(250) = 6.3 %, and the factor
     # of 2 below (ln 2 = 0.69 on a log scale) is > 10 of those std away.
     assert alarms[0] >= 250, alarms
-    # The design's claim (issue 3 item 5): within a factor of 2 of the target. The
+    # The design's claim: within a factor of 2 of the target. The
     # factor covers the design's approximations (union bound over 6 correlated
     # sensors, Markov-chain ARL, near-exponential run lengths), Monte Carlo noise is
     # ~20x smaller than it.

@@ -1,5 +1,5 @@
 """
-Fault and bad-input matrix (issue 5).
+Fault and bad-input matrix.
 
 Every row has a documented outcome, and none may crash, hang or isolate a healthy gyro.
 
@@ -55,7 +55,7 @@ def _geometry():
 
 
 #: the paper's tactical gyros with their noise configured (1 deg/h, as the simulator makes
-#: them); the defaults otherwise, noise learning included (issue 9 item 4)
+#: them); the defaults otherwise, noise learning included
 TACTICAL = FdiConfig.from_mapping({'noise_std': [4.8481e-6]})
 
 
@@ -338,7 +338,7 @@ BAD_PARAMETERS = [
     ('cascade_window', float('nan')),
     ('calibration_file', 5),
     ('calibration_max_age', -1.0),
-    # accelerometers (issue 10): alone, with no accel_names, a list of another count
+    # accelerometers: alone, with no accel_names, a list of another count
     ('accel_names', ['a1', 'a2']),  # fewer than 4
     ('accel_names', ['gyro_1', 'a2', 'a3', 'a4']),  # a gyro's name
     ('accel_topics', ['/a']),
@@ -350,8 +350,8 @@ BAD_PARAMETERS = [
     ('accel_quantization', [0.1, 0.1]),
     ('accel_saturation_limit', -1.0),
     ('no_such_parameter', 1.0),
-    ('sampel_rate', 100.0),  # a typo: refused, not silently ignored (issue 11)
-    # ranges (issue 11): beyond them the node misbehaves
+    ('sampel_rate', 100.0),  # a typo: refused, not silently ignored
+    # ranges: beyond them the node would misbehave
     ('sync_wait', 1e9),  # the fused rate stalls at the first dropout
     ('sync_wait', 0.6),  # longer than sensor_timeout (0.5 s)
     ('diagnostics_period', 1e-6),  # 2,200 arrays/s
@@ -382,7 +382,7 @@ def test_invalid_parameter_rejected_naming_it(name: str, value) -> None:
     assert str(info.value).startswith(name)
 
 
-#: The edges of every range of issue 11: accepted. Third item: the other parameters the
+#: The edges of every range the spec sets: accepted. Third item: the other parameters the
 #: edge needs (sync_wait <= sensor_timeout <= ...; the defaults otherwise).
 EDGES = [
     ('sync_wait', 0.0, {}),
@@ -540,7 +540,7 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
     assert _events(res) == []
     assert _rejects(pipe, 'duplicate')[1] == 1
     # the re-sent sample is 0.2 s old, more than the sync window (sync_wait 0.1 s) behind
-    # the other gyros: since issue 11 that is "clock" (off the consensus), held and
+    # the other gyros: that is "clock" (off the consensus), held and
     # dropped at gyro_5's next sample; within the window it would be out_of_order / late
     assert (
         _rejects(pipe, 'out_of_order')[4] + _rejects(pipe, 'late')[4] + _rejects(pipe, 'clock')[4]
@@ -551,7 +551,7 @@ def test_duplicate_and_out_of_order_stamps_rejected() -> None:
 
 def test_lost_samples_and_sets_are_counted_never_silent() -> None:
     """
-    Lost samples and sets are counted, never silent (issue 11).
+    Lost samples and sets are counted, never silent.
 
     gyro_4 loses sets 150-159 (10 samples), then every gyro loses sets 250-254 (a stall that
     overflowed every input queue). Outcome: 10 incomplete sets and 5 missing sets counted, every
@@ -657,7 +657,7 @@ def test_saturated_values_rejected_briefly_isolated_when_persistent() -> None:
     assert [(e.sensor_index, e.reason) for e in _events(res)] == [(5, 'invalid_data')]
 
 
-# ---------------------------------------------------------------- clock faults (issue 11)
+# ------------------------------------------------- clock faults: a bad clock is its fault
 # Ideal sensors, Table 2 motion, the node defaults (sync_wait 0.1 s, sensor_timeout 0.5 s,
 # so a clock offence isolates after sensor_timeout / 2 = 0.25 s). gyro_2
 # (index 1) gets a bad clock, gyro_3 (index 2) a 10 sigma bias at ONSET. Samples arrive in

@@ -1,5 +1,5 @@
 """
-Issue 18: the Monitor on quadrotor flights (four co-aligned consumer IMUs, 120 Hz).
+The Monitor on quadrotor flights (four co-aligned consumer IMUs, 120 Hz).
 
 Synthetic flights (sim/flight.py: motion from the first sample, heavy-tailed vibration and
 bursts, unsynchronised IMUs) run anywhere; the shared recordings

@@ -1,4 +1,4 @@
-"""ros.fast_io.InputLoop: the input thread of fdi_node and the relay (issue 5, load)."""
+"""ros.fast_io.InputLoop: the input thread of fdi_node and the relay (fast_io, the load bench)."""
 from __future__ import annotations
 
 import threading

@@ -1,5 +1,5 @@
 """
-The ament linters over the package's Python (issue 12), as ``make lint`` runs them.
+The ament linters over the package's Python, as ``make lint`` runs them.
 
 ament_flake8 and ament_pep257 with their own ament configuration (the ``linter`` tests of a
 ROS 2 Python package), over the files they have not passed as they are now (test/lint_runner.py:

@@ -1,5 +1,5 @@
 """
-fdi_node with accelerometers (issue 10) over loopback DDS.
+fdi_node with accelerometers over loopback DDS.
 
 A synthetic bag of four IMUs (gyros and accelerometers on one Imu topic each) with a bias on one
 accelerometer.

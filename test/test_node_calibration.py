@@ -1,5 +1,5 @@
 """
-fdi_node with a stored calibration (issue 9 items 1, 5, 7) over loopback DDS.
+fdi_node with a stored calibration over loopback DDS.
 
 Node A starts without a file (calibration_file in tmp), calibrates for 4 s on a 6 s
 simulated bag whose noise is a third of the configured noise_std: the calibration is

@@ -1,5 +1,5 @@
 """
-fdi_node over loopback DDS with one gyro's bad clock (issue 11).
+fdi_node over loopback DDS with one gyro's bad clock.
 
 One node process for the module. Short simulator bags (ideal sensors, Table 2 motion,
 50 Hz, 6 s; a 10 sigma bias on gyro_5 from 3.6 s), made in the fixture; gyro_2's header

@@ -1,5 +1,5 @@
 """
-The node's ``compiled`` parameter (issue 13: the Monitor on the per-sample path).
+The node's ``compiled`` parameter (the compiled Monitor on the per-sample path).
 
 With ``compiled`` true (the default) the node's gyro Monitor is a FastMonitor and its common
 epochs run compiled; with false it is the core's Monitor, the reference. The same bag through

@@ -1,5 +1,5 @@
 """
-fast_io (issue 12): the node's performance paths change how, never what.
+fast_io: the node's performance paths change how, never what.
 
 Two FdiNodes in this process, one with ``fast_io: true`` (raw-CDR inputs on its input
 thread, template serializers) and one with ``fast_io: false`` (plain rclpy subscriptions

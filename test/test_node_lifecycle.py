@@ -1,5 +1,5 @@
 """
-fdi_node's lifecycle driven the ros2 way (issue 12): ``~/change_state`` from another node.
+fdi_node's lifecycle driven the ros2 way: ``~/change_state`` from another node.
 
 One node process, started with ``autostart: false`` (as the launch file's LifecycleNode
 is) and a parameter file whose ``sensor_axes`` has 5 values. Outcomes, in order:

@@ -1,5 +1,5 @@
 """
-Test fdi_node's parameters (issue 12 item 1): typed, checked, then applied.
+Test fdi_node's parameters (declared from the spec): typed, checked, then applied.
 
 Declarations from the spec, validation in the on-set callback, effects in the post-set
 callback. Live parameters apply at once; structural ones are refused while active and staged while
@@ -169,7 +169,7 @@ def test_a_bad_override_fails_configure_naming_it(make_node, line, name, reason)
     Fail configure on an override the spec refuses, naming it.
 
     rclpy would raise at construction; the node starts, and configure fails as for any
-    other bad parameter (issue 11).
+    other bad parameter (a typo must not pass silently).
     """
     node = make_node(file_text=f'    {line}\n')
     assert node.trigger_configure() == TransitionCallbackReturn.FAILURE

@@ -1,4 +1,4 @@
-"""The node's raw (CDR) input readers and pre-serialized outputs (issue 5, fast_io) vs rclpy."""
+"""The node's raw (CDR) input readers and pre-serialized outputs (fast_io) vs rclpy."""
 from __future__ import annotations
 
 import numpy as np

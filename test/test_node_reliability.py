@@ -1,5 +1,5 @@
 """
-Reliability of the running node over loopback DDS (issue 5).
+Reliability of the running node over loopback DDS.
 
 timeouts, bad inputs, backward time jumps, the event log under SIGKILL, persisted isolations,
 runtime parameters. The test process publishes the six gyro topics itself, about 3x faster than
@@ -235,8 +235,8 @@ def test_persisted_isolation_survives_restart_until_reset(
 
     A node with persist_isolations keeps gyro_3 (only) isolated from the start, reason persisted,
     until ~/reset re-admits it (and logs the reset). The event is stamped in data time like every
-    other event (issue 11 item 6): the first epoch's stamp, not the node's clock at configure (a
-    wall-clock time, ~1.8e9 s here against data at 1.7e9).
+    other event (one time base for the event log): the first epoch's stamp, not the node's clock
+    at configure (a wall-clock time, ~1.8e9 s here against data at 1.7e9).
     """
     from std_srvs.srv import Trigger
 
@@ -312,7 +312,7 @@ def test_runtime_parameter_changes_validated_applied_or_refused(
     assert proc.poll() is None
 
 
-# ------------------------------------------------------------ issue 11: lost events, dropped sets
+# ------------------------------------------- lost events, dropped sets: counted, never silent
 def _set_status(h: 'Harness'):
     """Return the last 'gyro set' status of the node under test: (status, values)."""
     for arr in reversed(h.diag):

@@ -1,5 +1,5 @@
 """
-One output policy (issue 12).
+One output policy for the node and replay.
 
 A bag through fdi_node and through ``replay`` gives the same sequence of diagnostic levels per
 status.

@@ -1,5 +1,5 @@
 """
-output_policy.OutputPolicy without ROS: what is published for which epoch (issue 12).
+output_policy.OutputPolicy without ROS: what is published for which epoch.
 
 Epochs are stand-ins with the fields the policy reads; the outputs record every call.
 """

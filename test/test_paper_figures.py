@@ -1,5 +1,5 @@
 """
-The paper's Figs. 5, 7, 8, 9 as assertions (issue 3 item 7).
+The paper's Figs. 5, 7, 8, 9 as assertions.
 
 Set-up: dodecahedron, Table 2 trajectory, Table 1 errors (seeded), sigma = 1 deg/h,
 50 Hz, 180 s. Decision: calibration 60 s (the paper does not say; it must end before the

@@ -1,5 +1,5 @@
 """
-One parameter reading for node and replay (issue 11).
+One parameter reading for node and replay.
 
 A parameter file means the same to ``replay --params`` (FdiConfig.from_yaml, param_yaml) as to
 fdi_node (rcl's parser), and both refuse what they cannot take, with the name.

@@ -1,5 +1,5 @@
 """
-One parameter spec (issue 12 item 1): everything else is derived from params_spec.
+One parameter spec: everything else is derived from params_spec.
 
 FdiConfig's fields and defaults, the committed parameter file and the README /
 architecture tables come from the spec; a new entry (a per-sensor list, a double[3n]

@@ -1,5 +1,5 @@
 """
-Issue 9 through the Monitor.
+Real MEMS IMUs (the MIMU4444 array) through the Monitor.
 
 Ordinary MEMS use with the defaults (noise learned from data, bias tracking, motion-aware test,
 devices, cascade guard).

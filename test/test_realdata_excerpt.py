@@ -29,7 +29,8 @@ def healthy() -> dict:
 def test_no_healthy_channel_isolated_on_the_real_excerpt(healthy):
     assert healthy['channels'] == 24
     assert healthy['isolations'] == [], healthy['isolations']
-    # the turn at 48.2 s took 14 channels down before issue 9; the peak stays below B
+    # the turn at 48.2 s took 14 channels down under the paper's white-noise
+    # model (the results' "before"); the peak stays below B
     peak = max(healthy['max_stat_over_b'].values())
     assert 0.0 < peak < 1.0
     print(f'\nexcerpt: max statistic / B = {peak:.3f}')

@@ -1,5 +1,5 @@
 """
-replay, replay --summary-only and fleet with accelerometers (issue 10).
+replay, replay --summary-only and fleet with accelerometers.
 
 The bag of test_node_accel.py (four IMUs, a 10-sigma bias on imu3_ay from 20 s) through the node's
 pipeline offline; accelerometer isolations listed like the gyros' by name, with their kind, and the

@@ -2,7 +2,8 @@
 cli/results_real.py pieces that need no recording.
 
 The rest stretch that places the injected fault, the missing-source note, the "before" parameters
-(issue 9 item 10), the accelerometers' row with and without its injection run.
+(the paper's model with the user's parameters), the accelerometers' row with and without its
+injection run.
 """
 from __future__ import annotations
 

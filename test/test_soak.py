@@ -1,5 +1,5 @@
 """
-Soak and false alarms through the Monitor (issue 5).
+Soak and false alarms through the Monitor.
 
 The 1-hour soak runs here; the full 6 hours runs in `make bench` (bench/soak.py, the
 same function), since 6 h at 50 Hz is 1.08 M Monitor epochs, more than this file's

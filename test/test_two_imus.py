@@ -1,4 +1,4 @@
-"""Two 3-axis IMUs serving as six gyro channels (issue 2: another component of an Imu)."""
+"""Two 3-axis IMUs serving as six gyro channels (each channel one axis of an Imu message)."""
 from pathlib import Path
 
 import numpy as np

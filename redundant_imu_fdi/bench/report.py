@@ -126,7 +126,7 @@ def _cpu_with_children() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-#: the issue-13 baselines the figures are reported against
+#: the baselines the figures are reported against: the core alone, before the compiled paths
 BASE_REPLAY = 6216.0  # epochs/s, replay before the compiled paths
 BASE_MONITOR_US = 30.6  # us per Monitor.update before the compiled paths
 
