@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 from redundant_imu_fdi.bag.reader import (
-    bag_topics, BagError, read_gyro_samples, read_info, read_truth,
+    bag_topics, BagError, read_info, read_samples, read_truth,
 )
 from redundant_imu_fdi.bag.synth import write_sim_bag
 from redundant_imu_fdi.bag.typestore import IMU, typestore
@@ -88,7 +88,7 @@ def test_bias_fault_bag_matches_simulator():
         seed=make_bags.SEED,
     )
     per = _samples_by_sensor(
-        read_gyro_samples(BAGS / 'bias_fault.mcap', GYRO_TOPICS, ['imu'], ['x'])
+        read_samples(BAGS / 'bias_fault.mcap', GYRO_TOPICS, ['imu'], ['x'])
     )
     for i in range(6):
         stamps, values = np.array(per[i]).T
@@ -116,9 +116,9 @@ def test_bias_fault_bag_matches_simulator():
 
 
 def test_two_imus_bag_carries_the_same_channels_as_nominal():
-    nominal = list(read_gyro_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['imu'], ['x']))
+    nominal = list(read_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['imu'], ['x']))
     packed = list(
-        read_gyro_samples(
+        read_samples(
             BAGS / 'two_imus.mcap',
             ['/imu_a/data'] * 3 + ['/imu_b/data'] * 3,
             ['imu'],
@@ -155,7 +155,7 @@ def test_missing_samples_are_absent_and_nan_faults_are_nan_messages(tmp_path):
     faults = (Fault(1, 'dropout', 0.5, end=1.0), Fault(4, 'nan', 1.0, probability=1.0))
     res = _small_run(faults)
     path = write_sim_bag(tmp_path / 'faulty.mcap', res)
-    per = _samples_by_sensor(read_gyro_samples(path, GYRO_TOPICS, ['imu'], ['x']))
+    per = _samples_by_sensor(read_samples(path, GYRO_TOPICS, ['imu'], ['x']))
     assert len(per[1]) == res.n - int(res.missing[:, 1].sum()) == res.n - 25
     stamps1 = np.array([s for s, _ in per[1]])
     np.testing.assert_allclose(stamps1, STAMP0 + res.t[~res.missing[:, 1]], atol=1e-6)
@@ -174,7 +174,7 @@ def test_other_message_types_round_trip(tmp_path, msg_type):
         'float64': 'std_msgs/msg/Float64',
     }[msg_type]
     assert {bag_topics(path)[t] for t in GYRO_TOPICS} == {full}
-    per = _samples_by_sensor(read_gyro_samples(path, GYRO_TOPICS, [msg_type], ['z']))
+    per = _samples_by_sensor(read_samples(path, GYRO_TOPICS, [msg_type], ['z']))
     for i in range(6):
         stamps, values = np.array(per[i]).T
         np.testing.assert_array_equal(values, res.measurements[:, i])
@@ -187,31 +187,31 @@ def test_sqlite3_storage_round_trip(tmp_path, name):
     res = _small_run(seed=11)
     path = write_sim_bag(tmp_path / name, res, storage='sqlite3')
     assert path.is_file() == name.endswith('.db3')
-    per = _samples_by_sensor(read_gyro_samples(path, GYRO_TOPICS, ['imu'], ['x']))
+    per = _samples_by_sensor(read_samples(path, GYRO_TOPICS, ['imu'], ['x']))
     np.testing.assert_array_equal(np.array([[v for _, v in p] for p in per]).T, res.measurements)
     np.testing.assert_array_equal(read_truth(path).true_rate, res.true_rate)
 
 
 def test_samples_come_in_log_time_order(tmp_path):
     path = write_sim_bag(tmp_path / 'run.mcap', _small_run())
-    stamps = [s for _, s, _ in read_gyro_samples(path, GYRO_TOPICS, ['imu'], ['x'])]
+    stamps = [s for _, s, _ in read_samples(path, GYRO_TOPICS, ['imu'], ['x'])]
     assert stamps == sorted(stamps) and len(stamps) == 600
 
 
 def test_bag_errors(tmp_path):
     with pytest.raises(BagError, match='no such file'):
-        read_gyro_samples(tmp_path / 'absent.mcap', GYRO_TOPICS, ['imu'], ['x'])
+        read_samples(tmp_path / 'absent.mcap', GYRO_TOPICS, ['imu'], ['x'])
     for name in ('garbage.mcap', 'garbage.db3', 'garbage'):
         (tmp_path / name).write_bytes(b'not a bag\n' * 100)
         with pytest.raises(BagError, match='not a readable rosbag2'):
-            read_gyro_samples(tmp_path / name, GYRO_TOPICS, ['imu'], ['x'])
+            read_samples(tmp_path / name, GYRO_TOPICS, ['imu'], ['x'])
     with pytest.raises(BagError, match='none of the configured topics'):
-        read_gyro_samples(BAGS / 'nominal.mcap', ['/other/a', '/other/b'], ['imu'], ['x'])
+        read_samples(BAGS / 'nominal.mcap', ['/other/a', '/other/b'], ['imu'], ['x'])
     # The right topics with the wrong type are not read either.
     with pytest.raises(BagError, match=r'present: /gyros/gyro_1 \[sensor_msgs/msg/Imu\]'):
-        read_gyro_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['float64'], ['x'])
+        read_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['float64'], ['x'])
     with pytest.raises(ValueError, match='types'):
-        read_gyro_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['twist'], ['x'])
+        read_samples(BAGS / 'nominal.mcap', GYRO_TOPICS, ['twist'], ['x'])
 
 
 def test_truth_absent_is_none(tmp_path):
@@ -299,7 +299,7 @@ def test_recorder_records_what_the_player_plays(tmp_path, ros_node):
         executor.shutdown()
         spinner.join(5)
     recorder.stop()
-    per = _samples_by_sensor(read_gyro_samples(out, GYRO_TOPICS[:2], ['imu'], ['x']), m=2)
+    per = _samples_by_sensor(read_samples(out, GYRO_TOPICS[:2], ['imu'], ['x']), m=2)
     for i in range(2):
         stamps, values = np.array(per[i]).T
         np.testing.assert_array_equal(values, res.measurements[:, i])
@@ -326,6 +326,6 @@ def test_bag_record_cli_survives_sigterm(tmp_path, ros_node, ros_processes):
     proc.signal(signal.SIGTERM)
     assert proc.wait(timeout=15) == 0, proc.output()
     assert 'recorded 50 messages on 1 of 1 topics' in proc.output()
-    got = [v for _, _, v in read_gyro_samples(out, ['/bag_test/value'], ['float64'], ['x'])]
+    got = [v for _, _, v in read_samples(out, ['/bag_test/value'], ['float64'], ['x'])]
     assert got == values
     ros_node.destroy_publisher(pub)

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from redundant_imu_fdi.bag.reader import bag_topics, read_gyro_samples, read_truth
+from redundant_imu_fdi.bag.reader import bag_topics, read_samples, read_truth
 from redundant_imu_fdi.bag.typestore import typestore
 from redundant_imu_fdi.cli.main import main
 from rosbags.rosbag2 import Reader, Writer
@@ -30,7 +30,7 @@ def _console_script() -> list[str]:
 
 
 def _samples(bag: Path) -> list[tuple[int, float, float]]:
-    return list(read_gyro_samples(bag, TOPICS, ['imu'], ['x']))
+    return list(read_samples(bag, TOPICS, ['imu'], ['x']))
 
 
 # ------------------------------------------------------------------ simulate

@@ -29,7 +29,7 @@ import pytest
 require_numba()
 
 from redundant_imu_fdi import fast  # noqa: E402
-from redundant_imu_fdi.bag.reader import read_gyro_samples, sample_plan  # noqa: E402
+from redundant_imu_fdi.bag.reader import read_samples, sample_plan  # noqa: E402
 from redundant_imu_fdi.cli.main import main  # noqa: E402
 from redundant_imu_fdi.config import FdiConfig  # noqa: E402
 from redundant_imu_fdi.core.assembly import REASONS, SampleSetAssembler  # noqa: E402
@@ -655,7 +655,7 @@ def _same_samples(a, b) -> bool:
 def test_block_reader_gives_the_reference_samples(bag, params):
     cfg = FdiConfig.from_yaml(str(BAGS / params)) if params else FdiConfig.defaults()
     ref = list(
-        read_gyro_samples(BAGS / bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
+        read_samples(BAGS / bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields)
     )
     assert _same_samples(_blocks_as_samples(BAGS / bag, cfg), ref) and len(ref) > 1000
 
@@ -668,7 +668,7 @@ def test_block_reader_other_message_types(tmp_path, kind):
     sim = _sim(4.0, seed=2)
     sim.measurements[5:9, 2] = np.nan
     bag = write_sim_bag(tmp_path / 'b.mcap', sim, msg_type=kind)
-    ref = list(read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    ref = list(read_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     assert _same_samples(_blocks_as_samples(bag, cfg), ref) and len(ref) == 6 * len(sim.t)
 
 
@@ -726,7 +726,7 @@ def test_block_reader_covers_a_bag_directory_of_one_or_several_mcap_files(tmp_pa
                       seed=20 + k, t0=2.0 * k) for k in range(files)]
     bag = _bag_directory(tmp_path / 'recorded', parts)
     assert sorted(p.suffix for p in bag.iterdir()) == ['.mcap'] * files + ['.yaml']
-    ref = list(read_gyro_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    ref = list(read_samples(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     assert len(ref) == 6 * sum(len(p.t) for p in parts)
     assert _same_samples(_blocks_as_samples(bag, cfg), ref)
 

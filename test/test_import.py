@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from redundant_imu_fdi.bag.reader import bag_topics, read_gyro_samples
+from redundant_imu_fdi.bag.reader import bag_topics, read_samples
 from redundant_imu_fdi.bag.typestore import typestore
 from redundant_imu_fdi.cli.main import main
 from redundant_imu_fdi.config import FdiConfig
@@ -84,7 +84,7 @@ def test_import_writes_one_imu_topic_per_imu_with_exact_values(imported):
         '/import/info': 'std_msgs/msg/String',
     }
     cfg = FdiConfig.from_yaml(fparams.params_path(out))
-    samples = list(read_gyro_samples(out, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+    samples = list(read_samples(out, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     n = truth['n']
     assert len(samples) == 24 * n
     a = np.asarray(samples)
@@ -204,7 +204,7 @@ def test_import_options_and_errors(tmp_path, imported, capsys):
     )
     cfg = FdiConfig.from_yaml(tmp_path / 'cut.params.yaml')
     stamps = sorted(
-        {s for _, s, _ in read_gyro_samples(cut, cfg.sensor_topics, ['imu'], cfg.sensor_fields)}
+        {s for _, s, _ in read_samples(cut, cfg.sensor_topics, ['imu'], cfg.sensor_fields)}
     )
     in_window = truth['t'][(truth['t'] >= 1) & (truth['t'] < 2.5)]
     assert len(stamps) == in_window.size and stamps[0] - STAMP0 == pytest.approx(
@@ -240,7 +240,7 @@ def test_excerpt_bag_topics_counts_rates_and_stamps():
         '/import/info': 'std_msgs/msg/String',
     }
     a = np.asarray(
-        list(read_gyro_samples(EXCERPT, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+        list(read_samples(EXCERPT, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     )
     n = 5938  # 0 <= t < 95 s at 16 ms
     assert a.shape[0] == 24 * n
@@ -261,7 +261,7 @@ def test_excerpt_axes_match_the_data():
     """
     cfg = FdiConfig.from_yaml(fparams.params_path(EXCERPT))
     a = np.asarray(
-        list(read_gyro_samples(EXCERPT, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+        list(read_samples(EXCERPT, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     )
     y = np.stack([a[a[:, 0] == i, 2] for i in range(24)], axis=1)  # (n, 24)
     t = np.arange(y.shape[0]) / RATE

@@ -10,7 +10,7 @@ stamps altered by bag/retime.py (log times kept: the samples arrive when they di
 is also a whole-set time jump back of 6 s. The node
 runs with the default sync_wait (0.1 s) and sensor_timeout (0.5 s): a clock offence
 isolates after 0.25 s of consensus time. The offline pipeline on the same bag
-(read_gyro_samples -> FdiPipeline) gives the expected events: the node must agree.
+(read_samples -> FdiPipeline) gives the expected events: the node must agree.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import time
 
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from redundant_imu_fdi.bag.reader import read_gyro_samples
+from redundant_imu_fdi.bag.reader import read_samples
 from redundant_imu_fdi.bag.retime import retime
 from redundant_imu_fdi.bag.synth import write_sim_bag
 from redundant_imu_fdi.config import FdiConfig
@@ -83,7 +83,7 @@ def _play(pubs, bag, dash) -> bool:
 def _offline(bag, cfg: FdiConfig) -> list:
     pipe = FdiPipeline(cfg)
     res = []
-    for i, stamp, value in read_gyro_samples(
+    for i, stamp, value in read_samples(
         bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields
     ):
         res += pipe.push(i, stamp, value)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from redundant_imu_fdi.bag.reader import read_gyro_samples
+from redundant_imu_fdi.bag.reader import read_samples
 from redundant_imu_fdi.bag.typestore import message_writer, open_writer, typestore
 from redundant_imu_fdi.cli.main import main
 from redundant_imu_fdi.core.assembly import SampleSetAssembler
@@ -120,9 +120,9 @@ def test_tee_sees_every_message_of_the_one_pass(tmp_path):
     bag = tmp_path / 'b.mcap'
     assert main(['simulate', str(bag), '--duration', '2', '--seed', '1']) == 0
     seen = []
-    tee_samples = list(read_gyro_samples(bag, TOPICS, ['imu'], ['x'],
-                                         tee=lambda c, t, d: seen.append((c.topic, t, bytes(d)))))
-    assert tee_samples == list(read_gyro_samples(bag, TOPICS, ['imu'], ['x']))
+    tee_samples = list(read_samples(bag, TOPICS, ['imu'], ['x'],
+                                    tee=lambda c, t, d: seen.append((c.topic, t, bytes(d)))))
+    assert tee_samples == list(read_samples(bag, TOPICS, ['imu'], ['x']))
     with Reader(bag) as r:
         assert seen == [(c.topic, t, bytes(d)) for c, t, d in r.messages()]
 

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from redundant_imu_fdi.bag.reader import read_gyro_samples
+from redundant_imu_fdi.bag.reader import read_samples
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.core.pipeline import FdiPipeline
 
@@ -14,7 +14,7 @@ BAGS = Path(__file__).resolve().parents[1] / 'bags'
 def _run(bag: Path, cfg: FdiConfig) -> list:
     pipeline = FdiPipeline(cfg)
     out = []
-    for i, stamp, value in read_gyro_samples(
+    for i, stamp, value in read_samples(
         bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields
     ):
         out += pipeline.push(i, stamp, value)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from redundant_imu_fdi.bag.reader import read_gyro_samples
+from redundant_imu_fdi.bag.reader import read_samples
 from redundant_imu_fdi.cli.main import main
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.formats import detect, FORMATS, load
@@ -41,7 +41,7 @@ def body_rates(n: int, rate: float, seed: int = 3) -> np.ndarray:
 def _bag_samples(out: Path) -> tuple[FdiConfig, np.ndarray]:
     cfg = FdiConfig.from_yaml(fparams.params_path(out))
     return cfg, np.asarray(
-        list(read_gyro_samples(out, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
+        list(read_samples(out, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields))
     )
 
 
@@ -267,7 +267,7 @@ def test_ulog_sensor_combined_only_and_low_rates_are_warned(tmp_path, capsys):
     # 3 channels: FdiConfig refuses (>= 4 for FDI)
     doc = yaml.safe_load(text)['/**']['ros__parameters']
     assert doc['sensor_names'] == ['imu0_gx', 'imu0_gy', 'imu0_gz']
-    a = np.asarray(list(read_gyro_samples(out, ['/imu_0/data'] * 3, ['imu'], ['x', 'y', 'z'])))
+    a = np.asarray(list(read_samples(out, ['/imu_0/data'] * 3, ['imu'], ['x', 'y', 'z'])))
     np.testing.assert_allclose(
         [_channel(a, c)[0, 2] for c in range(3)], [0.1, -0.2, -0.3], rtol=1e-6
     )

@@ -5,7 +5,7 @@ typestore, synthetic bags, fast reader (no rclpy here); player and recorder (rcl
 bag.recorder.
 """
 from redundant_imu_fdi.bag.reader import (
-    bag_topics, BagError, read_gyro_samples, read_info, read_samples, read_truth, Truth,
+    bag_topics, BagError, read_info, read_samples, read_truth, Truth,
 )
 from redundant_imu_fdi.bag.synth import write_sim_bag
 from redundant_imu_fdi.bag.typestore import BagFile, open_writer, typestore
@@ -16,7 +16,6 @@ __all__ = [
     'Truth',
     'bag_topics',
     'open_writer',
-    'read_gyro_samples',
     'read_info',
     'read_samples',
     'read_truth',

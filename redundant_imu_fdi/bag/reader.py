@@ -207,10 +207,6 @@ class BagSource:
         self.close()
 
 
-#: The former name of read_samples (which reads accelerometer channels too), kept for callers.
-read_gyro_samples = read_samples
-
-
 def _plan(reader: Reader, topics, types, fields, bag_path,
           extra=()) -> dict[str, tuple[str, list[tuple[int, int]]]]:
     present = {c.topic: c.msgtype for c in reader.connections}
