@@ -37,7 +37,7 @@ require_numba()
 from redundant_imu_fdi.config import FdiConfig  # noqa: E402
 from redundant_imu_fdi.core import decision as core_decision  # noqa: E402
 from redundant_imu_fdi.core import monitor as core_monitor  # noqa: E402
-from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
+from redundant_imu_fdi.core.monitor import Mode, Monitor  # noqa: E402
 from redundant_imu_fdi.fast import monitor_kernel as mk  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
 from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom  # noqa: E402
@@ -316,6 +316,34 @@ def test_a_strided_row_runs_as_a_c_ordered_one_and_a_strided_block_is_refused():
     with pytest.raises(ValueError, match='monitor kernel input rates: not C-contiguous'):
         got.run_kernel(t[-n:], np.asfortranarray(y[-n:]), None, None, np.zeros(n, dtype=bool),
                        np.empty((n, mk.out_width(m))))
+
+
+@pytest.mark.parametrize('field', ['rates', 'invalid', 'variance'])
+def test_a_calibration_epoch_row_of_the_wrong_length_is_refused_before_the_kernel(field):
+    """
+    The per-sample path hands the kernel one epoch's rows unchecked only when they are (m,).
+
+    FastMonitor.update skips monitor_kernel.check_epoch_inputs for rows it checked itself (m,):
+    a row of another length still reaches that check and is refused by name, in a calibration
+    epoch (the kernel's KF path) as in a monitoring one; the next right row runs compiled.
+    """
+    from test_fast_equivalence import compare_runs
+
+    ref, got, t, y = _monitor_pair()
+    k0 = 50  # of the 100 calibration epochs (2 s at RATE): compiled, the pack built
+    for k in range(k0):
+        ref.update(float(t[k]), y[k])
+        got.update(float(t[k]), y[k])
+    assert got.mode is Mode.CALIBRATING and got.state is not None
+    m, compiled = got.m, got.fast_epochs
+    rows = {'rates': y[k0], 'invalid': np.zeros(m, dtype=bool), 'variance': None}
+    rows[field] = np.zeros(m + 1, dtype=bool if field == 'invalid' else float)
+    with pytest.raises(ValueError, match=f'monitor kernel input {field}: shape'):
+        got.update(float(t[k0]), rows['rates'], rows['invalid'], variance=rows['variance'])
+    a = ref.update(float(t[k0]), y[k0])
+    b = got.update(float(t[k0]), y[k0])
+    assert got.fast_epochs == compiled + 1
+    compare_runs([a], [b])
 
 
 @pytest.mark.parametrize('n_imus', [0, 2, 4])

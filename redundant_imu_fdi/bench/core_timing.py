@@ -100,6 +100,57 @@ def monitor_epoch_cost_pair(epochs: int = 20_000, seed: int = 3) -> dict:
     return {'core': sc, 'fast': sf, 'ratio_median': sc['median_us'] / sf['median_us']}
 
 
+def calibration_epoch_cost(seed: int = 3, compiled: dict | None = None) -> dict:
+    """
+    Us per Monitor.update of the calibration epochs, the core and compiled Monitors interleaved.
+
+    Defaults (6 gyros, 50 Hz, 30 s of calibration): the epochs every compiled Monitor runs in
+    the kernel are timed (after the warm-up, before the calibration's end), called as the
+    pipeline calls them, one sample set at a time (the node's per-sample path). Process CPU
+    time per call (time.process_time_ns), so other processes' load is not counted.
+    ``compiled``: name -> Monitor class to time beside the core (default {'fast': FastMonitor});
+    each is also checked to give the core's calibration (its noise estimate to 1e-12, its B).
+    """
+    from redundant_imu_fdi import fast
+    from redundant_imu_fdi.core.monitor import Mode, Monitor
+
+    if not fast.available():
+        return {'fast_unavailable': fast.reason()}
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+    from redundant_imu_fdi.fast.replay import prepare
+
+    prepare()
+    compiled = compiled or {'fast': FastMonitor}
+    cfg = FdiConfig.defaults()
+    n = int(np.ceil(cfg.calibration_time * cfg.sample_rate)) + 2
+    sim = simulate(cfg.geometry(), n / cfg.sample_rate, cfg.sample_rate,
+                   SmoothRandom(seed=seed), seed=seed)
+    mons = {'core': Monitor(cfg.geometry(), cfg.monitor_config())}
+    mons.update((k, c(cfg.geometry(), cfg.monitor_config())) for k, c in compiled.items())
+    ns = {k: [] for k in mons}
+    flags = np.zeros(cfg.m, dtype=bool)  # as the pipeline calls it: SampleSet.invalid
+    clock = time.process_time_ns
+    for k in range(n):
+        stamp, row = float(sim.t[k]), sim.measurements[k]
+        # timed: an epoch that every compiled Monitor starts and ends calibrating in the kernel
+        timed = all(c.mode is Mode.CALIBRATING and c.state is not None
+                    for name, c in mons.items() if name != 'core')
+        for name, mon in mons.items():
+            a = clock()
+            mon.update(stamp, row, flags)
+            b = clock()
+            if timed and mon.mode is Mode.CALIBRATING:
+                ns[name].append(b - a)
+    calls = min(len(v) for v in ns.values())
+    out = {k: _stats(np.asarray(v[:calls], dtype=np.int64)) for k, v in ns.items()}
+    ref = mons['core']
+    for k, mon in mons.items():
+        out[k]['same_calibration'] = bool(
+            np.allclose(mon.noise_std, ref.noise_std, rtol=1e-12, atol=0.0)
+            and mon.threshold == ref.threshold)
+    return out
+
+
 def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
     """
     Time TwoStageKalmanFilter.step against AugmentedKalmanFilter.step on the same parity data.

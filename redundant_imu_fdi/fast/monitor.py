@@ -6,7 +6,7 @@ other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
 or none. Not covered (the core runs every epoch): glt, px4, nikiforov, compensation
-"compensated" (its KF runs each epoch). Not covered epochs in any configuration: calibration,
+"compensated" (its KF runs each epoch). Not covered epochs in any configuration:
 NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
 runs its body, the core decides); the calibration's warm-up (before the first noise estimate)
 and its end (noise estimate, design); a calibration KF with a bias random walk (kf_bias_walk
@@ -275,6 +275,7 @@ class FastMonitor(Monitor):
         out: np.ndarray,
         variance: np.ndarray | None = None,
         has_var: np.ndarray | None = None,
+        one_row: bool = False,
     ) -> tuple[int, int]:
         """
         Run the covered epochs of the (n,) stamps / (n, m) rates from the first.
@@ -282,7 +283,10 @@ class FastMonitor(Monitor):
         Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs.
         ``variance`` (n, m): each sample's extra variance, in the epochs ``has_var`` (n,) marks
         (Monitor.update's ``variance``). The caller checked :meth:`covered`; after ALARM or
-        FALLBACK the core's objects are current.
+        FALLBACK the core's objects are current. ``one_row``: the caller made one epoch's
+        inputs as (1, m) C-ordered views of (m,) rows it checked (:meth:`update`) and ``out``
+        as (1, out_width): monitor_kernel.check_epoch_inputs, which would find nothing, is
+        skipped (about a quarter of a calibration epoch's cost on the per-sample path).
         """
         pack = self._pack
         if pack is not None and not self._owned and self._revision != self.compensator.revision:
@@ -302,8 +306,9 @@ class FastMonitor(Monitor):
             has_var = np.zeros(stamps.shape[0], dtype=bool)
         if variance is None:
             variance = _EMPTY2
-        mk.check_epoch_inputs(self.m, ma, stamps, rates, invalid, offsets, has_off,
-                              out, None if cal is _EMPTY_CAL else cal, variance, has_var)
+        if not one_row:
+            mk.check_epoch_inputs(self.m, ma, stamps, rates, invalid, offsets, has_off,
+                                  out, None if cal is _EMPTY_CAL else cal, variance, has_var)
         i, status = mk.monitor_epochs(
             stamps, rates, _EMPTYB if invalid is None else invalid, invalid is not None,
             _EMPTY2 if offsets is None else offsets, has_off, variance, has_var, *args, out,
@@ -358,18 +363,19 @@ class FastMonitor(Monitor):
             self.core_epochs += 1
             return super().update(stamp, rates, invalid, offsets, variance)
         # C-ordered rows: a row of a Fortran-ordered array is strided (check_epoch_inputs)
-        rates = np.ascontiguousarray(rates, dtype=float)
+        rows = [None if a is None else np.ascontiguousarray(a, dtype=t)
+                for a, t in ((rates, float), (invalid, bool), (offsets, float), (variance, float))]
+        rates = rows[0]
         stamp = float(stamp)
         mode = self.mode
         out = np.empty((1, self._width))
+        # (m,) rows are the one epoch's whole input, checked here (run_kernel's one_row)
+        m = self.m
         i, status = self.run_kernel(
-            np.array([stamp]), rates.reshape(1, -1),
-            None if invalid is None else np.ascontiguousarray(invalid, dtype=bool).reshape(1, -1),
-            None if offsets is None else np.ascontiguousarray(offsets, dtype=float).reshape(1, -1),
+            np.array([stamp]), *(None if a is None else a.reshape(1, -1) for a in rows[:3]),
             _HAS_OFF[offsets is not None], out,
-            None if variance is None else np.ascontiguousarray(variance,
-                                                               dtype=float).reshape(1, -1),
-            _HAS_OFF[variance is not None])
+            None if variance is None else rows[3].reshape(1, -1), _HAS_OFF[variance is not None],
+            one_row=all(a is None or a.shape == (m,) for a in rows))
         if status == mk.FALLBACK:
             return self._core_epoch(stamp, rates, invalid, offsets, variance)
         self.fast_epochs += 1
