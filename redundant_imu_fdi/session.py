@@ -43,6 +43,10 @@ LOG_THROTTLE = 5.0
 #: least): at 1 kHz one piece of 0.1-1 ms per set (a six-gyro isolation's builds in ~40 sets),
 #: at 50 Hz ~5 ms per set (in a few sets).
 BUILD_SHARE = 0.25
+#: With a transport that runs the builds in its idle moments (:meth:`FdiSession.idle_step`: the
+#: node's input thread with nothing waiting), s of sets without one after which the pieces run
+#: after each set again, as without (a machine that never lets the input idle still builds).
+IDLE_FALLBACK = 0.1
 
 
 class SessionOutputs(Protocol):
@@ -144,9 +148,17 @@ class FdiSession:
         threshold_cache.load()  # the roots of earlier runs, before the first design
         #: where B comes from (core/designer.py): offline the exact design, waited for; the
         #: node's in a worker process, the bound until it is ready, the roots saved as designed
-        self.designer = (ThresholdDesigner(background=True, on_designed=threshold_cache.save)
+        # the roots saved by the worker process after each design (3-18 ms of CPU per save:
+        # on idle CPU there, not holding this process's GIL while the samples wait)
+        self.designer = (ThresholdDesigner(background=True,
+                                           after_design=f'{threshold_cache.__name__}:save')
                          if background_designs else None)
         self._build_time = BUILD_SHARE / cfg.sample_rate  # s after each set (push)
+        #: the transport runs the builds when its input idles (:meth:`idle_step`); push then
+        #: builds only after IDLE_FALLBACK s of sets without an idle moment
+        self.idle_builds = False
+        self._fallback_sets = max(1, math.ceil(IDLE_FALLBACK * cfg.sample_rate))
+        self._sets_not_idle = 0  # sets since the last idle_step
         # a ValueError names what the core refused
         self.pipeline = FdiPipeline(cfg, designer=self.designer)
         if self.designer is not None and any(needs_design(m.config.detector)
@@ -265,7 +277,9 @@ class FdiSession:
         Then, if it completed a set, pieces of the sets the Monitors queued to build ahead
         (ThresholdDesigner.build_for: 0.1-1 ms each, for BUILD_SHARE of the sample period, one
         piece at least; on this thread, after the set's outputs, not in a set whose epoch queued
-        one). Returns the epochs it completed (often none).
+        one). With :attr:`idle_builds` the transport runs them when its input has nothing
+        waiting (:meth:`idle_step`), and push only after IDLE_FALLBACK s of sets without such a
+        moment. Returns the epochs it completed (often none).
         """
         self.received[channel] += 1
         self.last_stamp[channel] = stamp
@@ -295,8 +309,26 @@ class FdiSession:
             # after the set's outputs, and not in the set whose epoch queued a build (an
             # isolation's: its set ends first)
             if designer is not None and designer.builds_queued == queued:
-                designer.build_for(self._build_time)
+                if not self.idle_builds:
+                    designer.build_for(self._build_time)
+                else:
+                    self._sets_not_idle += 1
+                    if self._sets_not_idle >= self._fallback_sets:  # the input never idles
+                        designer.build_for(self._build_time)
         return results
+
+    def idle_step(self) -> bool:
+        """
+        Run one piece of the queued builds: the transport's input has nothing waiting.
+
+        A piece (0.1-1 ms) then delays no sample that was there, and adds no work to a queue
+        the node must drain afterwards: at 1 kHz the node uses most of a core, so work after
+        each set made a backlog. Returns whether a piece is left (call again once the input is
+        found empty again). For a transport that sets :attr:`idle_builds`.
+        """
+        self._sets_not_idle = 0
+        designer = self.designer
+        return designer is not None and designer.build_step()
 
     def feed(self, samples: Iterable[tuple[int, float, float]],
              progress: Callable[[int], None] | None = None, every: int = 4096) -> int:

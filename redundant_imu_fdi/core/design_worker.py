@@ -14,7 +14,10 @@ data path gets the core: on a loaded 2-core machine that was the node's latency.
 task is preempted at once by any ordinary one, so the worker runs on idle CPU only. It stays in
 its caller's session: with the kernel's autogroups a session of its own would compete with the
 node as an equal. With the argument ``--same-priority`` it keeps its caller's priority (a caller
-that waits on its designs: ThresholdDesigner's ``idle_worker=False``).
+that waits on its designs: ThresholdDesigner's ``idle_worker=False``). With
+``--after-design=module:function`` it calls that function after each reply (the node's
+threshold-cache save, which merges this process's roots into the file: ms of CPU that held the
+node's GIL when the node saved; a failure is ignored, the save is best effort).
 """
 from __future__ import annotations
 
@@ -28,6 +31,8 @@ import time
 SAME_PRIORITY = '--same-priority'
 #: the worker's niceness (19: lowest priority) under SCHED_IDLE or where it is missing
 WORKER_NICE = 19
+#: the argument's prefix naming the function called after each reply ("module:function")
+AFTER_DESIGN = '--after-design='
 
 
 def idle_priority() -> str:
@@ -81,9 +86,12 @@ def main(argv: list[str] | None = None) -> int:
     """Serve design jobs until stdin ends."""
     # the idle CPU only: a design never takes a core from the data path; before numpy's import,
     # so the threads its BLAS starts inherit the policy (Linux: per thread)
-    if SAME_PRIORITY not in (sys.argv[1:] if argv is None else argv):
+    args = sys.argv[1:] if argv is None else argv
+    if SAME_PRIORITY not in args:
         idle_priority()
     from .designer import design_job
+
+    after = _after_design(args)
 
     out = sys.stdout
     parent = os.getppid()
@@ -101,7 +109,23 @@ def main(argv: list[str] | None = None) -> int:
             reply = {'id': job['id'], 'error': f'{type(e).__name__}: {e}'}
         out.write(json.dumps(reply) + '\n')
         out.flush()
+        if after is not None and 'b' in reply:
+            try:
+                after()
+            except Exception:  # noqa: BLE001 - best effort (the caller's cache save)
+                pass
     return 0
+
+
+def _after_design(args: list[str]):
+    """Return the function ``--after-design=module:function`` names, or None."""
+    import importlib
+
+    for a in args:
+        if a.startswith(AFTER_DESIGN):
+            module, _, name = a[len(AFTER_DESIGN):].partition(':')
+            return getattr(importlib.import_module(module), name)
+    return None
 
 
 if __name__ == '__main__':

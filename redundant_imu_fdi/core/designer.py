@@ -55,7 +55,7 @@ import time
 import numpy as np
 
 from . import threshold as th
-from .design_worker import encode_key, roots_dict, roots_list, SAME_PRIORITY
+from .design_worker import AFTER_DESIGN, encode_key, roots_dict, roots_list, SAME_PRIORITY
 from .geometry import Geometry
 from .methods import DetectorParams
 
@@ -105,10 +105,12 @@ def design_job(key: DesignKey, known: dict) -> tuple[float, dict]:
 class _Worker:
     """The design worker process, and the thread that reads its replies into futures."""
 
-    def __init__(self, idle: bool = True) -> None:
+    def __init__(self, idle: bool = True, after_design: str = '') -> None:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         module = __name__.rsplit('.', 1)[0] + '.design_worker'
         argv = [sys.executable, '-m', module] + ([] if idle else [SAME_PRIORITY])
+        if after_design:
+            argv.append(AFTER_DESIGN + after_design)
         self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       text=True, bufsize=1, env=env)
         self.pid = self._proc.pid
@@ -168,13 +170,17 @@ class ThresholdDesigner:
     ``idle_worker``: the worker process runs on idle CPU only (the node: its data path first).
     False keeps the caller's priority, for a caller that waits on its designs (the tests): on a
     machine whose cores are all busy, an idle-priority worker would not run until one is free.
+    ``after_design``: "module:function" the worker process calls after each design it replied
+    (the node's threshold-cache save: 3-18 ms of CPU per save, there on idle CPU instead of in
+    the node's process holding its GIL; core/design_worker.py).
     """
 
     def __init__(self, background: bool = False,
                  on_designed: Callable[[], None] | None = None,
-                 idle_worker: bool = True) -> None:
+                 idle_worker: bool = True, after_design: str = '') -> None:
         self.background = bool(background)
         self.idle_worker = bool(idle_worker)
+        self.after_design = after_design
         self.on_designed = on_designed
         self._exact: dict[DesignKey, float] = {}
         self._queued: dict[DesignKey, Future] = {}
@@ -190,6 +196,8 @@ class ThresholdDesigner:
         #: prepare_later's builds not finished, oldest first (build_step runs their pieces)
         self._builds: deque[Iterator[tuple | None]] = deque()
         self._building = threading.Lock()  # one piece at a time (a generator runs on one thread)
+        #: when_known's calls waiting for a queued design, by key (queued as builds by _done)
+        self._on_exact: dict[DesignKey, list] = {}
         #: designs computed (by the worker or on the spot), and answers given with the bound
         self.designed = 0
         self.bounds_used = 0
@@ -283,9 +291,12 @@ class ThresholdDesigner:
         """
         Call ``fn(B)`` with the B :meth:`threshold` would answer now, and with the exact B.
 
-        The exact one when its queued design comes back, on the thread that takes it back (a
-        configuration built ahead gets the detector of either). Counts nothing, queues
-        nothing; raises ThresholdDesignError as :meth:`threshold` does.
+        The exact one when its queued design comes back: queued then as a build of one piece
+        (:meth:`build_step` runs it on the data path's thread, like the set's other pieces), not
+        run on the thread that takes the design back: that thread held the GIL for the
+        detector's ms while the samples waited (a configuration built ahead gets the detector
+        of either). Counts nothing, queues no design; raises ThresholdDesignError as
+        :meth:`threshold` does.
         """
         key = design_key(params, geometry, noise)
         b = self.ready(key)
@@ -295,10 +306,11 @@ class ThresholdDesigner:
         fn(self._bound(key, geometry))
         with self._lock:
             future = self._queued.get(key)
-        if future is not None:
-            future.add_done_callback(
-                lambda f: fn(f.result()) if not f.cancelled() and f.exception() is None
-                else None)
+            if future is not None and not future.done():  # _done queues it (same lock)
+                self._on_exact.setdefault(key, []).append(fn)
+                return
+        if future is not None and future.exception() is None:
+            self._build_later([fn], future.result())
 
     def start(self) -> None:
         """
@@ -314,7 +326,7 @@ class ThresholdDesigner:
     def _start_worker(self) -> None:
         with self._lock:
             if self._pool is None:
-                self._pool = _Worker(self.idle_worker)
+                self._pool = _Worker(self.idle_worker, self.after_design)
 
     @property
     def worker_pid(self) -> int | None:
@@ -336,6 +348,17 @@ class ThresholdDesigner:
         with self._lock:
             self._builds.append(iter(configurations()))
             self.builds_queued += 1
+
+    def _build_later(self, fns: list, b: float, locked: bool = False) -> None:
+        """Queue each ``fn(b)`` of ``fns`` as a build of one piece (not in builds_queued)."""
+        def piece(fn: Callable[[float], None]) -> Iterator[None]:
+            fn(b)
+            yield from ()
+        if not locked:
+            with self._lock:
+                self._build_later(fns, b, locked=True)
+            return
+        self._builds.extend(piece(fn) for fn in fns)
 
     def build_for(self, seconds: float) -> bool:
         """
@@ -382,14 +405,14 @@ class ThresholdDesigner:
 
         The builds run on the caller's thread (tests, the bench).
         """
-        while self.build_step():
-            pass
-        done = 0
-        while True:  # a prepare job queues more
+        done = -1
+        while True:  # a prepare job queues more, a design back queues its detector's build
+            while self.build_step():
+                pass
             with self._lock:
                 futures = list(self._queued.values())
-            if len(futures) == done:
-                return True
+                if len(futures) == done and not self._builds:
+                    return True
             done = len(futures)
             for f in futures:
                 try:
@@ -411,6 +434,7 @@ class ThresholdDesigner:
         with self._lock:
             pool, self._pool = self._pool, None
             self._builds.clear()
+            self._on_exact.clear()
         if pool is not None:
             pool.close()
 
@@ -419,7 +443,7 @@ class ThresholdDesigner:
             if key in self._queued:
                 return
             if self._pool is None:
-                self._pool = _Worker(self.idle_worker)
+                self._pool = _Worker(self.idle_worker, self.after_design)
             inner = self._pool.submit(key, _roots_of(key, self._design_keys(key)))
             self._queued[key] = outer = Future()
         inner.add_done_callback(lambda f: self._done(key, f, outer))
@@ -429,13 +453,19 @@ class ThresholdDesigner:
         try:
             b, roots = inner.result()
         except BaseException as e:  # noqa: BLE001 - the Monitor meets it itself (bound in force)
-            outer.set_exception(e)
+            with self._lock:
+                self._on_exact.pop(key, None)
+                outer.set_exception(e)
             return
         for root_key, root in roots.items():
             th.KNOWN_ROOTS.setdefault(root_key, root)
         self._record(key, b, announce=False)
-        outer.set_result(b)
-        with self._lock:  # the batch done (no design left queued): one on_designed for all
+        with self._lock:
+            # the detectors for this B queued before the design shows done (wait() then finds
+            # them); under the lock when_known registers under (none is lost between)
+            self._build_later(self._on_exact.pop(key, []), b, locked=True)
+            outer.set_result(b)
+            # the batch done (no design left queued): one on_designed for all
             left = any(not f.done() for f in self._queued.values())
         if not left:
             self._announce()

@@ -223,6 +223,10 @@ class InputLoop:
         self._wake: GuardCondition | None = None
         # exceptions out of a callback: counted (fdi_node's internal_errors), the loop goes on
         self.errors = 0
+        #: called under ``lock`` when a pass found every input empty: one piece of idle work
+        #: (FdiSession.idle_step), True if more is left (the loop then polls the inputs instead
+        #: of waiting, and calls it again when they are still empty). Set while stopped.
+        self.idle: Callable[[], bool] | None = None
 
     def subscribe(self, msgtype: type, topic: str, callback: Callable, qos: QoSProfile | int,
                   raw: bool = True) -> Subscription:
@@ -283,6 +287,7 @@ class InputLoop:
         callbacks = [s.callback for s in self._subs]
         lock, rounds = self._lock, ROUNDS_PER_LOCK
         timeout_ns = int(WAIT_TIMEOUT * 1e9)
+        idle, idle_left = self.idle, False
         try:
             with ExitStack() as held:  # the handles stay valid while the loop runs
                 for s in self._subs:
@@ -300,7 +305,7 @@ class InputLoop:
                     for h in handles:
                         wait_set.add_subscription(h)
                     wait_set.add_guard_condition(self._wake.handle)
-                    wait_set.wait(timeout_ns)
+                    wait_set.wait(0 if idle_left else timeout_ns)  # idle work left: a poll
                     more = True
                     while more and not self._stop:
                         # take (no node state: outside the lock), dispatch in arrival order
@@ -312,6 +317,14 @@ class InputLoop:
                                         callbacks[j](data)
                                     except Exception:  # noqa: BLE001 - counted
                                         self.errors += 1  # and the loop goes on
+                    if idle is not None and not more and not self._stop:
+                        # every input found empty: nothing waits behind the idle work
+                        with lock:
+                            try:
+                                idle_left = idle()
+                            except Exception:  # noqa: BLE001 - counted
+                                self.errors += 1
+                                idle_left = False
         except Exception as e:  # noqa: BLE001
             if context.ok() and not self._stop:  # else: shut down under the wait
                 # the stale timer then flags every input (diagnostics STALE): loud, not silent

@@ -32,6 +32,7 @@ class NodeInputs:
         #: the inputs with fast_io, taken on an input thread of their own
         self.loop = fast_io.InputLoop(node, lock)
         self._subs: list = []  # the inputs without fast_io (plain subscriptions)
+        self._session: FdiSession | None = None  # whose builds the input thread runs
 
     @property
     def errors(self) -> int:
@@ -58,6 +59,11 @@ class NodeInputs:
             else:  # plain rclpy: the executor takes them
                 cb = self._guarded(session, message_callback(kind, channels, process, clock))
                 self._subs.append(node.create_subscription(msgtype, topic, cb, qos))
+        if cfg.fast_io:
+            # the sets built ahead run when the input thread has nothing waiting
+            session.idle_builds = True
+            self.loop.idle = session.idle_step
+            self._session = session
         self.loop.start()  # nothing to start without fast_io
 
     def unsubscribe(self) -> None:
@@ -65,6 +71,10 @@ class NodeInputs:
         for sub in self.loop.clear() + self._subs:  # the input thread has ended
             self._node.destroy_subscription(sub)
         self._subs = []
+        self.loop.idle = None
+        if self._session is not None:  # builds after the sets again (the session may go on)
+            self._session.idle_builds = False
+            self._session = None
 
     def stop(self) -> None:
         """Stop the input thread (the node is destroyed)."""
