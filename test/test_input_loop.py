@@ -64,6 +64,67 @@ def test_takes_every_message_of_every_topic_in_order_on_its_own_thread():
         sub_node.destroy_node()
 
 
+def test_idle_work_runs_under_the_lock_only_once_every_queued_message_is_dispatched():
+    """
+    InputLoop.idle (the node's builds ahead, FdiSession.idle_step) waits for empty inputs.
+
+    The messages are in the subscriptions' queues before the loop starts (every publisher's
+    reliable samples acknowledged), so the first idle call must find all of them dispatched:
+    idle work never goes ahead of a waiting sample. While it says work is left the loop polls
+    and calls it again (no new message between); after it says none, it runs again once new
+    messages were dispatched. Always on the loop's thread, under the lock.
+    """
+    import rclpy
+    from rclpy.duration import Duration
+
+    ensure_rclpy()
+    pub_node = rclpy.create_node('test_input_loop_idle_pub')
+    sub_node = rclpy.create_node('test_input_loop_idle_sub')
+    got: list[tuple[int, float]] = []
+    lock = threading.Lock()
+    loop = InputLoop(sub_node, lock)
+    calls: list[tuple[int, bool, str]] = []  # (messages dispatched, lock held, thread)
+    left = 5  # the calls that say work is left
+
+    def idle() -> bool:
+        calls.append((len(got), lock.locked(), threading.current_thread().name))
+        return len(calls) <= left
+
+    for i in range(3):
+        loop.subscribe(Float64, f'/test_input_loop_idle/t{i}',
+                       lambda msg, i=i: got.append((i, msg.data)), RELIABLE_INPUT_QOS, raw=False)
+    pubs = [pub_node.create_publisher(Float64, f'/test_input_loop_idle/t{i}', RELIABLE_INPUT_QOS)
+            for i in range(3)]
+    try:
+        deadline = time.monotonic() + 20.0
+        while any(p.get_subscription_count() == 0 for p in pubs) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        n = 300  # within the queues' depth (1000): none dropped before the loop takes them
+        for k in range(n):
+            for p in pubs:
+                p.publish(Float64(data=float(k)))
+        assert all(p.wait_for_all_acked(Duration(seconds=20)) for p in pubs)
+        loop.idle = idle
+        loop.start()
+        while len(calls) <= left and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert [c[0] for c in calls[:left + 1]] == [3 * n] * (left + 1), calls[:left + 2]
+        for k in range(n, n + 100):  # after the work ran out: idle again once these are in
+            for p in pubs:
+                p.publish(Float64(data=float(k)))
+        while (not calls or calls[-1][0] < 3 * (n + 100)) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        loop.stop()
+        assert calls[-1][0] == 3 * (n + 100)
+        assert {(held, name) for _, held, name in calls} == {(True, 'test_input_loop_idle_sub_inputs')}
+        for i in range(3):
+            assert [v for j, v in got if j == i] == [float(k) for k in range(n + 100)]
+    finally:
+        loop.stop()
+        pub_node.destroy_node()
+        sub_node.destroy_node()
+
+
 def _result(lat: list[float], dropped: int, cpu: float, dur: float) -> LoadResult:
     n = len(lat) + dropped
     return LoadResult(

@@ -176,3 +176,123 @@ def test_the_session_builds_one_piece_after_each_set_on_its_own_thread(monkeypat
     assert names[k:].count('subset') == 5  # the five sets of four, built after the isolation
     np.testing.assert_array_equal(session.pipeline.monitor.active,
                                   [True, True, False, True, True, True])
+
+
+def _session_no_worker(monkeypatch):
+    """A background-design FdiSession at 50 Hz with no worker (every B the bound)."""
+    monkeypatch.setattr(ThresholdDesigner, '_submit', lambda self, key: None)  # no worker
+    monkeypatch.setattr(ThresholdDesigner, 'ready', lambda self, key: self._exact.get(key))
+    monkeypatch.setattr(ThresholdDesigner, 'start', lambda self: None)
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, event_log='', calibration_file='')
+    return FdiSession(cfg, None, background_designs=True)
+
+
+def _epochs(session, sim, on_set=None) -> list:
+    """Push every sample; the epochs' stamp, fused rate, LLRs, events (and on_set after a set)."""
+    out = []
+    for t, row in zip(sim.t, sim.measurements):
+        for i, value in enumerate(row):
+            for r in session.push(i, float(t), float(value)):
+                out.append((r.stamp, tuple(r.fused_rate), tuple(r.llr),
+                            tuple(e.sensor_index for e in r.events)))
+        if on_set is not None:
+            on_set()
+    return out
+
+
+def test_with_idle_builds_the_pieces_run_only_in_idle_steps_and_change_no_epoch(monkeypatch):
+    """
+    FdiSession.idle_builds: push builds nothing; each idle_step runs one piece of the queue.
+
+    The transport (the node's input thread) calls idle_step when its inputs are empty; here once
+    after each set, so the input never goes IDLE_FALLBACK s without one and push never builds.
+    The epochs are those of a session that builds after each set, and the isolation still
+    adopts the set built ahead.
+    """
+    reference = _session_no_worker(monkeypatch)
+    cfg = reference.config
+    sim = simulate(cfg.geometry(), 6.0, cfg.sample_rate, noise_std=SIG, seed=4,
+                   faults=[Fault(2, 'bias', 4.5, 10.0)])
+    try:
+        expected = _epochs(reference, sim)
+    finally:
+        reference.close()
+    assert reference.pipeline.monitor.reconfiguration_source == 'prepared'
+    session = _session_no_worker(monkeypatch)
+    designer = session.designer
+    session.idle_builds = True
+    where: list[str] = []  # what ran each build_step: 'idle' or 'push'
+    step, in_idle = designer.build_step, [False]
+
+    def logged_step():
+        if designer.pending:
+            where.append('idle' if in_idle[0] else 'push')
+        return step()
+    designer.build_step = logged_step
+    pieces_per_call: list[int] = []
+
+    def idle():
+        in_idle[0] = True
+        before = len(where)
+        session.idle_step()
+        in_idle[0] = False
+        pieces_per_call.append(len(where) - before)
+    try:
+        got = _epochs(session, sim, idle)
+    finally:
+        session.close()
+    assert got == expected  # when the pieces run changes no result
+    assert where and set(where) == {'idle'}  # none after a set: the input idled in time
+    assert max(pieces_per_call) == 1  # one piece per idle moment: the input is looked at again
+    assert session.pipeline.monitor.reconfiguration_source == 'prepared'
+    assert designer.pending == 0
+
+
+def test_with_idle_builds_and_an_input_that_never_idles_push_builds_after_the_fallback(
+        monkeypatch):
+    """
+    An input thread that never finds its inputs empty (a saturated machine) still gets the builds.
+
+    No idle_step at all: push holds the pieces for IDLE_FALLBACK s of sets after the calibration
+    queued them, then runs them after each set as without idle builds; every build finishes and
+    the isolation adopts the set built ahead.
+    """
+    from redundant_imu_fdi import session as session_mod
+
+    session = _session_no_worker(monkeypatch)
+    cfg = session.config
+    sim = simulate(cfg.geometry(), 6.0, cfg.sample_rate, noise_std=SIG, seed=4,
+                   faults=[Fault(2, 'bias', 4.5, 10.0)])
+    designer = session.designer
+    session.idle_builds = True
+    sets: list[int] = []  # the set count at each build_for that ran a piece
+    count = [0]
+    real_for = designer.build_for
+
+    def logged_for(seconds):
+        if designer.pending:
+            sets.append(count[0])
+        return real_for(seconds)
+    designer.build_for = logged_for
+    queued_at: list[int] = []  # the set count at which builds were queued
+    queued = [designer.builds_queued]
+
+    def on_set():
+        count[0] += 1
+        if designer.builds_queued != queued[0]:
+            queued[0] = designer.builds_queued
+            if not queued_at:  # the input idles once, right after the first builds are queued
+                session.idle_step()
+            queued_at.append(count[0])
+    try:
+        _epochs(session, sim, on_set)
+    finally:
+        session.close()
+    fallback = int(np.ceil(session_mod.IDLE_FALLBACK * cfg.sample_rate))
+    assert fallback > 1 and queued_at and sets
+    # the sets after that idle moment hold the pieces until IDLE_FALLBACK s of them went by
+    # without another (push of set queued_at + fallback: count is one less there), then build
+    assert sets[0] == queued_at[0] + fallback - 1, (queued_at, sets[:3])
+    assert sets[1] == sets[0] + 1  # then after each set, as without idle builds
+    assert session.pipeline.monitor.reconfiguration_source == 'prepared'
+    assert designer.pending == 0

@@ -383,3 +383,66 @@ def test_the_roots_are_saved_once_per_batch_of_designs_not_per_design(cold):
     assert saves == [1] and designer.designed == 3
     designer.close()
     assert saves == [1]
+
+
+def test_an_exact_b_that_comes_back_builds_its_detector_later_on_the_data_paths_thread(cold):
+    """
+    when_known's call for the exact B is a build of one piece, not work on the reply thread.
+
+    The thread that takes a design back (the worker's replies) queued the detector's build and
+    returned; the caller's next build_step (the node: its input thread, idle) runs it, and
+    wait() finds it even though the design showed done before the piece ran.
+    """
+    designer = _background()
+    pool = designer._pool = _Pool()
+    g = Geometry.dodecahedron().subset([0, 1, 2, 3, 4])
+    params, noise = DetectorParams(sample_rate=50.0), np.full(5, SIG)
+    designer.prepare(params, g, noise)
+    assert len(pool.jobs) == 1
+    me = threading.get_ident()
+    calls: list = []
+    designer.when_known(params, g, noise, lambda b: calls.append((b, threading.get_ident())))
+    assert len(calls) == 1 and calls[0][1] == me  # the bound, at once
+    _, future = pool.jobs[0]
+    reply = threading.Thread(target=future.set_result, args=((20.0, {}),))
+    reply.start()
+    reply.join()
+    assert len(calls) == 1  # nothing built on the reply thread
+    assert designer.pending == 1  # the detector's build, queued
+    assert designer.wait(5)
+    assert calls[1] == (20.0, me) and designer.pending == 0
+    designer.close()
+
+
+def test_the_worker_saves_the_roots_after_a_design_when_asked(tmp_path):
+    """
+    ``--after-design=module:function``: the worker process calls it after its reply.
+
+    The node's threshold-cache save runs there (off the node's GIL). The job's roots are all
+    given, so the design runs no chain; the cache file the worker wrote holds every one.
+    """
+    import json
+    import subprocess
+    import sys
+
+    from redundant_imu_fdi.core import designer as designer_mod
+    from redundant_imu_fdi.core.design_worker import (AFTER_DESIGN, encode_key, roots_list,
+                                                      SAME_PRIORITY)
+
+    g, params, noise = Geometry.dodecahedron(), DetectorParams(sample_rate=50.0), np.full(6, SIG)
+    key = design_key(params, g, noise)
+    keys, target = th.design_keys(*designer_mod._args(key))
+    known = {(k, target): 10.0 + j for j, k in enumerate(keys)}
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path),
+               PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    env.pop('REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE', None)
+    job = json.dumps({'id': 0, 'key': encode_key(key), 'known': roots_list(known)}) + '\n'
+    done = subprocess.run(
+        [sys.executable, '-m', 'redundant_imu_fdi.core.design_worker', SAME_PRIORITY,
+         AFTER_DESIGN + 'redundant_imu_fdi.threshold_cache:save'],
+        input=job, capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert 'b' in json.loads(done.stdout.splitlines()[0])
+    doc = json.loads((tmp_path / 'redundant_imu_fdi' / 'threshold_roots.json').read_text())
+    saved = {k for roots in doc['by_tag'].values() for k in roots}
+    assert {f'{a!r}:{t!r}' for a, t in known} <= saved
