@@ -116,7 +116,8 @@ def test_idle_work_runs_under_the_lock_only_once_every_queued_message_is_dispatc
             time.sleep(0.01)
         loop.stop()
         assert calls[-1][0] == 3 * (n + 100)
-        assert {(held, name) for _, held, name in calls} == {(True, 'test_input_loop_idle_sub_inputs')}
+        assert {(held, name) for _, held, name in calls} == {
+            (True, 'test_input_loop_idle_sub_inputs')}
         for i in range(3):
             assert [v for j, v in got if j == i] == [float(k) for k in range(n + 100)]
     finally:

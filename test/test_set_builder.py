@@ -179,7 +179,7 @@ def test_the_session_builds_one_piece_after_each_set_on_its_own_thread(monkeypat
 
 
 def _session_no_worker(monkeypatch):
-    """A background-design FdiSession at 50 Hz with no worker (every B the bound)."""
+    """Return a background-design FdiSession at 50 Hz with no worker (every B the bound)."""
     monkeypatch.setattr(ThresholdDesigner, '_submit', lambda self, key: None)  # no worker
     monkeypatch.setattr(ThresholdDesigner, 'ready', lambda self, key: self._exact.get(key))
     monkeypatch.setattr(ThresholdDesigner, 'start', lambda self: None)

@@ -36,7 +36,7 @@ WINDOW = 1.0
 
 
 def _quiet_outputs(clock):
-    """A SessionOutputs that publishes nothing and notes each event's publication."""
+    """Return a SessionOutputs that publishes nothing and notes each event's publication."""
     class Quiet:
         event_at: list = []
 
@@ -95,6 +95,8 @@ def run(rate: float = 1000.0, seconds: float = 17.0, calibration: float = 3.0,
     step = designer.build_step
 
     def timed_step():
+        if not designer._builds:  # noqa: SLF001 - a look-up, no piece
+            return step()
         c = cpu()
         left = step()
         pieces.append((wall(), cpu() - c, in_idle[0]))

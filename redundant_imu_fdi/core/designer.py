@@ -16,14 +16,15 @@ reconfigures must not wait for one. A :class:`ThresholdDesigner` answers the Mon
 :meth:`prepare` queues designs the Monitor may need next (every configuration one isolation can
 reach); the waiting mode ignores it (designs are computed when needed). ``on_designed`` runs in
 this process after each design, in the background mode after each batch (no design left
-queued) and at :meth:`ThresholdDesigner.close` (the node saves the roots to the threshold cache
-there).
+queued) and at :meth:`ThresholdDesigner.close`; ``after_design`` names a function the worker
+process calls after each design (the node saves the roots to the threshold cache there).
 
 :meth:`prepare_later` queues the build of the sets themselves (geometry, KF transfer, the test's
 constants): a generator of pieces, 0.1-1 ms of numpy calls each. Nothing runs it at once:
-:meth:`build_step` runs one piece on the caller's thread, :meth:`build_for` pieces for a
-while (the session, after each sample-set's outputs: on the data path's thread, between two
-sets, for a quarter of the sample period), :meth:`wait` runs them all.
+:meth:`build_step` runs one piece on the caller's thread (the node: its input thread when no
+input is waiting, FdiSession.idle_step), :meth:`build_for` pieces for a while (the session,
+after each sample-set's outputs, for a quarter of the sample period: where no idle runner
+exists, or the input never idles), :meth:`wait` runs them all.
 Why not a thread of this process: the pieces hold the GIL, and on a loaded machine a thread
 holding it is preempted with it. Measured in-process at 1 kHz (transition_epoch_cost's session,
 load 6-8 on 2 cores): the builder thread took 25-45 ms of CPU in the second after the first
