@@ -14,8 +14,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from redundant_imu_fdi.cli import realdata
 from redundant_imu_fdi.cli.realdata import evaluate
 
 BAG = Path(__file__).resolve().parents[1] / 'bags' / 'mimu4444_exp1_excerpt.mcap'
@@ -69,3 +71,21 @@ def test_injected_1_m_s2_accelerometer_bias_at_rest_isolated_within_20_s():
     assert sorted(d['channel'] for d in r['accel_isolations']) == ['imu5_ax', 'imu5_ay', 'imu5_az']
     assert sorted(d['channel'] for d in r['isolations']) == ['imu5_gx', 'imu5_gy', 'imu5_gz']
     assert {d['t'] for d in r['isolations']} == {f['isolated_at']}
+
+
+def test_realdata_reads_the_excerpt_with_the_block_reader_as_the_reference_does():
+    """
+    evaluate's bag arrays come from the compiled block reader: per sample what the reference gives.
+
+    Gyros and accelerometers (48 channels), channel, stamp and value each exactly equal (NaN where
+    NaN). The block reader is required here: without numba this fails, it does not fall back.
+    """
+    cfg = realdata.load_samples(BAG, {}, None, 'auto', None, None, 0.0).cfg
+    got = realdata._block_arrays(BAG, cfg)
+    assert got is not None  # the block reader covers the excerpt
+    rows = np.asarray(list(realdata._bag_samples(BAG, cfg)), dtype=float)
+    assert cfg.m == cfg.n_accel == 24 and rows.shape == (got[0].size, 3) and rows.shape[0] > 1000
+    assert set(np.unique(got[0])) == set(range(48))
+    np.testing.assert_array_equal(got[0], rows[:, 0].astype(np.int64))
+    np.testing.assert_array_equal(got[1], rows[:, 1])
+    np.testing.assert_array_equal(got[2], rows[:, 2])  # NaN at the same places counts as equal

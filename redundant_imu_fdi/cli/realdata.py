@@ -286,11 +286,47 @@ def _bag_samples(bag: Path, cfg) -> Iterator[tuple[int, float, float]]:
 
 
 def _bag_arrays(bag: Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the bag's (channel, stamp, value) arrays, in the reference reader's order.
+
+    The compiled MCAP block reader where it covers the bag (the same samples, ~10x less CPU than
+    a Python tuple per sample); else, or where it stops short, the reference reader (its errors
+    name the sample).
+    """
+    from redundant_imu_fdi import fast
+
+    if fast.available():
+        blocks = _block_arrays(bag, cfg)
+        if blocks is not None:
+            return blocks
     rows = list(_bag_samples(bag, cfg))
     if not rows:
         return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     a = np.asarray(rows, dtype=float)
     return a[:, 0].astype(np.int64), a[:, 1], a[:, 2]
+
+
+def _block_arrays(bag: Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Return fast/mcap.sample_blocks' arrays of the bag; None where they do not cover it."""
+    from redundant_imu_fdi.bag.reader import BagSource
+    from redundant_imu_fdi.fast.mcap import Stop, sample_blocks
+
+    try:
+        source = BagSource(bag, cfg.sensor_topics, cfg.sensor_types, cfg.sensor_fields,
+                           accel=(cfg.accel_topics, cfg.accel_types, cfg.accel_fields))
+    except Exception:  # noqa: BLE001 - the reference reader raises it, as the user sees it
+        return None
+    with source:
+        blocks = sample_blocks(bag, source.wanted, reader=source.reader)
+        if blocks is None:
+            return None
+        try:
+            parts = list(blocks)
+        except Stop:  # a message the block reader cannot read: the reference reads the bag
+            return None
+    if not parts:
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    return tuple(np.concatenate([b[j] for b in parts]) for j in range(3))
 
 
 # ------------------------------------------------------------------ evaluation
