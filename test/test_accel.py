@@ -207,13 +207,14 @@ class _AfterRest:
         return self.inner.rate(t) * (x * x * (3.0 - 2.0 * x))[..., None]
 
 
-def _run(cfg: FdiConfig, gyro, acc):
+def _run(cfg: FdiConfig, gyro, acc, until=None):
     """
     Every sample through FdiPipeline.push in stamp order.
 
     Gyros 0..m-1, accelerometers m..m+n-1; returns the pipeline and its gyro results (each with
     .accel). The Monitors are the node's (both compiled when ``cfg.compiled``, its default:
-    equal to the core's per element, test_fast_equivalence.py).
+    equal to the core's per element, test_fast_equivalence.py). ``until``: a predicate of one
+    result; the run stops (no flush) after the sample set that gave the first result it holds for.
     """
     pipe = FdiPipeline(cfg)
     assert not cfg.compiled or use_fast(pipe, 'test_accel')
@@ -221,10 +222,13 @@ def _run(cfg: FdiConfig, gyro, acc):
     out = []
     for k in range(gyro.t.size):
         st = float(gyro.t[k])
+        start = len(out)
         for i in range(m):
             out += pipe.push(i, st, float(gyro.measurements[k, i]))
         for i in range(n):
             out += pipe.push(m + i, st, float(acc.measurements[k, i]))
+        if until is not None and any(until(r) for r in out[start:]):
+            return pipe, out
     out += pipe.flush()
     return pipe, out
 
@@ -318,7 +322,10 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
     pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
     assert not [e for r in out0 for e in r.accel.events]  # the fault is lost
     assert pipe0.accel_monitor.sensitivity < 0.1
-    _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a)
+    # the claim is that some alarm comes in the turns before the fault: the run stops at the
+    # first accelerometer event (the rest of the 100 s, ~60 % of a run's CPU, cannot remove it)
+    _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a,
+                   until=lambda r: bool(r.accel.events))
     reasons = {str(e.reason) for r in out1 if r.stamp < 70.0 for e in r.accel.events}
     assert 'inconsistent' in reasons or 'sprt' in reasons
 
