@@ -140,7 +140,8 @@ SLOW = {
     '.mcap-mimu4444_exp1_excerpt.params.yaml]': 'the real-data excerpt (24 gyros) through the '
                                                 'pure-Python reference',
     'test_accel.py::test_turning_body_quiet_with_lever_arm_compensation_and_not_without':
-        'three 100 s runs of 24 gyros and 24 accelerometers through the per-sample pipeline',
+        'two 100 s runs of 24 gyros and 24 accelerometers through the per-sample pipeline, and '
+        'a third to its first alarm (~37 s)',
     'test_fleet.py::test_two_local_workers_and_a_loopback_dask_cluster_give_the_local_results':
         'a loopback dask cluster and two worker processes over the committed bags',
     'test_montecarlo.py::test_dask_cluster_gives_the_same_numbers_as_the_local_run':

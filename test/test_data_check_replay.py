@@ -163,8 +163,10 @@ def _calibrate_on(data: tuple[np.ndarray, np.ndarray], axes: np.ndarray) -> Moni
                                    detector=DetectorParams(threshold=24.0, sample_rate=120.0)))
     for k in range(t.size):
         mon.update(1_700_000_000.0 + float(t[k]), rates[k])
-    # calibration ended (its mounting findings are made then); what this preset decides
-    # afterwards with a fixed B is not this test's subject
+        if mon.mode.value != 'calibrating':
+            break  # the epoch that ended calibration made the mounting findings
+    # calibration ended; what this preset decides afterwards with a fixed B is not this test's
+    # subject (the epochs after it are not run)
     assert mon.mode.value != 'calibrating'
     return mon
 
