@@ -75,7 +75,7 @@ def test_injected_1_m_s2_accelerometer_bias_at_rest_isolated_within_20_s():
 
 def test_realdata_reads_the_excerpt_with_the_block_reader_as_the_reference_does():
     """
-    evaluate's bag arrays come from the compiled block reader: per sample what the reference gives.
+    The bag arrays of evaluate come from the compiled block reader: the reference's samples.
 
     Gyros and accelerometers (48 channels), channel, stamp and value each exactly equal (NaN where
     NaN). The block reader is required here: without numba this fails, it does not fall back.
