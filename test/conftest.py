@@ -160,6 +160,8 @@ SLOW = {
         "the mounting check over all 27 shared flights' calibrations through the core Monitor",
     'test_block_test.py::test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1':
         'a shared flight through the pipeline, healthy and biased',
+    'test_block_test.py::test_shared_flight_yaw_calibration_never_saw_isolates_nothing':
+        'a 27 s shared flight through the core Monitor (the block test is not compiled)',
 }
 
 #: The modules holding a :data:`SLOW` entry, in its order (:func:`start_order`).

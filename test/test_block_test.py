@@ -88,6 +88,94 @@ def test_scores_have_unit_variance_and_point_at_the_faulty_sensor():
         assert int(np.argmax(np.abs(t.scores(shift)))) == j
 
 
+def _steady(rate: np.ndarray, m: int) -> np.ndarray:
+    """The block's mean regressor u_i = [w; 1] of a constant rate and test scale 1."""
+    return np.tile(np.r_[rate, 1.0], (m, 1))
+
+
+def _z_scale_errors(t: BlockMeanTest, g: Geometry, sigma: float, rate: np.ndarray,
+                    trials: int, seed: int, model: np.ndarray | None):
+    """
+    Scores of one block each with white noise and a per-sensor z scale error ~ N(0, sigma^2).
+
+    The scale error is constant over the block (X is a calibration's, not a sample's): it puts
+    V (dS o h w) into every sample. Its covariance in the compensator's terms: W_i[2, 2] =
+    sigma^2 V_ii on the z components (X_i = sum_j V_ij dS_j h_j^T), 0 elsewhere.
+    """
+    rng = np.random.default_rng(seed)
+    z = np.empty((trials, g.m))
+    for n in range(trials):
+        st = t.init_state()
+        ds = rng.normal(0.0, sigma, g.m) * np.tile([0.0, 0.0, 1.0], g.m // 3)
+        bias = g.projector @ (ds * rate[np.arange(g.m) % 3])
+        noise = rng.normal(size=(t.n_block, g.m)) * (0.5 * DEG)
+        rows = noise @ g.projector.T + bias
+        for k, row in enumerate(rows):
+            done = t.step(st, row, k, rate, None, model) if model is not None else t.step(
+                st, row, k)
+        assert done
+        # the score of the block just closed, taken as step takes it
+        scale = t.model_scale(_steady(rate, g.m), model) if model is not None else 1.0
+        z[n] = t.scores(scale * rows.mean(axis=0))
+    return z
+
+
+def test_block_mean_weighs_the_unlearned_model_error():
+    """
+    X left uncertain by calibration (no yaw in it) is one error over a block: not averaged.
+
+    A z scale error of sigma 1 % per sensor at a 30 deg/s yaw rate gives 0.3 deg/s per
+    sensor, about 3 block-noise sigmas s_b (white 0.5 deg/s: 0.065 deg/s / sqrt(60) x the
+    chi-square bound of 20 calibration blocks, about 1.36, gives s_b ~ 0.09 deg/s). Equal
+    noise: Sigma = s_b^2 V and the z score's model part has variance (w sigma / s_b)^2 ~ 11
+    without the model term, a healthy flight the CUSUM would isolate. With W given, r_i =
+    sqrt(D_i / (D_i + u_i^T W_i u_i)) scales the z components by s_b / sqrt(s_b^2 + (w
+    sigma)^2); the error lies along V's z block as the noise does, so the scaled score's
+    variance is r^2 (s_true^2 + (w sigma)^2) / s_b^2 <= 1 (s_true <= s_b by the bound). x and
+    y, which the error does not touch, keep their scale (r = 1 to 1e-12).
+
+    Tolerance: 3000 seeded blocks give a variance to +-2.6 % (one standard error,
+    sqrt(2 / 3000)); the bound 1.12 is 4.6 of them above 1 (the true value is below 1), the
+    bound 3 without the model far below its 11.
+    """
+    noise = np.full(12, 0.5 * DEG)
+    t, g = _calibrated(noise)
+    sigma = 0.01
+    rate = np.array([0.0, 0.0, 30.0 * DEG])
+    w = np.zeros((12, 4, 4))
+    w[2::3, 2, 2] = sigma**2 * np.diag(g.projector)[2::3]
+    plain = _z_scale_errors(t, g, sigma, rate, 3000, 4, None)
+    model = _z_scale_errors(t, g, sigma, rate, 3000, 4, w)
+    zc = np.arange(12) % 3 == 2
+    assert np.all(plain[:, zc].var(axis=0) > 3.0)
+    assert np.all(model[:, zc].var(axis=0) < 1.12)
+    np.testing.assert_allclose(t.model_scale(_steady(rate, 12), w)[~zc], 1.0, atol=1e-12)
+    np.testing.assert_allclose(model[:, ~zc], plain[:, ~zc], rtol=0, atol=1e-12)
+    # and the CUSUM under it: no alarm over a 60 s healthy flight (120 blocks) of one seeded
+    # draw of dS (about 1 sigma here: a scaled shift r w dS / s_b under 1, below alpha / 2 =
+    # 2.2, so S drifts down); without the model term the same flight isolates
+    assert not _cusum_alarms(t, g, sigma, rate, w)
+    assert _cusum_alarms(t, g, sigma, rate, None)
+
+
+def _cusum_alarms(t: BlockMeanTest, g: Geometry, sigma: float, rate: np.ndarray,
+                  model: np.ndarray | None) -> bool:
+    """120 blocks of one z scale error draw (seed 9) through the CUSUM: whether it alarms."""
+    st = t.init_state()
+    rng = np.random.default_rng(9)
+    ds = rng.normal(0.0, sigma, g.m) * np.tile([0.0, 0.0, 1.0], g.m // 3)
+    bias = g.projector @ (ds * rate[np.arange(g.m) % 3])
+    k = 0
+    for _ in range(120):
+        for row in (rng.normal(size=(t.n_block, g.m)) * 0.5 * DEG) @ g.projector.T + bias:
+            if model is None:
+                t.step(st, row, k)
+            else:
+                t.step(st, row, k, rate, None, model)
+            k += 1
+    return bool(t.alarm(st)[0])
+
+
 def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
     """However large the block means, B_b needs BLOCK_EVIDENCE blocks (a burst is one block)."""
     t, g = _calibrated(np.full(12, 2.0 * DEG))
@@ -204,3 +292,20 @@ def test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1():
     out = rf._fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['isolations']
     assert out['others'] == []
+
+
+@needs_shared
+def test_shared_flight_yaw_calibration_never_saw_isolates_nothing():
+    """
+    Vertical 4 (held out), healthy, block_time 0.5 s: no isolation, no event.
+
+    Its calibration's yaw rate stays under 2.5 deg/s, its monitoring reaches 5-13 deg/s: the
+    z components' X is what the calibration left unknown, and its error (one constant over a
+    block) reached 4-9 block sigmas on imu_4's z. Without the model term in the block mean's
+    scale the block test isolated imu_4 at 25.0 s (the per-sample statistic at most 0.44 B).
+    A regression check of that one flight (nothing is chosen on it); the figure is docs/
+    results.md's held-out row.
+    """
+    rec = SHARED / 'Vertical' / 'path_4' / 'IMU_1.csv'
+    healthy = _run(rec, block_time=0.5)
+    assert healthy['isolations'] == [] and healthy['other_events'] == []

@@ -28,7 +28,16 @@ per-sample design). The increment is bounded as the per-sample test's (``evidenc
 run of fewer than n_e = BLOCK_EVIDENCE blocks carries S from 0 to B_b (a burst of a few
 samples moves one or two block means), one quiet block takes back at most a quarter of that.
 The test has the detector interface the Monitor's decision takes (statistic, alarm, onset,
-clear), so an alarm goes the per-sample test's isolation path. Its onset is in the Monitor's
+clear), so an alarm goes the per-sample test's isolation path.
+
+What calibration did not teach does not average out: an error of the compensation's X_i, b_i
+(the KF's covariance W_i, core/compensator.py) is one constant over a block, so a block mean
+carries [dX_i, db_i] . u_i (u_i the block's mean of s_k,i [w_k; 1]) in full, against the block
+noise D_i = Sigma_ii that is sqrt(n_b) or more below the per-sample sigma_p it is weighed
+against in the per-sample test. The block mean is scaled as that test scales its parity,
+pbar_i <- pbar_i sqrt(D_i / (D_i + u_i^T W_i u_i)): a rate calibration did not see (a yaw the
+calibration window lacked) lowers the block test's sensitivity on the components it reaches
+until the learning KF has seen it (W shrinks), instead of reading X's error as a bias. Its onset is in the Monitor's
 epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
 """
 from __future__ import annotations
@@ -64,6 +73,7 @@ class BlockState:
     llr: np.ndarray
     last_reset: np.ndarray
     total: np.ndarray
+    regressor: np.ndarray | None = None  # (ma, 4) running sum of s_k,i [w_k; 1]
     count: int = 0
     k: int = -1
 
@@ -136,6 +146,7 @@ class BlockMeanTest:
         if not np.all(info > 0):
             return
         self._scores = (projector.T @ sigma_plus) / np.sqrt(info)[:, None]
+        self._diag = np.einsum('ij,j,ij->i', projector, s2, projector)  # Sigma_ii
         alpha = np.maximum(self.ratio * np.sqrt(s2 * info), MIN_BLOCK_ALPHA)
         target = len(idx) * self._mtbf * self._block_rate
         self.threshold = max(threshold_for_arl(float(a), target)
@@ -149,20 +160,48 @@ class BlockMeanTest:
     def init_state(self) -> BlockState:
         ma = self.alpha.size
         return BlockState(llr=np.zeros(ma), last_reset=np.full(ma, -1, dtype=np.int64),
-                          total=np.zeros(ma))
+                          total=np.zeros(ma), regressor=np.zeros((ma, 4)))
 
     def scores(self, pbar: np.ndarray) -> np.ndarray:
         """Return the scores z (ma,) of a block mean pbar (ma,)."""
         return self._scores @ pbar
 
-    def step(self, state: BlockState, parity: np.ndarray, k: int) -> bool:
-        """Add epoch ``k``'s test parity; at a block's end update S; True when it did."""
+    def model_scale(self, u: np.ndarray, model: np.ndarray) -> np.ndarray:
+        """
+        r_i = sqrt(D_i / (D_i + u_i^T W_i u_i)): the block mean's share of the unlearned model.
+
+        D_i = Sigma_ii; u_i (ma, 4) = mean over the block of s_k,i [w_k; 1] (s_k the per-sample
+        test scale the parity carries, w_k the rate); W_i (ma, 4, 4) the covariance of [X_i,
+        b_i] left after calibration (core/compensator.py). An error of X_i and b_i is one
+        constant over the block: it puts [dX_i, db_i] . u_i into the block mean, which
+        averaging does not reduce (the per-sample test weighs it against sigma_p, the block
+        test must against its own, far smaller, D_i: a yaw rate calibration never saw).
+        """
+        q = np.maximum(np.einsum('ia,iab,ib->i', u, model, u), 0.0)
+        return np.sqrt(self._diag / (self._diag + q))
+
+    def step(self, state: BlockState, parity: np.ndarray, k: int,
+             rate: np.ndarray | None = None, scale: np.ndarray | None = None,
+             model: np.ndarray | None = None) -> bool:
+        """
+        Add epoch ``k``'s test parity; at a block's end update S; True when it did.
+
+        ``rate`` (3,), ``scale`` (ma,) of the epoch and ``model`` (W, (ma, 4, 4)): the block
+        mean is scaled by :meth:`model_scale` (none given: unscaled).
+        """
         state.total += parity
+        if rate is not None and state.regressor is not None:
+            s = 1.0 if scale is None else scale[:, None]
+            state.regressor[:, :3] += s * rate
+            state.regressor[:, 3:] += s if scale is not None else 1.0
         state.count += 1
         state.k = k
         if state.count < self.n_block:
             return False
-        z = np.abs(self.scores(state.total / self.n_block))
+        r = 1.0
+        if model is not None and rate is not None:
+            r = self.model_scale(state.regressor / self.n_block, model)
+        z = np.abs(self.scores(r * state.total / self.n_block))
         inc = self.alpha * (z - self._half)
         if self.isolating:  # (22)-(24): only the most likely faulty sensor's may rise
             j = int(np.argmax(z))
@@ -175,6 +214,8 @@ class BlockMeanTest:
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k
         state.total[:] = 0.0
+        if state.regressor is not None:
+            state.regressor[:] = 0.0
         state.count = 0
         return True
 

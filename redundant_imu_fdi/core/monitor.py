@@ -1309,7 +1309,7 @@ class Monitor:
         pc, stat = self._sprt_step(ps_test, k)
         threshold = self._threshold
         bstate = self._block_state
-        block_done = bstate is not None and self._block.step(bstate, ps_test, k)
+        block_done = bstate is not None and self._block_step(bstate, ps_test, k, fused, scale)
         self._guard_record(k, ps, scale)
         self._track(ps, p, fused, stat, threshold, visible, variance, ps_raw)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
@@ -1571,6 +1571,22 @@ class Monitor:
         self._fault_detected = True
         det.clear(state, np.True_)
         return [ev]
+
+    def _block_step(self, bstate, ps_test: np.ndarray, k: int, fused: np.ndarray,
+                    scale: np.ndarray | None) -> bool:
+        """
+        Step the low-frequency test, with the compensator's model covariance W where kept.
+
+        The scale given is the one ps_test carries: the test scale times the settle ramp.
+        """
+        comp = self._comp
+        model = getattr(comp, 'W', None) if comp.calibration_covariance else None
+        if model is None or self.config.compensation != 'modified':
+            return self._block.step(bstate, ps_test, k)
+        if k < self._settle_n:
+            ramp = (k + 1) / self._settle_n
+            scale = np.full(ps_test.size, ramp) if scale is None else scale * ramp
+        return self._block.step(bstate, ps_test, k, fused, scale, model)
 
     def _decide_block(self, bstate, idx: np.ndarray, k: int,
                       stamp: float) -> list[IsolationEvent]:
