@@ -89,7 +89,7 @@ def test_scores_have_unit_variance_and_point_at_the_faulty_sensor():
 
 
 def _steady(rate: np.ndarray, m: int) -> np.ndarray:
-    """The block's mean regressor u_i = [w; 1] of a constant rate and test scale 1."""
+    """Return the block's mean regressor u_i = [w; 1] of a constant rate and test scale 1."""
     return np.tile(np.r_[rate, 1.0], (m, 1))
 
 
@@ -98,25 +98,21 @@ def _z_scale_errors(t: BlockMeanTest, g: Geometry, sigma: float, rate: np.ndarra
     """
     Scores of one block each with white noise and a per-sensor z scale error ~ N(0, sigma^2).
 
+    Scaled as ``step`` scales a block mean at a constant rate (``model_scale``); ``step``
+    itself is exercised by :func:`_cusum_alarms`.
+
     The scale error is constant over the block (X is a calibration's, not a sample's): it puts
     V (dS o h w) into every sample. Its covariance in the compensator's terms: W_i[2, 2] =
     sigma^2 V_ii on the z components (X_i = sum_j V_ij dS_j h_j^T), 0 elsewhere.
     """
     rng = np.random.default_rng(seed)
+    scale = t.model_scale(_steady(rate, g.m), model) if model is not None else 1.0
     z = np.empty((trials, g.m))
     for n in range(trials):
-        st = t.init_state()
         ds = rng.normal(0.0, sigma, g.m) * np.tile([0.0, 0.0, 1.0], g.m // 3)
         bias = g.projector @ (ds * rate[np.arange(g.m) % 3])
         noise = rng.normal(size=(t.n_block, g.m)) * (0.5 * DEG)
-        rows = noise @ g.projector.T + bias
-        for k, row in enumerate(rows):
-            done = t.step(st, row, k, rate, None, model) if model is not None else t.step(
-                st, row, k)
-        assert done
-        # the score of the block just closed, taken as step takes it
-        scale = t.model_scale(_steady(rate, g.m), model) if model is not None else 1.0
-        z[n] = t.scores(scale * rows.mean(axis=0))
+        z[n] = t.scores(scale * (noise @ g.projector.T + bias).mean(axis=0))
     return z
 
 
@@ -151,9 +147,10 @@ def test_block_mean_weighs_the_unlearned_model_error():
     assert np.all(model[:, zc].var(axis=0) < 1.12)
     np.testing.assert_allclose(t.model_scale(_steady(rate, 12), w)[~zc], 1.0, atol=1e-12)
     np.testing.assert_allclose(model[:, ~zc], plain[:, ~zc], rtol=0, atol=1e-12)
-    # and the CUSUM under it: no alarm over a 60 s healthy flight (120 blocks) of one seeded
-    # draw of dS (about 1 sigma here: a scaled shift r w dS / s_b under 1, below alpha / 2 =
-    # 2.2, so S drifts down); without the model term the same flight isolates
+    # and the CUSUM (step, which takes u from the rates it is given): no alarm over a 60 s
+    # healthy flight (120 blocks) of one seeded draw of dS (imu_4's z 1.7 sigma from its axis's
+    # mean: a scaled score near 1.9, below alpha / 2 = 3 sqrt(3/4) = 2.6, so S drifts down);
+    # without the model term the same flight isolates (its score near 6.6)
     assert not _cusum_alarms(t, g, sigma, rate, w)
     assert _cusum_alarms(t, g, sigma, rate, None)
 

@@ -28,7 +28,8 @@ per-sample design). The increment is bounded as the per-sample test's (``evidenc
 run of fewer than n_e = BLOCK_EVIDENCE blocks carries S from 0 to B_b (a burst of a few
 samples moves one or two block means), one quiet block takes back at most a quarter of that.
 The test has the detector interface the Monitor's decision takes (statistic, alarm, onset,
-clear), so an alarm goes the per-sample test's isolation path.
+clear), so an alarm goes the per-sample test's isolation path. Its onset is in the Monitor's
+epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
 
 What calibration did not teach does not average out: an error of the compensation's X_i, b_i
 (the KF's covariance W_i, core/compensator.py) is one constant over a block, so a block mean
@@ -37,8 +38,7 @@ noise D_i = Sigma_ii that is sqrt(n_b) or more below the per-sample sigma_p it i
 against in the per-sample test. The block mean is scaled as that test scales its parity,
 pbar_i <- pbar_i sqrt(D_i / (D_i + u_i^T W_i u_i)): a rate calibration did not see (a yaw the
 calibration window lacked) lowers the block test's sensitivity on the components it reaches
-until the learning KF has seen it (W shrinks), instead of reading X's error as a bias. Its onset is in the Monitor's
-epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
+until the learning KF has seen it (W shrinks), instead of reading X's error as a bias.
 """
 from __future__ import annotations
 
