@@ -96,6 +96,11 @@ PYTEST := env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -p no:cacheprovider
 # before the run into a seed under .build that each run starts from (scripts/threshold_seed.py;
 # quick once it holds them all). SEED=0 skips it: every run designs its roots itself.
 SEED ?= 1
+# Every test process (and what it starts) with BLAS on one thread: the designs run on one anyway
+# (redundant_imu_fdi/blas.py), and the tests' other numpy calls are small; a second BLAS thread
+# per process only spun beside the other test processes (the suite took 856 s of CPU with BLAS's
+# default, 819 s on one thread).
+ONE_BLAS := export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 &&
 SEED_BASE := $(CURDIR)/.build/test_threshold_seed
 WITH_SEED := $(if $(filter 1,$(SEED)),seed=$$($(PY) scripts/threshold_seed.py build $(SEED_BASE)) \
   && export REDUNDANT_IMU_FDI_TEST_SEED=$$seed &&,)
@@ -115,7 +120,7 @@ WORKER_DOMAIN := w=$$(( ROS_DOMAIN_ID + 1 + $(JOBS) <= 232 ? ROS_DOMAIN_ID + 1 :
 test: setup
 ifeq ($(SPLIT),1)
 	@mkdir -p $(dir $(SERIAL_LOG))
-	$(ENV) $(WITH_SEED) $(WORKER_DOMAIN) && { \
+	$(ENV) $(ONE_BLAS) $(WITH_SEED) $(WORKER_DOMAIN) && { \
 	  $(PYTEST) -p no:xdist -m serial $(PYTEST_ARGS) $(TESTS) >$(SERIAL_LOG) 2>&1 & s=$$!; \
 	  ROS_DOMAIN_ID=$$w nice -n 19 $(PYTEST) $(XDIST) -m 'not serial' $(PYTEST_ARGS) $(TESTS); \
 	  a=$$?; echo "== waiting for the serial run (progress: $(SERIAL_LOG))"; wait $$s; b=$$?; \
@@ -124,11 +129,11 @@ ifeq ($(SPLIT),1)
 	  if [ $$a = 5 ] && [ $$b = 5 ]; then exit 5; fi; \
 	  for r in $$a $$b; do case $$r in 0|5) ;; *) exit $$r ;; esac; done; }
 else
-	$(ENV) $(WITH_SEED) $(PYTEST) $(XDIST) $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(ONE_BLAS) $(WITH_SEED) $(PYTEST) $(XDIST) $(PYTEST_ARGS) $(TESTS)
 endif
 
 test-fast: setup
-	$(ENV) $(WITH_SEED) $(PYTEST) $(XDIST) -m unit $(PYTEST_ARGS) $(TESTS)
+	$(ENV) $(ONE_BLAS) $(WITH_SEED) $(PYTEST) $(XDIST) -m unit $(PYTEST_ARGS) $(TESTS)
 
 # ament_flake8 and ament_pep257 (the pinned ros-jazzy-* wheels) with their own ament
 # configuration (flake8: max line length 99, google import order, the ament plugin set;

@@ -3,11 +3,16 @@ The BLAS thread count, which sets the last bits of the threshold design.
 
 core/threshold.py's Markov chain solves a 200- and a 400-state linear system (LAPACK, numpy's
 OpenBLAS) inside a root-find: with 2 threads its ARL differs from 1 thread's by ~1e-9 and the
-root B by 1e-8 to 1e-7 (brentq's path moves), so the same bag gives another B on a Dask worker
-(its nanny starts workers with OPENBLAS_NUM_THREADS=1) than on this machine. fleet runs every bag
-with one BLAS thread (:func:`one_thread`; a fleet scales by workers, and threads would only
-compete with them), wherever it runs, so its results are the same bits locally and on any
-cluster. :func:`threads_text` is the count in force, for threshold_cache's tag.
+root B by 1e-8 to 1e-7 (brentq's path moves), so the same bag would give another B on a Dask
+worker (its nanny starts workers with OPENBLAS_NUM_THREADS=1) than on this machine, and another
+on a machine with more cores. Every design therefore runs on one BLAS thread, wherever it runs:
+:func:`pin_designs` puts each root-find in this process under :func:`one_thread` (FdiSession,
+the compiled swap and the Monte Carlo call it before they design; fleet runs every bag under
+:func:`one_thread` too), and the design worker process starts with :data:`THREAD_ENV` at 1
+(core/designer.py). Why one and not "as many as the process has": threads raised by
+threadpoolctl do not give the bits of a process started on that many, one is the only count
+every process can be put on. :func:`threads_text` is the count in force;
+:func:`design_threads_text` the count designs run on, for threshold_cache's tag.
 """
 from __future__ import annotations
 
@@ -15,8 +20,10 @@ import contextlib
 import os
 from typing import Iterator
 
+from redundant_imu_fdi.core.design_worker import ONE_BLAS_THREAD
+
 #: environment variables that set the thread count when BLAS loads (before threadpoolctl)
-THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+THREAD_ENV = tuple(ONE_BLAS_THREAD)
 
 
 @contextlib.contextmanager
@@ -29,6 +36,21 @@ def one_thread() -> Iterator[None]:
         return
     with threadpool_limits(limits=1, user_api='blas'):
         yield
+
+
+def pin_designs() -> None:
+    """Run every threshold root-find of this process on one BLAS thread (core/threshold.py)."""
+    from redundant_imu_fdi.core import threshold
+
+    threshold.ROOT_CONTEXT = one_thread
+
+
+def design_threads_text() -> str:
+    """Return :func:`threads_text` as a root-find of this process sees it (its tag's count)."""
+    from redundant_imu_fdi.core import threshold
+
+    with threshold.ROOT_CONTEXT():
+        return threads_text()
 
 
 def threads_text() -> str:

@@ -127,6 +127,7 @@ class FdiSession:
                  input_errors: Callable[[], int] | None = None,
                  compiled: bool | None = None, background_designs: bool = False) -> None:
         from . import threshold_cache
+        from .blas import pin_designs
         from .core.designer import needs_design, ThresholdDesigner
         from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
@@ -141,6 +142,7 @@ class FdiSession:
         self._input_errors = input_errors if input_errors is not None else (lambda: 0)
         #: called with every non-empty list of epochs, before the policy publishes them
         self.on_results: Callable[[list], None] | None = None
+        pin_designs()  # every design of this process on one BLAS thread (blas.py)
         threshold_cache.load()  # the roots of earlier runs, before the first design
         #: where B comes from (core/designer.py): offline the exact design, waited for; the
         #: node's in a worker process, the bound until it is ready, the roots saved as designed

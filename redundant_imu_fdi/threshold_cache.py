@@ -8,8 +8,9 @@ pay for every new geometry.
 The roots the core found (core.threshold.KNOWN_ROOTS) are written to
 $XDG_CACHE_HOME/redundant_imu_fdi/threshold_roots.json (~/.cache if unset), keyed by
 alpha and target as exact float reprs, under a tag of the numpy and scipy versions and
-the BLAS threads in force (the chain's LAPACK solve: redundant_imu_fdi/blas.py; fleet runs
-on one), and loaded back before a run: the same B, not recomputed. Roots of other tags in
+the BLAS threads the root-finds run on (the chain's LAPACK solve: redundant_imu_fdi/blas.py;
+one wherever blas.pin_designs is in force), and loaded back before a run: the same B, not
+recomputed. Roots of other tags in
 the file are kept and not used. REDUNDANT_IMU_FDI_NO_THRESHOLD_CACHE=1 turns it off.
 """
 from __future__ import annotations
@@ -30,14 +31,20 @@ def path() -> Path:
 
 
 def tag() -> str:
-    """Return the roots' tag: numpy, scipy, the BLAS threads in force (the chain's solve)."""
+    """
+    Return the roots' tag: numpy, scipy, the BLAS threads a root-find runs on (the chain's solve).
+
+    One wherever blas.pin_designs is in force; without the pin (the core alone, or threadpoolctl
+    missing) the process's threads. The core count is kept in the tag though one thread makes
+    it irrelevant: the tags of existing caches stay valid (a root is never recomputed for it).
+    """
     import numpy
     import scipy
 
-    from redundant_imu_fdi.blas import threads_text
+    from redundant_imu_fdi.blas import design_threads_text
 
-    return (f'numpy {numpy.__version__}, scipy {scipy.__version__}, {threads_text()}, cpus '
-            f'{os.cpu_count()}, chain 1')
+    return (f'numpy {numpy.__version__}, scipy {scipy.__version__}, {design_threads_text()}, '
+            f'cpus {os.cpu_count()}, chain 1')
 
 
 def _enabled() -> bool:

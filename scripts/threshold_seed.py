@@ -12,8 +12,9 @@ its own cache directory (test/conftest.py); a run adds the roots it found to the
     threshold_seed.py record CACHE_JSON... [--designs FILE]         # the list, from runs' caches
 
 The seed is a redundant_imu_fdi/threshold_cache.py file (the same tag of numpy, scipy and BLAS
-threads), under a directory named by the hash of core/threshold.py, so a changed chain never
-reads roots of the old one. The list is written by ``record`` from the caches of test runs, not
+threads: one, as every design of the package runs, redundant_imu_fdi/blas.py), under a
+directory named by the hash of core/threshold.py, so a changed chain never reads roots of the
+old one. The list is written by ``record`` from the caches of test runs, not
 by hand; a key it lacks is computed by the test that needs it, one it holds in excess costs
 setup time only.
 """
@@ -32,7 +33,7 @@ import sys
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / 'test' / 'threshold_designs.txt'
 THRESHOLD_PY = ROOT / 'redundant_imu_fdi' / 'core' / 'threshold.py'
-HEADER = ('# The threshold roots the tests design: BLAS threads (1 or all), alpha, target ARL\n'
+HEADER = ('# The threshold roots the tests design: BLAS threads (1), alpha, target ARL\n'
           '# in samples (exact float reprs). Written by scripts/threshold_seed.py record;\n'
           '# do not edit.\n')
 
@@ -42,9 +43,10 @@ def seed_dir(base: Path) -> Path:
     return Path(base) / hashlib.sha256(THRESHOLD_PY.read_bytes()).hexdigest()[:16]
 
 
-#: BLAS threads of a listed root: ``1`` (fleet runs every bag on one, redundant_imu_fdi/blas.py)
-#: or ``all`` (BLAS's default, one per core): the last bits of a root depend on them.
-THREADS = ('1', 'all')
+#: BLAS threads of a listed root: ``1``, the count every design of the package runs on
+#: (redundant_imu_fdi/blas.py: the last bits of a root depend on it). Kept as a column so that a
+#: list written for another count is refused, not read as one-thread roots.
+THREADS = ('1',)
 
 
 def read_designs(path: Path) -> list[tuple[str, float, float]]:
@@ -61,29 +63,21 @@ def read_designs(path: Path) -> list[tuple[str, float, float]]:
             out.append((threads, float(alpha), float(target)))
         except ValueError:
             raise SystemExit(
-                f'{path}:{n}: expected "threads alpha target" (threads 1 or all), got {line!r}'
+                f'{path}:{n}: expected "threads alpha target" (threads 1), got {line!r}'
             ) from None
     return out
 
 
-def _threads(threads: str):
-    """Return the context that runs BLAS on ``threads`` (THREADS)."""
-    import contextlib
-
-    from redundant_imu_fdi import blas
-
-    return blas.one_thread() if threads == '1' else contextlib.nullcontext()
-
-
 def _root(entry: tuple[str, float, float]) -> tuple[tuple[str, float, float], float | None]:
+    from redundant_imu_fdi.blas import pin_designs
     from redundant_imu_fdi.core import threshold
 
-    threads, alpha, target = entry
-    with _threads(threads):
-        try:
-            return entry, threshold.threshold_for_arl(alpha, target)
-        except (ValueError, ArithmeticError):
-            return entry, None  # the test that asks for it gets the same error
+    pin_designs()  # on one BLAS thread, as the tests' own designs
+    _, alpha, target = entry
+    try:
+        return entry, threshold.threshold_for_arl(alpha, target)
+    except (ValueError, ArithmeticError):
+        return entry, None  # the test that asks for it gets the same error
 
 
 def build(base: Path, designs: Path, jobs: int) -> Path:
@@ -91,41 +85,33 @@ def build(base: Path, designs: Path, jobs: int) -> Path:
     d = seed_dir(base)
     os.environ['XDG_CACHE_HOME'] = str(d)
     from redundant_imu_fdi import threshold_cache
+    from redundant_imu_fdi.blas import pin_designs
     from redundant_imu_fdi.core import threshold
 
+    pin_designs()  # the tag of one-thread root-finds
     listed = read_designs(designs) if designs.is_file() else []
     try:
         by_tag = json.loads(threshold_cache.path().read_text())['by_tag']
     except (OSError, ValueError, KeyError):
         by_tag = {}
-    todo = []
-    for threads in THREADS:
-        with _threads(threads):
-            have = by_tag.get(threshold_cache.tag(), {})
-        todo += [e for e in listed if e[0] == threads and f'{e[1]!r}:{e[2]!r}' not in have]
+    have = by_tag.get(threshold_cache.tag(), {})
+    todo = [e for e in listed if f'{e[1]!r}:{e[2]!r}' not in have]
     if todo:
         print(f'== threshold seed: {len(todo)} roots on {jobs} processes into {d}',
               file=sys.stderr, flush=True)
         # spawned, not forked: a fork after OpenBLAS started its threads may hang
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
             found = [(e, b) for e, b in pool.map(_root, todo) if b is not None]
-        for threads in THREADS:
-            threshold.KNOWN_ROOTS.clear()
-            threshold.KNOWN_ROOTS.update({(a, t): b for (th, a, t), b in found if th == threads})
-            with _threads(threads):
-                threshold_cache.save()  # under the tag of these threads
+        threshold.KNOWN_ROOTS.clear()
+        threshold.KNOWN_ROOTS.update({(a, t): b for (_, a, t), b in found})
+        threshold_cache.save()
     return threshold_cache.path()
 
 
 def _threads_of(tag: str) -> str | None:
-    """Return THREADS' name of a threshold_cache tag's BLAS threads (None: neither)."""
+    """Return THREADS' name of a threshold_cache tag's BLAS threads (None: none of them)."""
     threads = re.search(r'blas threads (\d+)', tag)
-    cpus = re.search(r'cpus (\d+)', tag)
-    if threads is None:
-        return None
-    if threads.group(1) == '1':
-        return '1'
-    return 'all' if cpus is not None and cpus.group(1) == threads.group(1) else None
+    return threads.group(1) if threads is not None and threads.group(1) in THREADS else None
 
 
 def record(caches: list[Path], designs: Path) -> int:

@@ -119,7 +119,9 @@ from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
 from redundant_imu_fdi import blas, threshold_cache  # noqa: E402, I100
 
 # the run's roots (the seed's, with make test) into this process: tests that build a Monitor
-# directly design from them as the node and replay processes do (FdiSession loads them)
+# directly design from them, on one BLAS thread, as the node and replay processes do
+# (FdiSession pins the designs and loads the roots)
+blas.pin_designs()
 threshold_cache.load()
 
 TEST_DIR = Path(__file__).resolve().parent
@@ -349,8 +351,8 @@ def _blas_thread_environment_restored():
     Put back the BLAS thread variables a test changed in os.environ.
 
     distributed's LocalCluster leaves OPENBLAS/OMP/MKL_NUM_THREADS=1 in the process that starts
-    it (its nanny's pre-spawn environment): every process a later test starts would run BLAS on
-    one thread, whose threshold roots carry another tag than the seed's (see blas.py).
+    it (its nanny's pre-spawn environment): a later test that starts a process on BLAS's default
+    (test_blas.py) would get one thread instead.
     """
     before = {k: os.environ.get(k) for k in blas.THREAD_ENV}
     yield

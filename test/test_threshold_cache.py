@@ -5,6 +5,7 @@ And the detector's B-only design: the same B as the full design, not recomputed 
 """
 from __future__ import annotations
 
+import contextlib
 import json
 
 import numpy as np
@@ -65,15 +66,27 @@ def test_roots_of_another_tag_or_with_the_cache_off_are_not_used(fresh, monkeypa
     p.write_text(json.dumps({'by_tag': {'numpy 0.0, other': {'4.2426:1.0': 1.0}}}))
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}
     threshold_cache._loaded.clear()
-    with one_thread():  # the BLAS threads in force are in the tag (fleet runs on one)
-        assert 'blas threads 1' in threshold_cache.tag()
-        _design(FdiConfig.defaults().geometry())
-        threshold_cache.save()
+    _design(FdiConfig.defaults().geometry())
+    threshold_cache.save()
     tags = json.loads(p.read_text())['by_tag']
     assert len(tags) == 2 and 'numpy 0.0, other' in tags  # kept, not used
-    # outside the block, as many threads as BLAS chose: another tag unless that is one too
-    assert (threshold_cache.tag() in tags) == ('blas threads 1' in threshold_cache.tag())
     monkeypatch.setenv(threshold_cache.DISABLE_ENV, '1')
     monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
     threshold_cache._loaded.clear()
     assert threshold_cache.load() == 0 and threshold.KNOWN_ROOTS == {}
+
+
+def test_the_tag_names_the_threads_the_root_finds_run_on(monkeypatch):
+    """
+    Pinned (blas.pin_designs: the faces, conftest), one thread whatever the process has.
+
+    Unpinned (the core alone), the process's threads. Two threads here are raised by
+    threadpoolctl: their text is what the tag reads (their bits are not a 2-thread process's,
+    test_blas.py starts processes for those).
+    """
+    threadpoolctl = pytest.importorskip('threadpoolctl', reason='it sets the threads read here')
+    with threadpoolctl.threadpool_limits(limits=2, user_api='blas'):
+        monkeypatch.setattr(threshold, 'ROOT_CONTEXT', one_thread)
+        assert 'blas threads 1,' in threshold_cache.tag()
+        monkeypatch.setattr(threshold, 'ROOT_CONTEXT', contextlib.nullcontext)
+        assert 'blas threads 2,' in threshold_cache.tag()

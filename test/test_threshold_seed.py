@@ -1,8 +1,9 @@
 """
 The threshold seed of a test run (scripts/threshold_seed.py, test/conftest.py).
 
-The seed only saves time if it holds the same B a test would design itself, under the tag of the
-BLAS threads the test designs with, and only while core/threshold.py is the code that made it.
+The seed only saves time if it holds the same B a test would design itself (on one BLAS thread,
+as every design of the package), under the tag of one-thread root-finds, and only while
+core/threshold.py is the code that made it.
 """
 from __future__ import annotations
 
@@ -20,9 +21,9 @@ from redundant_imu_fdi.core import threshold
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'threshold_seed.py'
-#: two chain roots (0.4-0.7 s of CPU each) and one the chain never runs for (B_MIN: alpha 20
-#: alarms at the first sample), on one BLAS thread and on BLAS's default
-ENTRIES = [('all', 3.0, 10000.0), ('1', 6.0, 1000.0), ('all', 20.0, 100.0)]
+#: two chain roots (0.2-0.7 s of CPU each) and one the chain never runs for (B_MIN: alpha 20
+#: alarms at the first sample)
+ENTRIES = [('1', 3.0, 10000.0), ('1', 6.0, 1000.0), ('1', 20.0, 100.0)]
 
 
 def _script():
@@ -35,19 +36,6 @@ def _script():
 def _designs(path: Path, entries) -> Path:
     path.write_text('# test\n' + ''.join(f'{th} {a!r} {t!r}\n' for th, a, t in entries))
     return path
-
-
-def _tag_of(threads: str) -> str:
-    with blas.one_thread() if threads == '1' else _nothing():
-        return threshold_cache.tag()
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _in_process(monkeypatch, *argv: str) -> int:
@@ -63,7 +51,7 @@ def _in_process(monkeypatch, *argv: str) -> int:
     return _script().main(list(argv))
 
 
-def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(
+def test_build_holds_the_roots_the_chain_gives_under_the_one_thread_tag(
         tmp_path, monkeypatch, capsys):
     designs = _designs(tmp_path / 'designs.txt', ENTRIES)
     out = subprocess.run([sys.executable, str(SCRIPT), 'build', str(tmp_path / 'seed'),
@@ -73,10 +61,11 @@ def test_build_holds_the_roots_the_chain_gives_under_their_threads_tag(
     assert seed.parent.parent == _script().seed_dir(tmp_path / 'seed')
     assert '3 roots' in out.stderr
     by_tag = json.loads(seed.read_text())['by_tag']
-    for th, a, t in ENTRIES:
-        with blas.one_thread() if th == '1' else _nothing():
-            expected = threshold.threshold_for_arl(a, t)
-        assert by_tag[_tag_of(th)][f'{a!r}:{t!r}'] == expected  # the same bits
+    with blas.one_thread():
+        assert 'blas threads 1' in threshold_cache.tag()
+        for _, a, t in ENTRIES:  # the same bits as this process's one-thread root-find
+            b = threshold.threshold_for_arl(a, t)
+            assert by_tag[threshold_cache.tag()][f'{a!r}:{t!r}'] == b
     # a second build finds them all and computes nothing
     capsys.readouterr()
     assert _in_process(monkeypatch, 'build', str(tmp_path / 'seed'), '--designs',
@@ -103,12 +92,12 @@ def test_the_seed_is_keyed_by_the_chain_code(tmp_path, monkeypatch):
 
 def test_a_malformed_designs_line_is_named(tmp_path, monkeypatch):
     bad = tmp_path / 'd.txt'
-    bad.write_text('# ok\nall 3.0 10000.0\n2 3.0 10000.0\n')
+    bad.write_text('# ok\n1 3.0 10000.0\nall 3.0 10000.0\n')  # 'all': no count now
     # SystemExit with a message: the interpreter prints it to stderr and exits 1
     with pytest.raises(SystemExit) as info:
         _in_process(monkeypatch, 'build', str(tmp_path / 's'), '--designs', str(bad))
     message = info.value.code
-    assert isinstance(message, str) and 'd.txt:3:' in message and "'2 3.0 10000.0'" in message
+    assert isinstance(message, str) and 'd.txt:3:' in message and "'all 3.0 10000.0'" in message
 
 
 def test_a_run_gives_its_roots_back_to_the_seed(tmp_path):

@@ -77,8 +77,10 @@ def geometry_from(args: argparse.Namespace) -> Geometry:
 
 
 def run(args: argparse.Namespace) -> int:
+    from redundant_imu_fdi.blas import pin_designs
     from redundant_imu_fdi.core.threshold import ThresholdDesignError, arl, design_threshold
 
+    pin_designs()  # the B the node and replay design (one BLAS thread)
     geom = geometry_from(args)
     for name, v in (('--a1-ratio', args.a1_ratio), ('--noise', args.noise), ('--mtbf', args.mtbf),
                     ('--rate', args.rate)):

@@ -6,7 +6,8 @@ One JSON object a line on stdin: {"id", "key", "known"}, the design key of core/
 back on stdout per job: {"id", "b", "roots"} (the design's roots, the same form) or {"id",
 "error"}. Floats cross as JSON (Python's repr: exact). A process of its own, started with a
 plain command (no multiprocessing: a spawned child would import the caller's main module), so
-the design's numpy never holds the data path's GIL. Ends at the end of stdin.
+the design's numpy never holds the data path's GIL. Ends at the end of stdin. Started with BLAS
+on one thread (:data:`ONE_BLAS_THREAD`).
 
 Its CPU priority (:func:`idle_priority`): SCHED_IDLE where the kernel has it, else nice 19. At
 nice 19 the scheduler still lets a running worker finish its slice (a few ms) before the waking
@@ -28,6 +29,10 @@ import time
 SAME_PRIORITY = '--same-priority'
 #: the worker's niceness (19: lowest priority) under SCHED_IDLE or where it is missing
 WORKER_NICE = 19
+#: the worker's environment for BLAS: one thread, read when BLAS loads. The chain's LAPACK solve
+#: gives other last bits of B on more threads; on one the worker's B is the same on any machine
+#: (and is the B of a process whose root-finds are pinned to one: redundant_imu_fdi/blas.py)
+ONE_BLAS_THREAD = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 
 
 def idle_priority() -> str:

@@ -55,7 +55,7 @@ import time
 import numpy as np
 
 from . import threshold as th
-from .design_worker import encode_key, roots_dict, roots_list, SAME_PRIORITY
+from .design_worker import encode_key, ONE_BLAS_THREAD, roots_dict, roots_list, SAME_PRIORITY
 from .geometry import Geometry
 from .methods import DetectorParams
 
@@ -106,7 +106,8 @@ class _Worker:
     """The design worker process, and the thread that reads its replies into futures."""
 
     def __init__(self, idle: bool = True) -> None:
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p),
+                   **ONE_BLAS_THREAD)
         module = __name__.rsplit('.', 1)[0] + '.design_worker'
         argv = [sys.executable, '-m', module] + ([] if idle else [SAME_PRIORITY])
         self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,

@@ -8,10 +8,11 @@ an alarm when S_k >= B. Run lengths are in samples.
 """
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from functools import lru_cache
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import brentq
@@ -35,6 +36,13 @@ THRESHOLD_METHODS = ('arl', 'eq7')
 
 #: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
 SIEGMUND_RHO = 1.166
+
+
+#: The context every root-find of threshold_for_arl runs its chains in. The chain's LAPACK solve
+#: gives other last bits on 2 BLAS threads than on 1 (B moves by ~1e-7 relative), so the
+#: package's faces set it to one BLAS thread (redundant_imu_fdi/blas.py: pin_designs) and a bag
+#: gives the same B on any machine; here a no-op (the core imports nothing but numpy and scipy).
+ROOT_CONTEXT: Callable[[], AbstractContextManager] = nullcontext
 
 
 class ThresholdDesignError(ValueError):
@@ -195,6 +203,12 @@ def threshold_for_arl(
             f'target_arl_samples: {target:.3g} samples is beyond {MAX_TARGET_ARL:.0e}, '
             'the longest run length the ARL chain resolves'
         )
+    with ROOT_CONTEXT():
+        return _root(alpha, target, guess)
+
+
+def _root(alpha: float, target: float, guess: float | None) -> float:
+    """threshold_for_arl's root-find, its arguments checked."""
     log_target = math.log(target)
 
     def f(b: float) -> float:

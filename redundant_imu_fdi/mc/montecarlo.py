@@ -224,6 +224,9 @@ def _subset_state(state: object, keep: np.ndarray) -> None:
 
 def run_chunk(task: ChunkTask) -> ChunkResult:
     """Simulate one chunk of runs for one method and F/N (pure function of the task)."""
+    from redundant_imu_fdi.blas import pin_designs
+
+    pin_designs()  # its B on one BLAS thread, in whichever process runs the chunk
     pr = task.protocol
     det = _detector(task.method, pr)
     geom = pr.geometry()
