@@ -128,7 +128,7 @@ class FdiSession:
                  compiled: bool | None = None, background_designs: bool = False) -> None:
         from . import threshold_cache
         from .blas import pin_designs
-        from .core.designer import needs_design, ThresholdDesigner
+        from .core.designer import ThresholdDesigner
         from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
 
@@ -150,10 +150,10 @@ class FdiSession:
                          if background_designs else None)
         self._build_time = BUILD_SHARE / cfg.sample_rate  # s after each set (push)
         # a ValueError names what the core refused
+        # the design worker starts at the first design the threshold cache cannot answer (on
+        # a thread of its own, core/designer.py), not here: a node whose designs are all kept
+        # never pays its start (~1.5 s of CPU, its imports)
         self.pipeline = FdiPipeline(cfg, designer=self.designer)
-        if self.designer is not None and any(needs_design(m.config.detector)
-                                             for m in self.monitors()):
-            self.designer.start()  # the worker's start off the data path
         self.compiled = False
         if cfg.compiled if compiled is None else compiled:  # before a stored calibration loads
             from .fast.swap import use_fast

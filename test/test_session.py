@@ -267,3 +267,45 @@ def test_a_persisted_isolation_at_set_up_is_held_not_published_early(faulted, tm
     again.close()
     assert [e[2:] for e in rec2.of('event')] == [('gyro_3', 'persisted')]
     assert len(read_events(cfg.event_log)) == 1  # not logged a second time
+
+
+def test_the_design_worker_starts_only_for_a_design_the_kept_roots_lack(tmp_path, monkeypatch):
+    """
+    Check that the node's session starts its design worker only for a root nobody kept.
+
+    Not at set-up: a node whose roots are in the threshold cache never pays the start. A first
+    session designs everything 8 s of data need (the sets after calibration and those one
+    isolation reaches) in its worker; a second on the same data (the same noise estimate, the
+    same designs) finds every root kept and starts none. The workers keep this process's priority
+    (idle_worker False, set before they start): an idle-priority one may wait long for a free core
+    on a loaded machine, and only whether it starts is in question here.
+    """
+    import threading
+
+    from redundant_imu_fdi.core import threshold as th
+
+    def starting() -> bool:
+        return any(t.name == 'threshold_design_start' for t in threading.enumerate())
+
+    monkeypatch.setattr(th, 'KNOWN_ROOTS', {})
+    th._cached_threshold.cache_clear()
+    cfg = _config(tmp_path, threshold=0.0, event_log='')  # 0: designed from the noise
+    for first in (True, False):
+        session = FdiSession(cfg, None, background_save=False, background_designs=True)
+        designer = session.designer
+        designer.idle_worker = False
+        seen: list = []
+        session.on_results = seen.extend
+        try:
+            assert designer.worker_pid is None and not starting()  # not at set-up
+            session.feed(_samples(8.0))
+            assert designer.wait(300)  # every build and design queued, done
+            assert [e.sensor_name for r in seen for e in r.events] == ['gyro_3']
+            if first:
+                assert designer.bounds_used >= 1 and designer.worker_pid is not None
+            else:
+                assert designer.bounds_used == 0 and designer.designed == 0
+                assert designer.worker_pid is None and not starting()
+        finally:
+            session.close()
+    th._cached_threshold.cache_clear()

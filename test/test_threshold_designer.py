@@ -383,3 +383,42 @@ def test_the_roots_are_saved_once_per_batch_of_designs_not_per_design(cold):
     assert saves == [1] and designer.designed == 3
     designer.close()
     assert saves == [1]
+
+
+def _four(rate: float) -> tuple[DetectorParams, Geometry, np.ndarray]:
+    """Return a cheap design: four gyros (two roots), mtbf 2 s (a short target ARL)."""
+    g = Geometry(axes=np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0.6, 0.48, 0.64]]))
+    return DetectorParams(false_alarm_mtbf=2.0, sample_rate=rate), g, np.full(4, SIG)
+
+
+def test_the_worker_starts_only_for_a_design_no_known_root_answers(cold):
+    """
+    A node whose designs are all kept (threshold cache) never starts the worker process.
+
+    The first design that needs a root nobody knows starts it, off the caller's thread: the
+    caller gets the bound at once, the exact B when the worker has designed it.
+    """
+    kept, new = _four(50.0), _four(100.0)
+    b_kept = th.design_b(6.0, kept[1], kept[2], 50.0, 2.0)  # its roots now known here
+    designer = ThresholdDesigner(background=True, idle_worker=False)
+    try:
+        designer.prepare(*kept)
+        assert designer.threshold(*kept) == (b_kept, EXACT)
+        assert designer.wait(60) and designer.worker_pid is None  # nothing to design
+        b, source = designer.threshold(*new)
+        assert source == BOUND and designer.pending == 1
+        assert designer.wait(300) and designer.worker_pid is not None
+        th.KNOWN_ROOTS.clear()
+        th._cached_threshold.cache_clear()
+        assert designer.threshold(*new) == (th.design_b(6.0, new[1], new[2], 100.0, 2.0), EXACT)
+        assert b >= designer.threshold(*new)[0]  # the bound was the safe side
+    finally:
+        designer.close()
+
+
+def test_a_design_queued_while_the_worker_starts_ends_with_close(cold):
+    """close() right after the first queued design: its future fails, nothing waits on it."""
+    designer = ThresholdDesigner(background=True, idle_worker=False)
+    designer.prepare(*_four(50.0))
+    designer.close()
+    assert designer.wait(60) and designer.pending == 0 and designer.worker_pid is None

@@ -186,6 +186,10 @@ class ThresholdDesigner:
         self._bounds: dict[DesignKey, float] = {}  # th.bound_b of each key met
         self._lock = threading.Lock()
         self._pool: _Worker | None = None
+        #: jobs queued while the worker starts (key, the roots known, the caller's future)
+        self._waiting: list[tuple[DesignKey, dict, Future]] = []
+        self._starting = 0  # the generation a start is under way for (0: none)
+        self._generation = 1  # one per worker: close() ends one
         #: builds queued by prepare_later, in all (a caller tells whether a call queued one)
         self.builds_queued = 0
         #: prepare_later's builds not finished, oldest first (build_step runs their pieces)
@@ -305,17 +309,39 @@ class ThresholdDesigner:
         """
         Start the worker process now, on a thread of its own (background mode).
 
-        Its start (fork, exec: ~5-20 ms) then never falls in the epoch that first needs the
-        bound; without this call the worker starts at that first need.
+        Without this call the worker starts at the first design no known root answers, on a
+        thread of its own too (its fork and exec, ~5-20 ms, never fall in that epoch): a process
+        whose designs are all in the threshold cache never pays the worker's imports (~1.5 s
+        of CPU). The call is for a caller that knows it will design.
         """
         if self.background:
-            threading.Thread(target=self._start_worker, name='threshold_design_start',
-                             daemon=True).start()
+            with self._lock:
+                self._launch()
 
-    def _start_worker(self) -> None:
+    def _launch(self) -> None:
+        """Start the worker on a thread unless it runs or is starting (under ``_lock``)."""
+        if self._pool is None and self._starting != self._generation:
+            self._starting = self._generation
+            threading.Thread(target=self._start_worker, args=(self._generation,),
+                             name='threshold_design_start', daemon=True).start()
+
+    def _start_worker(self, generation: int) -> None:
+        """Start the worker (outside the lock: fork, exec), then send it the jobs waiting."""
+        pool = _Worker(self.idle_worker)
         with self._lock:
-            if self._pool is None:
-                self._pool = _Worker(self.idle_worker)
+            if generation != self._generation or self._pool is not None:
+                spare = pool  # closed meanwhile: this worker is nobody's
+                sent = []
+            else:
+                spare, self._pool = None, pool
+                waiting, self._waiting = self._waiting, []
+                sent = [(key, pool.submit(key, known), outer) for key, known, outer in waiting]
+            if self._starting == generation:
+                self._starting = 0
+        if spare is not None:
+            spare.close()
+        for key, inner, outer in sent:
+            self._chain(key, inner, outer)
 
     @property
     def worker_pid(self) -> int | None:
@@ -411,7 +437,11 @@ class ThresholdDesigner:
         self._announce()
         with self._lock:
             pool, self._pool = self._pool, None
+            self._generation += 1  # a start under way ends its worker
+            waiting, self._waiting = self._waiting, []
             self._builds.clear()
+        for _, _, outer in waiting:
+            outer.set_exception(RuntimeError('threshold design worker ended'))
         if pool is not None:
             pool.close()
 
@@ -419,10 +449,17 @@ class ThresholdDesigner:
         with self._lock:
             if key in self._queued:
                 return
-            if self._pool is None:
-                self._pool = _Worker(self.idle_worker)
-            inner = self._pool.submit(key, _roots_of(key, self._design_keys(key)))
+            known = _roots_of(key, self._design_keys(key))
             self._queued[key] = outer = Future()
+            if self._pool is None:  # sent when the worker has started
+                self._waiting.append((key, known, outer))
+                self._launch()
+                return
+            inner = self._pool.submit(key, known)
+        self._chain(key, inner, outer)
+
+    def _chain(self, key: DesignKey, inner: Future, outer: Future) -> None:
+        """Take the worker's answer back into ``outer`` (outside ``_lock``: it may be done)."""
         inner.add_done_callback(lambda f: self._done(key, f, outer))
 
     def _done(self, key: DesignKey, inner: Future, outer: Future) -> None:
