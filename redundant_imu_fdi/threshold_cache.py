@@ -1,7 +1,7 @@
 """
 Threshold roots kept across processes.
 
-core.threshold.threshold_for_arl(alpha, target) is deterministic and costs ~0.5-2 s per (alpha,
+core.threshold.threshold_for_arl(alpha, target) is deterministic and costs ~0.05-0.6 s per (alpha,
 target) (Brook & Evans chains), which a replay of a short log or each fleet worker would otherwise
 pay for every new geometry.
 

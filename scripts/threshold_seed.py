@@ -2,9 +2,10 @@
 """
 The threshold roots the tests design, computed once before a test run.
 
-Each root B(alpha, target) of core.threshold.threshold_for_arl costs 0.5-4 s of CPU (Brook &
-Evans chains). A test run designs ~the same roots every time, in each of its processes (xdist
-workers, node and replay processes). ``make test`` therefore computes the roots listed in
+Each root B(alpha, target) of core.threshold.threshold_for_arl costs 0.05-0.2 s of CPU on one
+BLAS thread (Brook & Evans chains; 0.2-0.6 s on two, which spin on a loaded machine). A test
+run designs ~the same roots every time, in each of its processes (xdist workers, node and
+replay processes). ``make test`` therefore computes the roots listed in
 test/threshold_designs.txt beforehand, on all cores, into a seed cache that each run copies into
 its own cache directory (test/conftest.py); a run adds the roots it found to the seed.
 

@@ -6,9 +6,9 @@ roots, redundant_imu_fdi/threshold_cache.py) in a directory of this test run, no
 directory for the whole run, shared by every test, every xdist worker and every process the tests
 start. The roots a process finds (core.threshold.KNOWN_ROOTS, kept for the whole session) are
 written there after each test, so a node or replay process started later reads them instead of
-running the chains again (each root costs 0.5-4 s of CPU). ``make test`` starts the directory from
-the threshold seed (scripts/threshold_seed.py: the roots of test/threshold_designs.txt, computed
-before the run) and gives the run's roots back to the seed at the end.
+running the chains again (each root costs 0.05-0.2 s of CPU). ``make test`` starts the directory
+from the threshold seed (scripts/threshold_seed.py: the roots of test/threshold_designs.txt,
+computed before the run) and gives the run's roots back to the seed at the end.
 
 ``make test`` runs on two xdist workers. Each worker has a ROS_DOMAIN_ID of its own
 (:func:`worker_domain`: the run's domain plus the worker's index), set here before rclpy loads, so
