@@ -131,7 +131,8 @@ class FdiSession:
                  input_errors: Callable[[], int] | None = None,
                  compiled: bool | None = None, background_designs: bool = False) -> None:
         from . import threshold_cache
-        from .core.designer import needs_design, ThresholdDesigner
+        from .blas import pin_designs
+        from .core.designer import ThresholdDesigner
         from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
 
@@ -145,6 +146,7 @@ class FdiSession:
         self._input_errors = input_errors if input_errors is not None else (lambda: 0)
         #: called with every non-empty list of epochs, before the policy publishes them
         self.on_results: Callable[[list], None] | None = None
+        pin_designs()  # every design of this process on one BLAS thread (blas.py)
         threshold_cache.load()  # the roots of earlier runs, before the first design
         #: where B comes from (core/designer.py): offline the exact design, waited for; the
         #: node's in a worker process, the bound until it is ready, the roots saved as designed
@@ -160,10 +162,10 @@ class FdiSession:
         self._fallback_sets = max(1, math.ceil(IDLE_FALLBACK * cfg.sample_rate))
         self._sets_not_idle = 0  # sets since the last idle_step
         # a ValueError names what the core refused
+        # the design worker starts at the first design the threshold cache cannot answer (on
+        # a thread of its own, core/designer.py), not here: a node whose designs are all kept
+        # never pays its start (~1.5 s of CPU, its imports)
         self.pipeline = FdiPipeline(cfg, designer=self.designer)
-        if self.designer is not None and any(needs_design(m.config.detector)
-                                             for m in self.monitors()):
-            self.designer.start()  # the worker's start off the data path
         self.compiled = False
         if cfg.compiled if compiled is None else compiled:  # before a stored calibration loads
             from .fast.swap import use_fast
