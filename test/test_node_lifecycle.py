@@ -161,7 +161,9 @@ def test_configure_activate_deactivate_cleanup_reconfigure_through_change_state(
         'sensor_timeout': 2.0, 'stale_timeout': 5.0}}}))
     proc = ros_processes([script('fdi_node'), '--ros-args', '-r', f'__node:={NAME}',
                           '--params-file', str(params)])
+    # both services: a request sent before its server is discovered is lost
     assert d.change.wait_for_service(timeout_sec=30.0), proc.output()[-3000:]
+    assert d.get.wait_for_service(timeout_sec=30.0), proc.output()[-3000:]
 
     # unconfigured, and /diagnostics says so (the periodic array of a plain publisher)
     ok, st = d.set_status_becomes(lambda s: _state(s) == 'unconfigured', timeout=10.0)

@@ -73,6 +73,20 @@ class Manager:
 
         return self._call(self.clients[name][1], GetState.Request()).current_state.label
 
+    def answers(self, name: str, tries: int = 4) -> bool:
+        """
+        Return whether ``~/get_state`` answers one of ``tries`` requests (15 s each).
+
+        A service found by wait_for_service may still drop the first request, or its response,
+        while discovery of the other direction is under way (a loaded machine: seconds); a
+        get_state changes nothing, so asking again is safe.
+        """
+        from lifecycle_msgs.srv import GetState
+
+        client = self.clients[name][1]
+        return any(wait_until(client.call_async(GetState.Request()).done, 15.0)
+                   for _ in range(tries))
+
 
 @pytest.fixture
 def manager():
@@ -123,8 +137,12 @@ def test_every_transition_from_every_primary_state(manager, ros_processes, tmp_p
     procs = {k: _start(ros_processes, tmp_path, n) for k, n in names.items()}
     for n in names.values():
         m.add(n)
+    # both services of each node, then one get_state answered: a request sent before its
+    # server (or the response's reader) is discovered is lost
     for k, n in names.items():
-        assert m.clients[n][0].wait_for_service(timeout_sec=60.0), procs[k].output()[-3000:]
+        for client in m.clients[n]:
+            assert client.wait_for_service(timeout_sec=60.0), procs[k].output()[-3000:]
+        assert m.answers(n), procs[k].output()[-3000:]
     main, proc = names['main'], procs['main']
 
     assert m.state(main) == 'unconfigured'

@@ -60,7 +60,7 @@ def rig(ros_node):
     ex.add_node(driver)
     thread = threading.Thread(target=ex.spin, daemon=True)
     thread.start()
-    assert change.wait_for_service(timeout_sec=20.0)
+    assert change.wait_for_service(timeout_sec=20.0) and get.wait_for_service(timeout_sec=20.0)
 
     def call(client, request):
         fut = client.call_async(request)
