@@ -187,7 +187,7 @@ def kalman_step_cost(steps: int = 5_000, seed: int = 4) -> dict:
             'state_dim': int(3 * g.m + g.m)}
 
 
-class _Quiet:
+class QuietOutputs:
     """A SessionOutputs that publishes nothing (the session's own costs, no transport's)."""
 
     def __init__(self, clock) -> None:
@@ -245,7 +245,7 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
     wall, cpu = time.perf_counter_ns, time.thread_time_ns
     known = dict(th.KNOWN_ROOTS)
     th.KNOWN_ROOTS.clear()  # a cold cache: the node's first start
-    out = _Quiet(wall)
+    out = QuietOutputs(wall)
     with tempfile.TemporaryDirectory(prefix='bench_cold_cache_') as cache:
         old = os.environ.get('XDG_CACHE_HOME')
         os.environ['XDG_CACHE_HOME'] = cache

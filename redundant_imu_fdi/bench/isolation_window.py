@@ -18,7 +18,8 @@ reply, fsync, calibration store), the largest output delay (lag + the set's wall
 rate's delay past its due time) against the same before the first fault (the "no-fault max").
 
 Runs against whichever tree is first on sys.path (no relative import), so two trees compare in
-one session: ``PYTHONPATH=OLD python redundant_imu_fdi/bench/isolation_window.py``.
+one session: ``PYTHONPATH=OLD python redundant_imu_fdi/bench/isolation_window.py`` (a tree whose
+bench/core_timing has QuietOutputs).
 """
 from __future__ import annotations
 
@@ -35,35 +36,11 @@ import numpy as np
 WINDOW = 1.0
 
 
-def _quiet_outputs(clock):
-    """Return a SessionOutputs that publishes nothing and notes each event's publication."""
-    class Quiet:
-        event_at: list = []
-
-        def fused(self, r):
-            pass
-
-        def health(self, r):
-            pass
-
-        def event(self, ev):
-            self.event_at.append(clock())
-
-        def calibration(self, *a):
-            pass
-
-        def diagnostics(self, *a):
-            pass
-
-        def log(self, *a):
-            pass
-    return Quiet()
-
-
 def run(rate: float = 1000.0, seconds: float = 17.0, calibration: float = 3.0,
         faults: tuple = ((1, 10.0), (4, 15.0)), seed: int = 0, pad_us: float = 0.0,
         idle: bool = True) -> dict:
     """Run the paced session once from a cold threshold cache; return the windows' figures."""
+    from redundant_imu_fdi.bench.core_timing import QuietOutputs
     from redundant_imu_fdi.config import FdiConfig
     from redundant_imu_fdi.core import threshold as th
     from redundant_imu_fdi.session import FdiSession
@@ -80,7 +57,7 @@ def run(rate: float = 1000.0, seconds: float = 17.0, calibration: float = 3.0,
     cfg = FdiConfig.defaults().replace(sample_rate=float(rate), calibration_time=calibration,
                                        event_log=os.path.join(tmp, 'events.jsonl'),
                                        calibration_file=os.path.join(tmp, 'cal.yaml'))
-    out = _quiet_outputs(wall)
+    out = QuietOutputs(wall)
     session = FdiSession(cfg, out, background_designs=True, silence=lambda stamp: [0.0] * 6)
     session.load_calibration()
     designer = session.designer
