@@ -1,11 +1,9 @@
 """Bag tools: committed bags, synthesizer, reader, player and recorder over loopback DDS."""
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 import signal
-import sys
 import time
 
 import numpy as np
@@ -19,6 +17,7 @@ from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.sim import DEG_PER_HOUR, Fault, simulate
 from ros_helpers import ROOT, script, spin_until, wait_for_subscribers
 from rosbags.rosbag2 import Reader
+from script_loader import load_script
 
 BAGS = ROOT / 'bags'
 GYRO_TOPICS = [f'/gyros/gyro_{i}' for i in range(1, 7)]
@@ -27,11 +26,7 @@ MAX_BAG_BYTES = 5 * 1024 * 1024
 
 
 def _load_make_bags():
-    spec = importlib.util.spec_from_file_location('make_bags', ROOT / 'scripts' / 'make_bags.py')
-    module = importlib.util.module_from_spec(spec)
-    sys.modules['make_bags'] = module  # dataclasses resolve the module by name
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / 'scripts' / 'make_bags.py', 'make_bags')
 
 
 def _messages(path: Path) -> list[tuple[str, str, int, bytes]]:

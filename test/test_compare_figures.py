@@ -8,10 +8,10 @@ each pair must get the verdict its two printed values call for.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
-import sys
+
+from script_loader import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'compare_figures.py'
@@ -79,11 +79,7 @@ def _bench(p99: float, dropped: int, extra: bool) -> dict:
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location('compare_figures', SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # the dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(SCRIPT, 'compare_figures')
 
 
 def _verdicts(rows) -> dict[str, tuple[str, str, str]]:

@@ -17,6 +17,7 @@ from lifecycle_msgs.msg import Transition
 import pytest
 from redundant_imu_fdi.params_spec import PARAMS
 from redundant_imu_fdi.ros.names import NODE_NAME
+from script_loader import load_script
 
 LAUNCH = Path(__file__).resolve().parents[1] / 'launch' / 'redundant_imu_fdi.launch.py'
 PACKAGE = 'redundant_imu_fdi'
@@ -121,9 +122,7 @@ def test_launch_description_loads_with_the_lifecycle_node_and_two_handlers():
     from launch.actions import DeclareLaunchArgument, RegisterEventHandler
     from launch_ros.actions import LifecycleNode
 
-    spec = importlib.util.spec_from_file_location('fdi_launch', LAUNCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(LAUNCH, 'fdi_launch')
     desc = module.generate_launch_description()
     assert isinstance(desc, LaunchDescription)
     entities = desc.entities

@@ -9,22 +9,19 @@ Monitor starts the learning KF at its end; with the switch it must not.
 """
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.compensator import Compensator
 from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.sim import RestThen, simulate, SmoothRandom
+from script_loader import load_script
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'realdata_at.py'
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location('realdata_at', SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(SCRIPT, 'realdata_at')
 
 
 def _learning_after_rest_calibration(off: bool, monkeypatch) -> bool:

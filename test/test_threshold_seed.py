@@ -7,7 +7,6 @@ core/threshold.py is the code that made it.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 from pathlib import Path
@@ -18,6 +17,7 @@ import conftest
 import pytest
 from redundant_imu_fdi import blas, threshold_cache
 from redundant_imu_fdi.core import threshold
+from script_loader import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'threshold_seed.py'
@@ -27,10 +27,7 @@ ENTRIES = [('1', 3.0, 10000.0), ('1', 6.0, 1000.0), ('1', 20.0, 100.0)]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location('threshold_seed', SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(SCRIPT, 'threshold_seed')
 
 
 def _designs(path: Path, entries) -> Path:
