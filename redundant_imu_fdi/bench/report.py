@@ -181,7 +181,7 @@ def _core(rep: Report, s: dict, cmd: str) -> None:
         )
         rep.add(
             'core',
-            f'{BASE_MONITOR_US:g} us (Monitor before issue 13) / FastMonitor median',
+            f'{BASE_MONITOR_US:g} us (Monitor before the compiled paths) / FastMonitor median',
             BASE_MONITOR_US / f['median_us'],
             'x',
             f'{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)',
@@ -293,7 +293,7 @@ def _fleet(rep: Report, s: dict, cmd: str) -> None:
             r['epochs_per_s'] / r['reference_epochs_per_s'], 'x', c)
     rep.add(
         'fleet',
-        f'replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before issue 13)',
+        f'replay --summary-only / {BASE_REPLAY:,.0f} epochs/s (replay before the compiled paths)',
         r['epochs_per_s'] / BASE_REPLAY,
         'x',
         f'{cmd}  (the throughput above / {BASE_REPLAY:g})',
@@ -625,7 +625,7 @@ NOTES = [
     '- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same '
     'epochs; their ratio carries across machine loads better than either time (the 30.6 us '
     'baseline was the core Monitor on a quieter machine).',
-    '- dds_faults, before (issue 19, the node designing B inside the epoch that reconfigures, '
+    '- dds_faults, before the background designer (the node designing B inside the epoch that reconfigures, '
     'under the node lock; 1 kHz, six gyros, two 10 sigma bias faults 7 s apart):\n\n'
     '  | | dropped sets | fused-rate latency p99 | max | sets later than 100 ms | isolation '
     'announced after the deciding sample |\n'

@@ -424,7 +424,7 @@ def accel_studies(sizes: dict, seed: int, quick: bool, workers: int) -> list:
 
 
 def _accel_mc(w, accel) -> None:
-    w('### Monte Carlo: accelerometers (issue 10)\n')
+    w('### Monte Carlo: accelerometers\n')
     w(
         "The same protocol on the accelerometers' axes (`mc.accel_protocol`): after the "
         'lever-arm compensation their parity is white noise plus the fault, so F/N is in units '
@@ -548,7 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
     real = results_real.section(source, figdir, inject_accel=not args.quick)
     if args.quick:
-        real += ('## Real flights (quadrotor, four IMUs, issue 18)\n\nNot run with --quick '
+        real += ('## Real flights (quadrotor, four IMUs)\n\nNot run with --quick '
                  '(about 600 runs of the offline pipeline); `make results` runs it.\n')
     else:
         real += results_flight.section(

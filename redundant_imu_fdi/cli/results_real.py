@@ -12,7 +12,7 @@ never used for a choice) goes through cli.realdata.evaluate three times:
   first stretch after calibration where |w| < REST_RATE for REST_SPAN s (found in the
   healthy run's fused rate): the delay to its isolation and what else was isolated;
 - "before": FdiConfig.paper() (noise configured, X and b frozen, no motion model, the
-  paper's KF tau) with the issue's user parameters (noise 0.2 deg/s, priors 2 % and
+  paper's KF tau) with the reporter's parameters (noise 0.2 deg/s, priors 2 % and
   3 deg/s), channel scope as before devices existed (BEFORE_EXTRA), gyros only;
 - accelerometers, when the recording's parameters have them (the import
   writes them with the positions of IMU_positions.csv): the healthy run's accelerometer
@@ -47,8 +47,8 @@ REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'mimu4444'
 EXCERPT = REPO / 'bags' / 'mimu4444_exp1_excerpt.mcap'
 #: The figures of the code before the real-data model (noise from data, motion-aware
-#: variance, cascade guard), as first reported (exp_1 only).
-ISSUE_BEFORE = (
+#: variance, cascade guard), as reported with it (exp_1 only).
+FIRST_REPORTED = (
     (
         "user's parameters (noise 0.2 deg/s, priors 3 deg/s and 2 %)",
         '15 of 24 within 75 s (14 in 0.2 s at 48.5 s)',
@@ -300,7 +300,7 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
     t0 = time.perf_counter()
     L: list[str] = []
     w = L.append
-    w('## Real recordings (MIMU4444, issue 9)\n')
+    w('## Real recordings: gyros (MIMU4444)\n')
     found = sources(source)
     if not found:
         w(
@@ -350,7 +350,8 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
     if out:
         w(f'### Held-out check: {HELD_OUT}\n')
         w(
-            f'{HELD_OUT} was left out of every choice of issue 9 (parameters, models, thresholds) '
+            f'{HELD_OUT} was left out of every choice of the real-data gyro model (parameters, models, '
+            'thresholds) '
             'and is run here with exactly the same settings.\n'
         )
         w(HEAD)
@@ -393,20 +394,21 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
         )
     w('### Before and after\n')
     w(
-        "Healthy channels isolated. The issue's figures (exp_1, the code before issue 9) first; "
+        'Healthy channels isolated. The figures reported on exp_1 with the code before the '
+        'real-data model come first; '
         "then the old behaviour reproduced on today's code: `FdiConfig.paper()`'s model (noise "
         'configured, X and b frozen after calibration, no motion model, KF tau 1e9 s) with the '
-        "issue's user parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
+        "reporter's parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
         'kf_bias_std 0.05236 rad/s = 3 deg/s) and channel scope (the old code had no devices). '
-        "Today's cascade guard (item 6) cannot be turned off, so part of the old alarms show up "
+        "Today's cascade guard cannot be turned off, so part of the old alarms show up "
         'as `inconsistent` events instead of isolations; the largest statistic shows how far '
         'over B they went. The command, per recording:\n'
     )
     w(f"    {before_command('REC')}\n")
     w('| | ' + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered) + ' |')
     w('|---|' + '---|' * len(ordered))
-    for label, fig in ISSUE_BEFORE:
-        w(f'| before (issue 9 text): {label} | ' + ' | '.join(
+    for label, fig in FIRST_REPORTED:
+        w(f'| before (as reported): {label} | ' + ' | '.join(
             fig if s['name'] == 'exp_1' else '–' for s in ordered) + ' |')
     w('| before (reproduced): isolations / inconsistent events / max stat/B | ' + ' | '.join(
         _ba(s['before']) for s in ordered) + ' |')
@@ -456,7 +458,7 @@ def _accel_row(s: dict) -> str:
 def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
     """Real recordings: accelerometers."""
     ordered = [s for s in dev + out if s['accel']]
-    w('## Real recordings: accelerometers (MIMU4444, issue 10)\n')
+    w('## Real recordings: accelerometers (MIMU4444)\n')
     w(
         'The same runs: the 24 accelerometer channels (imu1_ax … imu8_az, `linear_acceleration` '
         "of the same topics, the IMUs' mounting as the gyros', positions from IMU_positions.csv: "
@@ -483,7 +485,8 @@ def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
     if o:
         w(f'### Held-out check: {HELD_OUT} (accelerometers)\n')
         w(
-            f'{HELD_OUT} was left out of every choice of issue 10 (the derivative scheme, the '
+            f'{HELD_OUT} was left out of every choice of the accelerometer model (the derivative '
+            'scheme, the '
             "variance of the compensation, priors, the variance model's reference) and is run "
             'with the same settings.\n'
         )
