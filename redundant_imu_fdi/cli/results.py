@@ -237,16 +237,9 @@ COMPARED = ('The figures of this page made by the commit before the session rede
             '[figures_compared.md](figures_compared.md) (`scripts/compare_figures.py`).')
 
 
-def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict,
-               real: str = '', accel: Sequence = ()) -> Path:
-    from redundant_imu_fdi.config import FdiConfig
-    from redundant_imu_fdi.core.threshold import design_threshold
-    from redundant_imu_fdi.core.geometry import Geometry
-    from redundant_imu_fdi.mc import montecarlo as mc
-
-    d = design_threshold(6.0, Geometry.dodecahedron(), np.full(6, DEG_H), 50.0, 9.4608e7)
-    fns_table = [f for f in (2.0, 3.0, 4.0, 6.0, 10.0, 20.0) if f in study.fn]
-    L = []
+def _page_head(study, sizes: dict, timings: dict) -> list[str]:
+    """Return the title, the command and the size of this run (the reader's first question)."""
+    L: list[str] = []
     w = L.append
     w("# Results: the paper's simulation reproduced, and the methods compared\n")
     w(f'Every figure and number on this page is made by one command:\n\n    {COMMAND}\n')
@@ -256,6 +249,15 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
         f"per method. Wall time {timings['total']:.0f} s on this machine ({timings['detail']}).\n"
     )
     w(f'{COMPARED}\n')
+    return L
+
+
+def _setup_lines(d) -> list[str]:
+    """Return the set-up: geometry, noise, errors, motion, threshold design ``d``, calibration."""
+    from redundant_imu_fdi.config import FdiConfig
+
+    L: list[str] = []
+    w = L.append
     w('## Set-up\n')
     w(
         'Dodecahedron of six single-axis gyros (Fig. 3), 50 Hz, white noise sigma = 1 deg/h '
@@ -269,6 +271,13 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
         'nominal false-alarm runs (on smooth random motion 10 s leaves misalignment and bias '
         'confounded).\n'
     )
+    return L
+
+
+def _paper_figure_lines(facts: dict) -> list[str]:
+    """Return Figs. 4-9 with their captions, the numbers quoted from ``facts``."""
+    L: list[str] = []
+    w = L.append
     w('## Figs. 4–9 (Monitor, Table 2 motion, Table 1 errors)\n')
     figs = [
         (
@@ -308,6 +317,15 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
     ]
     for name, caption in figs:
         w(f'![{name}](figures/{name})\n\n{caption}\n')
+    return L
+
+
+def _montecarlo_lines() -> list[str]:
+    """Return Figs. 10-11 and the protocol, quoted from mc/montecarlo.py's docstring (one text)."""
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    L: list[str] = []
+    w = L.append
     w('## Figs. 10–11: Monte Carlo of isolation against F/N, all five methods\n')
     paras = mc.__doc__.split('\n\n')
     w('Protocol (the paper gives none; from mc/montecarlo.py):\n')
@@ -320,6 +338,14 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
         'false-alarm target (gamma = 3 years at 50 Hz, I = F² V_kk / (2 sigma²)); below one '
         'sample (0.02 s) no test can go.\n'
     )
+    return L
+
+
+def _comparison_lines(study, fa: list[dict], sizes: dict) -> list[str]:
+    """Return the method comparison table: Monte Carlo points beside the nominal false alarms."""
+    fns_table = [f for f in (2.0, 3.0, 4.0, 6.0, 10.0, 20.0) if f in study.fn]
+    L: list[str] = []
+    w = L.append
     w('## Method comparison\n')
     w(
         'Correct / false isolation (%), mean delay (s) and the delay as a ratio to the Lorden '
@@ -359,8 +385,13 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
         + '.\n'
     )
     w('Full table: `figures/montecarlo.csv` / `figures/montecarlo.json`.\n')
-    if accel:
-        _accel_mc(w, accel)
+    return L
+
+
+def _difference_lines(d) -> list[str]:
+    """Return where the reproduction differs from the paper and why (threshold ``d`` quoted)."""
+    L: list[str] = []
+    w = L.append
     w('## Where the reproduction differs from the paper, and why\n')
     for item in (
         f'**Threshold.** B = {d.threshold_arl:.3f} from the run length of the CUSUM actually run '
@@ -390,8 +421,28 @@ def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timin
     ):
         w(f'- {item}')
     w('')
+    return L
+
+
+def write_page(out: Path, facts: dict, study, fa: list[dict], sizes: dict, timings: dict,
+               real: str = '', accel: Sequence = ()) -> Path:
+    """
+    Write results.md in ``out`` from the studies' figures; return its path.
+
+    The page is its sections in order (each made by one function above), then ``real``: the
+    real-data sections' markdown, made by their own modules.
+    """
+    from redundant_imu_fdi.core.geometry import Geometry
+    from redundant_imu_fdi.core.threshold import design_threshold
+
+    d = design_threshold(6.0, Geometry.dodecahedron(), np.full(6, DEG_H), 50.0, 9.4608e7)
+    L = _page_head(study, sizes, timings) + _setup_lines(d) + _paper_figure_lines(facts)
+    L += _montecarlo_lines() + _comparison_lines(study, fa, sizes)
+    if accel:
+        _accel_mc(L.append, accel)
+    L += _difference_lines(d)
     if real:
-        w(real)
+        L.append(real)
     page = out / 'results.md'
     page.write_text('\n'.join(L) + '\n', encoding='utf-8')
     return page
@@ -464,13 +515,8 @@ def _accel_mc(w, accel) -> None:
     w('Tables: `figures/montecarlo_accel_<geometry>.csv` / `.json`.\n')
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from redundant_imu_fdi.core.methods import METHODS
-    from redundant_imu_fdi.mc import montecarlo as mc
-
-    from . import results_flight, results_real
-    from .common import progress_bar
-
+def _arguments(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Return the command line read (--out, --quick, --workers, --seed, --realdata, --flights)."""
     ap = argparse.ArgumentParser(
         prog='redundant_imu_fdi.cli.results', description=__doc__.strip().splitlines()[0]
     )
@@ -495,12 +541,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="quadrotor flights (*/path_*/IMU_1.csv) for the 'Real flights' section (default "
         '../shared/realdata/ansfl_quad from the repo root; skipped with --quick)',
     )
-    args = ap.parse_args(argv)
-    out = Path(args.out)
-    figdir = out / 'figures'
-    figdir.mkdir(parents=True, exist_ok=True)
-    if args.quick:
-        sizes = {
+    return ap.parse_args(argv)
+
+
+def _sizes(quick: bool, workers: int) -> dict:
+    """Return the size of every study: the test suite's tiny run (quick) or the page's."""
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    if quick:
+        return {
             'label': 'quick (--quick)',
             'duration': 110.0,
             'runs': 100,
@@ -512,38 +561,41 @@ def main(argv: Sequence[str] | None = None) -> int:
             'accel_runs': 100,
             'accel_fn': [0.0, 4.0, 10.0],
         }
-    else:
-        sizes = {
-            'label': 'full',
-            'duration': 180.0,
-            'runs': 10_000,
-            'fn': list(mc.DEFAULT_FN),
-            'hours': 1.0,
-            'workers': args.workers,
-            'accel_runs': 2000,
-            'accel_fn': [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0],
-        }
-    t0 = time.perf_counter()
-    facts = paper_figures(figdir, sizes['duration'])
-    t1 = time.perf_counter()
-    protocol = mc.Protocol(chunk=100 if args.quick else 2000)
-    n_tasks = len(mc.tasks(METHODS, sizes['fn'], sizes['runs'], args.seed, protocol))
+    return {
+        'label': 'full',
+        'duration': 180.0,
+        'runs': 10_000,
+        'fn': list(mc.DEFAULT_FN),
+        'hours': 1.0,
+        'workers': workers,
+        'accel_runs': 2000,
+        'accel_fn': [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0],
+    }
+
+
+def _gyro_study(sizes: dict, seed: int, quick: bool, figdir: Path):
+    """Return the Monte Carlo of every method (Figs. 10-11), its tables written in figdir."""
+    from redundant_imu_fdi.core.methods import METHODS
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    from .common import progress_bar
+
+    protocol = mc.Protocol(chunk=100 if quick else 2000)
+    n_tasks = len(mc.tasks(METHODS, sizes['fn'], sizes['runs'], seed, protocol))
     bar = progress_bar(n_tasks, 'montecarlo', 'chunk')
     try:
-        study = mc.run_study(METHODS, sizes['fn'], sizes['runs'], args.seed, protocol,
+        study = mc.run_study(METHODS, sizes['fn'], sizes['runs'], seed, protocol,
                              workers=sizes['workers'], progress=bar.update)
     finally:
         bar.close()
     mc.write_outputs(study, figdir)
-    accel = accel_studies(sizes, args.seed, args.quick, sizes['workers'])
-    for name, st in accel:
-        mc.write_outputs(st, figdir, stem=f'montecarlo_accel_{name}')
-    t2 = time.perf_counter()
-    fa = [
-        nominal_false_alarms(mth, sizes['hours'], seed=SEED + 1 + j)
-        for j, mth in enumerate(METHODS)
-    ]
-    t3 = time.perf_counter()
+    return study
+
+
+def _real_sections(args: argparse.Namespace, figdir: Path) -> str:
+    """Return the real-data sections' markdown (recordings; flights unless --quick)."""
+    from . import results_flight, results_real
+
     source = Path(args.realdata) if args.realdata else (
         results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
     real = results_real.section(source, figdir, inject_accel=not args.quick)
@@ -554,6 +606,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         real += results_flight.section(
             Path(args.flights) if args.flights else results_flight.DEFAULT_SOURCE, figdir,
             progress=lambda name: print('flights:', name, flush=True))
+    return real
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Make docs/results.md: the paper's figures, the Monte Carlo, the real-data sections."""
+    from redundant_imu_fdi.core.methods import METHODS
+    from redundant_imu_fdi.mc import montecarlo as mc
+
+    args = _arguments(argv)
+    out = Path(args.out)
+    figdir = out / 'figures'
+    figdir.mkdir(parents=True, exist_ok=True)
+    sizes = _sizes(args.quick, args.workers)
+    t0 = time.perf_counter()
+    facts = paper_figures(figdir, sizes['duration'])
+    t1 = time.perf_counter()
+    study = _gyro_study(sizes, args.seed, args.quick, figdir)
+    accel = accel_studies(sizes, args.seed, args.quick, sizes['workers'])
+    for name, st in accel:
+        mc.write_outputs(st, figdir, stem=f'montecarlo_accel_{name}')
+    t2 = time.perf_counter()
+    fa = [
+        nominal_false_alarms(mth, sizes['hours'], seed=SEED + 1 + j)
+        for j, mth in enumerate(METHODS)
+    ]
+    t3 = time.perf_counter()
+    real = _real_sections(args, figdir)
     t4 = time.perf_counter()
     timings = {
         'total': t4 - t0,

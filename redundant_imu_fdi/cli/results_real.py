@@ -290,6 +290,147 @@ HEAD = (
 )
 
 
+def _source_lines(source: Path, found: list, names: list[str], t0: float) -> list[str]:
+    """Return what was run on which recordings, and how long the section took (from ``t0``)."""
+    L: list[str] = []
+    w = L.append
+    w(
+        f"Source: `{_rel(source)}` ({', '.join(names)}): one MIMU4444 board, 8 MEMS IMUs, 24 gyro "
+        'channels believed healthy, so every isolation is a false alarm; '
+        + (
+            'the committed excerpt of exp_1 (0-95 s) at 62.5 Hz, static poses and turns by hand '
+            if len(found) == 1 and found[0][1].suffix == '.mcap'
+            else 'about 600 s each at 62.5 Hz, about 20 static poses with turns by hand up to '
+                 'the ±2000 deg/s '
+            'range '
+        )
+        + '(recordings: H. Carlsson et al., MIT licence, '
+        'bags/LICENSE.mimu4444). Configured: only what the recording gives (channels, mounting, '
+        "rate, saturation); every other parameter is the node's default (noise learned in "
+        'calibration, motion-aware test, bias tracking, device scope, cascade guard). Run by '
+        '`redundant_imu_fdi.cli.realdata.evaluate` (= `redundant-imu-fdi realdata REC`, the '
+        f'offline pipeline), {time.perf_counter() - t0:.0f} s for this section (`make results '
+        'REALDATA=DIR`, default ../shared/realdata/mimu4444 beside the repository).\n'
+    )
+    return L
+
+
+def _injection_lines() -> list[str]:
+    """Return how the injected fault is placed: the first long enough rest after calibration."""
+    L: list[str] = []
+    w = L.append
+    w(
+        f'The injected fault: +{INJECT_SIZE:.5f} rad/s (3 deg/s) on {INJECT_CHANNEL} from the '
+        'start of the first stretch after calibration where the fused |w| stays below '
+        f"{REST_RATE:g} rad/s for {REST_SPAN:g} s (found from the healthy run's fused rate, per "
+        'recording), to the end of the recording: `redundant-imu-fdi realdata REC --inject '
+        f'{INJECT_CHANNEL}:bias:ONSET:{INJECT_SIZE:.5f}`. With device scope the whole IMU '
+        f"({INJECT_CHANNEL.split('_')[0]}) leaves at once.\n"
+    )
+    return L
+
+
+def _recording_tables(dev: list[dict], out: list[dict]) -> list[str]:
+    """Return one row per recording: development ones, then the held-out one (its own table)."""
+    L: list[str] = []
+    w = L.append
+    if dev:
+        w('### Development recordings\n')
+        w(HEAD)
+        for s in dev:
+            w(_row(s))
+        w('')
+    if out:
+        w(f'### Held-out check: {HELD_OUT}\n')
+        w(
+            f'{HELD_OUT} was left out of every choice of the real-data gyro model '
+            '(parameters, models, thresholds) '
+            'and is run here with exactly the same settings.\n'
+        )
+        w(HEAD)
+        for s in out:
+            w(_row(s))
+        w('')
+    return L
+
+
+def _noise_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the calibration's noise estimate per channel and recording (deg/s)."""
+    L: list[str] = []
+    w = L.append
+    w("### Noise estimates (deg/s, from each recording's calibration)\n")
+    chans = list(ordered[0]['healthy']['noise_estimate'])
+    w(
+        '| channel | '
+        + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered)
+        + ' |'
+    )
+    w('|---|' + '---|' * len(ordered))
+    for c in chans:
+        w(
+            f'| {c} | '
+            + ' | '.join(_deg(s['healthy']['noise_estimate'][c]) for s in ordered)
+            + ' |'
+        )
+    w('')
+    return L
+
+
+def _rate_figure_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the statistic-against-rate figures, one per recording, with each one's peak."""
+    L: list[str] = []
+    w = L.append
+    w("### Statistic against the board's rate\n")
+    w(
+        'Max over channels of statistic / B per monitored epoch against |w| (the fused rate); '
+        "red: the largest per rate bin. The variance model lowers the test's sensitivity in fast "
+        'turns, where the MEMS gyros disagree by up to ~15 deg/s, and gives it back at rest.\n'
+    )
+    for s in ordered:
+        w(f"![{s['figure']}](figures/{s['figure']})\n")
+        w(
+            f"{s['name']}{' (held out)' if s in out else ''}: max {_peak(s['healthy'])[0]:.3f} B"
+            + (
+                f"; {s['no_stat']} monitored epochs without a fused rate or statistic (saturated "
+                'samples) not shown'
+                if s['no_stat']
+                else ''
+            )
+            + '.\n'
+        )
+    return L
+
+
+def _before_after_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the healthy isolations before the real-data model (reported, reproduced) and now."""
+    L: list[str] = []
+    w = L.append
+    w('### Before and after\n')
+    w(
+        'Healthy channels isolated. The figures reported on exp_1 with the code before the '
+        'real-data model come first; '
+        "then the old behaviour reproduced on today's code: `FdiConfig.paper()`'s model (noise "
+        'configured, X and b frozen after calibration, no motion model, KF tau 1e9 s) with the '
+        "reporter's parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
+        'kf_bias_std 0.05236 rad/s = 3 deg/s) and channel scope (the old code had no devices). '
+        "Today's cascade guard cannot be turned off, so part of the old alarms show up "
+        'as `inconsistent` events instead of isolations; the largest statistic shows how far '
+        'over B they went. The command, per recording:\n'
+    )
+    w(f"    {before_command('REC')}\n")
+    w('| | ' + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered) + ' |')
+    w('|---|' + '---|' * len(ordered))
+    for label, fig in FIRST_REPORTED:
+        w(f'| before (as reported): {label} | ' + ' | '.join(
+            fig if s['name'] == 'exp_1' else '–' for s in ordered) + ' |')
+    w('| before (reproduced): isolations / inconsistent events / max stat/B | ' + ' | '.join(
+        _ba(s['before']) for s in ordered) + ' |')
+    w('| after (defaults): isolations / inconsistent events / max stat/B | ' + ' | '.join(
+        _ba(s['healthy']) for s in ordered) + ' |')
+    w('')
+    return L
+
+
 def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
     """
     Return the markdown of the section, figures written into figdir.
@@ -315,106 +456,13 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
     dev = [s for held, s in studies if not held]
     out = [s for held, s in studies if held]
     names = [s['name'] for _, s in studies]
-    w(
-        f"Source: `{_rel(source)}` ({', '.join(names)}): one MIMU4444 board, 8 MEMS IMUs, 24 gyro "
-        'channels believed healthy, so every isolation is a false alarm; '
-        + (
-            'the committed excerpt of exp_1 (0-95 s) at 62.5 Hz, static poses and turns by hand '
-            if len(found) == 1 and found[0][1].suffix == '.mcap'
-            else 'about 600 s each at 62.5 Hz, about 20 static poses with turns by hand up to '
-                 'the ±2000 deg/s '
-            'range '
-        )
-        + '(recordings: H. Carlsson et al., MIT licence, '
-        'bags/LICENSE.mimu4444). Configured: only what the recording gives (channels, mounting, '
-        "rate, saturation); every other parameter is the node's default (noise learned in "
-        'calibration, motion-aware test, bias tracking, device scope, cascade guard). Run by '
-        '`redundant_imu_fdi.cli.realdata.evaluate` (= `redundant-imu-fdi realdata REC`, the '
-        f'offline pipeline), {time.perf_counter() - t0:.0f} s for this section (`make results '
-        'REALDATA=DIR`, default ../shared/realdata/mimu4444 beside the repository).\n'
-    )
-    w(
-        f'The injected fault: +{INJECT_SIZE:.5f} rad/s (3 deg/s) on {INJECT_CHANNEL} from the '
-        'start of the first stretch after calibration where the fused |w| stays below '
-        f"{REST_RATE:g} rad/s for {REST_SPAN:g} s (found from the healthy run's fused rate, per "
-        'recording), to the end of the recording: `redundant-imu-fdi realdata REC --inject '
-        f'{INJECT_CHANNEL}:bias:ONSET:{INJECT_SIZE:.5f}`. With device scope the whole IMU '
-        f"({INJECT_CHANNEL.split('_')[0]}) leaves at once.\n"
-    )
-    if dev:
-        w('### Development recordings\n')
-        w(HEAD)
-        for s in dev:
-            w(_row(s))
-        w('')
-    if out:
-        w(f'### Held-out check: {HELD_OUT}\n')
-        w(
-            f'{HELD_OUT} was left out of every choice of the real-data gyro model (parameters, models, '
-            'thresholds) '
-            'and is run here with exactly the same settings.\n'
-        )
-        w(HEAD)
-        for s in out:
-            w(_row(s))
-        w('')
-    w("### Noise estimates (deg/s, from each recording's calibration)\n")
+    L += _source_lines(source, found, names, t0)
+    L += _injection_lines()
+    L += _recording_tables(dev, out)
     ordered = dev + out
-    chans = list(ordered[0]['healthy']['noise_estimate'])
-    w(
-        '| channel | '
-        + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered)
-        + ' |'
-    )
-    w('|---|' + '---|' * len(ordered))
-    for c in chans:
-        w(
-            f'| {c} | '
-            + ' | '.join(_deg(s['healthy']['noise_estimate'][c]) for s in ordered)
-            + ' |'
-        )
-    w('')
-    w("### Statistic against the board's rate\n")
-    w(
-        'Max over channels of statistic / B per monitored epoch against |w| (the fused rate); '
-        "red: the largest per rate bin. The variance model lowers the test's sensitivity in fast "
-        'turns, where the MEMS gyros disagree by up to ~15 deg/s, and gives it back at rest.\n'
-    )
-    for s in ordered:
-        w(f"![{s['figure']}](figures/{s['figure']})\n")
-        w(
-            f"{s['name']}{' (held out)' if s in out else ''}: max {_peak(s['healthy'])[0]:.3f} B"
-            + (
-                f"; {s['no_stat']} monitored epochs without a fused rate or statistic (saturated "
-                'samples) not shown'
-                if s['no_stat']
-                else ''
-            )
-            + '.\n'
-        )
-    w('### Before and after\n')
-    w(
-        'Healthy channels isolated. The figures reported on exp_1 with the code before the '
-        'real-data model come first; '
-        "then the old behaviour reproduced on today's code: `FdiConfig.paper()`'s model (noise "
-        'configured, X and b frozen after calibration, no motion model, KF tau 1e9 s) with the '
-        "reporter's parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
-        'kf_bias_std 0.05236 rad/s = 3 deg/s) and channel scope (the old code had no devices). '
-        "Today's cascade guard cannot be turned off, so part of the old alarms show up "
-        'as `inconsistent` events instead of isolations; the largest statistic shows how far '
-        'over B they went. The command, per recording:\n'
-    )
-    w(f"    {before_command('REC')}\n")
-    w('| | ' + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered) + ' |')
-    w('|---|' + '---|' * len(ordered))
-    for label, fig in FIRST_REPORTED:
-        w(f'| before (as reported): {label} | ' + ' | '.join(
-            fig if s['name'] == 'exp_1' else '–' for s in ordered) + ' |')
-    w('| before (reproduced): isolations / inconsistent events / max stat/B | ' + ' | '.join(
-        _ba(s['before']) for s in ordered) + ' |')
-    w('| after (defaults): isolations / inconsistent events / max stat/B | ' + ' | '.join(
-        _ba(s['healthy']) for s in ordered) + ' |')
-    w('')
+    L += _noise_lines(ordered, out)
+    L += _rate_figure_lines(ordered, out)
+    L += _before_after_lines(ordered, out)
     if any(s['accel'] for s in ordered):
         _accel_section(w, dev, out)
     return '\n'.join(L) + '\n'

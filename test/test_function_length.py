@@ -1,0 +1,86 @@
+"""
+Every function in redundant_imu_fdi/ is at most 80 lines, so each keeps one job.
+
+A function's length is its ``def`` line to its last line (docstring and nested functions
+included, decorators not), read from the source with ast: what a reader scrolls through.
+The exceptions are named below, each with its reason; an exception that is no longer over
+the limit (or no longer exists) fails too, so the list shrinks with the code.
+"""
+from __future__ import annotations
+
+import ast
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / 'redundant_imu_fdi'
+MAX_LINES = 80
+
+#: (path under the package, qualified name) -> why it may be longer
+EXCEPTIONS = {
+    ('fast/monitor_kernel.py', 'monitor_epochs'):
+        'numba kernel: the compiled Monitor epoch loop; its steps are already inlined helpers, '
+        'and what is left is the loop and the state it threads through them',
+    ('fast/assembly_kernel.py', 'assemble'):
+        'numba kernel: the set assembly loop over a block of samples, compiled as one',
+    ('core/monitor.py', 'Monitor.update'):
+        'changed on another branch in this session (the block test in the kernel); to be split '
+        'after that merge',
+    ('core/monitor.py', 'Monitor.__init__'):
+        'changed on another branch in this session (the block test in the kernel); to be split '
+        'after that merge',
+}
+
+
+def _functions(path: Path) -> list[tuple[str, int]]:
+    """Return (qualified name, lines) of every function and method in ``path``, nested too."""
+    found: list[tuple[str, int]] = []
+
+    def walk(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                name = prefix + child.name
+                found.append((name, child.end_lineno - child.lineno + 1))
+                walk(child, name + '.')
+            elif isinstance(child, ast.ClassDef):
+                walk(child, prefix + child.name + '.')
+            else:
+                walk(child, prefix)
+
+    walk(ast.parse(path.read_text(encoding='utf-8'), filename=str(path)), '')
+    return found
+
+
+@lru_cache(maxsize=1)
+def _lengths() -> dict[tuple[str, str], int]:
+    """Return the length of every function in the package, by (path, qualified name)."""
+    return {
+        (path.relative_to(PACKAGE).as_posix(), name): n
+        for path in sorted(PACKAGE.rglob('*.py'))
+        for name, n in _functions(path)
+    }
+
+
+def test_the_measure_counts_def_to_last_line(tmp_path):
+    src = tmp_path / 'm.py'
+    src.write_text('@staticmethod\ndef f():\n    """Doc."""\n\n    return 1\n\n\n'
+                   'class C:\n    def g(self):\n        def h():\n            pass\n'
+                   '        return h\n')
+    assert _functions(src) == [('f', 4), ('C.g', 4), ('C.g.h', 2)]
+
+
+def test_no_function_in_the_package_is_over_80_lines():
+    long = {key: n for key, n in _lengths().items() if n > MAX_LINES and key not in EXCEPTIONS}
+    assert not long, (
+        f'over {MAX_LINES} lines (split into functions with one job each): '
+        + ', '.join(f'{p} {name} ({n})' for (p, name), n in sorted(long.items()))
+    )
+
+
+@pytest.mark.parametrize('key', sorted(EXCEPTIONS), ids=lambda k: f'{k[0]}::{k[1]}')
+def test_each_exception_is_still_needed(key):
+    lengths = _lengths()
+    assert key in lengths, f'{key[0]} {key[1]} no longer exists: drop it from EXCEPTIONS'
+    assert lengths[key] > MAX_LINES, (
+        f'{key[0]} {key[1]} is {lengths[key]} lines now: drop it from EXCEPTIONS')
