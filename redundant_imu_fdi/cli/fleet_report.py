@@ -222,26 +222,10 @@ FIGURES = ('fleet_isolations.png', 'fleet_statistic.png', 'fleet_noise.png',
            'fleet_accel_noise.png')
 
 
-def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
-    """
-    fleet.md and its three figures in ``out``; returns the .md path.
-
-    The accelerometers (``accel_sensors``) are in the isolations, the watch list and the
-    statistic figure after the gyros; the noise figure is the gyros' (deg/h), theirs
-    fleet_accel_noise.png (m/s^2). ``plots`` False: the same tables without the figures
-    (matplotlib not loaded; figures an earlier run left in ``out`` removed, so none is stale).
-    """
-    entries, gyros = doc['bags'], doc['sensors']
-    sensors = gyros + doc.get('accel_sensors', [])
-    counts = isolation_counts(entries, sensors)
-    accels = doc.get('accel_sensors', [])
-    if plots:
-        _draw(out, entries, gyros, accels, counts, sensors)
-    else:
-        for name in FIGURES:
-            (out / name).unlink(missing_ok=True)
+def _head_lines(doc: dict[str, Any]) -> list[str]:
+    """Return the title, the command and the counts of bags, with the exit status's meaning."""
     c = doc['counts']
-    lines = [
+    return [
         '# Fleet report',
         '',
         f"`{doc['command']}`",
@@ -255,12 +239,11 @@ def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
         '## Isolations per vehicle and sensor',
         '',
     ]
-    lines += _md_table(
-        ['vehicle', *sensors, 'not isolable'],
-        [[v, *[row.get(s, 0) for s in sensors], row[None]] for v, row in counts.items()],
-    )
-    lines += ['', '![isolations](fleet_isolations.png)' if plots else NOT_DRAWN, '',
-              '## Watch list', '']
+
+
+def _watch_lines(entries: list[dict], sensors: list[str]) -> list[str]:
+    """Return the watch list (rising noise, statistic near B without isolation) and its rule."""
+    lines = ['## Watch list', '']
     watch = watch_list(entries, sensors)
     lines += (_md_table(['vehicle', 'sensor', 'why'], [list(r) for r in watch]) if watch else
               ['Nothing: no rising noise estimate, no statistic near B without an isolation.'])
@@ -269,6 +252,13 @@ def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
         f'(noise estimate >= {WATCH_NOISE_RATIO} x its median over >= {WATCH_HISTORY} earlier '
         f'logs, or largest LLR >= {WATCH_FRACTION} B in the latest log without an isolation)',
         '',
+    ]
+    return lines
+
+
+def _figure_lines(plots: bool, accels: list[str]) -> list[str]:
+    """Return the statistic and noise sections: their figures, or the note that none is drawn."""
+    lines = [
         '## Largest statistic per sensor',
         '',
         '![statistic](fleet_statistic.png)' if plots else NOT_DRAWN,
@@ -280,10 +270,11 @@ def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
     ]
     if accels and plots:
         lines += ['![accelerometer noise](fleet_accel_noise.png)', '']
-    lines += [
-        '## Logs',
-        '',
-    ]
+    return lines
+
+
+def _log_rows(entries: list[dict]) -> list[list]:
+    """Return one table row per log, by vehicle then start time: its isolations and peak."""
     rows = []
     for e in sorted(
         entries, key=lambda e: (e['vehicle'], e['first_stamp'] or math.inf, e['name'])
@@ -302,15 +293,52 @@ def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
                 _fmt(e['max_llr_fraction_of_threshold']),
             ]
         )
-    lines += _md_table(
-        ['vehicle', 'bag', 'start', 'epochs', 'status', 'isolations', 'max LLR / B'], rows
-    )
+    return rows
+
+
+def _failed_lines(entries: list[dict]) -> list[str]:
+    """Return the failed bags with their errors (none: nothing)."""
+    lines: list[str] = []
     failed = [e for e in entries if e['status'] != 'ok']
     if failed:
         lines += ['', '## Failed bags', '']
         lines += _md_table(
             ['bag', 'error'], [[e['bag'], e['error'].replace('|', '\\|')] for e in failed]
         )
+    return lines
+
+
+def write_report(out: Path, doc: dict[str, Any], plots: bool = True) -> Path:
+    """
+    fleet.md and its three figures in ``out``; returns the .md path.
+
+    The accelerometers (``accel_sensors``) are in the isolations, the watch list and the
+    statistic figure after the gyros; the noise figure is the gyros' (deg/h), theirs
+    fleet_accel_noise.png (m/s^2). ``plots`` False: the same tables without the figures
+    (matplotlib not loaded; figures an earlier run left in ``out`` removed, so none is stale).
+    """
+    entries, gyros = doc['bags'], doc['sensors']
+    sensors = gyros + doc.get('accel_sensors', [])
+    counts = isolation_counts(entries, sensors)
+    accels = doc.get('accel_sensors', [])
+    if plots:
+        _draw(out, entries, gyros, accels, counts, sensors)
+    else:
+        for name in FIGURES:
+            (out / name).unlink(missing_ok=True)
+    lines = _head_lines(doc)
+    lines += _md_table(
+        ['vehicle', *sensors, 'not isolable'],
+        [[v, *[row.get(s, 0) for s in sensors], row[None]] for v, row in counts.items()],
+    )
+    lines += ['', '![isolations](fleet_isolations.png)' if plots else NOT_DRAWN, '']
+    lines += _watch_lines(entries, sensors) + _figure_lines(plots, accels)
+    lines += ['## Logs', '']
+    lines += _md_table(
+        ['vehicle', 'bag', 'start', 'epochs', 'status', 'isolations', 'max LLR / B'],
+        _log_rows(entries),
+    )
+    lines += _failed_lines(entries)
     path = out / 'fleet.md'
     path.write_text('\n'.join(lines) + '\n')
     return path
