@@ -863,15 +863,20 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, Any]:
-    from redundant_imu_fdi.ros.conversions import enum_text
-
-    all_names = cfg.sensor_names + cfg.accel_names  # unique over both (FdiConfig)
-    per_sensor = _rejected(pipeline, len(all_names))
+def _rejections(pipeline, names: list[str]) -> tuple[list[dict[str, int]], dict[str, int]]:
+    """Return the rejected samples per sensor (reason -> count) and their sums per reason."""
+    per_sensor = _rejected(pipeline, len(names))
     by_reason: dict[str, int] = {}
     for d in per_sensor:
         for k, v in d.items():
             by_reason[k] = by_reason.get(k, 0) + int(v)
+    return per_sensor, by_reason
+
+
+def _events_by_kind(events) -> tuple[list[dict], list[dict], list[dict]]:
+    """Return the events as JSON rows: (isolations, detections not isolable, inconsistent)."""
+    from redundant_imu_fdi.ros.conversions import enum_text
+
     isolations, not_isolable, inconsistent = [], [], []
     for ev in events:
         d = {
@@ -891,7 +896,11 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
             isolations.append(d)
         else:
             (inconsistent if enum_text(ev.reason) == 'inconsistent' else not_isolable).append(d)
-    monitor, acc = pipeline.monitor, pipeline.accel_monitor
+    return isolations, not_isolable, inconsistent
+
+
+def _noise(monitor, acc) -> dict[str, dict[str, Any]]:
+    """Return per sensor the noise estimated from data, in use by the test, and configured."""
     noise = {}
     for mon, kind in ((monitor, 'gyro'), (acc, 'accel')):
         if mon is not None:
@@ -907,10 +916,11 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
                     for i, n in enumerate(mon.names)
                 }
             )
-    c_w, c_a = monitor.motion_coefficients
-    fl = series.first_last()
-    frac = series.fraction_max() if fl else np.zeros(0)
-    gyro_frac = _finite(np.nanmax(frac)) if np.isfinite(frac).any() else None
+    return noise
+
+
+def _accel_summary(cfg, acc, series, first_last) -> dict[str, Any]:
+    """Return the accelerometer Monitor's keys of the summary (gyros only: empty / None)."""
     accel: dict[str, Any] = {
         'accel_sensors': list(cfg.accel_names),
         'accel_threshold': None, 'accel_threshold_final': None, 'accel_motion_coefficients': None,
@@ -929,10 +939,29 @@ def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, A
                     n for n, a in zip(cfg.accel_names, acc.active) if a
                 ],
                 'accel_max_llr_fraction_of_threshold': (
-                    _finite(np.nanmax(frac)) if fl and np.isfinite(frac).any() else None
+                    _finite(np.nanmax(frac)) if first_last and np.isfinite(frac).any() else None
                 ),
             }
         )
+    return accel
+
+
+def _summary(bag, cfg, pipeline, events, epochs, series, elapsed) -> dict[str, Any]:
+    """
+    Return the replay's summary.json: the run's configuration, events, noise, rejections.
+
+    The same keys for the full and the summary-only pass; ``series``: the running maxima.
+    """
+    all_names = cfg.sensor_names + cfg.accel_names  # unique over both (FdiConfig)
+    per_sensor, by_reason = _rejections(pipeline, all_names)
+    isolations, not_isolable, inconsistent = _events_by_kind(events)
+    monitor, acc = pipeline.monitor, pipeline.accel_monitor
+    noise = _noise(monitor, acc)
+    c_w, c_a = monitor.motion_coefficients
+    fl = series.first_last()
+    frac = series.fraction_max() if fl else np.zeros(0)
+    gyro_frac = _finite(np.nanmax(frac)) if np.isfinite(frac).any() else None
+    accel = _accel_summary(cfg, acc, series, fl)
     return {
         'bag': str(bag),
         'method': cfg.method,

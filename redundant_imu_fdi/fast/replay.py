@@ -107,6 +107,122 @@ def _source(bag, samples, source):
         yield from _reference_blocks(samples, s.samples)
 
 
+class _SummaryPass:
+    """
+    The compiled summary-only pass's state: the session's pipeline, the series, the events.
+
+    A class so that the block loop, the kernel span and the fold of results are each a method;
+    one instance per run.
+    """
+
+    def __init__(self, cfg, session, peaks) -> None:
+        from . import monitor_kernel as mk
+        from .assembly import BatchAssembler
+
+        self.mk = mk
+        self.cfg = cfg
+        self.pipeline = pipeline = session.pipeline
+        self.series = _peaks_class(peaks)(0, cfg.m, cfg.n_accel)
+        self.events: list = []
+        self.asm = BatchAssembler(pipeline.assembler)
+        self.mon = pipeline.monitor
+        self.first_mode = None
+        self.rate = float(cfg.sample_rate)
+        self.width = mk.out_width(cfg.m)
+        session.on_results = self.add_results
+        self.handle = session.handle
+
+    def add_results(self, results) -> None:
+        """Fold the epochs the core ran (the session's on_results) into the series and events."""
+        if results and self.first_mode is None:
+            self.first_mode = results[0].mode.value
+        series, events = self.series, self.events
+        for r in results:
+            series.add(r)
+            if r.events:
+                events.extend(r.events)
+            if r.accel is not None and r.accel.events:
+                events.extend(r.accel.events)
+
+    def run_block(self, b) -> None:
+        """Run one block of sets: kernel spans where it covers them, else the core set by set."""
+        pipeline, mon, handle = self.pipeline, self.mon, self.handle
+        if pipeline.refused:  # the rates do not fit sample_rate: no epoch (core/pipeline.py)
+            return
+        if pipeline.accel_monitor is not None:  # set by set, the pipeline's epoch (above)
+            handle(pipeline._run([b.sample_set(k) for k in range(b.n)]))
+            return
+        i, n = 0, b.n
+        out = np.empty((n, self.width))
+        while i < n:
+            if pipeline._clock_alarms or b.jump[i] or not mon.covered():
+                handle(pipeline._run([b.sample_set(i)]))
+                i += 1
+                continue
+            i = self._kernel_span(b, i, out)
+
+    def _kernel_span(self, b, i: int, out: np.ndarray) -> int:
+        """
+        Run the Monitor kernel from set ``i`` to the next time jump; return the next set to run.
+
+        The kernel stops at an alarm, the end of calibration or a fallback epoch; the rows it
+        ran go into the series with the B of their epoch, the stop is handled here.
+        """
+        mk, mon, pipeline, cfg = self.mk, self.mon, self.pipeline, self.cfg
+        n = b.n
+        mon.poll_design()  # a background designer's exact B (the waiting one has no bound)
+        mode, threshold = mon.mode, mon.threshold
+        stop = n
+        jumps = np.flatnonzero(b.jump[i:])
+        if jumps.size:
+            stop = i + int(jumps[0])
+        j, status = mon.run_kernel(
+            b.stamp[i:stop],
+            b.rates[i:stop],
+            b.invalid[i:stop],
+            b.offsets[i:stop],
+            b.has_off[i:stop],
+            out[i:stop],
+        )
+        done = j + (1 if status in (mk.ALARM, mk.CALIBRATED) else 0)
+        if done:
+            if self.first_mode is None:
+                self.first_mode = mode.value
+            _count_gaps(pipeline, b.stamp[i:i + done], self.rate)
+            llr = out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m]
+            if status == mk.CALIBRATED:  # that epoch's B is the one designed at its end
+                self.series.add_rows(b.stamp[i:i + j], threshold, llr[:j])
+                self.series.add_rows(b.stamp[i + j:i + done], mon.threshold, llr[j:])
+            else:
+                self.series.add_rows(b.stamp[i:i + done], threshold, llr)
+            mon.fast_epochs += done
+        if status == mk.ALARM:
+            self.events.extend(mon.decide_alarm(float(b.stamp[i + j])))
+        elif status == mk.CALIBRATED and pipeline.on_calibrated is not None:
+            pipeline.on_calibrated(float(b.stamp[i + j]))
+        i += done
+        if status == mk.FALLBACK:
+            self.handle(pipeline._run([b.sample_set(i)]))
+            i += 1
+        return i
+
+    def read(self, blocks, progress) -> None:
+        """Push every sample block through the assembler kernel, then flush the last sets."""
+        from .assembly import SetBlock
+
+        pipeline, handle = self.pipeline, self.handle
+        for sensor, stamp, value in blocks:
+            pipeline.observe_stamps(sensor, stamp)
+            for seg in self.asm.push_block(sensor, stamp, value):
+                if isinstance(seg, SetBlock):
+                    self.run_block(seg)
+                else:
+                    handle(pipeline._run(seg))
+            progress(int(sensor.shape[0]))
+        pipeline.check_rates()
+        handle(pipeline._run(self.asm.flush()))
+
+
 def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize, source,
                  total: int = 0) -> tuple:
     """
@@ -122,91 +238,10 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize, s
     from redundant_imu_fdi.bag.reader import BagError
     from redundant_imu_fdi.cli.common import CliError, one_line, progress_bar
 
-    from . import monitor_kernel as mk
-    from .assembly import BatchAssembler, SetBlock
-
-    pipeline = session.pipeline
-    series = _peaks_class(peaks)(0, cfg.m, cfg.n_accel)
-    events: list = []
-    asm = BatchAssembler(pipeline.assembler)
-    mon = pipeline.monitor
-    state = {'first_mode': None}
-    rate = float(cfg.sample_rate)
-    width = mk.out_width(cfg.m)
-
-    def add_results(results) -> None:
-        if results and state['first_mode'] is None:
-            state['first_mode'] = results[0].mode.value
-        for r in results:
-            series.add(r)
-            if r.events:
-                events.extend(r.events)
-            if r.accel is not None and r.accel.events:
-                events.extend(r.accel.events)
-
-    session.on_results = add_results
-    handle = session.handle
-
-    def run_block(b: SetBlock) -> None:
-        if pipeline.refused:  # the rates do not fit sample_rate: no epoch (core/pipeline.py)
-            return
-        if pipeline.accel_monitor is not None:  # set by set, the pipeline's epoch (above)
-            handle(pipeline._run([b.sample_set(k) for k in range(b.n)]))
-            return
-        i, n = 0, b.n
-        out = np.empty((n, width))
-        while i < n:
-            if pipeline._clock_alarms or b.jump[i] or not mon.covered():
-                handle(pipeline._run([b.sample_set(i)]))
-                i += 1
-                continue
-            mon.poll_design()  # a background designer's exact B (the waiting one has no bound)
-            mode, threshold = mon.mode, mon.threshold
-            stop = n
-            jumps = np.flatnonzero(b.jump[i:])
-            if jumps.size:
-                stop = i + int(jumps[0])
-            j, status = mon.run_kernel(
-                b.stamp[i:stop],
-                b.rates[i:stop],
-                b.invalid[i:stop],
-                b.offsets[i:stop],
-                b.has_off[i:stop],
-                out[i:stop],
-            )
-            done = j + (1 if status in (mk.ALARM, mk.CALIBRATED) else 0)
-            if done:
-                if state['first_mode'] is None:
-                    state['first_mode'] = mode.value
-                _count_gaps(pipeline, b.stamp[i:i + done], rate)
-                llr = out[i:i + done, 12 + 3 * cfg.m:12 + 4 * cfg.m]
-                if status == mk.CALIBRATED:  # that epoch's B is the one designed at its end
-                    series.add_rows(b.stamp[i:i + j], threshold, llr[:j])
-                    series.add_rows(b.stamp[i + j:i + done], mon.threshold, llr[j:])
-                else:
-                    series.add_rows(b.stamp[i:i + done], threshold, llr)
-                mon.fast_epochs += done
-            if status == mk.ALARM:
-                events.extend(mon.decide_alarm(float(b.stamp[i + j])))
-            elif status == mk.CALIBRATED and pipeline.on_calibrated is not None:
-                pipeline.on_calibrated(float(b.stamp[i + j]))
-            i += done
-            if status == mk.FALLBACK:
-                handle(pipeline._run([b.sample_set(i)]))
-                i += 1
-
+    run = _SummaryPass(cfg, session, peaks)
     bar = progress_bar(total, 'replay', 'msg')
     try:
-        for sensor, stamp, value in _source(bag, samples, source):
-            pipeline.observe_stamps(sensor, stamp)
-            for seg in asm.push_block(sensor, stamp, value):
-                if isinstance(seg, SetBlock):
-                    run_block(seg)
-                else:
-                    handle(pipeline._run(seg))
-            bar.update(int(sensor.shape[0]))
-        pipeline.check_rates()
-        handle(pipeline._run(asm.flush()))
+        run.read(_source(bag, samples, source), bar.update)
     except BagError as e:
         raise CliError(one_line(e)) from None
     finally:
@@ -215,10 +250,11 @@ def summary_only(bag, cfg, session, samples, t_start: float, peaks, summarize, s
     from redundant_imu_fdi import threshold_cache
 
     threshold_cache.save()
+    series = run.series
     return (
-        summarize(bag, cfg, pipeline, events, series.epochs, series, elapsed),
+        summarize(bag, cfg, run.pipeline, run.events, series.epochs, series, elapsed),
         series,
-        state['first_mode'],
+        run.first_mode,
     )
 
 
