@@ -158,79 +158,89 @@ class BatchAssembler:
         n = sensor.shape[0]
         segments: list = []
         i = 0
-        a = self.core
         while i < n:
             if not self._in_kernel and self._core_left <= 0 and self._clean():
                 self._from_core()
             if self._in_kernel:
-                cap = (n - i) + self.m * ak.CAP + 1
-                o_stamp, o_rates = np.empty(cap), np.empty((cap, self.m))
-                o_invalid, o_off = np.empty((cap, self.m), dtype=bool), np.empty((cap, self.m))
-                o_has, o_jump, o_n = (
-                    np.empty(cap, dtype=bool),
-                    np.empty(cap, dtype=bool),
-                    np.zeros(1, np.int64),
-                )
-                j = ak.assemble(
-                    sensor[i:],
-                    stamp[i:],
-                    value[i:],
-                    self.fc,
-                    self.sat,
-                    self.group,
-                    self.members,
-                    self.nmem,
-                    self.fs,
-                    self.ist,
-                    self.last,
-                    self.rate_n,
-                    self.rate_t0,
-                    self.q_stamp,
-                    self.q_value,
-                    self.q_bad,
-                    self.q_head,
-                    self.q_len,
-                    a.received,
-                    a.rejected,
-                    self.by_reason,
-                    o_stamp,
-                    o_rates,
-                    o_invalid,
-                    o_off,
-                    o_has,
-                    o_jump,
-                    o_n,
-                )
-                k = int(o_n[0])
-                if k:
-                    segments.append(
-                        SetBlock(
-                            k,
-                            o_stamp[:k],
-                            o_rates[:k],
-                            o_invalid[:k],
-                            o_off[:k],
-                            o_has[:k],
-                            o_jump[:k],
-                        )
-                    )
+                j, block = self._kernel_block(sensor[i:], stamp[i:], value[i:])
+                if block is not None:
+                    segments.append(block)
                 self.kernel_samples += j
                 i += j
                 if i < n:  # the core takes this sample and RESUME more
                     self._to_core()
                     self._core_left = RESUME
                 continue
-            stop = min(n, i + max(1, self._core_left)) if self._core_left > 0 else i + 1
-            out: list[SampleSet] = []
-            push = a.push
-            for k in range(i, stop):
-                out += push(int(sensor[k]), float(stamp[k]), float(value[k]))
-            self.core_samples += stop - i
-            self._core_left -= stop - i
+            stop, out = self._core_span(sensor, stamp, value, i, n)
             i = stop
             if out:
                 segments.append(out)
         return segments
+
+    def _kernel_block(self, sensor: np.ndarray, stamp: np.ndarray, value: np.ndarray) -> tuple:
+        """
+        Run the assembler kernel on the samples given; return (samples taken, SetBlock or None).
+
+        It stops at a sample it does not cover (that one and RESUME more go to the core).
+        """
+        n = sensor.shape[0]
+        a = self.core
+        cap = n + self.m * ak.CAP + 1
+        o_stamp, o_rates = np.empty(cap), np.empty((cap, self.m))
+        o_invalid, o_off = np.empty((cap, self.m), dtype=bool), np.empty((cap, self.m))
+        o_has, o_jump, o_n = (
+            np.empty(cap, dtype=bool),
+            np.empty(cap, dtype=bool),
+            np.zeros(1, np.int64),
+        )
+        j = ak.assemble(
+            sensor,
+            stamp,
+            value,
+            self.fc,
+            self.sat,
+            self.group,
+            self.members,
+            self.nmem,
+            self.fs,
+            self.ist,
+            self.last,
+            self.rate_n,
+            self.rate_t0,
+            self.q_stamp,
+            self.q_value,
+            self.q_bad,
+            self.q_head,
+            self.q_len,
+            a.received,
+            a.rejected,
+            self.by_reason,
+            o_stamp,
+            o_rates,
+            o_invalid,
+            o_off,
+            o_has,
+            o_jump,
+            o_n,
+        )
+        k = int(o_n[0])
+        if not k:
+            return j, None
+        return j, SetBlock(k, o_stamp[:k], o_rates[:k], o_invalid[:k], o_off[:k], o_has[:k],
+                           o_jump[:k])
+
+    def _core_span(self, sensor: np.ndarray, stamp: np.ndarray, value: np.ndarray, i: int,
+                   n: int) -> tuple[int, list[SampleSet]]:
+        """Push samples from ``i`` through the core assembler: (next sample, sets completed)."""
+        a = self.core
+        stop = min(n, i + max(1, self._core_left)) if self._core_left > 0 else i + 1
+        out: list[SampleSet] = []
+        push = a.push
+        for k in range(i, stop):
+            out += push(int(sensor[k]), float(stamp[k]), float(value[k]))
+        self.core_samples += stop - i
+        self._core_left -= stop - i
+        return stop, out
 
     def flush(self) -> list[SampleSet]:
         """Return the core's flush: every pending set out, held samples dropped."""
