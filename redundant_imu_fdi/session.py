@@ -133,7 +133,6 @@ class FdiSession:
         from . import threshold_cache
         from .blas import pin_designs
         from .core.designer import ThresholdDesigner
-        from .core.event_log import EventLog
         from .core.pipeline import FdiPipeline
 
         self.config = cfg
@@ -171,11 +170,16 @@ class FdiSession:
             from .fast.swap import use_fast
 
             self.compiled = use_fast(self.pipeline, compiled_as)
-        channels = cfg.m + cfg.n_accel  # per channel: the gyros, then the accelerometers
         self.policy: OutputPolicy | None = None
         if outputs is not None:
             self.policy = OutputPolicy(cfg.m, _PolicyOutputs(self), periodic=periodic,
                                        n=cfg.n_accel)
+        self._init_counters(cfg.m + cfg.n_accel)
+        self._open_event_log(event_log, background_save)
+        self._wire_pipeline(calibration_file)
+
+    def _init_counters(self, channels: int) -> None:
+        """Zero the counters the diagnostics report (per channel: gyros, then accelerometers)."""
         #: messages per channel, and the stamp of each channel's last sample
         self.received = [0] * channels
         self.last_stamp = [math.nan] * channels
@@ -187,6 +191,12 @@ class FdiSession:
         self._log_problem = ''  # what EventLog.problem() said last
         self._throttle: dict[str, float] = {}
         self._jumps = self.pipeline.assembler.time_jumps
+
+    def _open_event_log(self, event_log: bool, background_save: bool) -> None:
+        """Open the configured event log (unless ``event_log`` is off); a ConfigError names it."""
+        from .core.event_log import EventLog
+
+        cfg = self.config
         self._logs_events = event_log
         self.event_log_path = ''
         self.event_log = None
@@ -197,6 +207,10 @@ class FdiSession:
             except OSError as e:
                 raise ConfigError('event_log', f'cannot open {path!r}: {e}') from e
             self.event_log_path = path
+
+    def _wire_pipeline(self, calibration_file: str | None) -> None:
+        """Set the calibration store and the session's handlers as the pipeline's callbacks."""
+        cfg = self.config
         target = cfg.calibration_file if calibration_file is None else calibration_file
         self.calibration = CalibrationStore(target, cfg.sample_rate, cfg.calibration_max_age)
         self.loaded_from = ''  # the file the calibration in force was loaded from
