@@ -127,7 +127,71 @@ def _instances(reader, buf) -> tuple[dict[int, dict[str, np.ndarray]], list[str]
     return found, empty
 
 
+def _time_us(path: Path, found: dict) -> dict[int, np.ndarray]:
+    """Return each IMU instance's stamps in us (TimeUS, or TimeMS in older logs), checked."""
+    time_us = {}
+    for i, c in found.items():
+        if 'GyrX' not in c:
+            raise ValueError(f'{path}: IMU instance {i} has no GyrX/GyrY/GyrZ columns')
+        if 'TimeUS' in c:
+            time_us[i] = c['TimeUS'].astype(np.float64)
+        elif 'TimeMS' in c:
+            time_us[i] = c['TimeMS'].astype(np.float64) * 1e3
+        else:
+            raise ValueError(f'{path}: IMU instance {i} has no TimeUS or TimeMS column')
+    return time_us
+
+
+def _streams(found: dict, time_us: dict, t0: float, warnings: list[str]) -> list[ImuStream]:
+    """Return the IMUs in FLU, s from ``t0`` (us), in instance order; low rates warned."""
+    imus = []
+    for i in sorted(found):
+        c = found[i]
+        order = np.argsort(time_us[i], kind='stable')
+        t = (time_us[i][order] - t0) * 1e-6
+        gyro = np.stack([c['GyrX'], c['GyrY'], c['GyrZ']], axis=1)[order].astype(np.float64)
+        accel = (np.stack([c['AccX'], c['AccY'], c['AccZ']], axis=1)[order].astype(np.float64)
+                 if 'AccX' in c else None)
+        gyro[:, 1:] *= -1.0  # FRD -> FLU
+        if accel is not None:
+            accel[:, 1:] *= -1.0
+        stream = ImuStream(name=f'imu_{i}', t=t, gyro=gyro, rotation=np.eye(3), accel=accel)
+        imus.append(stream)
+        rate = stream.sample_rate()
+        if stream.n > 1 and rate < LOW_RATE_HZ:
+            warnings.append(
+                f'imu_{i}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): a short fault '
+                f'can fall between samples; raise the IMU logging rate (LOG_BITMASK)'
+            )
+    return imus
+
+
+def _info(imus: list[ImuStream], empty: list, warnings: list[str], params: dict) -> dict:
+    """Return the recording's info: counts, the mounting (as logged) and the warnings."""
+    orient = params.get('AHRS_ORIENTATION')
+    mounting = (
+        'identity in the body frame: ArduPilot logs IMU already rotated to the body frame'
+        + (
+            f' (AHRS_ORIENTATION = {orient:g}, applied by the autopilot)'
+            if orient is not None
+            else '; the log has no AHRS_ORIENTATION'
+        )
+    )
+    info = {
+        'imu_messages': sum(s.n for s in imus),
+        'instances': len(imus),
+        'instances_without_samples': len(empty),
+        'mounting': mounting,
+        'warnings': warnings,
+        'frame': 'FRD logged, converted to FLU (y, z negated)',
+    }
+    if orient is not None:
+        info['AHRS_ORIENTATION'] = orient
+    return info
+
+
 def load_recording(path: Path) -> ImuRecording:
+    """Return an ArduPilot DataFlash log's IMUs (IMU, IMU2, IMU3 or the instance field)."""
     from pymavlink.DFReader import DFReader_binary
 
     path = Path(path)
@@ -150,57 +214,13 @@ def load_recording(path: Path) -> ImuRecording:
             f'{name}: a format in the log but not one message: not an IMU, left out'
             for name in empty
         ]
-        time_us = {}
-        for i, c in found.items():
-            if 'GyrX' not in c:
-                raise ValueError(f'{path}: IMU instance {i} has no GyrX/GyrY/GyrZ columns')
-            if 'TimeUS' in c:
-                time_us[i] = c['TimeUS'].astype(np.float64)
-            elif 'TimeMS' in c:
-                time_us[i] = c['TimeMS'].astype(np.float64) * 1e3
-            else:
-                raise ValueError(f'{path}: IMU instance {i} has no TimeUS or TimeMS column')
+        time_us = _time_us(path, found)
         t0 = min(float(t[0]) for t in time_us.values() if t.size)
-        imus, warnings = [], list(left_out)
-        for i in sorted(found):
-            c = found[i]
-            order = np.argsort(time_us[i], kind='stable')
-            t = (time_us[i][order] - t0) * 1e-6
-            gyro = np.stack([c['GyrX'], c['GyrY'], c['GyrZ']], axis=1)[order].astype(np.float64)
-            accel = (np.stack([c['AccX'], c['AccY'], c['AccZ']], axis=1)[order].astype(np.float64)
-                     if 'AccX' in c else None)
-            gyro[:, 1:] *= -1.0  # FRD -> FLU
-            if accel is not None:
-                accel[:, 1:] *= -1.0
-            stream = ImuStream(name=f'imu_{i}', t=t, gyro=gyro, rotation=np.eye(3), accel=accel)
-            imus.append(stream)
-            rate = stream.sample_rate()
-            if stream.n > 1 and rate < LOW_RATE_HZ:
-                warnings.append(
-                    f'imu_{i}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): a short fault '
-                    f'can fall between samples; raise the IMU logging rate (LOG_BITMASK)'
-                )
+        warnings = list(left_out)
+        imus = _streams(found, time_us, t0, warnings)
         if len(imus) < 2:
             warnings.append(f'{len(imus)} IMU in the log: no redundancy to check')
-        orient = params.get('AHRS_ORIENTATION')
-        mounting = (
-            'identity in the body frame: ArduPilot logs IMU already rotated to the body frame'
-            + (
-                f' (AHRS_ORIENTATION = {orient:g}, applied by the autopilot)'
-                if orient is not None
-                else '; the log has no AHRS_ORIENTATION'
-            )
-        )
-        info = {
-            'imu_messages': sum(s.n for s in imus),
-            'instances': len(imus),
-            'instances_without_samples': len(empty),
-            'mounting': mounting,
-            'warnings': warnings,
-            'frame': 'FRD logged, converted to FLU (y, z negated)',
-        }
-        if orient is not None:
-            info['AHRS_ORIENTATION'] = orient
+        info = _info(imus, empty, warnings, params)
         utc = _start_utc(reader, t0)
         if utc is not None:
             info['start_utc'] = utc

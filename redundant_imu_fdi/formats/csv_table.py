@@ -37,6 +37,7 @@ Every error names the mapping field or the CSV row at fault.
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 import math
 from pathlib import Path
 from typing import Any
@@ -179,12 +180,24 @@ def _duplicates(path: Path, where: str, t: np.ndarray, values: np.ndarray,
     return keep
 
 
-def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecording:
-    path = Path(path)
-    mpath = Path(mapping) if mapping is not None else mapping_path(path)
-    if mapping is None and not mpath.exists():
-        raise ValueError(f'{path}: no mapping ({mpath.name} beside it, or give --mapping FILE)')
-    m = _read_mapping(mpath)
+@dataclass
+class _Table:
+    """The CSV read against its mapping: values, the time column (s from the first) and units."""
+
+    path: Path
+    header: list[str]
+    data: np.ndarray
+    t_all: np.ndarray  # s, the mapping's unit converted
+    good_t: np.ndarray  # rows with a numeric time
+    t0: float
+    t_unit: str
+    g_scale: float
+    a_scale: float
+    frd: bool
+
+
+def _read_table(path: Path, m: dict) -> _Table:
+    """Return the CSV with its time column checked (numeric somewhere, never going back)."""
     header, data = _table(path, str(m.get('delimiter', ',')))
     time = m.get('time', {})
     if not isinstance(time, dict) or not isinstance(time.get('column'), str):
@@ -204,76 +217,107 @@ def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecordin
         raise ValueError(f"{path}: no numeric time in column {time['column']!r}")
     t0 = float(np.min(t_all[good_t]))
     _check_time(path, time['column'], t_all)
+    return _Table(path, header, data, t_all, good_t, t0, t_unit, g_scale, a_scale, frd)
+
+
+def _rotation(spec: dict, where: str) -> np.ndarray:
+    """Return the IMU's mounting rotation from the mapping (identity where it gives none)."""
+    try:
+        return np.asarray(spec.get('rotation', np.eye(3)), float).reshape(3, 3)
+    except ValueError:
+        raise ValueError(f'mapping {where}.rotation: expected 3 rows of 3 numbers') from None
+
+
+def _saturation_limit(spec: dict, where: str) -> float:
+    """Return the mapping's saturation_limit (in its gyro unit; 0 = none), checked."""
+    limit = spec.get('saturation_limit', 0.0)
+    if not isinstance(limit, (int, float)) or limit < 0:
+        raise ValueError(
+            f'mapping {where}.saturation_limit: expected a number >= 0, got {limit!r}'
+        )
+    return limit
+
+
+def _imu_stream(tab: _Table, name, spec, counts: dict, warnings: list) -> ImuStream:
+    """
+    Return one IMU of the mapping: rows with all three gyro cells, exact repeats dropped.
+
+    The dropped rows are counted into ``counts`` and said in ``warnings``; FRD is turned to FLU.
+    """
+    path, header, data, good_t = tab.path, tab.header, tab.data, tab.good_t
+    where = f'imus.{name}'
+    if not isinstance(spec, dict):
+        raise ValueError(f'mapping {where}: expected {{gyro: [x, y, z], ...}}')
+    g = _columns(spec.get('gyro'), f'{where}.gyro', header)
+    gyro = data[:, g] * tab.g_scale
+    finite = np.isfinite(gyro)
+    keep = good_t & np.all(finite, axis=1)
+    partial = int(np.count_nonzero(good_t & finite.any(axis=1) & ~finite.all(axis=1)))
+    if partial:
+        counts[f'{name}_partial_rows_dropped'] = partial
+        warnings.append(f'{name}: {partial} rows with some but not all of its three gyro '
+                        'cells, dropped')
+    accel = None
+    cols = list(g)
+    if spec.get('accel') is not None:
+        a_cols = _columns(spec['accel'], f'{where}.accel', header)
+        cols += a_cols
+        accel = data[:, a_cols][keep] * tab.a_scale
+    rot = _rotation(spec, where)
+    rows = np.flatnonzero(keep)
+    gyro, t = gyro[keep], tab.t_all[keep] - tab.t0
+    # time never goes back (checked above): the rows are in time order already
+    unique = _duplicates(path, f'IMU {name}', t, data[rows][:, cols], rows)
+    dup = int(np.count_nonzero(~unique))
+    if dup:
+        counts[f'{name}_duplicate_rows_dropped'] = dup
+        warnings.append(f'{name}: {dup} rows repeated exactly (same time and values), '
+                        'the repeats dropped')
+        gyro, t = gyro[unique], t[unique]
+        if accel is not None:
+            accel = accel[unique]
+    _check_rate(path, f'IMU {name}', t, tab.t_unit)
+    if tab.frd:
+        gyro[:, 1:] *= -1.0
+        if accel is not None:
+            accel[:, 1:] *= -1.0
+        rot = FRD_TO_FLU @ rot @ FRD_TO_FLU
+    limit = _saturation_limit(spec, where)
+    sat = None if not limit else np.abs(gyro) >= limit * tab.g_scale
+    try:
+        stream = ImuStream(
+            name=str(name),
+            t=t,
+            gyro=gyro,
+            rotation=rot + 0.0,
+            accel=accel,
+            gyro_saturated=sat,
+            gyro_saturation_limit=float(limit) * tab.g_scale,
+        )
+    except ValueError as e:
+        raise ValueError(f'mapping {where}: {e}') from None
+    if not t.size:
+        raise ValueError(f'mapping {where}: no row with numbers in all three gyro columns')
+    return stream
+
+
+def load_recording(path: Path, mapping: str | Path | None = None) -> ImuRecording:
+    """Return the CSV's IMUs as its mapping (``mapping``, else the file beside it) reads them."""
+    path = Path(path)
+    mpath = Path(mapping) if mapping is not None else mapping_path(path)
+    if mapping is None and not mpath.exists():
+        raise ValueError(f'{path}: no mapping ({mpath.name} beside it, or give --mapping FILE)')
+    m = _read_mapping(mpath)
+    tab = _read_table(path, m)
     imus, warnings, counts = [], [], {}
     for name, spec in m['imus'].items():
-        where = f'imus.{name}'
-        if not isinstance(spec, dict):
-            raise ValueError(f'mapping {where}: expected {{gyro: [x, y, z], ...}}')
-        g = _columns(spec.get('gyro'), f'{where}.gyro', header)
-        gyro = data[:, g] * g_scale
-        finite = np.isfinite(gyro)
-        keep = good_t & np.all(finite, axis=1)
-        partial = int(np.count_nonzero(good_t & finite.any(axis=1) & ~finite.all(axis=1)))
-        if partial:
-            counts[f'{name}_partial_rows_dropped'] = partial
-            warnings.append(f'{name}: {partial} rows with some but not all of its three gyro '
-                            'cells, dropped')
-        accel = None
-        cols = list(g)
-        if spec.get('accel') is not None:
-            a_cols = _columns(spec['accel'], f'{where}.accel', header)
-            cols += a_cols
-            accel = data[:, a_cols][keep] * a_scale
-        try:
-            rot = np.asarray(spec.get('rotation', np.eye(3)), float).reshape(3, 3)
-        except ValueError:
-            raise ValueError(f'mapping {where}.rotation: expected 3 rows of 3 numbers') from None
-        rows = np.flatnonzero(keep)
-        gyro, t = gyro[keep], t_all[keep] - t0
-        # time never goes back (checked above): the rows are in time order already
-        unique = _duplicates(path, f'IMU {name}', t, data[rows][:, cols], rows)
-        dup = int(np.count_nonzero(~unique))
-        if dup:
-            counts[f'{name}_duplicate_rows_dropped'] = dup
-            warnings.append(f'{name}: {dup} rows repeated exactly (same time and values), '
-                            'the repeats dropped')
-            gyro, t = gyro[unique], t[unique]
-            if accel is not None:
-                accel = accel[unique]
-        _check_rate(path, f'IMU {name}', t, t_unit)
-        if frd:
-            gyro[:, 1:] *= -1.0
-            if accel is not None:
-                accel[:, 1:] *= -1.0
-            rot = FRD_TO_FLU @ rot @ FRD_TO_FLU
-        limit = spec.get('saturation_limit', 0.0)
-        if not isinstance(limit, (int, float)) or limit < 0:
-            raise ValueError(
-                f'mapping {where}.saturation_limit: expected a number >= 0, got {limit!r}'
-            )
-        sat = None if not limit else np.abs(gyro) >= limit * g_scale
-        try:
-            imus.append(
-                ImuStream(
-                    name=str(name),
-                    t=t,
-                    gyro=gyro,
-                    rotation=rot + 0.0,
-                    accel=accel,
-                    gyro_saturated=sat,
-                    gyro_saturation_limit=float(limit) * g_scale,
-                )
-            )
-        except ValueError as e:
-            raise ValueError(f'mapping {where}: {e}') from None
-        if not t.size:
-            raise ValueError(f'mapping {where}: no row with numbers in all three gyro columns')
+        imus.append(_imu_stream(tab, name, spec, counts, warnings))
     info = {
-        'rows': int(data.shape[0]),
+        'rows': int(tab.data.shape[0]),
         **counts,
         'warnings': warnings,
         'mapping': str(mpath),
-        'frame': 'FRD, converted to FLU' if frd else 'FLU',
+        'frame': 'FRD, converted to FLU' if tab.frd else 'FLU',
         'mounting': 'from the mapping (identity where it gives none)',
     }
     return ImuRecording(str(path), 'csv', tuple(imus), info)

@@ -72,62 +72,68 @@ def _vec(d, names: tuple[str, str, str]) -> np.ndarray:
     return np.stack([np.asarray(d.data[n], np.float64) for n in names], axis=1)
 
 
-def load_recording(path: Path) -> ImuRecording:
+#: one IMU as logged: name, stamps (us), gyro (FRD), mounting, accelerometer (FRD, or None)
+_Raw = tuple[str, np.ndarray, np.ndarray, np.ndarray, 'np.ndarray | None']
+
+
+def _open(path: Path):
+    """Return the parsed ULog (the IMU topics only); a ValueError says why it cannot be read."""
     from pyulog import ULog
 
-    path = Path(path)
     try:
-        ulog = ULog(str(path), list(TOPICS), disable_str_exceptions=True)
+        return ULog(str(path), list(TOPICS), disable_str_exceptions=True)
     except OSError as e:  # pyulog's resync seeks before the start of a short, corrupt file
         size = path.stat().st_size if path.exists() else 0
         raise ValueError(f'{path}: not a readable ULog ({size} bytes: cut short or corrupt; '
                          f'{e.strerror or type(e).__name__})') from None
     except Exception as e:  # noqa: BLE001 - pyulog raises what it meets
         raise ValueError(f'{path}: not a readable ULog ({type(e).__name__}: {e})') from None
+
+
+def _gyro_instances(ulog, gyros: list) -> tuple[list[_Raw], list[str]]:
+    """Return every sensor_gyro instance with its mounting, its accelerometer on its stamps."""
     params = ulog.initial_parameters
-    gyros = sorted(
-        (d for d in ulog.data_list if d.name == 'sensor_gyro'), key=lambda d: d.multi_id
-    )
     accels = {d.multi_id: d for d in ulog.data_list if d.name == 'sensor_accel'}
-    warnings: list[str] = []
+    raw: list[_Raw] = []
     mountings: list[str] = []
-    raw: list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
-    if gyros:
-        for d in gyros:
-            t = _stamps(d)
-            gyro = _vec(d, ('x', 'y', 'z'))
-            if 'x_raw' in d.data:  # before v1.11: rotated to the body frame by the driver
-                r, what = np.eye(3), 'identity (sensor_gyro with x_raw: rotated by the driver)'
-            else:
-                dev = int(d.data['device_id'][0]) if 'device_id' in d.data else -1
-                r, what = _mounting(params, dev)
-            accel = None
-            a = accels.get(d.multi_id)
-            if a is not None and a.data['timestamp'].size > 1:
-                ta, va = _stamps(a), _vec(a, ('x', 'y', 'z'))
-                accel = np.stack([np.interp(t, ta, va[:, k]) for k in range(3)], axis=1)
-            raw.append((f'imu_{d.multi_id}', t, gyro, r, accel))
-            mountings.append(f'imu_{d.multi_id}: {what}')
-    else:
-        comb = next((d for d in ulog.data_list if d.name == 'sensor_combined'), None)
-        if comb is None:
-            names = ', '.join(sorted({d.name for d in ulog.data_list})) or 'none'
-            raise ValueError(
-                f'{path}: no sensor_gyro and no sensor_combined in the log (read topics: {names})'
-            )
-        t = np.asarray(comb.data['timestamp'], np.float64)
-        gyro = _vec(comb, ('gyro_rad[0]', 'gyro_rad[1]', 'gyro_rad[2]'))
-        accel = (
-            _vec(comb, ('accelerometer_m_s2[0]', 'accelerometer_m_s2[1]', 'accelerometer_m_s2[2]'))
-            if 'accelerometer_m_s2[0]' in comb.data
-            else None
+    for d in gyros:
+        t = _stamps(d)
+        gyro = _vec(d, ('x', 'y', 'z'))
+        if 'x_raw' in d.data:  # before v1.11: rotated to the body frame by the driver
+            r, what = np.eye(3), 'identity (sensor_gyro with x_raw: rotated by the driver)'
+        else:
+            dev = int(d.data['device_id'][0]) if 'device_id' in d.data else -1
+            r, what = _mounting(params, dev)
+        accel = None
+        a = accels.get(d.multi_id)
+        if a is not None and a.data['timestamp'].size > 1:
+            ta, va = _stamps(a), _vec(a, ('x', 'y', 'z'))
+            accel = np.stack([np.interp(t, ta, va[:, k]) for k in range(3)], axis=1)
+        raw.append((f'imu_{d.multi_id}', t, gyro, r, accel))
+        mountings.append(f'imu_{d.multi_id}: {what}')
+    return raw, mountings
+
+
+def _combined(ulog, path: Path) -> _Raw:
+    """Return sensor_combined's one IMU (no sensor_gyro logged); a ValueError if neither is."""
+    comb = next((d for d in ulog.data_list if d.name == 'sensor_combined'), None)
+    if comb is None:
+        names = ', '.join(sorted({d.name for d in ulog.data_list})) or 'none'
+        raise ValueError(
+            f'{path}: no sensor_gyro and no sensor_combined in the log (read topics: {names})'
         )
-        raw.append(('imu_0', t, gyro, np.eye(3), accel))
-        mountings.append('imu_0: identity (sensor_combined: already in the body frame)')
-        warnings.append(
-            'only sensor_combined was logged: one IMU (the one PX4 selected), no redundancy to '
-            'check; log sensor_gyro for every IMU (logger profile, SDLOG_PROFILE)'
-        )
+    t = np.asarray(comb.data['timestamp'], np.float64)
+    gyro = _vec(comb, ('gyro_rad[0]', 'gyro_rad[1]', 'gyro_rad[2]'))
+    accel = (
+        _vec(comb, ('accelerometer_m_s2[0]', 'accelerometer_m_s2[1]', 'accelerometer_m_s2[2]'))
+        if 'accelerometer_m_s2[0]' in comb.data
+        else None
+    )
+    return ('imu_0', t, gyro, np.eye(3), accel)
+
+
+def _streams(raw: list[_Raw], warnings: list[str]) -> tuple[list[ImuStream], float]:
+    """Return the IMUs in FLU, s from the first stamp (and that stamp, us); low rates warned."""
     t0 = min(float(t[0]) for _, t, *_ in raw if t.size)
     imus = []
     for name, t, gyro, r, accel in raw:
@@ -142,6 +148,27 @@ def load_recording(path: Path) -> ImuRecording:
                 f'{name}: logged at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): the logger decimates '
                 f'without averaging, so the data alias and a short fault can fall between samples'
             )
+    return imus, t0
+
+
+def load_recording(path: Path) -> ImuRecording:
+    """Return a PX4 ULog's IMUs: every sensor_gyro instance, else sensor_combined's one."""
+    path = Path(path)
+    ulog = _open(path)
+    gyros = sorted(
+        (d for d in ulog.data_list if d.name == 'sensor_gyro'), key=lambda d: d.multi_id
+    )
+    warnings: list[str] = []
+    if gyros:
+        raw, mountings = _gyro_instances(ulog, gyros)
+    else:
+        raw = [_combined(ulog, path)]
+        mountings = ['imu_0: identity (sensor_combined: already in the body frame)']
+        warnings.append(
+            'only sensor_combined was logged: one IMU (the one PX4 selected), no redundancy to '
+            'check; log sensor_gyro for every IMU (logger profile, SDLOG_PROFILE)'
+        )
+    imus, t0 = _streams(raw, warnings)
     if ulog.dropouts:
         lost = sum(int(x.duration) for x in ulog.dropouts)
         warnings.append(f'{len(ulog.dropouts)} logger dropouts ({lost} ms lost)')
