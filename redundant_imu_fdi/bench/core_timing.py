@@ -6,6 +6,7 @@ batches; the timer's own cost (~0.1 us) is included and not subtracted.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 import os
 import time
 
@@ -213,6 +214,102 @@ class QuietOutputs:
         pass
 
 
+#: rad/s: the default noise_std (1 deg/h), as bench/load.py
+WHITE_NOISE = 4.8481e-6
+
+
+def biased_gyros(rate: float, seconds: float, faults: tuple, seed: int) -> np.ndarray:
+    """Return (n, 6) white gyro noise, a 10 sigma bias from each (gyro, onset s) of ``faults``."""
+    n = int(round(seconds * rate))
+    values = np.random.default_rng(seed).standard_normal((n, 6)) * WHITE_NOISE
+    for gyro, onset in faults:
+        values[int(round(onset * rate)):, gyro] += 10.0 * WHITE_NOISE
+    return values
+
+
+@contextmanager
+def cold_threshold_cache(prefix: str):
+    """
+    Run the block with no threshold root known and an empty cache directory: a first start.
+
+    The roots known before and XDG_CACHE_HOME are given back after it.
+    """
+    import tempfile
+
+    from redundant_imu_fdi.core import threshold as th
+
+    known = dict(th.KNOWN_ROOTS)
+    th.KNOWN_ROOTS.clear()
+    with tempfile.TemporaryDirectory(prefix=prefix) as cache:
+        old = os.environ.get('XDG_CACHE_HOME')
+        os.environ['XDG_CACHE_HOME'] = cache
+        try:
+            yield cache
+        finally:
+            if old is None:
+                os.environ.pop('XDG_CACHE_HOME', None)
+            else:
+                os.environ['XDG_CACHE_HOME'] = old
+            th.KNOWN_ROOTS.clear()
+            th.KNOWN_ROOTS.update(known)
+
+
+def _timed_sets(session, out: QuietOutputs, values: np.ndarray, rate: float, wall, cpu) -> tuple:
+    """
+    Push every set of ``values`` into the session, each set timed; return what the sets did.
+
+    (rows: (what, set, wall ns, cpu ns, event after ns, threshold source) of the sets that end
+    calibration, come first after it and isolate; normal: (wall, cpu) ns of the other monitored
+    sets; cpu_at, core_at: per set its CPU ns and the core Monitor's epochs so far.)
+    """
+    n = values.shape[0]
+    ended: list[float] = []  # the end of calibration, when the pipeline reports it
+    report = session.pipeline.on_calibrated
+    session.pipeline.on_calibrated = lambda stamp: (ended.append(stamp), report(stamp))
+    push = session.push
+    mon = session.pipeline.monitor
+    core_at = np.zeros(n, dtype=np.int64)  # core Monitor epochs so far, after each set
+    cpu_at = np.zeros(n, dtype=np.int64)
+    cal_k, rows, normal = None, [], []
+    t0 = 1.7e9
+    for k in range(n):
+        stamp, row = t0 + k / rate, values[k].tolist()
+        a, c = wall(), cpu()
+        results = []
+        for i in range(6):
+            results += push(i, stamp, row[i])
+        w_ns, c_ns = wall() - a, cpu() - c
+        cpu_at[k], core_at[k] = c_ns, getattr(mon, 'core_epochs', 0)
+        modes = [r.mode.value for r in results]
+        events = [ev for r in results for ev in r.events]
+        if cal_k is None and ended:
+            cal_k = k
+            rows.append(('calibration_end', k, w_ns, c_ns, None, ''))
+        elif cal_k is not None and k == cal_k + 1:
+            rows.append(('first_monitored', k, w_ns, c_ns, None, ''))
+        elif events:
+            after = out.event_at[-1] - a if out.event_at else None
+            rows.append(('isolation', k, w_ns, c_ns, after, events[0].threshold_source))
+        elif cal_k is not None and modes:
+            normal.append((w_ns, c_ns))
+    return rows, normal, cpu_at, core_at
+
+
+def _fault_spans(faults: tuple, rows: list, rate: float, cpu_at: np.ndarray,
+                 core_at: np.ndarray, compiled: bool) -> list[dict]:
+    """Return per fault the sets from its onset to its isolation: their CPU, core epochs."""
+    isolated = [k for what, k, *_ in rows if what == 'isolation']
+    spans = []
+    for (gyro, onset), k1 in zip(faults, isolated):
+        k0 = int(round(onset * rate))
+        c = cpu_at[k0:k1] / 1e3
+        spans.append({'gyro': gyro, 'sets': int(k1 - k0), 'cpu_median_us': float(np.median(c)),
+                      'cpu_ms': float(c.sum() / 1e3),
+                      'core_epochs': (int(core_at[k1 - 1] - core_at[k0 - 1])
+                                      if compiled else None)})
+    return spans
+
+
 def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibration: float = 3.0,
                           faults: tuple = ((1, 10.0), (4, 15.0)), seed: int = 0) -> dict:
     """
@@ -230,77 +327,22 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
     onset to the set that isolated it: their CPU (median per set, and in all) and how many of
     their epochs the core Monitor ran instead of the compiled kernel (None without numba).
     """
-    import tempfile
-
-    from redundant_imu_fdi.core import threshold as th
     from redundant_imu_fdi.session import FdiSession
 
-    noise = 4.8481e-6  # rad/s: the default noise_std (1 deg/h), as bench/load.py
     cfg = FdiConfig.defaults().replace(sample_rate=float(rate), calibration_time=calibration,
                                        event_log='', calibration_file='')
-    n = int(round(seconds * rate))
-    values = np.random.default_rng(seed).standard_normal((n, 6)) * noise
-    for gyro, onset in faults:
-        values[int(round(onset * rate)):, gyro] += 10.0 * noise
+    values = biased_gyros(rate, seconds, faults, seed)
     wall, cpu = time.perf_counter_ns, time.thread_time_ns
-    known = dict(th.KNOWN_ROOTS)
-    th.KNOWN_ROOTS.clear()  # a cold cache: the node's first start
     out = QuietOutputs(wall)
-    with tempfile.TemporaryDirectory(prefix='bench_cold_cache_') as cache:
-        old = os.environ.get('XDG_CACHE_HOME')
-        os.environ['XDG_CACHE_HOME'] = cache
-        try:
-            session = FdiSession(cfg, out, background_designs=True,
-                                 silence=lambda stamp: [0.0] * 6)
-            session.load_calibration()
-            ended: list[float] = []  # the end of calibration, when the pipeline reports it
-            report = session.pipeline.on_calibrated
-            session.pipeline.on_calibrated = lambda stamp: (ended.append(stamp), report(stamp))
-            push = session.push
-            mon = session.pipeline.monitor
-            core_at = np.zeros(n, dtype=np.int64)  # core Monitor epochs so far, after each set
-            cpu_at = np.zeros(n, dtype=np.int64)
-            cal_k, rows, normal = None, [], []
-            t0 = 1.7e9
-            for k in range(n):
-                stamp, row = t0 + k / rate, values[k].tolist()
-                a, c = wall(), cpu()
-                results = []
-                for i in range(6):
-                    results += push(i, stamp, row[i])
-                w_ns, c_ns = wall() - a, cpu() - c
-                cpu_at[k], core_at[k] = c_ns, getattr(mon, 'core_epochs', 0)
-                modes = [r.mode.value for r in results]
-                events = [ev for r in results for ev in r.events]
-                if cal_k is None and ended:
-                    cal_k = k
-                    rows.append(('calibration_end', k, w_ns, c_ns, None, ''))
-                elif cal_k is not None and k == cal_k + 1:
-                    rows.append(('first_monitored', k, w_ns, c_ns, None, ''))
-                elif events:
-                    after = out.event_at[-1] - a if out.event_at else None
-                    rows.append(('isolation', k, w_ns, c_ns, after, events[0].threshold_source))
-                elif cal_k is not None and modes:
-                    normal.append((w_ns, c_ns))
-            designer = session.designer
-            pending, designed, bounds = designer.pending, designer.designed, designer.bounds_used
-            session.close()
-        finally:
-            if old is None:
-                os.environ.pop('XDG_CACHE_HOME', None)
-            else:
-                os.environ['XDG_CACHE_HOME'] = old
-            th.KNOWN_ROOTS.clear()
-            th.KNOWN_ROOTS.update(known)
-    isolated = [k for what, k, *_ in rows if what == 'isolation']
-    spans = []
-    for (gyro, onset), k1 in zip(faults, isolated):
-        k0 = int(round(onset * rate))
-        c = cpu_at[k0:k1] / 1e3
-        spans.append({'gyro': gyro, 'sets': int(k1 - k0), 'cpu_median_us': float(np.median(c)),
-                      'cpu_ms': float(c.sum() / 1e3),
-                      'core_epochs': (int(core_at[k1 - 1] - core_at[k0 - 1])
-                                      if session.compiled else None)})
+    with cold_threshold_cache('bench_cold_cache_'):
+        session = FdiSession(cfg, out, background_designs=True,
+                             silence=lambda stamp: [0.0] * 6)
+        session.load_calibration()
+        rows, normal, cpu_at, core_at = _timed_sets(session, out, values, rate, wall, cpu)
+        designer = session.designer
+        pending, designed, bounds = designer.pending, designer.designed, designer.bounds_used
+        session.close()
+    spans = _fault_spans(faults, rows, rate, cpu_at, core_at, session.compiled)
     nw = np.array([w for w, _ in normal]) / 1e3
     nc = np.array([c for _, c in normal]) / 1e3
     return {
