@@ -52,26 +52,23 @@ def event_line(sensor: str, t: float, onset: float, reason: str, llr: float, thr
             f'({capability})')
 
 
-def main(argv: list[str] | None = None) -> int:
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
+    """Return the command line read (--bag, --rate, --out)."""
     p = argparse.ArgumentParser(prog='demo', description=__doc__.strip().splitlines()[0])
     p.add_argument('--bag', type=Path, default=ROOT / 'bags' / 'bias_fault.mcap')
     p.add_argument('--rate', type=float, default=1.0, help='replay rate (1 = recorded timing)')
     p.add_argument('--out', type=Path, default=ROOT / 'out' / 'demo')
-    args = p.parse_args(argv)
-    loopback_env()
+    return p.parse_args(argv)
 
-    import rclpy
+
+def _demo_params(out: Path) -> tuple[Path, Path]:
+    """
+    Write the demo's parameter file over the project's; return (it, the event log's path).
+
+    A fresh event log and calibration file in ``out``: each demo calibrates, then stores it there.
+    """
     import yaml
 
-    from ..bag.player import BagPlayer
-    from ..bag.recorder import BagRecorder
-    from ..ros.conversions import stamp_to_sec
-    from redundant_imu_fdi_msgs.msg import IsolationEvent
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-    out = args.out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
     events_log = out / 'events.jsonl'
     events_log.unlink(missing_ok=True)
     calibration = out / 'calibration.yaml'  # each demo calibrates, then stores it here
@@ -91,13 +88,13 @@ def main(argv: list[str] | None = None) -> int:
             }
         )
     )
-    node_log = out / 'fdi_node.log'
-    print(
-        f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}",
-        flush=True,
-    )
+    return params, events_log
+
+
+def _start_node(params: Path, node_log: Path) -> subprocess.Popen:
+    """Start fdi_node as its own process (own session), its output into ``node_log``."""
     with open(node_log, 'wb') as log:
-        proc = subprocess.Popen(
+        return subprocess.Popen(
             [
                 node_executable(),
                 '--ros-args',
@@ -110,6 +107,100 @@ def main(argv: list[str] | None = None) -> int:
             stderr=subprocess.STDOUT,
             start_new_session=True,
         )
+
+
+def _node_up(node, proc: subprocess.Popen, node_log: Path) -> bool:
+    """Spin until the node publishes ~/health (30 s); False, its log printed, if it does not."""
+    import rclpy
+
+    deadline = time.monotonic() + 30.0
+    while node.count_publishers(f'{NODE}/health') < 1:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            print(f'demo: fdi_node did not come up:\n{node_log.read_text()}', file=sys.stderr)
+            return False
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return True
+
+
+def _play(node, bag: Path, rate: float) -> None:
+    """Replay the bag's gyros into the node at ``rate``, then spin 1.5 s for its last outputs."""
+    import rclpy
+
+    from ..bag.player import BagPlayer
+
+    player = BagPlayer(bag, node=node, rate=rate, qos='reliable',
+                       topics=[f'/gyros/gyro_{i}' for i in range(1, 7)], wait_subscribers=1)
+    duration = player.stats.bag_duration
+    print(f'demo: replaying {bag.name} ({duration:.0f} s) at rate {rate:g}', flush=True)
+    thread = threading.Thread(target=player.play, daemon=True)
+    thread.start()
+    while thread.is_alive():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    settle = time.monotonic() + 1.5  # last epochs, one periodic /diagnostics
+    while time.monotonic() < settle:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    player.close()
+
+
+def _bag_start(bag: Path) -> float:
+    """Return the bag's first stamp: the origin of the printed times (a default if unread)."""
+    t0 = 1700000000.0
+    try:
+        from ..bag.reader import read_info
+
+        t0 = float((read_info(bag) or {}).get('stamp0', t0))
+    except Exception:  # noqa: BLE001 - only the "time since start" origin
+        pass
+    return t0
+
+
+def _print_outcome(events: list, diags: list, t0: float) -> None:
+    """Print one line per isolation event, then the last /diagnostics status per name."""
+    from ..ros.conversions import stamp_to_sec
+
+    print()
+    print(f'Isolation events ({len(events)}):')
+    for e in events:
+        print(event_line(e.sensor_name, stamp_to_sec(e.header.stamp) - t0,
+                         stamp_to_sec(e.onset) - t0, e.reason_text, e.llr, e.threshold,
+                         e.active_sensors, e.capability_text))
+    if not events:
+        print('  none')
+    print('\nFinal diagnostics:')
+    for s in (diags[-1].status if diags else []):
+        print(f'  {s.name:<32} {LEVELS.get(s.level[0], s.level[0]):<6} {s.message}')
+
+
+def _stop_node(proc: subprocess.Popen) -> None:
+    """Stop the node as Ctrl-C would (SIGINT), killed if it has not exited after 10 s."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the demo: node up, bag replayed, outputs recorded, the outcome printed (0: done)."""
+    args = _arguments(argv)
+    loopback_env()
+
+    import rclpy
+
+    from ..bag.recorder import BagRecorder
+    from redundant_imu_fdi_msgs.msg import IsolationEvent
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    out = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    params, events_log = _demo_params(out)
+    node_log = out / 'fdi_node.log'
+    print(
+        f"demo: starting fdi_node (log {node_log}), domain {os.environ['ROS_DOMAIN_ID']}",
+        flush=True,
+    )
+    proc = _start_node(params, node_log)
     rclpy.init()
     node = rclpy.create_node('fdi_demo')
     events, diags = [], []
@@ -122,57 +213,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     rc = 1
     try:
-        deadline = time.monotonic() + 30.0
-        while node.count_publishers(f'{NODE}/health') < 1:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                print(f'demo: fdi_node did not come up:\n{node_log.read_text()}', file=sys.stderr)
-                return 1
-            rclpy.spin_once(node, timeout_sec=0.1)
+        if not _node_up(node, proc, node_log):
+            return 1
         recorder.start()
-        player = BagPlayer(args.bag, node=node, rate=args.rate, qos='reliable',
-                           topics=[f'/gyros/gyro_{i}' for i in range(1, 7)], wait_subscribers=1)
-        duration = player.stats.bag_duration
-        print(
-            f'demo: replaying {args.bag.name} ({duration:.0f} s) at rate {args.rate:g}', flush=True
-        )
-        thread = threading.Thread(target=player.play, daemon=True)
-        thread.start()
-        while thread.is_alive():
-            rclpy.spin_once(node, timeout_sec=0.05)
-        settle = time.monotonic() + 1.5  # last epochs, one periodic /diagnostics
-        while time.monotonic() < settle:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        player.close()
+        _play(node, args.bag, args.rate)
         bag_path = recorder.stop()
-        t0 = 1700000000.0
-        try:
-            from ..bag.reader import read_info
-
-            t0 = float((read_info(args.bag) or {}).get('stamp0', t0))
-        except Exception:  # noqa: BLE001 - only the "time since start" origin
-            pass
-        print()
-        print(f'Isolation events ({len(events)}):')
-        for e in events:
-            print(event_line(e.sensor_name, stamp_to_sec(e.header.stamp) - t0,
-                             stamp_to_sec(e.onset) - t0, e.reason_text, e.llr, e.threshold,
-                             e.active_sensors, e.capability_text))
-        if not events:
-            print('  none')
-        print('\nFinal diagnostics:')
-        for s in (diags[-1].status if diags else []):
-            print(f'  {s.name:<32} {LEVELS.get(s.level[0], s.level[0]):<6} {s.message}')
+        _print_outcome(events, diags, _bag_start(args.bag))
         print(f'\nRecorded node outputs: {bag_path}  ({recorder.summary()})')
         print(f'Event log: {events_log}')
         rc = 0 if diags and bag_path.exists() else 1
     finally:
         if recorder._bag is not None:
             recorder.stop()
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _stop_node(proc)
         node.destroy_node()
         rclpy.shutdown()
     return rc
