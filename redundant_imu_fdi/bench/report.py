@@ -625,7 +625,8 @@ NOTES = [
     '- Per-sample Monitor: the core Monitor and FastMonitor are timed call by call on the same '
     'epochs; their ratio carries across machine loads better than either time (the 30.6 us '
     'baseline was the core Monitor on a quieter machine).',
-    '- dds_faults, before the background designer (the node designing B inside the epoch that reconfigures, '
+    '- dds_faults, before the background designer (the node designing B inside the epoch '
+    'that reconfigures, '
     'under the node lock; 1 kHz, six gyros, two 10 sigma bias faults 7 s apart):\n\n'
     '  | | dropped sets | fused-rate latency p99 | max | sets later than 100 ms | isolation '
     'announced after the deciding sample |\n'
