@@ -12,7 +12,7 @@ never used for a choice) goes through cli.realdata.evaluate three times:
   first stretch after calibration where |w| < REST_RATE for REST_SPAN s (found in the
   healthy run's fused rate): the delay to its isolation and what else was isolated;
 - "before": FdiConfig.paper() (noise configured, X and b frozen, no motion model, the
-  paper's KF tau) with the issue's user parameters (noise 0.2 deg/s, priors 2 % and
+  paper's KF tau) with the reporter's parameters (noise 0.2 deg/s, priors 2 % and
   3 deg/s), channel scope as before devices existed (BEFORE_EXTRA), gyros only;
 - accelerometers, when the recording's parameters have them (the import
   writes them with the positions of IMU_positions.csv): the healthy run's accelerometer
@@ -47,8 +47,8 @@ REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SOURCE = REPO / '..' / 'shared' / 'realdata' / 'mimu4444'
 EXCERPT = REPO / 'bags' / 'mimu4444_exp1_excerpt.mcap'
 #: The figures of the code before the real-data model (noise from data, motion-aware
-#: variance, cascade guard), as first reported (exp_1 only).
-ISSUE_BEFORE = (
+#: variance, cascade guard), as reported with it (exp_1 only).
+FIRST_REPORTED = (
     (
         "user's parameters (noise 0.2 deg/s, priors 3 deg/s and 2 %)",
         '15 of 24 within 75 s (14 in 0.2 s at 48.5 s)',
@@ -290,31 +290,10 @@ HEAD = (
 )
 
 
-def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
-    """
-    Return the markdown of the section, figures written into figdir.
-
-    inject_accel False leaves out the accelerometer injection run (one of four runs per
-    recording; results --quick, whose real-data claims test_realdata_excerpt.py checks).
-    """
-    t0 = time.perf_counter()
+def _source_lines(source: Path, found: list, names: list[str], t0: float) -> list[str]:
+    """Return what was run on which recordings, and how long the section took (from ``t0``)."""
     L: list[str] = []
     w = L.append
-    w('## Real recordings (MIMU4444, issue 9)\n')
-    found = sources(source)
-    if not found:
-        w(
-            f'Recordings not found at `{_rel(source)}` (exp_*/data.bin or an imported bag): '
-            'section skipped. Put the MIMU4444 recordings there (see bags/README.md), or give '
-            'their directory: `make results REALDATA=DIR`.\n'
-        )
-        return '\n'.join(L) + '\n'
-    with tempfile.TemporaryDirectory() as tmp:
-        studies = [(held, study(name, rec, figdir, Path(tmp), inject_accel))
-                   for name, rec, held in found]
-    dev = [s for held, s in studies if not held]
-    out = [s for held, s in studies if held]
-    names = [s['name'] for _, s in studies]
     w(
         f"Source: `{_rel(source)}` ({', '.join(names)}): one MIMU4444 board, 8 MEMS IMUs, 24 gyro "
         'channels believed healthy, so every isolation is a false alarm; '
@@ -333,6 +312,13 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
         f'offline pipeline), {time.perf_counter() - t0:.0f} s for this section (`make results '
         'REALDATA=DIR`, default ../shared/realdata/mimu4444 beside the repository).\n'
     )
+    return L
+
+
+def _injection_lines() -> list[str]:
+    """Return how the injected fault is placed: the first long enough rest after calibration."""
+    L: list[str] = []
+    w = L.append
     w(
         f'The injected fault: +{INJECT_SIZE:.5f} rad/s (3 deg/s) on {INJECT_CHANNEL} from the '
         'start of the first stretch after calibration where the fused |w| stays below '
@@ -341,6 +327,13 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
         f'{INJECT_CHANNEL}:bias:ONSET:{INJECT_SIZE:.5f}`. With device scope the whole IMU '
         f"({INJECT_CHANNEL.split('_')[0]}) leaves at once.\n"
     )
+    return L
+
+
+def _recording_tables(dev: list[dict], out: list[dict]) -> list[str]:
+    """Return one row per recording: development ones, then the held-out one (its own table)."""
+    L: list[str] = []
+    w = L.append
     if dev:
         w('### Development recordings\n')
         w(HEAD)
@@ -350,15 +343,22 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
     if out:
         w(f'### Held-out check: {HELD_OUT}\n')
         w(
-            f'{HELD_OUT} was left out of every choice of issue 9 (parameters, models, thresholds) '
+            f'{HELD_OUT} was left out of every choice of the real-data gyro model '
+            '(parameters, models, thresholds) '
             'and is run here with exactly the same settings.\n'
         )
         w(HEAD)
         for s in out:
             w(_row(s))
         w('')
+    return L
+
+
+def _noise_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the calibration's noise estimate per channel and recording (deg/s)."""
+    L: list[str] = []
+    w = L.append
     w("### Noise estimates (deg/s, from each recording's calibration)\n")
-    ordered = dev + out
     chans = list(ordered[0]['healthy']['noise_estimate'])
     w(
         '| channel | '
@@ -373,6 +373,13 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
             + ' |'
         )
     w('')
+    return L
+
+
+def _rate_figure_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the statistic-against-rate figures, one per recording, with each one's peak."""
+    L: list[str] = []
+    w = L.append
     w("### Statistic against the board's rate\n")
     w(
         'Max over channels of statistic / B per monitored epoch against |w| (the fused rate); '
@@ -391,28 +398,71 @@ def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
             )
             + '.\n'
         )
+    return L
+
+
+def _before_after_lines(ordered: list[dict], out: list[dict]) -> list[str]:
+    """Return the healthy isolations before the real-data model (reported, reproduced) and now."""
+    L: list[str] = []
+    w = L.append
     w('### Before and after\n')
     w(
-        "Healthy channels isolated. The issue's figures (exp_1, the code before issue 9) first; "
+        'Healthy channels isolated. The figures reported on exp_1 with the code before the '
+        'real-data model come first; '
         "then the old behaviour reproduced on today's code: `FdiConfig.paper()`'s model (noise "
         'configured, X and b frozen after calibration, no motion model, KF tau 1e9 s) with the '
-        "issue's user parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
+        "reporter's parameters (noise_std 3.49e-3 rad/s = 0.2 deg/s, kf_x_std 0.02, "
         'kf_bias_std 0.05236 rad/s = 3 deg/s) and channel scope (the old code had no devices). '
-        "Today's cascade guard (item 6) cannot be turned off, so part of the old alarms show up "
+        "Today's cascade guard cannot be turned off, so part of the old alarms show up "
         'as `inconsistent` events instead of isolations; the largest statistic shows how far '
         'over B they went. The command, per recording:\n'
     )
     w(f"    {before_command('REC')}\n")
     w('| | ' + ' | '.join(s['name'] + (' (held out)' if s in out else '') for s in ordered) + ' |')
     w('|---|' + '---|' * len(ordered))
-    for label, fig in ISSUE_BEFORE:
-        w(f'| before (issue 9 text): {label} | ' + ' | '.join(
+    for label, fig in FIRST_REPORTED:
+        w(f'| before (as reported): {label} | ' + ' | '.join(
             fig if s['name'] == 'exp_1' else '–' for s in ordered) + ' |')
     w('| before (reproduced): isolations / inconsistent events / max stat/B | ' + ' | '.join(
         _ba(s['before']) for s in ordered) + ' |')
     w('| after (defaults): isolations / inconsistent events / max stat/B | ' + ' | '.join(
         _ba(s['healthy']) for s in ordered) + ' |')
     w('')
+    return L
+
+
+def section(source: Path, figdir: Path, inject_accel: bool = True) -> str:
+    """
+    Return the markdown of the section, figures written into figdir.
+
+    inject_accel False leaves out the accelerometer injection run (one of four runs per
+    recording; results --quick, whose real-data claims test_realdata_excerpt.py checks).
+    """
+    t0 = time.perf_counter()
+    L: list[str] = []
+    w = L.append
+    w('## Real recordings: gyros (MIMU4444)\n')
+    found = sources(source)
+    if not found:
+        w(
+            f'Recordings not found at `{_rel(source)}` (exp_*/data.bin or an imported bag): '
+            'section skipped. Put the MIMU4444 recordings there (see bags/README.md), or give '
+            'their directory: `make results REALDATA=DIR`.\n'
+        )
+        return '\n'.join(L) + '\n'
+    with tempfile.TemporaryDirectory() as tmp:
+        studies = [(held, study(name, rec, figdir, Path(tmp), inject_accel))
+                   for name, rec, held in found]
+    dev = [s for held, s in studies if not held]
+    out = [s for held, s in studies if held]
+    names = [s['name'] for _, s in studies]
+    L += _source_lines(source, found, names, t0)
+    L += _injection_lines()
+    L += _recording_tables(dev, out)
+    ordered = dev + out
+    L += _noise_lines(ordered, out)
+    L += _rate_figure_lines(ordered, out)
+    L += _before_after_lines(ordered, out)
     if any(s['accel'] for s in ordered):
         _accel_section(w, dev, out)
     return '\n'.join(L) + '\n'
@@ -456,7 +506,7 @@ def _accel_row(s: dict) -> str:
 def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
     """Real recordings: accelerometers."""
     ordered = [s for s in dev + out if s['accel']]
-    w('## Real recordings: accelerometers (MIMU4444, issue 10)\n')
+    w('## Real recordings: accelerometers (MIMU4444)\n')
     w(
         'The same runs: the 24 accelerometer channels (imu1_ax … imu8_az, `linear_acceleration` '
         "of the same topics, the IMUs' mounting as the gyros', positions from IMU_positions.csv: "
@@ -483,7 +533,8 @@ def _accel_section(w, dev: list[dict], out: list[dict]) -> None:
     if o:
         w(f'### Held-out check: {HELD_OUT} (accelerometers)\n')
         w(
-            f'{HELD_OUT} was left out of every choice of issue 10 (the derivative scheme, the '
+            f'{HELD_OUT} was left out of every choice of the accelerometer model (the derivative '
+            'scheme, the '
             "variance of the compensation, priors, the variance model's reference) and is run "
             'with the same settings.\n'
         )
