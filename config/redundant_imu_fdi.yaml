@@ -203,6 +203,12 @@
     block_time: 0.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
+    # Gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch
+    # unbiased estimate, per group of parity components (co-aligned IMUs: per axis), instead
+    # of the envelope of one estimate for all (which runs several times above what the
+    # healthy parity shows in rough flight); runs in the core Monitor, not the compiled one;
+    # 0 = the envelope [s]. Must be in [0, 60] s.
+    motion_average_time: 0.0
     # Gyros: learn each sensor's apparent delay on the angular acceleration (own clocks,
     # filters) and remove it from the parity before the test; the motion-aware variance then
     # charges only what it leaves (runs in the core Monitor, not the compiled one).

@@ -393,6 +393,7 @@ class FdiConfig:
             'settle_time': self.settle_time,
             'lag_model': self.lag_model,
             'block_time': self.block_time,
+            'motion_average_time': self.motion_average_time,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

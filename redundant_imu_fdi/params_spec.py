@@ -542,6 +542,12 @@ PARAMS: tuple[Param, ...] = (
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),
+    Param('motion_average_time', 'double', 0.0,
+          'gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch '
+          'unbiased estimate, per group of parity components (co-aligned IMUs: per axis), '
+          'instead of the envelope of one estimate for all (which runs several times above '
+          'what the healthy parity shows in rough flight); runs in the core Monitor, not the '
+          'compiled one; 0 = the envelope', unit='s', group='detection', range='[0, 60]'),
     Param('lag_model', 'bool', False,
           "gyros: learn each sensor's apparent delay on the angular acceleration (own clocks, "
           'filters) and remove it from the parity before the test; the motion-aware variance '

@@ -97,6 +97,7 @@ from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
 from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
+from .variance_avg import AveragedMotionVariance
 
 __all__ = ['COMPENSATIONS', 'EpochResult', 'IsolationEvent', 'Mode', 'Monitor', 'MonitorConfig',
            'Reason', 'SCOPES']
@@ -219,6 +220,11 @@ class MonitorConfig:
     #: over blocks of this time, scaled by their spread measured in calibration; the set's
     #: false-alarm budget is split in halves between it and the per-sample test; 0 = off
     block_time: float = 0.0
+    #: s: > 0 the motion-aware variance is the exponential mean over this time of the one-epoch
+    #: unbiased estimate, per group of parity components V does not couple (co-aligned IMUs: per
+    #: axis; core/variance_avg.py), instead of the envelope of one isotropic estimate; 0 = the
+    #: envelope (core/variance.py)
+    motion_average_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -260,6 +266,7 @@ class MonitorConfig:
             'evidence_time',
             'settle_time',
             'block_time',
+            'motion_average_time',
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -393,8 +400,13 @@ class Monitor:
         #: monitoring epochs over which the sensitivity rises after calibration
         self._settle_n = config.settle_time * config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
-        self._motion = MotionVariance(self._dt, budget=config.motion_budget,
-                                      reference_time=config.motion_reference_time)
+        self._motion = (
+            AveragedMotionVariance(self._dt, config.motion_average_time,
+                                   budget=config.motion_budget,
+                                   reference_time=config.motion_reference_time)
+            if config.motion_average_time > 0 else
+            MotionVariance(self._dt, budget=config.motion_budget,
+                           reference_time=config.motion_reference_time))
         self._guard = CascadeGuard(config.cascade_window)
         self._lag = LagTerm(self._dt) if config.lag_model else None
         # the false-alarm budget in halves when the low-frequency test runs beside (each
@@ -551,7 +563,8 @@ class Monitor:
     @property
     def motion_coefficients(self) -> tuple[float, float]:
         """Learned (c_w, c_a) of the variance model: sensor units per sensor unit, s."""
-        c = self._motion.coef
+        c = np.atleast_2d(self._motion.coef)  # per group with motion_average_time: the largest
+        c = c.max(axis=0) if c.shape[0] else np.zeros(2)
         return float(math.sqrt(c[0])), float(math.sqrt(c[1]))
 
     @property
@@ -1473,8 +1486,9 @@ class Monitor:
                 learn=not (self._guard.latched or visible)
             )
         skew = self._skew_variance(fused, dt, offsets, variance)
+        per = getattr(self._motion, 'components', None)  # per component (motion_average_time)
         ps_test = (
-            ps * self._comp.scale(fused, s2, skew)
+            ps * self._comp.scale(fused, s2 if per is None else per, skew)
             if (cfg.calibration_covariance or cfg.motion_model or skew is not None)
             else ps
         )

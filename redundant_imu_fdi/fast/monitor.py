@@ -52,6 +52,9 @@ def not_covered(config) -> str:
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
     if getattr(config, 'block_time', 0.0) > 0:
         return 'block_time (the low-frequency test, core/block_test.py, runs in the core Monitor)'
+    if getattr(config, 'motion_average_time', 0.0) > 0:
+        return ('motion_average_time (the averaged per-group motion variance, '
+                'core/variance_avg.py, runs in the core Monitor, calibration included)')
     return ''
 
 
@@ -193,8 +196,9 @@ class FastMonitor(Monitor):
     # ------------------------------------------------------------ packing
     def covered(self) -> bool:
         """Return the next complete epoch can run compiled."""
-        if not self.parity_ready or getattr(self.config, 'lag_model', False):
-            return False  # the lag term runs in the core Monitor, calibration included
+        if (not self.parity_ready or getattr(self.config, 'lag_model', False)
+                or getattr(self.config, 'motion_average_time', 0.0) > 0):
+            return False  # the lag term and the averaged variance run in the core, calibration too
         mode = self.mode
         if mode is Mode.CALIBRATING:  # after the warm-up, with the paper's constant bias
             kf = self.kalman

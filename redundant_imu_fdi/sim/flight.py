@@ -53,6 +53,11 @@ class FlightSpec:
     #: m/s^2 per sample, per body axis (x, y, z): the differenced vibration; 0 = none. The
     #: flights' level is about (2.0, 0.9, 3.3)
     accel_vibration_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: rad/s per body axis: more Student-t vibration on each IMU's gyro axis, its std this times
+    #: |w_dot|^2 / mean |w_dot|^2 (the rough flights' deviations follow the angular
+    #: acceleration, x and y 3-4 times more than z: docs/results.md "The rough sessions");
+    #: 0 = none
+    gyro_vibration_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     seed: int = 0
 
 
@@ -96,12 +101,29 @@ def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.
         u = vrng.standard_t(spec.tail_dof, (n + 1, spec.imus, 3))
         u /= math.sqrt(spec.tail_dof / (spec.tail_dof - 2.0))  # unit variance
         accel += vib * np.diff(u, axis=0) / math.sqrt(2.0)
+    gyro += _gyro_vibration(spec, t)
     bursts = rng.poisson(spec.burst_rate * spec.duration)
     for _ in range(bursts):
         k, axis = rng.integers(spec.imus), rng.integers(3)
         at = rng.integers(0, max(1, n - spec.burst_samples))
         gyro[at:at + spec.burst_samples, k, axis] += spec.burst_size * rng.choice((-1.0, 1.0))
     return t, gyro, accel
+
+
+def _gyro_vibration(spec: FlightSpec, t: np.ndarray) -> np.ndarray | float:
+    """(n, imus, 3) Student-t vibration of std gyro_vibration_std |w_dot|^2 / mean |w_dot|^2."""
+    n = t.size
+    vib = np.asarray(spec.gyro_vibration_std, float)
+    if vib.shape != (3,) or not np.all(np.isfinite(vib) & (vib >= 0)):
+        raise ValueError(f'gyro_vibration_std: three finite values >= 0, got {vib}')
+    if not vib.any():
+        return 0.0
+    # its own generator: everything else stays as without it
+    u = np.random.default_rng([spec.seed, 11]).standard_t(spec.tail_dof, (n, spec.imus, 3))
+    acc = np.linalg.norm(np.gradient(_body_rate(t, spec, np.random.default_rng(spec.seed + 1)),
+                                     t, axis=0), axis=1)
+    level = acc**2 / float(np.mean(acc**2))
+    return vib * level[:, None, None] * u / math.sqrt(spec.tail_dof / (spec.tail_dof - 2.0))
 
 
 def write_csv(folder: str | Path, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray) -> Path:
