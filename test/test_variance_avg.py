@@ -48,9 +48,11 @@ def test_groups_are_the_axes_of_co_aligned_imus_and_one_for_a_skewed_set():
 
 def test_one_group_one_epoch_is_the_envelopes_own_estimate():
     """
-    Skewed set (one group), average_time = dt: the component value is max(0, u), u the same
-    one-epoch unbiased excess (E - E0_D) / dof_D MotionVariance computes (``last_excess``),
-    device removal included; exact to rounding (the same algebra per group).
+    Skewed set (one group), average_time = dt: the value is the envelope's one-epoch estimate.
+
+    Per component max(0, u), u the same one-epoch unbiased excess (E - E0_D) / dof_D that
+    MotionVariance computes (``last_excess``), device removal included; exact to rounding (the
+    same algebra per group).
     """
     rng = np.random.default_rng(5)
     axes = rng.normal(size=(6, 3))
@@ -91,6 +93,8 @@ def _monitoring(rates: np.ndarray, t: np.ndarray, average_time: float):
 
 def test_rough_synthetic_flight_variance_follows_the_parity():
     """
+    The averaged variance is what the parity has on a rough synthetic flight; the envelope's not.
+
     A rough flight-like case (sim/flight.py, seed 5, 20 s, calibrated moving): 0.5 deg/s
     Student-t noise, bursts, IMUs 0-25 ms apart, and x, y vibration that follows the angular
     acceleration (4 deg/s x |w_dot|^2 / mean), z none, the node's defaults otherwise.
@@ -120,7 +124,11 @@ def test_rough_synthetic_flight_variance_follows_the_parity():
 
 
 def test_compiled_monitor_leaves_the_averaged_variance_to_the_core():
-    """motion_average_time is outside the kernel: every epoch, calibration included, in the core."""
+    """
+    motion_average_time is outside the kernel: every epoch, calibration included, in the core.
+
+    And a stored calibration of it loads.
+    """
     cfg = _config()
     mc = cfg.monitor_config(motion_average_time=0.5)
     assert 'motion_average_time' in not_covered(mc)
@@ -132,6 +140,11 @@ def test_compiled_monitor_leaves_the_averaged_variance_to_the_core():
         np.testing.assert_array_equal(a.llr, b.llr)
     assert fast.fast_epochs == 0 and fast.core_epochs > 0
     assert fast.sensitivity == core.sensitivity
+    # a stored calibration carries one learned model (the group of the largest c_w) into
+    # every group of a Monitor that loads it
+    again = Monitor(cfg.geometry(), mc)
+    again.load_calibration(core.calibration_state())
+    assert again.motion_coefficients[0] == core.motion_coefficients[0] > 0
 
 
 def test_the_parameter_reaches_the_gyros_monitor_only():

@@ -309,6 +309,14 @@ class MonitorConfig:
 _DETECTORS: dict[tuple, object] = {}
 
 
+def motion_variance(config: MonitorConfig, dt: float) -> MotionVariance:
+    """Return the motion variance: averaged per group (motion_average_time) or envelope."""
+    kw = {'budget': config.motion_budget, 'reference_time': config.motion_reference_time}
+    if config.motion_average_time > 0:
+        return AveragedMotionVariance(dt, config.motion_average_time, **kw)
+    return MotionVariance(dt, **kw)
+
+
 def _detector(params: DetectorParams, geometry: Geometry, noise: np.ndarray,
               evidence_steps: tuple[float, float] = (0.0, 0.0)):
     """
@@ -400,13 +408,7 @@ class Monitor:
         #: monitoring epochs over which the sensitivity rises after calibration
         self._settle_n = config.settle_time * config.sample_rate
         self.health = SensorHealth(self.m, config.sensor_timeout, config.max_consecutive_invalid)
-        self._motion = (
-            AveragedMotionVariance(self._dt, config.motion_average_time,
-                                   budget=config.motion_budget,
-                                   reference_time=config.motion_reference_time)
-            if config.motion_average_time > 0 else
-            MotionVariance(self._dt, budget=config.motion_budget,
-                           reference_time=config.motion_reference_time))
+        self._motion = motion_variance(config, self._dt)
         self._guard = CascadeGuard(config.cascade_window)
         self._lag = LagTerm(self._dt) if config.lag_model else None
         # the false-alarm budget in halves when the low-frequency test runs beside (each

@@ -32,11 +32,11 @@ import math
 import numpy as np
 
 from .geometry import Geometry
-from .variance import LEARNED_MARGIN, MotionVariance, _nnls2
+from .variance import _nnls2, LEARNED_MARGIN, MotionVariance
 
 
 def coupled_groups(v: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
-    """Connected components of the graph |V_ij| > tol: groups of components V does not couple."""
+    """Return the groups of components V does not couple (components of the graph |V_ij| > tol)."""
     m = v.shape[0]
     label = np.full(m, -1)
     groups = []
@@ -72,7 +72,11 @@ class AveragedMotionVariance(MotionVariance):
         self.components: np.ndarray | None = None
 
     def plan(self, geometry: Geometry, noise_std: np.ndarray, devices: np.ndarray) -> tuple:
-        """The base plan, then per group: (its components, per device (idx, V^+, E0, dof), E0, dof)."""
+        """
+        Return the base plan, then the groups.
+
+        Per group: (its components, per device (idx, V^+, E0, dof), E0, dof).
+        """
         base = super().plan(geometry, noise_std, devices)
         v = geometry.projector
         vrv = (v * np.asarray(noise_std, float) ** 2) @ v
@@ -96,7 +100,7 @@ class AveragedMotionVariance(MotionVariance):
         return (*base, groups)
 
     def apply(self, plan: tuple) -> None:
-        """Take a plan; the groups' state carries over where their number stays, else the largest."""
+        """Take a plan; the groups' state stays where their number does, else the largest's."""
         super().apply(plan[:-1])
         self._groups = plan[-1]
         n = len(self._groups)
@@ -146,7 +150,7 @@ class AveragedMotionVariance(MotionVariance):
         return self.s2
 
     def _features(self, rate: np.ndarray, dt: float) -> tuple[float, float, np.ndarray | None]:
-        """(|w|^2 or its departure's, |w_dot|^2, the last rate) as MotionVariance.update has them."""
+        """(|w|^2 or its departure's, |w_dot|^2, the last rate), as in MotionVariance.update."""
         prev = self._prev_rate
         self._prev_rate = rate
         if prev is None or dt <= 0:
@@ -174,7 +178,7 @@ class AveragedMotionVariance(MotionVariance):
             self.coef[g] = _nnls2(self._sff[g], self._sfy[g])
 
     def state(self) -> dict[str, list[float]]:
-        """The learned model of the group of the largest c_w (the stored form: one model)."""
+        """Return the learned model of the group of the largest c_w (the stored form: one)."""
         g = int(np.argmax(self.coef[:, 0])) if self.coef.shape[0] else None
         if g is None:
             return {'coef': [0.0, 0.0], 'sff': [0.0] * 4, 'sfy': [0.0, 0.0]}
