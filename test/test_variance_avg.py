@@ -10,9 +10,12 @@ carries a healthy channel over B; it runs in the core Monitor only.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
+import pytest
 from redundant_imu_fdi.cli import results_flight as rf
+from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor
@@ -159,3 +162,32 @@ def test_the_parameter_reaches_the_gyros_monitor_only():
     acc = cfg.accel_monitor_config()
     assert acc is not None and acc.motion_average_time == 0.0
     assert _config().monitor_config().motion_average_time == 0.0
+
+
+SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
+H1 = SHARED / 'Horizontal' / 'path_1' / 'IMU_1.csv'
+
+
+@pytest.mark.skipif(not H1.is_file(), reason='../shared/realdata/ansfl_quad not present '
+                    '(the flights are not committed)')
+def test_shared_flight_bias_the_envelope_hides_is_found_with_the_average():
+    """
+    Horizontal 1 (development): the envelope's variance hides 10 deg/s on imu3_gx; averaged, not.
+
+    The study's parameters (gyros, the node's defaults), the bias from 12 s, each run to 17 s.
+    Without motion_average_time: not isolated within 5 s (the test's scaled parity there has an
+    rms of 0.48 on that channel: its variance about 4x the parity's). With 0.5 s: imu_3 alone
+    within 5 s (0.93 s measured), and the healthy flight whole isolates nothing (largest
+    statistic 0.25 B measured).
+    """
+    bias = [f'imu3_gx:bias:12.0:{10 * DEG}']
+    params = rf._extra('default', False)
+    avg = {**params, 'motion_average_time': 0.5}
+    before = rf._fault_outcome(evaluate(H1, params, bias, fmt='ansfl_quad', end=17.0),
+                               'imu3_gx', 12.0)
+    after = rf._fault_outcome(evaluate(H1, avg, bias, fmt='ansfl_quad', end=17.0),
+                              'imu3_gx', 12.0)
+    assert before['delay'] is None
+    assert after['delay'] is not None and after['delay'] <= 5.0 and after['others'] == []
+    healthy = evaluate(H1, avg, [], fmt='ansfl_quad')
+    assert healthy['isolations'] == [] and healthy['other_events'] == []
