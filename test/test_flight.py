@@ -306,12 +306,101 @@ def test_ardupilot_rule_needs_ten_seconds():
     assert flags[2] == pytest.approx(15.0, abs=0.1)  # 10 s after 5 s (+ the filter's lag)
 
 
+def test_ardupilot_rule_now_fails_at_the_first_sample_and_a_pass_restarts_the_hold():
+    """
+    hold 0 (the check as it is now) fails at the first sample over 5 deg/s; with 10 s, one
+    sample back under 5 deg/s restarts the 10 s (a pass time per gyro).
+    """
+    rate = 120.0
+    t = np.arange(int(30 * rate)) / rate
+    g = np.zeros((t.size, 3, 3))
+    g[t >= 5.0, 1, 2] = 6.0 * DEG
+    g[np.argmin(np.abs(t - 12.0)), 1, 2] = 0.0  # one pass at 12 s
+    g[t >= 3.0, 2, 0] = 4.9 * DEG  # under the threshold: never inconsistent
+    flags = rf.consistency_flags(t, g, rf.AP_THRESHOLD, 0.0)
+    assert flags == [None, pytest.approx(5.0, abs=0.5 / rate), None]
+    flags = rf.consistency_flags(t, g, rf.AP_THRESHOLD, rf.AP_TIME)
+    assert flags == [None, pytest.approx(22.0, abs=1.5 / rate), None]  # 10 s after the pass
+
+
+def test_fault_schedule_and_outcome_windows():
+    """
+    The bias runs a segment fits (5 deg/s cut to the end; 10 deg/s twice when it fits), and an
+    ArduPilot failure before the onset is not a fault found.
+    """
+    assert rf.bias_schedule((5.0, 10.0, 20.0), 16.0) == []
+    assert rf.bias_schedule((5.0, 10.0, 20.0), 20.0) == [(5.0, 12.0, 8.0), (10.0, 12.0, 5.0),
+                                                         (20.0, 12.0, 5.0)]
+    assert rf.bias_schedule((5.0, 10.0), 30.0) == [(5.0, 12.0, 15.0), (10.0, 12.0, 5.0),
+                                                   (10.0, 20.0, 5.0)]
+    assert rf.kind_window(16.0) is None and rf.kind_window(20.0) == 8.0
+    assert rf.kind_window(40.0) == rf.HORIZON_5
+    assert rf.kind_size('noise', 0.01) == pytest.approx(math.sqrt(8.0) * 0.01)
+    assert rf.kind_size('noise', math.nan) is None and rf.kind_size('stuck', 0.01) == 0.0
+    early = rf.ardupilot_outcome([None, None, 3.0, None], 12.0, 5.0)
+    assert early['delay'] is None
+    late = rf.ardupilot_outcome([None, 30.0, 15.0, None], 12.0, 5.0)
+    assert late == {'delay': 3.0, 'window': 5.0, 'others': []}  # imu_2 failed after the window
+    assert rf.ardupilot_outcome([None, None, 17.5, None], 12.0, 5.0)['delay'] is None
+
+
+def _study(runs: dict, stuck=None) -> dict:
+    """A study of one flight, one method, from {(size, onset): (delay, window)}."""
+    bias = {k: {'delay': d, 'window': w, 'others': []} for k, (d, w) in runs.items()}
+    res = {'healthy': [], 'bias': bias}
+    if stuck is not None:
+        res['stuck'] = {'delay': stuck, 'others': ['imu1_gx']}
+    return {'name': 'x', 'methods': {'default': res}}
+
+
+def test_smallest_bias_needs_every_larger_size_in_every_run():
+    """
+    3 deg/s found everywhere but 5 deg/s missed in one flight: the smallest is 7, not 3; a
+    5 deg/s run cut to 8 s counts for "within 5 s" but not in the 15 s delay column; a fault
+    run that isolates another IMU is counted.
+    """
+    a = _study({(3.0, 12.0): (4.0, 5.0), (5.0, 12.0): (2.0, 15.0), (7.0, 12.0): (1.0, 5.0),
+                (10.0, 12.0): (0.5, 5.0), (10.0, 20.0): (0.6, 5.0)}, stuck=1.0)
+    b = _study({(3.0, 12.0): (4.5, 5.0), (5.0, 12.0): (6.0, 8.0), (7.0, 12.0): (2.0, 5.0),
+                (10.0, 12.0): (0.7, 5.0)})
+    sizes = (3.0, 5.0, 7.0, 10.0)
+    s = rf.summarize([a, b], 'default', sizes)
+    assert s['smallest'] == 7.0
+    assert s['delays'][5.0] == ([2.0], 1)  # b's 8 s run is not a 15 s window
+    assert s['delays'][10.0] == ([0.5, 0.6, 0.7], 3)
+    assert s['found']['stuck'] == (1, 1) and s['wrong'] == 1
+    b['methods']['default']['bias'][(10.0, 12.0)] = {'delay': None, 'window': 5.0, 'others': []}
+    assert rf.summarize([a, b], 'default', sizes)['smallest'] is None  # the largest failed
+    row = rf.table([a, b], (('default', 'd'),), group='development', sizes=sizes)[-1]
+    assert row.split('|')[2].strip() == 'development (2)'
+    assert row.split('|')[4].strip() == f'none up to {max(sizes):g} deg/s'
+    assert rf.sweep_line([a, b], (('default', 'd'),), sizes) == (
+        'Bias runs isolated within 5 s, per size (deg/s: found/runs): d 3: 2/2, 5: 1/2, 7: 2/2, '
+        '10: 2/3.')
+
+
+def test_faulty_gyro_changes_only_the_fault_channel(synthetic):
+    """The ArduPilot rules' injection: a bias on imu3_gx moves gyro[:, imu_3, x] only."""
+    samples = rf.ardupilot_samples(synthetic)
+    t, gyro, names, _ = samples
+    assert names.index(rf.FAULT_CHANNEL) == 6  # imu_3's x: the channel the rules watch
+    out = rf.faulty_gyro(samples, [('bias', 12.0, 20.0 * DEG)])
+    delta = out - gyro
+    assert np.allclose(delta[t >= 12.0, 2, 0], 20.0 * DEG)
+    delta[:, 2, 0][t >= 12.0] = 0.0
+    assert not delta.any()
+    stuck = rf.faulty_gyro(samples, [('stuck', 12.0, 0.0)])[:, 2, 0]
+    assert np.ptp(stuck[t >= 12.0]) == 0.0 and np.ptp(gyro[t >= 12.0, 2, 0]) > 0.0
+
+
 def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
     """
-    The section at a small size: one flight, 10 deg/s, the default method and ArduPilot.
+    The section at a small size: one flight, 10 deg/s, stuck and noise, the default method
+    and ArduPilot's two rules on the same faults.
 
     The synthetic flight is laid out as a shared segment (Horizontal/path_1, a development
-    flight); the table's rows say 0 healthy isolations, 10 deg/s found, stuck found.
+    flight); the table's rows say 0 healthy isolations, 10 deg/s found, stuck found. The
+    heading is the section's title, with no issue number.
     """
     src = tmp_path / 'flights' / 'Horizontal' / 'path_1'
     src.mkdir(parents=True)
@@ -319,13 +408,18 @@ def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
         (src / p.name).write_bytes(p.read_bytes())
     md = rf.section(tmp_path / 'flights', tmp_path, sizes=(10.0,), methods=('default',),
                     accel=False, plots=1)
-    rows = [ln for ln in md.splitlines() if ln.startswith('| this project')]
-    assert rows, md
-    cells = [c.strip() for c in rows[0].split('|')[1:-1]]
+    assert md.splitlines()[0] == '## Real flights' and 'issue' not in md.lower()
+    rows = {ln.split('|')[1].strip(): [c.strip() for c in ln.split('|')[2:-1]]
+            for ln in md.splitlines() if ln.startswith('| ') and 'development (1)' in ln}
+    cells = rows["this project's default"]
     assert cells[1] == '0 (0 of 1)'  # healthy isolations
     assert cells[2] == '10 deg/s'  # the smallest (only) size, isolated within 5 s
     assert cells[6].startswith('1 of 1')  # stuck found
-    assert any('ArduPilot' in ln for ln in md.splitlines())
+    assert cells[7].endswith('of 1')  # noise ×3 run
+    ap = [v for k, v in rows.items() if k.startswith('ArduPilot')]
+    assert len(ap) == 2 and all(v[6].endswith('of 1') and v[7].endswith('of 1') for v in ap)
+    held = rows["ArduPilot's gyro consistency (5 deg/s for 10 s, continuous)"]
+    assert held[2] == 'none up to 10 deg/s'  # a 10 s hold cannot fit in 5 s
     assert (tmp_path / 'flight_Horizontal_path_1.png').is_file()
 
 

@@ -548,7 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results_real.EXCERPT if args.quick else results_real.DEFAULT_SOURCE)
     real = results_real.section(source, figdir, inject_accel=not args.quick)
     if args.quick:
-        real += ('## Real flights (quadrotor, four IMUs, issue 18)\n\nNot run with --quick '
+        real += (f'## {results_flight.TITLE}\n\nNot run with --quick '
                  '(about 600 runs of the offline pipeline); `make results` runs it.\n')
     else:
         real += results_flight.section(

@@ -6,25 +6,31 @@ read with formats/ansfl_quad.py and run through cli.realdata.evaluate (the offli
 the compiled Monitor where it covers the method) with only the user-level parameters
 (USER: channels, axes, rate from the files; calibration 10 s; noise estimated).
 
-Per flight and method (this project's default, ``method: px4``):
+Per flight and method (this project's default, ``method: px4``), gyros only unless asked:
 
 - healthy: the isolations (every one is false: the IMUs are believed healthy);
 - a bias on FAULT_CHANNEL from ONSET (and from LATE_ONSET for 10 deg/s where the flight is
-  long enough) for each size of SIZES: the delay to the first isolation of its IMU within
-  HORIZON s (15 s for 5 deg/s, as the issue asks), and anything else isolated;
-- the channel stuck (its output frozen) and noise x3 on it (white noise of std
-  sqrt(8) times its estimated noise added: the total is three times the estimate), each
-  run to HORIZON_5 s after the onset or the segment's end;
+  long enough) for each size of SIZES (:func:`bias_schedule`): the delay to the first
+  isolation of its IMU within HORIZON s (5 deg/s: within HORIZON_5 s, the issue's window, or to
+  the segment's end), and anything else isolated. The smallest bias (:func:`smallest_within`)
+  is the smallest swept size from which every larger one is isolated within HORIZON in every
+  run;
+- the channel stuck (its output frozen at its value at ONSET) and noise x3 on it (white noise
+  of std sqrt(8) times its estimated noise added: the total is three times the estimate),
+  each run to HORIZON_5 s after the onset or the segment's end;
 - with the accelerometers on (default method only): healthy, and ACCEL_SIZE on each of
   ACCEL_CHANNELS (z, then x of imu_3) from each of ACCEL_ONSETS that fits, each run to
   HORIZON s after the onset: the delay to the first isolation of its IMU.
 
-ArduPilot's gyro consistency rule is applied to the same samples as its arming check does
-(AP_Arming: each gyro against the primary, vector difference over 5 deg/s; failing when it
-has not passed for 10 s), run continuously over the whole segment: :func:`ardupilot_flags`.
-Its gyros are low-passed first as ArduPilot's are (INS_GYRO_FILTER 20 Hz; two first-order
-sections here). FAULT_CHANNEL is on imu_3, not the primary imu_1: a fault on the primary
-makes every other gyro inconsistent with it, which this rule cannot tell apart.
+ArduPilot's gyro consistency check is applied to the same samples and the same faults as its
+arming check does, run continuously over the whole segment (:func:`ardupilot_study`): each gyro
+against the primary, vector difference over 5 deg/s, in two readings (AP_RULES): failed when it
+has not passed for 10 s (AP_Arming with a pass time per gyro: "5 deg/s for 10 s", the row the
+table compares), and failed at the first inconsistent sample (AP_Arming as it is now, whose 10 s
+is the time it must pass before it clears). Its gyros are low-passed first as ArduPilot's are
+(INS_GYRO_FILTER 20 Hz; two first-order sections here). FAULT_CHANNEL is on imu_3, not the
+primary imu_1: a fault on the primary makes every other gyro inconsistent with it, which this
+rule cannot tell apart.
 
 The flights are split up front: DEVELOPMENT (the segments the detector's choices for flight were
 made on) and the rest, reported apart as held out.
@@ -65,6 +71,7 @@ METHODS = ('default', 'px4')
 AP_THRESHOLD = 5.0 * DEG  # rad/s
 AP_TIME = 10.0  # s
 AP_FILTER_HZ = 20.0  # INS_GYRO_FILTER
+TITLE = 'Real flights'
 
 
 def flights(source: Path) -> list[tuple[str, Path, bool]]:
@@ -96,7 +103,50 @@ def _extra(method: str, accel: bool) -> dict[str, Any]:
     return extra
 
 
+# ------------------------------------------------------------------ the fault schedule
+def bias_schedule(sizes: tuple[float, ...], duration: float) -> list[tuple[float, float, float]]:
+    """
+    Return (size deg/s, onset s, window s) of every bias run a ``duration`` s segment fits.
+
+    Each size from ONSET (10 deg/s from LATE_ONSET too) where onset + HORIZON fits. The window
+    is HORIZON; for 5 deg/s HORIZON_5 cut at the segment's end: its delay column counts the
+    runs whose whole HORIZON_5 fits, its within-HORIZON outcome counts every run.
+    """
+    out = []
+    for size in sizes:
+        for onset in (ONSET, LATE_ONSET) if size == 10.0 else (ONSET,):
+            if onset + HORIZON <= duration:
+                window = HORIZON_5 if size == 5.0 else HORIZON
+                out.append((size, onset, min(window, duration - onset)))
+    return out
+
+
+def kind_window(duration: float) -> float | None:
+    """Return the stuck and noise runs' window (from ONSET): HORIZON_5 cut at the end, or None."""
+    return None if ONSET + HORIZON > duration else min(HORIZON_5, duration - ONSET)
+
+
+def kind_size(kind: str, noise_std: float) -> float | None:
+    """Return the injection size: stuck 0 (unused); noise ×3 sqrt(8) × the estimated std."""
+    if kind == 'noise':
+        return math.sqrt(8.0) * noise_std if math.isfinite(noise_std) else None
+    return 0.0
+
+
+def _end(onset: float, window: float, duration: float) -> float | None:
+    """Return the replay's end: onset + window, or None (the segment's end) when it is reached."""
+    return onset + window if onset + window < duration else None
+
+
 # ------------------------------------------------------------------ ArduPilot
+#: the two readings of ArduPilot's gyro arming check, each run continuously: 'ardupilot', a
+#: gyro failed once it has not been within AP_THRESHOLD of the primary for AP_TIME (AP_Arming
+#: with one pass time per gyro); 'ardupilot_now', inconsistent at the first sample over
+#: AP_THRESHOLD (AP_Arming as it is now: the AP_TIME of passes it then needs only delays the
+#: clearing, not the first failure)
+AP_RULES = {'ardupilot': AP_TIME, 'ardupilot_now': 0.0}
+
+
 def low_pass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     """Two first-order low-pass sections at ``cutoff`` Hz along axis 0."""
     alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff / rate)
@@ -109,49 +159,91 @@ def low_pass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     return y
 
 
-def ardupilot_flags(t: np.ndarray, gyro: np.ndarray, rate: float,
-                    threshold: float = AP_THRESHOLD, hold: float = AP_TIME) -> list[float | None]:
+def consistency_flags(t: np.ndarray, g: np.ndarray, threshold: float,
+                      hold: float) -> list[float | None]:
     """
-    First time each IMU fails the consistency rule (None: never), ``gyro`` (n, imus, 3) rad/s.
+    Return the first time each IMU fails (None: never), ``g`` (n, imus, 3) rad/s filtered.
 
-    Inconsistent: |g_i - g_primary| > threshold (vector norm, low-passed gyros); failed when
-    it has been inconsistent for ``hold`` s without a pass. The primary (IMU 0) is never failed
-    by the rule itself.
+    Inconsistent: |g_i - g_primary| > threshold (vector norm); failed when it has been
+    inconsistent for ``hold`` s without a pass (hold 0: at the first inconsistent sample).
+    The primary (IMU 0) is never failed by the rule itself.
     """
-    g = low_pass(gyro, rate, AP_FILTER_HZ)
     bad = np.linalg.norm(g - g[:, :1, :], axis=2) > threshold  # (n, imus)
     out: list[float | None] = [None]
     for i in range(1, g.shape[1]):
-        last_pass = t[0]
-        hit = None
-        for k in range(t.size):
-            if not bad[k, i]:
-                last_pass = t[k]
-            elif t[k] - last_pass >= hold:
-                hit = float(t[k])
-                break
-        out.append(hit)
+        last_pass = np.maximum.accumulate(np.where(~bad[:, i], np.arange(t.size), 0))
+        hit = np.flatnonzero(bad[:, i] & (t - t[last_pass] >= hold))
+        out.append(float(t[hit[0]]) if hit.size else None)
     return out
 
 
-def ardupilot_run(rec_path: Path, faults: list[tuple[str, float, float]]) -> list[float | None]:
-    """ardupilot_flags on the recording with ``faults`` (kind, onset, size) on FAULT_CHANNEL."""
-    from redundant_imu_fdi.formats import ansfl_quad
+def ardupilot_flags(t: np.ndarray, gyro: np.ndarray, rate: float,
+                    threshold: float = AP_THRESHOLD, hold: float = AP_TIME) -> list[float | None]:
+    """Return consistency_flags on the gyros low-passed as ArduPilot's are (AP_FILTER_HZ)."""
+    return consistency_flags(t, low_pass(gyro, rate, AP_FILTER_HZ), threshold, hold)
 
-    from .realdata import inject, Injection
+
+def ardupilot_samples(rec_path: Path) -> tuple[np.ndarray, np.ndarray, list[str], float]:
+    """Return (t, gyro (n, imus, 3) rad/s, names, rate) of a recording, cut to its shortest IMU."""
+    from redundant_imu_fdi.formats import ansfl_quad
 
     rec = ansfl_quad.load_recording(rec_path)
     n = min(imu.n for imu in rec.imus)
-    t = rec.imus[0].t[:n]
     gyro = np.stack([imu.gyro[:n] for imu in rec.imus], axis=1)
     names = [c for imu in rec.imus for c in imu.channel_names]
-    ch = names.index(FAULT_CHANNEL)
-    flat = gyro.reshape(n, -1).T.ravel()  # channel-major
+    return rec.imus[0].t[:n], gyro, names, rec.sample_rate()
+
+
+def faulty_gyro(samples: tuple, faults: list[tuple[str, float, float]]) -> np.ndarray:
+    """Return the gyros (n, imus, 3) with ``faults`` (kind, onset, size) on FAULT_CHANNEL."""
+    from .realdata import inject, Injection
+
+    t, gyro, names, _ = samples
+    if not faults:
+        return gyro
+    n, ch = t.size, names.index(FAULT_CHANNEL)
+    flat = gyro.reshape(n, -1).T.ravel()  # channel-major, channels in ``names`` order
     idx = np.repeat(np.arange(len(names)), n)
-    stamps = np.tile(t, len(names))
-    vals = inject(idx, stamps, flat, [Injection(ch, k, o, s) for k, o, s in faults], 0.0, 0.0)
-    gyro = vals.reshape(len(names), n).T.reshape(n, len(rec.imus), 3)
-    return ardupilot_flags(t, gyro, rec.sample_rate())
+    vals = inject(idx, np.tile(t, len(names)), flat,
+                  [Injection(ch, k, o, s) for k, o, s in faults], 0.0, 0.0)
+    return vals.reshape(len(names), n).T.reshape(gyro.shape)
+
+
+def ardupilot_run(samples: tuple, faults: list[tuple[str, float, float]]) -> dict[str, list]:
+    """Return the flags of every AP_RULES rule, ``faults`` (kind, onset, size) on FAULT_CHANNEL."""
+    t, rate = samples[0], samples[3]
+    g = low_pass(faulty_gyro(samples, faults), rate, AP_FILTER_HZ)
+    return {rule: consistency_flags(t, g, AP_THRESHOLD, hold) for rule, hold in AP_RULES.items()}
+
+
+def ardupilot_outcome(flags: list[float | None], onset: float, window: float) -> dict[str, Any]:
+    """Return the delay to FAULT_IMU's failure in [onset, onset + window]; others by then."""
+    fi = int(FAULT_IMU.split('_')[1]) - 1
+    hit = flags[fi]
+    found = hit is not None and onset <= hit <= onset + window
+    return {'delay': hit - onset if found else None, 'window': window,
+            'others': [f'imu_{i + 1}' for i, f in enumerate(flags)
+                       if f is not None and i != fi and f <= onset + window]}
+
+
+def ardupilot_study(rec: Path, duration: float, sizes: tuple[float, ...],
+                    kinds: tuple[str, ...], noise_std: float) -> dict[str, dict]:
+    """Run every AP_RULES rule on the Monitor runs' faults (``noise_std``: the estimate)."""
+    samples = ardupilot_samples(rec)
+    out = {rule: {'healthy': [(f'imu_{i + 1}', f) for i, f in enumerate(flags) if f is not None],
+                  'bias': {}}
+           for rule, flags in ardupilot_run(samples, []).items()}
+    for size, onset, window in bias_schedule(sizes, duration):
+        for rule, flags in ardupilot_run(samples, [('bias', onset, size * DEG)]).items():
+            out[rule]['bias'][(size, onset)] = ardupilot_outcome(flags, onset, window)
+    window = kind_window(duration)
+    for kind in kinds:
+        size = kind_size(kind, noise_std)
+        if window is None or size is None:
+            continue
+        for rule, flags in ardupilot_run(samples, [(kind, ONSET, size)]).items():
+            out[rule][kind] = ardupilot_outcome(flags, ONSET, window)
+    return out
 
 
 # ------------------------------------------------------------------ runs
@@ -178,111 +270,122 @@ def _fault_outcome(r: dict, channel: str, onset: float, accel: bool = False) -> 
             'events': [d['reason'] for d in r['other_events'] + r.get('accel_other_events', [])]}
 
 
+def accel_study(rec: Path, duration: float,
+                accel_onsets: tuple[float, ...] = ACCEL_ONSETS) -> dict[str, Any]:
+    """Run the default method with the accelerometers on: healthy, ACCEL_SIZE per channel."""
+    h = _run(rec, 'default', accel=True)
+    res: dict[str, Any] = {
+        'accel_healthy': [(d['channel'], d['t']) for d in h['accel_isolations']
+                          + h['isolations']],
+        'accel_max_stat': max(h['accel_max_stat_over_b'].values(), default=0.0),
+        'accel_bias': {}}
+    for channel in ACCEL_CHANNELS:
+        for onset in accel_onsets:
+            if onset + HORIZON > duration:
+                continue
+            r = _run(rec, 'default', accel=True, inject=[f'{channel}:bias:{onset}:{ACCEL_SIZE}'],
+                     end=onset + HORIZON)
+            res['accel_bias'][(channel, onset)] = _fault_outcome(r, channel, onset, accel=True)
+    return res
+
+
+def method_study(rec: Path, method: str, duration: float, sizes: tuple[float, ...],
+                 kinds: tuple[str, ...]) -> dict[str, Any]:
+    """Run one method on one flight, gyros only: healthy, the bias schedule, stuck, noise."""
+    res: dict[str, Any] = {}
+    healthy = _run(rec, method)
+    res['healthy'] = [(d['channel'], d['t']) for d in healthy['isolations']]
+    res['healthy_events'] = [d['reason'] for d in healthy['other_events']]
+    res['max_stat'] = max(healthy['max_stat_over_b'].values(), default=0.0)
+    res['calibrated_at'] = healthy['calibrated_at']
+    res['noise_est'] = est = healthy['noise_estimate'].get(FAULT_CHANNEL, math.nan)
+    res['bias'] = {}
+    for size, onset, window in bias_schedule(sizes, duration):
+        r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:bias:{onset}:{size * DEG}'],
+                 end=_end(onset, window, duration))
+        res['bias'][(size, onset)] = {**_fault_outcome(r, FAULT_CHANNEL, onset), 'window': window}
+    window = kind_window(duration)
+    for kind in kinds:
+        size = kind_size(kind, est)
+        if window is None or size is None:
+            continue
+        r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:{kind}:{ONSET}:{size}'],
+                 end=_end(ONSET, window, duration))
+        res[kind] = {**_fault_outcome(r, FAULT_CHANNEL, ONSET), 'window': window}
+    return res
+
+
 def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
                  methods: tuple[str, ...] = METHODS, accel: bool = True,
                  kinds: tuple[str, ...] = ('stuck', 'noise'),
                  accel_onsets: tuple[float, ...] = ACCEL_ONSETS) -> dict[str, Any]:
-    """Every run of one flight (module docstring)."""
+    """Run everything on one flight (module docstring); ArduPilot's rules on the same faults."""
     from redundant_imu_fdi.formats import ansfl_quad
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     duration = ansfl_quad.load_recording(rec).duration
     out: dict[str, Any] = {'name': name, 'duration': duration, 'methods': {}}
     for method in methods:
-        res: dict[str, Any] = {}
-        healthy = _run(rec, method)
-        res['healthy'] = [(d['channel'], d['t']) for d in healthy['isolations']]
-        res['healthy_events'] = [d['reason'] for d in healthy['other_events']]
-        res['max_stat'] = max(healthy['max_stat_over_b'].values(), default=0.0)
-        res['calibrated_at'] = healthy['calibrated_at']
-        est = healthy['noise_estimate'].get(FAULT_CHANNEL, math.nan)
-        res['bias'] = {}
-        for size in sizes:
-            horizon = HORIZON_5 if size == 5.0 else HORIZON
-            onsets = [ONSET] + ([LATE_ONSET] if size == 10.0 else [])
-            for onset in onsets:
-                if onset + horizon > duration:
-                    continue
-                r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:bias:{onset}:{size * DEG}'],
-                         end=onset + horizon)
-                res['bias'][(size, onset)] = _fault_outcome(r, FAULT_CHANNEL, onset)
-        for kind in kinds:
-            if ONSET + HORIZON > duration or (kind == 'noise' and not math.isfinite(est)):
-                continue
-            size = math.sqrt(8.0) * est if kind == 'noise' else 0.0
-            r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:{kind}:{ONSET}:{size}'],
-                     end=min(ONSET + HORIZON_5, duration + 1.0))
-            res[kind] = _fault_outcome(r, FAULT_CHANNEL, ONSET)
+        out['methods'][method] = method_study(rec, method, duration, sizes, kinds)
         if accel and method == 'default':
-            h = _run(rec, method, accel=True)
-            res['accel_healthy'] = [(d['channel'], d['t']) for d in h['accel_isolations']
-                                    + h['isolations']]
-            res['accel_max_stat'] = max(h['accel_max_stat_over_b'].values(), default=0.0)
-            res['accel_bias'] = {}
-            for channel in ACCEL_CHANNELS:
-                for onset in accel_onsets:
-                    if onset + HORIZON > duration:
-                        continue
-                    r = _run(rec, method, accel=True,
-                             inject=[f'{channel}:bias:{onset}:{ACCEL_SIZE}'],
-                             end=onset + HORIZON)
-                    res['accel_bias'][(channel, onset)] = _fault_outcome(r, channel, onset,
-                                                                         accel=True)
-        out['methods'][method] = res
-    ap: dict[str, Any] = {'healthy': [], 'bias': {}}
-    flags = ardupilot_run(rec, [])
-    ap['healthy'] = [(f'imu_{i + 1}', f) for i, f in enumerate(flags) if f is not None]
-    fi = int(FAULT_IMU.split('_')[1]) - 1
-    for size in sizes:
-        horizon = HORIZON_5 if size == 5.0 else HORIZON
-        if ONSET + horizon > duration:
-            continue
-        flags = ardupilot_run(rec, [('bias', ONSET, size * DEG)])
-        hit = flags[fi]
-        ap['bias'][(size, ONSET)] = {
-            'delay': hit - ONSET if hit is not None and hit - ONSET <= horizon else None,
-            'others': [f'imu_{i + 1}' for i, f in enumerate(flags) if f is not None and i != fi],
-        }
-    for kind in [k for k in kinds if k == 'stuck']:
-        if ONSET + HORIZON <= duration:
-            flags = ardupilot_run(rec, [(kind, ONSET, 0.0)])
-            hit = flags[fi]
-            ap[kind] = {'delay': hit - ONSET if hit is not None else None}
-    out['methods']['ardupilot'] = ap
+            out['methods'][method].update(accel_study(rec, duration, accel_onsets))
+    est = next((r['noise_est'] for r in out['methods'].values()), math.nan)
+    out['methods'].update(ardupilot_study(rec, duration, sizes, kinds, est))
     out['wall_s'] = time.perf_counter() - t0
+    out['cpu_s'] = time.process_time() - c0
     return out
 
 
 # ------------------------------------------------------------------ summary
 ROWS = (('default', "this project's default"), ('px4', '`method: px4` (PX4 EKF2 selector)'),
-        ('ardupilot', "ArduPilot's gyro consistency (5 deg/s for 10 s, continuous)"))
+        ('ardupilot', "ArduPilot's gyro consistency (5 deg/s for 10 s, continuous)"),
+        ('ardupilot_now', "ArduPilot's check as it is now (fails at the first sample over "
+                          '5 deg/s), continuous'))
+
+
+def bias_runs(studies: list[dict], method: str, size: float,
+              full_window: bool = False) -> list[dict]:
+    """Return every ``size`` deg/s bias run's outcome (``full_window``: those not cut short)."""
+    want = (HORIZON_5 if size == 5.0 else HORIZON) if full_window else 0.0
+    return [v for s in studies for (sz, _), v in s['methods'][method]['bias'].items()
+            if sz == size and v.get('window', want) >= want - 1e-9]
+
+
+def smallest_within(studies: list[dict], method: str, sizes: tuple[float, ...]) -> float | None:
+    """
+    Return the smallest swept size from which every larger one is isolated within HORIZON.
+
+    In every run of that size (each flight, each onset) and of every larger size run; None
+    when even the largest size run fails somewhere.
+    """
+    smallest = None
+    for size in sorted(sizes, reverse=True):
+        runs = bias_runs(studies, method, size)
+        if not runs:
+            continue
+        if not all(v['delay'] is not None and v['delay'] <= HORIZON for v in runs):
+            break
+        smallest = size
+    return smallest
 
 
 def summarize(studies: list[dict], method: str, sizes: tuple[float, ...] = SIZES) -> dict:
     """Return the table's row for one method over ``studies``."""
-    healthy = sum(len(s['methods'][method]['healthy']) for s in studies)
-    flights_with = sum(bool(s['methods'][method]['healthy']) for s in studies)
-    smallest = None
-    for size in sizes:
-        runs = [v for s in studies for (sz, _), v in s['methods'][method]['bias'].items()
-                if sz == size]
-        if runs and all(v['delay'] is not None and v['delay'] <= HORIZON for v in runs):
-            smallest = size
-            break
+    rows = [s['methods'][method] for s in studies]
     delays = {}
     for size in DELAY_SIZES:
-        runs = [v for s in studies for (sz, _), v in s['methods'][method]['bias'].items()
-                if sz == size]
-        got = [v['delay'] for v in runs if v['delay'] is not None]
-        delays[size] = (got, len(runs))
+        runs = bias_runs(studies, method, size, full_window=True)
+        delays[size] = ([v['delay'] for v in runs if v['delay'] is not None], len(runs))
     found = {}
     for kind in ('stuck', 'noise'):
-        runs = [s['methods'][method][kind] for s in studies if kind in s['methods'][method]]
+        runs = [r[kind] for r in rows if kind in r]
         found[kind] = (sum(v['delay'] is not None for v in runs), len(runs))
-    wrong = sum(len(v.get('others', [])) > 0 for s in studies
-                for v in s['methods'][method]['bias'].values())
-    return {'healthy': healthy, 'flights_with': flights_with, 'n': len(studies),
-            'smallest': smallest, 'delays': delays, 'found': found, 'wrong': wrong}
+    wrong = sum(bool(v.get('others')) for r in rows for v in
+                list(r['bias'].values()) + [r[k] for k in ('stuck', 'noise') if k in r])
+    return {'healthy': sum(len(r['healthy']) for r in rows),
+            'flights_with': sum(bool(r['healthy']) for r in rows), 'n': len(studies),
+            'smallest': smallest_within(studies, method, sizes), 'delays': delays,
+            'found': found, 'wrong': wrong}
 
 
 def _delay_cell(got: list[float], n: int) -> str:
@@ -293,27 +396,65 @@ def _delay_cell(got: list[float], n: int) -> str:
     return (f'median {np.median(got):.2f} s, max {max(got):.2f} s ({len(got)} of {n})')
 
 
-def table(studies: list[dict], methods=ROWS) -> list[str]:
-    """Return the markdown rows of the Real flights table, one per method."""
-    L = ['| method | healthy isolations (flights with any) | smallest bias isolated within '
-         '5 s in every flight | delay at 5 deg/s (15 s window) | delay at 10 deg/s | delay '
-         'at 20 deg/s | stuck found | noise ×3 found | fault runs with another IMU '
-         'isolated |',
-         '|---|---|---|---|---|---|---|---|---|']
+TABLE_HEAD = [
+    '| method | flights | healthy isolations (flights with any) | smallest bias isolated within '
+    '5 s in every run | delay at 5 deg/s (15 s window) | delay at 10 deg/s | delay at 20 deg/s '
+    '| stuck found (15 s) | noise ×3 found (15 s) | fault runs with another IMU isolated |',
+    '|---|---|---|---|---|---|---|---|---|---|']
+
+
+def table(studies: list[dict], methods=ROWS, group: str = 'all',
+          sizes: tuple[float, ...] = SIZES) -> list[str]:
+    """Return the markdown rows of the Real flights table, one per method, under TABLE_HEAD."""
+    L = list(TABLE_HEAD)
     for key, label in methods:
         if not studies or key not in studies[0]['methods']:
             continue
-        s = summarize(studies, key)
+        s = summarize(studies, key, sizes)
         ran = any(st['methods'][key]['bias'] for st in studies)
         smallest = f"{s['smallest']:g} deg/s" if s['smallest'] is not None else \
-            (f'none up to {max(SIZES):g} deg/s' if ran else 'not run')
+            (f'none up to {max(sizes):g} deg/s' if ran else 'not run')
         found = {k: (f'{a} of {b}' if b else 'not run') for k, (a, b) in s['found'].items()}
-        if key == 'ardupilot':
-            found['noise'] = 'not applicable (no noise test)'
-        L.append(f"| {label} | {s['healthy']} ({s['flights_with']} of {s['n']}) | {smallest} | "
+        L.append(f"| {label} | {group} ({s['n']}) | {s['healthy']} ({s['flights_with']} of "
+                 f"{s['n']}) | {smallest} | "
                  + ' | '.join(_delay_cell(*s['delays'][z]) for z in DELAY_SIZES)
                  + f" | {found['stuck']} | {found['noise']} | {s['wrong']} |")
     return L
+
+
+def sweep_line(studies: list[dict], methods=ROWS, sizes: tuple[float, ...] = SIZES) -> str:
+    """Return, per method, the runs of each swept size isolated within HORIZON (found/runs)."""
+    parts = []
+    for key, label in methods:
+        if not studies or key not in studies[0]['methods']:
+            continue
+        cells = []
+        for size in sizes:
+            runs = bias_runs(studies, key, size)
+            hit = sum(v['delay'] is not None and v['delay'] <= HORIZON for v in runs)
+            cells.append(f'{size:g}: {hit}/{len(runs)}')
+        parts.append(f"{label.split(' (')[0]} {', '.join(cells)}")
+    return (f'Bias runs isolated within {HORIZON:g} s, per size (deg/s: found/runs): '
+            + '; '.join(parts) + '.') if parts else ''
+
+
+def goal_line(studies: list[dict], sizes: tuple[float, ...] = SIZES) -> str:
+    """Return whether the goal holds: zero false isolations, a smallest bias <= half PX4's."""
+    if not studies or not {'default', 'px4'} <= set(studies[0]['methods']):
+        return ''
+    d, p = summarize(studies, 'default', sizes), summarize(studies, 'px4', sizes)
+    clean = d['healthy'] == 0 and d['wrong'] == 0
+    if d['smallest'] is None:
+        half, why = False, f'the default isolates none up to {max(sizes):g} deg/s in every run'
+    elif p['smallest'] is None:
+        half = d['smallest'] <= max(sizes) / 2.0
+        why = f"default {d['smallest']:g} deg/s, PX4 none up to {max(sizes):g} deg/s"
+    else:
+        half = d['smallest'] <= p['smallest'] / 2.0
+        why = f"default {d['smallest']:g} deg/s, PX4 {p['smallest']:g} deg/s"
+    return (f"Goal: zero false isolations {'holds' if clean else 'does not hold'} "
+            f"({d['healthy']} healthy, {d['wrong']} fault runs with another IMU); smallest "
+            f"bias at most half of PX4's {'holds' if half else 'does not hold'} ({why}).")
 
 
 def accel_table(studies: list[dict]) -> list[str]:
@@ -374,14 +515,63 @@ def plot_flight(path: Path, rec: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _intro(source: Path, studies: list[dict], sizes: tuple[float, ...],
+           accel_onsets: tuple[float, ...]) -> str:
+    """Return the first paragraph: the data, the configuration, the faults, the command."""
+    return (
+        f'Source: `{os.path.relpath(source, REPO)}` ({len(studies)} segments: a DJI Phantom 4 '
+        'with four Xsens DOT IMUs, 120 Hz, every segment starting in the air; D. Hurwitz and '
+        'I. Klein 2023, not committed). Configured: what the files give (channels, axes, '
+        "rate) and `calibration_time: 10`, `noise_std: [0.0]`; everything else the node's "
+        'defaults (device scope). Injected on '
+        f'`{FAULT_CHANNEL}` from {ONSET:g} s (10 deg/s also from {LATE_ONSET:g} s where the '
+        f'segment is long enough), each run ending {HORIZON:g} s after the onset '
+        f"({HORIZON_5:g} s, or the segment's end, for 5 deg/s, stuck and noise). Bias sizes "
+        f"swept: {', '.join(f'{z:g}' for z in sizes)} deg/s; \"smallest bias\" is the "
+        f'smallest of them from which every larger one is isolated within {HORIZON:g} s in '
+        'every run of every flight; the 5 deg/s delay column counts the runs whose whole '
+        f'{HORIZON_5:g} s fits. Stuck: the output frozen at its value at the onset. Noise ×3: '
+        "white noise of std sqrt(8) × the channel's estimated noise added (the total three "
+        f'times the estimate). Accelerometers: {ACCEL_SIZE:g} m/s² on '
+        f"{' and '.join(f'`{c}`' for c in ACCEL_CHANNELS)} from "
+        f"{', '.join(f'{o:g}' for o in accel_onsets)} s. ArduPilot's rules get the same "
+        f'samples and faults, on {FAULT_IMU} (the primary is imu_1). Command: `make results` '
+        '(this section: `python -m redundant_imu_fdi.cli.results_flight`).\n')
+
+
+def _per_flight(studies: list[dict], method: str) -> list[str]:
+    """Markdown rows: one per flight, the ``method`` row's runs."""
+    L = ['| flight | duration (s) | healthy isolations | max stat/B | 10 deg/s delays (s) '
+         '| accelerometers: healthy isolations | accelerometers: max stat/B | '
+         + ' | '.join(f'{ACCEL_SIZE:g} m/s² on {c}: delays (s)' for c in ACCEL_CHANNELS)
+         + ' |', '|---|---|---|---|---|---|---|' + '---|' * len(ACCEL_CHANNELS)]
+    for s in studies:
+        r = s['methods'][method]
+        d10 = [v['delay'] for (sz, _), v in r['bias'].items() if sz == 10.0]
+        d10s = ', '.join('never' if d is None else f'{d:.2f}' for d in d10) or '–'
+        iso = ', '.join(f'{c} {t:.1f} s' for c, t in r['healthy'][:3]) or 'none'
+        acc = r.get('accel_healthy')
+        acc_s = '–' if acc is None else (', '.join(f'{c} {t:.1f} s' for c, t in acc[:3])
+                                         or 'none')
+        ab = r.get('accel_bias')
+        ab_s = [', '.join('never' if v['delay'] is None else f"{v['delay']:.2f}"
+                          for (ch, _), v in (ab or {}).items() if ch == c) or '–'
+                for c in ACCEL_CHANNELS]
+        amax = '–' if acc is None else f"{r['accel_max_stat']:.3f}"
+        L.append(f"| {s['name']}{' (held out)' if s['held_out'] else ''} | {s['duration']:.1f} "
+                 f"| {iso} | {r.get('max_stat', 0.0):.3f} | {d10s} | {acc_s} | {amax} | "
+                 + ' | '.join(ab_s) + ' |')
+    return L
+
+
 def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
             sizes: tuple[float, ...] = SIZES, progress: Callable[[str], None] | None = None,
             plots: int = 3, methods: tuple[str, ...] = METHODS, accel: bool = True,
             kinds: tuple[str, ...] = ('stuck', 'noise'),
             accel_onsets: tuple[float, ...] = ACCEL_ONSETS) -> str:
     """Return the section's markdown (figures into figdir); ``names`` limits the flights."""
-    t0 = time.perf_counter()
-    L: list[str] = ['## Real flights (quadrotor, four IMUs, issue 18)\n']
+    t0, c0 = time.perf_counter(), time.process_time()
+    L: list[str] = [f'## {TITLE}\n']
     found = flights(source)
     if names is not None:
         found = [f for f in found if f[0] in names]
@@ -398,61 +588,26 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         studies.append(s)
     dev = [s for s in studies if not s['held_out']]
     out = [s for s in studies if s['held_out']]
-    L.append(
-        f'Source: `{os.path.relpath(source, REPO)}` ({len(studies)} segments: a DJI Phantom 4 '
-        'with four Xsens DOT IMUs, 120 Hz, every segment starting in the air; D. Hurwitz and '
-        'I. Klein 2023, not committed). Configured: what the files give (channels, axes, '
-        "rate) and `calibration_time: 10`, `noise_std: [0.0]`; everything else the node's "
-        'defaults (device scope). Injected on '
-        f'`{FAULT_CHANNEL}` from {ONSET:g} s (10 deg/s also from {LATE_ONSET:g} s where the '
-        f'segment is long enough), each run ending {HORIZON:g} s after the onset '
-        f'({HORIZON_5:g} s for 5 deg/s, stuck and noise). Noise ×3: white noise of std '
-        f"sqrt(8) × the channel's estimated noise added. Accelerometers: {ACCEL_SIZE:g} m/s² "
-        f"on {' and '.join(f'`{c}`' for c in ACCEL_CHANNELS)} from "
-        f"{', '.join(f'{o:g}' for o in accel_onsets)} s. Command: `make results` (this section: "
-        '`python -m redundant_imu_fdi.cli.results_flight`).\n')
-    for label, group in (('Development flights', dev), ('Held-out flights', out)):
+    L.append(_intro(source, studies, sizes, accel_onsets))
+    groups = [('development', dev), ('held out', out)] + ([('all', studies)] if dev and out
+                                                          else [])
+    for label, group in groups:
         if not group:
             continue
-        L.append(f"### {label}: {', '.join(s['name'] for s in group)}\n")
-        L += table(group)
-        L.append('')
+        L.append(f"### Flights: {label} ({', '.join(s['name'] for s in group)})\n")
+        L += table(group, group=label, sizes=sizes)
+        L += ['', sweep_line(group, sizes=sizes), '', goal_line(group, sizes), '']
         if accel:
-            L += accel_table(group)
-            L.append('')
-    if dev and out:
-        L.append('### All flights\n')
-        L += table(studies)
-        L.append('')
-    L.append(f'### Per flight (method {methods[0]})\n')
-    L.append('| flight | duration (s) | healthy isolations | max stat/B | 10 deg/s delays (s) '
-             '| accelerometers: healthy isolations | accelerometers: max stat/B | '
-             + ' | '.join(f'{ACCEL_SIZE:g} m/s² on {c}: delays (s)' for c in ACCEL_CHANNELS)
-             + ' |')
-    L.append('|---|---|---|---|---|---|---|' + '---|' * len(ACCEL_CHANNELS))
-    for s in studies:
-        r = s['methods'][methods[0]]
-        d10 = [v['delay'] for (sz, _), v in r['bias'].items() if sz == 10.0]
-        d10s = ', '.join('never' if d is None else f'{d:.2f}' for d in d10) or '–'
-        iso = ', '.join(f'{c} {t:.1f} s' for c, t in r['healthy'][:3]) or 'none'
-        acc = r.get('accel_healthy')
-        acc_s = '–' if acc is None else (', '.join(f'{c} {t:.1f} s' for c, t in acc[:3])
-                                         or 'none')
-        ab = r.get('accel_bias')
-        ab_s = [', '.join('never' if v['delay'] is None else f"{v['delay']:.2f}"
-                          for (ch, _), v in (ab or {}).items() if ch == c) or '–'
-                for c in ACCEL_CHANNELS]
-        amax = '–' if acc is None else f"{r['accel_max_stat']:.3f}"
-        L.append(f"| {s['name']}{' (held out)' if s['held_out'] else ''} | {s['duration']:.1f} "
-                 f"| {iso} | {r['max_stat']:.3f} | {d10s} | {acc_s} | {amax} | "
-                 + ' | '.join(ab_s) + ' |')
-    L.append('')
+            L += accel_table(group) + ['']
+    L.append(f'### Per flight (method {methods[0]})\n' if methods else '')
+    L += (_per_flight(studies, methods[0]) if methods else []) + ['']
     for s in studies[:plots]:
         fig = f"flight_{s['name'].replace('/', '_')}.png"
         rec = next(p for n, p, _ in found if n == s['name'])
         plot_flight(figdir / fig, rec, f"{s['name']}: statistic / B and body rate (default)")
         L.append(f'![{fig}](figures/{fig})\n')
-    L.append(f'Wall time of this section: {time.perf_counter() - t0:.0f} s.\n')
+    L.append(f'Wall time of this section: {time.perf_counter() - t0:.0f} s; CPU time of its '
+             f'process: {time.process_time() - c0:.0f} s.\n')
     return '\n'.join(L) + '\n'
 
 
