@@ -369,6 +369,7 @@ def test_smallest_bias_needs_every_larger_size_in_every_run():
     assert s['delays'][5.0] == ([2.0], 1)  # b's 8 s run is not a 15 s window
     assert s['delays'][10.0] == ([0.5, 0.6, 0.7], 3)
     assert s['found']['stuck'] == (1, 1) and s['wrong'] == 1
+    assert rf.wrong_runs([a, b], 'default') == ['x stuck: imu1_gx']
     b['methods']['default']['bias'][(10.0, 12.0)] = {'delay': None, 'window': 5.0, 'others': []}
     assert rf.summarize([a, b], 'default', sizes)['smallest'] is None  # the largest failed
     row = rf.table([a, b], (('default', 'd'),), group='development', sizes=sizes)[-1]

@@ -438,6 +438,18 @@ def sweep_line(studies: list[dict], methods=ROWS, sizes: tuple[float, ...] = SIZ
             + '; '.join(parts) + '.') if parts else ''
 
 
+def wrong_runs(studies: list[dict], method: str) -> list[str]:
+    """Return the fault runs of ``method`` that isolated another IMU: flight, fault, channels."""
+    out = []
+    for s in studies:
+        r = s['methods'][method]
+        runs = [(f'{size:g} deg/s at {onset:g} s', v) for (size, onset), v in r['bias'].items()]
+        runs += [(kind, r[kind]) for kind in ('stuck', 'noise') if kind in r]
+        out += [f"{s['name']} {what}: {', '.join(v['others'])}" for what, v in runs
+                if v.get('others')]
+    return out
+
+
 def goal_line(studies: list[dict], sizes: tuple[float, ...] = SIZES) -> str:
     """Return whether the goal holds: zero false isolations, a smallest bias <= half PX4's."""
     if not studies or not {'default', 'px4'} <= set(studies[0]['methods']):
@@ -597,6 +609,10 @@ def section(source: Path, figdir: Path, names: tuple[str, ...] | None = None,
         L.append(f"### Flights: {label} ({', '.join(s['name'] for s in group)})\n")
         L += table(group, group=label, sizes=sizes)
         L += ['', sweep_line(group, sizes=sizes), '', goal_line(group, sizes), '']
+        for key in [m for m in methods if m in group[0]['methods']]:
+            wrong = wrong_runs(group, key)
+            L += [f"Fault runs of {key} that isolated another IMU: {'; '.join(wrong)}.", ''] \
+                if wrong else []
         if accel:
             L += accel_table(group) + ['']
     L.append(f'### Per flight (method {methods[0]})\n' if methods else '')
