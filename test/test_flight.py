@@ -308,8 +308,10 @@ def test_ardupilot_rule_needs_ten_seconds():
 
 def test_ardupilot_rule_now_fails_at_the_first_sample_and_a_pass_restarts_the_hold():
     """
-    hold 0 (the check as it is now) fails at the first sample over 5 deg/s; with 10 s, one
-    sample back under 5 deg/s restarts the 10 s (a pass time per gyro).
+    Fail at the first sample over 5 deg/s with hold 0; with 10 s, one pass restarts the hold.
+
+    Hold 0 is ArduPilot's check as it is now; with 10 s (a pass time per gyro) one sample
+    back under 5 deg/s restarts the 10 s.
     """
     rate = 120.0
     t = np.arange(int(30 * rate)) / rate
@@ -325,8 +327,9 @@ def test_ardupilot_rule_now_fails_at_the_first_sample_and_a_pass_restarts_the_ho
 
 def test_fault_schedule_and_outcome_windows():
     """
-    The bias runs a segment fits (5 deg/s cut to the end; 10 deg/s twice when it fits), and an
-    ArduPilot failure before the onset is not a fault found.
+    Schedule the bias runs a segment fits; an ArduPilot failure before the onset is not found.
+
+    5 deg/s is cut to the segment's end; 10 deg/s runs twice when the second onset fits.
     """
     assert rf.bias_schedule((5.0, 10.0, 20.0), 16.0) == []
     assert rf.bias_schedule((5.0, 10.0, 20.0), 20.0) == [(5.0, 12.0, 8.0), (10.0, 12.0, 5.0),
@@ -345,7 +348,7 @@ def test_fault_schedule_and_outcome_windows():
 
 
 def _study(runs: dict, stuck=None) -> dict:
-    """A study of one flight, one method, from {(size, onset): (delay, window)}."""
+    """Return a study of one flight, one method, from {(size, onset): (delay, window)}."""
     bias = {k: {'delay': d, 'window': w, 'others': []} for k, (d, w) in runs.items()}
     res = {'healthy': [], 'bias': bias}
     if stuck is not None:
@@ -355,9 +358,11 @@ def _study(runs: dict, stuck=None) -> dict:
 
 def test_smallest_bias_needs_every_larger_size_in_every_run():
     """
+    Find the smallest bias from which every larger size is isolated in every run.
+
     3 deg/s found everywhere but 5 deg/s missed in one flight: the smallest is 7, not 3; a
     5 deg/s run cut to 8 s counts for "within 5 s" but not in the 15 s delay column; a fault
-    run that isolates another IMU is counted.
+    run that isolates another IMU is counted and listed.
     """
     a = _study({(3.0, 12.0): (4.0, 5.0), (5.0, 12.0): (2.0, 15.0), (7.0, 12.0): (1.0, 5.0),
                 (10.0, 12.0): (0.5, 5.0), (10.0, 20.0): (0.6, 5.0)}, stuck=1.0)
@@ -396,8 +401,9 @@ def test_faulty_gyro_changes_only_the_fault_channel(synthetic):
 
 def test_study_section_on_a_synthetic_flight(synthetic, tmp_path):
     """
-    The section at a small size: one flight, 10 deg/s, stuck and noise, the default method
-    and ArduPilot's two rules on the same faults.
+    Write the section at a small size: one flight, 10 deg/s, stuck, noise.
+
+    The default method and ArduPilot's two rules on the same faults.
 
     The synthetic flight is laid out as a shared segment (Horizontal/path_1, a development
     flight); the table's rows say 0 healthy isolations, 10 deg/s found, stuck found. The
