@@ -38,9 +38,20 @@ def test_no_healthy_channel_isolated_on_the_real_excerpt(healthy):
     print(f'\nexcerpt: max statistic / B = {peak:.3f}')
 
 
-def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s():
-    # 49.7-72.0 s of the excerpt is a still pose; 3 deg/s on one channel from 55 s
-    r = evaluate(BAG, injections=[f'imu5_gx:bias:55:{math.radians(3.0)}'])
+#: 3 deg/s on one gyro from 55 s: 49.7-72.0 s of the excerpt is a still pose
+GYRO_BIAS = f'imu5_gx:bias:55:{math.radians(3.0)}'
+#: what differs between two runs of one recording: the timings, and where the series went
+TIMINGS = ('read_s', 'setup_s', 'run_s', 'epochs_per_s', 'series')
+
+
+@pytest.fixture(scope='module')
+def gyro_bias(tmp_path_factory) -> dict:
+    """The excerpt with GYRO_BIAS, its series written (evaluate's default: the block feed)."""
+    return evaluate(BAG, injections=[GYRO_BIAS], series=tmp_path_factory.mktemp('blocks'))
+
+
+def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s(gyro_bias):
+    r = gyro_bias
     (f,) = r['injected']
     assert f['isolated_at'] is not None and 0.0 <= f['delay_s'] <= 20.0, f
     assert f['others_isolated_before'] == 0
@@ -48,6 +59,28 @@ def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s():
     assert sorted(d['channel'] for d in r['isolations']) == ['imu5_gx', 'imu5_gy', 'imu5_gz']
     assert sorted(d['channel'] for d in r['accel_isolations']) == ['imu5_ax', 'imu5_ay', 'imu5_az']
     assert {d['t'] for d in r['accel_isolations']} == {f['isolated_at']}
+
+
+def test_the_block_feed_gives_the_per_sample_feeds_epochs_and_isolations(gyro_bias, tmp_path):
+    """
+    evaluate's block feed against the session's push loop, sample by sample: the same recording.
+
+    The gyro bias run (isolations of gyros and, by device scope, accelerometers; calibration,
+    motion model, tracking): every key of the result but the timings equal, and the series of
+    every epoch (stamp, llr / B of the 48 channels, fused rate, mode) exactly equal. The block
+    feed needs numba (the assembler kernel): without it this fails, it does not fall back.
+    """
+    from redundant_imu_fdi.fast.swap import prepare_kernels
+
+    assert prepare_kernels()
+    ref = evaluate(BAG, injections=[GYRO_BIAS], series=tmp_path, per_sample=True)
+    assert ref['isolations'] and ref['accel_isolations'] and ref['epochs'] > 1000
+    assert {k: v for k, v in gyro_bias.items() if k not in TIMINGS} == \
+        {k: v for k, v in ref.items() if k not in TIMINGS}
+    with np.load(gyro_bias['series']) as got, np.load(ref['series']) as want:
+        assert set(got.files) == set(want.files)
+        for k in want.files:
+            np.testing.assert_array_equal(got[k], want[k], err_msg=k)
 
 
 def test_the_excerpt_carries_accelerometers_and_none_is_isolated(healthy):

@@ -8,8 +8,10 @@ REC is a recording in an importable format (a MIMU4444 data.bin, see formats/), 
 bag), or a bag written by `import` (its OUT.params.yaml is read from beside it). The parameters are
 those `import` writes (channels, topics, mounting, rate, saturation), updated by the ``--params``
 YAML (a ROS 2 parameter file, or a plain mapping) and then by each ``--set NAME=VALUE`` (e.g.
-``--set noise_std=3.49e-3``). The samples go in stamp order through the session's push loop
-(session.FdiSession.feed), as in `replay` (no output bag, no plots; no stored calibration
+``--set noise_std=3.49e-3``). The samples go in stamp order through the session's pipeline,
+assembled in blocks by the compiled assembler where numba is available (:func:`feed_blocks`: the
+sets and epochs of the session's push loop, session.FdiSession.feed, which runs without numba),
+as in `replay` (no output bag, no plots; no stored calibration
 unless asked: ``--calibration-out FILE`` stores the calibration at its end, ``--calibration
 FILE`` starts from a stored one, monitoring from the first sample; a FILE that does not load
 is an error, as in `replay`).
@@ -45,7 +47,7 @@ import json
 import math
 from pathlib import Path
 import time
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -55,6 +57,8 @@ from ..interface import NODE_NAME
 INJECT_KINDS = ('bias', 'ramp', 'stuck', 'noise')
 #: seed of the white noise a ``noise`` injection adds (reproducible runs)
 NOISE_SEED = 2026
+#: samples per block of the block feed (and per progress step)
+BLOCK = 8192
 
 
 @dataclass(frozen=True)
@@ -448,6 +452,42 @@ class Collector:
                             accel_names=np.asarray(acc_names))
 
 
+def feed_blocks(session, s: Samples, progress: Callable[[int], None]) -> bool:
+    """
+    Assemble the samples in blocks (fast/assembly.BatchAssembler), each set through the pipeline.
+
+    The sets are the core assembler's, sample for sample (the kernel mirrors it and hands it
+    every sample it does not cover); each goes through the pipeline's epoch as
+    ``session.push`` would send it, so the epochs, events and stored calibration are those of
+    :meth:`FdiSession.feed`, without its per-sample Python (most of a recording's CPU).
+    The rates are measured block by block (FdiPipeline.observe_stamps), as the compiled replay
+    does. False (nothing pushed) when numba is not available: the caller pushes one by one.
+    """
+    from redundant_imu_fdi.fast.swap import prepare_kernels
+
+    if not prepare_kernels():
+        return False
+    from redundant_imu_fdi.fast.assembly import BatchAssembler, SetBlock
+
+    pipeline, handle = session.pipeline, session.handle
+    asm = BatchAssembler(pipeline.assembler)
+    n = int(s.idx.shape[0])
+    for a in range(0, n, BLOCK):
+        sensor, stamp, value = s.idx[a:a + BLOCK], s.stamps[a:a + BLOCK], s.values[a:a + BLOCK]
+        pipeline.observe_stamps(sensor, stamp)
+        for seg in asm.push_block(sensor, stamp, value):
+            sets = [seg.sample_set(k) for k in range(seg.n)] if isinstance(seg, SetBlock) else seg
+            results = pipeline._run(sets)
+            if results:
+                handle(results)
+        progress(int(sensor.shape[0]))
+    pipeline.check_rates()
+    results = pipeline._run(asm.flush())
+    if results:
+        handle(results)
+    return True
+
+
 def event_dicts(evs, stamp0: float) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Return (isolations, events without a sensor) as the result's dicts."""
     iso, other = [], []
@@ -560,14 +600,16 @@ def injected_outcomes(faults: list[Injection], iso: list, acc_iso: list, m: int,
 def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: list[str] = (),
              method: str | None = None, fmt: str | None = 'auto', start: float | None = None,
              end: float | None = None, series: Path | None = None,
-             calibration: str | None = None,
-             calibration_out: str | None = None) -> dict[str, Any]:
+             calibration: str | None = None, calibration_out: str | None = None,
+             per_sample: bool = False) -> dict[str, Any]:
     """
     Run one recording; returns its result (the --json entry).
 
     ``calibration``: a stored calibration loaded before the first sample (CliError if it does
     not load: it was asked for); ``calibration_out``: where the calibration is stored at its
-    end (written before the next epoch). Neither: no file is read or written.
+    end (written before the next epoch). Neither: no file is read or written. The samples are
+    assembled in blocks (:func:`feed_blocks`) where numba is available; ``per_sample``: one by
+    one through the session's push loop, the reference (the same epochs: test_realdata_excerpt).
     """
     from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
     from redundant_imu_fdi.session import FdiSession
@@ -602,8 +644,9 @@ def evaluate(path: str | Path, extra: dict[str, Any] | None = None, injections: 
     session.on_results = col
     bar = progress_bar(int(s.idx.shape[0]), path.name, 'sample')
     try:
-        session.feed(zip(s.idx.tolist(), s.stamps.tolist(), s.values.tolist()),
-                     progress=bar.update, every=8192)
+        if per_sample or not feed_blocks(session, s, bar.update):
+            session.feed(zip(s.idx.tolist(), s.stamps.tolist(), s.values.tolist()),
+                         progress=bar.update, every=BLOCK)
     finally:
         bar.close()
     elapsed = time.perf_counter() - t_run
