@@ -8,8 +8,11 @@ benchmark itself).
 --quick runs each section's code path once at the smallest sizes that reach it (SIZES['quick']
 in bench/report.py says why each holds): its figures are not the bench's, only its schema and
 finiteness are checked here. Most of its CPU is the fresh processes each figure is defined by
-(imports, numba's cache, the report's plots; ~4-7 s each), so quick runs the fewest of them: one
-fleet run per worker count, no warm-up runs, no second (small-bag) fleet.
+(imports, numba's cache, the report's plots; ~3-7 s each), so quick runs the fewest of them: one
+fleet run per worker count, no warm-up runs, no second (small-bag) fleet; the runs whose figure is
+a command's own epochs/s after set-up in the report's process, and one peak-RSS child per replay
+mode (SIZES['quick']['in_process'] says which remain fresh processes and why). The schema and
+figures checked are the full bench's: the same sections, names and commands.
 """
 from __future__ import annotations
 

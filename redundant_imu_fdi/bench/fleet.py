@@ -45,7 +45,43 @@ def _cli(
     return time.perf_counter() - t0, p
 
 
-def summary_only_throughput(duration: float = 600.0, workdir: str | None = None) -> dict:
+def _cli_here(
+    args: list[str], env: dict | None = None
+) -> tuple[float, subprocess.CompletedProcess]:
+    """
+    Run `redundant-imu-fdi ARGS` in this process, as :func:`_cli` in a fresh one.
+
+    The quick bench's runs whose figure is the command's own (epochs/s after set-up), not a
+    fresh process's start: the same code path without the ~4-5 s of CPU of a process's imports
+    and numba's kernel load. ``env`` is set for the run (the compiled path's switch read again:
+    fast.reset), its stderr captured.
+    """
+    import contextlib
+    import io
+
+    from redundant_imu_fdi import fast
+    from redundant_imu_fdi.cli.main import main
+
+    saved = {k: os.environ.get(k) for k in env or {}}
+    os.environ.update(env or {})
+    fast.reset()
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            rc = main(list(args))
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        fast.reset()
+    return time.perf_counter() - t0, subprocess.CompletedProcess(args, rc or 0, '', err.getvalue())
+
+
+def summary_only_throughput(duration: float = 600.0, workdir: str | None = None,
+                            fresh: tuple[str, ...] = ('cold', 'warm', 'reference')) -> dict:
     """
     Measure epochs/s of `replay BAG --summary-only` on a ``duration`` s bag.
 
@@ -54,6 +90,8 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
     s), "warm" the next (the designs read back), "reference" the pure-Python path (numba
     off) after them. epochs/s is the replay's own (after set-up, bag reading included);
     set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
+    ``fresh``: the runs in a fresh process; the others in this one (:func:`_cli_here`; the
+    quick bench: its set-up figure is then without the kernels' load).
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / 'bench.mcap', duration)
@@ -62,7 +100,8 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
         for name in ('cold', 'warm', 'reference'):
             out = Path(tmp) / name
             extra = {'REDUNDANT_IMU_FDI_NO_NUMBA': '1'} if name == 'reference' else {}
-            wall, p = _cli(
+            run = _cli if name in fresh else _cli_here
+            wall, p = run(
                 ['replay', str(bag), '--out', str(out), '--summary-only'], {**env, **extra}
             )
             if p.returncode != 0:
@@ -94,7 +133,8 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None)
 
 
 def layout_throughput(duration: float = 600.0, workdir: str | None = None,
-                      warm_up: bool = True, fresh_cache: bool = True) -> dict:
+                      warm_up: bool = True, fresh_cache: bool = True,
+                      in_process: bool = False) -> dict:
     """
     Measure `replay BAG --summary-only` on one bag as a .mcap file and as a rosbag2 directory.
 
@@ -103,7 +143,10 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None,
     (not timed; ``warm_up`` False: none, the file's run designs them) read back; epochs/s is the
     replay's own. ``fresh_cache`` False: the runs read and add to this environment's threshold
     cache (XDG_CACHE_HOME, as any command run here does) instead of an empty one of their own.
+    ``in_process``: the runs in this process (:func:`_cli_here`; the quick bench: the figures
+    are epochs/s after set-up, which a fresh process's start does not enter).
     """
+    run = _cli_here if in_process else _cli
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bags = {'file': make_bag(Path(tmp) / 'bench.mcap', duration),
                 'directory': make_bag(Path(tmp) / 'bench_dir', duration)}
@@ -112,7 +155,7 @@ def layout_throughput(duration: float = 600.0, workdir: str | None = None,
         for name in ('warm-up', 'file', 'directory')[0 if warm_up else 1:]:
             bag = bags['file' if name == 'warm-up' else name]
             out = Path(tmp) / name
-            _, p = _cli(['replay', str(bag), '--out', str(out), '--summary-only'], env)
+            _, p = run(['replay', str(bag), '--out', str(out), '--summary-only'], env)
             if p.returncode != 0:
                 raise RuntimeError(
                     f'replay --summary-only exited {p.returncode}: {p.stderr[-500:]}'
@@ -293,29 +336,34 @@ def _params(tmp: Path) -> str:
 
 
 def replay_peak_rss(durations: tuple[float, ...] = (600.0, 1800.0), summary_only: bool = True,
-                    workdir: str | None = None) -> dict:
-    """Peak RSS (MB) of `replay BAG [--summary-only]` in a child process, per bag length."""
+                    workdir: str | None = None, one_child: bool = False) -> dict:
+    """
+    Peak RSS (MB) of `replay BAG [--summary-only]` in a child process, per bag length.
+
+    ``one_child``: one child replays the bags in turn, its peak reset to its resident size
+    before each (the quick bench: one process start instead of one per bag; each peak then
+    includes what the earlier replays left resident, so it is an upper bound, not the figure).
+    """
     rows = []
+    mode = '--summary-only' if summary_only else '--no-plots'
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        for d in durations:
-            bag = make_bag(Path(tmp) / f'b{d:g}.mcap', d)
-            argv = [sys.executable, '-c', _CHILD, str(bag), str(Path(tmp) / f'o{d:g}')]
-            if summary_only:
-                argv.append('--summary-only')
-            else:
-                argv.append('--no-plots')
+        jobs = [[str(make_bag(Path(tmp) / f'b{d:g}.mcap', d)), str(Path(tmp) / f'o{d:g}'), mode]
+                for d in durations]
+        for group in [jobs] if one_child else [[j] for j in jobs]:
+            argv = [sys.executable, '-c', _CHILD, json.dumps(group)]
             p = subprocess.run(argv, capture_output=True, text=True, timeout=3600)
             if p.returncode != 0:
                 raise RuntimeError(f'replay child exited {p.returncode}: {p.stderr[-500:]}')
-            r = json.loads(p.stdout.strip().splitlines()[-1])
-            rows.append(
-                {'bag_duration_s': d, 'epochs': r['epochs'], 'peak_rss_mb': r['peak_rss_mb']}
-            )
-            bag.unlink()
-    mode = '--summary-only' if summary_only else '--no-plots'
+            for line in _child_rows(p.stdout):
+                r = json.loads(line)
+                rows.append({'bag_duration_s': durations[len(rows)], 'epochs': r['epochs'],
+                             'peak_rss_mb': r['peak_rss_mb']})
+            for j in group:
+                Path(j[0]).unlink()
+    where = 'one child process' if one_child and len(jobs) > 1 else 'child process'
     return {'rows': rows, 'summary_only': summary_only,
             'growth_mb_per_million_epochs': _slope(rows),
-            'command': f'redundant-imu-fdi replay BAG --out DIR {mode} (child process, peak RSS)'}
+            'command': f'redundant-imu-fdi replay BAG --out DIR {mode} ({where}, peak RSS)'}
 
 
 def long_log_peak_rss(
@@ -339,18 +387,15 @@ def long_log_peak_rss(
             sys.executable,
             '-c',
             _CHILD,
-            str(bag),
-            str(Path(tmp) / 'out'),
-            '--summary-only',
-            '--params',
-            str(params),
+            json.dumps([[str(bag), str(Path(tmp) / 'out'), '--summary-only', '--params',
+                         str(params)]]),
         ]
         t0 = time.perf_counter()
         p = subprocess.run(argv, capture_output=True, text=True, timeout=7200)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
             raise RuntimeError(f'replay child exited {p.returncode}: {p.stderr[-500:]}')
-        r = json.loads(p.stdout.strip().splitlines()[-1])
+        (r,) = map(json.loads, _child_rows(p.stdout))
         s = json.loads((Path(tmp) / 'out' / 'summary.json').read_text())
     return {
         'duration_s': duration,
@@ -378,18 +423,31 @@ def _slope(rows: list[dict]) -> float:
     )
 
 
-# The child: run the CLI's replay, print epochs and its own peak RSS. VmHWM (Linux) is the
-# peak of this process image; ru_maxrss would carry the forking parent's RSS across exec.
+def _child_rows(stdout: str) -> list[str]:
+    """The child's rows (one JSON object per run), among what the replays printed."""
+    return [ln[len(_ROW):] for ln in stdout.splitlines() if ln.startswith(_ROW)]
+
+
+#: the prefix of the child's rows
+_ROW = 'peak-rss-row '
+# The child: run the CLI's replay of each [bag, out, *opts] of its JSON list, print per run the
+# epochs and its own peak RSS. VmHWM (Linux) is the peak of this process image (ru_maxrss would
+# carry the forking parent's RSS across exec); before each run after the first it is reset to
+# the resident size (clear_refs 5, Linux 4.0).
 _CHILD = """
 import json, resource, sys
 from pathlib import Path
 from redundant_imu_fdi.cli.main import main
-bag, out, *opts = sys.argv[1:]
-rc = main(["replay", bag, "--out", out, *opts])
-s = json.loads((Path(out) / "summary.json").read_text())
-try:
-    hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
-except OSError:
-    hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"rc": rc, "epochs": s["epochs"], "peak_rss_mb": hwm / 1024.0}))
-"""
+for k, (bag, out, *opts) in enumerate(json.loads(sys.argv[1])):
+    if k:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    rc = main(["replay", bag, "--out", out, *opts])
+    s = json.loads((Path(out) / "summary.json").read_text())
+    try:
+        hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+    except OSError:
+        hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    row = {"rc": rc, "epochs": s["epochs"], "peak_rss_mb": hwm / 1024.0}
+    print("%s" + json.dumps(row), flush=True)
+""" % _ROW

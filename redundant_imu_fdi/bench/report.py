@@ -53,6 +53,7 @@ SIZES = {
         'control_n': 2_000_000,
         'rss_s': (2_000.0, 20_000.0),
         'long_log': (3600.0, 1000.0),
+        'in_process': False,
     },
     # Each section's code path once, not its figures (the test suite's run, test_bench.py):
     # replay_s 40 s is the default 30 s calibration, then monitoring with make_bag's bias at
@@ -64,7 +65,14 @@ SIZES = {
     # is the scaling runs and their timing, the same with or without the figures); the layout
     # and fleet runs use this environment's threshold cache (the test suite's seeded one, where
     # the warm-up's roots are), not an empty one: the summary-only section's cold run still
-    # designs in a fresh process, the path those runs would repeat.
+    # designs in a fresh process, the path those runs would repeat. in_process: the runs whose
+    # figures are a command's own epochs/s after set-up run in the report's process (the layout
+    # runs, summary-only's warm and reference runs: a process start, ~4-5 s of CPU of imports
+    # and kernel load each, is no part of those figures), and the peak-RSS runs of one mode
+    # share one child process (peak reset before each run). Fresh processes remain where the
+    # figure is a process's: summary-only's cold run (a first run's designs in a new process),
+    # the fleet commands (they fork their workers; the whole command's wall is a figure), the
+    # long log's peak RSS and one child per replay mode (a peak is a process image's).
     'quick': {
         'monitor_epochs': 1_000,
         'kf_steps': 300,
@@ -87,6 +95,7 @@ SIZES = {
         'control_n': 200_000,
         'rss_s': (40.0, 80.0),
         'long_log': (40.0, 1000.0),
+        'in_process': True,
     },
 }
 DDS_RATES = (50.0, 200.0, 1000.0)
@@ -247,9 +256,12 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
             f"{cmd}  ({r['command']})", '>= 5000', r['epochs_per_s'] >= 5000)
     from redundant_imu_fdi.bench.fleet import layout_throughput
 
-    lay = layout_throughput(s['replay_s'], warm_up=s['warm_up'], fresh_cache=s['fresh_cache'])
+    here = s['in_process']
+    lay = layout_throughput(s['replay_s'], warm_up=s['warm_up'], fresh_cache=s['fresh_cache'],
+                            in_process=here)
     rep.details['replay_layout'] = lay
-    c = f"{cmd}  (bench.fleet.layout_throughput: {lay['command']}, a fresh process per run)"
+    where = "the report's process" if here else 'a fresh process per run'
+    c = f"{cmd}  (bench.fleet.layout_throughput: {lay['command']}, {where})"
     rep.add('replay', 'replay --summary-only on a .mcap file', lay['file_epochs_per_s'],
             'epochs/s', c)
     rep.add('replay', 'replay --summary-only on the same bag as a rosbag2 directory '
@@ -264,9 +276,12 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
 def _fleet(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench import fleet as fb
 
-    r = fb.summary_only_throughput(s['replay_s'])
+    fresh = ('cold',) if s['in_process'] else ('cold', 'warm', 'reference')
+    r = fb.summary_only_throughput(s['replay_s'], fresh=fresh)
     rep.details['replay_summary_only'] = r
-    c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']}, a fresh process per run)"
+    where = ('a fresh process for the cold run, the others in the report\'s'
+             if s['in_process'] else 'a fresh process per run')
+    c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']}, {where})"
     rep.add(
         'fleet',
         'replay --summary-only throughput (bag reading included; threshold roots of an earlier '
@@ -366,7 +381,8 @@ def _fleet_memory(rep: Report, s: dict, cmd: str) -> None:
         c,
     )
     for summary_only in (True, False):
-        r = fb.replay_peak_rss(tuple(s['rss_s']), summary_only=summary_only)
+        r = fb.replay_peak_rss(tuple(s['rss_s']), summary_only=summary_only,
+                               one_child=s['in_process'])
         rep.details['replay_rss' + ('_summary_only' if summary_only else '_full')] = r
         tag = '--summary-only' if summary_only else 'full (--no-plots)'
         for row in r['rows']:
