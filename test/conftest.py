@@ -165,6 +165,21 @@ SLOW = {
         'a shared flight through the pipeline, healthy and biased',
     'test_block_test.py::test_shared_flight_yaw_calibration_never_saw_isolates_nothing':
         'a 27 s shared flight through the core Monitor (the block test is not compiled)',
+    # the longest unit tests of make test-fast (5-10 s of CPU each, 2026-12-24 20:40 UTC):
+    # integration runs whose parts the unit layer checks on shorter data
+    'test_blas.py::test_a_design_gives_the_same_b_bits_on_two_blas_threads_as_on_one':
+        'three fresh processes, each importing numpy and scipy and designing a root from no '
+        'kept roots',
+    'test_realdata_excerpt.py::test_the_block_feed_gives_the_per_sample_feeds_epochs_and_'
+    'isolations': 'the real-data excerpt (24 gyros, 24 accelerometers) through the per-sample '
+                  'push loop, the block feed\'s reference',
+    'test_real_imu.py::test_unsynchronised_imu_at_1_5_ms_gives_no_false_alarm_during_manoeuvres':
+        'three unsynchronised IMUs at 200 Hz in brisk motion through the pipeline sample by '
+        'sample, and a control run through the Monitor',
+    'test_data_check_replay.py::test_the_committed_mimu4444_excerpt_is_quiet':
+        'the real-data excerpt (48 channels) through replay --summary-only',
+    'test_import.py::test_realdata_on_data_bin_and_on_its_imported_bag_agree':
+        'an import of a MIMU4444 recording and three realdata runs of it',
 }
 
 #: The modules holding a :data:`SLOW` entry, in its order (:func:`start_order`).
