@@ -172,7 +172,7 @@ SLOW = {
         'kept roots',
     'test_realdata_excerpt.py::test_the_block_feed_gives_the_per_sample_feeds_epochs_and_'
     'isolations': 'the real-data excerpt (24 gyros, 24 accelerometers) through the per-sample '
-                  'push loop, the block feed\'s reference',
+                  'push loop, the reference of the block feed',
     'test_real_imu.py::test_unsynchronised_imu_at_1_5_ms_gives_no_false_alarm_during_manoeuvres':
         'three unsynchronised IMUs at 200 Hz in brisk motion through the pipeline sample by '
         'sample, and a control run through the Monitor',

@@ -46,7 +46,7 @@ TIMINGS = ('read_s', 'setup_s', 'run_s', 'epochs_per_s', 'series')
 
 @pytest.fixture(scope='module')
 def gyro_bias(tmp_path_factory) -> dict:
-    """The excerpt with GYRO_BIAS, its series written (evaluate's default: the block feed)."""
+    """Return the excerpt with GYRO_BIAS, its series written (evaluate's default: block feed)."""
     return evaluate(BAG, injections=[GYRO_BIAS], series=tmp_path_factory.mktemp('blocks'))
 
 
@@ -63,7 +63,7 @@ def test_injected_3_deg_s_bias_at_rest_isolated_within_20_s(gyro_bias):
 
 def test_the_block_feed_gives_the_per_sample_feeds_epochs_and_isolations(gyro_bias, tmp_path):
     """
-    evaluate's block feed against the session's push loop, sample by sample: the same recording.
+    The block feed of evaluate against the session's push loop, sample by sample: one recording.
 
     The gyro bias run (isolations of gyros and, by device scope, accelerometers; calibration,
     motion model, tracking): every key of the result but the timings equal, and the series of

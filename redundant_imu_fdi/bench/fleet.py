@@ -81,7 +81,7 @@ def _cli_here(
 
 
 def summary_only_throughput(duration: float = 600.0, workdir: str | None = None,
-                            fresh: tuple[str, ...] = ('cold', 'warm', 'reference')) -> dict:
+                            in_process: bool = False) -> dict:
     """
     Measure epochs/s of `replay BAG --summary-only` on a ``duration`` s bag.
 
@@ -90,8 +90,9 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None,
     s), "warm" the next (the designs read back), "reference" the pure-Python path (numba
     off) after them. epochs/s is the replay's own (after set-up, bag reading included);
     set-up (imports not counted, numba's cache, the typestore) and the wall are reported.
-    ``fresh``: the runs in a fresh process; the others in this one (:func:`_cli_here`; the
-    quick bench: its set-up figure is then without the kernels' load).
+    ``in_process``: the warm and reference runs in this process (:func:`_cli_here`; the quick
+    bench: the warm set-up figure is then without the kernels' load); the cold run is a fresh
+    process's first run of the configuration either way.
     """
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         bag = make_bag(Path(tmp) / 'bench.mcap', duration)
@@ -100,7 +101,7 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None,
         for name in ('cold', 'warm', 'reference'):
             out = Path(tmp) / name
             extra = {'REDUNDANT_IMU_FDI_NO_NUMBA': '1'} if name == 'reference' else {}
-            run = _cli if name in fresh else _cli_here
+            run = _cli_here if in_process and name != 'cold' else _cli
             wall, p = run(
                 ['replay', str(bag), '--out', str(out), '--summary-only'], {**env, **extra}
             )
@@ -128,7 +129,8 @@ def summary_only_throughput(duration: float = 600.0, workdir: str | None = None,
         'reference_epochs_per_s': runs['reference']['epochs_per_s'],
         'runs': runs,
         'command': f'redundant-imu-fdi replay BAG({duration:g} s, 50 Hz, 6 gyros) --out DIR '
-                   '--summary-only',
+                   '--summary-only, ' + ('the cold run a fresh process, the others in this one'
+                                         if in_process else 'a fresh process per run'),
     }
 
 
@@ -424,7 +426,7 @@ def _slope(rows: list[dict]) -> float:
 
 
 def _child_rows(stdout: str) -> list[str]:
-    """The child's rows (one JSON object per run), among what the replays printed."""
+    """Return the child's rows (one JSON object per run), among what the replays printed."""
     return [ln[len(_ROW):] for ln in stdout.splitlines() if ln.startswith(_ROW)]
 
 

@@ -276,12 +276,9 @@ def _replay(rep: Report, s: dict, cmd: str) -> None:
 def _fleet(rep: Report, s: dict, cmd: str) -> None:
     from redundant_imu_fdi.bench import fleet as fb
 
-    fresh = ('cold',) if s['in_process'] else ('cold', 'warm', 'reference')
-    r = fb.summary_only_throughput(s['replay_s'], fresh=fresh)
+    r = fb.summary_only_throughput(s['replay_s'], in_process=s['in_process'])
     rep.details['replay_summary_only'] = r
-    where = ('a fresh process for the cold run, the others in the report\'s'
-             if s['in_process'] else 'a fresh process per run')
-    c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']}, {where})"
+    c = f"{cmd}  (bench.fleet.summary_only_throughput: {r['command']})"
     rep.add(
         'fleet',
         'replay --summary-only throughput (bag reading included; threshold roots of an earlier '
