@@ -33,6 +33,19 @@ def test_one_hour_nominal_soak_with_uncertain_factors_has_no_isolation() -> None
     assert 0.0 < frac < 1.0
 
 
+def test_soak_in_kernel_blocks_gives_the_per_epoch_result() -> None:
+    """
+    The soak's block path (run_kernel over a chunk) against FastMonitor.update epoch by epoch.
+
+    6 minutes (calibration, then 16500 monitoring epochs): epochs, events, the peak LLR, its
+    stamp and B exactly equal; the one-hour soak above runs the block path.
+    """
+    a, b = soak(0.1, seed=11, compiled=True), soak(0.1, seed=11, compiled=True, blocks=False)
+    for r in (a, b):
+        r.pop('wall_s')
+    assert a == b and a['epochs'] == 18_000 and a['max_llr'] > 0.0
+
+
 def test_false_alarm_rate_through_monitor_agrees_with_design() -> None:
     """
     White noise, no uncertain factors, B designed for a 60 s system MTBF.
