@@ -190,8 +190,8 @@ def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
     assert np.all(np.delete(st.llr, 6) == 0.0)  # the control: only the argmax rises
 
 
-def test_off_in_the_paper_and_the_detector_studies_and_outside_the_kernel():
-    """block_time is 0 in FdiConfig, FdiConfig.paper() and MonitorConfig; on, the core runs it."""
+def test_off_in_the_paper_and_the_detector_studies_and_inside_the_kernel():
+    """block_time is 0 in FdiConfig, FdiConfig.paper() and MonitorConfig; on, it is compiled."""
     assert FdiConfig.from_mapping({}).block_time == 0.0
     assert FdiConfig.paper().block_time == 0.0
     cfg = FdiConfig.from_mapping({'block_time': 0.5})
@@ -199,19 +199,23 @@ def test_off_in_the_paper_and_the_detector_studies_and_outside_the_kernel():
     assert mc.block_time == 0.5
     assert MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0
                          ).block_time == 0.0
-    assert 'block_time' in not_covered(mc)
+    assert not_covered(mc) == ''
     assert not_covered(cfg.monitor_config(block_time=0.0)) == ''
     with pytest.raises(ValueError, match='block_time'):
         MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0,
                       block_time=-1.0)
 
 
-def test_compiled_monitor_leaves_the_block_test_to_the_core():
+def test_compiled_monitor_runs_the_block_test_as_the_core_does():
     """
-    With block_time on, every monitoring epoch runs in the core.
+    With block_time on, the monitoring epochs run compiled and give the core's results.
 
-    Calibration may run compiled (the block noise is taken where it ends, in the core); the
-    FastMonitor's results are the core's.
+    The flight study's parameters on a synthetic flight (12 gyro channels, 120 Hz, noise
+    estimated): 6 s of monitoring, 12 blocks of 0.5 s. Per epoch the per-sample statistics and
+    the block statistics S_j agree to 1e-12 of B (the per-sample test's) / B_b (the block
+    test's): sums the kernel orders as a loop, ~1e-16 relative each, over at most 12 block
+    steps (test_kernel_contract's scale, module docstring there); the events are identical.
+    Every monitoring epoch but those the compensator's learning keeps runs compiled.
     """
     cfg = FdiConfig.from_mapping({
         **rf.USER, 'sample_rate': 120.0, 'block_time': 0.5,
@@ -220,18 +224,26 @@ def test_compiled_monitor_leaves_the_block_test_to_the_core():
         'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
         'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu']})
     mc = cfg.monitor_config()
-    t, g, _ = flight(FlightSpec(duration=12.0, seed=2))
+    t, g, _ = flight(FlightSpec(duration=16.0, seed=2))
     fast = FastMonitor(cfg.geometry(), mc)
     core = Monitor(cfg.geometry(), mc)
     calibrated = None
+    blocks = 0
     for s, x in zip(t, g.reshape(t.size, 12)):
         a, b = fast.update(float(s), x), core.update(float(s), x)
-        np.testing.assert_array_equal(a.llr, b.llr)
+        scale = b.threshold if math.isfinite(b.threshold) else 1.0  # 1: calibrating, llr 0
+        np.testing.assert_allclose(a.llr, b.llr, rtol=0, atol=1e-12 * scale)
         assert a.events == b.events
+        sa, sb = fast.block_statistic, core.block_statistic
+        assert (sa is None) == (sb is None)
+        if sb is not None:
+            np.testing.assert_allclose(sa, sb, rtol=0, atol=1e-12 * core.block_threshold)
+            blocks += 1
         if calibrated is None and fast.mode is Mode.MONITORING:
             calibrated = (fast.fast_epochs, fast.core_epochs)
-    assert calibrated is not None
-    assert fast.fast_epochs == calibrated[0] and fast.core_epochs > calibrated[1] + 200
+    assert calibrated is not None and blocks > 600
+    monitoring = fast.fast_epochs + fast.core_epochs - sum(calibrated)
+    assert fast.fast_epochs - calibrated[0] > 0.9 * monitoring, (fast.fast_epochs, calibrated)
 
 
 # ------------------------------------------------------------------ a synthetic flight

@@ -48,6 +48,7 @@ import math
 import numpy as np
 
 from . import chi_square
+from .monitor_state import MonitorState
 from .noise import solve_sensor_noise
 from .sequential import isolation_alarm
 from .threshold import threshold_for_arl
@@ -233,3 +234,48 @@ class BlockMeanTest:
         if np.any(mask):
             state.llr[:] = 0.0
             state.last_reset[:] = state.k
+
+    @staticmethod
+    def ended(state: BlockState, k: int) -> bool:
+        """Return whether epoch ``k`` ended a block (its step ran and emptied the sums)."""
+        return state.count == 0 and state.k == k
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState, on: bool, model: bool) -> None:
+        """
+        Write the test's constants into ``st``: ``on`` it runs on the active set (configured).
+
+        ``model``: the block mean is scaled by :meth:`model_scale` (the compensator's W).
+        """
+        st.put('block.n', self.n_block)
+        st.put('block.on', on)
+        st.put('block.model', on and model)
+        if not on:
+            return
+        st.put('block.isolating', self.isolating)
+        st.put('block.threshold', self.threshold)
+        st.put('block.hi', self._hi)
+        st.put('block.lo', self._lo)
+        st.put('block.scores', self._scores)
+        st.put('block.diag', self._diag)
+        st.put('block.alpha', self.alpha)
+        st.put('block.half', self._half)
+
+    @staticmethod
+    def export_state(st: MonitorState, state: BlockState) -> None:
+        """Copy the block's count and epoch; its sums and statistics become views of ``st``."""
+        st.put('block.count', state.count)
+        st.put('block.k', state.k)
+        state.llr = st.share('block.llr', state.llr)
+        state.last_reset = st.share('block.last_reset', state.last_reset)
+        state.total = st.share('block.total', state.total)
+        state.regressor = st.share('block.regressor', state.regressor)
+
+    @staticmethod
+    def import_state(st: MonitorState, state: BlockState) -> None:
+        state.count = int(st.get('block.count'))
+        state.k = int(st.get('block.k'))
+        state.llr = st.take('block.llr', state.llr)
+        state.last_reset = st.take('block.last_reset', state.last_reset)
+        state.total = st.take('block.total', state.total)
+        state.regressor = st.take('block.regressor', state.regressor)

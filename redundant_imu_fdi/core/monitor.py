@@ -530,6 +530,25 @@ class Monitor:
         return self._threshold
 
     @property
+    def block_statistic(self) -> np.ndarray | None:
+        """
+        Return the low-frequency test's statistics S_j per sensor (m,), 0 where inactive.
+
+        None while the test does not run on the active set (off, calibrating, unmeasured).
+        """
+        bstate = self._block_state
+        if bstate is None:
+            return None
+        out = np.zeros(self.m)
+        out[self._idx] = bstate.llr
+        return out
+
+    @property
+    def block_threshold(self) -> float:
+        """Return B_b of the low-frequency test on the active set (NaN while it does not run)."""
+        return self._block.threshold if self._block_state is not None else math.nan
+
+    @property
     def threshold_source(self) -> str:
         """Return "exact" (designed, given or eq. 7) or "bound" (until the exact B is ready)."""
         return self._threshold_source
@@ -1139,8 +1158,18 @@ class Monitor:
         self._budget_terms.export_constants(st)
         if sprt:
             self._det.export_constants(st)
+        self._export_block_constants(st)
         if calibrating:
             self._kf.export_constants(st)
+
+    def _export_block_constants(self, st: MonitorState) -> None:
+        """The low-frequency test's constants: off (0) unless it runs on the active set."""
+        block = self._block
+        on = self._block_state is not None and not st.dims.calibrating
+        if block is None:
+            st.put('block.on', False)
+            return
+        block.export_constants(st, on, self._block_model() is not None)
 
     def export_state(self, st: MonitorState) -> None:
         """
@@ -1163,6 +1192,8 @@ class Monitor:
         self._guard.export_state(st)
         if self._sprt():
             ParitySPRT.export_state(st, self._state)
+        if self._block_state is not None and not st.dims.calibrating:
+            BlockMeanTest.export_state(st, self._block_state)
         if st.dims.calibrating:
             self._kf.export_state(st)
 
@@ -1180,6 +1211,8 @@ class Monitor:
         self._guard.import_state(st)
         if self._sprt():
             ParitySPRT.import_state(st, self._state)
+        if self._block_state is not None and not st.dims.calibrating:
+            BlockMeanTest.import_state(st, self._block_state)
         if st.dims.calibrating:
             self._kf.import_state(st)
 
@@ -1195,9 +1228,14 @@ class Monitor:
 
     def decide(self, stamp: float) -> list[IsolationEvent]:
         """Return the decision on the statistics of the last detector epoch (run elsewhere)."""
+        k, stamp = self._k - 1, float(stamp)
         stat = self._det.statistic(self._state)
-        return self._decide(self._det, self._state, stat, self._threshold, self._idx,
-                            self._k - 1, float(stamp))
+        new = self._decide(self._det, self._state, stat, self._threshold, self._idx, k, stamp)
+        bstate = self._block_state  # as update: the block test decides at a block's end
+        if not new and bstate is not None and BlockMeanTest.ended(bstate, k) \
+                and not self._guard.latched:
+            new = self._decide_block(bstate, self._idx, k, stamp)
+        return new
 
     # ------------------------------------------------------------- isolation
     def isolate(
@@ -1633,14 +1671,19 @@ class Monitor:
 
         The scale given is the one ps_test carries: the test scale times the settle ramp.
         """
-        comp = self._comp
-        model = getattr(comp, 'W', None) if comp.calibration_covariance else None
-        if model is None or self.config.compensation != 'modified':
+        model = self._block_model()
+        if model is None:
             return self._block.step(bstate, ps_test, k)
         if k < self._settle_n:
             ramp = (k + 1) / self._settle_n
             scale = np.full(ps_test.size, ramp) if scale is None else scale * ramp
         return self._block.step(bstate, ps_test, k, fused, scale, model)
+
+    def _block_model(self) -> np.ndarray | None:
+        """Return the W (ma, 4, 4) the block mean is scaled by ("modified" with it), else None."""
+        comp = self._comp
+        model = getattr(comp, 'W', None) if comp.calibration_covariance else None
+        return model if self.config.compensation == 'modified' else None
 
     def _decide_block(self, bstate, idx: np.ndarray, k: int,
                       stamp: float) -> list[IsolationEvent]:

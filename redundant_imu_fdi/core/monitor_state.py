@@ -67,6 +67,7 @@ def _f(name, owner, kind, dtype, shape, doc) -> Field:
 
 M, H, MV, C, G, S, K, B = ('Monitor', 'SensorHealth', 'MotionVariance', 'Compensator',
                            'CascadeGuard', 'ParitySPRT', 'TwoStageKalmanFilter', 'ErrorBudget')
+L = 'BlockMeanTest'
 f8, i8, b1 = F8, I8, B1
 
 #: every field the compiled Monitor shares with the core (name, owner, kind, dtype, shape, doc)
@@ -87,6 +88,10 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('monitor.calibrating', M, CONST, i8, (), '1: the calibration KF runs'),
     ('compensator.learning', C, CONST, i8, (),
      '1: the KF still learns X (an epoch whose rate shows it goes to the core)'),
+    ('block.on', L, CONST, i8, (), '1: the low-frequency test runs on the active set'),
+    ('block.n', L, CONST, i8, (), 'n_b: epochs per block'),
+    ('block.isolating', L, CONST, i8, (), '1: only the largest |z| may rise (22)-(24)'),
+    ('block.model', L, CONST, i8, (), "1: the block mean scaled by the KF's W (model_scale)"),
     ('monitor.idx', M, CONST, i8, ('ma',), 'sensor index of each active sensor'),
     ('motion.dev_of', MV, CONST, i8, ('ma',), 'device slot of each active sensor'),
     ('motion.dev_count', MV, CONST, i8, ('ndev',), 'channels per device'),
@@ -122,6 +127,9 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('sprt.gross_z', M, CONST, f8, (), 'GROSS_Z: scaled parity counted in full'),
     ('motion.reference_time', MV, CONST, f8, (),
      's, memory of the reference of the first feature (0: the value itself)'),
+    ('block.threshold', L, CONST, f8, (), 'B_b'),
+    ('block.hi', L, CONST, f8, (), 'B_b / BLOCK_EVIDENCE: the largest increment'),
+    ('block.lo', L, CONST, f8, (), '-hi / BLOCK_FLOOR_RATIO: the smallest increment'),
     ('monitor.pinv', M, CONST, f8, (3, 'ma'), 'H^+ of the active set (15)'),
     ('monitor.cov', M, CONST, f8, (3, 3), 'fused covariance (noise only)'),
     ('monitor.noise2_act', M, CONST, f8, ('ma',), 'noise variance of the active sensors'),
@@ -141,6 +149,10 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.dev_e0', MV, CONST, f8, ('ndev',), 'E0_D per device'),
     ('motion.dev_q', MV, CONST, f8, ('ndev',), 'q per device'),
     ('motion.dev_inv', MV, CONST, f8, ('ndev', 'dmax', 'dmax'), 'V_DD^+ per device'),
+    ('block.scores', L, CONST, f8, ('ma', 'ma'), 'z = scores pbar: the GLR directions'),
+    ('block.diag', L, CONST, f8, ('ma',), 'Sigma_ii: the block means\' variance'),
+    ('block.alpha', L, CONST, f8, ('ma',), 'alpha_j'),
+    ('block.half', L, CONST, f8, ('ma',), 'alpha_j / 2'),
     ('kf.u', K, CONST, f8, ('r', 'ma'), 'parity basis U (calibrating)'),
     ('kf.r_y', K, CONST, f8, ('r', 'r'), 'U R U^T (calibrating)'),
     # ---- state: float scalars carried by the kernel (copied at each hand-over)
@@ -162,6 +174,8 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('monitor.calib_elapsed', M, COPY, f8, (), 's of calibration'),
     ('kf.stepped', M, COPY, f8, (), '1: the kernel stepped the calibration KF (not read back)'),
     ('motion.has_ref', MV, COPY, f8, (), '1: motion.ref holds a reference'),
+    ('block.count', L, COPY, f8, (), 'epochs summed in the block so far'),
+    ('block.k', L, COPY, f8, (), 'last epoch the test stepped on (-1: none)'),
     # ---- state: arrays
     ('sprt.llr', S, VIEW, f8, ('ma',), 'CUSUM statistics'),
     ('compensator.b', C, VIEW, f8, ('ma',), 'b of (21)'),
@@ -175,12 +189,16 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.ref', MV, COPY, f8, (3,), "the fused value's running mean (reference_time > 0)"),
     ('compensator.scale_last', C, COPY, f8, ('ma',), "last epoch's test scale"),
     ('health.last_valid', H, VIEW, f8, ('m',), 's, stamp of the last valid sample'),
+    ('block.llr', L, VIEW, f8, ('ma',), 'CUSUM statistics of the block means'),
+    ('block.total', L, VIEW, f8, ('ma',), "the block's running sum of the test parity"),
+    ('block.regressor', L, VIEW, f8, ('ma', 4), "the block's running sum of s_k,i [w_k; 1]"),
     ('sprt.last_reset', S, VIEW, i8, ('ma',), 'epoch each CUSUM was last 0'),
     ('sprt.k', S, VIEW, i8, (), 'last epoch seen'),
     ('health.samples', H, VIEW, i8, ('m',), 'valid samples'),
     ('health.invalid', H, VIEW, i8, ('m',), 'invalid samples'),
     ('health.missing', H, VIEW, i8, ('m',), 'missing samples'),
     ('health.consec', H, VIEW, i8, ('m',), 'invalid samples in a row'),
+    ('block.last_reset', L, VIEW, i8, ('ma',), 'epoch each block statistic was last 0'),
     ('monitor.active', M, ARG, b1, ('m',), 'active mask'),
     ('monitor.stamp_ring', M, ARG, f8, ('stamp_ring',), 'stamps of the last epochs (onsets)'),
     ('guard.ring', G, ARG, f8, ('guard_ring', 'ma'), 'parity of the last epochs'),

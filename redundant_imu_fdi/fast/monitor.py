@@ -50,8 +50,6 @@ def not_covered(config) -> str:
         return f'compensation {config.compensation} (the kernel covers modified and none)'
     if getattr(config, 'lag_model', False):
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
-    if getattr(config, 'block_time', 0.0) > 0:
-        return 'block_time (the low-frequency test, core/block_test.py, runs in the core Monitor)'
     return ''
 
 
@@ -180,6 +178,11 @@ class FastMonitor(Monitor):
     def sensitivity(self) -> float:
         self._to_core()
         return Monitor.sensitivity.fget(self)
+
+    @property
+    def block_statistic(self):
+        self._to_core()
+        return Monitor.block_statistic.fget(self)
 
     @property
     def health(self):

@@ -48,7 +48,7 @@ LAYOUT = {
         'monitor.ma', 'monitor.m', 'monitor.full', 'monitor.raw_parity', 'monitor.motion_model',
         'monitor.calibration_covariance', 'compensator.tracking', 'sprt.control',
         'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
-        'compensator.learning',
+        'compensator.learning', 'block.on', 'block.n', 'block.isolating', 'block.model',
         # arrays
         'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof', 'motion.dev_idx',
     ),
@@ -59,29 +59,31 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
         'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
-        'motion.reference_time', 'compensator.hold_gate',
+        'motion.reference_time', 'compensator.hold_gate', 'block.threshold', 'block.hi',
+        'block.lo',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
         'compensator.W', 'compensator.rest_rate', 'compensator.rest_inv', 'motion.sp',
         'sprt.gain', 'sprt.half', 'sprt.inv_sigma',
-        'motion.dev_e0', 'motion.dev_q', 'motion.dev_inv', 'kf.u', 'kf.r_y',
+        'motion.dev_e0', 'motion.dev_q', 'motion.dev_inv',
+        'block.scores', 'block.diag', 'block.alpha', 'block.half', 'kf.u', 'kf.r_y',
     ),
     'fb': (
         'health.epochs', 'health.consec_nonzero', 'health.restart_clocks', 'health.prev_stamp',
         'monitor.k', 'motion.s2', 'motion.env', 'motion.n_learned', 'motion.last_excess',
         'motion.has_prev_rate', 'guard.latched', 'guard.k0', 'monitor.has_prev_fused',
         'compensator.has_scale', 'motion.coef_changed', 'monitor.calib_elapsed', 'kf.stepped',
-        'motion.has_ref',
+        'motion.has_ref', 'block.count', 'block.k',
         # arrays
         'sprt.llr', 'compensator.b', 'compensator.db', 'motion.sff', 'motion.sfy', 'motion.coef',
         'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'motion.ref',
         'compensator.scale_last',
-        'health.last_valid',
+        'health.last_valid', 'block.llr', 'block.total', 'block.regressor',
     ),
     'ib': (
         'sprt.last_reset', 'sprt.k', 'health.samples', 'health.invalid', 'health.missing',
-        'health.consec',
+        'health.consec', 'block.last_reset',
     ),
 }
 _SC, _CI, _CF = LAYOUT['fb'].index, LAYOUT['ci'].index, LAYOUT['cf'].index
@@ -104,6 +106,8 @@ SC_COEF_CHANGED = _SC('motion.coef_changed')
 SC_CALIB_ELAPSED = _SC('monitor.calib_elapsed')
 SC_KF_STEPPED = _SC('kf.stepped')
 SC_HAS_REF = _SC('motion.has_ref')
+SC_BLOCK_COUNT = _SC('block.count')
+SC_BLOCK_K = _SC('block.k')
 SC_SIZE = _SC('sprt.llr')  # the first array
 # int constants (header)
 CI_MA = _CI('monitor.ma')
@@ -120,6 +124,10 @@ CI_NDEV = _CI('motion.ndev')
 CI_DMAX = _CI('motion.dmax')
 CI_CALIBRATING = _CI('monitor.calibrating')
 CI_LEARNING = _CI('compensator.learning')
+CI_BLOCK_ON = _CI('block.on')
+CI_BLOCK_N = _CI('block.n')
+CI_BLOCK_ISOLATING = _CI('block.isolating')
+CI_BLOCK_MODEL = _CI('block.model')
 CI_HEADER = _CI('monitor.idx')
 # float constants (header)
 CF_THRESHOLD = _CF('monitor.threshold')
@@ -149,6 +157,9 @@ CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
 CF_REF_TIME = _CF('motion.reference_time')
 CF_HOLD_GATE = _CF('compensator.hold_gate')
+CF_BLOCK_THRESHOLD = _CF('block.threshold')
+CF_BLOCK_HI = _CF('block.hi')
+CF_BLOCK_LO = _CF('block.lo')
 CF_HEADER = _CF('monitor.pinv')
 #: the epoch's steps are inlined into monitor_epochs (numba's IR): one function again for LLVM,
 #: so a step costs what its body did in the loop (a call would count references on every
@@ -166,7 +177,7 @@ def work_size(m: int) -> int:
 
 def state_sizes(m: int, ma: int) -> tuple[int, int]:
     """(floats, ints) of the state buffers for m sensors, ma of them active."""
-    return SC_SIZE + 4 * ma + 20 + m, ma + 1 + 4 * m
+    return SC_SIZE + 10 * ma + 20 + m, 2 * ma + 1 + 4 * m
 
 
 def out_width(m: int) -> int:
@@ -194,12 +205,13 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
 
     cf: header, pinv 3ma, cov 9, noise2 ma, axes 3ma, V ma^2, X 3ma, sp2 ma, vii ma, v2 ma^2,
     W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per
-    device e0, q and inverse (dmax^2), calibrating: U r ma and R_y r^2 (r = ma - 3). ci:
+    device e0, q and inverse (dmax^2), the block test's scores ma^2, Sigma_ii, alpha and
+    alpha / 2 ma each, calibrating: U r ma and R_y r^2 (r = ma - 3). ci:
     header, idx and device of each active sensor, per device count and dof, device index table
     (ndev x dmax).
     """
     r = ma - 3 if calibrating else 0
-    floats = CF_HEADER + 32 * ma + 2 * ma * ma + 21 + 2 * ndev + ndev * dmax * dmax \
+    floats = CF_HEADER + 35 * ma + 3 * ma * ma + 21 + 2 * ndev + ndev * dmax * dmax \
         + r * ma + r * r
     ints = CI_HEADER + 2 * ma + 2 * ndev + ndev * dmax
     return floats, ints
@@ -351,9 +363,10 @@ def _float_constants(cf, ma, ndev, dmax, calibrating):
     """
     Read ``cf``'s arrays after the header, in pack_sizes' cursor order, grouped by owner.
 
-    Returns (fusion, V, comp, motion_dev, sprt, kf): fusion (pinv, cov0, noise2_act, axes);
-    comp (X, sp2, vii, v2, W, rest_rate, rest_inv); motion_dev (sp, e0, q, inv per device);
-    sprt (gain, half, 1/sigma); kf (U, R_y), empty unless calibrating.
+    Returns (fusion, V, comp, motion_dev, sprt, kf, block): fusion (pinv, cov0, noise2_act,
+    axes); comp (X, sp2, vii, v2, W, rest_rate, rest_inv); motion_dev (sp, e0, q, inv per
+    device); sprt (gain, half, 1/sigma); kf (U, R_y), empty unless calibrating; block (scores,
+    Sigma_ii, alpha, alpha / 2) of the low-frequency test.
     """
     pos = CF_HEADER
     pinv = cf[pos:pos + 3 * ma].reshape((3, ma))
@@ -394,12 +407,21 @@ def _float_constants(cf, ma, ndev, dmax, calibrating):
     pos += ndev
     dev_inv = cf[pos:pos + ndev * dmax * dmax].reshape((ndev, dmax, dmax))
     pos += ndev * dmax * dmax
+    scores = cf[pos:pos + ma * ma].reshape((ma, ma))
+    pos += ma * ma
+    bdiag = cf[pos:pos + ma]
+    pos += ma
+    balpha = cf[pos:pos + ma]
+    pos += ma
+    bhalf = cf[pos:pos + ma]
+    pos += ma
     r_kf = ma - 3 if calibrating else 0
     u_kf = cf[pos:pos + r_kf * ma].reshape((r_kf, ma))
     pos += r_kf * ma
     ry_kf = cf[pos:pos + r_kf * r_kf].reshape((r_kf, r_kf))
     return ((pinv, cov0, noise2_act, axes), V, (X, sp2, vii, v2, W, rest_rate, rest_inv),
-            (msp, dev_e0, dev_q, dev_inv), (dgain, dhalf, dinv), (u_kf, ry_kf))
+            (msp, dev_e0, dev_q, dev_inv), (dgain, dhalf, dinv), (u_kf, ry_kf),
+            (scores, bdiag, balpha, bhalf))
 
 
 @njit(cache=True)
@@ -407,9 +429,9 @@ def _state_arrays(fb, ib, ma, m):
     """
     Read the state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
 
-    Returns (sprt, comp, motion, health): sprt (llr, last_reset, k); comp (b, db, scale_last,
-    prev_fused); motion (sff, sfy, coef, prev_rate, acc, ref); health (samples, invalid,
-    missing, consec, last_valid).
+    Returns (sprt, comp, motion, health, block): sprt (llr, last_reset, k); comp (b, db,
+    scale_last, prev_fused); motion (sff, sfy, coef, prev_rate, acc, ref); health (samples,
+    invalid, missing, consec, last_valid); block (llr, total, regressor, last_reset).
     """
     q = SC_SIZE
     llr = fb[q:q + ma]
@@ -435,6 +457,12 @@ def _state_arrays(fb, ib, ma, m):
     scale_last = fb[q:q + ma]
     q += ma
     last_valid = fb[q:q + m]
+    q += m
+    bllr = fb[q:q + ma]
+    q += ma
+    btotal = fb[q:q + ma]
+    q += ma
+    breg = fb[q:q + 4 * ma].reshape((ma, 4))
     q = 0
     last_reset = ib[q:q + ma]
     q += ma
@@ -447,9 +475,11 @@ def _state_arrays(fb, ib, ma, m):
     n_missing = ib[q:q + m]
     q += m
     consec = ib[q:q + m]
+    q += m
+    blast = ib[q:q + ma]
     return ((llr, last_reset, state_k), (comp_b, comp_db, scale_last, prev_fused),
             (sff, sfy, coef, prev_rate, acc, ref), (samples, n_invalid, n_missing, consec,
-                                                    last_valid))
+                                                    last_valid), (bllr, btotal, breg, blast))
 
 
 @njit(cache=True)
@@ -554,11 +584,12 @@ def monitor_epochs(
     learning = ci[CI_LEARNING] != 0
     threshold = cf[CF_THRESHOLD]
     idx, dev_of, dev_count, dev_dof, dev_idx = _int_constants(ci)
-    fusion, V, comp, motion_dev, sprt, kf = _float_constants(cf, ma, ci[CI_NDEV], ci[CI_DMAX],
-                                                             calibrating)
+    fusion, V, comp, motion_dev, sprt, kf, block = _float_constants(
+        cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
     msp, dev_e0, dev_q, dev_inv = motion_dev
     devices = (msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv)
-    sprt_state, comp_state, motion, health = _state_arrays(fb, ib, ma, m)
+    sprt_state, comp_state, motion, health, block_state = _state_arrays(fb, ib, ma, m)
+    block_on = ci[CI_BLOCK_ON] != 0 and not calibrating
     llr = sprt_state[0]
     sc = fb[0:SC_SIZE]
     (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov, u3,
@@ -597,12 +628,23 @@ def monitor_epochs(
         k = _stamp_ring(stamp, sc, mring)
         _settle(pst, k, cf[CF_SETTLE_N])
         smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
+        block_done = False
+        block_quiet = True
+        if block_on:  # the low-frequency test; tmp and step are its scratch (_track's after)
+            block_done = _block_step(pst, fused, k, cf[CF_SETTLE_N], scaled, comp_state[2],
+                                     comp[4], ci, cf, sc, block, block_state, tmp, step)
+            block_quiet = _block_quiet(block_state[0], cf[CF_LEARN_GATE]
+                                       * cf[CF_BLOCK_THRESHOLD])
         _guard_record(k, ps, comp_state[2], scaled, sc, gring, gscale)
         if not comp_none:
-            _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
+            _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step,
+                   block_quiet)
         _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
         if isolate and _decide(llr, smax, threshold, sc):
             return i, ALARM
+        if isolate and block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(
+                block_state[0], cf[CF_BLOCK_THRESHOLD]):
+            return i, ALARM  # Monitor.update's _decide_block, in the core's decide
     return n, DONE
 
 
@@ -1036,15 +1078,15 @@ def _guard_record(k, ps, scale_last, scaled, sc, gring, gscale):
 
 
 @njit(cache=True, inline=_STEP)
-def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
+def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step, block_quiet):
     """
     Compensator.learn (tracking of b): b += V (gain s^2 p_s), while no statistic rises.
 
-    Gated as the core gates it: the guard not latched and every statistic under
-    learn_gate B.
+    Gated as the core gates it: the guard not latched, every statistic under learn_gate B and
+    (``block_quiet``) every block statistic under learn_gate B_b.
     """
     comp_b, comp_db, scale_last, prev_fused = comp_state
-    learn = sc[SC_LATCHED] == 0.0 and smax < cf[CF_LEARN_GATE] * threshold
+    learn = sc[SC_LATCHED] == 0.0 and smax < cf[CF_LEARN_GATE] * threshold and block_quiet
     if tracking and learn and sc[SC_HAS_SCALE] != 0.0:
         gain = cf[CF_GAIN]
         for a in range(ps.shape[0]):
@@ -1053,6 +1095,105 @@ def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
         for a in range(ps.shape[0]):
             comp_db[a] += step[a]
             comp_b[a] += step[a]
+
+
+@njit(cache=True, inline=_STEP)
+def _block_step(pst, fused, k, settle_n, scaled, scale_last, W, ci, cf, sc, block, block_state,
+                pbar, z):
+    """
+    BlockMeanTest.step: add the test parity (and s_k,i [w_k; 1]); True at a block's end.
+
+    The scale s_k,i is the one ``pst`` carries (Monitor._block_step): the test scale (1 if
+    unscaled) times the settle ramp. At the end: _block_end, then the sums start again.
+    """
+    bllr, total, reg, blast = block_state
+    ma = pst.shape[0]
+    for a in range(ma):
+        total[a] += pst[a]
+    if ci[CI_BLOCK_MODEL] != 0:
+        ramp = k < settle_n
+        r = (k + 1) / settle_n if ramp else 1.0
+        for a in range(ma):
+            s = (scale_last[a] * r if ramp else scale_last[a]) if scaled else r
+            reg[a, 0] += s * fused[0]
+            reg[a, 1] += s * fused[1]
+            reg[a, 2] += s * fused[2]
+            reg[a, 3] += s
+    count = sc[SC_BLOCK_COUNT] + 1.0
+    sc[SC_BLOCK_K] = k
+    if count < ci[CI_BLOCK_N]:
+        sc[SC_BLOCK_COUNT] = count
+        return False
+    _block_end(k, W, ci, cf, block, block_state, pbar, z)
+    sc[SC_BLOCK_COUNT] = 0.0
+    return True
+
+
+@njit(cache=True, inline=_STEP)
+def _block_end(k, W, ci, cf, block, block_state, pbar, z):
+    """
+    The block's mean scaled (model_scale), its scores z, the bounded CUSUM step; sums to 0.
+
+    pbar_i = r_i total_i / n_b, r_i = sqrt(D_i / (D_i + max(u_i^T W_i u_i, 0))), u_i the
+    regressor's mean; S <- max(0, S + clip(alpha (|z| - alpha / 2), lo, hi)), isolating: only
+    the largest |z| may rise.
+    """
+    scores, diag, alpha, half = block
+    bllr, total, reg, blast = block_state
+    ma = total.shape[0]
+    n = float(ci[CI_BLOCK_N])
+    model = ci[CI_BLOCK_MODEL] != 0
+    for a in range(ma):
+        if model:
+            q = 0.0
+            for x in range(4):
+                t = 0.0
+                for y in range(4):
+                    t += W[a, x, y] * (reg[a, y] / n)
+                q += (reg[a, x] / n) * t
+            r = math.sqrt(diag[a] / (diag[a] + max(q, 0.0)))
+            pbar[a] = r * total[a] / n
+        else:
+            pbar[a] = total[a] / n
+    np.dot(scores, pbar, z)
+    jmax = 0
+    for a in range(ma):
+        z[a] = abs(z[a])
+        if z[a] > z[jmax]:
+            jmax = a
+    isolating = ci[CI_BLOCK_ISOLATING] != 0
+    lo, hi = cf[CF_BLOCK_LO], cf[CF_BLOCK_HI]
+    for a in range(ma):
+        inc = alpha[a] * (z[a] - half[a])
+        if isolating and a != jmax and inc > 0.0:
+            inc = 0.0
+        v = bllr[a] + min(max(inc, lo), hi)
+        if v < 0.0:
+            v = 0.0
+        bllr[a] = v
+        if v == 0.0:
+            blast[a] = k
+        total[a] = 0.0
+        for x in range(4):
+            reg[a, x] = 0.0
+
+
+@njit(cache=True, inline=_STEP)
+def _block_quiet(bllr, gate):
+    """Every block statistic under ``gate`` (learn_gate B_b): b may be tracked (Monitor._track)."""
+    for a in range(bllr.shape[0]):
+        if not bllr[a] < gate:
+            return False
+    return True
+
+
+@njit(cache=True, inline=_STEP)
+def _block_alarm(bllr, threshold):
+    """BlockMeanTest.alarm: some block statistic at or over B_b (the core decides which)."""
+    for a in range(bllr.shape[0]):
+        if bllr[a] >= threshold:
+            return True
+    return False
 
 
 @njit(cache=True, inline=_STEP)
