@@ -330,6 +330,63 @@ def test_isolation_reconfiguration_and_detection_only():
     assert got.fast_epochs > 500
 
 
+def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, every: int = 5) -> tuple:
+    """
+    Both Monitors on (t, y); the block statistics compared at every ``every``-th epoch.
+
+    To RTOL of B_b times the blocks summed so far (test_kernel_contract's scale): reading them
+    hands the state back to the core, the epochs between run on without a hand-over.
+    Returns both runs' results.
+    """
+    a, b = [], []
+    travel = 0.0
+    for k in range(len(t)):
+        a.append(ref.update(float(t[k]), y[k]))
+        b.append(got.update(float(t[k]), y[k]))
+        sa = ref.block_statistic
+        if sa is None:
+            continue
+        travel += ref.block_threshold / (ref.config.block_time * ref.config.sample_rate)
+        if k % every == 0:
+            sb = got.block_statistic
+            scale = max(ref.block_threshold, travel, float(np.abs(sa).max()))
+            assert sb is not None and float(np.abs(sa - sb).max()) <= RTOL * scale, k
+    return a, b
+
+
+def test_low_frequency_test_compiled_isolates_as_the_core():
+    """
+    block_time 0.5: the block test's isolation, one mid-block, detection only, dropouts.
+
+    Sensor 2's 2 sigma bias is found by the block test only (a core Monitor without it isolates
+    nothing until 5 s after), at a block's end; sensor 4's 8 sigma bias by the per-sample test in
+    the middle of a block (the block state starts again on the 5-sensor set); sensor 0's on
+    the 4-sensor set is detected, not isolated (the block test not isolating there). Missing
+    samples (0.5 %) run in the core, without a block step, in both. Per element as the core
+    (compare_runs, and the block statistics), the compiled path running most monitoring epochs.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    faults = [Fault(2, 'bias', SHORT_CAL + 6.0, size=2.0), Fault(4, 'bias', SHORT_CAL + 16.13,
+                                                                   size=8.0),
+              Fault(0, 'bias', SHORT_CAL + 26.0, size=3.0)]
+    sim = _sim(SHORT_CAL + 36.0, faults, seed=5)
+    y = sim.measurements.copy()
+    y[np.random.default_rng(5).random(y.shape) < 0.005] = np.nan
+    ref = Monitor(cfg.geometry(), cfg.monitor_config(block_time=0.5))
+    got = FastMonitor(cfg.geometry(), cfg.monitor_config(block_time=0.5))
+    a, b = _run_with_block_statistics(ref, got, sim.t, y)
+    compare_runs(a, b)
+    compare_monitors(ref, got)
+    events = [(e.sensor_index, e.reason.value, e.stamp) for r in a for e in r.events]
+    assert [e[:2] for e in events] == [(2, 'sprt'), (4, 'sprt'), (-1, 'detected_not_isolable')]
+    alone = Monitor(cfg.geometry(), cfg.monitor_config(block_time=0.0))
+    for k in range(len(sim.t)):
+        if sim.t[k] > events[0][2] + 5.0:  # 5 s on, before sensor 4's fault
+            break
+        assert not alone.update(float(sim.t[k]), y[k]).events, k
+    assert got.fast_epochs > 0.8 * len(sim.t) - SHORT_CAL * cfg.sample_rate, got.fast_epochs
+
+
 def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
     """
     B on the bound, then the exact B handed over at one epoch, in both Monitors.

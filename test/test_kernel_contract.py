@@ -7,7 +7,7 @@ The randomized test (hypothesis, derandomized: the same 25 scenarios every run, 
 repeats) draws geometry (the six dodecahedron gyros, or 2-4 co-aligned 3-axis IMUs), noise
 (level, configured or estimated), faults (bias, stuck, noise), dropouts (missing and flagged
 samples, a sensor that stops), motion, and the kernel's options (method, compensation,
-motion model, tracking). Both Monitors get the same epochs; every epoch's results are
+motion model, tracking, the low-frequency test's block_time: off, 0.3 s or 0.5 s). Both Monitors get the same epochs; every epoch's results are
 compared per element against that epoch's own scale of the quantity (its largest magnitude
 in that epoch; for the parities, V m - X w - b, at least the raw parity's and the epoch's
 rate's, the size of the terms the subtraction cancels), to RTOL = 1e-12: the kernel does the
@@ -21,6 +21,10 @@ paths may drift apart by up to 1e-12 B per epoch summed, not by 1e-12 of the sta
 present value (seen: 1.4e-11 on an llr of 0.36 after one increment of 6 gyros at 1e-5 rad/s).
 A difference of 1e-12 of that scale cannot move a decision, and the decisions themselves are
 compared exactly: modes, active sets, thresholds, events and counters must be identical.
+The block statistics S_j (block_time > 0) are compared the same way, their scale B_b times
+the blocks summed so far (one increment of order B_b each), at every third epoch: reading
+them hands the state back to the core, and the two epochs between run on the per-sample path
+without a hand-over, as a node runs.
 """
 from __future__ import annotations
 
@@ -165,6 +169,7 @@ def scenarios(draw) -> dict:
         'motion_model': draw(st.booleans()),
         'tracking_time': draw(st.sampled_from([0.0, 20.0])),
         'seed': draw(st.integers(0, 2**16)),
+        'block_time': draw(st.sampled_from([0.0, 0.3, 0.5])),
     }
 
 
@@ -175,7 +180,8 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
     """The compiled and the core Monitor give the same epochs on a randomized scenario."""
     cfg = _config(s['n_imus'], s['calibration'], s['noise'] if s['configured_noise'] else 0.0,
                   method=s['method'], compensation=s['compensation'],
-                  motion_model=s['motion_model'], tracking_time=s['tracking_time'])
+                  motion_model=s['motion_model'], tracking_time=s['tracking_time'],
+                  block_time=s['block_time'])
     trajectory = {
         'rest': ConstantRate((0.0, 0.0, 0.0)),
         'constant': ConstantRate((s['motion_std'], -0.5 * s['motion_std'], 0.2 * s['motion_std'])),
@@ -193,6 +199,7 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
     ref = Monitor(cfg.geometry(), cfg.monitor_config())
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
     travel = 0.0
+    blocks = _BlockStatistics(s['block_time'] * RATE)
     epochs = _Epochs()
     for k in range(len(sim.t)):
         flags = invalid[k] if invalid[k].any() else None
@@ -206,12 +213,34 @@ def test_fast_monitor_equals_the_core_monitor_per_element(s):
         if math.isfinite(a.threshold):
             travel += a.threshold
         epochs.add(a, b, k, travel)
+        blocks.add(ref, got, k)
     epochs.check()
     assert got.fast_epochs > 0  # the compiled path ran (every scenario here is covered)
     assert ref.mode == got.mode and ref.epochs == got.epochs
     assert np.array_equal(ref.active, got.active)
     for name in ('samples', 'invalid', 'missing'):
         assert np.array_equal(getattr(ref, name), getattr(got, name)), name
+
+
+class _BlockStatistics:
+    """The low-frequency test's S_j of both Monitors, compared at every third epoch."""
+
+    def __init__(self, n_block: float) -> None:
+        self.n_block = n_block
+        self.travel = 0.0  # B_b per block summed so far
+
+    def add(self, ref: Monitor, got: FastMonitor, k: int) -> None:
+        sa = ref.block_statistic
+        if sa is None:
+            return
+        self.travel += ref.block_threshold / self.n_block
+        if k % 3:
+            return
+        sb = got.block_statistic
+        assert sb is not None, k
+        scale = max(ref.block_threshold, self.travel, float(np.abs(sa).max()))
+        err = float(np.abs(sa - sb).max())
+        assert err <= RTOL * scale or err == 0.0, (k, err, scale)
 
 
 # ------------------------------------------------------------------ shapes at the boundary
