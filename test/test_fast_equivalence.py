@@ -330,9 +330,10 @@ def test_isolation_reconfiguration_and_detection_only():
     assert got.fast_epochs > 500
 
 
-def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, every: int = 5) -> tuple:
+def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, variance=None,
+                               every: int = 5) -> tuple:
     """
-    Both Monitors on (t, y); the block statistics compared at every ``every``-th epoch.
+    Both Monitors on (t, y) (each sample's ``variance``); the block statistics at every 5th epoch.
 
     To RTOL of B_b times the blocks summed so far (test_kernel_contract's scale): reading them
     hands the state back to the core, the epochs between run on without a hand-over.
@@ -341,8 +342,8 @@ def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, every: int 
     a, b = [], []
     travel = 0.0
     for k in range(len(t)):
-        a.append(ref.update(float(t[k]), y[k]))
-        b.append(got.update(float(t[k]), y[k]))
+        a.append(ref.update(float(t[k]), y[k], variance=variance))
+        b.append(got.update(float(t[k]), y[k], variance=variance))
         sa = ref.block_statistic
         if sa is None:
             continue
@@ -610,6 +611,40 @@ def test_accelerometer_monitor_compiled_gives_the_cores_results():
     # compiled: the calibration after its warm-up and the monitoring; the core: the warm-up,
     # the held epochs, the calibration's end and the isolation's reconfiguration
     assert acc.fast_epochs > 1000 and acc.core_epochs < 200, (acc.fast_epochs, acc.core_epochs)
+
+
+def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_cores_results():
+    """
+    The accelerometers' Monitor with block_time 0.5 (its MonitorConfig's; the node's is gyros).
+
+    Four co-aligned IMUs' accelerometers at 50 Hz turning (specific force with gravity: the
+    motion model's reference), each sample's own extra variance given (the lever-arm
+    compensation's input), a 1.5 m/s^2 bias on one axis from 20 s: per element as the core,
+    the block statistics included, and the isolation identical.
+    """
+    from redundant_imu_fdi.sim.specific_force import simulate_accel
+
+    axes = np.tile(np.eye(3), (4, 1))
+    names = [f'imu{k + 1}_g{a}' for k in range(4) for a in 'xyz']
+    cfg = FdiConfig.from_mapping({
+        'sensor_names': names, 'sensor_topics': [f'/imu_{k // 3 + 1}' for k in range(12)],
+        'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_axes': axes.ravel().tolist(),
+        'sample_rate': 50.0, 'accel_names': [s.replace('_g', '_a') for s in names],
+        'accel_topics': [f'/imu_{k // 3 + 1}' for k in range(12)],
+        'accel_fields': ['x', 'y', 'z'] * 4, 'accel_axes': axes.ravel().tolist(),
+        'accel_positions': [0.0] * 36, 'calibration_time': SHORT_CAL})
+    mc = cfg.accel_monitor_config(block_time=0.5)
+    traj = SmoothRandom(seed=6, std=math.radians(30.0))
+    acc = simulate_accel(axes, np.zeros((12, 3)), 30.0, 50.0, traj, noise_std=0.06, errors=None,
+                         seed=6, t0=1.0, faults=[Fault(4, 'bias', 20.0, size=1.5)])
+    variance = np.full(12, 0.02 ** 2)
+    ref, got = Monitor(cfg.accel_geometry(), mc), FastMonitor(cfg.accel_geometry(), mc)
+    a, b = _run_with_block_statistics(ref, got, acc.t, acc.measurements, variance)
+    compare_runs(a, b)
+    compare_monitors(ref, got)
+    isolated = {int(e.sensor_index) for r in a for e in r.events if e.reason == 'sprt'}
+    assert ref.block_statistic is not None and isolated == {3, 4, 5}, isolated
+    assert got.fast_epochs > 0.8 * (acc.t.size - SHORT_CAL * 50.0), got.fast_epochs
 
 
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:
