@@ -1,15 +1,16 @@
 #!/usr/bin/env python3
 """
-What the low-frequency test (``block_time``) costs per monitoring epoch of the core Monitor.
+What the low-frequency test (``block_time``) costs per monitoring epoch, compiled and in the core.
 
-Two core Monitors, ``block_time`` 0 and 0.5 s, and the compiled FastMonitor with
-``block_time`` 0 (the node's default path; with the test on every epoch runs in the core),
-the flight study's parameters
-(``cli.results_flight.USER`` + ``no_accel()``: four co-aligned IMUs, 12 gyro channels, 120 Hz,
-10 s calibration, noise estimated), fed the same synthetic flight (``sim.flight``, seeded)
-interleaved call by call, so both see the same machine state. Times each monitoring
-``update`` on its own (perf_counter_ns) and prints the median, p90 and mean per Monitor and
-their ratio; the calibration epochs are run first and not timed.
+The compiled FastMonitor (the node's default path) and the core Monitor, each with
+``block_time`` 0 and 0.5 s, the flight study's parameters (``cli.results_flight.USER`` +
+``no_accel()``: four co-aligned IMUs, 12 gyro channels, 120 Hz, 10 s calibration, noise
+estimated), fed the same synthetic flight (``sim.flight``, seeded) interleaved call by call, so
+all see the same machine state. Times each monitoring ``update`` on its own in the thread's CPU
+time (thread_time_ns: another process's load does not count) and prints the median, p90 and
+mean per Monitor and the ratios, compiled with the test over compiled without first; the
+calibration epochs are not timed, nor a first run of each compiled configuration (numba
+loads its kernels at their first calls). The Monitors take turns at being called first.
 
     python scripts/block_cost.py [--duration 40] [--seed 2]
 """
@@ -33,6 +34,20 @@ def _config(block_time: float) -> FdiConfig:
         'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu']})
 
 
+def _warm(t: np.ndarray, rows: np.ndarray) -> None:
+    """Run both compiled configurations into monitoring once, untimed: numba's first calls
+    in a process load the kernels (~0.4 s), which the first Monitor timed would pay."""
+    for bt in (0.0, 0.5):
+        cfg = _config(bt)
+        mon = FastMonitor(cfg.geometry(), cfg.monitor_config())
+        for s, x in zip(t, rows):
+            mon.update(float(s), x)
+            if mon.mode is not Mode.CALIBRATING and mon.fast_epochs > 0:
+                break
+        for s, x in zip(t[-200:], rows[-200:]):
+            mon.update(float(s) + t[-1], x)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=40.0, help='s of synthetic flight')
@@ -40,16 +55,19 @@ def main() -> None:
     a = ap.parse_args()
     t, g, _ = flight(FlightSpec(duration=a.duration, seed=a.seed))
     rows = g.reshape(t.size, 12)
+    _warm(t, rows)
     mons = {}
-    for bt in (0.0, 0.5):
-        cfg = _config(bt)
-        mons[f'core, block_time {bt}'] = Monitor(cfg.geometry(), cfg.monitor_config())
-    cfg = _config(0.0)
-    mons['compiled, block_time 0.0'] = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    for kind, cls in (('compiled', FastMonitor), ('core', Monitor)):
+        for bt in (0.0, 0.5):
+            cfg = _config(bt)
+            mons[f'{kind}, block_time {bt}'] = cls(cfg.geometry(), cfg.monitor_config())
     ns = {bt: [] for bt in mons}
-    clock = time.perf_counter_ns
-    for s, x in zip(t, rows):
-        for bt, mon in mons.items():
+    clock = time.thread_time_ns
+    order = list(mons.items())
+    for n, (s, x) in enumerate(zip(t, rows)):
+        # each Monitor first as often as the others: the first call of an epoch meets the
+        # caches the others left
+        for bt, mon in order[n % 4:] + order[:n % 4]:
             timed = mon.mode is not Mode.CALIBRATING
             c0 = clock()
             mon.update(float(s), x)
@@ -61,9 +79,12 @@ def main() -> None:
         out[bt] = (float(np.median(us)), float(np.percentile(us, 90)), float(us.mean()), us.size)
         print(f'{bt}: median {out[bt][0]:.1f} us, p90 {out[bt][1]:.1f} us, '
               f'mean {out[bt][2]:.1f} us over {out[bt][3]} monitoring epochs')
-    off, on, fast = (out[k] for k in mons)
-    print(f'core 0.5 / core 0: median {on[0] / off[0]:.2f}, mean {on[2] / off[2]:.2f}; '
-          f'core 0.5 / compiled 0: median {on[0] / fast[0]:.2f}, mean {on[2] / fast[2]:.2f}')
+    fast_off, fast_on, off, on = (out[k] for k in mons)
+    for name, x, y in (('compiled 0.5 / compiled 0', fast_on, fast_off),
+                       ('core 0.5 / core 0', on, off), ('core 0.5 / compiled 0', on, fast_off)):
+        print(f'{name}: median {x[0] / y[0]:.2f}, mean {x[2] / y[2]:.2f}')
+    print('compiled epochs (block_time 0 / 0.5): ' + ' / '.join(
+        str(mons[k].fast_epochs) for k in list(mons)[:2]))
 
 
 if __name__ == '__main__':
