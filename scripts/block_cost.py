@@ -10,7 +10,8 @@ all see the same machine state. Times each monitoring ``update`` on its own in t
 time (thread_time_ns: another process's load does not count) and prints the median, p90 and
 mean per Monitor and the ratios, compiled with the test over compiled without first; the
 calibration epochs are not timed, nor a first run of each compiled configuration (numba
-loads its kernels at their first calls). The Monitors take turns at being called first.
+loads its kernels at their first calls). Each configuration runs as two Monitors, built in the
+order A B B A and pooled; the order of the calls is drawn anew every epoch.
 
     python scripts/block_cost.py [--duration 40] [--seed 2]
 """
@@ -56,36 +57,38 @@ def main() -> None:
     t, g, _ = flight(FlightSpec(duration=a.duration, seed=a.seed))
     rows = g.reshape(t.size, 12)
     _warm(t, rows)
-    mons = {}
+    order = []  # (label, Monitor): each configuration twice, built in the order A B B A
     for kind, cls in (('compiled', FastMonitor), ('core', Monitor)):
-        for bt in (0.0, 0.5):
+        for bt in (0.0, 0.5, 0.5, 0.0):
             cfg = _config(bt)
-            mons[f'{kind}, block_time {bt}'] = cls(cfg.geometry(), cfg.monitor_config())
-    ns = {bt: [] for bt in mons}
+            order.append((f'{kind}, block_time {bt}', cls(cfg.geometry(), cfg.monitor_config())))
+    ns = {label: [] for label, _ in order}
     clock = time.thread_time_ns
-    order = list(mons.items())
-    for n, (s, x) in enumerate(zip(t, rows)):
-        # each Monitor first as often as the others: the first call of an epoch meets the
-        # caches the others left
-        for bt, mon in order[n % 4:] + order[:n % 4]:
+    rng = np.random.default_rng(a.seed)
+    for s, x in zip(t, rows):
+        # a new order every epoch (seeded): a call meets the caches the one before it left
+        # (one after a core Monitor's ~300 us of Python was measured ~1.6x slower), so each
+        # Monitor must follow each other one as often
+        for j in rng.permutation(len(order)):
+            label, mon = order[j]
             timed = mon.mode is not Mode.CALIBRATING
             c0 = clock()
             mon.update(float(s), x)
             if timed:
-                ns[bt].append(clock() - c0)
+                ns[label].append(clock() - c0)
     out = {}
-    for bt, v in ns.items():
+    for label, v in ns.items():
         us = np.array(v) / 1e3
-        out[bt] = (float(np.median(us)), float(np.percentile(us, 90)), float(us.mean()), us.size)
-        print(f'{bt}: median {out[bt][0]:.1f} us, p90 {out[bt][1]:.1f} us, '
-              f'mean {out[bt][2]:.1f} us over {out[bt][3]} monitoring epochs')
-    fast_off, fast_on, off, on = (out[k] for k in mons)
+        out[label] = (float(np.median(us)), float(np.percentile(us, 90)), float(us.mean()),
+                      us.size)
+        print(f'{label}: median {out[label][0]:.1f} us, p90 {out[label][1]:.1f} us, '
+              f'mean {out[label][2]:.1f} us over {out[label][3]} monitoring epochs (two Monitors)')
+    fast_off, fast_on, off, on = out.values()
     for name, x, y in (('compiled 0.5 / compiled 0', fast_on, fast_off),
                        ('core 0.5 / core 0', on, off), ('core 0.5 / compiled 0', on, fast_off)):
         print(f'{name}: median {x[0] / y[0]:.2f}, mean {x[2] / y[2]:.2f}')
-    print('compiled epochs (block_time 0 / 0.5): ' + ' / '.join(
-        str(mons[k].fast_epochs) for k in list(mons)[:2]))
-
+    print('compiled epochs per Monitor (block_time 0, 0.5, 0.5, 0): ' + ', '.join(
+        str(mon.fast_epochs) for _, mon in order[:4]))
 
 if __name__ == '__main__':
     main()
