@@ -198,8 +198,7 @@
     # per-sample one: a CUSUM per sensor on the parity's means over blocks of this time,
     # scaled by their spread measured in calibration (a small bias under a vibration that is
     # mostly high-frequency); the false-alarm budget is split in halves between the two
-    # tests; at least 4 blocks of evidence carry it to B; runs in the core Monitor, not the
-    # compiled one; 0 = off [s]. Must be in [0, 60] s.
+    # tests; at least 4 blocks of evidence carry it to B; 0 = off [s]. Must be in [0, 60] s.
     block_time: 0.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true

@@ -536,9 +536,8 @@ PARAMS: tuple[Param, ...] = (
           "per-sample one: a CUSUM per sensor on the parity's means over blocks of this time, "
           'scaled by their spread measured in calibration (a small bias under a vibration '
           'that is mostly high-frequency); the false-alarm budget is split in halves between '
-          'the two tests; at least 4 blocks of evidence carry it to B; runs in the core '
-          'Monitor, not the compiled one; 0 = off', unit='s', group='detection',
-          range='[0, 60]'),
+          'the two tests; at least 4 blocks of evidence carry it to B; 0 = off', unit='s',
+          group='detection', range='[0, 60]'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),

@@ -36,8 +36,12 @@ def _config(block_time: float) -> FdiConfig:
 
 
 def _warm(t: np.ndarray, rows: np.ndarray) -> None:
-    """Run both compiled configurations into monitoring once, untimed: numba's first calls
-    in a process load the kernels (~0.4 s), which the first Monitor timed would pay."""
+    """
+    Run both compiled configurations into monitoring once, untimed.
+
+    numba's first calls in a process load the kernels (~0.4 s): the first Monitor timed would
+    pay it.
+    """
     for bt in (0.0, 0.5):
         cfg = _config(bt)
         mon = FastMonitor(cfg.geometry(), cfg.monitor_config())
@@ -89,6 +93,7 @@ def main() -> None:
         print(f'{name}: median {x[0] / y[0]:.2f}, mean {x[2] / y[2]:.2f}')
     print('compiled epochs per Monitor (block_time 0, 0.5, 0.5, 0): ' + ', '.join(
         str(mon.fast_epochs) for _, mon in order[:4]))
+
 
 if __name__ == '__main__':
     main()

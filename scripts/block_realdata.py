@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-The low-frequency test on one shared flight, compiled and in the core: the same decisions?
+The low-frequency test on one shared flight, compiled and in the core: the same decisions.
 
 ``cli.realdata.evaluate`` on an ansfl_quad recording (default Horizontal/path_2, a
 development flight), the flight study's parameters (``cli.results_flight.USER`` +

@@ -367,8 +367,8 @@ def test_low_frequency_test_compiled_isolates_as_the_core():
     (compare_runs, and the block statistics), the compiled path running most monitoring epochs.
     """
     cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
-    faults = [Fault(2, 'bias', SHORT_CAL + 6.0, size=2.0), Fault(4, 'bias', SHORT_CAL + 16.13,
-                                                                   size=8.0),
+    faults = [Fault(2, 'bias', SHORT_CAL + 6.0, size=2.0),
+              Fault(4, 'bias', SHORT_CAL + 16.13, size=8.0),
               Fault(0, 'bias', SHORT_CAL + 26.0, size=3.0)]
     sim = _sim(SHORT_CAL + 36.0, faults, seed=5)
     y = sim.measurements.copy()

@@ -7,10 +7,11 @@ The randomized test (hypothesis, derandomized: the same 25 scenarios every run, 
 repeats) draws geometry (the six dodecahedron gyros, or 2-4 co-aligned 3-axis IMUs), noise
 (level, configured or estimated), faults (bias, stuck, noise), dropouts (missing and flagged
 samples, a sensor that stops), motion, and the kernel's options (method, compensation,
-motion model, tracking, the low-frequency test's block_time: off, 0.3 s or 0.5 s). Both Monitors get the same epochs; every epoch's results are
-compared per element against that epoch's own scale of the quantity (its largest magnitude
-in that epoch; for the parities, V m - X w - b, at least the raw parity's and the epoch's
-rate's, the size of the terms the subtraction cancels), to RTOL = 1e-12: the kernel does the
+motion model, tracking, the low-frequency test's block_time: off, 0.3 s or 0.5 s). Both
+Monitors get the same epochs; every epoch's results are compared per element against that
+epoch's own scale of the quantity (its largest magnitude in that epoch; for the parities,
+V m - X w - b, at least the raw parity's and the epoch's rate's, the size of the terms the
+subtraction cancels), to RTOL = 1e-12: the kernel does the
 core's arithmetic with BLAS for the products as numpy's @, so what differs are loop-ordered
 sums, ~1e-16 relative, carried on by the tracking and the CUSUMs for a few hundred epochs.
 The llr's scale is at least the epoch's threshold B, the level the statistic is compared

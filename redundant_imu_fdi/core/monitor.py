@@ -1163,7 +1163,7 @@ class Monitor:
             self._kf.export_constants(st)
 
     def _export_block_constants(self, st: MonitorState) -> None:
-        """The low-frequency test's constants: off (0) unless it runs on the active set."""
+        """Write the low-frequency test's constants: off (0) unless it runs on the active set."""
         block = self._block
         on = self._block_state is not None and not st.dims.calibrating
         if block is None:

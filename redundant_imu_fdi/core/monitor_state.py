@@ -150,7 +150,7 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.dev_q', MV, CONST, f8, ('ndev',), 'q per device'),
     ('motion.dev_inv', MV, CONST, f8, ('ndev', 'dmax', 'dmax'), 'V_DD^+ per device'),
     ('block.scores', L, CONST, f8, ('ma', 'ma'), 'z = scores pbar: the GLR directions'),
-    ('block.diag', L, CONST, f8, ('ma',), 'Sigma_ii: the block means\' variance'),
+    ('block.diag', L, CONST, f8, ('ma',), "Sigma_ii: the block means' variance"),
     ('block.alpha', L, CONST, f8, ('ma',), 'alpha_j'),
     ('block.half', L, CONST, f8, ('ma',), 'alpha_j / 2'),
     ('kf.u', K, CONST, f8, ('r', 'ma'), 'parity basis U (calibrating)'),

@@ -5,8 +5,10 @@ core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_ker
 other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
-or none. Not covered (the core runs every epoch): glt, px4, nikiforov, compensation
-"compensated" (its KF runs each epoch). Not covered epochs in any configuration:
+or none, the low-frequency test (``block_time`` > 0: its monitoring epochs; its block noise is
+measured where the calibration ends, in the core, and its alarms decided there). Not covered
+(the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
+epoch). Not covered epochs in any configuration:
 NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
 runs its body, the core decides); the calibration's warm-up (before the first noise estimate)
 and its end (noise estimate, design); a calibration KF with a bias random walk (kf_bias_walk

@@ -5,16 +5,18 @@ Covered: a complete epoch (every active sensor valid) in MONITORING or DETECTION
 compensation "modified" or "none", the SPRT detectors (advanced, modified); motion model,
 tracking, calibration covariance, error budget, unsynchronised offsets, each sample's own extra
 variance (the accelerometers' lever-arm compensation: the test's variance and the calibration
-KF's R), the motion model's reference (accelerometers: gravity) and the cascade guard's latch
-as configured. The kernel does, in the core's order and with its
+KF's R), the motion model's reference (accelerometers: gravity), the low-frequency test
+(core/block_test.py: its sums per epoch, its step at a block's end) and the cascade guard's
+latch as configured. The kernel does, in the core's order and with its
 arithmetic, health counters -> fused rate and covariance -> parity -> modified parity
-(21) -> motion variance -> test scale -> SPRT step -> guard record -> tracking of b; an
-alarm (not latched) stops it with the epoch's body done (status ALARM) and the caller
-runs the core's decision on it. Anything else stops it before the epoch (status
-FALLBACK) and the caller runs the core's update: so does an epoch whose rate shows the X a
-calibration at rest left unlearned (``compensator.learning``: _visible, Compensator.visible),
-on which the core may step the KF, unless a fault hypothesis holds (some S_i at or over
-Compensator.hold_gate B before the step: the core would queue nothing, the kernel runs it).
+(21) -> motion variance -> test scale -> SPRT step -> block test -> guard record -> tracking
+of b; an alarm (not latched; the block test's at a block's end) stops it with the epoch's body
+done (status ALARM) and the caller runs the core's decision on it. Anything else stops it
+before the epoch (status FALLBACK) and the caller runs the core's update: so does an epoch
+whose rate shows the X a calibration at rest left unlearned (``compensator.learning``:
+_visible, Compensator.visible), on which the core may step the KF, unless a fault hypothesis
+holds (some S_i at or over Compensator.hold_gate B before the step: the core would queue
+nothing, the kernel runs it).
 Results agree with the core's to rounding (summation order of the small products), see
 test/test_fast_equivalence.py. Each step is one helper named as the core's
 (docs/architecture.md, "The compiled Monitor").
@@ -1132,7 +1134,7 @@ def _block_step(pst, fused, k, settle_n, scaled, scale_last, W, ci, cf, sc, bloc
 @njit(cache=True, inline=_STEP)
 def _block_end(k, W, ci, cf, block, block_state, pbar, z):
     """
-    The block's mean scaled (model_scale), its scores z, the bounded CUSUM step; sums to 0.
+    Step the block test at a block's end: the scaled mean, its scores z, the bounded CUSUM.
 
     pbar_i = r_i total_i / n_b, r_i = sqrt(D_i / (D_i + max(u_i^T W_i u_i, 0))), u_i the
     regressor's mean; S <- max(0, S + clip(alpha (|z| - alpha / 2), lo, hi)), isolating: only
