@@ -5,8 +5,10 @@ core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_ker
 other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
-or none. Not covered (the core runs every epoch): glt, px4, nikiforov, compensation
-"compensated" (its KF runs each epoch). Not covered epochs in any configuration:
+or none, the low-frequency test (``block_time`` > 0: its monitoring epochs; its block noise is
+measured where the calibration ends, in the core, and its alarms decided there). Not covered
+(the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
+epoch). Not covered epochs in any configuration:
 NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
 runs its body, the core decides); the calibration's warm-up (before the first noise estimate)
 and its end (noise estimate, design); a calibration KF with a bias random walk (kf_bias_walk
@@ -50,8 +52,6 @@ def not_covered(config) -> str:
         return f'compensation {config.compensation} (the kernel covers modified and none)'
     if getattr(config, 'lag_model', False):
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
-    if getattr(config, 'block_time', 0.0) > 0:
-        return 'block_time (the low-frequency test, core/block_test.py, runs in the core Monitor)'
     if getattr(config, 'motion_average_time', 0.0) > 0:
         return ('motion_average_time (the averaged per-group motion variance, '
                 'core/variance_avg.py, runs in the core Monitor, calibration included)')
@@ -183,6 +183,11 @@ class FastMonitor(Monitor):
     def sensitivity(self) -> float:
         self._to_core()
         return Monitor.sensitivity.fget(self)
+
+    @property
+    def block_statistic(self):
+        self._to_core()
+        return Monitor.block_statistic.fget(self)
 
     @property
     def health(self):
