@@ -19,7 +19,7 @@ from pathlib import Path
 import time
 
 from redundant_imu_fdi.cli.realdata import evaluate
-from redundant_imu_fdi.cli.results_flight import _fault_outcome, FAULT_CHANNEL, no_accel, USER
+from redundant_imu_fdi.cli.results_flight import FAULT_CHANNEL, fault_outcome, no_accel, USER
 
 SHARED = Path(__file__).resolve().parents[1].parent / 'shared' / 'realdata' / 'ansfl_quad'
 
@@ -52,7 +52,7 @@ def main() -> None:
             got[compiled] = (iso, r['other_events'])
             line = f'{a.flight} {case}, compiled {compiled}: isolations {iso}'
             if inject:
-                out = _fault_outcome(r, FAULT_CHANNEL, a.onset)
+                out = fault_outcome(r, FAULT_CHANNEL, a.onset)
                 line += f", delay {out['delay']}, others {out['others']}"
             print(f'{line}; other events {len(r["other_events"])}; CPU {cpu:.2f} s '
                   f'(run loop wall {r["run_s"]:.2f} s)')

@@ -276,11 +276,11 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     """
     bias = [f'imu3_gx:bias:12.0:{10 * DEG}']
     without = _run(rough, bias)
-    assert rf._fault_outcome(without, 'imu3_gx', 12.0)['delay'] is None, without['isolations']
+    assert rf.fault_outcome(without, 'imu3_gx', 12.0)['delay'] is None, without['isolations']
     healthy = _run(rough, block_time=0.5)
     assert healthy['isolations'] == [] and healthy['other_events'] == []
     r = _run(rough, bias, block_time=0.5)
-    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    out = rf.fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and 2.0 <= out['delay'] <= 5.0, r['isolations']
     assert out['others'] == [] and r['other_events'] == []
 
@@ -298,7 +298,7 @@ def test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1():
     healthy = _run(rec, block_time=0.5)
     assert healthy['isolations'] == [] and healthy['other_events'] == []
     r = _run(rec, [f'imu3_gx:bias:12.0:{10 * DEG}'], end=17.0, block_time=0.5)
-    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    out = rf.fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['isolations']
     assert out['others'] == []
 

@@ -307,6 +307,8 @@ BAD_PARAMETERS = [
     ('settle_time', -1.0),
     ('block_time', -0.5),
     ('block_time', 61.0),
+    ('motion_average_time', -0.5),
+    ('motion_average_time', 61.0),
     ('saturation_limit', -1.0),
     ('sync_tolerance', 1.0),
     ('sync_wait', -0.1),

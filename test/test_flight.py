@@ -203,7 +203,7 @@ def test_synthetic_flight_healthy_then_biased(synthetic):
     healthy = _run(synthetic)
     assert healthy['isolations'] == [] and healthy['other_events'] == []
     r = _run(synthetic, [f'imu3_gx:bias:12.0:{10 * DEG}'])
-    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    out = rf.fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and out['delay'] <= 5.0
     assert out['others'] == []
 
@@ -249,7 +249,7 @@ def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
     assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
     assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
     r = _run(synthetic, ['imu3_az:bias:12.0:5.0'], end=17.0, accel=True)
-    out = rf._fault_outcome(r, 'imu3_az', 12.0, accel=True)
+    out = rf.fault_outcome(r, 'imu3_az', 12.0, accel=True)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
     assert out['others'] == []
 
@@ -457,7 +457,7 @@ def test_shared_flight_second_fault_after_an_isolation():
 def test_shared_flight_bias_isolated_within_5_s():
     r = _run(SHARED / 'Horizontal' / 'path_2' / 'IMU_1.csv', [f'imu3_gx:bias:12.0:{10 * DEG}'],
              end=17.0)
-    out = rf._fault_outcome(r, 'imu3_gx', 12.0)
+    out = rf.fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and out['delay'] <= 5.0
     assert out['others'] == []
 
@@ -478,7 +478,7 @@ def test_shared_flight_accelerometers_healthy_and_x_bias():
     assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
     assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
     r = _run(rec, ['imu3_ax:bias:12.0:5.0'], end=17.0, accel=True)
-    out = rf._fault_outcome(r, 'imu3_ax', 12.0, accel=True)
+    out = rf.fault_outcome(r, 'imu3_ax', 12.0, accel=True)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
     assert out['others'] == []
 
@@ -502,7 +502,7 @@ def test_stored_calibration_carries_to_another_flight(synthetic, tmp_path):
                  calibration=str(cal))
     assert r['calibrated_at'] == pytest.approx(r['t_first'])
     assert r['noise_in_use'] == first['noise_in_use']
-    out = rf._fault_outcome(r, 'imu3_gx', 4.0)
+    out = rf.fault_outcome(r, 'imu3_gx', 4.0)
     assert out['delay'] is not None and 4.0 + out['delay'] < 10.0, out
     assert out['others'] == []
     with pytest.raises(CliError, match='--calibration'):

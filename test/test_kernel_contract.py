@@ -11,16 +11,22 @@ motion model, tracking, the low-frequency test's block_time: off, 0.3 s or 0.5 s
 Monitors get the same epochs; every epoch's results are compared per element against that
 epoch's own scale of the quantity (its largest magnitude in that epoch; for the parities,
 V m - X w - b, at least the raw parity's and the epoch's rate's, the size of the terms the
-subtraction cancels), to RTOL = 1e-12: the kernel does the
+subtraction cancels), to RTOL = 1e-11: the kernel does the
 core's arithmetic with BLAS for the products as numpy's @, so what differs are loop-ordered
 sums, ~1e-16 relative, carried on by the tracking and the CUSUMs for a few hundred epochs.
+The core's own sums are not fixed either: numpy's and OpenBLAS's vector loops can group terms
+by where an array happens to sit in memory, so the same scenario run after other tests in one
+process differs from the kernel by up to 3.4e-12 of the scale where run alone it stays below
+1e-12 (seen in a full suite run: motion_std, llr and a block statistic, 1.1-3.4e-12); 1e-11
+leaves that a factor 3 and is still 1e-8 of any difference a wrong index or a missing term
+makes (1e-3 of the scale or more).
 The llr's scale is at least the epoch's threshold B, the level the statistic is compared
 with, times the number of epochs the statistic has summed so far: each epoch adds an
 increment gain |p| - drift whose two terms are each of order B at most (a larger one decides
 at once) and cancel, each carrying the parity's relative difference of about 1e-12, so the
-paths may drift apart by up to 1e-12 B per epoch summed, not by 1e-12 of the statistic's
+paths may drift apart by up to 1e-11 B per epoch summed, not by 1e-11 of the statistic's
 present value (seen: 1.4e-11 on an llr of 0.36 after one increment of 6 gyros at 1e-5 rad/s).
-A difference of 1e-12 of that scale cannot move a decision, and the decisions themselves are
+A difference of 1e-11 of that scale cannot move a decision, and the decisions themselves are
 compared exactly: modes, active sets, thresholds, events and counters must be identical.
 The block statistics S_j (block_time > 0) are compared the same way, their scale B_b times
 the blocks summed so far (one increment of order B_b each), at every third epoch: reading
@@ -47,7 +53,7 @@ from redundant_imu_fdi.fast import monitor_kernel as mk  # noqa: E402
 from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
 from redundant_imu_fdi.sim import ConstantRate, Fault, simulate, SmoothRandom  # noqa: E402
 
-RTOL = 1e-12
+RTOL = 1e-11
 ARRAYS = ('fused_rate', 'fused_covariance', 'parity', 'modified_parity', 'controlled_parity',
           'llr')
 DEG = np.pi / 180.0

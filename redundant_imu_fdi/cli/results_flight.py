@@ -258,7 +258,7 @@ def _device_of(channel: str) -> str:
     return channel.split('_')[0]
 
 
-def _fault_outcome(r: dict, channel: str, onset: float, accel: bool = False) -> dict[str, Any]:
+def fault_outcome(r: dict, channel: str, onset: float, accel: bool = False) -> dict[str, Any]:
     """Delay to the first isolation of ``channel``'s IMU; what else was isolated."""
     pool = r['accel_isolations'] if accel else r['isolations']
     dev = _device_of(channel)
@@ -285,7 +285,7 @@ def accel_study(rec: Path, duration: float,
                 continue
             r = _run(rec, 'default', accel=True, inject=[f'{channel}:bias:{onset}:{ACCEL_SIZE}'],
                      end=onset + HORIZON)
-            res['accel_bias'][(channel, onset)] = _fault_outcome(r, channel, onset, accel=True)
+            res['accel_bias'][(channel, onset)] = fault_outcome(r, channel, onset, accel=True)
     return res
 
 
@@ -303,7 +303,7 @@ def method_study(rec: Path, method: str, duration: float, sizes: tuple[float, ..
     for size, onset, window in bias_schedule(sizes, duration):
         r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:bias:{onset}:{size * DEG}'],
                  end=_end(onset, window, duration))
-        res['bias'][(size, onset)] = {**_fault_outcome(r, FAULT_CHANNEL, onset), 'window': window}
+        res['bias'][(size, onset)] = {**fault_outcome(r, FAULT_CHANNEL, onset), 'window': window}
     window = kind_window(duration)
     for kind in kinds:
         size = kind_size(kind, est)
@@ -311,7 +311,7 @@ def method_study(rec: Path, method: str, duration: float, sizes: tuple[float, ..
             continue
         r = _run(rec, method, inject=[f'{FAULT_CHANNEL}:{kind}:{ONSET}:{size}'],
                  end=_end(ONSET, window, duration))
-        res[kind] = {**_fault_outcome(r, FAULT_CHANNEL, ONSET), 'window': window}
+        res[kind] = {**fault_outcome(r, FAULT_CHANNEL, ONSET), 'window': window}
     return res
 
 

@@ -198,7 +198,7 @@ class MotionVariance:
         sfy[1] += acc2 * y
         self._n += 1
         if self._n % 64 == 0:
-            self.coef = _nnls2(self._sff, self._sfy)
+            self.coef = nnls2(self._sff, self._sfy)
 
     def state(self) -> dict[str, list[float]]:
         return {
@@ -284,7 +284,7 @@ class MotionVariance:
         self._sfy = st.take('motion.sfy', self._sfy)
 
 
-def _nnls2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def nnls2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Min |A^1/2 c - ...| over c >= 0 for the 2x2 normal equations A c = b."""
     try:
         c = np.linalg.solve(a + 1e-300 * np.eye(2), b)

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from .geometry import Geometry
-from .variance import _nnls2, LEARNED_MARGIN, MotionVariance
+from .variance import LEARNED_MARGIN, MotionVariance, nnls2
 
 
 def coupled_groups(v: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
@@ -175,7 +175,7 @@ class AveragedMotionVariance(MotionVariance):
         self._sfy[g] = lam * self._sfy[g] + f * y
         self._n += 1
         if self._n % 64 == 0:
-            self.coef[g] = _nnls2(self._sff[g], self._sfy[g])
+            self.coef[g] = nnls2(self._sff[g], self._sfy[g])
 
     def state(self) -> dict[str, list[float]]:
         """Return the learned model of the group of the largest c_w (the stored form: one)."""

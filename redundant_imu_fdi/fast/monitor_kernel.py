@@ -294,7 +294,7 @@ def check_epoch_inputs(m: int, ma: int, stamps: np.ndarray, rates: np.ndarray,
 
 @njit(cache=True)
 def _nnls2(a, b, out):
-    """Solve as core.variance._nnls2 does (2 x 2 normal equations, c >= 0), into ``out``."""
+    """Solve as core.variance.nnls2 does (2 x 2 normal equations, c >= 0), into ``out``."""
     a00 = a[0, 0] + 1e-300
     a11 = a[1, 1] + 1e-300
     a01 = a[0, 1]
