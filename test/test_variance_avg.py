@@ -184,9 +184,9 @@ def test_shared_flight_bias_the_envelope_hides_is_found_with_the_average():
     params = rf._extra('default', False)
     avg = {**params, 'motion_average_time': 0.5}
     before = rf.fault_outcome(evaluate(H1, params, bias, fmt='ansfl_quad', end=17.0),
-                               'imu3_gx', 12.0)
-    after = rf.fault_outcome(evaluate(H1, avg, bias, fmt='ansfl_quad', end=17.0),
                               'imu3_gx', 12.0)
+    after = rf.fault_outcome(evaluate(H1, avg, bias, fmt='ansfl_quad', end=17.0),
+                             'imu3_gx', 12.0)
     assert before['delay'] is None
     assert after['delay'] is not None and after['delay'] <= 5.0 and after['others'] == []
     healthy = evaluate(H1, avg, [], fmt='ansfl_quad')
