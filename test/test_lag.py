@@ -8,34 +8,21 @@ from __future__ import annotations
 
 import math
 
+from four_dots import four_dots_config, OFFSETS, RATE, run_beside_the_core
 import numpy as np
-from redundant_imu_fdi.cli import results_flight as rf
-from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.lag import LagTerm
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.fast.monitor import FastMonitor, not_covered
+from redundant_imu_fdi.fast.monitor import not_covered
 from redundant_imu_fdi.sim.flight import flight, FlightSpec
 
 DEG = math.pi / 180.0
-RATE = 120.0
-#: s: the IMUs' sampling delays in the synthetic flights (the real DOTs': 5-35 ms per axis)
-OFFSETS = (0.0, 0.015, -0.010, 0.025)
 
 
 def _relative(tau: np.ndarray) -> np.ndarray:
     """(4, 3) lags of four co-aligned IMUs less each axis's mean (the observable part)."""
     t = np.asarray(tau, float).reshape(4, 3)
     return t - t.mean(axis=0)
-
-
-def _config() -> FdiConfig:
-    return FdiConfig.from_mapping({
-        **rf.USER, 'sample_rate': RATE,
-        'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
-        'sensor_names': [f'g{i}' for i in range(12)],
-        'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
-        'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu']})
 
 
 def test_least_squares_recovers_the_lags_of_exact_parities():
@@ -67,7 +54,7 @@ def test_least_squares_recovers_the_lags_of_exact_parities():
 
 def _run(rates: np.ndarray, t: np.ndarray, lag_model: bool, onset: float):
     """(first isolation's delay after onset or None, its sensor, the lag estimate at onset)."""
-    cfg = _config()
+    cfg = four_dots_config()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(lag_model=lag_model))
     at_onset = None
     for s, x in zip(t, rates):
@@ -111,15 +98,9 @@ def test_synthetic_unsynchronised_flight_lags_converge_and_bias_is_found_sooner(
 
 def test_compiled_monitor_leaves_the_lag_term_to_the_core():
     """lag_model is outside the kernel: every epoch, calibration included, runs in the core."""
-    cfg = _config()
+    cfg = four_dots_config()
     mc = cfg.monitor_config(lag_model=True)
     assert 'lag_model' in not_covered(mc)
     assert not_covered(cfg.monitor_config()) == ''
-    t, g, _ = flight(FlightSpec(duration=10.6, seed=2, offsets=OFFSETS))
-    fast = FastMonitor(cfg.geometry(), mc)
-    core = Monitor(cfg.geometry(), mc)
-    for s, x in zip(t, g.reshape(t.size, 12)):
-        a, b = fast.update(float(s), x), core.update(float(s), x)
-        np.testing.assert_array_equal(a.llr, b.llr)
-    assert fast.fast_epochs == 0 and fast.core_epochs > 0
+    fast, core = run_beside_the_core(cfg, mc)
     np.testing.assert_array_equal(fast.lag_estimate[0], core.lag_estimate[0])

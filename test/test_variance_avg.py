@@ -12,31 +12,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from four_dots import four_dots_config, OFFSETS, RATE, run_beside_the_core
 import numpy as np
 import pytest
 from redundant_imu_fdi.cli import results_flight as rf
 from redundant_imu_fdi.cli.realdata import evaluate
-from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.core.variance import MotionVariance
 from redundant_imu_fdi.core.variance_avg import AveragedMotionVariance, coupled_groups
-from redundant_imu_fdi.fast.monitor import FastMonitor, not_covered
+from redundant_imu_fdi.fast.monitor import not_covered
 from redundant_imu_fdi.sim.flight import flight, FlightSpec
 
 DEG = math.pi / 180.0
-RATE = 120.0
-#: s: the IMUs' sampling delays (the real DOTs': 5-35 ms per axis, docs/results.md)
-OFFSETS = (0.0, 0.015, -0.010, 0.025)
-
-
-def _config(**extra) -> FdiConfig:
-    return FdiConfig.from_mapping({
-        **rf.USER, 'sample_rate': RATE,
-        'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
-        'sensor_names': [f'g{i}' for i in range(12)],
-        'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
-        'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu'], **extra})
 
 
 def test_groups_are_the_axes_of_co_aligned_imus_and_one_for_a_skewed_set():
@@ -80,7 +68,7 @@ def test_one_group_one_epoch_is_the_envelopes_own_estimate():
 
 def _monitoring(rates: np.ndarray, t: np.ndarray, average_time: float):
     """(scaled parity p_s scale / sigma_p per monitoring epoch, its scales, events, max stat/B)."""
-    cfg = _config()
+    cfg = four_dots_config()
     mon = Monitor(cfg.geometry(), cfg.monitor_config(motion_average_time=average_time))
     z, scales, events, top = [], [], [], 0.0
     for s, x in zip(t, rates):
@@ -132,16 +120,10 @@ def test_compiled_monitor_leaves_the_averaged_variance_to_the_core():
 
     And a stored calibration of it loads.
     """
-    cfg = _config()
+    cfg = four_dots_config()
     mc = cfg.monitor_config(motion_average_time=0.5)
     assert 'motion_average_time' in not_covered(mc)
-    t, g, _ = flight(FlightSpec(duration=10.6, seed=2, offsets=OFFSETS))
-    fast = FastMonitor(cfg.geometry(), mc)
-    core = Monitor(cfg.geometry(), mc)
-    for s, x in zip(t, g.reshape(t.size, 12)):
-        a, b = fast.update(float(s), x), core.update(float(s), x)
-        np.testing.assert_array_equal(a.llr, b.llr)
-    assert fast.fast_epochs == 0 and fast.core_epochs > 0
+    fast, core = run_beside_the_core(cfg, mc)
     assert fast.sensitivity == core.sensitivity
     # a stored calibration carries one learned model (the group of the largest c_w) into
     # every group of a Monitor that loads it
@@ -152,16 +134,16 @@ def test_compiled_monitor_leaves_the_averaged_variance_to_the_core():
 
 def test_the_parameter_reaches_the_gyros_monitor_only():
     """The node parameter sets the gyros' Monitor; the accelerometers' keep the envelope."""
-    cfg = _config(motion_average_time=0.5, accel_names=[f'a{i}' for i in range(12)],
-                  accel_topics=[f'/imu{i // 3}' for i in range(12)],
-                  accel_fields=['x', 'y', 'z'] * 4,
-                  accel_axes=np.tile(np.eye(3), (4, 1)).ravel().tolist(),
-                  accel_positions=[0.0] * 36)
+    cfg = four_dots_config(motion_average_time=0.5, accel_names=[f'a{i}' for i in range(12)],
+                           accel_topics=[f'/imu{i // 3}' for i in range(12)],
+                           accel_fields=['x', 'y', 'z'] * 4,
+                           accel_axes=np.tile(np.eye(3), (4, 1)).ravel().tolist(),
+                           accel_positions=[0.0] * 36)
     assert cfg.motion_average_time == 0.5
     assert cfg.monitor_config().motion_average_time == 0.5
     acc = cfg.accel_monitor_config()
     assert acc is not None and acc.motion_average_time == 0.0
-    assert _config().monitor_config().motion_average_time == 0.0
+    assert four_dots_config().monitor_config().motion_average_time == 0.0
 
 
 SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
