@@ -103,6 +103,41 @@ def _extra(method: str, accel: bool) -> dict[str, Any]:
     return extra
 
 
+def gyro_extra(method: str = 'default') -> dict[str, Any]:
+    """Return the study's parameters of ``method``'s row, gyros only (USER, no accelerometers)."""
+    return _extra(method, False)
+
+
+def imu_subset(rec: Path, imus: tuple[int, ...], accel: bool = False) -> dict[str, Any]:
+    """
+    Return the recording's channel parameters restricted to IMUs ``imus`` (1-based: imu_1...).
+
+    Every per-channel list (names, topics, fields, quantization; axes three values a channel,
+    accelerometer positions too) and device_names keep the chosen IMUs' entries only: a
+    vehicle with those IMUs alone. ``accel``: the accelerometers' too (else none: gyros only).
+    """
+    from redundant_imu_fdi.formats import ansfl_quad, params
+
+    rec_ = ansfl_quad.load_recording(rec)
+    keep = {f'imu_{i}' for i in imus}
+    missing = keep - {imu.name for imu in rec_.imus}
+    if missing:
+        raise ValueError(f'imus: {sorted(missing)} not in the recording')
+    mask = [imu.name in keep for imu in rec_.imus for _ in range(3)]
+    full = params.node_parameters(rec_)
+    out: dict[str, Any] = {'device_names': [imu.name for imu in rec_.imus if imu.name in keep]}
+    for key, value in full.items():
+        if not isinstance(value, list) or key == 'device_names':
+            continue
+        if key.startswith('accel_') and not accel:
+            out[key] = []
+            continue
+        per = len(value) // len(mask) if len(value) % len(mask) == 0 else 0
+        if per:
+            out[key] = [v for k, v in enumerate(value) if mask[k // per]]
+    return out
+
+
 # ------------------------------------------------------------------ the fault schedule
 def bias_schedule(sizes: tuple[float, ...], duration: float) -> list[tuple[float, float, float]]:
     """

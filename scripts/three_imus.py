@@ -1,0 +1,99 @@
+"""
+Three IMUs on the shared flights: from the start, and left after one is removed.
+
+The criterion for a monitor that must hold with three co-aligned IMUs (every Pixhawk has three;
+four lose one to a fault). Per flight of ../shared/realdata/ansfl_quad, healthy, the study's
+parameters (cli/results_flight USER: calibration 10 s, noise estimated; gyros only):
+
+- ``from the start``: each choice of 3 of the 4 IMUs (the recording's parameters restricted to
+  them, :func:`redundant_imu_fdi.cli.results_flight.imu_subset`), the whole flight;
+- ``imu_3 removed``: all four, with a gross fault on all three gyros of imu_3 from REMOVE_AT s
+  (a bias of GROSS rad/s: isolated at once, so the three left run on from there as they would
+  after an isolation; the public feed has no external removal).
+
+Printed: per run the isolations of healthy IMUs (every one is false), and the largest
+statistic / B over the healthy IMUs' channels (the removed IMU's own excluded); then the totals.
+``--json FILE`` writes the runs.
+
+    python scripts/three_imus.py [--flights Horizontal/path_1 ...] [--held-out] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+from itertools import combinations
+import json
+from pathlib import Path
+
+from redundant_imu_fdi.cli import results_flight as rf
+from redundant_imu_fdi.cli.realdata import evaluate
+
+REMOVE_AT = 12.0  # s: 2 s after the 10 s calibration, the study's onset
+GROSS = 1.0  # rad/s on each axis of the removed IMU (57 deg/s: isolated within a few epochs)
+REMOVED = 'imu_3'
+
+
+def _device(channel: str) -> str:
+    return f"imu_{channel.split('_')[0][3:]}"
+
+
+def healthy_outcome(r: dict, faulty: str | None) -> dict:
+    """Isolations of IMUs other than ``faulty``, and their channels' largest statistic / B."""
+    wrong = [(d['channel'], round(d['t'], 2)) for d in r['isolations']
+             if _device(d['channel']) != faulty]
+    stats = [v for ch, v in r['max_stat_over_b'].items() if _device(ch) != faulty]
+    return {'isolations': wrong, 'max_stat': max(stats, default=0.0),
+            'removed_at': min((d['t'] for d in r['isolations']
+                               if _device(d['channel']) == faulty), default=None)}
+
+
+def run_flight(name: str, rec: Path) -> list[dict]:
+    """Every 3-IMU choice from the start, then imu_3 removed at REMOVE_AT."""
+    base = rf.gyro_extra()
+    out = []
+    for imus in combinations(range(1, 5), 3):
+        extra = {**base, **rf.imu_subset(rec, imus)}
+        r = evaluate(rec, extra, [], fmt='ansfl_quad')
+        out.append({'flight': name, 'case': 'imus ' + ','.join(map(str, imus)),
+                    **healthy_outcome(r, None)})
+    k = REMOVED.split('_')[1]
+    inject = [f'imu{k}_g{a}:bias:{REMOVE_AT}:{GROSS}' for a in 'xyz']
+    r = evaluate(rec, base, inject, fmt='ansfl_quad')
+    out.append({'flight': name, 'case': f'{REMOVED} removed at {REMOVE_AT:g} s',
+                **healthy_outcome(r, REMOVED)})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    ap.add_argument('--source', default=str(rf.DEFAULT_SOURCE))
+    ap.add_argument('--flights', nargs='*', default=None)
+    ap.add_argument('--held-out', action='store_true', help='the held-out flights')
+    ap.add_argument('--json', default=None)
+    args = ap.parse_args(argv)
+    found = rf.flights(Path(args.source))
+    if args.flights:
+        found = [f for f in found if f[0] in args.flights]
+    elif args.held_out:
+        found = [f for f in found if f[2]]
+    else:
+        found = [f for f in found if not f[2]]
+    runs = []
+    for name, rec, _ in found:
+        for row in run_flight(name, rec):
+            runs.append(row)
+            iso = ', '.join(f'{c} {t:.1f} s' for c, t in row['isolations']) or 'none'
+            print(f"{row['flight']:20s} {row['case']:24s} max stat/B {row['max_stat']:.3f}  "
+                  f'healthy isolated: {iso}', flush=True)
+    for label, sel in (('from the start', lambda c: c.startswith('imus')),
+                       (f'{REMOVED} removed', lambda c: not c.startswith('imus'))):
+        part = [r for r in runs if sel(r['case'])]
+        print(f"{label}: {sum(len(r['isolations']) for r in part)} healthy isolations in "
+              f"{sum(bool(r['isolations']) for r in part)} of {len(part)} runs; largest "
+              f"statistic / B {max((r['max_stat'] for r in part), default=0.0):.3f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(runs, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
