@@ -13,9 +13,13 @@ parameters (cli/results_flight USER: calibration 10 s, noise estimated; gyros on
 
 Printed: per run the isolations of healthy IMUs (every one is false), and the largest
 statistic / B over the healthy IMUs' channels (the removed IMU's own excluded); then the totals.
+``--second SIZE`` (deg/s) adds the cost side: a bias of SIZE on SECOND_CHANNEL from
+SECOND_AT s, once in the set of imu_1, imu_2, imu_4 from the start and once after imu_3's
+removal; its delay to the first isolation of imu_2 (None: not by the flight's end).
 ``--json FILE`` writes the runs.
 
-    python scripts/three_imus.py [--flights Horizontal/path_1 ...] [--held-out] [--json out.json]
+    python scripts/three_imus.py [--flights Horizontal/path_1 ...] [--held-out] [--second 10]
+        [--json out.json]
 """
 from __future__ import annotations
 
@@ -30,6 +34,8 @@ from redundant_imu_fdi.cli.realdata import evaluate
 REMOVE_AT = 12.0  # s: 2 s after the 10 s calibration, the study's onset
 GROSS = 1.0  # rad/s on each axis of the removed IMU (57 deg/s: isolated within a few epochs)
 REMOVED = 'imu_3'
+SECOND_CHANNEL = 'imu2_gy'
+SECOND_AT = 20.0  # s: 8 s after the removal
 
 
 def _device(channel: str) -> str:
@@ -44,6 +50,26 @@ def healthy_outcome(r: dict, faulty: str | None) -> dict:
     return {'isolations': wrong, 'max_stat': max(stats, default=0.0),
             'removed_at': min((d['t'] for d in r['isolations']
                                if _device(d['channel']) == faulty), default=None)}
+
+
+def second_fault(name: str, rec: Path, size: float) -> list[dict]:
+    """SIZE deg/s on SECOND_CHANNEL at SECOND_AT: imus 1,2,4 from the start; after the removal."""
+    base = rf.gyro_extra()
+    fault = f'{SECOND_CHANNEL}:bias:{SECOND_AT}:{size * rf.DEG}'
+    k = REMOVED.split('_')[1]
+    runs = [('imus 1,2,4', {**base, **rf.imu_subset(rec, (1, 2, 4))}, [fault]),
+            (f'{REMOVED} removed', base,
+             [f'imu{k}_g{a}:bias:{REMOVE_AT}:{GROSS}' for a in 'xyz'] + [fault])]
+    out = []
+    for case, extra, inject in runs:
+        r = evaluate(rec, extra, inject, fmt='ansfl_quad')
+        hit = [d['t'] for d in r['isolations'] if d['channel'].startswith('imu2_')
+               and d['t'] >= SECOND_AT]
+        others = sorted({d['channel'] for d in r['isolations']
+                         if _device(d['channel']) not in ('imu_2', REMOVED)})
+        out.append({'flight': name, 'case': f'{case} + {size:g} deg/s {SECOND_CHANNEL}',
+                    'delay': min(hit) - SECOND_AT if hit else None, 'others': others})
+    return out
 
 
 def run_flight(name: str, rec: Path) -> list[dict]:
@@ -68,6 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument('--source', default=str(rf.DEFAULT_SOURCE))
     ap.add_argument('--flights', nargs='*', default=None)
     ap.add_argument('--held-out', action='store_true', help='the held-out flights')
+    ap.add_argument('--second', type=float, default=None, help='deg/s: the second fault')
     ap.add_argument('--json', default=None)
     args = ap.parse_args(argv)
     found = rf.flights(Path(args.source))
@@ -78,6 +105,16 @@ def main(argv=None) -> int:
     else:
         found = [f for f in found if not f[2]]
     runs = []
+    if args.second is not None:
+        for name, rec, _ in found:
+            for row in second_fault(name, rec, args.second):
+                runs.append(row)
+                d = 'never' if row['delay'] is None else f"{row['delay']:.2f} s"
+                print(f"{row['flight']:20s} {row['case']:40s} delay {d}  others "
+                      f"{', '.join(row['others']) or 'none'}", flush=True)
+        if args.json:
+            Path(args.json).write_text(json.dumps(runs, indent=1))
+        return 0
     for name, rec, _ in found:
         for row in run_flight(name, rec):
             runs.append(row)

@@ -382,9 +382,12 @@ def test_a_calibration_epoch_row_of_the_wrong_length_is_refused_before_the_kerne
     compare_runs([a], [b])
 
 
-@pytest.mark.parametrize('n_imus', [0, 2, 4])
+@pytest.mark.parametrize('n_imus', [0, 2, 3, 4])
 def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
-    """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices."""
+    """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices.
+
+    Three IMUs: one removal unit per channel (core/variance.py), nine, not three.
+    """
     cfg = _config(n_imus, 2.0, 5e-4, tracking_time=0.0)  # as _monitor_pair
     got = FastMonitor(cfg.geometry(), cfg.monitor_config())
     sim = simulate(cfg.geometry(), 2.5, RATE, SmoothRandom(seed=4), noise_std=5e-4, seed=4)

@@ -37,6 +37,17 @@ motion. Without the cap, two faults on two devices at rest left each other's ene
 residual, the test scaled itself down and neither was seen.
 With dof_D = 0 (two IMUs) only the learned part, which then learns during calibration
 from the whole parity (no fault assumed there, the paper's assumption (a)).
+
+Fewer than MIN_REST_DEVICES devices left once D is removed (three co-aligned IMUs: one
+pair, dof_D = 3): what is left is the pair that agrees best, chosen after the fact, and a
+pair cannot say which of the two moved, so the third device's own motion-driven error is
+not in it (on flights it read 0.2-2 deg/s where four IMUs read 3-4.6). There the unit
+removed is the channel of the largest normalised component instead of its device: a fault
+of one channel still lies in what is removed, and the other axes of that device stay in
+the estimate (dof m - 4). A fault on several channels of one device can raise it, as far
+as the cap: at rest not at all. Such a set is not learned from after calibration (not
+robust to a device's fault, and the learned model is not capped); what was learned in
+calibration, or while more devices remained, is kept.
 """
 from __future__ import annotations
 
@@ -51,10 +62,16 @@ from .monitor_state import MonitorState
 BUDGET_RATE = 0.1  # rad/s of model error per rad/s of rate
 BUDGET_ACCEL = 2e-3  # s: rad/s of model error per rad/s^2 of angular acceleration
 LEARNED_MARGIN = 10.0  # the cap is at least this multiple of the learned variance
+#: devices a single-fault-robust residual needs once the largest is removed: one pair cannot
+#: tell which of its two devices moved (module docstring)
+MIN_REST_DEVICES = 3
 
 
 class MotionVariance:
     """s^2(t) of the module docstring for the active geometry."""
+
+    #: a channel, not a device, is removed where a device's removal leaves too few devices
+    channel_units = True
 
     def __init__(
         self,
@@ -94,8 +111,10 @@ class MotionVariance:
         """
         Return :meth:`configure`'s projections without touching the state (off the data path).
 
-        Per device D: (its channels, V_DD^+, E0_D, dof_D, q); then sigma_p, E0, dof, q of the
-        whole parity and the mean noise variance.
+        Per removable unit U (a device; a channel where removing a device leaves fewer than
+        MIN_REST_DEVICES, module docstring): (its channels, V_UU^+, E0_U, dof_U, q, learned
+        from); then the unit of each channel, sigma_p, E0, dof, q of the whole parity and the
+        mean noise variance.
         """
         v = geometry.projector
         m = geometry.m
@@ -103,18 +122,24 @@ class MotionVariance:
         vrv = (v * r) @ v
         total = float(np.sum(r * np.diag(v)))
         dev_of = np.asarray(devices)
-        dev: dict[int, tuple[np.ndarray, np.ndarray, float, int, float]] = {}
-        for d in np.unique(dev_of):
-            idx = np.flatnonzero(dev_of == d)
-            vdd = v[np.ix_(idx, idx)]
-            inv = np.linalg.pinv(vdd, rcond=1e-9)
-            rank = int(np.linalg.matrix_rank(vdd, tol=1e-9))
-            dof = (m - 3) - rank
-            e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
-            q = chi_square.ppf(self.quantile, dof) / dof if dof > 0 else math.inf
-            dev[int(d)] = (idx, inv, e0, dof, q)
+        dev = {int(d): self._unit(v, vrv, total, np.flatnonzero(dev_of == d), True)
+               for d in np.unique(dev_of)}
+        if (self.channel_units and len(dev) - 1 < MIN_REST_DEVICES and m - 4 > 0
+                and all(u[3] > 0 for u in dev.values())):
+            dev_of = np.arange(m)
+            dev = {c: self._unit(v, vrv, total, np.array([c]), False) for c in range(m)}
         q_all = chi_square.ppf(self.quantile, m - 3) / (m - 3) if m > 3 else math.inf
         return (m, dev_of, np.sqrt(np.diag(vrv)), dev, total, float(np.mean(r)), m - 3, q_all)
+
+    def _unit(self, v: np.ndarray, vrv: np.ndarray, total: float, idx: np.ndarray,
+              learned: bool) -> tuple[np.ndarray, np.ndarray, float, int, float, bool]:
+        """(idx, V_UU^+, E0_U = tr(VRV) - tr(V_UU^+ (VRV)_UU), dof_U, q, learned) of unit idx."""
+        vuu = v[np.ix_(idx, idx)]
+        inv = np.linalg.pinv(vuu, rcond=1e-9)
+        dof = (v.shape[0] - 3) - int(np.linalg.matrix_rank(vuu, tol=1e-9))
+        e0 = total - float(np.trace(inv @ vrv[np.ix_(idx, idx)]))
+        q = chi_square.ppf(self.quantile, dof) / dof if dof > 0 else math.inf
+        return idx, inv, e0, dof, q, learned
 
     def apply(self, plan: tuple) -> None:
         """Take a :meth:`plan` for the active set (what was learned stays; the last rate goes)."""
@@ -160,10 +185,10 @@ class MotionVariance:
         energy = float(parity @ parity)
         if fault_free:
             e0, dof, q = self._e0_all, self._dof_all, self._q_all
-            resid = energy
+            resid, robust = energy, True
         else:
             j = int(np.argmax(np.abs(parity) / self._sp))
-            idx, inv, e0, dof, q = self._dev[int(self._dev_of[j])]
+            idx, inv, e0, dof, q, robust = self._dev[int(self._dev_of[j])]
             pd = parity[idx]
             resid = energy - float(pd @ inv @ pd)
         budget = self._budget2[0] * w2 + self._budget2[1] * acc2
@@ -172,7 +197,7 @@ class MotionVariance:
             self.last_excess = (resid - e0) / dof
             # learn only where motion could matter (its budget above the noise): at rest
             # the features are noise and the fit would only model the noise's scatter
-            if learn and prev is not None and budget > self._noise2:
+            if learn and robust and prev is not None and budget > self._noise2:
                 self._learn(w2, acc2, self.last_excess)
         else:
             inst = 0.0
@@ -214,7 +239,7 @@ class MotionVariance:
 
     # ------------------------------------------- the compiled Monitor's state (monitor_state)
     def device_dims(self) -> tuple[int, int]:
-        """(devices of the active set, channels of the largest): the state's ndev, dmax."""
+        """(removal units of the active set, channels of the largest): the state's ndev, dmax."""
         return len(self._dev), max((len(t[0]) for t in self._dev.values()), default=1) or 1
 
     def export_constants(self, st: MonitorState) -> None:
@@ -224,7 +249,7 @@ class MotionVariance:
         ndev, dmax = st.dims.ndev, st.dims.dmax
         dev_idx = np.zeros((ndev, dmax), dtype=np.int64)
         dev_inv = np.zeros((ndev, dmax, dmax))
-        for s, (_, (didx, inv, _e0, _dof, _q)) in enumerate(devs):
+        for s, (_, (didx, inv, *_rest)) in enumerate(devs):
             dev_idx[s, :len(didx)] = didx
             dev_inv[s, :len(didx), :len(didx)] = inv
         st.put('motion.ndev', ndev)
@@ -235,6 +260,7 @@ class MotionVariance:
         st.put('motion.dev_idx', dev_idx)
         st.put('motion.dev_e0', np.array([t[2] for _, t in devs], float))
         st.put('motion.dev_q', np.array([t[4] for _, t in devs], float))
+        st.put('motion.dev_learn', np.array([t[5] for _, t in devs], dtype=np.int64))
         st.put('motion.dev_inv', dev_inv)
         st.put('motion.dt', self.dt)
         st.put('motion.release_time', self.release_time)

@@ -59,6 +59,9 @@ def coupled_groups(v: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
 class AveragedMotionVariance(MotionVariance):
     """s_g^2(t) of the module docstring; ``components`` holds it per parity component."""
 
+    #: its groups remove a device's part of each group, whatever the number of devices
+    channel_units = False
+
     def __init__(self, dt: float, average_time: float, **kw) -> None:
         super().__init__(dt, **kw)
         if not (math.isfinite(average_time) and average_time > 0):

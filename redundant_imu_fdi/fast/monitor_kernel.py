@@ -52,7 +52,8 @@ LAYOUT = {
         'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
         'compensator.learning', 'block.on', 'block.n', 'block.isolating', 'block.model',
         # arrays
-        'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof', 'motion.dev_idx',
+        'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof',
+        'motion.dev_learn', 'motion.dev_idx',
     ),
     'cf': (
         'monitor.threshold', 'health.timeout', 'compensator.gain', 'motion.dt',
@@ -209,13 +210,14 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
     W 16ma, rest rate 3, rest inverse 9, motion sp ma, SPRT gain, half, 1/sigma ma each, per
     device e0, q and inverse (dmax^2), the block test's scores ma^2, Sigma_ii, alpha and
     alpha / 2 ma each, calibrating: U r ma and R_y r^2 (r = ma - 3). ci:
-    header, idx and device of each active sensor, per device count and dof, device index table
+    header, idx and device of each active sensor, per device count, dof and whether it is
+    learned from, device index table
     (ndev x dmax).
     """
     r = ma - 3 if calibrating else 0
     floats = CF_HEADER + 35 * ma + 3 * ma * ma + 21 + 2 * ndev + ndev * dmax * dmax \
         + r * ma + r * r
-    ints = CI_HEADER + 2 * ma + 2 * ndev + ndev * dmax
+    ints = CI_HEADER + 2 * ma + 3 * ndev + ndev * dmax
     return floats, ints
 
 
@@ -342,7 +344,7 @@ def _int_constants(ci):
     Read ``ci``'s arrays after the header, in pack_sizes' cursor order.
 
     The active sensors' indices, then the motion model's device table (each active sensor's
-    device; per device its count, dof and sensors).
+    device; per device its count, dof, whether it is learned from, and sensors).
     """
     ma = ci[CI_MA]
     ndev = ci[CI_NDEV]
@@ -356,8 +358,10 @@ def _int_constants(ci):
     pos += ndev
     dev_dof = ci[pos:pos + ndev]
     pos += ndev
+    dev_learn = ci[pos:pos + ndev]
+    pos += ndev
     dev_idx = ci[pos:pos + ndev * dmax].reshape((ndev, dmax))
-    return idx, dev_of, dev_count, dev_dof, dev_idx
+    return idx, dev_of, dev_count, dev_dof, dev_learn, dev_idx
 
 
 @njit(cache=True)
@@ -585,11 +589,11 @@ def monitor_epochs(
     calibrating = ci[CI_CALIBRATING] != 0
     learning = ci[CI_LEARNING] != 0
     threshold = cf[CF_THRESHOLD]
-    idx, dev_of, dev_count, dev_dof, dev_idx = _int_constants(ci)
+    idx, dev_of, dev_count, dev_dof, dev_learn, dev_idx = _int_constants(ci)
     fusion, V, comp, motion_dev, sprt, kf, block = _float_constants(
         cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
     msp, dev_e0, dev_q, dev_inv = motion_dev
-    devices = (msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv)
+    devices = (msp, dev_of, dev_count, dev_dof, dev_learn, dev_idx, dev_e0, dev_q, dev_inv)
     sprt_state, comp_state, motion, health, block_state = _state_arrays(fb, ib, ma, m)
     block_on = ci[CI_BLOCK_ON] != 0 and not calibrating
     llr = sprt_state[0]
@@ -1256,14 +1260,15 @@ def _motion_variance(ps, fused, dt, fault_free, learn, sc, motion, devices, cf, 
         e0 = cf[CF_E0_ALL]
         q = cf[CF_Q_ALL]
         dof = int(cf[CF_DOF_ALL])
+        robust = True
     else:
-        resid, e0, q, dof = _device_residual(ps, devices, pd)
+        resid, e0, q, dof, robust = _device_residual(ps, devices, pd)
     budget = cf[CF_BUDGET_RATE2] * w2 + cf[CF_BUDGET_ACCEL2] * acc2
     if dof > 0:
         inst = max(0.0, resid - q * e0) / dof
         excess = (resid - e0) / dof
         sc[SC_EXCESS] = excess
-        if learn and has_prev and budget > cf[CF_NOISE2]:
+        if learn and robust and has_prev and budget > cf[CF_NOISE2]:
             _learn(w2, acc2, excess, sc, sff, sfy, coef, cf[CF_MDT], cf[CF_LEARN_TIME])
     else:
         inst = 0.0
@@ -1301,9 +1306,10 @@ def _device_residual(ps, devices, pd):
     """
     |p_s|^2 less the part in the span of the device of the largest |p_s| / sigma.
 
-    Returns (residual, e0, q, dof) of that device (core/variance.py MotionVariance._dev).
+    Returns (residual, e0, q, dof, learned from) of that device (core/variance.py
+    MotionVariance.plan: a unit is a device, or a channel where too few devices are left).
     """
-    msp, dev_of, dev_count, dev_dof, dev_idx, dev_e0, dev_q, dev_inv = devices
+    msp, dev_of, dev_count, dev_dof, dev_learn, dev_idx, dev_e0, dev_q, dev_inv = devices
     energy = np.dot(ps, ps)
     j = 0
     best = -1.0
@@ -1322,7 +1328,7 @@ def _device_residual(ps, devices, pd):
     else:
         inv = np.ascontiguousarray(dev_inv[d, :nd, :nd])
     quad = np.dot(np.dot(pdv, inv), pdv)
-    return energy - quad, dev_e0[d], dev_q[d], dev_dof[d]
+    return energy - quad, dev_e0[d], dev_q[d], dev_dof[d], dev_learn[d] != 0
 
 
 @njit(cache=True, inline=_STEP)
