@@ -298,6 +298,33 @@ def test_three_coaligned_imus_left_isolate_a_second_fault(tmp_path):
     assert r['other_events'] == []
 
 
+def test_imu_subset_runs_the_chosen_imus_alone(synthetic):
+    """imu_subset keeps the chosen IMUs' channels, axes and names: a three-IMU vehicle."""
+    sub = rf.imu_subset(synthetic, (1, 2, 4))
+    assert sub['device_names'] == ['imu_1', 'imu_2', 'imu_4']
+    assert sub['sensor_names'] == [f'imu{k}_g{a}' for k in (1, 2, 4) for a in 'xyz']
+    assert len(sub['sensor_axes']) == 27 and sub['accel_names'] == []
+    r = _run(synthetic, **sub)
+    assert sorted(r['max_stat_over_b']) == sorted(sub['sensor_names'])
+    with pytest.raises(ValueError):
+        rf.imu_subset(synthetic, (1, 5))
+
+
+@needs_shared
+def test_three_imus_from_the_start_isolate_nothing_on_a_development_flight():
+    """
+    Horizontal/path_2 (development) with each three of its four IMUs: nothing isolated.
+
+    The vehicle with three IMUs (every Pixhawk) from the first sample; the defaults, noise
+    estimated, gyros only.
+    """
+    rec = SHARED / 'Horizontal' / 'path_2' / 'IMU_1.csv'
+    for imus in ((1, 2, 3), (1, 2, 4), (1, 3, 4), (2, 3, 4)):
+        r = _run(rec, **rf.imu_subset(rec, imus))
+        assert r['isolations'] == [] and r['other_events'] == [], (imus, r['isolations'])
+        assert max(r['max_stat_over_b'].values()) < 1.0
+
+
 def test_ardupilot_rule_needs_ten_seconds():
     """An IMU 6 deg/s off the primary fails ArduPilot's rule after 10 s, not before."""
     rate = 120.0

@@ -56,6 +56,8 @@ USER = {'calibration_time': 10.0, 'noise_std': [0.0]}
 #: settings of this project's row beyond USER: none by default (its row is the node's
 #: defaults, the bounded SPRT step and the settling after calibration included); --set adds
 FLIGHT: dict[str, Any] = {}
+#: the IMUs every Monitor run keeps (1-based; None: all): --imus, a vehicle with fewer IMUs
+IMUS: tuple[int, ...] | None = None
 FAULT_IMU = 'imu_3'
 FAULT_CHANNEL = 'imu3_gx'
 ACCEL_CHANNELS = ('imu3_az', 'imu3_ax')
@@ -286,7 +288,13 @@ def _run(rec: Path, method: str, accel: bool = False, inject: list[str] = (),
          end: float | None = None) -> dict[str, Any]:
     from .realdata import evaluate
 
-    return evaluate(rec, _extra(method, accel), list(inject), fmt='ansfl_quad', end=end)
+    return evaluate(rec, _with_imus(rec, _extra(method, accel), accel), list(inject),
+                    fmt='ansfl_quad', end=end)
+
+
+def _with_imus(rec: Path, extra: dict[str, Any], accel: bool) -> dict[str, Any]:
+    """Return ``extra`` restricted to IMUS (unchanged when IMUS is None)."""
+    return extra if IMUS is None else {**extra, **imu_subset(rec, IMUS, accel)}
 
 
 def _device_of(channel: str) -> str:
@@ -365,7 +373,8 @@ def study_flight(name: str, rec: Path, sizes: tuple[float, ...] = SIZES,
         if accel and method == 'default':
             out['methods'][method].update(accel_study(rec, duration, accel_onsets))
     est = next((r['noise_est'] for r in out['methods'].values()), math.nan)
-    out['methods'].update(ardupilot_study(rec, duration, sizes, kinds, est))
+    if IMUS is None:  # its rules index the recording's four IMUs (imu_1 the primary)
+        out['methods'].update(ardupilot_study(rec, duration, sizes, kinds, est))
     out['wall_s'] = time.perf_counter() - t0
     out['cpu_s'] = time.process_time() - c0
     return out
@@ -540,7 +549,8 @@ def plot_flight(path: Path, rec: Path, title: str) -> None:
     from .realdata import evaluate
 
     with tempfile.TemporaryDirectory() as tmp:
-        r = evaluate(rec, _extra('default', False), fmt='ansfl_quad', series=Path(tmp))
+        r = evaluate(rec, _with_imus(rec, _extra('default', False), False), fmt='ansfl_quad',
+                     series=Path(tmp))
         ser = np.load(r['series'])
         t, x = ser['t'], ser['stat_over_b'].astype(float)
         w = np.linalg.norm(ser['fused_rate'], axis=1) / DEG
@@ -680,6 +690,9 @@ def main(argv=None) -> int:
                     help='s of recording time: the accelerometer bias onsets')
     ap.add_argument('--plots', type=int, default=3, help='flights plotted')
     ap.add_argument('--figures', default='out/figures')
+    ap.add_argument('--imus', default=None,
+                    help='the IMUs kept, e.g. 1,2,4 (a vehicle with three; ArduPilot rows left '
+                         f'out); fault runs need {FAULT_IMU}: else --sizes none --kinds none')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                     help="a parameter of the default row beyond the node's defaults, e.g. "
                          'lag_model=true (repeatable)')
@@ -693,6 +706,12 @@ def main(argv=None) -> int:
     sizes = tuple(float(x) for x in args.sizes.split(',') if x and x != 'none')
     onsets = tuple(float(x) for x in args.accel_onsets.split(','))
     kinds = tuple(k for k in args.kinds.split(',') if k and k != 'none')
+    if args.imus:
+        global IMUS
+        IMUS = tuple(int(x) for x in args.imus.split(','))
+        if int(FAULT_IMU.split('_')[1]) not in IMUS and (sizes or kinds):
+            ap.error(f'--imus {args.imus}: the faults go on {FAULT_IMU}; add it, or give '
+                     '--sizes none --kinds none')
     names = tuple(args.flights) if args.flights else None
     if args.held_out:
         names = tuple(n for n, _, held in flights(Path(args.source))
