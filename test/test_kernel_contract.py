@@ -384,7 +384,8 @@ def test_a_calibration_epoch_row_of_the_wrong_length_is_refused_before_the_kerne
 
 @pytest.mark.parametrize('n_imus', [0, 2, 3, 4])
 def test_pack_sizes_are_the_cursors_of_the_pack(n_imus):
-    """pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices.
+    """
+    pack_sizes counts what FastMonitor packs, calibrating and monitoring, 1-4 devices.
 
     Three IMUs: one removal unit per channel (core/variance.py), nine, not three.
     """

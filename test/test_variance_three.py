@@ -29,7 +29,7 @@ def _variance(n_imus: int) -> tuple[MotionVariance, np.ndarray]:
 
 
 def _excess(mv: MotionVariance, v: np.ndarray, errors: np.ndarray) -> np.ndarray:
-    """last_excess (the unbiased one-epoch estimate) of each row of sensor errors."""
+    """Return each epoch's one-epoch unbiased estimate (last_excess), a row of errors each."""
     out = []
     for e in errors:
         mv.update(v @ e, RATE, DT, fault_free=False, learn=False)

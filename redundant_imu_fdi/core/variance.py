@@ -239,7 +239,7 @@ class MotionVariance:
 
     # ------------------------------------------- the compiled Monitor's state (monitor_state)
     def device_dims(self) -> tuple[int, int]:
-        """(removal units of the active set, channels of the largest): the state's ndev, dmax."""
+        """Return (units of the active set, channels of the largest): the state's ndev, dmax."""
         return len(self._dev), max((len(t[0]) for t in self._dev.values()), default=1) or 1
 
     def export_constants(self, st: MonitorState) -> None:
