@@ -158,6 +158,16 @@ class BlockMeanTest:
         self._hi = self.threshold / BLOCK_EVIDENCE
         self._lo = -self._hi / BLOCK_FLOOR_RATIO
 
+    @property
+    def score_matrix(self) -> np.ndarray | None:
+        """Rows v_j^T Sigma^+ / sqrt(v_j^T Sigma^+ v_j) (ma, ma) of the active set (None: off)."""
+        return self._scores.copy() if self.ready else None
+
+    @property
+    def block_variance(self) -> np.ndarray | None:
+        """D_i = Sigma_ii (ma,): each component's block-mean variance from calibration."""
+        return self._diag.copy() if self.ready else None
+
     def init_state(self) -> BlockState:
         ma = self.alpha.size
         return BlockState(llr=np.zeros(ma), last_reset=np.full(ma, -1, dtype=np.int64),
