@@ -318,3 +318,49 @@ def test_shared_flight_yaw_calibration_never_saw_isolates_nothing():
     rec = SHARED / 'Vertical' / 'path_4' / 'IMU_1.csv'
     healthy = _run(rec, block_time=0.5)
     assert healthy['isolations'] == [] and healthy['other_events'] == []
+
+
+# ------------------------------------------------------------------ a slow healthy drift
+def _drift_run(rate: float, drift: float, duration: float, seed: int) -> list:
+    """
+    Events of a core Monitor at rest (4 coaligned IMUs, white noise 0.2 deg/s, ``rate`` Hz).
+
+    The flight study's parameters (10 s calibration, noise estimated, tracking 60 s) with
+    ``block_time`` 0.5 s; from 12 s on, g3's bias ramps at ``drift`` rad/s per second.
+    """
+    cfg = FdiConfig.from_mapping({
+        **rf.USER, 'sample_rate': rate, 'block_time': 0.5,
+        'sensor_axes': np.tile(np.eye(3), (4, 1)).ravel().tolist(),
+        'sensor_names': [f'g{i}' for i in range(12)],
+        'sensor_topics': [f'/imu{i // 3}' for i in range(12)],
+        'sensor_fields': ['x', 'y', 'z'] * 4, 'sensor_types': ['imu']})
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    rng = np.random.default_rng(seed)
+    events = []
+    n = int(duration * rate)
+    x = rng.normal(0.0, 0.2 * DEG, (n, 12))
+    t = np.arange(n) / rate
+    x[:, 3] += drift * np.maximum(t - 12.0, 0.0)
+    for s, row in zip(t, x):
+        events += mon.update(float(s), row).events
+    return events
+
+
+def test_a_drift_the_bias_tracking_follows_isolates_nothing():
+    """
+    A ramp of a healthy gyro's bias that the tracking of b follows is not a fault.
+
+    The tracking (an exponential mean over tau_t = 60 s) leaves a ramp of slope beta a lag
+    beta tau_t, here 0.11 deg/s per minute x 1 min: about 2.5 block sigmas on g3's score
+    (white 0.2 deg/s at 100 Hz: s_b ~ 0.2 / sqrt(50) x 1.36 = 0.038 deg/s, z = lag sqrt(V_jj)
+    / s_b, V_jj = 3/4), just under the CUSUM's reference alpha / 2 = 3 sqrt(3/4) = 2.6: S
+    rises on the blocks whose noise carries z over it and falls back. Were b's tracking
+    stopped while a block statistic is over learn_gate B_b (B_b / 4: one block's largest
+    step), one such excursion would freeze the lag and the ramp would then add beta per second
+    to the block mean until S reached B_b (with that gate this run isolated g3's IMU at 280 s;
+    healthy imu4_gz's warm-up drift, about 0.1 deg/s per minute, was isolated so on the array
+    recording exp_1). The per-sample test's reference, ~3 sigma_p ~ 0.5 deg/s, is far above the
+    lag. Seeded: one run's outcome over 400 s (about 780 blocks).
+    """
+    events = _drift_run(100.0, 0.11 * DEG / 60.0, 400.0, seed=5)
+    assert events == [], [(e.stamp, e.sensor_name, e.reason) for e in events]

@@ -1586,15 +1586,17 @@ class Monitor:
         """
         Run Compensator.learn ("modified"): X and b follow while no fault rises.
 
-        Learning while the guard is not latched and no statistic (the block test's included) is
-        over LEARN_GATE B; the lag term learns under the same gate.
+        Learning while the guard is not latched and no per-sample statistic is over LEARN_GATE
+        B; the lag term learns under the same gate. Not gated by the low-frequency test's
+        statistics: its reference, alpha_j / 2 block sigmas, is of the order of the lag beta
+        tau_t the tracking leaves on a healthy bias drift of slope beta, and a gate at
+        LEARN_GATE B_b (one block's largest step) would freeze b at that lag, so the drift
+        then grows the block mean by beta each second until S reaches B_b. Ungated, a bias
+        found within seconds loses t / tau_t of itself to the tracking meanwhile (3 % in 2 s).
         """
         if self.config.compensation != 'modified':
             return
         learn = (not self._guard.latched) and float(stat.max()) < LEARN_GATE * threshold
-        bstate = self._block_state
-        if learn and bstate is not None and bstate.llr.size:  # nor while a bias builds up
-            learn = float(bstate.llr.max()) < LEARN_GATE * self._block.threshold
         if self._comp.learning:
             extra = 0.0
             if visible and variance is not None:

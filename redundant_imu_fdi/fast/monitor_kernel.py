@@ -631,16 +631,12 @@ def monitor_epochs(
         _settle(pst, k, cf[CF_SETTLE_N])
         smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
         block_done = False
-        block_quiet = True
         if block_on:  # the low-frequency test; tmp and step are its scratch (_track's after)
             block_done = _block_step(pst, fused, k, cf[CF_SETTLE_N], scaled, comp_state[2],
                                      comp[4], ci, cf, sc, block, block_state, tmp, step)
-            block_quiet = _block_quiet(block_state[0], cf[CF_LEARN_GATE]
-                                       * cf[CF_BLOCK_THRESHOLD])
         _guard_record(k, ps, comp_state[2], scaled, sc, gring, gscale)
         if not comp_none:
-            _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step,
-                   block_quiet)
+            _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
         _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
         if isolate and _decide(llr, smax, threshold, sc):
             return i, ALARM
@@ -1080,15 +1076,15 @@ def _guard_record(k, ps, scale_last, scaled, sc, gring, gscale):
 
 
 @njit(cache=True, inline=_STEP)
-def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step, block_quiet):
+def _track(ps, smax, threshold, tracking, V, comp_state, sc, cf, tmp, step):
     """
     Compensator.learn (tracking of b): b += V (gain s^2 p_s), while no statistic rises.
 
-    Gated as the core gates it: the guard not latched, every statistic under learn_gate B and
-    (``block_quiet``) every block statistic under learn_gate B_b.
+    Gated as the core gates it (Monitor._track): the guard not latched and every per-sample
+    statistic under learn_gate B (the block statistics do not gate it).
     """
     comp_b, comp_db, scale_last, prev_fused = comp_state
-    learn = sc[SC_LATCHED] == 0.0 and smax < cf[CF_LEARN_GATE] * threshold and block_quiet
+    learn = sc[SC_LATCHED] == 0.0 and smax < cf[CF_LEARN_GATE] * threshold
     if tracking and learn and sc[SC_HAS_SCALE] != 0.0:
         gain = cf[CF_GAIN]
         for a in range(ps.shape[0]):
@@ -1178,15 +1174,6 @@ def _block_end(k, W, ci, cf, block, block_state, pbar, z):
         total[a] = 0.0
         for x in range(4):
             reg[a, x] = 0.0
-
-
-@njit(cache=True, inline=_STEP)
-def _block_quiet(bllr, gate):
-    """Every block statistic under ``gate`` (learn_gate B_b): b may be tracked (Monitor._track)."""
-    for a in range(bllr.shape[0]):
-        if not bllr[a] < gate:
-            return False
-    return True
 
 
 @njit(cache=True, inline=_STEP)
