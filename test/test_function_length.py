@@ -24,12 +24,6 @@ EXCEPTIONS = {
         'and what is left is the loop and the state it threads through them',
     ('fast/assembly_kernel.py', 'assemble'):
         'numba kernel: the set assembly loop over a block of samples, compiled as one',
-    ('core/monitor.py', 'Monitor.update'):
-        'changed on another branch in this session (the block test in the kernel); to be split '
-        'after that merge',
-    ('core/monitor.py', 'Monitor.__init__'):
-        'changed on another branch in this session (the block test in the kernel); to be split '
-        'after that merge',
 }
 
 

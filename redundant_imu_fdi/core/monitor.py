@@ -411,24 +411,8 @@ class Monitor:
         self._motion = motion_variance(config, self._dt)
         self._guard = CascadeGuard(config.cascade_window)
         self._lag = LagTerm(self._dt) if config.lag_model else None
-        # the false-alarm budget in halves when the low-frequency test runs beside (each
-        # test designed for twice the set's mtbf: the rates add up to the set's)
-        self._params = config.detector
-        self._block = None
-        self._block_state = None
-        if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
-            mtbf = 2.0 * config.detector.false_alarm_mtbf
-            self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
-            self._block = BlockMeanTest(config.block_time, config.sample_rate,
-                                        config.detector.design_fault_ratio, mtbf)
-        # learning the unseen X after calibration: gyros only (accelerometers meet gravity at
-        # rest, so their X is never unseen in the same way; not validated for them)
-        self._comp = Compensator(self._dt, config.tracking_time, config.calibration_covariance,
-                                 learn_unseen=config.kind == 'gyro',
-                                 evidence_steps=self._evidence_steps()[0]
-                                 if config.detector.method in ('advanced', 'modified') else 0.0,
-                                 floor_steps=self._evidence_steps()[1]
-                                 if config.detector.method in ('advanced', 'modified') else 0.0)
+        self._init_block_test(config)
+        self._comp = self._new_compensator(config)
         self._zeros = _readonly(np.zeros(self.m))
         self._nan3 = _readonly(np.full(3, np.nan))
         self._nan33 = _readonly(np.full((3, 3), np.nan))
@@ -462,6 +446,36 @@ class Monitor:
         self.reconfigurations_inline = 0
         self._adopted: _PreparedSet | None = None  # the set the last _configure adopted
         self.reset()
+
+    def _init_block_test(self, config: MonitorConfig) -> None:
+        """
+        Set the SPRT's parameters and the low-frequency block test beside it (if any).
+
+        The false-alarm budget in halves when the block test runs beside: each test is designed
+        for twice the set's mtbf, so the two false-alarm rates add up to the set's.
+        """
+        self._params = config.detector
+        self._block = None
+        self._block_state = None
+        if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
+            mtbf = 2.0 * config.detector.false_alarm_mtbf
+            self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
+            self._block = BlockMeanTest(config.block_time, config.sample_rate,
+                                        config.detector.design_fault_ratio, mtbf)
+
+    def _new_compensator(self, config: MonitorConfig) -> Compensator:
+        """
+        Return the compensator of the parity (21) for ``config``.
+
+        Learning the unseen X after calibration: gyros only (accelerometers meet gravity at
+        rest, so their X is never unseen in the same way; not validated for them).
+        """
+        return Compensator(self._dt, config.tracking_time, config.calibration_covariance,
+                           learn_unseen=config.kind == 'gyro',
+                           evidence_steps=self._evidence_steps()[0]
+                           if config.detector.method in ('advanced', 'modified') else 0.0,
+                           floor_steps=self._evidence_steps()[1]
+                           if config.detector.method in ('advanced', 'modified') else 0.0)
 
     # counters (core/health.py)
     @property
@@ -1360,8 +1374,8 @@ class Monitor:
 
         The steps, one method each (the compiled kernel has a function of the same name for
         each, docs/architecture.md): _health_step, _fused_rate, parity, _calibration_result
-        while calibrating, else _compensate, _stamp_ring, _settle, _sprt_step, _guard_record,
-        _track, _decide.
+        while calibrating, else _monitoring_result: _compensate, _stamp_ring, _settle, _sprt_step,
+        _guard_record, _track, _decide.
         """
         if self._pending is not None:
             self._poll_design()
@@ -1407,6 +1421,18 @@ class Monitor:
         p = self._V @ m_act  # parity
         if mode is Mode.CALIBRATING:
             return self._calibration_result(p, fused, dt, variance, events, base)
+        return self._monitoring_result(stamp, p, fused, dt, offsets, variance, idx, events, base)
+
+    def _monitoring_result(self, stamp: float, p: np.ndarray, fused: np.ndarray, dt: float,
+                           offsets: np.ndarray | None, variance: np.ndarray | None,
+                           idx: np.ndarray, events: list[IsolationEvent],
+                           base: dict) -> EpochResult:
+        """
+        Run a complete monitoring epoch on the parity ``p``: compensate, test, track, decide.
+
+        Its own method so update keeps the steps every epoch shares (health, fused rate, parity)
+        and this one the steps after calibration, in the kernel's order.
+        """
         ps, ps_test, s2, visible, ps_raw = self._compensate(p, fused, dt, offsets, variance)
         k = self._stamp_ring(stamp)
         # the guard sees the parity under one scale per epoch: a single fault stays in its
