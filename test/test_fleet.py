@@ -353,7 +353,7 @@ def test_a_scheduler_that_cannot_be_reached_is_a_one_line_error(fleet_dir, tmp_p
     pytest.importorskip('distributed')
     import dask
 
-    with dask.config.set({'distributed.comm.timeouts.connect': '1s'}):
+    with dask.config.set({'distributed.comm.timeouts.connect': '0.2s'}):
         rc = main(['fleet', str(fleet_dir), '--params', PARAMS, '--out', str(tmp_path / 'o'),
                    '--scheduler', 'tcp://127.0.0.1:9'])
     assert rc == 2
