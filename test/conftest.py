@@ -117,6 +117,7 @@ import ros_helpers  # noqa: E402, I100
 from ros_helpers import ros_node, ros_processes  # noqa: E402, F401
 
 from redundant_imu_fdi import blas, threshold_cache  # noqa: E402, I100
+from redundant_imu_fdi.core import threshold  # noqa: E402
 
 # the run's roots (the seed's, with make test) into this process: tests that build a Monitor
 # directly design from them, on one BLAS thread, as the node and replay processes do
@@ -381,6 +382,19 @@ def _blas_thread_environment_restored():
             os.environ[k] = v
 
 
+#: The roots this process has written, by cache file: a test that found no root beyond them does
+#: not call threshold_cache.save, which reads the file and takes its tag (two threadpoolctl scans
+#: of every loaded library, ~4.5 ms) to learn the same. A root the file lacks is only designed
+#: again by the process that needs it, so a skipped save could cost time, never a result.
+_SAVED: dict[str, frozenset] = {}
+
+
 def pytest_runtest_logfinish(nodeid: str, location) -> None:
     """Write the roots found so far to this run's cache (nothing when none is new)."""
+    keys = frozenset(threshold.KNOWN_ROOTS)
+    where = str(threshold_cache.path())
+    saved = _SAVED.get(where, frozenset())
+    if keys <= saved:
+        return
     threshold_cache.save()
+    _SAVED[where] = saved | keys

@@ -183,3 +183,26 @@ def test_each_test_process_starts_with_the_seeds_roots():
     for key, b in roots.items():
         a, t = (float(x) for x in key.split(':'))
         assert threshold.KNOWN_ROOTS.get((a, t)) == b, key
+
+
+def test_the_run_cache_is_written_after_a_test_only_when_a_root_is_new(monkeypatch, tmp_path):
+    """
+    After a test, conftest saves the roots only if one is new to what this process wrote.
+
+    The others skip threshold_cache.save (its file read and threadpoolctl tag, ~4.5 ms a test).
+    """
+    calls = []
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    monkeypatch.setattr(threshold_cache, 'save', lambda: calls.append(dict(threshold.KNOWN_ROOTS)))
+    monkeypatch.setattr(conftest, '_SAVED', {})
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {(3.0, 10000.0): 1.5})
+    conftest.pytest_runtest_logfinish('a', None)
+    conftest.pytest_runtest_logfinish('b', None)  # nothing new: no save
+    assert calls == [{(3.0, 10000.0): 1.5}]
+    threshold.KNOWN_ROOTS[(6.0, 1000.0)] = 2.5
+    conftest.pytest_runtest_logfinish('c', None)
+    assert len(calls) == 2 and calls[1] == {(3.0, 10000.0): 1.5, (6.0, 1000.0): 2.5}
+    # another cache file (a test that pointed XDG_CACHE_HOME elsewhere) is written anew
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'other'))
+    conftest.pytest_runtest_logfinish('d', None)
+    assert len(calls) == 3
