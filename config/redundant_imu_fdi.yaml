@@ -114,6 +114,15 @@
     # Accelerometers' two-stage KF: prior bias std (consumer MEMS zero-g offsets are up to
     # 80-150 mg); its random walk is 0 [m/s^2]. Must be > 0 m/s^2.
     accel_kf_bias_std: 1.5
+    # Accelerometers, methods advanced / modified: block_time's low-frequency test on the
+    # accelerometers' Monitor (block means of the parity, their spread measured in
+    # calibration, the false-alarm budget in halves), set apart from the gyros' because
+    # their vibration differs; 0 = off [s]. Must be in [0, 60] s. And 0 or at least two
+    # periods. In flight the accelerometers' per-sample spread is vibration of 1.5-4 m/s^2
+    # whose 0.5 s means have a std of at most 0.1-0.32 m/s^2: a bias of a few m/s^2 is below
+    # the per-sample test's reach and many block stds (docs/results.md "The accelerometers
+    # in flight").
+    accel_block_time: 0.0
     # Method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC) [m/s^2]. Must
     # be > 0 m/s^2.
     accel_px4_rate_threshold: 1.0
@@ -198,7 +207,8 @@
     # per-sample one: a CUSUM per sensor on the parity's means over blocks of this time,
     # scaled by their spread measured in calibration (a small bias under a vibration that is
     # mostly high-frequency); the false-alarm budget is split in halves between the two
-    # tests; at least 4 blocks of evidence carry it to B; 0 = off [s]. Must be in [0, 60] s.
+    # tests; at least 4 blocks of evidence carry it to B; 0 = off (the accelerometers':
+    # accel_block_time) [s]. Must be in [0, 60] s. And 0 or at least two periods.
     block_time: 0.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true

@@ -259,6 +259,12 @@ class FdiConfig:
         within('false_alarm_mtbf', 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate),
                f'the threshold design resolves run lengths (m x mtbf x sample_rate) up to '
                f'{MAX_TARGET_ARL:.0e} samples')
+        for name in ('block_time', 'accel_block_time'):  # a block mean needs two samples
+            v = getattr(self, name)
+            if 0.0 < v < 2.0 * period:
+                raise ConfigError(name, f'must be 0 (off) or at least two periods '
+                                        f'({2.0 * period:.4g} s), got {v:.4g} s: a block mean '
+                                        'needs two samples')
 
     def _check_accel(self) -> None:
         """
@@ -424,7 +430,8 @@ class FdiConfig:
         Return the MonitorConfig of the accelerometers' Monitor (None without them).
 
         The gyros' settings with the accelerometers' channels, noise, quantization and
-        their accel_* parameters (priors, error-budget bias, PX4 thresholds) and the
+        their accel_* parameters (priors, error-budget bias, PX4 thresholds, the block
+        test's accel_block_time, not the gyros' block_time) and the
         specific-force constants ACCEL_* (stand-in noise, motion budget).
         """
         if not self.n_accel:
@@ -456,6 +463,7 @@ class FdiConfig:
             'cascade_window': self.cascade_window,
             'evidence_time': self.evidence_time,
             'settle_time': self.settle_time,
+            'block_time': self.accel_block_time,
             'noise_unknown': ACCEL_NOISE_UNKNOWN,
             'motion_budget': ACCEL_MOTION_BUDGET,
             'motion_reference_time': (

@@ -438,6 +438,16 @@ PARAMS: tuple[Param, ...] = (
           "accelerometers' two-stage KF: prior bias std (consumer MEMS zero-g offsets are up "
           'to 80-150 mg); its random walk is 0', unit='m/s^2', group='the accelerometers',
           range='(0, inf)'),
+    Param('accel_block_time', 'double', 0.0,
+          "accelerometers, methods advanced / modified: block_time's low-frequency test on "
+          "the accelerometers' Monitor (block means of the parity, their spread measured in "
+          "calibration, the false-alarm budget in halves), set apart from the gyros' because "
+          'their vibration differs; 0 = off', unit='s', group='the accelerometers',
+          range='[0, 60]',
+          details="And 0 or at least two periods. In flight the accelerometers' per-sample "
+                  'spread is vibration of 1.5-4 m/s^2 whose 0.5 s means have a std of at most '
+                  "0.1-0.32 m/s^2: a bias of a few m/s^2 is below the per-sample test's reach "
+                  'and many block stds (docs/results.md "The accelerometers in flight").'),
     Param('accel_px4_rate_threshold', 'double', 1.0,
           'method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC)',
           unit='m/s^2', group='the accelerometers', range='(0, inf)'),
@@ -536,8 +546,9 @@ PARAMS: tuple[Param, ...] = (
           "per-sample one: a CUSUM per sensor on the parity's means over blocks of this time, "
           'scaled by their spread measured in calibration (a small bias under a vibration '
           'that is mostly high-frequency); the false-alarm budget is split in halves between '
-          'the two tests; at least 4 blocks of evidence carry it to B; 0 = off', unit='s',
-          group='detection', range='[0, 60]'),
+          'the two tests; at least 4 blocks of evidence carry it to B; 0 = off (the '
+          "accelerometers': accel_block_time)", unit='s',
+          group='detection', range='[0, 60]', details='And 0 or at least two periods.'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),

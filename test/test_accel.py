@@ -574,3 +574,37 @@ def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
         {e.stamp for e in gyr + acc}
     ) == 1
     assert out[-1].accel.processed and pipe.accel_monitor.mode.value == 'monitoring'
+
+
+def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only():
+    """
+    accel_block_time turns the block test on in the accelerometers' Monitor, not the gyros'.
+
+    Built as every face builds it (FdiSession over FdiConfig: the node, replay, realdata and
+    the flight study): after calibration the accelerometers' block statistics run (compiled
+    where the node's default compiles) on the healthy turning set, nothing isolated; the gyros'
+    block_time stays theirs.
+    """
+    from redundant_imu_fdi.session import FdiSession
+
+    assert FdiConfig.from_mapping(_base()).accel_monitor_config().block_time == 0.0
+    gyro_only = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, block_time=0.5))
+    assert gyro_only.accel_monitor_config().block_time == 0.0
+    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5))
+    assert cfg.monitor_config().block_time == 0.0
+    session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False)
+    acc = session.pipeline.accel_monitor
+    assert acc.config.block_time == 0.5 and acc.config.kind == 'accel'
+    g, a = _four()
+    m = cfg.m
+    samples = [(i, float(g.t[k]), float(g.measurements[k, i])) for k in range(g.t.size)
+               for i in range(m)] + [(m + i, float(a.t[k]), float(a.measurements[k, i]))
+                                     for k in range(a.t.size) for i in range(cfg.n_accel)]
+    samples.sort(key=lambda s: (s[1], s[0]))
+    session.feed(samples)
+    assert acc.block_statistic is not None and np.isfinite(acc.block_threshold)
+    assert float(acc.block_statistic.max()) < acc.block_threshold
+    assert session.pipeline.monitor.block_statistic is None
+    assert acc.active.all() and session.pipeline.monitor.active.all() and not acc.fault_detected
+    if session.compiled:
+        assert acc.fast_epochs > 0

@@ -307,6 +307,10 @@ BAD_PARAMETERS = [
     ('settle_time', -1.0),
     ('block_time', -0.5),
     ('block_time', 61.0),
+    ('block_time', 0.02),  # one period at 50 Hz: a block mean needs two samples
+    ('accel_block_time', -0.5),
+    ('accel_block_time', 61.0),
+    ('accel_block_time', 0.02),
     ('motion_average_time', -0.5),
     ('motion_average_time', 61.0),
     ('saturation_limit', -1.0),
@@ -404,6 +408,9 @@ EDGES = [
     ('design_fault_ratio', 100.0, {}),
     ('sample_rate', 1.0, {'sensor_timeout': 2.0, 'time_jump_threshold': 2.0}),
     ('sample_rate', 10_000.0, {}),
+    ('block_time', 0.04, {}),  # two periods at 50 Hz
+    ('accel_block_time', 0.04, {}),
+    ('accel_block_time', 60.0, {}),
 ]
 
 

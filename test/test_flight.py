@@ -270,6 +270,37 @@ def test_synthetic_flight_vibration_no_healthy_accelerometer_isolated(tmp_path):
     assert all(est[f'imu{k}_az'] > 2.0 * est[f'imu{k}_ay'] for k in range(1, 5)), est
 
 
+@pytest.fixture(scope='module')
+def vibrating(tmp_path_factory) -> Path:
+    """Return IMU_1.csv of a 20 s synthetic flight (seed 1) with the flights' vibration."""
+    t, g, a = flight(FlightSpec(duration=20.0, seed=1, accel_vibration_std=FLIGHT_VIBRATION))
+    return write_csv(tmp_path_factory.mktemp('vibrating'), t, g, a)
+
+
+def test_accel_block_time_finds_5_m_s2_on_z_under_the_flights_vibration(vibrating):
+    """
+    accel_block_time 0.5: 5 m/s^2 on imu3_az from 12 s isolates imu_3 within 5 s, alone.
+
+    Under the flights' vibration (z 3.3 m/s^2 a sample) the per-sample test does not reach
+    5 m/s^2 within 5 s (the control: the same run without the option); the vibration's 0.5 s
+    means spread far less (the differenced noise, test_synthetic_vibration_is_what_the_flights_
+    show), so the block test sees it. Healthy with the option: nothing isolated, gyros or
+    accelerometers. The runs are the node's compiled Monitors (the offline pipeline).
+    """
+    healthy = _run(vibrating, accel=True, accel_block_time=0.5)
+    assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
+    assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
+    fault = ['imu3_az:bias:12.0:5.0']
+    r = _run(vibrating, fault, end=17.0, accel=True, accel_block_time=0.5)
+    out = rf.fault_outcome(r, 'imu3_az', 12.0, accel=True)
+    assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
+    assert out['others'] == []  # device scope: imu_3's gyros leave with it, nothing else
+    assert {d['channel'].split('_')[0] for d in r['isolations']} <= {'imu3'}
+    off = rf.fault_outcome(_run(vibrating, fault, end=17.0, accel=True), 'imu3_az', 12.0,
+                           accel=True)
+    assert off['delay'] is None, off
+
+
 def _first_isolation(r: dict, device: str, after: float) -> float | None:
     return min((d['t'] for d in r['isolations'] if d['channel'].split('_')[0] == device
                 and d['t'] >= after), default=None)
