@@ -259,12 +259,7 @@ class FdiConfig:
         within('false_alarm_mtbf', 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate),
                f'the threshold design resolves run lengths (m x mtbf x sample_rate) up to '
                f'{MAX_TARGET_ARL:.0e} samples')
-        for name in ('block_time', 'accel_block_time'):  # a block mean needs two samples
-            v = getattr(self, name)
-            if 0.0 < v < 2.0 * period:
-                raise ConfigError(name, f'must be 0 (off) or at least two periods '
-                                        f'({2.0 * period:.4g} s), got {v:.4g} s: a block mean '
-                                        'needs two samples')
+        _check_block('block_time', self.block_time, period)
 
     def _check_accel(self) -> None:
         """
@@ -273,7 +268,8 @@ class FdiConfig:
         The spec checks types, choices, ranges and the counts; here: none or at least 4
         channels, names unique across gyros and accelerometers, unit axes (1e-3) of rank
         3; a topic carries one message type, and a topic with ``linear_acceleration`` is
-        an Imu (a gyro's Vector3Stamped holds its rate, not a specific force).
+        an Imu (a gyro's Vector3Stamped holds its rate, not a specific force); with
+        accelerometers, accel_block_time 0 or at least two periods.
         """
         n = len(self.accel_names)
         if 0 < n < 4:
@@ -313,6 +309,7 @@ class FdiConfig:
             if msg.startswith('accel_axes: '):
                 msg = msg.split(': ', 1)[1]
             raise ConfigError('accel_axes', msg) from None
+        _check_block('accel_block_time', self.accel_block_time, self.period)
         sig = np.asarray(self.accel_noise_std, float)
         if np.any(sig == 0) and self.calibration_time <= 0:
             raise ConfigError('accel_noise_std',
@@ -542,6 +539,13 @@ def _counts(given: Mapping[str, Any]) -> dict[str, int]:
         else:
             counts[symbol] = len(SPEC[counter].default)
     return counts
+
+
+def _check_block(name: str, value: float, period: float) -> None:
+    """Refuse a block time under two periods but 0 (off): a block mean needs two samples."""
+    if 0.0 < value < 2.0 * period:
+        raise ConfigError(name, f'must be 0 (off) or at least two periods ({2.0 * period:.4g} '
+                                f's), got {value:.4g} s: a block mean needs two samples')
 
 
 def _check_accel_names(given: Mapping[str, Any], counts: dict[str, int]) -> None:

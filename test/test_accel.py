@@ -106,6 +106,9 @@ BAD = [
     ('accel_noise_std', {'accel_noise_std': [0.1] * 5}),
     ('accel_quantization', {'accel_quantization': [float('inf')]}),
     ('accel_saturation_limit', {'accel_saturation_limit': float('nan')}),
+    ('accel_block_time', {'accel_block_time': 0.02}),  # one period at 50 Hz
+    # the default 0.5 s at 3 Hz: under two periods
+    ('accel_block_time', {'sample_rate': 3.0, 'sensor_timeout': 1.0, 'time_jump_threshold': 1.0}),
 ]
 
 
@@ -299,9 +302,12 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
     35 rad/s on 1.3 cm lever arms, 1 m/s^2 bias on imu5_ax 35 s into the turns.
 
     With the compensation: no false alarm, the bias isolated at once (with imu5's gyros, device
-    scope). Without (positions configured as 0): the motion-aware test takes the lever arms for
-    model error and loses the fault (sensitivity ~0.02); without it too, the same turns give alarms
-    on every device (inconsistent events).
+    scope). Without (positions configured as 0): the motion-aware per-sample test takes the lever
+    arms for model error and loses the fault (sensitivity ~0.02; accel_block_time 0); without it
+    too, the same turns give alarms on every device (inconsistent events). The low-frequency test
+    (the default accel_block_time) does not take them for model error: the unmodelled 15.7 m/s^2
+    centripetal term is a low-frequency inconsistency, and it alarms in the turns before the
+    fault (a healthy IMU isolated: the positions must be configured).
     """
     fault = [Fault(12, 'bias', 70.0, size=1.0 / ACC_SIG)]
     g, a = _turning(faults=fault)
@@ -319,9 +325,13 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
                       if r.accel.mode.value == 'monitoring' and r.stamp < 70.0)
     assert peak_before < 0.8  # the healthy turns before the fault (measured 0.24)
 
-    pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
+    pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, accel_block_time=0.0)),
+                       g, a)
     assert not [e for r in out0 for e in r.accel.events]  # the fault is lost
     assert pipe0.accel_monitor.sensitivity < 0.1
+    _, out2 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a,
+                   until=lambda r: bool(r.accel.events))
+    assert [e for r in out2 if r.stamp < 70.0 for e in r.accel.events]  # the block test's
     # the claim is that some alarm comes in the turns before the fault: the run stops at the
     # first accelerometer event (the rest of the 100 s, ~60 % of a run's CPU, cannot remove it)
     _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a,
@@ -578,7 +588,7 @@ def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
 
 def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only():
     """
-    accel_block_time turns the block test on in the accelerometers' Monitor, not the gyros'.
+    accel_block_time (on by default) runs the block test in the accelerometers' Monitor only.
 
     Built as every face builds it (FdiSession over FdiConfig: the node, replay, realdata and
     the flight study): after calibration the accelerometers' block statistics run (compiled
@@ -587,10 +597,11 @@ def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only
     """
     from redundant_imu_fdi.session import FdiSession
 
-    assert FdiConfig.from_mapping(_base()).accel_monitor_config().block_time == 0.0
-    gyro_only = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, block_time=0.5))
-    assert gyro_only.accel_monitor_config().block_time == 0.0
-    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5))
+    assert FdiConfig.defaults().accel_block_time == 0.5  # the default: on
+    off = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.0,
+                                         block_time=0.5))
+    assert off.accel_monitor_config().block_time == 0.0  # the gyros' block_time is theirs
+    cfg = FdiConfig.from_mapping(_base())
     assert cfg.monitor_config().block_time == 0.0
     session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False)
     acc = session.pipeline.accel_monitor

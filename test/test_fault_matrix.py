@@ -310,7 +310,6 @@ BAD_PARAMETERS = [
     ('block_time', 0.02),  # one period at 50 Hz: a block mean needs two samples
     ('accel_block_time', -0.5),
     ('accel_block_time', 61.0),
-    ('accel_block_time', 0.02),
     ('motion_average_time', -0.5),
     ('motion_average_time', 61.0),
     ('saturation_limit', -1.0),
