@@ -615,7 +615,7 @@ def test_accelerometer_monitor_compiled_gives_the_cores_results():
 
 def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_cores_results():
     """
-    The accelerometers' Monitor with block_time 0.5 (its MonitorConfig's; the node's is gyros).
+    The accelerometers' Monitor with its low-frequency test (accel_block_time 0.5, the default).
 
     Four co-aligned IMUs' accelerometers at 50 Hz turning (specific force with gravity: the
     motion model's reference), each sample's own extra variance given (the lever-arm
@@ -632,8 +632,9 @@ def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_co
         'sample_rate': 50.0, 'accel_names': [s.replace('_g', '_a') for s in names],
         'accel_topics': [f'/imu_{k // 3 + 1}' for k in range(12)],
         'accel_fields': ['x', 'y', 'z'] * 4, 'accel_axes': axes.ravel().tolist(),
-        'accel_positions': [0.0] * 36, 'calibration_time': SHORT_CAL})
-    mc = cfg.accel_monitor_config(block_time=0.5)
+        'accel_positions': [0.0] * 36, 'calibration_time': SHORT_CAL, 'accel_block_time': 0.5})
+    mc = cfg.accel_monitor_config()
+    assert mc.block_time == 0.5 and cfg.monitor_config().block_time == 0.0
     traj = SmoothRandom(seed=6, std=math.radians(30.0))
     acc = simulate_accel(axes, np.zeros((12, 3)), 30.0, 50.0, traj, noise_std=0.06, errors=None,
                          seed=6, t0=1.0, faults=[Fault(4, 'bias', 20.0, size=1.5)])
