@@ -118,17 +118,16 @@
     # accelerometers' Monitor (block means of the parity, their spread measured in
     # calibration, the false-alarm budget in halves), set apart from the gyros' because
     # their vibration differs; 0 = off [s]. Must be in [0, 60] s. With accelerometers, 0 or
-    # at least two periods (under 4 Hz the default is refused: set 0 or longer). In flight
-    # the accelerometers' per-sample spread is vibration of 1.5-4 m/s^2 whose 0.5 s means
-    # have a std of at most 0.1-0.32 m/s^2: a bias of a few m/s^2 is below the per-sample
-    # test's reach and many block stds. 0.5 s: on the 27 quadrotor flights 5 m/s^2 on one
-    # axis is isolated within 2.02 s (the 4-block bound) and no healthy IMU is, nor on the
-    # MIMU4444 array (docs/results.md "The accelerometers in flight"); a calibration shorter
-    # than 4 blocks (2 s) or a stored calibration leaves it off. It does not excuse
-    # unconfigured lever arms as the per-sample test does: with accel_positions 0 on arms of
-    # centimetres in turns of tens of rad/s it can isolate a healthy IMU (configure the
-    # positions, or set 0).
-    accel_block_time: 0.5
+    # at least two periods. In flight the accelerometers' per-sample spread is vibration of
+    # 1.5-4 m/s^2 whose 0.5 s means have a std of at most 0.1-0.32 m/s^2: a bias of a few
+    # m/s^2 is below the per-sample test's reach and many block stds. 0.5 s: on the 27
+    # quadrotor flights (calibrated in flight) 5 m/s^2 on one axis is isolated within 2.02 s
+    # and no healthy IMU is, nor on the MIMU4444 array (docs/results.md "The accelerometers
+    # in flight"). Off by default: its block noise is measured in calibration, and unlike
+    # the per-sample test it does not absorb an unconfigured lever arm: calibrated at rest,
+    # positions 0 on 1.3 cm arms, turns of 2 rad/s rms isolate a healthy IMU. A calibration
+    # shorter than 4 blocks or a stored calibration leaves it off.
+    accel_block_time: 0.0
     # Method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC) [m/s^2]. Must
     # be > 0 m/s^2.
     accel_px4_rate_threshold: 1.0

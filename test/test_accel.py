@@ -107,8 +107,8 @@ BAD = [
     ('accel_quantization', {'accel_quantization': [float('inf')]}),
     ('accel_saturation_limit', {'accel_saturation_limit': float('nan')}),
     ('accel_block_time', {'accel_block_time': 0.02}),  # one period at 50 Hz
-    # the default 0.5 s at 3 Hz: under two periods
-    ('accel_block_time', {'sample_rate': 3.0, 'sensor_timeout': 1.0, 'time_jump_threshold': 1.0}),
+    ('accel_block_time', {'accel_block_time': 0.5, 'sample_rate': 3.0, 'sensor_timeout': 1.0,
+                          'time_jump_threshold': 1.0}),  # 0.5 s at 3 Hz: under two periods
 ]
 
 
@@ -303,11 +303,11 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
 
     With the compensation: no false alarm, the bias isolated at once (with imu5's gyros, device
     scope). Without (positions configured as 0): the motion-aware per-sample test takes the lever
-    arms for model error and loses the fault (sensitivity ~0.02; accel_block_time 0); without it
-    too, the same turns give alarms on every device (inconsistent events). The low-frequency test
-    (the default accel_block_time) does not take them for model error: the unmodelled 15.7 m/s^2
+    arms for model error and loses the fault (sensitivity ~0.02); without it too, the same turns
+    give alarms on every device (inconsistent events). The low-frequency test (opt-in,
+    accel_block_time 0.5) does not take them for model error: the unmodelled 15.7 m/s^2
     centripetal term is a low-frequency inconsistency, and it alarms in the turns before the
-    fault (a healthy IMU isolated: the positions must be configured).
+    fault (a healthy IMU isolated: why it is off by default).
     """
     fault = [Fault(12, 'bias', 70.0, size=1.0 / ACC_SIG)]
     g, a = _turning(faults=fault)
@@ -325,11 +325,10 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
                       if r.accel.mode.value == 'monitoring' and r.stamp < 70.0)
     assert peak_before < 0.8  # the healthy turns before the fault (measured 0.24)
 
-    pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, accel_block_time=0.0)),
-                       g, a)
+    pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
     assert not [e for r in out0 for e in r.accel.events]  # the fault is lost
     assert pipe0.accel_monitor.sensitivity < 0.1
-    _, out2 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a,
+    _, out2 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, accel_block_time=0.5)), g, a,
                    until=lambda r: bool(r.accel.events))
     assert [e for r in out2 if r.stamp < 70.0 for e in r.accel.events]  # the block test's
     # the claim is that some alarm comes in the turns before the fault: the run stops at the
@@ -588,7 +587,7 @@ def test_a_bad_clock_isolates_the_topics_gyros_and_accelerometers_together():
 
 def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only():
     """
-    accel_block_time (on by default) runs the block test in the accelerometers' Monitor only.
+    accel_block_time (opt-in) runs the block test in the accelerometers' Monitor only.
 
     Built as every face builds it (FdiSession over FdiConfig: the node, replay, realdata and
     the flight study): after calibration the accelerometers' block statistics run (compiled
@@ -597,11 +596,11 @@ def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only
     """
     from redundant_imu_fdi.session import FdiSession
 
-    assert FdiConfig.defaults().accel_block_time == 0.5  # the default: on
-    off = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.0,
-                                         block_time=0.5))
-    assert off.accel_monitor_config().block_time == 0.0  # the gyros' block_time is theirs
-    cfg = FdiConfig.from_mapping(_base())
+    assert FdiConfig.defaults().accel_block_time == 0.0  # the default: off
+    assert FdiConfig.from_mapping(_base()).accel_monitor_config().block_time == 0.0
+    gyros = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, block_time=0.5))
+    assert gyros.accel_monitor_config().block_time == 0.0  # the gyros' block_time is theirs
+    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5))
     assert cfg.monitor_config().block_time == 0.0
     session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False)
     acc = session.pipeline.accel_monitor

@@ -615,7 +615,7 @@ def test_accelerometer_monitor_compiled_gives_the_cores_results():
 
 def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_cores_results():
     """
-    The accelerometers' Monitor with its low-frequency test (accel_block_time 0.5, the default).
+    The accelerometers' Monitor with its low-frequency test (accel_block_time 0.5, opt-in).
 
     Four co-aligned IMUs' accelerometers at 50 Hz turning (specific force with gravity: the
     motion model's reference), each sample's own extra variance given (the lever-arm

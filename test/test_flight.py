@@ -279,7 +279,7 @@ def vibrating(tmp_path_factory) -> Path:
 
 def test_accel_block_time_finds_5_m_s2_on_z_under_the_flights_vibration(vibrating):
     """
-    The default (accel_block_time 0.5): 5 m/s^2 on imu3_az from 12 s isolates imu_3 within 5 s.
+    accel_block_time 0.5: 5 m/s^2 on imu3_az from 12 s isolates imu_3 within 5 s, alone.
 
     Under the flights' vibration (z 3.3 m/s^2 a sample) the per-sample test does not reach
     5 m/s^2 within 5 s (the control: the same run without the option); the vibration's 0.5 s
@@ -287,17 +287,17 @@ def test_accel_block_time_finds_5_m_s2_on_z_under_the_flights_vibration(vibratin
     show), so the block test sees it. Healthy with the option: nothing isolated, gyros or
     accelerometers. The runs are the node's compiled Monitors (the offline pipeline).
     """
-    healthy = _run(vibrating, accel=True)  # the default: accel_block_time 0.5
+    healthy = _run(vibrating, accel=True, accel_block_time=0.5)
     assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
     assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
     fault = ['imu3_az:bias:12.0:5.0']
-    r = _run(vibrating, fault, end=17.0, accel=True)
+    r = _run(vibrating, fault, end=17.0, accel=True, accel_block_time=0.5)
     out = rf.fault_outcome(r, 'imu3_az', 12.0, accel=True)
     assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
     assert out['others'] == []  # device scope: imu_3's gyros leave with it, nothing else
     assert {d['channel'].split('_')[0] for d in r['isolations']} <= {'imu3'}
-    off = rf.fault_outcome(_run(vibrating, fault, end=17.0, accel=True, accel_block_time=0.0),
-                           'imu3_az', 12.0, accel=True)
+    off = rf.fault_outcome(_run(vibrating, fault, end=17.0, accel=True), 'imu3_az', 12.0,
+                           accel=True)
     assert off['delay'] is None, off
 
 
@@ -500,16 +500,16 @@ def test_shared_flight_accelerometers_healthy_and_x_bias():
 
     A development flight: nothing isolated over the whole flight; 5 m/s^2 on imu3_ax, then on
     imu3_az, from 12 s: imu_3 within 5 s (measured 0.97 s, the per-sample test; 2.01 s, the
-    default low-frequency test, accel_block_time 0.5), alone. At the flights' z vibration
+    low-frequency test, accel_block_time 0.5, which z needs), alone. At the flights' z vibration
     (rms 2.9-3.3 m/s^2 on this flight) the per-sample test alone does not isolate 5 m/s^2 on z
     (docs/results.md "The accelerometers in flight").
     """
     rec = SHARED / 'Horizontal' / 'path_16' / 'IMU_1.csv'
-    healthy = _run(rec, accel=True)
+    healthy = _run(rec, accel=True, accel_block_time=0.5)
     assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
     assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
     for channel in ('imu3_ax', 'imu3_az'):
-        r = _run(rec, [f'{channel}:bias:12.0:5.0'], end=17.0, accel=True)
+        r = _run(rec, [f'{channel}:bias:12.0:5.0'], end=17.0, accel=True, accel_block_time=0.5)
         out = rf.fault_outcome(r, channel, 12.0, accel=True)
         assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
         assert out['others'] == []
