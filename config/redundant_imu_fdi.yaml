@@ -199,7 +199,7 @@
     # scaled by their spread measured in calibration (a small bias under a vibration that is
     # mostly high-frequency); the false-alarm budget is split in halves between the two
     # tests; at least 4 blocks of evidence carry it to B; 0 = off [s]. Must be in [0, 60] s.
-    block_time: 0.0
+    block_time: 0.5
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # Gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch

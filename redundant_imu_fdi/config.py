@@ -92,11 +92,12 @@ class FdiConfig:
         Return the paper's set-up as explicit parameters.
 
         Its figures and the Monte Carlo keep them: tactical gyros of 1 deg/h configured,
-        X and b frozen after calibration, no motion model, the Table 1-sized priors of
+        X and b frozen after calibration, no motion model, the per-sample test alone (no
+        low-frequency test: the paper's method), the Table 1-sized priors of
         core.kalman.KalmanConfig.
         """
         d = {'noise_std': [DEG_H], 'tracking_time': 0.0, 'motion_model': False,
-             'evidence_time': 0.0, 'settle_time': 0.0, **_KF}
+             'evidence_time': 0.0, 'settle_time': 0.0, 'block_time': 0.0, **_KF}
         d.update(changes)
         return cls.from_mapping(d)
 

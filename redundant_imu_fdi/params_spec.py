@@ -531,7 +531,7 @@ PARAMS: tuple[Param, ...] = (
           'estimates meet data they were not calibrated on: a calibration in flight ends '
           'without a step, and the test never starts high); 0 = at once (the paper)',
           unit='s', group='detection', range='[0, 600]'),
-    Param('block_time', 'double', 0.0,
+    Param('block_time', 'double', 0.5,
           'gyros, methods advanced / modified: > 0 adds the low-frequency test beside the '
           "per-sample one: a CUSUM per sensor on the parity's means over blocks of this time, "
           'scaled by their spread measured in calibration (a small bias under a vibration '

@@ -394,6 +394,10 @@ def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
 
     A background designer whose exact B the test gives (no worker): the kernel's pack is
     rebuilt at the switch; the first fault decided on the bound, the second on the exact B.
+    The low-frequency test is off (block_time 0): the subject is the per-sample test's B, and
+    the exact B given is designed for the set's whole false-alarm budget under the key of
+    config.detector, where the block test beside would halve that budget (each test designed
+    for twice the mtbf, another key) and add decisions on its own B_b.
     """
     from redundant_imu_fdi.core import threshold as th
     from redundant_imu_fdi.core.designer import design_key, ThresholdDesigner
@@ -410,7 +414,7 @@ def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
             # threshold.KNOWN_ROOTS would make the first design exact at once
             return self._exact.get(key)
 
-    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, block_time=0.0)
     sim = _sim(SHORT_CAL + 24.0, [Fault(2, 'bias', SHORT_CAL + 8.0, size=10.0),
                                   Fault(4, 'bias', SHORT_CAL + 16.0, size=10.0)], seed=5)
     designers = (Given(), Given())
