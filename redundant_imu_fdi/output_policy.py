@@ -196,6 +196,17 @@ class AccelDiagnostics:
     state: SetState
 
 
+def isolation_text(event) -> str:
+    """
+    Return the reason a sensor is shown isolated with (the event's, and the deciding test's).
+
+    "sprt (block test)" when the low-frequency test decided: its llr and threshold are S and
+    B_b, not the per-sample statistic and B.
+    """
+    reason = enum_text(event.reason)
+    return f'{reason} (block test)' if getattr(event, 'test', '') == 'block' else reason
+
+
 def event_channel(event, m: int) -> int:
     """
     Return the channel index (gyros 0..m-1, accelerometers m..m+n-1) of an event naming a sensor.
@@ -561,7 +572,7 @@ class OutputPolicy:
                 held, self.held_events = self.held_events, []
                 for ev in held:
                     if ev.sensor_index >= 0:
-                        self.isolation_reason[event_channel(ev, self._m)] = enum_text(ev.reason)
+                        self.isolation_reason[event_channel(ev, self._m)] = isolation_text(ev)
                     out.event(_restamped(ev, r.stamp), False)
                 diag = True
             self.epochs += 1
@@ -569,7 +580,7 @@ class OutputPolicy:
             # the gyros' events, then the accelerometers', as the pipeline orders them
             for ev in (r.events if acc is None else r.events + acc.events):
                 if ev.sensor_index >= 0:
-                    self.isolation_reason[event_channel(ev, self._m)] = enum_text(ev.reason)
+                    self.isolation_reason[event_channel(ev, self._m)] = isolation_text(ev)
                 out.event(ev, True)
                 diag = True
             if self.calibration_pending and r.processed and enum_text(r.mode) != 'calibrating':

@@ -501,7 +501,9 @@ class FdiSession:
         if ev.kind == 'accel':
             who = f'accelerometers: {who}'
         bound = ', the bound until the design is ready' if ev.threshold_source == 'bound' else ''
-        return (f'{reason}: {who} at {ev.stamp:.3f} (llr {ev.llr:.3g} / B {ev.threshold:.3g}'
+        # the deciding test's statistic and threshold: the low-frequency test's S and B_b
+        stat, b = ('block S', 'B_b') if ev.test == 'block' else ('llr', 'B')
+        return (f'{reason}: {who} at {ev.stamp:.3f} ({stat} {ev.llr:.3g} / {b} {ev.threshold:.3g}'
                 f"{bound}); active: {', '.join(ev.active_sensors)}")
 
     def _log_failed(self, err: Exception, consequence: str) -> None:

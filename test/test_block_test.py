@@ -190,11 +190,17 @@ def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
     assert np.all(np.delete(st.llr, 6) == 0.0)  # the control: only the argmax rises
 
 
-def test_off_in_the_paper_and_the_detector_studies_and_inside_the_kernel():
-    """block_time is 0 in FdiConfig, FdiConfig.paper() and MonitorConfig; on, it is compiled."""
-    assert FdiConfig.from_mapping({}).block_time == 0.0
+def test_on_in_the_node_off_in_the_paper_and_the_detector_studies_and_inside_the_kernel():
+    """
+    block_time is 0.5 s in the node's parameters, 0 in FdiConfig.paper() and MonitorConfig.
+
+    The node's spec is the flight default (as evidence_time, settle_time); the paper's method
+    and the detector-level studies have no low-frequency test. On, it runs compiled.
+    """
+    cfg = FdiConfig.from_mapping({})
+    assert cfg.block_time == 0.5
     assert FdiConfig.paper().block_time == 0.0
-    cfg = FdiConfig.from_mapping({'block_time': 0.5})
+    assert FdiConfig.paper().monitor_config().block_time == 0.0
     mc = cfg.monitor_config()
     assert mc.block_time == 0.5
     assert MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0
@@ -246,6 +252,48 @@ def test_compiled_monitor_runs_the_block_test_as_the_core_does():
     assert fast.fast_epochs - calibrated[0] > 0.9 * monitoring, (fast.fast_epochs, calibrated)
 
 
+def test_an_isolation_the_block_test_decides_states_its_statistic_and_threshold():
+    """
+    A ramp the block test isolates: the event names it and carries its S and B_b, not the SPRT's.
+
+    The fault matrix's ramp row (50 Hz Table 2 motion, tactical gyros configured, 1 sigma/s
+    on gyro 3 from 5 s after the 30 s calibration; the node's defaults): block_time 0.5 s
+    isolates it by the block test, whose S_j crosses B_b while the per-sample llr is still
+    below B. The event (core and compiled alike: the kernel hands the decision to the core)
+    says test "block", llr = S_j >= threshold = B_b (the B_b in force, exact: designed at
+    calibration, no bound), and the message and the diagnostics' reason carry it. Seeded
+    (the matrix's draw): one run's outcome.
+    """
+    from redundant_imu_fdi.output_policy import isolation_text
+    from redundant_imu_fdi.ros.conversions import isolation_event_msg
+    from redundant_imu_fdi.sim import Fault, simulate, Table2
+
+    cfg = FdiConfig.from_mapping({'noise_std': [4.8481e-6]})
+    assert cfg.block_time == 0.5
+    onset = cfg.calibration_time + 5.0
+    sim = simulate(cfg.geometry(), onset + 12.0, 50.0, Table2(),
+                   faults=[Fault(2, 'ramp', onset, size=1.0)], seed=100)
+    runs = []
+    for mon in (Monitor(cfg.geometry(), cfg.monitor_config()),
+                FastMonitor(cfg.geometry(), cfg.monitor_config())):
+        before = (math.nan, math.nan, None)  # (B_b, B, per-sample llr) of the epoch before
+        for t, row in zip(sim.t, sim.measurements):
+            r = mon.update(float(t), row)
+            if r.events:
+                runs.append((r.events, before))
+                break
+            before = (mon.block_threshold, r.threshold, r.llr.copy())
+    (events, (b_b, b, llr)), (fast_events, _) = runs
+    assert fast_events == events
+    ev = events[0]
+    assert (ev.sensor_index, ev.reason.value, ev.test) == (2, 'sprt', 'block'), ev
+    assert ev.threshold == b_b and ev.llr >= ev.threshold and ev.threshold_source == 'exact'
+    assert ev.threshold != b and llr[2] < b  # the per-sample test had not decided
+    msg = isolation_event_msg(ev)
+    assert (msg.test, msg.llr, msg.threshold) == ('block', ev.llr, ev.threshold)
+    assert isolation_text(ev) == 'sprt (block test)'
+
+
 # ------------------------------------------------------------------ a synthetic flight
 def _run(rec: Path, inject=(), end=None, **extra):
     params = {**rf._extra('default', False), **extra}
@@ -270,12 +318,13 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     """
     10 deg/s on imu3_gx at 12 s: found within 5 s by the block test only.
 
-    Not within 5 s without the block test; within 5 s with it (0.5 s blocks; 4.0 s on this
-    seed, at least 2 s by the bound), imu_3 alone, and the healthy flight loses nothing.
+    Not within 5 s without the block test (block_time 0 given: the node's default has it);
+    within 5 s with it (0.5 s blocks; 4.0 s on this seed, at least 2 s by the bound), imu_3
+    alone, and the healthy flight loses nothing; the event says the block test decided.
     Seeded: the outcome is one run's, not a rate.
     """
     bias = [f'imu3_gx:bias:12.0:{10 * DEG}']
-    without = _run(rough, bias)
+    without = _run(rough, bias, block_time=0.0)  # the per-sample test alone
     assert rf.fault_outcome(without, 'imu3_gx', 12.0)['delay'] is None, without['isolations']
     healthy = _run(rough, block_time=0.5)
     assert healthy['isolations'] == [] and healthy['other_events'] == []
@@ -283,6 +332,9 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     out = rf.fault_outcome(r, 'imu3_gx', 12.0)
     assert out['delay'] is not None and 2.0 <= out['delay'] <= 5.0, r['isolations']
     assert out['others'] == [] and r['other_events'] == []
+    # the event names the test that decided and states its S against its B_b
+    first = r['isolations'][0]
+    assert first['test'] == 'block' and first['llr_over_b'] >= 1.0, first
 
 
 # ------------------------------------------------------------------ a shared flight

@@ -25,7 +25,8 @@ def test_readme_quotes_the_demo_event_line(tmp_path):
     summary = replay(BAG, cfg, tmp_path / 'out', plots=False, summary_only=True)
     t0 = float(read_info(BAG)['stamp0'])  # the demo's time origin
     lines = [event_line(e['sensor'], e['stamp'] - t0, e['onset_stamp'] - t0, e['reason'],
-                        e['llr'], e['threshold'], e['active_sensors'], e['capability'])
+                        e['llr'], e['threshold'], e['active_sensors'], e['capability'],
+                        e['test'])
              for e in summary['isolations']]
     assert len(lines) == 1, lines  # the bag's one fault, on gyro_3 at 45 s
     readme = (ROOT / 'README.md').read_text()

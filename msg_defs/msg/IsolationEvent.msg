@@ -1,7 +1,7 @@
 # One isolation (or not-isolable detection) decided by redundant_imu_fdi.
 # Published reliable + transient-local so that a late dashboard receives every event.
 
-uint8 REASON_SPRT = 0           # the sequential test crossed its threshold
+uint8 REASON_SPRT = 0           # a sequential test crossed its threshold (test: which)
 uint8 REASON_TIMEOUT = 1        # the sensor was silent longer than sensor_timeout
 uint8 REASON_INVALID_DATA = 2   # too many consecutive non-finite / saturated samples
 uint8 REASON_DETECTED_NOT_ISOLABLE = 3  # a fault was detected with 4 sensors left: not isolable
@@ -20,9 +20,10 @@ string sensor_name               # empty when not isolable
 string device                    # the device (IMU) of the sensor: device_names, else its topic
 uint8 reason                     # one of REASON_*
 string reason_text               # "sprt", "timeout", "invalid_data", "detected_not_isolable", "persisted", "clock", "inconsistent"
-float64 llr                      # the test statistic at the decision (0 for timeout / invalid data)
-float64 threshold                # the threshold B in force
+float64 llr                      # the deciding test's statistic at the decision (0 for timeout / invalid data)
+float64 threshold                # the deciding test's threshold in force (B, or B_b for the block test)
 string threshold_source         # "exact": B is the designed one (or given); "bound": the conservative bound in force until the design was ready (never below it)
+string test                     # which test decided, so what llr and threshold are: "sample" (the per-sample test: its statistic, B), "block" (the low-frequency test, block_time: its S, B_b); "" for timeout, invalid data, clock, persisted
 builtin_interfaces/Time onset    # estimated fault onset: last reset of that sensor's CUSUM
 string[] active_sensors          # names of the sensors of that kind still in use after this event
 uint8 capability                 # one of CAPABILITY_*, after this event (of that kind's set)

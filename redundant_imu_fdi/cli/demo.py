@@ -39,14 +39,16 @@ def node_executable() -> str:
 
 
 def event_line(sensor: str, t: float, onset: float, reason: str, llr: float, threshold: float,
-               active: list[str], capability: str) -> str:
+               active: list[str], capability: str, test: str = '') -> str:
     """
     Return the demo's line for one isolation event (times in s since the bag's start).
 
-    The README quotes it; test/test_readme_figures.py checks the quote against this line of
-    the same pipeline run offline.
+    ``test``: the event's deciding test ("sample" or "block"), whose statistic and threshold
+    llr and threshold are. The README quotes the line; test/test_readme_figures.py checks the
+    quote against this line of the same pipeline run offline.
     """
-    return (f"  {sensor or '(not isolable)'}: isolated at t = {t:.3f} s, reason {reason}, "
+    which = f' ({test} test)' if test else ''
+    return (f"  {sensor or '(not isolable)'}: isolated at t = {t:.3f} s, reason {reason}{which}, "
             f'llr {llr:.2f} vs threshold {threshold:.2f}, estimated onset t = {onset:.3f} s '
             f"(decided {t - onset:.3f} s after it); still active: {', '.join(active)} "
             f'({capability})')
@@ -163,7 +165,7 @@ def _print_outcome(events: list, diags: list, t0: float) -> None:
     for e in events:
         print(event_line(e.sensor_name, stamp_to_sec(e.header.stamp) - t0,
                          stamp_to_sec(e.onset) - t0, e.reason_text, e.llr, e.threshold,
-                         e.active_sensors, e.capability_text))
+                         e.active_sensors, e.capability_text, e.test))
     if not events:
         print('  none')
     print('\nFinal diagnostics:')

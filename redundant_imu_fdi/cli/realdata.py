@@ -497,6 +497,7 @@ def event_dicts(evs, stamp0: float) -> tuple[list[dict[str, Any]], list[dict[str
             'index': int(ev.sensor_index),
             't': float(ev.stamp - stamp0),
             'reason': str(getattr(ev.reason, 'value', ev.reason)),
+            'test': ev.test,  # which test decided: llr_over_b is its statistic over its B
             'llr_over_b': (
                 float(ev.llr / ev.threshold)
                 if ev.threshold > 0 and math.isfinite(ev.llr)

@@ -888,6 +888,7 @@ def _events_by_kind(events) -> tuple[list[dict], list[dict], list[dict]]:
             'llr': _finite(ev.llr),
             'threshold': _finite(ev.threshold),
             'threshold_source': ev.threshold_source,
+            'test': ev.test,
             'onset_stamp': _finite(ev.onset_stamp),
             'active_sensors': list(ev.active_sensors),
             'capability': enum_text(ev.capability),

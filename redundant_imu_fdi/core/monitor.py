@@ -87,7 +87,7 @@ from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
 from .designer import BOUND, design_key, EXACT, needs_design, ThresholdDesigner, WAITING
 from .error_budget import ErrorBudget, fused_covariance, sensor_error_variance
-from .events import IsolationEvent, Reason
+from .events import BLOCK_TEST, IsolationEvent, Reason, SAMPLE_TEST
 from .geometry import Capability, Geometry, GeometryError
 from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
@@ -218,7 +218,8 @@ class MonitorConfig:
     settle_time: float = 0.0
     #: s: > 0 adds the low-frequency test (core/block_test.py): a CUSUM on the parity's means
     #: over blocks of this time, scaled by their spread measured in calibration; the set's
-    #: false-alarm budget is split in halves between it and the per-sample test; 0 = off
+    #: false-alarm budget is split in halves between it and the per-sample test; 0 = off (the
+    #: paper, the detector-level studies; the node's parameters default to 0.5 s)
     block_time: float = 0.0
     #: s: > 0 the motion-aware variance is the exponential mean over this time of the one-epoch
     #: unbiased estimate, per group of parity components V does not couple (co-aligned IMUs: per
@@ -1311,8 +1312,18 @@ class Monitor:
         return float(self._det.statistic(self._state)[local[0]]) if local.size else math.nan
 
     def _isolate(self, indices: list[int], reason: Reason, stamp: float, llrs: list[float],
-                 onset: float) -> list[IsolationEvent]:
-        threshold, source = self._threshold, self._threshold_source
+                 onset: float, test: str = '', threshold: float | None = None
+                 ) -> list[IsolationEvent]:
+        """
+        Isolate ``indices``; the events state ``test``'s statistics ``llrs`` and its threshold.
+
+        ``threshold`` None: the per-sample test's B and its source; given: the low-frequency
+        test's B_b, computed for its share of the budget at calibration (exact, no bound).
+        """
+        if threshold is None:
+            threshold, source = self._threshold, self._threshold_source
+        else:
+            source = EXACT
         self._active[indices] = False
         idx = np.flatnonzero(self._active).astype(np.intp)
         g = self._subset(idx)  # the capability after it, which the event states
@@ -1332,6 +1343,7 @@ class Monitor:
                 device=self.device_names[self.devices[i]],
                 kind=self.config.kind,
                 threshold_source=source,
+                test=test,
             )
             for i, llr in zip(indices, llrs)
         ]
@@ -1349,12 +1361,15 @@ class Monitor:
             return float(self._ring[k_onset % STAMP_RING])
         return stamp - (self._k - k_onset) * self._dt
 
-    def _event(self, reason: Reason, stamp: float, llr: float, onset: float) -> IsolationEvent:
+    def _event(self, reason: Reason, stamp: float, llr: float, onset: float, test: str,
+               threshold: float) -> IsolationEvent:
+        """Return an event that isolates nothing: ``test``'s statistic ``llr`` vs its threshold."""
+        source = self._threshold_source if test == SAMPLE_TEST else EXACT
         return IsolationEvent(
             stamp=stamp, sensor_index=-1, sensor_name='', reason=reason, llr=llr,
-            threshold=self._threshold, onset_stamp=onset,
+            threshold=threshold, onset_stamp=onset,
             active_sensors=tuple(self.names[i] for i in self._idx), capability=self._capability,
-            kind=self.config.kind, threshold_source=self._threshold_source)
+            kind=self.config.kind, threshold_source=source, test=test)
 
     # ----------------------------------------------------------------- epoch
     def update(self, stamp: float, rates: np.ndarray, invalid: np.ndarray | None = None,
@@ -1665,8 +1680,13 @@ class Monitor:
         )
 
     def _decide(self, det, state, stat: np.ndarray, threshold: float, idx: np.ndarray, k: int,
-                stamp: float) -> list[IsolationEvent]:
-        """Alarm -> isolation, "detected_not_isolable" or "inconsistent" (core/decision.py)."""
+                stamp: float, test: str = SAMPLE_TEST) -> list[IsolationEvent]:
+        """
+        Alarm -> isolation, "detected_not_isolable" or "inconsistent" (core/decision.py).
+
+        ``det`` is the per-sample test (``test`` SAMPLE_TEST) or the low-frequency one
+        (BLOCK_TEST): the events carry the statistic and threshold of the test that decided.
+        """
         guard = self._guard
         if guard.latched:
             np.minimum(stat, threshold, out=stat)  # held at B until it clears
@@ -1684,9 +1704,8 @@ class Monitor:
             if why:
                 guard.latched = True
                 self.inconsistent_reason = why
-                ev = self._event(
-                    Reason.INCONSISTENT, stamp, float(stat[j]), self._onset_stamp(onset_k, stamp)
-                )
+                ev = self._event(Reason.INCONSISTENT, stamp, float(stat[j]),
+                                 self._onset_stamp(onset_k, stamp), test, threshold)
                 np.minimum(stat, threshold, out=stat)
                 return [ev]
             onset = self._onset_stamp(onset_k, stamp)
@@ -1695,15 +1714,21 @@ class Monitor:
                 group.sort(key=lambda c: c != i)  # the alarmed channel first
             else:
                 group = [i]
-            llrs = [self._llr_of(c) for c in group]
+            if test == SAMPLE_TEST:
+                llrs = [self._llr_of(c) for c in group]
+            else:
+                local = {int(c): n for n, c in enumerate(idx)}
+                llrs = [float(stat[local[c]]) for c in group]
             guard.isolated(stamp, int(self.devices[i]))
-            return self._isolate(group, Reason.SPRT, stamp, llrs, onset)
+            return self._isolate(group, Reason.SPRT, stamp, llrs, onset, test,
+                                 None if test == SAMPLE_TEST else threshold)
         if self._fault_detected:
             det.clear(state, np.True_)
             return []
         jm = int(np.argmax(stat))
         onset = self._onset_stamp(int(det.onset(state)[jm]) + 1, stamp)
-        ev = self._event(Reason.DETECTED_NOT_ISOLABLE, stamp, float(stat[jm]), onset)
+        ev = self._event(Reason.DETECTED_NOT_ISOLABLE, stamp, float(stat[jm]), onset, test,
+                         threshold)
         self._fault_detected = True
         det.clear(state, np.True_)
         return [ev]
@@ -1733,7 +1758,7 @@ class Monitor:
                       stamp: float) -> list[IsolationEvent]:
         """Decide on the low-frequency test's alarm, on the per-sample test's decision path."""
         block = self._block
-        new = self._decide(block, bstate, bstate.llr, block.threshold, idx, k, stamp)
+        new = self._decide(block, bstate, bstate.llr, block.threshold, idx, k, stamp, BLOCK_TEST)
         if any(e.reason is Reason.INCONSISTENT for e in new):
             block.clear(bstate, True)  # its evidence starts again (the guard latched)
         return new

@@ -169,6 +169,7 @@ def isolation_event_msg(event, frame_id: str = '') -> IsolationEvent:
     msg.llr = float(event.llr) if math.isfinite(event.llr) else 0.0
     msg.threshold = float(event.threshold)
     msg.threshold_source = getattr(event, 'threshold_source', 'exact')
+    msg.test = getattr(event, 'test', '')
     msg.onset = sec_to_stamp(event.onset_stamp)
     msg.active_sensors = list(event.active_sensors)
     capability = enum_text(event.capability)
