@@ -194,12 +194,14 @@
     # a step, and the test never starts high); 0 = at once (the paper) [s]. Must be in [0,
     # 600] s.
     settle_time: 2.0
-    # Gyros, methods advanced / modified: > 0 adds the low-frequency test beside the
+    # Gyros, methods advanced / modified, opt-in: > 0 adds the low-frequency test beside the
     # per-sample one: a CUSUM per sensor on the parity's means over blocks of this time,
     # scaled by their spread measured in calibration (a small bias under a vibration that is
     # mostly high-frequency); the false-alarm budget is split in halves between the two
-    # tests; at least 4 blocks of evidence carry it to B; 0 = off [s]. Must be in [0, 60] s.
-    block_time: 0.5
+    # tests; at least 4 blocks of evidence carry it to B; 0 = off (the default: with it, the
+    # 3-IMU set after an isolation loses a healthy IMU more often; docs/results.md) [s].
+    # Must be in [0, 60] s.
+    block_time: 0.0
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # Gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch

@@ -531,12 +531,14 @@ PARAMS: tuple[Param, ...] = (
           'estimates meet data they were not calibrated on: a calibration in flight ends '
           'without a step, and the test never starts high); 0 = at once (the paper)',
           unit='s', group='detection', range='[0, 600]'),
-    Param('block_time', 'double', 0.5,
-          'gyros, methods advanced / modified: > 0 adds the low-frequency test beside the '
-          "per-sample one: a CUSUM per sensor on the parity's means over blocks of this time, "
-          'scaled by their spread measured in calibration (a small bias under a vibration '
-          'that is mostly high-frequency); the false-alarm budget is split in halves between '
-          'the two tests; at least 4 blocks of evidence carry it to B; 0 = off', unit='s',
+    Param('block_time', 'double', 0.0,
+          'gyros, methods advanced / modified, opt-in: > 0 adds the low-frequency test beside '
+          "the per-sample one: a CUSUM per sensor on the parity's means over blocks of this "
+          'time, scaled by their spread measured in calibration (a small bias under a '
+          'vibration that is mostly high-frequency); the false-alarm budget is split in halves '
+          'between the two tests; at least 4 blocks of evidence carry it to B; 0 = off (the '
+          'default: with it, the 3-IMU set after an isolation loses a healthy IMU more often; '
+          'docs/results.md)', unit='s',
           group='detection', range='[0, 60]'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',

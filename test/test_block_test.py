@@ -190,21 +190,23 @@ def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
     assert np.all(np.delete(st.llr, 6) == 0.0)  # the control: only the argmax rises
 
 
-def test_on_in_the_node_off_in_the_paper_and_the_detector_studies_and_inside_the_kernel():
+def test_opt_in_off_in_the_node_the_paper_and_monitor_config_and_compiled_when_on():
     """
-    block_time is 0.5 s in the node's parameters, 0 in FdiConfig.paper() and MonitorConfig.
+    block_time is 0 in the node's parameters, in FdiConfig.paper() and in MonitorConfig.
 
-    The node's spec is the flight default (as evidence_time, settle_time); the paper's method
-    and the detector-level studies have no low-frequency test. On, it runs compiled.
+    Opt-in: with it the 3-IMU set after an isolation loses a healthy IMU in more flight fault
+    runs (docs/results.md "Real flights"); the paper's method and the detector-level studies
+    have no low-frequency test. On (0.5 s given), it runs compiled.
     """
     cfg = FdiConfig.from_mapping({})
-    assert cfg.block_time == 0.5
+    assert cfg.block_time == 0.0
+    assert cfg.monitor_config().block_time == 0.0
     assert FdiConfig.paper().block_time == 0.0
     assert FdiConfig.paper().monitor_config().block_time == 0.0
-    mc = cfg.monitor_config()
-    assert mc.block_time == 0.5
     assert MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0
                          ).block_time == 0.0
+    mc = FdiConfig.from_mapping({'block_time': 0.5}).monitor_config()
+    assert mc.block_time == 0.5
     assert not_covered(mc) == ''
     assert not_covered(cfg.monitor_config(block_time=0.0)) == ''
     with pytest.raises(ValueError, match='block_time'):
@@ -257,19 +259,18 @@ def test_an_isolation_the_block_test_decides_states_its_statistic_and_threshold(
     A ramp the block test isolates: the event names it and carries its S and B_b, not the SPRT's.
 
     The fault matrix's ramp row (50 Hz Table 2 motion, tactical gyros configured, 1 sigma/s
-    on gyro 3 from 5 s after the 30 s calibration; the node's defaults): block_time 0.5 s
-    isolates it by the block test, whose S_j crosses B_b while the per-sample llr is still
-    below B. The event (core and compiled alike: the kernel hands the decision to the core)
-    says test "block", llr = S_j >= threshold = B_b (the B_b in force, exact: designed at
-    calibration, no bound), and the message and the diagnostics' reason carry it. Seeded
-    (the matrix's draw): one run's outcome.
+    on gyro 3 from 5 s after the 30 s calibration; the node's defaults with block_time 0.5 s
+    given, the test being opt-in): the block test isolates it, its S_j crossing B_b while the
+    per-sample llr is still below B. The event (core and compiled alike: the kernel hands
+    the decision to the core) says test "block", llr = S_j >= threshold = B_b (the B_b in
+    force, exact: designed at calibration, no bound), and the message and the diagnostics'
+    reason carry it. Seeded (the matrix's draw): one run's outcome.
     """
     from redundant_imu_fdi.output_policy import isolation_text
     from redundant_imu_fdi.ros.conversions import isolation_event_msg
     from redundant_imu_fdi.sim import Fault, simulate, Table2
 
-    cfg = FdiConfig.from_mapping({'noise_std': [4.8481e-6]})
-    assert cfg.block_time == 0.5
+    cfg = FdiConfig.from_mapping({'noise_std': [4.8481e-6], 'block_time': 0.5})
     onset = cfg.calibration_time + 5.0
     sim = simulate(cfg.geometry(), onset + 12.0, 50.0, Table2(),
                    faults=[Fault(2, 'ramp', onset, size=1.0)], seed=100)
@@ -318,7 +319,7 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     """
     10 deg/s on imu3_gx at 12 s: found within 5 s by the block test only.
 
-    Not within 5 s without the block test (block_time 0 given: the node's default has it);
+    Not within 5 s without the block test (block_time 0 given, as the node's default);
     within 5 s with it (0.5 s blocks; 4.0 s on this seed, at least 2 s by the bound), imu_3
     alone, and the healthy flight loses nothing; the event says the block test decided.
     Seeded: the outcome is one run's, not a rate.

@@ -163,9 +163,9 @@ def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int, from_onset)
     ev = run.events[0]
     assert ev.reason == 'sprt'
     assert ONSET <= ev.stamp <= ONSET + window
-    # the deciding test's statistic over its own threshold: the per-sample llr over B, or
-    # (block_time, on by default) the low-frequency test's S over B_b, which takes the ramp
-    assert ev.test in ('sample', 'block') and ev.llr >= ev.threshold > 0
+    # the deciding test's statistic over its own threshold: the per-sample llr over B (the
+    # low-frequency test, S over B_b, is opt-in: block_time 0 in the node's defaults)
+    assert ev.test == 'sample' and ev.llr >= ev.threshold > 0
     # Page's change-time estimate: the last zero of that CUSUM, before the alarm; it may
     # precede the onset by noise-driven excursions (a few seconds at most at this design).
     assert ONSET - 5.0 <= ev.onset_stamp <= ev.stamp

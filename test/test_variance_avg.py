@@ -157,8 +157,8 @@ def test_shared_flight_bias_the_envelope_hides_is_found_with_the_average():
     Horizontal 1 (development): the envelope's variance hides 10 deg/s on imu3_gx; averaged, not.
 
     The study's parameters (gyros, the node's defaults) with the per-sample test alone
-    (block_time 0: the subject is the variance that test is scaled by; the node's default adds
-    the low-frequency test, which finds this bias under the envelope too, 3.51 s in
+    (block_time 0, given, as the node's default: the subject is the variance that test is
+    scaled by; the opt-in low-frequency test finds this bias under the envelope too, 3.51 s in
     docs/results.md), the bias from 12 s, each run to 17 s.
     Without motion_average_time: not isolated within 5 s (the test's scaled parity there has an
     rms of 0.48 on that channel: its variance about 4x the parity's). With 0.5 s: imu_3 alone
