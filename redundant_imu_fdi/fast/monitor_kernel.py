@@ -535,35 +535,9 @@ def _scratch(wk, ma, dmax):
 
 
 @njit(cache=True)
-def monitor_epochs(
-    stamps,
-    rates,
-    invalid,
-    has_invalid,
-    offsets,
-    has_off,
-    variance,
-    has_var,
-    cf,
-    ci,
-    fb,
-    ib,
-    active,
-    mring,
-    gring,
-    gscale,
-    wk,
-    out,
-    x_bar,
-    P_bar,
-    b_hat,
-    P_b,
-    blend,
-    kf_k1,
-    kf_k2,
-    kf_x,
-    cal_out,
-):
+def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, variance, has_var,
+                   cf, ci, fb, ib, active, mring, gring, gscale, wk, out, x_bar, P_bar,
+                   b_hat, P_b, blend, kf_k1, kf_k2, kf_x, cal_out):
     """
     Epochs i = 0.. of the inputs until one is not covered.
 
@@ -603,18 +577,10 @@ def monitor_epochs(
     valid = np.empty(m, np.bool_)
     for i in range(n):
         stamp = stamps[i]
-        # ---- coverage (nothing mutated before this passes)
-        all_valid = _all_valid(rates, i, valid)
-        if not all_valid and not _active_valid(valid, idx):
+        covered, all_valid, vis = _coverage(rates, i, valid, idx, learning, llr, fusion[0], comp,
+                                            cf, mact, fused, v4)
+        if not covered:
             return i, FALLBACK
-        vis = False
-        if learning and _unlearned_visible(rates, i, idx, fusion[0], comp, cf, mact, fused, v4):
-            # Compensator.visible: the KF may step on this epoch, in the core, unless a fault
-            # hypothesis holds (Compensator.hold_gate): the kernel runs it, the motion model
-            # not learning
-            if not _fault_held(llr, ma, cf[CF_HOLD_GATE] * threshold):
-                return i, FALLBACK
-            vis = True
         dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
         _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
                     cov)
@@ -642,12 +608,41 @@ def monitor_epochs(
         if not comp_none:
             _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
         _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
-        if isolate and _decide(llr, smax, threshold, sc):
+        if isolate and _alarm(llr, smax, threshold, sc, block_done, block_state[0], cf):
             return i, ALARM
-        if isolate and block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(
-                block_state[0], cf[CF_BLOCK_THRESHOLD]):
-            return i, ALARM  # Monitor.update's _decide_block, in the core's decide
     return n, DONE
+
+
+@njit(cache=True, inline=_STEP)
+def _coverage(rates, i, valid, idx, learning, llr, pinv, comp, cf, mact, fused, v4):
+    """
+    Whether the kernel covers epoch i, nothing mutated but scratch: (covered, all valid, vis).
+
+    Covered: every active sensor valid, and, where the rate shows the X a calibration at rest
+    left unlearned (Compensator.visible: the core may step the KF), a fault hypothesis held
+    (Compensator.hold_gate): the kernel runs that epoch, the motion model not learning (vis).
+    """
+    all_valid = _all_valid(rates, i, valid)
+    if not all_valid and not _active_valid(valid, idx):
+        return False, all_valid, False
+    vis = False
+    if learning and _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
+        if not _fault_held(llr, idx.shape[0], cf[CF_HOLD_GATE] * cf[CF_THRESHOLD]):
+            return False, all_valid, False
+        vis = True
+    return True, all_valid, vis
+
+
+@njit(cache=True, inline=_STEP)
+def _alarm(llr, smax, threshold, sc, block_done, bllr, cf):
+    """
+    Return True on an alarm the core decides: the SPRT's (Monitor._decide), the block test's.
+
+    The block test's at a block's end, the guard not latched (Monitor.update's _decide_block).
+    """
+    if _decide(llr, smax, threshold, sc):
+        return True
+    return block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(bllr, cf[CF_BLOCK_THRESHOLD])
 
 
 @njit(cache=True, inline=_STEP)
