@@ -57,9 +57,8 @@ def assemble(sensor, stamp, value, fc, sat, group, members, nmem, fs, ist, last,
     n = sensor.shape[0]
     m = last.shape[0]
     voters = nmem.shape[0]
-    tol, wait, window, behind = fc[FC_TOL], fc[FC_WAIT], fc[FC_WINDOW], fc[FC_BEHIND]
-    tjt, half, rate = fc[FC_TJT], fc[FC_HALF], fc[FC_RATE]
-    nominal = RATE_WINDOW / rate
+    tol, wait = fc[FC_TOL], fc[FC_WAIT]
+    nominal = RATE_WINDOW / fc[FC_RATE]
     vlast = np.empty(voters)
     live = np.empty(voters)
     for i in range(n):
@@ -74,35 +73,10 @@ def assemble(sensor, stamp, value, fc, sat, group, members, nmem, fs, ist, last,
             by_reason[R_ZERO, s] += 1
             continue
         if t < lo or t > hi:
-            g = group[s]
             _voter_last(last, members, nmem, voters, m, vlast)
-            top = -np.inf
-            for h in range(voters):
-                if vlast[h] > top:
-                    top = vlast[h]
-            live_from = top - window if top > -np.inf else np.inf
-            nlive = 0
-            nothers = 0
-            agree = 0
-            for h in range(voters):
-                if vlast[h] >= live_from:
-                    live[nlive] = vlast[h]
-                    nlive += 1
-                    if h != g:
-                        nothers += 1
-                        d = t - vlast[h]
-                        if -behind <= d <= window:
-                            agree += 1
-            back = t < vlast[g] - tjt
-            if nothers == 0:
-                if back:
-                    return i  # a time jump: the core's
-            elif not (2 * agree >= nothers and not back):
-                return i  # held (clock): the core's
-            if nlive:
-                srt = np.sort(live[:nlive])
-                c = srt[nlive // 2]
-                lo, hi = c - half, c + half
+            agrees, lo, hi = _consensus(t, group[s], vlast, live, fc, lo, hi)
+            if not agrees:
+                return i  # held (clock) or a time jump: the core's
         # ---- rules 3, 4
         lst = last[s]
         if t <= lst:
@@ -133,47 +107,83 @@ def assemble(sensor, stamp, value, fc, sat, group, members, nmem, fs, ist, last,
             rate_n[s] = 1
         else:
             rate_n[s] = rn
-        bad = math.isinf(v) or math.isnan(v) or abs(v) >= sat[s]
-        if bad:
-            rejected[s] += 1
-            by_reason[R_SATURATED if not (math.isinf(v) or math.isnan(v)) else R_NONFINITE, s] += 1
-            v = np.nan
-        cap = q_stamp.shape[1]
-        j = (q_head[s] + q_len[s]) % cap
-        q_stamp[s, j] = t
-        q_value[s, j] = v
-        q_bad[s, j] = bad
-        q_len[s] += 1
-        ist[IS_PENDING] += 1
-        if t > fs[FS_NEWEST]:
-            fs[FS_NEWEST] = t
-        if q_len[s] == 1:
-            ist[IS_NONEMPTY] += 1
-            if t < fs[FS_OLDEST]:
-                fs[FS_OLDEST] = t
+        v, bad = _judge_value(v, sat[s], s, rejected, by_reason)
+        _enqueue(s, t, v, bad, fs, ist, q_stamp, q_value, q_bad, q_head, q_len)
         if ist[IS_NONEMPTY] < m and fs[FS_NEWEST] - fs[FS_OLDEST] <= wait:
             continue
-        _emit(
-            fc,
-            fs,
-            ist,
-            q_stamp,
-            q_value,
-            q_bad,
-            q_head,
-            q_len,
-            o_stamp,
-            o_rates,
-            o_invalid,
-            o_off,
-            o_has_off,
-            o_jump,
-            o_n,
-            m,
-            tol,
-            wait,
-        )
+        _emit(fc, fs, ist, q_stamp, q_value, q_bad, q_head, q_len, o_stamp, o_rates, o_invalid,
+              o_off, o_has_off, o_jump, o_n, m, tol, wait)
     return n
+
+
+@njit(cache=True, inline='always')
+def _consensus(t, g, vlast, live, fc, lo, hi):
+    """
+    Rule 2 on a stamp outside the cached window: (agrees, the new window's lo, hi).
+
+    Of the voters live (within ``window`` of the newest), at least half of the others within
+    [t - window, t + behind] and t not over tjt behind its own voter's last (else held); no
+    other live voter: only the latter (else a time jump). The new window: live median +- half.
+    """
+    window, behind, tjt, half = fc[FC_WINDOW], fc[FC_BEHIND], fc[FC_TJT], fc[FC_HALF]
+    voters = vlast.shape[0]
+    top = -np.inf
+    for h in range(voters):
+        if vlast[h] > top:
+            top = vlast[h]
+    live_from = top - window if top > -np.inf else np.inf
+    nlive = 0
+    nothers = 0
+    agree = 0
+    for h in range(voters):
+        if vlast[h] >= live_from:
+            live[nlive] = vlast[h]
+            nlive += 1
+            if h != g:
+                nothers += 1
+                d = t - vlast[h]
+                if -behind <= d <= window:
+                    agree += 1
+    back = t < vlast[g] - tjt
+    if nothers == 0:
+        if back:
+            return False, lo, hi  # a time jump
+    elif not (2 * agree >= nothers and not back):
+        return False, lo, hi  # held (clock)
+    if nlive:
+        srt = np.sort(live[:nlive])
+        c = srt[nlive // 2]
+        lo, hi = c - half, c + half
+    return True, lo, hi
+
+
+@njit(cache=True, inline='always')
+def _judge_value(v, limit, s, rejected, by_reason):
+    """Rule 5: a non-finite or saturated (|v| >= limit) value is counted and queued as NaN."""
+    bad = math.isinf(v) or math.isnan(v) or abs(v) >= limit
+    if bad:
+        rejected[s] += 1
+        by_reason[R_SATURATED if not (math.isinf(v) or math.isnan(v)) else R_NONFINITE, s] += 1
+        v = np.nan
+    return v, bad
+
+
+@njit(cache=True, inline='always')
+def _enqueue(s, t, v, bad, fs, ist, q_stamp, q_value, q_bad, q_head, q_len):
+    """Append (t, v, bad) to sensor s's FIFO ring; keep the newest and the oldest head stamp."""
+    cap = q_stamp.shape[1]
+    j = (q_head[s] + q_len[s]) % cap
+    q_stamp[s, j] = t
+    q_value[s, j] = v
+    q_bad[s, j] = bad
+    q_len[s] += 1
+    ist[IS_PENDING] += 1
+    if t > fs[FS_NEWEST]:
+        fs[FS_NEWEST] = t
+    if q_len[s] == 1:
+        ist[IS_NONEMPTY] += 1
+        if t < fs[FS_OLDEST]:
+            fs[FS_OLDEST] = t
 
 
 @njit(cache=True)
