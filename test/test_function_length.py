@@ -12,19 +12,13 @@ import ast
 from functools import lru_cache
 from pathlib import Path
 
-import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'redundant_imu_fdi'
 MAX_LINES = 80
 
-#: (path under the package, qualified name) -> why it may be longer
-EXCEPTIONS = {
-    ('fast/monitor_kernel.py', 'monitor_epochs'):
-        'numba kernel: the compiled Monitor epoch loop; its steps are already inlined helpers, '
-        'and what is left is the loop and the state it threads through them',
-    ('fast/assembly_kernel.py', 'assemble'):
-        'numba kernel: the set assembly loop over a block of samples, compiled as one',
-}
+#: (path under the package, qualified name) -> why it may be longer; none now (the numba kernels
+#: were split into inlined steps), kept so a future exception states its reason here
+EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 def _functions(path: Path) -> list[tuple[str, int]]:
@@ -72,9 +66,12 @@ def test_no_function_in_the_package_is_over_80_lines():
     )
 
 
-@pytest.mark.parametrize('key', sorted(EXCEPTIONS), ids=lambda k: f'{k[0]}::{k[1]}')
-def test_each_exception_is_still_needed(key):
+def test_each_exception_is_still_needed():
+    """Every exception still exists and is still over the limit (none listed: nothing to drop)."""
     lengths = _lengths()
-    assert key in lengths, f'{key[0]} {key[1]} no longer exists: drop it from EXCEPTIONS'
-    assert lengths[key] > MAX_LINES, (
-        f'{key[0]} {key[1]} is {lengths[key]} lines now: drop it from EXCEPTIONS')
+    gone = [f'{p} {name}' for p, name in sorted(EXCEPTIONS) if (p, name) not in lengths]
+    assert not gone, 'no longer exist (drop them from EXCEPTIONS): ' + ', '.join(gone)
+    short = [f'{p} {name} ({lengths[(p, name)]})' for p, name in sorted(EXCEPTIONS)
+             if lengths[(p, name)] <= MAX_LINES]
+    assert not short, f'{MAX_LINES} lines or fewer now (drop them from EXCEPTIONS): ' + ', '.join(
+        short)
