@@ -116,7 +116,9 @@ def assemble(sensor, stamp, value, fc, sat, group, members, nmem, fs, ist, last,
     return n
 
 
-@njit(cache=True, inline='always')
+# assemble's steps are plain numba calls: inlined in numba's IR (inline='always') the kernel
+# cost 1.36x as much per sample (both in one process, runs interleaved)
+@njit(cache=True)
 def _consensus(t, g, vlast, live, fc, lo, hi):
     """
     Rule 2 on a stamp outside the cached window: (agrees, the new window's lo, hi).
@@ -157,7 +159,7 @@ def _consensus(t, g, vlast, live, fc, lo, hi):
     return True, lo, hi
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _judge_value(v, limit, s, rejected, by_reason):
     """Rule 5: a non-finite or saturated (|v| >= limit) value is counted and queued as NaN."""
     bad = math.isinf(v) or math.isnan(v) or abs(v) >= limit
@@ -168,7 +170,7 @@ def _judge_value(v, limit, s, rejected, by_reason):
     return v, bad
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _enqueue(s, t, v, bad, fs, ist, q_stamp, q_value, q_bad, q_head, q_len):
     """Append (t, v, bad) to sensor s's FIFO ring; keep the newest and the oldest head stamp."""
     cap = q_stamp.shape[1]
