@@ -554,15 +554,9 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
     # them cost no reference counting per epoch (a per-epoch atomic count on each, else)
     cf, ci, fb, ib, wk = _bare(cf), _bare(ci), _bare(fb), _bare(ib), _bare(wk)
     mring, gring, gscale = _bare(mring), _bare(gring), _bare(gscale)
-    n = stamps.shape[0]
-    ma = ci[CI_MA]
-    m = ci[CI_M]
-    full = ci[CI_FULL] != 0
-    comp_none = ci[CI_COMP] == 1
-    isolate = ci[CI_ISOLATE] != 0
-    calibrating = ci[CI_CALIBRATING] != 0
-    learning = ci[CI_LEARNING] != 0
-    threshold = cf[CF_THRESHOLD]
+    n, ma, m, threshold = stamps.shape[0], ci[CI_MA], ci[CI_M], cf[CF_THRESHOLD]
+    full, comp_none, isolate = ci[CI_FULL] != 0, ci[CI_COMP] == 1, ci[CI_ISOLATE] != 0
+    calibrating, learning = ci[CI_CALIBRATING] != 0, ci[CI_LEARNING] != 0
     idx, dev_of, dev_count, dev_dof, dev_learn, dev_idx = _int_constants(ci)
     fusion, V, comp, motion_dev, sprt, kf, block = _float_constants(
         cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
@@ -577,10 +571,18 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
     valid = np.empty(m, np.bool_)
     for i in range(n):
         stamp = stamps[i]
-        covered, all_valid, vis = _coverage(rates, i, valid, idx, learning, llr, fusion[0], comp,
-                                            cf, mact, fused, v4)
-        if not covered:
+        # ---- coverage (nothing mutated before this passes)
+        all_valid = _all_valid(rates, i, valid)
+        if not all_valid and not _active_valid(valid, idx):
             return i, FALLBACK
+        vis = False
+        if learning and _unlearned_visible(rates, i, idx, fusion[0], comp, cf, mact, fused, v4):
+            # Compensator.visible: the KF may step on this epoch, in the core, unless a fault
+            # hypothesis holds (Compensator.hold_gate): the kernel runs it, the motion model
+            # not learning
+            if not _fault_held(llr, ma, cf[CF_HOLD_GATE] * threshold):
+                return i, FALLBACK
+            vis = True
         dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
         _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
                     cov)
@@ -611,26 +613,6 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
         if isolate and _alarm(llr, smax, threshold, sc, block_done, block_state[0], cf):
             return i, ALARM
     return n, DONE
-
-
-@njit(cache=True, inline=_STEP)
-def _coverage(rates, i, valid, idx, learning, llr, pinv, comp, cf, mact, fused, v4):
-    """
-    Whether the kernel covers epoch i, nothing mutated but scratch: (covered, all valid, vis).
-
-    Covered: every active sensor valid, and, where the rate shows the X a calibration at rest
-    left unlearned (Compensator.visible: the core may step the KF), a fault hypothesis held
-    (Compensator.hold_gate): the kernel runs that epoch, the motion model not learning (vis).
-    """
-    all_valid = _all_valid(rates, i, valid)
-    if not all_valid and not _active_valid(valid, idx):
-        return False, all_valid, False
-    vis = False
-    if learning and _unlearned_visible(rates, i, idx, pinv, comp, cf, mact, fused, v4):
-        if not _fault_held(llr, idx.shape[0], cf[CF_HOLD_GATE] * cf[CF_THRESHOLD]):
-            return False, all_valid, False
-        vis = True
-    return True, all_valid, vis
 
 
 @njit(cache=True, inline=_STEP)
