@@ -584,8 +584,7 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
                 return i, FALLBACK
             vis = True
         dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
-        _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
-                    cov)
+        _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar, cov)
         np.dot(V, mact, p)  # parity
         if calibrating:
             done = _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar,
@@ -610,21 +609,12 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
         if not comp_none:
             _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
         _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
-        if isolate and _alarm(llr, smax, threshold, sc, block_done, block_state[0], cf):
+        if isolate and _decide(llr, smax, threshold, sc):
             return i, ALARM
+        if isolate and block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(
+                block_state[0], cf[CF_BLOCK_THRESHOLD]):
+            return i, ALARM  # Monitor.update's _decide_block, in the core's decide
     return n, DONE
-
-
-@njit(cache=True, inline=_STEP)
-def _alarm(llr, smax, threshold, sc, block_done, bllr, cf):
-    """
-    Return True on an alarm the core decides: the SPRT's (Monitor._decide), the block test's.
-
-    The block test's at a block's end, the guard not latched (Monitor.update's _decide_block).
-    """
-    if _decide(llr, smax, threshold, sc):
-        return True
-    return block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(bllr, cf[CF_BLOCK_THRESHOLD])
 
 
 @njit(cache=True, inline=_STEP)
