@@ -535,35 +535,9 @@ def _scratch(wk, ma, dmax):
 
 
 @njit(cache=True)
-def monitor_epochs(
-    stamps,
-    rates,
-    invalid,
-    has_invalid,
-    offsets,
-    has_off,
-    variance,
-    has_var,
-    cf,
-    ci,
-    fb,
-    ib,
-    active,
-    mring,
-    gring,
-    gscale,
-    wk,
-    out,
-    x_bar,
-    P_bar,
-    b_hat,
-    P_b,
-    blend,
-    kf_k1,
-    kf_k2,
-    kf_x,
-    cal_out,
-):
+def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, variance, has_var,
+                   cf, ci, fb, ib, active, mring, gring, gscale, wk, out, x_bar, P_bar,
+                   b_hat, P_b, blend, kf_k1, kf_k2, kf_x, cal_out):
     """
     Epochs i = 0.. of the inputs until one is not covered.
 
@@ -580,15 +554,9 @@ def monitor_epochs(
     # them cost no reference counting per epoch (a per-epoch atomic count on each, else)
     cf, ci, fb, ib, wk = _bare(cf), _bare(ci), _bare(fb), _bare(ib), _bare(wk)
     mring, gring, gscale = _bare(mring), _bare(gring), _bare(gscale)
-    n = stamps.shape[0]
-    ma = ci[CI_MA]
-    m = ci[CI_M]
-    full = ci[CI_FULL] != 0
-    comp_none = ci[CI_COMP] == 1
-    isolate = ci[CI_ISOLATE] != 0
-    calibrating = ci[CI_CALIBRATING] != 0
-    learning = ci[CI_LEARNING] != 0
-    threshold = cf[CF_THRESHOLD]
+    n, ma, m, threshold = stamps.shape[0], ci[CI_MA], ci[CI_M], cf[CF_THRESHOLD]
+    full, comp_none, isolate = ci[CI_FULL] != 0, ci[CI_COMP] == 1, ci[CI_ISOLATE] != 0
+    calibrating, learning = ci[CI_CALIBRATING] != 0, ci[CI_LEARNING] != 0
     idx, dev_of, dev_count, dev_dof, dev_learn, dev_idx = _int_constants(ci)
     fusion, V, comp, motion_dev, sprt, kf, block = _float_constants(
         cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
@@ -616,8 +584,7 @@ def monitor_epochs(
                 return i, FALLBACK
             vis = True
         dt = _health_step(stamp, i, invalid, has_invalid, valid, all_valid, sc, health, cf)
-        _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar,
-                    cov)
+        _fused_rate(rates, i, idx, fusion, ci[CI_BUDGET] != 0, cf, mact, fused, along, bvar, cov)
         np.dot(V, mact, p)  # parity
         if calibrating:
             done = _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar,
