@@ -76,6 +76,7 @@ import numpy as np
 from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
 from .monitor_state import MonitorState
+from .sequential import EVIDENCE_FLOOR_RATIO
 
 #: rad/s: the rate at which the calibration's remaining X uncertainty is judged (1 rad/s,
 #: an ordinary manoeuvre of a vehicle; the flights reach 6 rad/s)
@@ -114,8 +115,13 @@ class Compensator:
         #: epochs a visible epoch waits before the KF steps on it (module docstring)
         self.learn_delay = (max(1, int(round(n))) if n > 0
                             else max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1)
-        #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped
-        self.learn_gate = 1.0 / n if n > 1.0 / LEARN_GATE else LEARN_GATE
+        #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped: with a
+        #: bounded SPRT, half a floor step under one capped step (B / n), so that a capped
+        #: sample always closes it (S takes the values k B / n - j B / (4 n) once clipped: a
+        #: gate on that lattice was decided by the last bit of a sum, and a 3 % change of B
+        #: then flipped which epochs the KF learned from)
+        self.learn_gate = ((1.0 - 0.5 / EVIDENCE_FLOOR_RATIO) / n if n > 1.0 / LEARN_GATE
+                           else LEARN_GATE)
         #: evidence (max_i S_i / B) at or over which the next epoch, visible or not, is surely
         #: not queued: learn_gate plus two of the SPRT's largest falls in one step (B / n_d,
         #: ParitySPRT.limit_increment's floor, n_d = ``floor_steps``; one would do, the second
