@@ -219,7 +219,7 @@ class MonitorConfig:
     #: s: > 0 adds the low-frequency test (core/block_test.py): a CUSUM on the parity's means
     #: over blocks of this time, scaled by their spread measured in calibration; the set's
     #: false-alarm budget is split in halves between it and the per-sample test; 0 = off (the
-    #: paper, the detector-level studies; the node's parameters default to 0.5 s)
+    #: paper, the detector-level studies, and the node's default: params_spec.py says why)
     block_time: float = 0.0
     #: s: > 0 the motion-aware variance is the exponential mean over this time of the one-epoch
     #: unbiased estimate, per group of parity components V does not couple (co-aligned IMUs: per
