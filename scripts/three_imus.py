@@ -16,26 +16,37 @@ statistic / B over the healthy IMUs' channels (the removed IMU's own excluded); 
 ``--second SIZE`` (deg/s) adds the cost side: a bias of SIZE on SECOND_CHANNEL from
 SECOND_AT s, once in the set of imu_1, imu_2, imu_4 from the start and once after imu_3's
 removal; its delay to the first isolation of imu_2 (None: not by the flight's end).
-``--json FILE`` writes the runs.
+``--json FILE`` writes the runs. ``--set NAME=VALUE`` adds a parameter to the study's row
+(e.g. ``lag_model=true``).
+
+``--synthetic``: the same runs on synthetic flights instead (sim/flight.py, the 4 IMUs' own
+clocks 0, +4, -3, +6 ms, Student-t(3) noise and bursts, motion from the first sample): SEEDS x
+MAX_RATES, SYNTHETIC_TIME s each, a development signal that is no shared flight.
 
     python scripts/three_imus.py [--flights Horizontal/path_1 ...] [--held-out] [--second 10]
-        [--json out.json]
+        [--synthetic] [--set NAME=VALUE ...] [--json out.json]
 """
 from __future__ import annotations
 
 import argparse
 from itertools import combinations
 import json
+import math
 from pathlib import Path
+import tempfile
 
 from redundant_imu_fdi.cli import results_flight as rf
-from redundant_imu_fdi.cli.realdata import evaluate
+from redundant_imu_fdi.cli.realdata import evaluate, parse_set
+from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 
 REMOVE_AT = 12.0  # s: 2 s after the 10 s calibration, the study's onset
 GROSS = 1.0  # rad/s on each axis of the removed IMU (57 deg/s: isolated within a few epochs)
 REMOVED = 'imu_3'
 SECOND_CHANNEL = 'imu2_gy'
 SECOND_AT = 20.0  # s: 8 s after the removal
+SEEDS = tuple(range(10))  # --synthetic
+MAX_RATES = (100.0, 200.0, 380.0)  # deg/s: FlightSpec.max_rate, the flights' 100-380 deg/s
+SYNTHETIC_TIME = 60.0  # s
 
 
 def _device(channel: str) -> str:
@@ -89,21 +100,40 @@ def run_flight(name: str, rec: Path) -> list[dict]:
     return out
 
 
+def synthetic(folder: Path) -> list[tuple[str, Path, bool]]:
+    """(name, IMU_1.csv, False) of every synthetic flight of --synthetic, written under folder."""
+    out = []
+    for rate in MAX_RATES:
+        for seed in SEEDS:
+            name = f'synthetic {rate:g} deg/s seed {seed}'
+            t, g, a = flight(FlightSpec(duration=SYNTHETIC_TIME, seed=seed,
+                                        max_rate=math.radians(rate)))
+            out.append((name, write_csv(folder / f'{rate:g}_{seed}', t, g, a), False))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--source', default=str(rf.DEFAULT_SOURCE))
     ap.add_argument('--flights', nargs='*', default=None)
     ap.add_argument('--held-out', action='store_true', help='the held-out flights')
     ap.add_argument('--second', type=float, default=None, help='deg/s: the second fault')
+    ap.add_argument('--synthetic', action='store_true', help='the synthetic flights instead')
+    ap.add_argument('--set', action='append', default=[], help='NAME=VALUE: into the row')
     ap.add_argument('--json', default=None)
     args = ap.parse_args(argv)
-    found = rf.flights(Path(args.source))
+    rf.FLIGHT.update(parse_set(args.set))
+    with tempfile.TemporaryDirectory() as tmp:
+        found = synthetic(Path(tmp)) if args.synthetic else rf.flights(Path(args.source))
+        return study(args, found)
+
+
+def study(args: argparse.Namespace, found: list[tuple[str, Path, bool]]) -> int:
+    """Run and print the runs of ``found`` that the arguments select (module docstring)."""
     if args.flights:
         found = [f for f in found if f[0] in args.flights]
-    elif args.held_out:
-        found = [f for f in found if f[2]]
-    else:
-        found = [f for f in found if not f[2]]
+    elif not args.synthetic:
+        found = [f for f in found if f[2] == args.held_out]
     runs = []
     if args.second is not None:
         for name, rec, _ in found:
@@ -121,12 +151,15 @@ def main(argv=None) -> int:
             iso = ', '.join(f'{c} {t:.1f} s' for c, t in row['isolations']) or 'none'
             print(f"{row['flight']:20s} {row['case']:24s} max stat/B {row['max_stat']:.3f}  "
                   f'healthy isolated: {iso}', flush=True)
-    for label, sel in (('from the start', lambda c: c.startswith('imus')),
-                       (f'{REMOVED} removed', lambda c: not c.startswith('imus'))):
-        part = [r for r in runs if sel(r['case'])]
-        print(f"{label}: {sum(len(r['isolations']) for r in part)} healthy isolations in "
-              f"{sum(bool(r['isolations']) for r in part)} of {len(part)} runs; largest "
-              f"statistic / B {max((r['max_stat'] for r in part), default=0.0):.3f}")
+    groups = [f'synthetic {r:g} deg/s ' for r in MAX_RATES] if args.synthetic else ['']
+    for group in groups:
+        for label, sel in (('from the start', lambda c: c.startswith('imus')),
+                           (f'{REMOVED} removed', lambda c: not c.startswith('imus'))):
+            part = [r for r in runs if sel(r['case']) and r['flight'].startswith(group)]
+            print(f'{group}{label}: '
+                  f"{sum(len(r['isolations']) for r in part)} healthy isolations in "
+                  f"{sum(bool(r['isolations']) for r in part)} of {len(part)} runs; largest "
+                  f"statistic / B {max((r['max_stat'] for r in part), default=0.0):.3f}")
     if args.json:
         Path(args.json).write_text(json.dumps(runs, indent=1))
     return 0

@@ -329,6 +329,31 @@ def test_three_coaligned_imus_left_isolate_a_second_fault(tmp_path):
     assert r['other_events'] == []
 
 
+def test_three_unsynchronised_imus_keep_each_other_with_the_lag_term(tmp_path):
+    """
+    Three IMUs from the start whose clocks differ (+4, -3, +6 ms): none isolated with lag_model.
+
+    sim/flight.py seed 1, max_rate 380 deg/s (|w_dot| p99 1.6e3 deg/s^2, the development
+    flights' p99), imu_2, imu_3, imu_4. imu_3's clock puts -5.3 ms x w_dot on its z channel
+    against the others' mean (-9 to -16 deg/s over 0.7 s at 24 s). With three devices the
+    motion variance removes the largest channel, so that error is not in s(t), and the model
+    learned in calibration spreads it over all six parity dimensions (std 2.2 ms x w_dot
+    modelled on the channel against 5.3): with the defaults imu_3 is isolated at 24.7 s, which
+    pins that this flight exercises the mechanism. The lag term (core/lag.py) learns each
+    channel's delay and takes it out of the parity: nothing isolated, nothing else declared.
+    Not a gross-sample effect: with gross samples capped like the rest the defaults still
+    lose imu_3 here (measured).
+    """
+    t, g, a = flight(FlightSpec(duration=60.0, seed=1, max_rate=380.0 * DEG))
+    rec = write_csv(tmp_path, t, g, a)
+    sub = rf.imu_subset(rec, (2, 3, 4))
+    before = _run(rec, end=27.0, **sub)
+    assert {d['channel'].split('_')[0] for d in before['isolations']} == {'imu3'}, before
+    r = _run(rec, end=27.0, lag_model=True, **sub)
+    assert r['isolations'] == [] and r['other_events'] == [], r['isolations']
+    assert max(r['max_stat_over_b'].values()) < 1.0
+
+
 def test_imu_subset_runs_the_chosen_imus_alone(synthetic):
     """imu_subset keeps the chosen IMUs' channels, axes and names: a three-IMU vehicle."""
     sub = rf.imu_subset(synthetic, (1, 2, 4))
