@@ -5,7 +5,8 @@ What the quadrotor recordings show (../shared/realdata/ansfl_quad/README.md) and
 model lacks:
 
 - motion from the first sample (a segment starts in the air: calibration happens moving),
-  a sum of sinusoids per axis with rates of 100-300 deg/s;
+  a sum of sinusoids per axis with rates of 100-300 deg/s; or, with ``static_time``, a
+  vehicle that boots at rest on the ground and takes off after it (a calibration at rest);
 - heavy-tailed vibration: each IMU's error is Student-t (``tail_dof``) white noise, plus
   rare bursts (``burst_rate`` per s, ``burst_samples`` long) many times the noise;
 - unsynchronised IMUs: IMU k samples the body rate ``offsets[k]`` s late (its own clock
@@ -59,6 +60,15 @@ class FlightSpec:
     #: 0 = none
     gyro_vibration_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     seed: int = 0
+    #: s at rest before the motion (a boot on the ground); the motion's amplitude then rises
+    #: linearly over TAKE_OFF s (a take-off, not a step of 200 deg/s). 0: moving from t = 0.
+    #: The noise and bursts are the same at rest (the motors' vibration is the gyro_vibration
+    #: term, which follows the motion and so is 0 at rest)
+    static_time: float = 0.0
+
+
+#: s: the rise of the motion's amplitude after ``static_time``
+TAKE_OFF = 1.0
 
 
 def _body_rate(t: np.ndarray, spec: FlightSpec, rng: np.random.Generator) -> np.ndarray:
@@ -72,8 +82,25 @@ def _body_rate(t: np.ndarray, spec: FlightSpec, rng: np.random.Generator) -> np.
     return w
 
 
+def _motion(t: np.ndarray, spec: FlightSpec) -> np.ndarray:
+    """
+    (n, 3) rad/s: the body rate, at rest until ``static_time``, then the sinusoids.
+
+    After a static start they run from their t = 0 phase at the take-off, w(t) = r(t)
+    w_s(t - static_time), r rising from 0 to 1 over TAKE_OFF s.
+    """
+    rng = np.random.default_rng(spec.seed + 1)  # one phase draw: the same motion for every IMU
+    if spec.static_time == 0.0:
+        return _body_rate(t, spec, rng)
+    since = t - spec.static_time
+    ramp = np.clip(since / TAKE_OFF, 0.0, 1.0)
+    return ramp[:, None] * _body_rate(since, spec, rng)
+
+
 def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (t (n,), gyro (n, imus, 3) rad/s, accel (n, imus, 3) m/s^2), seeded."""
+    if not (math.isfinite(spec.static_time) and 0.0 <= spec.static_time):
+        raise ValueError(f'static_time: a finite time >= 0 s, got {spec.static_time}')
     rng = np.random.default_rng(spec.seed)
     n = int(round(spec.duration * spec.rate))
     t = np.arange(n) / spec.rate
@@ -85,8 +112,8 @@ def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.
     gyro = np.empty((n, spec.imus, 3))
     accel = np.empty((n, spec.imus, 3))
     for k in range(spec.imus):
-        # the same motion for every IMU (one phase draw), seen offsets[k] s late
-        true = _body_rate(t - offsets[k], spec, np.random.default_rng(spec.seed + 1))
+        # the same motion for every IMU, seen offsets[k] s late
+        true = _motion(t - offsets[k], spec)
         m = np.eye(3) + np.diag(rng.normal(0, spec.scale_std, 3)) + rng.normal(
             0, spec.misalignment_std, (3, 3)) * (1 - np.eye(3))
         e = rng.standard_t(spec.tail_dof, (n, 3)) * spec.noise_std
@@ -120,9 +147,12 @@ def _gyro_vibration(spec: FlightSpec, t: np.ndarray) -> np.ndarray | float:
         return 0.0
     # its own generator: everything else stays as without it
     u = np.random.default_rng([spec.seed, 11]).standard_t(spec.tail_dof, (n, spec.imus, 3))
-    acc = np.linalg.norm(np.gradient(_body_rate(t, spec, np.random.default_rng(spec.seed + 1)),
-                                     t, axis=0), axis=1)
-    level = acc**2 / float(np.mean(acc**2))
+    moving = t >= spec.static_time
+    if not moving.any():
+        return 0.0
+    acc = np.linalg.norm(np.gradient(_motion(t, spec), t, axis=0), axis=1)
+    # the mean over the motion (after a static start: the rest would raise the flight's level)
+    level = acc**2 / float(np.mean(acc[moving]**2))
     return vib * level[:, None, None] * u / math.sqrt(spec.tail_dof / (spec.tail_dof - 2.0))
 
 
