@@ -25,6 +25,7 @@ from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.core.sequential import GROSS_Z, ParitySPRT
 from redundant_imu_fdi.formats import ansfl_quad, detect
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
+from script_loader import load_script
 
 DEG = math.pi / 180.0
 SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
@@ -234,6 +235,62 @@ def test_synthetic_vibration_is_what_the_flights_show():
     assert np.all(means.std(axis=0) < 0.5 * np.asarray(FLIGHT_VIBRATION) / math.sqrt(60))
     with pytest.raises(ValueError, match='accel_vibration_std'):
         flight(FlightSpec(accel_vibration_std=(1.0, -1.0, 0.0)))
+
+
+def test_static_start_is_at_rest_then_takes_off_into_the_same_motion():
+    """
+    static_time: the body rate is 0 before it, then the flight's motion from its own t = 0.
+
+    After the 1 s take-off (TAKE_OFF) every IMU's rate, less its noise, is the moving flight's
+    shifted by static_time, to rounding: the same phases, errors and noise draws (one draw
+    order). Before it the gyros hold their noise alone. static_time 0 is the flight as before
+    (bit for bit) and a negative one is refused.
+    """
+    from redundant_imu_fdi.sim.flight import TAKE_OFF
+
+    quiet = {'noise_std': 0.0, 'burst_rate': 0.0, 'seed': 4}
+    # the same duration: the same draws per IMU (its errors follow the previous IMU's noise)
+    _, moving, _ = flight(FlightSpec(duration=15.0, **quiet))
+    _, booted, _ = flight(FlightSpec(duration=15.0, static_time=5.0, **quiet))
+    k = int(round(5.0 * 120.0))
+    # at rest: no rate at all (the offsets' few ms before the take-off included)
+    assert np.all(booted[:k - 1] == 0.0)
+    # after the ramp: the moving flight's rates 5 s later (both from the same t = 0 phase)
+    after = slice(k + int(round(TAKE_OFF * 120.0)) + 1, None)
+    np.testing.assert_allclose(booted[after], moving[after.start - k:-k], rtol=0, atol=1e-12)
+    # during the take-off the rate rises from 0, never beyond the flight's own
+    ramp = booted[k:after.start]
+    assert np.all(np.abs(ramp) <= np.abs(moving[:ramp.shape[0]]) + 1e-12)
+    _, again, _ = flight(FlightSpec(duration=15.0, static_time=0.0, **quiet))
+    assert np.array_equal(again, moving)
+    with pytest.raises(ValueError, match='static_time'):
+        flight(FlightSpec(static_time=-1.0))
+
+
+def test_block_test_calibrated_at_rest_isolates_a_healthy_imu_after_take_off():
+    """
+    A boot at rest, then flight: the low-frequency test's block noise is the rest's.
+
+    FlightSpec(static_time=60), seed 0, near-Gaussian noise without bursts (the gross-sample
+    rule out of the way), the node's defaults on 4 IMUs (calibration 30 s, at rest). With
+    block_time 0.5 s a healthy IMU is isolated by the block test within 10 s of the take-off
+    (the 210 s flights of scripts/boot_at_rest.py --case flight: each of seeds 0-9, at 64.5-72
+    s): its block noise, measured at rest (about 0.22 deg/s), meets block means of 2-4 deg/s in
+    flight (the unsynchronised IMUs' lag on the angular acceleration and what the KF learned
+    from it; the per-sample test charges motion to its motion-aware variance, the block test
+    only the X part). With the default, block_time 0, nothing in the same 70 s. Why block_time
+    stays opt-in on a vehicle that boots on the ground.
+    """
+    boot = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'boot_at_rest.py',
+                       'boot_at_rest')
+    spec = {'tail_dof': 1000.0, 'burst_rate': 0.0}
+    # onset 70 s, 0 s after it: a healthy 70 s run (the fault never starts)
+    on = boot.run('flight', 0, 0.5, 70.0, 0.0, 10.0, **spec)
+    assert on.healthy, 'the block test calibrated at rest must lose a healthy IMU in flight'
+    first = on.healthy[0]
+    assert first.test == 'block' and 60.0 < first.stamp < 70.0, first
+    off = boot.run('flight', 0, 0.0, 70.0, 0.0, 10.0, **spec)
+    assert off.healthy == [] and off.stat < 1.0
 
 
 def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
