@@ -22,13 +22,14 @@ from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table
 
 
 def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, monitor=Monitor,
-         **overrides):
+         block_time=0.0, **overrides):
     """
     Return the events and the monitoring epochs' (t, sensitivity); until_first_event: to one.
 
-    ``monitor``: the Monitor class (Monitor, the core, or FastMonitor, compiled).
+    ``monitor``: the Monitor class (Monitor, the core, or FastMonitor, compiled);
+    ``block_time``: the node's parameter (the low-frequency test, its budget split).
     """
-    cfg = FdiConfig.defaults()
+    cfg = FdiConfig.defaults().replace(block_time=block_time)
     g = cfg.geometry()
     sim = simulate(
         g,
@@ -45,7 +46,9 @@ def _run(trajectory, seed, duration=120.0, faults=(), until_first_event=False, m
         r = mon.update(float(t), row)
         events += r.events
         if r.mode.value == 'monitoring':
-            sens.append((t, mon.sensitivity))
+            block = mon.block_statistic if block_time > 0 else None
+            top = float(block.max()) / mon.block_threshold if block is not None else 0.0
+            sens.append((t, mon.sensitivity, float(r.llr.max()) / r.threshold, top))
         if events and until_first_event:
             break
     return events, np.array(sens)
@@ -73,21 +76,30 @@ def test_calibration_in_motion_keeps_full_sensitivity(seed):
     assert sens[:, 1].min() > 0.95
 
 
-def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bias():
+@pytest.mark.parametrize('block_time', [0.0, 0.5])
+def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bias(block_time):
     """
     Static for 60 s (calibration 30 s at rest), then tumbling; Table 1 errors, defaults.
 
     A 10 sigma bias at 200 s on gyro 3: isolated within 5 s, nothing before (the noise and
     errors do not depend on the fault, so the run before 200 s is the healthy run).
     Before the KF went on learning after calibration, the first motion took the sensitivity
-    to 0.001 for good and this bias was never isolated.
+    to 0.001 for good and this bias was never isolated. With the low-frequency test on
+    (block_time 0.5 s, its B_b and the per-sample B each of half the budget) the same, and
+    its statistics stay low: the largest healthy S_j over seeds 0-9 is 0.20 B_b
+    (``scripts/boot_at_rest.py --case dodeca``; this seed 0.06), the per-sample one 0.11 B.
     """
     seed = 1
     events, sens = _run(RestThen(60.0, SmoothRandom(seed=seed)), seed, duration=206.0,
-                        faults=[Fault(2, 'bias', 200.0, size=10.0)])
+                        faults=[Fault(2, 'bias', 200.0, size=10.0)], block_time=block_time)
     assert [(e.sensor_index, e.reason.value) for e in events] == [(2, 'sprt')], events
     assert 200.0 <= events[0].stamp <= 205.0
     t, s = sens[:, 0], sens[:, 1]
+    healthy = t < 200.0
+    # bounds at 2.5 times the largest of seeds 0-9 (0.11 B, 0.20 B_b): room for a seed's
+    # spread, far under an alarm
+    assert sens[healthy, 2].max() < 0.3
+    assert sens[healthy, 3].max() < 0.5
     # the unlearned misalignment at the first motion (prior 0.05 x 10 deg/s >> sigma_p) ...
     assert s[(t > 60.0) & (t < 62.0)].min() < 0.1
     # ... learned within 100 s of motion (measured: back above 0.99 by 80 s; 0.95 leaves room)
