@@ -274,7 +274,7 @@ def test_block_test_calibrated_at_rest_isolates_a_healthy_imu_after_take_off():
     FlightSpec(static_time=60), seed 0, near-Gaussian noise without bursts (the gross-sample
     rule out of the way), the node's defaults on 4 IMUs (calibration 30 s, at rest). With
     block_time 0.5 s a healthy IMU is isolated by the block test within 10 s of the take-off
-    (the 210 s flights of scripts/boot_at_rest.py --case flight: each of seeds 0-9, at 64.5-72
+    (the 210 s flights of scripts/boot_at_rest.py --case flight: each of seeds 0-9, at 64.5-74.5
     s): its block noise, measured at rest (about 0.22 deg/s), meets block means of 2-4 deg/s in
     flight (the unsynchronised IMUs' lag on the angular acceleration and what the KF learned
     from it; the per-sample test charges motion to its motion-aware variance, the block test
