@@ -1,5 +1,5 @@
 """
-Healthy synthetic flights that lose an IMU to one gross sample (the GROSS_Z rule).
+Healthy synthetic flights with gross samples: does any lose an IMU (core/sequential.py GROSS_SHARE)?
 
     python scripts/gross_samples.py [--seconds 60] [--rates 50,100,200] [--seeds 0,1,2]
 

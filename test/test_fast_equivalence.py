@@ -330,6 +330,31 @@ def test_isolation_reconfiguration_and_detection_only():
     assert got.fast_epochs > 500
 
 
+def test_gross_glitches_and_spikes_compiled_as_in_the_core():
+    """
+    The bounded increment's gross credit (core/sequential.py) in both Monitors.
+
+    Two one-sample glitches of 300 sigma on gyro 4, 3 s apart: each adds B / n + B / 3 (the
+    credit, full again after n epochs) and decays; counted in full, each alone was an
+    isolation. Then +-80 sigma spikes on 5 % of gyro 1's samples: isolated (seeded, 3), by the
+    same epoch in both paths.
+    """
+    t0 = SHORT_CAL + 4.0
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
+    dt = 1.0 / cfg.sample_rate
+    faults = [Fault(4, 'bias', t0, size=300.0, end=t0 + 0.5 * dt),
+              Fault(4, 'bias', t0 + 3.0, size=-300.0, end=t0 + 3.0 + 0.5 * dt),
+              Fault(1, 'spikes', t0 + 6.0, size=80.0, probability=0.05)]
+    sim = _sim(t0 + 16.0, faults, seed=3)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    events = [(e.sensor_index, e.reason.value) for r in res for e in r.events]
+    assert events == [(1, 'sprt')], events
+    # B / n + B / 3 = 0.37 B (B of the design then in force, 24.0 or the exact 24.6)
+    top4 = max(float(r.llr[4]) for r in res if r.llr.size == 6)
+    assert ref.threshold / 3 < top4 < ref.threshold / 2
+    assert got.fast_epochs > 500
+
+
 def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, variance=None,
                                every: int = 5) -> tuple:
     """

@@ -22,7 +22,7 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.core.sequential import GROSS_Z, ParitySPRT
+from redundant_imu_fdi.core.sequential import GROSS_SHARE, GROSS_Z, ParitySPRT
 from redundant_imu_fdi.formats import ansfl_quad, detect
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 
@@ -81,15 +81,77 @@ def test_increment_cap_needs_evidence_time_of_samples():
     assert st.llr[4] == pytest.approx(30 * det.threshold / 30 - det.threshold / 120)
 
 
-def test_gross_sample_counts_in_full():
-    """A sample GROSS_Z sigma_p out is not capped: the unclipped increment, as in the paper."""
-    det = _capped_detector()
+def test_a_gross_sample_draws_on_a_credit_that_refills_in_n_epochs():
+    """
+    A sample GROSS_Z sigma_p out or more adds at most B / n plus its sensor's gross credit.
+
+    The credit is B / GROSS_SHARE when full and refills at B / (GROSS_SHARE n) per epoch.
+    However large the sample (1000 sigma_p: the unclipped increment would be ~270 B), the
+    first adds B / n + B / 3; the next, one epoch later, B / n + B / (3 n); n epochs later the
+    credit is full again.
+    """
+    det = _capped_detector(30.0, 0.0)  # no floor: the increments add up exactly
     st = det.init_state()
-    p = np.zeros(12)
-    p[2] = GROSS_Z * det.sigma_p[2] * 1.001
-    det.step(st, p, 0)
-    a1 = det.a1[2]
-    assert st.llr[2] == pytest.approx(a1 / det.sigma_p[2] ** 2 * (abs(p[2]) - a1 / 2))
+    big = np.zeros(12)
+    big[2] = 1000.0 * det.sigma_p[2]
+    b, n = det.threshold, 30
+    det.step(st, big, 0)
+    assert st.llr[2] == pytest.approx(b / n + b / GROSS_SHARE)
+    det.step(st, big, 1)
+    assert st.llr[2] == pytest.approx(2 * b / n + b / GROSS_SHARE + b / (GROSS_SHARE * n))
+    quiet = np.zeros(12)
+    quiet[2] = det.a1[2] / 2  # a zero increment
+    for k in range(2, 1 + n):
+        det.step(st, quiet, k)
+    det.step(st, big, 1 + n)
+    assert st.llr[2] == pytest.approx(3 * b / n + 2 * b / GROSS_SHARE + b / (GROSS_SHARE * n))
+    assert np.all(st.llr[np.arange(12) != 2] == 0)
+
+
+def test_a_run_of_gross_samples_needs_about_half_the_window():
+    """
+    No run of fewer than ((K - 1) n + 1) / (K + 1) samples reaches B (K = GROSS_SHARE).
+
+    n = 30, K = 3: after L gross samples L B / 30 + B / 3 + (L - 1) B / 90, under B for
+    L = 15 (0.989 B), over it for L = 16 (1.033 B).
+    """
+    det = _capped_detector(30.0, 120.0)
+    st = det.init_state()
+    gross = np.zeros(12)
+    gross[5] = 50.0 * det.sigma_p[5]
+    for k in range(15):
+        det.step(st, gross, k)
+    assert st.llr[5] == pytest.approx(0.98889 * det.threshold, rel=1e-4)
+    det.step(st, gross, 15)
+    assert st.llr[5] >= det.threshold
+
+
+def test_isolated_gross_glitches_never_carry_a_channel_over_b():
+    """
+    Student-t (3 dof) parity with a gross glitch (30-300 sigma_p) every 10-40 samples, anywhere.
+
+    Each channel sees a glitch every ~300 samples on average (12 channels): no statistic
+    reaches B (a glitch adds at most B / 60 + B / 3; the floor takes back B / 240 a sample).
+    Counted in full, as before the gross credit, any one of them alone would (the last
+    assertion). Seeded (11); 6000 epochs.
+    """
+    rng = np.random.default_rng(11)
+    det = _capped_detector(60.0, 240.0)
+    st = det.init_state()
+    n = 6000
+    x = rng.standard_t(3, size=(n, 12)) * det.sigma_p
+    at = np.cumsum(rng.integers(10, 41, size=n // 10))
+    at = at[at < n]
+    ch = rng.integers(0, 12, size=at.size)
+    x[at, ch] = rng.uniform(30, 300, at.size) * rng.choice([-1, 1], at.size) * det.sigma_p[ch]
+    top = 0.0
+    for k, p in enumerate(x):
+        det.step(st, p, k)
+        top = max(top, float(st.llr.max()))
+    assert top < det.threshold
+    full = np.abs(x[at, ch]) / det.sigma_p[ch]
+    gain = det.a1[ch] / det.sigma_p[ch]  # the unclipped increment in sigma_p units
+    assert np.all(gain * (full - det.a1[ch] / (2 * det.sigma_p[ch])) > det.threshold)
 
 
 def test_capped_statistic_is_never_above_the_unclipped_without_floor():
@@ -114,6 +176,9 @@ def test_capped_statistic_is_never_above_the_unclipped_without_floor():
 def test_sparse_gross_spikes_accumulate_and_bursts_do_not():
     """
     Gaussian parity with +-40 sigma spikes on 5 % of one channel's samples: over B.
+
+    n = 60: the spikes' credit B / (3 n) per epoch and their caps 0.05 B / n against at most
+    0.95 B / (4 n) of floor: +0.15 B / n an epoch, so B within about 420 of the 4000 epochs.
 
     The same stream with 6-sample bursts of 8 sigma (below GROSS_Z: what the flights' worst
     deviations look like, see docs/results.md) every 200 samples instead: never over B.

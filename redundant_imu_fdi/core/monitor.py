@@ -36,8 +36,9 @@ isolation and reconfiguration.
   sensitivity starts at 0 and rises to 1 while the frozen estimates meet data they were not
   calibrated on (a calibration in flight ends without a step). ``evidence_time`` (0.5 s in the
   node's defaults) caps each SPRT step at +B / n, n = evidence_time * sample_rate, and floors
-  it at -B / (EVIDENCE_FLOOR_RATIO n); a gross sample (GROSS_Z sigma_p) counts in full
-  (core/sequential.py ``limit_increment``): no burst shorter than it isolates. Both are 0 in
+  it at -B / (EVIDENCE_FLOOR_RATIO n); a gross sample (GROSS_Z sigma_p) adds at most
+  B / GROSS_SHARE, once per n epochs (core/sequential.py ``limit_increment``): no burst
+  shorter than (1 - 1 / GROSS_SHARE) n + 1 epochs isolates. Both are 0 in
   MonitorConfig (the detector-level studies) and in FdiConfig.paper().
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
@@ -95,7 +96,7 @@ from .lag import LagTerm
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
-from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_Z, ParitySPRT
+from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 from .variance_avg import AveragedMotionVariance
 
@@ -211,7 +212,7 @@ class MonitorConfig:
     kind: str = 'gyro'
     #: s: the least time of evidence that carries an SPRT statistic from 0 to B (one epoch
     #: adds at most B / (evidence_time * sample_rate), takes back at most a quarter of that;
-    #: gross samples count in full); 0 = unbounded (the paper)
+    #: a gross sample at most B / GROSS_SHARE once per window); 0 = unbounded (the paper)
     evidence_time: float = 0.0
     #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
     #: time (the estimates settle; it never starts high); 0 = at once (the paper)
@@ -1177,6 +1178,7 @@ class Monitor:
         put('monitor.settle_n', self._settle_n)
         put('monitor.evidence_dn', evidence[1])
         put('sprt.gross_z', GROSS_Z)
+        put('sprt.gross_share', GROSS_SHARE)
         put('monitor.pinv', self._pinv)
         put('monitor.cov', self._cov)
         put('monitor.noise2_act', self._noise2_act)

@@ -18,11 +18,19 @@ from .monitor_state import MonitorState
 
 @dataclass
 class SPRTState:
-    """Per-sensor CUSUM ``llr`` (..., m) and the epoch ``last_reset`` (..., m) it was last 0."""
+    """
+    Per-sensor CUSUM ``llr`` (..., m) and the epoch ``last_reset`` (..., m) it was last 0.
+
+    ``last_gross`` (..., m): the epoch of the sensor's last gross sample (NEVER: none yet)
+    and ``gross_left`` (..., m) the gross credit (a fraction of B) left right after it, for
+    the bounded increment's rate-limited gross credit.
+    """
 
     llr: np.ndarray
     last_reset: np.ndarray
     k: np.ndarray  # (...) last epoch counter seen, for clear()
+    last_gross: np.ndarray
+    gross_left: np.ndarray
 
 
 def isolation_alarm(
@@ -63,8 +71,13 @@ def check_geometry(geometry: Geometry) -> None:
         raise ValueError(f'geometry: {geometry.m} sensors have no redundancy, nothing to detect')
 
 
-#: scaled parity (in sigma_p) from which a sample counts in full (limit_increment)
+#: scaled parity (in sigma_p) from which a sample is gross (limit_increment)
 GROSS_Z = 20.0
+#: a sensor's gross samples add at most B / GROSS_SHARE beyond the ordinary cap at once, and
+#: B / (GROSS_SHARE n) per epoch over time (limit_increment): a credit that refills in n epochs
+GROSS_SHARE = 3.0
+#: SPRTState.last_gross before any gross sample (the credit is then full)
+NEVER = -(2 ** 62)
 #: n_d / n of the Monitor's evidence bound: one ordinary sample takes back at most a quarter
 #: of what one sample can add (a sustained fault with samples under the reference keeps its
 #: evidence; the flights study: 0 healthy isolations with it, as without)
@@ -101,14 +114,18 @@ class ParitySPRT:
       heavy-tailed deviations (a burst of a few samples, however large within the range the
       data show) are not a fault. Below, the increment is floored at -B/n_d (``down_steps``
       n_d >= n; 0 = no floor): one ordinary sample takes back at most B/n_d of a fault's
-      evidence. Gross samples are exempt from the cap: where |p*_i| / sigma_p,i >= GROSS_Z
-      the increment is the unclipped one, as in the paper: no healthy channel has shown such
-      a sample (the 27 shared flights' scaled deviations stay below 8.1 sigma_p over ~7.5e5
-      samples; on the Student-t(3) synthetic flights of sim/flight.py a limit of 12 isolated a
-      healthy IMU, 20 none on three seeds), while the fault
-      matrix's +-40 sigma spikes on a dodecahedron gyro are 28 sigma_p, so sparse spikes
-      still isolate). Every statistic is at most the unclipped CUSUM's where the floor is off,
-      so the false-alarm design stays a bound; a fault costs at least n steps unless gross.
+      evidence. A gross sample (|p*_i| / sigma_p,i >= GROSS_Z) may add more than B/n, out of
+      a credit per sensor of at most B / GROSS_SHARE that refills at B / (GROSS_SHARE n) per
+      epoch: one glitch adds at most B/n + B/3, and gross samples add on average no more than
+      4 B / (3 n) per epoch. So no run of fewer than ((K - 1) n + 1) / (K + 1) samples
+      (K = GROSS_SHARE: n / 2 for K = 3) carries a statistic from 0 to B, gross or not: a
+      glitch, or a burst of them, is not a fault (on the Student-t(3) synthetic flights of
+      sim/flight.py one sample of 23-128 sigma_p counted in full isolated a healthy IMU in 8
+      of 9 60 s flights; scripts/gross_samples.py). Gross spikes that recur accumulate: their
+      B / (3 n) per epoch is more than the floor's B / (4 n) (the fault matrix's +-40 sigma
+      spikes on 5 % of a dodecahedron gyro's samples are 28 sigma_p). Every statistic is at
+      most the unclipped CUSUM's where the floor is off, so the false-alarm design stays a
+      bound. Cost: a fault takes at least n steps, a gross one at least about n / 2.
 
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
@@ -146,13 +163,14 @@ class ParitySPRT:
         self._arange = np.arange(m)
         self._lo: np.ndarray | None = None
         self._hi: np.ndarray | None = None
+        self._refill = 0.0
 
     def limit_increment(self, steps: float, down_steps: float = 0.0) -> None:
         """
         Cap each increment at +B / ``steps``, floor it at -B / ``down_steps`` (class docstring).
 
-        ``steps`` 0 removes both; ``down_steps`` 0 keeps the floor off. Samples at or beyond
-        GROSS_Z sigma_p are not capped.
+        ``steps`` 0 removes both; ``down_steps`` 0 keeps the floor off. A sample at or beyond
+        GROSS_Z sigma_p may add more, out of its sensor's gross credit (class docstring).
         """
         for name, v in (('steps', steps), ('down_steps', down_steps)):
             if not (np.isfinite(v) and v >= 0):
@@ -160,6 +178,7 @@ class ParitySPRT:
         if steps == 0:
             self._lo = self._hi = None
             return
+        self._refill = 1.0 / (GROSS_SHARE * steps)  # credit per epoch, a fraction of B
         self._hi = self._half + self.threshold / (self._gain * steps)  # in |p| units
         self._lo = (self._half - self.threshold / (self._gain * down_steps)
                     if down_steps > 0 else None)
@@ -170,6 +189,8 @@ class ParitySPRT:
             llr=np.zeros(shape),
             last_reset=np.full(shape, -1, dtype=np.int64),
             k=np.full(batch_shape, -1, dtype=np.int64),
+            last_gross=np.full(shape, NEVER, dtype=np.int64),
+            gross_left=np.zeros(shape),
         )
 
     def control(self, parity: np.ndarray) -> np.ndarray:
@@ -189,14 +210,27 @@ class ParitySPRT:
         llr = state.llr
         a = np.abs(p)
         if self._hi is not None:
-            a = np.where(a * self._inv_sigma >= GROSS_Z, a, np.minimum(a, self._hi))
-            if self._lo is not None:
-                np.maximum(a, self._lo, out=a)
+            a = self._bounded(state, a, k)
         llr += self._gain * (a - self._half)
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k
         state.k[...] = k
         return p
+
+    def _bounded(self, state: SPRTState, a: np.ndarray, k: int) -> np.ndarray:
+        """|p*| with limit_increment's cap (plus a gross sample's credit) and floor applied."""
+        gross = a * self._inv_sigma >= GROSS_Z
+        capped = np.minimum(a, self._hi)
+        if gross.any():
+            credit = np.minimum(1.0 / GROSS_SHARE,
+                                state.gross_left + (k - state.last_gross) * self._refill)
+            used = np.minimum((a - capped) * self._gain / self.threshold, credit)
+            capped = np.where(gross, capped + used * self.threshold / self._gain, capped)
+            state.gross_left[...] = np.where(gross, credit - used, state.gross_left)
+            state.last_gross[gross] = k
+        if self._lo is not None:
+            np.maximum(capped, self._lo, out=capped)
+        return capped
 
     def statistic(self, state: SPRTState) -> np.ndarray:
         return state.llr
@@ -226,9 +260,13 @@ class ParitySPRT:
         state.llr = st.share('sprt.llr', state.llr)
         state.last_reset = st.share('sprt.last_reset', state.last_reset)
         state.k = st.share('sprt.k', state.k)
+        state.last_gross = st.share('sprt.last_gross', state.last_gross)
+        state.gross_left = st.share('sprt.gross_left', state.gross_left)
 
     @staticmethod
     def import_state(st: MonitorState, state: SPRTState) -> None:
         state.llr = st.take('sprt.llr', state.llr)
         state.last_reset = st.take('sprt.last_reset', state.last_reset)
         state.k = st.take('sprt.k', state.k)
+        state.last_gross = st.take('sprt.last_gross', state.last_gross)
+        state.gross_left = st.take('sprt.gross_left', state.gross_left)

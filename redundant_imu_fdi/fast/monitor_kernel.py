@@ -62,8 +62,8 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
         'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
-        'motion.reference_time', 'compensator.hold_gate', 'block.threshold', 'block.hi',
-        'block.lo',
+        'sprt.gross_share', 'motion.reference_time', 'compensator.hold_gate', 'block.threshold',
+        'block.hi', 'block.lo',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -83,10 +83,11 @@ LAYOUT = {
         'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'motion.ref',
         'compensator.scale_last',
         'health.last_valid', 'block.llr', 'block.total', 'block.regressor',
+        'sprt.gross_left',
     ),
     'ib': (
         'sprt.last_reset', 'sprt.k', 'health.samples', 'health.invalid', 'health.missing',
-        'health.consec', 'block.last_reset',
+        'health.consec', 'block.last_reset', 'sprt.last_gross',
     ),
 }
 _SC, _CI, _CF = LAYOUT['fb'].index, LAYOUT['ci'].index, LAYOUT['cf'].index
@@ -158,6 +159,7 @@ CF_SETTLE_N = _CF('monitor.settle_n')
 CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
 CF_GROSS_Z = _CF('sprt.gross_z')
+CF_GROSS_SHARE = _CF('sprt.gross_share')
 CF_REF_TIME = _CF('motion.reference_time')
 CF_HOLD_GATE = _CF('compensator.hold_gate')
 CF_BLOCK_THRESHOLD = _CF('block.threshold')
@@ -180,7 +182,7 @@ def work_size(m: int) -> int:
 
 def state_sizes(m: int, ma: int) -> tuple[int, int]:
     """(floats, ints) of the state buffers for m sensors, ma of them active."""
-    return SC_SIZE + 10 * ma + 20 + m, 2 * ma + 1 + 4 * m
+    return SC_SIZE + 11 * ma + 20 + m, 3 * ma + 1 + 4 * m
 
 
 def out_width(m: int) -> int:
@@ -435,9 +437,10 @@ def _state_arrays(fb, ib, ma, m):
     """
     Read the state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
 
-    Returns (sprt, comp, motion, health, block): sprt (llr, last_reset, k); comp (b, db,
-    scale_last, prev_fused); motion (sff, sfy, coef, prev_rate, acc, ref); health (samples,
-    invalid, missing, consec, last_valid); block (llr, total, regressor, last_reset).
+    Returns (sprt, comp, motion, health, block): sprt (llr, last_reset, k, last_gross,
+    gross_left); comp (b, db, scale_last, prev_fused); motion (sff, sfy, coef, prev_rate,
+    acc, ref); health (samples, invalid, missing, consec, last_valid); block (llr, total,
+    regressor, last_reset).
     """
     q = SC_SIZE
     llr = fb[q:q + ma]
@@ -469,6 +472,8 @@ def _state_arrays(fb, ib, ma, m):
     btotal = fb[q:q + ma]
     q += ma
     breg = fb[q:q + 4 * ma].reshape((ma, 4))
+    q += 4 * ma
+    gross_left = fb[q:q + ma]
     q = 0
     last_reset = ib[q:q + ma]
     q += ma
@@ -483,7 +488,10 @@ def _state_arrays(fb, ib, ma, m):
     consec = ib[q:q + m]
     q += m
     blast = ib[q:q + ma]
-    return ((llr, last_reset, state_k), (comp_b, comp_db, scale_last, prev_fused),
+    q += ma
+    last_gross = ib[q:q + ma]
+    return ((llr, last_reset, state_k, last_gross, gross_left),
+            (comp_b, comp_db, scale_last, prev_fused),
             (sff, sfy, coef, prev_rate, acc, ref), (samples, n_invalid, n_missing, consec,
                                                     last_valid), (bllr, btotal, breg, blast))
 
@@ -974,22 +982,20 @@ def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
     ParitySPRT.step (4)-(6) / (22)-(24) with the bound; returns the largest statistic.
 
     The control (22) into ``pc``, then llr <- max(0, llr + gain (|pc| - half)), the increment
-    limited as ParitySPRT.limit_increment does (cap +B/n, floor -B/(4n), gross in full).
+    limited as ParitySPRT.limit_increment does (cap +B/n plus a gross sample's credit, floor
+    -B/(4n)).
     """
     dgain, dhalf, dinv = sprt
-    llr, last_reset, state_k = sprt_state
+    llr, last_reset, state_k, last_gross, gross_left = sprt_state
     _control(pst, pc, dhalf, dinv, control)
     evidence_n = cf[CF_EVIDENCE_N]
     evidence_dn = cf[CF_EVIDENCE_DN]
-    gross_z = cf[CF_GROSS_Z]
     smax = -np.inf
     for a in range(pc.shape[0]):
         ap = abs(pc[a])
         if evidence_n > 0.0:
-            if ap * dinv[a] < gross_z:
-                hi = dhalf[a] + threshold / (dgain[a] * evidence_n)
-                if ap > hi:
-                    ap = hi
+            ap = _gross_cap(ap, a, k, dgain, dhalf, dinv, last_gross, gross_left, threshold,
+                            cf)
             if evidence_dn > 0.0:
                 lo = dhalf[a] - threshold / (dgain[a] * evidence_dn)
                 if ap < lo:
@@ -1004,6 +1010,22 @@ def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
             smax = v
     state_k[0] = k
     return smax
+
+
+@njit(cache=True, inline=_STEP)
+def _gross_cap(ap, a, k, dgain, dhalf, dinv, last_gross, gross_left, threshold, cf):
+    """|p*_a| capped at +B/n, a gross sample's credit added (ParitySPRT._bounded)."""
+    hi = dhalf[a] + threshold / (dgain[a] * cf[CF_EVIDENCE_N])
+    capped = ap if ap < hi else hi
+    if ap * dinv[a] >= cf[CF_GROSS_Z]:
+        share = cf[CF_GROSS_SHARE]
+        credit = min(1.0 / share, gross_left[a]
+                     + (k - last_gross[a]) * (1.0 / (share * cf[CF_EVIDENCE_N])))
+        used = min((ap - capped) * dgain[a] / threshold, credit)
+        capped = capped + used * threshold / dgain[a]
+        gross_left[a] = credit - used
+        last_gross[a] = k
+    return capped
 
 
 @njit(cache=True, inline=_STEP)
