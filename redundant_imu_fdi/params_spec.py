@@ -539,10 +539,10 @@ PARAMS: tuple[Param, ...] = (
     Param('evidence_time', 'double', 0.5,
           'methods advanced / modified: the least time of evidence that carries a statistic '
           'from 0 to B (one epoch adds at most B / (evidence_time * sample_rate) and takes '
-          'back at most a quarter of that; a sample 20 sigma out adds at most B / 3, once '
-          'per evidence_time): a burst of heavy-tailed samples shorter than it (two thirds '
-          'of it if gross) isolates nothing, and a fault costs at least that; 0 = '
-          'unbounded (the paper)', unit='s', group='detection',
+          'back at most a quarter of that; a sample 20 sigma out adds at most B / 3 more, out '
+          'of a credit that refills at the same rate): a burst of heavy-tailed samples '
+          'shorter than it (a third of it if gross) isolates nothing, and a fault costs at '
+          'least that; 0 = unbounded (the paper)', unit='s', group='detection',
           range='[0, 60]'),
     Param('settle_time', 'double', 2.0,
           'after calibration the sensitivity rises linearly from 0 to 1 over this time (the '

@@ -81,14 +81,14 @@ def test_increment_cap_needs_evidence_time_of_samples():
     assert st.llr[4] == pytest.approx(30 * det.threshold / 30 - det.threshold / 120)
 
 
-def test_a_gross_sample_draws_on_a_credit_that_refills_in_n_epochs():
+def test_a_gross_sample_draws_on_a_credit_that_refills_at_the_cap():
     """
     A sample GROSS_Z sigma_p out or more adds at most B / n plus its sensor's gross credit.
 
-    The credit is B / GROSS_SHARE when full and refills at B / (GROSS_SHARE n) per epoch.
-    However large the sample (1000 sigma_p: the unclipped increment would be ~270 B), the
-    first adds B / n + B / 3; the next, one epoch later, B / n + B / (3 n); n epochs later the
-    credit is full again.
+    The credit is B / GROSS_SHARE when full and refills at B / n per epoch. However large the
+    sample (1000 sigma_p: the unclipped increment would be ~270 B), the first adds
+    B / n + B / 3; the next, one epoch later, B / n + B / n; n / 3 epochs later the credit is
+    full again.
     """
     det = _capped_detector(30.0, 0.0)  # no floor: the increments add up exactly
     st = det.init_state()
@@ -98,60 +98,69 @@ def test_a_gross_sample_draws_on_a_credit_that_refills_in_n_epochs():
     det.step(st, big, 0)
     assert st.llr[2] == pytest.approx(b / n + b / GROSS_SHARE)
     det.step(st, big, 1)
-    assert st.llr[2] == pytest.approx(2 * b / n + b / GROSS_SHARE + b / (GROSS_SHARE * n))
+    assert st.llr[2] == pytest.approx(3 * b / n + b / GROSS_SHARE)
     quiet = np.zeros(12)
     quiet[2] = det.a1[2] / 2  # a zero increment
-    for k in range(2, 1 + n):
+    for k in range(2, 11):
         det.step(st, quiet, k)
-    det.step(st, big, 1 + n)
-    assert st.llr[2] == pytest.approx(3 * b / n + 2 * b / GROSS_SHARE + b / (GROSS_SHARE * n))
+    det.step(st, big, 11)  # 10 epochs: 10 / 30 = 1 / 3, full
+    assert st.llr[2] == pytest.approx(4 * b / n + 2 * b / GROSS_SHARE)
+    det.step(st, quiet, 12)
+    det.step(st, big, 13)  # 2 epochs: 2 / 30
+    assert st.llr[2] == pytest.approx(7 * b / n + 2 * b / GROSS_SHARE)
     assert np.all(st.llr[np.arange(12) != 2] == 0)
 
 
-def test_a_run_of_gross_samples_needs_about_half_the_window():
+def test_a_run_of_gross_samples_needs_a_third_of_the_window():
     """
-    No run of fewer than ((K - 1) n + 1) / (K + 1) samples reaches B (K = GROSS_SHARE).
+    No run of fewer than n (1 - 1 / K) / 2 + 1 / 2 samples reaches B (K = GROSS_SHARE).
 
-    n = 30, K = 3: after L gross samples L B / 30 + B / 3 + (L - 1) B / 90, under B for
-    L = 15 (0.989 B), over it for L = 16 (1.033 B).
+    n = 30, K = 3: after L gross samples (2 L - 1) B / 30 + B / 3, under B for L = 10
+    (0.967 B), over it for L = 11 (1.033 B).
     """
     det = _capped_detector(30.0, 120.0)
     st = det.init_state()
     gross = np.zeros(12)
     gross[5] = 50.0 * det.sigma_p[5]
-    for k in range(15):
+    for k in range(10):
         det.step(st, gross, k)
-    assert st.llr[5] == pytest.approx(0.98889 * det.threshold, rel=1e-4)
-    det.step(st, gross, 15)
+    assert st.llr[5] == pytest.approx((19 / 30 + 1 / 3) * det.threshold)
+    det.step(st, gross, 10)
     assert st.llr[5] >= det.threshold
 
 
 def test_isolated_gross_glitches_never_carry_a_channel_over_b():
     """
-    Student-t (3 dof) parity with a gross glitch (30-300 sigma_p) every 10-40 samples, anywhere.
+    Student-t (3 dof) parity of std sigma_p, gross glitches (30-300 sigma_p) on every channel.
 
-    Each channel sees a glitch every ~300 samples on average (12 channels): no statistic
-    reaches B (a glitch adds at most B / 60 + B / 3; the floor takes back B / 240 a sample).
-    Counted in full, as before the gross credit, any one of them alone would (the last
-    assertion). Seeded (11); 6000 epochs.
+    A channel's glitches 84-200 epochs apart (at least 4 (n / 3 + 1), n = 60): each adds at
+    most B / n + B / 3, and the floor takes back B / (4 n) an epoch, at least as much between
+    two, so no statistic passes B / 3 + B / n by more than the heavy-tailed ordinary samples
+    add: under B (0.53 B here, with 30-70 glitches a channel). Counted in full, as before the
+    gross credit, any one of them alone would pass B (the last assertion). Seeded (11); 6000
+    epochs.
     """
     rng = np.random.default_rng(11)
     det = _capped_detector(60.0, 240.0)
     st = det.init_state()
     n = 6000
-    x = rng.standard_t(3, size=(n, 12)) * det.sigma_p
-    at = np.cumsum(rng.integers(10, 41, size=n // 10))
-    at = at[at < n]
-    ch = rng.integers(0, 12, size=at.size)
-    x[at, ch] = rng.uniform(30, 300, at.size) * rng.choice([-1, 1], at.size) * det.sigma_p[ch]
+    x = rng.standard_t(3, size=(n, 12)) * det.sigma_p / np.sqrt(3.0)  # std sigma_p
+    hits = []
+    for ch in range(12):
+        at = np.cumsum(rng.integers(84, 201, size=n // 84))
+        at = at[at < n]
+        x[at, ch] = rng.uniform(30, 300, at.size) * rng.choice([-1, 1], at.size) * det.sigma_p[ch]
+        hits.append(at.size)
     top = 0.0
     for k, p in enumerate(x):
         det.step(st, p, k)
         top = max(top, float(st.llr.max()))
+    assert min(hits) >= 30
     assert top < det.threshold
-    full = np.abs(x[at, ch]) / det.sigma_p[ch]
-    gain = det.a1[ch] / det.sigma_p[ch]  # the unclipped increment in sigma_p units
-    assert np.all(gain * (full - det.a1[ch] / (2 * det.sigma_p[ch])) > det.threshold)
+    z = np.abs(x) / det.sigma_p
+    gain = det.a1 / det.sigma_p  # the unclipped increment in sigma_p units: gain (z - a1/2)
+    full = gain * (z - det.a1 / (2 * det.sigma_p))
+    assert np.all(full[z >= 30] > det.threshold)
 
 
 def test_capped_statistic_is_never_above_the_unclipped_without_floor():
@@ -177,8 +186,9 @@ def test_sparse_gross_spikes_accumulate_and_bursts_do_not():
     """
     Gaussian parity with +-40 sigma spikes on 5 % of one channel's samples: over B.
 
-    n = 60: the spikes' credit B / (3 n) per epoch and their caps 0.05 B / n against at most
-    0.95 B / (4 n) of floor: +0.15 B / n an epoch, so B within about 420 of the 4000 epochs.
+    n = 60: a spike every 20 epochs on average finds the credit refilled by 20 / 60 (full:
+    B / 3) and adds B / 3 + B / 60, against 19 B / 240 of floor between two: +0.27 B a
+    spike, so B within about 100 of the 4000 epochs.
 
     The same stream with 6-sample bursts of 8 sigma (below GROSS_Z: what the flights' worst
     deviations look like, see docs/results.md) every 200 samples instead: never over B.

@@ -37,8 +37,8 @@ isolation and reconfiguration.
   calibrated on (a calibration in flight ends without a step). ``evidence_time`` (0.5 s in the
   node's defaults) caps each SPRT step at +B / n, n = evidence_time * sample_rate, and floors
   it at -B / (EVIDENCE_FLOOR_RATIO n); a gross sample (GROSS_Z sigma_p) adds at most
-  B / GROSS_SHARE, once per n epochs (core/sequential.py ``limit_increment``): no burst
-  shorter than (1 - 1 / GROSS_SHARE) n + 1 epochs isolates. Both are 0 in
+  B / n + B / GROSS_SHARE, out of a credit that refills at B / n per epoch (core/sequential.py
+  ``limit_increment``): no burst shorter than n / 3 + 1 / 2 epochs isolates. Both are 0 in
   MonitorConfig (the detector-level studies) and in FdiConfig.paper().
 - Missing or invalid samples: an epoch in which an active sensor has no valid rate
   skips the KF and the detector (its statistics are held, ``processed`` False, parity
@@ -212,7 +212,7 @@ class MonitorConfig:
     kind: str = 'gyro'
     #: s: the least time of evidence that carries an SPRT statistic from 0 to B (one epoch
     #: adds at most B / (evidence_time * sample_rate), takes back at most a quarter of that;
-    #: a gross sample at most B / GROSS_SHARE once per window); 0 = unbounded (the paper)
+    #: a gross sample at most B / GROSS_SHARE more, out of a credit); 0 = unbounded (the paper)
     evidence_time: float = 0.0
     #: s: after calibration the test's sensitivity rises linearly from 0 to 1 over this
     #: time (the estimates settle; it never starts high); 0 = at once (the paper)

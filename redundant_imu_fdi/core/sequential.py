@@ -73,8 +73,9 @@ def check_geometry(geometry: Geometry) -> None:
 
 #: scaled parity (in sigma_p) from which a sample is gross (limit_increment)
 GROSS_Z = 20.0
-#: a sensor's gross samples add at most B / GROSS_SHARE beyond the ordinary cap at once, and
-#: B / (GROSS_SHARE n) per epoch over time (limit_increment): a credit that refills in n epochs
+#: a gross sample adds at most B / GROSS_SHARE beyond the ordinary cap B / n, out of a credit
+#: per sensor that refills at B / n per epoch (limit_increment): gross samples add at most twice
+#: what ordinary ones can over time, one glitch at most a third of B more
 GROSS_SHARE = 3.0
 #: SPRTState.last_gross before any gross sample (the credit is then full)
 NEVER = -(2 ** 62)
@@ -115,17 +116,17 @@ class ParitySPRT:
       data show) are not a fault. Below, the increment is floored at -B/n_d (``down_steps``
       n_d >= n; 0 = no floor): one ordinary sample takes back at most B/n_d of a fault's
       evidence. A gross sample (|p*_i| / sigma_p,i >= GROSS_Z) may add more than B/n, out of
-      a credit per sensor of at most B / GROSS_SHARE that refills at B / (GROSS_SHARE n) per
-      epoch: one glitch adds at most B/n + B/3, and gross samples add on average no more than
-      4 B / (3 n) per epoch. So no run of fewer than ((K - 1) n + 1) / (K + 1) samples
-      (K = GROSS_SHARE: n / 2 for K = 3) carries a statistic from 0 to B, gross or not: a
-      glitch, or a burst of them, is not a fault (on the Student-t(3) synthetic flights of
-      sim/flight.py one sample of 23-128 sigma_p counted in full isolated a healthy IMU in 8
-      of 9 60 s flights; scripts/gross_samples.py). Gross spikes that recur accumulate: their
-      B / (3 n) per epoch is more than the floor's B / (4 n) (the fault matrix's +-40 sigma
-      spikes on 5 % of a dodecahedron gyro's samples are 28 sigma_p). Every statistic is at
-      most the unclipped CUSUM's where the floor is off, so the false-alarm design stays a
-      bound. Cost: a fault takes at least n steps, a gross one at least about n / 2.
+      a credit per sensor of at most B / GROSS_SHARE that refills at B/n per epoch: one glitch
+      adds at most B/n + B/3, and gross samples add on average no more than 2 B/n per epoch.
+      So no run of fewer than n (1 - 1/K) / 2 + 1/2 samples (K = GROSS_SHARE: n/3 + 1/2) carries
+      a statistic from 0 to B, gross or not: a glitch, or a burst of them, is not a fault (on
+      the Student-t(3) synthetic flights of sim/flight.py one sample of 23-128 sigma_p counted
+      in full isolated a healthy IMU in 8 of 9 60 s flights; scripts/gross_samples.py). Gross
+      spikes that recur accumulate: their credit's B/n per epoch is four times the floor's
+      (the fault matrix's +-40 sigma spikes on 5 % of a dodecahedron gyro's samples are
+      28 sigma_p). Every statistic is at most the unclipped CUSUM's where the floor is off, so
+      the false-alarm design stays a bound. Cost: a fault takes at least n steps, a gross one
+      at least n/3 + 1/2.
 
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
@@ -178,7 +179,7 @@ class ParitySPRT:
         if steps == 0:
             self._lo = self._hi = None
             return
-        self._refill = 1.0 / (GROSS_SHARE * steps)  # credit per epoch, a fraction of B
+        self._refill = 1.0 / steps  # credit per epoch, a fraction of B
         self._hi = self._half + self.threshold / (self._gain * steps)  # in |p| units
         self._lo = (self._half - self.threshold / (self._gain * down_steps)
                     if down_steps > 0 else None)

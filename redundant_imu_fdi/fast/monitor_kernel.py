@@ -1018,9 +1018,8 @@ def _gross_cap(ap, a, k, dgain, dhalf, dinv, last_gross, gross_left, threshold, 
     hi = dhalf[a] + threshold / (dgain[a] * cf[CF_EVIDENCE_N])
     capped = ap if ap < hi else hi
     if ap * dinv[a] >= cf[CF_GROSS_Z]:
-        share = cf[CF_GROSS_SHARE]
-        credit = min(1.0 / share, gross_left[a]
-                     + (k - last_gross[a]) * (1.0 / (share * cf[CF_EVIDENCE_N])))
+        credit = min(1.0 / cf[CF_GROSS_SHARE],
+                     gross_left[a] + (k - last_gross[a]) * (1.0 / cf[CF_EVIDENCE_N]))
         used = min((ap - capped) * dgain[a] / threshold, credit)
         capped = capped + used * threshold / dgain[a]
         gross_left[a] = credit - used
