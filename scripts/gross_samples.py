@@ -1,5 +1,5 @@
 """
-Healthy synthetic flights with gross samples: does one lose an IMU (core/sequential.py)?
+Healthy synthetic flights with gross samples, and the IMUs they lose (core/sequential.py).
 
     python scripts/gross_samples.py [--seconds 60] [--rates 50,100,200] [--seeds 0,1,2]
 
