@@ -18,7 +18,7 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import chi_square
 from redundant_imu_fdi.core.block_test import (
-    BLOCK_EVIDENCE, block_means, BlockMeanTest, sigma_upper
+    BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, sigma_upper
 )
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
@@ -184,10 +184,42 @@ def test_no_run_of_fewer_blocks_than_the_evidence_reaches_b():
             done = t.step(st, huge, k)
             k += 1
         assert done
-        assert st.llr[6] == pytest.approx(t.threshold * (block + 1) / BLOCK_EVIDENCE)
+        assert st.llr[6] == pytest.approx(t.threshold * (block + 1) / BLOCK_STEPS)
         assert bool(t.alarm(st)[0]) is (block + 1 == BLOCK_EVIDENCE)
     assert int(t.alarm(st)[1]) == 6
     assert np.all(np.delete(st.llr, 6) == 0.0)  # the control: only the argmax rises
+
+
+@pytest.mark.parametrize('pattern, alarm', [('cccc', True), ('cccffffcc', True),
+                                            ('cccfcfffc', True), ('cccfffffcc', False)])
+def test_a_run_of_capped_and_floored_blocks_decides_the_same_for_any_b(pattern, alarm):
+    """
+    B_b is off the values a clipped block statistic takes: the alarm is the same for every B_b.
+
+    ``pattern``: c a block at the cap (1 rad/s on sensor 6), f one at the floor (a zero mean).
+    With a cap of B_b / 4 the clipped statistic takes (4 k - j) B_b / 16 and B_b is one of
+    them (16 quarter steps): 'cccffffcc' and 'cccfcfffc' land on it without crossing before,
+    and the last bit of the sum decided (19 % and 28 % of B_b values fell short). With the cap
+    B_b / (4 - 1/8) they reach 16 / 15.5 B_b and the fourth 15 / 15.5 B_b: half a quarter step
+    each side, far beyond a rounding error (~1e-15 B_b). B_b swept by the budget (mtbf).
+    """
+    t0, g = _calibrated(np.full(12, 2.0 * DEG))
+    huge, zero = g.projector[:, 6] * 1.0, np.zeros(g.m)
+    seen = set()
+    for mtbf in np.geomspace(1e7, 1e9, 60):
+        t = BlockMeanTest(0.5, 120.0, 6.0, float(mtbf))
+        t.block_noise = t0.block_noise
+        t.configure(np.arange(g.m), g.projector, True)
+        st = t.init_state()
+        k = 0
+        for c in pattern:
+            for _ in range(t.n_block):
+                t.step(st, huge if c == 'c' else zero, k)
+                k += 1
+        quarter = st.llr[6] * BLOCK_STEPS * BLOCK_FLOOR_RATIO / t.threshold
+        assert quarter == pytest.approx(4 * pattern.count('c') - pattern.count('f'), abs=1e-9)
+        seen.add(bool(t.alarm(st)[0]))
+    assert seen == {alarm}
 
 
 def test_opt_in_off_in_the_node_the_paper_and_monitor_config_and_compiled_when_on():

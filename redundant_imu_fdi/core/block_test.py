@@ -20,13 +20,19 @@ CUSUM is the per-sample one's form with the design fault design_fault_ratio x s_
 noise: ratio sqrt(V_jj), the per-sample test's alpha), controlled as (22)-(24) (only the
 largest |z| may rise):
 
-    S_j <- max(0, S_j + clip(alpha_j (|z_j| - alpha_j / 2), -B_b / (4 n_e), +B_b / n_e))
+    S_j <- max(0, S_j + clip(alpha_j (|z_j| - alpha_j / 2), -h / 4, +h)),  h = B_b / (n_e - 1/8)
 
 B_b = max_j of core/threshold.py's B for alpha_j and the block test's share of the
 false-alarm budget (per sensor ma x mtbf x block rate blocks, the union bound of the
 per-sample design). The increment is bounded as the per-sample test's (``evidence_time``): no
 run of fewer than n_e = BLOCK_EVIDENCE blocks carries S from 0 to B_b (a burst of a few
-samples moves one or two block means), one quiet block takes back at most a quarter of that.
+samples moves one or two block means), one quiet block takes back at most a quarter of one
+block's largest step h. h is B_b / (n_e - 1/8), not B_b / n_e: once clipped S takes the values
+(4 k - j) h / 4, and with h = B_b / n_e B_b was one of them (16 quarter steps), so whether a
+sum of capped and floored blocks that landed on it alarmed was decided by the last bit of the
+sum (3 capped, 4 floored, 2 capped blocks fell short of B_b for 19 % of B_b values: the
+decision a block, 0.5 s, later, or none). With n_e - 1/8 B_b lies half a quarter step from every
+such value: n_e capped blocks reach it (1.03 B_b), n_e - 1 do not (0.77 B_b).
 The test has the detector interface the Monitor's decision takes (statistic, alarm, onset,
 clear), so an alarm goes the per-sample test's isolation path. Its onset is in the Monitor's
 epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
@@ -57,8 +63,11 @@ from .threshold import threshold_for_arl
 BLOCK_CONFIDENCE = 0.95
 #: the least number of blocks that carries a statistic from 0 to B_b
 BLOCK_EVIDENCE = 4.0
-#: a quiet block takes back at most 1 / (BLOCK_FLOOR_RATIO x BLOCK_EVIDENCE) of B_b
+#: a quiet block takes back at most 1 / BLOCK_FLOOR_RATIO of one block's largest step
 BLOCK_FLOOR_RATIO = 4.0
+#: B_b over one block's largest step: BLOCK_EVIDENCE less half a floor step, so that B_b lies
+#: half a floor step from every value the clipped statistic takes (module docstring)
+BLOCK_STEPS = BLOCK_EVIDENCE - 0.5 / BLOCK_FLOOR_RATIO
 #: the least alpha_j: a sensor far quieter than the others of its axis has a design fault of
 #: ratio x s_j that its score barely carries; the CUSUM needs alpha > 1.596 to drift down with
 #: no fault (core/threshold.py MIN_ALPHA), and the ARL chain resolves it well from 2
@@ -155,7 +164,7 @@ class BlockMeanTest:
         self.alpha = alpha
         self._half = 0.5 * alpha
         self.isolating = bool(isolating)
-        self._hi = self.threshold / BLOCK_EVIDENCE
+        self._hi = self.threshold / BLOCK_STEPS
         self._lo = -self._hi / BLOCK_FLOOR_RATIO
 
     @property

@@ -130,7 +130,7 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.reference_time', MV, CONST, f8, (),
      's, memory of the reference of the first feature (0: the value itself)'),
     ('block.threshold', L, CONST, f8, (), 'B_b'),
-    ('block.hi', L, CONST, f8, (), 'B_b / BLOCK_EVIDENCE: the largest increment'),
+    ('block.hi', L, CONST, f8, (), 'B_b / BLOCK_STEPS: the largest increment'),
     ('block.lo', L, CONST, f8, (), '-hi / BLOCK_FLOOR_RATIO: the smallest increment'),
     ('monitor.pinv', M, CONST, f8, (3, 'ma'), 'H^+ of the active set (15)'),
     ('monitor.cov', M, CONST, f8, (3, 3), 'fused covariance (noise only)'),
