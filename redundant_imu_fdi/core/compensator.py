@@ -95,7 +95,10 @@ REST_SIGMA = 6.0
 #: s: epochs in a row not ``visible`` before the compiled Monitor takes the epochs back
 QUIET_TIME = 0.5
 #: fraction of B over which a statistic stops the tracking of b (a fault is rising), and the
-#: learning of X without a bounded SPRT (core/monitor.py uses it as its LEARN_GATE)
+#: learning of X without a bounded SPRT (core/monitor.py uses it as its LEARN_GATE). With a
+#: bounded SPRT at an even sample rate it is one of the clipped statistic's values (n quarter
+#: steps B / (4 n)), so rounding may pick which of two epochs the tracking stops at: one epoch
+#: of b's tracking, dt / tau_t of its parity; the learning KF has its own, lower gate. Left so.
 LEARN_GATE = 0.25
 
 

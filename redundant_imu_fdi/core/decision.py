@@ -39,7 +39,9 @@ from .monitor_state import MonitorState
 RING = 1 << 12  # epochs of test parity kept for the consistency check
 P_INCONSISTENT = 1e-4
 RESIDUAL_FRACTION = 0.2
-#: the latch releases when every statistic is below this fraction of B
+#: the latch releases when every statistic is below this fraction of B (one of the clipped
+#: statistic's values at rates that are multiples of 5 Hz: rounding may move the release by one
+#: epoch, when every statistic is at it or under it anyway)
 RELEASE_FRACTION = 0.1
 #: rule 3 needs the test at (nearly) full sensitivity over its window
 QUIET_SCALE = 0.75
