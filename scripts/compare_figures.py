@@ -2,7 +2,8 @@
 Every figure of docs/results.md and docs/bench.md made by two commits, compared.
 
     python scripts/compare_figures.py --old SHA --new SHA --work DIR \
-        [--results] [--bench core,replay] [--quick] [--reuse] [--out docs/figures_compared.md]
+        [--results] [--bench core,replay] [--quick] [--reuse] [--rename OLD NEW]... \
+        [--out docs/figures_compared.md]
 
 Each commit is checked out with ``git archive SHA | tar -x -C DIR/tree-SHA`` and run with this
 tree's venv (PYTHONPATH = the checkout, so the checkout's package is the one imported): the
@@ -11,7 +12,8 @@ command of ``make results`` into DIR/out-SHA/results, and each ``make bench`` se
 alternating), so the timings of a section see the same minutes of the machine. ``--reuse``
 keeps outputs already in DIR. The figures are then parsed (the numbers of results.md, keyed by
 heading, table row and column, or by the words before them; the rows of bench.json) and
-compared. ``--compare OLD_DIR NEW_DIR`` compares two output directories without running.
+compared; ``--rename OLD NEW`` pairs the figures under a heading or row label the new tree
+words otherwise. ``--compare OLD_DIR NEW_DIR`` compares two output directories without running.
 
 Verdicts: ``equal`` (printed alike), ``within rounding`` (printed to different precisions, and
 the finer rounds to the coarser: apart by at most half a unit of the coarser's last digit; an
@@ -29,6 +31,7 @@ import math
 import os
 from pathlib import Path
 import re
+import shlex
 import subprocess
 import sys
 from typing import Iterable, Sequence
@@ -206,6 +209,22 @@ def compare(old: Iterable[Figure], new: Iterable[Figure]) -> list[Row]:
     rows = [verdict(f, n.get(k)) for k, f in o.items()]
     rows += [verdict(None, f) for k, f in n.items() if k not in o]
     return rows
+
+
+def renamed(figures: Iterable[Figure], renames: Sequence[tuple[str, str]]) -> list[Figure]:
+    """
+    Return ``figures`` with each ``(old, new)`` text of ``renames`` replaced in their keys.
+
+    A heading or row label reworded between the trees (the old page's words, the new page's
+    words) would otherwise leave every figure under it unpaired: old only and new only.
+    """
+    out = []
+    for f in figures:
+        key = f.key
+        for a, b in renames:
+            key = key.replace(a, b)
+        out.append(dataclasses.replace(f, key=key))
+    return out
 
 
 def counts(rows: Sequence[Row]) -> dict[str, int]:
@@ -419,6 +438,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--real-source', type=Path, default=SHARED / 'realdata' / 'mimu4444',
                     help='the recordings of --real-with (a directory of exp_*/data.bin: a '
                     'subset of them is a shorter run)')
+    ap.add_argument('--rename', nargs=2, action='append', default=[], metavar=('OLD', 'NEW'),
+                    help="words of the old tree's keys (a heading or row label) as the new tree "
+                    'words them, replaced before the figures are paired (repeatable)')
     ap.add_argument('--notes', type=Path, help='markdown put under the page header')
     ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
     args = ap.parse_args(argv)
@@ -453,6 +475,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the old tree's results not (yet) run: its committed page, said so in the titles
         ro = _figures(args.work / f'tree-{args.old}' / 'docs' / 'results.md', Path())[0]
         old_page = f'the committed docs/results.md of {old_name}'
+    ro, bo = renamed(ro, args.rename), renamed(bo, args.rename)
     bench_pages = f'{old_name} against {new_name}, this run'
     bench_ran = bool(bn)
     if not (bo or bn) and not args.compare:
@@ -477,7 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parts[f'Real recordings ({args.real_source.name}): {old_page} against {new_name} with '
               f"{', '.join(args.real_with)} over its defaults"] = compare(
             [f for f in ro if f.key in keys], rw)
-    command = 'python scripts/compare_figures.py ' + ' '.join(
+    command = 'python scripts/compare_figures.py ' + shlex.join(
         sys.argv[1:] if argv is None else argv)
     notes = args.notes.read_text() if args.notes else ''
     args.out.parent.mkdir(parents=True, exist_ok=True)

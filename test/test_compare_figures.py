@@ -151,3 +151,27 @@ def test_bench_verdicts_and_page(tmp_path):
     assert 'changed: 2, equal: 11, measured: 2, new only: 2, old only: 2, within rounding: 2' \
         in page
     assert '## the committed docs/results.md against this run of new' in page
+
+
+def test_renamed_heading_pairs(tmp_path):
+    """A heading reworded in the new tree: unpaired without --rename, paired (and only it) with."""
+    cf = _script()
+    old_md = '## Real recordings (MIMU4444, issue 9)\n\n| rec | B |\n|---|---|\n| exp_1 | 25.3 |\n'
+    new_md = '## Real recordings: gyros (MIMU4444)\n\n| rec | B |\n|---|---|\n| exp_1 | 25.3 |\n'
+    plain = cf.counts(cf.compare(cf.parse_results(old_md), cf.parse_results(new_md)))
+    assert plain == {'old only': 1, 'new only': 1}
+    pair = ('Real recordings (MIMU4444, issue 9)', 'Real recordings: gyros (MIMU4444)')
+    rows = cf.compare(cf.renamed(cf.parse_results(old_md), [pair]), cf.parse_results(new_md))
+    assert _verdicts(rows) == {'Real recordings: gyros (MIMU4444) | exp_1 | B [1]':
+                               ('25.3', '25.3', 'equal')}
+    # through the command line: the page's header quotes the command as a shell would take it
+    for d, md in (('old', old_md), ('new', new_md)):
+        (tmp_path / d / 'results').mkdir(parents=True)
+        (tmp_path / d / 'results' / 'results.md').write_text(md)
+    out = tmp_path / 'cmp.md'
+    assert cf.main(['--compare', str(tmp_path / 'old'), str(tmp_path / 'new'), '--rename',
+                    *pair, '--out', str(out)]) == 0
+    page = out.read_text()
+    assert 'equal: 1\n' in page
+    assert "--rename 'Real recordings (MIMU4444, issue 9)' 'Real recordings: gyros (MIMU4444)'" \
+        in page
