@@ -439,8 +439,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='the recordings of --real-with (a directory of exp_*/data.bin: a '
                     'subset of them is a shorter run)')
     ap.add_argument('--rename', nargs=2, action='append', default=[], metavar=('OLD', 'NEW'),
-                    help="words of the old tree's keys (a heading or row label) as the new tree "
-                    'words them, replaced before the figures are paired (repeatable)')
+                    help="words of the old pages' keys (a heading or row label; the old tree's "
+                    "and the committed docs') as the new tree words them, replaced before the "
+                    'figures are paired (repeatable)')
     ap.add_argument('--notes', type=Path, help='markdown put under the page header')
     ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
     args = ap.parse_args(argv)
@@ -488,6 +489,7 @@ def main(argv: Sequence[str] | None = None) -> int:
              f'docs/bench.md (bench.json rows): {bench_pages}': compare(bo, bn)}
     if args.docs:
         rd, bd = _figures(args.docs / 'results.md', args.docs / 'bench.json')
+        rd, bd = renamed(rd, args.rename), renamed(bd, args.rename)  # older runs' words
         ran = {f.key.split(' | ')[0] for f in bn}
         parts[f'the committed docs/results.md against this run of {new_name}'] = compare(rd, rn)
         if bench_ran:

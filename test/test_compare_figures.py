@@ -169,9 +169,10 @@ def test_renamed_heading_pairs(tmp_path):
         (tmp_path / d / 'results').mkdir(parents=True)
         (tmp_path / d / 'results' / 'results.md').write_text(md)
     out = tmp_path / 'cmp.md'
+    # --docs: a committed page made by an older run, in the older words, is renamed alike
     assert cf.main(['--compare', str(tmp_path / 'old'), str(tmp_path / 'new'), '--rename',
-                    *pair, '--out', str(out)]) == 0
+                    *pair, '--docs', str(tmp_path / 'old' / 'results'), '--out', str(out)]) == 0
     page = out.read_text()
-    assert 'equal: 1\n' in page
+    assert page.count('equal: 1\n') == 2
     assert "--rename 'Real recordings (MIMU4444, issue 9)' 'Real recordings: gyros (MIMU4444)'" \
         in page
