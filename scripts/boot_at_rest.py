@@ -3,7 +3,7 @@ Boot at rest, then motion: a bias after the learning, per seed, with and without
 
     python scripts/boot_at_rest.py [--case dodeca|imu4|flight] [--seeds 0-9]
         [--block-times 0,0.5] [--onset 200] [--after 10] [--size 10]
-        [--tail-dof 3] [--burst-rate 0.5]
+        [--tail-dof 3] [--burst-rate 0.5] [--set NAME=VALUE ...]
 
 Cases (each static for 60 s, so the calibration, 30 s by default, sees no motion):
 
@@ -17,7 +17,8 @@ Cases (each static for 60 s, so the calibration, 30 s by default, sees no motion
   bursts (``--tail-dof``, ``--burst-rate``), then sim/flight.py's motion (up to 200-300
   deg/s); ``size`` deg/s on imu3_gx (the issue's flight fault; the noise's scale is 1.5
   deg/s). Its noise draws depend on the duration (onset + after): another duration is
-  another flight.
+  another flight. ``--set NAME=VALUE`` (a node parameter, the value read as YAML) goes on top of
+each case's parameters (``--set lag_model=true``).
 
 The errors and noise do not depend on the fault (seeded apart), so the run before the onset is
 the healthy run. Printed per run: the events (stamp, sensor or reason, test), the delay of the
@@ -35,6 +36,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from redundant_imu_fdi.cli.realdata import parse_set
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.sim import Fault, RestThen, simulate, SmoothRandom, table1_errors
@@ -70,25 +72,28 @@ def four_imus(**extra: object) -> FdiConfig:
 
 
 def data(case: str, seed: int, onset: float, duration: float, size: float,
-         block_time: float, **spec: float) -> tuple[FdiConfig, np.ndarray, np.ndarray, int]:
+         block_time: float, extra: dict | None = None,
+         **spec: float) -> tuple[FdiConfig, np.ndarray, np.ndarray, int]:
     """
     Return the parameters, stamps, rows (n, m) rad/s and the faulty sensor's index.
 
-    ``spec``: FlightSpec fields of the flight case (tail_dof, burst_rate).
+    ``extra``: node parameters on top of the case's (``--set``); ``spec``: FlightSpec fields
+    of the flight case (tail_dof, burst_rate).
     """
+    extra = dict(extra or {})
     if case == 'flight':
-        cfg = four_imus(block_time=block_time)
+        cfg = four_imus(block_time=block_time, **extra)
         t, g, _ = flight(FlightSpec(duration=duration, static_time=REST, seed=seed, **spec))
         rows = g.reshape(t.size, 3 * IMUS)
         rows[t >= onset, 6] += size * DEG
         return cfg, t, rows, 6
     if case == 'dodeca':
-        cfg = FdiConfig.defaults().replace(block_time=block_time)
+        cfg = FdiConfig.defaults().replace(block_time=block_time, **extra)
         # the errors drawn as test_calibration_uncertainty.py draws them (seed 1 is its case)
         noise, faulty = 1.0 * DEG / 3600.0, 2
         errors = table1_errors(cfg.geometry(), np.random.default_rng(seed))
     else:
-        cfg = four_imus(block_time=block_time)
+        cfg = four_imus(block_time=block_time, **extra)
         noise, faulty = MEMS_NOISE, 6
         errors = table1_errors(cfg.geometry(), np.random.default_rng([seed, 5]), **MEMS)
     sim = simulate(cfg.geometry(), duration, cfg.sample_rate, RestThen(REST, SmoothRandom(
@@ -98,9 +103,10 @@ def data(case: str, seed: int, onset: float, duration: float, size: float,
 
 
 def run(case: str, seed: int, block_time: float, onset: float, after: float,
-        size: float, **spec: float) -> Run:
-    """Run one case through the core Monitor; return its figures."""
-    cfg, t, rows, faulty = data(case, seed, onset, onset + after, size, block_time, **spec)
+        size: float, extra: dict | None = None, **spec: float) -> Run:
+    """Run one case through the core Monitor (``extra``: node parameters); its figures."""
+    cfg, t, rows, faulty = data(case, seed, onset, onset + after, size, block_time, extra,
+                                **spec)
     mon = Monitor(cfg.geometry(), cfg.monitor_config())
     devices = [n.split('_')[0] for n in cfg.sensor_names]
     mine = np.array([d == devices[faulty] for d in devices]) if case != 'dodeca' else (
@@ -153,12 +159,15 @@ def main() -> None:
                     help="flight: the noise's Student-t degrees of freedom")
     ap.add_argument('--burst-rate', type=float, default=FlightSpec.burst_rate,
                     help='flight: bursts per s')
+    ap.add_argument('--set', action='append', default=[],
+                    help='NAME=VALUE: a node parameter on top of the case (YAML value)')
     a = ap.parse_args()
+    extra = parse_set(a.set)
     spec = {'tail_dof': a.tail_dof, 'burst_rate': a.burst_rate} if a.case == 'flight' else {}
     for bt in (float(v) for v in a.block_times.split(',')):
         delays, healthy, stats, blocks = [], 0, [], []
         for seed in seeds(a.seeds):
-            r = run(a.case, seed, bt, a.onset, a.after, a.size, **spec)
+            r = run(a.case, seed, bt, a.onset, a.after, a.size, extra, **spec)
             delays.append(r.delay)
             healthy += len(r.healthy)
             stats.append(r.stat)
