@@ -1,4 +1,6 @@
 """Two-stage vs augmented Kalman filter on the model (12)-(19); reconfiguration; eq. (20)."""
+import copy
+
 import numpy as np
 import pytest
 
@@ -205,3 +207,55 @@ def test_validation(geometry):
         AugmentedKalmanFilter(geometry, np.full(6, SIGMA), 0.0)
     with pytest.raises(ValueError, match='tau'):
         KalmanConfig(tau=-1.0)
+
+
+def _stepped_pairs(geometry, run, steps: int):
+    """Two-stage and augmented filters stepped identically over the first ``steps`` samples."""
+    p, w = parity_and_rate(geometry, run.measurements[:steps])
+    ts = TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT)
+    aug = AugmentedKalmanFilter(geometry, np.full(6, SIGMA), DT)
+    for k in range(steps):
+        ts.step(p[k], w[k])
+        aug.step(p[k], w[k])
+    return ts, aug, p[steps - 1], w[steps - 1]
+
+
+def test_robust_update_weighs_an_outlier_at_the_gate(geometry, run):
+    """
+    robust: below the gate the update is the plain one; an outlier's gain shrinks by 1 / k.
+
+    k = chi2 / gate (core/kalman.py outlier_scale): its innovation covariance becomes k S,
+    so the innovation's chi2 under it is the gate, and both filters (algebraically equal)
+    stay equal.
+    """
+    ts, aug, p, w = _stepped_pairs(geometry, run, 500)
+    pred = copy.deepcopy(ts)
+    pred.predict()  # what step updates from
+    x0, b0, p0 = pred.x.copy(), pred.b, pred.P
+    # an ordinary epoch (the next sample): robust or not, the same update bit for bit
+    plain = copy.deepcopy(ts)
+    plain.step(p, w)
+    robust = copy.deepcopy(ts)
+    robust.step(p, w, robust=True)
+    assert float(robust.innovation @ np.linalg.solve(
+        robust.innovation_cov, robust.innovation)) < robust.gate
+    np.testing.assert_array_equal(robust.x, plain.x)
+    np.testing.assert_array_equal(robust.P, plain.P)
+    # a burst of 200 sigma on gyro 2: far beyond the gate
+    burst = p + 200.0 * SIGMA * geometry.projector[:, 2]
+    plain = copy.deepcopy(ts)
+    plain.step(burst, w)
+    chi2 = float(plain.innovation @ np.linalg.solve(plain.innovation_cov, plain.innovation))
+    assert chi2 > 100.0 * plain.gate
+    k = chi2 / plain.gate
+    for f in (ts, aug):
+        f.step(burst, w, robust=True)
+    s = ts.innovation_cov
+    np.testing.assert_allclose(ts.innovation @ np.linalg.solve(s, ts.innovation), ts.gate,
+                               rtol=1e-9)
+    # K' = K / k: from the prediction the estimate moves 1 / k as far and the covariance
+    # falls 1 / k as much (rounding: 1e-9 of the largest change)
+    for got, ref, at in ((ts.x, plain.x, x0), (ts.b, plain.b, b0), (ts.P, plain.P, p0)):
+        np.testing.assert_allclose(got - at, (ref - at) / k, rtol=0,
+                                   atol=1e-9 * np.abs(ref - at).max())
+    assert max(_compare(ts, aug)) < 1e-9

@@ -21,6 +21,14 @@ No information is lost: p = U^T y because p lies in range(V). The parts of X and
 null(V) do not reach y; with isotropic priors (the defaults) every gain lies in
 range(V), so those parts keep their zero prior mean and the estimates stay in range(V),
 where the true X = V H*_m and b = V b*_s live.
+
+Outliers (``robust``, the calibration's steps: core/compensator.py). R is Gaussian; a sample
+of heavy-tailed noise, or a burst on one sensor, enters the parity and the fused rate (the
+regressor) at once, so at rest X w fits it (X = the burst's parity over its rate) and the
+covariance shrinks as if X had been seen. An epoch whose innovation's chi2 under its
+covariance S exceeds the OUTLIER_QUANTILE of chi2(m - 3), the gate, is weighed as one at it:
+R + (k - 1) S for it, k = chi2 / gate, so that its innovation covariance is k S
+(outlier_scale).
 """
 from __future__ import annotations
 
@@ -29,8 +37,24 @@ from typing import Sequence
 
 import numpy as np
 
+from . import chi_square
 from .geometry import Geometry
 from .monitor_state import MonitorState
+
+#: an innovation's chi2(m - 3) beyond this quantile is an outlier R does not describe: Gaussian
+#: noise reaches it once in 1e4 epochs (t(3) noise with bursts at rest: 4 % of them)
+OUTLIER_QUANTILE = 1.0 - 1e-4
+
+
+def outlier_scale(s: np.ndarray, innov: np.ndarray, gate: float) -> float:
+    """
+    Return k = max(1, innov^T S^-1 innov / gate): the epoch's innovation covariance k S.
+
+    R + (k - 1) S for this epoch puts its chi2 at the gate and shrinks its gain and its
+    covariance reduction by 1 / k (a Huber-like weight); k = 1 below the gate.
+    """
+    chi2 = float(innov @ np.linalg.solve(s, innov))
+    return chi2 / gate if chi2 > gate else 1.0
 
 
 @dataclass(frozen=True)
@@ -98,6 +122,8 @@ class _ParityFilter:
         self._h3 = self._h.reshape(self.r, m, 3)
         self.innovation = np.zeros(self.r)  # y - U (C x_prior + b_prior), parity basis
         self.innovation_cov = np.zeros((self.r, self.r))
+        #: chi2(m - 3) at OUTLIER_QUANTILE: the robust update's gate
+        self.gate = chi_square.ppf(OUTLIER_QUANTILE, self.r) if self.r > 0 else 0.0
 
     def set_noise(self, noise_std: np.ndarray) -> None:
         """Set a new white-noise std per sensor (estimated at the end of calibration)."""
@@ -109,10 +135,11 @@ class _ParityFilter:
         np.multiply(self._u[:, :, None], rate_hat, out=self._h3)
         return self._h
 
-    def step(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
-        """Predict to this sample, then update with it (``extra_var``: see update)."""
+    def step(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0,
+             robust: bool = False) -> None:
+        """Predict to this sample, then update with it (``extra_var``, ``robust``: update)."""
         self.predict()
-        self.update(parity, rate_hat, extra_var)
+        self.update(parity, rate_hat, extra_var, robust)
 
     @property
     def X(self) -> np.ndarray:
@@ -204,12 +231,14 @@ class TwoStageKalmanFilter(_ParityFilter):
             self.blend = v_pred
         self.P_bar[self._diag_n, self._diag_n] += self._qx
 
-    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0,
+               robust: bool = False) -> None:
         """
         Measurement update.
 
         ``extra_var`` (rad/s)^2 is an isotropic model-error variance per sensor added to R this
-        epoch (core/variance.py): U (s^2 I) U^T = s^2 I.
+        epoch (core/variance.py): U (s^2 I) U^T = s^2 I. ``robust``: an outlier's R grows to
+        put its innovation at the gate (module docstring).
         """
         # Both gains come from one batched solve: on (m-3) x (m-3) systems the call
         # overhead of np.linalg.solve, not the flops, is the cost.
@@ -230,6 +259,11 @@ class TwoStageKalmanFilter(_ParityFilter):
         s_b += s_bar  # = innovation covariance of the augmented filter
         innov_bar = y - h @ self.x_bar
         innov = innov_bar - s @ self.b_hat
+        if robust:
+            g = outlier_scale(s_b, innov, self.gate)
+            if g > 1.0:  # R + (g - 1) s_b: into s_bar, and s_b = S P_b S^T + s_bar becomes g s_b
+                s_bar += (g - 1.0) * s_b
+                s_b *= g
         k = np.linalg.solve(self._s2, self._rhs)  # [K_bar^T, K_b^T (padded)]
         k_bar, k_b = k[0], k[1, :, :m]
         self.x_bar += innov_bar @ k_bar
@@ -280,6 +314,7 @@ class TwoStageKalmanFilter(_ParityFilter):
         """Write the time update's constants and the parity basis into ``st``."""
         st.put('kf.a', self._a)
         st.put('kf.qx', self._qx)
+        st.put('kf.gate', self.gate)
         st.put('kf.u', self._u)
         st.put('kf.r_y', self._r_y)
 
@@ -318,7 +353,8 @@ class AugmentedKalmanFilter(_ParityFilter):
         self._P[self._diag[:n], self._diag[:n]] += self._qx
         self._P[self._diag[n:], self._diag[n:]] += self._qb
 
-    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0) -> None:
+    def update(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0,
+               robust: bool = False) -> None:
         h = self._set_h(rate_hat)
         y = self._u @ parity
         hp = self._hp
@@ -328,6 +364,8 @@ class AugmentedKalmanFilter(_ParityFilter):
         if extra_var:
             s[np.diag_indices(self.r)] += extra_var
         innov = y - h @ self.z
+        if robust:
+            s *= outlier_scale(s, innov, self.gate)
         k = np.linalg.solve(s, hp)  # K^T
         self.z += innov @ k
         self._P -= k.T @ hp

@@ -117,6 +117,7 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('monitor.calibration_time', M, CONST, f8, (), 's'),
     ('kf.a', K, CONST, f8, (), 'exp(-dt / tau) (0 unless calibrating)'),
     ('kf.qx', K, CONST, f8, (), 'process noise of x (0 unless calibrating)'),
+    ('kf.gate', K, CONST, f8, (), 'chi2 gate of the robust update (0 unless calibrating)'),
     ('motion.e0_all', MV, CONST, f8, (), 'E0 of the whole parity'),
     ('motion.q_all', MV, CONST, f8, (), 'chi2 quantile / dof of the whole parity'),
     ('motion.dof_all', MV, CONST, f8, (), 'm - 3'),

@@ -60,10 +60,10 @@ LAYOUT = {
         'motion.release_time', 'motion.learn_time', 'motion.noise2', 'budget.misalignment2',
         'budget.scale_factor2', 'budget.bias2', 'monitor.learn_gate', 'motion.budget_rate2',
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
-        'kf.qx', 'motion.e0_all', 'motion.q_all', 'motion.dof_all', 'monitor.evidence_n',
-        'monitor.settle_n', 'compensator.learn_fraction', 'monitor.evidence_dn', 'sprt.gross_z',
-        'sprt.gross_share', 'motion.reference_time', 'compensator.hold_gate', 'block.threshold',
-        'block.hi', 'block.lo',
+        'kf.qx', 'kf.gate', 'motion.e0_all', 'motion.q_all', 'motion.dof_all',
+        'monitor.evidence_n', 'monitor.settle_n', 'compensator.learn_fraction',
+        'monitor.evidence_dn', 'sprt.gross_z', 'sprt.gross_share', 'motion.reference_time',
+        'compensator.hold_gate', 'block.threshold', 'block.hi', 'block.lo',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -151,6 +151,7 @@ CF_LEARNED_MARGIN = _CF('motion.learned_margin')
 CF_CALIB_TIME = _CF('monitor.calibration_time')
 CF_KF_A = _CF('kf.a')
 CF_KF_QX = _CF('kf.qx')
+CF_KF_GATE = _CF('kf.gate')
 CF_E0_ALL = _CF('motion.e0_all')
 CF_Q_ALL = _CF('motion.q_all')
 CF_DOF_ALL = _CF('motion.dof_all')
@@ -771,7 +772,8 @@ def _calibration_epoch(i, p, fused, dt, variance, has_var, idx, kf, x_bar, P_bar
     sc[SC_CALIB_ELAPSED] += dt
     u_kf, ry_kf = kf
     _kf_step(p, fused, x_bar, P_bar, b_hat, P_b, blend, u_kf, ry_kf, cf[CF_KF_A], cf[CF_KF_QX],
-             idx.shape[0], kf_k1, kf_k2, _largest_own_variance(variance, has_var, i, idx))
+             idx.shape[0], kf_k1, kf_k2, _largest_own_variance(variance, has_var, i, idx),
+             cf[CF_KF_GATE])
     sc[SC_KF_STEPPED] = 1.0
     _kf_parity(p, fused, x_bar, blend, b_hat, kf_x, tmp, ps)
     return sc[SC_CALIB_ELAPSED] >= cf[CF_CALIB_TIME]
@@ -1341,8 +1343,14 @@ def _kf_x(x_bar, blend, b_hat, out):
 
 
 @njit(cache=True)
-def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k2, extra):
-    """TwoStageKalmanFilter.step(parity, w, extra), bias_walk = 0, in place (core/kalman.py)."""
+def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k2, extra,
+             gate):
+    """
+    TwoStageKalmanFilter.step(parity, w, extra, robust), bias_walk = 0, in place.
+
+    ``gate`` > 0: robust, an outlier's innovation covariance scaled to put it at the gate
+    (core/kalman.py).
+    """
     n = 3 * m
     r = m - 3
     # predict (P_b^- = P_b: three scalings)
@@ -1383,6 +1391,14 @@ def _kf_step(parity, w, x_bar, P_bar, b_hat, P_b, blend, u, r_y, a, qx, m, k1, k
             s_b[q, c] += s_bar[q, c]
     innov_bar = y - np.dot(h, x_bar)
     innov = innov_bar - np.dot(s, b_hat)
+    if gate > 0.0:  # core.kalman.outlier_scale: R + (k - 1) s_b, s_b -> k s_b
+        chi2 = np.dot(innov, np.linalg.solve(s_b, innov))
+        if chi2 > gate:
+            k = chi2 / gate
+            for q in range(r):
+                for c in range(r):
+                    s_bar[q, c] += (k - 1.0) * s_b[q, c]
+                    s_b[q, c] *= k
     rhs1 = np.zeros((r, n))
     rhs1[:, :m] = sp
     k1[:, :] = np.linalg.solve(s_bar, hp)

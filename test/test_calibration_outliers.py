@@ -1,0 +1,49 @@
+"""
+A calibration at rest with heavy-tailed noise and bursts leaves X within its own covariance.
+
+At rest the fused rate is noise: a Student-t sample or a burst on one gyro enters the parity
+and the rate (the KF's regressor) at once, X w then fits it, and the Gaussian update shrank
+the covariance as if X had been seen. The calibration KF's update is robust
+(core/kalman.py: an innovation beyond its 1 - 1e-4 chi2 quantile weighed as one at it).
+Four co-aligned IMUs of sim/flight.py at rest for the 30 s calibration, with its noise
+(t(3), scale 1.5 deg/s, 0.5 bursts of 25 deg/s per s) and no scale or misalignment error,
+so the true X is 0 (the clock offsets act only through motion): X_i^T W_i,X^-1 X_i per
+parity component is chi2(3) if W is honest.
+"""
+import numpy as np
+import pytest
+from redundant_imu_fdi.config import FdiConfig
+from redundant_imu_fdi.core.monitor import Monitor
+from redundant_imu_fdi.sim.flight import flight, FlightSpec
+
+IMUS = 4
+
+
+def _four_imus() -> FdiConfig:
+    """Return the node's defaults on four co-aligned IMUs at 120 Hz (boot_at_rest.py's)."""
+    m = 3 * IMUS
+    return FdiConfig.from_mapping({
+        'sample_rate': 120.0, 'sensor_axes': np.tile(np.eye(3), (IMUS, 1)).ravel().tolist(),
+        'sensor_names': [f'imu{i // 3 + 1}_g{"xyz"[i % 3]}' for i in range(m)],
+        'sensor_topics': [f'/imu{i // 3 + 1}' for i in range(m)],
+        'sensor_fields': ['x', 'y', 'z'] * IMUS, 'sensor_types': ['imu']})
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2, 3])
+def test_calibration_at_rest_with_outliers_keeps_x_within_its_covariance(seed):
+    cfg = _four_imus()
+    t, g, _ = flight(FlightSpec(duration=30.5, static_time=60.0, seed=seed, scale_std=0.0,
+                                misalignment_std=0.0))
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    calibrated = False
+    for stamp, row in zip(t, g.reshape(t.size, 3 * IMUS)):
+        if mon.update(float(stamp), row).calibrated:
+            calibrated = True
+            break
+    assert calibrated
+    comp = mon.compensator
+    d2 = np.array([x @ np.linalg.solve(w[:3, :3], x) for x, w in zip(comp.X, comp.W)])
+    # Honest: each d2 a chi2(3) draw, mean 3; the 12 components span 9 directions, so their
+    # mean varies by about sqrt(2 * 3 / 3) = 1.4: 6 is 2 of that over. Measured, seeds 0-5:
+    # mean 1.6-4.7 (largest component 4.2-15.7); with the Gaussian update 9.0-16.7 (37-69).
+    assert d2.mean() < 6.0, d2
