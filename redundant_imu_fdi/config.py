@@ -357,7 +357,7 @@ class FdiConfig:
 
     def kalman_config(self) -> KalmanConfig:
         return KalmanConfig(tau=self.kf_tau, x_std=self.kf_x_std, bias_std=self.kf_bias_std,
-                            bias_walk=self.kf_bias_walk)
+                            bias_walk=self.kf_bias_walk, robust=self.kf_robust)
 
     def detector_params(self) -> DetectorParams:
         """Return the DetectorParams that core.methods.make_detector takes."""
@@ -447,7 +447,7 @@ class FdiConfig:
             'detector': det,
             'kalman': KalmanConfig(
                 tau=self.kf_tau, x_std=self.accel_kf_x_std, bias_std=self.accel_kf_bias_std,
-                bias_walk=0.0
+                bias_walk=0.0, robust=self.kf_robust
             ),
             'sensor_timeout': self.sensor_timeout,
             'error_std': (self.misalignment_std, self.scale_factor_std, self.accel_bias_std),

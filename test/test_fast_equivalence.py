@@ -355,6 +355,24 @@ def test_gross_glitches_and_spikes_compiled_as_in_the_core():
     assert got.fast_epochs > 500
 
 
+def test_robust_calibration_compiled_as_in_the_core():
+    """
+    ``kf_robust``: outliers in calibration (200 sigma spikes on 2 % of gyro 2's samples).
+
+    Both paths gate the same epochs; the calibration they end with differs from the Gaussian
+    update's (the gate acted).
+    """
+    faults = [Fault(2, 'spikes', 1.0, size=200.0, end=SHORT_CAL, probability=0.02)]
+    sim = _sim(SHORT_CAL + 5.0, faults, seed=4)
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, kf_robust=True)
+    ref, got, _ = run_both(cfg, sim.t, sim.measurements)
+    gaussian = Monitor(cfg.geometry(), cfg.replace(kf_robust=False).monitor_config())
+    for k in range(len(sim.t)):
+        gaussian.update(float(sim.t[k]), sim.measurements[k])
+    assert not np.allclose(gaussian.compensator.X, ref.compensator.X, rtol=1e-3, atol=0)
+    assert got.fast_epochs > 100
+
+
 def _run_with_block_statistics(ref: Monitor, got: FastMonitor, t, y, variance=None,
                                every: int = 5) -> tuple:
     """
