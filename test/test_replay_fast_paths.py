@@ -191,8 +191,9 @@ def test_full_replay_runs_the_compiled_monitor_and_gives_the_cores_results(tmp_p
 
     bag = Path(__file__).resolve().parents[1] / 'bags' / 'bias_fault.mcap'
     cfg = FdiConfig.defaults().replace(event_log='', calibration_file='')
-    ref = run_replay(bag, cfg.replace(compiled=False), tmp_path / 'core', plots=False)
-    got = run_replay(bag, cfg, tmp_path / 'compiled', plots=False)
+    ref = run_replay(bag, cfg.replace(compiled=False), tmp_path / 'core', plots=False,
+                     keep_series=True)
+    got = run_replay(bag, cfg, tmp_path / 'compiled', plots=False, keep_series=True)
     assert type(ref.pipeline.monitor) is Monitor
     quick = got.pipeline.monitor
     assert isinstance(quick, FastMonitor) and quick.fast_epochs > 1000

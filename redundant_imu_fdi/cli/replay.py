@@ -12,6 +12,8 @@ also /redundant_imu_fdi/accel_health and /redundant_imu_fdi/accel_calibration), 
 parity.png (and accel_llr.png with accelerometers).
 With --summary-only only summary.json: no message is built or written, and the per-epoch
 series is folded into running maxima block by block, so memory does not grow with the log.
+With --no-plots the full replay folds it the same way (fdi.mcap is written as it goes): only the
+plots need the per-epoch series kept, about 170 bytes an epoch with six gyros.
 
 Decisions where the node's behaviour needs a stand-in offline:
 
@@ -102,7 +104,9 @@ def add_parser(sub) -> None:
     p.add_argument(
         '--out', default='out/replay', metavar='DIR', help='output directory (default out/replay)'
     )
-    p.add_argument('--no-plots', action='store_true', help='skip llr.png and parity.png')
+    p.add_argument('--no-plots', action='store_true',
+                   help='skip llr.png and parity.png (the per-epoch series is then not kept: '
+                        'memory does not grow with the log)')
     p.add_argument(
         '--summary-only',
         action='store_true',
@@ -283,7 +287,7 @@ class _Series:
 
     def fraction_max(self) -> np.ndarray:
         """(m,) largest llr / B of each sensor over the epochs with B > 0 (NaN if none)."""
-        return _fraction_max(self.llr[: self.n], self.b[: self.n])
+        return _blockwise_fraction_max(self.llr[: self.n], self.b[: self.n])
 
     def accel_b0(self) -> float:
         """Return the accelerometers' first designed B (NaN without them or before it)."""
@@ -293,7 +297,7 @@ class _Series:
         """(n_accel,) largest llr / B of each accelerometer, as fraction_max."""
         if not self.n_accel:
             return np.zeros(0)
-        return _fraction_max(self.accel_llr[: self.n], self.accel_b[: self.n])
+        return _blockwise_fraction_max(self.accel_llr[: self.n], self.accel_b[: self.n])
 
 
 def prepare_out(out: Path) -> None:
@@ -349,6 +353,19 @@ def _fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:
     if not np.any(k):
         return np.full(llr.shape[1], np.nan)
     return np.max(llr[k] / b[k, None], axis=0)
+
+
+def _blockwise_fraction_max(llr: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """
+    :func:`_fraction_max` over ``_Peaks.BLOCK`` rows at a time, the blocks' maxima by fmax.
+
+    The fold of _Peaks (the same figure as --summary-only); the whole series at once would hold
+    two (n, m) temporaries (llr[k] and llr[k] / B) at the summary, a peak that grows with the log.
+    """
+    out = np.full(llr.shape[1], np.nan)
+    for i in range(0, b.shape[0], _Peaks.BLOCK):
+        out = np.fmax(out, _fraction_max(llr[i:i + _Peaks.BLOCK], b[i:i + _Peaks.BLOCK]))
+    return out
 
 
 class _Peaks(_Series):
@@ -523,7 +540,7 @@ class ReplayRun:
     What a replay leaves.
 
     Its summary, the pipeline at the end (monitor state: noise estimates, active set) and the
-    series (or its maxima with summary_only).
+    series (or its maxima: summary_only, or a full replay without plots nor keep_series).
     """
 
     summary: dict[str, Any]
@@ -533,14 +550,16 @@ class ReplayRun:
 
 def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bool = False,
                calibration: str | None = None, calibration_out: str | None = None,
-               summary_only: bool = False,
-               calibration_fallback: bool = False) -> ReplayRun:
+               summary_only: bool = False, calibration_fallback: bool = False,
+               keep_series: bool = False) -> ReplayRun:
     """
     Run :func:`replay`, returning the pipeline and the series too.
 
     Fleet reads the monitor's noise estimates. ``summary_only``: summary.json alone, streamed
     (no fdi.mcap, no plots). Set-up (OUT, the bag's samples, the session, a stored calibration),
-    one pass, then the summary and the plots.
+    one pass, then the summary and the plots. The full pass keeps the per-epoch series
+    (_Series, it grows with the log) for the plots or with ``keep_series``, else only its maxima
+    (_Peaks, bounded).
     """
     bag = Path(bag)
     t_setup = time.perf_counter()
@@ -557,7 +576,8 @@ def run_replay(bag: str | Path, cfg, out: Path, plots: bool = True, progress: bo
             run = _summary_only_pass(bag, cfg, session, samples, t_start, progress, source,
                                      overview)
         else:
-            run = _full_pass(bag, cfg, session, samples, tee, out, t_start, overview)
+            run = _full_pass(bag, cfg, session, samples, tee, out, t_start, overview,
+                             plots or keep_series)
     s = run.summary
     s['first_epoch_mode'] = run.first_mode
     s['calibration'] = _calibration_summary(session.calibration, calibration, loaded)
@@ -651,9 +671,12 @@ def _summary_only_pass(bag, cfg, session, samples, t_start: float, progress: boo
 
 
 def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: float,
-               overview: 'BagOverview') -> _Pass:
+               overview: 'BagOverview', keep_series: bool = True) -> _Pass:
     """
     Run the full pass: fdi.mcap with the inputs copied raw and the session's outputs.
+
+    ``keep_series``: every epoch's row kept for the plots (_Series), else folded into the
+    summary's maxima block by block (_Peaks: bounded memory, the same summary).
 
     The copy is made in the pass that reads the samples (``tee``), so inputs and outputs share
     fdi.mcap's chunks.
@@ -677,7 +700,7 @@ def _full_pass(bag, cfg, session, samples, tee: '_Tee', out: Path, t_start: floa
             if w is not None:
                 write(w, log_ns, data)
         n_est = max([overview.count([t]) for t in channels] + [16]) + 16
-        series = _Series(n_est, cfg.m, cfg.n_accel)
+        series = (_Series if keep_series else _Peaks)(n_est, cfg.m, cfg.n_accel)
         first_mode: list[str] = []
 
         def on_results(results) -> None:
