@@ -85,6 +85,8 @@ def _full_replay(src: str, out: Path) -> replay.ReplayRun:
     """
     Return the full replay (no plots) of bags/``src``.mcap under the project parameters.
 
+    Its series kept (keep_series): every epoch's row, the reference the folded maxima match.
+
     The pure-Python reference (the compiled paths off), kept for the module per bag: the same
     inputs give the same run (2.5 s of CPU), which both paths and both block sizes of the
     summary-only test compare against, read only (the block is summary-only's alone). ``out``
@@ -98,7 +100,7 @@ def _full_replay(src: str, out: Path) -> replay.ReplayRun:
         fast.reset()
         try:
             _FULL[src] = replay.run_replay(BAGS / f'{src}.mcap', replay.load_config(PARAMS, None),
-                                           out, plots=False)
+                                           out, plots=False, keep_series=True)
         finally:
             if before is None:
                 os.environ.pop(fast.DISABLE_ENV)

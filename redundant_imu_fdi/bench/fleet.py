@@ -2,8 +2,8 @@
 Fleet and summary-only figures.
 
 `replay --summary-only` throughput, `fleet` scaling from 1 to 2 local workers, and the peak
-resident memory of a replay against the log's length (summary-only streams; the full replay keeps
-the plots' series).
+resident memory of a replay against the log's length (summary-only and the full replay with
+--no-plots stream; only the plots need the per-epoch series kept).
 
 Bags are the replay bench's (bench/replay.make_bag: 50 Hz, six gyros, one bias fault),
 and for the fleet's flight logs (600 s at 200 Hz) and the one-hour 1 kHz log

@@ -397,7 +397,7 @@ def _fleet_memory(rep: Report, s: dict, cmd: str) -> None:
             'MB per 1M epochs',
             f"{cmd}  ({r['command']})",
         )
-        if not summary_only:  # the full replay keeps the plots' series: it grows (no target)
+        if not summary_only:  # --no-plots folds the series as --summary-only (no target)
             last = r['rows'][-1]
             at = last['peak_rss_mb'] + r['growth_mb_per_million_epochs'] * (
                 3.6 - last['epochs'] / 1e6
