@@ -15,10 +15,12 @@ Cases (each static for 60 s, so the calibration, 30 s by default, sees no motion
   bias 0.5 deg/s), 0.1 deg/s white noise, the same turns; ``size`` sigmas on imu3_gx.
 - ``flight``: FlightSpec(static_time=60): 4 unsynchronised IMUs at 120 Hz, Student-t noise and
   bursts (``--tail-dof``, ``--burst-rate``), then sim/flight.py's motion (up to 200-300
-  deg/s); ``size`` deg/s on imu3_gx (the issue's flight fault; the noise's scale is 1.5
+  deg/s); ``size`` deg/s on imu3_gx (10 by default; the noise's scale is 1.5
   deg/s). Its noise draws depend on the duration (onset + after): another duration is
-  another flight. ``--set NAME=VALUE`` (a node parameter, the value read as YAML) goes on top of
-each case's parameters (``--set lag_model=true``).
+  another flight.
+
+``--set NAME=VALUE`` (a node parameter, the value read as YAML) goes on top of each case's
+parameters (``--set lag_model=true``).
 
 The errors and noise do not depend on the fault (seeded apart), so the run before the onset is
 the healthy run. Printed per run: the events (stamp, sensor or reason, test), the delay of the

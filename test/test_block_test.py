@@ -441,11 +441,12 @@ def test_a_drift_the_bias_tracking_follows_isolates_nothing():
     / s_b, V_jj = 3/4), just under the CUSUM's reference alpha / 2 = 3 sqrt(3/4) = 2.6: S
     rises on the blocks whose noise carries z over it and falls back. Were b's tracking
     stopped while a block statistic is over learn_gate B_b (B_b / 4: one block's largest
-    step), one such excursion would freeze the lag and the ramp would then add beta per second
-    to the block mean until S reached B_b (with that gate this run isolated g3's IMU at 280 s;
-    healthy imu4_gz's warm-up drift, about 0.1 deg/s per minute, was isolated so on the array
-    recording exp_1). The per-sample test's reference, ~3 sigma_p ~ 0.5 deg/s, is far above the
-    lag. Seeded: one run's outcome over 400 s (about 780 blocks).
+    step under the cap of that time), one such excursion would freeze the lag and the ramp
+    would then add beta per second to the block mean until S reached B_b (with that gate this
+    run isolated g3's IMU at 280 s; healthy imu4_gz's warm-up drift, about 0.1 deg/s per
+    minute, was isolated so on the array recording exp_1). The per-sample test's reference,
+    ~3 sigma_p ~ 0.5 deg/s, is far above the lag. Seeded: one run's outcome over 400 s (about
+    780 blocks).
     """
     events = _drift_run(100.0, 0.11 * DEG / 60.0, 400.0, seed=5)
     assert events == [], [(e.stamp, e.sensor_name, e.reason) for e in events]

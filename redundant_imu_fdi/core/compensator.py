@@ -318,10 +318,11 @@ class Compensator:
     # ------------------------------------------------------------ per epoch
     def calibrate(self, p: np.ndarray, w: np.ndarray, s2: float) -> np.ndarray:
         """
-        One calibration epoch: KF step, robust to outliers; the parity compensated after it.
+        One calibration epoch: KF step; the parity compensated after it.
 
-        Robust (core/kalman.py): at rest a heavy-tailed sample's rate is its own noise, and the
-        Gaussian update taught X from it (t(3) noise with bursts: X 4-15x its own std at the
+        The step is robust to outliers when the KF's config asks it (KalmanConfig.robust,
+        opt-in; core/kalman.py): at rest a heavy-tailed sample's rate is its own noise, and the
+        Gaussian update teaches X from it (t(3) noise with bursts: X 4-15x its own std at the
         end of a calibration at rest, and the take-off then isolated a healthy IMU).
         """
         kf = self.kf

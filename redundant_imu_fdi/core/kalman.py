@@ -28,8 +28,7 @@ enters the parity and the fused rate (the regressor) at once, so at rest X w fit
 burst's parity over its rate) and the covariance shrinks as if X had been seen. An epoch whose
 innovation's chi2 under its covariance S exceeds the OUTLIER_QUANTILE of chi2(m - 3), the
 gate, is weighed as one at it: R + (k - 1) S for it, k = chi2 / gate, so that its innovation
-covariance is k S
-(outlier_scale).
+covariance is k S (outlier_scale). Off by default (the paper's Gaussian update).
 """
 from __future__ import annotations
 
