@@ -131,6 +131,10 @@ TEST_DIR = Path(__file__).resolve().parent
 #: ``module::test[id]``: soaks, long Monte Carlo, colcon, bench, clusters of processes, and the
 #: studies that cost ~25 s of CPU or more each (pytest --durations on a 2-core machine).
 SLOW = {
+    'test_replay_memory.py::test_full_replay_without_plots_does_not_grow_with_the_epochs':
+        'two full replays (100 s and 400 s at 50 Hz) under tracemalloc, about 30 s',
+    'test_replay_memory.py::test_kept_series_is_what_grows':
+        'the same two replays keeping the series, about 30 s',
     'test_lag.py::test_synthetic_unsynchronised_flight_lags_converge_and_bias_is_found_sooner':
         'two 17 s synthetic flights through the core Monitor (the lag term is not compiled)',
     'test_soak.py': 'a 1-hour soak and a 2400 s false-alarm run through the Monitor',
