@@ -10,6 +10,7 @@ Four co-aligned IMUs of sim/flight.py at rest for the 30 s calibration, with its
 so the true X is 0 (the clock offsets act only through motion): X_i^T W_i,X^-1 X_i per
 parity component is chi2(3) if W is honest.
 """
+from four_dots import four_dots_config
 import numpy as np
 import pytest
 from redundant_imu_fdi.config import FdiConfig
@@ -17,17 +18,6 @@ from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.sim.flight import flight, FlightSpec
 
 IMUS = 4
-
-
-def _four_imus(**params) -> FdiConfig:
-    """Return the node's defaults on four co-aligned IMUs at 120 Hz (boot_at_rest.py's)."""
-    m = 3 * IMUS
-    return FdiConfig.from_mapping({
-        **params, 'sample_rate': 120.0,
-        'sensor_axes': np.tile(np.eye(3), (IMUS, 1)).ravel().tolist(),
-        'sensor_names': [f'imu{i // 3 + 1}_g{"xyz"[i % 3]}' for i in range(m)],
-        'sensor_topics': [f'/imu{i // 3 + 1}' for i in range(m)],
-        'sensor_fields': ['x', 'y', 'z'] * IMUS, 'sensor_types': ['imu']})
 
 
 def _d2(cfg: FdiConfig, seed: int) -> np.ndarray:
@@ -54,6 +44,7 @@ def test_calibration_at_rest_with_outliers_keeps_x_within_its_covariance(seed):
     mean varies by about sqrt(2 * 3 / 3) = 1.4: 6 is 2 of that over. Measured, seeds 0-5:
     mean 1.6-4.7 (largest component 4.2-15.7); with the Gaussian update 9.0-16.7 (37-69).
     """
-    robust = _d2(_four_imus(kf_robust=True), seed)
-    gaussian = _d2(_four_imus(), seed)
+    cfg = four_dots_config(calibration_time=30.0)  # the node's default calibration
+    robust = _d2(cfg.replace(kf_robust=True), seed)
+    gaussian = _d2(cfg, seed)
     assert robust.mean() < 6.0 <= gaussian.mean(), (robust, gaussian)
