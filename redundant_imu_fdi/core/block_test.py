@@ -57,7 +57,7 @@ from . import chi_square
 from .monitor_state import MonitorState
 from .noise import solve_sensor_noise
 from .sequential import isolation_alarm
-from .threshold import threshold_for_arl
+from .threshold import KNOWN_ROOTS, threshold_for_arl
 
 #: one-sided confidence of the upper bound on sigma_b from the calibration's blocks
 BLOCK_CONFIDENCE = 0.95
@@ -74,6 +74,20 @@ BLOCK_STEPS = BLOCK_EVIDENCE - 0.5 / BLOCK_FLOOR_RATIO
 MIN_BLOCK_ALPHA = 2.0
 #: the fewest calibration blocks from which sigma_b is estimated (else the test stays off)
 MIN_BLOCKS = 4
+
+
+def _known_root(alpha: float, target: float) -> float:
+    """
+    threshold_for_arl(alpha, target), from KNOWN_ROOTS if there, else found and kept in it.
+
+    The same B bits either way (a root is a function of its key); a design that comes back (a
+    reconfiguration, a process given the kept roots, threshold_cache) is a lookup, not the
+    0.05-0.2 s of a root-find.
+    """
+    b = KNOWN_ROOTS.get((alpha, target))
+    if b is None:
+        b = KNOWN_ROOTS[(alpha, target)] = threshold_for_arl(alpha, target)
+    return b
 
 
 @dataclass
@@ -159,7 +173,7 @@ class BlockMeanTest:
         self._diag = np.einsum('ij,j,ij->i', projector, s2, projector)  # Sigma_ii
         alpha = np.maximum(self.ratio * np.sqrt(s2 * info), MIN_BLOCK_ALPHA)
         target = len(idx) * self._mtbf * self._block_rate
-        self.threshold = max(threshold_for_arl(float(a), target)
+        self.threshold = max(_known_root(float(a), float(target))
                              for a in np.unique(np.round(alpha, 3)))
         self.alpha = alpha
         self._half = 0.5 * alpha
