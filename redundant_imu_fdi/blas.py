@@ -45,12 +45,24 @@ def pin_designs() -> None:
     threshold.ROOT_CONTEXT = one_thread
 
 
+#: design_threads_text under the pin, once found: the count threadpoolctl's limit of 1 gives
+#: numpy's BLAS is a property of the library numpy loaded, fixed for the process (each reading
+#: costs two scans of every loaded library, ~25 ms, and threshold_cache.save takes one per save)
+_PINNED_TEXT: list[str] = []
+
+
 def design_threads_text() -> str:
     """Return :func:`threads_text` as a root-find of this process sees it (its tag's count)."""
     from redundant_imu_fdi.core import threshold
 
+    pinned = threshold.ROOT_CONTEXT is one_thread
+    if pinned and _PINNED_TEXT:
+        return _PINNED_TEXT[0]
     with threshold.ROOT_CONTEXT():
-        return threads_text()
+        text = threads_text()
+    if pinned:
+        _PINNED_TEXT[:] = [text]
+    return text
 
 
 def threads_text() -> str:
