@@ -188,6 +188,9 @@ SLOW = {
         'the real-data excerpt (48 channels) through replay --summary-only',
     'test_import.py::test_realdata_on_data_bin_and_on_its_imported_bag_agree':
         'an import of a MIMU4444 recording and three realdata runs of it',
+    'test_block_test.py::test_a_drift_the_bias_tracking_follows_isolates_nothing':
+        '400 s of 12 gyros at 100 Hz through the core Monitor (4-5 s of CPU): the isolation it '
+        'guards against came at 280 s, so a shorter run could not fail',
 }
 
 #: The modules holding a :data:`SLOW` entry, in its order (:func:`start_order`).

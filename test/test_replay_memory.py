@@ -12,6 +12,7 @@ import tracemalloc
 import numpy as np
 import pytest
 from redundant_imu_fdi.bench.replay import make_bag
+from redundant_imu_fdi.cli import replay as replay_cli
 from redundant_imu_fdi.cli.replay import run_replay
 from redundant_imu_fdi.config import FdiConfig
 
@@ -19,10 +20,21 @@ SHORT_S, LONG_S = 100.0, 400.0  # 50 Hz: 5000 and 20000 epochs
 TIMED_KEYS = ('elapsed_s', 'epochs_per_second', 'setup_s')
 
 
+class _Bags(dict):
+    """Duration -> bag, each made when first asked for (the unit test needs the short one only)."""
+
+    def __init__(self, tmp):
+        super().__init__()
+        self.tmp = tmp
+
+    def __missing__(self, duration: float):
+        self[duration] = make_bag(self.tmp / f'b{duration:g}.mcap', duration)
+        return self[duration]
+
+
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('memory')
-    return {d: make_bag(tmp / f'b{d:g}.mcap', d) for d in (SHORT_S, LONG_S)}
+    return _Bags(tmp_path_factory.mktemp('memory'))
 
 
 def _cfg() -> FdiConfig:
@@ -80,10 +92,15 @@ def test_folded_and_kept_series_give_the_same_outputs(bags, tmp_path):
 
     The maxima are exact (a max of the same doubles, in blocks or at once), so equality.
     fdi.mcap is compared by its messages per topic: its bytes differ between two runs of the same
-    command too, so they cannot tell the two passes apart.
+    command too, so they cannot tell the two passes apart. The 100 s log (5000 epochs) folds a
+    full block of cli/replay's 4096 epochs (calibration, the fault at 65 s and its isolation)
+    and a partial one of 904: both fold paths and a boundary between blocks (the 400 s log the
+    memory tests need adds only more full blocks).
     """
-    folded = run_replay(bags[LONG_S], _cfg(), tmp_path / 'folded', plots=False)
-    kept = run_replay(bags[LONG_S], _cfg(), tmp_path / 'kept', plots=False, keep_series=True)
+    epochs = SHORT_S * FdiConfig.defaults().sample_rate
+    assert replay_cli._Peaks.BLOCK < epochs < 2 * replay_cli._Peaks.BLOCK
+    folded = run_replay(bags[SHORT_S], _cfg(), tmp_path / 'folded', plots=False)
+    kept = run_replay(bags[SHORT_S], _cfg(), tmp_path / 'kept', plots=False, keep_series=True)
     a = {k: v for k, v in folded.summary.items() if k not in TIMED_KEYS}
     b = {k: v for k, v in kept.summary.items() if k not in TIMED_KEYS}
     assert a == b
