@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from redundant_imu_fdi import calibration_file as cf
 from redundant_imu_fdi.bag.synth import write_sim_bag
 from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.ros.conversions import stamp_to_sec
 from redundant_imu_fdi.ros.publishers import CALIBRATION_QOS
 from redundant_imu_fdi.sim import simulate, SmoothRandom, table1_errors
 from redundant_imu_fdi_msgs.msg import FdiCalibration
@@ -34,7 +35,8 @@ from std_srvs.srv import Trigger
 from test_node import Dashboard, play_into, TEST_PARAMS, write_params
 
 SIGMA = 4.8481e-6  # rad/s, the bag's white noise (1 deg/h)
-LAST_STAMP = 1_700_000_000.0 + 299 / 50.0
+FIRST_STAMP = 1_700_000_000.0  # the bag's first epoch
+LAST_STAMP = FIRST_STAMP + 299 / 50.0
 PARAMS = dict(TEST_PARAMS, calibration_time=4.0, noise_std=3 * SIGMA, threshold=24.0)
 NAMES = [f'gyro_{i}' for i in range(1, 7)]
 
@@ -82,6 +84,14 @@ def _start(setup, name: str):
     assert spin_until(
         node, lambda: node.count_publishers(f'/{name}/health') >= 1, 30.0
     ), proc.output()
+    # The bag plays once the node's writers know the dashboard's readers, not only this process
+    # the node's writers (count_publishers): the node's /diagnostics (every second, active:
+    # the set's status) reaching the dashboard says its participant has the dashboard's
+    # subscriptions, announced in order, ~/health's before /diagnostics'. Else, on a loaded
+    # machine, the first seconds of ~/health can go to no reader (volatile: lost).
+    assert spin_until(
+        node, lambda: f'{name}: gyro set' in dash.last_status(), 30.0
+    ), proc.output()
     assert play_into(node, setup['bag'], 2.0, dash, LAST_STAMP), proc.output()
     assert spin_until(node, lambda: bool(cal), 5.0), proc.output()
     return proc, dash, cal
@@ -101,7 +111,13 @@ def test_first_start_stores_its_calibration_and_warns_of_the_noise(setup):
     node = setup['node']
     proc, dash, cal = _start(setup, name)
     try:
-        assert [h.mode for h in dash.health][:1] == ['calibrating']
+        # calibrating for the bag's first 4 s of stamps, then monitoring: by stamp, which the
+        # node sets from the data, not by the order the messages happen to arrive in
+        modes = [(stamp_to_sec(h.header.stamp) - FIRST_STAMP, h.mode) for h in dash.health]
+        assert 'calibrating' in [m for _, m in modes], modes[:3]
+        early = {m for t, m in modes if t < PARAMS['calibration_time'] - 0.05}
+        late = {m for t, m in modes if t > PARAMS['calibration_time'] + 0.05}
+        assert early == {'calibrating'} and late == {'monitoring'}, (early, late)
         msg = cal[-1]
         assert (
             msg.source == 'calibrated'
@@ -148,12 +164,13 @@ def test_first_start_stores_its_calibration_and_warns_of_the_noise(setup):
             'stored '
         ), values
 
-        n = len(dash.diagnostics)
         res = _call(node, f'/{name}/calibrate')
         assert res.success and 'calibrating for 4 s with the 6 active gyros' in res.message
-        assert spin_until(node, lambda: len(dash.diagnostics) > n, 3.0)
-        values = {kv.key: kv.value for kv in dash.last_status()[f'{name}: gyro set'].values}
-        assert values['mode'] == 'calibrating' and values['active'] == '6'
+        # the service publishes /diagnostics before it answers; a periodic one published before
+        # the call may still arrive after the answer, so wait for the new mode, not for the
+        # next message
+        assert spin_until(node, lambda: set_values()['mode'] == 'calibrating', 3.0), set_values()
+        assert set_values()['active'] == '6', set_values()
     finally:
         proc.stop()
 
