@@ -54,10 +54,10 @@ import math
 import numpy as np
 
 from . import chi_square
+from . import threshold as th
 from .monitor_state import MonitorState
 from .noise import solve_sensor_noise
 from .sequential import isolation_alarm
-from .threshold import KNOWN_ROOTS, threshold_for_arl
 
 #: one-sided confidence of the upper bound on sigma_b from the calibration's blocks
 BLOCK_CONFIDENCE = 0.95
@@ -84,9 +84,10 @@ def _known_root(alpha: float, target: float) -> float:
     reconfiguration, a process given the kept roots, threshold_cache) is a lookup, not the
     0.05-0.2 s of a root-find.
     """
-    b = KNOWN_ROOTS.get((alpha, target))
+    known = th.KNOWN_ROOTS  # looked up at each call: a caller may put another dict there
+    b = known.get((alpha, target))
     if b is None:
-        b = KNOWN_ROOTS[(alpha, target)] = threshold_for_arl(alpha, target)
+        b = known[(alpha, target)] = th.threshold_for_arl(alpha, target)
     return b
 
 
