@@ -16,7 +16,7 @@ import pytest
 from redundant_imu_fdi.cli import results_flight as rf
 from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
-from redundant_imu_fdi.core import chi_square
+from redundant_imu_fdi.core import chi_square, threshold
 from redundant_imu_fdi.core.block_test import (
     BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, sigma_upper
 )
@@ -47,6 +47,29 @@ def _calibrated(noise: np.ndarray, n: int = 1200,
     t.calibrate(p, np.arange(g.m), g.projector, g.m)
     t.configure(np.arange(g.m), g.projector, True)
     return t, g
+
+
+def test_b_b_is_the_chains_root_found_once_and_then_looked_up(monkeypatch):
+    """
+    B_b is threshold_for_arl's root for its alphas; a configure that needs it again finds it.
+
+    The roots go into core.threshold.KNOWN_ROOTS (what threshold_cache saves and loads): a
+    reconfiguration, or a process given the kept roots, runs no root-find, with the same bits.
+    """
+    monkeypatch.setattr(threshold, 'KNOWN_ROOTS', {})
+    calls = []
+    find = threshold.threshold_for_arl
+    monkeypatch.setattr(threshold, 'threshold_for_arl',
+                        lambda a, target: calls.append((a, target)) or find(a, target))
+    t, g = _calibrated(np.full(12, 2.0 * DEG))
+    assert calls and set(calls) == set(threshold.KNOWN_ROOTS)
+    assert t.threshold == max(find(a, target) for a, target in calls)
+    first, calls[:] = t.threshold, []
+    t.configure(np.arange(g.m), g.projector, True)  # the same set again: looked up
+    again = BlockMeanTest(0.5, 120.0, 6.0, 2 * 9.4608e7)  # another test given the kept roots
+    again.block_noise = t.block_noise
+    again.configure(np.arange(g.m), g.projector, True)
+    assert calls == [] and t.threshold == again.threshold == first
 
 
 def test_block_noise_is_the_block_means_spread_bounded_above():
