@@ -235,6 +235,13 @@
     # filters) and remove it from the parity before the test; the motion-aware variance then
     # charges only what it leaves (runs in the core Monitor, not the compiled one).
     lag_model: false
+    # Gyros, after a calibration at rest: > 0 makes the KF that then learns the misalignment
+    # in motion weigh each epoch's lag budget (the motion-aware variance's 2 ms times the
+    # angular acceleration) as an error correlated over this time, so that unsynchronised
+    # IMUs at a take-off do not teach it their lag as misalignment; it learns over longer
+    # motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor
+    # either way) [s]. Must be in [0, 60] s.
+    learn_lag_time: 0.0
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

@@ -398,6 +398,7 @@ class FdiConfig:
             'lag_model': self.lag_model,
             'block_time': self.block_time,
             'motion_average_time': self.motion_average_time,
+            'learn_lag_time': self.learn_lag_time,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

@@ -577,6 +577,14 @@ PARAMS: tuple[Param, ...] = (
           'filters) and remove it from the parity before the test; the motion-aware variance '
           'then charges only what it leaves (runs in the core Monitor, not the compiled one)',
           group='detection'),
+    Param('learn_lag_time', 'double', 0.0,
+          'gyros, after a calibration at rest: > 0 makes the KF that then learns the '
+          "misalignment in motion weigh each epoch's lag budget (the motion-aware variance's 2 ms "
+          'times the angular acceleration) as an error correlated over this time, so that '
+          'unsynchronised '
+          'IMUs at a take-off do not teach it their lag as misalignment; it learns over longer '
+          'motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor '
+          'either way)', unit='s', group='detection', range='[0, 60]'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

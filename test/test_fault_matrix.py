@@ -314,6 +314,8 @@ BAD_PARAMETERS = [
     ('accel_block_time', 61.0),
     ('motion_average_time', -0.5),
     ('motion_average_time', 61.0),
+    ('learn_lag_time', -0.5),
+    ('learn_lag_time', 61.0),
     ('saturation_limit', -1.0),
     ('sync_tolerance', 1.0),
     ('sync_wait', -0.1),

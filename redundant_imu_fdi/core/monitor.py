@@ -227,6 +227,10 @@ class MonitorConfig:
     #: axis; core/variance_avg.py), instead of the envelope of one isotropic estimate; 0 = the
     #: envelope (core/variance.py)
     motion_average_time: float = 0.0
+    #: s: > 0, the KF that learns X after a calibration at rest weighs each epoch it steps on
+    #: with the motion budget's lag part as an error correlated over this time, R + (2 T / dt)
+    #: (motion_budget[1] |w_dot|)^2 per sensor (Monitor._lag_weight); 0 = the noise alone
+    learn_lag_time: float = 0.0
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -269,6 +273,7 @@ class MonitorConfig:
             'settle_time',
             'block_time',
             'motion_average_time',
+            'learn_lag_time',
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -1644,11 +1649,33 @@ class Monitor:
             extra = 0.0
             if visible and variance is not None:
                 extra = self._largest_own_variance(variance)
+            if visible:
+                extra += self._lag_weight()
             self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
         else:
             self._comp.learn(ps, learn)
         if self._lag is not None and learn:
             self._lag.learn(ps_raw, ps)
+
+    def _lag_weight(self) -> float:
+        """
+        Return the learning KF's extra R for this epoch, (2 T / dt) (b_a |w_dot|)^2 (rad/s)^2.
+
+        T = learn_lag_time, b_a = motion_budget[1] (s), w_dot the LS rate's change over the
+        epoch (the motion variance's; 0 without the motion model). Why: unsynchronised clocks
+        and filters put tau_j h_j . w_dot into the parity, which the KF's model lacks; at a
+        take-off w_dot and w are correlated over the seconds X is learned in (the rate's ramp
+        is w / t in w_dot), so the KF took the lag for X, at 10-30x its own std, and the test
+        then alarmed on a healthy IMU. An error correlated over T teaches as much as one sample
+        per 2 T, hence its variance times 2 T / dt: the KF needs longer motion, over which the
+        lag averages out.
+        """
+        t = self.config.learn_lag_time
+        if t <= 0:
+            return 0.0
+        acc = self._motion.acc
+        b = self.config.motion_budget[1]
+        return 2.0 * t / self._dt * b * b * float(acc @ acc)
 
     def _held(self, stamp: float, valid: np.ndarray, events: list[IsolationEvent]) -> EpochResult:
         """
