@@ -368,6 +368,45 @@ def test_block_test_calibrated_at_rest_isolates_a_healthy_imu_after_take_off():
     assert off.healthy == [] and off.stat < 1.0
 
 
+def _boot_run(boot, seed: int, until: float, **extra) -> tuple[list, float]:
+    """
+    Run scripts/boot_at_rest.py's near-Gaussian flight of ``seed`` (its 210 s draws) to ``until``.
+
+    Returns the isolations and "inconsistent" events, and the largest statistic / B.
+    """
+    cfg, t, rows, _ = boot.data('flight', seed, 200.0, 210.0, 10.0, 0.0,
+                                {'kf_robust': True, **extra}, tail_dof=1000.0, burst_rate=0.0)
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    events, top = [], 0.0
+    for stamp, row in zip(t[t < until], rows[t < until]):
+        r = mon.update(float(stamp), row)
+        events += [e for e in r.events if e.sensor_index < 0 or e.llr >= e.threshold]
+        if r.mode.value == 'monitoring':
+            top = max(top, float(np.max(r.llr / r.threshold)))
+    return events, top
+
+
+def test_learn_lag_time_keeps_a_take_off_lag_out_of_x():
+    """
+    A boot at rest, then a take-off of unsynchronised IMUs: the learning KF and their lag.
+
+    The flight of scripts/boot_at_rest.py --case flight, seed 7 (near-Gaussian, no bursts,
+    kf_robust on, 0 / +4 / -3 / +6 ms clocks): the calibration at rest leaves X unlearned, and
+    the KF that learns it after the take-off at 60 s took the clocks' lag on the angular
+    acceleration for X (during the rise of the rate w_dot holds w / t) within 100 epochs; the
+    statistic then stopped its learning and the X error, 0.03 on imu_4's z row, isolated
+    healthy imu_4 at 68.4 s. With learn_lag_time 0.25 s its R carries the lag budget as an error
+    correlated over 0.25 s: it learns over longer motion and nothing is isolated to 120 s (the
+    largest statistic over the 210 s run 0.54 B; docs/results.md "Boot at rest, then motion").
+    """
+    boot = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'boot_at_rest.py',
+                       'boot_at_rest')
+    before, _ = _boot_run(boot, 7, 70.0)
+    assert [e.sensor_name for e in before if e.sensor_index >= 0][:1] == ['imu4_gz'], before
+    events, top = _boot_run(boot, 7, 120.0, learn_lag_time=0.25)
+    assert events == [] and top < 1.0, (events, top)
+
+
 def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):
     """
     Accelerometers on: healthy, nothing isolated; 5 m/s^2 on imu3_az: imu_3 within 5 s.

@@ -229,7 +229,9 @@ class MonitorConfig:
     motion_average_time: float = 0.0
     #: s: > 0, the KF that learns X after a calibration at rest weighs each epoch it steps on
     #: with the motion budget's lag part as an error correlated over this time, R + (2 T / dt)
-    #: (motion_budget[1] |w_dot|)^2 per sensor (Monitor._lag_weight); 0 = the noise alone
+    #: (motion_budget[1] |w_dot|)^2 per sensor (Monitor._lag_weight); 0 = the noise alone (the
+    #: default: the budget is a prior, and on a synchronised tactical set it is hundreds of
+    #: times the noise, so the learning there slows for nothing)
     learn_lag_time: float = 0.0
 
     def __post_init__(self) -> None:
