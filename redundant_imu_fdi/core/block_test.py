@@ -45,6 +45,26 @@ against in the per-sample test. The block mean is scaled as that test scales its
 pbar_i <- pbar_i sqrt(D_i / (D_i + u_i^T W_i u_i)): a rate calibration did not see (a yaw the
 calibration window lacked) lowers the block test's sensitivity on the components it reaches
 until the learning KF has seen it (W shrinks), instead of reading X's error as a bias.
+
+A calibration at rest measures the block noise of rest: in flight the block means also carry
+the unsynchronised IMUs' lag on the angular acceleration (offset x the block's change of rate
+over its length) and the X error the learning KF has not yet removed, both one constant or a
+slow function of the motion over a block, which no block noise of rest covers (a boot at rest,
+then take-off: block means 10-17 of its sigmas, a healthy IMU isolated in every run). When the
+calibration left a direction of X unseen (the compensator learns it after calibration), the
+test holds no evidence from the calibration's end, and its block noise is measured again in
+motion (:meth:`BlockMeanTest.remeasure`): a window of as many blocks as the calibration had
+(at least MIN_BLOCKS), from the epoch the learning KF first steps on motion, of the block
+means the test would have stepped on (scaled as above), their spread about the window's own
+mean raised to its upper confidence bound as in calibration (chi-square, n - 1 degrees of
+freedom), solved per sensor, and never below the calibration's (s_j <- max(s_j, s_j,motion)).
+A bias cannot hide in it: one present over the whole window is the window's mean, not its
+spread, and the test weighs it against the spread after; one that starts at a fraction f of
+the window adds f (1 - f) b^2 <= b^2 / 4 to the variance (the spread at most sqrt(s^2 + b^2
+/ 4)), and the per-sample test runs throughout. Its cost: the low-frequency test runs from
+the window's end (a calibration_time of motion after the take-off), the per-sample test alone
+before it; a vehicle that never moves never has it. A calibration in motion (its X seen)
+measures the block noise in motion already and is unchanged.
 """
 from __future__ import annotations
 
@@ -74,6 +94,8 @@ BLOCK_STEPS = BLOCK_EVIDENCE - 0.5 / BLOCK_FLOOR_RATIO
 MIN_BLOCK_ALPHA = 2.0
 #: the fewest calibration blocks from which sigma_b is estimated (else the test stays off)
 MIN_BLOCKS = 4
+#: blocks per batch of the re-measure window's batch means (the blocks the CUSUM sums to B_b)
+WINDOW_BATCH = int(BLOCK_EVIDENCE)
 
 
 @dataclass
@@ -95,11 +117,37 @@ def block_means(rows: np.ndarray, n_block: int) -> np.ndarray:
     return rows[: nb * n_block].reshape(nb, n_block, rows.shape[1]).mean(axis=1)
 
 
-def sigma_upper(means: np.ndarray, confidence: float = BLOCK_CONFIDENCE) -> np.ndarray:
-    """Upper confidence bound on the block means' spread (mean known 0), per column."""
+def sigma_upper(means: np.ndarray, confidence: float = BLOCK_CONFIDENCE,
+                centred: bool = False) -> np.ndarray:
+    """
+    Upper confidence bound on the block means' spread, per column.
+
+    About 0 (the mean known 0: n degrees of freedom), or ``centred`` about the column's own
+    mean (n - 1): sqrt(sum (x - xbar)^2 / chi2_ppf(1 - confidence, n - 1)).
+    """
     n = means.shape[0]
+    if centred:
+        dev = means - means.mean(axis=0)
+        return np.sqrt(np.sum(dev**2, axis=0) / chi_square.ppf(1.0 - confidence, n - 1))
     s2 = np.mean(means**2, axis=0)
     return np.sqrt(n * s2 / chi_square.ppf(1.0 - confidence, n))
+
+
+def sum_spread_upper(means: np.ndarray, b: int, confidence: float = BLOCK_CONFIDENCE) -> np.ndarray:
+    """
+    Upper confidence bound on the spread of means of ``b`` consecutive rows, per column.
+
+    Overlapping batch means (every run of b rows, about their overall mean): the spread that
+    correlated rows give their sum, which one row's spread does not show. Their estimate has
+    about 2/3 the variance of the non-overlapping batches' (n / b - 1 degrees of freedom), so
+    the chi-square bound takes 1.5 (n / b - 1).
+    """
+    n = means.shape[0]
+    c = np.cumsum(np.vstack([np.zeros((1, means.shape[1])), means]), axis=0)
+    runs = (c[b:] - c[:-b]) / b
+    dof = 1.5 * (n / b - 1.0)
+    s2 = np.mean((runs - means.mean(axis=0)) ** 2, axis=0)
+    return np.sqrt(dof * s2 / chi_square.ppf(1.0 - confidence, dof))
 
 
 class BlockMeanTest:
@@ -118,6 +166,8 @@ class BlockMeanTest:
         self._mtbf = float(mtbf_s)
         self._block_rate = sample_rate / n
         self.block_noise: np.ndarray | None = None  # (m,) s_j per sensor, NaN if unmeasured
+        #: blocks the last calibration measured the noise from (the re-measure window's length)
+        self.calibration_blocks = 0
         self.threshold = math.nan
         self.isolating = False
         self.alpha: np.ndarray | None = None  # (ma,) of the active set; None: the test is off
@@ -132,12 +182,35 @@ class BlockMeanTest:
         """Block noise per sensor (m,) from the calibration's compensated parity rows (N, ma)."""
         means = block_means(residual, self.n_block)
         self.block_noise = None
+        self.calibration_blocks = int(means.shape[0])
         if means.shape[0] < MIN_BLOCKS:
             return
         s = sigma_upper(means)
         noise = np.full(m, np.nan)  # a sensor the calibration did not see: unmeasured
         noise[idx] = solve_sensor_noise(s, projector, np.zeros(len(idx)), means.shape[0])
         self.block_noise = noise
+
+    @property
+    def window_blocks(self) -> int:
+        """Blocks of the re-measure window in motion: the calibration's, at least MIN_BLOCKS."""
+        return max(self.calibration_blocks, MIN_BLOCKS)
+
+    def remeasure(self, means: np.ndarray, idx: np.ndarray, projector: np.ndarray) -> None:
+        """
+        Raise the block noise of ``idx`` to the spread of block means seen in motion.
+
+        ``means`` (n, ma): the scaled block means of the window (module docstring), their
+        spread about their own mean (centred :func:`sigma_upper`) solved per sensor; s_j never
+        falls below the calibration's.
+        """
+        means = np.asarray(means, float)
+        n = means.shape[0]
+        s = sigma_upper(means, centred=True)
+        b = WINDOW_BATCH
+        if n >= b * MIN_BLOCKS:
+            s = np.maximum(s, math.sqrt(b) * sum_spread_upper(means, b))
+        moving = solve_sensor_noise(s, projector, np.zeros(len(idx)), n)
+        self.block_noise[idx] = np.maximum(self.block_noise[idx], moving)
 
     def forget(self) -> None:
         """No calibration blocks (a stored calibration, a recalibration): the test is off."""
@@ -200,14 +273,14 @@ class BlockMeanTest:
         q = np.maximum(np.einsum('ia,iab,ib->i', u, model, u), 0.0)
         return np.sqrt(self._diag / (self._diag + q))
 
-    def step(self, state: BlockState, parity: np.ndarray, k: int,
-             rate: np.ndarray | None = None, scale: np.ndarray | None = None,
-             model: np.ndarray | None = None) -> bool:
+    def block_mean(self, state: BlockState, parity: np.ndarray, k: int,
+                   rate: np.ndarray | None = None, scale: np.ndarray | None = None,
+                   model: np.ndarray | None = None) -> np.ndarray | None:
         """
-        Add epoch ``k``'s test parity; at a block's end update S; True when it did.
+        Add epoch ``k``'s test parity; at a block's end return its scaled mean and empty the sums.
 
         ``rate`` (3,), ``scale`` (ma,) of the epoch and ``model`` (W, (ma, 4, 4)): the block
-        mean is scaled by :meth:`model_scale` (none given: unscaled).
+        mean is scaled by :meth:`model_scale` (none given: unscaled). None within a block.
         """
         state.total += parity
         if rate is not None and state.regressor is not None:
@@ -217,11 +290,25 @@ class BlockMeanTest:
         state.count += 1
         state.k = k
         if state.count < self.n_block:
-            return False
+            return None
         r = 1.0
         if model is not None and rate is not None:
             r = self.model_scale(state.regressor / self.n_block, model)
-        z = np.abs(self.scores(r * state.total / self.n_block))
+        pbar = r * state.total / self.n_block
+        state.total[:] = 0.0
+        if state.regressor is not None:
+            state.regressor[:] = 0.0
+        state.count = 0
+        return pbar
+
+    def step(self, state: BlockState, parity: np.ndarray, k: int,
+             rate: np.ndarray | None = None, scale: np.ndarray | None = None,
+             model: np.ndarray | None = None) -> bool:
+        """Add epoch ``k``'s test parity (:meth:`block_mean`); at a block's end update S: True."""
+        pbar = self.block_mean(state, parity, k, rate, scale, model)
+        if pbar is None:
+            return False
+        z = np.abs(self.scores(pbar))
         inc = self.alpha * (z - self._half)
         if self.isolating:  # (22)-(24): only the most likely faulty sensor's may rise
             j = int(np.argmax(z))
@@ -233,10 +320,6 @@ class BlockMeanTest:
         llr += inc
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k
-        state.total[:] = 0.0
-        if state.regressor is not None:
-            state.regressor[:] = 0.0
-        state.count = 0
         return True
 
     def statistic(self, state: BlockState) -> np.ndarray:

@@ -83,7 +83,7 @@ import numpy as np
 
 from . import decision
 from .block_test import BlockMeanTest
-from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE
+from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE, REST_SIGMA
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
 from .designer import BOUND, design_key, EXACT, needs_design, ThresholdDesigner, WAITING
@@ -111,6 +111,10 @@ STAMP_RING = 1 << 16
 CALIBRATION_KEPT = 100_000
 #: the KF stops learning while a statistic is over this fraction of B (a fault is rising)
 LEARN_GATE = COMPENSATOR_LEARN_GATE
+#: the low-frequency test's phases after a calibration that left X unseen (core/block_test.py):
+#: none (it runs, or is off), waiting for the learning KF's first step on motion, measuring its
+#: block noise in motion (the window; those epochs run in the core Monitor)
+BLOCK_RUNS, BLOCK_WAITING, BLOCK_MEASURING = 0, 1, 2
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
 #: gyros' default of MonitorConfig.noise_unknown)
 _NOISE_UNKNOWN = 1e-3
@@ -459,6 +463,11 @@ class Monitor:
         self._params = config.detector
         self._block = None
         self._block_state = None
+        self._block_phase = BLOCK_RUNS
+        self._block_rest = False  # the last calibration was at rest
+        self._block_rev0 = 0  # the compensator's revision at the calibration's end
+        self._block_window = None  # the window's sums (a BlockState) while measuring
+        self._block_means: list[np.ndarray] = []
         if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
             mtbf = 2.0 * config.detector.false_alarm_mtbf
             self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
@@ -516,6 +525,7 @@ class Monitor:
 
     def _start_calibration(self) -> None:
         self._calib_elapsed = 0.0
+        self._block_phase = BLOCK_RUNS
         self._calib_p: list[np.ndarray] = []
         self._calib_w: list[np.ndarray] = []
         self._calib_g: list[np.ndarray] = []  # the lag term's regressors (core/lag.py)
@@ -787,16 +797,83 @@ class Monitor:
         self._threshold = math.nan
         self._pending, self._threshold_source = None, EXACT
         self._block_state = None
+        self._block_phase = BLOCK_RUNS
 
     def _configure_block(self, idx: np.ndarray, g: Geometry) -> None:
-        """Set up the low-frequency test of the active set: its scores, B_b and a new state."""
+        """
+        Set up the low-frequency test of the active set: its scores, B_b and a new state.
+
+        While its noise is still to be measured in motion the test holds no evidence (no
+        state); a window under way starts again on the new set (its components changed).
+        """
         self._block_state = None
+        self._block_window = None
+        self._block_means = []
         block = self._block
         if block is None or self._mode is Mode.CALIBRATING or self._state is None:
             return
         block.configure(idx, g.projector, g.capability is Capability.ISOLATION)
-        if block.ready:
+        if not block.ready:
+            self._block_phase = BLOCK_RUNS  # off: nothing to measure
+        elif self._block_phase == BLOCK_MEASURING:
+            self._block_window = block.init_state()
+        elif self._block_phase == BLOCK_RUNS:
             self._block_state = block.init_state()
+
+    @property
+    def block_measuring(self) -> bool:
+        """Whether the low-frequency test measures its block noise in motion (the window)."""
+        return self._block_phase == BLOCK_MEASURING
+
+    def _calibration_at_rest(self) -> bool:
+        """
+        Whether the calibration's typical epoch was at rest (its rates kept, the active set's).
+
+        median_k (w_k - w_c)^T C^-1 (w_k - w_c) <= REST_SIGMA^2, w_c their mean and C the fused
+        rate's noise covariance (the compensator's rule for "moving", core/compensator.py):
+        the median, so that heavy-tailed samples, which pass that rule as motion, do not.
+        """
+        if not self._calib_w or self._geom is None:
+            return False
+        w = np.array(self._calib_w)
+        d = w - w.mean(axis=0)
+        inv = np.linalg.pinv(self._geom.fused_covariance(self._noise[self._idx]))
+        return float(np.median(np.einsum('ka,ab,kb->k', d, inv, d))) <= REST_SIGMA**2
+
+    def _block_after_calibration(self) -> None:
+        """
+        A calibration at rest that left X unseen (the compensator learns it): rest's block noise.
+
+        The test holds no evidence until the window in motion measured it (core/block_test.py).
+        """
+        if self._block_state is not None and self._comp.learning and self._block_rest:
+            self._block_phase = BLOCK_WAITING
+            self._block_rev0 = self._comp.revision
+            self._block_state = None
+
+    def _block_window_step(self, ps_test: np.ndarray, k: int, fused: np.ndarray,
+                           scale: np.ndarray | None) -> None:
+        """
+        Wait for the learning KF's first step on motion, then gather the window's block means.
+
+        The start is checked after _track (the KF steps there, in the core); at the window's
+        end the block noise is raised (BlockMeanTest.remeasure) and the test starts.
+        """
+        if self._block_phase == BLOCK_WAITING:
+            if self._comp.revision == self._block_rev0:
+                return
+            self._block_phase = BLOCK_MEASURING
+            self._block_window = self._block.init_state()
+            self._block_means = []
+        pbar = self._block_step(self._block_window, ps_test, k, fused, scale, window=True)
+        if pbar is None:
+            return
+        self._block_means.append(pbar)
+        block = self._block
+        if len(self._block_means) >= block.window_blocks:
+            block.remeasure(np.array(self._block_means), self._idx, self._V)
+            self._block_phase = BLOCK_RUNS
+            self._configure_block(self._idx, self._geom)
 
     def _subset(self, idx: np.ndarray) -> Geometry | None:
         """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
@@ -1054,10 +1131,12 @@ class Monitor:
             self.noise_estimate[:] = np.nan
             if self._block is not None:
                 self._block.forget()
+        self._block_rest = self._block is not None and self._calibration_at_rest()
         self._calib_p, self._calib_w, self._calib_g = [], [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one
         self._configure(idx, kf='keep')
+        self._block_after_calibration()
         self._just_calibrated = True
 
     # ----------------------------------------------------- stored calibration
@@ -1462,6 +1541,8 @@ class Monitor:
         block_done = bstate is not None and self._block_step(bstate, ps_test, k, fused, scale)
         self._guard_record(k, ps, scale)
         self._track(ps, p, fused, stat, threshold, visible, variance, ps_raw)
+        if self._block_phase != BLOCK_RUNS:
+            self._block_window_step(ps_test, k, fused, scale)
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if self.config.isolate:
             new = self._decide(self._det, self._state, stat, threshold, idx, k, stamp)
@@ -1736,19 +1817,21 @@ class Monitor:
         return [ev]
 
     def _block_step(self, bstate, ps_test: np.ndarray, k: int, fused: np.ndarray,
-                    scale: np.ndarray | None) -> bool:
+                    scale: np.ndarray | None, window: bool = False):
         """
         Step the low-frequency test, with the compensator's model covariance W where kept.
 
         The scale given is the one ps_test carries: the test scale times the settle ramp.
+        ``window``: only the block mean (BlockMeanTest.block_mean, the re-measure window's).
         """
+        run = self._block.block_mean if window else self._block.step
         model = self._block_model()
         if model is None:
-            return self._block.step(bstate, ps_test, k)
+            return run(bstate, ps_test, k)
         if k < self._settle_n:
             ramp = (k + 1) / self._settle_n
             scale = np.full(ps_test.size, ramp) if scale is None else scale * ramp
-        return self._block.step(bstate, ps_test, k, fused, scale, model)
+        return run(bstate, ps_test, k, fused, scale, model)
 
     def _block_model(self) -> np.ndarray | None:
         """Return the W (ma, 4, 4) the block mean is scaled by ("modified" with it), else None."""

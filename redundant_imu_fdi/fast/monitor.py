@@ -124,6 +124,11 @@ class FastMonitor(Monitor):
         prep.ahead = MonitorState(dims, mk.LAYOUT)
         return prep
 
+    def _configure_block(self, idx, g) -> None:
+        """The block test's constants change (its window's end too): a new pack."""
+        self._pack = None
+        super()._configure_block(idx, g)
+
     def reset(self) -> None:
         self._to_core()
         self._pack = None
@@ -216,6 +221,9 @@ class FastMonitor(Monitor):
             # the KF learning what a calibration at rest did not see, while the rate shows
             # it (core/compensator.py ``visible``, ``busy``), runs in the core
             and not self.compensator.busy
+            # the low-frequency test's window measuring its block noise in motion (a
+            # calibration_time once, after a calibration at rest) runs in the core
+            and not self.block_measuring
         )
 
     @property
