@@ -18,12 +18,14 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import chi_square
 from redundant_imu_fdi.core.block_test import (
-    BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, sigma_upper
+    BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, sigma_upper,
+    sum_spread_upper
 )
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
 from redundant_imu_fdi.fast.monitor import FastMonitor, not_covered
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
+from script_loader import load_script
 
 DEG = math.pi / 180.0
 SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
@@ -65,6 +67,48 @@ def test_block_noise_is_the_block_means_spread_bounded_above():
     assert sigma_upper(x)[0] == pytest.approx(
         math.sqrt(np.mean(x**2) * 20 / chi_square.ppf(0.05, 20)))
     assert block_means(np.arange(10.0)[:, None], 4)[:, 0].tolist() == [1.5, 5.5]
+
+
+def test_block_noise_measured_in_motion_no_bias_hides_in_it_and_never_falls():
+    """
+    BlockMeanTest.remeasure: the window's spread about its own mean, and of 4-block sums.
+
+    Seeded white block means (60 blocks, the rest calibration's level): the same noise with
+    a constant offset of 50 block sigmas added (a bias present over the whole window is its
+    mean, not its spread) and never below the calibration's. The same means smoothed over 4
+    blocks (correlated, as the lag term's are in flight): the batch means of 4-block sums
+    raise the noise over one block's spread (their sum's spread is what the CUSUM meets).
+    """
+    t, g = _calibrated(np.full(12, 2.0 * DEG))
+    rest = t.block_noise.copy()
+    idx = np.arange(12)
+    rng = np.random.default_rng(5)
+    means = (rng.normal(size=(60, 12)) * 3.0 * rest) @ g.projector.T
+    t.remeasure(means, idx, g.projector)
+    plain = t.block_noise.copy()
+    assert np.all(plain >= rest) and np.all(plain > 2.0 * rest)
+    t.block_noise = rest.copy()
+    t.remeasure(means + (50.0 * 3.0 * rest) @ g.projector.T, idx, g.projector)
+    np.testing.assert_allclose(t.block_noise, plain, rtol=1e-9)
+    t.block_noise = rest.copy()
+    t.remeasure(0.01 * means, idx, g.projector)  # quieter than rest: rest's stands
+    np.testing.assert_array_equal(t.block_noise, rest)
+    c = np.cumsum(np.vstack([np.zeros((3, 12)), means]), axis=0)
+    smooth = (c[3:] - np.vstack([np.zeros((3, 12)), c[:-6]])) / 4.0  # 4-block running means
+    one = sigma_upper(smooth, centred=True)
+    assert np.all(2.0 * sum_spread_upper(smooth, 4) > 1.3 * one)
+    t.block_noise = rest.copy()
+    t.remeasure(smooth, idx, g.projector)
+    # the solve per sensor scatters (NNLS on 12 components): its rms over the sensors, about
+    # 1.3-1.4x here against a long-run factor of about 1.6 before the two bounds differ
+    rms = float(np.sqrt(np.mean(t.block_noise**2)))
+    assert rms > 1.2 * float(np.sqrt(np.mean(solve_noise(one, g)**2)))
+
+
+def solve_noise(s: np.ndarray, g: Geometry) -> np.ndarray:
+    """Return the per-sensor noise one block's spread alone gives (core/noise.py's solve)."""
+    from redundant_imu_fdi.core.noise import solve_sensor_noise
+    return solve_sensor_noise(s, g.projector, np.zeros(g.m), 60)
 
 
 def test_scores_have_unit_variance_and_point_at_the_faulty_sensor():
@@ -325,6 +369,31 @@ def test_an_isolation_the_block_test_decides_states_its_statistic_and_threshold(
     msg = isolation_event_msg(ev)
     assert (msg.test, msg.llr, msg.threshold) == ('block', ev.llr, ev.threshold)
     assert isolation_text(ev) == 'sprt (block test)'
+
+
+def test_after_a_calibration_at_rest_the_block_test_measured_in_motion_finds_a_bias():
+    """
+    A boot at rest, then smooth turns: the block test re-measured in motion still finds a bias.
+
+    scripts/boot_at_rest.py's imu4 case (4 co-aligned MEMS IMUs, 120 Hz, 0.1 deg/s, static 60
+    s, a 30 s calibration at rest, then turns of 10 deg/s rms), seed 0, block_time 0.5 and
+    kf_robust: the test holds no evidence until its window in motion ends (about 60.5-90.5 s),
+    then a 3 sigma bias on imu3_gx from 120 s is isolated by the block test (1.99 s: its 4
+    blocks; the per-sample test alone 2.16 s), nothing else, no event before.
+    """
+    boot = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'boot_at_rest.py',
+                       'boot_at_rest')
+    cfg, t, rows, faulty = boot.data('imu4', 0, 120.0, 125.0, 3.0, 0.5, {'kf_robust': True})
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    events, measured = [], False
+    for stamp, row in zip(t, rows):
+        events += mon.update(float(stamp), row).events
+        measured = measured or mon.block_measuring
+    assert measured and mon.block_statistic is not None
+    first = events[0]
+    assert first.sensor_name == 'imu3_gx' and first.test == 'block', events
+    assert 120.0 < first.stamp <= 125.0
+    assert {e.sensor_name for e in events if e.llr >= e.threshold} == {'imu3_gx'}, events
 
 
 # ------------------------------------------------------------------ a synthetic flight

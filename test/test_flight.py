@@ -342,30 +342,45 @@ def test_static_start_is_at_rest_then_takes_off_into_the_same_motion():
         flight(FlightSpec(static_time=-1.0))
 
 
-def test_block_test_calibrated_at_rest_isolates_a_healthy_imu_after_take_off():
+def test_block_test_calibrated_at_rest_measures_its_noise_again_in_flight():
     """
-    A boot at rest, then flight: the low-frequency test's block noise is the rest's.
+    A boot at rest, then flight: the low-frequency test's block noise is measured in motion.
 
     FlightSpec(static_time=60), seed 0, near-Gaussian noise without bursts (the gross-sample
-    rule out of the way), the node's defaults on 4 IMUs (calibration 30 s, at rest). With
-    block_time 0.5 s a healthy IMU is isolated by the block test within 10 s of the take-off
-    (the 210 s flights of scripts/boot_at_rest.py --case flight: each of seeds 0-9, at 64.5-74.5
-    s): its block noise, measured at rest (about 0.22 deg/s), meets block means of 2-4 deg/s in
-    flight (the unsynchronised IMUs' lag on the angular acceleration and what the KF learned
-    from it; the per-sample test charges motion to its motion-aware variance, the block test
-    only the X part). With the default, block_time 0, nothing in the same 70 s. Why block_time
-    stays opt-in on a vehicle that boots on the ground.
+    rule out of the way), the node's defaults on 4 IMUs (calibration 30 s, at rest) with
+    block_time 0.5 s and kf_robust. Calibrated at rest the block noise (about 0.22 deg/s) met
+    block means of 0.4-1 deg/s rms in flight, nearly all the unsynchronised IMUs' lag (with
+    the offsets 0 the same flight's block means stay at rest's level, the X errors at 0 change
+    nothing): a healthy IMU was isolated by the block test 4.5 s after the take-off (64.5 s).
+    Now the test holds no evidence from the calibration's end until a window of the
+    calibration's blocks in motion measured its noise again (from the learning KF's first step
+    at about 60.6 s: 28 s of blocks), then runs: no event in 110 s, the block statistics held
+    (None) at the take-off and running at the end, below B_b. The compiled Monitor runs the
+    window in the core and decides the same: the same events and block statistics (1e-12 B_b).
     """
+    from redundant_imu_fdi.fast.monitor import FastMonitor
+
     boot = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'boot_at_rest.py',
                        'boot_at_rest')
-    spec = {'tail_dof': 1000.0, 'burst_rate': 0.0}
-    # onset 70 s, 0 s after it: a healthy 70 s run (the fault never starts)
-    on = boot.run('flight', 0, 0.5, 70.0, 0.0, 10.0, **spec)
-    assert on.healthy, 'the block test calibrated at rest must lose a healthy IMU in flight'
-    first = on.healthy[0]
-    assert first.test == 'block' and 60.0 < first.stamp < 70.0, first
-    off = boot.run('flight', 0, 0.0, 70.0, 0.0, 10.0, **spec)
-    assert off.healthy == [] and off.stat < 1.0
+    cfg, t, rows, _ = boot.data('flight', 0, 110.0, 110.0, 10.0, 0.5, {'kf_robust': True},
+                                tail_dof=1000.0, burst_rate=0.0)
+    core = Monitor(cfg.geometry(), cfg.monitor_config())
+    fast = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    events, measured, held_at_take_off = [], False, None
+    for stamp, row in zip(t, rows):
+        a, b = core.update(float(stamp), row), fast.update(float(stamp), row)
+        assert a.events == b.events
+        events += a.events
+        measured = measured or core.block_measuring
+        if held_at_take_off is None and stamp >= 65.0:
+            held_at_take_off = core.block_statistic is None
+    assert events == [], events
+    assert measured and held_at_take_off
+    s_core, s_fast = core.block_statistic, fast.block_statistic
+    assert s_core is not None and s_fast is not None
+    np.testing.assert_allclose(s_fast, s_core, rtol=0, atol=1e-12 * core.block_threshold)
+    assert float(s_core.max()) < core.block_threshold
+    assert fast.fast_epochs > 0  # the epochs outside the window ran compiled
 
 
 def test_synthetic_flight_with_accelerometers_healthy_then_biased(synthetic):

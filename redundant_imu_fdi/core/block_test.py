@@ -133,7 +133,8 @@ def sigma_upper(means: np.ndarray, confidence: float = BLOCK_CONFIDENCE,
     return np.sqrt(n * s2 / chi_square.ppf(1.0 - confidence, n))
 
 
-def sum_spread_upper(means: np.ndarray, b: int, confidence: float = BLOCK_CONFIDENCE) -> np.ndarray:
+def sum_spread_upper(means: np.ndarray, b: int,
+                     confidence: float = BLOCK_CONFIDENCE) -> np.ndarray:
     """
     Upper confidence bound on the spread of means of ``b`` consecutive rows, per column.
 

@@ -842,9 +842,10 @@ class Monitor:
 
     def _block_after_calibration(self) -> None:
         """
-        A calibration at rest that left X unseen (the compensator learns it): rest's block noise.
+        Hold the block test after a calibration at rest that left X unseen (rest's block noise).
 
-        The test holds no evidence until the window in motion measured it (core/block_test.py).
+        The compensator learns X then; the test holds no evidence until the window in motion
+        measured its noise again (core/block_test.py).
         """
         if self._block_state is not None and self._comp.learning and self._block_rest:
             self._block_phase = BLOCK_WAITING

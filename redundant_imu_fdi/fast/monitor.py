@@ -125,7 +125,7 @@ class FastMonitor(Monitor):
         return prep
 
     def _configure_block(self, idx, g) -> None:
-        """The block test's constants change (its window's end too): a new pack."""
+        """Drop the pack: the block test's constants change (its window's end too)."""
         self._pack = None
         super()._configure_block(idx, g)
 
