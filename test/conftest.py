@@ -163,8 +163,10 @@ SLOW = {
     'test_calibration_uncertainty.py::test_boot_at_rest_then_motion_learns_misalignment_and_'
     'isolates_a_10_sigma_bias': '206 s of a six-gyro set through the core Monitor, with and '
                                 'without the low-frequency test',
-    'test_flight.py::test_block_test_calibrated_at_rest_isolates_a_healthy_imu_after_take_off':
-        'two 70 s synthetic 4-IMU flights at 120 Hz through the core Monitor',
+    'test_flight.py::test_block_test_calibrated_at_rest_measures_its_noise_again_in_flight':
+        'a 110 s synthetic 4-IMU flight at 120 Hz through the core and the compiled Monitor',
+    'test_block_test.py::test_after_a_calibration_at_rest_the_block_test_measured_in_motion_'
+    'finds_a_bias': 'a 125 s synthetic 4-IMU run at 120 Hz through the core Monitor',
     'test_real_imu.py::test_drifting_healthy_set_stays_quiet_for_two_hours_and_frozen_calibration'
     '_does_not': 'a soak: two hours of a drifting healthy set, with and without tracking',
     'test_data_check_replay.py::test_every_ansfl_quad_flight_is_quiet':

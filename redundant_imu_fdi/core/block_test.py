@@ -57,14 +57,21 @@ motion (:meth:`BlockMeanTest.remeasure`): a window of as many blocks as the cali
 (at least MIN_BLOCKS), from the epoch the learning KF first steps on motion, of the block
 means the test would have stepped on (scaled as above), their spread about the window's own
 mean raised to its upper confidence bound as in calibration (chi-square, n - 1 degrees of
-freedom), solved per sensor, and never below the calibration's (s_j <- max(s_j, s_j,motion)).
-A bias cannot hide in it: one present over the whole window is the window's mean, not its
-spread, and the test weighs it against the spread after; one that starts at a fraction f of
-the window adds f (1 - f) b^2 <= b^2 / 4 to the variance (the spread at most sqrt(s^2 + b^2
-/ 4)), and the per-sample test runs throughout. Its cost: the low-frequency test runs from
-the window's end (a calibration_time of motion after the take-off), the per-sample test alone
-before it; a vehicle that never moves never has it. A calibration in motion (its X seen)
-measures the block noise in motion already and is unchanged.
+freedom), and at least sqrt(n_e) x the spread of the means of n_e = BLOCK_EVIDENCE
+consecutive blocks (overlapping batch means, :func:`sum_spread_upper`): in motion the block
+means are correlated (the lag term follows the rate's change, lag-1 correlation 0.3-0.7 on
+the synthetic flight), and the CUSUM sums the n_e blocks it needs to reach B_b, whose spread
+one block's does not show. Solved per sensor, never below the calibration's (s_j <- max(s_j,
+s_j,motion)). A bias cannot hide in it: one present over the whole window is the window's
+mean, not its spread, and the test weighs it against the spread after; one that starts at a
+fraction f of the window adds f (1 - f) b^2 <= b^2 / 4 to one block's variance (and to the
+n_e-block means', which the sqrt(n_e) then carries to at most about b), only during that one
+window, while the per-sample test runs. Its cost: the low-frequency test runs from the
+window's end (the calibration's length of blocks after the learning KF's first step: 28-30 s
+with a 30 s calibration), the per-sample test alone before it; a vehicle that never moves
+never has it. Only a calibration at rest (its median epoch's rate within REST_SIGMA of the
+fused noise: core/monitor.py) that left X unseen waits: one in motion measured its block
+noise in motion already and is unchanged.
 """
 from __future__ import annotations
 
