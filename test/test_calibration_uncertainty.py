@@ -87,7 +87,9 @@ def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bi
     to 0.001 for good and this bias was never isolated. With the low-frequency test on
     (block_time 0.5 s, its B_b and the per-sample B each of half the budget) the same, and
     its statistics stay low: the largest healthy S_j over seeds 0-9 is 0.20 B_b
-    (``scripts/boot_at_rest.py --case dodeca``; this seed 0.06), the per-sample one 0.11 B.
+    (``scripts/boot_at_rest.py --case dodeca``; this seed 0.06; 0.175 B_b with kf_robust and
+    the block noise measured again in motion after this calibration at rest), the per-sample
+    one 0.11 B.
     """
     seed = 1
     events, sens = _run(RestThen(60.0, SmoothRandom(seed=seed)), seed, duration=206.0,
