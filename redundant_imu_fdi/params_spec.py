@@ -559,9 +559,10 @@ PARAMS: tuple[Param, ...] = (
           "the per-sample one: a CUSUM per sensor on the parity's means over blocks of this "
           'time, scaled by their spread measured in calibration (a small bias under a '
           'vibration that is mostly high-frequency; after a calibration at rest the test waits '
-          'and measures that spread again over as many blocks in motion); the false-alarm budget is split in halves '
-          'between the two tests; at least 4 blocks of evidence carry it to B; 0 = off (the '
-          'default: with it, the 3-IMU set after an isolation loses a healthy IMU more often; '
+          'and measures that spread again over as many blocks in motion); the false-alarm '
+          'budget is split in halves between the two tests; at least 4 blocks of evidence '
+          'carry it to B; 0 = off (the default: with it, the 3-IMU set after an isolation '
+          'loses a healthy IMU more often; '
           "docs/results.md; the accelerometers': accel_block_time)", unit='s',
           group='detection', range='[0, 60]', details='And 0 or at least two periods.'),
     Param('motion_model', 'bool', True,
