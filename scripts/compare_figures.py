@@ -278,6 +278,13 @@ def _run(cmd: list[str], tree: Path, log: Path, nice: int) -> dict:
     return info
 
 
+def bench_sections(tree: Path) -> tuple[str, ...]:
+    """Return the bench sections ``tree`` has (its report's SECTIONS; () if it has none)."""
+    src = (tree / 'redundant_imu_fdi' / 'bench' / 'report.py').read_text()
+    m = re.search(r'^SECTIONS = \(([^)]*)\)', src, re.M)
+    return tuple(re.findall(r"'(\w+)'", m.group(1))) if m else ()
+
+
 def run_trees(shas: Sequence[str], work: Path, results: Sequence[str], bench: Sequence[str],
               quick: bool, reuse: bool, nice: int) -> list[dict]:
     """Run the results (of the trees in ``results``) and the bench sections; return the runs."""
@@ -311,8 +318,8 @@ def run_trees(shas: Sequence[str], work: Path, results: Sequence[str], bench: Se
         for sha, tree in pairs if i % 2 == 0 else pairs[::-1]:
             out = work / f'out-{sha}' / 'bench'
             done = out / f'.{section}-done'
-            if reuse and done.is_file():
-                continue
+            if (reuse and done.is_file()) or section not in bench_sections(tree):
+                continue  # done, or a section the tree has not (its figures: one side only)
             out.mkdir(parents=True, exist_ok=True)
             cmd = [py, '-m', 'redundant_imu_fdi.bench.report', '--out', str(out),
                    '--only', section] + (['--quick'] if quick else [])
@@ -401,20 +408,89 @@ def render(old_name: str, new_name: str, parts: dict[str, list[Row]], command: s
                      f"| {r['cpu_s']} | {r['load']} |")
         L.append('')
     for title, rows in parts.items():
-        c = counts(rows)
-        L.append(f'## {title}\n')
-        L.append(', '.join(f'{k}: {v}' for k, v in sorted(c.items())) + '\n')
-        rest = [r for r in rows if r.verdict != 'equal']
-        if rest:
-            L.append('Every figure not equal:\n')
-            L += _table(rest)
-        L += ['<details><summary>every figure of this part</summary>\n', *_table(rows),
-              '</details>\n']
+        L += _part(title, rows)
     return '\n'.join(L)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run (or reuse) both trees' outputs and write the comparison page."""
+def unpaired_headings(rows: Sequence[Row]) -> dict[str, tuple[str, int]]:
+    """
+    Return the headings none of whose figures is paired: heading -> (its one verdict, count).
+
+    A section one tree's run did not make (or has not) is all 'old only' or all 'new only': a
+    count says that, where a row per figure would only repeat the verdict.
+    """
+    by: dict[str, set[str]] = {}
+    n: dict[str, int] = {}
+    for r in rows:
+        h = r.key.split(' | ')[0]
+        by.setdefault(h, set()).add(r.verdict)
+        n[h] = n.get(h, 0) + 1
+    return {h: (next(iter(v)), n[h]) for h, v in by.items()
+            if len(v) == 1 and v <= {'old only', 'new only'}}
+
+
+def _part(title: str, rows: Sequence[Row]) -> list[str]:
+    """Return one part of the page: its counts, each figure once (one-sided headings counted)."""
+    c = counts(rows)
+    L = [f'## {title}\n', ', '.join(f'{k}: {v}' for k, v in sorted(c.items())) + '\n']
+    alone = unpaired_headings(rows)
+    if alone:
+        L += ['Headings none of whose figures is in the other run (counted, not listed):\n',
+              '| heading | verdict | figures |', '|---|---|---|',
+              *(f'| {_cell(h) or "(before the first heading)"} | {v} | {k} |'
+                for h, (v, k) in alone.items()), '']
+    listed = [r for r in rows if r.key.split(' | ')[0] not in alone]
+    rest = [r for r in listed if r.verdict != 'equal']
+    if rest:
+        L.append('Every other figure not equal:\n' if alone else 'Every figure not equal:\n')
+        L += _table(rest)
+    same = [r for r in listed if r.verdict == 'equal']
+    if same:
+        L += ['<details><summary>every figure equal in this part</summary>\n', *_table(same),
+              '</details>\n']
+    return L
+
+
+def _sections(figures: Iterable[Figure]) -> list[str]:
+    """Return the bench sections of ``figures`` in their order."""
+    return list(dict.fromkeys(f.key.split(' | ')[0] for f in figures))
+
+
+def also_parts(work: Path, old: str, new: str,
+               renames: Sequence[tuple[str, str]]) -> dict[str, list[Row]]:
+    """
+    Return the parts of a comparison run earlier in its own ``work`` directory.
+
+    Its bench sections (old against new), its results where both trees ran them, and the
+    committed docs/bench.json of its new tree against that run (the sections run).
+    """
+    (ro, bo), (rn, bn) = _outputs(work / f'out-{old}'), _outputs(work / f'out-{new}')
+    parts: dict[str, list[Row]] = {}
+    if ro and rn:
+        parts[f'docs/results.md: {old} against {new}, this run'] = compare(
+            renamed(ro, renames), rn)
+    if bo or bn:
+        ran = _sections(bo + bn)
+        parts[f"docs/bench.md (bench.json rows, sections {', '.join(ran)}): {old} against "
+              f'{new}, this run'] = compare(renamed(bo, renames), bn)
+        bd = _figures(Path(), work / f'tree-{new}' / 'docs' / 'bench.json')[1]
+        done = set(_sections(bn))
+        parts[f'the committed docs/bench.json of {new} against this run of it (sections '
+              f"{', '.join(_sections(bn))})"] = compare(
+            [f for f in bd if f.key.split(' | ')[0] in done], bn)
+    return parts
+
+
+def _logged_runs(work: Path) -> list[dict]:
+    """Return the runs logged in ``work``/runs.jsonl (none if absent)."""
+    log = work / 'runs.jsonl'
+    if not log.is_file():
+        return []
+    return [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+
+
+def _parser() -> argparse.ArgumentParser:
+    """Return the command line's parser."""
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument('--old', help='the commit before (git SHA)')
     ap.add_argument('--new', help='the commit after (git SHA)')
@@ -442,8 +518,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="words of the old pages' keys (a heading or row label; the old tree's "
                     "and the committed docs') as the new tree words them, replaced before the "
                     'figures are paired (repeatable)')
+    ap.add_argument('--also', nargs=3, action='append', default=[],
+                    metavar=('WORK', 'OLD', 'NEW'),
+                    help='a comparison run earlier with its own --work (e.g. bench sections '
+                    'run later against a later tree): its parts and runs added to the page')
     ap.add_argument('--notes', type=Path, help='markdown put under the page header')
     ap.add_argument('--out', type=Path, default=REPO / 'docs' / 'figures_compared.md')
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run (or reuse) both trees' outputs and write the comparison page."""
+    ap = _parser()
     args = ap.parse_args(argv)
     runs: list[dict] = []
     if args.compare:
@@ -468,7 +554,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             fh.writelines(json.dumps(r) + '\n' for r in runs)
         old_dir, new_dir = args.work / f'out-{args.old}', args.work / f'out-{args.new}'
         old_name, new_name = args.old, args.new
-        runs = [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+        runs = _logged_runs(args.work)
         args.docs = args.docs or args.work / f'tree-{args.new}' / 'docs'
     (ro, bo), (rn, bn) = _outputs(old_dir), _outputs(new_dir)
     old_page = f'{old_name}, this run'
@@ -502,6 +588,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parts[f'Real recordings ({args.real_source.name}): {old_page} against {new_name} with '
               f"{', '.join(args.real_with)} over its defaults"] = compare(
             [f for f in ro if f.key in keys], rw)
+    for work, old_sha, new_sha in args.also:
+        parts.update(also_parts(Path(work), old_sha, new_sha, args.rename))
+        runs += _logged_runs(Path(work))
+        new_name += f'; {old_sha} against {new_sha}'
     command = 'python scripts/compare_figures.py ' + shlex.join(
         sys.argv[1:] if argv is None else argv)
     notes = args.notes.read_text() if args.notes else ''

@@ -176,3 +176,64 @@ def test_renamed_heading_pairs(tmp_path):
     assert page.count('equal: 1\n') == 2
     assert "--rename 'Real recordings (MIMU4444, issue 9)' 'Real recordings: gyros (MIMU4444)'" \
         in page
+
+
+def test_one_sided_heading_counted_each_figure_once(tmp_path):
+    """A heading the other run has not: one count row; every other figure listed exactly once."""
+    cf = _script()
+    old_md = ('## Shared\n\n| rec | B | c |\n|---|---|---|\n| exp_1 | 25.3 | 0.5 |\n\n'
+              '## Not run\n\n| flight | x |\n|---|---|\n| a | 1 |\n| b | 2 |\n| c | 3 |\n')
+    new_md = '## Shared\n\n| rec | B | c |\n|---|---|---|\n| exp_1 | 25.3 | 0.6 |\n'
+    rows = cf.compare(cf.parse_results(old_md), cf.parse_results(new_md))
+    assert cf.unpaired_headings(rows) == {'Not run': ('old only', 3)}
+    # a heading with one figure paired is not one-sided: its unpaired figures are listed
+    mixed = cf.compare(cf.parse_results(old_md.replace('## Not run', '')),
+                       cf.parse_results(new_md))
+    assert cf.unpaired_headings(mixed) == {}
+    page = '\n'.join(cf._part('t', rows))
+    assert '| Not run | old only | 3 |' in page
+    assert 'Not run |' not in page.replace('| Not run | old only | 3 |', '')
+    for r in rows[:2]:  # the paired figures: the changed one above, the equal one below, once
+        assert page.count(f'| {cf._cell(r.key)} |') == 1
+
+
+def test_section_a_tree_has_not_and_an_earlier_work(tmp_path):
+    """A bench section read from the tree's SECTIONS; --also adds another work's bench parts."""
+    cf = _script()
+    for sha, sections in (('old', "'core', 'dds'"), ('new', "'core', 'dds', 'dds_faults'")):
+        (tmp_path / f'tree-{sha}' / 'redundant_imu_fdi' / 'bench').mkdir(parents=True)
+        (tmp_path / f'tree-{sha}' / 'redundant_imu_fdi' / 'bench' / 'report.py').write_text(
+            f'x = 1\nSECTIONS = ({sections})\n')
+    assert cf.bench_sections(tmp_path / 'tree-old') == ('core', 'dds')
+    assert 'dds_faults' in cf.bench_sections(tmp_path / 'tree-new')
+    # the earlier work: dds of both trees, dds_faults of the new one only; the new tree's docs
+    for sha, bench in (('old', _bench(6.39, 0, False)), ('new', _bench(5.14, 0, True))):
+        (tmp_path / f'out-{sha}' / 'bench').mkdir(parents=True)
+        (tmp_path / f'out-{sha}' / 'bench' / 'bench.json').write_text(json.dumps(bench))
+    (tmp_path / 'tree-new' / 'docs').mkdir()
+    (tmp_path / 'tree-new' / 'docs' / 'bench.json').write_text(json.dumps(_bench(5.5, 1, True)))
+    (tmp_path / 'runs.jsonl').write_text(json.dumps(
+        {'cmd': 'python -m redundant_imu_fdi.bench.report --only dds', 'tree': 'tree-new',
+         'rc': 0, 'start': '05:00:00', 'wall_s': 1.0, 'cpu_s': 1.0, 'load': '1.0 -> 1.1'}) + '\n')
+    parts = cf.also_parts(tmp_path, 'old', 'new', [])
+    assert list(parts) == ['docs/bench.md (bench.json rows, sections core, dds, soak, '
+                           'dds_faults): old against new, this run',
+                           'the committed docs/bench.json of new against this run of it '
+                           '(sections core, dds, soak, dds_faults)']
+    first, docs = parts.values()
+    assert _verdicts(first)['dds_faults | SPRT isolations of the 2 faults [count]'][2] == 'new only'
+    assert _verdicts(docs)['dds | fdi 1000 Hz: dropped sets of 60000 [count]'] == (
+        '1', '0', 'changed')
+    # through the command line: the parts and the earlier work's runs on the page
+    d = tmp_path / 'cmp'
+    for sub in ('a', 'b'):
+        (d / sub / 'results').mkdir(parents=True)
+        (d / sub / 'results' / 'results.md').write_text(OLD_MD)
+    out = tmp_path / 'cmp.md'
+    assert cf.main(['--compare', str(d / 'a'), str(d / 'b'), '--also', str(tmp_path), 'old',
+                    'new', '--out', str(out)]) == 0
+    page = out.read_text()
+    assert '# Figures compared: a against b; old against new' in page
+    assert '## the committed docs/bench.json of new against this run of it' in page
+    assert '| tree-new | `python -m redundant_imu_fdi.bench.report --only dds` | 05:00:00 |' \
+        in page
