@@ -132,3 +132,25 @@ def test_dds_fault_run_reports_its_isolation(tmp_path) -> None:
     assert 1.0 <= iso['at_s'] <= 1.5  # the deciding set: at or after the onset, in the window
     for k in ('event_latency_ms', 'fused_latency_max_ms', 'deciding_set_latency_ms'):
         assert math.isfinite(iso[k]) and iso[k] >= 0, k
+
+
+def test_rerun_of_dds_replaces_its_memory_rows(tmp_path) -> None:
+    """`--only dds` writes 'memory' rows too: an earlier run's are replaced, not kept beside."""
+    from redundant_imu_fdi.bench import report
+
+    def fig(section: str, value: float, date: str) -> dict:
+        return {'section': section, 'name': f'{section} figure', 'value': value, 'unit': 'MB',
+                'target': '', 'ok': None, 'command': 'c', 'date': date}
+
+    earlier = {'figures': [fig('soak', 0.0, 'a'), fig('dds', 1.0, 'a'), fig('memory', 141.0, 'a')],
+               'runs': [{'command': 'c', 'mode': 'full', 'date': 'a',
+                         'sections': ['dds', 'memory', 'soak']}], 'details': {}}
+    path = tmp_path / 'bench.json'
+    path.write_text(json.dumps(earlier))
+    rerun = {'figures': [fig('dds', 2.0, 'b'), fig('memory', 235.0, 'b')], 'details': {},
+             'runs': [{'command': 'c --only dds', 'mode': 'full', 'date': 'b',
+                       'sections': ['dds']}]}
+    merged = report._merge(path, rerun, ['dds'])
+    assert [(f['section'], f['value'], f['date']) for f in merged['figures']] == [
+        ('soak', 0.0, 'a'), ('dds', 2.0, 'b'), ('memory', 235.0, 'b')]
+    assert [r['sections'] for r in merged['runs']] == [['soak'], ['dds']]

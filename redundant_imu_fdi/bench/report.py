@@ -604,6 +604,9 @@ def table(data: dict) -> str:
 
 
 SECTIONS = ('core', 'replay', 'soak', 'fleet', 'fleet_memory', 'dds', 'dds_load', 'dds_faults')
+#: the figure sections a run section writes where they are not its own name alone (dds ends with
+#: the node's 600 s RSS run, its 'memory' rows)
+WRITES = {'dds': ('dds', 'memory')}
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
@@ -674,12 +677,16 @@ def _merge(path: Path, data: dict, sections: list[str]) -> dict:
     """
     Put this run's figures of ``sections`` in place of those of the earlier report at ``path``.
 
-    Its other figures (and details) kept, each with its run's command and date.
+    Those of the figure sections each writes (WRITES: dds also 'memory'), so that a re-run leaves
+    no earlier run's rows of the same figures beside its own. Its other figures (and details)
+    kept, each with its run's command and date.
     """
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
         return data
+    # a section's figures replace every earlier figure of the sections it writes
+    sections = [x for name in sections for x in WRITES.get(name, (name,))]
     keep = [{**f, 'date': f.get('date', old.get('date', ''))} for f in old.get('figures', [])
             if f['section'] not in sections]
     order = {name: i for i, name in enumerate(SECTIONS)}
