@@ -221,7 +221,8 @@ def test_section_a_tree_has_not_and_an_earlier_work(tmp_path):
                            'the committed docs/bench.json of new against this run of it '
                            '(sections core, dds, soak, dds_faults)']
     first, docs = parts.values()
-    assert _verdicts(first)['dds_faults | SPRT isolations of the 2 faults [count]'][2] == 'new only'
+    faults = 'dds_faults | SPRT isolations of the 2 faults [count]'
+    assert _verdicts(first)[faults][2] == 'new only'
     assert _verdicts(docs)['dds | fdi 1000 Hz: dropped sets of 60000 [count]'] == (
         '1', '0', 'changed')
     # through the command line: the parts and the earlier work's runs on the page
