@@ -610,13 +610,15 @@ WRITES = {'dds': ('dds', 'memory')}
 
 #: What the figures mean where the table cannot say it (rendered under the table).
 NOTES = [
-    '- The run of core, dds and dds_faults on 2026-12-24 02:54-03:18 UTC had the 1-min load '
-    "average at 6-12 on the 2 cores (other developers' test suites): the relay itself dropped "
-    '34368 of 60000 sets at 1 kHz and 10034 of 20000 in dds_faults, and its latency was 1.4 s. '
-    'Those dds and dds_faults rows measure the machine; only their same-run ratios (FDI / relay, '
-    'fault / no fault) and the core rows (CPU of the thread, interleaved pairs) carry over. '
-    'Every dds_faults event latency there includes that queueing (about 1 s); the core row '
-    "'event published after the set began' is the node's own path.",
+    '- The core rows are the run of 2026-12-24 02:54 UTC, at a 1-min load average of 6-12 on '
+    "the 2 cores (other developers' test suites): only their CPU of the thread and interleaved "
+    "pairs carry over; the core row 'event published after the set began' is the node's own "
+    'path. The soak, dds, memory, dds_load and dds_faults rows are the runs of 2026-12-25 '
+    '05:15-06:10 UTC (each its command; the same runs as figures_compared.md, against 6acd452) '
+    'at a load of 4.2-6.3: their latencies measure the machine as much as the node, their '
+    'same-run ratios (FDI / relay, fault / no fault) carry over; the 1 kHz dds pair was one '
+    'queue there (FDI p99 0.5 s, no set dropped; the same pair again at once: p99 12 ms, '
+    '1.37x the relay).',
     "- The machine is shared (2 cores, other engineers' tests and benches beside these runs): "
     'compared figures are measured in one run, interleaved (core Monitor and FastMonitor call by '
     'call; fleet 1 2 2 1 workers), and the fleet rows give the 1-min load average.',
