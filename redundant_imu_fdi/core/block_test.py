@@ -105,21 +105,6 @@ MIN_BLOCKS = 4
 WINDOW_BATCH = int(BLOCK_EVIDENCE)
 
 
-def _known_root(alpha: float, target: float) -> float:
-    """
-    threshold_for_arl(alpha, target), from KNOWN_ROOTS if there, else found and kept in it.
-
-    The same B bits either way (a root is a function of its key); a design that comes back (a
-    reconfiguration, a process given the kept roots, threshold_cache) is a lookup, not the
-    0.05-0.2 s of a root-find.
-    """
-    known = th.KNOWN_ROOTS  # looked up at each call: a caller may put another dict there
-    b = known.get((alpha, target))
-    if b is None:
-        b = known[(alpha, target)] = th.threshold_for_arl(alpha, target)
-    return b
-
-
 @dataclass
 class BlockState:
     """Statistics (ma,), the epoch each was last 0 (ma,), and the running block sum (ma,)."""
@@ -255,7 +240,7 @@ class BlockMeanTest:
         self._diag = np.einsum('ij,j,ij->i', projector, s2, projector)  # Sigma_ii
         alpha = np.maximum(self.ratio * np.sqrt(s2 * info), MIN_BLOCK_ALPHA)
         target = len(idx) * self._mtbf * self._block_rate
-        self.threshold = max(_known_root(float(a), float(target))
+        self.threshold = max(th.known_root(float(a), float(target))
                              for a in np.unique(np.round(alpha, 3)))
         self.alpha = alpha
         self._half = 0.5 * alpha

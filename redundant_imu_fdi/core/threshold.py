@@ -298,12 +298,17 @@ ALPHA_DECIMALS = 4
 KNOWN_ROOTS: dict[tuple[float, float], float] = {}
 
 
-@lru_cache(maxsize=256)
-def _cached_threshold(alpha: float, target: float) -> float:
+def known_root(alpha: float, target: float) -> float:
+    """threshold_for_arl(alpha, target) from KNOWN_ROOTS if there, else found and kept in it."""
     b = KNOWN_ROOTS.get((alpha, target))
     if b is None:
         b = KNOWN_ROOTS[(alpha, target)] = threshold_for_arl(alpha, target)
     return b
+
+
+@lru_cache(maxsize=256)
+def _cached_threshold(alpha: float, target: float) -> float:
+    return known_root(alpha, target)
 
 
 @dataclass(frozen=True)
