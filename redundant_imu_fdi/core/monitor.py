@@ -57,7 +57,12 @@ isolation and reconfiguration.
   isolated; the event's onset is the stamp of the first epoch after that sensor's CUSUM
   was last 0 (Page's change-time estimate). Reconfiguration: new geometry, KF
   transferred (core.kalman ``transfer``), a new detector (threshold designed for the
-  new geometry), statistics restarted.
+  new geometry), statistics restarted. The new set's noise is estimated again from the
+  calibration's epochs, projected onto it (core/noise.py ``subset_noise``: what a calibration
+  of that set alone finds): the per-sensor split of the whole set gives two sensors that share
+  an error (a common mount) less noise than either shows once the other is gone (a development
+  flight: 1.81 deg/s on imu2_gz among four, 3.2-3.7 among three, and imu_2 isolated 6 s after
+  imu_1). A stored calibration holds no epochs: its noise is kept.
 - B comes from :attr:`designer` (core/designer.py) at once: the exact design if known, else
   (the node's background designer) the bound, never below it, until the exact B is ready;
   :attr:`threshold_source` and each event's say which. Every configuration queues the designs
@@ -95,7 +100,7 @@ from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .lag import LagTerm
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
-from .noise import calibrated_noise, noise_in_use, provisional_noise
+from .noise import calibrated_noise, noise_in_use, provisional_noise, second_half, subset_noise
 from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 from .variance_avg import AveragedMotionVariance
@@ -451,6 +456,8 @@ class Monitor:
         #: configuration (_PreparedSet), built ahead (outside any epoch) by _prepare_reachable
         #: while monitoring; keyed by the active indices' bytes. A new dict per configuration.
         self._prepared: dict[bytes, _PreparedSet] = {}
+        #: the noise of each set one isolation reaches (_subset_noise), estimated ahead with it
+        self._reachable_noise: dict[bytes, np.ndarray] = {}
         #: how the last reconfiguration after an isolation was built: "prepared" (adopted) or
         #: "inline" (nothing ready: built in the epoch); "" before any
         self.reconfiguration_source = ''
@@ -532,6 +539,9 @@ class Monitor:
 
     def _start_calibration(self) -> None:
         self._calib_elapsed = 0.0
+        #: (the calibrated set, the second half of its calibration's compensated parity, parity
+        #: and LS rate): the noise of every set an isolation reaches is estimated from them
+        self._noise_rows: tuple[np.ndarray, tuple] | None = None
         self._block_phase = BLOCK_RUNS
         self._calib_p: list[np.ndarray] = []
         self._calib_w: list[np.ndarray] = []
@@ -759,6 +769,7 @@ class Monitor:
         elif kf == 'transfer' and self._kf is not None:
             keep = [int(np.flatnonzero(old_idx == i)[0]) for i in idx]
             self._kf = self._kf.transfer(keep, g)
+            self._kf.set_noise(self._noise[idx])
         if kf is None:
             self._kf = None
         return keep
@@ -947,10 +958,11 @@ class Monitor:
         build in pieces (None between them) that ThresholdDesigner.build_step runs later.
         """
         params = self._params
+        self._reachable_noise = noises = {}
         if not (self.designer.background and needs_design(params)):
             return
         idx = idx.copy()
-        geometry0, noise_all = self.geometry0, self._noise.copy()
+        geometry0, noise_all, rows = self.geometry0, self._noise.copy(), self._noise_rows
         reachable = self._reachable
         self._prepared = prepared = {}
         # the whole configuration too once calibrated (the KF no longer steps: its transfer
@@ -978,7 +990,11 @@ class Monitor:
                 if not g.can_detect:  # nothing to design for
                     continue
                 yield None
-                noise = noise_all[rest]
+                own = self._subset_noise(rows, rest, g)
+                if own is not None:
+                    noises[rest.tobytes()] = own
+                noise_in = noise_all[rest] if own is None else own
+                noise = noise_in
                 try:
                     self.designer.keys_of(params, g, noise)
                 except ValueError:
@@ -986,7 +1002,7 @@ class Monitor:
                 yield params, g, noise
                 if kf is not None:
                     prepared[rest.tobytes()] = yield from self._prepare_set(
-                        idx, rest, g, noise_all[rest], noise, kf)
+                        idx, rest, g, noise_in, noise, kf)
                     yield None
 
         self.designer.prepare_later(configurations)
@@ -1006,6 +1022,7 @@ class Monitor:
         """
         keep = [int(np.flatnonzero(parent == i)[0]) for i in idx]
         new_kf = kf.transfer(keep, g)
+        new_kf.set_noise(noise_in)
         yield None
         devices = self.devices[idx]
         comp = Compensator.plan(g, noise, new_kf)
@@ -1045,6 +1062,28 @@ class Monitor:
                 or not np.array_equal(prep.noise_in, self._noise[idx])):
             return None
         return prep
+
+    def _subset_noise(self, rows: tuple[np.ndarray, tuple] | None, idx: np.ndarray,
+                      g: Geometry) -> np.ndarray | None:
+        """
+        Return the noise of the set ``idx`` estimated from the calibration's ``rows`` (None: none).
+
+        As the calibration of that set alone would have (core/noise.py subset_noise, then the
+        configured values where the data do not show more, noise_in_use). None without rows (a
+        stored calibration), for a set the calibration did not hold, below 4 sensors, or with a
+        sensor no parity component sees (V'_ii = 0: nothing measures its noise).
+        """
+        if rows is None or idx.size < 4:
+            return None
+        cal_idx, parity = rows
+        pos = np.searchsorted(cal_idx, idx)
+        if np.any(pos >= cal_idx.size) or not np.array_equal(cal_idx[pos], idx):
+            return None
+        v = g.projector
+        if np.any(np.diag(v) < 1e-9):  # a sensor no parity sees: its noise is not measured
+            return None
+        est, s_meas, n_used = subset_noise(parity, pos, v, g.pinv, self._floor[idx])
+        return noise_in_use(self._configured_noise[idx], est, s_meas, v, n_used)
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability
@@ -1123,6 +1162,7 @@ class Monitor:
             if self._lag is not None and len(self._calib_g) == len(ps):
                 ps = ps + (np.array(self._calib_g) * self._lag.tau) @ self._V.T
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
+            self._noise_rows = (idx.copy(), second_half(ps, p, w))
             if self._block is not None:
                 self._block.calibrate(ps, idx, self._V, self.m)
             self.noise_estimate[:] = np.nan
@@ -1196,6 +1236,7 @@ class Monitor:
         conf = self._configured_noise
         self._active[:] = True
         self._noise = np.where(conf > 0, np.maximum(conf, noise), noise)
+        self._noise_rows = None  # no calibration rows are stored: a set's noise is kept
         self.noise_estimate = np.asarray(state.get('noise_estimate', noise), float).reshape(m)
         self._noise_known = True
         self._motion.load(state['motion'])
@@ -1417,6 +1458,12 @@ class Monitor:
         idx = np.flatnonzero(self._active).astype(np.intp)
         g = self._subset(idx)  # the capability after it, which the event states
         self._next_geom = (idx.tobytes(), g)
+        if g is not None and self._mode is not Mode.CALIBRATING:
+            own = self._reachable_noise.get(idx.tobytes())
+            if own is None:
+                own = self._subset_noise(self._noise_rows, idx, g)
+            if own is not None:
+                self._noise[idx] = own
         capability = Capability.NONE if g is None else g.capability
         events = [
             IsolationEvent(

@@ -82,17 +82,50 @@ def calibrated_noise(parity: np.ndarray, rates: np.ndarray, projector: np.ndarra
     Also takes the LS rates (n, 3) of the same epochs; returns (sigma, the measured parity
     stds, epochs used).
     """
-    # the second half: the filter has converged there (its first seconds in motion leave
-    # the compensation off)
-    half = parity.shape[0] // 2
-    parity, rates = parity[half:], rates[half:]
-    n = parity.shape[0]
-    if n >= 8:
-        motion = np.r_[np.inf, np.linalg.norm(np.diff(rates, axis=0), axis=1)]
-        quiet = motion <= np.median(motion)
-        parity = parity[quiet]
+    parity, rates = second_half(parity, rates)
+    parity = quieter_half(parity, rates)
     s = robust_std(parity)
     return solve_sensor_noise(s, projector, floor, parity.shape[0]), s, int(parity.shape[0])
+
+
+def second_half(*rows: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Return the second half of each of ``rows`` (n, .): the filter has converged there."""
+    return tuple(np.asarray(r, dtype=float)[r.shape[0] // 2:] for r in rows)
+
+
+def quieter_half(parity: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """
+    Return the rows of ``parity`` (n, m) whose LS rate (``rates`` (n, 3)) changed least.
+
+    The quieter half by the rate's change (angular acceleration; all rows below 8): motion
+    does not inflate the estimate.
+    """
+    if parity.shape[0] >= 8:
+        motion = np.r_[np.inf, np.linalg.norm(np.diff(rates, axis=0), axis=1)]
+        parity = parity[motion <= np.median(motion)]
+    return parity
+
+
+def subset_noise(rows: tuple[np.ndarray, np.ndarray, np.ndarray], keep: np.ndarray,
+                 projector: np.ndarray, pinv: np.ndarray,
+                 floor: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """
+    Estimate the noise of a subset of the sensors from a calibration's rows of the whole set.
+
+    ``rows``: the :func:`second_half` of the compensated parity p_s, the parity p (n, m) and the
+    LS rate w (n, 3); ``keep`` the subset's positions, ``projector`` and ``pinv`` its V' and
+    H'^+. The subset's parity is V' S p exactly (V' S H = 0, S the row selection) and its LS
+    rate w + H'^+ S p (S m = S H w + S p), so the estimate is the one a calibration of the
+    subset alone would make (:func:`calibrated_noise` on its rows); returns the same. Why: the
+    per-sensor solve on the whole set splits what two sensors share (a common mount's
+    vibration) as if it were nobody's noise; once one of them is gone the other's parity
+    carries it in full.
+    """
+    ps, p, w = rows
+    keep = np.asarray(keep, dtype=np.intp)
+    sub = quieter_half(ps[:, keep] @ projector.T, w + p[:, keep] @ pinv.T)
+    s = robust_std(sub)
+    return solve_sensor_noise(s, projector, floor, sub.shape[0]), s, int(sub.shape[0])
 
 
 def noise_in_use(configured: np.ndarray, estimate: np.ndarray, parity_std: np.ndarray,
