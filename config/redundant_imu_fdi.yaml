@@ -194,10 +194,12 @@
     # Two-stage KF: bias random walk (eq. 18); 0 = constant bias [rad/s/sqrt(s)]. Must be >=
     # 0 rad/s/sqrt(s).
     kf_bias_walk: 0.0
-    # Two-stage KF in calibration: an epoch whose innovation lies beyond its 1 - 1e-4 chi2
-    # quantile is weighed as one at it (at rest a heavy-tailed sample or a burst otherwise
-    # teaches X its own direction, and the take-off isolates a healthy IMU); false = the
-    # Gaussian update (the paper).
+    # Two-stage KF in calibration, and while it learns X after a calibration at rest: an
+    # epoch whose innovation lies beyond its 1 - 1e-4 chi2 quantile is weighed as one at it
+    # (at rest a heavy-tailed sample or a burst otherwise teaches X its own direction, and
+    # the take-off isolates a healthy IMU; the learning robust too, else a jerk after a
+    # calibration that down-weighed the first motion is taught to X at full gain); false =
+    # the Gaussian update (the paper).
     kf_robust: false
     # After calibration: time constant of the tracking of X and b; 0 = frozen (the paper)
     # [s]. Must be >= 0 s.

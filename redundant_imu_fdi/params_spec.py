@@ -534,10 +534,12 @@ PARAMS: tuple[Param, ...] = (
           'two-stage KF: bias random walk (eq. 18); 0 = constant bias', unit='rad/s/sqrt(s)',
           group='detection', range='[0, inf)'),
     Param('kf_robust', 'bool', _KALMAN['robust'],
-          'two-stage KF in calibration: an epoch whose innovation lies beyond its 1 - 1e-4 '
-          'chi2 quantile is weighed as one at it (at rest a heavy-tailed sample or a burst '
-          'otherwise teaches X its own direction, and the take-off isolates a healthy IMU); '
-          'false = the Gaussian update (the paper)', group='detection'),
+          'two-stage KF in calibration, and while it learns X after a calibration at rest: an '
+          'epoch whose innovation lies beyond its 1 - 1e-4 chi2 quantile is weighed as one at '
+          'it (at rest a heavy-tailed sample or a burst otherwise teaches X its own direction, '
+          'and the take-off isolates a healthy IMU; the learning robust too, else a jerk '
+          'after a calibration that down-weighed the first motion is taught to X at full '
+          'gain); false = the Gaussian update (the paper)', group='detection'),
     Param('tracking_time', 'double', 60.0,
           'after calibration: time constant of the tracking of X and b; 0 = frozen (the paper)',
           unit='s', group='detection', range='[0, inf)'),

@@ -21,10 +21,14 @@ when it is not configured, core/noise.py). After it:
   UNSEEN_FRACTION x_std^2 V_ii for some i (V_ii x_std^2 I is the prior's W_i), the two-stage
   KF keeps stepping after calibration on p - db (the calibration goes on in the directions it
   did not see; b's drift stays the tracking's); X, b and W follow it, so the sensitivity
-  comes back as motion makes X observable. It stops for good once X at LEARN_RATE is worth
-  at most LEARN_FRACTION of every component's noise variance, lambda_max(W_i[:3, :3])
-  LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration in motion never starts it (its X
-  is known to a fraction 1e-5 or less of the prior).
+  comes back as motion makes X observable. Its steps are robust when the calibration's are
+  (``KalmanConfig.robust``): a robust calibration that ends in the first motion weighs those
+  epochs down and leaves X's covariance wide where they would have shrunk it, and a Gaussian
+  step after it then took a jerk's unmodelled residual (the samples' skew on w_dot, chi2 9-15
+  times its gate on a real array) for X at the full gain of that wide covariance. It stops for
+  good once X at LEARN_RATE is worth at most LEARN_FRACTION of every component's noise
+  variance, lambda_max(W_i[:3, :3]) LEARN_RATE^2 <= LEARN_FRACTION sigma_p,i^2. A calibration
+  in motion never starts it (its X is known to a fraction 1e-5 or less of the prior).
 - Which epochs step it (``visible``): only those whose rate shows the X still unlearned,
 
       (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2  and  v^T W_i v > LEARN_FRACTION sigma_p,i^2
@@ -285,7 +289,8 @@ class Compensator:
         stepped = False
         while pending and pending[0][0] <= self._epoch - self.learn_delay:
             _, y, w0, e0 = pending.popleft()
-            self.kf.step(y, w0, e0)
+            # robust as the calibration's steps when the KF's config asks it (calibrate)
+            self.kf.step(y, w0, e0, robust=True)
             stepped = True
             self._learn_epochs += 1
             if self._learn_epochs % LEARN_CHECK == 0:

@@ -22,9 +22,10 @@ null(V) do not reach y; with isotropic priors (the defaults) every gain lies in
 range(V), so those parts keep their zero prior mean and the estimates stay in range(V),
 where the true X = V H*_m and b = V b*_s live.
 
-Outliers (``KalmanConfig.robust``, the node's ``kf_robust``; the calibration's steps:
-core/compensator.py). R is Gaussian; a sample of heavy-tailed noise, or a burst on one sensor,
-enters the parity and the fused rate (the regressor) at once, so at rest X w fits it (X = the
+Outliers (``KalmanConfig.robust``, the node's ``kf_robust``; the calibration's steps and the
+learning KF's after a calibration at rest: core/compensator.py). R is Gaussian; a sample of
+heavy-tailed noise, or a burst on one sensor, enters the parity and the fused rate (the
+regressor) at once, so at rest X w fits it (X = the
 burst's parity over its rate) and the covariance shrinks as if X had been seen. An epoch whose
 innovation's chi2 under its covariance S exceeds the OUTLIER_QUANTILE of chi2(m - 3), the
 gate, is weighed as one at it: R + (k - 1) S for it, k = chi2 / gate, so that its innovation
@@ -74,8 +75,8 @@ class KalmanConfig:
     bias_std: rad/s, prior std of b (1 deg/h = 4.85e-6 rad/s in Table 1; 4x margin).
     bias_walk: rad/s/sqrt(s), random walk of b (18). 0 = constant bias, the paper's
         assumption (b) behind the modified parity (21).
-    robust: the calibration's update robust to outliers (module docstring); off, the paper's
-        Gaussian update.
+    robust: the calibration's update, and the learning's after a calibration at rest, robust to
+        outliers (module docstring); off, the paper's Gaussian update.
     """
 
     tau: float = 1e9
