@@ -305,9 +305,11 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
     scope). Without (positions configured as 0): the motion-aware per-sample test takes the lever
     arms for model error and loses the fault (sensitivity ~0.02); without it too, the same turns
     give alarms on every device (inconsistent events). The low-frequency test (opt-in,
-    accel_block_time 0.5) does not take them for model error: the unmodelled 15.7 m/s^2
-    centripetal term is a low-frequency inconsistency, and it alarms in the turns before the
-    fault (a healthy IMU isolated: why it is off by default).
+    accel_block_time 0.5): the unmodelled 15.7 m/s^2 centripetal term is a low-frequency
+    inconsistency its block noise of rest (the gyros' calibration at rest) does not cover;
+    it holds no evidence from the calibration's end, measures its block noise again over the
+    first 30 s of turns and runs quiet after them until the fault (with the noise of rest
+    alone a healthy IMU was isolated in these turns, at 53.8 s).
     """
     fault = [Fault(12, 'bias', 70.0, size=1.0 / ACC_SIG)]
     g, a = _turning(faults=fault)
@@ -328,15 +330,82 @@ def test_turning_body_quiet_with_lever_arm_compensation_and_not_without():
     pipe0, out0 = _run(FdiConfig.from_mapping(_mimu_params(lever=False)), g, a)
     assert not [e for r in out0 for e in r.accel.events]  # the fault is lost
     assert pipe0.accel_monitor.sensitivity < 0.1
-    _, out2 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, accel_block_time=0.5)), g, a,
-                   until=lambda r: bool(r.accel.events))
-    assert [e for r in out2 if r.stamp < 70.0 for e in r.accel.events]  # the block test's
-    # the claim is that some alarm comes in the turns before the fault: the run stops at the
-    # first accelerometer event (the rest of the 100 s, ~60 % of a run's CPU, cannot remove it)
+    pipe2, out2 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, accel_block_time=0.5)),
+                       g, a, until=lambda r: bool(r.accel.events) or r.stamp >= 70.0)
+    assert out2[-1].stamp >= 70.0 and not [e for r in out2 for e in r.accel.events]
+    acc2 = pipe2.accel_monitor  # the block test runs (after its window), below B_b
+    assert acc2.block_statistic is not None
+    assert float(acc2.block_statistic.max()) < acc2.block_threshold
+    # the claim is the turns before the fault: the run stops at the fault's onset (what
+    # follows, ~30 % of a run's CPU, is the fault lost as without the option)
     _, out1 = _run(FdiConfig.from_mapping(_mimu_params(lever=False, motion_model=False)), g, a,
                    until=lambda r: bool(r.accel.events))
     reasons = {str(e.reason) for r in out1 if r.stamp < 70.0 for e in r.accel.events}
     assert 'inconsistent' in reasons or 'sprt' in reasons
+
+
+def _block_phases(cfg: FdiConfig, gyro, acc) -> tuple[list, FdiPipeline]:
+    """
+    Every sample through the pipeline, no accelerometer event allowed.
+
+    Returns the accelerometers' block test's phase changes, rows (stamp, waiting, measuring,
+    running, block noise), and the pipeline (compiled Monitors where ``cfg.compiled``).
+    """
+    pipe = FdiPipeline(cfg)
+    assert not cfg.compiled or use_fast(pipe, 'test_accel')  # the node's Monitors
+    m, n, mon = cfg.m, cfg.n_accel, pipe.accel_monitor
+    rows, last = [], None
+    for k in range(gyro.t.size):
+        st, out = float(gyro.t[k]), []
+        for i in range(m):
+            out += pipe.push(i, st, float(gyro.measurements[k, i]))
+        for i in range(n):
+            out += pipe.push(m + i, st, float(acc.measurements[k, i]))
+        assert not [e for r in out for e in r.accel.events], st
+        now = (mon.block_waiting, mon.block_measuring, mon.block_statistic is not None)
+        if now != last:
+            rows.append((st, *now, mon.block_noise))
+            last = now
+    return rows, pipe
+
+
+def test_accel_block_test_waits_after_the_gyros_rest_and_measures_its_noise_in_the_turns():
+    """
+    accel_block_time 0.5, positions 0: after the gyros' rest, wait, measure in the turns, run.
+
+    After the gyros' calibration at rest the block test holds no evidence, measures its block
+    noise from the first turn, then runs quiet. The turning MIMU4444 set (8.5 rad/s rms from
+    14 s, a 10 s calibration from 1 s): the body's rate is at rest in calibration, its specific
+    force not (the origin accelerates by 3 m/s^2 rms throughout), so the rule is the gyros'
+    (core/pipeline.py). The window starts at the
+    first epoch whose rate moved off calibration's (within 0.1 s of the turns' start), lasts
+    the calibration's blocks (16 of 0.5 s), and raises the block noise above rest's (the
+    centripetal term of the unconfigured 1.3 cm arms); the test then runs to the end with no
+    event. The compiled Monitors hand over at the same epochs and end in the core's state.
+    """
+    g, a = _turning(duration=40.0, rest=14.0)
+    params = _mimu_params(lever=False, accel_block_time=0.5, calibration_time=10.0)
+    rows, pipe = _block_phases(FdiConfig.from_mapping(params), g, a)
+    acc = pipe.accel_monitor
+    assert pipe.monitor.calibrated_at_rest and not acc.calibrated_at_rest
+    assert [r[1:4] for r in rows] == [(False, False, False), (True, False, False),
+                                      (False, True, False), (False, False, True)], rows
+    waiting, window, running = rows[1][0], rows[2][0], rows[3][0]
+    assert 11.0 <= waiting <= 11.1  # the calibration's end
+    assert 14.0 < window <= 14.1
+    # the calibration's blocks: its 8 s after the 2 s warm-up, 16 of round(0.5 x 62.5) = 31
+    # epochs (7.94 s)
+    assert abs(running - window - 16 * 31 / 62.5) < 0.02
+    assert float(acc.block_statistic.max()) < acc.block_threshold
+    rest = rows[1][4]
+    assert np.all(acc.block_noise > 2.0 * rest) and np.array_equal(rows[2][4], rest)
+    if FdiConfig.from_mapping(params).compiled:
+        core_rows, core = _block_phases(FdiConfig.from_mapping({**params, 'compiled': False}),
+                                        g, a)
+        assert [r[:4] for r in core_rows] == [r[:4] for r in rows]
+        assert acc.fast_epochs > 0 and acc.core_epochs > 0
+        np.testing.assert_allclose(acc.block_statistic, core.accel_monitor.block_statistic,
+                                   rtol=1e-9, atol=1e-9 * acc.block_threshold)
 
 
 def _four(faults=(), gyro_faults=(), seed=6):

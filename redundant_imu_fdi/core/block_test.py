@@ -72,6 +72,15 @@ with a 30 s calibration), the per-sample test alone before it; a vehicle that ne
 never has it. Only a calibration at rest (its median epoch's rate within REST_SIGMA of the
 fused noise: core/monitor.py) that left X unseen waits: one in motion measured its block
 noise in motion already and is unchanged.
+
+The accelerometers' Monitor (whose X the compensator does not learn after calibration) waits
+after the gyros' calibration at rest, and its window starts at the first epoch the gyros'
+rate moves off calibration's by REST_SIGMA (core/pipeline.py): the lever arms left
+unconfigured put w_dot x r + w x (w x r) into its block means once the body turns (1.3 cm
+arms at 2 rad/s rms: a healthy IMU isolated 10-55 s into the turns with rest's block noise),
+and a calibration can have a specific force that varies without rotation. Not its own rule:
+in flight its noise estimate is the vibration's, against which every flight's specific force
+counts as at rest.
 """
 from __future__ import annotations
 

@@ -471,7 +471,8 @@ class Monitor:
         self._block = None
         self._block_state = None
         self._block_phase = BLOCK_RUNS
-        self._block_rest = False  # the last calibration was at rest
+        self._block_rest = False  # the last calibration was at rest, and the test is on
+        self._at_rest = False  # the last calibration was at rest (its own rule)
         self._block_rev0 = 0  # the compensator's revision at the calibration's end
         self._block_window = None  # the window's sums (a BlockState) while measuring
         self._block_means: list[np.ndarray] = []
@@ -828,6 +829,12 @@ class Monitor:
             self._block_state = block.init_state()
 
     @property
+    def block_noise(self) -> np.ndarray | None:
+        """Return the block noise s_j per sensor (m,) of the low-frequency test (None: off)."""
+        noise = None if self._block is None else self._block.block_noise
+        return None if noise is None else noise.copy()
+
+    @property
     def block_measuring(self) -> bool:
         """Whether the low-frequency test measures its block noise in motion (the window)."""
         return self._block_phase == BLOCK_MEASURING
@@ -870,9 +877,7 @@ class Monitor:
         if self._block_phase == BLOCK_WAITING:
             if self._comp.revision == self._block_rev0:
                 return
-            self._block_phase = BLOCK_MEASURING
-            self._block_window = self._block.init_state()
-            self._block_means = []
+            self.start_block_window()
         pbar = self._block_step(self._block_window, ps_test, k, fused, scale, window=True)
         if pbar is None:
             return
@@ -882,6 +887,51 @@ class Monitor:
             block.remeasure(np.array(self._block_means), self._idx, self._V)
             self._block_phase = BLOCK_RUNS
             self._configure_block(self._idx, self._geom)
+
+    @property
+    def calibrated_at_rest(self) -> bool:
+        """Whether the last calibration's typical epoch was at rest (the rule of REST_SIGMA)."""
+        return self._at_rest
+
+    def moving(self, rate: np.ndarray) -> bool:
+        """
+        Whether ``rate`` (3,) moved off the last calibration's mean rate w_c.
+
+        (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2, C the active set's fused noise covariance
+        (the compensator's rule for "moving"). False while calibrating or for a non-finite rate.
+        """
+        rest_inv = getattr(self._comp, 'rest_inv', None)
+        if self._mode is Mode.CALIBRATING or rest_inv is None:
+            return False
+        d = np.asarray(rate, float) - self._comp.rest_rate
+        return bool(np.all(np.isfinite(d))) and float(d @ rest_inv @ d) > 1.0
+
+    @property
+    def block_waiting(self) -> bool:
+        """Whether the low-frequency test waits for the motion to measure its noise in."""
+        return self._block_phase == BLOCK_WAITING
+
+    def hold_block_for_motion(self) -> None:
+        """
+        Hold the low-frequency test until :meth:`start_block_window` (its noise is rest's).
+
+        For a Monitor whose own rule does not see the motion its block means depend on: the
+        accelerometers' carry the unconfigured lever arms' terms w_dot x r + w x (w x r) of the
+        body's rotation, which the gyros' rate shows (the caller's rule, core/pipeline.py). The
+        test then holds no evidence, as after a calibration at rest that left X unseen
+        (core/block_test.py). Nothing unless the test runs.
+        """
+        if self._block_state is not None and self._block_phase == BLOCK_RUNS:
+            self._block_phase = BLOCK_WAITING
+            self._block_rev0 = self._comp.revision
+            self._block_state = None
+
+    def start_block_window(self) -> None:
+        """Start the window that measures the block noise in motion (the test waits for it)."""
+        if self._block_phase == BLOCK_WAITING:
+            self._block_phase = BLOCK_MEASURING
+            self._block_window = self._block.init_state()
+            self._block_means = []
 
     def _subset(self, idx: np.ndarray) -> Geometry | None:
         """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
@@ -1139,7 +1189,8 @@ class Monitor:
             self.noise_estimate[:] = np.nan
             if self._block is not None:
                 self._block.forget()
-        self._block_rest = self._block is not None and self._calibration_at_rest()
+        self._at_rest = self._calibration_at_rest()
+        self._block_rest = self._block is not None and self._at_rest
         self._calib_p, self._calib_w, self._calib_g = [], [], []
         self._noise_known = True
         self._mode = Mode.MONITORING  # any non-calibrating mode; _configure sets the right one

@@ -39,7 +39,10 @@ Devices, under isolation_scope device: a device all of whose channels one Monito
 isolated is isolated in the other too, with the event's reason, stamp and onset, its
 events on that Monitor's result of the same epoch (gyros first, then accelerometers;
 an accelerometer isolation reaches the gyros in the same epoch's result). Clock
-isolations (the assembler) cover every channel of the voter, in both.
+isolations (the assembler) cover every channel of the voter, in both. The accelerometers'
+low-frequency test (``block_time`` > 0 in their Monitor) after the gyros' calibration at
+rest holds no evidence until the gyros' rate moves, then measures its block noise in that
+motion (core/block_test.py).
 
 The data checked against the parameters (core/data_check.py): each channel's first stamps
 give its rate (:attr:`rate_findings`); a rate off by 2x or more sets :attr:`refused` (the
@@ -290,6 +293,7 @@ class FdiPipeline:
             rg = mon.update(s.stamp, rates[:m], invalid[:m], None if off is None else off[:m])
             a_pre += self._couple(g_pre + list(rg.events), mon, acc)
             ra = self._accel_epoch(s, rg)
+            self._accel_block_motion(rg, ra)
             if a_pre:
                 ra = dataclasses.replace(ra, events=tuple(a_pre) + ra.events, active=acc.active)
             g_post = self._couple(a_pre + list(ra.events), acc, mon)
@@ -320,6 +324,27 @@ class FdiPipeline:
             return acc.update(s.stamp, f, inv, off, testable=False)
         c, var = step
         return acc.update(s.stamp, f - c, inv, off, variance=var)
+
+    def _accel_block_motion(self, rg: EpochResult, ra: EpochResult) -> None:
+        """
+        Hold the accelerometers' block test after the gyros' calibration at rest, then measure.
+
+        Its block noise is measured in calibration; the lever arms left unconfigured put
+        w_dot x r + w x (w x r) into the block means once the body turns, which a calibration
+        without rotation never saw. At rest is the gyros' rule (Monitor.calibrated_at_rest: the
+        body's rate within REST_SIGMA of its fused noise), not the accelerometers' own: their
+        noise estimate in flight is the vibration's (1.5-4 m/s^2 per sample), against which
+        the specific force of a flight stays "at rest", and their specific force may vary in a
+        calibration without rotation. The test then holds no evidence until the body's rate
+        moves off calibration's, and from there measures its noise again over a window
+        (Monitor.hold_block_for_motion, core/block_test.py BlockMeanTest.remeasure).
+        """
+        acc, mon = self.accel_monitor, self.monitor
+        if ra.calibrated:
+            if mon.calibrated_at_rest:
+                acc.hold_block_for_motion()
+        elif acc.block_waiting and mon.moving(rg.fused_rate):
+            acc.start_block_window()
 
     def _model_covariance(self) -> np.ndarray | None:
         """s_g^2 (H^T H)^-1: the gyros' model error (motion_std per gyro) in their fused rate."""

@@ -22,9 +22,11 @@ it and imports it back. The accelerometers' Monitor is this class too (fast/swap
 both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
 into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
 value's running mean, ``motion_reference_time``) is kernel state; an epoch held
-(``testable=False``: no fused gyro rate) runs the core. A field that a later EpochResult gains
-takes its default here (``result_from_row``), so a field the Monitors must fill needs its line
-there, or a ``not_covered`` reason.
+(``testable=False``: no fused gyro rate) runs the core, and so does its low-frequency
+test's window after the gyros' calibration at rest (the pipeline starts it between epochs:
+``hold_block_for_motion``, ``start_block_window`` drop the pack). A field that a later
+EpochResult gains takes its default here (``result_from_row``), so a field the Monitors must
+fill needs its line there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
@@ -128,6 +130,18 @@ class FastMonitor(Monitor):
         """Drop the pack: the block test's constants change (its window's end too)."""
         self._pack = None
         super()._configure_block(idx, g)
+
+    def hold_block_for_motion(self) -> None:
+        """Drop the pack: the block test stops running (its constants change)."""
+        self._to_core()
+        self._pack = None
+        super().hold_block_for_motion()
+
+    def start_block_window(self) -> None:
+        """Drop the pack: the window's epochs run in the core (``covered``)."""
+        self._to_core()
+        self._pack = None
+        super().start_block_window()
 
     def reset(self) -> None:
         self._to_core()
