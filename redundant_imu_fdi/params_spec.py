@@ -447,14 +447,16 @@ PARAMS: tuple[Param, ...] = (
           details='With accelerometers, 0 or at least two periods. In flight the '
                   "accelerometers' per-sample spread is vibration of 1.5-4 m/s^2 whose 0.5 s "
                   'means have a std of at most 0.1-0.32 m/s^2: a bias of a few m/s^2 is below '
-                  "the per-sample test's reach and many block stds. 0.5 s: on the 27 "
-                  'quadrotor flights (calibrated in flight) 5 m/s^2 on one axis is isolated '
-                  'within 2.02 s and no healthy IMU is, nor on the MIMU4444 array '
-                  '(docs/results.md "The accelerometers in flight"). Off by default: its block '
-                  'noise is measured in calibration, and unlike the per-sample test it does not '
-                  'absorb an unconfigured lever arm: calibrated at rest, positions 0 on 1.3 cm '
-                  'arms, turns of 2 rad/s rms isolate a healthy IMU. A calibration shorter than '
-                  '4 blocks or a stored calibration leaves it off.'),
+                  "the per-sample test's reach and many block stds. 0.5 s: no healthy IMU "
+                  'isolated on the 27 quadrotor flights nor on the MIMU4444 array, and 5 m/s^2 '
+                  'on one axis within 2.02 s on 25 of the flights (docs/results.md "The '
+                  'accelerometers in flight"). Its block noise is measured in calibration; after '
+                  "the gyros' calibration at rest the test holds no evidence until the body "
+                  'turns, then measures its block noise again over as many blocks (an '
+                  "unconfigured lever arm's term is then in it). Off by default: on the two "
+                  'flights whose first 10 s count as at rest that window covers a fault at 12 s, '
+                  'missed within 5 s. A calibration shorter than 4 blocks or a stored '
+                  'calibration leaves it off.'),
     Param('accel_px4_rate_threshold', 'double', 1.0,
           'method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC)',
           unit='m/s^2', group='the accelerometers', range='(0, inf)'),
