@@ -341,7 +341,7 @@ class FdiPipeline:
         """
         acc, mon = self.accel_monitor, self.monitor
         if ra.calibrated:
-            if mon.calibrated_at_rest:
+            if mon.calibrated_at_rest and acc.block_statistic is not None:  # the test runs
                 acc.hold_block_for_motion()
         elif acc.block_waiting and mon.moving(rg.fused_rate):
             acc.start_block_window()
