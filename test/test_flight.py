@@ -22,7 +22,7 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor
-from redundant_imu_fdi.core.sequential import GROSS_SHARE, GROSS_Z, ParitySPRT
+from redundant_imu_fdi.core.sequential import bound_steps, GROSS_SHARE, GROSS_Z, ParitySPRT
 from redundant_imu_fdi.formats import ansfl_quad, detect
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 from script_loader import load_script
@@ -67,7 +67,12 @@ def _capped_detector(n: float = 30.0, n_d: float = 120.0) -> ParitySPRT:
 
 
 def test_increment_cap_needs_evidence_time_of_samples():
-    """With limit_increment(n, n_d) no run of fewer than n non-gross samples reaches B."""
+    """
+    With limit_increment(n, n_d) no run of fewer than n non-gross samples reaches B.
+
+    The cap is B / (n - 1/8), the floor a quarter of it (bound_steps): the n-th capped sample
+    passes B by an eighth of a step, not by a rounding error.
+    """
     det = _capped_detector()
     st = det.init_state()
     burst = np.zeros(12)
@@ -75,11 +80,44 @@ def test_increment_cap_needs_evidence_time_of_samples():
     for k in range(29):
         det.step(st, burst, k)
     assert st.llr[4] < det.threshold  # 29 samples: short of B by construction
-    assert st.llr[4] == pytest.approx(29 * det.threshold / 30)
+    assert st.llr[4] == pytest.approx(29 * det.threshold / 29.875)
     det.step(st, burst, 29)
-    assert st.llr[4] >= det.threshold - 1e-9  # the 30th reaches it: the cost is n samples
-    det.step(st, np.zeros(12), 30)  # an ordinary sample takes back at most B / n_d
-    assert st.llr[4] == pytest.approx(30 * det.threshold / 30 - det.threshold / 120)
+    assert st.llr[4] >= det.threshold  # the 30th passes it: the cost is n samples
+    det.step(st, np.zeros(12), 30)  # an ordinary sample takes back at most a quarter step
+    assert st.llr[4] == pytest.approx(29.75 * det.threshold / 29.875)
+
+
+@pytest.mark.parametrize('pattern, alarm', [
+    ('c' * 60, True), ('c' * 59 + 'f' * 4 + 'c' * 2, True), ('c' * 59 + 'f' * 5 + 'c' * 2, False),
+    ('c' * 30 + 'f' * 8 + 'c' * 32, True), ('c' * 59, False)])
+def test_a_run_of_capped_and_floored_samples_decides_the_same_for_any_b(pattern, alarm):
+    """
+    B is off the values a clipped per-sample statistic takes: the alarm is the same for every B.
+
+    ``pattern``: c a capped sample (just short of gross), f a floored one (a zero parity);
+    n = 60, n_d = 240. With the cap at B / n the statistic took (4 k - j) B / 240 and B was
+    one of them: the first, second and fourth patterns land on it without crossing before,
+    and the last bit of the sum decided (an alarm for 60-62 of the 97 B values). With the cap
+    at B / (n - 1/8) and the floor a quarter of it (bound_steps) they reach 240 / 239.5 B and
+    the third 239 / 239.5 B: half a quarter step each side, far beyond a rounding error
+    (~1e-14 B). B swept over 10-40 in 97 values.
+    """
+    g = Geometry.from_axes(np.tile(np.eye(3), (4, 1)))
+    n_c, n_f = bound_steps(60.0, 240.0)
+    seen = set()
+    for b in np.linspace(10.0, 40.0, 97):
+        det = ParitySPRT(g, np.full(12, 1.0), 6.0, float(b))
+        det.limit_increment(60.0, 240.0)
+        st = det.init_state()
+        capped, zero = np.zeros(12), np.zeros(12)
+        capped[4] = 0.999 * GROSS_Z * det.sigma_p[4]
+        for k, c in enumerate(pattern):
+            det.step(st, capped if c == 'c' else zero, k)
+        quarters = st.llr[4] * n_f / det.threshold
+        assert quarters == pytest.approx(4 * pattern.count('c') - pattern.count('f'), abs=1e-9)
+        seen.add(bool(det.alarm(st)[0]))
+    assert seen == {alarm}
+    assert (n_c, n_f) == (59.875, 239.5)
 
 
 def test_a_gross_sample_draws_on_a_credit_that_refills_at_the_cap():
@@ -88,27 +126,27 @@ def test_a_gross_sample_draws_on_a_credit_that_refills_at_the_cap():
 
     The credit is B / GROSS_SHARE when full and refills at B / n per epoch. However large the
     sample (1000 sigma_p: the unclipped increment would be ~270 B), the first adds
-    B / n + B / 3; the next, one epoch later, B / n + B / n; n / 3 epochs later the credit is
-    full again.
+    B / n_c + B / 3 (n_c = n - 1/8, bound_steps); the next, one epoch later, B / n_c + B / n;
+    n / 3 epochs later the credit is full again.
     """
     det = _capped_detector(30.0, 0.0)  # no floor: the increments add up exactly
     st = det.init_state()
     big = np.zeros(12)
     big[2] = 1000.0 * det.sigma_p[2]
-    b, n = det.threshold, 30
+    b, n, c = det.threshold, 30, 29.875
     det.step(st, big, 0)
-    assert st.llr[2] == pytest.approx(b / n + b / GROSS_SHARE)
+    assert st.llr[2] == pytest.approx(b / c + b / GROSS_SHARE)
     det.step(st, big, 1)
-    assert st.llr[2] == pytest.approx(3 * b / n + b / GROSS_SHARE)
+    assert st.llr[2] == pytest.approx(2 * b / c + b / n + b / GROSS_SHARE)
     quiet = np.zeros(12)
     quiet[2] = det.a1[2] / 2  # a zero increment
     for k in range(2, 11):
         det.step(st, quiet, k)
     det.step(st, big, 11)  # 10 epochs: 10 / 30 = 1 / 3, full
-    assert st.llr[2] == pytest.approx(4 * b / n + 2 * b / GROSS_SHARE)
+    assert st.llr[2] == pytest.approx(3 * b / c + b / n + 2 * b / GROSS_SHARE)
     det.step(st, quiet, 12)
     det.step(st, big, 13)  # 2 epochs: 2 / 30
-    assert st.llr[2] == pytest.approx(7 * b / n + 2 * b / GROSS_SHARE)
+    assert st.llr[2] == pytest.approx(4 * b / c + 3 * b / n + 2 * b / GROSS_SHARE)
     assert np.all(st.llr[np.arange(12) != 2] == 0)
 
 
@@ -116,8 +154,9 @@ def test_a_run_of_gross_samples_needs_a_third_of_the_window():
     """
     No run of fewer than n (1 - 1 / K) / 2 + 1 / 2 samples reaches B (K = GROSS_SHARE).
 
-    n = 30, K = 3: after L gross samples (2 L - 1) B / 30 + B / 3, under B for L = 10
-    (0.967 B), over it for L = 11 (1.033 B).
+    n = 30, K = 3: after L gross samples L B / 29.875 + (L - 1) B / 30 + B / 3 (the cap
+    B / (n - 1/8), the credit's refill B / n), under B for L = 10 (0.968 B), over it for
+    L = 11 (1.035 B).
     """
     det = _capped_detector(30.0, 120.0)
     st = det.init_state()
@@ -125,7 +164,7 @@ def test_a_run_of_gross_samples_needs_a_third_of_the_window():
     gross[5] = 50.0 * det.sigma_p[5]
     for k in range(10):
         det.step(st, gross, k)
-    assert st.llr[5] == pytest.approx((19 / 30 + 1 / 3) * det.threshold)
+    assert st.llr[5] == pytest.approx((10 / 29.875 + 9 / 30 + 1 / 3) * det.threshold)
     det.step(st, gross, 10)
     assert st.llr[5] >= det.threshold
 

@@ -76,7 +76,7 @@ import numpy as np
 from .geometry import Geometry
 from .kalman import TwoStageKalmanFilter
 from .monitor_state import MonitorState
-from .sequential import EVIDENCE_FLOOR_RATIO
+from .sequential import bound_steps, EVIDENCE_FLOOR_RATIO
 
 #: rad/s: the rate at which the calibration's remaining X uncertainty is judged (1 rad/s,
 #: an ordinary manoeuvre of a vehicle; the flights reach 6 rad/s)
@@ -96,9 +96,9 @@ REST_SIGMA = 6.0
 QUIET_TIME = 0.5
 #: fraction of B over which a statistic stops the tracking of b (a fault is rising), and the
 #: learning of X without a bounded SPRT (core/monitor.py uses it as its LEARN_GATE). With a
-#: bounded SPRT at an even sample rate it is one of the clipped statistic's values (n quarter
-#: steps B / (4 n)), so rounding may pick which of two epochs the tracking stops at: one epoch
-#: of b's tracking, dt / tau_t of its parity; the learning KF has its own, lower gate. Left so.
+#: bounded SPRT it lies at least an eighth of a floor step off the clipped statistic's values
+#: (it is n - 1/8 floor steps B / (4 n_c) when 4 n is whole, core/sequential.py bound_steps:
+#: rounding cannot pick the epoch the tracking stops at); the learning KF has its own gate.
 LEARN_GATE = 0.25
 
 
@@ -118,18 +118,19 @@ class Compensator:
         #: epochs a visible epoch waits before the KF steps on it (module docstring)
         self.learn_delay = (max(1, int(round(n))) if n > 0
                             else max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1)
+        cap, floor = bound_steps(n, nd)
         #: evidence (max_i S_i / B) at or over which the waiting epochs are dropped: with a
-        #: bounded SPRT, half a floor step under one capped step (B / n), so that a capped
-        #: sample always closes it (S takes the values k B / n - j B / (4 n) once clipped: a
-        #: gate on that lattice was decided by the last bit of a sum, and a 3 % change of B
-        #: then flipped which epochs the KF learned from)
-        self.learn_gate = ((1.0 - 0.5 / EVIDENCE_FLOOR_RATIO) / n if n > 1.0 / LEARN_GATE
+        #: bounded SPRT, half a floor step under one capped step (B / n_c, bound_steps), so
+        #: that a capped sample always closes it (S takes the values k B / n_c - j B / n_f
+        #: once clipped: a gate on that lattice was decided by the last bit of a sum, and a
+        #: 3 % change of B then flipped which epochs the KF learned from)
+        self.learn_gate = ((1.0 - 0.5 / EVIDENCE_FLOOR_RATIO) / cap if n > 1.0 / LEARN_GATE
                            else LEARN_GATE)
         #: evidence (max_i S_i / B) at or over which the next epoch, visible or not, is surely
-        #: not queued: learn_gate plus two of the SPRT's largest falls in one step (B / n_d,
-        #: ParitySPRT.limit_increment's floor, n_d = ``floor_steps``; one would do, the second
-        #: is the rounding's margin); 0 (none) without a floor (``held``, ``busy``)
-        self.hold_gate = self.learn_gate + 2.0 / nd if nd > 0 else 0.0
+        #: not queued: learn_gate plus two of the SPRT's largest falls in one step (B / n_f,
+        #: ParitySPRT.limit_increment's floor for n_d = ``floor_steps``; one would do, the
+        #: second is the rounding's margin); 0 (none) without a floor (``held``, ``busy``)
+        self.hold_gate = self.learn_gate + 2.0 / floor if nd > 0 else 0.0
         #: the last epoch's evidence was at or over hold_gate: a fault hypothesis holds
         self.held = False
         #: the visible epochs waiting: (epoch, p - db, w, extra)

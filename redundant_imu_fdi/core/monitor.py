@@ -96,7 +96,7 @@ from .lag import LagTerm
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
-from .sequential import EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
+from .sequential import bound_steps, EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 from .variance_avg import AveragedMotionVariance
 
@@ -1261,9 +1261,11 @@ class Monitor:
         put('monitor.learn_gate', LEARN_GATE)
         put('monitor.calibration_time', cfg.calibration_time)
         evidence = self._evidence_steps() if sprt else (0.0, 0.0)
+        cap, floor = bound_steps(*evidence)
         put('monitor.evidence_n', evidence[0])
         put('monitor.settle_n', self._settle_n)
-        put('monitor.evidence_dn', evidence[1])
+        put('monitor.evidence_dn', floor)
+        put('monitor.cap_n', cap)
         put('sprt.gross_z', GROSS_Z)
         put('sprt.gross_share', GROSS_SHARE)
         put('monitor.pinv', self._pinv)

@@ -9,6 +9,7 @@ sensor of the geometry.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -85,6 +86,26 @@ NEVER = -(2 ** 62)
 EVIDENCE_FLOOR_RATIO = 4.0
 
 
+def bound_steps(steps: float, down_steps: float = 0.0) -> tuple[float, float]:
+    """
+    (n_c, n_f) of limit_increment(n, n_d): the cap is B / n_c, the floor -B / n_f.
+
+    n_c = (ceil(4 n) - 1/2) / 4 (n - 1/8 when 4 n is whole: 0.5 s at 50, 62.5, 100 or
+    120 Hz) and n_f = n_d n_c / n (a quarter of the cap at n_d = 4 n). Once clipped, S takes
+    the values (4 k - j) B / (4 n_c), and B = (ceil(4 n) - 1/2) such quarter steps lies half of
+    one from every value: a run of capped and floored steps decides alike for any B. With a cap
+    of B / n, B was one of them and the last bit of a float sum decided (n capped steps from 0
+    reached B for about half the values of B). The fewest capped steps that reach B stay
+    ceil(n). ``steps`` 0: (0, 0), unbounded.
+    """
+    if steps <= 0:
+        return 0.0, 0.0
+    quarters = EVIDENCE_FLOOR_RATIO
+    # the 1e-9 keeps a 4 n that rounding put a bit over a whole number (0.3 * 100) on it
+    cap = (max(math.ceil(quarters * steps - 1e-9), 1) - 0.5) / quarters
+    return cap, down_steps * cap / steps
+
+
 class ParitySPRT:
     """
     Modified SPRT (4)-(6) per parity component; ``controlled=True`` is the Advanced SPRT.
@@ -110,23 +131,27 @@ class ParitySPRT:
     - The onset estimate is the last epoch k at which the sensor's CUSUM was 0 (Page's
       change-time estimate); -1 if it has been positive since the first step.
     - :meth:`limit_increment` (the Monitor's ``evidence_time``, on by default in the node): a
-      bounded-influence CUSUM. Each step's increment is capped at +B/n (|p*_i| at most
-      a1_i/2 + B / (gain_i n)), so no run of fewer than n steps carries a statistic from 0 to B:
-      heavy-tailed deviations (a burst of a few samples, however large within the range the
-      data show) are not a fault. Below, the increment is floored at -B/n_d (``down_steps``
-      n_d >= n; 0 = no floor): one ordinary sample takes back at most B/n_d of a fault's
-      evidence. A gross sample (|p*_i| / sigma_p,i >= GROSS_Z) may add more than B/n, out of
-      a credit per sensor of at most B / GROSS_SHARE that refills at B/n per epoch: one glitch
-      adds at most B/n + B/3, and gross samples add on average no more than 2 B/n per epoch.
-      So no run of fewer than n (1 - 1/K) / 2 + 1/2 samples (K = GROSS_SHARE: n/3 + 1/2) carries
-      a statistic from 0 to B, gross or not: a glitch, or a burst of them, is not a fault (on
-      the Student-t(3) synthetic flights of sim/flight.py one sample of 23-128 sigma_p counted
-      in full isolated a healthy IMU in 8 of 9 60 s flights; scripts/gross_samples.py). Gross
-      spikes that recur accumulate: their credit's B/n per epoch is four times the floor's
+      bounded-influence CUSUM. Each step's increment is capped at +B/n_c (|p*_i| at most
+      a1_i/2 + B / (gain_i n_c)), n_c = n - 1/8 (:func:`bound_steps`: B then lies half a floor
+      step off every value a run of capped and floored steps reaches), so no run of fewer than
+      n steps carries a statistic from 0 to B: heavy-tailed deviations (a burst of a few
+      samples, however large within the range the data show) are not a fault. Below, the
+      increment is floored at -B/n_f, n_f = n_d n_c / n (``down_steps`` n_d >= n; 0 = no
+      floor): one ordinary sample takes back at most B/n_f of a fault's evidence. A gross
+      sample (|p*_i| / sigma_p,i >= GROSS_Z) may add more than B/n_c, out of a credit per
+      sensor of at most B / GROSS_SHARE that refills at B/n per epoch: one glitch adds at most
+      B/n_c + B/3, and gross samples add on average no more than about 2 B/n per epoch. So no
+      run of fewer than n (1 - 1/K) / 2 + 1/2 samples (K = GROSS_SHARE: n/3 + 1/2; the cap's
+      B/n_c over B/n lowers it by about 1/48 of a sample, across no whole number for a whole
+      n) carries a statistic from 0 to B, gross or not: a glitch, or a burst of them, is not a
+      fault (on the Student-t(3) synthetic flights of sim/flight.py one sample of 23-128
+      sigma_p counted in full isolated a healthy IMU in 8 of 9 60 s flights;
+      scripts/gross_samples.py). Gross spikes that recur accumulate: their credit's B/n per
+      epoch is about four times the floor's
       (the fault matrix's +-40 sigma spikes on 5 % of a dodecahedron gyro's samples are
       28 sigma_p). Every statistic is at most the unclipped CUSUM's where the floor is off, so
-      the false-alarm design stays a bound. Cost: a fault takes at least n steps, a gross one
-      at least n/3 + 1/2.
+      the false-alarm design stays a bound. Cost: a fault takes at least ceil(n) steps, a
+      gross one at least n/3 + 1/2.
 
     Whether the parity is raw, modified (21) or compensated (20) is the caller's choice.
     """
@@ -168,10 +193,12 @@ class ParitySPRT:
 
     def limit_increment(self, steps: float, down_steps: float = 0.0) -> None:
         """
-        Cap each increment at +B / ``steps``, floor it at -B / ``down_steps`` (class docstring).
+        Cap each increment at +B / n_c, floor it at -B / n_f (bound_steps, class docstring).
 
-        ``steps`` 0 removes both; ``down_steps`` 0 keeps the floor off. A sample at or beyond
-        GROSS_Z sigma_p may add more, out of its sensor's gross credit (class docstring).
+        n_c is ``steps`` n less 1/8 (off the clipped statistic's lattice), n_f = ``down_steps``
+        n_c / n. ``steps`` 0 removes both; ``down_steps`` 0 keeps the floor off. A sample at or
+        beyond GROSS_Z sigma_p may add more, out of its sensor's gross credit, which refills at
+        B / n per epoch (class docstring).
         """
         for name, v in (('steps', steps), ('down_steps', down_steps)):
             if not (np.isfinite(v) and v >= 0):
@@ -179,9 +206,10 @@ class ParitySPRT:
         if steps == 0:
             self._lo = self._hi = None
             return
+        cap, floor = bound_steps(steps, down_steps)
         self._refill = 1.0 / steps  # credit per epoch, a fraction of B
-        self._hi = self._half + self.threshold / (self._gain * steps)  # in |p| units
-        self._lo = (self._half - self.threshold / (self._gain * down_steps)
+        self._hi = self._half + self.threshold / (self._gain * cap)  # in |p| units
+        self._lo = (self._half - self.threshold / (self._gain * floor)
                     if down_steps > 0 else None)
 
     def init_state(self, batch_shape: tuple[int, ...] = ()) -> SPRTState:

@@ -62,8 +62,9 @@ LAYOUT = {
         'motion.budget_accel2', 'motion.learned_margin', 'monitor.calibration_time', 'kf.a',
         'kf.qx', 'kf.gate', 'motion.e0_all', 'motion.q_all', 'motion.dof_all',
         'monitor.evidence_n', 'monitor.settle_n', 'compensator.learn_fraction',
-        'monitor.evidence_dn', 'sprt.gross_z', 'sprt.gross_share', 'motion.reference_time',
-        'compensator.hold_gate', 'block.threshold', 'block.hi', 'block.lo',
+        'monitor.evidence_dn', 'monitor.cap_n', 'sprt.gross_z', 'sprt.gross_share',
+        'motion.reference_time', 'compensator.hold_gate', 'block.threshold', 'block.hi',
+        'block.lo',
         # arrays
         'monitor.pinv', 'monitor.cov', 'monitor.noise2_act', 'monitor.axes_act', 'monitor.V',
         'compensator.X', 'compensator.sp2', 'compensator.vii', 'compensator.v2',
@@ -159,6 +160,7 @@ CF_EVIDENCE_N = _CF('monitor.evidence_n')
 CF_SETTLE_N = _CF('monitor.settle_n')
 CF_LEARN_FRACTION = _CF('compensator.learn_fraction')
 CF_EVIDENCE_DN = _CF('monitor.evidence_dn')
+CF_CAP_N = _CF('monitor.cap_n')
 CF_GROSS_Z = _CF('sprt.gross_z')
 CF_GROSS_SHARE = _CF('sprt.gross_share')
 CF_REF_TIME = _CF('motion.reference_time')
@@ -984,8 +986,8 @@ def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
     ParitySPRT.step (4)-(6) / (22)-(24) with the bound; returns the largest statistic.
 
     The control (22) into ``pc``, then llr <- max(0, llr + gain (|pc| - half)), the increment
-    limited as ParitySPRT.limit_increment does (cap +B/n plus a gross sample's credit, floor
-    -B/(4n)).
+    limited as ParitySPRT.limit_increment does (cap +B/n_c plus a gross sample's credit, floor
+    -B/n_f; core/sequential.py bound_steps).
     """
     dgain, dhalf, dinv = sprt
     llr, last_reset, state_k, last_gross, gross_left = sprt_state
@@ -1016,8 +1018,8 @@ def _sprt_step(pst, pc, k, sprt, sprt_state, control, threshold, cf):
 
 @njit(cache=True, inline=_STEP)
 def _gross_cap(ap, a, k, dgain, dhalf, dinv, last_gross, gross_left, threshold, cf):
-    """|p*_a| capped at +B/n, a gross sample's credit added (ParitySPRT._bounded)."""
-    hi = dhalf[a] + threshold / (dgain[a] * cf[CF_EVIDENCE_N])
+    """|p*_a| capped at +B/n_c, a gross sample's credit added (ParitySPRT._bounded)."""
+    hi = dhalf[a] + threshold / (dgain[a] * cf[CF_CAP_N])
     capped = ap if ap < hi else hi
     if ap * dinv[a] >= cf[CF_GROSS_Z]:
         credit = min(1.0 / cf[CF_GROSS_SHARE],
