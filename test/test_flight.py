@@ -696,6 +696,48 @@ def test_smallest_bias_needs_every_larger_size_in_every_run():
         '10: 2/3.')
 
 
+def _swept(sizes: tuple[float, ...], found_from: dict[str, float]) -> list[dict]:
+    """Two flights whose bias runs of each method are isolated in 1 s iff size >= found_from."""
+    studies = []
+    for name in ('a', 'b'):
+        methods = {}
+        for method, least in found_from.items():
+            bias = {(z, 12.0): {'delay': 1.0 if z >= least else None, 'window': 5.0,
+                                'others': []} for z in sizes}
+            methods[method] = {'healthy': [], 'bias': bias}
+        studies.append({'name': name, 'methods': methods})
+    return studies
+
+
+def test_the_goals_verdict_accounts_for_the_sweeps_resolution():
+    """
+    'holds' only if the default's size found is at most half the largest size PX4 missed.
+
+    Both found from a true smallest bias (the default 13.5, PX4 25 deg/s: a ratio of 0.54).
+    Swept at 10, 20, 40 the default finds 20 and PX4 40: 20 <= 40 / 2 read "holds", an
+    artefact of two upper bounds; with PX4 missing 20 its smallest may be 21, so undecided.
+    Swept at 1 deg/s it does not hold (the default misses 13 > 25 / 2); a default from 9.5 at
+    the same resolution holds (10 <= 24 / 2), and so does one at 14 against a PX4 that finds
+    none up to 40 (at least 40: 14 <= 20).
+    """
+    coarse, fine = (10.0, 20.0, 40.0), tuple(float(z) for z in range(10, 41))
+    truth = {'default': 13.5, 'px4': 25.0}
+    assert rf.smallest_bounds(_swept(coarse, truth), 'default', coarse) == (10.0, 20.0)
+    assert rf.smallest_bounds(_swept(coarse, truth), 'px4', coarse) == (20.0, 40.0)
+    line = rf.goal_line(_swept(coarse, truth), coarse)
+    assert "PX4's undecided at this resolution" in line, line
+    assert 'default 20 deg/s (over 10), PX4 40 deg/s (over 20); ratio 0.25-1.00' in line
+    line = rf.goal_line(_swept(fine, truth), fine)
+    assert "PX4's does not hold" in line and 'default 14 deg/s (over 13)' in line, line
+    assert "PX4's holds" in rf.goal_line(_swept(fine, {'default': 9.5, 'px4': 25.0}), fine)
+    none = _swept(fine, {'default': 14.0, 'px4': 99.0})
+    assert rf.smallest_bounds(none, 'px4', fine) == (40.0, math.inf)
+    line = rf.goal_line(none, fine)
+    assert "PX4's holds (default 14 deg/s (over 13), PX4 none up to 40 deg/s)" in line, line
+    assert rf.half_verdict((0.0, 10.0), (30.0, math.inf)) == 'holds'
+    assert rf.half_verdict((50.0, math.inf), (10.0, 20.0)) == 'does not hold'
+
+
 def test_faulty_gyro_changes_only_the_fault_channel(synthetic):
     """The ArduPilot rules' injection: a bias on imu3_gx moves gyro[:, imu_3, x] only."""
     samples = rf.ardupilot_samples(synthetic)

@@ -14,7 +14,8 @@ Per flight and method (this project's default, ``method: px4``), gyros only unle
   isolation of its IMU within HORIZON s (5 deg/s: within HORIZON_5 s, the issue's window, or to
   the segment's end), and anything else isolated. The smallest bias (:func:`smallest_within`)
   is the smallest swept size from which every larger one is isolated within HORIZON in every
-  run;
+  run, an upper bound at the sweep's resolution (:func:`smallest_bounds`, :func:`half_verdict`:
+  the goal's verdict compares the intervals);
 - the channel stuck (its output frozen at its value at ONSET) and noise x3 on it (white noise
   of std sqrt(8) times its estimated noise added: the total is three times the estimate),
   each run to HORIZON_5 s after the onset or the segment's end;
@@ -413,6 +414,43 @@ def smallest_within(studies: list[dict], method: str, sizes: tuple[float, ...]) 
     return smallest
 
 
+def smallest_bounds(studies: list[dict], method: str,
+                    sizes: tuple[float, ...]) -> tuple[float, float]:
+    """
+    Return (lo, hi): the smallest bias lies in (lo, hi] at the sweep's resolution.
+
+    hi is :func:`smallest_within` (inf: none up to the largest size), lo the largest swept size
+    under hi missed within HORIZON in some run (0: hi is the smallest swept size run). A swept
+    size is only an upper bound: the true smallest may be anywhere above the size missed.
+    """
+    hi = smallest_within(studies, method, sizes)
+    top = math.inf if hi is None else hi
+    missed = [z for z in sizes if z < top and bias_runs(studies, method, z)]
+    return (max(missed) if missed else 0.0), top
+
+
+def half_verdict(default: tuple[float, float], px4: tuple[float, float]) -> str:
+    """
+    Return whether the default's smallest bias is at most half of PX4's, given both intervals.
+
+    Each is (lo, hi] (:func:`smallest_bounds`): 'holds' when hi_default <= lo_px4 / 2 (true
+    for any values in the intervals), 'does not hold' when lo_default >= hi_px4 / 2 (the
+    default's exceeds lo_default), else 'undecided at this resolution'.
+    """
+    if default[1] <= px4[0] / 2.0:
+        return 'holds'
+    if default[0] >= px4[1] / 2.0:
+        return 'does not hold'
+    return 'undecided at this resolution'
+
+
+def _interval(name: str, lo: float, hi: float) -> str:
+    """Return 'default 32 deg/s (over 30)': the size found, the largest missed below it."""
+    if math.isinf(hi):
+        return f'{name} none up to {lo:g} deg/s'
+    return f'{name} {hi:g} deg/s' + (f' (over {lo:g})' if lo > 0 else ' (at most)')
+
+
 def summarize(studies: list[dict], method: str, sizes: tuple[float, ...] = SIZES) -> dict:
     """Return the table's row for one method over ``studies``."""
     rows = [s['methods'][method] for s in studies]
@@ -498,19 +536,15 @@ def goal_line(studies: list[dict], sizes: tuple[float, ...] = SIZES) -> str:
     """Return whether the goal holds: zero false isolations, a smallest bias <= half PX4's."""
     if not studies or not {'default', 'px4'} <= set(studies[0]['methods']):
         return ''
-    d, p = summarize(studies, 'default', sizes), summarize(studies, 'px4', sizes)
+    d = summarize(studies, 'default', sizes)
     clean = d['healthy'] == 0 and d['wrong'] == 0
-    if d['smallest'] is None:
-        half, why = False, f'the default isolates none up to {max(sizes):g} deg/s in every run'
-    elif p['smallest'] is None:
-        half = d['smallest'] <= max(sizes) / 2.0
-        why = f"default {d['smallest']:g} deg/s, PX4 none up to {max(sizes):g} deg/s"
-    else:
-        half = d['smallest'] <= p['smallest'] / 2.0
-        why = f"default {d['smallest']:g} deg/s, PX4 {p['smallest']:g} deg/s"
+    bd, bp = smallest_bounds(studies, 'default', sizes), smallest_bounds(studies, 'px4', sizes)
+    why = f"{_interval('default', *bd)}, {_interval('PX4', *bp)}"
+    if 0 < bp[0] and not math.isinf(bd[1]) and not math.isinf(bp[1]):
+        why += f'; ratio {bd[0] / bp[1]:.2f}-{bd[1] / bp[0]:.2f}'
     return (f"Goal: zero false isolations {'holds' if clean else 'does not hold'} "
             f"({d['healthy']} healthy, {d['wrong']} fault runs with another IMU); smallest "
-            f"bias at most half of PX4's {'holds' if half else 'does not hold'} ({why}).")
+            f"bias at most half of PX4's {half_verdict(bd, bp)} ({why}).")
 
 
 def accel_table(studies: list[dict]) -> list[str]:
@@ -586,7 +620,10 @@ def _intro(source: Path, studies: list[dict], sizes: tuple[float, ...],
         f"({HORIZON_5:g} s, or the segment's end, for 5 deg/s, stuck and noise). Bias sizes "
         f"swept: {', '.join(f'{z:g}' for z in sizes)} deg/s; \"smallest bias\" is the "
         f'smallest of them from which every larger one is isolated within {HORIZON:g} s in '
-        'every run of every flight; the 5 deg/s delay column counts the runs whose whole '
+        'every run of every flight, an upper bound on the true one (the goal says "holds" '
+        "only if the default's is at most half the largest size PX4 missed, \"does not hold\" "
+        "only if the largest size the default missed is at least half PX4's, else "
+        '"undecided at this resolution"); the 5 deg/s delay column counts the runs whose whole '
         f'{HORIZON_5:g} s fits. Stuck: the output frozen at its value at the onset. Noise ×3: '
         "white noise of std sqrt(8) × the channel's estimated noise added (the total three "
         f'times the estimate). Accelerometers: {ACCEL_SIZE:g} m/s² on '
