@@ -203,11 +203,12 @@
     # [s]. Must be >= 0 s.
     tracking_time: 60.0
     # Methods advanced / modified: the least time of evidence that carries a statistic from
-    # 0 to B (one epoch adds at most B / (evidence_time * sample_rate) and takes back at
-    # most a quarter of that; a sample 20 sigma out adds at most B / 3 more, out of a credit
-    # that refills at the same rate): a burst of heavy-tailed samples shorter than it (a
-    # third of it if gross) isolates nothing, and a fault costs at least that; 0 = unbounded
-    # (the paper) [s]. Must be in [0, 60] s.
+    # 0 to B (one epoch adds at most B / (n - 1/8), n = evidence_time * sample_rate, the 1/8
+    # keeping B off the values capped steps reach, and takes back at most a quarter of that;
+    # a sample 20 sigma out adds at most B / 3 more, out of a credit that refills at B / n
+    # per epoch): a burst of heavy-tailed samples shorter than it (a third of it if gross)
+    # isolates nothing, and a fault costs at least that; 0 = unbounded (the paper) [s]. Must
+    # be in [0, 60] s.
     evidence_time: 0.5
     # After calibration the sensitivity rises linearly from 0 to 1 over this time (the
     # estimates meet data they were not calibrated on: a calibration in flight ends without

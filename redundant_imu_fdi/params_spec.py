@@ -543,9 +543,10 @@ PARAMS: tuple[Param, ...] = (
           unit='s', group='detection', range='[0, inf)'),
     Param('evidence_time', 'double', 0.5,
           'methods advanced / modified: the least time of evidence that carries a statistic '
-          'from 0 to B (one epoch adds at most B / (evidence_time * sample_rate) and takes '
-          'back at most a quarter of that; a sample 20 sigma out adds at most B / 3 more, out '
-          'of a credit that refills at the same rate): a burst of heavy-tailed samples '
+          'from 0 to B (one epoch adds at most B / (n - 1/8), n = evidence_time * '
+          'sample_rate, the 1/8 keeping B off the values capped steps reach, and takes back '
+          'at most a quarter of that; a sample 20 sigma out adds at most B / 3 more, out of a '
+          'credit that refills at B / n per epoch): a burst of heavy-tailed samples '
           'shorter than it (a third of it if gross) isolates nothing, and a fault costs at '
           'least that; 0 = unbounded (the paper)', unit='s', group='detection',
           range='[0, 60]'),
