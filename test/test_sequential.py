@@ -1,9 +1,11 @@
 """ParitySPRT: the Modified SPRT (4)-(6) and the controlled parity (22)-(24)."""
+import math
+
 import numpy as np
 import pytest
 
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.core.sequential import ParitySPRT
+from redundant_imu_fdi.core.sequential import bound_steps, ParitySPRT
 
 DODECA = Geometry.dodecahedron()
 
@@ -193,3 +195,22 @@ def test_no_redundancy_rejected():
     g3 = DODECA.subset([0, 1, 3])
     with pytest.raises(ValueError, match='geometry'):
         ParitySPRT(g3, 1.0, 6.0, 8.0)
+
+
+@pytest.mark.parametrize('n', [60.0, 31.25, 0.3 * 100.0, 59.94, 60.05, 12.5 * 0.5, 0.1])
+def test_the_cap_keeps_b_half_a_floor_step_off_the_clipped_values_at_any_rate(n):
+    """
+    bound_steps: 4 n_c is a whole number less 1/2, and the fewest capped steps to B stay ceil(n).
+
+    n = 60 and 31.25 (0.5 s at 120 and 62.5 Hz): n_c = n - 1/8. 0.3 * 100 is 30 plus a rounding
+    error: still 29.875, not 30.125. A rate that makes 4 n fractional (59.94: 119.88 Hz) keeps B
+    half a quarter step off too. The floor is a quarter of the cap at n_d = 4 n.
+    """
+    cap, floor = bound_steps(n, 4.0 * n)
+    quarters = 4.0 * cap + 0.5
+    assert quarters == pytest.approx(round(quarters), abs=1e-12) and quarters >= 1
+    assert math.ceil(cap) == max(math.ceil(n - 1e-9), 1)
+    assert floor == pytest.approx(4.0 * cap, rel=1e-14)
+    if float(4.0 * n).is_integer() or n == 0.3 * 100.0:
+        assert cap == pytest.approx(n - 0.125, abs=1e-12)
+    assert bound_steps(0.0, 0.0) == (0.0, 0.0)
