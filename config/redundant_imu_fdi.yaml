@@ -243,6 +243,12 @@
     # motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor
     # either way) [s]. Must be in [0, 60] s.
     learn_lag_time: 0.0
+    # Gyros, after a calibration that left the misalignment unseen (at rest): the KF that
+    # then learns it in motion also learns each sensor's clock lag (own clocks, filters; its
+    # regressor the angular acceleration, a prior std of 20 ms), so that it does not take
+    # the lag for misalignment at a take-off (runs in the core Monitor, not the compiled
+    # one).
+    learn_lag: false
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

@@ -399,6 +399,7 @@ class FdiConfig:
             'block_time': self.block_time,
             'motion_average_time': self.motion_average_time,
             'learn_lag_time': self.learn_lag_time,
+            'learn_lag': self.learn_lag,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

@@ -587,6 +587,12 @@ PARAMS: tuple[Param, ...] = (
           'IMUs at a take-off do not teach it their lag as misalignment; it learns over longer '
           'motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor '
           'either way)', unit='s', group='detection', range='[0, 60]'),
+    Param('learn_lag', 'bool', False,
+          'gyros, after a calibration that left the misalignment unseen (at rest): the KF that '
+          "then learns it in motion also learns each sensor's clock lag (own clocks, filters; "
+          'its regressor the angular acceleration, a prior std of 20 ms), so that it does not '
+          'take the lag for misalignment at a take-off (runs in the core Monitor, not the '
+          'compiled one)', group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

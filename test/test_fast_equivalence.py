@@ -33,6 +33,7 @@ from redundant_imu_fdi.bag.reader import read_samples, sample_plan  # noqa: E402
 from redundant_imu_fdi.cli.main import main  # noqa: E402
 from redundant_imu_fdi.config import FdiConfig  # noqa: E402
 from redundant_imu_fdi.core.assembly import REASONS, SampleSetAssembler  # noqa: E402
+from redundant_imu_fdi.core.kalman import LagKalmanFilter  # noqa: E402
 from redundant_imu_fdi.core.monitor import Monitor  # noqa: E402
 from redundant_imu_fdi.fast.assembly import BatchAssembler, SetBlock  # noqa: E402
 from redundant_imu_fdi.fast.mcap import sample_blocks  # noqa: E402
@@ -231,6 +232,26 @@ def test_learn_lag_time_steps_the_kf_in_the_core_and_the_kernel_agrees():
                    RestThen(SHORT_CAL + 2.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
     assert got._comp.revision == ref._comp.revision > 0
+    assert not any(r.events for r in res)
+
+
+def test_learn_lag_learns_in_the_core_after_a_compiled_calibration():
+    """
+    ``learn_lag``: the learning KF with the sensors' lags as states runs in the core.
+
+    The same boot at rest: the calibration (the plain KF; the lag states join when the learning
+    starts) may run compiled, every monitoring epoch runs in the core (``not_covered``), and
+    both paths agree per element, the lags learned too.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, learn_lag=True)
+    sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
+                   RestThen(SHORT_CAL + 2.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    assert got._comp.revision == ref._comp.revision > 0
+    assert isinstance(got.kalman, LagKalmanFilter) and isinstance(ref.kalman, LagKalmanFilter)
+    np.testing.assert_array_equal(got.kalman.lag, ref.kalman.lag)
+    monitoring = sum(r.mode.value == 'monitoring' for r in res)
+    assert got.core_epochs >= monitoring, (got.core_epochs, got.fast_epochs, monitoring)
     assert not any(r.events for r in res)
 
 

@@ -74,7 +74,7 @@ from collections import deque
 import numpy as np
 
 from .geometry import Geometry
-from .kalman import TwoStageKalmanFilter
+from .kalman import LagKalmanFilter, TwoStageKalmanFilter
 from .monitor_state import MonitorState
 from .sequential import EVIDENCE_FLOOR_RATIO
 
@@ -132,8 +132,9 @@ class Compensator:
         self.hold_gate = self.learn_gate + 2.0 / nd if nd > 0 else 0.0
         #: the last epoch's evidence was at or over hold_gate: a fault hypothesis holds
         self.held = False
-        #: the visible epochs waiting: (epoch, p - db, w, extra)
-        self._pending: deque[tuple[int, np.ndarray, np.ndarray, float]] = deque()
+        #: the visible epochs waiting: (epoch, p - db, w, extra, w_dot or None)
+        self._pending: deque[tuple[int, np.ndarray, np.ndarray, float,
+                                   np.ndarray | None]] = deque()
         self._epoch = 0
         #: whether ``learning`` may start at all (the Monitor: gyros only)
         self.learn_unseen = bool(learn_unseen)
@@ -273,7 +274,7 @@ class Compensator:
         return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
 
     def _learn_unseen(self, quiet: bool, p: np.ndarray | None, w: np.ndarray | None,
-                      extra: float) -> None:
+                      extra: float, rate_dot: np.ndarray | None = None) -> None:
         """Queue a visible epoch, step the KF on those that waited learn_delay quiet epochs."""
         self._epoch += 1
         pending = self._pending
@@ -281,11 +282,15 @@ class Compensator:
             pending.clear()
             return
         if self._visible and p is not None:
-            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra)))
+            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra),
+                            None if rate_dot is None else np.array(rate_dot, float)))
         stepped = False
         while pending and pending[0][0] <= self._epoch - self.learn_delay:
-            _, y, w0, e0 = pending.popleft()
-            self.kf.step(y, w0, e0)
+            _, y, w0, e0, a0 = pending.popleft()
+            if a0 is None:
+                self.kf.step(y, w0, e0)
+            else:  # the lag's regressor (LagKalmanFilter, ``add_lag``)
+                self.kf.step(y, w0, e0, rate_dot=a0)
             stepped = True
             self._learn_epochs += 1
             if self._learn_epochs % LEARN_CHECK == 0:
@@ -298,6 +303,17 @@ class Compensator:
             self._snapshot()
             self._refresh_W()
             self.revision += 1
+
+    def add_lag(self, lag_std: float) -> TwoStageKalmanFilter:
+        """
+        Give the learning KF each sensor's clock lag as a state (core/kalman.py LagKalmanFilter).
+
+        Once, at the learning's start (a filter that has it keeps it); X, b and W unchanged (the
+        lag enters with its prior, uncorrelated). Returns the KF in force.
+        """
+        if self.kf is not None and not isinstance(self.kf, LagKalmanFilter):
+            self.kf = LagKalmanFilter.from_filter(self.kf, lag_std)
+        return self.kf
 
     def _snapshot(self) -> None:
         kf = self.kf
@@ -334,18 +350,20 @@ class Compensator:
         return p - self.X @ w - self.b
 
     def learn(self, ps: np.ndarray, learn: bool, p: np.ndarray | None = None,
-              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0) -> None:
+              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0,
+              rate_dot: np.ndarray | None = None) -> None:
         """
         Tracking of b after the epoch's test (module docstring); nothing when frozen.
 
         While ``learning``, the KF's step on the parity ``p`` less the tracked change and the
         rate ``w`` (``extra`` as in :meth:`calibrate`) of an epoch :meth:`visible` found showing
         X, learn_delay epochs later if no statistic rose over learn_gate B meanwhile
-        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it.
+        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it. ``rate_dot``: the
+        lag's regressor w_dot of the epoch, rad/s^2 (after :meth:`add_lag`).
         """
         if self.learning:
             self.held = self.hold_gate > 0 and evidence >= self.hold_gate
-            self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
+            self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra, rate_dot)
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
             self.db += step

@@ -391,3 +391,134 @@ class AugmentedKalmanFilter(_ParityFilter):
     def _set_augmented(self, z: np.ndarray, p: np.ndarray) -> None:
         self.z = z.copy()
         self._P = p.copy()
+
+
+class LagKalmanFilter(TwoStageKalmanFilter):
+    """
+    The two-stage filter with each sensor's clock lag as a state beside X (``learn_lag``).
+
+    Sensor j, tau_j s late, measures h_j . w(t - tau_j) ~ h_j . w - tau_j h_j . w_dot, so
+    (12) gains a term the angular acceleration drives (core/lag.py)::
+
+        p_k = C_k x_k - V (g_k o tau) + b_k + V nu_k,   g_k = H w_dot_k
+
+    tau joins the bias-free state, x' = [vec X; tau] (4m), its measurement row -U diag(g_k),
+    its time update (17) with X's a and q = lag_std^2 (1 - a^2): X and the lag are estimated
+    jointly, so a take-off whose w_dot follows w (the rate's rise) does not teach the lag to X.
+    Gauge: a lag common to all sensors moves no parity (V diag(H w_dot) 1 = V H w_dot = 0; for
+    co-aligned IMUs one per axis), so those directions keep their prior: zero mean, the least-
+    norm lag of core/lag.py, and no gain into X. ``x``, ``X``, ``b`` and ``P`` are those of
+    [X; b] (what the compensator, the test scale and a stored calibration read); ``lag`` and
+    ``lag_cov`` the lag's. Built from a filter that has stepped (:meth:`from_filter`).
+    """
+
+    def __init__(self, geometry, noise_std, dt, config: KalmanConfig = KalmanConfig(),
+                 lag_std: float = 0.02) -> None:
+        super().__init__(geometry, noise_std, dt, config)
+        if not (np.isfinite(lag_std) and lag_std > 0):
+            raise ValueError(f'lag_std: must be finite and > 0, got {lag_std!r}')
+        m = self.m
+        self.lag_std = float(lag_std)
+        self.n = n = 4 * m
+        self.x_bar = np.zeros(n)
+        self.P_bar = np.diag(np.r_[np.full(3 * m, config.x_std**2), np.full(m, lag_std**2)])
+        self.blend = np.zeros((n, m))
+        self._diag_n = np.arange(n)
+        self._rhs = np.zeros((2, self.r, n))
+        self._qx = np.r_[np.full(3 * m, self._qx), np.full(m, lag_std**2 * (1.0 - self._a**2))]
+        self._h = np.zeros((self.r, n))
+        self._h3 = self._h[:, : 3 * m].reshape(self.r, m, 3)
+        self._g = np.zeros(m)
+        self._axes = geometry.axes
+
+    @classmethod
+    def from_filter(cls, kf: TwoStageKalmanFilter, lag_std: float) -> 'LagKalmanFilter':
+        """Return ``kf`` with a lag state of prior N(0, lag_std^2 I), uncorrelated, added."""
+        new = cls(kf.geometry, kf.noise_std, kf.dt, kf.config, lag_std)
+        m3 = 3 * kf.m
+        new.x_bar[:m3] = kf.x_bar
+        new.P_bar[:m3, :m3] = kf.P_bar
+        new.blend[:m3] = kf.blend
+        new.b_hat = kf.b_hat.copy()
+        new.P_b = kf.P_b.copy()
+        return new
+
+    def step(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0,
+             robust: bool = False, rate_dot: np.ndarray | None = None) -> None:
+        """As the two-stage step, the lag's regressor g = H ``rate_dot`` (rad/s^2; None: 0)."""
+        if rate_dot is None:
+            self._g[:] = 0.0
+        else:
+            np.matmul(self._axes, rate_dot, out=self._g)
+        super().step(parity, rate_hat, extra_var, robust)
+
+    def _set_h(self, rate_hat: np.ndarray) -> np.ndarray:
+        """[U C_k, -U diag(g)]."""
+        np.multiply(self._u[:, :, None], rate_hat, out=self._h3)
+        np.multiply(self._u, -self._g, out=self._h[:, 3 * self.m:])
+        return self._h
+
+    @property
+    def full_x(self) -> np.ndarray:
+        """[vec X; tau] (4m)."""
+        return self.x_bar + self.blend @ self.b_hat
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.full_x[: 3 * self.m]
+
+    @property
+    def lag(self) -> np.ndarray:
+        """Estimate of tau (m,), s: least-norm (the class docstring's gauge)."""
+        return self.full_x[3 * self.m:]
+
+    @property
+    def lag_cov(self) -> np.ndarray:
+        """Covariance of tau (m x m), s^2."""
+        s = slice(3 * self.m, None)
+        vb = self.blend[s]
+        return self.P_bar[s, s] + vb @ self.P_b @ vb.T
+
+    @property
+    def full_P(self) -> np.ndarray:
+        """Covariance of [vec X; tau; b] (5m x 5m)."""
+        return TwoStageKalmanFilter.P.fget(self)
+
+    @property
+    def P(self) -> np.ndarray:
+        """Covariance of [vec X; b] (4m x 4m): the lag's rows and columns left out."""
+        keep = np.r_[np.arange(3 * self.m), np.arange(4 * self.m, 5 * self.m)]
+        return self.full_P[np.ix_(keep, keep)]
+
+    def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> 'LagKalmanFilter':
+        """
+        Filter for the sensors at ``keep``: X, b as the two-stage one maps them, lags kept.
+
+        X and b by V'S kron I_3 and V'S; tau is per sensor, not a parity vector: tau' = S tau,
+        the covariance by the same map.
+        """
+        keep = [int(i) for i in keep]
+        if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
+            raise ValueError(f'keep: {keep} are not distinct positions in 0..{self.m - 1}')
+        if new_geometry.m != len(keep) or not np.allclose(
+            new_geometry.axes, self.geometry.axes[keep], atol=1e-12
+        ):
+            raise ValueError('new_geometry: axes are not those of the kept sensors')
+        new = type(self)(new_geometry, self.noise_std[keep], self.dt, self.config, self.lag_std)
+        m, mn = self.m, new.m
+        vp = new_geometry.projector
+        tb = np.zeros((mn, m))  # V' S
+        tb[:, keep] = vp
+        sel = np.zeros((mn, m))  # S
+        sel[np.arange(mn), keep] = 1.0
+        t = np.zeros((5 * mn, 5 * m))
+        t[: 3 * mn, : 3 * m] = np.kron(tb, np.eye(3))
+        t[3 * mn: 4 * mn, 3 * m: 4 * m] = sel
+        t[4 * mn:, 4 * m:] = tb
+        z = t @ np.r_[self.full_x, self.b_hat]
+        p = t @ self.full_P @ t.T
+        null = np.eye(mn) - vp
+        p[: 3 * mn, : 3 * mn] += self.config.x_std**2 * np.kron(null, np.eye(3))
+        p[4 * mn:, 4 * mn:] += self.config.bias_std**2 * null
+        new._set_augmented(z, 0.5 * (p + p.T))
+        return new

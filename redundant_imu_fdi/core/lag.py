@@ -145,3 +145,45 @@ class LagTerm:
         self._S = np.asarray(state['S'], float).reshape(m, m)
         self._r = np.asarray(state['r'], float).reshape(m)
         self._e, self._w = (float(v) for v in state['e'])
+
+
+#: s: prior std of each sensor's lag in the learning KF (``learn_lag``; core/kalman.py
+#: LagKalmanFilter). Physics, not a fit: the DOTs' apparent lags are 5-35 ms, their spread
+#: about each axis's mean (what the parity sees) within +-19 ms on the shared flights; MAX_LAG
+#: is 2.5 of it
+LEARN_LAG_STD = 0.02
+#: s: the span of the learning KF's lag regressor, w_dot = (w_k - w_{k-N}) / (t_k - t_{k-N}).
+#: A one-epoch difference carries the fused rate's noise times sqrt(2) / dt: at 120 Hz and 0.75
+#: deg/s of fused noise 2.2 rad/s^2, which times a 20 ms lag is 1.7x a 1.5 deg/s sensor's noise,
+#: and the KF takes its regressor as exact (the lag then shrinks towards 0 on every quiet epoch).
+#: Over 50 ms the noise is 0.37 rad/s^2 (0.3x); the slope is w_dot 25 ms back, which leaves
+#: tau 25 ms w_ddot: 16 % of the lag term at 1 Hz of motion
+SLOPE_TIME = 0.05
+
+
+class RateSlope:
+    """The fused rate's slope over SLOPE_TIME: the learning KF's lag regressor (rad/s^2)."""
+
+    def __init__(self, dt: float) -> None:
+        self.span = max(1, int(round(SLOPE_TIME / dt))) if dt > 0 else 1
+        self._rates: list[np.ndarray] = []
+        self._dts: list[float] = []
+        self.value = np.zeros(3)
+
+    def forget(self) -> None:
+        """Start again: the next epoch does not follow the last one (a gap, a new set)."""
+        self._rates, self._dts = [], []
+        self.value = np.zeros(3)
+
+    def update(self, rate: np.ndarray, dt: float) -> np.ndarray:
+        """Add this epoch's rate (``dt`` s after the last); returns the slope (0 until two)."""
+        if self._rates and not dt > 0:
+            self.forget()
+        self._rates.append(np.array(rate, float))
+        if len(self._rates) > 1:
+            self._dts.append(float(dt))
+        if len(self._rates) > self.span + 1:
+            del self._rates[0], self._dts[0]
+        span = sum(self._dts)
+        self.value = (self._rates[-1] - self._rates[0]) / span if span > 0 else np.zeros(3)
+        return self.value

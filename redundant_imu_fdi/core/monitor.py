@@ -92,7 +92,7 @@ from .events import BLOCK_TEST, IsolationEvent, Reason, SAMPLE_TEST
 from .geometry import Capability, Geometry, GeometryError
 from .health import SensorHealth
 from .kalman import KalmanConfig, TwoStageKalmanFilter
-from .lag import LagTerm
+from .lag import LagTerm, LEARN_LAG_STD, RateSlope
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
 from .noise import calibrated_noise, noise_in_use, provisional_noise
@@ -237,6 +237,10 @@ class MonitorConfig:
     #: default: the budget is a prior, and on a synchronised tactical set it is hundreds of
     #: times the noise, so the learning there slows for nothing)
     learn_lag_time: float = 0.0
+    #: each sensor's clock lag a state of the KF that learns X after a calibration that left X
+    #: unseen, beside X, regressor h_j . w_dot (core/kalman.py LagKalmanFilter; prior std
+    #: core/lag.py LEARN_LAG_STD): X and the lag estimated jointly; False = X alone (the default)
+    learn_lag: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -424,6 +428,8 @@ class Monitor:
         self._motion = motion_variance(config, self._dt)
         self._guard = CascadeGuard(config.cascade_window)
         self._lag = LagTerm(self._dt) if config.lag_model else None
+        #: the learning KF's lag regressor (``learn_lag``)
+        self._slope = RateSlope(self._dt) if config.learn_lag else None
         self._init_block_test(config)
         self._comp = self._new_compensator(config)
         self._zeros = _readonly(np.zeros(self.m))
@@ -734,6 +740,7 @@ class Monitor:
         self._comp.setup(g, noise, self._kf, keep, None if prep is None else prep.comp)
         if self._mode is not Mode.CALIBRATING and self._kf is not None:
             self._comp.start_tracking(after_setup=True)
+            self._learn_lag()
         if prep is not None:
             self._motion.apply(prep.motion)
             self._guard.apply(prep.guard)
@@ -742,6 +749,13 @@ class Monitor:
             self._guard.configure(g, noise, self._local_devices)
         if self._lag is not None:
             self._lag.configure(g, keep)
+
+    def _learn_lag(self) -> None:
+        """``learn_lag``: the learning KF gets the sensors' lags as states when it starts."""
+        if self._slope is not None:
+            self._slope.forget()
+            if self._comp.learning:
+                self._kf = self._comp.add_lag(LEARN_LAG_STD)
 
     def _configure_kalman(self, idx: np.ndarray, old_idx: np.ndarray, g: Geometry, kf: object,
                           prep: _PreparedSet | None) -> list[int] | None:
@@ -1207,6 +1221,7 @@ class Monitor:
         self._kf._set_augmented(np.concatenate([x, b]), 0.5 * (p + p.T))
         self._comp.setup(self._geom, self._noise, self._kf)
         self._comp.start_tracking()
+        self._learn_lag()
         if self._lag is not None and 'lag' in state:
             self._lag.load(state['lag'])
 
@@ -1650,6 +1665,8 @@ class Monitor:
         if lag is not None:
             lag.regressor(fused, dt)
             ps = ps + lag.correction()
+        if self._slope is not None:
+            self._slope.update(fused, dt)
         if cfg.motion_model:
             # there the residual is X's unlearned part, which W already carries: not a
             # motion model to learn
@@ -1735,7 +1752,8 @@ class Monitor:
                 extra = self._largest_own_variance(variance)
             if visible:
                 extra += self._lag_weight()
-            self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
+            self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold,
+                             None if self._slope is None else self._slope.value)
         else:
             self._comp.learn(ps, learn)
         if self._lag is not None and learn:
@@ -1775,6 +1793,8 @@ class Monitor:
         self._motion.forget_rate()
         if self._lag is not None:
             self._lag.forget_rate()
+        if self._slope is not None:
+            self._slope.forget()
         n = self._nan_m
         return EpochResult(
             stamp=stamp,

@@ -52,6 +52,9 @@ def not_covered(config) -> str:
         return f'compensation {config.compensation} (the kernel covers modified and none)'
     if getattr(config, 'lag_model', False):
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
+    if getattr(config, 'learn_lag', False):
+        return ('learn_lag (the learning KF with the lag states, core/kalman.py, and its '
+                'regressor run in the core Monitor)')
     if getattr(config, 'motion_average_time', 0.0) > 0:
         return ('motion_average_time (the averaged per-group motion variance, '
                 'core/variance_avg.py, runs in the core Monitor, calibration included)')
