@@ -61,10 +61,9 @@ def _x_error_d2(kf, x_true: np.ndarray) -> float:
 
 def test_lag_filter_keeps_a_take_off_lag_out_of_x():
     """
-    A take-off (the rate rising from rest, so w_dot follows w): the plain filter takes the lag
-    for X, the lag filter estimates both.
+    A take-off (the rate rising from rest, w_dot following w): the lag filter learns X and tau.
 
-    X's error against the filter's own covariance: chi2 of rank 27 (X in range(V), 9 x 3) for
+    The plain filter takes the lag for X. X's error against the filter's own covariance: chi2 of rank 27 (X in range(V), 9 x 3) for
     the lag filter, so under 3 x 27 holds with margin (seed 3 gives 20); the plain filter's is
     orders beyond it (1.7e5). The relative lags back within 2 ms (the noise leaves 0.7 ms), and
     none common to an axis (least-norm).
@@ -134,7 +133,7 @@ def test_rate_slope_spans_its_time_and_restarts_after_a_gap():
 
 
 def test_learn_lag_is_outside_the_kernel():
-    """The compiled Monitor names learn_lag (test_fast_equivalence.py: the epochs it hands over)."""
+    """The compiled Monitor names learn_lag (test_fast_equivalence.py: what it hands over)."""
     cfg = four_dots_config()
     assert 'learn_lag' in not_covered(cfg.monitor_config(learn_lag=True))
     assert not_covered(cfg.monitor_config()) == ''
