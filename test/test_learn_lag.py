@@ -65,8 +65,8 @@ def test_lag_filter_keeps_a_take_off_lag_out_of_x():
 
     The plain filter takes the lag for X. X's error against the filter's own covariance: chi2
     of rank 27 (X in range(V), 9 x 3) for the lag filter, so under 3 x 27 holds with margin
-    (seed 3 gives 20); the plain filter's is orders beyond it (1.7e5). The relative lags back within 2 ms (the noise leaves 0.7 ms), and
-    none common to an axis (least-norm).
+    (seed 3 gives 20); the plain filter's is orders beyond it (1.7e5). The relative lags back
+    within 2 ms (the noise leaves 0.7 ms), and none common to an axis (least-norm).
     """
     geo = _four()
     rng = np.random.default_rng(3)
