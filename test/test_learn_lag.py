@@ -165,3 +165,32 @@ def test_boot_at_rest_take_off_with_learn_lag_no_healthy_alarm_and_the_bias_foun
                  burst_rate=0.0)
     assert r.healthy == [] and r.stat < 1.0, r.events
     assert r.delay <= 5.0, r.events
+
+
+def test_stored_calibration_and_an_isolation_while_learning_with_the_lag():
+    """
+    The lag filter's [X; b] is what a calibration stores; a reconfiguration carries the lags.
+
+    The boot-at-rest flight to 61.5 s (learning): the stored state loads into a new Monitor (its
+    learning KF again a lag filter, the lag at its prior) with the same X; imu_1 isolated from
+    outside, the KF of the 9 sensors left keeps its lag states and learns on (to 80 s: no event).
+    """
+    boot = _boot()
+    cfg, t, rows, _ = boot.data('flight', 7, 200.0, 210.0, 10.0, 0.0, {'learn_lag': True},
+                                tail_dof=1000.0, burst_rate=0.0)
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    for stamp, row in zip(t[t < 61.5], rows[t < 61.5]):
+        mon.update(float(stamp), row)
+    assert isinstance(mon.kalman, LagKalmanFilter) and mon.compensator.learning
+    other = Monitor(cfg.geometry(), cfg.monitor_config())
+    other.load_calibration(mon.calibration_state())
+    assert isinstance(other.kalman, LagKalmanFilter)
+    np.testing.assert_allclose(other.kalman.X, mon.kalman.X, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(other.kalman.lag, np.zeros(12))
+    lag = mon.kalman.lag.copy()
+    mon.isolate_group([0, 1, 2], 'persisted', 61.5)
+    assert isinstance(mon.kalman, LagKalmanFilter) and mon.kalman.m == 9
+    np.testing.assert_allclose(mon.kalman.lag, lag[3:], rtol=0, atol=1e-15)
+    later = (t >= 61.5) & (t < 80.0)
+    events = [e for s, r in zip(t[later], rows[later]) for e in mon.update(float(s), r).events]
+    assert events == []

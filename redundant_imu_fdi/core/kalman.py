@@ -490,6 +490,21 @@ class LagKalmanFilter(TwoStageKalmanFilter):
         keep = np.r_[np.arange(3 * self.m), np.arange(4 * self.m, 5 * self.m)]
         return self.full_P[np.ix_(keep, keep)]
 
+    def _set_augmented(self, z: np.ndarray, p: np.ndarray) -> None:
+        """
+        Set [vec X; tau; b] and its covariance (5m), or [vec X; b] alone (4m: stored calibration).
+
+        Given [X; b] alone, the lag takes its prior: zero mean, lag_std^2 I, uncorrelated.
+        """
+        m = self.m
+        if z.size == 4 * m:
+            xb = np.r_[np.arange(3 * m), np.arange(4 * m, 5 * m)]
+            full = np.zeros((5 * m, 5 * m))
+            full[np.ix_(xb, xb)] = p
+            full[3 * m:4 * m, 3 * m:4 * m] = self.lag_std**2 * np.eye(m)
+            z, p = np.r_[z[:3 * m], np.zeros(m), z[3 * m:]], full
+        super()._set_augmented(z, p)
+
     def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> 'LagKalmanFilter':
         """
         Filter for the sensors at ``keep``: X, b as the two-stage one maps them, lags kept.
