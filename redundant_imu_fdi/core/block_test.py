@@ -35,7 +35,26 @@ decision a block, 0.5 s, later, or none). With n_e - 1/8 B_b lies half a quarter
 such value: n_e capped blocks reach it (1.03 B_b), n_e - 1 do not (0.77 B_b).
 The test has the detector interface the Monitor's decision takes (statistic, alarm, onset,
 clear), so an alarm goes the per-sample test's isolation path. Its onset is in the Monitor's
-epochs. After an isolation the subset's Sigma is V' diag(s_idx^2) V' (no new calibration).
+epochs.
+
+After an isolation the set left's block noise is measured again (:meth:`BlockMeanTest.subset`)
+from the calibration's block means projected onto it, V' S pbar (S the rows kept: V' S H = 0,
+so that is the block mean the set left's parity would have had), with the same upper bound
+and per-sensor solve; after a calibration at rest, also from the re-measure window's block
+means (the same projection; those were scaled per component of the whole set's parity, so the
+projection is the set left's to that scaling), never below the calibration's; and never below
+the whole set's split s_idx, so s' = max(s_idx, s_set). Sigma is then V' diag(s'^2) V'. Why
+not s_idx alone: the per-sensor solve of the whole set cannot tell an error two sensors share
+(a common mount) from noise nobody has, and gives both less than either shows once the other
+is gone (two co-aligned IMUs of four sharing one error: s_idx sqrt(2) below what the pair's
+other IMU shows among three); the block means of the set left then spread wider than its
+Sigma. Why not s_set alone: from the 9 components of three IMUs and the 20 blocks of a 10 s
+calibration the solve mostly takes the equal-noise model (its tolerance 3 x 1.166 / sqrt(20)
+= 78 %), which puts a quiet sensor at what the loudest component needs (development flights:
+s_set / s_idx per sensor 0.27-4.2). Both are measurements of the same blocks; the larger
+covers every component of the set left (diag(s'^2) >= diag(s_set^2), so V' diag(s'^2) V'
+>= the set's own, which covers its measured spread), and the test is never more sensitive
+on a sensor than before the isolation.
 
 What calibration did not teach does not average out: an error of the compensation's X_i, b_i
 (the KF's covariance W_i, core/compensator.py) is one constant over a block, so a block mean
@@ -188,6 +207,10 @@ class BlockMeanTest:
         self.threshold = math.nan
         self.isolating = False
         self.alpha: np.ndarray | None = None  # (ma,) of the active set; None: the test is off
+        #: (the set, its block means (n, ma)) of the calibration and of the re-measure window:
+        #: the block noise of every set an isolation reaches is measured from them (subset)
+        self._cal_means: tuple[np.ndarray, np.ndarray] | None = None
+        self._win_means: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def ready(self) -> bool:
@@ -199,9 +222,11 @@ class BlockMeanTest:
         """Block noise per sensor (m,) from the calibration's compensated parity rows (N, ma)."""
         means = block_means(residual, self.n_block)
         self.block_noise = None
+        self._cal_means = self._win_means = None
         self.calibration_blocks = int(means.shape[0])
         if means.shape[0] < MIN_BLOCKS:
             return
+        self._cal_means = (np.asarray(idx, np.intp).copy(), means)
         s = sigma_upper(means)
         noise = np.full(m, np.nan)  # a sensor the calibration did not see: unmeasured
         noise[idx] = solve_sensor_noise(s, projector, np.zeros(len(idx)), means.shape[0])
@@ -221,17 +246,62 @@ class BlockMeanTest:
         falls below the calibration's.
         """
         means = np.asarray(means, float)
+        self._win_means = (np.asarray(idx, np.intp).copy(), means)
+        moving = self._moving_noise(means, projector)
+        self.block_noise[idx] = np.maximum(self.block_noise[idx], moving)
+
+    @staticmethod
+    def _moving_noise(means: np.ndarray, projector: np.ndarray) -> np.ndarray:
+        """Per-sensor block noise of a window's block means (n, ma): centred, batch means."""
         n = means.shape[0]
         s = sigma_upper(means, centred=True)
         b = WINDOW_BATCH
         if n >= b * MIN_BLOCKS:
             s = np.maximum(s, math.sqrt(b) * sum_spread_upper(means, b))
-        moving = solve_sensor_noise(s, projector, np.zeros(len(idx)), n)
-        self.block_noise[idx] = np.maximum(self.block_noise[idx], moving)
+        return solve_sensor_noise(s, projector, np.zeros(projector.shape[0]), n)
+
+    @staticmethod
+    def _project(stored: tuple[np.ndarray, np.ndarray] | None, idx: np.ndarray,
+                 projector: np.ndarray) -> np.ndarray | None:
+        """V' S pbar (n, ma') of stored block means onto the set ``idx`` (None: not held)."""
+        if stored is None:
+            return None
+        own, means = stored
+        pos = np.searchsorted(own, idx)
+        if np.any(pos >= own.size) or not np.array_equal(own[pos], idx):
+            return None
+        return means[:, pos] @ projector.T
+
+    def subset(self, idx: np.ndarray, projector: np.ndarray) -> np.ndarray | None:
+        """
+        Block noise (ma',) of the set ``idx`` (projector V') from the stored block means.
+
+        As :meth:`calibrate` (and :meth:`remeasure` if a window was measured) would have
+        found for that set alone (module docstring), never below the whole set's s_idx. None:
+        no calibration blocks of a set holding ``idx``, or a sensor no parity component sees
+        (V'_ii = 0).
+        """
+        idx = np.asarray(idx, np.intp)
+        cal = self._project(self._cal_means, idx, projector)
+        if cal is None or np.any(np.diag(projector) < 1e-9):
+            return None
+        zero = np.zeros(idx.size)
+        noise = solve_sensor_noise(sigma_upper(cal), projector, zero, cal.shape[0])
+        win = self._project(self._win_means, idx, projector)
+        if win is not None:
+            noise = np.maximum(noise, self._moving_noise(win, projector))
+        if self.block_noise is not None and np.all(np.isfinite(self.block_noise[idx])):
+            noise = np.maximum(noise, self.block_noise[idx])
+        return noise
+
+    def adopt(self, idx: np.ndarray, noise: np.ndarray) -> None:
+        """Take ``noise`` (:meth:`subset`) as the block noise of the set ``idx``."""
+        self.block_noise[np.asarray(idx, np.intp)] = noise
 
     def forget(self) -> None:
         """No calibration blocks (a stored calibration, a recalibration): the test is off."""
         self.block_noise = None
+        self._cal_means = self._win_means = None
         self.alpha = None
 
     def configure(self, idx: np.ndarray, projector: np.ndarray, isolating: bool) -> None:

@@ -458,6 +458,8 @@ class Monitor:
         self._prepared: dict[bytes, _PreparedSet] = {}
         #: the noise of each set one isolation reaches (_subset_noise), estimated ahead with it
         self._reachable_noise: dict[bytes, np.ndarray] = {}
+        #: the low-frequency test's block noise of each such set (BlockMeanTest.subset)
+        self._reachable_block: dict[bytes, np.ndarray] = {}
         #: how the last reconfiguration after an isolation was built: "prepared" (adopted) or
         #: "inline" (nothing ready: built in the epoch); "" before any
         self.reconfiguration_source = ''
@@ -896,6 +898,7 @@ class Monitor:
         block = self._block
         if len(self._block_means) >= block.window_blocks:
             block.remeasure(np.array(self._block_means), self._idx, self._V)
+            self._reachable_block = {}  # measured before the window: the next isolation's own
             self._block_phase = BLOCK_RUNS
             self._configure_block(self._idx, self._geom)
 
@@ -1009,6 +1012,7 @@ class Monitor:
         """
         params = self._params
         self._reachable_noise = noises = {}
+        self._reachable_block = blocks = {}
         if not (self.designer.background and needs_design(params)):
             return
         idx = idx.copy()
@@ -1043,6 +1047,9 @@ class Monitor:
                 own = self._subset_noise(rows, rest, g)
                 if own is not None:
                     noises[rest.tobytes()] = own
+                own_block = None if self._block is None else self._block.subset(rest, g.projector)
+                if own_block is not None:
+                    blocks[rest.tobytes()] = own_block
                 noise_in = noise_all[rest] if own is None else own
                 noise = noise_in
                 try:
@@ -1134,6 +1141,23 @@ class Monitor:
             return None
         est, s_meas, n_used = subset_noise(parity, pos, v, g.pinv, self._floor[idx])
         return noise_in_use(self._configured_noise[idx], est, s_meas, v, n_used)
+
+    def _block_subset(self, idx: np.ndarray, g: Geometry) -> None:
+        """
+        Give the set ``idx`` left by an isolation the block noise measured for it.
+
+        From the calibration's block means projected onto it (BlockMeanTest.subset; prepared
+        ahead with the set, else here): the whole set's per-sensor split understates what two
+        sensors sharing an error show once one of them is gone. Kept as it is without
+        calibration blocks (a stored calibration: the test is off anyway).
+        """
+        if self._block is None or self._block.block_noise is None:
+            return
+        own = self._reachable_block.get(idx.tobytes())
+        if own is None:
+            own = self._block.subset(idx, g.projector)
+        if own is not None:
+            self._block.adopt(idx, own)
 
     def _mode_for_capability(self) -> Mode:
         c = self._capability
@@ -1515,6 +1539,7 @@ class Monitor:
                 own = self._subset_noise(self._noise_rows, idx, g)
             if own is not None:
                 self._noise[idx] = own
+            self._block_subset(idx, g)
         capability = Capability.NONE if g is None else g.capability
         events = [
             IsolationEvent(
