@@ -1,0 +1,151 @@
+"""
+The low-frequency test of the set left after an isolation: its block noise is measured for it.
+
+Four co-aligned IMUs (12 gyros) of which imu_1 and imu_2 share an error (a common mount's
+vibration), the low-frequency block test on (block_time 0.5 s). The per-sensor split of the
+four-IMU block means (core/block_test.py) gives the pair less block noise than imu_2 shows
+among three; after imu_1's isolation the test measures the set left's block noise again from
+the calibration's block means projected onto it, never below the split. Synthetic, seeded.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from redundant_imu_fdi.core.block_test import BlockMeanTest, block_means, sigma_upper
+from redundant_imu_fdi.core.geometry import Geometry
+from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
+
+DEG = math.pi / 180.0
+RATE = 120.0  # Hz
+CAL = 10.0  # s
+SHARED_STD = 8.0 * DEG  # rad/s: the error imu_1 and imu_2 share
+OWN_STD = 0.5 * DEG  # rad/s: their own
+OTHER_STD = 2.0 * DEG  # rad/s: imu_3's and imu_4's
+K_ISO = int((CAL + 2.0) * RATE)  # imu_1 removed 2 s after the calibration
+
+
+def _errors(n: int, seed: int) -> np.ndarray:
+    """(n, 12) sensor errors of the module docstring, Gaussian, seeded."""
+    rng = np.random.default_rng(seed)
+    e = np.empty((n, 4, 3))
+    common = SHARED_STD * rng.standard_normal((n, 3))
+    e[:, :2] = common[:, None] + OWN_STD * rng.standard_normal((n, 2, 3))
+    e[:, 2:] = OTHER_STD * rng.standard_normal((n, 2, 3))
+    return e.reshape(n, 12)
+
+
+def _monitor(imus: tuple[int, ...]) -> Monitor:
+    """Return a Monitor of the IMUs ``imus`` (0-based): noise estimated, the block test on."""
+    g = Geometry.from_axes(np.tile(np.eye(3), (len(imus), 1)))
+    cfg = MonitorConfig(
+        names=tuple(f'imu{k + 1}_g{a}' for k in imus for a in 'xyz'),
+        noise_std=np.zeros(3 * len(imus)), sample_rate=RATE, calibration_time=CAL,
+        devices=tuple(np.repeat(np.arange(len(imus)), 3)),
+        device_names=tuple(f'imu_{k + 1}' for k in imus), evidence_time=0.5, settle_time=2.0,
+        block_time=0.5)
+    return Monitor(g, cfg)
+
+
+def _rate(t: np.ndarray) -> np.ndarray:
+    """(n, 3) rad/s: a slow manoeuvre (0.3 rad/s), so the calibration is in motion."""
+    return 0.3 * np.column_stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t + 1.0)])
+
+
+def _feed(mon: Monitor, t: np.ndarray, m: np.ndarray) -> list:
+    events = []
+    for tk, row in zip(t, m):
+        events += mon.update(float(tk), row).events
+    return events
+
+
+def _implied(noise: np.ndarray) -> np.ndarray:
+    """Each component's block-mean std sqrt((V' diag(s^2) V')_ii) of imu_2-4 (9,)."""
+    v = Geometry.from_axes(np.tile(np.eye(3), (3, 1))).projector
+    return np.sqrt(np.einsum('ij,j,ij->i', v, noise**2, v))
+
+
+def test_the_set_left_block_noise_covers_what_its_block_means_show():
+    """
+    After imu_1's isolation imu_2's block noise is the three-IMU calibration's, not the split's.
+
+    Among four every component carries the shared error as 1/2 of itself, so the split gives
+    all twelve gyros one level; among three imu_2's component carries 2/3 of it, imu_3's
+    1/3: with the shared error alone the split lies sqrt(2) below imu_2's (its own noise and
+    the others' take it to 1.34 here). A Monitor of imu_2-4 alone calibrated on the same
+    epochs is the reference: its block noise covers its block means' spread by construction
+    (core/noise.py ``solve_sensor_noise``). The two could differ by the two KFs'
+    compensation (four and three IMUs): equal to 0.1 % here, 5 % allowed. Before this change
+    the set left ran on the split: every component's implied block std 0.746 of the
+    reference's.
+    """
+    n = K_ISO + int(RATE)
+    t = np.arange(n) / RATE
+    m = np.tile(_rate(t), 4) + _errors(n, seed=7)
+    four, three = _monitor((0, 1, 2, 3)), _monitor((1, 2, 3))
+    assert _feed(four, t[:K_ISO], m[:K_ISO]) == []
+    assert _feed(three, t[:K_ISO], m[:K_ISO, 3:]) == []
+    split = four.block_noise[3:].copy()
+    four.isolate_group([0, 1, 2], 'persisted', float(t[K_ISO]))
+    left, own = four.block_noise[3:], three.block_noise
+    assert np.all(left >= split)  # never below the split
+    ref = _implied(own)
+    assert np.all(_implied(left) >= 0.95 * ref)
+    assert np.all(_implied(split)[:3] < 0.85 * ref[:3])  # imu_2's: what the split understated
+    np.testing.assert_allclose(left[:3], own[:3], rtol=0.05)
+
+
+def test_the_projection_is_the_set_left_block_means():
+    """
+    BlockMeanTest.subset solves the block means the set left's parity would have had: V' S pbar.
+
+    From the calibration's block means of the four IMUs' parity rows, projected onto imu_2-4:
+    their rms raised to the chi-square bound (calibrate's) is what every component of the set
+    left's Sigma covers (the solve's scale-up makes it exact, to 1e-9); so does the
+    re-measure window's centred spread once one was measured, and the split stays a floor.
+    """
+    n = int(CAL * RATE)
+    e = _errors(2 * n, seed=11)
+    v4 = Geometry.from_axes(np.tile(np.eye(3), (4, 1))).projector
+    v3 = Geometry.from_axes(np.tile(np.eye(3), (3, 1))).projector
+    test = BlockMeanTest(0.5, RATE, 6.0, 3600.0)
+    idx, left = np.arange(12), np.arange(3, 12)
+    test.calibrate(e[:n] @ v4.T, idx, v4, 12)
+    split = test.block_noise[left].copy()
+    noise = test.subset(left, v3)
+    measured = sigma_upper(block_means(e[:n, 3:] @ v3.T, test.n_block))
+    assert np.all(_implied(noise) >= measured * (1.0 - 1e-9))
+    assert np.all(noise >= split)
+    window = block_means(2.0 * e[n:] @ v4.T, test.n_block)  # twice the spread in motion
+    test.remeasure(window, idx, v4)
+    moving = test.subset(left, v3)
+    spread = sigma_upper(block_means(2.0 * e[n:, 3:] @ v3.T, test.n_block), centred=True)
+    assert np.all(_implied(moving) >= spread * (1.0 - 1e-9))
+    assert np.all(moving >= noise)
+    assert test.subset(np.array([0, 1, 2, 13]), v4[:4, :4]) is None  # not the calibration's
+
+
+def test_a_bias_among_the_three_left_is_still_found_by_the_block_test():
+    """
+    After imu_1's isolation, a 6 deg/s bias on imu3_gy (3 of its 2 deg/s) isolates imu_3.
+
+    The block test finds it (1.99 s after the onset with seed 9), before the per-sample test
+    (design fault 6 sigma); imu_3 alone is isolated, within 5 s. The set left's block noise is
+    one level here (the three-IMU solve takes the equal-noise model: imu_2's component, which
+    carries 2/3 of the shared error, sets it), 1.2-1.3 x the split: a bias of 4 deg/s, which
+    the block test found on the split 2.5-7 s after the onset (seeds 8-10), is not found
+    within 8 s, 5 deg/s in 2 of 3 seeds (2.5, 6 s; on the split 2-3 s). That is the cost of
+    never running below what the set's block means show.
+    """
+    n = int((CAL + 14.0) * RATE)
+    t = np.arange(n) / RATE
+    m = np.tile(_rate(t), 4) + _errors(n, seed=9)
+    onset = CAL + 6.0
+    m[t >= onset, 7] += 6.0 * DEG
+    mon = _monitor((0, 1, 2, 3))
+    assert _feed(mon, t[:K_ISO], m[:K_ISO]) == []
+    mon.isolate_group([0, 1, 2], 'persisted', float(t[K_ISO]))
+    events = _feed(mon, t[K_ISO:], m[K_ISO:])
+    assert {ev.device for ev in events} == {'imu_3'}, events
+    assert {ev.test for ev in events} == {'block'}, events
+    assert min(ev.stamp for ev in events) - onset < 5.0
