@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from redundant_imu_fdi.core.block_test import BlockMeanTest, block_means, sigma_upper
+from redundant_imu_fdi.core.block_test import block_means, BlockMeanTest, sigma_upper
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
 
