@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+from bound_designer import BoundOnlyDesigner
 import numpy as np
 from redundant_imu_fdi.core.block_test import block_means, BlockMeanTest, sigma_upper
 from redundant_imu_fdi.core.geometry import Geometry
@@ -35,7 +36,7 @@ def _errors(n: int, seed: int) -> np.ndarray:
     return e.reshape(n, 12)
 
 
-def _monitor(imus: tuple[int, ...]) -> Monitor:
+def _monitor(imus: tuple[int, ...], designer=None) -> Monitor:
     """Return a Monitor of the IMUs ``imus`` (0-based): noise estimated, the block test on."""
     g = Geometry.from_axes(np.tile(np.eye(3), (len(imus), 1)))
     cfg = MonitorConfig(
@@ -44,7 +45,7 @@ def _monitor(imus: tuple[int, ...]) -> Monitor:
         devices=tuple(np.repeat(np.arange(len(imus)), 3)),
         device_names=tuple(f'imu_{k + 1}' for k in imus), evidence_time=0.5, settle_time=2.0,
         block_time=0.5)
-    return Monitor(g, cfg)
+    return Monitor(g, cfg, designer=designer)
 
 
 def _rate(t: np.ndarray) -> np.ndarray:
@@ -93,6 +94,30 @@ def test_the_set_left_block_noise_covers_what_its_block_means_show():
     assert np.all(_implied(left) >= 0.95 * ref)
     assert np.all(_implied(split)[:3] < 0.85 * ref[:3])  # imu_2's: what the split understated
     np.testing.assert_allclose(left[:3], own[:3], rtol=0.05)
+
+
+def test_the_set_prepared_ahead_has_the_block_noise_measured_inline():
+    """
+    The block noise of a set prepared ahead (a background designer) is the one measured inline.
+
+    The prepared set is built between epochs (ThresholdDesigner.build_step) from the same
+    stored block means; the isolation adopts it (reconfiguration_source "prepared").
+    """
+    n = K_ISO
+    t = np.arange(n) / RATE
+    m = np.tile(_rate(t), 4) + _errors(n, seed=7)
+    designer = BoundOnlyDesigner()
+    ahead, inline = _monitor((0, 1, 2, 3), designer), _monitor((0, 1, 2, 3))
+    _feed(ahead, t, m)
+    _feed(inline, t, m)
+    while designer.build_step():
+        pass
+    for mon in (ahead, inline):
+        mon.isolate_group([0, 1, 2], 'persisted', float(t[-1]))
+    assert ahead.reconfiguration_source == 'prepared'
+    np.testing.assert_allclose(ahead.block_noise, inline.block_noise, rtol=1e-12)
+    # imu_1 keeps the four-IMU split (one level here); the set left is raised above it
+    assert np.all(ahead.block_noise[3:] > inline.block_noise[0])
 
 
 def test_the_projection_is_the_set_left_block_means():
