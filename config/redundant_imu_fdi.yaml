@@ -247,6 +247,12 @@
     # motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor
     # either way) [s]. Must be in [0, 60] s.
     learn_lag_time: 0.0
+    # Gyros, after a calibration at rest: the KF that then learns the misalignment in motion
+    # drops an epoch waiting for it when some statistic rose by one capped SPRT step since
+    # that epoch, not while one stands over that level; an X error it took (a take-off jerk)
+    # then no longer holds a statistic up and shuts out the turns that would correct it (the
+    # epochs it steps on run in the core Monitor).
+    learn_rise: false
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

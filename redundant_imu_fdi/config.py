@@ -399,6 +399,7 @@ class FdiConfig:
             'block_time': self.block_time,
             'motion_average_time': self.motion_average_time,
             'learn_lag_time': self.learn_lag_time,
+            'learn_rise': self.learn_rise,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

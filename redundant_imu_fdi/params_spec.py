@@ -591,6 +591,13 @@ PARAMS: tuple[Param, ...] = (
           'IMUs at a take-off do not teach it their lag as misalignment; it learns over longer '
           'motion instead; 0 = the noise alone (the epochs it steps on run in the core Monitor '
           'either way)', unit='s', group='detection', range='[0, 60]'),
+    Param('learn_rise', 'bool', False,
+          'gyros, after a calibration at rest: the KF that then learns the misalignment in '
+          'motion drops an epoch waiting for it when some statistic rose by one capped SPRT '
+          'step since that epoch, not while one stands over that level; an X error it took '
+          '(a take-off jerk) then no longer holds a statistic up and shuts out the turns that '
+          'would correct it (the epochs it steps on run in the core Monitor)',
+          group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

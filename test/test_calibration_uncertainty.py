@@ -108,7 +108,8 @@ def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bi
     assert s[(t > 160.0) & (t < 200.0)].min() > 0.95
 
 
-def test_a_fault_while_the_kf_learns_is_isolated_not_learned():
+@pytest.mark.parametrize('learn_rise', [False, True])
+def test_a_fault_while_the_kf_learns_is_isolated_not_learned(learn_rise):
     """
     Calibration 2 s at low rate (X left unseen), then Table 2's motion: the KF learns X.
 
@@ -117,9 +118,11 @@ def test_a_fault_while_the_kf_learns_is_isolated_not_learned():
     time the bounded SPRT takes (evidence_time * sample_rate capped steps) and the delay it
     has without the learning. When the KF stepped on the epochs right after an onset it
     explained the fault as X w: the 30 sigma bias was never isolated, the 10 sigma one
-    took 0.6 s.
+    took 0.6 s. The same with ``learn_rise`` (a waiting epoch dropped on a statistic's rise
+    of one capped step, not its level): each fault raises its statistic by a capped step an
+    epoch.
     """
-    cfg = FdiConfig.defaults().replace(calibration_time=2.0)
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise)
     g = cfg.geometry()
     onsets = {1: 2.6, 4: 3.6}
     sim = simulate(g, 5.0, cfg.sample_rate, Table2(), errors=None, seed=31,
@@ -136,3 +139,26 @@ def test_a_fault_while_the_kf_learns_is_isolated_not_learned():
     bound = cfg.evidence_time + 3.0 / cfg.sample_rate
     for e in events:
         assert 0.0 <= e.stamp - onsets[e.sensor_index] <= bound, (e, bound)
+
+
+@pytest.mark.parametrize('learn_rise', [False, True])
+def test_a_stuck_axis_while_the_kf_learns_is_isolated_not_learned(learn_rise):
+    """
+    As above, a stuck gyro 2 from 2.6 s: an X row of -h_2 would explain it (a scale of -1).
+
+    Its residual, the rate's change since the onset, takes the statistic up by capped steps:
+    isolated within evidence_time + 3 periods, with either gate, and nothing else.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise)
+    g = cfg.geometry()
+    sim = simulate(g, 5.0, cfg.sample_rate, Table2(), errors=None, seed=31,
+                   faults=[Fault(1, 'stuck', 2.6)])
+    mon = Monitor(g, cfg.monitor_config())
+    events, learning = [], None
+    for t, row in zip(sim.t, sim.measurements):
+        if learning is None and t >= 2.6:
+            learning = mon.compensator.learning
+        events += mon.update(float(t), row).events
+    assert learning, 'the fault must arrive while the KF learns'
+    assert [(e.sensor_index, e.reason.value) for e in events] == [(1, 'sprt')], events
+    assert 0.0 <= events[0].stamp - 2.6 <= cfg.evidence_time + 3.0 / cfg.sample_rate, events

@@ -234,6 +234,22 @@ def test_learn_lag_time_steps_the_kf_in_the_core_and_the_kernel_agrees():
     assert not any(r.events for r in res)
 
 
+def test_learn_rise_steps_the_kf_in_the_core_and_the_kernel_agrees():
+    """
+    ``learn_rise``: the learning KF's queue waits out a statistic's rise, not its level.
+
+    The same boot at rest as above: with no hold gate the compiled Monitor hands every visible
+    epoch to the core, where it is queued at any level; both paths agree per element, the KF
+    stepped (in the core) and nothing is isolated.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, learn_rise=True)
+    sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
+                   RestThen(SHORT_CAL + 2.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
+    ref, got, res = run_both(cfg, sim.t, sim.measurements)
+    assert got._comp.revision == ref._comp.revision > 0
+    assert not any(r.events for r in res)
+
+
 def test_at_rest_after_a_calibration_at_rest_the_core_and_compiled_agree():
     """
     A calibration at rest leaves X unseen (learning on); at rest the KF never steps.

@@ -340,6 +340,7 @@ BAD_PARAMETERS = [
     ('tracking_time', -1.0),
     ('motion_model', 'yes'),
     ('lag_model', 'on'),  # a string, not a bool
+    ('learn_rise', 'on'),  # a string, not a bool
     ('kf_robust', 'yes'),  # a string, not a bool
     ('fast_io', 'true'),  # a string, not a bool
     ('compiled', 1),  # an integer, not a bool

@@ -383,14 +383,17 @@ def test_block_test_calibrated_at_rest_measures_its_noise_again_in_flight():
     assert fast.fast_epochs > 0  # the epochs outside the window ran compiled
 
 
-def _boot_run(boot, seed: int, until: float, **extra) -> tuple[list, float]:
+def _boot_run(boot, seed: int, until: float, *, heavy: bool = False,
+              **extra) -> tuple[list, float]:
     """
     Run scripts/boot_at_rest.py's near-Gaussian flight of ``seed`` (its 210 s draws) to ``until``.
 
-    Returns the isolations and "inconsistent" events, and the largest statistic / B.
+    ``heavy``: its default heavy-tailed noise with bursts instead. Returns the isolations and
+    "inconsistent" events, and the largest statistic / B.
     """
+    spec = {} if heavy else {'tail_dof': 1000.0, 'burst_rate': 0.0}
     cfg, t, rows, _ = boot.data('flight', seed, 200.0, 210.0, 10.0, 0.0,
-                                {'kf_robust': True, **extra}, tail_dof=1000.0, burst_rate=0.0)
+                                {'kf_robust': True, **extra}, **spec)
     mon = Monitor(cfg.geometry(), cfg.monitor_config())
     events, top = [], 0.0
     for stamp, row in zip(t[t < until], rows[t < until]):
@@ -419,6 +422,26 @@ def test_learn_lag_time_keeps_a_take_off_lag_out_of_x():
     before, _ = _boot_run(boot, 7, 70.0)
     assert [e.sensor_name for e in before if e.sensor_index >= 0][:1] == ['imu4_gz'], before
     events, top = _boot_run(boot, 7, 120.0, learn_lag_time=0.25)
+    assert events == [] and top < 1.0, (events, top)
+
+
+def test_learn_rise_keeps_a_take_off_jerk_in_x_from_locking_the_learning_out():
+    """
+    A boot at rest, then a take-off: the learning KF's gate on a statistic's rise, not its level.
+
+    The heavy-tailed flight of scripts/boot_at_rest.py --case flight, seed 8, kf_robust on: the
+    KF that learns X after the calibration at rest took a jerk for X, and the X error then held
+    a statistic over learn_gate B (B / n, one capped step) in the epochs that would correct it:
+    the level gate shut 439 of its 905 visible epochs, it stepped 127 times, and healthy imu_3
+    was isolated at 78.95 s. With ``learn_rise`` a waiting epoch is dropped only if some
+    statistic rose by learn_gate B over its wait: 271 steps, nothing isolated to 85 s (the
+    whole 210 s run: the 10 sigma bias at 200 s in 3.62 s, nothing healthy).
+    """
+    boot = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'boot_at_rest.py',
+                       'boot_at_rest')
+    before, _ = _boot_run(boot, 8, 85.0, heavy=True)
+    assert [e.sensor_name for e in before if e.sensor_index >= 0][:1] == ['imu3_gz'], before
+    events, top = _boot_run(boot, 8, 85.0, heavy=True, learn_rise=True)
     assert events == [] and top < 1.0, (events, top)
 
 

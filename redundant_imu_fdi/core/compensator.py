@@ -63,6 +63,18 @@ when it is not configured, core/noise.py). After it:
   sensitivity comes back n samples later (0.5 s of the tens of seconds motion takes to teach
   X; the boot-at-rest run of the tests: over 0.9 at 76.7 s instead of 76.2 s), and the healthy
   epochs that waited while some statistic stood over B / n are not learned.
+- On the rise (``learn_rise``, opt-in): an epoch k_0 is stepped on after its wait unless some
+  statistic rose over it by learn_gate B or more, max_i (S_i(k_0 + n) - S_i(k_0)) >=
+  learn_gate B, whatever level it stands at (the guard's latch still drops every one). Why:
+  an X error the learning took (a jerk's residual) holds a statistic over B / n in the turns
+  that would correct it, and the level gate then shuts those epochs out for good. The same
+  guarantee for the epochs of a fault: a fault the test decides in T samples raises its
+  statistic by about n B / T over the n samples after any of its epochs, whatever level it
+  started from, so none decided within n^2 samples is learned (the epochs before its onset
+  are healthy data). A healthy spike (one capped step, then a fall of at most a quarter of
+  one a sample) drops only the epochs whose wait ends within about four samples of it, not
+  every one waiting. No ``held`` shortcut (hold_gate 0): an epoch is queued at any level, so
+  the compiled kernel hands every visible one to the core.
 
 The test scale (the calibration's uncertainty, and the motion-aware model error):
 
@@ -111,7 +123,7 @@ class Compensator:
 
     def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
                  learn_unseen: bool = True, evidence_steps: float = 0.0,
-                 floor_steps: float = 0.0) -> None:
+                 floor_steps: float = 0.0, learn_rise: bool = False) -> None:
         self.dt = float(dt)
         n = float(evidence_steps)
         if not (np.isfinite(n) and n >= 0):
@@ -133,11 +145,13 @@ class Compensator:
         #: not queued: learn_gate plus two of the SPRT's largest falls in one step (B / n_d,
         #: ParitySPRT.limit_increment's floor, n_d = ``floor_steps``; one would do, the second
         #: is the rounding's margin); 0 (none) without a floor (``held``, ``busy``)
-        self.hold_gate = self.learn_gate + 2.0 / nd if nd > 0 else 0.0
+        self.hold_gate = self.learn_gate + 2.0 / nd if nd > 0 and not learn_rise else 0.0
+        #: drop a waiting epoch on a statistic's rise over its wait, not its level (docstring)
+        self.learn_rise = bool(learn_rise)
         #: the last epoch's evidence was at or over hold_gate: a fault hypothesis holds
         self.held = False
-        #: the visible epochs waiting: (epoch, p - db, w, extra)
-        self._pending: deque[tuple[int, np.ndarray, np.ndarray, float]] = deque()
+        #: the visible epochs waiting: (epoch, p - db, w, extra, S_i / B when queued)
+        self._pending: deque[tuple] = deque()
         self._epoch = 0
         #: whether ``learning`` may start at all (the Monitor: gyros only)
         self.learn_unseen = bool(learn_unseen)
@@ -277,18 +291,28 @@ class Compensator:
         return bool(np.any(self._top() * LEARN_RATE**2 > LEARN_FRACTION * self._sp2))
 
     def _learn_unseen(self, quiet: bool, p: np.ndarray | None, w: np.ndarray | None,
-                      extra: float) -> None:
-        """Queue a visible epoch, step the KF on those that waited learn_delay quiet epochs."""
+                      extra: float, levels: np.ndarray | None = None) -> None:
+        """
+        Queue a visible epoch, step the KF on those that waited learn_delay quiet epochs.
+
+        ``levels`` (S_i / B, with ``learn_rise``): ``quiet`` is then the guard's alone, and an
+        epoch is dropped on a rise of learn_gate B over its wait, not a level (module docstring).
+        """
         self._epoch += 1
         pending = self._pending
         if not quiet:  # evidence is building up: a fault hypothesis, not motion
             pending.clear()
             return
+        if levels is not None:
+            levels = np.array(levels, float)
         if self._visible and p is not None:
-            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra)))
+            pending.append((self._epoch, p - self.db, np.array(w, float), float(extra), levels))
         stepped = False
         while pending and pending[0][0] <= self._epoch - self.learn_delay:
-            _, y, w0, e0 = pending.popleft()
+            _, y, w0, e0, l0 = pending.popleft()
+            if levels is not None and (l0.shape != levels.shape
+                                       or np.max(levels - l0) >= self.learn_gate):
+                continue  # some statistic rose by a capped step over the wait
             # robust as the calibration's steps when the KF's config asks it (calibrate)
             self.kf.step(y, w0, e0, robust=True)
             stepped = True
@@ -339,18 +363,23 @@ class Compensator:
         return p - self.X @ w - self.b
 
     def learn(self, ps: np.ndarray, learn: bool, p: np.ndarray | None = None,
-              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0) -> None:
+              w: np.ndarray | None = None, extra: float = 0.0, evidence: float = 0.0,
+              levels: np.ndarray | None = None, latched: bool = False) -> None:
         """
         Tracking of b after the epoch's test (module docstring); nothing when frozen.
 
         While ``learning``, the KF's step on the parity ``p`` less the tracked change and the
         rate ``w`` (``extra`` as in :meth:`calibrate`) of an epoch :meth:`visible` found showing
         X, learn_delay epochs later if no statistic rose over learn_gate B meanwhile
-        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it.
+        (``evidence`` = max_i S_i / B, module docstring); X, b and W from it. With
+        ``learn_rise``: ``levels`` (S_i / B) and ``latched`` (the guard's) gate it instead.
         """
         if self.learning:
             self.held = self.hold_gate > 0 and evidence >= self.hold_gate
-            self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
+            if self.learn_rise and levels is not None:
+                self._learn_unseen(not latched, p, w, extra, levels)
+            else:
+                self._learn_unseen(learn and evidence < self.learn_gate, p, w, extra)
         if self.tracking and learn and self.scale_last is not None:
             step = self.V @ (self._gain * self.scale_last**2 * ps)
             self.db += step

@@ -242,6 +242,9 @@ class MonitorConfig:
     #: default: the budget is a prior, and on a synchronised tactical set it is hundreds of
     #: times the noise, so the learning there slows for nothing)
     learn_lag_time: float = 0.0
+    #: the KF that learns X after a calibration at rest drops a waiting epoch when some
+    #: statistic rose by learn_gate B since it, not while one stands over it (core/compensator.py)
+    learn_rise: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -501,7 +504,8 @@ class Monitor:
                            evidence_steps=self._evidence_steps()[0]
                            if config.detector.method in ('advanced', 'modified') else 0.0,
                            floor_steps=self._evidence_steps()[1]
-                           if config.detector.method in ('advanced', 'modified') else 0.0)
+                           if config.detector.method in ('advanced', 'modified') else 0.0,
+                           learn_rise=config.learn_rise)
 
     # counters (core/health.py)
     @property
@@ -1833,7 +1837,9 @@ class Monitor:
                 extra = self._largest_own_variance(variance)
             if visible:
                 extra += self._lag_weight()
-            self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold)
+            self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold,
+                             stat / threshold if self.config.learn_rise else None,
+                             self._guard.latched)
         else:
             self._comp.learn(ps, learn)
         if self._lag is not None and learn:
