@@ -400,6 +400,7 @@ class FdiConfig:
             'motion_average_time': self.motion_average_time,
             'learn_lag_time': self.learn_lag_time,
             'learn_lag': self.learn_lag,
+            'learn_rise': self.learn_rise,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

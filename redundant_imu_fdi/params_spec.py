@@ -598,6 +598,13 @@ PARAMS: tuple[Param, ...] = (
           'its regressor the angular acceleration, a prior std of 20 ms), so that it does not '
           'take the lag for misalignment at a take-off (runs in the core Monitor, not the '
           'compiled one)', group='detection'),
+    Param('learn_rise', 'bool', False,
+          'gyros, after a calibration at rest: the KF that then learns the misalignment in '
+          'motion drops an epoch waiting for it when some statistic rose by one capped SPRT '
+          'step since that epoch, not while one stands over that level; an X error it took '
+          '(a take-off jerk) then no longer holds a statistic up and shuts out the turns that '
+          'would correct it (the epochs it steps on run in the core Monitor)',
+          group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

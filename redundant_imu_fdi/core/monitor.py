@@ -246,6 +246,9 @@ class MonitorConfig:
     #: unseen, beside X, regressor h_j . w_dot (core/kalman.py LagKalmanFilter; prior std
     #: core/lag.py LEARN_LAG_STD): X and the lag estimated jointly; False = X alone (the default)
     learn_lag: bool = False
+    #: the KF that learns X after a calibration at rest drops a waiting epoch when some
+    #: statistic rose by learn_gate B since it, not while one stands over it (core/compensator.py)
+    learn_rise: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -509,7 +512,8 @@ class Monitor:
                            evidence_steps=self._evidence_steps()[0]
                            if config.detector.method in ('advanced', 'modified') else 0.0,
                            floor_steps=self._evidence_steps()[1]
-                           if config.detector.method in ('advanced', 'modified') else 0.0)
+                           if config.detector.method in ('advanced', 'modified') else 0.0,
+                           learn_rise=config.learn_rise)
 
     # counters (core/health.py)
     @property
@@ -1878,7 +1882,9 @@ class Monitor:
             if visible:
                 extra += self._lag_weight()
             self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold,
-                             None if self._slope is None else self._slope.value)
+                             None if self._slope is None else self._slope.value,
+                             stat / threshold if self.config.learn_rise else None,
+                             self._guard.latched)
         else:
             self._comp.learn(ps, learn)
         if self._lag is not None and learn:
