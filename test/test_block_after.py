@@ -9,55 +9,14 @@ the calibration's block means projected onto it, never below the split. Syntheti
 """
 from __future__ import annotations
 
-import math
 
 from bound_designer import BoundOnlyDesigner
 import numpy as np
 from redundant_imu_fdi.core.block_test import block_means, BlockMeanTest, sigma_upper
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
+from shared_error_pair import CAL, DEG, errors, feed, monitor, RATE, rate
 
-DEG = math.pi / 180.0
-RATE = 120.0  # Hz
-CAL = 10.0  # s
-SHARED_STD = 8.0 * DEG  # rad/s: the error imu_1 and imu_2 share
-OWN_STD = 0.5 * DEG  # rad/s: their own
-OTHER_STD = 2.0 * DEG  # rad/s: imu_3's and imu_4's
 K_ISO = int((CAL + 2.0) * RATE)  # imu_1 removed 2 s after the calibration
-
-
-def _errors(n: int, seed: int) -> np.ndarray:
-    """(n, 12) sensor errors of the module docstring, Gaussian, seeded."""
-    rng = np.random.default_rng(seed)
-    e = np.empty((n, 4, 3))
-    common = SHARED_STD * rng.standard_normal((n, 3))
-    e[:, :2] = common[:, None] + OWN_STD * rng.standard_normal((n, 2, 3))
-    e[:, 2:] = OTHER_STD * rng.standard_normal((n, 2, 3))
-    return e.reshape(n, 12)
-
-
-def _monitor(imus: tuple[int, ...], designer=None) -> Monitor:
-    """Return a Monitor of the IMUs ``imus`` (0-based): noise estimated, the block test on."""
-    g = Geometry.from_axes(np.tile(np.eye(3), (len(imus), 1)))
-    cfg = MonitorConfig(
-        names=tuple(f'imu{k + 1}_g{a}' for k in imus for a in 'xyz'),
-        noise_std=np.zeros(3 * len(imus)), sample_rate=RATE, calibration_time=CAL,
-        devices=tuple(np.repeat(np.arange(len(imus)), 3)),
-        device_names=tuple(f'imu_{k + 1}' for k in imus), evidence_time=0.5, settle_time=2.0,
-        block_time=0.5)
-    return Monitor(g, cfg, designer=designer)
-
-
-def _rate(t: np.ndarray) -> np.ndarray:
-    """(n, 3) rad/s: a slow manoeuvre (0.3 rad/s), so the calibration is in motion."""
-    return 0.3 * np.column_stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t + 1.0)])
-
-
-def _feed(mon: Monitor, t: np.ndarray, m: np.ndarray) -> list:
-    events = []
-    for tk, row in zip(t, m):
-        events += mon.update(float(tk), row).events
-    return events
 
 
 def _implied(noise: np.ndarray) -> np.ndarray:
@@ -82,10 +41,10 @@ def test_the_set_left_block_noise_covers_what_its_block_means_show():
     """
     n = K_ISO + int(RATE)
     t = np.arange(n) / RATE
-    m = np.tile(_rate(t), 4) + _errors(n, seed=7)
-    four, three = _monitor((0, 1, 2, 3)), _monitor((1, 2, 3))
-    assert _feed(four, t[:K_ISO], m[:K_ISO]) == []
-    assert _feed(three, t[:K_ISO], m[:K_ISO, 3:]) == []
+    m = np.tile(rate(t), 4) + errors(n, seed=7)
+    four, three = monitor((0, 1, 2, 3), 0.5), monitor((1, 2, 3), 0.5)
+    assert feed(four, t[:K_ISO], m[:K_ISO]) == []
+    assert feed(three, t[:K_ISO], m[:K_ISO, 3:]) == []
     split = four.block_noise[3:].copy()
     four.isolate_group([0, 1, 2], 'persisted', float(t[K_ISO]))
     left, own = four.block_noise[3:], three.block_noise
@@ -105,11 +64,11 @@ def test_the_set_prepared_ahead_has_the_block_noise_measured_inline():
     """
     n = K_ISO
     t = np.arange(n) / RATE
-    m = np.tile(_rate(t), 4) + _errors(n, seed=7)
+    m = np.tile(rate(t), 4) + errors(n, seed=7)
     designer = BoundOnlyDesigner()
-    ahead, inline = _monitor((0, 1, 2, 3), designer), _monitor((0, 1, 2, 3))
-    _feed(ahead, t, m)
-    _feed(inline, t, m)
+    ahead, inline = monitor((0, 1, 2, 3), 0.5, designer), monitor((0, 1, 2, 3), 0.5)
+    feed(ahead, t, m)
+    feed(inline, t, m)
     while designer.build_step():
         pass
     for mon in (ahead, inline):
@@ -130,7 +89,7 @@ def test_the_projection_is_the_set_left_block_means():
     re-measure window's centred spread once one was measured, and the split stays a floor.
     """
     n = int(CAL * RATE)
-    e = _errors(2 * n, seed=11)
+    e = errors(2 * n, seed=11)
     v4 = Geometry.from_axes(np.tile(np.eye(3), (4, 1))).projector
     v3 = Geometry.from_axes(np.tile(np.eye(3), (3, 1))).projector
     test = BlockMeanTest(0.5, RATE, 6.0, 3600.0)
@@ -164,13 +123,13 @@ def test_a_bias_among_the_three_left_is_still_found_by_the_block_test():
     """
     n = int((CAL + 14.0) * RATE)
     t = np.arange(n) / RATE
-    m = np.tile(_rate(t), 4) + _errors(n, seed=9)
+    m = np.tile(rate(t), 4) + errors(n, seed=9)
     onset = CAL + 6.0
     m[t >= onset, 7] += 6.0 * DEG
-    mon = _monitor((0, 1, 2, 3))
-    assert _feed(mon, t[:K_ISO], m[:K_ISO]) == []
+    mon = monitor((0, 1, 2, 3), 0.5)
+    assert feed(mon, t[:K_ISO], m[:K_ISO]) == []
     mon.isolate_group([0, 1, 2], 'persisted', float(t[K_ISO]))
-    events = _feed(mon, t[K_ISO:], m[K_ISO:])
+    events = feed(mon, t[K_ISO:], m[K_ISO:])
     assert {ev.device for ev in events} == {'imu_3'}, events
     assert {ev.test for ev in events} == {'block'}, events
     assert min(ev.stamp for ev in events) - onset < 5.0

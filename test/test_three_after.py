@@ -10,7 +10,6 @@ development flight of ../shared (skipped without it).
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -18,48 +17,9 @@ import pytest
 from redundant_imu_fdi.cli import results_flight as rf
 from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.core.geometry import Geometry
-from redundant_imu_fdi.core.monitor import Monitor, MonitorConfig
+from shared_error_pair import CAL, DEG, errors, feed, monitor, RATE, rate
 
-DEG = math.pi / 180.0
-RATE = 120.0  # Hz
-CAL = 10.0  # s
-SHARED_STD = 8.0 * DEG  # rad/s: the error imu_1 and imu_2 share
-OWN_STD = 0.5 * DEG  # rad/s: their own
-OTHER_STD = 2.0 * DEG  # rad/s: imu_3's and imu_4's
 SHARED = Path(__file__).resolve().parents[1] / '..' / 'shared' / 'realdata' / 'ansfl_quad'
-
-
-def _errors(n: int, seed: int) -> np.ndarray:
-    """(n, 12) sensor errors of the module docstring, Gaussian, seeded."""
-    rng = np.random.default_rng(seed)
-    e = np.empty((n, 4, 3))
-    common = SHARED_STD * rng.standard_normal((n, 3))
-    e[:, :2] = common[:, None] + OWN_STD * rng.standard_normal((n, 2, 3))
-    e[:, 2:] = OTHER_STD * rng.standard_normal((n, 2, 3))
-    return e.reshape(n, 12)
-
-
-def _monitor(imus: tuple[int, ...]) -> Monitor:
-    """Return a Monitor of the IMUs ``imus`` (0-based) alone: noise estimated, bounded step."""
-    g = Geometry.from_axes(np.tile(np.eye(3), (len(imus), 1)))
-    cfg = MonitorConfig(
-        names=tuple(f'imu{k + 1}_g{a}' for k in imus for a in 'xyz'),
-        noise_std=np.zeros(3 * len(imus)), sample_rate=RATE, calibration_time=CAL,
-        devices=tuple(np.repeat(np.arange(len(imus)), 3)),
-        device_names=tuple(f'imu_{k + 1}' for k in imus), evidence_time=0.5, settle_time=2.0)
-    return Monitor(g, cfg)
-
-
-def _rate(t: np.ndarray) -> np.ndarray:
-    """(n, 3) rad/s: a slow manoeuvre (0.3 rad/s), so the calibration sees motion."""
-    return 0.3 * np.column_stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t + 1.0)])
-
-
-def _feed(mon: Monitor, t: np.ndarray, m: np.ndarray) -> list:
-    events = []
-    for tk, row in zip(t, m):
-        events += mon.update(float(tk), row).events
-    return events
 
 
 def test_the_set_left_runs_on_the_noise_its_own_calibration_finds():
@@ -77,15 +37,15 @@ def test_the_set_left_runs_on_the_noise_its_own_calibration_finds():
     """
     n = int((CAL + 22.0) * RATE)
     t = np.arange(n) / RATE
-    e = _errors(n, seed=7)
-    m = np.tile(_rate(t), 4) + e
-    four, three = _monitor((0, 1, 2, 3)), _monitor((1, 2, 3))
+    e = errors(n, seed=7)
+    m = np.tile(rate(t), 4) + e
+    four, three = monitor((0, 1, 2, 3)), monitor((1, 2, 3))
     k_iso = int((CAL + 2.0) * RATE)
-    assert _feed(four, t[:k_iso], m[:k_iso]) == []
+    assert feed(four, t[:k_iso], m[:k_iso]) == []
     split = four.noise_std[3:]
     events = four.isolate_group([0, 1, 2], 'persisted', float(t[k_iso]))
     assert [ev.sensor_name for ev in events] == ['imu1_gx', 'imu1_gy', 'imu1_gz']
-    _feed(three, t[:k_iso], m[:k_iso, 3:])
+    feed(three, t[:k_iso], m[:k_iso, 3:])
     np.testing.assert_allclose(four.noise_std[3:], three.noise_std, rtol=0.03)
     # what the test then sees on imu_2's channels: its parity over sigma_p of each noise
     g3 = Geometry.from_axes(np.tile(np.eye(3), (3, 1)))
@@ -107,14 +67,14 @@ def test_a_fault_among_the_three_left_is_still_isolated():
     """
     n = int((CAL + 14.0) * RATE)
     t = np.arange(n) / RATE
-    m = np.tile(_rate(t), 4) + _errors(n, seed=8)
+    m = np.tile(rate(t), 4) + errors(n, seed=8)
     onset = CAL + 6.0
     m[t >= onset, 7] += 12.0 * DEG
-    mon = _monitor((0, 1, 2, 3))
+    mon = monitor((0, 1, 2, 3))
     k_iso = int((CAL + 2.0) * RATE)
-    assert _feed(mon, t[:k_iso], m[:k_iso]) == []
+    assert feed(mon, t[:k_iso], m[:k_iso]) == []
     mon.isolate_group([0, 1, 2], 'persisted', float(t[k_iso]))
-    events = _feed(mon, t[k_iso:], m[k_iso:])
+    events = feed(mon, t[k_iso:], m[k_iso:])
     assert {ev.device for ev in events} == {'imu_3'}, events
     assert min(ev.stamp for ev in events) - onset < 5.0
 

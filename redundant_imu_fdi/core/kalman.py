@@ -157,6 +157,17 @@ class _ParityFilter:
 
     # subclasses provide predict, update, x, b, P, _set_augmented
 
+    def _kept(self, keep: Sequence[int], new_geometry: Geometry) -> list[int]:
+        """``keep`` as a list, checked: distinct positions whose axes ``new_geometry`` has."""
+        keep = [int(i) for i in keep]
+        if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
+            raise ValueError(f'keep: {keep} are not distinct positions in 0..{self.m - 1}')
+        if new_geometry.m != len(keep) or not np.allclose(
+            new_geometry.axes, self.geometry.axes[keep], atol=1e-12
+        ):
+            raise ValueError('new_geometry: axes are not those of the kept sensors')
+        return keep
+
     def transfer(self, keep: Sequence[int], new_geometry: Geometry) -> '_ParityFilter':
         """
         Filter for the sensors at local positions ``keep`` (reconfiguration).
@@ -167,13 +178,7 @@ class _ParityFilter:
         linear map. The directions in null(V'), which the new parity cannot see, get
         the prior back (their mean is 0): no estimate changes, and P_b stays invertible.
         """
-        keep = [int(i) for i in keep]
-        if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
-            raise ValueError(f'keep: {keep} are not distinct positions in 0..{self.m - 1}')
-        if new_geometry.m != len(keep) or not np.allclose(
-            new_geometry.axes, self.geometry.axes[keep], atol=1e-12
-        ):
-            raise ValueError('new_geometry: axes are not those of the kept sensors')
+        keep = self._kept(keep, new_geometry)
         new = type(self)(new_geometry, self.noise_std[keep], self.dt, self.config)
         vp = new_geometry.projector
         tb = np.zeros((new.m, self.m))  # V' S
@@ -513,13 +518,7 @@ class LagKalmanFilter(TwoStageKalmanFilter):
         X and b by V'S kron I_3 and V'S; tau is per sensor, not a parity vector: tau' = S tau,
         the covariance by the same map.
         """
-        keep = [int(i) for i in keep]
-        if len(set(keep)) != len(keep) or not all(0 <= i < self.m for i in keep):
-            raise ValueError(f'keep: {keep} are not distinct positions in 0..{self.m - 1}')
-        if new_geometry.m != len(keep) or not np.allclose(
-            new_geometry.axes, self.geometry.axes[keep], atol=1e-12
-        ):
-            raise ValueError('new_geometry: axes are not those of the kept sensors')
+        keep = self._kept(keep, new_geometry)
         new = type(self)(new_geometry, self.noise_std[keep], self.dt, self.config, self.lag_std)
         m, mn = self.m, new.m
         vp = new_geometry.projector
