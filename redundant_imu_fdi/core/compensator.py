@@ -167,6 +167,8 @@ class Compensator:
         self._learn_epochs = 0
         #: the rate calibration saw (its mean; zeros for a stored calibration)
         self.rest_rate = np.zeros(3)
+        #: C^-1 / REST_SIGMA^2, C the fused rate's noise covariance (None until :meth:`setup`)
+        self.rest_inv: np.ndarray | None = None
         #: KF steps taken after calibration (a compiled state built before is stale)
         self.revision = 0
         #: epochs in a row not ``visible`` while learning (QUIET_TIME of them: ``busy`` ends)
@@ -261,6 +263,11 @@ class Compensator:
         return self.learning and (bool(self._pending)
                                   or (self.quiet < self._quiet_n and not self.held))
 
+    def rest_distance(self, w: np.ndarray) -> float:
+        """(w - w_c)^T C^-1 (w - w_c) / REST_SIGMA^2: over 1, ``w`` moved off calibration's."""
+        d = w - self.rest_rate
+        return float(d @ self.rest_inv @ d)
+
     def visible(self, w: np.ndarray) -> bool:
         """
         Tell whether this epoch's rate shows the X still unlearned (module docstring).
@@ -269,8 +276,7 @@ class Compensator:
         """
         if not self.learning:
             return False
-        d = w - self.rest_rate
-        vis = float(d @ self.rest_inv @ d) > 1.0
+        vis = self.rest_distance(w) > 1.0
         if vis:
             v4 = self._v4
             v4[:3] = w

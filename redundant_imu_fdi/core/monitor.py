@@ -892,10 +892,8 @@ class Monitor:
         The compensator learns X then; the test holds no evidence until the window in motion
         measured its noise again (core/block_test.py).
         """
-        if self._block_state is not None and self._comp.learning and self._block_rest:
-            self._block_phase = BLOCK_WAITING
-            self._block_rev0 = self._comp.revision
-            self._block_state = None
+        if self._comp.learning and self._block_rest:
+            self.hold_block_for_motion()
 
     def _block_window_step(self, ps_test: np.ndarray, k: int, fused: np.ndarray,
                            scale: np.ndarray | None) -> None:
@@ -932,11 +930,10 @@ class Monitor:
         (w - w_c)^T C^-1 (w - w_c) > REST_SIGMA^2, C the active set's fused noise covariance
         (the compensator's rule for "moving"). False while calibrating or for a non-finite rate.
         """
-        rest_inv = getattr(self._comp, 'rest_inv', None)
-        if self._mode is Mode.CALIBRATING or rest_inv is None:
+        if self._mode is Mode.CALIBRATING or self._comp.rest_inv is None:
             return False
-        d = np.asarray(rate, float) - self._comp.rest_rate
-        return bool(np.all(np.isfinite(d))) and float(d @ rest_inv @ d) > 1.0
+        rate = np.asarray(rate, float)
+        return bool(np.all(np.isfinite(rate))) and self._comp.rest_distance(rate) > 1.0
 
     @property
     def block_waiting(self) -> bool:
@@ -1068,8 +1065,7 @@ class Monitor:
                 own_block = None if self._block is None else self._block.subset(rest, g.projector)
                 if own_block is not None:
                     blocks[rest.tobytes()] = own_block
-                noise_in = noise_all[rest] if own is None else own
-                noise = noise_in
+                noise = noise_all[rest] if own is None else own
                 try:
                     self.designer.keys_of(params, g, noise)
                 except ValueError:
@@ -1077,7 +1073,7 @@ class Monitor:
                 yield params, g, noise
                 if kf is not None:
                     prepared[rest.tobytes()] = yield from self._prepare_set(
-                        idx, rest, g, noise_in, noise, kf)
+                        idx, rest, g, noise, noise, kf)
                     yield None
 
         self.designer.prepare_later(configurations)
