@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from redundant_imu_fdi.config import ConfigError, FdiConfig
 from redundant_imu_fdi.core.events import IsolationEvent
-from redundant_imu_fdi.core.lever_arm import LeverArm, specific_force
+from redundant_imu_fdi.core.lever_arm import LeverArm, LeverEnvelope, specific_force
 from redundant_imu_fdi.core.pipeline import FdiPipeline
 from redundant_imu_fdi.fast.swap import use_fast
 from redundant_imu_fdi.formats import mimu4444 as M
@@ -153,6 +153,45 @@ def test_specific_force_of_a_rigid_body_point_matches_its_kinematics():
     w, wd = (w0 + alpha * t) * axis, alpha * axis
     f = specific_force(np.zeros(3), w, wd, r[None])[0]
     np.testing.assert_allclose(f, body, rtol=1e-5, atol=1e-6)
+
+
+def _envelope_rates(t: np.ndarray, turn_from: float, seed: int = 3) -> np.ndarray:
+    """Return a calm hover's fused rate (2 deg/s, 0.7 deg/s noise, a burst a second), turns."""
+    rng = np.random.default_rng(seed)
+    hover = SmoothRandom(std=np.radians(2.0), correlation_time=0.5, seed=seed).rate(t)
+    w = hover + rng.normal(0.0, np.radians(0.7), (t.size, 3))
+    for k in rng.integers(0, t.size - 3, int(t[-1] - t[0])):  # one gyro's 25 deg/s of 4
+        w[k:k + 3, rng.integers(3)] += np.radians(25.0 / 4.0) * rng.choice((-1.0, 1.0))
+    ramp = np.clip((t - turn_from) / 0.5, 0.0, 1.0)[:, None]
+    return w + ramp * SmoothRandom(std=1.0, correlation_time=1.0, seed=seed + 1).rate(t)
+
+
+def test_lever_envelope_holds_in_a_hover_like_its_calibration_and_not_in_a_turn():
+    """
+    LeverEnvelope: the hover calibration saw goes on within it; a turn of 1 rad/s leaves it.
+
+    120 Hz, blocks of 60 epochs: 10 s of calibration in a calm hover (a smooth random 2 deg/s,
+    white noise and a 3-sample burst a second, as a fused rate shows them), then 110 s more of
+    the same hover: never beyond (the rms of the lever-arm regressor's deviation over 4 blocks
+    against twice calibration's, upper-bounded); from 120 s turns of 1 rad/s rms faded in over
+    0.5 s: beyond within a block (their centripetal and tangential terms are many times the
+    hover's). A gap restarts the window (nothing before a block's worth of epochs after it).
+    """
+    rate = 120.0
+    t = np.arange(int(130 * rate)) / rate
+    w = _envelope_rates(t, turn_from=120.0)
+    env = LeverEnvelope(60, 1.0 / rate, 2.5 / rate)
+    cal = t < 10.0
+    for k in np.flatnonzero(cal):
+        env.calibration_epoch(float(t[k]), w[k])
+    assert env.close_calibration() and env.limit > 0
+    beyond = [float(t[k]) for k in np.flatnonzero(~cal) if env.exceeded(float(t[k]), w[k])]
+    assert beyond and beyond[0] >= 120.0, beyond[:3]
+    assert beyond[0] <= 120.5
+    # a gap: no window across it, so nothing is judged for a block's worth of epochs
+    env.reset()
+    assert not any(env.exceeded(130.0 + k / rate, w[-1] * 50.0) for k in range(59))
+    assert env.exceeded(130.0 + 59 / rate, w[-1] * 50.0)
 
 
 def test_lever_arm_compensation_is_exact_on_a_synthetic_rigid_body():
@@ -369,17 +408,18 @@ def _block_phases(cfg: FdiConfig, gyro, acc) -> tuple[list, FdiPipeline]:
     return rows, pipe
 
 
-def test_accel_block_test_waits_after_the_gyros_rest_and_measures_its_noise_in_the_turns():
+def test_accel_block_test_runs_after_the_gyros_rest_then_measures_its_noise_in_the_turns():
     """
-    accel_block_time 0.5, positions 0: after the gyros' rest, wait, measure in the turns, run.
+    accel_block_time 0.5, positions 0: after the gyros' rest, run, measure in the turns, run.
 
-    After the gyros' calibration at rest the block test holds no evidence, measures its block
-    noise from the first turn, then runs quiet. The turning MIMU4444 set (8.5 rad/s rms from
-    14 s, a 10 s calibration from 1 s): the body's rate is at rest in calibration, its specific
-    force not (the origin accelerates by 3 m/s^2 rms throughout), so the rule is the gyros'
-    (core/pipeline.py). The window starts at the
-    first epoch whose rate moved off calibration's (within 0.1 s of the turns' start), lasts
-    the calibration's blocks (16 of 0.5 s), and raises the block noise above rest's (the
+    After the gyros' calibration at rest the block test runs on rest's block noise while the
+    rotation stays as calibration's (core/lever_arm.py LeverEnvelope), and from the first turn
+    holds no evidence, measures its block noise there, then runs quiet. The turning MIMU4444
+    set (8.5 rad/s rms from 14 s, a 10 s calibration from 1 s): the body's rate is at rest in
+    calibration, its specific force not (the origin accelerates by 3 m/s^2 rms throughout),
+    so the rule is the gyros' (core/pipeline.py). The window starts within 0.2 s of the turns'
+    start (the first window of a block's length beyond calibration's rotation), lasts the
+    calibration's blocks (16 of 0.5 s), and raises the block noise above rest's (the
     centripetal term of the unconfigured 1.3 cm arms); the test then runs to the end with no
     event. The compiled Monitors hand over at the same epochs and end in the core's state.
     """
@@ -388,11 +428,11 @@ def test_accel_block_test_waits_after_the_gyros_rest_and_measures_its_noise_in_t
     rows, pipe = _block_phases(FdiConfig.from_mapping(params), g, a)
     acc = pipe.accel_monitor
     assert pipe.monitor.calibrated_at_rest and not acc.calibrated_at_rest
-    assert [r[1:4] for r in rows] == [(False, False, False), (True, False, False),
+    assert [r[1:4] for r in rows] == [(False, False, False), (False, False, True),
                                       (False, True, False), (False, False, True)], rows
-    waiting, window, running = rows[1][0], rows[2][0], rows[3][0]
-    assert 11.0 <= waiting <= 11.1  # the calibration's end
-    assert 14.0 < window <= 14.1
+    running0, window, running = rows[1][0], rows[2][0], rows[3][0]
+    assert 11.0 <= running0 <= 11.1  # the calibration's end
+    assert 14.0 < window <= 14.2  # the turns fade in from 14 s (measured: 14.10 s)
     # the calibration's blocks: its 8 s after the 2 s warm-up, 16 of round(0.5 x 62.5) = 31
     # epochs (7.94 s)
     assert abs(running - window - 16 * 31 / 62.5) < 0.02

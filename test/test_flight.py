@@ -549,6 +549,61 @@ def test_accel_block_time_finds_5_m_s2_on_z_under_the_flights_vibration(vibratin
     assert off['delay'] is None, off
 
 
+#: m: where the hover case's four IMUs sit (a 6 x 4 x 1 cm box), configured as 0
+HOVER_BOX = ((0.03, 0.02, 0.005), (-0.03, 0.02, -0.005), (-0.03, -0.02, 0.005),
+             (0.03, -0.02, -0.005))
+
+
+@pytest.fixture(scope='module')
+def hovering(tmp_path_factory) -> Path:
+    """
+    Return IMU_1.csv of 40 s: a calm hover (2 deg/s) calibrated at rest, turns from 25 s.
+
+    The flights' vibration, the accelerometers' unconfigured arms of HOVER_BOX (seed 0).
+    """
+    t, g, a = flight(FlightSpec(duration=40.0, seed=0, static_time=25.0, static_rate=2.0 * DEG,
+                                accel_vibration_std=FLIGHT_VIBRATION, accel_positions=HOVER_BOX))
+    return write_csv(tmp_path_factory.mktemp('hovering'), t, g, a)
+
+
+def test_accel_block_test_runs_through_a_calm_hover_calibrated_at_rest(hovering):
+    """
+    accel_block_time 0.5 after a calibration in a calm hover: 5 m/s^2 from 12 s within 5 s.
+
+    The hover's 10 s calibration counts as at rest by the gyros' rule (checked on the core
+    pipeline), so the block noise is rest's; the hover goes on as calibrated (its lever-arm
+    regressor within calibration's, core/lever_arm.py LeverEnvelope), so the test keeps that
+    noise instead of holding for a re-measure window that would cover the fault's first 5 s
+    (before: z never within 5 s). Healthy, with the turns of 200 deg/s from 25 s on the
+    unconfigured 6 x 4 x 1 cm arms: the test is held there and measures its noise in them, and
+    nothing is isolated, gyros or accelerometers.
+    """
+    assert _calibrated_at_rest(hovering)
+    healthy = _run(hovering, accel=True, accel_block_time=0.5)
+    assert healthy['isolations'] == [] and healthy['accel_isolations'] == []
+    assert healthy['other_events'] == [] and healthy['accel_other_events'] == []
+    for channel in rf.ACCEL_CHANNELS:
+        r = _run(hovering, [f'{channel}:bias:12.0:5.0'], end=17.0, accel=True,
+                 accel_block_time=0.5)
+        out = rf.fault_outcome(r, channel, 12.0, accel=True)
+        assert out['delay'] is not None and out['delay'] <= 5.0, (channel, r['accel_isolations'])
+        assert out['others'] == []
+
+
+def _calibrated_at_rest(rec: Path) -> bool:
+    """Whether the gyros' calibration (the first 10 s, core pipeline) counts as at rest."""
+    from redundant_imu_fdi.bag.synth import DEFAULT_STAMP0
+    from redundant_imu_fdi.cli.realdata import load_samples
+    from redundant_imu_fdi.core.pipeline import FdiPipeline
+
+    s = load_samples(rec, rf._extra('default', True), None, 'ansfl_quad', None, 10.5,
+                     DEFAULT_STAMP0)
+    pipe = FdiPipeline(s.cfg)
+    for i, st, v in zip(s.idx, s.stamps, s.values):
+        pipe.push(int(i), float(st), float(v))
+    return pipe.monitor.calibrated_at_rest
+
+
 def _first_isolation(r: dict, device: str, after: float) -> float | None:
     return min((d['t'] for d in r['isolations'] if d['channel'].split('_')[0] == device
                 and d['t'] >= after), default=None)

@@ -92,14 +92,15 @@ never has it. Only a calibration at rest (its median epoch's rate within REST_SI
 fused noise: core/monitor.py) that left X unseen waits: one in motion measured its block
 noise in motion already and is unchanged.
 
-The accelerometers' Monitor (whose X the compensator does not learn after calibration) waits
-after the gyros' calibration at rest, and its window starts at the first epoch the gyros'
-rate moves off calibration's by REST_SIGMA (core/pipeline.py): the lever arms left
-unconfigured put w_dot x r + w x (w x r) into its block means once the body turns (1.3 cm
-arms at 2 rad/s rms: a healthy IMU isolated 10-55 s into the turns with rest's block noise),
-and a calibration can have a specific force that varies without rotation. Not its own rule:
-in flight its noise estimate is the vibration's, against which every flight's specific force
-counts as at rest.
+The accelerometers' Monitor (whose X the compensator does not learn after calibration), after
+the gyros' calibration at rest, runs on the calibration's block noise while the body's
+rotation stays as calibration's, and its window starts at the first window of a block's
+length whose rotation is beyond it (core/pipeline.py, core/lever_arm.py LeverEnvelope): the
+lever arms left unconfigured put w_dot x r + w x (w x r) into its block means once the body
+turns (1.3 cm arms at 2 rad/s rms: a healthy IMU isolated 10-55 s into the turns with rest's
+block noise), which a calm hover like its calibration does not, and a calibration can have a
+specific force that varies without rotation. Not its own rule: in flight its noise estimate
+is the vibration's, against which every flight's specific force counts as at rest.
 """
 from __future__ import annotations
 

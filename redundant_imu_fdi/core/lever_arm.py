@@ -38,7 +38,11 @@ Errors of the positions themselves are not modelled (they are configured as exac
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from . import chi_square
 
 
 class LeverArm:
@@ -96,6 +100,168 @@ class LeverArm:
         return c, np.maximum(var, 0.0)
 
 
+#: the lever-arm regressor's rms over the block test's evidence span may reach this many times
+#: calibration's before the accelerometers' block test stops trusting calibration's block noise
+#: (:class:`LeverEnvelope`)
+LEVER_MARGIN = 2.0
+#: blocks the rms is taken over: those the block test's CUSUM needs to reach B_b
+#: (core/block_test.py BLOCK_EVIDENCE)
+LEVER_SPAN = 4
+#: one-sided confidence of the upper bound on calibration's rms (core/block_test.py's)
+LEVER_CONFIDENCE = 0.95
+
+
+class LeverEnvelope:
+    """
+    Whether the body's rotation stays within what a calibration saw, for unknown lever arms.
+
+    An accelerometer at an unknown arm r reads, beyond the origin's specific force, A r with
+    A = [w_dot]x + [w]x[w]x = [w_dot]x + w w^T - |w|^2 I (3 x 3). Over a block of n epochs
+    its mean is Abar r, so the block means' lever-arm term moves off calibration's by
+    (Abar - A_c) r, |.| <= ||Abar - A_c||_F |r| whatever r is (A_c the calibration's mean of
+    A; a constant part of A r went into calibration's bias). Calibration measured the block
+    noise s_cal over blocks whose deviation L_b = ||Abar_b - A_c||_F had an rms L_cal; their
+    lever-arm part, L_b |r| at most, was inside s_cal, so |r| L_cal <= s_cal. Blocks drawn
+    like calibration's (a hover that goes on as it was calibrated) are covered by its block
+    noise whatever r is: the test's design assumes that noise, not a bound on each block. What
+    is not covered is more rotation: the rms of L over the LEVER_SPAN blocks the CUSUM needs
+    to reach B_b above LEVER_MARGIN L_cal (L_cal raised to its upper confidence bound over the
+    calibration's blocks, chi-square as the block noise) may, in the worst case (the whole
+    block spread the arm's), spread the scores LEVER_MARGIN times wider: at 2, E|z| = 1.6
+    against the design's alpha / 2 = 2.6 (design_fault_ratio 6, V_jj 3/4), so up to it the
+    CUSUM still drifts down; beyond it the calibration's block noise no longer covers the
+    blocks (:meth:`exceeded`). L is taken for every window of n consecutive epochs (n the
+    block's epochs, rounded down to even; a Monitor block is then one of them to an epoch,
+    whatever its phase). The block's mean w_dot is its rate's change over the block, taken as
+    the difference of the mean rates of its two halves over half its length: the end points'
+    difference (what the block mean of w_dot is) carries two samples' noise and every burst
+    at an edge (one gyro's 3-sample burst of 25 deg/s moved it by 0.2 rad/s^2 at 120 Hz and
+    started a re-measure in a calm hover), the halves' means n / 2 samples each.
+    """
+
+    def __init__(self, n_block: int, period: float, max_dt: float) -> None:
+        self.n_block = max(2, int(n_block) // 2 * 2)  # two equal halves
+        self._period = float(period)
+        self._max_dt = float(max_dt)
+        self._calib: list[list[float]] = []
+        self.mean: np.ndarray | None = None  # A_c (9,)
+        self.limit = math.nan  # LEVER_MARGIN L_cal
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the epochs' window (start, time jump, a gap)."""
+        self._prev = math.nan
+        self._ring = np.zeros((self.n_block, 12))
+        self._restart()
+
+    def _restart(self) -> None:
+        """Empty the window and its running sums (the older half's, the newer half's)."""
+        self._count = 0
+        self._halves = np.zeros((2, 12))
+        self._span = np.zeros(LEVER_SPAN * self.n_block)  # L^2 of the last windows
+        self._spans = 0
+        self._span_sum = 0.0
+
+    def forget(self) -> None:
+        """Drop the calibration's epochs and envelope (a new calibration)."""
+        self._calib = []
+        self.mean = None
+        self.limit = math.nan
+        self.reset()
+
+    def _row(self, stamp: float, w: np.ndarray) -> list[float] | None:
+        """[w (3), w w^T - |w|^2 I (9, row-major)] of the epoch, or None (no rate; a gap)."""
+        prev, self._prev = self._prev, stamp
+        x, y, z = (float(v) for v in w)
+        if not math.isfinite(x + y + z):
+            self.reset()
+            return None
+        if not (0.0 < stamp - prev <= self._max_dt):
+            self._restart()  # no window across a gap (NaN at the start)
+        xy, xz, yz = x * y, x * z, y * z
+        return [x, y, z, -y * y - z * z, xy, xz, xy, -x * x - z * z, yz, xz, yz, -x * x - y * y]
+
+    def _deviation(self, rows: np.ndarray) -> np.ndarray:
+        """Abar - A_c (k, 9) of windows given as their rows' sums over each half (k, 2, 12)."""
+        h = self.n_block // 2
+        wd = (rows[:, 1, :3] - rows[:, 0, :3]) / (h * h * self._period)
+        a = (rows[:, 0, 3:] + rows[:, 1, 3:]) / self.n_block
+        a[:, 1] -= wd[:, 2]
+        a[:, 2] += wd[:, 1]
+        a[:, 3] += wd[:, 2]
+        a[:, 5] -= wd[:, 0]
+        a[:, 6] -= wd[:, 1]
+        a[:, 7] += wd[:, 0]
+        return a if self.mean is None else a - self.mean
+
+    def _window_deviation2(self, halves: np.ndarray) -> float:
+        """||Abar - A_c||_F^2 of one window from its halves' sums (2, 12): _deviation's, scalar."""
+        h = self.n_block // 2
+        c = 1.0 / (h * h * self._period)
+        d0, d1, d2 = ((halves[1, :3] - halves[0, :3]) * c).tolist()
+        a = ((halves[0, 3:] + halves[1, 3:]) / self.n_block - self.mean).tolist()
+        a[1] -= d2
+        a[2] += d1
+        a[3] += d2
+        a[5] -= d0
+        a[6] -= d1
+        a[7] += d0
+        return math.fsum(v * v for v in a)
+
+    def calibration_epoch(self, stamp: float, w: np.ndarray) -> None:
+        """Keep a calibration epoch's row (a gap ends the calibration's run: rows after it)."""
+        row = self._row(stamp, w)
+        if row is None or self._count == 0:
+            self._calib = []
+        if row is not None:
+            self._calib.append(row)
+            self._count += 1
+
+    def close_calibration(self) -> bool:
+        """A_c and the limit from the calibration's epochs; False if it held under 2 blocks."""
+        rows = np.array(self._calib)
+        self._calib = []
+        self.reset()
+        n, h = self.n_block, self.n_block // 2
+        self.mean, self.limit = None, math.nan
+        if rows.shape[0] < 2 * n:
+            return False
+        c = np.cumsum(np.vstack([np.zeros((1, 12)), rows]), axis=0)
+        halves = np.stack([c[h:-h] - c[:-n], c[n:] - c[h:-h]], axis=1)  # every window
+        dev = self._deviation(halves)
+        self.mean = dev.mean(axis=0)
+        dev -= self.mean
+        blocks = rows.shape[0] // n
+        upper = blocks / chi_square.ppf(1.0 - LEVER_CONFIDENCE, blocks)
+        self.limit = LEVER_MARGIN * math.sqrt(upper * float(np.mean(np.sum(dev**2, axis=1))))
+        return True
+
+    def exceeded(self, stamp: float, w: np.ndarray) -> bool:
+        """Whether L's rms over the last LEVER_SPAN blocks' windows is beyond the limit."""
+        row = self._row(stamp, w)
+        if row is None or self.mean is None:
+            return False
+        n, h, k, ring, halves = self.n_block, self.n_block // 2, self._count, self._ring, \
+            self._halves
+        if k >= n:  # the oldest leaves the window
+            halves[0] -= ring[k % n]
+        if k >= h:  # the newer half's oldest becomes the older half's newest
+            mid = ring[(k - h) % n]
+            halves[1] -= mid
+            halves[0] += mid
+        ring[k % n] = row
+        halves[1] += row
+        self._count = k + 1
+        if k + 1 < n:
+            return False
+        l2 = self._window_deviation2(halves)
+        span, j = self._span, self._spans % self._span.size
+        self._span_sum += l2 - span[j]
+        span[j] = l2
+        self._spans += 1
+        return math.sqrt(max(self._span_sum, 0.0) / min(self._spans, span.size)) > self.limit
+
+
 def specific_force(
     f0: np.ndarray, w: np.ndarray, w_dot: np.ndarray, positions: np.ndarray
 ) -> np.ndarray:
@@ -110,4 +276,4 @@ def specific_force(
     return f0 + np.cross(wd, r) + np.cross(w, np.cross(w, r))
 
 
-__all__ = ['LeverArm', 'specific_force']
+__all__ = ['LeverArm', 'LeverEnvelope', 'specific_force']

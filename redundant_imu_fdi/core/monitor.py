@@ -614,6 +614,11 @@ class Monitor:
         return out
 
     @property
+    def block_length(self) -> int:
+        """Return the low-frequency test's epochs per block (0: no block test configured)."""
+        return 0 if self._block is None else self._block.n_block
+
+    @property
     def block_threshold(self) -> float:
         """Return B_b of the low-frequency test on the active set (NaN while it does not run)."""
         return self._block.threshold if self._block_state is not None else math.nan

@@ -41,8 +41,9 @@ events on that Monitor's result of the same epoch (gyros first, then acceleromet
 an accelerometer isolation reaches the gyros in the same epoch's result). Clock
 isolations (the assembler) cover every channel of the voter, in both. The accelerometers'
 low-frequency test (``block_time`` > 0 in their Monitor) after the gyros' calibration at
-rest holds no evidence until the gyros' rate moves, then measures its block noise in that
-motion (core/block_test.py).
+rest runs on that calibration's block noise while the body's rotation stays within what the
+calibration saw (core/lever_arm.py LeverEnvelope: a calm hover), then from the first window
+beyond it holds no evidence and measures its block noise in that motion (core/block_test.py).
 
 The data checked against the parameters (core/data_check.py): each channel's first stamps
 give its rate (:attr:`rate_findings`); a rate off by 2x or more sets :attr:`refused` (the
@@ -68,8 +69,8 @@ from .data_check import Finding, rate_findings, RateMeter
 from .designer import ThresholdDesigner
 from .events import IsolationEvent
 from .geometry import Geometry
-from .lever_arm import LeverArm
-from .monitor import EpochResult, Monitor, MonitorConfig
+from .lever_arm import LeverArm, LeverEnvelope
+from .monitor import EpochResult, Mode, Monitor, MonitorConfig
 
 
 @dataclass(frozen=True)
@@ -162,6 +163,13 @@ class FdiPipeline:
             self._model_cov: dict[int, np.ndarray] = {}
             self._gyro_s = 0.0
             self._calibrated = [False, False]
+            n_block = self.accel_monitor.block_length
+            #: the rotation's lever-arm regressor against its calibration's (the accelerometers'
+            #: block test after the gyros' calibration at rest; None without that test)
+            self._envelope = (LeverEnvelope(n_block, 1.0 / mon.sample_rate,
+                                            2.5 / mon.sample_rate) if n_block
+                              else None)
+            self._watching = False  # the block test runs on calibration's noise, watched
         self._clock_alarms = self.assembler.clock_alarms  # the assembler appends, _run takes
         self.incomplete_sets = 0
         self.missing_sets = 0
@@ -270,6 +278,8 @@ class FdiPipeline:
                 mon.notify_time_jump()
                 acc.notify_time_jump()
                 self.lever_arm.reset()
+                if self._envelope is not None:
+                    self._envelope.reset()
                 self._prev_stamp = math.nan
             gap = (s.stamp - self._prev_stamp) * self._rate  # in periods; NaN at the start
             if gap > 1.5:
@@ -292,6 +302,8 @@ class FdiPipeline:
                 self._clock_alarms.clear()
             rg = mon.update(s.stamp, rates[:m], invalid[:m], None if off is None else off[:m])
             a_pre += self._couple(g_pre + list(rg.events), mon, acc)
+            if self._envelope is not None:
+                self._accel_envelope(s.stamp, rg.fused_rate)
             ra = self._accel_epoch(s, rg)
             self._accel_block_motion(rg, ra)
             if a_pre:
@@ -325,9 +337,26 @@ class FdiPipeline:
         c, var = step
         return acc.update(s.stamp, f - c, inv, off, variance=var)
 
+    def _accel_envelope(self, stamp: float, w: np.ndarray) -> None:
+        """
+        Before the accelerometers' epoch: keep calibration's lever-arm regressor, or watch it.
+
+        While the block test runs on the block noise of a calibration at rest (the gyros'
+        rule), the first window of a block's length whose rotation is beyond calibration's
+        (LeverEnvelope.exceeded) holds the test and starts its re-measure window there, before
+        a block that ends in it is stepped (:meth:`_accel_block_motion`).
+        """
+        acc, env = self.accel_monitor, self._envelope
+        if acc.mode is Mode.CALIBRATING:
+            env.calibration_epoch(stamp, w)
+        elif self._watching and env.exceeded(stamp, w):
+            self._watching = False
+            acc.hold_block_for_motion()
+            acc.start_block_window()
+
     def _accel_block_motion(self, rg: EpochResult, ra: EpochResult) -> None:
         """
-        Hold the accelerometers' block test after the gyros' calibration at rest, then measure.
+        After the gyros' calibration at rest, watch the accelerometers' block test's rotation.
 
         Its block noise is measured in calibration; the lever arms left unconfigured put
         w_dot x r + w x (w x r) into the block means once the body turns, which a calibration
@@ -335,14 +364,22 @@ class FdiPipeline:
         body's rate within REST_SIGMA of its fused noise), not the accelerometers' own: their
         noise estimate in flight is the vibration's (1.5-4 m/s^2 per sample), against which
         the specific force of a flight stays "at rest", and their specific force may vary in a
-        calibration without rotation. The test then holds no evidence until the body's rate
-        moves off calibration's, and from there measures its noise again over a window
-        (Monitor.hold_block_for_motion, core/block_test.py BlockMeanTest.remeasure).
+        calibration without rotation. The test then runs on calibration's block noise while
+        the rotation's lever-arm regressor stays within what calibration saw (a calm hover:
+        core/lever_arm.py LeverEnvelope), and from the first window beyond it holds no
+        evidence and measures its noise again there (Monitor.hold_block_for_motion,
+        start_block_window, core/block_test.py BlockMeanTest.remeasure). A calibration too
+        short for the envelope holds the test until the body's rate moves off calibration's.
         """
         acc, mon = self.accel_monitor, self.monitor
         if ra.calibrated:
+            self._watching = False
+            held = self._envelope is not None and self._envelope.close_calibration()
             if mon.calibrated_at_rest and acc.block_statistic is not None:  # the test runs
-                acc.hold_block_for_motion()
+                if held:
+                    self._watching = True
+                else:
+                    acc.hold_block_for_motion()
         elif acc.block_waiting and mon.moving(rg.fused_rate):
             acc.start_block_window()
 
@@ -409,6 +446,7 @@ class FdiPipeline:
             self.accel_monitor.reset()
             self.lever_arm.reset()
             self._calibrated = [False, False]
+            self._forget_envelope()
         self._clock_alarms.clear()
         self.assembler.rearm()
 
@@ -418,6 +456,13 @@ class FdiPipeline:
         if self._n:
             self.accel_monitor.recalibrate()
             self._calibrated = [False, False]
+            self._forget_envelope()
+
+    def _forget_envelope(self) -> None:
+        """Start a new calibration's lever-arm envelope; nothing is watched until it ends."""
+        self._watching = False
+        if self._envelope is not None:
+            self._envelope.forget()
 
     # ------------------------------------------------------- stored calibration
     @property
@@ -473,6 +518,7 @@ class FdiPipeline:
             )
             self._calibrated = [True, True]
             self.lever_arm.reset()
+            self._forget_envelope()
         self.monitor.load_calibration({k: v for k, v in state.items() if k != 'accel'})
 
     # counters

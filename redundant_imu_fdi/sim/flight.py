@@ -12,7 +12,11 @@ model lacks:
 - unsynchronised IMUs: IMU k samples the body rate ``offsets[k]`` s late (its own clock
   and filter), so the deviations grow with the angular acceleration;
 - a small scale-factor and misalignment error per IMU, constant;
-- accelerometers: gravity plus white noise (``accel_noise_std``) and, optionally, the
+- a calm hover instead of the ground (``static_rate``): before the take-off the body turns by
+  a smooth random rate of a few deg/s (the attitude loop's corrections), small enough that a
+  calibration there counts as at rest by the gyros' rule;
+- accelerometers: gravity plus white noise (``accel_noise_std``), with ``accel_positions``
+  the lever-arm terms w_dot x r_k + w x (w x r_k) of each IMU's place, and, optionally, the
   flights' vibration (``accel_vibration_std``, per body axis): the first difference of
   Student-t noise, e_k = s (u_k - u_{k-1}) / sqrt(2). Its rms is s per sample, but a mean of
   n samples telescopes to s (u_n - u_0) / (n sqrt(2)), of std s / n rather than s / sqrt(n):
@@ -30,6 +34,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+from redundant_imu_fdi.core.lever_arm import specific_force
+from redundant_imu_fdi.sim.trajectory import SmoothRandom
 
 DEG = math.pi / 180.0
 G = 9.80665
@@ -65,10 +71,18 @@ class FlightSpec:
     #: The noise and bursts are the same at rest (the motors' vibration is the gyro_vibration
     #: term, which follows the motion and so is 0 at rest)
     static_time: float = 0.0
+    #: rad/s per axis: the std of a smooth random rate (correlation time HOVER_CORRELATION)
+    #: added to the motion from t = 0, a calm hover's before the take-off; 0: none (the ground)
+    static_rate: float = 0.0
+    #: m, body frame, one (x, y, z) per IMU: where each IMU's accelerometers sit; None: all
+    #: at the origin (no lever-arm term)
+    accel_positions: tuple[tuple[float, float, float], ...] | None = None
 
 
 #: s: the rise of the motion's amplitude after ``static_time``
 TAKE_OFF = 1.0
+#: s: the correlation time of the hover's rate (``static_rate``)
+HOVER_CORRELATION = 0.5
 
 
 def _body_rate(t: np.ndarray, spec: FlightSpec, rng: np.random.Generator) -> np.ndarray:
@@ -90,11 +104,15 @@ def _motion(t: np.ndarray, spec: FlightSpec) -> np.ndarray:
     w_s(t - static_time), r rising from 0 to 1 over TAKE_OFF s.
     """
     rng = np.random.default_rng(spec.seed + 1)  # one phase draw: the same motion for every IMU
+    hover = 0.0
+    if spec.static_rate > 0.0:
+        hover = SmoothRandom(std=spec.static_rate, correlation_time=HOVER_CORRELATION,
+                             seed=spec.seed + 3).rate(t)
     if spec.static_time == 0.0:
-        return _body_rate(t, spec, rng)
+        return _body_rate(t, spec, rng) + hover
     since = t - spec.static_time
     ramp = np.clip(since / TAKE_OFF, 0.0, 1.0)
-    return ramp[:, None] * _body_rate(since, spec, rng)
+    return ramp[:, None] * _body_rate(since, spec, rng) + hover
 
 
 def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,6 +127,12 @@ def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.
         offsets = tuple((0.0, 4e-3, -3e-3, 6e-3, -5e-3, 2e-3)[k % 6] for k in range(spec.imus))
     if len(offsets) != spec.imus:
         raise ValueError(f'offsets: {len(offsets)} values for {spec.imus} IMUs')
+    positions = None
+    if spec.accel_positions is not None:
+        positions = np.asarray(spec.accel_positions, float)
+        if positions.shape != (spec.imus, 3) or not np.all(np.isfinite(positions)):
+            raise ValueError(f'accel_positions: {spec.imus} finite (x, y, z), got '
+                             f'shape {positions.shape}')
     gyro = np.empty((n, spec.imus, 3))
     accel = np.empty((n, spec.imus, 3))
     for k in range(spec.imus):
@@ -119,6 +143,9 @@ def flight(spec: FlightSpec = FlightSpec()) -> tuple[np.ndarray, np.ndarray, np.
         e = rng.standard_t(spec.tail_dof, (n, 3)) * spec.noise_std
         gyro[:, k] = true @ m.T + e
         accel[:, k] = np.array([0.0, 0.0, G]) + rng.normal(0, spec.accel_noise_std, (n, 3))
+        if positions is not None:  # f_k = f_0 + w_dot x r_k + w x (w x r_k)
+            wd = np.gradient(true, 1.0 / spec.rate, axis=0)
+            accel[:, k] += specific_force(np.zeros(3), true, wd, positions[k:k + 1])[:, 0]
     vib = np.asarray(spec.accel_vibration_std, float)
     if vib.shape != (3,) or not np.all(np.isfinite(vib) & (vib >= 0)):
         raise ValueError(f'accel_vibration_std: three finite values >= 0, got {vib}')
