@@ -124,11 +124,11 @@
     # isolated on the 27 quadrotor flights nor on the MIMU4444 array, and 5 m/s^2 on one
     # axis within 2.02 s on 25 of the flights (docs/results.md "The accelerometers in
     # flight"). Its block noise is measured in calibration; after the gyros' calibration at
-    # rest the test holds no evidence until the body turns, then measures its block noise
-    # again over as many blocks (an unconfigured lever arm's term is then in it). Off by
-    # default: on the two flights whose first 10 s count as at rest that window covers a
-    # fault at 12 s, missed within 5 s. A calibration shorter than 4 blocks or a stored
-    # calibration leaves it off.
+    # rest the test runs on it while the body's rotation stays as calibration's (a calm
+    # hover), and from the first turn beyond it holds no evidence and measures its block
+    # noise again over as many blocks (an unconfigured lever arm's term is then in it). Off
+    # by default (a fault in that window waits for its end). A calibration shorter than 4
+    # blocks or a stored calibration leaves it off.
     accel_block_time: 0.0
     # Method px4, accelerometers: inconsistency threshold (EKF2_SEL_IMU_ACC) [m/s^2]. Must
     # be > 0 m/s^2.
