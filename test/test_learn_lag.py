@@ -17,6 +17,7 @@ from redundant_imu_fdi.core.kalman import LagKalmanFilter, TwoStageKalmanFilter
 from redundant_imu_fdi.core.lag import LEARN_LAG_STD, RateSlope
 from redundant_imu_fdi.core.monitor import Monitor
 from redundant_imu_fdi.fast.monitor import not_covered
+from redundant_imu_fdi.sim.flight import flight, FlightSpec
 from script_loader import load_script
 
 RATE = 120.0
@@ -194,3 +195,35 @@ def test_stored_calibration_and_an_isolation_while_learning_with_the_lag():
     later = (t >= 61.5) & (t < 80.0)
     events = [e for s, r in zip(t[later], rows[later]) for e in mon.update(float(s), r).events]
     assert events == []
+
+
+def test_bursts_at_rest_after_the_calibration_do_not_teach_the_lag():
+    """
+    A boot at rest with the FlightSpec's bursts (25 deg/s, 3 samples) and t(3) noise, to 59 s.
+
+    After the calibration (30 s) the learning runs; a burst on one gyro moves the fused rate
+    past REST_SIGMA, so its epochs count as visible and the KF steps on them. At rest w_dot is
+    0 and the slope is the burst's own difference: the lag regressor is 0 there (RateSlope), so
+    the lag states keep their prior mean 0 (exactly: no gain). With the slope as the regressor
+    a lag of 68 ms came from one such epoch here (seeds 0-2: 47-103 ms; the prior's std 20 ms),
+    and on the 210 s flight of seed 7 the take-off then taught X that lag.
+    """
+    boot = _boot()
+    cfg = boot.four_imus(learn_lag=True, kf_robust=True, learn_rise=True)
+    t, g, _ = flight(FlightSpec(duration=59.0, static_time=60.0, seed=7))
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    for stamp, row in zip(t, g.reshape(t.size, 12)):
+        mon.update(float(stamp), row)
+    assert isinstance(mon.kalman, LagKalmanFilter) and mon.compensator.learning
+    assert mon.compensator.revision > 0  # the bursts' epochs were stepped on
+    np.testing.assert_array_less(np.abs(mon.kalman.lag), 1e-3)
+
+
+def test_rate_slope_regressor_needs_a_window_in_motion():
+    """The regressor is the slope once every rate of a full window moved, else 0."""
+    s = RateSlope(DT)
+    for k in range(s.span + 1):
+        s.update(np.array([0.1, 0.0, 0.0]) * k, DT, moving=k != 0)
+    np.testing.assert_array_equal(s.regressor, np.zeros(3))
+    s.update(np.array([0.1, 0.0, 0.0]) * (s.span + 1), DT, moving=True)
+    np.testing.assert_allclose(s.regressor, [0.1 / DT, 0.0, 0.0], rtol=1e-12)

@@ -175,6 +175,8 @@ class Compensator:
         self.quiet = 0
         self._quiet_n = max(1, int(round(QUIET_TIME / self.dt))) if self.dt > 0 else 1
         self._visible = False
+        #: the last epoch's rate moved off calibration's while learning (``visible``)
+        self.moved = False
         self.db = np.zeros(0)  # bias change tracked since calibration (active set)
 
     def setup(self, geometry: Geometry, noise: np.ndarray, kf: TwoStageKalmanFilter | None,
@@ -272,11 +274,13 @@ class Compensator:
         """
         Tell whether this epoch's rate shows the X still unlearned (module docstring).
 
-        Counts ``quiet`` epochs; False when not learning.
+        Counts ``quiet`` epochs; False when not learning. ``moved``: the rate's part alone
+        (the learning KF's lag regressor, core/lag.py RateSlope).
         """
         if not self.learning:
+            self.moved = False
             return False
-        vis = self.rest_distance(w) > 1.0
+        vis = self.moved = self.rest_distance(w) > 1.0
         if vis:
             v4 = self._v4
             v4[:3] = w

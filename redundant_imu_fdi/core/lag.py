@@ -162,28 +162,52 @@ SLOPE_TIME = 0.05
 
 
 class RateSlope:
-    """The fused rate's slope over SLOPE_TIME: the learning KF's lag regressor (rad/s^2)."""
+    """
+    The fused rate's slope over SLOPE_TIME: the learning KF's lag regressor (rad/s^2).
+
+    ``regressor`` is the slope where every rate of its window moved off calibration's
+    (``moving``), else 0: at rest w_dot is 0, and the slope is the differenced noise of the
+    very samples whose parity the KF steps on. A burst or a t(3) sample on one gyro at rest
+    moves the fused rate past REST_SIGMA (the epoch counts as visible) and enters the parity
+    (four co-aligned IMUs) p_j = (3/4) e and, at a window's end or start, the slope +-(e / 4) /
+    SLOPE_TIME at once, so the lag state fits tau_j - mean = -+0.15 s whatever e's size (7.5
+    of its prior std; -0.13 s measured after a boot at rest), and the take-off then taught X
+    that lag. A burst is a few samples, a window SLOPE_TIME / dt + 1 of them.
+    """
 
     def __init__(self, dt: float) -> None:
         self.span = max(1, int(round(SLOPE_TIME / dt))) if dt > 0 else 1
         self._rates: list[np.ndarray] = []
         self._dts: list[float] = []
+        self._moving: list[bool] = []
         self.value = np.zeros(3)
+        self._zero = np.zeros(3)
 
     def forget(self) -> None:
         """Start again: the next epoch does not follow the last one (a gap, a new set)."""
-        self._rates, self._dts = [], []
+        self._rates, self._dts, self._moving = [], [], []
         self.value = np.zeros(3)
 
-    def update(self, rate: np.ndarray, dt: float) -> np.ndarray:
-        """Add this epoch's rate (``dt`` s after the last); returns the slope (0 until two)."""
+    def update(self, rate: np.ndarray, dt: float, moving: bool = True) -> np.ndarray:
+        """
+        Add this epoch's rate (``dt`` s after the last); returns the slope (0 until two).
+
+        ``moving``: the rate moved off calibration's (Compensator.rest_distance over 1).
+        """
         if self._rates and not dt > 0:
             self.forget()
         self._rates.append(np.array(rate, float))
+        self._moving.append(bool(moving))
         if len(self._rates) > 1:
             self._dts.append(float(dt))
         if len(self._rates) > self.span + 1:
-            del self._rates[0], self._dts[0]
+            del self._rates[0], self._dts[0], self._moving[0]
         span = sum(self._dts)
         self.value = (self._rates[-1] - self._rates[0]) / span if span > 0 else np.zeros(3)
         return self.value
+
+    @property
+    def regressor(self) -> np.ndarray:
+        """Return the slope if every rate of a full window moved, else 0 (class docstring)."""
+        full = len(self._moving) == self.span + 1 and all(self._moving)
+        return self.value if full else self._zero

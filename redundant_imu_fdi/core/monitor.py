@@ -1791,7 +1791,7 @@ class Monitor:
             lag.regressor(fused, dt)
             ps = ps + lag.correction()
         if self._slope is not None:
-            self._slope.update(fused, dt)
+            self._slope.update(fused, dt, self._comp.moved)
         if cfg.motion_model:
             # there the residual is X's unlearned part, which W already carries: not a
             # motion model to learn
@@ -1878,7 +1878,7 @@ class Monitor:
             if visible:
                 extra += self._lag_weight()
             self._comp.learn(ps, learn, p, fused, extra, float(stat.max()) / threshold,
-                             None if self._slope is None else self._slope.value,
+                             None if self._slope is None else self._slope.regressor,
                              stat / threshold if self.config.learn_rise else None,
                              self._guard.latched)
         else:
