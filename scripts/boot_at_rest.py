@@ -3,7 +3,7 @@ Boot at rest, then motion: a bias after the learning, per seed, with and without
 
     python scripts/boot_at_rest.py [--case dodeca|imu4|flight] [--seeds 0-9]
         [--block-times 0,0.5] [--onset 200] [--after 10] [--size 10]
-        [--tail-dof 3] [--burst-rate 0.5] [--set NAME=VALUE ...]
+        [--tail-dof 3] [--burst-rate 0.5] [--set NAME=VALUE ...] [--fast]
 
 Cases (each static for 60 s, so the calibration, 30 s by default, sees no motion):
 
@@ -27,15 +27,17 @@ the healthy run. Printed per run: the events (stamp, sensor or reason, test), th
 faulty device's isolation, the healthy alarms (any event before the onset, any isolation of
 another device after it), the largest per-sample statistic / B of a healthy channel (all
 channels before the onset, those outside the faulty device after it), the same for the block
-test's S / B_b, and the sensitivity just before the onset. Runs in the core Monitor (it reads
-the block statistic per epoch; the compiled one decides the same per element:
-test_fast_equivalence.py).
+test's S / B_b, and the sensitivity just before the onset. Runs in the core Monitor; ``--fast``
+runs the compiled one (fast/monitor.py FastMonitor: the same results per element,
+test_fast_equivalence.py), reads the block statistic only with a block test and prints its
+compiled / core epochs; both print the CPU time of the runs.
 """
 from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
 import math
+import time
 
 import numpy as np
 from redundant_imu_fdi.cli.realdata import parse_set
@@ -61,6 +63,8 @@ class Run:
     stat: float
     block: float
     sensitivity: float
+    #: epochs run compiled / in the core (``--fast``; 0, 0 in the core Monitor)
+    epochs: tuple[int, int] = (0, 0)
 
 
 def four_imus(**extra: object) -> FdiConfig:
@@ -105,18 +109,33 @@ def data(case: str, seed: int, onset: float, duration: float, size: float,
 
 
 def run(case: str, seed: int, block_time: float, onset: float, after: float,
-        size: float, extra: dict | None = None, **spec: float) -> Run:
-    """Run one case through the core Monitor (``extra``: node parameters); its figures."""
+        size: float, extra: dict | None = None, fast: bool = False, **spec: float) -> Run:
+    """
+    Run one case through the core Monitor (``fast``: the compiled one); its figures.
+
+    ``extra``: node parameters. The block statistic is read per epoch only with a block test,
+    the sensitivity at the last epoch before the onset (a read hands the compiled Monitor's
+    state back to the core).
+    """
     cfg, t, rows, faulty = data(case, seed, onset, onset + after, size, block_time, extra,
                                 **spec)
-    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    if fast:
+        from redundant_imu_fdi.fast.monitor import FastMonitor
+        from redundant_imu_fdi.fast.swap import prepare_kernels
+
+        if not prepare_kernels():
+            raise SystemExit('--fast: numba is not available')
+        mon = FastMonitor(cfg.geometry(), cfg.monitor_config())
+    else:
+        mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    last = int(np.searchsorted(t, onset)) - 1  # the last epoch before the onset
     devices = [n.split('_')[0] for n in cfg.sensor_names]
     mine = np.array([d == devices[faulty] for d in devices]) if case != 'dodeca' else (
         np.arange(len(devices)) == faulty)
     events: list = []
     stat = block = 0.0
     sens = math.nan
-    for stamp, row in zip(t, rows):
+    for k, (stamp, row) in enumerate(zip(t, rows)):
         r = mon.update(float(stamp), row)
         # an isolation's own event (its device's other axes go with it), and every other
         # event (inconsistent, detected_not_isolable): each a healthy alarm unless the fault's
@@ -125,10 +144,10 @@ def run(case: str, seed: int, block_time: float, onset: float, after: float,
             continue
         keep = ~mine if stamp >= onset else np.ones(len(devices), bool)
         stat = max(stat, float(np.max(r.llr[keep] / r.threshold)))
-        b = mon.block_statistic
+        b = mon.block_statistic if block_time > 0 else None
         if b is not None:
             block = max(block, float(np.max(b[keep])) / mon.block_threshold)
-        if stamp < onset:
+        if k == last:
             sens = mon.sensitivity
     # the fault's isolation: its device's (the alarm may come on another of its axes)
     hits = [e for e in events if e.stamp >= onset and e.sensor_index >= 0
@@ -138,7 +157,8 @@ def run(case: str, seed: int, block_time: float, onset: float, after: float,
     healthy = [e for e in events if e.stamp < onset or (e.sensor_index >= 0 and not mine[
         e.sensor_index])]
     delay = hits[0].stamp - onset if hits else math.inf
-    return Run(events, delay, healthy, stat, block, sens)
+    return Run(events, delay, healthy, stat, block, sens,
+               (getattr(mon, 'fast_epochs', 0), getattr(mon, 'core_epochs', 0)))
 
 
 def seeds(text: str) -> list[int]:
@@ -163,13 +183,20 @@ def main() -> None:
                     help='flight: bursts per s')
     ap.add_argument('--set', action='append', default=[],
                     help='NAME=VALUE: a node parameter on top of the case (YAML value)')
+    ap.add_argument('--fast', action='store_true',
+                    help='run the compiled Monitor (FastMonitor); print its compiled / core '
+                         'epochs')
     a = ap.parse_args()
     extra = parse_set(a.set)
     spec = {'tail_dof': a.tail_dof, 'burst_rate': a.burst_rate} if a.case == 'flight' else {}
+    cpu0 = time.process_time()
     for bt in (float(v) for v in a.block_times.split(',')):
         delays, healthy, stats, blocks = [], 0, [], []
+        fast_n = core_n = 0
         for seed in seeds(a.seeds):
-            r = run(a.case, seed, bt, a.onset, a.after, a.size, extra, **spec)
+            r = run(a.case, seed, bt, a.onset, a.after, a.size, extra, a.fast, **spec)
+            fast_n += r.epochs[0]
+            core_n += r.epochs[1]
             delays.append(r.delay)
             healthy += len(r.healthy)
             stats.append(r.stat)
@@ -187,6 +214,9 @@ def main() -> None:
         print(f'== {a.case} block_time {bt:g}: within 5 s {within} of {d.size} ({med}); '
               f'healthy alarms {healthy}; max healthy stat/B {max(stats):.3f}; block S/B_b '
               f'{max(blocks):.3f}', flush=True)
+        if a.fast:
+            print(f'== epochs compiled {fast_n}, in the core {core_n}', flush=True)
+    print(f'== cpu {time.process_time() - cpu0:.1f} s', flush=True)
 
 
 if __name__ == '__main__':

@@ -41,6 +41,7 @@ from redundant_imu_fdi.fast.monitor import FastMonitor  # noqa: E402
 from redundant_imu_fdi.sim import (  # noqa: E402
     ConstantRate, DEG, Fault, RestThen, simulate, SmoothRandom,
 )
+from script_loader import load_script  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / 'bags'
@@ -235,13 +236,14 @@ def test_learn_lag_time_steps_the_kf_in_the_core_and_the_kernel_agrees():
     assert not any(r.events for r in res)
 
 
-def test_learn_lag_learns_in_the_core_after_a_compiled_calibration():
+def test_learn_lag_runs_compiled_between_the_learning_kfs_steps():
     """
-    ``learn_lag``: the learning KF with the sensors' lags as states runs in the core.
+    ``learn_lag``: the epochs between the learning KF's steps run compiled, the lags as the core's.
 
     The same boot at rest: the calibration (the plain KF; the lag states join when the learning
-    starts) may run compiled, every monitoring epoch runs in the core (``not_covered``), and
-    both paths agree per element, the lags learned too.
+    starts) runs compiled, the KF with the lags steps in the core on the epochs motion shows X
+    (as without the lags), the lag regressor (the fused rate's slope) is kernel state in between;
+    both paths agree per element, the lags learned bit for bit.
     """
     cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, learn_lag=True)
     sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
@@ -250,9 +252,34 @@ def test_learn_lag_learns_in_the_core_after_a_compiled_calibration():
     assert got._comp.revision == ref._comp.revision > 0
     assert isinstance(got.kalman, LagKalmanFilter) and isinstance(ref.kalman, LagKalmanFilter)
     np.testing.assert_array_equal(got.kalman.lag, ref.kalman.lag)
-    monitoring = sum(r.mode.value == 'monitoring' for r in res)
-    assert got.core_epochs >= monitoring, (got.core_epochs, got.fast_epochs, monitoring)
+    np.testing.assert_array_equal(got._slope.value, ref._slope.value)
+    # measured: 1543 compiled, 957 in the core (without learn_lag 1610 / 890); before the kernel
+    # carried the regressor, every monitoring epoch ran in the core
+    assert got.fast_epochs >= 1300, (got.core_epochs, got.fast_epochs)
     assert not any(r.events for r in res)
+
+
+@pytest.mark.parametrize('options', [{'learn_lag': True},
+                                     {'learn_lag': True, 'kf_robust': True, 'learn_rise': True}])
+def test_boot_at_rest_take_off_with_learn_lag_compiled_as_in_the_core(options):
+    """
+    scripts/boot_at_rest.py's flight (four unsynchronised IMUs, heavy tails) to 20 s in the air.
+
+    60 s at rest (a 30 s calibration there), then the flight's motion: learn_lag alone and with
+    kf_robust and learn_rise (the three learning options together), both Monitors per element,
+    the lags too; most epochs compiled, the learning KF's steps in the core (measured: 8528
+    compiled / 1072 in the core, the three options 8518 / 1082; kf_robust and learn_rise alone
+    8569 / 1031).
+    """
+    boot = load_script(ROOT / 'scripts' / 'boot_at_rest.py', 'boot_at_rest')
+    cfg, t, rows, _ = boot.data('flight', 2, 80.0, 80.0, 0.0, 0.0, options)
+    ref, got, res = run_both(cfg, t, rows)
+    assert isinstance(got.kalman, LagKalmanFilter) and got._comp.revision == ref._comp.revision
+    lag = ref.kalman.lag  # to rounding: b and the statistics differ in the last bits (above)
+    np.testing.assert_allclose(got.kalman.lag, lag, rtol=0, atol=RTOL * np.abs(lag).max())
+    assert ref._comp.revision > 0  # the KF learned, in the core
+    assert got.fast_epochs > 2 * got.core_epochs, (got.core_epochs, got.fast_epochs)
+    assert not any(r.events for r in res), (got.core_epochs, got.fast_epochs)
 
 
 def test_learn_rise_steps_the_kf_in_the_core_and_the_kernel_agrees():

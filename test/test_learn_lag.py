@@ -132,11 +132,36 @@ def test_rate_slope_spans_its_time_and_restarts_after_a_gap():
     np.testing.assert_array_equal(s.update(np.ones(3), DT), np.zeros(3))
 
 
-def test_learn_lag_is_outside_the_kernel():
-    """The compiled Monitor names learn_lag (test_fast_equivalence.py: what it hands over)."""
+def test_learn_lag_is_covered_by_the_kernel():
+    """The compiled Monitor runs learn_lag's epochs (test_fast_equivalence.py: per element)."""
     cfg = four_dots_config()
-    assert 'learn_lag' in not_covered(cfg.monitor_config(learn_lag=True))
+    assert not_covered(cfg.monitor_config(learn_lag=True)) == ''
     assert not_covered(cfg.monitor_config()) == ''
+
+
+def test_rate_slope_is_what_the_list_of_its_last_rates_gives():
+    """
+    The fixed arrays give what the last span + 1 rates and their intervals give, after gaps too.
+
+    Uneven intervals (a jittered clock) and two restarts (dt 0 and negative): the slope is
+    (w_k - w_{k-N}) / (sum of the intervals in order), the reference recomputed from lists.
+    """
+    rng = np.random.default_rng(4)
+    s = RateSlope(DT)
+    rates, dts = [], []
+    for k in range(40):
+        dt = 0.0 if k in (11, 25) else (-DT if k == 30 else DT * (1 + 0.2 * rng.standard_normal()))
+        w = rng.standard_normal(3)
+        if rates and not dt > 0:
+            rates, dts = [], []
+        rates.append(w)
+        if len(rates) > 1:
+            dts.append(dt)
+        if len(rates) > s.span + 1:
+            del rates[0], dts[0]
+        span = sum(dts)
+        want = (rates[-1] - rates[0]) / span if span > 0 else np.zeros(3)
+        np.testing.assert_array_equal(s.update(w, dt), want)
 
 
 def _boot():

@@ -30,6 +30,8 @@ import math
 
 import numpy as np
 
+from .monitor_state import MonitorState
+
 #: epochs between two solutions of the normal equations (the fit changes slowly)
 SOLVE_EVERY = 32
 #: relative cut of S's eigenvalues: below it a direction carries no information (a common lag)
@@ -162,28 +164,59 @@ SLOPE_TIME = 0.05
 
 
 class RateSlope:
-    """The fused rate's slope over SLOPE_TIME: the learning KF's lag regressor (rad/s^2)."""
+    """
+    The fused rate's slope over SLOPE_TIME: the learning KF's lag regressor (rad/s^2).
+
+    w_dot = (w_k - w_{k-N}) / (dt_{k-N+1} + ... + dt_k) over the last N = ``span`` epochs (fewer
+    after a start), 0 until two. Held in fixed arrays, oldest first (``rates`` (N + 1, 3),
+    ``dts`` (N + 1,), ``n`` rates held): the compiled Monitor carries them (monitor_state
+    ``slope.*``) and steps them as :meth:`update` does, the same sums in the same order.
+    """
 
     def __init__(self, dt: float) -> None:
         self.span = max(1, int(round(SLOPE_TIME / dt))) if dt > 0 else 1
-        self._rates: list[np.ndarray] = []
-        self._dts: list[float] = []
+        self.rates = np.zeros((self.span + 1, 3))
+        self.dts = np.zeros(self.span + 1)  # dts[i]: the time from rates[i] to rates[i + 1]
+        self.n = 0
         self.value = np.zeros(3)
 
     def forget(self) -> None:
         """Start again: the next epoch does not follow the last one (a gap, a new set)."""
-        self._rates, self._dts = [], []
+        self.n = 0
         self.value = np.zeros(3)
 
     def update(self, rate: np.ndarray, dt: float) -> np.ndarray:
         """Add this epoch's rate (``dt`` s after the last); returns the slope (0 until two)."""
-        if self._rates and not dt > 0:
+        if self.n and not dt > 0:
             self.forget()
-        self._rates.append(np.array(rate, float))
-        if len(self._rates) > 1:
-            self._dts.append(float(dt))
-        if len(self._rates) > self.span + 1:
-            del self._rates[0], self._dts[0]
-        span = sum(self._dts)
-        self.value = (self._rates[-1] - self._rates[0]) / span if span > 0 else np.zeros(3)
+        n = self.n
+        if n == self.span + 1:  # full: the oldest goes
+            self.rates[:-1] = self.rates[1:]
+            self.dts[:-2] = self.dts[1:-1]
+            n -= 1
+        self.rates[n] = rate
+        if n:
+            self.dts[n - 1] = dt
+        self.n = n = n + 1
+        span = 0.0
+        for k in range(n - 1):  # in order, as the kernel sums it
+            span += float(self.dts[k])
+        self.value = (self.rates[n - 1] - self.rates[0]) / span if span > 0 else np.zeros(3)
         return self.value
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState) -> None:
+        st.put('slope.on', True)
+
+    def export_state(self, st: MonitorState) -> None:
+        """Copy the rates, their intervals, the count and the slope into ``st``."""
+        st.put('slope.n', self.n)
+        st.put('slope.rates', self.rates)
+        st.put('slope.dts', self.dts)
+        st.put('slope.value', self.value)
+
+    def import_state(self, st: MonitorState) -> None:
+        self.n = int(st.get('slope.n'))
+        self.rates = st.get('slope.rates').copy()
+        self.dts = st.get('slope.dts').copy()
+        self.value = st.get('slope.value').copy()

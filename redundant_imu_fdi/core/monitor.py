@@ -1361,7 +1361,12 @@ class Monitor:
         ndev, dmax = self._motion.device_dims()
         return Dims(m=self.m, ma=int(self._idx.size), ndev=ndev, dmax=dmax,
                     calibrating=self._mode is Mode.CALIBRATING, stamp_ring=STAMP_RING,
-                    guard_ring=decision.RING)
+                    guard_ring=decision.RING, slope_ring=self.slope_ring)
+
+    @property
+    def slope_ring(self) -> int:
+        """Rates the learning KF's lag regressor holds (RateSlope: span + 1; 1 without it)."""
+        return 1 if self._slope is None else self._slope.span + 1
 
     def _sprt(self) -> bool:
         return self._state is not None and isinstance(self._det, ParitySPRT)
@@ -1411,6 +1416,11 @@ class Monitor:
         if sprt:
             self._det.export_constants(st)
         self._export_block_constants(st)
+        st.put('slope.ring', st.dims.slope_ring)
+        if self._slope is None:
+            st.put('slope.on', False)
+        else:
+            self._slope.export_constants(st)
         if calibrating:
             self._kf.export_constants(st)
 
@@ -1446,6 +1456,8 @@ class Monitor:
             ParitySPRT.export_state(st, self._state)
         if self._block_state is not None and not st.dims.calibrating:
             BlockMeanTest.export_state(st, self._block_state)
+        if self._slope is not None:
+            self._slope.export_state(st)
         if st.dims.calibrating:
             self._kf.export_state(st)
 
@@ -1465,6 +1477,8 @@ class Monitor:
             ParitySPRT.import_state(st, self._state)
         if self._block_state is not None and not st.dims.calibrating:
             BlockMeanTest.import_state(st, self._block_state)
+        if self._slope is not None:
+            self._slope.import_state(st)
         if st.dims.calibrating:
             self._kf.import_state(st)
 

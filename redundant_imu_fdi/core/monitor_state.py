@@ -67,7 +67,7 @@ def _f(name, owner, kind, dtype, shape, doc) -> Field:
 
 M, H, MV, C, G, S, K, B = ('Monitor', 'SensorHealth', 'MotionVariance', 'Compensator',
                            'CascadeGuard', 'ParitySPRT', 'TwoStageKalmanFilter', 'ErrorBudget')
-L = 'BlockMeanTest'
+L, R = 'BlockMeanTest', 'RateSlope'
 f8, i8, b1 = F8, I8, B1
 
 #: every field the compiled Monitor shares with the core (name, owner, kind, dtype, shape, doc)
@@ -92,6 +92,8 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('block.n', L, CONST, i8, (), 'n_b: epochs per block'),
     ('block.isolating', L, CONST, i8, (), '1: only the largest |z| may rise (22)-(24)'),
     ('block.model', L, CONST, i8, (), "1: the block mean scaled by the KF's W (model_scale)"),
+    ('slope.on', R, CONST, i8, (), "1: the learning KF's lag regressor runs (learn_lag)"),
+    ('slope.ring', R, CONST, i8, (), 'rates it holds (span + 1; 1 without it)'),
     ('monitor.idx', M, CONST, i8, ('ma',), 'sensor index of each active sensor'),
     ('motion.dev_of', MV, CONST, i8, ('ma',), 'device slot of each active sensor'),
     ('motion.dev_count', MV, CONST, i8, ('ndev',), 'channels per device'),
@@ -181,6 +183,7 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('motion.has_ref', MV, COPY, f8, (), '1: motion.ref holds a reference'),
     ('block.count', L, COPY, f8, (), 'epochs summed in the block so far'),
     ('block.k', L, COPY, f8, (), 'last epoch the test stepped on (-1: none)'),
+    ('slope.n', R, COPY, f8, (), 'rates the slope holds'),
     # ---- state: arrays
     ('sprt.llr', S, VIEW, f8, ('ma',), 'CUSUM statistics'),
     ('compensator.b', C, VIEW, f8, ('ma',), 'b of (21)'),
@@ -193,6 +196,9 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('monitor.prev_fused', M, COPY, f8, (3,), 'last fused rate (offset skew)'),
     ('motion.ref', MV, COPY, f8, (3,), "the fused value's running mean (reference_time > 0)"),
     ('compensator.scale_last', C, COPY, f8, ('ma',), "last epoch's test scale"),
+    ('slope.rates', R, COPY, f8, ('slope_ring', 3), 'the last fused rates, oldest first'),
+    ('slope.dts', R, COPY, f8, ('slope_ring',), 's from each rate to the next'),
+    ('slope.value', R, COPY, f8, (3,), "rad/s^2, the fused rate's slope (the lag regressor)"),
     ('health.last_valid', H, VIEW, f8, ('m',), 's, stamp of the last valid sample'),
     ('block.llr', L, VIEW, f8, ('ma',), 'CUSUM statistics of the block means'),
     ('block.total', L, VIEW, f8, ('ma',), "the block's running sum of the test parity"),
@@ -227,7 +233,8 @@ class Dims:
 
     m sensors, ma active, ndev devices of the active set with dmax channels at most; while
     calibrating the KF's r = ma - 3 parity, kn = 3 ma and km = ma (otherwise r = 0 and the
-    KF's arrays are placeholders of kn = 3, km = 1); the rings' lengths.
+    KF's arrays are placeholders of kn = 3, km = 1); the rings' lengths; the rates the lag
+    regressor holds (core/lag.py RateSlope: span + 1; 1 without it).
     """
 
     m: int
@@ -237,6 +244,7 @@ class Dims:
     calibrating: bool
     stamp_ring: int
     guard_ring: int
+    slope_ring: int = 1
 
     def size(self, s) -> int:
         if isinstance(s, int):

@@ -6,7 +6,9 @@ other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
 or none, the low-frequency test (``block_time`` > 0: its monitoring epochs; its block noise is
-measured where the calibration ends, in the core, and its alarms decided there). Not covered
+measured where the calibration ends, in the core, and its alarms decided there), ``learn_lag``
+(its regressor, the fused rate's slope, is kernel state; its KF steps in the core, as the
+learning's steps do). Not covered
 (the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
 epoch). Not covered epochs in any configuration:
 NO_FDI, an epoch with an active sensor missing or invalid, and an alarm's decision (the kernel
@@ -54,9 +56,6 @@ def not_covered(config) -> str:
         return f'compensation {config.compensation} (the kernel covers modified and none)'
     if getattr(config, 'lag_model', False):
         return 'lag_model (the lag term, core/lag.py, runs in the core Monitor)'
-    if getattr(config, 'learn_lag', False):
-        return ('learn_lag (the learning KF with the lag states, core/kalman.py, and its '
-                'regressor run in the core Monitor)')
     if getattr(config, 'motion_average_time', 0.0) > 0:
         return ('motion_average_time (the averaged per-group motion variance, '
                 'core/variance_avg.py, runs in the core Monitor, calibration included)')
@@ -125,7 +124,8 @@ class FastMonitor(Monitor):
         devices = prep.motion[3]
         dims = Dims(m=self.m, ma=int(idx.size), ndev=len(devices),
                     dmax=max((len(t[0]) for t in devices.values()), default=1) or 1,
-                    calibrating=False, stamp_ring=STAMP_RING, guard_ring=decision.RING)
+                    calibrating=False, stamp_ring=STAMP_RING, guard_ring=decision.RING,
+                    slope_ring=self.slope_ring)
         prep.ahead = MonitorState(dims, mk.LAYOUT)
         return prep
 
@@ -272,7 +272,7 @@ class FastMonitor(Monitor):
         args, kfa = self._args(st, scratch)
         named = dict(zip(mk.PACK_ARGS, args))
         named.update(zip(mk.KF_ARGS, kfa))
-        mk.check_shapes(named, mk.pack_shapes(d.m, d.ma, d.ndev, d.dmax, d.calibrating))
+        mk.check_shapes(named, _shapes(d))
         return st, args, kfa, scratch
 
     def _args(self, st: MonitorState, scratch: tuple) -> tuple[tuple, tuple]:
@@ -291,7 +291,7 @@ class FastMonitor(Monitor):
             named = dict(zip(mk.PACK_ARGS, args))
             named.update(zip(mk.KF_ARGS, kfa))
             d = st.dims
-            mk.check_shapes(named, mk.pack_shapes(d.m, d.ma, d.ndev, d.dmax, d.calibrating))
+            mk.check_shapes(named, _shapes(d))
             self._pack = (st, args, kfa, scratch)
 
     def _store(self) -> None:
@@ -463,6 +463,11 @@ class FastMonitor(Monitor):
             calibrated=calibrated,
         )
         return r
+
+
+def _shapes(d: Dims) -> dict[str, tuple[int, ...]]:
+    """Return the shapes monitor_epochs indexes for a state of ``d``."""
+    return mk.pack_shapes(d.m, d.ma, d.ndev, d.dmax, d.calibrating, d.slope_ring)
 
 
 _BUFFERS = ('cf', 'ci', 'fb', 'ib')

@@ -6,12 +6,14 @@ compensation "modified" or "none", the SPRT detectors (advanced, modified); moti
 tracking, calibration covariance, error budget, unsynchronised offsets, each sample's own extra
 variance (the accelerometers' lever-arm compensation: the test's variance and the calibration
 KF's R), the motion model's reference (accelerometers: gravity), the low-frequency test
-(core/block_test.py: its sums per epoch, its step at a block's end) and the cascade guard's
-latch as configured. The kernel does, in the core's order and with its
-arithmetic, health counters -> fused rate and covariance -> parity -> modified parity
-(21) -> motion variance -> test scale -> SPRT step -> block test -> guard record -> tracking
-of b; an alarm (not latched; the block test's at a block's end) stops it with the epoch's body
-done (status ALARM) and the caller runs the core's decision on it. Anything else stops it
+(core/block_test.py: its sums per epoch, its step at a block's end), the learning KF's lag
+regressor (``learn_lag``: the fused rate's slope, core/lag.py RateSlope; the KF's steps run in
+the core, as every learning step does) and the cascade guard's latch as configured. The kernel
+does, in the core's order and with its arithmetic, health counters -> fused rate and
+covariance -> parity -> modified parity (21) -> motion variance -> test scale -> SPRT step ->
+block test -> guard record -> tracking of b; an alarm (not latched; the block test's at a
+block's end) stops it with the epoch's body done (status ALARM) and the caller runs the core's
+decision on it. Anything else stops it
 before the epoch (status FALLBACK) and the caller runs the core's update: so does an epoch
 whose rate shows the X a calibration at rest left unlearned (``compensator.learning``:
 _visible, Compensator.visible), on which the core may step the KF, unless a fault hypothesis
@@ -51,6 +53,7 @@ LAYOUT = {
         'monitor.calibration_covariance', 'compensator.tracking', 'sprt.control',
         'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
         'compensator.learning', 'block.on', 'block.n', 'block.isolating', 'block.model',
+        'slope.on', 'slope.ring',
         # arrays
         'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof',
         'motion.dev_learn', 'motion.dev_idx',
@@ -78,13 +81,13 @@ LAYOUT = {
         'monitor.k', 'motion.s2', 'motion.env', 'motion.n_learned', 'motion.last_excess',
         'motion.has_prev_rate', 'guard.latched', 'guard.k0', 'monitor.has_prev_fused',
         'compensator.has_scale', 'motion.coef_changed', 'monitor.calib_elapsed', 'kf.stepped',
-        'motion.has_ref', 'block.count', 'block.k',
+        'motion.has_ref', 'block.count', 'block.k', 'slope.n',
         # arrays
         'sprt.llr', 'compensator.b', 'compensator.db', 'motion.sff', 'motion.sfy', 'motion.coef',
         'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'motion.ref',
         'compensator.scale_last',
         'health.last_valid', 'block.llr', 'block.total', 'block.regressor',
-        'sprt.gross_left',
+        'sprt.gross_left', 'slope.rates', 'slope.dts', 'slope.value',
     ),
     'ib': (
         'sprt.last_reset', 'sprt.k', 'health.samples', 'health.invalid', 'health.missing',
@@ -113,6 +116,7 @@ SC_KF_STEPPED = _SC('kf.stepped')
 SC_HAS_REF = _SC('motion.has_ref')
 SC_BLOCK_COUNT = _SC('block.count')
 SC_BLOCK_K = _SC('block.k')
+SC_SLOPE_N = _SC('slope.n')
 SC_SIZE = _SC('sprt.llr')  # the first array
 # int constants (header)
 CI_MA = _CI('monitor.ma')
@@ -133,6 +137,8 @@ CI_BLOCK_ON = _CI('block.on')
 CI_BLOCK_N = _CI('block.n')
 CI_BLOCK_ISOLATING = _CI('block.isolating')
 CI_BLOCK_MODEL = _CI('block.model')
+CI_SLOPE_ON = _CI('slope.on')
+CI_SLOPE_RING = _CI('slope.ring')
 CI_HEADER = _CI('monitor.idx')
 # float constants (header)
 CF_THRESHOLD = _CF('monitor.threshold')
@@ -183,9 +189,13 @@ def work_size(m: int) -> int:
     return 11 * m + 22 + m
 
 
-def state_sizes(m: int, ma: int) -> tuple[int, int]:
-    """(floats, ints) of the state buffers for m sensors, ma of them active."""
-    return SC_SIZE + 11 * ma + 20 + m, 3 * ma + 1 + 4 * m
+def state_sizes(m: int, ma: int, slope_ring: int = 1) -> tuple[int, int]:
+    """
+    (floats, ints) of the state buffers for m sensors, ma of them active.
+
+    ``slope_ring``: the rates the lag regressor holds (core/lag.py RateSlope; 1 without it).
+    """
+    return SC_SIZE + 11 * ma + 20 + m + 4 * slope_ring + 3, 3 * ma + 1 + 4 * m
 
 
 def out_width(m: int) -> int:
@@ -226,11 +236,11 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
     return floats, ints
 
 
-def pack_shapes(m: int, ma: int, ndev: int, dmax: int,
-                calibrating: bool) -> dict[str, tuple[int, ...]]:
+def pack_shapes(m: int, ma: int, ndev: int, dmax: int, calibrating: bool,
+                slope_ring: int = 1) -> dict[str, tuple[int, ...]]:
     """Shape of every per-set array monitor_epochs indexes, by argument name."""
     nf, ni = pack_sizes(ma, ndev, dmax, calibrating)
-    sf, si = state_sizes(m, ma)
+    sf, si = state_sizes(m, ma, slope_ring)
     shapes = {
         'cf': (nf,), 'ci': (ni,), 'fb': (sf,), 'ib': (si,), 'monitor.active': (m,),
         'monitor.stamp_ring': (STAMP_RING,), 'guard.ring': (GUARD_RING, ma),
@@ -436,15 +446,16 @@ def _float_constants(cf, ma, ndev, dmax, calibrating):
 
 
 @njit(cache=True)
-def _state_arrays(fb, ib, ma, m):
+def _state_arrays(fb, ib, ci):
     """
-    Read the state's arrays (views of fb / ib in LAYOUT's order), grouped by owner.
+    Read the state's arrays (views of fb / ib in LAYOUT's order, sized by ``ci``), by owner.
 
-    Returns (sprt, comp, motion, health, block): sprt (llr, last_reset, k, last_gross,
+    Returns (sprt, comp, motion, health, block, slope): sprt (llr, last_reset, k, last_gross,
     gross_left); comp (b, db, scale_last, prev_fused); motion (sff, sfy, coef, prev_rate,
     acc, ref); health (samples, invalid, missing, consec, last_valid); block (llr, total,
-    regressor, last_reset).
+    regressor, last_reset); slope (rates (ring, 3), dts (ring), value (3)).
     """
+    ma, m, ring = ci[CI_MA], ci[CI_M], ci[CI_SLOPE_RING]
     q = SC_SIZE
     llr = fb[q:q + ma]
     q += ma
@@ -477,6 +488,12 @@ def _state_arrays(fb, ib, ma, m):
     breg = fb[q:q + 4 * ma].reshape((ma, 4))
     q += 4 * ma
     gross_left = fb[q:q + ma]
+    q += ma
+    srates = fb[q:q + 3 * ring].reshape((ring, 3))
+    q += 3 * ring
+    sdts = fb[q:q + ring]
+    q += ring
+    svalue = fb[q:q + 3]
     q = 0
     last_reset = ib[q:q + ma]
     q += ma
@@ -496,7 +513,8 @@ def _state_arrays(fb, ib, ma, m):
     return ((llr, last_reset, state_k, last_gross, gross_left),
             (comp_b, comp_db, scale_last, prev_fused),
             (sff, sfy, coef, prev_rate, acc, ref), (samples, n_invalid, n_missing, consec,
-                                                    last_valid), (bllr, btotal, breg, blast))
+                                                    last_valid), (bllr, btotal, breg, blast),
+            (srates, sdts, svalue))
 
 
 @njit(cache=True)
@@ -573,7 +591,7 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
         cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
     msp, dev_e0, dev_q, dev_inv = motion_dev
     devices = (msp, dev_of, dev_count, dev_dof, dev_learn, dev_idx, dev_e0, dev_q, dev_inv)
-    sprt_state, comp_state, motion, health, block_state = _state_arrays(fb, ib, ma, m)
+    sprt_state, comp_state, motion, health, block_state, slope = _state_arrays(fb, ib, ci)
     block_on = ci[CI_BLOCK_ON] != 0 and not calibrating
     llr = sprt_state[0]
     sc = fb[0:SC_SIZE]
@@ -608,7 +626,7 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
             continue
         s2, scaled = _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
                                  ci, cf, sc, idx, fusion[3], comp, comp_state, motion, devices,
-                                 tmp, ps, pst, var, along, skew, wdot, v4, pd, u3, vis)
+                                 tmp, ps, pst, var, along, skew, wdot, v4, pd, u3, vis, slope)
         k = _stamp_ring(stamp, sc, mring)
         _settle(pst, k, cf[CF_SETTLE_N])
         smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
@@ -843,14 +861,14 @@ def _write_out(o, fused, cov, p, ps, pc, llr, has_llr, s2, idx, full):
 @njit(cache=True, inline=_STEP)
 def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none, ci, cf, sc, idx,
                 axes, comp, comp_state, motion, devices, tmp, ps, pst, var, along, skew, wdot, v4,
-                pd, u3, held):
+                pd, u3, held, slope):
     """
     Monitor._compensate: the modified parity (21) into ``ps`` and the test's into ``pst``.
 
     "modified": p_s = p - X w - b, the motion variance s^2, the skew of unsynchronised stamps
     and each sample's own variance, the test scale; "none": p_s = p. Returns (s^2, scaled).
     ``held``: a visible epoch run under a fault hypothesis (_fault_held): the motion model does
-    not learn on it.
+    not learn on it. With ``learn_lag`` the lag regressor steps ("modified" only, _rate_slope).
     """
     s2 = 0.0
     if comp_none:
@@ -861,6 +879,8 @@ def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
     X = comp[0]
     comp_b, prev_fused = comp_state[0], comp_state[3]
     _modified_parity(p, fused, X, comp_b, tmp, ps)
+    if ci[CI_SLOPE_ON] != 0:
+        _rate_slope(fused, dt, sc, slope)
     motion_model = ci[CI_MOTION] != 0
     if motion_model:
         s2 = _motion_variance(ps, fused, dt, False, sc[SC_LATCHED] == 0.0 and not held, sc,
@@ -879,6 +899,39 @@ def _compensate(i, p, fused, dt, offsets, has_off, variance, has_var, comp_none,
     for a in range(ps.shape[0]):
         pst[a] = ps[a]
     return s2, False
+
+
+@njit(cache=True, inline=_STEP)
+def _rate_slope(fused, dt, sc, slope):
+    """
+    RateSlope.update: w_dot = (w_k - w_{k-N}) / (dt_{k-N+1} + ... + dt_k), the lag regressor.
+
+    The rates oldest first (the oldest dropped once N + 1 are held), restarted where dt is not
+    > 0; the intervals summed in order, as the core sums them; 0 until two rates.
+    """
+    rates, dts, value = slope
+    ring = rates.shape[0]
+    n = int(sc[SC_SLOPE_N])
+    if n > 0 and not dt > 0:
+        n = 0
+    if n == ring:
+        for k in range(ring - 1):
+            for r in range(3):
+                rates[k, r] = rates[k + 1, r]
+        for k in range(ring - 2):
+            dts[k] = dts[k + 1]
+        n -= 1
+    for r in range(3):
+        rates[n, r] = fused[r]
+    if n > 0:
+        dts[n - 1] = dt
+    n += 1
+    sc[SC_SLOPE_N] = n
+    span = 0.0
+    for k in range(n - 1):
+        span += dts[k]
+    for r in range(3):
+        value[r] = (rates[n - 1, r] - rates[0, r]) / span if span > 0 else 0.0
 
 
 @njit(cache=True, inline=_STEP)
@@ -1525,6 +1578,7 @@ def warm() -> None:
     cf = np.zeros(pack_sizes(0, 0, 1, False)[0])
     ci[CI_M] = 1
     ci[CI_DMAX] = 1
+    ci[CI_SLOPE_RING] = 1
     fb = np.zeros(state_sizes(1, 0)[0])
     ib = np.zeros(state_sizes(1, 0)[1], dtype=np.int64)
     z2, b2 = np.zeros((0, 1)), np.zeros((0, 1), dtype=np.bool_)
