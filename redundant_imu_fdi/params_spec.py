@@ -596,8 +596,8 @@ PARAMS: tuple[Param, ...] = (
           'gyros, after a calibration that left the misalignment unseen (at rest): the KF that '
           "then learns it in motion also learns each sensor's clock lag (own clocks, filters; "
           'its regressor the angular acceleration, a prior std of 20 ms), so that it does not '
-          'take the lag for misalignment at a take-off (runs in the core Monitor, not the '
-          'compiled one)', group='detection'),
+          'take the lag for misalignment at a take-off (the epochs it steps on run in the core '
+          'Monitor)', group='detection'),
     Param('learn_rise', 'bool', False,
           'gyros, after a calibration at rest: the KF that then learns the misalignment in '
           'motion drops an epoch waiting for it when some statistic rose by one capped SPRT '
