@@ -30,6 +30,8 @@ import math
 
 import numpy as np
 
+from .monitor_state import MonitorState
+
 #: epochs between two solutions of the normal equations (the fit changes slowly)
 SOLVE_EVERY = 32
 #: relative cut of S's eigenvalues: below it a direction carries no information (a common lag)
@@ -173,19 +175,27 @@ class RateSlope:
     SLOPE_TIME at once, so the lag state fits tau_j - mean = -+0.15 s whatever e's size (7.5
     of its prior std; -0.13 s measured after a boot at rest), and the take-off then taught X
     that lag. A burst is a few samples, a window SLOPE_TIME / dt + 1 of them.
+
+    w_dot = (w_k - w_{k-N}) / (dt_{k-N+1} + ... + dt_k) over the last N = ``span`` epochs (fewer
+    after a start), 0 until two. Held in fixed arrays, oldest first (``rates`` (N + 1, 3),
+    ``dts`` (N + 1,), ``n`` rates held, ``run`` the epochs in a row that moved, at most N + 1):
+    the compiled Monitor carries them (monitor_state ``slope.*``) and steps them as
+    :meth:`update` does, the same sums in the same order.
     """
 
     def __init__(self, dt: float) -> None:
         self.span = max(1, int(round(SLOPE_TIME / dt))) if dt > 0 else 1
-        self._rates: list[np.ndarray] = []
-        self._dts: list[float] = []
-        self._moving: list[bool] = []
+        self.rates = np.zeros((self.span + 1, 3))
+        self.dts = np.zeros(self.span + 1)  # dts[i]: the time from rates[i] to rates[i + 1]
+        self.n = 0
+        self.run = 0
         self.value = np.zeros(3)
         self._zero = np.zeros(3)
 
     def forget(self) -> None:
         """Start again: the next epoch does not follow the last one (a gap, a new set)."""
-        self._rates, self._dts, self._moving = [], [], []
+        self.n = 0
+        self.run = 0
         self.value = np.zeros(3)
 
     def update(self, rate: np.ndarray, dt: float, moving: bool = True) -> np.ndarray:
@@ -194,20 +204,44 @@ class RateSlope:
 
         ``moving``: the rate moved off calibration's (Compensator.rest_distance over 1).
         """
-        if self._rates and not dt > 0:
+        if self.n and not dt > 0:
             self.forget()
-        self._rates.append(np.array(rate, float))
-        self._moving.append(bool(moving))
-        if len(self._rates) > 1:
-            self._dts.append(float(dt))
-        if len(self._rates) > self.span + 1:
-            del self._rates[0], self._dts[0], self._moving[0]
-        span = sum(self._dts)
-        self.value = (self._rates[-1] - self._rates[0]) / span if span > 0 else np.zeros(3)
+        n = self.n
+        if n == self.span + 1:  # full: the oldest goes
+            self.rates[:-1] = self.rates[1:]
+            self.dts[:-2] = self.dts[1:-1]
+            n -= 1
+        self.rates[n] = rate
+        if n:
+            self.dts[n - 1] = dt
+        self.n = n = n + 1
+        self.run = min(self.run + 1, self.span + 1) if moving else 0
+        span = 0.0
+        for k in range(n - 1):  # in order, as the kernel sums it
+            span += float(self.dts[k])
+        self.value = (self.rates[n - 1] - self.rates[0]) / span if span > 0 else np.zeros(3)
         return self.value
 
     @property
     def regressor(self) -> np.ndarray:
         """Return the slope if every rate of a full window moved, else 0 (class docstring)."""
-        full = len(self._moving) == self.span + 1 and all(self._moving)
-        return self.value if full else self._zero
+        return self.value if self.run == self.span + 1 else self._zero
+
+    # ------------------------------------------- the compiled Monitor's state (monitor_state)
+    def export_constants(self, st: MonitorState) -> None:
+        st.put('slope.on', True)
+
+    def export_state(self, st: MonitorState) -> None:
+        """Copy the rates, their intervals, the counts and the slope into ``st``."""
+        st.put('slope.n', self.n)
+        st.put('slope.run', self.run)
+        st.put('slope.rates', self.rates)
+        st.put('slope.dts', self.dts)
+        st.put('slope.value', self.value)
+
+    def import_state(self, st: MonitorState) -> None:
+        self.n = int(st.get('slope.n'))
+        self.run = int(st.get('slope.run'))
+        self.rates = st.get('slope.rates').copy()
+        self.dts = st.get('slope.dts').copy()
+        self.value = st.get('slope.value').copy()
