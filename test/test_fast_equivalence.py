@@ -243,7 +243,7 @@ def test_learn_lag_runs_compiled_between_the_learning_kfs_steps():
     The same boot at rest: the calibration (the plain KF; the lag states join when the learning
     starts) runs compiled, the KF with the lags steps in the core on the epochs motion shows X
     (as without the lags), the lag regressor (the fused rate's slope) is kernel state in between;
-    both paths agree per element, the lags learned bit for bit.
+    both paths agree per element, the lags learned to rounding.
     """
     cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, learn_lag=True)
     sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
@@ -251,8 +251,10 @@ def test_learn_lag_runs_compiled_between_the_learning_kfs_steps():
     ref, got, res = run_both(cfg, sim.t, sim.measurements)
     assert got._comp.revision == ref._comp.revision > 0
     assert isinstance(got.kalman, LagKalmanFilter) and isinstance(ref.kalman, LagKalmanFilter)
-    np.testing.assert_array_equal(got.kalman.lag, ref.kalman.lag)
+    # to rounding (the fused rates' last bits: the kernel's sums and numpy's differ in order)
+    np.testing.assert_allclose(got.kalman.lag, ref.kalman.lag, rtol=1e-12, atol=1e-18)
     np.testing.assert_array_equal(got._slope.value, ref._slope.value)
+    assert got._slope.run == ref._slope.run  # the window-moved count, kernel state too
     # measured: 1543 compiled, 957 in the core (without learn_lag 1610 / 890); before the kernel
     # carried the regressor, every monitoring epoch ran in the core
     assert got.fast_epochs >= 1300, (got.core_epochs, got.fast_epochs)
