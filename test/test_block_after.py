@@ -14,7 +14,7 @@ from bound_designer import BoundOnlyDesigner
 import numpy as np
 from redundant_imu_fdi.core.block_test import block_means, BlockMeanTest, sigma_upper
 from redundant_imu_fdi.core.geometry import Geometry
-from shared_error_pair import CAL, DEG, errors, feed, monitor, RATE, rate
+from shared_error_pair import CAL, DEG, errors, feed, monitor, OTHER_STD, RATE, rate
 
 K_ISO = int((CAL + 2.0) * RATE)  # imu_1 removed 2 s after the calibration
 
@@ -113,18 +113,23 @@ def test_a_bias_among_the_three_left_is_still_found_by_the_block_test():
     """
     After imu_1's isolation, a 6 deg/s bias on imu3_gy (3 of its 2 deg/s) isolates imu_3.
 
-    The block test finds it (1.99 s after the onset with seed 9), before the per-sample test
-    (design fault 6 sigma); imu_3 alone is isolated, within 5 s. The set left's block noise is
-    one level here (the three-IMU solve takes the equal-noise model: imu_2's component, which
-    carries 2/3 of the shared error, sets it), 1.2-1.3 x the split: a bias of 4 deg/s, which
-    the block test found on the split 2.5-7 s after the onset (seeds 8-10), is not found
-    within 8 s, 5 deg/s in 2 of 3 seeds (2.5, 6 s; on the split 2-3 s). That is the cost of
-    never running below what the set's block means show.
+    The block test finds it once it runs on the set left, before the per-sample test (design
+    fault 6 sigma); imu_3 alone is isolated, within 5 s of the onset. The onset is 2 s after
+    the set left's window (the calibration's 20 blocks from the isolation: the test waits for
+    its own block means first). A bias that starts inside the window is the per-sample test's
+    alone: the window's centred spread takes f (1 - f) b^2 of it (f its fraction of the
+    window), so the block test that follows runs on a raised noise (this bias 4 s into the
+    window: not found in the 8 s after its onset). The set left's block noise is one level
+    here (the three-IMU solve takes the equal-noise model: imu_2's component, which carries
+    2/3 of the shared error, sets it), 1.2-1.3 x the split: a bias of 4 deg/s, which the
+    block test found on the split 2.5-7 s after the onset (seeds 8-10), is not found within
+    8 s, 5 deg/s in 2 of 3 seeds (2.5, 6 s; on the split 2-3 s), before the window was
+    added. That is the cost of never running below what the set's block means show.
     """
-    n = int((CAL + 14.0) * RATE)
+    onset = K_ISO / RATE + 10.0 + 2.0
+    n = int((onset + 8.0) * RATE)
     t = np.arange(n) / RATE
     m = np.tile(rate(t), 4) + errors(n, seed=9)
-    onset = CAL + 6.0
     m[t >= onset, 7] += 6.0 * DEG
     mon = monitor((0, 1, 2, 3), 0.5)
     assert feed(mon, t[:K_ISO], m[:K_ISO]) == []
@@ -133,3 +138,38 @@ def test_a_bias_among_the_three_left_is_still_found_by_the_block_test():
     assert {ev.device for ev in events} == {'imu_3'}, events
     assert {ev.test for ev in events} == {'block'}, events
     assert min(ev.stamp for ev in events) - onset < 5.0
+
+
+SHARED_MODE = 2.0 * DEG  # rad/s: the amplitude of the slow error imu_3 and imu_4 share
+
+
+def test_an_error_the_pair_shows_only_in_flight_isolates_nothing_after_an_isolation():
+    """
+    After imu_3's isolation, a slow error imu_3 and imu_4 share after calibration spares imu_4.
+
+    The flight's later motion can excite what the calibration's did not (on a quadrotor: the
+    z scale of two IMUs at yaw rates the calibration never reached). Among four IMUs the
+    pair's common error is split between them; imu_3 gone, it is imu_4's fault signature in
+    the set left (V' S of (0, 0, 1, 1) is 2/3 of imu_4's own). Four IMUs, 2 deg/s white noise
+    each, the shared error on z (2 deg/s: periods 3.7 and 6.1 s) from 1 s after the
+    calibration, imu_3 isolated at 2 s, then 30 s. The set left's test waits for a window of
+    its own block means (the calibration's length; the per-sample test runs meanwhile) and
+    runs on their spread: nothing isolated. Before this change it ran from the isolation on
+    the calibration's block noise projected onto the set left, and isolated imu_4 7.5-8.0 s
+    after imu_3 (seeds 5-7).
+    """
+    n = K_ISO + int(30.0 * RATE)
+    t = np.arange(n) / RATE
+    rng = np.random.default_rng(5)
+    m = np.tile(rate(t), 4) + OTHER_STD * rng.standard_normal((n, 12))
+    mode = (t >= CAL + 1.0) * SHARED_MODE * (np.sin(2 * np.pi * t / 3.7)
+                                             + 0.6 * np.sin(2 * np.pi * t / 6.1))
+    m[:, 8] += mode  # imu3_gz
+    m[:, 11] += mode  # imu4_gz
+    mon = monitor((0, 1, 2, 3), 0.5)
+    assert feed(mon, t[:K_ISO], m[:K_ISO]) == []
+    mon.isolate_group([6, 7, 8], 'persisted', float(t[K_ISO]))
+    assert mon.block_measuring  # the set left's window, before its test runs
+    events = feed(mon, t[K_ISO:], m[K_ISO:])
+    assert events == [], [(e.stamp - t[K_ISO], e.sensor_name, e.test) for e in events]
+    assert mon.block_statistic is not None  # and its test runs after the window

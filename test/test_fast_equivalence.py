@@ -744,8 +744,11 @@ def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_co
     compare_runs(a, b)
     compare_monitors(ref, got)
     isolated = {int(e.sensor_index) for r in a for e in r.events if e.reason == 'sprt'}
-    assert ref.block_statistic is not None and isolated == {3, 4, 5}, isolated
-    assert got.fast_epochs > 0.8 * (acc.t.size - SHORT_CAL * 50.0), got.fast_epochs
+    assert isolated == {3, 4, 5}, isolated
+    # the set left measures its block noise in flight (the window runs in the core)
+    assert ref.block_measuring and got.block_measuring
+    k_iso = next(k for k, r in enumerate(a) if r.events)
+    assert got.fast_epochs > 0.8 * (k_iso - SHORT_CAL * 50.0), got.fast_epochs
 
 
 def _stream(rng, m: int = 6, n: int = 2500, rate: float = 50.0) -> list[tuple[int, float, float]]:

@@ -1581,7 +1581,25 @@ class Monitor:
                 self.on_isolated(events)
         finally:  # the new configuration even if the announcement raised
             self._configure(idx)
+            self._block_after_isolation()
         return events
+
+    def _block_after_isolation(self) -> None:
+        """
+        Measure the set left's block noise in flight before its low-frequency test runs again.
+
+        The calibration's block means projected onto the set left (BlockMeanTest.subset) show
+        only the motion the calibration had: an error two sensors share that the flight's later
+        motion excites (a scale of one axis the calibration's rates did not reach), split
+        between the pair while both were in the set, is one sensor's fault signature once the
+        other is gone. So the test of the set left waits for a window of its own block means,
+        as after a calibration at rest (core/block_test.py ``remeasure``); the per-sample test
+        runs meanwhile. Nothing while calibrating, with the test off, or while it still waits
+        for the motion after a calibration at rest (its window is the one that follows).
+        """
+        if self._mode is not Mode.CALIBRATING and self._block_state is not None:
+            self.hold_block_for_motion()
+            self.start_block_window()
 
     def _onset_stamp(self, k_onset: int, stamp: float) -> float:
         """Stamp of detector epoch ``k_onset`` (first epoch after the last zero)."""
