@@ -54,7 +54,11 @@ calibration the solve mostly takes the equal-noise model (its tolerance 3 x 1.16
 s_set / s_idx per sensor 0.27-4.2). Both are measurements of the same blocks; the larger
 covers every component of the set left (diag(s'^2) >= diag(s_set^2), so V' diag(s'^2) V'
 >= the set's own, which covers its measured spread), and the test is never more sensitive
-on a sensor than before the isolation.
+on a sensor than before the isolation. Both still show only the calibration's motion: an
+error two sensors share that later motion excites is split between them while both are in
+the set and is the other's fault signature once one is gone, so the set left's test then
+waits for a re-measure window of its own block means (:meth:`remeasure`, below; the
+per-sample test alone meanwhile), s' <- max(s', s_window).
 
 What calibration did not teach does not average out: an error of the compensation's X_i, b_i
 (the KF's covariance W_i, core/compensator.py) is one constant over a block, so a block mean
