@@ -408,11 +408,12 @@ def test_after_a_calibration_at_rest_the_block_test_measured_in_motion_finds_a_b
                        'boot_at_rest')
     cfg, t, rows, faulty = boot.data('imu4', 0, 120.0, 125.0, 3.0, 0.5, {'kf_robust': True})
     mon = Monitor(cfg.geometry(), cfg.monitor_config())
-    events, measured = [], False
+    events, measured, ran = [], False, False
     for stamp, row in zip(t, rows):
         events += mon.update(float(stamp), row).events
         measured = measured or mon.block_measuring
-    assert measured and mon.block_statistic is not None
+        ran = ran or (measured and mon.block_statistic is not None)
+    assert measured and ran  # the window in motion, then the test (the set left's waits again)
     first = events[0]
     assert first.sensor_name == 'imu3_gx' and first.test == 'block', events
     assert 120.0 < first.stamp <= 125.0
