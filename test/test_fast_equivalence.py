@@ -203,7 +203,8 @@ def test_calibration_at_rest_learns_in_the_core_then_runs_compiled():
     1 % (the same motion no longer shows it) the kernel takes the epochs back with the learned
     X, b and covariance. Measured (the default 30 s calibration): 496 KF steps (each
     evidence_time after its epoch), 699 epochs in the core, mostly in the first 20 s of motion;
-    the rest of the 38 s of motion ran compiled (SHORT_CAL: 774 in the core, 1726 compiled).
+    the rest of the 38 s of motion ran compiled (SHORT_CAL: 890 in the core, 1610 compiled,
+    495 steps).
     """
     cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL)
     sim = simulate(cfg.geometry(), 50.0, cfg.sample_rate,
