@@ -43,6 +43,9 @@ def test_before_is_the_paper_model_with_the_user_parameters():
         False,
         paper.kf_tau,
     )
+    # the row runs on the node's defaults with these --set: the paper model has no
+    # low-frequency test, whatever the default's block_time
+    assert extra['block_time'] == paper.block_time == 0.0
     # the printed command sets the same values
     cmd = rr.before_command('REC')
     for k in extra:

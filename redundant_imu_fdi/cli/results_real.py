@@ -70,6 +70,7 @@ def before_extra() -> dict[str, Any]:
         'kf_tau': p.kf_tau,
         'evidence_time': p.evidence_time,
         'settle_time': p.settle_time,
+        'block_time': p.block_time,
         'kf_x_std': 0.02,
         'kf_bias_std': 0.05236,
         'isolation_scope': 'channel',
