@@ -109,6 +109,8 @@ LEVER_MARGIN = 2.0
 LEVER_SPAN = 4
 #: one-sided confidence of the upper bound on calibration's rms (core/block_test.py's)
 LEVER_CONFIDENCE = 0.95
+#: [w_dot]x in A's row-major slots: (slot, component of w_dot, sign)
+_CROSS = ((1, 2, -1.0), (2, 1, 1.0), (3, 2, 1.0), (5, 0, -1.0), (6, 1, -1.0), (7, 0, 1.0))
 
 
 class LeverEnvelope:
@@ -143,7 +145,8 @@ class LeverEnvelope:
         self.n_block = max(2, int(n_block) // 2 * 2)  # two equal halves
         self._period = float(period)
         self._max_dt = float(max_dt)
-        self._calib: list[list[float]] = []
+        self._calib = np.empty((1024, 12))  # the calibration's rows (grown by doubling)
+        self._ncal = 0
         self.mean: np.ndarray | None = None  # A_c (9,)
         self.limit = math.nan  # LEVER_MARGIN L_cal
         self.reset()
@@ -164,7 +167,7 @@ class LeverEnvelope:
 
     def forget(self) -> None:
         """Drop the calibration's epochs and envelope (a new calibration)."""
-        self._calib = []
+        self._ncal = 0
         self.mean = None
         self.limit = math.nan
         self.reset()
@@ -186,47 +189,43 @@ class LeverEnvelope:
         h = self.n_block // 2
         wd = (rows[:, 1, :3] - rows[:, 0, :3]) / (h * h * self._period)
         a = (rows[:, 0, 3:] + rows[:, 1, 3:]) / self.n_block
-        a[:, 1] -= wd[:, 2]
-        a[:, 2] += wd[:, 1]
-        a[:, 3] += wd[:, 2]
-        a[:, 5] -= wd[:, 0]
-        a[:, 6] -= wd[:, 1]
-        a[:, 7] += wd[:, 0]
+        for slot, comp, sign in _CROSS:
+            a[:, slot] += sign * wd[:, comp]
         return a if self.mean is None else a - self.mean
 
     def _window_deviation2(self, halves: np.ndarray) -> float:
         """||Abar - A_c||_F^2 of one window from its halves' sums (2, 12): _deviation's, scalar."""
         h = self.n_block // 2
         c = 1.0 / (h * h * self._period)
-        d0, d1, d2 = ((halves[1, :3] - halves[0, :3]) * c).tolist()
+        wd = ((halves[1, :3] - halves[0, :3]) * c).tolist()
         a = ((halves[0, 3:] + halves[1, 3:]) / self.n_block - self.mean).tolist()
-        a[1] -= d2
-        a[2] += d1
-        a[3] += d2
-        a[5] -= d0
-        a[6] -= d1
-        a[7] += d0
+        for slot, comp, sign in _CROSS:
+            a[slot] += sign * wd[comp]
         return math.fsum(v * v for v in a)
 
     def calibration_epoch(self, stamp: float, w: np.ndarray) -> None:
         """Keep a calibration epoch's row (a gap ends the calibration's run: rows after it)."""
         row = self._row(stamp, w)
         if row is None or self._count == 0:
-            self._calib = []
+            self._ncal = 0
         if row is not None:
-            self._calib.append(row)
+            if self._ncal == self._calib.shape[0]:
+                self._calib = np.concatenate([self._calib, np.empty_like(self._calib)])
+            self._calib[self._ncal] = row
+            self._ncal += 1
             self._count += 1
 
     def close_calibration(self) -> bool:
         """A_c and the limit from the calibration's epochs; False if it held under 2 blocks."""
-        rows = np.array(self._calib)
-        self._calib = []
+        rows = self._calib[:self._ncal]
+        self._calib, self._ncal = np.empty((1024, 12)), 0  # the rows' memory goes with them
         self.reset()
         n, h = self.n_block, self.n_block // 2
         self.mean, self.limit = None, math.nan
         if rows.shape[0] < 2 * n:
             return False
-        c = np.cumsum(np.vstack([np.zeros((1, 12)), rows]), axis=0)
+        c = np.zeros((rows.shape[0] + 1, 12))
+        np.cumsum(rows, axis=0, out=c[1:])
         halves = np.stack([c[h:-h] - c[:-n], c[n:] - c[h:-h]], axis=1)  # every window
         dev = self._deviation(halves)
         self.mean = dev.mean(axis=0)

@@ -374,12 +374,13 @@ class FdiPipeline:
         acc, mon = self.accel_monitor, self.monitor
         if ra.calibrated:
             self._watching = False
-            held = self._envelope is not None and self._envelope.close_calibration()
             if mon.calibrated_at_rest and acc.block_statistic is not None:  # the test runs
-                if held:
+                if self._envelope is not None and self._envelope.close_calibration():
                     self._watching = True
                 else:
                     acc.hold_block_for_motion()
+            elif self._envelope is not None:  # nothing to watch: drop calibration's rows
+                self._envelope.forget()
         elif acc.block_waiting and mon.moving(rg.fused_rate):
             acc.start_block_window()
 
