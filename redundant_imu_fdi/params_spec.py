@@ -605,6 +605,15 @@ PARAMS: tuple[Param, ...] = (
           '(a take-off jerk) then no longer holds a statistic up and shuts out the turns that '
           'would correct it (the epochs it steps on run in the core Monitor)',
           group='detection'),
+    Param('remeasure_noise', 'bool', True,
+          'gyros, after a stored calibration is loaded: the noise is measured again over the '
+          'first calibration_time s of monitoring (deviations from a 0.125 s running mean, the '
+          'quieter half by angular acceleration) and the test runs on the larger of the stored '
+          'noise and that estimate raised to its upper confidence bound (3 standard errors) for '
+          'the epochs counted, from the end on the larger of the stored noise and the estimate; '
+          "a vehicle's vibration changes from flight to flight (those epochs run in the core "
+          'Monitor); false = the stored noise stands',
+          group='detection'),
     Param('cascade_window', 'double', _MONITOR['cascade_window'],
           'an alarm on another device this soon after an isolation is a cascade: one '
           '"inconsistent" event, nothing isolated (unless a quiet window shows the parity one '

@@ -9,6 +9,9 @@ Parameters: ``cli.results_flight.USER`` + ``no_accel()``, the node's defaults ot
 Prints one Markdown row per (target flight, calibration); ``--json FILE`` writes the results.
 
     python scripts/flight_stored.py [--pairs Horizontal/path_1:Horizontal/path_2 ...]
+        [--set remeasure_noise=false] [--held-out]
+
+``--held-out``: the pairs of consecutive held-out segments (HELD_OUT_PAIRS).
 """
 import argparse
 import json
@@ -17,12 +20,31 @@ from pathlib import Path
 import tempfile
 
 from redundant_imu_fdi.cli.realdata import evaluate
-from redundant_imu_fdi.cli.results_flight import (DEFAULT_SOURCE, FAULT_CHANNEL, flights,
-                                                  no_accel, ONSET, USER)
+from redundant_imu_fdi.cli.results_flight import (DEFAULT_SOURCE, DEVELOPMENT, FAULT_CHANNEL,
+                                                  flights, no_accel, ONSET, USER)
+import yaml
 
 PAIRS = ('Horizontal/path_1:Horizontal/path_2', 'Vertical/path_1:Vertical/path_6',
-         'Horizontal/path_2:Horizontal/path_16')
+         'Horizontal/path_2:Horizontal/path_16', 'Horizontal/path_2:Horizontal/path_1',
+         'Vertical/path_6:Vertical/path_1', 'Horizontal/path_16:Horizontal/path_2',
+         'Horizontal/path_1:Horizontal/path_16', 'Horizontal/path_16:Horizontal/path_1')
 BIAS = 10.0 * math.pi / 180.0  # rad/s
+
+
+def held_out_pairs(recs: dict) -> list[str]:
+    """
+    Held-out segments N -> N + 1 of one folder (consecutive numbers), both held out.
+
+    The rule, stated before any was run: every held-out segment whose number's successor is
+    shared and held out calibrates it (consecutive numbers: most likely one session, as a
+    calibration stored before a vehicle's next flight); the development segments are left out.
+    """
+    dev = set(DEVELOPMENT)
+    out = []
+    for folder in ('Horizontal', 'Vertical'):
+        nums = {int(n.split('_')[-1]) for n in recs if n.startswith(folder + '/') and n not in dev}
+        out += [f'{folder}/path_{a}:{folder}/path_{a + 1}' for a in sorted(nums) if a + 1 in nums]
+    return out
 
 
 def _iso(r: dict) -> str:
@@ -43,16 +65,24 @@ def main(argv=None) -> int:
     ap.add_argument('--source', default=str(DEFAULT_SOURCE))
     ap.add_argument('--pairs', nargs='*', default=list(PAIRS), metavar='FROM:TO')
     ap.add_argument('--json', default=None, metavar='FILE')
+    ap.add_argument('--set', action='append', default=[], metavar='K=V',
+                    help='a parameter for every run (YAML value)')
+    ap.add_argument('--held-out', action='store_true', help='the held-out pairs instead')
+    ap.add_argument('--onset', type=float, default=ONSET, help='s, the bias onset (12)')
     args = ap.parse_args(argv)
     recs = {n: p for n, p, _ in flights(Path(args.source))}
     extra = {**USER, **no_accel()}
-    fault = [f'{FAULT_CHANNEL}:bias:{ONSET:g}:{BIAS!r}']
+    for kv in args.set:
+        k, v = kv.split('=', 1)
+        extra[k] = yaml.safe_load(v)
+    pairs = held_out_pairs(recs) if args.held_out else args.pairs
+    fault = [f'{FAULT_CHANNEL}:bias:{args.onset:g}:{BIAS!r}']
     out = []
     print('| flight | calibration | healthy isolations | max stat/B healthy | '
-          '10 deg/s on imu3_gx at 12 s: delay |')
+          f'10 deg/s on imu3_gx at {args.onset:g} s: delay |')
     print('|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as tmp:
-        for pair in args.pairs:
+        for pair in pairs:
             src, dst = pair.split(':')
             cal = str(Path(tmp) / (src.replace('/', '_') + '.yaml'))
             own_src = evaluate(recs[src], extra, fmt='ansfl_quad', calibration_out=cal)

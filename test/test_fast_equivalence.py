@@ -596,12 +596,31 @@ def test_stored_calibration_starts_compiled(nominal_run):
     core run of its own on seed 9): a calibration of another run on other inputs (seed 10)
     either way, which is what a stored calibration is.
     """
-    cfg = FdiConfig.defaults()
+    cfg = FdiConfig.defaults().replace(remeasure_noise=False)
     state = nominal_run[0].calibration_state()
     assert state is not None
     later = _sim(20.0, [Fault(3, 'bias', 10.0, size=10.0)], seed=10)
     ref, got, res = run_both(cfg, later.t, later.measurements, state=state)
     assert got.core_epochs <= 2 and any(r.events for r in res)
+
+
+def test_stored_calibration_measures_its_noise_in_the_core_then_runs_compiled(nominal_run):
+    """
+    ``remeasure_noise`` (the default): the noise window's epochs in the core, the rest compiled.
+
+    The same stored calibration and run as test_stored_calibration_starts_compiled, per element
+    equal in both Monitors (run_both). That run's first isolation (2.76 s: a calibration of
+    another simulated vehicle, whose errors differ) ends the window; the epochs after it are
+    compiled, on the noise measured until then (never below the stored one).
+    """
+    cfg = FdiConfig.defaults()
+    state = nominal_run[0].calibration_state()
+    later = _sim(20.0, [Fault(3, 'bias', 10.0, size=10.0)], seed=10)
+    ref, got, res = run_both(cfg, later.t, later.measurements, state=state)
+    first = next(k for k, r in enumerate(res) if r.events)
+    assert got.core_epochs == first + 1 and got.fast_epochs == len(res) - first - 1
+    assert not got.noise_measuring
+    assert np.all(got.noise_std >= np.asarray(state['noise_std']))
 
 
 def test_paper_setup_modified_sprt_and_no_compensation():

@@ -920,7 +920,8 @@ def test_stored_calibration_carries_to_another_flight(synthetic, tmp_path):
     """
     calibration_out stores flight 1's calibration; calibration= starts flight 2 from it.
 
-    Loaded, flight 2 is monitored from its first sample with flight 1's noise, so a
+    Loaded, flight 2 is monitored from its first sample (its noise measured again, never
+    below flight 1's), so a
     10 deg/s bias at 4 s is isolated (imu_3 alone) before flight 2's own 10 s calibration
     could have ended; a file that is not there is an error naming the option.
     """
@@ -933,7 +934,8 @@ def test_stored_calibration_carries_to_another_flight(synthetic, tmp_path):
     r = evaluate(second, params, [f'imu3_gx:bias:4.0:{10 * DEG}'], fmt='ansfl_quad',
                  calibration=str(cal))
     assert r['calibrated_at'] == pytest.approx(r['t_first'])
-    assert r['noise_in_use'] == first['noise_in_use']
+    # measured again over flight 2's first 10 s (remeasure_noise), never below flight 1's
+    assert all(r['noise_in_use'][c] >= v for c, v in first['noise_in_use'].items())
     out = rf.fault_outcome(r, 'imu3_gx', 4.0)
     assert out['delay'] is not None and 4.0 + out['delay'] < 10.0, out
     assert out['others'] == []

@@ -100,7 +100,8 @@ from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .lag import LagTerm, LEARN_LAG_STD, RateSlope
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
-from .noise import calibrated_noise, noise_in_use, provisional_noise, second_half, subset_noise
+from .noise import (calibrated_noise, noise_in_use, provisional_noise, RunningNoise, second_half,
+                    subset_noise)
 from .sequential import bound_steps, EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 from .variance_avg import AveragedMotionVariance
@@ -249,6 +250,11 @@ class MonitorConfig:
     #: the KF that learns X after a calibration at rest drops a waiting epoch when some
     #: statistic rose by learn_gate B since it, not while one stands over it (core/compensator.py)
     learn_rise: bool = False
+    #: after a stored calibration is loaded, the noise is measured again over the first
+    #: ``calibration_time`` s of monitoring and the test runs on max(stored, measured so far
+    #: raised to an upper confidence bound) (core/noise.py RunningNoise); False = the stored
+    #: noise stands
+    remeasure_noise: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -564,6 +570,7 @@ class Monitor:
             self._configured_noise > 0, self._configured_noise, self.config.noise_unknown
         )
         self._noise_known = bool(np.all(self._configured_noise > 0))
+        self._drop_noise_window()
         self._motion.reset_envelope()
         self._kf = None
         self._configure(np.flatnonzero(self._active), kf='new' if self._noise_known else None)
@@ -1345,6 +1352,74 @@ class Monitor:
         self._learn_lag()
         if self._lag is not None and 'lag' in state:
             self._lag.load(state['lag'])
+        self._start_noise_window()
+
+    # ------------------------------------------- the noise measured again after a load
+    def _drop_noise_window(self) -> None:
+        #: the noise measured in monitoring after a load (RunningNoise; None: none runs)
+        self._noise_window: RunningNoise | None = None
+        #: its excess variance over the stored noise per active sensor, into the test's variance
+        self._noise_excess: np.ndarray | None = None
+
+    def _start_noise_window(self) -> None:
+        """``remeasure_noise``: measure the noise over the next calibration_time s, monitoring."""
+        self._drop_noise_window()
+        cfg = self.config
+        epochs = int(round(cfg.calibration_time * cfg.sample_rate))
+        if cfg.remeasure_noise and epochs >= MIN_NOISE_EPOCHS and self._V is not None:
+            idx = self._idx
+            self._noise_window = RunningNoise(self._noise[idx], self._V, self._floor[idx],
+                                              cfg.sample_rate, epochs)
+
+    @property
+    def noise_measuring(self) -> bool:
+        """Whether the noise is measured again after a stored calibration (those epochs: core)."""
+        return self._noise_window is not None
+
+    def _noise_window_step(self, ps: np.ndarray, fused: np.ndarray) -> None:
+        """
+        Add the epoch to the window; from the next epoch the test's variance carries the excess.
+
+        sum_j V_ij^2 (sigma_u,j^2 - sigma_j^2) (Compensator.scale's per-sensor extra): the test
+        runs on the detector of the stored noise with the variance of the noise in use, the
+        per-component equivalent of the detector of that noise without restarting its
+        statistics at each estimate. At the window's end the noise in use becomes the set's
+        noise (:meth:`_end_noise_window`).
+        """
+        win = self._noise_window
+        if win.add(ps, fused):
+            self._noise_excess = win.noise**2 - win.stored**2
+        if win.done:
+            self._end_noise_window(reconfigure=True)
+
+    def _end_noise_window(self, reconfigure: bool) -> None:
+        """
+        Make the noise in use the active set's noise; ``reconfigure``: configure the set for it.
+
+        The detector is designed for that noise and the statistics carry over (the CUSUM scaled
+        by B'/B, its last zero and gross credit kept): the test continues on the same evidence.
+        Without ``reconfigure`` (an isolation ends the window) the reconfiguration that follows
+        takes it.
+        """
+        win = self._noise_window
+        self._drop_noise_window()
+        if win is None or np.array_equal(win.noise, win.stored):
+            return
+        idx = self._idx
+        self._noise[idx] = win.noise
+        if not reconfigure:
+            return
+        old, b_old, k0 = self._state, self._threshold, self._k0
+        if self._kf is not None:
+            self._kf.set_noise(self._noise[idx])
+        self._configure(idx, kf='keep')
+        self._k0 = k0
+        new = self._state
+        if (isinstance(old, type(new)) and hasattr(old, 'llr')
+                and old.llr.shape == new.llr.shape and b_old > 0):
+            for f in dataclasses.fields(new):
+                getattr(new, f.name)[...] = getattr(old, f.name)
+            new.llr *= self._threshold / b_old
 
     # ------------------------------------- the compiled Monitor's state (core/monitor_state.py)
     @property
@@ -1565,6 +1640,7 @@ class Monitor:
             threshold, source = self._threshold, self._threshold_source
         else:
             source = EXACT
+        self._end_noise_window(reconfigure=False)  # the set left runs on the noise in use
         self._active[indices] = False
         idx = np.flatnonzero(self._active).astype(np.intp)
         g = self._subset(idx)  # the capability after it, which the event states
@@ -1734,6 +1810,8 @@ class Monitor:
             if not new and block_done and not self._guard.latched:
                 new = self._decide_block(bstate, idx, k, stamp)
             events += new
+        if self._noise_window is not None:
+            self._noise_window_step(ps, fused)
         return EpochResult(
             processed=True,
             parity=parity,
@@ -1864,6 +1942,9 @@ class Monitor:
             skew = own if skew is None else skew + own
         if self._lag is not None:
             own = self._lag.variance()
+            skew = own if skew is None else skew + own
+        if self._noise_excess is not None:
+            own = self._noise_excess
             skew = own if skew is None else skew + own
         return skew
 

@@ -145,3 +145,87 @@ def noise_in_use(configured: np.ndarray, estimate: np.ndarray, parity_std: np.nd
     if np.all(parity_std <= implied * (1.0 + 3.0 * MAD_SE / np.sqrt(max(n_used, 1)))):
         return configured.copy()
     return np.maximum(configured, estimate)
+
+
+#: s: the running mean a sample's deviation is taken about (RunningNoise): short, so that a
+#: bias step touches few of the window's samples; its own noise adds 1 / L of the variance
+RUNNING_MEAN_TIME = 0.125
+#: standard errors above the measured std the test's noise is raised to (RunningNoise: an
+#: upper confidence bound for the samples counted, so few samples never lower the noise)
+UPPER_Z = 3.0
+
+
+class RunningNoise:
+    """
+    The noise measured again in monitoring after a stored calibration; the test never runs below.
+
+    A stored noise is a flight's vibration, which changes from flight to flight. Each epoch's
+    compensated parity p_s (ma,) enters as its deviation from the mean of the L epochs before
+    it, d = p_s - mean(p_s[-L:]), var d = (1 + 1/L) var p_s for white noise; only the quieter
+    half of the epochs by the LS rate's change enters (:func:`quieter_half`, as in calibration:
+    the motion variance covers the rest). The noise in use is max(stored, sigma_u), sigma_u the
+    per-sensor solve (:func:`solve_sensor_noise`) of the deviations' robust std raised to
+    s (1 + UPPER_Z MAD_SE / sqrt(n)), n the epochs counted: it never starts below the stored
+    noise nor below what few epochs show, and falls towards the estimate as they add up. At the
+    window's end (``epochs``) the noise is final: max(stored, sigma_u) without the bound, what a
+    calibration finds from as many epochs (its quieter half of the second half: a quarter of
+    them; here half). A bias cannot raise it: a constant is the parity's mean, which the running
+    mean removes; a step touches L of the window's epochs (their median moves by about L / n of
+    its scale).
+    """
+
+    def __init__(self, stored: np.ndarray, projector: np.ndarray, floor: np.ndarray,
+                 sample_rate: float, epochs: int) -> None:
+        self.stored = np.asarray(stored, float).copy()
+        self._v = projector
+        self._floor = floor
+        self.window = int(epochs)
+        self._L = max(4, int(round(RUNNING_MEAN_TIME * sample_rate)))
+        ma = self.stored.size
+        self._ring = np.zeros((self._L, ma))
+        self._sum = np.zeros(ma)
+        self._dev = np.empty((self.window, ma))
+        self._motion = np.empty(self.window)
+        self._prev_w: np.ndarray | None = None
+        self.k = 0  # epochs seen
+        self.n = 0  # deviations kept
+        self.noise = self.stored.copy()
+
+    @property
+    def done(self) -> bool:
+        """Whether the window is over (the noise is final)."""
+        return self.k >= self.window
+
+    def add(self, ps: np.ndarray, w: np.ndarray) -> bool:
+        """Take one epoch's p_s (ma,) and LS rate (3,); return whether :attr:`noise` changed."""
+        L = self._L
+        slot = self.k % L
+        if self.k >= L and self._prev_w is not None:
+            self._dev[self.n] = ps - self._sum / L
+            self._motion[self.n] = float(np.linalg.norm(w - self._prev_w))
+            self.n += 1
+        self._sum += ps - self._ring[slot]
+        self._ring[slot] = ps
+        self._prev_w = np.asarray(w, float).copy()
+        self.k += 1
+        if self.n < MIN_EPOCHS or (self.n % L and not self.done):
+            return False
+        return self._estimate(0.0 if self.done else UPPER_Z)
+
+    def _estimate(self, z: float) -> bool:
+        """Set :attr:`noise` from the deviations so far, their std raised by z standard errors."""
+        n = self.n
+        dev = self._dev[:n]
+        motion = self._motion[:n]
+        quiet = dev[motion <= np.median(motion)]
+        s = robust_std(quiet) / np.sqrt(1.0 + 1.0 / self._L)
+        s = s * (1.0 + z * MAD_SE / np.sqrt(quiet.shape[0]))
+        sig = solve_sensor_noise(s, self._v, self._floor, quiet.shape[0])
+        new = np.maximum(self.stored, sig)
+        changed = not np.array_equal(new, self.noise)
+        self.noise = new
+        return changed
+
+
+#: fewest deviations RunningNoise estimates from (the Monitor's MIN_NOISE_EPOCHS)
+MIN_EPOCHS = 64

@@ -17,18 +17,20 @@ and its end (noise estimate, design); a calibration KF with a bias random walk (
 > 0); after a calibration at rest, an epoch whose rate shows the misalignment it left unlearned
 (the KF steps on it, core/compensator.py ``visible``) and the epochs after it until 0.5 s of
 them showed nothing and none waits for its delayed KF step (``busy``); the pack is then built
-anew (X and W changed). The kernel runs on one MonitorState (core/monitor_state.py: the one
-table of what it shares with the core), built once per configuration (``_pack``) in the
-kernel's layout and checked against the spec; at each hand-over the core exports its state into
-it and imports it back. The accelerometers' Monitor is this class too (fast/swap.use_fast swaps
-both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
-into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
-value's running mean, ``motion_reference_time``) is kernel state; an epoch held
-(``testable=False``: no fused gyro rate) runs the core, and so does its low-frequency
-test's window after the gyros' calibration at rest (the pipeline starts it between epochs:
-``hold_block_for_motion``, ``start_block_window`` drop the pack). A field that a later
-EpochResult gains takes its default here (``result_from_row``), so a field the Monitors must
-fill needs its line there, or a ``not_covered`` reason.
+anew (X and W changed). After a stored calibration with ``remeasure_noise``, the first
+``calibration_time`` s of monitoring, while the noise is measured again (``noise_measuring``);
+at their end the set is configured for that noise and the pack built anew. The kernel runs on
+one MonitorState (core/monitor_state.py: the one table of what it shares with the core), built
+once per configuration (``_pack``) in the kernel's layout and checked against the spec; at each
+hand-over the core exports its state into it and imports it back. The accelerometers' Monitor
+is this class too (fast/swap.use_fast swaps both): its per-epoch extra variance (``variance``,
+the lever-arm compensation) is a kernel input, into the test's variance and, while calibrating,
+the KF's R; its motion reference (the fused value's running mean, ``motion_reference_time``) is
+kernel state; an epoch held (``testable=False``: no fused gyro rate) runs the core, and so does
+its low-frequency test's window after the gyros' calibration at rest (the pipeline starts it
+between epochs: ``hold_block_for_motion``, ``start_block_window`` drop the pack). A field that
+a later EpochResult gains takes its default here (``result_from_row``), so a field the Monitors
+must fill needs its line there, or a ``not_covered`` reason.
 """
 from __future__ import annotations
 
@@ -241,6 +243,9 @@ class FastMonitor(Monitor):
             # the low-frequency test's window measuring its block noise in motion (a
             # calibration_time once, after a calibration at rest) runs in the core
             and not self.block_measuring
+            # the noise measured again after a stored calibration (``remeasure_noise``: its
+            # first calibration_time s of monitoring) runs in the core
+            and not self.noise_measuring
         )
 
     @property
