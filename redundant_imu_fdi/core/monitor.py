@@ -62,7 +62,15 @@ isolation and reconfiguration.
   of that set alone finds): the per-sensor split of the whole set gives two sensors that share
   an error (a common mount) less noise than either shows once the other is gone (a development
   flight: 1.81 deg/s on imu2_gz among four, 3.2-3.7 among three, and imu_2 isolated 6 s after
-  imu_1). A stored calibration holds no epochs: its noise is kept.
+  imu_1). A stored calibration holds no epochs: its noise is kept (with ``remeasure_noise``,
+  the noise measured after the load).
+- After a stored calibration (``remeasure_noise``) the noise is measured again over the first
+  ``calibration_time`` s of monitoring (core/noise.py RunningNoise: deviations from a short
+  running mean, which a bias does not move) and the test's variance carries the excess of
+  max(stored, the estimate raised to its upper confidence bound) over the stored noise; at the
+  window's end the set is configured for max(stored, the estimate), its statistics carried
+  over. The sensitivity never rises above the stored noise's; an isolation in the window ends
+  it (the set left runs on the noise measured so far).
 - B comes from :attr:`designer` (core/designer.py) at once: the exact design if known, else
   (the node's background designer) the bound, never below it, until the exact B is ready;
   :attr:`threshold_source` and each event's say which. Every configuration queues the designs
