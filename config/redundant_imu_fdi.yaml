@@ -260,6 +260,12 @@
     # then no longer holds a statistic up and shuts out the turns that would correct it (the
     # epochs it steps on run in the core Monitor).
     learn_rise: false
+    # Gyros, after a calibration at rest: the KF that then learns the misalignment in motion
+    # adds to its R the model error its innovations show beyond its own covariance (their
+    # mean square over its last 32 steps less H P H^T + R: covariance matching), so that a
+    # first motion whose parity holds more than X w (lags, skew, vibration) does not leave
+    # it surer of X than it is (the epochs it steps on run in the core Monitor).
+    learn_model_error: false
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

@@ -401,6 +401,7 @@ class FdiConfig:
             'learn_lag_time': self.learn_lag_time,
             'learn_lag': self.learn_lag,
             'learn_rise': self.learn_rise,
+            'learn_model_error': self.learn_model_error,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

@@ -108,8 +108,8 @@ def test_boot_at_rest_then_motion_learns_misalignment_and_isolates_a_10_sigma_bi
     assert s[(t > 160.0) & (t < 200.0)].min() > 0.95
 
 
-@pytest.mark.parametrize('learn_rise', [False, True])
-def test_a_fault_while_the_kf_learns_is_isolated_not_learned(learn_rise):
+@pytest.mark.parametrize('learn_rise, model_error', [(False, False), (True, False), (True, True)])
+def test_a_fault_while_the_kf_learns_is_isolated_not_learned(learn_rise, model_error):
     """
     Calibration 2 s at low rate (X left unseen), then Table 2's motion: the KF learns X.
 
@@ -120,9 +120,11 @@ def test_a_fault_while_the_kf_learns_is_isolated_not_learned(learn_rise):
     explained the fault as X w: the 30 sigma bias was never isolated, the 10 sigma one
     took 0.6 s. The same with ``learn_rise`` (a waiting epoch dropped on a statistic's rise
     of one capped step, not its level): each fault raises its statistic by a capped step an
-    epoch.
+    epoch; and with ``learn_model_error`` beside it (R gains what the innovations show beyond
+    the KF's covariance: a fault's residual would widen X's covariance, not be taught to X).
     """
-    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise)
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise,
+                                       learn_model_error=model_error)
     g = cfg.geometry()
     onsets = {1: 2.6, 4: 3.6}
     sim = simulate(g, 5.0, cfg.sample_rate, Table2(), errors=None, seed=31,
@@ -141,15 +143,17 @@ def test_a_fault_while_the_kf_learns_is_isolated_not_learned(learn_rise):
         assert 0.0 <= e.stamp - onsets[e.sensor_index] <= bound, (e, bound)
 
 
-@pytest.mark.parametrize('learn_rise', [False, True])
-def test_a_stuck_axis_while_the_kf_learns_is_isolated_not_learned(learn_rise):
+@pytest.mark.parametrize('learn_rise, model_error', [(False, False), (True, False), (True, True)])
+def test_a_stuck_axis_while_the_kf_learns_is_isolated_not_learned(learn_rise, model_error):
     """
     As above, a stuck gyro 2 from 2.6 s: an X row of -h_2 would explain it (a scale of -1).
 
     Its residual, the rate's change since the onset, takes the statistic up by capped steps:
-    isolated within evidence_time + 3 periods, with either gate, and nothing else.
+    isolated within evidence_time + 3 periods, with either gate (and ``learn_model_error``),
+    and nothing else.
     """
-    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise)
+    cfg = FdiConfig.defaults().replace(calibration_time=2.0, learn_rise=learn_rise,
+                                       learn_model_error=model_error)
     g = cfg.geometry()
     sim = simulate(g, 5.0, cfg.sample_rate, Table2(), errors=None, seed=31,
                    faults=[Fault(1, 'stuck', 2.6)])

@@ -263,13 +263,16 @@ def test_learn_lag_runs_compiled_between_the_learning_kfs_steps():
 
 
 @pytest.mark.parametrize('options', [{'learn_lag': True},
-                                     {'learn_lag': True, 'kf_robust': True, 'learn_rise': True}])
+                                     {'learn_lag': True, 'kf_robust': True, 'learn_rise': True},
+                                     {'learn_lag': True, 'kf_robust': True, 'learn_rise': True,
+                                      'learn_model_error': True}])
 def test_boot_at_rest_take_off_with_learn_lag_compiled_as_in_the_core(options):
     """
     scripts/boot_at_rest.py's flight (four unsynchronised IMUs, heavy tails) to 20 s in the air.
 
     60 s at rest (a 30 s calibration there), then the flight's motion: learn_lag alone and with
-    kf_robust and learn_rise (the three learning options together), both Monitors per element,
+    kf_robust and learn_rise (the three learning options together; and with learn_model_error,
+    whose R the core's KF steps carry), both Monitors per element,
     the lags too; most epochs compiled, the learning KF's steps in the core (measured: 8528
     compiled / 1072 in the core, the three options 8518 / 1082; kf_robust and learn_rise alone
     8569 / 1031).

@@ -342,6 +342,7 @@ BAD_PARAMETERS = [
     ('lag_model', 'on'),  # a string, not a bool
     ('learn_lag', 'on'),  # a string, not a bool
     ('learn_rise', 'on'),  # a string, not a bool
+    ('learn_model_error', 'on'),  # a string, not a bool
     ('kf_robust', 'yes'),  # a string, not a bool
     ('fast_io', 'true'),  # a string, not a bool
     ('compiled', 1),  # an integer, not a bool

@@ -272,3 +272,48 @@ def test_without_kf_robust_the_update_is_gaussian(geometry, run):
     asked.step(burst, w, robust=True)
     np.testing.assert_array_equal(asked.x, plain.x)
     np.testing.assert_array_equal(asked.P, plain.P)
+
+
+def _model_error_run(geometry, seed: int, match: bool, steps: int = 400, k: float = 10.0):
+    """
+    Run a KF on a parity that holds an error R lacks: X w + V (noise + e), e of (k - 1) sigma^2.
+
+    The KF's R is the noise alone, so its innovation covariance is k times too small once
+    H P H^T has fallen under R. Returns (mean NIS / (m - 3) over the second half, X's error
+    chi2 under its covariance / the 9 directions V sees).
+    """
+    rng = np.random.default_rng(seed)
+    v = geometry.projector
+    x_true = v @ rng.normal(0.0, 1e-3, (6, 3))
+    kf = TwoStageKalmanFilter(geometry, np.full(6, SIGMA), DT, KalmanConfig())
+    if match:
+        kf.match_model_error()
+    nis = []
+    for i in range(steps):
+        w = rng.normal(0.0, 0.5, 3)  # rad/s, a moving vehicle
+        n = rng.normal(0.0, SIGMA, 6) + rng.normal(0.0, np.sqrt(k - 1.0) * SIGMA, 6)
+        kf.step(x_true @ w + v @ n, w)
+        if i >= steps // 2:
+            nis.append(kf.innovation @ np.linalg.solve(kf.innovation_cov, kf.innovation) / 3)
+    e = kf.x - x_true.ravel()
+    px = kf.P[:18, :18]
+    return float(np.mean(nis)), float(e @ np.linalg.solve(px, e)) / 9.0
+
+
+def test_model_error_match_makes_the_covariance_agree_with_the_innovations(geometry):
+    """
+    The model-error match makes R what the innovations show (ModelErrorMatch).
+
+    With R k = 10 times too small, NIS and X's error chi2 are 7-10 times
+    what the KF's covariance says; with the match both are 1 within a stated margin (means over
+    8 seeds of 400 steps). NIS within [0.7, 1.05]: q is taken at its 84 % upper bound, over a
+    window of 32 steps of m - 3 = 3 dof that is 17 % over the mean; X's chi2 / 9 within
+    [0.6, 1.4] (72 dof over the seeds, and the bound's margin). Without the error (k = 1) the
+    same: the match costs the 17 % margin, nothing more.
+    """
+    before = np.array([_model_error_run(geometry, s, False) for s in range(8)]).mean(axis=0)
+    after = np.array([_model_error_run(geometry, s, True) for s in range(8)]).mean(axis=0)
+    assert 7.0 < before[0] < 13.0 and 5.0 < before[1] < 14.0, before
+    assert 0.7 < after[0] < 1.05 and 0.6 < after[1] < 1.4, after
+    clean = np.array([_model_error_run(geometry, s, True, k=1.0) for s in range(8)]).mean(axis=0)
+    assert 0.7 < clean[0] < 1.05 and 0.6 < clean[1] < 1.4, clean

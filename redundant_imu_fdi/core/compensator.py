@@ -75,6 +75,12 @@ when it is not configured, core/noise.py). After it:
   one a sample) drops only the epochs whose wait ends within about four samples of it, not
   every one waiting. No ``held`` shortcut (hold_gate 0): an epoch is queued at any level, so
   the compiled kernel hands every visible one to the core.
+- The model error in R (``model_error``, opt-in): the learning KF's R gains the variance of
+  what its innovations show beyond H P H^T + R, averaged over its last steps (covariance
+  matching, core/kalman.py ModelErrorMatch). Why: R is the white noise alone, and a first hand
+  motion after a calibration at rest (lags on w_dot, skew, vibration in the parity) left X
+  7-12 times surer of itself than its error on a real array; the next turn then put that
+  error times the rate into the test.
 
 The test scale (the calibration's uncertainty, and the motion-aware model error):
 
@@ -123,7 +129,8 @@ class Compensator:
 
     def __init__(self, dt: float, tracking_time: float, calibration_covariance: bool,
                  learn_unseen: bool = True, evidence_steps: float = 0.0,
-                 floor_steps: float = 0.0, learn_rise: bool = False) -> None:
+                 floor_steps: float = 0.0, learn_rise: bool = False,
+                 model_error: bool = False) -> None:
         self.dt = float(dt)
         n = float(evidence_steps)
         if not (np.isfinite(n) and n >= 0):
@@ -150,6 +157,9 @@ class Compensator:
         self.hold_gate = self.learn_gate + 2.0 / floor if nd > 0 and not learn_rise else 0.0
         #: drop a waiting epoch on a statistic's rise over its wait, not its level (docstring)
         self.learn_rise = bool(learn_rise)
+        #: the learning KF's R gains the model error its innovations show (``learn_model_error``,
+        #: core/kalman.py ModelErrorMatch)
+        self.model_error = bool(model_error)
         #: the last epoch's evidence was at or over hold_gate: a fault hypothesis holds
         self.held = False
         #: the visible epochs waiting: (epoch, p - db, w, extra, w_dot or None, S_i / B when
@@ -242,6 +252,8 @@ class Compensator:
             self._refresh_W()
         self.learning = (self.learn_unseen and self.tracking and self.calibration_covariance
                          and self.unseen())
+        if self.learning and self.model_error:
+            self.kf.match_model_error()
         self._learn_epochs = 0
         self.quiet = self._quiet_n
         self._visible = False

@@ -30,6 +30,27 @@ burst's parity over its rate) and the covariance shrinks as if X had been seen. 
 innovation's chi2 under its covariance S exceeds the OUTLIER_QUANTILE of chi2(m - 3), the
 gate, is weighed as one at it: R + (k - 1) S for it, k = chi2 / gate, so that its innovation
 covariance is k S (outlier_scale). Off by default (the paper's Gaussian update).
+
+Model error (``match_model_error``; the learning KF after a calibration at rest, the node's
+``learn_model_error``). In motion the parity holds more than X w + b + noise: the sensors' lags
+on w_dot, their filters, skew, vibration the rate drives. R is the noise alone, so the KF takes
+each motion epoch for noise-only information on X and leaves a first burst of motion far surer
+of X than it is (a real array: 7-12 times its own std). Covariance matching puts that error
+into R as an isotropic variance in the parity basis (as the motion variance s^2 I enters the
+test), estimated from the KF's own innovations over its last ``steps`` updates::
+
+    S0_k = H P_k^- H^T + R_y + e_k I                       (e_k: the caller's extra_var)
+    d_k  = (nu_k^T nu_k - tr S0_k) / (m - 3)
+    q_k  = max(0, the mean of d_j over the last ``steps`` updates, k included, each weighed
+               by 1 / var d_j, at its upper bound: ModelErrorMatch.update)
+    S_k  = S0_k + q_k I,  i.e. R_k = R_y + (e_k + q_k) I
+
+so that the innovations' mean square agrees with the covariance the gain uses (the trace form
+of NIS = 1). The excess is over S0, which holds X's own uncertainty H P H^T: an X still unknown
+is not counted as model error; what is counted is what no [X; b] explains. A bias that appears
+while it learns raises q as well, so the KF learns less from every epoch (its X is not taught
+the bias at a noise-only gain; the test, scaled by X's wider covariance, is less sensitive
+meanwhile).
 """
 from __future__ import annotations
 
@@ -45,6 +66,61 @@ from .monitor_state import MonitorState
 #: an innovation's chi2(m - 3) beyond this quantile is an outlier R does not describe: Gaussian
 #: noise reaches it once in 1e4 epochs (t(3) noise with bursts at rest: 4 % of them)
 OUTLIER_QUANTILE = 1.0 - 1e-4
+
+
+#: updates over which ModelErrorMatch weighs the innovations' excess (32 chi2(m - 3) excesses at
+#: R's scale: a standard error of sqrt(2 / (32 (m - 3))) sigma^2, 0.14 at m = 6, 0.05 at m = 24;
+#: about the length of a first hand motion the learning KF steps on, 33 epochs on a real array)
+MODEL_ERROR_STEPS = 32
+#: one-sided confidence of the upper bound ModelErrorMatch takes for q (one sigma: 84 %)
+MODEL_ERROR_CONFIDENCE = 0.8413
+
+
+class ModelErrorMatch:
+    """The model-error variance q_k of the module docstring (covariance matching)."""
+
+    def __init__(self, steps: int, r: int) -> None:
+        if steps < 1 or r < 1:
+            raise ValueError(f'steps, r: must be >= 1, got {steps}, {r}')
+        self._d = np.zeros(int(steps))  # the excesses d_j
+        self._w = np.zeros(int(steps))  # their weights 1 / var d_j
+        self._n = 0
+        self.r = int(r)
+        self._eye = np.eye(self.r)
+        #: the last q_k, (rad/s)^2
+        self.q = 0.0
+
+    def update(self, innov: np.ndarray, s0: np.ndarray) -> float:
+        """
+        Return q_k from the window, k included (module docstring), and keep it.
+
+        Each d_j weighs w_j = 1 / var d_j = r^2 / (2 tr S_j^2) for Gaussian innovations
+        (S_j = S0_j + q_(j-1) I): an epoch whose S0 X's own uncertainty dominates (the
+        learning's first steps) says little on R. q_k is the weighted mean q_hat raised to its
+        upper bound at MODEL_ERROR_CONFIDENCE, as for a variance from chi2(nu) data,
+
+            q_k = max(0, q_hat + z / sqrt(sum w)),
+            z = (nu / chi2_ppf(1 - c, nu) - 1) sqrt(nu / 2),
+            nu = r (sum w)^2 / sum w^2  (the window's effective dof),
+
+        so that z is one sigma over many samples (nu = 96: 1.17) and more over few (nu = 3:
+        2.6). Why: the first steps, whose gain is the largest, set X's covariance at the R they
+        use; a chance low excess there (an excess is bounded below by -tr S0 / r, so with
+        few samples it lies low often) taught X at the noise alone, and X came out 1.4-1.8
+        times surer than its error after 100-400 steps (1.0 with the bound).
+        """
+        i = self._n % self._d.size
+        s = s0 + self.q * self._eye
+        self._d[i] = (float(innov @ innov) - float(np.trace(s0))) / self.r
+        self._w[i] = self.r**2 / (2.0 * float(np.sum(s * s)))
+        self._n += 1
+        n = min(self._n, self._d.size)
+        w = self._w[:n]
+        tot = float(w.sum())
+        nu = self.r * tot**2 / float(w @ w)
+        z = (nu / chi_square.ppf(1.0 - MODEL_ERROR_CONFIDENCE, nu) - 1.0) * np.sqrt(nu / 2.0)
+        self.q = max(0.0, (float(w @ self._d[:n]) + z * np.sqrt(tot)) / tot)
+        return self.q
 
 
 def outlier_scale(s: np.ndarray, innov: np.ndarray, gate: float) -> float:
@@ -129,6 +205,13 @@ class _ParityFilter:
         #: chi2(m - 3) at OUTLIER_QUANTILE: the robust update's gate (0: the Gaussian update)
         self.gate = (chi_square.ppf(OUTLIER_QUANTILE, self.r)
                      if config.robust and self.r > 0 else 0.0)
+        #: R's model error from the innovations (:meth:`match_model_error`; None: R_y alone)
+        self.model_error: ModelErrorMatch | None = None
+
+    def match_model_error(self, steps: int = MODEL_ERROR_STEPS) -> None:
+        """From the next update on, R gains the model error q_k I (module docstring)."""
+        if self.r > 0:
+            self.model_error = ModelErrorMatch(steps, self.r)
 
     def set_noise(self, noise_std: np.ndarray) -> None:
         """Set a new white-noise std per sensor (estimated at the end of calibration)."""
@@ -269,6 +352,11 @@ class TwoStageKalmanFilter(_ParityFilter):
         s_b += s_bar  # = innovation covariance of the augmented filter
         innov_bar = y - h @ self.x_bar
         innov = innov_bar - s @ self.b_hat
+        if self.model_error is not None:
+            q = self.model_error.update(innov, s_b)
+            if q > 0.0:  # R + q I: into s_bar, and s_b = S P_b S^T + s_bar
+                s_bar[np.diag_indices(self.r)] += q
+                s_b[np.diag_indices(self.r)] += q
         if robust and self.gate > 0.0:
             g = outlier_scale(s_b, innov, self.gate)
             if g > 1.0:  # R + (g - 1) s_b: into s_bar, and s_b = S P_b S^T + s_bar becomes g s_b
@@ -374,6 +462,10 @@ class AugmentedKalmanFilter(_ParityFilter):
         if extra_var:
             s[np.diag_indices(self.r)] += extra_var
         innov = y - h @ self.z
+        if self.model_error is not None:
+            q = self.model_error.update(innov, s)
+            if q > 0.0:
+                s[np.diag_indices(self.r)] += q
         if robust and self.gate > 0.0:
             s *= outlier_scale(s, innov, self.gate)
         k = np.linalg.solve(s, hp)  # K^T
@@ -447,6 +539,7 @@ class LagKalmanFilter(TwoStageKalmanFilter):
         new.blend[:m3] = kf.blend
         new.b_hat = kf.b_hat.copy()
         new.P_b = kf.P_b.copy()
+        new.model_error = kf.model_error
         return new
 
     def step(self, parity: np.ndarray, rate_hat: np.ndarray, extra_var: float = 0.0,

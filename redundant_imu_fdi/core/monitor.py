@@ -249,6 +249,9 @@ class MonitorConfig:
     #: the KF that learns X after a calibration at rest drops a waiting epoch when some
     #: statistic rose by learn_gate B since it, not while one stands over it (core/compensator.py)
     learn_rise: bool = False
+    #: the KF that learns X after a calibration at rest adds to R the model error its
+    #: innovations show beyond H P H^T + R (covariance matching, core/kalman.py ModelErrorMatch)
+    learn_model_error: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -513,7 +516,8 @@ class Monitor:
                            if config.detector.method in ('advanced', 'modified') else 0.0,
                            floor_steps=self._evidence_steps()[1]
                            if config.detector.method in ('advanced', 'modified') else 0.0,
-                           learn_rise=config.learn_rise)
+                           learn_rise=config.learn_rise,
+                           model_error=config.learn_model_error)
 
     # counters (core/health.py)
     @property
