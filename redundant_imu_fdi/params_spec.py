@@ -607,7 +607,7 @@ PARAMS: tuple[Param, ...] = (
           group='detection'),
     Param('learn_model_error', 'bool', False,
           'gyros, after a calibration at rest: the KF that then learns the misalignment in '
-          "motion adds to its R the model error its innovations show beyond its own covariance "
+          'motion adds to its R the model error its innovations show beyond its own covariance '
           '(their mean square over its last 32 steps less H P H^T + R: covariance matching), '
           'so that a first motion whose parity holds more than X w (lags, skew, vibration) does '
           'not leave it surer of X than it is (the epochs it steps on run in the core Monitor)',
