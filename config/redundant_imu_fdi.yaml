@@ -268,6 +268,12 @@
     # vehicle's vibration changes from flight to flight (those epochs run in the core
     # Monitor); false = the stored noise stands.
     remeasure_noise: true
+    # Gyros, after a calibration at rest: the KF that then learns the misalignment in motion
+    # adds to its R the model error its innovations show beyond its own covariance (their
+    # mean square over its last 32 steps less H P H^T + R: covariance matching), so that a
+    # first motion whose parity holds more than X w (lags, skew, vibration) does not leave
+    # it surer of X than it is (the epochs it steps on run in the core Monitor).
+    learn_model_error: false
     # An alarm on another device this soon after an isolation is a cascade: one
     # "inconsistent" event, nothing isolated (unless a quiet window shows the parity one
     # device's fault: a second fault, isolated) [s]. Must be >= 0 s.

@@ -402,6 +402,7 @@ class FdiConfig:
             'learn_lag': self.learn_lag,
             'learn_rise': self.learn_rise,
             'remeasure_noise': self.remeasure_noise,
+            'learn_model_error': self.learn_model_error,
         }
         kw.update(overrides)
         return MonitorConfig(**kw)

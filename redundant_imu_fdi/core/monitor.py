@@ -263,6 +263,9 @@ class MonitorConfig:
     #: raised to an upper confidence bound) (core/noise.py RunningNoise); False = the stored
     #: noise stands
     remeasure_noise: bool = False
+    #: the KF that learns X after a calibration at rest adds to R the model error its
+    #: innovations show beyond H P H^T + R (covariance matching, core/kalman.py ModelErrorMatch)
+    learn_model_error: bool = False
 
     def __post_init__(self) -> None:
         m = len(self.names)
@@ -527,7 +530,8 @@ class Monitor:
                            if config.detector.method in ('advanced', 'modified') else 0.0,
                            floor_steps=self._evidence_steps()[1]
                            if config.detector.method in ('advanced', 'modified') else 0.0,
-                           learn_rise=config.learn_rise)
+                           learn_rise=config.learn_rise,
+                           model_error=config.learn_model_error)
 
     # counters (core/health.py)
     @property
