@@ -18,8 +18,8 @@ from redundant_imu_fdi.cli.realdata import evaluate
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import chi_square, threshold
 from redundant_imu_fdi.core.block_test import (
-    BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, sigma_upper,
-    sum_spread_upper
+    BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, cross_fitted,
+    sigma_upper, sum_spread_upper
 )
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
@@ -90,6 +90,39 @@ def test_block_noise_is_the_block_means_spread_bounded_above():
     assert sigma_upper(x)[0] == pytest.approx(
         math.sqrt(np.mean(x**2) * 20 / chi_square.ppf(0.05, 20)))
     assert block_means(np.arange(10.0)[:, None], 4)[:, 0].tolist() == [1.5, 5.5]
+
+
+def test_cross_fitted_rows_show_what_the_calibrations_fit_took_up():
+    """
+    cross_fitted raises a component's block spread by what a fit on other rows leaves.
+
+    10 s of turns (4-5.6 s periods) at 120 Hz, rows compensated by their own X fit (what a
+    calibration leaves). White noise (500 channels): the block mean square kept or raised a
+    little (median ratio 1.09: the other quarters' own X error is taken off, and a channel is
+    never lowered). An error of w_dot (a lag of 50, -30, 20 ms on the three axes, plus noise):
+    in-sample the fit took up its part along w, cross-fitted the block mean square is 1.48x
+    the in-sample one (the X of the fit leaves 11.6x in the next 10 s: the rows show part of
+    it, never more).
+    """
+    n = 1200
+    t = np.arange(2 * n) / 120.0
+    w = np.column_stack([np.sin(2 * math.pi * t / p + k) for k, p in enumerate((4.0, 4.8, 5.6))])
+    rng = np.random.default_rng(0)
+
+    def own_fit(y: np.ndarray) -> np.ndarray:
+        return y - w @ np.linalg.lstsq(w[:n], y[:n], rcond=None)[0]
+
+    def mean_square(x: np.ndarray) -> np.ndarray:
+        return np.mean(block_means(x, 60) ** 2, axis=0)
+
+    white = own_fit(rng.normal(0.0, 1.0, (2 * n, 500)))[:n]
+    ratio = mean_square(cross_fitted(white, w[:n], 0.0, 60)) / mean_square(white)
+    assert np.all(ratio >= 1.0 - 1e-12) and 1.0 < float(np.median(ratio)) < 1.2
+    w_dot = np.gradient(w, 1.0 / 120.0, axis=0)
+    lagged = own_fit(-(w_dot @ np.array([[0.05], [-0.03], [0.02]]))
+                     + 0.2 * rng.normal(size=(2 * n, 1)))
+    raised = mean_square(cross_fitted(lagged[:n], w[:n], 0.0, 60)) / mean_square(lagged[:n])
+    assert 1.3 < raised[0] < mean_square(lagged[n:])[0] / mean_square(lagged[:n])[0]
 
 
 def test_block_noise_measured_in_motion_no_bias_hides_in_it_and_never_falls():

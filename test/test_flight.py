@@ -657,6 +657,23 @@ def test_three_unsynchronised_imus_keep_each_other_with_the_lag_term(tmp_path):
     assert max(r['max_stat_over_b'].values()) < 1.0
 
 
+def test_three_unsynchronised_imus_keep_each_other_with_the_block_test_too(tmp_path):
+    """
+    The same flight with the low-frequency test (block_time 0.5 s): nothing isolated either.
+
+    The calibration's X took up -V (g o tau)'s share along the rate (X off by 0.016, 25 of its
+    KF stds, on imu_3's z row), an error of X in later motion that a block mean carries in
+    full: against the block noise of the in-sample rows (1.4 deg/s) the block means reached
+    3.5 of it on imu_3 and isolated it at 25.0 s. The block noise of the cross-fitted rows
+    (core/block_test.py cross_fitted) holds them under the reference.
+    """
+    t, g, a = flight(FlightSpec(duration=60.0, seed=1, max_rate=380.0 * DEG))
+    rec = write_csv(tmp_path, t, g, a)
+    r = _run(rec, end=27.0, lag_model=True, block_time=0.5, **rf.imu_subset(rec, (2, 3, 4)))
+    assert r['isolations'] == [] and r['other_events'] == [], r['isolations']
+    assert max(r['max_stat_over_b'].values()) < 1.0
+
+
 def test_imu_subset_runs_the_chosen_imus_alone(synthetic):
     """imu_subset keeps the chosen IMUs' channels, axes and names: a three-IMU vehicle."""
     sub = rf.imu_subset(synthetic, (1, 2, 4))

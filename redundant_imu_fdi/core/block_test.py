@@ -9,7 +9,16 @@ from sigma_p / sqrt(n_b) either way): each component's rms of block means over t
 calibration, raised to its upper confidence bound over the few blocks a calibration holds
 (chi-square, n blocks, known mean 0: s_i sqrt(n / chi2_ppf(1 - BLOCK_CONFIDENCE, n))), then
 solved for a block noise s_j per sensor as the noise estimate is (core/noise.py), so that
-Sigma = V diag(s^2) V is the block means' covariance. A bias b on sensor j puts v_j b on pbar
+Sigma = V diag(s^2) V is the block means' covariance. The calibration's rows are taken
+cross-fitted (:func:`cross_fitted`): each quarter compensated by an X fitted to the other
+three, the spread that leaves beyond those fits' own X error (which the model term below
+charges) kept where it exceeds the in-sample one. In-sample the fit takes up the part of
+an unmodelled error that the calibration's rate correlates with, and that part is an error
+of X in later motion, one constant over a block (three unsynchronised IMUs at 380 deg/s,
+clocks -3 to +6 ms, ``lag_model``: X off by 0.016 on imu_3's z row, 25 of its KF stds, after
+a 10 s calibration in turns; against the in-sample block noise, 1.42 deg/s, the block means
+reached 3.5 of it on imu_3 and isolated it; cross-fitted 1.68 deg/s, the largest block
+statistic 0.30 B_b). A bias b on sensor j puts v_j b on pbar
 (v_j the projector's column j); the score of sensor j is the GLR direction
 
     z_j = v_j^T Sigma^+ pbar / sqrt(v_j^T Sigma^+ v_j)      (unit variance under no fault)
@@ -134,6 +143,9 @@ BLOCK_STEPS = BLOCK_EVIDENCE - 0.5 / BLOCK_FLOOR_RATIO
 MIN_BLOCK_ALPHA = 2.0
 #: the fewest calibration blocks from which sigma_b is estimated (else the test stays off)
 MIN_BLOCKS = 4
+#: consecutive parts of the calibration's rows, each compensated by a fit on the others
+#: (:func:`cross_fitted`)
+CROSS_FOLDS = 4
 #: blocks per batch of the re-measure window's batch means (the blocks the CUSUM sums to B_b)
 WINDOW_BATCH = int(BLOCK_EVIDENCE)
 
@@ -155,6 +167,55 @@ def block_means(rows: np.ndarray, n_block: int) -> np.ndarray:
     rows = np.asarray(rows, float)
     nb = rows.shape[0] // n_block
     return rows[: nb * n_block].reshape(nb, n_block, rows.shape[1]).mean(axis=1)
+
+
+def cross_fitted(ps: np.ndarray, w: np.ndarray, ridge: float, n_block: int,
+                 folds: int = CROSS_FOLDS) -> np.ndarray:
+    """
+    Return the rows (N, ma) with each component's block spread raised to a cross-fit's.
+
+    ``ps`` = p - X w - b with X, b fitted on all N rows, ``w`` (N, 3) the rates. Cut into
+    ``folds`` consecutive parts of whole blocks, each part is compensated by a dX fitted
+    (ridge: the KF's prior on X, ``ridge`` (rad/s)^2) to the other parts' rows. In-sample the
+    fit takes up of every error the rate correlates with over the window the part it can (an
+    unmodelled lag: over a window of turns w_dot is not orthogonal to w), and the block
+    means of its residual show less than later block means carry, where that part is an
+    error of X. A cross-fitted block mean also carries the other parts' X error,
+    s_i^2 wbar^T G^-1 wbar (G = the other parts' w^T w + ridge, wbar the block's mean rate,
+    s_i^2 the component's mean square), which the test's model term charges already (u^T W
+    u): that expected part is taken off the cross-fitted mean square. Per component the rows
+    returned are the in-sample ones where that leaves less than their own block mean
+    square, else the cross-fitted ones scaled to it. b is not refitted: the tracking follows
+    it in monitoring. It shows part of what later motion meets, not all (module docstring).
+    """
+    ps = np.asarray(ps, float)
+    n = ps.shape[0]
+    nb = n // n_block
+    if nb < 2 * folds:
+        return ps
+    a = np.asarray(w, float)
+    reg = ridge * np.eye(3)
+    edges = np.linspace(0, nb, folds + 1).astype(int) * n_block
+    gram = a.T @ a + reg
+    cross = a.T @ ps
+    out = np.empty_like(ps)
+    expected = np.zeros(ps.shape[1])
+    s2 = np.mean(ps**2, axis=0)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        part = a[lo:hi]
+        other = gram - part.T @ part
+        coef = np.linalg.solve(other, cross - part.T @ ps[lo:hi])  # (4, ma)
+        out[lo:hi] = ps[lo:hi] - part @ coef
+        ubar = block_means(part, n_block)
+        expected += s2 * float(np.einsum('bi,bi->', ubar, np.linalg.solve(other, ubar.T).T))
+    used = edges[-1]
+    out[used:] = ps[used:]
+    own = np.mean(block_means(ps, n_block) ** 2, axis=0)
+    fitted = np.mean(block_means(out, n_block) ** 2, axis=0)
+    target = fitted - expected / nb
+    raise_it = target > own
+    scale = np.sqrt(np.where(raise_it, target, 1.0) / np.maximum(fitted, 1e-300))
+    return np.where(raise_it, out * scale, ps)
 
 
 def sigma_upper(means: np.ndarray, confidence: float = BLOCK_CONFIDENCE,

@@ -87,7 +87,7 @@ import math
 import numpy as np
 
 from . import decision
-from .block_test import BlockMeanTest
+from .block_test import BlockMeanTest, cross_fitted
 from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE, REST_SIGMA
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
@@ -1257,7 +1257,8 @@ class Monitor:
             est, s_meas, n_used = calibrated_noise(ps, w, self._V, self._floor[idx])
             self._noise_rows = (idx.copy(), second_half(ps, p, w))
             if self._block is not None:
-                self._block.calibrate(ps, idx, self._V, self.m)
+                rows = cross_fitted(ps, w, self._xfit_ridge(), self._block.n_block)
+                self._block.calibrate(rows, idx, self._V, self.m)
             self.noise_estimate[:] = np.nan
             self.noise_estimate[idx] = est
             self._noise[idx] = noise_in_use(conf, est, s_meas, self._V, n_used)
@@ -1280,6 +1281,11 @@ class Monitor:
         self._configure(idx, kf='keep')
         self._block_after_calibration()
         self._just_calibrated = True
+
+    def _xfit_ridge(self) -> float:
+        """Return the KF's prior on X as a ridge, sigma_p^2 / x_std^2 (rad/s)^2, mean over p."""
+        sp2 = np.einsum('ij,j,ij->i', self._V, self._noise[self._idx] ** 2, self._V)
+        return float(np.mean(sp2)) / self.config.kalman.x_std**2
 
     # ----------------------------------------------------- stored calibration
     def calibration_state(self) -> dict | None:
