@@ -514,6 +514,104 @@ def test_low_frequency_test_compiled_isolates_as_the_core():
     assert got.fast_epochs > 0.8 * len(sim.t) - SHORT_CAL * cfg.sample_rate, got.fast_epochs
 
 
+def _window_run(cfg: FdiConfig, t, y) -> tuple:
+    """
+    Core and FastMonitor per epoch (the block statistics too), and a FastMonitor in chunks.
+
+    Compared per element (compare_runs, compare_monitors, the block statistics wherever the
+    test runs, the block noise). The third runs its covered epochs through run_kernel a chunk
+    of 700 at a time (bench/soak.py's block path): a window that ends mid-chunk is ended there
+    and the chunk runs on; its events and block noise are the core's. Returns (ref, got,
+    results, window) with the epochs got ran while measuring, compiled and in the core.
+    """
+    from redundant_imu_fdi.core.monitor import Mode
+    from redundant_imu_fdi.fast import monitor_kernel as mk
+
+    mc = cfg.monitor_config()
+    ref, got = Monitor(cfg.geometry(), mc), FastMonitor(cfg.geometry(), mc)
+    a, b = [], []
+    travel = 0.0
+    window = {'fast': 0, 'core': 0}
+    for k in range(len(t)):
+        measuring, core0 = got.block_measuring, got.core_epochs
+        a.append(ref.update(float(t[k]), y[k]))
+        b.append(got.update(float(t[k]), y[k]))
+        assert ref.block_measuring == got.block_measuring, k
+        if measuring:
+            window['core' if got.core_epochs > core0 else 'fast'] += 1
+        sa = ref.block_statistic
+        if sa is None:
+            assert got.block_statistic is None, k
+            continue
+        travel += ref.block_threshold / (cfg.block_time * cfg.sample_rate)
+        sb = got.block_statistic
+        scale = max(ref.block_threshold, travel, float(np.abs(sa).max()))
+        assert sb is not None and float(np.abs(sa - sb).max()) <= RTOL * scale, k
+    compare_runs(a, b)
+    compare_monitors(ref, got)
+    np.testing.assert_allclose(got.block_noise, ref.block_noise, rtol=RTOL, atol=0)
+    chunked = FastMonitor(cfg.geometry(), mc)
+    out = np.empty((len(t), mk.out_width(y.shape[1])))
+    no_off = np.zeros(len(t), dtype=bool)
+    events, i = [], 0
+    while i < len(t):
+        if chunked.mode is not Mode.MONITORING or not chunked.covered():
+            events += chunked.update(float(t[i]), y[i]).events
+            i += 1
+            continue
+        j, status = chunked.run_kernel(t[i:i + 700], y[i:i + 700], None, None,
+                                       no_off[i:i + 700], out[i:i + 700])
+        assert status in (mk.DONE, mk.ALARM, mk.FALLBACK), status
+        if status == mk.ALARM:
+            events += chunked.decide_alarm(float(t[i + j]))
+        elif status == mk.FALLBACK:  # epoch i + j untouched: the core's
+            events += chunked.update(float(t[i + j]), y[i + j]).events
+        i += j + (1 if status != mk.DONE else 0)
+    assert [_event_key(e) for e in events] == [_event_key(e) for r in a for e in r.events]
+    np.testing.assert_allclose(chunked.block_noise, ref.block_noise, rtol=RTOL, atol=0)
+    return ref, got, a, window
+
+
+def test_the_re_measure_window_after_an_isolation_runs_compiled_as_in_the_core():
+    """
+    block_time 0.5: an isolation, then the set left's re-measure window of its block means.
+
+    Sensor 2's 10 sigma bias is isolated by the per-sample test; the window (the calibration's
+    16 blocks, 8 s) then gathers the 5-sensor set's block means in the kernel, its end (the
+    solve, BlockMeanTest.remeasure) in the core, and the test runs on from there with the
+    block noise raised. Per element as the core (_window_run), every window epoch compiled.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, block_time=0.5)
+    sim = _sim(SHORT_CAL + 17.0, [Fault(2, 'bias', SHORT_CAL + 2.0, size=10.0)], seed=5)
+    ref, got, a, window = _window_run(cfg, sim.t, sim.measurements)
+    events = [(e.sensor_index, e.reason.value) for r in a for e in r.events]
+    assert events == [(2, 'sprt')], events
+    assert not got.block_measuring and got.block_statistic is not None  # the window ended
+    blocks = ref._block.window_blocks  # the calibration's blocks (16: after its warm-up)
+    assert window == {'fast': blocks * 25, 'core': 0}, (window, blocks)  # 25 epochs a block
+
+
+def test_the_re_measure_window_after_a_calibration_at_rest_runs_compiled_as_in_the_core():
+    """
+    block_time 0.5: a calibration at rest, then 30 deg/s: the window in motion.
+
+    The test waits for the learning KF's first step on motion (in the core), then gathers the
+    calibration's 16 blocks of block means in motion: the epochs whose rate shows X to the KF
+    in the core, the rest compiled (measured: 337 and 62 of its 399 epochs after the first),
+    the window's sums and means handed over between them; its end in the core. Per element as
+    the core (_window_run).
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, block_time=0.5)
+    sim = simulate(cfg.geometry(), SHORT_CAL + 28.0, cfg.sample_rate,
+                   RestThen(SHORT_CAL + 2.0, SmoothRandom(seed=3, std=30.0 * DEG)), seed=3)
+    ref, got, a, window = _window_run(cfg, sim.t, sim.measurements)
+    assert ref.calibrated_at_rest and not got.block_measuring and got.block_statistic is not None
+    assert not any(r.events for r in a)
+    blocks = ref._block.window_blocks  # the calibration's blocks (16: after its warm-up)
+    assert window['fast'] + window['core'] == blocks * 25 - 1, window  # its first: waiting
+    assert window['fast'] >= 50 and window['core'] >= 50, window  # handed over both ways
+
+
 def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
     """
     B on the bound, then the exact B handed over at one epoch, in both Monitors.
@@ -775,7 +873,7 @@ def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_co
     compare_monitors(ref, got)
     isolated = {int(e.sensor_index) for r in a for e in r.events if e.reason == 'sprt'}
     assert isolated == {3, 4, 5}, isolated
-    # the set left measures its block noise in flight (the window runs in the core)
+    # the set left measures its block noise in flight (its window compiled, its end in the core)
     assert ref.block_measuring and got.block_measuring
     k_iso = next(k for k, r in enumerate(a) if r.events)
     assert got.fast_epochs > 0.8 * (k_iso - SHORT_CAL * 50.0), got.fast_epochs

@@ -395,7 +395,8 @@ def test_block_test_calibrated_at_rest_measures_its_noise_again_in_flight():
     calibration's blocks in motion measured its noise again (from the learning KF's first step
     at about 60.6 s: 28 s of blocks), then runs: no event in 110 s, the block statistics held
     (None) at the take-off and running at the end, below B_b. The compiled Monitor runs the
-    window in the core and decides the same: the same events and block statistics (1e-12 B_b).
+    window's epochs compiled (its end in the core) and decides the same: the same events and
+    block statistics (1e-12 B_b).
     """
     from redundant_imu_fdi.fast.monitor import FastMonitor
 

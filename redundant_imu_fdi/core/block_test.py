@@ -435,16 +435,19 @@ class BlockMeanTest:
         return state.count == 0 and state.k == k
 
     # ------------------------------------------- the compiled Monitor's state (monitor_state)
-    def export_constants(self, st: MonitorState, on: bool, model: bool) -> None:
+    def export_constants(self, st: MonitorState, on: bool, model: bool,
+                         window: bool = False) -> None:
         """
         Write the test's constants into ``st``: ``on`` it runs on the active set (configured).
 
         ``model``: the block mean is scaled by :meth:`model_scale` (the compensator's W).
+        ``window``: the re-measure window gathers the active set's block means (configured,
+        the test off meanwhile): they are scaled as the test's, by the same constants.
         """
         st.put('block.n', self.n_block)
         st.put('block.on', on)
-        st.put('block.model', on and model)
-        if not on:
+        st.put('block.model', (on or window) and model)
+        if not (on or window):
             return
         st.put('block.isolating', self.isolating)
         st.put('block.threshold', self.threshold)

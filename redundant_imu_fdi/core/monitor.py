@@ -118,7 +118,8 @@ CALIBRATION_KEPT = 100_000
 LEARN_GATE = COMPENSATOR_LEARN_GATE
 #: the low-frequency test's phases after a calibration that left X unseen (core/block_test.py):
 #: none (it runs, or is off), waiting for the learning KF's first step on motion, measuring its
-#: block noise in motion (the window; those epochs run in the core Monitor)
+#: block noise in motion (the window: its sums and block means are kernel state, its end the
+#: core's, _end_block_window)
 BLOCK_RUNS, BLOCK_WAITING, BLOCK_MEASURING = 0, 1, 2
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
 #: gyros' default of MonitorConfig.noise_unknown)
@@ -493,7 +494,9 @@ class Monitor:
         self._at_rest = False  # the last calibration was at rest (its own rule)
         self._block_rev0 = 0  # the compensator's revision at the calibration's end
         self._block_window = None  # the window's sums (a BlockState) while measuring
-        self._block_means: list[np.ndarray] = []
+        #: the window's block means (window_blocks, ma), rows 0.._block_n - 1 gathered so far
+        self._block_means = np.zeros((0, 0))
+        self._block_n = 0
         if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
             mtbf = 2.0 * config.detector.false_alarm_mtbf
             self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
@@ -852,7 +855,7 @@ class Monitor:
         """
         self._block_state = None
         self._block_window = None
-        self._block_means = []
+        self._block_n = 0
         block = self._block
         if block is None or self._mode is Mode.CALIBRATING or self._state is None:
             return
@@ -860,7 +863,7 @@ class Monitor:
         if not block.ready:
             self._block_phase = BLOCK_RUNS  # off: nothing to measure
         elif self._block_phase == BLOCK_MEASURING:
-            self._block_window = block.init_state()
+            self._new_block_window()
         elif self._block_phase == BLOCK_RUNS:
             self._block_state = block.init_state()
 
@@ -915,13 +918,34 @@ class Monitor:
         pbar = self._block_step(self._block_window, ps_test, k, fused, scale, window=True)
         if pbar is None:
             return
-        self._block_means.append(pbar)
-        block = self._block
-        if len(self._block_means) >= block.window_blocks:
-            block.remeasure(np.array(self._block_means), self._idx, self._V)
-            self._reachable_block = {}  # measured before the window: the next isolation's own
-            self._block_phase = BLOCK_RUNS
-            self._configure_block(self._idx, self._geom)
+        self._block_means[self._block_n] = pbar
+        self._block_n += 1
+        if self._block_n >= self._block.window_blocks:
+            self._end_block_window()
+
+    def _end_block_window(self) -> None:
+        """
+        End the re-measure window (its block means all gathered): raise the block noise, run.
+
+        BlockMeanTest.remeasure on a copy of the means (their array is the kernel's state
+        while epochs run compiled), then the test starts on the active set.
+        """
+        means = self._block_means[:self._block_n].copy()
+        self._block.remeasure(means, self._idx, self._V)
+        self._reachable_block = {}  # measured before the window: the next isolation's own
+        self._block_phase = BLOCK_RUNS
+        self._configure_block(self._idx, self._geom)
+
+    def _new_block_window(self) -> None:
+        """Empty sums and room for window_blocks block means of the active set."""
+        self._block_window = self._block.init_state()
+        self._block_means = np.zeros((self._block.window_blocks, self._idx.size))
+        self._block_n = 0
+
+    @property
+    def block_window_rows(self) -> int:
+        """Block means the re-measure window holds at its end (1 without the block test)."""
+        return 1 if self._block is None else self._block.window_blocks
 
     @property
     def calibrated_at_rest(self) -> bool:
@@ -964,8 +988,7 @@ class Monitor:
         """Start the window that measures the block noise in motion (the test waits for it)."""
         if self._block_phase == BLOCK_WAITING:
             self._block_phase = BLOCK_MEASURING
-            self._block_window = self._block.init_state()
-            self._block_means = []
+            self._new_block_window()
 
     def _subset(self, idx: np.ndarray) -> Geometry | None:
         """Return the geometry of the active set ``idx`` (None below 3 or at rank < 3)."""
@@ -1366,7 +1389,8 @@ class Monitor:
         ndev, dmax = self._motion.device_dims()
         return Dims(m=self.m, ma=int(self._idx.size), ndev=ndev, dmax=dmax,
                     calibrating=self._mode is Mode.CALIBRATING, stamp_ring=STAMP_RING,
-                    guard_ring=decision.RING, slope_ring=self.slope_ring)
+                    guard_ring=decision.RING, slope_ring=self.slope_ring,
+                    window=self.block_window_rows)
 
     @property
     def slope_ring(self) -> int:
@@ -1433,10 +1457,13 @@ class Monitor:
         """Write the low-frequency test's constants: off (0) unless it runs on the active set."""
         block = self._block
         on = self._block_state is not None and not st.dims.calibrating
+        window = self._block_window is not None and not st.dims.calibrating
+        st.put('window.on', window)
+        st.put('window.blocks', st.dims.window)
         if block is None:
             st.put('block.on', False)
             return
-        block.export_constants(st, on, self._block_model() is not None)
+        block.export_constants(st, on, self._block_model() is not None, window)
 
     def export_state(self, st: MonitorState) -> None:
         """
@@ -1461,10 +1488,31 @@ class Monitor:
             ParitySPRT.export_state(st, self._state)
         if self._block_state is not None and not st.dims.calibrating:
             BlockMeanTest.export_state(st, self._block_state)
+        if self._block_window is not None and not st.dims.calibrating:
+            self._export_window(st)
         if self._slope is not None:
             self._slope.export_state(st)
         if st.dims.calibrating:
             self._kf.export_state(st)
+
+    def _export_window(self, st: MonitorState) -> None:
+        """Copy the re-measure window's count, epoch and means so far; share its arrays."""
+        win = self._block_window
+        st.put('window.count', win.count)
+        st.put('window.k', win.k)
+        st.put('window.n', self._block_n)
+        win.total = st.share('window.total', win.total)
+        win.regressor = st.share('window.regressor', win.regressor)
+        self._block_means = st.share('window.means', self._block_means)
+
+    def _import_window(self, st: MonitorState) -> None:
+        win = self._block_window
+        win.count = int(st.get('window.count'))
+        win.k = int(st.get('window.k'))
+        self._block_n = int(st.get('window.n'))
+        win.total = st.take('window.total', win.total)
+        win.regressor = st.take('window.regressor', win.regressor)
+        self._block_means = st.take('window.means', self._block_means)
 
     def import_state(self, st: MonitorState) -> None:
         """Read the state back from ``st`` (after epochs run on it elsewhere)."""
@@ -1482,6 +1530,8 @@ class Monitor:
             ParitySPRT.import_state(st, self._state)
         if self._block_state is not None and not st.dims.calibrating:
             BlockMeanTest.import_state(st, self._block_state)
+        if self._block_window is not None and not st.dims.calibrating:
+            self._import_window(st)
         if self._slope is not None:
             self._slope.import_state(st)
         if st.dims.calibrating:

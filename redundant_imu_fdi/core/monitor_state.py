@@ -94,6 +94,9 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('block.model', L, CONST, i8, (), "1: the block mean scaled by the KF's W (model_scale)"),
     ('slope.on', R, CONST, i8, (), "1: the learning KF's lag regressor runs (learn_lag)"),
     ('slope.ring', R, CONST, i8, (), 'rates it holds (span + 1; 1 without it)'),
+    ('window.on', M, CONST, i8, (),
+     "1: the block test's re-measure window gathers block means (the test waits for it)"),
+    ('window.blocks', M, CONST, i8, (), 'block means that end the window (its rows: window)'),
     ('monitor.idx', M, CONST, i8, ('ma',), 'sensor index of each active sensor'),
     ('motion.dev_of', MV, CONST, i8, ('ma',), 'device slot of each active sensor'),
     ('motion.dev_count', MV, CONST, i8, ('ndev',), 'channels per device'),
@@ -185,6 +188,9 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('block.k', L, COPY, f8, (), 'last epoch the test stepped on (-1: none)'),
     ('slope.n', R, COPY, f8, (), 'rates the slope holds'),
     ('slope.run', R, COPY, f8, (), "epochs in a row whose rate moved off calibration's"),
+    ('window.count', M, COPY, f8, (), "epochs summed in the window's block so far"),
+    ('window.k', M, COPY, f8, (), 'last epoch the window stepped on (-1: none)'),
+    ('window.n', M, COPY, f8, (), 'block means the window gathered so far'),
     # ---- state: arrays
     ('sprt.llr', S, VIEW, f8, ('ma',), 'CUSUM statistics'),
     ('compensator.b', C, VIEW, f8, ('ma',), 'b of (21)'),
@@ -205,6 +211,11 @@ FIELDS: tuple[Field, ...] = tuple(_f(*row) for row in (
     ('block.total', L, VIEW, f8, ('ma',), "the block's running sum of the test parity"),
     ('block.regressor', L, VIEW, f8, ('ma', 4), "the block's running sum of s_k,i [w_k; 1]"),
     ('sprt.gross_left', S, VIEW, f8, ('ma',), 'gross credit left after it (a fraction of B)'),
+    ('window.total', M, VIEW, f8, ('ma',), "the window block's running sum of the test parity"),
+    ('window.regressor', M, VIEW, f8, ('ma', 4),
+     "the window block's running sum of s_k,i [w_k; 1]"),
+    ('window.means', M, VIEW, f8, ('window', 'ma'),
+     "the window's block means so far (rows 0..n-1), scaled as the test's (model_scale)"),
     ('sprt.last_reset', S, VIEW, i8, ('ma',), 'epoch each CUSUM was last 0'),
     ('sprt.k', S, VIEW, i8, (), 'last epoch seen'),
     ('health.samples', H, VIEW, i8, ('m',), 'valid samples'),
@@ -235,7 +246,8 @@ class Dims:
     m sensors, ma active, ndev devices of the active set with dmax channels at most; while
     calibrating the KF's r = ma - 3 parity, kn = 3 ma and km = ma (otherwise r = 0 and the
     KF's arrays are placeholders of kn = 3, km = 1); the rings' lengths; the rates the lag
-    regressor holds (core/lag.py RateSlope: span + 1; 1 without it).
+    regressor holds (core/lag.py RateSlope: span + 1; 1 without it); the block means the
+    low-frequency test's re-measure window holds (BlockMeanTest.window_blocks; 1 without it).
     """
 
     m: int
@@ -246,6 +258,7 @@ class Dims:
     stamp_ring: int
     guard_ring: int
     slope_ring: int = 1
+    window: int = 1
 
     def size(self, s) -> int:
         if isinstance(s, int):

@@ -5,8 +5,10 @@ core.monitor.Monitor with its common epoch in the numba kernel (fast/monitor_ker
 other epoch, and every other configuration, is the core's own code.
 
 Covered configurations: method advanced or modified (the SPRT detectors), compensation modified
-or none, the low-frequency test (``block_time`` > 0: its monitoring epochs; its block noise is
-measured where the calibration ends, in the core, and its alarms decided there), ``learn_lag``
+or none, the low-frequency test (``block_time`` > 0: its monitoring epochs, and those of its
+re-measure window after an isolation or a calibration at rest, whose sums and block means are
+kernel state; its block noise is measured where the calibration ends and where the window
+ends (once per window: status WINDOW), in the core, and its alarms decided there), ``learn_lag``
 (its regressor, the fused rate's slope, is kernel state; its KF steps in the core, as the
 learning's steps do). Not covered
 (the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
@@ -24,9 +26,9 @@ it and imports it back. The accelerometers' Monitor is this class too (fast/swap
 both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
 into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
 value's running mean, ``motion_reference_time``) is kernel state; an epoch held
-(``testable=False``: no fused gyro rate) runs the core, and so does its low-frequency
-test's window after the gyros' calibration at rest (the pipeline starts it between epochs:
-``hold_block_for_motion``, ``start_block_window`` drop the pack). A field that a later
+(``testable=False``: no fused gyro rate) runs the core; its low-frequency test's window after
+the gyros' calibration at rest starts between epochs (the pipeline: ``hold_block_for_motion``,
+``start_block_window`` drop the pack) and runs compiled as the gyros' does. A field that a later
 EpochResult gains takes its default here (``result_from_row``), so a field the Monitors must
 fill needs its line there, or a ``not_covered`` reason.
 """
@@ -125,7 +127,7 @@ class FastMonitor(Monitor):
         dims = Dims(m=self.m, ma=int(idx.size), ndev=len(devices),
                     dmax=max((len(t[0]) for t in devices.values()), default=1) or 1,
                     calibrating=False, stamp_ring=STAMP_RING, guard_ring=decision.RING,
-                    slope_ring=self.slope_ring)
+                    slope_ring=self.slope_ring, window=self.block_window_rows)
         prep.ahead = MonitorState(dims, mk.LAYOUT)
         return prep
 
@@ -141,7 +143,7 @@ class FastMonitor(Monitor):
         super().hold_block_for_motion()
 
     def start_block_window(self) -> None:
-        """Drop the pack: the window's epochs run in the core (``covered``)."""
+        """Drop the pack: the window's sums become the kernel's (its constants change)."""
         self._to_core()
         self._pack = None
         super().start_block_window()
@@ -238,9 +240,6 @@ class FastMonitor(Monitor):
             # the KF learning what a calibration at rest did not see, while the rate shows
             # it (core/compensator.py ``visible``, ``busy``), runs in the core
             and not self.compensator.busy
-            # the low-frequency test's window measuring its block noise in motion (a
-            # calibration_time once, after a calibration at rest) runs in the core
-            and not self.block_measuring
         )
 
     @property
@@ -314,14 +313,39 @@ class FastMonitor(Monitor):
         """
         Run the covered epochs of the (n,) stamps / (n, m) rates from the first.
 
-        Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs.
-        ``variance`` (n, m): each sample's extra variance, in the epochs ``has_var`` (n,) marks
-        (Monitor.update's ``variance``). The caller checked :meth:`covered`; after ALARM or
-        FALLBACK the core's objects are current. ``one_row``: the caller made one epoch's
-        inputs as (1, m) C-ordered views of (m,) rows it checked (:meth:`update`) and ``out``
-        as (1, out_width): monitor_kernel.check_epoch_inputs, which would find nothing, is
-        skipped (about a quarter of a calibration epoch's cost on the per-sample path).
+        Into ``out`` (n, out_width) rows; (i, status) as monitor_kernel.monitor_epochs, but
+        never WINDOW / WINDOW_ALARM: an epoch that completes the re-measure window has the
+        window ended here in the core (:meth:`_end_block_window`), then the epochs after it
+        run on (the new pack), or (i, ALARM) if it alarmed, or (i + 1, FALLBACK) if the next
+        is not :meth:`covered`. ``variance`` (n, m): each sample's extra variance, in the
+        epochs ``has_var`` (n,) marks (Monitor.update's ``variance``). The caller checked
+        :meth:`covered`; after ALARM or FALLBACK the core's objects are current. ``one_row``:
+        the caller made one epoch's inputs as (1, m) C-ordered views of (m,) rows it checked
+        (:meth:`update`) and ``out`` as (1, out_width): monitor_kernel.check_epoch_inputs,
+        which would find nothing, is skipped (about a quarter of a calibration epoch's cost on
+        the per-sample path).
         """
+        n = stamps.shape[0]
+        if has_var is None:
+            has_var = np.zeros(n, dtype=bool)
+        start = 0
+        while True:
+            i, status = self._run_from(start, stamps, rates, invalid, offsets, has_off, out,
+                                       variance, has_var, one_row)
+            if status not in (mk.WINDOW, mk.WINDOW_ALARM):
+                return i, status
+            self._end_block_window()  # the core's (_run_from handed the state back)
+            if status == mk.WINDOW_ALARM:
+                return i, mk.ALARM
+            start = i + 1
+            if start == n:
+                return n, mk.DONE
+            if not self.covered():
+                return start, mk.FALLBACK
+
+    def _run_from(self, start: int, stamps, rates, invalid, offsets, has_off, out, variance,
+                  has_var, one_row: bool) -> tuple[int, int]:
+        """monitor_epochs on the epochs from ``start`` (the pack built or loaded); i of all."""
         pack = self._pack
         if pack is not None and not self._owned and self._revision != self.compensator.revision:
             pack = self._pack = None  # the core's KF stepped since: X and W are new constants
@@ -333,11 +357,15 @@ class FastMonitor(Monitor):
             self._load()
             self._owned = True
             pack = self._pack
+        if start:
+            stamps, rates, has_off, out, has_var = (a[start:] for a in (
+                stamps, rates, has_off, out, has_var))
+            invalid = None if invalid is None else invalid[start:]
+            offsets = None if offsets is None else offsets[start:]
+            variance = None if variance is None else variance[start:]
         args, kfa = pack[1], pack[2]
         ma = pack[0].dims.ma
         cal = _EMPTY_CAL if kfa is _EMPTY_KF else np.empty((stamps.shape[0], ma + 3))
-        if has_var is None:
-            has_var = np.zeros(stamps.shape[0], dtype=bool)
         if variance is None:
             variance = _EMPTY2
         if not one_row:
@@ -355,7 +383,7 @@ class FastMonitor(Monitor):
             if status == mk.CALIBRATED:
                 self.end_calibration()
                 self._pack = None
-        return i, status
+        return start + i, status
 
     def decide_alarm(self, stamp: float) -> list:
         """Return the core's decision on the epoch the kernel stopped at with ALARM."""
@@ -382,11 +410,14 @@ class FastMonitor(Monitor):
                                         variance is not None, *pack[1], row)
                 threshold = self.threshold  # the epoch's, before an isolation redesigns it
                 events = ()
-                if status != mk.DONE:  # ALARM or FALLBACK (not calibrating: never CALIBRATED)
+                if status != mk.DONE:  # not calibrating: never CALIBRATED
                     self._to_core()
                     if status == mk.FALLBACK:
                         return self._core_epoch(stamp, rates, invalid, None, variance)
-                    events = tuple(self.decide_alarm(stamp))
+                    if status != mk.ALARM:  # WINDOW (_ALARM): the window ends, in the core
+                        self._end_block_window()
+                    if status != mk.WINDOW:
+                        events = tuple(self.decide_alarm(stamp))
                 self.fast_epochs += 1
                 return self.result_from_row(row, stamp, mode, threshold, np.isfinite(rates),
                                             events)
@@ -467,7 +498,7 @@ class FastMonitor(Monitor):
 
 def _shapes(d: Dims) -> dict[str, tuple[int, ...]]:
     """Return the shapes monitor_epochs indexes for a state of ``d``."""
-    return mk.pack_shapes(d.m, d.ma, d.ndev, d.dmax, d.calibrating, d.slope_ring)
+    return mk.pack_shapes(d.m, d.ma, d.ndev, d.dmax, d.calibrating, d.slope_ring, d.window)
 
 
 _BUFFERS = ('cf', 'ci', 'fb', 'ib')

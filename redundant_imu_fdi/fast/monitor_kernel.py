@@ -6,12 +6,14 @@ compensation "modified" or "none", the SPRT detectors (advanced, modified); moti
 tracking, calibration covariance, error budget, unsynchronised offsets, each sample's own extra
 variance (the accelerometers' lever-arm compensation: the test's variance and the calibration
 KF's R), the motion model's reference (accelerometers: gravity), the low-frequency test
-(core/block_test.py: its sums per epoch, its step at a block's end), the learning KF's lag
-regressor (``learn_lag``: the fused rate's slope, core/lag.py RateSlope; the KF's steps run in
-the core, as every learning step does) and the cascade guard's latch as configured. The kernel
-does, in the core's order and with its arithmetic, health counters -> fused rate and
-covariance -> parity -> modified parity (21) -> motion variance -> test scale -> SPRT step ->
-block test -> guard record -> tracking of b; an alarm (not latched; the block test's at a
+(core/block_test.py: its sums per epoch, its step at a block's end; after an isolation or a
+calibration at rest its re-measure window's sums and block means, the window's end the
+core's: status WINDOW), the learning KF's lag regressor (``learn_lag``: the fused rate's
+slope, core/lag.py RateSlope; the KF's steps run in the core, as every learning step does) and
+the cascade guard's latch as configured. The kernel does, in the core's order and with its
+arithmetic, health counters -> fused rate and covariance -> parity -> modified parity (21) ->
+motion variance -> test scale -> SPRT step -> block test -> guard record -> tracking of b ->
+the window's sums; an alarm (not latched; the block test's at a
 block's end) stops it with the epoch's body done (status ALARM) and the caller runs the core's
 decision on it. Anything else stops it
 before the epoch (status FALLBACK) and the caller runs the core's update: so does an epoch
@@ -43,6 +45,10 @@ from redundant_imu_fdi.core.decision import RING as GUARD_RING
 from redundant_imu_fdi.core.monitor import STAMP_RING
 
 DONE, FALLBACK, ALARM, CALIBRATED = 0, 1, 2, 3
+#: epoch i's body done and it completed the block test's re-measure window (its block means
+#: all gathered): the caller ends the window in the core (Monitor._end_block_window), then,
+#: WINDOW_ALARM, decides on the epoch's alarm as after ALARM
+WINDOW, WINDOW_ALARM = 4, 5
 #: the Monitor's state (core/monitor_state.py FIELDS) in the order this kernel reads each
 #: buffer: a scalar's slot is its position here, the arrays follow in the cursor order of
 #: _int_constants, _float_constants and _state_arrays. FastMonitor lays the state out so and
@@ -53,7 +59,7 @@ LAYOUT = {
         'monitor.calibration_covariance', 'compensator.tracking', 'sprt.control',
         'monitor.isolate', 'monitor.budget', 'motion.ndev', 'motion.dmax', 'monitor.calibrating',
         'compensator.learning', 'block.on', 'block.n', 'block.isolating', 'block.model',
-        'slope.on', 'slope.ring',
+        'slope.on', 'slope.ring', 'window.on', 'window.blocks',
         # arrays
         'monitor.idx', 'motion.dev_of', 'motion.dev_count', 'motion.dev_dof',
         'motion.dev_learn', 'motion.dev_idx',
@@ -81,13 +87,15 @@ LAYOUT = {
         'monitor.k', 'motion.s2', 'motion.env', 'motion.n_learned', 'motion.last_excess',
         'motion.has_prev_rate', 'guard.latched', 'guard.k0', 'monitor.has_prev_fused',
         'compensator.has_scale', 'motion.coef_changed', 'monitor.calib_elapsed', 'kf.stepped',
-        'motion.has_ref', 'block.count', 'block.k', 'slope.n', 'slope.run',
+        'motion.has_ref', 'block.count', 'block.k', 'slope.n', 'slope.run', 'window.count',
+        'window.k', 'window.n',
         # arrays
         'sprt.llr', 'compensator.b', 'compensator.db', 'motion.sff', 'motion.sfy', 'motion.coef',
         'motion.prev_rate', 'motion.acc', 'monitor.prev_fused', 'motion.ref',
         'compensator.scale_last',
         'health.last_valid', 'block.llr', 'block.total', 'block.regressor',
-        'sprt.gross_left', 'slope.rates', 'slope.dts', 'slope.value',
+        'sprt.gross_left', 'slope.rates', 'slope.dts', 'slope.value', 'window.total',
+        'window.regressor', 'window.means',
     ),
     'ib': (
         'sprt.last_reset', 'sprt.k', 'health.samples', 'health.invalid', 'health.missing',
@@ -118,6 +126,9 @@ SC_BLOCK_COUNT = _SC('block.count')
 SC_BLOCK_K = _SC('block.k')
 SC_SLOPE_N = _SC('slope.n')
 SC_SLOPE_RUN = _SC('slope.run')
+SC_WINDOW_COUNT = _SC('window.count')
+SC_WINDOW_K = _SC('window.k')
+SC_WINDOW_N = _SC('window.n')
 SC_SIZE = _SC('sprt.llr')  # the first array
 # int constants (header)
 CI_MA = _CI('monitor.ma')
@@ -140,6 +151,8 @@ CI_BLOCK_ISOLATING = _CI('block.isolating')
 CI_BLOCK_MODEL = _CI('block.model')
 CI_SLOPE_ON = _CI('slope.on')
 CI_SLOPE_RING = _CI('slope.ring')
+CI_WINDOW_ON = _CI('window.on')
+CI_WINDOW_BLOCKS = _CI('window.blocks')
 CI_HEADER = _CI('monitor.idx')
 # float constants (header)
 CF_THRESHOLD = _CF('monitor.threshold')
@@ -190,13 +203,15 @@ def work_size(m: int) -> int:
     return 11 * m + 22 + m
 
 
-def state_sizes(m: int, ma: int, slope_ring: int = 1) -> tuple[int, int]:
+def state_sizes(m: int, ma: int, slope_ring: int = 1, window: int = 1) -> tuple[int, int]:
     """
     (floats, ints) of the state buffers for m sensors, ma of them active.
 
-    ``slope_ring``: the rates the lag regressor holds (core/lag.py RateSlope; 1 without it).
+    ``slope_ring``: the rates the lag regressor holds (core/lag.py RateSlope; 1 without it);
+    ``window``: the block means the re-measure window holds (1 without the block test).
     """
-    return SC_SIZE + 11 * ma + 20 + m + 4 * slope_ring + 3, 3 * ma + 1 + 4 * m
+    return (SC_SIZE + 11 * ma + 20 + m + 4 * slope_ring + 3 + 5 * ma + window * ma,
+            3 * ma + 1 + 4 * m)
 
 
 def out_width(m: int) -> int:
@@ -238,10 +253,10 @@ def pack_sizes(ma: int, ndev: int, dmax: int, calibrating: bool) -> tuple[int, i
 
 
 def pack_shapes(m: int, ma: int, ndev: int, dmax: int, calibrating: bool,
-                slope_ring: int = 1) -> dict[str, tuple[int, ...]]:
+                slope_ring: int = 1, window: int = 1) -> dict[str, tuple[int, ...]]:
     """Shape of every per-set array monitor_epochs indexes, by argument name."""
     nf, ni = pack_sizes(ma, ndev, dmax, calibrating)
-    sf, si = state_sizes(m, ma, slope_ring)
+    sf, si = state_sizes(m, ma, slope_ring, window)
     shapes = {
         'cf': (nf,), 'ci': (ni,), 'fb': (sf,), 'ib': (si,), 'monitor.active': (m,),
         'monitor.stamp_ring': (STAMP_RING,), 'guard.ring': (GUARD_RING, ma),
@@ -451,12 +466,13 @@ def _state_arrays(fb, ib, ci):
     """
     Read the state's arrays (views of fb / ib in LAYOUT's order, sized by ``ci``), by owner.
 
-    Returns (sprt, comp, motion, health, block, slope): sprt (llr, last_reset, k, last_gross,
-    gross_left); comp (b, db, scale_last, prev_fused); motion (sff, sfy, coef, prev_rate,
-    acc, ref); health (samples, invalid, missing, consec, last_valid); block (llr, total,
-    regressor, last_reset); slope (rates (ring, 3), dts (ring), value (3)).
+    Returns (sprt, comp, motion, health, block, slope, window): sprt (llr, last_reset, k,
+    last_gross, gross_left); comp (b, db, scale_last, prev_fused); motion (sff, sfy, coef,
+    prev_rate, acc, ref); health (samples, invalid, missing, consec, last_valid); block (llr,
+    total, regressor, last_reset); slope (rates (ring, 3), dts (ring), value (3)); window
+    (total, regressor (ma, 4), means (blocks, ma)) of the re-measure window.
     """
-    ma, m, ring = ci[CI_MA], ci[CI_M], ci[CI_SLOPE_RING]
+    ma, m, ring, nwin = ci[CI_MA], ci[CI_M], ci[CI_SLOPE_RING], ci[CI_WINDOW_BLOCKS]
     q = SC_SIZE
     llr = fb[q:q + ma]
     q += ma
@@ -495,6 +511,12 @@ def _state_arrays(fb, ib, ci):
     sdts = fb[q:q + ring]
     q += ring
     svalue = fb[q:q + 3]
+    q += 3
+    wtotal = fb[q:q + ma]
+    q += ma
+    wreg = fb[q:q + 4 * ma].reshape((ma, 4))
+    q += 4 * ma
+    wmeans = fb[q:q + nwin * ma].reshape((nwin, ma))
     q = 0
     last_reset = ib[q:q + ma]
     q += ma
@@ -515,7 +537,7 @@ def _state_arrays(fb, ib, ci):
             (comp_b, comp_db, scale_last, prev_fused),
             (sff, sfy, coef, prev_rate, acc, ref), (samples, n_invalid, n_missing, consec,
                                                     last_valid), (bllr, btotal, breg, blast),
-            (srates, sdts, svalue))
+            (srates, sdts, svalue), (wtotal, wreg, wmeans))
 
 
 @njit(cache=True)
@@ -592,8 +614,8 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
         cf, ma, ci[CI_NDEV], ci[CI_DMAX], calibrating)
     msp, dev_e0, dev_q, dev_inv = motion_dev
     devices = (msp, dev_of, dev_count, dev_dof, dev_learn, dev_idx, dev_e0, dev_q, dev_inv)
-    sprt_state, comp_state, motion, health, block_state, slope = _state_arrays(fb, ib, ci)
-    block_on = ci[CI_BLOCK_ON] != 0 and not calibrating
+    sprt_state, comp_state, motion, health, block_state, slope, win = _state_arrays(fb, ib, ci)
+    block_on, window_on = ci[CI_BLOCK_ON] != 0 and not calibrating, ci[CI_WINDOW_ON] != 0
     llr = sprt_state[0]
     sc = fb[0:SC_SIZE]
     (mact, p, ps, pst, pc, var, along, skew, tmp, step, bvar, fused, wdot, v4, cov, u3,
@@ -631,20 +653,39 @@ def monitor_epochs(stamps, rates, invalid, has_invalid, offsets, has_off, varian
         k = _stamp_ring(stamp, sc, mring)
         _settle(pst, k, cf[CF_SETTLE_N])
         smax = _sprt_step(pst, pc, k, sprt, sprt_state, ci[CI_CONTROL] != 0, threshold, cf)
-        block_done = False
-        if block_on:  # the low-frequency test; tmp and step are its scratch (_track's after)
-            block_done = _block_step(pst, fused, k, cf[CF_SETTLE_N], scaled, comp_state[2],
-                                     comp[4], ci, cf, sc, block, block_state, tmp, step)
+        block_done = block_on and _block_step(pst, fused, k, cf[CF_SETTLE_N], scaled,
+                                              comp_state[2], comp[4], ci, cf, sc, block,
+                                              block_state, tmp, step)  # scratch: tmp, step
         _guard_record(k, ps, comp_state[2], scaled, sc, gring, gscale)
         if not comp_none:
             _track(ps, smax, threshold, ci[CI_TRACK] != 0, V, comp_state, sc, cf, tmp, step)
+        window_done = window_on and _window_step(pst, fused, k, cf[CF_SETTLE_N], scaled,
+                                                 comp_state[2], comp[4], ci, sc, block[1], win)
         _write_out(out[i], fused, cov, p, ps, pc, llr, True, s2, idx, full)
-        if isolate and _decide(llr, smax, threshold, sc):
-            return i, ALARM
-        if isolate and block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(
-                block_state[0], cf[CF_BLOCK_THRESHOLD]):
-            return i, ALARM  # Monitor.update's _decide_block, in the core's decide
+        status = _epoch_status(isolate, llr, smax, threshold, sc, block_done, block_state[0],
+                               cf[CF_BLOCK_THRESHOLD], window_done)
+        if status != DONE:
+            return i, status
     return n, DONE
+
+
+@njit(cache=True, inline=_STEP)
+def _epoch_status(isolate, llr, smax, threshold, sc, block_done, bllr, block_threshold,
+                  window_done):
+    """
+    Return the epoch's status: ALARM (the per-sample test's, the block test's at a block's end).
+
+    WINDOW / WINDOW_ALARM: the epoch completed the re-measure window, which the core ends
+    before it decides (Monitor.update: the window's step comes before the decision).
+    """
+    alarm = isolate and _decide(llr, smax, threshold, sc)
+    if window_done:
+        return WINDOW_ALARM if alarm else WINDOW
+    if alarm:
+        return ALARM
+    if isolate and block_done and sc[SC_LATCHED] == 0.0 and _block_alarm(bllr, block_threshold):
+        return ALARM  # Monitor.update's _decide_block, in the core's decide
+    return DONE
 
 
 @njit(cache=True, inline=_STEP)
@@ -1159,18 +1200,7 @@ def _block_step(pst, fused, k, settle_n, scaled, scale_last, W, ci, cf, sc, bloc
     unscaled) times the settle ramp. At the end: _block_end, then the sums start again.
     """
     bllr, total, reg, blast = block_state
-    ma = pst.shape[0]
-    for a in range(ma):
-        total[a] += pst[a]
-    if ci[CI_BLOCK_MODEL] != 0:
-        ramp = k < settle_n
-        r = (k + 1) / settle_n if ramp else 1.0
-        for a in range(ma):
-            s = (scale_last[a] * r if ramp else scale_last[a]) if scaled else r
-            reg[a, 0] += s * fused[0]
-            reg[a, 1] += s * fused[1]
-            reg[a, 2] += s * fused[2]
-            reg[a, 3] += s
+    _block_sum(pst, fused, k, settle_n, scaled, scale_last, ci[CI_BLOCK_MODEL] != 0, total, reg)
     count = sc[SC_BLOCK_COUNT] + 1.0
     sc[SC_BLOCK_K] = k
     if count < ci[CI_BLOCK_N]:
@@ -1179,6 +1209,80 @@ def _block_step(pst, fused, k, settle_n, scaled, scale_last, W, ci, cf, sc, bloc
     _block_end(k, W, ci, cf, block, block_state, pbar, z)
     sc[SC_BLOCK_COUNT] = 0.0
     return True
+
+
+@njit(cache=True, inline=_STEP)
+def _block_sum(pst, fused, k, settle_n, scaled, scale_last, model, total, reg):
+    """
+    BlockMeanTest.block_mean's sums: total += the test parity; model: reg += s_k,i [w_k; 1].
+
+    The scale s_k,i is the one ``pst`` carries (Monitor._block_step): the test scale (1 if
+    unscaled) times the settle ramp.
+    """
+    ma = pst.shape[0]
+    for a in range(ma):
+        total[a] += pst[a]
+    if model:
+        ramp = k < settle_n
+        r = (k + 1) / settle_n if ramp else 1.0
+        for a in range(ma):
+            s = (scale_last[a] * r if ramp else scale_last[a]) if scaled else r
+            reg[a, 0] += s * fused[0]
+            reg[a, 1] += s * fused[1]
+            reg[a, 2] += s * fused[2]
+            reg[a, 3] += s
+
+
+@njit(cache=True, inline=_STEP)
+def _block_pbar(W, n, model, diag, total, reg, pbar):
+    """
+    Write the block's scaled mean pbar_i = r_i total_i / n (BlockMeanTest.block_mean).
+
+    r_i = sqrt(D_i / (D_i + max(u_i^T W_i u_i, 0))) (model_scale), u_i the regressor's mean
+    (model), else 1.
+    """
+    for a in range(total.shape[0]):
+        if model:
+            q = 0.0
+            for x in range(4):
+                t = 0.0
+                for y in range(4):
+                    t += W[a, x, y] * (reg[a, y] / n)
+                q += (reg[a, x] / n) * t
+            r = math.sqrt(diag[a] / (diag[a] + max(q, 0.0)))
+            pbar[a] = r * total[a] / n
+        else:
+            pbar[a] = total[a] / n
+
+
+@njit(cache=True, inline=_STEP)
+def _window_step(pst, fused, k, settle_n, scaled, scale_last, W, ci, sc, diag, window):
+    """
+    Step the re-measure window (Monitor._block_window_step, measuring): True at its end.
+
+    The block test's sums (_block_sum) into the window's; at a block's end its scaled mean
+    (_block_pbar) is the window's next row and the sums start again; True once it holds
+    window.blocks rows (the caller ends the window in the core: BlockMeanTest.remeasure).
+    """
+    total, reg, means = window
+    if sc[SC_WINDOW_N] >= ci[CI_WINDOW_BLOCKS]:
+        return True  # full (the core ends a window as it fills, never hands one over so)
+    model = ci[CI_BLOCK_MODEL] != 0
+    _block_sum(pst, fused, k, settle_n, scaled, scale_last, model, total, reg)
+    count = sc[SC_WINDOW_COUNT] + 1.0
+    sc[SC_WINDOW_K] = k
+    if count < ci[CI_BLOCK_N]:
+        sc[SC_WINDOW_COUNT] = count
+        return False
+    row = int(sc[SC_WINDOW_N])
+    _block_pbar(W, float(ci[CI_BLOCK_N]), model, diag, total, reg, means[row])
+    for a in range(total.shape[0]):
+        total[a] = 0.0
+        for x in range(4):
+            reg[a, x] = 0.0
+    sc[SC_WINDOW_COUNT] = 0.0
+    sc[SC_WINDOW_N] = row + 1.0
+    return row + 1 >= ci[CI_WINDOW_BLOCKS]
 
 
 @njit(cache=True, inline=_STEP)
@@ -1193,20 +1297,7 @@ def _block_end(k, W, ci, cf, block, block_state, pbar, z):
     scores, diag, alpha, half = block
     bllr, total, reg, blast = block_state
     ma = total.shape[0]
-    n = float(ci[CI_BLOCK_N])
-    model = ci[CI_BLOCK_MODEL] != 0
-    for a in range(ma):
-        if model:
-            q = 0.0
-            for x in range(4):
-                t = 0.0
-                for y in range(4):
-                    t += W[a, x, y] * (reg[a, y] / n)
-                q += (reg[a, x] / n) * t
-            r = math.sqrt(diag[a] / (diag[a] + max(q, 0.0)))
-            pbar[a] = r * total[a] / n
-        else:
-            pbar[a] = total[a] / n
+    _block_pbar(W, float(ci[CI_BLOCK_N]), ci[CI_BLOCK_MODEL] != 0, diag, total, reg, pbar)
     np.dot(scores, pbar, z)
     jmax = 0
     for a in range(ma):
