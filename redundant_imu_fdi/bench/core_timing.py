@@ -357,3 +357,51 @@ def transition_epoch_cost(rate: float = 1000.0, seconds: float = 17.0, calibrati
         'designs': {'designed': designed, 'bound_used': bounds, 'pending_at_end': pending},
         'faults_to_isolation': spans,
     }
+
+
+def window_set_cost(rate: float = 1000.0, calibration: float = 10.0, block_time: float = 0.5,
+                    seed: int = 3) -> dict:
+    """
+    CPU per sample-set of the node's session in the low-frequency test's re-measure window.
+
+    FdiSession as in :func:`transition_epoch_cost` with ``block_time`` s blocks, six gyros of
+    the dodecahedron in smooth random motion (a calibration in motion: the block test runs from
+    its end), a 10 sigma bias on gyro 2 from calibration + 10 s: after its isolation the set
+    left's test waits for a window of its own block means (core/block_test.py ``remeasure``).
+    Per set its pushes' CPU (this thread): the median over the window's sets, over the 8 s
+    before the fault, the isolating set's, and the core Monitor's epochs in the window (0: the
+    window ran compiled).
+    """
+    from redundant_imu_fdi.session import FdiSession
+    from redundant_imu_fdi.sim import Fault
+
+    cfg = FdiConfig.defaults().replace(sample_rate=float(rate), calibration_time=calibration,
+                                       event_log='', calibration_file='', block_time=block_time)
+    onset = calibration + 10.0
+    values = simulate(cfg.geometry(), onset + 12.0, rate, SmoothRandom(seed=seed), seed=seed,
+                      faults=[Fault(2, 'bias', onset, size=10.0)]).measurements
+    cpu = time.thread_time_ns
+    with cold_threshold_cache('bench_window_cache_'):
+        session = FdiSession(cfg, QuietOutputs(time.perf_counter_ns), background_designs=True,
+                             silence=lambda stamp: [0.0] * 6)
+        session.load_calibration()
+        mon, push = session.pipeline.monitor, session.push
+        sets, window, iso, core = [], [], None, 0
+        for k in range(values.shape[0]):
+            stamp, row, measuring = 1.7e9 + k / rate, values[k].tolist(), mon.block_measuring
+            core0, c = getattr(mon, 'core_epochs', 0), cpu()
+            events = [e for i in range(6) for r in push(i, stamp, row[i]) for e in r.events]
+            c = cpu() - c
+            if events and iso is None:
+                iso = c
+            elif measuring and iso is not None:
+                window.append(c)
+                core += getattr(mon, 'core_epochs', 0) - core0
+            elif onset - 8.0 <= k / rate < onset:
+                sets.append(c)
+        session.close()
+    return {'window_cpu_median_us': float(np.median(window)) / 1e3 if window else float('nan'),
+            'window_sets': len(window), 'window_core_epochs': int(core),
+            'before_cpu_median_us': float(np.median(sets)) / 1e3,
+            'isolating_cpu_us': float('nan') if iso is None else iso / 1e3,
+            'compiled': bool(session.compiled)}

@@ -196,6 +196,7 @@ def _core(rep: Report, s: dict, cmd: str) -> None:
             f'{cmd}  ({BASE_MONITOR_US:g} / the FastMonitor median)',
         )
     _transitions(rep, s, cmd)
+    _window(rep, cmd)
     k = kalman_step_cost(s['kf_steps'])
     rep.details['kalman'] = k
     c = f"{cmd}  (bench.core_timing.kalman_step_cost({s['kf_steps']}), interleaved)"
@@ -245,6 +246,24 @@ def _transitions(rep: Report, s: dict, cmd: str) -> None:
                 f['cpu_median_us'] / normal, 'x', c)
         if f['core_epochs'] is not None:
             rep.add('core', f'{what}: epochs the core Monitor ran', f['core_epochs'], 'count', c)
+
+
+def _window(rep: Report, cmd: str) -> None:
+    """Time the node's session in the block test's re-measure window after an isolation."""
+    from redundant_imu_fdi.bench.core_timing import window_set_cost
+
+    w = window_set_cost(1000.0, 10.0, 0.5)
+    rep.details['block_window'] = w
+    c = (f'{cmd}  (bench.core_timing.window_set_cost(1000 Hz, calibration 10 s, block_time '
+         f"0.5): FdiSession, {'compiled' if w['compiled'] else 'pure-Python'} Monitor, smooth "
+         'random motion, 10 sigma on gyro 2 at 20 s; CPU = this thread)')
+    what = 'session, block_time 0.5: sets in the re-measure window after an isolation'
+    rep.add('core', f'{what}: CPU median', w['window_cpu_median_us'], 'us', c)
+    rep.add('core', f'{what}: CPU median / the 8 s before the fault',
+            w['window_cpu_median_us'] / w['before_cpu_median_us'], 'x', c)
+    rep.add('core', f'{what}: epochs the core Monitor ran', w['window_core_epochs'], 'count', c)
+    rep.add('core', 'session, block_time 0.5: the isolating set: CPU', w['isolating_cpu_us'],
+            'us', c)
 
 
 def _replay(rep: Report, s: dict, cmd: str) -> None:
