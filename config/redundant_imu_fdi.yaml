@@ -219,16 +219,18 @@
     # a step, and the test never starts high); 0 = at once (the paper) [s]. Must be in [0,
     # 600] s.
     settle_time: 2.0
-    # Gyros, methods advanced / modified, opt-in: > 0 adds the low-frequency test beside the
+    # Gyros, methods advanced / modified: > 0 adds the low-frequency test beside the
     # per-sample one: a CUSUM per sensor on the parity's means over blocks of this time,
     # scaled by their spread measured in calibration (a small bias under a vibration that is
     # mostly high-frequency; after a calibration at rest the test waits and measures that
     # spread again over as many blocks in motion); the false-alarm budget is split in halves
     # between the two tests; at least 4 blocks of evidence carry it to B; 0 = off (the
-    # default: with it, the 3-IMU set after an isolation loses a healthy IMU more often;
-    # docs/results.md; the accelerometers': accel_block_time) [s]. Must be in [0, 60] s. And
-    # 0 or at least two periods.
-    block_time: 0.0
+    # paper). 0.5 s (the default): a 10 deg/s bias isolated within 5 s in 5 of 7 development
+    # flight runs and 21 of 37 held out (0: 2 and 10), no healthy isolation on the 27
+    # flights (docs/results.md, the issue 18 items); the accelerometers': accel_block_time
+    # [s]. Must be in [0, 60] s. Under two sample periods (sample_rate below 4 Hz for 0.5 s)
+    # the test is off, with a warning at configure naming block_time and sample_rate.
+    block_time: 0.5
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # Gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch

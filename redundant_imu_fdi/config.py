@@ -19,6 +19,11 @@ Decisions where the table is silent:
   m x 3 list is accepted by from_mapping (Python callers), not in a parameter file
   (rcl refuses nested lists, so from_yaml does too).
 - Integers are accepted for doubles; booleans are never accepted as numbers.
+- ``block_time`` under two sample periods is valid and turns the gyros' low-frequency test
+  off, said by :meth:`FdiConfig.notices` (the node logs it at configure): ROS passes every
+  declared parameter, so the default cannot be told from the same value given, and the
+  default must not refuse a valid ``sample_rate``. ``accel_block_time`` (default 0) under
+  two periods is refused.
 """
 from __future__ import annotations
 
@@ -260,7 +265,6 @@ class FdiConfig:
         within('false_alarm_mtbf', 1.0, MAX_TARGET_ARL / (self.m * self.sample_rate),
                f'the threshold design resolves run lengths (m x mtbf x sample_rate) up to '
                f'{MAX_TARGET_ARL:.0e} samples')
-        _check_block('block_time', self.block_time, period)
 
     def _check_accel(self) -> None:
         """
@@ -329,6 +333,25 @@ class FdiConfig:
 
     # ---------------------------------------------------------------- derived
     @property
+    def block_time_in_force(self) -> float:
+        """
+        Return the gyros' block time the Monitor runs: 0 (off) under two sample periods.
+
+        A block mean needs two samples; not a refusal (module docstring): the default and
+        the same value given are alike, and a valid low ``sample_rate`` is not refused.
+        """
+        return 0.0 if self.block_time < 2.0 * self.period else self.block_time
+
+    def notices(self) -> tuple[str, ...]:
+        """Return the warnings of these parameters: what is valid but not done as given."""
+        if 0.0 < self.block_time < 2.0 * self.period:
+            return (f'block_time {self.block_time:.4g} s is under two periods at sample_rate '
+                    f'{self.sample_rate:.4g} Hz ({2.0 * self.period:.4g} s): the low-frequency '
+                    'test is off (a block mean needs two samples; set block_time 0 to say so, '
+                    'or at least two periods to run it)',)
+        return ()
+
+    @property
     def m(self) -> int:
         return len(self.sensor_names)
 
@@ -396,7 +419,7 @@ class FdiConfig:
             'evidence_time': self.evidence_time,
             'settle_time': self.settle_time,
             'lag_model': self.lag_model,
-            'block_time': self.block_time,
+            'block_time': self.block_time_in_force,
             'motion_average_time': self.motion_average_time,
             'learn_lag_time': self.learn_lag_time,
             'learn_lag': self.learn_lag,

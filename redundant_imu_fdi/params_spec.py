@@ -559,17 +559,20 @@ PARAMS: tuple[Param, ...] = (
           'estimates meet data they were not calibrated on: a calibration in flight ends '
           'without a step, and the test never starts high); 0 = at once (the paper)',
           unit='s', group='detection', range='[0, 600]'),
-    Param('block_time', 'double', 0.0,
-          'gyros, methods advanced / modified, opt-in: > 0 adds the low-frequency test beside '
-          "the per-sample one: a CUSUM per sensor on the parity's means over blocks of this "
-          'time, scaled by their spread measured in calibration (a small bias under a '
-          'vibration that is mostly high-frequency; after a calibration at rest the test waits '
-          'and measures that spread again over as many blocks in motion); the false-alarm '
-          'budget is split in halves between the two tests; at least 4 blocks of evidence '
-          'carry it to B; 0 = off (the default: with it, the 3-IMU set after an isolation '
-          'loses a healthy IMU more often; '
-          "docs/results.md; the accelerometers': accel_block_time)", unit='s',
-          group='detection', range='[0, 60]', details='And 0 or at least two periods.'),
+    Param('block_time', 'double', 0.5,
+          'gyros, methods advanced / modified: > 0 adds the low-frequency test beside the '
+          "per-sample one: a CUSUM per sensor on the parity's means over blocks of this time, "
+          'scaled by their spread measured in calibration (a small bias under a vibration that '
+          'is mostly high-frequency; after a calibration at rest the test waits and measures '
+          'that spread again over as many blocks in motion); the false-alarm budget is split in '
+          'halves between the two tests; at least 4 blocks of evidence carry it to B; 0 = off '
+          '(the paper). 0.5 s (the default): a 10 deg/s bias isolated within 5 s in 5 of 7 '
+          'development flight runs and 21 of 37 held out (0: 2 and 10), no healthy isolation '
+          'on the 27 flights (docs/results.md, the issue 18 items); '
+          "the accelerometers': accel_block_time", unit='s',
+          group='detection', range='[0, 60]',
+          details='Under two sample periods (sample_rate below 4 Hz for 0.5 s) the test is '
+                  'off, with a warning at configure naming block_time and sample_rate.'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),

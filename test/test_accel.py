@@ -698,6 +698,9 @@ def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only
     """
     accel_block_time (opt-in) runs the block test in the accelerometers' Monitor only.
 
+    The gyros' block_time (default 0.5 s) is independent of it both ways; pinned 0 here so
+    the gyros' Monitor shows that it runs none of the accelerometers' test.
+
     Built as every face builds it (FdiSession over FdiConfig: the node, replay, realdata and
     the flight study): after calibration the accelerometers' block statistics run (compiled
     where the node's default compiles) on the healthy turning set, nothing isolated; the gyros'
@@ -709,7 +712,10 @@ def test_accel_block_time_runs_the_low_frequency_test_on_the_accelerometers_only
     assert FdiConfig.from_mapping(_base()).accel_monitor_config().block_time == 0.0
     gyros = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, block_time=0.5))
     assert gyros.accel_monitor_config().block_time == 0.0  # the gyros' block_time is theirs
-    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5))
+    both = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5))
+    assert both.monitor_config().block_time == 0.5  # the gyros' default, not accel_block_time's
+    cfg = FdiConfig.from_mapping(_params(FOUR, FOUR_POS, 50.0, accel_block_time=0.5,
+                                         block_time=0.0))
     assert cfg.monitor_config().block_time == 0.0
     session = FdiSession(cfg, None, event_log=False, calibration_file='', guard=False)
     acc = session.pipeline.accel_monitor

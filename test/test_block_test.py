@@ -322,28 +322,63 @@ def test_a_run_of_capped_and_floored_blocks_decides_the_same_for_any_b(pattern, 
     assert seen == {alarm}
 
 
-def test_opt_in_off_in_the_node_the_paper_and_monitor_config_and_compiled_when_on():
+def test_on_in_the_node_off_in_the_paper_and_the_core_default_and_compiled():
     """
-    block_time is 0 in the node's parameters, in FdiConfig.paper() and in MonitorConfig.
+    block_time is 0.5 s in the node's parameters, 0 in FdiConfig.paper() and MonitorConfig.
 
-    Opt-in: with it the 3-IMU set after an isolation loses a healthy IMU in more flight fault
-    runs (docs/results.md "Real flights"); the paper's method and the detector-level studies
-    have no low-frequency test. On (0.5 s given), it runs compiled.
+    The node's default since the flight study (docs/results.md, issue 18 item 2: a 10 deg/s
+    bias found within 5 s in more runs, no healthy isolation); the paper's method and the
+    detector-level studies have no low-frequency test (the core's own default). On, it runs
+    compiled; off, too.
     """
     cfg = FdiConfig.from_mapping({})
-    assert cfg.block_time == 0.0
-    assert cfg.monitor_config().block_time == 0.0
+    assert cfg.block_time == 0.5 and cfg.accel_block_time == 0.0
+    assert cfg.monitor_config().block_time == 0.5 and cfg.notices() == ()
     assert FdiConfig.paper().block_time == 0.0
     assert FdiConfig.paper().monitor_config().block_time == 0.0
     assert MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0
                          ).block_time == 0.0
-    mc = FdiConfig.from_mapping({'block_time': 0.5}).monitor_config()
-    assert mc.block_time == 0.5
+    mc = cfg.monitor_config()
     assert not_covered(mc) == ''
     assert not_covered(cfg.monitor_config(block_time=0.0)) == ''
     with pytest.raises(ValueError, match='block_time'):
         MonitorConfig(names=('a', 'b', 'c', 'd'), noise_std=0.1, sample_rate=100.0,
                       block_time=-1.0)
+
+
+#: the lowest sample rates: the default 0.5 s is two periods at 4 Hz
+LOW_RATE = {'sensor_timeout': 2.0, 'time_jump_threshold': 2.0}
+
+
+@pytest.mark.parametrize('rate, given', [(2.0, {}), (2.0, {'block_time': 0.5}), (1.0, {}),
+                                         (50.0, {'block_time': 0.02})])
+def test_a_block_under_two_periods_turns_the_test_off_with_a_warning(rate, given):
+    """
+    block_time under two sample periods: valid, the test off, a warning naming both.
+
+    ROS passes every declared parameter, so the default and the same value given are alike
+    (provenance by value); a valid sample_rate (from 1 Hz) is never refused for the default.
+    The parameter keeps its value (what ROS shows); the Monitor runs without the test.
+    """
+    cfg = FdiConfig.from_mapping({**LOW_RATE, 'sample_rate': rate, **given})
+    value = given.get('block_time', 0.5)
+    assert cfg.block_time == value and cfg.block_time_in_force == 0.0
+    assert cfg.monitor_config().block_time == 0.0
+    (text,) = cfg.notices()
+    assert text.startswith(f'block_time {value:g} s is under two periods at sample_rate '
+                           f'{rate:g} Hz') and 'low-frequency test is off' in text
+    mon = Monitor(cfg.geometry(), cfg.monitor_config())
+    assert mon._block is None  # no low-frequency test, the per-sample budget whole
+    assert mon._params.false_alarm_mtbf == cfg.false_alarm_mtbf
+
+
+def test_a_block_of_two_periods_runs_and_0_is_off_without_a_warning():
+    """At 4 Hz the default 0.5 s is two periods: on; 0 (off as asked) warns of nothing."""
+    on = FdiConfig.from_mapping({**LOW_RATE, 'sample_rate': 4.0})
+    assert on.notices() == () and on.monitor_config().block_time == 0.5
+    assert Monitor(on.geometry(), on.monitor_config())._block.n_block == 2
+    off = FdiConfig.from_mapping({**LOW_RATE, 'sample_rate': 2.0, 'block_time': 0.0})
+    assert off.notices() == () and off.monitor_config().block_time == 0.0
 
 
 def test_compiled_monitor_runs_the_block_test_as_the_core_does():
@@ -477,7 +512,7 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     """
     10 deg/s on imu3_gx at 12 s: found within 5 s by the block test only.
 
-    Not within 5 s without the block test (block_time 0 given, as the node's default);
+    Not within 5 s without the block test (block_time 0 given: the per-sample test alone);
     within 5 s with it (0.5 s blocks; 4.0 s on this seed, at least 2 s by the bound), imu_3
     alone, and the healthy flight loses nothing; the event says the block test decided.
     Seeded: the outcome is one run's, not a rate.

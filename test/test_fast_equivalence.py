@@ -786,7 +786,8 @@ def test_accelerometer_monitor_with_the_low_frequency_test_compiled_gives_the_co
         'accel_fields': ['x', 'y', 'z'] * 4, 'accel_axes': axes.ravel().tolist(),
         'accel_positions': [0.0] * 36, 'calibration_time': SHORT_CAL, 'accel_block_time': 0.5})
     mc = cfg.accel_monitor_config()
-    assert mc.block_time == 0.5 and cfg.monitor_config().block_time == 0.0
+    # the accelerometers' own block time; the gyros keep theirs (block_time, default 0.5 s)
+    assert mc.block_time == 0.5 and cfg.monitor_config().block_time == cfg.block_time == 0.5
     traj = SmoothRandom(seed=6, std=math.radians(30.0))
     acc = simulate_accel(axes, np.zeros((12, 3)), 30.0, 50.0, traj, noise_std=0.06, errors=None,
                          seed=6, t0=1.0, faults=[Fault(4, 'bias', 20.0, size=1.5)])

@@ -147,6 +147,10 @@ DETECTED = {
 
 
 MOTION_FAULTS = ('scale', 'stuck')
+#: the kinds the low-frequency test isolates first, in 3 s of 0.5 s blocks (its bound: 4 blocks
+#: of evidence): a 1 sigma/s ramp (its block means step up block by block) and the spikes
+#: (their block means are several block-noise sigmas), both before the per-sample CUSUM
+BLOCK_DECIDES = ('ramp', 'spikes')
 
 
 @pytest.mark.parametrize('sensor', SENSORS)
@@ -163,9 +167,11 @@ def test_fault_isolates_the_faulty_gyro_only(kind: str, sensor: int, from_onset)
     ev = run.events[0]
     assert ev.reason == 'sprt'
     assert ONSET <= ev.stamp <= ONSET + window
-    # the deciding test's statistic over its own threshold: the per-sample llr over B (the
-    # low-frequency test, S over B_b, is opt-in: block_time 0 in the node's defaults)
-    assert ev.test == 'sample' and ev.llr >= ev.threshold > 0
+    # the deciding test's statistic over its own threshold: the per-sample llr over B, or the
+    # low-frequency test's S over B_b (block_time 0.5 s, the node's default) for the kinds
+    # whose 0.5 s means leave the block noise first (BLOCK_DECIDES)
+    assert ev.test == ('block' if kind in BLOCK_DECIDES else 'sample')
+    assert ev.llr >= ev.threshold > 0
     # Page's change-time estimate: the last zero of that CUSUM, before the alarm; it may
     # precede the onset by noise-driven excursions (a few seconds at most at this design).
     assert ONSET - 5.0 <= ev.onset_stamp <= ev.stamp
@@ -309,7 +315,6 @@ BAD_PARAMETERS = [
     ('settle_time', -1.0),
     ('block_time', -0.5),
     ('block_time', 61.0),
-    ('block_time', 0.02),  # one period at 50 Hz: a block mean needs two samples
     ('accel_block_time', -0.5),
     ('accel_block_time', 61.0),
     ('motion_average_time', -0.5),
@@ -417,6 +422,7 @@ EDGES = [
     ('sample_rate', 1.0, {'sensor_timeout': 2.0, 'time_jump_threshold': 2.0}),
     ('sample_rate', 10_000.0, {}),
     ('block_time', 0.04, {}),  # two periods at 50 Hz
+    ('block_time', 0.02, {}),  # one: valid, the test off with a warning (test_block_test.py)
     ('accel_block_time', 0.04, {}),
     ('accel_block_time', 60.0, {}),
 ]

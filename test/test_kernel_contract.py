@@ -290,8 +290,9 @@ def test_the_kernel_indexes_the_rings_by_their_own_length(monkeypatch):
                          (mk, 'STAMP_RING'), (mk, 'GUARD_RING')):
         monkeypatch.setattr(module, name, 64)
     # the unbounded test (evidence_time 0): the 12 sigma bias meets a sensitivity of 0.2 after
-    # this short calibration in motion, and the isolation it needs comes 5.9 s after onset
-    cfg = _config(0, 3.0, 5e-4, evidence_time=0.0)
+    # this short calibration in motion, and the isolation it needs comes 5.9 s after onset;
+    # the per-sample test alone (block_time 0): its rings are the subject
+    cfg = _config(0, 3.0, 5e-4, evidence_time=0.0, block_time=0.0)
     sim = simulate(cfg.geometry(), 12.0, RATE, SmoothRandom(seed=6), noise_std=5e-4, seed=6,
                    faults=[Fault(2, 'bias', 6.0, size=12.0)])
     ref = Monitor(cfg.geometry(), cfg.monitor_config())

@@ -176,6 +176,33 @@ def test_a_bad_override_fails_configure_naming_it(make_node, line, name, reason)
     assert node.config_error.parameter == name and reason in node.config_error.reason
 
 
+def test_the_default_block_time_at_2_hz_configures_with_the_test_off_and_a_warning(make_node):
+    """
+    At 2 Hz the default block_time (0.5 s) is under two periods: configure succeeds, warns.
+
+    The warning names block_time and sample_rate; the Monitor runs without the test.
+    """
+    node = make_node('-p', 'sample_rate:=2.0', '-p', 'sensor_timeout:=2.0',
+                     '-p', 'time_jump_threshold:=2.0')
+    warned = []
+    logger = node.get_logger()
+
+    class Recording:
+        def warning(self, text, *a, **k):
+            warned.append(text)
+            return logger.warning(text, *a, **k)
+
+        def __getattr__(self, name):
+            return getattr(logger, name)
+
+    recording = Recording()
+    node.get_logger = lambda: recording
+    assert node.trigger_configure() == SUCCESS
+    assert node.config.block_time == 0.5 and node._pipeline.monitor.config.block_time == 0.0
+    assert [t for t in warned if t.startswith('block_time 0.5 s is under two periods at '
+                                              'sample_rate 2 Hz')], warned
+
+
 def test_integers_and_one_value_lists_in_a_file_are_taken(make_node):
     node = make_node(file_text='    sample_rate: 100\n    noise_std: 1.0e-5\n'
                                '    quantization: [0, 0, 0, 0]\n'

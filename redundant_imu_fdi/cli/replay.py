@@ -149,6 +149,8 @@ def load_config(params: str | None, method: str | None):
         raise CliError(f'{params}: cannot read parameter file ({one_line(e)})') from None
     except Exception as e:  # noqa: BLE001 - YAML syntax errors and the like
         raise CliError(f'{params}: bad parameter file ({one_line(e)})') from None
+    for text in cfg.notices():  # as the node warns at configure
+        print(f'warning: {text}', file=sys.stderr)
     return cfg
 
 

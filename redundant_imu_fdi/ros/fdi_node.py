@@ -253,6 +253,8 @@ class FdiNode(LifecycleNode):
                 raise unknown_parameters_error(unknown)
             self.config = FdiConfig.from_mapping(self._parameter_mapping())
             check_topics(self.config, self.get_name(), self.get_namespace())
+            for text in self.config.notices():  # valid, not done as given (block_time)
+                self.get_logger().warning(text)
             self._build()
         except ConfigError as e:
             return self._failed('configure', e)
