@@ -24,10 +24,11 @@ anew (X and W changed). After a stored calibration with ``remeasure_noise``, the
 run in the core; at their end the set is configured for that noise and the pack built anew.
 The kernel runs on one MonitorState (core/monitor_state.py: the one table of what it shares
 with the core), built once per configuration (``_pack``) in the kernel's layout and checked
-against the spec; at each hand-over the core exports its state into it and imports it back. The accelerometers' Monitor is this class too (fast/swap.use_fast swaps
-both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
-into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
-value's running mean, ``motion_reference_time``) is kernel state; an epoch held
+against the spec; at each hand-over the core exports its state into it and imports it back.
+The accelerometers' Monitor is this class too (fast/swap.use_fast swaps both): its per-epoch
+extra variance (``variance``, the lever-arm compensation) is a kernel input, into the test's
+variance and, while calibrating, the KF's R; its motion reference (the fused value's running
+mean, ``motion_reference_time``) is kernel state; an epoch held
 (``testable=False``: no fused gyro rate) runs the core; its low-frequency test's window after
 the gyros' calibration at rest starts between epochs (the pipeline: ``hold_block_for_motion``,
 ``start_block_window`` drop the pack) and runs compiled as the gyros' does. A field that a later
