@@ -229,6 +229,13 @@
     # docs/results.md; the accelerometers': accel_block_time) [s]. Must be in [0, 60] s. And
     # 0 or at least two periods.
     block_time: 0.0
+    # Gyros and accelerometers, with a low-frequency test, opt-in: while its block noise is
+    # measured again in motion (the window after a calibration at rest or an isolation) the
+    # test already decides, each block weighed against the window's blocks before every run
+    # of evidence under way (their upper-bounded spread, never below calibration's); false =
+    # it holds until the window's end (with it the window's epochs run in the core Monitor,
+    # not the compiled one).
+    block_window_trial: false
     # The motion-aware variance model (lowers sensitivity in violent motion, not at rest).
     motion_model: true
     # Gyros: > 0 makes the motion-aware variance the mean over this time of its one-epoch

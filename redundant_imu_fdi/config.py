@@ -397,6 +397,7 @@ class FdiConfig:
             'settle_time': self.settle_time,
             'lag_model': self.lag_model,
             'block_time': self.block_time,
+            'block_window_trial': self.block_window_trial,
             'motion_average_time': self.motion_average_time,
             'learn_lag_time': self.learn_lag_time,
             'learn_lag': self.learn_lag,
@@ -467,6 +468,7 @@ class FdiConfig:
             'evidence_time': self.evidence_time,
             'settle_time': self.settle_time,
             'block_time': self.accel_block_time,
+            'block_window_trial': self.block_window_trial,
             'noise_unknown': ACCEL_NOISE_UNKNOWN,
             'motion_budget': ACCEL_MOTION_BUDGET,
             'motion_reference_time': (

@@ -570,6 +570,13 @@ PARAMS: tuple[Param, ...] = (
           'loses a healthy IMU more often; '
           "docs/results.md; the accelerometers': accel_block_time)", unit='s',
           group='detection', range='[0, 60]', details='And 0 or at least two periods.'),
+    Param('block_window_trial', 'bool', False,
+          'gyros and accelerometers, with a low-frequency test, opt-in: while its block noise '
+          'is measured again in motion (the window after a calibration at rest or an '
+          "isolation) the test already decides, each block weighed against the window's "
+          'blocks before every run of evidence under way (their upper-bounded spread, never '
+          "below calibration's); false = it holds until the window's end (with it the "
+          "window's epochs run in the core Monitor, not the compiled one)", group='detection'),
     Param('motion_model', 'bool', True,
           'the motion-aware variance model (lowers sensitivity in violent motion, not at rest)',
           group='detection'),

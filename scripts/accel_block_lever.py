@@ -15,6 +15,7 @@ lever arm; the block test, its noise measured at rest, does not.
 import argparse
 
 import numpy as np
+from redundant_imu_fdi.cli.realdata import parse_set
 from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core.pipeline import FdiPipeline
 from redundant_imu_fdi.formats import mimu4444 as M
@@ -38,8 +39,8 @@ class AfterRest:
         return self.inner.rate(t) * (x * x * (3.0 - 2.0 * x))[..., None]
 
 
-def config(positions: bool, block_time: float) -> FdiConfig:
-    """Return the node's configuration of the layout, gyros and accelerometers on one topic."""
+def config(positions: bool, block_time: float, extra: dict | None = None) -> FdiConfig:
+    """Return the node's configuration of the layout, gyros and accelerometers (+ extra)."""
     axes = np.vstack(M.ROTATIONS).ravel().tolist()
     names = [f'imu{k + 1}_g{a}' for k in range(8) for a in 'xyz']
     topics = [f'/imu_{k + 1}/data' for k in range(8) for _ in range(3)]
@@ -51,7 +52,8 @@ def config(positions: bool, block_time: float) -> FdiConfig:
         'accel_fields': ['x', 'y', 'z'] * 8, 'accel_axes': axes,
         'accel_positions': np.repeat(np.asarray(pos, float), 3, axis=0).ravel().tolist(),
         'saturation_limit': M.GYRO_SATURATION_LIMIT,
-        'accel_saturation_limit': M.ACCEL_SATURATION_LIMIT, 'accel_block_time': block_time})
+        'accel_saturation_limit': M.ACCEL_SATURATION_LIMIT, 'accel_block_time': block_time,
+        **(extra or {})})
 
 
 def first_event(cfg: FdiConfig, gyro, acc) -> str:
@@ -77,7 +79,10 @@ def main() -> None:
     ap.add_argument('--positions', action='store_true', help='configure the true positions')
     ap.add_argument('--seeds', default='3,4')
     ap.add_argument('stds', nargs='+', type=float, help='rad/s per axis')
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help='a node parameter on top of the case (YAML value; repeatable)')
     args = ap.parse_args()
+    extra = parse_set(args.set)
     axes = np.vstack(M.ROTATIONS)
     for std in args.stds:
         for seed in (int(s) for s in args.seeds.split(',')):
@@ -89,7 +94,7 @@ def main() -> None:
                                                          correlation_time=1.0),
                                noise_std=0.06, errors=None, seed=seed, t0=1.0)
             for bt in (0.0, 0.5):
-                ev = first_event(config(args.positions, bt), g, a)
+                ev = first_event(config(args.positions, bt, extra), g, a)
                 print(f'positions {"configured" if args.positions else "0"}, {std:g} rad/s rms, '
                       f'seed {seed}, accel_block_time {bt:g}: first accelerometer event {ev}',
                       flush=True)

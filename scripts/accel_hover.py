@@ -14,7 +14,7 @@ calibration at rest is issue 18 item 5's, not the accelerometers'),
 and 5 m/s^2 on imu3_az, then imu3_ax, from ``--onset`` s, each run to 5 s after it: the delay
 to imu_3's isolation, and anything else isolated.
 
-    python scripts/accel_hover.py [--seeds 0-4] [--hover 2] [--turns 25] [--onset 12]
+    python scripts/accel_hover.py [--seeds 0-4] [--hover 2] [--turns 25] [--onset 12] [--set k=v]
 """
 import argparse
 import math
@@ -22,7 +22,7 @@ from pathlib import Path
 import tempfile
 
 from redundant_imu_fdi.cli import results_flight as rf
-from redundant_imu_fdi.cli.realdata import evaluate
+from redundant_imu_fdi.cli.realdata import evaluate, parse_set
 from redundant_imu_fdi.sim.flight import flight, FlightSpec, write_csv
 
 DEG = math.pi / 180.0
@@ -56,7 +56,10 @@ def main() -> None:
     ap.add_argument('--duration', type=float, default=40.0)
     ap.add_argument('--block-times', default='0,0.5')
     ap.add_argument('--max-rate', type=float, default=200.0, help="deg/s: the turns' amplitude")
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help="a node parameter on top of the study's (YAML value; repeatable)")
     args = ap.parse_args()
+    extra = parse_set(args.set)
     tmp = Path(tempfile.mkdtemp())
     for seed in seeds(args.seeds):
         spec = FlightSpec(duration=args.duration, seed=seed, static_time=args.turns,
@@ -64,7 +67,7 @@ def main() -> None:
                           accel_positions=BOX, max_rate=args.max_rate * DEG)
         rec = write_csv(tmp / f'seed{seed}', *flight(spec))
         for bt in (float(b) for b in args.block_times.split(',')):
-            params = {**rf.USER, **rf.FLIGHT, 'accel_block_time': bt}  # the default's row
+            params = {**rf.USER, **rf.FLIGHT, **extra, 'accel_block_time': bt}  # the default's row
             h = evaluate(rec, params, [], fmt='ansfl_quad')
             healthy = first_isolations(h)
             cells = []

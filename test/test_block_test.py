@@ -19,7 +19,7 @@ from redundant_imu_fdi.config import FdiConfig
 from redundant_imu_fdi.core import chi_square, threshold
 from redundant_imu_fdi.core.block_test import (
     BLOCK_EVIDENCE, BLOCK_FLOOR_RATIO, block_means, BLOCK_STEPS, BlockMeanTest, cross_fitted,
-    sigma_upper, sum_spread_upper
+    sigma_upper, sum_spread_upper, TRIAL_BLOCKS
 )
 from redundant_imu_fdi.core.geometry import Geometry
 from redundant_imu_fdi.core.monitor import Mode, Monitor, MonitorConfig
@@ -496,6 +496,36 @@ def test_block_test_finds_a_bias_the_per_sample_test_cannot(rough):
     assert first['test'] == 'block' and first['llr_over_b'] >= 1.0, first
 
 
+def test_the_windows_trial_finds_a_bias_in_the_turns_after_a_ground_boot(tmp_path):
+    """
+    Ground boot, turns from 20 s, 5 m/s^2 on imu3_az from 26 s: the trial decides in the window.
+
+    scripts/accel_hover.py's flight (4 co-aligned IMUs, arms of a 6 x 4 x 1 cm box configured
+    as 0), seed 1, hover 0, the study's parameters with accel_block_time 0.5: the window
+    starts 0.14 s into the turns and holds 16 blocks, so the bias starts inside it. Without
+    the trial the test holds until the window's end (28.14 s), whose spread then holds the
+    bias: not found by 31 s. With ``block_window_trial``: the block test isolates imu_3 within
+    5 s (2.14 s on this seed: 11 clean blocks before it, 4 capped blocks), nothing before.
+    Seeded: the outcome is one run's, not a rate.
+    """
+    hover = load_script(Path(__file__).resolve().parents[1] / 'scripts' / 'accel_hover.py',
+                        'accel_hover')
+    spec = FlightSpec(duration=40.0, seed=1, static_time=20.0, static_rate=0.0,
+                      accel_vibration_std=hover.VIBRATION, accel_positions=hover.BOX,
+                      max_rate=200.0 * DEG)
+    rec = write_csv(tmp_path / 'boot', *flight(spec))
+    bias = [f'imu3_az:bias:26.0:{rf.ACCEL_SIZE}']
+    params = {**rf.USER, **rf.FLIGHT, 'accel_block_time': 0.5}
+    without = evaluate(rec, params, bias, fmt='ansfl_quad', end=31.0)
+    assert rf.fault_outcome(without, 'imu3_az', 26.0, accel=True)['delay'] is None
+    r = evaluate(rec, {**params, 'block_window_trial': True}, bias, fmt='ansfl_quad', end=31.0)
+    out = rf.fault_outcome(r, 'imu3_az', 26.0, accel=True)
+    assert out['delay'] is not None and out['delay'] <= 5.0, r['accel_isolations']
+    assert out['others'] == [], out
+    first = r['accel_isolations'][0]
+    assert first['test'] == 'block' and first['t'] > 26.0, first
+
+
 # ------------------------------------------------------------------ a shared flight
 @needs_shared
 def test_shared_flight_block_test_finds_10_deg_s_on_horizontal_1():
@@ -576,3 +606,34 @@ def test_a_drift_the_bias_tracking_follows_isolates_nothing():
     """
     events = _drift_run(100.0, 0.11 * DEG / 60.0, 400.0, seed=5)
     assert events == [], [(e.stamp, e.sensor_name, e.reason) for e in events]
+
+
+def test_the_windows_trial_scores_on_the_spread_of_its_blocks_and_keeps_its_design():
+    """
+    BlockMeanTest.trial: the scores of the noise remeasure would set from the same blocks.
+
+    Seeded white block means of 3 x calibration's block noise (8 blocks): the trial's scores
+    are those configure gives after remeasure on them (to rounding), its alpha_j and B_b the
+    window's start's (no root found again), the block noise itself untouched (the window's
+    end measures it); fewer than TRIAL_BLOCKS blocks change nothing, and quieter blocks than
+    calibration's leave calibration's scores (never below its noise).
+    """
+    t, g = _calibrated(np.full(12, 2.0 * DEG))
+    idx = np.arange(12)
+    rest = t.block_noise.copy()
+    scores0, alpha0, b0 = t.score_matrix, t.alpha.copy(), t.threshold
+    rng = np.random.default_rng(3)
+    means = (rng.normal(size=(8, 12)) * 3.0 * rest) @ g.projector.T
+    assert not t.trial(means[:TRIAL_BLOCKS - 1], idx, g.projector)
+    np.testing.assert_array_equal(t.score_matrix, scores0)
+    assert t.trial(0.01 * means, idx, g.projector)  # quieter than rest: rest's stands
+    np.testing.assert_allclose(t.score_matrix, scores0, rtol=1e-9, atol=1e-9)
+    assert t.trial(means, idx, g.projector)
+    trial_scores = t.score_matrix
+    np.testing.assert_array_equal(t.alpha, alpha0)
+    assert t.threshold == b0
+    np.testing.assert_array_equal(t.block_noise, rest)  # the window's end measures it
+    t.remeasure(means, idx, g.projector)
+    t.configure(idx, g.projector, True)
+    np.testing.assert_allclose(trial_scores, t.score_matrix, rtol=1e-9, atol=1e-12)
+    assert np.all(t.block_noise > 2.0 * rest)  # 3 x the spread, bound above over 7 dof

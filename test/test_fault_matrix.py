@@ -344,6 +344,7 @@ BAD_PARAMETERS = [
     ('learn_rise', 'on'),  # a string, not a bool
     ('remeasure_noise', 'on'),  # a string, not a bool
     ('learn_model_error', 'on'),  # a string, not a bool
+    ('block_window_trial', 'on'),  # a string, not a bool
     ('kf_robust', 'yes'),  # a string, not a bool
     ('fast_io', 'true'),  # a string, not a bool
     ('compiled', 1),  # an integer, not a bool

@@ -105,6 +105,29 @@ never has it. Only a calibration at rest (its median epoch's rate within REST_SI
 fused noise: core/monitor.py) that left X unseen waits: one in motion measured its block
 noise in motion already and is unchanged.
 
+The window's trial (``block_window_trial``, opt-in): the test need not hold while the window
+fills. Each block of the window is weighed against the spread of the window's blocks before
+it, as :meth:`BlockMeanTest.remeasure` would measure it from them (centred, chi-square with
+their n - 1 degrees of freedom, never below the calibration's; at least TRIAL_BLOCKS of them:
+2 degrees of freedom bound the spread at 4.4 x its estimate): its scores are that noise's,
+its alpha_j and B_b those of the window's start (a CUSUM of unit-variance scores keeps its
+run length for any noise they are scored on, and no root of B_b is found again: a root costs
+about a second). Its false-alarm argument is the calibration's: each block is weighed against
+an upper bound measured on other blocks, of the same motion. No block a statistic sums is in
+the spread it is weighed against: while a run is under way (S_j > 0) the spread is frozen at
+the blocks before the first block of the earliest run (the cut moves only forward), so a bias
+that starts a run does not raise the spread it is weighed against. TRIAL_GAP blocks before the cut
+stay out too: a bias that starts inside a block puts only a part of itself into that block,
+which may start no run. A bias present from the window's start is the window's mean, not its
+spread, and the blocks carry it in full (as after the window). The window then ends at the
+first block of its length or after with no run under way, and is measured from all its
+blocks as before: a run goes on to its decision on the spread it started on. What it cannot
+do: weigh a bias that starts within the window's first TRIAL_BLOCKS + TRIAL_GAP blocks on a
+spread without it, nor, from a few blocks, on a tight one (a 5 m/s^2 bias 1.9 s into the
+first turns after a ground boot: 3 blocks, a bound 4.4 x their spread, z about 3 against the
+capped step's 3.6: docs/results.md "The accelerometers in flight"). With the trial the
+window's epochs run in the core Monitor (without it, compiled: fast/monitor.py).
+
 The accelerometers' Monitor (whose X the compensator does not learn after calibration), after
 the gyros' calibration at rest, runs on the calibration's block noise while the body's
 rotation stays as calibration's, and its window starts at the first window of a block's
@@ -148,6 +171,13 @@ MIN_BLOCKS = 4
 CROSS_FOLDS = 4
 #: blocks per batch of the re-measure window's batch means (the blocks the CUSUM sums to B_b)
 WINDOW_BATCH = int(BLOCK_EVIDENCE)
+#: the fewest window blocks the window's trial weighs the next against: 2 degrees of freedom,
+#: whose 95 % bound is 4.4 x their spread (1 degree: 16 x, a bias of a few block stds unseen)
+TRIAL_BLOCKS = 3
+#: the window's blocks just before a run (or the block stepped) its trial leaves out of the
+#: spread: a bias that starts inside a block puts only a part of itself into that one, which
+#: may start no run and would then raise the spread the next blocks are weighed against
+TRIAL_GAP = 1
 
 
 @dataclass
@@ -377,11 +407,10 @@ class BlockMeanTest:
         if noise is None or noise.size <= int(max(idx)) or not np.all(np.isfinite(noise[idx])):
             return
         s2 = noise[idx] ** 2
-        sigma_plus = np.linalg.pinv((projector * s2) @ projector.T)
-        info = np.einsum('ij,jk,ki->i', projector.T, sigma_plus, projector)  # v^T S+ v
-        if not np.all(info > 0):
+        scored = self._scores_of(s2, projector)
+        if scored is None:
             return
-        self._scores = (projector.T @ sigma_plus) / np.sqrt(info)[:, None]
+        self._scores, info = scored
         self._diag = np.einsum('ij,j,ij->i', projector, s2, projector)  # Sigma_ii
         alpha = np.maximum(self.ratio * np.sqrt(s2 * info), MIN_BLOCK_ALPHA)
         target = len(idx) * self._mtbf * self._block_rate
@@ -392,6 +421,36 @@ class BlockMeanTest:
         self.isolating = bool(isolating)
         self._hi = self.threshold / BLOCK_STEPS
         self._lo = -self._hi / BLOCK_FLOOR_RATIO
+
+    @staticmethod
+    def _scores_of(s2: np.ndarray, projector: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Score rows v_j^T Sigma^+ / sqrt(v_j^T Sigma^+ v_j) and v^T Sigma^+ v of s2 (None: 0)."""
+        sigma_plus = np.linalg.pinv((projector * s2) @ projector.T)
+        info = np.einsum('ij,jk,ki->i', projector.T, sigma_plus, projector)  # v^T S+ v
+        if not np.all(info > 0):
+            return None
+        return (projector.T @ sigma_plus) / np.sqrt(info)[:, None], info
+
+    def trial(self, means: np.ndarray, idx: np.ndarray, projector: np.ndarray) -> bool:
+        """
+        Weigh the re-measure window's next blocks against the spread of its blocks ``means``.
+
+        The window's trial (module docstring): the scores of s_j = max(s_j, s_j,motion(means)),
+        the block noise :meth:`remeasure` would set from these blocks (centred, chi-square with
+        n - 1 degrees of freedom), never below the calibration's. alpha_j, B_b (the design
+        in units of each score's own sigma) and D_i (the model scale's, so the window's own
+        block means) stay those :meth:`configure` set: no new root of B_b. False (nothing
+        changed): fewer than TRIAL_BLOCKS blocks, the test off, or unscorable.
+        """
+        means = np.asarray(means, float)
+        if means.shape[0] < TRIAL_BLOCKS or not self.ready:
+            return False
+        noise = np.maximum(self.block_noise[idx], self._moving_noise(means, projector))
+        scored = self._scores_of(noise**2, projector)
+        if scored is None:
+            return False
+        self._scores = scored[0]
+        return True
 
     @property
     def score_matrix(self) -> np.ndarray | None:
@@ -461,6 +520,14 @@ class BlockMeanTest:
         pbar = self.block_mean(state, parity, k, rate, scale, model)
         if pbar is None:
             return False
+        self.step_mean(state, pbar)
+        return True
+
+    def step_mean(self, state: BlockState, pbar: np.ndarray, k: int | None = None) -> None:
+        """Update S on the block mean ``pbar`` (ma,) that ended at epoch ``k`` (None: state.k)."""
+        if k is not None:
+            state.k = k
+        k = state.k
         z = np.abs(self.scores(pbar))
         inc = self.alpha * (z - self._half)
         if self.isolating:  # (22)-(24): only the most likely faulty sensor's may rise
@@ -473,7 +540,6 @@ class BlockMeanTest:
         llr += inc
         np.maximum(llr, 0.0, out=llr)
         state.last_reset[llr == 0.0] = k
-        return True
 
     def statistic(self, state: BlockState) -> np.ndarray:
         return state.llr

@@ -95,7 +95,7 @@ import math
 import numpy as np
 
 from . import decision
-from .block_test import BlockMeanTest, cross_fitted
+from .block_test import BlockMeanTest, cross_fitted, TRIAL_BLOCKS, TRIAL_GAP
 from .compensator import Compensator, LEARN_GATE as COMPENSATOR_LEARN_GATE, REST_SIGMA
 from .data_check import Finding, mounting_findings, mounting_fit
 from .decision import CascadeGuard
@@ -128,7 +128,7 @@ LEARN_GATE = COMPENSATOR_LEARN_GATE
 #: the low-frequency test's phases after a calibration that left X unseen (core/block_test.py):
 #: none (it runs, or is off), waiting for the learning KF's first step on motion, measuring its
 #: block noise in motion (the window: its sums and block means are kernel state, its end the
-#: core's, _end_block_window)
+#: core's, _end_block_window; with block_window_trial its epochs run in the core)
 BLOCK_RUNS, BLOCK_WAITING, BLOCK_MEASURING = 0, 1, 2
 #: stand-in noise (rad/s) before the first estimate, for the fused covariance only (the
 #: gyros' default of MonitorConfig.noise_unknown)
@@ -241,6 +241,10 @@ class MonitorConfig:
     #: false-alarm budget is split in halves between it and the per-sample test; 0 = off (the
     #: paper, the detector-level studies, and the node's default: params_spec.py says why)
     block_time: float = 0.0
+    #: the low-frequency test decides in its re-measure window too, on the spread of the
+    #: window's blocks before every run under way (core/block_test.py, the window's trial);
+    #: False = it holds until the window's end
+    block_window_trial: bool = False
     #: s: > 0 the motion-aware variance is the exponential mean over this time of the one-epoch
     #: unbiased estimate, per group of parity components V does not couple (co-aligned IMUs: per
     #: axis; core/variance_avg.py), instead of the envelope of one isotropic estimate; 0 = the
@@ -514,6 +518,9 @@ class Monitor:
         #: the window's block means (window_blocks, ma), rows 0.._block_n - 1 gathered so far
         self._block_means = np.zeros((0, 0))
         self._block_n = 0
+        self._block_ends: list[int] = []  # the epoch each window block ended at (the trial's)
+        self._block_trial = None  # the window's trial (a BlockState), with block_window_trial
+        self._trial_blocks = 0  # the window's blocks its constants are from
         if config.block_time > 0 and config.detector.method in ('advanced', 'modified'):
             mtbf = 2.0 * config.detector.false_alarm_mtbf
             self._params = dataclasses.replace(config.detector, false_alarm_mtbf=mtbf)
@@ -626,9 +633,10 @@ class Monitor:
         """
         Return the low-frequency test's statistics S_j per sensor (m,), 0 where inactive.
 
-        None while the test does not run on the active set (off, calibrating, unmeasured).
+        None while the test does not run on the active set (off, calibrating, unmeasured);
+        in its re-measure window the window's trial's, once it steps (``block_window_trial``).
         """
-        bstate = self._block_state
+        bstate = self._block_state if self._block_state is not None else self._block_trial
         if bstate is None:
             return None
         out = np.zeros(self.m)
@@ -643,7 +651,8 @@ class Monitor:
     @property
     def block_threshold(self) -> float:
         """Return B_b of the low-frequency test on the active set (NaN while it does not run)."""
-        return self._block.threshold if self._block_state is not None else math.nan
+        running = self._block_state is not None or self._block_trial is not None
+        return self._block.threshold if running else math.nan
 
     @property
     def threshold_source(self) -> str:
@@ -875,6 +884,8 @@ class Monitor:
         self._block_state = None
         self._block_window = None
         self._block_n = 0
+        self._block_ends = []
+        self._block_trial, self._trial_blocks = None, 0
         block = self._block
         if block is None or self._mode is Mode.CALIBRATING or self._state is None:
             return
@@ -923,24 +934,49 @@ class Monitor:
             self.hold_block_for_motion()
 
     def _block_window_step(self, ps_test: np.ndarray, k: int, fused: np.ndarray,
-                           scale: np.ndarray | None) -> None:
+                           scale: np.ndarray | None):
         """
         Wait for the learning KF's first step on motion, then gather the window's block means.
 
         The start is checked after _track (the KF steps there, in the core); at the window's
-        end the block noise is raised (BlockMeanTest.remeasure) and the test starts.
+        end the block noise is raised (BlockMeanTest.remeasure) and the test starts. With
+        ``block_window_trial`` the window's trial steps on each block mean before that
+        (:meth:`_block_trial_step`): its state is returned when it stepped (None else), and
+        the window ends at the first block of its length or after with no run of the trial
+        under way (the run goes on to its decision on the spread it started on).
         """
         if self._block_phase == BLOCK_WAITING:
             if self._comp.revision == self._block_rev0:
-                return
+                return None
             self.start_block_window()
         pbar = self._block_step(self._block_window, ps_test, k, fused, scale, window=True)
         if pbar is None:
-            return
+            return None
+        block = self._block
+        full = self._block_n + 1 >= block.window_blocks
+        trial = None
+        if self.config.block_window_trial and not (full and self._block_trial is None):
+            trial = self._block_trial_step(pbar, k)
+        self._add_block_mean(pbar, k)
+        if full and (trial is None or not np.any(trial.llr > 0.0)):  # no run under way
+            self._end_block_window()
+            return None
+        return trial
+
+    def _add_block_mean(self, pbar: np.ndarray, k: int) -> None:
+        """
+        Keep the window's block mean ``pbar`` that ended at epoch ``k`` (row _block_n).
+
+        The rows run out only with the window's trial (the window then ends at the first
+        block of its length or after with no run under way, in the core): they double.
+        """
+        if self._block_n == self._block_means.shape[0]:
+            self._block_means = np.concatenate(
+                [self._block_means, np.zeros_like(self._block_means)], axis=0)
         self._block_means[self._block_n] = pbar
         self._block_n += 1
-        if self._block_n >= self._block.window_blocks:
-            self._end_block_window()
+        if self.config.block_window_trial:
+            self._block_ends.append(k)
 
     def _end_block_window(self) -> None:
         """
@@ -956,15 +992,46 @@ class Monitor:
         self._configure_block(self._idx, self._geom)
 
     def _new_block_window(self) -> None:
-        """Empty sums and room for window_blocks block means of the active set."""
+        """Empty sums and room for window_blocks block means of the active set; no trial."""
         self._block_window = self._block.init_state()
         self._block_means = np.zeros((self._block.window_blocks, self._idx.size))
         self._block_n = 0
+        self._block_ends = []
+        self._block_trial, self._trial_blocks = None, 0
 
     @property
     def block_window_rows(self) -> int:
         """Block means the re-measure window holds at its end (1 without the block test)."""
         return 1 if self._block is None else self._block.window_blocks
+
+    def _block_trial_step(self, pbar: np.ndarray, k: int):
+        """
+        Step the window's trial on the block mean ``pbar`` that ended at epoch ``k``.
+
+        Its constants are from the window's blocks before the first block of every run of S
+        under way (this block, if none), less the TRIAL_GAP blocks just before it
+        (BlockMeanTest.trial; the cut moves only forward): no block a statistic sums, nor a
+        bias's first part block, is in the spread it is weighed against (core/block_test.py).
+        Nothing (None) while fewer than TRIAL_BLOCKS blocks are before the cut.
+        """
+        block, st = self._block, self._block_trial
+        if st is None:
+            st = self._block_trial = block.init_state()
+        running = st.llr > 0.0
+        ends = self._block_ends
+        c = (int(np.searchsorted(ends, int(np.min(st.last_reset[running])), side='right'))
+             if running.any() else len(ends))
+        n = c - TRIAL_GAP
+        if n < TRIAL_BLOCKS:
+            st.last_reset[:] = k
+            st.k = k
+            return None
+        if n != self._trial_blocks:
+            if not block.trial(self._block_means[:n].copy(), self._idx, self._V):
+                return None
+            self._trial_blocks = n
+        block.step_mean(st, pbar, k)
+        return st
 
     @property
     def calibrated_at_rest(self) -> bool:
@@ -1871,7 +1938,9 @@ class Monitor:
         self._guard_record(k, ps, scale)
         self._track(ps, p, fused, stat, threshold, visible, variance, ps_raw)
         if self._block_phase != BLOCK_RUNS:
-            self._block_window_step(ps_test, k, fused, scale)
+            trial = self._block_window_step(ps_test, k, fused, scale)
+            if trial is not None:
+                bstate, block_done = trial, True
         parity, mod, ctrl, llr = self._scatter(p, ps, pc, stat if not self._full else stat.copy())
         if self.config.isolate:
             new = self._decide(self._det, self._state, stat, threshold, idx, k, stamp)

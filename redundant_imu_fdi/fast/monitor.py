@@ -8,7 +8,8 @@ Covered configurations: method advanced or modified (the SPRT detectors), compen
 or none, the low-frequency test (``block_time`` > 0: its monitoring epochs, and those of its
 re-measure window after an isolation or a calibration at rest, whose sums and block means are
 kernel state; its block noise is measured where the calibration ends and where the window
-ends (once per window: status WINDOW), in the core, and its alarms decided there), ``learn_lag``
+ends (once per window: status WINDOW), in the core, and its alarms decided there; with
+``block_window_trial`` the window's epochs run in the core), ``learn_lag``
 (its regressor, the fused rate's slope, is kernel state; its KF steps in the core, as the
 learning's steps do). Not covered
 (the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
@@ -24,10 +25,11 @@ anew (X and W changed). After a stored calibration with ``remeasure_noise``, the
 run in the core; at their end the set is configured for that noise and the pack built anew.
 The kernel runs on one MonitorState (core/monitor_state.py: the one table of what it shares
 with the core), built once per configuration (``_pack``) in the kernel's layout and checked
-against the spec; at each hand-over the core exports its state into it and imports it back. The accelerometers' Monitor is this class too (fast/swap.use_fast swaps
-both): its per-epoch extra variance (``variance``, the lever-arm compensation) is a kernel input,
-into the test's variance and, while calibrating, the KF's R; its motion reference (the fused
-value's running mean, ``motion_reference_time``) is kernel state; an epoch held
+against the spec; at each hand-over the core exports its state into it and imports it back.
+The accelerometers' Monitor is this class too (fast/swap.use_fast swaps both): its per-epoch
+extra variance (``variance``, the lever-arm compensation) is a kernel input, into the test's
+variance and, while calibrating, the KF's R; its motion reference (the fused value's running
+mean, ``motion_reference_time``) is kernel state; an epoch held
 (``testable=False``: no fused gyro rate) runs the core; its low-frequency test's window after
 the gyros' calibration at rest starts between epochs (the pipeline: ``hold_block_for_motion``,
 ``start_block_window`` drop the pack) and runs compiled as the gyros' does. A field that a later
@@ -245,6 +247,10 @@ class FastMonitor(Monitor):
             # the noise measured again after a stored calibration (``remeasure_noise``: its
             # first calibration_time s of monitoring) runs in the core
             and not self.noise_measuring
+            # the re-measure window with its trial (``block_window_trial``: each block weighed
+            # on the spread of the window's blocks before it, and the window may run past its
+            # length while a run is under way) runs in the core; without it, compiled
+            and not (self.block_measuring and getattr(self.config, 'block_window_trial', False))
         )
 
     @property
