@@ -615,6 +615,26 @@ def test_the_re_measure_window_after_a_calibration_at_rest_runs_compiled_as_in_t
     assert window['fast'] >= 50 and window['core'] >= 50, window  # handed over both ways
 
 
+def test_the_windows_trial_runs_its_window_in_the_core_as_the_core():
+    """
+    block_window_trial: the window after an isolation runs in the core (FastMonitor.covered).
+
+    The case of the window after an isolation, with the trial deciding in the window: every
+    window epoch of the FastMonitor runs the core's code (none compiled), and the run is the
+    core Monitor's per element, the trial's statistics too (_window_run); the epochs before
+    and after the window run compiled as without it.
+    """
+    cfg = FdiConfig.defaults().replace(calibration_time=SHORT_CAL, block_time=0.5,
+                                       block_window_trial=True)
+    sim = _sim(SHORT_CAL + 17.0, [Fault(2, 'bias', SHORT_CAL + 2.0, size=10.0)], seed=5)
+    ref, got, a, window = _window_run(cfg, sim.t, sim.measurements)
+    events = [(e.sensor_index, e.reason.value) for r in a for e in r.events]
+    assert events == [(2, 'sprt')], events
+    assert not got.block_measuring and got.block_statistic is not None  # the window ended
+    blocks = ref._block.window_blocks
+    assert window['fast'] == 0 and window['core'] >= blocks * 25, (window, blocks)
+
+
 def test_bound_then_exact_threshold_switch_runs_compiled_as_in_the_core():
     """
     B on the bound, then the exact B handed over at one epoch, in both Monitors.
