@@ -8,7 +8,8 @@ Covered configurations: method advanced or modified (the SPRT detectors), compen
 or none, the low-frequency test (``block_time`` > 0: its monitoring epochs, and those of its
 re-measure window after an isolation or a calibration at rest, whose sums and block means are
 kernel state; its block noise is measured where the calibration ends and where the window
-ends (once per window: status WINDOW), in the core, and its alarms decided there), ``learn_lag``
+ends (once per window: status WINDOW), in the core, and its alarms decided there; with
+``block_window_trial`` the window's epochs run in the core), ``learn_lag``
 (its regressor, the fused rate's slope, is kernel state; its KF steps in the core, as the
 learning's steps do). Not covered
 (the core runs every epoch): glt, px4, nikiforov, compensation "compensated" (its KF runs each
@@ -246,6 +247,10 @@ class FastMonitor(Monitor):
             # the noise measured again after a stored calibration (``remeasure_noise``: its
             # first calibration_time s of monitoring) runs in the core
             and not self.noise_measuring
+            # the re-measure window with its trial (``block_window_trial``: each block weighed
+            # on the spread of the window's blocks before it, and the window may run past its
+            # length while a run is under way) runs in the core; without it, compiled
+            and not (self.block_measuring and getattr(self.config, 'block_window_trial', False))
         )
 
     @property
