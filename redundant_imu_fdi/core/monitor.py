@@ -108,8 +108,8 @@ from .kalman import KalmanConfig, TwoStageKalmanFilter
 from .lag import LagTerm, LEARN_LAG_STD, RateSlope
 from .methods import DetectorParams, make_detector
 from .monitor_state import Dims, MonitorState
-from .noise import (calibrated_noise, noise_in_use, provisional_noise, RunningNoise, second_half,
-                    subset_noise)
+from .noise import (calibrated_noise, MIN_NOISE_EPOCHS, noise_in_use, provisional_noise,
+                    RunningNoise, second_half, subset_noise)
 from .sequential import bound_steps, EVIDENCE_FLOOR_RATIO, GROSS_SHARE, GROSS_Z, ParitySPRT
 from .variance import BUDGET_ACCEL, BUDGET_RATE, MotionVariance
 from .variance_avg import AveragedMotionVariance
@@ -135,9 +135,6 @@ BLOCK_RUNS, BLOCK_WAITING, BLOCK_MEASURING = 0, 1, 2
 _NOISE_UNKNOWN = 1e-3
 #: a configured noise off by more than this factor from the estimate is reported
 NOISE_WARN_RATIO = 2.0
-#: fewest epochs a noise estimate is made from (calibrated_noise keeps about a quarter of the
-#: calibration's: its quieter half of the second half); fewer: nothing measured, no estimate
-MIN_NOISE_EPOCHS = 64
 
 
 class Mode(str, Enum):

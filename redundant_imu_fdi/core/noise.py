@@ -102,8 +102,13 @@ def quieter_half(parity: np.ndarray, rates: np.ndarray) -> np.ndarray:
     """
     if parity.shape[0] >= 8:
         motion = np.r_[np.inf, np.linalg.norm(np.diff(rates, axis=0), axis=1)]
-        parity = parity[motion <= np.median(motion)]
+        parity = quieter_rows(parity, motion)
     return parity
+
+
+def quieter_rows(rows: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """Return the rows of ``rows`` (n, .) whose ``motion`` (n,) is at most its median."""
+    return rows[motion <= np.median(motion)]
 
 
 def subset_noise(rows: tuple[np.ndarray, np.ndarray, np.ndarray], keep: np.ndarray,
@@ -147,6 +152,10 @@ def noise_in_use(configured: np.ndarray, estimate: np.ndarray, parity_std: np.nd
     return np.maximum(configured, estimate)
 
 
+#: fewest epochs a noise estimate is made from (calibrated_noise keeps about a quarter of the
+#: calibration's: its quieter half of the second half; RunningNoise its deviations): fewer:
+#: nothing measured, no estimate
+MIN_NOISE_EPOCHS = 64
 #: s: the running mean a sample's deviation is taken about (RunningNoise): short, so that a
 #: bias step touches few of the window's samples; its own noise adds 1 / L of the variance
 RUNNING_MEAN_TIME = 0.125
@@ -162,7 +171,7 @@ class RunningNoise:
     A stored noise is a flight's vibration, which changes from flight to flight. Each epoch's
     compensated parity p_s (ma,) enters as its deviation from the mean of the L epochs before
     it, d = p_s - mean(p_s[-L:]), var d = (1 + 1/L) var p_s for white noise; only the quieter
-    half of the epochs by the LS rate's change enters (:func:`quieter_half`, as in calibration:
+    half of the epochs by the LS rate's change enters (:func:`quieter_rows`, as in calibration:
     the motion variance covers the rest). The noise in use is max(stored, sigma_u), sigma_u the
     per-sensor solve (:func:`solve_sensor_noise`) of the deviations' robust std raised to
     s (1 + UPPER_Z MAD_SE / sqrt(n)), n the epochs counted: it never starts below the stored
@@ -208,7 +217,7 @@ class RunningNoise:
         self._ring[slot] = ps
         self._prev_w = np.asarray(w, float).copy()
         self.k += 1
-        if self.n < MIN_EPOCHS or (self.n % L and not self.done):
+        if self.n < MIN_NOISE_EPOCHS or (self.n % L and not self.done):
             return False
         return self._estimate(0.0 if self.done else UPPER_Z)
 
@@ -217,7 +226,7 @@ class RunningNoise:
         n = self.n
         dev = self._dev[:n]
         motion = self._motion[:n]
-        quiet = dev[motion <= np.median(motion)]
+        quiet = quieter_rows(dev, motion)
         s = robust_std(quiet) / np.sqrt(1.0 + 1.0 / self._L)
         s = s * (1.0 + z * MAD_SE / np.sqrt(quiet.shape[0]))
         sig = solve_sensor_noise(s, self._v, self._floor, quiet.shape[0])
@@ -225,7 +234,3 @@ class RunningNoise:
         changed = not np.array_equal(new, self.noise)
         self.noise = new
         return changed
-
-
-#: fewest deviations RunningNoise estimates from (the Monitor's MIN_NOISE_EPOCHS)
-MIN_EPOCHS = 64
